@@ -1,0 +1,15 @@
+# The paper's simulation setup (section 4 and Table 1).
+name: paper
+robot:
+  wheel_base: 0.5            # b [m]
+  max_wheel_speed: 2.5       # v^M [m/s]
+sample_time: 0.1             # T_m [s]
+design:
+  wheel_speed_ref: [0.4, 1.5]        # v_r^ref, v_l^ref in [0.4, 1.5] m/s
+  slip: [0.10, 0.30]                 # i_r, i_l in [10, 30] %
+  error_max: [1.0, 1.0, 0.52]        # |e_x|, |e_y| [m], |e_theta| [rad]
+  performance_box: [0.3, 0.3, 0.17]  # Psi half-widths [m, m, rad]
+  Q: [1.0, 1.0, 0.1]                 # Q = diag(1, 1, 0.1)
+  R: [10.0, 10.0]                    # R = 10 I_2
+  model: paper
+  solver: clarabel

@@ -1,0 +1,2 @@
+"""slipbench."""
+__version__ = "0.1.0"

@@ -1,0 +1,86 @@
+"""The ``slipbench`` command line (typer).  One module per command; this one wires them.
+
+Every :class:`~slipbench.errors.SlipbenchError` becomes one line on stderr and its exit code;
+a usage error exits 2, Ctrl-C exits 130; nothing prints a traceback unless
+``SLIPBENCH_DEBUG=1`` is set.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import typer
+
+from slipbench.errors import SlipbenchError
+
+app = typer.Typer(
+    name="slipbench",
+    help="Design, certify and compare slip-aware trajectory-tracking controllers "
+    "(LMI-based adaptive control of a differential-drive robot under slip).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+@app.callback()
+def _root() -> None:
+    """Design, certify and compare slip-aware trajectory-tracking controllers."""
+
+
+def _register() -> None:
+    from slipbench.cli import synth
+
+    app.command("synth")(synth.synth)
+
+
+_register()
+
+
+def _error(text: str) -> None:
+    sys.stderr.write(f"slipbench: error: {text}\n")
+    sys.stderr.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    debug = os.environ.get("SLIPBENCH_DEBUG") == "1"
+    try:
+        rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
+    except SlipbenchError as exc:
+        if debug:
+            raise
+        _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+    except typer.Abort:
+        _error("aborted")
+        return 130
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.TyperException as exc:  # usage errors: bad option, missing argument, ...
+        text = exc.format_message()
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            typer.echo(text)
+            return 0
+        ctx = getattr(exc, "ctx", None)
+        where = f"slipbench {ctx.info_name}" if ctx is not None and ctx.parent else "slipbench"
+        where = where.replace("slipbench slipbench", "slipbench")
+        _error(f"{text.splitlines()[0] if text else type(exc).__name__} (see `{where} --help`)")
+        return exc.exit_code
+    except Exception as exc:  # last resort: one line, never a traceback
+        if debug:
+            raise
+        _error(f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+               " (set SLIPBENCH_DEBUG=1 for the traceback)")
+        return 1
+    return rv if isinstance(rv, int) else 0
+
+
+def run() -> None:
+    """Console-script wrapper: exit with :func:`main`'s code."""
+    sys.exit(main())

@@ -1,0 +1,62 @@
+"""Options shared by several commands, and the formatting of certified figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from slipbench.certificate import LYAPUNOV_RTOL, MARGIN_RTOL
+
+DEFAULT_CONFIG = Path("configs/paper.yaml")
+
+ConfigArg = Annotated[
+    Path,
+    typer.Argument(
+        help="YAML config (robot, sample_time, design, ...; see README 'Configuration').",
+        show_default=True,
+    ),
+]
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        help="Override a config value before validation: dotted.key=value, value parsed as "
+        "YAML (e.g. --set design.R=[5,5] --set design.slip.1=0.25). Repeatable.",
+        metavar="KEY=VALUE",
+    ),
+]
+
+
+def echo(text: str = "") -> None:
+    typer.echo(text)
+
+
+def certificate_lines(cert: dict) -> list[str]:
+    """Human-readable certificate lines from a certificate mapping (artefact attrs)."""
+    ok = {True: "ok", False: "FAIL"}
+
+    def line(label: str, value: str, rule: str, passed: bool | None) -> str:
+        mark = "info" if passed is None else ok[bool(passed)]
+        return f"    {label:<28} {value:<14} {rule:<24} {mark}"
+
+    lv = float(cert["lyapunov_vertex_max_eig"])
+    li = float(cert["lyapunov_interior_max_eig"])
+    rho = float(cert["spectral_radius_max"])
+    im = float(cert["input_margin_min"])
+    lm = float(cert["input_lower_margin_min"])
+    sm = float(cert["state_margin_min"])
+    pl = float(cert["performance_max_level"])
+    n = int(cert["interior_samples"])
+    return [
+        line("Lyapunov (21), 16 vertices", f"{lv:.2e}", f"<= {LYAPUNOV_RTOL:g} (rel.)",
+             lv <= LYAPUNOV_RTOL),
+        line(f"Lyapunov (21), {n} interior", f"{li:.2e}", f"<= {LYAPUNOV_RTOL:g} (rel.)",
+             li <= LYAPUNOV_RTOL),
+        line("spectral radius A+BK", f"{rho:.6f}", "< 1", rho < 1),
+        line("input margin [m/s]", f"{im:.4f}", ">= 0", im >= -MARGIN_RTOL),
+        line("state margin [box frac.]", f"{sm:.4f}", ">= 0", sm >= -MARGIN_RTOL),
+        line("max psi'P psi over Psi", f"{pl:.6f}", "<= 1", pl <= 1 + MARGIN_RTOL),
+        line("lowest wheel speed [m/s]", f"{lm:.4f}", "not imposed by (40)", None),
+    ]

@@ -1,0 +1,80 @@
+"""The exception hierarchy of slipbench.
+
+Every error a user can cause is a :class:`SlipbenchError`.  The CLI turns one into a
+single line on stderr and the exit code held in the class attribute ``exit_code``:
+
+====================  ====  ==========================================================
+class                 exit  meaning
+====================  ====  ==========================================================
+``ConfigError``       2     the YAML or a ``--set`` override is malformed or invalid
+``UsageError``        2     a command-line value is invalid (e.g. ``--runs 0``)
+``ArtifactError``     2     a gain artefact is missing, unreadable, stale or tampered
+``OutputError``       2     an output path cannot be written
+``DesignRefused``     3     the design is meaningless before any solve (names the numbers)
+``DesignInfeasible``  3     problem (40) is infeasible (names the constraint group)
+``SolverFailed``      3     the solver crashed or returned a status other than optimal
+``DesignUncertified`` 3     the solver's answer fails the independent certificate
+====================  ====  ==========================================================
+"""
+
+from __future__ import annotations
+
+
+class SlipbenchError(Exception):
+    """Base class of every error slipbench reports to a user."""
+
+    exit_code: int = 1
+
+
+class ConfigError(SlipbenchError, ValueError):
+    """A configuration file or override is malformed or invalid."""
+
+    exit_code = 2
+
+
+class UsageError(SlipbenchError, ValueError):
+    """A command-line option has an invalid value."""
+
+    exit_code = 2
+
+
+class ArtifactError(SlipbenchError, OSError):
+    """A gain artefact is missing, unreadable, of another schema, stale or tampered with."""
+
+    exit_code = 2
+
+
+class OutputError(SlipbenchError, OSError):
+    """An output file or directory cannot be written."""
+
+    exit_code = 2
+
+
+class DesignError(SlipbenchError):
+    """A design could not be turned into a certified controller."""
+
+    exit_code = 3
+
+
+class DesignRefused(DesignError, ValueError):
+    """The design is meaningless; refused before solving."""
+
+
+class DesignInfeasible(DesignError, RuntimeError):
+    """Problem (40) has no solution; ``groups`` names the constraint groups responsible."""
+
+    def __init__(self, message: str, groups: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.groups = groups
+
+
+class SolverFailed(DesignError, RuntimeError):
+    """The solver raised, or returned a status that is not ``optimal``."""
+
+    def __init__(self, message: str, status: str | None = None) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class DesignUncertified(DesignError, RuntimeError):
+    """The solver's answer fails the independent a-posteriori certificate."""

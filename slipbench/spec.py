@@ -1,0 +1,211 @@
+"""The design specification: the numbers problem (40) is built from, checked for meaning.
+
+:class:`DesignSpec` is the math-level view of a config's ``robot``, ``sample_time`` and
+``design`` sections (numpy arrays, no YAML).  :meth:`DesignSpec.from_config` refuses designs that
+cannot be meaningful *before* any solve, each with a one-line reason naming the key and numbers.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench import model
+from slipbench.errors import DesignRefused
+
+__all__ = ["DesignSpec", "eta_bar", "matrix_sqrt"]
+
+
+def eta_bar(max_wheel_speed: float, v_ref_hi: float, slip_hi: float) -> float:
+    """The worst-case input headroom of (32): ``v^M - v_ref^M / (1 - i^M)`` [m/s].
+
+    This is the smallest ``eta_gamma = v^M - d_gamma`` over Gamma.  When it is ``<= 0`` the
+    reference alone already needs a wheel faster than ``v^M``; (35) squares it, which would
+    silently turn this impossible bound into a feasible one, so such designs are refused.
+    """
+    return float(max_wheel_speed - v_ref_hi / (1.0 - slip_hi))
+
+
+def matrix_sqrt(M: NDArray) -> NDArray:
+    """Symmetric PSD square root via the eigendecomposition (negative round-off clipped)."""
+    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    return (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+
+
+@dataclass(frozen=True, eq=False)
+class DesignSpec:
+    """The data of problem (40).
+
+    Attributes
+    ----------
+    wheel_base : float
+        b [m].
+    max_wheel_speed : float
+        v^M [m/s].
+    sample_time : float
+        T_m [s].
+    v_ref_bounds, slip_bounds : (2,) arrays
+        ``[lo, hi]`` of both reference wheel speeds [m/s] and both slips [-].
+    error_max : (3,) array
+        State box of (37) [m, m, rad].
+    performance_box : (3,) array
+        Half-widths of Psi (39) [m, m, rad].
+    Q : (3, 3) array, R : (2, 2) array
+        Weights of the guaranteed cost (19).
+    model : {"paper", "jacobian"}
+        Which linearisation gives ``A_gamma`` (see :func:`slipbench.model.alpha`).
+    """
+
+    wheel_base: float
+    max_wheel_speed: float
+    sample_time: float
+    v_ref_bounds: NDArray
+    slip_bounds: NDArray
+    error_max: NDArray
+    performance_box: NDArray
+    Q: NDArray
+    R: NDArray
+    model: model.ModelKind = "paper"
+    vertices: NDArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("v_ref_bounds", "slip_bounds", "error_max", "performance_box", "Q", "R"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        verts = model.gamma_vertices(self.v_ref_bounds, self.slip_bounds)
+        verts.setflags(write=False)
+        object.__setattr__(self, "vertices", verts)
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_config(cls, config) -> DesignSpec:
+        """Build and check the spec of a validated :class:`slipbench.config.Config`.
+
+        Raises
+        ------
+        DesignRefused
+            With a one-line reason, for the first meaningless quantity found.
+        """
+        d = config.design
+        spec = cls(
+            wheel_base=config.robot.wheel_base,
+            max_wheel_speed=config.robot.max_wheel_speed,
+            sample_time=config.sample_time,
+            v_ref_bounds=d.wheel_speed_ref,
+            slip_bounds=d.slip,
+            error_max=d.error_max,
+            performance_box=d.performance_box,
+            Q=d.Q,
+            R=d.R,
+            model=d.model,
+        )
+        spec.check()
+        return spec
+
+    def check(self) -> None:
+        """Refuse a design that cannot be meaningful; see :class:`DesignRefused`."""
+        reasons = self.refusals()
+        if reasons:
+            raise DesignRefused(reasons[0])
+
+    def refusals(self) -> list[str]:
+        """Every reason this design is meaningless, most basic first (empty when it is fine)."""
+        out: list[str] = []
+        positive = {
+            "robot.wheel_base": self.wheel_base,
+            "robot.max_wheel_speed": self.max_wheel_speed,
+            "sample_time": self.sample_time,
+        }
+        out += [f"{k} must be > 0, found {v:g}" for k, v in positive.items() if not v > 0]
+        lo, hi = self.v_ref_bounds
+        if lo > hi:
+            out.append(f"design.wheel_speed_ref: lo {lo:g} > hi {hi:g}")
+        if lo <= 0:
+            out.append(
+                f"design.wheel_speed_ref: lo must be > 0 (the reference robot drives forward "
+                f"and the LPV model is controllable only for v_ref > 0), found {lo:g}"
+            )
+        lo, hi = self.slip_bounds
+        if lo > hi:
+            out.append(f"design.slip: lo {lo:g} > hi {hi:g}")
+        if lo < 0:
+            out.append(f"design.slip: lo must be >= 0, found {lo:g}")
+        if hi >= 1:
+            out.append(f"design.slip: hi must be < 1 (slip 1 means no traction), found {hi:g}")
+        for key, box in (("error_max", self.error_max), ("performance_box", self.performance_box)):
+            if np.any(box <= 0):
+                out.append(f"design.{key} must be > 0 in every entry, found {_fmt(box)}")
+        if np.any(self.performance_box > self.error_max):
+            out.append(
+                f"design.performance_box {_fmt(self.performance_box)} is not inside the state box "
+                f"design.error_max {_fmt(self.error_max)}"
+            )
+        out += _definiteness("design.Q", self.Q, strict=False)
+        out += _definiteness("design.R", self.R, strict=True)
+        if not out:
+            eb = self.eta_bar
+            if eb <= 0:
+                out.append(
+                    f"eta_bar = v^M - v_ref^M/(1 - i^M) = {self.max_wheel_speed:g} - "
+                    f"{self.v_ref_bounds[1]:g}/(1 - {self.slip_bounds[1]:g}) = {eb:.4g} <= 0: the "
+                    f"reference alone needs wheel speeds above v^M under the largest slip "
+                    f"(the paper's (35) squares eta_bar and would hide this)"
+                )
+        return out
+
+    # ------------------------------------------------------------------ derived data
+
+    @property
+    def eta_bar(self) -> float:
+        """Worst-case input headroom ``v^M - v_ref^M / (1 - i^M)`` of (32) [m/s]."""
+        return eta_bar(self.max_wheel_speed, self.v_ref_bounds[1], self.slip_bounds[1])
+
+    @property
+    def B(self) -> NDArray:
+        """``B_d`` of (14), shape (3, 2)."""
+        return model.lpv_B(self.sample_time)
+
+    def A(self, gamma) -> NDArray:
+        """``A_gamma`` of (14) for ``gamma`` of shape (..., 4); shape (..., 3, 3)."""
+        return model.lpv_A(gamma, self.wheel_base, self.sample_time, self.model)
+
+    def input_map(self, gamma) -> tuple[NDArray, NDArray]:
+        """``(C_gamma, d_gamma)`` of (27) for both wheels, see :func:`slipbench.model.input_map`."""
+        return model.input_map(gamma, self.wheel_base)
+
+    @property
+    def performance_vertices(self) -> NDArray:
+        """The 8 vertices of Psi, shape (8, 3)."""
+        h = self.performance_box
+        return np.array(list(itertools.product(*[(-x, x) for x in h])), dtype=float)
+
+    @property
+    def gamma_lo(self) -> NDArray:
+        """Lower corner of Gamma, (4,)."""
+        return self.vertices[0]
+
+    @property
+    def gamma_hi(self) -> NDArray:
+        """Upper corner of Gamma, (4,)."""
+        return self.vertices[-1]
+
+
+def _fmt(x) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in np.ravel(x)) + "]"
+
+
+def _definiteness(key: str, M: NDArray, *, strict: bool) -> list[str]:
+    if not np.allclose(M, M.T, rtol=1e-12, atol=1e-12):
+        return [f"{key} must be symmetric, found {_fmt(M)}"]
+    w = np.linalg.eigvalsh(M)
+    tol = 1e-12 * max(1.0, float(np.abs(w).max()))
+    if strict and w.min() <= tol:
+        return [f"{key} must be positive definite, found smallest eigenvalue {w.min():.4g}"]
+    if not strict and w.min() < -tol:
+        return [f"{key} must be positive semidefinite, found smallest eigenvalue {w.min():.4g}"]
+    return []

@@ -1,0 +1,295 @@
+"""Problem (40): the LMI synthesis of the vertex gains, with an explicit solver-status policy.
+
+:class:`Problem40` builds the cvxpy problem once, with the design data as
+:class:`cvxpy.Parameter` objects (DPP), so a sweep re-solves it without recompiling.
+:func:`synthesize` assigns a :class:`~slipbench.spec.DesignSpec`, solves, refuses anything but
+an ``optimal`` status, and certifies the answer with :func:`slipbench.certificate.certify`.
+
+Decision variables: ``S = P^-1`` (3x3 symmetric), ``Y_j = K_j S`` (2x3 per vertex), ``mu``.
+Constraint groups (names used in diagnostics):
+
+* ``lyapunov`` -- (25) at every vertex of Gamma;
+* ``input`` -- (35) for the right and the left wheel at every vertex;
+* ``state`` -- (37);
+* ``performance`` -- (39) at every vertex of Psi.
+
+Every LMI block matrix is assembled with its lower triangle the explicit transpose of its upper
+triangle and passed as ``(M + M') / 2 >> 0``: cvxpy's ``>>`` on an expression it cannot prove
+symmetric constrains only the symmetric part, a known trap, so symmetry is made explicit.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench.certificate import Certificate, certify
+from slipbench.errors import DesignInfeasible, SolverFailed
+from slipbench.spec import DesignSpec, matrix_sqrt
+
+__all__ = ["GROUPS", "Problem40", "SynthesisResult", "synthesize"]
+
+GROUPS = ("lyapunov", "input", "state", "performance")
+_SOLVERS = {"clarabel": cp.CLARABEL, "scs": cp.SCS}
+_N_VERTICES = 16
+_N_PSI = 8
+
+
+def _sym(M: cp.Expression) -> cp.Expression:
+    return 0.5 * (M + M.T)
+
+
+@dataclass(frozen=True, eq=False)
+class SynthesisResult:
+    """A solved and certified instance of problem (40).
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The design that was solved.
+    mu : float
+        Optimal cost bound of (40) (V(e) = mu e'Pe <= mu on Psi).
+    S, P : (3, 3) arrays
+        ``S = P^-1`` from the solver and ``P``; the invariant ellipsoid is ``e'Pe <= 1``.
+    gains : (16, 2, 3) array
+        Vertex gains ``K_j = Y_j S^-1``, ``u = K e``.
+    Y : (16, 2, 3) array
+        The solver's ``Y_j``.
+    vertices : (16, 4) array
+        Gamma vertices, columns v_r_ref, v_l_ref, i_r, i_l.
+    solver, status : str
+        Solver name and cvxpy status (always ``optimal`` for a returned result).
+    compile_s, solve_s, certificate_s, total_s : float
+        cvxpy compile time (0 when the compiled problem was reused), the solver's own solve
+        time, the certificate's time, and wall time of :func:`synthesize` [s].
+    certificate : Certificate
+        The independent a-posteriori check.
+    """
+
+    spec: DesignSpec
+    mu: float
+    S: NDArray
+    P: NDArray
+    gains: NDArray
+    Y: NDArray
+    vertices: NDArray
+    solver: str
+    status: str
+    compile_s: float
+    solve_s: float
+    certificate_s: float
+    total_s: float
+    certificate: Certificate = field(repr=False)
+
+
+class Problem40:
+    """Problem (40) as a parametrised cvxpy problem.
+
+    Parameters
+    ----------
+    groups : iterable of str
+        Constraint groups to include (default: all of :data:`GROUPS`); the infeasibility
+        diagnosis builds instances without one group.
+    """
+
+    def __init__(self, groups: Iterable[str] = GROUPS) -> None:
+        self.groups = tuple(g for g in GROUPS if g in set(groups))
+        n, m = 3, 2
+        self.S = cp.Variable((n, n), symmetric=True, name="S")
+        self.mu = cp.Variable(name="mu")
+        self.Y = [cp.Variable((m, n), name=f"Y{j}") for j in range(_N_VERTICES)]
+        self.A = [cp.Parameter((n, n), name=f"A{j}") for j in range(_N_VERTICES)]
+        self.C = [cp.Parameter((m, m), name=f"C{j}") for j in range(_N_VERTICES)]
+        self.B = cp.Parameter((n, m), name="B")
+        self.Qh = cp.Parameter((n, n), name="Qh")
+        self.Rh = cp.Parameter((m, m), name="Rh")
+        self.eta2 = cp.Parameter(nonneg=True, name="eta_bar_sq")
+        self.emax2 = cp.Parameter(n, nonneg=True, name="emax_sq")
+        self.psi = cp.Parameter((_N_PSI, n), name="psi")
+
+        S, mu = self.S, self.mu
+        z = np.zeros
+        cons: list[cp.Constraint] = [S >> 0]
+        for A, C, Y in zip(self.A, self.C, self.Y, strict=True):
+            if "lyapunov" in self.groups:  # (25)
+                ASBY = A @ S + self.B @ Y
+                QS = self.Qh @ S
+                RY = self.Rh @ Y
+                M = cp.bmat([
+                    [S, ASBY.T, QS.T, RY.T],
+                    [ASBY, S, z((n, n)), z((n, m))],
+                    [QS, z((n, n)), mu * np.eye(n), z((n, m))],
+                    [RY, z((m, n)), z((m, n)), mu * np.eye(m)],
+                ])
+                cons.append(_sym(M) >> 0)
+            if "input" in self.groups:  # (35), one per wheel
+                for w in range(m):
+                    CY = C[w : w + 1, :] @ Y
+                    N = cp.bmat([[cp.reshape(self.eta2, (1, 1), order="C"), CY], [CY.T, S]])
+                    cons.append(_sym(N) >> 0)
+        if "state" in self.groups:  # (37)
+            cons.append(cp.diag(S) <= self.emax2)
+        if "performance" in self.groups:  # (39)
+            for k in range(_N_PSI):
+                p = cp.reshape(self.psi[k, :], (1, n), order="C")
+                N = cp.bmat([[np.ones((1, 1)), p], [p.T, S]])
+                cons.append(_sym(N) >> 0)
+        self.problem = cp.Problem(cp.Minimize(mu), cons)
+        self._compiled_for: set[str] = set()
+
+    def assign(self, spec: DesignSpec) -> None:
+        """Set every parameter from ``spec`` (no recompilation on the next solve)."""
+        A = spec.A(spec.vertices)
+        C, _ = spec.input_map(spec.vertices)
+        for j in range(_N_VERTICES):
+            self.A[j].value = A[j]
+            self.C[j].value = C[j]
+        self.B.value = spec.B
+        self.Qh.value = matrix_sqrt(spec.Q)
+        self.Rh.value = matrix_sqrt(spec.R)
+        self.eta2.value = spec.eta_bar**2
+        self.emax2.value = np.asarray(spec.error_max) ** 2
+        self.psi.value = spec.performance_vertices
+
+    def solve(self, spec: DesignSpec, solver: str = "clarabel", **options) -> dict:
+        """Assign ``spec`` and solve; return status, values and timings (no status policy).
+
+        Raises
+        ------
+        SolverFailed
+            When the solver raises.
+        """
+        self.assign(spec)
+        name = _SOLVERS.get(solver)
+        if name is None:
+            msg = f"unknown solver {solver!r}; expected one of {sorted(_SOLVERS)}"
+            raise SolverFailed(msg)
+        first = solver not in self._compiled_for
+        try:
+            self.problem.solve(solver=name, **options)
+        except cp.error.SolverError as exc:
+            msg = f"solver {solver} failed on problem (40): {str(exc).splitlines()[0]}"
+            raise SolverFailed(msg) from exc
+        self._compiled_for.add(solver)
+        stats = self.problem.solver_stats
+        return {
+            "status": str(self.problem.status),
+            "mu": None if self.mu.value is None else float(self.mu.value),
+            "S": None if self.S.value is None else np.array(self.S.value),
+            "Y": None if self.Y[0].value is None else np.array([y.value for y in self.Y]),
+            "compile_s": float(self.problem.compilation_time or 0.0) if first else 0.0,
+            "solve_s": float(stats.solve_time or 0.0) if stats is not None else 0.0,
+        }
+
+
+def _diagnose(spec: DesignSpec, solver: str, options: dict) -> tuple[str, ...]:
+    """Constraint groups whose removal makes (40) feasible (single groups first, then pairs)."""
+    optional = [g for g in GROUPS if g != "lyapunov"]
+    for size in (1, 2):
+        culprits = []
+        for drop in itertools.combinations(optional, size):
+            keep = [g for g in GROUPS if g not in drop]
+            try:
+                raw = Problem40(keep).solve(spec, solver, **options)
+            except SolverFailed:
+                continue
+            if raw["status"] == cp.OPTIMAL:
+                culprits.append("+".join(drop))
+        if culprits:
+            return tuple(culprits)
+    return ()
+
+
+_GROUP_EQ = {"input": "input (35)", "state": "state (37)", "performance": "performance (39)"}
+
+
+def synthesize(
+    spec: DesignSpec,
+    solver: str = "clarabel",
+    *,
+    problem: Problem40 | None = None,
+    solver_options: dict | None = None,
+    diagnose: bool = True,
+) -> SynthesisResult:
+    """Solve problem (40) for ``spec`` and certify the answer.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+        A checked design (``DesignSpec.from_config`` refuses meaningless ones).
+    solver : {"clarabel", "scs"}
+        Conic solver.
+    problem : Problem40, optional
+        A problem to re-use (a sweep builds one and re-solves it); a new one by default.
+    solver_options : dict, optional
+        Passed to the solver (e.g. ``{"max_iters": 10}`` for SCS).
+    diagnose : bool
+        On infeasibility, re-solve without each constraint group to name the culprit.
+
+    Returns
+    -------
+    SynthesisResult
+        Even when the certificate fails (``result.certificate.passed`` is then False): the caller
+        decides; the CLI refuses to write such a design.
+
+    Raises
+    ------
+    DesignInfeasible
+        The solver proved (40) infeasible; ``groups`` names what makes it so.
+    SolverFailed
+        The solver raised, or its status is not ``optimal`` (``optimal_inaccurate`` included).
+    """
+    t0 = time.perf_counter()
+    options = dict(solver_options or {})
+    problem = problem if problem is not None else Problem40()
+    raw = problem.solve(spec, solver, **options)
+    status = raw["status"]
+    if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        groups = _diagnose(spec, solver, options) if diagnose else ()
+        what = " or ".join(_GROUP_EQ.get(g, g) for g in groups)
+        why = (
+            f"; removing the {what} constraints makes it feasible"
+            if groups
+            else "; it stays infeasible without any single or pair of constraint groups"
+            if diagnose
+            else ""
+        )
+        msg = f"problem (40) is {status} with {solver}{why}"
+        raise DesignInfeasible(msg, groups)
+    if status != cp.OPTIMAL:
+        mu = raw["mu"]
+        mu_txt = f" (mu = {mu:.6g} not trusted)" if mu is not None else ""
+        msg = (
+            f"solver {solver} returned status {status!r}{mu_txt}; only 'optimal' is accepted"
+        )
+        raise SolverFailed(msg, status)
+    S = 0.5 * (raw["S"] + raw["S"].T)
+    P = np.linalg.inv(S)
+    P = 0.5 * (P + P.T)
+    Y = raw["Y"]
+    gains = Y @ P  # K_j = Y_j S^-1
+    t_cert = time.perf_counter()
+    cert = certify(spec, P, raw["mu"], gains)
+    t1 = time.perf_counter()
+    return SynthesisResult(
+        spec=spec,
+        mu=raw["mu"],
+        S=S,
+        P=P,
+        gains=gains,
+        Y=Y,
+        vertices=np.array(spec.vertices),
+        solver=solver,
+        status=status,
+        compile_s=raw["compile_s"],
+        solve_s=raw["solve_s"],
+        certificate_s=t1 - t_cert,
+        total_s=t1 - t0,
+        certificate=cert,
+    )
