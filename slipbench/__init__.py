@@ -1,2 +1,3 @@
 """slipbench."""
+
 __version__ = "0.1.0"

@@ -4,8 +4,9 @@ Layout
 ------
 root attributes
     ``schema``, ``config_sha256``, ``config_yaml``, ``solver``, ``status``, ``model``,
-    ``slipbench_version``, ``cvxpy_version``, ``created_utc``, and the timings ``compile_s``,
-    ``solve_s``, ``certificate_s``, ``total_s``.
+    ``slipbench_version``, ``cvxpy_version``, ``created_utc``, the timings ``compile_s``,
+    ``solve_s``, ``certificate_s``, ``total_s``, and ``data_sha256``: the SHA-256 of the
+    datasets' float64 bytes, so any edit after writing is detected.
 datasets
     ``mu`` (scalar), ``S`` (3, 3), ``P`` (3, 3), ``gains`` (N, 2, 3), ``vertices`` (N, 4) with
     attribute ``columns`` = v_r_ref, v_l_ref, i_r, i_l.
@@ -23,6 +24,7 @@ re-runs the certificate on the stored gains, so an edited file is rejected.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 from collections.abc import Iterator
@@ -84,9 +86,7 @@ def atomic_path(target: Path) -> Iterator[Path]:
     target = Path(target)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(
-            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent
-        )
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     except OSError as exc:
         msg = f"cannot write {target}: {exc.strerror or exc}"
         raise OutputError(msg) from exc
@@ -111,10 +111,20 @@ def atomic_path(target: Path) -> Iterator[Path]:
             tmp.unlink()
 
 
+_HASHED = ("mu", "S", "P", "gains", "vertices")
+
+
+def data_sha256(arrays: dict) -> str:
+    """SHA-256 over the little-endian float64 bytes of the datasets, in a fixed order."""
+    h = hashlib.sha256()
+    for key in _HASHED:
+        h.update(np.ascontiguousarray(arrays[key], dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
 def write_artifact(path: Path, result, config_sha256: str, config_yaml: str) -> Path:
     """Write a :class:`~slipbench.synthesis.SynthesisResult` atomically to ``path``."""
     import cvxpy  # only for its version string
-
     import h5py
 
     path = Path(path)
@@ -131,6 +141,14 @@ def write_artifact(path: Path, result, config_sha256: str, config_yaml: str) -> 
         a["created_utc"] = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
         for key in ("compile_s", "solve_s", "certificate_s", "total_s"):
             a[key] = float(getattr(result, key))
+        arrays = {
+            "mu": float(result.mu),
+            "S": result.S,
+            "P": result.P,
+            "gains": result.gains,
+            "vertices": result.vertices,
+        }
+        a["data_sha256"] = data_sha256(arrays)
         f.create_dataset("mu", data=float(result.mu))
         f.create_dataset("S", data=result.S)
         f.create_dataset("P", data=result.P)
@@ -201,8 +219,11 @@ def read_artifact(
                     msg = f"{path}: dataset {key!r} has shape {data[key].shape}, expected {shape}"
                     raise ArtifactError(msg)
             cert = dict(f["certificate"].attrs) if "certificate" in f else {}
-            missing = [k for k in ("config_sha256", "config_yaml", "solver", "status")
-                       if k not in attrs]
+            missing = [
+                k
+                for k in ("config_sha256", "config_yaml", "solver", "status", "data_sha256")
+                if k not in attrs
+            ]
             if missing:
                 msg = f"{path}: attribute(s) {', '.join(missing)} missing"
                 raise ArtifactError(msg)
@@ -212,6 +233,9 @@ def read_artifact(
         msg = f"{path}: not a readable HDF5 artefact ({str(exc).splitlines()[0]})"
         raise ArtifactError(msg) from exc
 
+    if data_sha256(data) != attrs["data_sha256"]:
+        msg = f"{path}: data changed after it was written (data_sha256 mismatch); re-run synth"
+        raise ArtifactError(msg)
     if expected_sha256 is not None and attrs["config_sha256"] != expected_sha256:
         msg = (
             f"{path}: stale artefact: its config_sha256 {attrs['config_sha256'][:12]}... differs "

@@ -163,8 +163,19 @@ def certify(
         raise ValueError(msg)
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(gains)) and np.isfinite(mu)):
         nan = float("nan")
-        return Certificate(False, nan, nan, nan, nan, nan, nan, nan, nan, interior_samples,
-                           ("P, mu or the gains contain NaN or infinity",))
+        return Certificate(
+            False,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            interior_samples,
+            ("P, mu or the gains contain NaN or infinity",),
+        )
 
     asym = float(np.abs(P - P.T).max() / max(np.abs(P).max(), 1e-300))
     if asym > 1e-9:
@@ -172,11 +183,14 @@ def certify(
     P = 0.5 * (P + P.T)
     min_eig_P = float(np.linalg.eigvalsh(P).min())
     if not min_eig_P > 0 or not mu > 0:
-        failures.append(f"P must be positive definite and mu > 0, found lambda_min(P) = "
-                        f"{min_eig_P:.3e}, mu = {mu:.6g}")
+        failures.append(
+            f"P must be positive definite and mu > 0, found lambda_min(P) = "
+            f"{min_eig_P:.3e}, mu = {mu:.6g}"
+        )
         nan = float("nan")
-        return Certificate(False, nan, nan, nan, nan, nan, nan, nan, min_eig_P, interior_samples,
-                           tuple(failures))
+        return Certificate(
+            False, nan, nan, nan, nan, nan, nan, nan, min_eig_P, interior_samples, tuple(failures)
+        )
     S = np.linalg.inv(P)
     S = 0.5 * (S + S.T)
     scale = float(mu * np.linalg.norm(P, 2))
@@ -191,8 +205,8 @@ def certify(
     lyap_v, lyap_i = float(lyap[:n_v].max()), float(lyap[n_v:].max(initial=-np.inf))
     rho = float(np.abs(np.linalg.eigvals(Acl)).max())
 
-    C, d = spec.input_map(gamma)                      # (n, 2, 2), (n, 2)
-    CK = C @ K                                        # (n, 2, 3): row w maps e to wheel w
+    C, d = spec.input_map(gamma)  # (n, 2, 2), (n, 2)
+    CK = C @ K  # (n, 2, 3): row w maps e to wheel w
     reach = np.sqrt(np.einsum("nwi,ij,nwj->nw", CK, S, CK))  # max_{e'Pe<=1} C_w K e, eq. (30)
     input_margin = float((spec.max_wheel_speed - d - reach).min())
     lower_margin = float((d - reach).min())
@@ -201,11 +215,15 @@ def certify(
     perf = float(np.einsum("ni,ij,nj->n", psi, P, psi).max())
 
     if lyap_v > LYAPUNOV_RTOL:
-        failures.append(f"Lyapunov inequality (21) violated at a vertex: lambda_max(L)/||mu P|| "
-                        f"= {lyap_v:.3e} > {LYAPUNOV_RTOL:g}")
+        failures.append(
+            f"Lyapunov inequality (21) violated at a vertex: lambda_max(L)/||mu P|| "
+            f"= {lyap_v:.3e} > {LYAPUNOV_RTOL:g}"
+        )
     if lyap_i > LYAPUNOV_RTOL:
-        failures.append(f"Lyapunov inequality (21) violated inside Gamma with K(gamma): "
-                        f"lambda_max(L)/||mu P|| = {lyap_i:.3e} > {LYAPUNOV_RTOL:g}")
+        failures.append(
+            f"Lyapunov inequality (21) violated inside Gamma with K(gamma): "
+            f"lambda_max(L)/||mu P|| = {lyap_i:.3e} > {LYAPUNOV_RTOL:g}"
+        )
     if not rho < 1.0:
         failures.append(f"closed loop not Schur stable: spectral radius {rho:.6f} >= 1")
     if input_margin < -MARGIN_RTOL * spec.max_wheel_speed:
@@ -213,8 +231,9 @@ def certify(
     if state_margin < -MARGIN_RTOL:
         failures.append(f"state box (37) violated by the ellipsoid: margin {state_margin:.3e} < 0")
     if perf > 1.0 + MARGIN_RTOL:
-        failures.append(f"performance region Psi not inside the ellipsoid: max psi'P psi = "
-                        f"{perf:.6f} > 1")
+        failures.append(
+            f"performance region Psi not inside the ellipsoid: max psi'P psi = {perf:.6f} > 1"
+        )
     return Certificate(
         passed=not failures,
         lyapunov_vertex_max_eig=lyap_v,

@@ -51,9 +51,7 @@ def _square_matrix(n: int):
                     return tuple(tuple(row) for row in value)
                 return value  # wrong row length: let the tuple type report it
             if not any(isinstance(v, list | tuple) for v in value):
-                return tuple(
-                    tuple(value[i] if i == j else 0.0 for j in range(n)) for i in range(n)
-                )
+                return tuple(tuple(value[i] if i == j else 0.0 for j in range(n)) for i in range(n))
         msg = f"{n} numbers (the diagonal) or a full {n}x{n} list"
         raise ValueError(msg)
 
@@ -91,7 +89,9 @@ class Design(_Strict):
         description="Half-widths of the performance region Psi (39): e_x [m], e_y [m], "
         "e_theta [rad]."
     )
-    Q: Matrix3 = Field(description="State weight Q (3x3, PSD); a list of 3 numbers is its diagonal.")
+    Q: Matrix3 = Field(
+        description="State weight Q (3x3, PSD); a list of 3 numbers is its diagonal."
+    )
     R: Matrix2 = Field(description="Input weight R (2x2, PD); a list of 2 numbers is its diagonal.")
     model: Literal["paper", "jacobian"] = Field(
         default="paper",
@@ -139,9 +139,7 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
     return loader.construct_mapping(node, deep=deep)
 
 
-_UniqueKeyLoader.add_constructor(
-    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
-)
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
@@ -159,7 +157,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
         msg = f"{path}: cannot read: {exc}"
         raise ConfigError(msg) from exc
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -182,7 +180,7 @@ def _parse_override(item: str) -> tuple[list[str], Any]:
         msg = f"--set {item!r}: expected dotted.key=value"
         raise ConfigError(msg)
     try:
-        value = yaml.load(raw, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        value = yaml.load(raw, Loader=_UniqueKeyLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         msg = f"--set {key}: value {raw!r} is not valid YAML: {problem}"
@@ -312,6 +310,4 @@ def config_sha256(config: Config) -> str:
 
 def dump_yaml(config: Config) -> str:
     """The validated config as YAML (what the artefact stores as ``config_yaml``)."""
-    return yaml.safe_dump(
-        config.model_dump(mode="json"), sort_keys=False, default_flow_style=None
-    )
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False, default_flow_style=None)

@@ -48,11 +48,11 @@ def multilinear_weights(gamma: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> NDArr
     safe = np.where(width > 0, width, 1.0)
     t = np.where(width > 0, np.clip((gamma - lo) / safe, 0.0, 1.0), 0.0)
     m = t.shape[-1]
-    w = np.ones(t.shape[:-1] + (1,))
+    w = np.ones((*t.shape[:-1], 1))
     for k in range(m):
         tk = t[..., k, None]
         # Appending coordinate k as the next (less significant) bit of the vertex index.
-        w = np.stack([w * (1.0 - tk), w * tk], axis=-1).reshape(t.shape[:-1] + (-1,))
+        w = np.stack([w * (1.0 - tk), w * tk], axis=-1).reshape((*t.shape[:-1], -1))
     return w
 
 
@@ -100,9 +100,7 @@ def lp_weights(A_gamma: ArrayLike, A_vertices: ArrayLike) -> NDArray:
     out = np.full((targets.shape[0], n_vert), np.nan)
     c = np.zeros(n_vert)
     for i, rhs in enumerate(targets):
-        res = linprog(
-            c, A_eq=A_eq, b_eq=np.append(rhs, 1.0), bounds=(0.0, None), method="highs"
-        )
+        res = linprog(c, A_eq=A_eq, b_eq=np.append(rhs, 1.0), bounds=(0.0, None), method="highs")
         if res.status == 0:
             out[i] = res.x
-    return out.reshape(A_gamma.shape[:-2] + (n_vert,))
+    return out.reshape((*A_gamma.shape[:-2], n_vert))

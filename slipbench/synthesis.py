@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import time
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -121,12 +122,14 @@ class Problem40:
                 ASBY = A @ S + self.B @ Y
                 QS = self.Qh @ S
                 RY = self.Rh @ Y
-                M = cp.bmat([
-                    [S, ASBY.T, QS.T, RY.T],
-                    [ASBY, S, z((n, n)), z((n, m))],
-                    [QS, z((n, n)), mu * np.eye(n), z((n, m))],
-                    [RY, z((m, n)), z((m, n)), mu * np.eye(m)],
-                ])
+                M = cp.bmat(
+                    [
+                        [S, ASBY.T, QS.T, RY.T],
+                        [ASBY, S, z((n, n)), z((n, m))],
+                        [QS, z((n, n)), mu * np.eye(n), z((n, m))],
+                        [RY, z((m, n)), z((m, n)), mu * np.eye(m)],
+                    ]
+                )
                 cons.append(_sym(M) >> 0)
             if "input" in self.groups:  # (35), one per wheel
                 for w in range(m):
@@ -172,9 +175,13 @@ class Problem40:
             raise SolverFailed(msg)
         first = solver not in self._compiled_for
         try:
-            self.problem.solve(solver=name, **options)
-        except cp.error.SolverError as exc:
-            msg = f"solver {solver} failed on problem (40): {str(exc).splitlines()[0]}"
+            with warnings.catch_warnings():
+                # cvxpy warns on inaccurate solutions; synthesize()'s status policy decides.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                self.problem.solve(solver=name, **options)
+        except Exception as exc:  # any solver crash (SolverError, bad option, ...) -> one line
+            detail = str(exc).splitlines()[0] if str(exc) else ""
+            msg = f"solver {solver} failed on problem (40): {type(exc).__name__}: {detail}"
             raise SolverFailed(msg) from exc
         self._compiled_for.add(solver)
         stats = self.problem.solver_stats
@@ -265,9 +272,7 @@ def synthesize(
     if status != cp.OPTIMAL:
         mu = raw["mu"]
         mu_txt = f" (mu = {mu:.6g} not trusted)" if mu is not None else ""
-        msg = (
-            f"solver {solver} returned status {status!r}{mu_txt}; only 'optimal' is accepted"
-        )
+        msg = f"solver {solver} returned status {status!r}{mu_txt}; only 'optimal' is accepted"
         raise SolverFailed(msg, status)
     S = 0.5 * (raw["S"] + raw["S"].T)
     P = np.linalg.inv(S)

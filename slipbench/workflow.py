@@ -37,9 +37,7 @@ class GainsOutcome:
     result: SynthesisResult | None
 
 
-def ensure_gains(
-    config: Config, out: Path | None = None, *, force: bool = False
-) -> GainsOutcome:
+def ensure_gains(config: Config, out: Path | None = None, *, force: bool = False) -> GainsOutcome:
     """Reuse ``out`` if it holds a valid artefact for ``config``; otherwise solve and write it.
 
     Raises

@@ -75,8 +75,10 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # last resort: one line, never a traceback
         if debug:
             raise
-        _error(f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-               " (set SLIPBENCH_DEBUG=1 for the traceback)")
+        _error(
+            f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+            " (set SLIPBENCH_DEBUG=1 for the traceback)"
+        )
         return 1
     return rv if isinstance(rv, int) else 0
 

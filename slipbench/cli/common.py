@@ -50,10 +50,18 @@ def certificate_lines(cert: dict) -> list[str]:
     pl = float(cert["performance_max_level"])
     n = int(cert["interior_samples"])
     return [
-        line("Lyapunov (21), 16 vertices", f"{lv:.2e}", f"<= {LYAPUNOV_RTOL:g} (rel.)",
-             lv <= LYAPUNOV_RTOL),
-        line(f"Lyapunov (21), {n} interior", f"{li:.2e}", f"<= {LYAPUNOV_RTOL:g} (rel.)",
-             li <= LYAPUNOV_RTOL),
+        line(
+            "Lyapunov (21), 16 vertices",
+            f"{lv:.2e}",
+            f"<= {LYAPUNOV_RTOL:g} (rel.)",
+            lv <= LYAPUNOV_RTOL,
+        ),
+        line(
+            f"Lyapunov (21), {n} interior",
+            f"{li:.2e}",
+            f"<= {LYAPUNOV_RTOL:g} (rel.)",
+            li <= LYAPUNOV_RTOL,
+        ),
         line("spectral radius A+BK", f"{rho:.6f}", "< 1", rho < 1),
         line("input margin [m/s]", f"{im:.4f}", ">= 0", im >= -MARGIN_RTOL),
         line("state margin [box frac.]", f"{sm:.4f}", ">= 0", sm >= -MARGIN_RTOL),

@@ -45,8 +45,10 @@ def synth(
         + ("  (from the stored solve)" if outcome.action == "up-to-date" else "")
     )
     rc = art.recheck
-    echo(f"  certificate: {'PASSED' if rc is not None and rc.passed else 'FAILED'} "
-         f"(recomputed with numpy from the stored P, mu, K_j)")
+    echo(
+        f"  certificate: {'PASSED' if rc is not None and rc.passed else 'FAILED'} "
+        f"(recomputed with numpy from the stored P, mu, K_j)"
+    )
     for line in certificate_lines(rc.to_attrs()):
         echo(line)
     echo(f"  wrote {art.path}" if outcome.action == "solved" else f"  artefact {art.path}")

@@ -1,0 +1,88 @@
+"""The certificate accepts the solved design and rejects any tampering with it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from slipbench.certificate import LYAPUNOV_RTOL, certify
+
+
+def test_solved_design_passes(paper_result):
+    r = paper_result
+    c = certify(r.spec, r.P, r.mu, r.gains)
+    assert c.passed, c.failures
+    assert c.lyapunov_vertex_max_eig <= LYAPUNOV_RTOL
+    assert c.lyapunov_interior_max_eig <= LYAPUNOV_RTOL
+    assert c.spectral_radius_max < 1
+    assert c.input_margin_min >= 0
+    assert c.performance_max_level <= 1 + 1e-6
+    assert c.interior_samples >= 1000
+
+
+def test_certificate_is_deterministic(paper_result):
+    r = paper_result
+    a = certify(r.spec, r.P, r.mu, r.gains)
+    b = certify(r.spec, r.P, r.mu, r.gains)
+    assert a == b
+
+
+def _active_vertices(r):
+    from slipbench.certificate import lyapunov_residual
+
+    L, _ = lyapunov_residual(r.spec, r.P, r.mu, r.spec.vertices, r.gains)
+    lam = np.linalg.eigvalsh(L)[:, -1] / (r.mu * np.linalg.norm(r.P, 2))
+    return np.flatnonzero(lam > -1e-6)
+
+
+def test_the_lyapunov_lmi_is_tight_at_the_extreme_rotation_vertices(paper_result):
+    # vertices 6 = (0.4, 1.5, 0.3, 0.1) and 9 = (1.5, 0.4, 0.1, 0.3): largest |alpha_r|
+    assert list(_active_vertices(paper_result)) == [6, 9]
+
+
+@pytest.mark.parametrize("scale", [1.05, 0.95])
+@pytest.mark.parametrize("entry", [(0, 0), (1, 1), (1, 2)])
+def test_perturbed_gain_at_an_active_vertex_is_rejected(paper_result, scale, entry):
+    r = paper_result
+    for vertex in _active_vertices(r):
+        gains = r.gains.copy()
+        gains[(vertex, *entry)] *= scale  # 5 % on one entry of one vertex gain
+        c = certify(r.spec, r.P, r.mu, gains)
+        assert not c.passed
+        assert any("Lyapunov" in f for f in c.failures)
+
+
+def test_smaller_mu_is_rejected(paper_result):
+    r = paper_result
+    c = certify(r.spec, r.P, 0.99 * r.mu, r.gains)
+    assert not c.passed
+    assert c.lyapunov_vertex_max_eig > LYAPUNOV_RTOL
+
+
+def test_shrunk_ellipsoid_loses_the_performance_region(paper_result):
+    r = paper_result
+    c = certify(r.spec, 1.01 * r.P, r.mu, r.gains)
+    assert not c.passed
+    assert any("performance region" in f for f in c.failures)
+
+
+def test_large_gains_violate_the_input_bound(paper_result):
+    r = paper_result
+    c = certify(r.spec, r.P, r.mu * 100, r.gains * 3)
+    assert c.input_margin_min < 0
+    assert any("input bound" in f for f in c.failures)
+
+
+def test_non_finite_input_fails_cleanly(paper_result):
+    r = paper_result
+    gains = r.gains.copy()
+    gains[0, 0, 0] = np.nan
+    c = certify(r.spec, r.P, r.mu, gains)
+    assert not c.passed
+
+
+def test_indefinite_P_fails_cleanly(paper_result):
+    r = paper_result
+    c = certify(r.spec, -r.P, r.mu, r.gains)
+    assert not c.passed
+    assert "positive definite" in c.failures[0]

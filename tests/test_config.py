@@ -1,0 +1,146 @@
+"""The config model: strict keys, types, shapes, finiteness; overrides; the design hash."""
+
+from __future__ import annotations
+
+import pytest
+
+from slipbench.config import apply_overrides, config_sha256, load_config, parse_config, read_yaml
+from slipbench.errors import ConfigError
+
+from .conftest import PAPER_YAML
+
+
+def base():
+    return read_yaml(PAPER_YAML)
+
+
+def test_paper_config_holds_the_papers_values(paper_config):
+    c = paper_config
+    assert c.robot.wheel_base == 0.5
+    assert c.robot.max_wheel_speed == 2.5
+    assert c.sample_time == 0.1
+    assert c.design.wheel_speed_ref == (0.4, 1.5)
+    assert c.design.slip == (0.1, 0.3)
+    assert c.design.error_max == (1.0, 1.0, 0.52)
+    assert c.design.performance_box == (0.3, 0.3, 0.17)
+    assert c.design.Q == ((1, 0, 0), (0, 1, 0), (0, 0, 0.1))
+    assert c.design.R == ((10, 0), (0, 10))
+
+
+@pytest.mark.parametrize(
+    ("path", "loc"),
+    [((), "bogus"), (("robot",), "robot.bogus"), (("design",), "design.bogus")],
+)
+def test_unknown_key_is_named_at_every_level(path, loc):
+    data = base()
+    node = data
+    for p in path:
+        node = node[p]
+    node["bogus"] = 1
+    with pytest.raises(ConfigError) as info:
+        parse_config(data, "cfg.yaml")
+    assert f"cfg.yaml: {loc}: unknown key" in str(info.value)
+    assert "allowed:" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("sample_time='fast'", "sample_time: expected a valid number; found 'fast'"),
+        ("design.slip=[0.1, .nan]", "design.slip.1: expected a finite number; found nan"),
+        ("robot.wheel_base=.inf", "robot.wheel_base: expected a finite number; found inf"),
+        ("design.Q=[[1, 2], [3, 4]]", "design.Q: expected 3 numbers (the diagonal) or a full 3x3"),
+        ("design.R=[1, 2, 3]", "design.R: expected 2 numbers"),
+        ("design.slip=[0.1]", "design.slip"),
+        ("design.model=nonlinear", "design.model: expected 'paper' or 'jacobian'"),
+        ("design.solver=mosek", "design.solver"),
+        ("sample_time=true", "sample_time: expected a valid number; found True"),
+        ("name='a/b'", "name"),
+    ],
+)
+def test_wrong_values_name_key_expected_and_found(override, needle):
+    with pytest.raises(ConfigError) as info:
+        load_config(PAPER_YAML, [override])
+    assert needle in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_missing_section_is_named():
+    data = base()
+    del data["design"]
+    with pytest.raises(ConfigError, match="design: required key is missing"):
+        parse_config(data)
+
+
+def test_config_is_frozen(paper_config):
+    with pytest.raises(ValueError, match="frozen"):
+        paper_config.sample_time = 0.2
+
+
+def test_diagonal_and_full_matrix_give_the_same_config_and_hash():
+    a = load_config(PAPER_YAML)
+    b = load_config(
+        PAPER_YAML, ["design.Q=[[1,0,0],[0,1,0],[0,0,0.1]]", "design.R=[[10,0],[0,10]]"]
+    )
+    assert a == b
+    assert config_sha256(a) == config_sha256(b)
+
+
+def test_hash_depends_on_design_not_on_name():
+    a = load_config(PAPER_YAML)
+    assert config_sha256(a) == config_sha256(load_config(PAPER_YAML, ["name=other"]))
+    assert config_sha256(a) != config_sha256(load_config(PAPER_YAML, ["design.R=[5,5]"]))
+    assert config_sha256(a) == config_sha256(load_config(PAPER_YAML, ["design.R=[10.0, 10]"]))
+
+
+def test_overrides_index_lists_and_parse_yaml():
+    data = apply_overrides(base(), ["design.slip.1=0.25", "design.R=[5,5]", "name=x"])
+    assert data["design"]["slip"] == [0.10, 0.25]
+    assert data["design"]["R"] == [5, 5]
+    assert data["name"] == "x"
+    assert base()["design"]["slip"] == [0.10, 0.30]  # the input is not mutated
+
+
+@pytest.mark.parametrize(
+    ("item", "needle"),
+    [
+        ("noequals", "expected dotted.key=value"),
+        ("design.R=[5,", "not valid YAML"),
+        ("design.slip.x=1", "is a list; expected an index"),
+        ("design.slip.7=1", "index 7 out of range"),
+        ("sample_time.x=1", "is a float, not a mapping"),
+    ],
+)
+def test_bad_overrides(item, needle):
+    with pytest.raises(ConfigError, match=None) as info:
+        apply_overrides(base(), [item])
+    assert needle in str(info.value)
+
+
+def test_override_of_a_missing_key_is_named():
+    with pytest.raises(ConfigError, match=r"design\.slipp: unknown key"):
+        load_config(PAPER_YAML, ["design.slipp=[0, 0.1]"])
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        ("", "empty file"),
+        ("name: [unclosed\n", "malformed YAML at line"),
+        ("- a\n- b\n", "expected a YAML mapping at the top level, found list"),
+        ("name: a\nname: b\n", "duplicate key 'name'"),
+    ],
+)
+def test_bad_files(tmp_path, content, needle):
+    p = tmp_path / "c.yaml"
+    p.write_text(content)
+    with pytest.raises(ConfigError) as info:
+        load_config(p)
+    assert needle in str(info.value)
+
+
+def test_missing_file_and_directory(tmp_path):
+    with pytest.raises(ConfigError, match="no such file"):
+        load_config(tmp_path / "nope.yaml")
+    with pytest.raises(ConfigError, match="is a directory"):
+        load_config(tmp_path)

@@ -1,0 +1,124 @@
+"""Problem (40): the paper's optimum, independent checks of the LMIs, and the status policy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from slipbench.config import load_config
+from slipbench.errors import DesignInfeasible, SolverFailed
+from slipbench.spec import DesignSpec, matrix_sqrt
+from slipbench.synthesis import Problem40, synthesize
+
+from .conftest import PAPER_YAML
+
+#: mu of the paper config from an independent solve (the issue's reference value).
+MU_REFERENCE = 147.673
+
+
+def test_paper_design_is_optimal_and_matches_the_reference_mu(paper_result):
+    r = paper_result
+    assert r.status == "optimal"
+    assert r.mu == pytest.approx(MU_REFERENCE, rel=1e-3)
+    assert r.certificate.passed, r.certificate.failures
+    assert r.gains.shape == (16, 2, 3)
+    assert_allclose(r.P @ r.S, np.eye(3), atol=1e-9)
+
+
+def test_every_vertex_closed_loop_is_schur_stable(paper_result):
+    r, spec = paper_result, paper_result.spec
+    for gamma, K in zip(r.vertices, r.gains, strict=True):
+        rho = np.abs(np.linalg.eigvals(spec.A(gamma) + spec.B @ K)).max()
+        assert rho < 1.0
+
+
+def _min_eig(M):
+    return np.linalg.eigvalsh(0.5 * (M + M.T)).min()
+
+
+def test_solution_satisfies_the_lmis_as_written_in_the_paper(paper_result):
+    """Rebuild (25), (35), (37), (39) with numpy from S, Y, mu and check them."""
+    r, spec = paper_result, paper_result.spec
+    S, mu, Y = r.S, r.mu, r.Y
+    Qh, Rh, B = matrix_sqrt(spec.Q), matrix_sqrt(spec.R), spec.B
+    tol = 1e-7 * mu
+    C_all, _ = spec.input_map(spec.vertices)
+    for gamma, Yj, C in zip(spec.vertices, Y, C_all, strict=True):
+        A = spec.A(gamma)
+        z = np.zeros
+        M25 = np.block(
+            [
+                [S, S @ A.T + Yj.T @ B.T, S @ Qh, Yj.T @ Rh],
+                [A @ S + B @ Yj, S, z((3, 3)), z((3, 2))],
+                [Qh @ S, z((3, 3)), mu * np.eye(3), z((3, 2))],
+                [Rh @ Yj, z((2, 3)), z((2, 3)), mu * np.eye(2)],
+            ]
+        )
+        assert _min_eig(M25) >= -tol
+        for w in range(2):
+            CY = C[w : w + 1] @ Yj
+            M35 = np.block([[np.array([[spec.eta_bar**2]]), CY], [CY.T, S]])
+            assert _min_eig(M35) >= -1e-8
+    assert np.all(np.diag(S) <= np.asarray(spec.error_max) ** 2 + 1e-9)  # (37)
+    for psi in spec.performance_vertices:  # (39)
+        M39 = np.block([[np.ones((1, 1)), psi[None, :]], [psi[:, None], S]])
+        assert _min_eig(M39) >= -1e-8
+
+
+def test_resolve_reuses_the_compiled_problem(paper_spec, paper_result):
+    problem = Problem40()
+    first = synthesize(paper_spec, problem=problem)
+    second = synthesize(paper_spec, problem=problem)
+    assert first.compile_s > 0
+    assert second.compile_s == 0.0
+    assert second.mu == pytest.approx(paper_result.mu, rel=1e-7)
+
+
+def test_resolve_with_changed_weights_matches_a_fresh_problem(paper_spec):
+    cfg = load_config(PAPER_YAML, ["design.R=[5, 5]"])
+    spec5 = DesignSpec.from_config(cfg)
+    problem = Problem40()
+    synthesize(paper_spec, problem=problem)
+    reused = synthesize(spec5, problem=problem)
+    fresh = synthesize(spec5)
+    assert reused.mu == pytest.approx(fresh.mu, rel=1e-6)
+    assert reused.mu < synthesize(paper_spec).mu  # cheaper inputs, lower cost bound
+
+
+def test_jacobian_model_is_certified_too():
+    cfg = load_config(PAPER_YAML, ["design.model=jacobian"])
+    r = synthesize(DesignSpec.from_config(cfg))
+    assert r.status == "optimal"
+    assert r.certificate.passed, r.certificate.failures
+
+
+def test_infeasible_design_names_the_constraint_group():
+    cfg = load_config(PAPER_YAML, ["design.performance_box=[0.9, 0.9, 0.5]"])
+    with pytest.raises(DesignInfeasible) as info:
+        synthesize(DesignSpec.from_config(cfg))
+    assert info.value.groups == ("performance",)
+    assert "performance (39)" in str(info.value)
+
+
+def test_optimal_inaccurate_is_refused(paper_spec):
+    with pytest.raises(SolverFailed) as info:
+        synthesize(paper_spec, "scs", solver_options={"max_iters": 5})
+    assert info.value.status == "optimal_inaccurate"
+    assert "only 'optimal' is accepted" in str(info.value)
+
+
+def test_solver_exception_becomes_solver_failed(paper_spec):
+    with pytest.raises(SolverFailed, match="failed on problem"):
+        synthesize(paper_spec, "clarabel", solver_options={"max_iter": -1})
+
+
+def test_solver_error_is_wrapped(paper_spec, monkeypatch):
+    import cvxpy as cp
+
+    def boom(self, *args, **kwargs):
+        raise cp.error.SolverError("numerical trouble")
+
+    monkeypatch.setattr(cp.Problem, "solve", boom)
+    with pytest.raises(SolverFailed, match="SolverError: numerical trouble"):
+        synthesize(paper_spec)
