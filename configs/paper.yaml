@@ -13,3 +13,26 @@ design:
   R: [10.0, 10.0]                    # R = 10 I_2
   model: paper
   solver: clarabel
+trajectory:
+  kind: paper                # both reference wheel speeds sweep [0.4, 1.5] m/s
+  duration: 60.0             # [s]
+  period_right: 20.0         # [s]
+  period_left: 13.0          # [s]
+simulation:
+  initial_error: [0.2, -0.2, 0.1]   # e(0) [m, m, rad]
+  slip:
+    kind: paper              # both true slips sweep [0.10, 0.30]
+    period_right: 17.0       # [s]
+    period_left: 23.0        # [s]
+  noise:
+    position_std: 0.01       # [m] on measured x, y
+    heading_std: 0.005       # [rad] on measured theta
+    slip_std: 0.01           # [-] on the slip estimate
+  runs: 20
+  seed: 0
+controllers:
+  canudas: {zeta: 0.6, beta: 1.0}
+  canudas_nonlinear: {zeta: 0.6, beta: 1.0}
+  slip_compensated: {zeta: 0.6, beta: 1.0}
+  adaptive: {}
+  adaptive_lp: {}

@@ -103,6 +103,184 @@ class Design(_Strict):
     )
 
 
+# ---------------------------------------------------------------------------- closed loop
+
+Duration = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
+Period = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
+NonNegative = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]
+
+
+class PaperTrajectory(_Strict):
+    """Both reference wheel speeds sweep the full design range ``design.wheel_speed_ref``.
+
+    ``v_w^ref(t) = c + a sin(2 pi t / period_w + phase_w)`` with c, a the centre and half-width
+    of the range (``span`` = 1 uses all of it), right phase 0, left phase pi/2.
+    """
+
+    kind: Literal["paper"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    period_right: Period = Field(20.0, description="Period of v_r^ref [s].")
+    period_left: Period = Field(13.0, description="Period of v_l^ref [s].")
+    span: Annotated[float, Field(strict=True, gt=0, le=1)] = Field(
+        1.0, description="Fraction of the design range swept [-]."
+    )
+
+
+class LineTrajectory(_Strict):
+    """A straight line at constant speed."""
+
+    kind: Literal["line"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+
+
+class CircleTrajectory(_Strict):
+    """A circle at constant speed; positive radius turns left (counter-clockwise)."""
+
+    kind: Literal["circle"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+    radius: Number = Field(2.0, description="Signed turn radius [m].")
+
+
+class FigureEightTrajectory(_Strict):
+    """Two tangent circles of equal radius, driven alternately left and right."""
+
+    kind: Literal["figure_eight"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+    radius: Number = Field(2.0, description="Radius of each loop [m] (> 0).")
+
+
+class SinusoidTrajectory(_Strict):
+    """Constant speed with a sinusoidal turn rate: a slalom."""
+
+    kind: Literal["sinusoid"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+    omega_amplitude: Number = Field(0.5, description="Amplitude of omega_ref [rad/s].")
+    period: Period = Field(10.0, description="Period of omega_ref [s].")
+
+
+Trajectory = Annotated[
+    PaperTrajectory
+    | LineTrajectory
+    | CircleTrajectory
+    | FigureEightTrajectory
+    | SinusoidTrajectory,
+    Field(discriminator="kind"),
+]
+TRAJECTORY_KINDS = ("paper", "line", "circle", "figure_eight", "sinusoid")
+
+
+class PaperSlip(_Strict):
+    """Both true slips sweep the full design range ``design.slip`` (the paper's Fig. 4b).
+
+    ``i_w(t) = c + a sin(2 pi t / period_w + phase_w)``, right phase 0, left phase pi/2.
+    """
+
+    kind: Literal["paper"]
+    period_right: Period = Field(17.0, description="Period of i_r [s].")
+    period_left: Period = Field(23.0, description="Period of i_l [s].")
+
+
+class ConstantSlip(_Strict):
+    """Constant true slips."""
+
+    kind: Literal["constant"]
+    value: Pair = Field((0.2, 0.2), description="[i_r, i_l] [-].")
+
+
+class SinusoidSlip(_Strict):
+    """``i_w(t) = mean_w + amplitude_w sin(2 pi t / period_w)``."""
+
+    kind: Literal["sinusoid"]
+    mean: Pair = Field((0.2, 0.2), description="[i_r, i_l] means [-].")
+    amplitude: Pair = Field((0.1, 0.1), description="[i_r, i_l] amplitudes [-].")
+    period: tuple[Period, Period] = Field((20.0, 30.0), description="[i_r, i_l] periods [s].")
+
+
+class RandomWalkSlip(_Strict):
+    """A random walk per run and wheel, folded (reflected) into the design slip range."""
+
+    kind: Literal["random_walk"]
+    start: Pair = Field((0.2, 0.2), description="[i_r, i_l] at t = 0 [-].")
+    step_std: NonNegative = Field(0.02, description="Diffusion: std of the change per sqrt(s).")
+
+
+SlipProcess = Annotated[
+    PaperSlip | ConstantSlip | SinusoidSlip | RandomWalkSlip, Field(discriminator="kind")
+]
+SLIP_KINDS = ("paper", "constant", "sinusoid", "random_walk")
+
+
+class Noise(_Strict):
+    """Measurement noise, Gaussian and independent per sample, run and channel."""
+
+    position_std: NonNegative = Field(0.01, description="Std of measured x and y [m].")
+    heading_std: NonNegative = Field(0.005, description="Std of measured theta [rad].")
+    slip_std: NonNegative = Field(
+        0.01, description="Std of the slip estimate the controllers receive [-]."
+    )
+
+
+class Simulation(_Strict):
+    """The Monte Carlo closed loop."""
+
+    initial_error: Triple = Field(
+        (0.2, -0.2, 0.1), description="e(0) = [e_x, e_y, e_theta] [m, m, rad]."
+    )
+    slip: SlipProcess = Field(default_factory=lambda: PaperSlip(kind="paper"))
+    noise: Noise = Field(default_factory=Noise)
+    runs: Annotated[int, Field(strict=True, ge=1)] = Field(
+        20, description="Monte Carlo runs for compare."
+    )
+    seed: Annotated[int, Field(strict=True, ge=0)] = Field(0, description="Root seed.")
+    divergence_limit: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)] = Field(
+        5.0, description="A run whose error norm |e| exceeds this [m, rad] is stopped, diverged."
+    )
+
+
+class BaselineParams(_Strict):
+    """Gains of the Canudas de Wit law [8]: k1 = k3 = 2 zeta sqrt(omega_ref^2 + beta v_ref^2)."""
+
+    zeta: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)] = Field(
+        0.6, description="Damping [-]."
+    )
+    beta: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)] = Field(
+        1.0, description="k2 = beta [1/m^2 s ... see README]."
+    )
+
+
+class AdaptiveParams(_Strict):
+    """The paper's adaptive law (42)-(44) takes no parameters beyond the artefact."""
+
+
+class Controllers(_Strict):
+    """The controllers to compare; a controller left out is not run."""
+
+    canudas: BaselineParams | None = None
+    canudas_nonlinear: BaselineParams | None = None
+    slip_compensated: BaselineParams | None = None
+    adaptive: AdaptiveParams | None = None
+    adaptive_lp: AdaptiveParams | None = None
+
+    def enabled(self) -> dict[str, BaseModel]:
+        """Name -> parameters of the controllers listed (in the fixed order of the fields)."""
+        return {k: v for k in type(self).model_fields if (v := getattr(self, k)) is not None}
+
+
+CONTROLLER_NAMES = ("canudas", "canudas_nonlinear", "slip_compensated", "adaptive", "adaptive_lp")
+
+
+def _all_controllers() -> Controllers:
+    b = BaselineParams()
+    a = AdaptiveParams()
+    return Controllers(
+        canudas=b, canudas_nonlinear=b, slip_compensated=b, adaptive=a, adaptive_lp=a
+    )
+
+
 class Config(_Strict):
     """A whole slipbench experiment."""
 
@@ -114,10 +292,16 @@ class Config(_Strict):
     robot: Robot
     sample_time: Number = Field(description="T_m: controller sampling period [s].")
     design: Design
+    trajectory: Trajectory = Field(default_factory=lambda: PaperTrajectory(kind="paper"))
+    simulation: Simulation = Field(default_factory=Simulation)
+    controllers: Controllers = Field(default_factory=_all_controllers)
 
     def design_dict(self) -> dict[str, Any]:
         """The design-relevant part of the config (what the gains depend on), JSON-ready."""
         return self.model_dump(mode="json", include={"robot", "sample_time", "design"})
+
+
+_UNION_TAGS = set(TRAJECTORY_KINDS) | set(SLIP_KINDS)
 
 
 # ---------------------------------------------------------------------------- YAML edge
@@ -256,17 +440,24 @@ def _describe(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def format_validation_error(exc: ValidationError, source: str) -> str:
+def format_validation_error(
+    exc: ValidationError, source: str, data: Mapping[str, Any] | None = None
+) -> str:
     """One line naming the first invalid key, what was expected and what was found."""
     err = exc.errors(include_url=False)[0]
-    loc = ".".join(str(p) for p in err["loc"] if not str(p).startswith("function-"))
+    parts = _clean_loc(err["loc"])
+    loc = ".".join(parts)
     kind = err["type"]
     found = _describe(err.get("input"))
     if kind == "extra_forbidden":
-        parent = ".".join(str(p) for p in err["loc"][:-1])
-        allowed = _allowed_keys(parent)
-        hint = f" (allowed: {', '.join(allowed)})" if allowed else ""
+        allowed = _allowed_keys(parts[:-1], data or {})
+        hint = f" (allowed: {', '.join(allowed) or 'none'})"
         return f"{source}: {loc}: unknown key{hint}"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        kinds = TRAJECTORY_KINDS if parts and parts[-1] == "trajectory" else SLIP_KINDS
+        tag = err.get("ctx", {}).get("tag")
+        what = f"found {tag!r}" if kind == "union_tag_invalid" else "found no 'kind'"
+        return f"{source}: {loc}.kind: expected one of {', '.join(kinds)}; {what}"
     if kind == "missing":
         return f"{source}: {loc}: required key is missing"
     message = err["msg"]
@@ -277,13 +468,40 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     return f"{source}: {loc}: {message}; found {found}"
 
 
-def _allowed_keys(dotted: str) -> list[str]:
+def _clean_loc(loc: tuple) -> list[str]:
+    """Drop pydantic's union-member tags (``trajectory.circle.radius`` -> ``trajectory.radius``)."""
+    out: list[str] = []
+    for part in loc:
+        text = str(part)
+        if text.startswith("function-"):
+            continue
+        if out and out[-1] in {"trajectory", "slip"} and text in _UNION_TAGS:
+            continue
+        if out and out[-1] in CONTROLLER_NAMES and text in {"BaselineParams", "AdaptiveParams"}:
+            continue
+        out.append(text)
+    return out
+
+
+def _allowed_keys(parts: list[str], data: Mapping[str, Any]) -> list[str]:
+    """Field names of the model at ``parts``; for a tagged union, of the member ``kind`` picks."""
     model: Any = Config
-    for part in [p for p in dotted.split(".") if p]:
+    node: Any = data
+    for part in parts:
         field = getattr(model, "model_fields", {}).get(part)
         if field is None:
             return []
+        node = node.get(part, {}) if isinstance(node, dict) else {}
         model = field.annotation
+        members = [m for m in getattr(model, "__args__", ()) if hasattr(m, "model_fields")]
+        if members:
+            kind = node.get("kind") if isinstance(node, dict) else None
+            chosen = [
+                m
+                for m in members
+                if "kind" in m.model_fields and kind in m.model_fields["kind"].annotation.__args__
+            ]
+            model = chosen[0] if chosen else members[0]
     return sorted(getattr(model, "model_fields", {}))
 
 
@@ -292,7 +510,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> Config:
     try:
         return Config.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None
+        raise ConfigError(format_validation_error(exc, source, data)) from None
 
 
 def load_config(path: Path | str, overrides: Iterable[str] = ()) -> Config:

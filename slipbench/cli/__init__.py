@@ -31,9 +31,11 @@ def _root() -> None:
 
 
 def _register() -> None:
-    from slipbench.cli import synth
+    from slipbench.cli import compare, synth
 
     app.command("synth")(synth.synth)
+    app.command("sim")(compare.sim)
+    app.command("compare")(compare.compare)
 
 
 _register()

@@ -1,0 +1,202 @@
+"""``slipbench compare`` and ``slipbench sim``: the closed loop against the baselines."""
+
+from __future__ import annotations
+
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo
+from slipbench.config import CONTROLLER_NAMES, Config, config_sha256, load_config
+from slipbench.experiment import resolve_controllers, run_compare
+from slipbench.report import (
+    metrics_csv,
+    metrics_json,
+    metrics_markdown,
+    per_run_csv,
+    plot_all,
+    write_text,
+    write_trace_csv,
+)
+from slipbench.spec import DesignSpec
+from slipbench.workflow import ensure_gains, load_gains
+
+GainsOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--gains",
+        help="Use this artefact (its config hash must match the config) "
+        "instead of artifacts/<name>.h5.",
+    ),
+]
+SeedOpt = Annotated[
+    int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
+]
+NoPlotsOpt = Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")]
+
+
+def obtain_gains(cfg: Config, gains: Path | None):
+    """The artefact for ``cfg``: the given one (checked), or artifacts/<name>.h5 (synthesised
+    first if it is missing or stale)."""
+    if gains is not None:
+        return load_gains(cfg, gains)
+    outcome = ensure_gains(cfg)
+    if outcome.action == "solved":
+        echo(
+            f"synthesised {outcome.artifact.path} first ({outcome.reason}); "
+            f"mu = {outcome.artifact.mu:.6g}, certificate passed"
+        )
+    return outcome.artifact
+
+
+@contextmanager
+def progress_bar(total: int, enabled: bool):
+    """Yield ``advance(name, k)``; a rich progress bar when ``enabled``, else a no-op."""
+    if not enabled:
+        yield None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(
+        TextColumn("{task.description:<18}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeRemainingColumn(),
+        transient=True,
+    ) as bar:
+        task = bar.add_task("simulating", total=total)
+
+        def advance(name: str, k: int) -> None:
+            bar.update(task, advance=1, description=name)
+
+        yield advance
+
+
+def _run(cfg: Config, gains: Path | None, names, runs: int, seed: int):
+    spec = DesignSpec.from_config(cfg)
+    art = obtain_gains(cfg, gains)
+    controllers = resolve_controllers(cfg, names)
+    from slipbench.simulate import build_scenario
+
+    steps = build_scenario(cfg, spec).steps
+    with progress_bar(steps * len(controllers), sys.stdout.isatty()) as advance:
+        result = run_compare(cfg, spec, art, controllers, runs, seed, on_step=advance)
+    return spec, art, result
+
+
+def _write_tables(out: Path, cfg: Config, art, result, title: str) -> str:
+    md = metrics_markdown(result.summaries, title)
+    meta = {
+        "config": cfg.name,
+        "runs": result.runs,
+        "seed": result.seed,
+        "config_sha256": config_sha256(cfg),
+        "artifact": {
+            "path": str(art.path),
+            "mu": art.mu,
+            "status": art.status,
+            "certificate_passed": bool(art.recheck.passed) if art.recheck else None,
+        },
+    }
+    write_text(out / "metrics.csv", metrics_csv(result.summaries))
+    write_text(out / "metrics.md", md)
+    write_text(out / "metrics.json", metrics_json(result.summaries, meta))
+    write_text(out / "per_run.csv", per_run_csv(result.per_run))
+    return md
+
+
+def _plots(out: Path, spec, art, result) -> list[Path]:
+    return plot_all(
+        out,
+        result.traces,
+        P=art.P,
+        error_max=spec.error_max,
+        performance_box=spec.performance_box,
+        slip_bounds=spec.slip_bounds,
+        max_wheel_speed=spec.max_wheel_speed,
+    )
+
+
+def compare(
+    config: ConfigArg = DEFAULT_CONFIG,
+    runs: Annotated[
+        int | None,
+        typer.Option("--runs", min=1, help="Monte Carlo runs (default: simulation.runs)."),
+    ] = None,
+    seed: SeedOpt = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output directory (default: out/<name>).")
+    ] = None,
+    controllers: Annotated[
+        str | None,
+        typer.Option(
+            "--controllers",
+            help=f"Comma-separated subset of {', '.join(CONTROLLER_NAMES)} "
+            "(default: the config's controllers section).",
+        ),
+    ] = None,
+    gains: GainsOpt = None,
+    no_plots: NoPlotsOpt = False,
+    set_: SetOpt = None,
+) -> None:
+    """Run every controller on the same noisy Monte Carlo runs; print and write the metrics.
+
+    Errors are in m and rad, wheel speeds in m/s, times in s. Writes metrics.csv/.md/.json,
+    per_run.csv and PNG figures to --out. Numbers are simulation estimates (mean and 95 %
+    interval over runs), not certified bounds.
+    """
+    cfg = load_config(config, set_ or ())
+    names = [n.strip() for n in controllers.split(",") if n.strip()] if controllers else None
+    n_runs = runs if runs is not None else cfg.simulation.runs
+    n_seed = seed if seed is not None else cfg.simulation.seed
+    spec, art, result = _run(cfg, gains, names, n_runs, n_seed)
+    out_dir = out if out is not None else Path("out") / cfg.name
+    md = _write_tables(
+        out_dir, cfg, art, result, f"{cfg.name}: {n_runs} runs, seed {n_seed}, mu = {art.mu:.6g}"
+    )
+    figures = [] if no_plots else _plots(out_dir, spec, art, result)
+    echo(md.rstrip())
+    echo()
+    echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
+    if figures:
+        echo(f"plots:  {', '.join(str(p) for p in figures)}")
+
+
+def sim(
+    config: ConfigArg = DEFAULT_CONFIG,
+    controller: Annotated[
+        str, typer.Option("--controller", help=f"One of {', '.join(CONTROLLER_NAMES)}.")
+    ] = "adaptive",
+    seed: SeedOpt = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Output directory (default: out/<name>/sim-<controller>)."),
+    ] = None,
+    gains: GainsOpt = None,
+    no_plots: NoPlotsOpt = False,
+    set_: SetOpt = None,
+) -> None:
+    """Simulate one run of one controller; write trace.csv (one row per sample) and figures.
+
+    trace.csv columns: t [s], true pose x, y [m], theta [rad], reference pose, error e from the
+    measured pose, reference wheel speeds [m/s], true and estimated slip, virtual inputs u1
+    [m/s], u2 [rad/s], commanded (before saturation) and applied wheel speeds [m/s].
+    """
+    cfg = load_config(config, set_ or ())
+    n_seed = seed if seed is not None else cfg.simulation.seed
+    spec, art, result = _run(cfg, gains, [controller], 1, n_seed)
+    out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
+    tr = result.traces[controller]
+    write_trace_csv(out_dir / "trace.csv", tr)
+    md = _write_tables(
+        out_dir, cfg, art, result, f"{cfg.name}: {controller}, run 0 of seed {n_seed}"
+    )
+    figures = [] if no_plots else _plots(out_dir, spec, art, result)
+    echo(md.rstrip())
+    echo()
+    echo(f"trace:  {out_dir / 'trace.csv'} ({tr.steps} rows)")
+    if figures:
+        echo(f"plots:  {', '.join(str(p) for p in figures)}")

@@ -1,0 +1,26 @@
+"""The slip-compensated law of [13]: the linear [8] law with each wheel divided by (1 - i_est)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench.controllers.base import Command, wheels_from_v_omega
+from slipbench.controllers.canudas import Canudas
+from slipbench.model import virtual_inputs
+
+
+@dataclass(frozen=True)
+class SlipCompensated(Canudas):
+    """``v_w = v_w^[8] / (1 - i_w_est)``: the wheels spin faster to make up for the slip."""
+
+    @property
+    def name(self) -> str:
+        return "slip_compensated"
+
+    def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
+        v, omega = self.body_command(e, ref)
+        wheels = wheels_from_v_omega(v, omega, self.wheel_base) / (1.0 - np.asarray(slip_est))
+        return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))

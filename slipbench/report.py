@@ -1,0 +1,380 @@
+"""Tables and figures: the only module besides the artefact that writes result files.
+
+Tables: ``metrics.csv`` (long form), ``metrics.md`` (the table ``compare`` prints),
+``metrics.json``, ``per_run.csv``; ``trace.csv`` for ``sim``.  Figures (PNG, one style) after the
+paper's: XY paths (Fig. 4a), slip (4b), errors (5), wheel speeds and virtual inputs (6), and 2-D
+cuts of the invariant ellipsoid with Psi and the state box (3).  Monte Carlo figures show the
+median over runs with a 5-95 % band.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench.artifact import atomic_path
+from slipbench.metrics import METRICS, Summary
+from slipbench.simulate import Traces
+
+__all__ = [
+    "TRACE_COLUMNS",
+    "metrics_csv",
+    "metrics_markdown",
+    "plot_all",
+    "write_text",
+    "write_trace_csv",
+]
+
+TRACE_COLUMNS = [
+    "t",
+    "x",
+    "y",
+    "theta",
+    "x_ref",
+    "y_ref",
+    "theta_ref",
+    "e_x",
+    "e_y",
+    "e_theta",
+    "v_r_ref",
+    "v_l_ref",
+    "i_r",
+    "i_l",
+    "i_r_est",
+    "i_l_est",
+    "u1",
+    "u2",
+    "v_r_cmd",
+    "v_l_cmd",
+    "v_r",
+    "v_l",
+]
+
+LABEL = (
+    "Simulation estimates (not certified): mean over the runs that did not diverge, with the 95 % "
+    "t-interval of the mean; same noise per run for every controller."
+)
+
+
+def _num(x: float) -> str:
+    """Fixed, locale-free formatting so equal numbers give equal bytes."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "nan"
+    return f"{x:.10g}"
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Write ``text`` atomically (temp file + replace)."""
+    with atomic_path(Path(path)) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def metrics_csv(summaries: Mapping[str, Mapping[str, Summary]]) -> str:
+    """``controller,metric,mean,std,ci95_low,ci95_high,runs``; one row per pair."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["controller", "metric", "mean", "std", "ci95_low", "ci95_high", "runs"])
+    for ctrl, table in summaries.items():
+        for metric in METRICS:
+            s = table[metric]
+            w.writerow(
+                [
+                    ctrl,
+                    metric,
+                    _num(s.mean),
+                    _num(s.std),
+                    _num(s.ci95_low),
+                    _num(s.ci95_high),
+                    s.runs,
+                ]
+            )
+    return buf.getvalue()
+
+
+def _cell(s: Summary) -> str:
+    if s.runs == 0 or math.isnan(s.mean):
+        return "—"
+    if math.isnan(s.ci95_high):
+        return f"{s.mean:.4g}"
+    return f"{s.mean:.4g} ± {(s.ci95_high - s.ci95_low) / 2:.2g}"
+
+
+def metrics_markdown(summaries: Mapping[str, Mapping[str, Summary]], title: str) -> str:
+    """A wide table: metrics as rows, controllers as columns, cells ``mean ± CI half-width``."""
+    ctrls = list(summaries)
+    lines = [f"# {title}", "", LABEL, ""]
+    lines.append("| metric [unit] | " + " | ".join(ctrls) + " |")
+    lines.append("|---|" + "---|" * len(ctrls))
+    for metric, (unit, _) in METRICS.items():
+        cells = [_cell(summaries[c][metric]) for c in ctrls]
+        lines.append(f"| {metric} [{unit}] | " + " | ".join(cells) + " |")
+    runs = sorted({summaries[c]["diverged_fraction"].runs for c in ctrls})
+    lines.append("")
+    lines.append(
+        f"Runs per controller: {', '.join(str(r) for r in runs)}. `step_time_us` is a "
+        "wall-clock timing (machine-dependent)."
+    )
+    return "\n".join(lines) + "\n"
+
+
+def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> str:
+    def clean(x):
+        return None if isinstance(x, float) and math.isnan(x) else x
+
+    body = {
+        "label": LABEL,
+        **meta,
+        "units": {k: u for k, (u, _) in METRICS.items()},
+        "controllers": {
+            c: {m: {k: clean(v) for k, v in vars(s).items()} for m, s in t.items()}
+            for c, t in summaries.items()
+        },
+    }
+    return json.dumps(body, indent=2, sort_keys=False) + "\n"
+
+
+def per_run_csv(per_run: Mapping[str, Mapping[str, NDArray]]) -> str:
+    """``controller,run,<metric>...``: every run's metrics (diverged runs included)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["controller", "run", *METRICS])
+    for ctrl, table in per_run.items():
+        n = len(next(iter(table.values())))
+        for i in range(n):
+            w.writerow([ctrl, i, *(_num(float(table[m][i])) for m in METRICS)])
+    return buf.getvalue()
+
+
+def trace_rows(tr: Traces, run: int = 0) -> NDArray:
+    """The :data:`TRACE_COLUMNS` of one run as an (N, 22) array, one row per sample."""
+    N = tr.steps
+    return np.column_stack(
+        [
+            tr.t[:N],
+            tr.pose[:N, run],
+            tr.ref_pose[:N],
+            tr.e_meas[:, run],
+            tr.ref_wheels,
+            tr.slip[:, run],
+            tr.slip_est[:, run],
+            tr.u[:, run],
+            tr.cmd[:, run],
+            tr.wheels[:, run],
+        ]
+    )
+
+
+def write_trace_csv(path: Path, tr: Traces, run: int = 0) -> Path:
+    rows = trace_rows(tr, run)
+    buf = io.StringIO()
+    buf.write(",".join(TRACE_COLUMNS) + "\n")
+    for row in rows:
+        buf.write(",".join(_num(float(v)) for v in row) + "\n")
+    return write_text(path, buf.getvalue())
+
+
+# ---------------------------------------------------------------------------- figures
+
+_COLORS = {
+    "reference": "black",
+    "canudas": "#d62728",
+    "canudas_nonlinear": "#ff7f0e",
+    "slip_compensated": "#2ca02c",
+    "adaptive": "#1f77b4",
+    "adaptive_lp": "#9467bd",
+}
+
+
+_STYLES = {"canudas_nonlinear": "--", "adaptive_lp": "--"}
+
+
+def _style(name: str) -> dict:
+    return {"color": _COLORS.get(name), "ls": _STYLES.get(name, "-")}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update(
+        {
+            "figure.dpi": 110,
+            "savefig.dpi": 110,
+            "font.size": 9,
+            "axes.grid": True,
+            "grid.alpha": 0.3,
+            "legend.fontsize": 8,
+            "axes.titlesize": 10,
+            "lines.linewidth": 1.2,
+        }
+    )
+    return plt
+
+
+def _band(ax, t, x, name):
+    """Median over runs (axis 1) with a 5-95 % band."""
+    style = _style(name)
+    if x.shape[1] == 1:
+        ax.plot(t, x[:, 0], label=name, **style)
+        return
+    with np.errstate(all="ignore"):
+        lo, med, hi = np.nanpercentile(x, [5, 50, 95], axis=1)
+    ax.fill_between(t, lo, hi, color=style["color"], alpha=0.2, linewidth=0)
+    ax.plot(t, med, label=name, **style)
+
+
+def _figure_legend(fig, ax, ncol: int = 6) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(
+        handles, labels, loc="lower center", ncol=ncol, bbox_to_anchor=(0.5, -0.02), frameon=False
+    )
+
+
+def _save(fig, path: Path) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def plot_xy(all_traces: Mapping[str, Traces], path: Path) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 5))
+    ref = next(iter(all_traces.values())).ref_pose
+    ax.plot(ref[:, 0], ref[:, 1], "--", color=_COLORS["reference"], label="reference", lw=1.6)
+    for name, tr in all_traces.items():
+        ax.plot(tr.pose[:, 0, 0], tr.pose[:, 0, 1], label=name, **_style(name))
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="Paths (run 0) — cf. Fig. 4a")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_slip(tr: Traces, slip_bounds, path: Path) -> Path:
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, layout="constrained")
+    t = tr.t[: tr.steps]
+    for w, (ax, side) in enumerate(zip(axes, ("right", "left"), strict=True)):
+        ax.plot(t, tr.slip_est[:, 0, w], color="#999999", lw=0.8, label="estimate (run 0)")
+        ax.plot(t, tr.slip[:, 0, w], color="black", label="true")
+        for bound in slip_bounds:
+            ax.axhline(bound, color="grey", ls=":", lw=1)
+        ax.set_ylabel(f"i_{side[0]} [-]")
+        ax.set_title(f"{side} wheel slip" + (" — cf. Fig. 4b" if w == 0 else ""))
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+def plot_errors(all_traces: Mapping[str, Traces], path: Path) -> Path:
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True, layout="constrained")
+    labels = ("e_x [m]", "e_y [m]", "e_θ [rad]")
+    for name, tr in all_traces.items():
+        for i, ax in enumerate(axes):
+            _band(ax, tr.t, tr.e_true[:, :, i], name)
+    for ax, lab in zip(axes, labels, strict=True):
+        ax.set_ylabel(lab)
+    n = next(iter(all_traces.values())).runs
+    axes[0].set_title(f"True tracking error, median and 5–95 % over {n} runs — cf. Fig. 5")
+    axes[-1].set_xlabel("t [s]")
+    fig.get_layout_engine().set(rect=(0, 0.04, 1, 0.96))
+    _figure_legend(fig, axes[0], ncol=3)
+    return _save(fig, path)
+
+
+def plot_inputs(all_traces: Mapping[str, Traces], max_wheel_speed: float, path: Path) -> Path:
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, layout="constrained")
+    first = next(iter(all_traces.values()))
+    t = first.t[: first.steps]
+    for name, tr in all_traces.items():
+        _band(axes[0, 0], t, tr.wheels[:, :, 0], name)
+        _band(axes[1, 0], t, tr.wheels[:, :, 1], name)
+        _band(axes[0, 1], t, tr.u[:, :, 0], name)
+        _band(axes[1, 1], t, tr.u[:, :, 1], name)
+    for w, ax in enumerate(axes[:, 0]):
+        ax.plot(t, first.ref_wheels[:, w], "--", color="black", lw=1, label="reference")
+        ax.axhline(max_wheel_speed, color="grey", ls=":", lw=1, label="v^M")
+    axes[0, 0].set(ylabel="v_r applied [m/s]", title="Wheel speeds — cf. Fig. 6a")
+    axes[1, 0].set(ylabel="v_l applied [m/s]", xlabel="t [s]")
+    axes[0, 1].set(ylabel="u_1 [m/s]", title="Virtual inputs (8)(9) — cf. Fig. 6b")
+    axes[1, 1].set(ylabel="u_2 [rad/s]", xlabel="t [s]")
+    fig.get_layout_engine().set(rect=(0, 0.05, 1, 0.95))
+    _figure_legend(fig, axes[0, 0], ncol=7)
+    return _save(fig, path)
+
+
+def _ellipse_cut(P: NDArray, i: int, j: int, n: int = 400) -> NDArray:
+    """Boundary of {e : e'Pe <= 1, e_k = 0 for k not in (i, j)} in the (i, j) plane."""
+    M = P[np.ix_([i, j], [i, j])]
+    w, V = np.linalg.eigh(M)
+    s = np.linspace(0, 2 * np.pi, n)
+    circle = np.stack([np.cos(s), np.sin(s)])
+    return (V @ (circle / np.sqrt(w)[:, None])).T
+
+
+def plot_ellipsoid(P, error_max, performance_box, path: Path, traces: Traces | None = None):
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), layout="constrained")
+    names = ("e_x [m]", "e_y [m]", "e_θ [rad]")
+    for ax, (i, j) in zip(axes, ((0, 1), (0, 2), (1, 2)), strict=True):
+        cut = _ellipse_cut(np.asarray(P), i, j)
+        ax.plot(cut[:, 0], cut[:, 1], color="#1f77b4", label="ε(P) cut (other coord. = 0)")
+        for box, style, lab in (
+            (error_max, "-", "state box (37)"),
+            (performance_box, "--", "Ψ (39)"),
+        ):
+            a, b = box[i], box[j]
+            ax.plot([-a, a, a, -a, -a], [-b, -b, b, b, -b], style, color="black", lw=1, label=lab)
+        if traces is not None:
+            e = traces.e_true[:, 0]
+            ax.plot(
+                e[:, i],
+                e[:, j],
+                color="#9467bd",
+                lw=0.8,
+                alpha=0.8,
+                label=f"{traces.controller} error (run 0)",
+            )
+        ax.set(xlabel=names[i], ylabel=names[j])
+        ax.set_aspect("equal", adjustable="datalim")
+    fig.suptitle("Invariant ellipsoid ε(P) (2-D cuts), Ψ and the state box — cf. Fig. 3")
+    fig.get_layout_engine().set(rect=(0, 0.07, 1, 0.93))
+    _figure_legend(fig, axes[0], ncol=4)
+    return _save(fig, path)
+
+
+def plot_all(
+    out: Path,
+    all_traces: Mapping[str, Traces],
+    *,
+    P: NDArray,
+    error_max,
+    performance_box,
+    slip_bounds,
+    max_wheel_speed: float,
+) -> list[Path]:
+    """Write every figure into ``out``; returns their paths."""
+    out = Path(out)
+    first = next(iter(all_traces.values()))
+    shown = all_traces.get("adaptive", first)
+    return [
+        plot_xy(all_traces, out / "xy.png"),
+        plot_slip(first, slip_bounds, out / "slip.png"),
+        plot_errors(all_traces, out / "errors.png"),
+        plot_inputs(all_traces, max_wheel_speed, out / "inputs.png"),
+        plot_ellipsoid(P, error_max, performance_box, out / "ellipsoid.png", shown),
+    ]

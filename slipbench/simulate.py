@@ -1,0 +1,327 @@
+"""The batched closed loop: slip plant, noisy measurements, any controller, many runs at once.
+
+One Python loop runs over time; every step advances all Monte Carlo runs with numpy.  Run ``i``
+draws its noise from its own generator ``SeedSequence(seed).spawn(runs)[i]``, so its trace does
+not depend on how many runs there are.  All controllers see the same noise for the same run
+(common random numbers), so differences between controllers are not sampling noise.
+
+Per step ``k`` (time ``t_k = k T_m``):
+
+1. measure: ``pose_meas = pose + noise``; ``e = (6)(pose_ref_k, pose_meas)``;
+2. estimate slip: ``i_est = clip(i_true + noise, design box)`` (clips are counted);
+3. command: ``controller(e, ref_k, i_est)``;
+4. saturate to ``[0, v^M]`` (counted) and integrate (3) exactly over ``T_m`` with the true slip.
+
+A run whose true error norm exceeds ``divergence_limit`` or becomes non-finite is stopped
+(marked diverged, its later samples NaN); the other runs go on.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench import model, trajectories
+from slipbench.config import Config, RandomWalkSlip
+from slipbench.controllers.base import Controller
+from slipbench.spec import DesignSpec
+
+__all__ = ["Scenario", "Traces", "build_scenario", "run_noise", "simulate"]
+
+#: Columns of the per-run standard normal draws, in this fixed order.
+NOISE_COLUMNS = ("x", "y", "theta", "slip_r", "slip_l", "walk_r", "walk_l")
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything the closed loop needs but the controller, as arrays.
+
+    Attributes
+    ----------
+    t : (N,) array
+        Sample times [s].
+    ref_wheels : (N, 2) array
+        Reference wheel speeds [m/s].
+    ref_poses : (N + 1, 3) array
+        Reference poses at ``t_0 .. t_N`` [m, m, rad].
+    slip : (N, 2) array or None
+        Deterministic true slip; None when it is drawn per run (random walk).
+    """
+
+    t: NDArray
+    ref_wheels: NDArray
+    ref_poses: NDArray
+    slip: NDArray | None
+    slip_process: object
+    slip_bounds: NDArray
+    sample_time: float
+    wheel_base: float
+    max_wheel_speed: float
+    initial_error: NDArray
+    position_std: float
+    heading_std: float
+    slip_std: float
+    divergence_limit: float
+
+    @property
+    def steps(self) -> int:
+        return int(self.t.size)
+
+
+def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
+    """Sample the config's trajectory and slip process and check them against Gamma.
+
+    Raises
+    ------
+    ConfigError
+        When the reference wheel speeds or a deterministic slip leave the design box.
+    """
+    T, b = spec.sample_time, spec.wheel_base
+    t = trajectories.time_grid(config.trajectory.duration, T)
+    ref = trajectories.reference_wheels(config.trajectory, t, b, spec.v_ref_bounds)
+    lo, hi = spec.v_ref_bounds
+    trajectories.check_in_box("trajectory", t, ref, lo, hi, "the reference wheel speed")
+    sim = config.simulation
+    slip = None
+    if not isinstance(sim.slip, RandomWalkSlip):
+        slip = trajectories.slip_profile(sim.slip, t, spec.slip_bounds)
+        trajectories.check_in_box("simulation.slip", t, slip, *spec.slip_bounds, "the true slip")
+    else:
+        start = np.asarray(sim.slip.start)[None, :]
+        trajectories.check_in_box(
+            "simulation.slip.start", t[:1], start, *spec.slip_bounds, "the true slip"
+        )
+    return Scenario(
+        t=t,
+        ref_wheels=ref,
+        ref_poses=trajectories.reference_poses(ref, T, b),
+        slip=slip,
+        slip_process=sim.slip,
+        slip_bounds=np.asarray(spec.slip_bounds, dtype=float),
+        sample_time=T,
+        wheel_base=b,
+        max_wheel_speed=spec.max_wheel_speed,
+        initial_error=np.asarray(sim.initial_error, dtype=float),
+        position_std=sim.noise.position_std,
+        heading_std=sim.noise.heading_std,
+        slip_std=sim.noise.slip_std,
+        divergence_limit=sim.divergence_limit,
+    )
+
+
+def run_noise(seed: int, runs: int, steps: int) -> NDArray:
+    """Standard normal draws per step, run and :data:`NOISE_COLUMNS`; shape (steps, runs, 7).
+
+    Run ``i`` uses ``SeedSequence(seed).spawn(runs)[i]``, which does not depend on ``runs``.
+    """
+    children = np.random.SeedSequence(seed).spawn(runs)
+    draws = np.empty((steps, runs, len(NOISE_COLUMNS)))
+    for i, child in enumerate(children):  # one call per run, vectorised over time
+        draws[:, i, :] = np.random.default_rng(child).standard_normal((steps, len(NOISE_COLUMNS)))
+    return draws
+
+
+@dataclass(frozen=True, eq=False)
+class Traces:
+    """Time-major traces of a batch of runs (axis 0 time, axis 1 run).
+
+    Attributes
+    ----------
+    t : (N + 1,) array
+        ``t_0 .. t_N`` [s].
+    pose : (N + 1, n, 3) array
+        True pose [m, m, rad].
+    ref_pose : (N + 1, 3) array
+        Reference pose.
+    e_true : (N + 1, n, 3) array
+        True tracking error (6) (reference vs true pose).
+    e_meas : (N, n, 3) array
+        Error the controller saw (from the measured pose).
+    ref_wheels : (N, 2) array
+        Reference wheel speeds [m/s].
+    slip, slip_est : (N, n, 2) arrays
+        True slip and the clipped estimate [-].
+    u : (N, n, 2) array
+        Virtual inputs (8)(9) of the command [m/s, rad/s].
+    cmd, wheels : (N, n, 2) arrays
+        Commanded (before saturation) and applied wheel speeds [m/s].
+    slip_clipped : (n,) int array
+        Number of (step, wheel) slip estimates clipped into the design box.
+    diverged_at : (n,) int array
+        Step at which the run was stopped; ``N`` for runs that finished.
+    controller_s : float
+        Wall time spent in controller calls [s].
+    """
+
+    t: NDArray
+    pose: NDArray
+    ref_pose: NDArray
+    e_true: NDArray
+    e_meas: NDArray
+    ref_wheels: NDArray
+    slip: NDArray
+    slip_est: NDArray
+    u: NDArray
+    cmd: NDArray
+    wheels: NDArray
+    slip_clipped: NDArray
+    diverged_at: NDArray
+    controller_s: float
+    controller: str
+    seed: int
+
+    @property
+    def steps(self) -> int:
+        return int(self.e_meas.shape[0])
+
+    @property
+    def runs(self) -> int:
+        return int(self.e_meas.shape[1])
+
+    @property
+    def diverged(self) -> NDArray:
+        return self.diverged_at < self.steps
+
+    def run(self, i: int) -> Traces:
+        """The traces of run ``i`` alone (a batch of one)."""
+        sl = slice(i, i + 1)
+        return Traces(
+            t=self.t,
+            pose=self.pose[:, sl],
+            ref_pose=self.ref_pose,
+            e_true=self.e_true[:, sl],
+            e_meas=self.e_meas[:, sl],
+            ref_wheels=self.ref_wheels,
+            slip=self.slip[:, sl],
+            slip_est=self.slip_est[:, sl],
+            u=self.u[:, sl],
+            cmd=self.cmd[:, sl],
+            wheels=self.wheels[:, sl],
+            slip_clipped=self.slip_clipped[sl],
+            diverged_at=self.diverged_at[sl],
+            controller_s=self.controller_s,
+            controller=self.controller,
+            seed=self.seed,
+        )
+
+
+def initial_pose(ref_pose0: NDArray, e0: NDArray) -> NDArray:
+    """The pose whose error (6) with respect to ``ref_pose0`` is ``e0``."""
+    theta = ref_pose0[2] - e0[2]
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array(
+        [ref_pose0[0] - (c * e0[0] - s * e0[1]), ref_pose0[1] - (s * e0[0] + c * e0[1]), theta]
+    )
+
+
+def simulate(
+    scenario: Scenario,
+    controller: Controller,
+    runs: int,
+    seed: int,
+    *,
+    noise: NDArray | None = None,
+    on_step: Callable[[int], None] | None = None,
+) -> Traces:
+    """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`build_scenario`.
+    controller : Controller
+        A batched law (:mod:`slipbench.controllers`).
+    runs, seed : int
+        Batch size and root seed.
+    noise : (N, runs, 7) array, optional
+        Pre-drawn :func:`run_noise` (so several controllers share one draw).
+    on_step : callable, optional
+        Called with the step index after each step (progress display).
+
+    Returns
+    -------
+    Traces
+    """
+    sc = scenario
+    N, n, b, T = sc.steps, int(runs), sc.wheel_base, sc.sample_time
+    z = run_noise(seed, n, N) if noise is None else noise
+    if z.shape != (N, n, len(NOISE_COLUMNS)):
+        msg = f"noise must have shape {(N, n, len(NOISE_COLUMNS))}, found {z.shape}"
+        raise ValueError(msg)
+    lo, hi = sc.slip_bounds
+    if sc.slip is not None:
+        slip_true = np.broadcast_to(sc.slip[:, None, :], (N, n, 2))
+    else:
+        slip_true = trajectories.slip_profile(sc.slip_process, sc.t, sc.slip_bounds, z[..., 5:7])
+    pos_std = np.array([sc.position_std, sc.position_std, sc.heading_std])
+
+    pose = np.empty((N + 1, n, 3))
+    e_true = np.empty((N + 1, n, 3))
+    e_meas = np.empty((N, n, 3))
+    slip_est_all = np.empty((N, n, 2))
+    u_all = np.empty((N, n, 2))
+    cmd_all = np.empty((N, n, 2))
+    wheels_all = np.empty((N, n, 2))
+    clipped = np.zeros(n, dtype=np.int64)
+    diverged_at = np.full(n, N, dtype=np.int64)
+    alive = np.ones(n, dtype=bool)
+
+    pose[0] = initial_pose(sc.ref_poses[0], sc.initial_error)
+    e_true[0] = model.tracking_error(sc.ref_poses[0], pose[0])
+    ctrl_s = 0.0
+    for k in range(N):
+        p = pose[k]
+        meas = p + pos_std * z[k, :, 0:3]
+        e = model.tracking_error(sc.ref_poses[k], meas)
+        raw = slip_true[k] + sc.slip_std * z[k, :, 3:5]
+        est = np.clip(raw, lo, hi)
+        clipped += ((est != raw) & alive[:, None]).sum(axis=1)
+        t0 = time.perf_counter()
+        cmd = controller(e, sc.ref_wheels[k], est)
+        ctrl_s += time.perf_counter() - t0
+        applied = np.clip(cmd.wheels, 0.0, sc.max_wheel_speed)
+        nxt = model.zoh_step(p, applied, slip_true[k], b, T)
+        e_next = model.tracking_error(sc.ref_poses[k + 1], nxt)
+
+        e_meas[k], slip_est_all[k], u_all[k], cmd_all[k], wheels_all[k] = (
+            e,
+            est,
+            cmd.u,
+            cmd.wheels,
+            applied,
+        )
+        # stop runs that diverge: error beyond the limit or not finite
+        bad = alive & ~(np.linalg.norm(e_next, axis=-1) <= sc.divergence_limit)
+        if bad.any():
+            diverged_at[bad] = k + 1
+            alive &= ~bad
+        pose[k + 1] = np.where(alive[:, None], nxt, np.nan)
+        e_true[k + 1] = np.where(alive[:, None], e_next, np.nan)
+        if not alive.all():
+            dead = ~alive & (diverged_at <= k)  # stopped before this step: blank the step too
+            for arr in (e_meas[k], slip_est_all[k], u_all[k], cmd_all[k], wheels_all[k]):
+                arr[dead] = np.nan
+        if on_step is not None:
+            on_step(k)
+    return Traces(
+        t=np.arange(N + 1) * T,
+        pose=pose,
+        ref_pose=sc.ref_poses,
+        e_true=e_true,
+        e_meas=e_meas,
+        ref_wheels=sc.ref_wheels,
+        slip=np.array(slip_true),
+        slip_est=slip_est_all,
+        u=u_all,
+        cmd=cmd_all,
+        wheels=wheels_all,
+        slip_clipped=clipped,
+        diverged_at=diverged_at,
+        controller_s=ctrl_s,
+        controller=getattr(controller, "name", type(controller).__name__),
+        seed=int(seed),
+    )
