@@ -16,6 +16,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(VENV)/bin/slipbench synth $(CONFIG)
+	$(VENV)/bin/slipbench compare $(CONFIG)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

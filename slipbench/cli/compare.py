@@ -21,6 +21,7 @@ from slipbench.report import (
     write_text,
     write_trace_csv,
 )
+from slipbench.simulate import build_scenario
 from slipbench.spec import DesignSpec
 from slipbench.workflow import ensure_gains, load_gains
 
@@ -76,12 +77,11 @@ def progress_bar(total: int, enabled: bool):
 
 
 def _run(cfg: Config, gains: Path | None, names, runs: int, seed: int):
+    # every input check before the (possibly slow, file-writing) synthesis
     spec = DesignSpec.from_config(cfg)
-    art = obtain_gains(cfg, gains)
     controllers = resolve_controllers(cfg, names)
-    from slipbench.simulate import build_scenario
-
     steps = build_scenario(cfg, spec).steps
+    art = obtain_gains(cfg, gains)
     with progress_bar(steps * len(controllers), sys.stdout.isatty()) as advance:
         result = run_compare(cfg, spec, art, controllers, runs, seed, on_step=advance)
     return spec, art, result

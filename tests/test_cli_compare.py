@@ -1,0 +1,143 @@
+"""End to end over the CLI: `slipbench compare` and `slipbench sim`."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+
+import pytest
+
+from slipbench.cli import main
+from slipbench.metrics import METRICS
+from slipbench.report import TRACE_COLUMNS
+
+from .conftest import PAPER_YAML
+
+ALL = ("canudas", "canudas_nonlinear", "slip_compensated", "adaptive", "adaptive_lp")
+FIGURES = ("xy.png", "slip.png", "errors.png", "inputs.png", "ellipsoid.png")
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "configs").mkdir()
+    shutil.copy(PAPER_YAML, tmp_path / "configs" / "paper.yaml")
+    return tmp_path
+
+
+def run(capsys, *args):
+    rc = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_compare_paper_config_20_runs_all_controllers(workdir, capsys):
+    """The acceptance run: default config, 20 runs, five controllers, finite metrics, plots."""
+    rc, out, err = run(capsys, "compare")
+    assert rc == 0, err
+    assert "synthesised artifacts/paper.h5 first" in out
+    assert "| metric [unit] | " + " | ".join(ALL) + " |" in out
+    d = workdir / "out" / "paper"
+    rows = read_csv(d / "metrics.csv")
+    assert list(rows[0]) == ["controller", "metric", "mean", "std", "ci95_low", "ci95_high", "runs"]
+    assert {r["controller"] for r in rows} == set(ALL)
+    assert {r["metric"] for r in rows} == set(METRICS)
+    for r in rows:
+        assert math.isfinite(float(r["mean"])), r
+        assert r["runs"] == "20"
+    assert (d / "metrics.md").read_text().strip() in out
+    body = json.loads((d / "metrics.json").read_text())
+    assert body["runs"] == 20
+    assert set(body["controllers"]) == set(ALL)
+    for fig in FIGURES:
+        assert (d / fig).stat().st_size > 10_000, fig
+    # second call reuses the artefact
+    rc, out, _ = run(capsys, "compare", "--runs", "2", "--controllers", "canudas", "--no-plots")
+    assert rc == 0
+    assert "synthesised" not in out
+
+
+def per_run(path, runs):
+    rows = read_csv(path)
+    return {
+        (r["controller"], r["run"]): {k: v for k, v in r.items() if k != "step_time_us"}
+        for r in rows
+        if int(r["run"]) < runs
+    }
+
+
+def test_run_i_metrics_do_not_depend_on_runs(workdir, capsys):
+    args = [
+        "compare",
+        "--controllers",
+        "slip_compensated,adaptive",
+        "--no-plots",
+        "--set",
+        "trajectory.duration=15",
+        "--seed",
+        "11",
+    ]
+    assert run(capsys, *args, "--runs", "3", "--out", "a")[0] == 0
+    assert run(capsys, *args, "--runs", "6", "--out", "b")[0] == 0
+    a, b = per_run(workdir / "a" / "per_run.csv", 3), per_run(workdir / "b" / "per_run.csv", 3)
+    assert len(a) == 6
+    assert a == b
+
+
+def test_sim_writes_the_trace_with_exact_columns(workdir, capsys):
+    rc, out, err = run(
+        capsys,
+        "sim",
+        "configs/paper.yaml",
+        "--controller",
+        "adaptive",
+        "--out",
+        "out/one",
+        "--set",
+        "simulation.noise.slip_std=0",
+    )
+    assert rc == 0, err
+    with open(workdir / "out" / "one" / "trace.csv") as f:
+        header = f.readline().strip().split(",")
+        n_rows = sum(1 for _ in f)
+    assert header == TRACE_COLUMNS
+    assert len(header) == 22
+    assert n_rows == 600
+    rows = read_csv(workdir / "out" / "one" / "trace.csv")
+    # slip_std = 0: the estimate is the true slip (inside the box, so never clipped)
+    assert all(r["i_r"] == r["i_r_est"] for r in rows)
+    for fig in FIGURES:
+        assert (workdir / "out" / "one" / fig).exists()
+    assert "trace:" in out
+
+
+def test_gains_with_another_config_hash_is_an_error(workdir, capsys):
+    assert run(capsys, "synth", "--out", "r5.h5", "--set", "design.R=[5,5]")[0] == 0
+    rc, _, err = run(capsys, "compare", "--gains", "r5.h5", "--runs", "1", "--no-plots")
+    assert rc == 2
+    assert "stale artefact" in err
+    assert not (workdir / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["compare", "--runs", "0"], "--runs"),
+        (["compare", "--runs", "-3"], "--runs"),
+        (["compare", "--controllers", "pid"], "unknown controller 'pid'"),
+        (["sim", "--controller", "pid"], "unknown controller 'pid'"),
+        (["compare", "--set", "trajectory.kind=spiral"], "trajectory.kind: expected one of"),
+    ],
+)
+def test_bad_usage_is_one_line_exit_2(workdir, capsys, args, needle):
+    rc, _, err = run(capsys, *args)
+    assert rc == 2
+    assert needle in err
+    assert err.count("\n") == 1
