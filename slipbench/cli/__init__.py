@@ -31,11 +31,12 @@ def _root() -> None:
 
 
 def _register() -> None:
-    from slipbench.cli import compare, synth
+    from slipbench.cli import compare, regress, synth
 
     app.command("synth")(synth.synth)
     app.command("sim")(compare.sim)
     app.command("compare")(compare.compare)
+    app.command("regress")(regress.regress)
 
 
 _register()
