@@ -109,7 +109,7 @@ def zoh_step(
 def tracking_error(pose_ref: ArrayLike, pose: ArrayLike) -> NDArray:
     """Tracking error in the robot frame, eq. (6); shape (..., 3) ``[e_x, e_y, e_theta]``.
 
-    ``e_theta`` is wrapped to ``[-pi, pi)`` so that a full turn is no error.
+    ``e_theta`` is wrapped to ``[-pi, pi]`` so that a full turn is no error.
     """
     pose_ref = np.asarray(pose_ref, dtype=float)
     pose = np.asarray(pose, dtype=float)
@@ -117,7 +117,7 @@ def tracking_error(pose_ref: ArrayLike, pose: ArrayLike) -> NDArray:
     dy = pose_ref[..., 1] - pose[..., 1]
     c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
     dth = pose_ref[..., 2] - pose[..., 2]
-    dth = np.remainder(dth + np.pi, 2.0 * np.pi) - np.pi
+    dth = dth - (2.0 * np.pi) * np.round(dth / (2.0 * np.pi))
     return np.stack([c * dx + s * dy, -s * dx + c * dy, dth], axis=-1)
 
 

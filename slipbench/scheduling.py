@@ -47,13 +47,13 @@ def multilinear_weights(gamma: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> NDArr
     width = hi - lo
     safe = np.where(width > 0, width, 1.0)
     t = np.where(width > 0, np.clip((gamma - lo) / safe, 0.0, 1.0), 0.0)
-    m = t.shape[-1]
-    w = np.ones((*t.shape[:-1], 1))
-    for k in range(m):
-        tk = t[..., k, None]
-        # Appending coordinate k as the next (less significant) bit of the vertex index.
-        w = np.stack([w * (1.0 - tk), w * tk], axis=-1).reshape((*t.shape[:-1], -1))
-    return w
+    # Work on the transposed (vertex, point) layout: every product has the long axis innermost.
+    tt = t.reshape(-1, t.shape[-1]).T  # (m, M)
+    w = np.stack([1.0 - tt[0], tt[0]])
+    for k in range(1, tt.shape[0]):
+        # append coordinate k as the next, less significant bit of the vertex index
+        w = (w[:, None, :] * np.stack([1.0 - tt[k], tt[k]])[None, :, :]).reshape(-1, tt.shape[1])
+    return w.T.reshape(*t.shape[:-1], w.shape[0])
 
 
 def blend(weights: ArrayLike, vertex_values: ArrayLike) -> NDArray:

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench import model, trajectories
+from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.config import Config, RandomWalkSlip
 from slipbench.controllers.base import Controller
 from slipbench.spec import DesignSpec
@@ -246,6 +247,7 @@ def simulate(
     -------
     Traces
     """
+    keep_temporaries_on_heap()
     sc = scenario
     N, n, b, T = sc.steps, int(runs), sc.wheel_base, sc.sample_time
     z = run_noise(seed, n, N) if noise is None else noise
@@ -253,6 +255,7 @@ def simulate(
         msg = f"noise must have shape {(N, n, len(NOISE_COLUMNS))}, found {z.shape}"
         raise ValueError(msg)
     lo, hi = sc.slip_bounds
+    ctrl_s = 0.0
     if sc.slip is not None:
         slip_true = np.broadcast_to(sc.slip[:, None, :], (N, n, 2))
     else:
@@ -272,14 +275,17 @@ def simulate(
 
     pose[0] = initial_pose(sc.ref_poses[0], sc.initial_error)
     e_true[0] = model.tracking_error(sc.ref_poses[0], pose[0])
-    ctrl_s = 0.0
+    limit_sq = sc.divergence_limit**2
+    all_alive = True
     for k in range(N):
         p = pose[k]
-        meas = p + pos_std * z[k, :, 0:3]
-        e = model.tracking_error(sc.ref_poses[k], meas)
-        raw = slip_true[k] + sc.slip_std * z[k, :, 3:5]
+        zk = z[k]
+        e = model.tracking_error(sc.ref_poses[k], p + pos_std * zk[:, 0:3])
+        raw = slip_true[k] + sc.slip_std * zk[:, 3:5]
         est = np.clip(raw, lo, hi)
-        clipped += ((est != raw) & alive[:, None]).sum(axis=1)
+        outside = est != raw
+        clipped += outside[:, 0]
+        clipped += outside[:, 1]
         t0 = time.perf_counter()
         cmd = controller(e, sc.ref_wheels[k], est)
         ctrl_s += time.perf_counter() - t0
@@ -294,17 +300,21 @@ def simulate(
             cmd.wheels,
             applied,
         )
+        pose[k + 1], e_true[k + 1] = nxt, e_next
         # stop runs that diverge: error beyond the limit or not finite
-        bad = alive & ~(np.linalg.norm(e_next, axis=-1) <= sc.divergence_limit)
-        if bad.any():
+        sq = e_next[:, 0] * e_next[:, 0] + e_next[:, 1] * e_next[:, 1] + e_next[:, 2] * e_next[:, 2]
+        bad = ~(sq <= limit_sq)
+        if not all_alive or bad.any():
+            bad &= alive
             diverged_at[bad] = k + 1
             alive &= ~bad
-        pose[k + 1] = np.where(alive[:, None], nxt, np.nan)
-        e_true[k + 1] = np.where(alive[:, None], e_next, np.nan)
-        if not alive.all():
+            all_alive = False
+            pose[k + 1, ~alive] = np.nan
+            e_true[k + 1, ~alive] = np.nan
             dead = ~alive & (diverged_at <= k)  # stopped before this step: blank the step too
-            for arr in (e_meas[k], slip_est_all[k], u_all[k], cmd_all[k], wheels_all[k]):
-                arr[dead] = np.nan
+            for arr in (e_meas, slip_est_all, u_all, cmd_all, wheels_all):
+                arr[k, dead] = np.nan
+            clipped[dead] -= outside[dead].sum(axis=1)
         if on_step is not None:
             on_step(k)
     return Traces(
@@ -314,7 +324,7 @@ def simulate(
         e_true=e_true,
         e_meas=e_meas,
         ref_wheels=sc.ref_wheels,
-        slip=np.array(slip_true),
+        slip=slip_true,
         slip_est=slip_est_all,
         u=u_all,
         cmd=cmd_all,

@@ -48,8 +48,15 @@ class Adaptive:
 
     def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
         gamma = self.gamma(ref, slip_est)
-        K = (self.weights(gamma) @ self._flat).reshape(-1, 2, 3)  # (43)
-        u = np.einsum("nij,nj->ni", K, np.asarray(e, dtype=float))  # (44)
+        K = self.weights(gamma) @ self._flat  # (43): (n, 6), rows of K(gamma) side by side
+        e = np.asarray(e, dtype=float)
+        u = np.stack(
+            [  # (44), column by column (faster than a batched matmul of 2x3 blocks)
+                K[:, 0] * e[:, 0] + K[:, 1] * e[:, 1] + K[:, 2] * e[:, 2],
+                K[:, 3] * e[:, 0] + K[:, 4] * e[:, 1] + K[:, 5] * e[:, 2],
+            ],
+            axis=-1,
+        )
         return Command(wheel_speeds(u, gamma[:, :2], gamma[:, 2:], self.wheel_base), u)
 
 

@@ -1,0 +1,37 @@
+"""Keep numpy's large temporaries on the heap (glibc only).
+
+glibc serves every allocation above ``M_MMAP_THRESHOLD`` (128 KiB at start) with a fresh
+``mmap``, and returns it on ``free``; a batch of 10 000 runs makes several such temporaries per
+step, and on a VM each new page costs a page fault.  Raising the threshold (and the trim
+threshold, so freed memory is kept) makes the closed loop about 2x faster at large batches (see
+README, Performance).  Elsewhere (macOS, musl) this is a no-op.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import sys
+
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+_DONE = False
+
+
+def keep_temporaries_on_heap(threshold: int = 32 * 1024 * 1024) -> bool:
+    """Raise glibc's mmap and trim thresholds once per process; True if it took effect."""
+    global _DONE
+    if _DONE:
+        return True
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    ok = mallopt(_M_MMAP_THRESHOLD, threshold) == 1
+    ok = mallopt(_M_TRIM_THRESHOLD, 2 * threshold) == 1 and ok
+    _DONE = ok
+    return ok
