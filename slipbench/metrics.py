@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
 
 from slipbench.simulate import Traces
 
@@ -128,6 +127,8 @@ def summarize(values: NDArray, include: NDArray | None = None) -> Summary:
     if n == 1:
         nan = float("nan")
         return Summary(mean, nan, nan, nan, 1)
+    from scipy import stats  # imported here: it costs 0.3 s at start-up
+
     std = float(x.std(ddof=1))
     half = float(stats.t.ppf(0.975, n - 1)) * std / np.sqrt(n)
     return Summary(mean, std, mean - half, mean + half, n)

@@ -28,7 +28,6 @@ from slipbench.config import Config
 from slipbench.errors import DesignUncertified
 from slipbench.experiment import run_compare
 from slipbench.spec import DesignSpec
-from slipbench.synthesis import synthesize
 
 __all__ = ["SCHEMA", "TOLERANCES", "Drift", "compare_snapshots", "snapshot"]
 
@@ -41,6 +40,8 @@ EXCLUDED_METRICS = ("step_time_us",)
 
 def snapshot(config: Config, runs: int, seed: int, config_path: str) -> dict:
     """Solve, certify and simulate ``config``; return the JSON-ready snapshot."""
+    from slipbench.synthesis import synthesize  # cvxpy is imported only when solving
+
     spec = DesignSpec.from_config(config)
     result = synthesize(spec, config.design.solver)
     if not result.certificate.passed:

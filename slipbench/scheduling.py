@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
 
 __all__ = ["blend", "lp_weights", "multilinear_weights"]
 
@@ -92,6 +91,8 @@ def lp_weights(A_gamma: ArrayLike, A_vertices: ArrayLike) -> NDArray:
     Only the two non-constant entries of (14) and the sum constraint are imposed; the constant
     entries (1 and 0) follow from the sum.  One LP per matrix: this is the paper's on-line cost.
     """
+    from scipy.optimize import linprog  # imported here: 0.5 s that the other paths never need
+
     A_gamma = np.asarray(A_gamma, dtype=float)
     A_vertices = np.asarray(A_vertices, dtype=float)
     n_vert = A_vertices.shape[0]

@@ -8,12 +8,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from slipbench.artifact import GainArtifact, read_artifact, write_artifact
 from slipbench.config import Config, config_sha256, dump_yaml
 from slipbench.errors import ArtifactError, DesignUncertified
 from slipbench.spec import DesignSpec
-from slipbench.synthesis import SynthesisResult, synthesize
+
+if TYPE_CHECKING:
+    from slipbench.synthesis import SynthesisResult
 
 __all__ = ["GainsOutcome", "default_artifact_path", "ensure_gains", "load_gains"]
 
@@ -60,6 +63,8 @@ def ensure_gains(config: Config, out: Path | None = None, *, force: bool = False
             reason = f"existing artefact not reusable: {exc}"
         else:
             return GainsOutcome(art, "up-to-date", "same config_sha256", None)
+    from slipbench.synthesis import synthesize  # cvxpy is only imported when a solve is needed
+
     result = synthesize(spec, config.design.solver)
     if not result.certificate.passed:
         msg = f"design fails the certificate, not written: {result.certificate.failures[0]}"
