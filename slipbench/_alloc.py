@@ -18,8 +18,12 @@ _M_MMAP_THRESHOLD = -3
 _DONE = False
 
 
-def keep_temporaries_on_heap(threshold: int = 32 * 1024 * 1024) -> bool:
-    """Raise glibc's mmap and trim thresholds once per process; True if it took effect."""
+def keep_temporaries_on_heap(threshold: int = 32 << 20, trim: int = 1 << 30) -> bool:
+    """Raise glibc's mmap threshold (max 32 MiB) and trim threshold once per process.
+
+    Freed memory up to ``trim`` bytes stays with the process, so the trace arrays of one
+    simulation are reused by the next without new page faults.  True if it took effect.
+    """
     global _DONE
     if _DONE:
         return True
@@ -32,6 +36,6 @@ def keep_temporaries_on_heap(threshold: int = 32 * 1024 * 1024) -> bool:
         return False
     mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
     ok = mallopt(_M_MMAP_THRESHOLD, threshold) == 1
-    ok = mallopt(_M_TRIM_THRESHOLD, 2 * threshold) == 1 and ok
+    ok = mallopt(_M_TRIM_THRESHOLD, trim) == 1 and ok
     _DONE = ok
     return ok

@@ -31,12 +31,13 @@ def _root() -> None:
 
 
 def _register() -> None:
-    from slipbench.cli import compare, regress, synth
+    from slipbench.cli import bench, compare, regress, synth
 
     app.command("synth")(synth.synth)
     app.command("sim")(compare.sim)
     app.command("compare")(compare.compare)
     app.command("regress")(regress.regress)
+    app.command("bench")(bench.bench)
 
 
 _register()

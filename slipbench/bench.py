@@ -1,0 +1,283 @@
+"""Benchmarks behind ``slipbench bench`` (never run inside the timed tests).
+
+Every figure is measured in this one process (or, for whole commands, as child processes of it),
+repeated; each is reported as ``{"median", "min", "max", "n"}`` and the targets of issue 4 are
+checked against the median.  Nothing here is certified: these are wall-clock timings of this
+machine.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from slipbench.config import Config, load_config
+from slipbench.experiment import make_controller
+from slipbench.simulate import build_scenario, run_noise, simulate
+from slipbench.spec import DesignSpec
+
+__all__ = ["TARGETS", "run_bench"]
+
+#: Targets (key, comparison, value) checked on the medians.
+TARGETS = {
+    "sweep_ratio": ("<=", 2.0),
+    "lambda_speedup": (">=", 1000.0),
+    "sim_canudas_10000": (">=", 5e6),
+    "sim_adaptive_10000": (">=", 1e6),
+    "compare_1000_runs_s": ("<=", 10.0),
+}
+BATCHES = (1, 100, 1000, 10000)
+FAST_CONTROLLERS = ("canudas", "canudas_nonlinear", "slip_compensated", "adaptive")
+
+
+def spread(xs) -> dict:
+    """Median, min, max and count of repeated measurements."""
+    a = np.asarray(xs, dtype=float)
+    return {
+        "median": float(np.median(a)),
+        "min": float(a.min()),
+        "max": float(a.max()),
+        "n": int(a.size),
+    }
+
+
+def _timed(fn: Callable[[], object]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _slipbench(*args: str, cwd: Path) -> float:
+    cmd = [sys.executable, "-m", "slipbench", *args]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, cwd=cwd, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def bench_synth(spec: DesignSpec, repeats: int) -> dict:
+    from slipbench.synthesis import Problem40, synthesize
+
+    rows = [synthesize(spec, problem=Problem40()) for _ in range(repeats)]
+    return {
+        key: spread([getattr(r, key) for r in rows])
+        for key in ("compile_s", "solve_s", "certificate_s", "total_s")
+    }
+
+
+def bench_sweep(spec: DesignSpec, designs: int) -> dict:
+    """Re-solve one compiled problem for designs with other R and slip bounds (DPP)."""
+    from dataclasses import replace
+
+    from slipbench.synthesis import Problem40
+
+    problem = Problem40()
+    problem.solve(spec)  # the first solve compiles
+    wall, solver = [], []
+    for i in range(designs):
+        r = 10.0 * (0.5 + i / designs)
+        hi = float(spec.slip_bounds[1]) - 0.01 * (i % 3)
+        d = replace(spec, R=np.eye(2) * r, slip_bounds=np.array([spec.slip_bounds[0], hi]))
+        t0 = time.perf_counter()
+        raw = problem.solve(d)
+        wall.append(time.perf_counter() - t0)
+        solver.append(raw["solve_s"])
+        if raw["status"] != "optimal" or raw["compile_s"] != 0.0:
+            msg = f"sweep design {i} did not re-solve cleanly: {raw['status']}"
+            raise RuntimeError(msg)
+    ratio = np.asarray(wall) / np.asarray(solver)
+    return {"resolve_s": spread(wall), "solver_s": spread(solver), "ratio": spread(ratio)}
+
+
+def bench_lambda(spec: DesignSpec, gains, lp_calls: int, repeats: int) -> dict:
+    """Per-gamma cost of the scheduling weights: the LP (42) vs the multilinear formula."""
+    from slipbench.scheduling import lp_weights, multilinear_weights
+
+    rng = np.random.default_rng(0)
+    A_v = spec.A(spec.vertices)
+    g_lp = rng.uniform(spec.gamma_lo, spec.gamma_hi, (lp_calls, 4))
+    A_lp = spec.A(g_lp)
+    lp = [_timed(lambda a=a: lp_weights(a, A_v)) for a in A_lp]
+    batch = rng.uniform(spec.gamma_lo, spec.gamma_hi, (1000, 4))
+    lo, hi = spec.gamma_lo, spec.gamma_hi
+    ml_batch = [
+        _timed(lambda: multilinear_weights(batch, lo, hi)) / 1000 for _ in range(repeats * 20)
+    ]
+    one = batch[:1]
+    ml_one = [_timed(lambda: multilinear_weights(one, lo, hi)) for _ in range(repeats * 200)]
+    lp_us, mlb_us, ml1_us = (spread(np.asarray(x) * 1e6) for x in (lp, ml_batch, ml_one))
+    return {
+        "lp_us": lp_us,
+        "multilinear_us": mlb_us,
+        "multilinear_batch1_us": ml1_us,
+        "speedup": lp_us["median"] / mlb_us["median"],
+        "speedup_batch1": lp_us["median"] / ml1_us["median"],
+    }
+
+
+def _steps_per_s(
+    cfg: Config, spec: DesignSpec, art, name: str, batch: int, steps: int, repeats: int
+) -> dict:
+    cfg = cfg.model_copy(
+        update={
+            "trajectory": cfg.trajectory.model_copy(update={"duration": steps * spec.sample_time})
+        }
+    )
+    sc = build_scenario(cfg, spec)
+    ctrl = make_controller(name, cfg.controllers.enabled().get(name), art, spec)
+    noise = run_noise(0, batch, sc.steps)
+    simulate(sc, ctrl, batch, 0, noise=noise)  # warm-up: first-touch of the trace memory
+    rates = [
+        batch * sc.steps / _timed(lambda: simulate(sc, ctrl, batch, 0, noise=noise))
+        for _ in range(repeats)
+    ]
+    return spread(rates)
+
+
+def _horizon(batch: int, lp: bool) -> int:
+    if lp:
+        return 60 if batch == 1 else 10
+    return {1: 600, 100: 600, 1000: 300, 10000: 100}[batch]
+
+
+def bench_throughput(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
+    out: dict[str, dict[str, dict]] = {}
+    for name in (*FAST_CONTROLLERS, "adaptive_lp"):
+        lp = name == "adaptive_lp"
+        batches = (1, 100) if lp else BATCHES
+        out[name] = {
+            str(b): _steps_per_s(cfg, spec, art, name, b, _horizon(b, lp), 1 if lp else repeats)
+            for b in batches
+        }
+    return out
+
+
+def _fit_exponent(x, y) -> float:
+    """Slope of log(y) against log(x) by least squares."""
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+def bench_scaling(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
+    """Simulation time of the adaptive law vs runs (horizon 10 s) and vs horizon (100 runs)."""
+
+    def seconds(batch: int, duration: float) -> float:
+        c = cfg.model_copy(
+            update={"trajectory": cfg.trajectory.model_copy(update={"duration": duration})}
+        )
+        sc = build_scenario(c, spec)
+        ctrl = make_controller("adaptive", None, art, spec)
+        noise = run_noise(0, batch, sc.steps)
+        simulate(sc, ctrl, batch, 0, noise=noise)
+        return float(
+            np.median(
+                [_timed(lambda: simulate(sc, ctrl, batch, 0, noise=noise)) for _ in range(repeats)]
+            )
+        )
+
+    runs = [100, 300, 1000, 3000, 10000]
+    horizons = [30.0, 60.0, 120.0, 300.0, 600.0]
+    t_runs = [seconds(n, 10.0) for n in runs]
+    t_hor = [seconds(100, h) for h in horizons]
+    return {
+        "runs": runs,
+        "runs_s": t_runs,
+        "runs_exponent": _fit_exponent(runs, t_runs),
+        "runs_exponent_large": _fit_exponent(runs[2:], t_runs[2:]),
+        "horizons_s": horizons,
+        "horizon_s": t_hor,
+        "horizon_exponent": _fit_exponent(horizons, t_hor),
+    }
+
+
+def run_bench(
+    config_path: Path, repeats: int = 3, log: Callable[[str], None] = lambda s: None
+) -> dict:
+    """Measure everything; return the ``bench.json`` mapping (fixed keys plus ``details``)."""
+    from slipbench.workflow import ensure_gains
+
+    cfg = load_config(config_path)
+    spec = DesignSpec.from_config(cfg)
+    details: dict = {"config": str(config_path), "repeats": repeats}
+    with tempfile.TemporaryDirectory(prefix="slipbench-bench-") as tmp:
+        tmpdir = Path(tmp)
+        art = ensure_gains(cfg, tmpdir / "gains.h5").artifact
+        log("synth ...")
+        details["synth"] = bench_synth(spec, repeats)
+        cached = [
+            _slipbench(
+                "synth",
+                str(Path(config_path).resolve()),
+                "--out",
+                str(tmpdir / "gains.h5"),
+                cwd=tmpdir,
+            )
+            for _ in range(repeats)
+        ]
+        details["synth_cached_process_s"] = spread(cached)
+        log("sweep re-solve ...")
+        details["sweep"] = bench_sweep(spec, designs=4 * repeats)
+        log("scheduling weights ...")
+        details["lambda"] = bench_lambda(spec, art.gains, lp_calls=100 * repeats, repeats=repeats)
+        log("closed-loop throughput ...")
+        details["sim_steps_per_s"] = bench_throughput(cfg, spec, art, repeats)
+        log("compare with 1000 runs ...")
+        names = ",".join(FAST_CONTROLLERS)
+        cmp_args = (
+            "compare",
+            str(Path(config_path).resolve()),
+            "--runs",
+            "1000",
+            "--controllers",
+            names,
+            "--gains",
+            str(tmpdir / "gains.h5"),
+            "--out",
+            str(tmpdir / "cmp"),
+        )
+        details["compare_1000_runs_s"] = spread(
+            [_slipbench(*cmp_args, cwd=tmpdir) for _ in range(max(1, repeats - 1))]
+        )
+        log("scaling ...")
+        details["scaling"] = bench_scaling(cfg, spec, art, repeats)
+
+    s, sw, lam, sc = details["synth"], details["sweep"], details["lambda"], details["scaling"]
+    result = {
+        "synth_compile_s": s["compile_s"]["median"],
+        "synth_solve_s": s["solve_s"]["median"],
+        "synth_certificate_s": s["certificate_s"]["median"],
+        "synth_total_s": s["total_s"]["median"],
+        "synth_cached_process_s": details["synth_cached_process_s"]["median"],
+        "sweep_resolve_s": sw["resolve_s"]["median"],
+        "sweep_solver_s": sw["solver_s"]["median"],
+        "lambda_lp_us": lam["lp_us"]["median"],
+        "lambda_multilinear_us": lam["multilinear_us"]["median"],
+        "lambda_speedup": lam["speedup"],
+        "sim_steps_per_s": {
+            c: {b: v["median"] for b, v in t.items()} for c, t in details["sim_steps_per_s"].items()
+        },
+        "compare_1000_runs_s": details["compare_1000_runs_s"]["median"],
+        "runs_exponent": sc["runs_exponent"],
+        "horizon_exponent": sc["horizon_exponent"],
+    }
+    checks = {
+        "sweep_ratio": sw["ratio"]["median"],
+        "lambda_speedup": result["lambda_speedup"],
+        "sim_canudas_10000": result["sim_steps_per_s"]["canudas"]["10000"],
+        "sim_adaptive_10000": result["sim_steps_per_s"]["adaptive"]["10000"],
+        "compare_1000_runs_s": result["compare_1000_runs_s"],
+    }
+    details["targets"] = {
+        k: {
+            "value": v,
+            "target": f"{TARGETS[k][0]} {TARGETS[k][1]:g}",
+            "met": bool(v <= TARGETS[k][1] if TARGETS[k][0] == "<=" else v >= TARGETS[k][1]),
+        }
+        for k, v in checks.items()
+    }
+    result["details"] = details
+    return result

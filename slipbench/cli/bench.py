@@ -1,0 +1,79 @@
+"""``slipbench bench``: time synthesis, re-solves, scheduling, the closed loop and compare."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, echo
+from slipbench.report import write_text
+
+
+def _fmt_rate(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def bench(
+    config: ConfigArg = DEFAULT_CONFIG,
+    json_path: Annotated[Path, typer.Option("--json", help="Where to write the results.")] = Path(
+        "bench.json"
+    ),
+    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Repetitions per figure.")] = 3,
+) -> None:
+    """Benchmark synth, DPP re-solves, scheduling weights, throughput and compare.
+
+    Times are wall-clock seconds (or microseconds, us) on this machine: median [min, max]
+    over --repeats. Throughput is robot-steps per second (runs x steps / s).
+    """
+    from slipbench.bench import run_bench
+
+    res = run_bench(config, repeats, log=lambda s: typer.echo(s, err=True))
+    d = res["details"]
+
+    def row(label: str, key: dict, unit: str = "s", scale: float = 1.0) -> str:
+        return (
+            f"  {label:<40} {key['median'] * scale:>10.4g} {unit:<4} "
+            f"[{key['min'] * scale:.4g}, {key['max'] * scale:.4g}]  n={key['n']}"
+        )
+
+    echo(f"slipbench bench on {config} (median [min, max])")
+    for k in ("compile_s", "solve_s", "certificate_s", "total_s"):
+        echo(row(f"synth {k[:-2]}", d["synth"][k]))
+    echo(row("synth, cached, whole process", d["synth_cached_process_s"]))
+    echo(row("sweep re-solve per design (DPP)", d["sweep"]["resolve_s"]))
+    echo(row("sweep solver's own time per design", d["sweep"]["solver_s"]))
+    echo(row("sweep re-solve / solver time", d["sweep"]["ratio"], unit="x"))
+    echo(row("lambda: LP (42) per gamma", d["lambda"]["lp_us"], unit="us"))
+    echo(row("lambda: multilinear per gamma (x1000)", d["lambda"]["multilinear_us"], unit="us"))
+    echo(row("lambda: multilinear, batch of 1", d["lambda"]["multilinear_batch1_us"], unit="us"))
+    echo(
+        f"  {'lambda_speedup (batch 1000 | batch 1)':<40} {res['lambda_speedup']:>10.4g} x    "
+        f"| {d['lambda']['speedup_batch1']:.4g} x"
+    )
+    echo("  closed-loop robot-steps/s by batch size:")
+    sims = res["sim_steps_per_s"]
+    echo(
+        "    " + f"{'controller':<20}" + "".join(f"{b:>12}" for b in ("1", "100", "1000", "10000"))
+    )
+    for ctrl, table in sims.items():
+        cells = "".join(
+            f"{_fmt_rate(table[b]) if b in table else '-':>12}"
+            for b in ("1", "100", "1000", "10000")
+        )
+        echo(f"    {ctrl:<20}{cells}")
+    echo(row("compare, 1000 runs, 4 controllers", d["compare_1000_runs_s"]))
+    echo(
+        f"  {'time ~ runs^a (100..10000 runs)':<40} {res['runs_exponent']:>10.3f}   "
+        f"(1000..10000: {d['scaling']['runs_exponent_large']:.3f})"
+    )
+    echo(f"  {'time ~ horizon^a (30..600 s)':<40} {res['horizon_exponent']:>10.3f}")
+    echo("  targets:")
+    for k, t in d["targets"].items():
+        echo(
+            f"    {k:<24} {t['value']:>12.4g}  {t['target']:<10} {'met' if t['met'] else 'MISSED'}"
+        )
+    write_text(json_path, json.dumps(res, indent=2) + "\n")
+    echo(f"wrote {json_path}")
