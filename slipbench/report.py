@@ -9,17 +9,24 @@ median over runs with a 5-95 % band.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
-from collections.abc import Mapping
+import os
+import shutil
+import signal
+import tempfile
+import threading
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.artifact import atomic_path
+from slipbench.errors import OutputError
 from slipbench.metrics import METRICS, Summary
 from slipbench.simulate import Traces
 
@@ -61,6 +68,61 @@ LABEL = (
     "Simulation estimates (not certified): mean over the runs that did not diverge, with the 95 % "
     "t-interval of the mean; same noise per run for every controller."
 )
+
+
+@contextlib.contextmanager
+def deferred_sigint() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) until the block is done, then raise KeyboardInterrupt."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def staged_output(out: Path) -> Iterator[Path]:
+    """Write a result set into a staging directory inside ``out``, then publish it whole.
+
+    The staging directory is created at once, so an unwritable ``out`` fails before any work.
+    On success every staged file replaces its namesake in ``out`` (``os.replace``, with Ctrl-C
+    held back so the set is never half-published); on any error or interrupt the stage is
+    removed and ``out`` is left as it was (a directory this call created is removed again).
+
+    Raises
+    ------
+    OutputError
+        When ``out`` cannot be created or written.
+    """
+    out = Path(out)
+    existed = out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".stage-", dir=out))
+    except OSError as exc:
+        msg = f"cannot write to {out}: {exc.strerror or exc}"
+        raise OutputError(msg) from exc
+    published = False
+    try:
+        yield stage
+        with deferred_sigint():
+            for f in sorted(stage.iterdir()):
+                os.replace(f, out / f.name)
+            published = True
+    except OSError as exc:
+        msg = f"cannot write to {out}: {exc.strerror or exc}"
+        raise OutputError(msg) from exc
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+        if not published and not existed:
+            with contextlib.suppress(OSError):
+                out.rmdir()
 
 
 def _num(x: float) -> str:

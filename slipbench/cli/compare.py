@@ -18,6 +18,7 @@ from slipbench.report import (
     metrics_markdown,
     per_run_csv,
     plot_all,
+    staged_output,
     write_text,
     write_trace_csv,
 )
@@ -76,15 +77,18 @@ def progress_bar(total: int, enabled: bool):
         yield advance
 
 
-def _run(cfg: Config, gains: Path | None, names, runs: int, seed: int):
-    # every input check before the (possibly slow, file-writing) synthesis
+def _prepare(cfg: Config, gains: Path | None, names):
+    """Every input check before the (possibly slow, file-writing) synthesis, then the gains."""
     spec = DesignSpec.from_config(cfg)
     controllers = resolve_controllers(cfg, names)
     steps = build_scenario(cfg, spec).steps
     art = obtain_gains(cfg, gains)
+    return spec, controllers, steps, art
+
+
+def _simulate(cfg: Config, spec, art, controllers, steps: int, runs: int, seed: int):
     with progress_bar(steps * len(controllers), sys.stdout.isatty()) as advance:
-        result = run_compare(cfg, spec, art, controllers, runs, seed, on_step=advance)
-    return spec, art, result
+        return run_compare(cfg, spec, art, controllers, runs, seed, on_step=advance)
 
 
 def _write_tables(out: Path, cfg: Config, art, result, title: str) -> str:
@@ -152,12 +156,14 @@ def compare(
     names = [n.strip() for n in controllers.split(",") if n.strip()] if controllers else None
     n_runs = runs if runs is not None else cfg.simulation.runs
     n_seed = seed if seed is not None else cfg.simulation.seed
-    spec, art, result = _run(cfg, gains, names, n_runs, n_seed)
+    spec, ctrls, steps, art = _prepare(cfg, gains, names)
     out_dir = out if out is not None else Path("out") / cfg.name
-    md = _write_tables(
-        out_dir, cfg, art, result, f"{cfg.name}: {n_runs} runs, seed {n_seed}, mu = {art.mu:.6g}"
-    )
-    figures = [] if no_plots else _plots(out_dir, spec, art, result)
+    with staged_output(out_dir) as stage:
+        result = _simulate(cfg, spec, art, ctrls, steps, n_runs, n_seed)
+        title = f"{cfg.name}: {n_runs} runs, seed {n_seed}, mu = {art.mu:.6g}"
+        md = _write_tables(stage, cfg, art, result, title)
+        figures = [] if no_plots else _plots(stage, spec, art, result)
+    figures = [out_dir / f.name for f in figures]
     echo(md.rstrip())
     echo()
     echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
@@ -187,14 +193,17 @@ def sim(
     """
     cfg = load_config(config, set_ or ())
     n_seed = seed if seed is not None else cfg.simulation.seed
-    spec, art, result = _run(cfg, gains, [controller], 1, n_seed)
+    spec, ctrls, steps, art = _prepare(cfg, gains, [controller])
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
-    tr = result.traces[controller]
-    write_trace_csv(out_dir / "trace.csv", tr)
-    md = _write_tables(
-        out_dir, cfg, art, result, f"{cfg.name}: {controller}, run 0 of seed {n_seed}"
-    )
-    figures = [] if no_plots else _plots(out_dir, spec, art, result)
+    with staged_output(out_dir) as stage:
+        result = _simulate(cfg, spec, art, ctrls, steps, 1, n_seed)
+        tr = result.traces[controller]
+        write_trace_csv(stage / "trace.csv", tr)
+        md = _write_tables(
+            stage, cfg, art, result, f"{cfg.name}: {controller}, run 0 of seed {n_seed}"
+        )
+        figures = [] if no_plots else _plots(stage, spec, art, result)
+    figures = [out_dir / f.name for f in figures]
     echo(md.rstrip())
     echo()
     echo(f"trace:  {out_dir / 'trace.csv'} ({tr.steps} rows)")
