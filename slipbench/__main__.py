@@ -1,5 +1,5 @@
 """``python -m slipbench``: the same as the ``slipbench`` console script."""
 
-from slipbench.cli import run
+from slipbench._entry import run
 
 run()

@@ -41,7 +41,14 @@ from slipbench.errors import ArtifactError, OutputError
 from slipbench.model import GAMMA_COLUMNS
 from slipbench.spec import DesignSpec
 
-__all__ = ["SCHEMA", "GainArtifact", "atomic_path", "read_artifact", "write_artifact"]
+__all__ = [
+    "SCHEMA",
+    "GainArtifact",
+    "atomic_path",
+    "explain_os_error",
+    "read_artifact",
+    "write_artifact",
+]
 
 SCHEMA = "slipbench.gains/1"
 _DATASETS = {"mu": (), "S": (3, 3), "P": (3, 3)}
@@ -71,6 +78,16 @@ class GainArtifact:
     recheck: Certificate | None = field(default=None, repr=False)
 
 
+def explain_os_error(target: Path, exc: OSError) -> str:
+    """``cannot write <target>: <reason>``, naming an ancestor that is a file, if any."""
+    for parent in Path(target).parents:
+        if parent.exists():
+            if not parent.is_dir():
+                return f"cannot write {target}: {parent} is a file, not a directory"
+            break
+    return f"cannot write {target}: {exc.strerror or exc}"
+
+
 @contextlib.contextmanager
 def atomic_path(target: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; on success it replaces ``target`` atomically.
@@ -88,8 +105,7 @@ def atomic_path(target: Path) -> Iterator[Path]:
         target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     except OSError as exc:
-        msg = f"cannot write {target}: {exc.strerror or exc}"
-        raise OutputError(msg) from exc
+        raise OutputError(explain_os_error(target, exc)) from exc
     os.close(fd)
     tmp = Path(tmp_name)
     umask = os.umask(0)
@@ -104,8 +120,7 @@ def atomic_path(target: Path) -> Iterator[Path]:
             os.close(fd)
         os.replace(tmp, target)
     except OSError as exc:
-        msg = f"cannot write {target}: {exc.strerror or exc}"
-        raise OutputError(msg) from exc
+        raise OutputError(explain_os_error(target, exc)) from exc
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()

@@ -14,6 +14,7 @@ class                 exit  meaning
 ``DesignInfeasible``  3     problem (40) is infeasible (names the constraint group)
 ``SolverFailed``      3     the solver crashed or returned a status other than optimal
 ``DesignUncertified`` 3     the solver's answer fails the independent certificate
+``Interrupted``       130   Ctrl-C (SIGINT); nothing half-written is left behind
 ====================  ====  ==========================================================
 """
 
@@ -78,3 +79,9 @@ class SolverFailed(DesignError, RuntimeError):
 
 class DesignUncertified(DesignError, RuntimeError):
     """The solver's answer fails the independent a-posteriori certificate."""
+
+
+class Interrupted(SlipbenchError):
+    """The user pressed Ctrl-C (SIGINT)."""
+
+    exit_code = 130

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.artifact import atomic_path
+from slipbench.artifact import atomic_path, explain_os_error
 from slipbench.errors import OutputError
 from slipbench.metrics import METRICS, Summary
 from slipbench.simulate import Traces
@@ -93,7 +93,7 @@ def staged_output(out: Path) -> Iterator[Path]:
     The staging directory is created at once, so an unwritable ``out`` fails before any work.
     On success every staged file replaces its namesake in ``out`` (``os.replace``, with Ctrl-C
     held back so the set is never half-published); on any error or interrupt the stage is
-    removed and ``out`` is left as it was (a directory this call created is removed again).
+    removed and ``out`` is left as it was (directories this call created are removed again).
 
     Raises
     ------
@@ -101,13 +101,12 @@ def staged_output(out: Path) -> Iterator[Path]:
         When ``out`` cannot be created or written.
     """
     out = Path(out)
-    existed = out.exists()
+    created = [d for d in (out, *out.parents) if not d.exists()]  # deepest first
     try:
         out.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=".stage-", dir=out))
     except OSError as exc:
-        msg = f"cannot write to {out}: {exc.strerror or exc}"
-        raise OutputError(msg) from exc
+        raise OutputError(explain_os_error(out, exc)) from exc
     published = False
     try:
         yield stage
@@ -116,13 +115,13 @@ def staged_output(out: Path) -> Iterator[Path]:
                 os.replace(f, out / f.name)
             published = True
     except OSError as exc:
-        msg = f"cannot write to {out}: {exc.strerror or exc}"
-        raise OutputError(msg) from exc
+        raise OutputError(explain_os_error(out, exc)) from exc
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-        if not published and not existed:
-            with contextlib.suppress(OSError):
-                out.rmdir()
+        if not published:
+            for d in created:
+                with contextlib.suppress(OSError):
+                    d.rmdir()
 
 
 def _num(x: float) -> str:

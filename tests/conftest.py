@@ -27,3 +27,20 @@ def paper_spec(paper_config):
 @pytest.fixture(scope="session")
 def paper_result(paper_spec):
     return synthesize(paper_spec, "clarabel")
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Count the bad inputs tried and the faults tested (markers ``bad_input``, ``fault``)."""
+    counts = {}
+    for outcome in ("passed", "failed"):
+        for rep in terminalreporter.stats.get(outcome, []):
+            if rep.when != "call":
+                continue
+            for mark in ("bad_input", "fault"):
+                if mark in rep.keywords:
+                    counts[(mark, outcome)] = counts.get((mark, outcome), 0) + 1
+    if counts:
+        terminalreporter.write_sep("-", "reliability")
+        for mark, label in (("bad_input", "bad inputs tried"), ("fault", "faults tested")):
+            ok, bad = counts.get((mark, "passed"), 0), counts.get((mark, "failed"), 0)
+            terminalreporter.write_line(f"{label}: {ok + bad} ({ok} passed, {bad} failed)")

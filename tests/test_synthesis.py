@@ -93,6 +93,7 @@ def test_jacobian_model_is_certified_too():
     assert r.certificate.passed, r.certificate.failures
 
 
+@pytest.mark.fault
 def test_infeasible_design_names_the_constraint_group():
     cfg = load_config(PAPER_YAML, ["design.performance_box=[0.9, 0.9, 0.5]"])
     with pytest.raises(DesignInfeasible) as info:
@@ -101,6 +102,7 @@ def test_infeasible_design_names_the_constraint_group():
     assert "performance (39)" in str(info.value)
 
 
+@pytest.mark.fault
 def test_optimal_inaccurate_is_refused(paper_spec):
     with pytest.raises(SolverFailed) as info:
         synthesize(paper_spec, "scs", solver_options={"max_iters": 5})
@@ -108,11 +110,13 @@ def test_optimal_inaccurate_is_refused(paper_spec):
     assert "only 'optimal' is accepted" in str(info.value)
 
 
+@pytest.mark.fault
 def test_solver_exception_becomes_solver_failed(paper_spec):
     with pytest.raises(SolverFailed, match="failed on problem"):
         synthesize(paper_spec, "clarabel", solver_options={"max_iter": -1})
 
 
+@pytest.mark.fault
 def test_solver_error_is_wrapped(paper_spec, monkeypatch):
     import cvxpy as cp
 

@@ -7,12 +7,13 @@ a usage error exits 2, Ctrl-C exits 130; nothing prints a traceback unless
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 
 import typer
 
-from slipbench.errors import SlipbenchError
+from slipbench.errors import Interrupted, SlipbenchError
 
 app = typer.Typer(
     name="slipbench",
@@ -30,14 +31,31 @@ def _root() -> None:
     """Design, certify and compare slip-aware trajectory-tracking controllers."""
 
 
+def _interruptible(fn):
+    """Turn Ctrl-C inside a command into :class:`Interrupted` (typer would swallow it)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except KeyboardInterrupt:
+            msg = "interrupted"
+            raise Interrupted(msg) from None
+
+    return wrapper
+
+
 def _register() -> None:
     from slipbench.cli import bench, compare, regress, synth
 
-    app.command("synth")(synth.synth)
-    app.command("sim")(compare.sim)
-    app.command("compare")(compare.compare)
-    app.command("regress")(regress.regress)
-    app.command("bench")(bench.bench)
+    for name, fn in (
+        ("synth", synth.synth),
+        ("sim", compare.sim),
+        ("compare", compare.compare),
+        ("regress", regress.regress),
+        ("bench", bench.bench),
+    ):
+        app.command(name)(_interruptible(fn))
 
 
 _register()
@@ -85,8 +103,3 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 1
     return rv if isinstance(rv, int) else 0
-
-
-def run() -> None:
-    """Console-script wrapper: exit with :func:`main`'s code."""
-    sys.exit(main())

@@ -77,13 +77,12 @@ def progress_bar(total: int, enabled: bool):
         yield advance
 
 
-def _prepare(cfg: Config, gains: Path | None, names):
-    """Every input check before the (possibly slow, file-writing) synthesis, then the gains."""
+def _prepare(cfg: Config, names):
+    """Every input check that needs no file, before anything is written or solved."""
     spec = DesignSpec.from_config(cfg)
     controllers = resolve_controllers(cfg, names)
     steps = build_scenario(cfg, spec).steps
-    art = obtain_gains(cfg, gains)
-    return spec, controllers, steps, art
+    return spec, controllers, steps
 
 
 def _simulate(cfg: Config, spec, art, controllers, steps: int, runs: int, seed: int):
@@ -156,9 +155,10 @@ def compare(
     names = [n.strip() for n in controllers.split(",") if n.strip()] if controllers else None
     n_runs = runs if runs is not None else cfg.simulation.runs
     n_seed = seed if seed is not None else cfg.simulation.seed
-    spec, ctrls, steps, art = _prepare(cfg, gains, names)
+    spec, ctrls, steps = _prepare(cfg, names)
     out_dir = out if out is not None else Path("out") / cfg.name
-    with staged_output(out_dir) as stage:
+    with staged_output(out_dir) as stage:  # fails here, before any solve, if --out is unwritable
+        art = obtain_gains(cfg, gains)
         result = _simulate(cfg, spec, art, ctrls, steps, n_runs, n_seed)
         title = f"{cfg.name}: {n_runs} runs, seed {n_seed}, mu = {art.mu:.6g}"
         md = _write_tables(stage, cfg, art, result, title)
@@ -193,9 +193,10 @@ def sim(
     """
     cfg = load_config(config, set_ or ())
     n_seed = seed if seed is not None else cfg.simulation.seed
-    spec, ctrls, steps, art = _prepare(cfg, gains, [controller])
+    spec, ctrls, steps = _prepare(cfg, [controller])
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
     with staged_output(out_dir) as stage:
+        art = obtain_gains(cfg, gains)
         result = _simulate(cfg, spec, art, ctrls, steps, 1, n_seed)
         tr = result.traces[controller]
         write_trace_csv(stage / "trace.csv", tr)

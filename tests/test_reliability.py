@@ -1,0 +1,588 @@
+"""Reliability: the bad-input matrix over the CLI, faults, and a property test of synth.
+
+Every bad input must give one line on stderr naming the problem, exit 2 or 3, no traceback,
+and leave every file in the working directory as it was.  The tests carry the markers
+``bad_input`` and ``fault``; the run's summary counts them (see conftest.py).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from slipbench.artifact import data_sha256, read_artifact
+from slipbench.cli import main
+from slipbench.config import load_config
+from slipbench.errors import DesignError
+from slipbench.spec import DesignSpec
+from slipbench.workflow import ensure_gains
+
+from .conftest import PAPER_YAML
+
+EXE = [sys.executable, "-m", "slipbench"]
+
+
+@pytest.fixture(scope="module")
+def good_artifact(tmp_path_factory):
+    path = tmp_path_factory.mktemp("gains") / "paper.h5"
+    ensure_gains(load_config(PAPER_YAML), path)
+    return path
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch, good_artifact):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(PAPER_YAML, tmp_path / "paper.yaml")
+    (tmp_path / "artifacts").mkdir()
+    shutil.copy(good_artifact, tmp_path / "artifacts" / "paper.h5")
+    (tmp_path / "afile").write_text("")
+    (tmp_path / "adir").mkdir()
+    return tmp_path
+
+
+def tree(root: Path) -> dict[str, str]:
+    """Every file and directory under root with a hash of its content."""
+    out = {}
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        out[rel] = "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+def paper_data() -> dict:
+    return yaml.safe_load(PAPER_YAML.read_text())
+
+
+def with_key(path: str, value) -> dict:
+    data = paper_data()
+    node = data
+    parts = path.split(".")
+    for p in parts[:-1]:
+        node = node[p]
+    node[parts[-1]] = value
+    return data
+
+
+# ----------------------------------------------------------------------------- the matrix
+# (id, files to create {name: text | dict (dumped as YAML)}, argv, exit code, needle in stderr)
+
+FILES_AND_ARGS = [
+    (
+        "malformed-yaml",
+        {"c.yaml": "name: [paper\nrobot: {"},
+        ["synth", "c.yaml"],
+        2,
+        "malformed YAML at line",
+    ),
+    ("empty-file", {"c.yaml": ""}, ["synth", "c.yaml"], 2, "empty file"),
+    ("missing-file", {}, ["synth", "nope.yaml"], 2, "no such file"),
+    ("directory", {}, ["synth", "adir"], 2, "is a directory"),
+    ("top-level-list", {"c.yaml": "- 1\n- 2\n"}, ["synth", "c.yaml"], 2, "top level"),
+    (
+        "duplicate-key",
+        {"c.yaml": PAPER_YAML.read_text() + "name: again\n"},
+        ["synth", "c.yaml"],
+        2,
+        "duplicate key 'name'",
+    ),
+]
+
+UNKNOWN_KEY_LEVELS = [
+    "",
+    "robot.",
+    "design.",
+    "trajectory.",
+    "simulation.",
+    "simulation.slip.",
+    "simulation.noise.",
+    "controllers.",
+    "controllers.canudas.",
+    "controllers.adaptive.",
+]
+
+NUMERIC_KEYS = [
+    "robot.wheel_base",
+    "robot.max_wheel_speed",
+    "sample_time",
+    "design.wheel_speed_ref.0",
+    "design.slip.1",
+    "design.error_max.2",
+    "design.performance_box.0",
+    "design.Q.1",
+    "design.R.0",
+    "trajectory.duration",
+    "trajectory.period_left",
+    "simulation.initial_error.0",
+    "simulation.noise.position_std",
+    "simulation.noise.slip_std",
+    "simulation.divergence_limit",
+    "simulation.slip.period_right",
+    "controllers.canudas.zeta",
+    "controllers.slip_compensated.beta",
+]
+
+SET_CASES = [
+    # (id, --set items, command, exit, needle)
+    (
+        "wrong-type-string",
+        ["sample_time='fast'"],
+        "synth",
+        2,
+        "sample_time: expected a valid number",
+    ),
+    ("wrong-type-list", ["robot.wheel_base=[0.5]"], "synth", 2, "robot.wheel_base"),
+    ("wrong-type-float-for-int", ["simulation.runs=2.5"], "synth", 2, "expected a valid integer"),
+    ("wrong-type-bool", ["robot.max_wheel_speed=true"], "synth", 2, "found True"),
+    ("slip-lo-gt-hi", ["design.slip=[0.3, 0.1]"], "synth", 3, "design.slip: lo 0.3 > hi 0.1"),
+    ("speed-lo-gt-hi", ["design.wheel_speed_ref=[1.5, 0.4]"], "synth", 3, "lo 1.5 > hi 0.4"),
+    ("slip-hi-ge-1", ["design.slip=[0.1, 1.0]"], "synth", 3, "hi must be < 1"),
+    ("slip-hi-gt-1", ["design.slip=[0.1, 1.5]"], "synth", 3, "hi must be < 1"),
+    ("slip-lo-negative", ["design.slip=[-0.1, 0.2]"], "synth", 3, "lo must be >= 0"),
+    ("speed-bound-zero", ["design.wheel_speed_ref=[0, 1.5]"], "synth", 3, "lo must be > 0"),
+    ("speed-bound-negative", ["design.wheel_speed_ref=[-0.4, 1.5]"], "synth", 3, "lo must be > 0"),
+    ("sample-time-zero", ["sample_time=0"], "synth", 3, "sample_time must be > 0"),
+    ("sample-time-negative", ["sample_time=-0.1"], "synth", 3, "sample_time must be > 0"),
+    ("wheel-base-zero", ["robot.wheel_base=0"], "synth", 3, "robot.wheel_base must be > 0"),
+    ("wheel-base-negative", ["robot.wheel_base=-0.5"], "synth", 3, "robot.wheel_base must be > 0"),
+    ("max-speed-zero", ["robot.max_wheel_speed=0"], "synth", 3, "max_wheel_speed must be > 0"),
+    ("Q-not-psd", ["design.Q=[[1,0,0],[0,-1,0],[0,0,1]]"], "synth", 3, "positive semidefinite"),
+    ("Q-not-symmetric", ["design.Q=[[1,1,0],[0,1,0],[0,0,1]]"], "synth", 3, "symmetric"),
+    ("R-not-pd", ["design.R=[1, 0]"], "synth", 3, "design.R must be positive definite"),
+    ("R-negative", ["design.R=[[1,2],[2,1]]"], "synth", 3, "design.R must be positive definite"),
+    ("Q-wrong-shape", ["design.Q=[[1,2],[3,4]]"], "synth", 2, "design.Q: expected 3 numbers"),
+    ("R-wrong-shape", ["design.R=[1,2,3]"], "synth", 2, "design.R: expected 2 numbers"),
+    ("Q-ragged", ["design.Q=[[1,0,0],[0,1],[0,0,1]]"], "synth", 2, "design.Q"),
+    ("bound-wrong-length", ["design.slip=[0.1]"], "synth", 2, "design.slip"),
+    (
+        "psi-outside-box",
+        ["design.performance_box=[1.2, 0.3, 0.17]"],
+        "synth",
+        3,
+        "not inside the state box",
+    ),
+    ("eta-bar-negative", ["design.slip=[0.1, 0.5]"], "synth", 3, "eta_bar"),
+    ("eta-bar-zero", ["design.slip=[0.1, 0.4]", "robot.max_wheel_speed=2.5"], "synth", 3, "<= 0"),
+    (
+        "trajectory-leaves-box",
+        ["trajectory={kind: circle, speed: 1.4, radius: 1.0}"],
+        "compare",
+        2,
+        "trajectory leaves the design box at t = 0.00 s",
+    ),
+    (
+        "slip-leaves-box",
+        ["simulation.slip={kind: constant, value: [0.35, 0.2]}"],
+        "compare",
+        2,
+        "simulation.slip leaves the design box",
+    ),
+    (
+        "unknown-trajectory-kind",
+        ["trajectory.kind=spiral"],
+        "compare",
+        2,
+        "trajectory.kind: expected one of paper, line",
+    ),
+    (
+        "unknown-slip-kind",
+        ["simulation.slip.kind=mud"],
+        "compare",
+        2,
+        "simulation.slip.kind: expected one of",
+    ),
+    (
+        "unknown-controller-key",
+        ["controllers.pid={}"],
+        "compare",
+        2,
+        "controllers.pid: unknown key",
+    ),
+    ("set-missing-key", ["design.slipp=[0, 0.1]"], "synth", 2, "design.slipp: unknown key"),
+    ("set-missing-section", ["nosuch.key=1"], "synth", 2, "nosuch: unknown key"),
+    ("set-unparsable", ["design.R=[5,"], "synth", 2, "not valid YAML"),
+    ("set-no-equals", ["design.R"], "synth", 2, "expected dotted.key=value"),
+    ("set-index-out-of-range", ["design.slip.5=0.1"], "synth", 2, "index 5 out of range"),
+    ("runs-zero-in-config", ["simulation.runs=0"], "compare", 2, "simulation.runs"),
+    (
+        "negative-noise",
+        ["simulation.noise.slip_std=-0.01"],
+        "compare",
+        2,
+        "greater than or equal to 0",
+    ),
+    ("zero-duration", ["trajectory.duration=0"], "compare", 2, "trajectory.duration"),
+]
+
+ARG_CASES = [
+    ("runs-zero", ["compare", "paper.yaml", "--runs", "0"], 2, "--runs"),
+    ("runs-negative", ["compare", "paper.yaml", "--runs", "-5"], 2, "--runs"),
+    ("runs-not-a-number", ["compare", "paper.yaml", "--runs", "many"], 2, "--runs"),
+    (
+        "unknown-controller",
+        ["compare", "paper.yaml", "--controllers", "canudas,pid"],
+        2,
+        "unknown controller 'pid'",
+    ),
+    (
+        "sim-unknown-controller",
+        ["sim", "paper.yaml", "--controller", "pid"],
+        2,
+        "unknown controller 'pid'",
+    ),
+    ("unknown-option", ["synth", "paper.yaml", "--bogus"], 2, "No such option: --bogus"),
+    ("unknown-command", ["fly"], 2, "No such command"),
+    (
+        "synth-out-under-a-file",
+        ["synth", "paper.yaml", "--out", "afile/x.h5"],
+        2,
+        "afile is a file, not a directory",
+    ),
+    (
+        "synth-out-is-a-directory",
+        ["synth", "paper.yaml", "--force", "--out", "adir"],
+        2,
+        "cannot write adir",
+    ),
+    (
+        "compare-out-under-a-file",
+        ["compare", "paper.yaml", "--out", "afile/o", "--runs", "1"],
+        2,
+        "afile is a file, not a directory",
+    ),
+    (
+        "sim-out-under-a-file",
+        ["sim", "paper.yaml", "--out", "afile/o"],
+        2,
+        "afile is a file, not a directory",
+    ),
+    ("gains-missing", ["compare", "paper.yaml", "--gains", "nope.h5"], 2, "artefact not found"),
+    ("gains-directory", ["compare", "paper.yaml", "--gains", "adir"], 2, "is a directory"),
+    ("regress-missing-store", ["regress", "--store", "adir"], 2, "no stored cases"),
+]
+
+
+def _materialise(root: Path, files: dict) -> None:
+    for name, content in files.items():
+        text = yaml.safe_dump(content) if isinstance(content, dict) else content
+        (root / name).write_text(text)
+
+
+def _check(root: Path, capsys, argv, code: int, needle: str) -> None:
+    before = tree(root)
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    assert rc == code, (rc, err, out)
+    assert err.startswith("slipbench: error: "), err
+    assert err.count("\n") == 1, err
+    assert needle in err, err
+    assert "Traceback" not in err + out
+    assert tree(root) == before, "a bad input created or changed a file"
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("files", "argv", "code", "needle"),
+    [c[1:] for c in FILES_AND_ARGS],
+    ids=[c[0] for c in FILES_AND_ARGS],
+)
+def test_bad_file(workdir, capsys, files, argv, code, needle):
+    _materialise(workdir, files)
+    _check(workdir, capsys, argv, code, needle)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("level", UNKNOWN_KEY_LEVELS, ids=lambda s: s or "top")
+def test_unknown_key_at_every_level(workdir, capsys, level):
+    _materialise(
+        workdir, {"c.yaml": with_key(level + "bogus", 1) if level else {**paper_data(), "bogus": 1}}
+    )
+    _check(workdir, capsys, ["compare", "c.yaml"], 2, f"{level}bogus: unknown key")
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("value", [".nan", ".inf", "-.inf"])
+@pytest.mark.parametrize("key", NUMERIC_KEYS)
+def test_nan_or_inf_in_any_number(workdir, capsys, key, value):
+    _check(
+        workdir,
+        capsys,
+        ["compare", "paper.yaml", "--set", f"{key}={value}"],
+        2,
+        "expected a finite number",
+    )
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("sets", "command", "code", "needle"), [c[1:] for c in SET_CASES], ids=[c[0] for c in SET_CASES]
+)
+def test_bad_value(workdir, capsys, sets, command, code, needle):
+    argv = [command, "paper.yaml", "--out" if command == "synth" else "--no-plots"]
+    argv += ["artifacts/x.h5"] if command == "synth" else []
+    for item in sets:
+        argv += ["--set", item]
+    _check(workdir, capsys, argv, code, needle)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("argv", "code", "needle"), [c[1:] for c in ARG_CASES], ids=[c[0] for c in ARG_CASES]
+)
+def test_bad_argument(workdir, capsys, argv, code, needle):
+    _check(workdir, capsys, argv, code, needle)
+
+
+def _corrupt(path: Path, how: str) -> None:
+    if how == "truncated":
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 3])
+    elif how == "not-hdf5":
+        path.write_text("this is not HDF5\n")
+    elif how == "other-schema":
+        with h5py.File(path, "a") as f:
+            f.attrs["schema"] = "slipbench.gains/2"
+    elif how in ("edited-gains", "edited-gains-rehashed"):
+        with h5py.File(path, "a") as f:
+            f["gains"][6, 1, 2] = f["gains"][6, 1, 2] * 1.05  # vertex 6: (25) is tight there
+            if how == "edited-gains-rehashed":
+                f.attrs["data_sha256"] = data_sha256(
+                    {k: f[k][()] for k in ("mu", "S", "P", "gains", "vertices")}
+                )
+    elif how == "missing-dataset":
+        with h5py.File(path, "a") as f:
+            del f["gains"]
+
+
+ARTEFACT_CASES = [
+    ("truncated", "not a readable HDF5"),
+    ("not-hdf5", "not a readable HDF5"),
+    ("other-schema", "schema 'slipbench.gains/2', expected 'slipbench.gains/1'"),
+    ("edited-gains", "data_sha256 mismatch"),
+    ("edited-gains-rehashed", "fail the certificate on load"),
+    ("missing-dataset", "dataset 'gains' is missing"),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(("how", "needle"), ARTEFACT_CASES, ids=[c[0] for c in ARTEFACT_CASES])
+@pytest.mark.parametrize("command", ["compare", "sim"])
+def test_bad_artefact_given_with_gains(workdir, capsys, how, needle, command):
+    bad = workdir / "bad.h5"
+    shutil.copy(workdir / "artifacts" / "paper.h5", bad)
+    _corrupt(bad, how)
+    _check(workdir, capsys, [command, "paper.yaml", "--gains", "bad.h5", "--no-plots"], 2, needle)
+
+
+@pytest.mark.bad_input
+def test_stale_artefact_given_with_gains(workdir, capsys):
+    _check(
+        workdir,
+        capsys,
+        ["compare", "paper.yaml", "--gains", "artifacts/paper.h5", "--set", "design.R=[5, 5]"],
+        2,
+        "stale artefact",
+    )
+
+
+@pytest.mark.fault
+@pytest.mark.parametrize("how", [c[0] for c in ARTEFACT_CASES])
+def test_a_bad_default_artefact_is_replaced_not_trusted(workdir, capsys, how):
+    """Without --gains, a bad artifacts/<name>.h5 is re-solved (and said so), never used."""
+    _corrupt(workdir / "artifacts" / "paper.h5", how)
+    rc = main(["synth", "paper.yaml", "--out", "artifacts/paper.h5"])
+    out, _ = capsys.readouterr()
+    assert rc == 0
+    assert "existing artefact not reusable" in out
+    spec = DesignSpec.from_config(load_config("paper.yaml"))
+    assert read_artifact(workdir / "artifacts" / "paper.h5", spec=spec).recheck.passed
+
+
+# ----------------------------------------------------------------------------- faults
+
+
+@pytest.mark.fault
+def test_diverging_runs_are_stopped_counted_and_the_rest_go_on(workdir, capsys):
+    rc = main(
+        [
+            "compare",
+            "paper.yaml",
+            "--runs",
+            "4",
+            "--no-plots",
+            "--controllers",
+            "canudas,adaptive",
+            "--set",
+            "simulation.divergence_limit=0.15",
+            "--set",
+            "simulation.initial_error=[0.05, -0.05, 0.02]",
+            "--set",
+            "trajectory.duration=20",
+        ]
+    )
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    rows = {
+        (r.split(",")[0], r.split(",")[1]): r.split(",")
+        for r in (workdir / "out" / "paper" / "metrics.csv").read_text().splitlines()[1:]
+    }
+    assert float(rows[("canudas", "diverged_fraction")][2]) == 1.0
+    assert rows[("canudas", "rms_e_y")][6] == "0"  # no finished run to average
+    assert float(rows[("adaptive", "diverged_fraction")][2]) == 0.0
+    assert np.isfinite(float(rows[("adaptive", "rms_e_y")][2]))
+    assert "diverged_fraction" in out
+
+
+def _start(args, cwd):
+    return subprocess.Popen(
+        [*EXE, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def _leftovers(root: Path) -> list[str]:
+    return [
+        p.name for p in root.rglob("*") if p.name.endswith(".tmp") or p.name.startswith(".stage-")
+    ]
+
+
+@pytest.mark.fault
+def test_ctrl_c_during_compare_exits_130_and_leaves_outputs_intact(workdir):
+    first = subprocess.run(
+        [*EXE, "compare", "paper.yaml", "--runs", "1", "--no-plots", "--controllers", "canudas"],
+        cwd=workdir,
+        capture_output=True,
+        check=False,
+    )
+    assert first.returncode == 0
+    before = tree(workdir)
+    proc = _start(["compare", "paper.yaml", "--runs", "20"], workdir)  # ~25 s of work
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip() == "slipbench: error: interrupted"
+    assert tree(workdir) == before
+    assert _leftovers(workdir) == []
+
+
+@pytest.mark.fault
+def test_ctrl_c_during_synth_exits_130_and_leaves_the_artefact_intact(workdir):
+    target = workdir / "artifacts" / "paper.h5"
+    spec = DesignSpec.from_config(load_config(workdir / "paper.yaml"))
+    codes = []
+    for delay in (0.35, 0.5, 0.7, 0.9, 1.1):
+        before = target.read_bytes()
+        proc = _start(["synth", "paper.yaml", "--force"], workdir)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        codes.append(proc.returncode)
+        assert proc.returncode in (0, 130), err
+        if proc.returncode == 130:
+            assert target.read_bytes() == before
+        assert read_artifact(target, spec=spec).recheck.passed  # old or new, never mixed
+        assert _leftovers(workdir) == []
+    assert 130 in codes, codes
+
+
+@pytest.mark.fault
+def test_two_concurrent_synths_leave_one_valid_artefact(workdir):
+    target = workdir / "artifacts" / "paper.h5"
+    target.unlink()
+    procs = [_start(["synth", "paper.yaml", "--force"], workdir) for _ in range(2)]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    spec = DesignSpec.from_config(load_config(workdir / "paper.yaml"))
+    art = read_artifact(target, spec=spec)
+    assert art.recheck.passed
+    assert _leftovers(workdir) == []
+    assert sorted(os.listdir(workdir / "artifacts")) == ["paper.h5"]
+
+
+@pytest.mark.fault
+def test_infeasible_design_over_the_cli_names_the_group(workdir, capsys):
+    _check(
+        workdir,
+        capsys,
+        [
+            "synth",
+            "paper.yaml",
+            "--out",
+            "artifacts/x.h5",
+            "--set",
+            "design.performance_box=[0.9, 0.9, 0.5]",
+        ],
+        3,
+        "removing the performance (39) constraints makes it feasible",
+    )
+
+
+# ----------------------------------------------------------------------------- property
+
+
+designs = st.fixed_dictionaries(
+    {
+        "v_lo": st.floats(0.2, 0.8),
+        "v_width": st.floats(0.05, 1.0),
+        "s_lo": st.floats(0.0, 0.2),
+        "s_width": st.floats(0.0, 0.25),
+        "v_max": st.floats(1.5, 3.0),
+        "T": st.floats(0.05, 0.2),
+        "b": st.floats(0.3, 0.8),
+        "q": st.lists(st.floats(0.05, 5.0), min_size=3, max_size=3),
+        "r": st.lists(st.floats(0.5, 50.0), min_size=2, max_size=2),
+        "psi": st.floats(0.1, 0.6),
+    }
+)
+
+
+@pytest.mark.fault
+@settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(d=designs)
+def test_random_designs_are_certified_or_cleanly_refused(tmp_path, d):
+    data = paper_data()
+    data["robot"] = {"wheel_base": d["b"], "max_wheel_speed": d["v_max"]}
+    data["sample_time"] = d["T"]
+    data["design"].update(
+        {
+            "wheel_speed_ref": [d["v_lo"], d["v_lo"] + d["v_width"]],
+            "slip": [d["s_lo"], d["s_lo"] + d["s_width"]],
+            "performance_box": [d["psi"] * x for x in (1.0, 1.0, 0.52)],
+            "Q": d["q"],
+            "R": d["r"],
+        }
+    )
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(data))
+    cfg = load_config(path)
+    out = tmp_path / "g.h5"
+    try:
+        outcome = ensure_gains(cfg, out, force=True)
+    except DesignError as exc:  # refused, infeasible, solver failure or uncertified
+        refusal = str(exc)
+    else:
+        refusal = None
+    if refusal is not None:
+        assert refusal
+        assert "\n" not in refusal
+        assert not out.exists()
+        return
+    assert outcome.artifact.recheck.passed
+    spec = DesignSpec.from_config(cfg)
+    for gamma, K in zip(spec.vertices, outcome.artifact.gains, strict=True):
+        assert np.abs(np.linalg.eigvals(spec.A(gamma) + spec.B @ K)).max() < 1
