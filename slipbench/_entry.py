@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 
@@ -14,4 +15,12 @@ def run() -> None:
     except KeyboardInterrupt:
         sys.stderr.write("slipbench: error: interrupted\n")
         code = 130
+    if code == 130:
+        # A KeyboardInterrupt that passed through an exec()'d string (scipy runs one while it is
+        # imported) is flagged by CPython as unhandled even when it was handled, and the
+        # interpreter would then kill itself with SIGINT at exit (status -2). Everything that
+        # must be cleaned up has been (finally blocks ran); leave with the documented code.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
     sys.exit(code)

@@ -5,10 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from slipbench.config import load_config
 from slipbench.spec import DesignSpec
 from slipbench.synthesis import synthesize
+
+# Property tests draw the same examples on every run, so CI is reproducible; run with
+# `--hypothesis-profile explore` to draw new ones.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile("ci")
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_YAML = ROOT / "configs" / "paper.yaml"

@@ -13,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -567,10 +568,11 @@ def test_random_designs_are_certified_or_cleanly_refused(tmp_path, d):
             "R": d["r"],
         }
     )
-    path = tmp_path / "c.yaml"
+    case = tempfile.mkdtemp(dir=tmp_path)  # tmp_path is shared by the examples
+    path = Path(case) / "c.yaml"
     path.write_text(yaml.safe_dump(data))
     cfg = load_config(path)
-    out = tmp_path / "g.h5"
+    out = Path(case) / "g.h5"
     try:
         outcome = ensure_gains(cfg, out, force=True)
     except DesignError as exc:  # refused, infeasible, solver failure or uncertified
