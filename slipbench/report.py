@@ -111,11 +111,12 @@ def staged_output(out: Path) -> Iterator[Path]:
     try:
         yield stage
         with deferred_sigint():
-            for f in sorted(stage.iterdir()):
-                os.replace(f, out / f.name)
+            try:
+                for f in sorted(stage.iterdir()):
+                    os.replace(f, out / f.name)
+            except OSError as exc:
+                raise OutputError(explain_os_error(out, exc)) from exc
             published = True
-    except OSError as exc:
-        raise OutputError(explain_os_error(out, exc)) from exc
     finally:
         shutil.rmtree(stage, ignore_errors=True)
         if not published:
