@@ -46,7 +46,7 @@ def _interruptible(fn):
 
 
 def _register() -> None:
-    from slipbench.cli import bench, compare, regress, synth
+    from slipbench.cli import bench, compare, regress, sweep, synth
 
     for name, fn in (
         ("synth", synth.synth),
@@ -54,6 +54,7 @@ def _register() -> None:
         ("compare", compare.compare),
         ("regress", regress.regress),
         ("bench", bench.bench),
+        ("sweep", sweep.sweep),
     ):
         app.command(name)(_interruptible(fn))
 

@@ -1,0 +1,217 @@
+"""Design-space sweeps: grid parsing, point evaluation, the cache, and Dask vs serial."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+
+import pytest
+
+from slipbench.cli import main
+from slipbench.config import read_yaml
+from slipbench.errors import ConfigError
+from slipbench.sweep import (
+    TIMING_COLUMNS,
+    Axis,
+    cache_key,
+    evaluate_point,
+    grid_points,
+    parse_axis,
+    parse_grid_file,
+    point_configs,
+)
+
+from .conftest import PAPER_YAML
+
+GRID = ["--grid", "design.slip.1=0.2:0.45:0.05", "--grid", "design.R=[1,1],[10,10]"]
+
+
+def test_parse_axis_range_includes_stop_and_rounds():
+    a = parse_axis("design.slip.1=0.2:0.45:0.05")
+    assert a.key == "design.slip.1"
+    assert a.values == (0.2, 0.25, 0.3, 0.35, 0.4, 0.45)
+
+
+def test_parse_axis_lists_of_yaml_values():
+    assert parse_axis("design.R=[1,1],[10,10],[100,100]").values == ([1, 1], [10, 10], [100, 100])
+    assert parse_axis("design.model=paper,jacobian").values == ("paper", "jacobian")
+    assert parse_axis("sample_time=0.1").values == (0.1,)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("design.slip.1", "expected dotted.key=start:stop:step"),
+        ("design.slip.1=0.3:0.2:0.05", "stop >= start"),
+        ("design.slip.1=0.1:0.2:0", "step > 0"),
+        ("design.R=[1,", "not valid YAML"),
+    ],
+)
+def test_bad_axes(text, needle):
+    with pytest.raises(ConfigError, match=None) as info:
+        parse_axis(text)
+    assert needle in str(info.value)
+
+
+def test_grid_file_and_product_order():
+    axes = parse_grid_file(
+        {"grid": {"design.slip.1": "0.2:0.3:0.05", "design.R": [[1, 1], [5, 5]]}}, "g.yaml"
+    )
+    assert [a.key for a in axes] == ["design.slip.1", "design.R"]
+    pts = grid_points(axes)
+    assert len(pts) == 6
+    assert pts[0] == (0.2, [1, 1])
+    assert pts[1] == (0.2, [5, 5])  # the last axis varies fastest
+    with pytest.raises(ConfigError, match="expected a mapping with one key 'grid'"):
+        parse_grid_file({"axes": {}}, "g.yaml")
+
+
+def test_a_malformed_grid_point_names_the_point():
+    axes = [Axis("design.slip.1", (0.2, "lots"))]
+    with pytest.raises(ConfigError) as info:
+        point_configs(read_yaml(PAPER_YAML), axes)
+    assert "grid point design.slip.1='lots'" in str(info.value)
+
+
+def test_cache_key_depends_on_design_and_compare_settings_only():
+    c = point_configs(read_yaml(PAPER_YAML), [Axis("name", ("a", "b"))])
+    assert cache_key(c[0], None) == cache_key(c[1], None)  # the name is not the design
+    assert cache_key(c[0], None) != cache_key(c[0], {"runs": 2, "seed": 0, "controllers": []})
+
+
+def test_evaluate_point_statuses():
+    cfgs = point_configs(read_yaml(PAPER_YAML), [Axis("design.slip.1", (0.3, 0.35, 0.45))])
+    ok, infeasible, refused = (evaluate_point(c.model_dump(mode="json"), None) for c in cfgs)
+    assert ok["status"] == "certified"
+    assert ok["mu"] == pytest.approx(147.673, rel=1e-3)
+    assert ok["input_margin_min"] > 0
+    assert infeasible["status"] == "infeasible"
+    assert "feasible without the input or performance group" in infeasible["reason"]
+    assert refused["status"] == "refused"
+    assert "eta_bar" in refused["reason"]
+    assert "-0.2273 <= 0" in refused["reason"]
+
+
+def read(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def without_timings(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(PAPER_YAML, tmp_path / "paper.yaml")
+    return tmp_path
+
+
+def test_local_dask_cluster_gives_the_serial_result_bit_for_bit(workdir, capsys):
+    """A real LocalCluster (2 worker processes, loopback) against --scheduler none."""
+    rc = main(["sweep", "paper.yaml", *GRID, "--workers", "2", "--out", "dask", "--cache", "c1"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    assert "sweep of 12 points over design.slip.1, design.R on a local Dask cluster" in out
+    rc = main(
+        ["sweep", "paper.yaml", *GRID, "--scheduler", "none", "--out", "serial", "--cache", "c2"]
+    )
+    assert rc == 0
+    capsys.readouterr()
+    dask_rows, serial_rows = (
+        read(workdir / "dask" / "sweep.csv"),
+        read(workdir / "serial" / "sweep.csv"),
+    )
+    assert len(dask_rows) == 12
+    assert without_timings(dask_rows) == without_timings(serial_rows)
+    statuses = [r["status"] for r in serial_rows]
+    assert statuses.count("certified") == 6
+    assert statuses.count("infeasible") == 2
+    assert statuses.count("refused") == 4
+    for r in serial_rows:
+        if float(r["design.slip.1"]) >= 0.4:  # eta_bar = 2.5 - 1.5/(1 - i^M) <= 0
+            assert r["status"] == "refused"
+            assert r["reason"].startswith("eta_bar = v^M - v_ref^M/(1 - i^M)")
+    for fig in ("sweep_mu.png", "frontier.png"):
+        assert (workdir / "dask" / fig).stat().st_size > 5000
+
+
+def test_cached_points_are_not_recomputed_and_force_recomputes(workdir, capsys):
+    args = [
+        "sweep",
+        "paper.yaml",
+        "--grid",
+        "design.R=[5,5],[10,10]",
+        "--scheduler",
+        "none",
+        "--cache",
+        "c",
+    ]
+    assert main([*args, "--out", "a"]) == 0
+    assert "2 certified now, 0 not certified, 0 from the cache" in capsys.readouterr().out
+    assert main([*args, "--out", "b", "--grid", "design.slip.1=0.3,0.45"]) == 0
+    out = capsys.readouterr().out
+    # the new axis makes 4 points; (0.3, [5,5]) and (0.3, [10,10]) are the old ones (the
+    # config's slip is [0.1, 0.3]) and the two with 0.45 are refused (eta_bar < 0)
+    assert "0 certified now, 2 not certified, 2 from the cache" in out
+    assert main([*args, "--out", "c2", "--force"]) == 0
+    assert "0 from the cache" in capsys.readouterr().out
+    a = without_timings(read(workdir / "a" / "sweep.csv"))
+    c = without_timings(read(workdir / "c2" / "sweep.csv"))
+    assert a == c
+
+
+def test_sweep_with_compare_records_metric_means(workdir, capsys):
+    rc = main(
+        [
+            "sweep",
+            "paper.yaml",
+            "--grid",
+            "design.R=[5,5],[10,10]",
+            "--scheduler",
+            "none",
+            "--compare",
+            "--runs",
+            "2",
+            "--controllers",
+            "slip_compensated,adaptive",
+            "--set",
+            "trajectory.duration=10",
+            "--metric",
+            "adaptive.rms_e_y",
+            "--out",
+            "o",
+            "--cache",
+            "c",
+        ]
+    )
+    assert rc == 0, capsys.readouterr().err
+    rows = read(workdir / "o" / "sweep.csv")
+    assert float(rows[0]["adaptive.rms_e_y"]) > 0
+    assert float(rows[1]["slip_compensated.rms_e_y"]) > 0
+    assert (workdir / "o" / "sweep_adaptive_rms_e_y.png").exists()
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        ([], "no grid"),
+        (["--grid", "design.slip.1=0.3:0.1:0.1"], "stop >= start"),
+        (["--grid", "design.slipp=1,2"], "design.slipp: unknown key"),
+        (["--grid", "design.R=[1,1]", "--scheduler", "tcp://x:1", "--workers", "2"], "--workers"),
+        (["--grid", "design.R=[1,1]", "--compare", "--controllers", "pid"], "unknown controller"),
+    ],
+)
+def test_bad_sweep_arguments(workdir, capsys, args, needle):
+    rc = main(
+        ["sweep", "paper.yaml", *args, "--scheduler", "none"]
+        if "--scheduler" not in args
+        else ["sweep", "paper.yaml", *args]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert needle in err
+    assert err.count("\n") == 1
+    assert sorted(p.name for p in workdir.iterdir()) == ["paper.yaml"]
