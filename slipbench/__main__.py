@@ -2,4 +2,5 @@
 
 from slipbench._entry import run
 
-run()
+if __name__ == "__main__":  # worker processes of a local Dask cluster import this module too
+    run()

@@ -196,7 +196,7 @@ def evaluate_point(config_json: dict, compare: dict | None) -> dict:
         ``compare``, ``metrics`` (controller -> metric -> mean).  Never raises for a design
         problem: that is the point's status.
     """
-    from slipbench.spec import DesignSpec
+    from slipbench.spec import DesignSpec, eta_bar
     from slipbench.synthesis import synthesize
 
     t0 = time.perf_counter()
@@ -205,7 +205,15 @@ def evaluate_point(config_json: dict, compare: dict | None) -> dict:
     try:
         spec = DesignSpec.from_config(config)
     except DesignRefused as exc:
-        return {**out, "status": "refused", "reason": str(exc), "point_s": time.perf_counter() - t0}
+        hi = config.design.slip[1]
+        eb = eta_bar(config.robot.max_wheel_speed, config.design.wheel_speed_ref[1], hi)
+        return {
+            **out,
+            "status": "refused",
+            "reason": str(exc),
+            "eta_bar": eb if hi < 1 else None,
+            "point_s": time.perf_counter() - t0,
+        }
     out["eta_bar"] = spec.eta_bar
     try:
         result = synthesize(spec, config.design.solver, problem=_problem())

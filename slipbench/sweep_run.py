@@ -127,6 +127,9 @@ _STATUS_COLOURS = {
 }
 
 
+_ABBREV = {"refused": "ref", "infeasible": "inf", "solver_failed": "sol", "uncertified": "unc"}
+
+
 def _numeric(axis: Axis) -> tuple[np.ndarray, list[str]]:
     """Positions and tick labels of an axis (its values if numbers, else indices)."""
     if all(isinstance(v, int | float) and not isinstance(v, bool) for v in axis.values):
@@ -159,7 +162,10 @@ def plot_sweep(
     out = Path(out)
     figs = []
     status = [r["status"] for r in results]
-    values = np.array([_metric_value(r, metric) for r in results])
+    # only certified points have a value worth showing (an uncertified mu is not a bound)
+    values = np.array(
+        [_metric_value(r, metric) if r["status"] == "certified" else np.nan for r in results]
+    )
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     if len(axes) == 1:
         x, ticks = _numeric(axes[0])
@@ -183,7 +189,8 @@ def plot_sweep(
         for idx in range(0, len(points), stride):  # first value of any further axis
             i, j = divmod(idx // stride, len(ya))
             grid[j, i] = values[idx]
-        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+        cmap = plt.get_cmap("viridis").with_extremes(bad="#dddddd")  # uncertified points
+        im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap)
         fig.colorbar(im, ax=ax, label=metric)
         ax.set_xticks(range(len(xa)), xt)
         ax.set_yticks(range(len(ya)), yt)
@@ -193,14 +200,19 @@ def plot_sweep(
                 ax.text(
                     i,
                     j,
-                    status[idx][:3],
+                    _ABBREV.get(status[idx], status[idx]),
                     ha="center",
                     va="center",
-                    color="white",
-                    fontsize=8,
+                    color=_STATUS_COLOURS.get(status[idx], "black"),
+                    fontsize=7,
                     fontweight="bold",
                 )
-        ax.set(xlabel=axes[0].key, ylabel=axes[1].key, title=f"{metric} (blank: not certified)")
+        ax.set(
+            xlabel=axes[0].key,
+            ylabel=axes[1].key,
+            title=f"{metric}; grey: not certified (ref refused, inf infeasible, "
+            "sol solver failed, unc uncertified)",
+        )
     figs.append(_save(fig, out / f"sweep_{metric.replace('.', '_')}.png"))
 
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
