@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
@@ -31,6 +34,41 @@ SetOpt = Annotated[
 
 def echo(text: str = "") -> None:
     typer.echo(text)
+
+
+@contextmanager
+def progress(total: int, label: str) -> Iterator[Callable[..., None]]:
+    """Yield ``step(description=None, detail="")``, which advances a rich progress bar by one.
+
+    The bar (label, bar, done/total, detail, ETA) is shown only when stdout is a terminal;
+    otherwise ``step`` does nothing.
+    """
+    if not sys.stdout.isatty():
+        yield lambda description=None, detail="": None
+        return
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (
+        TextColumn("{task.description:<18}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[detail]}"),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, transient=True) as bar:
+        task = bar.add_task(label, total=total, detail="")
+
+        def step(description: str | None = None, detail: str = "") -> None:
+            fields = {"description": description} if description else {}
+            bar.update(task, advance=1, detail=detail, **fields)
+
+        yield step
 
 
 def certificate_lines(cert: dict) -> list[str]:

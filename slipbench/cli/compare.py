@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import sys
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo
+from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
 from slipbench.config import CONTROLLER_NAMES, Config, config_sha256, load_config
 from slipbench.experiment import resolve_controllers, run_compare
 from slipbench.report import (
@@ -54,29 +52,6 @@ def obtain_gains(cfg: Config, gains: Path | None):
     return outcome.artifact
 
 
-@contextmanager
-def progress_bar(total: int, enabled: bool):
-    """Yield ``advance(name, k)``; a rich progress bar when ``enabled``, else a no-op."""
-    if not enabled:
-        yield None
-        return
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-    with Progress(
-        TextColumn("{task.description:<18}"),
-        BarColumn(),
-        TextColumn("{task.percentage:>3.0f}%"),
-        TimeRemainingColumn(),
-        transient=True,
-    ) as bar:
-        task = bar.add_task("simulating", total=total)
-
-        def advance(name: str, k: int) -> None:
-            bar.update(task, advance=1, description=name)
-
-        yield advance
-
-
 def _prepare(cfg: Config, names):
     """Every input check that needs no file, before anything is written or solved."""
     spec = DesignSpec.from_config(cfg)
@@ -86,8 +61,19 @@ def _prepare(cfg: Config, names):
 
 
 def _simulate(cfg: Config, spec, art, controllers, steps: int, runs: int, seed: int):
-    with progress_bar(steps * len(controllers), sys.stdout.isatty()) as advance:
-        return run_compare(cfg, spec, art, controllers, runs, seed, on_step=advance)
+    with progress(steps * len(controllers), "simulating") as step:
+        return run_compare(
+            cfg, spec, art, controllers, runs, seed, on_step=lambda name, k: step(description=name)
+        )
+
+
+def _report(md: str, first: str, figures: list[Path], out_dir: Path) -> None:
+    """Print the metrics table and where the results are."""
+    echo(md.rstrip())
+    echo()
+    echo(first)
+    if figures:
+        echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
 
 
 def _write_tables(out: Path, cfg: Config, art, result, title: str) -> str:
@@ -163,12 +149,12 @@ def compare(
         title = f"{cfg.name}: {n_runs} runs, seed {n_seed}, mu = {art.mu:.6g}"
         md = _write_tables(stage, cfg, art, result, title)
         figures = [] if no_plots else _plots(stage, spec, art, result)
-    figures = [out_dir / f.name for f in figures]
-    echo(md.rstrip())
-    echo()
-    echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
-    if figures:
-        echo(f"plots:  {', '.join(str(p) for p in figures)}")
+    _report(
+        md,
+        f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv",
+        figures,
+        out_dir,
+    )
 
 
 def sim(
@@ -204,9 +190,4 @@ def sim(
             stage, cfg, art, result, f"{cfg.name}: {controller}, run 0 of seed {n_seed}"
         )
         figures = [] if no_plots else _plots(stage, spec, art, result)
-    figures = [out_dir / f.name for f in figures]
-    echo(md.rstrip())
-    echo()
-    echo(f"trace:  {out_dir / 'trace.csv'} ({tr.steps} rows)")
-    if figures:
-        echo(f"plots:  {', '.join(str(p) for p in figures)}")
+    _report(md, f"trace:  {out_dir / 'trace.csv'} ({tr.steps} rows)", figures, out_dir)

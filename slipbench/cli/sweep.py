@@ -2,49 +2,15 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo
+from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
 from slipbench.config import CONTROLLER_NAMES, load_config, read_yaml
 from slipbench.errors import UsageError
 from slipbench.report import staged_output, write_text
-
-
-def _progress(total: int, enabled: bool):
-    """A rich progress bar over points (completed / failed / cached, ETA), or a no-op."""
-    counts = {"computed": 0, "failed": 0, "cached": 0}
-    if not enabled:
-        return None, counts, lambda *a: counts.__setitem__(a[2], counts[a[2]] + 1)
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeRemainingColumn,
-    )
-
-    bar = Progress(
-        TextColumn("sweep"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[detail]}"),
-        TimeRemainingColumn(),
-        transient=True,
-    )
-    task = bar.add_task("sweep", total=total, detail="")
-
-    def update(i: int, result: dict, source: str) -> None:
-        counts[source] += 1
-        detail = (
-            f"completed {counts['computed']}, failed {counts['failed']}, cached {counts['cached']}"
-        )
-        bar.update(task, advance=1, detail=detail)
-
-    return bar, counts, update
 
 
 def sweep(
@@ -161,29 +127,25 @@ def sweep(
         else (f"on {scheduler}" if scheduler else "on a local Dask cluster")
     )
     echo(f"sweep of {len(points)} points over {', '.join(a.key for a in axes)} {where}")
-    bar, counts, update = _progress(len(points), sys.stdout.isatty())
-    with staged_output(out_dir) as stage:
-        if bar is not None:
-            with bar:
-                results = run_sweep(
-                    configs,
-                    cmp,
-                    cache=cache,
-                    force=force,
-                    scheduler=scheduler,
-                    workers=workers,
-                    on_result=update,
-                )
-        else:
-            results = run_sweep(
-                configs,
-                cmp,
-                cache=cache,
-                force=force,
-                scheduler=scheduler,
-                workers=workers,
-                on_result=update,
+    counts = {"computed": 0, "failed": 0, "cached": 0}
+    with staged_output(out_dir) as stage, progress(len(points), "sweep") as step:
+
+        def on_result(i: int, result: dict, source: str) -> None:
+            counts[source] += 1
+            step(
+                detail=f"completed {counts['computed']}, failed {counts['failed']}, "
+                f"cached {counts['cached']}"
             )
+
+        results = run_sweep(
+            configs,
+            cmp,
+            cache=cache,
+            force=force,
+            scheduler=scheduler,
+            workers=workers,
+            on_result=on_result,
+        )
         write_text(stage / "sweep.csv", rows_to_csv(axes, points, results))
         parquet = _write_parquet(stage / "sweep.parquet", stage / "sweep.csv")
         figures = plot_sweep(stage, axes, points, results, metric)
