@@ -22,9 +22,12 @@ Interior-point solvers return LMIs satisfied to a relative accuracy of about 1e-
 constraint may be violated by round-off.  A check passes when its violation is below:
 
 * Lyapunov: ``lambda_max(L) <= LYAPUNOV_RTOL * ||mu P||_2`` (the terms of L are of size
-  ``||mu P||``, so this is a relative tolerance on a difference of such terms).  Because
-  ``lambda_max(L) < lambda_min(Q)`` whenever it passes on a design with Q > 0, the decrease of V
-  stays strict; the cost bound holds with Q replaced by ``Q - max(lambda_max(L), 0) I``.
+  ``||mu P||``, so this is a relative tolerance on a difference of such terms).  A passing
+  residual weakens the claim by at most that much: ``Delta V <= -e'(Q + K'RK - l I)e`` with
+  ``l = max(lambda_max(L), 0)``, so the cost bound holds with Q replaced by ``Q - l I``, and the
+  decrease of V is strict when ``l < lambda_min(Q)`` (paper config: ``l <= 1.1e-8 * ||mu P||``
+  ``= 1e-5`` against ``lambda_min(Q) = 0.1``; the tolerance itself, 9.4e-4, is also below it).
+  With a singular Q, strictness rests on the spectral-radius check instead.
 * margins: ``>= -MARGIN_RTOL`` relative to v^M (input) or to the box (state), and
   ``psi' P psi <= 1 + MARGIN_RTOL``.
 """

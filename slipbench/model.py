@@ -208,7 +208,9 @@ def alpha(gamma: ArrayLike, wheel_base: float, model: ModelKind = "paper") -> ND
 
     ``model="paper"``: the paper's ``alpha_r = (v_r^ref (1 - i_r) - v_l^ref (1 - i_l)) / b``
     below (10).  ``model="jacobian"``: the Jacobian of (7) at ``e = 0, u = 0`` under the virtual
-    inputs, ``omega_ref = (v_r^ref - v_l^ref) / b``; the two agree only when both slips are zero.
+    inputs, ``omega_ref = (v_r^ref - v_l^ref) / b``.  They differ by
+    ``(v_r^ref i_r - v_l^ref i_l) / b`` and agree only when ``v_r^ref i_r = v_l^ref i_l`` (for
+    instance without slip).
     """
     gamma = np.asarray(gamma, dtype=float)
     if model == "paper":

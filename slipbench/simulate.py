@@ -13,7 +13,8 @@ Per step ``k`` (time ``t_k = k T_m``):
 4. saturate to ``[0, v^M]`` (counted) and integrate (3) exactly over ``T_m`` with the true slip.
 
 A run whose true error norm exceeds ``divergence_limit`` or becomes non-finite is stopped
-(marked diverged, its later samples NaN); the other runs go on.
+(marked diverged; the sample that crossed the limit is kept, everything after it is NaN); the
+other runs go on.
 """
 
 from __future__ import annotations
@@ -153,7 +154,8 @@ class Traces:
     slip_clipped : (n,) int array
         Number of (step, wheel) slip estimates clipped into the design box.
     diverged_at : (n,) int array
-        Step at which the run was stopped; ``N`` for runs that finished.
+        Index of the sample whose true error left the limit (kept in the traces; everything
+        after it is NaN); ``N + 1`` for runs that finished.
     controller_s : float
         Wall time spent in controller calls [s].
     """
@@ -185,7 +187,7 @@ class Traces:
 
     @property
     def diverged(self) -> NDArray:
-        return self.diverged_at < self.steps
+        return self.diverged_at <= self.steps
 
     def run(self, i: int) -> Traces:
         """The traces of run ``i`` alone (a batch of one)."""
@@ -270,13 +272,23 @@ def simulate(
     cmd_all = np.empty((N, n, 2))
     wheels_all = np.empty((N, n, 2))
     clipped = np.zeros(n, dtype=np.int64)
-    diverged_at = np.full(n, N, dtype=np.int64)
+    diverged_at = np.full(n, N + 1, dtype=np.int64)  # N + 1: never
     alive = np.ones(n, dtype=bool)
+    limit_sq = sc.divergence_limit**2
+
+    def stop_diverged(k: int, e_k: NDArray) -> bool:
+        """Mark the live runs whose true error at sample k left the limit; True if any did."""
+        sq = e_k[:, 0] * e_k[:, 0] + e_k[:, 1] * e_k[:, 1] + e_k[:, 2] * e_k[:, 2]
+        bad = ~(sq <= limit_sq) & alive  # beyond the limit, or not finite
+        if bad.any():
+            diverged_at[bad] = k
+            alive[bad] = False
+            return True
+        return False
 
     pose[0] = initial_pose(sc.ref_poses[0], sc.initial_error)
     e_true[0] = model.tracking_error(sc.ref_poses[0], pose[0])
-    limit_sq = sc.divergence_limit**2
-    all_alive = True
+    all_alive = not stop_diverged(0, e_true[0])
     for k in range(N):
         p = pose[k]
         zk = z[k]
@@ -301,20 +313,16 @@ def simulate(
             applied,
         )
         pose[k + 1], e_true[k + 1] = nxt, e_next
-        # stop runs that diverge: error beyond the limit or not finite
-        sq = e_next[:, 0] * e_next[:, 0] + e_next[:, 1] * e_next[:, 1] + e_next[:, 2] * e_next[:, 2]
-        bad = ~(sq <= limit_sq)
-        if not all_alive or bad.any():
-            bad &= alive
-            diverged_at[bad] = k + 1
-            alive &= ~bad
-            all_alive = False
-            pose[k + 1, ~alive] = np.nan
-            e_true[k + 1, ~alive] = np.nan
-            dead = ~alive & (diverged_at <= k)  # stopped before this step: blank the step too
+        if not all_alive:  # runs stopped at sample <= k did nothing from then on
+            dead = diverged_at <= k
             for arr in (e_meas, slip_est_all, u_all, cmd_all, wheels_all):
                 arr[k, dead] = np.nan
+            pose[k + 1, dead] = np.nan
+            e_true[k + 1, dead] = np.nan
             clipped[dead] -= outside[dead].sum(axis=1)
+        # a run is stopped after the sample that left the limit, which is kept in the trace
+        if stop_diverged(k + 1, e_next):
+            all_alive = False
         if on_step is not None:
             on_step(k)
     return Traces(

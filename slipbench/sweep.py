@@ -160,7 +160,8 @@ def cache_key(config: Config, compare: dict | None) -> str:
     payload = {"schema": POINT_SCHEMA, "version": __version__, "design": config.design_dict()}
     if compare is not None:
         dumped = config.model_dump(mode="json", include={"trajectory", "simulation", "controllers"})
-        payload["compare"] = {**dumped, **compare}
+        payload["compare"] = {"config": dumped, "request": compare}  # kept apart: both name
+        # "controllers" (the config's gains vs the list of names to run)
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -218,7 +219,7 @@ def evaluate_point(config_json: dict, compare: dict | None) -> dict:
     try:
         result = synthesize(spec, config.design.solver, problem=_problem())
     except DesignInfeasible as exc:
-        why = f"feasible without the {' or '.join(exc.groups)} group" if exc.groups else str(exc)
+        why = str(exc).split("; ", 1)[1] if "; " in str(exc) else str(exc)
         return {**out, "status": "infeasible", "reason": why, "point_s": time.perf_counter() - t0}
     except SolverFailed as exc:
         return {

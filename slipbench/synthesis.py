@@ -11,7 +11,8 @@ Constraint groups (names used in diagnostics):
 * ``lyapunov`` -- (25) at every vertex of Gamma;
 * ``input`` -- (35) for the right and the left wheel at every vertex;
 * ``state`` -- (37);
-* ``performance`` -- (39) at every vertex of Psi.
+* ``performance`` -- (39) at every vertex of Psi (the diagnosis relaxes it to a Psi shrunk
+  10x: without it S = 0 would always be feasible).
 
 Every LMI block matrix is assembled with its lower triangle the explicit transpose of its upper
 triangle and passed as ``(M + M') / 2 >> 0``: cvxpy's ``>>`` on an expression it cannot prove
@@ -20,6 +21,7 @@ symmetric constrains only the symmetric part, a known trap, so symmetry is made 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 import warnings
@@ -195,15 +197,27 @@ class Problem40:
         }
 
 
+#: Without (39) the problem is homogeneous (S = 0, Y = 0, mu = 0 is always feasible), so
+#: "removing" the performance group means shrinking Psi by this factor instead (a factor of
+#: 1e-2 or less makes Clarabel return optimal_inaccurate on the paper's data).
+PSI_SHRINK = 0.1
+
+
 def _diagnose(spec: DesignSpec, solver: str, options: dict) -> tuple[str, ...]:
-    """Constraint groups whose removal makes (40) feasible (single groups first, then pairs)."""
+    """Constraint groups whose removal makes (40) feasible (single groups first, then pairs).
+
+    The performance group is relaxed, not removed: Psi shrunk by :data:`PSI_SHRINK` asks for
+    *some* non-trivial invariant ellipsoid.
+    """
     optional = [g for g in GROUPS if g != "lyapunov"]
+    relaxed = dataclasses.replace(spec, performance_box=spec.performance_box * PSI_SHRINK)
     for size in (1, 2):
         culprits = []
         for drop in itertools.combinations(optional, size):
-            keep = [g for g in GROUPS if g not in drop]
+            keep = [g for g in GROUPS if g not in drop or g == "performance"]
+            target = relaxed if "performance" in drop else spec
             try:
-                raw = Problem40(keep).solve(spec, solver, **options)
+                raw = Problem40(keep).solve(target, solver, **options)
             except SolverFailed:
                 continue
             if raw["status"] == cp.OPTIMAL:
@@ -213,7 +227,11 @@ def _diagnose(spec: DesignSpec, solver: str, options: dict) -> tuple[str, ...]:
     return ()
 
 
-_GROUP_EQ = {"input": "input (35)", "state": "state (37)", "performance": "performance (39)"}
+_GROUP_FIX = {
+    "input": "without the input constraints (35)",
+    "state": "without the state constraints (37)",
+    "performance": f"with the performance region Psi (39) shrunk {1 / PSI_SHRINK:g}x",
+}
 
 
 def synthesize(
@@ -248,25 +266,32 @@ def synthesize(
     Raises
     ------
     DesignInfeasible
-        The solver proved (40) infeasible; ``groups`` names what makes it so.
+        The solver proved (40) infeasible (status ``infeasible``); ``groups`` names what makes
+        it so.
     SolverFailed
-        The solver raised, or its status is not ``optimal`` (``optimal_inaccurate`` included).
+        The solver raised, or its status is neither ``optimal`` nor ``infeasible``
+        (``optimal_inaccurate`` and ``infeasible_inaccurate`` included).
     """
     t0 = time.perf_counter()
     options = dict(solver_options or {})
     problem = problem if problem is not None else Problem40()
     raw = problem.solve(spec, solver, **options)
     status = raw["status"]
-    if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-        groups = _diagnose(spec, solver, options) if diagnose else ()
-        what = " or ".join(_GROUP_EQ.get(g, g) for g in groups)
-        why = (
-            f"; removing the {what} constraints makes it feasible"
-            if groups
-            else "; it stays infeasible without any single or pair of constraint groups"
-            if diagnose
-            else ""
+    if status == cp.INFEASIBLE_INACCURATE:
+        msg = (
+            f"solver {solver} returned status {status!r}: an inaccurate certificate of "
+            "infeasibility is not a proof; only 'optimal' or 'infeasible' are accepted"
         )
+        raise SolverFailed(msg, status)
+    if status == cp.INFEASIBLE:
+        groups = _diagnose(spec, solver, options) if diagnose else ()
+        fixes = [" and ".join(_GROUP_FIX[g] for g in c.split("+")) for c in groups]
+        if groups:
+            why = f"; it becomes feasible {', or '.join(fixes)}"
+        elif diagnose:
+            why = "; it stays infeasible after relaxing any one or two constraint groups"
+        else:
+            why = ""
         msg = f"problem (40) is {status} with {solver}{why}"
         raise DesignInfeasible(msg, groups)
     if status != cp.OPTIMAL:

@@ -68,7 +68,7 @@ def test_stale_artefact_is_resolved_again(tmp_path, capsys):
     ("args", "code", "needle"),
     [
         (["--set", "design.slip=[0.1, 0.5]"], 3, "eta_bar"),
-        (["--set", "design.performance_box=[0.9, 0.9, 0.5]"], 3, "performance (39)"),
+        (["--set", "design.performance_box=[0.9, 0.9, 0.5]"], 3, "Psi (39) shrunk 10x"),
         (["--set", "design.bogus=1"], 2, "design.bogus: unknown key"),
         (["--set", "design.R=[5,"], 2, "not valid YAML"),
     ],

@@ -29,7 +29,7 @@ def make_traces(e_true, wheels, cmd=None, u=None, diverged_at=None, controller_s
         cmd=cmd,
         wheels=wheels,
         slip_clipped=np.array([1] * n),
-        diverged_at=np.full(n, N) if diverged_at is None else np.asarray(diverged_at),
+        diverged_at=np.full(n, N + 1) if diverged_at is None else np.asarray(diverged_at),
         controller_s=controller_s,
         controller="x",
         seed=0,
@@ -66,7 +66,7 @@ def test_diverged_runs_use_their_valid_part_and_leave_the_summaries():
     e[:, 1, 1] = [0.2, 0.2, np.nan, np.nan]
     wheels = np.ones((3, 2, 2))
     wheels[2:, 1] = np.nan
-    tr = make_traces(e, wheels, diverged_at=[3, 1])
+    tr = make_traces(e, wheels, diverged_at=[4, 1])  # run 0 finished (N + 1), run 1 stopped
     m = per_run_metrics(tr, np.eye(3), np.ones(3), 2.5, 0.1)
     assert_allclose(m["rms_e_y"], [0.1, 0.2])
     s = summarize_runs(m, tr.diverged)

@@ -527,7 +527,7 @@ def test_infeasible_design_over_the_cli_names_the_group(workdir, capsys):
             "design.performance_box=[0.9, 0.9, 0.5]",
         ],
         3,
-        "removing the performance (39) constraints makes it feasible",
+        "it becomes feasible with the performance region Psi (39) shrunk 10x",
     )
 
 

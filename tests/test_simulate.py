@@ -112,8 +112,12 @@ def test_a_diverging_run_is_stopped_and_the_others_go_on():
     tr = simulate(sc, Exploding(), 4, seed=0)
     assert_array_equal(tr.diverged, [False, True, False, True])
     k = tr.diverged_at[1]
-    assert 0 < k < tr.steps
+    assert 0 < k <= tr.steps
+    assert np.linalg.norm(tr.e_true[k, 1]) > 1.0  # the crossing sample is kept
+    assert np.linalg.norm(tr.e_true[k - 1, 1]) <= 1.0
     assert np.isnan(tr.e_true[k + 1 :, 1]).all()
+    assert np.isnan(tr.wheels[k:, 1]).all()  # nothing commanded after the crossing
+    assert tr.diverged_at[0] == tr.steps + 1
     assert np.isfinite(tr.e_true[:, 0]).all()
     assert np.abs(tr.e_true[:, 0]).max() < 1e-9
 
@@ -122,3 +126,41 @@ def test_noise_shape_is_checked():
     sc = scenario()
     with pytest.raises(ValueError, match="noise must have shape"):
         simulate(sc, Canudas(0.5), 2, seed=0, noise=np.zeros((3, 2, 7)))
+
+
+class StandStill(Exploding):
+    """Runs of odd index do not move: their error grows steadily as the reference drives on."""
+
+    def __call__(self, e, ref, slip_est):
+        cmd = super().__call__(e, ref, slip_est)
+        cmd.wheels[1::2] = 0.0
+        return cmd
+
+
+def _crossing_step(limit):
+    sc = scenario(
+        "simulation.slip={kind: constant, value: [0.2, 0.2]}",
+        f"simulation.divergence_limit={limit}",
+        "trajectory.duration=2",
+    )
+    return simulate(sc, StandStill(), 2, seed=0)
+
+
+def test_a_run_crossing_the_limit_at_the_last_sample_counts_as_diverged():
+    free = _crossing_step(100.0)
+    norms = np.linalg.norm(free.e_true[:, 1], axis=-1)
+    assert np.all(np.diff(norms) > 0)
+    limit = 0.5 * (norms[-1] + norms[-2])  # crossed only by the very last sample
+    tr = _crossing_step(limit)
+    assert tr.diverged_at[1] == tr.steps
+    assert tr.diverged[1]
+    assert not tr.diverged[0]
+    assert np.isfinite(tr.e_true[-1, 1]).all()
+
+
+def test_an_initial_error_beyond_the_limit_stops_the_run_at_once():
+    sc = scenario("simulation.initial_error=[2, 0, 0]", "simulation.divergence_limit=1.0")
+    tr = simulate(sc, Canudas(0.5), 2, seed=0)
+    assert_array_equal(tr.diverged_at, [0, 0])
+    assert np.isnan(tr.wheels).all()
+    assert np.isnan(tr.e_true[1:]).all()

@@ -76,7 +76,11 @@ def test_a_malformed_grid_point_names_the_point():
 def test_cache_key_depends_on_design_and_compare_settings_only():
     c = point_configs(read_yaml(PAPER_YAML), [Axis("name", ("a", "b"))])
     assert cache_key(c[0], None) == cache_key(c[1], None)  # the name is not the design
-    assert cache_key(c[0], None) != cache_key(c[0], {"runs": 2, "seed": 0, "controllers": []})
+    request = {"runs": 2, "seed": 0, "controllers": ["canudas"]}
+    assert cache_key(c[0], None) != cache_key(c[0], request)
+    gains = point_configs(read_yaml(PAPER_YAML), [Axis("controllers.canudas.zeta", (0.6, 0.9))])
+    assert cache_key(gains[0], None) == cache_key(gains[1], None)  # not a design change
+    assert cache_key(gains[0], request) != cache_key(gains[1], request)  # but it changes compare
 
 
 def test_evaluate_point_statuses():
@@ -86,7 +90,7 @@ def test_evaluate_point_statuses():
     assert ok["mu"] == pytest.approx(147.673, rel=1e-3)
     assert ok["input_margin_min"] > 0
     assert infeasible["status"] == "infeasible"
-    assert "feasible without the input or performance group" in infeasible["reason"]
+    assert infeasible["reason"].startswith("it becomes feasible without the input constraints")
     assert refused["status"] == "refused"
     assert "eta_bar" in refused["reason"]
     assert "-0.2273 <= 0" in refused["reason"]

@@ -99,7 +99,34 @@ def test_infeasible_design_names_the_constraint_group():
     with pytest.raises(DesignInfeasible) as info:
         synthesize(DesignSpec.from_config(cfg))
     assert info.value.groups == ("performance",)
-    assert "performance (39)" in str(info.value)
+    assert "it becomes feasible with the performance region Psi (39) shrunk 10x" in str(info.value)
+
+
+def test_an_input_limited_design_names_the_input_group():
+    cfg = load_config(PAPER_YAML, ["design.slip.1=0.35"])  # eta_bar = 0.19 m/s > 0: not refused
+    with pytest.raises(DesignInfeasible) as info:
+        synthesize(DesignSpec.from_config(cfg))
+    assert info.value.groups == ("input", "performance")
+    assert "without the input constraints (35)" in str(info.value)
+
+
+@pytest.mark.fault
+def test_an_inaccurate_infeasibility_is_not_taken_as_proof(paper_spec, monkeypatch):
+    def inaccurate(self, spec, solver="clarabel", **options):
+        return {
+            "status": "infeasible_inaccurate",
+            "mu": None,
+            "S": None,
+            "Y": None,
+            "compile_s": 0.0,
+            "solve_s": 0.0,
+        }
+
+    monkeypatch.setattr(Problem40, "solve", inaccurate)
+    with pytest.raises(SolverFailed) as info:
+        synthesize(paper_spec)
+    assert info.value.status == "infeasible_inaccurate"
+    assert "not a proof" in str(info.value)
 
 
 @pytest.mark.fault
