@@ -248,7 +248,7 @@ class BaselineParams(_Strict):
         0.6, description="Damping [-]."
     )
     beta: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)] = Field(
-        1.0, description="k2 = beta [1/m^2 s ... see README]."
+        1.0, description="k2 = beta [1/m^2]: the turn-rate term is beta v_ref e_y [rad/s]."
     )
 
 

@@ -24,6 +24,10 @@ from slipbench.spec import DesignSpec
 __all__ = ["CompareResult", "make_controller", "resolve_controllers", "run_compare"]
 
 
+def _unknown(name: str) -> UsageError:
+    return UsageError(f"unknown controller {name!r}; expected one of {', '.join(CONTROLLER_NAMES)}")
+
+
 def make_controller(name: str, params, artifact: GainArtifact, spec: DesignSpec) -> Controller:
     """The controller ``name`` with its config ``params`` and the artefact's gains."""
     b = spec.wheel_base
@@ -38,20 +42,20 @@ def make_controller(name: str, params, artifact: GainArtifact, spec: DesignSpec)
         return AdaptiveLP(
             artifact.gains, artifact.vertices, b, sample_time=spec.sample_time, model=spec.model
         )
-    msg = f"unknown controller {name!r}; expected one of {', '.join(CONTROLLER_NAMES)}"
-    raise UsageError(msg)
+    raise _unknown(name)
 
 
 def resolve_controllers(config: Config, names: Sequence[str] | None) -> dict[str, object]:
-    """Name -> params: the config's controllers, or ``names`` (each must be a known one)."""
+    """Name -> params: the config's controllers, or ``names`` (each must be a known one; blanks
+    around names are ignored, and no name at all means the config's controllers)."""
     enabled = config.controllers.enabled()
+    names = [n.strip() for n in names or () if n.strip()]
     if not names:
         return enabled
     out = {}
     for name in names:
         if name not in CONTROLLER_NAMES:
-            msg = f"unknown controller {name!r}; expected one of {', '.join(CONTROLLER_NAMES)}"
-            raise UsageError(msg)
+            raise _unknown(name)
         out[name] = enabled.get(name)
     return out
 

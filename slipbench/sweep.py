@@ -242,10 +242,9 @@ def evaluate_point(config_json: dict, compare: dict | None) -> dict:
     if not cert.passed:
         out.update(status="uncertified", reason=cert.failures[0])
     elif compare is not None:
-        from slipbench.experiment import run_compare
+        from slipbench.experiment import resolve_controllers, run_compare
 
-        enabled = config.controllers.enabled()
-        ctrls = {n: enabled.get(n) for n in compare["controllers"]}
+        ctrls = resolve_controllers(config, compare["controllers"])
         cmp = run_compare(config, spec, result, ctrls, int(compare["runs"]), int(compare["seed"]))
         out["metrics"] = {c: {m: s.mean for m, s in t.items()} for c, t in cmp.summaries.items()}
     out["point_s"] = time.perf_counter() - t0

@@ -138,7 +138,7 @@ def compare(
     interval over runs), not certified bounds.
     """
     cfg = load_config(config, set_ or ())
-    names = [n.strip() for n in controllers.split(",") if n.strip()] if controllers else None
+    names = controllers.split(",") if controllers else None
     n_runs = runs if runs is not None else cfg.simulation.runs
     n_seed = seed if seed is not None else cfg.simulation.seed
     spec, ctrls, steps = _prepare(cfg, names)

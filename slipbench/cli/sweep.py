@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
-from slipbench.config import CONTROLLER_NAMES, load_config, read_yaml
+from slipbench.config import apply_overrides, parse_config, read_yaml
 from slipbench.errors import UsageError
 from slipbench.report import staged_output, write_text
 
@@ -86,10 +86,12 @@ def sweep(
     the Monte Carlo compare). Writes sweep.csv (one row per point), sweep.parquet if pyarrow is
     installed, and figures. Units as in the config; mu is the certified cost bound.
     """
-    from slipbench.sweep import parse_axis, parse_grid_file, point_configs, rows_to_csv
+    from slipbench.experiment import resolve_controllers
+    from slipbench.sweep import grid_points, parse_axis, parse_grid_file, point_configs, rows_to_csv
     from slipbench.sweep_run import plot_sweep, run_sweep
 
-    base_cfg = load_config(config, set_ or ())
+    raw = read_yaml(config)
+    base_cfg = parse_config(apply_overrides(raw, set_ or ()), str(config))
     axes = [parse_axis(g) for g in grid or []]
     if grid_file is not None:
         axes += parse_grid_file(read_yaml(grid_file), str(grid_file))
@@ -99,22 +101,14 @@ def sweep(
     if scheduler is not None and scheduler != "none" and workers is not None:
         msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
         raise UsageError(msg)
-    configs = point_configs(read_yaml(config), axes, set_ or ())
-    from slipbench.sweep import grid_points
-
+    configs = point_configs(raw, axes, set_ or ())
     points = grid_points(axes)
     cmp = None
     if compare:
         if controllers:
-            names = [n.strip() for n in controllers.split(",") if n.strip()]
+            names = list(resolve_controllers(base_cfg, controllers.split(",")))
         else:
             names = [n for n in base_cfg.controllers.enabled() if n != "adaptive_lp"]
-        unknown = [n for n in names if n not in CONTROLLER_NAMES]
-        if unknown:
-            msg = (
-                f"unknown controller {unknown[0]!r}; expected one of {', '.join(CONTROLLER_NAMES)}"
-            )
-            raise UsageError(msg)
         cmp = {
             "runs": runs or base_cfg.simulation.runs,
             "seed": base_cfg.simulation.seed if seed is None else seed,
