@@ -80,10 +80,14 @@ def run_compare(
     runs: int,
     seed: int,
     *,
+    scenario: Scenario | None = None,
     on_step: Callable[[str, int], None] | None = None,
 ) -> CompareResult:
-    """Simulate every controller on the same ``runs`` noise draws and summarise."""
-    scenario = build_scenario(config, spec)
+    """Simulate every controller on the same ``runs`` noise draws and summarise.
+
+    ``scenario`` is :func:`build_scenario` of ``config`` and ``spec``, when the caller has it.
+    """
+    scenario = build_scenario(config, spec) if scenario is None else scenario
     noise = run_noise(seed, runs, scenario.steps)
     traces, per_run, summaries = {}, {}, {}
     for name, params in controllers.items():

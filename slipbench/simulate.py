@@ -189,28 +189,6 @@ class Traces:
     def diverged(self) -> NDArray:
         return self.diverged_at <= self.steps
 
-    def run(self, i: int) -> Traces:
-        """The traces of run ``i`` alone (a batch of one)."""
-        sl = slice(i, i + 1)
-        return Traces(
-            t=self.t,
-            pose=self.pose[:, sl],
-            ref_pose=self.ref_pose,
-            e_true=self.e_true[:, sl],
-            e_meas=self.e_meas[:, sl],
-            ref_wheels=self.ref_wheels,
-            slip=self.slip[:, sl],
-            slip_est=self.slip_est[:, sl],
-            u=self.u[:, sl],
-            cmd=self.cmd[:, sl],
-            wheels=self.wheels[:, sl],
-            slip_clipped=self.slip_clipped[sl],
-            diverged_at=self.diverged_at[sl],
-            controller_s=self.controller_s,
-            controller=self.controller,
-            seed=self.seed,
-        )
-
 
 def initial_pose(ref_pose0: NDArray, e0: NDArray) -> NDArray:
     """The pose whose error (6) with respect to ``ref_pose0`` is ``e0``."""

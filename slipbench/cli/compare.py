@@ -56,14 +56,20 @@ def _prepare(cfg: Config, names):
     """Every input check that needs no file, before anything is written or solved."""
     spec = DesignSpec.from_config(cfg)
     controllers = resolve_controllers(cfg, names)
-    steps = build_scenario(cfg, spec).steps
-    return spec, controllers, steps
+    return spec, controllers, build_scenario(cfg, spec)
 
 
-def _simulate(cfg: Config, spec, art, controllers, steps: int, runs: int, seed: int):
-    with progress(steps * len(controllers), "simulating") as step:
+def _simulate(cfg: Config, spec, art, controllers, scenario, runs: int, seed: int):
+    with progress(scenario.steps * len(controllers), "simulating") as step:
         return run_compare(
-            cfg, spec, art, controllers, runs, seed, on_step=lambda name, k: step(description=name)
+            cfg,
+            spec,
+            art,
+            controllers,
+            runs,
+            seed,
+            scenario=scenario,
+            on_step=lambda name, k: step(description=name),
         )
 
 
@@ -141,11 +147,11 @@ def compare(
     names = controllers.split(",") if controllers else None
     n_runs = runs if runs is not None else cfg.simulation.runs
     n_seed = seed if seed is not None else cfg.simulation.seed
-    spec, ctrls, steps = _prepare(cfg, names)
+    spec, ctrls, scenario = _prepare(cfg, names)
     out_dir = out if out is not None else Path("out") / cfg.name
     with staged_output(out_dir) as stage:  # fails here, before any solve, if --out is unwritable
         art = obtain_gains(cfg, gains)
-        result = _simulate(cfg, spec, art, ctrls, steps, n_runs, n_seed)
+        result = _simulate(cfg, spec, art, ctrls, scenario, n_runs, n_seed)
         title = f"{cfg.name}: {n_runs} runs, seed {n_seed}, mu = {art.mu:.6g}"
         md = _write_tables(stage, cfg, art, result, title)
         figures = [] if no_plots else _plots(stage, spec, art, result)
@@ -179,11 +185,11 @@ def sim(
     """
     cfg = load_config(config, set_ or ())
     n_seed = seed if seed is not None else cfg.simulation.seed
-    spec, ctrls, steps = _prepare(cfg, [controller])
+    spec, ctrls, scenario = _prepare(cfg, [controller])
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
     with staged_output(out_dir) as stage:
         art = obtain_gains(cfg, gains)
-        result = _simulate(cfg, spec, art, ctrls, steps, 1, n_seed)
+        result = _simulate(cfg, spec, art, ctrls, scenario, 1, n_seed)
         tr = result.traces[controller]
         write_trace_csv(stage / "trace.csv", tr)
         md = _write_tables(
