@@ -94,7 +94,7 @@ def bench_sweep(spec: DesignSpec, designs: int) -> dict:
     return {"resolve_s": spread(wall), "solver_s": spread(solver), "ratio": spread(ratio)}
 
 
-def bench_lambda(spec: DesignSpec, gains, lp_calls: int, repeats: int) -> dict:
+def bench_lambda(spec: DesignSpec, lp_calls: int, repeats: int) -> dict:
     """Per-gamma cost of the scheduling weights: the LP (42) vs the multilinear formula."""
     from slipbench.scheduling import lp_weights, multilinear_weights
 
@@ -120,23 +120,28 @@ def bench_lambda(spec: DesignSpec, gains, lp_calls: int, repeats: int) -> dict:
     }
 
 
-def _steps_per_s(
-    cfg: Config, spec: DesignSpec, art, name: str, batch: int, steps: int, repeats: int
-) -> dict:
+def _simulation_seconds(
+    cfg: Config, spec: DesignSpec, art, name: str, batch: int, duration: float, repeats: int
+) -> tuple[list[float], int]:
+    """Wall seconds of ``repeats`` simulations (after one warm-up) and the steps of each."""
     cfg = cfg.model_copy(
-        update={
-            "trajectory": cfg.trajectory.model_copy(update={"duration": steps * spec.sample_time})
-        }
+        update={"trajectory": cfg.trajectory.model_copy(update={"duration": duration})}
     )
     sc = build_scenario(cfg, spec)
     ctrl = make_controller(name, cfg.controllers.enabled().get(name), art, spec)
     noise = run_noise(0, batch, sc.steps)
     simulate(sc, ctrl, batch, 0, noise=noise)  # warm-up: first-touch of the trace memory
-    rates = [
-        batch * sc.steps / _timed(lambda: simulate(sc, ctrl, batch, 0, noise=noise))
-        for _ in range(repeats)
-    ]
-    return spread(rates)
+    times = [_timed(lambda: simulate(sc, ctrl, batch, 0, noise=noise)) for _ in range(repeats)]
+    return times, sc.steps
+
+
+def _steps_per_s(
+    cfg: Config, spec: DesignSpec, art, name: str, batch: int, steps: int, repeats: int
+) -> dict:
+    times, n_steps = _simulation_seconds(
+        cfg, spec, art, name, batch, steps * spec.sample_time, repeats
+    )
+    return spread([batch * n_steps / t for t in times])
 
 
 def _horizon(batch: int, lp: bool) -> int:
@@ -166,18 +171,8 @@ def bench_scaling(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
     """Simulation time of the adaptive law vs runs (horizon 10 s) and vs horizon (100 runs)."""
 
     def seconds(batch: int, duration: float) -> float:
-        c = cfg.model_copy(
-            update={"trajectory": cfg.trajectory.model_copy(update={"duration": duration})}
-        )
-        sc = build_scenario(c, spec)
-        ctrl = make_controller("adaptive", None, art, spec)
-        noise = run_noise(0, batch, sc.steps)
-        simulate(sc, ctrl, batch, 0, noise=noise)
-        return float(
-            np.median(
-                [_timed(lambda: simulate(sc, ctrl, batch, 0, noise=noise)) for _ in range(repeats)]
-            )
-        )
+        times, _ = _simulation_seconds(cfg, spec, art, "adaptive", batch, duration, repeats)
+        return float(np.median(times))
 
     runs = [100, 300, 1000, 3000, 10000]
     horizons = [30.0, 60.0, 120.0, 300.0, 600.0]
@@ -222,7 +217,7 @@ def run_bench(
         log("sweep re-solve ...")
         details["sweep"] = bench_sweep(spec, designs=4 * repeats)
         log("scheduling weights ...")
-        details["lambda"] = bench_lambda(spec, art.gains, lp_calls=100 * repeats, repeats=repeats)
+        details["lambda"] = bench_lambda(spec, lp_calls=100 * repeats, repeats=repeats)
         log("closed-loop throughput ...")
         details["sim_steps_per_s"] = bench_throughput(cfg, spec, art, repeats)
         log("compare with 1000 runs ...")
