@@ -68,7 +68,7 @@ def _error(text: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit code."""
+    """Run the CLI on ``argv``; return the exit code (``slipbench._entry.run`` exits with it)."""
     debug = os.environ.get("SLIPBENCH_DEBUG") == "1"
     try:
         rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
@@ -92,7 +92,6 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         ctx = getattr(exc, "ctx", None)
         where = f"slipbench {ctx.info_name}" if ctx is not None and ctx.parent else "slipbench"
-        where = where.replace("slipbench slipbench", "slipbench")
         _error(f"{text.splitlines()[0] if text else type(exc).__name__} (see `{where} --help`)")
         return exc.exit_code
     except Exception as exc:  # last resort: one line, never a traceback
