@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from slipbench.config import load_config
-from slipbench.spec import DesignSpec
-from slipbench.synthesis import synthesize
+from slipbench.config.schema import load_config
+from slipbench.design.spec import DesignSpec
+from slipbench.design.synthesis import synthesize
 
 # Property tests draw the same examples on every run, so CI is reproducible; run with
 # `--hypothesis-profile explore` to draw new ones.

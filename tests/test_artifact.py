@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from slipbench.artifact import SCHEMA, atomic_path, read_artifact, write_artifact
+from slipbench.design.artifact import SCHEMA, read_artifact, write_artifact
 from slipbench.errors import ArtifactError, OutputError
+from slipbench.io import atomic_path
 
 
 @pytest.fixture
@@ -97,7 +98,7 @@ def test_stale_hash(written):
 
 
 def _edit_gain(path, vertex, factor, *, rehash):
-    from slipbench.artifact import data_sha256
+    from slipbench.design.artifact import data_sha256
 
     with h5py.File(path, "a") as f:
         f["gains"][vertex, 1, 2] = f["gains"][vertex, 1, 2] * factor

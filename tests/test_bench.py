@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipbench.bench import _fit_exponent, spread
+from slipbench.experiments.bench import _fit_exponent, spread
 
 
 def test_spread():

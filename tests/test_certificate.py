@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipbench.certificate import LYAPUNOV_RTOL, certify
+from slipbench.design.certificate import LYAPUNOV_RTOL, certify
 
 
 def test_solved_design_passes(paper_result):
@@ -28,7 +28,7 @@ def test_certificate_is_deterministic(paper_result):
 
 
 def _active_vertices(r):
-    from slipbench.certificate import lyapunov_residual
+    from slipbench.design.certificate import lyapunov_residual
 
     L, _ = lyapunov_residual(r.spec, r.P, r.mu, r.spec.vertices, r.gains)
     lam = np.linalg.eigvalsh(L)[:, -1] / (r.mu * np.linalg.norm(r.P, 2))

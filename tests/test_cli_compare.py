@@ -10,8 +10,8 @@ import shutil
 import pytest
 
 from slipbench.cli import main
-from slipbench.metrics import METRICS
-from slipbench.report import TRACE_COLUMNS
+from slipbench.closedloop.metrics import METRICS
+from slipbench.report.figures import TRACE_COLUMNS
 
 from .conftest import PAPER_YAML
 

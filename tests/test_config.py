@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from slipbench.config import apply_overrides, config_sha256, load_config, parse_config, read_yaml
+from slipbench.config.schema import (
+    apply_overrides,
+    config_sha256,
+    load_config,
+    parse_config,
+    read_yaml,
+)
 from slipbench.errors import ConfigError
 
 from .conftest import PAPER_YAML

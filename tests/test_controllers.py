@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from numpy.testing import assert_allclose
 
-from slipbench import model
-from slipbench.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
+from slipbench.closedloop.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
+from slipbench.design import model
 
 B = 0.5
 

@@ -7,8 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy import stats
 
-from slipbench.metrics import METRICS, per_run_metrics, summarize, summarize_runs
-from slipbench.simulate import Traces
+from slipbench.closedloop.metrics import METRICS, per_run_metrics, summarize, summarize_runs
+from slipbench.closedloop.simulate import Traces
 
 
 def make_traces(e_true, wheels, cmd=None, u=None, diverged_at=None, controller_s=0.0):

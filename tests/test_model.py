@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from slipbench import model
+from slipbench.design import model
 
 B = 0.5
 T = 0.1

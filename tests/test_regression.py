@@ -8,7 +8,7 @@ import shutil
 import pytest
 
 from slipbench.cli import main
-from slipbench.regression import compare_snapshots
+from slipbench.experiments.regression import compare_snapshots
 
 from .conftest import ROOT
 

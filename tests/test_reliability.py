@@ -24,12 +24,12 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from slipbench.artifact import data_sha256, read_artifact
 from slipbench.cli import main
-from slipbench.config import load_config
+from slipbench.config.schema import load_config
+from slipbench.design.artifact import data_sha256, read_artifact
+from slipbench.design.spec import DesignSpec
 from slipbench.errors import DesignError
-from slipbench.spec import DesignSpec
-from slipbench.workflow import ensure_gains
+from slipbench.experiments.gains import ensure_gains
 
 from .conftest import PAPER_YAML
 

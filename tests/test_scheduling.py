@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from numpy.testing import assert_allclose
 
-from slipbench import model
-from slipbench.scheduling import blend, lp_weights, multilinear_weights
+from slipbench.design import model
+from slipbench.design.scheduling import blend, lp_weights, multilinear_weights
 
 LO = np.array([0.4, 0.4, 0.1, 0.1])
 HI = np.array([1.5, 1.5, 0.3, 0.3])

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from slipbench import model
-from slipbench.config import load_config
-from slipbench.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
-from slipbench.controllers.base import Command
-from slipbench.simulate import build_scenario, initial_pose, run_noise, simulate
-from slipbench.spec import DesignSpec
+from slipbench.closedloop.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
+from slipbench.closedloop.controllers.base import Command
+from slipbench.closedloop.simulate import build_scenario, initial_pose, run_noise, simulate
+from slipbench.config.schema import load_config
+from slipbench.design import model
+from slipbench.design.spec import DesignSpec
 
 from .conftest import PAPER_YAML
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from slipbench.config import load_config
+from slipbench.config.schema import load_config
+from slipbench.design.spec import DesignSpec, eta_bar
 from slipbench.errors import DesignRefused
-from slipbench.spec import DesignSpec, eta_bar
 
 from .conftest import PAPER_YAML
 

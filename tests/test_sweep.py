@@ -8,9 +8,9 @@ import shutil
 import pytest
 
 from slipbench.cli import main
-from slipbench.config import read_yaml
+from slipbench.config.schema import read_yaml
 from slipbench.errors import ConfigError
-from slipbench.sweep import (
+from slipbench.experiments.sweep import (
     TIMING_COLUMNS,
     Axis,
     cache_key,

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from slipbench.config import load_config
+from slipbench.config.schema import load_config
+from slipbench.design.spec import DesignSpec, matrix_sqrt
+from slipbench.design.synthesis import Problem40, synthesize
 from slipbench.errors import DesignInfeasible, SolverFailed
-from slipbench.spec import DesignSpec, matrix_sqrt
-from slipbench.synthesis import Problem40, synthesize
 
 from .conftest import PAPER_YAML
 

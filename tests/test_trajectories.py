@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from slipbench import model, trajectories
-from slipbench.config import load_config
+from slipbench.closedloop import trajectories
+from slipbench.closedloop.simulate import build_scenario
+from slipbench.config.schema import load_config
+from slipbench.design import model
+from slipbench.design.spec import DesignSpec
 from slipbench.errors import ConfigError
-from slipbench.simulate import build_scenario
-from slipbench.spec import DesignSpec
 
 from .conftest import PAPER_YAML
 
@@ -84,7 +85,7 @@ def test_slip_leaving_the_box_names_time_and_value():
 def test_random_walk_stays_in_the_box_and_starts_at_start():
     t = np.arange(1000) * 0.1
     rng = np.random.default_rng(0)
-    from slipbench.config import RandomWalkSlip
+    from slipbench.config.schema import RandomWalkSlip
 
     proc = RandomWalkSlip(kind="random_walk", start=(0.15, 0.25), step_std=0.5)
     s = trajectories.slip_profile(proc, t, (0.1, 0.3), rng.standard_normal((1000, 4, 2)))

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, echo
-from slipbench.report import write_text
+from slipbench.io import write_text
 
 
 def _fmt_rate(x: float) -> str:
@@ -28,7 +28,7 @@ def bench(
     Times are wall-clock seconds (or microseconds, us) on this machine: median [min, max]
     over --repeats. Throughput is robot-steps per second (runs x steps / s).
     """
-    from slipbench.bench import run_bench
+    from slipbench.experiments.bench import run_bench
 
     res = run_bench(config, repeats, log=lambda s: typer.echo(s, err=True))
     d = res["details"]

@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from slipbench.certificate import LYAPUNOV_RTOL, MARGIN_RTOL
+from slipbench.design.certificate import LYAPUNOV_RTOL, MARGIN_RTOL
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 

@@ -8,21 +8,20 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
-from slipbench.config import CONTROLLER_NAMES, Config, config_sha256, load_config
-from slipbench.experiment import resolve_controllers, run_compare
-from slipbench.report import (
+from slipbench.closedloop.simulate import build_scenario
+from slipbench.config.schema import CONTROLLER_NAMES, Config, config_sha256, load_config
+from slipbench.design.spec import DesignSpec
+from slipbench.experiments.compare import resolve_controllers, run_compare
+from slipbench.experiments.gains import ensure_gains, load_gains
+from slipbench.io import staged_output, write_text
+from slipbench.report.figures import (
     metrics_csv,
     metrics_json,
     metrics_markdown,
     per_run_csv,
     plot_all,
-    staged_output,
-    write_text,
     write_trace_csv,
 )
-from slipbench.simulate import build_scenario
-from slipbench.spec import DesignSpec
-from slipbench.workflow import ensure_gains, load_gains
 
 GainsOpt = Annotated[
     Path | None,

@@ -9,10 +9,10 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import echo
-from slipbench.config import load_config
+from slipbench.config.schema import load_config
 from slipbench.errors import ArtifactError, UsageError
-from slipbench.regression import SCHEMA, TOLERANCES, Drift, compare_snapshots, snapshot
-from slipbench.report import write_text
+from slipbench.experiments.regression import SCHEMA, TOLERANCES, Drift, compare_snapshots, snapshot
+from slipbench.io import write_text
 
 DEFAULT_STORE = Path("tests/regression")
 DEFAULT_RUNS = 5

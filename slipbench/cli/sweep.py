@@ -8,9 +8,9 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
-from slipbench.config import apply_overrides, parse_config, read_yaml
+from slipbench.config.schema import apply_overrides, parse_config, read_yaml
 from slipbench.errors import UsageError
-from slipbench.report import staged_output, write_text
+from slipbench.io import staged_output, write_text
 
 
 def sweep(
@@ -86,9 +86,15 @@ def sweep(
     the Monte Carlo compare). Writes sweep.csv (one row per point), sweep.parquet if pyarrow is
     installed, and figures. Units as in the config; mu is the certified cost bound.
     """
-    from slipbench.experiment import resolve_controllers
-    from slipbench.sweep import grid_points, parse_axis, parse_grid_file, point_configs, rows_to_csv
-    from slipbench.sweep_run import plot_sweep, run_sweep
+    from slipbench.experiments.compare import resolve_controllers
+    from slipbench.experiments.sweep import (
+        grid_points,
+        parse_axis,
+        parse_grid_file,
+        point_configs,
+        rows_to_csv,
+    )
+    from slipbench.experiments.sweep_run import plot_sweep, run_sweep
 
     raw = read_yaml(config)
     base_cfg = parse_config(apply_overrides(raw, set_ or ()), str(config))

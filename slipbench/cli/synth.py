@@ -8,8 +8,8 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, certificate_lines, echo
-from slipbench.config import load_config
-from slipbench.workflow import ensure_gains
+from slipbench.config.schema import load_config
+from slipbench.experiments.gains import ensure_gains
 
 
 def synth(

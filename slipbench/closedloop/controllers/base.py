@@ -24,7 +24,7 @@ class Command(NamedTuple):
 
 
 class Controller(Protocol):
-    """A batched tracking law; see :mod:`slipbench.controllers`."""
+    """A batched tracking law; see :mod:`slipbench.closedloop.controllers`."""
 
     name: str
 

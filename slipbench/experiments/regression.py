@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slipbench.config import Config
+from slipbench.config.schema import Config
+from slipbench.design.spec import DesignSpec
 from slipbench.errors import DesignUncertified
-from slipbench.experiment import run_compare
-from slipbench.spec import DesignSpec
+from slipbench.experiments.compare import run_compare
 
 __all__ = ["SCHEMA", "TOLERANCES", "Drift", "compare_snapshots", "snapshot"]
 
@@ -40,7 +40,7 @@ EXCLUDED_METRICS = ("step_time_us",)
 
 def snapshot(config: Config, runs: int, seed: int, config_path: str) -> dict:
     """Solve, certify and simulate ``config``; return the JSON-ready snapshot."""
-    from slipbench.synthesis import synthesize  # cvxpy is imported only when solving
+    from slipbench.design.synthesis import synthesize  # cvxpy is imported only when solving
 
     spec = DesignSpec.from_config(config)
     result = synthesize(spec, config.design.solver)

@@ -16,9 +16,9 @@ command realises under the estimated slip.  Names are fixed: ``canudas``, ``canu
 
 from __future__ import annotations
 
-from slipbench.controllers.adaptive import Adaptive, AdaptiveLP
-from slipbench.controllers.base import Command, Controller
-from slipbench.controllers.canudas import Canudas
-from slipbench.controllers.slip_compensated import SlipCompensated
+from slipbench.closedloop.controllers.adaptive import Adaptive, AdaptiveLP
+from slipbench.closedloop.controllers.base import Command, Controller
+from slipbench.closedloop.controllers.canudas import Canudas
+from slipbench.closedloop.controllers.slip_compensated import SlipCompensated
 
 __all__ = ["Adaptive", "AdaptiveLP", "Canudas", "Command", "Controller", "SlipCompensated"]

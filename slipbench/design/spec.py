@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench import model
+from slipbench.design import model
 from slipbench.errors import DesignRefused
 
 __all__ = ["DesignSpec", "eta_bar", "matrix_sqrt"]
@@ -56,7 +56,7 @@ class DesignSpec:
     Q : (3, 3) array, R : (2, 2) array
         Weights of the guaranteed cost (19).
     model : {"paper", "jacobian"}
-        Which linearisation gives ``A_gamma`` (see :func:`slipbench.model.alpha`).
+        Which linearisation gives ``A_gamma`` (see :func:`slipbench.design.model.alpha`).
     """
 
     wheel_base: float
@@ -84,7 +84,7 @@ class DesignSpec:
 
     @classmethod
     def from_config(cls, config) -> DesignSpec:
-        """Build and check the spec of a validated :class:`slipbench.config.Config`.
+        """Build and check the spec of a validated :class:`slipbench.config.schema.Config`.
 
         Raises
         ------
@@ -175,7 +175,7 @@ class DesignSpec:
         return model.lpv_A(gamma, self.wheel_base, self.sample_time, self.model)
 
     def input_map(self, gamma) -> tuple[NDArray, NDArray]:
-        """``(C_gamma, d_gamma)`` of (27) for both wheels, see :func:`slipbench.model.input_map`."""
+        """``(C_gamma, d_gamma)`` of (27) for both wheels, see :func:`~.model.input_map`."""
         return model.input_map(gamma, self.wheel_base)
 
     @property

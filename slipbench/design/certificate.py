@@ -39,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.scheduling import blend, multilinear_weights
-from slipbench.spec import DesignSpec
+from slipbench.design.scheduling import blend, multilinear_weights
+from slipbench.design.spec import DesignSpec
 
 __all__ = [
     "INTERIOR_SAMPLES",

@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench import model
-from slipbench.config import (
+from slipbench.config.schema import (
     CircleTrajectory,
     ConstantSlip,
     FigureEightTrajectory,
@@ -23,6 +22,7 @@ from slipbench.config import (
     SinusoidSlip,
     SinusoidTrajectory,
 )
+from slipbench.design import model
 from slipbench.errors import ConfigError
 
 __all__ = [
@@ -64,7 +64,7 @@ def reference_wheels(trajectory, t: NDArray, wheel_base: float, v_ref_bounds) ->
     Parameters
     ----------
     trajectory
-        One of the trajectory models of :mod:`slipbench.config` (``kind`` selects it).
+        One of the trajectory models of :mod:`slipbench.config.schema` (``kind`` selects it).
     t : (N,) array
         Sample times [s].
     wheel_base : float
@@ -137,7 +137,7 @@ def slip_profile(process, t: NDArray, slip_bounds, increments: NDArray | None = 
     Parameters
     ----------
     process
-        One of the slip models of :mod:`slipbench.config`.
+        One of the slip models of :mod:`slipbench.config.schema`.
     t : (N,) array
         Sample times [s].
     slip_bounds : (2,) array

@@ -7,7 +7,7 @@ YAML again.
 
 The model checks *form*: key names, types, shapes and finiteness.  Whether a design is
 *meaningful* (bounds ordered, slip below one, Q PSD, ...) is decided by
-:func:`slipbench.spec.DesignSpec.from_config`, which refuses with the numbers.
+:func:`slipbench.design.spec.DesignSpec.from_config`, which refuses with the numbers.
 """
 
 from __future__ import annotations

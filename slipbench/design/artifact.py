@@ -11,7 +11,7 @@ datasets
     ``mu`` (scalar), ``S`` (3, 3), ``P`` (3, 3), ``gains`` (N, 2, 3), ``vertices`` (N, 4) with
     attribute ``columns`` = v_r_ref, v_l_ref, i_r, i_l.
 group ``certificate``
-    attributes of :meth:`slipbench.certificate.Certificate.to_attrs` (``passed``,
+    attributes of :meth:`slipbench.design.certificate.Certificate.to_attrs` (``passed``,
     ``lyapunov_vertex_max_eig``, ``lyapunov_interior_max_eig``, ``input_margin_min``,
     ``state_margin_min``, ``performance_max_level``, ``interior_samples``, ...).
 
@@ -23,11 +23,7 @@ re-runs the certificate on the stored gains, so an edited file is rejected.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import os
-import tempfile
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -36,16 +32,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench import __version__
-from slipbench.certificate import Certificate, certify
-from slipbench.errors import ArtifactError, OutputError
-from slipbench.model import GAMMA_COLUMNS
-from slipbench.spec import DesignSpec
+from slipbench.design.certificate import Certificate, certify
+from slipbench.design.model import GAMMA_COLUMNS
+from slipbench.design.spec import DesignSpec
+from slipbench.errors import ArtifactError
+from slipbench.io import atomic_path
 
 __all__ = [
     "SCHEMA",
     "GainArtifact",
-    "atomic_path",
-    "explain_os_error",
     "read_artifact",
     "write_artifact",
 ]
@@ -78,54 +73,6 @@ class GainArtifact:
     recheck: Certificate | None = field(default=None, repr=False)
 
 
-def explain_os_error(target: Path, exc: OSError) -> str:
-    """``cannot write <target>: <reason>``, naming an ancestor that is a file, if any."""
-    for parent in Path(target).parents:
-        if parent.exists():
-            if not parent.is_dir():
-                return f"cannot write {target}: {parent} is a file, not a directory"
-            break
-    return f"cannot write {target}: {exc.strerror or exc}"
-
-
-@contextlib.contextmanager
-def atomic_path(target: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; on success it replaces ``target`` atomically.
-
-    On any exception (KeyboardInterrupt included) the temporary file is removed and ``target``
-    is left as it was.
-
-    Raises
-    ------
-    OutputError
-        When the directory cannot be created or written.
-    """
-    target = Path(target)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
-        raise OutputError(explain_os_error(target, exc)) from exc
-    os.close(fd)
-    tmp = Path(tmp_name)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the artefact normal permissions
-    try:
-        yield tmp
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, target)
-    except OSError as exc:
-        raise OutputError(explain_os_error(target, exc)) from exc
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-
-
 _HASHED = ("mu", "S", "P", "gains", "vertices")
 
 
@@ -138,7 +85,7 @@ def data_sha256(arrays: dict) -> str:
 
 
 def write_artifact(path: Path, result, config_sha256: str, config_yaml: str) -> Path:
-    """Write a :class:`~slipbench.synthesis.SynthesisResult` atomically to ``path``."""
+    """Write a :class:`~slipbench.design.synthesis.SynthesisResult` atomically to ``path``."""
     import cvxpy  # only for its version string
     import h5py
 

@@ -1,7 +1,7 @@
 """Assemble controllers from a config and an artefact, and run them on shared noise.
 
 No files and no printing here: the CLI commands ``sim`` and ``compare`` call :func:`run_compare`
-and hand the result to :mod:`slipbench.report`.
+and hand the result to :mod:`slipbench.report.figures`.
 """
 
 from __future__ import annotations
@@ -12,14 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.artifact import GainArtifact
-from slipbench.config import CONTROLLER_NAMES, BaselineParams, Config
-from slipbench.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
-from slipbench.controllers.base import Controller
+from slipbench.closedloop.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
+from slipbench.closedloop.controllers.base import Controller
+from slipbench.closedloop.metrics import Summary, per_run_metrics, summarize_runs
+from slipbench.closedloop.simulate import Scenario, Traces, build_scenario, run_noise, simulate
+from slipbench.config.schema import CONTROLLER_NAMES, BaselineParams, Config
+from slipbench.design.artifact import GainArtifact
+from slipbench.design.spec import DesignSpec
 from slipbench.errors import UsageError
-from slipbench.metrics import Summary, per_run_metrics, summarize_runs
-from slipbench.simulate import Scenario, Traces, build_scenario, run_noise, simulate
-from slipbench.spec import DesignSpec
 
 __all__ = ["CompareResult", "make_controller", "resolve_controllers", "run_compare"]
 

@@ -2,8 +2,8 @@
 
 :class:`Problem40` builds the cvxpy problem once, with the design data as
 :class:`cvxpy.Parameter` objects (DPP), so a sweep re-solves it without recompiling.
-:func:`synthesize` assigns a :class:`~slipbench.spec.DesignSpec`, solves, refuses anything but
-an ``optimal`` status, and certifies the answer with :func:`slipbench.certificate.certify`.
+:func:`synthesize` assigns a :class:`~.spec.DesignSpec`, solves, refuses anything but
+an ``optimal`` status, and certifies the answer with :func:`slipbench.design.certificate.certify`.
 
 Decision variables: ``S = P^-1`` (3x3 symmetric), ``Y_j = K_j S`` (2x3 per vertex), ``mu``.
 Constraint groups (names used in diagnostics):
@@ -32,9 +32,9 @@ import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.certificate import Certificate, certify
+from slipbench.design.certificate import Certificate, certify
+from slipbench.design.spec import DesignSpec, matrix_sqrt
 from slipbench.errors import DesignInfeasible, SolverFailed
-from slipbench.spec import DesignSpec, matrix_sqrt
 
 __all__ = ["GROUPS", "Problem40", "SynthesisResult", "synthesize"]
 

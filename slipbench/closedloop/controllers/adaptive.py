@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.controllers.base import Command
-from slipbench.model import ModelKind, lpv_A, wheel_speeds
-from slipbench.scheduling import lp_weights, multilinear_weights
+from slipbench.closedloop.controllers.base import Command
+from slipbench.design.model import ModelKind, lpv_A, wheel_speeds
+from slipbench.design.scheduling import lp_weights, multilinear_weights
 
 
 @dataclass(frozen=True, eq=False)

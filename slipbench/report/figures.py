@@ -9,26 +9,19 @@ median over runs with a 5-95 % band.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
 import math
-import os
-import shutil
-import signal
-import tempfile
-import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.artifact import atomic_path, explain_os_error
-from slipbench.errors import OutputError
-from slipbench.metrics import METRICS, Summary
-from slipbench.simulate import Traces
+from slipbench.closedloop.metrics import METRICS, Summary
+from slipbench.closedloop.simulate import Traces
+from slipbench.io import atomic_path, write_text
 
 __all__ = [
     "TRACE_COLUMNS",
@@ -70,73 +63,11 @@ LABEL = (
 )
 
 
-@contextlib.contextmanager
-def deferred_sigint() -> Iterator[None]:
-    """Hold Ctrl-C (SIGINT) until the block is done, then raise KeyboardInterrupt."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
-
-
-@contextlib.contextmanager
-def staged_output(out: Path) -> Iterator[Path]:
-    """Write a result set into a staging directory inside ``out``, then publish it whole.
-
-    The staging directory is created at once, so an unwritable ``out`` fails before any work.
-    On success every staged file replaces its namesake in ``out`` (``os.replace``, with Ctrl-C
-    held back so the set is never half-published); on any error or interrupt the stage is
-    removed and ``out`` is left as it was (directories this call created are removed again).
-
-    Raises
-    ------
-    OutputError
-        When ``out`` cannot be created or written.
-    """
-    out = Path(out)
-    created = [d for d in (out, *out.parents) if not d.exists()]  # deepest first
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".stage-", dir=out))
-    except OSError as exc:
-        raise OutputError(explain_os_error(out, exc)) from exc
-    published = False
-    try:
-        yield stage
-        with deferred_sigint():
-            try:
-                for f in sorted(stage.iterdir()):
-                    os.replace(f, out / f.name)
-            except OSError as exc:
-                raise OutputError(explain_os_error(out, exc)) from exc
-            published = True
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-        if not published:
-            for d in created:
-                with contextlib.suppress(OSError):
-                    d.rmdir()
-
-
 def _num(x: float) -> str:
     """Fixed, locale-free formatting so equal numbers give equal bytes."""
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "nan"
     return f"{x:.10g}"
-
-
-def write_text(path: Path, text: str) -> Path:
-    """Write ``text`` atomically (temp file + replace)."""
-    with atomic_path(Path(path)) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return Path(path)
 
 
 def metrics_csv(summaries: Mapping[str, Mapping[str, Summary]]) -> str:

@@ -26,11 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench import model, trajectories
 from slipbench._alloc import keep_temporaries_on_heap
-from slipbench.config import Config, RandomWalkSlip
-from slipbench.controllers.base import Controller
-from slipbench.spec import DesignSpec
+from slipbench.closedloop import trajectories
+from slipbench.closedloop.controllers.base import Controller
+from slipbench.config.schema import Config, RandomWalkSlip
+from slipbench.design import model
+from slipbench.design.spec import DesignSpec
 
 __all__ = ["Scenario", "Traces", "build_scenario", "run_noise", "simulate"]
 
@@ -215,7 +216,7 @@ def simulate(
     scenario : Scenario
         From :func:`build_scenario`.
     controller : Controller
-        A batched law (:mod:`slipbench.controllers`).
+        A batched law (:mod:`slipbench.closedloop.controllers`).
     runs, seed : int
         Batch size and root seed.
     noise : (N, runs, 7) array, optional

@@ -1,6 +1,6 @@
 """Glue between the CLI and the math: obtain a certified gain artefact for a config.
 
-This module sits at the edge with :mod:`slipbench.artifact`: it reads and writes files but
+This module sits at the edge with :mod:`slipbench.design.artifact`: it reads and writes files but
 prints nothing; it returns what happened so the CLI can say it.
 """
 
@@ -10,13 +10,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from slipbench.artifact import GainArtifact, read_artifact, write_artifact
-from slipbench.config import Config, config_sha256, dump_yaml
+from slipbench.config.schema import Config, config_sha256, dump_yaml
+from slipbench.design.artifact import GainArtifact, read_artifact, write_artifact
+from slipbench.design.spec import DesignSpec
 from slipbench.errors import ArtifactError, DesignUncertified
-from slipbench.spec import DesignSpec
 
 if TYPE_CHECKING:
-    from slipbench.synthesis import SynthesisResult
+    from slipbench.design.synthesis import SynthesisResult
 
 __all__ = ["GainsOutcome", "default_artifact_path", "ensure_gains", "load_gains"]
 
@@ -63,7 +63,9 @@ def ensure_gains(config: Config, out: Path | None = None, *, force: bool = False
             reason = f"existing artefact not reusable: {exc}"
         else:
             return GainsOutcome(art, "up-to-date", "same config_sha256", None)
-    from slipbench.synthesis import synthesize  # cvxpy is only imported when a solve is needed
+    from slipbench.design.synthesis import (
+        synthesize,  # cvxpy is only imported when a solve is needed
+    )
 
     result = synthesize(spec, config.design.solver)
     if not result.certificate.passed:

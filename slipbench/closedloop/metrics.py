@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.simulate import Traces
+from slipbench.closedloop.simulate import Traces
 
 __all__ = ["METRICS", "Summary", "per_run_metrics", "summarize"]
 
@@ -55,7 +55,7 @@ def per_run_metrics(
     Parameters
     ----------
     traces : Traces
-        From :func:`slipbench.simulate.simulate`.
+        From :func:`slipbench.closedloop.simulate.simulate`.
     P : (3, 3) array
         The ellipsoid matrix of the design (for ``ellipsoid_fraction``).
     error_max : (3,) array

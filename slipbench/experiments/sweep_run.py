@@ -3,7 +3,7 @@
 The executor is Dask distributed: by default a ``LocalCluster`` of one single-threaded worker
 process per core, or an existing scheduler given by address, so the same code path runs on a
 laptop and on a cluster.  ``scheduler="none"`` evaluates the points in this process, in order.
-Each point's result is cached as ``<cache>/<key>.json`` (see :func:`slipbench.sweep.cache_key`)
+Each point's result is cached as ``<cache>/<key>.json`` (see :func:`~.sweep.cache_key`)
 as soon as it arrives, so an interrupted or extended sweep computes only new points.
 """
 
@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slipbench.config import Config
-from slipbench.report import write_text
-from slipbench.sweep import Axis, cache_key, evaluate_point
+from slipbench.config.schema import Config
+from slipbench.experiments.sweep import Axis, cache_key, evaluate_point
+from slipbench.io import write_text
 
 __all__ = ["plot_sweep", "run_sweep"]
 
@@ -156,7 +156,7 @@ def plot_sweep(
     metric: str = "mu",
 ) -> list[Path]:
     """``sweep_<metric>.png`` (line or heatmap) and ``frontier.png`` (status per point)."""
-    from slipbench.report import _plt, _save
+    from slipbench.report.figures import _plt, _save
 
     plt = _plt()
     out = Path(out)

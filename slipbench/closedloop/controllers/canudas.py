@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.controllers.base import Command, wheels_from_v_omega
-from slipbench.model import virtual_inputs
+from slipbench.closedloop.controllers.base import Command, wheels_from_v_omega
+from slipbench.design.model import virtual_inputs
 
 
 @dataclass(frozen=True)

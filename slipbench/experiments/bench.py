@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from slipbench.config import Config, load_config
-from slipbench.experiment import make_controller
-from slipbench.simulate import build_scenario, run_noise, simulate
-from slipbench.spec import DesignSpec
+from slipbench.closedloop.simulate import build_scenario, run_noise, simulate
+from slipbench.config.schema import Config, load_config
+from slipbench.design.spec import DesignSpec
+from slipbench.experiments.compare import make_controller
 
 __all__ = ["TARGETS", "run_bench"]
 
@@ -61,7 +61,7 @@ def _slipbench(*args: str, cwd: Path) -> float:
 
 
 def bench_synth(spec: DesignSpec, repeats: int) -> dict:
-    from slipbench.synthesis import Problem40, synthesize
+    from slipbench.design.synthesis import Problem40, synthesize
 
     rows = [synthesize(spec, problem=Problem40()) for _ in range(repeats)]
     return {
@@ -74,7 +74,7 @@ def bench_sweep(spec: DesignSpec, designs: int) -> dict:
     """Re-solve one compiled problem for designs with other R and slip bounds (DPP)."""
     from dataclasses import replace
 
-    from slipbench.synthesis import Problem40
+    from slipbench.design.synthesis import Problem40
 
     problem = Problem40()
     problem.solve(spec)  # the first solve compiles
@@ -96,7 +96,7 @@ def bench_sweep(spec: DesignSpec, designs: int) -> dict:
 
 def bench_lambda(spec: DesignSpec, lp_calls: int, repeats: int) -> dict:
     """Per-gamma cost of the scheduling weights: the LP (42) vs the multilinear formula."""
-    from slipbench.scheduling import lp_weights, multilinear_weights
+    from slipbench.design.scheduling import lp_weights, multilinear_weights
 
     rng = np.random.default_rng(0)
     A_v = spec.A(spec.vertices)
@@ -193,7 +193,7 @@ def run_bench(
     config_path: Path, repeats: int = 3, log: Callable[[str], None] = lambda s: None
 ) -> dict:
     """Measure everything; return the ``bench.json`` mapping (fixed keys plus ``details``)."""
-    from slipbench.workflow import ensure_gains
+    from slipbench.experiments.gains import ensure_gains
 
     cfg = load_config(config_path)
     spec = DesignSpec.from_config(cfg)

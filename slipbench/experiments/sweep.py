@@ -3,7 +3,7 @@
 Pure parts (no files, no printing): parsing grid axes, expanding the cartesian product into
 configs, evaluating one point (:func:`evaluate_point`, the function a Dask worker runs), the
 cache key of a point, and the rows of ``sweep.csv``.  The executor, the cache files and the
-figures are in :mod:`slipbench.sweep_run`.
+figures are in :mod:`slipbench.experiments.sweep_run`.
 
 A point's status is one of ``certified``, ``refused`` (the design is meaningless; the reason
 names the numbers), ``infeasible`` (problem (40) has no solution; the reason names the
@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 
 from slipbench import __version__
-from slipbench.config import Config, apply_overrides, parse_config
+from slipbench.config.schema import Config, apply_overrides, parse_config
 from slipbench.errors import ConfigError, DesignInfeasible, DesignRefused, SolverFailed
 
 __all__ = [
@@ -174,7 +174,7 @@ _PROBLEM = None  # one compiled problem (40) per process: re-solved for every po
 def _problem():
     global _PROBLEM
     if _PROBLEM is None:
-        from slipbench.synthesis import Problem40
+        from slipbench.design.synthesis import Problem40
 
         _PROBLEM = Problem40()
     return _PROBLEM
@@ -197,8 +197,8 @@ def evaluate_point(config_json: dict, compare: dict | None) -> dict:
         ``compare``, ``metrics`` (controller -> metric -> mean).  Never raises for a design
         problem: that is the point's status.
     """
-    from slipbench.spec import DesignSpec, eta_bar
-    from slipbench.synthesis import synthesize
+    from slipbench.design.spec import DesignSpec, eta_bar
+    from slipbench.design.synthesis import synthesize
 
     t0 = time.perf_counter()
     out: dict[str, Any] = {"status": "certified", "reason": "", "mu": None, "eta_bar": None}
@@ -242,7 +242,7 @@ def evaluate_point(config_json: dict, compare: dict | None) -> dict:
     if not cert.passed:
         out.update(status="uncertified", reason=cert.failures[0])
     elif compare is not None:
-        from slipbench.experiment import resolve_controllers, run_compare
+        from slipbench.experiments.compare import resolve_controllers, run_compare
 
         ctrls = resolve_controllers(config, compare["controllers"])
         cmp = run_compare(config, spec, result, ctrls, int(compare["runs"]), int(compare["seed"]))

@@ -37,7 +37,7 @@ def multilinear_weights(gamma: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> NDArr
     Returns
     -------
     (..., 2**m) array
-        Weights in the vertex order of :func:`slipbench.model.gamma_vertices` (bit ``m-1-k`` of
+        Weights in the vertex order of :func:`~.model.gamma_vertices` (bit ``m-1-k`` of
         the vertex index set when coordinate ``k`` is at ``hi``).
     """
     gamma = np.asarray(gamma, dtype=float)
