@@ -62,11 +62,16 @@ class DesignRefused(DesignError, ValueError):
 
 
 class DesignInfeasible(DesignError, RuntimeError):
-    """Problem (40) has no solution; ``groups`` names the constraint groups responsible."""
+    """Problem (40) has no solution.
 
-    def __init__(self, message: str, groups: tuple[str, ...] = ()) -> None:
+    ``groups`` names the constraint groups whose relaxation makes it feasible; ``hint`` says
+    the same in words (empty when no diagnosis was run).
+    """
+
+    def __init__(self, message: str, groups: tuple[str, ...] = (), hint: str = "") -> None:
         super().__init__(message)
         self.groups = groups
+        self.hint = hint
 
 
 class SolverFailed(DesignError, RuntimeError):

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
 from hypothesis import settings
 
-from slipbench.config.schema import load_config
+from slipbench.config import config_sha256, dump_yaml, load_config
+from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
 from slipbench.design.synthesis import synthesize
 
@@ -34,6 +36,25 @@ def paper_spec(paper_config):
 @pytest.fixture(scope="session")
 def paper_result(paper_spec):
     return synthesize(paper_spec, "clarabel")
+
+
+@pytest.fixture(scope="session")
+def paper_gains(paper_config, paper_result):
+    """The paper design as certified gains (what synth writes)."""
+    return CertifiedGains.from_synthesis(
+        paper_result,
+        config_sha256=config_sha256(paper_config),
+        config_name=paper_config.name,
+        config_yaml=dump_yaml(paper_config),
+    )
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A fresh working directory holding ``configs/`` (copied from the repository)."""
+    monkeypatch.chdir(tmp_path)
+    shutil.copytree(ROOT / "configs", tmp_path / "configs")
+    return tmp_path
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, echo
 from slipbench.io import write_text
+
+if TYPE_CHECKING:
+    from slipbench.experiments.bench import Spread
 
 
 def _fmt_rate(x: float) -> str:
@@ -30,13 +33,13 @@ def bench(
     """
     from slipbench.experiments.bench import run_bench
 
-    res = run_bench(config, repeats, log=lambda s: typer.echo(s, err=True))
-    d = res["details"]
+    report = run_bench(config, repeats, log=lambda s: typer.echo(s, err=True))
+    res, d = report.figures, report.details
 
-    def row(label: str, key: dict, unit: str = "s", scale: float = 1.0) -> str:
+    def row(label: str, key: Spread, unit: str = "s", scale: float = 1.0) -> str:
         return (
-            f"  {label:<40} {key['median'] * scale:>10.4g} {unit:<4} "
-            f"[{key['min'] * scale:.4g}, {key['max'] * scale:.4g}]  n={key['n']}"
+            f"  {label:<40} {key.median * scale:>10.4g} {unit:<4} "
+            f"[{key.min * scale:.4g}, {key.max * scale:.4g}]  n={key.n}"
         )
 
     echo(f"slipbench bench on {config} (median [min, max])")
@@ -71,9 +74,7 @@ def bench(
     )
     echo(f"  {'time ~ horizon^a (30..600 s)':<40} {res['horizon_exponent']:>10.3f}")
     echo("  targets:")
-    for k, t in d["targets"].items():
-        echo(
-            f"    {k:<24} {t['value']:>12.4g}  {t['target']:<10} {'met' if t['met'] else 'MISSED'}"
-        )
-    write_text(json_path, json.dumps(res, indent=2) + "\n")
+    for t in report.targets:
+        echo(f"    {t.key:<24} {t.value:>12.4g}  {t.rule:<10} {'met' if t.met else 'MISSED'}")
+    write_text(json_path, json.dumps(report.to_json(), indent=2) + "\n")
     echo(f"wrote {json_path}")

@@ -8,9 +8,9 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
-from slipbench.config.schema import apply_overrides, parse_config, read_yaml
+from slipbench.config import apply_overrides, parse_config, read_yaml
 from slipbench.errors import UsageError
-from slipbench.io import staged_output, write_text
+from slipbench.io import staged_output
 
 
 def sweep(
@@ -86,18 +86,9 @@ def sweep(
     the Monte Carlo compare). Writes sweep.csv (one row per point), sweep.parquet if pyarrow is
     installed, and figures. Units as in the config; mu is the certified cost bound.
     """
-    from slipbench.experiments.compare import resolve_controllers
-    from slipbench.experiments.sweep import (
-        grid_points,
-        parse_axis,
-        parse_grid_file,
-        point_configs,
-        rows_to_csv,
-    )
-    from slipbench.experiments.sweep_run import plot_sweep, run_sweep
+    from slipbench.api import sweep as run_sweep
+    from slipbench.experiments.sweep import grid_points, parse_axis, parse_grid_file
 
-    raw = read_yaml(config)
-    base_cfg = parse_config(apply_overrides(raw, set_ or ()), str(config))
     axes = [parse_axis(g) for g in grid or []]
     if grid_file is not None:
         axes += parse_grid_file(read_yaml(grid_file), str(grid_file))
@@ -107,71 +98,52 @@ def sweep(
     if scheduler is not None and scheduler != "none" and workers is not None:
         msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
         raise UsageError(msg)
-    configs = point_configs(raw, axes, set_ or ())
-    points = grid_points(axes)
-    cmp = None
-    if compare:
-        if controllers:
-            names = list(resolve_controllers(base_cfg, controllers.split(",")))
-        else:
-            names = [n for n in base_cfg.controllers.enabled() if n != "adaptive_lp"]
-        cmp = {
-            "runs": runs or base_cfg.simulation.runs,
-            "seed": base_cfg.simulation.seed if seed is None else seed,
-            "controllers": names,
-        }
+    raw = apply_overrides(read_yaml(config), set_)
+    base_cfg = parse_config(raw, str(config))
+    n_points = len(grid_points(axes))
     out_dir = out if out is not None else Path("out") / base_cfg.name / "sweep"
     where = (
         "serially"
         if scheduler == "none"
         else (f"on {scheduler}" if scheduler else "on a local Dask cluster")
     )
-    echo(f"sweep of {len(points)} points over {', '.join(a.key for a in axes)} {where}")
+    echo(f"sweep of {n_points} points over {', '.join(a.key for a in axes)} {where}")
     counts = {"computed": 0, "failed": 0, "cached": 0}
-    with staged_output(out_dir) as stage, progress(len(points), "sweep") as step:
+    with staged_output(out_dir) as stage, progress(n_points, "sweep") as step:
 
-        def on_result(i: int, result: dict, source: str) -> None:
+        def on_result(i: int, result, source: str) -> None:
             counts[source] += 1
             step(
                 detail=f"completed {counts['computed']}, failed {counts['failed']}, "
                 f"cached {counts['cached']}"
             )
 
-        results = run_sweep(
-            configs,
-            cmp,
-            cache=cache,
-            force=force,
+        result = run_sweep(
+            base_cfg,
+            axes,
+            compare=compare,
+            runs=runs,
+            seed=seed,
+            controllers=controllers,
             scheduler=scheduler,
             workers=workers,
+            cache=cache,
+            force=force,
             on_result=on_result,
         )
-        write_text(stage / "sweep.csv", rows_to_csv(axes, points, results))
-        parquet = _write_parquet(stage / "sweep.parquet", stage / "sweep.csv")
-        figures = plot_sweep(stage, axes, points, results, metric)
-    for values, r in zip(points, results, strict=True):
-        label = ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(axes, values, strict=True))
-        mu = f"mu {r['mu']:.6g}" if r.get("mu") is not None else ""
-        echo(
-            f"  {label}: {r['status']}{' ' + mu if mu else ''}"
-            f"{': ' + r['reason'] if r['reason'] else ''}{' (cached)' if r.get('cached') else ''}"
-        )
+        written = result.write(stage, metric=metric)
+    for label, r in zip(result.labels(), result.results, strict=True):
+        mu = f" mu {r.mu:.6g}" if r.mu is not None else ""
+        reason = f": {r.reason}" if r.reason else ""
+        echo(f"  {label}: {r.status.value}{mu}{reason}{' (cached)' if r.cached else ''}")
     echo(
         f"points: {counts['computed']} certified now, {counts['failed']} not certified, "
         f"{counts['cached']} from the cache ({cache})"
     )
+    parquet = any(p.name == "sweep.parquet" for p in written)
     echo(
         f"table:  {out_dir / 'sweep.csv'}"
         + (f", {out_dir / 'sweep.parquet'}" if parquet else " (sweep.parquet: install pyarrow)")
     )
+    figures = [p for p in written if p.suffix == ".png"]
     echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
-
-
-def _write_parquet(path: Path, csv_path: Path) -> bool:
-    try:
-        import pyarrow.csv as pacsv
-        import pyarrow.parquet as pq
-    except ImportError:
-        return False
-    pq.write_table(pacsv.read_csv(csv_path), path)
-    return True

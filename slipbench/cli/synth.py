@@ -8,8 +8,9 @@ from typing import Annotated
 import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, certificate_lines, echo
-from slipbench.config.schema import load_config
+from slipbench.config import load_config
 from slipbench.experiments.gains import ensure_gains
+from slipbench.experiments.prepare import prepare
 
 
 def synth(
@@ -29,26 +30,23 @@ def synth(
     sum(e'Qe + u'Ru) over the performance region Psi. Exit 3 if the design is refused,
     infeasible or fails the certificate (nothing is written then).
     """
-    cfg = load_config(config, set_ or ())
-    outcome = ensure_gains(cfg, out, force=force)
-    art = outcome.artifact
+    cfg = load_config(config, set_)
+    outcome = ensure_gains(prepare(cfg, closed_loop=False), out, force=force)
+    gains = outcome.gains
     if outcome.action == "up-to-date":
-        echo(f"{art.path}: up to date (config_sha256 {art.config_sha256[:12]}...), no solve")
+        echo(f"{gains.path}: up to date (config_sha256 {gains.config_sha256[:12]}...), no solve")
     else:
         echo(f"solved problem (40) for '{cfg.name}' ({outcome.reason})")
-    a = art.attrs
-    echo(f"  model {art.model}, solver {art.solver}, status {art.status}")
-    echo(f"  mu = {art.mu:.6g}   (cost-to-go bound on Psi; valid because the certificate passed)")
+    t = gains.timings
+    echo(f"  model {gains.model}, solver {gains.solver}, status {gains.status}")
+    echo(f"  mu = {gains.mu:.6g}   (cost-to-go bound on Psi; valid because the certificate passed)")
     echo(
-        f"  timings: compile {float(a['compile_s']):.3f} s, solver {float(a['solve_s']):.3f} s, "
-        f"certificate {float(a['certificate_s']):.3f} s, total {float(a['total_s']):.3f} s"
+        f"  timings: compile {t.compile_s:.3f} s, solver {t.solve_s:.3f} s, "
+        f"certificate {t.certificate_s:.3f} s, total {t.total_s:.3f} s"
         + ("  (from the stored solve)" if outcome.action == "up-to-date" else "")
     )
-    rc = art.recheck
-    echo(
-        f"  certificate: {'PASSED' if rc is not None and rc.passed else 'FAILED'} "
-        f"(recomputed with numpy from the stored P, mu, K_j)"
-    )
-    for line in certificate_lines(rc.to_attrs()):
+    how = "of this solve" if outcome.action == "solved" else "recomputed on load"
+    echo(f"  certificate: PASSED ({how}, with numpy from P, mu, K_j)")
+    for line in certificate_lines(gains.certificate.to_attrs()):
         echo(line)
-    echo(f"  wrote {art.path}" if outcome.action == "solved" else f"  artefact {art.path}")
+    echo(f"  wrote {gains.path}" if outcome.action == "solved" else f"  artefact {gains.path}")

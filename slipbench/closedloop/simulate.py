@@ -29,11 +29,9 @@ from numpy.typing import NDArray
 from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
-from slipbench.config.schema import Config, RandomWalkSlip
 from slipbench.design import model
-from slipbench.design.spec import DesignSpec
 
-__all__ = ["Scenario", "Traces", "build_scenario", "run_noise", "simulate"]
+__all__ = ["NOISE_COLUMNS", "Scenario", "Traces", "initial_pose", "run_noise", "simulate"]
 
 #: Columns of the per-run standard normal draws, in this fixed order.
 NOISE_COLUMNS = ("x", "y", "theta", "slip_r", "slip_l", "walk_r", "walk_l")
@@ -53,13 +51,27 @@ class Scenario:
         Reference poses at ``t_0 .. t_N`` [m, m, rad].
     slip : (N, 2) array or None
         Deterministic true slip; None when it is drawn per run (random walk).
+    slip_kind, slip_params
+        The slip process (a key of :data:`~slipbench.closedloop.trajectories.SLIP_KINDS`) and
+        its parameters, for processes drawn per run.
+    slip_bounds : (2,) array
+        Design slip range [-]; the estimate is clipped into it.
+    sample_time, wheel_base, max_wheel_speed : float
+        T_m [s], b [m], v^M [m/s].
+    initial_error : (3,) array
+        e(0) [m, m, rad].
+    position_std, heading_std, slip_std : float
+        Measurement noise [m], [rad], [-].
+    divergence_limit : float
+        A run whose error norm exceeds this is stopped [m, rad].
     """
 
     t: NDArray
     ref_wheels: NDArray
     ref_poses: NDArray
     slip: NDArray | None
-    slip_process: object
+    slip_kind: str
+    slip_params: dict
     slip_bounds: NDArray
     sample_time: float
     wheel_base: float
@@ -73,47 +85,6 @@ class Scenario:
     @property
     def steps(self) -> int:
         return int(self.t.size)
-
-
-def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
-    """Sample the config's trajectory and slip process and check them against Gamma.
-
-    Raises
-    ------
-    ConfigError
-        When the reference wheel speeds or a deterministic slip leave the design box.
-    """
-    T, b = spec.sample_time, spec.wheel_base
-    t = trajectories.time_grid(config.trajectory.duration, T)
-    ref = trajectories.reference_wheels(config.trajectory, t, b, spec.v_ref_bounds)
-    lo, hi = spec.v_ref_bounds
-    trajectories.check_in_box("trajectory", t, ref, lo, hi, "the reference wheel speed")
-    sim = config.simulation
-    slip = None
-    if not isinstance(sim.slip, RandomWalkSlip):
-        slip = trajectories.slip_profile(sim.slip, t, spec.slip_bounds)
-        trajectories.check_in_box("simulation.slip", t, slip, *spec.slip_bounds, "the true slip")
-    else:
-        start = np.asarray(sim.slip.start)[None, :]
-        trajectories.check_in_box(
-            "simulation.slip.start", t[:1], start, *spec.slip_bounds, "the true slip"
-        )
-    return Scenario(
-        t=t,
-        ref_wheels=ref,
-        ref_poses=trajectories.reference_poses(ref, T, b),
-        slip=slip,
-        slip_process=sim.slip,
-        slip_bounds=np.asarray(spec.slip_bounds, dtype=float),
-        sample_time=T,
-        wheel_base=b,
-        max_wheel_speed=spec.max_wheel_speed,
-        initial_error=np.asarray(sim.initial_error, dtype=float),
-        position_std=sim.noise.position_std,
-        heading_std=sim.noise.heading_std,
-        slip_std=sim.noise.slip_std,
-        divergence_limit=sim.divergence_limit,
-    )
 
 
 def run_noise(seed: int, runs: int, steps: int) -> NDArray:
@@ -190,6 +161,13 @@ class Traces:
     def diverged(self) -> NDArray:
         return self.diverged_at <= self.steps
 
+    def write_csv(self, path, run: int = 0):
+        """Write run ``run`` as ``trace.csv`` (columns of
+        :data:`slipbench.report.tables.TRACE_COLUMNS`, one row per sample); returns the path."""
+        from slipbench.report.tables import write_trace_csv
+
+        return write_trace_csv(path, self, run)
+
 
 def initial_pose(ref_pose0: NDArray, e0: NDArray) -> NDArray:
     """The pose whose error (6) with respect to ``ref_pose0`` is ``e0``."""
@@ -240,7 +218,9 @@ def simulate(
     if sc.slip is not None:
         slip_true = np.broadcast_to(sc.slip[:, None, :], (N, n, 2))
     else:
-        slip_true = trajectories.slip_profile(sc.slip_process, sc.t, sc.slip_bounds, z[..., 5:7])
+        slip_true = trajectories.slip_profile(
+            sc.slip_kind, sc.slip_params, sc.t, sc.slip_bounds, z[..., 5:7]
+        )
     pos_std = np.array([sc.position_std, sc.position_std, sc.heading_std])
 
     pose = np.empty((N + 1, n, 3))

@@ -4,28 +4,32 @@ A reference is given by its wheel speeds ``v_r^ref(t), v_l^ref(t)`` driving a vi
 without slip (eq. (3) with i = 0); its poses are integrated exactly with zero-order hold.
 Everything here is sampled at ``t_k = k T_m``, k = 0..N-1, and checked against the design box
 Gamma: leaving it is a :class:`~slipbench.errors.ConfigError` naming the time and the value.
+
+Each trajectory kind and slip process is a frozen parameter model (the config section) plus a
+sampler registered in :data:`TRAJECTORY_KINDS` / :data:`SLIP_KINDS`; the config's tagged unions
+are built from these registries, so a new kind touches this module only.  Samplers take plain
+numbers (the model's fields as keywords), not config objects.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel, Field
 
-from slipbench.config.schema import (
-    CircleTrajectory,
-    ConstantSlip,
-    FigureEightTrajectory,
-    LineTrajectory,
-    PaperSlip,
-    PaperTrajectory,
-    RandomWalkSlip,
-    SinusoidSlip,
-    SinusoidTrajectory,
-)
 from slipbench.design import model
+from slipbench.design.model import wheels_from_v_omega
 from slipbench.errors import ConfigError
+from slipbench.fields import Duration, NonNegative, Number, Pair, Period, StrictModel
 
 __all__ = [
+    "SLIP_KINDS",
+    "TRAJECTORY_KINDS",
+    "Kind",
     "check_in_box",
     "fold_into",
     "reference_poses",
@@ -36,6 +40,39 @@ __all__ = [
 
 #: Slack for the box checks: a value on the bound is inside.
 _BOX_ATOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Kind:
+    """A registered trajectory kind or slip process.
+
+    ``sample(t, *context, **params)``: for a trajectory ``context`` is ``(wheel_base,
+    v_ref_bounds)`` and the result (N, 2) reference wheel speeds [m/s]; for a slip process it is
+    ``(slip_bounds, increments)`` and the result (N, 2) slips, or (N, n, 2) when ``per_run``.
+    """
+
+    name: str
+    model: type[BaseModel]
+    sample: Callable[..., NDArray]
+    per_run: bool = False
+
+
+TRAJECTORY_KINDS: dict[str, Kind] = {}
+SLIP_KINDS: dict[str, Kind] = {}
+
+
+def _register(table: dict[str, Kind], params: type[BaseModel], *, per_run: bool = False):
+    name = params.model_fields["kind"].annotation.__args__[0]
+
+    def wrap(fn: Callable[..., NDArray]) -> Callable[..., NDArray]:
+        table[name] = Kind(name, params, fn, per_run)
+        return fn
+
+    return wrap
+
+
+def _params(section: BaseModel) -> dict:
+    return {k: v for k, v in section.model_dump().items() if k != "kind"}
 
 
 def time_grid(duration: float, sample_time: float) -> NDArray:
@@ -54,17 +91,106 @@ def _sweep(t: NDArray, lo: float, hi: float, periods, span: float = 1.0) -> NDAr
     return c + a * np.sin(2 * np.pi * t[:, None] / np.asarray(periods)[None, :] + phases)
 
 
-def _from_v_omega(v: NDArray, omega: NDArray, wheel_base: float) -> NDArray:
-    return np.stack([v + 0.5 * wheel_base * omega, v - 0.5 * wheel_base * omega], axis=-1)
+# ---------------------------------------------------------------------------- trajectories
 
 
-def reference_wheels(trajectory, t: NDArray, wheel_base: float, v_ref_bounds) -> NDArray:
+class PaperTrajectory(StrictModel):
+    """Both reference wheel speeds sweep the full design range ``design.wheel_speed_ref``.
+
+    ``v_w^ref(t) = c + a sin(2 pi t / period_w + phase_w)`` with c, a the centre and half-width
+    of the range (``span`` = 1 uses all of it), right phase 0, left phase pi/2.
+    """
+
+    kind: Literal["paper"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    period_right: Period = Field(20.0, description="Period of v_r^ref [s].")
+    period_left: Period = Field(13.0, description="Period of v_l^ref [s].")
+    span: float = Field(
+        1.0, strict=True, gt=0, le=1, description="Fraction of the design range swept [-]."
+    )
+
+
+@_register(TRAJECTORY_KINDS, PaperTrajectory)
+def _paper_wheels(t, wheel_base, v_ref_bounds, *, period_right, period_left, span, **_):
+    lo, hi = v_ref_bounds
+    return _sweep(t, lo, hi, (period_right, period_left), span)
+
+
+class LineTrajectory(StrictModel):
+    """A straight line at constant speed."""
+
+    kind: Literal["line"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+
+
+@_register(TRAJECTORY_KINDS, LineTrajectory)
+def _line_wheels(t, wheel_base, v_ref_bounds, *, speed, **_):
+    ones = np.ones_like(t)
+    return wheels_from_v_omega(speed * ones, 0.0 * ones, wheel_base)
+
+
+class CircleTrajectory(StrictModel):
+    """A circle at constant speed; positive radius turns left (counter-clockwise)."""
+
+    kind: Literal["circle"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+    radius: Number = Field(2.0, description="Signed turn radius [m].")
+
+
+@_register(TRAJECTORY_KINDS, CircleTrajectory)
+def _circle_wheels(t, wheel_base, v_ref_bounds, *, speed, radius, **_):
+    if radius == 0:
+        msg = "trajectory.radius: expected a non-zero radius, found 0"
+        raise ConfigError(msg)
+    ones = np.ones_like(t)
+    return wheels_from_v_omega(speed * ones, speed / radius * ones, wheel_base)
+
+
+class FigureEightTrajectory(StrictModel):
+    """Two tangent circles of equal radius, driven alternately left and right."""
+
+    kind: Literal["figure_eight"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+    radius: Number = Field(2.0, description="Radius of each loop [m] (> 0).")
+
+
+@_register(TRAJECTORY_KINDS, FigureEightTrajectory)
+def _figure_eight_wheels(t, wheel_base, v_ref_bounds, *, speed, radius, **_):
+    if radius <= 0 or speed <= 0:
+        msg = "trajectory: figure_eight needs speed > 0 and radius > 0, found speed "
+        msg += f"{speed:g}, radius {radius:g}"
+        raise ConfigError(msg)
+    loop = 2 * np.pi * radius / speed  # time of one full circle
+    sign = np.where(np.floor(t / loop) % 2 == 0, 1.0, -1.0)
+    return wheels_from_v_omega(speed * np.ones_like(t), sign * speed / radius, wheel_base)
+
+
+class SinusoidTrajectory(StrictModel):
+    """Constant speed with a sinusoidal turn rate: a slalom."""
+
+    kind: Literal["sinusoid"]
+    duration: Duration = Field(60.0, description="Length of the experiment [s].")
+    speed: Number = Field(1.0, description="Reference speed v_ref [m/s].")
+    omega_amplitude: Number = Field(0.5, description="Amplitude of omega_ref [rad/s].")
+    period: Period = Field(10.0, description="Period of omega_ref [s].")
+
+
+@_register(TRAJECTORY_KINDS, SinusoidTrajectory)
+def _sinusoid_wheels(t, wheel_base, v_ref_bounds, *, speed, omega_amplitude, period, **_):
+    omega = omega_amplitude * np.sin(2 * np.pi * t / period)
+    return wheels_from_v_omega(speed * np.ones_like(t), omega, wheel_base)
+
+
+def reference_wheels(trajectory: BaseModel, t: NDArray, wheel_base: float, v_ref_bounds) -> NDArray:
     """Reference wheel speeds ``[v_r^ref, v_l^ref]`` at the times ``t``; shape (N, 2) [m/s].
 
     Parameters
     ----------
     trajectory
-        One of the trajectory models of :mod:`slipbench.config.schema` (``kind`` selects it).
+        A trajectory section (one of the models of :data:`TRAJECTORY_KINDS`).
     t : (N,) array
         Sample times [s].
     wheel_base : float
@@ -72,33 +198,8 @@ def reference_wheels(trajectory, t: NDArray, wheel_base: float, v_ref_bounds) ->
     v_ref_bounds : (2,) array
         The design range of reference wheel speeds (used by ``paper``) [m/s].
     """
-    ones = np.ones_like(t)
-    if isinstance(trajectory, PaperTrajectory):
-        lo, hi = v_ref_bounds
-        periods = (trajectory.period_right, trajectory.period_left)
-        return _sweep(t, lo, hi, periods, trajectory.span)
-    if isinstance(trajectory, LineTrajectory):
-        return _from_v_omega(trajectory.speed * ones, 0.0 * ones, wheel_base)
-    if isinstance(trajectory, CircleTrajectory):
-        if trajectory.radius == 0:
-            msg = "trajectory.radius: expected a non-zero radius, found 0"
-            raise ConfigError(msg)
-        omega = trajectory.speed / trajectory.radius
-        return _from_v_omega(trajectory.speed * ones, omega * ones, wheel_base)
-    if isinstance(trajectory, FigureEightTrajectory):
-        if trajectory.radius <= 0 or trajectory.speed <= 0:
-            msg = "trajectory: figure_eight needs speed > 0 and radius > 0, found speed "
-            msg += f"{trajectory.speed:g}, radius {trajectory.radius:g}"
-            raise ConfigError(msg)
-        loop = 2 * np.pi * trajectory.radius / trajectory.speed  # time of one full circle
-        sign = np.where(np.floor(t / loop) % 2 == 0, 1.0, -1.0)
-        omega = sign * trajectory.speed / trajectory.radius
-        return _from_v_omega(trajectory.speed * ones, omega, wheel_base)
-    if isinstance(trajectory, SinusoidTrajectory):
-        omega = trajectory.omega_amplitude * np.sin(2 * np.pi * t / trajectory.period)
-        return _from_v_omega(trajectory.speed * ones, omega, wheel_base)
-    msg = f"unknown trajectory {trajectory!r}"
-    raise ConfigError(msg)
+    kind = TRAJECTORY_KINDS[trajectory.kind]
+    return kind.sample(t, wheel_base, v_ref_bounds, **_params(trajectory))
 
 
 def reference_poses(ref_wheels: NDArray, sample_time: float, wheel_base: float) -> NDArray:
@@ -131,13 +232,84 @@ def fold_into(x: NDArray, lo: float, hi: float) -> NDArray:
     return lo + width - np.abs(y - width)
 
 
-def slip_profile(process, t: NDArray, slip_bounds, increments: NDArray | None = None) -> NDArray:
+# ---------------------------------------------------------------------------- slip processes
+
+
+class PaperSlip(StrictModel):
+    """Both true slips sweep the full design range ``design.slip`` (the paper's Fig. 4b).
+
+    ``i_w(t) = c + a sin(2 pi t / period_w + phase_w)``, right phase 0, left phase pi/2.
+    """
+
+    kind: Literal["paper"]
+    period_right: Period = Field(17.0, description="Period of i_r [s].")
+    period_left: Period = Field(23.0, description="Period of i_l [s].")
+
+
+@_register(SLIP_KINDS, PaperSlip)
+def _paper_slip(t, slip_bounds, increments, *, period_right, period_left):
+    lo, hi = (float(v) for v in slip_bounds)
+    return _sweep(t, lo, hi, (period_right, period_left))
+
+
+class ConstantSlip(StrictModel):
+    """Constant true slips."""
+
+    kind: Literal["constant"]
+    value: Pair = Field((0.2, 0.2), description="[i_r, i_l] [-].")
+
+
+@_register(SLIP_KINDS, ConstantSlip)
+def _constant_slip(t, slip_bounds, increments, *, value):
+    return np.broadcast_to(np.asarray(value, dtype=float), (t.size, 2)).copy()
+
+
+class SinusoidSlip(StrictModel):
+    """``i_w(t) = mean_w + amplitude_w sin(2 pi t / period_w)``."""
+
+    kind: Literal["sinusoid"]
+    mean: Pair = Field((0.2, 0.2), description="[i_r, i_l] means [-].")
+    amplitude: Pair = Field((0.1, 0.1), description="[i_r, i_l] amplitudes [-].")
+    period: tuple[Period, Period] = Field((20.0, 30.0), description="[i_r, i_l] periods [s].")
+
+
+@_register(SLIP_KINDS, SinusoidSlip)
+def _sinusoid_slip(t, slip_bounds, increments, *, mean, amplitude, period):
+    mean, amp, per = (np.asarray(v, dtype=float) for v in (mean, amplitude, period))
+    return mean + amp * np.sin(2 * np.pi * t[:, None] / per)
+
+
+class RandomWalkSlip(StrictModel):
+    """A random walk per run and wheel, folded (reflected) into the design slip range."""
+
+    kind: Literal["random_walk"]
+    start: Pair = Field((0.2, 0.2), description="[i_r, i_l] at t = 0 [-].")
+    step_std: NonNegative = Field(0.02, description="Diffusion: std of the change per sqrt(s).")
+
+
+@_register(SLIP_KINDS, RandomWalkSlip, per_run=True)
+def _random_walk_slip(t, slip_bounds, increments, *, start, step_std):
+    if increments is None:
+        msg = "random_walk slip needs increments"
+        raise ValueError(msg)
+    lo, hi = (float(v) for v in slip_bounds)
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    steps = step_std * np.sqrt(dt) * increments
+    steps[0] = 0.0  # the walk starts at `start`
+    return fold_into(np.asarray(start, dtype=float) + np.cumsum(steps, axis=0), lo, hi)
+
+
+def slip_profile(
+    kind: str, params: dict, t: NDArray, slip_bounds, increments: NDArray | None = None
+) -> NDArray:
     """True slips ``[i_r, i_l]`` at the times ``t``.
 
     Parameters
     ----------
-    process
-        One of the slip models of :mod:`slipbench.config.schema`.
+    kind : str
+        A key of :data:`SLIP_KINDS`.
+    params : dict
+        The process's parameters (its section without ``kind``).
     t : (N,) array
         Sample times [s].
     slip_bounds : (2,) array
@@ -147,29 +319,14 @@ def slip_profile(process, t: NDArray, slip_bounds, increments: NDArray | None = 
 
     Returns
     -------
-    (N, 2) array for deterministic processes, (N, n, 2) for ``random_walk``.
+    (N, 2) array for deterministic processes, (N, n, 2) for per-run ones (``random_walk``).
     """
-    lo, hi = (float(v) for v in slip_bounds)
-    if isinstance(process, PaperSlip):
-        return _sweep(t, lo, hi, (process.period_right, process.period_left))
-    if isinstance(process, ConstantSlip):
-        return np.broadcast_to(np.asarray(process.value, dtype=float), (t.size, 2)).copy()
-    if isinstance(process, SinusoidSlip):
-        mean, amp, per = (
-            np.asarray(v, dtype=float) for v in (process.mean, process.amplitude, process.period)
-        )
-        return mean + amp * np.sin(2 * np.pi * t[:, None] / per)
-    if isinstance(process, RandomWalkSlip):
-        if increments is None:
-            msg = "random_walk slip needs increments"
-            raise ValueError(msg)
-        dt = float(t[1] - t[0]) if t.size > 1 else 1.0
-        start = np.asarray(process.start, dtype=float)
-        steps = process.step_std * np.sqrt(dt) * increments
-        steps[0] = 0.0  # the walk starts at `start`
-        return fold_into(start + np.cumsum(steps, axis=0), lo, hi)
-    msg = f"unknown slip process {process!r}"
-    raise ConfigError(msg)
+    return SLIP_KINDS[kind].sample(t, slip_bounds, increments, **params)
+
+
+def slip_section_params(section: BaseModel) -> tuple[str, dict]:
+    """``(kind, params)`` of a slip section, the plain data :func:`slip_profile` takes."""
+    return section.kind, _params(section)
 
 
 def check_in_box(key: str, t: NDArray, values: NDArray, lo: float, hi: float, what: str) -> None:

@@ -3,89 +3,48 @@
 Layout
 ------
 root attributes
-    ``schema``, ``config_sha256``, ``config_yaml``, ``solver``, ``status``, ``model``,
-    ``slipbench_version``, ``cvxpy_version``, ``created_utc``, the timings ``compile_s``,
+    ``schema``, ``config_sha256``, ``config_yaml``, ``config_name``, ``solver``, ``status``,
+    ``model``, ``slipbench_version``, ``cvxpy_version``, ``created_utc``, the timings ``compile_s``,
     ``solve_s``, ``certificate_s``, ``total_s``, and ``data_sha256``: the SHA-256 of the
     datasets' float64 bytes, so any edit after writing is detected.
 datasets
     ``mu`` (scalar), ``S`` (3, 3), ``P`` (3, 3), ``gains`` (N, 2, 3), ``vertices`` (N, 4) with
     attribute ``columns`` = v_r_ref, v_l_ref, i_r, i_l.
 group ``certificate``
-    attributes of :meth:`slipbench.design.certificate.Certificate.to_attrs` (``passed``,
+    attributes of :meth:`~slipbench.design.certificate.Certificate.to_attrs` (``passed``,
     ``lyapunov_vertex_max_eig``, ``lyapunov_interior_max_eig``, ``input_margin_min``,
     ``state_margin_min``, ``performance_max_level``, ``interior_samples``, ...).
 
 Writing goes to a temporary file in the target directory, is fsync'ed, then ``os.replace``-d
 over the target, so a reader never sees a half-written file and an interrupted write leaves the
-previous artefact intact.  Reading checks the schema and, when asked, the config hash, and
-re-runs the certificate on the stored gains, so an edited file is rejected.
+previous artefact intact.  Reading checks the schema, the data hash and, when asked, the config
+hash, and re-runs the certificate on the stored gains, so an edited file is rejected.  Both
+directions
+work on :class:`~slipbench.design.gains.CertifiedGains`.
 """
 
 from __future__ import annotations
 
-import hashlib
-from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
-from slipbench import __version__
-from slipbench.design.certificate import Certificate, certify
+from slipbench.design.certificate import certify
+from slipbench.design.gains import CertifiedGains, Timings, data_sha256
 from slipbench.design.model import GAMMA_COLUMNS
 from slipbench.design.spec import DesignSpec
-from slipbench.errors import ArtifactError
+from slipbench.errors import ArtifactError, DesignError
 from slipbench.io import atomic_path
 
-__all__ = [
-    "SCHEMA",
-    "GainArtifact",
-    "read_artifact",
-    "write_artifact",
-]
+__all__ = ["SCHEMA", "data_sha256", "read_artifact", "stored_hashes", "write_artifact"]
 
 SCHEMA = "slipbench.gains/1"
 _DATASETS = {"mu": (), "S": (3, 3), "P": (3, 3)}
+_TIMINGS = ("compile_s", "solve_s", "certificate_s", "total_s")
 
 
-@dataclass(frozen=True, eq=False)
-class GainArtifact:
-    """The content of a gain artefact, as read back.
-
-    ``recheck`` is the certificate recomputed on load (None when no spec was given).
-    """
-
-    path: Path
-    mu: float
-    S: NDArray
-    P: NDArray
-    gains: NDArray
-    vertices: NDArray
-    config_sha256: str
-    config_yaml: str
-    solver: str
-    status: str
-    model: str
-    created_utc: str
-    attrs: dict = field(repr=False)
-    certificate: dict = field(repr=False)
-    recheck: Certificate | None = field(default=None, repr=False)
-
-
-_HASHED = ("mu", "S", "P", "gains", "vertices")
-
-
-def data_sha256(arrays: dict) -> str:
-    """SHA-256 over the little-endian float64 bytes of the datasets, in a fixed order."""
-    h = hashlib.sha256()
-    for key in _HASHED:
-        h.update(np.ascontiguousarray(arrays[key], dtype="<f8").tobytes())
-    return h.hexdigest()
-
-
-def write_artifact(path: Path, result, config_sha256: str, config_yaml: str) -> Path:
-    """Write a :class:`~slipbench.design.synthesis.SynthesisResult` atomically to ``path``."""
+def write_artifact(path: Path, gains: CertifiedGains) -> Path:
+    """Write ``gains`` atomically to ``path`` (see the module docstring for the layout)."""
     import cvxpy  # only for its version string
     import h5py
 
@@ -93,32 +52,26 @@ def write_artifact(path: Path, result, config_sha256: str, config_yaml: str) -> 
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         a = f.attrs
         a["schema"] = SCHEMA
-        a["config_sha256"] = config_sha256
-        a["config_yaml"] = config_yaml
-        a["solver"] = result.solver
-        a["status"] = result.status
-        a["model"] = result.spec.model
-        a["slipbench_version"] = __version__
+        a["config_sha256"] = gains.config_sha256
+        a["config_yaml"] = gains.config_yaml
+        a["config_name"] = gains.config_name
+        a["solver"] = gains.solver
+        a["status"] = gains.status
+        a["model"] = gains.model
+        a["slipbench_version"] = gains.slipbench_version
         a["cvxpy_version"] = cvxpy.__version__
-        a["created_utc"] = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-        for key in ("compile_s", "solve_s", "certificate_s", "total_s"):
-            a[key] = float(getattr(result, key))
-        arrays = {
-            "mu": float(result.mu),
-            "S": result.S,
-            "P": result.P,
-            "gains": result.gains,
-            "vertices": result.vertices,
-        }
-        a["data_sha256"] = data_sha256(arrays)
-        f.create_dataset("mu", data=float(result.mu))
-        f.create_dataset("S", data=result.S)
-        f.create_dataset("P", data=result.P)
-        f.create_dataset("gains", data=result.gains)
-        v = f.create_dataset("vertices", data=result.vertices)
+        a["created_utc"] = gains.created_utc
+        for key in _TIMINGS:
+            a[key] = float(getattr(gains.timings, key))
+        a["data_sha256"] = gains.data_sha256
+        f.create_dataset("mu", data=float(gains.mu))
+        f.create_dataset("S", data=gains.S)
+        f.create_dataset("P", data=gains.P)
+        f.create_dataset("gains", data=gains.gains)
+        v = f.create_dataset("vertices", data=gains.vertices)
         v.attrs["columns"] = np.array(GAMMA_COLUMNS, dtype=h5py.string_dtype())
         g = f.create_group("certificate")
-        for key, value in result.certificate.to_attrs().items():
+        for key, value in gains.certificate.to_attrs().items():
             g.attrs[key] = value
     return path
 
@@ -127,39 +80,32 @@ def _text(value) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 
 
-def read_artifact(
-    path: Path,
-    *,
-    expected_sha256: str | None = None,
-    spec: DesignSpec | None = None,
-) -> GainArtifact:
-    """Read and check a gain artefact.
-
-    Parameters
-    ----------
-    path : Path
-        The ``.h5`` file.
-    expected_sha256 : str, optional
-        The config hash the artefact must carry; a different one means it is stale.
-    spec : DesignSpec, optional
-        When given, the certificate is recomputed from the stored P, mu and gains (milliseconds)
-        and must pass: an edited file is rejected.
-
-    Raises
-    ------
-    ArtifactError
-        Missing, truncated or not HDF5, another schema, missing or misshapen data, stale hash,
-        or a failed re-check.
-    """
-    import h5py
-
-    path = Path(path)
+def _check_path(path: Path) -> None:
     if not path.exists():
         msg = f"{path}: artefact not found (run `slipbench synth` first)"
         raise ArtifactError(msg)
     if path.is_dir():
         msg = f"{path}: is a directory, expected an HDF5 artefact"
         raise ArtifactError(msg)
+
+
+def stored_hashes(path: Path) -> tuple[str, str]:
+    """``(config_sha256, data_sha256)`` as stored in the artefact's attributes (no check)."""
+    import h5py
+
+    path = Path(path)
+    _check_path(path)
+    try:
+        with h5py.File(path, "r") as f:
+            return _text(f.attrs["config_sha256"]), _text(f.attrs["data_sha256"])
+    except (OSError, KeyError) as exc:
+        msg = f"{path}: not a readable HDF5 artefact ({str(exc).splitlines()[0]})"
+        raise ArtifactError(msg) from exc
+
+
+def _read_raw(path: Path) -> tuple[dict, dict, dict]:
+    import h5py
+
     try:
         with h5py.File(path, "r") as f:
             attrs = {k: (_text(v) if isinstance(v, bytes | str) else v) for k, v in f.attrs.items()}
@@ -168,7 +114,6 @@ def read_artifact(
                 msg = f"{path}: schema {schema!r}, expected {SCHEMA!r}"
                 raise ArtifactError(msg)
             data = {}
-            n = None
             for key in ("mu", "S", "P", "gains", "vertices"):
                 if key not in f:
                     msg = f"{path}: dataset {key!r} is missing"
@@ -194,7 +139,54 @@ def read_artifact(
     except (OSError, KeyError, ValueError, TypeError) as exc:
         msg = f"{path}: not a readable HDF5 artefact ({str(exc).splitlines()[0]})"
         raise ArtifactError(msg) from exc
+    return attrs, data, cert
 
+
+def _stored_spec(path: Path, attrs: dict) -> tuple[DesignSpec, str]:
+    """The spec and name of the config stored in the artefact (its hash must match)."""
+    from slipbench.config import config_sha256, parse_config
+    from slipbench.config.load import yaml_mapping
+
+    try:
+        config = parse_config(yaml_mapping(attrs["config_yaml"], f"{path}: config_yaml"))
+        spec = DesignSpec.from_config(config)
+    except (DesignError, ValueError) as exc:
+        msg = f"{path}: its stored config is not usable: {exc}"
+        raise ArtifactError(msg) from exc
+    if config_sha256(config) != attrs["config_sha256"]:
+        msg = f"{path}: its stored config does not match its config_sha256"
+        raise ArtifactError(msg)
+    return spec, config.name
+
+
+def read_artifact(
+    path: Path,
+    *,
+    expected_sha256: str | None = None,
+    spec: DesignSpec | None = None,
+) -> CertifiedGains:
+    """Read and check a gain artefact.
+
+    Parameters
+    ----------
+    path : Path
+        The ``.h5`` file.
+    expected_sha256 : str, optional
+        The config hash the artefact must carry; a different one means it is stale.
+    spec : DesignSpec, optional
+        The design to check against; by default the config stored in the artefact (whose hash
+        must match).  The certificate is recomputed from the stored P, mu and gains
+        (milliseconds) and must pass: an edited file is rejected.
+
+    Raises
+    ------
+    ArtifactError
+        Missing, truncated or not HDF5, another schema, missing or misshapen data, stale hash,
+        or a failed re-check.
+    """
+    path = Path(path)
+    _check_path(path)
+    attrs, data, _ = _read_raw(path)
     if data_sha256(data) != attrs["data_sha256"]:
         msg = f"{path}: data changed after it was written (data_sha256 mismatch); re-run synth"
         raise ArtifactError(msg)
@@ -204,33 +196,35 @@ def read_artifact(
             f"from the config's {expected_sha256[:12]}... (re-run `slipbench synth --force`)"
         )
         raise ArtifactError(msg)
-    recheck = None
-    if spec is not None:
-        if not np.allclose(data["vertices"], spec.vertices, rtol=0, atol=1e-12):
-            msg = f"{path}: stored vertices do not match the config's Gamma"
-            raise ArtifactError(msg)
-        try:
-            recheck = certify(spec, data["P"], float(data["mu"]), data["gains"])
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            msg = f"{path}: certificate cannot be recomputed: {exc}"
-            raise ArtifactError(msg) from exc
-        if not recheck.passed:
-            msg = f"{path}: stored gains fail the certificate on load ({recheck.failures[0]})"
-            raise ArtifactError(msg)
-    return GainArtifact(
-        path=path,
+    name = str(attrs.get("config_name", ""))
+    if spec is None:
+        spec, name = _stored_spec(path, attrs)
+    if not np.allclose(data["vertices"], spec.vertices, rtol=0, atol=1e-12):
+        msg = f"{path}: stored vertices do not match the config's Gamma"
+        raise ArtifactError(msg)
+    try:
+        recheck = certify(spec, data["P"], float(data["mu"]), data["gains"])
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        msg = f"{path}: certificate cannot be recomputed: {exc}"
+        raise ArtifactError(msg) from exc
+    if not recheck.passed:
+        msg = f"{path}: stored gains fail the certificate on load ({recheck.failures[0]})"
+        raise ArtifactError(msg)
+    return CertifiedGains(
+        spec=spec,
         mu=float(data["mu"]),
-        S=data["S"],
         P=data["P"],
+        S=data["S"],
         gains=data["gains"],
         vertices=data["vertices"],
+        certificate=recheck,
         config_sha256=attrs["config_sha256"],
+        config_name=name,
         config_yaml=attrs["config_yaml"],
         solver=attrs["solver"],
         status=attrs["status"],
-        model=str(attrs.get("model", "paper")),
+        timings=Timings(*(float(attrs.get(k, float("nan"))) for k in _TIMINGS)),
         created_utc=str(attrs.get("created_utc", "")),
-        attrs=attrs,
-        certificate=cert,
-        recheck=recheck,
+        slipbench_version=str(attrs.get("slipbench_version", "")),
+        path=path,
     )

@@ -28,6 +28,7 @@ __all__ = [
     "unicycle_rates",
     "virtual_inputs",
     "wheel_speeds",
+    "wheels_from_v_omega",
     "zoh_step",
 ]
 
@@ -171,6 +172,16 @@ def wheel_speeds(u: ArrayLike, ref: ArrayLike, slip: ArrayLike, wheel_base: floa
     v_r = (ref[..., 0] - u[..., 0] - half_b_u2) / (1.0 - slip[..., 0])
     v_l = (-ref[..., 1] + u[..., 0] - half_b_u2) / (-1.0 + slip[..., 1])
     return np.stack([v_r, v_l], axis=-1)
+
+
+def wheels_from_v_omega(v: ArrayLike, omega: ArrayLike, wheel_base: float) -> NDArray:
+    """Slip-free inverse kinematics: ``v_r = v + b omega / 2``, ``v_l = v - b omega / 2``.
+
+    ``v`` [m/s] and ``omega`` [rad/s] are (...,) arrays; the result is (..., 2) [m/s].
+    """
+    v = np.asarray(v, dtype=float)
+    half = 0.5 * wheel_base * np.asarray(omega, dtype=float)
+    return np.stack([v + half, v - half], axis=-1)
 
 
 def input_map(gamma: ArrayLike, wheel_base: float) -> tuple[NDArray, NDArray]:

@@ -36,7 +36,7 @@ from slipbench.design.certificate import Certificate, certify
 from slipbench.design.spec import DesignSpec, matrix_sqrt
 from slipbench.errors import DesignInfeasible, SolverFailed
 
-__all__ = ["GROUPS", "Problem40", "SynthesisResult", "synthesize"]
+__all__ = ["GROUPS", "Problem40", "SolveOutcome", "SynthesisResult", "synthesize"]
 
 GROUPS = ("lyapunov", "input", "state", "performance")
 _SOLVERS = {"clarabel": cp.CLARABEL, "scs": cp.SCS}
@@ -89,6 +89,32 @@ class SynthesisResult:
     certificate_s: float
     total_s: float
     certificate: Certificate = field(repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class SolveOutcome:
+    """What one solve of problem (40) returned, before any status policy.
+
+    Attributes
+    ----------
+    status : str
+        cvxpy's status (``optimal``, ``infeasible``, ``optimal_inaccurate``, ...).
+    mu : float or None
+        The solver's objective (None when it gave none).
+    S : (3, 3) array or None
+        The solver's ``S``.
+    Y : (16, 2, 3) array or None
+        The solver's ``Y_j``.
+    compile_s, solve_s : float
+        cvxpy compile time (0 when the compiled problem was re-used) and the solver's time [s].
+    """
+
+    status: str
+    mu: float | None
+    S: NDArray | None
+    Y: NDArray | None
+    compile_s: float
+    solve_s: float
 
 
 class Problem40:
@@ -162,7 +188,7 @@ class Problem40:
         self.emax2.value = np.asarray(spec.error_max) ** 2
         self.psi.value = spec.performance_vertices
 
-    def solve(self, spec: DesignSpec, solver: str = "clarabel", **options) -> dict:
+    def solve(self, spec: DesignSpec, solver: str = "clarabel", **options) -> SolveOutcome:
         """Assign ``spec`` and solve; return status, values and timings (no status policy).
 
         Raises
@@ -187,14 +213,14 @@ class Problem40:
             raise SolverFailed(msg) from exc
         self._compiled_for.add(solver)
         stats = self.problem.solver_stats
-        return {
-            "status": str(self.problem.status),
-            "mu": None if self.mu.value is None else float(self.mu.value),
-            "S": None if self.S.value is None else np.array(self.S.value),
-            "Y": None if self.Y[0].value is None else np.array([y.value for y in self.Y]),
-            "compile_s": float(self.problem.compilation_time or 0.0) if first else 0.0,
-            "solve_s": float(stats.solve_time or 0.0) if stats is not None else 0.0,
-        }
+        return SolveOutcome(
+            status=str(self.problem.status),
+            mu=None if self.mu.value is None else float(self.mu.value),
+            S=None if self.S.value is None else np.array(self.S.value),
+            Y=None if self.Y[0].value is None else np.array([y.value for y in self.Y]),
+            compile_s=float(self.problem.compilation_time or 0.0) if first else 0.0,
+            solve_s=float(stats.solve_time or 0.0) if stats is not None else 0.0,
+        )
 
 
 #: Without (39) the problem is homogeneous (S = 0, Y = 0, mu = 0 is always feasible), so
@@ -220,7 +246,7 @@ def _diagnose(spec: DesignSpec, solver: str, options: dict) -> tuple[str, ...]:
                 raw = Problem40(keep).solve(target, solver, **options)
             except SolverFailed:
                 continue
-            if raw["status"] == cp.OPTIMAL:
+            if raw.status == cp.OPTIMAL:
                 culprits.append("+".join(drop))
         if culprits:
             return tuple(culprits)
@@ -276,7 +302,7 @@ def synthesize(
     options = dict(solver_options or {})
     problem = problem if problem is not None else Problem40()
     raw = problem.solve(spec, solver, **options)
-    status = raw["status"]
+    status = raw.status
     if status == cp.INFEASIBLE_INACCURATE:
         msg = (
             f"solver {solver} returned status {status!r}: an inaccurate certificate of "
@@ -293,23 +319,23 @@ def synthesize(
         else:
             why = ""
         msg = f"problem (40) is {status} with {solver}{why}"
-        raise DesignInfeasible(msg, groups)
+        raise DesignInfeasible(msg, groups, why.removeprefix("; "))
     if status != cp.OPTIMAL:
-        mu = raw["mu"]
+        mu = raw.mu
         mu_txt = f" (mu = {mu:.6g} not trusted)" if mu is not None else ""
         msg = f"solver {solver} returned status {status!r}{mu_txt}; only 'optimal' is accepted"
         raise SolverFailed(msg, status)
-    S = 0.5 * (raw["S"] + raw["S"].T)
+    S = 0.5 * (raw.S + raw.S.T)
     P = np.linalg.inv(S)
     P = 0.5 * (P + P.T)
-    Y = raw["Y"]
+    Y = raw.Y
     gains = Y @ P  # K_j = Y_j S^-1
     t_cert = time.perf_counter()
-    cert = certify(spec, P, raw["mu"], gains)
+    cert = certify(spec, P, raw.mu, gains)
     t1 = time.perf_counter()
     return SynthesisResult(
         spec=spec,
-        mu=raw["mu"],
+        mu=raw.mu,
         S=S,
         P=P,
         gains=gains,
@@ -317,8 +343,8 @@ def synthesize(
         vertices=np.array(spec.vertices),
         solver=solver,
         status=status,
-        compile_s=raw["compile_s"],
-        solve_s=raw["solve_s"],
+        compile_s=raw.compile_s,
+        solve_s=raw.solve_s,
         certificate_s=t1 - t_cert,
         total_s=t1 - t0,
         certificate=cert,

@@ -13,16 +13,19 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from slipbench.closedloop.simulate import build_scenario, run_noise, simulate
-from slipbench.config.schema import Config, load_config
+from slipbench.closedloop.controllers import make_controller, registry
+from slipbench.closedloop.simulate import run_noise, simulate
+from slipbench.config import Config, load_config
+from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
-from slipbench.experiments.compare import make_controller
+from slipbench.experiments.prepare import build_scenario, prepare
 
-__all__ = ["TARGETS", "run_bench"]
+__all__ = ["TARGETS", "BenchReport", "Spread", "Target", "run_bench", "spread"]
 
 #: Targets (key, comparison, value) checked on the medians.
 TARGETS = {
@@ -33,18 +36,66 @@ TARGETS = {
     "compare_1000_runs_s": ("<=", 10.0),
 }
 BATCHES = (1, 100, 1000, 10000)
-FAST_CONTROLLERS = ("canudas", "canudas_nonlinear", "slip_compensated", "adaptive")
 
 
-def spread(xs) -> dict:
+@dataclass(frozen=True)
+class Spread:
+    """Median, min, max and count of repeated measurements (wall-clock, this machine)."""
+
+    median: float
+    min: float
+    max: float
+    n: int
+
+    def to_json(self) -> dict:
+        return {"median": self.median, "min": self.min, "max": self.max, "n": self.n}
+
+
+@dataclass(frozen=True)
+class Target:
+    """A benchmark target checked on a median."""
+
+    key: str
+    value: float
+    rule: str
+    met: bool
+
+
+@dataclass(frozen=True)
+class BenchReport:
+    """Everything ``slipbench bench`` measured.
+
+    ``figures`` are the headline medians (the fixed keys of ``bench.json``), ``details`` the
+    spreads behind them, ``targets`` the checks.
+    """
+
+    figures: dict
+    details: dict
+    targets: tuple[Target, ...]
+
+    def to_json(self) -> dict:
+        """The ``bench.json`` mapping: the figures plus ``details`` (with ``targets``)."""
+
+        def plain(x):
+            if isinstance(x, Spread):
+                return x.to_json()
+            if isinstance(x, dict):
+                return {k: plain(v) for k, v in x.items()}
+            return x
+
+        targets = {t.key: {"value": t.value, "target": t.rule, "met": t.met} for t in self.targets}
+        return {**self.figures, "details": {**plain(self.details), "targets": targets}}
+
+
+def fast_controllers() -> tuple[str, ...]:
+    """The registered controllers that are not marked slow."""
+    return tuple(e.name for e in registry.entries() if not e.slow)
+
+
+def spread(xs) -> Spread:
     """Median, min, max and count of repeated measurements."""
     a = np.asarray(xs, dtype=float)
-    return {
-        "median": float(np.median(a)),
-        "min": float(a.min()),
-        "max": float(a.max()),
-        "n": int(a.size),
-    }
+    return Spread(float(np.median(a)), float(a.min()), float(a.max()), int(a.size))
 
 
 def _timed(fn: Callable[[], object]) -> float:
@@ -86,9 +137,9 @@ def bench_sweep(spec: DesignSpec, designs: int) -> dict:
         t0 = time.perf_counter()
         raw = problem.solve(d)
         wall.append(time.perf_counter() - t0)
-        solver.append(raw["solve_s"])
-        if raw["status"] != "optimal" or raw["compile_s"] != 0.0:
-            msg = f"sweep design {i} did not re-solve cleanly: {raw['status']}"
+        solver.append(raw.solve_s)
+        if raw.status != "optimal" or raw.compile_s != 0.0:
+            msg = f"sweep design {i} did not re-solve cleanly: {raw.status}"
             raise RuntimeError(msg)
     ratio = np.asarray(wall) / np.asarray(solver)
     return {"resolve_s": spread(wall), "solver_s": spread(solver), "ratio": spread(ratio)}
@@ -115,20 +166,26 @@ def bench_lambda(spec: DesignSpec, lp_calls: int, repeats: int) -> dict:
         "lp_us": lp_us,
         "multilinear_us": mlb_us,
         "multilinear_batch1_us": ml1_us,
-        "speedup": lp_us["median"] / mlb_us["median"],
-        "speedup_batch1": lp_us["median"] / ml1_us["median"],
+        "speedup": lp_us.median / mlb_us.median,
+        "speedup_batch1": lp_us.median / ml1_us.median,
     }
 
 
 def _simulation_seconds(
-    cfg: Config, spec: DesignSpec, art, name: str, batch: int, duration: float, repeats: int
+    cfg: Config,
+    spec: DesignSpec,
+    art: CertifiedGains,
+    name: str,
+    batch: int,
+    duration: float,
+    repeats: int,
 ) -> tuple[list[float], int]:
     """Wall seconds of ``repeats`` simulations (after one warm-up) and the steps of each."""
     cfg = cfg.model_copy(
         update={"trajectory": cfg.trajectory.model_copy(update={"duration": duration})}
     )
     sc = build_scenario(cfg, spec)
-    ctrl = make_controller(name, cfg.controllers.enabled().get(name), art, spec)
+    ctrl = make_controller(name, cfg.controllers.enabled().get(name), art.context())
     noise = run_noise(0, batch, sc.steps)
     simulate(sc, ctrl, batch, 0, noise=noise)  # warm-up: first-touch of the trace memory
     times = [_timed(lambda: simulate(sc, ctrl, batch, 0, noise=noise)) for _ in range(repeats)]
@@ -152,8 +209,8 @@ def _horizon(batch: int, lp: bool) -> int:
 
 def bench_throughput(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
     out: dict[str, dict[str, dict]] = {}
-    for name in (*FAST_CONTROLLERS, "adaptive_lp"):
-        lp = name == "adaptive_lp"
+    for name in registry.names():
+        lp = registry.get(name).slow
         batches = (1, 100) if lp else BATCHES
         out[name] = {
             str(b): _steps_per_s(cfg, spec, art, name, b, _horizon(b, lp), 1 if lp else repeats)
@@ -191,16 +248,17 @@ def bench_scaling(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
 
 def run_bench(
     config_path: Path, repeats: int = 3, log: Callable[[str], None] = lambda s: None
-) -> dict:
-    """Measure everything; return the ``bench.json`` mapping (fixed keys plus ``details``)."""
+) -> BenchReport:
+    """Measure everything (see :class:`BenchReport`)."""
     from slipbench.experiments.gains import ensure_gains
 
     cfg = load_config(config_path)
-    spec = DesignSpec.from_config(cfg)
+    prep = prepare(cfg)
+    spec = prep.spec
     details: dict = {"config": str(config_path), "repeats": repeats}
     with tempfile.TemporaryDirectory(prefix="slipbench-bench-") as tmp:
         tmpdir = Path(tmp)
-        art = ensure_gains(cfg, tmpdir / "gains.h5").artifact
+        art = ensure_gains(prep, tmpdir / "gains.h5").gains
         log("synth ...")
         details["synth"] = bench_synth(spec, repeats)
         cached = [
@@ -221,7 +279,7 @@ def run_bench(
         log("closed-loop throughput ...")
         details["sim_steps_per_s"] = bench_throughput(cfg, spec, art, repeats)
         log("compare with 1000 runs ...")
-        names = ",".join(FAST_CONTROLLERS)
+        names = ",".join(fast_controllers())
         cmp_args = (
             "compare",
             str(Path(config_path).resolve()),
@@ -241,38 +299,37 @@ def run_bench(
         details["scaling"] = bench_scaling(cfg, spec, art, repeats)
 
     s, sw, lam, sc = details["synth"], details["sweep"], details["lambda"], details["scaling"]
-    result = {
-        "synth_compile_s": s["compile_s"]["median"],
-        "synth_solve_s": s["solve_s"]["median"],
-        "synth_certificate_s": s["certificate_s"]["median"],
-        "synth_total_s": s["total_s"]["median"],
-        "synth_cached_process_s": details["synth_cached_process_s"]["median"],
-        "sweep_resolve_s": sw["resolve_s"]["median"],
-        "sweep_solver_s": sw["solver_s"]["median"],
-        "lambda_lp_us": lam["lp_us"]["median"],
-        "lambda_multilinear_us": lam["multilinear_us"]["median"],
+    sims = {c: {b: v.median for b, v in t.items()} for c, t in details["sim_steps_per_s"].items()}
+    figures = {
+        "synth_compile_s": s["compile_s"].median,
+        "synth_solve_s": s["solve_s"].median,
+        "synth_certificate_s": s["certificate_s"].median,
+        "synth_total_s": s["total_s"].median,
+        "synth_cached_process_s": details["synth_cached_process_s"].median,
+        "sweep_resolve_s": sw["resolve_s"].median,
+        "sweep_solver_s": sw["solver_s"].median,
+        "lambda_lp_us": lam["lp_us"].median,
+        "lambda_multilinear_us": lam["multilinear_us"].median,
         "lambda_speedup": lam["speedup"],
-        "sim_steps_per_s": {
-            c: {b: v["median"] for b, v in t.items()} for c, t in details["sim_steps_per_s"].items()
-        },
-        "compare_1000_runs_s": details["compare_1000_runs_s"]["median"],
+        "sim_steps_per_s": sims,
+        "compare_1000_runs_s": details["compare_1000_runs_s"].median,
         "runs_exponent": sc["runs_exponent"],
         "horizon_exponent": sc["horizon_exponent"],
     }
     checks = {
-        "sweep_ratio": sw["ratio"]["median"],
-        "lambda_speedup": result["lambda_speedup"],
-        "sim_canudas_10000": result["sim_steps_per_s"]["canudas"]["10000"],
-        "sim_adaptive_10000": result["sim_steps_per_s"]["adaptive"]["10000"],
-        "compare_1000_runs_s": result["compare_1000_runs_s"],
+        "sweep_ratio": sw["ratio"].median,
+        "lambda_speedup": figures["lambda_speedup"],
+        "sim_canudas_10000": sims["canudas"]["10000"],
+        "sim_adaptive_10000": sims["adaptive"]["10000"],
+        "compare_1000_runs_s": figures["compare_1000_runs_s"],
     }
-    details["targets"] = {
-        k: {
-            "value": v,
-            "target": f"{TARGETS[k][0]} {TARGETS[k][1]:g}",
-            "met": bool(v <= TARGETS[k][1] if TARGETS[k][0] == "<=" else v >= TARGETS[k][1]),
-        }
+    targets = tuple(
+        Target(
+            k,
+            v,
+            f"{TARGETS[k][0]} {TARGETS[k][1]:g}",
+            bool(v <= TARGETS[k][1] if TARGETS[k][0] == "<=" else v >= TARGETS[k][1]),
+        )
         for k, v in checks.items()
-    }
-    result["details"] = details
-    return result
+    )
+    return BenchReport(figures, details, targets)

@@ -1,102 +1,172 @@
-"""Assemble controllers from a config and an artefact, and run them on shared noise.
+"""Run the registered controllers of a prepared experiment on shared noise, and summarise.
 
-No files and no printing here: the CLI commands ``sim`` and ``compare`` call :func:`run_compare`
-and hand the result to :mod:`slipbench.report.figures`.
+No printing here: :func:`run_compare` returns a :class:`CompareResult`, which carries its own
+views (the metrics rows, a Markdown table for Jupyter, :meth:`CompareResult.write` for the files
+``slipbench compare`` writes).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
-from slipbench.closedloop.controllers.base import Controller
-from slipbench.closedloop.metrics import Summary, per_run_metrics, summarize_runs
-from slipbench.closedloop.simulate import Scenario, Traces, build_scenario, run_noise, simulate
-from slipbench.config.schema import CONTROLLER_NAMES, BaselineParams, Config
-from slipbench.design.artifact import GainArtifact
-from slipbench.design.spec import DesignSpec
-from slipbench.errors import UsageError
+from slipbench.closedloop.controllers import make_controller
+from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
+from slipbench.closedloop.simulate import Scenario, Traces, run_noise, simulate
+from slipbench.design.gains import CertifiedGains
+from slipbench.experiments.prepare import Prepared
 
-__all__ = ["CompareResult", "make_controller", "resolve_controllers", "run_compare"]
+__all__ = ["CompareResult", "MetricRow", "run_compare"]
 
 
-def _unknown(name: str) -> UsageError:
-    return UsageError(f"unknown controller {name!r}; expected one of {', '.join(CONTROLLER_NAMES)}")
+class MetricRow(NamedTuple):
+    """One row of ``metrics.csv``: a metric of a controller over the runs that finished."""
 
-
-def make_controller(name: str, params, artifact: GainArtifact, spec: DesignSpec) -> Controller:
-    """The controller ``name`` with its config ``params`` and the artefact's gains."""
-    b = spec.wheel_base
-    if name in ("canudas", "canudas_nonlinear", "slip_compensated"):
-        p = params if isinstance(params, BaselineParams) else BaselineParams()
-        if name == "slip_compensated":
-            return SlipCompensated(b, p.zeta, p.beta)
-        return Canudas(b, p.zeta, p.beta, nonlinear=name == "canudas_nonlinear")
-    if name == "adaptive":
-        return Adaptive(artifact.gains, artifact.vertices, b)
-    if name == "adaptive_lp":
-        return AdaptiveLP(
-            artifact.gains, artifact.vertices, b, sample_time=spec.sample_time, model=spec.model
-        )
-    raise _unknown(name)
-
-
-def resolve_controllers(config: Config, names: Sequence[str] | None) -> dict[str, object]:
-    """Name -> params: the config's controllers, or ``names`` (each must be a known one; blanks
-    around names are ignored, and no name at all means the config's controllers)."""
-    enabled = config.controllers.enabled()
-    names = [n.strip() for n in names or () if n.strip()]
-    if not names:
-        return enabled
-    out = {}
-    for name in names:
-        if name not in CONTROLLER_NAMES:
-            raise _unknown(name)
-        out[name] = enabled.get(name)
-    return out
+    controller: str
+    metric: str
+    mean: float
+    std: float
+    ci95_low: float
+    ci95_high: float
+    runs: int
 
 
 @dataclass(frozen=True, eq=False)
 class CompareResult:
-    """Traces, per-run metrics and summaries of each controller on the same runs."""
+    """Traces, per-run metrics and summaries of each controller on the same runs.
 
-    scenario: Scenario
+    Attributes
+    ----------
+    prepared : Prepared
+        The experiment that was run.
+    gains : CertifiedGains
+        The design the LMI controllers used.
+    traces : dict of str to Traces
+        Per controller, every run (axis 1).
+    per_run : dict of str to dict of str to (runs,) arrays
+        Per controller and metric (:data:`~slipbench.closedloop.metrics.METRICS`).
+    summaries : dict of str to dict of str to Summary
+        Mean, std and 95 % t-interval over the runs that did not diverge.
+    runs, seed : int
+        Monte Carlo runs and root seed.
+    gains_note : str
+        How the gains were obtained (e.g. synthesised first), for the caller to print.
+    """
+
+    prepared: Prepared
+    gains: CertifiedGains
     traces: dict[str, Traces]
     per_run: dict[str, dict[str, NDArray]]
     summaries: dict[str, dict[str, Summary]]
     runs: int
     seed: int
+    gains_note: str = ""
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.prepared.scenario
+
+    @property
+    def metrics(self) -> tuple[MetricRow, ...]:
+        """Rows ``controller, metric, mean, std, ci95_low, ci95_high, runs`` as in metrics.csv
+        (``pandas.DataFrame(result.metrics)`` makes a data frame of them)."""
+        return tuple(
+            MetricRow(c, m, *(getattr(table[m], k) for k in MetricRow._fields[2:]))
+            for c, table in self.summaries.items()
+            for m in METRICS
+        )
+
+    @property
+    def title(self) -> str:
+        return f"{self.prepared.name}: {self.runs} runs, seed {self.seed}, mu = {self.gains.mu:.6g}"
+
+    def table(self, title: str | None = None) -> str:
+        """The Markdown table ``compare`` prints (metrics as rows, controllers as columns)."""
+        from slipbench.report.tables import metrics_markdown
+
+        return metrics_markdown(self.summaries, title or self.title)
+
+    def _repr_markdown_(self) -> str:
+        return self.table()
+
+    def meta(self) -> dict:
+        """What ``metrics.json`` records besides the numbers."""
+        g = self.gains
+        return {
+            "config": self.prepared.name,
+            "runs": self.runs,
+            "seed": self.seed,
+            "config_sha256": self.prepared.config_sha256,
+            "artifact": {
+                "path": None if g.path is None else str(g.path),
+                "mu": g.mu,
+                "status": g.status,
+                "certificate_passed": bool(g.certificate.passed),
+            },
+        }
+
+    def write(self, out_dir: Path | str, *, plots: bool = True, title: str | None = None):
+        """Write metrics.csv/.md/.json, per_run.csv and (with ``plots``) the PNG figures.
+
+        Every file is written atomically; returns the list of paths written.
+        """
+        from slipbench.io import write_text
+        from slipbench.report import tables
+
+        out = Path(out_dir)
+        written = [
+            write_text(out / "metrics.csv", tables.metrics_csv(self.summaries)),
+            write_text(out / "metrics.md", self.table(title)),
+            write_text(out / "metrics.json", tables.metrics_json(self.summaries, self.meta())),
+            write_text(out / "per_run.csv", tables.per_run_csv(self.per_run)),
+        ]
+        if plots:
+            written += self.plot(out)
+        return written
+
+    def plot(self, out_dir: Path | str) -> list[Path]:
+        """Write the PNG figures into ``out_dir``; returns their paths."""
+        from slipbench.report.figures import plot_all
+
+        spec = self.prepared.spec
+        return plot_all(
+            Path(out_dir),
+            self.traces,
+            P=self.gains.P,
+            error_max=spec.error_max,
+            performance_box=spec.performance_box,
+            slip_bounds=spec.slip_bounds,
+            max_wheel_speed=spec.max_wheel_speed,
+        )
 
 
 def run_compare(
-    config: Config,
-    spec: DesignSpec,
-    artifact: GainArtifact,
-    controllers: dict[str, object],
+    prep: Prepared,
+    gains: CertifiedGains,
     runs: int,
     seed: int,
     *,
-    scenario: Scenario | None = None,
     on_step: Callable[[str, int], None] | None = None,
+    gains_note: str = "",
 ) -> CompareResult:
-    """Simulate every controller on the same ``runs`` noise draws and summarise.
-
-    ``scenario`` is :func:`build_scenario` of ``config`` and ``spec``, when the caller has it.
-    """
-    scenario = build_scenario(config, spec) if scenario is None else scenario
-    noise = run_noise(seed, runs, scenario.steps)
+    """Simulate every controller of ``prep`` on the same ``runs`` noise draws and summarise."""
+    sc = prep.scenario
+    noise = run_noise(seed, runs, sc.steps)
+    context = gains.context()
+    spec = prep.spec
     traces, per_run, summaries = {}, {}, {}
-    for name, params in controllers.items():
-        ctrl = make_controller(name, params, artifact, spec)
+    for name, params in prep.controllers.items():
+        ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
-        tr = simulate(scenario, ctrl, runs, seed, noise=noise, on_step=step)
+        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step)
         m = per_run_metrics(
-            tr, artifact.P, np.asarray(spec.error_max), spec.max_wheel_speed, spec.sample_time
+            tr, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, spec.sample_time
         )
         traces[name], per_run[name] = tr, m
         summaries[name] = summarize_runs(m, tr.diverged)
-    return CompareResult(scenario, traces, per_run, summaries, runs, seed)
+    return CompareResult(prep, gains, traces, per_run, summaries, runs, seed, gains_note)

@@ -1,83 +1,89 @@
-"""Glue between the CLI and the math: obtain a certified gain artefact for a config.
+"""Obtain certified gains for a prepared experiment: reuse a valid artefact, or solve and write.
 
 This module sits at the edge with :mod:`slipbench.design.artifact`: it reads and writes files but
-prints nothing; it returns what happened so the CLI can say it.
+prints nothing; it returns what happened so the caller can say it.  The certificate runs once
+per solve: after writing a fresh solve, the read-back compares the stored hashes with the ones
+in memory instead of re-running the LMI check.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from slipbench.config.schema import Config, config_sha256, dump_yaml
-from slipbench.design.artifact import GainArtifact, read_artifact, write_artifact
-from slipbench.design.spec import DesignSpec
-from slipbench.errors import ArtifactError, DesignUncertified
+from slipbench.config import dump_yaml
+from slipbench.design.artifact import read_artifact, stored_hashes
+from slipbench.design.gains import CertifiedGains
+from slipbench.errors import ArtifactError
+from slipbench.experiments.prepare import Prepared
 
-if TYPE_CHECKING:
-    from slipbench.design.synthesis import SynthesisResult
-
-__all__ = ["GainsOutcome", "default_artifact_path", "ensure_gains", "load_gains"]
+__all__ = ["GainsOutcome", "default_artifact_path", "ensure_gains", "load_gains", "solve"]
 
 
-def default_artifact_path(config: Config) -> Path:
+def default_artifact_path(name: str) -> Path:
     """``artifacts/<name>.h5``, relative to the working directory."""
-    return Path("artifacts") / f"{config.name}.h5"
+    return Path("artifacts") / f"{name}.h5"
 
 
 @dataclass(frozen=True, eq=False)
 class GainsOutcome:
     """What :func:`ensure_gains` did.
 
-    ``action`` is ``"up-to-date"`` (existing artefact reused), ``"solved"`` (written now);
-    ``reason`` says why a solve happened; ``result`` is the fresh synthesis (None when reused).
+    ``action`` is ``"up-to-date"`` (existing artefact reused), ``"solved"`` (written now) or
+    ``"given"`` (the caller's gains); ``reason`` says why a solve happened.
     """
 
-    artifact: GainArtifact
+    gains: CertifiedGains
     action: str
     reason: str
-    result: SynthesisResult | None
 
 
-def ensure_gains(config: Config, out: Path | None = None, *, force: bool = False) -> GainsOutcome:
-    """Reuse ``out`` if it holds a valid artefact for ``config``; otherwise solve and write it.
+def solve(prep: Prepared, *, problem=None) -> CertifiedGains:
+    """Solve problem (40) for ``prep`` and certify it (nothing is written).
 
     Raises
     ------
-    DesignRefused, DesignInfeasible, SolverFailed
-        From the design check and the solve.
+    DesignInfeasible, SolverFailed, DesignUncertified
+        See :func:`slipbench.design.synthesis.synthesize`.
+    """
+    from slipbench.design.synthesis import synthesize  # cvxpy only when a solve is needed
+
+    cfg = prep.config
+    result = synthesize(prep.spec, cfg.design.solver, problem=problem)
+    return CertifiedGains.from_synthesis(
+        result, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
+    )
+
+
+def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False) -> GainsOutcome:
+    """Reuse ``out`` if it holds a valid artefact for ``prep``; otherwise solve and write it.
+
+    Raises
+    ------
+    DesignInfeasible, SolverFailed
+        From the solve.
     DesignUncertified
         When the solver's answer fails the certificate (nothing is written).
     OutputError
         When ``out`` cannot be written.
     """
-    spec = DesignSpec.from_config(config)
-    out = Path(out) if out is not None else default_artifact_path(config)
-    sha = config_sha256(config)
+    out = Path(out) if out is not None else default_artifact_path(prep.name)
     reason = "--force given" if force else "no artefact yet"
     if not force and out.exists():
         try:
-            art = read_artifact(out, expected_sha256=sha, spec=spec)
+            gains = read_artifact(out, expected_sha256=prep.config_sha256, spec=prep.spec)
         except ArtifactError as exc:
             reason = f"existing artefact not reusable: {exc}"
         else:
-            return GainsOutcome(art, "up-to-date", "same config_sha256", None)
-    from slipbench.design.synthesis import (
-        synthesize,  # cvxpy is only imported when a solve is needed
-    )
-
-    result = synthesize(spec, config.design.solver)
-    if not result.certificate.passed:
-        msg = f"design fails the certificate, not written: {result.certificate.failures[0]}"
-        raise DesignUncertified(msg)
-    write_artifact(out, result, sha, dump_yaml(config))
-    art = read_artifact(out, expected_sha256=sha, spec=spec)
-    return GainsOutcome(art, "solved", reason, result)
+            return GainsOutcome(gains, "up-to-date", "same config_sha256")
+    gains = solve(prep)
+    gains.save(out)
+    if stored_hashes(out) != (gains.config_sha256, gains.data_sha256):
+        msg = f"{out}: the artefact read back does not hold what was written"
+        raise ArtifactError(msg)
+    return GainsOutcome(gains.at(out), "solved", reason)
 
 
-def load_gains(config: Config, path: Path) -> GainArtifact:
-    """Read a user-given artefact; it must match ``config`` (hash) and pass the re-check."""
-    return read_artifact(
-        path, expected_sha256=config_sha256(config), spec=DesignSpec.from_config(config)
-    )
+def load_gains(path: Path, prep: Prepared) -> CertifiedGains:
+    """Read a user-given artefact; it must match ``prep`` (hash) and pass the re-check."""
+    return read_artifact(Path(path), expected_sha256=prep.config_sha256, spec=prep.spec)

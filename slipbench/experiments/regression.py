@@ -20,50 +20,135 @@ metrics   ``|now - stored| <= 1e-6 |stored| + 1e-12``
 
 from __future__ import annotations
 
+import json
+from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from slipbench.config.schema import Config
-from slipbench.design.spec import DesignSpec
-from slipbench.errors import DesignUncertified
+from slipbench.config import Config, load_config
+from slipbench.errors import ArtifactError, UsageError
 from slipbench.experiments.compare import run_compare
+from slipbench.experiments.gains import solve
+from slipbench.experiments.prepare import Prepared, prepare
+from slipbench.io import write_text
 
-__all__ = ["SCHEMA", "TOLERANCES", "Drift", "compare_snapshots", "snapshot"]
+__all__ = [
+    "DEFAULT_STORE",
+    "SCHEMA",
+    "TOLERANCES",
+    "CaseResult",
+    "Drift",
+    "compare_snapshots",
+    "read_store",
+    "run_cases",
+    "snapshot",
+]
 
 SCHEMA = "slipbench.regression/1"
+#: Where the stored cases live, relative to the repository root.
+DEFAULT_STORE = Path("tests/regression")
+#: Runs per case when a case is stored for the first time.
+DEFAULT_RUNS = 5
 TOLERANCES = {"mu": 1e-6, "P": 1e-5, "gains": 1e-4, "metrics": 1e-6}
 _METRIC_ATOL = 1e-12
 #: Wall-clock timings are not regressed.
 EXCLUDED_METRICS = ("step_time_us",)
 
 
-def snapshot(config: Config, runs: int, seed: int, config_path: str) -> dict:
-    """Solve, certify and simulate ``config``; return the JSON-ready snapshot."""
-    from slipbench.design.synthesis import synthesize  # cvxpy is imported only when solving
-
-    spec = DesignSpec.from_config(config)
-    result = synthesize(spec, config.design.solver)
-    if not result.certificate.passed:
-        msg = f"{config.name}: design fails the certificate: {result.certificate.failures[0]}"
-        raise DesignUncertified(msg)
-    controllers = config.controllers.enabled()
-    cmp = run_compare(config, spec, result, controllers, runs, seed)
+def snapshot(prep: Prepared, runs: int, seed: int, config_path: str) -> dict:
+    """Solve, certify and simulate ``prep`` in memory; return the JSON-ready snapshot."""
+    gains = solve(prep)
+    cmp = run_compare(prep, gains, runs, seed)
     metrics = {
         ctrl: {m: s.mean for m, s in table.items() if m not in EXCLUDED_METRICS}
         for ctrl, table in cmp.summaries.items()
     }
     return {
         "schema": SCHEMA,
-        "case": config.name,
+        "case": prep.name,
         "config": config_path,
         "runs": runs,
         "seed": seed,
-        "mu": result.mu,
-        "P": result.P.tolist(),
-        "gains": result.gains.tolist(),
+        "mu": gains.mu,
+        "P": gains.P.tolist(),
+        "gains": gains.gains.tolist(),
         "metrics": metrics,
     }
+
+
+def read_store(path: Path) -> dict:
+    """A stored case; an unreadable file or another schema is an :class:`ArtifactError`."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        msg = f"{path}: not a readable regression file ({exc})"
+        raise ArtifactError(msg) from exc
+    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
+        msg = f"{path}: schema {data.get('schema') if isinstance(data, dict) else None!r}, "
+        msg += f"expected {SCHEMA!r}"
+        raise ArtifactError(msg)
+    return data
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """One regression case: what was stored (None for a new case), what it gives now, and
+    every quantity that moved beyond its tolerance."""
+
+    name: str
+    config_path: Path
+    stored: dict | None
+    now: dict
+    drifts: tuple[Drift, ...]
+
+
+def run_cases(
+    configs: Sequence[Path] | None,
+    store: Path = DEFAULT_STORE,
+    *,
+    update: bool = False,
+    runs: int = DEFAULT_RUNS,
+) -> list[CaseResult]:
+    """Run the regression cases: ``configs`` (each config loaded once), or every case in
+    ``store``; with ``update`` the stored files are rewritten with the current results.
+
+    Raises
+    ------
+    UsageError
+        When a named case is not stored (and ``update`` is off), or the store is empty.
+    """
+    store = Path(store)
+    cases: list[tuple[Path, Config, dict | None]] = []
+    if configs:
+        for cfg_path in configs:
+            cfg = load_config(cfg_path)
+            stored_path = store / f"{cfg.name}.json"
+            if not stored_path.exists() and not update:
+                msg = f"no stored case {stored_path} (run `slipbench regress --update {cfg_path}`)"
+                raise UsageError(msg)
+            cases.append(
+                (Path(cfg_path), cfg, read_store(stored_path) if stored_path.exists() else None)
+            )
+    else:
+        files = sorted(store.glob("*.json"))
+        if not files:
+            msg = f"no stored cases in {store}"
+            raise UsageError(msg)
+        for f in files:
+            data = read_store(f)
+            cases.append((Path(data["config"]), load_config(data["config"]), data))
+    out = []
+    for cfg_path, cfg, stored in cases:
+        n_runs = int(stored["runs"]) if stored else runs
+        seed = int(stored["seed"]) if stored else cfg.simulation.seed
+        now = snapshot(prepare(cfg), n_runs, seed, cfg_path.as_posix())
+        drifts = tuple(compare_snapshots(stored, now)) if stored else ()
+        if update:
+            write_text(store / f"{cfg.name}.json", json.dumps(now, indent=1) + "\n")
+        out.append(CaseResult(cfg.name, cfg_path, stored, now, drifts))
+    return out
 
 
 @dataclass(frozen=True)

@@ -1,37 +1,47 @@
 """Design-space sweeps: a grid of configs, each synthesised, certified and optionally compared.
 
 Pure parts (no files, no printing): parsing grid axes, expanding the cartesian product into
-configs, evaluating one point (:func:`evaluate_point`, the function a Dask worker runs), the
-cache key of a point, and the rows of ``sweep.csv``.  The executor, the cache files and the
-figures are in :mod:`slipbench.experiments.sweep_run`.
+configs (each validated once), evaluating one point (:func:`evaluate_point`, the function a Dask
+worker runs), the cache key of a point, and the rows of ``sweep.csv``.  The executor and the
+cache files are in :mod:`slipbench.experiments.executor`, the figures in
+:mod:`slipbench.report.sweep_figures`.
 
-A point's status is one of ``certified``, ``refused`` (the design is meaningless; the reason
-names the numbers), ``infeasible`` (problem (40) has no solution; the reason names the
-constraint group), ``solver_failed`` (crash or a status other than optimal) or ``uncertified``
-(the solver's answer fails the certificate).
+A point's status (:class:`PointStatus`) is one of ``certified``, ``refused`` (the design is
+meaningless; the reason names the numbers), ``infeasible`` (problem (40) has no solution; the
+reason names the constraint group), ``solver_failed`` (crash or a status other than optimal) or
+``uncertified`` (the solver's answer fails the certificate).
 """
 
 from __future__ import annotations
 
-import hashlib
+import enum
 import itertools
 import json
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 import yaml
 
 from slipbench import __version__
-from slipbench.config.schema import Config, apply_overrides, parse_config
-from slipbench.errors import ConfigError, DesignInfeasible, DesignRefused, SolverFailed
+from slipbench.config import Config, apply_overrides, canonical_sha256, parse_config
+from slipbench.errors import (
+    ConfigError,
+    DesignInfeasible,
+    DesignRefused,
+    DesignUncertified,
+    SolverFailed,
+)
 
 __all__ = [
     "TIMING_COLUMNS",
     "Axis",
+    "CompareRequest",
+    "PointStatus",
+    "SweepPoint",
     "cache_key",
     "evaluate_point",
     "grid_points",
@@ -139,31 +149,111 @@ def grid_points(axes: Sequence[Axis]) -> list[tuple]:
     return list(itertools.product(*(a.values for a in axes)))
 
 
-def point_configs(
-    base: Mapping[str, Any], axes: Sequence[Axis], overrides: Sequence[str] = ()
-) -> list[Config]:
-    """Validated configs of every grid point (a malformed point is a :class:`ConfigError`)."""
-    base = apply_overrides(base, overrides)
+def point_configs(base: Mapping[str, Any], axes: Sequence[Axis]) -> list[Config]:
+    """Validated configs of every grid point, each validated once (a malformed point is a
+    :class:`ConfigError` naming it).  ``base`` is the raw mapping with any ``--set`` applied."""
     configs = []
     for values in grid_points(axes):
-        sets = [f"{a.key}={json.dumps(v)}" for a, v in zip(axes, values, strict=True)]
+        sets = {a.key: v for a, v in zip(axes, values, strict=True)}
         where = ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(axes, values, strict=True))
-        try:
-            configs.append(parse_config(apply_overrides(base, sets), f"grid point {where}"))
-        except ConfigError as exc:
-            raise ConfigError(str(exc)) from None
+        configs.append(parse_config(apply_overrides(base, sets), f"grid point {where}"))
     return configs
 
 
-def cache_key(config: Config, compare: dict | None) -> str:
+@dataclass(frozen=True)
+class CompareRequest:
+    """What ``--compare`` runs on every certified point."""
+
+    runs: int
+    seed: int
+    controllers: tuple[str, ...]
+
+
+def cache_key(config: Config, compare: CompareRequest | None) -> str:
     """SHA-256 identifying a point's result: the design, and what compare runs (if any)."""
-    payload = {"schema": POINT_SCHEMA, "version": __version__, "design": config.design_dict()}
+    payload: dict[str, Any] = {
+        "schema": POINT_SCHEMA,
+        "version": __version__,
+        "design": config.design_dict(),
+    }
     if compare is not None:
         dumped = config.model_dump(mode="json", include={"trajectory", "simulation", "controllers"})
-        payload["compare"] = {"config": dumped, "request": compare}  # kept apart: both name
+        request = {**asdict(compare), "controllers": list(compare.controllers)}
+        payload["compare"] = {"config": dumped, "request": request}  # kept apart: both name
         # "controllers" (the config's gains vs the list of names to run)
-    text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
+    return canonical_sha256(payload)
+
+
+class PointStatus(str, enum.Enum):
+    """The outcome of one grid point."""
+
+    CERTIFIED = "certified"
+    REFUSED = "refused"
+    INFEASIBLE = "infeasible"
+    SOLVER_FAILED = "solver_failed"
+    UNCERTIFIED = "uncertified"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """The result of one grid point.
+
+    Attributes
+    ----------
+    status : PointStatus
+        What happened.
+    reason : str
+        Why, when not certified (names the numbers or the constraint group).
+    mu, eta_bar : float or None
+        Cost bound (certified points; the solver's value for uncertified ones) and the input
+        headroom of (32) [m/s].
+    certificate : dict
+        The certificate figures of :data:`CERT_COLUMNS` (solved points).
+    timings : dict
+        :data:`TIMING_COLUMNS` [s].
+    metrics : dict
+        With ``--compare``: controller -> metric -> mean.
+    cached : bool
+        Read from the cache rather than computed now.
+    """
+
+    status: PointStatus
+    reason: str = ""
+    mu: float | None = None
+    eta_bar: float | None = None
+    certificate: dict[str, float] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, dict[str, float]] = field(default_factory=dict)
+    cached: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        """The cache file's mapping (``cached`` is not stored)."""
+        out = asdict(self)
+        out["status"] = self.status.value
+        del out["cached"]
+        return out
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any], *, cached: bool = False) -> SweepPoint:
+        """Inverse of :meth:`to_json`; raises ``ValueError``/``KeyError``/``TypeError`` on a
+        mapping of another form."""
+        fields = {k: data[k] for k in ("reason", "mu", "eta_bar", "certificate", "timings")}
+        return cls(
+            PointStatus(data["status"]), metrics=dict(data["metrics"]), cached=cached, **fields
+        )
+
+    def value(self, name: str) -> float | None:
+        """``mu``, ``eta_bar``, a certificate or timing column, or ``controller.metric``."""
+        if name in ("mu", "eta_bar"):
+            return getattr(self, name)
+        for table in (self.certificate, self.timings):
+            if name in table:
+                return table[name]
+        ctrl, _, metric = name.partition(".")
+        return self.metrics.get(ctrl, {}).get(metric)
 
 
 # ----------------------------------------------------------------------------- one point
@@ -180,75 +270,70 @@ def _problem():
     return _PROBLEM
 
 
-def evaluate_point(config_json: dict, compare: dict | None) -> dict:
+def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint:
     """Synthesise, certify and (with ``compare``) simulate one grid point.
 
     Parameters
     ----------
-    config_json : dict
-        The point's validated config, ``Config.model_dump(mode="json")``.
-    compare : dict or None
-        ``{"runs", "seed", "controllers"}`` to run the Monte Carlo compare on a certified point.
+    config : Config
+        The point's validated config.
+    compare : CompareRequest or None
+        Run the Monte Carlo compare on a certified point.
 
     Returns
     -------
-    dict
-        ``status``, ``reason``, ``mu``, ``eta_bar``, the certificate margins, timings and, with
-        ``compare``, ``metrics`` (controller -> metric -> mean).  Never raises for a design
-        problem: that is the point's status.
+    SweepPoint
+        Never raises for a design problem: that is the point's status.
     """
-    from slipbench.design.spec import DesignSpec, eta_bar
+    from slipbench.design.spec import eta_bar
     from slipbench.design.synthesis import synthesize
+    from slipbench.experiments.prepare import prepare
 
     t0 = time.perf_counter()
-    out: dict[str, Any] = {"status": "certified", "reason": "", "mu": None, "eta_bar": None}
-    config = parse_config(config_json, "grid point")
+
+    def done(point: SweepPoint) -> SweepPoint:
+        return replace(point, timings={**point.timings, "point_s": time.perf_counter() - t0})
+
     try:
-        spec = DesignSpec.from_config(config)
+        prep = prepare(config, None if compare is None else compare.controllers)
     except DesignRefused as exc:
         hi = config.design.slip[1]
         eb = eta_bar(config.robot.max_wheel_speed, config.design.wheel_speed_ref[1], hi)
-        return {
-            **out,
-            "status": "refused",
-            "reason": str(exc),
-            "eta_bar": eb if hi < 1 else None,
-            "point_s": time.perf_counter() - t0,
-        }
-    out["eta_bar"] = spec.eta_bar
+        return done(SweepPoint(PointStatus.REFUSED, str(exc), eta_bar=eb if hi < 1 else None))
+    eb = prep.spec.eta_bar
     try:
-        result = synthesize(spec, config.design.solver, problem=_problem())
+        result = synthesize(prep.spec, config.design.solver, problem=_problem())
     except DesignInfeasible as exc:
-        why = str(exc).split("; ", 1)[1] if "; " in str(exc) else str(exc)
-        return {**out, "status": "infeasible", "reason": why, "point_s": time.perf_counter() - t0}
+        return done(SweepPoint(PointStatus.INFEASIBLE, exc.hint or str(exc), eta_bar=eb))
     except SolverFailed as exc:
-        return {
-            **out,
-            "status": "solver_failed",
-            "reason": str(exc),
-            "point_s": time.perf_counter() - t0,
-        }
+        return done(SweepPoint(PointStatus.SOLVER_FAILED, str(exc), eta_bar=eb))
     cert = result.certificate
-    out.update(
-        {
-            "mu": result.mu,
-            **{k: getattr(cert, k) for k in CERT_COLUMNS},
-            "compile_s": result.compile_s,
-            "solve_s": result.solve_s,
-            "certificate_s": result.certificate_s,
-            "total_s": result.total_s,
-        }
-    )
+    solved = {
+        "mu": result.mu,
+        "eta_bar": eb,
+        "certificate": {k: getattr(cert, k) for k in CERT_COLUMNS},
+        "timings": {k: getattr(result, k) for k in TIMING_COLUMNS[:-1]},
+    }
     if not cert.passed:
-        out.update(status="uncertified", reason=cert.failures[0])
-    elif compare is not None:
-        from slipbench.experiments.compare import resolve_controllers, run_compare
+        return done(SweepPoint(PointStatus.UNCERTIFIED, cert.failures[0], **solved))
+    metrics: dict[str, dict[str, float]] = {}
+    if compare is not None:
+        from slipbench.config import dump_yaml
+        from slipbench.design.gains import CertifiedGains
+        from slipbench.experiments.compare import run_compare
 
-        ctrls = resolve_controllers(config, compare["controllers"])
-        cmp = run_compare(config, spec, result, ctrls, int(compare["runs"]), int(compare["seed"]))
-        out["metrics"] = {c: {m: s.mean for m, s in t.items()} for c, t in cmp.summaries.items()}
-    out["point_s"] = time.perf_counter() - t0
-    return out
+        try:
+            gains = CertifiedGains.from_synthesis(
+                result,
+                config_sha256=prep.config_sha256,
+                config_name=config.name,
+                config_yaml=dump_yaml(config),
+            )
+        except DesignUncertified as exc:  # pragma: no cover - cert.passed was checked above
+            return done(SweepPoint(PointStatus.UNCERTIFIED, str(exc), **solved))
+        cmp = run_compare(prep, gains, compare.runs, compare.seed)
+        metrics = {c: {m: s.mean for m, s in t.items()} for c, t in cmp.summaries.items()}
+    return done(SweepPoint(PointStatus.CERTIFIED, metrics=metrics, **solved))
 
 
 # ----------------------------------------------------------------------------- table
@@ -266,14 +351,14 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
-def rows_to_csv(axes: Sequence[Axis], points: Sequence[tuple], results: Sequence[dict]) -> str:
+def rows_to_csv(
+    axes: Sequence[Axis], points: Sequence[tuple], results: Sequence[SweepPoint]
+) -> str:
     """``sweep.csv``: axis values, status, reason, mu, eta_bar, margins, timings, metrics."""
     import csv
     import io
 
-    metric_cols = sorted(
-        {f"{c}.{m}" for r in results for c, t in r.get("metrics", {}).items() for m in t}
-    )
+    metric_cols = sorted({f"{c}.{m}" for r in results for c, t in r.metrics.items() for m in t})
     header = [a.key for a in axes] + [
         "status",
         "reason",
@@ -288,17 +373,16 @@ def rows_to_csv(axes: Sequence[Axis], points: Sequence[tuple], results: Sequence
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for values, r in zip(points, results, strict=True):
-        metrics = {f"{c}.{m}": v for c, t in r.get("metrics", {}).items() for m, v in t.items()}
         row = [
             *values,
-            r["status"],
-            r["reason"],
-            r.get("cached", False),
-            r.get("mu"),
-            r.get("eta_bar"),
-            *(r.get(k) for k in CERT_COLUMNS),
-            *(r.get(k) for k in TIMING_COLUMNS),
-            *(metrics.get(k) for k in metric_cols),
+            r.status.value,
+            r.reason,
+            r.cached,
+            r.mu,
+            r.eta_bar,
+            *(r.certificate.get(k) for k in CERT_COLUMNS),
+            *(r.timings.get(k) for k in TIMING_COLUMNS),
+            *(r.value(k) for k in metric_cols),
         ]
         w.writerow([_cell(v) for v in row])
     return buf.getvalue()

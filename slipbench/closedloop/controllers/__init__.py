@@ -1,4 +1,4 @@
-"""Trajectory-tracking controllers with one batched call signature.
+"""Trajectory-tracking controllers with one batched call signature, and their registry.
 
 Every controller is a frozen callable ``controller(e, ref, slip_est) -> Command``:
 
@@ -10,15 +10,33 @@ Every controller is a frozen callable ``controller(e, ref, slip_est) -> Command`
     Estimated slips ``[i_r, i_l]`` [-] (already clipped into the design box).
 
 and returns the wheel-speed command (before saturation) and the virtual inputs (8)(9) that the
-command realises under the estimated slip.  Names are fixed: ``canudas``, ``canudas_nonlinear``,
-``slip_compensated``, ``adaptive``, ``adaptive_lp``.
+command realises under the estimated slip.  Each module of this package registers its
+controllers in :mod:`slipbench.closedloop.controllers.registry`; :func:`make_controller` builds
+one by name.
 """
 
 from __future__ import annotations
 
-from slipbench.closedloop.controllers.adaptive import Adaptive, AdaptiveLP
-from slipbench.closedloop.controllers.base import Command, Controller
-from slipbench.closedloop.controllers.canudas import Canudas
-from slipbench.closedloop.controllers.slip_compensated import SlipCompensated
+from pydantic import BaseModel
 
-__all__ = ["Adaptive", "AdaptiveLP", "Canudas", "Command", "Controller", "SlipCompensated"]
+from slipbench.closedloop.controllers import registry
+from slipbench.closedloop.controllers.base import Command, Controller, LawContext
+
+__all__ = ["Command", "Controller", "LawContext", "make_controller", "registry"]
+
+
+def make_controller(name: str, params: BaseModel | None, context: LawContext) -> Controller:
+    """The controller ``name`` with its config ``params`` (defaults when None).
+
+    Raises
+    ------
+    UsageError
+        For an unknown name, or a controller that needs gains when ``context.gains`` is None.
+    """
+    from slipbench.errors import UsageError
+
+    entry = registry.get(name)
+    if entry.needs_gains and context.gains is None:
+        msg = f"controller {name!r} needs synthesised gains"
+        raise UsageError(msg)
+    return entry.factory(params if params is not None else entry.params(), context)

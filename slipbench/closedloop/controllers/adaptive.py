@@ -7,15 +7,25 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers.base import Command
-from slipbench.design.model import ModelKind, lpv_A, wheel_speeds
+from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.registry import register
+from slipbench.design.law import scheduled_command
+from slipbench.design.model import ModelKind, lpv_A
 from slipbench.design.scheduling import lp_weights, multilinear_weights
+from slipbench.fields import StrictModel
+
+
+class AdaptiveParams(StrictModel):
+    """The paper's adaptive law (42)-(44) takes no parameters beyond the artefact."""
 
 
 @dataclass(frozen=True, eq=False)
 class Adaptive:
     """``K(gamma) = sum_j lambda_j(gamma) K_j`` with the unique multilinear weights of
     ``gamma = (v_r^ref, v_l^ref, i_r_est, i_l_est)`` in the box Gamma.
+
+    The same computation as the deployed :class:`slipbench.design.law.Law`, without its
+    saturation (the simulator saturates and counts).
 
     Parameters
     ----------
@@ -48,16 +58,11 @@ class Adaptive:
 
     def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
         gamma = self.gamma(ref, slip_est)
-        K = self.weights(gamma) @ self._flat  # (43): (n, 6), rows of K(gamma) side by side
         e = np.asarray(e, dtype=float)
-        u = np.stack(
-            [  # (44), column by column (faster than a batched matmul of 2x3 blocks)
-                K[:, 0] * e[:, 0] + K[:, 1] * e[:, 1] + K[:, 2] * e[:, 2],
-                K[:, 3] * e[:, 0] + K[:, 4] * e[:, 1] + K[:, 5] * e[:, 2],
-            ],
-            axis=-1,
+        wheels, u = scheduled_command(
+            self.weights(gamma), self._flat, e, gamma[:, :2], gamma[:, 2:], self.wheel_base
         )
-        return Command(wheel_speeds(u, gamma[:, :2], gamma[:, 2:], self.wheel_base), u)
+        return Command(wheels, u)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,3 +85,31 @@ class AdaptiveLP(Adaptive):
     def weights(self, gamma: NDArray) -> NDArray:
         A = lpv_A(gamma, self.wheel_base, self.sample_time, self.model)
         return lp_weights(A, self._A_vertices)
+
+
+@register(
+    "adaptive",
+    params=AdaptiveParams,
+    rank=40,
+    color="#1f77b4",
+    needs_gains=True,
+    summary="The paper's law (42)-(44), multilinear scheduling weights (certified inside Gamma).",
+)
+def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
+    return Adaptive(ctx.gains, ctx.vertices, ctx.wheel_base)
+
+
+@register(
+    "adaptive_lp",
+    params=AdaptiveParams,
+    rank=50,
+    color="#9467bd",
+    linestyle="--",
+    slow=True,
+    needs_gains=True,
+    summary="The same gains with lambda from the paper's LP (42), one HiGHS solve per step.",
+)
+def _adaptive_lp(params: AdaptiveParams, ctx: LawContext) -> AdaptiveLP:
+    return AdaptiveLP(
+        ctx.gains, ctx.vertices, ctx.wheel_base, sample_time=ctx.sample_time, model=ctx.model
+    )

@@ -1,10 +1,10 @@
-"""The controller call signature."""
+"""The controller call signature, and what a controller is built from."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
-import numpy as np
 from numpy.typing import NDArray
 
 
@@ -31,7 +31,25 @@ class Controller(Protocol):
     def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command: ...
 
 
-def wheels_from_v_omega(v: NDArray, omega: NDArray, wheel_base: float) -> NDArray:
-    """Slip-free inverse kinematics: ``v_r = v + b omega / 2``, ``v_l = v - b omega / 2``."""
-    half = 0.5 * wheel_base * omega
-    return np.stack([v + half, v - half], axis=-1)
+@dataclass(frozen=True, eq=False)
+class LawContext:
+    """Plain data a controller factory may use (see the registry).
+
+    Attributes
+    ----------
+    wheel_base, sample_time, max_wheel_speed : float
+        b [m], T_m [s], v^M [m/s].
+    model : {"paper", "jacobian"}
+        The LPV linearisation of the design.
+    gains : (16, 2, 3) array or None
+        Certified vertex gains (None when no design is at hand).
+    vertices : (16, 4) array
+        Gamma vertices.
+    """
+
+    wheel_base: float
+    sample_time: float
+    max_wheel_speed: float
+    model: str
+    gains: NDArray | None
+    vertices: NDArray

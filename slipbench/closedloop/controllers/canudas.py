@@ -6,9 +6,21 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
-from slipbench.closedloop.controllers.base import Command, wheels_from_v_omega
-from slipbench.design.model import virtual_inputs
+from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.registry import register
+from slipbench.design.model import virtual_inputs, wheels_from_v_omega
+from slipbench.fields import Positive, StrictModel
+
+
+class BaselineParams(StrictModel):
+    """Gains of the Canudas de Wit law [8]: k1 = k3 = 2 zeta sqrt(omega_ref^2 + beta v_ref^2)."""
+
+    zeta: Positive = Field(0.6, description="Damping [-].")
+    beta: Positive = Field(
+        1.0, description="k2 = beta [1/m^2]: the turn-rate term is beta v_ref e_y [rad/s]."
+    )
 
 
 @dataclass(frozen=True)
@@ -58,3 +70,26 @@ class Canudas:
         v, omega = self.body_command(e, ref)
         wheels = wheels_from_v_omega(v, omega, self.wheel_base)
         return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
+
+
+@register(
+    "canudas",
+    params=BaselineParams,
+    rank=10,
+    color="#d62728",
+    summary="Canudas de Wit et al. [8], linear, no slip knowledge.",
+)
+def _canudas(params: BaselineParams, ctx: LawContext) -> Canudas:
+    return Canudas(ctx.wheel_base, params.zeta, params.beta)
+
+
+@register(
+    "canudas_nonlinear",
+    params=BaselineParams,
+    rank=20,
+    color="#ff7f0e",
+    linestyle="--",
+    summary="[8] with sin(e_theta)/e_theta (Ramsete form), no slip knowledge.",
+)
+def _canudas_nonlinear(params: BaselineParams, ctx: LawContext) -> Canudas:
+    return Canudas(ctx.wheel_base, params.zeta, params.beta, nonlinear=True)

@@ -7,9 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers.base import Command, wheels_from_v_omega
-from slipbench.closedloop.controllers.canudas import Canudas
-from slipbench.design.model import virtual_inputs
+from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.canudas import BaselineParams, Canudas
+from slipbench.closedloop.controllers.registry import register
+from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 
 
 @dataclass(frozen=True)
@@ -24,3 +25,14 @@ class SlipCompensated(Canudas):
         v, omega = self.body_command(e, ref)
         wheels = wheels_from_v_omega(v, omega, self.wheel_base) / (1.0 - np.asarray(slip_est))
         return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
+
+
+@register(
+    "slip_compensated",
+    params=BaselineParams,
+    rank=30,
+    color="#2ca02c",
+    summary="[8] with each wheel speed divided by (1 - slip estimate), after [13].",
+)
+def _slip_compensated(params: BaselineParams, ctx: LawContext) -> SlipCompensated:
+    return SlipCompensated(ctx.wheel_base, params.zeta, params.beta)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from slipbench.config.schema import (
+from slipbench.config import (
     apply_overrides,
     config_sha256,
     load_config,
@@ -13,7 +13,7 @@ from slipbench.config.schema import (
 )
 from slipbench.errors import ConfigError
 
-from .conftest import PAPER_YAML
+from ..conftest import PAPER_YAML
 
 
 def base():

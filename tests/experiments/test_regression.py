@@ -10,7 +10,7 @@ import pytest
 from slipbench.cli import main
 from slipbench.experiments.regression import compare_snapshots
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 STORE = ROOT / "tests" / "regression"
 

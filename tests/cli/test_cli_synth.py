@@ -15,7 +15,7 @@ import yaml
 
 from slipbench.cli import main
 
-from .conftest import PAPER_YAML, ROOT
+from ..conftest import PAPER_YAML, ROOT
 
 
 def run(capsys, *args):

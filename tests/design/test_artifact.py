@@ -15,21 +15,23 @@ from slipbench.io import atomic_path
 
 
 @pytest.fixture
-def written(tmp_path, paper_result):
+def written(tmp_path, paper_gains):
     path = tmp_path / "paper.h5"
-    write_artifact(path, paper_result, "a" * 64, "name: paper\n")
+    write_artifact(path, paper_gains)
     return path
 
 
-def test_round_trip_is_exact(written, paper_result):
-    art = read_artifact(written, expected_sha256="a" * 64, spec=paper_result.spec)
+def test_round_trip_is_exact(written, paper_result, paper_gains):
+    art = read_artifact(written, expected_sha256=paper_gains.config_sha256, spec=paper_result.spec)
     assert_array_equal(art.P, paper_result.P)
     assert_array_equal(art.S, paper_result.S)
     assert_array_equal(art.gains, paper_result.gains)
     assert_array_equal(art.vertices, paper_result.vertices)
     assert art.mu == paper_result.mu
-    assert art.recheck.passed
-    assert art.config_yaml == "name: paper\n"
+    assert art.certificate.passed
+    assert art.config_yaml == paper_gains.config_yaml
+    assert art.config_name == "paper"
+    assert art.path == written
 
 
 def test_schema_is_as_documented(written):
@@ -116,9 +118,19 @@ def test_any_edit_is_detected_by_the_content_hash(written):
 
 def test_edited_gains_fail_the_certificate_recheck(written, paper_result):
     _edit_gain(written, 6, 1.05, rehash=True)  # vertex 6 is where (25) is tight
-    read_artifact(written)  # without a spec nothing is re-checked
+    with pytest.raises(ArtifactError, match="fail the certificate on load"):
+        read_artifact(written)  # checked against the config stored in the artefact
     with pytest.raises(ArtifactError, match="fail the certificate on load"):
         read_artifact(written, spec=paper_result.spec)
+
+
+def test_a_stored_config_that_does_not_match_its_hash_is_rejected(written):
+    with h5py.File(written, "a") as f:
+        f.attrs["config_yaml"] = f.attrs["config_yaml"].replace(
+            "max_wheel_speed: 2.5", "max_wheel_speed: 2.6"
+        )
+    with pytest.raises(ArtifactError, match="does not match its config_sha256"):
+        read_artifact(written)
 
 
 def test_missing_dataset(written):
@@ -142,11 +154,11 @@ def test_interrupted_write_leaves_the_old_file_and_no_temp(written):
     assert sorted(os.listdir(written.parent)) == [written.name]
 
 
-def test_unwritable_directory(tmp_path, paper_result):
+def test_unwritable_directory(tmp_path, paper_gains):
     blocker = tmp_path / "file"
     blocker.write_text("")
     with pytest.raises(OutputError, match="cannot write"):
-        write_artifact(blocker / "sub" / "x.h5", paper_result, "a" * 64, "")
+        write_artifact(blocker / "sub" / "x.h5", paper_gains)
 
 
 def test_written_arrays_are_float64(written):

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from slipbench.config.schema import load_config
+from slipbench.config import load_config
 from slipbench.design.spec import DesignSpec, eta_bar
 from slipbench.errors import DesignRefused
 
-from .conftest import PAPER_YAML
+from ..conftest import PAPER_YAML
 
 
 def test_eta_bar_of_the_paper():

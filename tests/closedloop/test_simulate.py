@@ -6,14 +6,17 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from slipbench.closedloop.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
+from slipbench.closedloop.controllers.adaptive import Adaptive, AdaptiveLP
 from slipbench.closedloop.controllers.base import Command
-from slipbench.closedloop.simulate import build_scenario, initial_pose, run_noise, simulate
-from slipbench.config.schema import load_config
+from slipbench.closedloop.controllers.canudas import Canudas
+from slipbench.closedloop.controllers.slip_compensated import SlipCompensated
+from slipbench.closedloop.simulate import initial_pose, run_noise, simulate
+from slipbench.config import load_config
 from slipbench.design import model
 from slipbench.design.spec import DesignSpec
+from slipbench.experiments.prepare import build_scenario
 
-from .conftest import PAPER_YAML
+from ..conftest import PAPER_YAML
 
 QUIET = [
     "trajectory={kind: line, speed: 1.0, duration: 20}",

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from slipbench.config.schema import load_config
+from slipbench.config import load_config
 from slipbench.design.spec import DesignSpec, matrix_sqrt
-from slipbench.design.synthesis import Problem40, synthesize
+from slipbench.design.synthesis import Problem40, SolveOutcome, synthesize
 from slipbench.errors import DesignInfeasible, SolverFailed
 
-from .conftest import PAPER_YAML
+from ..conftest import PAPER_YAML
 
 #: mu of the paper config from an independent solve (the issue's reference value).
 MU_REFERENCE = 147.673
@@ -113,14 +113,7 @@ def test_an_input_limited_design_names_the_input_group():
 @pytest.mark.fault
 def test_an_inaccurate_infeasibility_is_not_taken_as_proof(paper_spec, monkeypatch):
     def inaccurate(self, spec, solver="clarabel", **options):
-        return {
-            "status": "infeasible_inaccurate",
-            "mu": None,
-            "S": None,
-            "Y": None,
-            "compile_s": 0.0,
-            "solve_s": 0.0,
-        }
+        return SolveOutcome("infeasible_inaccurate", None, None, None, 0.0, 0.0)
 
     monkeypatch.setattr(Problem40, "solve", inaccurate)
     with pytest.raises(SolverFailed) as info:

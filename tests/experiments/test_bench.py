@@ -9,7 +9,7 @@ from slipbench.experiments.bench import _fit_exponent, spread
 
 
 def test_spread():
-    assert spread([3.0, 1.0, 2.0]) == {"median": 2.0, "min": 1.0, "max": 3.0, "n": 3}
+    assert spread([3.0, 1.0, 2.0]).to_json() == {"median": 2.0, "min": 1.0, "max": 3.0, "n": 3}
 
 
 @pytest.mark.parametrize("a", [0.5, 1.0, 2.0])

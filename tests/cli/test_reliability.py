@@ -25,13 +25,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from slipbench.cli import main
-from slipbench.config.schema import load_config
+from slipbench.config import load_config
 from slipbench.design.artifact import data_sha256, read_artifact
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import DesignError
 from slipbench.experiments.gains import ensure_gains
+from slipbench.experiments.prepare import prepare
 
-from .conftest import PAPER_YAML
+from ..conftest import PAPER_YAML
 
 EXE = [sys.executable, "-m", "slipbench"]
 
@@ -39,13 +40,15 @@ EXE = [sys.executable, "-m", "slipbench"]
 @pytest.fixture(scope="module")
 def good_artifact(tmp_path_factory):
     path = tmp_path_factory.mktemp("gains") / "paper.h5"
-    ensure_gains(load_config(PAPER_YAML), path)
+    ensure_gains(prepare(load_config(PAPER_YAML), closed_loop=False), path)
     return path
 
 
 @pytest.fixture
-def workdir(tmp_path, monkeypatch, good_artifact):
-    monkeypatch.chdir(tmp_path)
+def workdir(workdir, good_artifact):
+    """The shared working directory, with paper.yaml at its top, a valid artefact, a file and
+    a directory to point bad paths at."""
+    tmp_path = workdir
     shutil.copy(PAPER_YAML, tmp_path / "paper.yaml")
     (tmp_path / "artifacts").mkdir()
     shutil.copy(good_artifact, tmp_path / "artifacts" / "paper.h5")
@@ -408,7 +411,7 @@ def test_a_bad_default_artefact_is_replaced_not_trusted(workdir, capsys, how):
     assert rc == 0
     assert "existing artefact not reusable" in out
     spec = DesignSpec.from_config(load_config("paper.yaml"))
-    assert read_artifact(workdir / "artifacts" / "paper.h5", spec=spec).recheck.passed
+    assert read_artifact(workdir / "artifacts" / "paper.h5", spec=spec).certificate.passed
 
 
 # ----------------------------------------------------------------------------- faults
@@ -493,7 +496,7 @@ def test_ctrl_c_during_synth_exits_130_and_leaves_the_artefact_intact(workdir):
         assert proc.returncode in (0, 130), err
         if proc.returncode == 130:
             assert target.read_bytes() == before
-        assert read_artifact(target, spec=spec).recheck.passed  # old or new, never mixed
+        assert read_artifact(target, spec=spec).certificate.passed  # old or new, never mixed
         assert _leftovers(workdir) == []
     assert 130 in codes, codes
 
@@ -508,7 +511,7 @@ def test_two_concurrent_synths_leave_one_valid_artefact(workdir):
         assert p.returncode == 0, err
     spec = DesignSpec.from_config(load_config(workdir / "paper.yaml"))
     art = read_artifact(target, spec=spec)
-    assert art.recheck.passed
+    assert art.certificate.passed
     assert _leftovers(workdir) == []
     assert sorted(os.listdir(workdir / "artifacts")) == ["paper.h5"]
 
@@ -574,7 +577,7 @@ def test_random_designs_are_certified_or_cleanly_refused(tmp_path, d):
     cfg = load_config(path)
     out = Path(case) / "g.h5"
     try:
-        outcome = ensure_gains(cfg, out, force=True)
+        outcome = ensure_gains(prepare(cfg, closed_loop=False), out, force=True)
     except DesignError as exc:  # refused, infeasible, solver failure or uncertified
         refusal = str(exc)
     else:
@@ -584,7 +587,7 @@ def test_random_designs_are_certified_or_cleanly_refused(tmp_path, d):
         assert "\n" not in refusal
         assert not out.exists()
         return
-    assert outcome.artifact.recheck.passed
+    assert outcome.gains.certificate.passed
     spec = DesignSpec.from_config(cfg)
-    for gamma, K in zip(spec.vertices, outcome.artifact.gains, strict=True):
+    for gamma, K in zip(spec.vertices, outcome.gains.gains, strict=True):
         assert np.abs(np.linalg.eigvals(spec.A(gamma) + spec.B @ K)).max() < 1

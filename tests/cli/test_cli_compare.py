@@ -5,26 +5,15 @@ from __future__ import annotations
 import csv
 import json
 import math
-import shutil
 
 import pytest
 
 from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
-from slipbench.report.figures import TRACE_COLUMNS
-
-from .conftest import PAPER_YAML
+from slipbench.report.tables import TRACE_COLUMNS
 
 ALL = ("canudas", "canudas_nonlinear", "slip_compensated", "adaptive", "adaptive_lp")
 FIGURES = ("xy.png", "slip.png", "errors.png", "inputs.png", "ellipsoid.png")
-
-
-@pytest.fixture
-def workdir(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "configs").mkdir()
-    shutil.copy(PAPER_YAML, tmp_path / "configs" / "paper.yaml")
-    return tmp_path
 
 
 def run(capsys, *args):

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import csv
-import shutil
+import json
 
 import pytest
 
 from slipbench.cli import main
-from slipbench.config.schema import read_yaml
+from slipbench.config import read_yaml
 from slipbench.errors import ConfigError
 from slipbench.experiments.sweep import (
     TIMING_COLUMNS,
     Axis,
+    CompareRequest,
+    PointStatus,
+    SweepPoint,
     cache_key,
     evaluate_point,
     grid_points,
@@ -21,7 +24,7 @@ from slipbench.experiments.sweep import (
     point_configs,
 )
 
-from .conftest import PAPER_YAML
+from ..conftest import PAPER_YAML
 
 GRID = ["--grid", "design.slip.1=0.2:0.45:0.05", "--grid", "design.R=[1,1],[10,10]"]
 
@@ -76,7 +79,7 @@ def test_a_malformed_grid_point_names_the_point():
 def test_cache_key_depends_on_design_and_compare_settings_only():
     c = point_configs(read_yaml(PAPER_YAML), [Axis("name", ("a", "b"))])
     assert cache_key(c[0], None) == cache_key(c[1], None)  # the name is not the design
-    request = {"runs": 2, "seed": 0, "controllers": ["canudas"]}
+    request = CompareRequest(runs=2, seed=0, controllers=("canudas",))
     assert cache_key(c[0], None) != cache_key(c[0], request)
     gains = point_configs(read_yaml(PAPER_YAML), [Axis("controllers.canudas.zeta", (0.6, 0.9))])
     assert cache_key(gains[0], None) == cache_key(gains[1], None)  # not a design change
@@ -85,15 +88,23 @@ def test_cache_key_depends_on_design_and_compare_settings_only():
 
 def test_evaluate_point_statuses():
     cfgs = point_configs(read_yaml(PAPER_YAML), [Axis("design.slip.1", (0.3, 0.35, 0.45))])
-    ok, infeasible, refused = (evaluate_point(c.model_dump(mode="json"), None) for c in cfgs)
-    assert ok["status"] == "certified"
-    assert ok["mu"] == pytest.approx(147.673, rel=1e-3)
-    assert ok["input_margin_min"] > 0
-    assert infeasible["status"] == "infeasible"
-    assert infeasible["reason"].startswith("it becomes feasible without the input constraints")
-    assert refused["status"] == "refused"
-    assert "eta_bar" in refused["reason"]
-    assert "-0.2273 <= 0" in refused["reason"]
+    ok, infeasible, refused = (evaluate_point(c, None) for c in cfgs)
+    assert ok.status is PointStatus.CERTIFIED
+    assert ok.mu == pytest.approx(147.673, rel=1e-3)
+    assert ok.certificate["input_margin_min"] > 0
+    assert infeasible.status is PointStatus.INFEASIBLE
+    assert infeasible.reason.startswith("it becomes feasible without the input constraints")
+    assert refused.status is PointStatus.REFUSED
+    assert "eta_bar" in refused.reason
+    assert "-0.2273 <= 0" in refused.reason
+    assert refused.eta_bar == pytest.approx(2.5 - 1.5 / (1 - 0.45))
+
+
+def test_a_point_survives_its_cache_file_round_trip():
+    cfg = point_configs(read_yaml(PAPER_YAML), [Axis("design.slip.1", (0.45,))])[0]
+    point = evaluate_point(cfg, None)
+    again = SweepPoint.from_json(json.loads(json.dumps(point.to_json())))
+    assert again == point
 
 
 def read(path):
@@ -105,21 +116,29 @@ def without_timings(rows):
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
-@pytest.fixture
-def workdir(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    shutil.copy(PAPER_YAML, tmp_path / "paper.yaml")
-    return tmp_path
+SWEEP = ("sweep", "configs/paper.yaml")
 
 
 def test_local_dask_cluster_gives_the_serial_result_bit_for_bit(workdir, capsys):
     """A real LocalCluster (2 worker processes, loopback) against --scheduler none."""
-    rc = main(["sweep", "paper.yaml", *GRID, "--workers", "2", "--out", "dask", "--cache", "c1"])
+    rc = main(
+        ["sweep", "configs/paper.yaml", *GRID, "--workers", "2", "--out", "dask", "--cache", "c1"]
+    )
     out, err = capsys.readouterr()
     assert rc == 0, err
     assert "sweep of 12 points over design.slip.1, design.R on a local Dask cluster" in out
     rc = main(
-        ["sweep", "paper.yaml", *GRID, "--scheduler", "none", "--out", "serial", "--cache", "c2"]
+        [
+            "sweep",
+            "configs/paper.yaml",
+            *GRID,
+            "--scheduler",
+            "none",
+            "--out",
+            "serial",
+            "--cache",
+            "c2",
+        ]
     )
     assert rc == 0
     capsys.readouterr()
@@ -144,7 +163,7 @@ def test_local_dask_cluster_gives_the_serial_result_bit_for_bit(workdir, capsys)
 def test_cached_points_are_not_recomputed_and_force_recomputes(workdir, capsys):
     args = [
         "sweep",
-        "paper.yaml",
+        "configs/paper.yaml",
         "--grid",
         "design.R=[5,5],[10,10]",
         "--scheduler",
@@ -170,7 +189,7 @@ def test_sweep_with_compare_records_metric_means(workdir, capsys):
     rc = main(
         [
             "sweep",
-            "paper.yaml",
+            "configs/paper.yaml",
             "--grid",
             "design.R=[5,5],[10,10]",
             "--scheduler",
@@ -210,12 +229,12 @@ def test_sweep_with_compare_records_metric_means(workdir, capsys):
 )
 def test_bad_sweep_arguments(workdir, capsys, args, needle):
     rc = main(
-        ["sweep", "paper.yaml", *args, "--scheduler", "none"]
+        ["sweep", "configs/paper.yaml", *args, "--scheduler", "none"]
         if "--scheduler" not in args
-        else ["sweep", "paper.yaml", *args]
+        else ["sweep", "configs/paper.yaml", *args]
     )
     err = capsys.readouterr().err
     assert rc == 2
     assert needle in err
     assert err.count("\n") == 1
-    assert sorted(p.name for p in workdir.iterdir()) == ["paper.yaml"]
+    assert sorted(p.name for p in workdir.iterdir()) == ["configs"]

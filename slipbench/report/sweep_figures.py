@@ -1,122 +1,16 @@
-"""Running a sweep: the executor (serial or Dask), the per-point cache, and the figures.
-
-The executor is Dask distributed: by default a ``LocalCluster`` of one single-threaded worker
-process per core, or an existing scheduler given by address, so the same code path runs on a
-laptop and on a cluster.  ``scheduler="none"`` evaluates the points in this process, in order.
-Each point's result is cached as ``<cache>/<key>.json`` (see :func:`~.sweep.cache_key`)
-as soon as it arrives, so an interrupted or extended sweep computes only new points.
-"""
+"""Figures of a design-space sweep: the metric over the grid, and the status of every point."""
 
 from __future__ import annotations
 
-import json
-import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from slipbench.config.schema import Config
-from slipbench.experiments.sweep import Axis, cache_key, evaluate_point
-from slipbench.io import write_text
+from slipbench.experiments.sweep import Axis, SweepPoint
+from slipbench.report.figures import _plt, _save
 
-__all__ = ["plot_sweep", "run_sweep"]
-
-
-def _read_cached(path: Path) -> dict | None:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None  # unreadable: recompute (and overwrite)
-    return data if isinstance(data, dict) and "status" in data else None
-
-
-def run_sweep(
-    configs: Sequence[Config],
-    compare: dict | None,
-    *,
-    cache: Path,
-    force: bool = False,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    on_result: Callable[[int, dict, str], None] | None = None,
-) -> list[dict]:
-    """Evaluate every point (from the cache where possible); results in point order.
-
-    Parameters
-    ----------
-    configs
-        The grid points (validated configs).
-    compare
-        ``{"runs", "seed", "controllers"}`` or None.
-    cache
-        Directory of cached point results.
-    force
-        Recompute every point.
-    scheduler
-        ``None``: a new LocalCluster; ``"none"``: serial in this process; else a scheduler
-        address such as ``tcp://host:8786``.
-    workers
-        Size of the LocalCluster (default: one per core).
-    on_result
-        Called as ``on_result(index, result, source)`` with source ``cached``, ``computed`` or
-        ``failed``.
-    """
-    cache = Path(cache)
-    keys = [cache_key(c, compare) for c in configs]
-    results: list[dict | None] = [None] * len(configs)
-    todo = []
-    for i, key in enumerate(keys):
-        hit = None if force else _read_cached(cache / f"{key}.json")
-        if hit is not None:
-            results[i] = {**hit, "cached": True}
-            if on_result:
-                on_result(i, results[i], "cached")
-        else:
-            todo.append(i)
-
-    def done(i: int, res: dict) -> None:
-        write_text(cache / f"{keys[i]}.json", json.dumps(res, sort_keys=True) + "\n")
-        results[i] = {**res, "cached": False}
-        if on_result:
-            on_result(i, results[i], "computed" if res["status"] == "certified" else "failed")
-
-    payloads = {i: configs[i].model_dump(mode="json") for i in todo}
-    if todo and scheduler == "none":
-        for i in todo:
-            done(i, evaluate_point(payloads[i], compare))
-    elif todo:
-        _run_dask(todo, payloads, compare, scheduler, workers, done)
-    return [r for r in results if r is not None]
-
-
-def _run_dask(todo, payloads, compare, scheduler, workers, done) -> None:
-    from dask.distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    if scheduler is None:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            host="127.0.0.1",
-        )
-        client = Client(cluster)
-    else:
-        client = Client(scheduler, timeout="20s")
-    try:
-        futures = {client.submit(evaluate_point, payloads[i], compare, pure=False): i for i in todo}
-        for fut in as_completed(futures):
-            done(futures[fut], fut.result())
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
-# ----------------------------------------------------------------------------- figures
+__all__ = ["plot_sweep"]
 
 _STATUS_COLOURS = {
     "certified": "#2ca02c",
@@ -137,14 +31,8 @@ def _numeric(axis: Axis) -> tuple[np.ndarray, list[str]]:
     return np.arange(len(axis.values), dtype=float), [axis.label(v) for v in axis.values]
 
 
-def _metric_value(r: dict, metric: str) -> float:
-    if metric in r:
-        v = r[metric]
-    elif "." in metric:
-        ctrl, name = metric.split(".", 1)
-        v = r.get("metrics", {}).get(ctrl, {}).get(name)
-    else:
-        v = None
+def _metric_value(r: SweepPoint, metric: str) -> float:
+    v = r.value(metric)
     return float(v) if v is not None else np.nan
 
 
@@ -152,19 +40,17 @@ def plot_sweep(
     out: Path,
     axes: Sequence[Axis],
     points: Sequence[tuple],
-    results: Sequence[dict],
+    results: Sequence[SweepPoint],
     metric: str = "mu",
 ) -> list[Path]:
     """``sweep_<metric>.png`` (line or heatmap) and ``frontier.png`` (status per point)."""
-    from slipbench.report.figures import _plt, _save
-
     plt = _plt()
     out = Path(out)
     figs = []
-    status = [r["status"] for r in results]
+    status = [r.status.value for r in results]
     # only certified points have a value worth showing (an uncertified mu is not a bound)
     values = np.array(
-        [_metric_value(r, metric) if r["status"] == "certified" else np.nan for r in results]
+        [_metric_value(r, metric) if r.status == "certified" else np.nan for r in results]
     )
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     if len(axes) == 1:

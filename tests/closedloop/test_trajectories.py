@@ -7,13 +7,13 @@ import pytest
 from numpy.testing import assert_allclose
 
 from slipbench.closedloop import trajectories
-from slipbench.closedloop.simulate import build_scenario
-from slipbench.config.schema import load_config
+from slipbench.config import load_config
 from slipbench.design import model
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import ConfigError
+from slipbench.experiments.prepare import build_scenario
 
-from .conftest import PAPER_YAML
+from ..conftest import PAPER_YAML
 
 KINDS = {
     "paper": "{kind: paper}",
@@ -85,10 +85,11 @@ def test_slip_leaving_the_box_names_time_and_value():
 def test_random_walk_stays_in_the_box_and_starts_at_start():
     t = np.arange(1000) * 0.1
     rng = np.random.default_rng(0)
-    from slipbench.config.schema import RandomWalkSlip
+    from slipbench.closedloop.trajectories import RandomWalkSlip
 
     proc = RandomWalkSlip(kind="random_walk", start=(0.15, 0.25), step_std=0.5)
-    s = trajectories.slip_profile(proc, t, (0.1, 0.3), rng.standard_normal((1000, 4, 2)))
+    kind, params = trajectories.slip_section_params(proc)
+    s = trajectories.slip_profile(kind, params, t, (0.1, 0.3), rng.standard_normal((1000, 4, 2)))
     assert s.shape == (1000, 4, 2)
     assert np.all((s >= 0.1) & (s <= 0.3))
     assert_allclose(s[0], [[0.15, 0.25]] * 4)

@@ -9,7 +9,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from numpy.testing import assert_allclose
 
-from slipbench.closedloop.controllers import Adaptive, AdaptiveLP, Canudas, SlipCompensated
+from slipbench.closedloop.controllers.adaptive import Adaptive, AdaptiveLP
+from slipbench.closedloop.controllers.canudas import Canudas
+from slipbench.closedloop.controllers.slip_compensated import SlipCompensated
 from slipbench.design import model
 
 B = 0.5

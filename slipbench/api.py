@@ -1,0 +1,420 @@
+"""The public Python API of slipbench: every CLI command is one of these calls.
+
+The names are re-exported by :mod:`slipbench` (``import slipbench; slipbench.compare(...)``).
+Paths in the examples are relative to the repository root; the gains default to
+``artifacts/<name>.h5`` in the working directory, as on the command line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from slipbench.closedloop.simulate import Traces
+from slipbench.config import Config
+from slipbench.config import load_config as _load_config
+from slipbench.design.gains import CertifiedGains
+from slipbench.errors import ArtifactError, UsageError
+from slipbench.experiments.compare import CompareResult
+from slipbench.experiments.prepare import Prepared, prepare
+
+__all__ = [
+    "SweepResult",
+    "compare",
+    "load_config",
+    "load_gains",
+    "obtain_gains",
+    "simulate",
+    "sweep",
+    "synthesize",
+]
+
+GainsLike = CertifiedGains | Path | str | None
+
+
+def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Read and validate a YAML config.
+
+    Parameters
+    ----------
+    path : path-like
+        The YAML file (see the README's "Configuration").
+    overrides : mapping of str to object, optional
+        Dotted keys to values, applied before validation with the meaning of ``--set``: an
+        integer component indexes a list (``{"design.slip.1": 0.25}``).  A list of
+        ``"key=value"`` strings (values parsed as YAML) is accepted too.
+
+    Returns
+    -------
+    Config
+        Frozen and validated.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the key, what was expected and what was found.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> cfg = slipbench.load_config("configs/paper.yaml", {"design.R": [5, 5]})
+    >>> cfg.design.R
+    ((5.0, 0.0), (0.0, 5.0))
+    >>> slipbench.load_config("configs/paper.yaml", {"design.slip.1": "a lot"})
+    Traceback (most recent call last):
+    ...
+    slipbench.errors.ConfigError: configs/paper.yaml: design.slip.1: expected a valid number; ...
+    """
+    return _load_config(path, overrides)
+
+
+def _prepared(config, controllers=None, *, closed_loop=True) -> Prepared:
+    """A :class:`Prepared` from a prepared experiment (as is), a config, or a config path."""
+    if isinstance(config, Prepared):
+        if controllers is not None:
+            msg = "controllers are chosen when the experiment is prepared, not again"
+            raise UsageError(msg)
+        return config
+    if isinstance(config, str | Path):
+        config = _load_config(config)
+    return prepare(config, controllers, closed_loop=closed_loop)
+
+
+def synthesize(config: Config | Path | str) -> CertifiedGains:
+    """Solve the LMI problem (40) for ``config`` and certify the answer (nothing is written).
+
+    Returns
+    -------
+    CertifiedGains
+        ``.mu``, ``.P``, ``.S``, ``.gains`` (16, 2, 3), ``.vertices`` (16, 4), ``.certificate``,
+        ``.config_sha256``, ``.save(path)`` and ``.law()``.
+
+    Raises
+    ------
+    DesignRefused
+        The design is meaningless (e.g. eta_bar <= 0); nothing was solved.
+    DesignInfeasible
+        Problem (40) has no solution (``.groups`` names the constraint groups).
+    SolverFailed
+        The solver crashed or returned a status other than optimal.
+    DesignUncertified
+        The solver's answer fails slipbench's certificate.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> gains = slipbench.synthesize(slipbench.load_config("configs/paper.yaml"))
+    >>> round(gains.mu, 3), gains.gains.shape, gains.certificate.passed
+    (147.674, (16, 2, 3), True)
+    >>> law = gains.law()
+    >>> law([[0.0, 0.0, 0.0]], [[1.0, 1.0]], [[0.2, 0.2]])  # no error: v_ref / (1 - i)
+    array([[1.25, 1.25]])
+    """
+    from slipbench.experiments.gains import solve
+
+    return solve(_prepared(config, closed_loop=False))
+
+
+def load_gains(path: Path | str, config: Config | Path | str | None = None) -> CertifiedGains:
+    """Read a gain artefact (``.h5``) and re-check it.
+
+    Parameters
+    ----------
+    path : path-like
+        The artefact.
+    config : Config, optional
+        The config it must belong to (same ``config_sha256``); by default the config stored in
+        the artefact, whose hash must match.
+
+    Raises
+    ------
+    ArtifactError
+        Missing, unreadable, edited, stale, or failing the certificate on load.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> cfg = slipbench.load_config("configs/paper.yaml")
+    >>> path = slipbench.synthesize(cfg).save("artifacts/doc-paper.h5")
+    >>> slipbench.load_gains(path, cfg).certificate.passed
+    True
+    >>> slipbench.load_gains(path, slipbench.load_config("configs/low_slip.yaml"))
+    Traceback (most recent call last):
+    ...
+    slipbench.errors.ArtifactError: artifacts/doc-paper.h5: ...
+    """
+    from slipbench.design.artifact import read_artifact
+
+    if config is None:
+        return read_artifact(Path(path))
+    return _artefact_for(Path(path), _prepared(config, closed_loop=False))
+
+
+def _artefact_for(path: Path, prep: Prepared) -> CertifiedGains:
+    from slipbench.design.artifact import read_artifact
+
+    return read_artifact(path, expected_sha256=prep.config_sha256, spec=prep.spec)
+
+
+def obtain_gains(prep: Prepared, gains: GainsLike = None) -> tuple[CertifiedGains, str]:
+    """The gains for ``prep`` and a note on how they were obtained.
+
+    ``gains`` may be certified gains (their config hash must match), an artefact path (read and
+    re-checked), or None: reuse ``artifacts/<name>.h5`` if valid, else synthesise and write it.
+    """
+    from slipbench.experiments.gains import ensure_gains
+
+    if isinstance(gains, CertifiedGains):
+        if gains.config_sha256 != prep.config_sha256:
+            msg = (
+                f"the gains belong to another design (config_sha256 {gains.config_sha256[:12]}..., "
+                f"this config's is {prep.config_sha256[:12]}...)"
+            )
+            raise ArtifactError(msg)
+        return gains, ""
+    if gains is not None:
+        return _artefact_for(Path(gains), prep), ""
+    outcome = ensure_gains(prep)
+    note = ""
+    if outcome.action == "solved":
+        note = (
+            f"synthesised {outcome.gains.path} first ({outcome.reason}); "
+            f"mu = {outcome.gains.mu:.6g}, certificate passed"
+        )
+    return outcome.gains, note
+
+
+def compare(
+    config: Config | Path | str,
+    gains: GainsLike = None,
+    *,
+    runs: int | None = None,
+    seed: int | None = None,
+    controllers: Sequence[str] | str | None = None,
+    on_step: Callable[[str, int], None] | None = None,
+) -> CompareResult:
+    """Run the controllers on the same noisy Monte Carlo runs and summarise the metrics.
+
+    Parameters
+    ----------
+    config : Config
+        The experiment (a path is loaded first; a
+        :class:`~slipbench.experiments.prepare.Prepared` one is used as it is).
+    gains : CertifiedGains or path, optional
+        The design; by default ``artifacts/<name>.h5`` is reused, or synthesised and written.
+    runs, seed : int, optional
+        Monte Carlo runs and root seed (default: ``simulation.runs``, ``simulation.seed``).
+    controllers : sequence of str, optional
+        Registered controller names (default: the config's ``controllers`` section).
+    on_step : callable, optional
+        ``on_step(controller, k)`` after each simulated step (progress display).
+
+    Returns
+    -------
+    CompareResult
+        ``.metrics`` (rows as metrics.csv), ``.per_run``, ``.traces[name]``, ``.write(out_dir)``;
+        in Jupyter it renders as the metrics table.  Numbers are simulation estimates, not
+        certified bounds.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> cfg = slipbench.load_config("configs/paper.yaml")
+    >>> res = slipbench.compare(cfg, runs=2, controllers=["canudas", "adaptive"])
+    >>> sorted(res.traces), res.metrics[0][:2]
+    (['adaptive', 'canudas'], ('canudas', 'rms_e_x'))
+    >>> print(res.table().splitlines()[4])
+    | metric [unit] | canudas | adaptive |
+    """
+    prep = _prepared(config, controllers)
+    n_runs = prep.config.simulation.runs if runs is None else int(runs)
+    n_seed = prep.config.simulation.seed if seed is None else int(seed)
+    if n_runs < 1 or n_seed < 0:
+        msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
+        raise UsageError(msg)
+    from slipbench.experiments.compare import run_compare
+
+    certified, note = obtain_gains(prep, gains)
+    return run_compare(prep, certified, n_runs, n_seed, on_step=on_step, gains_note=note)
+
+
+def simulate(
+    config: Config | Path | str,
+    gains: GainsLike = None,
+    *,
+    controller: str = "adaptive",
+    runs: int = 1,
+    seed: int | None = None,
+) -> Traces:
+    """Simulate ``runs`` closed loops of one controller; the same runs as :func:`compare`'s.
+
+    Returns
+    -------
+    Traces
+        Time-major traces (axis 0 time, axis 1 run); ``.write_csv(path)`` writes run 0 as
+        ``trace.csv``.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> tr = slipbench.simulate("configs/paper.yaml", controller="canudas")
+    >>> tr.e_true.shape  # 600 samples of 0.1 s, one run, (e_x, e_y, e_theta)
+    (601, 1, 3)
+    """
+    return compare(config, gains, runs=runs, seed=seed, controllers=[controller]).traces[controller]
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The table of a design-space sweep: one :class:`~slipbench.experiments.sweep.SweepPoint`
+    per grid point (first axis slowest)."""
+
+    axes: tuple
+    points: tuple[tuple, ...]
+    results: tuple
+
+    def to_csv(self) -> str:
+        """``sweep.csv`` (see the README's "Design-space sweeps")."""
+        from slipbench.experiments.sweep import rows_to_csv
+
+        return rows_to_csv(self.axes, self.points, self.results)
+
+    def counts(self) -> dict[str, int]:
+        """Number of points per status."""
+        out: dict[str, int] = {}
+        for r in self.results:
+            out[r.status.value] = out.get(r.status.value, 0) + 1
+        return out
+
+    def labels(self) -> list[str]:
+        """``key=value, ...`` of every point."""
+        return [
+            ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(self.axes, values, strict=True))
+            for values in self.points
+        ]
+
+    def _repr_markdown_(self) -> str:
+        lines = ["| point | status | mu | reason |", "|---|---|---|---|"]
+        for label, r in zip(self.labels(), self.results, strict=True):
+            mu = "" if r.mu is None or r.status != "certified" else f"{r.mu:.6g}"
+            lines.append(f"| {label} | {r.status.value} | {mu} | {r.reason} |")
+        return "\n".join(lines) + "\n"
+
+    def write(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
+        """Write sweep.csv, sweep.parquet (when pyarrow is installed) and the figures."""
+        from slipbench.io import write_text
+        from slipbench.report.sweep_figures import plot_sweep
+
+        out = Path(out_dir)
+        written = [write_text(out / "sweep.csv", self.to_csv())]
+        try:
+            import pyarrow.csv as pacsv
+            import pyarrow.parquet as pq
+        except ImportError:
+            pass
+        else:
+            pq.write_table(pacsv.read_csv(written[0]), out / "sweep.parquet")
+            written.append(out / "sweep.parquet")
+        return written + plot_sweep(out, self.axes, self.points, self.results, metric)
+
+
+def sweep(
+    config: Config | Path | str,
+    grid: Mapping[str, Any] | Sequence[str],
+    *,
+    compare: bool = False,
+    runs: int | None = None,
+    seed: int | None = None,
+    controllers: Sequence[str] | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    cache: Path | str = Path("artifacts/sweeps"),
+    force: bool = False,
+    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+    on_result: Callable | None = None,
+) -> SweepResult:
+    """Synthesise and certify (and with ``compare`` simulate) every point of a grid.
+
+    Parameters
+    ----------
+    config : path-like or Config
+        The base experiment.  A path is read once; ``overrides`` (``--set``) apply to it first.
+    grid : mapping, or sequence of str or Axis
+        ``{dotted.key: [values] | "start:stop:step"}``, or ``--grid`` strings
+        ``"key=start:stop:step"`` / ``"key=v1,v2"`` (or parsed axes).  The grid is the
+        cartesian product.
+    compare : bool
+        Also run the Monte Carlo compare on every certified point (``runs``, ``seed``,
+        ``controllers``; default controllers: the config's, without slow ones).
+    scheduler : str, optional
+        None: a local Dask cluster (one worker per core, or ``workers``); ``"none"``: serially
+        in this process; else a Dask scheduler address.
+    cache : path-like
+        Per-point result cache; ``force`` recomputes.
+
+    Returns
+    -------
+    SweepResult
+        ``.results`` (one typed point each), ``.to_csv()``, ``.write(out_dir)``.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> res = slipbench.sweep("configs/paper.yaml", {"design.slip.1": [0.3, 0.4]},
+    ...                       scheduler="none", cache="artifacts/doc-sweeps")
+    >>> [r.status.value for r in res.results]
+    ['certified', 'refused']
+    """
+    from slipbench.closedloop.controllers import registry
+    from slipbench.config import apply_overrides, parse_config, read_yaml
+    from slipbench.experiments.executor import run_sweep
+    from slipbench.experiments.prepare import resolve_controllers
+    from slipbench.experiments.sweep import (
+        Axis,
+        CompareRequest,
+        grid_points,
+        parse_axis,
+        parse_grid_file,
+        point_configs,
+    )
+
+    if isinstance(config, Config):
+        raw, source = config.model_dump(mode="json"), config.name
+    else:
+        raw, source = read_yaml(Path(config)), str(config)
+    raw = apply_overrides(raw, overrides)
+    base = parse_config(raw, source)
+    if isinstance(grid, Mapping):
+        axes = parse_grid_file({"grid": dict(grid)}, "grid")
+    else:
+        axes = [g if isinstance(g, Axis) else parse_axis(g) for g in grid]
+    if not axes:
+        msg = "no grid: give at least one axis (--grid KEY=SPEC or --grid-file)"
+        raise UsageError(msg)
+    if scheduler not in (None, "none") and workers is not None:
+        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
+        raise UsageError(msg)
+    request = None
+    if compare:
+        if controllers:
+            names = tuple(resolve_controllers(base, controllers))
+        else:
+            names = tuple(n for n in base.controllers.enabled() if not registry.get(n).slow)
+        request = CompareRequest(
+            runs=int(runs or base.simulation.runs),
+            seed=int(base.simulation.seed if seed is None else seed),
+            controllers=names,
+        )
+    configs = point_configs(raw, axes)
+    results = run_sweep(
+        configs,
+        request,
+        cache=Path(cache),
+        force=force,
+        scheduler=scheduler,
+        workers=workers,
+        on_result=on_result,
+    )
+    return SweepResult(tuple(axes), tuple(grid_points(axes)), tuple(results))

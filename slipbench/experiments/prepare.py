@@ -1,0 +1,147 @@
+"""One prepared experiment per command: the validated config, its design spec, its hash, the
+sampled scenario and the controllers to run, built once and passed down.
+
+:func:`prepare` is where every check that needs no file and no solve happens (the design's
+meaning, the trajectory and slip against Gamma, controller names), so a command fails on bad
+input before it writes or solves anything.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel
+
+from slipbench.closedloop import trajectories
+from slipbench.closedloop.controllers import registry
+from slipbench.closedloop.simulate import Scenario
+from slipbench.config import Config, config_sha256
+from slipbench.design.spec import DesignSpec
+from slipbench.errors import UsageError
+
+__all__ = ["Prepared", "build_scenario", "prepare", "resolve_controllers"]
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """A validated config with everything derived from it that a command needs.
+
+    Attributes
+    ----------
+    config : Config
+        The validated config.
+    spec : DesignSpec
+        Its design data, checked for meaning.
+    config_sha256 : str
+        Hash of its design part (what the gains depend on).
+    scenario : Scenario or None
+        The sampled reference and slip, as plain arrays (None when prepared for a design
+        only, as ``synth`` does).
+    controllers : dict
+        Name -> parameters of the controllers to run, in table order.
+    """
+
+    config: Config
+    spec: DesignSpec
+    config_sha256: str
+    scenario: Scenario | None
+    controllers: dict[str, BaseModel]
+
+    @property
+    def name(self) -> str:
+        return self.config.name
+
+
+def resolve_controllers(config: Config, names: Sequence[str] | None) -> dict[str, BaseModel]:
+    """Name -> params: the config's controllers, or ``names`` (each must be registered; blanks
+    around names are ignored, and no name at all means the config's controllers).
+
+    A named controller the config does not list runs with its default parameters.
+
+    Raises
+    ------
+    UsageError
+        For an unknown name.
+    """
+    enabled = config.controllers.enabled()
+    if isinstance(names, str):
+        names = names.split(",")
+    names = [n.strip() for n in names or () if n.strip()]
+    if not names:
+        return enabled
+    out = {}
+    for name in names:
+        entry = registry.get(name)
+        out[name] = enabled.get(name) or entry.params()
+    return out
+
+
+def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
+    """Sample the config's trajectory and slip process and check them against Gamma.
+
+    Raises
+    ------
+    ConfigError
+        When the reference wheel speeds or a deterministic slip leave the design box.
+    """
+    T, b = spec.sample_time, spec.wheel_base
+    t = trajectories.time_grid(config.trajectory.duration, T)
+    ref = trajectories.reference_wheels(config.trajectory, t, b, spec.v_ref_bounds)
+    lo, hi = spec.v_ref_bounds
+    trajectories.check_in_box("trajectory", t, ref, lo, hi, "the reference wheel speed")
+    sim = config.simulation
+    kind, params = trajectories.slip_section_params(sim.slip)
+    slip = None
+    if not trajectories.SLIP_KINDS[kind].per_run:
+        slip = trajectories.slip_profile(kind, params, t, spec.slip_bounds)
+        trajectories.check_in_box("simulation.slip", t, slip, *spec.slip_bounds, "the true slip")
+    elif "start" in params:
+        start = np.asarray(params["start"])[None, :]
+        trajectories.check_in_box(
+            "simulation.slip.start", t[:1], start, *spec.slip_bounds, "the true slip"
+        )
+    return Scenario(
+        t=t,
+        ref_wheels=ref,
+        ref_poses=trajectories.reference_poses(ref, T, b),
+        slip=slip,
+        slip_kind=kind,
+        slip_params=params,
+        slip_bounds=np.asarray(spec.slip_bounds, dtype=float),
+        sample_time=T,
+        wheel_base=b,
+        max_wheel_speed=spec.max_wheel_speed,
+        initial_error=np.asarray(sim.initial_error, dtype=float),
+        position_std=sim.noise.position_std,
+        heading_std=sim.noise.heading_std,
+        slip_std=sim.noise.slip_std,
+        divergence_limit=sim.divergence_limit,
+    )
+
+
+def prepare(
+    config: Config, controllers: Sequence[str] | str | None = None, *, closed_loop: bool = True
+) -> Prepared:
+    """Check ``config`` for meaning and derive what every command needs, once.
+
+    With ``closed_loop=False`` only the design part is checked (no scenario is sampled).
+
+    Raises
+    ------
+    DesignRefused
+        When the design is meaningless.
+    ConfigError
+        When the trajectory or slip leaves Gamma.
+    UsageError
+        For an unknown controller name.
+    """
+    if not isinstance(config, Config):
+        msg = f"expected a validated Config (slipbench.load_config), found {type(config).__name__}"
+        raise UsageError(msg)
+    spec = DesignSpec.from_config(config)
+    if not closed_loop:
+        return Prepared(config, spec, config_sha256(config), None, {})
+    ctrls = resolve_controllers(config, controllers)
+    return Prepared(config, spec, config_sha256(config), build_scenario(config, spec), ctrls)
