@@ -27,6 +27,7 @@ def read_csv(path):
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_compare_paper_config_20_runs_all_controllers(workdir, capsys):
     """The acceptance run: default config, 20 runs, five controllers, finite metrics, plots."""
     rc, out, err = run(capsys, "compare")

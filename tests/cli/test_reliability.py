@@ -553,6 +553,7 @@ designs = st.fixed_dictionaries(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.fault
 @settings(
     max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]

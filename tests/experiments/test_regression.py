@@ -26,6 +26,7 @@ def run(capsys, *args):
     return rc, out, err
 
 
+@pytest.mark.slow
 def test_every_stored_case_reproduces(at_root, capsys):
     assert len(list(STORE.glob("*.json"))) >= 3
     rc, out, err = run(capsys, "regress")
@@ -33,6 +34,7 @@ def test_every_stored_case_reproduces(at_root, capsys):
     assert out.count(": ok") >= 3
 
 
+@pytest.mark.slow
 def test_a_perturbed_stored_metric_fails_with_a_table(at_root, capsys, tmp_path):
     data = json.loads((STORE / "paper.json").read_text())
     data["metrics"]["adaptive"]["rms_e_y"] *= 1.01

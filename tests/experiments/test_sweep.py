@@ -119,6 +119,7 @@ def without_timings(rows):
 SWEEP = ("sweep", "configs/paper.yaml")
 
 
+@pytest.mark.slow
 def test_local_dask_cluster_gives_the_serial_result_bit_for_bit(workdir, capsys):
     """A real LocalCluster (2 worker processes, loopback) against --scheduler none."""
     rc = main(

@@ -1,0 +1,154 @@
+"""The public API: its documented examples run, it agrees with the CLI, work is done once, and
+the registries, the config and the CLI name the same controllers."""
+
+from __future__ import annotations
+
+import csv
+import doctest
+import re
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import slipbench
+import slipbench.api
+from slipbench.cli import main
+from slipbench.closedloop.controllers import registry
+from slipbench.config import Config
+from slipbench.design import certificate, law, spec
+from slipbench.design.model import wheel_speeds
+
+from .conftest import ROOT
+
+
+def test_every_public_name_resolves_and_is_documented():
+    for name in slipbench.__all__:
+        obj = getattr(slipbench, name)
+        assert obj.__doc__, name
+    for name in ("load_config", "synthesize", "load_gains", "compare", "simulate", "sweep"):
+        assert "Examples" in getattr(slipbench, name).__doc__, name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("module", [slipbench.api, law], ids=["api", "law"])
+def test_docstring_examples_run(workdir, module):
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS, verbose=False)
+    assert result.attempted >= (10 if module is slipbench.api else 2)
+    assert result.failed == 0
+
+
+def readme_api_snippet() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Python API", 1)[1]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+@pytest.mark.slow
+def test_the_readme_python_api_snippet_runs(workdir):
+    code = readme_api_snippet()
+    assert len(code.strip().splitlines()) <= 10
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    assert (workdir / "out" / "api" / "metrics.csv").exists()
+    assert (workdir / "artifacts" / "my.h5").exists()
+
+
+@pytest.mark.slow
+def test_api_and_cli_give_the_same_numbers(workdir, capsys):
+    args = ["--runs", "3", "--seed", "7", "--controllers", "canudas,adaptive", "--no-plots"]
+    assert main(["compare", "configs/paper.yaml", *args, "--out", "cli"]) == 0
+    capsys.readouterr()
+    res = slipbench.compare("configs/paper.yaml", runs=3, seed=7, controllers="canudas,adaptive")
+    with open(workdir / "cli" / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(res.metrics)
+    for row, api in zip(rows, res.metrics, strict=True):
+        assert (row["controller"], row["metric"]) == (api.controller, api.metric)
+        if row["metric"] != "step_time_us":  # a wall-clock timing
+            assert float(row["mean"]) == pytest.approx(api.mean, rel=1e-9, nan_ok=True)
+    res.write(workdir / "api", plots=False)
+    assert (workdir / "api" / "metrics.md").exists()
+    per_run = (workdir / "api" / "per_run.csv").read_text().splitlines()
+    assert len(per_run) == len((workdir / "cli" / "per_run.csv").read_text().splitlines())
+
+
+def _count(monkeypatch, owner, name):
+    calls = []
+    real = getattr(owner, name)
+
+    def spy(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, spy)
+    return calls
+
+
+@pytest.mark.slow
+def test_one_compare_builds_the_spec_once_and_certifies_once_per_solve(workdir, monkeypatch):
+    specs = []
+    real_from_config = spec.DesignSpec.from_config.__func__
+
+    def from_config(cls, config):
+        specs.append(1)
+        return real_from_config(cls, config)
+
+    monkeypatch.setattr(spec.DesignSpec, "from_config", classmethod(from_config))
+    certs = _count(monkeypatch, certificate, "certify")
+    import slipbench.design.artifact as artifact
+    import slipbench.design.synthesis as synthesis
+
+    certs_art = _count(monkeypatch, artifact, "certify")
+    certs_syn = _count(monkeypatch, synthesis, "certify")
+    slipbench.compare("configs/paper.yaml", runs=1, controllers=["canudas"])  # solves first
+    assert len(specs) == 1
+    assert len(certs) + len(certs_art) + len(certs_syn) == 1  # the solve's; no re-check
+    specs.clear(), certs_art.clear(), certs_syn.clear()
+    slipbench.compare("configs/paper.yaml", runs=1, controllers=["canudas"])  # reuses the file
+    assert len(specs) == 1
+    assert len(certs_art) == 1  # the re-check on load
+    assert len(certs_syn) == 0
+
+
+def test_registry_config_and_cli_agree():
+    names = registry.names()
+    assert names == tuple(Config.model_fields["controllers"].annotation.model_fields)
+    assert set(names) == set(
+        slipbench.load_config(ROOT / "configs" / "paper.yaml").controllers.enabled()
+    )
+    for e in registry.entries():
+        assert e.summary
+        assert e.color
+
+
+def test_cli_help_lists_every_registered_controller(capsys):
+    assert main(["compare", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    for name in registry.names():
+        assert name in out
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"slipbench {slipbench.__version__}"
+
+
+def test_law_matches_the_formula_inside_gamma_and_flags_outside(paper_gains):
+    deployed = paper_gains.law()
+    rng = np.random.default_rng(3)
+    g = rng.uniform(paper_gains.vertices[0], paper_gains.vertices[-1], (200, 4))
+    e = rng.normal(0, 0.05, (200, 3))
+    wheels, flags = deployed.with_flags(e, g[:, :2], g[:, 2:])
+    K = deployed.gain(g)
+    u = np.einsum("nij,nj->ni", K, e)
+    expected = np.clip(wheel_speeds(u, g[:, :2], g[:, 2:], paper_gains.spec.wheel_base), 0, 2.5)
+    assert_allclose(wheels, expected, rtol=0, atol=1e-12)
+    assert set(np.unique(flags)) <= {0, law.FLAG_SATURATED}
+    outside = g.copy()
+    outside[:, 2] = 0.5  # slip estimate above the design range
+    _, f2 = deployed.with_flags(e, outside[:, :2], outside[:, 2:])
+    assert np.all(f2 & law.FLAG_CLAMPED)
+    w3, f3 = deployed.with_flags([np.nan, 0, 0], [1.0, 1.0], [0.2, 0.2])
+    assert f3.tolist() == [law.FLAG_NONFINITE]
+    assert w3.tolist() == [[0.0, 0.0]]
