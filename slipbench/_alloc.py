@@ -13,6 +13,8 @@ import ctypes
 import ctypes.util
 import sys
 
+__all__ = ["keep_temporaries_on_heap"]
+
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
 _DONE = False

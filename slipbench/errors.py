@@ -20,6 +20,20 @@ class                 exit  meaning
 
 from __future__ import annotations
 
+__all__ = [
+    "ArtifactError",
+    "ConfigError",
+    "DesignError",
+    "DesignInfeasible",
+    "DesignRefused",
+    "DesignUncertified",
+    "Interrupted",
+    "OutputError",
+    "SlipbenchError",
+    "SolverFailed",
+    "UsageError",
+]
+
 
 class SlipbenchError(Exception):
     """Base class of every error slipbench reports to a user."""

@@ -18,7 +18,27 @@ from pathlib import Path
 
 from slipbench.errors import OutputError
 
-__all__ = ["atomic_path", "deferred_sigint", "explain_os_error", "staged_output", "write_text"]
+__all__ = [
+    "atomic_path",
+    "deferred_sigint",
+    "explain_os_error",
+    "require_file",
+    "staged_output",
+    "write_text",
+]
+
+
+def require_file(path: Path, error: type[Exception], *, missing: str, kind: str) -> Path:
+    """``path`` if it is an existing file; else ``error`` naming it (``missing`` when it does
+    not exist, "is a directory, expected <kind>" when it is one)."""
+    path = Path(path)
+    if not path.exists():
+        msg = f"{path}: {missing}"
+        raise error(msg)
+    if path.is_dir():
+        msg = f"{path}: is a directory, expected {kind}"
+        raise error(msg)
+    return path
 
 
 def explain_os_error(target: Path, exc: OSError) -> str:

@@ -12,6 +12,8 @@ import typer
 
 from slipbench.design.certificate import LYAPUNOV_RTOL, MARGIN_RTOL
 
+__all__ = ["DEFAULT_CONFIG", "ConfigArg", "SetOpt", "certificate_lines", "echo", "progress"]
+
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 
 ConfigArg = Annotated[

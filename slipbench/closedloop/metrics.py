@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.simulate import Traces
 
-__all__ = ["METRICS", "Summary", "per_run_metrics", "summarize"]
+__all__ = ["METRICS", "Summary", "per_run_metrics", "summarize", "summarize_runs"]
 
 #: Metric name -> (unit, description).  The order is the order of every table.
 METRICS: dict[str, tuple[str, str]] = {

@@ -22,6 +22,7 @@ from pydantic import ValidationError
 from slipbench.closedloop.controllers import registry
 from slipbench.config.schema import CONTROLLER_NAMES, SLIP_NAMES, TRAJECTORY_NAMES, Config
 from slipbench.errors import ConfigError
+from slipbench.io import require_file
 
 __all__ = [
     "Overrides",
@@ -84,13 +85,7 @@ def yaml_mapping(text: str, source: str) -> dict[str, Any]:
 
 def read_yaml(path: Path) -> dict[str, Any]:
     """Read a YAML mapping from ``path``; every failure is a one-line :class:`ConfigError`."""
-    path = Path(path)
-    if not path.exists():
-        msg = f"{path}: no such file"
-        raise ConfigError(msg)
-    if path.is_dir():
-        msg = f"{path}: is a directory, expected a YAML file"
-        raise ConfigError(msg)
+    path = require_file(path, ConfigError, missing="no such file", kind="a YAML file")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

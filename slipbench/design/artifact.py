@@ -34,7 +34,7 @@ from slipbench.design.gains import CertifiedGains, Timings, data_sha256
 from slipbench.design.model import GAMMA_COLUMNS
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import ArtifactError, DesignError
-from slipbench.io import atomic_path
+from slipbench.io import atomic_path, require_file
 
 __all__ = ["SCHEMA", "data_sha256", "read_artifact", "stored_hashes", "write_artifact"]
 
@@ -81,12 +81,8 @@ def _text(value) -> str:
 
 
 def _check_path(path: Path) -> None:
-    if not path.exists():
-        msg = f"{path}: artefact not found (run `slipbench synth` first)"
-        raise ArtifactError(msg)
-    if path.is_dir():
-        msg = f"{path}: is a directory, expected an HDF5 artefact"
-        raise ArtifactError(msg)
+    missing = "artefact not found (run `slipbench synth` first)"
+    require_file(path, ArtifactError, missing=missing, kind="an HDF5 artefact")
 
 
 def stored_hashes(path: Path) -> tuple[str, str]:

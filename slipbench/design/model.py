@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "GAMMA_COLUMNS",
+    "ModelKind",
     "alpha",
     "body_velocity",
     "error_rates",

@@ -35,6 +35,7 @@ from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.io import write_text
 
 __all__ = [
+    "DEFAULT_RUNS",
     "DEFAULT_STORE",
     "SCHEMA",
     "TOLERANCES",

@@ -12,6 +12,8 @@ from slipbench.closedloop.controllers.registry import register
 from slipbench.design.law import scheduled_command
 from slipbench.design.model import ModelKind, lpv_A
 from slipbench.design.scheduling import lp_weights, multilinear_weights
+
+__all__ = ["Adaptive", "AdaptiveLP", "AdaptiveParams"]
 from slipbench.fields import StrictModel
 
 

@@ -7,6 +7,8 @@ from typing import NamedTuple, Protocol
 
 from numpy.typing import NDArray
 
+__all__ = ["Command", "Controller", "LawContext"]
+
 
 class Command(NamedTuple):
     """A batch of controller outputs.

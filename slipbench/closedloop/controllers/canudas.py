@@ -13,6 +13,8 @@ from slipbench.closedloop.controllers.registry import register
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 
+__all__ = ["BaselineParams", "Canudas"]
+
 
 class BaselineParams(StrictModel):
     """Gains of the Canudas de Wit law [8]: k1 = k3 = 2 zeta sqrt(omega_ref^2 + beta v_ref^2)."""
@@ -66,9 +68,13 @@ class Canudas:
         omega = w_ref + self.beta * v_ref * lateral + k13 * eth
         return v, omega
 
+    def wheel_map(self, wheels: NDArray, slip_est: NDArray) -> NDArray:
+        """The wheel speeds sent for the slip-free ones: unchanged (no slip knowledge)."""
+        return wheels
+
     def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
         v, omega = self.body_command(e, ref)
-        wheels = wheels_from_v_omega(v, omega, self.wheel_base)
+        wheels = self.wheel_map(wheels_from_v_omega(v, omega, self.wheel_base), slip_est)
         return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
 
 

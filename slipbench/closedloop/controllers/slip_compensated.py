@@ -7,10 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.controllers.canudas import BaselineParams, Canudas
 from slipbench.closedloop.controllers.registry import register
-from slipbench.design.model import virtual_inputs, wheels_from_v_omega
+
+__all__ = ["SlipCompensated"]
 
 
 @dataclass(frozen=True)
@@ -21,10 +22,8 @@ class SlipCompensated(Canudas):
     def name(self) -> str:
         return "slip_compensated"
 
-    def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
-        v, omega = self.body_command(e, ref)
-        wheels = wheels_from_v_omega(v, omega, self.wheel_base) / (1.0 - np.asarray(slip_est))
-        return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
+    def wheel_map(self, wheels: NDArray, slip_est: NDArray) -> NDArray:
+        return wheels / (1.0 - np.asarray(slip_est))
 
 
 @register(
