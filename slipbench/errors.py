@@ -89,11 +89,17 @@ class DesignInfeasible(DesignError, RuntimeError):
 
 
 class SolverFailed(DesignError, RuntimeError):
-    """The solver raised, or returned a status that is not ``optimal``."""
+    """The solver raised, or returned a status that is not ``optimal``.
 
-    def __init__(self, message: str, status: str | None = None) -> None:
+    ``status`` is the last solver status; ``tried`` lists every solve (settings: status).
+    """
+
+    def __init__(
+        self, message: str, status: str | None = None, tried: tuple[str, ...] = ()
+    ) -> None:
         super().__init__(message)
         self.status = status
+        self.tried = tried
 
 
 class DesignUncertified(DesignError, RuntimeError):

@@ -208,6 +208,8 @@ def format_validation_error(
     if kind == "missing":
         return f"{source}: {loc}: required key is missing"
     message = err["msg"]
+    if message.startswith("Value error, @"):  # the validator names a key below loc itself
+        return f"{source}: {loc}.{message.removeprefix('Value error, @')}"
     if message.startswith("Value error, "):
         message = "expected " + message.removeprefix("Value error, ")
     elif message.startswith("Input should be "):

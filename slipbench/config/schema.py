@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, Field, create_model
+from pydantic import BaseModel, Field, ValidationInfo, create_model, field_validator
 
 from slipbench.closedloop.controllers import registry
 from slipbench.closedloop.trajectories import SLIP_KINDS, TRAJECTORY_KINDS
@@ -79,6 +79,24 @@ class Design(_Strict):
     solver: Literal["clarabel", "scs"] = Field(
         default="clarabel", description="Conic solver cvxpy hands problem (40) to."
     )
+    formulation: Literal["delta", "shift"] = Field(
+        default="delta",
+        description="delta: (25) divided by T_m, in W = F S + G Y, with the decision variables "
+        "scaled by error_max and (eta_bar, eta_bar/b) -- well conditioned at any T_m; shift: "
+        "(25) as printed (ill-conditioned as T_m shrinks). Same feasible set and mu.",
+    )
+    solver_options: dict[str, bool | int | float | str] = Field(
+        default_factory=dict,
+        description="Settings passed to the solver (names and types of the solver's own "
+        "settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).",
+    )
+
+    @field_validator("solver_options")
+    @classmethod
+    def _known_solver_options(cls, value: dict, info: ValidationInfo) -> dict:
+        from slipbench.design.solvers import check_options
+
+        return check_options(info.data.get("solver", "clarabel"), value)
 
 
 TRAJECTORY_NAMES = tuple(TRAJECTORY_KINDS)

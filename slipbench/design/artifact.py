@@ -4,7 +4,8 @@ Layout
 ------
 root attributes
     ``schema``, ``config_sha256``, ``config_yaml``, ``config_name``, ``solver``, ``status``,
-    ``model``, ``slipbench_version``, ``cvxpy_version``, ``created_utc``, the timings ``compile_s``,
+    ``model``, ``solver_options`` (JSON), ``attempts`` (one solve per line),
+    ``slipbench_version``, ``cvxpy_version``, ``created_utc``, the timings ``compile_s``,
     ``solve_s``, ``certificate_s``, ``total_s``, and ``data_sha256``: the SHA-256 of the
     datasets' float64 bytes, so any edit after writing is detected.
 datasets
@@ -25,6 +26,7 @@ work on :class:`~slipbench.design.gains.CertifiedGains`.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +65,8 @@ def write_artifact(path: Path, gains: CertifiedGains) -> Path:
         a["created_utc"] = gains.created_utc
         for key in _TIMINGS:
             a[key] = float(getattr(gains.timings, key))
+        a["solver_options"] = json.dumps(gains.solver_options, sort_keys=True)
+        a["attempts"] = "\n".join(gains.attempts)
         a["data_sha256"] = gains.data_sha256
         f.create_dataset("mu", data=float(gains.mu))
         f.create_dataset("S", data=gains.S)
@@ -220,6 +224,8 @@ def read_artifact(
         solver=attrs["solver"],
         status=attrs["status"],
         timings=Timings(*(float(attrs.get(k, float("nan"))) for k in _TIMINGS)),
+        solver_options=json.loads(attrs.get("solver_options", "{}")),
+        attempts=tuple(a for a in str(attrs.get("attempts", "")).split("\n") if a),
         created_utc=str(attrs.get("created_utc", "")),
         slipbench_version=str(attrs.get("slipbench_version", "")),
         path=path,

@@ -8,7 +8,11 @@ design makes, not against the LMIs the solver saw:
    ``L = Acl' (mu P) Acl - mu P + Q + K' R K <= 0`` with ``Acl = A_gamma + B_d K``, at every vertex
    of Gamma with ``K = K_j``, and at seeded interior points of Gamma with the gain
    ``K(gamma) = sum_j lambda_j(gamma) K_j`` that the on-line law uses (multilinear weights).
-   ``A_gamma`` is evaluated from the model at gamma, not interpolated.
+   ``A_gamma`` is evaluated from the model at gamma, not interpolated.  ``L`` is computed in the
+   delta form ``Acl = I + T_m Fcl``, ``Fcl = F_gamma + G K``:
+   ``L = T_m mu (Fcl' P + P Fcl + T_m Fcl' P Fcl) + Q + K' R K``, the same matrix without the
+   cancellation of ``Acl' mu P Acl - mu P`` (two O(1) terms whose difference is O(T_m)), so its
+   round-off does not grow as T_m shrinks.
 3. The spectral radius of ``Acl`` is below one at every vertex and sample.
 4. The input margin ``eta_w(gamma) - max_{e in E(P)} C_w(gamma) K(gamma) e`` for both wheels
    ``w`` at every vertex and sample, with ``eta_w = v^M - d_w(gamma)`` and the maximum
@@ -21,13 +25,14 @@ Tolerances
 Interior-point solvers return LMIs satisfied to a relative accuracy of about 1e-8, so a tight
 constraint may be violated by round-off.  A check passes when its violation is below:
 
-* Lyapunov: ``lambda_max(L) <= LYAPUNOV_RTOL * ||mu P||_2`` (the terms of L are of size
-  ``||mu P||``, so this is a relative tolerance on a difference of such terms).  A passing
-  residual weakens the claim by at most that much: ``Delta V <= -e'(Q + K'RK - l I)e`` with
-  ``l = max(lambda_max(L), 0)``, so the cost bound holds with Q replaced by ``Q - l I``, and the
-  decrease of V is strict when ``l < lambda_min(Q)`` (paper config: ``l <= 1.1e-8 * ||mu P||``
-  ``= 1e-5`` against ``lambda_min(Q) = 0.1``; the tolerance itself, 9.4e-4, is also below it).
-  With a singular Q, strictness rests on the spectral-radius check instead.
+* Lyapunov: the printed residual is ``r = lambda_max(L) / ||Q + K' R K||_2`` (per point, with
+  that point's K), and the check is ``r <= LYAPUNOV_RTOL``.  What it guarantees:
+  ``Delta V <= -(e'Qe + u'Ru) + r ||Q + K'RK|| |e|^2``, i.e. the cost bound holds with Q replaced
+  by ``Q - r ||Q + K'RK|| I``, and the decrease of V is strict when
+  ``r ||Q + K'RK|| < lambda_min(Q)``.  The reference is the stage cost, which does not depend on
+  T_m, so the tolerance means the same at every sample time (an earlier version divided by
+  ``||mu P||``, which grows as T_m shrinks and so loosened the check).  With a singular Q,
+  strictness rests on the spectral-radius check instead.
 * margins: ``>= -MARGIN_RTOL`` relative to v^M (input) or to the box (state), and
   ``psi' P psi <= 1 + MARGIN_RTOL``.
 """
@@ -39,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.design.model import LPV_G
 from slipbench.design.scheduling import blend, multilinear_weights
 from slipbench.design.spec import DesignSpec
 
@@ -65,7 +71,7 @@ class Certificate:
     passed : bool
         All checks hold within tolerance.
     lyapunov_vertex_max_eig, lyapunov_interior_max_eig : float
-        ``max lambda_max(L) / ||mu P||_2`` over vertices and over interior samples [-];
+        ``max lambda_max(L) / ||Q + K'RK||_2`` over vertices and over interior samples [-];
         must be <= ``LYAPUNOV_RTOL``.
     spectral_radius_max : float
         Largest spectral radius of ``A_gamma + B_d K(gamma)`` over vertices and samples [-].
@@ -126,11 +132,17 @@ def sample_gamma(spec: DesignSpec, n: int, seed: int = CERTIFICATE_SEED) -> NDAr
 
 
 def lyapunov_residual(spec: DesignSpec, P: NDArray, mu: float, gamma: NDArray, K: NDArray):
-    """``L`` of (21) and the closed-loop matrices, batched over gamma (n, 4) and K (n, 2, 3)."""
-    Acl = spec.A(gamma) + spec.B @ K
-    muP = mu * P
-    L = np.swapaxes(Acl, -1, -2) @ muP @ Acl - muP + spec.Q + np.swapaxes(K, -1, -2) @ spec.R @ K
-    return 0.5 * (L + np.swapaxes(L, -1, -2)), Acl
+    """``L`` of (21) in the delta form, its reference ``||Q + K'RK||_2`` and ``Acl``, batched
+    over gamma (n, 4) and K (n, 2, 3)."""
+    T = spec.sample_time
+    Fcl = spec.F(gamma) + LPV_G @ K
+    Ft = np.swapaxes(Fcl, -1, -2)
+    PF = P @ Fcl
+    cost = spec.Q + np.swapaxes(K, -1, -2) @ spec.R @ K
+    L = (T * mu) * (Ft @ P + PF + T * (Ft @ PF)) + cost
+    L = 0.5 * (L + np.swapaxes(L, -1, -2))
+    Acl = np.eye(3) + T * Fcl
+    return L, np.linalg.norm(cost, 2, axis=(-2, -1)), Acl
 
 
 def certify(
@@ -196,14 +208,13 @@ def certify(
         )
     S = np.linalg.inv(P)
     S = 0.5 * (S + S.T)
-    scale = float(mu * np.linalg.norm(P, 2))
 
     gamma_in = sample_gamma(spec, interior_samples, seed)
     K_in = blend(multilinear_weights(gamma_in, spec.gamma_lo, spec.gamma_hi), gains)
     gamma = np.concatenate([spec.vertices, gamma_in])
     K = np.concatenate([gains, K_in])
-    L, Acl = lyapunov_residual(spec, P, mu, gamma, K)
-    lyap = np.linalg.eigvalsh(L)[:, -1] / scale
+    L, reference, Acl = lyapunov_residual(spec, P, mu, gamma, K)
+    lyap = np.linalg.eigvalsh(L)[:, -1] / reference
     n_v = len(spec.vertices)
     lyap_v, lyap_i = float(lyap[:n_v].max()), float(lyap[n_v:].max(initial=-np.inf))
     rho = float(np.abs(np.linalg.eigvals(Acl)).max())
@@ -219,13 +230,13 @@ def certify(
 
     if lyap_v > LYAPUNOV_RTOL:
         failures.append(
-            f"Lyapunov inequality (21) violated at a vertex: lambda_max(L)/||mu P|| "
+            f"Lyapunov inequality (21) violated at a vertex: lambda_max(L)/||Q + K'RK|| "
             f"= {lyap_v:.3e} > {LYAPUNOV_RTOL:g}"
         )
     if lyap_i > LYAPUNOV_RTOL:
         failures.append(
             f"Lyapunov inequality (21) violated inside Gamma with K(gamma): "
-            f"lambda_max(L)/||mu P|| = {lyap_i:.3e} > {LYAPUNOV_RTOL:g}"
+            f"lambda_max(L)/||Q + K'RK|| = {lyap_i:.3e} > {LYAPUNOV_RTOL:g}"
         )
     if not rho < 1.0:
         failures.append(f"closed loop not Schur stable: spectral radius {rho:.6f} >= 1")

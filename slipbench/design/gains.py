@@ -95,8 +95,10 @@ class CertifiedGains:
     solver: str
     status: str
     timings: Timings = field(repr=False)
-    created_utc: str
-    slipbench_version: str
+    solver_options: dict = field(default_factory=dict, repr=False)
+    attempts: tuple[str, ...] = field(default=(), repr=False)
+    created_utc: str = ""
+    slipbench_version: str = ""
     path: Path | None = None
 
     def __post_init__(self) -> None:
@@ -138,6 +140,8 @@ class CertifiedGains:
             solver=result.solver,
             status=result.status,
             timings=Timings(result.compile_s, result.solve_s, result.certificate_s, result.total_s),
+            solver_options=dict(result.solver_options),
+            attempts=tuple(result.attempts),
             created_utc=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             slipbench_version=__version__,
         )

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "GAMMA_COLUMNS",
+    "LPV_G",
     "ModelKind",
     "alpha",
     "body_velocity",
@@ -25,6 +26,7 @@ __all__ = [
     "input_map",
     "lpv_A",
     "lpv_B",
+    "lpv_F",
     "tracking_error",
     "unicycle_rates",
     "virtual_inputs",
@@ -235,6 +237,30 @@ def alpha(gamma: ArrayLike, wheel_base: float, model: ModelKind = "paper") -> ND
     raise ValueError(msg)
 
 
+def lpv_F(gamma: ArrayLike, wheel_base: float, model: ModelKind = "paper") -> NDArray:
+    """Rate matrix ``F_gamma = (A_gamma - I) / T_m`` of (12)/(14); shape (..., 3, 3) [1/s].
+
+    ``A_gamma = I + T_m F_gamma`` and ``B_d = T_m G``: the delta-operator form of the model, in
+    which nothing cancels as ``T_m`` shrinks.
+    """
+    gamma = np.asarray(gamma, dtype=float)
+    a = alpha(gamma, wheel_base, model)
+    c = 0.5 * (gamma[..., 0] + gamma[..., 1])
+    zero = np.zeros_like(a)
+    return np.stack(
+        [
+            np.stack([zero, a, zero], axis=-1),
+            np.stack([-a, zero, c], axis=-1),
+            np.stack([zero, zero, zero], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+#: ``G = B_d / T_m`` of (14): u_1 drives e_x, u_2 drives e_theta.
+LPV_G = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+
+
 def lpv_A(
     gamma: ArrayLike, wheel_base: float, sample_time: float, model: ModelKind = "paper"
 ) -> NDArray:
@@ -256,7 +282,7 @@ def lpv_A(
 
 def lpv_B(sample_time: float) -> NDArray:
     """Discrete input matrix ``B_d`` of eq. (14); shape (3, 2)."""
-    return sample_time * np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    return sample_time * LPV_G
 
 
 def gamma_vertices(v_ref_bounds: ArrayLike, slip_bounds: ArrayLike) -> NDArray:

@@ -57,6 +57,9 @@ class DesignSpec:
         Weights of the guaranteed cost (19).
     model : {"paper", "jacobian"}
         Which linearisation gives ``A_gamma`` (see :func:`slipbench.design.model.alpha`).
+    formulation : {"delta", "shift"}
+        How (25) is handed to the solver (see :mod:`slipbench.design.synthesis`); the same
+        feasible set and mu either way.
     """
 
     wheel_base: float
@@ -69,6 +72,7 @@ class DesignSpec:
     Q: NDArray
     R: NDArray
     model: model.ModelKind = "paper"
+    formulation: str = "delta"
     vertices: NDArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -103,6 +107,7 @@ class DesignSpec:
             Q=d.Q,
             R=d.R,
             model=d.model,
+            formulation=d.formulation,
         )
         spec.check()
         return spec
@@ -169,6 +174,10 @@ class DesignSpec:
     def B(self) -> NDArray:
         """``B_d`` of (14), shape (3, 2)."""
         return model.lpv_B(self.sample_time)
+
+    def F(self, gamma) -> NDArray:
+        """``F_gamma = (A_gamma - I) / T_m`` for ``gamma`` (..., 4); shape (..., 3, 3) [1/s]."""
+        return model.lpv_F(gamma, self.wheel_base, self.model)
 
     def A(self, gamma) -> NDArray:
         """``A_gamma`` of (14) for ``gamma`` of shape (..., 4); shape (..., 3, 3)."""

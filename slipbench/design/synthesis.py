@@ -33,14 +33,28 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.design.certificate import Certificate, certify
+from slipbench.design.model import LPV_G
 from slipbench.design.spec import DesignSpec, matrix_sqrt
 from slipbench.errors import DesignInfeasible, SolverFailed
 
-__all__ = ["GROUPS", "Problem40", "SolveOutcome", "SynthesisResult", "synthesize"]
+__all__ = ["FORMULATIONS", "GROUPS", "Problem40", "SolveOutcome", "SynthesisResult", "synthesize"]
 
 GROUPS = ("lyapunov", "input", "state", "performance")
+FORMULATIONS = ("delta", "shift")
 _SOLVERS = {"clarabel": cp.CLARABEL, "scs": cp.SCS}
 _N_VERTICES = 16
+
+#: Settings tried in turn when ``design.solver_options`` is empty: Clarabel with tight
+#: tolerances first (the delta form is conditioned well enough to reach them, and mu is then
+#: accurate to ~1e-8), then Clarabel's defaults, whenever a solve gives neither a proof of
+#: infeasibility nor an answer that certifies.  Given options are used alone.
+SETTINGS_LADDER: dict[str, tuple[dict, ...]] = {
+    "clarabel": ({"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}, {}),
+    "scs": ({},),
+}
+#: Last resort of a ``delta`` design that gave neither: the ``shift`` form with the solver's
+#: defaults.  It has the same feasible set; Clarabel finds infeasibility certificates in it
+#: where the delta form ends in a numerical error (mu grows without bound there).
 _N_PSI = 8
 
 
@@ -68,6 +82,10 @@ class SynthesisResult:
         Gamma vertices, columns v_r_ref, v_l_ref, i_r, i_l.
     solver, status : str
         Solver name and cvxpy status (always ``optimal`` for a returned result).
+    solver_options : dict
+        The settings of the solve that gave this result.
+    attempts : tuple of str
+        Every solve tried, with its settings and status (see :data:`SETTINGS_LADDER`).
     compile_s, solve_s, certificate_s, total_s : float
         cvxpy compile time (0 when the compiled problem was reused), the solver's own solve
         time, the certificate's time, and wall time of :func:`synthesize` [s].
@@ -84,6 +102,8 @@ class SynthesisResult:
     vertices: NDArray
     solver: str
     status: str
+    solver_options: dict
+    attempts: tuple[str, ...]
     compile_s: float
     solve_s: float
     certificate_s: float
@@ -125,35 +145,50 @@ class Problem40:
     groups : iterable of str
         Constraint groups to include (default: all of :data:`GROUPS`); the infeasibility
         diagnosis builds instances without one group.
+    formulation : {"delta", "shift"}
+        ``shift``: (25) as printed, in ``A_j S + B Y_j``.  ``delta`` (default): the same
+        inequality divided by ``T_m`` and written in ``W_j = F_j S + G Y_j`` (see the module
+        docstring), with the decision variables scaled; same feasible set, same mu.
     """
 
-    def __init__(self, groups: Iterable[str] = GROUPS) -> None:
+    def __init__(self, groups: Iterable[str] = GROUPS, formulation: str = "delta") -> None:
+        if formulation not in FORMULATIONS:
+            msg = f"formulation must be one of {', '.join(FORMULATIONS)}, found {formulation!r}"
+            raise ValueError(msg)
         self.groups = tuple(g for g in GROUPS if g in set(groups))
+        self.formulation = formulation
         n, m = 3, 2
         self.S = cp.Variable((n, n), symmetric=True, name="S")
         self.mu = cp.Variable(name="mu")
         self.Y = [cp.Variable((m, n), name=f"Y{j}") for j in range(_N_VERTICES)]
+        # shift: A_j and B; delta: the scaled F_j and G (see assign)
         self.A = [cp.Parameter((n, n), name=f"A{j}") for j in range(_N_VERTICES)]
         self.C = [cp.Parameter((m, m), name=f"C{j}") for j in range(_N_VERTICES)]
         self.B = cp.Parameter((n, m), name="B")
         self.Qh = cp.Parameter((n, n), name="Qh")
         self.Rh = cp.Parameter((m, m), name="Rh")
+        self.inv_T = cp.Parameter(nonneg=True, name="inv_T")
         self.eta2 = cp.Parameter(nonneg=True, name="eta_bar_sq")
         self.emax2 = cp.Parameter(n, nonneg=True, name="emax_sq")
         self.psi = cp.Parameter((_N_PSI, n), name="psi")
+        self._scale: tuple[NDArray, NDArray] = (np.ones(n), np.ones(m))
 
         S, mu = self.S, self.mu
         z = np.zeros
         cons: list[cp.Constraint] = [S >> 0]
         for A, C, Y in zip(self.A, self.C, self.Y, strict=True):
             if "lyapunov" in self.groups:  # (25)
-                ASBY = A @ S + self.B @ Y
+                AY = A @ S + self.B @ Y  # shift: A S + B Y; delta: W = F S + G Y (scaled)
                 QS = self.Qh @ S
                 RY = self.Rh @ Y
+                if formulation == "shift":
+                    top, second = S, S
+                else:
+                    top, second = -(AY + AY.T), self.inv_T * S
                 M = cp.bmat(
                     [
-                        [S, ASBY.T, QS.T, RY.T],
-                        [ASBY, S, z((n, n)), z((n, m))],
+                        [top, AY.T, QS.T, RY.T],
+                        [AY, second, z((n, n)), z((n, m))],
                         [QS, z((n, n)), mu * np.eye(n), z((n, m))],
                         [RY, z((m, n)), z((m, n)), mu * np.eye(m)],
                     ]
@@ -176,17 +211,38 @@ class Problem40:
 
     def assign(self, spec: DesignSpec) -> None:
         """Set every parameter from ``spec`` (no recompilation on the next solve)."""
-        A = spec.A(spec.vertices)
         C, _ = spec.input_map(spec.vertices)
+        T = spec.sample_time
+        self.inv_T.value = 1.0 / T
+        if self.formulation == "shift":
+            A = spec.A(spec.vertices)
+            for j in range(_N_VERTICES):
+                self.A[j].value = A[j]
+                self.C[j].value = C[j]
+            self.B.value = spec.B
+            self.Qh.value = matrix_sqrt(spec.Q)
+            self.Rh.value = matrix_sqrt(spec.R)
+            self.eta2.value = spec.eta_bar**2
+            self.emax2.value = np.asarray(spec.error_max) ** 2
+            self.psi.value = spec.performance_vertices
+            self._scale = (np.ones(3), np.ones(2))
+            return
+        # delta: S = D S^ D, Y_j = E Y^_j D with D = diag(error_max), E = diag(eta, eta / b),
+        # so that every decision variable and every block is O(1) whatever the robot and T_m.
+        eta = spec.eta_bar
+        D = np.asarray(spec.error_max, dtype=float)
+        E = np.array([eta, eta / spec.wheel_base])
+        F = spec.F(spec.vertices)
         for j in range(_N_VERTICES):
-            self.A[j].value = A[j]
-            self.C[j].value = C[j]
-        self.B.value = spec.B
-        self.Qh.value = matrix_sqrt(spec.Q)
-        self.Rh.value = matrix_sqrt(spec.R)
-        self.eta2.value = spec.eta_bar**2
-        self.emax2.value = np.asarray(spec.error_max) ** 2
-        self.psi.value = spec.performance_vertices
+            self.A[j].value = F[j] * D[None, :] / D[:, None]  # D^-1 F_j D
+            self.C[j].value = C[j] * E[None, :] / eta  # C_j E / eta_bar
+        self.B.value = LPV_G * E[None, :] / D[:, None]  # D^-1 G E
+        self.Qh.value = matrix_sqrt(spec.Q / T) * D[None, :]  # (Q/T)^(1/2) D
+        self.Rh.value = matrix_sqrt(spec.R / T) * E[None, :]  # (R/T)^(1/2) E
+        self.eta2.value = 1.0
+        self.emax2.value = np.ones(3)
+        self.psi.value = spec.performance_vertices / D[None, :]
+        self._scale = (D, E)
 
     def solve(self, spec: DesignSpec, solver: str = "clarabel", **options) -> SolveOutcome:
         """Assign ``spec`` and solve; return status, values and timings (no status policy).
@@ -213,11 +269,16 @@ class Problem40:
             raise SolverFailed(msg) from exc
         self._compiled_for.add(solver)
         stats = self.problem.solver_stats
+        D, E = self._scale
+        S = None if self.S.value is None else np.array(self.S.value) * D[:, None] * D[None, :]
+        Y = None
+        if self.Y[0].value is not None:
+            Y = np.array([y.value for y in self.Y]) * E[None, :, None] * D[None, None, :]
         return SolveOutcome(
             status=str(self.problem.status),
             mu=None if self.mu.value is None else float(self.mu.value),
-            S=None if self.S.value is None else np.array(self.S.value),
-            Y=None if self.Y[0].value is None else np.array([y.value for y in self.Y]),
+            S=S,
+            Y=Y,
             compile_s=float(self.problem.compilation_time or 0.0) if first else 0.0,
             solve_s=float(stats.solve_time or 0.0) if stats is not None else 0.0,
         )
@@ -229,7 +290,7 @@ class Problem40:
 PSI_SHRINK = 0.1
 
 
-def _diagnose(spec: DesignSpec, solver: str, options: dict) -> tuple[str, ...]:
+def _diagnose(spec: DesignSpec, solver: str, options: dict, formulation: str) -> tuple[str, ...]:
     """Constraint groups whose removal makes (40) feasible (single groups first, then pairs).
 
     The performance group is relaxed, not removed: Psi shrunk by :data:`PSI_SHRINK` asks for
@@ -243,7 +304,7 @@ def _diagnose(spec: DesignSpec, solver: str, options: dict) -> tuple[str, ...]:
             keep = [g for g in GROUPS if g not in drop or g == "performance"]
             target = relaxed if "performance" in drop else spec
             try:
-                raw = Problem40(keep).solve(target, solver, **options)
+                raw = Problem40(keep, formulation).solve(target, solver, **options)
             except SolverFailed:
                 continue
             if raw.status == cp.OPTIMAL:
@@ -299,32 +360,73 @@ def synthesize(
         (``optimal_inaccurate`` and ``infeasible_inaccurate`` included).
     """
     t0 = time.perf_counter()
-    options = dict(solver_options or {})
-    problem = problem if problem is not None else Problem40()
-    raw = problem.solve(spec, solver, **options)
-    status = raw.status
-    if status == cp.INFEASIBLE_INACCURATE:
-        msg = (
-            f"solver {solver} returned status {status!r}: an inaccurate certificate of "
-            "infeasibility is not a proof; only 'optimal' or 'infeasible' are accepted"
-        )
-        raise SolverFailed(msg, status)
-    if status == cp.INFEASIBLE:
-        groups = _diagnose(spec, solver, options) if diagnose else ()
-        fixes = [" and ".join(_GROUP_FIX[g] for g in c.split("+")) for c in groups]
-        if groups:
-            why = f"; it becomes feasible {', or '.join(fixes)}"
-        elif diagnose:
-            why = "; it stays infeasible after relaxing any one or two constraint groups"
-        else:
-            why = ""
-        msg = f"problem (40) is {status} with {solver}{why}"
-        raise DesignInfeasible(msg, groups, why.removeprefix("; "))
-    if status != cp.OPTIMAL:
-        mu = raw.mu
-        mu_txt = f" (mu = {mu:.6g} not trusted)" if mu is not None else ""
-        msg = f"solver {solver} returned status {status!r}{mu_txt}; only 'optimal' is accepted"
-        raise SolverFailed(msg, status)
+    problem = problem if problem is not None else Problem40(formulation=spec.formulation)
+    if problem.formulation != spec.formulation:
+        msg = f"problem built for {problem.formulation!r}, spec asks for {spec.formulation!r}"
+        raise ValueError(msg)
+    if solver_options:
+        ladder = [(problem, dict(solver_options))]
+    else:
+        ladder = [(problem, dict(o)) for o in SETTINGS_LADDER[solver]]
+        if spec.formulation == "delta":
+            ladder.append((None, {}))  # the shift form, built only if it is reached
+    tried: list[str] = []
+    for k, (prob, options) in enumerate(ladder):
+        last = k == len(ladder) - 1
+        prob = prob if prob is not None else Problem40(formulation="shift")
+        try:
+            raw = prob.solve(spec, solver, **options)
+        except SolverFailed as exc:  # a crash under these settings: try the next ones
+            tried.append(f"{_describe(solver, prob.formulation, options)}: crashed")
+            if last:
+                msg_0 = f"{exc} (tried {'; '.join(tried)})"
+                raise SolverFailed(msg_0, None, tuple(tried)) from exc
+            continue
+        status = raw.status
+        tried.append(f"{_describe(solver, prob.formulation, options)}: {status}")
+        if status == cp.INFEASIBLE:  # a proof, whatever the settings and the form
+            groups = _diagnose(spec, solver, options, prob.formulation) if diagnose else ()
+            fixes = [" and ".join(_GROUP_FIX[g] for g in c.split("+")) for c in groups]
+            if groups:
+                why = f"; it becomes feasible {', or '.join(fixes)}"
+            elif diagnose:
+                why = "; it stays infeasible after relaxing any one or two constraint groups"
+            else:
+                why = ""
+            msg = f"problem (40) is {status} with {solver}{why}"
+            raise DesignInfeasible(msg, groups, why.removeprefix("; "))
+        if status != cp.OPTIMAL:
+            if not last:
+                continue
+            mu = raw.mu
+            mu_txt = f" (mu = {mu:.6g} not trusted)" if mu is not None else ""
+            what = (
+                "an inaccurate certificate of infeasibility is not a proof; "
+                if status == cp.INFEASIBLE_INACCURATE
+                else ""
+            )
+            msg = (
+                f"solver {solver} returned status {status!r}{mu_txt}: {what}only 'optimal' is "
+                f"accepted (tried {'; '.join(tried)})"
+            )
+            raise SolverFailed(msg, status, tuple(tried))
+        result = _certified(spec, raw, solver, options, tuple(tried), t0)
+        if result.certificate.passed or last:
+            return result
+        tried[-1] += " but fails the certificate"
+    msg = f"no settings to try for {solver}"  # pragma: no cover - the ladder is never empty
+    raise SolverFailed(msg)
+
+
+def _describe(solver: str, formulation: str, options: dict) -> str:
+    settings = ", ".join(
+        f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in options.items()
+    )
+    return f"{formulation} form, {solver} {settings or 'defaults'}"
+
+
+def _certified(spec, raw, solver, options, tried, t0) -> SynthesisResult:
+    """P, the gains and the certificate of an optimal solve."""
     S = 0.5 * (raw.S + raw.S.T)
     P = np.linalg.inv(S)
     P = 0.5 * (P + P.T)
@@ -342,7 +444,9 @@ def synthesize(
         Y=Y,
         vertices=np.array(spec.vertices),
         solver=solver,
-        status=status,
+        status=raw.status,
+        solver_options=dict(options),
+        attempts=tried,
         compile_s=raw.compile_s,
         solve_s=raw.solve_s,
         certificate_s=t1 - t_cert,

@@ -49,7 +49,9 @@ def solve(prep: Prepared, *, problem=None) -> CertifiedGains:
     from slipbench.design.synthesis import synthesize  # cvxpy only when a solve is needed
 
     cfg = prep.config
-    result = synthesize(prep.spec, cfg.design.solver, problem=problem)
+    result = synthesize(
+        prep.spec, cfg.design.solver, problem=problem, solver_options=cfg.design.solver_options
+    )
     return CertifiedGains.from_synthesis(
         result, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
     )

@@ -258,16 +258,16 @@ class SweepPoint:
 
 # ----------------------------------------------------------------------------- one point
 
-_PROBLEM = None  # one compiled problem (40) per process: re-solved for every point (DPP)
+#: One compiled problem (40) per formulation and process: re-solved for every point (DPP).
+_PROBLEMS: dict = {}
 
 
-def _problem():
-    global _PROBLEM
-    if _PROBLEM is None:
+def _problem(formulation: str):
+    if formulation not in _PROBLEMS:
         from slipbench.design.synthesis import Problem40
 
-        _PROBLEM = Problem40()
-    return _PROBLEM
+        _PROBLEMS[formulation] = Problem40(formulation=formulation)
+    return _PROBLEMS[formulation]
 
 
 def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint:
@@ -302,7 +302,12 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
         return done(SweepPoint(PointStatus.REFUSED, str(exc), eta_bar=eb if hi < 1 else None))
     eb = prep.spec.eta_bar
     try:
-        result = synthesize(prep.spec, config.design.solver, problem=_problem())
+        result = synthesize(
+            prep.spec,
+            config.design.solver,
+            problem=_problem(prep.spec.formulation),
+            solver_options=config.design.solver_options,
+        )
     except DesignInfeasible as exc:
         return done(SweepPoint(PointStatus.INFEASIBLE, exc.hint or str(exc), eta_bar=eb))
     except SolverFailed as exc:

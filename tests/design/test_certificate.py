@@ -30,8 +30,8 @@ def test_certificate_is_deterministic(paper_result):
 def _active_vertices(r):
     from slipbench.design.certificate import lyapunov_residual
 
-    L, _ = lyapunov_residual(r.spec, r.P, r.mu, r.spec.vertices, r.gains)
-    lam = np.linalg.eigvalsh(L)[:, -1] / (r.mu * np.linalg.norm(r.P, 2))
+    L, reference, _ = lyapunov_residual(r.spec, r.P, r.mu, r.spec.vertices, r.gains)
+    lam = np.linalg.eigvalsh(L)[:, -1] / reference
     return np.flatnonzero(lam > -1e-6)
 
 

@@ -146,3 +146,47 @@ def test_solver_error_is_wrapped(paper_spec, monkeypatch):
     monkeypatch.setattr(cp.Problem, "solve", boom)
     with pytest.raises(SolverFailed, match="SolverError: numerical trouble"):
         synthesize(paper_spec)
+
+
+@pytest.mark.parametrize("T", [0.1, 0.05, 0.02, 0.01, 0.005, 0.002])
+def test_the_delta_form_certifies_the_paper_design_at_every_control_rate(T):
+    cfg = load_config(PAPER_YAML, {"sample_time": T})
+    r = synthesize(DesignSpec.from_config(cfg))
+    assert r.certificate.passed, r.certificate.failures
+    assert r.spec.formulation == "delta"
+    if T == 0.1:
+        assert r.mu == pytest.approx(147.674, rel=1e-5)
+
+
+@pytest.mark.parametrize("T", [0.1, 0.05])
+def test_delta_and_shift_give_the_same_mu_where_both_certify(T):
+    mus = []
+    for form in ("delta", "shift"):
+        cfg = load_config(PAPER_YAML, {"sample_time": T, "design.formulation": form})
+        r = synthesize(DesignSpec.from_config(cfg))
+        assert r.certificate.passed
+        mus.append(r.mu)
+    assert mus[0] == pytest.approx(mus[1], rel=1e-7)
+
+
+def test_the_shift_form_as_printed_loses_its_certificate_at_20_ms():
+    """Why delta is the default: (25) as printed is an O(T) difference of O(1) blocks."""
+    cfg = load_config(PAPER_YAML, {"sample_time": 0.02, "design.formulation": "shift"})
+    r = synthesize(DesignSpec.from_config(cfg))
+    assert not r.certificate.passed
+    assert "Lyapunov inequality (21) violated" in r.certificate.failures[0]
+
+
+def test_given_solver_options_are_used_alone_and_recorded(paper_spec):
+    opts = {"max_iter": 200, "tol_gap_rel": 1e-9}
+    r = synthesize(paper_spec, solver_options=opts)
+    assert r.solver_options == opts
+    assert len(r.attempts) == 1
+    assert r.attempts[0].startswith("delta form, clarabel max_iter=200, tol_gap_rel=1e-09")
+
+
+def test_an_infeasible_delta_design_is_proved_infeasible_in_the_shift_form():
+    cfg = load_config(PAPER_YAML, ["design.slip.1=0.35"])
+    with pytest.raises(DesignInfeasible) as info:
+        synthesize(DesignSpec.from_config(cfg))
+    assert info.value.groups == ("input", "performance")
