@@ -77,9 +77,11 @@ def _prepared(config, controllers=None, *, closed_loop=True) -> Prepared:
             msg = "controllers are chosen when the experiment is prepared, not again"
             raise UsageError(msg)
         return config
+    source = ""
     if isinstance(config, str | Path):
+        source = str(config)
         config = _load_config(config)
-    return prepare(config, controllers, closed_loop=closed_loop)
+    return prepare(config, controllers, closed_loop=closed_loop, source=source)
 
 
 def synthesize(config: Config | Path | str) -> CertifiedGains:
@@ -153,8 +155,19 @@ def load_gains(path: Path | str, config: Config | Path | str | None = None) -> C
 
 
 def _artefact_for(path: Path, prep: Prepared) -> CertifiedGains:
-    from slipbench.design.artifact import read_artifact
+    """The artefact at ``path``, which must belong to ``prep`` (else the message names both
+    configs and the command that makes the right artefact)."""
+    from slipbench.design.artifact import read_artifact, stored_identity
 
+    name, sha, _ = stored_identity(path)
+    if sha != prep.config_sha256:
+        config = prep.source or f"<the config of {prep.name!r}>"
+        msg = (
+            f"{path}: this artefact belongs to config {name or '?'!r} (config_sha256 "
+            f"{sha[:12]}...), not to {prep.name!r} ({prep.config_sha256[:12]}...); make the "
+            f"right one with `slipbench synth {config} --out {path} --force`, or drop --gains"
+        )
+        raise ArtifactError(msg)
     return read_artifact(path, expected_sha256=prep.config_sha256, spec=prep.spec)
 
 

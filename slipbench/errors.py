@@ -72,7 +72,15 @@ class DesignError(SlipbenchError):
 
 
 class DesignRefused(DesignError, ValueError):
-    """The design is meaningless; refused before solving."""
+    """The design is meaningless; refused before solving.
+
+    ``eta_bar`` is the input headroom of (32) [m/s] when that is the reason (it is <= 0), else
+    None (the message then names the key to change).
+    """
+
+    def __init__(self, message: str, eta_bar: float | None = None) -> None:
+        super().__init__(message)
+        self.eta_bar = eta_bar
 
 
 class DesignInfeasible(DesignError, RuntimeError):

@@ -62,9 +62,10 @@ def _interruptible(fn):
 
 
 def _register() -> None:
-    from slipbench.cli import bench, compare, regress, sweep, synth
+    from slipbench.cli import bench, compare, init, regress, sweep, synth
 
     for name, fn in (
+        ("init", init.init),
         ("synth", synth.synth),
         ("sim", compare.sim),
         ("compare", compare.compare),

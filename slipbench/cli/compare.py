@@ -28,9 +28,9 @@ SeedOpt = Annotated[
 NoPlotsOpt = Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")]
 
 
-def _run(cfg, gains, runs, seed, names, out_dir: Path, no_plots: bool, trace: bool):
+def _run(cfg, source, gains, runs, seed, names, out_dir: Path, no_plots: bool, trace: bool):
     """Prepare (every check that needs no file), stage the outputs, run, write; print."""
-    prep = prepare(cfg, names)  # fails here on bad input, before anything is written
+    prep = prepare(cfg, names, source=str(source))  # bad input fails here, before any write
     n_runs = cfg.simulation.runs if runs is None else runs
     with staged_output(out_dir) as stage:  # fails here, before any solve, if --out is unwritable
         steps = prep.scenario.steps * len(prep.controllers)
@@ -46,6 +46,9 @@ def _run(cfg, gains, runs, seed, names, out_dir: Path, no_plots: bool, trace: bo
         written = result.write(stage, plots=not no_plots, title=title)
     if result.gains_note:
         echo(result.gains_note)
+    warning = result.initial_error_warning()
+    if warning:
+        typer.echo(f"slipbench: warning: {warning}", err=True)
     echo(result.table(title).rstrip())
     echo()
     if trace:
@@ -88,7 +91,7 @@ def compare(
     cfg = load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
     names = controllers.split(",") if controllers else None
-    _run(cfg, gains, runs, seed, names, out_dir, no_plots, trace=False)
+    _run(cfg, config, gains, runs, seed, names, out_dir, no_plots, trace=False)
 
 
 def sim(
@@ -113,4 +116,4 @@ def sim(
     """
     cfg = load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
-    _run(cfg, gains, 1, seed, [controller], out_dir, no_plots, trace=True)
+    _run(cfg, config, gains, 1, seed, [controller], out_dir, no_plots, trace=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Annotated
 
@@ -9,8 +10,35 @@ import typer
 
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, certificate_lines, echo
 from slipbench.config import load_config
+from slipbench.errors import (
+    DesignError,
+    DesignInfeasible,
+    DesignRefused,
+    DesignUncertified,
+    SolverFailed,
+)
 from slipbench.experiments.gains import ensure_gains
 from slipbench.experiments.prepare import prepare
+
+_STATUS = {
+    DesignRefused: "refused",
+    DesignInfeasible: "infeasible",
+    SolverFailed: "solver_failed",
+    DesignUncertified: "uncertified",
+}
+
+
+def _status(exc: DesignError) -> str:
+    return next(v for k, v in _STATUS.items() if isinstance(exc, k))
+
+
+def _advice(cfg, exc: DesignError, advise: bool):
+    """The checked one-key changes (none for refusals that name a key without a number)."""
+    if not advise or (isinstance(exc, DesignRefused) and exc.eta_bar is None):
+        return ()
+    from slipbench.experiments.advice import advise as run_advice
+
+    return run_advice(cfg)
 
 
 def synth(
@@ -22,23 +50,67 @@ def synth(
     force: Annotated[
         bool, typer.Option("--force", help="Re-solve even if the artefact is up to date.")
     ] = False,
+    json_out: Annotated[
+        bool,
+        typer.Option(
+            "--json",
+            help="Print one JSON object: status (certified, refused, infeasible, solver_failed, "
+            "uncertified), mu, certificate, reason, suggestions [{set, why}], attempts.",
+        ),
+    ] = False,
+    advice: Annotated[
+        bool,
+        typer.Option(
+            "--advice/--no-advice",
+            help="When the design does not certify, search (<= 15 s) for one-key config changes "
+            "that make it certify, each checked by a solve.",
+        ),
+    ] = True,
     set_: SetOpt = None,
 ) -> None:
     """Solve the LMI problem (40), certify the answer, and write gains + P to HDF5.
 
     Units: wheel speeds m/s, errors m and rad, T_m s. mu is the bound on the cost-to-go
     sum(e'Qe + u'Ru) over the performance region Psi. Exit 3 if the design is refused,
-    infeasible or fails the certificate (nothing is written then).
+    infeasible or fails the certificate (nothing is written then); the config changes that
+    would make it certify are printed after the reason.
     """
     cfg = load_config(config, set_)
-    outcome = ensure_gains(prepare(cfg, closed_loop=False), out, force=force)
+    try:
+        outcome = ensure_gains(
+            prepare(cfg, closed_loop=False, source=str(config)), out, force=force
+        )
+    except DesignError as exc:
+        suggestions = _advice(cfg, exc, advice)
+        if json_out:
+            echo(json.dumps(_failure_json(cfg, exc, suggestions), indent=1))
+            raise typer.Exit(exc.exit_code) from None
+        echo(f"{cfg.name}: {_status(exc)}: {exc}")
+        if suggestions:
+            echo("Each of these one-key changes makes it certify (checked by a solve):")
+            for s in suggestions:
+                echo(f"  --set {s.set:<40}  {s.why}")
+        elif advice and not isinstance(exc, DesignRefused):
+            echo(
+                "No one-key change of design.slip, performance_box, error_max, wheel_speed_ref, "
+                "robot.max_wheel_speed or sample_time certifies it within the search range."
+            )
+        raise
     gains = outcome.gains
+    if json_out:
+        echo(json.dumps(_success_json(cfg, outcome), indent=1))
+        return
     if outcome.action == "up-to-date":
         echo(f"{gains.path}: up to date (config_sha256 {gains.config_sha256[:12]}...), no solve")
     else:
         echo(f"solved problem (40) for '{cfg.name}' ({outcome.reason})")
     t = gains.timings
-    echo(f"  model {gains.model}, solver {gains.solver}, status {gains.status}")
+    echo(
+        f"  model {gains.model}, formulation {gains.spec.formulation}, solver {gains.solver}, "
+        f"status {gains.status}"
+    )
+    if len(gains.attempts) > 1:
+        echo(f"  settings tried: {'; '.join(gains.attempts)}")
     echo(f"  mu = {gains.mu:.6g}   (cost-to-go bound on Psi; valid because the certificate passed)")
     echo(
         f"  timings: compile {t.compile_s:.3f} s, solver {t.solve_s:.3f} s, "
@@ -50,3 +122,32 @@ def synth(
     for line in certificate_lines(gains.certificate.to_attrs()):
         echo(line)
     echo(f"  wrote {gains.path}" if outcome.action == "solved" else f"  artefact {gains.path}")
+
+
+def _success_json(cfg, outcome) -> dict:
+    g = outcome.gains
+    cert = {k: v for k, v in g.certificate.to_attrs().items() if k != "failures"}
+    return {
+        "status": "certified",
+        "config": cfg.name,
+        "mu": g.mu,
+        "certificate": cert,
+        "reason": "",
+        "suggestions": [],
+        "attempts": list(g.attempts),
+        "artifact": str(g.path),
+        "action": outcome.action,
+    }
+
+
+def _failure_json(cfg, exc: DesignError, suggestions) -> dict:
+    tried = list(getattr(exc, "tried", ()) or ())
+    return {
+        "status": _status(exc),
+        "config": cfg.name,
+        "mu": None,
+        "certificate": None,
+        "reason": str(exc),
+        "suggestions": [s.to_json() for s in suggestions],
+        "attempts": tried,
+    }

@@ -38,7 +38,7 @@ from slipbench.design.spec import DesignSpec
 from slipbench.errors import ArtifactError, DesignError
 from slipbench.io import atomic_path, require_file
 
-__all__ = ["SCHEMA", "data_sha256", "read_artifact", "stored_hashes", "write_artifact"]
+__all__ = ["SCHEMA", "data_sha256", "read_artifact", "stored_identity", "write_artifact"]
 
 SCHEMA = "slipbench.gains/1"
 _DATASETS = {"mu": (), "S": (3, 3), "P": (3, 3)}
@@ -89,15 +89,18 @@ def _check_path(path: Path) -> None:
     require_file(path, ArtifactError, missing=missing, kind="an HDF5 artefact")
 
 
-def stored_hashes(path: Path) -> tuple[str, str]:
-    """``(config_sha256, data_sha256)`` as stored in the artefact's attributes (no check)."""
+def stored_identity(path: Path) -> tuple[str, str, str]:
+    """``(config_name, config_sha256, data_sha256)`` as stored in the artefact's attributes
+    (nothing checked; the name is empty in artefacts written before it was stored)."""
     import h5py
 
     path = Path(path)
     _check_path(path)
     try:
         with h5py.File(path, "r") as f:
-            return _text(f.attrs["config_sha256"]), _text(f.attrs["data_sha256"])
+            a = f.attrs
+            name = _text(a["config_name"]) if "config_name" in a else ""
+            return name, _text(a["config_sha256"]), _text(a["data_sha256"])
     except (OSError, KeyError) as exc:
         msg = f"{path}: not a readable HDF5 artefact ({str(exc).splitlines()[0]})"
         raise ArtifactError(msg) from exc

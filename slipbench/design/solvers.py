@@ -69,7 +69,8 @@ def check_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
         if want is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, want) or (want is not bool and isinstance(value, bool)):
-            msg = f"@{key}: expected a {want.__name__} for {solver}; found {value!r}"
+            article = "an" if want is int else "a"
+            msg = f"@{key}: expected {article} {want.__name__} for {solver}; found {value!r}"
             raise ValueError(msg)
         out[key] = value
     return out

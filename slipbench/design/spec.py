@@ -116,7 +116,8 @@ class DesignSpec:
         """Refuse a design that cannot be meaningful; see :class:`DesignRefused`."""
         reasons = self.refusals()
         if reasons:
-            raise DesignRefused(reasons[0])
+            eta_refused = len(reasons) == 1 and reasons[0] == self._eta_reason()
+            raise DesignRefused(reasons[0], eta_bar=self.eta_bar if eta_refused else None)
 
     def refusals(self) -> list[str]:
         """Every reason this design is meaningless, most basic first (empty when it is fine)."""
@@ -152,16 +153,21 @@ class DesignSpec:
             )
         out += _definiteness("design.Q", self.Q, strict=False)
         out += _definiteness("design.R", self.R, strict=True)
-        if not out:
-            eb = self.eta_bar
-            if eb <= 0:
-                out.append(
-                    f"eta_bar = v^M - v_ref^M/(1 - i^M) = {self.max_wheel_speed:g} - "
-                    f"{self.v_ref_bounds[1]:g}/(1 - {self.slip_bounds[1]:g}) = {eb:.4g} <= 0: the "
-                    f"reference alone needs wheel speeds above v^M under the largest slip "
-                    f"(the paper's (35) squares eta_bar and would hide this)"
-                )
+        if not out and (eta := self._eta_reason()):
+            out.append(eta)
         return out
+
+    def _eta_reason(self) -> str | None:
+        """The refusal for eta_bar <= 0 (None when eta_bar > 0); call with slip hi < 1."""
+        eb = self.eta_bar
+        if eb > 0:
+            return None
+        return (
+            f"eta_bar = v^M - v_ref^M/(1 - i^M) = {self.max_wheel_speed:g} - "
+            f"{self.v_ref_bounds[1]:g}/(1 - {self.slip_bounds[1]:g}) = {eb:.4g} <= 0: the "
+            f"reference alone needs wheel speeds above v^M under the largest slip "
+            f"(the paper's (35) squares eta_bar and would hide this)"
+        )
 
     # ------------------------------------------------------------------ derived data
 

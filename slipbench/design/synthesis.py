@@ -44,12 +44,29 @@ FORMULATIONS = ("delta", "shift")
 _SOLVERS = {"clarabel": cp.CLARABEL, "scs": cp.SCS}
 _N_VERTICES = 16
 
-#: Settings tried in turn when ``design.solver_options`` is empty: Clarabel with tight
-#: tolerances first (the delta form is conditioned well enough to reach them, and mu is then
-#: accurate to ~1e-8), then Clarabel's defaults, whenever a solve gives neither a proof of
-#: infeasibility nor an answer that certifies.  Given options are used alone.
+_TIGHT = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+_EQUILIBRATE = {"equilibrate_max_iter": 50}
+_REFINE = {
+    "iterative_refinement_reltol": 1e-14,
+    "iterative_refinement_abstol": 1e-14,
+    "iterative_refinement_max_iter": 50,
+}
+#: Settings tried in turn when ``design.solver_options`` is empty, until a solve gives a proof
+#: of infeasibility or an answer that certifies.  Tight tolerances come first (the delta form is
+#: conditioned well enough to reach them, and mu is then accurate to ~1e-8); then longer
+#: equilibration and tighter iterative refinement, which on the robot configs of
+#: ``configs/robots/`` turn Clarabel's ``optimal_inaccurate`` into ``optimal`` (measured: no one
+#: setting certifies all of them and the paper config at T_m = 0.002 .. 0.1 s; this ladder does);
+#: then Clarabel's defaults.  Given options are used alone.
 SETTINGS_LADDER: dict[str, tuple[dict, ...]] = {
-    "clarabel": ({"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}, {}),
+    "clarabel": (
+        _TIGHT,
+        {**_TIGHT, **_EQUILIBRATE},
+        {**_TIGHT, **_REFINE},
+        _REFINE,
+        _EQUILIBRATE,
+        {},
+    ),
     "scs": ({},),
 }
 #: Last resort of a ``delta`` design that gave neither: the ``shift`` form with the solver's
@@ -371,16 +388,21 @@ def synthesize(
         if spec.formulation == "delta":
             ladder.append((None, {}))  # the shift form, built only if it is reached
     tried: list[str] = []
-    for k, (prob, options) in enumerate(ladder):
-        last = k == len(ladder) - 1
+    while ladder:
+        prob, options = ladder.pop(0)
+        last = not ladder
         prob = prob if prob is not None else Problem40(formulation="shift")
         try:
             raw = prob.solve(spec, solver, **options)
         except SolverFailed as exc:  # a crash under these settings: try the next ones
             tried.append(f"{_describe(solver, prob.formulation, options)}: crashed")
             if last:
-                msg_0 = f"{exc} (tried {'; '.join(tried)})"
-                raise SolverFailed(msg_0, None, tuple(tried)) from exc
+                msg = f"{exc} (tried {'; '.join(tried)})"
+                raise SolverFailed(msg, None, tuple(tried)) from exc
+            if prob.formulation == "delta" and ladder[-1][0] is None:
+                # the delta form crashes where mu grows without bound, i.e. mostly on
+                # infeasible designs: ask the shift form for the proof before anything else
+                ladder.insert(0, ladder.pop())
             continue
         status = raw.status
         tried.append(f"{_describe(solver, prob.formulation, options)}: {status}")

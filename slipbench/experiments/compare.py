@@ -94,10 +94,42 @@ class CompareResult:
     def _repr_markdown_(self) -> str:
         return self.table()
 
+    def initial_error(self) -> dict:
+        """Where e(0) lies: inside Psi (39)? inside the invariant ellipsoid e'Pe <= 1?"""
+        e0 = np.asarray(self.scenario.initial_error, dtype=float)
+        psi = np.asarray(self.prepared.spec.performance_box, dtype=float)
+        level = float(e0 @ self.gains.P @ e0)
+        return {
+            "value": e0.tolist(),
+            "inside_psi": bool(np.all(np.abs(e0) <= psi)),
+            "ellipsoid_level": level,
+            "inside_ellipsoid": bool(level <= 1.0),
+        }
+
+    def initial_error_warning(self) -> str | None:
+        """One line when e(0) is outside Psi or the ellipsoid (the guarantee does not cover it)."""
+        info = self.initial_error()
+        if info["inside_psi"] and info["inside_ellipsoid"]:
+            return None
+        where = []
+        if not info["inside_psi"]:
+            psi = ", ".join(f"{v:g}" for v in self.prepared.spec.performance_box)
+            where.append(f"outside Psi (design.performance_box [{psi}])")
+        if not info["inside_ellipsoid"]:
+            where.append(
+                f"outside the invariant ellipsoid (e'Pe = {info['ellipsoid_level']:.3g} > 1)"
+            )
+        e0 = ", ".join(f"{v:g}" for v in info["value"])
+        return (
+            f"simulation.initial_error [{e0}] is {' and '.join(where)}: the certified bound mu "
+            "does not cover these runs"
+        )
+
     def meta(self) -> dict:
         """What ``metrics.json`` records besides the numbers."""
         g = self.gains
         return {
+            "initial_error": self.initial_error(),
             "config": self.prepared.name,
             "runs": self.runs,
             "seed": self.seed,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from slipbench.config import dump_yaml
-from slipbench.design.artifact import read_artifact, stored_hashes
+from slipbench.design.artifact import read_artifact, stored_identity
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import ArtifactError
 from slipbench.experiments.prepare import Prepared
@@ -80,7 +80,7 @@ def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False
             return GainsOutcome(gains, "up-to-date", "same config_sha256")
     gains = solve(prep)
     gains.save(out)
-    if stored_hashes(out) != (gains.config_sha256, gains.data_sha256):
+    if stored_identity(out)[1:] != (gains.config_sha256, gains.data_sha256):
         msg = f"{out}: the artefact read back does not hold what was written"
         raise ArtifactError(msg)
     return GainsOutcome(gains.at(out), "solved", reason)

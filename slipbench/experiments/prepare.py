@@ -41,6 +41,8 @@ class Prepared:
         only, as ``synth`` does).
     controllers : dict
         Name -> parameters of the controllers to run, in table order.
+    source : str
+        Where the config was read from (for messages; empty when unknown).
     """
 
     config: Config
@@ -48,6 +50,7 @@ class Prepared:
     config_sha256: str
     scenario: Scenario | None
     controllers: dict[str, BaseModel]
+    source: str = ""
 
     @property
     def name(self) -> str:
@@ -122,7 +125,11 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
 
 
 def prepare(
-    config: Config, controllers: Sequence[str] | str | None = None, *, closed_loop: bool = True
+    config: Config,
+    controllers: Sequence[str] | str | None = None,
+    *,
+    closed_loop: bool = True,
+    source: str = "",
 ) -> Prepared:
     """Check ``config`` for meaning and derive what every command needs, once.
 
@@ -142,6 +149,7 @@ def prepare(
         raise UsageError(msg)
     spec = DesignSpec.from_config(config)
     if not closed_loop:
-        return Prepared(config, spec, config_sha256(config), None, {})
+        return Prepared(config, spec, config_sha256(config), None, {}, source)
     ctrls = resolve_controllers(config, controllers)
-    return Prepared(config, spec, config_sha256(config), build_scenario(config, spec), ctrls)
+    scenario = build_scenario(config, spec)
+    return Prepared(config, spec, config_sha256(config), scenario, ctrls, source)

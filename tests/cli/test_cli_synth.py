@@ -75,7 +75,7 @@ def test_stale_artefact_is_resolved_again(tmp_path, capsys):
 )
 def test_errors_are_one_line_and_write_nothing(tmp_path, capsys, args, code, needle):
     out = tmp_path / "x.h5"
-    rc, _, err = run(capsys, "synth", PAPER_YAML, "--out", out, *args)
+    rc, _, err = run(capsys, "synth", PAPER_YAML, "--out", out, "--no-advice", *args)
     assert rc == code
     assert needle in err
     assert err.count("\n") == 1

@@ -178,6 +178,35 @@ SET_CASES = [
         "not inside the state box",
     ),
     ("eta-bar-negative", ["design.slip=[0.1, 0.5]"], "synth", 3, "eta_bar"),
+    ("unknown-formulation", ["design.formulation=euler"], "synth", 2, "design.formulation"),
+    (
+        "unknown-solver-option",
+        ["design.solver_options={max_itr: 3}"],
+        "synth",
+        2,
+        "design.solver_options.max_itr: unknown clarabel setting (did you mean max_iter",
+    ),
+    (
+        "solver-option-wrong-type",
+        ["design.solver_options={max_iter: many}"],
+        "synth",
+        2,
+        "design.solver_options.max_iter: expected an int for clarabel; found 'many'",
+    ),
+    (
+        "clarabel-option-for-scs",
+        ["design.solver=scs", "design.solver_options={max_iter: 5}"],
+        "synth",
+        2,
+        "unknown scs setting (did you mean max_iters",
+    ),
+    (
+        "solver-options-not-a-mapping",
+        ["design.solver_options=[1, 2]"],
+        "synth",
+        2,
+        "design.solver_options",
+    ),
     ("eta-bar-zero", ["design.slip=[0.1, 0.4]", "robot.max_wheel_speed=2.5"], "synth", 3, "<= 0"),
     (
         "trajectory-leaves-box",
@@ -231,6 +260,10 @@ SET_CASES = [
 ]
 
 ARG_CASES = [
+    ("init-unknown-robot", ["init", "--robot", "roomba", "--out", "r.yaml"], 2, "--robot 'roomba'"),
+    ("init-existing-file", ["init", "--out", "paper.yaml"], 2, "paper.yaml: exists already"),
+    ("init-no-out", ["init"], 2, "--out"),
+    ("init-out-is-a-directory", ["init", "--out", "adir", "--force"], 2, "adir"),
     ("runs-zero", ["compare", "paper.yaml", "--runs", "0"], 2, "--runs"),
     ("runs-negative", ["compare", "paper.yaml", "--runs", "-5"], 2, "--runs"),
     ("runs-not-a-number", ["compare", "paper.yaml", "--runs", "many"], 2, "--runs"),
@@ -335,7 +368,7 @@ def test_nan_or_inf_in_any_number(workdir, capsys, key, value):
 )
 def test_bad_value(workdir, capsys, sets, command, code, needle):
     argv = [command, "paper.yaml", "--out" if command == "synth" else "--no-plots"]
-    argv += ["artifacts/x.h5"] if command == "synth" else []
+    argv += ["artifacts/x.h5", "--no-advice"] if command == "synth" else []
     for item in sets:
         argv += ["--set", item]
     _check(workdir, capsys, argv, code, needle)
@@ -397,7 +430,7 @@ def test_stale_artefact_given_with_gains(workdir, capsys):
         capsys,
         ["compare", "paper.yaml", "--gains", "artifacts/paper.h5", "--set", "design.R=[5, 5]"],
         2,
-        "stale artefact",
+        "slipbench synth paper.yaml --out artifacts/paper.h5 --force",
     )
 
 
@@ -526,6 +559,7 @@ def test_infeasible_design_over_the_cli_names_the_group(workdir, capsys):
             "paper.yaml",
             "--out",
             "artifacts/x.h5",
+            "--no-advice",
             "--set",
             "design.performance_box=[0.9, 0.9, 0.5]",
         ],
