@@ -114,13 +114,16 @@ class DesignSpec:
 
     def check(self) -> None:
         """Refuse a design that cannot be meaningful; see :class:`DesignRefused`."""
-        reasons = self.refusals()
+        reasons, eta_refused = self._refusals()
         if reasons:
-            eta_refused = len(reasons) == 1 and reasons[0] == self._eta_reason()
             raise DesignRefused(reasons[0], eta_bar=self.eta_bar if eta_refused else None)
 
     def refusals(self) -> list[str]:
         """Every reason this design is meaningless, most basic first (empty when it is fine)."""
+        return self._refusals()[0]
+
+    def _refusals(self) -> tuple[list[str], bool]:
+        """The reasons, and whether the only one is eta_bar <= 0 (checked last, alone)."""
         out: list[str] = []
         positive = {
             "robot.wheel_base": self.wheel_base,
@@ -154,8 +157,8 @@ class DesignSpec:
         out += _definiteness("design.Q", self.Q, strict=False)
         out += _definiteness("design.R", self.R, strict=True)
         if not out and (eta := self._eta_reason()):
-            out.append(eta)
-        return out
+            return [eta], True
+        return out, False
 
     def _eta_reason(self) -> str | None:
         """The refusal for eta_bar <= 0 (None when eta_bar > 0); call with slip hi < 1."""

@@ -388,6 +388,7 @@ def synthesize(
         if spec.formulation == "delta":
             ladder.append((None, {}))  # the shift form, built only if it is reached
     tried: list[str] = []
+    compile_s = 0.0  # of every problem compiled in this call
     while ladder:
         prob, options = ladder.pop(0)
         last = not ladder
@@ -406,6 +407,8 @@ def synthesize(
             continue
         status = raw.status
         tried.append(f"{_describe(solver, prob.formulation, options)}: {status}")
+        if status != cp.OPTIMAL:
+            compile_s += raw.compile_s
         if status == cp.INFEASIBLE:  # a proof, whatever the settings and the form
             groups = _diagnose(spec, solver, options, prob.formulation) if diagnose else ()
             fixes = [" and ".join(_GROUP_FIX[g] for g in c.split("+")) for c in groups]
@@ -432,7 +435,8 @@ def synthesize(
                 f"accepted (tried {'; '.join(tried)})"
             )
             raise SolverFailed(msg, status, tuple(tried))
-        result = _certified(spec, raw, solver, options, tuple(tried), t0)
+        compile_s += raw.compile_s
+        result = _certified(spec, raw, solver, options, tuple(tried), t0, compile_s)
         if result.certificate.passed or last:
             return result
         tried[-1] += " but fails the certificate"
@@ -447,7 +451,7 @@ def _describe(solver: str, formulation: str, options: dict) -> str:
     return f"{formulation} form, {solver} {settings or 'defaults'}"
 
 
-def _certified(spec, raw, solver, options, tried, t0) -> SynthesisResult:
+def _certified(spec, raw, solver, options, tried, t0, compile_s) -> SynthesisResult:
     """P, the gains and the certificate of an optimal solve."""
     S = 0.5 * (raw.S + raw.S.T)
     P = np.linalg.inv(S)
@@ -469,7 +473,7 @@ def _certified(spec, raw, solver, options, tried, t0) -> SynthesisResult:
         status=raw.status,
         solver_options=dict(options),
         attempts=tried,
-        compile_s=raw.compile_s,
+        compile_s=compile_s,
         solve_s=raw.solve_s,
         certificate_s=t1 - t_cert,
         total_s=t1 - t0,
