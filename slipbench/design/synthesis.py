@@ -17,6 +17,30 @@ Constraint groups (names used in diagnostics):
 Every LMI block matrix is assembled with its lower triangle the explicit transpose of its upper
 triangle and passed as ``(M + M') / 2 >> 0``: cvxpy's ``>>`` on an expression it cannot prove
 symmetric constrains only the symmetric part, a known trap, so symmetry is made explicit.
+
+The two formulations of (25)
+----------------------------
+With ``A_j = I + T F_j`` and ``B = T G`` (:func:`slipbench.design.model.lpv_F`), (25) is, by its
+Schur complement, ``S - (A_j S + B Y_j)' S^-1 (A_j S + B Y_j) - (S Q S + Y_j' R Y_j) / mu >= 0``.
+With ``W_j = F_j S + G Y_j`` we have ``A_j S + B Y_j = S + T W_j`` and the ``S`` terms cancel::
+
+    -T (W_j + W_j') - T^2 W_j' S^-1 W_j - (S Q S + Y_j' R Y_j) / mu >= 0.
+
+``shift`` hands the solver (25) as printed, where this O(T) quantity is the difference of O(1)
+blocks (accuracy is lost as T shrinks).  ``delta`` divides by ``T > 0`` and takes the Schur
+complement again::
+
+    [[-(W_j + W_j'), W_j',  S (Q/T)^1/2,  Y_j' (R/T)^1/2],
+     [W_j,           S/T,   0,            0             ],
+     [(Q/T)^1/2 S,   0,     mu I,         0             ],
+     [(R/T)^1/2 Y_j, 0,     0,            mu I          ]]  >= 0.
+
+Both Schur steps are equivalences for ``S > 0``, ``mu > 0``, ``T > 0``: the same feasible set in
+``(S, Y_j, mu)``, hence the same optimal mu.  ``delta`` also scales the variables,
+``S = D S^ D`` and ``Y_j = E Y^_j D`` with ``D = diag(error_max)`` and
+``E = diag(eta_bar, eta_bar / b)`` (a congruence of every LMI), so that every block is O(1):
+:meth:`Problem40.assign` sets the scaled data, :meth:`Problem40.solve` returns the unscaled
+``S`` and ``Y_j``.
 """
 
 from __future__ import annotations

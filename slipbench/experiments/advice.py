@@ -224,6 +224,9 @@ def advise(config: Config, *, budget_s: float = 12.0, steps: int = 5) -> tuple[S
         change = abs(good - start) / abs(start) if start else abs(good)
         text = rel.text(config, good)
         why = f"{rel.label}: {start:.4g} -> {good:.4g} certifies (mu = {mu:.4g})"
+        if boundary is not None and x0 == boundary:
+            side = "<" if far < boundary else ">"
+            why += f"; eta_bar > 0 needs {side} {boundary:.4g}"
         if rel.key in ("design.performance_box", "design.error_max"):
             why = f"{rel.label} by {good:.3g}: certifies (mu = {mu:.4g})"
         out.append(Suggestion(text, why, change, mu))
