@@ -5,6 +5,7 @@ The public API (each name documented, with examples, in :mod:`slipbench.api`):
 * :func:`load_config` -- a validated config from YAML (with ``--set``-style overrides);
 * :func:`synthesize` -- solve the LMI problem (40) and certify: :class:`CertifiedGains`;
 * :func:`load_gains` -- read and re-check a gain artefact;
+* :func:`load_law` -- the deployed law from a ``slipbench export --format json`` file;
 * :func:`compare` -- Monte Carlo closed loops of every controller: :class:`CompareResult`;
 * :func:`simulate` -- the traces of one controller;
 * :func:`sweep` -- a grid of designs, on Dask or serially: :class:`SweepResult`.
@@ -23,6 +24,7 @@ _LAZY = {
     "load_config": "slipbench.api",
     "synthesize": "slipbench.api",
     "load_gains": "slipbench.api",
+    "load_law": "slipbench.export.lawdata",
     "compare": "slipbench.api",
     "simulate": "slipbench.api",
     "sweep": "slipbench.api",
@@ -39,6 +41,7 @@ __all__ = [  # noqa: RUF022 (the order of the docstring)
     "load_config",
     "synthesize",
     "load_gains",
+    "load_law",
     "compare",
     "simulate",
     "sweep",

@@ -19,13 +19,16 @@ from slipbench.design.gains import CertifiedGains
 from slipbench.errors import ArtifactError, UsageError
 from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.prepare import Prepared, prepare
+from slipbench.export.lawdata import load_law
 
 __all__ = [
     "SweepResult",
     "compare",
     "load_config",
     "load_gains",
+    "load_law",
     "obtain_gains",
+    "prepare",
     "simulate",
     "sweep",
     "synthesize",

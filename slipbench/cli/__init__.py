@@ -62,11 +62,12 @@ def _interruptible(fn):
 
 
 def _register() -> None:
-    from slipbench.cli import bench, compare, init, regress, sweep, synth
+    from slipbench.cli import bench, compare, export, init, regress, sweep, synth
 
     for name, fn in (
         ("init", init.init),
         ("synth", synth.synth),
+        ("export", export.export),
         ("sim", compare.sim),
         ("compare", compare.compare),
         ("regress", regress.regress),

@@ -1,0 +1,229 @@
+"""The numbers of a certified law and where they came from, as the exporters need them."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench.design.gains import CertifiedGains
+from slipbench.design.law import Law
+from slipbench.errors import ArtifactError, UsageError
+
+__all__ = ["FORMATS", "JSON_SCHEMA", "LawData", "check_prefix", "export_law", "load_law"]
+
+FORMATS = ("c", "ros2", "json")
+JSON_SCHEMA = "slipbench.law/1"
+
+_C_KEYWORDS = frozenset(
+    {
+        "auto",
+        "break",
+        "case",
+        "char",
+        "const",
+        "continue",
+        "default",
+        "do",
+        "double",
+        "else",
+        "enum",
+        "extern",
+        "float",
+        "for",
+        "goto",
+        "if",
+        "inline",
+        "int",
+        "long",
+        "register",
+        "restrict",
+        "return",
+        "short",
+        "signed",
+        "sizeof",
+        "static",
+        "struct",
+        "switch",
+        "typedef",
+        "union",
+        "unsigned",
+        "void",
+        "volatile",
+        "while",
+        "_Bool",
+        "_Complex",
+        "_Imaginary",
+    }
+)
+_CERT_KEYS = (
+    "lyapunov_vertex_max_eig",
+    "lyapunov_interior_max_eig",
+    "spectral_radius_max",
+    "input_margin_min",
+    "state_margin_min",
+    "performance_max_level",
+)
+
+
+def check_prefix(prefix: str) -> str:
+    """``prefix`` if it is a C identifier that is not a keyword (<= 31 characters).
+
+    Raises
+    ------
+    UsageError
+        Naming what is wrong with it.
+    """
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,30}", prefix) or prefix in _C_KEYWORDS:
+        msg = (
+            f"--prefix {prefix!r}: expected a C identifier (a letter or _, then letters, digits "
+            "or _, at most 31 characters, not a C keyword)"
+        )
+        raise UsageError(msg)
+    return prefix
+
+
+@dataclass(frozen=True, eq=False)
+class LawData:
+    """The deployed law's numbers (SI units) and provenance.
+
+    Attributes
+    ----------
+    vertices : (16, 4) array
+        Gamma vertices, columns v_r_ref [m/s], v_l_ref [m/s], i_r [-], i_l [-].
+    gains : (16, 2, 3) array
+        Vertex gains ``K_j``; ``u = K e``.
+    sample_time, wheel_base, max_wheel_speed : float
+        T_m [s], b [m], v^M [m/s].
+    provenance : dict
+        Config name, ``config_sha256``, ``data_sha256``, mu, the certificate's figures, solver,
+        status, slipbench version, creation time.
+    """
+
+    vertices: NDArray
+    gains: NDArray
+    sample_time: float
+    wheel_base: float
+    max_wheel_speed: float
+    provenance: dict
+
+    @classmethod
+    def from_gains(cls, gains: CertifiedGains) -> LawData:
+        from slipbench import __version__
+
+        cert = gains.certificate
+        prov = {
+            "config_name": gains.config_name,
+            "config_sha256": gains.config_sha256,
+            "data_sha256": gains.data_sha256,
+            "mu": float(gains.mu),
+            "certificate": {
+                "passed": bool(cert.passed),
+                **{k: float(getattr(cert, k)) for k in _CERT_KEYS},
+            },
+            "solver": gains.solver,
+            "status": gains.status,
+            "formulation": gains.spec.formulation,
+            "model": gains.model,
+            "slipbench_version": __version__,
+            "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        }
+        s = gains.spec
+        return cls(
+            np.array(gains.vertices, dtype=float),
+            np.array(gains.gains, dtype=float),
+            float(s.sample_time),
+            float(s.wheel_base),
+            float(s.max_wheel_speed),
+            prov,
+        )
+
+    @property
+    def v_ref_bounds(self) -> tuple[float, float]:
+        return float(self.vertices[0, 0]), float(self.vertices[-1, 0])
+
+    @property
+    def slip_bounds(self) -> tuple[float, float]:
+        return float(self.vertices[0, 2]), float(self.vertices[-1, 2])
+
+    def law(self) -> Law:
+        return Law(self.gains, self.vertices, self.wheel_base, self.max_wheel_speed)
+
+    def to_json(self) -> dict:
+        """The ``slipbench.law/1`` mapping (see the README's "Deploying the law")."""
+        return {
+            "schema": JSON_SCHEMA,
+            "sample_time": self.sample_time,
+            "wheel_base": self.wheel_base,
+            "max_wheel_speed": self.max_wheel_speed,
+            "wheel_speed_ref_bounds": list(self.v_ref_bounds),
+            "slip_bounds": list(self.slip_bounds),
+            "vertices": self.vertices.tolist(),
+            "gains": self.gains.tolist(),
+            "provenance": self.provenance,
+        }
+
+
+def load_law(path: Path | str) -> Law:
+    """The law of a ``slipbench.law/1`` JSON file (``slipbench export --format json``).
+
+    Raises
+    ------
+    ArtifactError
+        For a file that is missing, not JSON, of another schema, or with misshapen arrays.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        msg = f"{path}: not a readable law file ({exc})"
+        raise ArtifactError(msg) from exc
+    if not isinstance(data, dict) or data.get("schema") != JSON_SCHEMA:
+        found = data.get("schema") if isinstance(data, dict) else None
+        msg = f"{path}: schema {found!r}, expected {JSON_SCHEMA!r}"
+        raise ArtifactError(msg)
+    try:
+        vertices = np.asarray(data["vertices"], dtype=float)
+        gains = np.asarray(data["gains"], dtype=float)
+        b, vmax = float(data["wheel_base"]), float(data["max_wheel_speed"])
+    except (KeyError, TypeError, ValueError) as exc:
+        msg = f"{path}: missing or malformed field ({exc})"
+        raise ArtifactError(msg) from exc
+    if vertices.shape != (16, 4) or gains.shape != (16, 2, 3):
+        msg = f"{path}: vertices {vertices.shape} and gains {gains.shape}, expected (16, 4) and "
+        msg += "(16, 2, 3)"
+        raise ArtifactError(msg)
+    return Law(gains, vertices, b, vmax)
+
+
+def export_law(
+    data: LawData,
+    out: Path,
+    fmt: str,
+    *,
+    prefix: str = "slipbench",
+    precision: str = "double",
+    node: str = "slipbench_controller",
+) -> list[Path]:
+    """Write the export ``fmt`` of ``data`` into the directory ``out``; returns the paths."""
+    check_prefix(prefix)
+    if fmt == "c":
+        from slipbench.export.c import write_c
+
+        return write_c(data, out, prefix=prefix, precision=precision)
+    if fmt == "ros2":
+        from slipbench.export.ros2 import write_ros2
+
+        return write_ros2(data, out, prefix=prefix, node=node)
+    if fmt == "json":
+        from slipbench.io import write_text
+
+        text = json.dumps(data.to_json(), indent=1) + "\n"
+        return [write_text(Path(out) / f"{prefix}.json", text)]
+    msg = f"--format {fmt!r}: expected one of {', '.join(FORMATS)}"
+    raise UsageError(msg)
