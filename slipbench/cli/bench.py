@@ -73,6 +73,8 @@ def bench(
         f"(1000..10000: {d['scaling']['runs_exponent_large']:.3f})"
     )
     echo(f"  {'time ~ horizon^a (30..600 s)':<40} {res['horizon_exponent']:>10.3f}")
+    echo(row("exported C law per call (double, -O2)", d["export_c"]["c_ns"], unit="ns"))
+    echo(row("Python law() per call (batch of 1)", d["export_c"]["python_us"], unit="us"))
     echo("  targets:")
     for t in report.targets:
         echo(f"    {t.key:<24} {t.value:>12.4g}  {t.rule:<10} {'met' if t.met else 'MISSED'}")

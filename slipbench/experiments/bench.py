@@ -34,7 +34,75 @@ TARGETS = {
     "sim_canudas_10000": (">=", 5e6),
     "sim_adaptive_10000": (">=", 1e6),
     "compare_1000_runs_s": ("<=", 10.0),
+    "export_c_ns_per_call": ("<=", 200.0),
 }
+
+_TIMING_C = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "slipbench_law.h"
+int main(void)
+{
+    slipbench_real e[3] = {0.05, -0.03, 0.02}, v[2], s[2], w[2];
+    double acc = 0.0, ns;
+    long i, n = 2000000;
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (i = 0; i < n; ++i) {
+        v[0] = 0.5 + 0.9 * (double)(i % 1000) / 1000.0;
+        v[1] = 1.4 - 0.9 * (double)(i % 777) / 777.0;
+        s[0] = 0.12 + 0.15 * (double)(i % 333) / 333.0;
+        s[1] = 0.28 - 0.15 * (double)(i % 555) / 555.0;
+        e[0] = 0.01 * (double)(i % 7);
+        acc += slipbench_wheels(e, v, s, w) + w[0] + w[1];
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    ns = ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec)) / (double)n;
+    printf("%.6f %.3f\n", ns, acc);
+    return 0;
+}
+"""
+
+
+def bench_export_c(gains, repeats: int, workdir: Path) -> dict:
+    """ns per call of the exported C law (double, -O2) in a compiled loop, and of ``law()``."""
+    from slipbench.export import LawData, export_law
+
+    out = workdir / "export-c"
+    export_law(LawData.from_gains(gains), out, "c")
+    (out / "timing.c").write_text(_TIMING_C, encoding="utf-8")
+    exe = out / "timing"
+    subprocess.run(
+        [
+            "cc",
+            "-std=c99",
+            "-O2",
+            "-o",
+            str(exe),
+            str(out / "timing.c"),
+            str(out / "slipbench_law.c"),
+            "-I",
+            str(out),
+            "-lm",
+        ],
+        check=True,
+        capture_output=True,
+    )
+    c_ns = [
+        float(
+            subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()[0]
+        )
+        for _ in range(repeats)
+    ]
+    law = gains.law()
+    e, v, sl = np.array([[0.05, -0.03, 0.02]]), np.array([[1.0, 0.9]]), np.array([[0.2, 0.15]])
+    py_us = [
+        _timed(lambda: [law(e, v, sl) for _ in range(2000)]) / 2000 * 1e6 for _ in range(repeats)
+    ]
+    return {"c_ns": spread(c_ns), "python_us": spread(py_us)}
+
+
 BATCHES = (1, 100, 1000, 10000)
 
 
@@ -297,6 +365,8 @@ def run_bench(
         )
         log("scaling ...")
         details["scaling"] = bench_scaling(cfg, spec, art, repeats)
+        log("exported C law ...")
+        details["export_c"] = bench_export_c(art, repeats, tmpdir)
 
     s, sw, lam, sc = details["synth"], details["sweep"], details["lambda"], details["scaling"]
     sims = {c: {b: v.median for b, v in t.items()} for c, t in details["sim_steps_per_s"].items()}
@@ -315,6 +385,8 @@ def run_bench(
         "compare_1000_runs_s": details["compare_1000_runs_s"].median,
         "runs_exponent": sc["runs_exponent"],
         "horizon_exponent": sc["horizon_exponent"],
+        "export_c_ns_per_call": details["export_c"]["c_ns"].median,
+        "python_law_us_per_call": details["export_c"]["python_us"].median,
     }
     checks = {
         "sweep_ratio": sw["ratio"].median,
@@ -322,6 +394,7 @@ def run_bench(
         "sim_canudas_10000": sims["canudas"]["10000"],
         "sim_adaptive_10000": sims["adaptive"]["10000"],
         "compare_1000_runs_s": figures["compare_1000_runs_s"],
+        "export_c_ns_per_call": figures["export_c_ns_per_call"],
     }
     targets = tuple(
         Target(

@@ -260,6 +260,30 @@ SET_CASES = [
 ]
 
 ARG_CASES = [
+    ("export-unknown-format", ["export", "artifacts/paper.h5", "--format", "rust"], 2, "'rust'"),
+    (
+        "export-prefix-digit",
+        ["export", "artifacts/paper.h5", "--prefix", "1law"],
+        2,
+        "C identifier",
+    ),
+    ("export-prefix-keyword", ["export", "artifacts/paper.h5", "--prefix", "int"], 2, "C keyword"),
+    ("export-prefix-dash", ["export", "artifacts/paper.h5", "--prefix", "my-law"], 2, "identifier"),
+    ("export-precision", ["export", "artifacts/paper.h5", "--precision", "half"], 2, "'half'"),
+    ("export-out-under-a-file", ["export", "artifacts/paper.h5", "--out", "afile/e"], 2, "afile"),
+    ("export-missing-artefact", ["export", "nope.h5"], 2, "artefact not found"),
+    (
+        "export-set-on-artefact",
+        ["export", "artifacts/paper.h5", "--set", "sample_time=0.05"],
+        2,
+        "--set applies to a config",
+    ),
+    (
+        "export-infeasible-config",
+        ["export", "paper.yaml", "--set", "design.slip.1=0.35", "--out", "e"],
+        3,
+        "infeasible",
+    ),
     ("init-unknown-robot", ["init", "--robot", "roomba", "--out", "r.yaml"], 2, "--robot 'roomba'"),
     ("init-existing-file", ["init", "--out", "paper.yaml"], 2, "paper.yaml: exists already"),
     ("init-no-out", ["init"], 2, "--out"),
@@ -421,6 +445,28 @@ def test_bad_artefact_given_with_gains(workdir, capsys, how, needle, command):
     shutil.copy(workdir / "artifacts" / "paper.h5", bad)
     _corrupt(bad, how)
     _check(workdir, capsys, [command, "paper.yaml", "--gains", "bad.h5", "--no-plots"], 2, needle)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(("how", "needle"), ARTEFACT_CASES, ids=[c[0] for c in ARTEFACT_CASES])
+def test_a_bad_artefact_is_not_exported(workdir, capsys, how, needle):
+    bad = workdir / "bad.h5"
+    shutil.copy(workdir / "artifacts" / "paper.h5", bad)
+    _corrupt(bad, how)
+    _check(workdir, capsys, ["export", "bad.h5", "--format", "c", "--out", "e"], 2, needle)
+
+
+@pytest.mark.bad_input
+def test_an_artefact_whose_stored_config_was_edited_is_not_exported(workdir, capsys):
+    bad = workdir / "bad.h5"
+    shutil.copy(workdir / "artifacts" / "paper.h5", bad)
+    with h5py.File(bad, "a") as f:
+        f.attrs["config_yaml"] = f.attrs["config_yaml"].replace(
+            "wheel_base: 0.5", "wheel_base: 0.6"
+        )
+    _check(
+        workdir, capsys, ["export", "bad.h5", "--out", "e"], 2, "does not match its config_sha256"
+    )
 
 
 @pytest.mark.bad_input

@@ -1,0 +1,157 @@
+"""The exported law: C compiles warning-free and matches the Python law (double and float,
+under sanitizers too), JSON round-trips, ROS 2 parameters carry every number."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+import slipbench
+from slipbench.cli import main
+from slipbench.errors import SlipbenchError
+from slipbench.export import LawData, export_law, load_law
+
+from ..conftest import PAPER_YAML
+
+CC = shutil.which("cc")
+
+
+def _make(directory, *targets) -> str:
+    assert CC, "no C compiler (cc) on PATH: the C export cannot be checked (install gcc)"
+    proc = subprocess.run(
+        ["make", "-s", "-C", str(directory), *targets], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "warning" not in proc.stderr.lower(), proc.stderr
+    return proc.stdout
+
+
+@pytest.fixture(scope="module")
+def paper_law_data(paper_gains):
+    return LawData.from_gains(paper_gains)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_c_export_compiles_strictly_and_matches_the_python_law(
+    tmp_path, paper_law_data, precision
+):
+    files = export_law(paper_law_data, tmp_path, "c", precision=precision)
+    assert {p.name for p in files} == {
+        "slipbench_law.h",
+        "slipbench_law.c",
+        "slipbench_test_vectors.h",
+        "slipbench_test.c",
+        "Makefile",
+        "CMakeLists.txt",
+    }
+    out = _make(tmp_path, "test")
+    assert f"1200 vectors ({precision})" in out
+    assert "flag mismatches 0" in out
+    out = _make(tmp_path, "sanitize")  # ASan + UBSan, aborting on the first finding
+    assert "flag mismatches 0" in out
+
+
+def test_the_c_source_allocates_nothing_and_keeps_no_mutable_state(tmp_path, paper_law_data):
+    export_law(paper_law_data, tmp_path, "c", prefix="robot1")
+    source = (tmp_path / "robot1_law.c").read_text()
+    header = (tmp_path / "robot1_law.h").read_text()
+    for word in ("malloc", "calloc", "free(", "stdlib"):
+        assert word not in source
+    assert "#include <math.h>" in source
+    tables = [line for line in source.splitlines() if line.startswith("static ")]
+    assert all(
+        line.startswith(("static const", "static int", "static void", "static R"))
+        for line in tables
+    )
+    assert "typedef double robot1_real;" in header
+    assert "int robot1_wheels(const robot1_real e[3]" in header
+    assert "int robot1_gain(const robot1_real gamma[4], robot1_real K[6]);" in header
+    p = paper_law_data.provenance
+    for text in (p["config_sha256"], p["data_sha256"], "mu = 147.674", "clarabel"):
+        assert text in header
+    assert "#define ROBOT1_SAMPLE_TIME 0.1" in header
+
+
+def test_json_round_trips_to_the_same_law(tmp_path, paper_gains, paper_law_data):
+    (path,) = export_law(paper_law_data, tmp_path, "json")
+    body = json.loads(path.read_text())
+    assert body["schema"] == "slipbench.law/1"
+    assert np.asarray(body["gains"]).shape == (16, 2, 3)
+    assert np.asarray(body["vertices"]).shape == (16, 4)
+    law = slipbench.load_law(path)
+    rng = np.random.default_rng(1)
+    e = rng.normal(0, 0.2, (500, 3))
+    v = rng.uniform(0.2, 1.8, (500, 2))
+    s = rng.uniform(0.0, 0.5, (500, 2))
+    a, fa = law.with_flags(e, v, s)
+    b, fb = paper_gains.law().with_flags(e, v, s)
+    assert_allclose(a, b, rtol=0, atol=0)
+    assert (fa == fb).all()
+
+
+def test_load_law_refuses_another_schema(tmp_path):
+    p = tmp_path / "x.json"
+    p.write_text(json.dumps({"schema": "other/1"}))
+    with pytest.raises(SlipbenchError, match="schema 'other/1'"):
+        load_law(p)
+
+
+def test_ros2_parameters_carry_every_number(tmp_path, paper_law_data):
+    (path,) = export_law(paper_law_data, tmp_path, "ros2", node="tracker")
+    params = yaml.safe_load(path.read_text())["tracker"]["ros__parameters"]
+    assert len(params["vertices"]) == 64
+    assert len(params["gains"]) == 96
+    assert_allclose(np.reshape(params["gains"], (16, 2, 3)), paper_law_data.gains, rtol=0, atol=0)
+    assert params["wheel_speed_ref_bounds"] == [0.4, 1.5]
+    assert params["slip_bounds"] == [0.1, 0.3]
+    assert params["config_sha256"] == paper_law_data.provenance["config_sha256"]
+
+
+@pytest.mark.slow
+def test_export_over_the_cli_then_make_test(workdir, capsys):
+    assert main(["export", "configs/paper.yaml", "--format", "c", "--out", "out/c"]) == 0
+    assert "check it: make -C out/c test" in capsys.readouterr().out
+    assert "flag mismatches 0" in _make(workdir / "out" / "c", "test")
+    assert main(["export", "artifacts/paper.h5", "--format", "json", "--out", "out/j"]) == 0
+    assert (workdir / "out" / "j" / "slipbench.json").exists()
+
+
+designs = st.fixed_dictionaries(
+    {
+        "r": st.floats(1.0, 30.0),
+        "slip_hi": st.floats(0.2, 0.3),
+        "psi": st.floats(0.5, 1.0),
+    }
+)
+
+
+@pytest.mark.slow
+@settings(
+    max_examples=3, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(d=designs)
+def test_the_c_law_equals_the_python_law_for_random_certified_designs(tmp_path_factory, d):
+    cfg = slipbench.load_config(
+        PAPER_YAML,
+        {
+            "design.R": [d["r"], d["r"]],
+            "design.slip.1": d["slip_hi"],
+            "design.performance_box": [0.3 * d["psi"], 0.3 * d["psi"], 0.17 * d["psi"]],
+        },
+    )
+    try:
+        gains = slipbench.synthesize(cfg)
+    except SlipbenchError:
+        return  # not every drawn design certifies; those are not exported
+    out = tmp_path_factory.mktemp("law")
+    export_law(LawData.from_gains(gains), out, "c")
+    assert "flag mismatches 0" in _make(out, "test")
