@@ -50,6 +50,7 @@ def bench(
     echo(row("sweep solver's own time per design", d["sweep"]["solver_s"]))
     echo(row("sweep re-solve / solver time", d["sweep"]["ratio"], unit="x"))
     echo(row("lambda: LP (42) per gamma", d["lambda"]["lp_us"], unit="us"))
+    echo(row("lambda: LP (42) exact, per gamma (x1000)", d["lambda"]["lp_exact_us"], unit="us"))
     echo(row("lambda: multilinear per gamma (x1000)", d["lambda"]["multilinear_us"], unit="us"))
     echo(row("lambda: multilinear, batch of 1", d["lambda"]["multilinear_batch1_us"], unit="us"))
     echo(
@@ -67,7 +68,7 @@ def bench(
             for b in ("1", "100", "1000", "10000")
         )
         echo(f"    {ctrl:<20}{cells}")
-    echo(row("compare, 1000 runs, 4 controllers", d["compare_1000_runs_s"]))
+    echo(row("compare, 1000 runs, non-slow controllers", d["compare_1000_runs_s"]))
     echo(
         f"  {'time ~ runs^a (100..10000 runs)':<40} {res['runs_exponent']:>10.3f}   "
         f"(1000..10000: {d['scaling']['runs_exponent_large']:.3f})"

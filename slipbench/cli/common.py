@@ -15,6 +15,8 @@ from slipbench.design.certificate import LYAPUNOV_RTOL, MARGIN_RTOL
 __all__ = ["DEFAULT_CONFIG", "ConfigArg", "SetOpt", "certificate_lines", "echo", "progress"]
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
+#: Seconds between two progress lines when stdout is not a terminal.
+PROGRESS_EVERY_S = 10.0
 
 ConfigArg = Annotated[
     Path,
@@ -40,13 +42,33 @@ def echo(text: str = "") -> None:
 
 @contextmanager
 def progress(total: int, label: str) -> Iterator[Callable[..., None]]:
-    """Yield ``step(description=None, detail="")``, which advances a rich progress bar by one.
+    """Yield ``step(description=None, detail="")``, which advances the progress by one.
 
-    The bar (label, bar, done/total, detail, ETA) is shown only when stdout is a terminal;
-    otherwise ``step`` does nothing.
+    When stdout is a terminal: a rich bar (label, bar, done/total, detail, ETA).  Otherwise (a
+    log, CI): a line on stderr at most every ``PROGRESS_EVERY_S`` seconds with done/total and
+    the ETA, so a long run shows it is alive without flooding the log.
     """
     if not sys.stdout.isatty():
-        yield lambda description=None, detail="": None
+        import time
+
+        start = last = time.monotonic()
+        done = 0
+
+        def line(description: str | None = None, detail: str = "") -> None:
+            nonlocal done, last
+            done += 1
+            now = time.monotonic()
+            if now - last >= PROGRESS_EVERY_S and done < total:
+                last = now
+                eta = (now - start) / done * (total - done)
+                what = description or label
+                sys.stderr.write(
+                    f"slipbench: {what}: {done}/{total} ({100 * done / total:.0f} %), "
+                    f"ETA {eta:.0f} s{' ' + detail if detail else ''}\n"
+                )
+                sys.stderr.flush()
+
+        yield line
         return
     from rich.progress import (
         BarColumn,

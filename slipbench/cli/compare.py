@@ -11,6 +11,7 @@ from slipbench.api import compare as run_compare
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
 from slipbench.closedloop.controllers import registry
 from slipbench.config import load_config
+from slipbench.errors import UsageError
 from slipbench.experiments.prepare import prepare
 from slipbench.io import staged_output
 
@@ -90,7 +91,14 @@ def compare(
     """
     cfg = load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
-    names = controllers.split(",") if controllers else None
+    names = None
+    if controllers is not None:
+        names = [n.strip() for n in controllers.split(",") if n.strip()]
+        if not names:
+            msg = (
+                f"--controllers {controllers!r}: name at least one of {', '.join(registry.names())}"
+            )
+            raise UsageError(msg)
     _run(cfg, config, gains, runs, seed, names, out_dir, no_plots, trace=False)
 
 

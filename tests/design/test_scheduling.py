@@ -78,3 +78,61 @@ def test_lp_weights_at_a_vertex_reproduce_its_matrix():
     A_v = model.lpv_A(VERTS, 0.5, 0.1)
     lam = lp_weights(A_v[5], A_v)
     assert_allclose(blend(lam, A_v), A_v[5], atol=1e-9)
+
+
+def _paper_lp():
+    from slipbench.config import load_config
+    from slipbench.design.scheduling import LPTable
+    from slipbench.design.spec import DesignSpec
+
+    from ..conftest import PAPER_YAML
+
+    spec = DesignSpec.from_config(load_config(PAPER_YAML))
+    A_v = spec.A(spec.vertices)
+    return spec, A_v, LPTable(A_v)
+
+
+def test_the_exact_lp_solution_is_a_vertex_of_the_feasible_set_like_highs():
+    from slipbench.design.scheduling import _lp_rows, exact_lp_weights
+
+    spec, A_v, table = _paper_lp()
+    rng = np.random.default_rng(5)
+    gamma = rng.uniform(spec.gamma_lo, spec.gamma_hi, (300, 4))
+    A = spec.A(gamma)
+    w = exact_lp_weights(A, table)
+    oracle = lp_weights(A[:40], A_v)  # HiGHS: the LP is feasible there too
+    assert not np.isnan(oracle).any()
+    cols = np.vstack([_lp_rows(A_v).T, np.ones(16)])  # (3, 16): the equality rows of (42)
+    assert_allclose(w @ _lp_rows(A_v), _lp_rows(A), rtol=0, atol=1e-12)  # feasibility residual
+    assert_allclose(w.sum(axis=1), 1.0, rtol=0, atol=1e-12)
+    assert (w >= 0).all()
+    support = w > 0
+    assert support.sum(axis=1).max() <= 4
+    for row in support:  # a basic solution: the columns of its support are independent
+        assert np.linalg.matrix_rank(cols[:, row]) == row.sum()
+
+
+def test_the_exact_lp_solution_is_continuous_in_gamma():
+    from slipbench.design.scheduling import exact_lp_weights
+
+    spec, _, table = _paper_lp()
+    rng = np.random.default_rng(6)
+    g = rng.uniform(spec.gamma_lo, spec.gamma_hi, (200, 4))
+    step = 1e-7 * (spec.gamma_hi - spec.gamma_lo)
+    w0 = exact_lp_weights(spec.A(g), table)
+    w1 = exact_lp_weights(spec.A(np.clip(g + step, spec.gamma_lo, spec.gamma_hi)), table)
+    assert np.abs(w1 - w0).max() < 1e-5  # a jump would be O(1)
+
+
+def test_the_exact_lp_handles_a_degenerate_speed_range():
+    from slipbench.config import load_config
+    from slipbench.design.scheduling import LPTable, _lp_rows, exact_lp_weights
+    from slipbench.design.spec import DesignSpec
+
+    from ..conftest import PAPER_YAML
+
+    spec = DesignSpec.from_config(load_config(PAPER_YAML, {"design.wheel_speed_ref": [1.0, 1.0]}))
+    A_v = spec.A(spec.vertices)
+    g = np.random.default_rng(7).uniform(spec.gamma_lo, spec.gamma_hi, (100, 4))
+    w = exact_lp_weights(spec.A(g), LPTable(A_v))
+    assert_allclose(w @ _lp_rows(A_v), _lp_rows(spec.A(g)), rtol=0, atol=1e-12)

@@ -10,8 +10,13 @@ from numpy.typing import NDArray
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
 from slipbench.design.law import scheduled_command
-from slipbench.design.model import ModelKind, lpv_A
-from slipbench.design.scheduling import lp_weights, multilinear_weights
+from slipbench.design.model import ModelKind, alpha, lpv_A
+from slipbench.design.scheduling import (
+    LPTable,
+    exact_lp_weights_at,
+    lp_weights,
+    multilinear_weights,
+)
 
 __all__ = ["Adaptive", "AdaptiveLP", "AdaptiveParams"]
 from slipbench.fields import StrictModel
@@ -69,24 +74,37 @@ class Adaptive:
 
 @dataclass(frozen=True, eq=False)
 class AdaptiveLP(Adaptive):
-    """The same law with lambda from the paper's LP (42), one HiGHS solve per run and step.
+    """The same law with lambda a vertex solution of the paper's LP (42).
 
-    The LP's solution is not unique; HiGHS returns some vertex of the solution set.
+    The LP's solution is not unique; :func:`~slipbench.design.scheduling.exact_lp_weights`
+    constructs one basic feasible solution exactly, batched, continuous in gamma (the barycentric
+    coordinates in a fixed triangulation of the LP points).  ``solver="highs"`` solves one LP per
+    run and step with HiGHS instead (some vertex of the solution set; the paper's on-line cost).
     """
 
     sample_time: float = 0.1
     model: ModelKind = "paper"
     name: str = "adaptive_lp"
+    solver: str = "exact"
     _A_vertices: NDArray = field(init=False, repr=False)
+    _table: LPTable = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         A = lpv_A(self.vertices, self.wheel_base, self.sample_time, self.model)
         object.__setattr__(self, "_A_vertices", A)
+        object.__setattr__(self, "_table", LPTable(A))
 
     def weights(self, gamma: NDArray) -> NDArray:
-        A = lpv_A(gamma, self.wheel_base, self.sample_time, self.model)
-        return lp_weights(A, self._A_vertices)
+        if self.solver == "highs":
+            A = lpv_A(gamma, self.wheel_base, self.sample_time, self.model)
+            return lp_weights(A, self._A_vertices)
+        T = self.sample_time  # the two entries of A_gamma that (42) matches, without A itself
+        points = np.stack(
+            [T * alpha(gamma, self.wheel_base, self.model), T * 0.5 * (gamma[:, 0] + gamma[:, 1])],
+            axis=-1,
+        )
+        return exact_lp_weights_at(points, self._table)
 
 
 @register(
@@ -107,9 +125,9 @@ def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
     rank=50,
     color="#9467bd",
     linestyle="--",
-    slow=True,
     needs_gains=True,
-    summary="The same gains with lambda from the paper's LP (42), one HiGHS solve per step.",
+    summary="The same gains with lambda a vertex solution of the paper's LP (42), constructed "
+    "exactly (not certified inside Gamma: the certificate checks the multilinear weights).",
 )
 def _adaptive_lp(params: AdaptiveParams, ctx: LawContext) -> AdaptiveLP:
     return AdaptiveLP(
