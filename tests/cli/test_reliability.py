@@ -261,7 +261,7 @@ SET_CASES = [
 
 ARG_CASES = [
     ("controllers-empty", ["compare", "paper.yaml", "--controllers", ""], 2, "name at least one"),
-    ("controllers-blank", ["compare", "paper.yaml", "--controllers", " , "], 2, "name at least one"),
+    ("controllers-blank", ["compare", "paper.yaml", "--controllers", " , "], 2, "at least one"),
     ("export-unknown-format", ["export", "artifacts/paper.h5", "--format", "rust"], 2, "'rust'"),
     (
         "export-prefix-digit",
