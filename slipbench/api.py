@@ -253,7 +253,28 @@ def compare(
     from slipbench.experiments.compare import run_compare
 
     certified, note = obtain_gains(prep, gains)
-    return run_compare(prep, certified, n_runs, n_seed, on_step=on_step, gains_note=note)
+    try:
+        return run_compare(prep, certified, n_runs, n_seed, on_step=on_step, gains_note=note)
+    except MemoryError:
+        raise UsageError(_memory_message(prep, n_runs)) from None
+
+
+def _memory_message(prep: Prepared, runs: int) -> str:
+    """One line: how much the runs need, and how many would fit in the memory available now."""
+    import os
+
+    steps, n_ctrl = prep.scenario.steps, len(prep.controllers)
+    per_run = 8 * steps * (7 + 2 + 16 * n_ctrl)  # noise, slip, full traces of every controller
+    try:
+        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        free = 0
+    fit = f"; about {max(int(0.8 * free // per_run), 0)} runs would fit now" if free else ""
+    return (
+        f"out of memory: {runs} runs of {steps} steps with {n_ctrl} controllers need about "
+        f"{runs * per_run / 1e9:.1f} GB of traces{fit} (use fewer --runs, a shorter "
+        "trajectory.duration, or fewer --controllers)"
+    )
 
 
 def simulate(

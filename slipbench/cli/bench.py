@@ -74,6 +74,12 @@ def bench(
         f"(1000..10000: {d['scaling']['runs_exponent_large']:.3f})"
     )
     echo(f"  {'time ~ horizon^a (30..600 s)':<40} {res['horizon_exponent']:>10.3f}")
+    k = d["kernel"]
+    echo(row("kernel, adaptive, 10000 runs [steps/s]", k["compiled_steps_per_s"], unit="/s"))
+    echo(row("numpy loop, same [steps/s]", k["numpy_steps_per_s"], unit="/s"))
+    echo(f"  {'kernel_speedup':<40} {k['speedup']:>10.4g} x")
+    echo(f"  {'kernel compile (fresh cache, process)':<40} {k['compile_s']:>10.4g} s")
+    echo(row("kernel cached load (process)", k["cached_load_s"]))
     echo(row("exported C law per call (double, -O2)", d["export_c"]["c_ns"], unit="ns"))
     echo(row("Python law() per call (batch of 1)", d["export_c"]["python_us"], unit="us"))
     echo("  targets:")

@@ -64,6 +64,9 @@ class Scenario:
         Measurement noise [m], [rad], [-].
     divergence_limit : float
         A run whose error norm exceeds this is stopped [m, rad].
+    engine : {"compiled", "numpy"}
+        ``compiled``: the numba kernel of :mod:`slipbench.closedloop.kernel` where it can run the
+        controller (else, and for ``numpy``, the numpy loop below, the reference).
     """
 
     t: NDArray
@@ -81,6 +84,7 @@ class Scenario:
     heading_std: float
     slip_std: float
     divergence_limit: float
+    engine: str = "numpy"
 
     @property
     def steps(self) -> int:
@@ -223,6 +227,11 @@ def simulate(
         )
     pos_std = np.array([sc.position_std, sc.position_std, sc.heading_std])
 
+    if sc.engine == "compiled":
+        traces = _compiled(sc, controller, n, seed, z, slip_true, on_step)
+        if traces is not None:
+            return traces
+
     pose = np.empty((N + 1, n, 3))
     e_true = np.empty((N + 1, n, 3))
     e_meas = np.empty((N, n, 3))
@@ -299,6 +308,45 @@ def simulate(
         slip_clipped=clipped,
         diverged_at=diverged_at,
         controller_s=ctrl_s,
+        controller=getattr(controller, "name", type(controller).__name__),
+        seed=int(seed),
+    )
+
+
+def _compiled(sc, controller, n, seed, z, slip_true, on_step) -> Traces | None:
+    """The kernel's traces, or None when it cannot run ``controller`` (or numba is missing)."""
+    import importlib.util
+
+    if importlib.util.find_spec("numba") is None:
+        return None
+    from slipbench.closedloop import kernel
+
+    law = kernel.kernel_law(controller)
+    if law is None:
+        return None
+    t0 = time.perf_counter()
+    slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
+    out = kernel.run_kernel(law, sc, slip, z, initial_pose(sc.ref_poses[0], sc.initial_error))
+    elapsed = time.perf_counter() - t0
+    if on_step is not None:
+        for k in range(sc.steps):
+            on_step(k)
+    N = sc.steps
+    return Traces(
+        t=np.arange(N + 1) * sc.sample_time,
+        pose=out["pose"],
+        ref_pose=sc.ref_poses,
+        e_true=out["e_true"],
+        e_meas=out["e_meas"],
+        ref_wheels=sc.ref_wheels,
+        slip=slip_true,
+        slip_est=out["slip_est"],
+        u=out["u"],
+        cmd=out["cmd"],
+        wheels=out["wheels"],
+        slip_clipped=out["clipped"],
+        diverged_at=out["diverged_at"],
+        controller_s=elapsed,  # the whole compiled loop (plant included), not the law alone
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
     )

@@ -133,6 +133,11 @@ class Simulation(_Strict):
         20, description="Monte Carlo runs for compare."
     )
     seed: Annotated[int, Field(strict=True, ge=0)] = Field(0, description="Root seed.")
+    engine: Literal["compiled", "numpy"] = Field(
+        "compiled",
+        description="compiled: the numba kernel (same arithmetic, run-parallel); numpy: the "
+        "reference loop. Controllers the kernel cannot run use numpy.",
+    )
     divergence_limit: Positive = Field(
         5.0, description="A run whose error norm |e| exceeds this [m, rad] is stopped, diverged."
     )

@@ -31,8 +31,9 @@ __all__ = ["TARGETS", "BenchReport", "Spread", "Target", "run_bench", "spread"]
 TARGETS = {
     "sweep_ratio": ("<=", 2.0),
     "lambda_speedup": (">=", 1000.0),
-    "sim_canudas_10000": (">=", 5e6),
-    "sim_adaptive_10000": (">=", 1e6),
+    "sim_canudas_10000": (">=", 2e7),
+    "sim_adaptive_10000": (">=", 2e7),
+    "kernel_speedup": (">=", 3.0),
     "compare_1000_runs_s": ("<=", 10.0),
     "export_c_ns_per_call": ("<=", 200.0),
     "lambda_lp_exact_us": ("<=", 0.1),
@@ -263,12 +264,17 @@ def _simulation_seconds(
     batch: int,
     duration: float,
     repeats: int,
+    engine: str | None = None,
 ) -> tuple[list[float], int]:
     """Wall seconds of ``repeats`` simulations (after one warm-up) and the steps of each."""
+    from dataclasses import replace
+
     cfg = cfg.model_copy(
         update={"trajectory": cfg.trajectory.model_copy(update={"duration": duration})}
     )
     sc = build_scenario(cfg, spec)
+    if engine is not None:
+        sc = replace(sc, engine=engine)
     ctrl = make_controller(name, cfg.controllers.enabled().get(name), art.context())
     noise = run_noise(0, batch, sc.steps)
     simulate(sc, ctrl, batch, 0, noise=noise)  # warm-up: first-touch of the trace memory
@@ -301,6 +307,50 @@ def bench_throughput(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
             for b in batches
         }
     return out
+
+
+def bench_kernel(cfg: Config, spec: DesignSpec, art, repeats: int, workdir: Path) -> dict:
+    """Compiled vs numpy closed loop (adaptive, 10 000 runs, 100 steps, same process), and the
+    kernel's compile and cached-load time (whole child processes with a fresh cache dir)."""
+    import os
+
+    out = {}
+    for engine in ("compiled", "numpy"):
+        times, steps = _simulation_seconds(
+            cfg, spec, art, "adaptive", 10000, 100 * spec.sample_time, repeats, engine
+        )
+        out[engine] = spread([10000 * steps / t for t in times])
+    script = (
+        "import time, slipbench; t = time.perf_counter(); "
+        "slipbench.simulate('configs/paper.yaml', controller='canudas'); "
+        "print(time.perf_counter() - t)"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(workdir / "numba-cache")}
+    root = Path(__file__).resolve().parents[2]
+
+    def child() -> float:
+        proc = subprocess.run(
+            [sys.executable, "-c", script],
+            cwd=workdir,
+            env=env,
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        return float(proc.stdout.split()[-1])
+
+    import shutil
+
+    shutil.copytree(root / "configs", workdir / "configs", dirs_exist_ok=True)
+    compile_s = child()
+    cached = [child() for _ in range(repeats)]
+    return {
+        "compiled_steps_per_s": out["compiled"],
+        "numpy_steps_per_s": out["numpy"],
+        "speedup": out["compiled"].median / out["numpy"].median,
+        "compile_s": compile_s,
+        "cached_load_s": spread(cached),
+    }
 
 
 def _fit_exponent(x, y) -> float:
@@ -381,6 +431,8 @@ def run_bench(
         )
         log("scaling ...")
         details["scaling"] = bench_scaling(cfg, spec, art, repeats)
+        log("compiled kernel vs numpy ...")
+        details["kernel"] = bench_kernel(cfg, spec, art, repeats, tmpdir)
         log("exported C law ...")
         details["export_c"] = bench_export_c(art, repeats, tmpdir)
 
@@ -404,6 +456,9 @@ def run_bench(
         "runs_exponent": sc["runs_exponent"],
         "horizon_exponent": sc["horizon_exponent"],
         "export_c_ns_per_call": details["export_c"]["c_ns"].median,
+        "kernel_speedup": details["kernel"]["speedup"],
+        "kernel_compile_s": details["kernel"]["compile_s"],
+        "kernel_cached_load_s": details["kernel"]["cached_load_s"].median,
         "python_law_us_per_call": details["export_c"]["python_us"].median,
     }
     checks = {
@@ -413,6 +468,7 @@ def run_bench(
         "sim_adaptive_10000": sims["adaptive"]["10000"],
         "compare_1000_runs_s": figures["compare_1000_runs_s"],
         "export_c_ns_per_call": figures["export_c_ns_per_call"],
+        "kernel_speedup": figures["kernel_speedup"],
         "lambda_lp_exact_us": figures["lambda_lp_exact_us"],
         "lambda_speedup_exact": figures["lambda_speedup_exact"],
     }

@@ -121,6 +121,7 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
         heading_std=sim.noise.heading_std,
         slip_std=sim.noise.slip_std,
         divergence_limit=sim.divergence_limit,
+        engine=sim.engine,
     )
 
 

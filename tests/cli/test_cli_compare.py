@@ -151,3 +151,17 @@ def test_a_start_outside_the_guarantee_is_said_once_and_recorded(workdir, capsys
     body = json.loads((workdir / "out" / "paper" / "metrics.json").read_text())
     assert body["initial_error"]["inside_psi"] is True
     assert body["initial_error"]["inside_ellipsoid"] is True
+
+
+def test_running_out_of_memory_is_one_line_saying_how_many_runs_fit(workdir, capsys, monkeypatch):
+    import slipbench.experiments.compare as cmp
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(cmp, "run_noise", exhausted)
+    rc, _, err = run(capsys, "compare", "--runs", "400", "--no-plots", "--controllers", "canudas")
+    assert rc == 2
+    assert err.count("\n") == 1
+    assert "out of memory: 400 runs of 600 steps with 1 controllers need about" in err
+    assert "runs would fit now" in err

@@ -179,6 +179,7 @@ SET_CASES = [
     ),
     ("eta-bar-negative", ["design.slip=[0.1, 0.5]"], "synth", 3, "eta_bar"),
     ("unknown-formulation", ["design.formulation=euler"], "synth", 2, "design.formulation"),
+    ("unknown-engine", ["simulation.engine=gpu"], "compare", 2, "simulation.engine"),
     (
         "unknown-solver-option",
         ["design.solver_options={max_itr: 3}"],

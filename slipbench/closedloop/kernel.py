@@ -1,0 +1,429 @@
+"""The compiled closed loop: one numba kernel for every controller, run-parallel.
+
+The numpy loop of :func:`slipbench.closedloop.simulate.simulate` is the reference; this kernel
+does the same arithmetic in the same order for one run at a time (``prange`` over runs, each run
+owned by one thread), so its traces agree with the reference to round-off and are bit-identical
+whatever the number of threads.  ``fastmath`` is off: NaN and infinity handling is kept.
+
+Controllers are described by plain arrays (:class:`KernelLaw`): a kind code and parameters.
+Compiled code is cached on disk (``NUMBA_CACHE_DIR``, by default a ``slipbench/numba``
+directory in the user's cache, so a read-only install works).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["KIND", "KernelLaw", "kernel_law", "run_kernel"]
+
+#: Controller kinds the kernel knows.
+KIND = {
+    "canudas": 0,
+    "canudas_nonlinear": 1,
+    "slip_compensated": 2,
+    "adaptive": 3,
+    "adaptive_lp": 4,
+}
+
+
+def _cache_dir() -> None:
+    if "NUMBA_CACHE_DIR" not in os.environ:
+        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        os.environ["NUMBA_CACHE_DIR"] = str(Path(base) / "slipbench" / "numba")
+
+
+_cache_dir()
+from numba import njit, prange  # noqa: E402 (the cache directory must be set first)
+
+TWO_PI = 2.0 * np.pi
+PI = np.pi
+#: Runs per block: one thread advances a block through time, so its trace writes stay close.
+BLOCK = 64
+
+
+@dataclass(frozen=True, eq=False)
+class KernelLaw:
+    """A controller as the kernel sees it.
+
+    ``kind`` (see :data:`KIND`); ``scalars`` = (zeta, beta, T, model: 0 paper / 1 jacobian);
+    ``flat`` (16, 6) vertex gains; ``lo``, ``hi`` (4,) Gamma; ``origin`` (n_t, 2), ``inverse``
+    (n_t, 2, 2), ``simplices`` (n_t, 3) the LP triangulation of ``adaptive_lp``.
+    """
+
+    kind: int
+    scalars: NDArray
+    flat: NDArray
+    lo: NDArray
+    hi: NDArray
+    origin: NDArray
+    inverse: NDArray
+    simplices: NDArray
+
+
+def kernel_law(controller) -> KernelLaw | None:
+    """The kernel's description of ``controller``, or None when the kernel cannot run it
+    (an unknown controller, the HiGHS variant of ``adaptive_lp``, a degenerate LP table)."""
+    from slipbench.closedloop.controllers.adaptive import Adaptive, AdaptiveLP
+    from slipbench.closedloop.controllers.canudas import Canudas
+
+    z2, z3, z1 = np.zeros((1, 2)), np.zeros((1, 2, 2)), np.zeros((1, 3), dtype=np.int64)
+    zero16 = np.zeros((16, 6))
+    if isinstance(controller, Canudas):
+        kind = KIND.get(controller.name)
+        if kind is None:
+            return None
+        s = np.array([controller.zeta, controller.beta, 0.0, 0.0])
+        return KernelLaw(kind, s, zero16, np.zeros(4), np.zeros(4), z2, z3, z1)
+    if isinstance(controller, AdaptiveLP):
+        table = controller._table
+        if controller.solver != "exact" or table.simplices.shape[1] != 3:
+            return None
+        s = np.array(
+            [0.0, 0.0, controller.sample_time, 0.0 if controller.model == "paper" else 1.0]
+        )
+        return KernelLaw(
+            4,
+            s,
+            np.array(controller._flat, dtype=float),
+            controller.vertices[0].copy(),
+            controller.vertices[-1].copy(),
+            table.origin,
+            table.inverse,
+            table.simplices.astype(np.int64),
+        )
+    if isinstance(controller, Adaptive) and type(controller) is Adaptive:
+        return KernelLaw(
+            3,
+            np.zeros(4),
+            np.array(controller._flat, dtype=float),
+            np.asarray(controller.vertices[0], dtype=float).copy(),
+            np.asarray(controller.vertices[-1], dtype=float).copy(),
+            z2,
+            z3,
+            z1,
+        )
+    return None
+
+
+@njit(cache=True, inline="always")
+def sinc(x):  # numpy's: sin(pi x) / (pi x), with x = 0 replaced by 1e-20
+    y = PI * (x if x != 0.0 else 1.0e-20)
+    return np.sin(y) / y
+
+
+@njit(cache=True, inline="always")
+def clip(x, lo, hi):  # np.clip: NaN stays NaN
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(cache=True, inline="always")
+def err(xr, yr, thr, x, y, th, out):
+    dx = xr - x
+    dy = yr - y
+    c = np.cos(th)
+    s = np.sin(th)
+    dth = thr - th
+    dth = dth - TWO_PI * np.round(dth / TWO_PI)
+    out[0] = c * dx + s * dy
+    out[1] = -s * dx + c * dy
+    out[2] = dth
+
+
+@njit(cache=True)
+def command(kind, sc, flat, lo, hi, origin, inverse, simplices, b, e, r0, r1, s0, s1, out, work):
+    # out = (wheel_r, wheel_l, u1, u2)
+    if kind <= 2:
+        zeta, beta = sc[0], sc[1]
+        v_ref = 0.5 * (r0 + r1)
+        w_ref = (r0 - r1) / b
+        k13 = 2.0 * zeta * np.sqrt(w_ref**2 + beta * v_ref**2)
+        lateral = e[1] * sinc(e[2] / PI) if kind == 1 else e[1]
+        v = v_ref * np.cos(e[2]) + k13 * e[0]
+        omega = w_ref + beta * v_ref * lateral + k13 * e[2]
+        half = 0.5 * b * omega
+        wr = v + half
+        wl = v - half
+        if kind == 2:
+            wr = wr / (1.0 - s0)
+            wl = wl / (1.0 - s1)
+        # virtual inputs (8)(9): body velocity of the reference minus that of the command
+        er0 = r0 * (1.0 - 0.0)
+        er1 = r1 * (1.0 - 0.0)
+        ew0 = wr * (1.0 - s0)
+        ew1 = wl * (1.0 - s1)
+        out[0] = wr
+        out[1] = wl
+        out[2] = 0.5 * (er0 + er1) - 0.5 * (ew0 + ew1)
+        out[3] = (er0 - er1) / b - (ew0 - ew1) / b
+        return
+    g = work[0:4]  # scratch of the caller: no allocation per step
+    g[0] = r0
+    g[1] = r1
+    g[2] = s0
+    g[3] = s1
+    w = work[4:20]
+    w[:] = 0.0
+    if kind == 3:
+        t = work[20:24]
+        for k in range(4):
+            width = hi[k] - lo[k]
+            if width > 0:
+                tk = (g[k] - lo[k]) / width
+                t[k] = clip(tk, 0.0, 1.0)
+            else:
+                t[k] = 0.0
+        w[0] = 1.0 - t[0]
+        w[1] = t[0]
+        n = 2
+        for k in range(1, 4):
+            for i in range(n - 1, -1, -1):
+                w[2 * i + 1] = w[i] * t[k]
+                w[2 * i] = w[i] * (1.0 - t[k])
+            n *= 2
+    else:
+        T = sc[2]
+        paper = sc[3] == 0.0  # alpha_r of the paper, else the Jacobian's omega_ref
+        a = (g[0] * (1.0 - g[2]) - g[1] * (1.0 - g[3])) / b if paper else (g[0] - g[1]) / b
+        px = T * a
+        py = T * 0.5 * (g[0] + g[1])
+        found = False
+        for tt in range(simplices.shape[0]):
+            rx = px - origin[tt, 0]
+            ry = py - origin[tt, 1]
+            l1 = inverse[tt, 0, 0] * rx + inverse[tt, 0, 1] * ry
+            l2 = inverse[tt, 1, 0] * rx + inverse[tt, 1, 1] * ry
+            l0 = 1.0 - l1 - l2
+            if l0 >= -1e-12 and l1 >= -1e-12 and l2 >= -1e-12:
+                l0 = max(l0, 0.0)
+                l1 = max(l1, 0.0)
+                l2 = max(l2, 0.0)
+                tot = l0 + l1 + l2
+                w[simplices[tt, 0]] = l0 / tot
+                w[simplices[tt, 1]] = l1 / tot
+                w[simplices[tt, 2]] = l2 / tot
+                found = True
+                break
+        if not found:
+            for j in range(16):
+                w[j] = np.nan
+    K = work[24:30]
+    for c in range(6):
+        acc = 0.0
+        for j in range(16):
+            acc += w[j] * flat[j, c]
+        K[c] = acc
+    u0 = K[0] * e[0] + K[1] * e[1] + K[2] * e[2]
+    u1 = K[3] * e[0] + K[4] * e[1] + K[5] * e[2]
+    half = 0.5 * b * u1
+    out[0] = (r0 - u0 - half) / (1.0 - s0)
+    out[1] = (-r1 + u0 - half) / (-1.0 + s1)
+    out[2] = u0
+    out[3] = u1
+
+
+@njit(cache=True, parallel=True)
+def kernel(
+    kind,
+    sc,
+    flat,
+    lo,
+    hi,
+    origin,
+    inverse,
+    simplices,
+    ref_poses,
+    ref_wheels,
+    slip,
+    z,
+    pose0,
+    std,
+    slip_lo,
+    slip_hi,
+    vmax,
+    b,
+    dt,
+    limit_sq,
+    pose,
+    e_true,
+    e_meas,
+    slip_est,
+    u,
+    cmd,
+    wheels,
+    clipped,
+    diverged_at,
+):
+    N = ref_wheels.shape[0]
+    n = z.shape[1]
+    per_run = 1 if slip.shape[1] > 1 else 0  # 0: one deterministic slip for all runs
+    n_blocks = (n + BLOCK - 1) // BLOCK
+    for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
+        i0 = blk * BLOCK
+        m = min(n, i0 + BLOCK) - i0
+        X = np.empty(m)
+        Y = np.empty(m)
+        TH = np.empty(m)
+        DEAD = np.empty(m, dtype=np.int64)
+        COUNT = np.zeros(m, dtype=np.int64)
+        e = np.empty(3)
+        out = np.empty(4)
+        work = np.empty(30)
+        for j in range(m):
+            i = i0 + j
+            X[j], Y[j], TH[j] = pose0[0], pose0[1], pose0[2]
+            pose[0, i, 0] = X[j]
+            pose[0, i, 1] = Y[j]
+            pose[0, i, 2] = TH[j]
+            err(ref_poses[0, 0], ref_poses[0, 1], ref_poses[0, 2], X[j], Y[j], TH[j], e)
+            e_true[0, i, 0] = e[0]
+            e_true[0, i, 1] = e[1]
+            e_true[0, i, 2] = e[2]
+            DEAD[j] = N + 1
+            sq = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
+            if not (sq <= limit_sq):
+                DEAD[j] = 0
+        for k in range(N):
+            for j in range(m):
+                i = i0 + j
+                if DEAD[j] <= k:
+                    for c in range(3):
+                        e_meas[k, i, c] = np.nan
+                        pose[k + 1, i, c] = np.nan
+                        e_true[k + 1, i, c] = np.nan
+                    for c in range(2):
+                        slip_est[k, i, c] = np.nan
+                        u[k, i, c] = np.nan
+                        cmd[k, i, c] = np.nan
+                        wheels[k, i, c] = np.nan
+                    continue
+                x, y, th = X[j], Y[j], TH[j]
+                si = i * per_run
+                sr = slip[k, si, 0]
+                sl = slip[k, si, 1]
+                err(
+                    ref_poses[k, 0],
+                    ref_poses[k, 1],
+                    ref_poses[k, 2],
+                    x + std[0] * z[k, i, 0],
+                    y + std[1] * z[k, i, 1],
+                    th + std[2] * z[k, i, 2],
+                    e,
+                )
+                raw0 = sr + std[3] * z[k, i, 3]
+                raw1 = sl + std[3] * z[k, i, 4]
+                est0 = clip(raw0, slip_lo, slip_hi)
+                est1 = clip(raw1, slip_lo, slip_hi)
+                if est0 != raw0:
+                    COUNT[j] += 1
+                if est1 != raw1:
+                    COUNT[j] += 1
+                command(
+                    kind,
+                    sc,
+                    flat,
+                    lo,
+                    hi,
+                    origin,
+                    inverse,
+                    simplices,
+                    b,
+                    e,
+                    ref_wheels[k, 0],
+                    ref_wheels[k, 1],
+                    est0,
+                    est1,
+                    out,
+                    work,
+                )
+                a0 = clip(out[0], 0.0, vmax)
+                a1 = clip(out[1], 0.0, vmax)
+                # zoh_step with the true slip
+                ef0 = a0 * (1.0 - sr)
+                ef1 = a1 * (1.0 - sl)
+                v = 0.5 * (ef0 + ef1)
+                omega = (ef0 - ef1) / b
+                half = 0.5 * omega * dt
+                chord = v * dt * sinc(half / PI)
+                heading = th + half
+                x = x + chord * np.cos(heading)
+                y = y + chord * np.sin(heading)
+                th = th + 2.0 * half
+                X[j], Y[j], TH[j] = x, y, th
+                for c in range(3):
+                    e_meas[k, i, c] = e[c]
+                slip_est[k, i, 0] = est0
+                slip_est[k, i, 1] = est1
+                u[k, i, 0] = out[2]
+                u[k, i, 1] = out[3]
+                cmd[k, i, 0] = out[0]
+                cmd[k, i, 1] = out[1]
+                wheels[k, i, 0] = a0
+                wheels[k, i, 1] = a1
+                pose[k + 1, i, 0] = x
+                pose[k + 1, i, 1] = y
+                pose[k + 1, i, 2] = th
+                err(ref_poses[k + 1, 0], ref_poses[k + 1, 1], ref_poses[k + 1, 2], x, y, th, e)
+                e_true[k + 1, i, 0] = e[0]
+                e_true[k + 1, i, 1] = e[1]
+                e_true[k + 1, i, 2] = e[2]
+                sq = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
+                if not (sq <= limit_sq):
+                    DEAD[j] = k + 1
+        for j in range(m):
+            clipped[i0 + j] = COUNT[j]
+            diverged_at[i0 + j] = DEAD[j]
+
+
+def run_kernel(law: KernelLaw, sc, slip_true: NDArray, z: NDArray, pose0: NDArray) -> dict:
+    """Advance every run of scenario ``sc`` with the compiled kernel; the trace arrays."""
+    N, n = sc.steps, z.shape[1]
+    slip = slip_true if slip_true.ndim == 3 else slip_true[:, None, :]
+    if slip.shape[1] != n:  # one deterministic slip for every run: (N, 1, 2)
+        slip = slip[:, :1, :]
+    slip = np.ascontiguousarray(slip)
+    out = {
+        "pose": np.empty((N + 1, n, 3)),
+        "e_true": np.empty((N + 1, n, 3)),
+        "e_meas": np.empty((N, n, 3)),
+        "slip_est": np.empty((N, n, 2)),
+        "u": np.empty((N, n, 2)),
+        "cmd": np.empty((N, n, 2)),
+        "wheels": np.empty((N, n, 2)),
+        "clipped": np.zeros(n, dtype=np.int64),
+        "diverged_at": np.full(n, N + 1, dtype=np.int64),
+    }
+    std = np.array([sc.position_std, sc.position_std, sc.heading_std, sc.slip_std])
+    lo, hi = (float(v) for v in sc.slip_bounds)
+    kernel(
+        law.kind,
+        law.scalars,
+        law.flat,
+        law.lo,
+        law.hi,
+        law.origin,
+        law.inverse,
+        law.simplices,
+        np.ascontiguousarray(sc.ref_poses),
+        np.ascontiguousarray(sc.ref_wheels),
+        slip,
+        np.ascontiguousarray(z),
+        np.asarray(pose0, dtype=float),
+        std,
+        lo,
+        hi,
+        float(sc.max_wheel_speed),
+        float(sc.wheel_base),
+        float(sc.sample_time),
+        float(sc.divergence_limit) ** 2,
+        *out.values(),
+    )
+    return out
