@@ -58,7 +58,10 @@ def _band(ax, t, x, name):
         ax.plot(t, x[:, 0], label=name, **style)
         return
     with np.errstate(all="ignore"):
-        lo, med, hi = np.nanpercentile(x, [5, 50, 95], axis=1)
+        if np.isnan(x).any():  # diverged runs are NaN after their stop
+            lo, med, hi = np.nanpercentile(x, [5, 50, 95], axis=1)
+        else:  # the same numbers, an order of magnitude faster
+            lo, med, hi = np.percentile(x, [5, 50, 95], axis=1)
     ax.fill_between(t, lo, hi, color=style["color"], alpha=0.2, linewidth=0)
     ax.plot(t, med, label=name, **style)
 
