@@ -38,6 +38,7 @@ simulation:
     slip_std: 0.01  # Std of the slip estimate the controllers receive [-]. (paper: 0.01)
   runs: 20  # Monte Carlo runs for compare. (paper: 20)
   seed: 0  # Root seed. (paper: 0)
+  engine: compiled  # compiled: the numba kernel (same arithmetic, run-parallel); numpy: the reference loop. Controllers the kernel cannot run use numpy.
   divergence_limit: 5  # A run whose error norm |e| exceeds this [m, rad] is stopped, diverged.
 controllers:
   canudas:  # Canudas de Wit et al. [8], linear, no slip knowledge.
