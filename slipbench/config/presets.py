@@ -60,63 +60,49 @@ _THREE = {
     "adaptive": {},
 }
 
+
+def _turtlebot3(
+    model: str, *, wheel_base: float, max_wheel_speed: float, v_ref_hi: float, speed: float
+) -> Preset:
+    """The two TurtleBot3 presets differ only in their geometry, speed limit and reference."""
+    return Preset(
+        f"ROBOTIS TurtleBot3 {model}",
+        f"ROBOTIS e-Manual, TurtleBot3 specifications: max translational velocity "
+        f"{max_wheel_speed:g} m/s; wheel separation {wheel_base:.3f} m (turtlebot3_description); "
+        "20 Hz velocity loop",
+        {
+            "robot": {"wheel_base": wheel_base, "max_wheel_speed": max_wheel_speed},
+            "sample_time": 0.05,
+            "design": {
+                "wheel_speed_ref": [0.05, v_ref_hi],
+                "slip": [0.0, 0.15],
+                "error_max": [0.3, 0.3, 0.5],
+                "performance_box": [0.05, 0.05, 0.15],
+                "R": [1.0, 1.0],
+            },
+            "trajectory": {
+                "kind": "sinusoid",
+                "duration": 20.0,
+                "speed": speed,
+                "omega_amplitude": 0.3,
+                "period": 10.0,
+            },
+            "simulation": {
+                "initial_error": [0.02, -0.02, 0.05],
+                "noise": {"position_std": 0.002, "heading_std": 0.005, "slip_std": 0.01},
+            },
+            "controllers": _THREE,
+        },
+    )
+
+
 PRESETS: dict[str, Preset] = {
     "paper": Preset("The paper's robot (section 4, Table 1)", "the paper", {}),
-    "turtlebot3_burger": Preset(
-        "ROBOTIS TurtleBot3 Burger",
-        "ROBOTIS e-Manual, TurtleBot3 specifications: max translational velocity 0.22 m/s; "
-        "wheel separation 0.160 m (turtlebot3_description); 20 Hz velocity loop",
-        {
-            "robot": {"wheel_base": 0.160, "max_wheel_speed": 0.22},
-            "sample_time": 0.05,
-            "design": {
-                "wheel_speed_ref": [0.05, 0.12],
-                "slip": [0.0, 0.15],
-                "error_max": [0.3, 0.3, 0.5],
-                "performance_box": [0.05, 0.05, 0.15],
-                "R": [1.0, 1.0],
-            },
-            "trajectory": {
-                "kind": "sinusoid",
-                "duration": 20.0,
-                "speed": 0.08,
-                "omega_amplitude": 0.3,
-                "period": 10.0,
-            },
-            "simulation": {
-                "initial_error": [0.02, -0.02, 0.05],
-                "noise": {"position_std": 0.002, "heading_std": 0.005, "slip_std": 0.01},
-            },
-            "controllers": _THREE,
-        },
+    "turtlebot3_burger": _turtlebot3(
+        "Burger", wheel_base=0.160, max_wheel_speed=0.22, v_ref_hi=0.12, speed=0.08
     ),
-    "turtlebot3_waffle_pi": Preset(
-        "ROBOTIS TurtleBot3 Waffle Pi",
-        "ROBOTIS e-Manual, TurtleBot3 specifications: max translational velocity 0.26 m/s; "
-        "wheel separation 0.287 m (turtlebot3_description); 20 Hz velocity loop",
-        {
-            "robot": {"wheel_base": 0.287, "max_wheel_speed": 0.26},
-            "sample_time": 0.05,
-            "design": {
-                "wheel_speed_ref": [0.05, 0.15],
-                "slip": [0.0, 0.15],
-                "error_max": [0.3, 0.3, 0.5],
-                "performance_box": [0.05, 0.05, 0.15],
-                "R": [1.0, 1.0],
-            },
-            "trajectory": {
-                "kind": "sinusoid",
-                "duration": 20.0,
-                "speed": 0.1,
-                "omega_amplitude": 0.3,
-                "period": 10.0,
-            },
-            "simulation": {
-                "initial_error": [0.02, -0.02, 0.05],
-                "noise": {"position_std": 0.002, "heading_std": 0.005, "slip_std": 0.01},
-            },
-            "controllers": _THREE,
-        },
+    "turtlebot3_waffle_pi": _turtlebot3(
+        "Waffle Pi", wheel_base=0.287, max_wheel_speed=0.26, v_ref_hi=0.15, speed=0.1
     ),
     "jackal": Preset(
         "Clearpath Robotics Jackal UGV",

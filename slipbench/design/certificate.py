@@ -49,6 +49,7 @@ from slipbench.design.scheduling import blend, multilinear_weights
 from slipbench.design.spec import DesignSpec
 
 __all__ = [
+    "FIGURES",
     "INTERIOR_SAMPLES",
     "LYAPUNOV_RTOL",
     "MARGIN_RTOL",
@@ -56,6 +57,15 @@ __all__ = [
     "certify",
 ]
 
+#: The certificate's figures that tables and exports report, in this order.
+FIGURES = (
+    "lyapunov_vertex_max_eig",
+    "lyapunov_interior_max_eig",
+    "spectral_radius_max",
+    "input_margin_min",
+    "state_margin_min",
+    "performance_max_level",
+)
 LYAPUNOV_RTOL = 1e-6
 MARGIN_RTOL = 1e-6
 INTERIOR_SAMPLES = 2000

@@ -28,6 +28,7 @@ import yaml
 
 from slipbench import __version__
 from slipbench.config import Config, apply_overrides, canonical_sha256, parse_config
+from slipbench.design.certificate import FIGURES
 from slipbench.errors import (
     ConfigError,
     DesignInfeasible,
@@ -52,14 +53,7 @@ __all__ = [
 ]
 
 POINT_SCHEMA = "slipbench.sweep-point/1"
-CERT_COLUMNS = (
-    "lyapunov_vertex_max_eig",
-    "lyapunov_interior_max_eig",
-    "spectral_radius_max",
-    "input_margin_min",
-    "state_margin_min",
-    "performance_max_level",
-)
+CERT_COLUMNS = FIGURES
 #: Columns that hold wall-clock timings (they differ between runs and executors).
 TIMING_COLUMNS = ("compile_s", "solve_s", "certificate_s", "total_s", "point_s")
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.design.certificate import FIGURES
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.law import Law
 from slipbench.errors import ArtifactError, UsageError
@@ -60,14 +61,6 @@ _C_KEYWORDS = frozenset(
         "_Complex",
         "_Imaginary",
     }
-)
-_CERT_KEYS = (
-    "lyapunov_vertex_max_eig",
-    "lyapunov_interior_max_eig",
-    "spectral_radius_max",
-    "input_margin_min",
-    "state_margin_min",
-    "performance_max_level",
 )
 
 
@@ -124,7 +117,7 @@ class LawData:
             "mu": float(gains.mu),
             "certificate": {
                 "passed": bool(cert.passed),
-                **{k: float(getattr(cert, k)) for k in _CERT_KEYS},
+                **{k: float(getattr(cert, k)) for k in FIGURES},
             },
             "solver": gains.solver,
             "status": gains.status,
