@@ -210,6 +210,9 @@ def compare(
     seed: int | None = None,
     controllers: Sequence[str] | str | None = None,
     on_step: Callable[[str, int], None] | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    chunk: int | None = None,
 ) -> CompareResult:
     """Run the controllers on the same noisy Monte Carlo runs and summarise the metrics.
 
@@ -226,6 +229,11 @@ def compare(
         Registered controller names (default: the config's ``controllers`` section).
     on_step : callable, optional
         ``on_step(controller, k)`` after each simulated step (progress display).
+    scheduler : str, optional
+        None or ``"none"``: in this process; ``"local"``: a new Dask LocalCluster (``workers``
+        processes, default one per core); else a Dask scheduler address.  On a cluster the runs
+        are split into chunks of ``chunk`` runs and the per-run metrics merged in run order: the
+        same metrics as in this process; the traces are those of the first chunk.
 
     Returns
     -------
@@ -253,8 +261,21 @@ def compare(
     from slipbench.experiments.compare import run_compare
 
     certified, note = obtain_gains(prep, gains)
+    if chunk is not None and chunk < 1:
+        msg = f"chunk must be >= 1, found {chunk}"
+        raise UsageError(msg)
     try:
-        return run_compare(prep, certified, n_runs, n_seed, on_step=on_step, gains_note=note)
+        return run_compare(
+            prep,
+            certified,
+            n_runs,
+            n_seed,
+            on_step=on_step,
+            gains_note=note,
+            scheduler=scheduler,
+            workers=workers,
+            chunk=chunk,
+        )
     except MemoryError:
         raise UsageError(_memory_message(prep, n_runs)) from None
 

@@ -29,16 +29,36 @@ SeedOpt = Annotated[
 NoPlotsOpt = Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")]
 
 
-def _run(cfg, source, gains, runs, seed, names, out_dir: Path, no_plots: bool, trace: bool):
+def _run(
+    cfg,
+    source,
+    gains,
+    runs,
+    seed,
+    names,
+    out_dir: Path,
+    no_plots: bool,
+    trace: bool,
+    executor: dict | None = None,
+):
     """Prepare (every check that needs no file), stage the outputs, run, write; print."""
+    import time
+
     prep = prepare(cfg, names, source=str(source))  # bad input fails here, before any write
     n_runs = cfg.simulation.runs if runs is None else runs
     with staged_output(out_dir) as stage:  # fails here, before any solve, if --out is unwritable
         steps = prep.scenario.steps * len(prep.controllers)
         with progress(steps, "simulating") as step:
+            t0 = time.perf_counter()
             result = run_compare(
-                prep, gains, runs=n_runs, seed=seed, on_step=lambda name, k: step(description=name)
+                prep,
+                gains,
+                runs=n_runs,
+                seed=seed,
+                on_step=lambda name, k: step(description=name),
+                **(executor or {}),
             )
+            elapsed = time.perf_counter() - t0
         title = None
         if trace:
             name = next(iter(result.traces))
@@ -52,6 +72,11 @@ def _run(cfg, source, gains, runs, seed, names, out_dir: Path, no_plots: bool, t
         typer.echo(f"slipbench: warning: {warning}", err=True)
     echo(result.table(title).rstrip())
     echo()
+    n_ctrl = len(prep.controllers)
+    echo(
+        f"simulated {n_runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "
+        f"({n_runs / max(elapsed, 1e-9):.4g} runs/s, gains included)"
+    )
     if trace:
         echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps} rows)")
     else:
@@ -81,6 +106,22 @@ def compare(
     ] = None,
     gains: GainsOpt = None,
     no_plots: NoPlotsOpt = False,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help="Run the Monte Carlo on Dask: 'local' (a new local cluster), a scheduler "
+            "address (tcp://host:8786), or 'none' (in this process, the default).",
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", min=1, help="Workers of the local cluster (default: cores)."),
+    ] = None,
+    chunk: Annotated[
+        int | None,
+        typer.Option("--chunk", min=1, help="Runs per Dask task (default: runs / (4 workers))."),
+    ] = None,
     set_: SetOpt = None,
 ) -> None:
     """Run every controller on the same noisy Monte Carlo runs; print and write the metrics.
@@ -99,7 +140,11 @@ def compare(
                 f"--controllers {controllers!r}: name at least one of {', '.join(registry.names())}"
             )
             raise UsageError(msg)
-    _run(cfg, config, gains, runs, seed, names, out_dir, no_plots, trace=False)
+    if scheduler not in (None, "none", "local") and workers is not None:
+        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
+        raise UsageError(msg)
+    executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
+    _run(cfg, config, gains, runs, seed, names, out_dir, no_plots, trace=False, executor=executor)
 
 
 def sim(

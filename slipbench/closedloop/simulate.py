@@ -91,12 +91,14 @@ class Scenario:
         return int(self.t.size)
 
 
-def run_noise(seed: int, runs: int, steps: int) -> NDArray:
+def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
     """Standard normal draws per step, run and :data:`NOISE_COLUMNS`; shape (steps, runs, 7).
 
-    Run ``i`` uses ``SeedSequence(seed).spawn(runs)[i]``, which does not depend on ``runs``.
+    Run ``i`` uses ``SeedSequence(seed).spawn(i + 1)[i]`` (= ``SeedSequence(seed,
+    spawn_key=(i,))``), which depends neither on ``runs`` nor on which chunk draws it; the runs
+    drawn are ``first .. first + runs - 1``.
     """
-    children = np.random.SeedSequence(seed).spawn(runs)
+    children = [np.random.SeedSequence(seed, spawn_key=(i,)) for i in range(first, first + runs)]
     draws = np.empty((steps, runs, len(NOISE_COLUMNS)))
     for i, child in enumerate(children):  # one call per run, vectorised over time
         draws[:, i, :] = np.random.default_rng(child).standard_normal((steps, len(NOISE_COLUMNS)))

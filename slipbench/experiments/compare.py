@@ -177,6 +177,36 @@ class CompareResult:
         )
 
 
+def simulate_chunk(
+    prep: Prepared,
+    gains: CertifiedGains,
+    seed: int,
+    first: int,
+    runs: int,
+    on_step: Callable[[str, int], None] | None = None,
+) -> tuple[dict[str, Traces], dict[str, dict[str, NDArray]]]:
+    """Traces and per-run metrics of runs ``first .. first + runs - 1`` of every controller
+    (the function a Dask worker runs for one chunk of a Monte Carlo compare)."""
+    sc = prep.scenario
+    noise = run_noise(seed, runs, sc.steps, first)
+    context = gains.context()
+    spec = prep.spec
+    traces, per_run = {}, {}
+    for name, params in prep.controllers.items():
+        ctrl = make_controller(name, params, context)
+        step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
+        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step)
+        traces[name] = tr
+        per_run[name] = per_run_metrics(
+            tr, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, spec.sample_time
+        )
+    return traces, per_run
+
+
+def _metrics_only(prep, gains, seed, first, runs):
+    return simulate_chunk(prep, gains, seed, first, runs)[1]
+
+
 def run_compare(
     prep: Prepared,
     gains: CertifiedGains,
@@ -185,20 +215,53 @@ def run_compare(
     *,
     on_step: Callable[[str, int], None] | None = None,
     gains_note: str = "",
+    scheduler: str | None = None,
+    workers: int | None = None,
+    chunk: int | None = None,
 ) -> CompareResult:
-    """Simulate every controller of ``prep`` on the same ``runs`` noise draws and summarise."""
-    sc = prep.scenario
-    noise = run_noise(seed, runs, sc.steps)
-    context = gains.context()
-    spec = prep.spec
-    traces, per_run, summaries = {}, {}, {}
-    for name, params in prep.controllers.items():
-        ctrl = make_controller(name, params, context)
-        step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
-        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step)
-        m = per_run_metrics(
-            tr, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, spec.sample_time
-        )
-        traces[name], per_run[name] = tr, m
-        summaries[name] = summarize_runs(m, tr.diverged)
+    """Simulate every controller of ``prep`` on the same ``runs`` noise draws and summarise.
+
+    With ``scheduler`` (``"local"`` for a new LocalCluster, or a Dask scheduler address) the
+    runs are split into chunks of ``chunk`` runs (default: runs / (4 x workers)) evaluated on
+    the cluster; the per-run metrics are merged in run order, so the summaries equal the serial
+    ones (timings aside).  The traces (and so the figures) are then those of the first chunk.
+    """
+    if scheduler in (None, "none"):
+        traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step)
+    else:
+        traces, per_run = _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step)
+    summaries = {
+        name: summarize_runs(m, np.asarray(m["diverged_fraction"]) > 0)
+        for name, m in per_run.items()
+    }
     return CompareResult(prep, gains, traces, per_run, summaries, runs, seed, gains_note)
+
+
+def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
+    import os
+
+    from slipbench.experiments.executor import map_tasks
+
+    n_workers = workers or os.cpu_count() or 1
+    size = chunk or max(1, -(-runs // (4 * n_workers)))
+    starts = list(range(0, runs, size))
+    first_size = min(size, runs)
+    # the first chunk here (its traces draw the figures; it drives the progress display)
+    traces, first = simulate_chunk(prep, gains, seed, 0, first_size, on_step)
+    parts: dict[int, dict] = {0: first}
+
+    def done(k: int, result: dict) -> None:
+        parts[starts[k + 1]] = result
+
+    args = [(prep, gains, seed, a, min(size, runs - a)) for a in starts[1:]]
+    if args:
+        address = None if scheduler == "local" else scheduler
+        map_tasks(_metrics_only, args, address, workers, done)
+    per_run = {
+        name: {
+            metric: np.concatenate([parts[a][name][metric] for a in starts])
+            for metric in first[name]
+        }
+        for name in prep.controllers
+    }
+    return traces, per_run

@@ -9,16 +9,17 @@ as soon as it arrives, so an interrupted or extended sweep computes only new poi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from slipbench.config import Config
 from slipbench.experiments.sweep import CompareRequest, SweepPoint, cache_key, evaluate_point
 from slipbench.io import write_text
 
-__all__ = ["run_sweep"]
+__all__ = ["dask_client", "map_tasks", "run_sweep"]
 
 
 def _read_cached(path: Path) -> SweepPoint | None:
@@ -86,8 +87,12 @@ def run_sweep(
     return [r for r in results if r is not None]
 
 
-def _run_dask(todo, configs, compare, scheduler, workers, done) -> None:
-    from dask.distributed import Client, LocalCluster, as_completed
+@contextlib.contextmanager
+def dask_client(scheduler: str | None, workers: int | None) -> Iterator:
+    """A Dask client: a new LocalCluster (one single-threaded worker process per core, or
+    ``workers``, on loopback) when ``scheduler`` is None, else the scheduler at that address.
+    Closed (and the cluster stopped) on exit."""
+    from dask.distributed import Client, LocalCluster
 
     cluster = None
     if scheduler is None:
@@ -103,10 +108,28 @@ def _run_dask(todo, configs, compare, scheduler, workers, done) -> None:
     else:
         client = Client(scheduler, timeout="20s")
     try:
-        futures = {client.submit(evaluate_point, configs[i], compare, pure=False): i for i in todo}
-        for fut in as_completed(futures):
-            done(futures[fut], fut.result())
+        yield client
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def map_tasks(fn, args: Sequence[tuple], scheduler: str | None, workers: int | None, done) -> None:
+    """Run ``fn(*a)`` for every ``a`` of ``args`` on Dask; ``done(index, result)`` as each ends."""
+    from dask.distributed import as_completed
+
+    with dask_client(scheduler, workers) as client:
+        futures = {client.submit(fn, *a, pure=False): i for i, a in enumerate(args)}
+        for fut in as_completed(futures):
+            done(futures[fut], fut.result())
+
+
+def _run_dask(todo, configs, compare, scheduler, workers, done) -> None:
+    map_tasks(
+        evaluate_point,
+        [(configs[i], compare) for i in todo],
+        scheduler,
+        workers,
+        lambda k, res: done(todo[k], res),
+    )

@@ -165,3 +165,28 @@ def test_running_out_of_memory_is_one_line_saying_how_many_runs_fit(workdir, cap
     assert err.count("\n") == 1
     assert "out of memory: 400 runs of 600 steps with 1 controllers need about" in err
     assert "runs would fit now" in err
+
+
+@pytest.mark.slow
+def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_metrics(workdir, capsys):
+    """A real LocalCluster (2 worker processes, loopback), runs in chunks of 7."""
+    args = ["compare", "--runs", "30", "--no-plots", "--controllers", "canudas,adaptive_lp"]
+    assert run(capsys, *args, "--out", "serial")[0] == 0
+    rc, out, err = run(
+        capsys, *args, "--out", "dask", "--scheduler", "local", "--workers", "2", "--chunk", "7"
+    )
+    assert rc == 0, err
+    assert "simulated 30 runs x 2 controllers in" in out
+    assert "runs/s" in out
+
+    def rows(name):
+        return [
+            r for r in read_csv(workdir / name / "metrics.csv") if r["metric"] != "step_time_us"
+        ]
+
+    assert rows("dask") == rows("serial")
+    per_run = [read_csv(workdir / n / "per_run.csv") for n in ("serial", "dask")]
+    for a, b in zip(*per_run, strict=True):
+        assert {k: v for k, v in a.items() if k != "step_time_us"} == {
+            k: v for k, v in b.items() if k != "step_time_us"
+        }

@@ -261,6 +261,13 @@ SET_CASES = [
 ]
 
 ARG_CASES = [
+    (
+        "compare-workers-with-address",
+        ["compare", "paper.yaml", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"],
+        2,
+        "--workers",
+    ),
+    ("compare-chunk-zero", ["compare", "paper.yaml", "--chunk", "0"], 2, "--chunk"),
     ("controllers-empty", ["compare", "paper.yaml", "--controllers", ""], 2, "name at least one"),
     ("controllers-blank", ["compare", "paper.yaml", "--controllers", " , "], 2, "at least one"),
     ("export-unknown-format", ["export", "artifacts/paper.h5", "--format", "rust"], 2, "'rust'"),
