@@ -152,3 +152,22 @@ def test_law_matches_the_formula_inside_gamma_and_flags_outside(paper_gains):
     w3, f3 = deployed.with_flags([np.nan, 0, 0], [1.0, 1.0], [0.2, 0.2])
     assert f3.tolist() == [law.FLAG_NONFINITE]
     assert w3.tolist() == [[0.0, 0.0]]
+
+
+def test_a_compare_in_chunks_gives_the_same_metrics_and_keeps_the_first_traces(
+    workdir, monkeypatch
+):
+    import slipbench.experiments.compare as cmp
+
+    cfg = slipbench.load_config("configs/paper.yaml", {"trajectory.duration": 10.0})
+    whole = slipbench.compare(cfg, runs=20, controllers=["canudas", "adaptive"])
+    monkeypatch.setattr(cmp, "CHUNK_RUNS", 7)
+    chunked = slipbench.compare(cfg, runs=20, controllers=["canudas", "adaptive"])
+    for a, b in zip(whole.metrics, chunked.metrics, strict=True):
+        assert a[:2] == b[:2]
+        if a.metric != "step_time_us":
+            assert a[2:] == pytest.approx(b[2:], rel=1e-12, nan_ok=True)
+    assert chunked.traces["adaptive"].runs == 7  # the figures' runs
+    np.testing.assert_array_equal(
+        chunked.traces["adaptive"].e_true, whole.traces["adaptive"].e_true[:, :7]
+    )

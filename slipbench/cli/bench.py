@@ -69,6 +69,8 @@ def bench(
         )
         echo(f"    {ctrl:<20}{cells}")
     echo(row("compare, 1000 runs, non-slow controllers", d["compare_1000_runs_s"]))
+    rss = d["compare_100000_runs_peak_rss_mb"]
+    echo(f"  {'compare, 100 000 runs, peak memory':<40} {rss:>10.4g} MB")
     echo(
         f"  {'time ~ runs^a (100..10000 runs)':<40} {res['runs_exponent']:>10.3f}   "
         f"(1000..10000: {d['scaling']['runs_exponent_large']:.3f})"

@@ -212,7 +212,6 @@ def simulate(
     -------
     Traces
     """
-    keep_temporaries_on_heap()
     sc = scenario
     N, n, b, T = sc.steps, int(runs), sc.wheel_base, sc.sample_time
     z = run_noise(seed, n, N) if noise is None else noise
@@ -233,6 +232,7 @@ def simulate(
         traces = _compiled(sc, controller, n, seed, z, slip_true, on_step)
         if traces is not None:
             return traces
+    keep_temporaries_on_heap()  # the numpy loop's temporaries (the kernel makes none)
 
     pose = np.empty((N + 1, n, 3))
     e_true = np.empty((N + 1, n, 3))

@@ -8,6 +8,7 @@ machine.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tempfile
@@ -34,6 +35,7 @@ TARGETS = {
     "sim_canudas_10000": (">=", 2e7),
     "sim_adaptive_10000": (">=", 2e7),
     "kernel_speedup": (">=", 3.0),
+    "compare_100000_runs_peak_rss_mb": ("<=", 2048.0),
     "compare_1000_runs_s": ("<=", 10.0),
     "export_c_ns_per_call": ("<=", 200.0),
     "lambda_lp_exact_us": ("<=", 0.1),
@@ -180,6 +182,17 @@ def _slipbench(*args: str, cwd: Path) -> float:
     t0 = time.perf_counter()
     subprocess.run(cmd, cwd=cwd, check=True, capture_output=True)
     return time.perf_counter() - t0
+
+
+def _peak_rss_mb(*args: str, cwd: Path) -> float:
+    """Peak resident memory [MB] of one whole ``slipbench`` command (a child process)."""
+    cmd = [sys.executable, "-m", "slipbench", *args]
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    if status != 0:
+        msg = f"{' '.join(args[:3])} ... failed with status {status}"
+        raise RuntimeError(msg)
+    return usage.ru_maxrss / 1024.0  # Linux reports kilobytes
 
 
 def bench_synth(spec: DesignSpec, repeats: int) -> dict:
@@ -429,6 +442,19 @@ def run_bench(
         details["compare_1000_runs_s"] = spread(
             [_slipbench(*cmp_args, cwd=tmpdir) for _ in range(max(1, repeats - 1))]
         )
+        log("compare with 100 000 runs (peak memory) ...")
+        details["compare_100000_runs_peak_rss_mb"] = _peak_rss_mb(
+            "compare",
+            str(Path(config_path).resolve()),
+            "--runs",
+            "100000",
+            "--no-plots",
+            "--gains",
+            str(tmpdir / "gains.h5"),
+            "--out",
+            str(tmpdir / "cmp-big"),
+            cwd=tmpdir,
+        )
         log("scaling ...")
         details["scaling"] = bench_scaling(cfg, spec, art, repeats)
         log("compiled kernel vs numpy ...")
@@ -457,6 +483,7 @@ def run_bench(
         "horizon_exponent": sc["horizon_exponent"],
         "export_c_ns_per_call": details["export_c"]["c_ns"].median,
         "kernel_speedup": details["kernel"]["speedup"],
+        "compare_100000_runs_peak_rss_mb": details["compare_100000_runs_peak_rss_mb"],
         "kernel_compile_s": details["kernel"]["compile_s"],
         "kernel_cached_load_s": details["kernel"]["cached_load_s"].median,
         "python_law_us_per_call": details["export_c"]["python_us"].median,
@@ -469,6 +496,7 @@ def run_bench(
         "compare_1000_runs_s": figures["compare_1000_runs_s"],
         "export_c_ns_per_call": figures["export_c_ns_per_call"],
         "kernel_speedup": figures["kernel_speedup"],
+        "compare_100000_runs_peak_rss_mb": figures["compare_100000_runs_peak_rss_mb"],
         "lambda_lp_exact_us": figures["lambda_lp_exact_us"],
         "lambda_speedup_exact": figures["lambda_speedup_exact"],
     }

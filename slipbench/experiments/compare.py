@@ -224,10 +224,14 @@ def run_compare(
     With ``scheduler`` (``"local"`` for a new LocalCluster, or a Dask scheduler address) the
     runs are split into chunks of ``chunk`` runs (default: runs / (4 x workers)) evaluated on
     the cluster; the per-run metrics are merged in run order, so the summaries equal the serial
-    ones (timings aside).  The traces (and so the figures) are then those of the first chunk.
+    ones (timings aside).  In process, more than :data:`CHUNK_RUNS` runs are done in chunks of
+    that size the same way.  In both cases the traces (and so the figures' bands) are those of
+    the first chunk.
     """
-    if scheduler in (None, "none"):
+    if scheduler in (None, "none") and runs <= CHUNK_RUNS:
         traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step)
+    elif scheduler in (None, "none"):  # in chunks: memory O(runs), traces of the first chunk
+        traces, per_run = _chunked(prep, gains, runs, seed, on_step)
     else:
         traces, per_run = _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step)
     summaries = {
@@ -235,6 +239,26 @@ def run_compare(
         for name, m in per_run.items()
     }
     return CompareResult(prep, gains, traces, per_run, summaries, runs, seed, gains_note)
+
+
+#: Above this many runs an in-process compare runs in chunks of this size and keeps the full
+#: traces of the first chunk only (for the figures): memory grows with runs, not runs x steps.
+CHUNK_RUNS = 1000
+
+
+def _merge(parts: list[dict], names) -> dict:
+    return {
+        name: {m: np.concatenate([p[name][m] for p in parts]) for m in parts[0][name]}
+        for name in names
+    }
+
+
+def _chunked(prep, gains, runs, seed, on_step):
+    traces, first = simulate_chunk(prep, gains, seed, 0, CHUNK_RUNS, on_step)
+    parts = [first]
+    for start in range(CHUNK_RUNS, runs, CHUNK_RUNS):
+        parts.append(_metrics_only(prep, gains, seed, start, min(CHUNK_RUNS, runs - start)))
+    return traces, _merge(parts, prep.controllers)
 
 
 def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
@@ -257,11 +281,4 @@ def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
     if args:
         address = None if scheduler == "local" else scheduler
         map_tasks(_metrics_only, args, address, workers, done)
-    per_run = {
-        name: {
-            metric: np.concatenate([parts[a][name][metric] for a in starts])
-            for metric in first[name]
-        }
-        for name in prep.controllers
-    }
-    return traces, per_run
+    return traces, _merge([parts[a] for a in starts], prep.controllers)
