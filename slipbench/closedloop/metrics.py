@@ -127,10 +127,10 @@ def summarize(values: NDArray, include: NDArray | None = None) -> Summary:
     if n == 1:
         nan = float("nan")
         return Summary(mean, nan, nan, nan, 1)
-    from scipy import stats  # imported here: it costs 0.3 s at start-up
+    from scipy.special import stdtrit  # the t quantile; scipy.stats would cost ~0.5 s more
 
     std = float(x.std(ddof=1))
-    half = float(stats.t.ppf(0.975, n - 1)) * std / np.sqrt(n)
+    half = float(stdtrit(n - 1, 0.975)) * std / np.sqrt(n)
     return Summary(mean, std, mean - half, mean + half, n)
 
 
