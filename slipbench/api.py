@@ -151,27 +151,11 @@ def load_gains(path: Path | str, config: Config | Path | str | None = None) -> C
     slipbench.errors.ArtifactError: artifacts/doc-paper.h5: ...
     """
     from slipbench.design.artifact import read_artifact
+    from slipbench.experiments.gains import load_gains as load_for
 
     if config is None:
         return read_artifact(Path(path))
-    return _artefact_for(Path(path), _prepared(config, closed_loop=False))
-
-
-def _artefact_for(path: Path, prep: Prepared) -> CertifiedGains:
-    """The artefact at ``path``, which must belong to ``prep`` (else the message names both
-    configs and the command that makes the right artefact)."""
-    from slipbench.design.artifact import read_artifact, stored_identity
-
-    name, sha, _ = stored_identity(path)
-    if sha != prep.config_sha256:
-        config = prep.source or f"<the config of {prep.name!r}>"
-        msg = (
-            f"{path}: this artefact belongs to config {name or '?'!r} (config_sha256 "
-            f"{sha[:12]}...), not to {prep.name!r} ({prep.config_sha256[:12]}...); make the "
-            f"right one with `slipbench synth {config} --out {path} --force`, or drop --gains"
-        )
-        raise ArtifactError(msg)
-    return read_artifact(path, expected_sha256=prep.config_sha256, spec=prep.spec)
+    return load_for(Path(path), _prepared(config, closed_loop=False))
 
 
 def obtain_gains(prep: Prepared, gains: GainsLike = None) -> tuple[CertifiedGains, str]:
@@ -180,7 +164,7 @@ def obtain_gains(prep: Prepared, gains: GainsLike = None) -> tuple[CertifiedGain
     ``gains`` may be certified gains (their config hash must match), an artefact path (read and
     re-checked), or None: reuse ``artifacts/<name>.h5`` if valid, else synthesise and write it.
     """
-    from slipbench.experiments.gains import ensure_gains
+    from slipbench.experiments.gains import ensure_gains, load_gains
 
     if isinstance(gains, CertifiedGains):
         if gains.config_sha256 != prep.config_sha256:
@@ -191,7 +175,7 @@ def obtain_gains(prep: Prepared, gains: GainsLike = None) -> tuple[CertifiedGain
             raise ArtifactError(msg)
         return gains, ""
     if gains is not None:
-        return _artefact_for(Path(gains), prep), ""
+        return load_gains(Path(gains), prep), ""
     outcome = ensure_gains(prep)
     note = ""
     if outcome.action == "solved":
@@ -338,13 +322,6 @@ class SweepResult:
         from slipbench.experiments.sweep import rows_to_csv
 
         return rows_to_csv(self.axes, self.points, self.results)
-
-    def counts(self) -> dict[str, int]:
-        """Number of points per status."""
-        out: dict[str, int] = {}
-        for r in self.results:
-            out[r.status.value] = out.get(r.status.value, 0) + 1
-        return out
 
     def labels(self) -> list[str]:
         """``key=value, ...`` of every point."""

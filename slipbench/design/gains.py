@@ -120,12 +120,10 @@ class CertifiedGains:
         Raises
         ------
         DesignUncertified
-            When the solver's answer fails the certificate.
+            When the solver's answer fails the certificate (raised by the constructor).
         """
         from slipbench import __version__
 
-        if not result.certificate.passed:
-            raise DesignUncertified(_uncertified(result.certificate))
         return cls(
             spec=result.spec,
             mu=float(result.mu),

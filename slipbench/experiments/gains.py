@@ -29,8 +29,8 @@ def default_artifact_path(name: str) -> Path:
 class GainsOutcome:
     """What :func:`ensure_gains` did.
 
-    ``action`` is ``"up-to-date"`` (existing artefact reused), ``"solved"`` (written now) or
-    ``"given"`` (the caller's gains); ``reason`` says why a solve happened.
+    ``action`` is ``"up-to-date"`` (existing artefact reused) or ``"solved"`` (written now);
+    ``reason`` says why a solve happened.
     """
 
     gains: CertifiedGains
@@ -87,5 +87,16 @@ def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False
 
 
 def load_gains(path: Path, prep: Prepared) -> CertifiedGains:
-    """Read a user-given artefact; it must match ``prep`` (hash) and pass the re-check."""
-    return read_artifact(Path(path), expected_sha256=prep.config_sha256, spec=prep.spec)
+    """Read a user-given artefact; it must belong to ``prep`` (else the message names both
+    configs and the command that makes the right artefact) and pass the re-check."""
+    path = Path(path)
+    name, sha, _ = stored_identity(path)
+    if sha != prep.config_sha256:
+        config = prep.source or f"<the config of {prep.name!r}>"
+        msg = (
+            f"{path}: this artefact belongs to config {name or '?'!r} (config_sha256 "
+            f"{sha[:12]}...), not to {prep.name!r} ({prep.config_sha256[:12]}...); make the "
+            f"right one with `slipbench synth {config} --out {path} --force`, or drop --gains"
+        )
+        raise ArtifactError(msg)
+    return read_artifact(path, expected_sha256=prep.config_sha256, spec=prep.spec)
