@@ -560,7 +560,8 @@ def test_ctrl_c_during_compare_exits_130_and_leaves_outputs_intact(workdir):
     )
     assert first.returncode == 0
     before = tree(workdir)
-    proc = _start(["compare", "paper.yaml", "--runs", "20"], workdir)  # ~25 s of work
+    # ~20 s of work (the compiled kernel does the default 20 runs in ~2 s, before the signal)
+    proc = _start(["compare", "paper.yaml", "--runs", "5000"], workdir)
     time.sleep(4.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
