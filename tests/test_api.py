@@ -171,3 +171,8 @@ def test_a_compare_in_chunks_gives_the_same_metrics_and_keeps_the_first_traces(
     np.testing.assert_array_equal(
         chunked.traces["adaptive"].e_true, whole.traces["adaptive"].e_true[:, :7]
     )
+    # the figures' bands are streamed over all 20 runs, not taken from the first chunk
+    binned, exact = chunked.bands["adaptive"], whole.bands["adaptive"]
+    assert (binned.runs, binned.method, exact.runs, exact.method) == (20, "binned", 20, "exact")
+    err = np.abs(binned.med["e_y"] - exact.med["e_y"])
+    assert (err <= binned.resolution["e_y"]).all()

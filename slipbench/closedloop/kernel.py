@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["KIND", "KernelLaw", "kernel_law", "run_kernel"]
+__all__ = ["KIND", "KernelLaw", "kernel_law", "lp_weights_batch", "run_kernel"]
 
 #: Controller kinds the kernel knows.
 KIND = {
@@ -138,7 +138,41 @@ def err(xr, yr, thr, x, y, th, out):
     out[2] = dth
 
 
+@njit(cache=True, inline="always")
+def triangle_weights(px, py, origin, inverse, simplices, out, at):
+    # lambda of (42) at the LP point (px, py): barycentric weights in the first triangle of the
+    # hull's fan that holds it (scheduling.exact_lp_weights_at), written to out[at + j]; all NaN
+    # outside the hull.  out[at:at + n] must be zero on entry.
+    for tt in range(simplices.shape[0]):
+        rx = px - origin[tt, 0]
+        ry = py - origin[tt, 1]
+        l1 = inverse[tt, 0, 0] * rx + inverse[tt, 0, 1] * ry
+        l2 = inverse[tt, 1, 0] * rx + inverse[tt, 1, 1] * ry
+        l0 = 1.0 - l1 - l2
+        if l0 >= -1e-12 and l1 >= -1e-12 and l2 >= -1e-12:
+            l0 = max(l0, 0.0)
+            l1 = max(l1, 0.0)
+            l2 = max(l2, 0.0)
+            tot = l0 + l1 + l2
+            out[at + simplices[tt, 0]] = l0 / tot
+            out[at + simplices[tt, 1]] = l1 / tot
+            out[at + simplices[tt, 2]] = l2 / tot
+            return
+    for j in range(16):
+        out[at + j] = np.nan
+
+
 @njit(cache=True)
+def lp_weights_batch(points, origin, inverse, simplices, out):
+    """lambda of (42) for each LP point (m, 2) into out (m, 16): the kernel's construction,
+    batched (the compiled twin of scheduling.exact_lp_weights_at, for 16 vertices)."""
+    flat = out.reshape(-1)
+    flat[:] = 0.0
+    for r in range(points.shape[0]):
+        triangle_weights(points[r, 0], points[r, 1], origin, inverse, simplices, flat, 16 * r)
+
+
+@njit(cache=True, inline="always")
 def command(kind, sc, flat, lo, hi, origin, inverse, simplices, b, e, r0, r1, s0, s1, out, work):
     # out = (wheel_r, wheel_l, u1, u2)
     if kind <= 2:
@@ -165,69 +199,91 @@ def command(kind, sc, flat, lo, hi, origin, inverse, simplices, b, e, r0, r1, s0
         out[2] = 0.5 * (er0 + er1) - 0.5 * (ew0 + ew1)
         out[3] = (er0 - er1) / b - (ew0 - ew1) / b
         return
-    g = work[0:4]  # scratch of the caller: no allocation per step
-    g[0] = r0
-    g[1] = r1
-    g[2] = s0
-    g[3] = s1
-    w = work[4:20]
-    w[:] = 0.0
+    # scratch of the caller, indexed (no views: a slice would cost a reference count per
+    # step): work[0:4] gamma, [4:20] vertex weights, [20:24] multilinear t, [24:30] K(gamma)
+    work[0] = r0
+    work[1] = r1
+    work[2] = s0
+    work[3] = s1
+    for j in range(16):
+        work[4 + j] = 0.0
     if kind == 3:
-        t = work[20:24]
         for k in range(4):
             width = hi[k] - lo[k]
             if width > 0:
-                tk = (g[k] - lo[k]) / width
-                t[k] = clip(tk, 0.0, 1.0)
+                tk = (work[k] - lo[k]) / width
+                work[20 + k] = clip(tk, 0.0, 1.0)
             else:
-                t[k] = 0.0
-        w[0] = 1.0 - t[0]
-        w[1] = t[0]
+                work[20 + k] = 0.0
+        work[4] = 1.0 - work[20]
+        work[5] = work[20]
         n = 2
         for k in range(1, 4):
             for i in range(n - 1, -1, -1):
-                w[2 * i + 1] = w[i] * t[k]
-                w[2 * i] = w[i] * (1.0 - t[k])
+                work[4 + 2 * i + 1] = work[4 + i] * work[20 + k]
+                work[4 + 2 * i] = work[4 + i] * (1.0 - work[20 + k])
             n *= 2
     else:
         T = sc[2]
         paper = sc[3] == 0.0  # alpha_r of the paper, else the Jacobian's omega_ref
-        a = (g[0] * (1.0 - g[2]) - g[1] * (1.0 - g[3])) / b if paper else (g[0] - g[1]) / b
+        a = (r0 * (1.0 - s0) - r1 * (1.0 - s1)) / b if paper else (r0 - r1) / b
         px = T * a
-        py = T * 0.5 * (g[0] + g[1])
-        found = False
-        for tt in range(simplices.shape[0]):
-            rx = px - origin[tt, 0]
-            ry = py - origin[tt, 1]
-            l1 = inverse[tt, 0, 0] * rx + inverse[tt, 0, 1] * ry
-            l2 = inverse[tt, 1, 0] * rx + inverse[tt, 1, 1] * ry
-            l0 = 1.0 - l1 - l2
-            if l0 >= -1e-12 and l1 >= -1e-12 and l2 >= -1e-12:
-                l0 = max(l0, 0.0)
-                l1 = max(l1, 0.0)
-                l2 = max(l2, 0.0)
-                tot = l0 + l1 + l2
-                w[simplices[tt, 0]] = l0 / tot
-                w[simplices[tt, 1]] = l1 / tot
-                w[simplices[tt, 2]] = l2 / tot
-                found = True
-                break
-        if not found:
-            for j in range(16):
-                w[j] = np.nan
-    K = work[24:30]
+        py = T * 0.5 * (r0 + r1)
+        triangle_weights(px, py, origin, inverse, simplices, work, 4)
     for c in range(6):
         acc = 0.0
         for j in range(16):
-            acc += w[j] * flat[j, c]
-        K[c] = acc
-    u0 = K[0] * e[0] + K[1] * e[1] + K[2] * e[2]
-    u1 = K[3] * e[0] + K[4] * e[1] + K[5] * e[2]
+            acc += work[4 + j] * flat[j, c]
+        work[24 + c] = acc
+    u0 = work[24] * e[0] + work[25] * e[1] + work[26] * e[2]
+    u1 = work[27] * e[0] + work[28] * e[1] + work[29] * e[2]
     half = 0.5 * b * u1
     out[0] = (r0 - u0 - half) / (1.0 - s0)
     out[1] = (-r1 + u0 - half) / (-1.0 + s1)
     out[2] = u0
     out[3] = u1
+
+
+@njit(cache=True, inline="always")
+def watch(e, P, emax, sums, i, k, N):
+    # streams sample k of a run's true error into its sums (see metrics.SUM_COLUMNS)
+    finite = True
+    for c in range(3):
+        if np.isnan(e[c]):
+            finite = False
+        else:
+            sums[i, c] += e[c] * e[c]
+            if not np.isfinite(e[c]):
+                finite = False
+    if k < N and not np.isnan(e[1]):
+        sums[i, 6] += abs(e[1])
+    if k == 0 or finite:
+        for c in range(3):
+            sums[i, 8 + c] = e[c]
+    if not finite:
+        return
+    sums[i, 7] += 1.0
+    level = 0.0
+    out = False
+    for c in range(3):
+        a = abs(e[c])
+        if a > sums[i, 3 + c]:
+            sums[i, 3 + c] = a
+        if a > emax[c]:
+            out = True
+        for d in range(3):
+            level += e[c] * P[c, d] * e[d]
+    if level <= 1.0:
+        sums[i, 11] += 1.0
+    if out:
+        sums[i, 12] += 1.0
+
+
+@njit(cache=True, inline="always")
+def tv(sums, i, col, prev, now):
+    d = abs(now - prev)
+    if not np.isnan(d):
+        sums[i, col] += d
 
 
 @njit(cache=True, parallel=True)
@@ -252,6 +308,9 @@ def kernel(
     b,
     dt,
     limit_sq,
+    P,
+    emax,
+    keep,
     pose,
     e_true,
     e_meas,
@@ -259,11 +318,13 @@ def kernel(
     u,
     cmd,
     wheels,
+    sums,
     clipped,
     diverged_at,
 ):
+    # z is run-major (n, N, 7); the traces are time-major and hold the runs i < keep only
     N = ref_wheels.shape[0]
-    n = z.shape[1]
+    n = z.shape[0]
     per_run = 1 if slip.shape[1] > 1 else 0  # 0: one deterministic slip for all runs
     n_blocks = (n + BLOCK - 1) // BLOCK
     for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
@@ -272,6 +333,7 @@ def kernel(
         X = np.empty(m)
         Y = np.empty(m)
         TH = np.empty(m)
+        PREV = np.empty((m, 4))
         DEAD = np.empty(m, dtype=np.int64)
         COUNT = np.zeros(m, dtype=np.int64)
         e = np.empty(3)
@@ -280,13 +342,12 @@ def kernel(
         for j in range(m):
             i = i0 + j
             X[j], Y[j], TH[j] = pose0[0], pose0[1], pose0[2]
-            pose[0, i, 0] = X[j]
-            pose[0, i, 1] = Y[j]
-            pose[0, i, 2] = TH[j]
             err(ref_poses[0, 0], ref_poses[0, 1], ref_poses[0, 2], X[j], Y[j], TH[j], e)
-            e_true[0, i, 0] = e[0]
-            e_true[0, i, 1] = e[1]
-            e_true[0, i, 2] = e[2]
+            if i < keep:
+                for c in range(3):
+                    pose[0, i, c] = pose0[c]
+                    e_true[0, i, c] = e[c]
+            watch(e, P, emax, sums, i, 0, N)
             DEAD[j] = N + 1
             sq = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
             if not (sq <= limit_sq):
@@ -294,16 +355,18 @@ def kernel(
         for k in range(N):
             for j in range(m):
                 i = i0 + j
+                kept = i < keep
                 if DEAD[j] <= k:
-                    for c in range(3):
-                        e_meas[k, i, c] = np.nan
-                        pose[k + 1, i, c] = np.nan
-                        e_true[k + 1, i, c] = np.nan
-                    for c in range(2):
-                        slip_est[k, i, c] = np.nan
-                        u[k, i, c] = np.nan
-                        cmd[k, i, c] = np.nan
-                        wheels[k, i, c] = np.nan
+                    if kept:
+                        for c in range(3):
+                            e_meas[k, i, c] = np.nan
+                            pose[k + 1, i, c] = np.nan
+                            e_true[k + 1, i, c] = np.nan
+                        for c in range(2):
+                            slip_est[k, i, c] = np.nan
+                            u[k, i, c] = np.nan
+                            cmd[k, i, c] = np.nan
+                            wheels[k, i, c] = np.nan
                     continue
                 x, y, th = X[j], Y[j], TH[j]
                 si = i * per_run
@@ -313,13 +376,13 @@ def kernel(
                     ref_poses[k, 0],
                     ref_poses[k, 1],
                     ref_poses[k, 2],
-                    x + std[0] * z[k, i, 0],
-                    y + std[1] * z[k, i, 1],
-                    th + std[2] * z[k, i, 2],
+                    x + std[0] * z[i, k, 0],
+                    y + std[1] * z[i, k, 1],
+                    th + std[2] * z[i, k, 2],
                     e,
                 )
-                raw0 = sr + std[3] * z[k, i, 3]
-                raw1 = sl + std[3] * z[k, i, 4]
+                raw0 = sr + std[3] * z[i, k, 3]
+                raw1 = sl + std[3] * z[i, k, 4]
                 est0 = clip(raw0, slip_lo, slip_hi)
                 est1 = clip(raw1, slip_lo, slip_hi)
                 if est0 != raw0:
@@ -358,23 +421,40 @@ def kernel(
                 y = y + chord * np.sin(heading)
                 th = th + 2.0 * half
                 X[j], Y[j], TH[j] = x, y, th
-                for c in range(3):
-                    e_meas[k, i, c] = e[c]
-                slip_est[k, i, 0] = est0
-                slip_est[k, i, 1] = est1
-                u[k, i, 0] = out[2]
-                u[k, i, 1] = out[3]
-                cmd[k, i, 0] = out[0]
-                cmd[k, i, 1] = out[1]
-                wheels[k, i, 0] = a0
-                wheels[k, i, 1] = a1
-                pose[k + 1, i, 0] = x
-                pose[k + 1, i, 1] = y
-                pose[k + 1, i, 2] = th
+                if np.isfinite(out[0]) and np.isfinite(out[1]):
+                    sums[i, 13] += 1.0
+                for c in range(2):
+                    if out[c] < 0.0 or out[c] > vmax:
+                        sums[i, 14] += 1.0
+                if k > 0:
+                    tv(sums, i, 15, PREV[j, 0], a0)
+                    tv(sums, i, 15, PREV[j, 1], a1)
+                    tv(sums, i, 16, PREV[j, 2], out[2])
+                    tv(sums, i, 16, PREV[j, 3], out[3])
+                PREV[j, 0] = a0
+                PREV[j, 1] = a1
+                PREV[j, 2] = out[2]
+                PREV[j, 3] = out[3]
+                if kept:
+                    for c in range(3):
+                        e_meas[k, i, c] = e[c]
+                    slip_est[k, i, 0] = est0
+                    slip_est[k, i, 1] = est1
+                    u[k, i, 0] = out[2]
+                    u[k, i, 1] = out[3]
+                    cmd[k, i, 0] = out[0]
+                    cmd[k, i, 1] = out[1]
+                    wheels[k, i, 0] = a0
+                    wheels[k, i, 1] = a1
+                    pose[k + 1, i, 0] = x
+                    pose[k + 1, i, 1] = y
+                    pose[k + 1, i, 2] = th
                 err(ref_poses[k + 1, 0], ref_poses[k + 1, 1], ref_poses[k + 1, 2], x, y, th, e)
-                e_true[k + 1, i, 0] = e[0]
-                e_true[k + 1, i, 1] = e[1]
-                e_true[k + 1, i, 2] = e[2]
+                if kept:
+                    e_true[k + 1, i, 0] = e[0]
+                    e_true[k + 1, i, 1] = e[1]
+                    e_true[k + 1, i, 2] = e[2]
+                watch(e, P, emax, sums, i, k + 1, N)
                 sq = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
                 if not (sq <= limit_sq):
                     DEAD[j] = k + 1
@@ -383,24 +463,44 @@ def kernel(
             diverged_at[i0 + j] = DEAD[j]
 
 
-def run_kernel(law: KernelLaw, sc, slip_true: NDArray, z: NDArray, pose0: NDArray) -> dict:
-    """Advance every run of scenario ``sc`` with the compiled kernel; the trace arrays."""
+#: Number of :data:`slipbench.closedloop.metrics.SUM_COLUMNS` the kernel streams.
+N_SUMS = 17
+
+
+def run_kernel(
+    law: KernelLaw,
+    sc,
+    slip_true: NDArray,
+    z: NDArray,
+    pose0: NDArray,
+    P: NDArray,
+    error_max: NDArray,
+    keep: int,
+) -> dict:
+    """Advance every run of scenario ``sc`` with the compiled kernel.
+
+    ``z`` (N, n, 7) noise (run-major memory is read without a copy); traces are returned for
+    the first ``keep`` runs, the streamed sums (``"sums"``, (n, 17)) for all of them.
+    """
     N, n = sc.steps, z.shape[1]
     slip = slip_true if slip_true.ndim == 3 else slip_true[:, None, :]
     if slip.shape[1] != n:  # one deterministic slip for every run: (N, 1, 2)
         slip = slip[:, :1, :]
     slip = np.ascontiguousarray(slip)
+    keep = min(int(keep), n)
     out = {
-        "pose": np.empty((N + 1, n, 3)),
-        "e_true": np.empty((N + 1, n, 3)),
-        "e_meas": np.empty((N, n, 3)),
-        "slip_est": np.empty((N, n, 2)),
-        "u": np.empty((N, n, 2)),
-        "cmd": np.empty((N, n, 2)),
-        "wheels": np.empty((N, n, 2)),
+        "pose": np.empty((N + 1, keep, 3)),
+        "e_true": np.empty((N + 1, keep, 3)),
+        "e_meas": np.empty((N, keep, 3)),
+        "slip_est": np.empty((N, keep, 2)),
+        "u": np.empty((N, keep, 2)),
+        "cmd": np.empty((N, keep, 2)),
+        "wheels": np.empty((N, keep, 2)),
+        "sums": np.zeros((n, N_SUMS)),
         "clipped": np.zeros(n, dtype=np.int64),
         "diverged_at": np.full(n, N + 1, dtype=np.int64),
     }
+    out["sums"][:, 3:6] = -np.inf
     std = np.array([sc.position_std, sc.position_std, sc.heading_std, sc.slip_std])
     lo, hi = (float(v) for v in sc.slip_bounds)
     kernel(
@@ -415,7 +515,7 @@ def run_kernel(law: KernelLaw, sc, slip_true: NDArray, z: NDArray, pose0: NDArra
         np.ascontiguousarray(sc.ref_poses),
         np.ascontiguousarray(sc.ref_wheels),
         slip,
-        np.ascontiguousarray(z),
+        np.ascontiguousarray(z.transpose(1, 0, 2)),  # a view when z came from run_noise
         np.asarray(pose0, dtype=float),
         std,
         lo,
@@ -424,6 +524,9 @@ def run_kernel(law: KernelLaw, sc, slip_true: NDArray, z: NDArray, pose0: NDArra
         float(sc.wheel_base),
         float(sc.sample_time),
         float(sc.divergence_limit) ** 2,
+        np.ascontiguousarray(P, dtype=float),
+        np.ascontiguousarray(error_max, dtype=float),
+        keep,
         *out.values(),
     )
     return out

@@ -15,7 +15,17 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.simulate import Traces
 
-__all__ = ["METRICS", "Summary", "per_run_metrics", "summarize", "summarize_runs"]
+__all__ = [
+    "METRICS",
+    "SUM_COLUMNS",
+    "RunSums",
+    "Summary",
+    "metrics_from_sums",
+    "per_run_metrics",
+    "summarize",
+    "summarize_runs",
+    "trace_sums",
+]
 
 #: Metric name -> (unit, description).  The order is the order of every table.
 METRICS: dict[str, tuple[str, str]] = {
@@ -38,9 +48,123 @@ METRICS: dict[str, tuple[str, str]] = {
 }
 
 
+#: Columns of the per-run sums a closed loop streams (:class:`RunSums`); every metric but the
+#: timing is a function of these, so a run's traces need not be kept to score it.
+SUM_COLUMNS = (
+    "sq_e_x",  # sum of e_x^2 over the samples 0..N (NaN skipped)
+    "sq_e_y",
+    "sq_e_theta",
+    "max_abs_e_x",  # over the finite samples (-inf if none)
+    "max_abs_e_y",
+    "max_abs_e_theta",
+    "abs_e_y",  # sum of |e_y| over the samples 0..N-1 (NaN skipped)
+    "valid",  # samples with a finite error
+    "last_e_x",  # the last finite sample (sample 0 if none)
+    "last_e_y",
+    "last_e_theta",
+    "inside",  # finite samples with e'Pe <= 1
+    "violating",  # finite samples with some |e_i| > error_max_i
+    "cmd_valid",  # steps with a finite command
+    "saturated",  # (step, wheel) commands outside [0, v^M]
+    "wheel_tv",  # sum of |v_k - v_(k-1)| over both applied wheel speeds (NaN skipped)
+    "virtual_tv",  # the same for u_1 and u_2
+)
+
+
+@dataclass(frozen=True, eq=False)
+class RunSums:
+    """What a closed loop accumulates per run, for :func:`metrics_from_sums`.
+
+    Attributes
+    ----------
+    values : (n, len(SUM_COLUMNS)) array
+        The sums of :data:`SUM_COLUMNS`.
+    clipped : (n,) int array
+        Slip estimates clipped into the design box.
+    diverged_at : (n,) int array
+        The sample that left the divergence limit, N + 1 for runs that finished.
+    steps : int
+        N.
+    """
+
+    values: NDArray
+    clipped: NDArray
+    diverged_at: NDArray
+    steps: int
+
+    @property
+    def runs(self) -> int:
+        return int(self.values.shape[0])
+
+
 def _tv(x: NDArray) -> NDArray:
     """Total variation over time (axis 0) summed over the last axis, ignoring NaN; (n,)."""
     return np.nansum(np.abs(np.diff(x, axis=0)), axis=(0, 2))
+
+
+def trace_sums(traces: Traces, P: NDArray, error_max: NDArray, max_wheel_speed: float) -> RunSums:
+    """The :class:`RunSums` of full traces (the reference for the kernel's streamed sums)."""
+    e = traces.e_true  # (N + 1, n, 3)
+    valid = np.isfinite(e).all(axis=-1)  # (N + 1, n)
+    count = valid.sum(axis=0)
+    with np.errstate(invalid="ignore"):
+        max_abs = np.max(np.where(valid[..., None], np.abs(e), -np.inf), axis=0)
+        last = np.take_along_axis(e, (np.maximum(count - 1, 0))[None, :, None], axis=0)[0]
+        level = np.einsum("tni,ij,tnj->tn", np.nan_to_num(e), P, np.nan_to_num(e))
+        inside = np.where(valid, level <= 1.0, False).sum(axis=0)
+        violating = np.where(valid, (np.abs(e) > error_max).any(axis=-1), False).sum(axis=0)
+        cmd_valid = np.isfinite(traces.cmd).all(axis=-1).sum(axis=0)
+        sat = ((traces.cmd < 0.0) | (traces.cmd > max_wheel_speed)).sum(axis=(0, 2))
+    values = np.column_stack(
+        [
+            np.nansum(e**2, axis=0),
+            max_abs,
+            np.nansum(np.abs(e[:-1, :, 1]), axis=0),
+            count,
+            last,
+            inside,
+            violating,
+            cmd_valid,
+            sat,
+            _tv(traces.wheels),
+            _tv(traces.u),
+        ]
+    ).astype(float)
+    return RunSums(values, traces.slip_clipped, traces.diverged_at, traces.steps)
+
+
+def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) -> dict[str, NDArray]:
+    """Every metric of :data:`METRICS` for each run from its sums; values are (n,) arrays.
+
+    ``controller_s`` [s] is the wall time of the controller calls of all runs (``step_time_us``).
+    """
+    v = {name: sums.values[:, i] for i, name in enumerate(SUM_COLUMNS)}
+    count = v["valid"]
+    n_cmd = np.maximum(v["cmd_valid"], 1)
+    n = sums.runs
+    step_us = controller_s / max(sums.steps * n, 1) * 1e6
+    last = sums.values[:, 8:11]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = {c: np.sqrt(v[f"sq_e_{c}"] / count) for c in ("x", "y", "theta")}
+        out = {
+            "rms_e_x": rms["x"],
+            "rms_e_y": rms["y"],
+            "rms_e_theta": rms["theta"],
+            "max_abs_e_x": v["max_abs_e_x"],
+            "max_abs_e_y": v["max_abs_e_y"],
+            "max_abs_e_theta": v["max_abs_e_theta"],
+            "iae_e_y": v["abs_e_y"] * sample_time,
+            "final_error_norm": np.linalg.norm(last, axis=-1),
+            "wheel_tv": v["wheel_tv"],
+            "virtual_tv": v["virtual_tv"],
+            "saturation_fraction": v["saturated"] / (2 * n_cmd),
+            "state_violation_fraction": v["violating"] / count,
+            "ellipsoid_fraction": v["inside"] / count,
+            "slip_clip_fraction": sums.clipped / (2 * n_cmd),
+            "diverged_fraction": (sums.diverged_at <= sums.steps).astype(float),
+            "step_time_us": np.full(n, step_us),
+        }
+    return out
 
 
 def per_run_metrics(
@@ -51,6 +175,9 @@ def per_run_metrics(
     sample_time: float,
 ) -> dict[str, NDArray]:
     """Every metric of :data:`METRICS` for each run; values are (n,) arrays.
+
+    Uses the sums the simulation streamed (``traces.sums``, every run, also those whose traces
+    were not kept) when there are any, else computes them from the traces.
 
     Parameters
     ----------
@@ -65,39 +192,10 @@ def per_run_metrics(
     sample_time : float
         T_m [s].
     """
-    e = traces.e_true  # (N + 1, n, 3)
-    valid = np.isfinite(e).all(axis=-1)  # (N + 1, n)
-    count = valid.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rms = np.sqrt(np.nansum(e**2, axis=0) / count[:, None])
-        max_abs = np.nanmax(np.where(valid[..., None], np.abs(e), -np.inf), axis=0)
-        last = np.take_along_axis(e, (np.maximum(count - 1, 0))[None, :, None], axis=0)[0]
-        level = np.einsum("tni,ij,tnj->tn", np.nan_to_num(e), P, np.nan_to_num(e))
-        inside = np.where(valid, level <= 1.0, False).sum(axis=0) / count
-        violation = np.where(valid, (np.abs(e) > error_max).any(axis=-1), False).sum(axis=0)
-        cmd_valid = np.isfinite(traces.cmd).all(axis=-1)  # (N, n)
-        n_cmd = np.maximum(cmd_valid.sum(axis=0), 1)
-        sat = ((traces.cmd < 0.0) | (traces.cmd > max_wheel_speed)).sum(axis=(0, 2))
-    n = traces.runs
-    step_us = traces.controller_s / max(traces.steps * n, 1) * 1e6
-    return {
-        "rms_e_x": rms[:, 0],
-        "rms_e_y": rms[:, 1],
-        "rms_e_theta": rms[:, 2],
-        "max_abs_e_x": max_abs[:, 0],
-        "max_abs_e_y": max_abs[:, 1],
-        "max_abs_e_theta": max_abs[:, 2],
-        "iae_e_y": np.nansum(np.abs(e[:-1, :, 1]), axis=0) * sample_time,
-        "final_error_norm": np.linalg.norm(last, axis=-1),
-        "wheel_tv": _tv(traces.wheels),
-        "virtual_tv": _tv(traces.u),
-        "saturation_fraction": sat / (2 * n_cmd),
-        "state_violation_fraction": violation / count,
-        "ellipsoid_fraction": inside,
-        "slip_clip_fraction": traces.slip_clipped / (2 * n_cmd),
-        "diverged_fraction": traces.diverged.astype(float),
-        "step_time_us": np.full(n, step_us),
-    }
+    sums = traces.sums
+    if sums is None:
+        sums = trace_sums(traces, P, np.asarray(error_max), max_wheel_speed)
+    return metrics_from_sums(sums, traces.controller_s, sample_time)
 
 
 @dataclass(frozen=True)

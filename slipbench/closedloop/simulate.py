@@ -19,9 +19,11 @@ other runs go on.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +32,9 @@ from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
 from slipbench.design import model
+
+if TYPE_CHECKING:
+    from slipbench.closedloop.metrics import RunSums
 
 __all__ = ["NOISE_COLUMNS", "Scenario", "Traces", "initial_pose", "run_noise", "simulate"]
 
@@ -97,12 +102,28 @@ def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
     Run ``i`` uses ``SeedSequence(seed).spawn(i + 1)[i]`` (= ``SeedSequence(seed,
     spawn_key=(i,))``), which depends neither on ``runs`` nor on which chunk draws it; the runs
     drawn are ``first .. first + runs - 1``.
+
+    The result is a time-major *view* of run-major memory (each run's draws are one contiguous
+    block, filled in place by its own generator), drawn on up to two threads (numpy releases the
+    GIL while it fills): the same numbers as drawing run by run, ~3x faster than writing them
+    time-major.
     """
-    children = [np.random.SeedSequence(seed, spawn_key=(i,)) for i in range(first, first + runs)]
-    draws = np.empty((steps, runs, len(NOISE_COLUMNS)))
-    for i, child in enumerate(children):  # one call per run, vectorised over time
-        draws[:, i, :] = np.random.default_rng(child).standard_normal((steps, len(NOISE_COLUMNS)))
-    return draws
+    draws = np.empty((runs, steps, len(NOISE_COLUMNS)))
+
+    def fill(rows: range) -> None:
+        for i in rows:
+            child = np.random.SeedSequence(seed, spawn_key=(first + i,))
+            np.random.default_rng(child).standard_normal(out=draws[i])
+
+    threads = min(2, os.cpu_count() or 1) if runs * steps >= 100_000 else 1
+    if threads == 1:
+        fill(range(runs))
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(fill, [range(k, runs, threads) for k in range(threads)]))
+    return draws.transpose(1, 0, 2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,6 +157,9 @@ class Traces:
         after it is NaN); ``N + 1`` for runs that finished.
     controller_s : float
         Wall time spent in controller calls [s].
+    sums : RunSums or None
+        The per-run sums of every run (:mod:`slipbench.closedloop.metrics`), also of runs whose
+        traces were not kept; None when the simulation was not asked to watch the metrics.
     """
 
     t: NDArray
@@ -154,6 +178,7 @@ class Traces:
     controller_s: float
     controller: str
     seed: int
+    sums: RunSums | None = None
 
     @property
     def steps(self) -> int:
@@ -192,6 +217,8 @@ def simulate(
     *,
     noise: NDArray | None = None,
     on_step: Callable[[int], None] | None = None,
+    keep: int | None = None,
+    watch: tuple[NDArray, NDArray] | None = None,
 ) -> Traces:
     """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
 
@@ -207,6 +234,12 @@ def simulate(
         Pre-drawn :func:`run_noise` (so several controllers share one draw).
     on_step : callable, optional
         Called with the step index after each step (progress display).
+    keep : int, optional
+        Keep the traces of the first ``keep`` runs only (default: all); the metrics of every run
+        come from the streamed sums, so ``watch`` is then required.
+    watch : (P, error_max), optional
+        The design's ellipsoid matrix (3, 3) and state box (3,) [m, m, rad]: stream the per-run
+        sums of :mod:`slipbench.closedloop.metrics` into ``Traces.sums``.
 
     Returns
     -------
@@ -218,6 +251,10 @@ def simulate(
     if z.shape != (N, n, len(NOISE_COLUMNS)):
         msg = f"noise must have shape {(N, n, len(NOISE_COLUMNS))}, found {z.shape}"
         raise ValueError(msg)
+    if keep is not None and keep < n and watch is None:
+        msg = "simulate: keep < runs needs watch=(P, error_max) to score the runs not kept"
+        raise ValueError(msg)
+    keep = n if keep is None else max(0, min(int(keep), n))
     lo, hi = sc.slip_bounds
     ctrl_s = 0.0
     if sc.slip is not None:
@@ -229,7 +266,7 @@ def simulate(
     pos_std = np.array([sc.position_std, sc.position_std, sc.heading_std])
 
     if sc.engine == "compiled":
-        traces = _compiled(sc, controller, n, seed, z, slip_true, on_step)
+        traces = _compiled(sc, controller, n, seed, z, slip_true, on_step, keep, watch)
         if traces is not None:
             return traces
     keep_temporaries_on_heap()  # the numpy loop's temporaries (the kernel makes none)
@@ -295,7 +332,7 @@ def simulate(
             all_alive = False
         if on_step is not None:
             on_step(k)
-    return Traces(
+    traces = Traces(
         t=np.arange(N + 1) * T,
         pose=pose,
         ref_pose=sc.ref_poses,
@@ -313,9 +350,24 @@ def simulate(
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
     )
+    if watch is not None:
+        from slipbench.closedloop.metrics import trace_sums
+
+        P, error_max = (np.asarray(a, dtype=float) for a in watch)
+        traces = replace(traces, sums=trace_sums(traces, P, error_max, sc.max_wheel_speed))
+    return traces if keep == n else _first_runs(traces, keep)
 
 
-def _compiled(sc, controller, n, seed, z, slip_true, on_step) -> Traces | None:
+def _first_runs(tr: Traces, keep: int) -> Traces:
+    """The traces of runs 0 .. keep - 1 (the sums stay those of every run)."""
+    per_run = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "slip")
+    cut = {name: getattr(tr, name)[:, :keep] for name in per_run}
+    return replace(
+        tr, **cut, slip_clipped=tr.slip_clipped[:keep], diverged_at=tr.diverged_at[:keep]
+    )
+
+
+def _compiled(sc, controller, n, seed, z, slip_true, on_step, keep, watch) -> Traces | None:
     """The kernel's traces, or None when it cannot run ``controller`` (or numba is missing)."""
     import importlib.util
 
@@ -328,7 +380,9 @@ def _compiled(sc, controller, n, seed, z, slip_true, on_step) -> Traces | None:
         return None
     t0 = time.perf_counter()
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
-    out = kernel.run_kernel(law, sc, slip, z, initial_pose(sc.ref_poses[0], sc.initial_error))
+    P, error_max = (np.zeros((3, 3)), np.zeros(3)) if watch is None else watch
+    pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
+    out = kernel.run_kernel(law, sc, slip, z, pose0, P, error_max, keep)
     elapsed = time.perf_counter() - t0
     if on_step is not None:
         for k in range(sc.steps):
@@ -341,14 +395,21 @@ def _compiled(sc, controller, n, seed, z, slip_true, on_step) -> Traces | None:
         e_true=out["e_true"],
         e_meas=out["e_meas"],
         ref_wheels=sc.ref_wheels,
-        slip=slip_true,
+        slip=slip_true[:, :keep],
         slip_est=out["slip_est"],
         u=out["u"],
         cmd=out["cmd"],
         wheels=out["wheels"],
-        slip_clipped=out["clipped"],
-        diverged_at=out["diverged_at"],
+        slip_clipped=out["clipped"][:keep],
+        diverged_at=out["diverged_at"][:keep],
         controller_s=elapsed,  # the whole compiled loop (plant included), not the law alone
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
+        sums=None if watch is None else _kernel_sums(out, N),
     )
+
+
+def _kernel_sums(out: dict, steps: int) -> RunSums:
+    from slipbench.closedloop.metrics import RunSums
+
+    return RunSums(out["sums"], out["clipped"], out["diverged_at"], steps)

@@ -34,6 +34,7 @@ __all__ = [
     "exact_lp_weights",
     "exact_lp_weights_at",
     "lp_weights",
+    "lp_points",
     "multilinear_weights",
 ]
 
@@ -80,7 +81,7 @@ def blend(weights: ArrayLike, vertex_values: ArrayLike) -> NDArray:
     return np.tensordot(weights, values, axes=([-1], [0]))
 
 
-def _lp_rows(A: NDArray) -> NDArray:
+def lp_points(A: NDArray) -> NDArray:
     """The independent entries of A_gamma in (14): (1, 2) -> T alpha, (2, 3) -> T v_ref."""
     return np.stack([A[..., 0, 1], A[..., 1, 2]], axis=-1)
 
@@ -111,8 +112,8 @@ def lp_weights(A_gamma: ArrayLike, A_vertices: ArrayLike) -> NDArray:
     A_gamma = np.asarray(A_gamma, dtype=float)
     A_vertices = np.asarray(A_vertices, dtype=float)
     n_vert = A_vertices.shape[0]
-    A_eq = np.vstack([_lp_rows(A_vertices).T, np.ones((1, n_vert))])
-    targets = _lp_rows(A_gamma).reshape(-1, 2)
+    A_eq = np.vstack([lp_points(A_vertices).T, np.ones((1, n_vert))])
+    targets = lp_points(A_gamma).reshape(-1, 2)
     out = np.full((targets.shape[0], n_vert), np.nan)
     c = np.zeros(n_vert)
     for i, rhs in enumerate(targets):
@@ -158,7 +159,7 @@ class LPTable:
     """
 
     def __init__(self, A_vertices: ArrayLike) -> None:
-        pts = _lp_rows(np.asarray(A_vertices, dtype=float))
+        pts = lp_points(np.asarray(A_vertices, dtype=float))
         self.n_vertices = pts.shape[0]
         scale = max(float(np.abs(pts).max()), 1e-300)
         self.points = pts
@@ -181,7 +182,7 @@ def exact_lp_weights(A_gamma: ArrayLike, table: LPTable) -> NDArray:
     """A basic feasible solution of (42) for each A_gamma, constructed exactly (see the module
     docstring); shape (..., N).  Rows outside the convex hull of the ``p_j`` are NaN."""
     A_gamma = np.asarray(A_gamma, dtype=float)
-    return exact_lp_weights_at(_lp_rows(A_gamma), table)
+    return exact_lp_weights_at(lp_points(A_gamma), table)
 
 
 def exact_lp_weights_at(points: ArrayLike, table: LPTable) -> NDArray:

@@ -255,13 +255,23 @@ def bench_lambda(spec: DesignSpec, lp_calls: int, repeats: int) -> dict:
     table = LPTable(A_v)
     A_batch = spec.A(batch)
     exact = [_timed(lambda: exact_lp_weights(A_batch, table)) / 1000 for _ in range(repeats * 20)]
-    lp_us, mlb_us, ml1_us, ex_us = (
-        spread(np.asarray(x) * 1e6) for x in (lp, ml_batch, ml_one, exact)
+    # the compiled construction the kernel runs (on the same LP points)
+    from slipbench.closedloop.kernel import lp_weights_batch
+    from slipbench.design.scheduling import lp_points
+
+    pts = np.ascontiguousarray(lp_points(A_batch))
+    out = np.empty((1000, 16))
+    tri = (table.origin, table.inverse, table.simplices.astype(np.int64))
+    lp_weights_batch(pts, *tri, out)  # compile / load
+    compiled = [_timed(lambda: lp_weights_batch(pts, *tri, out)) / 1000 for _ in range(repeats * 20)]
+    lp_us, mlb_us, ml1_us, ex_us, cx_us = (
+        spread(np.asarray(x) * 1e6) for x in (lp, ml_batch, ml_one, exact, compiled)
     )
     return {
         "lp_us": lp_us,
-        "lp_exact_us": ex_us,
-        "speedup_exact": lp_us.median / ex_us.median,
+        "lp_exact_us": cx_us,
+        "lp_exact_numpy_us": ex_us,
+        "speedup_exact": lp_us.median / cx_us.median,
         "multilinear_us": mlb_us,
         "multilinear_batch1_us": ml1_us,
         "speedup": lp_us.median / mlb_us.median,
@@ -290,8 +300,10 @@ def _simulation_seconds(
         sc = replace(sc, engine=engine)
     ctrl = make_controller(name, cfg.controllers.enabled().get(name), art.context())
     noise = run_noise(0, batch, sc.steps)
-    simulate(sc, ctrl, batch, 0, noise=noise)  # warm-up: first-touch of the trace memory
-    times = [_timed(lambda: simulate(sc, ctrl, batch, 0, noise=noise)) for _ in range(repeats)]
+    # metrics streamed for every run, full traces of run 0 (what a figure of one run needs)
+    kw = {"noise": noise, "keep": 1, "watch": (art.P, np.asarray(spec.error_max))}
+    simulate(sc, ctrl, batch, 0, **kw)  # warm-up: first-touch of the memory
+    times = [_timed(lambda: simulate(sc, ctrl, batch, 0, **kw)) for _ in range(repeats)]
     return times, sc.steps
 
 

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, histograms
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import Scenario, Traces, run_noise, simulate
@@ -47,13 +48,15 @@ class CompareResult:
     gains : CertifiedGains
         The design the LMI controllers used.
     traces : dict of str to Traces
-        Per controller, every run (axis 1).
+        Per controller, the runs of the first chunk (every run up to :data:`CHUNK_RUNS`).
     per_run : dict of str to dict of str to (runs,) arrays
         Per controller and metric (:data:`~slipbench.closedloop.metrics.METRICS`).
     summaries : dict of str to dict of str to Summary
         Mean, std and 95 % t-interval over the runs that did not diverge.
     runs, seed : int
         Monte Carlo runs and root seed.
+    bands : dict of str to Bands
+        Per controller, the figures' median and 5-95 % bands over every run.
     gains_note : str
         How the gains were obtained (e.g. synthesised first), for the caller to print.
     """
@@ -65,6 +68,7 @@ class CompareResult:
     summaries: dict[str, dict[str, Summary]]
     runs: int
     seed: int
+    bands: dict[str, Bands]
     gains_note: str = ""
 
     @property
@@ -169,6 +173,7 @@ class CompareResult:
         return plot_all(
             Path(out_dir),
             self.traces,
+            self.bands,
             P=self.gains.P,
             error_max=spec.error_max,
             performance_box=spec.performance_box,
@@ -195,7 +200,8 @@ def simulate_chunk(
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
-        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step)
+        watch = (gains.P, np.asarray(spec.error_max))
+        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step, watch=watch)
         traces[name] = tr
         per_run[name] = per_run_metrics(
             tr, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, spec.sample_time
@@ -203,8 +209,10 @@ def simulate_chunk(
     return traces, per_run
 
 
-def _metrics_only(prep, gains, seed, first, runs):
-    return simulate_chunk(prep, gains, seed, first, runs)[1]
+def _chunk_summary(prep, gains, seed, first, runs, bins):
+    """Per-run metrics and the band histograms of one chunk (the traces are dropped here)."""
+    traces, per_run = simulate_chunk(prep, gains, seed, first, runs)
+    return per_run, {name: histograms(bins[name], tr) for name, tr in traces.items()}
 
 
 def run_compare(
@@ -225,20 +233,25 @@ def run_compare(
     runs are split into chunks of ``chunk`` runs (default: runs / (4 x workers)) evaluated on
     the cluster; the per-run metrics are merged in run order, so the summaries equal the serial
     ones (timings aside).  In process, more than :data:`CHUNK_RUNS` runs are done in chunks of
-    that size the same way.  In both cases the traces (and so the figures' bands) are those of
-    the first chunk.
+    that size the same way.  In both cases the traces kept are those of the first chunk, and
+    the figures' bands are streamed over every run (:class:`~slipbench.closedloop.bands.
+    BandAccumulator`, binned); in a single chunk they are exact.
     """
+    T = prep.spec.sample_time
     if scheduler in (None, "none") and runs <= CHUNK_RUNS:
         traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step)
+        bands = {name: exact_bands(tr, T) for name, tr in traces.items()}
     elif scheduler in (None, "none"):  # in chunks: memory O(runs), traces of the first chunk
-        traces, per_run = _chunked(prep, gains, runs, seed, on_step)
+        traces, per_run, bands = _chunked(prep, gains, runs, seed, on_step)
     else:
-        traces, per_run = _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step)
+        traces, per_run, bands = _distributed(
+            prep, gains, runs, seed, scheduler, workers, chunk, on_step
+        )
     summaries = {
         name: summarize_runs(m, np.asarray(m["diverged_fraction"]) > 0)
         for name, m in per_run.items()
     }
-    return CompareResult(prep, gains, traces, per_run, summaries, runs, seed, gains_note)
+    return CompareResult(prep, gains, traces, per_run, summaries, runs, seed, bands, gains_note)
 
 
 #: Above this many runs an in-process compare runs in chunks of this size and keeps the full
@@ -253,12 +266,27 @@ def _merge(parts: list[dict], names) -> dict:
     }
 
 
+def _first_chunk(prep, gains, seed, size, on_step):
+    """The first chunk here: its traces are kept (figures, API) and fix the band bins."""
+    traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step)
+    accs = {name: BandAccumulator(tr, prep.spec.sample_time) for name, tr in traces.items()}
+    return traces, per_run, accs
+
+
+def _finish(traces, parts, accs, names):
+    return traces, _merge(parts, names), {name: acc.bands() for name, acc in accs.items()}
+
+
 def _chunked(prep, gains, runs, seed, on_step):
-    traces, first = simulate_chunk(prep, gains, seed, 0, CHUNK_RUNS, on_step)
+    traces, first, accs = _first_chunk(prep, gains, seed, CHUNK_RUNS, on_step)
     parts = [first]
     for start in range(CHUNK_RUNS, runs, CHUNK_RUNS):
-        parts.append(_metrics_only(prep, gains, seed, start, min(CHUNK_RUNS, runs - start)))
-    return traces, _merge(parts, prep.controllers)
+        chunk, per_run = simulate_chunk(prep, gains, seed, start, min(CHUNK_RUNS, runs - start))
+        for name, tr in chunk.items():
+            accs[name].add(tr)
+        parts.append(per_run)
+        del chunk
+    return _finish(traces, parts, accs, prep.controllers)
 
 
 def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
@@ -268,17 +296,22 @@ def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
 
     n_workers = workers or os.cpu_count() or 1
     size = chunk or max(1, -(-runs // (4 * n_workers)))
-    starts = list(range(0, runs, size))
-    first_size = min(size, runs)
-    # the first chunk here (its traces draw the figures; it drives the progress display)
-    traces, first = simulate_chunk(prep, gains, seed, 0, first_size, on_step)
+    # the first chunk here (its traces draw the figures and fix the band bins, so it is not
+    # smaller than CHUNK_RUNS if there are as many runs; it drives the progress display)
+    first_size = min(runs, max(size, CHUNK_RUNS))
+    starts = [0, *range(first_size, runs, size)]
+    traces, first, accs = _first_chunk(prep, gains, seed, first_size, on_step)
+    bins = {name: acc.bins for name, acc in accs.items()}
     parts: dict[int, dict] = {0: first}
 
-    def done(k: int, result: dict) -> None:
-        parts[starts[k + 1]] = result
+    def done(k: int, result: tuple) -> None:
+        per_run, hists = result
+        parts[starts[k + 1]] = per_run
+        for name, h in hists.items():
+            accs[name].merge(h, len(per_run[name]["rms_e_x"]))
 
-    args = [(prep, gains, seed, a, min(size, runs - a)) for a in starts[1:]]
+    args = [(prep, gains, seed, a, min(size, runs - a), bins) for a in starts[1:]]
     if args:
         address = None if scheduler == "local" else scheduler
-        map_tasks(_metrics_only, args, address, workers, done)
-    return traces, _merge([parts[a] for a in starts], prep.controllers)
+        map_tasks(_chunk_summary, args, address, workers, done)
+    return _finish(traces, [parts[a] for a in starts], accs, prep.controllers)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.closedloop.bands import Bands
 from slipbench.closedloop.simulate import Traces
 from slipbench.io import atomic_path
 
@@ -51,31 +52,27 @@ def _plt():
     return plt
 
 
-def _band(ax, t, x, name):
-    """Median over runs (axis 1) with a 5-95 % band."""
+def _band(ax, bands: Bands, signal: str, name: str) -> None:
+    """Median over runs with the 5-95 % band (precomputed)."""
     style = _style(name)
-    if x.shape[1] == 1:
-        ax.plot(t, x[:, 0], label=name, **style)
-        return
-    with np.errstate(all="ignore"):
-        if np.isnan(x).any():  # diverged runs are NaN after their stop
-            lo, med, hi = np.nanpercentile(x, [5, 50, 95], axis=1)
-        else:  # the same numbers, an order of magnitude faster
-            lo, med, hi = np.percentile(x, [5, 50, 95], axis=1)
-    ax.fill_between(t, lo, hi, color=style["color"], alpha=0.2, linewidth=0)
+    t, med = bands.t[signal], bands.med[signal]
+    if bands.runs > 1:
+        ax.fill_between(
+            t, bands.lo[signal], bands.hi[signal], color=style["color"], alpha=0.2, lw=0
+        )
     ax.plot(t, med, label=name, **style)
 
 
 def _figure_legend(fig, ax, ncol: int = 6) -> None:
     handles, labels = ax.get_legend_handles_labels()
     fig.legend(
-        handles, labels, loc="lower center", ncol=ncol, bbox_to_anchor=(0.5, -0.02), frameon=False
+        handles, labels, loc="lower center", ncol=ncol, bbox_to_anchor=(0.5, 0.0), frameon=False
     )
 
 
 def _save(fig, path: Path) -> Path:
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", bbox_inches="tight")
+        fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1})
     import matplotlib.pyplot as plt
 
     plt.close(fig)
@@ -85,6 +82,7 @@ def _save(fig, path: Path) -> Path:
 def plot_xy(all_traces: Mapping[str, Traces], path: Path) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 5))
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.1, top=0.93)
     ref = next(iter(all_traces.values())).ref_pose
     ax.plot(ref[:, 0], ref[:, 1], "--", color=_REFERENCE, label="reference", lw=1.6)
     for name, tr in all_traces.items():
@@ -97,7 +95,8 @@ def plot_xy(all_traces: Mapping[str, Traces], path: Path) -> Path:
 
 def plot_slip(tr: Traces, slip_bounds, path: Path) -> Path:
     plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.93, hspace=0.3)
     t = tr.t[: tr.steps]
     for w, (ax, side) in enumerate(zip(axes, ("right", "left"), strict=True)):
         ax.plot(t, tr.slip_est[:, 0, w], color="#999999", lw=0.8, label="estimate (run 0)")
@@ -111,33 +110,40 @@ def plot_slip(tr: Traces, slip_bounds, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_errors(all_traces: Mapping[str, Traces], path: Path) -> Path:
+def _over(bands: Bands) -> str:
+    if bands.method == "exact":
+        return f"{bands.runs} runs"
+    return f"{bands.runs} runs (binned)"
+
+
+def plot_errors(all_bands: Mapping[str, Bands], path: Path) -> Path:
     plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    fig.subplots_adjust(left=0.12, right=0.98, bottom=0.11, top=0.95, hspace=0.12)
     labels = ("e_x [m]", "e_y [m]", "e_θ [rad]")
-    for name, tr in all_traces.items():
-        for i, ax in enumerate(axes):
-            _band(ax, tr.t, tr.e_true[:, :, i], name)
+    for name, bands in all_bands.items():
+        for signal, ax in zip(("e_x", "e_y", "e_theta"), axes, strict=True):
+            _band(ax, bands, signal, name)
     for ax, lab in zip(axes, labels, strict=True):
         ax.set_ylabel(lab)
-    n = next(iter(all_traces.values())).runs
-    axes[0].set_title(f"True tracking error, median and 5–95 % over {n} runs — cf. Fig. 5")
+    over = _over(next(iter(all_bands.values())))
+    axes[0].set_title(f"True tracking error, median and 5–95 % over {over} — cf. Fig. 5")
     axes[-1].set_xlabel("t [s]")
-    fig.get_layout_engine().set(rect=(0, 0.04, 1, 0.96))
     _figure_legend(fig, axes[0], ncol=3)
     return _save(fig, path)
 
 
-def plot_inputs(all_traces: Mapping[str, Traces], max_wheel_speed: float, path: Path) -> Path:
+def plot_inputs(
+    first: Traces, all_bands: Mapping[str, Bands], max_wheel_speed: float, path: Path
+) -> Path:
     plt = _plt()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, layout="constrained")
-    first = next(iter(all_traces.values()))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.14, top=0.94, hspace=0.12, wspace=0.2)
     t = first.t[: first.steps]
-    for name, tr in all_traces.items():
-        _band(axes[0, 0], t, tr.wheels[:, :, 0], name)
-        _band(axes[1, 0], t, tr.wheels[:, :, 1], name)
-        _band(axes[0, 1], t, tr.u[:, :, 0], name)
-        _band(axes[1, 1], t, tr.u[:, :, 1], name)
+    cells = zip(("wheel_r", "wheel_l", "u_1", "u_2"), axes.T.flat, strict=True)
+    for signal, ax in cells:
+        for name, bands in all_bands.items():
+            _band(ax, bands, signal, name)
     for w, ax in enumerate(axes[:, 0]):
         ax.plot(t, first.ref_wheels[:, w], "--", color="black", lw=1, label="reference")
         ax.axhline(max_wheel_speed, color="grey", ls=":", lw=1, label="v^M")
@@ -145,7 +151,6 @@ def plot_inputs(all_traces: Mapping[str, Traces], max_wheel_speed: float, path: 
     axes[1, 0].set(ylabel="v_l applied [m/s]", xlabel="t [s]")
     axes[0, 1].set(ylabel="u_1 [m/s]", title="Virtual inputs (8)(9) — cf. Fig. 6b")
     axes[1, 1].set(ylabel="u_2 [rad/s]", xlabel="t [s]")
-    fig.get_layout_engine().set(rect=(0, 0.05, 1, 0.95))
     _figure_legend(fig, axes[0, 0], ncol=7)
     return _save(fig, path)
 
@@ -161,7 +166,8 @@ def _ellipse_cut(P: NDArray, i: int, j: int, n: int = 400) -> NDArray:
 
 def plot_ellipsoid(P, error_max, performance_box, path: Path, traces: Traces | None = None):
     plt = _plt()
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6), layout="constrained")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6))
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.25, top=0.9, wspace=0.3)
     names = ("e_x [m]", "e_y [m]", "e_θ [rad]")
     for ax, (i, j) in zip(axes, ((0, 1), (0, 2), (1, 2)), strict=True):
         cut = _ellipse_cut(np.asarray(P), i, j)
@@ -185,7 +191,6 @@ def plot_ellipsoid(P, error_max, performance_box, path: Path, traces: Traces | N
         ax.set(xlabel=names[i], ylabel=names[j])
         ax.set_aspect("equal", adjustable="datalim")
     fig.suptitle("Invariant ellipsoid ε(P) (2-D cuts), Ψ and the state box — cf. Fig. 3")
-    fig.get_layout_engine().set(rect=(0, 0.07, 1, 0.93))
     _figure_legend(fig, axes[0], ncol=4)
     return _save(fig, path)
 
@@ -193,6 +198,7 @@ def plot_ellipsoid(P, error_max, performance_box, path: Path, traces: Traces | N
 def plot_all(
     out: Path,
     all_traces: Mapping[str, Traces],
+    all_bands: Mapping[str, Bands],
     *,
     P: NDArray,
     error_max,
@@ -207,7 +213,7 @@ def plot_all(
     return [
         plot_xy(all_traces, out / "xy.png"),
         plot_slip(first, slip_bounds, out / "slip.png"),
-        plot_errors(all_traces, out / "errors.png"),
-        plot_inputs(all_traces, max_wheel_speed, out / "inputs.png"),
+        plot_errors(all_bands, out / "errors.png"),
+        plot_inputs(first, all_bands, max_wheel_speed, out / "inputs.png"),
         plot_ellipsoid(P, error_max, performance_box, out / "ellipsoid.png", shown),
     ]

@@ -168,8 +168,11 @@ def test_running_out_of_memory_is_one_line_saying_how_many_runs_fit(workdir, cap
 
 
 @pytest.mark.slow
-def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_metrics(workdir, capsys):
+def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_metrics(workdir, capsys, monkeypatch):
     """A real LocalCluster (2 worker processes, loopback), runs in chunks of 7."""
+    import slipbench.experiments.compare as cmp
+
+    monkeypatch.setattr(cmp, "CHUNK_RUNS", 7)  # else the first chunk (done here) takes all 30
     args = ["compare", "--runs", "30", "--no-plots", "--controllers", "canudas,adaptive_lp"]
     assert run(capsys, *args, "--out", "serial")[0] == 0
     rc, out, err = run(

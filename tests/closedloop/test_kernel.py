@@ -28,8 +28,9 @@ def _both(gains, name, runs=8, overrides=None, noise=None):
     sc = prep.scenario
     ctrl = make_controller(name, prep.controllers[name], gains.context())
     z = run_noise(3, runs, sc.steps) if noise is None else noise(sc.steps, runs)
-    ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, noise=z)
-    comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, noise=z)
+    watch = (gains.P, np.asarray(prep.spec.error_max))
+    ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, noise=z, watch=watch)
+    comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, noise=z, watch=watch)
     return ref, comp
 
 
@@ -41,6 +42,11 @@ def _assert_same(ref, comp, atol=1e-12):
         np.testing.assert_allclose(np.nan_to_num(b), np.nan_to_num(a), rtol=0, atol=atol, err_msg=f)
     np.testing.assert_array_equal(comp.slip_clipped, ref.slip_clipped)
     np.testing.assert_array_equal(comp.diverged_at, ref.diverged_at)
+    # the kernel streams the per-run sums; the reference computes them from the full traces
+    a, b = ref.sums.values, comp.sums.values
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(b, a, rtol=1e-12 if atol else 0.0, atol=atol)
+    np.testing.assert_array_equal(comp.sums.diverged_at, ref.sums.diverged_at)
 
 
 @pytest.mark.parametrize("name", registry.names())
@@ -81,3 +87,28 @@ def test_one_and_two_threads_give_identical_traces(gains):
     finally:
         numba.set_num_threads(before)
     _assert_same(one, two, atol=0.0)
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
+    from slipbench.closedloop.metrics import per_run_metrics
+
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 10.0})
+    prep = prepare(cfg, ["adaptive"])
+    sc = dataclasses.replace(prep.scenario, engine=engine)
+    ctrl = make_controller("adaptive", prep.controllers["adaptive"], gains.context())
+    watch = (gains.P, np.asarray(prep.spec.error_max))
+    z = run_noise(5, 12, sc.steps)
+    full = simulate(sc, ctrl, 12, 5, noise=z, watch=watch)
+    few = simulate(sc, ctrl, 12, 5, noise=z, watch=watch, keep=2)
+    assert few.runs == 2
+    assert few.sums.runs == 12
+    np.testing.assert_array_equal(few.e_true, full.e_true[:, :2])
+    np.testing.assert_array_equal(few.sums.values, full.sums.values)
+    args = (gains.P, prep.spec.error_max, sc.max_wheel_speed, sc.sample_time)
+    m_few, m_full = per_run_metrics(few, *args), per_run_metrics(full, *args)
+    for name in m_full:
+        if name != "step_time_us":
+            np.testing.assert_array_equal(m_few[name], m_full[name], err_msg=name)
+    with pytest.raises(ValueError, match="watch"):
+        simulate(sc, ctrl, 12, 5, noise=z, keep=2)

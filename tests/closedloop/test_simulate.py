@@ -69,6 +69,17 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
     assert not np.array_equal(run_noise(8, 3, 50), a)
 
 
+def test_noise_is_each_runs_own_stream_whatever_the_threads_or_chunk():
+    # 3000 runs x 50 steps are drawn on two threads; each run must still be its own generator's
+    # first 50 x 7 draws, in time order (drawn here one run at a time, time-major)
+    z = run_noise(11, 3000, 50, first=20)
+    for i in (0, 1, 1499, 2999):
+        child = np.random.SeedSequence(11, spawn_key=(20 + i,))
+        own = np.random.default_rng(child).standard_normal((50, 7))
+        assert_array_equal(z[:, i, :], own)
+    assert_array_equal(run_noise(11, 5, 50, first=1020), z[:, 1000:1005])
+
+
 def test_traces_of_shared_runs_are_identical_across_batch_sizes(paper_result):
     cfg = load_config(PAPER_YAML, ["trajectory.duration=10"])
     sc = build_scenario(cfg, DesignSpec.from_config(cfg))

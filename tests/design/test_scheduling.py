@@ -93,7 +93,7 @@ def _paper_lp():
 
 
 def test_the_exact_lp_solution_is_a_vertex_of_the_feasible_set_like_highs():
-    from slipbench.design.scheduling import _lp_rows, exact_lp_weights
+    from slipbench.design.scheduling import lp_points, exact_lp_weights
 
     spec, A_v, table = _paper_lp()
     rng = np.random.default_rng(5)
@@ -102,8 +102,8 @@ def test_the_exact_lp_solution_is_a_vertex_of_the_feasible_set_like_highs():
     w = exact_lp_weights(A, table)
     oracle = lp_weights(A[:40], A_v)  # HiGHS: the LP is feasible there too
     assert not np.isnan(oracle).any()
-    cols = np.vstack([_lp_rows(A_v).T, np.ones(16)])  # (3, 16): the equality rows of (42)
-    assert_allclose(w @ _lp_rows(A_v), _lp_rows(A), rtol=0, atol=1e-12)  # feasibility residual
+    cols = np.vstack([lp_points(A_v).T, np.ones(16)])  # (3, 16): the equality rows of (42)
+    assert_allclose(w @ lp_points(A_v), lp_points(A), rtol=0, atol=1e-12)  # feasibility residual
     assert_allclose(w.sum(axis=1), 1.0, rtol=0, atol=1e-12)
     assert (w >= 0).all()
     support = w > 0
@@ -126,7 +126,7 @@ def test_the_exact_lp_solution_is_continuous_in_gamma():
 
 def test_the_exact_lp_handles_a_degenerate_speed_range():
     from slipbench.config import load_config
-    from slipbench.design.scheduling import LPTable, _lp_rows, exact_lp_weights
+    from slipbench.design.scheduling import LPTable, lp_points, exact_lp_weights
     from slipbench.design.spec import DesignSpec
 
     from ..conftest import PAPER_YAML
@@ -135,4 +135,19 @@ def test_the_exact_lp_handles_a_degenerate_speed_range():
     A_v = spec.A(spec.vertices)
     g = np.random.default_rng(7).uniform(spec.gamma_lo, spec.gamma_hi, (100, 4))
     w = exact_lp_weights(spec.A(g), LPTable(A_v))
-    assert_allclose(w @ _lp_rows(A_v), _lp_rows(spec.A(g)), rtol=0, atol=1e-12)
+    assert_allclose(w @ lp_points(A_v), lp_points(spec.A(g)), rtol=0, atol=1e-12)
+
+
+def test_the_compiled_lp_construction_equals_the_numpy_one():
+    from slipbench.closedloop.kernel import lp_weights_batch
+    from slipbench.design.scheduling import exact_lp_weights_at, lp_points
+
+    spec, _, table = _paper_lp()
+    rng = np.random.default_rng(7)
+    pts = lp_points(spec.A(rng.uniform(spec.gamma_lo, spec.gamma_hi, (500, 4))))
+    pts = np.vstack([pts, [[1e3, 1e3]]])  # outside the hull: NaN in both
+    out = np.empty((pts.shape[0], 16))
+    lp_weights_batch(pts, table.origin, table.inverse, table.simplices.astype(np.int64), out)
+    ref = exact_lp_weights_at(pts, table)
+    np.testing.assert_array_equal(np.isnan(out), np.isnan(ref))
+    assert_allclose(np.nan_to_num(out), np.nan_to_num(ref), rtol=0, atol=1e-15)
