@@ -33,8 +33,8 @@ __all__ = [
     "blend",
     "exact_lp_weights",
     "exact_lp_weights_at",
-    "lp_weights",
     "lp_points",
+    "lp_weights",
     "multilinear_weights",
 ]
 

@@ -263,7 +263,9 @@ def bench_lambda(spec: DesignSpec, lp_calls: int, repeats: int) -> dict:
     out = np.empty((1000, 16))
     tri = (table.origin, table.inverse, table.simplices.astype(np.int64))
     lp_weights_batch(pts, *tri, out)  # compile / load
-    compiled = [_timed(lambda: lp_weights_batch(pts, *tri, out)) / 1000 for _ in range(repeats * 20)]
+    compiled = [
+        _timed(lambda: lp_weights_batch(pts, *tri, out)) / 1000 for _ in range(repeats * 20)
+    ]
     lp_us, mlb_us, ml1_us, ex_us, cx_us = (
         spread(np.asarray(x) * 1e6) for x in (lp, ml_batch, ml_one, exact, compiled)
     )

@@ -93,7 +93,7 @@ def _paper_lp():
 
 
 def test_the_exact_lp_solution_is_a_vertex_of_the_feasible_set_like_highs():
-    from slipbench.design.scheduling import lp_points, exact_lp_weights
+    from slipbench.design.scheduling import exact_lp_weights, lp_points
 
     spec, A_v, table = _paper_lp()
     rng = np.random.default_rng(5)
@@ -126,7 +126,7 @@ def test_the_exact_lp_solution_is_continuous_in_gamma():
 
 def test_the_exact_lp_handles_a_degenerate_speed_range():
     from slipbench.config import load_config
-    from slipbench.design.scheduling import LPTable, lp_points, exact_lp_weights
+    from slipbench.design.scheduling import LPTable, exact_lp_weights, lp_points
     from slipbench.design.spec import DesignSpec
 
     from ..conftest import PAPER_YAML
