@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 CONFIG ?= configs/paper.yaml
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench study clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,12 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/slipbench bench $(CONFIG) --json bench.json
+
+# The tuning study of the README (56 designs x 20 runs x 5 controllers, about 5 minutes on 2
+# cores): out/study/sweep/tuning_frontier.png and verdict.md.
+study: $(STAMP)
+	$(VENV)/bin/slipbench sweep configs/study.yaml --grid-file configs/study_grid.yaml \
+		--compare --runs 20 --out out/study/sweep --force
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

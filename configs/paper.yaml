@@ -34,5 +34,8 @@ controllers:
   canudas: {zeta: 0.6, beta: 1.0}
   canudas_nonlinear: {zeta: 0.6, beta: 1.0}
   slip_compensated: {zeta: 0.6, beta: 1.0}
+  ltv_unicycle: {q_tolerance: [0.0625, 0.125, 2.0], r_effort: [1.0, 2.0]}   # WPILib defaults
+  ltv_slip_compensated: {q_tolerance: [0.0625, 0.125, 2.0], r_effort: [1.0, 2.0]}
   adaptive: {}
+  lmi_fixed: {}          # left out (with a warning) when the unscheduled (40) has no solution
   adaptive_lp: {}

@@ -352,7 +352,23 @@ class SweepResult:
         else:
             pq.write_table(pacsv.read_csv(written[0]), out / "sweep.parquet")
             written.append(out / "sweep.parquet")
-        return written + plot_sweep(out, self.axes, self.points, self.results, metric)
+        written += plot_sweep(out, self.axes, self.points, self.results, metric)
+        from slipbench.report.sweep_figures import plot_tuning_frontier
+
+        frontier = plot_tuning_frontier(out, self.labels(), self.results)
+        verdicts = self.verdicts()
+        if verdicts:
+            text = "".join(f"- {v.line()}\n" for v in verdicts)
+            written.append(write_text(out / "verdict.md", text))
+        return written + ([frontier] if frontier is not None else [])
+
+    def verdicts(self):
+        """Does a certified design beat [13] and the LTV law with slip compensation on lateral
+        error at equal or better smoothness? (see :func:`~slipbench.experiments.sweep.
+        tuning_verdicts`; empty unless the sweep compared them)."""
+        from slipbench.experiments.sweep import tuning_verdicts
+
+        return tuning_verdicts(self.labels(), self.results)
 
 
 def sweep(

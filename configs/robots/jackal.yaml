@@ -8,6 +8,7 @@ name: jackal  # Experiment name; the artefact is artifacts/<name>.h5. (paper: pa
 robot:
   wheel_base: 0.376  # b: distance between the wheel centres [m]. (paper: 0.5)
   max_wheel_speed: 2  # v^M: largest linear wheel speed the actuators deliver [m/s] (Table 1). (paper: 2.5)
+  min_wheel_speed: 0  # Lowest wheel speed the design may command [m/s] (>= 0); a certified bound only with design.input_bounds: both (the paper imposes none, footnote 1).
 sample_time: 0.02  # T_m: controller sampling period [s]. (paper: 0.1)
 design:
   wheel_speed_ref: [0.3, 1.3]  # [lo, hi] bounds of both reference wheel speeds v_r^ref, v_l^ref [m/s]. (paper: [0.4, 1.5])
@@ -19,6 +20,7 @@ design:
   model: paper  # paper: A_gamma of (14) with the paper's alpha_r; jacobian: the Jacobian of (7) at e=0, u=0, alpha = omega_ref.
   solver: clarabel  # Conic solver cvxpy hands problem (40) to.
   formulation: delta  # delta: (25) divided by T_m, in W = F S + G Y, with the decision variables scaled by error_max and (eta_bar, eta_bar/b) -- well conditioned at any T_m; shift: (25) as printed (ill-conditioned as T_m shrinks). Same feasible set and mu.
+  input_bounds: upper  # upper: (35) bounds the wheel commands by v^M (the paper); both: also from below by robot.min_wheel_speed, LMIs of the form of (35) with the margin v_ref^lo/(1 - i^lo) - min_wheel_speed [m/s].
   solver_options: {}  # Settings passed to the solver (names and types of the solver's own settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).
 trajectory:
   kind: sinusoid  # one of: paper, line, circle, figure_eight, sinusoid (paper: paper)

@@ -70,9 +70,11 @@ def _run(
     warning = result.initial_error_warning()
     if warning:
         typer.echo(f"slipbench: warning: {warning}", err=True)
+    for name, why in result.left_out.items():
+        typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
     echo(result.table(title).rstrip())
     echo()
-    n_ctrl = len(prep.controllers)
+    n_ctrl = len(result.summaries)
     echo(
         f"simulated {n_runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "
         f"({n_runs / max(elapsed, 1e-9):.4g} runs/s, gains included)"

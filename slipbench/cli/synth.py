@@ -112,6 +112,7 @@ def synth(
     if len(gains.attempts) > 1:
         echo(f"  settings tried: {'; '.join(gains.attempts)}")
     echo(f"  mu = {gains.mu:.6g}   (cost-to-go bound on Psi; valid because the certificate passed)")
+    echo(f"  {fixed_line(gains)}")
     echo(
         f"  timings: compile {t.compile_s:.3f} s, solver {t.solve_s:.3f} s, "
         f"certificate {t.certificate_s:.3f} s, total {t.total_s:.3f} s"
@@ -124,6 +125,20 @@ def synth(
     echo(f"  wrote {gains.path}" if outcome.action == "solved" else f"  artefact {gains.path}")
 
 
+def fixed_line(gains) -> str:
+    """One line on the unscheduled design (``lmi_fixed``) next to the scheduled mu."""
+    fixed = gains.fixed
+    if fixed is None:
+        return "unscheduled design (lmi_fixed): not in this artefact (slipbench.gains/1)"
+    if not fixed.certified:
+        return f"unscheduled design (lmi_fixed): {fixed.status} ({fixed.reason})"
+    ratio = fixed.mu / gains.mu
+    return (
+        f"unscheduled design (lmi_fixed, one gain for all vertices): mu = {fixed.mu:.6g}, "
+        f"{ratio:.3g}x the scheduled mu (certified)"
+    )
+
+
 def _success_json(cfg, outcome) -> dict:
     g = outcome.gains
     cert = {k: v for k, v in g.certificate.to_attrs().items() if k != "failures"}
@@ -131,6 +146,8 @@ def _success_json(cfg, outcome) -> dict:
         "status": "certified",
         "config": cfg.name,
         "mu": g.mu,
+        "mu_fixed": g.fixed.mu if g.fixed is not None and g.fixed.certified else None,
+        "fixed_status": None if g.fixed is None else g.fixed.status,
         "certificate": cert,
         "reason": "",
         "suggestions": [],

@@ -51,6 +51,11 @@ class Robot(_Strict):
     max_wheel_speed: Number = Field(
         description="v^M: largest linear wheel speed the actuators deliver [m/s] (Table 1)."
     )
+    min_wheel_speed: NonNegative = Field(
+        default=0.0,
+        description="Lowest wheel speed the design may command [m/s] (>= 0); a certified "
+        "bound only with design.input_bounds: both (the paper imposes none, footnote 1).",
+    )
 
 
 class Design(_Strict):
@@ -84,6 +89,12 @@ class Design(_Strict):
         description="delta: (25) divided by T_m, in W = F S + G Y, with the decision variables "
         "scaled by error_max and (eta_bar, eta_bar/b) -- well conditioned at any T_m; shift: "
         "(25) as printed (ill-conditioned as T_m shrinks). Same feasible set and mu.",
+    )
+    input_bounds: Literal["upper", "both"] = Field(
+        default="upper",
+        description="upper: (35) bounds the wheel commands by v^M (the paper); both: also from "
+        "below by robot.min_wheel_speed, LMIs of the form of (35) with the margin "
+        "v_ref^lo/(1 - i^lo) - min_wheel_speed [m/s].",
     )
     solver_options: dict[str, bool | int | float | str] = Field(
         default_factory=dict,
@@ -183,4 +194,10 @@ class Config(_Strict):
 
     def design_dict(self) -> dict[str, Any]:
         """The design-relevant part of the config (what the gains depend on), JSON-ready."""
-        return self.model_dump(mode="json", include={"robot", "sample_time", "design"})
+        out = self.model_dump(mode="json", include={"robot", "sample_time", "design"})
+        # keys added after artefacts existed leave the hash alone at their defaults
+        if out["robot"].get("min_wheel_speed") == 0.0:
+            del out["robot"]["min_wheel_speed"]
+        if out["design"].get("input_bounds") == "upper":
+            del out["design"]["input_bounds"]
+        return out

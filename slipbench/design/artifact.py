@@ -1,4 +1,5 @@
-"""The HDF5 gain artefact (schema ``slipbench.gains/1``): atomic write, checked read.
+"""The HDF5 gain artefact (schema ``slipbench.gains/2``; ``/1`` is still read): atomic write,
+checked read.
 
 Layout
 ------
@@ -15,6 +16,10 @@ group ``certificate``
     attributes of :meth:`~slipbench.design.certificate.Certificate.to_attrs` (``passed``,
     ``lyapunov_vertex_max_eig``, ``lyapunov_interior_max_eig``, ``input_margin_min``,
     ``state_margin_min``, ``performance_max_level``, ``interior_samples``, ...).
+group ``fixed`` (new in ``/2``)
+    the unscheduled design ``lmi_fixed``: attributes ``status``, ``reason`` and, when
+    certified, ``data_sha256``; datasets ``mu``, ``S``, ``P``, ``gain`` (2, 3); subgroup
+    ``certificate``.  A ``/1`` artefact reads with ``fixed = None``.
 
 Writing goes to a temporary file in the target directory, is fsync'ed, then ``os.replace``-d
 over the target, so a reader never sees a half-written file and an interrupted write leaves the
@@ -32,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from slipbench.design.certificate import certify
-from slipbench.design.gains import CertifiedGains, Timings, data_sha256
+from slipbench.design.gains import CertifiedGains, FixedDesign, Timings, data_sha256
 from slipbench.design.model import GAMMA_COLUMNS
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import ArtifactError, DesignError
@@ -40,7 +45,9 @@ from slipbench.io import atomic_path, require_file
 
 __all__ = ["SCHEMA", "data_sha256", "read_artifact", "stored_identity", "write_artifact"]
 
-SCHEMA = "slipbench.gains/1"
+SCHEMA = "slipbench.gains/2"
+#: Schemas this reader accepts (``/1`` has no unscheduled design).
+READABLE = ("slipbench.gains/1", SCHEMA)
 _DATASETS = {"mu": (), "S": (3, 3), "P": (3, 3)}
 _TIMINGS = ("compile_s", "solve_s", "certificate_s", "total_s")
 
@@ -77,7 +84,24 @@ def write_artifact(path: Path, gains: CertifiedGains) -> Path:
         g = f.create_group("certificate")
         for key, value in gains.certificate.to_attrs().items():
             g.attrs[key] = value
+        if gains.fixed is not None:
+            _write_fixed(f.create_group("fixed"), gains.fixed)
     return path
+
+
+def _write_fixed(g, fixed: FixedDesign) -> None:
+    g.attrs["status"] = fixed.status
+    g.attrs["reason"] = fixed.reason
+    if not fixed.certified:
+        return
+    g.attrs["data_sha256"] = fixed.data_sha256()
+    g.create_dataset("mu", data=float(fixed.mu))
+    g.create_dataset("S", data=fixed.S)
+    g.create_dataset("P", data=fixed.P)
+    g.create_dataset("gain", data=fixed.gain)
+    c = g.create_group("certificate")
+    for key, value in fixed.certificate.to_attrs().items():
+        c.attrs[key] = value
 
 
 def _text(value) -> str:
@@ -113,8 +137,8 @@ def _read_raw(path: Path) -> tuple[dict, dict, dict]:
         with h5py.File(path, "r") as f:
             attrs = {k: (_text(v) if isinstance(v, bytes | str) else v) for k, v in f.attrs.items()}
             schema = attrs.get("schema")
-            if schema != SCHEMA:
-                msg = f"{path}: schema {schema!r}, expected {SCHEMA!r}"
+            if schema not in READABLE:
+                msg = f"{path}: schema {schema!r}, expected one of {', '.join(READABLE)}"
                 raise ArtifactError(msg)
             data = {}
             for key in ("mu", "S", "P", "gains", "vertices"):
@@ -129,6 +153,13 @@ def _read_raw(path: Path) -> tuple[dict, dict, dict]:
                     msg = f"{path}: dataset {key!r} has shape {data[key].shape}, expected {shape}"
                     raise ArtifactError(msg)
             cert = dict(f["certificate"].attrs) if "certificate" in f else {}
+            if "fixed" in f:
+                fx = f["fixed"]
+                fixed = {k: _text(v) for k, v in fx.attrs.items()}
+                for key in ("mu", "S", "P", "gain"):
+                    if key in fx:
+                        fixed[key] = np.array(fx[key][()], dtype=float)
+                data["fixed"] = fixed
             missing = [
                 k
                 for k in ("config_sha256", "config_yaml", "solver", "status", "data_sha256")
@@ -213,6 +244,7 @@ def read_artifact(
     if not recheck.passed:
         msg = f"{path}: stored gains fail the certificate on load ({recheck.failures[0]})"
         raise ArtifactError(msg)
+    fixed = _read_fixed(path, spec, data.get("fixed")) if "fixed" in data else None
     return CertifiedGains(
         spec=spec,
         mu=float(data["mu"]),
@@ -232,4 +264,29 @@ def read_artifact(
         created_utc=str(attrs.get("created_utc", "")),
         slipbench_version=str(attrs.get("slipbench_version", "")),
         path=path,
+        fixed=fixed,
     )
+
+
+def _read_fixed(path: Path, spec: DesignSpec, raw: dict) -> FixedDesign:
+    """The stored unscheduled design, its hash and certificate checked again."""
+    status, reason = raw.get("status", ""), raw.get("reason", "")
+    if status != "certified":
+        return FixedDesign(status or "unknown", reason)
+    try:
+        mu, S, P, gain = float(raw["mu"]), raw["S"], raw["P"], raw["gain"]
+    except KeyError as exc:
+        msg = f"{path}: group 'fixed' lacks dataset {exc}"
+        raise ArtifactError(msg) from None
+    if (S.shape, P.shape, gain.shape) != ((3, 3), (3, 3), (2, 3)):
+        msg = f"{path}: group 'fixed' has datasets of the wrong shape"
+        raise ArtifactError(msg)
+    fixed = FixedDesign("certified", "", mu, P, S, gain)
+    if fixed.data_sha256() != raw.get("data_sha256"):
+        msg = f"{path}: the unscheduled design changed after it was written; re-run synth"
+        raise ArtifactError(msg)
+    recheck = certify(spec, P, mu, fixed.gains(len(spec.vertices)))
+    if not recheck.passed:
+        msg = f"{path}: the stored unscheduled gain fails the certificate ({recheck.failures[0]})"
+        raise ArtifactError(msg)
+    return FixedDesign("certified", "", mu, P, S, gain, recheck)

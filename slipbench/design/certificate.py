@@ -88,9 +88,11 @@ class Certificate:
     input_margin_min : float
         Smallest input margin over vertices, samples and wheels [m/s]; must be >= 0 (tolerance).
     input_lower_margin_min : float
-        Informational (the paper imposes no lower bound, footnote 1): smallest
-        ``min_{e in E(P)} v_w`` over vertices, samples and wheels [m/s]; negative means some point
-        of the ellipsoid commands a wheel backwards, which the plant's saturation at 0 clips.
+        Smallest ``min_{e in E(P)} v_w - min_wheel_speed`` over vertices, samples and wheels
+        [m/s].  With ``input_bounds="both"`` it must be >= 0 (tolerance); with ``"upper"`` (the
+        paper, footnote 1) it is information only: negative means some point of the ellipsoid
+        commands a wheel below the minimum (backwards when it is 0), which the plant's
+        saturation at 0 clips.
     state_margin_min : float
         ``min_i 1 - sqrt((P^-1)_ii) / e_i^M`` [-]; must be >= 0 (tolerance).
     performance_max_level : float
@@ -233,7 +235,7 @@ def certify(
     CK = C @ K  # (n, 2, 3): row w maps e to wheel w
     reach = np.sqrt(np.einsum("nwi,ij,nwj->nw", CK, S, CK))  # max_{e'Pe<=1} C_w K e, eq. (30)
     input_margin = float((spec.max_wheel_speed - d - reach).min())
-    lower_margin = float((d - reach).min())
+    lower_margin = float((d - reach).min()) - spec.min_wheel_speed
     state_margin = float((1.0 - np.sqrt(np.diag(S)) / spec.error_max).min())
     psi = spec.performance_vertices
     perf = float(np.einsum("ni,ij,nj->n", psi, P, psi).max())
@@ -252,6 +254,11 @@ def certify(
         failures.append(f"closed loop not Schur stable: spectral radius {rho:.6f} >= 1")
     if input_margin < -MARGIN_RTOL * spec.max_wheel_speed:
         failures.append(f"input bound violated on the ellipsoid: margin {input_margin:.3e} m/s < 0")
+    if spec.input_bounds == "both" and lower_margin < -MARGIN_RTOL * spec.max_wheel_speed:
+        failures.append(
+            f"lower input bound violated on the ellipsoid: margin {lower_margin:.3e} m/s < 0 "
+            f"(wheel speeds below robot.min_wheel_speed {spec.min_wheel_speed:g})"
+        )
     if state_margin < -MARGIN_RTOL:
         failures.append(f"state box (37) violated by the ellipsoid: margin {state_margin:.3e} < 0")
     if perf > 1.0 + MARGIN_RTOL:

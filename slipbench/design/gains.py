@@ -23,7 +23,7 @@ from slipbench.design.law import Law
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import DesignUncertified
 
-__all__ = ["CertifiedGains", "Timings", "data_sha256"]
+__all__ = ["CertifiedGains", "FixedDesign", "Timings", "data_sha256"]
 
 _HASHED = ("mu", "S", "P", "gains", "vertices")
 
@@ -34,6 +34,53 @@ def data_sha256(arrays: dict) -> str:
     for key in _HASHED:
         h.update(np.ascontiguousarray(arrays[key], dtype="<f8").tobytes())
     return h.hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class FixedDesign:
+    """The unscheduled design ``lmi_fixed``: problem (40) with one gain for every vertex.
+
+    Attributes
+    ----------
+    status : str
+        ``certified`` (solved, and the same certificate passed with the constant gain),
+        ``infeasible``, ``solver_failed`` or ``uncertified``.
+    reason : str
+        Why it is not certified (empty when it is).
+    mu : float
+        Its cost bound (NaN unless certified); never below the scheduled mu.
+    P, S : (3, 3) arrays or None
+        Its ellipsoid.
+    gain : (2, 3) array or None
+        The constant K, ``u = K e``.
+    certificate : Certificate or None
+        slipbench's check of ``(P, mu, K_j = K for all j)``.
+    """
+
+    status: str
+    reason: str = ""
+    mu: float = float("nan")
+    P: NDArray | None = None
+    S: NDArray | None = None
+    gain: NDArray | None = None
+    certificate: Certificate | None = field(default=None, repr=False)
+
+    @property
+    def certified(self) -> bool:
+        return self.status == "certified"
+
+    def gains(self, n_vertices: int) -> NDArray:
+        """The constant gain repeated for every vertex, (n, 2, 3)."""
+        return np.broadcast_to(np.asarray(self.gain, dtype=float), (n_vertices, 2, 3)).copy()
+
+    def data_sha256(self) -> str:
+        """SHA-256 of its stored numbers (mu, S, P, gain); '' when not certified."""
+        if not self.certified:
+            return ""
+        h = hashlib.sha256()
+        for x in (self.mu, self.S, self.P, self.gain):
+            h.update(np.ascontiguousarray(x, dtype="<f8").tobytes())
+        return h.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -80,6 +127,9 @@ class CertifiedGains:
         Provenance of the solve.
     path : Path or None
         Where the artefact is on disk (None until saved).
+    fixed : FixedDesign or None
+        The unscheduled design of the same problem (None: not solved, e.g. a
+        ``slipbench.gains/1`` artefact).
     """
 
     spec: DesignSpec
@@ -100,6 +150,7 @@ class CertifiedGains:
     created_utc: str = ""
     slipbench_version: str = ""
     path: Path | None = None
+    fixed: FixedDesign | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("P", "S", "gains", "vertices"):
@@ -165,12 +216,20 @@ class CertifiedGains:
     def context(self) -> LawContext:
         """What a controller factory needs of this design."""
         s = self.spec
+        fixed = self.fixed
         return LawContext(
-            s.wheel_base, s.sample_time, s.max_wheel_speed, s.model, self.gains, self.vertices
+            s.wheel_base,
+            s.sample_time,
+            s.max_wheel_speed,
+            s.model,
+            self.gains,
+            self.vertices,
+            fixed_gain=fixed.gain if fixed is not None and fixed.certified else None,
+            fixed_status=_fixed_status(fixed),
         )
 
     def save(self, path: Path | str) -> Path:
-        """Write the HDF5 artefact (``slipbench.gains/1``) atomically; returns the path."""
+        """Write the HDF5 artefact (``slipbench.gains/2``) atomically; returns the path."""
         from slipbench.design.artifact import write_artifact
 
         return write_artifact(Path(path), self)
@@ -178,6 +237,16 @@ class CertifiedGains:
     def at(self, path: Path) -> CertifiedGains:
         """The same gains, recorded as stored at ``path``."""
         return replace(self, path=Path(path))
+
+
+def _fixed_status(fixed: FixedDesign | None) -> str:
+    if fixed is None:
+        return (
+            "not stored in this artefact (written before slipbench.gains/2; re-run synth --force)"
+        )
+    if fixed.certified:
+        return "certified"
+    return f"{fixed.status}: {fixed.reason}"
 
 
 def _uncertified(cert: Certificate) -> str:

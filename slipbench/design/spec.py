@@ -60,6 +60,10 @@ class DesignSpec:
     formulation : {"delta", "shift"}
         How (25) is handed to the solver (see :mod:`slipbench.design.synthesis`); the same
         feasible set and mu either way.
+    input_bounds : {"upper", "both"}
+        Whether (35) also bounds the wheel commands from below by ``min_wheel_speed``.
+    min_wheel_speed : float
+        Lowest wheel speed allowed [m/s] (certified with ``input_bounds="both"``).
     """
 
     wheel_base: float
@@ -73,6 +77,8 @@ class DesignSpec:
     R: NDArray
     model: model.ModelKind = "paper"
     formulation: str = "delta"
+    input_bounds: str = "upper"
+    min_wheel_speed: float = 0.0
     vertices: NDArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -108,6 +114,8 @@ class DesignSpec:
             R=d.R,
             model=d.model,
             formulation=d.formulation,
+            input_bounds=d.input_bounds,
+            min_wheel_speed=config.robot.min_wheel_speed,
         )
         spec.check()
         return spec
@@ -158,7 +166,25 @@ class DesignSpec:
         out += _definiteness("design.R", self.R, strict=True)
         if not out and (eta := self._eta_reason()):
             return [eta], True
+        if not out and (low := self._lower_reason()):
+            return [low], False
         return out, False
+
+    def _lower_reason(self) -> str | None:
+        """The refusal for a lower margin <= 0 with ``input_bounds="both"``."""
+        if self.input_bounds != "both":
+            return None
+        low = self.eta_lower
+        if low > 0:
+            return None
+        return (
+            f"design.input_bounds both: the lower margin v_ref^lo/(1 - i^lo) - "
+            f"robot.min_wheel_speed = {self.v_ref_bounds[0]:g}/(1 - {self.slip_bounds[0]:g}) - "
+            f"{self.min_wheel_speed:g} = {low:.4g} <= 0: the reference alone needs wheel speeds "
+            f"below the minimum (lower robot.min_wheel_speed below "
+            f"{self.v_ref_bounds[0] / (1 - self.slip_bounds[0]):g} or raise the lower bound of "
+            f"design.wheel_speed_ref)"
+        )
 
     def _eta_reason(self) -> str | None:
         """The refusal for eta_bar <= 0 (None when eta_bar > 0); call with slip hi < 1."""
@@ -178,6 +204,22 @@ class DesignSpec:
     def eta_bar(self) -> float:
         """Worst-case input headroom ``v^M - v_ref^M / (1 - i^M)`` of (32) [m/s]."""
         return eta_bar(self.max_wheel_speed, self.v_ref_bounds[1], self.slip_bounds[1])
+
+    @property
+    def eta_lower(self) -> float:
+        """Worst-case headroom above the lowest wheel speed,
+        ``v_ref^lo / (1 - i^lo) - min_wheel_speed`` [m/s] (the smallest nominal wheel speed
+        ``d_gamma`` over Gamma minus the bound)."""
+        lo = self.v_ref_bounds[0] / (1.0 - self.slip_bounds[0])
+        return float(lo - self.min_wheel_speed)
+
+    @property
+    def input_margin(self) -> float:
+        """The margin (35) is built with: ``eta_bar``, or ``min(eta_bar, eta_lower)`` when the
+        lower bound is imposed too (the same LMI with the smaller margin covers both) [m/s]."""
+        if self.input_bounds == "both":
+            return min(self.eta_bar, self.eta_lower)
+        return self.eta_bar
 
     @property
     def B(self) -> NDArray:

@@ -190,9 +190,14 @@ class Problem40:
         ``shift``: (25) as printed, in ``A_j S + B Y_j``.  ``delta`` (default): the same
         inequality divided by ``T_m`` and written in ``W_j = F_j S + G Y_j`` (see the module
         docstring), with the decision variables scaled; same feasible set, same mu.
+    fixed : bool
+        One gain for every vertex (``Y_j = Y``): the unscheduled design ``lmi_fixed``, whose
+        mu is never below the scheduled one (the scheduled problem can always take Y_j = Y).
     """
 
-    def __init__(self, groups: Iterable[str] = GROUPS, formulation: str = "delta") -> None:
+    def __init__(
+        self, groups: Iterable[str] = GROUPS, formulation: str = "delta", *, fixed: bool = False
+    ) -> None:
         if formulation not in FORMULATIONS:
             msg = f"formulation must be one of {', '.join(FORMULATIONS)}, found {formulation!r}"
             raise ValueError(msg)
@@ -201,7 +206,11 @@ class Problem40:
         n, m = 3, 2
         self.S = cp.Variable((n, n), symmetric=True, name="S")
         self.mu = cp.Variable(name="mu")
-        self.Y = [cp.Variable((m, n), name=f"Y{j}") for j in range(_N_VERTICES)]
+        self.fixed = bool(fixed)
+        if self.fixed:
+            self.Y = [cp.Variable((m, n), name="Y")] * _N_VERTICES
+        else:
+            self.Y = [cp.Variable((m, n), name=f"Y{j}") for j in range(_N_VERTICES)]
         # shift: A_j and B; delta: the scaled F_j and G (see assign)
         self.A = [cp.Parameter((n, n), name=f"A{j}") for j in range(_N_VERTICES)]
         self.C = [cp.Parameter((m, m), name=f"C{j}") for j in range(_N_VERTICES)]
@@ -263,7 +272,7 @@ class Problem40:
             self.B.value = spec.B
             self.Qh.value = matrix_sqrt(spec.Q)
             self.Rh.value = matrix_sqrt(spec.R)
-            self.eta2.value = spec.eta_bar**2
+            self.eta2.value = spec.input_margin**2
             self.emax2.value = np.asarray(spec.error_max) ** 2
             self.psi.value = spec.performance_vertices
             self._scale = (np.ones(3), np.ones(2))
@@ -280,7 +289,7 @@ class Problem40:
         self.B.value = LPV_G * E[None, :] / D[:, None]  # D^-1 G E
         self.Qh.value = matrix_sqrt(spec.Q / T) * D[None, :]  # (Q/T)^(1/2) D
         self.Rh.value = matrix_sqrt(spec.R / T) * E[None, :]  # (R/T)^(1/2) E
-        self.eta2.value = 1.0
+        self.eta2.value = (spec.input_margin / eta) ** 2  # 1 unless the lower bound is tighter
         self.emax2.value = np.ones(3)
         self.psi.value = spec.performance_vertices / D[None, :]
         self._scale = (D, E)
@@ -369,6 +378,7 @@ def synthesize(
     problem: Problem40 | None = None,
     solver_options: dict | None = None,
     diagnose: bool = True,
+    fixed: bool = False,
 ) -> SynthesisResult:
     """Solve problem (40) for ``spec`` and certify the answer.
 
@@ -384,6 +394,8 @@ def synthesize(
         Passed to the solver (e.g. ``{"max_iters": 10}`` for SCS).
     diagnose : bool
         On infeasibility, re-solve without each constraint group to name the culprit.
+    fixed : bool
+        Solve the unscheduled problem (one gain for all vertices, see :class:`Problem40`).
 
     Returns
     -------
@@ -401,7 +413,12 @@ def synthesize(
         (``optimal_inaccurate`` and ``infeasible_inaccurate`` included).
     """
     t0 = time.perf_counter()
-    problem = problem if problem is not None else Problem40(formulation=spec.formulation)
+    problem = (
+        problem if problem is not None else Problem40(formulation=spec.formulation, fixed=fixed)
+    )
+    if problem.fixed != fixed:
+        msg = f"problem built with fixed={problem.fixed}, asked for fixed={fixed}"
+        raise ValueError(msg)
     if problem.formulation != spec.formulation:
         msg = f"problem built for {problem.formulation!r}, spec asks for {spec.formulation!r}"
         raise ValueError(msg)
@@ -416,7 +433,7 @@ def synthesize(
     while ladder:
         prob, options = ladder.pop(0)
         last = not ladder
-        prob = prob if prob is not None else Problem40(formulation="shift")
+        prob = prob if prob is not None else Problem40(formulation="shift", fixed=fixed)
         try:
             raw = prob.solve(spec, solver, **options)
         except SolverFailed as exc:  # a crash under these settings: try the next ones

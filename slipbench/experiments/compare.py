@@ -8,7 +8,7 @@ views (the metrics rows, a Markdown table for Jupyter, :meth:`CompareResult.writ
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
@@ -59,6 +59,9 @@ class CompareResult:
         Per controller, the figures' median and 5-95 % bands over every run.
     gains_note : str
         How the gains were obtained (e.g. synthesised first), for the caller to print.
+    left_out : dict of str to str
+        Controllers asked for but not run, and why (``lmi_fixed`` without a certified
+        unscheduled design).
     """
 
     prepared: Prepared
@@ -70,6 +73,7 @@ class CompareResult:
     seed: int
     bands: dict[str, Bands]
     gains_note: str = ""
+    left_out: dict[str, str] = field(default_factory=dict)
 
     @property
     def scenario(self) -> Scenario:
@@ -87,7 +91,11 @@ class CompareResult:
 
     @property
     def title(self) -> str:
-        return f"{self.prepared.name}: {self.runs} runs, seed {self.seed}, mu = {self.gains.mu:.6g}"
+        head = f"{self.prepared.name}: {self.runs} runs, seed {self.seed}, mu = {self.gains.mu:.6g}"
+        fixed = _mu_fixed(self.gains)
+        if fixed is not None and "lmi_fixed" in self.summaries:
+            head += f" (lmi_fixed: mu = {fixed:.6g})"
+        return head
 
     def table(self, title: str | None = None) -> str:
         """The Markdown table ``compare`` prints (metrics as rows, controllers as columns)."""
@@ -133,6 +141,8 @@ class CompareResult:
         """What ``metrics.json`` records besides the numbers."""
         g = self.gains
         return {
+            "left_out": dict(self.left_out),
+            "mu_fixed": _mu_fixed(self.gains),
             "initial_error": self.initial_error(),
             "config": self.prepared.name,
             "runs": self.runs,
@@ -180,6 +190,11 @@ class CompareResult:
             slip_bounds=spec.slip_bounds,
             max_wheel_speed=spec.max_wheel_speed,
         )
+
+
+def _mu_fixed(gains: CertifiedGains) -> float | None:
+    fixed = gains.fixed
+    return float(fixed.mu) if fixed is not None and fixed.certified else None
 
 
 def simulate_chunk(
@@ -237,6 +252,7 @@ def run_compare(
     the figures' bands are streamed over every run (:class:`~slipbench.closedloop.bands.
     BandAccumulator`, binned); in a single chunk they are exact.
     """
+    prep, left_out = _runnable(prep, gains)
     T = prep.spec.sample_time
     if scheduler in (None, "none") and runs <= CHUNK_RUNS:
         traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step)
@@ -251,7 +267,24 @@ def run_compare(
         name: summarize_runs(m, np.asarray(m["diverged_fraction"]) > 0)
         for name, m in per_run.items()
     }
-    return CompareResult(prep, gains, traces, per_run, summaries, runs, seed, bands, gains_note)
+    return CompareResult(
+        prep, gains, traces, per_run, summaries, runs, seed, bands, gains_note, left_out
+    )
+
+
+def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str, str]]:
+    """Leave out ``lmi_fixed`` when the design has no certified unscheduled gain (that the
+    unscheduled problem is infeasible is itself the answer); say why."""
+    from dataclasses import replace
+
+    ctx = gains.context()
+    if "lmi_fixed" not in prep.controllers or ctx.fixed_gain is not None:
+        return prep, {}
+    if len(prep.controllers) == 1:
+        make_controller("lmi_fixed", prep.controllers["lmi_fixed"], ctx)  # raises, with why
+    kept = {k: v for k, v in prep.controllers.items() if k != "lmi_fixed"}
+    why = f"no certified unscheduled design ({ctx.fixed_status})"
+    return replace(prep, controllers=kept), {"lmi_fixed": why}
 
 
 #: Above this many runs an in-process compare runs in chunks of this size and keeps the full

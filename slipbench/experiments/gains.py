@@ -8,16 +8,23 @@ in memory instead of re-running the LMI check.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from slipbench.config import dump_yaml
 from slipbench.design.artifact import read_artifact, stored_identity
-from slipbench.design.gains import CertifiedGains
-from slipbench.errors import ArtifactError
+from slipbench.design.gains import CertifiedGains, FixedDesign
+from slipbench.errors import ArtifactError, DesignInfeasible, SolverFailed
 from slipbench.experiments.prepare import Prepared
 
-__all__ = ["GainsOutcome", "default_artifact_path", "ensure_gains", "load_gains", "solve"]
+__all__ = [
+    "GainsOutcome",
+    "default_artifact_path",
+    "ensure_gains",
+    "load_gains",
+    "solve",
+    "solve_fixed",
+]
 
 
 def default_artifact_path(name: str) -> Path:
@@ -52,9 +59,34 @@ def solve(prep: Prepared, *, problem=None) -> CertifiedGains:
     result = synthesize(
         prep.spec, cfg.design.solver, problem=problem, solver_options=cfg.design.solver_options
     )
-    return CertifiedGains.from_synthesis(
+    gains = CertifiedGains.from_synthesis(
         result, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
     )
+    fixed = solve_fixed(prep.spec, cfg.design.solver, cfg.design.solver_options)
+    return replace(gains, fixed=fixed)
+
+
+def solve_fixed(spec, solver: str, solver_options: dict, *, problem=None) -> FixedDesign:
+    """The unscheduled design (problem (40) with Y_j = Y), certified by the same certificate;
+    never raises for a design problem (that is its status)."""
+    from slipbench.design.synthesis import synthesize
+
+    try:
+        r = synthesize(
+            spec,
+            solver,
+            problem=problem,
+            solver_options=solver_options,
+            diagnose=False,
+            fixed=True,
+        )
+    except DesignInfeasible as exc:
+        return FixedDesign("infeasible", str(exc))
+    except SolverFailed as exc:
+        return FixedDesign("solver_failed", str(exc))
+    if not r.certificate.passed:
+        return FixedDesign("uncertified", r.certificate.failures[0])
+    return FixedDesign("certified", "", float(r.mu), r.P, r.S, r.gains[0].copy(), r.certificate)
 
 
 def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False) -> GainsOutcome:
@@ -77,7 +109,9 @@ def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False
         except ArtifactError as exc:
             reason = f"existing artefact not reusable: {exc}"
         else:
-            return GainsOutcome(gains, "up-to-date", "same config_sha256")
+            if gains.fixed is not None:
+                return GainsOutcome(gains, "up-to-date", "same config_sha256")
+            reason = "existing artefact (slipbench.gains/1) has no unscheduled design"
     gains = solve(prep)
     gains.save(out)
     if stored_identity(out)[1:] != (gains.config_sha256, gains.data_sha256):

@@ -256,12 +256,12 @@ class SweepPoint:
 _PROBLEMS: dict = {}
 
 
-def _problem(formulation: str):
-    if formulation not in _PROBLEMS:
+def _problem(formulation: str, fixed: bool = False):
+    if (formulation, fixed) not in _PROBLEMS:
         from slipbench.design.synthesis import Problem40
 
-        _PROBLEMS[formulation] = Problem40(formulation=formulation)
-    return _PROBLEMS[formulation]
+        _PROBLEMS[formulation, fixed] = Problem40(formulation=formulation, fixed=fixed)
+    return _PROBLEMS[formulation, fixed]
 
 
 def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint:
@@ -330,8 +330,20 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
             )
         except DesignUncertified as exc:  # pragma: no cover - cert.passed was checked above
             return done(SweepPoint(PointStatus.UNCERTIFIED, str(exc), **solved))
+        if "lmi_fixed" in prep.controllers:  # the unscheduled design of the same point
+            from slipbench.experiments.gains import solve_fixed
+
+            fixed = solve_fixed(
+                prep.spec,
+                config.design.solver,
+                config.design.solver_options,
+                problem=_problem(prep.spec.formulation, fixed=True),
+            )
+            gains = replace(gains, fixed=fixed)
         cmp = run_compare(prep, gains, compare.runs, compare.seed)
         metrics = {c: {m: s.mean for m, s in t.items()} for c, t in cmp.summaries.items()}
+        if "lmi_fixed" in metrics:  # its certified bound next to its simulated metrics
+            metrics["lmi_fixed"]["mu"] = gains.fixed.mu
     return done(SweepPoint(PointStatus.CERTIFIED, metrics=metrics, **solved))
 
 
@@ -385,3 +397,82 @@ def rows_to_csv(
         ]
         w.writerow([_cell(v) for v in row])
     return buf.getvalue()
+
+
+# ----------------------------------------------------------------------------- tuning verdict
+
+#: Designs the tuning study varies, and the baselines it measures them against.
+TUNED = ("adaptive", "lmi_fixed")
+COMPETITORS = ("slip_compensated", "ltv_slip_compensated")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Does any certified design beat ``competitor`` on ``y`` at equal or better ``x``?
+
+    ``best`` is the label and controller of the certified design with the smallest ``y`` among
+    those whose ``x`` is at most the competitor's (None when there is none); ``beats`` says
+    whether its ``y`` is below the competitor's.  Values are Monte Carlo means (simulation
+    estimates, not certified bounds).
+    """
+
+    competitor: str
+    competitor_x: float
+    competitor_y: float
+    best: tuple[str, str] | None
+    best_x: float | None
+    best_y: float | None
+    beats: bool
+    x: str = "virtual_tv"
+    y: str = "rms_e_y"
+
+    def line(self) -> str:
+        head = (
+            f"{self.competitor} ({self.y} {self.competitor_y:.4g}, {self.x} "
+            f"{self.competitor_x:.4g}): "
+        )
+        if self.best is None:
+            return head + f"no certified design is as smooth ({self.x} <=)"
+        label, ctrl = self.best
+        verb = "BEATEN by" if self.beats else "not beaten; the best as smooth is"
+        return head + (
+            f"{verb} {ctrl} at [{label}] ({self.y} {self.best_y:.4g}, {self.x} {self.best_x:.4g})"
+        )
+
+
+def tuning_verdicts(
+    labels: Sequence[str],
+    results: Sequence[SweepPoint],
+    *,
+    x: str = "virtual_tv",
+    y: str = "rms_e_y",
+) -> list[Verdict]:
+    """One :class:`Verdict` per competitor present in the certified points' metrics.
+
+    A baseline's metrics do not depend on the design, so its value is the median over the
+    certified points (they are equal up to the simulation's round-off).
+    """
+    pairs_all = zip(labels, results, strict=True)
+    certified = [(lab, r) for lab, r in pairs_all if r.status == "certified"]
+    out = []
+    for comp in COMPETITORS:
+        cx = [r.value(f"{comp}.{x}") for _, r in certified]
+        cy = [r.value(f"{comp}.{y}") for _, r in certified]
+        pairs = [(a, b) for a, b in zip(cx, cy, strict=True) if a is not None and b is not None]
+        if not pairs:
+            continue
+        comp_x, comp_y = (float(np.median(v)) for v in zip(*pairs, strict=True))
+        best = None
+        for lab, r in certified:
+            for ctrl in TUNED:
+                vx, vy = r.value(f"{ctrl}.{x}"), r.value(f"{ctrl}.{y}")
+                if vx is None or vy is None or not vx <= comp_x:
+                    continue
+                if best is None or vy < best[3]:
+                    best = (lab, ctrl, vx, vy)
+        if best is None:
+            out.append(Verdict(comp, comp_x, comp_y, None, None, None, False, x, y))
+        else:
+            lab, ctrl, vx, vy = best
+            out.append(Verdict(comp, comp_x, comp_y, (lab, ctrl), vx, vy, vy < comp_y, x, y))
+    return out

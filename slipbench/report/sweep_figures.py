@@ -134,3 +134,52 @@ def plot_sweep(
     ax.legend(loc="best", fontsize=7)
     figs.append(_save(fig, out / "frontier.png"))
     return figs
+
+
+def plot_tuning_frontier(
+    out: Path,
+    labels: Sequence[str],
+    results: Sequence[SweepPoint],
+    *,
+    x: str = "virtual_tv",
+    y: str = "rms_e_y",
+) -> Path | None:
+    """``tuning_frontier.png``: one point per certified design (adaptive, lmi_fixed) in the
+    plane smoothness ``x`` / lateral error ``y``, their Pareto front, and the baselines (which do
+    not depend on the design) as marked points.  None when the sweep compared no tuned law."""
+    from slipbench.closedloop.controllers import registry
+    from slipbench.experiments.sweep import TUNED
+
+    certified = [r for r in results if r.status == "certified"]
+    tuned = {c: [(r.value(f"{c}.{x}"), r.value(f"{c}.{y}")) for r in certified] for c in TUNED}
+    tuned = {c: [p for p in v if None not in p] for c, v in tuned.items()}
+    if not any(tuned.values()):
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.11, top=0.92)
+    for ctrl, pts in tuned.items():
+        if not pts:
+            continue
+        colour = registry.get(ctrl).color
+        px, py = np.array(pts).T
+        ax.scatter(px, py, s=18, color=colour, alpha=0.6, label=f"{ctrl} ({len(pts)} designs)")
+        order = np.argsort(px)
+        front = np.minimum.accumulate(py[order])
+        ax.step(px[order], front, where="post", color=colour, lw=1.2)
+    names = sorted({c for r in certified for c in r.metrics} - set(TUNED))
+    for name in names:
+        vals = [(r.value(f"{name}.{x}"), r.value(f"{name}.{y}")) for r in certified]
+        vals = [v for v in vals if None not in v]
+        if vals:
+            bx, by = np.median(np.array(vals), axis=0)
+            colour = registry.get(name).color
+            ax.scatter([bx], [by], marker="*", s=180, color=colour, edgecolor="black", label=name)
+    ax.set(
+        xscale="log",
+        xlabel=f"{x} (smoothness; lower is smoother)",
+        ylabel=f"{y} [m]",
+        title="Tuning frontier: certified designs (dots, Pareto front) vs baselines (stars)",
+    )
+    ax.legend(fontsize=7, loc="best")
+    return _save(fig, Path(out) / "tuning_frontier.png")

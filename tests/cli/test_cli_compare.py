@@ -12,7 +12,17 @@ from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
 from slipbench.report.tables import TRACE_COLUMNS
 
-ALL = ("canudas", "canudas_nonlinear", "slip_compensated", "adaptive", "adaptive_lp")
+#: What the paper config runs: every registered controller but lmi_fixed, whose unscheduled
+#: problem (40) is infeasible there (left out with a warning).
+ALL = (
+    "canudas",
+    "canudas_nonlinear",
+    "slip_compensated",
+    "ltv_unicycle",
+    "ltv_slip_compensated",
+    "adaptive",
+    "adaptive_lp",
+)
 FIGURES = ("xy.png", "slip.png", "errors.png", "inputs.png", "ellipsoid.png")
 
 
@@ -34,6 +44,7 @@ def test_compare_paper_config_20_runs_all_controllers(workdir, capsys):
     assert rc == 0, err
     assert "synthesised artifacts/paper.h5 first" in out
     assert "| metric [unit] | " + " | ".join(ALL) + " |" in out
+    assert "lmi_fixed left out: no certified unscheduled design (infeasible" in err
     d = workdir / "out" / "paper"
     rows = read_csv(d / "metrics.csv")
     assert list(rows[0]) == ["controller", "metric", "mean", "std", "ci95_low", "ci95_high", "runs"]

@@ -115,6 +115,8 @@ UNKNOWN_KEY_LEVELS = [
     "controllers.",
     "controllers.canudas.",
     "controllers.adaptive.",
+    "controllers.ltv_unicycle.",
+    "controllers.lmi_fixed.",
 ]
 
 NUMERIC_KEYS = [
@@ -136,6 +138,9 @@ NUMERIC_KEYS = [
     "simulation.slip.period_right",
     "controllers.canudas.zeta",
     "controllers.slip_compensated.beta",
+    "controllers.ltv_unicycle.q_tolerance.1",
+    "controllers.ltv_slip_compensated.r_effort.0",
+    "robot.min_wheel_speed",
 ]
 
 SET_CASES = [
@@ -179,6 +184,49 @@ SET_CASES = [
     ),
     ("eta-bar-negative", ["design.slip=[0.1, 0.5]"], "synth", 3, "eta_bar"),
     ("unknown-formulation", ["design.formulation=euler"], "synth", 2, "design.formulation"),
+    ("unknown-input-bounds", ["design.input_bounds=lower"], "synth", 2, "design.input_bounds"),
+    (
+        "negative-min-wheel-speed",
+        ["robot.min_wheel_speed=-0.1"],
+        "synth",
+        2,
+        "robot.min_wheel_speed: expected greater than or equal to 0; found -0.1",
+    ),
+    (
+        "lower-margin-not-positive",
+        ["design.input_bounds=both", "robot.min_wheel_speed=0.5"],
+        "synth",
+        3,
+        "lower margin v_ref^lo/(1 - i^lo) - robot.min_wheel_speed = 0.4/(1 - 0.1) - 0.5",
+    ),
+    (
+        "ltv-tolerance-zero",
+        ["controllers.ltv_unicycle.q_tolerance=[0, 0.125, 2.0]"],
+        "compare",
+        2,
+        "controllers.ltv_unicycle.q_tolerance.0",
+    ),
+    (
+        "ltv-tolerance-negative",
+        ["controllers.ltv_unicycle.r_effort=[-1.0, 2.0]"],
+        "compare",
+        2,
+        "controllers.ltv_unicycle.r_effort.0",
+    ),
+    (
+        "ltv-tolerance-wrong-length",
+        ["controllers.ltv_slip_compensated.q_tolerance=[0.1, 0.1]"],
+        "compare",
+        2,
+        "controllers.ltv_slip_compensated.q_tolerance",
+    ),
+    (
+        "ltv-unknown-option",
+        ["controllers.ltv_unicycle={q_tolerance: [0.1, 0.1, 1], horizon: 3}"],
+        "compare",
+        2,
+        "controllers.ltv_unicycle.horizon",
+    ),
     ("unknown-engine", ["simulation.engine=gpu"], "compare", 2, "simulation.engine"),
     (
         "unknown-solver-option",
@@ -424,7 +472,7 @@ def _corrupt(path: Path, how: str) -> None:
         path.write_text("this is not HDF5\n")
     elif how == "other-schema":
         with h5py.File(path, "a") as f:
-            f.attrs["schema"] = "slipbench.gains/2"
+            f.attrs["schema"] = "slipbench.gains/9"
     elif how in ("edited-gains", "edited-gains-rehashed"):
         with h5py.File(path, "a") as f:
             f["gains"][6, 1, 2] = f["gains"][6, 1, 2] * 1.05  # vertex 6: (25) is tight there
@@ -440,7 +488,10 @@ def _corrupt(path: Path, how: str) -> None:
 ARTEFACT_CASES = [
     ("truncated", "not a readable HDF5"),
     ("not-hdf5", "not a readable HDF5"),
-    ("other-schema", "schema 'slipbench.gains/2', expected 'slipbench.gains/1'"),
+    (
+        "other-schema",
+        "schema 'slipbench.gains/9', expected one of slipbench.gains/1, slipbench.gains/2",
+    ),
     ("edited-gains", "data_sha256 mismatch"),
     ("edited-gains-rehashed", "fail the certificate on load"),
     ("missing-dataset", "dataset 'gains' is missing"),

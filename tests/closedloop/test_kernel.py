@@ -49,8 +49,19 @@ def _assert_same(ref, comp, atol=1e-12):
     np.testing.assert_array_equal(comp.sums.diverged_at, ref.sums.diverged_at)
 
 
+#: lmi_fixed needs a Gamma where one gain for all vertices is feasible (the paper's is not).
+NARROW = {
+    "design.slip": [0.1, 0.15],
+    "simulation.slip": {"kind": "constant", "value": [0.12, 0.12]},
+}
+
+
 @pytest.mark.parametrize("name", registry.names())
 def test_the_kernel_reproduces_the_numpy_loop_for_every_controller(gains, name):
+    if name == "lmi_fixed":
+        narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
+        _assert_same(*_both(narrow, name, overrides=NARROW))
+        return
     _assert_same(*_both(gains, name))
 
 

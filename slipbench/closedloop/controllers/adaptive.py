@@ -19,6 +19,7 @@ from slipbench.design.scheduling import (
 )
 
 __all__ = ["Adaptive", "AdaptiveLP", "AdaptiveParams"]
+from slipbench.errors import UsageError
 from slipbench.fields import StrictModel
 
 
@@ -133,3 +134,24 @@ def _adaptive_lp(params: AdaptiveParams, ctx: LawContext) -> AdaptiveLP:
     return AdaptiveLP(
         ctx.gains, ctx.vertices, ctx.wheel_base, sample_time=ctx.sample_time, model=ctx.model
     )
+
+
+@register(
+    "lmi_fixed",
+    params=AdaptiveParams,
+    rank=45,
+    color="#17becf",
+    linestyle="-.",
+    needs_gains=True,
+    summary="Problem (40) with one gain for every vertex (unscheduled, certified by the same "
+    "certificate), wheels by (15)(16): what scheduling buys.",
+)
+def _lmi_fixed(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
+    if ctx.fixed_gain is None:
+        msg = (
+            f"controller lmi_fixed: the artefact has no certified unscheduled design "
+            f"({ctx.fixed_status}); leave lmi_fixed out of controllers"
+        )
+        raise UsageError(msg)
+    gains = np.broadcast_to(np.asarray(ctx.fixed_gain, dtype=float), (len(ctx.vertices), 2, 3))
+    return Adaptive(gains.copy(), ctx.vertices, ctx.wheel_base, name="lmi_fixed")

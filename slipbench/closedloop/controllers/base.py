@@ -47,6 +47,10 @@ class LawContext:
         Certified vertex gains (None when no design is at hand).
     vertices : (16, 4) array
         Gamma vertices.
+    fixed_gain : (2, 3) array or None
+        The certified unscheduled gain (``lmi_fixed``), None when there is none.
+    fixed_status : str
+        ``certified``, or why there is no fixed gain.
     """
 
     wheel_base: float
@@ -55,3 +59,5 @@ class LawContext:
     model: str
     gains: NDArray | None
     vertices: NDArray
+    fixed_gain: NDArray | None = None
+    fixed_status: str = "not solved"

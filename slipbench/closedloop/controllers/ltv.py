@@ -1,0 +1,199 @@
+"""WPILib's LTV unicycle controller (the successor of Ramsete), and the same with [13]'s slip
+compensation.
+
+The error dynamics of a unicycle linearised at the reference speed v,
+``A = [[0, 0, 0], [0, 0, v], [0, 0, 0]]``, ``B = [[1, 0], [0, 0], [0, 1]]`` for the error
+``e = (e_x, e_y, e_theta)`` of (6) and the body-velocity corrections ``(dv, domega)``, are
+discretised by zero-order hold at T_m; ``K(v) = (B'SB + R)^-1 B'SA`` with S the stabilising
+solution of the discrete algebraic Riccati equation, Bryson's rule for the costs:
+``Q = diag(1 / q_i^2)``, ``R = diag(1 / r_i^2)``.  The command is ``v = v_ref + (K e)_0``,
+``omega = omega_ref + (K e)_1``; the wheel speeds follow from ``(v, omega)`` (no slip knowledge),
+or are divided by ``(1 - i_est)`` for ``ltv_slip_compensated``.  As in WPILib, ``|v| < 1e-4`` is
+replaced by ``1e-4`` (the pair is not stabilisable at v = 0).
+
+K is tabulated once over the speeds the design range allows (``[min, max]`` of the reference
+wheel speeds, :data:`TABLE_POINTS` Chebyshev-spaced speeds) and interpolated with a cubic spline
+per entry; the table is checked against direct DARE solves at the midpoints between its nodes
+when it is built, and refused (falls back to a DARE per distinct speed) if the relative error
+exceeds :data:`TABLE_RTOL`.  Speeds outside the table are solved directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.registry import register
+from slipbench.design.model import virtual_inputs, wheels_from_v_omega
+from slipbench.fields import Positive, StrictModel
+
+__all__ = ["LTVParams", "LTVUnicycle", "ltv_gain"]
+
+#: Speeds below this magnitude are replaced by it [m/s] (WPILib).
+MIN_SPEED = 1e-4
+TABLE_POINTS = 65
+TABLE_RTOL = 1e-6
+
+
+class LTVParams(StrictModel):
+    """Bryson tolerances of WPILib's LTVUnicycleController."""
+
+    q_tolerance: tuple[Positive, Positive, Positive] = Field(
+        (0.0625, 0.125, 2.0),
+        description="Acceptable errors [m, m, rad] of (e_x, e_y, e_theta): Q = diag(1/q^2).",
+    )
+    r_effort: tuple[Positive, Positive] = Field(
+        (1.0, 2.0),
+        description="Acceptable corrections [m/s, rad/s] of (v, omega): R = diag(1/r^2).",
+    )
+
+
+def _discrete(v: float, T: float) -> tuple[NDArray, NDArray]:
+    """Zero-order hold of (A(v), B) over T: exact, since A is nilpotent (A^2 = 0)."""
+    A = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, v], [0.0, 0.0, 0.0]])
+    B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    Ad = np.eye(3) + A * T
+    Bd = (np.eye(3) * T + A * (T * T / 2.0)) @ B
+    return Ad, Bd
+
+
+def ltv_gain(v: float, T: float, q_tolerance, r_effort) -> NDArray:
+    """The LQR gain K (2, 3) at the speed ``v`` [m/s] and sample time ``T`` [s]."""
+    from scipy.linalg import solve_discrete_are
+
+    v = float(v)
+    if abs(v) < MIN_SPEED:
+        v = MIN_SPEED if v >= 0 else -MIN_SPEED
+    Ad, Bd = _discrete(v, T)
+    Q = np.diag(1.0 / np.asarray(q_tolerance, dtype=float) ** 2)
+    R = np.diag(1.0 / np.asarray(r_effort, dtype=float) ** 2)
+    S = solve_discrete_are(Ad, Bd, Q, R)
+    return np.linalg.solve(Bd.T @ S @ Bd + R, Bd.T @ S @ Ad)
+
+
+@dataclass(frozen=True, eq=False)
+class LTVUnicycle:
+    """The LTV unicycle law, batched.
+
+    Parameters
+    ----------
+    wheel_base, sample_time : float
+        b [m], T_m [s].
+    q_tolerance : (3,) floats
+        [m, m, rad].
+    r_effort : (2,) floats
+        [m/s, rad/s].
+    speed_range : (2,) floats
+        Reference speeds to tabulate K over [m/s].
+    compensate_slip : bool
+        Divide the wheel speeds by (1 - i_est) ([13]).
+    """
+
+    wheel_base: float
+    sample_time: float
+    q_tolerance: tuple = (0.0625, 0.125, 2.0)
+    r_effort: tuple = (1.0, 2.0)
+    speed_range: tuple = (0.4, 1.5)
+    compensate_slip: bool = False
+    _table: object = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_table", self._build_table())
+
+    @property
+    def name(self) -> str:
+        return "ltv_slip_compensated" if self.compensate_slip else "ltv_unicycle"
+
+    def _direct(self, v: float) -> NDArray:
+        return ltv_gain(v, self.sample_time, self.q_tolerance, self.r_effort)
+
+    def _build_table(self):
+        from scipy.interpolate import CubicSpline
+
+        lo, hi = (float(x) for x in self.speed_range)
+        if not hi > lo:
+            return None
+        k = np.arange(TABLE_POINTS)
+        nodes = 0.5 * (lo + hi) - 0.5 * (hi - lo) * np.cos(np.pi * k / (TABLE_POINTS - 1))
+        gains = np.stack([self._direct(v) for v in nodes]).reshape(TABLE_POINTS, 6)
+        spline = CubicSpline(nodes, gains, axis=0)
+        mid = 0.5 * (nodes[1:] + nodes[:-1])
+        exact = np.stack([self._direct(v) for v in mid]).reshape(mid.size, 6)
+        scale = np.abs(exact).max(axis=1, keepdims=True)
+        if np.max(np.abs(spline(mid) - exact) / scale) > TABLE_RTOL:
+            return None
+        return (lo, hi, spline)
+
+    def gains(self, v: NDArray) -> NDArray:
+        """K at each reference speed, (n, 2, 3)."""
+        v = np.asarray(v, dtype=float).reshape(-1)
+        out = np.empty((v.size, 6))
+        inside = np.zeros(v.size, dtype=bool)
+        if self._table is not None:
+            lo, hi, spline = self._table
+            inside = (v >= lo) & (v <= hi)
+            if inside.any():
+                out[inside] = spline(v[inside])
+        for s in np.unique(v[~inside]):
+            out[~inside & (v == s)] = self._direct(s).reshape(6)
+        return out.reshape(-1, 2, 3)
+
+    def body_command(self, e: NDArray, ref: NDArray) -> tuple[NDArray, NDArray]:
+        """``(v, omega)`` of the law, each (n,) [m/s, rad/s]."""
+        e = np.atleast_2d(np.asarray(e, dtype=float))
+        ref = np.broadcast_to(np.asarray(ref, dtype=float), (e.shape[0], 2))
+        v_ref = 0.5 * (ref[:, 0] + ref[:, 1])
+        w_ref = (ref[:, 0] - ref[:, 1]) / self.wheel_base
+        K = self.gains(v_ref)
+        du = np.einsum("nij,nj->ni", K, e)
+        return v_ref + du[:, 0], w_ref + du[:, 1]
+
+    def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
+        v, omega = self.body_command(e, ref)
+        wheels = wheels_from_v_omega(v, omega, self.wheel_base)
+        if self.compensate_slip:
+            wheels = wheels / (1.0 - np.asarray(slip_est, dtype=float))
+        return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
+
+
+def _speed_range(ctx: LawContext) -> tuple[float, float]:
+    v = np.asarray(ctx.vertices, dtype=float)[:, :2]  # wheel speed corners of Gamma
+    return float(v.min()), float(v.max())  # v_ref = (v_r + v_l) / 2 lies in this range
+
+
+def _make(params: LTVParams, ctx: LawContext, compensate: bool) -> LTVUnicycle:
+    return LTVUnicycle(
+        ctx.wheel_base,
+        ctx.sample_time,
+        tuple(params.q_tolerance),
+        tuple(params.r_effort),
+        _speed_range(ctx),
+        compensate,
+    )
+
+
+@register(
+    "ltv_unicycle",
+    params=LTVParams,
+    rank=32,
+    color="#8c564b",
+    summary="WPILib's LTV unicycle controller: discrete LQR at the reference speed, no slip.",
+)
+def _ltv(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
+    return _make(params, ctx, False)
+
+
+@register(
+    "ltv_slip_compensated",
+    params=LTVParams,
+    rank=34,
+    color="#e377c2",
+    linestyle="--",
+    summary="The LTV unicycle controller with each wheel divided by (1 - slip estimate) [13].",
+)
+def _ltv_slip(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
+    return _make(params, ctx, True)
