@@ -135,7 +135,7 @@ def fixed_line(gains) -> str:
     ratio = fixed.mu / gains.mu
     return (
         f"unscheduled design (lmi_fixed, one gain for all vertices): mu = {fixed.mu:.6g}, "
-        f"{ratio:.3g}x the scheduled mu (certified)"
+        f"{ratio:.4g}x the scheduled mu (certified)"
     )
 
 

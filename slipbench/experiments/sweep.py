@@ -425,6 +425,7 @@ class Verdict:
     beats: bool
     x: str = "virtual_tv"
     y: str = "rms_e_y"
+    smoothest: tuple[str, str, float, float] | None = None
 
     def line(self) -> str:
         head = (
@@ -435,9 +436,14 @@ class Verdict:
             return head + f"no certified design is as smooth ({self.x} <=)"
         label, ctrl = self.best
         verb = "BEATEN by" if self.beats else "not beaten; the best as smooth is"
-        return head + (
+        text = head + (
             f"{verb} {ctrl} at [{label}] ({self.y} {self.best_y:.4g}, {self.x} {self.best_x:.4g})"
         )
+        if self.beats and self.smoothest is not None:
+            label, ctrl, vx, vy = self.smoothest
+            text += f"; the smoothest that beats it: {ctrl} at [{label}] ({self.y} {vy:.4g}, "
+            text += f"{self.x} {vx:.4g})"
+        return text
 
 
 def tuning_verdicts(
@@ -462,7 +468,7 @@ def tuning_verdicts(
         if not pairs:
             continue
         comp_x, comp_y = (float(np.median(v)) for v in zip(*pairs, strict=True))
-        best = None
+        best = smoothest = None
         for lab, r in certified:
             for ctrl in TUNED:
                 vx, vy = r.value(f"{ctrl}.{x}"), r.value(f"{ctrl}.{y}")
@@ -470,9 +476,12 @@ def tuning_verdicts(
                     continue
                 if best is None or vy < best[3]:
                     best = (lab, ctrl, vx, vy)
+                if vy < comp_y and (smoothest is None or vx < smoothest[2]):
+                    smoothest = (lab, ctrl, vx, vy)
         if best is None:
             out.append(Verdict(comp, comp_x, comp_y, None, None, None, False, x, y))
         else:
             lab, ctrl, vx, vy = best
-            out.append(Verdict(comp, comp_x, comp_y, (lab, ctrl), vx, vy, vy < comp_y, x, y))
+            beats = vy < comp_y
+            out.append(Verdict(comp, comp_x, comp_y, (lab, ctrl), vx, vy, beats, x, y, smoothest))
     return out
