@@ -8,6 +8,7 @@ The public API (each name documented, with examples, in :mod:`slipbench.api`):
 * :func:`load_law` -- the deployed law from a ``slipbench export --format json`` file;
 * :func:`compare` -- Monte Carlo closed loops of every controller: :class:`CompareResult`;
 * :func:`simulate` -- the traces of one controller;
+* :func:`score` -- the same metrics for a recorded run (a log in the ``trace.csv`` layout);
 * :func:`sweep` -- a grid of designs, on Dask or serially: :class:`SweepResult`.
 
 ``import slipbench`` is cheap: the names load their modules on first use.
@@ -27,6 +28,7 @@ _LAZY = {
     "load_law": "slipbench.export.lawdata",
     "compare": "slipbench.api",
     "simulate": "slipbench.api",
+    "score": "slipbench.api",
     "sweep": "slipbench.api",
     "SweepResult": "slipbench.api",
     "CertifiedGains": "slipbench.design.gains",
@@ -44,6 +46,7 @@ __all__ = [  # noqa: RUF022 (the order of the docstring)
     "load_law",
     "compare",
     "simulate",
+    "score",
     "sweep",
     "SweepResult",
     "CertifiedGains",

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from slipbench.closedloop.simulate import Traces
 from slipbench.config import Config
 from slipbench.config import load_config as _load_config
@@ -29,6 +31,7 @@ __all__ = [
     "load_law",
     "obtain_gains",
     "prepare",
+    "score",
     "simulate",
     "sweep",
     "synthesize",
@@ -197,6 +200,8 @@ def compare(
     scheduler: str | None = None,
     workers: int | None = None,
     chunk: int | None = None,
+    include_log: Path | str | None = None,
+    log_label: str | None = None,
 ) -> CompareResult:
     """Run the controllers on the same noisy Monte Carlo runs and summarise the metrics.
 
@@ -218,6 +223,9 @@ def compare(
         processes, default one per core); else a Dask scheduler address.  On a cluster the runs
         are split into chunks of ``chunk`` runs and the per-run metrics merged in run order: the
         same metrics as in this process; the traces are those of the first chunk.
+    include_log : path, optional
+        A recorded run (``trace.csv`` layout, see :func:`score`) added as one more column,
+        labelled ``log_label`` (default: the file's stem).
 
     Returns
     -------
@@ -248,8 +256,11 @@ def compare(
     if chunk is not None and chunk < 1:
         msg = f"chunk must be >= 1, found {chunk}"
         raise UsageError(msg)
+    log = None
+    if include_log is not None:  # read before simulating: a bad file fails fast
+        log = _score(prep, certified, include_log)
     try:
-        return run_compare(
+        result = run_compare(
             prep,
             certified,
             n_runs,
@@ -262,6 +273,44 @@ def compare(
         )
     except MemoryError:
         raise UsageError(_memory_message(prep, n_runs)) from None
+    if log is not None:
+        label = log_label or Path(include_log).stem
+        result = result.with_log(label, log, str(include_log))
+    return result
+
+
+def _score(prep: Prepared, gains: CertifiedGains, log: Path | str) -> dict:
+    from slipbench.closedloop.recorded import read_table
+    from slipbench.experiments.score import LOG_COLUMNS, score_log
+
+    table = read_table(Path(log), LOG_COLUMNS)
+    spec = prep.spec
+    limit = prep.config.simulation.divergence_limit
+    return score_log(table, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, limit)
+
+
+def score(
+    log: Path | str, config: Config | Path | str, gains: GainsLike = None
+) -> dict[str, float | None]:
+    """Score a recorded run with the metrics of :func:`compare` (None: not available).
+
+    ``log`` is a CSV in the ``trace.csv`` layout: at least ``t,x,y,theta,x_ref,y_ref,
+    theta_ref`` (the wheel columns ``v_r,v_l``, inputs ``u1,u2`` and commands ``v_r_cmd,
+    v_l_cmd`` are optional); ``config`` gives the state box, v^M, the divergence limit and the
+    design whose ellipsoid ``ellipsoid_fraction`` uses.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> tr = slipbench.simulate("configs/paper.yaml", controller="adaptive")
+    >>> path = tr.write_csv("out/doc-trace.csv")
+    >>> m = slipbench.score(path, "configs/paper.yaml")
+    >>> round(m["rms_e_y"], 4), m["slip_clip_fraction"]
+    (0.021, None)
+    """
+    prep = _prepared(config, closed_loop=False)
+    certified, _ = obtain_gains(prep, gains)
+    return _score(prep, certified, log)
 
 
 def _memory_message(prep: Prepared, runs: int) -> str:

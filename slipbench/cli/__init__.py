@@ -19,9 +19,10 @@ from slipbench.errors import Interrupted, SlipbenchError
 app = typer.Typer(
     name="slipbench",
     help="Design, certify and compare slip-aware trajectory-tracking controllers "
-    "(LMI-based adaptive control of a differential-drive robot under slip).",
+    "(LMI-based adaptive control of a differential-drive robot under slip). "
+    "Shell completion: slipbench --install-completion (bash, zsh, fish, PowerShell).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
@@ -62,7 +63,7 @@ def _interruptible(fn):
 
 
 def _register() -> None:
-    from slipbench.cli import bench, compare, export, init, regress, sweep, synth
+    from slipbench.cli import bench, compare, export, init, regress, score, sweep, synth
 
     for name, fn in (
         ("init", init.init),
@@ -70,6 +71,7 @@ def _register() -> None:
         ("export", export.export),
         ("sim", compare.sim),
         ("compare", compare.compare),
+        ("score", score.score),
         ("regress", regress.regress),
         ("bench", bench.bench),
         ("sweep", sweep.sweep),
@@ -88,6 +90,10 @@ def _error(text: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code (``slipbench._entry.run`` exits with it)."""
     debug = os.environ.get("SLIPBENCH_DEBUG") == "1"
+    from slipbench.cli import common
+
+    common.COMMAND[:] = list(sys.argv[1:] if argv is None else argv)
+    common.QUIET_STDOUT = False
     try:
         rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
     except SlipbenchError as exc:

@@ -36,8 +36,32 @@ SetOpt = Annotated[
 ]
 
 
+#: The command line being run (set by :func:`slipbench.cli.main`), for report.html.
+COMMAND: list[str] = []
+#: When True (``--json``), human-readable lines go to stderr so stdout holds one JSON object.
+QUIET_STDOUT = False
+
+
 def echo(text: str = "") -> None:
-    typer.echo(text)
+    typer.echo(text, err=QUIET_STDOUT)
+
+
+def command_line() -> str:
+    """``slipbench <args>`` as typed (shell-quoted)."""
+    import shlex
+
+    return " ".join(["slipbench", *(shlex.quote(a) for a in COMMAND)])
+
+
+HtmlOpt = Annotated[
+    bool, typer.Option("--no-html", help="Do not write report.html (one self-contained file).")
+]
+JsonOpt = Annotated[
+    bool,
+    typer.Option(
+        "--json", help="Print the summary as one JSON object on stdout (tables on stderr)."
+    ),
+]
 
 
 @contextmanager
@@ -95,7 +119,7 @@ def progress(total: int, label: str) -> Iterator[Callable[..., None]]:
         yield step
 
 
-def certificate_lines(cert: dict) -> list[str]:
+def certificate_lines(cert: dict, lower_imposed: bool = False) -> list[str]:
     """Human-readable certificate lines from a certificate mapping (artefact attrs)."""
     ok = {True: "ok", False: "FAIL"}
 
@@ -128,5 +152,7 @@ def certificate_lines(cert: dict) -> list[str]:
         line("input margin [m/s]", f"{im:.4f}", ">= 0", im >= -MARGIN_RTOL),
         line("state margin [box frac.]", f"{sm:.4f}", ">= 0", sm >= -MARGIN_RTOL),
         line("max psi'P psi over Psi", f"{pl:.6f}", "<= 1", pl <= 1 + MARGIN_RTOL),
-        line("lowest wheel speed [m/s]", f"{lm:.4f}", "not imposed by (40)", None),
+        line("lower input margin [m/s]", f"{lm:.4f}", ">= 0", lm >= -MARGIN_RTOL)
+        if lower_imposed
+        else line("lowest wheel speed [m/s]", f"{lm:.4f}", "not imposed by (40)", None),
     ]

@@ -8,7 +8,17 @@ from typing import Annotated
 import typer
 
 from slipbench.api import compare as run_compare
-from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
+from slipbench.cli import common
+from slipbench.cli.common import (
+    DEFAULT_CONFIG,
+    ConfigArg,
+    HtmlOpt,
+    JsonOpt,
+    SetOpt,
+    command_line,
+    echo,
+    progress,
+)
 from slipbench.closedloop.controllers import registry
 from slipbench.config import load_config
 from slipbench.errors import UsageError
@@ -40,9 +50,16 @@ def _run(
     no_plots: bool,
     trace: bool,
     executor: dict | None = None,
+    *,
+    include_log: Path | None = None,
+    log_label: str | None = None,
+    html: bool = True,
+    json_out: bool = False,
 ):
     """Prepare (every check that needs no file), stage the outputs, run, write; print."""
     import time
+
+    common.QUIET_STDOUT = json_out
 
     prep = prepare(cfg, names, source=str(source))  # bad input fails here, before any write
     n_runs = cfg.simulation.runs if runs is None else runs
@@ -56,6 +73,8 @@ def _run(
                 runs=n_runs,
                 seed=seed,
                 on_step=lambda name, k: step(description=name),
+                include_log=include_log,
+                log_label=log_label,
                 **(executor or {}),
             )
             elapsed = time.perf_counter() - t0
@@ -65,6 +84,13 @@ def _run(
             result.traces[name].write_csv(stage / "trace.csv")
             title = f"{cfg.name}: {name}, run 0 of seed {result.seed}"
         written = result.write(stage, plots=not no_plots, title=title)
+        if html:
+            from slipbench.io import write_text
+            from slipbench.report.html import compare_report
+
+            figures = [p for p in written if p.suffix == ".png"]
+            page = compare_report(result, figures, command_line())
+            written.append(write_text(stage / "report.html", page))
     if result.gains_note:
         echo(result.gains_note)
     warning = result.initial_error_warning()
@@ -74,18 +100,28 @@ def _run(
         typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
     echo(result.table(title).rstrip())
     echo()
-    n_ctrl = len(result.summaries)
+    n_ctrl = len(result.summaries) - len(result.logs)
     echo(
         f"simulated {n_runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "
         f"({n_runs / max(elapsed, 1e-9):.4g} runs/s, gains included)"
     )
     if trace:
-        echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps} rows)")
+        echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps + 1} rows, samples 0..N)")
     else:
         echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
     figures = [p for p in written if p.suffix == ".png"]
     if figures:
         echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
+    if html:
+        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
+    if json_out:
+        import json
+
+        from slipbench.report.tables import metrics_json
+
+        body = json.loads(metrics_json(result.summaries, result.meta()))
+        body["out"] = str(out_dir)
+        typer.echo(json.dumps(body))
 
 
 def compare(
@@ -124,13 +160,27 @@ def compare(
         int | None,
         typer.Option("--chunk", min=1, help="Runs per Dask task (default: runs / (4 workers))."),
     ] = None,
+    include_log: Annotated[
+        Path | None,
+        typer.Option(
+            "--include-log",
+            help="A recorded run (trace.csv layout, see `slipbench score`) shown as one more "
+            "column next to the simulated controllers.",
+        ),
+    ] = None,
+    log_label: Annotated[
+        str | None,
+        typer.Option("--log-label", help="Column name of --include-log (default: file stem)."),
+    ] = None,
+    no_html: HtmlOpt = False,
+    json_out: JsonOpt = False,
     set_: SetOpt = None,
 ) -> None:
     """Run every controller on the same noisy Monte Carlo runs; print and write the metrics.
 
     Errors are in m and rad, wheel speeds in m/s, times in s. Writes metrics.csv/.md/.json,
-    per_run.csv and PNG figures to --out. Numbers are simulation estimates (mean and 95 %
-    interval over runs), not certified bounds.
+    per_run.csv, PNG figures and report.html to --out. Numbers are simulation estimates (mean
+    and 95 % interval over runs), not certified bounds.
     """
     cfg = load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
@@ -146,7 +196,22 @@ def compare(
         msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
         raise UsageError(msg)
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
-    _run(cfg, config, gains, runs, seed, names, out_dir, no_plots, trace=False, executor=executor)
+    _run(
+        cfg,
+        config,
+        gains,
+        runs,
+        seed,
+        names,
+        out_dir,
+        no_plots,
+        trace=False,
+        executor=executor,
+        include_log=include_log,
+        log_label=log_label,
+        html=not no_html,
+        json_out=json_out,
+    )
 
 
 def sim(
@@ -161,6 +226,7 @@ def sim(
     ] = None,
     gains: GainsOpt = None,
     no_plots: NoPlotsOpt = False,
+    no_html: HtmlOpt = False,
     set_: SetOpt = None,
 ) -> None:
     """Simulate one run of one controller; write trace.csv (one row per sample) and figures.
@@ -171,4 +237,4 @@ def sim(
     """
     cfg = load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
-    _run(cfg, config, gains, 1, seed, [controller], out_dir, no_plots, trace=True)
+    _run(cfg, config, gains, 1, seed, [controller], out_dir, no_plots, trace=True, html=not no_html)

@@ -31,6 +31,7 @@ __all__ = [
     "TRAJECTORY_KINDS",
     "Kind",
     "check_in_box",
+    "duration_of",
     "fold_into",
     "reference_poses",
     "reference_wheels",
@@ -55,17 +56,24 @@ class Kind:
     model: type[BaseModel]
     sample: Callable[..., NDArray]
     per_run: bool = False
+    duration: Callable[..., float] | None = None
 
 
 TRAJECTORY_KINDS: dict[str, Kind] = {}
 SLIP_KINDS: dict[str, Kind] = {}
 
 
-def _register(table: dict[str, Kind], params: type[BaseModel], *, per_run: bool = False):
+def _register(
+    table: dict[str, Kind],
+    params: type[BaseModel],
+    *,
+    per_run: bool = False,
+    duration: Callable[..., float] | None = None,
+):
     name = params.model_fields["kind"].annotation.__args__[0]
 
     def wrap(fn: Callable[..., NDArray]) -> Callable[..., NDArray]:
-        table[name] = Kind(name, params, fn, per_run)
+        table[name] = Kind(name, params, fn, per_run, duration)
         return fn
 
     return wrap
@@ -182,6 +190,50 @@ class SinusoidTrajectory(StrictModel):
 def _sinusoid_wheels(t, wheel_base, v_ref_bounds, *, speed, omega_amplitude, period, **_):
     omega = omega_amplitude * np.sin(2 * np.pi * t / period)
     return wheels_from_v_omega(speed * np.ones_like(t), omega, wheel_base)
+
+
+class CsvTrajectory(StrictModel):
+    """A recorded or planned reference from a CSV file: columns ``t,v_r_ref,v_l_ref`` (wheel
+    speeds [s, m/s, m/s]) or ``t,x,y`` (a path [s, m, m], smoothed by a spline; heading and
+    speeds from its derivatives), resampled at T_m.  See :mod:`slipbench.closedloop.recorded`."""
+
+    kind: Literal["csv"]
+    path: str = Field(
+        min_length=1,
+        description="The CSV file, relative to the config file's folder (a header row is "
+        "required; '#' comments and extra columns are allowed).",
+    )
+    duration: Duration | None = Field(
+        None, description="Length of the experiment [s]; default: the time the file covers."
+    )
+
+
+def _csv_duration(*, path, duration, **_) -> float:
+    from slipbench.closedloop.recorded import read_table, span
+
+    covered = span(read_table(path))
+    if duration is None:
+        return covered
+    if duration > covered + 1e-9:
+        msg = f"trajectory.duration {duration:g} s is longer than {path} covers ({covered:g} s)"
+        raise ConfigError(msg)
+    return duration
+
+
+@_register(TRAJECTORY_KINDS, CsvTrajectory, duration=_csv_duration)
+def _csv_wheels(t, wheel_base, v_ref_bounds, *, path, **_):
+    from slipbench.closedloop.recorded import read_table, reference_from_table
+
+    return reference_from_table(read_table(path), t, wheel_base)
+
+
+def duration_of(trajectory: BaseModel) -> float:
+    """The experiment's length [s]: ``trajectory.duration``, or what the kind says (a recorded
+    reference: the time its file covers)."""
+    kind = TRAJECTORY_KINDS[trajectory.kind]
+    if kind.duration is not None:
+        return kind.duration(**_params(trajectory))
+    return float(trajectory.duration)
 
 
 def reference_wheels(trajectory: BaseModel, t: NDArray, wheel_base: float, v_ref_bounds) -> NDArray:

@@ -91,7 +91,20 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as exc:
         msg = f"{path}: cannot read: {exc}"
         raise ConfigError(msg) from exc
-    return yaml_mapping(text, str(path))
+    return _anchor_paths(yaml_mapping(text, str(path)), path.parent)
+
+
+def _anchor_paths(data: dict[str, Any], base: Path) -> dict[str, Any]:
+    """Make a recorded trajectory's ``trajectory.path`` relative to the config file's folder
+    (a path given by ``--set`` later stays relative to the working directory)."""
+    import os
+
+    traj = data.get("trajectory")
+    if isinstance(traj, dict) and isinstance(traj.get("path"), str):
+        p = traj["path"]
+        if not os.path.isabs(p):
+            data = {**data, "trajectory": {**traj, "path": os.path.normpath(str(base / p))}}
+    return data
 
 
 def _parse_override(item: str) -> tuple[list[str], Any]:

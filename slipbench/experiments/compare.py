@@ -62,6 +62,8 @@ class CompareResult:
     left_out : dict of str to str
         Controllers asked for but not run, and why (``lmi_fixed`` without a certified
         unscheduled design).
+    logs : dict of str to str
+        Recorded runs added as columns (label -> file), see :meth:`with_log`.
     """
 
     prepared: Prepared
@@ -74,6 +76,7 @@ class CompareResult:
     bands: dict[str, Bands]
     gains_note: str = ""
     left_out: dict[str, str] = field(default_factory=dict)
+    logs: dict[str, str] = field(default_factory=dict)
 
     @property
     def scenario(self) -> Scenario:
@@ -105,6 +108,23 @@ class CompareResult:
 
     def _repr_markdown_(self) -> str:
         return self.table()
+
+    def with_log(self, label: str, values: dict, source: str) -> CompareResult:
+        """The same result with a scored log (:func:`slipbench.experiments.score.score_log`)
+        as one more column of the tables (one run, no interval; n/a where not available)."""
+        from dataclasses import replace
+
+        from slipbench.errors import UsageError
+        from slipbench.experiments.score import summaries_of
+
+        if label in self.summaries:
+            msg = f"--log-label {label!r} is already a controller of this compare; choose another"
+            raise UsageError(msg)
+        return replace(
+            self,
+            summaries={**self.summaries, label: summaries_of(values)},
+            logs={**self.logs, label: source},
+        )
 
     def initial_error(self) -> dict:
         """Where e(0) lies: inside Psi (39)? inside the invariant ellipsoid e'Pe <= 1?"""
@@ -141,6 +161,7 @@ class CompareResult:
         """What ``metrics.json`` records besides the numbers."""
         g = self.gains
         return {
+            "logs": dict(self.logs),
             "left_out": dict(self.left_out),
             "mu_fixed": _mu_fixed(self.gains),
             "initial_error": self.initial_error(),

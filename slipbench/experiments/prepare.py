@@ -90,7 +90,7 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
         When the reference wheel speeds or a deterministic slip leave the design box.
     """
     T, b = spec.sample_time, spec.wheel_base
-    t = trajectories.time_grid(config.trajectory.duration, T)
+    t = trajectories.time_grid(trajectories.duration_of(config.trajectory), T)
     ref = trajectories.reference_wheels(config.trajectory, t, b, spec.v_ref_bounds)
     lo, hi = spec.v_ref_bounds
     trajectories.check_in_box("trajectory", t, ref, lo, hi, "the reference wheel speed")

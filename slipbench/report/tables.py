@@ -94,7 +94,9 @@ def metrics_csv(summaries: Mapping[str, Mapping[str, Summary]]) -> str:
 
 
 def _cell(s: Summary) -> str:
-    if s.runs == 0 or math.isnan(s.mean):
+    if s.runs == 0:
+        return "n/a"
+    if math.isnan(s.mean):
         return "—"
     if math.isnan(s.ci95_high):
         return f"{s.mean:.4g}"
@@ -148,9 +150,14 @@ def per_run_csv(per_run: Mapping[str, Mapping[str, NDArray]]) -> str:
 
 
 def trace_rows(tr: Traces, run: int = 0) -> NDArray:
-    """The :data:`TRACE_COLUMNS` of one run as an (N, 22) array, one row per sample."""
+    """The :data:`TRACE_COLUMNS` of one run as an (N + 1, 22) array, one row per sample.
+
+    Row N holds the final pose (t_N, x, y, theta and the reference), so a log scored by
+    ``slipbench score`` covers the same N + 1 samples of the true error as ``compare``; its
+    other columns (no step is taken from it) are NaN.
+    """
     N = tr.steps
-    return np.column_stack(
+    steps = np.column_stack(
         [
             tr.t[:N],
             tr.pose[:N, run],
@@ -164,6 +171,9 @@ def trace_rows(tr: Traces, run: int = 0) -> NDArray:
             tr.wheels[:, run],
         ]
     )
+    last = np.full((1, steps.shape[1]), np.nan)
+    last[0, :7] = [tr.t[N], *tr.pose[N, run], *tr.ref_pose[N]]
+    return np.vstack([steps, last])
 
 
 def write_trace_csv(path: Path, tr: Traces, run: int = 0) -> Path:

@@ -110,10 +110,12 @@ def test_sim_writes_the_trace_with_exact_columns(workdir, capsys):
         n_rows = sum(1 for _ in f)
     assert header == TRACE_COLUMNS
     assert len(header) == 22
-    assert n_rows == 600
+    assert n_rows == 601  # samples 0..N: the last row holds the final pose, inputs NaN
     rows = read_csv(workdir / "out" / "one" / "trace.csv")
     # slip_std = 0: the estimate is the true slip (inside the box, so never clipped)
-    assert all(r["i_r"] == r["i_r_est"] for r in rows)
+    assert all(r["i_r"] == r["i_r_est"] for r in rows[:-1])
+    assert rows[-1]["u1"] == "nan"
+    assert float(rows[-1]["t"]) == pytest.approx(60.0)
     for fig in FIGURES:
         assert (workdir / "out" / "one" / fig).exists()
     assert "trace:" in out

@@ -1,0 +1,118 @@
+"""Score a recorded run (a log in the ``trace.csv`` layout) with the metrics of ``compare``.
+
+The log needs ``t,x,y,theta,x_ref,y_ref,theta_ref`` (true or best-estimate pose and the
+reference, one row per sample, the last row the final pose); the wheel and input columns are
+optional.  The true error is recomputed from the poses by (6), so a ``trace.csv`` written by
+``slipbench sim`` scores exactly as ``compare`` scored that run.  A metric whose columns are
+missing, or that a log cannot tell (``slip_clip_fraction``: the log holds the estimate after
+clipping; ``step_time_us``), is *not available*, never zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench.closedloop.metrics import METRICS, Summary, metrics_from_sums, trace_sums
+from slipbench.closedloop.recorded import Table, check_finite
+from slipbench.closedloop.simulate import Traces
+from slipbench.design import model
+
+__all__ = ["LOG_COLUMNS", "NEEDS", "score_log", "summaries_of"]
+
+LOG_COLUMNS = ("t", "x", "y", "theta", "x_ref", "y_ref", "theta_ref")
+#: Metric -> the optional columns it needs (None: a log cannot give it).
+NEEDS: dict[str, tuple[str, ...] | None] = {
+    "wheel_tv": ("v_r", "v_l"),
+    "virtual_tv": ("u1", "u2"),
+    "saturation_fraction": ("v_r_cmd", "v_l_cmd"),
+    "slip_clip_fraction": None,
+    "step_time_us": None,
+}
+
+
+def _pair(table: Table, names: tuple[str, str], n: int) -> NDArray:
+    if table.has(*names):
+        return np.stack([table.columns[c][:n] for c in names], axis=-1)[:, None, :]
+    return np.full((n, 1, 2), np.nan)
+
+
+def score_log(
+    table: Table,
+    P: NDArray,
+    error_max: NDArray,
+    max_wheel_speed: float,
+    divergence_limit: float,
+) -> dict[str, float | None]:
+    """Every metric of :data:`METRICS` for the logged run; None where not available.
+
+    Parameters
+    ----------
+    table : Table
+        The log (:func:`slipbench.closedloop.recorded.read_table` with :data:`LOG_COLUMNS`).
+    P : (3, 3) array
+        Ellipsoid of the design (``ellipsoid_fraction``).
+    error_max : (3,) array
+        State box [m, m, rad].
+    max_wheel_speed : float
+        v^M [m/s] (``saturation_fraction``).
+    divergence_limit : float
+        |e| beyond which a simulated run is stopped; the log is cut at the same sample.
+    """
+    check_finite(table, LOG_COLUMNS)
+    c = table.columns
+    pose = np.stack([c["x"], c["y"], c["theta"]], axis=-1)
+    ref = np.stack([c["x_ref"], c["y_ref"], c["theta_ref"]], axis=-1)
+    e = model.tracking_error(ref, pose)  # (N + 1, 3)
+    n_samples = e.shape[0]
+    N = n_samples - 1
+    norm = np.linalg.norm(e, axis=-1)
+    beyond = np.flatnonzero(~(norm <= divergence_limit))
+    diverged_at = int(beyond[0]) if beyond.size else N + 1
+    e = e.copy()
+    e[diverged_at + 1 :] = np.nan  # as the simulator: the crossing sample is kept
+    t = c["t"]
+    tr = Traces(
+        t=t,
+        pose=pose[:, None, :],
+        ref_pose=ref,
+        e_true=e[:, None, :],
+        e_meas=np.full((N, 1, 3), np.nan),
+        ref_wheels=np.full((N, 2), np.nan),
+        slip=np.full((N, 1, 2), np.nan),
+        slip_est=np.full((N, 1, 2), np.nan),
+        u=_pair(table, ("u1", "u2"), N),
+        cmd=_pair(table, ("v_r_cmd", "v_l_cmd"), N),
+        wheels=_pair(table, ("v_r", "v_l"), N),
+        slip_clipped=np.zeros(1, dtype=np.int64),
+        diverged_at=np.array([diverged_at]),
+        controller_s=float("nan"),
+        controller="log",
+        seed=0,
+    )
+    after = np.arange(N) >= diverged_at  # inputs after the stop do not count either
+    for arr in (tr.u, tr.cmd, tr.wheels):
+        arr[after] = np.nan
+    sums = trace_sums(tr, np.asarray(P, dtype=float), np.asarray(error_max), max_wheel_speed)
+    dt = np.diff(t)
+    T = float(np.median(dt))
+    values = metrics_from_sums(sums, float("nan"), T)
+    # iae with the log's own steps (equal to T * sum when the rate is uniform)
+    ey = np.abs(e[:-1, 1])
+    values["iae_e_y"] = np.array([np.nansum(ey * dt)])
+    out: dict[str, float | None] = {}
+    for name in METRICS:
+        needs = NEEDS.get(name, ())
+        available = needs is not None and table.has(*needs)
+        out[name] = float(values[name][0]) if available else None
+    return out
+
+
+def summaries_of(values: dict[str, float | None]) -> dict[str, Summary]:
+    """One run as the summaries a table shows: its value, no interval; ``runs`` 0 when not
+    available (shown as n/a)."""
+    nan = float("nan")
+    return {
+        m: Summary(nan, nan, nan, nan, 0) if v is None else Summary(v, nan, nan, nan, 1)
+        for m, v in values.items()
+    }

@@ -1,0 +1,236 @@
+"""``report.html``: one self-contained file per ``compare`` or ``sweep`` (no network, no script).
+
+Figures are the PNGs the command wrote, inlined as base64 ``data:`` URIs; tables are plain HTML;
+the config is its validated YAML.  Everything shown is escaped.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from html import escape
+from pathlib import Path
+
+__all__ = ["Claim", "compare_report", "paper_claims", "sweep_report"]
+
+_STYLE = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1200px; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0; }
+th, td { border: 1px solid #ccc; padding: 0.2em 0.5em; text-align: right; }
+th:first-child, td:first-child { text-align: left; }
+pre { background: #f6f6f6; padding: 0.8em; overflow-x: auto; font-size: 0.8em; }
+figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+.ok { color: #1a7f37; font-weight: bold; } .no { color: #b42318; font-weight: bold; }
+.note { color: #555; font-size: 0.9em; }
+"""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and whether this run reproduces it (None: cannot tell)."""
+
+    text: str
+    holds: bool | None
+    detail: str
+
+
+def _mean(summaries: Mapping, ctrl: str, metric: str) -> float | None:
+    s = summaries.get(ctrl, {}).get(metric)
+    if s is None or s.runs == 0 or math.isnan(s.mean):
+        return None
+    return float(s.mean)
+
+
+def paper_claims(summaries: Mapping[str, Mapping]) -> list[Claim]:
+    """The paper's claims of section 4, checked on a compare's means (simulation estimates)."""
+    m = lambda c, k: _mean(summaries, c, k)  # noqa: E731
+    out = []
+    a, c8, c13 = (m(x, "rms_e_y") for x in ("adaptive", "canudas", "slip_compensated"))
+    if None not in (a, c8, c13):
+        out.append(
+            Claim(
+                "Slip-aware laws beat [8] (lateral error)",
+                a < c8 and c13 < c8,
+                f"rms_e_y: adaptive {a:.4g}, slip_compensated {c13:.4g}, canudas {c8:.4g} m",
+            )
+        )
+    others = {
+        c: m(c, "rms_e_y") for c in summaries if c not in ("adaptive", "adaptive_lp", "lmi_fixed")
+    }
+    others = {c: v for c, v in others.items() if v is not None}
+    if a is not None and others:
+        best = min(others, key=others.get)
+        out.append(
+            Claim(
+                "The adaptive law has the smallest (lateral) error",
+                a < others[best],
+                f"rms_e_y: adaptive {a:.4g} m; best other: {best} {others[best]:.4g} m",
+            )
+        )
+    va = m("adaptive", "virtual_tv")
+    tv = {c: m(c, "virtual_tv") for c in others}
+    tv = {c: v for c, v in tv.items() if v is not None}
+    if va is not None and tv:
+        best = min(tv, key=tv.get)
+        out.append(
+            Claim(
+                "The adaptive law's virtual inputs are the smoothest",
+                va < tv[best],
+                f"virtual_tv: adaptive {va:.4g}; smoothest other: {best} {tv[best]:.4g}",
+            )
+        )
+    sv, sat = m("adaptive", "state_violation_fraction"), m("adaptive", "saturation_fraction")
+    if sv is not None and sat is not None:
+        out.append(
+            Claim(
+                "The adaptive law keeps the state box and the input bound",
+                sv == 0 and sat == 0,
+                f"state_violation_fraction {sv:.3g}, saturation_fraction {sat:.3g}",
+            )
+        )
+    return out
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence]) -> str:
+    head = "".join(f"<th>{escape(str(h))}</th>" for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _figures(paths: Iterable[Path]) -> str:
+    parts = []
+    for p in paths:
+        data = base64.b64encode(Path(p).read_bytes()).decode("ascii")
+        name = escape(Path(p).name)
+        parts.append(
+            f'<figure><img alt="{name}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{name}</figcaption></figure>"
+        )
+    return "".join(parts) or '<p class="note">No figures (--no-plots).</p>'
+
+
+def _page(title: str, sections: Sequence[tuple[str, str]], command: str) -> str:
+    from slipbench import __version__
+
+    when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    body = "".join(f"<h2>{escape(h)}</h2>{html}" for h, html in sections)
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>{escape(title)}</title><style>{_STYLE}</style></head><body>"
+        f"<h1>{escape(title)}</h1>"
+        f'<p class="note">slipbench {escape(__version__)}, {when}. Command: '
+        f"<code>{escape(command)}</code></p>{body}</body></html>\n"
+    )
+
+
+def _cell(s) -> str:
+    if s.runs == 0:
+        return "n/a"
+    if math.isnan(s.mean):
+        return "—"
+    if math.isnan(s.ci95_high):
+        return f"{s.mean:.4g}"
+    return f"{s.mean:.4g} ± {(s.ci95_high - s.ci95_low) / 2:.2g}"
+
+
+def compare_report(result, figures: Sequence[Path], command: str) -> str:
+    """The HTML of a :class:`~slipbench.experiments.compare.CompareResult`."""
+    from slipbench.closedloop.metrics import METRICS
+    from slipbench.config import dump_yaml
+    from slipbench.design.certificate import FIGURES
+    from slipbench.report.tables import LABEL
+
+    g, prep = result.gains, result.prepared
+    fixed = g.fixed
+    prov = [
+        ("artefact", str(g.path) if g.path is not None else "(in memory)"),
+        ("config_sha256", g.config_sha256),
+        ("data_sha256", g.data_sha256),
+        ("solver / status", f"{g.solver} / {g.status}"),
+        ("created (UTC)", g.created_utc),
+        ("slipbench version of the solve", g.slipbench_version),
+        ("mu (certified cost bound on Psi)", f"{g.mu:.6g}"),
+        (
+            "mu of the unscheduled design (lmi_fixed)",
+            "not stored"
+            if fixed is None
+            else (f"{fixed.mu:.6g}" if fixed.certified else fixed.status),
+        ),
+    ]
+    cert = g.certificate
+    cert_rows = [(k, f"{getattr(cert, k):.6g}") for k in FIGURES]
+    cert_rows.append(("passed", "yes" if cert.passed else "NO"))
+    ctrls = list(result.summaries)
+    metric_rows = [
+        (f"{m} [{u}]", *(_cell(result.summaries[c][m]) for c in ctrls))
+        for m, (u, _) in METRICS.items()
+    ]
+    notes = []
+    warning = result.initial_error_warning()
+    if warning:
+        notes.append(warning)
+    notes += [f"{k} left out: {v}" for k, v in result.left_out.items()]
+    notes += [f"{k}: recorded run {v} (one run, no interval)" for k, v in result.logs.items()]
+    claims = paper_claims(result.summaries)
+    if prep.name == "paper" and claims:
+        rows = "".join(
+            f'<tr><td>{escape(c.text)}</td><td class="{"ok" if c.holds else "no"}">'
+            f"{'reproduced' if c.holds else 'not reproduced'}</td><td>{escape(c.detail)}</td></tr>"
+            for c in claims
+        )
+        claims_html = (
+            "<table><thead><tr><th>claim</th><th>verdict</th><th>numbers</th></tr></thead>"
+            f"<tbody>{rows}</tbody></table>"
+        )
+    else:
+        claims_html = '<p class="note">Shown for the paper config (configs/paper.yaml) only.</p>'
+    sections = [
+        (
+            "Metrics",
+            f'<p class="note">{escape(LABEL)}</p>'
+            + _table(["metric [unit]", *ctrls], metric_rows)
+            + "".join(f'<p class="note">{escape(n)}</p>' for n in notes),
+        ),
+        ("The paper's claims", claims_html),
+        ("Figures", _figures(figures)),
+        ("Design: provenance and mu", _table(["item", "value"], prov)),
+        ("Certificate (slipbench's numpy check)", _table(["figure", "value"], cert_rows)),
+        ("Config", f"<pre>{escape(dump_yaml(prep.config))}</pre>"),
+    ]
+    title = f"slipbench compare: {prep.name}, {result.runs} runs, seed {result.seed}"
+    return _page(title, sections, command)
+
+
+def sweep_report(result, config, figures: Sequence[Path], command: str) -> str:
+    """The HTML of a :class:`~slipbench.api.SweepResult` of ``config``."""
+    from slipbench.config import dump_yaml
+
+    rows = [
+        (
+            label,
+            r.status.value,
+            "" if r.mu is None or r.status != "certified" else f"{r.mu:.6g}",
+            r.reason,
+        )
+        for label, r in zip(result.labels(), result.results, strict=True)
+    ]
+    verdicts = result.verdicts()
+    verdict_html = (
+        "<ul>" + "".join(f"<li>{escape(v.line())}</li>" for v in verdicts) + "</ul>"
+        if verdicts
+        else '<p class="note">No tuning verdict (run the sweep with --compare and the '
+        "baselines).</p>"
+    )
+    sections = [
+        ("Points", _table(["point", "status", "mu", "reason"], rows)),
+        ("Tuning verdict", verdict_html),
+        ("Figures", _figures(figures)),
+        ("Base config", f"<pre>{escape(dump_yaml(config))}</pre>"),
+    ]
+    return _page(f"slipbench sweep: {config.name}, {len(rows)} points", sections, command)
