@@ -252,13 +252,12 @@ def compare(
         raise UsageError(msg)
     from slipbench.experiments.compare import run_compare
 
+    table = None if include_log is None else read_log(include_log)  # before any solve or write
     certified, note = obtain_gains(prep, gains)
     if chunk is not None and chunk < 1:
         msg = f"chunk must be >= 1, found {chunk}"
         raise UsageError(msg)
-    log = None
-    if include_log is not None:  # read before simulating: a bad file fails fast
-        log = _score(prep, certified, include_log)
+    log = None if table is None else _score(prep, certified, table)
     try:
         result = run_compare(
             prep,
@@ -279,11 +278,17 @@ def compare(
     return result
 
 
-def _score(prep: Prepared, gains: CertifiedGains, log: Path | str) -> dict:
+def read_log(path: Path | str):
+    """A recorded run's table (one-line errors naming the file, the line and the problem)."""
     from slipbench.closedloop.recorded import read_table
-    from slipbench.experiments.score import LOG_COLUMNS, score_log
+    from slipbench.experiments.score import LOG_COLUMNS
 
-    table = read_table(Path(log), LOG_COLUMNS)
+    return read_table(Path(path), LOG_COLUMNS)
+
+
+def _score(prep: Prepared, gains: CertifiedGains, table) -> dict:
+    from slipbench.experiments.score import score_log
+
     spec = prep.spec
     limit = prep.config.simulation.divergence_limit
     return score_log(table, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, limit)
@@ -308,9 +313,10 @@ def score(
     >>> round(m["rms_e_y"], 4), m["slip_clip_fraction"]
     (0.021, None)
     """
+    table = read_log(log)
     prep = _prepared(config, closed_loop=False)
     certified, _ = obtain_gains(prep, gains)
-    return _score(prep, certified, log)
+    return _score(prep, certified, table)
 
 
 def _memory_message(prep: Prepared, runs: int) -> str:

@@ -45,16 +45,17 @@ def score(
     The true error is recomputed from the logged poses by (6); metrics whose columns are
     missing, or that a log cannot tell (slip_clip_fraction, step_time_us), are n/a, never 0.
     """
-    from slipbench.api import _prepared, _score, obtain_gains
+    from slipbench.api import _prepared, _score, obtain_gains, read_log
     from slipbench.closedloop.metrics import METRICS
     from slipbench.config import load_config
     from slipbench.experiments.score import summaries_of
     from slipbench.report.tables import metrics_markdown
 
+    table = read_log(log)  # a bad log fails before any solve
     cfg = load_config(config, set_)
     prep = _prepared(cfg, closed_loop=False)
     certified, note = obtain_gains(prep, gains)
-    values = _score(prep, certified, log)
+    values = _score(prep, certified, table)
     name = label or log.stem
     if json_out:
         body = {

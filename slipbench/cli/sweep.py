@@ -7,7 +7,15 @@ from typing import Annotated
 
 import typer
 
-from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, echo, progress
+from slipbench.cli.common import (
+    DEFAULT_CONFIG,
+    ConfigArg,
+    HtmlOpt,
+    SetOpt,
+    command_line,
+    echo,
+    progress,
+)
 from slipbench.config import apply_overrides, parse_config, read_yaml
 from slipbench.errors import UsageError
 from slipbench.io import staged_output
@@ -80,6 +88,7 @@ def sweep(
             help="What the sweep figure shows: mu, a certificate column, or controller.metric.",
         ),
     ] = "mu",
+    no_html: HtmlOpt = False,
     set_: SetOpt = None,
 ) -> None:
     """Sweep the design over a grid: per point synthesise and certify (and with --compare run
@@ -132,6 +141,13 @@ def sweep(
             on_result=on_result,
         )
         written = result.write(stage, metric=metric)
+        if not no_html:
+            from slipbench.io import write_text
+            from slipbench.report.html import sweep_report
+
+            figures = [p for p in written if p.suffix == ".png"]
+            page = sweep_report(result, base_cfg, figures, command_line())
+            written.append(write_text(stage / "report.html", page))
     for label, r in zip(result.labels(), result.results, strict=True):
         mu = f" mu {r.mu:.6g}" if r.mu is not None else ""
         reason = f": {r.reason}" if r.reason else ""
@@ -149,3 +165,5 @@ def sweep(
         echo(f"verdict: {verdict.line()}")
     figures = [p for p in written if p.suffix == ".png"]
     echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
+    if not no_html:
+        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")

@@ -734,3 +734,87 @@ def test_random_designs_are_certified_or_cleanly_refused(tmp_path, d):
     spec = DesignSpec.from_config(cfg)
     for gamma, K in zip(spec.vertices, outcome.gains.gains, strict=True):
         assert np.abs(np.linalg.eigvals(spec.A(gamma) + spec.B @ K)).max() < 1
+
+
+# ---------------------------------------------------------------------------- recorded files
+
+GOOD_PATH = "t,x,y\n" + "".join(f"{0.1 * k:.1f},{0.1 * k:.2f},0\n" for k in range(40))
+RECORDED_CASES = [
+    # (id, csv text, needle); the reference file r.csv of a config with trajectory.kind csv
+    ("no-header-columns", "time,a,b\n0,1,1\n1,1,1\n2,1,1\n3,1,1\n", "missing column(s) t"),
+    ("missing-column", "t,x\n0,0\n1,1\n2,2\n3,3\n", "missing columns: expected t,v_r_ref,v_l_ref"),
+    ("non-increasing-time", "t,x,y\n0,0,0\n1,1,0\n0.5,2,0\n3,3,0\n", "line 4: time 0.5 s"),
+    ("duplicated-time", "t,x,y\n0,0,0\n1,1,0\n1,2,0\n3,3,0\n", "(duplicated time)"),
+    ("non-finite-value", "t,x,y\n0,0,0\n1,nan,0\n2,2,0\n3,3,0\n", "line 3: column x: non-finite"),
+    ("not-a-number", "t,x,y\n0,0,0\n1,one,0\n2,2,0\n3,3,0\n", "expected a number, found 'one'"),
+    ("fewer-than-4-rows", "t,x,y\n0,0,0\n1,1,0\n2,2,0\n", "3 data rows, at least 4"),
+    ("empty-csv", "# nothing\n", "empty file"),
+    ("ragged-row", "t,x,y\n0,0,0\n1,1\n2,2,0\n3,3,0\n", "line 3: 2 values, the header has 3"),
+    (
+        "path-leaves-the-box",
+        "t,x,y\n" + "".join(f"{0.1 * k:.1f},{0.3 * k:.2f},0\n" for k in range(40)),
+        "trajectory leaves the design box at t = 0.00 s",
+    ),
+    (
+        "wheels-leave-the-box",
+        "t,v_r_ref,v_l_ref\n0,1,1\n1,1,1\n2,2.0,1\n3,1,1\n",
+        "trajectory leaves the design box at t = 1.60 s: the reference wheel speed of the right",
+    ),
+    ("missing-csv", None, "r.csv: file not found"),
+    (
+        "duration-beyond-the-file",
+        GOOD_PATH,
+        "trajectory.duration 10 s is longer than",
+    ),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("text", "needle"), [c[1:] for c in RECORDED_CASES], ids=[c[0] for c in RECORDED_CASES]
+)
+def test_bad_recorded_reference(workdir, capsys, text, needle):
+    traj = {"kind": "csv", "path": "r.csv"}
+    if "longer than" in needle:
+        traj["duration"] = 10.0
+    files = {"c.yaml": {**paper_data(), "trajectory": traj}}
+    if text is not None:
+        files["r.csv"] = text
+    _materialise(workdir, files)
+    _check(workdir, capsys, ["compare", "c.yaml", "--no-plots"], 2, needle)
+
+
+LOG_HEAD = "t,x,y,theta,x_ref,y_ref,theta_ref\n"
+LOG_CASES = [
+    (
+        "log-missing-column",
+        "t,x,y,theta,x_ref,y_ref\n0,0,0,0,0,0\n" * 1,
+        "missing column(s) theta_ref",
+    ),
+    ("log-too-short", LOG_HEAD + "0,0,0,0,0,0,0\n1,1,0,0,1,0,0\n", "2 data rows, at least 4"),
+    (
+        "log-non-finite",
+        LOG_HEAD + "0,0,0,0,0,0,0\n1,1,0,inf,1,0,0\n2,2,0,0,2,0,0\n3,3,0,0,3,0,0\n",
+        "line 3: column theta: non-finite value inf",
+    ),
+    (
+        "log-time-backwards",
+        LOG_HEAD + "0,0,0,0,0,0,0\n2,1,0,0,1,0,0\n1,2,0,0,2,0,0\n3,3,0,0,3,0,0\n",
+        "(decreasing time)",
+    ),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("text", "needle"), [c[1:] for c in LOG_CASES], ids=[c[0] for c in LOG_CASES]
+)
+@pytest.mark.parametrize("command", ["score", "compare"])
+def test_bad_log(workdir, capsys, text, needle, command):
+    _materialise(workdir, {"log.csv": text})
+    argv = (
+        ["score", "log.csv", "--config", "paper.yaml"]
+        if command == "score"
+        else ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--include-log", "log.csv"]
+    )
+    _check(workdir, capsys, argv, 2, needle)
