@@ -23,7 +23,7 @@ design:
   input_bounds: upper  # upper: (35) bounds the wheel commands by v^M (the paper); both: also from below by robot.min_wheel_speed, LMIs of the form of (35) with the margin v_ref^lo/(1 - i^lo) - min_wheel_speed [m/s].
   solver_options: {}  # Settings passed to the solver (names and types of the solver's own settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).
 trajectory:
-  kind: sinusoid  # one of: paper, line, circle, figure_eight, sinusoid (paper: paper)
+  kind: sinusoid  # one of: paper, line, circle, figure_eight, sinusoid, csv (paper: paper)
   duration: 20  # Length of the experiment [s]. (paper: 60)
   speed: 0.5  # Reference speed v_ref [m/s].
   omega_amplitude: 0.6  # Amplitude of omega_ref [rad/s].

@@ -13,7 +13,7 @@ directory in the user's cache, so a read-only install works).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +28,8 @@ KIND = {
     "slip_compensated": 2,
     "adaptive": 3,
     "adaptive_lp": 4,
+    "ltv_unicycle": 5,
+    "ltv_slip_compensated": 6,
 }
 
 
@@ -52,7 +54,8 @@ class KernelLaw:
 
     ``kind`` (see :data:`KIND`); ``scalars`` = (zeta, beta, T, model: 0 paper / 1 jacobian);
     ``flat`` (16, 6) vertex gains; ``lo``, ``hi`` (4,) Gamma; ``origin`` (n_t, 2), ``inverse``
-    (n_t, 2, 2), ``simplices`` (n_t, 3) the LP triangulation of ``adaptive_lp``.
+    (n_t, 2, 2), ``simplices`` (n_t, 3) the LP triangulation of ``adaptive_lp``; ``knots`` (M,)
+    and ``coef`` (4, M - 1, 6) the cubic spline of the LTV gain K(v) (``ltv_*``).
     """
 
     kind: int
@@ -63,6 +66,8 @@ class KernelLaw:
     origin: NDArray
     inverse: NDArray
     simplices: NDArray
+    knots: NDArray = field(default_factory=lambda: np.zeros(2))
+    coef: NDArray = field(default_factory=lambda: np.zeros((4, 1, 6)))
 
 
 def kernel_law(controller) -> KernelLaw | None:
@@ -70,6 +75,7 @@ def kernel_law(controller) -> KernelLaw | None:
     (an unknown controller, the HiGHS variant of ``adaptive_lp``, a degenerate LP table)."""
     from slipbench.closedloop.controllers.adaptive import Adaptive, AdaptiveLP
     from slipbench.closedloop.controllers.canudas import Canudas
+    from slipbench.closedloop.controllers.ltv import LTVUnicycle
 
     z2, z3, z1 = np.zeros((1, 2)), np.zeros((1, 2, 2)), np.zeros((1, 3), dtype=np.int64)
     zero16 = np.zeros((16, 6))
@@ -79,6 +85,15 @@ def kernel_law(controller) -> KernelLaw | None:
             return None
         s = np.array([controller.zeta, controller.beta, 0.0, 0.0])
         return KernelLaw(kind, s, zero16, np.zeros(4), np.zeros(4), z2, z3, z1)
+    if isinstance(controller, LTVUnicycle):
+        if controller._table is None:  # gains solved per speed: the numpy loop runs it
+            return None
+        spline = controller._table[2]
+        kind = KIND[controller.name]
+        knots, coef = np.ascontiguousarray(spline.x), np.ascontiguousarray(spline.c)
+        return KernelLaw(
+            kind, np.zeros(4), zero16, np.zeros(4), np.zeros(4), z2, z3, z1, knots, coef
+        )
     if isinstance(controller, AdaptiveLP):
         table = controller._table
         if controller.solver != "exact" or table.simplices.shape[1] != 3:
@@ -173,8 +188,43 @@ def lp_weights_batch(points, origin, inverse, simplices, out):
 
 
 @njit(cache=True, inline="always")
-def command(kind, sc, flat, lo, hi, origin, inverse, simplices, b, e, r0, r1, s0, s1, out, work):
+def command(
+    kind, sc, flat, lo, hi, origin, inverse, simplices, knots, coef, b, e, r0, r1, s0, s1, out, work
+):
     # out = (wheel_r, wheel_l, u1, u2)
+    if kind >= 5:  # LTV unicycle: K(v_ref) from the cubic spline, as scipy's PPoly evaluates it
+        v_ref = 0.5 * (r0 + r1)
+        w_ref = (r0 - r1) / b
+        m = knots.shape[0]
+        i = 0
+        j = m - 1
+        while j - i > 1:  # the last knot <= v_ref (clamped to the first and the last interval)
+            mid = (i + j) // 2
+            if knots[mid] <= v_ref:
+                i = mid
+            else:
+                j = mid
+        dx = v_ref - knots[i]
+        for c in range(6):
+            acc = 0.0
+            for p in range(4):
+                acc = acc * dx + coef[p, i, c]
+            work[24 + c] = acc
+        v = v_ref + (work[24] * e[0] + work[25] * e[1] + work[26] * e[2])
+        omega = w_ref + (work[27] * e[0] + work[28] * e[1] + work[29] * e[2])
+        half = 0.5 * b * omega
+        wr = v + half
+        wl = v - half
+        if kind == 6:
+            wr = wr / (1.0 - s0)
+            wl = wl / (1.0 - s1)
+        ew0 = wr * (1.0 - s0)
+        ew1 = wl * (1.0 - s1)
+        out[0] = wr
+        out[1] = wl
+        out[2] = 0.5 * (r0 + r1) - 0.5 * (ew0 + ew1)
+        out[3] = (r0 - r1) / b - (ew0 - ew1) / b
+        return
     if kind <= 2:
         zeta, beta = sc[0], sc[1]
         v_ref = 0.5 * (r0 + r1)
@@ -296,6 +346,8 @@ def kernel(
     origin,
     inverse,
     simplices,
+    knots,
+    coef,
     ref_poses,
     ref_wheels,
     slip,
@@ -398,6 +450,8 @@ def kernel(
                     origin,
                     inverse,
                     simplices,
+                    knots,
+                    coef,
                     b,
                     e,
                     ref_wheels[k, 0],
@@ -512,6 +566,8 @@ def run_kernel(
         law.origin,
         law.inverse,
         law.simplices,
+        law.knots,
+        law.coef,
         np.ascontiguousarray(sc.ref_poses),
         np.ascontiguousarray(sc.ref_wheels),
         slip,
