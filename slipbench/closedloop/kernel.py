@@ -188,6 +188,24 @@ def lp_weights_batch(points, origin, inverse, simplices, out):
 
 
 @njit(cache=True, inline="always")
+def body_command(v, omega, compensate, b, r0, r1, s0, s1, out):
+    # wheels from (v, omega), divided by (1 - i_est) when compensating ([13]); the virtual
+    # inputs (8)(9): body velocity of the reference minus that of the command
+    half = 0.5 * b * omega
+    wr = v + half
+    wl = v - half
+    if compensate:
+        wr = wr / (1.0 - s0)
+        wl = wl / (1.0 - s1)
+    ew0 = wr * (1.0 - s0)
+    ew1 = wl * (1.0 - s1)
+    out[0] = wr
+    out[1] = wl
+    out[2] = 0.5 * (r0 + r1) - 0.5 * (ew0 + ew1)
+    out[3] = (r0 - r1) / b - (ew0 - ew1) / b
+
+
+@njit(cache=True, inline="always")
 def command(
     kind, sc, flat, lo, hi, origin, inverse, simplices, knots, coef, b, e, r0, r1, s0, s1, out, work
 ):
@@ -212,18 +230,7 @@ def command(
             work[24 + c] = acc
         v = v_ref + (work[24] * e[0] + work[25] * e[1] + work[26] * e[2])
         omega = w_ref + (work[27] * e[0] + work[28] * e[1] + work[29] * e[2])
-        half = 0.5 * b * omega
-        wr = v + half
-        wl = v - half
-        if kind == 6:
-            wr = wr / (1.0 - s0)
-            wl = wl / (1.0 - s1)
-        ew0 = wr * (1.0 - s0)
-        ew1 = wl * (1.0 - s1)
-        out[0] = wr
-        out[1] = wl
-        out[2] = 0.5 * (r0 + r1) - 0.5 * (ew0 + ew1)
-        out[3] = (r0 - r1) / b - (ew0 - ew1) / b
+        body_command(v, omega, kind == 6, b, r0, r1, s0, s1, out)
         return
     if kind <= 2:
         zeta, beta = sc[0], sc[1]
@@ -233,21 +240,7 @@ def command(
         lateral = e[1] * sinc(e[2] / PI) if kind == 1 else e[1]
         v = v_ref * np.cos(e[2]) + k13 * e[0]
         omega = w_ref + beta * v_ref * lateral + k13 * e[2]
-        half = 0.5 * b * omega
-        wr = v + half
-        wl = v - half
-        if kind == 2:
-            wr = wr / (1.0 - s0)
-            wl = wl / (1.0 - s1)
-        # virtual inputs (8)(9): body velocity of the reference minus that of the command
-        er0 = r0 * (1.0 - 0.0)
-        er1 = r1 * (1.0 - 0.0)
-        ew0 = wr * (1.0 - s0)
-        ew1 = wl * (1.0 - s1)
-        out[0] = wr
-        out[1] = wl
-        out[2] = 0.5 * (er0 + er1) - 0.5 * (ew0 + ew1)
-        out[3] = (er0 - er1) / b - (ew0 - ew1) / b
+        body_command(v, omega, kind == 2, b, r0, r1, s0, s1, out)
         return
     # scratch of the caller, indexed (no views: a slice would cost a reference count per
     # step): work[0:4] gamma, [4:20] vertex weights, [20:24] multilinear t, [24:30] K(gamma)

@@ -129,22 +129,12 @@ def _page(title: str, sections: Sequence[tuple[str, str]], command: str) -> str:
     )
 
 
-def _cell(s) -> str:
-    if s.runs == 0:
-        return "n/a"
-    if math.isnan(s.mean):
-        return "—"
-    if math.isnan(s.ci95_high):
-        return f"{s.mean:.4g}"
-    return f"{s.mean:.4g} ± {(s.ci95_high - s.ci95_low) / 2:.2g}"
-
-
 def compare_report(result, figures: Sequence[Path], command: str) -> str:
     """The HTML of a :class:`~slipbench.experiments.compare.CompareResult`."""
     from slipbench.closedloop.metrics import METRICS
     from slipbench.config import dump_yaml
     from slipbench.design.certificate import FIGURES
-    from slipbench.report.tables import LABEL
+    from slipbench.report.tables import LABEL, cell
 
     g, prep = result.gains, result.prepared
     fixed = g.fixed
@@ -168,7 +158,7 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
     cert_rows.append(("passed", "yes" if cert.passed else "NO"))
     ctrls = list(result.summaries)
     metric_rows = [
-        (f"{m} [{u}]", *(_cell(result.summaries[c][m]) for c in ctrls))
+        (f"{m} [{u}]", *(cell(result.summaries[c][m]) for c in ctrls))
         for m, (u, _) in METRICS.items()
     ]
     notes = []

@@ -25,6 +25,7 @@ from slipbench.io import write_text
 __all__ = [
     "LABEL",
     "TRACE_COLUMNS",
+    "cell",
     "metrics_csv",
     "metrics_json",
     "metrics_markdown",
@@ -93,7 +94,9 @@ def metrics_csv(summaries: Mapping[str, Mapping[str, Summary]]) -> str:
     return buf.getvalue()
 
 
-def _cell(s: Summary) -> str:
+def cell(s: Summary) -> str:
+    """A table cell: ``mean ± CI half-width``, the mean alone for one run, n/a when not
+    available."""
     if s.runs == 0:
         return "n/a"
     if math.isnan(s.mean):
@@ -110,7 +113,7 @@ def metrics_markdown(summaries: Mapping[str, Mapping[str, Summary]], title: str)
     lines.append("| metric [unit] | " + " | ".join(ctrls) + " |")
     lines.append("|---|" + "---|" * len(ctrls))
     for metric, (unit, _) in METRICS.items():
-        cells = [_cell(summaries[c][metric]) for c in ctrls]
+        cells = [cell(summaries[c][metric]) for c in ctrls]
         lines.append(f"| {metric} [{unit}] | " + " | ".join(cells) + " |")
     runs = sorted({summaries[c]["diverged_fraction"].runs for c in ctrls})
     lines.append("")
