@@ -36,7 +36,15 @@ from slipbench.design import model
 if TYPE_CHECKING:
     from slipbench.closedloop.metrics import RunSums
 
-__all__ = ["NOISE_COLUMNS", "Scenario", "Traces", "initial_pose", "run_noise", "simulate"]
+__all__ = [
+    "NOISE_COLUMNS",
+    "Scenario",
+    "Traces",
+    "first_runs",
+    "initial_pose",
+    "run_noise",
+    "simulate",
+]
 
 #: Columns of the per-run standard normal draws, in this fixed order.
 NOISE_COLUMNS = ("x", "y", "theta", "slip_r", "slip_l", "walk_r", "walk_l")
@@ -355,13 +363,14 @@ def simulate(
 
         P, error_max = (np.asarray(a, dtype=float) for a in watch)
         traces = replace(traces, sums=trace_sums(traces, P, error_max, sc.max_wheel_speed))
-    return traces if keep == n else _first_runs(traces, keep)
+    return traces if keep == n else first_runs(traces, keep)
 
 
-def _first_runs(tr: Traces, keep: int) -> Traces:
+def first_runs(tr: Traces, keep: int) -> Traces:
     """The traces of runs 0 .. keep - 1 (the sums stay those of every run)."""
     per_run = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "slip")
-    cut = {name: getattr(tr, name)[:, :keep] for name in per_run}
+    cut = {name: np.ascontiguousarray(getattr(tr, name)[:, :keep]) for name in per_run}  # copies:
+    # a view would keep every run's traces alive
     return replace(
         tr, **cut, slip_clipped=tr.slip_clipped[:keep], diverged_at=tr.diverged_at[:keep]
     )

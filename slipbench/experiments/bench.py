@@ -324,9 +324,14 @@ def _horizon(batch: int, lp: bool) -> int:
     return {1: 600, 100: 600, 1000: 300, 10000: 100}[batch]
 
 
+def runnable(names, art) -> tuple[str, ...]:
+    """``names`` without ``lmi_fixed`` when the design has no certified unscheduled gain."""
+    return tuple(n for n in names if n != "lmi_fixed" or art.context().fixed_gain is not None)
+
+
 def bench_throughput(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
     out: dict[str, dict[str, dict]] = {}
-    for name in registry.names():
+    for name in runnable(registry.names(), art):
         lp = registry.get(name).slow
         batches = (1, 100) if lp else BATCHES
         out[name] = {
@@ -440,7 +445,7 @@ def run_bench(
         log("closed-loop throughput ...")
         details["sim_steps_per_s"] = bench_throughput(cfg, spec, art, repeats)
         log("compare with 1000 runs ...")
-        names = ",".join(fast_controllers())
+        names = ",".join(runnable(fast_controllers(), art))
         cmp_args = (
             "compare",
             str(Path(config_path).resolve()),

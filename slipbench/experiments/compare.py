@@ -48,7 +48,8 @@ class CompareResult:
     gains : CertifiedGains
         The design the LMI controllers used.
     traces : dict of str to Traces
-        Per controller, the runs of the first chunk (every run up to :data:`CHUNK_RUNS`).
+        Per controller, every run up to :data:`CHUNK_RUNS` runs; beyond, the first
+        :data:`KEEP_TRACES` (memory).
     per_run : dict of str to dict of str to (runs,) arrays
         Per controller and metric (:data:`~slipbench.closedloop.metrics.METRICS`).
     summaries : dict of str to dict of str to Summary
@@ -225,9 +226,15 @@ def simulate_chunk(
     first: int,
     runs: int,
     on_step: Callable[[str, int], None] | None = None,
+    sink: Callable[[str, Traces], Traces | None] | None = None,
 ) -> tuple[dict[str, Traces], dict[str, dict[str, NDArray]]]:
     """Traces and per-run metrics of runs ``first .. first + runs - 1`` of every controller
-    (the function a Dask worker runs for one chunk of a Monte Carlo compare)."""
+    (the function a Dask worker runs for one chunk of a Monte Carlo compare).
+
+    With ``sink``, each controller's traces are handed to ``sink(name, traces)`` as soon as
+    they exist and only what it returns is kept (None: nothing), so one controller's traces are
+    in memory at a time.
+    """
     sc = prep.scenario
     noise = run_noise(seed, runs, sc.steps, first)
     context = gains.context()
@@ -238,17 +245,29 @@ def simulate_chunk(
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
         watch = (gains.P, np.asarray(spec.error_max))
         tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step, watch=watch)
-        traces[name] = tr
         per_run[name] = per_run_metrics(
             tr, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, spec.sample_time
         )
+        kept = tr if sink is None else sink(name, tr)
+        del tr
+        if kept is not None:
+            traces[name] = kept
     return traces, per_run
+
+
+#: Runs whose full traces a compare in chunks keeps for the caller (figures show run 0).
+KEEP_TRACES = 20
 
 
 def _chunk_summary(prep, gains, seed, first, runs, bins):
     """Per-run metrics and the band histograms of one chunk (the traces are dropped here)."""
-    traces, per_run = simulate_chunk(prep, gains, seed, first, runs)
-    return per_run, {name: histograms(bins[name], tr) for name, tr in traces.items()}
+    hists = {}
+
+    def sink(name, tr):
+        hists[name] = histograms(bins[name], tr)
+
+    _, per_run = simulate_chunk(prep, gains, seed, first, runs, sink=sink)
+    return per_run, hists
 
 
 def run_compare(
@@ -269,7 +288,8 @@ def run_compare(
     runs are split into chunks of ``chunk`` runs (default: runs / (4 x workers)) evaluated on
     the cluster; the per-run metrics are merged in run order, so the summaries equal the serial
     ones (timings aside).  In process, more than :data:`CHUNK_RUNS` runs are done in chunks of
-    that size the same way.  In both cases the traces kept are those of the first chunk, and
+    that size the same way.  In both cases the traces kept are those of the first
+    :data:`KEEP_TRACES` runs, and
     the figures' bands are streamed over every run (:class:`~slipbench.closedloop.bands.
     BandAccumulator`, binned); in a single chunk they are exact.
     """
@@ -321,9 +341,17 @@ def _merge(parts: list[dict], names) -> dict:
 
 
 def _first_chunk(prep, gains, seed, size, on_step):
-    """The first chunk here: its traces are kept (figures, API) and fix the band bins."""
-    traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step)
-    accs = {name: BandAccumulator(tr, prep.spec.sample_time) for name, tr in traces.items()}
+    """The first chunk here: it fixes the band bins; the traces of its first
+    :data:`KEEP_TRACES` runs are kept (figures, API)."""
+    from slipbench.closedloop.simulate import first_runs
+
+    accs = {}
+
+    def sink(name, tr):
+        accs[name] = BandAccumulator(tr, prep.spec.sample_time)
+        return first_runs(tr, min(KEEP_TRACES, tr.runs))
+
+    traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step, sink=sink)
     return traces, per_run, accs
 
 
@@ -335,11 +363,11 @@ def _chunked(prep, gains, runs, seed, on_step):
     traces, first, accs = _first_chunk(prep, gains, seed, CHUNK_RUNS, on_step)
     parts = [first]
     for start in range(CHUNK_RUNS, runs, CHUNK_RUNS):
-        chunk, per_run = simulate_chunk(prep, gains, seed, start, min(CHUNK_RUNS, runs - start))
-        for name, tr in chunk.items():
-            accs[name].add(tr)
+        n = min(CHUNK_RUNS, runs - start)
+        _, per_run = simulate_chunk(
+            prep, gains, seed, start, n, sink=lambda name, tr: accs[name].add(tr)
+        )
         parts.append(per_run)
-        del chunk
     return _finish(traces, parts, accs, prep.controllers)
 
 
