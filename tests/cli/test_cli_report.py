@@ -173,3 +173,16 @@ def test_chromium_renders_the_report_to_a_non_blank_image(workdir, capsys):
     assert hi - lo > 100  # text and figures, not a blank page
     hist = im.histogram()
     assert sum(hist[:200]) > 0.01 * im.size[0] * im.size[1]  # a real share of dark pixels
+
+
+def test_sweep_writes_a_self_contained_report(workdir, capsys):
+    args = ["sweep", "--grid", "design.R=[1,1],[10,10]", "--scheduler", "none", "--out", "out/sw"]
+    rc, out, err = run(capsys, *args, "--compare", "--runs", "2")
+    assert rc == 0, err
+    page = _parse((workdir / "out" / "sw" / "report.html").read_text())
+    assert {"sweep_mu.png", "frontier.png", "tuning_frontier.png"} <= page.images
+    assert {"Points", "Tuning verdict", "Figures", "Base config"} <= set(page.headings)
+    assert page.tables >= 1
+    assert "verdict" in page.text.lower()
+    assert page.scripts == 0
+    assert "report: out/sw/report.html" in out
