@@ -222,7 +222,8 @@ def compare(
         None or ``"none"``: in this process; ``"local"``: a new Dask LocalCluster (``workers``
         processes, default one per core); else a Dask scheduler address.  On a cluster the runs
         are split into chunks of ``chunk`` runs and the per-run metrics merged in run order: the
-        same metrics as in this process; the traces are those of the first chunk.
+        same metrics as in this process; the traces kept are those of the first runs
+        (all up to 1000 runs in process).
     include_log : path, optional
         A recorded run (``trace.csv`` layout, see :func:`score`) added as one more column,
         labelled ``log_label`` (default: the file's stem).

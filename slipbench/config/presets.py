@@ -203,7 +203,7 @@ def derive_wheel_speed_ref(
     m/s), the lower bound kept >= ``floor`` [m/s]."""
     from slipbench.closedloop import trajectories
 
-    t = trajectories.time_grid(config.trajectory.duration, config.sample_time)
+    t = trajectories.time_grid(trajectories.duration_of(config.trajectory), config.sample_time)
     ref = trajectories.reference_wheels(
         config.trajectory, t, config.robot.wheel_base, config.design.wheel_speed_ref
     )

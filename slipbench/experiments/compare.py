@@ -289,16 +289,16 @@ def run_compare(
     the cluster; the per-run metrics are merged in run order, so the summaries equal the serial
     ones (timings aside).  In process, more than :data:`CHUNK_RUNS` runs are done in chunks of
     that size the same way.  In both cases the traces kept are those of the first
-    :data:`KEEP_TRACES` runs, and
-    the figures' bands are streamed over every run (:class:`~slipbench.closedloop.bands.
-    BandAccumulator`, binned); in a single chunk they are exact.
+    :data:`KEEP_TRACES` runs, and the figures' bands are streamed over every run
+    (:class:`~slipbench.closedloop.bands.BandAccumulator`, binned); in a single chunk in
+    process they are exact.
     """
     prep, left_out = _runnable(prep, gains)
     T = prep.spec.sample_time
     if scheduler in (None, "none") and runs <= CHUNK_RUNS:
         traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step)
         bands = {name: exact_bands(tr, T) for name, tr in traces.items()}
-    elif scheduler in (None, "none"):  # in chunks: memory O(runs), traces of the first chunk
+    elif scheduler in (None, "none"):  # in chunks: memory O(runs), traces of KEEP_TRACES runs
         traces, per_run, bands = _chunked(prep, gains, runs, seed, on_step)
     else:
         traces, per_run, bands = _distributed(
@@ -329,7 +329,7 @@ def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str
 
 
 #: Above this many runs an in-process compare runs in chunks of this size and keeps the full
-#: traces of the first chunk only (for the figures): memory grows with runs, not runs x steps.
+#: traces of the first :data:`KEEP_TRACES` runs only: memory grows with runs, not runs x steps.
 CHUNK_RUNS = 1000
 
 
