@@ -24,7 +24,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/slipbench bench $(CONFIG) --json bench.json
 
-# The tuning study of the README (56 designs x 20 runs x 5 controllers, about 5 minutes on 2
+# The tuning study of the README (56 designs x 20 runs x 5 controllers, ~80 s measured on 2
 # cores): out/study/sweep/tuning_frontier.png and verdict.md.
 study: $(STAMP)
 	$(VENV)/bin/slipbench sweep configs/study.yaml --grid-file configs/study_grid.yaml \
