@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from slipbench.closedloop.metrics import METRICS
 from slipbench.closedloop.simulate import Traces
 from slipbench.config import Config
 from slipbench.config import load_config as _load_config
@@ -321,20 +322,33 @@ def score(
 
 
 def _memory_message(prep: Prepared, runs: int) -> str:
-    """One line: how much the runs need, and how many would fit in the memory available now."""
+    """One line: how much the runs need, and how many would fit in the memory available now.
+
+    Up to ``CHUNK_RUNS`` runs every controller's full traces are held; beyond, a chunk of that
+    many runs of one controller at a time plus the per-run metrics, so fewer runs do not help
+    then, a shorter trajectory does.
+    """
     import os
 
+    from slipbench.experiments.compare import CHUNK_RUNS
+
     steps, n_ctrl = prep.scenario.steps, len(prep.controllers)
-    per_run = 8 * steps * (7 + 2 + 16 * n_ctrl)  # noise, slip, full traces of every controller
+    metrics = 8 * len(METRICS) * n_ctrl  # per run, kept for every run
     try:
         free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
         free = 0
-    fit = f"; about {max(int(0.8 * free // per_run), 0)} runs would fit now" if free else ""
+    if runs <= CHUNK_RUNS:
+        per_run = 8 * steps * (7 + 2 + 16 * n_ctrl) + metrics  # noise, slip, every trace
+        need = runs * per_run
+        fit = f"; about {max(int(0.8 * free // per_run), 0)} runs would fit now" if free else ""
+    else:
+        need = 8 * steps * CHUNK_RUNS * (7 + 2 + 16) + runs * metrics  # one chunk, one law
+        fit = f" (they run in chunks of {CHUNK_RUNS}: fewer runs hardly help)"
     return (
         f"out of memory: {runs} runs of {steps} steps with {n_ctrl} controllers need about "
-        f"{runs * per_run / 1e9:.1f} GB of traces{fit} (use fewer --runs, a shorter "
-        "trajectory.duration, or fewer --controllers)"
+        f"{need / 1e9:.1f} GB{fit} (use fewer --runs, a shorter trajectory.duration, or fewer "
+        "--controllers)"
     )
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -122,17 +123,30 @@ def parse_table(text: str, source: str, required: tuple[str, ...] = ("t",)) -> T
 
 
 def read_table(path: Path | str, required: tuple[str, ...] = ("t",)) -> Table:
-    """Read and parse a CSV file (one-line errors for a missing or unreadable file)."""
+    """Read and parse a CSV file (one-line errors for a missing or unreadable file).
+
+    A file read again unchanged (same size and modification time) is parsed once: a recorded
+    reference is asked for its duration and for its samples.
+    """
     from slipbench.io import require_file
 
     path = Path(path)
     require_file(path, ConfigError, missing="file not found", kind="a CSV file")
+    st = path.stat()
+    return _read_cached(str(path), st.st_mtime_ns, st.st_size, tuple(required))
+
+
+@lru_cache(maxsize=16)
+def _read_cached(path: str, mtime_ns: int, size: int, required: tuple[str, ...]) -> Table:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         msg = f"{path}: cannot be read as UTF-8 text ({exc})"
         raise ConfigError(msg) from exc
-    return parse_table(text, str(path), required)
+    table = parse_table(text, path, required)
+    for column in table.columns.values():
+        column.setflags(write=False)  # shared between callers
+    return table
 
 
 def reference_columns(table: Table) -> str:

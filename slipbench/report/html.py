@@ -7,6 +7,7 @@ the config is its validated YAML.  Everything shown is escaped.
 from __future__ import annotations
 
 import base64
+import functools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -47,7 +48,7 @@ def _mean(summaries: Mapping, ctrl: str, metric: str) -> float | None:
 
 def paper_claims(summaries: Mapping[str, Mapping]) -> list[Claim]:
     """The paper's claims of section 4, checked on a compare's means (simulation estimates)."""
-    m = lambda c, k: _mean(summaries, c, k)  # noqa: E731
+    m = functools.partial(_mean, summaries)
     out = []
     a, c8, c13 = (m(x, "rms_e_y") for x in ("adaptive", "canudas", "slip_compensated"))
     if None not in (a, c8, c13):
