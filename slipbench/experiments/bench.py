@@ -325,8 +325,12 @@ def _horizon(batch: int, lp: bool) -> int:
 
 
 def runnable(names, art) -> tuple[str, ...]:
-    """``names`` without ``lmi_fixed`` when the design has no certified unscheduled gain."""
-    return tuple(n for n in names if n != "lmi_fixed" or art.context().fixed_gain is not None)
+    """``names`` without the controllers the design cannot run (see
+    :func:`slipbench.experiments.compare.unavailable`)."""
+    from slipbench.experiments.compare import unavailable
+
+    left_out = unavailable(names, art)
+    return tuple(n for n in names if n not in left_out)
 
 
 def bench_throughput(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:

@@ -22,7 +22,7 @@ from slipbench.closedloop.simulate import Scenario, Traces, run_noise, simulate
 from slipbench.design.gains import CertifiedGains
 from slipbench.experiments.prepare import Prepared
 
-__all__ = ["CompareResult", "MetricRow", "run_compare"]
+__all__ = ["CompareResult", "MetricRow", "run_compare", "unavailable"]
 
 
 class MetricRow(NamedTuple):
@@ -313,19 +313,28 @@ def run_compare(
     )
 
 
+def unavailable(names, gains: CertifiedGains) -> dict[str, str]:
+    """The controllers of ``names`` this design cannot run, and why: ``lmi_fixed`` when the
+    design has no certified unscheduled gain (that the unscheduled problem is infeasible is
+    itself the answer)."""
+    ctx = gains.context()
+    if "lmi_fixed" not in names or ctx.fixed_gain is not None:
+        return {}
+    return {"lmi_fixed": f"no certified unscheduled design ({ctx.fixed_status})"}
+
+
 def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str, str]]:
-    """Leave out ``lmi_fixed`` when the design has no certified unscheduled gain (that the
-    unscheduled problem is infeasible is itself the answer); say why."""
+    """``prep`` without the controllers the design cannot run, and why they are left out."""
     from dataclasses import replace
 
-    ctx = gains.context()
-    if "lmi_fixed" not in prep.controllers or ctx.fixed_gain is not None:
+    left_out = unavailable(prep.controllers, gains)
+    if not left_out:
         return prep, {}
-    if len(prep.controllers) == 1:
-        make_controller("lmi_fixed", prep.controllers["lmi_fixed"], ctx)  # raises, with why
-    kept = {k: v for k, v in prep.controllers.items() if k != "lmi_fixed"}
-    why = f"no certified unscheduled design ({ctx.fixed_status})"
-    return replace(prep, controllers=kept), {"lmi_fixed": why}
+    if len(left_out) == len(prep.controllers):  # nothing left: the factory says why, raising
+        name = next(iter(left_out))
+        make_controller(name, prep.controllers[name], gains.context())
+    kept = {k: v for k, v in prep.controllers.items() if k not in left_out}
+    return replace(prep, controllers=kept), left_out
 
 
 #: Above this many runs an in-process compare runs in chunks of this size and keeps the full
