@@ -154,11 +154,10 @@ def load_gains(path: Path | str, config: Config | Path | str | None = None) -> C
     ...
     slipbench.errors.ArtifactError: artifacts/doc-paper.h5: ...
     """
-    from slipbench.design.artifact import read_artifact
     from slipbench.experiments.gains import load_gains as load_for
 
     if config is None:
-        return read_artifact(Path(path))
+        return CertifiedGains.read(Path(path))
     return load_for(Path(path), _prepared(config, closed_loop=False))
 
 

@@ -1,5 +1,5 @@
 """Writing files so that a reader never sees half of them: atomic files, staged result sets,
-and Ctrl-C held back while a set is published.
+and Ctrl-C held back while a set is published; and the UTC timestamp written files carry.
 
 Every module that writes a result (the artefact, tables, figures, sweep caches) goes through
 :func:`atomic_path` or :func:`staged_output`; nothing else in slipbench opens a file for writing.
@@ -14,6 +14,7 @@ import signal
 import tempfile
 import threading
 from collections.abc import Iterator
+from datetime import datetime, timezone
 from pathlib import Path
 
 from slipbench.errors import OutputError
@@ -24,8 +25,17 @@ __all__ = [
     "explain_os_error",
     "require_file",
     "staged_output",
+    "utc_timestamp",
     "write_text",
 ]
+
+#: The format of every ``created_utc`` slipbench writes (ISO 8601, seconds, ``Z``).
+TIMESTAMP_FORMAT = "%Y-%m-%dT%H:%M:%SZ"
+
+
+def utc_timestamp() -> str:
+    """Now in UTC as :data:`TIMESTAMP_FORMAT`, e.g. ``2026-01-31T12:00:00Z``."""
+    return datetime.now(timezone.utc).strftime(TIMESTAMP_FORMAT)
 
 
 def require_file(path: Path, error: type[Exception], *, missing: str, kind: str) -> Path:

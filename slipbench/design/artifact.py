@@ -1,5 +1,4 @@
-"""The HDF5 gain artefact (schema ``slipbench.gains/2``; ``/1`` is still read): atomic write,
-checked read.
+"""The HDF5 gain artefact (schema ``slipbench.gains/2``; ``/1`` is still read): the file codec.
 
 Layout
 ------
@@ -21,75 +20,159 @@ group ``fixed`` (new in ``/2``)
     certified, ``data_sha256``; datasets ``mu``, ``S``, ``P``, ``gain`` (2, 3); subgroup
     ``certificate``.  A ``/1`` artefact reads with ``fixed = None``.
 
+This module moves an :class:`ArtifactRecord` (plain attributes and arrays) to and from a file,
+and nothing else: it knows the layout, the schema and the content hashes, not what a design is.
 Writing goes to a temporary file in the target directory, is fsync'ed, then ``os.replace``-d
 over the target, so a reader never sees a half-written file and an interrupted write leaves the
-previous artefact intact.  Reading checks the schema, the data hash and, when asked, the config
-hash, and re-runs the certificate on the stored gains, so an edited file is rejected.  Both
-directions
-work on :class:`~slipbench.design.gains.CertifiedGains`.
+previous artefact intact.  Reading checks the schema, the shapes, the required attributes and
+both content hashes.  The checking reader that also compares the config hash, re-runs the
+certificate and builds the gains is
+:meth:`slipbench.design.gains.CertifiedGains.read`.
 """
 
 from __future__ import annotations
 
-import json
+import hashlib
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from slipbench.design.certificate import certify
-from slipbench.design.gains import CertifiedGains, FixedDesign, Timings, data_sha256
 from slipbench.design.model import GAMMA_COLUMNS
-from slipbench.design.spec import DesignSpec
-from slipbench.errors import ArtifactError, DesignError
+from slipbench.errors import ArtifactError
 from slipbench.io import atomic_path, require_file
 
-__all__ = ["SCHEMA", "data_sha256", "read_artifact", "stored_identity", "write_artifact"]
+__all__ = [
+    "READABLE",
+    "SCHEMA",
+    "ArtifactRecord",
+    "FixedRecord",
+    "arrays_sha256",
+    "check_path",
+    "data_sha256",
+    "read_record",
+    "stored_identity",
+    "write_record",
+]
 
 SCHEMA = "slipbench.gains/2"
 #: Schemas this reader accepts (``/1`` has no unscheduled design).
 READABLE = ("slipbench.gains/1", SCHEMA)
+#: Datasets of the root, in the order :func:`data_sha256` hashes them.
+HASHED = ("mu", "S", "P", "gains", "vertices")
+#: Root attributes a readable artefact must carry.
+REQUIRED = ("config_sha256", "config_yaml", "solver", "status", "data_sha256")
 _DATASETS = {"mu": (), "S": (3, 3), "P": (3, 3)}
-_TIMINGS = ("compile_s", "solve_s", "certificate_s", "total_s")
 
 
-def write_artifact(path: Path, gains: CertifiedGains) -> Path:
-    """Write ``gains`` atomically to ``path`` (see the module docstring for the layout)."""
-    import cvxpy  # only for its version string
+def arrays_sha256(*arrays: Any) -> str:
+    """SHA-256 over the little-endian float64 bytes of ``arrays``, in the order given.
+
+    The one content hash of slipbench's stored numbers (the design's and the unscheduled
+    design's).
+    """
+    h = hashlib.sha256()
+    for x in arrays:
+        h.update(np.ascontiguousarray(x, dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def data_sha256(arrays: dict) -> str:
+    """SHA-256 over the little-endian float64 bytes of mu, S, P, gains, vertices, in that order."""
+    return arrays_sha256(*(arrays[key] for key in HASHED))
+
+
+@dataclass(frozen=True, eq=False)
+class FixedRecord:
+    """The group ``fixed`` of an artefact (see the module docstring).
+
+    Attributes
+    ----------
+    status, reason : str
+        As stored (``status`` is empty when the file has none).
+    mu : float
+        NaN unless ``status`` is ``certified``.
+    S, P : (3, 3) arrays or None
+    gain : (2, 3) array or None
+    certificate : dict
+        The stored certificate attributes (empty unless certified).
+    """
+
+    status: str
+    reason: str = ""
+    mu: float = float("nan")
+    S: NDArray | None = None
+    P: NDArray | None = None
+    gain: NDArray | None = None
+    certificate: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def certified(self) -> bool:
+        return self.status == "certified"
+
+    def data_sha256(self) -> str:
+        """SHA-256 of mu, S, P, gain; '' when not certified."""
+        if not self.certified:
+            return ""
+        return arrays_sha256(self.mu, self.S, self.P, self.gain)
+
+
+@dataclass(frozen=True, eq=False)
+class ArtifactRecord:
+    """What one artefact file holds, as plain data.
+
+    Attributes
+    ----------
+    attrs : dict
+        The root attributes other than ``schema`` and ``data_sha256`` (which the codec writes);
+        strings and floats, written as given.  Read back, bytes are decoded to str.
+    arrays : dict
+        ``mu``, ``S``, ``P``, ``gains``, ``vertices`` (float64).
+    certificate : dict
+        The attributes of the group ``certificate``.
+    fixed : FixedRecord or None
+        The group ``fixed`` (None: the file has none, e.g. ``slipbench.gains/1``).
+    """
+
+    attrs: dict
+    arrays: dict
+    certificate: dict = field(default_factory=dict, repr=False)
+    fixed: FixedRecord | None = None
+
+    @property
+    def data_sha256(self) -> str:
+        return data_sha256(self.arrays)
+
+
+def write_record(path: Path, record: ArtifactRecord) -> Path:
+    """Write ``record`` atomically to ``path`` (see the module docstring for the layout)."""
     import h5py
 
     path = Path(path)
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         a = f.attrs
         a["schema"] = SCHEMA
-        a["config_sha256"] = gains.config_sha256
-        a["config_yaml"] = gains.config_yaml
-        a["config_name"] = gains.config_name
-        a["solver"] = gains.solver
-        a["status"] = gains.status
-        a["model"] = gains.model
-        a["slipbench_version"] = gains.slipbench_version
-        a["cvxpy_version"] = cvxpy.__version__
-        a["created_utc"] = gains.created_utc
-        for key in _TIMINGS:
-            a[key] = float(getattr(gains.timings, key))
-        a["solver_options"] = json.dumps(gains.solver_options, sort_keys=True)
-        a["attempts"] = "\n".join(gains.attempts)
-        a["data_sha256"] = gains.data_sha256
-        f.create_dataset("mu", data=float(gains.mu))
-        f.create_dataset("S", data=gains.S)
-        f.create_dataset("P", data=gains.P)
-        f.create_dataset("gains", data=gains.gains)
-        v = f.create_dataset("vertices", data=gains.vertices)
+        for key, value in record.attrs.items():
+            a[key] = value
+        a["data_sha256"] = record.data_sha256
+        data = record.arrays
+        f.create_dataset("mu", data=float(data["mu"]))
+        f.create_dataset("S", data=data["S"])
+        f.create_dataset("P", data=data["P"])
+        f.create_dataset("gains", data=data["gains"])
+        v = f.create_dataset("vertices", data=data["vertices"])
         v.attrs["columns"] = np.array(GAMMA_COLUMNS, dtype=h5py.string_dtype())
         g = f.create_group("certificate")
-        for key, value in gains.certificate.to_attrs().items():
+        for key, value in record.certificate.items():
             g.attrs[key] = value
-        if gains.fixed is not None:
-            _write_fixed(f.create_group("fixed"), gains.fixed)
+        if record.fixed is not None:
+            _write_fixed(f.create_group("fixed"), record.fixed)
     return path
 
 
-def _write_fixed(g, fixed: FixedDesign) -> None:
+def _write_fixed(g, fixed: FixedRecord) -> None:
     g.attrs["status"] = fixed.status
     g.attrs["reason"] = fixed.reason
     if not fixed.certified:
@@ -100,7 +183,7 @@ def _write_fixed(g, fixed: FixedDesign) -> None:
     g.create_dataset("P", data=fixed.P)
     g.create_dataset("gain", data=fixed.gain)
     c = g.create_group("certificate")
-    for key, value in fixed.certificate.to_attrs().items():
+    for key, value in fixed.certificate.items():
         c.attrs[key] = value
 
 
@@ -108,9 +191,10 @@ def _text(value) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 
 
-def _check_path(path: Path) -> None:
+def check_path(path: Path) -> Path:
+    """``path`` if it is a file; else :class:`ArtifactError` (missing, or a directory)."""
     missing = "artefact not found (run `slipbench synth` first)"
-    require_file(path, ArtifactError, missing=missing, kind="an HDF5 artefact")
+    return require_file(path, ArtifactError, missing=missing, kind="an HDF5 artefact")
 
 
 def stored_identity(path: Path) -> tuple[str, str, str]:
@@ -118,8 +202,7 @@ def stored_identity(path: Path) -> tuple[str, str, str]:
     (nothing checked; the name is empty in artefacts written before it was stored)."""
     import h5py
 
-    path = Path(path)
-    _check_path(path)
+    path = check_path(Path(path))
     try:
         with h5py.File(path, "r") as f:
             a = f.attrs
@@ -130,7 +213,25 @@ def stored_identity(path: Path) -> tuple[str, str, str]:
         raise ArtifactError(msg) from exc
 
 
-def _read_raw(path: Path) -> tuple[dict, dict, dict]:
+def read_record(path: Path) -> ArtifactRecord:
+    """Read an artefact file; its schema, shapes, attributes and content hashes checked.
+
+    Raises
+    ------
+    ArtifactError
+        Missing, truncated or not HDF5, another schema, missing or misshapen data, missing
+        attributes, or data changed after writing (a content hash that does not match).
+    """
+    path = check_path(Path(path))
+    attrs, data, cert, fixed = _read_raw(path)
+    if data_sha256(data) != attrs["data_sha256"]:
+        msg = f"{path}: data changed after it was written (data_sha256 mismatch); re-run synth"
+        raise ArtifactError(msg)
+    record = {k: v for k, v in attrs.items() if k not in ("schema", "data_sha256")}
+    return ArtifactRecord(record, data, cert, _fixed_record(path, fixed))
+
+
+def _read_raw(path: Path) -> tuple[dict, dict, dict, dict | None]:
     import h5py
 
     try:
@@ -141,7 +242,7 @@ def _read_raw(path: Path) -> tuple[dict, dict, dict]:
                 msg = f"{path}: schema {schema!r}, expected one of {', '.join(READABLE)}"
                 raise ArtifactError(msg)
             data = {}
-            for key in ("mu", "S", "P", "gains", "vertices"):
+            for key in HASHED:
                 if key not in f:
                     msg = f"{path}: dataset {key!r} is missing"
                     raise ArtifactError(msg)
@@ -153,18 +254,16 @@ def _read_raw(path: Path) -> tuple[dict, dict, dict]:
                     msg = f"{path}: dataset {key!r} has shape {data[key].shape}, expected {shape}"
                     raise ArtifactError(msg)
             cert = dict(f["certificate"].attrs) if "certificate" in f else {}
+            fixed = None
             if "fixed" in f:
                 fx = f["fixed"]
                 fixed = {k: _text(v) for k, v in fx.attrs.items()}
                 for key in ("mu", "S", "P", "gain"):
                     if key in fx:
                         fixed[key] = np.array(fx[key][()], dtype=float)
-                data["fixed"] = fixed
-            missing = [
-                k
-                for k in ("config_sha256", "config_yaml", "solver", "status", "data_sha256")
-                if k not in attrs
-            ]
+                if "certificate" in fx:
+                    fixed["certificate"] = dict(fx["certificate"].attrs)
+            missing = [k for k in REQUIRED if k not in attrs]
             if missing:
                 msg = f"{path}: attribute(s) {', '.join(missing)} missing"
                 raise ArtifactError(msg)
@@ -173,106 +272,16 @@ def _read_raw(path: Path) -> tuple[dict, dict, dict]:
     except (OSError, KeyError, ValueError, TypeError) as exc:
         msg = f"{path}: not a readable HDF5 artefact ({str(exc).splitlines()[0]})"
         raise ArtifactError(msg) from exc
-    return attrs, data, cert
+    return attrs, data, cert, fixed
 
 
-def _stored_spec(path: Path, attrs: dict) -> tuple[DesignSpec, str]:
-    """The spec and name of the config stored in the artefact (its hash must match)."""
-    from slipbench.config import config_sha256, parse_config
-    from slipbench.config.load import yaml_mapping
-
-    try:
-        config = parse_config(yaml_mapping(attrs["config_yaml"], f"{path}: config_yaml"))
-        spec = DesignSpec.from_config(config)
-    except (DesignError, ValueError) as exc:
-        msg = f"{path}: its stored config is not usable: {exc}"
-        raise ArtifactError(msg) from exc
-    if config_sha256(config) != attrs["config_sha256"]:
-        msg = f"{path}: its stored config does not match its config_sha256"
-        raise ArtifactError(msg)
-    return spec, config.name
-
-
-def read_artifact(
-    path: Path,
-    *,
-    expected_sha256: str | None = None,
-    spec: DesignSpec | None = None,
-) -> CertifiedGains:
-    """Read and check a gain artefact.
-
-    Parameters
-    ----------
-    path : Path
-        The ``.h5`` file.
-    expected_sha256 : str, optional
-        The config hash the artefact must carry; a different one means it is stale.
-    spec : DesignSpec, optional
-        The design to check against; by default the config stored in the artefact (whose hash
-        must match).  The certificate is recomputed from the stored P, mu and gains
-        (milliseconds) and must pass: an edited file is rejected.
-
-    Raises
-    ------
-    ArtifactError
-        Missing, truncated or not HDF5, another schema, missing or misshapen data, stale hash,
-        or a failed re-check.
-    """
-    path = Path(path)
-    _check_path(path)
-    attrs, data, _ = _read_raw(path)
-    if data_sha256(data) != attrs["data_sha256"]:
-        msg = f"{path}: data changed after it was written (data_sha256 mismatch); re-run synth"
-        raise ArtifactError(msg)
-    if expected_sha256 is not None and attrs["config_sha256"] != expected_sha256:
-        msg = (
-            f"{path}: stale artefact: its config_sha256 {attrs['config_sha256'][:12]}... differs "
-            f"from the config's {expected_sha256[:12]}... (re-run `slipbench synth --force`)"
-        )
-        raise ArtifactError(msg)
-    name = str(attrs.get("config_name", ""))
-    if spec is None:
-        spec, name = _stored_spec(path, attrs)
-    if not np.allclose(data["vertices"], spec.vertices, rtol=0, atol=1e-12):
-        msg = f"{path}: stored vertices do not match the config's Gamma"
-        raise ArtifactError(msg)
-    try:
-        recheck = certify(spec, data["P"], float(data["mu"]), data["gains"])
-    except (ValueError, np.linalg.LinAlgError) as exc:
-        msg = f"{path}: certificate cannot be recomputed: {exc}"
-        raise ArtifactError(msg) from exc
-    if not recheck.passed:
-        msg = f"{path}: stored gains fail the certificate on load ({recheck.failures[0]})"
-        raise ArtifactError(msg)
-    fixed = _read_fixed(path, spec, data.get("fixed")) if "fixed" in data else None
-    return CertifiedGains(
-        spec=spec,
-        mu=float(data["mu"]),
-        P=data["P"],
-        S=data["S"],
-        gains=data["gains"],
-        vertices=data["vertices"],
-        certificate=recheck,
-        config_sha256=attrs["config_sha256"],
-        config_name=name,
-        config_yaml=attrs["config_yaml"],
-        solver=attrs["solver"],
-        status=attrs["status"],
-        timings=Timings(*(float(attrs.get(k, float("nan"))) for k in _TIMINGS)),
-        solver_options=json.loads(attrs.get("solver_options", "{}")),
-        attempts=tuple(a for a in str(attrs.get("attempts", "")).split("\n") if a),
-        created_utc=str(attrs.get("created_utc", "")),
-        slipbench_version=str(attrs.get("slipbench_version", "")),
-        path=path,
-        fixed=fixed,
-    )
-
-
-def _read_fixed(path: Path, spec: DesignSpec, raw: dict) -> FixedDesign:
-    """The stored unscheduled design, its hash and certificate checked again."""
+def _fixed_record(path: Path, raw: dict | None) -> FixedRecord | None:
+    """The group ``fixed``: its datasets, shapes and content hash checked when certified."""
+    if raw is None:
+        return None
     status, reason = raw.get("status", ""), raw.get("reason", "")
     if status != "certified":
-        return FixedDesign(status or "unknown", reason)
+        return FixedRecord(status, reason)
     try:
         mu, S, P, gain = float(raw["mu"]), raw["S"], raw["P"], raw["gain"]
     except KeyError as exc:
@@ -281,12 +290,8 @@ def _read_fixed(path: Path, spec: DesignSpec, raw: dict) -> FixedDesign:
     if (S.shape, P.shape, gain.shape) != ((3, 3), (3, 3), (2, 3)):
         msg = f"{path}: group 'fixed' has datasets of the wrong shape"
         raise ArtifactError(msg)
-    fixed = FixedDesign("certified", "", mu, P, S, gain)
+    fixed = FixedRecord(status, reason, mu, S, P, gain, raw.get("certificate", {}))
     if fixed.data_sha256() != raw.get("data_sha256"):
         msg = f"{path}: the unscheduled design changed after it was written; re-run synth"
         raise ArtifactError(msg)
-    recheck = certify(spec, P, mu, fixed.gains(len(spec.vertices)))
-    if not recheck.passed:
-        msg = f"{path}: the stored unscheduled gain fails the certificate ({recheck.failures[0]})"
-        raise ArtifactError(msg)
-    return FixedDesign("certified", "", mu, P, S, gain, recheck)
+    return fixed

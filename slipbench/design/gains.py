@@ -4,36 +4,29 @@
 certificate that was computed for it *by slipbench's own numpy check*, and where it came from
 (config hash, solver, timings).  It is only ever constructed for a design whose certificate
 passed: :meth:`CertifiedGains.from_synthesis` raises :class:`~slipbench.errors.DesignUncertified`
-otherwise, and :func:`slipbench.design.artifact.read_artifact` re-checks on load.
+otherwise, and :meth:`CertifiedGains.read` re-checks an artefact on load (the file itself is
+read and written by the codec :mod:`slipbench.design.artifact`).
 """
 
 from __future__ import annotations
 
-import hashlib
+import json
 from dataclasses import dataclass, field, replace
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers.base import LawContext
-from slipbench.design.certificate import Certificate
+from slipbench.design import artifact
+from slipbench.design.certificate import Certificate, certify
 from slipbench.design.law import Law
 from slipbench.design.spec import DesignSpec
-from slipbench.errors import DesignUncertified
+from slipbench.errors import ArtifactError, DesignError, DesignUncertified
+from slipbench.io import utc_timestamp
 
-__all__ = ["CertifiedGains", "FixedDesign", "Timings", "data_sha256"]
+__all__ = ["CertifiedGains", "FixedDesign", "Timings"]
 
-_HASHED = ("mu", "S", "P", "gains", "vertices")
-
-
-def data_sha256(arrays: dict) -> str:
-    """SHA-256 over the little-endian float64 bytes of mu, S, P, gains, vertices, in that order."""
-    h = hashlib.sha256()
-    for key in _HASHED:
-        h.update(np.ascontiguousarray(arrays[key], dtype="<f8").tobytes())
-    return h.hexdigest()
+_TIMINGS = ("compile_s", "solve_s", "certificate_s", "total_s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,12 +68,16 @@ class FixedDesign:
 
     def data_sha256(self) -> str:
         """SHA-256 of its stored numbers (mu, S, P, gain); '' when not certified."""
+        return self.record().data_sha256()
+
+    def record(self) -> artifact.FixedRecord:
+        """Its group ``fixed`` of the artefact."""
         if not self.certified:
-            return ""
-        h = hashlib.sha256()
-        for x in (self.mu, self.S, self.P, self.gain):
-            h.update(np.ascontiguousarray(x, dtype="<f8").tobytes())
-        return h.hexdigest()
+            return artifact.FixedRecord(self.status, self.reason)
+        cert = self.certificate.to_attrs() if self.certificate is not None else {}
+        return artifact.FixedRecord(
+            self.status, self.reason, self.mu, S=self.S, P=self.P, gain=self.gain, certificate=cert
+        )
 
 
 @dataclass(frozen=True)
@@ -191,8 +188,81 @@ class CertifiedGains:
             timings=Timings(result.compile_s, result.solve_s, result.certificate_s, result.total_s),
             solver_options=dict(result.solver_options),
             attempts=tuple(result.attempts),
-            created_utc=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            created_utc=utc_timestamp(),
             slipbench_version=__version__,
+        )
+
+    @classmethod
+    def read(
+        cls,
+        path: Path | str,
+        *,
+        expected_sha256: str | None = None,
+        spec: DesignSpec | None = None,
+    ) -> CertifiedGains:
+        """Read and check a gain artefact.
+
+        Parameters
+        ----------
+        path : Path
+            The ``.h5`` file.
+        expected_sha256 : str, optional
+            The config hash the artefact must carry; a different one means it is stale.
+        spec : DesignSpec, optional
+            The design to check against; by default the config stored in the artefact (whose
+            hash must match).  The certificate is recomputed from the stored P, mu and gains
+            (milliseconds) and must pass: an edited file is rejected.
+
+        Raises
+        ------
+        ArtifactError
+            Missing, truncated or not HDF5, another schema, missing or misshapen data, stale
+            hash, or a failed re-check.
+        """
+        path = Path(path)
+        rec = artifact.read_record(path)
+        attrs, data = rec.attrs, rec.arrays
+        if expected_sha256 is not None and attrs["config_sha256"] != expected_sha256:
+            msg = (
+                f"{path}: stale artefact: its config_sha256 {attrs['config_sha256'][:12]}... "
+                f"differs from the config's {expected_sha256[:12]}... (re-run `slipbench synth "
+                f"--force`)"
+            )
+            raise ArtifactError(msg)
+        name = str(attrs.get("config_name", ""))
+        if spec is None:
+            spec, name = _stored_spec(path, attrs)
+        if not np.allclose(data["vertices"], spec.vertices, rtol=0, atol=1e-12):
+            msg = f"{path}: stored vertices do not match the config's Gamma"
+            raise ArtifactError(msg)
+        try:
+            recheck = certify(spec, data["P"], float(data["mu"]), data["gains"])
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            msg = f"{path}: certificate cannot be recomputed: {exc}"
+            raise ArtifactError(msg) from exc
+        if not recheck.passed:
+            msg = f"{path}: stored gains fail the certificate on load ({recheck.failures[0]})"
+            raise ArtifactError(msg)
+        return cls(
+            spec=spec,
+            mu=float(data["mu"]),
+            P=data["P"],
+            S=data["S"],
+            gains=data["gains"],
+            vertices=data["vertices"],
+            certificate=recheck,
+            config_sha256=attrs["config_sha256"],
+            config_name=name,
+            config_yaml=attrs["config_yaml"],
+            solver=attrs["solver"],
+            status=attrs["status"],
+            timings=Timings(*(float(attrs.get(k, float("nan"))) for k in _TIMINGS)),
+            solver_options=json.loads(attrs.get("solver_options", "{}")),
+            attempts=tuple(a for a in str(attrs.get("attempts", "")).split("\n") if a),
+            created_utc=str(attrs.get("created_utc", "")),
+            slipbench_version=str(attrs.get("slipbench_version", "")),
+            path=path,
+            fixed=_checked_fixed(path, spec, rec.fixed) if rec.fixed is not None else None,
         )
 
     # ------------------------------------------------------------------ views
@@ -204,49 +274,81 @@ class CertifiedGains:
 
     @property
     def data_sha256(self) -> str:
-        """Hash of the stored numbers (see :func:`data_sha256`)."""
-        arrays = {"mu": self.mu, "S": self.S, "P": self.P, "gains": self.gains}
-        return data_sha256({**arrays, "vertices": self.vertices})
+        """Hash of the stored numbers (see :func:`slipbench.design.artifact.data_sha256`)."""
+        return artifact.data_sha256(self._arrays())
+
+    def _arrays(self) -> dict:
+        return {
+            "mu": self.mu,
+            "S": self.S,
+            "P": self.P,
+            "gains": self.gains,
+            "vertices": self.vertices,
+        }
 
     def law(self) -> Law:
         """The deployed law ``(e, v_ref, slip_est) -> wheel speeds``, batched (see
         :class:`slipbench.design.law.Law`)."""
         return Law(self.gains, self.vertices, self.spec.wheel_base, self.spec.max_wheel_speed)
 
-    def context(self) -> LawContext:
-        """What a controller factory needs of this design."""
-        s = self.spec
-        fixed = self.fixed
-        return LawContext(
-            s.wheel_base,
-            s.sample_time,
-            s.max_wheel_speed,
-            s.model,
-            self.gains,
-            self.vertices,
-            fixed_gain=fixed.gain if fixed is not None and fixed.certified else None,
-            fixed_status=_fixed_status(fixed),
-        )
-
     def save(self, path: Path | str) -> Path:
         """Write the HDF5 artefact (``slipbench.gains/2``) atomically; returns the path."""
-        from slipbench.design.artifact import write_artifact
+        return artifact.write_record(Path(path), self.record())
 
-        return write_artifact(Path(path), self)
+    def record(self) -> artifact.ArtifactRecord:
+        """What the artefact of these gains holds (see :mod:`slipbench.design.artifact`)."""
+        import cvxpy  # only for its version string
+
+        attrs = {
+            "config_sha256": self.config_sha256,
+            "config_yaml": self.config_yaml,
+            "config_name": self.config_name,
+            "solver": self.solver,
+            "status": self.status,
+            "model": self.model,
+            "slipbench_version": self.slipbench_version,
+            "cvxpy_version": cvxpy.__version__,
+            "created_utc": self.created_utc,
+            **{key: float(getattr(self.timings, key)) for key in _TIMINGS},
+            "solver_options": json.dumps(self.solver_options, sort_keys=True),
+            "attempts": "\n".join(self.attempts),
+        }
+        fixed = self.fixed.record() if self.fixed is not None else None
+        return artifact.ArtifactRecord(attrs, self._arrays(), self.certificate.to_attrs(), fixed)
 
     def at(self, path: Path) -> CertifiedGains:
         """The same gains, recorded as stored at ``path``."""
         return replace(self, path=Path(path))
 
 
-def _fixed_status(fixed: FixedDesign | None) -> str:
-    if fixed is None:
-        return (
-            "not stored in this artefact (written before slipbench.gains/2; re-run synth --force)"
-        )
-    if fixed.certified:
-        return "certified"
-    return f"{fixed.status}: {fixed.reason}"
+def _stored_spec(path: Path, attrs: dict) -> tuple[DesignSpec, str]:
+    """The spec and name of the config stored in the artefact (its hash must match)."""
+    from slipbench.config import config_sha256, parse_config
+    from slipbench.config.load import yaml_mapping
+
+    try:
+        config = parse_config(yaml_mapping(attrs["config_yaml"], f"{path}: config_yaml"))
+        spec = DesignSpec.from_config(config)
+    except (DesignError, ValueError) as exc:
+        msg = f"{path}: its stored config is not usable: {exc}"
+        raise ArtifactError(msg) from exc
+    if config_sha256(config) != attrs["config_sha256"]:
+        msg = f"{path}: its stored config does not match its config_sha256"
+        raise ArtifactError(msg)
+    return spec, config.name
+
+
+def _checked_fixed(path: Path, spec: DesignSpec, rec: artifact.FixedRecord) -> FixedDesign:
+    """The stored unscheduled design, its certificate checked again (the codec checked its
+    datasets and hash)."""
+    if not rec.certified:
+        return FixedDesign(rec.status or "unknown", rec.reason)
+    fixed = FixedDesign("certified", "", rec.mu, rec.P, rec.S, rec.gain)
+    recheck = certify(spec, fixed.P, fixed.mu, fixed.gains(len(spec.vertices)))
+    if not recheck.passed:
+        msg = f"{path}: the stored unscheduled gain fails the certificate ({recheck.failures[0]})"
+        raise ArtifactError(msg)
+    return replace(fixed, certificate=recheck)
 
 
 def _uncertified(cert: Certificate) -> str:

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from slipbench.closedloop.controllers import make_controller, registry
+from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.config import Config, load_config
 from slipbench.design.gains import CertifiedGains
@@ -300,7 +301,7 @@ def _simulation_seconds(
     sc = build_scenario(cfg, spec)
     if engine is not None:
         sc = replace(sc, engine=engine)
-    ctrl = make_controller(name, cfg.controllers.enabled().get(name), art.context())
+    ctrl = make_controller(name, cfg.controllers.enabled().get(name), LawContext.from_gains(art))
     noise = run_noise(0, batch, sc.steps)
     # metrics streamed for every run, full traces of run 0 (what a figure of one run needs)
     kw = {"noise": noise, "keep": 1, "watch": (art.P, np.asarray(spec.error_max))}

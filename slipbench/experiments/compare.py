@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, histograms
 from slipbench.closedloop.controllers import make_controller
+from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import Scenario, Traces, run_noise, simulate
 from slipbench.design.gains import CertifiedGains
@@ -237,7 +238,7 @@ def simulate_chunk(
     """
     sc = prep.scenario
     noise = run_noise(seed, runs, sc.steps, first)
-    context = gains.context()
+    context = LawContext.from_gains(gains)
     spec = prep.spec
     traces, per_run = {}, {}
     for name, params in prep.controllers.items():
@@ -317,7 +318,7 @@ def unavailable(names, gains: CertifiedGains) -> dict[str, str]:
     """The controllers of ``names`` this design cannot run, and why: ``lmi_fixed`` when the
     design has no certified unscheduled gain (that the unscheduled problem is infeasible is
     itself the answer)."""
-    ctx = gains.context()
+    ctx = LawContext.from_gains(gains)
     if "lmi_fixed" not in names or ctx.fixed_gain is not None:
         return {}
     return {"lmi_fixed": f"no certified unscheduled design ({ctx.fixed_status})"}
@@ -332,7 +333,7 @@ def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str
         return prep, {}
     if len(left_out) == len(prep.controllers):  # nothing left: the factory says why, raising
         name = next(iter(left_out))
-        make_controller(name, prep.controllers[name], gains.context())
+        make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
     kept = {k: v for k, v in prep.controllers.items() if k not in left_out}
     return replace(prep, controllers=kept), left_out
 

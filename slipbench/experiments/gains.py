@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from slipbench.config import dump_yaml
-from slipbench.design.artifact import read_artifact, stored_identity
+from slipbench.design.artifact import stored_identity
 from slipbench.design.gains import CertifiedGains, FixedDesign
 from slipbench.errors import ArtifactError, DesignInfeasible, SolverFailed
 from slipbench.experiments.prepare import Prepared
@@ -105,7 +105,7 @@ def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False
     reason = "--force given" if force else "no artefact yet"
     if not force and out.exists():
         try:
-            gains = read_artifact(out, expected_sha256=prep.config_sha256, spec=prep.spec)
+            gains = CertifiedGains.read(out, expected_sha256=prep.config_sha256, spec=prep.spec)
         except ArtifactError as exc:
             reason = f"existing artefact not reusable: {exc}"
         else:
@@ -133,4 +133,4 @@ def load_gains(path: Path, prep: Prepared) -> CertifiedGains:
             f"right one with `slipbench synth {config} --out {path} --force`, or drop --gains"
         )
         raise ArtifactError(msg)
-    return read_artifact(path, expected_sha256=prep.config_sha256, spec=prep.spec)
+    return CertifiedGains.read(path, expected_sha256=prep.config_sha256, spec=prep.spec)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,7 @@ from slipbench.design.certificate import FIGURES
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.law import Law
 from slipbench.errors import ArtifactError, UsageError
+from slipbench.io import utc_timestamp
 
 __all__ = ["FORMATS", "JSON_SCHEMA", "LawData", "check_prefix", "export_law", "load_law"]
 
@@ -124,7 +124,7 @@ class LawData:
             "formulation": gains.spec.formulation,
             "model": gains.model,
             "slipbench_version": __version__,
-            "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "created_utc": utc_timestamp(),
         }
         s = gains.spec
         return cls(

@@ -26,7 +26,8 @@ from hypothesis import strategies as st
 
 from slipbench.cli import main
 from slipbench.config import load_config
-from slipbench.design.artifact import data_sha256, read_artifact
+from slipbench.design.artifact import data_sha256
+from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import DesignError
 from slipbench.experiments.gains import ensure_gains
@@ -551,7 +552,7 @@ def test_a_bad_default_artefact_is_replaced_not_trusted(workdir, capsys, how):
     assert rc == 0
     assert "existing artefact not reusable" in out
     spec = DesignSpec.from_config(load_config("paper.yaml"))
-    assert read_artifact(workdir / "artifacts" / "paper.h5", spec=spec).certificate.passed
+    assert CertifiedGains.read(workdir / "artifacts" / "paper.h5", spec=spec).certificate.passed
 
 
 # ----------------------------------------------------------------------------- faults
@@ -637,7 +638,7 @@ def test_ctrl_c_during_synth_exits_130_and_leaves_the_artefact_intact(workdir):
         assert proc.returncode in (0, 130), err
         if proc.returncode == 130:
             assert target.read_bytes() == before
-        assert read_artifact(target, spec=spec).certificate.passed  # old or new, never mixed
+        assert CertifiedGains.read(target, spec=spec).certificate.passed  # old or new, never mixed
         assert _leftovers(workdir) == []
     assert 130 in codes, codes
 
@@ -651,7 +652,7 @@ def test_two_concurrent_synths_leave_one_valid_artefact(workdir):
         _, err = p.communicate(timeout=120)
         assert p.returncode == 0, err
     spec = DesignSpec.from_config(load_config(workdir / "paper.yaml"))
-    art = read_artifact(target, spec=spec)
+    art = CertifiedGains.read(target, spec=spec)
     assert art.certificate.passed
     assert _leftovers(workdir) == []
     assert sorted(os.listdir(workdir / "artifacts")) == ["paper.h5"]

@@ -9,6 +9,7 @@ import pytest
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller, registry
+from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.experiments.prepare import prepare
 
@@ -26,7 +27,7 @@ def _both(gains, name, runs=8, overrides=None, noise=None):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 20.0, **(overrides or {})})
     prep = prepare(cfg, [name])
     sc = prep.scenario
-    ctrl = make_controller(name, prep.controllers[name], gains.context())
+    ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
     z = run_noise(3, runs, sc.steps) if noise is None else noise(sc.steps, runs)
     watch = (gains.P, np.asarray(prep.spec.error_max))
     ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, noise=z, watch=watch)
@@ -107,7 +108,7 @@ def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 10.0})
     prep = prepare(cfg, ["adaptive"])
     sc = dataclasses.replace(prep.scenario, engine=engine)
-    ctrl = make_controller("adaptive", prep.controllers["adaptive"], gains.context())
+    ctrl = make_controller("adaptive", prep.controllers["adaptive"], LawContext.from_gains(gains))
     watch = (gains.P, np.asarray(prep.spec.error_max))
     z = run_noise(5, 12, sc.steps)
     full = simulate(sc, ctrl, 12, 5, noise=z, watch=watch)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from slipbench.design.artifact import SCHEMA, read_artifact, write_artifact
+from slipbench.design.artifact import SCHEMA, data_sha256
+from slipbench.design.gains import CertifiedGains
 from slipbench.errors import ArtifactError, OutputError
 from slipbench.io import atomic_path
 
@@ -17,12 +18,14 @@ from slipbench.io import atomic_path
 @pytest.fixture
 def written(tmp_path, paper_gains):
     path = tmp_path / "paper.h5"
-    write_artifact(path, paper_gains)
+    paper_gains.save(path)
     return path
 
 
 def test_round_trip_is_exact(written, paper_result, paper_gains):
-    art = read_artifact(written, expected_sha256=paper_gains.config_sha256, spec=paper_result.spec)
+    art = CertifiedGains.read(
+        written, expected_sha256=paper_gains.config_sha256, spec=paper_result.spec
+    )
     assert_array_equal(art.P, paper_result.P)
     assert_array_equal(art.S, paper_result.S)
     assert_array_equal(art.gains, paper_result.gains)
@@ -70,38 +73,36 @@ def test_schema_is_as_documented(written):
 
 def test_missing_file(tmp_path):
     with pytest.raises(ArtifactError, match="not found"):
-        read_artifact(tmp_path / "nope.h5")
+        CertifiedGains.read(tmp_path / "nope.h5")
 
 
 def test_truncated_file(written):
     data = written.read_bytes()
     written.write_bytes(data[: len(data) // 2])
     with pytest.raises(ArtifactError, match="not a readable HDF5"):
-        read_artifact(written)
+        CertifiedGains.read(written)
 
 
 def test_not_hdf5(tmp_path):
     p = tmp_path / "x.h5"
     p.write_text("hello")
     with pytest.raises(ArtifactError, match="not a readable HDF5"):
-        read_artifact(p)
+        CertifiedGains.read(p)
 
 
 def test_other_schema(written):
     with h5py.File(written, "a") as f:
         f.attrs["schema"] = "slipbench.gains/0"
     with pytest.raises(ArtifactError, match="schema"):
-        read_artifact(written)
+        CertifiedGains.read(written)
 
 
 def test_stale_hash(written):
     with pytest.raises(ArtifactError, match="stale"):
-        read_artifact(written, expected_sha256="b" * 64)
+        CertifiedGains.read(written, expected_sha256="b" * 64)
 
 
 def _edit_gain(path, vertex, factor, *, rehash):
-    from slipbench.design.artifact import data_sha256
-
     with h5py.File(path, "a") as f:
         f["gains"][vertex, 1, 2] = f["gains"][vertex, 1, 2] * factor
         if rehash:  # a careful forger updates the content hash too
@@ -113,15 +114,15 @@ def _edit_gain(path, vertex, factor, *, rehash):
 def test_any_edit_is_detected_by_the_content_hash(written):
     _edit_gain(written, 3, 1.0001, rehash=False)
     with pytest.raises(ArtifactError, match="data_sha256 mismatch"):
-        read_artifact(written)
+        CertifiedGains.read(written)
 
 
 def test_edited_gains_fail_the_certificate_recheck(written, paper_result):
     _edit_gain(written, 6, 1.05, rehash=True)  # vertex 6 is where (25) is tight
     with pytest.raises(ArtifactError, match="fail the certificate on load"):
-        read_artifact(written)  # checked against the config stored in the artefact
+        CertifiedGains.read(written)  # checked against the config stored in the artefact
     with pytest.raises(ArtifactError, match="fail the certificate on load"):
-        read_artifact(written, spec=paper_result.spec)
+        CertifiedGains.read(written, spec=paper_result.spec)
 
 
 def test_a_stored_config_that_does_not_match_its_hash_is_rejected(written):
@@ -130,14 +131,14 @@ def test_a_stored_config_that_does_not_match_its_hash_is_rejected(written):
             "max_wheel_speed: 2.5", "max_wheel_speed: 2.6"
         )
     with pytest.raises(ArtifactError, match="does not match its config_sha256"):
-        read_artifact(written)
+        CertifiedGains.read(written)
 
 
 def test_missing_dataset(written):
     with h5py.File(written, "a") as f:
         del f["P"]
     with pytest.raises(ArtifactError, match="'P' is missing"):
-        read_artifact(written)
+        CertifiedGains.read(written)
 
 
 def test_interrupted_write_leaves_the_old_file_and_no_temp(written):
@@ -158,7 +159,7 @@ def test_unwritable_directory(tmp_path, paper_gains):
     blocker = tmp_path / "file"
     blocker.write_text("")
     with pytest.raises(OutputError, match="cannot write"):
-        write_artifact(blocker / "sub" / "x.h5", paper_gains)
+        paper_gains.save(blocker / "sub" / "x.h5")
 
 
 def test_written_arrays_are_float64(written):

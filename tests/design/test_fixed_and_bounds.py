@@ -10,8 +10,9 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 import slipbench
-from slipbench.design.artifact import SCHEMA, read_artifact
+from slipbench.design.artifact import SCHEMA
 from slipbench.design.certificate import certify
+from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import ArtifactError, DesignRefused
 
@@ -60,18 +61,18 @@ def test_the_artefact_keeps_the_fixed_design_and_reads_it_back(tmp_path, narrow)
         assert f.attrs["schema"] == SCHEMA == "slipbench.gains/2"
         assert f["fixed"].attrs["status"] == "certified"
         assert f["fixed/gain"].shape == (2, 3)
-    back = read_artifact(path)
+    back = CertifiedGains.read(path)
     assert_array_equal(back.fixed.gain, narrow.fixed.gain)
     assert back.fixed.mu == narrow.fixed.mu
     assert back.fixed.certificate.passed
     with h5py.File(path, "a") as f:
         f["fixed/gain"][0, 0] += 1e-3
     with pytest.raises(ArtifactError, match="unscheduled design changed"):
-        read_artifact(path)
+        CertifiedGains.read(path)
 
 
 def test_a_schema_1_artefact_still_reads(workdir):
-    old = read_artifact(V1)
+    old = CertifiedGains.read(V1)
     assert old.fixed is None
     assert old.certificate.passed
     cfg = slipbench.load_config(PAPER_YAML)

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # the closed loop takes plain data; a design is read by duck type
+    from slipbench.design.gains import CertifiedGains, FixedDesign
 
 __all__ = ["Command", "Controller", "LawContext"]
 
@@ -61,3 +64,29 @@ class LawContext:
     vertices: NDArray
     fixed_gain: NDArray | None = None
     fixed_status: str = "not solved"
+
+    @classmethod
+    def from_gains(cls, gains: CertifiedGains) -> LawContext:
+        """What a controller factory needs of a certified design."""
+        s = gains.spec
+        fixed = gains.fixed
+        return cls(
+            s.wheel_base,
+            s.sample_time,
+            s.max_wheel_speed,
+            s.model,
+            gains.gains,
+            gains.vertices,
+            fixed_gain=fixed.gain if fixed is not None and fixed.certified else None,
+            fixed_status=_fixed_status(fixed),
+        )
+
+
+def _fixed_status(fixed: FixedDesign | None) -> str:
+    if fixed is None:
+        return (
+            "not stored in this artefact (written before slipbench.gains/2; re-run synth --force)"
+        )
+    if fixed.certified:
+        return "certified"
+    return f"{fixed.status}: {fixed.reason}"
