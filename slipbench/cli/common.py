@@ -10,8 +10,6 @@ from typing import Annotated
 
 import typer
 
-from slipbench.design.certificate import LYAPUNOV_RTOL, MARGIN_RTOL
-
 __all__ = ["DEFAULT_CONFIG", "ConfigArg", "SetOpt", "certificate_lines", "echo", "progress"]
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
@@ -119,40 +117,12 @@ def progress(total: int, label: str) -> Iterator[Callable[..., None]]:
         yield step
 
 
-def certificate_lines(cert: dict, lower_imposed: bool = False) -> list[str]:
-    """Human-readable certificate lines from a certificate mapping (artefact attrs)."""
+def certificate_lines(cert) -> list[str]:
+    """Human-readable lines of a :class:`~slipbench.design.certificate.Certificate`: one per
+    row of its ``checks()`` (label, figure, rule, and the verdict the certificate reached)."""
     ok = {True: "ok", False: "FAIL"}
-
-    def line(label: str, value: str, rule: str, passed: bool | None) -> str:
-        mark = "info" if passed is None else ok[bool(passed)]
-        return f"    {label:<28} {value:<14} {rule:<24} {mark}"
-
-    lv = float(cert["lyapunov_vertex_max_eig"])
-    li = float(cert["lyapunov_interior_max_eig"])
-    rho = float(cert["spectral_radius_max"])
-    im = float(cert["input_margin_min"])
-    lm = float(cert["input_lower_margin_min"])
-    sm = float(cert["state_margin_min"])
-    pl = float(cert["performance_max_level"])
-    n = int(cert["interior_samples"])
-    return [
-        line(
-            "Lyapunov (21), 16 vertices",
-            f"{lv:.2e}",
-            f"<= {LYAPUNOV_RTOL:g} (rel.)",
-            lv <= LYAPUNOV_RTOL,
-        ),
-        line(
-            f"Lyapunov (21), {n} interior",
-            f"{li:.2e}",
-            f"<= {LYAPUNOV_RTOL:g} (rel.)",
-            li <= LYAPUNOV_RTOL,
-        ),
-        line("spectral radius A+BK", f"{rho:.6f}", "< 1", rho < 1),
-        line("input margin [m/s]", f"{im:.4f}", ">= 0", im >= -MARGIN_RTOL),
-        line("state margin [box frac.]", f"{sm:.4f}", ">= 0", sm >= -MARGIN_RTOL),
-        line("max psi'P psi over Psi", f"{pl:.6f}", "<= 1", pl <= 1 + MARGIN_RTOL),
-        line("lower input margin [m/s]", f"{lm:.4f}", ">= 0", lm >= -MARGIN_RTOL)
-        if lower_imposed
-        else line("lowest wheel speed [m/s]", f"{lm:.4f}", "not imposed by (40)", None),
-    ]
+    lines = []
+    for row in cert.checks():
+        mark = "info" if row.passed is None else ok[bool(row.passed)]
+        lines.append(f"    {row.label:<28} {row.value:<14} {row.rule:<24} {mark}")
+    return lines

@@ -120,8 +120,7 @@ def synth(
     )
     how = "of this solve" if outcome.action == "solved" else "recomputed on load"
     echo(f"  certificate: PASSED ({how}, with numpy from P, mu, K_j)")
-    both = gains.spec.input_bounds == "both"
-    for line in certificate_lines(gains.certificate.to_attrs(), lower_imposed=both):
+    for line in certificate_lines(gains.certificate):
         echo(line)
     echo(f"  wrote {gains.path}" if outcome.action == "solved" else f"  artefact {gains.path}")
 

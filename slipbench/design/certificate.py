@@ -35,11 +35,16 @@ constraint may be violated by round-off.  A check passes when its violation is b
   strictness rests on the spectral-radius check instead.
 * margins: ``>= -MARGIN_RTOL`` relative to v^M (input) or to the box (state), and
   ``psi' P psi <= 1 + MARGIN_RTOL``.
+
+These rules are written once, in :meth:`Certificate.checks`: :func:`certify` derives ``passed``
+and ``failures`` from its rows, and the CLI prints the same rows, so a printed verdict cannot
+contradict ``passed``.  A figure that is NaN fails its rule.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -54,6 +59,7 @@ __all__ = [
     "LYAPUNOV_RTOL",
     "MARGIN_RTOL",
     "Certificate",
+    "Check",
     "certify",
 ]
 
@@ -70,6 +76,30 @@ LYAPUNOV_RTOL = 1e-6
 MARGIN_RTOL = 1e-6
 INTERIOR_SAMPLES = 2000
 CERTIFICATE_SEED = 20_240_613
+
+
+class Check(NamedTuple):
+    """One row of the certificate: a figure, the rule it must meet and the verdict.
+
+    Attributes
+    ----------
+    label : str
+        What is checked, with its unit (e.g. ``input margin [m/s]``).
+    value : str
+        The figure as printed.
+    rule : str
+        The rule as printed (e.g. ``>= 0``; the tolerance is in the module docstring).
+    passed : bool or None
+        The verdict; None for a figure given for information only (not a claim of the design).
+    failure : str
+        The line :attr:`Certificate.failures` carries when the rule fails ('' for information).
+    """
+
+    label: str
+    value: str
+    rule: str
+    passed: bool | None
+    failure: str = ""
 
 
 @dataclass(frozen=True)
@@ -103,6 +133,10 @@ class Certificate:
         Number of seeded interior points of Gamma checked (vertices come on top).
     failures : tuple of str
         One line per failed check.
+    max_wheel_speed, min_wheel_speed : float
+        v^M and the lowest wheel speed of the design [m/s] (the scale of the input rules).
+    input_bounds : {"upper", "both"}
+        Whether the lower input bound is a claim of the design (``both``) or information.
     """
 
     passed: bool
@@ -116,6 +150,81 @@ class Certificate:
     min_eig_P: float
     interior_samples: int
     failures: tuple[str, ...] = ()
+    max_wheel_speed: float = field(kw_only=True, repr=False)
+    min_wheel_speed: float = field(kw_only=True, repr=False)
+    input_bounds: str = field(kw_only=True, repr=False)
+
+    def checks(self) -> tuple[Check, ...]:
+        """The rules of the certificate, one row each, in the order they are printed.
+
+        This is the one place of the pass/fail rules: :func:`certify` sets ``passed`` and
+        ``failures`` from these rows (plus the preconditions on P and mu, which have no row).
+        """
+        lv, li = self.lyapunov_vertex_max_eig, self.lyapunov_interior_max_eig
+        rho, im, lm = self.spectral_radius_max, self.input_margin_min, self.input_lower_margin_min
+        sm, pl = self.state_margin_min, self.performance_max_level
+        v_tol = MARGIN_RTOL * self.max_wheel_speed
+        lyap_rule = f"<= {LYAPUNOV_RTOL:g} (rel.)"
+        rows = [
+            Check(
+                "Lyapunov (21), 16 vertices",
+                f"{lv:.2e}",
+                lyap_rule,
+                lv <= LYAPUNOV_RTOL,
+                f"Lyapunov inequality (21) violated at a vertex: lambda_max(L)/||Q + K'RK|| "
+                f"= {lv:.3e} > {LYAPUNOV_RTOL:g}",
+            ),
+            Check(
+                f"Lyapunov (21), {self.interior_samples} interior",
+                f"{li:.2e}",
+                lyap_rule,
+                li <= LYAPUNOV_RTOL,
+                f"Lyapunov inequality (21) violated inside Gamma with K(gamma): "
+                f"lambda_max(L)/||Q + K'RK|| = {li:.3e} > {LYAPUNOV_RTOL:g}",
+            ),
+            Check(
+                "spectral radius A+BK",
+                f"{rho:.6f}",
+                "< 1",
+                rho < 1.0,
+                f"closed loop not Schur stable: spectral radius {rho:.6f} >= 1",
+            ),
+            Check(
+                "input margin [m/s]",
+                f"{im:.4f}",
+                ">= 0",
+                im >= -v_tol,
+                f"input bound violated on the ellipsoid: margin {im:.3e} m/s < 0",
+            ),
+            Check(
+                "state margin [box frac.]",
+                f"{sm:.4f}",
+                ">= 0",
+                sm >= -MARGIN_RTOL,
+                f"state box (37) violated by the ellipsoid: margin {sm:.3e} < 0",
+            ),
+            Check(
+                "max psi'P psi over Psi",
+                f"{pl:.6f}",
+                "<= 1",
+                pl <= 1.0 + MARGIN_RTOL,
+                f"performance region Psi not inside the ellipsoid: max psi'P psi = {pl:.6f} > 1",
+            ),
+        ]
+        if self.input_bounds == "both":
+            rows.append(
+                Check(
+                    "lower input margin [m/s]",
+                    f"{lm:.4f}",
+                    ">= 0",
+                    lm >= -v_tol,
+                    f"lower input bound violated on the ellipsoid: margin {lm:.3e} m/s < 0 "
+                    f"(wheel speeds below robot.min_wheel_speed {self.min_wheel_speed:g})",
+                )
+            )
+        else:
+            rows.append(Check("lowest wheel speed [m/s]", f"{lm:.4f}", "not imposed by (40)", None))
+        return tuple(rows)
 
     def to_attrs(self) -> dict[str, float | int | bool | str]:
         """Flat mapping for storage (HDF5 attributes, JSON)."""
@@ -188,6 +297,11 @@ def certify(
         msg = f"expected P (3, 3) and gains ({len(spec.vertices)}, 2, 3), found {P.shape} and "
         msg += f"{gains.shape}"
         raise ValueError(msg)
+    bounds = {
+        "max_wheel_speed": float(spec.max_wheel_speed),
+        "min_wheel_speed": float(spec.min_wheel_speed),
+        "input_bounds": spec.input_bounds,
+    }
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(gains)) and np.isfinite(mu)):
         nan = float("nan")
         return Certificate(
@@ -202,6 +316,7 @@ def certify(
             nan,
             interior_samples,
             ("P, mu or the gains contain NaN or infinity",),
+            **bounds,
         )
 
     asym = float(np.abs(P - P.T).max() / max(np.abs(P).max(), 1e-300))
@@ -216,7 +331,18 @@ def certify(
         )
         nan = float("nan")
         return Certificate(
-            False, nan, nan, nan, nan, nan, nan, nan, min_eig_P, interior_samples, tuple(failures)
+            False,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            min_eig_P,
+            interior_samples,
+            tuple(failures),
+            **bounds,
         )
     S = np.linalg.inv(P)
     S = 0.5 * (S + S.T)
@@ -240,33 +366,8 @@ def certify(
     psi = spec.performance_vertices
     perf = float(np.einsum("ni,ij,nj->n", psi, P, psi).max())
 
-    if lyap_v > LYAPUNOV_RTOL:
-        failures.append(
-            f"Lyapunov inequality (21) violated at a vertex: lambda_max(L)/||Q + K'RK|| "
-            f"= {lyap_v:.3e} > {LYAPUNOV_RTOL:g}"
-        )
-    if lyap_i > LYAPUNOV_RTOL:
-        failures.append(
-            f"Lyapunov inequality (21) violated inside Gamma with K(gamma): "
-            f"lambda_max(L)/||Q + K'RK|| = {lyap_i:.3e} > {LYAPUNOV_RTOL:g}"
-        )
-    if not rho < 1.0:
-        failures.append(f"closed loop not Schur stable: spectral radius {rho:.6f} >= 1")
-    if input_margin < -MARGIN_RTOL * spec.max_wheel_speed:
-        failures.append(f"input bound violated on the ellipsoid: margin {input_margin:.3e} m/s < 0")
-    if spec.input_bounds == "both" and lower_margin < -MARGIN_RTOL * spec.max_wheel_speed:
-        failures.append(
-            f"lower input bound violated on the ellipsoid: margin {lower_margin:.3e} m/s < 0 "
-            f"(wheel speeds below robot.min_wheel_speed {spec.min_wheel_speed:g})"
-        )
-    if state_margin < -MARGIN_RTOL:
-        failures.append(f"state box (37) violated by the ellipsoid: margin {state_margin:.3e} < 0")
-    if perf > 1.0 + MARGIN_RTOL:
-        failures.append(
-            f"performance region Psi not inside the ellipsoid: max psi'P psi = {perf:.6f} > 1"
-        )
-    return Certificate(
-        passed=not failures,
+    figures = Certificate(
+        passed=False,
         lyapunov_vertex_max_eig=lyap_v,
         lyapunov_interior_max_eig=lyap_i,
         spectral_radius_max=rho,
@@ -276,5 +377,7 @@ def certify(
         performance_max_level=perf,
         min_eig_P=min_eig_P,
         interior_samples=int(interior_samples),
-        failures=tuple(failures),
+        **bounds,
     )
+    failures += [row.failure for row in figures.checks() if row.passed is False]
+    return replace(figures, passed=not failures, failures=tuple(failures))
