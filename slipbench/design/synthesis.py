@@ -61,7 +61,17 @@ from slipbench.design.model import LPV_G
 from slipbench.design.spec import DesignSpec, matrix_sqrt
 from slipbench.errors import DesignInfeasible, SolverFailed
 
-__all__ = ["FORMULATIONS", "GROUPS", "Problem40", "SolveOutcome", "SynthesisResult", "synthesize"]
+__all__ = [
+    "FORMULATIONS",
+    "GROUPS",
+    "LADDERS",
+    "Attempt",
+    "Problem40",
+    "SolveOutcome",
+    "SynthesisResult",
+    "ladder",
+    "synthesize",
+]
 
 GROUPS = ("lyapunov", "input", "state", "performance")
 FORMULATIONS = ("delta", "shift")
@@ -75,27 +85,105 @@ _REFINE = {
     "iterative_refinement_abstol": 1e-14,
     "iterative_refinement_max_iter": 50,
 }
-#: Settings tried in turn when ``design.solver_options`` is empty, until a solve gives a proof
-#: of infeasibility or an answer that certifies.  Tight tolerances come first (the delta form is
-#: conditioned well enough to reach them, and mu is then accurate to ~1e-8); then longer
-#: equilibration and tighter iterative refinement, which on the robot configs of
-#: ``configs/robots/`` turn Clarabel's ``optimal_inaccurate`` into ``optimal`` (measured: no one
-#: setting certifies all of them and the paper config at T_m = 0.002 .. 0.1 s; this ladder does);
-#: then Clarabel's defaults.  Given options are used alone.
-SETTINGS_LADDER: dict[str, tuple[dict, ...]] = {
-    "clarabel": (
-        _TIGHT,
-        {**_TIGHT, **_EQUILIBRATE},
-        {**_TIGHT, **_REFINE},
-        _REFINE,
-        _EQUILIBRATE,
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One rung of the settings ladder: a form of problem (40), a solver and its settings.
+
+    Attributes
+    ----------
+    formulation : {"delta", "shift"} or None
+        The form to solve; None: the spec's own (``design.formulation``).  A rung with a form
+        of its own is an alternative for specs in another form, skipped when the spec already
+        asks for it.
+    solver : str
+        The conic solver (a key of the solver table).
+    options : dict
+        Its settings.
+    label : str
+        Why this rung is on the ladder (documentation; the recorded attempt is the form, the
+        solver and the settings, see :meth:`describe`).
+    after_crash : bool
+        Tried next, before the rungs in between, when a rung in another form crashed.
+    """
+
+    formulation: str | None
+    solver: str
+    options: dict = field(default_factory=dict)
+    label: str = ""
+    after_crash: bool = False
+
+    def describe(self) -> str:
+        """``<form> form, <solver> <settings>`` as recorded in ``attempts``."""
+        settings = ", ".join(
+            f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in self.options.items()
+        )
+        return f"{self.formulation} form, {self.solver} {settings or 'defaults'}"
+
+
+def _shift_fallback(solver: str) -> Attempt:
+    return Attempt(
+        "shift",
+        solver,
         {},
+        "last resort of a delta design that gave neither a proof nor a certified answer: the "
+        "same feasible set, where Clarabel finds infeasibility certificates where the delta "
+        "form ends in a numerical error (mu grows without bound there); asked first when the "
+        "delta form crashes",
+        after_crash=True,
+    )
+
+
+#: The attempts tried in turn, per configured solver, when ``design.solver_options`` is empty,
+#: until a solve gives a proof of infeasibility or an answer that certifies (given options are
+#: used alone, in the spec's form).  Tight tolerances come first (the delta form is conditioned
+#: well enough to reach them, and mu is then accurate to ~1e-8); then longer equilibration and
+#: tighter iterative refinement, which on the robot configs of ``configs/robots/`` turn
+#: Clarabel's ``optimal_inaccurate`` into ``optimal`` (measured: no one setting certifies all of
+#: them and the paper config at T_m = 0.002 .. 0.1 s; this ladder does); then Clarabel's
+#: defaults; then the shift form.  Another rung (another solver, say) is one more entry here.
+LADDERS: dict[str, tuple[Attempt, ...]] = {
+    "clarabel": (
+        Attempt(None, "clarabel", _TIGHT, "tight tolerances"),
+        Attempt(None, "clarabel", {**_TIGHT, **_EQUILIBRATE}, "tight, longer equilibration"),
+        Attempt(None, "clarabel", {**_TIGHT, **_REFINE}, "tight, finer iterative refinement"),
+        Attempt(None, "clarabel", _REFINE, "finer iterative refinement"),
+        Attempt(None, "clarabel", _EQUILIBRATE, "longer equilibration"),
+        Attempt(None, "clarabel", {}, "Clarabel's defaults"),
+        _shift_fallback("clarabel"),
     ),
-    "scs": ({},),
+    "scs": (
+        Attempt(None, "scs", {}, "SCS's defaults"),
+        _shift_fallback("scs"),
+    ),
 }
-#: Last resort of a ``delta`` design that gave neither: the ``shift`` form with the solver's
-#: defaults.  It has the same feasible set; Clarabel finds infeasibility certificates in it
-#: where the delta form ends in a numerical error (mu grows without bound there).
+
+
+def ladder(spec: DesignSpec, solver: str, solver_options: dict | None = None) -> list[Attempt]:
+    """The attempts :func:`synthesize` makes for ``spec``, in order, each in a definite form.
+
+    Raises
+    ------
+    SolverFailed
+        For a solver without a ladder.
+    """
+    form = spec.formulation
+    if solver_options:
+        return [Attempt(form, solver, dict(solver_options), "design.solver_options")]
+    rungs = LADDERS.get(solver)
+    if rungs is None:
+        msg = f"unknown solver {solver!r}; expected one of {sorted(LADDERS)}"
+        raise SolverFailed(msg)
+    return [
+        dataclasses.replace(a, formulation=form, options=dict(a.options))
+        if a.formulation is None
+        else a
+        for a in rungs
+        if a.formulation != form
+    ]
+
+
 _N_PSI = 8
 
 
@@ -126,7 +214,7 @@ class SynthesisResult:
     solver_options : dict
         The settings of the solve that gave this result.
     attempts : tuple of str
-        Every solve tried, with its settings and status (see :data:`SETTINGS_LADDER`).
+        Every solve tried, with its settings and status (see :data:`LADDERS`).
     compile_s, solve_s, certificate_s, total_s : float
         cvxpy compile time (0 when the compiled problem was reused), the solver's own solve
         time, the certificate's time, and wall time of :func:`synthesize` [s].
@@ -422,77 +510,84 @@ def synthesize(
     if problem.formulation != spec.formulation:
         msg = f"problem built for {problem.formulation!r}, spec asks for {spec.formulation!r}"
         raise ValueError(msg)
-    if solver_options:
-        ladder = [(problem, dict(solver_options))]
-    else:
-        ladder = [(problem, dict(o)) for o in SETTINGS_LADDER[solver]]
-        if spec.formulation == "delta":
-            ladder.append((None, {}))  # the shift form, built only if it is reached
+    pending = ladder(spec, solver, solver_options)
+    problems = {problem.formulation: problem}  # another form is built only if it is reached
     tried: list[str] = []
     compile_s = 0.0  # of every problem compiled in this call
-    while ladder:
-        prob, options = ladder.pop(0)
-        last = not ladder
-        prob = prob if prob is not None else Problem40(formulation="shift", fixed=fixed)
+    while pending:
+        attempt = pending.pop(0)
+        last = not pending
+        form = attempt.formulation
+        if form not in problems:
+            problems[form] = Problem40(formulation=form, fixed=fixed)
         try:
-            raw = prob.solve(spec, solver, **options)
+            raw = problems[form].solve(spec, attempt.solver, **attempt.options)
         except SolverFailed as exc:  # a crash under these settings: try the next ones
-            tried.append(f"{_describe(solver, prob.formulation, options)}: crashed")
+            tried.append(f"{attempt.describe()}: crashed")
             if last:
                 msg = f"{exc} (tried {'; '.join(tried)})"
                 raise SolverFailed(msg, None, tuple(tried)) from exc
-            if prob.formulation == "delta" and ladder[-1][0] is None:
-                # the delta form crashes where mu grows without bound, i.e. mostly on
-                # infeasible designs: ask the shift form for the proof before anything else
-                ladder.insert(0, ladder.pop())
+            pending = _after_crash(pending, form)
             continue
-        status = raw.status
-        tried.append(f"{_describe(solver, prob.formulation, options)}: {status}")
-        if status != cp.OPTIMAL:
-            compile_s += raw.compile_s
-        if status == cp.INFEASIBLE:  # a proof, whatever the settings and the form
-            groups = _diagnose(spec, solver, options, prob.formulation) if diagnose else ()
-            fixes = [" and ".join(_GROUP_FIX[g] for g in c.split("+")) for c in groups]
-            if groups:
-                why = f"; it becomes feasible {', or '.join(fixes)}"
-            elif diagnose:
-                why = "; it stays infeasible after relaxing any one or two constraint groups"
-            else:
-                why = ""
-            msg = f"problem (40) is {status} with {solver}{why}"
-            raise DesignInfeasible(msg, groups, why.removeprefix("; "))
-        if status != cp.OPTIMAL:
-            if not last:
-                continue
-            mu = raw.mu
-            mu_txt = f" (mu = {mu:.6g} not trusted)" if mu is not None else ""
-            what = (
-                "an inaccurate certificate of infeasibility is not a proof; "
-                if status == cp.INFEASIBLE_INACCURATE
-                else ""
-            )
-            msg = (
-                f"solver {solver} returned status {status!r}{mu_txt}: {what}only 'optimal' is "
-                f"accepted (tried {'; '.join(tried)})"
-            )
-            raise SolverFailed(msg, status, tuple(tried))
+        tried.append(f"{attempt.describe()}: {raw.status}")
         compile_s += raw.compile_s
-        result = _certified(spec, raw, solver, options, tuple(tried), t0, compile_s)
+        if raw.status == cp.INFEASIBLE:  # a proof, whatever the settings and the form
+            raise _infeasible(spec, attempt, diagnose)
+        if raw.status != cp.OPTIMAL:
+            if last:
+                raise _not_optimal(attempt, raw, tried)
+            continue
+        result = _certified(spec, raw, attempt, tuple(tried), t0, compile_s)
         if result.certificate.passed or last:
             return result
         tried[-1] += " but fails the certificate"
-    msg = f"no settings to try for {solver}"  # pragma: no cover - the ladder is never empty
+    msg = f"no settings to try for {solver}"  # pragma: no cover - a ladder is never empty
     raise SolverFailed(msg)
 
 
-def _describe(solver: str, formulation: str, options: dict) -> str:
-    settings = ", ".join(
-        f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in options.items()
+def _after_crash(pending: list[Attempt], crashed: str) -> list[Attempt]:
+    """``pending`` with its ``after_crash`` rungs in another form than the one that crashed
+    moved to the front: the delta form crashes where mu grows without bound, i.e. mostly on
+    infeasible designs, so the shift form is asked for the proof before anything else."""
+    first: list[Attempt] = []
+    rest: list[Attempt] = []
+    for a in pending:
+        (first if a.after_crash and a.formulation != crashed else rest).append(a)
+    return first + rest
+
+
+def _infeasible(spec: DesignSpec, attempt: Attempt, diagnose: bool) -> DesignInfeasible:
+    """The error for a proof of infeasibility, naming what makes (40) infeasible."""
+    solver, options, form = attempt.solver, attempt.options, attempt.formulation
+    groups = _diagnose(spec, solver, options, form) if diagnose else ()
+    fixes = [" and ".join(_GROUP_FIX[g] for g in c.split("+")) for c in groups]
+    if groups:
+        why = f"; it becomes feasible {', or '.join(fixes)}"
+    elif diagnose:
+        why = "; it stays infeasible after relaxing any one or two constraint groups"
+    else:
+        why = ""
+    msg = f"problem (40) is {cp.INFEASIBLE} with {solver}{why}"
+    return DesignInfeasible(msg, groups, why.removeprefix("; "))
+
+
+def _not_optimal(attempt: Attempt, raw: SolveOutcome, tried: list[str]) -> SolverFailed:
+    """The error when the last attempt's status is neither optimal nor infeasible."""
+    status = raw.status
+    mu_txt = f" (mu = {raw.mu:.6g} not trusted)" if raw.mu is not None else ""
+    what = (
+        "an inaccurate certificate of infeasibility is not a proof; "
+        if status == cp.INFEASIBLE_INACCURATE
+        else ""
     )
-    return f"{formulation} form, {solver} {settings or 'defaults'}"
+    msg = (
+        f"solver {attempt.solver} returned status {status!r}{mu_txt}: {what}only 'optimal' is "
+        f"accepted (tried {'; '.join(tried)})"
+    )
+    return SolverFailed(msg, status, tuple(tried))
 
 
-def _certified(spec, raw, solver, options, tried, t0, compile_s) -> SynthesisResult:
+def _certified(spec, raw, attempt: Attempt, tried, t0, compile_s) -> SynthesisResult:
     """P, the gains and the certificate of an optimal solve."""
     S = 0.5 * (raw.S + raw.S.T)
     P = np.linalg.inv(S)
@@ -510,9 +605,9 @@ def _certified(spec, raw, solver, options, tried, t0, compile_s) -> SynthesisRes
         gains=gains,
         Y=Y,
         vertices=np.array(spec.vertices),
-        solver=solver,
+        solver=attempt.solver,
         status=raw.status,
-        solver_options=dict(options),
+        solver_options=dict(attempt.options),
         attempts=tried,
         compile_s=compile_s,
         solve_s=raw.solve_s,

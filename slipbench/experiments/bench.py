@@ -210,9 +210,9 @@ def bench_sweep(spec: DesignSpec, designs: int) -> dict:
     """Re-solve one compiled problem for designs with other R and slip bounds (DPP)."""
     from dataclasses import replace
 
-    from slipbench.design.synthesis import SETTINGS_LADDER, Problem40
+    from slipbench.design.synthesis import LADDERS, Problem40
 
-    options = SETTINGS_LADDER["clarabel"][0]  # the settings synth tries first
+    options = LADDERS["clarabel"][0].options  # the settings synth tries first
     problem = Problem40(formulation=spec.formulation)
     problem.solve(spec, **options)  # the first solve compiles
     wall, solver = [], []

@@ -190,3 +190,65 @@ def test_an_infeasible_delta_design_is_proved_infeasible_in_the_shift_form():
     with pytest.raises(DesignInfeasible) as info:
         synthesize(DesignSpec.from_config(cfg))
     assert info.value.groups == ("input", "performance")
+
+
+#: The attempts synth made before the ladder became data (one per line of ``attempts``).
+_PAPER_LADDER = [
+    "delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10",
+    "delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, "
+    "equilibrate_max_iter=50",
+    "delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, "
+    "iterative_refinement_reltol=1e-14, iterative_refinement_abstol=1e-14, "
+    "iterative_refinement_max_iter=50",
+    "delta form, clarabel iterative_refinement_reltol=1e-14, iterative_refinement_abstol=1e-14, "
+    "iterative_refinement_max_iter=50",
+    "delta form, clarabel equilibrate_max_iter=50",
+    "delta form, clarabel defaults",
+    "shift form, clarabel defaults",
+]
+
+
+def test_the_ladder_is_the_documented_list_of_attempts(paper_spec):
+    from dataclasses import replace
+
+    from slipbench.design.synthesis import ladder
+
+    assert [a.describe() for a in ladder(paper_spec, "clarabel")] == _PAPER_LADDER
+    shift = replace(paper_spec, formulation="shift")
+    assert [a.describe() for a in ladder(shift, "clarabel")] == [
+        line.replace("delta form", "shift form") for line in _PAPER_LADDER[:-1]
+    ]
+    assert [a.describe() for a in ladder(paper_spec, "scs")] == [
+        "delta form, scs defaults",
+        "shift form, scs defaults",
+    ]
+    given = ladder(paper_spec, "scs", {"max_iters": 5})
+    assert [a.describe() for a in given] == ["delta form, scs max_iters=5"]
+    with pytest.raises(SolverFailed, match="unknown solver"):
+        ladder(paper_spec, "nope")
+
+
+@pytest.mark.fault
+def test_a_crash_in_the_delta_form_asks_the_shift_form_next_and_all_is_recorded(
+    paper_spec, monkeypatch
+):
+    """Every attempt is made once, in the ladder's order except that the shift form comes
+    right after the first delta crash; the error lists them all."""
+    solve = Problem40.solve
+    seen = []
+
+    def delta_crashes(self, spec, solver="clarabel", **options):
+        seen.append(self.formulation)
+        if self.formulation == "delta":
+            raise SolverFailed("solver clarabel failed on problem (40): boom")
+        return SolveOutcome("optimal_inaccurate", 1.0, None, None, 0.0, 0.0)
+
+    monkeypatch.setattr(Problem40, "solve", delta_crashes)
+    with pytest.raises(SolverFailed) as info:
+        synthesize(paper_spec)
+    assert seen == ["delta", "shift"] + ["delta"] * 5
+    expected = [_PAPER_LADDER[0] + ": crashed", _PAPER_LADDER[-1] + ": optimal_inaccurate"]
+    expected += [line + ": crashed" for line in _PAPER_LADDER[1:-1]]
+    assert list(info.value.tried) == expected
+    assert "boom (tried " in str(info.value)
+    monkeypatch.setattr(Problem40, "solve", solve)
