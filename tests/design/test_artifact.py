@@ -165,3 +165,42 @@ def test_unwritable_directory(tmp_path, paper_gains):
 def test_written_arrays_are_float64(written):
     with h5py.File(written) as f:
         assert f["gains"].dtype == np.float64
+
+
+def test_the_codec_reads_plain_data_and_checks_nothing_of_the_design(written, paper_gains):
+    """read_record gives the stored numbers without a certificate run; CertifiedGains.read is
+    the checking reader."""
+    from slipbench.design.artifact import read_record, write_record
+
+    rec = read_record(written)
+    assert rec.attrs["config_sha256"] == paper_gains.config_sha256
+    assert "schema" not in rec.attrs
+    assert "data_sha256" not in rec.attrs
+    assert rec.data_sha256 == paper_gains.data_sha256
+    assert_array_equal(rec.arrays["gains"], paper_gains.gains)
+    assert bool(rec.certificate["passed"])
+    copy = write_record(written.parent / "copy.h5", rec)  # a record round-trips unchanged
+    again = CertifiedGains.read(copy, spec=paper_gains.spec)
+    assert again.data_sha256 == paper_gains.data_sha256
+    assert again.attempts == paper_gains.attempts
+
+
+def test_design_imports_no_higher_layer():
+    """design/ draws on io, errors and (for the checking reader) config only; the codec on
+    neither the gains nor the certificate."""
+    import ast
+    from pathlib import Path
+
+    import slipbench.design
+
+    higher = ("closedloop", "experiments", "report", "export", "cli", "api")
+    for path in Path(slipbench.design.__file__).parent.glob("*.py"):
+        imported = {
+            node.module
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+            if isinstance(node, ast.ImportFrom) and node.module
+        }
+        bad = [m for m in imported if m.startswith("slipbench.") and m.split(".")[1] in higher]
+        assert not bad, f"{path.name} imports {bad}"
+        if path.name == "artifact.py":
+            assert not {"slipbench.design.gains", "slipbench.design.certificate"} & imported

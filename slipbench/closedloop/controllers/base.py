@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from typing import NamedTuple, Protocol
 
 from numpy.typing import NDArray
-
-if TYPE_CHECKING:  # the closed loop takes plain data; a design is read by duck type
-    from slipbench.design.gains import CertifiedGains, FixedDesign
 
 __all__ = ["Command", "Controller", "LawContext"]
 
@@ -66,8 +63,15 @@ class LawContext:
     fixed_status: str = "not solved"
 
     @classmethod
-    def from_gains(cls, gains: CertifiedGains) -> LawContext:
-        """What a controller factory needs of a certified design."""
+    def from_gains(cls, gains) -> LawContext:
+        """What a controller factory needs of a certified design.
+
+        Parameters
+        ----------
+        gains : CertifiedGains
+            A :class:`slipbench.design.gains.CertifiedGains` (read by its attributes ``spec``,
+            ``gains``, ``vertices`` and ``fixed``; the closed loop imports nothing of design/).
+        """
         s = gains.spec
         fixed = gains.fixed
         return cls(
@@ -82,7 +86,9 @@ class LawContext:
         )
 
 
-def _fixed_status(fixed: FixedDesign | None) -> str:
+def _fixed_status(fixed) -> str:
+    """``certified``, or why a design has no unscheduled gain (``fixed``: a FixedDesign or
+    None)."""
     if fixed is None:
         return (
             "not stored in this artefact (written before slipbench.gains/2; re-run synth --force)"
