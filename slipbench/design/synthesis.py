@@ -128,7 +128,7 @@ def _shift_fallback(solver: str) -> Attempt:
         solver,
         {},
         "last resort of a delta design that gave neither a proof nor a certified answer: the "
-        "same feasible set, where Clarabel finds infeasibility certificates where the delta "
+        "same feasible set, in which Clarabel finds infeasibility certificates where the delta "
         "form ends in a numerical error (mu grows without bound there); asked first when the "
         "delta form crashes",
         after_crash=True,
@@ -470,6 +470,11 @@ def synthesize(
 ) -> SynthesisResult:
     """Solve problem (40) for ``spec`` and certify the answer.
 
+    The attempts of :func:`ladder` are made in turn: a proof of infeasibility ends the search, an
+    answer that is not ``optimal`` or fails the certificate moves on to the next attempt, and
+    the first certified answer is returned; every attempt is recorded in ``attempts`` (and in
+    the ``tried`` of the error when none succeeds).
+
     Parameters
     ----------
     spec : DesignSpec
@@ -488,8 +493,9 @@ def synthesize(
     Returns
     -------
     SynthesisResult
-        Even when the certificate fails (``result.certificate.passed`` is then False): the caller
-        decides; the CLI refuses to write such a design.
+        The first certified answer; when none certified, the last attempt's optimal answer
+        (``result.certificate.passed`` is then False): the caller decides; the CLI refuses to
+        write such a design.
 
     Raises
     ------
