@@ -220,8 +220,9 @@ def compare(
     on_step : callable, optional
         ``on_step(controller, k)`` after each simulated step (progress display).
     scheduler : str, optional
-        None or ``"none"``: in this process; ``"local"``: a new Dask LocalCluster (``workers``
-        processes, default one per core); else a Dask scheduler address.  On a cluster the runs
+        ``"none"`` (the default for None): in this process; ``"local"``: a new Dask
+        LocalCluster (``workers`` processes, default one per core); else a Dask scheduler
+        address (``workers`` cannot be given then).  On a cluster the runs
         are split into chunks of ``chunk`` runs and the per-run metrics merged in run order: the
         same metrics as in this process; the traces kept are those of the first runs
         (all up to 1000 runs in process).
@@ -253,6 +254,9 @@ def compare(
         msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
         raise UsageError(msg)
     from slipbench.experiments.compare import run_compare
+    from slipbench.experiments.parallel import resolve_scheduler
+
+    scheduler = resolve_scheduler(scheduler, workers, "compare")  # before any solve or write
 
     table = None if include_log is None else read_log(include_log)  # before any solve or write
     certified, note = obtain_gains(prep, gains)
@@ -470,8 +474,9 @@ def sweep(
         Also run the Monte Carlo compare on every certified point (``runs``, ``seed``,
         ``controllers``; default controllers: the config's, without slow ones).
     scheduler : str, optional
-        None: a local Dask cluster (one worker per core, or ``workers``); ``"none"``: serially
-        in this process; else a Dask scheduler address.
+        ``"local"`` (the default for None): a new Dask LocalCluster (one worker per core, or
+        ``workers``); ``"none"``: serially in this process; else a Dask scheduler address
+        (``workers`` cannot be given then).
     cache : path-like
         Per-point result cache; ``force`` recomputes.
 
@@ -488,17 +493,17 @@ def sweep(
     >>> [r.status.value for r in res.results]
     ['certified', 'refused']
     """
-    from slipbench.closedloop.controllers import registry
     from slipbench.config import apply_overrides, parse_config, read_yaml
-    from slipbench.experiments.executor import run_sweep
-    from slipbench.experiments.prepare import resolve_controllers
+    from slipbench.experiments.prepare import fast_controllers, resolve_controllers
     from slipbench.experiments.sweep import (
         Axis,
         CompareRequest,
+        check_usage,
         grid_points,
         parse_axis,
         parse_grid_file,
         point_configs,
+        run_sweep,
     )
 
     if isinstance(config, Config):
@@ -511,18 +516,13 @@ def sweep(
         axes = parse_grid_file({"grid": dict(grid)}, "grid")
     else:
         axes = [g if isinstance(g, Axis) else parse_axis(g) for g in grid]
-    if not axes:
-        msg = "no grid: give at least one axis (--grid KEY=SPEC or --grid-file)"
-        raise UsageError(msg)
-    if scheduler not in (None, "none") and workers is not None:
-        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
-        raise UsageError(msg)
+    scheduler = check_usage(axes, scheduler, workers)
     request = None
     if compare:
         if controllers:
             names = tuple(resolve_controllers(base, controllers))
         else:
-            names = tuple(n for n in base.controllers.enabled() if not registry.get(n).slow)
+            names = fast_controllers(base.controllers.enabled())
         request = CompareRequest(
             runs=int(runs or base.simulation.runs),
             seed=int(base.simulation.seed if seed is None else seed),

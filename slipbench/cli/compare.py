@@ -192,9 +192,9 @@ def compare(
                 f"--controllers {controllers!r}: name at least one of {', '.join(registry.names())}"
             )
             raise UsageError(msg)
-    if scheduler not in (None, "none", "local") and workers is not None:
-        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
-        raise UsageError(msg)
+    from slipbench.experiments.parallel import resolve_scheduler
+
+    scheduler = resolve_scheduler(scheduler, workers, "compare")
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
     _run(
         cfg,

@@ -17,7 +17,6 @@ from slipbench.cli.common import (
     progress,
 )
 from slipbench.config import apply_overrides, parse_config, read_yaml
-from slipbench.errors import UsageError
 from slipbench.io import staged_output
 
 
@@ -67,8 +66,8 @@ def sweep(
         str | None,
         typer.Option(
             "--scheduler",
-            help="Dask scheduler address (tcp://host:8786), or 'none' for serial "
-            "in this process (default: a local cluster).",
+            help="Where the points run: 'local' (a new local Dask cluster, the default), a "
+            "scheduler address (tcp://host:8786), or 'none' (serially in this process).",
         ),
     ] = None,
     workers: Annotated[
@@ -96,26 +95,18 @@ def sweep(
     installed, and figures. Units as in the config; mu is the certified cost bound.
     """
     from slipbench.api import sweep as run_sweep
-    from slipbench.experiments.sweep import grid_points, parse_axis, parse_grid_file
+    from slipbench.experiments.parallel import describe
+    from slipbench.experiments.sweep import check_usage, grid_points, parse_axis, parse_grid_file
 
     axes = [parse_axis(g) for g in grid or []]
     if grid_file is not None:
         axes += parse_grid_file(read_yaml(grid_file), str(grid_file))
-    if not axes:
-        msg = "no grid: give --grid KEY=SPEC (repeatable) or --grid-file"
-        raise UsageError(msg)
-    if scheduler is not None and scheduler != "none" and workers is not None:
-        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
-        raise UsageError(msg)
+    scheduler = check_usage(axes, scheduler, workers)
     raw = apply_overrides(read_yaml(config), set_)
     base_cfg = parse_config(raw, str(config))
     n_points = len(grid_points(axes))
     out_dir = out if out is not None else Path("out") / base_cfg.name / "sweep"
-    where = (
-        "serially"
-        if scheduler == "none"
-        else (f"on {scheduler}" if scheduler else "on a local Dask cluster")
-    )
+    where = describe(scheduler)
     echo(f"sweep of {n_points} points over {', '.join(a.key for a in axes)} {where}")
     counts = {"computed": 0, "failed": 0, "cached": 0}
     with staged_output(out_dir) as stage, progress(n_points, "sweep") as step:

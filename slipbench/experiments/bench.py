@@ -24,7 +24,7 @@ from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.config import Config, load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
-from slipbench.experiments.prepare import build_scenario, prepare
+from slipbench.experiments.prepare import build_scenario, fast_controllers, prepare
 
 __all__ = ["TARGETS", "BenchReport", "Spread", "Target", "run_bench", "spread"]
 
@@ -158,11 +158,6 @@ class BenchReport:
 
         targets = {t.key: {"value": t.value, "target": t.rule, "met": t.met} for t in self.targets}
         return {**self.figures, "details": {**plain(self.details), "targets": targets}}
-
-
-def fast_controllers() -> tuple[str, ...]:
-    """The registered controllers that are not marked slow."""
-    return tuple(e.name for e in registry.entries() if not e.slow)
 
 
 def spread(xs) -> Spread:

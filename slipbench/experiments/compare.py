@@ -20,6 +20,7 @@ from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import Scenario, Traces, run_noise, simulate
 from slipbench.design.gains import CertifiedGains
+from slipbench.experiments.parallel import IN_PROCESS, map_tasks, resolve_scheduler, worker_count
 from slipbench.experiments.prepare import Prepared
 
 __all__ = ["CompareResult", "MetricRow", "run_compare", "unavailable"]
@@ -284,21 +285,23 @@ def run_compare(
 ) -> CompareResult:
     """Simulate every controller of ``prep`` on the same ``runs`` noise draws and summarise.
 
-    With ``scheduler`` (``"local"`` for a new LocalCluster, or a Dask scheduler address) the
-    runs are split into chunks of ``chunk`` runs (default: runs / (4 x workers)) evaluated on
-    the cluster; the per-run metrics are merged in run order, so the summaries equal the serial
-    ones (timings aside).  In process, more than :data:`CHUNK_RUNS` runs are done in chunks of
-    that size the same way.  In both cases the traces kept are those of the first
-    :data:`KEEP_TRACES` runs, and the figures' bands are streamed over every run
-    (:class:`~slipbench.closedloop.bands.BandAccumulator`, binned); in a single chunk in
-    process they are exact.
+    ``scheduler`` is :mod:`~slipbench.experiments.parallel`'s vocabulary: ``"none"`` (or None,
+    the default) in this process; with ``"local"`` (a new LocalCluster of ``workers``) or a
+    Dask scheduler address the runs are split into chunks of ``chunk`` runs (default:
+    runs / (4 x workers)) evaluated on the cluster; the per-run metrics are merged in run
+    order, so the summaries equal the serial ones (timings aside).  In process, more than
+    :data:`CHUNK_RUNS` runs are done in chunks of that size the same way.  In both cases the
+    traces kept are those of the first :data:`KEEP_TRACES` runs, and the figures' bands are
+    streamed over every run (:class:`~slipbench.closedloop.bands.BandAccumulator`, binned); in
+    a single chunk in process they are exact.
     """
+    scheduler = resolve_scheduler(scheduler, workers, "compare")
     prep, left_out = _runnable(prep, gains)
     T = prep.spec.sample_time
-    if scheduler in (None, "none") and runs <= CHUNK_RUNS:
+    if scheduler == IN_PROCESS and runs <= CHUNK_RUNS:
         traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step)
         bands = {name: exact_bands(tr, T) for name, tr in traces.items()}
-    elif scheduler in (None, "none"):  # in chunks: memory O(runs), traces of KEEP_TRACES runs
+    elif scheduler == IN_PROCESS:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
         traces, per_run, bands = _chunked(prep, gains, runs, seed, on_step)
     else:
         traces, per_run, bands = _distributed(
@@ -381,12 +384,7 @@ def _chunked(prep, gains, runs, seed, on_step):
 
 
 def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
-    import os
-
-    from slipbench.experiments.executor import map_tasks
-
-    n_workers = workers or os.cpu_count() or 1
-    size = chunk or max(1, -(-runs // (4 * n_workers)))
+    size = chunk or max(1, -(-runs // (4 * worker_count(workers))))
     # the first chunk here (its traces draw the figures and fix the band bins, so it is not
     # smaller than CHUNK_RUNS if there are as many runs; it drives the progress display)
     first_size = min(runs, max(size, CHUNK_RUNS))
@@ -403,6 +401,5 @@ def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
 
     args = [(prep, gains, seed, a, min(size, runs - a), bins) for a in starts[1:]]
     if args:
-        address = None if scheduler == "local" else scheduler
-        map_tasks(_chunk_summary, args, address, workers, done)
+        map_tasks(_chunk_summary, args, scheduler, workers, done)
     return _finish(traces, [parts[a] for a in starts], accs, prep.controllers)

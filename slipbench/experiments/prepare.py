@@ -21,7 +21,7 @@ from slipbench.config import Config, config_sha256
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import UsageError
 
-__all__ = ["Prepared", "build_scenario", "prepare", "resolve_controllers"]
+__all__ = ["Prepared", "build_scenario", "fast_controllers", "prepare", "resolve_controllers"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,6 +79,14 @@ def resolve_controllers(config: Config, names: Sequence[str] | None) -> dict[str
         entry = registry.get(name)
         out[name] = enabled.get(name) or entry.params()
     return out
+
+
+def fast_controllers(names: Sequence[str] | None = None) -> tuple[str, ...]:
+    """``names`` (default: every registered controller) without those the registry marks slow
+    (``adaptive_lp``): the default of ``sweep --compare`` and of the benchmark's compare."""
+    if names is None:
+        names = registry.names()
+    return tuple(n for n in names if not registry.get(n).slow)
 
 
 def build_scenario(config: Config, spec: DesignSpec) -> Scenario:

@@ -1,10 +1,10 @@
 """Design-space sweeps: a grid of configs, each synthesised, certified and optionally compared.
 
-Pure parts (no files, no printing): parsing grid axes, expanding the cartesian product into
-configs (each validated once), evaluating one point (:func:`evaluate_point`, the function a Dask
-worker runs), the cache key of a point, and the rows of ``sweep.csv``.  The executor and the
-cache files are in :mod:`slipbench.experiments.executor`, the figures in
-:mod:`slipbench.report.sweep_figures`.
+Parsing grid axes, expanding the cartesian product into configs (each validated once),
+evaluating one point (:func:`evaluate_point`, the function a Dask worker runs), the cache key of
+a point, running every point from the cache or on a scheduler (:func:`run_sweep`; where it runs
+is :mod:`slipbench.experiments.parallel`'s vocabulary), and the rows of ``sweep.csv``.  No
+printing; the figures are drawn by :mod:`slipbench.report.sweep_figures` from plain rows.
 
 A point's status (:class:`PointStatus`) is one of ``certified``, ``refused`` (the design is
 meaningless; the reason names the numbers), ``infeasible`` (problem (40) has no solution; the
@@ -19,8 +19,9 @@ import itertools
 import json
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,7 +36,10 @@ from slipbench.errors import (
     DesignRefused,
     DesignUncertified,
     SolverFailed,
+    UsageError,
 )
+from slipbench.experiments.parallel import map_tasks, resolve_scheduler
+from slipbench.io import write_text
 
 __all__ = [
     "TIMING_COLUMNS",
@@ -44,12 +48,14 @@ __all__ = [
     "PointStatus",
     "SweepPoint",
     "cache_key",
+    "check_usage",
     "evaluate_point",
     "grid_points",
     "parse_axis",
     "parse_grid_file",
     "point_configs",
     "rows_to_csv",
+    "run_sweep",
 ]
 
 POINT_SCHEMA = "slipbench.sweep-point/1"
@@ -136,6 +142,22 @@ def parse_grid_file(data: Mapping[str, Any], source: str) -> list[Axis]:
             values = spec
         axes.append(_axis(str(key), values, where))
     return axes
+
+
+def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None) -> str:
+    """The sweep's usage rules, checked before anything is read, solved or written: at least
+    one axis, and a scheduler that ``workers`` fits; returns the resolved scheduler
+    (:func:`~slipbench.experiments.parallel.resolve_scheduler`, default ``"local"``).
+
+    Raises
+    ------
+    UsageError
+        No axis, or ``workers`` with a scheduler address.
+    """
+    if not axes:
+        msg = "no grid: give at least one axis (--grid KEY=SPEC, repeatable, or --grid-file)"
+        raise UsageError(msg)
+    return resolve_scheduler(scheduler, workers, "sweep")
 
 
 def grid_points(axes: Sequence[Axis]) -> list[tuple]:
@@ -345,6 +367,77 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
         if "lmi_fixed" in metrics:  # its certified bound next to its simulated metrics
             metrics["lmi_fixed"]["mu"] = gains.fixed.mu
     return done(SweepPoint(PointStatus.CERTIFIED, metrics=metrics, **solved))
+
+
+# ----------------------------------------------------------------------------- every point
+
+
+def _read_cached(path: Path) -> SweepPoint | None:
+    try:
+        return SweepPoint.from_json(json.loads(path.read_text(encoding="utf-8")), cached=True)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # unreadable or of an older form: recompute (and overwrite)
+
+
+def run_sweep(
+    configs: Sequence[Config],
+    compare: CompareRequest | None,
+    *,
+    cache: Path,
+    force: bool = False,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    on_result: Callable[[int, SweepPoint, str], None] | None = None,
+) -> list[SweepPoint]:
+    """Evaluate every point (from the cache where possible); results in point order.
+
+    Each point's result is cached as ``<cache>/<key>.json`` (:func:`cache_key`) as soon as it
+    arrives, so an interrupted or extended sweep computes only new points.
+
+    Parameters
+    ----------
+    configs
+        The grid points (validated configs).
+    compare
+        What to run on certified points, or None.
+    cache
+        Directory of cached point results.
+    force
+        Recompute every point.
+    scheduler
+        ``"local"`` (a new LocalCluster, the default for None), ``"none"`` (serially in this
+        process) or a Dask scheduler address such as ``tcp://host:8786``; see
+        :mod:`slipbench.experiments.parallel`.
+    workers
+        Size of the LocalCluster (default: one per core).
+    on_result
+        Called as ``on_result(index, result, source)`` with source ``cached``, ``computed`` or
+        ``failed``.
+    """
+    scheduler = resolve_scheduler(scheduler, workers, "sweep")
+    cache = Path(cache)
+    keys = [cache_key(c, compare) for c in configs]
+    results: list[SweepPoint | None] = [None] * len(configs)
+    todo = []
+    for i, key in enumerate(keys):
+        hit = None if force else _read_cached(cache / f"{key}.json")
+        if hit is not None:
+            results[i] = hit
+            if on_result:
+                on_result(i, hit, "cached")
+        else:
+            todo.append(i)
+
+    def done(k: int, res: SweepPoint) -> None:
+        i = todo[k]
+        write_text(cache / f"{keys[i]}.json", json.dumps(res.to_json(), sort_keys=True) + "\n")
+        results[i] = res
+        if on_result:
+            on_result(i, res, "computed" if res.status == "certified" else "failed")
+
+    if todo:
+        map_tasks(evaluate_point, [(configs[i], compare) for i in todo], scheduler, workers, done)
+    return [r for r in results if r is not None]
 
 
 # ----------------------------------------------------------------------------- table

@@ -1,0 +1,83 @@
+"""One scheduler vocabulary for compare and sweep: 'none', 'local', or an address."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+import slipbench
+from slipbench.cli import main
+from slipbench.errors import UsageError
+from slipbench.experiments.parallel import (
+    DEFAULT_SCHEDULER,
+    describe,
+    map_tasks,
+    resolve_scheduler,
+)
+from slipbench.experiments.sweep import TIMING_COLUMNS
+
+from ..conftest import PAPER_YAML
+
+TINY = {"design.slip.1": [0.3, 0.45]}  # one certified point, one refused (eta_bar < 0)
+
+
+def test_none_means_each_commands_documented_default():
+    assert DEFAULT_SCHEDULER == {"compare": "none", "sweep": "local"}
+    assert resolve_scheduler(None, None, "compare") == "none"
+    assert resolve_scheduler(None, 2, "sweep") == "local"
+
+
+@pytest.mark.parametrize("command", ["compare", "sweep"])
+def test_the_same_words_mean_the_same_for_both_commands(command):
+    assert resolve_scheduler("none", None, command) == "none"
+    assert resolve_scheduler("local", 2, command) == "local"
+    assert resolve_scheduler(" tcp://h:8786 ", None, command) == "tcp://h:8786"
+    with pytest.raises(UsageError, match="--workers sizes the local cluster"):
+        resolve_scheduler("tcp://h:8786", 2, command)
+    with pytest.raises(UsageError, match="expected 'none', 'local' or a scheduler address"):
+        resolve_scheduler("  ", None, command)
+
+
+def test_describe():
+    assert describe("none") == "serially"
+    assert describe("local") == "on a local Dask cluster"
+    assert describe("tcp://h:1") == "on tcp://h:1"
+
+
+def test_map_tasks_in_process_runs_in_order():
+    seen = []
+    map_tasks(pow, [(2, 3), (3, 2), (5, 0)], "none", None, lambda i, r: seen.append((i, r)))
+    assert seen == [(0, 8), (1, 9), (2, 1)]
+
+
+def test_sweep_with_workers_and_an_address_is_refused_before_anything_runs(tmp_path):
+    with pytest.raises(UsageError, match="--workers"):
+        slipbench.sweep(PAPER_YAML, TINY, scheduler="tcp://127.0.0.1:1", workers=2, cache=tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in csv.DictReader(f)]
+
+
+@pytest.mark.slow
+def test_api_sweep_on_local_starts_a_local_cluster(tmp_path):
+    """``scheduler="local"`` is a new LocalCluster (it once reached ``Client("local")``)."""
+    serial = slipbench.sweep(PAPER_YAML, TINY, scheduler="none", cache=tmp_path / "c1")
+    local = slipbench.sweep(PAPER_YAML, TINY, scheduler="local", workers=2, cache=tmp_path / "c2")
+    assert [r.status.value for r in local.results] == ["certified", "refused"]
+    assert local.to_csv().splitlines()[0] == serial.to_csv().splitlines()[0]
+    assert [r.mu for r in local.results] == [r.mu for r in serial.results]
+
+
+@pytest.mark.slow
+def test_cli_sweep_accepts_scheduler_local_with_workers(workdir, capsys):
+    args = ["sweep", "configs/paper.yaml", "--grid", "design.slip.1=0.3,0.45", "--no-html"]
+    rc = main([*args, "--scheduler", "local", "--workers", "2", "--out", "a", "--cache", "c1"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    assert "sweep of 2 points over design.slip.1 on a local Dask cluster" in out
+    assert main([*args, "--scheduler", "none", "--out", "b", "--cache", "c2"]) == 0
+    assert _rows(workdir / "a" / "sweep.csv") == _rows(workdir / "b" / "sweep.csv")
