@@ -9,7 +9,7 @@ import typer
 
 from slipbench.cli.common import SetOpt, echo
 from slipbench.errors import UsageError
-from slipbench.export.lawdata import FORMATS, check_prefix
+from slipbench.export.formats import FORMATS
 from slipbench.io import staged_output
 
 
@@ -41,16 +41,10 @@ def export(
     "Deploying the law". Only a design whose certificate passes is exported.
     """
     import slipbench.api as api
-    from slipbench.export.c import PRECISIONS
-    from slipbench.export.lawdata import LawData, export_law
+    from slipbench.export.formats import check_options, export_law
+    from slipbench.export.lawdata import LawData
 
-    if fmt not in FORMATS:
-        msg = f"--format {fmt!r}: expected one of {', '.join(FORMATS)}"
-        raise UsageError(msg)
-    if precision not in PRECISIONS:
-        msg = f"--precision {precision!r}: expected one of {', '.join(PRECISIONS)}"
-        raise UsageError(msg)
-    check_prefix(prefix)
+    check_options(fmt, prefix=prefix, precision=precision)  # before any read, solve or write
     if source.suffix in (".h5", ".hdf5"):
         if set_:
             msg = "--set applies to a config, not to an artefact"

@@ -9,19 +9,99 @@ outputs) check that on the target.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 
 from slipbench.design.law import FLAG_CLAMPED, FLAG_NONFINITE, FLAG_SATURATED
+from slipbench.errors import UsageError
 from slipbench.export.lawdata import LawData
 from slipbench.io import write_text
 
-__all__ = ["PRECISIONS", "make_test_vectors", "write_c"]
+__all__ = ["PRECISIONS", "check_precision", "check_prefix", "make_test_vectors", "write_c"]
 
 PRECISIONS = ("double", "float")
 _N_INSIDE, _N_OUTSIDE, _N_NONFINITE = 700, 400, 100
 VECTOR_SEED = 20_261_214
+
+# ----------------------------------------------------------------------------- naming rules
+
+_C_KEYWORDS = frozenset(
+    {
+        "auto",
+        "break",
+        "case",
+        "char",
+        "const",
+        "continue",
+        "default",
+        "do",
+        "double",
+        "else",
+        "enum",
+        "extern",
+        "float",
+        "for",
+        "goto",
+        "if",
+        "inline",
+        "int",
+        "long",
+        "register",
+        "restrict",
+        "return",
+        "short",
+        "signed",
+        "sizeof",
+        "static",
+        "struct",
+        "switch",
+        "typedef",
+        "union",
+        "unsigned",
+        "void",
+        "volatile",
+        "while",
+        "_Bool",
+        "_Complex",
+        "_Imaginary",
+    }
+)
+
+
+def check_prefix(prefix: str) -> str:
+    """``prefix`` if it is a C identifier that is not a keyword (<= 31 characters).
+
+    Raises
+    ------
+    UsageError
+        Naming what is wrong with it.
+    """
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,30}", prefix) or prefix in _C_KEYWORDS:
+        msg = (
+            f"--prefix {prefix!r}: expected a C identifier (a letter or _, then letters, digits "
+            "or _, at most 31 characters, not a C keyword)"
+        )
+        raise UsageError(msg)
+    return prefix
+
+
+def check_precision(precision: str) -> str:
+    """``precision`` if it is a C real type of :data:`PRECISIONS`.
+
+    Raises
+    ------
+    UsageError
+        Naming the allowed ones.
+    """
+    if precision not in PRECISIONS:
+        msg = f"--precision {precision!r}: expected one of {', '.join(PRECISIONS)}"
+        raise UsageError(msg)
+    return precision
+
+
+# ----------------------------------------------------------------------------- the files
 
 
 def _lit(x: float) -> str:
@@ -406,11 +486,8 @@ add_test(NAME {prefix}_vectors COMMAND {prefix}_test)
 
 def write_c(data: LawData, out: Path, *, prefix: str, precision: str) -> list[Path]:
     """Write the C export into ``out``; returns the paths."""
-    if precision not in PRECISIONS:
-        from slipbench.errors import UsageError
-
-        msg = f"--precision {precision!r}: expected one of {', '.join(PRECISIONS)}"
-        raise UsageError(msg)
+    check_prefix(prefix)
+    check_precision(precision)
     out = Path(out)
     files = {
         f"{prefix}_law.h": _header(data, prefix, precision),

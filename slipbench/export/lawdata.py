@@ -1,9 +1,9 @@
-"""The numbers of a certified law and where they came from, as the exporters need them."""
+"""The numbers of a certified law and where they came from, as the exporters need them, and
+their JSON form (``slipbench.law/1``): :func:`write_json` writes it, :func:`load_law` reads it."""
 
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -14,71 +14,12 @@ from numpy.typing import NDArray
 from slipbench.design.certificate import FIGURES
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.law import Law
-from slipbench.errors import ArtifactError, UsageError
+from slipbench.errors import ArtifactError
+from slipbench.io import write_text
 
-__all__ = ["FORMATS", "JSON_SCHEMA", "LawData", "check_prefix", "export_law", "load_law"]
+__all__ = ["JSON_SCHEMA", "LawData", "load_law", "write_json"]
 
-FORMATS = ("c", "ros2", "json")
 JSON_SCHEMA = "slipbench.law/1"
-
-_C_KEYWORDS = frozenset(
-    {
-        "auto",
-        "break",
-        "case",
-        "char",
-        "const",
-        "continue",
-        "default",
-        "do",
-        "double",
-        "else",
-        "enum",
-        "extern",
-        "float",
-        "for",
-        "goto",
-        "if",
-        "inline",
-        "int",
-        "long",
-        "register",
-        "restrict",
-        "return",
-        "short",
-        "signed",
-        "sizeof",
-        "static",
-        "struct",
-        "switch",
-        "typedef",
-        "union",
-        "unsigned",
-        "void",
-        "volatile",
-        "while",
-        "_Bool",
-        "_Complex",
-        "_Imaginary",
-    }
-)
-
-
-def check_prefix(prefix: str) -> str:
-    """``prefix`` if it is a C identifier that is not a keyword (<= 31 characters).
-
-    Raises
-    ------
-    UsageError
-        Naming what is wrong with it.
-    """
-    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,30}", prefix) or prefix in _C_KEYWORDS:
-        msg = (
-            f"--prefix {prefix!r}: expected a C identifier (a letter or _, then letters, digits "
-            "or _, at most 31 characters, not a C keyword)"
-        )
-        raise UsageError(msg)
-    return prefix
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,6 +103,13 @@ class LawData:
         }
 
 
+def write_json(data: LawData, out: Path, *, prefix: str) -> list[Path]:
+    """Write ``<prefix>.json`` (:meth:`LawData.to_json`, read back by :func:`load_law`) into
+    the directory ``out``; returns its path."""
+    text = json.dumps(data.to_json(), indent=1) + "\n"
+    return [write_text(Path(out) / f"{prefix}.json", text)]
+
+
 def load_law(path: Path | str) -> Law:
     """The law of a ``slipbench.law/1`` JSON file (``slipbench export --format json``).
 
@@ -192,31 +140,3 @@ def load_law(path: Path | str) -> Law:
         msg += "(16, 2, 3)"
         raise ArtifactError(msg)
     return Law(gains, vertices, b, vmax)
-
-
-def export_law(
-    data: LawData,
-    out: Path,
-    fmt: str,
-    *,
-    prefix: str = "slipbench",
-    precision: str = "double",
-    node: str = "slipbench_controller",
-) -> list[Path]:
-    """Write the export ``fmt`` of ``data`` into the directory ``out``; returns the paths."""
-    check_prefix(prefix)
-    if fmt == "c":
-        from slipbench.export.c import write_c
-
-        return write_c(data, out, prefix=prefix, precision=precision)
-    if fmt == "ros2":
-        from slipbench.export.ros2 import write_ros2
-
-        return write_ros2(data, out, prefix=prefix, node=node)
-    if fmt == "json":
-        from slipbench.io import write_text
-
-        text = json.dumps(data.to_json(), indent=1) + "\n"
-        return [write_text(Path(out) / f"{prefix}.json", text)]
-    msg = f"--format {fmt!r}: expected one of {', '.join(FORMATS)}"
-    raise UsageError(msg)

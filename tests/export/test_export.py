@@ -10,14 +10,21 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import slipbench
 from slipbench.cli import main
-from slipbench.errors import SlipbenchError
-from slipbench.export import LawData, export_law, load_law
+from slipbench.errors import (
+    DesignInfeasible,
+    DesignRefused,
+    DesignUncertified,
+    SlipbenchError,
+    SolverFailed,
+    UsageError,
+)
+from slipbench.export import LawData, check_options, export_law, load_law, write_json
 
 from ..conftest import PAPER_YAML
 
@@ -98,6 +105,40 @@ def test_json_round_trips_to_the_same_law(tmp_path, paper_gains, paper_law_data)
     assert (fa == fb).all()
 
 
+def test_write_json_sits_beside_load_law(tmp_path, paper_gains, paper_law_data):
+    (path,) = write_json(paper_law_data, tmp_path, prefix="robot1")
+    assert path.name == "robot1.json"
+    assert_allclose(load_law(path).gains, paper_gains.gains, rtol=0, atol=0)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("fmt", ["c", "ros2", "json"])
+@pytest.mark.parametrize(
+    ("options", "needle"),
+    [
+        ({"prefix": "1law"}, "--prefix '1law': expected a C identifier"),
+        ({"prefix": "int"}, "not a C keyword"),
+        ({"precision": "half"}, "--precision 'half': expected one of double, float"),
+    ],
+)
+def test_every_format_checks_the_options_the_same_way(
+    tmp_path, paper_law_data, fmt, options, needle
+):
+    kw = {"prefix": "slipbench", "precision": "double", **options}
+    with pytest.raises(UsageError, match=needle):
+        check_options(fmt, **kw)
+    with pytest.raises(UsageError, match=needle):
+        export_law(paper_law_data, tmp_path, fmt, **kw)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.bad_input
+def test_an_unknown_format_is_refused(tmp_path, paper_law_data):
+    with pytest.raises(UsageError, match="--format 'rust': expected one of c, ros2, json"):
+        export_law(paper_law_data, tmp_path, "rust")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_load_law_refuses_another_schema(tmp_path):
     p = tmp_path / "x.json"
     p.write_text(json.dumps({"schema": "other/1"}))
@@ -134,24 +175,42 @@ designs = st.fixed_dictionaries(
 )
 
 
+#: Drawn designs that certify and are exported and checked (hypothesis draws until it has as
+#: many, discarding the others with ``assume``; the test asserts that it got them all).
+CERTIFIED_DRAWS = 3
+#: What a drawn design may legitimately fail with; any other error fails the test.
+DESIGN_FAILURES = (DesignRefused, DesignInfeasible, SolverFailed, DesignUncertified)
+
+
 @pytest.mark.slow
-@settings(
-    max_examples=3, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
-@given(d=designs)
-def test_the_c_law_equals_the_python_law_for_random_certified_designs(tmp_path_factory, d):
-    cfg = slipbench.load_config(
-        PAPER_YAML,
-        {
-            "design.R": [d["r"], d["r"]],
-            "design.slip.1": d["slip_hi"],
-            "design.performance_box": [0.3 * d["psi"], 0.3 * d["psi"], 0.17 * d["psi"]],
-        },
+def test_the_c_law_equals_the_python_law_for_random_certified_designs(tmp_path_factory):
+    checked = []
+
+    @settings(
+        max_examples=CERTIFIED_DRAWS,
+        deadline=None,
+        database=None,
+        suppress_health_check=[HealthCheck.filter_too_much],
     )
-    try:
-        gains = slipbench.synthesize(cfg)
-    except SlipbenchError:
-        return  # not every drawn design certifies; those are not exported
-    out = tmp_path_factory.mktemp("law")
-    export_law(LawData.from_gains(gains), out, "c")
-    assert "flag mismatches 0" in _make(out, "test")
+    @given(d=designs)
+    def check(d):
+        cfg = slipbench.load_config(
+            PAPER_YAML,
+            {
+                "design.R": [d["r"], d["r"]],
+                "design.slip.1": d["slip_hi"],
+                "design.performance_box": [0.3 * d["psi"], 0.3 * d["psi"], 0.17 * d["psi"]],
+            },
+        )
+        try:
+            gains = slipbench.synthesize(cfg)
+        except DESIGN_FAILURES:
+            gains = None
+        assume(gains is not None)  # not every drawn design certifies; those are not exported
+        out = tmp_path_factory.mktemp("law")
+        export_law(LawData.from_gains(gains), out, "c")
+        assert "flag mismatches 0" in _make(out, "test")
+        checked.append(d)
+
+    check()
+    assert len(checked) >= CERTIFIED_DRAWS, f"only {len(checked)} drawn designs were checked"
