@@ -399,10 +399,9 @@ class SweepResult:
 
     def labels(self) -> list[str]:
         """``key=value, ...`` of every point."""
-        return [
-            ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(self.axes, values, strict=True))
-            for values in self.points
-        ]
+        from slipbench.experiments.sweep import point_label
+
+        return [point_label(self.axes, values) for values in self.points]
 
     def _repr_markdown_(self) -> str:
         lines = ["| point | status | mu | reason |", "|---|---|---|---|"]
@@ -412,29 +411,11 @@ class SweepResult:
         return "\n".join(lines) + "\n"
 
     def write(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
-        """Write sweep.csv, sweep.parquet (when pyarrow is installed) and the figures."""
-        from slipbench.io import write_text
-        from slipbench.report.sweep_figures import plot_sweep
+        """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and
+        verdict.md, each atomically (:func:`~slipbench.experiments.sweep.write_sweep`)."""
+        from slipbench.experiments.sweep import write_sweep
 
-        out = Path(out_dir)
-        written = [write_text(out / "sweep.csv", self.to_csv())]
-        try:
-            import pyarrow.csv as pacsv
-            import pyarrow.parquet as pq
-        except ImportError:
-            pass
-        else:
-            pq.write_table(pacsv.read_csv(written[0]), out / "sweep.parquet")
-            written.append(out / "sweep.parquet")
-        written += plot_sweep(out, self.axes, self.points, self.results, metric)
-        from slipbench.report.sweep_figures import plot_tuning_frontier
-
-        frontier = plot_tuning_frontier(out, self.labels(), self.results)
-        verdicts = self.verdicts()
-        if verdicts:
-            text = "".join(f"- {v.line()}\n" for v in verdicts)
-            written.append(write_text(out / "verdict.md", text))
-        return written + ([frontier] if frontier is not None else [])
+        return write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
 
     def verdicts(self):
         """Does a certified design beat [13] and the LTV law with slip compensation on lateral

@@ -39,7 +39,7 @@ from slipbench.errors import (
     UsageError,
 )
 from slipbench.experiments.parallel import map_tasks, resolve_scheduler
-from slipbench.io import write_text
+from slipbench.io import atomic_path, write_text
 
 __all__ = [
     "TIMING_COLUMNS",
@@ -54,8 +54,10 @@ __all__ = [
     "parse_axis",
     "parse_grid_file",
     "point_configs",
+    "point_label",
     "rows_to_csv",
     "run_sweep",
+    "write_sweep",
 ]
 
 POINT_SCHEMA = "slipbench.sweep-point/1"
@@ -165,13 +167,18 @@ def grid_points(axes: Sequence[Axis]) -> list[tuple]:
     return list(itertools.product(*(a.values for a in axes)))
 
 
+def point_label(axes: Sequence[Axis], values: Sequence) -> str:
+    """``key=value, ...`` of one grid point."""
+    return ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(axes, values, strict=True))
+
+
 def point_configs(base: Mapping[str, Any], axes: Sequence[Axis]) -> list[Config]:
     """Validated configs of every grid point, each validated once (a malformed point is a
     :class:`ConfigError` naming it).  ``base`` is the raw mapping with any ``--set`` applied."""
     configs = []
     for values in grid_points(axes):
         sets = {a.key: v for a, v in zip(axes, values, strict=True)}
-        where = ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(axes, values, strict=True))
+        where = point_label(axes, values)
         configs.append(parse_config(apply_overrides(base, sets), f"grid point {where}"))
     return configs
 
@@ -260,6 +267,21 @@ class SweepPoint:
         return cls(
             PointStatus(data["status"]), metrics=dict(data["metrics"]), cached=cached, **fields
         )
+
+    def row(self) -> dict[str, Any]:
+        """The point as plain data: sweep.csv's columns (without the axes) to values,
+        ``status`` as text, ``controller.metric`` for the compared metrics (what
+        :mod:`slipbench.report.sweep_figures` draws)."""
+        return {
+            "status": self.status.value,
+            "reason": self.reason,
+            "cached": self.cached,
+            "mu": self.mu,
+            "eta_bar": self.eta_bar,
+            **self.certificate,
+            **self.timings,
+            **{f"{c}.{m}": v for c, table in self.metrics.items() for m, v in table.items()},
+        }
 
     def value(self, name: str) -> float | None:
         """``mu``, ``eta_bar``, a certificate or timing column, or ``controller.metric``."""
@@ -463,33 +485,56 @@ def rows_to_csv(
     import io
 
     metric_cols = sorted({f"{c}.{m}" for r in results for c, t in r.metrics.items() for m in t})
-    header = [a.key for a in axes] + [
-        "status",
-        "reason",
-        "cached",
-        "mu",
-        "eta_bar",
-        *CERT_COLUMNS,
-        *TIMING_COLUMNS,
-        *metric_cols,
-    ]
+    columns = ["status", "reason", "cached", "mu", "eta_bar", *CERT_COLUMNS, *TIMING_COLUMNS]
+    columns += metric_cols
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
+    w.writerow([a.key for a in axes] + columns)
     for values, r in zip(points, results, strict=True):
-        row = [
-            *values,
-            r.status.value,
-            r.reason,
-            r.cached,
-            r.mu,
-            r.eta_bar,
-            *(r.certificate.get(k) for k in CERT_COLUMNS),
-            *(r.timings.get(k) for k in TIMING_COLUMNS),
-            *(r.value(k) for k in metric_cols),
-        ]
-        w.writerow([_cell(v) for v in row])
+        row = r.row()
+        w.writerow([_cell(v) for v in (*values, *(row.get(k) for k in columns))])
     return buf.getvalue()
+
+
+def _write_parquet(csv_path: Path, target: Path) -> Path | None:
+    """``sweep.parquet`` from ``sweep.csv``, atomically; None when pyarrow is not installed."""
+    try:
+        import pyarrow.csv as pacsv
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    table = pacsv.read_csv(csv_path)
+    with atomic_path(target) as tmp:
+        pq.write_table(table, tmp)
+    return target
+
+
+def write_sweep(
+    out: Path,
+    axes: Sequence[Axis],
+    points: Sequence[tuple],
+    results: Sequence[SweepPoint],
+    metric: str = "mu",
+) -> list[Path]:
+    """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and (when the
+    sweep compared the baselines) verdict.md into ``out``, each file atomically; returns the
+    paths written."""
+    from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
+
+    out = Path(out)
+    written = [write_text(out / "sweep.csv", rows_to_csv(axes, points, results))]
+    parquet = _write_parquet(written[0], out / "sweep.parquet")
+    if parquet is not None:
+        written.append(parquet)
+    rows = [r.row() for r in results]
+    plain_axes = [(a.key, a.values, [a.label(v) for v in a.values]) for a in axes]
+    written += plot_sweep(out, plain_axes, rows, metric)
+    frontier = plot_tuning_frontier(out, rows, tuned=TUNED)
+    verdicts = tuning_verdicts([point_label(axes, v) for v in points], results)
+    if verdicts:
+        text = "".join(f"- {v.line()}\n" for v in verdicts)
+        written.append(write_text(out / "verdict.md", text))
+    return written + ([frontier] if frontier is not None else [])
 
 
 # ----------------------------------------------------------------------------- tuning verdict

@@ -16,7 +16,16 @@ from slipbench.closedloop.bands import Bands
 from slipbench.closedloop.simulate import Traces
 from slipbench.io import atomic_path
 
-__all__ = ["plot_all", "plot_ellipsoid", "plot_errors", "plot_inputs", "plot_slip", "plot_xy"]
+__all__ = [
+    "plot_all",
+    "plot_ellipsoid",
+    "plot_errors",
+    "plot_inputs",
+    "plot_slip",
+    "plot_xy",
+    "pyplot",
+    "save_png",
+]
 
 # ---------------------------------------------------------------------------- figures
 
@@ -31,7 +40,8 @@ def _style(name: str) -> dict:
     return {"color": entry.color, "ls": entry.linestyle}
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend, in the house style (every figure of slipbench)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,7 +80,8 @@ def _figure_legend(fig, ax, ncol: int = 6) -> None:
     )
 
 
-def _save(fig, path: Path) -> Path:
+def save_png(fig, path: Path) -> Path:
+    """Write ``fig`` to ``path`` as PNG, atomically, and close it; returns ``path``."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1})
     import matplotlib.pyplot as plt
@@ -80,7 +91,7 @@ def _save(fig, path: Path) -> Path:
 
 
 def plot_xy(all_traces: Mapping[str, Traces], path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 5))
     fig.subplots_adjust(left=0.12, right=0.97, bottom=0.1, top=0.93)
     ref = next(iter(all_traces.values())).ref_pose
@@ -90,11 +101,11 @@ def plot_xy(all_traces: Mapping[str, Traces], path: Path) -> Path:
     ax.set(xlabel="x [m]", ylabel="y [m]", title="Paths (run 0) — cf. Fig. 4a")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_slip(tr: Traces, slip_bounds, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.93, hspace=0.3)
     t = tr.t[: tr.steps]
@@ -107,7 +118,7 @@ def plot_slip(tr: Traces, slip_bounds, path: Path) -> Path:
         ax.set_title(f"{side} wheel slip" + (" — cf. Fig. 4b" if w == 0 else ""))
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("t [s]")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _over(bands: Bands) -> str:
@@ -117,7 +128,7 @@ def _over(bands: Bands) -> str:
 
 
 def plot_errors(all_bands: Mapping[str, Bands], path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
     fig.subplots_adjust(left=0.12, right=0.98, bottom=0.11, top=0.95, hspace=0.12)
     labels = ("e_x [m]", "e_y [m]", "e_θ [rad]")
@@ -130,13 +141,13 @@ def plot_errors(all_bands: Mapping[str, Bands], path: Path) -> Path:
     axes[0].set_title(f"True tracking error, median and 5–95 % over {over} — cf. Fig. 5")
     axes[-1].set_xlabel("t [s]")
     _figure_legend(fig, axes[0], ncol=3)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_inputs(
     first: Traces, all_bands: Mapping[str, Bands], max_wheel_speed: float, path: Path
 ) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.14, top=0.94, hspace=0.12, wspace=0.2)
     t = first.t[: first.steps]
@@ -152,7 +163,7 @@ def plot_inputs(
     axes[0, 1].set(ylabel="u_1 [m/s]", title="Virtual inputs (8)(9) — cf. Fig. 6b")
     axes[1, 1].set(ylabel="u_2 [rad/s]", xlabel="t [s]")
     _figure_legend(fig, axes[0, 0], ncol=7)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _ellipse_cut(P: NDArray, i: int, j: int, n: int = 400) -> NDArray:
@@ -165,7 +176,7 @@ def _ellipse_cut(P: NDArray, i: int, j: int, n: int = 400) -> NDArray:
 
 
 def plot_ellipsoid(P, error_max, performance_box, path: Path, traces: Traces | None = None):
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.6))
     fig.subplots_adjust(left=0.06, right=0.98, bottom=0.25, top=0.9, wspace=0.3)
     names = ("e_x [m]", "e_y [m]", "e_θ [rad]")
@@ -192,7 +203,7 @@ def plot_ellipsoid(P, error_max, performance_box, path: Path, traces: Traces | N
         ax.set_aspect("equal", adjustable="datalim")
     fig.suptitle("Invariant ellipsoid ε(P) (2-D cuts), Ψ and the state box — cf. Fig. 3")
     _figure_legend(fig, axes[0], ncol=4)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_all(

@@ -1,16 +1,26 @@
-"""Figures of a design-space sweep: the metric over the grid, and the status of every point."""
+"""Figures of a design-space sweep: the metric over the grid, and the status of every point.
+
+The figures take plain data, not the sweep's types: an axis is a tuple ``(key, values, labels)``
+(the dotted key, its values in grid order, and their tick labels, used when the values are not
+numbers), and a point is a mapping of sweep.csv's columns (``status`` as text, ``mu``, a
+certificate or timing column, ``controller.metric``; a missing or None value is not available),
+one per grid point, first axis slowest (``SweepPoint.row()`` makes one).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from slipbench.experiments.sweep import Axis, SweepPoint
-from slipbench.report.figures import _plt, _save
+from slipbench.report.figures import pyplot, save_png
 
-__all__ = ["plot_sweep"]
+__all__ = ["plot_sweep", "plot_tuning_frontier"]
+
+PlainAxis = tuple[str, Sequence[Any], Sequence[str]]
+Row = Mapping[str, Any]
 
 _STATUS_COLOURS = {
     "certified": "#2ca02c",
@@ -24,33 +34,58 @@ _STATUS_COLOURS = {
 _ABBREV = {"refused": "ref", "infeasible": "inf", "solver_failed": "sol", "uncertified": "unc"}
 
 
-def _numeric(axis: Axis) -> tuple[np.ndarray, list[str]]:
+def _key(axis: PlainAxis) -> str:
+    return axis[0]
+
+
+def _size(axis: PlainAxis) -> int:
+    return len(axis[1])
+
+
+def _numeric(axis: PlainAxis) -> tuple[np.ndarray, list[str]]:
     """Positions and tick labels of an axis (its values if numbers, else indices)."""
-    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in axis.values):
-        return np.asarray(axis.values, dtype=float), [f"{v:g}" for v in axis.values]
-    return np.arange(len(axis.values), dtype=float), [axis.label(v) for v in axis.values]
+    _, values, labels = axis
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        return np.asarray(values, dtype=float), [f"{v:g}" for v in values]
+    return np.arange(len(values), dtype=float), list(labels)
 
 
-def _metric_value(r: SweepPoint, metric: str) -> float:
-    v = r.value(metric)
-    return float(v) if v is not None else np.nan
+def _value(row: Row, column: str) -> float | None:
+    v = row.get(column)
+    return None if v is None else float(v)
+
+
+def _metric_value(row: Row, metric: str) -> float:
+    v = _value(row, metric)
+    return v if v is not None else np.nan
 
 
 def plot_sweep(
     out: Path,
-    axes: Sequence[Axis],
-    points: Sequence[tuple],
-    results: Sequence[SweepPoint],
+    axes: Sequence[PlainAxis],
+    rows: Sequence[Row],
     metric: str = "mu",
 ) -> list[Path]:
-    """``sweep_<metric>.png`` (line or heatmap) and ``frontier.png`` (status per point)."""
-    plt = _plt()
+    """``sweep_<metric>.png`` (line or heatmap) and ``frontier.png`` (status per point).
+
+    Parameters
+    ----------
+    out : path
+        Directory of the PNG files.
+    axes : sequence of (key, values, labels)
+        The grid's axes (see the module's docstring).
+    rows : sequence of mapping
+        One per grid point, first axis slowest.
+    metric : str
+        The column the first figure shows (certified points only).
+    """
+    plt = pyplot()
     out = Path(out)
     figs = []
-    status = [r.status.value for r in results]
+    status = [str(r["status"]) for r in rows]
     # only certified points have a value worth showing (an uncertified mu is not a bound)
     values = np.array(
-        [_metric_value(r, metric) if r.status == "certified" else np.nan for r in results]
+        [_metric_value(r, metric) if r["status"] == "certified" else np.nan for r in rows]
     )
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     if len(axes) == 1:
@@ -65,14 +100,14 @@ def plot_sweep(
                     x[sel], np.full(sel.sum(), base), "x", color=colour, ms=10, mew=2, label=st_name
                 )
         ax.set_xticks(x, ticks)
-        ax.set(xlabel=axes[0].key, ylabel=metric, title=f"{metric} over the sweep")
+        ax.set(xlabel=_key(axes[0]), ylabel=metric, title=f"{metric} over the sweep")
         ax.legend()
     else:
         xa, xt = _numeric(axes[0])
         ya, yt = _numeric(axes[1])
         grid = np.full((len(ya), len(xa)), np.nan)
-        stride = int(np.prod([len(a.values) for a in axes[2:]])) if len(axes) > 2 else 1
-        for idx in range(0, len(points), stride):  # first value of any further axis
+        stride = int(np.prod([_size(a) for a in axes[2:]])) if len(axes) > 2 else 1
+        for idx in range(0, len(rows), stride):  # first value of any further axis
             i, j = divmod(idx // stride, len(ya))
             grid[j, i] = values[idx]
         cmap = plt.get_cmap("viridis").with_extremes(bad="#dddddd")  # uncertified points
@@ -80,7 +115,7 @@ def plot_sweep(
         fig.colorbar(im, ax=ax, label=metric)
         ax.set_xticks(range(len(xa)), xt)
         ax.set_yticks(range(len(ya)), yt)
-        for idx in range(0, len(points), stride):
+        for idx in range(0, len(rows), stride):
             i, j = divmod(idx // stride, len(ya))
             if status[idx] != "certified":
                 ax.text(
@@ -94,12 +129,12 @@ def plot_sweep(
                     fontweight="bold",
                 )
         ax.set(
-            xlabel=axes[0].key,
-            ylabel=axes[1].key,
+            xlabel=_key(axes[0]),
+            ylabel=_key(axes[1]),
             title=f"{metric}; grey: not certified (ref refused, inf infeasible, "
             "sol solver failed, unc uncertified)",
         )
-    figs.append(_save(fig, out / f"sweep_{metric.replace('.', '_')}.png"))
+    figs.append(save_png(fig, out / f"sweep_{metric.replace('.', '_')}.png"))
 
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
     x, xt = _numeric(axes[0])
@@ -109,10 +144,10 @@ def plot_sweep(
             (x[i], y[j])
             for i in range(len(x))
             for j in range(len(y))
-            for _ in range(int(np.prod([len(a.values) for a in axes[2:]])) or 1)
+            for _ in range(int(np.prod([_size(a) for a in axes[2:]])) or 1)
         ]
         ax.set_yticks(y, yt)
-        ax.set_ylabel(axes[1].key)
+        ax.set_ylabel(_key(axes[1]))
     else:
         pos = [(xi, 0.0) for xi in x]
         ax.set_yticks([])
@@ -129,36 +164,37 @@ def plot_sweep(
                 0.5 * (max(cert) + min(other)), color="black", ls="--", label="feasibility frontier"
             )
     ax.set_xticks(x, xt)
-    ax.set_xlabel(axes[0].key)
+    ax.set_xlabel(_key(axes[0]))
     ax.set_title("Status of each design point")
     ax.legend(loc="best", fontsize=7)
-    figs.append(_save(fig, out / "frontier.png"))
+    figs.append(save_png(fig, out / "frontier.png"))
     return figs
 
 
 def plot_tuning_frontier(
     out: Path,
-    labels: Sequence[str],
-    results: Sequence[SweepPoint],
+    rows: Sequence[Row],
     *,
+    tuned: Sequence[str],
     x: str = "virtual_tv",
     y: str = "rms_e_y",
 ) -> Path | None:
-    """``tuning_frontier.png``: one point per certified design (adaptive, lmi_fixed) in the
-    plane smoothness ``x`` / lateral error ``y``, their Pareto front, and the baselines (which do
-    not depend on the design) as marked points.  None when the sweep compared no tuned law."""
+    """``tuning_frontier.png``: one point per certified design of each ``tuned`` controller
+    (e.g. adaptive, lmi_fixed) in the plane smoothness ``x`` / lateral error ``y``, their Pareto
+    front, and the other controllers (baselines, which do not depend on the design) as marked
+    points at their median.  None when no certified row has a tuned controller's ``x`` and
+    ``y``.  ``rows`` as for :func:`plot_sweep`."""
     from slipbench.closedloop.controllers import registry
-    from slipbench.experiments.sweep import TUNED
 
-    certified = [r for r in results if r.status == "certified"]
-    tuned = {c: [(r.value(f"{c}.{x}"), r.value(f"{c}.{y}")) for r in certified] for c in TUNED}
-    tuned = {c: [p for p in v if None not in p] for c, v in tuned.items()}
-    if not any(tuned.values()):
+    certified = [r for r in rows if r["status"] == "certified"]
+    pairs = {c: [(_value(r, f"{c}.{x}"), _value(r, f"{c}.{y}")) for r in certified] for c in tuned}
+    pairs = {c: [p for p in v if None not in p] for c, v in pairs.items()}
+    if not any(pairs.values()):
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 5))
     fig.subplots_adjust(left=0.11, right=0.97, bottom=0.11, top=0.92)
-    for ctrl, pts in tuned.items():
+    for ctrl, pts in pairs.items():
         if not pts:
             continue
         colour = registry.get(ctrl).color
@@ -167,9 +203,9 @@ def plot_tuning_frontier(
         order = np.argsort(px)
         front = np.minimum.accumulate(py[order])
         ax.step(px[order], front, where="post", color=colour, lw=1.2)
-    names = sorted({c for r in certified for c in r.metrics} - set(TUNED))
-    for name in names:
-        vals = [(r.value(f"{name}.{x}"), r.value(f"{name}.{y}")) for r in certified]
+    names = sorted({k[: -len(x) - 1] for r in certified for k in r if k.endswith(f".{x}")})
+    for name in (n for n in names if n not in tuned):
+        vals = [(_value(r, f"{name}.{x}"), _value(r, f"{name}.{y}")) for r in certified]
         vals = [v for v in vals if None not in v]
         if vals:
             bx, by = np.median(np.array(vals), axis=0)
@@ -182,4 +218,4 @@ def plot_tuning_frontier(
         title="Tuning frontier: certified designs (dots, Pareto front) vs baselines (stars)",
     )
     ax.legend(fontsize=7, loc="best")
-    return _save(fig, Path(out) / "tuning_frontier.png")
+    return save_png(fig, Path(out) / "tuning_frontier.png")

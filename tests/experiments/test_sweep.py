@@ -22,6 +22,7 @@ from slipbench.experiments.sweep import (
     parse_axis,
     parse_grid_file,
     point_configs,
+    rows_to_csv,
 )
 
 from ..conftest import PAPER_YAML
@@ -252,7 +253,7 @@ def _point(status, **metrics):
 
 
 def test_tuning_verdict_names_the_best_design_at_equal_or_better_smoothness(tmp_path):
-    from slipbench.experiments.sweep import tuning_verdicts
+    from slipbench.experiments.sweep import TUNED, tuning_verdicts
     from slipbench.report.sweep_figures import plot_tuning_frontier
 
     base = {"slip_compensated__virtual_tv": 20.0, "slip_compensated__rms_e_y": 0.02}
@@ -278,5 +279,89 @@ def test_tuning_verdict_names_the_best_design_at_equal_or_better_smoothness(tmp_
     (v,) = tuning_verdicts(labels, pts)
     assert not v.beats
     assert "not beaten" in v.line()
-    assert plot_tuning_frontier(tmp_path, labels, pts).exists()
-    assert plot_tuning_frontier(tmp_path, labels, [_point("infeasible")] * 5) is None
+    assert plot_tuning_frontier(tmp_path, [p.row() for p in pts], tuned=TUNED).exists()
+    rows = [_point("infeasible").row()] * 5
+    assert plot_tuning_frontier(tmp_path, rows, tuned=TUNED) is None
+
+
+def test_a_point_row_is_the_sweep_csv_row_without_the_axes():
+    point = _point("certified", adaptive__rms_e_y=0.02, lmi_fixed__mu=3.0)
+    row = point.row()
+    assert row["status"] == "certified"
+    assert row["adaptive.rms_e_y"] == 0.02
+    assert row["lmi_fixed.mu"] == 3.0
+    text = rows_to_csv([Axis("design.R", ([1, 1],))], [([1, 1],)], [point])
+    header, line = (next(csv.reader([t])) for t in text.splitlines())
+    assert dict(zip(header, line, strict=True)) == {
+        "design.R": "[1, 1]",
+        **{k: "" for k in header[1:]},
+        "status": "certified",
+        "cached": "false",
+        "mu": "1.0",
+        "adaptive.rms_e_y": "0.02",
+        "lmi_fixed.mu": "3.0",
+    }
+
+
+def test_sweep_figures_draw_plain_rows(tmp_path):
+    """The report takes plain data (no sweep type): axes as (key, values, labels), rows as
+    mappings; a list-valued axis is placed by index with its labels."""
+    from slipbench.report.sweep_figures import plot_sweep
+
+    axes = [("design.slip.1", (0.2, 0.3), ("0.2", "0.3")), ("design.R", ([1], [2]), ("[1]", "[2]"))]
+    rows = [
+        {"status": "certified", "mu": 1.0},
+        {"status": "certified", "mu": 2.0},
+        {"status": "infeasible", "mu": 9.0},
+        {"status": "refused"},
+    ]
+    paths = plot_sweep(tmp_path, axes, rows)
+    assert [p.name for p in paths] == ["sweep_mu.png", "frontier.png"]
+    assert all(p.stat().st_size > 5000 for p in paths)
+    assert [p.name for p in plot_sweep(tmp_path, axes[:1], rows[:2], "mu")] == [
+        "sweep_mu.png",
+        "frontier.png",
+    ]
+
+
+def test_report_imports_nothing_from_experiments():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, slipbench.report.sweep_figures, slipbench.report.figures, "
+        "slipbench.report.html; "
+        "print([m for m in sys.modules if m.startswith('slipbench.experiments')])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_sweep_parquet_is_written_atomically(tmp_path, monkeypatch):
+    """A failure while writing sweep.parquet leaves no half-written file (pyarrow is faked:
+    it is not a dependency)."""
+    import sys
+    import types
+
+    import slipbench
+
+    def read_csv(path):
+        return path.read_text()
+
+    def write_table(table, where):
+        with open(where, "w") as f:
+            f.write("PAR1 half a file")
+        msg = "disk full"
+        raise RuntimeError(msg)
+
+    pyarrow = types.ModuleType("pyarrow")
+    pyarrow.csv = types.SimpleNamespace(read_csv=read_csv)
+    pyarrow.parquet = types.SimpleNamespace(write_table=write_table)
+    monkeypatch.setitem(sys.modules, "pyarrow", pyarrow)
+    monkeypatch.setitem(sys.modules, "pyarrow.csv", pyarrow.csv)
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", pyarrow.parquet)
+    axes = (Axis("design.R", ([1, 1],)),)
+    result = slipbench.SweepResult(axes, (([1, 1],),), (_point("certified"),))
+    with pytest.raises(RuntimeError, match="disk full"):
+        result.write(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.csv"]
