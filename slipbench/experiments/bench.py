@@ -340,28 +340,23 @@ def bench_throughput(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
     return out
 
 
-def bench_kernel(cfg: Config, spec: DesignSpec, art, repeats: int, workdir: Path) -> dict:
-    """Compiled vs numpy closed loop (adaptive, 10 000 runs, 100 steps, same process), and the
-    kernel's compile and cached-load time (whole child processes with a fresh cache dir)."""
+def kernel_process_seconds(config_file: Path, repeats: int, workdir: Path) -> tuple:
+    """Seconds of one ``slipbench.simulate(config_file, controller="canudas")`` in a child
+    process run in ``workdir`` with a fresh numba cache there (the kernel compiles), then of
+    ``repeats`` more with that cache (cached load); the first child also synthesises the
+    config's gains into ``workdir/artifacts``, as a first command on a fresh machine does."""
     import os
 
-    out = {}
-    for engine in ("compiled", "numpy"):
-        times, steps = _simulation_seconds(
-            cfg, spec, art, "adaptive", 10000, 100 * spec.sample_time, repeats, engine
-        )
-        out[engine] = spread([10000 * steps / t for t in times])
     script = (
-        "import time, slipbench; t = time.perf_counter(); "
-        "slipbench.simulate('configs/paper.yaml', controller='canudas'); "
+        "import sys, time, slipbench; t = time.perf_counter(); "
+        "slipbench.simulate(sys.argv[1], controller='canudas'); "
         "print(time.perf_counter() - t)"
     )
     env = {**os.environ, "NUMBA_CACHE_DIR": str(workdir / "numba-cache")}
-    root = Path(__file__).resolve().parents[2]
 
     def child() -> float:
         proc = subprocess.run(
-            [sys.executable, "-c", script],
+            [sys.executable, "-c", script, str(Path(config_file).resolve())],
             cwd=workdir,
             env=env,
             check=True,
@@ -370,11 +365,22 @@ def bench_kernel(cfg: Config, spec: DesignSpec, art, repeats: int, workdir: Path
         )
         return float(proc.stdout.split()[-1])
 
-    import shutil
+    return child(), [child() for _ in range(repeats)]
 
-    shutil.copytree(root / "configs", workdir / "configs", dirs_exist_ok=True)
-    compile_s = child()
-    cached = [child() for _ in range(repeats)]
+
+def bench_kernel(
+    cfg: Config, spec: DesignSpec, art, repeats: int, workdir: Path, config_file: Path
+) -> dict:
+    """Compiled vs numpy closed loop (adaptive, 10 000 runs, 100 steps, same process), and the
+    kernel's compile and cached-load time (:func:`kernel_process_seconds` of ``config_file``,
+    the file ``cfg`` was read from)."""
+    out = {}
+    for engine in ("compiled", "numpy"):
+        times, steps = _simulation_seconds(
+            cfg, spec, art, "adaptive", 10000, 100 * spec.sample_time, repeats, engine
+        )
+        out[engine] = spread([10000 * steps / t for t in times])
+    compile_s, cached = kernel_process_seconds(config_file, repeats, workdir)
     return {
         "compiled_steps_per_s": out["compiled"],
         "numpy_steps_per_s": out["numpy"],
@@ -476,7 +482,7 @@ def run_bench(
         log("scaling ...")
         details["scaling"] = bench_scaling(cfg, spec, art, repeats)
         log("compiled kernel vs numpy ...")
-        details["kernel"] = bench_kernel(cfg, spec, art, repeats, tmpdir)
+        details["kernel"] = bench_kernel(cfg, spec, art, repeats, tmpdir, Path(config_path))
         log("exported C law ...")
         details["export_c"] = bench_export_c(art, repeats, tmpdir)
 

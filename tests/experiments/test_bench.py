@@ -16,3 +16,33 @@ def test_spread():
 def test_fit_exponent_recovers_a_power_law(a):
     x = np.array([100, 300, 1000, 3000, 10000])
     assert _fit_exponent(x, 7.0 * x**a) == pytest.approx(a, abs=1e-12)
+
+
+def test_the_kernel_load_figures_simulate_the_config_given(tmp_path, monkeypatch):
+    """The child processes timed for ``kernel_compile_s`` / ``kernel_cached_load_s`` run the
+    benchmark's config, not configs/paper.yaml of the source tree."""
+    import subprocess
+    import types
+
+    from slipbench.experiments import bench
+
+    config_file = tmp_path / "robots" / "my_robot.yaml"
+    calls = []
+
+    def fake_run(args, **kw):
+        calls.append((args, kw))
+        return types.SimpleNamespace(stdout="0.25\n")
+
+    monkeypatch.setattr(subprocess, "run", fake_run)
+    work = tmp_path / "work"
+    work.mkdir()
+    compile_s, cached = bench.kernel_process_seconds(config_file, 2, work)
+    assert (compile_s, cached) == (0.25, [0.25, 0.25])
+    assert len(calls) == 3
+    for args, kw in calls:
+        assert args[-1] == str(config_file.resolve())
+        assert "sys.argv[1]" in args[-2]
+        assert "paper.yaml" not in " ".join(args)
+        assert kw["cwd"] == work
+        assert kw["env"]["NUMBA_CACHE_DIR"] == str(work / "numba-cache")
+    assert list(work.iterdir()) == []  # no copy of the source tree's configs
