@@ -219,8 +219,9 @@ def compare(
     on_step : callable, optional
         ``on_step(controller, k)`` after each simulated step (progress display).
     scheduler : str, optional
-        None or ``"none"``: in this process; ``"local"``: a new Dask LocalCluster (``workers``
-        processes, default one per core); else a Dask scheduler address.  On a cluster the runs
+        ``"none"`` (the default for None): in this process; ``"local"``: a new Dask
+        LocalCluster (``workers`` processes, default one per core); else a Dask scheduler
+        address (``workers`` cannot be given then).  On a cluster the runs
         are split into chunks of ``chunk`` runs and the per-run metrics merged in run order: the
         same metrics as in this process; the traces kept are those of the first runs
         (all up to 1000 runs in process).
@@ -252,6 +253,9 @@ def compare(
         msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
         raise UsageError(msg)
     from slipbench.experiments.compare import run_compare
+    from slipbench.experiments.parallel import resolve_scheduler
+
+    scheduler = resolve_scheduler(scheduler, workers, "compare")  # before any solve or write
 
     table = None if include_log is None else read_log(include_log)  # before any solve or write
     certified, note = obtain_gains(prep, gains)
@@ -394,10 +398,9 @@ class SweepResult:
 
     def labels(self) -> list[str]:
         """``key=value, ...`` of every point."""
-        return [
-            ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(self.axes, values, strict=True))
-            for values in self.points
-        ]
+        from slipbench.experiments.sweep import point_label
+
+        return [point_label(self.axes, values) for values in self.points]
 
     def _repr_markdown_(self) -> str:
         lines = ["| point | status | mu | reason |", "|---|---|---|---|"]
@@ -407,29 +410,11 @@ class SweepResult:
         return "\n".join(lines) + "\n"
 
     def write(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
-        """Write sweep.csv, sweep.parquet (when pyarrow is installed) and the figures."""
-        from slipbench.io import write_text
-        from slipbench.report.sweep_figures import plot_sweep
+        """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and
+        verdict.md, each atomically (:func:`~slipbench.experiments.sweep.write_sweep`)."""
+        from slipbench.experiments.sweep import write_sweep
 
-        out = Path(out_dir)
-        written = [write_text(out / "sweep.csv", self.to_csv())]
-        try:
-            import pyarrow.csv as pacsv
-            import pyarrow.parquet as pq
-        except ImportError:
-            pass
-        else:
-            pq.write_table(pacsv.read_csv(written[0]), out / "sweep.parquet")
-            written.append(out / "sweep.parquet")
-        written += plot_sweep(out, self.axes, self.points, self.results, metric)
-        from slipbench.report.sweep_figures import plot_tuning_frontier
-
-        frontier = plot_tuning_frontier(out, self.labels(), self.results)
-        verdicts = self.verdicts()
-        if verdicts:
-            text = "".join(f"- {v.line()}\n" for v in verdicts)
-            written.append(write_text(out / "verdict.md", text))
-        return written + ([frontier] if frontier is not None else [])
+        return write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
 
     def verdicts(self):
         """Does a certified design beat [13] and the LTV law with slip compensation on lateral
@@ -469,8 +454,9 @@ def sweep(
         Also run the Monte Carlo compare on every certified point (``runs``, ``seed``,
         ``controllers``; default controllers: the config's, without slow ones).
     scheduler : str, optional
-        None: a local Dask cluster (one worker per core, or ``workers``); ``"none"``: serially
-        in this process; else a Dask scheduler address.
+        ``"local"`` (the default for None): a new Dask LocalCluster (one worker per core, or
+        ``workers``); ``"none"``: serially in this process; else a Dask scheduler address
+        (``workers`` cannot be given then).
     cache : path-like
         Per-point result cache; ``force`` recomputes.
 
@@ -487,17 +473,17 @@ def sweep(
     >>> [r.status.value for r in res.results]
     ['certified', 'refused']
     """
-    from slipbench.closedloop.controllers import registry
     from slipbench.config import apply_overrides, parse_config, read_yaml
-    from slipbench.experiments.executor import run_sweep
-    from slipbench.experiments.prepare import resolve_controllers
+    from slipbench.experiments.prepare import fast_controllers, resolve_controllers
     from slipbench.experiments.sweep import (
         Axis,
         CompareRequest,
+        check_usage,
         grid_points,
         parse_axis,
         parse_grid_file,
         point_configs,
+        run_sweep,
     )
 
     if isinstance(config, Config):
@@ -510,18 +496,13 @@ def sweep(
         axes = parse_grid_file({"grid": dict(grid)}, "grid")
     else:
         axes = [g if isinstance(g, Axis) else parse_axis(g) for g in grid]
-    if not axes:
-        msg = "no grid: give at least one axis (--grid KEY=SPEC or --grid-file)"
-        raise UsageError(msg)
-    if scheduler not in (None, "none") and workers is not None:
-        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
-        raise UsageError(msg)
+    scheduler = check_usage(axes, scheduler, workers)
     request = None
     if compare:
         if controllers:
             names = tuple(resolve_controllers(base, controllers))
         else:
-            names = tuple(n for n in base.controllers.enabled() if not registry.get(n).slow)
+            names = fast_controllers(base.controllers.enabled())
         request = CompareRequest(
             runs=int(runs or base.simulation.runs),
             seed=int(base.simulation.seed if seed is None else seed),

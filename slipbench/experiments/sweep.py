@@ -1,10 +1,10 @@
 """Design-space sweeps: a grid of configs, each synthesised, certified and optionally compared.
 
-Pure parts (no files, no printing): parsing grid axes, expanding the cartesian product into
-configs (each validated once), evaluating one point (:func:`evaluate_point`, the function a Dask
-worker runs), the cache key of a point, and the rows of ``sweep.csv``.  The executor and the
-cache files are in :mod:`slipbench.experiments.executor`, the figures in
-:mod:`slipbench.report.sweep_figures`.
+Parsing grid axes, expanding the cartesian product into configs (each validated once),
+evaluating one point (:func:`evaluate_point`, the function a Dask worker runs), the cache key of
+a point, running every point from the cache or on a scheduler (:func:`run_sweep`; where it runs
+is :mod:`slipbench.experiments.parallel`'s vocabulary), and the rows of ``sweep.csv``.  No
+printing; the figures are drawn by :mod:`slipbench.report.sweep_figures` from plain rows.
 
 A point's status (:class:`PointStatus`) is one of ``certified``, ``refused`` (the design is
 meaningless; the reason names the numbers), ``infeasible`` (problem (40) has no solution; the
@@ -19,8 +19,9 @@ import itertools
 import json
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,7 +36,10 @@ from slipbench.errors import (
     DesignRefused,
     DesignUncertified,
     SolverFailed,
+    UsageError,
 )
+from slipbench.experiments.parallel import map_tasks, resolve_scheduler
+from slipbench.io import atomic_path, write_text
 
 __all__ = [
     "TIMING_COLUMNS",
@@ -44,12 +48,16 @@ __all__ = [
     "PointStatus",
     "SweepPoint",
     "cache_key",
+    "check_usage",
     "evaluate_point",
     "grid_points",
     "parse_axis",
     "parse_grid_file",
     "point_configs",
+    "point_label",
     "rows_to_csv",
+    "run_sweep",
+    "write_sweep",
 ]
 
 POINT_SCHEMA = "slipbench.sweep-point/1"
@@ -138,9 +146,30 @@ def parse_grid_file(data: Mapping[str, Any], source: str) -> list[Axis]:
     return axes
 
 
+def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None) -> str:
+    """The sweep's usage rules, checked before anything is read, solved or written: at least
+    one axis, and a scheduler that ``workers`` fits; returns the resolved scheduler
+    (:func:`~slipbench.experiments.parallel.resolve_scheduler`, default ``"local"``).
+
+    Raises
+    ------
+    UsageError
+        No axis, or ``workers`` with a scheduler address.
+    """
+    if not axes:
+        msg = "no grid: give at least one axis (--grid KEY=SPEC, repeatable, or --grid-file)"
+        raise UsageError(msg)
+    return resolve_scheduler(scheduler, workers, "sweep")
+
+
 def grid_points(axes: Sequence[Axis]) -> list[tuple]:
     """The cartesian product of the axes' values, first axis slowest."""
     return list(itertools.product(*(a.values for a in axes)))
+
+
+def point_label(axes: Sequence[Axis], values: Sequence) -> str:
+    """``key=value, ...`` of one grid point."""
+    return ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(axes, values, strict=True))
 
 
 def point_configs(base: Mapping[str, Any], axes: Sequence[Axis]) -> list[Config]:
@@ -149,7 +178,7 @@ def point_configs(base: Mapping[str, Any], axes: Sequence[Axis]) -> list[Config]
     configs = []
     for values in grid_points(axes):
         sets = {a.key: v for a, v in zip(axes, values, strict=True)}
-        where = ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(axes, values, strict=True))
+        where = point_label(axes, values)
         configs.append(parse_config(apply_overrides(base, sets), f"grid point {where}"))
     return configs
 
@@ -238,6 +267,21 @@ class SweepPoint:
         return cls(
             PointStatus(data["status"]), metrics=dict(data["metrics"]), cached=cached, **fields
         )
+
+    def row(self) -> dict[str, Any]:
+        """The point as plain data: sweep.csv's columns (without the axes) to values,
+        ``status`` as text, ``controller.metric`` for the compared metrics (what
+        :mod:`slipbench.report.sweep_figures` draws)."""
+        return {
+            "status": self.status.value,
+            "reason": self.reason,
+            "cached": self.cached,
+            "mu": self.mu,
+            "eta_bar": self.eta_bar,
+            **self.certificate,
+            **self.timings,
+            **{f"{c}.{m}": v for c, table in self.metrics.items() for m, v in table.items()},
+        }
 
     def value(self, name: str) -> float | None:
         """``mu``, ``eta_bar``, a certificate or timing column, or ``controller.metric``."""
@@ -347,6 +391,77 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
     return done(SweepPoint(PointStatus.CERTIFIED, metrics=metrics, **solved))
 
 
+# ----------------------------------------------------------------------------- every point
+
+
+def _read_cached(path: Path) -> SweepPoint | None:
+    try:
+        return SweepPoint.from_json(json.loads(path.read_text(encoding="utf-8")), cached=True)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # unreadable or of an older form: recompute (and overwrite)
+
+
+def run_sweep(
+    configs: Sequence[Config],
+    compare: CompareRequest | None,
+    *,
+    cache: Path,
+    force: bool = False,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    on_result: Callable[[int, SweepPoint, str], None] | None = None,
+) -> list[SweepPoint]:
+    """Evaluate every point (from the cache where possible); results in point order.
+
+    Each point's result is cached as ``<cache>/<key>.json`` (:func:`cache_key`) as soon as it
+    arrives, so an interrupted or extended sweep computes only new points.
+
+    Parameters
+    ----------
+    configs
+        The grid points (validated configs).
+    compare
+        What to run on certified points, or None.
+    cache
+        Directory of cached point results.
+    force
+        Recompute every point.
+    scheduler
+        ``"local"`` (a new LocalCluster, the default for None), ``"none"`` (serially in this
+        process) or a Dask scheduler address such as ``tcp://host:8786``; see
+        :mod:`slipbench.experiments.parallel`.
+    workers
+        Size of the LocalCluster (default: one per core).
+    on_result
+        Called as ``on_result(index, result, source)`` with source ``cached``, ``computed`` or
+        ``failed``.
+    """
+    scheduler = resolve_scheduler(scheduler, workers, "sweep")
+    cache = Path(cache)
+    keys = [cache_key(c, compare) for c in configs]
+    results: list[SweepPoint | None] = [None] * len(configs)
+    todo = []
+    for i, key in enumerate(keys):
+        hit = None if force else _read_cached(cache / f"{key}.json")
+        if hit is not None:
+            results[i] = hit
+            if on_result:
+                on_result(i, hit, "cached")
+        else:
+            todo.append(i)
+
+    def done(k: int, res: SweepPoint) -> None:
+        i = todo[k]
+        write_text(cache / f"{keys[i]}.json", json.dumps(res.to_json(), sort_keys=True) + "\n")
+        results[i] = res
+        if on_result:
+            on_result(i, res, "computed" if res.status == "certified" else "failed")
+
+    if todo:
+        map_tasks(evaluate_point, [(configs[i], compare) for i in todo], scheduler, workers, done)
+    return [r for r in results if r is not None]
+
+
 # ----------------------------------------------------------------------------- table
 
 
@@ -370,33 +485,56 @@ def rows_to_csv(
     import io
 
     metric_cols = sorted({f"{c}.{m}" for r in results for c, t in r.metrics.items() for m in t})
-    header = [a.key for a in axes] + [
-        "status",
-        "reason",
-        "cached",
-        "mu",
-        "eta_bar",
-        *CERT_COLUMNS,
-        *TIMING_COLUMNS,
-        *metric_cols,
-    ]
+    columns = ["status", "reason", "cached", "mu", "eta_bar", *CERT_COLUMNS, *TIMING_COLUMNS]
+    columns += metric_cols
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
+    w.writerow([a.key for a in axes] + columns)
     for values, r in zip(points, results, strict=True):
-        row = [
-            *values,
-            r.status.value,
-            r.reason,
-            r.cached,
-            r.mu,
-            r.eta_bar,
-            *(r.certificate.get(k) for k in CERT_COLUMNS),
-            *(r.timings.get(k) for k in TIMING_COLUMNS),
-            *(r.value(k) for k in metric_cols),
-        ]
-        w.writerow([_cell(v) for v in row])
+        row = r.row()
+        w.writerow([_cell(v) for v in (*values, *(row.get(k) for k in columns))])
     return buf.getvalue()
+
+
+def _write_parquet(csv_path: Path, target: Path) -> Path | None:
+    """``sweep.parquet`` from ``sweep.csv``, atomically; None when pyarrow is not installed."""
+    try:
+        import pyarrow.csv as pacsv
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    table = pacsv.read_csv(csv_path)
+    with atomic_path(target) as tmp:
+        pq.write_table(table, tmp)
+    return target
+
+
+def write_sweep(
+    out: Path,
+    axes: Sequence[Axis],
+    points: Sequence[tuple],
+    results: Sequence[SweepPoint],
+    metric: str = "mu",
+) -> list[Path]:
+    """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and (when the
+    sweep compared the baselines) verdict.md into ``out``, each file atomically; returns the
+    paths written."""
+    from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
+
+    out = Path(out)
+    written = [write_text(out / "sweep.csv", rows_to_csv(axes, points, results))]
+    parquet = _write_parquet(written[0], out / "sweep.parquet")
+    if parquet is not None:
+        written.append(parquet)
+    rows = [r.row() for r in results]
+    plain_axes = [(a.key, a.values, [a.label(v) for v in a.values]) for a in axes]
+    written += plot_sweep(out, plain_axes, rows, metric)
+    frontier = plot_tuning_frontier(out, rows, tuned=TUNED)
+    verdicts = tuning_verdicts([point_label(axes, v) for v in points], results)
+    if verdicts:
+        text = "".join(f"- {v.line()}\n" for v in verdicts)
+        written.append(write_text(out / "verdict.md", text))
+    return written + ([frontier] if frontier is not None else [])
 
 
 # ----------------------------------------------------------------------------- tuning verdict
