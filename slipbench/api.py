@@ -12,10 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from slipbench.closedloop.metrics import METRICS
-from slipbench.closedloop.simulate import Traces
+from slipbench.closedloop.traces import MetricSpec, Traces
 from slipbench.config import Config
 from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
@@ -283,7 +281,7 @@ def compare(
 def read_log(path: Path | str):
     """A recorded run's table (one-line errors naming the file, the line and the problem)."""
     from slipbench.closedloop.recorded import read_table
-    from slipbench.experiments.score import LOG_COLUMNS
+    from slipbench.closedloop.traces import LOG_COLUMNS
 
     return read_table(Path(path), LOG_COLUMNS)
 
@@ -291,9 +289,9 @@ def read_log(path: Path | str):
 def _score(prep: Prepared, gains: CertifiedGains, table) -> dict:
     from slipbench.experiments.score import score_log
 
-    spec = prep.spec
-    limit = prep.config.simulation.divergence_limit
-    return score_log(table, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, limit)
+    spec, limit = prep.spec, prep.config.simulation.divergence_limit
+    metric = MetricSpec.of(gains.P, spec.error_max, spec.max_wheel_speed, spec.sample_time, limit)
+    return score_log(table, metric)
 
 
 def score(

@@ -1,36 +1,39 @@
 """The compiled closed loop: one numba kernel for every controller, run-parallel.
 
 The numpy loop of :func:`slipbench.closedloop.simulate.simulate` is the reference; this kernel
-does the same arithmetic in the same order for one run at a time (``prange`` over runs, each run
-owned by one thread), so its traces agree with the reference to round-off and are bit-identical
-whatever the number of threads.  ``fastmath`` is off: NaN and infinity handling is kept.
+does the same arithmetic in the same order for one run at a time (``prange`` over blocks of
+runs, each block owned by one thread), so its traces agree with the reference to round-off and
+are bit-identical whatever the number of threads.  ``fastmath`` is off: NaN and infinity
+handling is kept.
 
-Controllers are described by plain arrays (:class:`KernelLaw`): a kind code and parameters.
+The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arrays:
+:class:`~slipbench.closedloop.kernel_law.KernelLaw` (the controller, from its
+``kernel_law()``), :class:`Plant` (the scenario), :class:`~slipbench.closedloop.traces.MetricSpec`
+(what the streamed sums need, and the divergence limit) and :class:`Outputs`.  Inside the
+parallel loop the tuples are only handed to :func:`run_block`: numba loses writes through a
+tuple's array attribute in a ``prange`` body.
+
 Compiled code is cached on disk (``NUMBA_CACHE_DIR``, by default a ``slipbench/numba``
-directory in the user's cache, so a read-only install works).
+directory in the user's cache, so a read-only install works).  The kernel compiles
+:func:`~slipbench.closedloop.traces.within_limit` and reads :data:`KIND` and
+:data:`~slipbench.closedloop.traces.SUM_COLUMNS` as constants; numba's cache checks this
+file only, so clear the cache after changing those.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["KIND", "KernelLaw", "kernel_law", "lp_weights_batch", "run_kernel"]
+from slipbench.closedloop.kernel_law import KIND, KernelLaw
+from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_limit
 
-#: Controller kinds the kernel knows.
-KIND = {
-    "canudas": 0,
-    "canudas_nonlinear": 1,
-    "slip_compensated": 2,
-    "adaptive": 3,
-    "adaptive_lp": 4,
-    "ltv_unicycle": 5,
-    "ltv_slip_compensated": 6,
-}
+__all__ = ["Outputs", "Plant", "lp_weights_batch", "run_kernel"]
 
 
 def _cache_dir() -> None:
@@ -40,89 +43,74 @@ def _cache_dir() -> None:
 
 
 _cache_dir()
-from numba import njit, prange  # noqa: E402 (the cache directory must be set first)
+from numba import njit, prange, typeof  # noqa: E402 (the cache directory must be set first)
 
 TWO_PI = 2.0 * np.pi
 PI = np.pi
 #: Runs per block: one thread advances a block through time, so its trace writes stay close.
 BLOCK = 64
 
+# kind codes (compile-time constants of the kernel)
+CANUDAS = KIND["canudas"]
+CANUDAS_NONLINEAR = KIND["canudas_nonlinear"]
+SLIP_COMPENSATED = KIND["slip_compensated"]
+ADAPTIVE = KIND["adaptive"]
+LTV_UNICYCLE = KIND["ltv_unicycle"]
+LTV_SLIP_COMPENSATED = KIND["ltv_slip_compensated"]
 
-@dataclass(frozen=True, eq=False)
-class KernelLaw:
-    """A controller as the kernel sees it.
+# columns of the streamed sums (each *_e_x the first of a triple)
+SQ = sum_index("sq_e_x")
+MAX_ABS = sum_index("max_abs_e_x")
+ABS_E_Y = sum_index("abs_e_y")
+VALID = sum_index("valid")
+LAST = sum_index("last_e_x")
+INSIDE = sum_index("inside")
+VIOLATING = sum_index("violating")
+CMD_VALID = sum_index("cmd_valid")
+SATURATED = sum_index("saturated")
+WHEEL_TV = sum_index("wheel_tv")
+VIRTUAL_TV = sum_index("virtual_tv")
 
-    ``kind`` (see :data:`KIND`); ``scalars`` = (zeta, beta, T, model: 0 paper / 1 jacobian);
-    ``flat`` (16, 6) vertex gains; ``lo``, ``hi`` (4,) Gamma; ``origin`` (n_t, 2), ``inverse``
-    (n_t, 2, 2), ``simplices`` (n_t, 3) the LP triangulation of ``adaptive_lp``; ``knots`` (M,)
-    and ``coef`` (4, M - 1, 6) the cubic spline of the LTV gain K(v) (``ltv_*``).
+
+class Plant(NamedTuple):
+    """The scenario as the kernel sees it.
+
+    ``ref_poses`` (N + 1, 3), ``ref_wheels`` (N, 2), ``slip`` (N, n or 1, 2) true slip (one
+    column: the same for every run), ``z`` (n, N, 7) noise, run-major; ``pose0`` (3,),
+    ``noise_std`` (4,) = (position, position, heading, slip); the slip box, v^M, b, T_m.
     """
 
-    kind: int
-    scalars: NDArray
-    flat: NDArray
-    lo: NDArray
-    hi: NDArray
-    origin: NDArray
-    inverse: NDArray
-    simplices: NDArray
-    knots: NDArray = field(default_factory=lambda: np.zeros(2))
-    coef: NDArray = field(default_factory=lambda: np.zeros((4, 1, 6)))
+    ref_poses: NDArray
+    ref_wheels: NDArray
+    slip: NDArray
+    z: NDArray
+    pose0: NDArray
+    noise_std: NDArray
+    slip_lo: float
+    slip_hi: float
+    max_wheel_speed: float
+    wheel_base: float
+    sample_time: float
 
 
-def kernel_law(controller) -> KernelLaw | None:
-    """The kernel's description of ``controller``, or None when the kernel cannot run it
-    (an unknown controller, the HiGHS variant of ``adaptive_lp``, a degenerate LP table)."""
-    from slipbench.closedloop.controllers.adaptive import Adaptive, AdaptiveLP
-    from slipbench.closedloop.controllers.canudas import Canudas
-    from slipbench.closedloop.controllers.ltv import LTVUnicycle
+class Outputs(NamedTuple):
+    """What the kernel writes: time-major traces of the runs ``i < keep`` (as in
+    :class:`~slipbench.closedloop.traces.Traces`), and for every run the streamed ``sums``
+    (n, N_SUMS), the ``clipped`` slip estimates and ``diverged_at``."""
 
-    z2, z3, z1 = np.zeros((1, 2)), np.zeros((1, 2, 2)), np.zeros((1, 3), dtype=np.int64)
-    zero16 = np.zeros((16, 6))
-    if isinstance(controller, Canudas):
-        kind = KIND.get(controller.name)
-        if kind is None:
-            return None
-        s = np.array([controller.zeta, controller.beta, 0.0, 0.0])
-        return KernelLaw(kind, s, zero16, np.zeros(4), np.zeros(4), z2, z3, z1)
-    if isinstance(controller, LTVUnicycle):
-        if controller._table is None:  # gains solved per speed: the numpy loop runs it
-            return None
-        spline = controller._table[2]
-        kind = KIND[controller.name]
-        knots, coef = np.ascontiguousarray(spline.x), np.ascontiguousarray(spline.c)
-        return KernelLaw(
-            kind, np.zeros(4), zero16, np.zeros(4), np.zeros(4), z2, z3, z1, knots, coef
-        )
-    if isinstance(controller, AdaptiveLP):
-        table = controller._table
-        if controller.solver != "exact" or table.simplices.shape[1] != 3:
-            return None
-        s = np.array(
-            [0.0, 0.0, controller.sample_time, 0.0 if controller.model == "paper" else 1.0]
-        )
-        return KernelLaw(
-            4,
-            s,
-            np.array(controller._flat, dtype=float),
-            controller.vertices[0].copy(),
-            controller.vertices[-1].copy(),
-            table.origin,
-            table.inverse,
-            table.simplices.astype(np.int64),
-        )
-    if isinstance(controller, Adaptive) and type(controller) is Adaptive:
-        return KernelLaw(
-            3,
-            np.zeros(4),
-            np.array(controller._flat, dtype=float),
-            np.asarray(controller.vertices[0], dtype=float).copy(),
-            np.asarray(controller.vertices[-1], dtype=float).copy(),
-            z2,
-            z3,
-            z1,
-        )
-    return None
+    pose: NDArray
+    e_true: NDArray
+    e_meas: NDArray
+    slip_est: NDArray
+    u: NDArray
+    cmd: NDArray
+    wheels: NDArray
+    sums: NDArray
+    clipped: NDArray
+    diverged_at: NDArray
+
+
+inside_limit = njit(cache=True, inline="always")(within_limit)
 
 
 @njit(cache=True, inline="always")
@@ -206,11 +194,14 @@ def body_command(v, omega, compensate, b, r0, r1, s0, s1, out):
 
 
 @njit(cache=True, inline="always")
-def command(
-    kind, sc, flat, lo, hi, origin, inverse, simplices, knots, coef, b, e, r0, r1, s0, s1, out, work
-):
-    # out = (wheel_r, wheel_l, u1, u2)
-    if kind >= 5:  # LTV unicycle: K(v_ref) from the cubic spline, as scipy's PPoly evaluates it
+def command(law, b, e, r0, r1, s0, s1, out, work):
+    # out = (wheel_r, wheel_l, u1, u2) of the law for the error e, reference wheel speeds
+    # (r0, r1) and slip estimates (s0, s1)
+    kind = law.kind
+    if kind in (LTV_UNICYCLE, LTV_SLIP_COMPENSATED):
+        # K(v_ref) from the cubic spline, as scipy's PPoly evaluates it
+        knots = law.knots
+        coef = law.coef
         v_ref = 0.5 * (r0 + r1)
         w_ref = (r0 - r1) / b
         m = knots.shape[0]
@@ -230,27 +221,31 @@ def command(
             work[24 + c] = acc
         v = v_ref + (work[24] * e[0] + work[25] * e[1] + work[26] * e[2])
         omega = w_ref + (work[27] * e[0] + work[28] * e[1] + work[29] * e[2])
-        body_command(v, omega, kind == 6, b, r0, r1, s0, s1, out)
+        body_command(v, omega, kind == LTV_SLIP_COMPENSATED, b, r0, r1, s0, s1, out)
         return
-    if kind <= 2:
-        zeta, beta = sc[0], sc[1]
+    if kind in (CANUDAS, CANUDAS_NONLINEAR, SLIP_COMPENSATED):
+        zeta, beta = law.scalars[0], law.scalars[1]
         v_ref = 0.5 * (r0 + r1)
         w_ref = (r0 - r1) / b
         k13 = 2.0 * zeta * np.sqrt(w_ref**2 + beta * v_ref**2)
-        lateral = e[1] * sinc(e[2] / PI) if kind == 1 else e[1]
+        lateral = e[1] * sinc(e[2] / PI) if kind == CANUDAS_NONLINEAR else e[1]
         v = v_ref * np.cos(e[2]) + k13 * e[0]
         omega = w_ref + beta * v_ref * lateral + k13 * e[2]
-        body_command(v, omega, kind == 2, b, r0, r1, s0, s1, out)
+        body_command(v, omega, kind == SLIP_COMPENSATED, b, r0, r1, s0, s1, out)
         return
-    # scratch of the caller, indexed (no views: a slice would cost a reference count per
-    # step): work[0:4] gamma, [4:20] vertex weights, [20:24] multilinear t, [24:30] K(gamma)
+    # adaptive (multilinear weights) or adaptive_lp (the LP's triangulation).  Scratch of the
+    # caller, indexed (no views: a slice would cost a reference count per step): work[0:4]
+    # gamma, [4:20] vertex weights, [20:24] multilinear t, [24:30] K(gamma)
+    lo = law.lo
+    hi = law.hi
+    flat = law.flat
     work[0] = r0
     work[1] = r1
     work[2] = s0
     work[3] = s1
     for j in range(16):
         work[4 + j] = 0.0
-    if kind == 3:
+    if kind == ADAPTIVE:
         for k in range(4):
             width = hi[k] - lo[k]
             if width > 0:
@@ -267,12 +262,12 @@ def command(
                 work[4 + 2 * i] = work[4 + i] * (1.0 - work[20 + k])
             n *= 2
     else:
-        T = sc[2]
-        paper = sc[3] == 0.0  # alpha_r of the paper, else the Jacobian's omega_ref
+        T = law.scalars[2]
+        paper = law.scalars[3] == 0.0  # alpha_r of the paper, else the Jacobian's omega_ref
         a = (r0 * (1.0 - s0) - r1 * (1.0 - s1)) / b if paper else (r0 - r1) / b
         px = T * a
         py = T * 0.5 * (r0 + r1)
-        triangle_weights(px, py, origin, inverse, simplices, work, 4)
+        triangle_weights(px, py, law.origin, law.inverse, law.simplices, work, 4)
     for c in range(6):
         acc = 0.0
         for j in range(16):
@@ -288,38 +283,40 @@ def command(
 
 
 @njit(cache=True, inline="always")
-def watch(e, P, emax, sums, i, k, N):
-    # streams sample k of a run's true error into its sums (see metrics.SUM_COLUMNS)
+def watch(e, spec, sums, i, k, N):
+    # streams sample k of a run's true error into its sums (see traces.SUM_COLUMNS)
+    P = spec.P
+    emax = spec.error_max
     finite = True
     for c in range(3):
         if np.isnan(e[c]):
             finite = False
         else:
-            sums[i, c] += e[c] * e[c]
+            sums[i, SQ + c] += e[c] * e[c]
             if not np.isfinite(e[c]):
                 finite = False
     if k < N and not np.isnan(e[1]):
-        sums[i, 6] += abs(e[1])
+        sums[i, ABS_E_Y] += abs(e[1])
     if k == 0 or finite:
         for c in range(3):
-            sums[i, 8 + c] = e[c]
+            sums[i, LAST + c] = e[c]
     if not finite:
         return
-    sums[i, 7] += 1.0
+    sums[i, VALID] += 1.0
     level = 0.0
     out = False
     for c in range(3):
         a = abs(e[c])
-        if a > sums[i, 3 + c]:
-            sums[i, 3 + c] = a
+        if a > sums[i, MAX_ABS + c]:
+            sums[i, MAX_ABS + c] = a
         if a > emax[c]:
             out = True
         for d in range(3):
             level += e[c] * P[c, d] * e[d]
     if level <= 1.0:
-        sums[i, 11] += 1.0
+        sums[i, INSIDE] += 1.0
     if out:
-        sums[i, 12] += 1.0
+        sums[i, VIOLATING] += 1.0
 
 
 @njit(cache=True, inline="always")
@@ -329,189 +326,172 @@ def tv(sums, i, col, prev, now):
         sums[i, col] += d
 
 
-@njit(cache=True, parallel=True)
-def kernel(
-    kind,
-    sc,
-    flat,
-    lo,
-    hi,
-    origin,
-    inverse,
-    simplices,
-    knots,
-    coef,
-    ref_poses,
-    ref_wheels,
-    slip,
-    z,
-    pose0,
-    std,
-    slip_lo,
-    slip_hi,
-    vmax,
-    b,
-    dt,
-    limit_sq,
-    P,
-    emax,
-    keep,
-    pose,
-    e_true,
-    e_meas,
-    slip_est,
-    u,
-    cmd,
-    wheels,
-    sums,
-    clipped,
-    diverged_at,
-):
+@njit(cache=True)
+def run_block(law, plant, spec, keep, out, blk):
+    """Advance the runs of block ``blk`` (runs ``BLOCK blk ..``) through every step."""
+    ref_poses = plant.ref_poses
+    ref_wheels = plant.ref_wheels
+    slip = plant.slip
+    z = plant.z
+    pose0 = plant.pose0
+    std = plant.noise_std
+    slip_lo, slip_hi = plant.slip_lo, plant.slip_hi
+    vmax, b, dt = plant.max_wheel_speed, plant.wheel_base, plant.sample_time
+    limit = spec.divergence_limit
+    v_sat = spec.max_wheel_speed
+    pose, e_true, e_meas, slip_est = out.pose, out.e_true, out.e_meas, out.slip_est
+    u, cmd, wheels, sums = out.u, out.cmd, out.wheels, out.sums
     # z is run-major (n, N, 7); the traces are time-major and hold the runs i < keep only
     N = ref_wheels.shape[0]
     n = z.shape[0]
     per_run = 1 if slip.shape[1] > 1 else 0  # 0: one deterministic slip for all runs
-    n_blocks = (n + BLOCK - 1) // BLOCK
-    for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
-        i0 = blk * BLOCK
-        m = min(n, i0 + BLOCK) - i0
-        X = np.empty(m)
-        Y = np.empty(m)
-        TH = np.empty(m)
-        PREV = np.empty((m, 4))
-        DEAD = np.empty(m, dtype=np.int64)
-        COUNT = np.zeros(m, dtype=np.int64)
-        e = np.empty(3)
-        out = np.empty(4)
-        work = np.empty(30)
+    i0 = blk * BLOCK
+    m = min(n, i0 + BLOCK) - i0
+    X = np.empty(m)
+    Y = np.empty(m)
+    TH = np.empty(m)
+    PREV = np.empty((m, 4))
+    DEAD = np.empty(m, dtype=np.int64)
+    COUNT = np.zeros(m, dtype=np.int64)
+    e = np.empty(3)
+    o = np.empty(4)
+    work = np.empty(30)
+    for j in range(m):
+        i = i0 + j
+        X[j], Y[j], TH[j] = pose0[0], pose0[1], pose0[2]
+        err(ref_poses[0, 0], ref_poses[0, 1], ref_poses[0, 2], X[j], Y[j], TH[j], e)
+        if i < keep:
+            for c in range(3):
+                pose[0, i, c] = pose0[c]
+                e_true[0, i, c] = e[c]
+        watch(e, spec, sums, i, 0, N)
+        DEAD[j] = N + 1
+        if not inside_limit(e[0], e[1], e[2], limit):
+            DEAD[j] = 0
+    for k in range(N):
         for j in range(m):
             i = i0 + j
-            X[j], Y[j], TH[j] = pose0[0], pose0[1], pose0[2]
-            err(ref_poses[0, 0], ref_poses[0, 1], ref_poses[0, 2], X[j], Y[j], TH[j], e)
-            if i < keep:
-                for c in range(3):
-                    pose[0, i, c] = pose0[c]
-                    e_true[0, i, c] = e[c]
-            watch(e, P, emax, sums, i, 0, N)
-            DEAD[j] = N + 1
-            sq = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
-            if not (sq <= limit_sq):
-                DEAD[j] = 0
-        for k in range(N):
-            for j in range(m):
-                i = i0 + j
-                kept = i < keep
-                if DEAD[j] <= k:
-                    if kept:
-                        for c in range(3):
-                            e_meas[k, i, c] = np.nan
-                            pose[k + 1, i, c] = np.nan
-                            e_true[k + 1, i, c] = np.nan
-                        for c in range(2):
-                            slip_est[k, i, c] = np.nan
-                            u[k, i, c] = np.nan
-                            cmd[k, i, c] = np.nan
-                            wheels[k, i, c] = np.nan
-                    continue
-                x, y, th = X[j], Y[j], TH[j]
-                si = i * per_run
-                sr = slip[k, si, 0]
-                sl = slip[k, si, 1]
-                err(
-                    ref_poses[k, 0],
-                    ref_poses[k, 1],
-                    ref_poses[k, 2],
-                    x + std[0] * z[i, k, 0],
-                    y + std[1] * z[i, k, 1],
-                    th + std[2] * z[i, k, 2],
-                    e,
-                )
-                raw0 = sr + std[3] * z[i, k, 3]
-                raw1 = sl + std[3] * z[i, k, 4]
-                est0 = clip(raw0, slip_lo, slip_hi)
-                est1 = clip(raw1, slip_lo, slip_hi)
-                if est0 != raw0:
-                    COUNT[j] += 1
-                if est1 != raw1:
-                    COUNT[j] += 1
-                command(
-                    kind,
-                    sc,
-                    flat,
-                    lo,
-                    hi,
-                    origin,
-                    inverse,
-                    simplices,
-                    knots,
-                    coef,
-                    b,
-                    e,
-                    ref_wheels[k, 0],
-                    ref_wheels[k, 1],
-                    est0,
-                    est1,
-                    out,
-                    work,
-                )
-                a0 = clip(out[0], 0.0, vmax)
-                a1 = clip(out[1], 0.0, vmax)
-                # zoh_step with the true slip
-                ef0 = a0 * (1.0 - sr)
-                ef1 = a1 * (1.0 - sl)
-                v = 0.5 * (ef0 + ef1)
-                omega = (ef0 - ef1) / b
-                half = 0.5 * omega * dt
-                chord = v * dt * sinc(half / PI)
-                heading = th + half
-                x = x + chord * np.cos(heading)
-                y = y + chord * np.sin(heading)
-                th = th + 2.0 * half
-                X[j], Y[j], TH[j] = x, y, th
-                if np.isfinite(out[0]) and np.isfinite(out[1]):
-                    sums[i, 13] += 1.0
-                for c in range(2):
-                    if out[c] < 0.0 or out[c] > vmax:
-                        sums[i, 14] += 1.0
-                if k > 0:
-                    tv(sums, i, 15, PREV[j, 0], a0)
-                    tv(sums, i, 15, PREV[j, 1], a1)
-                    tv(sums, i, 16, PREV[j, 2], out[2])
-                    tv(sums, i, 16, PREV[j, 3], out[3])
-                PREV[j, 0] = a0
-                PREV[j, 1] = a1
-                PREV[j, 2] = out[2]
-                PREV[j, 3] = out[3]
+            kept = i < keep
+            if DEAD[j] <= k:
                 if kept:
                     for c in range(3):
-                        e_meas[k, i, c] = e[c]
-                    slip_est[k, i, 0] = est0
-                    slip_est[k, i, 1] = est1
-                    u[k, i, 0] = out[2]
-                    u[k, i, 1] = out[3]
-                    cmd[k, i, 0] = out[0]
-                    cmd[k, i, 1] = out[1]
-                    wheels[k, i, 0] = a0
-                    wheels[k, i, 1] = a1
-                    pose[k + 1, i, 0] = x
-                    pose[k + 1, i, 1] = y
-                    pose[k + 1, i, 2] = th
-                err(ref_poses[k + 1, 0], ref_poses[k + 1, 1], ref_poses[k + 1, 2], x, y, th, e)
-                if kept:
-                    e_true[k + 1, i, 0] = e[0]
-                    e_true[k + 1, i, 1] = e[1]
-                    e_true[k + 1, i, 2] = e[2]
-                watch(e, P, emax, sums, i, k + 1, N)
-                sq = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
-                if not (sq <= limit_sq):
-                    DEAD[j] = k + 1
-        for j in range(m):
-            clipped[i0 + j] = COUNT[j]
-            diverged_at[i0 + j] = DEAD[j]
+                        e_meas[k, i, c] = np.nan
+                        pose[k + 1, i, c] = np.nan
+                        e_true[k + 1, i, c] = np.nan
+                    for c in range(2):
+                        slip_est[k, i, c] = np.nan
+                        u[k, i, c] = np.nan
+                        cmd[k, i, c] = np.nan
+                        wheels[k, i, c] = np.nan
+                continue
+            x, y, th = X[j], Y[j], TH[j]
+            si = i * per_run
+            sr = slip[k, si, 0]
+            sl = slip[k, si, 1]
+            err(
+                ref_poses[k, 0],
+                ref_poses[k, 1],
+                ref_poses[k, 2],
+                x + std[0] * z[i, k, 0],
+                y + std[1] * z[i, k, 1],
+                th + std[2] * z[i, k, 2],
+                e,
+            )
+            raw0 = sr + std[3] * z[i, k, 3]
+            raw1 = sl + std[3] * z[i, k, 4]
+            est0 = clip(raw0, slip_lo, slip_hi)
+            est1 = clip(raw1, slip_lo, slip_hi)
+            if est0 != raw0:
+                COUNT[j] += 1
+            if est1 != raw1:
+                COUNT[j] += 1
+            command(law, b, e, ref_wheels[k, 0], ref_wheels[k, 1], est0, est1, o, work)
+            a0 = clip(o[0], 0.0, vmax)
+            a1 = clip(o[1], 0.0, vmax)
+            # zoh_step with the true slip
+            ef0 = a0 * (1.0 - sr)
+            ef1 = a1 * (1.0 - sl)
+            v = 0.5 * (ef0 + ef1)
+            omega = (ef0 - ef1) / b
+            half = 0.5 * omega * dt
+            chord = v * dt * sinc(half / PI)
+            heading = th + half
+            x = x + chord * np.cos(heading)
+            y = y + chord * np.sin(heading)
+            th = th + 2.0 * half
+            X[j], Y[j], TH[j] = x, y, th
+            if np.isfinite(o[0]) and np.isfinite(o[1]):
+                sums[i, CMD_VALID] += 1.0
+            for c in range(2):
+                if o[c] < 0.0 or o[c] > v_sat:
+                    sums[i, SATURATED] += 1.0
+            if k > 0:
+                tv(sums, i, WHEEL_TV, PREV[j, 0], a0)
+                tv(sums, i, WHEEL_TV, PREV[j, 1], a1)
+                tv(sums, i, VIRTUAL_TV, PREV[j, 2], o[2])
+                tv(sums, i, VIRTUAL_TV, PREV[j, 3], o[3])
+            PREV[j, 0] = a0
+            PREV[j, 1] = a1
+            PREV[j, 2] = o[2]
+            PREV[j, 3] = o[3]
+            if kept:
+                for c in range(3):
+                    e_meas[k, i, c] = e[c]
+                slip_est[k, i, 0] = est0
+                slip_est[k, i, 1] = est1
+                u[k, i, 0] = o[2]
+                u[k, i, 1] = o[3]
+                cmd[k, i, 0] = o[0]
+                cmd[k, i, 1] = o[1]
+                wheels[k, i, 0] = a0
+                wheels[k, i, 1] = a1
+                pose[k + 1, i, 0] = x
+                pose[k + 1, i, 1] = y
+                pose[k + 1, i, 2] = th
+            err(ref_poses[k + 1, 0], ref_poses[k + 1, 1], ref_poses[k + 1, 2], x, y, th, e)
+            if kept:
+                e_true[k + 1, i, 0] = e[0]
+                e_true[k + 1, i, 1] = e[1]
+                e_true[k + 1, i, 2] = e[2]
+            watch(e, spec, sums, i, k + 1, N)
+            if not inside_limit(e[0], e[1], e[2], limit):
+                DEAD[j] = k + 1
+    clipped, diverged_at = out.clipped, out.diverged_at
+    for j in range(m):
+        clipped[i0 + j] = COUNT[j]
+        diverged_at[i0 + j] = DEAD[j]
 
 
-#: Number of :data:`slipbench.closedloop.metrics.SUM_COLUMNS` the kernel streams.
-N_SUMS = 17
+@njit(cache=True, parallel=True)
+def kernel(law, plant, spec, keep, out):
+    """Every run of ``plant`` under ``law``: blocks of :data:`BLOCK` runs in parallel."""
+    n_blocks = (plant.z.shape[0] + BLOCK - 1) // BLOCK
+    for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
+        run_block(law, plant, spec, keep, out, blk)
+
+
+def _outputs(steps: int, runs: int, keep: int) -> Outputs:
+    N, n = steps, runs
+    sums = np.zeros((n, N_SUMS))
+    sums[:, MAX_ABS : MAX_ABS + 3] = -np.inf
+    return Outputs(
+        pose=np.empty((N + 1, keep, 3)),
+        e_true=np.empty((N + 1, keep, 3)),
+        e_meas=np.empty((N, keep, 3)),
+        slip_est=np.empty((N, keep, 2)),
+        u=np.empty((N, keep, 2)),
+        cmd=np.empty((N, keep, 2)),
+        wheels=np.empty((N, keep, 2)),
+        sums=sums,
+        clipped=np.zeros(n, dtype=np.int64),
+        diverged_at=np.full(n, N + 1, dtype=np.int64),
+    )
+
+
+def ready(*args) -> None:
+    """Compile the kernel for the types of ``args`` (or load it from the disk cache): what its
+    first call would do, so that a timed call times the loop only."""
+    kernel.compile(tuple(typeof(a) for a in args))
 
 
 def run_kernel(
@@ -520,62 +500,37 @@ def run_kernel(
     slip_true: NDArray,
     z: NDArray,
     pose0: NDArray,
-    P: NDArray,
-    error_max: NDArray,
+    spec: MetricSpec,
     keep: int,
-) -> dict:
+) -> tuple[Outputs, float]:
     """Advance every run of scenario ``sc`` with the compiled kernel.
 
     ``z`` (N, n, 7) noise (run-major memory is read without a copy); traces are returned for
-    the first ``keep`` runs, the streamed sums (``"sums"``, (n, 17)) for all of them.
+    the first ``keep`` runs, the streamed sums for all of them.  Returns the outputs and the
+    wall time [s] of the loop alone (the kernel's compile or cache load is done before it).
     """
     N, n = sc.steps, z.shape[1]
     slip = slip_true if slip_true.ndim == 3 else slip_true[:, None, :]
     if slip.shape[1] != n:  # one deterministic slip for every run: (N, 1, 2)
         slip = slip[:, :1, :]
-    slip = np.ascontiguousarray(slip)
     keep = min(int(keep), n)
-    out = {
-        "pose": np.empty((N + 1, keep, 3)),
-        "e_true": np.empty((N + 1, keep, 3)),
-        "e_meas": np.empty((N, keep, 3)),
-        "slip_est": np.empty((N, keep, 2)),
-        "u": np.empty((N, keep, 2)),
-        "cmd": np.empty((N, keep, 2)),
-        "wheels": np.empty((N, keep, 2)),
-        "sums": np.zeros((n, N_SUMS)),
-        "clipped": np.zeros(n, dtype=np.int64),
-        "diverged_at": np.full(n, N + 1, dtype=np.int64),
-    }
-    out["sums"][:, 3:6] = -np.inf
-    std = np.array([sc.position_std, sc.position_std, sc.heading_std, sc.slip_std])
     lo, hi = (float(v) for v in sc.slip_bounds)
-    kernel(
-        law.kind,
-        law.scalars,
-        law.flat,
-        law.lo,
-        law.hi,
-        law.origin,
-        law.inverse,
-        law.simplices,
-        law.knots,
-        law.coef,
-        np.ascontiguousarray(sc.ref_poses),
-        np.ascontiguousarray(sc.ref_wheels),
-        slip,
-        np.ascontiguousarray(z.transpose(1, 0, 2)),  # a view when z came from run_noise
-        np.asarray(pose0, dtype=float),
-        std,
-        lo,
-        hi,
-        float(sc.max_wheel_speed),
-        float(sc.wheel_base),
-        float(sc.sample_time),
-        float(sc.divergence_limit) ** 2,
-        np.ascontiguousarray(P, dtype=float),
-        np.ascontiguousarray(error_max, dtype=float),
-        keep,
-        *out.values(),
+    plant = Plant(
+        ref_poses=np.ascontiguousarray(sc.ref_poses),
+        ref_wheels=np.ascontiguousarray(sc.ref_wheels),
+        slip=np.ascontiguousarray(slip),
+        z=np.ascontiguousarray(z.transpose(1, 0, 2)),  # a view when z came from run_noise
+        pose0=np.asarray(pose0, dtype=float),
+        noise_std=np.array([sc.position_std, sc.position_std, sc.heading_std, sc.slip_std]),
+        slip_lo=lo,
+        slip_hi=hi,
+        max_wheel_speed=float(sc.max_wheel_speed),
+        wheel_base=float(sc.wheel_base),
+        sample_time=float(sc.sample_time),
     )
-    return out
+    spec = MetricSpec.of(*spec)
+    out = _outputs(N, n, keep)
+    ready(law, plant, spec, keep, out)
+    t0 = time.perf_counter()
+    kernel(law, plant, spec, keep, out)
+    return out, time.perf_counter() - t0

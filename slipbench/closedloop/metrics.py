@@ -13,12 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.simulate import Traces
+from slipbench.closedloop.traces import SUM_COLUMNS, MetricSpec, RunSums, Traces, sum_index
 
 __all__ = [
     "METRICS",
-    "SUM_COLUMNS",
-    "RunSums",
     "Summary",
     "metrics_from_sums",
     "per_run_metrics",
@@ -44,57 +42,12 @@ METRICS: dict[str, tuple[str, str]] = {
     "ellipsoid_fraction": ("-", "share of samples with e'Pe <= 1 (inside the invariant set)"),
     "slip_clip_fraction": ("-", "share of slip estimates clipped into the design box"),
     "diverged_fraction": ("-", "share of runs stopped because |e| exceeded the limit"),
-    "step_time_us": ("us", "controller wall time per step per run"),
+    "step_time_us": (
+        "us",
+        "wall time per step per run: the compiled loop, plant included (its compile or cache "
+        "load excluded), or the controller calls alone on the numpy loop",
+    ),
 }
-
-
-#: Columns of the per-run sums a closed loop streams (:class:`RunSums`); every metric but the
-#: timing is a function of these, so a run's traces need not be kept to score it.
-SUM_COLUMNS = (
-    "sq_e_x",  # sum of e_x^2 over the samples 0..N (NaN skipped)
-    "sq_e_y",
-    "sq_e_theta",
-    "max_abs_e_x",  # over the finite samples (-inf if none)
-    "max_abs_e_y",
-    "max_abs_e_theta",
-    "abs_e_y",  # sum of |e_y| over the samples 0..N-1 (NaN skipped)
-    "valid",  # samples with a finite error
-    "last_e_x",  # the last finite sample (sample 0 if none)
-    "last_e_y",
-    "last_e_theta",
-    "inside",  # finite samples with e'Pe <= 1
-    "violating",  # finite samples with some |e_i| > error_max_i
-    "cmd_valid",  # steps with a finite command
-    "saturated",  # (step, wheel) commands outside [0, v^M]
-    "wheel_tv",  # sum of |v_k - v_(k-1)| over both applied wheel speeds (NaN skipped)
-    "virtual_tv",  # the same for u_1 and u_2
-)
-
-
-@dataclass(frozen=True, eq=False)
-class RunSums:
-    """What a closed loop accumulates per run, for :func:`metrics_from_sums`.
-
-    Attributes
-    ----------
-    values : (n, len(SUM_COLUMNS)) array
-        The sums of :data:`SUM_COLUMNS`.
-    clipped : (n,) int array
-        Slip estimates clipped into the design box.
-    diverged_at : (n,) int array
-        The sample that left the divergence limit, N + 1 for runs that finished.
-    steps : int
-        N.
-    """
-
-    values: NDArray
-    clipped: NDArray
-    diverged_at: NDArray
-    steps: int
-
-    @property
-    def runs(self) -> int:
-        return int(self.values.shape[0])
 
 
 def _tv(x: NDArray) -> NDArray:
@@ -102,8 +55,11 @@ def _tv(x: NDArray) -> NDArray:
     return np.nansum(np.abs(np.diff(x, axis=0)), axis=(0, 2))
 
 
-def trace_sums(traces: Traces, P: NDArray, error_max: NDArray, max_wheel_speed: float) -> RunSums:
-    """The :class:`RunSums` of full traces (the reference for the kernel's streamed sums)."""
+def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
+    """The :class:`~slipbench.closedloop.traces.RunSums` of full traces (the reference for the
+    kernel's streamed sums); ``spec`` gives P, the state box and v^M."""
+    P = np.asarray(spec.P, dtype=float)
+    error_max = np.asarray(spec.error_max, dtype=float)
     e = traces.e_true  # (N + 1, n, 3)
     valid = np.isfinite(e).all(axis=-1)  # (N + 1, n)
     count = valid.sum(axis=0)
@@ -114,22 +70,22 @@ def trace_sums(traces: Traces, P: NDArray, error_max: NDArray, max_wheel_speed: 
         inside = np.where(valid, level <= 1.0, False).sum(axis=0)
         violating = np.where(valid, (np.abs(e) > error_max).any(axis=-1), False).sum(axis=0)
         cmd_valid = np.isfinite(traces.cmd).all(axis=-1).sum(axis=0)
-        sat = ((traces.cmd < 0.0) | (traces.cmd > max_wheel_speed)).sum(axis=(0, 2))
-    values = np.column_stack(
-        [
-            np.nansum(e**2, axis=0),
-            max_abs,
-            np.nansum(np.abs(e[:-1, :, 1]), axis=0),
-            count,
-            last,
-            inside,
-            violating,
-            cmd_valid,
-            sat,
-            _tv(traces.wheels),
-            _tv(traces.u),
-        ]
-    ).astype(float)
+        sat = ((traces.cmd < 0.0) | (traces.cmd > spec.max_wheel_speed)).sum(axis=(0, 2))
+    sq = np.nansum(e**2, axis=0)
+    columns = {
+        **{f"sq_e_{c}": sq[:, k] for k, c in enumerate(("x", "y", "theta"))},
+        **{f"max_abs_e_{c}": max_abs[:, k] for k, c in enumerate(("x", "y", "theta"))},
+        "abs_e_y": np.nansum(np.abs(e[:-1, :, 1]), axis=0),
+        "valid": count,
+        **{f"last_e_{c}": last[:, k] for k, c in enumerate(("x", "y", "theta"))},
+        "inside": inside,
+        "violating": violating,
+        "cmd_valid": cmd_valid,
+        "saturated": sat,
+        "wheel_tv": _tv(traces.wheels),
+        "virtual_tv": _tv(traces.u),
+    }
+    values = np.column_stack([columns[name] for name in SUM_COLUMNS]).astype(float)
     return RunSums(values, traces.slip_clipped, traces.diverged_at, traces.steps)
 
 
@@ -143,7 +99,8 @@ def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) ->
     n_cmd = np.maximum(v["cmd_valid"], 1)
     n = sums.runs
     step_us = controller_s / max(sums.steps * n, 1) * 1e6
-    last = sums.values[:, 8:11]
+    at = sum_index("last_e_x")
+    last = sums.values[:, at : at + 3]
     with np.errstate(invalid="ignore", divide="ignore"):
         rms = {c: np.sqrt(v[f"sq_e_{c}"] / count) for c in ("x", "y", "theta")}
         out = {
@@ -167,13 +124,7 @@ def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) ->
     return out
 
 
-def per_run_metrics(
-    traces: Traces,
-    P: NDArray,
-    error_max: NDArray,
-    max_wheel_speed: float,
-    sample_time: float,
-) -> dict[str, NDArray]:
+def per_run_metrics(traces: Traces, spec: MetricSpec) -> dict[str, NDArray]:
     """Every metric of :data:`METRICS` for each run; values are (n,) arrays.
 
     Uses the sums the simulation streamed (``traces.sums``, every run, also those whose traces
@@ -183,19 +134,13 @@ def per_run_metrics(
     ----------
     traces : Traces
         From :func:`slipbench.closedloop.simulate.simulate`.
-    P : (3, 3) array
-        The ellipsoid matrix of the design (for ``ellipsoid_fraction``).
-    error_max : (3,) array
-        State box [m, m, rad].
-    max_wheel_speed : float
-        v^M [m/s].
-    sample_time : float
-        T_m [s].
+    spec : MetricSpec
+        P (``ellipsoid_fraction``), the state box, v^M and T_m.
     """
     sums = traces.sums
     if sums is None:
-        sums = trace_sums(traces, P, np.asarray(error_max), max_wheel_speed)
-    return metrics_from_sums(sums, traces.controller_s, sample_time)
+        sums = trace_sums(traces, spec)
+    return metrics_from_sums(sums, traces.controller_s, spec.sample_time)
 
 
 @dataclass(frozen=True)

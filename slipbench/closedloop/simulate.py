@@ -23,7 +23,6 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,16 +30,12 @@ from numpy.typing import NDArray
 from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
+from slipbench.closedloop.traces import MetricSpec, RunSums, Traces, first_runs, within_limit
 from slipbench.design import model
-
-if TYPE_CHECKING:
-    from slipbench.closedloop.metrics import RunSums
 
 __all__ = [
     "NOISE_COLUMNS",
     "Scenario",
-    "Traces",
-    "first_runs",
     "initial_pose",
     "run_noise",
     "simulate",
@@ -103,6 +98,13 @@ class Scenario:
     def steps(self) -> int:
         return int(self.t.size)
 
+    def metric_spec(self, P: NDArray, error_max: NDArray) -> MetricSpec:
+        """The :class:`~slipbench.closedloop.traces.MetricSpec` of this scenario for a design's
+        ellipsoid ``P`` (3, 3) and state box ``error_max`` (3,) [m, m, rad]."""
+        return MetricSpec.of(
+            P, error_max, self.max_wheel_speed, self.sample_time, self.divergence_limit
+        )
+
 
 def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
     """Standard normal draws per step, run and :data:`NOISE_COLUMNS`; shape (steps, runs, 7).
@@ -134,80 +136,6 @@ def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
     return draws.transpose(1, 0, 2)
 
 
-@dataclass(frozen=True, eq=False)
-class Traces:
-    """Time-major traces of a batch of runs (axis 0 time, axis 1 run).
-
-    Attributes
-    ----------
-    t : (N + 1,) array
-        ``t_0 .. t_N`` [s].
-    pose : (N + 1, n, 3) array
-        True pose [m, m, rad].
-    ref_pose : (N + 1, 3) array
-        Reference pose.
-    e_true : (N + 1, n, 3) array
-        True tracking error (6) (reference vs true pose).
-    e_meas : (N, n, 3) array
-        Error the controller saw (from the measured pose).
-    ref_wheels : (N, 2) array
-        Reference wheel speeds [m/s].
-    slip, slip_est : (N, n, 2) arrays
-        True slip and the clipped estimate [-].
-    u : (N, n, 2) array
-        Virtual inputs (8)(9) of the command [m/s, rad/s].
-    cmd, wheels : (N, n, 2) arrays
-        Commanded (before saturation) and applied wheel speeds [m/s].
-    slip_clipped : (n,) int array
-        Number of (step, wheel) slip estimates clipped into the design box.
-    diverged_at : (n,) int array
-        Index of the sample whose true error left the limit (kept in the traces; everything
-        after it is NaN); ``N + 1`` for runs that finished.
-    controller_s : float
-        Wall time spent in controller calls [s].
-    sums : RunSums or None
-        The per-run sums of every run (:mod:`slipbench.closedloop.metrics`), also of runs whose
-        traces were not kept; None when the simulation was not asked to watch the metrics.
-    """
-
-    t: NDArray
-    pose: NDArray
-    ref_pose: NDArray
-    e_true: NDArray
-    e_meas: NDArray
-    ref_wheels: NDArray
-    slip: NDArray
-    slip_est: NDArray
-    u: NDArray
-    cmd: NDArray
-    wheels: NDArray
-    slip_clipped: NDArray
-    diverged_at: NDArray
-    controller_s: float
-    controller: str
-    seed: int
-    sums: RunSums | None = None
-
-    @property
-    def steps(self) -> int:
-        return int(self.e_meas.shape[0])
-
-    @property
-    def runs(self) -> int:
-        return int(self.e_meas.shape[1])
-
-    @property
-    def diverged(self) -> NDArray:
-        return self.diverged_at <= self.steps
-
-    def write_csv(self, path, run: int = 0):
-        """Write run ``run`` as ``trace.csv`` (columns of
-        :data:`slipbench.report.tables.TRACE_COLUMNS`, one row per sample); returns the path."""
-        from slipbench.report.tables import write_trace_csv
-
-        return write_trace_csv(path, self, run)
-
-
 def initial_pose(ref_pose0: NDArray, e0: NDArray) -> NDArray:
     """The pose whose error (6) with respect to ``ref_pose0`` is ``e0``."""
     theta = ref_pose0[2] - e0[2]
@@ -226,7 +154,7 @@ def simulate(
     noise: NDArray | None = None,
     on_step: Callable[[int], None] | None = None,
     keep: int | None = None,
-    watch: tuple[NDArray, NDArray] | None = None,
+    watch: MetricSpec | None = None,
 ) -> Traces:
     """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
 
@@ -245,9 +173,10 @@ def simulate(
     keep : int, optional
         Keep the traces of the first ``keep`` runs only (default: all); the metrics of every run
         come from the streamed sums, so ``watch`` is then required.
-    watch : (P, error_max), optional
-        The design's ellipsoid matrix (3, 3) and state box (3,) [m, m, rad]: stream the per-run
-        sums of :mod:`slipbench.closedloop.metrics` into ``Traces.sums``.
+    watch : MetricSpec, optional
+        Stream the per-run sums of :mod:`slipbench.closedloop.metrics` into ``Traces.sums``
+        (:meth:`Scenario.metric_spec`: the design's P and state box; its v^M, T and
+        divergence limit must be the scenario's).
 
     Returns
     -------
@@ -260,8 +189,13 @@ def simulate(
         msg = f"noise must have shape {(N, n, len(NOISE_COLUMNS))}, found {z.shape}"
         raise ValueError(msg)
     if keep is not None and keep < n and watch is None:
-        msg = "simulate: keep < runs needs watch=(P, error_max) to score the runs not kept"
+        msg = "simulate: keep < runs needs watch=MetricSpec to score the runs not kept"
         raise ValueError(msg)
+    if watch is not None:
+        own = sc.metric_spec(watch.P, watch.error_max)
+        if own[2:] != tuple(watch[2:]):
+            msg = f"simulate: watch {watch[2:]} differs from the scenario's {own[2:]}"
+            raise ValueError(msg)
     keep = n if keep is None else max(0, min(int(keep), n))
     lo, hi = sc.slip_bounds
     ctrl_s = 0.0
@@ -289,12 +223,11 @@ def simulate(
     clipped = np.zeros(n, dtype=np.int64)
     diverged_at = np.full(n, N + 1, dtype=np.int64)  # N + 1: never
     alive = np.ones(n, dtype=bool)
-    limit_sq = sc.divergence_limit**2
+    limit = float(sc.divergence_limit)
 
     def stop_diverged(k: int, e_k: NDArray) -> bool:
         """Mark the live runs whose true error at sample k left the limit; True if any did."""
-        sq = e_k[:, 0] * e_k[:, 0] + e_k[:, 1] * e_k[:, 1] + e_k[:, 2] * e_k[:, 2]
-        bad = ~(sq <= limit_sq) & alive  # beyond the limit, or not finite
+        bad = ~within_limit(e_k[:, 0], e_k[:, 1], e_k[:, 2], limit) & alive
         if bad.any():
             diverged_at[bad] = k
             alive[bad] = False
@@ -357,68 +290,52 @@ def simulate(
         controller_s=ctrl_s,
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
+        engine="numpy",
     )
     if watch is not None:
         from slipbench.closedloop.metrics import trace_sums
 
-        P, error_max = (np.asarray(a, dtype=float) for a in watch)
-        traces = replace(traces, sums=trace_sums(traces, P, error_max, sc.max_wheel_speed))
+        traces = replace(traces, sums=trace_sums(traces, watch))
     return traces if keep == n else first_runs(traces, keep)
 
 
-def first_runs(tr: Traces, keep: int) -> Traces:
-    """The traces of runs 0 .. keep - 1 (the sums stay those of every run)."""
-    per_run = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "slip")
-    cut = {name: np.ascontiguousarray(getattr(tr, name)[:, :keep]) for name in per_run}  # copies:
-    # a view would keep every run's traces alive
-    return replace(
-        tr, **cut, slip_clipped=tr.slip_clipped[:keep], diverged_at=tr.diverged_at[:keep]
-    )
-
-
 def _compiled(sc, controller, n, seed, z, slip_true, on_step, keep, watch) -> Traces | None:
-    """The kernel's traces, or None when it cannot run ``controller`` (or numba is missing)."""
+    """The kernel's traces, or None when it cannot run ``controller``."""
     import importlib.util
 
     if importlib.util.find_spec("numba") is None:
         return None
-    from slipbench.closedloop import kernel
-
-    law = kernel.kernel_law(controller)
+    describe = getattr(controller, "kernel_law", None)
+    law = describe() if describe is not None else None
     if law is None:
         return None
-    t0 = time.perf_counter()
+    from slipbench.closedloop import kernel
+
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
-    P, error_max = (np.zeros((3, 3)), np.zeros(3)) if watch is None else watch
+    spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if watch is None else watch
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
-    out = kernel.run_kernel(law, sc, slip, z, pose0, P, error_max, keep)
-    elapsed = time.perf_counter() - t0
+    out, elapsed = kernel.run_kernel(law, sc, slip, z, pose0, spec, keep)
     if on_step is not None:
         for k in range(sc.steps):
             on_step(k)
     N = sc.steps
     return Traces(
         t=np.arange(N + 1) * sc.sample_time,
-        pose=out["pose"],
+        pose=out.pose,
         ref_pose=sc.ref_poses,
-        e_true=out["e_true"],
-        e_meas=out["e_meas"],
+        e_true=out.e_true,
+        e_meas=out.e_meas,
         ref_wheels=sc.ref_wheels,
         slip=slip_true[:, :keep],
-        slip_est=out["slip_est"],
-        u=out["u"],
-        cmd=out["cmd"],
-        wheels=out["wheels"],
-        slip_clipped=out["clipped"][:keep],
-        diverged_at=out["diverged_at"][:keep],
-        controller_s=elapsed,  # the whole compiled loop (plant included), not the law alone
+        slip_est=out.slip_est,
+        u=out.u,
+        cmd=out.cmd,
+        wheels=out.wheels,
+        slip_clipped=out.clipped[:keep],
+        diverged_at=out.diverged_at[:keep],
+        controller_s=elapsed,  # the compiled loop alone (plant included), not the law alone
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
-        sums=None if watch is None else _kernel_sums(out, N),
+        sums=None if watch is None else RunSums(out.sums, out.clipped, out.diverged_at, N),
+        engine="compiled",
     )
-
-
-def _kernel_sums(out: dict, steps: int) -> RunSums:
-    from slipbench.closedloop.metrics import RunSums
-
-    return RunSums(out["sums"], out["clipped"], out["diverged_at"], steps)

@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, histograms
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
-from slipbench.closedloop.simulate import Scenario, Traces, run_noise, simulate
+from slipbench.closedloop.simulate import Scenario, run_noise, simulate
+from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.design.gains import CertifiedGains
 from slipbench.experiments.prepare import Prepared
 
@@ -170,6 +171,7 @@ class CompareResult:
             "runs": self.runs,
             "seed": self.seed,
             "config_sha256": self.prepared.config_sha256,
+            "engine": {name: tr.engine for name, tr in self.traces.items()},
             "artifact": {
                 "path": None if g.path is None else str(g.path),
                 "mu": g.mu,
@@ -238,16 +240,13 @@ def simulate_chunk(
     sc = prep.scenario
     noise = run_noise(seed, runs, sc.steps, first)
     context = gains.context()
-    spec = prep.spec
+    watch = sc.metric_spec(gains.P, prep.spec.error_max)
     traces, per_run = {}, {}
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
-        watch = (gains.P, np.asarray(spec.error_max))
         tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step, watch=watch)
-        per_run[name] = per_run_metrics(
-            tr, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, spec.sample_time
-        )
+        per_run[name] = per_run_metrics(tr, watch)
         kept = tr if sink is None else sink(name, tr)
         del tr
         if kept is not None:
@@ -352,8 +351,6 @@ def _merge(parts: list[dict], names) -> dict:
 def _first_chunk(prep, gains, seed, size, on_step):
     """The first chunk here: it fixes the band bins; the traces of its first
     :data:`KEEP_TRACES` runs are kept (figures, API)."""
-    from slipbench.closedloop.simulate import first_runs
-
     accs = {}
 
     def sink(name, tr):

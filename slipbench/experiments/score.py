@@ -15,17 +15,22 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.metrics import METRICS, Summary, metrics_from_sums, trace_sums
 from slipbench.closedloop.recorded import Table, check_finite
-from slipbench.closedloop.simulate import Traces
+from slipbench.closedloop.traces import (
+    LOG_COLUMNS,
+    LOG_PAIRS,
+    MetricSpec,
+    Traces,
+    divergence_sample,
+)
 from slipbench.design import model
 
 __all__ = ["LOG_COLUMNS", "NEEDS", "score_log", "summaries_of"]
 
-LOG_COLUMNS = ("t", "x", "y", "theta", "x_ref", "y_ref", "theta_ref")
 #: Metric -> the optional columns it needs (None: a log cannot give it).
 NEEDS: dict[str, tuple[str, ...] | None] = {
-    "wheel_tv": ("v_r", "v_l"),
-    "virtual_tv": ("u1", "u2"),
-    "saturation_fraction": ("v_r_cmd", "v_l_cmd"),
+    "wheel_tv": LOG_PAIRS["wheels"],
+    "virtual_tv": LOG_PAIRS["u"],
+    "saturation_fraction": LOG_PAIRS["cmd"],
     "slip_clip_fraction": None,
     "step_time_us": None,
 }
@@ -37,27 +42,16 @@ def _pair(table: Table, names: tuple[str, str], n: int) -> NDArray:
     return np.full((n, 1, 2), np.nan)
 
 
-def score_log(
-    table: Table,
-    P: NDArray,
-    error_max: NDArray,
-    max_wheel_speed: float,
-    divergence_limit: float,
-) -> dict[str, float | None]:
+def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
     """Every metric of :data:`METRICS` for the logged run; None where not available.
 
     Parameters
     ----------
     table : Table
         The log (:func:`slipbench.closedloop.recorded.read_table` with :data:`LOG_COLUMNS`).
-    P : (3, 3) array
-        Ellipsoid of the design (``ellipsoid_fraction``).
-    error_max : (3,) array
-        State box [m, m, rad].
-    max_wheel_speed : float
-        v^M [m/s] (``saturation_fraction``).
-    divergence_limit : float
-        |e| beyond which a simulated run is stopped; the log is cut at the same sample.
+    spec : MetricSpec
+        P, the state box, v^M and the divergence limit (the log is cut at the sample a
+        simulated run would have been stopped); the time steps are the log's own.
     """
     check_finite(table, LOG_COLUMNS)
     c = table.columns
@@ -66,9 +60,7 @@ def score_log(
     e = model.tracking_error(ref, pose)  # (N + 1, 3)
     n_samples = e.shape[0]
     N = n_samples - 1
-    norm = np.linalg.norm(e, axis=-1)
-    beyond = np.flatnonzero(~(norm <= divergence_limit))
-    diverged_at = int(beyond[0]) if beyond.size else N + 1
+    diverged_at = int(divergence_sample(e, spec.divergence_limit))
     e = e.copy()
     e[diverged_at + 1 :] = np.nan  # as the simulator: the crossing sample is kept
     t = c["t"]
@@ -81,9 +73,9 @@ def score_log(
         ref_wheels=np.full((N, 2), np.nan),
         slip=np.full((N, 1, 2), np.nan),
         slip_est=np.full((N, 1, 2), np.nan),
-        u=_pair(table, ("u1", "u2"), N),
-        cmd=_pair(table, ("v_r_cmd", "v_l_cmd"), N),
-        wheels=_pair(table, ("v_r", "v_l"), N),
+        u=_pair(table, LOG_PAIRS["u"], N),
+        cmd=_pair(table, LOG_PAIRS["cmd"], N),
+        wheels=_pair(table, LOG_PAIRS["wheels"], N),
         slip_clipped=np.zeros(1, dtype=np.int64),
         diverged_at=np.array([diverged_at]),
         controller_s=float("nan"),
@@ -93,7 +85,7 @@ def score_log(
     after = np.arange(N) >= diverged_at  # inputs after the stop do not count either
     for arr in (tr.u, tr.cmd, tr.wheels):
         arr[after] = np.nan
-    sums = trace_sums(tr, np.asarray(P, dtype=float), np.asarray(error_max), max_wheel_speed)
+    sums = trace_sums(tr, spec)
     dt = np.diff(t)
     T = float(np.median(dt))
     values = metrics_from_sums(sums, float("nan"), T)

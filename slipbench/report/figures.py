@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop.bands import Bands
-from slipbench.closedloop.simulate import Traces
+from slipbench.closedloop.traces import Traces
 from slipbench.io import atomic_path
 
 __all__ = ["plot_all", "plot_ellipsoid", "plot_errors", "plot_inputs", "plot_slip", "plot_xy"]

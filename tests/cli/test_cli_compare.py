@@ -10,7 +10,7 @@ import pytest
 
 from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
-from slipbench.report.tables import TRACE_COLUMNS
+from slipbench.closedloop.traces import TRACE_COLUMNS
 
 #: What the paper config runs: every registered controller but lmi_fixed, whose unscheduled
 #: problem (40) is infeasible there (left out with a warning).

@@ -28,7 +28,7 @@ def _both(gains, name, runs=8, overrides=None, noise=None):
     sc = prep.scenario
     ctrl = make_controller(name, prep.controllers[name], gains.context())
     z = run_noise(3, runs, sc.steps) if noise is None else noise(sc.steps, runs)
-    watch = (gains.P, np.asarray(prep.spec.error_max))
+    watch = sc.metric_spec(gains.P, prep.spec.error_max)
     ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, noise=z, watch=watch)
     comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, noise=z, watch=watch)
     return ref, comp
@@ -108,7 +108,7 @@ def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
     prep = prepare(cfg, ["adaptive"])
     sc = dataclasses.replace(prep.scenario, engine=engine)
     ctrl = make_controller("adaptive", prep.controllers["adaptive"], gains.context())
-    watch = (gains.P, np.asarray(prep.spec.error_max))
+    watch = sc.metric_spec(gains.P, prep.spec.error_max)
     z = run_noise(5, 12, sc.steps)
     full = simulate(sc, ctrl, 12, 5, noise=z, watch=watch)
     few = simulate(sc, ctrl, 12, 5, noise=z, watch=watch, keep=2)
@@ -116,8 +116,7 @@ def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
     assert few.sums.runs == 12
     np.testing.assert_array_equal(few.e_true, full.e_true[:, :2])
     np.testing.assert_array_equal(few.sums.values, full.sums.values)
-    args = (gains.P, prep.spec.error_max, sc.max_wheel_speed, sc.sample_time)
-    m_few, m_full = per_run_metrics(few, *args), per_run_metrics(full, *args)
+    m_few, m_full = per_run_metrics(few, watch), per_run_metrics(full, watch)
     for name in m_full:
         if name != "step_time_us":
             np.testing.assert_array_equal(m_few[name], m_full[name], err_msg=name)

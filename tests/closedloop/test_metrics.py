@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 from scipy import stats
 
 from slipbench.closedloop.metrics import METRICS, per_run_metrics, summarize, summarize_runs
-from slipbench.closedloop.simulate import Traces
+from slipbench.closedloop.traces import MetricSpec, Traces
 
 
 def make_traces(e_true, wheels, cmd=None, u=None, diverged_at=None, controller_s=0.0):
@@ -43,7 +43,7 @@ def test_metrics_by_hand():
     u = np.array([[[0.1, 0.0]], [[-0.1, 0.2]]])
     P = np.eye(3) * 4.0  # e'Pe <= 1 iff |e| <= 0.5
     tr = make_traces(e, wheels, cmd, u, controller_s=2e-6)
-    m = per_run_metrics(tr, P, np.array([1.0, 1.0, 0.5]), 2.5, 0.1)
+    m = per_run_metrics(tr, MetricSpec.of(P, [1.0, 1.0, 0.5], 2.5, 0.1, 5.0))
     assert set(m) == set(METRICS)
     assert_allclose(m["rms_e_x"], np.sqrt(0.09 / 3))
     assert_allclose(m["rms_e_y"], np.sqrt(0.32 / 3))
@@ -67,7 +67,7 @@ def test_diverged_runs_use_their_valid_part_and_leave_the_summaries():
     wheels = np.ones((3, 2, 2))
     wheels[2:, 1] = np.nan
     tr = make_traces(e, wheels, diverged_at=[4, 1])  # run 0 finished (N + 1), run 1 stopped
-    m = per_run_metrics(tr, np.eye(3), np.ones(3), 2.5, 0.1)
+    m = per_run_metrics(tr, MetricSpec.of(np.eye(3), np.ones(3), 2.5, 0.1, 5.0))
     assert_allclose(m["rms_e_y"], [0.1, 0.2])
     s = summarize_runs(m, tr.diverged)
     assert s["rms_e_y"].runs == 1

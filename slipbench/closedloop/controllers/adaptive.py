@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
+from slipbench.closedloop.kernel_law import KernelLaw
 from slipbench.design.law import scheduled_command
 from slipbench.design.model import ModelKind, alpha, lpv_A
 from slipbench.design.scheduling import (
@@ -64,6 +65,13 @@ class Adaptive:
         """Scheduling weights lambda(gamma), (n, 16)."""
         return multilinear_weights(gamma, self.vertices[0], self.vertices[-1])
 
+    def kernel_law(self) -> KernelLaw | None:
+        """The compiled kernel's description of this law (None for a subclass, which may
+        change it)."""
+        if type(self) is not Adaptive:
+            return None
+        return KernelLaw.of("adaptive", flat=self._flat, lo=self.vertices[0], hi=self.vertices[-1])
+
     def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
         gamma = self.gamma(ref, slip_est)
         e = np.asarray(e, dtype=float)
@@ -95,6 +103,24 @@ class AdaptiveLP(Adaptive):
         A = lpv_A(self.vertices, self.wheel_base, self.sample_time, self.model)
         object.__setattr__(self, "_A_vertices", A)
         object.__setattr__(self, "_table", LPTable(A))
+
+    def kernel_law(self) -> KernelLaw | None:
+        """The compiled kernel's description of this law: the gains and the LP's
+        triangulation; None for the HiGHS variant or a degenerate LP table (a segment)."""
+        table = self._table
+        if self.solver != "exact" or table.simplices.shape[1] != 3:
+            return None
+        model = 0.0 if self.model == "paper" else 1.0
+        return KernelLaw.of(
+            "adaptive_lp",
+            scalars=(0.0, 0.0, self.sample_time, model),
+            flat=self._flat,
+            lo=self.vertices[0],
+            hi=self.vertices[-1],
+            origin=table.origin,
+            inverse=table.inverse,
+            simplices=table.simplices,
+        )
 
     def weights(self, gamma: NDArray) -> NDArray:
         if self.solver == "highs":

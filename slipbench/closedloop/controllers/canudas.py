@@ -10,6 +10,7 @@ from pydantic import Field
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
+from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 
@@ -71,6 +72,12 @@ class Canudas:
     def wheel_map(self, wheels: NDArray, slip_est: NDArray) -> NDArray:
         """The wheel speeds sent for the slip-free ones: unchanged (no slip knowledge)."""
         return wheels
+
+    def kernel_law(self) -> KernelLaw | None:
+        """The compiled kernel's description of this law (None for a kind it does not know)."""
+        if self.name not in KIND:
+            return None
+        return KernelLaw.of(self.name, scalars=(self.zeta, self.beta, 0.0, 0.0))
 
     def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
         v, omega = self.body_command(e, ref)

@@ -28,6 +28,7 @@ from pydantic import Field
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
+from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 
@@ -141,6 +142,14 @@ class LTVUnicycle:
         for s in np.unique(v[~inside]):
             out[~inside & (v == s)] = self._direct(s).reshape(6)
         return out.reshape(-1, 2, 3)
+
+    def kernel_law(self) -> KernelLaw | None:
+        """The compiled kernel's description of this law: the spline of K(v); None when the
+        gains are solved per speed (no table), which the numpy loop runs."""
+        if self._table is None or self.name not in KIND:
+            return None
+        spline = self._table[2]
+        return KernelLaw.of(self.name, knots=spline.x, coef=spline.c)
 
     def body_command(self, e: NDArray, ref: NDArray) -> tuple[NDArray, NDArray]:
         """``(v, omega)`` of the law, each (n,) [m/s, rad/s]."""
