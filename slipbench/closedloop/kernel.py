@@ -488,10 +488,18 @@ def _outputs(steps: int, runs: int, keep: int) -> Outputs:
     )
 
 
-def ready(*args) -> None:
-    """Compile the kernel for the types of ``args`` (or load it from the disk cache): what its
-    first call would do, so that a timed call times the loop only."""
-    kernel.compile(tuple(typeof(a) for a in args))
+def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Outputs) -> None:
+    """Make the kernel ready for these arguments, untimed: compile it for their types (or load
+    it from the disk cache), then run it once on one run and one step of the same types, which
+    pays what a first call costs besides (~10 ms after a cache load)."""
+    kernel.compile(tuple(typeof(a) for a in (law, plant, spec, keep, out)))
+    one = plant._replace(
+        ref_poses=plant.ref_poses[:2],
+        ref_wheels=plant.ref_wheels[:1],
+        slip=plant.slip[:1, :1],
+        z=plant.z[:1, :1],
+    )
+    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1)))
 
 
 def run_kernel(

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
+from numba import typeof
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller, registry
@@ -122,3 +124,88 @@ def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
             np.testing.assert_array_equal(m_few[name], m_full[name], err_msg=name)
     with pytest.raises(ValueError, match="watch"):
         simulate(sc, ctrl, 12, 5, noise=z, keep=2)
+
+
+def test_traces_say_which_engine_ran_and_a_law_the_kernel_cannot_run_falls_back(gains):
+    from slipbench.closedloop.controllers.adaptive import AdaptiveLP
+
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    sc = dataclasses.replace(prepare(cfg, ["adaptive"]).scenario, engine="compiled")
+    fast = AdaptiveLP(gains.gains, gains.vertices, 0.5, sample_time=0.1)
+    slow = AdaptiveLP(gains.gains, gains.vertices, 0.5, sample_time=0.1, solver="highs")
+    assert simulate(sc, fast, 1, 0).engine == "compiled"
+    assert slow.kernel_law() is None
+    assert simulate(sc, slow, 1, 0).engine == "numpy"
+    assert simulate(dataclasses.replace(sc, engine="numpy"), fast, 1, 0).engine == "numpy"
+
+
+def test_every_controller_gives_the_kernel_the_same_argument_types(gains):
+    # one compiled specialisation for every law: a new type would compile the kernel again
+    narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
+    types = set()
+    for name in registry.names():
+        design = narrow if name == "lmi_fixed" else gains
+        prep = prepare(slipbench.load_config(PAPER_YAML), [name])
+        law = make_controller(name, prep.controllers[name], design.context()).kernel_law()
+        assert law is not None, name
+        types.add(typeof(law))
+    assert len(types) == 1
+
+
+def test_a_watch_that_disagrees_with_the_scenario_is_refused(gains):
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas"])
+    sc = prep.scenario
+    ctrl = make_controller("canudas", prep.controllers["canudas"], gains.context())
+    watch = sc.metric_spec(gains.P, prep.spec.error_max)._replace(divergence_limit=1.0)
+    with pytest.raises(ValueError, match="differs"):
+        simulate(sc, ctrl, 2, 0, watch=watch)
+
+
+class FirstCallsSlow:
+    """The kernel's dispatcher, with the costs numba pays once made long and certain: the
+    first compile (or cache load) and the first call each sleep :data:`SLOW` seconds."""
+
+    SLOW = 1.0
+
+    def __init__(self, dispatcher):
+        self.dispatcher = dispatcher
+        self.compiled = self.called = False
+
+    def compile(self, sig):
+        if not self.compiled:
+            time.sleep(self.SLOW)
+            self.compiled = True
+        return self.dispatcher.compile(sig)
+
+    def __call__(self, *args):
+        if not self.compiled:
+            self.compile(tuple(typeof(a) for a in args))
+        if not self.called:
+            time.sleep(self.SLOW)
+            self.called = True
+        return self.dispatcher(*args)
+
+
+@pytest.mark.parametrize("warm", [True, False])
+def test_step_time_excludes_the_kernels_compile_cache_load_and_first_call(gains, monkeypatch, warm):
+    # `make demo` on a fresh clone printed 1376 us per step for the first controller of a
+    # compare (its time included the kernel's cache load) against 0.1-0.6 us for the others.
+    # warm=False removes the warm-up, to show that the test sees the difference.
+    from slipbench.closedloop import kernel
+
+    slow = FirstCallsSlow(kernel.kernel)
+    monkeypatch.setattr(kernel, "kernel", slow)
+    if not warm:
+        monkeypatch.setattr(kernel, "ready", lambda *args: None)
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas"])
+    sc = dataclasses.replace(prep.scenario, engine="compiled")
+    ctrl = make_controller("canudas", prep.controllers["canudas"], gains.context())
+    tr = simulate(sc, ctrl, 1, 0)
+    assert tr.engine == "compiled"
+    assert slow.called
+    if warm:
+        assert tr.controller_s < 0.5 * slow.SLOW
+    else:
+        assert tr.controller_s >= slow.SLOW
