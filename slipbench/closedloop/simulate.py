@@ -74,7 +74,8 @@ class Scenario:
         A run whose error norm exceeds this is stopped [m, rad].
     engine : {"compiled", "numpy"}
         ``compiled``: the numba kernel of :mod:`slipbench.closedloop.kernel` where it can run the
-        controller (else, and for ``numpy``, the numpy loop below, the reference).
+        controller (a ``kernel_law()`` that is not None), else, and for ``numpy``, the numpy
+        loop below, the reference; ``Traces.engine`` says which ran.
     """
 
     t: NDArray
