@@ -147,7 +147,7 @@ def test_every_controller_gives_the_kernel_the_same_argument_types(gains):
     for name in registry.names():
         design = narrow if name == "lmi_fixed" else gains
         prep = prepare(slipbench.load_config(PAPER_YAML), [name])
-        law = make_controller(name, prep.controllers[name], design.context()).kernel_law()
+        law = make_controller(name, prep.controllers[name], LawContext.from_gains(design)).kernel_law()
         assert law is not None, name
         types.add(typeof(law))
     assert len(types) == 1
@@ -157,7 +157,7 @@ def test_a_watch_that_disagrees_with_the_scenario_is_refused(gains):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas"])
     sc = prep.scenario
-    ctrl = make_controller("canudas", prep.controllers["canudas"], gains.context())
+    ctrl = make_controller("canudas", prep.controllers["canudas"], LawContext.from_gains(gains))
     watch = sc.metric_spec(gains.P, prep.spec.error_max)._replace(divergence_limit=1.0)
     with pytest.raises(ValueError, match="differs"):
         simulate(sc, ctrl, 2, 0, watch=watch)
@@ -202,7 +202,7 @@ def test_step_time_excludes_the_kernels_compile_cache_load_and_first_call(gains,
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas"])
     sc = dataclasses.replace(prep.scenario, engine="compiled")
-    ctrl = make_controller("canudas", prep.controllers["canudas"], gains.context())
+    ctrl = make_controller("canudas", prep.controllers["canudas"], LawContext.from_gains(gains))
     tr = simulate(sc, ctrl, 1, 0)
     assert tr.engine == "compiled"
     assert slow.called
