@@ -3,13 +3,22 @@
 The public API (each name documented, with examples, in :mod:`slipbench.api`):
 
 * :func:`load_config` -- a validated config from YAML (with ``--set``-style overrides);
+* :func:`prepare` -- validate an experiment once (config, spec, scenario, controllers);
 * :func:`synthesize` -- solve the LMI problem (40) and certify: :class:`CertifiedGains`;
+* :func:`ensure_gains` -- reuse a valid gain artefact or synthesise and write it (``synth``);
 * :func:`load_gains` -- read and re-check a gain artefact;
+* :func:`advise` -- one-key config changes that make a failing design certify;
+* :func:`export_law` -- the certified law as C99, ROS 2 parameters or JSON;
 * :func:`load_law` -- the deployed law from a ``slipbench export --format json`` file;
 * :func:`compare` -- Monte Carlo closed loops of every controller: :class:`CompareResult`;
 * :func:`simulate` -- the traces of one controller;
-* :func:`score` -- the same metrics for a recorded run (a log in the ``trace.csv`` layout);
-* :func:`sweep` -- a grid of designs, on Dask or serially: :class:`SweepResult`.
+* :func:`score` -- the same metrics for a recorded run: :class:`ScoreResult`;
+* :func:`sweep` -- a grid of designs (:func:`parse_grid`), on Dask or serially:
+  :class:`SweepResult`;
+* :func:`write_report`, :func:`metrics_json` -- report.html and metrics.json of a result;
+* :func:`regress`, :func:`bench` -- the stored regression cases, the benchmark;
+* :func:`controller_names`, :func:`presets`, :func:`init_config` -- what can be run, and the
+  commented configs of ``slipbench init``.
 
 ``import slipbench`` is cheap: the names load their modules on first use.
 """
@@ -21,16 +30,33 @@ from typing import Any
 
 __version__ = "0.1.0"
 
+_API = (
+    "load_config",
+    "prepare",
+    "synthesize",
+    "ensure_gains",
+    "load_gains",
+    "advise",
+    "export_law",
+    "compare",
+    "simulate",
+    "score",
+    "sweep",
+    "parse_grid",
+    "write_report",
+    "metrics_json",
+    "regress",
+    "bench",
+    "controller_names",
+    "presets",
+    "init_config",
+    "SweepResult",
+    "ScoreResult",
+    "ExportResult",
+)
 _LAZY = {
-    "load_config": "slipbench.api",
-    "synthesize": "slipbench.api",
-    "load_gains": "slipbench.api",
+    **dict.fromkeys(_API, "slipbench.api"),
     "load_law": "slipbench.export.lawdata",
-    "compare": "slipbench.api",
-    "simulate": "slipbench.api",
-    "score": "slipbench.api",
-    "sweep": "slipbench.api",
-    "SweepResult": "slipbench.api",
     "CertifiedGains": "slipbench.design.gains",
     "CompareResult": "slipbench.experiments.compare",
     "Config": "slipbench.config.schema",
@@ -41,14 +67,28 @@ _LAZY = {
 __all__ = [  # noqa: RUF022 (the order of the docstring)
     "__version__",
     "load_config",
+    "prepare",
     "synthesize",
+    "ensure_gains",
     "load_gains",
+    "advise",
+    "export_law",
     "load_law",
     "compare",
     "simulate",
     "score",
     "sweep",
+    "parse_grid",
+    "write_report",
+    "metrics_json",
+    "regress",
+    "bench",
+    "controller_names",
+    "presets",
+    "init_config",
     "SweepResult",
+    "ScoreResult",
+    "ExportResult",
     "CertifiedGains",
     "CompareResult",
     "Config",

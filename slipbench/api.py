@@ -1,67 +1,51 @@
 """The public Python API of slipbench: every CLI command is one of these calls.
 
-The names are re-exported by :mod:`slipbench` (``import slipbench; slipbench.compare(...)``).
-Paths in the examples are relative to the repository root; the gains default to
-``artifacts/<name>.h5`` in the working directory, as on the command line.
+The names in ``__all__`` are the API (re-exported by :mod:`slipbench`); everything else, here
+and in the subpackages, may change without notice.  Paths in the examples are relative to the
+repository root; the gains default to ``artifacts/<name>.h5`` in the working directory, as on
+the command line.  A ``config`` argument is a :class:`Config`, a YAML path, or a prepared
+experiment (:func:`prepare`), used as it is.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from slipbench.closedloop.metrics import METRICS
-from slipbench.closedloop.simulate import Traces
 from slipbench.config import Config
 from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
-from slipbench.errors import ArtifactError, UsageError
+from slipbench.errors import UsageError
 from slipbench.experiments.compare import CompareResult
-from slipbench.experiments.prepare import Prepared, prepare
-from slipbench.export.lawdata import load_law
+from slipbench.experiments.prepare import Prepared
+from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES
+from slipbench.experiments.results import ExportResult, SweepResult
+from slipbench.experiments.score import ScoreResult
+from slipbench.export.lawdata import FORMATS, load_law
 
+# fmt: off
 __all__ = [
-    "SweepResult",
-    "compare",
-    "load_config",
-    "load_gains",
-    "load_law",
-    "obtain_gains",
-    "prepare",
-    "score",
-    "simulate",
-    "sweep",
-    "synthesize",
+    "EXPORT_FORMATS", "REGRESSION_RUNS", "REGRESSION_STORE", "REGRESSION_TOLERANCES",
+    "ExportResult", "ScoreResult", "SweepResult", "advise", "bench", "compare", "controller_names",
+    "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
+    "metrics_json", "parse_grid", "prepare", "presets", "regress", "score", "simulate", "sweep",
+    "synthesize", "write_report",
 ]
+# fmt: on
 
 GainsLike = CertifiedGains | Path | str | None
+ConfigLike = Config | Prepared | Path | str
+#: :func:`export_law`'s formats; :func:`regress`'s store, runs of a new case, and tolerances.
+EXPORT_FORMATS, REGRESSION_STORE, REGRESSION_RUNS = FORMATS, DEFAULT_STORE, DEFAULT_RUNS
+REGRESSION_TOLERANCES = TOLERANCES
 
 
 def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None) -> Config:
-    """Read and validate a YAML config.
-
-    Parameters
-    ----------
-    path : path-like
-        The YAML file (see the README's "Configuration").
-    overrides : mapping of str to object, optional
-        Dotted keys to values, applied before validation with the meaning of ``--set``: an
-        integer component indexes a list (``{"design.slip.1": 0.25}``).  A list of
-        ``"key=value"`` strings (values parsed as YAML) is accepted too.
-
-    Returns
-    -------
-    Config
-        Frozen and validated.
-
-    Raises
-    ------
-    ConfigError
-        One line naming the key, what was expected and what was found.
+    """Read and validate a YAML config; ``overrides`` maps dotted keys to values, applied
+    before validation with the meaning of ``--set``: an integer component indexes a list
+    (``{"design.slip.1": 0.25}``); a list of ``"key=value"`` strings (YAML values) works too.
+    Errors: a one-line ``ConfigError`` naming the key, what was expected and what was found.
 
     Examples
     --------
@@ -77,39 +61,45 @@ def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None) ->
     return _load_config(path, overrides)
 
 
-def _prepared(config, controllers=None, *, closed_loop=True) -> Prepared:
-    """A :class:`Prepared` from a prepared experiment (as is), a config, or a config path."""
+def prepare(
+    config: ConfigLike,
+    controllers: Sequence[str] | str | None = None,
+    *,
+    closed_loop: bool = True,
+    source: str | None = None,
+) -> Prepared:
+    """Validate an experiment once, for several calls: config, design spec, hash, the sampled
+    scenario (unless ``closed_loop`` is False) and the controllers (default: the config's).
+    Every check that needs no file and no solve happens here (``UsageError``, ``ConfigError``);
+    ``source`` names the config in messages (default: its path).
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> prep = slipbench.prepare("configs/paper.yaml", ["canudas", "adaptive"])
+    >>> prep.scenario.steps, list(prep.controllers)
+    (600, ['canudas', 'adaptive'])
+    """
+    from slipbench.experiments.prepare import prepare as _prepare
+
     if isinstance(config, Prepared):
         if controllers is not None:
             msg = "controllers are chosen when the experiment is prepared, not again"
             raise UsageError(msg)
         return config
-    source = ""
     if isinstance(config, str | Path):
-        source = str(config)
+        source = str(config) if source is None else source
         config = _load_config(config)
-    return prepare(config, controllers, closed_loop=closed_loop, source=source)
+    return _prepare(config, controllers, closed_loop=closed_loop, source=source or "")
 
 
-def synthesize(config: Config | Path | str) -> CertifiedGains:
+def synthesize(config: ConfigLike) -> CertifiedGains:
     """Solve the LMI problem (40) for ``config`` and certify the answer (nothing is written).
 
-    Returns
-    -------
-    CertifiedGains
-        ``.mu``, ``.P``, ``.S``, ``.gains`` (16, 2, 3), ``.vertices`` (16, 4), ``.certificate``,
-        ``.config_sha256``, ``.save(path)`` and ``.law()``.
-
-    Raises
-    ------
-    DesignRefused
-        The design is meaningless (e.g. eta_bar <= 0); nothing was solved.
-    DesignInfeasible
-        Problem (40) has no solution (``.groups`` names the constraint groups).
-    SolverFailed
-        The solver crashed or returned a status other than optimal.
-    DesignUncertified
-        The solver's answer fails slipbench's certificate.
+    Returns :class:`CertifiedGains`: ``.mu``, ``.P``, ``.S``, ``.gains`` (16, 2, 3),
+    ``.vertices`` (16, 4), ``.certificate``, ``.config_sha256``, ``.save(path)``, ``.law()``.
+    Raises ``DesignRefused`` (meaningless design, nothing solved), ``DesignInfeasible``
+    (``.groups`` names the constraint groups), ``SolverFailed`` or ``DesignUncertified``.
 
     Examples
     --------
@@ -123,24 +113,33 @@ def synthesize(config: Config | Path | str) -> CertifiedGains:
     """
     from slipbench.experiments.gains import solve
 
-    return solve(_prepared(config, closed_loop=False))
+    return solve(prepare(config, closed_loop=False))
 
 
-def load_gains(path: Path | str, config: Config | Path | str | None = None) -> CertifiedGains:
-    """Read a gain artefact (``.h5``) and re-check it.
+def ensure_gains(config: ConfigLike, out: Path | str | None = None, *, force: bool = False):
+    """Reuse the artefact ``out`` (default ``artifacts/<name>.h5``) if it is valid for
+    ``config``, else synthesise, certify and write it (what ``slipbench synth`` does).
+    Returns a ``GainsOutcome``: ``.gains``, ``.action`` (``"up-to-date"`` or ``"solved"``) and
+    ``.reason`` (why a solve happened).  Raises as :func:`synthesize`; nothing is written then.
 
-    Parameters
-    ----------
-    path : path-like
-        The artefact.
-    config : Config, optional
-        The config it must belong to (same ``config_sha256``); by default the config stored in
-        the artefact, whose hash must match.
+    Examples
+    --------
+    >>> import slipbench
+    >>> outcome = slipbench.ensure_gains("configs/paper.yaml", "artifacts/doc-ensure.h5")
+    >>> slipbench.ensure_gains("configs/paper.yaml", "artifacts/doc-ensure.h5").action
+    'up-to-date'
+    """
+    from slipbench.experiments.gains import ensure_gains as _ensure
 
-    Raises
-    ------
-    ArtifactError
-        Missing, unreadable, edited, stale, or failing the certificate on load.
+    prep = prepare(config, closed_loop=False)
+    return _ensure(prep, None if out is None else Path(out), force=force)
+
+
+def load_gains(path: Path | str, config: ConfigLike | None = None) -> CertifiedGains:
+    """Read a gain artefact (``.h5``) and re-check it: ``config``, if given, is the config it
+    must belong to (same ``config_sha256``); by default the config stored in the artefact, whose
+    hash must match.  ``ArtifactError`` when it is missing, unreadable, edited, stale, or fails
+    the certificate on load.
 
     Examples
     --------
@@ -159,39 +158,11 @@ def load_gains(path: Path | str, config: Config | Path | str | None = None) -> C
 
     if config is None:
         return read_artifact(Path(path))
-    return load_for(Path(path), _prepared(config, closed_loop=False))
-
-
-def obtain_gains(prep: Prepared, gains: GainsLike = None) -> tuple[CertifiedGains, str]:
-    """The gains for ``prep`` and a note on how they were obtained.
-
-    ``gains`` may be certified gains (their config hash must match), an artefact path (read and
-    re-checked), or None: reuse ``artifacts/<name>.h5`` if valid, else synthesise and write it.
-    """
-    from slipbench.experiments.gains import ensure_gains, load_gains
-
-    if isinstance(gains, CertifiedGains):
-        if gains.config_sha256 != prep.config_sha256:
-            msg = (
-                f"the gains belong to another design (config_sha256 {gains.config_sha256[:12]}..., "
-                f"this config's is {prep.config_sha256[:12]}...)"
-            )
-            raise ArtifactError(msg)
-        return gains, ""
-    if gains is not None:
-        return load_gains(Path(gains), prep), ""
-    outcome = ensure_gains(prep)
-    note = ""
-    if outcome.action == "solved":
-        note = (
-            f"synthesised {outcome.gains.path} first ({outcome.reason}); "
-            f"mu = {outcome.gains.mu:.6g}, certificate passed"
-        )
-    return outcome.gains, note
+    return load_for(Path(path), prepare(config, closed_loop=False))
 
 
 def compare(
-    config: Config | Path | str,
+    config: ConfigLike,
     gains: GainsLike = None,
     *,
     runs: int | None = None,
@@ -206,35 +177,19 @@ def compare(
 ) -> CompareResult:
     """Run the controllers on the same noisy Monte Carlo runs and summarise the metrics.
 
-    Parameters
-    ----------
-    config : Config
-        The experiment (a path is loaded first; a
-        :class:`~slipbench.experiments.prepare.Prepared` one is used as it is).
-    gains : CertifiedGains or path, optional
-        The design; by default ``artifacts/<name>.h5`` is reused, or synthesised and written.
-    runs, seed : int, optional
-        Monte Carlo runs and root seed (default: ``simulation.runs``, ``simulation.seed``).
-    controllers : sequence of str, optional
-        Registered controller names (default: the config's ``controllers`` section).
-    on_step : callable, optional
-        ``on_step(controller, k)`` after each simulated step (progress display).
-    scheduler : str, optional
-        None or ``"none"``: in this process; ``"local"``: a new Dask LocalCluster (``workers``
-        processes, default one per core); else a Dask scheduler address.  On a cluster the runs
-        are split into chunks of ``chunk`` runs and the per-run metrics merged in run order: the
-        same metrics as in this process; the traces kept are those of the first runs
-        (all up to 1000 runs in process).
-    include_log : path, optional
-        A recorded run (``trace.csv`` layout, see :func:`score`) added as one more column,
-        labelled ``log_label`` (default: the file's stem).
+    ``gains``: certified gains or an artefact path; by default ``artifacts/<name>.h5`` is
+    reused, or synthesised and written.  ``runs`` (>= 1) and ``seed`` default to the config's
+    ``simulation``; ``controllers`` to its ``controllers`` section.  ``on_step(controller, k)``
+    is called after each simulated step.  ``scheduler`` None or ``"none"``: in this process;
+    ``"local"``: a new Dask LocalCluster (``workers`` processes, default one per core); else a
+    Dask scheduler address.  On a cluster the runs go in chunks of ``chunk`` runs, merged in
+    run order: the same metrics as in this process.  ``include_log``: a recorded run
+    (``trace.csv`` layout, see :func:`score`) added as a column labelled ``log_label``
+    (default: the file's stem).  Every argument is checked before anything is solved or
+    written.
 
-    Returns
-    -------
-    CompareResult
-        ``.metrics`` (rows as metrics.csv), ``.per_run``, ``.traces[name]``, ``.write(out_dir)``;
-        in Jupyter it renders as the metrics table.  Numbers are simulation estimates, not
-        certified bounds.
+    Returns a :class:`CompareResult`: ``.metrics`` (rows as metrics.csv), ``.per_run``,
+    ``.traces[name]``, ``.write(out_dir)``; simulation estimates, not certified bounds.
 
     Examples
     --------
@@ -246,65 +201,24 @@ def compare(
     >>> print(res.table().splitlines()[4])
     | metric [unit] | canudas | adaptive |
     """
-    prep = _prepared(config, controllers)
-    n_runs = prep.config.simulation.runs if runs is None else int(runs)
-    n_seed = prep.config.simulation.seed if seed is None else int(seed)
-    if n_runs < 1 or n_seed < 0:
-        msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
-        raise UsageError(msg)
-    from slipbench.experiments.compare import run_compare
+    from slipbench.experiments import tasks
 
-    table = None if include_log is None else read_log(include_log)  # before any solve or write
-    certified, note = obtain_gains(prep, gains)
-    if chunk is not None and chunk < 1:
-        msg = f"chunk must be >= 1, found {chunk}"
-        raise UsageError(msg)
-    log = None if table is None else _score(prep, certified, table)
-    try:
-        result = run_compare(
-            prep,
-            certified,
-            n_runs,
-            n_seed,
-            on_step=on_step,
-            gains_note=note,
-            scheduler=scheduler,
-            workers=workers,
-            chunk=chunk,
-        )
-    except MemoryError:
-        raise UsageError(_memory_message(prep, n_runs)) from None
-    if log is not None:
-        label = log_label or Path(include_log).stem
-        result = result.with_log(label, log, str(include_log))
-    return result
-
-
-def read_log(path: Path | str):
-    """A recorded run's table (one-line errors naming the file, the line and the problem)."""
-    from slipbench.closedloop.recorded import read_table
-    from slipbench.experiments.score import LOG_COLUMNS
-
-    return read_table(Path(path), LOG_COLUMNS)
-
-
-def _score(prep: Prepared, gains: CertifiedGains, table) -> dict:
-    from slipbench.experiments.score import score_log
-
-    spec = prep.spec
-    limit = prep.config.simulation.divergence_limit
-    return score_log(table, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, limit)
+    executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
+    log = {"include_log": include_log, "log_label": log_label}
+    prep = prepare(config, controllers)
+    return tasks.compare(prep, gains, runs, seed, on_step=on_step, **executor, **log)
 
 
 def score(
-    log: Path | str, config: Config | Path | str, gains: GainsLike = None
-) -> dict[str, float | None]:
-    """Score a recorded run with the metrics of :func:`compare` (None: not available).
+    log: Path | str, config: ConfigLike, gains: GainsLike = None, *, label: str | None = None
+) -> ScoreResult:
+    """Score a recorded run with the metrics of :func:`compare`.
 
     ``log`` is a CSV in the ``trace.csv`` layout: at least ``t,x,y,theta,x_ref,y_ref,
     theta_ref`` (the wheel columns ``v_r,v_l``, inputs ``u1,u2`` and commands ``v_r_cmd,
     v_l_cmd`` are optional); ``config`` gives the state box, v^M, the divergence limit and the
-    design whose ellipsoid ``ellipsoid_fraction`` uses.
+    design whose ellipsoid ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`:
+    ``.values`` (None: not available from this log), ``.table()``, ``.mu``, ``.note``.
 
     Examples
     --------
@@ -312,61 +226,26 @@ def score(
     >>> tr = slipbench.simulate("configs/paper.yaml", controller="adaptive")
     >>> path = tr.write_csv("out/doc-trace.csv")
     >>> m = slipbench.score(path, "configs/paper.yaml")
-    >>> round(m["rms_e_y"], 4), m["slip_clip_fraction"]
-    (0.021, None)
+    >>> round(m.values["rms_e_y"], 4), m.values["slip_clip_fraction"], m.missing[0]
+    (0.021, None, 'slip_clip_fraction')
     """
-    table = read_log(log)
-    prep = _prepared(config, closed_loop=False)
-    certified, _ = obtain_gains(prep, gains)
-    return _score(prep, certified, table)
+    from slipbench.experiments import tasks
 
-
-def _memory_message(prep: Prepared, runs: int) -> str:
-    """One line: how much the runs need, and how many would fit in the memory available now.
-
-    Up to ``CHUNK_RUNS`` runs every controller's full traces are held; beyond, a chunk of that
-    many runs of one controller at a time plus the per-run metrics, so fewer runs do not help
-    then, a shorter trajectory does.
-    """
-    import os
-
-    from slipbench.experiments.compare import CHUNK_RUNS
-
-    steps, n_ctrl = prep.scenario.steps, len(prep.controllers)
-    metrics = 8 * len(METRICS) * n_ctrl  # per run, kept for every run
-    try:
-        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
-        free = 0
-    if runs <= CHUNK_RUNS:
-        per_run = 8 * steps * (7 + 2 + 16 * n_ctrl) + metrics  # noise, slip, every trace
-        need = runs * per_run
-        fit = f"; about {max(int(0.8 * free // per_run), 0)} runs would fit now" if free else ""
-    else:
-        need = 8 * steps * CHUNK_RUNS * (7 + 2 + 16) + runs * metrics  # one chunk, one law
-        fit = f" (they run in chunks of {CHUNK_RUNS}: fewer runs hardly help)"
-    return (
-        f"out of memory: {runs} runs of {steps} steps with {n_ctrl} controllers need about "
-        f"{need / 1e9:.1f} GB{fit} (use fewer --runs, a shorter trajectory.duration, or fewer "
-        "--controllers)"
-    )
+    table = tasks.read_log(log)  # a bad log fails before any solve
+    return tasks.score(table, prepare(config, closed_loop=False), gains, log, label)
 
 
 def simulate(
-    config: Config | Path | str,
+    config: ConfigLike,
     gains: GainsLike = None,
     *,
     controller: str = "adaptive",
     runs: int = 1,
     seed: int | None = None,
-) -> Traces:
+):
     """Simulate ``runs`` closed loops of one controller; the same runs as :func:`compare`'s.
 
-    Returns
-    -------
-    Traces
-        Time-major traces (axis 0 time, axis 1 run); ``.write_csv(path)`` writes run 0 as
-        ``trace.csv``.
+    Returns time-major ``Traces`` (axis 0 time, axis 1 run); ``.write_csv(path)``: run 0.
 
     Examples
     --------
@@ -378,72 +257,25 @@ def simulate(
     return compare(config, gains, runs=runs, seed=seed, controllers=[controller]).traces[controller]
 
 
-@dataclass(frozen=True, eq=False)
-class SweepResult:
-    """The table of a design-space sweep: one :class:`~slipbench.experiments.sweep.SweepPoint`
-    per grid point (first axis slowest)."""
+def parse_grid(grid: Mapping[str, Any] | Sequence = (), grid_file: Path | str | None = None):
+    """The axes of a sweep grid: ``{dotted.key: [values] | "start:stop:step"}``, or ``--grid``
+    strings ``"key=start:stop:step"`` / ``"key=v1,v2"`` (or parsed axes), then the axes of a
+    ``--grid-file`` (``{grid: {key: spec}}``).  Raises ``UsageError`` for an empty grid.
 
-    axes: tuple
-    points: tuple[tuple, ...]
-    results: tuple
+    Examples
+    --------
+    >>> import slipbench
+    >>> [(a.key, a.values) for a in slipbench.parse_grid(["design.slip.1=0.2:0.3:0.05"])]
+    [('design.slip.1', (0.2, 0.25, 0.3))]
+    """
+    from slipbench.experiments.tasks import grid_axes
 
-    def to_csv(self) -> str:
-        """``sweep.csv`` (see the README's "Design-space sweeps")."""
-        from slipbench.experiments.sweep import rows_to_csv
-
-        return rows_to_csv(self.axes, self.points, self.results)
-
-    def labels(self) -> list[str]:
-        """``key=value, ...`` of every point."""
-        return [
-            ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(self.axes, values, strict=True))
-            for values in self.points
-        ]
-
-    def _repr_markdown_(self) -> str:
-        lines = ["| point | status | mu | reason |", "|---|---|---|---|"]
-        for label, r in zip(self.labels(), self.results, strict=True):
-            mu = "" if r.mu is None or r.status != "certified" else f"{r.mu:.6g}"
-            lines.append(f"| {label} | {r.status.value} | {mu} | {r.reason} |")
-        return "\n".join(lines) + "\n"
-
-    def write(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
-        """Write sweep.csv, sweep.parquet (when pyarrow is installed) and the figures."""
-        from slipbench.io import write_text
-        from slipbench.report.sweep_figures import plot_sweep
-
-        out = Path(out_dir)
-        written = [write_text(out / "sweep.csv", self.to_csv())]
-        try:
-            import pyarrow.csv as pacsv
-            import pyarrow.parquet as pq
-        except ImportError:
-            pass
-        else:
-            pq.write_table(pacsv.read_csv(written[0]), out / "sweep.parquet")
-            written.append(out / "sweep.parquet")
-        written += plot_sweep(out, self.axes, self.points, self.results, metric)
-        from slipbench.report.sweep_figures import plot_tuning_frontier
-
-        frontier = plot_tuning_frontier(out, self.labels(), self.results)
-        verdicts = self.verdicts()
-        if verdicts:
-            text = "".join(f"- {v.line()}\n" for v in verdicts)
-            written.append(write_text(out / "verdict.md", text))
-        return written + ([frontier] if frontier is not None else [])
-
-    def verdicts(self):
-        """Does a certified design beat [13] and the LTV law with slip compensation on lateral
-        error at equal or better smoothness? (see :func:`~slipbench.experiments.sweep.
-        tuning_verdicts`; empty unless the sweep compared them)."""
-        from slipbench.experiments.sweep import tuning_verdicts
-
-        return tuning_verdicts(self.labels(), self.results)
+    return grid_axes(grid, grid_file)
 
 
 def sweep(
     config: Config | Path | str,
-    grid: Mapping[str, Any] | Sequence[str],
+    grid: Mapping[str, Any] | Sequence,
     *,
     compare: bool = False,
     runs: int | None = None,
@@ -458,27 +290,16 @@ def sweep(
 ) -> SweepResult:
     """Synthesise and certify (and with ``compare`` simulate) every point of a grid.
 
-    Parameters
-    ----------
-    config : path-like or Config
-        The base experiment.  A path is read once; ``overrides`` (``--set``) apply to it first.
-    grid : mapping, or sequence of str or Axis
-        ``{dotted.key: [values] | "start:stop:step"}``, or ``--grid`` strings
-        ``"key=start:stop:step"`` / ``"key=v1,v2"`` (or parsed axes).  The grid is the
-        cartesian product.
-    compare : bool
-        Also run the Monte Carlo compare on every certified point (``runs``, ``seed``,
-        ``controllers``; default controllers: the config's, without slow ones).
-    scheduler : str, optional
-        None: a local Dask cluster (one worker per core, or ``workers``); ``"none"``: serially
-        in this process; else a Dask scheduler address.
-    cache : path-like
-        Per-point result cache; ``force`` recomputes.
+    ``config`` is the base experiment (a path is read once; ``overrides``, as ``--set``, apply
+    first); ``grid`` as :func:`parse_grid`, the cartesian product.  With ``compare`` the Monte
+    Carlo compare runs on every certified point (``runs`` >= 1, ``seed``, ``controllers``;
+    default controllers: the config's, without slow ones).  ``scheduler`` None: a local Dask
+    cluster (one worker per core, or ``workers``); ``"none"``: serially in this process; else a
+    Dask scheduler address.  ``cache`` holds per-point results; ``force`` recomputes them.
+    ``on_result(index, point, source)`` is called as each point completes.
 
-    Returns
-    -------
-    SweepResult
-        ``.results`` (one typed point each), ``.to_csv()``, ``.write(out_dir)``.
+    Returns a :class:`SweepResult`: ``.results`` (one typed point each), ``.to_csv()``,
+    ``.write(out_dir)``.
 
     Examples
     --------
@@ -488,54 +309,112 @@ def sweep(
     >>> [r.status.value for r in res.results]
     ['certified', 'refused']
     """
-    from slipbench.closedloop.controllers import registry
-    from slipbench.config import apply_overrides, parse_config, read_yaml
-    from slipbench.experiments.executor import run_sweep
-    from slipbench.experiments.prepare import resolve_controllers
-    from slipbench.experiments.sweep import (
-        Axis,
-        CompareRequest,
-        grid_points,
-        parse_axis,
-        parse_grid_file,
-        point_configs,
-    )
+    from slipbench.experiments import tasks
 
-    if isinstance(config, Config):
-        raw, source = config.model_dump(mode="json"), config.name
-    else:
-        raw, source = read_yaml(Path(config)), str(config)
-    raw = apply_overrides(raw, overrides)
-    base = parse_config(raw, source)
-    if isinstance(grid, Mapping):
-        axes = parse_grid_file({"grid": dict(grid)}, "grid")
-    else:
-        axes = [g if isinstance(g, Axis) else parse_axis(g) for g in grid]
-    if not axes:
-        msg = "no grid: give at least one axis (--grid KEY=SPEC or --grid-file)"
+    runs_of = {"compare": compare, "runs": runs, "seed": seed, "controllers": controllers}
+    executor = {"scheduler": scheduler, "workers": workers, "on_result": on_result}
+    kept = {"cache": cache, "force": force, "overrides": overrides}
+    return tasks.sweep(config, grid, **runs_of, **executor, **kept)
+
+
+def advise(config: ConfigLike):
+    """One-key changes that make a failing design certify, best first, each checked by a solve
+    (<= 15 s): ``Suggestion`` with ``.set`` (a ``--set`` item), ``.why``, ``.mu``."""
+    from slipbench.experiments.advice import advise as _advise
+
+    return _advise(prepare(config, closed_loop=False).config)
+
+
+def export_law(
+    source: CertifiedGains | ConfigLike,
+    out_dir: Path | str | None = None,
+    fmt: str = "c",
+    *,
+    precision: str = "double",
+    prefix: str = "slipbench",
+    node: str = "slipbench_controller",
+    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+) -> ExportResult:
+    """Export the certified law (42)-(44) as ``fmt``: ``"c"`` (C99, Makefile, CMake, test
+    vectors; ``precision`` double or float), ``"ros2"`` (parameters of node ``node``) or
+    ``"json"`` (read by :func:`load_law`).
+
+    ``source`` is certified gains, an artefact (``.h5``, re-checked) or a config (with
+    ``overrides``; its artefact is reused or synthesised first, as :func:`compare` does).
+    ``out_dir`` defaults to ``out/<name>/export-<fmt>``; it is written atomically, and an
+    unwritable one fails before any solve.  Returns an :class:`ExportResult`.
+    """
+    from slipbench.experiments import tasks
+
+    options = {"precision": precision, "prefix": prefix, "node": node}
+    return tasks.export(source, out_dir, fmt, options, overrides)
+
+
+def controller_names() -> tuple[str, ...]:
+    """The registered controllers, in table order (``compare --controllers``)."""
+    from slipbench.closedloop.controllers import registry
+
+    return registry.names()
+
+
+def presets() -> dict[str, str]:
+    """The robot presets of ``slipbench init``: name -> title."""
+    from slipbench.config.presets import PRESETS
+
+    return {name: p.title for name, p in PRESETS.items()}
+
+
+def init_config(robot: str = "paper", *, from_trajectory: bool = False) -> str:
+    """The commented YAML config of a robot preset (:func:`presets`); ``from_trajectory``
+    derives ``design.wheel_speed_ref`` from the trajectory (widened by 10 % of its span)."""
+    from slipbench.config.presets import PRESETS, render_config
+
+    if robot not in PRESETS:
+        msg = f"--robot {robot!r}: expected one of {', '.join(PRESETS)}"
         raise UsageError(msg)
-    if scheduler not in (None, "none") and workers is not None:
-        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
-        raise UsageError(msg)
-    request = None
-    if compare:
-        if controllers:
-            names = tuple(resolve_controllers(base, controllers))
-        else:
-            names = tuple(n for n in base.controllers.enabled() if not registry.get(n).slow)
-        request = CompareRequest(
-            runs=int(runs or base.simulation.runs),
-            seed=int(base.simulation.seed if seed is None else seed),
-            controllers=names,
-        )
-    configs = point_configs(raw, axes)
-    results = run_sweep(
-        configs,
-        request,
-        cache=Path(cache),
-        force=force,
-        scheduler=scheduler,
-        workers=workers,
-        on_result=on_result,
-    )
-    return SweepResult(tuple(axes), tuple(grid_points(axes)), tuple(results))
+    return render_config(robot, from_trajectory=from_trajectory)
+
+
+def bench(config: Path | str, repeats: int = 3, *, log: Callable[[str], None] | None = None):
+    """Benchmark synth, re-solves, scheduling, the closed loop and compare (minutes): a
+    ``BenchReport`` (``.figures``, ``.details``, ``.targets``, ``.to_json()``); ``log(line)``."""
+    from slipbench.experiments.bench import run_bench
+
+    return run_bench(Path(config), repeats, log=log or (lambda s: None))
+
+
+def regress(
+    configs: Sequence[Path | str] | None = None,
+    store: Path | str = REGRESSION_STORE,
+    *,
+    update: bool = False,
+    runs: int = REGRESSION_RUNS,
+) -> list:
+    """Re-run synth and a fixed-seed compare per stored case (``configs``, or every case in
+    ``store``) and compare with the stored results (:data:`REGRESSION_TOLERANCES`); ``update``
+    rewrites the stored files, ``runs`` is used for a new case.  Returns one ``CaseResult`` per
+    case: ``.name``, ``.stored``, ``.now``, ``.drifts``."""
+    from slipbench.experiments.regression import run_cases
+
+    paths = [Path(c) for c in configs] if configs else None
+    return run_cases(paths, Path(store), update=update, runs=runs)
+
+
+def write_report(result, out_dir: Path | str, figures: Sequence[Path] = (), command: str = ""):
+    """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+    ``command`` that made it) of a :class:`CompareResult` or :class:`SweepResult`."""
+    from slipbench.io import write_text
+    from slipbench.report.html import compare_report, sweep_report
+
+    if isinstance(result, SweepResult):
+        page = sweep_report(result, result.base, list(figures), command)
+    else:
+        page = compare_report(result, list(figures), command)
+    return write_text(Path(out_dir) / "report.html", page)
+
+
+def metrics_json(result: CompareResult) -> str:
+    """The text of ``metrics.json`` of a :class:`CompareResult` (summaries and provenance)."""
+    from slipbench.report.tables import metrics_json as _metrics_json
+
+    return _metrics_json(result.summaries, result.meta())

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 
+import slipbench.api as api
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, echo
 from slipbench.io import write_text
-
-if TYPE_CHECKING:
-    from slipbench.experiments.bench import Spread
 
 
 def _fmt_rate(x: float) -> str:
@@ -31,12 +29,11 @@ def bench(
     Times are wall-clock seconds (or microseconds, us) on this machine: median [min, max]
     over --repeats. Throughput is robot-steps per second (runs x steps / s).
     """
-    from slipbench.experiments.bench import run_bench
-
-    report = run_bench(config, repeats, log=lambda s: typer.echo(s, err=True))
+    report = api.bench(config, repeats, log=lambda s: typer.echo(s, err=True))
     res, d = report.figures, report.details
 
-    def row(label: str, key: Spread, unit: str = "s", scale: float = 1.0) -> str:
+    def row(label: str, key, unit: str = "s", scale: float = 1.0) -> str:
+        """One figure: ``key`` is a spread (``.median``, ``.min``, ``.max``, ``.n``)."""
         return (
             f"  {label:<40} {key.median * scale:>10.4g} {unit:<4} "
             f"[{key.min * scale:.4g}, {key.max * scale:.4g}]  n={key.n}"

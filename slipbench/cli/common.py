@@ -10,8 +10,6 @@ from typing import Annotated
 
 import typer
 
-from slipbench.design.certificate import LYAPUNOV_RTOL, MARGIN_RTOL
-
 __all__ = ["DEFAULT_CONFIG", "ConfigArg", "SetOpt", "certificate_lines", "echo", "progress"]
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
@@ -120,7 +118,8 @@ def progress(total: int, label: str) -> Iterator[Callable[..., None]]:
 
 
 def certificate_lines(cert: dict, lower_imposed: bool = False) -> list[str]:
-    """Human-readable certificate lines from a certificate mapping (artefact attrs)."""
+    """Human-readable certificate lines from a certificate mapping (``certificate.to_attrs()``
+    of the gains the API returns: the figures and the tolerances they were checked with)."""
     ok = {True: "ok", False: "FAIL"}
 
     def line(label: str, value: str, rule: str, passed: bool | None) -> str:
@@ -135,24 +134,25 @@ def certificate_lines(cert: dict, lower_imposed: bool = False) -> list[str]:
     sm = float(cert["state_margin_min"])
     pl = float(cert["performance_max_level"])
     n = int(cert["interior_samples"])
+    lyap_tol, margin_tol = float(cert["lyapunov_rtol"]), float(cert["margin_rtol"])
     return [
         line(
             "Lyapunov (21), 16 vertices",
             f"{lv:.2e}",
-            f"<= {LYAPUNOV_RTOL:g} (rel.)",
-            lv <= LYAPUNOV_RTOL,
+            f"<= {lyap_tol:g} (rel.)",
+            lv <= lyap_tol,
         ),
         line(
             f"Lyapunov (21), {n} interior",
             f"{li:.2e}",
-            f"<= {LYAPUNOV_RTOL:g} (rel.)",
-            li <= LYAPUNOV_RTOL,
+            f"<= {lyap_tol:g} (rel.)",
+            li <= lyap_tol,
         ),
         line("spectral radius A+BK", f"{rho:.6f}", "< 1", rho < 1),
-        line("input margin [m/s]", f"{im:.4f}", ">= 0", im >= -MARGIN_RTOL),
-        line("state margin [box frac.]", f"{sm:.4f}", ">= 0", sm >= -MARGIN_RTOL),
-        line("max psi'P psi over Psi", f"{pl:.6f}", "<= 1", pl <= 1 + MARGIN_RTOL),
-        line("lower input margin [m/s]", f"{lm:.4f}", ">= 0", lm >= -MARGIN_RTOL)
+        line("input margin [m/s]", f"{im:.4f}", ">= 0", im >= -margin_tol),
+        line("state margin [box frac.]", f"{sm:.4f}", ">= 0", sm >= -margin_tol),
+        line("max psi'P psi over Psi", f"{pl:.6f}", "<= 1", pl <= 1 + margin_tol),
+        line("lower input margin [m/s]", f"{lm:.4f}", ">= 0", lm >= -margin_tol)
         if lower_imposed
         else line("lowest wheel speed [m/s]", f"{lm:.4f}", "not imposed by (40)", None),
     ]

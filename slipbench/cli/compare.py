@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from slipbench.api import compare as run_compare
+import slipbench.api as api
 from slipbench.cli import common
 from slipbench.cli.common import (
     DEFAULT_CONFIG,
@@ -19,10 +19,7 @@ from slipbench.cli.common import (
     echo,
     progress,
 )
-from slipbench.closedloop.controllers import registry
-from slipbench.config import load_config
 from slipbench.errors import UsageError
-from slipbench.experiments.prepare import prepare
 from slipbench.io import staged_output
 
 GainsOpt = Annotated[
@@ -61,13 +58,13 @@ def _run(
 
     common.QUIET_STDOUT = json_out
 
-    prep = prepare(cfg, names, source=str(source))  # bad input fails here, before any write
+    prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
     n_runs = cfg.simulation.runs if runs is None else runs
     with staged_output(out_dir) as stage:  # fails here, before any solve, if --out is unwritable
         steps = prep.scenario.steps * len(prep.controllers)
         with progress(steps, "simulating") as step:
             t0 = time.perf_counter()
-            result = run_compare(
+            result = api.compare(
                 prep,
                 gains,
                 runs=n_runs,
@@ -85,12 +82,8 @@ def _run(
             title = f"{cfg.name}: {name}, run 0 of seed {result.seed}"
         written = result.write(stage, plots=not no_plots, title=title)
         if html:
-            from slipbench.io import write_text
-            from slipbench.report.html import compare_report
-
             figures = [p for p in written if p.suffix == ".png"]
-            page = compare_report(result, figures, command_line())
-            written.append(write_text(stage / "report.html", page))
+            written.append(api.write_report(result, stage, figures, command_line()))
     if result.gains_note:
         echo(result.gains_note)
     warning = result.initial_error_warning()
@@ -117,9 +110,7 @@ def _run(
     if json_out:
         import json
 
-        from slipbench.report.tables import metrics_json
-
-        body = json.loads(metrics_json(result.summaries, result.meta()))
+        body = json.loads(api.metrics_json(result))
         body["out"] = str(out_dir)
         typer.echo(json.dumps(body))
 
@@ -138,7 +129,7 @@ def compare(
         str | None,
         typer.Option(
             "--controllers",
-            help=f"Comma-separated subset of {', '.join(registry.names())} "
+            help=f"Comma-separated subset of {', '.join(api.controller_names())} "
             "(default: the config's controllers section).",
         ),
     ] = None,
@@ -182,15 +173,14 @@ def compare(
     per_run.csv, PNG figures and report.html to --out. Numbers are simulation estimates (mean
     and 95 % interval over runs), not certified bounds.
     """
-    cfg = load_config(config, set_)
+    cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
     names = None
     if controllers is not None:
         names = [n.strip() for n in controllers.split(",") if n.strip()]
         if not names:
-            msg = (
-                f"--controllers {controllers!r}: name at least one of {', '.join(registry.names())}"
-            )
+            known = ", ".join(api.controller_names())
+            msg = f"--controllers {controllers!r}: name at least one of {known}"
             raise UsageError(msg)
     if scheduler not in (None, "none", "local") and workers is not None:
         msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
@@ -217,7 +207,7 @@ def compare(
 def sim(
     config: ConfigArg = DEFAULT_CONFIG,
     controller: Annotated[
-        str, typer.Option("--controller", help=f"One of {', '.join(registry.names())}.")
+        str, typer.Option("--controller", help=f"One of {', '.join(api.controller_names())}.")
     ] = "adaptive",
     seed: SeedOpt = None,
     out: Annotated[
@@ -235,6 +225,6 @@ def sim(
     measured pose, reference wheel speeds [m/s], true and estimated slip, virtual inputs u1
     [m/s], u2 [rad/s], commanded (before saturation) and applied wheel speeds [m/s].
     """
-    cfg = load_config(config, set_)
+    cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
     _run(cfg, config, gains, 1, seed, [controller], out_dir, no_plots, trace=True, html=not no_html)

@@ -7,10 +7,8 @@ from typing import Annotated
 
 import typer
 
+import slipbench.api as api
 from slipbench.cli.common import SetOpt, echo
-from slipbench.errors import UsageError
-from slipbench.export.lawdata import FORMATS, check_prefix
-from slipbench.io import staged_output
 
 
 def export(
@@ -22,7 +20,8 @@ def export(
         ),
     ],
     fmt: Annotated[
-        str, typer.Option("--format", help=f"One of {', '.join(FORMATS)}.", metavar="FORMAT")
+        str,
+        typer.Option("--format", help=f"One of {', '.join(api.EXPORT_FORMATS)}.", metavar="FORMAT"),
     ] = "c",
     out: Annotated[Path | None, typer.Option("--out", help="Output directory.")] = None,
     precision: Annotated[
@@ -40,39 +39,14 @@ def export(
     parameters; or JSON (slipbench.load_law reads it). Units m, s, rad, m/s; see the README's
     "Deploying the law". Only a design whose certificate passes is exported.
     """
-    import slipbench.api as api
-    from slipbench.export.c import PRECISIONS
-    from slipbench.export.lawdata import LawData, export_law
-
-    if fmt not in FORMATS:
-        msg = f"--format {fmt!r}: expected one of {', '.join(FORMATS)}"
-        raise UsageError(msg)
-    if precision not in PRECISIONS:
-        msg = f"--precision {precision!r}: expected one of {', '.join(PRECISIONS)}"
-        raise UsageError(msg)
-    check_prefix(prefix)
-    if source.suffix in (".h5", ".hdf5"):
-        if set_:
-            msg = "--set applies to a config, not to an artefact"
-            raise UsageError(msg)
-        gains, note = api.load_gains(source), ""
-        name = gains.config_name or source.stem
-    else:
-        cfg = api.load_config(source, set_)
-        prep = api.prepare(cfg, closed_loop=False, source=str(source))
-        name = cfg.name
-        gains = None
-    out_dir = out if out is not None else Path("out") / name / f"export-{fmt}"
-    with staged_output(out_dir) as stage:
-        if gains is None:
-            gains, note = api.obtain_gains(prep)
-        written = export_law(
-            LawData.from_gains(gains), stage, fmt, prefix=prefix, precision=precision, node=node
-        )
+    result = api.export_law(
+        source, out, fmt, precision=precision, prefix=prefix, node=node, overrides=set_
+    )
+    gains, note, out_dir = result.gains, result.note, result.out_dir
     if note:
         echo(note)
     echo(f"exported the law of '{gains.config_name}' (mu = {gains.mu:.6g}, certificate passed)")
-    for p in written:
-        echo(f"  {out_dir / p.name}")
+    for p in result.files:
+        echo(f"  {p}")
     if fmt == "c":
         echo(f"check it: make -C {out_dir} test")

@@ -7,8 +7,8 @@ from typing import Annotated
 
 import typer
 
+import slipbench.api as api
 from slipbench.cli.common import echo
-from slipbench.config.presets import PRESETS, render_config
 from slipbench.errors import OutputError, UsageError
 from slipbench.io import write_text
 
@@ -19,8 +19,8 @@ def init(
         str,
         typer.Option(
             "--robot",
-            help=f"Preset: {', '.join(PRESETS)} (robot geometry and speed limit from its public "
-            "datasheet, its usual controller rate, bounds sized for it).",
+            help=f"Preset: {', '.join(api.presets())} (robot geometry and speed limit from its "
+            "public datasheet, its usual controller rate, bounds sized for it).",
         ),
     ] = "paper",
     from_trajectory: Annotated[
@@ -34,11 +34,12 @@ def init(
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
     """Write a commented config: every key with its unit, meaning and the paper's value."""
-    if robot not in PRESETS:
-        msg = f"--robot {robot!r}: expected one of {', '.join(PRESETS)}"
+    presets = api.presets()
+    if robot not in presets:
+        msg = f"--robot {robot!r}: expected one of {', '.join(presets)}"
         raise UsageError(msg)
     if out.exists() and not force:
         msg = f"{out}: exists already (give --force to overwrite it)"
         raise OutputError(msg)
-    write_text(out, render_config(robot, from_trajectory=from_trajectory))
-    echo(f"wrote {out} ({PRESETS[robot].title}); next: slipbench synth {out}")
+    write_text(out, api.init_config(robot, from_trajectory=from_trajectory))
+    echo(f"wrote {out} ({presets[robot]}); next: slipbench synth {out}")

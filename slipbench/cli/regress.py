@@ -7,17 +7,11 @@ from typing import Annotated
 
 import typer
 
+import slipbench.api as api
 from slipbench.cli.common import echo
-from slipbench.experiments.regression import (
-    DEFAULT_RUNS,
-    DEFAULT_STORE,
-    TOLERANCES,
-    Drift,
-    run_cases,
-)
 
 
-def _table(drifts: list[Drift]) -> list[str]:
+def _table(drifts: list) -> list[str]:
     head = f"{'case':<12} {'quantity':<52} {'stored':>14} {'now':>14} {'rel.change':>11} {'tol':>7}"
     lines = [head, "-" * len(head)]
     for d in drifts:
@@ -35,7 +29,7 @@ def regress(
     ] = None,
     store: Annotated[
         Path, typer.Option("--store", help="Directory of the stored <name>.json files.")
-    ] = DEFAULT_STORE,
+    ] = api.REGRESSION_STORE,
     update: Annotated[
         bool,
         typer.Option(
@@ -48,7 +42,7 @@ def regress(
         typer.Option(
             "--runs", min=1, help="Runs per case when a case is stored for the first time."
         ),
-    ] = DEFAULT_RUNS,
+    ] = api.REGRESSION_RUNS,
 ) -> None:
     """Re-run synth and a fixed-seed compare per case; compare with the stored results.
 
@@ -56,8 +50,8 @@ def regress(
     <store>/<name>.json with the tolerances mu 1e-6, P 1e-5, gains 1e-4 (relative, scaled)
     and metrics 1e-6 (relative). Exit 1 on drift, with a table of what moved.
     """
-    all_drifts: list[Drift] = []
-    for case in run_cases(configs, store, update=update, runs=runs):
+    all_drifts: list = []
+    for case in api.regress(configs, store, update=update, runs=runs):
         now, drifts = case.now, list(case.drifts)
         if update:
             what = (
@@ -82,7 +76,7 @@ def regress(
         echo()
         echo("\n".join(_table(all_drifts)))
         echo(
-            f"tolerances: {', '.join(f'{k} {v:g}' for k, v in TOLERANCES.items())} "
+            f"tolerances: {', '.join(f'{k} {v:g}' for k, v in api.REGRESSION_TOLERANCES.items())} "
             "(see slipbench/experiments/regression.py); "
             "`slipbench regress --update` accepts the new values"
         )

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+import slipbench.api as api
 from slipbench.cli.common import DEFAULT_CONFIG, SetOpt, echo
 
 
@@ -45,33 +45,13 @@ def score(
     The true error is recomputed from the logged poses by (6); metrics whose columns are
     missing, or that a log cannot tell (slip_clip_fraction, step_time_us), are n/a, never 0.
     """
-    from slipbench.api import _prepared, _score, obtain_gains, read_log
-    from slipbench.closedloop.metrics import METRICS
-    from slipbench.config import load_config
-    from slipbench.experiments.score import summaries_of
-    from slipbench.report.tables import metrics_markdown
-
-    table = read_log(log)  # a bad log fails before any solve
-    cfg = load_config(config, set_)
-    prep = _prepared(cfg, closed_loop=False)
-    certified, note = obtain_gains(prep, gains)
-    values = _score(prep, certified, table)
-    name = label or log.stem
+    cfg = api.load_config(config, set_)
+    result = api.score(log, cfg, gains, label=label)  # a bad log fails before any solve
     if json_out:
-        body = {
-            "log": str(log),
-            "label": name,
-            "config": cfg.name,
-            "mu": certified.mu,
-            "units": {k: u for k, (u, _) in METRICS.items()},
-            "metrics": {k: (None if v is None or math.isnan(v) else v) for k, v in values.items()},
-        }
-        typer.echo(json.dumps(body))
+        typer.echo(json.dumps(result.to_json()))
         return
-    if note:
-        echo(note)
-    title = f"{name}: recorded run {log}, scored against {cfg.name} (mu = {certified.mu:.6g})"
-    echo(metrics_markdown({name: summaries_of(values)}, title).rstrip())
-    missing = [k for k, v in values.items() if v is None]
+    if result.note:
+        echo(result.note)
+    echo(result.table().rstrip())
     echo()
-    echo(f"not available from this log: {', '.join(missing) or 'none'}")
+    echo(f"not available from this log: {', '.join(result.missing) or 'none'}")

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+import slipbench.api as api
 from slipbench.cli.common import (
     DEFAULT_CONFIG,
     ConfigArg,
@@ -16,7 +18,6 @@ from slipbench.cli.common import (
     echo,
     progress,
 )
-from slipbench.config import apply_overrides, parse_config, read_yaml
 from slipbench.errors import UsageError
 from slipbench.io import staged_output
 
@@ -95,21 +96,12 @@ def sweep(
     the Monte Carlo compare). Writes sweep.csv (one row per point), sweep.parquet if pyarrow is
     installed, and figures. Units as in the config; mu is the certified cost bound.
     """
-    from slipbench.api import sweep as run_sweep
-    from slipbench.experiments.sweep import grid_points, parse_axis, parse_grid_file
-
-    axes = [parse_axis(g) for g in grid or []]
-    if grid_file is not None:
-        axes += parse_grid_file(read_yaml(grid_file), str(grid_file))
-    if not axes:
-        msg = "no grid: give --grid KEY=SPEC (repeatable) or --grid-file"
-        raise UsageError(msg)
+    axes = api.parse_grid(grid or [], grid_file)
     if scheduler is not None and scheduler != "none" and workers is not None:
         msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
         raise UsageError(msg)
-    raw = apply_overrides(read_yaml(config), set_)
-    base_cfg = parse_config(raw, str(config))
-    n_points = len(grid_points(axes))
+    base_cfg = api.load_config(config, set_)
+    n_points = math.prod(len(a.values) for a in axes)
     out_dir = out if out is not None else Path("out") / base_cfg.name / "sweep"
     where = (
         "serially"
@@ -127,7 +119,7 @@ def sweep(
                 f"cached {counts['cached']}"
             )
 
-        result = run_sweep(
+        result = api.sweep(
             base_cfg,
             axes,
             compare=compare,
@@ -142,12 +134,8 @@ def sweep(
         )
         written = result.write(stage, metric=metric)
         if not no_html:
-            from slipbench.io import write_text
-            from slipbench.report.html import sweep_report
-
             figures = [p for p in written if p.suffix == ".png"]
-            page = sweep_report(result, base_cfg, figures, command_line())
-            written.append(write_text(stage / "report.html", page))
+            written.append(api.write_report(result, stage, figures, command_line()))
     for label, r in zip(result.labels(), result.results, strict=True):
         mu = f" mu {r.mu:.6g}" if r.mu is not None else ""
         reason = f": {r.reason}" if r.reason else ""

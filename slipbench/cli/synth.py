@@ -8,8 +8,8 @@ from typing import Annotated
 
 import typer
 
+import slipbench.api as api
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, SetOpt, certificate_lines, echo
-from slipbench.config import load_config
 from slipbench.errors import (
     DesignError,
     DesignInfeasible,
@@ -17,8 +17,6 @@ from slipbench.errors import (
     DesignUncertified,
     SolverFailed,
 )
-from slipbench.experiments.gains import ensure_gains
-from slipbench.experiments.prepare import prepare
 
 _STATUS = {
     DesignRefused: "refused",
@@ -36,9 +34,7 @@ def _advice(cfg, exc: DesignError, advise: bool):
     """The checked one-key changes (none for refusals that name a key without a number)."""
     if not advise or (isinstance(exc, DesignRefused) and exc.eta_bar is None):
         return ()
-    from slipbench.experiments.advice import advise as run_advice
-
-    return run_advice(cfg)
+    return api.advise(cfg)
 
 
 def synth(
@@ -75,10 +71,10 @@ def synth(
     infeasible or fails the certificate (nothing is written then); the config changes that
     would make it certify are printed after the reason.
     """
-    cfg = load_config(config, set_)
+    cfg = api.load_config(config, set_)
     try:
-        outcome = ensure_gains(
-            prepare(cfg, closed_loop=False, source=str(config)), out, force=force
+        outcome = api.ensure_gains(
+            api.prepare(cfg, closed_loop=False, source=str(config)), out, force=force
         )
     except DesignError as exc:
         suggestions = _advice(cfg, exc, advice)

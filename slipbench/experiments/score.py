@@ -10,6 +10,10 @@ clipping; ``step_time_us``), is *not available*, never zero.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -18,7 +22,7 @@ from slipbench.closedloop.recorded import Table, check_finite
 from slipbench.closedloop.simulate import Traces
 from slipbench.design import model
 
-__all__ = ["LOG_COLUMNS", "NEEDS", "score_log", "summaries_of"]
+__all__ = ["LOG_COLUMNS", "NEEDS", "ScoreResult", "score_log", "score_prepared", "summaries_of"]
 
 LOG_COLUMNS = ("t", "x", "y", "theta", "x_ref", "y_ref", "theta_ref")
 #: Metric -> the optional columns it needs (None: a log cannot give it).
@@ -116,3 +120,71 @@ def summaries_of(values: dict[str, float | None]) -> dict[str, Summary]:
         m: Summary(nan, nan, nan, nan, 0) if v is None else Summary(v, nan, nan, nan, 1)
         for m, v in values.items()
     }
+
+
+def score_prepared(prep, gains, table: Table) -> dict[str, float | None]:
+    """:func:`score_log` with the state box, v^M and divergence limit of a prepared experiment
+    and the ellipsoid of its certified ``gains``."""
+    spec = prep.spec
+    limit = prep.config.simulation.divergence_limit
+    return score_log(table, gains.P, np.asarray(spec.error_max), spec.max_wheel_speed, limit)
+
+
+@dataclass(frozen=True, eq=False)
+class ScoreResult:
+    """The metrics of :func:`slipbench.api.compare` for one recorded run.
+
+    Attributes
+    ----------
+    values : mapping of str to float or None
+        Metric -> value (None: not available from this log), in the order of ``METRICS``.
+    mu : float
+        The certified bound of the design whose ellipsoid ``ellipsoid_fraction`` uses.
+    label : str
+        The column name (default: the log's stem).
+    log : str
+        The log's path.
+    config : str
+        The config's name.
+    note : str
+        How the gains were obtained when they were synthesised first (else empty).
+    """
+
+    values: Mapping[str, float | None]
+    mu: float
+    label: str
+    log: str
+    config: str
+    note: str = ""
+
+    @property
+    def missing(self) -> list[str]:
+        """The metrics this log cannot give."""
+        return [k for k, v in self.values.items() if v is None]
+
+    def table(self, title: str | None = None) -> str:
+        """The metrics as a markdown table (as ``compare`` prints them; n/a: not available)."""
+        from slipbench.report.tables import metrics_markdown
+
+        if title is None:
+            title = (
+                f"{self.label}: recorded run {self.log}, scored against {self.config} "
+                f"(mu = {self.mu:.6g})"
+            )
+        return metrics_markdown({self.label: summaries_of(dict(self.values))}, title)
+
+    def to_json(self) -> dict:
+        """The JSON object of ``slipbench score --json`` (units, and null for n/a)."""
+        return {
+            "log": self.log,
+            "label": self.label,
+            "config": self.config,
+            "mu": self.mu,
+            "units": {k: u for k, (u, _) in METRICS.items()},
+            "metrics": {
+                k: (None if v is None or math.isnan(v) else v) for k, v in self.values.items()
+            },
+        }
+
+    def _repr_markdown_(self) -> str:
+        return self.table()

@@ -1,0 +1,239 @@
+"""What the public API's calls do, behind :mod:`slipbench.api` (the façade that documents them).
+
+Each function takes a prepared experiment, checks every argument before the first step that
+may solve or write (obtaining the gains), and returns a frozen result; none prints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from slipbench.config import Config
+from slipbench.design.gains import CertifiedGains
+from slipbench.errors import ArtifactError, UsageError
+from slipbench.experiments.prepare import Prepared
+from slipbench.experiments.results import ExportResult, SweepResult
+from slipbench.experiments.score import ScoreResult
+
+__all__ = ["compare", "export", "grid_axes", "obtain_gains", "read_log", "score", "sweep"]
+
+GainsLike = CertifiedGains | Path | str | None
+
+
+def obtain_gains(prep: Prepared, gains: GainsLike = None) -> tuple[CertifiedGains, str]:
+    """The gains for ``prep`` and a note on how they were obtained: certified gains (their
+    config hash must match), an artefact path (read and re-checked), or None: reuse
+    ``artifacts/<name>.h5`` if valid, else synthesise and write it."""
+    from slipbench.experiments.gains import ensure_gains, load_gains
+
+    if isinstance(gains, CertifiedGains):
+        if gains.config_sha256 != prep.config_sha256:
+            msg = (
+                f"the gains belong to another design (config_sha256 {gains.config_sha256[:12]}..., "
+                f"this config's is {prep.config_sha256[:12]}...)"
+            )
+            raise ArtifactError(msg)
+        return gains, ""
+    if gains is not None:
+        return load_gains(Path(gains), prep), ""
+    outcome = ensure_gains(prep)
+    note = ""
+    if outcome.action == "solved":
+        note = (
+            f"synthesised {outcome.gains.path} first ({outcome.reason}); "
+            f"mu = {outcome.gains.mu:.6g}, certificate passed"
+        )
+    return outcome.gains, note
+
+
+def read_log(path: Path | str):
+    """A recorded run's table (one-line errors naming the file, the line and the problem)."""
+    from slipbench.closedloop.recorded import read_table
+    from slipbench.experiments.score import LOG_COLUMNS
+
+    return read_table(Path(path), LOG_COLUMNS)
+
+
+def compare(
+    prep: Prepared,
+    gains: GainsLike,
+    runs: int | None,
+    seed: int | None,
+    *,
+    on_step: Callable[[str, int], None] | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    chunk: int | None = None,
+    include_log: Path | str | None = None,
+    log_label: str | None = None,
+):
+    """:func:`slipbench.api.compare` of a prepared experiment."""
+    from slipbench.experiments.compare import run_compare
+    from slipbench.experiments.memory import memory_message
+    from slipbench.experiments.score import score_prepared
+
+    n_runs = prep.config.simulation.runs if runs is None else int(runs)
+    n_seed = prep.config.simulation.seed if seed is None else int(seed)
+    if n_runs < 1 or n_seed < 0:
+        msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
+        raise UsageError(msg)
+    if chunk is not None and chunk < 1:
+        msg = f"chunk must be >= 1, found {chunk}"
+        raise UsageError(msg)
+    table = None if include_log is None else read_log(include_log)
+    certified, note = obtain_gains(prep, gains)  # the first step that may solve or write
+    log = None if table is None else score_prepared(prep, certified, table)
+    executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
+    try:
+        result = run_compare(
+            prep, certified, n_runs, n_seed, on_step=on_step, gains_note=note, **executor
+        )
+    except MemoryError:
+        raise UsageError(memory_message(prep, n_runs)) from None
+    if log is not None:
+        result = result.with_log(log_label or Path(include_log).stem, log, str(include_log))
+    return result
+
+
+def score(table, prep: Prepared, gains: GainsLike, log: Path | str, label: str | None):
+    """:func:`slipbench.api.score` of a log already read (:func:`read_log`)."""
+    from slipbench.experiments.score import score_prepared
+
+    certified, note = obtain_gains(prep, gains)
+    values = score_prepared(prep, certified, table)
+    name = label or Path(log).stem
+    return ScoreResult(values, certified.mu, name, str(log), prep.name, note)
+
+
+def grid_axes(grid: Mapping[str, Any] | Sequence, grid_file: Path | str | None = None) -> tuple:
+    """:func:`slipbench.api.parse_grid`: the axes of ``grid``, then those of ``grid_file``."""
+    from slipbench.config import read_yaml
+    from slipbench.experiments.sweep import Axis, parse_axis, parse_grid_file
+
+    if isinstance(grid, Mapping):
+        axes = parse_grid_file({"grid": dict(grid)}, "grid")
+    else:
+        axes = [g if isinstance(g, Axis) else parse_axis(g) for g in grid]
+    if grid_file is not None:
+        axes += parse_grid_file(read_yaml(Path(grid_file)), str(grid_file))
+    if not axes:
+        msg = "no grid: give --grid KEY=SPEC (repeatable) or --grid-file"
+        raise UsageError(msg)
+    return tuple(axes)
+
+
+def _sweep_request(
+    base: Config,
+    compare: bool,
+    runs: int | None,
+    seed: int | None,
+    controllers: Sequence[str] | str | None,
+):
+    """The compare of every certified point (None without ``compare``); ``runs`` >= 1 and
+    ``seed`` >= 0 as in :func:`compare`."""
+    from slipbench.closedloop.controllers import registry
+    from slipbench.experiments.prepare import resolve_controllers
+    from slipbench.experiments.sweep import CompareRequest
+
+    if (runs is not None and runs < 1) or (seed is not None and seed < 0):
+        msg = f"runs must be >= 1 and seed >= 0, found runs {runs}, seed {seed}"
+        raise UsageError(msg)
+    if not compare:
+        return None
+    if controllers:
+        names = tuple(resolve_controllers(base, controllers))
+    else:
+        names = tuple(n for n in base.controllers.enabled() if not registry.get(n).slow)
+    return CompareRequest(
+        runs=int(base.simulation.runs if runs is None else runs),
+        seed=int(base.simulation.seed if seed is None else seed),
+        controllers=names,
+    )
+
+
+def sweep(
+    config: Config | Path | str,
+    grid: Mapping[str, Any] | Sequence,
+    *,
+    compare: bool = False,
+    runs: int | None = None,
+    seed: int | None = None,
+    controllers: Sequence[str] | str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    cache: Path | str = Path("artifacts/sweeps"),
+    force: bool = False,
+    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+    on_result: Callable | None = None,
+) -> SweepResult:
+    """:func:`slipbench.api.sweep`: every argument checked, then the points run."""
+    from slipbench.config import apply_overrides, parse_config, read_yaml
+    from slipbench.experiments.executor import run_sweep
+    from slipbench.experiments.sweep import grid_points, point_configs
+
+    if isinstance(config, Config):
+        raw, source = config.model_dump(mode="json"), config.name
+    else:
+        raw, source = read_yaml(Path(config)), str(config)
+    raw = apply_overrides(raw, overrides)
+    base = config if isinstance(config, Config) and not overrides else parse_config(raw, source)
+    axes = grid_axes(grid)
+    if scheduler not in (None, "none") and workers is not None:
+        msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
+        raise UsageError(msg)
+    request = _sweep_request(base, compare, runs, seed, controllers)
+    executor = {"scheduler": scheduler, "workers": workers, "on_result": on_result}
+    results = run_sweep(
+        point_configs(raw, axes), request, cache=Path(cache), force=force, **executor
+    )
+    return SweepResult(tuple(axes), tuple(grid_points(axes)), tuple(results), base)
+
+
+def export(
+    source: CertifiedGains | Prepared | Config | Path | str,
+    out_dir: Path | str | None,
+    fmt: str,
+    options: Mapping[str, Any],
+    overrides: Mapping[str, Any] | Sequence[str] | None = None,
+) -> ExportResult:
+    """:func:`slipbench.api.export_law`: options first, then the source (gains, an artefact
+    path, or a config, prepared here), then the staged output and only then a solve if the
+    config has no valid artefact; ``options`` are ``precision``, ``prefix`` and ``node``."""
+    from slipbench.config import load_config
+    from slipbench.design.artifact import read_artifact
+    from slipbench.experiments.prepare import prepare
+    from slipbench.export.c import PRECISIONS
+    from slipbench.export.lawdata import FORMATS, LawData, check_prefix, export_law
+    from slipbench.io import staged_output
+
+    if fmt not in FORMATS:
+        msg = f"--format {fmt!r}: expected one of {', '.join(FORMATS)}"
+        raise UsageError(msg)
+    if options["precision"] not in PRECISIONS:
+        msg = f"--precision {options['precision']!r}: expected one of {', '.join(PRECISIONS)}"
+        raise UsageError(msg)
+    check_prefix(options["prefix"])
+    gains, prep, note = None, None, ""
+    if isinstance(source, CertifiedGains):
+        gains, name = source, source.config_name
+    elif isinstance(source, str | Path) and Path(source).suffix in (".h5", ".hdf5"):
+        if overrides:
+            msg = "--set applies to a config, not to an artefact"
+            raise UsageError(msg)
+        gains = read_artifact(Path(source))
+        name = gains.config_name or Path(source).stem
+    else:
+        prep = source
+        if isinstance(source, str | Path):
+            prep = prepare(load_config(source, overrides), closed_loop=False, source=str(source))
+        elif isinstance(source, Config):
+            prep = prepare(source, closed_loop=False)
+        name = prep.name
+    out = Path(out_dir) if out_dir is not None else Path("out") / name / f"export-{fmt}"
+    with staged_output(out) as stage:  # an unwritable out_dir fails here, before any solve
+        if gains is None:
+            gains, note = obtain_gains(prep)
+        written = export_law(LawData.from_gains(gains), stage, fmt, **options)
+    return ExportResult(gains, note, out, tuple(out / p.name for p in written))
