@@ -3,6 +3,7 @@ the registries, the config and the CLI name the same controllers."""
 
 from __future__ import annotations
 
+import ast
 import csv
 import doctest
 import re
@@ -18,6 +19,7 @@ from slipbench.closedloop.controllers import registry
 from slipbench.config import Config
 from slipbench.design import certificate, law, spec
 from slipbench.design.model import wheel_speeds
+from slipbench.errors import UsageError
 
 from .conftest import ROOT
 
@@ -176,3 +178,60 @@ def test_a_compare_in_chunks_gives_the_same_metrics_and_keeps_the_first_traces(
     assert (binned.runs, binned.method, exact.runs, exact.method) == (20, "binned", 20, "exact")
     err = np.abs(binned.med["e_y"] - exact.med["e_y"])
     assert (err <= binned.resolution["e_y"]).all()
+
+
+def test_compare_checks_every_argument_before_it_solves_or_writes(workdir, monkeypatch):
+    import slipbench.experiments.gains as gains
+
+    def no_solve(prep, **kwargs):
+        raise AssertionError("solved before the arguments were checked")
+
+    monkeypatch.setattr(gains, "solve", no_solve)
+    with pytest.raises(UsageError, match="chunk must be >= 1, found 0"):
+        slipbench.compare("configs/paper.yaml", runs=2, controllers=["canudas"], chunk=0)
+    with pytest.raises(UsageError, match="runs must be >= 1"):
+        slipbench.compare("configs/paper.yaml", runs=0, controllers=["canudas"])
+    assert not (workdir / "artifacts").exists()
+
+
+def test_sweep_refuses_zero_runs_as_compare_does(workdir, monkeypatch):
+    import slipbench.experiments.executor as executor
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("the sweep ran with runs=0")
+
+    monkeypatch.setattr(executor, "run_sweep", no_run)
+    grid = {"design.R": [[5, 5]]}
+    for runs, seed in ((0, None), (-1, None), (2, -1)):
+        with pytest.raises(UsageError, match="runs must be >= 1 and seed >= 0"):
+            slipbench.sweep(
+                "configs/paper.yaml", grid, compare=True, runs=runs, seed=seed, scheduler="none"
+            )
+    assert sorted(p.name for p in workdir.iterdir()) == ["configs"]
+
+
+#: What cli/ may import from the package: the API, the errors, the io helpers, itself.
+CLI_MAY_IMPORT = ("slipbench", "slipbench.api", "slipbench.errors", "slipbench.io")
+
+
+def test_the_cli_imports_only_the_public_api():
+    for path in sorted((ROOT / "slipbench" / "cli").glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                modules = [(a.name, ()) for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                modules = [(node.module, tuple(a.name for a in node.names))]
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+                if node.value.id == "api":  # the CLI calls public names only
+                    assert not node.attr.startswith("_"), (path.name, node.attr)
+                    assert node.attr in slipbench.api.__all__, (path.name, node.attr)
+                continue
+            else:
+                continue
+            for module, names in modules:
+                if not module.startswith("slipbench") or module.startswith("slipbench.cli"):
+                    continue
+                assert module in CLI_MAY_IMPORT, (path.name, module)
+                if module == "slipbench.api":
+                    assert all(n in slipbench.api.__all__ for n in names), (path.name, names)
