@@ -1,10 +1,9 @@
 """The public Python API of slipbench: every CLI command is one of these calls.
 
-The names in ``__all__`` are the API (re-exported by :mod:`slipbench`); everything else, here
-and in the subpackages, may change without notice.  Paths in the examples are relative to the
-repository root; the gains default to ``artifacts/<name>.h5`` in the working directory, as on
-the command line.  A ``config`` argument is a :class:`Config`, a YAML path, or a prepared
-experiment (:func:`prepare`), used as it is.
+``__all__`` is the API (its functions and result types are also ``slipbench.<name>``); all
+else, here and in the subpackages, may change without notice.  Paths in the examples are
+relative to the repository root; gains default to ``artifacts/<name>.h5`` in the working
+directory, as on the command line.  A ``config`` is a Config, a YAML path, or a :func:`prepare`.
 """
 
 from __future__ import annotations
@@ -125,8 +124,9 @@ def ensure_gains(config: ConfigLike, out: Path | str | None = None, *, force: bo
     Examples
     --------
     >>> import slipbench
-    >>> outcome = slipbench.ensure_gains("configs/paper.yaml", "artifacts/doc-ensure.h5")
-    >>> slipbench.ensure_gains("configs/paper.yaml", "artifacts/doc-ensure.h5").action
+    >>> slipbench.ensure_gains("configs/paper.yaml").gains.path.as_posix()  # reused or written
+    'artifacts/paper.h5'
+    >>> slipbench.ensure_gains("configs/paper.yaml").action  # now it is there
     'up-to-date'
     """
     from slipbench.experiments.gains import ensure_gains as _ensure
@@ -218,7 +218,7 @@ def score(
     theta_ref`` (the wheel columns ``v_r,v_l``, inputs ``u1,u2`` and commands ``v_r_cmd,
     v_l_cmd`` are optional); ``config`` gives the state box, v^M, the divergence limit and the
     design whose ellipsoid ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`:
-    ``.values`` (None: not available from this log), ``.table()``, ``.mu``, ``.note``.
+    ``.values`` (None: not available), ``.missing``, ``.table()``, ``.mu``, ``.note``.
 
     Examples
     --------

@@ -235,3 +235,16 @@ def test_the_cli_imports_only_the_public_api():
                 assert module in CLI_MAY_IMPORT, (path.name, module)
                 if module == "slipbench.api":
                     assert all(n in slipbench.api.__all__ for n in names), (path.name, names)
+
+
+def test_prepare_validates_once_and_is_passed_on_as_it_is():
+    prep = slipbench.prepare(ROOT / "configs" / "paper.yaml", "canudas, adaptive")
+    assert list(prep.controllers) == ["canudas", "adaptive"]
+    assert prep.source == str(ROOT / "configs" / "paper.yaml")
+    assert prep.scenario.steps == 600
+    assert slipbench.prepare(prep) is prep
+    with pytest.raises(UsageError, match="chosen when the experiment is prepared"):
+        slipbench.prepare(prep, ["canudas"])
+    with pytest.raises(UsageError, match="unknown controller 'pid'"):
+        slipbench.prepare(prep.config, ["pid"])
+    assert slipbench.prepare(prep.config, closed_loop=False).scenario is None

@@ -121,34 +121,6 @@ def test_sim_writes_the_trace_with_exact_columns(workdir, capsys):
     assert "trace:" in out
 
 
-def test_gains_with_another_config_hash_is_an_error(workdir, capsys):
-    assert run(capsys, "synth", "--out", "r5.h5", "--set", "design.R=[5,5]")[0] == 0
-    rc, _, err = run(capsys, "compare", "--gains", "r5.h5", "--runs", "1", "--no-plots")
-    assert rc == 2
-    # names both configs (here the same name, other hashes) and the command that fixes it
-    assert "r5.h5: this artefact belongs to config 'paper' (config_sha256 " in err
-    assert "not to 'paper' (" in err
-    assert "`slipbench synth configs/paper.yaml --out r5.h5 --force`" in err
-    assert not (workdir / "out").exists()
-
-
-@pytest.mark.parametrize(
-    ("args", "needle"),
-    [
-        (["compare", "--runs", "0"], "--runs"),
-        (["compare", "--runs", "-3"], "--runs"),
-        (["compare", "--controllers", "pid"], "unknown controller 'pid'"),
-        (["sim", "--controller", "pid"], "unknown controller 'pid'"),
-        (["compare", "--set", "trajectory.kind=spiral"], "trajectory.kind: expected one of"),
-    ],
-)
-def test_bad_usage_is_one_line_exit_2(workdir, capsys, args, needle):
-    rc, _, err = run(capsys, *args)
-    assert rc == 2
-    assert needle in err
-    assert err.count("\n") == 1
-
-
 def test_a_start_outside_the_guarantee_is_said_once_and_recorded(workdir, capsys):
     args = ["compare", "--runs", "1", "--controllers", "canudas", "--no-plots"]
     rc, _, err = run(capsys, *args, "--set", "simulation.initial_error=[0.5, 0.0, 0.0]")

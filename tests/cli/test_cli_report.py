@@ -11,6 +11,7 @@ from html.parser import HTMLParser
 
 import pytest
 
+import slipbench
 from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
 
@@ -42,6 +43,11 @@ def test_score_of_a_sim_trace_equals_what_compare_reports_for_that_run(workdir, 
             assert got is None  # a log cannot tell: not available, never 0
             continue
         assert got == pytest.approx(float(per_run[metric]["mean"]), rel=1e-6, abs=1e-9), metric
+    result = slipbench.score(d / "trace.csv", "configs/paper.yaml")  # the same through the API
+    assert result.to_json() == body
+    assert result.missing == ["slip_clip_fraction", "step_time_us"]
+    assert result.values["rms_e_y"] == body["metrics"]["rms_e_y"]
+    assert result.table().startswith(f"# trace: recorded run {d / 'trace.csv'}, scored against")
 
 
 def test_score_without_optional_columns_marks_them_not_available(workdir, capsys):

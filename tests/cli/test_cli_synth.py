@@ -64,39 +64,6 @@ def test_stale_artefact_is_resolved_again(tmp_path, capsys):
     assert "stale" in text
 
 
-@pytest.mark.parametrize(
-    ("args", "code", "needle"),
-    [
-        (["--set", "design.slip=[0.1, 0.5]"], 3, "eta_bar"),
-        (["--set", "design.performance_box=[0.9, 0.9, 0.5]"], 3, "Psi (39) shrunk 10x"),
-        (["--set", "design.bogus=1"], 2, "design.bogus: unknown key"),
-        (["--set", "design.R=[5,"], 2, "not valid YAML"),
-    ],
-)
-def test_errors_are_one_line_and_write_nothing(tmp_path, capsys, args, code, needle):
-    out = tmp_path / "x.h5"
-    rc, _, err = run(capsys, "synth", PAPER_YAML, "--out", out, "--no-advice", *args)
-    assert rc == code
-    assert needle in err
-    assert err.count("\n") == 1
-    assert err.startswith("slipbench: error: ")
-    assert not out.exists()
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_missing_config_exits_2(capsys, tmp_path):
-    rc, _, err = run(capsys, "synth", tmp_path / "nope.yaml")
-    assert rc == 2
-    assert "no such file" in err
-
-
-def test_unknown_option_is_a_usage_error(capsys):
-    rc, _, err = run(capsys, "synth", "--bogus")
-    assert rc == 2
-    assert "No such option: --bogus" in err
-    assert err.count("\n") == 1
-
-
 def test_help_explains_units(capsys):
     rc, text, _ = run(capsys, "synth", "--help")
     assert rc == 0

@@ -399,14 +399,15 @@ def _materialise(root: Path, files: dict) -> None:
         (root / name).write_text(text)
 
 
-def _check(root: Path, capsys, argv, code: int, needle: str) -> None:
+def _check(root: Path, capsys, argv, code: int, needle: str | tuple[str, ...]) -> None:
     before = tree(root)
     rc = main([str(a) for a in argv])
     out, err = capsys.readouterr()
     assert rc == code, (rc, err, out)
     assert err.startswith("slipbench: error: "), err
     assert err.count("\n") == 1, err
-    assert needle in err, err
+    for text in (needle,) if isinstance(needle, str) else needle:
+        assert text in err, err
     assert "Traceback" not in err + out
     assert tree(root) == before, "a bad input created or changed a file"
 
@@ -531,13 +532,19 @@ def test_an_artefact_whose_stored_config_was_edited_is_not_exported(workdir, cap
 
 
 @pytest.mark.bad_input
-def test_stale_artefact_given_with_gains(workdir, capsys):
+@pytest.mark.parametrize("command", ["compare", "sim"])
+def test_an_artefact_of_another_config_given_with_gains(workdir, capsys, command):
+    """Names both configs (here the same name, other hashes) and the command that fixes it."""
     _check(
         workdir,
         capsys,
-        ["compare", "paper.yaml", "--gains", "artifacts/paper.h5", "--set", "design.R=[5, 5]"],
+        [command, "paper.yaml", "--gains", "artifacts/paper.h5", "--set", "design.R=[5, 5]"],
         2,
-        "slipbench synth paper.yaml --out artifacts/paper.h5 --force",
+        (
+            "artifacts/paper.h5: this artefact belongs to config 'paper' (config_sha256 ",
+            "not to 'paper' (",
+            "`slipbench synth paper.yaml --out artifacts/paper.h5 --force`, or drop --gains",
+        ),
     )
 
 

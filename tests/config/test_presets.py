@@ -3,6 +3,8 @@ and certify at their native control rates."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import yaml
@@ -37,17 +39,15 @@ def test_the_paper_preset_is_the_paper_config():
 
 
 @pytest.mark.parametrize("name", ROBOTS)
-def test_configs_robots_hold_the_init_output(name):
+def test_configs_robots_hold_the_init_output_at_its_native_rate(name):
+    """... and each is a stored regression case, so `slipbench regress` (the slow test
+    tests/experiments/test_regression.py) certifies it at that rate and checks its mu."""
     stored = (ROOT / "configs" / "robots" / f"{name}.yaml").read_text(encoding="utf-8")
     assert stored == render_config(name)
-
-
-@pytest.mark.parametrize("name", ROBOTS)
-def test_every_robot_preset_certifies_at_its_native_rate(name):
-    cfg = parse_config(yaml.safe_load(render_config(name)), name)
+    cfg = parse_config(yaml.safe_load(stored), name)
     assert 0.01 <= cfg.sample_time <= 0.05
-    gains = slipbench.synthesize(cfg)
-    assert gains.certificate.passed
+    case = json.loads((ROOT / "tests" / "regression" / f"{name}.json").read_text())
+    assert case["config"] == f"configs/robots/{name}.yaml"
 
 
 def test_wheel_speed_ref_from_the_trajectory_contains_it_with_the_margin():
