@@ -147,7 +147,8 @@ def test_every_controller_gives_the_kernel_the_same_argument_types(gains):
     for name in registry.names():
         design = narrow if name == "lmi_fixed" else gains
         prep = prepare(slipbench.load_config(PAPER_YAML), [name])
-        law = make_controller(name, prep.controllers[name], LawContext.from_gains(design)).kernel_law()
+        context = LawContext.from_gains(design)
+        law = make_controller(name, prep.controllers[name], context).kernel_law()
         assert law is not None, name
         types.add(typeof(law))
     assert len(types) == 1
