@@ -195,7 +195,7 @@ def test_compare_checks_every_argument_before_it_solves_or_writes(workdir, monke
 
 
 def test_sweep_refuses_zero_runs_as_compare_does(workdir, monkeypatch):
-    import slipbench.experiments.executor as executor
+    import slipbench.experiments.sweep as executor
 
     def no_run(*args, **kwargs):
         raise AssertionError("the sweep ran with runs=0")

@@ -182,9 +182,7 @@ def compare(
             known = ", ".join(api.controller_names())
             msg = f"--controllers {controllers!r}: name at least one of {known}"
             raise UsageError(msg)
-    from slipbench.experiments.parallel import resolve_scheduler
-
-    scheduler = resolve_scheduler(scheduler, workers, "compare")
+    api.describe_scheduler(scheduler, workers, "compare")  # the options checked before any work
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
     _run(
         cfg,
