@@ -30,32 +30,8 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-_API = (
-    "load_config",
-    "prepare",
-    "synthesize",
-    "ensure_gains",
-    "load_gains",
-    "advise",
-    "export_law",
-    "compare",
-    "simulate",
-    "score",
-    "sweep",
-    "parse_grid",
-    "write_report",
-    "metrics_json",
-    "regress",
-    "bench",
-    "controller_names",
-    "presets",
-    "init_config",
-    "SweepResult",
-    "ScoreResult",
-    "ExportResult",
-)
-_LAZY = {
-    **dict.fromkeys(_API, "slipbench.api"),
+#: Names that live outside :mod:`slipbench.api`; every other name of ``__all__`` is the API's.
+_ELSEWHERE = {
     "load_law": "slipbench.export.lawdata",
     "CertifiedGains": "slipbench.design.gains",
     "CompareResult": "slipbench.experiments.compare",
@@ -95,6 +71,7 @@ __all__ = [  # noqa: RUF022 (the order of the docstring)
     "Law",
     "SlipbenchError",
 ]
+_LAZY = {name: _ELSEWHERE.get(name, "slipbench.api") for name in __all__[1:]}
 
 
 def __getattr__(name: str) -> Any:

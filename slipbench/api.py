@@ -314,8 +314,7 @@ def sweep(
 
     runs_of = {"compare": compare, "runs": runs, "seed": seed, "controllers": controllers}
     executor = {"scheduler": scheduler, "workers": workers, "on_result": on_result}
-    kept = {"cache": cache, "force": force, "overrides": overrides}
-    return tasks.sweep(config, grid, **runs_of, **executor, **kept)
+    return tasks.sweep(config, grid, runs_of, executor, cache, force, overrides)
 
 
 def advise(config: ConfigLike):

@@ -303,20 +303,8 @@ def certify(
         "input_bounds": spec.input_bounds,
     }
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(gains)) and np.isfinite(mu)):
-        nan = float("nan")
-        return Certificate(
-            False,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            interior_samples,
-            ("P, mu or the gains contain NaN or infinity",),
-            **bounds,
+        return _unchecked(
+            float("nan"), interior_samples, ["P, mu or the gains contain NaN or infinity"], bounds
         )
 
     asym = float(np.abs(P - P.T).max() / max(np.abs(P).max(), 1e-300))
@@ -329,21 +317,7 @@ def certify(
             f"P must be positive definite and mu > 0, found lambda_min(P) = "
             f"{min_eig_P:.3e}, mu = {mu:.6g}"
         )
-        nan = float("nan")
-        return Certificate(
-            False,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            min_eig_P,
-            interior_samples,
-            tuple(failures),
-            **bounds,
-        )
+        return _unchecked(min_eig_P, interior_samples, failures, bounds)
     S = np.linalg.inv(P)
     S = 0.5 * (S + S.T)
 
@@ -381,3 +355,10 @@ def certify(
     )
     failures += [row.failure for row in figures.checks() if row.passed is False]
     return replace(figures, passed=not failures, failures=tuple(failures))
+
+
+def _unchecked(min_eig_P: float, interior_samples: int, failures: list[str], bounds) -> Certificate:
+    """A failed certificate whose figures could not be computed (NaN), with its reasons."""
+    nan = float("nan")
+    figures = (nan,) * 7
+    return Certificate(False, *figures, min_eig_P, interior_samples, tuple(failures), **bounds)

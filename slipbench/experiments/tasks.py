@@ -155,19 +155,17 @@ def _sweep_request(
 def sweep(
     config: Config | Path | str,
     grid: Mapping[str, Any] | Sequence,
-    *,
-    compare: bool = False,
-    runs: int | None = None,
-    seed: int | None = None,
-    controllers: Sequence[str] | str | None = None,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    cache: Path | str = Path("artifacts/sweeps"),
-    force: bool = False,
-    overrides: Mapping[str, Any] | Sequence[str] | None = None,
-    on_result: Callable | None = None,
+    runs_of: Mapping[str, Any],
+    executor: Mapping[str, Any],
+    cache: Path | str,
+    force: bool,
+    overrides: Mapping[str, Any] | Sequence[str] | None,
 ) -> SweepResult:
-    """:func:`slipbench.api.sweep`: every argument checked, then the points run."""
+    """:func:`slipbench.api.sweep`: every argument checked, then the points run.
+
+    ``runs_of`` holds ``compare``, ``runs``, ``seed``, ``controllers``; ``executor`` holds
+    ``scheduler``, ``workers``, ``on_result`` (as the API's keywords of the same names).
+    """
     from slipbench.config import apply_overrides, parse_config, read_yaml
     from slipbench.experiments.sweep import check_usage, grid_points, point_configs, run_sweep
 
@@ -178,11 +176,14 @@ def sweep(
     raw = apply_overrides(raw, overrides)
     base = config if isinstance(config, Config) and not overrides else parse_config(raw, source)
     axes = grid_axes(grid)
-    scheduler = check_usage(axes, scheduler, workers)
-    request = _sweep_request(base, compare, runs, seed, controllers)
-    executor = {"scheduler": scheduler, "workers": workers, "on_result": on_result}
+    scheduler = check_usage(axes, executor["scheduler"], executor["workers"])
+    request = _sweep_request(base, **runs_of)
     results = run_sweep(
-        point_configs(raw, axes), request, cache=Path(cache), force=force, **executor
+        point_configs(raw, axes),
+        request,
+        cache=Path(cache),
+        force=force,
+        **{**executor, "scheduler": scheduler},
     )
     return SweepResult(tuple(axes), tuple(grid_points(axes)), tuple(results), base)
 
