@@ -322,7 +322,9 @@ def advise(config: ConfigLike):
     (<= 15 s): ``Suggestion`` with ``.set`` (a ``--set`` item), ``.why``, ``.mu``."""
     from slipbench.experiments.advice import advise as _advise
 
-    return _advise(prepare(config, closed_loop=False).config)
+    if isinstance(config, Prepared):
+        config = config.config
+    return _advise(config if isinstance(config, Config) else _load_config(config))
 
 
 def export_law(

@@ -98,10 +98,10 @@ def test_one_compare_builds_the_spec_once_and_certifies_once_per_solve(workdir, 
 
     monkeypatch.setattr(spec.DesignSpec, "from_config", classmethod(from_config))
     certs = _count(monkeypatch, certificate, "certify")
-    import slipbench.design.artifact as artifact
+    import slipbench.design.gains as gains_module
     import slipbench.design.synthesis as synthesis
 
-    certs_art = _count(monkeypatch, artifact, "certify")
+    certs_art = _count(monkeypatch, gains_module, "certify")
     certs_syn = _count(monkeypatch, synthesis, "certify")
     slipbench.compare("configs/paper.yaml", runs=1, controllers=["canudas"])  # solves first
     assert len(specs) == 1
