@@ -208,9 +208,14 @@ def stored_identity(path: Path) -> tuple[str, str, str]:
             a = f.attrs
             name = _text(a["config_name"]) if "config_name" in a else ""
             return name, _text(a["config_sha256"]), _text(a["data_sha256"])
-    except (OSError, KeyError) as exc:
-        msg = f"{path}: not a readable HDF5 artefact ({str(exc).splitlines()[0]})"
-        raise ArtifactError(msg) from exc
+    except Exception as exc:  # h5py raises OSError, RuntimeError, ValueError, ... on damage
+        raise ArtifactError(_unreadable(path, exc)) from exc
+
+
+def _unreadable(path: Path, exc: Exception) -> str:
+    """``<path>: not a readable HDF5 artefact (<h5py's first line>)``."""
+    text = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+    return f"{path}: not a readable HDF5 artefact ({text})"
 
 
 def read_record(path: Path) -> ArtifactRecord:
@@ -269,9 +274,9 @@ def _read_raw(path: Path) -> tuple[dict, dict, dict, dict | None]:
                 raise ArtifactError(msg)
     except ArtifactError:
         raise
-    except (OSError, KeyError, ValueError, TypeError) as exc:
-        msg = f"{path}: not a readable HDF5 artefact ({str(exc).splitlines()[0]})"
-        raise ArtifactError(msg) from exc
+    except Exception as exc:  # every failure to decode a damaged file (h5py raises OSError,
+        # RuntimeError, ValueError, KeyError, TypeError, MemoryError, ... depending on where)
+        raise ArtifactError(_unreadable(path, exc)) from exc
     return attrs, data, cert, fixed
 
 

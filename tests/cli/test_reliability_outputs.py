@@ -1,0 +1,74 @@
+"""Reliability of the output side (issue 25): damaged artefacts, outputs published whole,
+injection into written files, unvalidated options and ``--json`` on failure.
+
+The cases reuse the working directory, ``tree()`` and the one-line check of
+:mod:`tests.cli.test_reliability`; they carry the markers ``bad_input`` and ``fault``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from slipbench.cli import main
+from slipbench.config import load_config
+from slipbench.design.gains import CertifiedGains
+from slipbench.design.spec import DesignSpec
+
+from .test_reliability import EXE, _check, good_artifact, tree, workdir  # noqa: F401
+
+# ----------------------------------------------------------------------------- damaged artefacts
+
+
+def _zero_tail(path: Path, fraction: int = 4) -> None:
+    data = bytearray(path.read_bytes())
+    n = len(data) // fraction
+    data[len(data) - n :] = bytes(n)
+    path.write_bytes(bytes(data))
+
+
+DAMAGED_ARGV = [
+    ("export", ["export", "bad.h5", "--format", "c", "--out", "e"]),
+    ("export-ros2", ["export", "bad.h5", "--format", "ros2", "--out", "e"]),
+    ("compare-gains", ["compare", "paper.yaml", "--gains", "bad.h5", "--no-plots"]),
+    ("sim-gains", ["sim", "paper.yaml", "--gains", "bad.h5", "--no-plots"]),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("argv", [c[1] for c in DAMAGED_ARGV], ids=[c[0] for c in DAMAGED_ARGV])
+def test_an_artefact_with_a_zeroed_tail_is_an_artefact_error(workdir, capsys, argv):
+    """h5py's RuntimeError on a damaged file is the artefact error (exit 2), not internal."""
+    bad = workdir / "bad.h5"
+    shutil.copy(workdir / "artifacts" / "paper.h5", bad)
+    _zero_tail(bad)
+    _check(workdir, capsys, argv, 2, "bad.h5: not a readable HDF5 artefact")
+
+
+@pytest.mark.slow
+@pytest.mark.fault
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["synth", "paper.yaml"],
+        ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--controllers", "canudas"],
+        ["export", "paper.yaml", "--out", "e"],
+    ],
+    ids=["synth", "compare", "export"],
+)
+def test_a_damaged_default_artefact_is_warned_about_and_re_solved(workdir, capsys, argv):
+    """A damaged artifacts/<name>.h5 is not an error without --gains: said, re-solved, replaced."""
+    target = workdir / "artifacts" / "paper.h5"
+    _zero_tail(target)
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    assert "existing artefact not reusable" in out + err
+    assert "not a readable HDF5 artefact" in out + err
+    spec = DesignSpec.from_config(load_config("paper.yaml"))
+    assert CertifiedGains.read(target, spec=spec).certificate.passed
+    assert sorted(p.name for p in target.parent.iterdir()) == ["paper.h5"]
