@@ -7,9 +7,7 @@ The cases reuse the working directory, ``tree()`` and the one-line check of
 
 from __future__ import annotations
 
-import json
 import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -19,7 +17,12 @@ from slipbench.config import load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
 
-from .test_reliability import EXE, _check, good_artifact, tree, workdir  # noqa: F401
+from . import test_reliability as rel
+from .test_reliability import _check
+
+# the fixtures of the bad-input matrix (a working directory with paper.yaml and its artefact)
+good_artifact = rel.good_artifact
+workdir = rel.workdir
 
 # ----------------------------------------------------------------------------- damaged artefacts
 
