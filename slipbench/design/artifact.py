@@ -6,8 +6,11 @@ root attributes
     ``schema``, ``config_sha256``, ``config_yaml``, ``config_name``, ``solver``, ``status``,
     ``model``, ``solver_options`` (JSON), ``attempts`` (one solve per line),
     ``slipbench_version``, ``cvxpy_version``, ``created_utc``, the timings ``compile_s``,
-    ``solve_s``, ``certificate_s``, ``total_s``, and ``data_sha256``: the SHA-256 of the
-    datasets' float64 bytes, so any edit after writing is detected.
+    ``solve_s``, ``certificate_s``, ``total_s``, ``data_sha256``: the SHA-256 of the
+    datasets' float64 bytes, and ``meta_sha256``: the SHA-256 of every other attribute (root,
+    ``certificate``, ``fixed``, the vertices' ``columns``; see :func:`meta_sha256`), so any
+    edit after writing is detected, of a number or of the provenance.  Files written before
+    ``meta_sha256`` was stored are read without that check.
 datasets
     ``mu`` (scalar), ``S`` (3, 3), ``P`` (3, 3), ``gains`` (N, 2, 3), ``vertices`` (N, 4) with
     attribute ``columns`` = v_r_ref, v_l_ref, i_r, i_l.
@@ -33,6 +36,7 @@ certificate and builds the gains is
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +56,7 @@ __all__ = [
     "arrays_sha256",
     "check_path",
     "data_sha256",
+    "meta_sha256",
     "read_record",
     "stored_identity",
     "write_record",
@@ -62,6 +67,8 @@ SCHEMA = "slipbench.gains/2"
 READABLE = ("slipbench.gains/1", SCHEMA)
 #: Datasets of the root, in the order :func:`data_sha256` hashes them.
 HASHED = ("mu", "S", "P", "gains", "vertices")
+#: Root attributes that are not part of :func:`meta_sha256` (the hashes and the schema).
+UNHASHED_ATTRS = ("schema", "data_sha256", "meta_sha256")
 #: Root attributes a readable artefact must carry.
 REQUIRED = ("config_sha256", "config_yaml", "solver", "status", "data_sha256")
 _DATASETS = {"mu": (), "S": (3, 3), "P": (3, 3)}
@@ -82,6 +89,40 @@ def arrays_sha256(*arrays: Any) -> str:
 def data_sha256(arrays: dict) -> str:
     """SHA-256 over the little-endian float64 bytes of mu, S, P, gains, vertices, in that order."""
     return arrays_sha256(*(arrays[key] for key in HASHED))
+
+
+def _plain(value: Any) -> Any:
+    """An attribute value as h5py reads it, as JSON-able plain data (bytes decoded)."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()] if value.dtype.kind in "OSU" else value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def meta_sha256(f) -> str:
+    """SHA-256 of every attribute of the open HDF5 file ``f`` except :data:`UNHASHED_ATTRS` of
+    the root: the root's, ``vertices``' and every group's (by path, then name, as read back).
+
+    Computed from the file itself (after writing, and on reading), so the hash does not depend
+    on how the writer passed the values.
+    """
+    items: list = []
+
+    def add(name: str, obj) -> None:
+        for key in sorted(obj.attrs):
+            if not name and key in UNHASHED_ATTRS:
+                continue
+            items.append([name, key, _plain(obj.attrs[key])])
+
+    add("", f)
+    f.visititems(add)
+    text = json.dumps(items, sort_keys=True, default=str, allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,6 +210,8 @@ def write_record(path: Path, record: ArtifactRecord) -> Path:
             g.attrs[key] = value
         if record.fixed is not None:
             _write_fixed(f.create_group("fixed"), record.fixed)
+        f.flush()
+        a["meta_sha256"] = meta_sha256(f)
     return path
 
 
@@ -232,7 +275,7 @@ def read_record(path: Path) -> ArtifactRecord:
     if data_sha256(data) != attrs["data_sha256"]:
         msg = f"{path}: data changed after it was written (data_sha256 mismatch); re-run synth"
         raise ArtifactError(msg)
-    record = {k: v for k, v in attrs.items() if k not in ("schema", "data_sha256")}
+    record = {k: v for k, v in attrs.items() if k not in UNHASHED_ATTRS}
     return ArtifactRecord(record, data, cert, _fixed_record(path, fixed))
 
 
@@ -271,6 +314,12 @@ def _read_raw(path: Path) -> tuple[dict, dict, dict, dict | None]:
             missing = [k for k in REQUIRED if k not in attrs]
             if missing:
                 msg = f"{path}: attribute(s) {', '.join(missing)} missing"
+                raise ArtifactError(msg)
+            if "meta_sha256" in attrs and meta_sha256(f) != attrs["meta_sha256"]:
+                msg = (
+                    f"{path}: attributes changed after it was written (meta_sha256 mismatch); "
+                    "re-run synth"
+                )
                 raise ArtifactError(msg)
     except ArtifactError:
         raise

@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 
 from slipbench.cli import main
 from slipbench.config import load_config
-from slipbench.design.artifact import data_sha256
+from slipbench.design.artifact import data_sha256, meta_sha256
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import DesignError
@@ -527,6 +527,7 @@ def test_an_artefact_whose_stored_config_was_edited_is_not_exported(workdir, cap
         f.attrs["config_yaml"] = f.attrs["config_yaml"].replace(
             "wheel_base: 0.5", "wheel_base: 0.6"
         )
+        f.attrs["meta_sha256"] = meta_sha256(f)  # re-hashed: the config check must catch it
     _check(
         workdir, capsys, ["export", "bad.h5", "--out", "e"], 2, "does not match its config_sha256"
     )

@@ -75,3 +75,34 @@ def test_a_damaged_default_artefact_is_warned_about_and_re_solved(workdir, capsy
     spec = DesignSpec.from_config(load_config("paper.yaml"))
     assert CertifiedGains.read(target, spec=spec).certificate.passed
     assert sorted(p.name for p in target.parent.iterdir()) == ["paper.h5"]
+
+
+def _flip_in_value(path: Path, value: bytes) -> None:
+    """Change one character of an attribute's stored value in the file's raw bytes."""
+    data = bytearray(path.read_bytes())
+    at = data.find(value)
+    assert at > 0, value
+    data[at] = ord("X")
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("edit", ["raw-created-utc", "h5py-solver", "h5py-certificate"])
+def test_an_edited_attribute_is_detected(workdir, capsys, edit):
+    """Bytes of the provenance (root, certificate attributes) are covered by meta_sha256; a
+    randomly damaged copy that still parses exported with exit 0 when they changed."""
+    import h5py
+
+    bad = workdir / "bad.h5"
+    shutil.copy(workdir / "artifacts" / "paper.h5", bad)
+    if edit == "raw-created-utc":
+        with h5py.File(bad, "r") as f:
+            stamp = f.attrs["created_utc"]
+        _flip_in_value(bad, stamp.encode() if isinstance(stamp, str) else bytes(stamp))
+    else:
+        with h5py.File(bad, "a") as f:
+            if edit == "h5py-solver":
+                f.attrs["solver"] = "MOSEK"
+            else:
+                f["certificate"].attrs["interior_samples"] = 1
+    _check(workdir, capsys, ["export", "bad.h5", "--out", "e"], 2, "meta_sha256 mismatch")

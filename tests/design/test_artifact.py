@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from slipbench.design.artifact import SCHEMA, data_sha256
+from slipbench.design.artifact import SCHEMA, data_sha256, meta_sha256
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import ArtifactError, OutputError
 from slipbench.io import atomic_path
@@ -130,6 +130,7 @@ def test_a_stored_config_that_does_not_match_its_hash_is_rejected(written):
         f.attrs["config_yaml"] = f.attrs["config_yaml"].replace(
             "max_wheel_speed: 2.5", "max_wheel_speed: 2.6"
         )
+        f.attrs["meta_sha256"] = meta_sha256(f)  # re-hashed: the config check must catch it
     with pytest.raises(ArtifactError, match="does not match its config_sha256"):
         CertifiedGains.read(written)
 
