@@ -1,5 +1,5 @@
 """Writing files so that a reader never sees half of them: atomic files, staged result sets,
-and Ctrl-C held back while a set is published; and the UTC timestamp written files carry.
+and Ctrl-C and SIGTERM held back while a set is published; and the UTC timestamp of files.
 
 Every module that writes a result (the artefact, tables, figures, sweep caches) goes through
 :func:`atomic_path` or :func:`staged_output`; nothing else in slipbench opens a file for writing.
@@ -23,6 +23,7 @@ __all__ = [
     "atomic_path",
     "deferred_sigint",
     "explain_os_error",
+    "remove_stale_stages",
     "require_file",
     "staged_output",
     "utc_timestamp",
@@ -106,52 +107,147 @@ def write_text(path: Path, text: str) -> Path:
     return Path(path)
 
 
+#: The signals held back while a result set is published, and turned into KeyboardInterrupt
+#: by the CLI: Ctrl-C (SIGINT) and SIGTERM (``kill``), so both leave nothing half-written.
+HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The file in a published output directory that lists what the run wrote (one name a line).
+MANIFEST = ".slipbench-output"
+_STAGE_PREFIX = ".stage-"
+
+
 @contextlib.contextmanager
 def deferred_sigint() -> Iterator[None]:
-    """Hold Ctrl-C (SIGINT) until the block is done, then raise KeyboardInterrupt."""
+    """Hold Ctrl-C (SIGINT) and SIGTERM until the block is done, then raise KeyboardInterrupt."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    previous = {
+        s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in HELD_SIGNALS
+    }
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     if caught:
         raise KeyboardInterrupt
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_stages(out: Path) -> list[Path]:
+    """Remove the ``.stage-<pid>-*`` directories in ``out`` that this user owns and whose
+    process no longer exists (left by a run killed with SIGKILL or a power cut); returns them."""
+    removed = []
+    with contextlib.suppress(OSError):
+        for d in Path(out).iterdir():
+            parts = d.name[len(_STAGE_PREFIX) :].split("-", 1)
+            if not d.name.startswith(_STAGE_PREFIX) or not parts[0].isdigit():
+                continue
+            with contextlib.suppress(OSError):
+                st = d.lstat()
+                if d.is_dir() and st.st_uid == os.getuid() and not _pid_alive(int(parts[0])):
+                    shutil.rmtree(d)
+                    removed.append(d)
+    return removed
+
+
+def _manifest(out: Path) -> list[str]:
+    """The names the previous run published in ``out`` (empty when there is no manifest)."""
+    try:
+        text = (out / MANIFEST).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return []
+    return [n for n in text.splitlines() if n and "/" not in n and n not in (".", "..")]
+
+
+def _publish(stage: Path, out: Path) -> None:
+    """Move every file of ``stage`` into ``out`` and remove what the previous run wrote there
+    and this one does not; all or nothing: on a failure every moved file is put back.
+
+    Raises
+    ------
+    OutputError
+        Naming the file that could not be replaced (``out`` is then as it was).
+    """
+    names = sorted(f.name for f in stage.iterdir())
+    old = [n for n in _manifest(out) if n not in names and not (out / n).is_dir()]
+    for name in names:
+        target = out / name
+        if target.is_dir() and not target.is_symlink():
+            msg = f"cannot replace {target}: it is a directory (nothing in {out} was changed)"
+            raise OutputError(msg)
+    backup = stage / (_STAGE_PREFIX + "old")
+    backup.mkdir()
+    saved: list[str] = []  # moved from out into backup
+    placed: list[str] = []  # moved from stage into out
+    current = out
+    try:
+        for name in sorted({*names, *old}):
+            current = out / name
+            if current.exists() or current.is_symlink():
+                os.replace(current, backup / name)
+                saved.append(name)
+        for name in names:
+            current = out / name
+            os.replace(stage / name, current)
+            placed.append(name)
+    except OSError as exc:
+        for name in placed:
+            with contextlib.suppress(OSError):
+                os.replace(out / name, stage / name)
+        for name in saved:
+            with contextlib.suppress(OSError):
+                os.replace(backup / name, out / name)
+        msg = f"cannot replace {current}: {exc.strerror or exc} (nothing in {out} was changed)"
+        raise OutputError(msg) from exc
 
 
 @contextlib.contextmanager
 def staged_output(out: Path) -> Iterator[Path]:
     """Write a result set into a staging directory inside ``out``, then publish it whole.
 
-    The staging directory is created at once, so an unwritable ``out`` fails before any work.
-    On success every staged file replaces its namesake in ``out`` (``os.replace``, with Ctrl-C
-    held back so the set is never half-published); on any error or interrupt the stage is
-    removed and ``out`` is left as it was (directories this call created are removed again).
+    The staging directory (``.stage-<pid>-*``) is created at once, so an unwritable ``out``
+    fails before any work; stale stages of dead processes are removed first.  On success the
+    staged files replace their namesakes in ``out`` and the files the previous run listed in
+    its manifest (:data:`MANIFEST`) but this one does not write are removed, all or nothing
+    (every file is put back when one cannot be replaced), with Ctrl-C and SIGTERM held back;
+    other files in ``out`` (another command's subdirectory, the user's own) are left alone.
+    On any error or interrupt the stage is removed and ``out`` is left as it was
+    (directories this call created are removed again).
 
     Raises
     ------
     OutputError
-        When ``out`` cannot be created or written.
+        When ``out`` cannot be created or written, or a file in it cannot be replaced (named).
     """
     out = Path(out)
     created = [d for d in (out, *out.parents) if not d.exists()]  # deepest first
     try:
         out.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".stage-", dir=out))
+        remove_stale_stages(out)
+        stage = Path(tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{os.getpid()}-", dir=out))
     except OSError as exc:
         raise OutputError(explain_os_error(out, exc)) from exc
     published = False
     try:
         yield stage
         with deferred_sigint():
+            names = sorted(f.name for f in stage.iterdir() if f.name != MANIFEST)
             try:
-                for f in sorted(stage.iterdir()):
-                    os.replace(f, out / f.name)
+                (stage / MANIFEST).write_text("".join(n + "\n" for n in names), encoding="utf-8")
             except OSError as exc:
                 raise OutputError(explain_os_error(out, exc)) from exc
+            _publish(stage, out)
             published = True
     finally:
         shutil.rmtree(stage, ignore_errors=True)

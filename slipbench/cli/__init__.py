@@ -1,15 +1,20 @@
 """The ``slipbench`` command line (typer).  One module per command; this one wires them.
 
 Every :class:`~slipbench.errors.SlipbenchError` becomes one line on stderr and its exit code;
-a usage error exits 2, Ctrl-C exits 130; nothing prints a traceback unless
-``SLIPBENCH_DEBUG=1`` is set.
+a usage error exits 2, Ctrl-C and SIGTERM exit 130 (SIGTERM is handled as Ctrl-C, so nothing
+half-written is left behind either); with ``--json`` a failure also prints one JSON object
+``{"status": "error", "reason": ..., "exit_code": ...}`` on stdout; nothing prints a
+traceback unless ``SLIPBENCH_DEBUG=1`` is set.
 """
 
 from __future__ import annotations
 
 import functools
+import json
 import os
+import signal
 import sys
+import threading
 from typing import Annotated
 
 import typer
@@ -82,48 +87,80 @@ def _register() -> None:
 _register()
 
 
-def _error(text: str) -> None:
+def _error(text: str) -> str:
+    """Write the one error line on stderr; returns ``text``."""
     sys.stderr.write(f"slipbench: error: {text}\n")
     sys.stderr.flush()
+    return text
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM: stop as Ctrl-C does (the stage removed, outputs left as they were)."""
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code (``slipbench._entry.run`` exits with it)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    on_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if on_main else None
+    try:
+        code = _run(argv, args)
+    finally:
+        if on_main:
+            signal.signal(signal.SIGTERM, previous)
+    return code
+
+
+def _json_error(args: list[str], reason: str, code: int) -> None:
+    """With ``--json``, a failure is one JSON object on stdout too (scripts read stdout)."""
+    if "--json" in args and code != 0:
+        sys.stdout.write(
+            json.dumps({"status": "error", "reason": reason, "exit_code": code}) + "\n"
+        )
+        sys.stdout.flush()
+
+
+def _run(argv: list[str] | None, args: list[str]) -> int:
+    code, reason = _dispatch(argv, args)
+    if reason is not None:
+        _json_error(args, reason, code)
+    return code
+
+
+def _dispatch(argv: list[str] | None, args: list[str]) -> tuple[int, str | None]:
+    """The exit code and, for a failure reported here, its one line (None otherwise)."""
     debug = os.environ.get("SLIPBENCH_DEBUG") == "1"
     from slipbench.cli import common
 
-    common.COMMAND[:] = list(sys.argv[1:] if argv is None else argv)
+    common.COMMAND[:] = args
     common.QUIET_STDOUT = False
     try:
         rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
     except SlipbenchError as exc:
         if debug:
             raise
-        _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-        return exc.exit_code
+        return exc.exit_code, _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     except KeyboardInterrupt:
-        _error("interrupted")
-        return 130
+        return 130, _error("interrupted")
     except typer.Abort:
-        _error("aborted")
-        return 130
+        return 130, _error("aborted")
     except typer.Exit as exc:
-        return exc.exit_code
+        return exc.exit_code, None
     except typer.TyperException as exc:  # usage errors: bad option, missing argument, ...
         text = exc.format_message()
         if type(exc).__name__ == "NoArgsIsHelpError":
             typer.echo(text)
-            return 0
+            return 0, None
         ctx = getattr(exc, "ctx", None)
         where = f"slipbench {ctx.info_name}" if ctx is not None and ctx.parent else "slipbench"
-        _error(f"{text.splitlines()[0] if text else type(exc).__name__} (see `{where} --help`)")
-        return exc.exit_code
+        line = f"{text.splitlines()[0] if text else type(exc).__name__} (see `{where} --help`)"
+        return exc.exit_code, _error(line)
     except Exception as exc:  # last resort: one line, never a traceback
         if debug:
             raise
-        _error(
+        return 1, _error(
             f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
             " (set SLIPBENCH_DEBUG=1 for the traceback)"
         )
-        return 1
-    return rv if isinstance(rv, int) else 0
+    return (rv if isinstance(rv, int) else 0), None

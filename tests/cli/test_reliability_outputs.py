@@ -7,7 +7,12 @@ The cases reuse the working directory, ``tree()`` and the one-line check of
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -18,7 +23,7 @@ from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
 
 from . import test_reliability as rel
-from .test_reliability import _check
+from .test_reliability import EXE, _check, tree
 
 # the fixtures of the bad-input matrix (a working directory with paper.yaml and its artefact)
 good_artifact = rel.good_artifact
@@ -106,3 +111,142 @@ def test_an_edited_attribute_is_detected(workdir, capsys, edit):
             else:
                 f["certificate"].attrs["interior_samples"] = 1
     _check(workdir, capsys, ["export", "bad.h5", "--out", "e"], 2, "meta_sha256 mismatch")
+
+
+# -------------------------------------------------------------- outputs published whole
+
+
+def _export_c(root: Path, *extra: str) -> int:
+    return main(["export", "artifacts/paper.h5", "--format", "c", "--out", "e", *extra])
+
+
+@pytest.mark.bad_input
+def test_an_export_whose_file_cannot_be_replaced_changes_nothing_and_names_it(workdir, capsys):
+    assert _export_c(workdir, "--precision", "double") == 0
+    capsys.readouterr()
+    blocked = sorted((workdir / "e").glob("*.h"))[-1]
+    blocked.unlink()
+    blocked.mkdir()  # a file of the set that cannot be replaced
+    (blocked / "keep").write_text("mine")
+    _check(
+        workdir,
+        capsys,
+        ["export", "artifacts/paper.h5", "--format", "c", "--out", "e", "--precision", "float"],
+        2,
+        f"cannot replace e/{blocked.name}",
+    )
+
+
+@pytest.mark.fault
+def test_a_failure_while_publishing_rolls_every_file_back(workdir, capsys, monkeypatch):
+    """os.replace failing half-way through the set: the files already moved are put back."""
+    import slipbench.io as io_mod
+
+    assert _export_c(workdir) == 0
+    capsys.readouterr()
+    before = tree(workdir)
+    real, calls = os.replace, []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if len(calls) == 12:  # after the backups, in the middle of placing the new files
+            raise PermissionError(13, "Permission denied")
+        return real(src, dst)
+
+    monkeypatch.setattr(io_mod.os, "replace", flaky)
+    rc = _export_c(workdir, "--precision", "float")
+    _out, err = capsys.readouterr()
+    assert rc == 2, err
+    assert err.count("\n") == 1, err
+    assert "cannot replace e/" in err, err
+    assert "nothing in e was changed" in err
+    assert tree(workdir) == before
+
+
+@pytest.mark.fault
+def test_a_rerun_with_no_plots_leaves_no_old_figures_or_report(workdir, capsys):
+    base = ["compare", "paper.yaml", "--runs", "1", "--controllers", "canudas", "--out", "o"]
+    assert main(base) == 0
+    first = {p.name for p in (workdir / "o").iterdir()}
+    assert "report.html" in first
+    assert any(n.endswith(".png") for n in first)
+    (workdir / "o" / "mine.txt").write_text("not slipbench's")
+    assert main([*base, "--no-plots", "--no-html"]) == 0
+    capsys.readouterr()
+    second = {p.name for p in (workdir / "o").iterdir()}
+    assert "report.html" not in second
+    assert not any(n.endswith(".png") for n in second)
+    assert {"metrics.csv", "per_run.csv", "mine.txt"} <= second
+
+
+@pytest.mark.fault
+def test_a_stale_stage_of_a_dead_process_is_removed_by_the_next_run(workdir, capsys):
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    (workdir / "e").mkdir()
+    stale = workdir / "e" / f".stage-{proc.pid}-abc123"
+    stale.mkdir()
+    (stale / "law.c").write_text("half")
+    alive = workdir / "e" / f".stage-{os.getpid()}-def456"  # a live process's: kept
+    alive.mkdir()
+    assert _export_c(workdir) == 0
+    capsys.readouterr()
+    assert not stale.exists()
+    assert alive.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.fault
+def test_sigterm_during_compare_is_ctrl_c(workdir):
+    """SIGTERM exits 130 like Ctrl-C: one line, no stage left, the old output intact."""
+    first = subprocess.run(
+        [*EXE, "compare", "paper.yaml", "--runs", "1", "--no-plots", "--controllers", "canudas"],
+        cwd=workdir,
+        capture_output=True,
+        check=False,
+    )
+    assert first.returncode == 0
+    before = tree(workdir)
+    proc = subprocess.Popen(
+        [*EXE, "compare", "paper.yaml", "--runs", "5000"],
+        cwd=workdir,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip() == "slipbench: error: interrupted"
+    assert tree(workdir) == before
+    assert rel._leftovers(workdir) == []
+
+
+# ----------------------------------------------------------------------------- --json on failure
+
+JSON_FAILURES = [
+    ("synth-bad-set", ["synth", "paper.yaml", "--json", "--set", "sample_time='x'"], 2),
+    ("synth-missing-config", ["synth", "nope.yaml", "--json"], 2),
+    ("score-missing-log", ["score", "nope.csv", "--config", "paper.yaml", "--json"], 2),
+    ("score-bad-log", ["score", "afile", "--config", "paper.yaml", "--json"], 2),
+    ("compare-bad-runs", ["compare", "paper.yaml", "--runs", "0", "--json"], 2),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("argv", "code"), [c[1:] for c in JSON_FAILURES], ids=[c[0] for c in JSON_FAILURES]
+)
+def test_json_on_failure_prints_one_object(workdir, capsys, argv, code):
+    before = tree(workdir)
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == code, err
+    assert err.startswith("slipbench: error: "), err
+    assert err.count("\n") == 1, err
+    body = json.loads(out)  # exactly one JSON document on stdout
+    assert body["status"] == "error"
+    assert body["exit_code"] == code
+    assert body["reason"] == err.removeprefix("slipbench: error: ").rstrip("\n")
+    assert tree(workdir) == before
