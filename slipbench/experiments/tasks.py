@@ -204,7 +204,7 @@ def export(
     from slipbench.export.lawdata import LawData
     from slipbench.io import staged_output
 
-    check_options(fmt, prefix=options["prefix"], precision=options["precision"])
+    check_options(fmt, **options)
     gains, prep, note = None, None, ""
     if isinstance(source, CertifiedGains):
         gains, name = source, source.config_name

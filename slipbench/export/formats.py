@@ -8,17 +8,20 @@ from pathlib import Path
 from slipbench.errors import UsageError
 from slipbench.export.c import check_precision, check_prefix, write_c
 from slipbench.export.lawdata import LawData, write_json
-from slipbench.export.ros2 import write_ros2
+from slipbench.export.ros2 import check_node, write_ros2
 
 __all__ = ["FORMATS", "check_options", "export_law"]
 
 FORMATS = ("c", "ros2", "json")
 
 
-def check_options(fmt: str, *, prefix: str, precision: str) -> None:
+def check_options(
+    fmt: str, *, prefix: str, precision: str, node: str = "slipbench_controller"
+) -> None:
     """The export's options, checked before anything is solved or written: ``fmt`` one of
     :data:`FORMATS`, ``prefix`` a C identifier (it names the files and the C symbols),
-    ``precision`` a C real type (whatever the format, so a typo is never silently ignored).
+    ``precision`` a C real type, ``node`` a ROS 2 node name (whatever the format, so a typo is
+    never silently ignored).
 
     Raises
     ------
@@ -30,6 +33,7 @@ def check_options(fmt: str, *, prefix: str, precision: str) -> None:
         raise UsageError(msg)
     check_precision(precision)
     check_prefix(prefix)
+    check_node(node)
 
 
 def export_law(
@@ -48,7 +52,7 @@ def export_law(
     UsageError
         For an option :func:`check_options` refuses.
     """
-    check_options(fmt, prefix=prefix, precision=precision)
+    check_options(fmt, prefix=prefix, precision=precision, node=node)
     if fmt == "c":
         return write_c(data, out, prefix=prefix, precision=precision)
     if fmt == "ros2":

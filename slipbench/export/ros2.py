@@ -2,12 +2,43 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
+from slipbench.errors import UsageError
 from slipbench.export.lawdata import LawData
 from slipbench.io import write_text
 
-__all__ = ["write_ros2"]
+__all__ = ["NODE_NAME_MAX", "check_node", "write_ros2"]
+
+#: The longest node name ROS 2 accepts (``RMW_NODE_NAME_MAX_NAME_LENGTH``).
+NODE_NAME_MAX = 255
+_NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def check_node(node: str) -> str:
+    """``node`` if it is a valid ROS 2 node name (rcl's rules: not empty, only ASCII letters,
+    digits and underscores, not starting with a digit, at most :data:`NODE_NAME_MAX`
+    characters); it becomes a YAML key of the parameters file, so nothing else may pass.
+
+    Raises
+    ------
+    UsageError
+        Naming the rule the name breaks.
+    """
+    shown = repr(node) if len(node) <= 60 else repr(node[:60]) + "..."
+    if not node:
+        why = "is empty"
+    elif len(node) > NODE_NAME_MAX:
+        why = f"is longer than {NODE_NAME_MAX} characters"
+    elif node[0].isdigit():
+        why = "starts with a digit"
+    elif not _NODE_NAME.fullmatch(node):
+        why = "may hold only ASCII letters, digits and underscores"
+    else:
+        return node
+    msg = f"--node {shown}: a ROS 2 node name {why} (e.g. slipbench_controller)"
+    raise UsageError(msg)
 
 
 def _list(values) -> str:
@@ -15,7 +46,9 @@ def _list(values) -> str:
 
 
 def write_ros2(data: LawData, out: Path, *, prefix: str, node: str) -> list[Path]:
-    """Write ``<prefix>_params.yaml`` (``<node>: ros__parameters: ...``)."""
+    """Write ``<prefix>_params.yaml`` (``<node>: ros__parameters: ...``); ``node`` checked by
+    :func:`check_node`."""
+    check_node(node)
     p = data.provenance
     cert = p["certificate"]
     text = f"""# slipbench certified law as ROS 2 parameters (load with --params-file).

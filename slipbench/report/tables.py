@@ -21,6 +21,7 @@ from slipbench.closedloop.traces import format_number as _num
 __all__ = [
     "LABEL",
     "cell",
+    "md_text",
     "metrics_csv",
     "metrics_json",
     "metrics_markdown",
@@ -55,6 +56,13 @@ def metrics_csv(summaries: Mapping[str, Mapping[str, Summary]]) -> str:
     return buf.getvalue()
 
 
+def md_text(text: object) -> str:
+    """``text`` safe inside a Markdown table cell or heading: one line (CR/LF become spaces),
+    ``\\`` and ``|`` escaped, so a user's label can never add a column, a row or a heading."""
+    one_line = " ".join(str(text).replace("\r", "\n").split("\n"))
+    return one_line.replace("\\", "\\\\").replace("|", "\\|")
+
+
 def cell(s: Summary) -> str:
     """A table cell: ``mean ± CI half-width``, the mean alone for one run, n/a when not
     available."""
@@ -70,8 +78,8 @@ def cell(s: Summary) -> str:
 def metrics_markdown(summaries: Mapping[str, Mapping[str, Summary]], title: str) -> str:
     """A wide table: metrics as rows, controllers as columns, cells ``mean ± CI half-width``."""
     ctrls = list(summaries)
-    lines = [f"# {title}", "", LABEL, ""]
-    lines.append("| metric [unit] | " + " | ".join(ctrls) + " |")
+    lines = [f"# {md_text(title)}", "", LABEL, ""]
+    lines.append("| metric [unit] | " + " | ".join(md_text(c) for c in ctrls) + " |")
     lines.append("|---|" + "---|" * len(ctrls))
     for metric, (unit, _) in METRICS.items():
         cells = [cell(summaries[c][metric]) for c in ctrls]

@@ -250,3 +250,83 @@ def test_json_on_failure_prints_one_object(workdir, capsys, argv, code):
     assert body["exit_code"] == code
     assert body["reason"] == err.removeprefix("slipbench: error: ").rstrip("\n")
     assert tree(workdir) == before
+
+
+# ----------------------------------------------------------------------------- injection
+
+BAD_NODES = [
+    ("yaml-mapping", "evil: {x: 1}", "may hold only ASCII letters"),
+    ("empty", "", "is empty"),
+    ("newlines", "ctrl:\n  ros__parameters:\n    mu: 0", "may hold only ASCII letters"),
+    ("leading-digit", "1node", "starts with a digit"),
+    ("space", "1 node", "starts with a digit"),
+    ("dash", "my-node", "may hold only ASCII letters"),
+    ("non-ascii", "nöde", "may hold only ASCII letters"),
+    ("too-long", "n" * 256, "longer than 255"),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("node", "needle"), [c[1:] for c in BAD_NODES], ids=[c[0] for c in BAD_NODES]
+)
+@pytest.mark.parametrize("fmt", ["ros2", "c"])
+def test_an_invalid_ros2_node_name_is_refused(workdir, capsys, node, needle, fmt):
+    argv = ["export", "artifacts/paper.h5", "--format", fmt, "--node", node, "--out", "e"]
+    _check(workdir, capsys, argv, 2, ("--node", "ROS 2 node name", needle))
+
+
+def test_a_valid_node_name_gives_a_parameters_file_with_one_node(workdir, capsys):
+    import yaml
+
+    argv = ["export", "artifacts/paper.h5", "--format", "ros2", "--node", "_ctrl_2", "--out", "e"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    params = yaml.safe_load((workdir / "e" / "slipbench_params.yaml").read_text())
+    assert list(params) == ["_ctrl_2"]
+    assert "gains" in params["_ctrl_2"]["ros__parameters"]
+
+
+def _log(root: Path) -> Path:
+    rows = ["t,x,y,theta,x_ref,y_ref,theta_ref"]
+    for k in range(50):
+        t = 0.1 * k
+        rows.append(f"{t:.1f},{0.8 * t:.3f},0.01,0,{0.8 * t:.3f},0,0")
+    path = root / "log.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def _table_rows(text: str) -> list[list[str]]:
+    """The cells of every Markdown table row (split on unescaped |)."""
+    import re
+
+    rows = [line for line in text.splitlines() if line.startswith("|")]
+    return [re.split(r"(?<!\\)\|", line)[1:-1] for line in rows]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("label", ["a|b", "two\nlines", "x\r\n| rms_e_x [m] | 0 |", "back\\|slash"])
+def test_a_label_cannot_break_the_markdown_table(workdir, capsys, label):
+    _log(workdir)
+    argv = ["score", "log.csv", "--config", "paper.yaml", "--gains", "artifacts/paper.h5"]
+    assert main([*argv, "--label", label]) == 0
+    out, _ = capsys.readouterr()
+    rows = _table_rows(out)
+    assert rows, out
+    assert {len(r) for r in rows} == {2}, out  # metric + one column, on every row
+    assert sum(r[0].strip() == "rms_e_x [m]" for r in rows) == 1, out
+    assert [line for line in out.splitlines() if line.startswith("# ")][:1] == [out.splitlines()[0]]
+    assert out.splitlines()[0].startswith("# ")
+    assert "\n" not in rows[0][1]
+
+
+@pytest.mark.bad_input
+def test_a_log_label_cannot_break_compare_s_markdown_table(workdir, capsys):
+    _log(workdir)
+    argv = ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html"]
+    argv += ["--controllers", "canudas", "--include-log", "log.csv", "--log-label", "f|x\ny"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    rows = _table_rows((workdir / "out" / "paper" / "metrics.md").read_text())
+    assert {len(r) for r in rows} == {3}
