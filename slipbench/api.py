@@ -30,7 +30,8 @@ __all__ = [
     "ExportResult", "ScoreResult", "SweepResult", "advise", "bench", "compare", "controller_names",
     "describe_scheduler",
     "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
-    "metrics_json", "parse_grid", "prepare", "presets", "regress", "score", "simulate", "sweep",
+    "metrics_json", "parse_grid", "prepare", "presets", "regress", "scheduler_warnings", "score",
+    "simulate", "sweep",
     "synthesize", "write_report",
 ]
 # fmt: on
@@ -288,6 +289,7 @@ def sweep(
     force: bool = False,
     overrides: Mapping[str, Any] | Sequence[str] | None = None,
     on_result: Callable | None = None,
+    metric: str = "mu",
 ) -> SweepResult:
     """Synthesise and certify (and with ``compare`` simulate) every point of a grid.
 
@@ -297,7 +299,8 @@ def sweep(
     default controllers: the config's, without slow ones).  ``scheduler`` None: a local Dask
     cluster (one worker per core, or ``workers``); ``"none"``: serially in this process; else a
     Dask scheduler address.  ``cache`` holds per-point results; ``force`` recomputes them.
-    ``on_result(index, point, source)`` is called as each point completes.
+    ``on_result(index, point, source)`` is called as each point completes.  ``metric`` (what
+    the figure of ``.write`` will show) is checked before any work.
 
     Returns a :class:`SweepResult`: ``.results`` (one typed point each), ``.to_csv()``,
     ``.write(out_dir)``.
@@ -314,7 +317,7 @@ def sweep(
 
     runs_of = {"compare": compare, "runs": runs, "seed": seed, "controllers": controllers}
     executor = {"scheduler": scheduler, "workers": workers, "on_result": on_result}
-    return tasks.sweep(config, grid, runs_of, executor, cache, force, overrides)
+    return tasks.sweep(config, grid, runs_of, executor, cache, force, overrides, metric)
 
 
 def advise(config: ConfigLike):
@@ -357,6 +360,16 @@ def describe_scheduler(scheduler: str | None, workers: int | None, command: str)
     from slipbench.experiments.parallel import describe, resolve_scheduler
 
     return describe(resolve_scheduler(scheduler, workers, command))
+
+
+def scheduler_warnings(
+    scheduler: str | None, workers: int | None, chunk: int | None, command: str
+) -> list[str]:
+    """One line for each executor option ``command`` ignores with these options (``workers``
+    without a local cluster, ``chunk`` without Dask); raises as :func:`describe_scheduler`."""
+    from slipbench.experiments.parallel import resolve_scheduler, unused_options
+
+    return unused_options(resolve_scheduler(scheduler, workers, command), workers, chunk)
 
 
 def controller_names() -> tuple[str, ...]:

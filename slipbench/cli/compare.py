@@ -182,7 +182,9 @@ def compare(
             known = ", ".join(api.controller_names())
             msg = f"--controllers {controllers!r}: name at least one of {known}"
             raise UsageError(msg)
-    api.describe_scheduler(scheduler, workers, "compare")  # the options checked before any work
+    # the options checked (an address connected to) before any work
+    for warning in api.scheduler_warnings(scheduler, workers, chunk, "compare"):
+        typer.echo(f"slipbench: warning: {warning}", err=True)
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
     _run(
         cfg,

@@ -97,6 +97,8 @@ def sweep(
     """
     axes = api.parse_grid(grid or [], grid_file)
     where = api.describe_scheduler(scheduler, workers, "sweep")  # checked before any work
+    for warning in api.scheduler_warnings(scheduler, workers, None, "sweep"):
+        typer.echo(f"slipbench: warning: {warning}", err=True)
     base_cfg = api.load_config(config, set_)
     n_points = math.prod(len(a.values) for a in axes)
     out_dir = out if out is not None else Path("out") / base_cfg.name / "sweep"
@@ -123,6 +125,7 @@ def sweep(
             cache=cache,
             force=force,
             on_result=on_result,
+            metric=metric,
         )
         written = result.write(stage, metric=metric)
         if not no_html:

@@ -20,8 +20,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import socket
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
+from urllib.parse import urlsplit
 
 from slipbench.errors import UsageError
 
@@ -32,7 +34,9 @@ __all__ = [
     "dask_client",
     "describe",
     "map_tasks",
+    "probe_scheduler",
     "resolve_scheduler",
+    "unused_options",
     "worker_count",
 ]
 
@@ -42,6 +46,62 @@ IN_PROCESS = "none"
 LOCAL = "local"
 #: What ``scheduler=None`` means for each command.
 DEFAULT_SCHEDULER = {"compare": IN_PROCESS, "sweep": LOCAL}
+#: Seconds to wait for a scheduler address to accept a connection before any work.
+CONNECT_TIMEOUT_S = 5.0
+#: Address schemes a Dask scheduler listens on that are checked by a TCP connect.
+SCHEMES = ("tcp", "tls")
+_EXPECTED = "expected 'none', 'local' or a scheduler address (tcp://host:8786)"
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    """``(host, port)`` of ``tcp://host:port`` (``tls://`` too; ``host:port`` without the
+    scheme, and ``tcp://host`` without the port, 8786, as Dask allows).
+
+    Raises
+    ------
+    UsageError
+        When ``address`` is not of that form.
+    """
+    if "://" not in address and ":" not in address:  # a bare word is a typo, not a host
+        msg = f"--scheduler {address!r}: {_EXPECTED}"
+        raise UsageError(msg)
+    text = address if "://" in address else f"tcp://{address}"
+    try:
+        parts = urlsplit(text)
+        port = parts.port
+    except ValueError:
+        parts, port = None, None
+    if (
+        parts is None
+        or parts.scheme not in SCHEMES
+        or not parts.hostname
+        or parts.path not in ("", "/")
+        or parts.query
+        or parts.fragment
+        or parts.username
+    ):
+        msg = f"--scheduler {address!r}: {_EXPECTED}"
+        raise UsageError(msg)
+    return parts.hostname, 8786 if port is None else port
+
+
+def probe_scheduler(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Check that a scheduler listens at ``address`` (a TCP connect, ``timeout`` seconds), so a
+    wrong or dead address fails before any work.
+
+    Raises
+    ------
+    UsageError
+        A malformed address, or nothing accepting connections there.
+    """
+    host, port = _host_port(address)
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        why = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        msg = f"--scheduler {address}: no Dask scheduler reachable ({why} within {timeout:g} s)"
+        raise UsageError(msg) from None
 
 
 def resolve_scheduler(scheduler: str | None, workers: int | None, command: str) -> str:
@@ -59,20 +119,36 @@ def resolve_scheduler(scheduler: str | None, workers: int | None, command: str) 
     Raises
     ------
     UsageError
-        An empty scheduler, ``workers`` < 1, or ``workers`` with a scheduler address (an
-        existing cluster has the workers it has).
+        An empty or malformed scheduler, ``workers`` < 1, ``workers`` with a scheduler address
+        (an existing cluster has the workers it has), or an address where no scheduler
+        accepts a connection (:func:`probe_scheduler`).
     """
     chosen = DEFAULT_SCHEDULER[command] if scheduler is None else str(scheduler).strip()
     if not chosen:
-        msg = "--scheduler: expected 'none', 'local' or a scheduler address (tcp://host:8786)"
+        msg = f"--scheduler: {_EXPECTED}"
         raise UsageError(msg)
+    if chosen not in (IN_PROCESS, LOCAL):
+        _host_port(chosen)
     if workers is not None and workers < 1:
         msg = f"--workers must be >= 1, found {workers}"
         raise UsageError(msg)
     if chosen not in (IN_PROCESS, LOCAL) and workers is not None:
         msg = "--workers sizes the local cluster; it cannot be used with --scheduler ADDRESS"
         raise UsageError(msg)
+    if chosen not in (IN_PROCESS, LOCAL):
+        probe_scheduler(chosen)
     return chosen
+
+
+def unused_options(scheduler: str, workers: int | None, chunk: int | None = None) -> list[str]:
+    """Warnings for options the resolved ``scheduler`` does not use: ``workers`` without a
+    local cluster, ``chunk`` without Dask (one line each)."""
+    notes = []
+    if workers is not None and scheduler == IN_PROCESS:
+        notes.append("--workers is ignored: it sizes a local cluster (--scheduler local)")
+    if chunk is not None and scheduler == IN_PROCESS:
+        notes.append("--chunk is ignored: it splits the runs into Dask tasks (--scheduler)")
+    return notes
 
 
 def describe(scheduler: str) -> str:

@@ -159,7 +159,47 @@ def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None
     if not axes:
         msg = "no grid: give at least one axis (--grid KEY=SPEC, repeatable, or --grid-file)"
         raise UsageError(msg)
+    seen: dict[tuple[str, ...], str] = {}
+    for a in axes:
+        path = tuple(p.strip() for p in a.key.split("."))
+        for other, key in seen.items():
+            n = min(len(path), len(other))
+            if path[:n] == other[:n]:
+                how = "given twice" if path == other else f"overlaps --grid {key}"
+                msg = f"--grid {a.key}: {how} (each key may be swept by one axis only)"
+                raise UsageError(msg)
+        seen[path] = a.key
     return resolve_scheduler(scheduler, workers, "sweep")
+
+
+def metric_names(controllers: Sequence[str] = ()) -> tuple[str, ...]:
+    """What ``--metric`` may name: mu, eta_bar, a certificate or timing column, and
+    ``controller.metric`` of the compared ``controllers``."""
+    from slipbench.closedloop.metrics import METRICS
+
+    compared = tuple(f"{c}.{m}" for c in controllers for m in METRICS)
+    return ("mu", "eta_bar", *CERT_COLUMNS, *TIMING_COLUMNS, *compared)
+
+
+def check_metric(metric: str, controllers: Sequence[str] = ()) -> str:
+    """``metric`` if the sweep figure can show it (:func:`metric_names`).
+
+    Raises
+    ------
+    UsageError
+        Listing what is allowed.
+    """
+    allowed = metric_names(controllers)
+    if metric in allowed:
+        return metric
+    plain = ", ".join(allowed[: 2 + len(CERT_COLUMNS) + len(TIMING_COLUMNS)])
+    with_compare = (
+        f", or controller.metric of {', '.join(controllers)} (e.g. {allowed[-1]})"
+        if controllers
+        else "; controller.metric (e.g. canudas.rms_e_y) needs --compare"
+    )
+    msg = f"--metric {metric!r}: expected one of {plain}{with_compare}"
+    raise UsageError(msg)
 
 
 def grid_points(axes: Sequence[Axis]) -> list[tuple]:
@@ -179,7 +219,13 @@ def point_configs(base: Mapping[str, Any], axes: Sequence[Axis]) -> list[Config]
     for values in grid_points(axes):
         sets = {a.key: v for a, v in zip(axes, values, strict=True)}
         where = point_label(axes, values)
-        configs.append(parse_config(apply_overrides(base, sets), f"grid point {where}"))
+        try:
+            raw = apply_overrides(base, sets)
+        except ConfigError as exc:  # its text names the option of the overrides, --set
+            text = str(exc).removeprefix("--set ")
+            msg = f"--grid {text} (grid point {where})"
+            raise ConfigError(msg) from None
+        configs.append(parse_config(raw, f"grid point {where}"))
     return configs
 
 
@@ -519,8 +565,11 @@ def write_sweep(
     """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and (when the
     sweep compared the baselines) verdict.md into ``out``, each file atomically; returns the
     paths written."""
+    from slipbench.closedloop.metrics import METRICS
     from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
 
+    if metric.partition(".")[2] not in METRICS:  # controller.metric: checked by the sweep
+        check_metric(metric)
     out = Path(out)
     written = [write_text(out / "sweep.csv", rows_to_csv(axes, points, results))]
     parquet = _write_parquet(written[0], out / "sweep.parquet")

@@ -160,14 +160,22 @@ def sweep(
     cache: Path | str,
     force: bool,
     overrides: Mapping[str, Any] | Sequence[str] | None,
+    metric: str = "mu",
 ) -> SweepResult:
     """:func:`slipbench.api.sweep`: every argument checked, then the points run.
 
     ``runs_of`` holds ``compare``, ``runs``, ``seed``, ``controllers``; ``executor`` holds
-    ``scheduler``, ``workers``, ``on_result`` (as the API's keywords of the same names).
+    ``scheduler``, ``workers``, ``on_result`` (as the API's keywords of the same names);
+    ``metric`` is the one the figure will show, checked here before any work.
     """
     from slipbench.config import apply_overrides, parse_config, read_yaml
-    from slipbench.experiments.sweep import check_usage, grid_points, point_configs, run_sweep
+    from slipbench.experiments.sweep import (
+        check_metric,
+        check_usage,
+        grid_points,
+        point_configs,
+        run_sweep,
+    )
 
     if isinstance(config, Config):
         raw, source = config.model_dump(mode="json"), config.name
@@ -178,6 +186,7 @@ def sweep(
     axes = grid_axes(grid)
     scheduler = check_usage(axes, executor["scheduler"], executor["workers"])
     request = _sweep_request(base, **runs_of)
+    check_metric(metric, request.controllers if request is not None else ())
     results = run_sweep(
         point_configs(raw, axes),
         request,

@@ -330,3 +330,84 @@ def test_a_log_label_cannot_break_compare_s_markdown_table(workdir, capsys):
     capsys.readouterr()
     rows = _table_rows((workdir / "out" / "paper" / "metrics.md").read_text())
     assert {len(r) for r in rows} == {3}
+
+
+# ----------------------------------------------------------------------------- options
+
+SWEEP = ["sweep", "paper.yaml", "--grid", "design.slip.1=0.2,0.25", "--out", "s"]
+OPTION_CASES = [
+    (
+        "compare-scheduler-bogus",
+        ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--scheduler", "bogus"],
+        "--scheduler 'bogus': expected 'none', 'local' or a scheduler address",
+    ),
+    (
+        "compare-scheduler-unreachable",
+        ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--scheduler", "tcp://127.0.0.1:1"],
+        "--scheduler tcp://127.0.0.1:1: no Dask scheduler reachable",
+    ),
+    (
+        "compare-scheduler-bad-port",
+        ["compare", "paper.yaml", "--scheduler", "tcp://127.0.0.1:99999"],
+        "--scheduler 'tcp://127.0.0.1:99999'",
+    ),
+    (
+        "sweep-scheduler-bogus",
+        [*SWEEP, "--scheduler", "bogus"],
+        "--scheduler 'bogus': expected",
+    ),
+    (
+        "sweep-scheduler-unreachable",
+        [*SWEEP, "--scheduler", "tcp://127.0.0.1:1"],
+        "no Dask scheduler reachable",
+    ),
+    (
+        "sweep-axis-twice",
+        [*SWEEP, "--grid", "design.slip.1=0.3,0.35", "--scheduler", "none"],
+        "--grid design.slip.1: given twice",
+    ),
+    (
+        "sweep-axis-overlaps",
+        [*SWEEP, "--grid", "design.slip=[0, 0.2],[0, 0.3]", "--scheduler", "none"],
+        "overlaps --grid design.slip.1",
+    ),
+    (
+        "sweep-metric-bogus",
+        [*SWEEP, "--metric", "bogus", "--scheduler", "none"],
+        ("--metric 'bogus': expected one of mu, eta_bar", "needs --compare"),
+    ),
+    (
+        "sweep-metric-of-an-uncompared-controller",
+        [*SWEEP, "--metric", "canudas.rms_e_y", "--scheduler", "none"],
+        "--metric 'canudas.rms_e_y'",
+    ),
+    (
+        "sweep-grid-index-out-of-range",
+        ["sweep", "paper.yaml", "--grid", "design.slip.5=0.1,0.2", "--scheduler", "none"],
+        ("--grid design.slip.5: index 5 out of range", "grid point"),
+    ),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("argv", "needle"), [c[1:] for c in OPTION_CASES], ids=[c[0] for c in OPTION_CASES]
+)
+def test_an_option_is_checked_before_any_work(workdir, capsys, argv, needle):
+    _check(workdir, capsys, argv, 2, needle)
+    assert not (workdir / "artifacts" / "sweeps").exists()
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [(["--workers", "2"], "--workers is ignored"), (["--chunk", "5"], "--chunk is ignored")],
+    ids=["workers", "chunk"],
+)
+def test_an_unused_executor_option_is_one_warning(workdir, capsys, extra, needle):
+    argv = ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--controllers", "canudas"]
+    assert main([*argv, *extra]) == 0
+    _, err = capsys.readouterr()
+    warnings = [line for line in err.splitlines() if line.startswith("slipbench: warning:")]
+    assert len(warnings) == 1, err
+    assert needle in warnings[0]

@@ -30,9 +30,13 @@ def test_none_means_each_commands_documented_default():
 
 @pytest.mark.parametrize("command", ["compare", "sweep"])
 def test_the_same_words_mean_the_same_for_both_commands(command):
+    import socket
+
     assert resolve_scheduler("none", None, command) == "none"
     assert resolve_scheduler("local", 2, command) == "local"
-    assert resolve_scheduler(" tcp://h:8786 ", None, command) == "tcp://h:8786"
+    with socket.create_server(("127.0.0.1", 0)) as listening:  # an address is connected to
+        address = f"tcp://127.0.0.1:{listening.getsockname()[1]}"
+        assert resolve_scheduler(f" {address} ", None, command) == address
     with pytest.raises(UsageError, match="--workers sizes the local cluster"):
         resolve_scheduler("tcp://h:8786", 2, command)
     with pytest.raises(UsageError, match="expected 'none', 'local' or a scheduler address"):
