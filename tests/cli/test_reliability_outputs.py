@@ -411,3 +411,38 @@ def test_an_unused_executor_option_is_one_warning(workdir, capsys, extra, needle
     warnings = [line for line in err.splitlines() if line.startswith("slipbench: warning:")]
     assert len(warnings) == 1, err
     assert needle in warnings[0]
+
+
+@pytest.mark.slow
+@pytest.mark.fault
+def test_randomly_damaged_copies_are_refused_or_export_the_same_law(workdir):
+    """40 copies with 8 random bytes changed: exit 2 with one line, or (the bytes were in HDF5
+    free space or unused metadata) exit 0 with the very same export as the intact file."""
+    import random
+
+    def export(path: Path, out: str) -> subprocess.CompletedProcess:
+        argv = [*EXE, "export", str(path), "--format", "json", "--out", out]
+        return subprocess.run(argv, cwd=workdir, capture_output=True, text=True, check=False)
+
+    intact = export(workdir / "artifacts" / "paper.h5", "ref")
+    assert intact.returncode == 0, intact.stderr
+    (law,) = (workdir / "ref").glob("*.json")
+    src = (workdir / "artifacts" / "paper.h5").read_bytes()
+    rng = random.Random(25)
+    codes = []
+    for i in range(40):
+        data = bytearray(src)
+        for at in rng.sample(range(len(data)), 8):
+            data[at] = rng.randrange(256)
+        copy = workdir / f"c{i}.h5"
+        copy.write_bytes(bytes(data))
+        r = export(copy, f"e{i}")
+        codes.append(r.returncode)
+        assert r.returncode in (0, 2), (i, r.returncode, r.stderr)
+        if r.returncode == 2:
+            assert r.stderr.count("\n") == 1, r.stderr
+            assert f"c{i}.h5: " in r.stderr, r.stderr
+            assert not (workdir / f"e{i}").exists()
+        else:
+            assert (workdir / f"e{i}" / law.name).read_bytes() == law.read_bytes(), i
+    assert codes.count(2) > 20, codes
