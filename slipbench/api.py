@@ -322,7 +322,11 @@ def advise(config: ConfigLike):
     (<= 15 s): ``Suggestion`` with ``.set`` (a ``--set`` item), ``.why``, ``.mu``."""
     from slipbench.experiments.advice import advise as _advise
 
-    return _advise(prepare(config, closed_loop=False).config)
+    if isinstance(config, Prepared):
+        config = config.config
+    elif isinstance(config, str | Path):
+        config = _load_config(config)
+    return _advise(config)  # not prepare(): a refused design has no spec to build
 
 
 def export_law(

@@ -51,7 +51,9 @@ def synth(
         typer.Option(
             "--json",
             help="Print one JSON object: status (certified, refused, infeasible, solver_failed, "
-            "uncertified), mu, certificate, reason, suggestions [{set, why}], attempts.",
+            "uncertified), mu, certificate, reason, suggestions [{set, why}], attempts (form, "
+            "solver, settings and outcome of each), and for a certified design its solver and "
+            "rung (the attempt that certified).",
         ),
     ] = False,
     advice: Annotated[
@@ -148,6 +150,8 @@ def _success_json(cfg, outcome) -> dict:
         "reason": "",
         "suggestions": [],
         "attempts": list(g.attempts),
+        "solver": g.solver,
+        "rung": len(g.attempts),
         "artifact": str(g.path),
         "action": outcome.action,
     }

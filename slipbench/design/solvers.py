@@ -8,9 +8,37 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["SCS_OPTIONS", "SOLVERS", "check_options", "solver_settings"]
+__all__ = [
+    "CVXOPT_KKT_SOLVERS",
+    "CVXOPT_OPTIONS",
+    "SCS_OPTIONS",
+    "SOLVERS",
+    "check_options",
+    "solver_settings",
+]
 
-SOLVERS = ("clarabel", "scs")
+SOLVERS = ("clarabel", "cvxopt", "scs")
+
+#: The KKT solvers CVXOPT's ``conelp`` takes through cvxpy: its own ``chol`` (the default),
+#: ``chol2``, ``ldl``, ``ldl2`` and ``qr``, and cvxpy's ``robust`` (an LDL factorisation).
+CVXOPT_KKT_SOLVERS = ("chol", "chol2", "ldl", "ldl2", "qr", "robust")
+
+#: CVXOPT settings as cvxpy passes them (name -> type), from cvxpy's solver-options
+#: documentation: ``max_iters`` (renamed ``maxiters`` for CVXOPT, default 100), ``abstol``
+#: (1e-7), ``reltol`` (1e-6), ``feastol`` (1e-7), ``refinement`` (iterative-refinement steps,
+#: 1), ``kktsolver`` (one of :data:`CVXOPT_KKT_SOLVERS`), and cvxpy's ``verbose``.
+CVXOPT_OPTIONS: dict[str, type] = {
+    "max_iters": int,
+    "abstol": float,
+    "reltol": float,
+    "feastol": float,
+    "refinement": int,
+    "kktsolver": str,
+    "verbose": bool,
+}
+
+#: Settings that take one of a few strings: (solver, name) -> the allowed values.
+_CHOICES: dict[tuple[str, str], tuple[str, ...]] = {("cvxopt", "kktsolver"): CVXOPT_KKT_SOLVERS}
 
 #: SCS 3 settings (name -> type), from its documentation.
 SCS_OPTIONS: dict[str, type] = {
@@ -34,6 +62,8 @@ def solver_settings(solver: str) -> dict[str, type]:
     """Name -> type of every setting ``solver`` accepts."""
     if solver == "scs":
         return dict(SCS_OPTIONS)
+    if solver == "cvxopt":
+        return dict(CVXOPT_OPTIONS)
     import clarabel
 
     defaults = clarabel.DefaultSettings()
@@ -53,7 +83,8 @@ def check_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
     ------
     ValueError
         ``"@<key>: <what is wrong>"`` for the first unknown setting (with the closest known
-        names) or the first value of the wrong type; the leading ``@`` tells the config's
+        names), the first value of the wrong type or not among a setting's choices (CVXOPT's
+        ``kktsolver``); the leading ``@`` tells the config's
         error formatter to name ``<key>`` under ``design.solver_options``.
     """
     import difflib
@@ -71,6 +102,10 @@ def check_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
         if not isinstance(value, want) or (want is not bool and isinstance(value, bool)):
             article = "an" if want is int else "a"
             msg = f"@{key}: expected {article} {want.__name__} for {solver}; found {value!r}"
+            raise ValueError(msg)
+        choices = _CHOICES.get((solver, key))
+        if choices is not None and value not in choices:
+            msg = f"@{key}: expected one of {', '.join(choices)} for {solver}; found {value!r}"
             raise ValueError(msg)
         out[key] = value
     return out

@@ -75,7 +75,7 @@ __all__ = [
 
 GROUPS = ("lyapunov", "input", "state", "performance")
 FORMULATIONS = ("delta", "shift")
-_SOLVERS = {"clarabel": cp.CLARABEL, "scs": cp.SCS}
+_SOLVERS = {"clarabel": cp.CLARABEL, "cvxopt": cp.CVXOPT, "scs": cp.SCS}
 _N_VERTICES = 16
 
 _TIGHT = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
@@ -135,24 +135,44 @@ def _shift_fallback(solver: str) -> Attempt:
     )
 
 
+#: CVXOPT's KKT solver (:data:`_CVXOPT_QR` first): on problem (40) its default Cholesky KKT
+#: solver stops on a singular KKT matrix a few iterations from the optimum (measured: the paper
+#: config, the b = 0.43 m robot of issue 19), the QR one does not and certifies them and the small
+#: robot where every Clarabel rung crashes; cvxpy's LDL ("robust") is the slowest (~3x).
+_CVXOPT_QR = {"kktsolver": "qr"}
+_CVXOPT_ROBUST = {"kktsolver": "robust"}
+
+_CLARABEL_RUNGS = (
+    Attempt(None, "clarabel", _TIGHT, "tight tolerances"),
+    Attempt(None, "clarabel", {**_TIGHT, **_EQUILIBRATE}, "tight, longer equilibration"),
+    Attempt(None, "clarabel", {**_TIGHT, **_REFINE}, "tight, finer iterative refinement"),
+    Attempt(None, "clarabel", _REFINE, "finer iterative refinement"),
+    Attempt(None, "clarabel", _EQUILIBRATE, "longer equilibration"),
+    Attempt(None, "clarabel", {}, "Clarabel's defaults"),
+    _shift_fallback("clarabel"),
+)
+_CVXOPT_RUNGS = (
+    Attempt(None, "cvxopt", _CVXOPT_QR, "CVXOPT with its QR-based KKT solver"),
+    Attempt(None, "cvxopt", {}, "CVXOPT's defaults (Cholesky KKT solver)"),
+    Attempt(None, "cvxopt", _CVXOPT_ROBUST, "CVXOPT with cvxpy's LDL KKT solver (slowest)"),
+)
+
 #: The attempts tried in turn, per configured solver, when ``design.solver_options`` is empty,
 #: until a solve gives a proof of infeasibility or an answer that certifies (given options are
-#: used alone, in the spec's form).  Tight tolerances come first (the delta form is conditioned
-#: well enough to reach them, and mu is then accurate to ~1e-8); then longer equilibration and
-#: tighter iterative refinement, which on the robot configs of ``configs/robots/`` turn
-#: Clarabel's ``optimal_inaccurate`` into ``optimal`` (measured: no one setting certifies all of
-#: them and the paper config at T_m = 0.002 .. 0.1 s; this ladder does); then Clarabel's
-#: defaults; then the shift form.  Another rung (another solver, say) is one more entry here.
+#: used alone, in the spec's form).  Clarabel: tight tolerances first (the delta form is
+#: conditioned well enough to reach them, and mu is then accurate to ~1e-8); then longer
+#: equilibration and tighter iterative refinement, which on the robot configs of
+#: ``configs/robots/`` turn Clarabel's ``optimal_inaccurate`` into ``optimal`` (measured: no one
+#: setting certifies all of them and the paper config at T_m = 0.002 .. 0.1 s; this ladder does);
+#: then Clarabel's defaults; then the shift form.  When all of these crash, are inaccurate or
+#: fail the certificate, the other interior-point solver: CVXOPT, QR then LDL KKT solver (its
+#: Cholesky default is left out: it stops on a singular KKT matrix where QR does not; ~4 s a
+#: solve against Clarabel's ~0.2 s, hence last).  ``cvxopt``: its own three rungs first, then
+#: Clarabel's ladder.  ``scs`` (first order, inaccurate on (40)) keeps its own two rungs.
+#: The certificate alone decides which answer is returned.
 LADDERS: dict[str, tuple[Attempt, ...]] = {
-    "clarabel": (
-        Attempt(None, "clarabel", _TIGHT, "tight tolerances"),
-        Attempt(None, "clarabel", {**_TIGHT, **_EQUILIBRATE}, "tight, longer equilibration"),
-        Attempt(None, "clarabel", {**_TIGHT, **_REFINE}, "tight, finer iterative refinement"),
-        Attempt(None, "clarabel", _REFINE, "finer iterative refinement"),
-        Attempt(None, "clarabel", _EQUILIBRATE, "longer equilibration"),
-        Attempt(None, "clarabel", {}, "Clarabel's defaults"),
-        _shift_fallback("clarabel"),
-    ),
+    "clarabel": (*_CLARABEL_RUNGS, _CVXOPT_RUNGS[0], _CVXOPT_RUNGS[2]),
+    "cvxopt": (*_CVXOPT_RUNGS, *_CLARABEL_RUNGS),
     "scs": (
         Attempt(None, "scs", {}, "SCS's defaults"),
         _shift_fallback("scs"),
@@ -479,8 +499,8 @@ def synthesize(
     ----------
     spec : DesignSpec
         A checked design (``DesignSpec.from_config`` refuses meaningless ones).
-    solver : {"clarabel", "scs"}
-        Conic solver.
+    solver : {"clarabel", "cvxopt", "scs"}
+        Conic solver (its ladder, :data:`LADDERS`, when ``solver_options`` is empty).
     problem : Problem40, optional
         A problem to re-use (a sweep builds one and re-solves it); a new one by default.
     solver_options : dict, optional

@@ -169,12 +169,26 @@ def test_delta_and_shift_give_the_same_mu_where_both_certify(T):
     assert mus[0] == pytest.approx(mus[1], rel=1e-7)
 
 
-def test_the_shift_form_as_printed_loses_its_certificate_at_20_ms():
-    """Why delta is the default: (25) as printed is an O(T) difference of O(1) blocks."""
+def test_the_shift_form_as_printed_loses_its_certificate_at_20_ms(monkeypatch):
+    """Why delta is the default: (25) as printed is an O(T) difference of O(1) blocks, and
+    Clarabel's rungs (all of them) give no certified answer."""
+    from slipbench.design import synthesis
+
+    monkeypatch.setitem(synthesis.LADDERS, "clarabel", synthesis._CLARABEL_RUNGS)
     cfg = load_config(PAPER_YAML, {"sample_time": 0.02, "design.formulation": "shift"})
     r = synthesize(DesignSpec.from_config(cfg))
     assert not r.certificate.passed
     assert "Lyapunov inequality (21) violated" in r.certificate.failures[0]
+
+
+@pytest.mark.slow
+def test_the_shift_form_at_20_ms_certifies_on_the_cvxopt_rung():
+    cfg = load_config(PAPER_YAML, {"sample_time": 0.02, "design.formulation": "shift"})
+    r = synthesize(DesignSpec.from_config(cfg))
+    assert r.certificate.passed, r.certificate.failures
+    assert r.attempts[-2] == "shift form, clarabel defaults: optimal but fails the certificate"
+    assert r.attempts[-1] == "shift form, cvxopt kktsolver=qr: optimal"
+    assert r.mu == pytest.approx(121.5727, rel=1e-5)  # the delta form's mu (README table)
 
 
 def test_given_solver_options_are_used_alone_and_recorded(paper_spec):
@@ -206,6 +220,8 @@ _PAPER_LADDER = [
     "delta form, clarabel defaults",
     "shift form, clarabel defaults",
 ]
+#: The rungs of the other interior-point solver that follow (issue 19).
+_CVXOPT_TAIL = ["delta form, cvxopt kktsolver=qr", "delta form, cvxopt kktsolver=robust"]
 
 
 def test_the_ladder_is_the_documented_list_of_attempts(paper_spec):
@@ -213,10 +229,16 @@ def test_the_ladder_is_the_documented_list_of_attempts(paper_spec):
 
     from slipbench.design.synthesis import ladder
 
-    assert [a.describe() for a in ladder(paper_spec, "clarabel")] == _PAPER_LADDER
+    assert [a.describe() for a in ladder(paper_spec, "clarabel")] == _PAPER_LADDER + _CVXOPT_TAIL
     shift = replace(paper_spec, formulation="shift")
     assert [a.describe() for a in ladder(shift, "clarabel")] == [
-        line.replace("delta form", "shift form") for line in _PAPER_LADDER[:-1]
+        line.replace("delta form", "shift form") for line in _PAPER_LADDER[:-1] + _CVXOPT_TAIL
+    ]
+    assert [a.describe() for a in ladder(paper_spec, "cvxopt")] == [
+        _CVXOPT_TAIL[0],
+        "delta form, cvxopt defaults",
+        _CVXOPT_TAIL[1],
+        *_PAPER_LADDER,
     ]
     assert [a.describe() for a in ladder(paper_spec, "scs")] == [
         "delta form, scs defaults",
@@ -246,9 +268,87 @@ def test_a_crash_in_the_delta_form_asks_the_shift_form_next_and_all_is_recorded(
     monkeypatch.setattr(Problem40, "solve", delta_crashes)
     with pytest.raises(SolverFailed) as info:
         synthesize(paper_spec)
-    assert seen == ["delta", "shift"] + ["delta"] * 5
+    assert seen == ["delta", "shift"] + ["delta"] * 7
     expected = [_PAPER_LADDER[0] + ": crashed", _PAPER_LADDER[-1] + ": optimal_inaccurate"]
-    expected += [line + ": crashed" for line in _PAPER_LADDER[1:-1]]
+    expected += [line + ": crashed" for line in _PAPER_LADDER[1:-1] + _CVXOPT_TAIL]
     assert list(info.value.tried) == expected
     assert "boom (tried " in str(info.value)
     monkeypatch.setattr(Problem40, "solve", solve)
+
+
+@pytest.mark.fault
+def test_when_every_clarabel_rung_fails_cvxopt_is_asked_and_the_certificate_decides(
+    paper_spec, monkeypatch
+):
+    """Clarabel crashes or is inaccurate on every rung: the next solver is CVXOPT, with its own
+    settings; its answer is returned only because it certifies, and every attempt is recorded
+    with its solver."""
+    solve = Problem40.solve
+    solvers = []
+
+    def clarabel_fails(self, spec, solver="clarabel", **options):
+        solvers.append(solver)
+        if solver == "clarabel":
+            return SolveOutcome("optimal_inaccurate", 1.0, None, None, 0.0, 0.0)
+        return solve(self, spec, solver, **options)
+
+    monkeypatch.setattr(Problem40, "solve", clarabel_fails)
+    r = synthesize(paper_spec)
+    assert solvers == ["clarabel"] * 7 + ["cvxopt"]
+    assert r.solver == "cvxopt" and r.solver_options == {"kktsolver": "qr"}
+    assert r.certificate.passed
+    assert r.mu == pytest.approx(147.674, rel=1e-5)
+    assert [a.split(",")[1].split()[0] for a in r.attempts] == solvers
+    assert r.attempts[-1] == "delta form, cvxopt kktsolver=qr: optimal"
+
+
+@pytest.mark.fault
+def test_an_uncertified_cvxopt_answer_moves_on_to_the_next_rung(paper_spec, monkeypatch):
+    """An optimal status is not enough: an answer that fails the certificate is recorded as such
+    and the ladder goes on (here from CVXOPT's first rung to Clarabel's)."""
+    solve = Problem40.solve
+
+    def cvxopt_wrong(self, spec, solver="clarabel", **options):
+        if solver == "cvxopt":  # "optimal", but S = I, K = 0 prove nothing
+            return SolveOutcome("optimal", 1.0, np.eye(3), np.zeros((16, 2, 3)), 0.0, 0.0)
+        return solve(self, spec, solver, **options)
+
+    monkeypatch.setattr(Problem40, "solve", cvxopt_wrong)
+    r = synthesize(paper_spec, "cvxopt")
+    assert r.certificate.passed and r.solver == "clarabel"
+    assert r.mu == pytest.approx(147.674, rel=1e-5)
+    assert all(a.endswith("optimal but fails the certificate") for a in r.attempts[:3])
+    assert r.attempts[3] == _PAPER_LADDER[0] + ": optimal"
+
+
+#: The two robots of issue 19 that Clarabel alone could not certify (a freshly built problem,
+#: the default ladder): (overrides, attempt that certifies, mu of an independent CVXOPT solve).
+_ISSUE_19 = {
+    "small-robot": (
+        [
+            "robot.wheel_base=0.235",
+            "robot.max_wheel_speed=0.306",
+            "sample_time=0.05",
+            "design.wheel_speed_ref=[0.05,0.2]",
+        ],
+        "delta form, cvxopt kktsolver=qr: optimal",
+        283.4,
+    ),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", sorted(_ISSUE_19))
+def test_the_issue_19_robots_certify_on_the_cvxopt_rung(case):
+    sets, rung, mu = _ISSUE_19[case]
+    r = synthesize(DesignSpec.from_config(load_config(PAPER_YAML, sets)))
+    assert r.certificate.passed, r.certificate.failures
+    assert r.attempts[-1] == rung
+    assert r.mu == pytest.approx(mu, rel=1e-3)
+
+
+def test_cvxopt_alone_certifies_the_paper_design(paper_spec, paper_result):
+    r = synthesize(paper_spec, "cvxopt")
+    assert r.certificate.passed and r.solver == "cvxopt"
+    assert r.attempts == ("delta form, cvxopt kktsolver=qr: optimal",)
+    assert r.mu == pytest.approx(paper_result.mu, rel=1e-6)

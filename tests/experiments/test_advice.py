@@ -60,3 +60,4 @@ def test_a_certified_design_as_json(workdir, capsys):
     assert body["certificate"]["passed"] is True
     assert body["suggestions"] == []
     assert body["attempts"][0].startswith("delta form, clarabel")
+    assert (body["solver"], body["rung"]) == ("clarabel", len(body["attempts"]))
