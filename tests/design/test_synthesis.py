@@ -295,7 +295,8 @@ def test_when_every_clarabel_rung_fails_cvxopt_is_asked_and_the_certificate_deci
     monkeypatch.setattr(Problem40, "solve", clarabel_fails)
     r = synthesize(paper_spec)
     assert solvers == ["clarabel"] * 7 + ["cvxopt"]
-    assert r.solver == "cvxopt" and r.solver_options == {"kktsolver": "qr"}
+    assert r.solver == "cvxopt"
+    assert r.solver_options == {"kktsolver": "qr"}
     assert r.certificate.passed
     assert r.mu == pytest.approx(147.674, rel=1e-5)
     assert [a.split(",")[1].split()[0] for a in r.attempts] == solvers
@@ -315,7 +316,8 @@ def test_an_uncertified_cvxopt_answer_moves_on_to_the_next_rung(paper_spec, monk
 
     monkeypatch.setattr(Problem40, "solve", cvxopt_wrong)
     r = synthesize(paper_spec, "cvxopt")
-    assert r.certificate.passed and r.solver == "clarabel"
+    assert r.certificate.passed
+    assert r.solver == "clarabel"
     assert r.mu == pytest.approx(147.674, rel=1e-5)
     assert all(a.endswith("optimal but fails the certificate") for a in r.attempts[:3])
     assert r.attempts[3] == _PAPER_LADDER[0] + ": optimal"
@@ -349,6 +351,7 @@ def test_the_issue_19_robots_certify_on_the_cvxopt_rung(case):
 
 def test_cvxopt_alone_certifies_the_paper_design(paper_spec, paper_result):
     r = synthesize(paper_spec, "cvxopt")
-    assert r.certificate.passed and r.solver == "cvxopt"
+    assert r.certificate.passed
+    assert r.solver == "cvxopt"
     assert r.attempts == ("delta form, cvxopt kktsolver=qr: optimal",)
     assert r.mu == pytest.approx(paper_result.mu, rel=1e-6)
