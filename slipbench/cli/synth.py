@@ -30,11 +30,29 @@ def _status(exc: DesignError) -> str:
     return next(v for k, v in _STATUS.items() if isinstance(exc, k))
 
 
+_NOTHING_FOUND = (
+    "No change of one key, of a whole vector or of two keys certifies it within the search "
+    "budget; for a robot of your own, `{init}` writes a config it can follow."
+)
+
+
+def init_hint(cfg) -> str:
+    """The ``slipbench init`` command for a robot of one's own, with this config's numbers."""
+    r = cfg.robot
+    return (
+        f"slipbench init --out my.yaml --wheel-base {r.wheel_base:g} "
+        f"--max-wheel-speed {r.max_wheel_speed:g} --sample-time {cfg.sample_time:g}"
+    )
+
+
+def _searched(exc: DesignError, advise: bool) -> bool:
+    """Whether the advice searches (not for refusals that name a key without a number)."""
+    return advise and not (isinstance(exc, DesignRefused) and exc.eta_bar is None)
+
+
 def _advice(cfg, exc: DesignError, advise: bool):
-    """The checked one-key changes (none for refusals that name a key without a number)."""
-    if not advise or (isinstance(exc, DesignRefused) and exc.eta_bar is None):
-        return ()
-    return api.advise(cfg)
+    """The checked config changes (see :func:`slipbench.experiments.advice.advise`)."""
+    return api.advise(cfg) if _searched(exc, advise) else ()
 
 
 def synth(
@@ -60,8 +78,8 @@ def synth(
         bool,
         typer.Option(
             "--advice/--no-advice",
-            help="When the design does not certify, search (<= 15 s) for one-key config changes "
-            "that make it certify, each checked by a solve.",
+            help="When the design does not certify, search (~12 s) for config changes (one key, "
+            "a whole vector, two keys) that make it certify, each checked by synth's own solve.",
         ),
     ] = True,
     set_: SetOpt = None,
@@ -81,18 +99,18 @@ def synth(
     except DesignError as exc:
         suggestions = _advice(cfg, exc, advice)
         if json_out:
-            echo(json.dumps(_failure_json(cfg, exc, suggestions), indent=1))
+            body = _failure_json(cfg, exc, suggestions)
+            if _searched(exc, advice) and not suggestions:
+                body["hint"] = _NOTHING_FOUND.format(init=init_hint(cfg))
+            echo(json.dumps(body, indent=1))
             raise typer.Exit(exc.exit_code) from None
         echo(f"{cfg.name}: {_status(exc)}: {exc}")
         if suggestions:
-            echo("Each of these one-key changes makes it certify (checked by a solve):")
+            echo("Each of these config changes makes it certify (checked by a solve as synth's):")
             for s in suggestions:
                 echo(f"  --set {s.set:<40}  {s.why}")
-        elif advice and not isinstance(exc, DesignRefused):
-            echo(
-                "No one-key change of design.slip, performance_box, error_max, wheel_speed_ref, "
-                "robot.max_wheel_speed or sample_time certifies it within the search range."
-            )
+        elif _searched(exc, advice):
+            echo(_NOTHING_FOUND.format(init=init_hint(cfg)))
         raise
     gains = outcome.gains
     if json_out:

@@ -1,11 +1,26 @@
-"""Advice in config terms: for a design that does not certify, the one-key changes that do.
+"""Advice in config terms: for a design that does not certify, the config changes that do.
 
-Each suggestion is a ``--set`` string that was *checked*: the design with that one change was
-synthesised and its certificate passed.  The candidates are a fixed set of one-key relaxations
-(:data:`RELAXATIONS`); for each, the nearest certifying value is found by bisection between the
-current value (or, for eta_bar <= 0, the value where eta_bar becomes positive) and a far value,
-re-solving one compiled problem (DPP), within a time budget.  Suggestions come best first: the
-smallest relative change.
+Each suggestion is one or two ``--set`` strings that were *checked*: their exact text, parsed
+back as ``--set`` items, was prepared and solved the way ``slipbench synth`` solves it
+(:func:`slipbench.experiments.gains.solve_scheduled`: a freshly built problem, the config's
+settings ladder) and the certificate passed.
+
+The search, in stages, within one time budget:
+
+1. one-key changes (:data:`RELAXATIONS`): for each, the edge between the current value (or, for
+   eta_bar <= 0, the value where eta_bar turns positive) and a far value is found by bisection
+   with a cheap probe (one solve of one DPP-compiled problem with the ladder's first rung; an
+   ``optimal`` or ``optimal_inaccurate`` answer counts as "solvable");
+2. if none certifies, changes of a whole vector (:data:`VECTOR_RELAXATIONS`): the reference
+   speed range scaled as a whole, and the state box and Psi scaled together;
+3. if still none, two-key changes: one of :data:`PAIR_FIRST` set half way to its far value,
+   and another relaxation searched on top of it.
+
+The bisection edge is never printed (the problem is at its worst conditioned there): a value a
+tenth of the way from the edge toward the far end
+(the roundest number between 1/20 and 1/10 of the way) is checked, then 3/10, 6/10 and the far
+end, and the first that certifies is suggested.
+Suggestions come best first: the smallest relative change.
 """
 
 from __future__ import annotations
@@ -19,24 +34,43 @@ from typing import Any
 from slipbench.config import Config, apply_overrides, parse_config
 from slipbench.errors import SlipbenchError
 
-__all__ = ["RELAXATIONS", "Suggestion", "advise"]
+__all__ = [
+    "PAIR_FIRST",
+    "RELAXATIONS",
+    "VECTOR_RELAXATIONS",
+    "Suggestion",
+    "advise",
+]
+
+#: Where a suggestion is checked, as fractions of the way from the bisection edge to the far end.
+MARGINS = (0.1, 0.3, 0.6, 1.0)
 
 
 @dataclass(frozen=True)
 class Suggestion:
-    """A one-key change that makes the design certify (checked by a solve).
+    """A config change that makes the design certify (checked through synth's own solve).
 
-    ``set`` is valid for ``--set``; ``why`` says what it means; ``change`` is the relative size
-    of the change (the ordering key); ``mu`` the certified bound with it.
+    ``sets`` are ``--set`` items (one or two); ``set`` joins them for ``--set <set>``; ``why``
+    says what it means; ``change`` is the relative size of the change (the ordering key); ``mu``
+    the certified bound with it.
     """
 
-    set: str
+    sets: tuple[str, ...]
     why: str
     change: float
     mu: float
 
+    @property
+    def set(self) -> str:
+        """The items as typed after one ``--set`` (``a=1 --set b=2`` for two keys)."""
+        return " --set ".join(self.sets)
+
+    def args(self) -> list[str]:
+        """``["--set", item, ...]`` for a command line."""
+        return [x for item in self.sets for x in ("--set", item)]
+
     def to_json(self) -> dict[str, Any]:
-        return {"set": self.set, "why": self.why, "mu": self.mu}
+        return {"set": self.set, "sets": list(self.sets), "why": self.why, "mu": self.mu}
 
 
 @dataclass(frozen=True)
@@ -45,14 +79,18 @@ class _Relaxation:
     label: str
     #: (config) -> (current value, far value, eta_bar boundary or None)
     bracket: Callable[[Config], tuple[float, float, float | None]]
-    #: (config, value) -> the overrides that set it
-    overrides: Callable[[Config, float], dict[str, Any]]
-    #: value -> the --set string
-    text: Callable[[Config, float], str]
+    #: (config, value) -> the --set items that set it
+    text: Callable[[Config, float], tuple[str, ...]]
+    #: a scale factor of a vector (True) or the value itself (False, rounded when suggested)
+    factor: bool = False
+
+
+def _num(v: float) -> str:
+    return f"{v:.4g}"
 
 
 def _vec(values) -> str:
-    return "[" + ",".join(f"{v:.4g}" for v in values) + "]"
+    return "[" + ",".join(_num(v) for v in values) + "]"
 
 
 def _eta_slip(c: Config) -> float:
@@ -67,6 +105,10 @@ def _eta_vref(c: Config) -> float:
     return c.robot.max_wheel_speed * (1.0 - c.design.slip[1])
 
 
+def _eta_ref_factor(c: Config) -> float:
+    return _eta_vref(c) / c.design.wheel_speed_ref[1]
+
+
 def _scaled(key: str, c: Config, f: float) -> list[float]:
     box = getattr(c.design, key)
     out = [v * f for v in box]
@@ -75,27 +117,34 @@ def _scaled(key: str, c: Config, f: float) -> list[float]:
     return out
 
 
+def _one(key: str) -> Callable[[Config, float], tuple[str, ...]]:
+    return lambda c, v: (f"{key}={_num(v)}",)
+
+
+def _box(key: str) -> Callable[[Config, float], tuple[str, ...]]:
+    return lambda c, f: (f"design.{key}={_vec(_scaled(key, c, f))}",)
+
+
 RELAXATIONS: tuple[_Relaxation, ...] = (
     _Relaxation(
         "design.slip.1",
         "the largest slip the design covers",
         lambda c: (c.design.slip[1], c.design.slip[0], _eta_slip(c)),
-        lambda c, v: {"design.slip.1": v},
-        lambda c, v: f"design.slip.1={v:.4g}",
+        _one("design.slip.1"),
     ),
     _Relaxation(
         "design.performance_box",
         "the performance region Psi, scaled",
         lambda c: (1.0, 0.1, None),
-        lambda c, f: {"design.performance_box": _scaled("performance_box", c, f)},
-        lambda c, f: f"design.performance_box={_vec(_scaled('performance_box', c, f))}",
+        _box("performance_box"),
+        factor=True,
     ),
     _Relaxation(
         "design.error_max",
         "the state box, scaled",
         lambda c: (1.0, 3.0, None),
-        lambda c, f: {"design.error_max": _scaled("error_max", c, f)},
-        lambda c, f: f"design.error_max={_vec(_scaled('error_max', c, f))}",
+        _box("error_max"),
+        factor=True,
     ),
     _Relaxation(
         "design.wheel_speed_ref.1",
@@ -106,24 +155,41 @@ RELAXATIONS: tuple[_Relaxation, ...] = (
             + 0.05 * (c.design.wheel_speed_ref[1] - c.design.wheel_speed_ref[0]),
             _eta_vref(c),
         ),
-        lambda c, v: {"design.wheel_speed_ref.1": v},
-        lambda c, v: f"design.wheel_speed_ref.1={v:.4g}",
+        _one("design.wheel_speed_ref.1"),
     ),
     _Relaxation(
         "robot.max_wheel_speed",
         "a faster actuator limit v^M",
         lambda c: (c.robot.max_wheel_speed, 2.0 * c.robot.max_wheel_speed, _eta_vmax(c)),
-        lambda c, v: {"robot.max_wheel_speed": v},
-        lambda c, v: f"robot.max_wheel_speed={v:.4g}",
+        _one("robot.max_wheel_speed"),
     ),
     _Relaxation(
         "sample_time",
         "a faster control rate",
         lambda c: (c.sample_time, c.sample_time / 4.0, None),
-        lambda c, v: {"sample_time": v},
-        lambda c, v: f"sample_time={v:.4g}",
+        _one("sample_time"),
     ),
 )
+
+VECTOR_RELAXATIONS: tuple[_Relaxation, ...] = (
+    _Relaxation(
+        "design.wheel_speed_ref",
+        "the reference speed range, scaled as a whole",
+        lambda c: (1.0, 0.05, _eta_ref_factor(c)),
+        lambda c, f: (f"design.wheel_speed_ref={_vec(v * f for v in c.design.wheel_speed_ref)}",),
+        factor=True,
+    ),
+    _Relaxation(
+        "design.error_max+design.performance_box",
+        "the state box and Psi, scaled together",
+        lambda c: (1.0, 0.1, None),
+        lambda c, f: (*_box("error_max")(c, f), *_box("performance_box")(c, f)),
+        factor=True,
+    ),
+)
+
+#: The changes a two-key suggestion starts from (set half way to their far value).
+PAIR_FIRST = ("design.wheel_speed_ref", "robot.max_wheel_speed", "sample_time")
 
 
 def _round_toward(x: float, far: float) -> float:
@@ -134,50 +200,139 @@ def _round_toward(x: float, far: float) -> float:
     return (math.ceil(x / q) if far > x else math.floor(x / q)) * q
 
 
+def _roundest(a: float, b: float) -> float:
+    """The number with the fewest significant digits in [a, b] (either order), nearest ``b``."""
+    lo, hi = min(a, b), max(a, b)
+    top = max(abs(lo), abs(hi))
+    if top == 0:
+        return b
+    e = math.floor(math.log10(top))
+    for digits in range(6):
+        for step in (10.0 ** (e - digits) * 5, 10.0 ** (e - digits)):
+            k_lo, k_hi = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+            if k_lo <= k_hi:
+                k = min(max(round(b / step), k_lo), k_hi)
+                return float(f"{k * step:.12g}")
+    return b
+
+
+class _Search:
+    """Probes and checks against one config, within a deadline."""
+
+    def __init__(self, config: Config, budget_s: float, steps: int) -> None:
+        self.config = config
+        self.data = config.model_dump(mode="json")
+        self.deadline = time.perf_counter() + budget_s
+        self.steps = steps
+        self.problems: dict = {}
+
+    def late(self) -> bool:
+        return time.perf_counter() > self.deadline
+
+    def parsed(self, sets: tuple[str, ...]) -> Config:
+        return parse_config(apply_overrides(self.data, list(sets)), "suggestion")
+
+    def probe(self, sets: tuple[str, ...]) -> bool:
+        """Cheap: one solve of one compiled problem with the ladder's first rung."""
+        import cvxpy as cp
+
+        from slipbench.design.spec import DesignSpec
+        from slipbench.design.synthesis import Problem40, ladder
+
+        try:
+            cfg = self.parsed(sets)
+            spec = DesignSpec.from_config(cfg)
+            first = ladder(spec, cfg.design.solver, cfg.design.solver_options)[0]
+            problem = self.problems.setdefault(
+                first.formulation, Problem40(formulation=first.formulation)
+            )
+            raw = problem.solve(spec, first.solver, **first.options)
+        except SlipbenchError:
+            return False
+        return raw.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and raw.mu is not None
+
+    def check(self, sets: tuple[str, ...]) -> float | None:
+        """mu when ``sets``, parsed back as ``--set``, certifies as ``synth`` solves it."""
+        from slipbench.experiments.gains import solve_scheduled
+        from slipbench.experiments.prepare import prepare
+
+        try:
+            prep = prepare(self.parsed(sets), closed_loop=False)
+            result = solve_scheduled(prep, diagnose=False)
+        except SlipbenchError:
+            return None
+        return float(result.mu) if result.certificate.passed else None
+
+    def relax(
+        self, rel: _Relaxation, base: tuple[str, ...] = (), label: str = ""
+    ) -> Suggestion | None:
+        """Bisect ``rel`` (on top of the items ``base``), then check values with margin."""
+        cfg = self.parsed(base) if base else self.config
+        start, far, boundary = rel.bracket(cfg)
+        x0 = start
+        if (
+            boundary is not None
+            and not math.isclose(boundary, x0)
+            and (far - x0) * (boundary - x0) > 0
+        ):
+            x0 = boundary  # no value short of the eta_bar boundary can work
+        if abs(far - x0) <= 0 or self.late():
+            return None
+        items = lambda v: (*base, *rel.text(cfg, v))  # noqa: E731
+        if not self.probe(items(far)):
+            return None
+        bad, good = x0, far
+        for _ in range(self.steps):
+            if self.late():
+                break
+            mid = 0.5 * (bad + good)
+            if self.probe(items(mid)):
+                good = mid
+            else:
+                bad = mid
+        for i, frac in enumerate(MARGINS):
+            if i and self.late():
+                break
+            target = good + frac * (far - good)
+            value = target if frac == 1 else _roundest(good + 0.5 * frac * (far - good), target)
+            sets = items(value)
+            mu = self.check(sets)
+            if mu is None:
+                continue
+            change = abs(value - start) / abs(start) if start else abs(value)
+            if rel.factor:
+                why = f"{rel.label} by {value:.3g}: certifies (mu = {mu:.4g})"
+            else:
+                why = f"{rel.label}: {start:.4g} -> {value:.4g} certifies (mu = {mu:.4g})"
+                if boundary is not None and x0 == boundary:
+                    side = "<" if far < boundary else ">"
+                    why += f"; eta_bar > 0 needs {side} {boundary:.4g}"
+            if label:
+                why = f"{label}, and {why}"
+            return Suggestion(sets, why, change + (1.0 if base else 0.0), mu)
+        return None
+
+
 def advise(config: Config, *, budget_s: float = 12.0, steps: int = 5) -> tuple[Suggestion, ...]:
-    """One-key changes of ``config`` that make it certify, best first (see the module docstring).
+    """Config changes of ``config`` that make it certify, best first (see the module docstring).
 
     Parameters
     ----------
     config : Config
         A design that does not certify.
     budget_s : float
-        Wall-time budget [s]; what is found by then is returned (each suggestion is checked).
+        Wall-time budget [s]: no probe or check starts after it, except the first check of a
+        finished bisection (what is found by then is returned; each suggestion is checked).
     steps : int
         Bisection steps per key.
-
-    Notes
-    -----
-    A candidate is solved as ``synth`` solves it (the same settings ladder), without the
-    infeasibility diagnosis.
     """
-    from slipbench.design.spec import DesignSpec
-    from slipbench.design.synthesis import Problem40, synthesize
-
-    problems: dict = {}
-    t0 = time.perf_counter()
-    data = config.model_dump(mode="json")
-    solver = config.design.solver
-    options = dict(config.design.solver_options)
-
-    def certified_mu(over: dict[str, Any]) -> float | None:
-        try:
-            spec = DesignSpec.from_config(parse_config(apply_overrides(data, over), "suggestion"))
-            problem = problems.setdefault(spec.formulation, Problem40(formulation=spec.formulation))
-            result = synthesize(
-                spec, solver, problem=problem, solver_options=options, diagnose=False
-            )
-        except SlipbenchError:
-            return None
-        return float(result.mu) if result.certificate.passed else None
-
-    out = []
+    search = _Search(config, budget_s, steps)
+    out: list[Suggestion] = []
     switches = []
     if config.design.formulation == "shift":
         switches.append(
             (
                 "design.formulation=delta",
-                {"design.formulation": "delta"},
                 "the well-conditioned delta form of (25) (same feasible set)",
             )
         )
@@ -185,49 +340,35 @@ def advise(config: Config, *, budget_s: float = 12.0, steps: int = 5) -> tuple[S
         switches.append(
             (
                 "design.solver_options={}",
-                {"design.solver_options": {}},
                 "no solver settings: synth then tries its documented settings ladder",
             )
         )
-    for text, over, why in switches:
-        if (mu := certified_mu(over)) is not None:
-            out.append(Suggestion(text, f"{why}: certifies (mu = {mu:.4g})", 0.0, mu))
-    for rel in RELAXATIONS:
-        if time.perf_counter() - t0 > budget_s:
+    for text, why in switches:
+        if (mu := search.check((text,))) is not None:
+            out.append(Suggestion((text,), f"{why}: certifies (mu = {mu:.4g})", 0.0, mu))
+    for stage in (RELAXATIONS, VECTOR_RELAXATIONS):
+        if out:
             break
-        x0, far, boundary = rel.bracket(config)
-        if (
-            boundary is not None
-            and not math.isclose(boundary, x0)
-            and (far - x0) * (boundary - x0) > 0
-        ):
-            x0 = boundary  # no value short of the eta_bar boundary can work
-        if abs(far - x0) <= 0:
-            continue
-        mu_far = certified_mu(rel.overrides(config, far))
-        if mu_far is None:
-            continue
-        bad, good, mu = x0, far, mu_far
-        for _ in range(steps):
-            if time.perf_counter() - t0 > budget_s:
+        for rel in stage:
+            if (s := search.relax(rel)) is not None:
+                out.append(s)
+    if not out:
+        everything = {r.key: r for r in (*RELAXATIONS, *VECTOR_RELAXATIONS)}
+        for key in PAIR_FIRST:
+            if out or search.late():
                 break
-            mid = 0.5 * (bad + good)
-            m = certified_mu(rel.overrides(config, mid))
-            if m is None:
-                bad = mid
-            else:
-                good, mu = mid, m
-        rounded = _round_toward(good, far)
-        if rounded != good and (m := certified_mu(rel.overrides(config, rounded))) is not None:
-            good, mu = rounded, m
-        start = rel.bracket(config)[0]
-        change = abs(good - start) / abs(start) if start else abs(good)
-        text = rel.text(config, good)
-        why = f"{rel.label}: {start:.4g} -> {good:.4g} certifies (mu = {mu:.4g})"
-        if boundary is not None and x0 == boundary:
-            side = "<" if far < boundary else ">"
-            why += f"; eta_bar > 0 needs {side} {boundary:.4g}"
-        if rel.key in ("design.performance_box", "design.error_max"):
-            why = f"{rel.label} by {good:.3g}: certifies (mu = {mu:.4g})"
-        out.append(Suggestion(text, why, change, mu))
+            first = everything[key]
+            cfg = config
+            start, far, boundary = first.bracket(cfg)
+            if boundary is not None and (far - start) * (boundary - start) > 0:
+                start = boundary
+            half = 0.5 * (start + far)
+            base = first.text(cfg, half)
+            label = f"{first.label} ({' '.join(base)})"
+            for rel in everything.values():
+                if rel.key == key or search.late():
+                    continue
+                if (s := search.relax(rel, base, label)) is not None:
+                    out.append(s)
+                    break
     return tuple(sorted(out, key=lambda s: s.change))

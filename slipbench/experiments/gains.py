@@ -24,6 +24,7 @@ __all__ = [
     "load_gains",
     "solve",
     "solve_fixed",
+    "solve_scheduled",
 ]
 
 
@@ -53,17 +54,29 @@ def solve(prep: Prepared, *, problem=None) -> CertifiedGains:
     DesignInfeasible, SolverFailed, DesignUncertified
         See :func:`slipbench.design.synthesis.synthesize`.
     """
-    from slipbench.design.synthesis import synthesize  # cvxpy only when a solve is needed
-
     cfg = prep.config
-    result = synthesize(
-        prep.spec, cfg.design.solver, problem=problem, solver_options=cfg.design.solver_options
-    )
+    result = solve_scheduled(prep, problem=problem)
     gains = CertifiedGains.from_synthesis(
         result, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
     )
     fixed = solve_fixed(prep.spec, cfg.design.solver, cfg.design.solver_options)
     return replace(gains, fixed=fixed)
+
+
+def solve_scheduled(prep: Prepared, *, problem=None, diagnose: bool = True):
+    """The scheduled design of ``prep`` as ``synth`` solves it: the config's solver and settings
+    ladder, a freshly built problem unless ``problem`` is given (the advice checks each
+    suggestion with this call).  Returns the ``SynthesisResult`` (certified or not)."""
+    from slipbench.design.synthesis import synthesize  # cvxpy only when a solve is needed
+
+    design = prep.config.design
+    return synthesize(
+        prep.spec,
+        design.solver,
+        problem=problem,
+        solver_options=design.solver_options,
+        diagnose=diagnose,
+    )
 
 
 def solve_fixed(spec, solver: str, solver_options: dict, *, problem=None) -> FixedDesign:
