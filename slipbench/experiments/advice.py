@@ -17,9 +17,9 @@ The search, in stages, within one time budget:
    and another relaxation searched on top of it.
 
 The bisection edge is never printed (the problem is at its worst conditioned there): a value a
-tenth of the way from the edge toward the far end
-(the roundest number between 1/20 and 1/10 of the way) is checked, then 3/10, 6/10 and the far
-end, and the first that certifies is suggested.
+tenth of the way from the edge toward the far end (the roundest number between 1/20 and 3/20
+of the way) is checked, then 3/10 and 6/10 (likewise rounded) and the far end, and the first
+that certifies is suggested.
 Suggestions come best first: the smallest relative change.
 """
 
@@ -200,20 +200,22 @@ def _round_toward(x: float, far: float) -> float:
     return (math.ceil(x / q) if far > x else math.floor(x / q)) * q
 
 
-def _roundest(a: float, b: float) -> float:
-    """The number with the fewest significant digits in [a, b] (either order), nearest ``b``."""
+def _roundest(a: float, b: float, near: float | None = None) -> float:
+    """The number with the fewest significant digits in [a, b] (either order), nearest ``near``
+    (default ``b``)."""
     lo, hi = min(a, b), max(a, b)
+    near = b if near is None else near
     top = max(abs(lo), abs(hi))
     if top == 0:
-        return b
+        return near
     e = math.floor(math.log10(top))
     for digits in range(6):
         for step in (10.0 ** (e - digits) * 5, 10.0 ** (e - digits)):
             k_lo, k_hi = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
             if k_lo <= k_hi:
-                k = min(max(round(b / step), k_lo), k_hi)
+                k = min(max(round(near / step), k_lo), k_hi)
                 return float(f"{k * step:.12g}")
-    return b
+    return near
 
 
 class _Search:
@@ -294,7 +296,11 @@ class _Search:
             if i and self.late():
                 break
             target = good + frac * (far - good)
-            value = target if frac == 1 else _roundest(good + 0.5 * frac * (far - good), target)
+            if frac < 1:  # the roundest value within half a step of the target
+                lo, hi = good + 0.5 * frac * (far - good), good + 1.5 * frac * (far - good)
+                value = _roundest(lo, hi, target)
+            else:
+                value = far
             sets = items(value)
             mu = self.check(sets)
             if mu is None:
