@@ -44,7 +44,7 @@ def _sets(items):
 @pytest.mark.slow
 @pytest.mark.parametrize(("case", "config", "sets", "status"), FAILING, ids=[c[0] for c in FAILING])
 def test_each_printed_suggestion_certifies_when_applied_with_the_cli(
-    workdir, capsys, case, config, sets, status
+    workdir, capsys, record_property, case, config, sets, status
 ):
     t0 = time.perf_counter()
     rc = main(["synth", config, "--out", "x.h5", "--json", *_sets(sets)])
@@ -67,7 +67,7 @@ def test_each_printed_suggestion_certifies_when_applied_with_the_cli(
         assert done.returncode == 0, (suggestion, done.stderr)
         assert applied["status"] == "certified", suggestion
         assert applied["mu"] == pytest.approx(suggestion["mu"], rel=1e-6)
-    print(f"{case}: advice {advice_s:.1f} s, {len(body['suggestions'])} suggestions")
+    record_property("advice_s", round(advice_s, 1))  # in --junitxml
 
 
 @pytest.mark.slow
