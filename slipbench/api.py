@@ -327,7 +327,9 @@ def advise(config: ConfigLike):
 
     if isinstance(config, Prepared):
         config = config.config
-    return _advise(config if isinstance(config, Config) else _load_config(config))
+    elif isinstance(config, str | Path):
+        config = _load_config(config)
+    return _advise(config)  # not prepare(): a refused design has no spec to build
 
 
 def export_law(
