@@ -373,15 +373,40 @@ def presets() -> dict[str, str]:
     return {name: p.title for name, p in PRESETS.items()}
 
 
-def init_config(robot: str = "paper", *, from_trajectory: bool = False) -> str:
-    """The commented YAML config of a robot preset (:func:`presets`); ``from_trajectory``
-    derives ``design.wheel_speed_ref`` from the trajectory (widened by 10 % of its span)."""
-    from slipbench.config.presets import PRESETS, render_config
+def init_config(
+    robot: str | None = None,
+    *,
+    from_trajectory: bool = False,
+    wheel_base: float | None = None,
+    max_wheel_speed: float | None = None,
+    sample_time: float | None = None,
+    max_slip: float | None = None,
+    name: str | None = None,
+):
+    """The commented YAML config ``slipbench init`` writes, as an ``InitResult`` (``.text``,
+    also ``str(result)``; ``.certified``, ``.mu``, ``.rung``, ``.attempt``, ``.reason``).
 
-    if robot not in PRESETS:
-        msg = f"--robot {robot!r}: expected one of {', '.join(PRESETS)}"
-        raise UsageError(msg)
-    return render_config(robot, from_trajectory=from_trajectory)
+    A robot preset (:func:`presets`, default ``"paper"``; ``from_trajectory`` derives
+    ``design.wheel_speed_ref`` from the trajectory), or a robot's own numbers: ``wheel_base``
+    [m], ``max_wheel_speed`` [m/s] and ``sample_time`` [s] (all three), ``max_slip`` [-]
+    (default 0.2) and ``name``; that design is derived (README "Your robot"), solved and
+    certified by :func:`synthesize` before the text is returned, and its header says the
+    outcome (``.certified`` False: it did not certify, ``.reason`` says why).  Bad numbers, or
+    a preset with numbers: ``UsageError``.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> mine = slipbench.init_config(wheel_base=0.43, max_wheel_speed=2.0, sample_time=0.02,
+    ...                              max_slip=0.3, name="datasheet_robot")
+    >>> mine.certified, "# Certified when written: mu =" in mine.text
+    (True, True)
+    """
+    from slipbench.config.presets import init_result
+
+    numbers = {"wheel_base": wheel_base, "max_wheel_speed": max_wheel_speed}
+    numbers |= {"sample_time": sample_time, "max_slip": max_slip, "name": name}
+    return init_result(synthesize, robot, from_trajectory=from_trajectory, **numbers)
 
 
 def bench(config: Path | str, repeats: int = 3, *, log: Callable[[str], None] | None = None):

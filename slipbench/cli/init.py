@@ -9,20 +9,29 @@ import typer
 
 import slipbench.api as api
 from slipbench.cli.common import echo
-from slipbench.errors import OutputError, UsageError
+from slipbench.errors import DesignUncertified, OutputError
 from slipbench.io import write_text
+
+_NUMBERS = "A robot with no preset: give --wheel-base, --max-wheel-speed and --sample-time"
+
+
+def _number(flag: str, text: str):
+    return Annotated[
+        float | None, typer.Option(flag, help=text, rich_help_panel="Your robot's own numbers")
+    ]
 
 
 def init(
     out: Annotated[Path, typer.Option("--out", help="Where to write the YAML config.")],
     robot: Annotated[
-        str,
+        str | None,
         typer.Option(
             "--robot",
             help=f"Preset: {', '.join(api.presets())} (robot geometry and speed limit from its "
-            "public datasheet, its usual controller rate, bounds sized for it).",
+            "public datasheet, its usual controller rate, bounds sized for it). Default: paper.",
+            show_default=False,
         ),
-    ] = "paper",
+    ] = None,
     from_trajectory: Annotated[
         bool,
         typer.Option(
@@ -31,15 +40,57 @@ def init(
             "reference, widened by 10 % of its span on each side (at least 0.01 m/s).",
         ),
     ] = False,
+    wheel_base: _number("--wheel-base", f"{_NUMBERS}: b, distance between the wheels [m].") = None,
+    max_wheel_speed: _number(
+        "--max-wheel-speed", "v^M, the largest linear wheel speed of the actuators [m/s]."
+    ) = None,
+    sample_time: _number("--sample-time", "T_m, the controller's sampling period [s].") = None,
+    max_slip: _number(
+        "--max-slip", "i^M, the largest slip the design covers, in [0, 1) (default 0.2)."
+    ) = None,
+    name: Annotated[
+        str | None,
+        typer.Option(
+            "--name",
+            help="The config's name (artefact artifacts/<name>.h5; default my_robot).",
+            rich_help_panel="Your robot's own numbers",
+        ),
+    ] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
-    """Write a commented config: every key with its unit, meaning and the paper's value."""
-    presets = api.presets()
-    if robot not in presets:
-        msg = f"--robot {robot!r}: expected one of {', '.join(presets)}"
-        raise UsageError(msg)
+    """Write a commented config: every key with its unit, meaning and the paper's value.
+
+    From a preset (--robot), or from a robot's own numbers: the design is derived (README
+    "Your robot"), solved and certified before writing, and the file's header says the outcome.
+    A derived design that does not certify is still written, with the reason in its header,
+    and the command exits 3 (`slipbench synth` on the file prints what makes it certify).
+    """
+    from slipbench.config.presets import check_init
+
+    numbers = {"wheel_base": wheel_base, "max_wheel_speed": max_wheel_speed}
+    numbers |= {"sample_time": sample_time, "max_slip": max_slip, "name": name}
+    # every argument is checked before the solve, which takes seconds
+    derived = check_init(robot, from_trajectory=from_trajectory, **numbers) is not None
     if out.exists() and not force:
         msg = f"{out}: exists already (give --force to overwrite it)"
         raise OutputError(msg)
-    write_text(out, api.init_config(robot, from_trajectory=from_trajectory))
-    echo(f"wrote {out} ({presets[robot]}); next: slipbench synth {out}")
+    if derived and out.is_dir():
+        msg = f"{out}: is a directory, expected a YAML file to write"
+        raise OutputError(msg)
+    if derived:
+        echo("solving problem (40) for the derived design (seconds to a minute) ...")
+    result = api.init_config(robot, from_trajectory=from_trajectory, **numbers)
+    write_text(out, result.text)
+    if result.certified is None:
+        echo(f"wrote {out} ({api.presets()[result.name]}); next: slipbench synth {out}")
+    elif result.certified:
+        echo(
+            f"wrote {out}: certified, mu = {result.mu:.6g} (rung {result.rung} of the settings "
+            f"ladder); next: slipbench synth {out}"
+        )
+    else:
+        msg = (
+            f"wrote {out}, but its design did not certify: {result.reason}; `slipbench synth "
+            f"{out}` prints the changes that make it certify"
+        )
+        raise DesignUncertified(msg)

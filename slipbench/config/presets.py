@@ -10,16 +10,35 @@ them: check them against your unit before trusting a design.
 from __future__ import annotations
 
 import textwrap
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from pydantic import BaseModel
 
+from slipbench.config.derive import (
+    DEFAULT_MAX_SLIP,
+    DEFAULT_NAME,
+    Derived,
+    check_numbers,
+    derive_design,
+)
 from slipbench.config.load import parse_config
 from slipbench.config.schema import Config
+from slipbench.errors import DesignError, UsageError
 
-__all__ = ["PAPER", "PRESETS", "Preset", "derive_wheel_speed_ref", "render_config"]
+__all__ = [
+    "PAPER",
+    "PRESETS",
+    "InitResult",
+    "Preset",
+    "check_init",
+    "derive_wheel_speed_ref",
+    "init_from_numbers",
+    "init_result",
+    "render_config",
+    "render_derived",
+]
 
 #: The paper's setup (section 4 and Table 1): the reference every comment quotes.
 PAPER: dict[str, Any] = {
@@ -273,6 +292,25 @@ def _lines(model: BaseModel, paper: Mapping[str, Any] | None, indent: int) -> li
     return out
 
 
+def _render(config: Config, title: str, source: str, note: str = "") -> str:
+    """The commented YAML of ``config`` under the header naming ``title`` and ``source``."""
+    paper = {**PAPER, "controllers": None}
+    source = textwrap.fill(
+        f"Source of the robot's numbers: {source}.",
+        width=97,
+        initial_indent="# ",
+        subsequent_indent="# ",
+    )
+    head = (
+        f"# slipbench config: {title}.\n"
+        f"{source}\n"
+        "# Units: m, s, rad, m/s; slip is dimensionless. Every key says what it means and, in\n"
+        "# parentheses, the paper's value. `slipbench synth` checks this design and, when it\n"
+        "# cannot be certified, says which key to change and to what.\n"
+    )
+    return head + note + "\n".join(_lines(config, paper, 0)) + "\n"
+
+
 def render_config(name: str, *, from_trajectory: bool = False) -> str:
     """The commented YAML of preset ``name``: every key with its value, unit and meaning, and
     the paper's value; ``from_trajectory`` derives ``design.wheel_speed_ref`` from the
@@ -289,18 +327,192 @@ def render_config(name: str, *, from_trajectory: bool = False) -> str:
             "# design.wheel_speed_ref: derived from the trajectory (v +- b omega / 2 over the "
             "reference, widened by 10 % of its span on each side, at least 0.01 m/s).\n"
         )
-    paper = {**PAPER, "controllers": None}
-    source = textwrap.fill(
-        f"Source of the robot's numbers: {preset.source}.",
-        width=97,
-        initial_indent="# ",
-        subsequent_indent="# ",
+    return _render(config, preset.title, preset.source, note)
+
+
+@dataclass(frozen=True, eq=False)
+class InitResult:
+    """What ``slipbench init`` writes, and whether its design certified.
+
+    Attributes
+    ----------
+    text : str
+        The commented YAML config (also ``str(result)``).
+    name : str
+        The config's name.
+    certified : bool or None
+        True: the design was solved and certified before writing; False: it was solved and did
+        not certify (``reason`` says why); None: a preset, not solved here (every preset
+        certifies: ``configs/robots/`` is part of ``slipbench regress``).
+    mu : float or None
+        The certified cost bound.
+    rung : int or None
+        Which attempt of the settings ladder certified (1: the first).
+    attempt : str
+        That attempt's form, solver and settings.
+    reason : str
+        Why the design did not certify (the solve's one-line error), else empty.
+    gains : CertifiedGains or None
+        The certified design (nothing is written for it).
+    """
+
+    text: str
+    name: str
+    certified: bool | None = None
+    mu: float | None = None
+    rung: int | None = None
+    attempt: str = ""
+    reason: str = ""
+    gains: Any = field(default=None, repr=False)
+
+    def __str__(self) -> str:
+        return self.text
+
+
+def _verdict(result: InitResult) -> str:
+    """The header's sentence on the solve done before writing."""
+    if result.certified:
+        text = (
+            f"Certified when written: mu = {result.mu:.6g} (the certificate passed), with rung "
+            f"{result.rung} of the settings ladder ({result.attempt})."
+        )
+    else:
+        text = (
+            f"Did not certify when written: {result.reason}. `slipbench synth` on this file "
+            "prints the changes that make it certify."
+        )
+    return textwrap.fill(text, width=97, initial_indent="# ", subsequent_indent="# ") + "\n"
+
+
+def render_derived(derived: Derived, result: InitResult) -> str:
+    """The commented YAML of a derived design, whose header says how it was derived and what
+    the solve before writing gave (``result``'s verdict)."""
+    config = parse_config(derived.data, "slipbench init")
+    notes = textwrap.fill(derived.notes, width=97, initial_indent="# ", subsequent_indent="# ")
+    title = f"{config.name}, derived from the robot's own numbers"
+    return _render(config, title, derived.numbers, _verdict(result) + notes + "\n")
+
+
+def _short(exc: DesignError) -> str:
+    """The solve's error in one clause (without the list of every attempt)."""
+    return str(exc).split(" (tried ")[0].rstrip(".")
+
+
+def init_from_numbers(
+    solve: Callable[[Config], Any],
+    wheel_base: float,
+    max_wheel_speed: float,
+    sample_time: float,
+    max_slip: float | None = None,
+    *,
+    name: str | None = None,
+) -> InitResult:
+    """Derive a design from a robot's numbers (:func:`~slipbench.config.derive.derive_design`),
+    solve it with ``solve`` (the public ``slipbench.api.synthesize``: a fresh problem, the
+    settings ladder, the certificate) and render it with the outcome in its header.
+
+    A design that does not certify is still rendered, its header saying why; the caller
+    decides what to do with it (``slipbench init`` writes it and exits 3).
+
+    Raises
+    ------
+    UsageError
+        For numbers the derivation refuses (see ``derive_design``).
+    """
+    derived = derive_design(
+        wheel_base,
+        max_wheel_speed,
+        sample_time,
+        DEFAULT_MAX_SLIP if max_slip is None else max_slip,
+        name=DEFAULT_NAME if name is None else name,
     )
-    head = (
-        f"# slipbench config: {preset.title}.\n"
-        f"{source}\n"
-        "# Units: m, s, rad, m/s; slip is dimensionless. Every key says what it means and, in\n"
-        "# parentheses, the paper's value. `slipbench synth` checks this design and, when it\n"
-        "# cannot be certified, says which key to change and to what.\n"
-    )
-    return head + note + "\n".join(_lines(config, paper, 0)) + "\n"
+    config = parse_config(derived.data, "slipbench init")
+    try:
+        gains = solve(config)
+    except DesignError as exc:
+        result = InitResult("", config.name, False, reason=_short(exc))
+    else:
+        last = gains.attempts[-1] if gains.attempts else ""
+        result = InitResult(
+            "",
+            config.name,
+            True,
+            float(gains.mu),
+            max(len(gains.attempts), 1),
+            last.rsplit(": ", 1)[0],
+            gains=gains,
+        )
+    return replace(result, text=render_derived(derived, result))
+
+
+def check_init(
+    robot: str | None = None, *, from_trajectory: bool = False, **numbers: Any
+) -> dict[str, Any] | None:
+    """Check the arguments of ``slipbench init`` without solving anything: None for a preset
+    (``robot``, default ``"paper"``), else the robot's numbers with their defaults filled in.
+
+    ``numbers``: ``wheel_base``, ``max_wheel_speed``, ``sample_time``, ``max_slip``, ``name``
+    (None: not given).
+
+    Raises
+    ------
+    UsageError
+        An unknown preset; a preset (or ``from_trajectory``) together with numbers; numbers
+        without all of the three needed; numbers the derivation refuses.
+    """
+    unknown = sorted(set(numbers) - set(_OPTION))
+    if unknown:
+        msg = f"unknown robot number(s) {', '.join(unknown)}"
+        raise TypeError(msg)
+    given = [_OPTION[k] for k, v in numbers.items() if v is not None]
+    if not given:
+        robot = "paper" if robot is None else robot
+        if robot not in PRESETS:
+            msg = f"--robot {robot!r}: expected one of {', '.join(PRESETS)}"
+            raise UsageError(msg)
+        return None
+    if robot is not None or from_trajectory:
+        what = "--robot" if robot is not None else "--from-trajectory"
+        msg = (
+            f"{what} is for a preset and {', '.join(given)} for a robot's own numbers: give "
+            "one or the other"
+        )
+        raise UsageError(msg)
+    needed = ("wheel_base", "max_wheel_speed", "sample_time")
+    if missing := [_OPTION[k] for k in needed if numbers.get(k) is None]:
+        msg = (
+            f"a robot's own numbers need {', '.join(_OPTION[k] for k in needed)}; missing "
+            f"{', '.join(missing)}"
+        )
+        raise UsageError(msg)
+    full = {k: numbers.get(k) for k in _OPTION}
+    full["max_slip"] = DEFAULT_MAX_SLIP if full["max_slip"] is None else full["max_slip"]
+    full["name"] = DEFAULT_NAME if full["name"] is None else full["name"]
+    check_numbers(**full)
+    return full
+
+
+def init_result(
+    solve: Callable[[Config], Any],
+    robot: str | None = None,
+    *,
+    from_trajectory: bool = False,
+    **numbers: Any,
+) -> InitResult:
+    """What ``slipbench init`` writes (see ``slipbench.api.init_config``): preset ``robot``
+    (default ``"paper"``), or, when any of ``numbers`` is given, the design derived from them
+    and solved with ``solve``.  Raises as :func:`check_init`."""
+    full = check_init(robot, from_trajectory=from_trajectory, **numbers)
+    if full is None:
+        robot = "paper" if robot is None else robot
+        return InitResult(render_config(robot, from_trajectory=from_trajectory), robot)
+    return init_from_numbers(solve, **full)
+
+
+_OPTION = {
+    "wheel_base": "--wheel-base",
+    "max_wheel_speed": "--max-wheel-speed",
+    "sample_time": "--sample-time",
+    "max_slip": "--max-slip",
+    "name": "--name",
+}

@@ -1,0 +1,291 @@
+"""A starting design for a robot with no preset, derived from its own numbers.
+
+``slipbench init --wheel-base B --max-wheel-speed V --sample-time T [--max-slip I]`` needs a
+whole config from four numbers: the reference speed range, the design box Gamma, the state box
+(37), the performance region Psi (39), the weights Q and R, a trajectory inside Gamma and a
+closed loop.  :func:`derive_design` is that derivation -- plain arithmetic on the four numbers,
+no I/O and no solve -- and :class:`Rules` holds its constants, each with its reason (the README
+section "Your robot" repeats them).  Whether the result certifies is decided by a solve
+(``slipbench.api.init_config``), never assumed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, fields
+from typing import Any
+
+from slipbench.errors import UsageError
+
+__all__ = [
+    "DEFAULT_MAX_SLIP",
+    "DEFAULT_NAME",
+    "RULES",
+    "Derived",
+    "Rules",
+    "check_numbers",
+    "derive_design",
+    "rules_with",
+]
+
+#: ``--max-slip`` when it is not given: the paper's largest slip is 0.3 on sand; 0.2 is a
+#: robot on ordinary floors and grass (the warehouse preset's).
+DEFAULT_MAX_SLIP = 0.2
+#: ``--name`` when it is not given.
+DEFAULT_NAME = "my_robot"
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True)
+class Rules:
+    """The constants of the derivation (see :func:`derive_design` for how each is used).
+
+    Attributes
+    ----------
+    headroom : float
+        eta_bar = v^M - v_ref^M / (1 - i^M) as a fraction of v^M [-]: the share of the wheel
+        speed left to the feedback under the largest slip.
+    turn_per_sample : float
+        Largest rotation the model may make in one sample, T_m alpha_max [rad]: A_gamma = I +
+        T_m F_gamma is the Euler step of a rotation; above ~0.25 rad it is no longer a good one,
+        and every vertex's open loop grows by sqrt(1 + (T_m alpha)^2) per sample.
+    lo_fraction : float
+        v_ref^lo / v_ref^M [-]: the slowest reference the design covers (the presets' 0.2--0.4).
+        Lateral error is corrected through the heading at the reference speed (d e_y / dt =
+        v e_theta - alpha e_x), so the design needs a floor above zero.
+    settle_time : float
+        Psi's position half-width = settle_time v_ref^lo [s]: the error the slowest reference
+        removes through a heading error of about 1 rad in this time (the presets: 0.5--1 s).
+    box_ratio : float
+        error_max / Psi for the positions [-]: room for the invariant ellipsoid between Psi and
+        the state box (the presets: 3--6).
+    psi_heading, max_heading : float
+        Psi's heading half-width and the state box's heading bound [rad] (the presets: 0.1--0.17
+        and 0.4--0.52; the linear model of (7) holds for small angles).
+    omega_max : float
+        Largest turn rate of the trajectory [rad/s] (the presets: 0.3--0.8).
+    trajectory_fill : float
+        Share of the design range the trajectory's wheel speeds use [-] (margin inside Gamma).
+    """
+
+    headroom: float = 0.4
+    turn_per_sample: float = 0.25
+    turn_rate: float = 3.0
+    lo_fraction: float = 0.25
+    settle_time: float = 0.75
+    box_ratio: float = 4.0
+    psi_heading: float = 0.15
+    max_heading: float = 0.5
+    omega_max: float = 0.8
+    trajectory_fill: float = 0.8
+    duration: float = 20.0
+    period: float = 10.0
+    min_samples: int = 20
+
+
+RULES = Rules()
+
+
+@dataclass(frozen=True)
+class Derived:
+    """A derived design: the config mapping and what limited it.
+
+    Attributes
+    ----------
+    data : dict
+        The raw config mapping (what ``parse_config`` validates).
+    limited_by : {"headroom", "turn per sample", "turn rate"}
+        Which rule set v_ref^M (see :func:`derive_design`, rule 2).
+    eta_bar : float
+        v^M - v_ref^M / (1 - i^M) of the derived design [m/s].
+    numbers : str
+        The robot's numbers in words (for the config's header).
+    notes : str
+        How the design was derived from them, in one paragraph (for the config's header).
+    """
+
+    data: dict[str, Any]
+    limited_by: str
+    eta_bar: float
+    numbers: str
+    notes: str
+
+
+def _sig(x: float, digits: int = 3, how: str = "nearest") -> float:
+    """``x`` rounded to ``digits`` significant digits (``down``/``up``: toward 0/infinity)."""
+    if x == 0:
+        return 0.0
+    scale = 10 ** (digits - 1 - math.floor(math.log10(abs(x))))
+    op = {"nearest": round, "down": math.floor, "up": math.ceil}[how]
+    return float(op(x * scale) / scale)
+
+
+def check_numbers(
+    wheel_base: float,
+    max_wheel_speed: float,
+    sample_time: float,
+    max_slip: float = DEFAULT_MAX_SLIP,
+    name: str = DEFAULT_NAME,
+    rules: Rules = RULES,
+) -> None:
+    """Refuse numbers no design can be derived from (see :func:`derive_design`, Raises)."""
+    for option, value in (
+        ("--wheel-base", wheel_base),
+        ("--max-wheel-speed", max_wheel_speed),
+        ("--sample-time", sample_time),
+        ("--max-slip", max_slip),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            msg = f"{option}: expected a number, found {value!r}"
+            raise UsageError(msg)
+        if not math.isfinite(value):
+            msg = f"{option}: expected a finite number, found {value!r}"
+            raise UsageError(msg)
+    for option, value, unit in (
+        ("--wheel-base", wheel_base, "m"),
+        ("--max-wheel-speed", max_wheel_speed, "m/s"),
+        ("--sample-time", sample_time, "s"),
+    ):
+        if value <= 0:
+            msg = f"{option}: expected a number > 0 [{unit}], found {value:g}"
+            raise UsageError(msg)
+    if not 0 <= max_slip < 1:
+        msg = f"--max-slip: expected a slip in [0, 1), found {max_slip:g}"
+        raise UsageError(msg)
+    if not isinstance(name, str) or not _NAME.match(name) or len(name) > 100:
+        msg = (
+            f"--name: expected letters, digits, '_', '.' or '-' (first a letter or digit, at "
+            f"most 100), found {name!r}"
+        )
+        raise UsageError(msg)
+    if sample_time * rules.min_samples > rules.period:
+        msg = (
+            f"--sample-time: {sample_time:g} s is too long for the trajectory (a slalom of "
+            f"period {rules.period:g} s over {rules.duration:g} s needs T_m <= "
+            f"{rules.period / rules.min_samples:g} s, {rules.min_samples} samples per period)"
+        )
+        raise UsageError(msg)
+
+
+def derive_design(
+    wheel_base: float,
+    max_wheel_speed: float,
+    sample_time: float,
+    max_slip: float = DEFAULT_MAX_SLIP,
+    *,
+    name: str = DEFAULT_NAME,
+    rules: Rules = RULES,
+) -> Derived:
+    """The config mapping of a robot from its wheel base b, top wheel speed v^M, control
+    period T_m and largest slip i^M.
+
+    The rules (constants in ``rules``, :class:`Rules`):
+
+    1. slip range [0, i^M]: the robot may also not slip at all.
+    2. v_ref^M, the fastest reference wheel speed, is the smaller of ``(1 - headroom)(1 - i^M)
+       v^M`` (so eta_bar = headroom v^M > 0) and the speed at which the design box turns
+       ``turn_per_sample`` rad in one sample, T_m alpha_max = T_m (v_ref^M - v_ref^lo (1 -
+       i^M)) / b; v_ref^lo = ``lo_fraction`` v_ref^M.  Rounded down to 3 digits (lo up).
+    3. Psi = (p, p, ``psi_heading``) with p = ``settle_time`` v_ref^lo; error_max =
+       (``box_ratio`` p, ``box_ratio`` p, ``max_heading``).
+    4. Q = diag(1/e_x^M^2, 1/e_y^M^2, 1/e_theta^M^2) and R = diag(1/eta_bar^2,
+       (b/2)^2/eta_bar^2) (Bryson's rule: an error at the box's edge and a wheel correction
+       of eta_bar cost the same): the weights the solver's scaling (S by error_max, Y by
+       eta_bar) turns into O(1) blocks, whatever the robot's size and speed.
+    5. Trajectory: a slalom at the middle of the range whose wheel speeds v +- b omega / 2 use
+       ``trajectory_fill`` of it (omega at most ``omega_max``); T_m must give at least
+       ``min_samples`` per period of omega_ref.
+    6. Simulation: e(0) = (p/2, -p/2, psi_heading/3), inside Psi; position noise p/10 (at most
+       1 cm).
+
+    Raises
+    ------
+    UsageError
+        A number that is not finite, not positive (b, v^M, T_m), a slip outside [0, 1), a
+        sample time too long for the trajectory, or a name the config refuses; one line naming
+        the option.
+    """
+    check_numbers(wheel_base, max_wheel_speed, sample_time, max_slip, name, rules)
+    r = rules
+    b, vmax, T, imax = (float(v) for v in (wheel_base, max_wheel_speed, sample_time, max_slip))
+    by_headroom = (1.0 - r.headroom) * (1.0 - imax) * vmax
+    # alpha_max = (hi - lo (1 - i^M)) / b with lo = lo_fraction hi
+    per_hi = (1.0 - r.lo_fraction * (1.0 - imax)) / b
+    limits = {
+        "headroom": by_headroom,
+        "turn per sample": r.turn_per_sample / (T * per_hi),
+        "turn rate": r.turn_rate / per_hi,
+    }
+    limited_by = min(limits, key=limits.get)
+    hi = _sig(limits[limited_by], how="down")
+    lo = _sig(r.lo_fraction * hi, how="up")
+    eta = vmax - hi / (1.0 - imax)
+    p = _sig(r.settle_time * lo)
+    psi = [p, p, r.psi_heading]
+    emax = [_sig(r.box_ratio * p), _sig(r.box_ratio * p), r.max_heading]
+    Q = [_sig(1.0 / e**2) for e in emax]
+    R = [_sig(1.0 / eta**2), _sig((0.5 * b) ** 2 / eta**2)]
+    speed = _sig(0.5 * (lo + hi))
+    omega = _sig(min(r.trajectory_fill * (hi - lo) / b, r.omega_max))
+    noise = _sig(min(p / 10.0, 0.01))
+    data = {
+        "name": name,
+        "robot": {"wheel_base": b, "max_wheel_speed": vmax},
+        "sample_time": T,
+        "design": {
+            "wheel_speed_ref": [lo, hi],
+            "slip": [0.0, imax],
+            "error_max": emax,
+            "performance_box": psi,
+            "Q": Q,
+            "R": R,
+        },
+        "trajectory": {
+            "kind": "sinusoid",
+            "duration": r.duration,
+            "speed": speed,
+            "omega_amplitude": omega,
+            "period": r.period,
+        },
+        "simulation": {
+            "initial_error": [_sig(p / 2), -_sig(p / 2), _sig(r.psi_heading / 3)],
+            "slip": {"kind": "paper", "period_right": 17.0, "period_left": 23.0},
+            "noise": {"position_std": noise, "heading_std": 0.005, "slip_std": 0.01},
+            "runs": 20,
+            "seed": 0,
+        },
+        "controllers": {
+            "canudas": {"zeta": 0.6, "beta": 1.0},
+            "slip_compensated": {"zeta": 0.6, "beta": 1.0},
+            "adaptive": {},
+        },
+    }
+    numbers = (
+        f"given to slipbench init: wheel base {b:g} m, max wheel speed {vmax:g} m/s, sample "
+        f"time {T:g} s, largest slip {imax:g}"
+    )
+    why = {
+        "headroom": f"the headroom rule, eta_bar = {r.headroom:g} v^M",
+        "turn per sample": f"the turn per sample, T_m alpha_max <= {r.turn_per_sample:g} rad",
+        "turn rate": f"the turn rate of the design box, alpha_max <= {r.turn_rate:g} rad/s",
+    }[limited_by]
+    alpha_max = (hi - lo * (1.0 - imax)) / b
+    notes = (
+        f"Derived by slipbench init (README, 'Your robot'): slip [0, i^M]; v_ref^M = {hi:g} m/s, "
+        f"set by {why} (eta_bar = {eta:.4g} m/s, alpha_max = {alpha_max:.4g} rad/s), v_ref^lo "
+        f"= {r.lo_fraction:g} v_ref^M; Psi's positions {r.settle_time:g} s x v_ref^lo, "
+        f"error_max {r.box_ratio:g} x Psi; Q and R by Bryson's rule from error_max and "
+        f"eta_bar; a slalom inside the reference range."
+    )
+    return Derived(data, limited_by, float(eta), numbers, notes)
+
+
+def rules_with(**changes: float) -> Rules:
+    """:data:`RULES` with some constants changed (names checked)."""
+    known = {f.name for f in fields(Rules)}
+    unknown = sorted(set(changes) - known)
+    if unknown:
+        msg = f"unknown rule(s) {', '.join(unknown)}; expected some of {', '.join(sorted(known))}"
+        raise ValueError(msg)
+    return Rules(**{**RULES.__dict__, **changes})
