@@ -58,7 +58,8 @@ def test_the_derived_design_keeps_every_rule(b, v, T, i):
     # the trajectory's wheel speeds inside the reference range, with margin
     t = trajectories.time_grid(cfg.trajectory.duration, T)
     ref = trajectories.reference_wheels(cfg.trajectory, t, b, (lo, hi))
-    assert ref.min() >= lo and ref.max() <= hi
+    assert ref.min() >= lo
+    assert ref.max() <= hi
     assert cfg.trajectory.period / T >= RULES.min_samples - 1e-9
 
 
@@ -83,7 +84,9 @@ def _fake_solve(mu=12.5, attempts=("delta form, clarabel defaults: optimal_inacc
 def test_the_header_says_certified_with_mu_and_rung_and_the_text_parses(monkeypatch):
     monkeypatch.setattr(slipbench.api, "synthesize", _fake_solve())
     res = slipbench.init_config(wheel_base=0.3, max_wheel_speed=1.0, sample_time=0.05)
-    assert res.certified is True and res.mu == 12.5 and res.rung == 2
+    assert res.certified is True
+    assert res.mu == 12.5
+    assert res.rung == 2
     assert res.attempt == "delta form, clarabel equilibrate_max_iter=50"
     assert str(res) == res.text
     head = " ".join(line[2:] for line in res.text.splitlines() if line.startswith("#"))
@@ -91,7 +94,8 @@ def test_the_header_says_certified_with_mu_and_rung_and_the_text_parses(monkeypa
     assert "equilibrate_max_iter=50" in head
     assert "wheel base 0.3 m, max wheel speed 1 m/s, sample time 0.05 s, largest slip 0.2" in head
     cfg = parse_config(yaml.safe_load(res.text), "init")
-    assert cfg.name == "my_robot" and cfg.robot.wheel_base == 0.3
+    assert cfg.name == "my_robot"
+    assert cfg.robot.wheel_base == 0.3
     for line in res.text.splitlines():
         if line.strip() and not line.lstrip().startswith("#") and not line.endswith(":"):
             assert "#" in line, line  # every value says what it is, as in the presets
@@ -108,7 +112,9 @@ def test_a_design_that_does_not_certify_is_written_with_the_reason_and_exit_3(
     argv = ["init", "--out", "mine.yaml", "--wheel-base", "0.3", "--max-wheel-speed", "1"]
     assert main([*argv, "--sample-time", "0.05", "--name", "mine"]) == 3
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "did not certify" in err and "slipbench synth mine.yaml" in err
+    assert err.count("\n") == 1
+    assert "did not certify" in err
+    assert "slipbench synth mine.yaml" in err
     text = (workdir / "mine.yaml").read_text()
     head = " ".join(line[2:] for line in text.splitlines() if line.startswith("#"))
     assert "Did not certify when written: solver clarabel returned status" in head
@@ -120,7 +126,8 @@ def test_presets_are_unchanged_and_not_solved(monkeypatch):
     monkeypatch.setattr(slipbench.api, "synthesize", None)  # a solve would fail
     for name in PRESETS:
         res = slipbench.init_config(name)
-        assert res.text == render_config(name) and res.certified is None
+        assert res.text == render_config(name)
+        assert res.certified is None
     assert slipbench.init_config().text == render_config("paper")
 
 
