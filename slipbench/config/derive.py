@@ -45,15 +45,26 @@ class Rules:
     ----------
     headroom : float
         eta_bar = v^M - v_ref^M / (1 - i^M) as a fraction of v^M [-]: the share of the wheel
-        speed left to the feedback under the largest slip.
+        speed left to the feedback under the largest slip (the presets: 7--36 %; the input
+        bound (35) gives the feedback at most eta_bar per wheel).
     turn_per_sample : float
         Largest rotation the model may make in one sample, T_m alpha_max [rad]: A_gamma = I +
         T_m F_gamma is the Euler step of a rotation; above ~0.25 rad it is no longer a good one,
-        and every vertex's open loop grows by sqrt(1 + (T_m alpha)^2) per sample.
+        and every vertex's open loop grows by sqrt(1 + (T_m alpha)^2) per sample (the paper:
+        0.24 rad).
+    turn_rate : float
+        Largest turn rate of the design box, alpha_max = (v_ref^M - v_ref^lo (1 - i^M)) / b
+        [rad/s] (the presets: 0.5--2.9).  A box that turns faster asks one Lyapunov function to
+        hold while the error frame spins; measured: without this cap, 5 small fast robots of
+        the zoo (b <= 0.2 m, v^M >= 2 m/s, T_m >= 5 ms) are infeasible, with it all certify.
     lo_fraction : float
-        v_ref^lo / v_ref^M [-]: the slowest reference the design covers (the presets' 0.2--0.4).
-        Lateral error is corrected through the heading at the reference speed (d e_y / dt =
-        v e_theta - alpha e_x), so the design needs a floor above zero.
+        v_ref^lo / v_ref^M [-]: the slowest reference the design covers.  Lateral error is
+        corrected through the heading at the reference speed (d e_y / dt = v e_theta - alpha
+        e_x), so the design needs a floor above zero; and the narrower the range, the smaller
+        the box's turn rate alpha_max.  Measured on the zoo of ``tests/design/test_zoo.py``:
+        with 0.25 (the presets' 0.2--0.4), 2 of its 100 robots end ``optimal_inaccurate`` on
+        every rung (b = 0.1 m, v^M = 4 m/s, T_m = 0.1 s; b = 0.8 m, v^M = 0.2 m/s, T_m = 5 ms),
+        with 0.5 all certify.
     settle_time : float
         Psi's position half-width = settle_time v_ref^lo [s]: the error the slowest reference
         removes through a heading error of about 1 rad in this time (the presets: 0.5--1 s).
@@ -67,12 +78,17 @@ class Rules:
         Largest turn rate of the trajectory [rad/s] (the presets: 0.3--0.8).
     trajectory_fill : float
         Share of the design range the trajectory's wheel speeds use [-] (margin inside Gamma).
+    duration, period : float
+        The slalom's length and the period of its omega_ref [s] (the presets': 20 s, 10 s).
+    min_samples : int
+        Fewest samples per period of omega_ref: T_m <= period / min_samples, else ``init``
+        refuses the sample time (the slalom would not be a slalom at that rate).
     """
 
     headroom: float = 0.4
     turn_per_sample: float = 0.25
     turn_rate: float = 3.0
-    lo_fraction: float = 0.25
+    lo_fraction: float = 0.5
     settle_time: float = 0.75
     box_ratio: float = 4.0
     psi_heading: float = 0.15
