@@ -382,6 +382,7 @@ def init_config(
     sample_time: float | None = None,
     max_slip: float | None = None,
     name: str | None = None,
+    log: Callable[[str], None] | None = None,
 ):
     """The commented YAML config ``slipbench init`` writes, as an ``InitResult`` (``.text``,
     also ``str(result)``; ``.certified``, ``.mu``, ``.rung``, ``.attempt``, ``.reason``).
@@ -391,8 +392,9 @@ def init_config(
     [m], ``max_wheel_speed`` [m/s] and ``sample_time`` [s] (all three), ``max_slip`` [-]
     (default 0.2) and ``name``; that design is derived (README "Your robot"), solved and
     certified by :func:`synthesize` before the text is returned, and its header says the
-    outcome (``.certified`` False: it did not certify, ``.reason`` says why).  Bad numbers, or
-    a preset with numbers: ``UsageError``.
+    outcome (``.certified`` False: it did not certify, ``.reason`` says why); ``log(line)`` is
+    told before that solve, once every argument is checked.  Bad numbers, or a preset with
+    numbers: ``UsageError``.
 
     Examples
     --------
@@ -406,7 +408,7 @@ def init_config(
 
     numbers = {"wheel_base": wheel_base, "max_wheel_speed": max_wheel_speed}
     numbers |= {"sample_time": sample_time, "max_slip": max_slip, "name": name}
-    return init_result(synthesize, robot, from_trajectory=from_trajectory, **numbers)
+    return init_result(synthesize, robot, from_trajectory=from_trajectory, log=log, **numbers)
 
 
 def bench(config: Path | str, repeats: int = 3, *, log: Callable[[str], None] | None = None):

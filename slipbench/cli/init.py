@@ -65,21 +65,15 @@ def init(
     A derived design that does not certify is still written, with the reason in its header,
     and the command exits 3 (`slipbench synth` on the file prints what makes it certify).
     """
-    from slipbench.config.presets import check_init
-
-    numbers = {"wheel_base": wheel_base, "max_wheel_speed": max_wheel_speed}
-    numbers |= {"sample_time": sample_time, "max_slip": max_slip, "name": name}
-    # every argument is checked before the solve, which takes seconds
-    derived = check_init(robot, from_trajectory=from_trajectory, **numbers) is not None
     if out.exists() and not force:
         msg = f"{out}: exists already (give --force to overwrite it)"
         raise OutputError(msg)
-    if derived and out.is_dir():
+    if out.is_dir():  # before a solve of seconds
         msg = f"{out}: is a directory, expected a YAML file to write"
         raise OutputError(msg)
-    if derived:
-        echo("solving problem (40) for the derived design (seconds to a minute) ...")
-    result = api.init_config(robot, from_trajectory=from_trajectory, **numbers)
+    numbers = {"wheel_base": wheel_base, "max_wheel_speed": max_wheel_speed}
+    numbers |= {"sample_time": sample_time, "max_slip": max_slip, "name": name}
+    result = api.init_config(robot, from_trajectory=from_trajectory, log=echo, **numbers)
     write_text(out, result.text)
     if result.certified is None:
         echo(f"wrote {out} ({api.presets()[result.name]}); next: slipbench synth {out}")

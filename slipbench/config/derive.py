@@ -66,8 +66,8 @@ class Rules:
         every rung (b = 0.1 m, v^M = 4 m/s, T_m = 0.1 s; b = 0.8 m, v^M = 0.2 m/s, T_m = 5 ms),
         with 0.5 all certify.
     settle_time : float
-        Psi's position half-width = settle_time v_ref^lo [s]: the error the slowest reference
-        removes through a heading error of about 1 rad in this time (the presets: 0.5--1 s).
+        Psi's position half-width = settle_time v_ref^lo [s]: what the slowest reference
+        covers in this time (the presets: 0.5--1 s).
     box_ratio : float
         error_max / Psi for the positions [-]: room for the invariant ellipsoid between Psi and
         the state box (the presets: 3--6).
@@ -199,10 +199,11 @@ def derive_design(
     The rules (constants in ``rules``, :class:`Rules`):
 
     1. slip range [0, i^M]: the robot may also not slip at all.
-    2. v_ref^M, the fastest reference wheel speed, is the smaller of ``(1 - headroom)(1 - i^M)
-       v^M`` (so eta_bar = headroom v^M > 0) and the speed at which the design box turns
+    2. v_ref^M, the fastest reference wheel speed, is the smallest of ``(1 - headroom)(1 -
+       i^M) v^M`` (so eta_bar = headroom v^M > 0), the speed at which the design box turns
        ``turn_per_sample`` rad in one sample, T_m alpha_max = T_m (v_ref^M - v_ref^lo (1 -
-       i^M)) / b; v_ref^lo = ``lo_fraction`` v_ref^M.  Rounded down to 3 digits (lo up).
+       i^M)) / b, and the speed at which alpha_max = ``turn_rate``; v_ref^lo = ``lo_fraction``
+       v_ref^M.  Rounded down to 3 digits (lo up), so the limits hold after rounding.
     3. Psi = (p, p, ``psi_heading``) with p = ``settle_time`` v_ref^lo; error_max =
        (``box_ratio`` p, ``box_ratio`` p, ``max_heading``).
     4. Q = diag(1/e_x^M^2, 1/e_y^M^2, 1/e_theta^M^2) and R = diag(1/eta_bar^2,

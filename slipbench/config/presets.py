@@ -497,15 +497,18 @@ def init_result(
     robot: str | None = None,
     *,
     from_trajectory: bool = False,
+    log: Callable[[str], None] | None = None,
     **numbers: Any,
 ) -> InitResult:
     """What ``slipbench init`` writes (see ``slipbench.api.init_config``): preset ``robot``
     (default ``"paper"``), or, when any of ``numbers`` is given, the design derived from them
-    and solved with ``solve``.  Raises as :func:`check_init`."""
+    and solved with ``solve`` (``log(line)`` first).  Raises as :func:`check_init`."""
     full = check_init(robot, from_trajectory=from_trajectory, **numbers)
     if full is None:
         robot = "paper" if robot is None else robot
         return InitResult(render_config(robot, from_trajectory=from_trajectory), robot)
+    if log is not None:
+        log(f"solving problem (40) for the design derived for {full['name']!r} (seconds) ...")
     return init_from_numbers(solve, **full)
 
 
