@@ -11,6 +11,7 @@ import contextlib
 import os
 import shutil
 import signal
+import stat
 import tempfile
 import threading
 from collections.abc import Iterator
@@ -39,14 +40,23 @@ def utc_timestamp() -> str:
 
 
 def require_file(path: Path, error: type[Exception], *, missing: str, kind: str) -> Path:
-    """``path`` if it is an existing file; else ``error`` naming it (``missing`` when it does
-    not exist, "is a directory, expected <kind>" when it is one)."""
+    """``path`` if it is an existing regular file; else ``error`` naming it (``missing`` when it
+    does not exist, "is a directory, expected <kind>" when it is one, "not a regular file" for a
+    device, a FIFO or a socket, which could block or never end)."""
     path = Path(path)
-    if not path.exists():
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
         msg = f"{path}: {missing}"
-        raise error(msg)
-    if path.is_dir():
+        raise error(msg) from None
+    except OSError as exc:
+        msg = f"{path}: cannot read: {exc.strerror or exc}"
+        raise error(msg) from None
+    if stat.S_ISDIR(mode):
         msg = f"{path}: is a directory, expected {kind}"
+        raise error(msg)
+    if not stat.S_ISREG(mode):
+        msg = f"{path}: not a regular file (a device, FIFO or socket), expected {kind}"
         raise error(msg)
     return path
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -32,7 +33,9 @@ __all__ = [
     "dump_yaml",
     "format_validation_error",
     "load_config",
+    "load_yaml",
     "parse_config",
+    "quote",
     "read_yaml",
     "yaml_mapping",
 ]
@@ -45,34 +48,113 @@ _UNION_TAGS = set(TRAJECTORY_NAMES) | set(SLIP_NAMES)
 _PARAM_TAGS = {e.params.__name__ for e in registry.entries()}
 
 
+#: The most nodes a YAML document may hold once its aliases are expanded: a config has a few
+#: hundred, a grid file a few thousand; an alias bomb ("billion laughs") has 10^9.
+MAX_YAML_NODES = 100_000
+#: The longest user text an error line quotes.
+QUOTE_LIMIT = 200
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """A safe YAML loader that rejects duplicate keys instead of keeping the last one."""
+    """A safe YAML loader that rejects duplicate keys instead of keeping the last one, accepts
+    merge keys (``<<: *defaults``), and reads YAML 1.2 floats without a dot (``1e-3``)."""
 
 
 def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
     seen: set[Any] = set()
     for key_node, _ in node.value:
+        if key_node.tag == _MERGE_TAG:  # merged keys may be overridden: not duplicates
+            continue
         key = loader.construct_object(key_node, deep=deep)
         if key in seen:
             mark = key_node.start_mark
-            msg = f"duplicate key {key!r} at line {mark.line + 1}"
+            msg = f"duplicate key {quote(key)} at line {mark.line + 1}"
             raise yaml.constructor.ConstructorError(None, None, msg, mark)
         seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
+    return loader.construct_mapping(node, deep=deep)  # flattens the merge keys first
 
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+# YAML 1.1 (PyYAML) needs a dot in a float; YAML 1.2 reads 1e-3, 1E+5 and 1e308 as numbers.
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)``, cut to at most ``limit`` characters (error lines quote user text)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _expanded_size(root: yaml.Node, bound: int) -> int:
+    """The number of nodes of ``root`` with every alias expanded, counted up to ``bound``
+    (iteratively, each shared node's size computed once)."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in sizes:
+            continue
+        children = _children(node)
+        if not done:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+            continue
+        sizes[id(node)] = min(1 + sum(sizes[id(c)] for c in children), bound + 1)
+    return sizes[id(root)]
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def load_yaml(text: str) -> Any:
+    """Parse one YAML document with the safe loader of this module; a document whose aliases
+    expand to more than :data:`MAX_YAML_NODES` nodes is refused before it is built.
+
+    Raises
+    ------
+    yaml.YAMLError
+        Malformed, a duplicate key, or too large once expanded.
+    """
+    loader = _UniqueKeyLoader(text.removeprefix("\ufeff"))
+    try:
+        try:
+            node = loader.get_single_node()
+        except RecursionError:
+            msg = "nested too deeply"
+            raise yaml.YAMLError(msg) from None
+        if node is None:
+            return None
+        if _expanded_size(node, MAX_YAML_NODES) > MAX_YAML_NODES:
+            msg = (
+                f"aliases expand to more than {MAX_YAML_NODES} nodes (an alias bomb?); "
+                "write the values out"
+            )
+            raise yaml.YAMLError(msg)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
 
 
 def yaml_mapping(text: str, source: str) -> dict[str, Any]:
     """Parse YAML text that must hold a mapping; every failure is a one-line ConfigError."""
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass
+        data = load_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        msg = f"{source}: malformed YAML{where}: {problem}"
+        msg = f"{source}: malformed YAML{where}: {problem[:QUOTE_LIMIT]}"
         raise ConfigError(msg) from exc
     if data is None:
         msg = f"{source}: empty file, expected a YAML mapping with keys name, robot, ..."
@@ -111,13 +193,14 @@ def _parse_override(item: str) -> tuple[list[str], Any]:
     key, sep, raw = item.partition("=")
     key = key.strip()
     if not sep or not key:
-        msg = f"--set {item!r}: expected dotted.key=value"
+        msg = f"--set {quote(item)}: expected dotted.key=value"
         raise ConfigError(msg)
     try:
-        value = yaml.load(raw, Loader=_UniqueKeyLoader)  # a SafeLoader subclass
+        value = load_yaml(raw)
     except yaml.YAMLError as exc:
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        msg = f"--set {key}: value {raw!r} is not valid YAML: {problem}"
+        msg = f"--set {key[:QUOTE_LIMIT]}: value {quote(raw)} is not valid YAML: "
+        msg += problem[:QUOTE_LIMIT]
         raise ConfigError(msg) from exc
     return key.split("."), value
 

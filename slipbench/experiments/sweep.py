@@ -29,6 +29,7 @@ import yaml
 
 from slipbench import __version__
 from slipbench.config import Config, apply_overrides, canonical_sha256, parse_config
+from slipbench.config.load import QUOTE_LIMIT, load_yaml, quote
 from slipbench.design.certificate import FIGURES
 from slipbench.errors import (
     ConfigError,
@@ -61,6 +62,9 @@ __all__ = [
 ]
 
 POINT_SCHEMA = "slipbench.sweep-point/1"
+#: The most points a grid may have, per axis and in all (each point is a config validated,
+#: and a design solved, up front): checked before the product is built.
+MAX_GRID_POINTS = 100_000
 CERT_COLUMNS = FIGURES
 #: Columns that hold wall-clock timings (they differ between runs and executors).
 TIMING_COLUMNS = ("compile_s", "solve_s", "certificate_s", "total_s", "point_s")
@@ -81,6 +85,9 @@ def _range(text: str, where: str) -> list[float] | None:
     parts = text.split(":")
     if len(parts) != 3:
         return None
+    if not text.isascii():
+        msg = f"{where[:QUOTE_LIMIT]}: expected numbers in ASCII digits"
+        raise ConfigError(msg)
     try:
         start, stop, step = (float(p) for p in parts)
     except ValueError:
@@ -89,7 +96,7 @@ def _range(text: str, where: str) -> list[float] | None:
         msg = f"{where}: expected start:stop:step with step > 0 and stop >= start, found {text!r}"
         raise ConfigError(msg)
     n = math.floor((stop - start) / step + 1e-9) + 1
-    if n > 100_000:
+    if n > MAX_GRID_POINTS:
         msg = f"{where}: {n} values is too many for one axis"
         raise ConfigError(msg)
     return [float(np.round(start + i * step, 12)) for i in range(n)]
@@ -103,17 +110,17 @@ def parse_axis(text: str) -> Axis:
     """
     key, sep, raw = text.partition("=")
     key, raw = key.strip(), raw.strip()
-    where = f"--grid {text!r}"
+    where = f"--grid {quote(text)}"
     if not sep or not key or not raw:
         msg = f"{where}: expected dotted.key=start:stop:step or dotted.key=v1,v2,..."
         raise ConfigError(msg)
     values = _range(raw, where)
     if values is None:
         try:
-            values = yaml.safe_load(f"[{raw}]")
+            values = load_yaml(f"[{raw}]")
         except yaml.YAMLError as exc:
             problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-            msg = f"{where}: values are not valid YAML: {problem}"
+            msg = f"{where}: values are not valid YAML: {problem[:QUOTE_LIMIT]}"
             raise ConfigError(msg) from exc
     return _axis(key, values, where)
 
@@ -138,7 +145,7 @@ def parse_grid_file(data: Mapping[str, Any], source: str) -> list[Axis]:
         if isinstance(spec, str):
             values = _range(spec, where)
             if values is None:
-                msg = f"{where}: expected start:stop:step or a list, found {spec!r}"
+                msg = f"{where}: expected start:stop:step or a list, found {quote(spec)}"
                 raise ConfigError(msg)
         else:
             values = spec
@@ -148,16 +155,26 @@ def parse_grid_file(data: Mapping[str, Any], source: str) -> list[Axis]:
 
 def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None) -> str:
     """The sweep's usage rules, checked before anything is read, solved or written: at least
-    one axis, and a scheduler that ``workers`` fits; returns the resolved scheduler
+    one axis, at most :data:`MAX_GRID_POINTS` points in all, and a scheduler that ``workers``
+    fits; returns the resolved scheduler
     (:func:`~slipbench.experiments.parallel.resolve_scheduler`, default ``"local"``).
 
     Raises
     ------
     UsageError
-        No axis, or ``workers`` with a scheduler address.
+        No axis, a grid larger than :data:`MAX_GRID_POINTS`, or ``workers`` with a scheduler
+        address.
     """
     if not axes:
         msg = "no grid: give at least one axis (--grid KEY=SPEC, repeatable, or --grid-file)"
+        raise UsageError(msg)
+    total = math.prod(len(a.values) for a in axes)  # the product is never built beyond the cap
+    if total > MAX_GRID_POINTS:
+        sizes = " x ".join(str(len(a.values)) for a in axes)
+        msg = (
+            f"the grid has {sizes} = {total} grid points, more than {MAX_GRID_POINTS}: "
+            "use coarser steps or fewer axes (or split the sweep)"
+        )
         raise UsageError(msg)
     return resolve_scheduler(scheduler, workers, "sweep")
 

@@ -1,0 +1,467 @@
+"""Reliability, the input side: resource exhaustion before any check, numbers, small cases.
+
+Each case gives one line on stderr, the documented exit code, no traceback, no Python warning
+and no file created or changed (the matrix of ``test_reliability.py``, whose fixtures and
+``tree()`` check are reused).  Cases that would exhaust the machine if they regressed (a grid
+of 10^9 points, an alias bomb, 10^12 runs, special files) run in a subprocess under a memory
+limit and a timeout.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import pytest
+import yaml
+
+from slipbench.cli import main
+
+from ..conftest import PAPER_YAML
+from .test_reliability import (  # noqa: F401 (fixtures)
+    LOG_HEAD,
+    _materialise,
+    good_artifact,
+    paper_data,
+    tree,
+    workdir,
+)
+
+EXE = [sys.executable, "-m", "slipbench"]
+MEMORY_LIMIT = 3 * 2**30  # the address space a guarded subprocess may use
+pytestmark = pytest.mark.bad_input
+
+
+def _limit() -> None:  # pragma: no cover - runs in the child
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+
+
+def _check(root: Path, capsys, argv, code: int, needle: str | tuple[str, ...]) -> str:
+    """In process: exit code, one line starting ``slipbench: error:``, the needles, no
+    traceback, no warning, no file changed."""
+    before = tree(root)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    assert rc == code, (rc, err, out)
+    assert err.startswith("slipbench: error: "), err
+    assert err.count("\n") == 1, err
+    for text in (needle,) if isinstance(needle, str) else needle:
+        assert text in err, err
+    assert "Traceback" not in err + out
+    assert not caught, [str(w.message) for w in caught]
+    assert tree(root) == before, "a bad input created or changed a file"
+    return err
+
+
+def _guarded(root: Path, argv, code: int, needle: str, timeout: float = 90.0) -> str:
+    """In a subprocess under :data:`MEMORY_LIMIT` and ``timeout``: as :func:`_check`."""
+    before = tree(root)
+    proc = subprocess.run(
+        [*EXE, *map(str, argv)],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=_limit,
+        check=False,
+        env={**os.environ, "PYTHONWARNINGS": "always"},
+    )
+    err = proc.stderr
+    assert proc.returncode == code, (proc.returncode, err[-2000:])
+    assert err.startswith("slipbench: error: "), err[-2000:]
+    assert err.count("\n") == 1, err[-2000:]
+    assert needle in err, err
+    assert "Warning" not in err
+    assert tree(root) == before, "a bad input created or changed a file"
+    _no_stage(root)
+    return err
+
+
+def _no_stage(root: Path) -> None:
+    left = [p.name for p in root.rglob("*") if p.name.startswith(".stage-")]
+    assert not left, left
+
+
+# ----------------------------------------------------------------- 1. resource exhaustion
+
+BIG_GRID = [
+    "--grid",
+    "design.slip.1=0.1:0.3:0.0002",
+    "--grid",
+    "design.slip.0=0:0.1:0.0001",
+    "--grid",
+    "sample_time=0.01:0.1:0.0001",
+]
+
+
+def test_sweep_grid_total_is_capped_before_the_product(workdir):
+    _guarded(workdir, ["sweep", "paper.yaml", *BIG_GRID], 2, "grid points")
+
+
+def test_sweep_grid_file_total_is_capped(workdir, capsys):
+    grid = {"grid": {"design.slip.1": "0.1:0.3:0.0002", "design.slip.0": "0:0.1:0.0001"}}
+    _materialise(workdir, {"g.yaml": grid})
+    _check(workdir, capsys, ["sweep", "paper.yaml", "--grid-file", "g.yaml"], 2, "grid points")
+
+
+def _bomb(levels: int = 9) -> str:
+    lines = ['a0: &a0 ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    for k in range(1, levels):
+        refs = ",".join([f"*a{k - 1}"] * 9)
+        lines.append(f"a{k}: &a{k} [{refs}]")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("where", ["config", "set", "grid-file"])
+def test_yaml_alias_bomb_is_refused_at_load(workdir, where):
+    _materialise(workdir, {"bomb.yaml": _bomb()})
+    argv = {
+        "config": ["synth", "bomb.yaml"],
+        "set": ["synth", "paper.yaml", "--set", "name=" + _bomb().replace("\n", ", ")],
+        "grid-file": ["sweep", "paper.yaml", "--grid-file", "bomb.yaml"],
+    }[where]
+    if where == "set":  # a flow mapping on one line, the bomb inside it
+        argv[-1] = "name={" + _bomb().strip().replace("\n", ", ") + "}"
+    _guarded(workdir, argv, 2, "aliases expand to more than")
+
+
+def test_a_normal_config_with_aliases_loads(workdir, capsys):
+    from slipbench.config.load import yaml_mapping
+
+    text = "a: &v [0.4, 1.5]\nb: {c: *v, d: [*v, *v]}\n"
+    assert yaml_mapping(text, "c")["b"]["d"] == [[0.4, 1.5], [0.4, 1.5]]
+    assert yaml_mapping(PAPER_YAML.read_text(), "p") == yaml.safe_load(PAPER_YAML.read_text())
+
+
+@pytest.mark.parametrize("runs", ["1000000000000", str(2**63)])
+@pytest.mark.parametrize("command", ["compare", "sweep"])
+def test_huge_runs_are_refused_with_what_fits(workdir, runs, command):
+    argv = [command, "paper.yaml", "--runs", runs, "--no-plots"]
+    if command == "sweep":
+        argv = [command, "paper.yaml", "--compare", "--runs", runs, "--grid", "design.R.0=1,2"]
+    _guarded(workdir, argv, 2, "would fit")
+
+
+@pytest.mark.parametrize("value", ["1.0e+9", "1.0e+308", "1e9"])
+@pytest.mark.parametrize("command", ["compare", "sim", "synth"])
+def test_huge_duration_is_refused_naming_the_key(workdir, value, command):
+    argv = [command, "paper.yaml", "--set", f"trajectory.duration={value}"]
+    if command != "synth":
+        argv.append("--no-plots")
+    else:
+        argv += ["--out", "artifacts/x.h5", "--no-advice"]
+    _guarded(workdir, argv, 2, "trajectory.duration")
+
+
+def _csv_config(root: Path, csv_text: str | None = None) -> None:
+    files = {"c.yaml": {**paper_data(), "trajectory": {"kind": "csv", "path": "r.csv"}}}
+    if csv_text is not None:
+        files["r.csv"] = csv_text
+    _materialise(root, files)
+
+
+def test_a_csv_beyond_the_size_bound_is_refused_without_reading(workdir):
+    _csv_config(workdir)
+    with open(workdir / "r.csv", "wb") as f:  # sparse: 8 GB of nothing, costs no disk
+        f.write(b"t,x,y\n")
+        f.truncate(8 * 2**30)
+    _guarded(workdir, ["compare", "c.yaml", "--no-plots"], 2, "larger than the bound", timeout=60)
+
+
+@pytest.mark.parametrize("form", ["t,x,y", "t,v_r_ref,v_l_ref"])
+def test_a_csv_beyond_the_row_bound_is_refused(workdir, capsys, monkeypatch, form):
+    monkeypatch.setenv("SLIPBENCH_MAX_CSV_ROWS", "500")
+    row = "{:.1f},0.5,0.5\n" if form.endswith("ref") else "{:.1f},{:.2f},0\n"
+    text = form + "\n" + "".join(row.format(0.1 * k, 0.01 * k) for k in range(2000))
+    _csv_config(workdir, text)
+    _check(workdir, capsys, ["compare", "c.yaml", "--no-plots"], 2, "more than 500 data rows")
+
+
+def _fifo(root: Path, name: str) -> str:
+    os.mkfifo(root / name)
+    return name
+
+
+SPECIAL_CASES = [
+    # (id, argv builder, needle)
+    ("config-dev-zero", lambda r: ["synth", "/dev/zero"], "not a regular file"),
+    ("config-fifo", lambda r: ["synth", _fifo(r, "c.yaml")], "not a regular file"),
+    ("score-log-dev-zero", lambda r: ["score", "/dev/zero", "--config", "paper.yaml"], "regular"),
+    (
+        "score-log-fifo",
+        lambda r: ["score", _fifo(r, "log.csv"), "--config", "paper.yaml"],
+        "not a regular file",
+    ),
+    ("score-log-directory", lambda r: ["score", "adir", "--config", "paper.yaml"], "directory"),
+    (
+        "trajectory-fifo",
+        lambda r: (_csv_config(r), _fifo(r, "r.csv"), ["compare", "c.yaml", "--no-plots"])[-1],
+        "not a regular file",
+    ),
+    (
+        "trajectory-dev-zero",
+        lambda r: ["compare", "paper.yaml", "--set", "trajectory={kind: csv, path: /dev/zero}"],
+        "not a regular file",
+    ),
+    (
+        "gains-dev-zero",
+        lambda r: ["compare", "paper.yaml", "--gains", "/dev/zero", "--no-plots"],
+        "not a regular file",
+    ),
+    (
+        "gains-fifo",
+        lambda r: ["compare", "paper.yaml", "--gains", _fifo(r, "g.h5"), "--no-plots"],
+        "not a regular file",
+    ),
+    ("export-fifo", lambda r: ["export", _fifo(r, "g.h5")], "not a regular file"),
+    (
+        "grid-file-fifo",
+        lambda r: ["sweep", "paper.yaml", "--grid-file", _fifo(r, "g.yaml")],
+        "not a regular file",
+    ),
+    (
+        "grid-file-directory",
+        lambda r: ["sweep", "paper.yaml", "--grid-file", "adir"],
+        "is a directory",
+    ),
+    (
+        "include-log-fifo",
+        lambda r: ["compare", "paper.yaml", "--include-log", _fifo(r, "l.csv"), "--no-plots"],
+        "not a regular file",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("build", "needle"), [c[1:] for c in SPECIAL_CASES], ids=[c[0] for c in SPECIAL_CASES]
+)
+def test_file_inputs_accept_regular_files_only(workdir, build, needle):
+    argv = build(workdir)
+    _guarded(workdir, argv, 2, needle, timeout=60)
+
+
+# ----------------------------------------------------------------------------- 6. numbers
+
+
+@pytest.mark.parametrize(
+    "item",
+    [
+        "robot.wheel_base=1e308",
+        "robot.wheel_base=1.0e+308",
+        "robot.max_wheel_speed=1.0e+308",
+        "design.R=[1.0e+308, 1.0e+308]",
+        "design.R.0=1e308",
+        "design.Q=[1e308, 1, 1]",
+        "sample_time=1.0e+300",
+        "design.error_max=[1e308, 0.5, 0.5]",
+    ],
+)
+def test_huge_numbers_are_refused_in_one_line(workdir, capsys, item):
+    argv = ["synth", "paper.yaml", "--out", "artifacts/x.h5", "--no-advice", "--set", item]
+    before = tree(workdir)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc in (2, 3), (rc, err)
+    assert err.count("\n") == 1 and err.startswith("slipbench: error: "), err
+    assert "internal error" not in err and "solver" not in err, err
+    assert item.split("=")[0].split(".")[1 if "." in item.split("=")[0] else 0] in err, err
+    assert not caught, [str(w.message) for w in caught]
+    assert tree(workdir) == before
+
+
+@pytest.mark.parametrize("text", ["sample_time: 1e-1", "sample_time: 1E-1", "sample_time: +1e-1"])
+def test_yaml_floats_without_a_dot_are_numbers_in_a_file(workdir, text):
+    src = PAPER_YAML.read_text().replace("sample_time: 0.1", text, 1)
+    assert src != PAPER_YAML.read_text()
+    from slipbench.config import load_config
+
+    (workdir / "c.yaml").write_text(src)
+    assert load_config(workdir / "c.yaml").sample_time == 0.1
+
+
+@pytest.mark.parametrize("value", ["1e-1", "1.0e-1", "10e-2"])
+def test_yaml_floats_without_a_dot_are_numbers_in_set(workdir, value):
+    from slipbench.config import load_config
+
+    assert load_config("paper.yaml", [f"sample_time={value}"]).sample_time == pytest.approx(0.1)
+
+
+def test_yaml_1e308_is_a_number_refused_as_too_large(workdir, capsys):
+    _check(
+        workdir,
+        capsys,
+        ["compare", "paper.yaml", "--set", "simulation.divergence_limit=1e308", "--no-plots"],
+        2,
+        "simulation.divergence_limit",
+    )
+
+
+FULL_WIDTH = [
+    ("set-value", ["synth", "paper.yaml", "--set", "sample_time=１２"], "ASCII"),
+    ("runs", ["compare", "paper.yaml", "--runs", "１２", "--no-plots"], "--runs"),
+    ("seed", ["compare", "paper.yaml", "--seed", "１２", "--no-plots"], "--seed"),
+    ("grid-range", ["sweep", "paper.yaml", "--grid", "design.R.0=１:２:1"], "ASCII"),
+]
+
+
+@pytest.mark.parametrize(("argv", "needle"), [c[1:] for c in FULL_WIDTH], ids=[c[0] for c in FULL_WIDTH])
+def test_full_width_digits_are_refused(workdir, capsys, argv, needle):
+    _check(workdir, capsys, argv, 2, needle)
+
+
+def test_full_width_digits_in_a_csv_are_refused(workdir, capsys):
+    text = "t,x,y\n" + "".join(f"{0.1 * k:.1f},{0.01 * k:.2f},0\n" for k in range(40))
+    _csv_config(workdir, text.replace("0.1,0.01,0", "0.1,０.０１,0"))
+    _check(workdir, capsys, ["compare", "c.yaml", "--no-plots"], 2, "ASCII")
+
+
+def test_full_width_digits_in_a_config_file_are_refused(workdir, capsys):
+    src = PAPER_YAML.read_text().replace("sample_time: 0.1", "sample_time: ０.１", 1)
+    _materialise(workdir, {"c.yaml": src})
+    _check(workdir, capsys, ["synth", "c.yaml"], 2, "sample_time")
+
+
+def _log(rows: int = 40, dt: float = 0.1, jump_at: int | None = None, big: float | None = None):
+    lines = [LOG_HEAD]
+    t = 0.0
+    for k in range(rows):
+        x = 0.01 * k
+        if big is not None and k == 5:
+            x = big
+        lines.append(f"{t!r},{x!r},0,0,{0.01 * k!r},0,0\n")
+        t += 1e300 if jump_at == k else dt
+    return "".join(lines)
+
+
+def _score(workdir, capsys, text: str, *extra) -> tuple[int, str, str, list]:
+    _materialise(workdir, {"log.csv": text})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main(["score", "log.csv", "--config", "paper.yaml", *extra])
+    out, err = capsys.readouterr()
+    return rc, out, err, [str(w.message) for w in caught]
+
+
+@pytest.mark.parametrize("big", [1e308, -1e308])
+def test_a_log_with_huge_values_scores_without_warnings(workdir, capsys, big):
+    rc, out, err, caught = _score(workdir, capsys, _log(big=big), "--json")
+    assert rc == 0, err
+    assert not caught, caught
+    assert "Warning" not in err
+    body = json.loads(out, parse_constant=lambda c: pytest.fail(f"{c} in JSON output"))
+    assert body["metrics"]["rms_e_y"] is None or abs(body["metrics"]["rms_e_y"]) < 1e308
+    rc, out, err, caught = _score(workdir, capsys, _log(big=big))
+    assert rc == 0 and not caught, (err, caught)
+    assert "inf" not in out.replace("info", "")
+
+
+def test_json_writers_emit_null_for_non_finite():
+    from slipbench.report.tables import json_text
+
+    text = json_text({"a": float("inf"), "b": [float("nan"), 1.0], "c": {"d": -float("inf")}})
+    assert json.loads(text) == {"a": None, "b": [None, 1.0], "c": {"d": None}}
+
+
+@pytest.mark.parametrize(
+    ("log", "needle"),
+    [(_log(dt=0.05), "differs from sample_time"), (_log(jump_at=10), "jumps")],
+    ids=["other-rate", "time-jump"],
+)
+def test_a_log_with_another_rate_or_a_jump_is_scored_with_a_warning(workdir, capsys, log, needle):
+    rc, out, err, caught = _score(workdir, capsys, log)
+    assert rc == 0, err
+    assert not caught, caught
+    assert err.startswith("slipbench: warning: ") and err.count("\n") == 1, err
+    assert needle in err, err
+
+
+def test_a_bom_is_stripped_from_a_csv_and_a_yaml(workdir, capsys):
+    from slipbench.config import load_config
+
+    text = "t,x,y\n" + "".join(f"{0.1 * k:.1f},{0.01 * k:.2f},0\n" for k in range(40))
+    _csv_config(workdir, "\ufeff" + text)
+    (workdir / "b.yaml").write_text("\ufeff" + PAPER_YAML.read_text(), encoding="utf-8")
+    assert load_config(workdir / "b.yaml").name == "paper"
+    from slipbench.closedloop.recorded import read_table
+
+    assert read_table(workdir / "r.csv").has("t", "x", "y")
+    rc, _, err, _ = _score(workdir, capsys, "\ufeff" + _log())
+    assert rc == 0, err
+
+
+# -------------------------------------------------------------------------- 8. small ones
+
+
+def test_yaml_merge_keys_are_accepted(workdir, capsys):
+    from slipbench.config import load_config
+    from slipbench.config.load import yaml_mapping
+
+    robot = "robot:\n  wheel_base: 0.5            # b [m]\n  max_wheel_speed: 2.5       # v^M [m/s]\n"
+    assert robot in PAPER_YAML.read_text()
+    merged = "robot:\n  <<: &d {wheel_base: 0.5, max_wheel_speed: 2.0}\n  max_wheel_speed: 2.5\n"
+    (workdir / "m.yaml").write_text(PAPER_YAML.read_text().replace(robot, merged))
+    cfg = load_config(workdir / "m.yaml")
+    assert (cfg.robot.wheel_base, cfg.robot.max_wheel_speed) == (0.5, 2.5)
+    # the merge and the duplicate check together: an explicit key overrides a merged one
+    assert yaml_mapping("a: &a {x: 1, y: 2}\nb:\n  <<: *a\n  x: 3\n", "m")["b"] == {"x": 3, "y": 2}
+    with pytest.raises(Exception, match="duplicate key 'x'"):
+        yaml_mapping("a: &a {x: 1}\nb:\n  <<: *a\n  x: 3\n  x: 4\n", "m")
+    rc = main(["synth", "m.yaml", "--out", "artifacts/paper.h5"])
+    assert rc == 0, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["init", "--out", "adir"], "adir: is a directory"),
+        (["init", "--out", "adir", "--force"], "adir: is a directory"),
+        (["init", "--out", ""], "--out"),
+        (["export", "artifacts/paper.h5", "--out", "afile"], "afile is a file, not a directory"),
+    ],
+    ids=["init-dir", "init-dir-force", "init-empty", "export-out-file"],
+)
+def test_output_paths_refused_clearly(workdir, capsys, argv, needle):
+    err = _check(workdir, capsys, argv, 2, needle)
+    assert "--force" not in err.replace("give --force", "") or "give --force" not in err
+
+
+def test_a_huge_header_gives_a_bounded_line(workdir, capsys):
+    header = ",".join(f"c{k}" for k in range(300_000))
+    _csv_config(workdir, header + "\n" + "1," * 299_999 + "1\n")
+    err = _check(workdir, capsys, ["compare", "c.yaml", "--no-plots"], 2, "missing column")
+    assert len(err) < 500, len(err)
+
+
+def test_a_path_escaping_to_a_system_file_does_not_echo_it(workdir, capsys):
+    secret = workdir / "secret.txt"
+    secret.write_text("root:x:0:0:root:/root:/bin/bash\n" * 5)
+    rel = os.path.relpath(secret, workdir / "adir")
+    _materialise(
+        workdir,
+        {"adir/c.yaml": {**paper_data(), "trajectory": {"kind": "csv", "path": rel}}},
+    )
+    err = _check(workdir, capsys, ["compare", "adir/c.yaml", "--no-plots"], 2, "secret.txt")
+    assert "root:x" not in err, err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["synth", "paper.yaml", "--set", "design.R=[" + "5," * 100_000],
+        ["synth", "paper.yaml", "--set", "name=" + "x" * 100_000 + ": [1"],
+        ["sweep", "paper.yaml", "--grid", "design.R.0=" + "1:" * 50_000],
+    ],
+    ids=["set-unparsable", "set-long-value", "grid-long"],
+)
+def test_quoted_user_content_is_bounded(workdir, capsys, argv):
+    err = _check(workdir, capsys, argv, 2, "")
+    assert len(err) < 600, len(err)
