@@ -325,11 +325,12 @@ def test_a_label_cannot_break_the_markdown_table(workdir, capsys, label):
 def test_a_log_label_cannot_break_compare_s_markdown_table(workdir, capsys):
     _log(workdir)
     argv = ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html"]
-    argv += ["--controllers", "canudas", "--include-log", "log.csv", "--log-label", "f|x\ny"]
+    argv += ["--controllers", "canudas", "--include-log", "log.csv", "--log-label", "f|x|y\nz"]
     assert main(argv) == 0
     capsys.readouterr()
-    rows = _table_rows((workdir / "out" / "paper" / "metrics.md").read_text())
-    assert {len(r) for r in rows} == {3}
+    text = (workdir / "out" / "paper" / "metrics.md").read_text()
+    assert {len(r) for r in _table_rows(text)} == {3}, text
+    assert not any(line.startswith("z") for line in text.splitlines()), text
 
 
 # ----------------------------------------------------------------------------- options
