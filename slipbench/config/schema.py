@@ -82,9 +82,7 @@ class Design(_Strict):
         "(7) at e=0, u=0, alpha = omega_ref.",
     )
     solver: Literal["clarabel", "cvxopt", "scs"] = Field(
-        default="clarabel",
-        description="Conic solver cvxpy hands problem (40) to first; with empty solver_options "
-        "the settings ladder goes on to the other interior-point solver (clarabel <-> cvxopt).",
+        default="clarabel", description="Conic solver cvxpy hands problem (40) to."
     )
     formulation: Literal["delta", "shift"] = Field(
         default="delta",
@@ -101,8 +99,7 @@ class Design(_Strict):
     solver_options: dict[str, bool | int | float | str] = Field(
         default_factory=dict,
         description="Settings passed to the solver (names and types of the solver's own "
-        "settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; cvxopt kktsolver: qr, "
-        "abstol: 1.0e-8; scs eps_abs: 1.0e-9).",
+        "settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).",
     )
 
     @field_validator("solver_options")
