@@ -318,8 +318,9 @@ def sweep(
 
 
 def advise(config: ConfigLike):
-    """One-key changes that make a failing design certify, best first, each checked by a solve
-    (<= 15 s): ``Suggestion`` with ``.set`` (a ``--set`` item), ``.why``, ``.mu``."""
+    """Config changes that make a failing design certify (one key, else a whole vector, else two
+    keys), best first, each checked by synth's own solve of its exact ``--set`` text (~12 s):
+    ``Suggestion`` with ``.sets`` (``--set`` items), ``.set`` (joined), ``.why``, ``.mu``."""
     from slipbench.experiments.advice import advise as _advise
 
     if isinstance(config, Prepared):

@@ -269,7 +269,10 @@ class _Search:
         self, rel: _Relaxation, base: tuple[str, ...] = (), label: str = ""
     ) -> Suggestion | None:
         """Bisect ``rel`` (on top of the items ``base``), then check values with margin."""
-        cfg = self.parsed(base) if base else self.config
+        try:
+            cfg = self.parsed(base) if base else self.config
+        except SlipbenchError:
+            return None
         start, far, boundary = rel.bracket(cfg)
         x0 = start
         if (
