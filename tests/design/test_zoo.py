@@ -1,8 +1,8 @@
 """A robot zoo through ``slipbench init``: 4 wheel bases x 5 top wheel speeds x 5 control
 periods (100 robots with no preset).  Every one must certify through the public synthesis
 path (``slipbench.init_config`` solves with ``slipbench.synthesize``: a fresh problem, the
-settings ladder, the certificate).  Slow: about 5 s per robot on 2 cores (README, "Your
-robot", has the outcome table)."""
+settings ladder, the certificate).  Slow: 988.6 s for the 100 on 2 shared cores, about 10 s
+per robot (README, "Your robot", has the outcome table)."""
 
 from __future__ import annotations
 
