@@ -18,7 +18,11 @@ the path's shape is kept, not its frame.
 
 from __future__ import annotations
 
+import array
 import math
+import os
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -30,9 +34,13 @@ from slipbench.design.model import wheels_from_v_omega
 from slipbench.errors import ConfigError
 
 __all__ = [
+    "MAX_BYTES",
+    "MAX_PATH_ROWS",
+    "MAX_ROWS",
     "MIN_ROWS",
     "Table",
     "check_finite",
+    "max_rows",
     "parse_table",
     "read_table",
     "reference_columns",
@@ -41,6 +49,15 @@ __all__ = [
 ]
 
 MIN_ROWS = 4
+#: The most data rows a recorded file may have (``SLIPBENCH_MAX_CSV_ROWS`` raises it): 10^6
+#: rows are a day at 10 Hz and take ~60 MB once parsed.
+MAX_ROWS = 1_000_000
+#: The largest recorded file read (``SLIPBENCH_MAX_CSV_BYTES`` raises it) [bytes].
+MAX_BYTES = 128 * 2**20
+#: The most rows of a path ``t,x,y`` (``SLIPBENCH_MAX_PATH_ROWS`` raises it): its smoothing
+#: spline takes a few ms per row (~15 s at the bound); resample a longer path.
+MAX_PATH_ROWS = 5_000
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\[\] -]{0,63}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,54 +76,102 @@ class Table:
         return all(n in self.columns for n in names)
 
 
-def parse_table(text: str, source: str, required: tuple[str, ...] = ("t",)) -> Table:
-    """Parse CSV ``text`` (see the module docstring); ``source`` names it in errors."""
+def _bound(name: str, default: int) -> int:
+    """A size bound: ``default``, or the environment variable ``name`` (a positive integer)."""
+    raw = os.environ.get(name, "")
+    return int(raw) if raw.isascii() and raw.isdigit() and int(raw) > 0 else default
+
+
+def max_rows() -> int:
+    """:data:`MAX_ROWS`, or ``SLIPBENCH_MAX_CSV_ROWS``."""
+    return _bound("SLIPBENCH_MAX_CSV_ROWS", MAX_ROWS)
+
+
+def _clip(text: str, limit: int = 200) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _describe_header(header: list[str]) -> str:
+    """The header as an error line may quote it: column names only (a first line that is not a
+    list of names, e.g. of a file that is not CSV, is not echoed), at most a few of them."""
+    if not all(_NAME.fullmatch(c) for c in header):
+        return "a first line that is not a header of column names"
+    shown = ",".join(header[:12]) + (f",... ({len(header)} columns)" if len(header) > 12 else "")
+    return f"the header {_clip(shown)}"
+
+
+def _header(cells: list[str], no: int, source: str, required: tuple[str, ...]) -> list[str]:
+    if len(set(cells)) != len(cells):
+        seen: set[str] = set()
+        dup = next(c for c in cells if c in seen or seen.add(c))
+        msg = f"{source}: line {no}: column {_clip(repr(dup))} appears twice in the header"
+        raise ConfigError(msg)
+    missing = [c for c in required if c not in cells]
+    if missing:
+        msg = (
+            f"{source}: line {no}: missing column(s) {', '.join(missing)} in "
+            f"{_describe_header(cells)} (a header row is required)"
+        )
+        raise ConfigError(msg)
+    return cells
+
+
+def parse_table(
+    text: str | Iterable[str], source: str, required: tuple[str, ...] = ("t",)
+) -> Table:
+    """Parse CSV ``text`` (a string, or an iterable of lines read as they come; see the module
+    docstring); ``source`` names it in errors.  At most :func:`max_rows` data rows are read;
+    the values are stored as they are parsed (8 bytes each).
+    """
+    lines_in = text.splitlines() if isinstance(text, str) else text
+    limit = max_rows()
     header: list[str] | None = None
-    values: list[list[float]] = []
-    lines: list[int] = []
-    for no, raw in enumerate(text.splitlines(), start=1):
+    values = array.array("d")
+    lines = array.array("q")
+    for no, raw in enumerate(lines_in, start=1):
+        if no == 1:
+            raw = raw.removeprefix("\ufeff")
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
         cells = [c.strip() for c in line.split(",")]
         if header is None:
-            header = cells
-            if len(set(header)) != len(header):
-                dup = next(c for c in header if header.count(c) > 1)
-                msg = f"{source}: line {no}: column {dup!r} appears twice in the header"
-                raise ConfigError(msg)
-            missing = [c for c in required if c not in header]
-            if missing:
-                msg = (
-                    f"{source}: line {no}: missing column(s) {', '.join(missing)} in the header "
-                    f"{','.join(header)} (a header row is required)"
-                )
-                raise ConfigError(msg)
+            header = _header(cells, no, source, required)
             continue
         if len(cells) != len(header):
             msg = f"{source}: line {no}: {len(cells)} values, the header has {len(header)}"
             raise ConfigError(msg)
-        row = []
+        if len(lines) >= limit:
+            msg = (
+                f"{source}: more than {limit} data rows (the bound of a recorded file; "
+                "resample it, or raise SLIPBENCH_MAX_CSV_ROWS)"
+            )
+            raise ConfigError(msg)
         for name, cell in zip(header, cells, strict=True):
             try:
+                if not cell.isascii():
+                    raise ValueError
                 v = float(cell)
             except ValueError:
-                msg = f"{source}: line {no}: column {name}: expected a number, found {cell!r}"
+                digits = "" if cell.isascii() else " in ASCII digits"
+                msg = (
+                    f"{source}: line {no}: column {_clip(name, 60)}: expected a number{digits}, "
+                    f"found {_clip(repr(cell), 60)}"
+                )
                 raise ConfigError(msg) from None
             if not math.isfinite(v) and name in required:
                 msg = f"{source}: line {no}: column {name}: non-finite value {cell}"
                 raise ConfigError(msg)
-            row.append(v)
-        values.append(row)
+            values.append(v)
         lines.append(no)
     if header is None:
         msg = f"{source}: empty file (a header row and at least {MIN_ROWS} rows are required)"
         raise ConfigError(msg)
-    if len(values) < MIN_ROWS:
-        msg = f"{source}: {len(values)} data rows, at least {MIN_ROWS} are required"
+    if len(lines) < MIN_ROWS:
+        msg = f"{source}: {len(lines)} data rows, at least {MIN_ROWS} are required"
         raise ConfigError(msg)
-    data = np.array(values, dtype=float)
-    line_no = np.array(lines)
+    data = np.frombuffer(values, dtype=float).reshape(len(lines), len(header))
+    line_no = np.frombuffer(lines, dtype=np.int64)
     t = data[:, header.index("t")]
     steps = np.diff(t)
     bad = np.flatnonzero(~(steps > 0))
@@ -118,12 +183,13 @@ def parse_table(text: str, source: str, required: tuple[str, ...] = ("t",)) -> T
             f"{t[k - 1]:g} s ({what} time)"
         )
         raise ConfigError(msg)
-    columns = {name: data[:, i] for i, name in enumerate(header)}
-    return Table(source, columns, line_no)
+    columns = {name: data[:, i].copy() for i, name in enumerate(header)}
+    return Table(source, columns, line_no.copy())
 
 
 def read_table(path: Path | str, required: tuple[str, ...] = ("t",)) -> Table:
-    """Read and parse a CSV file (one-line errors for a missing or unreadable file).
+    """Read and parse a CSV file (one-line errors for a missing, special or unreadable file,
+    or one larger than :data:`MAX_BYTES`; the file is read line by line).
 
     A file read again unchanged (same size and modification time) is parsed once: a recorded
     reference is asked for its duration and for its samples.
@@ -133,17 +199,24 @@ def read_table(path: Path | str, required: tuple[str, ...] = ("t",)) -> Table:
     path = Path(path)
     require_file(path, ConfigError, missing="file not found", kind="a CSV file")
     st = path.stat()
+    limit = _bound("SLIPBENCH_MAX_CSV_BYTES", MAX_BYTES)
+    if st.st_size > limit:
+        msg = (
+            f"{path}: {st.st_size / 2**20:.0f} MiB, larger than the bound of a recorded file "
+            f"({limit / 2**20:.0f} MiB; resample it, or raise SLIPBENCH_MAX_CSV_BYTES)"
+        )
+        raise ConfigError(msg)
     return _read_cached(str(path), st.st_mtime_ns, st.st_size, tuple(required))
 
 
 @lru_cache(maxsize=16)
 def _read_cached(path: str, mtime_ns: int, size: int, required: tuple[str, ...]) -> Table:
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            table = parse_table(f, path, required)
     except (OSError, UnicodeDecodeError) as exc:
-        msg = f"{path}: cannot be read as UTF-8 text ({exc})"
+        msg = f"{path}: cannot be read as UTF-8 text ({_clip(str(exc), 120)})"
         raise ConfigError(msg) from exc
-    table = parse_table(text, path, required)
     for column in table.columns.values():
         column.setflags(write=False)  # shared between callers
     return table
@@ -155,10 +228,10 @@ def reference_columns(table: Table) -> str:
         return "wheels"
     if table.has("x", "y"):
         return "path"
-    have = ",".join(table.columns)
+    found = _describe_header(list(table.columns)).removeprefix("the header ")
     msg = (
         f"{table.source}: header: missing columns: expected t,v_r_ref,v_l_ref (wheel speeds) "
-        f"or t,x,y (a path), found {have}"
+        f"or t,x,y (a path), found {found}"
     )
     raise ConfigError(msg)
 
@@ -186,6 +259,14 @@ def reference_from_table(table: Table, t: NDArray, wheel_base: float) -> NDArray
             [np.interp(t, tt, table.columns[c]) for c in ("v_r_ref", "v_l_ref")], axis=-1
         )
     check_finite(table, ("x", "y"))
+    limit = _bound("SLIPBENCH_MAX_PATH_ROWS", MAX_PATH_ROWS)
+    if table.rows > limit:
+        msg = (
+            f"{table.source}: {table.rows} rows of a path t,x,y, more than {limit} (its smoothing "
+            "spline takes a few ms per row): resample the path, give wheel speeds "
+            "t,v_r_ref,v_l_ref, or raise SLIPBENCH_MAX_PATH_ROWS"
+        )
+        raise ConfigError(msg)
     from scipy.interpolate import make_smoothing_spline
 
     sx = make_smoothing_spline(tt, table.columns["x"])

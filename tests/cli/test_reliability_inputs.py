@@ -313,7 +313,9 @@ FULL_WIDTH = [
 ]
 
 
-@pytest.mark.parametrize(("argv", "needle"), [c[1:] for c in FULL_WIDTH], ids=[c[0] for c in FULL_WIDTH])
+@pytest.mark.parametrize(
+    ("argv", "needle"), [c[1:] for c in FULL_WIDTH], ids=[c[0] for c in FULL_WIDTH]
+)
 def test_full_width_digits_are_refused(workdir, capsys, argv, needle):
     _check(workdir, capsys, argv, 2, needle)
 
@@ -405,7 +407,9 @@ def test_yaml_merge_keys_are_accepted(workdir, capsys):
     from slipbench.config import load_config
     from slipbench.config.load import yaml_mapping
 
-    robot = "robot:\n  wheel_base: 0.5            # b [m]\n  max_wheel_speed: 2.5       # v^M [m/s]\n"
+    robot = (
+        "robot:\n  wheel_base: 0.5            # b [m]\n  max_wheel_speed: 2.5       # v^M [m/s]\n"
+    )
     assert robot in PAPER_YAML.read_text()
     merged = "robot:\n  <<: &d {wheel_base: 0.5, max_wheel_speed: 2.0}\n  max_wheel_speed: 2.5\n"
     (workdir / "m.yaml").write_text(PAPER_YAML.read_text().replace(robot, merged))
