@@ -83,9 +83,22 @@ def _params(section: BaseModel) -> dict:
     return {k: v for k, v in section.model_dump().items() if k != "kind"}
 
 
+#: The most samples of one run (10^6 s at 10 Hz; its traces alone take ~1 GB).
+MAX_STEPS = 10_000_000
+
+
 def time_grid(duration: float, sample_time: float) -> NDArray:
-    """Sample times ``t_k = k T_m`` for k = 0..N-1, N = round(duration / T_m); shape (N,)."""
-    n = round(duration / sample_time)
+    """Sample times ``t_k = k T_m`` for k = 0..N-1, N = round(duration / T_m); shape (N,);
+    at most :data:`MAX_STEPS` samples (checked before any array is made)."""
+    with np.errstate(over="ignore"):
+        ratio = float(duration) / float(sample_time)
+    if not ratio <= MAX_STEPS:
+        msg = (
+            f"trajectory.duration {duration:g} s is {ratio:.3g} samples of {sample_time:g} s, "
+            f"more than {MAX_STEPS} (one run's traces would not fit in memory): shorten it"
+        )
+        raise ConfigError(msg)
+    n = round(ratio)
     if n < 1:
         msg = f"trajectory.duration {duration:g} s is shorter than one sample of {sample_time:g} s"
         raise ConfigError(msg)

@@ -6,6 +6,7 @@ may solve or write (obtaining the gains), and returns a frozen result; none prin
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -71,7 +72,7 @@ def compare(
 ):
     """:func:`slipbench.api.compare` of a prepared experiment."""
     from slipbench.experiments.compare import run_compare
-    from slipbench.experiments.memory import memory_message
+    from slipbench.experiments.memory import check_budget, memory_message
     from slipbench.experiments.parallel import resolve_scheduler
     from slipbench.experiments.score import score_prepared
 
@@ -84,6 +85,7 @@ def compare(
         msg = f"chunk must be >= 1, found {chunk}"
         raise UsageError(msg)
     scheduler = resolve_scheduler(scheduler, workers, "compare")
+    check_budget(n_runs, prep.scenario.steps, len(prep.controllers))
     table = None if include_log is None else read_log(include_log)
     certified, note = obtain_gains(prep, gains)  # the first step that may solve or write
     log = None if table is None else score_prepared(prep, certified, table)
@@ -178,6 +180,13 @@ def sweep(
     axes = grid_axes(grid)
     scheduler = check_usage(axes, executor["scheduler"], executor["workers"])
     request = _sweep_request(base, **runs_of)
+    if request is not None:
+        from slipbench.closedloop.trajectories import time_grid
+        from slipbench.experiments.memory import check_budget
+
+        steps = time_grid(base.trajectory.duration, base.sample_time).size
+        points = math.prod(len(a.values) for a in axes)
+        check_budget(request.runs, steps, len(request.controllers), points, "sweep --compare")
     results = run_sweep(
         point_configs(raw, axes),
         request,

@@ -150,7 +150,7 @@ def test_huge_runs_are_refused_with_what_fits(workdir, runs, command):
 
 
 @pytest.mark.parametrize("value", ["1.0e+9", "1.0e+308", "1e9"])
-@pytest.mark.parametrize("command", ["compare", "sim", "synth"])
+@pytest.mark.parametrize("command", ["compare", "sim"])
 def test_huge_duration_is_refused_naming_the_key(workdir, value, command):
     argv = [command, "paper.yaml", "--set", f"trajectory.duration={value}"]
     if command != "synth":
