@@ -19,6 +19,12 @@ from slipbench.errors import DesignRefused
 __all__ = ["DesignSpec", "eta_bar", "matrix_sqrt"]
 
 
+#: The largest length [m], speed [m/s] or time [s] a design accepts.
+MAX_MAGNITUDE = 1e6
+#: The largest entry of the weights Q and R.
+MAX_WEIGHT = 1e12
+
+
 def eta_bar(max_wheel_speed: float, v_ref_hi: float, slip_hi: float) -> float:
     """The worst-case input headroom of (32): ``v^M - v_ref^M / (1 - i^M)`` [m/s].
 
@@ -132,7 +138,9 @@ class DesignSpec:
 
     def _refusals(self) -> tuple[list[str], bool]:
         """The reasons, and whether the only one is eta_bar <= 0 (checked last, alone)."""
-        out: list[str] = []
+        out: list[str] = self._magnitudes()
+        if out:  # later checks would overflow
+            return out, False
         positive = {
             "robot.wheel_base": self.wheel_base,
             "robot.max_wheel_speed": self.max_wheel_speed,
@@ -169,6 +177,27 @@ class DesignSpec:
         if not out and (low := self._lower_reason()):
             return [low], False
         return out, False
+
+    def _magnitudes(self) -> list[str]:
+        """Numbers beyond :data:`MAX_MAGNITUDE` (lengths, speeds, times; :data:`MAX_WEIGHT` for
+        the weights Q, R): the LMIs and the simulation would overflow long before."""
+        out = []
+        groups = {
+            "robot.wheel_base": (self.wheel_base, MAX_MAGNITUDE),
+            "robot.max_wheel_speed": (self.max_wheel_speed, MAX_MAGNITUDE),
+            "robot.min_wheel_speed": (self.min_wheel_speed, MAX_MAGNITUDE),
+            "sample_time": (self.sample_time, MAX_MAGNITUDE),
+            "design.wheel_speed_ref": (self.v_ref_bounds, MAX_MAGNITUDE),
+            "design.error_max": (self.error_max, MAX_MAGNITUDE),
+            "design.performance_box": (self.performance_box, MAX_MAGNITUDE),
+            "design.Q": (self.Q, MAX_WEIGHT),
+            "design.R": (self.R, MAX_WEIGHT),
+        }
+        for key, (value, bound) in groups.items():
+            worst = float(np.max(np.abs(np.asarray(value, dtype=float))))
+            if not worst <= bound:
+                out.append(f"{key}: {worst:g} is beyond the sane range (|value| <= {bound:g})")
+        return out
 
     def _lower_reason(self) -> str | None:
         """The refusal for a lower margin <= 0 with ``input_bounds="both"``."""

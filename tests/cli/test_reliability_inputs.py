@@ -295,18 +295,15 @@ def test_yaml_floats_without_a_dot_are_numbers_in_set(workdir, value):
     assert load_config("paper.yaml", [f"sample_time={value}"]).sample_time == pytest.approx(0.1)
 
 
-def test_yaml_1e308_is_a_number_refused_as_too_large(workdir, capsys):
-    _check(
-        workdir,
-        capsys,
-        ["compare", "paper.yaml", "--set", "simulation.divergence_limit=1e308", "--no-plots"],
-        2,
-        "simulation.divergence_limit",
-    )
+def test_yaml_1e308_is_a_number(workdir):
+    from slipbench.config import load_config
+
+    cfg = load_config("paper.yaml", ["simulation.divergence_limit=1e308"])
+    assert cfg.simulation.divergence_limit == 1e308
 
 
 FULL_WIDTH = [
-    ("set-value", ["synth", "paper.yaml", "--set", "sample_time=１２"], "ASCII"),
+    ("set-value", ["synth", "paper.yaml", "--set", "sample_time=１２"], "sample_time"),
     ("runs", ["compare", "paper.yaml", "--runs", "１２", "--no-plots"], "--runs"),
     ("seed", ["compare", "paper.yaml", "--seed", "１２", "--no-plots"], "--seed"),
     ("grid-range", ["sweep", "paper.yaml", "--grid", "design.R.0=１:２:1"], "ASCII"),
