@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 CONFIG ?= configs/paper.yaml
 
-.PHONY: demo test lint bench study clean
+.PHONY: demo test zoo lint bench study clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The whole robot zoo of `init` (100 robots; `make test` runs its 8 corners): ~10-16 min.
+zoo: $(STAMP)
+	SLIPBENCH_ZOO=1 $(PY) -m pytest -q tests/design/test_zoo.py
 
 bench: $(STAMP)
 	$(VENV)/bin/slipbench bench $(CONFIG) --json bench.json
