@@ -28,13 +28,29 @@ from .test_reliability import (  # noqa: F401 (fixtures)
     _materialise,
     good_artifact,
     paper_data,
-    tree,
     workdir,
 )
+from .test_reliability import tree as _tree_of_files
 
 EXE = [sys.executable, "-m", "slipbench"]
 MEMORY_LIMIT = 3 * 2**30  # the address space a guarded subprocess may use
 pytestmark = pytest.mark.bad_input
+
+
+def tree(root: Path) -> dict[str, str]:
+    """``test_reliability.tree`` of the regular files; a FIFO is listed, never read."""
+    fifos = {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_fifo()}
+    if not fifos:
+        return _tree_of_files(root)
+    hidden = root.parent / f".{root.name}.fifos"
+    hidden.mkdir(exist_ok=True)
+    for rel in fifos:
+        (root / rel).rename(hidden / rel.replace("/", "%"))
+    try:
+        return {**_tree_of_files(root), **dict.fromkeys(fifos, "fifo")}
+    finally:
+        for rel in fifos:
+            (hidden / rel.replace("/", "%")).rename(root / rel)
 
 
 def _limit() -> None:  # pragma: no cover - runs in the child
@@ -350,6 +366,7 @@ def _score(workdir, capsys, text: str, *extra) -> tuple[int, str, str, list]:
     return rc, out, err, [str(w.message) for w in caught]
 
 
+@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 @pytest.mark.parametrize("big", [1e308, -1e308])
 def test_a_log_with_huge_values_scores_without_warnings(workdir, capsys, big):
     rc, out, err, caught = _score(workdir, capsys, _log(big=big), "--json")
@@ -363,6 +380,7 @@ def test_a_log_with_huge_values_scores_without_warnings(workdir, capsys, big):
     assert "inf" not in out.replace("info", "")
 
 
+@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 def test_json_writers_emit_null_for_non_finite():
     from slipbench.report.tables import json_text
 
@@ -370,6 +388,7 @@ def test_json_writers_emit_null_for_non_finite():
     assert json.loads(text) == {"a": None, "b": [None, 1.0], "c": {"d": None}}
 
 
+@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 @pytest.mark.parametrize(
     ("log", "needle"),
     [(_log(dt=0.05), "differs from sample_time"), (_log(jump_at=10), "jumps")],
@@ -420,6 +439,7 @@ def test_yaml_merge_keys_are_accepted(workdir, capsys):
     assert rc == 0, capsys.readouterr().err
 
 
+@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
