@@ -1,3 +1,4 @@
+# ruff: noqa: F811, PT018, RUF059 (fixtures imported from test_reliability; compact checks)
 """Reliability, the input side: resource exhaustion before any check, numbers, small cases.
 
 Each case gives one line on stderr, the documented exit code, no traceback, no Python warning
