@@ -440,14 +440,20 @@ def test_yaml_merge_keys_are_accepted(workdir, capsys):
     assert rc == 0, capsys.readouterr().err
 
 
-@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
+_OPEN = pytest.mark.xfail(reason="issue 25: not fixed yet", strict=True)
+
+
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["init", "--out", "adir"], "adir: is a directory"),
+        pytest.param(["init", "--out", "adir"], "adir: is a directory", marks=_OPEN),
         (["init", "--out", "adir", "--force"], "adir: is a directory"),
-        (["init", "--out", ""], "--out"),
-        (["export", "artifacts/paper.h5", "--out", "afile"], "afile is a file, not a directory"),
+        pytest.param(["init", "--out", ""], "--out", marks=_OPEN),
+        pytest.param(
+            ["export", "artifacts/paper.h5", "--out", "afile"],
+            "afile is a file, not a directory",
+            marks=_OPEN,
+        ),
     ],
     ids=["init-dir", "init-dir-force", "init-empty", "export-out-file"],
 )
