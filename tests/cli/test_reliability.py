@@ -15,6 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import h5py
@@ -59,11 +60,15 @@ def workdir(workdir, good_artifact):
 
 
 def tree(root: Path) -> dict[str, str]:
-    """Every file and directory under root with a hash of its content."""
+    """Every file and directory under root with a hash of its content (a FIFO is listed,
+    never read: reading it would block)."""
     out = {}
     for p in sorted(root.rglob("*")):
         rel = p.relative_to(root).as_posix()
-        out[rel] = "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
+        if p.is_dir() or p.is_fifo():
+            out[rel] = "dir" if p.is_dir() else "fifo"
+        else:
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
     return out
 
 
@@ -400,9 +405,13 @@ def _materialise(root: Path, files: dict) -> None:
         (root / name).write_text(text)
 
 
-def _check(root: Path, capsys, argv, code: int, needle: str | tuple[str, ...]) -> None:
+def _check(root: Path, capsys, argv, code: int, needle: str | tuple[str, ...]) -> str:
+    """In process: exit code, one line starting ``slipbench: error:``, the needles, no
+    traceback, no Python warning, no file changed; returns the line."""
     before = tree(root)
-    rc = main([str(a) for a in argv])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main([str(a) for a in argv])
     out, err = capsys.readouterr()
     assert rc == code, (rc, err, out)
     assert err.startswith("slipbench: error: "), err
@@ -410,7 +419,9 @@ def _check(root: Path, capsys, argv, code: int, needle: str | tuple[str, ...]) -
     for text in (needle,) if isinstance(needle, str) else needle:
         assert text in err, err
     assert "Traceback" not in err + out
+    assert not caught, [str(w.message) for w in caught]
     assert tree(root) == before, "a bad input created or changed a file"
+    return err
 
 
 @pytest.mark.bad_input

@@ -26,55 +26,21 @@ from slipbench.cli import main
 from ..conftest import PAPER_YAML
 from .test_reliability import (  # noqa: F401 (fixtures)
     LOG_HEAD,
+    _check,
     _materialise,
     good_artifact,
     paper_data,
+    tree,
     workdir,
 )
-from .test_reliability import tree as _tree_of_files
 
 EXE = [sys.executable, "-m", "slipbench"]
 MEMORY_LIMIT = 3 * 2**30  # the address space a guarded subprocess may use
 pytestmark = pytest.mark.bad_input
 
 
-def tree(root: Path) -> dict[str, str]:
-    """``test_reliability.tree`` of the regular files; a FIFO is listed, never read."""
-    fifos = {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_fifo()}
-    if not fifos:
-        return _tree_of_files(root)
-    hidden = root.parent / f".{root.name}.fifos"
-    hidden.mkdir(exist_ok=True)
-    for rel in fifos:
-        (root / rel).rename(hidden / rel.replace("/", "%"))
-    try:
-        return {**_tree_of_files(root), **dict.fromkeys(fifos, "fifo")}
-    finally:
-        for rel in fifos:
-            (hidden / rel.replace("/", "%")).rename(root / rel)
-
-
 def _limit() -> None:  # pragma: no cover - runs in the child
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
-
-
-def _check(root: Path, capsys, argv, code: int, needle: str | tuple[str, ...]) -> str:
-    """In process: exit code, one line starting ``slipbench: error:``, the needles, no
-    traceback, no warning, no file changed."""
-    before = tree(root)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    assert rc == code, (rc, err, out)
-    assert err.startswith("slipbench: error: "), err
-    assert err.count("\n") == 1, err
-    for text in (needle,) if isinstance(needle, str) else needle:
-        assert text in err, err
-    assert "Traceback" not in err + out
-    assert not caught, [str(w.message) for w in caught]
-    assert tree(root) == before, "a bad input created or changed a file"
-    return err
 
 
 def _guarded(root: Path, argv, code: int, needle: str, timeout: float = 90.0) -> str:
