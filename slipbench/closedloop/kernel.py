@@ -70,6 +70,9 @@ CMD_VALID = sum_index("cmd_valid")
 SATURATED = sum_index("saturated")
 WHEEL_TV = sum_index("wheel_tv")
 VIRTUAL_TV = sum_index("virtual_tv")
+SLIP_ERROR = sum_index("max_abs_slip_error")
+STARTED_INSIDE = sum_index("started_inside")
+LEFT_ELLIPSOID = sum_index("left_ellipsoid")
 
 
 class Plant(NamedTuple):
@@ -77,7 +80,8 @@ class Plant(NamedTuple):
 
     ``ref_poses`` (N + 1, 3), ``ref_wheels`` (N, 2), ``slip`` (N, n or 1, 2) true slip (one
     column: the same for every run), ``z`` (n, N, 7) noise, run-major; ``pose0`` (3,),
-    ``noise_std`` (4,) = (position, position, heading, slip); the slip box, v^M, b, T_m.
+    ``noise_std`` (4,) = (position, position, heading, slip); the slip box, v^M, b, T_m and
+    the bound of the slip estimate error (``inf``: unbounded).
     """
 
     ref_poses: NDArray
@@ -91,6 +95,7 @@ class Plant(NamedTuple):
     max_wheel_speed: float
     wheel_base: float
     sample_time: float
+    slip_error_bound: float
 
 
 class Outputs(NamedTuple):
@@ -300,7 +305,9 @@ def watch(e, spec, sums, i, k, N):
     if k == 0 or finite:
         for c in range(3):
             sums[i, LAST + c] = e[c]
-    if not finite:
+    if not finite:  # only the sample that stops a run can be non-finite: it left E(P)
+        if k > 0 and sums[i, STARTED_INSIDE] > 0.0:
+            sums[i, LEFT_ELLIPSOID] = 1.0
         return
     sums[i, VALID] += 1.0
     level = 0.0
@@ -315,6 +322,10 @@ def watch(e, spec, sums, i, k, N):
             level += e[c] * P[c, d] * e[d]
     if level <= 1.0:
         sums[i, INSIDE] += 1.0
+        if k == 0:
+            sums[i, STARTED_INSIDE] = 1.0
+    elif k > 0 and sums[i, STARTED_INSIDE] > 0.0:
+        sums[i, LEFT_ELLIPSOID] = 1.0
     if out:
         sums[i, VIOLATING] += 1.0
 
@@ -337,6 +348,7 @@ def run_block(law, plant, spec, keep, out, blk):
     std = plant.noise_std
     slip_lo, slip_hi = plant.slip_lo, plant.slip_hi
     vmax, b, dt = plant.max_wheel_speed, plant.wheel_base, plant.sample_time
+    bound = plant.slip_error_bound
     limit = spec.divergence_limit
     v_sat = spec.max_wheel_speed
     pose, e_true, e_meas, slip_est = out.pose, out.e_true, out.e_meas, out.slip_est
@@ -397,14 +409,20 @@ def run_block(law, plant, spec, keep, out, blk):
                 th + std[2] * z[i, k, 2],
                 e,
             )
-            raw0 = sr + std[3] * z[i, k, 3]
-            raw1 = sl + std[3] * z[i, k, 4]
+            raw0 = sr + clip(std[3] * z[i, k, 3], -bound, bound)
+            raw1 = sl + clip(std[3] * z[i, k, 4], -bound, bound)
             est0 = clip(raw0, slip_lo, slip_hi)
             est1 = clip(raw1, slip_lo, slip_hi)
             if est0 != raw0:
                 COUNT[j] += 1
             if est1 != raw1:
                 COUNT[j] += 1
+            d = abs(est0 - sr)  # NaN compares false: skipped, as the reference's nanmax
+            if d > sums[i, SLIP_ERROR]:
+                sums[i, SLIP_ERROR] = d
+            d = abs(est1 - sl)
+            if d > sums[i, SLIP_ERROR]:
+                sums[i, SLIP_ERROR] = d
             command(law, b, e, ref_wheels[k, 0], ref_wheels[k, 1], est0, est1, o, work)
             a0 = clip(o[0], 0.0, vmax)
             a1 = clip(o[1], 0.0, vmax)
@@ -474,6 +492,7 @@ def _outputs(steps: int, runs: int, keep: int) -> Outputs:
     N, n = steps, runs
     sums = np.zeros((n, N_SUMS))
     sums[:, MAX_ABS : MAX_ABS + 3] = -np.inf
+    sums[:, SLIP_ERROR] = -np.inf
     return Outputs(
         pose=np.empty((N + 1, keep, 3)),
         e_true=np.empty((N + 1, keep, 3)),
@@ -535,6 +554,7 @@ def run_kernel(
         max_wheel_speed=float(sc.max_wheel_speed),
         wheel_base=float(sc.wheel_base),
         sample_time=float(sc.sample_time),
+        slip_error_bound=float(sc.slip_error_bound),
     )
     spec = MetricSpec.of(*spec)
     out = _outputs(N, n, keep)

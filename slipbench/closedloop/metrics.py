@@ -2,8 +2,14 @@
 
 Tracking metrics use the *true* error (reference vs true pose), not the noisy error the
 controller saw.  A run that diverged contributes its metrics up to the stop (NaN afterwards is
-ignored) and is excluded from the summaries of every metric but ``diverged_fraction``; the
-``runs`` column of a summary says how many runs it averages.
+ignored) and is excluded from the summaries of every metric but the shares of runs
+(:data:`RUN_SHARES`); the ``runs`` column of a summary says how many runs it averages.
+
+``ellipsoid_exit_fraction`` uses the P of the certified design the compare ran (the same P for
+every controller of a compare, also for the baselines, which have no ellipsoid of their own) and
+the *true* error: the guarantee E(P) is invariant is about the state, not about what the noisy
+measurement says.  Its per-run value is 1 (left E(P)), 0 (stayed) or NaN (did not start inside:
+not counted); its summary is over the runs that started inside, diverged ones included.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from slipbench.closedloop.traces import SUM_COLUMNS, MetricSpec, RunSums, Traces
 
 __all__ = [
     "METRICS",
+    "RUN_SHARES",
     "Summary",
     "metrics_from_sums",
     "per_run_metrics",
@@ -40,7 +47,18 @@ METRICS: dict[str, tuple[str, str]] = {
     "saturation_fraction": ("-", "share of wheel commands outside [0, v^M]"),
     "state_violation_fraction": ("-", "share of samples with some |e_i| > error_max_i"),
     "ellipsoid_fraction": ("-", "share of samples with e'Pe <= 1 (inside the invariant set)"),
+    "ellipsoid_exit_fraction": (
+        "-",
+        "share of the runs starting inside E(P) = {e'Pe <= 1} whose true error later left it "
+        "(P of the certified design, the same for every controller; runs starting outside not "
+        "counted, n/a if none did; diverged runs counted)",
+    ),
     "slip_clip_fraction": ("-", "share of slip estimates clipped into the design box"),
+    "slip_error_max": (
+        "-",
+        "largest |i_est - i| over both wheels and every step: the slip estimate error the "
+        "controllers got (after simulation.noise.slip_error_bound and the design-box clip)",
+    ),
     "diverged_fraction": ("-", "share of runs stopped because |e| exceeded the limit"),
     "step_time_us": (
         "us",
@@ -48,6 +66,10 @@ METRICS: dict[str, tuple[str, str]] = {
         "load excluded), or the controller calls alone on the numpy loop",
     ),
 }
+
+#: Metrics that are shares of runs: summarised over every run, diverged or not (a NaN per-run
+#: value is a run the share does not count).
+RUN_SHARES = ("ellipsoid_exit_fraction", "diverged_fraction")
 
 
 def _tv(x: NDArray) -> NDArray:
@@ -67,7 +89,14 @@ def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
         max_abs = np.max(np.where(valid[..., None], np.abs(e), -np.inf), axis=0)
         last = np.take_along_axis(e, (np.maximum(count - 1, 0))[None, :, None], axis=0)[0]
         level = np.einsum("tni,ij,tnj->tn", np.nan_to_num(e), P, np.nan_to_num(e))
-        inside = np.where(valid, level <= 1.0, False).sum(axis=0)
+        in_e = np.where(valid, level <= 1.0, False)  # (N + 1, n)
+        inside = in_e.sum(axis=0)
+        # samples up to the stop (the crossing sample is kept; NaN after it is not a sample)
+        live = np.arange(e.shape[0])[:, None] <= np.asarray(traces.diverged_at)[None, :]
+        started = in_e[0]
+        left = started & (live[1:] & ~in_e[1:]).any(axis=0)
+        slip_err = np.abs(traces.slip_est - traces.slip)
+        slip_err_max = np.max(np.where(np.isnan(slip_err), -np.inf, slip_err), axis=(0, 2))
         violating = np.where(valid, (np.abs(e) > error_max).any(axis=-1), False).sum(axis=0)
         cmd_valid = np.isfinite(traces.cmd).all(axis=-1).sum(axis=0)
         sat = ((traces.cmd < 0.0) | (traces.cmd > spec.max_wheel_speed)).sum(axis=(0, 2))
@@ -84,6 +113,9 @@ def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
         "saturated": sat,
         "wheel_tv": _tv(traces.wheels),
         "virtual_tv": _tv(traces.u),
+        "max_abs_slip_error": slip_err_max,
+        "started_inside": started,
+        "left_ellipsoid": left,
     }
     values = np.column_stack([columns[name] for name in SUM_COLUMNS]).astype(float)
     return RunSums(values, traces.slip_clipped, traces.diverged_at, traces.steps)
@@ -117,7 +149,11 @@ def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) ->
             "saturation_fraction": v["saturated"] / (2 * n_cmd),
             "state_violation_fraction": v["violating"] / count,
             "ellipsoid_fraction": v["inside"] / count,
+            "ellipsoid_exit_fraction": np.where(
+                v["started_inside"] > 0, v["left_ellipsoid"], np.nan
+            ),
             "slip_clip_fraction": sums.clipped / (2 * n_cmd),
+            "slip_error_max": v["max_abs_slip_error"],
             "diverged_fraction": (sums.diverged_at <= sums.steps).astype(float),
             "step_time_us": np.full(n, step_us),
         }
@@ -178,9 +214,13 @@ def summarize(values: NDArray, include: NDArray | None = None) -> Summary:
 
 
 def summarize_runs(per_run: dict[str, NDArray], diverged: NDArray) -> dict[str, Summary]:
-    """Summaries of every metric; diverged runs count only in ``diverged_fraction``."""
+    """Summaries of every metric; diverged runs count only in the shares of runs
+    (:data:`RUN_SHARES`), which leave out the runs whose value is NaN (not counted)."""
     finished = ~np.asarray(diverged, dtype=bool)
-    return {
-        name: summarize(values, None if name == "diverged_fraction" else finished)
-        for name, values in per_run.items()
-    }
+
+    def include(name: str, values: NDArray) -> NDArray:
+        if name in RUN_SHARES:
+            return ~np.isnan(np.asarray(values, dtype=float))
+        return finished
+
+    return {name: summarize(values, include(name, values)) for name, values in per_run.items()}

@@ -8,7 +8,9 @@ not depend on how many runs there are.  All controllers see the same noise for t
 Per step ``k`` (time ``t_k = k T_m``):
 
 1. measure: ``pose_meas = pose + noise``; ``e = (6)(pose_ref_k, pose_meas)``;
-2. estimate slip: ``i_est = clip(i_true + noise, design box)`` (clips are counted);
+2. estimate slip: ``i_est = clip(i_true + clip(noise, -bound, bound), design box)`` (the
+   design-box clips are counted; ``bound`` is ``simulation.noise.slip_error_bound``, infinite
+   when unset, and then the first clip leaves every number as it was);
 3. command: ``controller(e, ref_k, i_est)``;
 4. saturate to ``[0, v^M]`` (counted) and integrate (3) exactly over ``T_m`` with the true slip.
 
@@ -19,6 +21,7 @@ other runs go on.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable
@@ -72,6 +75,9 @@ class Scenario:
         Measurement noise [m], [rad], [-].
     divergence_limit : float
         A run whose error norm exceeds this is stopped [m, rad].
+    slip_error_bound : float
+        Largest estimate error ``|i_est - i|`` [-] before the design-box clip (``inf``:
+        unbounded Gaussian).
     engine : {"compiled", "numpy"}
         ``compiled``: the numba kernel of :mod:`slipbench.closedloop.kernel` where it can run the
         controller (a ``kernel_law()`` that is not None), else, and for ``numpy``, the numpy
@@ -94,6 +100,7 @@ class Scenario:
     slip_std: float
     divergence_limit: float
     engine: str = "numpy"
+    slip_error_bound: float = math.inf
 
     @property
     def steps(self) -> int:
@@ -199,6 +206,7 @@ def simulate(
             raise ValueError(msg)
     keep = n if keep is None else max(0, min(int(keep), n))
     lo, hi = sc.slip_bounds
+    bound = float(sc.slip_error_bound)
     ctrl_s = 0.0
     if sc.slip is not None:
         slip_true = np.broadcast_to(sc.slip[:, None, :], (N, n, 2))
@@ -242,7 +250,7 @@ def simulate(
         p = pose[k]
         zk = z[k]
         e = model.tracking_error(sc.ref_poses[k], p + pos_std * zk[:, 0:3])
-        raw = slip_true[k] + sc.slip_std * zk[:, 3:5]
+        raw = slip_true[k] + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
         est = np.clip(raw, lo, hi)
         outside = est != raw
         clipped += outside[:, 0]

@@ -64,6 +64,9 @@ SUM_COLUMNS = (
     "saturated",  # (step, wheel) commands outside [0, v^M]
     "wheel_tv",  # sum of |v_k - v_(k-1)| over both applied wheel speeds (NaN skipped)
     "virtual_tv",  # the same for u_1 and u_2
+    "max_abs_slip_error",  # largest |i_est - i| over the steps and both wheels (-inf if none)
+    "started_inside",  # 1 when sample 0 is finite with e'Pe <= 1, else 0
+    "left_ellipsoid",  # 1 when it started inside and a later sample up to the stop is not
 )
 #: Number of :data:`SUM_COLUMNS`.
 N_SUMS = len(SUM_COLUMNS)
@@ -81,7 +84,7 @@ class MetricSpec(NamedTuple):
     Attributes
     ----------
     P : (3, 3) array
-        Ellipsoid matrix of the design (``ellipsoid_fraction``).
+        Ellipsoid matrix of the design (``ellipsoid_fraction``, ``ellipsoid_exit_fraction``).
     error_max : (3,) array
         State box [m, m, rad] (``state_violation_fraction``).
     max_wheel_speed : float

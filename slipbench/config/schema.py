@@ -14,7 +14,15 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, Field, ValidationInfo, create_model, field_validator
+from pydantic import (
+    BaseModel,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationInfo,
+    create_model,
+    field_validator,
+    model_serializer,
+)
 
 from slipbench.closedloop.controllers import registry
 from slipbench.closedloop.trajectories import SLIP_KINDS, TRAJECTORY_KINDS
@@ -130,6 +138,20 @@ class Noise(_Strict):
     slip_std: NonNegative = Field(
         0.01, description="Std of the slip estimate the controllers receive [-]."
     )
+    slip_error_bound: NonNegative | None = Field(
+        None,
+        description="Largest |i_est - i| [-]: the Gaussian estimate error is clipped to "
+        "[-bound, bound] before the estimate is clipped into design.slip; absent: unbounded.",
+    )
+
+    @model_serializer(mode="wrap")
+    def _absent_when_unset(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # a key added after configs, artefacts and sweep caches existed: left out of every dump
+        # while unset, so the YAML an artefact stores and the sweep's cache keys stay as before
+        out = handler(self)
+        if out.get("slip_error_bound", 0.0) is None:
+            del out["slip_error_bound"]
+        return out
 
 
 class Simulation(_Strict):

@@ -8,6 +8,8 @@ input before it writes or solves anything.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -130,6 +132,9 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
         slip_std=sim.noise.slip_std,
         divergence_limit=sim.divergence_limit,
         engine=sim.engine,
+        slip_error_bound=(
+            math.inf if sim.noise.slip_error_bound is None else sim.noise.slip_error_bound
+        ),
     )
 
 

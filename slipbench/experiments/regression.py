@@ -14,13 +14,19 @@ mu        ``|now - stored| <= 1e-6 |stored|``
 P         ``max |now - stored| <= 1e-5 max |stored|`` (elementwise, scaled by the matrix)
 gains     ``max |now - stored| <= 1e-4 max |stored|`` (the gains at vertices where (25) is
           not tight are not unique; interior-point solvers return a central one)
-metrics   ``|now - stored| <= 1e-6 |stored| + 1e-12``
+metrics   ``|now - stored| <= 1e-6 |stored| + 1e-12``, or both NaN (e.g.
+          ``ellipsoid_exit_fraction`` when no run started inside E(P))
 ========  ========================================================================
+
+A metric the stored case does not have (added to the package after the case was stored) is
+not compared, so adding a metric does not mean re-storing every case; ``--update`` stores it.
+A stored metric the package no longer computes is a drift (``gone``).
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -208,6 +214,10 @@ def compare_snapshots(stored: dict, now: dict) -> list[Drift]:
         for metric in sorted(set(s_tab) | set(n_tab)):
             s, n = s_tab.get(metric), n_tab.get(metric)
             name = f"{ctrl}.{metric}"
+            if metric not in s_tab and ctrl in stored["metrics"]:
+                continue  # a metric newer than the stored case: not regressed until stored
+            if s is not None and n is not None and math.isnan(s) and math.isnan(n):
+                continue
             if s is None or n is None:
                 out.append(
                     Drift(

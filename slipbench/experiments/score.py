@@ -1,8 +1,8 @@
 """Score a recorded run (a log in the ``trace.csv`` layout) with the metrics of ``compare``.
 
 The log needs ``t,x,y,theta,x_ref,y_ref,theta_ref`` (true or best-estimate pose and the
-reference, one row per sample, the last row the final pose); the wheel and input columns are
-optional.  The true error is recomputed from the poses by (6), so a ``trace.csv`` written by
+reference, one row per sample, the last row the final pose); the wheel, input and slip
+(``i_r, i_l, i_r_est, i_l_est``: ``slip_error_max``) columns are optional.  The true error is recomputed from the poses by (6), so a ``trace.csv`` written by
 ``slipbench sim`` scores exactly as ``compare`` scored that run.  A metric whose columns are
 missing, or that a log cannot tell (``slip_clip_fraction``: the log holds the estimate after
 clipping; ``step_time_us``), is *not available*, never zero.
@@ -35,6 +35,7 @@ NEEDS: dict[str, tuple[str, ...] | None] = {
     "wheel_tv": LOG_PAIRS["wheels"],
     "virtual_tv": LOG_PAIRS["u"],
     "saturation_fraction": LOG_PAIRS["cmd"],
+    "slip_error_max": ("i_r", "i_l", "i_r_est", "i_l_est"),
     "slip_clip_fraction": None,
     "step_time_us": None,
 }
@@ -75,8 +76,8 @@ def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
         e_true=e[:, None, :],
         e_meas=np.full((N, 1, 3), np.nan),
         ref_wheels=np.full((N, 2), np.nan),
-        slip=np.full((N, 1, 2), np.nan),
-        slip_est=np.full((N, 1, 2), np.nan),
+        slip=_pair(table, ("i_r", "i_l"), N),
+        slip_est=_pair(table, ("i_r_est", "i_l_est"), N),
         u=_pair(table, LOG_PAIRS["u"], N),
         cmd=_pair(table, LOG_PAIRS["cmd"], N),
         wheels=_pair(table, LOG_PAIRS["wheels"], N),
@@ -87,7 +88,7 @@ def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
         seed=0,
     )
     after = np.arange(N) >= diverged_at  # inputs after the stop do not count either
-    for arr in (tr.u, tr.cmd, tr.wheels):
+    for arr in (tr.u, tr.cmd, tr.wheels, tr.slip_est):
         arr[after] = np.nan
     sums = trace_sums(tr, spec)
     dt = np.diff(t)
