@@ -9,7 +9,6 @@ input before it writes or solves anything.
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 from dataclasses import dataclass
 

@@ -2,10 +2,11 @@
 
 The log needs ``t,x,y,theta,x_ref,y_ref,theta_ref`` (true or best-estimate pose and the
 reference, one row per sample, the last row the final pose); the wheel, input and slip
-(``i_r, i_l, i_r_est, i_l_est``: ``slip_error_max``) columns are optional.  The true error is recomputed from the poses by (6), so a ``trace.csv`` written by
-``slipbench sim`` scores exactly as ``compare`` scored that run.  A metric whose columns are
-missing, or that a log cannot tell (``slip_clip_fraction``: the log holds the estimate after
-clipping; ``step_time_us``), is *not available*, never zero.
+(``i_r, i_l, i_r_est, i_l_est``: ``slip_error_max``) columns are optional.  The true error is
+recomputed from the poses by (6), so a ``trace.csv`` written by ``slipbench sim`` scores exactly
+as ``compare`` scored that run.  A metric whose columns are missing, or that a log cannot tell
+(``slip_clip_fraction``: the log holds the estimate after clipping; ``step_time_us``), is *not
+available*, never zero.
 """
 
 from __future__ import annotations
