@@ -8,6 +8,7 @@ import shutil
 import pytest
 
 from slipbench.cli import main
+from slipbench.closedloop.metrics import METRICS
 from slipbench.experiments.regression import compare_snapshots
 
 from ..conftest import ROOT
@@ -61,7 +62,9 @@ def test_update_writes_and_reports_changes(at_root, capsys, tmp_path):
     assert "1 quantities changed" in out
     assert "canudas.wheel_tv" in out
     restored = json.loads((tmp_path / "low_slip.json").read_text())
-    assert compare_snapshots(restored, json.loads((STORE / "low_slip.json").read_text())) == []
+    # the repository's case as stored, the rewritten one as now (it may hold metrics newer
+    # than the stored case, which are not compared)
+    assert compare_snapshots(json.loads((STORE / "low_slip.json").read_text()), restored) == []
 
 
 def test_unknown_case_is_a_usage_error(at_root, capsys, tmp_path):
@@ -113,5 +116,5 @@ def test_compare_is_byte_identical_across_two_runs(tmp_path, capsys, monkeypatch
         without_timing(tmp_path / "a" / "metrics.csv"),
         without_timing(tmp_path / "b" / "metrics.csv"),
     )
-    assert len(a) == 1 + 3 * 15
+    assert len(a) == 1 + 3 * (len(METRICS) - 1)  # every metric but the timing
     assert a == b
