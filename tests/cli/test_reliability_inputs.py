@@ -234,6 +234,27 @@ def test_file_inputs_accept_regular_files_only(workdir, build, needle):
 
 
 @pytest.mark.parametrize(
+    ("value", "needle"),
+    [
+        ("-0.01", "expected greater than or equal to 0; found -0.01"),
+        ("-1e-300", "expected greater than or equal to 0"),
+        (".nan", "expected a finite number; found nan"),
+        (".inf", "expected a finite number; found inf"),
+        ("-.inf", "expected a finite number; found -inf"),
+        ("'0.01'", "expected a valid number"),
+        ("[0.01, 0.02]", "expected a valid number"),
+    ],
+    ids=["negative", "tiny-negative", "nan", "inf", "minus-inf", "string", "list"],
+)
+@pytest.mark.parametrize("command", ["compare", "sweep"])
+def test_slip_error_bound_must_be_finite_and_non_negative(workdir, capsys, value, needle, command):
+    key = "simulation.noise.slip_error_bound"
+    argv = [command, "paper.yaml", "--set", f"{key}={value}"]
+    argv += ["--no-plots"] if command == "compare" else ["--grid", "sample_time=0.1", "--compare"]
+    _check(workdir, capsys, argv, 2, (f"{key}: ", needle))
+
+
+@pytest.mark.parametrize(
     "item",
     [
         "robot.wheel_base=1e308",
