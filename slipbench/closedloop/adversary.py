@@ -7,12 +7,12 @@ the four sign patterns of the error (each wheel ``+delta`` or ``-delta``, then c
 design box as the simulator clips) and keeps the one that makes ``V(e+) = e+' P e+`` largest
 one step ahead; :func:`run_adversarial` closes the loop with it.
 
-It is a one-step greedy adversary over the corners of the error box (the law is affine in the
-estimate error only near the corners' hull, so the corners are a heuristic, not a proof of the
-worst case), on the simulator's nonlinear plant (3) (exact zero-order hold, saturation to
-[0, v^M]) with the pose measured exactly: what it exercises is the estimate error alone.  The
-controllers must be memoryless (every law of :mod:`slipbench.closedloop.controllers` is: a call
-depends on its arguments only), since each step calls the law once per sign pattern.
+It is a one-step greedy adversary over the corners of the error box (the law depends on the
+estimate nonlinearly, through the gain scheduling and the division by 1 - i_est, so the corners
+are a heuristic, not a proof of the worst case), on the simulator's nonlinear plant (3) (exact
+zero-order hold, saturation to [0, v^M]) with the pose measured exactly: what it exercises is
+the estimate error alone.  The controllers must be memoryless (every law of
+:mod:`slipbench.closedloop.controllers` is: a call depends on its arguments only), since each step calls the law once per sign pattern.
 """
 
 from __future__ import annotations

@@ -150,3 +150,29 @@ def test_missing_file_and_directory(tmp_path):
         load_config(tmp_path / "nope.yaml")
     with pytest.raises(ConfigError, match="is a directory"):
         load_config(tmp_path)
+
+
+def test_slip_error_bound_absent_leaves_every_dump_and_hash_as_before():
+    import yaml
+
+    from slipbench.config import dump_yaml
+    from slipbench.experiments.sweep import CompareRequest, cache_key
+
+    absent = load_config(PAPER_YAML)
+    bounded = load_config(PAPER_YAML, ["simulation.noise.slip_error_bound=0.01"])
+    assert absent.simulation.noise.slip_error_bound is None
+    assert bounded.simulation.noise.slip_error_bound == 0.01
+    # unset, the key is in no dump: the YAML an artefact stores and the sweep's cache keys
+    # (which dump the simulation section) are those of before the key existed
+    noise = absent.model_dump(mode="json", include={"simulation"})["simulation"]["noise"]
+    assert noise == {"position_std": 0.01, "heading_std": 0.005, "slip_std": 0.01}
+    assert "slip_error_bound" not in dump_yaml(absent)
+    assert "slip_error_bound" not in absent.model_dump_json()
+    # set, it is dumped and read back
+    assert parse_config(yaml.safe_load(dump_yaml(bounded))) == bounded
+    # the design hash does not see the simulation; a sweep's compare cache does
+    assert config_sha256(bounded) == config_sha256(absent)
+    request = CompareRequest(runs=2, seed=0, controllers=("adaptive",))
+    assert cache_key(bounded, request) != cache_key(absent, request)
+    explicit_none = load_config(PAPER_YAML, ["simulation.noise.slip_error_bound=null"])
+    assert cache_key(explicit_none, request) == cache_key(absent, request)
