@@ -12,7 +12,8 @@ estimate nonlinearly, through the gain scheduling and the division by 1 - i_est,
 are a heuristic, not a proof of the worst case), on the simulator's nonlinear plant (3) (exact
 zero-order hold, saturation to [0, v^M]) with the pose measured exactly: what it exercises is
 the estimate error alone.  The controllers must be memoryless (every law of
-:mod:`slipbench.closedloop.controllers` is: a call depends on its arguments only), since each step calls the law once per sign pattern.
+:mod:`slipbench.closedloop.controllers` is: a call depends on its arguments only), since each
+step calls the law once per sign pattern.
 """
 
 from __future__ import annotations
