@@ -295,3 +295,23 @@ def test_run_adversarial_refuses_a_per_run_slip_without_slip():
 def test_noise_columns_are_unchanged():
     # the bound adds no draw: every run's noise (and so every result without it) is as before
     assert NOISE_COLUMNS == ("x", "y", "theta", "slip_r", "slip_l", "walk_r", "walk_l")
+
+
+@pytest.mark.parametrize("bound", [None, BOUND])
+def test_a_compare_in_chunks_gives_the_same_new_metrics(paper_gains, monkeypatch, bound):
+    import slipbench.experiments.compare as cmp
+
+    e0 = boundary_points(paper_gains.P, [[1.3, 0.95, -0.7]], 0.98)[0].tolist()
+    over = {"simulation.initial_error": e0} | ({} if bound is None else {KEY: bound})
+    prep = _prepared(**over)
+    whole = cmp.run_compare(prep, paper_gains, 16, 3)
+    monkeypatch.setattr(cmp, "CHUNK_RUNS", 5)  # 16 runs in chunks of 5, 5, 5, 1
+    chunked = cmp.run_compare(prep, paper_gains, 16, 3)
+    assert chunked.traces["slip_compensated"].runs == 5  # the first chunk's: it did chunk
+    for m in ("slip_error_max", "ellipsoid_exit_fraction"):
+        a, b = whole.per_run["slip_compensated"][m], chunked.per_run["slip_compensated"][m]
+        np.testing.assert_array_equal(a, b, err_msg=m)
+        assert whole.summaries["slip_compensated"][m] == chunked.summaries["slip_compensated"][m]
+    exits = whole.summaries["slip_compensated"]["ellipsoid_exit_fraction"]
+    assert exits.runs == 16
+    assert 0.0 < exits.mean < 1.0, exits
