@@ -61,7 +61,9 @@ __all__ = [
     "write_sweep",
 ]
 
-POINT_SCHEMA = "slipbench.sweep-point/1"
+#: Part of every cached point's key: /2 since compare points carry slip_error_max and
+#: ellipsoid_exit_fraction (a /1 point would leave those cells blank), so old caches are re-run.
+POINT_SCHEMA = "slipbench.sweep-point/2"
 #: The most points a grid may have, per axis and in all (each point is a config validated,
 #: and a design solved, up front): checked before the product is built.
 MAX_GRID_POINTS = 100_000
