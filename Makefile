@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 CONFIG ?= configs/paper.yaml
 
-.PHONY: demo test zoo lint bench study clean
+.PHONY: demo test zoo lint bench study robustness clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,11 @@ bench: $(STAMP)
 study: $(STAMP)
 	$(VENV)/bin/slipbench sweep configs/study.yaml --grid-file configs/study_grid.yaml \
 		--compare --runs 20 --out out/study/sweep --force
+
+# The slip-estimation study of the README (issue 20): out/robustness/robustness.md, .json and
+# mu_vs_delta.png (4 cases, robust syntheses and 100-run closed loops: minutes).
+robustness: $(STAMP)
+	$(VENV)/bin/slipbench robustness --runs 100 --out out/robustness
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

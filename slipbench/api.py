@@ -30,8 +30,8 @@ __all__ = [
     "ExportResult", "ScoreResult", "SweepResult", "advise", "bench", "compare", "controller_names",
     "describe_scheduler",
     "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
-    "metrics_json", "parse_grid", "prepare", "presets", "regress", "scheduler_warnings", "score",
-    "simulate", "sweep",
+    "metrics_json", "parse_grid", "prepare", "presets", "regress", "robustness",
+    "scheduler_warnings", "score", "simulate", "sweep",
     "synthesize", "write_report",
 ]
 # fmt: on
@@ -452,6 +452,34 @@ def regress(
 
     paths = [Path(c) for c in configs] if configs else None
     return run_cases(paths, Path(store), update=update, runs=runs)
+
+
+def robustness(
+    configs: Sequence[Path | str] | None = None,
+    runs: int = 100,
+    seed: int = 0,
+    *,
+    out: Path | str | None = None,
+    log: Callable[[str], None] | None = None,
+) -> list:
+    """The slip-estimation study of the README (minutes): per config (default: the paper config
+    at 0.1 s and 0.02 s, jackal, turtlebot3_burger) the nominal delta*, robust designs' mu
+    against delta, and the closed loop of nominal vs robust designs under Gaussian and bounded
+    estimate noise (``runs`` runs).  One ``CaseResult`` per case; with ``out``, writes
+    ``robustness.md``, ``robustness.json`` and ``mu_vs_delta.png`` there, all or nothing."""
+    from slipbench.experiments.robustness import RobustnessCase, default_cases, run_case
+    from slipbench.io import staged_output
+    from slipbench.report.robustness import write_robustness
+
+    cases = [RobustnessCase(Path(c).stem, str(c)) for c in configs] if configs else default_cases()
+    for case in cases:  # every config validated before the first solve
+        _load_config(case.config, case.overrides)
+    if out is None:
+        return [run_case(c, runs, seed, log or (lambda s: None)) for c in cases]
+    with staged_output(Path(out)) as stage:
+        results = [run_case(c, runs, seed, log or (lambda s: None)) for c in cases]
+        write_robustness(results, stage)
+    return results
 
 
 def write_report(result, out_dir: Path | str, figures: Sequence[Path] = (), command: str = ""):
