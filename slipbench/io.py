@@ -3,11 +3,16 @@ and Ctrl-C and SIGTERM held back while a set is published; and the UTC timestamp
 
 Every module that writes a result (the artefact, tables, figures, sweep caches) goes through
 :func:`atomic_path` or :func:`staged_output`; nothing else in slipbench opens a file for writing.
+Every JSON text slipbench writes or prints comes from :func:`json_text` (a non-finite number is
+``null``), except the hashed payloads whose bytes are part of stored hashes (the config hash, the
+artefact's attribute hash and its ``solver_options`` attribute).
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import shutil
 import signal
@@ -17,6 +22,7 @@ import threading
 from collections.abc import Iterator
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 from slipbench.errors import OutputError
 
@@ -24,6 +30,7 @@ __all__ = [
     "atomic_path",
     "deferred_sigint",
     "explain_os_error",
+    "json_text",
     "remove_stale_stages",
     "require_file",
     "staged_output",
@@ -38,6 +45,35 @@ TIMESTAMP_FORMAT = "%Y-%m-%dT%H:%M:%SZ"
 def utc_timestamp() -> str:
     """Now in UTC as :data:`TIMESTAMP_FORMAT`, e.g. ``2026-01-31T12:00:00Z``."""
     return datetime.now(timezone.utc).strftime(TIMESTAMP_FORMAT)
+
+
+def _finite_or_none(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, +-inf, numpy floats included) replaced by
+    None, at any depth of dicts, lists and tuples (tuples become lists, as JSON has them)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+def json_text(obj: Any, **options: Any) -> str:
+    """``obj`` as JSON text, the one way slipbench writes JSON: a non-finite number is
+    ``null`` (never ``NaN``/``Infinity``, which are not JSON), at any depth.
+
+    ``options`` are those of :func:`json.dumps` (``indent``, ``sort_keys``, ``separators``,
+    ``default``); ``allow_nan`` is always False, so a value that escapes the mapping (say a
+    non-finite number produced by ``default``) raises ``ValueError`` rather than writing invalid
+    JSON.
+
+    Examples
+    --------
+    >>> json_text({"a": float("inf"), "b": [float("nan"), 1.0]})
+    '{"a": null, "b": [null, 1.0]}'
+    """
+    return json.dumps(_finite_or_none(obj), allow_nan=False, **options)
 
 
 def require_file(path: Path, error: type[Exception], *, missing: str, kind: str) -> Path:

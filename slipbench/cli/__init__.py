@@ -10,7 +10,6 @@ traceback unless ``SLIPBENCH_DEBUG=1`` is set.
 from __future__ import annotations
 
 import functools
-import json
 import os
 import signal
 import sys
@@ -20,6 +19,7 @@ from typing import Annotated
 import typer
 
 from slipbench.errors import Interrupted, SlipbenchError
+from slipbench.io import json_text
 
 app = typer.Typer(
     name="slipbench",
@@ -115,9 +115,7 @@ def main(argv: list[str] | None = None) -> int:
 def _json_error(args: list[str], reason: str, code: int) -> None:
     """With ``--json``, a failure is one JSON object on stdout too (scripts read stdout)."""
     if "--json" in args and code != 0:
-        sys.stdout.write(
-            json.dumps({"status": "error", "reason": reason, "exit_code": code}) + "\n"
-        )
+        sys.stdout.write(json_text({"status": "error", "reason": reason, "exit_code": code}) + "\n")
         sys.stdout.flush()
 
 

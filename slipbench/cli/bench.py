@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -10,7 +9,7 @@ import typer
 
 import slipbench.api as api
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, echo
-from slipbench.io import write_text
+from slipbench.io import json_text, write_text
 
 
 def _fmt_rate(x: float) -> str:
@@ -84,5 +83,5 @@ def bench(
     echo("  targets:")
     for t in report.targets:
         echo(f"    {t.key:<24} {t.value:>12.4g}  {t.rule:<10} {'met' if t.met else 'MISSED'}")
-    write_text(json_path, json.dumps(report.to_json(), indent=2) + "\n")
+    write_text(json_path, json_text(report.to_json(), indent=2) + "\n")
     echo(f"wrote {json_path}")

@@ -20,7 +20,7 @@ from slipbench.cli.common import (
     progress,
 )
 from slipbench.errors import UsageError
-from slipbench.io import staged_output
+from slipbench.io import json_text, staged_output
 
 GainsOpt = Annotated[
     Path | None,
@@ -112,7 +112,7 @@ def _run(
 
         body = json.loads(api.metrics_json(result))
         body["out"] = str(out_dir)
-        typer.echo(json.dumps(body))
+        typer.echo(json_text(body))
 
 
 def compare(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -10,6 +9,7 @@ import typer
 
 import slipbench.api as api
 from slipbench.cli.common import DEFAULT_CONFIG, SetOpt, echo
+from slipbench.io import json_text
 
 
 def score(
@@ -48,7 +48,7 @@ def score(
     cfg = api.load_config(config, set_)
     result = api.score(log, cfg, gains, label=label)  # a bad log fails before any solve
     if json_out:
-        typer.echo(json.dumps(result.to_json()))
+        typer.echo(json_text(result.to_json()))
         return
     if result.note:
         echo(result.note)

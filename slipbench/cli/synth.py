@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -17,6 +16,7 @@ from slipbench.errors import (
     DesignUncertified,
     SolverFailed,
 )
+from slipbench.io import json_text
 
 _STATUS = {
     DesignRefused: "refused",
@@ -102,7 +102,7 @@ def synth(
             body = _failure_json(cfg, exc, suggestions)
             if _searched(exc, advice) and not suggestions:
                 body["hint"] = _NOTHING_FOUND.format(init=init_hint(cfg))
-            echo(json.dumps(body, indent=1))
+            echo(json_text(body, indent=1))
             raise typer.Exit(exc.exit_code) from None
         echo(f"{cfg.name}: {_status(exc)}: {exc}")
         if suggestions:
@@ -114,7 +114,7 @@ def synth(
         raise
     gains = outcome.gains
     if json_out:
-        echo(json.dumps(_success_json(cfg, outcome), indent=1))
+        echo(json_text(_success_json(cfg, outcome), indent=1))
         return
     if outcome.action == "up-to-date":
         echo(f"{gains.path}: up to date (config_sha256 {gains.config_sha256[:12]}...), no solve")

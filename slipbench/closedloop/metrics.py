@@ -63,7 +63,9 @@ def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
     e = traces.e_true  # (N + 1, n, 3)
     valid = np.isfinite(e).all(axis=-1)  # (N + 1, n)
     count = valid.sum(axis=0)
-    with np.errstate(invalid="ignore"):
+    # a finite but huge error (a log may hold 1e308) overflows its square: the sums are then
+    # inf, a legitimate result that the reports show as n/a, not a warning
+    with np.errstate(invalid="ignore", over="ignore"):
         max_abs = np.max(np.where(valid[..., None], np.abs(e), -np.inf), axis=0)
         last = np.take_along_axis(e, (np.maximum(count - 1, 0))[None, :, None], axis=0)[0]
         level = np.einsum("tni,ij,tnj->tn", np.nan_to_num(e), P, np.nan_to_num(e))
@@ -71,20 +73,20 @@ def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
         violating = np.where(valid, (np.abs(e) > error_max).any(axis=-1), False).sum(axis=0)
         cmd_valid = np.isfinite(traces.cmd).all(axis=-1).sum(axis=0)
         sat = ((traces.cmd < 0.0) | (traces.cmd > spec.max_wheel_speed)).sum(axis=(0, 2))
-    sq = np.nansum(e**2, axis=0)
-    columns = {
-        **{f"sq_e_{c}": sq[:, k] for k, c in enumerate(("x", "y", "theta"))},
-        **{f"max_abs_e_{c}": max_abs[:, k] for k, c in enumerate(("x", "y", "theta"))},
-        "abs_e_y": np.nansum(np.abs(e[:-1, :, 1]), axis=0),
-        "valid": count,
-        **{f"last_e_{c}": last[:, k] for k, c in enumerate(("x", "y", "theta"))},
-        "inside": inside,
-        "violating": violating,
-        "cmd_valid": cmd_valid,
-        "saturated": sat,
-        "wheel_tv": _tv(traces.wheels),
-        "virtual_tv": _tv(traces.u),
-    }
+        sq = np.nansum(e**2, axis=0)
+        columns = {
+            **{f"sq_e_{c}": sq[:, k] for k, c in enumerate(("x", "y", "theta"))},
+            **{f"max_abs_e_{c}": max_abs[:, k] for k, c in enumerate(("x", "y", "theta"))},
+            "abs_e_y": np.nansum(np.abs(e[:-1, :, 1]), axis=0),
+            "valid": count,
+            **{f"last_e_{c}": last[:, k] for k, c in enumerate(("x", "y", "theta"))},
+            "inside": inside,
+            "violating": violating,
+            "cmd_valid": cmd_valid,
+            "saturated": sat,
+            "wheel_tv": _tv(traces.wheels),
+            "virtual_tv": _tv(traces.u),
+        }
     values = np.column_stack([columns[name] for name in SUM_COLUMNS]).astype(float)
     return RunSums(values, traces.slip_clipped, traces.diverged_at, traces.steps)
 
@@ -101,7 +103,7 @@ def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) ->
     step_us = controller_s / max(sums.steps * n, 1) * 1e6
     at = sum_index("last_e_x")
     last = sums.values[:, at : at + 3]
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         rms = {c: np.sqrt(v[f"sq_e_{c}"] / count) for c in ("x", "y", "theta")}
         out = {
             "rms_e_x": rms["x"],

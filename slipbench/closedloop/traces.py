@@ -123,8 +123,11 @@ def within_limit(e_x, e_y, e_theta, limit):
 
 def divergence_sample(e: NDArray, limit: float) -> NDArray:
     """The first sample of ``e`` (N + 1, ..., 3) beyond the limit, ``N + 1`` where there is
-    none (the convention of :attr:`Traces.diverged_at`); shape ``e.shape[1:-1]``."""
-    beyond = ~within_limit(e[..., 0], e[..., 1], e[..., 2], limit)
+    none (the convention of :attr:`Traces.diverged_at`); shape ``e.shape[1:-1]``.  A finite
+    error whose square overflows is beyond any limit (no warning: that overflow is the
+    answer)."""
+    with np.errstate(over="ignore"):
+        beyond = ~within_limit(e[..., 0], e[..., 1], e[..., 2], limit)
     return np.where(beyond.any(axis=0), beyond.argmax(axis=0), e.shape[0])
 
 

@@ -32,7 +32,7 @@ from slipbench.errors import ArtifactError, UsageError
 from slipbench.experiments.compare import run_compare
 from slipbench.experiments.gains import solve
 from slipbench.experiments.prepare import Prepared, prepare
-from slipbench.io import write_text
+from slipbench.io import json_text, write_text
 
 __all__ = [
     "DEFAULT_RUNS",
@@ -147,7 +147,7 @@ def run_cases(
         now = snapshot(prepare(cfg), n_runs, seed, cfg_path.as_posix())
         drifts = tuple(compare_snapshots(stored, now)) if stored else ()
         if update:
-            write_text(store / f"{cfg.name}.json", json.dumps(now, indent=1) + "\n")
+            write_text(store / f"{cfg.name}.json", json_text(now, indent=1) + "\n")
         out.append(CaseResult(cfg.name, cfg_path, stored, now, drifts))
     return out
 
@@ -162,6 +162,15 @@ class Drift:
     now: float
     rel_change: float
     tolerance: float
+
+
+#: A metric missing on one side (a stored null is a value: a non-finite one).
+_ABSENT = object()
+
+
+def _number(value: float | None) -> float:
+    """A stored metric as a float: the store writes a non-finite one as null (JSON has no NaN)."""
+    return float("nan") if value is None else float(value)
 
 
 def _rel(now: float, stored: float) -> float:
@@ -206,20 +215,21 @@ def compare_snapshots(stored: dict, now: dict) -> list[Drift]:
     for ctrl in ctrls:
         s_tab, n_tab = stored["metrics"].get(ctrl, {}), now["metrics"].get(ctrl, {})
         for metric in sorted(set(s_tab) | set(n_tab)):
-            s, n = s_tab.get(metric), n_tab.get(metric)
+            s, n = s_tab.get(metric, _ABSENT), n_tab.get(metric, _ABSENT)
             name = f"{ctrl}.{metric}"
-            if s is None or n is None:
+            if s is _ABSENT or n is _ABSENT:
                 out.append(
                     Drift(
                         case,
-                        f"{name} ({'new' if s is None else 'gone'})",
-                        np.nan if s is None else s,
-                        np.nan if n is None else n,
+                        f"{name} ({'new' if s is _ABSENT else 'gone'})",
+                        np.nan if s is _ABSENT else _number(s),
+                        np.nan if n is _ABSENT else _number(n),
                         np.inf,
                         tol,
                     )
                 )
                 continue
+            s, n = _number(s), _number(n)
             if not abs(n - s) <= tol * abs(s) + _METRIC_ATOL:
                 out.append(Drift(case, name, s, n, _rel(n, s), tol))
     return out

@@ -40,7 +40,7 @@ from slipbench.errors import (
     UsageError,
 )
 from slipbench.experiments.parallel import map_tasks, resolve_scheduler
-from slipbench.io import atomic_path, write_text
+from slipbench.io import atomic_path, json_text, write_text
 
 __all__ = [
     "TIMING_COLUMNS",
@@ -78,7 +78,7 @@ class Axis:
     values: tuple
 
     def label(self, value: Any) -> str:
-        return json.dumps(value) if isinstance(value, list | tuple | dict) else repr(value)
+        return json_text(value) if isinstance(value, list | tuple | dict) else repr(value)
 
 
 def _range(text: str, where: str) -> list[float] | None:
@@ -325,10 +325,20 @@ class SweepPoint:
     @classmethod
     def from_json(cls, data: Mapping[str, Any], *, cached: bool = False) -> SweepPoint:
         """Inverse of :meth:`to_json`; raises ``ValueError``/``KeyError``/``TypeError`` on a
-        mapping of another form."""
-        fields = {k: data[k] for k in ("reason", "mu", "eta_bar", "certificate", "timings")}
+        mapping of another form.  The cache file holds a non-finite number as null (JSON has
+        no NaN); in the number tables a null is read back as NaN, not a number either way."""
+
+        def numbers(table: Mapping[str, Any]) -> dict[str, Any]:
+            return {k: float("nan") if v is None else v for k, v in dict(table).items()}
+
+        fields = {k: data[k] for k in ("reason", "mu", "eta_bar")}
         return cls(
-            PointStatus(data["status"]), metrics=dict(data["metrics"]), cached=cached, **fields
+            PointStatus(data["status"]),
+            certificate=numbers(data["certificate"]),
+            timings=numbers(data["timings"]),
+            metrics={c: numbers(t) for c, t in dict(data["metrics"]).items()},
+            cached=cached,
+            **fields,
         )
 
     def row(self) -> dict[str, Any]:
@@ -515,7 +525,7 @@ def run_sweep(
 
     def done(k: int, res: SweepPoint) -> None:
         i = todo[k]
-        write_text(cache / f"{keys[i]}.json", json.dumps(res.to_json(), sort_keys=True) + "\n")
+        write_text(cache / f"{keys[i]}.json", json_text(res.to_json(), sort_keys=True) + "\n")
         results[i] = res
         if on_result:
             on_result(i, res, "computed" if res.status == "certified" else "failed")
@@ -536,7 +546,7 @@ def _cell(v: Any) -> str:
     if isinstance(v, float):
         return repr(v)  # shortest round-trip form: equal floats give equal bytes
     if isinstance(v, list | tuple | dict):
-        return json.dumps(v)
+        return json_text(v)
     return str(v)
 
 

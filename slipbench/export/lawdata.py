@@ -14,7 +14,7 @@ from slipbench.design.certificate import FIGURES
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.law import Law
 from slipbench.errors import ArtifactError
-from slipbench.io import utc_timestamp, write_text
+from slipbench.io import json_text, utc_timestamp, write_text
 
 __all__ = ["JSON_SCHEMA", "LawData", "load_law", "write_json"]
 
@@ -105,7 +105,7 @@ class LawData:
 def write_json(data: LawData, out: Path, *, prefix: str) -> list[Path]:
     """Write ``<prefix>.json`` (:meth:`LawData.to_json`, read back by :func:`load_law`) into
     the directory ``out``; returns its path."""
-    text = json.dumps(data.to_json(), indent=1) + "\n"
+    text = json_text(data.to_json(), indent=1) + "\n"
     return [write_text(Path(out) / f"{prefix}.json", text)]
 
 

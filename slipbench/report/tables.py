@@ -2,14 +2,15 @@
 
 ``metrics.csv`` (long form), ``metrics.md`` (the table ``compare`` prints), ``metrics.json``,
 ``per_run.csv`` (``trace.csv`` is :mod:`slipbench.closedloop.traces`'s).  Every function returns
-text; numbers are formatted locale-free so equal numbers give equal bytes.
+text; numbers are formatted locale-free so equal numbers give equal bytes.  A non-finite value
+(a metric whose sums overflowed, say) is ``n/a`` in a table and ``null`` in JSON:
+:func:`json_text` (from :mod:`slipbench.io`) is the one JSON writer of the package.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Mapping
 
@@ -17,10 +18,12 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.metrics import METRICS, Summary
 from slipbench.closedloop.traces import format_number as _num
+from slipbench.io import json_text
 
 __all__ = [
     "LABEL",
     "cell",
+    "json_text",
     "md_text",
     "metrics_csv",
     "metrics_json",
@@ -65,12 +68,12 @@ def md_text(text: object) -> str:
 
 def cell(s: Summary) -> str:
     """A table cell: ``mean ± CI half-width``, the mean alone for one run, n/a when not
-    available."""
-    if s.runs == 0:
+    available or not finite (an overflow), ``—`` when undefined (NaN) over the runs."""
+    if s.runs == 0 or math.isinf(s.mean):
         return "n/a"
     if math.isnan(s.mean):
         return "—"
-    if math.isnan(s.ci95_high):
+    if not math.isfinite(s.ci95_high - s.ci95_low):
         return f"{s.mean:.4g}"
     return f"{s.mean:.4g} ± {(s.ci95_high - s.ci95_low) / 2:.2g}"
 
@@ -96,19 +99,14 @@ def metrics_markdown(summaries: Mapping[str, Mapping[str, Summary]], title: str)
 
 
 def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> str:
-    def clean(x):
-        return None if isinstance(x, float) and math.isnan(x) else x
-
+    """``metrics.json``: the label, ``meta``, the units and every summary (null: not finite)."""
     body = {
         "label": LABEL,
         **meta,
         "units": {k: u for k, (u, _) in METRICS.items()},
-        "controllers": {
-            c: {m: {k: clean(v) for k, v in vars(s).items()} for m, s in t.items()}
-            for c, t in summaries.items()
-        },
+        "controllers": {c: {m: dict(vars(s)) for m, s in t.items()} for c, t in summaries.items()},
     }
-    return json.dumps(body, indent=2, sort_keys=False) + "\n"
+    return json_text(body, indent=2, sort_keys=False) + "\n"
 
 
 def per_run_csv(per_run: Mapping[str, Mapping[str, NDArray]]) -> str:

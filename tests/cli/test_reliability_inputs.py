@@ -333,7 +333,6 @@ def _score(workdir, capsys, text: str, *extra) -> tuple[int, str, str, list]:
     return rc, out, err, [str(w.message) for w in caught]
 
 
-@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 @pytest.mark.parametrize("big", [1e308, -1e308])
 def test_a_log_with_huge_values_scores_without_warnings(workdir, capsys, big):
     rc, out, err, caught = _score(workdir, capsys, _log(big=big), "--json")
@@ -347,12 +346,39 @@ def test_a_log_with_huge_values_scores_without_warnings(workdir, capsys, big):
     assert "inf" not in out.replace("info", "")
 
 
-@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 def test_json_writers_emit_null_for_non_finite():
     from slipbench.report.tables import json_text
 
     text = json_text({"a": float("inf"), "b": [float("nan"), 1.0], "c": {"d": -float("inf")}})
     assert json.loads(text) == {"a": None, "b": [None, 1.0], "c": {"d": None}}
+    assert json.loads(json_text((float("nan"), {"e": (float("inf"),)}))) == [None, {"e": [None]}]
+
+
+#: The JSON texts that must not go through json_text: hashed payloads whose bytes are part of
+#: stored hashes (config hash, artefact attribute hash, the artefact's solver_options text).
+JSON_HASH_PAYLOADS = {"config/load.py": 1, "design/artifact.py": 1, "design/gains.py": 1}
+
+
+def test_every_json_writer_goes_through_json_text():
+    import ast
+
+    import slipbench
+
+    root = Path(slipbench.__file__).parent
+    found = {}
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel == "io.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr in ("dumps", "dump")
+                and isinstance(node.value, ast.Name)
+                and node.value.id == "json"
+            ):
+                found[rel] = found.get(rel, 0) + 1
+    assert found == JSON_HASH_PAYLOADS, found
 
 
 @pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)

@@ -91,6 +91,20 @@ def test_compare_snapshots_flags_each_kind_of_quantity():
     assert compare_snapshots(base, close) == []
 
 
+def test_a_stored_null_metric_is_a_non_finite_value_not_a_missing_one():
+    """The store writes NaN/inf as null (JSON has none): a null is compared as NaN (a drift
+    against a number), never reported as a new or gone metric, and never a TypeError."""
+    from slipbench.io import json_text
+
+    base = json.loads((STORE / "paper.json").read_text())
+    now = json.loads(json.dumps(base))
+    now["metrics"]["canudas"]["rms_e_x"] = float("inf")
+    stored = json.loads(json_text(now))
+    assert stored["metrics"]["canudas"]["rms_e_x"] is None
+    drifts = compare_snapshots(stored, base)
+    assert [d.quantity for d in drifts] == ["canudas.rms_e_x"]
+
+
 def test_compare_is_byte_identical_across_two_runs(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     shutil.copy(ROOT / "configs" / "low_slip.yaml", tmp_path / "c.yaml")

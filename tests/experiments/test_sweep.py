@@ -108,6 +108,29 @@ def test_a_point_survives_its_cache_file_round_trip():
     assert again == point
 
 
+def test_a_cached_point_with_non_finite_numbers_is_valid_json_and_reads_back():
+    """The cache writes NaN/inf as null (JSON has none) and reads a null number back as NaN."""
+    from slipbench.io import json_text
+
+    inf, nan = float("inf"), float("nan")
+    point = SweepPoint(
+        PointStatus.CERTIFIED,
+        mu=1.5,
+        eta_bar=0.5,
+        certificate={"state_margin_min": nan},
+        timings={"solve_s": 0.1},
+        metrics={"adaptive": {"rms_e_y": inf, "iae_e_y": 0.25}},
+    )
+    text = json_text(point.to_json(), sort_keys=True)
+    assert "NaN" not in text
+    assert "Infinity" not in text
+    again = SweepPoint.from_json(json.loads(text))
+    assert again.metrics["adaptive"]["iae_e_y"] == 0.25
+    assert again.metrics["adaptive"]["rms_e_y"] != again.metrics["adaptive"]["rms_e_y"]  # NaN
+    assert again.certificate["state_margin_min"] != again.certificate["state_margin_min"]
+    assert (again.mu, again.eta_bar, again.timings) == (1.5, 0.5, {"solve_s": 0.1})
+
+
 def read(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
