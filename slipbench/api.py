@@ -220,7 +220,8 @@ def score(
     theta_ref`` (the wheel columns ``v_r,v_l``, inputs ``u1,u2`` and commands ``v_r_cmd,
     v_l_cmd`` are optional); ``config`` gives the state box, v^M, the divergence limit and the
     design whose ellipsoid ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`:
-    ``.values`` (None: not available), ``.missing``, ``.table()``, ``.mu``, ``.note``.
+    ``.values`` (None: not available), ``.missing``, ``.table()``, ``.mu``, ``.note``,
+    ``.warnings`` (the log's time step against ``sample_time``, and jumps in its time).
 
     Examples
     --------

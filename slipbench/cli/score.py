@@ -47,6 +47,8 @@ def score(
     """
     cfg = api.load_config(config, set_)
     result = api.score(log, cfg, gains, label=label)  # a bad log fails before any solve
+    for warning in result.warnings:
+        typer.echo(f"slipbench: warning: {warning}", err=True)
     if json_out:
         typer.echo(json_text(result.to_json()))
         return

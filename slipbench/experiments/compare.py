@@ -68,6 +68,9 @@ class CompareResult:
         unscheduled design).
     logs : dict of str to str
         Recorded runs added as columns (label -> file), see :meth:`with_log`.
+    log_warnings : tuple of str
+        What the recorded runs' time columns say against the config, one line each (see
+        :func:`slipbench.experiments.score.timing_warnings`), for the caller to print.
     """
 
     prepared: Prepared
@@ -81,6 +84,7 @@ class CompareResult:
     gains_note: str = ""
     left_out: dict[str, str] = field(default_factory=dict)
     logs: dict[str, str] = field(default_factory=dict)
+    log_warnings: tuple[str, ...] = ()
 
     @property
     def scenario(self) -> Scenario:
@@ -113,9 +117,12 @@ class CompareResult:
     def _repr_markdown_(self) -> str:
         return self.table()
 
-    def with_log(self, label: str, values: dict, source: str) -> CompareResult:
+    def with_log(
+        self, label: str, values: dict, source: str, warnings: tuple[str, ...] = ()
+    ) -> CompareResult:
         """The same result with a scored log (:func:`slipbench.experiments.score.score_log`)
-        as one more column of the tables (one run, no interval; n/a where not available)."""
+        as one more column of the tables (one run, no interval; n/a where not available) and
+        its ``warnings`` added to :attr:`log_warnings`."""
         from dataclasses import replace
 
         from slipbench.errors import UsageError
@@ -128,6 +135,7 @@ class CompareResult:
             self,
             summaries={**self.summaries, label: summaries_of(values)},
             logs={**self.logs, label: source},
+            log_warnings=(*self.log_warnings, *warnings),
         )
 
     def initial_error(self) -> dict:

@@ -28,7 +28,17 @@ from slipbench.closedloop.traces import (
 )
 from slipbench.design import model
 
-__all__ = ["LOG_COLUMNS", "NEEDS", "ScoreResult", "score_log", "score_prepared", "summaries_of"]
+__all__ = [
+    "JUMP_FACTOR",
+    "LOG_COLUMNS",
+    "NEEDS",
+    "RATE_RTOL",
+    "ScoreResult",
+    "score_log",
+    "score_prepared",
+    "summaries_of",
+    "timing_warnings",
+]
 
 #: Metric -> the optional columns it needs (None: a log cannot give it).
 NEEDS: dict[str, tuple[str, ...] | None] = {
@@ -38,6 +48,40 @@ NEEDS: dict[str, tuple[str, ...] | None] = {
     "slip_clip_fraction": None,
     "step_time_us": None,
 }
+
+
+#: A log's median time step may differ from the config's sample_time by this share (relative)
+#: before :func:`timing_warnings` warns.
+RATE_RTOL = 0.01
+#: A time step longer than this many median steps is a jump in the log's time.
+JUMP_FACTOR = 10.0
+
+
+def timing_warnings(table: Table, sample_time: float) -> tuple[str, ...]:
+    """What a log's time column says against the config's ``sample_time`` T_m [s], one line
+    each: a median step that differs from T_m by more than :data:`RATE_RTOL`, and steps longer
+    than :data:`JUMP_FACTOR` median steps (a jump).  The log is scored either way; the lines
+    say why its metrics may not be comparable with ``compare``'s (which are per sample of T_m).
+    """
+    t = np.asarray(table.columns["t"], dtype=float)
+    dt = np.diff(t)  # the reader checked that t is finite and strictly increases
+    step = float(np.median(dt))
+    out = []
+    if abs(step - sample_time) > RATE_RTOL * sample_time:
+        out.append(
+            f"{table.source}: its time step {step:.6g} s (median) differs from sample_time "
+            f"{sample_time:.6g} s of the config: the metrics count the log's samples, the "
+            "design's certificate is for sample_time"
+        )
+    jumps = np.flatnonzero(dt > JUMP_FACTOR * step)
+    if jumps.size:
+        k = int(jumps[np.argmax(dt[jumps])])
+        out.append(
+            f"{table.source}: its time jumps by {dt[k]:.6g} s at line {int(table.lines[k + 1])} "
+            f"({jumps.size} step(s) longer than {JUMP_FACTOR:g} x the median {step:.6g} s): "
+            "iae_e_y weighs each step by its length, the other metrics count samples"
+        )
+    return tuple(out)
 
 
 def _pair(table: Table, names: tuple[str, str], n: int) -> NDArray:
@@ -140,6 +184,9 @@ class ScoreResult:
         The config's name.
     note : str
         How the gains were obtained when they were synthesised first (else empty).
+    warnings : tuple of str
+        What the log's time column says against the config (:func:`timing_warnings`), one
+        line each, for the caller to print.
     """
 
     values: Mapping[str, float | None]
@@ -148,6 +195,7 @@ class ScoreResult:
     log: str
     config: str
     note: str = ""
+    warnings: tuple[str, ...] = ()
 
     @property
     def missing(self) -> list[str]:

@@ -74,7 +74,7 @@ def compare(
     from slipbench.experiments.compare import run_compare
     from slipbench.experiments.memory import check_budget, memory_message
     from slipbench.experiments.parallel import resolve_scheduler
-    from slipbench.experiments.score import score_prepared
+    from slipbench.experiments.score import score_prepared, timing_warnings
 
     n_runs = prep.config.simulation.runs if runs is None else int(runs)
     n_seed = prep.config.simulation.seed if seed is None else int(seed)
@@ -97,18 +97,21 @@ def compare(
     except MemoryError:
         raise UsageError(memory_message(prep, n_runs)) from None
     if log is not None:
-        result = result.with_log(log_label or Path(include_log).stem, log, str(include_log))
+        label = log_label or Path(include_log).stem
+        warnings = timing_warnings(table, prep.spec.sample_time)
+        result = result.with_log(label, log, str(include_log), warnings)
     return result
 
 
 def score(table, prep: Prepared, gains: GainsLike, log: Path | str, label: str | None):
     """:func:`slipbench.api.score` of a log already read (:func:`read_log`)."""
-    from slipbench.experiments.score import score_prepared
+    from slipbench.experiments.score import score_prepared, timing_warnings
 
     certified, note = obtain_gains(prep, gains)
     values = score_prepared(prep, certified, table)
     name = label or Path(log).stem
-    return ScoreResult(values, certified.mu, name, str(log), prep.name, note)
+    warnings = timing_warnings(table, prep.spec.sample_time)
+    return ScoreResult(values, certified.mu, name, str(log), prep.name, note, warnings)
 
 
 def grid_axes(grid: Mapping[str, Any] | Sequence, grid_file: Path | str | None = None) -> tuple:

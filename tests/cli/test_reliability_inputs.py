@@ -312,7 +312,16 @@ def test_full_width_digits_in_a_config_file_are_refused(workdir, capsys):
     _check(workdir, capsys, ["synth", "c.yaml"], 2, "sample_time")
 
 
-def _log(rows: int = 40, dt: float = 0.1, jump_at: int | None = None, big: float | None = None):
+def _log(
+    rows: int = 40,
+    dt: float = 0.1,
+    jump_at: int | None = None,
+    big: float | None = None,
+    jump: float = 1e300,
+):
+    """A log of ``rows`` samples ``dt`` apart; the step after row ``jump_at`` is ``jump`` [s]
+    (1e300 s only as the last step: after it, 0.1 s steps round away to duplicated times,
+    which the reader refuses)."""
     lines = [LOG_HEAD]
     t = 0.0
     for k in range(rows):
@@ -320,7 +329,7 @@ def _log(rows: int = 40, dt: float = 0.1, jump_at: int | None = None, big: float
         if big is not None and k == 5:
             x = big
         lines.append(f"{t!r},{x!r},0,0,{0.01 * k!r},0,0\n")
-        t += 1e300 if jump_at == k else dt
+        t += jump if jump_at == k else dt
     return "".join(lines)
 
 
@@ -381,11 +390,14 @@ def test_every_json_writer_goes_through_json_text():
     assert found == JSON_HASH_PAYLOADS, found
 
 
-@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 @pytest.mark.parametrize(
     ("log", "needle"),
-    [(_log(dt=0.05), "differs from sample_time"), (_log(jump_at=10), "jumps")],
-    ids=["other-rate", "time-jump"],
+    [
+        (_log(dt=0.05), "differs from sample_time"),
+        (_log(jump_at=38), "jumps by 1e+300 s at line 41"),
+        (_log(jump_at=10, jump=1000.0), "jumps by 1000 s at line 13"),
+    ],
+    ids=["other-rate", "time-jump", "time-jump-mid"],
 )
 def test_a_log_with_another_rate_or_a_jump_is_scored_with_a_warning(workdir, capsys, log, needle):
     rc, out, err, caught = _score(workdir, capsys, log)
@@ -393,6 +405,21 @@ def test_a_log_with_another_rate_or_a_jump_is_scored_with_a_warning(workdir, cap
     assert not caught, caught
     assert err.startswith("slipbench: warning: ") and err.count("\n") == 1, err
     assert needle in err, err
+
+
+def test_compare_warns_about_an_included_log_at_another_rate(workdir, capsys):
+    _materialise(workdir, {"log.csv": _log(dt=0.05)})
+    argv = ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main([*argv, "--controllers", "canudas", "--include-log", "log.csv"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert not caught, [str(w.message) for w in caught]
+    lines = [line for line in err.splitlines() if "log.csv" in line]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("slipbench: warning: log.csv: ")
+    assert "differs from sample_time" in lines[0]
 
 
 def test_a_bom_is_stripped_from_a_csv_and_a_yaml(workdir, capsys):
