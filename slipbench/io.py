@@ -98,9 +98,13 @@ def require_file(path: Path, error: type[Exception], *, missing: str, kind: str)
     return path
 
 
-def explain_os_error(target: Path, exc: OSError) -> str:
-    """``cannot write <target>: <reason>``, naming an ancestor that is a file, if any."""
-    for parent in Path(target).parents:
+def explain_os_error(target: Path, exc: OSError, *, directory: bool = False) -> str:
+    """``cannot write <target>: <reason>``, naming an ancestor that is a file, if any; with
+    ``directory`` (``target`` is a directory to write into) also ``target`` itself."""
+    target = Path(target)
+    if directory and (target.is_file() or (target.exists() and not target.is_dir())):
+        return f"cannot write into {target}: {target} is a file, not a directory"
+    for parent in target.parents:
         if parent.exists():
             if not parent.is_dir():
                 return f"cannot write {target}: {parent} is a file, not a directory"
@@ -283,7 +287,7 @@ def staged_output(out: Path) -> Iterator[Path]:
         remove_stale_stages(out)
         stage = Path(tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{os.getpid()}-", dir=out))
     except OSError as exc:
-        raise OutputError(explain_os_error(out, exc)) from exc
+        raise OutputError(explain_os_error(out, exc, directory=True)) from exc
     published = False
     try:
         yield stage

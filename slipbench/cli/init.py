@@ -9,7 +9,7 @@ import typer
 
 import slipbench.api as api
 from slipbench.cli.common import echo
-from slipbench.errors import DesignUncertified, OutputError
+from slipbench.errors import DesignUncertified, OutputError, UsageError
 from slipbench.io import write_text
 
 _NUMBERS = "A robot with no preset: give --wheel-base, --max-wheel-speed and --sample-time"
@@ -21,8 +21,24 @@ def _number(flag: str, text: str):
     ]
 
 
+def _output_file(text: str, force: bool) -> Path:
+    """``--out`` as the path of a YAML file to write: not empty, not a directory (--force
+    would not help), not an existing file unless ``force``."""
+    if not text.strip():
+        msg = f"--out {text!r}: give the path of the YAML file to write"
+        raise UsageError(msg)
+    out = Path(text)
+    if out.is_dir():
+        msg = f"{out}: is a directory, expected a YAML file to write"
+        raise OutputError(msg)
+    if out.exists() and not force:
+        msg = f"{out}: exists already (give --force to overwrite it)"
+        raise OutputError(msg)
+    return out
+
+
 def init(
-    out: Annotated[Path, typer.Option("--out", help="Where to write the YAML config.")],
+    out: Annotated[str, typer.Option("--out", help="Where to write the YAML config.")],
     robot: Annotated[
         str | None,
         typer.Option(
@@ -65,12 +81,7 @@ def init(
     A derived design that does not certify is still written, with the reason in its header,
     and the command exits 3 (`slipbench synth` on the file prints what makes it certify).
     """
-    if out.exists() and not force:
-        msg = f"{out}: exists already (give --force to overwrite it)"
-        raise OutputError(msg)
-    if out.is_dir():  # before a solve of seconds
-        msg = f"{out}: is a directory, expected a YAML file to write"
-        raise OutputError(msg)
+    out = _output_file(out, force)  # before a solve of seconds
     numbers = {"wheel_base": wheel_base, "max_wheel_speed": max_wheel_speed}
     numbers |= {"sample_time": sample_time, "max_slip": max_slip, "name": name}
     result = api.init_config(robot, from_trajectory=from_trajectory, log=echo, **numbers)

@@ -459,22 +459,24 @@ def test_yaml_merge_keys_are_accepted(workdir, capsys):
     assert rc == 0, capsys.readouterr().err
 
 
-_OPEN = pytest.mark.xfail(reason="issue 25: not fixed yet", strict=True)
-
-
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        pytest.param(["init", "--out", "adir"], "adir: is a directory", marks=_OPEN),
+        (["init", "--out", "adir"], "adir: is a directory"),
         (["init", "--out", "adir", "--force"], "adir: is a directory"),
-        pytest.param(["init", "--out", ""], "--out", marks=_OPEN),
-        pytest.param(
-            ["export", "artifacts/paper.h5", "--out", "afile"],
-            "afile is a file, not a directory",
-            marks=_OPEN,
-        ),
+        (["init", "--out", ""], "--out"),
+        (["init", "--out", " "], "--out"),
+        (["export", "artifacts/paper.h5", "--out", "afile"], "afile is a file, not a directory"),
+        (["compare", "paper.yaml", "--out", "afile", "--runs", "1"], "afile is a file, not a"),
     ],
-    ids=["init-dir", "init-dir-force", "init-empty", "export-out-file"],
+    ids=[
+        "init-dir",
+        "init-dir-force",
+        "init-empty",
+        "init-blank",
+        "export-out-file",
+        "compare-out-file",
+    ],
 )
 def test_output_paths_refused_clearly(workdir, capsys, argv, needle):
     err = _check(workdir, capsys, argv, 2, needle)
