@@ -20,7 +20,7 @@ from slipbench.cli.common import (
     progress,
 )
 from slipbench.errors import UsageError
-from slipbench.io import staged_output
+from slipbench.io import json_text, staged_output
 
 GainsOpt = Annotated[
     Path | None,
@@ -91,6 +91,8 @@ def _run(
         typer.echo(f"slipbench: warning: {warning}", err=True)
     for name, why in result.left_out.items():
         typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
+    for warning in result.log_warnings:
+        typer.echo(f"slipbench: warning: {warning}", err=True)
     echo(result.table(title).rstrip())
     echo()
     n_ctrl = len(result.summaries) - len(result.logs)
@@ -112,7 +114,7 @@ def _run(
 
         body = json.loads(api.metrics_json(result))
         body["out"] = str(out_dir)
-        typer.echo(json.dumps(body))
+        typer.echo(json_text(body))
 
 
 def compare(

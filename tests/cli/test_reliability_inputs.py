@@ -333,7 +333,16 @@ def test_full_width_digits_in_a_config_file_are_refused(workdir, capsys):
     _check(workdir, capsys, ["synth", "c.yaml"], 2, "sample_time")
 
 
-def _log(rows: int = 40, dt: float = 0.1, jump_at: int | None = None, big: float | None = None):
+def _log(
+    rows: int = 40,
+    dt: float = 0.1,
+    jump_at: int | None = None,
+    big: float | None = None,
+    jump: float = 1e300,
+):
+    """A log of ``rows`` samples ``dt`` apart; the step after row ``jump_at`` is ``jump`` [s]
+    (1e300 s only as the last step: after it, 0.1 s steps round away to duplicated times,
+    which the reader refuses)."""
     lines = [LOG_HEAD]
     t = 0.0
     for k in range(rows):
@@ -341,7 +350,7 @@ def _log(rows: int = 40, dt: float = 0.1, jump_at: int | None = None, big: float
         if big is not None and k == 5:
             x = big
         lines.append(f"{t!r},{x!r},0,0,{0.01 * k!r},0,0\n")
-        t += 1e300 if jump_at == k else dt
+        t += jump if jump_at == k else dt
     return "".join(lines)
 
 
@@ -354,7 +363,6 @@ def _score(workdir, capsys, text: str, *extra) -> tuple[int, str, str, list]:
     return rc, out, err, [str(w.message) for w in caught]
 
 
-@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 @pytest.mark.parametrize("big", [1e308, -1e308])
 def test_a_log_with_huge_values_scores_without_warnings(workdir, capsys, big):
     rc, out, err, caught = _score(workdir, capsys, _log(big=big), "--json")
@@ -368,19 +376,49 @@ def test_a_log_with_huge_values_scores_without_warnings(workdir, capsys, big):
     assert "inf" not in out.replace("info", "")
 
 
-@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
 def test_json_writers_emit_null_for_non_finite():
     from slipbench.report.tables import json_text
 
     text = json_text({"a": float("inf"), "b": [float("nan"), 1.0], "c": {"d": -float("inf")}})
     assert json.loads(text) == {"a": None, "b": [None, 1.0], "c": {"d": None}}
+    assert json.loads(json_text((float("nan"), {"e": (float("inf"),)}))) == [None, {"e": [None]}]
 
 
-@pytest.mark.xfail(reason="issue 25: not fixed yet on this branch", strict=True)
+#: The JSON texts that must not go through json_text: hashed payloads whose bytes are part of
+#: stored hashes (config hash, artefact attribute hash, the artefact's solver_options text).
+JSON_HASH_PAYLOADS = {"config/load.py": 1, "design/artifact.py": 1, "design/gains.py": 1}
+
+
+def test_every_json_writer_goes_through_json_text():
+    import ast
+
+    import slipbench
+
+    root = Path(slipbench.__file__).parent
+    found = {}
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel == "io.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr in ("dumps", "dump")
+                and isinstance(node.value, ast.Name)
+                and node.value.id == "json"
+            ):
+                found[rel] = found.get(rel, 0) + 1
+    assert found == JSON_HASH_PAYLOADS, found
+
+
 @pytest.mark.parametrize(
     ("log", "needle"),
-    [(_log(dt=0.05), "differs from sample_time"), (_log(jump_at=10), "jumps")],
-    ids=["other-rate", "time-jump"],
+    [
+        (_log(dt=0.05), "differs from sample_time"),
+        (_log(jump_at=38), "jumps by 1e+300 s at line 41"),
+        (_log(jump_at=10, jump=1000.0), "jumps by 1000 s at line 13"),
+    ],
+    ids=["other-rate", "time-jump", "time-jump-mid"],
 )
 def test_a_log_with_another_rate_or_a_jump_is_scored_with_a_warning(workdir, capsys, log, needle):
     rc, out, err, caught = _score(workdir, capsys, log)
@@ -388,6 +426,21 @@ def test_a_log_with_another_rate_or_a_jump_is_scored_with_a_warning(workdir, cap
     assert not caught, caught
     assert err.startswith("slipbench: warning: ") and err.count("\n") == 1, err
     assert needle in err, err
+
+
+def test_compare_warns_about_an_included_log_at_another_rate(workdir, capsys):
+    _materialise(workdir, {"log.csv": _log(dt=0.05)})
+    argv = ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main([*argv, "--controllers", "canudas", "--include-log", "log.csv"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert not caught, [str(w.message) for w in caught]
+    lines = [line for line in err.splitlines() if "log.csv" in line]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("slipbench: warning: log.csv: ")
+    assert "differs from sample_time" in lines[0]
 
 
 def test_a_bom_is_stripped_from_a_csv_and_a_yaml(workdir, capsys):
@@ -427,22 +480,24 @@ def test_yaml_merge_keys_are_accepted(workdir, capsys):
     assert rc == 0, capsys.readouterr().err
 
 
-_OPEN = pytest.mark.xfail(reason="issue 25: not fixed yet", strict=True)
-
-
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        pytest.param(["init", "--out", "adir"], "adir: is a directory", marks=_OPEN),
+        (["init", "--out", "adir"], "adir: is a directory"),
         (["init", "--out", "adir", "--force"], "adir: is a directory"),
-        pytest.param(["init", "--out", ""], "--out", marks=_OPEN),
-        pytest.param(
-            ["export", "artifacts/paper.h5", "--out", "afile"],
-            "afile is a file, not a directory",
-            marks=_OPEN,
-        ),
+        (["init", "--out", ""], "--out"),
+        (["init", "--out", " "], "--out"),
+        (["export", "artifacts/paper.h5", "--out", "afile"], "afile is a file, not a directory"),
+        (["compare", "paper.yaml", "--out", "afile", "--runs", "1"], "afile is a file, not a"),
     ],
-    ids=["init-dir", "init-dir-force", "init-empty", "export-out-file"],
+    ids=[
+        "init-dir",
+        "init-dir-force",
+        "init-empty",
+        "init-blank",
+        "export-out-file",
+        "compare-out-file",
+    ],
 )
 def test_output_paths_refused_clearly(workdir, capsys, argv, needle):
     err = _check(workdir, capsys, argv, 2, needle)
