@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from slipbench.experiments.robustness import METRICS, CaseResult
-from slipbench.io import write_text
+from slipbench.io import json_text, write_text
 from slipbench.report.figures import pyplot, save_png
 
 __all__ = ["robustness_markdown", "write_robustness"]
@@ -16,17 +15,6 @@ __all__ = ["robustness_markdown", "write_robustness"]
 
 def _num(x: float, fmt: str = ".4g") -> str:
     return format(x, fmt) if math.isfinite(x) else "n/a"
-
-
-def _null(obj):
-    """``obj`` with every non-finite float replaced by None (JSON has no inf or NaN)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _null(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_null(v) for v in obj]
-    return obj
 
 
 def robustness_markdown(cases: Sequence[CaseResult]) -> str:
@@ -103,6 +91,7 @@ def write_robustness(cases: Sequence[CaseResult], out: Path) -> list[Path]:
     """Write ``robustness.md``, ``robustness.json`` and ``mu_vs_delta.png`` into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     md = write_text(out / "robustness.md", robustness_markdown(cases))
-    body = json.dumps(_null([c.to_json() for c in cases]), indent=1) + "\n"
-    js = write_text(out / "robustness.json", body)
+    js = write_text(
+        out / "robustness.json", json_text([c.to_json() for c in cases], indent=1) + "\n"
+    )
     return [md, js, _figure(cases, out / "mu_vs_delta.png")]
