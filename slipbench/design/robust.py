@@ -365,6 +365,7 @@ def check_invariance(
     """
     cover = slip_cover(spec.slip_bounds, delta, splits)
     done: list[NDArray] = []
+    worst_done = -np.inf  # the largest gain over the vertices of the boxes kept so far
     lo_s, hi_s = (float(x) for x in spec.slip_bounds)
     for step in range(depth + 1):
         theta = cover.vertices(spec.v_ref_bounds)
@@ -372,9 +373,10 @@ def check_invariance(
         q = ellipsoid_gain(P, Acl, w, level).reshape(len(cover), -1)
         bad = q.max(axis=1) > 1.0 + INVARIANCE_RTOL
         done.append(cover.hat[~bad])
+        worst_done = max(worst_done, float(q[~bad].max(initial=-np.inf)))
         if not bad.any():
             final = SlipCover.from_cells(spec.slip_bounds, delta, np.concatenate(done))
-            return InvarianceCheck(True, False, final, _worst(spec, P, gains, final, level))
+            return InvarianceCheck(True, False, final, worst_done)
         worst = theta.reshape(len(cover), -1, 6)[bad, q[bad].argmax(axis=1)]
         hat, eps = worst[:, 2:4], worst[:, 4:6]
         slip = np.clip(
@@ -393,13 +395,6 @@ def check_invariance(
             cover = cover.split(np.flatnonzero(bad))
     final = SlipCover.from_cells(spec.slip_bounds, delta, np.concatenate([*done, cover.hat[bad]]))
     return InvarianceCheck(False, False, final, float(q.max()))
-
-
-def _worst(
-    spec: DesignSpec, P: ArrayLike, gains: ArrayLike, cover: SlipCover, level: float
-) -> float:
-    Acl, w, _ = closed_loop(spec, gains, cover.vertices(spec.v_ref_bounds))
-    return float(ellipsoid_gain(P, Acl, w, level).max())
 
 
 def ultimate_level(P: ArrayLike, Acl: NDArray, w: NDArray, rtol: float = 1e-6) -> float:
