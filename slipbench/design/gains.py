@@ -12,16 +12,18 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.design import artifact
+from slipbench.design import artifact, robust
 from slipbench.design.certificate import Certificate, certify
 from slipbench.design.law import Law
 from slipbench.design.spec import DesignSpec
-from slipbench.errors import ArtifactError, DesignError, DesignUncertified
+from slipbench.design.tolerance import SlipTolerance, slip_tolerance
+from slipbench.errors import ArtifactError, DesignError, DesignUncertified, UsageError
 from slipbench.io import utc_timestamp
 
 __all__ = ["CertifiedGains", "FixedDesign", "Timings"]
@@ -48,6 +50,9 @@ class FixedDesign:
         The constant K, ``u = K e``.
     certificate : Certificate or None
         slipbench's check of ``(P, mu, K_j = K for all j)``.
+    slip : SlipTolerance or None
+        Its slip-estimate error figures, as stored at synth time (None: not certified, or an
+        artefact written before they were stored; :meth:`analyse` computes them).
     """
 
     status: str
@@ -57,6 +62,7 @@ class FixedDesign:
     S: NDArray | None = None
     gain: NDArray | None = None
     certificate: Certificate | None = field(default=None, repr=False)
+    slip: SlipTolerance | None = field(default=None, repr=False)
 
     @property
     def certified(self) -> bool:
@@ -70,11 +76,29 @@ class FixedDesign:
         """SHA-256 of its stored numbers (mu, S, P, gain); '' when not certified."""
         return self.record().data_sha256()
 
+    def analyse(self, spec: DesignSpec, slip_error: float) -> robust.SlipAnalysis:
+        """:func:`slipbench.design.robust.analyse` of ``(P, K)`` at ``|i - i_hat| <=
+        slip_error`` for ``spec`` (the scheduled design's); see
+        :meth:`CertifiedGains.analyse`."""
+        if not self.certified:
+            msg = f"the unscheduled design is {self.status}, there is nothing to analyse"
+            raise UsageError(msg)
+        return _analyse(spec, self.P, self.gains(len(spec.vertices)), slip_error, self.slip)
+
+    def analysed(self, spec: DesignSpec, slip_error: float, basis: str) -> FixedDesign:
+        """The same design with its :attr:`slip` figures (unchanged when not certified)."""
+        if not self.certified:
+            return self
+        gains = self.gains(len(spec.vertices))
+        return replace(self, slip=slip_tolerance(spec, self.P, gains, slip_error, basis))
+
     def record(self) -> artifact.FixedRecord:
         """Its group ``fixed`` of the artefact."""
         if not self.certified:
             return artifact.FixedRecord(self.status, self.reason)
         cert = self.certificate.to_attrs() if self.certificate is not None else {}
+        if self.slip is not None:
+            cert = {**cert, **self.slip.to_attrs()}
         return artifact.FixedRecord(
             self.status, self.reason, self.mu, S=self.S, P=self.P, gain=self.gain, certificate=cert
         )
@@ -127,6 +151,10 @@ class CertifiedGains:
     fixed : FixedDesign or None
         The unscheduled design of the same problem (None: not solved, e.g. a
         ``slipbench.gains/1`` artefact).
+    slip : SlipTolerance or None
+        The slip-estimate error figures computed at synth time and stored in the artefact's
+        ``certificate`` group (None: not computed, or an artefact written before they were
+        stored; :attr:`slip_error_tolerated` and :meth:`analyse` compute them on demand).
     """
 
     spec: DesignSpec
@@ -148,6 +176,7 @@ class CertifiedGains:
     slipbench_version: str = ""
     path: Path | None = None
     fixed: FixedDesign | None = field(default=None, repr=False)
+    slip: SlipTolerance | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("P", "S", "gains", "vertices"):
@@ -263,6 +292,7 @@ class CertifiedGains:
             slipbench_version=str(attrs.get("slipbench_version", "")),
             path=path,
             fixed=_checked_fixed(path, spec, rec.fixed) if rec.fixed is not None else None,
+            slip=_stored_slip(path, rec.certificate, "certificate"),
         )
 
     # ------------------------------------------------------------------ views
@@ -285,6 +315,39 @@ class CertifiedGains:
             "gains": self.gains,
             "vertices": self.vertices,
         }
+
+    @cached_property
+    def slip_error_bounds(self) -> tuple[float, float]:
+        """``(delta*, delta_refuted)`` of :func:`slipbench.design.robust.slip_error_bounds`:
+        the stored figures, else computed once (about 3 s) and kept on this object."""
+        if self.slip is not None:
+            return self.slip.tolerated, self.slip.refuted
+        return robust.slip_error_bounds(self.spec, self.P, self.gains)
+
+    @property
+    def slip_error_tolerated(self) -> float:
+        """``delta*`` [-]: the largest bound on ``|i - i_hat|`` (per wheel) for which ``E(P)``
+        is certified invariant for the LPV model (14) (see :mod:`slipbench.design.robust`)."""
+        return self.slip_error_bounds[0]
+
+    def analyse(self, slip_error: float) -> robust.SlipAnalysis:
+        """What the design guarantees for the LPV model (14) when ``|i - i_hat| <= slip_error``
+        per wheel: :func:`slipbench.design.robust.analyse` with these gains' spec (the stored
+        analysis when ``slip_error`` is its bound).
+
+        Raises
+        ------
+        UsageError
+            For a bound that is not a finite number >= 0.
+        """
+        return _analyse(self.spec, self.P, self.gains, slip_error, self.slip)
+
+    def analysed(self, slip_error: float, basis: str) -> CertifiedGains:
+        """The same gains with the :attr:`slip` figures of both designs at the reporting bound
+        ``slip_error`` (taken from the config key ``basis``), as synth stores them."""
+        slip = slip_tolerance(self.spec, self.P, self.gains, slip_error, basis)
+        fixed = self.fixed.analysed(self.spec, slip_error, basis) if self.fixed else None
+        return replace(self, slip=slip, fixed=fixed)
 
     def law(self) -> Law:
         """The deployed law ``(e, v_ref, slip_est) -> wheel speeds``, batched (see
@@ -314,7 +377,10 @@ class CertifiedGains:
             "attempts": "\n".join(self.attempts),
         }
         fixed = self.fixed.record() if self.fixed is not None else None
-        return artifact.ArtifactRecord(attrs, self._arrays(), self.certificate.to_attrs(), fixed)
+        cert = self.certificate.to_attrs()
+        if self.slip is not None:
+            cert.update(self.slip.to_attrs())
+        return artifact.ArtifactRecord(attrs, self._arrays(), cert, fixed)
 
     def at(self, path: Path) -> CertifiedGains:
         """The same gains, recorded as stored at ``path``."""
@@ -348,7 +414,32 @@ def _checked_fixed(path: Path, spec: DesignSpec, rec: artifact.FixedRecord) -> F
     if not recheck.passed:
         msg = f"{path}: the stored unscheduled gain fails the certificate ({recheck.failures[0]})"
         raise ArtifactError(msg)
-    return replace(fixed, certificate=recheck)
+    slip = _stored_slip(path, rec.certificate, "fixed/certificate")
+    return replace(fixed, certificate=recheck, slip=slip)
+
+
+def _stored_slip(path: Path, attrs: dict, group: str) -> SlipTolerance | None:
+    """The slip-estimate error figures of a stored certificate group (None: not stored; they
+    are covered by the artefact's ``meta_sha256``, which the codec checked)."""
+    try:
+        return SlipTolerance.from_attrs(attrs)
+    except (ValueError, TypeError, KeyError) as exc:
+        msg = f"{path}: group {group!r}: {exc}"
+        raise ArtifactError(msg) from None
+
+
+def _analyse(spec, P, gains, slip_error, stored: SlipTolerance | None) -> robust.SlipAnalysis:
+    """:func:`robust.analyse` at ``slip_error`` (the stored analysis when it is at that bound)."""
+    try:
+        delta = float(slip_error)
+    except (TypeError, ValueError):
+        delta = float("nan")
+    if not (np.isfinite(delta) and delta >= 0):
+        msg = f"slip_error: expected a finite number >= 0, found {slip_error!r}"
+        raise UsageError(msg)
+    if stored is not None and stored.analysis.delta == delta:
+        return stored.analysis
+    return robust.analyse(spec, P, gains, delta)
 
 
 def _uncertified(cert: Certificate) -> str:

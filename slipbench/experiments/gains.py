@@ -22,6 +22,7 @@ __all__ = [
     "default_artifact_path",
     "ensure_gains",
     "load_gains",
+    "reporting_slip_error",
     "solve",
     "solve_fixed",
     "solve_scheduled",
@@ -46,8 +47,24 @@ class GainsOutcome:
     reason: str
 
 
-def solve(prep: Prepared, *, problem=None) -> CertifiedGains:
+def reporting_slip_error(config) -> tuple[float, str]:
+    """The bound ``delta_a`` on ``|i - i_hat|`` at which synth analyses every design, and the
+    config key it comes from: ``design.slip_estimate_error`` when the config has it and it is
+    > 0 (the bound the design was made robust to), else ``simulation.noise.slip_std`` (one
+    sigma of the estimate noise the simulation feeds the controllers; a Gaussian error exceeds
+    it in about a third of the samples, so this is the scale of the error, not its bound)."""
+    robust_bound = float(getattr(config.design, "slip_estimate_error", 0.0) or 0.0)
+    if robust_bound > 0:
+        return robust_bound, "design.slip_estimate_error"
+    return float(config.simulation.noise.slip_std), "simulation.noise.slip_std"
+
+
+def solve(prep: Prepared, *, problem=None, slip_analysis: bool = True) -> CertifiedGains:
     """Solve problem (40) for ``prep`` and certify it (nothing is written).
+
+    With ``slip_analysis`` (the default, what synth stores), both designs also get their
+    slip-estimate error figures (:meth:`CertifiedGains.analysed` at
+    :func:`reporting_slip_error`; a few seconds).
 
     Raises
     ------
@@ -60,7 +77,8 @@ def solve(prep: Prepared, *, problem=None) -> CertifiedGains:
         result, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
     )
     fixed = solve_fixed(prep.spec, cfg.design.solver, cfg.design.solver_options)
-    return replace(gains, fixed=fixed)
+    gains = replace(gains, fixed=fixed)
+    return gains.analysed(*reporting_slip_error(cfg)) if slip_analysis else gains
 
 
 def solve_scheduled(prep: Prepared, *, problem=None, diagnose: bool = True):

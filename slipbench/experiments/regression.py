@@ -60,7 +60,7 @@ EXCLUDED_METRICS = ("step_time_us",)
 
 def snapshot(prep: Prepared, runs: int, seed: int, config_path: str) -> dict:
     """Solve, certify and simulate ``prep`` in memory; return the JSON-ready snapshot."""
-    gains = solve(prep)
+    gains = solve(prep, slip_analysis=False)  # the snapshot holds no slip figures
     cmp = run_compare(prep, gains, runs, seed)
     metrics = {
         ctrl: {m: s.mean for m, s in table.items() if m not in EXCLUDED_METRICS}
