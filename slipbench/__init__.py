@@ -4,7 +4,8 @@ The public API (each name documented, with examples, in :mod:`slipbench.api`):
 
 * :func:`load_config` -- a validated config from YAML (with ``--set``-style overrides);
 * :func:`prepare` -- validate an experiment once (config, spec, scenario, controllers);
-* :func:`synthesize` -- solve the LMI problem (40) and certify: :class:`CertifiedGains`;
+* :func:`synthesize` -- solve the LMI problem (40) and certify: :class:`CertifiedGains`
+  (``.slip_error_tolerated``, and ``.analyse(slip_error=...)``: a :class:`SlipAnalysis`);
 * :func:`ensure_gains` -- reuse a valid gain artefact or synthesise and write it (``synth``);
 * :func:`load_gains` -- read and re-check a gain artefact;
 * :func:`advise` -- one-key config changes that make a failing design certify;
@@ -65,6 +66,7 @@ __all__ = [  # noqa: RUF022 (the order of the docstring)
     "SweepResult",
     "ScoreResult",
     "ExportResult",
+    "SlipAnalysis",
     "CertifiedGains",
     "CompareResult",
     "Config",

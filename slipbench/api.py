@@ -15,6 +15,8 @@ from typing import Any
 from slipbench.config import Config
 from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
+from slipbench.design.robust import SlipAnalysis
+from slipbench.design.tolerance import SCOPE as SLIP_ERROR_SCOPE
 from slipbench.errors import UsageError
 from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.prepare import Prepared
@@ -27,8 +29,8 @@ from slipbench.export.lawdata import load_law
 # fmt: off
 __all__ = [
     "EXPORT_FORMATS", "REGRESSION_RUNS", "REGRESSION_STORE", "REGRESSION_TOLERANCES",
-    "ExportResult", "ScoreResult", "SweepResult", "advise", "bench", "compare", "controller_names",
-    "describe_scheduler",
+    "SLIP_ERROR_SCOPE", "ExportResult", "ScoreResult", "SlipAnalysis", "SweepResult",
+    "advise", "bench", "compare", "controller_names", "describe_scheduler",
     "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
     "metrics_json", "parse_grid", "prepare", "presets", "regress", "scheduler_warnings", "score",
     "simulate", "sweep",
@@ -39,6 +41,8 @@ __all__ = [
 GainsLike = CertifiedGains | Path | str | None
 ConfigLike = Config | Prepared | Path | str
 #: :func:`export_law`'s formats; :func:`regress`'s store, runs of a new case, and tolerances.
+#: ``SLIP_ERROR_SCOPE``: what ``gains.slip_error_tolerated`` and ``gains.analyse(slip_error=)``
+#: (a :class:`SlipAnalysis`) are a guarantee for.
 EXPORT_FORMATS, REGRESSION_STORE, REGRESSION_RUNS = FORMATS, DEFAULT_STORE, DEFAULT_RUNS
 REGRESSION_TOLERANCES = TOLERANCES
 
@@ -99,7 +103,9 @@ def synthesize(config: ConfigLike) -> CertifiedGains:
     """Solve the LMI problem (40) for ``config`` and certify the answer (nothing is written).
 
     Returns :class:`CertifiedGains`: ``.mu``, ``.P``, ``.S``, ``.gains`` (16, 2, 3),
-    ``.vertices`` (16, 4), ``.certificate``, ``.config_sha256``, ``.save(path)``, ``.law()``.
+    ``.vertices`` (16, 4), ``.certificate``, ``.config_sha256``, ``.save(path)``, ``.law()``,
+    and what it guarantees under slip-estimation error (:data:`SLIP_ERROR_SCOPE`):
+    ``.slip_error_tolerated`` and ``.analyse(slip_error=delta)`` (a :class:`SlipAnalysis`).
     Raises ``DesignRefused`` (meaningless design, nothing solved), ``DesignInfeasible``
     (``.groups`` names the constraint groups), ``SolverFailed`` or ``DesignUncertified``.
 
@@ -112,6 +118,11 @@ def synthesize(config: ConfigLike) -> CertifiedGains:
     >>> law = gains.law()
     >>> law([[0.0, 0.0, 0.0]], [[1.0, 1.0]], [[0.2, 0.2]])  # no error: v_ref / (1 - i)
     array([[1.25, 1.25]])
+    >>> round(gains.slip_error_tolerated, 4)  # E(P) invariant for |i - i_hat| <= this
+    0.012
+    >>> a = gains.analyse(slip_error=0.01)
+    >>> a.invariant, round(a.ultimate_level, 3)
+    (True, 0.946)
     """
     from slipbench.experiments.gains import solve
 

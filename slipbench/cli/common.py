@@ -117,12 +117,13 @@ def progress(total: int, label: str) -> Iterator[Callable[..., None]]:
         yield step
 
 
-def certificate_lines(cert) -> list[str]:
+def certificate_lines(cert, extra=()) -> list[str]:
     """Human-readable lines of a :class:`~slipbench.design.certificate.Certificate`: one per
-    row of its ``checks()`` (label, figure, rule, and the verdict the certificate reached)."""
+    row of its ``checks()`` (label, figure, rule, and the verdict the certificate reached),
+    then the ``extra`` rows (e.g. the information rows of the slip-estimate error figures)."""
     ok = {True: "ok", False: "FAIL"}
     lines = []
-    for row in cert.checks():
+    for row in (*cert.checks(), *extra):
         mark = "info" if row.passed is None else ok[bool(row.passed)]
         lines.append(f"    {row.label:<28} {row.value:<14} {row.rule:<24} {mark}")
     return lines

@@ -71,7 +71,10 @@ def synth(
             help="Print one JSON object: status (certified, refused, infeasible, solver_failed, "
             "uncertified), mu, certificate, reason, suggestions [{set, why}], attempts (form, "
             "solver, settings and outcome of each), and for a certified design its solver and "
-            "rung (the attempt that certified).",
+            "rung (the attempt that certified); slip_error_tolerated (delta*), "
+            "slip_error_refuted, analysis_slip_error, ultimate_level and mu_homogeneous: what "
+            "the design guarantees for the LPV model (14) under a bounded slip-estimate error "
+            "(null when not stored or not finite).",
         ),
     ] = False,
     advice: Annotated[
@@ -136,8 +139,13 @@ def synth(
     )
     how = "of this solve" if outcome.action == "solved" else "recomputed on load"
     echo(f"  certificate: PASSED ({how}, with numpy from P, mu, K_j)")
-    for line in certificate_lines(gains.certificate):
+    for line in certificate_lines(gains.certificate, gains.slip.checks() if gains.slip else ()):
         echo(line)
+    echo(f"  {slip_line(gains.slip)}")
+    if gains.fixed is not None and gains.fixed.certified:
+        echo(f"  unscheduled design (lmi_fixed): {slip_line(gains.fixed.slip)}")
+    if gains.slip is not None:
+        echo(f"    ({api.SLIP_ERROR_SCOPE})")
     echo(f"  wrote {gains.path}" if outcome.action == "solved" else f"  artefact {gains.path}")
 
 
@@ -155,9 +163,37 @@ def fixed_line(gains) -> str:
     )
 
 
+def slip_line(slip) -> str:
+    """The line on the slip-estimate error figures (or why the artefact has none)."""
+    if slip is not None:
+        return slip.line()
+    return (
+        "slip-estimate error tolerated: not stored in this artefact (written before slipbench "
+        "stored it); `synth --force` computes and stores it"
+    )
+
+
+#: The keys of ``synth --json`` for the slip-estimate error figures (null when not stored).
+_SLIP_KEYS = (
+    "slip_error_tolerated",
+    "slip_error_refuted",
+    "analysis_slip_error",
+    "ultimate_level",
+    "mu_homogeneous",
+)
+
+
+def _slip_json(slip) -> dict:
+    if slip is None:
+        return {"slip_analysis": None, **dict.fromkeys(_SLIP_KEYS)}
+    body = slip.to_json()
+    return {"slip_analysis": body, **{k: body[k] for k in _SLIP_KEYS}}
+
+
 def _success_json(cfg, outcome) -> dict:
     g = outcome.gains
     cert = {k: v for k, v in g.certificate.to_attrs().items() if k != "failures"}
+    fixed = g.fixed.slip if g.fixed is not None and g.fixed.certified else None
     return {
         "status": "certified",
         "config": cfg.name,
@@ -165,6 +201,8 @@ def _success_json(cfg, outcome) -> dict:
         "mu_fixed": g.fixed.mu if g.fixed is not None and g.fixed.certified else None,
         "fixed_status": None if g.fixed is None else g.fixed.status,
         "certificate": cert,
+        **_slip_json(g.slip),
+        "fixed_slip_analysis": None if fixed is None else fixed.to_json(),
         "reason": "",
         "suggestions": [],
         "attempts": list(g.attempts),
@@ -182,6 +220,7 @@ def _failure_json(cfg, exc: DesignError, suggestions) -> dict:
         "config": cfg.name,
         "mu": None,
         "certificate": None,
+        **_slip_json(None),
         "reason": str(exc),
         "suggestions": [s.to_json() for s in suggestions],
         "attempts": tried,

@@ -30,7 +30,7 @@ from slipbench.design import robust
 from slipbench.design.certificate import Check
 from slipbench.design.spec import DesignSpec
 
-__all__ = ["ATTRS", "SlipTolerance", "slip_tolerance"]
+__all__ = ["ATTRS", "SCOPE", "SlipTolerance", "slip_tolerance"]
 
 #: Prefix of the :class:`~slipbench.design.robust.SlipAnalysis` attributes in the group.
 _PREFIX = "slip_analysis_"
@@ -51,6 +51,13 @@ ATTRS = (
             "mu_homogeneous",
         )
     ),
+)
+
+
+#: What the figures are a guarantee for, in words (printed and exported beside them).
+SCOPE = (
+    "for the LPV model (14) with a bounded estimate error |i - i_hat| <= delta per wheel; "
+    "not for the nonlinear plant, nor for an unbounded (Gaussian) error"
 )
 
 
@@ -157,10 +164,10 @@ class SlipTolerance:
         return "no counterexample found"
 
     def line(self) -> str:
-        """One line of text: ``delta*``, its bracket and the verdict at the reporting bound."""
+        """One line of text: ``delta*``, its bracket and the verdict at the reporting bound
+        (what it is a guarantee for is :data:`SCOPE`)."""
         return (
-            f"slip-estimate error tolerated (LPV model (14), bounded |i - i_hat| <= delta per "
-            f"wheel; not the nonlinear plant): delta* = {self.tolerated:.4g} "
+            f"slip-estimate error tolerated: delta* = {self.tolerated:.4g} "
             f"({self.refuted_text()}); at delta_a = {self.analysis.delta:.4g} ({self.basis}): "
             f"{self.verdict()}"
         )

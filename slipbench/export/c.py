@@ -16,7 +16,7 @@ import numpy as np
 
 from slipbench.design.law import FLAG_CLAMPED, FLAG_NONFINITE, FLAG_SATURATED
 from slipbench.errors import UsageError
-from slipbench.export.lawdata import LawData
+from slipbench.export.lawdata import LawData, slip_error_lines
 from slipbench.io import write_text
 
 __all__ = ["PRECISIONS", "check_precision", "check_prefix", "make_test_vectors", "write_c"]
@@ -181,6 +181,7 @@ def make_test_vectors(data: LawData, seed: int = VECTOR_SEED):
 def _provenance(data: LawData, precision: str) -> str:
     p = data.provenance
     c = p["certificate"]
+    slip = "\n".join(f" * {line}" for line in slip_error_lines(p))
     return f"""/*
  * slipbench certified law (42)-(44), exported as C99 ({precision}).
  *
@@ -194,6 +195,7 @@ def _provenance(data: LawData, precision: str) -> str:
  *   {c["lyapunov_interior_max_eig"]:.3e} (relative, <= 1e-6), spectral radius
  *   {c["spectral_radius_max"]:.6f}, input margin {c["input_margin_min"]:.4g} m/s, state margin
  *   {c["state_margin_min"]:.4g}, max psi'P psi {c["performance_max_level"]:.6f}.
+{slip}
  *
  * Units: m, s, rad, m/s; slips are dimensionless.  Arrays: e = (e_x, e_y, e_theta), the
  * tracking error in the robot frame, eq. (6); v_ref = (v_r_ref, v_l_ref) and

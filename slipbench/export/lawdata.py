@@ -4,6 +4,7 @@ their JSON form (``slipbench.law/1``): :func:`write_json` writes it, :func:`load
 from __future__ import annotations
 
 import json
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,10 +14,11 @@ from numpy.typing import NDArray
 from slipbench.design.certificate import FIGURES
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.law import Law
+from slipbench.design.tolerance import SCOPE
 from slipbench.errors import ArtifactError
 from slipbench.io import utc_timestamp, write_text
 
-__all__ = ["JSON_SCHEMA", "LawData", "load_law", "write_json"]
+__all__ = ["JSON_SCHEMA", "LawData", "load_law", "slip_error_lines", "write_json"]
 
 JSON_SCHEMA = "slipbench.law/1"
 
@@ -34,8 +36,10 @@ class LawData:
     sample_time, wheel_base, max_wheel_speed : float
         T_m [s], b [m], v^M [m/s].
     provenance : dict
-        Config name, ``config_sha256``, ``data_sha256``, mu, the certificate's figures, solver,
-        status, slipbench version, creation time.
+        Config name, ``config_sha256``, ``data_sha256``, mu, the certificate's figures, the
+        slip-estimate error figures (``slip_error``: those stored in the artefact, with a
+        ``summary`` line and their ``scope``; None when the artefact has none), solver, status,
+        slipbench version, creation time.
     """
 
     vertices: NDArray
@@ -59,6 +63,7 @@ class LawData:
                 "passed": bool(cert.passed),
                 **{k: float(getattr(cert, k)) for k in FIGURES},
             },
+            "slip_error": _slip_provenance(gains.slip),
             "solver": gains.solver,
             "status": gains.status,
             "formulation": gains.spec.formulation,
@@ -100,6 +105,27 @@ class LawData:
             "gains": self.gains.tolist(),
             "provenance": self.provenance,
         }
+
+
+def _slip_provenance(slip) -> dict | None:
+    """The stored slip-estimate error figures as JSON (non-finite as null), or None."""
+    if slip is None:
+        return None
+    return {**slip.to_json(), "summary": slip.line(), "scope": SCOPE}
+
+
+def slip_error_lines(provenance: dict, width: int = 92) -> list[str]:
+    """The slip-estimate error figures of ``provenance`` as lines of at most ``width``
+    characters, for the comments of the C and ROS 2 exports."""
+    slip = provenance.get("slip_error")
+    if slip is None:
+        text = (
+            "Slip-estimate error figures: not stored in the artefact (written before slipbench "
+            "stored them; `slipbench synth --force` adds them)."
+        )
+    else:
+        text = f"{slip['summary'][0].upper()}{slip['summary'][1:]}; {slip['scope']}."
+    return textwrap.wrap(text, width, subsequent_indent="  ", break_on_hyphens=False)
 
 
 def write_json(data: LawData, out: Path, *, prefix: str) -> list[Path]:

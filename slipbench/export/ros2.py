@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 from slipbench.errors import UsageError
-from slipbench.export.lawdata import LawData
+from slipbench.export.lawdata import LawData, slip_error_lines
 from slipbench.io import write_text
 
 __all__ = ["NODE_NAME_MAX", "check_node", "write_ros2"]
@@ -51,18 +51,26 @@ def write_ros2(data: LawData, out: Path, *, prefix: str, node: str) -> list[Path
     check_node(node)
     p = data.provenance
     cert = p["certificate"]
+    slip = "\n".join(f"# {line}" for line in slip_error_lines(p))
+    tolerated = (
+        ""
+        if p.get("slip_error") is None
+        else (f"\n    slip_error_tolerated: {p['slip_error']['slip_error_tolerated']!r}")
+    )
     text = f"""# slipbench certified law as ROS 2 parameters (load with --params-file).
 # Config {p["config_name"]!r}, config_sha256 {p["config_sha256"]}, data_sha256 {p["data_sha256"]},
 # mu = {p["mu"]:.9g}, certificate passed (vertex residual {cert["lyapunov_vertex_max_eig"]:.3g},
 # input margin {cert["input_margin_min"]:.4g} m/s), solver {p["solver"]} ({p["status"]}),
 # slipbench {p["slipbench_version"]}, created {p["created_utc"]}.
+{slip}
 # Names and units:
 #   sample_time [s]; wheel_base b [m]; max_wheel_speed v^M [m/s];
 #   wheel_speed_ref_bounds [lo, hi] of both reference wheel speeds [m/s];
 #   slip_bounds [lo, hi] of both slips [-];
 #   vertices: the 16 vertices of Gamma, (16, 4) row-major, columns v_r_ref, v_l_ref, i_r, i_l;
 #   gains: the vertex gains K_j, (16, 2, 3) row-major (K_j[r][c] at 6*j + 3*r + c), u = K e
-#   with e = (e_x [m], e_y [m], e_theta [rad]) in the robot frame and u = (u_1 [m/s], u_2 [rad/s]).
+#   with e = (e_x [m], e_y [m], e_theta [rad]) in the robot frame and u = (u_1 [m/s], u_2 [rad/s]);
+#   slip_error_tolerated (when the artefact stores it): delta* [-] of the slip-estimate error above.
 # The law: see the README's "Deploying the law" (the same as the C export and gains.law()).
 {node}:
   ros__parameters:
@@ -75,7 +83,7 @@ def write_ros2(data: LawData, out: Path, *, prefix: str, node: str) -> list[Path
     gains: {_list(data.gains.ravel())}
     config_sha256: "{p["config_sha256"]}"
     data_sha256: "{p["data_sha256"]}"
-    mu: {p["mu"]!r}
+    mu: {p["mu"]!r}{tolerated}
     slipbench_version: "{p["slipbench_version"]}"
 """
     return [write_text(Path(out) / f"{prefix}_params.yaml", text)]
