@@ -49,6 +49,13 @@ def paper_gains(paper_config, paper_result):
     )
 
 
+@pytest.fixture(scope="session")
+def paper_analysed(paper_gains):
+    """The paper design with its slip-estimate error figures at delta_a = 0.01, as synth
+    stores them (simulation.noise.slip_std of the paper config)."""
+    return paper_gains.analysed(0.01, "simulation.noise.slip_std")
+
+
 @pytest.fixture
 def workdir(tmp_path, monkeypatch):
     """A fresh working directory holding ``configs/`` (copied from the repository)."""

@@ -130,11 +130,28 @@ def _page(title: str, sections: Sequence[tuple[str, str]], command: str) -> str:
     )
 
 
+def _slip_rows(prefix: str, slip) -> list[tuple[str, str]]:
+    """The certificate table's rows of a design's slip-estimate error figures."""
+    if slip is None:
+        return [(f"{prefix}slip-estimate error tolerated", "not stored in the artefact")]
+    a, d = slip.analysis, f"{slip.analysis.delta:.4g}"
+    refuted = f"{slip.refuted:.6g}" if math.isfinite(slip.refuted) else "no counterexample"
+    state = "invariant" if a.invariant else ("refuted" if a.refuted else "not certified")
+    return [
+        (f"{prefix}slip_error_tolerated (delta*)", f"{slip.tolerated:.6g}"),
+        (f"{prefix}slip_error_refuted", refuted),
+        (f"{prefix}E(P) at delta_a = {d} ({slip.basis})", state),
+        (f"{prefix}ultimate level r^2 at delta_a", f"{a.ultimate_level:.6g}"),
+        (f"{prefix}mu' (homogeneous decrease) at delta_a", f"{a.mu_homogeneous:.6g}"),
+    ]
+
+
 def compare_report(result, figures: Sequence[Path], command: str) -> str:
     """The HTML of a :class:`~slipbench.experiments.compare.CompareResult`."""
     from slipbench.closedloop.metrics import METRICS
     from slipbench.config import dump_yaml
     from slipbench.design.certificate import FIGURES
+    from slipbench.design.tolerance import SCOPE
     from slipbench.report.tables import LABEL, cell
 
     g, prep = result.gains, result.prepared
@@ -157,6 +174,9 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
     cert = g.certificate
     cert_rows = [(k, f"{getattr(cert, k):.6g}") for k in FIGURES]
     cert_rows.append(("passed", "yes" if cert.passed else "NO"))
+    cert_rows += _slip_rows("", g.slip)
+    if fixed is not None and fixed.certified:
+        cert_rows += _slip_rows("lmi_fixed: ", fixed.slip)
     ctrls = list(result.summaries)
     metric_rows = [
         (f"{m} [{u}]", *(cell(result.summaries[c][m]) for c in ctrls))
@@ -191,7 +211,11 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
         ("The paper's claims", claims_html),
         ("Figures", _figures(figures)),
         ("Design: provenance and mu", _table(["item", "value"], prov)),
-        ("Certificate (slipbench's numpy check)", _table(["figure", "value"], cert_rows)),
+        (
+            "Certificate (slipbench's numpy check)",
+            _table(["figure", "value"], cert_rows)
+            + f'<p class="note">The slip-estimate error figures are {escape(SCOPE)}.</p>',
+        ),
         ("Config", f"<pre>{escape(dump_yaml(prep.config))}</pre>"),
     ]
     title = f"slipbench compare: {prep.name}, {result.runs} runs, seed {result.seed}"
