@@ -96,6 +96,9 @@ def test_compare_with_a_log_and_json_and_the_html_report(workdir, capsys):
     assert page.tables >= 4  # metrics, claims, provenance, certificate
     assert "field" in page.text
     assert "lyapunov_vertex_max_eig" in page.text
+    assert "slip_error_tolerated (delta*)" in page.text  # computed at synth, stored, shown
+    assert "ultimate level r^2 at delta_a" in page.text
+    assert "for the LPV model (14) with a bounded estimate error" in page.text
     assert "slipbench compare --runs 3" in page.text  # the command that made it
     assert page.scripts == 0
     assert not page.remote

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -14,6 +16,8 @@ import pytest
 import yaml
 
 from slipbench.cli import main
+from slipbench.design import robust
+from slipbench.design.gains import CertifiedGains, FixedDesign
 
 from ..conftest import PAPER_YAML, ROOT
 
@@ -62,6 +66,58 @@ def test_stale_artefact_is_resolved_again(tmp_path, capsys):
     assert rc == 0
     assert "existing artefact not reusable" in text
     assert "stale" in text
+
+
+@pytest.mark.slow
+def test_synth_reports_the_slip_error_figures_of_robust(tmp_path, capsys):
+    out = tmp_path / "p.h5"
+    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out, "--json")
+    assert rc == 0, err
+    body = json.loads(text)
+    g = CertifiedGains.read(out)
+    tolerated, refuted = robust.slip_error_bounds(g.spec, g.P, g.gains)
+    analysis = robust.analyse(g.spec, g.P, g.gains, 0.01)  # simulation.noise.slip_std
+    assert body["slip_error_tolerated"] == tolerated
+    assert body["slip_error_refuted"] == refuted
+    assert body["analysis_slip_error"] == 0.01
+    assert body["ultimate_level"] == analysis.ultimate_level
+    assert body["mu_homogeneous"] == analysis.mu_homogeneous
+    assert body["slip_analysis"]["analysis_basis"] == "simulation.noise.slip_std"
+    assert body["slip_analysis"]["invariant"] is True
+    assert body["fixed_slip_analysis"] is None  # lmi_fixed is infeasible on the paper config
+
+
+def test_synth_prints_the_slip_error_figures_after_the_certificate(tmp_path, capsys):
+    out = tmp_path / "p.h5"
+    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out)
+    assert rc == 0, err
+    g = CertifiedGains.read(out)
+    s = g.slip
+    line = next(x for x in text.splitlines() if "slip-estimate error tolerated:" in x)
+    assert f"delta* = {s.tolerated:.4g} (refuted at {s.refuted:.4g})" in line
+    assert "at delta_a = 0.01 (simulation.noise.slip_std): E(P) invariant" in line
+    assert f"ultimate level r^2 = {s.analysis.ultimate_level:.4g}" in line
+    assert text.index("certificate: PASSED") < text.index(line)
+    assert "LPV model (14) with a bounded estimate error" in text
+    assert "not for the nonlinear plant" in text
+    heads = ("slip error", "E(P) at", "r^2 at", "mu' at")
+    rows = [x for x in text.splitlines() if x.strip().startswith(heads)]
+    assert len(rows) == 5
+    assert all(x.rstrip().endswith("info") for x in rows)  # information, not a claim
+
+
+def test_an_artefact_without_the_figures_says_so(tmp_path, capsys, paper_gains):
+    out = tmp_path / "old.h5"
+    replace(paper_gains, fixed=FixedDesign("infeasible", "as solved")).save(out)  # no figures
+    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out)
+    assert rc == 0, err
+    assert "up to date" in text
+    assert "slip-estimate error tolerated: not stored in this artefact" in text
+    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out, "--json")
+    body = json.loads(text)
+    assert body["slip_analysis"] is None
+    assert body["slip_error_tolerated"] is None
+    assert body["ultimate_level"] is None
 
 
 def test_help_explains_units(capsys):

@@ -10,6 +10,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 import slipbench
+from slipbench.design import robust
 from slipbench.design.artifact import SCHEMA
 from slipbench.design.certificate import certify
 from slipbench.design.gains import CertifiedGains
@@ -68,6 +69,27 @@ def test_the_artefact_keeps_the_fixed_design_and_reads_it_back(tmp_path, narrow)
     with h5py.File(path, "a") as f:
         f["fixed/gain"][0, 0] += 1e-3
     with pytest.raises(ArtifactError, match="unscheduled design changed"):
+        CertifiedGains.read(path)
+
+
+def test_the_fixed_design_gets_its_own_slip_error_figures_and_keeps_them(tmp_path, narrow):
+    fixed = narrow.fixed
+    K = fixed.gains(16)
+    assert fixed.slip is not None
+    bounds = robust.slip_error_bounds(narrow.spec, fixed.P, K)
+    assert (fixed.slip.tolerated, fixed.slip.refuted) == bounds
+    assert fixed.slip.analysis == robust.analyse(narrow.spec, fixed.P, K, 0.01)
+    assert fixed.analyse(narrow.spec, 0.004) == robust.analyse(narrow.spec, fixed.P, K, 0.004)
+    assert fixed.slip.tolerated != narrow.slip.tolerated  # its own P and gain, not the scheduled
+    path = narrow.save(tmp_path / "g.h5")
+    with h5py.File(path) as f:
+        assert float(f["fixed/certificate"].attrs["slip_error_tolerated"]) == bounds[0]
+    back = CertifiedGains.read(path)
+    assert back.fixed.slip == fixed.slip
+    assert back.slip == narrow.slip
+    with h5py.File(path, "a") as f:
+        f["fixed/certificate"].attrs["slip_error_tolerated"] = 0.04
+    with pytest.raises(ArtifactError, match="meta_sha256 mismatch"):
         CertifiedGains.read(path)
 
 

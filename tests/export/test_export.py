@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -155,6 +156,51 @@ def test_ros2_parameters_carry_every_number(tmp_path, paper_law_data):
     assert params["wheel_speed_ref_bounds"] == [0.4, 1.5]
     assert params["slip_bounds"] == [0.1, 0.3]
     assert params["config_sha256"] == paper_law_data.provenance["config_sha256"]
+
+
+@pytest.fixture(scope="module")
+def analysed_law_data(paper_analysed):
+    return LawData.from_gains(paper_analysed)
+
+
+def test_every_export_carries_the_slip_error_figures(tmp_path, paper_analysed, analysed_law_data):
+    s = paper_analysed.slip
+    prov = analysed_law_data.provenance["slip_error"]
+    assert prov["slip_error_tolerated"] == s.tolerated
+    assert prov["ultimate_level"] == s.analysis.ultimate_level
+    figures = f"delta* = {s.tolerated:.4g} (refuted at {s.refuted:.4g})"
+    c_dir, ros_dir, json_dir = (tmp_path / d for d in ("c", "ros2", "json"))
+    export_law(analysed_law_data, c_dir, "c")
+    header = " ".join(
+        line.lstrip(" *") for line in (c_dir / "slipbench_law.h").read_text().splitlines()
+    )
+    for text in (figures, f"r^2 = {s.analysis.ultimate_level:.4g}", "LPV model (14)"):
+        assert text in header, text
+    (ros,) = export_law(analysed_law_data, ros_dir, "ros2", node="tracker")
+    text = ros.read_text()
+    params = yaml.safe_load(text)["tracker"]["ros__parameters"]
+    assert params["slip_error_tolerated"] == s.tolerated
+    assert figures in " ".join(line.lstrip("# ") for line in text.splitlines())
+    (js,) = export_law(analysed_law_data, json_dir, "json")
+    body = json.loads(js.read_text())["provenance"]["slip_error"]
+    assert body == {**s.to_json(), "summary": s.line(), "scope": slipbench.api.SLIP_ERROR_SCOPE}
+
+
+def test_an_export_without_the_figures_says_they_are_not_stored(tmp_path, paper_law_data):
+    assert paper_law_data.provenance["slip_error"] is None
+    (ros,) = export_law(paper_law_data, tmp_path / "r", "ros2")
+    assert "slip_error_tolerated:" not in ros.read_text()
+    assert "not stored in the artefact" in ros.read_text()
+    export_law(paper_law_data, tmp_path / "c", "c")
+    assert "not stored in the artefact" in (tmp_path / "c" / "slipbench_law.h").read_text()
+
+
+def test_the_json_export_stays_strict_json_with_non_finite_figures(tmp_path, paper_analysed):
+    s = paper_analysed.slip
+    unrefuted = replace(paper_analysed, slip=replace(s, refuted=float("inf")))
+    (js,) = export_law(LawData.from_gains(unrefuted), tmp_path, "json")
+    body = json.loads(js.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
+    assert body["provenance"]["slip_error"]["slip_error_refuted"] is None
 
 
 @pytest.mark.slow
