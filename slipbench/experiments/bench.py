@@ -41,6 +41,7 @@ TARGETS = {
     "export_c_ns_per_call": ("<=", 200.0),
     "lambda_lp_exact_us": ("<=", 0.1),
     "lambda_speedup_exact": (">=", 1e4),
+    "slip_error_tolerated_s": ("<=", 5.0),  # delta* of the paper design (issue 20)
 }
 
 _TIMING_C = r"""
@@ -199,6 +200,17 @@ def bench_synth(spec: DesignSpec, repeats: int) -> dict:
         key: spread([getattr(r, key) for r in rows])
         for key in ("compile_s", "solve_s", "certificate_s", "total_s")
     }
+
+
+def bench_slip_error(gains: CertifiedGains, repeats: int) -> Spread:
+    """Wall time of ``delta*`` with its refuted bracket (:func:`robust.slip_error_bounds`) of a
+    design, as synth computes it for every certified design [s]."""
+    from slipbench.design.robust import slip_error_bounds
+
+    def once() -> object:
+        return slip_error_bounds(gains.spec, gains.P, gains.gains)
+
+    return spread([_timed(once) for _ in range(repeats)])
 
 
 def bench_sweep(spec: DesignSpec, designs: int) -> dict:
@@ -444,6 +456,8 @@ def run_bench(
             for _ in range(repeats)
         ]
         details["synth_cached_process_s"] = spread(cached)
+        log("slip-estimate error tolerated ...")
+        details["slip_error_tolerated_s"] = bench_slip_error(art, repeats)
         log("sweep re-solve ...")
         details["sweep"] = bench_sweep(spec, designs=4 * repeats)
         log("scheduling weights ...")
@@ -495,6 +509,7 @@ def run_bench(
         "synth_certificate_s": s["certificate_s"].median,
         "synth_total_s": s["total_s"].median,
         "synth_cached_process_s": details["synth_cached_process_s"].median,
+        "slip_error_tolerated_s": details["slip_error_tolerated_s"].median,
         "sweep_resolve_s": sw["resolve_s"].median,
         "sweep_solver_s": sw["solver_s"].median,
         "lambda_lp_us": lam["lp_us"].median,
@@ -524,6 +539,7 @@ def run_bench(
         "compare_100000_runs_peak_rss_mb": figures["compare_100000_runs_peak_rss_mb"],
         "lambda_lp_exact_us": figures["lambda_lp_exact_us"],
         "lambda_speedup_exact": figures["lambda_speedup_exact"],
+        "slip_error_tolerated_s": figures["slip_error_tolerated_s"],
     }
     targets = tuple(
         Target(
