@@ -17,11 +17,15 @@ datasets
 group ``certificate``
     attributes of :meth:`~slipbench.design.certificate.Certificate.to_attrs` (``passed``,
     ``lyapunov_vertex_max_eig``, ``lyapunov_interior_max_eig``, ``input_margin_min``,
-    ``state_margin_min``, ``performance_max_level``, ``interior_samples``, ...).
+    ``state_margin_min``, ``performance_max_level``, ``interior_samples``, ...) and the
+    slip-estimate error figures of :data:`slipbench.design.tolerance.ATTRS`
+    (``slip_error_tolerated``, ...; absent in files written before), like every attribute
+    under ``meta_sha256``.
 group ``fixed`` (new in ``/2``)
     the unscheduled design ``lmi_fixed``: attributes ``status``, ``reason`` and, when
     certified, ``data_sha256``; datasets ``mu``, ``S``, ``P``, ``gain`` (2, 3); subgroup
-    ``certificate``.  A ``/1`` artefact reads with ``fixed = None``.
+    ``certificate`` (with the same slip-estimate error figures).  A ``/1`` artefact reads with
+    ``fixed = None``.
 
 This module moves an :class:`ArtifactRecord` (plain attributes and arrays) to and from a file,
 and nothing else: it knows the layout, the schema and the content hashes, not what a design is.
