@@ -85,7 +85,7 @@ DEFAULT_SPLITS = 4
 #: Invariance holds when the worst ``(e+)' P (e+)`` over ``E(P)`` is at most ``1 + this``.
 INVARIANCE_RTOL = 1e-9
 #: Relative resolution of the bisection for the largest tolerated estimate error.
-DELTA_RTOL = 1e-4
+DELTA_RTOL = 1e-3
 
 
 def wheel_transform(wheel_base: float) -> NDArray:
@@ -274,7 +274,7 @@ def _gain_bounds_raw(P: NDArray, Acl: NDArray, w: NDArray, level: float):
     def slope(tau: NDArray) -> NDArray:  # phi'(tau), increasing and concave on (lam_max, inf)
         return 1.0 - (beta2 / (tau[:, None] - lam) ** 2).sum(axis=1)
 
-    for _ in range(24):
+    for _ in range(12):
         mid = 0.5 * (lo + hi)
         neg = slope(mid) < 0
         lo, hi = np.where(neg, mid, lo), np.where(neg, hi, mid)
