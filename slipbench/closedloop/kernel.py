@@ -81,7 +81,12 @@ class Plant(NamedTuple):
     ``ref_poses`` (N + 1, 3), ``ref_wheels`` (N, 2), ``slip`` (N, n or 1, 2) true slip (one
     column: the same for every run), ``z`` (n, N, 7) noise, run-major; ``pose0`` (3,),
     ``noise_std`` (4,) = (position, position, heading, slip); the slip box, v^M, b, T_m and
-    the bound of the slip estimate error (``inf``: unbounded).
+    the bound of the slip estimate error (``inf``: unbounded).  ``wheel_base`` is the design's
+    (the laws believe it); the imperfections of :class:`~slipbench.closedloop.plant.PlantModel`
+    follow: the delay d [samples], the ramp a T_m per sample (``inf``: none), the lag's
+    sub-step constants (q, g) of :meth:`~slipbench.closedloop.plant.PlantModel.lag` and whether
+    it lags, the sub-steps S, the plant's wheel base and the radius scales (2,), and the rim
+    speeds at t_0 (2,).
     """
 
     ref_poses: NDArray
@@ -96,6 +101,15 @@ class Plant(NamedTuple):
     wheel_base: float
     sample_time: float
     slip_error_bound: float
+    input_delay: int
+    ramp: float
+    lag_decay: float
+    lag_gain: float
+    lags: bool
+    substeps: int
+    plant_wheel_base: float
+    wheel_scale: NDArray
+    motor0: NDArray
 
 
 class Outputs(NamedTuple):
@@ -110,6 +124,7 @@ class Outputs(NamedTuple):
     u: NDArray
     cmd: NDArray
     wheels: NDArray
+    motor: NDArray
     sums: NDArray
     clipped: NDArray
     diverged_at: NDArray
@@ -352,7 +367,12 @@ def run_block(law, plant, spec, keep, out, blk):
     limit = spec.divergence_limit
     v_sat = spec.max_wheel_speed
     pose, e_true, e_meas, slip_est = out.pose, out.e_true, out.e_meas, out.slip_est
-    u, cmd, wheels, sums = out.u, out.cmd, out.wheels, out.sums
+    u, cmd, wheels, motor, sums = out.u, out.cmd, out.wheels, out.motor, out.sums
+    delay, ramp, substeps = plant.input_delay, plant.ramp, plant.substeps
+    ramps = ramp < np.inf
+    lags, q, g = plant.lags, plant.lag_decay, plant.lag_gain
+    bp, scale, motor0 = plant.plant_wheel_base, plant.wheel_scale, plant.motor0
+    h = dt / substeps
     # z is run-major (n, N, 7); the traces are time-major and hold the runs i < keep only
     N = ref_wheels.shape[0]
     n = z.shape[0]
@@ -363,6 +383,9 @@ def run_block(law, plant, spec, keep, out, blk):
     Y = np.empty(m)
     TH = np.empty(m)
     PREV = np.empty((m, 4))
+    APPLIED = np.empty((m, 2))  # the applied speeds of the previous sample (the ramp's start)
+    MOTOR = np.empty((m, 2))  # the delivered rim speeds (the lag's state)
+    BUF = np.empty((m, max(delay, 1), 2))  # the last d commands, slot k % d: the delay line
     DEAD = np.empty(m, dtype=np.int64)
     COUNT = np.zeros(m, dtype=np.int64)
     e = np.empty(3)
@@ -377,6 +400,9 @@ def run_block(law, plant, spec, keep, out, blk):
                 pose[0, i, c] = pose0[c]
                 e_true[0, i, c] = e[c]
         watch(e, spec, sums, i, 0, N)
+        for c in range(2):
+            APPLIED[j, c] = clip(ref_wheels[0, c], 0.0, vmax)
+            MOTOR[j, c] = motor0[c]
         DEAD[j] = N + 1
         if not inside_limit(e[0], e[1], e[2], limit):
             DEAD[j] = 0
@@ -395,6 +421,7 @@ def run_block(law, plant, spec, keep, out, blk):
                         u[k, i, c] = np.nan
                         cmd[k, i, c] = np.nan
                         wheels[k, i, c] = np.nan
+                        motor[k, i, c] = np.nan
                 continue
             x, y, th = X[j], Y[j], TH[j]
             si = i * per_run
@@ -424,19 +451,69 @@ def run_block(law, plant, spec, keep, out, blk):
             if d > sums[i, SLIP_ERROR]:
                 sums[i, SLIP_ERROR] = d
             command(law, b, e, ref_wheels[k, 0], ref_wheels[k, 1], est0, est1, o, work)
-            a0 = clip(o[0], 0.0, vmax)
-            a1 = clip(o[1], 0.0, vmax)
-            # zoh_step with the true slip
-            ef0 = a0 * (1.0 - sr)
-            ef1 = a1 * (1.0 - sl)
-            v = 0.5 * (ef0 + ef1)
-            omega = (ef0 - ef1) / b
-            half = 0.5 * omega * dt
-            chord = v * dt * sinc(half / PI)
-            heading = th + half
-            x = x + chord * np.cos(heading)
-            y = y + chord * np.sin(heading)
-            th = th + 2.0 * half
+            # the plant (closedloop.plant): delay, ramp, saturation, radius scale, lag, (3)
+            w0 = o[0]
+            w1 = o[1]
+            if delay > 0:
+                slot = k % delay
+                if k >= delay:
+                    w0 = BUF[j, slot, 0]
+                    w1 = BUF[j, slot, 1]
+                else:
+                    w0 = ref_wheels[k, 0]
+                    w1 = ref_wheels[k, 1]
+                BUF[j, slot, 0] = o[0]
+                BUF[j, slot, 1] = o[1]
+            if ramps:
+                w0 = clip(w0, APPLIED[j, 0] - ramp, APPLIED[j, 0] + ramp)
+                w1 = clip(w1, APPLIED[j, 1] - ramp, APPLIED[j, 1] + ramp)
+            a0 = clip(w0, 0.0, vmax)
+            a1 = clip(w1, 0.0, vmax)
+            APPLIED[j, 0] = a0
+            APPLIED[j, 1] = a1
+            c0 = a0 * scale[0]
+            c1 = a1 * scale[1]
+            m0 = c0
+            m1 = c1
+            if substeps == 1 and not lags:  # zoh_step with the true slip: one exact arc
+                ef0 = c0 * (1.0 - sr)
+                ef1 = c1 * (1.0 - sl)
+                v = 0.5 * (ef0 + ef1)
+                omega = (ef0 - ef1) / bp
+                half = 0.5 * omega * dt
+                chord = v * dt * sinc(half / PI)
+                heading = th + half
+                x = x + chord * np.cos(heading)
+                y = y + chord * np.sin(heading)
+                th = th + 2.0 * half
+            else:  # plant.advance: S exact arcs of the sub-steps' mean rim speeds
+                m0 = MOTOR[j, 0]
+                m1 = MOTOR[j, 1]
+                for _ in range(substeps):
+                    if lags:
+                        gap0 = m0 - c0
+                        gap1 = m1 - c1
+                        mean0 = c0 + gap0 * g
+                        mean1 = c1 + gap1 * g
+                        m0 = c0 + gap0 * q
+                        m1 = c1 + gap1 * q
+                    else:
+                        mean0 = c0
+                        mean1 = c1
+                        m0 = c0
+                        m1 = c1
+                    ef0 = mean0 * (1.0 - sr)
+                    ef1 = mean1 * (1.0 - sl)
+                    v = 0.5 * (ef0 + ef1)
+                    omega = (ef0 - ef1) / bp
+                    half = 0.5 * omega * h
+                    chord = v * h * sinc(half / PI)
+                    heading = th + half
+                    x = x + chord * np.cos(heading)
+                    y = y + chord * np.sin(heading)
+                    th = th + 2.0 * half
+            MOTOR[j, 0] = m0
+            MOTOR[j, 1] = m1
             X[j], Y[j], TH[j] = x, y, th
             if np.isfinite(o[0]) and np.isfinite(o[1]):
                 sums[i, CMD_VALID] += 1.0
@@ -463,6 +540,8 @@ def run_block(law, plant, spec, keep, out, blk):
                 cmd[k, i, 1] = o[1]
                 wheels[k, i, 0] = a0
                 wheels[k, i, 1] = a1
+                motor[k, i, 0] = m0
+                motor[k, i, 1] = m1
                 pose[k + 1, i, 0] = x
                 pose[k + 1, i, 1] = y
                 pose[k + 1, i, 2] = th
@@ -501,6 +580,7 @@ def _outputs(steps: int, runs: int, keep: int) -> Outputs:
         u=np.empty((N, keep, 2)),
         cmd=np.empty((N, keep, 2)),
         wheels=np.empty((N, keep, 2)),
+        motor=np.empty((N, keep, 2)),
         sums=sums,
         clipped=np.zeros(n, dtype=np.int64),
         diverged_at=np.full(n, N + 1, dtype=np.int64),
@@ -519,6 +599,25 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
         z=plant.z[:1, :1],
     )
     kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1)))
+
+
+def plant_fields(pl, sc) -> dict:
+    """The :class:`Plant` fields of the imperfections ``pl``
+    (:class:`~slipbench.closedloop.plant.PlantModel`) of scenario ``sc``, typed as the kernel
+    is compiled for (one specialisation whatever the values)."""
+    T = float(sc.sample_time)
+    q, g = pl.lag(T)
+    return {
+        "input_delay": int(pl.input_delay),
+        "ramp": float(pl.ramp(T)),
+        "lag_decay": float(q),
+        "lag_gain": float(g),
+        "lags": bool(pl.lags),
+        "substeps": int(pl.substeps),
+        "plant_wheel_base": float(pl.wheel_base(sc.wheel_base)),
+        "wheel_scale": np.array(pl.wheel_scale(), dtype=float),
+        "motor0": np.array(pl.initial_motor(sc.ref_wheels[0], sc.max_wheel_speed), dtype=float),
+    }
 
 
 def run_kernel(
@@ -555,6 +654,7 @@ def run_kernel(
         wheel_base=float(sc.wheel_base),
         sample_time=float(sc.sample_time),
         slip_error_bound=float(sc.slip_error_bound),
+        **plant_fields(sc.plant, sc),
     )
     spec = MetricSpec.of(*spec)
     out = _outputs(N, n, keep)

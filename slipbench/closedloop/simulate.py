@@ -11,8 +11,11 @@ Per step ``k`` (time ``t_k = k T_m``):
 2. estimate slip: ``i_est = clip(i_true + clip(noise, -bound, bound), design box)`` (the
    design-box clips are counted; ``bound`` is ``simulation.noise.slip_error_bound``, infinite
    when unset, and then the first clip leaves every number as it was);
-3. command: ``controller(e, ref_k, i_est)``;
-4. saturate to ``[0, v^M]`` (counted) and integrate (3) exactly over ``T_m`` with the true slip.
+3. command: ``controller(e, ref_k, i_est)`` (commands outside ``[0, v^M]`` are counted);
+4. the plant (:mod:`slipbench.closedloop.plant`): delay, ramp, saturation to ``[0, v^M]``,
+   radius scale, motor lag, and (3) integrated with the true slip and the plant's wheel base.
+   With the default :class:`~slipbench.closedloop.plant.PlantModel` (the ideal plant) this is
+   the saturation and one exact arc of (3) over ``T_m``, as in the paper.
 
 A run whose true error norm exceeds ``divergence_limit`` or becomes non-finite is stopped
 (marked diverged; the sample that crossed the limit is kept, everything after it is NaN); the
@@ -25,7 +28,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +36,7 @@ from numpy.typing import NDArray
 from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
+from slipbench.closedloop.plant import PlantModel, advance
 from slipbench.closedloop.traces import MetricSpec, RunSums, Traces, first_runs, within_limit
 from slipbench.design import model
 
@@ -82,6 +86,10 @@ class Scenario:
         ``compiled``: the numba kernel of :mod:`slipbench.closedloop.kernel` where it can run the
         controller (a ``kernel_law()`` that is not None), else, and for ``numpy``, the numpy
         loop below, the reference; ``Traces.engine`` says which ran.
+    plant : PlantModel
+        The robot's imperfections (delay, lag, ramp, model error, sub-steps); the default is
+        the design's ideal plant.  ``wheel_base`` stays the design's: the laws and the
+        reference believe it.
     """
 
     t: NDArray
@@ -101,6 +109,7 @@ class Scenario:
     divergence_limit: float
     engine: str = "numpy"
     slip_error_bound: float = math.inf
+    plant: PlantModel = field(default_factory=PlantModel)
 
     @property
     def steps(self) -> int:
@@ -229,6 +238,7 @@ def simulate(
     u_all = np.empty((N, n, 2))
     cmd_all = np.empty((N, n, 2))
     wheels_all = np.empty((N, n, 2))
+    motor_all = np.empty((N, n, 2))
     clipped = np.zeros(n, dtype=np.int64)
     diverged_at = np.full(n, N + 1, dtype=np.int64)  # N + 1: never
     alive = np.ones(n, dtype=bool)
@@ -243,6 +253,15 @@ def simulate(
             return True
         return False
 
+    pl = sc.plant
+    delay, ramp, substeps = pl.input_delay, pl.ramp(T), pl.substeps
+    lag = pl.lag(T) if pl.lags else None
+    scale = pl.wheel_scale()
+    b_plant = pl.wheel_base(b)
+    vmax = sc.max_wheel_speed
+    # the speeds "applied" before sample 0 and the rim speeds at t_0 (used by ramp and lag)
+    prev = np.broadcast_to(np.clip(sc.ref_wheels[0], 0.0, vmax), (n, 2))
+    motor = np.broadcast_to(pl.initial_motor(sc.ref_wheels[0], vmax), (n, 2))
     pose[0] = initial_pose(sc.ref_poses[0], sc.initial_error)
     e_true[0] = model.tracking_error(sc.ref_poses[0], pose[0])
     all_alive = not stop_diverged(0, e_true[0])
@@ -258,21 +277,31 @@ def simulate(
         t0 = time.perf_counter()
         cmd = controller(e, sc.ref_wheels[k], est)
         ctrl_s += time.perf_counter() - t0
-        applied = np.clip(cmd.wheels, 0.0, sc.max_wheel_speed)
-        nxt = model.zoh_step(p, applied, slip_true[k], b, T)
+        cmd_all[k] = cmd.wheels
+        if delay == 0:
+            wanted = cmd.wheels
+        elif k >= delay:
+            wanted = cmd_all[k - delay]
+        else:
+            wanted = np.broadcast_to(sc.ref_wheels[k], (n, 2))
+        if ramp < math.inf:
+            wanted = np.clip(wanted, prev - ramp, prev + ramp)
+        applied = np.clip(wanted, 0.0, vmax)
+        prev = applied
+        nxt, motor = advance(p, applied * scale, motor, slip_true[k], b_plant, T, substeps, lag)
         e_next = model.tracking_error(sc.ref_poses[k + 1], nxt)
 
-        e_meas[k], slip_est_all[k], u_all[k], cmd_all[k], wheels_all[k] = (
+        e_meas[k], slip_est_all[k], u_all[k], wheels_all[k], motor_all[k] = (
             e,
             est,
             cmd.u,
-            cmd.wheels,
             applied,
+            motor,
         )
         pose[k + 1], e_true[k + 1] = nxt, e_next
         if not all_alive:  # runs stopped at sample <= k did nothing from then on
             dead = diverged_at <= k
-            for arr in (e_meas, slip_est_all, u_all, cmd_all, wheels_all):
+            for arr in (e_meas, slip_est_all, u_all, cmd_all, wheels_all, motor_all):
                 arr[k, dead] = np.nan
             pose[k + 1, dead] = np.nan
             e_true[k + 1, dead] = np.nan
@@ -294,6 +323,7 @@ def simulate(
         u=u_all,
         cmd=cmd_all,
         wheels=wheels_all,
+        motor=motor_all,
         slip_clipped=clipped,
         diverged_at=diverged_at,
         controller_s=ctrl_s,
@@ -340,6 +370,7 @@ def _compiled(sc, controller, n, seed, z, slip_true, on_step, keep, watch) -> Tr
         u=out.u,
         cmd=out.cmd,
         wheels=out.wheels,
+        motor=out.motor,
         slip_clipped=out.clipped[:keep],
         diverged_at=out.diverged_at[:keep],
         controller_s=elapsed,  # the compiled loop alone (plant included), not the law alone

@@ -199,6 +199,11 @@ class Traces:
         simulation was not asked to watch the metrics.
     engine : {"compiled", "numpy"}
         The loop that actually ran (a controller the kernel cannot run falls back to numpy).
+    motor : (N, n, 2) array or None
+        Delivered rim speeds at the *end* of each sample [m/s]
+        (:mod:`slipbench.closedloop.plant`: after the radius scale and the motor lag; equal to
+        ``wheels`` in the ideal plant); None where unknown (a recorded log): ``wheels`` stands
+        in.
     """
 
     t: NDArray
@@ -219,6 +224,7 @@ class Traces:
     seed: int
     sums: RunSums | None = None
     engine: str = "numpy"
+    motor: NDArray | None = None
 
     @property
     def steps(self) -> int:
@@ -240,9 +246,12 @@ class Traces:
 
 def first_runs(tr: Traces, keep: int) -> Traces:
     """The traces of runs 0 .. keep - 1 (the sums stay those of every run)."""
-    per_run = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "slip")
-    cut = {name: np.ascontiguousarray(getattr(tr, name)[:, :keep]) for name in per_run}  # copies:
-    # a view would keep every run's traces alive
+    per_run = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "slip", "motor")
+    cut = {  # copies: a view would keep every run's traces alive
+        name: np.ascontiguousarray(a[:, :keep])
+        for name in per_run
+        if (a := getattr(tr, name)) is not None
+    }
     return replace(
         tr, **cut, slip_clipped=tr.slip_clipped[:keep], diverged_at=tr.diverged_at[:keep]
     )
@@ -272,6 +281,8 @@ TRACE_COLUMNS = [
     "v_l_cmd",
     "v_r",
     "v_l",
+    "v_r_motor",
+    "v_l_motor",
 ]
 
 #: Columns a recorded log (``slipbench score``) must have: the true or best-estimate pose and
@@ -293,11 +304,13 @@ def format_number(x: float | None) -> str:
 
 
 def trace_rows(tr: Traces, run: int = 0) -> NDArray:
-    """The :data:`TRACE_COLUMNS` of one run as an (N + 1, 22) array, one row per sample.
+    """The :data:`TRACE_COLUMNS` of one run as an (N + 1, 24) array, one row per sample.
 
     Row N holds the final pose (t_N, x, y, theta and the reference), so a log scored by
     ``slipbench score`` covers the same N + 1 samples of the true error as ``compare``; its
-    other columns (no step is taken from it) are NaN.
+    other columns (no step is taken from it) are NaN.  ``v_r``, ``v_l`` are the applied
+    (delayed, ramped, saturated) speeds of the sample, ``v_r_motor``, ``v_l_motor`` the rim
+    speeds delivered at its end (:attr:`Traces.motor`; ``v_r``, ``v_l`` when unknown).
     """
     N = tr.steps
     steps = np.column_stack(
@@ -312,6 +325,7 @@ def trace_rows(tr: Traces, run: int = 0) -> NDArray:
             tr.u[:, run],
             tr.cmd[:, run],
             tr.wheels[:, run],
+            (tr.wheels if tr.motor is None else tr.motor)[:, run],
         ]
     )
     last = np.full((1, steps.shape[1]), np.nan)

@@ -39,11 +39,13 @@ from slipbench.fields import (
 
 __all__ = [
     "CONTROLLER_NAMES",
+    "PLANT_KEYS",
     "SLIP_NAMES",
     "TRAJECTORY_NAMES",
     "Config",
     "Controllers",
     "Design",
+    "ModelError",
     "Noise",
     "Robot",
     "Simulation",
@@ -52,8 +54,15 @@ __all__ = [
 _Strict = StrictModel
 
 
+#: Keys of ``robot`` that describe the simulated plant only (:mod:`slipbench.closedloop.plant`)
+#: and their defaults (the ideal plant): the design does not depend on them, so they never
+#: enter the config hash, and a dump leaves them out while they hold their defaults.
+PLANT_KEYS = {"input_delay": 0, "motor_time_constant": 0.0, "max_wheel_accel": None}
+
+
 class Robot(_Strict):
-    """Geometry and actuator limit of the differential-drive robot."""
+    """Geometry and actuator limit of the differential-drive robot, and the imperfections of
+    the simulated one (delay, lag, ramp: plant keys the design and its certificate ignore)."""
 
     wheel_base: Number = Field(description="b: distance between the wheel centres [m].")
     max_wheel_speed: Number = Field(
@@ -64,6 +73,34 @@ class Robot(_Strict):
         description="Lowest wheel speed the design may command [m/s] (>= 0); a certified "
         "bound only with design.input_bounds: both (the paper imposes none, footnote 1).",
     )
+    input_delay: Annotated[int, Field(strict=True, ge=0)] = Field(
+        0,
+        description="d [samples]: the wheel command computed at sample k is applied from "
+        "sample k + d; the first d samples apply the reference wheel speeds (simulation only; "
+        "not covered by the certificate).",
+    )
+    motor_time_constant: NonNegative = Field(
+        0.0,
+        description="tau [s]: each wheel's rim speed follows its command as a first-order lag, "
+        "solved exactly within the sample; 0: none (simulation only; not covered by the "
+        "certificate).",
+    )
+    max_wheel_accel: Positive | None = Field(
+        None,
+        description="a [m/s^2]: the motor driver's ramp, the applied wheel speed changes by at "
+        "most a T_m per sample (before the saturation to [0, v^M]); absent: none (simulation "
+        "only; not covered by the certificate).",
+    )
+
+    @model_serializer(mode="wrap")
+    def _plant_keys_absent_at_default(self, handler: SerializerFunctionWrapHandler) -> dict:
+        # keys added after configs, artefacts and sweep caches existed: left out of every dump
+        # at their defaults, so the YAML an artefact stores and the cache keys stay as before
+        out = handler(self)
+        for key, default in PLANT_KEYS.items():
+            if key in out and out[key] == default:
+                del out[key]
+        return out
 
 
 class Design(_Strict):
@@ -154,6 +191,26 @@ class Noise(_Strict):
         return out
 
 
+Relative = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=-1.0, lt=1.0)]
+
+
+class ModelError(_Strict):
+    """How the simulated robot differs from the one every controller believes (relative)."""
+
+    wheel_base: Relative = Field(
+        0.0, description="eps_b: the plant's wheel base is (1 + eps_b) b [-], |eps_b| < 1."
+    )
+    wheel_radius: tuple[Relative, Relative] = Field(
+        (0.0, 0.0),
+        description="[eps_r, eps_l]: each wheel delivers (1 + eps) times the rim speed it is "
+        "commanded (its radius is (1 + eps) times the design's) [-], |eps| < 1.",
+    )
+
+    @property
+    def ideal(self) -> bool:
+        return self.wheel_base == 0.0 and tuple(self.wheel_radius) == (0.0, 0.0)
+
+
 class Simulation(_Strict):
     """The Monte Carlo closed loop."""
 
@@ -174,6 +231,26 @@ class Simulation(_Strict):
     divergence_limit: Positive = Field(
         5.0, description="A run whose error norm |e| exceeds this [m, rad] is stopped, diverged."
     )
+    model_error: ModelError = Field(
+        default_factory=ModelError,
+        description="The plant's wheel base and radii relative to the design's (simulation "
+        "only; not covered by the certificate).",
+    )
+    substeps: Annotated[int, Field(strict=True, ge=1, le=1000)] | None = Field(
+        None,
+        description="Sub-steps of the pose integration per sample, each an exact arc of the "
+        "sub-step's mean rim speeds; absent: 1 (the exact arc) without motor lag, 4 with it.",
+    )
+
+    @model_serializer(mode="wrap")
+    def _plant_keys_absent_at_default(self, handler: SerializerFunctionWrapHandler) -> dict:
+        # as Robot's: the model error and the sub-steps leave a dump alone at their defaults
+        out = handler(self)
+        if out.get("substeps", 0) is None:
+            del out["substeps"]
+        if "model_error" in out and self.model_error.ideal:
+            del out["model_error"]
+        return out
 
 
 class _ControllersBase(StrictModel):
@@ -217,9 +294,18 @@ class Config(_Strict):
     def design_dict(self) -> dict[str, Any]:
         """The design-relevant part of the config (what the gains depend on), JSON-ready."""
         out = self.model_dump(mode="json", include={"robot", "sample_time", "design"})
+        # the plant's imperfections are no input of the design: never in the hash
+        for key in PLANT_KEYS:
+            out["robot"].pop(key, None)
         # keys added after artefacts existed leave the hash alone at their defaults
         if out["robot"].get("min_wheel_speed") == 0.0:
             del out["robot"]["min_wheel_speed"]
         if out["design"].get("input_bounds") == "upper":
             del out["design"]["input_bounds"]
         return out
+
+    def plant_dict(self) -> dict[str, Any]:
+        """The ``robot`` plant keys (:data:`PLANT_KEYS`) that differ from the ideal plant,
+        JSON-ready (empty for the ideal plant): what a simulated result depends on besides
+        :meth:`design_dict` and the ``simulation`` section."""
+        return {k: v for k, v in self.robot.model_dump(mode="json").items() if k in PLANT_KEYS}

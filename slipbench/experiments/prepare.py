@@ -17,12 +17,20 @@ from pydantic import BaseModel
 
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers import registry
+from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.simulate import Scenario
 from slipbench.config import Config, config_sha256
 from slipbench.design.spec import DesignSpec
-from slipbench.errors import UsageError
+from slipbench.errors import ConfigError, UsageError
 
-__all__ = ["Prepared", "build_scenario", "fast_controllers", "prepare", "resolve_controllers"]
+__all__ = [
+    "Prepared",
+    "build_scenario",
+    "fast_controllers",
+    "plant_model",
+    "prepare",
+    "resolve_controllers",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,7 +104,8 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
     Raises
     ------
     ConfigError
-        When the reference wheel speeds or a deterministic slip leave the design box.
+        When the reference wheel speeds or a deterministic slip leave the design box, or the
+        input delay is not shorter than the run.
     """
     T, b = spec.sample_time, spec.wheel_base
     t = trajectories.time_grid(trajectories.duration_of(config.trajectory), T)
@@ -114,6 +123,13 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
         trajectories.check_in_box(
             "simulation.slip.start", t[:1], start, *spec.slip_bounds, "the true slip"
         )
+    plant = plant_model(config)
+    if plant.input_delay >= t.size:
+        msg = (
+            f"robot.input_delay: expected fewer samples than the run's {t.size} (no command "
+            f"would ever be applied); found {plant.input_delay}"
+        )
+        raise ConfigError(msg)
     return Scenario(
         t=t,
         ref_wheels=ref,
@@ -134,6 +150,22 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
         slip_error_bound=(
             math.inf if sim.noise.slip_error_bound is None else sim.noise.slip_error_bound
         ),
+        plant=plant,
+    )
+
+
+def plant_model(config: Config) -> PlantModel:
+    """The simulated plant's imperfections of ``config`` (``robot.input_delay``,
+    ``robot.motor_time_constant``, ``robot.max_wheel_accel``, ``simulation.model_error``,
+    ``simulation.substeps``); the defaults give the ideal plant."""
+    robot, sim = config.robot, config.simulation
+    return PlantModel.of(
+        input_delay=robot.input_delay,
+        motor_time_constant=robot.motor_time_constant,
+        max_wheel_accel=robot.max_wheel_accel,
+        wheel_base_error=sim.model_error.wheel_base,
+        wheel_radius_error=sim.model_error.wheel_radius,
+        substeps=sim.substeps,
     )
 
 

@@ -266,6 +266,8 @@ def cache_key(config: Config, compare: CompareRequest | None) -> str:
     }
     if compare is not None:
         dumped = config.model_dump(mode="json", include={"trajectory", "simulation", "controllers"})
+        if plant := config.plant_dict():  # robot keys of the plant, not of the design
+            dumped["robot"] = plant
         request = {**asdict(compare), "controllers": list(compare.controllers)}
         payload["compare"] = {"config": dumped, "request": request}  # kept apart: both name
         # "controllers" (the config's gains vs the list of names to run)
