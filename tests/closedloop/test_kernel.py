@@ -17,7 +17,7 @@ from slipbench.experiments.prepare import prepare
 
 from ..conftest import PAPER_YAML
 
-FIELDS = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels")
+FIELDS = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "motor")
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +66,53 @@ def test_the_kernel_reproduces_the_numpy_loop_for_every_controller(gains, name):
         _assert_same(*_both(narrow, name, overrides=NARROW))
         return
     _assert_same(*_both(gains, name))
+
+
+#: Every imperfection of the plant on (issue 21): delay, lag (with its default sub-steps),
+#: a ramp that binds, and wheel base and radius error.
+IMPERFECT = {
+    "robot.input_delay": 2,
+    "robot.motor_time_constant": 0.15,
+    "robot.max_wheel_accel": 1.0,
+    "simulation.model_error": {"wheel_base": 0.06, "wheel_radius": [0.04, -0.03]},
+}
+
+
+@pytest.mark.parametrize("name", registry.names())
+def test_the_kernel_reproduces_the_numpy_loop_with_every_imperfection_on(gains, name):
+    if name == "lmi_fixed":
+        narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
+        ref, comp = _both(narrow, name, overrides={**NARROW, **IMPERFECT})
+    else:
+        ref, comp = _both(gains, name, overrides=IMPERFECT)
+    _assert_same(ref, comp)
+    assert not np.array_equal(ref.motor, ref.wheels)  # the plant is not the ideal one
+
+
+DIVERGING = {
+    **IMPERFECT,
+    "robot.input_delay": 15,
+    "robot.motor_time_constant": 0.3,
+    "simulation.initial_error": [1.5, -1.5, 0.5],
+}
+
+
+@pytest.mark.parametrize(
+    ("name", "plant"),
+    [
+        ("adaptive", {"simulation.substeps": 3}),  # sub-steps without lag
+        ("adaptive", {"robot.motor_time_constant": 0.3, "simulation.substeps": 1}),
+        ("adaptive", {"robot.input_delay": 1, "robot.max_wheel_accel": 0.5}),
+        ("canudas", DIVERGING),
+    ],
+    ids=["substeps", "lag-one-step", "delay-ramp", "diverging"],
+)
+def test_the_engines_agree_on_each_imperfection_alone_and_when_runs_diverge(gains, name, plant):
+    ref, comp = _both(gains, name, overrides=plant)
+    _assert_same(ref, comp)
+    if plant is DIVERGING:  # runs stop at different samples, mid-delay-line
+        assert ref.diverged.all()
+        assert len(set(ref.diverged_at)) > 1
 
 
 def test_random_walk_slip_per_run(gains):
