@@ -480,3 +480,59 @@ def test_a_path_escaping_to_a_system_file_does_not_echo_it(workdir, capsys):
 def test_quoted_user_content_is_bounded(workdir, capsys, argv):
     err = _check(workdir, capsys, argv, 2, "")
     assert len(err) < 600, len(err)
+
+
+# ------------------------------------------------------------- 10. plant keys (issue 21)
+
+PLANT_CASES = [
+    ("delay-negative", "robot.input_delay=-1", "expected greater than or equal to 0"),
+    ("delay-fraction", "robot.input_delay=1.5", "expected a valid integer; found 1.5"),
+    ("delay-float", "robot.input_delay=2.0", "expected a valid integer; found 2.0"),
+    ("delay-nan", "robot.input_delay=.nan", "expected a valid integer; found nan"),
+    ("delay-bool", "robot.input_delay=true", "expected a valid integer"),
+    ("delay-string", "robot.input_delay='2'", "expected a valid integer"),
+    ("delay-whole-run", "robot.input_delay=600", "fewer samples than the run's 600"),
+    ("delay-huge", "robot.input_delay=10000000000000", "fewer samples than the run's 600"),
+    ("tau-negative", "robot.motor_time_constant=-0.01", "expected greater than or equal to 0"),
+    ("tau-nan", "robot.motor_time_constant=.nan", "expected a finite number; found nan"),
+    ("tau-inf", "robot.motor_time_constant=.inf", "expected a finite number; found inf"),
+    ("accel-zero", "robot.max_wheel_accel=0", "expected greater than 0; found 0"),
+    ("accel-negative", "robot.max_wheel_accel=-2.5", "expected greater than 0"),
+    ("accel-nan", "robot.max_wheel_accel=.nan", "expected a finite number"),
+    ("base-one", "simulation.model_error.wheel_base=1.0", "expected less than 1"),
+    ("base-minus-one", "simulation.model_error.wheel_base=-1", "expected greater than -1"),
+    ("radius-one", "simulation.model_error.wheel_radius=[0.0, 1.0]", "expected less than 1"),
+    ("radius-below", "simulation.model_error.wheel_radius=[-1.5, 0]", "greater than -1"),
+    ("radius-nan", "simulation.model_error.wheel_radius=[.nan, 0]", "expected a finite number"),
+    ("radius-one-number", "simulation.model_error.wheel_radius=0.1", "expected a valid tuple"),
+    ("substeps-zero", "simulation.substeps=0", "expected greater than or equal to 1"),
+    ("substeps-fraction", "simulation.substeps=2.5", "expected a valid integer"),
+    ("substeps-huge", "simulation.substeps=1000000", "expected less than or equal to 1000"),
+]
+
+
+@pytest.mark.parametrize(
+    ("item", "needle"), [c[1:] for c in PLANT_CASES], ids=[c[0] for c in PLANT_CASES]
+)
+@pytest.mark.parametrize("command", ["compare", "sim"])
+def test_bad_plant_keys_are_refused_in_one_line(workdir, capsys, item, needle, command):
+    key = item.partition("=")[0].rsplit(".", 1)[0] if "wheel_radius" in item else ""
+    key = key or item.partition("=")[0]
+    argv = [command, "paper.yaml", "--set", item, "--no-plots"]
+    _check(workdir, capsys, argv, 2, (f"{key}", needle))
+
+
+@pytest.mark.parametrize(
+    ("grid", "needle"),
+    [
+        ("robot.input_delay=0,-1", "expected greater than or equal to 0; found -1"),
+        # a start:stop:step range gives floats, which an integer key refuses: list the values
+        ("robot.input_delay=0:2:1", "expected a valid integer; found 0.0"),
+        ("robot.max_wheel_accel=0,1", "expected greater than 0; found 0"),
+        ("simulation.model_error.wheel_base=0.5:1.0:0.5", "expected less than 1; found 1.0"),
+    ],
+    ids=["delay-list", "delay-range", "accel", "wheel-base"],
+)
+def test_a_bad_plant_key_in_a_sweep_grid_is_refused_before_any_point(workdir, capsys, grid, needle):
+    argv = ["sweep", "paper.yaml", "--grid", grid, "--compare"]
+    _check(workdir, capsys, argv, 2, (grid.partition("=")[0], needle))
