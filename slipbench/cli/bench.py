@@ -77,6 +77,9 @@ def bench(
     echo(row("kernel, adaptive, 10000 runs [steps/s]", k["compiled_steps_per_s"], unit="/s"))
     echo(row("numpy loop, same [steps/s]", k["numpy_steps_per_s"], unit="/s"))
     echo(f"  {'kernel_speedup':<40} {k['speedup']:>10.4g} x")
+    ki = d["kernel_imperfect"]
+    echo(row("kernel, every plant imperfection [steps/s]", ki["imperfect_steps_per_s"], unit="/s"))
+    echo(f"  {'kernel_imperfect_ratio (ideal/imperfect)':<40} {ki['ratio']:>10.4g} x")
     echo(f"  {'kernel compile (fresh cache, process)':<40} {k['compile_s']:>10.4g} s")
     echo(row("kernel cached load (process)", k["cached_load_s"]))
     echo(row("exported C law per call (double, -O2)", d["export_c"]["c_ns"], unit="ns"))

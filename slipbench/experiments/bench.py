@@ -36,6 +36,7 @@ TARGETS = {
     "sim_canudas_10000": (">=", 2e7),
     "sim_adaptive_10000": (">=", 2e7),
     "kernel_speedup": (">=", 3.0),
+    "kernel_imperfect_ratio": ("<=", 1.5),
     "compare_100000_runs_peak_rss_mb": ("<=", 2048.0),
     "compare_1000_runs_s": ("<=", 2.0),  # whole process, figures included (issue 12)
     "export_c_ns_per_call": ("<=", 200.0),
@@ -299,7 +300,7 @@ def _simulation_seconds(
     ctrl = make_controller(name, cfg.controllers.enabled().get(name), LawContext.from_gains(art))
     noise = run_noise(0, batch, sc.steps)
     # metrics streamed for every run, full traces of run 0 (what a figure of one run needs)
-    kw = {"noise": noise, "keep": 1, "watch": (art.P, np.asarray(spec.error_max))}
+    kw = {"noise": noise, "keep": 1, "watch": sc.metric_spec(art.P, spec.error_max)}
     simulate(sc, ctrl, batch, 0, **kw)  # warm-up: first-touch of the memory
     times = [_timed(lambda: simulate(sc, ctrl, batch, 0, **kw)) for _ in range(repeats)]
     return times, sc.steps
@@ -388,6 +389,39 @@ def bench_kernel(
         "speedup": out["compiled"].median / out["numpy"].median,
         "compile_s": compile_s,
         "cached_load_s": spread(cached),
+    }
+
+
+def imperfect_config(cfg: Config) -> Config:
+    """``cfg`` with every plant imperfection on (issue 21): one sample of delay, a motor lag of
+    tau = 2 T_m (its default sub-steps), a ramp reaching v^M in 10 samples, and 5 % wheel base
+    and +-2 % wheel radius error."""
+    from slipbench.config import apply_overrides, parse_config
+
+    T, vmax = cfg.sample_time, cfg.robot.max_wheel_speed
+    over = {
+        "robot.input_delay": 1,
+        "robot.motor_time_constant": 2.0 * T,
+        "robot.max_wheel_accel": vmax / (10.0 * T),
+        "simulation.model_error": {"wheel_base": 0.05, "wheel_radius": [0.02, -0.02]},
+    }
+    return parse_config(apply_overrides(cfg.model_dump(mode="json"), over), "bench")
+
+
+def bench_kernel_imperfect(cfg: Config, spec: DesignSpec, art, repeats: int) -> dict:
+    """The compiled kernel's throughput (adaptive, 10 000 runs, 100 steps) in the ideal plant
+    and with every imperfection on (:func:`imperfect_config`); ``ratio`` = ideal / imperfect
+    (the cost of the imperfections, target <= 1.5)."""
+    out = {}
+    for label, c in (("ideal", cfg), ("imperfect", imperfect_config(cfg))):
+        times, steps = _simulation_seconds(
+            c, spec, art, "adaptive", 10000, 100 * spec.sample_time, repeats, "compiled"
+        )
+        out[label] = spread([10000 * steps / t for t in times])
+    return {
+        "ideal_steps_per_s": out["ideal"],
+        "imperfect_steps_per_s": out["imperfect"],
+        "ratio": out["ideal"].median / out["imperfect"].median,
     }
 
 
@@ -484,6 +518,8 @@ def run_bench(
         details["scaling"] = bench_scaling(cfg, spec, art, repeats)
         log("compiled kernel vs numpy ...")
         details["kernel"] = bench_kernel(cfg, spec, art, repeats, tmpdir, Path(config_path))
+        log("compiled kernel, ideal vs imperfect plant ...")
+        details["kernel_imperfect"] = bench_kernel_imperfect(cfg, spec, art, repeats)
         log("exported C law ...")
         details["export_c"] = bench_export_c(art, repeats, tmpdir)
 
@@ -508,6 +544,7 @@ def run_bench(
         "horizon_exponent": sc["horizon_exponent"],
         "export_c_ns_per_call": details["export_c"]["c_ns"].median,
         "kernel_speedup": details["kernel"]["speedup"],
+        "kernel_imperfect_ratio": details["kernel_imperfect"]["ratio"],
         "compare_100000_runs_peak_rss_mb": details["compare_100000_runs_peak_rss_mb"],
         "kernel_compile_s": details["kernel"]["compile_s"],
         "kernel_cached_load_s": details["kernel"]["cached_load_s"].median,
@@ -521,6 +558,7 @@ def run_bench(
         "compare_1000_runs_s": figures["compare_1000_runs_s"],
         "export_c_ns_per_call": figures["export_c_ns_per_call"],
         "kernel_speedup": figures["kernel_speedup"],
+        "kernel_imperfect_ratio": figures["kernel_imperfect_ratio"],
         "compare_100000_runs_peak_rss_mb": figures["compare_100000_runs_peak_rss_mb"],
         "lambda_lp_exact_us": figures["lambda_lp_exact_us"],
         "lambda_speedup_exact": figures["lambda_speedup_exact"],

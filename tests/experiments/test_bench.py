@@ -46,3 +46,25 @@ def test_the_kernel_load_figures_simulate_the_config_given(tmp_path, monkeypatch
         assert kw["cwd"] == work
         assert kw["env"]["NUMBA_CACHE_DIR"] == str(work / "numba-cache")
     assert list(work.iterdir()) == []  # no copy of the source tree's configs
+
+
+def test_the_simulation_timings_run_and_every_imperfection_is_on(
+    paper_config, paper_spec, paper_gains
+):
+    # the timed simulations passed (P, error_max) as the watch, which simulate() refused once
+    # it checked the watch against the scenario: make bench failed at its throughput figures
+    from slipbench.experiments import bench
+
+    times, steps = bench._simulation_seconds(
+        paper_config, paper_spec, paper_gains, "canudas", 3, 1.0, 1, "compiled"
+    )
+    assert len(times) == 1
+    assert steps == 10
+    on = bench.imperfect_config(paper_config)
+    plant = bench.prepare(on).scenario.plant
+    assert plant.input_delay == 1
+    assert plant.lags
+    assert plant.ramps
+    assert plant.wheel_base_error != 0.0
+    assert all(e != 0.0 for e in plant.wheel_radius_error)
+    assert bench.TARGETS["kernel_imperfect_ratio"] == ("<=", 1.5)
