@@ -57,9 +57,10 @@ from slipbench.design import model
 __all__ = ["LAG_SUBSTEPS", "PlantModel", "advance", "replay_poses"]
 
 #: Sub-steps per sample when ``simulation.substeps`` is absent and the motor lags (tau > 0);
-#: without lag (tau = 0) the default is 1, today's exact arc.  Four sub-steps bring the
-#: integration error of the lagging speed profile below 1e-5 m per metre travelled on the
-#: presets (it falls as 1/S^2).
+#: without lag (tau = 0) the default is 1, today's exact arc.  Measured (adaptive law, tau =
+#: T_m/2 and 2 T_m, the paper config, turtlebot3_burger and jackal): the largest position
+#: difference against 512 sub-steps over a run, per metre travelled, is <= 2.5e-5 with one
+#: sub-step and <= 1.6e-6 with four; it falls as 1/S^2.
 LAG_SUBSTEPS = 4
 
 
