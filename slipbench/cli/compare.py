@@ -223,7 +223,10 @@ def sim(
 
     trace.csv columns: t [s], true pose x, y [m], theta [rad], reference pose, error e from the
     measured pose, reference wheel speeds [m/s], true and estimated slip, virtual inputs u1
-    [m/s], u2 [rad/s], commanded (before saturation) and applied wheel speeds [m/s].
+    [m/s], u2 [rad/s], commanded (the law's, before delay, ramp and saturation) and applied
+    wheel speeds [m/s], and the rim speeds delivered at the end of each sample [m/s] (after the
+    radius error and the motor lag of robot.motor_time_constant; the applied ones in the ideal
+    plant).
     """
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
