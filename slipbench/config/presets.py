@@ -268,7 +268,10 @@ def _kinds(section: type[BaseModel]) -> tuple[str, ...]:
 def _lines(model: BaseModel, paper: Mapping[str, Any] | None, indent: int) -> list[str]:
     out = []
     pad = "  " * indent
+    shown = model.model_dump().keys()  # a key a dump leaves out at its default (the plant's)
     for key, info in type(model).model_fields.items():
+        if key not in shown:
+            continue
         value = getattr(model, key)
         ref = paper.get(key) if isinstance(paper, Mapping) else None
         if isinstance(value, BaseModel) and type(value).model_fields:
