@@ -109,11 +109,14 @@ def test_sim_writes_the_trace_with_exact_columns(workdir, capsys):
         header = f.readline().strip().split(",")
         n_rows = sum(1 for _ in f)
     assert header == TRACE_COLUMNS
-    assert len(header) == 22
+    assert len(header) == 24  # issue 21 added v_r_motor, v_l_motor at the end
+    assert header[-4:] == ["v_r", "v_l", "v_r_motor", "v_l_motor"]
     assert n_rows == 601  # samples 0..N: the last row holds the final pose, inputs NaN
     rows = read_csv(workdir / "out" / "one" / "trace.csv")
     # slip_std = 0: the estimate is the true slip (inside the box, so never clipped)
     assert all(r["i_r"] == r["i_r_est"] for r in rows[:-1])
+    # the ideal plant delivers the applied speeds
+    assert all((r["v_r_motor"], r["v_l_motor"]) == (r["v_r"], r["v_l"]) for r in rows)
     assert rows[-1]["u1"] == "nan"
     assert float(rows[-1]["t"]) == pytest.approx(60.0)
     for fig in FIGURES:
