@@ -96,11 +96,29 @@ class Design(_Strict):
         "below by robot.min_wheel_speed, LMIs of the form of (35) with the margin "
         "v_ref^lo/(1 - i^lo) - min_wheel_speed [m/s].",
     )
+    slip_estimate_error: NonNegative = Field(
+        default=0.0,
+        description="delta: bound on |i_w - i_hat_w| the design tolerates [-], 0 <= delta < "
+        "slip hi - lo; 0 (the paper): exact slip; > 0: problem (40) robust to estimates off by "
+        "up to delta.",
+    )
     solver_options: dict[str, bool | int | float | str] = Field(
         default_factory=dict,
         description="Settings passed to the solver (names and types of the solver's own "
         "settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).",
     )
+
+    @field_validator("slip_estimate_error")
+    @classmethod
+    def _below_slip_width(cls, value: float, info: ValidationInfo) -> float:
+        slip = info.data.get("slip")
+        if slip is not None and value > 0 and not value < slip[1] - slip[0]:
+            msg = (
+                f"a bound below the slip range's width design.slip hi - lo = "
+                f"{slip[1] - slip[0]:g} (a bound at the width admits every estimate in the range)"
+            )
+            raise ValueError(msg)
+        return value
 
     @field_validator("solver_options")
     @classmethod
@@ -200,4 +218,6 @@ class Config(_Strict):
             del out["robot"]["min_wheel_speed"]
         if out["design"].get("input_bounds") == "upper":
             del out["design"]["input_bounds"]
+        if out["design"].get("slip_estimate_error") == 0.0:
+            del out["design"]["slip_estimate_error"]
         return out

@@ -36,6 +36,21 @@ constraint may be violated by round-off.  A check passes when its violation is b
 * margins: ``>= -MARGIN_RTOL`` relative to v^M (input) or to the box (state), and
   ``psi' P psi <= 1 + MARGIN_RTOL``.
 
+Under a slip-estimate error (``design.slip_estimate_error = delta > 0``)
+------------------------------------------------------------------------
+The law is scheduled on an estimate ``i_hat`` with ``|i - i_hat| <= delta``; the closed loop is
+``e+ = Acl(theta) e + w(theta)`` (:mod:`slipbench.design.robust`).  Rows 2 and 3 stay (exact
+estimates are part of the set) and rows 4-6 are unchanged (the command depends on the estimate
+only, inside Gamma).  Four rows are added, each on two sets of ``theta``: the vertices of the
+cover that :func:`~slipbench.design.robust.check_invariance` refines (sound: the conditions
+hold on a box when they hold at its vertices) and :data:`DENSE_SAMPLES` seeded points of the
+true set (:func:`~slipbench.design.robust.true_set_samples`, an independent look):
+
+7. invariance of ``E(P)``: the exact worst ``max_{E(P)} V(e+)`` must be <= ``1 +
+   INVARIANCE_RTOL`` (:data:`slipbench.design.robust.INVARIANCE_RTOL`);
+8. the homogeneous decrease: the smallest ``mu'`` with ``mu' (P - Acl' P Acl) >= Q + K' R K``
+   must be <= ``mu (1 + ROBUST_MU_RTOL)``.
+
 These rules are written once, in :meth:`Certificate.checks`: :func:`certify` derives ``passed``
 and ``failures`` from its rows, and the CLI prints the same rows, so a printed verdict cannot
 contradict ``passed``.  A figure that is NaN fails its rule.
@@ -49,6 +64,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.design import robust
 from slipbench.design.model import LPV_G
 from slipbench.design.scheduling import blend, multilinear_weights
 from slipbench.design.spec import DesignSpec
@@ -76,6 +92,11 @@ LYAPUNOV_RTOL = 1e-6
 MARGIN_RTOL = 1e-6
 INTERIOR_SAMPLES = 2000
 CERTIFICATE_SEED = 20_240_613
+#: Points of the true set the robust rows check besides the cover's vertices.
+DENSE_SAMPLES = 20_000
+#: The homogeneous ``mu'`` of a robust design may exceed its ``mu`` by this fraction (solver
+#: accuracy; the LMI (a) is tight at the optimum).
+ROBUST_MU_RTOL = 1e-6
 
 
 class Check(NamedTuple):
@@ -137,6 +158,17 @@ class Certificate:
         v^M and the lowest wheel speed of the design [m/s] (the scale of the input rules).
     input_bounds : {"upper", "both"}
         Whether the lower input bound is a claim of the design (``both``) or information.
+    slip_estimate_error : float
+        ``delta`` the design claims to tolerate [-]; 0: no robust rows, and the ``robust_*``
+        figures below are NaN.
+    robust_boxes : int
+        Boxes of the refined cover the robust rows were checked on.
+    robust_worst_gain, robust_dense_gain : float
+        Largest ``max_{E(P)} V(e+)`` over the cover's vertices and over the dense samples [-].
+    robust_mu_cover, robust_dense_mu : float
+        Homogeneous ``mu'`` over the cover's vertices and over the dense samples.
+    robust_dense_samples : int
+        Number of dense samples of the true set.
     """
 
     passed: bool
@@ -153,6 +185,15 @@ class Certificate:
     max_wheel_speed: float = field(kw_only=True, repr=False)
     min_wheel_speed: float = field(kw_only=True, repr=False)
     input_bounds: str = field(kw_only=True, repr=False)
+    slip_estimate_error: float = field(default=0.0, kw_only=True)
+    robust_boxes: int = field(default=0, kw_only=True, repr=False)
+    robust_worst_gain: float = field(default=float("nan"), kw_only=True, repr=False)
+    robust_dense_gain: float = field(default=float("nan"), kw_only=True, repr=False)
+    robust_mu_cover: float = field(default=float("nan"), kw_only=True, repr=False)
+    robust_dense_mu: float = field(default=float("nan"), kw_only=True, repr=False)
+    robust_dense_samples: int = field(default=0, kw_only=True, repr=False)
+    #: the design's mu (the scale of the robust mu rows)
+    mu: float = field(default=float("nan"), kw_only=True, repr=False)
 
     def checks(self) -> tuple[Check, ...]:
         """The rules of the certificate, one row each, in the order they are printed.
@@ -224,7 +265,40 @@ class Certificate:
             )
         else:
             rows.append(Check("lowest wheel speed [m/s]", f"{lm:.4f}", "not imposed by (40)", None))
+        if self.slip_estimate_error > 0:
+            rows += self._robust_checks()
         return tuple(rows)
+
+    def _robust_checks(self) -> list[Check]:
+        """Rows 7 and 8 of the module docstring, on the cover and on the dense samples."""
+        d, n, boxes = self.slip_estimate_error, self.robust_dense_samples, self.robust_boxes
+        g_tol, mu_max = 1.0 + robust.INVARIANCE_RTOL, self.mu * (1.0 + ROBUST_MU_RTOL)
+        rows = []
+        for where, gain, mu in (
+            (f"{boxes}-box cover", self.robust_worst_gain, self.robust_mu_cover),
+            (f"{n} samples", self.robust_dense_gain, self.robust_dense_mu),
+        ):
+            rows.append(
+                Check(
+                    f"invariance |i-i^|<={d:g}, {where}",
+                    f"{gain:.9f}",
+                    "<= 1",
+                    gain <= g_tol,
+                    f"E(P) not certified invariant under slip-estimate errors up to {d:g} "
+                    f"({where}): max V(e+) over E(P) = {gain:.9g} > 1",
+                )
+            )
+            rows.append(
+                Check(
+                    f"homogeneous mu' |i-i^|<={d:g}, {where}",
+                    f"{mu:.6g}",
+                    f"<= mu = {self.mu:.6g}",
+                    mu <= mu_max,
+                    f"homogeneous decrease fails under slip-estimate errors up to {d:g} "
+                    f"({where}): mu' = {mu:.6g} > mu = {self.mu:.6g}",
+                )
+            )
+        return rows
 
     def to_attrs(self) -> dict[str, float | int | bool | str]:
         """Flat mapping for storage (HDF5 attributes, JSON)."""
@@ -243,6 +317,18 @@ class Certificate:
             "margin_rtol": MARGIN_RTOL,
             "failures": "\n".join(self.failures),
         }
+        if self.slip_estimate_error > 0:  # absent at 0: the artefacts of exact slip as before
+            out.update(
+                slip_estimate_error=self.slip_estimate_error,
+                robust_boxes=int(self.robust_boxes),
+                robust_worst_gain=self.robust_worst_gain,
+                robust_dense_gain=self.robust_dense_gain,
+                robust_mu_cover=self.robust_mu_cover,
+                robust_dense_mu=self.robust_dense_mu,
+                robust_dense_samples=int(self.robust_dense_samples),
+                robust_mu_rtol=ROBUST_MU_RTOL,
+                invariance_rtol=robust.INVARIANCE_RTOL,
+            )
         return out
 
 
@@ -352,9 +438,29 @@ def certify(
         min_eig_P=min_eig_P,
         interior_samples=int(interior_samples),
         **bounds,
+        **(_robust_figures(spec, P, mu, gains, seed) if spec.robust else {}),
     )
     failures += [row.failure for row in figures.checks() if row.passed is False]
     return replace(figures, passed=not failures, failures=tuple(failures))
+
+
+def _robust_figures(spec: DesignSpec, P: NDArray, mu: float, gains: NDArray, seed: int) -> dict:
+    """The figures of rows 7 and 8 (module docstring) for ``delta = slip_estimate_error``."""
+    delta = float(spec.slip_estimate_error)
+    check = robust.check_invariance(spec, P, gains, delta)
+    Acl, _, K = robust.closed_loop(spec, gains, check.cover.vertices(spec.v_ref_bounds))
+    theta = robust.true_set_samples(spec.v_ref_bounds, spec.slip_bounds, delta, DENSE_SAMPLES, seed)
+    Acl_d, w_d, K_d = robust.closed_loop(spec, gains, theta)
+    return {
+        "slip_estimate_error": delta,
+        "robust_boxes": len(check.cover),
+        "robust_worst_gain": check.worst_gain,  # > 1 + rtol unless certified
+        "robust_dense_gain": float(robust.ellipsoid_gain(P, Acl_d, w_d).max()),
+        "robust_mu_cover": robust.homogeneous_mu(P, Acl, K, spec.Q, spec.R),
+        "robust_dense_mu": robust.homogeneous_mu(P, Acl_d, K_d, spec.Q, spec.R),
+        "robust_dense_samples": DENSE_SAMPLES,
+        "mu": float(mu),
+    }
 
 
 def _unchecked(min_eig_P: float, interior_samples: int, failures: list[str], bounds) -> Certificate:

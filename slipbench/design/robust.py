@@ -65,6 +65,7 @@ from slipbench.design.spec import DesignSpec
 __all__ = [
     "DEFAULT_SPLITS",
     "InvarianceCheck",
+    "RobustSynthesis",
     "SlipAnalysis",
     "SlipCover",
     "analyse",
@@ -539,6 +540,57 @@ def slip_error_bounds(
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     return lo, refuted
+
+
+@dataclass(frozen=True)
+class RobustSynthesis:
+    """How a robust design (``design.slip_estimate_error > 0``) was synthesised.
+
+    Attributes
+    ----------
+    slip_estimate_error : float
+        ``delta`` [-].
+    cover_splits, cover_boxes : int
+        Cells per wheel of the synthesis cover (:func:`slip_cover`) and its number of boxes
+        (the LMIs hold at its ``64 cover_boxes`` vertices).
+    kappa : float
+        The S-procedure rate of the invariance LMI, ``V(e+) - 1 <= kappa (V(e) - 1)`` [-].
+    rate_solves : int
+        Solves of the rate search.
+    """
+
+    slip_estimate_error: float
+    cover_splits: int
+    cover_boxes: int
+    kappa: float
+    rate_solves: int
+
+    #: Prefix of its attributes in the artefact's root.
+    PREFIX = "robust_"
+
+    def to_attrs(self) -> dict[str, float | int]:
+        """Flat mapping for HDF5 attributes (keys with :attr:`PREFIX`) and JSON."""
+        return {
+            f"{self.PREFIX}slip_estimate_error": self.slip_estimate_error,
+            f"{self.PREFIX}cover_splits": int(self.cover_splits),
+            f"{self.PREFIX}cover_boxes": int(self.cover_boxes),
+            f"{self.PREFIX}kappa": self.kappa,
+            f"{self.PREFIX}rate_solves": int(self.rate_solves),
+        }
+
+    @classmethod
+    def from_attrs(cls, attrs: dict) -> RobustSynthesis | None:
+        """The record stored by :meth:`to_attrs` (None when ``attrs`` holds none)."""
+        p = cls.PREFIX
+        if f"{p}kappa" not in attrs:
+            return None
+        return cls(
+            float(attrs[f"{p}slip_estimate_error"]),
+            int(attrs[f"{p}cover_splits"]),
+            int(attrs[f"{p}cover_boxes"]),
+            float(attrs[f"{p}kappa"]),
+            int(attrs[f"{p}rate_solves"]),
+        )
 
 
 def slip_error_tolerated(spec: DesignSpec, P: ArrayLike, gains: ArrayLike) -> float:

@@ -70,6 +70,10 @@ class DesignSpec:
         Whether (35) also bounds the wheel commands from below by ``min_wheel_speed``.
     min_wheel_speed : float
         Lowest wheel speed allowed [m/s] (certified with ``input_bounds="both"``).
+    slip_estimate_error : float
+        ``delta``: the bound on ``|i_w - i_hat_w|`` the design must tolerate [-]; 0 (the paper)
+        for a law that knows the slip exactly, > 0 for the robust problem (40) of
+        :mod:`slipbench.design.synthesis` (see :mod:`slipbench.design.robust`).
     """
 
     wheel_base: float
@@ -85,6 +89,7 @@ class DesignSpec:
     formulation: str = "delta"
     input_bounds: str = "upper"
     min_wheel_speed: float = 0.0
+    slip_estimate_error: float = 0.0
     vertices: NDArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -122,6 +127,7 @@ class DesignSpec:
             formulation=d.formulation,
             input_bounds=d.input_bounds,
             min_wheel_speed=config.robot.min_wheel_speed,
+            slip_estimate_error=d.slip_estimate_error,
         )
         spec.check()
         return spec
@@ -170,6 +176,7 @@ class DesignSpec:
                 f"design.performance_box {_fmt(self.performance_box)} is not inside the state box "
                 f"design.error_max {_fmt(self.error_max)}"
             )
+        out += self._delta_reasons()
         out += _definiteness("design.Q", self.Q, strict=False)
         out += _definiteness("design.R", self.R, strict=True)
         if not out and (eta := self._eta_reason()):
@@ -198,6 +205,26 @@ class DesignSpec:
             if not worst <= bound:
                 out.append(f"{key}: {worst:g} is beyond the sane range (|value| <= {bound:g})")
         return out
+
+    def _delta_reasons(self) -> list[str]:
+        """``design.slip_estimate_error`` must be finite, >= 0 and below the slip range's width
+        (a bound at the width admits every estimate in the range: nothing is known)."""
+        delta = float(self.slip_estimate_error)
+        key = "design.slip_estimate_error"
+        if not np.isfinite(delta) or delta < 0:
+            return [f"{key} must be a finite number >= 0, found {delta:g}"]
+        width = float(self.slip_bounds[1] - self.slip_bounds[0])
+        if delta > 0 and not delta < width:
+            return [
+                f"{key} {delta:g} must be below the width of design.slip, hi - lo = {width:g} "
+                f"(a bound at the width admits every estimate in the range)"
+            ]
+        return []
+
+    @property
+    def robust(self) -> bool:
+        """Whether the design must tolerate a slip-estimate error (``slip_estimate_error > 0``)."""
+        return bool(self.slip_estimate_error > 0)
 
     def _lower_reason(self) -> str | None:
         """The refusal for a lower margin <= 0 with ``input_bounds="both"``."""

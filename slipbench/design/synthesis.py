@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import time
 import warnings
 from collections.abc import Iterable
@@ -55,9 +56,12 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
+from slipbench.design import robust
 from slipbench.design.certificate import Certificate, certify
 from slipbench.design.model import LPV_G
+from slipbench.design.scheduling import multilinear_weights
 from slipbench.design.spec import DesignSpec, matrix_sqrt
 from slipbench.errors import DesignInfeasible, SolverFailed
 
@@ -205,6 +209,123 @@ def ladder(spec: DesignSpec, solver: str, solver_options: dict | None = None) ->
 
 
 _N_PSI = 8
+#: The invariance LMI (b) asks for ``max_{E(P)} V(e+) <= 1 - INVARIANCE_MARGIN``, so that a
+#: solver answer accurate to ~1e-8 passes the certificate's exact check of ``<= 1``.
+INVARIANCE_MARGIN = 1e-6
+#: The rate a robust problem is assigned before any search.
+DEFAULT_KAPPA = 0.9
+
+
+@dataclass(frozen=True, eq=False)
+class _RobustData:
+    """The coefficients of the robust LMIs, ``vec_F(LMI_k) = C_k x (+ offset_k)``.
+
+    ``decrease`` (n, 121, nx): (a); ``invariance`` (n, 49, nx), ``offset`` (n, 49): (b) without
+    its rate and corner terms, ``rate`` (49, nx) and ``corner`` (7, 7): their coefficients.
+    """
+
+    decrease: NDArray
+    invariance: NDArray
+    offset: NDArray
+    rate: NDArray
+    corner: NDArray
+
+    def same(self, other: _RobustData) -> bool:
+        return all(
+            np.array_equal(getattr(self, k), getattr(other, k))
+            for k in ("decrease", "invariance", "offset", "rate")
+        )
+
+
+def _robust_data(
+    spec: DesignSpec, splits: int, formulation: str, D: NDArray, E: NDArray, n_unique: int
+) -> _RobustData:
+    """The robust LMIs (a), (b) of ``spec`` at the vertices of its cover with ``splits`` cells per
+    wheel, in the (scaled, for ``delta``) variables of :class:`Problem40`.
+
+    Every block is affine in ``x``; evaluated at ``x = 0`` and at the unit vectors, the LMI
+    gives its constant and the columns of its coefficient matrix (exact: the map is affine).
+    """
+    cover = robust.slip_cover(spec.slip_bounds, spec.slip_estimate_error, splits)
+    theta = cover.vertices(spec.v_ref_bounds)
+    v, hat, eps = theta[:, :2], theta[:, 2:4], theta[:, 4:6]
+    lam = _cover_weights(splits)
+    check = multilinear_weights(np.concatenate([v, hat], axis=1), spec.gamma_lo, spec.gamma_hi)
+    if not np.allclose(check, lam, rtol=0, atol=1e-9):  # pragma: no cover - by construction
+        msg = "the cover's estimate weights differ from the ones of its shape"
+        raise ValueError(msg)
+    if n_unique == 1:  # the unscheduled design: Y(gamma_hat) = Y
+        lam = np.ones((len(theta), 1))
+    gamma = np.concatenate([v, hat + eps * (1.0 - hat)], axis=1)  # the true slip
+    Tw = robust.wheel_transform(spec.wheel_base)
+    Mw = np.einsum("ij,nj,jk->nik", Tw, 1.0 - eps, np.linalg.inv(Tw))  # M(eps)
+    Gc = (LPV_G @ (Tw @ (eps * v)[..., None]))[..., 0]  # w = T_m G c
+    T = spec.sample_time
+    if formulation == "shift":
+        A, B, w = spec.A(gamma), T * LPV_G @ Mw, T * Gc
+        Qh, Rh = matrix_sqrt(spec.Q), matrix_sqrt(spec.R)
+    else:
+        A = spec.F(gamma) * D[None, None, :] / D[:, None][None]  # D^-1 F D
+        B = (LPV_G @ Mw) * E[None, None, :] / D[:, None][None]  # D^-1 G M E
+        w = Gc / D[None, :]  # D^-1 G c
+        Qh, Rh = matrix_sqrt(spec.Q / T) * D[None, :], matrix_sqrt(spec.R / T) * E[None, :]
+    # the unit vectors of x = (vec_F S, vec_F Y_1, ..., mu)
+    nx = 9 + 6 * n_unique + 1
+    X = np.eye(nx)
+    S = X[:, :9].reshape(nx, 3, 3).transpose(0, 2, 1)  # vec_F: S[r, c] at r + 3 c
+    Yu = X[:, 9:-1].reshape(nx, n_unique, 3, 2).transpose(0, 1, 3, 2)
+    mu = X[:, -1]
+    Y = np.einsum("kj,ijab->kiab", lam, Yu)  # Y(gamma_hat) at each vertex, (n, nx, 2, 3)
+    W = np.einsum("kab,ibc->kiac", A, S) + np.einsum("kab,kibc->kiac", B, Y)
+    Wt = np.swapaxes(W, -1, -2)
+    n = len(theta)
+    QS = np.broadcast_to(Qh @ S, (n, nx, 3, 3))
+    RY = Rh @ Y
+    Sb = np.broadcast_to(S, (n, nx, 3, 3))
+    I3, I2 = np.eye(3) * mu[:, None, None], np.eye(2) * mu[:, None, None]
+    if formulation == "shift":
+        top, second, inv_top, inv_last = Sb, Sb, np.zeros_like(W), Sb
+    else:
+        top, second, inv_top, inv_last = -(W + Wt), Sb / T, -(W + Wt), Sb / T
+    La = np.zeros((n, nx, 11, 11))
+    La[..., :3, :3], La[..., :3, 3:6] = top, Wt
+    La[..., :3, 6:9], La[..., :3, 9:] = np.swapaxes(QS, -1, -2), np.swapaxes(RY, -1, -2)
+    La[..., 3:6, :3], La[..., 3:6, 3:6] = W, second
+    La[..., 6:9, :3], La[..., 6:9, 6:9] = QS, np.broadcast_to(I3, (n, nx, 3, 3))
+    La[..., 9:, :3], La[..., 9:, 9:] = RY, np.broadcast_to(I2, (n, nx, 2, 2))
+    Lb = np.zeros((n, nx, 7, 7))
+    Lb[..., :3, :3], Lb[..., :3, 4:], Lb[..., 4:, :3], Lb[..., 4:, 4:] = inv_top, Wt, W, inv_last
+    off = np.zeros((n, 7, 7))
+    off[:, 4:, 3], off[:, 3, 4:] = w, w
+    if formulation != "shift":
+        off[:, :3, 3], off[:, 3, :3] = -w, -w
+    rate = np.zeros((nx, 7, 7))
+    rate[:, :3, :3] = S if formulation == "shift" else -S
+    corner = np.zeros((7, 7))
+    corner[3, 3] = 1.0
+
+    def vec(L: NDArray) -> NDArray:  # (..., nx, m, m) -> (..., m*m, nx), vec_F rows
+        m = L.shape[-1]
+        return np.moveaxis(np.swapaxes(L, -1, -2).reshape(*L.shape[:-2], m * m), -2, -1)
+
+    return _RobustData(
+        decrease=vec(La),
+        invariance=vec(Lb),
+        offset=np.swapaxes(off, -1, -2).reshape(n, 49),
+        rate=vec(rate),
+        corner=corner,
+    )
+
+
+def _cover_weights(splits: int) -> NDArray:
+    """The multilinear weights (43) of ``gamma_hat`` at the vertices of a cover with ``splits``
+    cells per wheel, (64 splits^2, 16): the estimate corners sit at fixed fractions of Gamma
+    (``v_ref`` at its bounds, ``i_hat`` at ``k / splits``), whatever the design's numbers."""
+    theta = robust.slip_cover((0.0, 0.5), 0.0, splits).vertices((0.0, 1.0))
+    unit = np.concatenate([theta[:, :2], 2.0 * theta[:, 2:4]], axis=1)
+    lam = multilinear_weights(np.round(unit * splits) / splits, np.zeros(4), np.ones(4))
+    lam[np.abs(lam) < 1e-12] = 0.0
+    return lam
 
 
 def _sym(M: cp.Expression) -> cp.Expression:
@@ -240,6 +361,8 @@ class SynthesisResult:
         time, the certificate's time, and wall time of :func:`synthesize` [s].
     certificate : Certificate
         The independent a-posteriori check.
+    robust : RobustSynthesis or None
+        For ``slip_estimate_error > 0``: the synthesis cover and the rate (None otherwise).
     """
 
     spec: DesignSpec
@@ -258,6 +381,7 @@ class SynthesisResult:
     certificate_s: float
     total_s: float
     certificate: Certificate = field(repr=False)
+    robust: robust.RobustSynthesis | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -301,14 +425,29 @@ class Problem40:
     fixed : bool
         One gain for every vertex (``Y_j = Y``): the unscheduled design ``lmi_fixed``, whose
         mu is never below the scheduled one (the scheduled problem can always take Y_j = Y).
+    cover_splits : int, optional
+        The robust problem (for ``design.slip_estimate_error > 0``, see
+        :ref:`the robust problem <robust-40>` in the module docstring): the group ``lyapunov``
+        becomes the homogeneous decrease and the invariance of ``E(P)`` at the vertices of
+        :func:`slipbench.design.robust.slip_cover` with this many cells per wheel
+        (``64 cover_splits**2`` vertices).  None (default): the nominal problem.
     """
 
     def __init__(
-        self, groups: Iterable[str] = GROUPS, formulation: str = "delta", *, fixed: bool = False
+        self,
+        groups: Iterable[str] = GROUPS,
+        formulation: str = "delta",
+        *,
+        fixed: bool = False,
+        cover_splits: int | None = None,
     ) -> None:
         if formulation not in FORMULATIONS:
             msg = f"formulation must be one of {', '.join(FORMULATIONS)}, found {formulation!r}"
             raise ValueError(msg)
+        if cover_splits is not None and not (isinstance(cover_splits, int) and cover_splits >= 1):
+            msg = f"cover_splits must be an integer >= 1 or None, found {cover_splits!r}"
+            raise ValueError(msg)
+        self.cover_splits = cover_splits
         self.groups = tuple(g for g in GROUPS if g in set(groups))
         self.formulation = formulation
         n, m = 3, 2
@@ -335,7 +474,7 @@ class Problem40:
         z = np.zeros
         cons: list[cp.Constraint] = [S >> 0]
         for A, C, Y in zip(self.A, self.C, self.Y, strict=True):
-            if "lyapunov" in self.groups:  # (25)
+            if "lyapunov" in self.groups and cover_splits is None:  # (25)
                 AY = A @ S + self.B @ Y  # shift: A S + B Y; delta: W = F S + G Y (scaled)
                 QS = self.Qh @ S
                 RY = self.Rh @ Y
@@ -366,9 +505,90 @@ class Problem40:
                 cons.append(_sym(N) >> 0)
         self.problem = cp.Problem(cp.Minimize(mu), cons)
         self._compiled_for: set[str] = set()
+        # the robust problem: (a) and (b) are added by assign(), for the spec's cover
+        self._base = cons
+        self._robust: _RobustData | None = None
+        self._Y_unique = self.Y[:1] if self.fixed else self.Y
+        self._n_unique = len(self._Y_unique)
+        self.rate = cp.Parameter(nonneg=True, name="rate")
+        self.corner = cp.Parameter(nonneg=True, name="corner")
+        self.kappa = float("nan")
+
+    @property
+    def robust(self) -> bool:
+        """Built for a slip-estimate error (``cover_splits`` given)."""
+        return self.cover_splits is not None
+
+    def _robust_constraints(self, data: _RobustData) -> list[cp.Constraint]:
+        """(a) and (b) at every cover vertex, each LMI one affine map of the variables.
+
+        The LMIs are affine in ``x = (vec S, vec Y_1, ..., vec Y_16, mu)``; their coefficients
+        (:func:`_robust_lmis`) are read off in numpy, so cvxpy compiles one matrix product per
+        LMI instead of a block matrix of products (~20x faster on 64 vertices and more).
+        """
+        x = cp.Variable(data.decrease.shape[2], name="x")  # one leaf: cvxpy walks less
+        cons: list[cp.Constraint] = [
+            x
+            == cp.hstack(
+                [
+                    cp.vec(self.S, order="F"),
+                    *(cp.vec(Y, order="F") for Y in self._Y_unique),
+                    self.mu,
+                ]
+            )
+        ]
+        size_a, size_b = math.isqrt(data.decrease.shape[1]), math.isqrt(data.invariance.shape[1])
+        rate = self.rate * (sparse.csr_array(data.rate) @ x)
+        for k in range(len(data.decrease)):
+            Ma = cp.reshape(sparse.csr_array(data.decrease[k]) @ x, (size_a, size_a), order="F")
+            cons.append(_sym(Ma) >> 0)
+            Mb = (
+                cp.reshape(
+                    sparse.csr_array(data.invariance[k]) @ x + data.offset[k] + rate,
+                    (size_b, size_b),
+                    order="F",
+                )
+                + self.corner * data.corner
+            )
+            cons.append(_sym(Mb) >> 0)
+        return cons
+
+    def set_rate(self, kappa: float, spec: DesignSpec) -> None:
+        """The S-procedure rate ``kappa`` in (0, 1) of the invariance LMI (b) (robust only)."""
+        if not self.robust:
+            return
+        if not 0.0 < kappa < 1.0 - INVARIANCE_MARGIN:
+            msg = f"kappa must lie in (0, {1 - INVARIANCE_MARGIN:g}), found {kappa!r}"
+            raise ValueError(msg)
+        T = 1.0 if self.formulation == "shift" else spec.sample_time
+        # delta: rate k = (1 - kappa) / T and corner k - margin / T; shift: kappa, 1 - kappa - m
+        self.rate.value = kappa if self.formulation == "shift" else (1.0 - kappa) / T
+        self.corner.value = (1.0 - kappa - INVARIANCE_MARGIN) / T
+        self.kappa = float(kappa)
+
+    def _assign_robust(self, spec: DesignSpec, D: NDArray, E: NDArray) -> None:
+        """Build the robust constraints for ``spec`` (their data are constants: the problem is
+        recompiled when the spec's cover data change; the rate is a parameter)."""
+        if "lyapunov" not in self.groups:
+            return
+        data = _robust_data(spec, self.cover_splits, self.formulation, D, E, self._n_unique)
+        if self._robust is None or not data.same(self._robust):
+            self._robust = data
+            self.problem = cp.Problem(
+                cp.Minimize(self.mu), [*self._base, *self._robust_constraints(data)]
+            )
+            self._compiled_for = set()
+        if self.rate.value is None:
+            self.set_rate(DEFAULT_KAPPA, spec)
 
     def assign(self, spec: DesignSpec) -> None:
         """Set every parameter from ``spec`` (no recompilation on the next solve)."""
+        if self.robust != spec.robust:
+            msg = (
+                f"problem built {'with' if self.robust else 'without'} a slip cover, spec has "
+                f"slip_estimate_error {spec.slip_estimate_error:g}"
+            )
+            raise ValueError(msg)
         C, _ = spec.input_map(spec.vertices)
         T = spec.sample_time
         self.inv_T.value = 1.0 / T
@@ -384,6 +604,8 @@ class Problem40:
             self.emax2.value = np.asarray(spec.error_max) ** 2
             self.psi.value = spec.performance_vertices
             self._scale = (np.ones(3), np.ones(2))
+            if self.robust:
+                self._assign_robust(spec, np.ones(3), np.ones(2))
             return
         # delta: S = D S^ D, Y_j = E Y^_j D with D = diag(error_max), E = diag(eta, eta / b),
         # so that every decision variable and every block is O(1) whatever the robot and T_m.
@@ -401,9 +623,16 @@ class Problem40:
         self.emax2.value = np.ones(3)
         self.psi.value = spec.performance_vertices / D[None, :]
         self._scale = (D, E)
+        if self.robust:
+            self._assign_robust(spec, D, E)
 
-    def solve(self, spec: DesignSpec, solver: str = "clarabel", **options) -> SolveOutcome:
+    def solve(
+        self, spec: DesignSpec, solver: str = "clarabel", *, kappa: float | None = None, **options
+    ) -> SolveOutcome:
         """Assign ``spec`` and solve; return status, values and timings (no status policy).
+
+        ``kappa``: the S-procedure rate of the robust problem (default: the last one set, or
+        :data:`DEFAULT_KAPPA`); ignored by the nominal problem.
 
         Raises
         ------
@@ -411,6 +640,8 @@ class Problem40:
             When the solver raises.
         """
         self.assign(spec)
+        if kappa is not None:
+            self.set_rate(kappa, spec)
         name = _SOLVERS.get(solver)
         if name is None:
             msg = f"unknown solver {solver!r}; expected one of {sorted(_SOLVERS)}"
@@ -527,27 +758,53 @@ def synthesize(
         (``optimal_inaccurate`` and ``infeasible_inaccurate`` included).
     """
     t0 = time.perf_counter()
+    if spec.robust:
+        return _synthesize_robust(spec, solver, problem, solver_options, fixed, t0)
     problem = (
         problem if problem is not None else Problem40(formulation=spec.formulation, fixed=fixed)
     )
+    _check_problem(problem, spec, fixed)
+    problems = {problem.formulation: problem}  # another form is built only if it is reached
+
+    def build(form: str) -> Problem40:
+        return Problem40(formulation=form, fixed=fixed)
+
+    return _run_ladder(spec, ladder(spec, solver, solver_options), problems, build, t0, diagnose)
+
+
+def _check_problem(problem: Problem40, spec: DesignSpec, fixed: bool) -> None:
     if problem.fixed != fixed:
         msg = f"problem built with fixed={problem.fixed}, asked for fixed={fixed}"
         raise ValueError(msg)
     if problem.formulation != spec.formulation:
         msg = f"problem built for {problem.formulation!r}, spec asks for {spec.formulation!r}"
         raise ValueError(msg)
-    pending = ladder(spec, solver, solver_options)
-    problems = {problem.formulation: problem}  # another form is built only if it is reached
-    tried: list[str] = []
-    compile_s = 0.0  # of every problem compiled in this call
+
+
+def _run_ladder(
+    spec: DesignSpec,
+    pending: list[Attempt],
+    problems: dict,
+    build,
+    t0: float,
+    diagnose: bool,
+    *,
+    kappa: float | None = None,
+    tried: list[str] | None = None,
+    compile_s: float = 0.0,
+) -> SynthesisResult:
+    """The attempts ``pending`` in turn (see :func:`synthesize`); ``problems`` by form, others
+    made by ``build(form)``; ``kappa`` the rate of a robust problem."""
+    tried = [] if tried is None else tried
+    rate = {} if kappa is None else {"kappa": kappa}
     while pending:
         attempt = pending.pop(0)
         last = not pending
         form = attempt.formulation
         if form not in problems:
-            problems[form] = Problem40(formulation=form, fixed=fixed)
+            problems[form] = build(form)
         try:
-            raw = problems[form].solve(spec, attempt.solver, **attempt.options)
+            raw = problems[form].solve(spec, attempt.solver, **rate, **attempt.options)
         except SolverFailed as exc:  # a crash under these settings: try the next ones
             tried.append(f"{attempt.describe()}: crashed")
             if last:
@@ -558,6 +815,8 @@ def synthesize(
         tried.append(f"{attempt.describe()}: {raw.status}")
         compile_s += raw.compile_s
         if raw.status == cp.INFEASIBLE:  # a proof, whatever the settings and the form
+            if kappa is not None:  # of this rate only
+                raise _robust_infeasible(spec, tried)
             raise _infeasible(spec, attempt, diagnose)
         if raw.status != cp.OPTIMAL:
             if last:
@@ -567,8 +826,162 @@ def synthesize(
         if result.certificate.passed or last:
             return result
         tried[-1] += " but fails the certificate"
-    msg = f"no settings to try for {solver}"  # pragma: no cover - a ladder is never empty
+    msg = "no settings to try"  # pragma: no cover - a ladder is never empty
     raise SolverFailed(msg)
+
+
+#: Cells per wheel of the synthesis covers, tried in turn while the robust problem has no
+#: certified answer (64 and 256 vertices; a finer cover is a subset of a coarser one, so it
+#: helps only where the coarser is infeasible).  4 cells (1024 vertices) is left out: measured
+#: on the paper config, ~35 s a solve against ~1.5 s (1 cell) and ~8 s (2 cells).
+COVER_SPLITS = (1, 2)
+#: The rate search: ``r = 1 - kappa`` scanned down from :data:`RATE_START` by the factor
+#: :data:`RATE_STEP` to :data:`RATE_FLOOR` (stopping at the first infeasible ``r`` below a
+#: feasible one), then :data:`GOLDEN_STEPS` golden-section steps on ``log r`` around the best.
+RATE_START, RATE_STEP, RATE_FLOOR, GOLDEN_STEPS = 0.5, 10**0.5, 1e-6, 4
+
+
+@dataclass(frozen=True)
+class RateSearch:
+    """Outcome of :func:`search_rate`: the best ``kappa`` found and its ``mu`` (inf: none
+    feasible), and every ``(kappa, mu)`` solved, in order (mu inf when not optimal)."""
+
+    kappa: float
+    mu: float
+    solves: tuple[tuple[float, float], ...]
+    compile_s: float = 0.0
+
+
+def search_rate(problem: Problem40, spec: DesignSpec, attempt: Attempt) -> RateSearch:
+    """The S-procedure rate ``kappa`` of the invariance LMI (b) with the smallest ``mu``.
+
+    ``mu(kappa)`` is finite on an interval below one: a ``kappa`` too small asks for more
+    contraction than the gains can give, one too close to one leaves no room for the constant
+    term (``w' P w <= 1 - kappa`` at ``e = 0``).  With ``r = 1 - kappa`` on a log scale:
+    scan down from ``r = 0.5`` by half decades to the interval's lower end (the first
+    infeasible ``r`` after a feasible one), then golden-section steps on ``log r`` between the
+    neighbours of the best point (an infeasible or failed solve counts as ``mu = inf``).  Each
+    solve is one of ``attempt`` (the ladder's first rung); ~11 solves on the paper config.
+    """
+    cache: dict[float, float] = {}
+    compile_s = 0.0
+
+    def mu_at(log_r: float) -> float:
+        nonlocal compile_s
+        if log_r not in cache:
+            try:
+                raw = problem.solve(
+                    spec, attempt.solver, kappa=1.0 - 10.0**log_r, **attempt.options
+                )
+                compile_s += raw.compile_s
+                ok = raw.status == cp.OPTIMAL and raw.mu is not None
+                cache[log_r] = float(raw.mu) if ok else float("inf")
+            except (SolverFailed, ValueError):
+                cache[log_r] = float("inf")
+        return cache[log_r]
+
+    step = math.log10(RATE_STEP)
+    grid: list[float] = []
+    x = math.log10(RATE_START)
+    while x >= math.log10(RATE_FLOOR) - 1e-12:
+        grid.append(x)
+        feasible = [math.isfinite(mu_at(g)) for g in grid]
+        if any(feasible[:-1]) and not feasible[-1]:
+            break
+        x -= step
+    best = min(grid, key=mu_at)
+    if math.isfinite(mu_at(best)):
+        lo, hi = best - step, best + step  # golden section on [lo, hi] (log10 r)
+        g = (math.sqrt(5.0) - 1.0) / 2.0
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        for _ in range(GOLDEN_STEPS - 2):
+            if mu_at(a) <= mu_at(b):
+                hi, b = b, a
+                a = hi - g * (hi - lo)
+            else:
+                lo, a = a, b
+                b = lo + g * (hi - lo)
+        best = min(cache, key=lambda k: cache[k])
+    solves = tuple((1.0 - 10.0**k, v) for k, v in cache.items())
+    return RateSearch(1.0 - 10.0**best, cache[best], solves, compile_s)
+
+
+def _synthesize_robust(
+    spec: DesignSpec,
+    solver: str,
+    problem: Problem40 | None,
+    solver_options: dict | None,
+    fixed: bool,
+    t0: float,
+) -> SynthesisResult:
+    """The robust problem (40): rate search, then the ladder at the best rate, on the covers of
+    :data:`COVER_SPLITS` in turn until the certificate passes."""
+    tried: list[str] = []
+    result = None
+    for splits in COVER_SPLITS:
+        reuse = (
+            problem is not None
+            and problem.cover_splits == splits
+            and problem.fixed == fixed
+            and problem.formulation == spec.formulation
+        )
+        first = (
+            problem
+            if reuse
+            else Problem40(formulation=spec.formulation, fixed=fixed, cover_splits=splits)
+        )
+        pending = ladder(spec, solver, solver_options)
+        search = search_rate(first, spec, pending[0])
+        tried.append(
+            f"{splits}x{splits} cover: rate search, {len(search.solves)} solves, "
+            + (f"best kappa = {search.kappa:.6g}" if math.isfinite(search.mu) else "none feasible")
+        )
+        if not math.isfinite(search.mu):
+            continue
+        problems = {spec.formulation: first}
+
+        def build(form: str, splits: int = splits) -> Problem40:
+            return Problem40(formulation=form, fixed=fixed, cover_splits=splits)
+
+        try:
+            result = _run_ladder(
+                spec,
+                pending,
+                problems,
+                build,
+                t0,
+                False,
+                kappa=search.kappa,
+                tried=tried,
+                compile_s=search.compile_s,
+            )
+        except (DesignInfeasible, SolverFailed):
+            continue
+        info = robust.RobustSynthesis(
+            slip_estimate_error=float(spec.slip_estimate_error),
+            cover_splits=splits,
+            cover_boxes=splits * splits,
+            kappa=float(search.kappa),
+            rate_solves=len(search.solves),
+        )
+        result = dataclasses.replace(result, robust=info, total_s=time.perf_counter() - t0)
+        if result.certificate.passed:
+            return result
+        tried[-1] += " but fails the certificate"
+    if result is not None:
+        return result
+    raise _robust_infeasible(spec, tried)
+
+
+def _robust_infeasible(spec: DesignSpec, tried: list[str]) -> DesignInfeasible:
+    """No rate of the search gives the robust problem a solution on any synthesis cover."""
+    delta = spec.slip_estimate_error
+    msg = (
+        f"the robust problem (40) at design.slip_estimate_error = {delta:g} has no solution for "
+        f"any S-procedure rate searched, on covers of {', '.join(map(str, COVER_SPLITS))} cells "
+        f"per wheel (tried {'; '.join(tried)})"
+    )
+    return DesignInfeasible(msg, ("slip_estimate_error",), "a smaller slip_estimate_error")
 
 
 def _after_crash(pending: list[Attempt], crashed: str) -> list[Attempt]:
