@@ -6,7 +6,9 @@ root attributes
     ``schema``, ``config_sha256``, ``config_yaml``, ``config_name``, ``solver``, ``status``,
     ``model``, ``solver_options`` (JSON), ``attempts`` (one solve per line),
     ``slipbench_version``, ``cvxpy_version``, ``created_utc``, the timings ``compile_s``,
-    ``solve_s``, ``certificate_s``, ``total_s``, ``data_sha256``: the SHA-256 of the
+    ``solve_s``, ``certificate_s``, ``total_s``, for a design robust to slip-estimate error the
+    ``robust_*`` attributes of :class:`~slipbench.design.robust.RobustSynthesis` (delta, the
+    synthesis cover, the S-procedure rate kappa), ``data_sha256``: the SHA-256 of the
     datasets' float64 bytes, and ``meta_sha256``: the SHA-256 of every other attribute (root,
     ``certificate``, ``fixed``, the vertices' ``columns``; see :func:`meta_sha256`), so any
     edit after writing is detected, of a number or of the provenance.  Files written before

@@ -275,14 +275,14 @@ class Certificate:
         g_tol, mu_max = 1.0 + robust.INVARIANCE_RTOL, self.mu * (1.0 + ROBUST_MU_RTOL)
         rows = []
         for where, gain, mu in (
-            (f"{boxes}-box cover", self.robust_worst_gain, self.robust_mu_cover),
-            (f"{n} samples", self.robust_dense_gain, self.robust_dense_mu),
+            (f"{boxes} boxes", self.robust_worst_gain, self.robust_mu_cover),
+            (f"{n} pts", self.robust_dense_gain, self.robust_dense_mu),
         ):
             rows.append(
                 Check(
-                    f"invariance |i-i^|<={d:g}, {where}",
+                    f"E(P) invariant, {where}",
                     f"{gain:.9f}",
-                    "<= 1",
+                    f"<= 1 (|i-i^| <= {d:g})",
                     gain <= g_tol,
                     f"E(P) not certified invariant under slip-estimate errors up to {d:g} "
                     f"({where}): max V(e+) over E(P) = {gain:.9g} > 1",
@@ -290,9 +290,9 @@ class Certificate:
             )
             rows.append(
                 Check(
-                    f"homogeneous mu' |i-i^|<={d:g}, {where}",
+                    f"homogeneous mu', {where}",
                     f"{mu:.6g}",
-                    f"<= mu = {self.mu:.6g}",
+                    f"<= mu (|i-i^| <= {d:g})",
                     mu <= mu_max,
                     f"homogeneous decrease fails under slip-estimate errors up to {d:g} "
                     f"({where}): mu' = {mu:.6g} > mu = {self.mu:.6g}",

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from slipbench.design import artifact
 from slipbench.design.certificate import Certificate, certify
 from slipbench.design.law import Law
+from slipbench.design.robust import RobustSynthesis
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import ArtifactError, DesignError, DesignUncertified
 from slipbench.io import utc_timestamp
@@ -127,6 +128,9 @@ class CertifiedGains:
     fixed : FixedDesign or None
         The unscheduled design of the same problem (None: not solved, e.g. a
         ``slipbench.gains/1`` artefact).
+    robust : RobustSynthesis or None
+        How a design robust to ``design.slip_estimate_error > 0`` was solved (synthesis cover,
+        S-procedure rate); None for exact slip.  Stored as the root attributes ``robust_*``.
     """
 
     spec: DesignSpec
@@ -148,6 +152,7 @@ class CertifiedGains:
     slipbench_version: str = ""
     path: Path | None = None
     fixed: FixedDesign | None = field(default=None, repr=False)
+    robust: RobustSynthesis | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("P", "S", "gains", "vertices"):
@@ -190,6 +195,7 @@ class CertifiedGains:
             attempts=tuple(result.attempts),
             created_utc=utc_timestamp(),
             slipbench_version=__version__,
+            robust=getattr(result, "robust", None),
         )
 
     @classmethod
@@ -263,6 +269,7 @@ class CertifiedGains:
             slipbench_version=str(attrs.get("slipbench_version", "")),
             path=path,
             fixed=_checked_fixed(path, spec, rec.fixed) if rec.fixed is not None else None,
+            robust=RobustSynthesis.from_attrs(attrs),
         )
 
     # ------------------------------------------------------------------ views
@@ -312,6 +319,7 @@ class CertifiedGains:
             **{key: float(getattr(self.timings, key)) for key in _TIMINGS},
             "solver_options": json.dumps(self.solver_options, sort_keys=True),
             "attempts": "\n".join(self.attempts),
+            **(self.robust.to_attrs() if self.robust is not None else {}),
         }
         fixed = self.fixed.record() if self.fixed is not None else None
         return artifact.ArtifactRecord(attrs, self._arrays(), self.certificate.to_attrs(), fixed)

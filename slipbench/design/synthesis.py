@@ -830,11 +830,14 @@ def _run_ladder(
     raise SolverFailed(msg)
 
 
-#: Cells per wheel of the synthesis covers, tried in turn while the robust problem has no
-#: certified answer (64 and 256 vertices; a finer cover is a subset of a coarser one, so it
-#: helps only where the coarser is infeasible).  4 cells (1024 vertices) is left out: measured
-#: on the paper config, ~35 s a solve against ~1.5 s (1 cell) and ~8 s (2 cells).
-COVER_SPLITS = (1, 2)
+#: Cells per wheel of the synthesis covers (64, 256 and 1024 vertices): the next is tried
+#: only when the answer on one fails the certificate (the covers are nested, so an answer
+#: on a coarser cover holds on a finer one; the finer is less conservative and may land where
+#: round-off passes), with the rate search restricted to the golden-section steps around the
+#: coarser cover's rate.  A design infeasible on the first cover is not tried on finer ones
+#: (measured on the paper config: a solve takes ~1.5 s on 1 cell, ~8 s on 2, ~35 s on 4).
+#: The unscheduled design (``fixed``) uses the first cover only.
+COVER_SPLITS = (1, 2, 4)
 #: The rate search: ``r = 1 - kappa`` scanned down from :data:`RATE_START` by the factor
 #: :data:`RATE_STEP` to :data:`RATE_FLOOR` (stopping at the first infeasible ``r`` below a
 #: feasible one), then :data:`GOLDEN_STEPS` golden-section steps on ``log r`` around the best.
@@ -852,7 +855,9 @@ class RateSearch:
     compile_s: float = 0.0
 
 
-def search_rate(problem: Problem40, spec: DesignSpec, attempt: Attempt) -> RateSearch:
+def search_rate(
+    problem: Problem40, spec: DesignSpec, attempt: Attempt, around: float | None = None
+) -> RateSearch:
     """The S-procedure rate ``kappa`` of the invariance LMI (b) with the smallest ``mu``.
 
     ``mu(kappa)`` is finite on an interval below one: a ``kappa`` too small asks for more
@@ -862,6 +867,8 @@ def search_rate(problem: Problem40, spec: DesignSpec, attempt: Attempt) -> RateS
     infeasible ``r`` after a feasible one), then golden-section steps on ``log r`` between the
     neighbours of the best point (an infeasible or failed solve counts as ``mu = inf``).  Each
     solve is one of ``attempt`` (the ladder's first rung); ~11 solves on the paper config.
+    ``around``: skip the scan and take this ``kappa`` as the best point (a finer cover starts
+    from the coarser cover's rate).
     """
     cache: dict[float, float] = {}
     compile_s = 0.0
@@ -881,9 +888,9 @@ def search_rate(problem: Problem40, spec: DesignSpec, attempt: Attempt) -> RateS
         return cache[log_r]
 
     step = math.log10(RATE_STEP)
-    grid: list[float] = []
+    grid: list[float] = [] if around is None else [math.log10(1.0 - around)]
     x = math.log10(RATE_START)
-    while x >= math.log10(RATE_FLOOR) - 1e-12:
+    while around is None and x >= math.log10(RATE_FLOOR) - 1e-12:
         grid.append(x)
         feasible = [math.isfinite(mu_at(g)) for g in grid]
         if any(feasible[:-1]) and not feasible[-1]:
@@ -918,7 +925,9 @@ def _synthesize_robust(
     :data:`COVER_SPLITS` in turn until the certificate passes."""
     tried: list[str] = []
     result = None
-    for splits in COVER_SPLITS:
+    kappa = None
+    # the unscheduled design is a baseline to compare with: its coarsest cover only
+    for splits in COVER_SPLITS[:1] if fixed else COVER_SPLITS:
         reuse = (
             problem is not None
             and problem.cover_splits == splits
@@ -931,20 +940,21 @@ def _synthesize_robust(
             else Problem40(formulation=spec.formulation, fixed=fixed, cover_splits=splits)
         )
         pending = ladder(spec, solver, solver_options)
-        search = search_rate(first, spec, pending[0])
+        search = search_rate(first, spec, pending[0], kappa)
         tried.append(
             f"{splits}x{splits} cover: rate search, {len(search.solves)} solves, "
             + (f"best kappa = {search.kappa:.6g}" if math.isfinite(search.mu) else "none feasible")
         )
         if not math.isfinite(search.mu):
-            continue
+            break  # a finer cover is a subset of this one: it is asked only to certify
+        kappa = search.kappa
         problems = {spec.formulation: first}
 
         def build(form: str, splits: int = splits) -> Problem40:
             return Problem40(formulation=form, fixed=fixed, cover_splits=splits)
 
         try:
-            result = _run_ladder(
+            result = _run_ladder(  # the answer of this cover replaces a coarser one's
                 spec,
                 pending,
                 problems,
@@ -956,7 +966,9 @@ def _synthesize_robust(
                 compile_s=search.compile_s,
             )
         except (DesignInfeasible, SolverFailed):
-            continue
+            if result is None:
+                raise
+            break
         info = robust.RobustSynthesis(
             slip_estimate_error=float(spec.slip_estimate_error),
             cover_splits=splits,
@@ -978,8 +990,7 @@ def _robust_infeasible(spec: DesignSpec, tried: list[str]) -> DesignInfeasible:
     delta = spec.slip_estimate_error
     msg = (
         f"the robust problem (40) at design.slip_estimate_error = {delta:g} has no solution for "
-        f"any S-procedure rate searched, on covers of {', '.join(map(str, COVER_SPLITS))} cells "
-        f"per wheel (tried {'; '.join(tried)})"
+        f"any S-procedure rate searched (tried {'; '.join(tried)})"
     )
     return DesignInfeasible(msg, ("slip_estimate_error",), "a smaller slip_estimate_error")
 
