@@ -856,7 +856,12 @@ class RateSearch:
 
 
 def search_rate(
-    problem: Problem40, spec: DesignSpec, attempt: Attempt, around: float | None = None
+    problem: Problem40,
+    spec: DesignSpec,
+    attempt: Attempt,
+    around: float | None = None,
+    *,
+    refine: bool = True,
 ) -> RateSearch:
     """The S-procedure rate ``kappa`` of the invariance LMI (b) with the smallest ``mu``.
 
@@ -868,7 +873,8 @@ def search_rate(
     neighbours of the best point (an infeasible or failed solve counts as ``mu = inf``).  Each
     solve is one of ``attempt`` (the ladder's first rung); ~11 solves on the paper config.
     ``around``: skip the scan and take this ``kappa`` as the best point (a finer cover starts
-    from the coarser cover's rate).
+    from the coarser cover's rate); ``refine=False``: the scan only (enough to tell whether
+    some rate is feasible).
     """
     cache: dict[float, float] = {}
     compile_s = 0.0
@@ -897,7 +903,7 @@ def search_rate(
             break
         x -= step
     best = min(grid, key=mu_at)
-    if math.isfinite(mu_at(best)):
+    if refine and math.isfinite(mu_at(best)):
         lo, hi = best - step, best + step  # golden section on [lo, hi] (log10 r)
         g = (math.sqrt(5.0) - 1.0) / 2.0
         a, b = hi - g * (hi - lo), lo + g * (hi - lo)

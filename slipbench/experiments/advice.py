@@ -16,6 +16,13 @@ The search, in stages, within one time budget:
 3. if still none, two-key changes: one of :data:`PAIR_FIRST` set half way to its far value,
    and another relaxation searched on top of it.
 
+A design robust to a slip-estimate error (``design.slip_estimate_error > 0``) first gets
+:data:`DELTA_RELAXATION`: the largest error bound that certifies, by :data:`DELTA_STEPS`
+bisection steps between 0 (exact slip) and the asked bound, each probe a rate search of the
+robust problem on its coarsest cover (:func:`slipbench.design.synthesis.search_rate`, ~10
+solves), run in full whatever the budget (a robust solve takes ~15 s, so the advice on such a
+design takes a minute or two); its probes for the other keys are robust too.
+
 The bisection edge is never printed (the problem is at its worst conditioned there): a value a
 tenth of the way from the edge toward the far end (the roundest number between 1/20 and 3/20
 of the way) is checked, then 3/10 and 6/10 (likewise rounded) and the far end, and the first
@@ -35,6 +42,7 @@ from slipbench.config import Config, apply_overrides, parse_config
 from slipbench.errors import SlipbenchError
 
 __all__ = [
+    "DELTA_RELAXATION",
     "PAIR_FIRST",
     "RELAXATIONS",
     "VECTOR_RELAXATIONS",
@@ -188,6 +196,16 @@ VECTOR_RELAXATIONS: tuple[_Relaxation, ...] = (
     ),
 )
 
+#: The error bound a robust design tolerates: from the asked bound down to exact slip.
+DELTA_RELAXATION = _Relaxation(
+    "design.slip_estimate_error",
+    "the slip-estimate error the design tolerates",
+    lambda c: (c.design.slip_estimate_error, 0.0, None),
+    _one("design.slip_estimate_error"),
+)
+#: Bisection steps of :data:`DELTA_RELAXATION` (resolution: the asked bound / 2^steps).
+DELTA_STEPS = 3
+
 #: The changes a two-key suggestion starts from (set half way to their far value).
 PAIR_FIRST = ("design.wheel_speed_ref", "robot.max_wheel_speed", "sample_time")
 
@@ -239,15 +257,19 @@ class _Search:
         import cvxpy as cp
 
         from slipbench.design.spec import DesignSpec
-        from slipbench.design.synthesis import Problem40, ladder
+        from slipbench.design.synthesis import COVER_SPLITS, Problem40, ladder, search_rate
 
         try:
             cfg = self.parsed(sets)
             spec = DesignSpec.from_config(cfg)
             first = ladder(spec, cfg.design.solver, cfg.design.solver_options)[0]
-            problem = self.problems.setdefault(
-                first.formulation, Problem40(formulation=first.formulation)
-            )
+            splits = COVER_SPLITS[0] if spec.robust else None
+            key = (first.formulation, splits)
+            if key not in self.problems:
+                self.problems[key] = Problem40(formulation=first.formulation, cover_splits=splits)
+            problem = self.problems[key]
+            if spec.robust:  # some rate feasible on the coarsest cover
+                return math.isfinite(search_rate(problem, spec, first, refine=False).mu)
             raw = problem.solve(spec, first.solver, **first.options)
         except SlipbenchError:
             return False
@@ -266,9 +288,18 @@ class _Search:
         return float(result.mu) if result.certificate.passed else None
 
     def relax(
-        self, rel: _Relaxation, base: tuple[str, ...] = (), label: str = ""
+        self,
+        rel: _Relaxation,
+        base: tuple[str, ...] = (),
+        label: str = "",
+        *,
+        steps: int | None = None,
+        patient: bool = False,
     ) -> Suggestion | None:
-        """Bisect ``rel`` (on top of the items ``base``), then check values with margin."""
+        """Bisect ``rel`` (on top of the items ``base``), then check values with margin;
+        ``steps`` bisection steps (default: the search's), all of them when ``patient``."""
+        steps = self.steps if steps is None else steps
+        late = (lambda: False) if patient else self.late
         try:
             cfg = self.parsed(base) if base else self.config
         except SlipbenchError:
@@ -281,14 +312,14 @@ class _Search:
             and (far - x0) * (boundary - x0) > 0
         ):
             x0 = boundary  # no value short of the eta_bar boundary can work
-        if abs(far - x0) <= 0 or self.late():
+        if abs(far - x0) <= 0 or late():
             return None
         items = lambda v: (*base, *rel.text(cfg, v))  # noqa: E731
         if not self.probe(items(far)):
             return None
         bad, good = x0, far
-        for _ in range(self.steps):
-            if self.late():
+        for _ in range(steps):
+            if late():
                 break
             mid = 0.5 * (bad + good)
             if self.probe(items(mid)):
@@ -296,7 +327,7 @@ class _Search:
             else:
                 bad = mid
         for i, frac in enumerate(MARGINS):
-            if i and self.late():
+            if i and late():
                 break
             target = good + frac * (far - good)
             if frac < 1:  # the roundest value within half a step of the target
@@ -355,6 +386,9 @@ def advise(config: Config, *, budget_s: float = 12.0, steps: int = 5) -> tuple[S
     for text, why in switches:
         if (mu := search.check((text,))) is not None:
             out.append(Suggestion((text,), f"{why}: certifies (mu = {mu:.4g})", 0.0, mu))
+    if config.design.slip_estimate_error > 0 and not out:
+        found = search.relax(DELTA_RELAXATION, steps=DELTA_STEPS, patient=True)
+        out += [found] if found is not None else []
     for stage in (RELAXATIONS, VECTOR_RELAXATIONS):
         if out:
             break

@@ -1,0 +1,250 @@
+"""The robust problem (40) under a slip-estimate error bound ``design.slip_estimate_error``:
+exact slip unchanged, the LMIs' data against the closed loop of design/robust.py, the paper
+config certified at delta = 0.01, and the certificate's robust rows able to fail."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from slipbench.config import config_sha256, dump_yaml, load_config
+from slipbench.design import robust as rb
+from slipbench.design.artifact import stored_identity
+from slipbench.design.certificate import DENSE_SAMPLES, certify
+from slipbench.design.gains import CertifiedGains
+from slipbench.design.scheduling import multilinear_weights
+from slipbench.design.spec import DesignSpec, matrix_sqrt
+from slipbench.design.synthesis import (
+    INVARIANCE_MARGIN,
+    Problem40,
+    _cover_weights,
+    _robust_data,
+    synthesize,
+)
+from slipbench.errors import ArtifactError, DesignRefused
+
+from ..conftest import PAPER_YAML, ROOT
+
+V1 = Path(__file__).parents[1] / "data" / "paper_gains_v1.h5"
+DELTA = 0.01
+
+
+def _spec(delta: float, *more: str) -> DesignSpec:
+    return DesignSpec.from_config(
+        load_config(PAPER_YAML, [f"design.slip_estimate_error={delta}", *more])
+    )
+
+
+@pytest.fixture(scope="module")
+def robust_result():
+    return synthesize(_spec(DELTA))
+
+
+# ------------------------------------------------------------------ delta = 0 is today's design
+
+
+def test_zero_error_gives_todays_mu_and_gains_bit_for_bit():
+    stored = json.loads((ROOT / "tests" / "regression" / "paper.json").read_text())
+    result = synthesize(_spec(0.0))
+    assert result.robust is None
+    assert result.mu == stored["mu"]
+    assert np.array_equal(result.gains, np.array(stored["gains"]))
+    assert np.array_equal(result.P, np.array(stored["P"]))
+
+
+def test_zero_error_leaves_the_config_hash_of_stored_artefacts_alone():
+    _, stored_sha, _ = stored_identity(V1)  # written before the key existed
+    assert config_sha256(load_config(PAPER_YAML)) == stored_sha
+    assert config_sha256(load_config(PAPER_YAML, ["design.slip_estimate_error=0"])) == stored_sha
+    assert config_sha256(load_config(PAPER_YAML, ["design.slip_estimate_error=0.01"])) != (
+        stored_sha
+    )
+
+
+def test_an_old_artefact_reads_without_robust_attributes():
+    gains = CertifiedGains.read(V1)
+    assert gains.robust is None
+    assert "slip_estimate_error" not in gains.certificate.to_attrs()
+
+
+def test_the_exact_slip_certificate_has_no_robust_rows(paper_spec, paper_result):
+    cert = certify(paper_spec, paper_result.P, paper_result.mu, paper_result.gains)
+    assert len(cert.checks()) == 7
+    assert not any(k.startswith("robust") for k in cert.to_attrs())
+
+
+# ------------------------------------------------------------------ refusals
+
+
+@pytest.mark.parametrize(
+    ("delta", "needle"),
+    [(-0.01, ">= 0"), (float("nan"), ">= 0"), (float("inf"), ">= 0"), (0.2, "width")],
+)
+def test_meaningless_error_bounds_are_refused_naming_the_key(paper_spec, delta, needle):
+    import dataclasses
+
+    spec = dataclasses.replace(paper_spec, slip_estimate_error=delta)
+    with pytest.raises(DesignRefused, match=r"design\.slip_estimate_error") as info:
+        spec.check()
+    assert needle in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+# ------------------------------------------------------------------ the LMIs' data
+
+
+def test_the_cover_weights_are_those_of_the_estimates_at_the_cover_vertices(paper_spec):
+    for splits in (1, 2, 4):
+        cover = rb.slip_cover(paper_spec.slip_bounds, 0.02, splits)
+        theta = cover.vertices(paper_spec.v_ref_bounds)
+        lam = multilinear_weights(theta[:, :4], paper_spec.gamma_lo, paper_spec.gamma_hi)
+        assert_allclose(_cover_weights(splits), lam, rtol=0, atol=1e-12)
+
+
+def _a_point(nx: int, rng):
+    """A symmetric positive definite S, 16 Y_j and a mu, drawn with ``rng``."""
+    A = rng.normal(size=(3, 3))
+    S = A @ A.T + np.eye(3)
+    Y = rng.normal(size=((nx - 10) // 6, 2, 3))
+    return S, Y, float(rng.uniform(1, 10))
+
+
+@pytest.mark.parametrize("formulation", ["shift", "delta"])
+def test_the_robust_lmis_are_the_closed_loop_of_the_estimated_slip(formulation):
+    """The coefficients read off numerically give, at any (S, Y_j, mu), the LMIs written with
+    ``Acl``, ``w`` and ``K`` of :func:`robust.closed_loop` (the independent model)."""
+    spec = _spec(0.02, "sample_time=0.05")
+    rng = np.random.default_rng(0)
+    D = np.asarray(spec.error_max) if formulation == "delta" else np.ones(3)
+    eta = spec.eta_bar
+    E = np.array([eta, eta / spec.wheel_base]) if formulation == "delta" else np.ones(2)
+    data = _robust_data(spec, 2, formulation, D, E, 16)
+    S_hat, Y_hat, mu = _a_point(data.decrease.shape[2], rng)
+    x = np.concatenate([S_hat.ravel(order="F"), *(y.ravel(order="F") for y in Y_hat), [mu]])
+    S = D[:, None] * S_hat * D[None, :]
+    Y = E[None, :, None] * Y_hat * D[None, None, :]
+    theta = rb.slip_cover(spec.slip_bounds, 0.02, 2).vertices(spec.v_ref_bounds)
+    Acl, w, K = rb.closed_loop(spec, Y @ np.linalg.inv(S), theta)
+    T, kappa = spec.sample_time, 0.97
+    for k in (0, 17, 200, len(theta) - 1):
+        La = (data.decrease[k] @ x).reshape(11, 11, order="F")
+        Lb = (data.invariance[k] @ x + data.offset[k]).reshape(7, 7, order="F")
+        AS, KS = Acl[k] @ S, K[k] @ S  # K(gamma_hat) S = Y(gamma_hat)
+        if formulation == "shift":
+            rate, corner = kappa, 1 - kappa - INVARIANCE_MARGIN
+            Qh, Rh = matrix_sqrt(spec.Q), matrix_sqrt(spec.R)
+            want_a = np.block(
+                [
+                    [S, AS.T, (Qh @ S).T, (Rh @ KS).T],
+                    [AS, S, np.zeros((3, 5))],
+                    [Qh @ S, np.zeros((3, 3)), mu * np.eye(3), np.zeros((3, 2))],
+                    [Rh @ KS, np.zeros((2, 6)), mu * np.eye(2)],
+                ]
+            )
+            Lb = Lb + rate * (data.rate @ x).reshape(7, 7, order="F") + corner * data.corner
+            want_b = np.block(
+                [
+                    [kappa * S, np.zeros((3, 1)), AS.T],
+                    [np.zeros((1, 3)), np.full((1, 1), corner), w[k][None]],
+                    [AS, w[k][:, None], S],
+                ]
+            )
+            assert_allclose(La, want_a, rtol=1e-12, atol=1e-12)
+            assert_allclose(Lb, want_b, rtol=1e-12, atol=1e-12)
+        else:  # W = (Acl S - S) / T and w / T, in the scaled coordinates
+            Di = 1.0 / D
+            W = Di[:, None] * (AS - S) / T * Di[None, :]
+            assert_allclose(La[:3, :3], -(W + W.T), rtol=1e-9, atol=1e-9)
+            assert_allclose(La[3:6, :3], W, rtol=1e-9, atol=1e-9)
+            assert_allclose(La[9:, :3], matrix_sqrt(spec.R / T) @ (KS * Di[None, :]), atol=1e-9)
+            assert_allclose(Lb[4:, 3], Di * w[k] / T, rtol=1e-12, atol=1e-12)
+            assert_allclose(Lb[:3, 3], -Di * w[k] / T, rtol=1e-12, atol=1e-12)
+            assert_allclose(Lb[4:, 4:], S_hat / T, rtol=1e-12)
+
+
+def test_a_robust_problem_refuses_an_exact_slip_spec_and_back(paper_spec):
+    with pytest.raises(ValueError, match="slip cover"):
+        Problem40(cover_splits=1).assign(paper_spec)
+    with pytest.raises(ValueError, match="slip cover"):
+        Problem40().assign(_spec(DELTA))
+
+
+# ------------------------------------------------------------------ the certificate can fail
+
+
+def test_the_nominal_design_fails_the_robust_rows_beyond_its_tolerance(paper_result):
+    """The paper's design keeps E(P) invariant only up to ~1.2 % (design/robust.py)."""
+    spec = _spec(0.05)
+    cert = certify(spec, paper_result.P, paper_result.mu, paper_result.gains)
+    assert not cert.passed
+    assert any("not certified invariant" in f for f in cert.failures)
+    failed = [row.label for row in cert.checks() if row.passed is False]
+    assert any(label.startswith("E(P) invariant") for label in failed)
+    assert cert.robust_dense_gain > 1  # the dense samples see it too
+
+
+# ------------------------------------------------------------------ the paper config at 1 %
+
+
+@pytest.mark.slow
+def test_the_paper_config_certifies_robustly_at_one_percent(robust_result, paper_result):
+    r = robust_result
+    cert = r.certificate
+    assert cert.passed, cert.failures
+    assert r.spec.sample_time == 0.1
+    rows = {row.label: row for row in cert.checks()}
+    dense = [row for label, row in rows.items() if f"{DENSE_SAMPLES} pts" in label]
+    assert len(dense) == 2
+    assert all(row.passed for row in dense)
+    assert cert.robust_dense_gain <= 1
+    assert cert.robust_worst_gain <= 1 + rb.INVARIANCE_RTOL
+    assert r.robust.slip_estimate_error == DELTA
+    assert 0 < r.robust.kappa < 1
+    assert r.robust.cover_boxes == r.robust.cover_splits**2
+    assert r.mu >= paper_result.mu  # the robust problem's feasible set is a subset
+
+
+@pytest.mark.slow
+def test_the_robust_design_tolerates_at_least_its_error_bound(robust_result):
+    r = robust_result
+    tolerated, _ = rb.slip_error_bounds(r.spec, r.P, r.gains)
+    assert tolerated >= DELTA
+
+
+@pytest.mark.slow
+def test_the_robust_artefact_round_trips_and_is_rechecked_on_load(robust_result, tmp_path):
+    cfg = load_config(PAPER_YAML, [f"design.slip_estimate_error={DELTA}"])
+    gains = CertifiedGains.from_synthesis(
+        robust_result,
+        config_sha256=config_sha256(cfg),
+        config_name=cfg.name,
+        config_yaml=dump_yaml(cfg),
+    )
+    path = gains.save(tmp_path / "r.h5")
+    back = CertifiedGains.read(path, expected_sha256=config_sha256(cfg))
+    assert back.robust == robust_result.robust
+    assert back.spec.slip_estimate_error == DELTA
+    attrs = back.certificate.to_attrs()
+    assert attrs["slip_estimate_error"] == DELTA
+    assert attrs["robust_dense_samples"] == DENSE_SAMPLES
+    with h5py.File(path, "r+") as f:  # the rate is provenance the hashes cover
+        f.attrs["robust_kappa"] = 0.5
+    with pytest.raises(ArtifactError, match="meta_sha256"):
+        CertifiedGains.read(path)
+
+
+@pytest.mark.slow
+def test_mu_does_not_decrease_with_the_error_bound(robust_result, paper_result):
+    """The true sets are nested in delta, so are the covers: mu(delta) is non-decreasing (up to
+    the rate search, whose grid is the same for every delta)."""
+    mus = [paper_result.mu, synthesize(_spec(0.005)).mu, robust_result.mu]
+    mus.append(synthesize(_spec(0.015)).mu)
+    assert all(math.isfinite(m) for m in mus)
+    assert all(b >= a * (1 - 1e-6) for a, b in itertools.pairwise(mus)), mus
