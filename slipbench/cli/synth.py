@@ -128,6 +128,12 @@ def synth(
     if len(gains.attempts) > 1:
         echo(f"  settings tried: {'; '.join(gains.attempts)}")
     echo(f"  mu = {gains.mu:.6g}   (cost-to-go bound on Psi; valid because the certificate passed)")
+    if (rob := gains.robust) is not None:
+        echo(
+            f"  robust to slip-estimate errors |i - i^| <= {rob.slip_estimate_error:g}: "
+            f"{rob.cover_splits}x{rob.cover_splits} synthesis cover, S-procedure rate "
+            f"kappa = {rob.kappa:.6g} ({rob.rate_solves} solves of the rate search)"
+        )
     echo(f"  {fixed_line(gains)}")
     echo(
         f"  timings: compile {t.compile_s:.3f} s, solver {t.solve_s:.3f} s, "
@@ -168,6 +174,7 @@ def _success_json(cfg, outcome) -> dict:
         "reason": "",
         "suggestions": [],
         "attempts": list(g.attempts),
+        "robust_synthesis": None if g.robust is None else g.robust.to_attrs(),
         "solver": g.solver,
         "rung": len(g.attempts),
         "artifact": str(g.path),

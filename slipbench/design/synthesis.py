@@ -792,9 +792,11 @@ def _run_ladder(
     kappa: float | None = None,
     tried: list[str] | None = None,
     compile_s: float = 0.0,
+    first: SolveOutcome | None = None,
 ) -> SynthesisResult:
     """The attempts ``pending`` in turn (see :func:`synthesize`); ``problems`` by form, others
-    made by ``build(form)``; ``kappa`` the rate of a robust problem."""
+    made by ``build(form)``; ``kappa`` the rate of a robust problem; ``first`` the outcome of
+    the first attempt when it was solved already (by the rate search)."""
     tried = [] if tried is None else tried
     rate = {} if kappa is None else {"kappa": kappa}
     while pending:
@@ -804,7 +806,8 @@ def _run_ladder(
         if form not in problems:
             problems[form] = build(form)
         try:
-            raw = problems[form].solve(spec, attempt.solver, **rate, **attempt.options)
+            raw = first or problems[form].solve(spec, attempt.solver, **rate, **attempt.options)
+            first = None
         except SolverFailed as exc:  # a crash under these settings: try the next ones
             tried.append(f"{attempt.describe()}: crashed")
             if last:
@@ -838,21 +841,23 @@ def _run_ladder(
 #: (measured on the paper config: a solve takes ~1.5 s on 1 cell, ~8 s on 2, ~35 s on 4).
 #: The unscheduled design (``fixed``) uses the first cover only.
 COVER_SPLITS = (1, 2, 4)
-#: The rate search: ``r = 1 - kappa`` scanned down from :data:`RATE_START` by the factor
-#: :data:`RATE_STEP` to :data:`RATE_FLOOR` (stopping at the first infeasible ``r`` below a
-#: feasible one), then :data:`GOLDEN_STEPS` golden-section steps on ``log r`` around the best.
-RATE_START, RATE_STEP, RATE_FLOOR, GOLDEN_STEPS = 0.5, 10**0.5, 1e-6, 4
+#: The rate search (:func:`search_rate`): ``r = 1 - kappa`` scanned down from ``T_m`` times
+#: :data:`RATE_START` [1/s] (at most :data:`RATE_MAX`) by the factor :data:`RATE_STEP` to
+#: :data:`RATE_FLOOR`, then :data:`GOLDEN_STEPS` golden-section solves on ``log r``.
+RATE_START, RATE_MAX, RATE_STEP, RATE_FLOOR, GOLDEN_STEPS = 1.0, 0.5, 10**0.5, 1e-6, 4
 
 
 @dataclass(frozen=True)
 class RateSearch:
     """Outcome of :func:`search_rate`: the best ``kappa`` found and its ``mu`` (inf: none
-    feasible), and every ``(kappa, mu)`` solved, in order (mu inf when not optimal)."""
+    feasible), every ``(kappa, mu)`` solved, in order (mu inf when not optimal), the compile
+    time, and the solve at the best ``kappa`` (re-used as the ladder's first attempt)."""
 
     kappa: float
     mu: float
     solves: tuple[tuple[float, float], ...]
     compile_s: float = 0.0
+    outcome: SolveOutcome | None = field(default=None, repr=False)
 
 
 def search_rate(
@@ -868,15 +873,17 @@ def search_rate(
     ``mu(kappa)`` is finite on an interval below one: a ``kappa`` too small asks for more
     contraction than the gains can give, one too close to one leaves no room for the constant
     term (``w' P w <= 1 - kappa`` at ``e = 0``).  With ``r = 1 - kappa`` on a log scale:
-    scan down from ``r = 0.5`` by half decades to the interval's lower end (the first
-    infeasible ``r`` after a feasible one), then golden-section steps on ``log r`` between the
+    scan down from ``r = T_m * RATE_START`` (a decay rate of 1/s; at most 0.5) by half decades
+    to the interval's lower end (the first infeasible ``r`` after a feasible one), or up to
+    0.5 when nothing below is feasible; then golden-section steps on ``log r`` between the
     neighbours of the best point (an infeasible or failed solve counts as ``mu = inf``).  Each
-    solve is one of ``attempt`` (the ladder's first rung); ~11 solves on the paper config.
+    solve is one of ``attempt`` (the ladder's first rung); ~9 on the paper config.
     ``around``: skip the scan and take this ``kappa`` as the best point (a finer cover starts
     from the coarser cover's rate); ``refine=False``: the scan only (enough to tell whether
     some rate is feasible).
     """
     cache: dict[float, float] = {}
+    outcomes: dict[float, SolveOutcome] = {}
     compile_s = 0.0
 
     def mu_at(log_r: float) -> float:
@@ -889,25 +896,33 @@ def search_rate(
                 compile_s += raw.compile_s
                 ok = raw.status == cp.OPTIMAL and raw.mu is not None
                 cache[log_r] = float(raw.mu) if ok else float("inf")
+                outcomes[log_r] = raw
             except (SolverFailed, ValueError):
                 cache[log_r] = float("inf")
         return cache[log_r]
 
     step = math.log10(RATE_STEP)
+    top = math.log10(RATE_MAX)
+    start = min(math.log10(spec.sample_time * RATE_START), top)
     grid: list[float] = [] if around is None else [math.log10(1.0 - around)]
-    x = math.log10(RATE_START)
+    x = start
     while around is None and x >= math.log10(RATE_FLOOR) - 1e-12:
         grid.append(x)
         feasible = [math.isfinite(mu_at(g)) for g in grid]
         if any(feasible[:-1]) and not feasible[-1]:
             break
         x -= step
+    x = start + step
+    while around is None and x <= top + 1e-12 and not any(map(math.isfinite, cache.values())):
+        grid.append(x)
+        mu_at(x)
+        x += step
     best = min(grid, key=mu_at)
     if refine and math.isfinite(mu_at(best)):
         lo, hi = best - step, best + step  # golden section on [lo, hi] (log10 r)
         g = (math.sqrt(5.0) - 1.0) / 2.0
         a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        for _ in range(GOLDEN_STEPS - 2):
+        for _ in range(GOLDEN_STEPS - 1):
             if mu_at(a) <= mu_at(b):
                 hi, b = b, a
                 a = hi - g * (hi - lo)
@@ -916,7 +931,7 @@ def search_rate(
                 b = lo + g * (hi - lo)
         best = min(cache, key=lambda k: cache[k])
     solves = tuple((1.0 - 10.0**k, v) for k, v in cache.items())
-    return RateSearch(1.0 - 10.0**best, cache[best], solves, compile_s)
+    return RateSearch(1.0 - 10.0**best, cache[best], solves, compile_s, outcomes.get(best))
 
 
 def _synthesize_robust(
@@ -970,6 +985,7 @@ def _synthesize_robust(
                 kappa=search.kappa,
                 tried=tried,
                 compile_s=search.compile_s,
+                first=search.outcome,
             )
         except (DesignInfeasible, SolverFailed):
             if result is None:

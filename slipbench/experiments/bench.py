@@ -41,7 +41,10 @@ TARGETS = {
     "export_c_ns_per_call": ("<=", 200.0),
     "lambda_lp_exact_us": ("<=", 0.1),
     "lambda_speedup_exact": (">=", 1e4),
+    "synth_robust_s": ("<=", 30.0),  # issue 20: robust to a slip-estimate error of 0.01
 }
+#: The slip-estimate error bound of the robust synthesis timed by ``synth_robust_s``.
+ROBUST_DELTA = 0.01
 
 _TIMING_C = r"""
 #define _POSIX_C_SOURCE 199309L
@@ -199,6 +202,22 @@ def bench_synth(spec: DesignSpec, repeats: int) -> dict:
         key: spread([getattr(r, key) for r in rows])
         for key in ("compile_s", "solve_s", "certificate_s", "total_s")
     }
+
+
+def bench_synth_robust(spec: DesignSpec, repeats: int) -> dict:
+    """Wall time of the robust synthesis (rate search, solve, certificate) at
+    :data:`ROBUST_DELTA`, ``repeats`` times (each builds and compiles its problems)."""
+    from dataclasses import replace
+
+    from slipbench.design.synthesis import synthesize
+
+    robust_spec = replace(spec, slip_estimate_error=ROBUST_DELTA)
+    robust_spec.check()
+    rows = [synthesize(robust_spec) for _ in range(repeats)]
+    if not all(r.certificate.passed for r in rows):  # a timing of a design that certifies
+        msg = f"the robust design at slip_estimate_error {ROBUST_DELTA:g} does not certify"
+        raise RuntimeError(msg)
+    return {key: spread([getattr(r, key) for r in rows]) for key in ("compile_s", "total_s")}
 
 
 def bench_sweep(spec: DesignSpec, designs: int) -> dict:
@@ -444,6 +463,8 @@ def run_bench(
             for _ in range(repeats)
         ]
         details["synth_cached_process_s"] = spread(cached)
+        log(f"robust synth (slip_estimate_error {ROBUST_DELTA:g}) ...")
+        details["synth_robust"] = bench_synth_robust(spec, max(1, repeats // 3))
         log("sweep re-solve ...")
         details["sweep"] = bench_sweep(spec, designs=4 * repeats)
         log("scheduling weights ...")
@@ -495,6 +516,7 @@ def run_bench(
         "synth_certificate_s": s["certificate_s"].median,
         "synth_total_s": s["total_s"].median,
         "synth_cached_process_s": details["synth_cached_process_s"].median,
+        "synth_robust_s": details["synth_robust"]["total_s"].median,
         "sweep_resolve_s": sw["resolve_s"].median,
         "sweep_solver_s": sw["solver_s"].median,
         "lambda_lp_us": lam["lp_us"].median,
@@ -524,6 +546,7 @@ def run_bench(
         "compare_100000_runs_peak_rss_mb": figures["compare_100000_runs_peak_rss_mb"],
         "lambda_lp_exact_us": figures["lambda_lp_exact_us"],
         "lambda_speedup_exact": figures["lambda_speedup_exact"],
+        "synth_robust_s": figures["synth_robust_s"],
     }
     targets = tuple(
         Target(
