@@ -261,6 +261,25 @@ def test_huge_numbers_are_refused_in_one_line(workdir, capsys, item):
     assert tree(workdir) == before
 
 
+@pytest.mark.parametrize(
+    ("value", "needle"),
+    [
+        ("-0.01", "greater than or equal to 0"),
+        ("nan", "number"),
+        (".nan", "finite"),
+        (".inf", "finite"),
+        ("0.2", "width"),  # the paper's slip range [0.1, 0.3] is 0.2 wide
+        ("0.5", "width"),
+    ],
+)
+def test_a_meaningless_slip_estimate_error_is_refused_in_one_line(workdir, capsys, value, needle):
+    """Issue 20: delta < 0, NaN, infinite or >= the slip range's width: exit 2, one line that
+    names the key, nothing written (before any solve)."""
+    argv = ["synth", "paper.yaml", "--out", "artifacts/x.h5", "--set"]
+    argv.append(f"design.slip_estimate_error={value}")
+    _check(workdir, capsys, argv, 2, ("design.slip_estimate_error", needle))
+
+
 @pytest.mark.parametrize("text", ["sample_time: 1e-1", "sample_time: 1E-1", "sample_time: +1e-1"])
 def test_yaml_floats_without_a_dot_are_numbers_in_a_file(workdir, text):
     src = PAPER_YAML.read_text().replace("sample_time: 0.1", text, 1)
