@@ -41,6 +41,51 @@ Both Schur steps are equivalences for ``S > 0``, ``mu > 0``, ``T > 0``: the same
 ``E = diag(eta_bar, eta_bar / b)`` (a congruence of every LMI), so that every block is O(1):
 :meth:`Problem40.assign` sets the scaled data, :meth:`Problem40.solve` returns the unscaled
 ``S`` and ``Y_j``.
+
+The robust problem (``design.slip_estimate_error = delta > 0``)
+-------------------------------------------------------------
+The law schedules its gain and inverts the wheel map with an estimate ``i_hat``,
+``|i - i_hat| <= delta``; with ``theta = (v_r, v_l, i_hat_r, i_hat_l, eps_r, eps_l)`` the closed
+loop is ``e+ = Acl(theta) e + w(theta)``, ``Acl = A(gamma) + B M(eps) K(gamma_hat)``,
+``w = B T_w diag(eps) v_ref`` (:mod:`slipbench.design.robust`).  In ``S`` and ``Y_j``, with
+``Y(gamma_hat) = sum_j lambda_j(gamma_hat) Y_j`` (the multilinear weights (43) of the estimate),
+``Acl S = A(gamma) S + B M(eps) Y(gamma_hat)`` is affine in the variables, and at every vertex
+``theta`` of a sound cover of the true set (:func:`slipbench.design.robust.slip_cover`,
+:data:`COVER_SPLITS` cells per wheel) the problem asks for
+
+(a) the homogeneous decrease: (25) with ``A_j S + B Y_j`` replaced by ``Acl S`` and the cost
+    terms in ``Y(gamma_hat)`` (in the delta form ``W = (Acl S - S) / T``, as above);
+(b) the invariance of ``E(P)`` with the constant term, by the S-procedure with a fixed rate
+    ``kappa`` in (0, 1): ``(Acl e + w)' P (Acl e + w) - 1 <= kappa (e' P e - 1)`` for every
+    ``e`` is the quadratic form in ``(e, 1)`` of
+    ``[[kappa P - Acl' P Acl, -Acl' P w], [-w' P Acl, 1 - kappa - w' P w]] >= 0``; its Schur
+    complement ``[[kappa P, 0, Acl' P], [0, 1 - kappa, w' P], [P Acl, P w, P]] >= 0`` and the
+    congruence with ``diag(S, 1, S)`` give the LMI, linear in ``(S, Y_j)``::
+
+        [[kappa S, 0,         (Acl S)'],
+         [0,       1 - kappa, w'      ],
+         [Acl S,   w,         S       ]]  >= 0.
+
+    On ``E(P)`` it gives ``V(e+) <= 1``: ``E(P)`` is invariant.  The shift form hands it over
+    as printed; the delta form writes ``kappa = 1 - k T`` and ``w = T G c``, takes the Schur
+    complement of the last block, divides by ``T`` and takes it back::
+
+        [[-k S - (W + W'), -G c, W'  ],
+         [-c' G',          k,    c'G'],
+         [W,               G c,  S/T ]]  >= 0,
+
+    where nothing cancels as ``T`` shrinks.  ``1 - kappa`` (``k``) is lowered by
+    :data:`INVARIANCE_MARGIN` (``/ T``) so that an answer accurate to the solver's tolerance
+    passes the certificate's exact check;
+(c) (35), (37), (39) unchanged: the command depends only on ``gamma_hat``, which lies in
+    Gamma, and (37), (39) only on ``S``.
+
+Every block is multi-affine in ``theta``, so (a) and (b) at the cover's vertices hold on the
+whole cover.  ``kappa`` is not a variable (``kappa S`` would be bilinear): :func:`search_rate`
+picks it by a scan and golden-section steps on ``log(1 - kappa)``.  The LMIs' data depend on the
+spec through constants, so a robust problem is compiled again when its spec changes (the rate
+is a parameter).  The certificate re-checks the answer on a finer cover and on a dense sample
+of the true set (:mod:`slipbench.design.certificate`).
 """
 
 from __future__ import annotations
@@ -426,8 +471,8 @@ class Problem40:
         One gain for every vertex (``Y_j = Y``): the unscheduled design ``lmi_fixed``, whose
         mu is never below the scheduled one (the scheduled problem can always take Y_j = Y).
     cover_splits : int, optional
-        The robust problem (for ``design.slip_estimate_error > 0``, see
-        :ref:`the robust problem <robust-40>` in the module docstring): the group ``lyapunov``
+        The robust problem (for ``design.slip_estimate_error > 0``, see the module
+        docstring): the group ``lyapunov``
         becomes the homogeneous decrease and the invariance of ``E(P)`` at the vertices of
         :func:`slipbench.design.robust.slip_cover` with this many cells per wheel
         (``64 cover_splits**2`` vertices).  None (default): the nominal problem.
