@@ -888,8 +888,9 @@ def _run_ladder(
 COVER_SPLITS = (1, 2, 4)
 #: The rate search (:func:`search_rate`): ``r = 1 - kappa`` scanned down from ``T_m`` times
 #: :data:`RATE_START` [1/s] (at most :data:`RATE_MAX`) by the factor :data:`RATE_STEP` to
-#: :data:`RATE_FLOOR`, then :data:`GOLDEN_STEPS` golden-section solves on ``log r``.
-RATE_START, RATE_MAX, RATE_STEP, RATE_FLOOR, GOLDEN_STEPS = 1.0, 0.5, 10**0.5, 1e-6, 4
+#: ``T_m`` times :data:`RATE_FLOOR` [1/s], then :data:`GOLDEN_STEPS` golden-section solves on
+#: ``log r``.
+RATE_START, RATE_MAX, RATE_STEP, RATE_FLOOR, GOLDEN_STEPS = 1.0, 0.5, 10**0.5, 1e-4, 4
 
 
 @dataclass(frozen=True)
@@ -919,10 +920,13 @@ def search_rate(
     contraction than the gains can give, one too close to one leaves no room for the constant
     term (``w' P w <= 1 - kappa`` at ``e = 0``).  With ``r = 1 - kappa`` on a log scale:
     scan down from ``r = T_m * RATE_START`` (a decay rate of 1/s; at most 0.5) by half decades
-    to the interval's lower end (the first infeasible ``r`` after a feasible one), or up to
-    0.5 when nothing below is feasible; then golden-section steps on ``log r`` between the
+    to the interval's lower end (the first infeasible ``r`` after a feasible one) or to
+    ``T_m * RATE_FLOOR``, or up to 0.5 when nothing below is feasible; when nothing is, the
+    same scan on the points half way between (the interval narrows to a point as delta grows
+    to the largest that is feasible); then golden-section steps on ``log r`` between the
     neighbours of the best point (an infeasible or failed solve counts as ``mu = inf``).  Each
-    solve is one of ``attempt`` (the ladder's first rung); ~9 on the paper config.
+    solve is one of ``attempt`` (the ladder's first rung); ~9 on the paper config at 0.01,
+    ~20 to conclude that none is feasible.
     ``around``: skip the scan and take this ``kappa`` as the best point (a finer cover starts
     from the coarser cover's rate); ``refine=False``: the scan only (enough to tell whether
     some rate is feasible).
@@ -949,19 +953,30 @@ def search_rate(
     step = math.log10(RATE_STEP)
     top = math.log10(RATE_MAX)
     start = min(math.log10(spec.sample_time * RATE_START), top)
+    floor = math.log10(spec.sample_time * RATE_FLOOR)
     grid: list[float] = [] if around is None else [math.log10(1.0 - around)]
-    x = start
-    while around is None and x >= math.log10(RATE_FLOOR) - 1e-12:
-        grid.append(x)
-        feasible = [math.isfinite(mu_at(g)) for g in grid]
-        if any(feasible[:-1]) and not feasible[-1]:
-            break
-        x -= step
-    x = start + step
-    while around is None and x <= top + 1e-12 and not any(map(math.isfinite, cache.values())):
-        grid.append(x)
-        mu_at(x)
-        x += step
+
+    def feasible() -> bool:
+        return any(map(math.isfinite, cache.values()))
+
+    def scan(offset: float) -> None:  # down from start to the window's lower end, else up
+        x = start - offset
+        while x >= floor - 1e-12:
+            was = feasible()
+            grid.append(x)
+            if was and not math.isfinite(mu_at(x)):
+                return
+            x -= step
+        x = start - offset + step
+        while x <= top + 1e-12 and not feasible():
+            grid.append(x)
+            mu_at(x)
+            x += step
+
+    if around is None:
+        scan(0.0)
+        if not feasible():  # a narrow window between the points (near the largest delta)
+            scan(0.5 * step)
     best = min(grid, key=mu_at)
     if refine and math.isfinite(mu_at(best)):
         lo, hi = best - step, best + step  # golden section on [lo, hi] (log10 r)
