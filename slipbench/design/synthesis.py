@@ -553,6 +553,7 @@ class Problem40:
         # the robust problem: (a) and (b) are added by assign(), for the spec's cover
         self._base = cons
         self._robust: _RobustData | None = None
+        self._robust_spec: DesignSpec | None = None
         self._Y_unique = self.Y[:1] if self.fixed else self.Y
         self._n_unique = len(self._Y_unique)
         self.rate = cp.Parameter(nonneg=True, name="rate")
@@ -614,8 +615,9 @@ class Problem40:
     def _assign_robust(self, spec: DesignSpec, D: NDArray, E: NDArray) -> None:
         """Build the robust constraints for ``spec`` (their data are constants: the problem is
         recompiled when the spec's cover data change; the rate is a parameter)."""
-        if "lyapunov" not in self.groups:
-            return
+        if "lyapunov" not in self.groups or spec is self._robust_spec:
+            return  # the same spec again (the rate search): its data are in place
+        self._robust_spec = spec
         data = _robust_data(spec, self.cover_splits, self.formulation, D, E, self._n_unique)
         if self._robust is None or not data.same(self._robust):
             self._robust = data
@@ -964,7 +966,7 @@ def search_rate(
         while x >= floor - 1e-12:
             was = feasible()
             grid.append(x)
-            if was and not math.isfinite(mu_at(x)):
+            if not math.isfinite(mu_at(x)) and was:
                 return
             x -= step
         x = start - offset + step
