@@ -248,3 +248,21 @@ def test_mu_does_not_decrease_with_the_error_bound(robust_result, paper_result):
     mus.append(synthesize(_spec(0.015)).mu)
     assert all(math.isfinite(m) for m in mus)
     assert all(b >= a * (1 - 1e-6) for a, b in itertools.pairwise(mus)), mus
+
+
+@pytest.mark.slow
+def test_an_error_bound_too_large_gets_the_largest_that_certifies_as_advice():
+    """Issue 20: at 2.5 % the paper config has no robust design at 0.1 s; the advice bisects
+    the bound and suggests one that certified through synth's own solve."""
+    from slipbench.experiments.advice import DELTA_STEPS, advise
+
+    cfg = load_config(PAPER_YAML, ["design.slip_estimate_error=0.025"])
+    suggestions = advise(cfg)
+    assert suggestions
+    first = suggestions[0]
+    assert len(first.sets) == 1
+    key, _, value = first.sets[0].partition("=")
+    assert key == "design.slip_estimate_error"
+    assert 0.025 / 2**DELTA_STEPS <= float(value) < 0.025
+    assert math.isfinite(first.mu)
+    assert synthesize(_spec(float(value))).certificate.passed  # checked again, independently
