@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from slipbench.design import artifact, robust
 from slipbench.design.certificate import Certificate, certify
 from slipbench.design.law import Law
+from slipbench.design.robust import RobustSynthesis
 from slipbench.design.spec import DesignSpec
 from slipbench.design.tolerance import SlipTolerance, slip_tolerance
 from slipbench.errors import ArtifactError, DesignError, DesignUncertified, UsageError
@@ -155,6 +156,9 @@ class CertifiedGains:
         The slip-estimate error figures computed at synth time and stored in the artefact's
         ``certificate`` group (None: not computed, or an artefact written before they were
         stored; :attr:`slip_error_tolerated` and :meth:`analyse` compute them on demand).
+    robust : RobustSynthesis or None
+        How a design robust to ``design.slip_estimate_error > 0`` was solved (synthesis cover,
+        S-procedure rate); None for exact slip.  Stored as the root attributes ``robust_*``.
     """
 
     spec: DesignSpec
@@ -177,6 +181,7 @@ class CertifiedGains:
     path: Path | None = None
     fixed: FixedDesign | None = field(default=None, repr=False)
     slip: SlipTolerance | None = field(default=None, repr=False)
+    robust: RobustSynthesis | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("P", "S", "gains", "vertices"):
@@ -219,6 +224,7 @@ class CertifiedGains:
             attempts=tuple(result.attempts),
             created_utc=utc_timestamp(),
             slipbench_version=__version__,
+            robust=getattr(result, "robust", None),
         )
 
     @classmethod
@@ -293,6 +299,7 @@ class CertifiedGains:
             path=path,
             fixed=_checked_fixed(path, spec, rec.fixed) if rec.fixed is not None else None,
             slip=_stored_slip(path, rec.certificate, "certificate"),
+            robust=RobustSynthesis.from_attrs(attrs),
         )
 
     # ------------------------------------------------------------------ views
@@ -375,6 +382,7 @@ class CertifiedGains:
             **{key: float(getattr(self.timings, key)) for key in _TIMINGS},
             "solver_options": json.dumps(self.solver_options, sort_keys=True),
             "attempts": "\n".join(self.attempts),
+            **(self.robust.to_attrs() if self.robust is not None else {}),
         }
         fixed = self.fixed.record() if self.fixed is not None else None
         cert = self.certificate.to_attrs()
