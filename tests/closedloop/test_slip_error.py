@@ -279,6 +279,29 @@ def test_nominal_paper_design_leaves_its_ellipsoid_under_adversarial_estimates(p
     assert ok.all()
 
 
+@pytest.mark.slow
+def test_a_robust_design_stays_in_its_ellipsoid_under_adversarial_bounded_estimates():
+    """Issue 20, the other way: the design robust to |i - i_hat| <= 0.01, the estimate error
+    bounded at 0.01 with its sign chosen to push e'Pe up, 1000 runs from 0.99 times boundary
+    points of its E(P): no run leaves E(P) (the invariance its certificate claims, here on the
+    nonlinear plant, which the certificate does not cover: a check, not a proof)."""
+    delta = 0.01
+    cfg = slipbench.load_config(
+        PAPER_YAML, {"trajectory.duration": 10.0, "design.slip_estimate_error": delta}
+    )
+    gains = slipbench.synthesize(cfg)
+    assert gains.certificate.passed
+    prep = prepare(cfg, ["adaptive"])
+    ctrl = _controller(prep, gains, "adaptive")
+    P = gains.P
+    e0 = boundary_points(P, np.random.default_rng(1).standard_normal((1000, 3)), 0.99)
+    attacked = run_adversarial(prep.scenario, ctrl, P, delta, e0)
+    assert attacked.started_inside.all()
+    assert not attacked.left.any(), np.nanmax(attacked.level)
+    # the attack is real: at ten times the bound the same runs do leave
+    assert run_adversarial(prep.scenario, ctrl, P, 10 * delta, e0[:64]).left.any()
+
+
 def test_run_adversarial_refuses_a_per_run_slip_without_slip():
     cfg = slipbench.load_config(
         PAPER_YAML,
