@@ -22,11 +22,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slipbench.config import load_config
+from slipbench.config import dump_yaml, load_config
 from slipbench.design import robust
+from slipbench.design.gains import CertifiedGains
 from slipbench.errors import SlipbenchError
 from slipbench.experiments.compare import run_compare
-from slipbench.experiments.gains import solve
+from slipbench.experiments.gains import solve, solve_scheduled
 from slipbench.experiments.prepare import prepare
 
 __all__ = [
@@ -39,9 +40,9 @@ __all__ = [
 ]
 
 #: Estimate error bounds of the robust designs [-] (the grid stops at the first that fails).
-DELTA_GRID = (0.0025, 0.005, 0.0075, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05, 0.07, 0.1)
+DELTA_GRID = (0.005, 0.01, 0.015, 0.02, 0.03, 0.05, 0.075, 0.1)
 #: Bisection steps between the last certified and the first failed grid point.
-BISECTION_STEPS = 4
+BISECTION_STEPS = 3
 #: The robust design the closed loop uses: this bound, or the largest certified if smaller.
 CLOSED_LOOP_DELTA = 0.01
 #: The metrics of the closed-loop table.
@@ -129,10 +130,18 @@ def _robust(case: RobustnessCase, delta: float):
         load_config(case.config, {**case.overrides, "design.slip_estimate_error": delta}),
         closed_loop=False,
     )
-    try:
-        g = solve(prep)
+    try:  # the scheduled design only: the unscheduled one and synth's figures are not needed
+        r = solve_scheduled(prep)
     except SlipbenchError as exc:
         return None, DesignPoint(delta, False, reason=str(exc).splitlines()[0])
+    if not r.certificate.passed:
+        return None, DesignPoint(
+            delta, False, float(r.mu), reason="; ".join(r.certificate.failures)
+        )
+    cfg = prep.config
+    g = CertifiedGains.from_synthesis(
+        r, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
+    )
     tol = robust.slip_error_tolerated(prep.spec, g.P, g.gains)
     return g, DesignPoint(delta, True, float(g.mu), tol)
 
