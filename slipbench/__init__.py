@@ -15,6 +15,8 @@ The public API (each name documented, with examples, in :mod:`slipbench.api`):
 * :func:`score` -- the same metrics for a recorded run: :class:`ScoreResult`;
 * :func:`sweep` -- a grid of designs (:func:`parse_grid`), on Dask or serially:
   :class:`SweepResult`;
+* :func:`margins` -- how much delay, motor lag, ramp and model error each controller survives:
+  :class:`MarginsResult`;
 * :func:`write_report`, :func:`metrics_json` -- report.html and metrics.json of a result;
 * :func:`regress`, :func:`bench` -- the stored regression cases, the benchmark;
 * :func:`controller_names`, :func:`presets`, :func:`init_config` -- what can be run, and the
@@ -55,6 +57,7 @@ __all__ = [  # noqa: RUF022 (the order of the docstring)
     "score",
     "sweep",
     "parse_grid",
+    "margins",
     "write_report",
     "metrics_json",
     "regress",
@@ -63,6 +66,7 @@ __all__ = [  # noqa: RUF022 (the order of the docstring)
     "presets",
     "init_config",
     "SweepResult",
+    "MarginsResult",
     "ScoreResult",
     "ExportResult",
     "CertifiedGains",

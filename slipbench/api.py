@@ -17,6 +17,9 @@ from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import UsageError
 from slipbench.experiments.compare import CompareResult
+from slipbench.experiments.margins import AXES as _MARGIN_AXES
+from slipbench.experiments.margins import DEFAULT_CRITERION as MARGIN_CRITERION
+from slipbench.experiments.margins import MarginsResult
 from slipbench.experiments.prepare import Prepared
 from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES
 from slipbench.experiments.results import ExportResult, SweepResult
@@ -30,7 +33,7 @@ __all__ = [
     "ExportResult", "ScoreResult", "SweepResult", "advise", "bench", "compare", "controller_names",
     "describe_scheduler",
     "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
-    "metrics_json", "parse_grid", "prepare", "presets", "regress", "scheduler_warnings", "score",
+    "margins", "MarginsResult", "MARGIN_AXES", "MARGIN_CRITERION", "metrics_json", "parse_grid", "prepare", "presets", "regress", "scheduler_warnings", "score",
     "simulate", "sweep",
     "synthesize", "write_report",
 ]
@@ -41,6 +44,8 @@ ConfigLike = Config | Prepared | Path | str
 #: :func:`export_law`'s formats; :func:`regress`'s store, runs of a new case, and tolerances.
 EXPORT_FORMATS, REGRESSION_STORE, REGRESSION_RUNS = FORMATS, DEFAULT_STORE, DEFAULT_RUNS
 REGRESSION_TOLERANCES = TOLERANCES
+#: :func:`margins`'s axes (name -> the config key it scans) and its default criterion.
+MARGIN_AXES = {name: axis.key for name, axis in _MARGIN_AXES.items()}
 
 
 def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None) -> Config:
@@ -209,6 +214,56 @@ def compare(
     log = {"include_log": include_log, "log_label": log_label}
     prep = prepare(config, controllers)
     return tasks.compare(prep, gains, runs, seed, on_step=on_step, **executor, **log)
+
+
+def margins(
+    config: ConfigLike,
+    gains: GainsLike = None,
+    *,
+    controllers: Sequence[str] | str | None = None,
+    runs: int | None = None,
+    seed: int | None = None,
+    axes: Sequence[str] | str | None = None,
+    criterion: str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    on_round: Callable[[int, int], None] | None = None,
+) -> MarginsResult:
+    """How much input delay, motor lag, acceleration limit and model error each controller
+    survives: per controller and axis (:data:`MARGIN_AXES`, the others ideal) the most severe
+    value at which no run diverges and ``criterion`` holds (default :data:`MARGIN_CRITERION`,
+    ``"rms_e_y<=2x"``: at most twice the ideal plant's mean; ``METRIC<=V`` is absolute), by a
+    coarse scan then bisection, on the same noise for every controller and plant.  ``accel``'s
+    margin is the *smallest* passing limit; ``wheel_base`` and ``wheel_radius`` pass when both
+    signs do (see :mod:`slipbench.experiments.margins`).  ``controllers`` default to the
+    config's, without slow ones; ``runs``/``seed`` to its ``simulation``; ``scheduler`` as
+    :func:`compare`'s (default in this process).  Every argument is checked before anything is
+    solved.  ``on_round(round, simulations)`` before each batch.
+
+    Returns a :class:`MarginsResult`: ``.margins`` (``.margin``, ``.first_fail``,
+    ``.bounded``, ...), ``.evaluations``, ``.table()``, ``.write(out_dir)``; simulation
+    estimates of the plant the certificate does not cover.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> res = slipbench.margins("configs/paper.yaml", runs=2, controllers=["canudas", "adaptive"],
+    ...                         axes=["delay"])
+    >>> [(m.controller, m.axis) for m in res.margins]
+    [('canudas', 'delay'), ('adaptive', 'delay')]
+    """
+    from slipbench.experiments import tasks
+
+    if controllers is None and not isinstance(config, Prepared):  # the config's fast ones
+        from slipbench.experiments.prepare import fast_controllers
+
+        source = str(config) if isinstance(config, str | Path) else None
+        cfg = _load_config(config) if isinstance(config, str | Path) else config
+        prep = prepare(cfg, list(fast_controllers(cfg.controllers.enabled())), source=source)
+    else:
+        prep = prepare(config, controllers)
+    executor = {"scheduler": scheduler, "workers": workers, "on_round": on_round}
+    return tasks.margins(prep, gains, runs, seed, axes, criterion, **executor)
 
 
 def score(

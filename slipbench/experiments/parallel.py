@@ -1,6 +1,6 @@
 """Where work runs: in this process, on a new Dask LocalCluster, or on an existing scheduler.
 
-One vocabulary for every command that can run on Dask (``compare``, ``sweep``):
+One vocabulary for every command that can run on Dask (``compare``, ``sweep``, ``margins``):
 
 ``"none"``
     In this process (``compare``: in order, in chunks above 1000 runs; ``sweep``: serially).
@@ -10,8 +10,8 @@ One vocabulary for every command that can run on Dask (``compare``, ``sweep``):
 any other string
     The address of a running Dask scheduler (``tcp://host:8786``); ``workers`` cannot be given.
 
-``None`` means the command's default (:data:`DEFAULT_SCHEDULER`: in process for ``compare``, a
-local cluster for ``sweep``).  This module is generic: it maps a picklable function over
+``None`` means the command's default (:data:`DEFAULT_SCHEDULER`: in process for ``compare`` and
+``margins``, a local cluster for ``sweep``).  This module is generic: it maps a picklable function over
 arguments and knows nothing of what it runs (it imports nothing from
 :mod:`slipbench.experiments`).
 """
@@ -45,7 +45,7 @@ IN_PROCESS = "none"
 #: A new LocalCluster.
 LOCAL = "local"
 #: What ``scheduler=None`` means for each command.
-DEFAULT_SCHEDULER = {"compare": IN_PROCESS, "sweep": LOCAL}
+DEFAULT_SCHEDULER = {"compare": IN_PROCESS, "sweep": LOCAL, "margins": IN_PROCESS}
 #: Seconds to wait for a scheduler address to accept a connection before any work.
 CONNECT_TIMEOUT_S = 5.0
 #: Address schemes a Dask scheduler listens on that are checked by a TCP connect.
@@ -114,7 +114,7 @@ def resolve_scheduler(scheduler: str | None, workers: int | None, command: str) 
     workers : int or None
         Size of a new LocalCluster (>= 1).
     command : str
-        ``"compare"`` or ``"sweep"`` (see :data:`DEFAULT_SCHEDULER`).
+        ``"compare"``, ``"sweep"`` or ``"margins"`` (see :data:`DEFAULT_SCHEDULER`).
 
     Raises
     ------

@@ -18,7 +18,16 @@ from slipbench.experiments.prepare import Prepared
 from slipbench.experiments.results import ExportResult, SweepResult
 from slipbench.experiments.score import ScoreResult
 
-__all__ = ["compare", "export", "grid_axes", "obtain_gains", "read_log", "score", "sweep"]
+__all__ = [
+    "compare",
+    "export",
+    "grid_axes",
+    "margins",
+    "obtain_gains",
+    "read_log",
+    "score",
+    "sweep",
+]
 
 GainsLike = CertifiedGains | Path | str | None
 
@@ -99,6 +108,65 @@ def compare(
     if log is not None:
         result = result.with_log(log_label or Path(include_log).stem, log, str(include_log))
     return result
+
+
+def margins(
+    prep: Prepared,
+    gains: GainsLike,
+    runs: int | None,
+    seed: int | None,
+    axes: Sequence[str] | str | None,
+    criterion: str | None,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    on_round: Callable[[int, int], None] | None = None,
+):
+    """:func:`slipbench.api.margins` of a prepared experiment: every argument checked (axes,
+    criterion, runs, seed, scheduler, memory), then the gains obtained, then the searches."""
+    from slipbench.experiments.compare import unavailable
+    from slipbench.experiments.margins import (
+        DEFAULT_CRITERION,
+        parse_axes,
+        parse_criterion,
+        run_margins,
+    )
+    from slipbench.experiments.memory import check_budget
+    from slipbench.experiments.parallel import resolve_scheduler
+
+    names = parse_axes(axes)
+    crit = parse_criterion(DEFAULT_CRITERION if criterion is None else criterion)
+    n_runs = prep.config.simulation.runs if runs is None else int(runs)
+    n_seed = prep.config.simulation.seed if seed is None else int(seed)
+    if n_runs < 1 or n_seed < 0:
+        msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
+        raise UsageError(msg)
+    scheduler = resolve_scheduler(scheduler, workers, "margins")
+    check_budget(n_runs, prep.scenario.steps, 1, 1, "margins")
+    certified, note = obtain_gains(prep, gains)  # the first step that may solve or write
+    left_out = unavailable(prep.controllers, certified)
+    if left_out:
+        from dataclasses import replace
+
+        kept = {k: v for k, v in prep.controllers.items() if k not in left_out}
+        if not kept:
+            name, why = next(iter(left_out.items()))
+            msg = f"{name} cannot run: {why}; choose other --controllers"
+            raise UsageError(msg)
+        prep = replace(prep, controllers=kept)
+    return run_margins(
+        prep,
+        certified,
+        names,
+        crit,
+        n_runs,
+        n_seed,
+        scheduler=scheduler,
+        workers=workers,
+        on_round=on_round,
+        gains_note=note,
+        left_out=left_out,
+    )
 
 
 def score(table, prep: Prepared, gains: GainsLike, log: Path | str, label: str | None):

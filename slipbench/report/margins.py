@@ -1,0 +1,210 @@
+"""What ``slipbench margins`` writes: margins.csv, margins.md, margins.json and one figure per axis.
+
+The functions take a margins result by its attributes (``margins``: rows with ``.row()``,
+``evaluations``, ``meta()``, ``title``, ``controllers``, ``axes``), not its type, so this module
+imports nothing of :mod:`slipbench.experiments`.  Every function returns text or writes files
+atomically; numbers are formatted locale-free.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from slipbench.closedloop.traces import format_number as _num
+from slipbench.report.tables import md_text
+
+__all__ = [
+    "CSV_COLUMNS",
+    "margins_csv",
+    "margins_json",
+    "margins_markdown",
+    "plot_margins",
+    "write_margins",
+]
+
+#: Columns of margins.csv (a margin or first failure that does not exist is empty).
+CSV_COLUMNS = (
+    "controller",
+    "axis",
+    "unit",
+    "margin",
+    "first_fail",
+    "bounded",
+    "monotone",
+    "direction",
+    "ideal_metric",
+    "metric_limit",
+    "evaluations",
+    "criterion",
+    "runs",
+    "seed",
+)
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return _num(v)
+    return str(v)
+
+
+def margins_csv(result) -> str:
+    """One row per controller and axis (:data:`CSV_COLUMNS`)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    extra = {"criterion": result.criterion.text, "runs": result.runs, "seed": result.seed}
+    for m in result.margins:
+        row = {**m.row(), **extra}
+        w.writerow([_cell(row[c]) for c in CSV_COLUMNS])
+    return buf.getvalue()
+
+
+def _finite(obj: Any) -> Any:
+    """``obj`` with non-finite floats as None (JSON has no NaN or infinity)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def margins_json(result) -> str:
+    """margins.json: the provenance (``meta()``), the margins and every evaluation (strict
+    JSON: a value that does not exist or is not finite is ``null``)."""
+    body = {
+        **result.meta(),
+        "margins": [m.row() for m in result.margins],
+        "evaluations": [
+            {
+                "controller": e.controller,
+                "axis": e.axis,
+                "value": e.value,
+                "metric": e.metric,
+                "diverged_runs": e.diverged,
+                "passed": e.passed,
+            }
+            for e in result.evaluations
+        ],
+    }
+    return json.dumps(_finite(body), indent=2, allow_nan=False) + "\n"
+
+
+def _margin_text(m, unit: str) -> str:
+    if m.margin is None:
+        return "fails on the ideal plant"
+    text = f"{m.margin:.4g}"
+    if not m.bounded:
+        text = f">= {text}" if not m.row()["direction"].startswith("smallest") else f"<= {text}"
+    if not m.monotone:
+        text += " (not monotone)"
+    return text
+
+
+def margins_markdown(result) -> str:
+    """margins.md: controllers as rows, axes as columns, then what each column means."""
+    meta = result.meta()
+    axes = meta["axes"]
+    head = ["controller", *(f"{a} [{axes[a]['unit']}]" for a in result.axes)]
+    lines = [
+        f"## {md_text(result.title)}",
+        "",
+        f"Criterion: {md_text(result.criterion.describe())} ({md_text(result.criterion.text)}). "
+        f"Each axis alone, the others ideal; {result.runs} runs of seed {result.seed}, the same "
+        "noise for every controller. Simulation estimates, not certified: the certificate "
+        "covers the ideal plant only.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for c in result.controllers:
+        cells = [md_text(c)]
+        for a in result.axes:
+            cells.append(_margin_text(result.margin(c, a), axes[a]["unit"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    for a in result.axes:
+        lines.append(f"- {a}: {md_text(axes[a]['margin_is'])} ({axes[a]['key']})")
+    lines.append(
+        "- `>= v` (`<= v` for accel): no scanned value failed; `not monotone`: a scanned value "
+        "beyond the first failure passed again (the margin is the first edge)."
+    )
+    for name, why in meta["left_out"].items():
+        lines.append(f"- {md_text(name)} left out: {md_text(why)}")
+    return "\n".join(lines) + "\n"
+
+
+def plot_margins(result, out_dir: Path) -> list[Path]:
+    """One PNG per axis, ``margins_<axis>.png``: the criterion's metric of every evaluation
+    against the axis value, one curve per controller, failing points hollow, each margin a
+    dashed vertical line in the controller's colour."""
+    from slipbench.report.figures import _style, pyplot, save_png
+
+    plt = pyplot()
+    meta = result.meta()
+    metric = result.criterion.metric
+    written = []
+    for a in result.axes:
+        info = meta["axes"][a]
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.9)
+        for c in result.controllers:
+            style = _style(c)
+            pts = sorted(
+                (e.value, e.metric, e.passed)
+                for e in result.evaluations
+                if e.controller == c and e.axis == a
+            )
+            seen = {}
+            for v, y, ok in pts:  # one point per value (a value scanned and bisected twice)
+                seen[v] = (y, ok)
+            xs = [v for v in seen if math.isfinite(seen[v][0])]
+            ys = [seen[v][0] for v in xs]
+            ax.plot(xs, ys, label=c, color=style["color"], ls=style["ls"], lw=1.2)
+            ok_x = [v for v in xs if seen[v][1]]
+            bad_x = [v for v in xs if not seen[v][1]]
+            ax.plot(ok_x, [seen[v][0] for v in ok_x], "o", ms=3.5, color=style["color"])
+            ax.plot(
+                bad_x, [seen[v][0] for v in bad_x], "o", ms=4, mfc="none", color=style["color"]
+            )
+            m = result.margin(c, a)
+            if m.margin is not None:
+                ax.axvline(m.margin, color=style["color"], ls="--", lw=0.9, alpha=0.8)
+        if info["log_scale"]:
+            ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"{a}: {info['key']} [{info['unit']}]")
+        ax.set_ylabel(f"mean {metric}")
+        ax.set_title(
+            f"{result.prepared.name}: {metric} against {a} ({result.runs} runs); dashed: "
+            f"margin, hollow: fails {result.criterion.text}",
+            fontsize=8,
+        )
+        ax.legend(loc="best", fontsize=7)
+        written.append(save_png(fig, out_dir / f"margins_{a}.png"))
+    return written
+
+
+def write_margins(result, out_dir: Path, *, plots: bool = True) -> list[Path]:
+    """margins.csv, margins.md, margins.json and (with ``plots``) the figures; the paths."""
+    from slipbench.io import write_text
+
+    written = [
+        write_text(out_dir / "margins.csv", margins_csv(result)),
+        write_text(out_dir / "margins.md", margins_markdown(result)),
+        write_text(out_dir / "margins.json", margins_json(result)),
+    ]
+    if plots:
+        written += plot_margins(result, out_dir)
+    return written
