@@ -29,12 +29,12 @@ from slipbench.export.lawdata import load_law
 
 # fmt: off
 __all__ = [
-    "EXPORT_FORMATS", "REGRESSION_RUNS", "REGRESSION_STORE", "REGRESSION_TOLERANCES",
-    "ExportResult", "ScoreResult", "SweepResult", "advise", "bench", "compare", "controller_names",
-    "describe_scheduler",
+    "EXPORT_FORMATS", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS", "REGRESSION_STORE",
+    "REGRESSION_TOLERANCES", "ExportResult", "MarginsResult", "ScoreResult", "SweepResult",
+    "advise", "bench", "compare", "controller_names", "describe_scheduler",
     "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
-    "margins", "MarginsResult", "MARGIN_AXES", "MARGIN_CRITERION", "metrics_json", "parse_grid", "prepare", "presets", "regress", "scheduler_warnings", "score",
-    "simulate", "sweep",
+    "margins", "margins_json", "metrics_json", "parse_grid", "prepare", "presets", "regress",
+    "scheduler_warnings", "score", "simulate", "sweep",
     "synthesize", "write_report",
 ]
 # fmt: on
@@ -511,12 +511,17 @@ def regress(
 
 def write_report(result, out_dir: Path | str, figures: Sequence[Path] = (), command: str = ""):
     """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
-    ``command`` that made it) of a :class:`CompareResult` or :class:`SweepResult`."""
+    ``command`` that made it) of a :class:`CompareResult`, :class:`SweepResult` or
+    :class:`MarginsResult`."""
     from slipbench.io import write_text
     from slipbench.report.html import compare_report, sweep_report
 
     if isinstance(result, SweepResult):
         page = sweep_report(result, result.base, list(figures), command)
+    elif isinstance(result, MarginsResult):
+        from slipbench.report.html import margins_report
+
+        page = margins_report(result, list(figures), command)
     else:
         page = compare_report(result, list(figures), command)
     return write_text(Path(out_dir) / "report.html", page)
@@ -527,3 +532,11 @@ def metrics_json(result: CompareResult) -> str:
     from slipbench.report.tables import metrics_json as _metrics_json
 
     return _metrics_json(result.summaries, result.meta())
+
+
+def margins_json(result: MarginsResult) -> str:
+    """The text of ``margins.json`` of a :class:`MarginsResult` (margins, evaluations and
+    provenance)."""
+    from slipbench.report.margins import margins_json as _margins_json
+
+    return _margins_json(result)

@@ -68,7 +68,17 @@ def _interruptible(fn):
 
 
 def _register() -> None:
-    from slipbench.cli import bench, compare, export, init, regress, score, sweep, synth
+    from slipbench.cli import (
+        bench,
+        compare,
+        export,
+        init,
+        margins,
+        regress,
+        score,
+        sweep,
+        synth,
+    )
 
     for name, fn in (
         ("init", init.init),
@@ -80,6 +90,7 @@ def _register() -> None:
         ("regress", regress.regress),
         ("bench", bench.bench),
         ("sweep", sweep.sweep),
+        ("margins", margins.margins),
     ):
         app.command(name)(_interruptible(fn))
 

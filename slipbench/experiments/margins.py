@@ -345,7 +345,10 @@ def drive(
 
 
 def find_margin(
-    axis: MarginAxis, scan: Sequence[float], passes: Callable[[float], bool], steps: int = BISECT_STEPS
+    axis: MarginAxis,
+    scan: Sequence[float],
+    passes: Callable[[float], bool],
+    steps: int = BISECT_STEPS,
 ) -> Bracket:
     """The :class:`Bracket` of one search with the pass/fail function ``passes(value)``."""
     return drive({0: margin_search(axis, scan, steps)}, lambda b: [passes(v) for _, v in b])[0]
@@ -526,7 +529,9 @@ def _evaluate_points(prep: Prepared, gains: CertifiedGains, points, noise, metri
     for name, plant in points:
         if name not in made:
             made[name] = make_controller(name, prep.controllers[name], context)
-        tr = simulate(replace(sc, plant=plant), made[name], noise.shape[1], 0, noise=noise, watch=watch)
+        tr = simulate(
+            replace(sc, plant=plant), made[name], noise.shape[1], 0, noise=noise, watch=watch
+        )
         per_run = per_run_metrics(tr, watch)
         diverged = int(np.count_nonzero(np.asarray(per_run["diverged_fraction"]) > 0))
         values = np.asarray(per_run[metric], dtype=float)

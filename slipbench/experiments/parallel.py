@@ -11,8 +11,8 @@ any other string
     The address of a running Dask scheduler (``tcp://host:8786``); ``workers`` cannot be given.
 
 ``None`` means the command's default (:data:`DEFAULT_SCHEDULER`: in process for ``compare`` and
-``margins``, a local cluster for ``sweep``).  This module is generic: it maps a picklable function over
-arguments and knows nothing of what it runs (it imports nothing from
+``margins``, a local cluster for ``sweep``).  This module is generic: it maps a picklable
+function over arguments and knows nothing of what it runs (it imports nothing from
 :mod:`slipbench.experiments`).
 """
 

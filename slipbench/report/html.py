@@ -1,4 +1,5 @@
-"""``report.html``: one self-contained file per ``compare`` or ``sweep`` (no network, no script).
+"""``report.html``: one self-contained file per ``compare``, ``sweep`` or ``margins`` (no network,
+no script).
 
 Figures are the PNGs the command wrote, inlined as base64 ``data:`` URIs; tables are plain HTML;
 the config is its validated YAML.  Everything shown is escaped.
@@ -15,7 +16,14 @@ from datetime import datetime, timezone
 from html import escape
 from pathlib import Path
 
-__all__ = ["Claim", "compare_report", "paper_claims", "sweep_report"]
+__all__ = [
+    "Claim",
+    "compare_report",
+    "margins_report",
+    "margins_section",
+    "paper_claims",
+    "sweep_report",
+]
 
 _STYLE = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 1200px; color: #222; }
@@ -225,3 +233,41 @@ def sweep_report(result, config, figures: Sequence[Path], command: str) -> str:
         ("Base config", f"<pre>{escape(dump_yaml(config))}</pre>"),
     ]
     return _page(f"slipbench sweep: {config.name}, {len(rows)} points", sections, command)
+
+
+def margins_section(result) -> str:
+    """The HTML of the margins of a margins result (its attributes, see
+    :mod:`slipbench.report.margins`): the table, the criterion and what each axis means."""
+    from slipbench.report.margins import _margin_text
+
+    meta = result.meta()
+    axes = meta["axes"]
+    rows = [
+        (c, *(_margin_text(result.margin(c, a), axes[a]["unit"]) for a in result.axes))
+        for c in result.controllers
+    ]
+    header = ["controller", *(f"{a} [{axes[a]['unit']}]" for a in result.axes)]
+    notes = [
+        f"Criterion {result.criterion.text}: {result.criterion.describe()}. Each axis alone, the "
+        f"others ideal; {result.runs} runs of seed {result.seed}, the same noise for every "
+        "controller and plant. Simulation estimates: the certificate covers the ideal plant only.",
+        *(f"{a}: {axes[a]['margin_is']} ({axes[a]['key']})" for a in result.axes),
+        ">= v (<= v for accel): no scanned value failed; not monotone: a scanned value beyond "
+        "the first failure passed again.",
+        *(f"{k} left out: {v}" for k, v in meta["left_out"].items()),
+    ]
+    return _table(header, rows) + "".join(f'<p class="note">{escape(n)}</p>' for n in notes)
+
+
+def margins_report(result, figures: Sequence[Path], command: str) -> str:
+    """The HTML of a :class:`~slipbench.experiments.margins.MarginsResult`."""
+    from slipbench.config import dump_yaml
+
+    prep = result.prepared
+    sections = [
+        ("Margins", margins_section(result)),
+        ("Figures", _figures(figures)),
+        ("Config", f"<pre>{escape(dump_yaml(prep.config))}</pre>"),
+    ]
+    title = f"slipbench margins: {prep.name}, {result.runs} runs, seed {result.seed}"
+    return _page(title, sections, command)

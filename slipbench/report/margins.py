@@ -175,9 +175,7 @@ def plot_margins(result, out_dir: Path) -> list[Path]:
             ok_x = [v for v in xs if seen[v][1]]
             bad_x = [v for v in xs if not seen[v][1]]
             ax.plot(ok_x, [seen[v][0] for v in ok_x], "o", ms=3.5, color=style["color"])
-            ax.plot(
-                bad_x, [seen[v][0] for v in bad_x], "o", ms=4, mfc="none", color=style["color"]
-            )
+            ax.plot(bad_x, [seen[v][0] for v in bad_x], "o", ms=4, mfc="none", color=style["color"])
             m = result.margin(c, a)
             if m.margin is not None:
                 ax.axvline(m.margin, color=style["color"], ls="--", lw=0.9, alpha=0.8)

@@ -1,0 +1,152 @@
+"""``slipbench margins``: how much delay, motor lag, ramp and model error each controller
+survives."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+import slipbench.api as api
+from slipbench.cli import common
+from slipbench.cli.common import (
+    DEFAULT_CONFIG,
+    ConfigArg,
+    HtmlOpt,
+    JsonOpt,
+    SetOpt,
+    command_line,
+    echo,
+)
+from slipbench.errors import UsageError
+from slipbench.io import staged_output
+
+_AXES = ",".join(api.MARGIN_AXES)
+
+
+def margins(
+    config: ConfigArg = DEFAULT_CONFIG,
+    controllers: Annotated[
+        str | None,
+        typer.Option(
+            "--controllers",
+            help=f"Comma-separated subset of {', '.join(api.controller_names())} "
+            "(default: the config's controllers section, without slow ones).",
+        ),
+    ] = None,
+    runs: Annotated[
+        int | None,
+        typer.Option(
+            "--runs", min=1, help="Monte Carlo runs per evaluation (default: simulation.runs)."
+        ),
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
+    ] = None,
+    axes: Annotated[
+        str,
+        typer.Option(
+            "--axes",
+            help="Comma-separated axes: delay (robot.input_delay, samples), lag "
+            "(robot.motor_time_constant, s), accel (robot.max_wheel_accel, m/s^2: the margin is "
+            "the SMALLEST passing limit), wheel_base and wheel_radius (simulation.model_error, "
+            "relative: both signs must pass).",
+        ),
+    ] = _AXES,
+    criterion: Annotated[
+        str,
+        typer.Option(
+            "--criterion",
+            help="What passes, besides 'no run diverges': METRIC<=Kx (the mean over the runs at "
+            "most K times the controller's ideal-plant value) or METRIC<=V (absolute, in the "
+            "metric's unit).",
+        ),
+    ] = api.MARGIN_CRITERION,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Output directory (default: out/<name>/margins)."),
+    ] = None,
+    gains: Annotated[
+        Path | None,
+        typer.Option("--gains", help="Use this artefact instead of artifacts/<name>.h5."),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help="Where the simulations run: 'none' (in this process, the default), 'local' (a "
+            "new local Dask cluster) or a scheduler address (tcp://host:8786).",
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", min=1, help="Workers of the local cluster (default: cores)."),
+    ] = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
+    no_html: HtmlOpt = False,
+    json_out: JsonOpt = False,
+    set_: SetOpt = None,
+) -> None:
+    """Per controller and axis (the others ideal), the most severe plant imperfection at which no
+    run diverges and the criterion holds: a coarse scan, then bisection, on the same noise for
+    every controller.
+
+    Writes margins.csv/.md/.json, margins_<axis>.png (the metric against the axis value, the
+    margins marked) and report.html to --out. Simulation estimates: the certificate covers the
+    ideal plant only.
+    """
+    common.QUIET_STDOUT = json_out
+    cfg = api.load_config(config, set_)
+    out_dir = out if out is not None else Path("out") / cfg.name / "margins"
+    names = None
+    if controllers is not None:
+        names = [n.strip() for n in controllers.split(",") if n.strip()]
+        if not names:
+            known = ", ".join(api.controller_names())
+            msg = f"--controllers {controllers!r}: name at least one of {known}"
+            raise UsageError(msg)
+    for warning in api.scheduler_warnings(scheduler, workers, None, "margins"):
+        typer.echo(f"slipbench: warning: {warning}", err=True)
+    t0 = time.perf_counter()
+    with staged_output(out_dir) as stage:  # an unwritable --out fails here, before any solve
+        result = api.margins(
+            cfg,
+            gains,
+            controllers=names,
+            runs=runs,
+            seed=seed,
+            axes=axes,
+            criterion=criterion,
+            scheduler=scheduler,
+            workers=workers,
+        )
+        written = result.write(stage, plots=not no_plots)
+        if not no_html:
+            figures = [p for p in written if p.suffix == ".png"]
+            written.append(api.write_report(result, stage, figures, command_line()))
+    elapsed = time.perf_counter() - t0
+    if result.gains_note:
+        echo(result.gains_note)
+    for name, why in result.left_out.items():
+        typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
+    echo(result.table().rstrip())
+    echo()
+    n_eval = len(result.evaluations)
+    echo(
+        f"{n_eval} evaluations x {result.runs} runs in {result.elapsed_s:.1f} s "
+        f"({elapsed:.1f} s with the files)"
+    )
+    echo(f"tables: {out_dir / 'margins.md'}, margins.csv, margins.json")
+    figures = [p for p in written if p.suffix == ".png"]
+    if figures:
+        echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
+    if not no_html:
+        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
+    if json_out:
+        import json
+
+        body = json.loads(api.margins_json(result))
+        body["out"] = str(out_dir)
+        typer.echo(json.dumps(body))
