@@ -536,3 +536,47 @@ def test_bad_plant_keys_are_refused_in_one_line(workdir, capsys, item, needle, c
 def test_a_bad_plant_key_in_a_sweep_grid_is_refused_before_any_point(workdir, capsys, grid, needle):
     argv = ["sweep", "paper.yaml", "--grid", grid, "--compare"]
     _check(workdir, capsys, argv, 2, (grid.partition("=")[0], needle))
+
+
+# ------------------------------------------------------------ 11. slipbench margins (issue 21)
+
+MARGINS_CASES = [
+    ("axis-unknown", ["--axes", "delay,latency"], "--axes: unknown axis 'latency'"),
+    ("axis-twice", ["--axes", "lag,lag"], "an axis is named twice"),
+    ("axis-none", ["--axes", ","], "--axes: name at least one of delay"),
+    ("criterion-metric", ["--criterion", "rms_e_z<=2x"], "unknown metric 'rms_e_z'"),
+    ("criterion-diverged", ["--criterion", "diverged_fraction<=1"], "unknown metric"),
+    ("criterion-malformed", ["--criterion", "rms_e_y<2x"], "expected METRIC<=Kx"),
+    ("criterion-no-bound", ["--criterion", "rms_e_y<="], "expected METRIC<=Kx"),
+    ("criterion-zero", ["--criterion", "rms_e_y<=0x"], "the bound must be a positive number"),
+    ("criterion-number", ["--criterion", "rms_e_y<=1.2.3"], "the bound must be a positive"),
+    ("criterion-inf", ["--criterion", "rms_e_y<=1e999"], "the bound must be a positive"),
+    ("runs-zero", ["--runs", "0"], "--runs"),
+    ("runs-word", ["--runs", "many"], "--runs"),
+    ("seed-negative", ["--seed", "-1"], "--seed"),
+    ("controller-unknown", ["--controllers", "pid"], "pid"),
+    ("controllers-empty", ["--controllers", ","], "--controllers"),
+    ("config-error", ["--set", "robot.input_delay=-1"], "robot.input_delay"),
+    ("config-key", ["--set", "simulation.margins=1"], "simulation.margins"),
+    ("scheduler-bad", ["--scheduler", "dask"], "--scheduler 'dask'"),
+    ("workers-address", ["--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--workers"),
+]
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"), [c[1:] for c in MARGINS_CASES], ids=[c[0] for c in MARGINS_CASES]
+)
+def test_bad_margins_inputs_are_refused_in_one_line(workdir, capsys, extra, needle):
+    argv = ["margins", "paper.yaml", "--out", "out/margins", *extra]
+    _check(workdir, capsys, argv, 2, needle)
+
+
+def test_margins_api_refuses_runs_zero_before_any_work(workdir, monkeypatch):
+    import slipbench
+    from slipbench.errors import UsageError
+
+    monkeypatch.chdir(workdir)
+    before = tree(workdir)
+    with pytest.raises(UsageError, match="runs must be >= 1"):
+        slipbench.margins("paper.yaml", runs=0, controllers=["canudas"])
+    assert tree(workdir) == before
