@@ -23,7 +23,8 @@ TINY = {"design.slip.1": [0.3, 0.45]}  # one certified point, one refused (eta_b
 
 
 def test_none_means_each_commands_documented_default():
-    assert DEFAULT_SCHEDULER == {"compare": "none", "sweep": "local"}
+    assert DEFAULT_SCHEDULER == {"compare": "none", "sweep": "local", "margins": "none"}
+    assert resolve_scheduler(None, None, "margins") == "none"
     assert resolve_scheduler(None, None, "compare") == "none"
     assert resolve_scheduler(None, 2, "sweep") == "local"
 
