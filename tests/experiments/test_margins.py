@@ -64,7 +64,8 @@ def test_real_margin_brackets_the_edge_to_a_64th_of_the_scan_step(edge):
 def test_accel_margin_is_the_smallest_passing_limit_by_geometric_bisection():
     axis = mg.AXES["accel"]
     scan = axis.scan(0.1, 2.5, 600)
-    assert scan[0] == pytest.approx(25.0) and scan[1] == pytest.approx(12.5)
+    assert scan[0] == pytest.approx(25.0)
+    assert scan[1] == pytest.approx(12.5)
     edge = 0.3
     b = mg.find_margin(axis, scan, lambda a: a >= edge)
     assert b.first_fail < edge <= b.margin
@@ -96,14 +97,16 @@ def test_rounds_batch_every_search():
 
 def test_two_sided_axes_give_both_signs():
     (plus, minus) = mg.AXES["wheel_radius"].plants(0.1, None)
-    assert plus.wheel_radius_error == (0.1, -0.1) and minus.wheel_radius_error == (-0.1, 0.1)
+    assert plus.wheel_radius_error == (0.1, -0.1)
+    assert minus.wheel_radius_error == (-0.1, 0.1)
     (p, m) = mg.AXES["wheel_base"].plants(0.2, None)
     assert (p.wheel_base_error, m.wheel_base_error) == (0.2, -0.2)
     assert len(mg.AXES["wheel_base"].plants(0.0, None)) == 1
     (lag,) = mg.AXES["lag"].plants(0.2, None)
     assert lag.substeps == 4  # PlantModel.of's default with lag
     (accel,) = mg.AXES["accel"].plants(25.0, 2)
-    assert accel.max_wheel_accel == 25.0 and accel.substeps == 2
+    assert accel.max_wheel_accel == 25.0
+    assert accel.substeps == 2
 
 
 # ----------------------------------------------------------------------- the criterion
@@ -170,9 +173,7 @@ def test_every_controller_and_plant_sees_the_same_noise(short_prep, paper_gains,
     assert len({s[2] for s in seen}) == 1
     assert len({s[0] for s in seen}) == 2
     assert len({s[1] for s in seen}) > 5  # many plants, one noise
-    assert len(seen) == 2 + sum(
-        len(mg.AXES[e.axis].plants(e.value, None)) for e in res.evaluations
-    )
+    assert len(seen) == 2 + sum(len(mg.AXES[e.axis].plants(e.value, None)) for e in res.evaluations)
 
 
 def test_margins_of_the_short_paper_run(short_prep, paper_gains):
@@ -189,7 +190,8 @@ def test_margins_of_the_short_paper_run(short_prep, paper_gains):
         assert m.limit == pytest.approx(2 * m.ideal)
     ideal = {e.controller: e for e in res.evaluations if e.axis == "delay" and e.value == 0}
     for name, e in ideal.items():
-        assert e.passed and e.metric == pytest.approx(res.margin(name, "delay").ideal)
+        assert e.passed
+        assert e.metric == pytest.approx(res.margin(name, "delay").ideal)
 
 
 def test_cli_margins_writes_every_file(workdir, capsys, paper_gains):
@@ -205,15 +207,18 @@ def test_cli_margins_writes_every_file(workdir, capsys, paper_gains):
     expected |= {"margins_delay.png", "margins_wheel_radius.png", ".slipbench-output"}
     assert names == expected, names
     body = json.loads((workdir / "m" / "margins.json").read_text())
-    assert body["criterion"] == "rms_e_y<=2x" and body["runs"] == 2
+    assert body["criterion"] == "rms_e_y<=2x"
+    assert body["runs"] == 2
     assert {(r["controller"], r["axis"]) for r in body["margins"]} == {
         (c, a) for c in ("canudas", "adaptive") for a in ("delay", "wheel_radius")
     }
     rows = (workdir / "m" / "margins.csv").read_text().splitlines()
-    assert rows[0].startswith("controller,axis,unit,margin,first_fail") and len(rows) == 5
+    assert rows[0].startswith("controller,axis,unit,margin,first_fail")
+    assert len(rows) == 5
     assert all(",rms_e_y<=2x,2,0" in r for r in rows[1:])
     html = (workdir / "m" / "report.html").read_text()
-    assert "<h2>Margins</h2>" in html and "data:image/png;base64," in html
+    assert "<h2>Margins</h2>" in html
+    assert "data:image/png;base64," in html
     for e in body["evaluations"]:
         assert e["metric"] is None or math.isfinite(e["metric"])
     assert np.all([isinstance(e["passed"], bool) for e in body["evaluations"]])
