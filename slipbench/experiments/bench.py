@@ -37,6 +37,7 @@ TARGETS = {
     "sim_adaptive_10000": (">=", 2e7),
     "kernel_speedup": (">=", 3.0),
     "kernel_imperfect_ratio": ("<=", 1.5),
+    "margins_s": ("<=", 120.0),  # whole process, 20 runs, default controllers (issue 21)
     "compare_100000_runs_peak_rss_mb": ("<=", 2048.0),
     "compare_1000_runs_s": ("<=", 2.0),  # whole process, figures included (issue 12)
     "export_c_ns_per_call": ("<=", 200.0),
@@ -520,6 +521,18 @@ def run_bench(
         details["kernel"] = bench_kernel(cfg, spec, art, repeats, tmpdir, Path(config_path))
         log("compiled kernel, ideal vs imperfect plant ...")
         details["kernel_imperfect"] = bench_kernel_imperfect(cfg, spec, art, repeats)
+        log("margins with 20 runs ...")
+        details["margins_s"] = _slipbench(
+            "margins",
+            str(Path(config_path).resolve()),
+            "--runs",
+            "20",
+            "--gains",
+            str(tmpdir / "gains.h5"),
+            "--out",
+            str(tmpdir / "margins"),
+            cwd=tmpdir,
+        )
         log("exported C law ...")
         details["export_c"] = bench_export_c(art, repeats, tmpdir)
 
@@ -545,6 +558,7 @@ def run_bench(
         "export_c_ns_per_call": details["export_c"]["c_ns"].median,
         "kernel_speedup": details["kernel"]["speedup"],
         "kernel_imperfect_ratio": details["kernel_imperfect"]["ratio"],
+        "margins_s": details["margins_s"],
         "compare_100000_runs_peak_rss_mb": details["compare_100000_runs_peak_rss_mb"],
         "kernel_compile_s": details["kernel"]["compile_s"],
         "kernel_cached_load_s": details["kernel"]["cached_load_s"].median,
@@ -559,6 +573,7 @@ def run_bench(
         "export_c_ns_per_call": figures["export_c_ns_per_call"],
         "kernel_speedup": figures["kernel_speedup"],
         "kernel_imperfect_ratio": figures["kernel_imperfect_ratio"],
+        "margins_s": figures["margins_s"],
         "compare_100000_runs_peak_rss_mb": figures["compare_100000_runs_peak_rss_mb"],
         "lambda_lp_exact_us": figures["lambda_lp_exact_us"],
         "lambda_speedup_exact": figures["lambda_speedup_exact"],
