@@ -222,3 +222,34 @@ def test_cli_margins_writes_every_file(workdir, capsys, paper_gains):
     for e in body["evaluations"]:
         assert e["metric"] is None or math.isfinite(e["metric"])
     assert np.all([isinstance(e["passed"], bool) for e in body["evaluations"]])
+
+
+@pytest.mark.slow
+def test_margins_on_a_local_cluster_equal_those_in_process(short_prep, paper_gains):
+    crit = mg.parse_criterion("rms_e_y<=2x")
+    here = mg.run_margins(short_prep, paper_gains, ["delay", "lag"], crit, 2, 3)
+    there = mg.run_margins(
+        short_prep, paper_gains, ["delay", "lag"], crit, 2, 3, scheduler="local", workers=2
+    )
+    assert there.scheduler == "local"
+    assert here.margins == there.margins
+    assert here.evaluations == there.evaluations
+
+
+def test_cli_margins_json(workdir, capsys, paper_gains):
+    (workdir / "artifacts").mkdir()
+    paper_gains.save(workdir / "artifacts" / "paper.h5")
+    argv = ["margins", "configs/paper.yaml", "--set", "trajectory.duration=4", "--runs", "1"]
+    argv += ["--controllers", "canudas", "--axes", "lag", "--criterion", "rms_e_y<=0.3"]
+    argv += ["--out", "j", "--json", "--no-plots", "--no-html"]
+    assert main(argv) == 0, capsys.readouterr().err
+    body = json.loads(capsys.readouterr().out)
+    assert body["criterion"] == "rms_e_y<=0.3"
+    assert body["margins"][0]["metric_limit"] == 0.3
+    assert body["out"] == "j"
+    assert sorted(p.name for p in (workdir / "j").iterdir()) == [
+        ".slipbench-output",
+        "margins.csv",
+        "margins.json",
+        "margins.md",
+    ]
