@@ -15,7 +15,7 @@ The axes (:data:`AXES`; "severity" grows along the scan):
     ``robot.input_delay`` d [samples]: scan 0, 1, 2, 3, 5, 8, 13, 21, 34, 55 (below the run's
     length), bisection on integers: the margin is the largest d that passes.
 ``lag``
-    ``robot.motor_time_constant`` tau [s]: scan 0, 0.5, 1, 2, 3, 5, 8, 13, 21 times T_m,
+    ``robot.motor_time_constant`` tau [s]: scan 0, 0.5, 1, 2, 3, 5, 8, 13, 21, 34, 55 times T_m,
     bisection to 1/64 of the bracket: the largest tau that passes.
 ``accel``
     ``robot.max_wheel_accel`` a [m/s^2]: scan v^M / T_m (a ramp of v^M per sample, which never
@@ -174,7 +174,7 @@ class MarginAxis:
         if self.name == "delay":
             return tuple(float(d) for d in (0, 1, 2, 3, 5, 8, 13, 21, 34, 55) if d < steps)
         if self.name == "lag":
-            return tuple(k * sample_time for k in (0, 0.5, 1, 2, 3, 5, 8, 13, 21))
+            return tuple(k * sample_time for k in (0, 0.5, 1, 2, 3, 5, 8, 13, 21, 34, 55))
         if self.name == "accel":
             return tuple(max_wheel_speed / sample_time / 2.0**k for k in range(13))
         return (0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)
