@@ -238,13 +238,12 @@ def sweep_report(result, config, figures: Sequence[Path], command: str) -> str:
 def margins_section(result) -> str:
     """The HTML of the margins of a margins result (its attributes, see
     :mod:`slipbench.report.margins`): the table, the criterion and what each axis means."""
-    from slipbench.report.margins import _margin_text
+    from slipbench.report.margins import margin_text
 
     meta = result.meta()
     axes = meta["axes"]
     rows = [
-        (c, *(_margin_text(result.margin(c, a), axes[a]["unit"]) for a in result.axes))
-        for c in result.controllers
+        (c, *(margin_text(result.margin(c, a)) for a in result.axes)) for c in result.controllers
     ]
     header = ["controller", *(f"{a} [{axes[a]['unit']}]" for a in result.axes)]
     notes = [

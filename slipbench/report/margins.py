@@ -21,6 +21,7 @@ from slipbench.report.tables import md_text
 
 __all__ = [
     "CSV_COLUMNS",
+    "margin_text",
     "margins_csv",
     "margins_json",
     "margins_markdown",
@@ -101,7 +102,8 @@ def margins_json(result) -> str:
     return json.dumps(_finite(body), indent=2, allow_nan=False) + "\n"
 
 
-def _margin_text(m, unit: str) -> str:
+def margin_text(m) -> str:
+    """A margin as margins.md shows it (``>= v``/``<= v`` unbounded, ``not monotone``)."""
     if m.margin is None:
         return "fails on the ideal plant"
     text = f"{m.margin:.4g}"
@@ -131,7 +133,7 @@ def margins_markdown(result) -> str:
     for c in result.controllers:
         cells = [md_text(c)]
         for a in result.axes:
-            cells.append(_margin_text(result.margin(c, a), axes[a]["unit"]))
+            cells.append(margin_text(result.margin(c, a)))
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     for a in result.axes:
@@ -149,7 +151,8 @@ def plot_margins(result, out_dir: Path) -> list[Path]:
     """One PNG per axis, ``margins_<axis>.png``: the criterion's metric of every evaluation
     against the axis value, one curve per controller, failing points hollow, each margin a
     dashed vertical line in the controller's colour."""
-    from slipbench.report.figures import _style, pyplot, save_png
+    from slipbench.closedloop.controllers import registry
+    from slipbench.report.figures import pyplot, save_png
 
     plt = pyplot()
     meta = result.meta()
@@ -160,7 +163,8 @@ def plot_margins(result, out_dir: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
         fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.9)
         for c in result.controllers:
-            style = _style(c)
+            entry = registry.get(c)
+            style = {"color": entry.color, "ls": entry.linestyle}
             pts = sorted(
                 (e.value, e.metric, e.passed)
                 for e in result.evaluations
