@@ -68,7 +68,18 @@ def _interruptible(fn):
 
 
 def _register() -> None:
-    from slipbench.cli import bench, compare, export, init, regress, robustness, score, sweep, synth
+    from slipbench.cli import (
+        bench,
+        compare,
+        export,
+        init,
+        margins,
+        regress,
+        robustness,
+        score,
+        sweep,
+        synth,
+    )
 
     for name, fn in (
         ("init", init.init),
@@ -81,6 +92,7 @@ def _register() -> None:
         ("bench", bench.bench),
         ("sweep", sweep.sweep),
         ("robustness", robustness.robustness),
+        ("margins", margins.margins),
     ):
         app.command(name)(_interruptible(fn))
 
