@@ -21,7 +21,7 @@ from slipbench.cli.common import (
     echo,
 )
 from slipbench.errors import UsageError
-from slipbench.io import staged_output
+from slipbench.io import json_text, staged_output
 
 _AXES = ",".join(api.MARGIN_AXES)
 
@@ -149,4 +149,4 @@ def margins(
 
         body = json.loads(api.margins_json(result))
         body["out"] = str(out_dir)
-        typer.echo(json.dumps(body))
+        typer.echo(json_text(body))
