@@ -126,13 +126,13 @@ class CaseResult:
 
 
 def _robust(case: RobustnessCase, delta: float):
-    prep = prepare(
-        load_config(case.config, {**case.overrides, "design.slip_estimate_error": delta}),
-        closed_loop=False,
-    )
     try:  # the scheduled design only: the unscheduled one and synth's figures are not needed
+        prep = prepare(
+            load_config(case.config, {**case.overrides, "design.slip_estimate_error": delta}),
+            closed_loop=False,
+        )
         r = solve_scheduled(prep)
-    except SlipbenchError as exc:
+    except SlipbenchError as exc:  # a bound the config refuses is a point that does not certify
         return None, DesignPoint(delta, False, reason=str(exc).splitlines()[0])
     if not r.certificate.passed:
         return None, DesignPoint(
