@@ -72,13 +72,19 @@ def solve(prep: Prepared, *, problem=None, slip_analysis: bool = True) -> Certif
         See :func:`slipbench.design.synthesis.synthesize`.
     """
     cfg = prep.config
-    result = solve_scheduled(prep, problem=problem)
-    gains = CertifiedGains.from_synthesis(
-        result, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
-    )
+    gains = certified_gains(prep, solve_scheduled(prep, problem=problem))
     fixed = solve_fixed(prep.spec, cfg.design.solver, cfg.design.solver_options)
     gains = replace(gains, fixed=fixed)
     return gains.analysed(*reporting_slip_error(cfg)) if slip_analysis else gains
+
+
+def certified_gains(prep: Prepared, result) -> CertifiedGains:
+    """The :class:`CertifiedGains` of a scheduled ``result`` of ``prep``'s config (its hash,
+    name and YAML recorded); raises ``DesignUncertified`` when the certificate failed."""
+    cfg = prep.config
+    return CertifiedGains.from_synthesis(
+        result, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
+    )
 
 
 def solve_scheduled(prep: Prepared, *, problem=None, diagnose: bool = True):

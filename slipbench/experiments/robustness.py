@@ -22,12 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slipbench.config import dump_yaml, load_config
+from slipbench.config import load_config
 from slipbench.design import robust
-from slipbench.design.gains import CertifiedGains
 from slipbench.errors import SlipbenchError
 from slipbench.experiments.compare import run_compare
-from slipbench.experiments.gains import solve, solve_scheduled
+from slipbench.experiments.gains import certified_gains, solve, solve_scheduled
 from slipbench.experiments.prepare import prepare
 
 __all__ = [
@@ -138,10 +137,7 @@ def _robust(case: RobustnessCase, delta: float):
         return None, DesignPoint(
             delta, False, float(r.mu), reason="; ".join(r.certificate.failures)
         )
-    cfg = prep.config
-    g = CertifiedGains.from_synthesis(
-        r, config_sha256=prep.config_sha256, config_name=cfg.name, config_yaml=dump_yaml(cfg)
-    )
+    g = certified_gains(prep, r)
     tol = robust.slip_error_tolerated(prep.spec, g.P, g.gains)
     return g, DesignPoint(delta, True, float(g.mu), tol)
 

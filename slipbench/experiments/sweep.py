@@ -438,17 +438,11 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
         return done(SweepPoint(PointStatus.UNCERTIFIED, cert.failures[0], **solved))
     metrics: dict[str, dict[str, float]] = {}
     if compare is not None:
-        from slipbench.config import dump_yaml
-        from slipbench.design.gains import CertifiedGains
         from slipbench.experiments.compare import run_compare
+        from slipbench.experiments.gains import certified_gains
 
         try:
-            gains = CertifiedGains.from_synthesis(
-                result,
-                config_sha256=prep.config_sha256,
-                config_name=config.name,
-                config_yaml=dump_yaml(config),
-            )
+            gains = certified_gains(prep, result)
         except DesignUncertified as exc:  # pragma: no cover - cert.passed was checked above
             return done(SweepPoint(PointStatus.UNCERTIFIED, str(exc), **solved))
         if "lmi_fixed" in prep.controllers:  # the unscheduled design of the same point

@@ -1,4 +1,5 @@
-"""Table, JSON and figure of the robustness study (:mod:`slipbench.experiments.robustness`)."""
+"""Table, JSON and figure of the robustness study (:mod:`slipbench.experiments.robustness`),
+read from the results' attributes: report/ imports nothing of experiments/."""
 
 from __future__ import annotations
 
@@ -6,7 +7,6 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from slipbench.experiments.robustness import METRICS, CaseResult
 from slipbench.io import json_text, write_text
 from slipbench.report.figures import pyplot, save_png
 
@@ -17,7 +17,7 @@ def _num(x: float, fmt: str = ".4g") -> str:
     return format(x, fmt) if math.isfinite(x) else "n/a"
 
 
-def robustness_markdown(cases: Sequence[CaseResult]) -> str:
+def robustness_markdown(cases: Sequence) -> str:
     """The study as Markdown: one table of tolerances, one of the closed loop per case."""
     lines = [
         "# Slip-estimation error: what is certified and what the simulation shows",
@@ -51,22 +51,23 @@ def robustness_markdown(cases: Sequence[CaseResult]) -> str:
                 f"| {_num(d.slip_error_tolerated)} | {reason} |"
             )
         if c.closed_loop:
+            metrics = list(c.closed_loop[0].values)  # the study's order
             e0 = ", ".join(f"{x:.4g}" for x in c.initial_error)
             lines += [
                 "",
                 f"Closed loop of `adaptive`, {c.runs} runs, e(0) = [{e0}] (inside both "
                 "ellipsoids):",
                 "",
-                "| design | slip-estimate noise | " + " | ".join(METRICS) + " |",
-                "|---|---|" + "---|" * len(METRICS),
+                "| design | slip-estimate noise | " + " | ".join(metrics) + " |",
+                "|---|---|" + "---|" * len(metrics),
             ]
             for r in c.closed_loop:
-                cells = " | ".join(_num(r.values[m]) for m in METRICS)
+                cells = " | ".join(_num(r.values[m]) for m in metrics)
                 lines.append(f"| {r.design} | {r.noise} | {cells} |")
     return "\n".join(lines) + "\n"
 
 
-def _figure(cases: Sequence[CaseResult], path: Path) -> Path:
+def _figure(cases: Sequence, path: Path) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for c in cases:
@@ -87,7 +88,7 @@ def _figure(cases: Sequence[CaseResult], path: Path) -> Path:
     return save_png(fig, path)
 
 
-def write_robustness(cases: Sequence[CaseResult], out: Path) -> list[Path]:
+def write_robustness(cases: Sequence, out: Path) -> list[Path]:
     """Write ``robustness.md``, ``robustness.json`` and ``mu_vs_delta.png`` into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     md = write_text(out / "robustness.md", robustness_markdown(cases))
