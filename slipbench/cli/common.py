@@ -10,7 +10,15 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["DEFAULT_CONFIG", "ConfigArg", "SetOpt", "certificate_lines", "echo", "progress"]
+__all__ = [
+    "DEFAULT_CONFIG",
+    "ConfigArg",
+    "SetOpt",
+    "certificate_lines",
+    "controller_list",
+    "echo",
+    "progress",
+]
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 #: Seconds between two progress lines when stdout is not a terminal.
@@ -38,6 +46,21 @@ SetOpt = Annotated[
 COMMAND: list[str] = []
 #: When True (``--json``), human-readable lines go to stderr so stdout holds one JSON object.
 QUIET_STDOUT = False
+
+
+def controller_list(controllers: str | None) -> list[str] | None:
+    """The names of a ``--controllers a,b,c`` option (None when it was not given)."""
+    if controllers is None:
+        return None
+    names = [n.strip() for n in controllers.split(",") if n.strip()]
+    if not names:
+        import slipbench.api as api
+        from slipbench.errors import UsageError
+
+        known = ", ".join(api.controller_names())
+        msg = f"--controllers {controllers!r}: name at least one of {known}"
+        raise UsageError(msg)
+    return names
 
 
 def echo(text: str = "") -> None:

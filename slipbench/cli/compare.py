@@ -16,10 +16,10 @@ from slipbench.cli.common import (
     JsonOpt,
     SetOpt,
     command_line,
+    controller_list,
     echo,
     progress,
 )
-from slipbench.errors import UsageError
 from slipbench.io import json_text, staged_output
 
 GainsOpt = Annotated[
@@ -177,13 +177,7 @@ def compare(
     """
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
-    names = None
-    if controllers is not None:
-        names = [n.strip() for n in controllers.split(",") if n.strip()]
-        if not names:
-            known = ", ".join(api.controller_names())
-            msg = f"--controllers {controllers!r}: name at least one of {known}"
-            raise UsageError(msg)
+    names = controller_list(controllers)
     # the options checked (an address connected to) before any work
     for warning in api.scheduler_warnings(scheduler, workers, chunk, "compare"):
         typer.echo(f"slipbench: warning: {warning}", err=True)

@@ -18,9 +18,9 @@ from slipbench.cli.common import (
     JsonOpt,
     SetOpt,
     command_line,
+    controller_list,
     echo,
 )
-from slipbench.errors import UsageError
 from slipbench.io import json_text, staged_output
 
 _AXES = ",".join(api.MARGIN_AXES)
@@ -100,13 +100,7 @@ def margins(
     common.QUIET_STDOUT = json_out
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / "margins"
-    names = None
-    if controllers is not None:
-        names = [n.strip() for n in controllers.split(",") if n.strip()]
-        if not names:
-            known = ", ".join(api.controller_names())
-            msg = f"--controllers {controllers!r}: name at least one of {known}"
-            raise UsageError(msg)
+    names = controller_list(controllers)
     for warning in api.scheduler_warnings(scheduler, workers, None, "margins"):
         typer.echo(f"slipbench: warning: {warning}", err=True)
     t0 = time.perf_counter()
