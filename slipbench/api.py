@@ -194,6 +194,7 @@ def compare(
     chunk: int | None = None,
     include_log: Path | str | None = None,
     log_label: str | None = None,
+    log_topics: Mapping[str, str | None] | None = None,
 ) -> CompareResult:
     """Run the controllers on the same noisy Monte Carlo runs and summarise the metrics.
 
@@ -204,9 +205,9 @@ def compare(
     ``"local"``: a new Dask LocalCluster (``workers`` processes, default one per core); else a
     Dask scheduler address.  On a cluster the runs go in chunks of ``chunk`` runs, merged in
     run order: the same metrics as in this process.  ``include_log``: a recorded run
-    (``trace.csv`` layout, see :func:`score`) added as a column labelled ``log_label``
-    (default: the file's stem).  Every argument is checked before anything is solved or
-    written.
+    (``trace.csv`` layout or a ROS 2 bag with its ``log_topics``, see :func:`score`) added
+    as a column labelled ``log_label`` (default: the file's stem).  Every argument is checked
+    before anything is solved or written.
 
     Returns a :class:`CompareResult`: ``.metrics`` (rows as metrics.csv), ``.per_run``,
     ``.traces[name]``, ``.write(out_dir)``; simulation estimates, not certified bounds.
@@ -224,7 +225,7 @@ def compare(
     from slipbench.experiments import tasks
 
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
-    log = {"include_log": include_log, "log_label": log_label}
+    log = {"include_log": include_log, "log_label": log_label, "log_topics": log_topics}
     prep = prepare(config, controllers)
     return tasks.compare(prep, gains, runs, seed, on_step=on_step, **executor, **log)
 
@@ -280,16 +281,25 @@ def margins(
 
 
 def score(
-    log: Path | str, config: ConfigLike, gains: GainsLike = None, *, label: str | None = None
+    log: Path | str,
+    config: ConfigLike,
+    gains: GainsLike = None,
+    *,
+    label: str | None = None,
+    topics: Mapping[str, str | None] | None = None,
 ) -> ScoreResult:
     """Score a recorded run with the metrics of :func:`compare`.
 
     ``log`` is a CSV in the ``trace.csv`` layout: at least ``t,x,y,theta,x_ref,y_ref,
     theta_ref`` (the wheel columns ``v_r,v_l``, inputs ``u1,u2`` and commands ``v_r_cmd,
-    v_l_cmd`` are optional); ``config`` gives the state box, v^M, the divergence limit and the
-    design whose ellipsoid ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`:
-    ``.values`` (None: not available), ``.missing``, ``.table()``, ``.mu``, ``.note``,
-    ``.warnings`` (the log's time step against ``sample_time``, and jumps in its time).
+    v_l_cmd`` are optional); or a ROS 2 bag (a rosbag2 directory, ``.mcap`` or ``.db3``)
+    whose ``topics`` map the roles ``pose`` (default ``/odom``), ``reference`` (default: the
+    config's trajectory over the log's times), ``cmd`` (default ``/cmd_vel`` if present),
+    ``slip`` and ``slip_estimate`` to topics (:mod:`slipbench.closedloop.bagread`).
+    ``config`` gives the state box, v^M, the divergence limit and the design whose ellipsoid
+    ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`: ``.values`` (None: not
+    available), ``.missing``, ``.table()``, ``.mu``, ``.note``, ``.warnings`` (what reading a
+    bag assumed, the log's time step against ``sample_time``, and jumps in its time).
 
     Examples
     --------
@@ -302,8 +312,9 @@ def score(
     """
     from slipbench.experiments import tasks
 
-    table = tasks.read_log(log)  # a bad log fails before any solve
-    return tasks.score(table, prepare(config, closed_loop=False), gains, log, label)
+    prep = prepare(config, closed_loop=False)
+    table = tasks.read_log(log, prep.config, topics)  # a bad log fails before any solve
+    return tasks.score(table, prep, gains, log, label)
 
 
 def simulate(

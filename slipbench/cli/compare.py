@@ -20,6 +20,7 @@ from slipbench.cli.common import (
     echo,
     progress,
 )
+from slipbench.cli.score import log_topic_map
 from slipbench.io import json_text, staged_output
 
 GainsOpt = Annotated[
@@ -50,6 +51,7 @@ def _run(
     *,
     include_log: Path | None = None,
     log_label: str | None = None,
+    log_topics: dict[str, str] | None = None,
     html: bool = True,
     json_out: bool = False,
 ):
@@ -72,6 +74,7 @@ def _run(
                 on_step=lambda name, k: step(description=name),
                 include_log=include_log,
                 log_label=log_label,
+                log_topics=log_topics,
                 **(executor or {}),
             )
             elapsed = time.perf_counter() - t0
@@ -86,6 +89,8 @@ def _run(
             written.append(api.write_report(result, stage, figures, command_line()))
     if result.gains_note:
         echo(result.gains_note)
+    for note in prep.notes:  # what reading a recorded reference assumed
+        typer.echo(f"slipbench: warning: {note}", err=True)
     warning = result.initial_error_warning()
     if warning:
         typer.echo(f"slipbench: warning: {warning}", err=True)
@@ -157,8 +162,17 @@ def compare(
         Path | None,
         typer.Option(
             "--include-log",
-            help="A recorded run (trace.csv layout, see `slipbench score`) shown as one more "
-            "column next to the simulated controllers.",
+            help="A recorded run (trace.csv layout, or a ROS 2 bag: see `slipbench score`) "
+            "shown as one more column next to the simulated controllers.",
+        ),
+    ] = None,
+    log_topic: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--log-topic",
+            help="ROLE=TOPIC, repeatable: a bag log's topics as `slipbench score` takes them "
+            "(roles pose, reference, cmd, slip, slip_estimate; default /odom, the config's "
+            "trajectory, /cmd_vel if present).",
         ),
     ] = None,
     log_label: Annotated[
@@ -178,6 +192,7 @@ def compare(
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
     names = controller_list(controllers)
+    topics = log_topic_map(log_topic)
     # the options checked (an address connected to) before any work
     for warning in api.scheduler_warnings(scheduler, workers, chunk, "compare"):
         typer.echo(f"slipbench: warning: {warning}", err=True)
@@ -195,6 +210,7 @@ def compare(
         executor=executor,
         include_log=include_log,
         log_label=log_label,
+        log_topics=topics,
         html=not no_html,
         json_out=json_out,
     )

@@ -9,7 +9,31 @@ import typer
 
 import slipbench.api as api
 from slipbench.cli.common import DEFAULT_CONFIG, SetOpt, echo
+from slipbench.errors import UsageError
 from slipbench.io import json_text
+
+_ROLES = ("pose", "reference", "cmd", "slip", "slip_estimate")
+
+
+def log_topic_map(items: list[str] | None) -> dict[str, str]:
+    """``ROLE=TOPIC`` items (``--log-topic``) as a mapping; a bad item is a UsageError."""
+    out: dict[str, str] = {}
+    for item in items or ():
+        role, sep, topic = item.partition("=")
+        role, topic = role.strip().replace("-", "_"), topic.strip()
+        if not sep or role not in _ROLES or not topic:
+            shown = item if len(item) <= 80 else item[:77] + "..."
+            msg = f"--log-topic {shown!r}: expected ROLE=TOPIC with ROLE one of {', '.join(_ROLES)}"
+            raise UsageError(msg)
+        if role in out:
+            msg = f"--log-topic: the role {role} is given twice"
+            raise UsageError(msg)
+        out[role] = topic
+    return out
+
+
+def _topic(flag: str, what: str):
+    return Annotated[str | None, typer.Option(flag, help=what, show_default=False)]
 
 
 def score(
@@ -17,7 +41,8 @@ def score(
         Path,
         typer.Argument(
             help="The log: a CSV in the trace.csv layout with at least t [s], x, y [m], theta "
-            "[rad], x_ref, y_ref, theta_ref (v_r, v_l, u1, u2, v_r_cmd, v_l_cmd optional).",
+            "[rad], x_ref, y_ref, theta_ref (v_r, v_l, u1, u2, v_r_cmd, v_l_cmd optional); or "
+            "a ROS 2 bag (a rosbag2 directory, or a .mcap or .db3 file).",
             show_default=False,
         ),
     ],
@@ -38,15 +63,45 @@ def score(
     json_out: Annotated[
         bool, typer.Option("--json", help="Print the metrics as one JSON object on stdout.")
     ] = False,
+    pose_topic: _topic(
+        "--pose-topic",
+        "Bag: the robot's pose (Odometry, PoseStamped, PoseWithCovarianceStamped; an "
+        "Odometry's twist gives wheel_tv) [default: /odom].",
+    ) = None,
+    reference_topic: _topic(
+        "--reference-topic",
+        "Bag: the reference pose (a pose type, or one stamped Path) [default: the config's "
+        "trajectory over the log's times, from the origin].",
+    ) = None,
+    cmd_topic: _topic(
+        "--cmd-topic",
+        "Bag: the commands (Twist, TwistStamped, JointState in rad/s with robot.wheel_radius, "
+        "Vector3Stamped x = v_r, y = v_l in m/s) [default: /cmd_vel if present, else n/a].",
+    ) = None,
+    slip_topic: _topic(
+        "--slip-topic", "Bag: the true slips (Vector3Stamped x right, y left)."
+    ) = None,
+    slip_estimate_topic: _topic(
+        "--slip-estimate-topic", "Bag: the slip estimates (Vector3Stamped x right, y left)."
+    ) = None,
     set_: SetOpt = None,
 ) -> None:
     """Score a recorded run with the metrics of compare (errors in m and rad).
 
     The true error is recomputed from the logged poses by (6); metrics whose columns are
     missing, or that a log cannot tell (slip_clip_fraction, step_time_us), are n/a, never 0.
+    A bag's topics are put on the pose topic's times (a reference interpolated, commands and
+    slips held).
     """
     cfg = api.load_config(config, set_)
-    result = api.score(log, cfg, gains, label=label)  # a bad log fails before any solve
+    topics = {
+        "pose": pose_topic,
+        "reference": reference_topic,
+        "cmd": cmd_topic,
+        "slip": slip_topic,
+        "slip_estimate": slip_estimate_topic,
+    }
+    result = api.score(log, cfg, gains, label=label, topics=topics)  # a bad log: before a solve
     for warning in result.warnings:
         typer.echo(f"slipbench: warning: {warning}", err=True)
     if json_out:

@@ -62,11 +62,18 @@ _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\[\] -]{0,63}")
 
 @dataclass(frozen=True, eq=False)
 class Table:
-    """Columns of a CSV file by name (each (n,) float array), and where it came from."""
+    """Columns of a CSV file by name (each (n,) float array), and where it came from.
+
+    ``lines`` numbers the rows for messages: file lines (1-based), or, for a table read from
+    a bag (:mod:`slipbench.closedloop.bagread`), its messages (``row_name`` "message" or
+    "pose"); ``notes``: what reading it had to assume, one line each, for the caller to print.
+    """
 
     source: str
     columns: dict[str, NDArray]
     lines: NDArray  # file line number (1-based) of each row
+    row_name: str = "line"
+    notes: tuple[str, ...] = ()
 
     @property
     def rows(self) -> int:
@@ -241,7 +248,10 @@ def check_finite(table: Table, names: tuple[str, ...]) -> None:
         bad = np.flatnonzero(~np.isfinite(table.columns[name]))
         if bad.size:
             k = int(bad[0])
-            msg = f"{table.source}: line {table.lines[k]}: column {name}: non-finite value"
+            msg = (
+                f"{table.source}: {table.row_name} {table.lines[k]}: column {name}: "
+                "non-finite value"
+            )
             raise ConfigError(msg)
 
 

@@ -24,7 +24,7 @@ from pydantic import BaseModel, Field
 from slipbench.design import model
 from slipbench.design.model import wheels_from_v_omega
 from slipbench.errors import ConfigError
-from slipbench.fields import Duration, NonNegative, Number, Pair, Period, StrictModel
+from slipbench.fields import Duration, NonNegative, Number, Pair, Period, Positive, StrictModel
 
 __all__ = [
     "SLIP_KINDS",
@@ -33,6 +33,7 @@ __all__ = [
     "check_in_box",
     "duration_of",
     "fold_into",
+    "notes_of",
     "reference_poses",
     "reference_wheels",
     "slip_profile",
@@ -48,8 +49,11 @@ class Kind:
     """A registered trajectory kind or slip process.
 
     ``sample(t, *context, **params)``: for a trajectory ``context`` is ``(wheel_base,
-    v_ref_bounds)`` and the result (N, 2) reference wheel speeds [m/s]; for a slip process it is
-    ``(slip_bounds, increments)`` and the result (N, 2) slips, or (N, n, 2) when ``per_run``.
+    v_ref_bounds)`` (and the keyword ``wheel_radius``, None when the config has none) and the
+    result (N, 2) reference wheel speeds [m/s]; for a slip process it is ``(slip_bounds,
+    increments)`` and the result (N, 2) slips, or (N, n, 2) when ``per_run``.  ``duration``
+    and ``notes`` (``**params`` -> float, tuple of str): a recorded reference's length and
+    what reading it had to assume.
     """
 
     name: str
@@ -57,6 +61,7 @@ class Kind:
     sample: Callable[..., NDArray]
     per_run: bool = False
     duration: Callable[..., float] | None = None
+    notes: Callable[..., tuple[str, ...]] | None = None
 
 
 TRAJECTORY_KINDS: dict[str, Kind] = {}
@@ -69,11 +74,12 @@ def _register(
     *,
     per_run: bool = False,
     duration: Callable[..., float] | None = None,
+    notes: Callable[..., tuple[str, ...]] | None = None,
 ):
     name = params.model_fields["kind"].annotation.__args__[0]
 
     def wrap(fn: Callable[..., NDArray]) -> Callable[..., NDArray]:
-        table[name] = Kind(name, params, fn, per_run, duration)
+        table[name] = Kind(name, params, fn, per_run, duration, notes)
         return fn
 
     return wrap
@@ -240,6 +246,72 @@ def _csv_wheels(t, wheel_base, v_ref_bounds, *, path, **_):
     return reference_from_table(read_table(path), t, wheel_base)
 
 
+class RosbagTrajectory(StrictModel):
+    """A recorded or planned reference from a ROS 2 bag (rosbag2 directory, ``.mcap`` or
+    ``.db3``): a pose topic (``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/PoseStamped`` or
+    ``PoseWithCovarianceStamped``) or one ``nav_msgs/msg/Path``, turned into a reference as a
+    ``t,x,y`` CSV is; or a ``sensor_msgs/msg/JointState``, velocity [rad/s] x
+    ``robot.wheel_radius`` -> v_r_ref, v_l_ref as a wheel CSV is.  Time from the header stamps
+    (the receive time when they are all zero).  See :mod:`slipbench.closedloop.bagread`."""
+
+    kind: Literal["rosbag"]
+    path: str = Field(
+        min_length=1,
+        description="The bag: a rosbag2 directory (metadata.yaml), or a .mcap or .db3 file, "
+        "relative to the config file's folder.",
+    )
+    topic: str = Field(min_length=1, description="The topic of the reference, e.g. /odom.")
+    joints: tuple[str, str] | None = Field(
+        None,
+        description="JointState only: the [right, left] joint names; default: the first two "
+        "of the message.",
+    )
+    speed: Positive | None = Field(
+        None,
+        description="Path only: time the path by its arc length / speed [m/s] (needed when "
+        "its poses' stamps are zero; replaces them otherwise).",
+    )
+    start: NonNegative = Field(
+        0.0, description="Start of the window [s] from the topic's first message."
+    )
+    duration: Duration | None = Field(
+        None, description="Length of the experiment [s]; default: the rest of the topic."
+    )
+
+
+def _bag_window(*, path, topic, joints, speed, start, duration, **_) -> dict:
+    return {
+        "joints": None if joints is None else tuple(joints),
+        "speed": speed,
+        "start": start,
+        "duration": duration,
+    }
+
+
+def _rosbag_duration(**params) -> float:
+    from slipbench.closedloop.bagread import reference_span
+
+    covered = reference_span(params["path"], params["topic"], **_bag_window(**params))
+    duration = params["duration"]
+    return covered if duration is None else float(duration)
+
+
+def _rosbag_notes(**params) -> tuple[str, ...]:
+    from slipbench.closedloop.bagread import reference_notes
+
+    return reference_notes(params["path"], params["topic"], **_bag_window(**params))
+
+
+@_register(TRAJECTORY_KINDS, RosbagTrajectory, duration=_rosbag_duration, notes=_rosbag_notes)
+def _rosbag_wheels(t, wheel_base, v_ref_bounds, *, wheel_radius=None, **params):
+    from slipbench.closedloop.bagread import reference_table
+    from slipbench.closedloop.recorded import reference_from_table
+
+    window = _bag_window(**params)
+    table = reference_table(params["path"], params["topic"], **window, wheel_radius=wheel_radius)
+    return reference_from_table(table, t, wheel_base)
+
+
 def duration_of(trajectory: BaseModel) -> float:
     """The experiment's length [s]: ``trajectory.duration``, or what the kind says (a recorded
     reference: the time its file covers)."""
@@ -249,7 +321,20 @@ def duration_of(trajectory: BaseModel) -> float:
     return float(trajectory.duration)
 
 
-def reference_wheels(trajectory: BaseModel, t: NDArray, wheel_base: float, v_ref_bounds) -> NDArray:
+def notes_of(trajectory: BaseModel) -> tuple[str, ...]:
+    """What reading a recorded reference had to assume (e.g. a bag's receive times for its
+    zero stamps), one line each, for the caller to print; () for the other kinds."""
+    kind = TRAJECTORY_KINDS[trajectory.kind]
+    return () if kind.notes is None else tuple(kind.notes(**_params(trajectory)))
+
+
+def reference_wheels(
+    trajectory: BaseModel,
+    t: NDArray,
+    wheel_base: float,
+    v_ref_bounds,
+    wheel_radius: float | None = None,
+) -> NDArray:
     """Reference wheel speeds ``[v_r^ref, v_l^ref]`` at the times ``t``; shape (N, 2) [m/s].
 
     Parameters
@@ -262,9 +347,12 @@ def reference_wheels(trajectory: BaseModel, t: NDArray, wheel_base: float, v_ref
         b [m].
     v_ref_bounds : (2,) array
         The design range of reference wheel speeds (used by ``paper``) [m/s].
+    wheel_radius : float, optional
+        ``robot.wheel_radius`` [m] (used by a ``rosbag`` JointState reference).
     """
     kind = TRAJECTORY_KINDS[trajectory.kind]
-    return kind.sample(t, wheel_base, v_ref_bounds, **_params(trajectory))
+    params = _params(trajectory)
+    return kind.sample(t, wheel_base, v_ref_bounds, wheel_radius=wheel_radius, **params)
 
 
 def reference_poses(ref_wheels: NDArray, sample_time: float, wheel_base: float) -> NDArray:

@@ -223,8 +223,9 @@ def derive_wheel_speed_ref(
     from slipbench.closedloop import trajectories
 
     t = trajectories.time_grid(trajectories.duration_of(config.trajectory), config.sample_time)
+    robot = config.robot
     ref = trajectories.reference_wheels(
-        config.trajectory, t, config.robot.wheel_base, config.design.wheel_speed_ref
+        config.trajectory, t, robot.wheel_base, config.design.wheel_speed_ref, robot.wheel_radius
     )
     lo, hi = float(ref.min()), float(ref.max())
     pad = max(margin * (hi - lo), floor)

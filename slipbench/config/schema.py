@@ -40,6 +40,7 @@ from slipbench.fields import (
 __all__ = [
     "CONTROLLER_NAMES",
     "PLANT_KEYS",
+    "RECORDING_KEYS",
     "SLIP_NAMES",
     "TRAJECTORY_NAMES",
     "Config",
@@ -58,6 +59,12 @@ _Strict = StrictModel
 #: and their defaults (the ideal plant): the design does not depend on them, so they never
 #: enter the config hash, and a dump leaves them out while they hold their defaults.
 PLANT_KEYS = {"input_delay": 0, "motor_time_constant": 0.0, "max_wheel_accel": None}
+#: Keys of ``robot`` that neither the design nor the plant uses, only the reading and writing
+#: of recorded data (a JointState's rad/s): out of the config hash, and out of a dump at their
+#: defaults, as the plant keys; in :meth:`Config.plant_dict` when set (a simulated result
+#: depends on them through a recorded reference).
+RECORDING_KEYS = {"wheel_radius": None}
+_NOT_DESIGN = {**PLANT_KEYS, **RECORDING_KEYS}
 
 
 class Robot(_Strict):
@@ -91,13 +98,18 @@ class Robot(_Strict):
         "most a T_m per sample (before the saturation to [0, v^M]); absent: none (simulation "
         "only; not covered by the certificate).",
     )
+    wheel_radius: Positive | None = Field(
+        None,
+        description="r [m]: the wheels' radius, to read and write wheel speeds in rad/s "
+        "(sensor_msgs/msg/JointState in ROS 2 bags); the design does not use it.",
+    )
 
     @model_serializer(mode="wrap")
     def _plant_keys_absent_at_default(self, handler: SerializerFunctionWrapHandler) -> dict:
         # keys added after configs, artefacts and sweep caches existed: left out of every dump
         # at their defaults, so the YAML an artefact stores and the cache keys stay as before
         out = handler(self)
-        for key, default in PLANT_KEYS.items():
+        for key, default in _NOT_DESIGN.items():
             if key in out and out[key] == default:
                 del out[key]
         return out
@@ -312,8 +324,9 @@ class Config(_Strict):
     def design_dict(self) -> dict[str, Any]:
         """The design-relevant part of the config (what the gains depend on), JSON-ready."""
         out = self.model_dump(mode="json", include={"robot", "sample_time", "design"})
-        # the plant's imperfections are no input of the design: never in the hash
-        for key in PLANT_KEYS:
+        # the plant's imperfections and the wheel radius are no input of the design: never in
+        # the hash
+        for key in _NOT_DESIGN:
             out["robot"].pop(key, None)
         # keys added after artefacts existed leave the hash alone at their defaults
         if out["robot"].get("min_wheel_speed") == 0.0:
@@ -325,7 +338,9 @@ class Config(_Strict):
         return out
 
     def plant_dict(self) -> dict[str, Any]:
-        """The ``robot`` plant keys (:data:`PLANT_KEYS`) that differ from the ideal plant,
-        JSON-ready (empty for the ideal plant): what a simulated result depends on besides
-        :meth:`design_dict` and the ``simulation`` section."""
-        return {k: v for k, v in self.robot.model_dump(mode="json").items() if k in PLANT_KEYS}
+        """The ``robot`` plant keys (:data:`PLANT_KEYS`) that differ from the ideal plant and
+        the :data:`RECORDING_KEYS` that are set, JSON-ready (empty for the ideal plant without
+        them): what a simulated result depends on besides :meth:`design_dict`, the
+        ``trajectory`` and the ``simulation`` sections."""
+        dumped = self.robot.model_dump(mode="json")
+        return {k: v for k, v in dumped.items() if k in _NOT_DESIGN}

@@ -52,6 +52,9 @@ class Prepared:
         Name -> parameters of the controllers to run, in table order.
     source : str
         Where the config was read from (for messages; empty when unknown).
+    notes : tuple of str
+        What reading a recorded reference had to assume (a bag's receive times for its zero
+        stamps, ...), one line each, for the caller to print as warnings.
     """
 
     config: Config
@@ -60,6 +63,7 @@ class Prepared:
     scenario: Scenario | None
     controllers: dict[str, BaseModel]
     source: str = ""
+    notes: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -109,7 +113,9 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
     """
     T, b = spec.sample_time, spec.wheel_base
     t = trajectories.time_grid(trajectories.duration_of(config.trajectory), T)
-    ref = trajectories.reference_wheels(config.trajectory, t, b, spec.v_ref_bounds)
+    ref = trajectories.reference_wheels(
+        config.trajectory, t, b, spec.v_ref_bounds, config.robot.wheel_radius
+    )
     lo, hi = spec.v_ref_bounds
     trajectories.check_in_box("trajectory", t, ref, lo, hi, "the reference wheel speed")
     sim = config.simulation
@@ -197,4 +203,5 @@ def prepare(
         return Prepared(config, spec, config_sha256(config), None, {}, source)
     ctrls = resolve_controllers(config, controllers)
     scenario = build_scenario(config, spec)
-    return Prepared(config, spec, config_sha256(config), scenario, ctrls, source)
+    notes = trajectories.notes_of(config.trajectory)
+    return Prepared(config, spec, config_sha256(config), scenario, ctrls, source, notes)

@@ -1,5 +1,9 @@
 """Score a recorded run (a log in the ``trace.csv`` layout) with the metrics of ``compare``.
 
+A ROS 2 bag is a log too (:func:`bag_log`): its topics are read into the same table (see
+:mod:`slipbench.closedloop.bagread`), with the config's trajectory as the reference when no
+reference topic is given.
+
 The log needs ``t,x,y,theta,x_ref,y_ref,theta_ref`` (true or best-estimate pose and the
 reference, one row per sample, the last row the final pose); the wheel, input and slip
 (``i_r, i_l, i_r_est, i_l_est``: ``slip_error_max``) columns are optional.  The true error is
@@ -35,6 +39,8 @@ __all__ = [
     "NEEDS",
     "RATE_RTOL",
     "ScoreResult",
+    "bag_log",
+    "config_reference",
     "score_log",
     "score_prepared",
     "summaries_of",
@@ -79,11 +85,65 @@ def timing_warnings(table: Table, sample_time: float) -> tuple[str, ...]:
     if jumps.size:
         k = int(jumps[np.argmax(dt[jumps])])
         out.append(
-            f"{table.source}: its time jumps by {dt[k]:.6g} s at line {int(table.lines[k + 1])} "
+            f"{table.source}: its time jumps by {dt[k]:.6g} s at {table.row_name} "
+            f"{int(table.lines[k + 1])} "
             f"({jumps.size} step(s) longer than {JUMP_FACTOR:g} x the median {step:.6g} s): "
             "iae_e_y weighs each step by its length, the other metrics count samples"
         )
     return tuple(out)
+
+
+def config_reference(config, t: NDArray) -> NDArray:
+    """The config's reference poses (n, 3) at a log's times ``t`` (n,) [s] from its first
+    sample: the trajectory's wheel speeds at ``t[:-1]``, integrated exactly (zero-order hold)
+    over the log's own steps from the origin with heading 0, as the simulator integrates them
+    over T_m (a log at T_m gets the poses a ``trace.csv`` holds)."""
+    from slipbench.closedloop import trajectories
+
+    robot = config.robot
+    ref = trajectories.reference_wheels(
+        config.trajectory,
+        t[:-1],
+        robot.wheel_base,
+        config.design.wheel_speed_ref,
+        robot.wheel_radius,
+    )
+    return trajectories.reference_poses(ref, np.diff(t), robot.wheel_base)
+
+
+def bag_log(path, config, topics: Mapping[str, str | None] | None = None) -> Table:
+    """A ROS 2 bag as a log table (:func:`slipbench.closedloop.bagread.log_table`), with the
+    ``config``'s wheel base, wheel radius and (without a reference topic) trajectory; a note
+    when the log outlasts the trajectory."""
+    from dataclasses import replace
+
+    from slipbench.closedloop import trajectories
+    from slipbench.closedloop.bagread import LogTopics, log_table
+    from slipbench.errors import UsageError
+
+    if config is None:  # pragma: no cover - the API passes it
+        msg = "a bag log needs the config (its wheel base and reference)"
+        raise UsageError(msg)
+    roles = LogTopics.of(topics)
+    robot = config.robot
+    table = log_table(
+        path,
+        roles,
+        wheel_base=robot.wheel_base,
+        wheel_radius=robot.wheel_radius,
+        reference=lambda t: config_reference(config, t),
+    )
+    if roles.reference is None:
+        length = trajectories.duration_of(config.trajectory)
+        covered = float(table.columns["t"][-1])
+        if covered > length + 0.5 * config.sample_time:
+            note = (
+                f"{table.source}: the log covers {covered:.6g} s, the config's trajectory "
+                f"{length:.6g} s: its reference is continued past its end (give "
+                "--reference-topic, or a trajectory as long as the log)"
+            )
+            table = replace(table, notes=(*table.notes, note))
+    return table
 
 
 def _pair(table: Table, names: tuple[str, str], n: int) -> NDArray:

@@ -58,11 +58,20 @@ def obtain_gains(prep: Prepared, gains: GainsLike = None) -> tuple[CertifiedGain
     return outcome.gains, note
 
 
-def read_log(path: Path | str):
-    """A recorded run's table (one-line errors naming the file, the line and the problem)."""
+def read_log(path: Path | str, config=None, topics: Mapping[str, str | None] | None = None):
+    """A recorded run's table (one-line errors naming the file, the line and the problem):
+    a CSV in the ``trace.csv`` layout, or a ROS 2 bag (:func:`slipbench.experiments.score.
+    bag_log`, which needs the ``config``; ``topics`` maps its roles to topics)."""
+    from slipbench.closedloop.bagread import is_bag
     from slipbench.closedloop.recorded import read_table
-    from slipbench.experiments.score import LOG_COLUMNS
+    from slipbench.experiments.score import LOG_COLUMNS, bag_log
 
+    if is_bag(path):
+        return bag_log(Path(path), config, topics)
+    if topics and any(v is not None for v in topics.values()):
+        given = ", ".join(k for k, v in topics.items() if v is not None)
+        msg = f"{path}: topics ({given}) are for a ROS 2 bag; this log is a CSV file"
+        raise UsageError(msg)
     return read_table(Path(path), LOG_COLUMNS)
 
 
@@ -78,6 +87,7 @@ def compare(
     chunk: int | None = None,
     include_log: Path | str | None = None,
     log_label: str | None = None,
+    log_topics: Mapping[str, str | None] | None = None,
 ):
     """:func:`slipbench.api.compare` of a prepared experiment."""
     from slipbench.experiments.compare import run_compare
@@ -95,7 +105,7 @@ def compare(
         raise UsageError(msg)
     scheduler = resolve_scheduler(scheduler, workers, "compare")
     check_budget(n_runs, prep.scenario.steps, len(prep.controllers))
-    table = None if include_log is None else read_log(include_log)
+    table = None if include_log is None else read_log(include_log, prep.config, log_topics)
     certified, note = obtain_gains(prep, gains)  # the first step that may solve or write
     log = None if table is None else score_prepared(prep, certified, table)
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
@@ -107,7 +117,7 @@ def compare(
         raise UsageError(memory_message(prep, n_runs)) from None
     if log is not None:
         label = log_label or Path(include_log).stem
-        warnings = timing_warnings(table, prep.spec.sample_time)
+        warnings = table.notes + timing_warnings(table, prep.spec.sample_time)
         result = result.with_log(label, log, str(include_log), warnings)
     return result
 
@@ -178,7 +188,7 @@ def score(table, prep: Prepared, gains: GainsLike, log: Path | str, label: str |
     certified, note = obtain_gains(prep, gains)
     values = score_prepared(prep, certified, table)
     name = label or Path(log).stem
-    warnings = timing_warnings(table, prep.spec.sample_time)
+    warnings = table.notes + timing_warnings(table, prep.spec.sample_time)
     return ScoreResult(values, certified.mu, name, str(log), prep.name, note, warnings)
 
 

@@ -1,0 +1,891 @@
+"""Recorded references and logs from ROS 2 bags (rosbag2, MCAP or SQLite storage).
+
+A *bag* is a rosbag2 directory (``metadata.yaml`` with its ``.mcap`` or ``.db3`` files), a
+single ``.mcap`` or ``.db3`` file (read without a ``metadata.yaml``), or a directory without
+``metadata.yaml`` holding exactly one such file.  It is read with ``rosbags`` (no ROS
+installation): the message definitions the bag carries decode it, and a bag without them
+(an SQLite bag of ROS 2 Humble) is decoded with the ROS 2 Humble definitions, which are the
+Jazzy ones for every type read here.  Only CDR messages are read.
+
+What each topic may carry (the role it serves):
+
+=========================================  ===========================================
+type                                       read as
+=========================================  ===========================================
+``nav_msgs/msg/Odometry``                  pose (x, y, heading) and, for a log's
+                                           ``wheel_tv``, its body twist (v, omega)
+``geometry_msgs/msg/PoseStamped``          pose
+``geometry_msgs/msg/PoseWithCovariance...  pose (``PoseWithCovarianceStamped``)
+``nav_msgs/msg/Path`` (one message)        a reference path (its poses and their stamps)
+``sensor_msgs/msg/JointState``             wheel speeds: velocity [rad/s] x
+                                           ``robot.wheel_radius`` [m]
+``geometry_msgs/msg/Twist`` / ``...Stamped``  commands (v, omega; inverse kinematics)
+``geometry_msgs/msg/Vector3Stamped``       commands (x = v_r, y = v_l [m/s]), slips
+                                           and slip estimates (x right, y left)
+=========================================  ===========================================
+
+The heading is ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the orientation quaternion,
+unwrapped along the topic (continuous, as the simulator's).  Frames are not read: a log's
+poses and its reference must be in one frame; a reference is integrated from the origin with
+heading 0 as every reference is (:mod:`slipbench.closedloop.recorded`).  ``/tf``, covariances
+and the z, roll and pitch of a pose are not read.
+
+Time is the message's ``header.stamp``; when every stamp of a topic is zero (or the type has
+no header: ``Twist``) the bag's receive time, which a note says.  Times are kept as integer
+nanoseconds until they are made relative to the first sample, so a bag of epoch stamps loses
+no precision.  A topic's times must strictly increase; a pose must be finite; a topic needs
+:data:`~slipbench.closedloop.recorded.MIN_ROWS` samples and at most
+:func:`~slipbench.closedloop.recorded.max_rows` (``SLIPBENCH_MAX_CSV_ROWS``).
+
+A bag is opened once per command (keyed by its path, sizes and modification times) and each
+topic decoded once.  Every problem -- a missing, empty, truncated or corrupt bag, a topic that
+is not there (the error lists the topics that are, with their types), a type that cannot serve,
+too few samples, times that do not increase, a non-finite pose, a joint name not in the
+message -- is a one-line :class:`~slipbench.errors.ConfigError`.
+
+The readers return :class:`~slipbench.closedloop.recorded.Table` objects, so a bag reference
+goes through :func:`~slipbench.closedloop.recorded.reference_from_table` (the smoothing and
+derivatives of a ``t,x,y`` CSV) and a bag log through the score of a ``trace.csv``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench.closedloop.recorded import MIN_ROWS, Table, max_rows
+from slipbench.design.model import wheels_from_v_omega
+from slipbench.errors import ConfigError, SlipbenchError
+
+__all__ = [
+    "CMD_TYPES",
+    "JOINT_STATE",
+    "LOG_ROLES",
+    "PATH",
+    "POSE_TYPES",
+    "SUFFIXES",
+    "VECTOR3",
+    "Bag",
+    "LogTopics",
+    "is_bag",
+    "log_table",
+    "open_bag",
+    "reference_notes",
+    "reference_span",
+    "reference_table",
+]
+
+ODOMETRY = "nav_msgs/msg/Odometry"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+POSE_COV = "geometry_msgs/msg/PoseWithCovarianceStamped"
+PATH = "nav_msgs/msg/Path"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+TWIST = "geometry_msgs/msg/Twist"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+VECTOR3 = "geometry_msgs/msg/Vector3Stamped"
+#: Types read as a pose.
+POSE_TYPES = (ODOMETRY, POSE_STAMPED, POSE_COV)
+#: Types read as commands (``--cmd-topic``).
+CMD_TYPES = (TWIST, TWIST_STAMPED, JOINT_STATE, VECTOR3)
+#: Types a recorded reference may have (``trajectory.kind: rosbag``).
+REFERENCE_TYPES = (*POSE_TYPES, PATH, JOINT_STATE)
+#: A file read as a bag by its suffix.
+SUFFIXES = (".mcap", ".db3")
+#: The roles of a log's topics -> the types each accepts.
+LOG_ROLES = {
+    "pose": POSE_TYPES,
+    "reference": (*POSE_TYPES, PATH),
+    "cmd": CMD_TYPES,
+    "slip": (VECTOR3,),
+    "slip_estimate": (VECTOR3,),
+}
+_SHOWN_TOPICS = 12
+
+
+def _clip(text: str, limit: int = 120) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _types(types: Iterable[str]) -> str:
+    names = list(types)
+    return ", ".join(names[:-1]) + f" or {names[-1]}" if len(names) > 1 else names[0]
+
+
+# ------------------------------------------------------------------------------ the bag file
+
+
+def _storage_in(directory: Path) -> Path | None:
+    """The one ``.mcap``/``.db3`` file of a directory without ``metadata.yaml``, if any."""
+    try:
+        found = [p for p in directory.iterdir() if p.suffix in SUFFIXES and p.is_file()]
+    except OSError:
+        return None
+    return found[0] if len(found) == 1 else None
+
+
+def is_bag(path: Path | str) -> bool:
+    """Whether ``path`` is read as a bag: a directory with ``metadata.yaml`` or with exactly
+    one ``.mcap``/``.db3`` file, or a path ending ``.mcap``/``.db3`` (whether it exists or not:
+    a missing bag is an error of the bag reader, not of the CSV one)."""
+    path = Path(path)
+    if path.suffix in SUFFIXES:
+        return True
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file() or _storage_in(path) is not None
+    return False
+
+
+def _resolve(path: Path) -> Path:
+    """What rosbags opens for ``path`` (see :func:`is_bag`); one-line errors otherwise."""
+    from slipbench.io import require_file
+
+    expected = "a rosbag2 bag (a directory with metadata.yaml, or a .mcap or .db3 file)"
+    if not path.exists():
+        msg = f"{path}: no such bag (expected {expected})"
+        raise ConfigError(msg)
+    if path.is_dir():
+        if (path / "metadata.yaml").is_file():
+            return path
+        single = _storage_in(path)
+        if single is None:
+            msg = f"{path}: a directory without metadata.yaml or a single .mcap/.db3 file, "
+            msg += f"expected {expected}"
+            raise ConfigError(msg)
+        path = single
+    require_file(path, ConfigError, missing="no such bag", kind=expected)
+    if path.stat().st_size == 0:
+        msg = f"{path}: empty file, expected {expected}"
+        raise ConfigError(msg)
+    return path
+
+
+def _fingerprint(path: Path) -> tuple:
+    """Names, sizes and modification times of what a bag's reader opens."""
+    files = sorted(path.iterdir()) if path.is_dir() else [path]
+    out = []
+    for p in files:
+        try:
+            st = p.stat()
+        except OSError:
+            continue
+        out.append((p.name, st.st_size, st.st_mtime_ns))
+    return tuple(out)
+
+
+class _Reading:
+    """Context: any exception of rosbags (or of a corrupt file) becomes a one-line error."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def __enter__(self) -> _Reading:
+        return self
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        if exc is None or isinstance(exc, SlipbenchError) or not isinstance(exc, Exception):
+            return False
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = (
+            f"{self.source}: cannot be read as a rosbag2 bag (truncated or corrupt?): {_clip(text)}"
+        )
+        raise ConfigError(msg) from exc
+
+
+@dataclass(frozen=True, eq=False)
+class Series:
+    """One topic's samples: their times (integer ns), message numbers and decoded fields.
+
+    ``values``: for a pose ``x, y, theta`` (and ``v, omega`` of an Odometry); for a
+    Vector3Stamped ``x, y, z``; for a Twist ``v, omega``; for a JointState ``names`` and
+    ``velocity`` (one tuple and one array per message).  ``index`` numbers the samples in
+    messages (1-based) or, for a Path, in poses.  ``stamped``: False when the times are the
+    receive times (all header stamps zero, or no header).
+    """
+
+    source: str
+    topic: str
+    msgtype: str
+    t_ns: NDArray
+    index: NDArray
+    values: dict[str, Any]
+    unit: str = "message"
+    stamped: bool = True
+    count: int = 1  # messages on the topic (a Path: how many Path messages)
+
+    @property
+    def rows(self) -> int:
+        return int(self.t_ns.size)
+
+    def where(self, k: int) -> str:
+        """``<source>: <unit> <n>`` of sample ``k``, for an error line."""
+        return f"{self.source}: {self.unit} {int(self.index[k])}"
+
+
+def _stamp_ns(header) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _heading(q) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _pose_row(pose) -> tuple[float, float, float]:
+    return float(pose.position.x), float(pose.position.y), _heading(pose.orientation)
+
+
+def _decode(msgtype: str, msg) -> tuple[int | None, tuple]:
+    """The header stamp (None: no header) and the fields of one message."""
+    if msgtype == ODOMETRY:
+        tw = msg.twist.twist
+        row = (*_pose_row(msg.pose.pose), float(tw.linear.x), float(tw.angular.z))
+        return _stamp_ns(msg.header), row
+    if msgtype == POSE_STAMPED:
+        return _stamp_ns(msg.header), _pose_row(msg.pose)
+    if msgtype == POSE_COV:
+        return _stamp_ns(msg.header), _pose_row(msg.pose.pose)
+    if msgtype == TWIST:
+        return None, (float(msg.linear.x), float(msg.angular.z))
+    if msgtype == TWIST_STAMPED:
+        return _stamp_ns(msg.header), (float(msg.twist.linear.x), float(msg.twist.angular.z))
+    if msgtype == VECTOR3:
+        v = msg.vector
+        return _stamp_ns(msg.header), (float(v.x), float(v.y), float(v.z))
+    if msgtype == JOINT_STATE:
+        velocity = np.asarray(msg.velocity, dtype=float).copy()
+        return _stamp_ns(msg.header), (tuple(str(n) for n in msg.name), velocity)
+    msg_ = f"no decoder for {msgtype}"  # pragma: no cover - the roles check the type first
+    raise ConfigError(msg_)
+
+
+_FIELDS = {
+    ODOMETRY: ("x", "y", "theta", "v", "omega"),
+    POSE_STAMPED: ("x", "y", "theta"),
+    POSE_COV: ("x", "y", "theta"),
+    TWIST: ("v", "omega"),
+    TWIST_STAMPED: ("v", "omega"),
+    VECTOR3: ("x", "y", "z"),
+}
+_DECODED = (*_FIELDS, PATH, JOINT_STATE)
+
+
+def _series(source, topic, msgtype, received, stamps, rows) -> Series:
+    """A topic's :class:`Series` from its messages (receive times, stamps, decoded rows)."""
+    n = len(rows)
+    index = np.arange(1, n + 1)
+    stamped = any(s for s in stamps if s is not None)
+    t_ns = np.asarray(stamps if stamped else received, dtype=np.int64)
+    if msgtype == JOINT_STATE:
+        values: dict[str, Any] = {"names": [r[0] for r in rows], "velocity": [r[1] for r in rows]}
+    else:
+        data = np.asarray(rows, dtype=float).reshape(n, len(_FIELDS[msgtype]))
+        values = {name: data[:, i].copy() for i, name in enumerate(_FIELDS[msgtype])}
+        if "theta" in values:
+            values["theta"] = _unwrap(values["theta"])
+    return Series(source, topic, msgtype, t_ns, index, values, stamped=stamped, count=n)
+
+
+def _unwrap(theta: NDArray) -> NDArray:
+    """``np.unwrap`` that leaves non-finite values in place (they are refused later, by
+    message number)."""
+    ok = np.isfinite(theta)
+    if ok.all():
+        return np.unwrap(theta)
+    out = theta.copy()
+    out[ok] = np.unwrap(theta[ok])
+    return out
+
+
+def _path_series(source, topic, received, msgs) -> Series:
+    """The poses of a topic's last ``nav_msgs/msg/Path`` message, by their stamps."""
+    msg = msgs[-1]
+    poses = list(msg.poses)
+    rows = [_pose_row(p.pose) for p in poses]
+    stamps = [_stamp_ns(p.header) for p in poses]
+    n = len(rows)
+    data = np.asarray(rows, dtype=float).reshape(n, 3)
+    stamped = any(stamps)
+    values = {"x": data[:, 0].copy(), "y": data[:, 1].copy(), "theta": _unwrap(data[:, 2])}
+    t_ns = np.asarray(stamps if stamped else [0] * n, dtype=np.int64)
+    index = np.arange(1, n + 1)
+    source = f"{source} (its last Path message)" if len(msgs) > 1 else source
+    return Series(source, topic, PATH, t_ns, index, values, "pose", stamped, len(msgs))
+
+
+@dataclass(frozen=True, eq=False)
+class Bag:
+    """An opened bag: its topics (name -> (type, message count)) and the topics decoded so
+    far (each decoded once, several in one pass by :meth:`load`)."""
+
+    path: Path
+    source: str
+    topics: dict[str, tuple[str, int]]
+    _decoded: dict[str, Series] = field(default_factory=dict, repr=False)
+
+    def listing(self) -> str:
+        """The topics and their types, as an error line shows them."""
+        items = [f"{t} ({ty}, {n} messages)" for t, (ty, n) in sorted(self.topics.items())]
+        more = len(items) - _SHOWN_TOPICS
+        shown = ", ".join(items[:_SHOWN_TOPICS]) + (f", ... ({more} more)" if more > 0 else "")
+        return shown
+
+    def require(self, topic: str, types: tuple[str, ...], role: str, key: str = "") -> str:
+        """The type of ``topic``, which must be in the bag and of one of ``types`` (the
+        ``role`` and the option or config ``key`` name it in the error)."""
+        what = f" ({key})" if key else ""
+        if topic not in self.topics:
+            msg = f"{self.source}: no topic {_clip(repr(topic), 80)}{what}; the bag has: "
+            msg += self.listing()
+            raise ConfigError(msg)
+        msgtype, _ = self.topics[topic]
+        if msgtype not in types:
+            msg = (
+                f"{self.source}: topic {topic} is {msgtype}, which cannot serve as {role}"
+                f"{what}: expected {_types(types)}"
+            )
+            raise ConfigError(msg)
+        return msgtype
+
+    def load(self, topics: Iterable[str]) -> None:
+        """Decode the ``topics`` not decoded yet, in one pass over the bag."""
+        wanted = [t for t in dict.fromkeys(topics) if t not in self._decoded]
+        if not wanted:
+            return
+        limit = max_rows()
+        for t in wanted:
+            msgtype, count = self.topics[t]
+            if msgtype not in _DECODED:  # pragma: no cover - require() came first
+                msg = f"{self.source}: topic {t}: {msgtype} is not read"
+                raise ConfigError(msg)
+            if count > limit:
+                msg = (
+                    f"{self.source}: topic {t}: {count} messages, more than {limit} (the bound "
+                    "of a recorded input; cut the bag, or raise SLIPBENCH_MAX_CSV_ROWS)"
+                )
+                raise ConfigError(msg)
+        from rosbags.highlevel import AnyReader
+
+        received: dict[str, list[int]] = {t: [] for t in wanted}
+        stamps: dict[str, list] = {t: [] for t in wanted}
+        rows: dict[str, list] = {t: [] for t in wanted}
+        with _Reading(self.source), AnyReader([self.path], default_typestore=_humble()) as r:
+            conns = [c for c in r.connections if c.topic in received]
+            for conn, ns, raw in r.messages(connections=conns):
+                topic = conn.topic
+                if len(received[topic]) >= limit:
+                    msg = f"{self.source}: topic {topic}: more than {limit} messages"
+                    raise ConfigError(msg)
+                msg_ = r.deserialize(raw, conn.msgtype)
+                received[topic].append(int(ns))
+                if conn.msgtype == PATH:
+                    rows[topic].append(msg_)
+                    continue
+                stamp, row = _decode(conn.msgtype, msg_)
+                stamps[topic].append(stamp)
+                rows[topic].append(row)
+        for t in wanted:
+            source = f"{self.source}: topic {t}"
+            msgtype = self.topics[t][0]
+            if msgtype == PATH:
+                if not rows[t]:
+                    msg = f"{source}: no Path message"
+                    raise ConfigError(msg)
+                series = _path_series(source, t, received[t], rows[t])
+            else:
+                series = _series(source, t, msgtype, received[t], stamps[t], rows[t])
+            self._decoded[t] = series
+
+    def series(self, topic: str) -> Series:
+        """The decoded ``topic`` (:meth:`require` it first)."""
+        self.load([topic])
+        return self._decoded[topic]
+
+
+@lru_cache(maxsize=1)
+def _humble():
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def open_bag(path: Path | str) -> Bag:
+    """The bag at ``path`` with its topic list (one-line errors for a missing, empty,
+    truncated or corrupt bag); opened once while its files are unchanged."""
+    target = _resolve(Path(path))
+    return _open_cached(str(target), _fingerprint(target), str(path))
+
+
+@lru_cache(maxsize=8)
+def _open_cached(target: str, fingerprint: tuple, shown: str) -> Bag:
+    from rosbags.highlevel import AnyReader
+
+    path = Path(target)
+    with _Reading(shown), AnyReader([path], default_typestore=_humble()) as r:
+        topics = {t: (info.msgtype or "?", int(info.msgcount)) for t, info in r.topics.items()}
+        total = int(r.message_count)
+        noncdr = {
+            c.topic
+            for c in r.connections
+            if getattr(c.ext, "serialization_format", "cdr") != "cdr"  # pragma: no cover
+        }
+    if total == 0 or not topics:
+        msg = f"{shown}: empty bag (no messages)"
+        raise ConfigError(msg)
+    for t in noncdr:  # pragma: no cover - rosbags refuses them when opening
+        topics.pop(t, None)
+    return Bag(path, shown, topics)
+
+
+# --------------------------------------------------------------------------------- checks
+
+
+def _check_count(s: Series, what: str = "samples") -> None:
+    if s.rows < MIN_ROWS:
+        msg = f"{s.source}: {s.rows} {what}, at least {MIN_ROWS} are required"
+        raise ConfigError(msg)
+
+
+def _check_times(s: Series, t_ns: NDArray | None = None, hint: str = "") -> None:
+    t_ns = s.t_ns if t_ns is None else t_ns
+    steps = np.diff(t_ns)
+    bad = np.flatnonzero(~(steps > 0))
+    if bad.size:
+        k = int(bad[0]) + 1
+        what = "duplicated" if steps[k - 1] == 0 else "decreasing"
+        kind = "stamp" if s.stamped else "receive time"
+        rel = (t_ns - t_ns[0]) * 1e-9
+        msg = (
+            f"{s.where(k)}: {kind} {rel[k]:.9g} s (from the first) is not after the previous "
+            f"{rel[k - 1]:.9g} s ({what} time){hint}"
+        )
+        raise ConfigError(msg)
+
+
+def _check_finite(s: Series, names: tuple[str, ...], what: str) -> None:
+    for name in names:
+        bad = np.flatnonzero(~np.isfinite(s.values[name]))
+        if bad.size:
+            k = int(bad[0])
+            shown = ", ".join(f"{n} {s.values[n][k]:g}" for n in names)
+            msg = f"{s.where(k)}: non-finite {what} ({shown})"
+            raise ConfigError(msg)
+
+
+def _time_note(s: Series) -> tuple[str, ...]:
+    if s.stamped or s.msgtype in (TWIST, PATH):
+        return ()
+    return (
+        f"{s.source}: every header stamp is zero: the bag's receive times are used as the "
+        "message times",
+    )
+
+
+def _poses(s: Series, hint: str = "") -> None:
+    """The checks of a pose series: enough samples, finite, increasing times."""
+    _check_count(s, f"{s.unit}s")
+    _check_finite(s, ("x", "y", "theta"), "pose")
+    _check_times(s, hint=hint)
+
+
+def _rad_to_wheels(
+    s: Series, joints: tuple[str, str] | None, wheel_radius: float | None, key: str
+) -> tuple[NDArray, tuple[str, ...]]:
+    """A JointState's two wheel velocities [rad/s] x wheel_radius -> (n, 2) [m/s], and notes."""
+    if wheel_radius is None:
+        msg = (
+            f"{s.source}: sensor_msgs/msg/JointState velocities are in rad/s: set "
+            "robot.wheel_radius [m] to turn them into wheel speeds"
+        )
+        raise ConfigError(msg)
+    out = np.empty((s.rows, 2))
+    index_of: dict[tuple[str, ...], tuple[int, int]] = {}
+    notes: tuple[str, ...] = ()
+    for k, (names, vel) in enumerate(zip(s.values["names"], s.values["velocity"], strict=True)):
+        idx = index_of.get(names)
+        if idx is None:
+            idx = _joint_index(s, k, names, joints, key)
+            index_of[names] = idx
+            if joints is None and k == 0:
+                notes = _joint_order_note(s, names)
+        if vel.size <= max(idx):
+            msg = (
+                f"{s.where(k)}: {vel.size} velocities for {len(names)} joints, no velocity of "
+                f"joint {_clip(repr(names[max(idx)]), 60)}"
+            )
+            raise ConfigError(msg)
+        out[k] = vel[idx[0]], vel[idx[1]]
+    bad = np.flatnonzero(~np.isfinite(out).all(axis=1))
+    if bad.size:
+        k = int(bad[0])
+        msg = f"{s.where(k)}: non-finite joint velocity ({out[k, 0]:g}, {out[k, 1]:g})"
+        raise ConfigError(msg)
+    return out * wheel_radius, notes
+
+
+def _joint_index(s: Series, k: int, names, joints, key: str) -> tuple[int, int]:
+    shown = _clip(", ".join(names) or "none", 100)
+    if joints is None:
+        if len(names) < 2:
+            msg = (
+                f"{s.where(k)}: {len(names)} joint(s) ({shown}), two are needed "
+                f"(right, left){key and f'; set {key}'}"
+            )
+            raise ConfigError(msg)
+        return 0, 1
+    idx = []
+    for j in joints:
+        if j not in names:
+            msg = f"{s.where(k)}: no joint {_clip(repr(j), 60)} ({key}); its joints: {shown}"
+            raise ConfigError(msg)
+        idx.append(names.index(j))
+    return idx[0], idx[1]
+
+
+def _joint_order_note(s: Series, names) -> tuple[str, ...]:
+    a, b = (n.lower() for n in names[:2])
+    if "left" in a and "right" in b:
+        return (
+            f"{s.source}: the first two joints are {names[0]}, {names[1]}: read as right, "
+            "left (the default order); set the joints [right, left] if they are not",
+        )
+    return ()
+
+
+# -------------------------------------------------------------------- a recorded reference
+
+
+@dataclass(frozen=True)
+class _Window:
+    series: Series
+    keep: NDArray  # indices of the samples in the window
+    t: NDArray  # their times [s] from the first sample of the window
+    notes: tuple[str, ...]
+
+
+def _window(
+    path, topic: str, joints, speed: float | None, start: float, duration: float | None
+) -> _Window:
+    """The reference topic's samples in the window ``[start, start + duration]`` (relative to
+    its first sample), checked; for a Path timed by its stamps or by arc length / ``speed``."""
+    bag = open_bag(path)
+    msgtype = bag.require(topic, REFERENCE_TYPES, "a reference", "trajectory.topic")
+    s = bag.series(topic)
+    if speed is not None and msgtype != PATH:
+        msg = (
+            f"{s.source}: trajectory.speed times a nav_msgs/msg/Path by its arc length; "
+            f"this topic is {msgtype} (its own times are used): leave speed out"
+        )
+        raise ConfigError(msg)
+    if joints is not None and msgtype != JOINT_STATE:
+        msg = f"{s.source}: trajectory.joints is for a sensor_msgs/msg/JointState, not {msgtype}"
+        raise ConfigError(msg)
+    notes = _time_note(s)
+    if s.count > 1 and msgtype == PATH:
+        notes += (f"{s.source}: {s.count} Path messages: the last one is the reference",)
+    if msgtype == JOINT_STATE:
+        _check_count(s, "messages")
+        _check_times(s)
+        t_ns = s.t_ns
+    else:
+        hint = "; set trajectory.speed to time it by its arc length" if msgtype == PATH else ""
+        _check_count(s, f"{s.unit}s")
+        _check_finite(s, ("x", "y", "theta"), "pose")
+        t_ns = s.t_ns
+        if msgtype == PATH and speed is not None:
+            step = np.hypot(np.diff(s.values["x"]), np.diff(s.values["y"]))
+            arc = np.concatenate([[0.0], np.cumsum(step)])
+            t_ns = np.round(arc / speed * 1e9).astype(np.int64)
+            hint = " (arc length / trajectory.speed: two poses coincide)"
+        elif msgtype == PATH and not s.stamped:
+            msg = (
+                f"{s.source}: every pose stamp is zero: set trajectory.speed [m/s] to time "
+                "the path by its arc length"
+            )
+            raise ConfigError(msg)
+        _check_times(s, t_ns, hint)
+    rel = (t_ns - t_ns[0]) * 1e-9
+    covered = float(rel[-1])
+    if start > covered:
+        msg = f"{s.source}: trajectory.start {start:g} s is after the topic's end ({covered:g} s)"
+        raise ConfigError(msg)
+    first = int(np.searchsorted(rel, start - 1e-9, side="left"))
+    last = rel.size - 1
+    if duration is not None:
+        if start + duration > covered + 1e-9:
+            msg = (
+                f"{s.source}: trajectory.start + duration = {start + duration:g} s is longer "
+                f"than the topic covers ({covered:g} s)"
+            )
+            raise ConfigError(msg)
+        # up to the first sample at or after the window's end (so it is covered)
+        last = int(np.searchsorted(rel, rel[first] + duration - 1e-9, side="left"))
+        last = min(last, rel.size - 1)
+    keep = np.arange(first, last + 1)
+    if keep.size < MIN_ROWS:
+        msg = (
+            f"{s.source}: {keep.size} {s.unit}s in the window of trajectory.start / duration, "
+            f"at least {MIN_ROWS} are required"
+        )
+        raise ConfigError(msg)
+    return _Window(s, keep, rel[keep] - rel[first], notes)
+
+
+def reference_span(
+    path, topic: str, *, joints=None, speed=None, start: float = 0.0, duration=None
+) -> float:
+    """The time the reference window covers [s] (see :func:`reference_table`)."""
+    w = _window(path, topic, joints, speed, start, duration)
+    return float(w.t[-1])
+
+
+def reference_notes(
+    path, topic: str, *, joints=None, speed=None, start: float = 0.0, duration=None
+) -> tuple[str, ...]:
+    """What reading the reference had to assume (receive times, the last of several Paths,
+    a default joint order that looks reversed), one line each."""
+    w = _window(path, topic, joints, speed, start, duration)
+    notes = w.notes
+    if w.series.msgtype == JOINT_STATE and joints is None:
+        names = w.series.values["names"][0]
+        notes += _joint_order_note(w.series, names)
+    return notes
+
+
+def reference_table(
+    path,
+    topic: str,
+    *,
+    joints: tuple[str, str] | None = None,
+    speed: float | None = None,
+    start: float = 0.0,
+    duration: float | None = None,
+    wheel_radius: float | None = None,
+) -> Table:
+    """A recorded reference from a bag's ``topic``, as the CSV reader's table.
+
+    Parameters
+    ----------
+    path : path
+        The bag (:func:`is_bag`).
+    topic : str
+        A pose topic, one ``nav_msgs/msg/Path`` or a ``sensor_msgs/msg/JointState``.
+    joints : (str, str), optional
+        The JointState's [right, left] joint names; default its first two.
+    speed : float, optional
+        [m/s]: time a Path by its arc length / speed (needed when its stamps are zero).
+    start, duration : float
+        The window [s] from the topic's first sample (default: all of it).
+    wheel_radius : float, optional
+        [m]: a JointState's velocity [rad/s] x wheel_radius = wheel speed [m/s].
+
+    Returns
+    -------
+    Table
+        ``t,x,y`` for a pose topic or a Path, ``t,v_r_ref,v_l_ref`` for a JointState; ``t``
+        from the window's first sample [s].
+    """
+    w = _window(path, topic, joints, speed, start, duration)
+    s = w.series
+    if s.msgtype == JOINT_STATE:
+        wheels, _ = _rad_to_wheels(s, joints, wheel_radius, "trajectory.joints")
+        columns = {"t": w.t, "v_r_ref": wheels[w.keep, 0], "v_l_ref": wheels[w.keep, 1]}
+    else:
+        columns = {"t": w.t, "x": s.values["x"][w.keep], "y": s.values["y"][w.keep]}
+    for c in columns.values():
+        c.setflags(write=False)
+    return Table(s.source, columns, s.index[w.keep], row_name=s.unit)
+
+
+# ----------------------------------------------------------------------------- a log
+
+
+@dataclass(frozen=True)
+class LogTopics:
+    """The topics of a bag log.  ``cmd`` None: ``/cmd_vel`` when the bag has it, else none;
+    ``reference`` None: the config's trajectory (the caller's)."""
+
+    pose: str = "/odom"
+    reference: str | None = None
+    cmd: str | None = None
+    slip: str | None = None
+    slip_estimate: str | None = None
+
+    @classmethod
+    def of(cls, topics: Mapping[str, str | None] | None) -> LogTopics:
+        """From a mapping of role -> topic (unknown roles refused; None: the default)."""
+        from slipbench.errors import UsageError
+
+        topics = dict(topics or {})
+        unknown = sorted(set(topics) - set(LOG_ROLES))
+        if unknown:
+            msg = f"unknown log topic role(s) {', '.join(unknown)}; expected {', '.join(LOG_ROLES)}"
+            raise UsageError(msg)
+        given = {k: v for k, v in topics.items() if v is not None}
+        return cls(**given)
+
+
+_OPTIONS = {
+    "pose": "--pose-topic",
+    "reference": "--reference-topic",
+    "cmd": "--cmd-topic",
+    "slip": "--slip-topic",
+    "slip_estimate": "--slip-estimate-topic",
+}
+
+
+def _on_grid(s: Series, names: tuple[str, ...], t_ns: NDArray, hold: bool) -> NDArray:
+    """Columns ``names`` of ``s`` at the times ``t_ns``: the samples themselves when the times
+    are the same, else held (the last sample at or before; NaN before the first) or
+    interpolated linearly."""
+    data = np.stack([np.asarray(s.values[n], dtype=float) for n in names], axis=-1)
+    if s.t_ns.shape == t_ns.shape and np.array_equal(s.t_ns, t_ns):
+        return data
+    if hold:
+        idx = np.searchsorted(s.t_ns, t_ns, side="right") - 1
+        out = data[np.clip(idx, 0, None)]
+        out[idx < 0] = np.nan
+        return out
+    origin = t_ns[0]
+    x, xp = (t_ns - origin) * 1e-9, (s.t_ns - origin) * 1e-9
+    return np.stack([np.interp(x, xp, data[:, i]) for i in range(len(names))], axis=-1)
+
+
+def log_table(
+    path,
+    topics: LogTopics,
+    *,
+    wheel_base: float,
+    wheel_radius: float | None = None,
+    reference: Callable[[NDArray], NDArray] | None = None,
+) -> Table:
+    """A bag log as a table in the ``trace.csv`` layout (``t,x,y,theta,x_ref,y_ref,theta_ref``
+    and, when the topics give them, ``v_r,v_l`` (the pose topic's Odometry twist),
+    ``v_r_cmd,v_l_cmd``, ``i_r,i_l``, ``i_r_est,i_l_est``), one row per pose message.
+
+    Parameters
+    ----------
+    path : path
+        The bag.
+    topics : LogTopics
+        Which topic serves which role.
+    wheel_base : float
+        b [m], for Twist commands and the Odometry twist.
+    wheel_radius : float, optional
+        [m], for JointState commands.
+    reference : callable, optional
+        ``reference(t)`` -> (n, 3) reference poses at the log's times ``t`` [s] (from its
+        first pose): the reference when ``topics.reference`` is None.
+
+    Notes
+    -----
+    The other topics are put on the pose topic's times: the samples themselves when their
+    times are the same; a reference pose interpolated linearly (pose samples outside the
+    reference's time are dropped, which a note says); commands and slips held (the last
+    message at or before each pose; none before the first: n/a for that sample).
+    """
+    bag = open_bag(path)
+    roles = {
+        "pose": topics.pose,
+        "reference": topics.reference,
+        "cmd": topics.cmd,
+        "slip": topics.slip,
+        "slip_estimate": topics.slip_estimate,
+    }
+    if roles["cmd"] is None and "/cmd_vel" in bag.topics:
+        roles["cmd"] = "/cmd_vel"
+    roles = {k: v for k, v in roles.items() if v is not None}
+    types = {
+        k: bag.require(t, LOG_ROLES[k], f"the log's {k}", _OPTIONS[k]) for k, t in roles.items()
+    }
+    if types.get("cmd") == JOINT_STATE and wheel_radius is None:
+        msg = (
+            f"{bag.source}: topic {roles['cmd']}: sensor_msgs/msg/JointState velocities are in "
+            "rad/s: set robot.wheel_radius [m] to turn them into wheel speeds"
+        )
+        raise ConfigError(msg)
+    if "reference" not in roles and reference is None:
+        msg = f"{bag.source}: a reference is needed: give --reference-topic"
+        raise ConfigError(msg)
+    bag.load(roles.values())
+    pose = bag.series(roles["pose"])
+    _poses(pose)
+    notes = _time_note(pose)
+    t_ns = pose.t_ns
+    keep = np.arange(pose.rows)
+    ref_xyt = None
+    if "reference" in roles:
+        ref = bag.series(roles["reference"])
+        if ref.msgtype == PATH:
+            if not ref.stamped:
+                msg = f"{ref.source}: every pose stamp is zero: a log's reference needs times"
+                raise ConfigError(msg)
+        else:
+            notes += _time_note(ref)
+        _poses(ref)
+        inside = (t_ns >= ref.t_ns[0]) & (t_ns <= ref.t_ns[-1])
+        keep = np.flatnonzero(inside)
+        if keep.size < MIN_ROWS:
+            msg = (
+                f"{pose.source}: {keep.size} poses within the time of the reference "
+                f"{roles['reference']}, at least {MIN_ROWS} are required (do they share a clock?)"
+            )
+            raise ConfigError(msg)
+        if keep.size < pose.rows:
+            notes += (
+                f"{pose.source}: {pose.rows - keep.size} of {pose.rows} poses lie outside the "
+                f"time of the reference {roles['reference']} and are left out",
+            )
+        ref_xyt = _on_grid(ref, ("x", "y", "theta"), t_ns[keep], hold=False)
+    grid = t_ns[keep]
+    t = (grid - grid[0]) * 1e-9
+    if ref_xyt is None:
+        ref_xyt = np.asarray(reference(t), dtype=float)
+    columns = {
+        "t": t,
+        "x": pose.values["x"][keep],
+        "y": pose.values["y"][keep],
+        "theta": pose.values["theta"][keep],
+        "x_ref": ref_xyt[:, 0],
+        "y_ref": ref_xyt[:, 1],
+        "theta_ref": ref_xyt[:, 2],
+    }
+    if pose.msgtype == ODOMETRY:
+        wheels = wheels_from_v_omega(pose.values["v"][keep], pose.values["omega"][keep], wheel_base)
+        columns["v_r"], columns["v_l"] = wheels[:, 0], wheels[:, 1]
+    if "cmd" in roles:
+        cmd, more = _commands(bag.series(roles["cmd"]), grid, wheel_base, wheel_radius)
+        columns["v_r_cmd"], columns["v_l_cmd"] = cmd[:, 0], cmd[:, 1]
+        notes += more
+    for role, names in (("slip", ("i_r", "i_l")), ("slip_estimate", ("i_r_est", "i_l_est"))):
+        if role in roles:
+            s = bag.series(roles[role])
+            _check_times(s)
+            notes += _time_note(s)
+            pair = _on_grid(s, ("x", "y"), grid, hold=True)
+            columns[names[0]], columns[names[1]] = pair[:, 0], pair[:, 1]
+    for c in columns.values():
+        c.setflags(write=False)
+    return Table(pose.source, columns, pose.index[keep], row_name="message", notes=notes)
+
+
+def _commands(
+    s: Series, grid: NDArray, wheel_base: float, wheel_radius: float | None
+) -> tuple[NDArray, tuple[str, ...]]:
+    """Commanded wheel speeds (n, 2) [m/s] on the pose times ``grid`` (held), and notes."""
+    _check_times(s)
+    notes = _time_note(s)
+    if s.msgtype == JOINT_STATE:
+        wheels, more = _rad_to_wheels(s, None, wheel_radius, "")
+        columns = {"r": wheels[:, 0], "l": wheels[:, 1]}
+        held = Series(s.source, s.topic, s.msgtype, s.t_ns, s.index, columns)
+        return _on_grid(held, ("r", "l"), grid, hold=True), notes + more
+    if s.msgtype == VECTOR3:
+        return _on_grid(s, ("x", "y"), grid, hold=True), notes
+    vw = _on_grid(s, ("v", "omega"), grid, hold=True)
+    return wheels_from_v_omega(vw[:, 0], vw[:, 1], wheel_base), notes
