@@ -24,7 +24,7 @@ design:
   slip_estimate_error: 0  # delta: bound on |i_w - i_hat_w| the design tolerates [-], 0 <= delta < slip hi - lo; 0 (the paper): exact slip; > 0: problem (40) robust to estimates off by up to delta.
   solver_options: {}  # Settings passed to the solver (names and types of the solver's own settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).
 trajectory:
-  kind: sinusoid  # one of: paper, line, circle, figure_eight, sinusoid, csv (paper: paper)
+  kind: sinusoid  # one of: paper, line, circle, figure_eight, sinusoid, csv, rosbag (paper: paper)
   duration: 20  # Length of the experiment [s]. (paper: 60)
   speed: 0.1  # Reference speed v_ref [m/s].
   omega_amplitude: 0.3  # Amplitude of omega_ref [rad/s].
