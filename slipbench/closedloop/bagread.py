@@ -314,7 +314,6 @@ def _path_series(source, topic, received, msgs) -> Series:
     values = {"x": data[:, 0].copy(), "y": data[:, 1].copy(), "theta": _unwrap(data[:, 2])}
     t_ns = np.asarray(stamps if stamped else [0] * n, dtype=np.int64)
     index = np.arange(1, n + 1)
-    source = f"{source} (its last Path message)" if len(msgs) > 1 else source
     return Series(source, topic, PATH, t_ns, index, values, "pose", stamped, len(msgs))
 
 

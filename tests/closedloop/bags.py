@@ -132,7 +132,7 @@ def write_bag(
     with Writer(out, version=9, storage_plugin=STORAGES[storage]) as w:
         conns = {t: w.add_connection(t, ty, typestore=ts) for t, (ty, _) in topics.items()}
         rows = []
-        for t, (ty, msgs) in topics.items():
+        for t, (_ty, msgs) in topics.items():
             for k, msg in enumerate(msgs):
                 header = getattr(msg, "header", None)
                 ns = 0 if header is None else header.stamp.sec * 10**9 + header.stamp.nanosec
