@@ -343,7 +343,6 @@ def test_a_reference_topic_is_interpolated_and_poses_outside_it_left_out(tmp_pat
 
 def test_joint_state_and_vector3_commands(tmp_path):
     n, r = 20, 0.1
-    B.typestore()
 
     def js(ts, ns):
         return (
