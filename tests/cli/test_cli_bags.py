@@ -1,0 +1,202 @@
+"""ROS 2 bags over the CLI: ``score BAG`` and ``compare --include-log BAG`` from an MCAP and an
+SQLite bag the tests made (in the layout ``sim --bag`` writes), and ``trajectory.kind: rosbag``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+
+from slipbench.cli import main
+from slipbench.closedloop.metrics import METRICS
+from slipbench.config import load_config
+from slipbench.experiments.gains import ensure_gains
+from slipbench.experiments.prepare import prepare
+
+from ..closedloop import bags as B
+from ..conftest import PAPER_YAML
+
+TOPICS = [
+    "--pose-topic",
+    "/adaptive/odom",
+    "--reference-topic",
+    "/reference/odom",
+    "--cmd-topic",
+    "/adaptive/wheel_cmd",
+    "--slip-topic",
+    "/adaptive/slip",
+    "--slip-estimate-topic",
+    "/adaptive/slip_estimate",
+]
+
+
+def run(capsys, *args):
+    rc = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+@pytest.fixture(scope="module")
+def artifact(tmp_path_factory):
+    """The paper design's artefact, as ``synth`` writes it (solved once per module)."""
+    path = tmp_path_factory.mktemp("gains") / "paper.h5"
+    ensure_gains(prepare(load_config(PAPER_YAML), closed_loop=False), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def trace_text(tmp_path_factory, artifact):
+    """One simulated run of ``adaptive`` on the paper config: its trace.csv, as ``sim``
+    writes it."""
+    import slipbench
+
+    path = tmp_path_factory.mktemp("sim") / "trace.csv"
+    slipbench.simulate(PAPER_YAML, artifact, controller="adaptive").write_csv(path)
+    return path.read_text()
+
+
+@pytest.fixture
+def bagdir(workdir, artifact, trace_text):
+    """The working directory with the paper design's artefact (no solve) and the simulated
+    run (``out/one/trace.csv``)."""
+    (workdir / "artifacts").mkdir()
+    shutil.copy(artifact, workdir / "artifacts" / "paper.h5")
+    (workdir / "out" / "one").mkdir(parents=True)
+    (workdir / "out" / "one" / "trace.csv").write_text(trace_text)
+    return workdir
+
+
+def _trace(capsys):
+    with open("out/one/trace.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _bag_of(rows, out, storage: str, b: float = 0.5):
+    """The trace's run in the layout of ``sim --bag`` (the bag contract of issue 22)."""
+    ts = B.typestore()
+    ns = [round(float(r["t"]) * 1e9) for r in rows]
+
+    def col(*names):
+        a = np.array([[float(r[n]) for n in names] for r in rows])
+        a[-1] = np.where(np.isnan(a[-1]), a[-2], a[-1])  # the last row: the previous values
+        return a
+
+    pose, ref = col("x", "y", "theta"), col("x_ref", "y_ref", "theta_ref")
+    wheels, ref_wheels = col("v_r", "v_l"), col("v_r_ref", "v_l_ref")
+
+    def odom(p, w, k):
+        v, omega = (w[k, 0] + w[k, 1]) / 2, (w[k, 0] - w[k, 1]) / b
+        return B.odometry(ts, ns[k], *p[k], v, omega)
+
+    def vec(a):
+        return (
+            "geometry_msgs/msg/Vector3Stamped",
+            [B.vector3(ts, s, *a[k]) for k, s in enumerate(ns)],
+        )
+
+    n = len(rows)
+    topics = {
+        "/adaptive/odom": ("nav_msgs/msg/Odometry", [odom(pose, wheels, k) for k in range(n)]),
+        "/reference/odom": ("nav_msgs/msg/Odometry", [odom(ref, ref_wheels, k) for k in range(n)]),
+        "/adaptive/wheel_cmd": vec(col("v_r_cmd", "v_l_cmd")),
+        "/adaptive/slip": vec(col("i_r", "i_l")),
+        "/adaptive/slip_estimate": vec(col("i_r_est", "i_l_est")),
+    }
+    return B.write_bag(out, topics, storage=storage)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_score_of_a_bag_equals_the_score_of_its_trace(bagdir, capsys, storage):
+    rows = _trace(capsys)
+    bag = _bag_of(rows, bagdir / "run", storage)
+    rc, out, err = run(capsys, "score", "out/one/trace.csv", "--json")
+    assert rc == 0, err
+    want = json.loads(out)["metrics"]
+    for target in (bag, B.the_file(bag)):  # the rosbag2 directory and its lone storage file
+        rc, out, err = run(capsys, "score", target, *TOPICS, "--json")
+        assert rc == 0, err
+        assert err == ""  # no warning: stamped, at sample_time
+        got = json.loads(out)["metrics"]
+        for metric in METRICS:
+            if metric == "virtual_tv":  # the bag has no virtual inputs
+                assert got[metric] is None
+            elif want[metric] is None:
+                assert got[metric] is None, metric
+            else:
+                assert got[metric] == pytest.approx(want[metric], rel=1e-6, abs=1e-9), metric
+    # without --reference-topic: the config's trajectory over the log's times, from the origin
+    rc, out, err = run(capsys, "score", bag, "--pose-topic", "/adaptive/odom", "--json")
+    assert rc == 0, err
+    got = json.loads(out)["metrics"]
+    for metric in ("rms_e_x", "rms_e_y", "rms_e_theta", "iae_e_y", "wheel_tv"):
+        assert got[metric] == pytest.approx(want[metric], rel=1e-6), metric
+    assert got["saturation_fraction"] is None  # no /cmd_vel in this bag: n/a
+    rc, out, _ = run(capsys, "score", bag, "--pose-topic", "/adaptive/odom")
+    assert "not available from this log: virtual_tv, saturation_fraction" in out
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_compare_includes_a_bag_log(bagdir, capsys, storage):
+    rows = _trace(capsys)
+    bag = _bag_of(rows, bagdir / f"field.{storage}", storage)
+    rc, out, err = run(capsys, "score", bag, *TOPICS, "--json")
+    scored = json.loads(out)["metrics"]
+    topics = [
+        "--log-topic", "pose=/adaptive/odom",
+        "--log-topic", "reference=/reference/odom",
+        "--log-topic", "cmd=/adaptive/wheel_cmd",
+    ]  # fmt: skip
+    args = ["compare", "--runs", "2", "--controllers", "adaptive", "--no-plots", "--no-html"]
+    rc, out, err = run(capsys, *args, "--include-log", bag, *topics, "--json")
+    assert rc == 0, err
+    body = json.loads(out)
+    assert body["logs"] == {"field": str(bag)}
+    log = body["controllers"]["field"]
+    assert log["rms_e_y"]["mean"] == pytest.approx(scored["rms_e_y"], rel=1e-12)
+    assert log["saturation_fraction"]["runs"] == 1
+    assert log["slip_error_max"]["runs"] == 0  # no slip topics given: n/a
+    rc, _, err = run(capsys, *args, "--include-log", bag, "--log-topic", "poses=/a")
+    assert rc == 2
+    assert "--log-topic 'poses=/a': expected ROLE=TOPIC" in err
+
+
+def _rosbag_config(root, bag: str, **trajectory) -> str:
+    data = yaml.safe_load(PAPER_YAML.read_text())
+    data["trajectory"] = {"kind": "rosbag", "path": bag, "topic": "/odom", **trajectory}
+    (root / "sub").mkdir(exist_ok=True)
+    (root / "sub" / "c.yaml").write_text(yaml.safe_dump(data))
+    return "sub/c.yaml"
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_compare_runs_from_a_bag_reference(bagdir, capsys, storage):
+    ts = B.typestore("jazzy")
+    n, radius, speed = 201, 2.0, 0.9
+    t = np.arange(n) * 0.1
+    a = speed * t / radius
+    stamps = [0] * n if storage == "sqlite3" else [10**18 + k * 10**8 for k in range(n)]
+    msgs = [
+        B.odometry(ts, stamps[k], radius * math.sin(a[k]), radius - radius * math.cos(a[k]), a[k])
+        for k in range(n)
+    ]
+    received = {"/odom": [10**18 + k * 10**8 for k in range(n)]}
+    bag = B.write_bag(
+        bagdir / "sub" / "ref", {"/odom": ("nav_msgs/msg/Odometry", msgs)},
+        storage=storage, store="jazzy", received=received,
+    )  # fmt: skip
+    lone = B.the_file(bag).name  # relative to the config file, as a csv path
+    config = _rosbag_config(bagdir, f"ref/{lone}", duration=15.0)
+    args = ["compare", config, "--runs", "2", "--controllers", "canudas,adaptive"]
+    rc, out, err = run(capsys, *args, "--no-plots", "--no-html", "--out", "out/bag")
+    assert rc == 0, err
+    assert "| metric [unit] | canudas | adaptive |" in out
+    zero = "every header stamp is zero: the bag's receive times are used"
+    assert (zero in err) == (storage == "sqlite3")
+    if storage == "sqlite3":
+        assert f"slipbench: warning: sub/ref/{lone}: topic /odom: {zero}" in err
