@@ -492,16 +492,21 @@ def _poses(s: Series, hint: str = "") -> None:
     _check_times(s, hint=hint)
 
 
-def _rad_to_wheels(
-    s: Series, joints: tuple[str, str] | None, wheel_radius: float | None, key: str
-) -> tuple[NDArray, tuple[str, ...]]:
-    """A JointState's two wheel velocities [rad/s] x wheel_radius -> (n, 2) [m/s], and notes."""
+def _need_radius(s: Series, wheel_radius: float | None) -> float:
     if wheel_radius is None:
         msg = (
             f"{s.source}: sensor_msgs/msg/JointState velocities are in rad/s: set "
             "robot.wheel_radius [m] to turn them into wheel speeds"
         )
         raise ConfigError(msg)
+    return wheel_radius
+
+
+def _joint_velocities(
+    s: Series, joints: tuple[str, str] | None, key: str
+) -> tuple[NDArray, tuple[str, ...]]:
+    """A JointState's two wheel velocities (n, 2) [rad/s] (by name, or the first two), and
+    notes (a default order that looks reversed)."""
     out = np.empty((s.rows, 2))
     index_of: dict[tuple[str, ...], tuple[int, int]] = {}
     notes: tuple[str, ...] = ()
@@ -524,7 +529,7 @@ def _rad_to_wheels(
         k = int(bad[0])
         msg = f"{s.where(k)}: non-finite joint velocity ({out[k, 0]:g}, {out[k, 1]:g})"
         raise ConfigError(msg)
-    return out * wheel_radius, notes
+    return out, notes
 
 
 def _joint_index(s: Series, k: int, names, joints, key: str) -> tuple[int, int]:
@@ -565,6 +570,7 @@ class _Window:
     keep: NDArray  # indices of the samples in the window
     t: NDArray  # their times [s] from the first sample of the window
     notes: tuple[str, ...]
+    velocity: NDArray | None = None  # a JointState's two velocities (n, 2) [rad/s]
 
 
 def _window(
@@ -587,8 +593,11 @@ def _window(
     notes = _time_note(s)
     if s.count > 1 and msgtype == PATH:
         notes += (f"{s.source}: {s.count} Path messages: the last one is the reference",)
+    velocity = None
     if msgtype == JOINT_STATE:
         _check_count(s, "messages")
+        velocity, more = _joint_velocities(s, joints, "trajectory.joints")
+        notes += more
         _check_times(s)
         t_ns = s.t_ns
     else:
@@ -632,7 +641,7 @@ def _window(
             f"at least {MIN_ROWS} are required"
         )
         raise ConfigError(msg)
-    return _Window(s, keep, rel[keep] - rel[first], notes)
+    return _Window(s, keep, rel[keep] - rel[first], notes, velocity)
 
 
 def reference_span(
@@ -648,12 +657,7 @@ def reference_notes(
 ) -> tuple[str, ...]:
     """What reading the reference had to assume (receive times, the last of several Paths,
     a default joint order that looks reversed), one line each."""
-    w = _window(path, topic, joints, speed, start, duration)
-    notes = w.notes
-    if w.series.msgtype == JOINT_STATE and joints is None:
-        names = w.series.values["names"][0]
-        notes += _joint_order_note(w.series, names)
-    return notes
+    return _window(path, topic, joints, speed, start, duration).notes
 
 
 def reference_table(
@@ -692,8 +696,8 @@ def reference_table(
     w = _window(path, topic, joints, speed, start, duration)
     s = w.series
     if s.msgtype == JOINT_STATE:
-        wheels, _ = _rad_to_wheels(s, joints, wheel_radius, "trajectory.joints")
-        columns = {"t": w.t, "v_r_ref": wheels[w.keep, 0], "v_l_ref": wheels[w.keep, 1]}
+        wheels = w.velocity[w.keep] * _need_radius(s, wheel_radius)
+        columns = {"t": w.t, "v_r_ref": wheels[:, 0], "v_l_ref": wheels[:, 1]}
     else:
         columns = {"t": w.t, "x": s.values["x"][w.keep], "y": s.values["y"][w.keep]}
     for c in columns.values():
@@ -880,7 +884,8 @@ def _commands(
     _check_times(s)
     notes = _time_note(s)
     if s.msgtype == JOINT_STATE:
-        wheels, more = _rad_to_wheels(s, None, wheel_radius, "")
+        velocity, more = _joint_velocities(s, None, "")
+        wheels = velocity * _need_radius(s, wheel_radius)
         columns = {"r": wheels[:, 0], "l": wheels[:, 1]}
         held = Series(s.source, s.topic, s.msgtype, s.t_ns, s.index, columns)
         return _on_grid(held, ("r", "l"), grid, hold=True), notes + more

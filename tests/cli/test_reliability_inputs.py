@@ -11,6 +11,7 @@ limit and a timeout.
 from __future__ import annotations
 
 import json
+import math
 import os
 import resource
 import subprocess
@@ -18,6 +19,7 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -654,3 +656,264 @@ def test_margins_api_refuses_runs_zero_before_any_work(workdir, monkeypatch):
     with pytest.raises(UsageError, match="runs must be >= 1"):
         slipbench.margins("paper.yaml", runs=0, controllers=["canudas"])
     assert tree(workdir) == before
+
+
+# --------------------------------------------------------------- 12. ROS 2 bags (issue 22)
+
+
+def _bag(root: Path, name: str, topics: dict, **kw) -> str:
+    from ..closedloop import bags as B
+
+    B.write_bag(root / name, topics, **kw)
+    return name
+
+
+def _odom_msgs(n: int = 10, stamps=None, nan_at: int | None = None, store: str = "humble"):
+    from ..closedloop import bags as B
+
+    ts = B.typestore(store)
+    stamps = [10**18 + k * 10**8 for k in range(n)] if stamps is None else stamps
+    return (
+        "nav_msgs/msg/Odometry",
+        [
+            B.odometry(ts, s, math.nan if k == nan_at else 0.1 * k, 0.0, 0.0, 1.0, 0.0)
+            for k, s in enumerate(stamps)
+        ],
+    )
+
+
+def _truncated(root: Path) -> str:
+    from ..closedloop import bags as B
+
+    name = _bag(root, "cut", {"/odom": _odom_msgs()})
+    f = B.the_file(root / name)
+    f.write_bytes(f.read_bytes()[:-40])
+    return name
+
+
+def _corrupt_db3(root: Path) -> str:
+    from ..closedloop import bags as B
+
+    name = _bag(root, "bad", {"/odom": _odom_msgs()}, storage="sqlite3")
+    f = B.the_file(root / name)
+    data = bytearray(f.read_bytes())
+    data[100:4000] = b"\xff" * 3900
+    f.write_bytes(bytes(data))
+    return name
+
+
+def _joint_states(root: Path) -> str:
+    from ..closedloop import bags as B
+
+    ts = B.typestore("jazzy")
+    msgs = [
+        B.joint_state(ts, 10**18 + k * 10**8, ["r_wheel", "l_wheel"], [12.0, 11.0])
+        for k in range(100)
+    ]
+    return _bag(root, "js", {"/joint_states": ("sensor_msgs/msg/JointState", msgs)}, store="jazzy")
+
+
+def _plan(root: Path) -> str:
+    from ..closedloop import bags as B
+
+    ts = B.typestore()
+    x = np.arange(50) * 0.1
+    msg = B.path(ts, 10**18, [0] * 50, x, 0 * x, 0 * x)
+    return _bag(root, "plan", {"/plan": ("nav_msgs/msg/Path", [msg])})
+
+
+def _pose_only(root: Path) -> str:
+    from ..closedloop import bags as B
+
+    ts = B.typestore()
+    msgs = [B.pose_stamped(ts, 10**18 + k * 10**8, 0.1 * k, 0, 0) for k in range(10)]
+    return _bag(root, "poses", {"/pose": ("geometry_msgs/msg/PoseStamped", msgs)})
+
+
+def _strings(root: Path) -> str:
+    from ..closedloop import bags as B
+
+    ts = B.typestore()
+    msgs = [B.string(ts, 0, "x")] * 10
+    received = {"/odom": [10**18 + k * 10**8 for k in range(10)]}
+    return _bag(root, "text", {"/odom": ("std_msgs/msg/String", msgs)}, received=received)
+
+
+def _with_odom(root: Path, name: str) -> str:
+    """A copy of bag ``name`` with an /odom topic added (its own messages kept)."""
+    from rosbags.highlevel import AnyReader
+
+    from ..closedloop import bags as B
+
+    with AnyReader([root / name], default_typestore=B.typestore()) as r:
+        topics = {}
+        for c in r.connections:
+            msgs = [r.deserialize(raw, c.msgtype) for _, _, raw in r.messages([c])]
+            topics[c.topic] = (c.msgtype, msgs)
+    return _bag(root, f"{name}-odom", {**topics, "/odom": _odom_msgs(100)})
+
+
+def _empty_file(root: Path) -> str:
+    (root / "empty.mcap").write_bytes(b"")
+    return "empty.mcap"
+
+
+# (id, builder of the bag in the working directory -> its name, extra options, needle)
+BAG_LOG_CASES = [
+    ("missing", lambda r: "nope.mcap", [], "nope.mcap: no such bag (expected a rosbag2 bag"),
+    ("empty-file", _empty_file, [], "empty.mcap: empty file, expected a rosbag2 bag"),
+    (
+        "empty-bag",
+        lambda r: _bag(r, "none", {"/odom": ("nav_msgs/msg/Odometry", [])}),
+        [],
+        "none: empty bag (no messages)",
+    ),
+    (
+        "topic-absent",
+        _pose_only,
+        [],
+        "no topic '/odom' (--pose-topic); the bag has: /pose (geometry_msgs/msg/PoseStamped, 10 m",
+    ),
+    (
+        "type-cannot-serve",
+        _strings,
+        [],
+        "topic /odom is std_msgs/msg/String, which cannot serve as the log's pose (--pose-topic)",
+    ),
+    (
+        "few-poses",
+        lambda r: _bag(r, "few", {"/odom": _odom_msgs(3)}),
+        [],
+        "topic /odom: 3 messages, at least 4 are required",
+    ),
+    (
+        "stamps-repeat",
+        lambda r: _bag(
+            r, "dup", {"/odom": _odom_msgs(stamps=[10**18 + (k // 3) for k in range(10)])}
+        ),
+        [],
+        "message 2: stamp 0 s (from the first) is not after the previous 0 s (duplicated time)",
+    ),
+    (
+        "nan-pose",
+        lambda r: _bag(r, "nan", {"/odom": _odom_msgs(nan_at=4)}),
+        [],
+        "topic /odom: message 5: non-finite pose (x nan",
+    ),
+    (
+        "truncated-mcap",
+        _truncated,
+        [],
+        "cut: cannot be read as a rosbag2 bag (truncated or corrupt?)",
+    ),
+    ("corrupt-db3", _corrupt_db3, [], "bad: cannot be read as a rosbag2 bag"),
+    (
+        "cmd-absent",
+        lambda r: _bag(r, "run", {"/odom": _odom_msgs()}),
+        ["cmd=/cmd"],
+        "no topic '/cmd' (--cmd-topic); the bag has: /odom (nav_msgs/msg/Odometry",
+    ),
+    (
+        "cmd-joint-state-without-radius",
+        lambda r: _with_odom(r, _joint_states(r)),
+        ["cmd=/joint_states"],
+        "topic /joint_states: sensor_msgs/msg/JointState velocities are in rad/s: set robot.wh",
+    ),
+    (
+        "reference-path-unstamped",
+        lambda r: _with_odom(r, _plan(r)),
+        ["reference=/plan"],
+        "topic /plan: every pose stamp is zero: a log's reference needs times",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("build", "topics", "needle"),
+    [c[1:] for c in BAG_LOG_CASES],
+    ids=[c[0] for c in BAG_LOG_CASES],
+)
+@pytest.mark.parametrize("command", ["score", "compare"])
+def test_bad_bag_logs_are_refused_in_one_line(workdir, capsys, build, topics, needle, command):
+    name = build(workdir)
+    if command == "score":
+        flags = [
+            f"--{t.partition('=')[0].replace('_', '-')}-topic={t.partition('=')[2]}" for t in topics
+        ]
+        argv = ["score", name, "--config", "paper.yaml", *flags]
+    else:
+        flags = [a for t in topics for a in ("--log-topic", t)]
+        argv = ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--include-log", name, *flags]
+    _check(workdir, capsys, argv, 2, needle)
+
+
+def _rosbag_yaml(root: Path, bag: str, **trajectory) -> str:
+    data = {**paper_data(), "trajectory": {"kind": "rosbag", "path": bag, **trajectory}}
+    _materialise(root, {"c.yaml": data})
+    return "c.yaml"
+
+
+BAG_REFERENCE_CASES = [
+    ("missing", lambda r: _rosbag_yaml(r, "nope", topic="/odom"), "nope: no such bag"),
+    (
+        "topic-absent",
+        lambda r: _rosbag_yaml(r, _pose_only(r), topic="/odom"),
+        "no topic '/odom' (trajectory.topic); the bag has: /pose (geometry_msgs/msg/PoseStamped",
+    ),
+    (
+        "type-cannot-serve",
+        lambda r: _rosbag_yaml(r, _strings(r), topic="/odom"),
+        "which cannot serve as a reference (trajectory.topic)",
+    ),
+    (
+        "joint-absent",
+        lambda r: _rosbag_yaml(r, _joint_states(r), topic="/joint_states", joints=["r", "l"]),
+        "message 1: no joint 'r' (trajectory.joints); its joints: r_wheel, l_wheel",
+    ),
+    (
+        "joint-state-without-radius",
+        lambda r: _rosbag_yaml(r, _joint_states(r), topic="/joint_states"),
+        "velocities are in rad/s: set robot.wheel_radius [m]",
+    ),
+    (
+        "path-unstamped",
+        lambda r: _rosbag_yaml(r, _plan(r), topic="/plan"),
+        "every pose stamp is zero: set trajectory.speed [m/s]",
+    ),
+    (
+        "speed-not-a-path",
+        lambda r: _rosbag_yaml(r, _pose_only(r), topic="/pose", speed=1.0),
+        "trajectory.speed times a nav_msgs/msg/Path",
+    ),
+    (
+        "window-too-long",
+        lambda r: _rosbag_yaml(r, _pose_only(r), topic="/pose", start=0.5, duration=5.0),
+        "trajectory.start + duration = 5.5 s is longer than the topic covers (0.9 s)",
+    ),
+    (
+        "few-poses",
+        lambda r: _rosbag_yaml(r, _bag(r, "few", {"/odom": _odom_msgs(3)}), topic="/odom"),
+        "topic /odom: 3 messages, at least 4 are required",
+    ),
+    ("truncated-mcap", lambda r: _rosbag_yaml(r, _truncated(r), topic="/odom"), "cannot be read"),
+]
+
+
+@pytest.mark.parametrize(
+    ("build", "needle"),
+    [c[1:] for c in BAG_REFERENCE_CASES],
+    ids=[c[0] for c in BAG_REFERENCE_CASES],
+)
+@pytest.mark.parametrize("command", ["compare", "sim"])
+def test_bad_bag_references_are_refused_in_one_line(workdir, capsys, build, needle, command):
+    config = build(workdir)
+    _check(workdir, capsys, [command, config, "--no-plots"], 2, needle)
+
+
+def test_topics_for_a_csv_log_and_a_bad_log_topic_are_refused(workdir, capsys):
+    _materialise(workdir, {"log.csv": _log()})
+    argv = ["score", "log.csv", "--config", "paper.yaml", "--pose-topic", "/odom"]
+    _check(workdir, capsys, argv, 2, "log.csv: topics (pose) are for a ROS 2 bag")
+    argv = ["compare", "paper.yaml", "--no-plots", "--include-log", "log.csv"]
+    _check(workdir, capsys, [*argv, "--log-topic", "pose"], 2, "expected ROLE=TOPIC")
+    _check(workdir, capsys, [*argv, "--log-topic", "cmd=/a", "--log-topic", "cmd=/b"], 2, "twice")
