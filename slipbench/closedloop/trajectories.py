@@ -355,8 +355,19 @@ def reference_wheels(
     return kind.sample(t, wheel_base, v_ref_bounds, wheel_radius=wheel_radius, **params)
 
 
-def reference_poses(ref_wheels: NDArray, sample_time: float, wheel_base: float) -> NDArray:
+def reference_poses(
+    ref_wheels: NDArray, sample_time: float | NDArray, wheel_base: float
+) -> NDArray:
     """Poses of the slip-free virtual robot driven by ``ref_wheels`` from the origin.
+
+    Parameters
+    ----------
+    ref_wheels : (N, 2) array
+        Reference wheel speeds of the N steps [m/s].
+    sample_time : float or (N,) array
+        T_m, or each step's length (a recorded log's own steps) [s].
+    wheel_base : float
+        b [m].
 
     Returns
     -------

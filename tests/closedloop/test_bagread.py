@@ -507,3 +507,28 @@ def test_wheel_radius_leaves_the_hash_and_the_dump_alone():
     for bad in (0, -0.1, "big", math.inf):
         with pytest.raises(ConfigError, match=r"robot\.wheel_radius"):
             load_config(PAPER_YAML, {"robot.wheel_radius": bad})
+
+
+def test_the_default_reference_of_a_log_is_the_config_s_over_the_log_s_steps(paper_config):
+    from slipbench.closedloop.trajectories import reference_poses
+    from slipbench.experiments.score import config_reference
+
+    prep = prepare(paper_config)
+    sc = prep.scenario
+    t = np.append(sc.t, sc.t[-1] + sc.sample_time)
+    t_ns = np.round(t * 1e9).astype(np.int64)  # a bag's stamps, back in seconds
+    got = config_reference(paper_config, (t_ns - t_ns[0]) * 1e-9)
+    assert_allclose(got, sc.ref_poses, rtol=0, atol=1e-12)
+    steps = np.full(sc.steps, sc.sample_time)
+    assert_array_equal(reference_poses(sc.ref_wheels, steps, 0.5), sc.ref_poses)
+
+
+def test_a_jump_in_a_bag_log_is_named_by_its_message(tmp_path):
+    from slipbench.experiments.score import timing_warnings
+
+    n = 40
+    stamps = [EPOCH + k * STEP + (50 * STEP if k >= 30 else 0) for k in range(n)]
+    path, _ = _odom_bag(tmp_path / "b", n=n, stamps=stamps)
+    table = log_table(path, LogTopics(), wheel_base=0.5, reference=lambda t: np.zeros((n, 3)))
+    (warning,) = timing_warnings(table, 0.1)
+    assert "its time jumps by 5.1 s at message 31 " in warning
