@@ -9,20 +9,17 @@ Jazzy ones for every type read here.  Only CDR messages are read.
 
 What each topic may carry (the role it serves):
 
-=========================================  ===========================================
-type                                       read as
-=========================================  ===========================================
-``nav_msgs/msg/Odometry``                  pose (x, y, heading) and, for a log's
-                                           ``wheel_tv``, its body twist (v, omega)
-``geometry_msgs/msg/PoseStamped``          pose
-``geometry_msgs/msg/PoseWithCovariance...  pose (``PoseWithCovarianceStamped``)
-``nav_msgs/msg/Path`` (one message)        a reference path (its poses and their stamps)
-``sensor_msgs/msg/JointState``             wheel speeds: velocity [rad/s] x
-                                           ``robot.wheel_radius`` [m]
-``geometry_msgs/msg/Twist`` / ``...Stamped``  commands (v, omega; inverse kinematics)
-``geometry_msgs/msg/Vector3Stamped``       commands (x = v_r, y = v_l [m/s]), slips
-                                           and slip estimates (x right, y left)
-=========================================  ===========================================
+- ``nav_msgs/msg/Odometry``: a pose (x, y, heading) and, for a log's ``wheel_tv``, its body
+  twist (``twist.twist.linear.x`` = v, ``angular.z`` = omega -> v_r, v_l);
+- ``geometry_msgs/msg/PoseStamped``, ``geometry_msgs/msg/PoseWithCovarianceStamped``: a pose;
+- ``nav_msgs/msg/Path`` (the last message of the topic): a reference path, its poses timed by
+  their stamps or by arc length / ``trajectory.speed``;
+- ``sensor_msgs/msg/JointState``: wheel speeds, velocity [rad/s] x ``robot.wheel_radius`` [m]
+  of the joints [right, left] (by name, default the first two);
+- ``geometry_msgs/msg/Twist``, ``geometry_msgs/msg/TwistStamped``: commands (v, omega ->
+  v_r, v_l by the inverse kinematics with ``robot.wheel_base``);
+- ``geometry_msgs/msg/Vector3Stamped``: commands (x = v_r, y = v_l [m/s], slipbench's own),
+  true slips and slip estimates (x right, y left).
 
 The heading is ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the orientation quaternion,
 unwrapped along the topic (continuous, as the simulator's).  Frames are not read: a log's
@@ -189,7 +186,8 @@ class _Reading:
         return self
 
     def __exit__(self, kind, exc, tb) -> bool:
-        if exc is None or isinstance(exc, SlipbenchError) or not isinstance(exc, Exception):
+        passes = (SlipbenchError, MemoryError)  # a MemoryError is no corrupt file
+        if exc is None or isinstance(exc, passes) or not isinstance(exc, Exception):
             return False
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         msg = (
