@@ -34,7 +34,7 @@ __all__ = [
     "EXPORT_FORMATS", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS", "REGRESSION_STORE",
     "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE", "ExportResult", "MarginsResult", "ScoreResult",
     "SlipAnalysis", "SweepResult",
-    "advise", "bench", "compare", "controller_names", "describe_scheduler",
+    "advise", "bag_target", "bench", "compare", "controller_names", "describe_scheduler",
     "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
     "margins", "margins_json", "metrics_json", "parse_grid", "prepare", "presets", "regress",
     "robustness",
@@ -209,7 +209,8 @@ def compare(
     written.
 
     Returns a :class:`CompareResult`: ``.metrics`` (rows as metrics.csv), ``.per_run``,
-    ``.traces[name]``, ``.write(out_dir)``; simulation estimates, not certified bounds.
+    ``.traces[name]``, ``.write(out_dir)``, ``.write_bag(path)`` (the runs as a ROS 2 bag);
+    simulation estimates, not certified bounds.
 
     Examples
     --------
@@ -444,6 +445,23 @@ def scheduler_warnings(
     from slipbench.experiments.parallel import resolve_scheduler, unused_options
 
     return unused_options(resolve_scheduler(scheduler, workers, command), workers, chunk)
+
+
+def bag_target(path: Path | str, storage: str | None = None, *, force: bool = False):
+    """The rosbag2 directory and storage ``CompareResult.write_bag(path, storage=storage,
+    force=force)`` would write, checked without writing (``--bag``, before the simulation):
+    ``(Path, "mcap" | "sqlite3")``; a ``.mcap``/``.db3`` suffix names the directory without it.
+    Raises ``UsageError`` (storage) or ``OutputError`` (exists without ``force``, not a bag).
+
+    Examples
+    --------
+    >>> import slipbench.api
+    >>> slipbench.api.bag_target("out/run.db3")
+    (PosixPath('out/run'), 'sqlite3')
+    """
+    from slipbench.report.bag import bag_target as _bag_target
+
+    return _bag_target(path, storage, force=force)
 
 
 def controller_names() -> tuple[str, ...]:

@@ -2,7 +2,8 @@
 and Ctrl-C and SIGTERM held back while a set is published; and the UTC timestamp of files.
 
 Every module that writes a result (the artefact, tables, figures, sweep caches) goes through
-:func:`atomic_path` or :func:`staged_output`; nothing else in slipbench opens a file for writing.
+:func:`atomic_path` or :func:`staged_output` (a directory written by another library, as a
+rosbag2, through :func:`staged_directory`); nothing else in slipbench opens a file for writing.
 Every JSON text slipbench writes or prints comes from :func:`json_text` (a non-finite number is
 ``null``), except the hashed payloads whose bytes are part of stored hashes (the config hash, the
 artefact's attribute hash and its ``solver_options`` attribute).
@@ -33,6 +34,7 @@ __all__ = [
     "json_text",
     "remove_stale_stages",
     "require_file",
+    "staged_directory",
     "staged_output",
     "utc_timestamp",
     "write_text",
@@ -298,6 +300,66 @@ def staged_output(out: Path) -> Iterator[Path]:
             except OSError as exc:
                 raise OutputError(explain_os_error(out, exc)) from exc
             _publish(stage, out)
+            published = True
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+        if not published:
+            for d in created:
+                with contextlib.suppress(OSError):
+                    d.rmdir()
+
+
+@contextlib.contextmanager
+def staged_directory(target: Path, *, replace: bool = False) -> Iterator[Path]:
+    """Yield a path ``<stage>/<target.name>`` for a writer that creates a whole directory (a
+    rosbag2, written by :mod:`rosbags`), then move it to ``target`` in one rename.
+
+    The stage (``.stage-<pid>-*`` beside ``target``, removed by a later call if its process
+    died) is created at once, so an unwritable place fails before any work.  The yielded path
+    does not exist: the writer creates it (a directory of the same name as ``target``, so the
+    files a writer names after its directory keep their names).  On success it is renamed to
+    ``target``; an existing ``target`` is refused, unless ``replace``, when it is swapped out
+    and removed after the new one is in place (Ctrl-C and SIGTERM held back meanwhile).  On
+    any error or interrupt the stage is removed, ``target`` is left as it was, and directories
+    this call created are removed again.
+
+    Raises
+    ------
+    OutputError
+        When ``target`` exists (without ``replace``), is a file, or its place cannot be written.
+    """
+    target = Path(target)
+    if (target.exists() or target.is_symlink()) and not replace:
+        msg = f"{target}: exists already (give --force to replace it)"
+        raise OutputError(msg)
+    if target.is_symlink() or (target.exists() and not target.is_dir()):
+        msg = f"cannot replace {target}: it is not a directory"
+        raise OutputError(msg)
+    parent = target.parent
+    created = [d for d in (parent, *parent.parents) if not d.exists()]  # deepest first
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_stages(parent)
+        stage = Path(tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{os.getpid()}-", dir=parent))
+    except OSError as exc:
+        raise OutputError(explain_os_error(target, exc)) from exc
+    published = False
+    try:
+        yield stage / target.name
+        with deferred_sigint():
+            old = stage / (_STAGE_PREFIX + "old")
+            try:
+                if target.exists():
+                    os.replace(target, old)
+                try:
+                    os.replace(stage / target.name, target)
+                except OSError:
+                    if old.exists():
+                        os.replace(old, target)
+                    raise
+            except OSError as exc:
+                msg = f"cannot replace {target}: {exc.strerror or exc} (it was left as it was)"
+                raise OutputError(msg) from exc
             published = True
     finally:
         shutil.rmtree(stage, ignore_errors=True)

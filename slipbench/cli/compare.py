@@ -20,6 +20,7 @@ from slipbench.cli.common import (
     echo,
     progress,
 )
+from slipbench.errors import UsageError
 from slipbench.io import json_text, staged_output
 
 GainsOpt = Annotated[
@@ -34,6 +35,28 @@ SeedOpt = Annotated[
     int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
 ]
 NoPlotsOpt = Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")]
+BagOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--bag",
+        help="Also write the runs as a ROS 2 bag (rosbag2, for Foxglove, PlotJuggler, ros2 bag "
+        "play): a directory holding metadata.yaml and one storage file named after it; "
+        "OUT.mcap (or OUT.db3) names the directory OUT, so --bag out/run.mcap writes "
+        "out/run/run.mcap. Topics /<controller>/odom, wheel_cmd, slip_estimate, slip, error "
+        "(further runs under /<controller>/run<k>/), /reference/odom, /reference/path, /tf, "
+        "/metadata; stamps are simulated time. An existing bag is refused unless --force.",
+    ),
+]
+BagStorageOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--bag-storage",
+        help="Storage of --bag: mcap (default) or sqlite3 (.db3); a .db3 --bag implies sqlite3.",
+    ),
+]
+ForceOpt = Annotated[
+    bool, typer.Option("--force", help="Replace an existing --bag (a rosbag2 directory).")
+]
 
 
 def _run(
@@ -52,6 +75,9 @@ def _run(
     log_label: str | None = None,
     html: bool = True,
     json_out: bool = False,
+    bag: Path | None = None,
+    bag_storage: str | None = None,
+    force: bool = False,
 ):
     """Prepare (every check that needs no file), stage the outputs, run, write; print."""
     import time
@@ -59,6 +85,11 @@ def _run(
     common.QUIET_STDOUT = json_out
 
     prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
+    if bag is not None:  # an existing or misnamed bag fails here too
+        bag_dir, bag_storage = api.bag_target(bag, bag_storage, force=force)
+    elif bag_storage is not None or force:
+        msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
+        raise UsageError(msg)
     n_runs = cfg.simulation.runs if runs is None else runs
     with staged_output(out_dir) as stage:  # fails here, before any solve, if --out is unwritable
         steps = prep.scenario.steps * len(prep.controllers)
@@ -84,6 +115,10 @@ def _run(
         if html:
             figures = [p for p in written if p.suffix == ".png"]
             written.append(api.write_report(result, stage, figures, command_line()))
+        if bag is not None:  # inside the stage: a failed bag publishes nothing
+            t_bag = time.perf_counter()
+            bag_dir = result.write_bag(bag_dir, storage=bag_storage, force=force)
+            bag_s = time.perf_counter() - t_bag
     if result.gains_note:
         echo(result.gains_note)
     warning = result.initial_error_warning()
@@ -109,11 +144,20 @@ def _run(
         echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
     if html:
         echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
+    if bag is not None:
+        size = sum(f.stat().st_size for f in bag_dir.iterdir())
+        echo(
+            f"bag:    {bag_dir}/ (rosbag2, {bag_storage}, {size / 1e6:.3g} MB, "
+            f"written in {bag_s:.2f} s; open {bag_dir}/{bag_dir.name}"
+            f"{'.mcap' if bag_storage == 'mcap' else '.db3'} in Foxglove, or ros2 bag play)"
+        )
     if json_out:
         import json
 
         body = json.loads(api.metrics_json(result))
         body["out"] = str(out_dir)
+        if bag is not None:
+            body["bag"] = str(bag_dir)
         typer.echo(json_text(body))
 
 
@@ -167,13 +211,17 @@ def compare(
     ] = None,
     no_html: HtmlOpt = False,
     json_out: JsonOpt = False,
+    bag: BagOpt = None,
+    bag_storage: BagStorageOpt = None,
+    force: ForceOpt = False,
     set_: SetOpt = None,
 ) -> None:
     """Run every controller on the same noisy Monte Carlo runs; print and write the metrics.
 
     Errors are in m and rad, wheel speeds in m/s, times in s. Writes metrics.csv/.md/.json,
-    per_run.csv, PNG figures and report.html to --out. Numbers are simulation estimates (mean
-    and 95 % interval over runs), not certified bounds.
+    per_run.csv, PNG figures and report.html to --out; with --bag, the first 20 runs of every
+    controller as a ROS 2 bag. Numbers are simulation estimates (mean and 95 % interval over
+    runs), not certified bounds.
     """
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
@@ -197,6 +245,9 @@ def compare(
         log_label=log_label,
         html=not no_html,
         json_out=json_out,
+        bag=bag,
+        bag_storage=bag_storage,
+        force=force,
     )
 
 
@@ -213,6 +264,9 @@ def sim(
     gains: GainsOpt = None,
     no_plots: NoPlotsOpt = False,
     no_html: HtmlOpt = False,
+    bag: BagOpt = None,
+    bag_storage: BagStorageOpt = None,
+    force: ForceOpt = False,
     set_: SetOpt = None,
 ) -> None:
     """Simulate one run of one controller; write trace.csv (one row per sample) and figures.
@@ -222,8 +276,22 @@ def sim(
     [m/s], u2 [rad/s], commanded (the law's, before delay, ramp and saturation) and applied
     wheel speeds [m/s], and the rim speeds delivered at the end of each sample [m/s] (after the
     radius error and the motor lag of robot.motor_time_constant; the applied ones in the ideal
-    plant).
+    plant). With --bag, the run also as a ROS 2 bag (the same samples as trace.csv).
     """
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
-    _run(cfg, config, gains, 1, seed, [controller], out_dir, no_plots, trace=True, html=not no_html)
+    _run(
+        cfg,
+        config,
+        gains,
+        1,
+        seed,
+        [controller],
+        out_dir,
+        no_plots,
+        trace=True,
+        html=not no_html,
+        bag=bag,
+        bag_storage=bag_storage,
+        force=force,
+    )

@@ -209,6 +209,47 @@ class CompareResult:
             written += self.plot(out)
         return written
 
+    def write_bag(
+        self, path: Path | str, *, storage: str | None = None, force: bool = False
+    ) -> Path:
+        """Write the first :data:`KEEP_TRACES` runs (or fewer, as many as were run) of every
+        controller as a ROS 2 bag (:mod:`slipbench.report.bag`), all or nothing; returns the
+        rosbag2 directory.
+
+        ``path`` ending in ``.mcap`` or ``.db3`` names the directory without the suffix
+        (``out/run.mcap`` writes ``out/run/run.mcap`` and ``out/run/metadata.yaml``);
+        ``storage`` is ``"mcap"`` (default) or ``"sqlite3"``; an existing bag is replaced only
+        with ``force`` (:func:`~slipbench.report.bag.bag_target`).
+        """
+        from slipbench import __version__
+        from slipbench.io import staged_directory
+        from slipbench.report.bag import bag_target, write_bag
+
+        target, storage = bag_target(path, storage, force=force)
+        prep = self.prepared
+        metadata = {
+            "config": prep.source or prep.name,
+            "config_name": prep.name,
+            "config_sha256": prep.config_sha256,
+            "seed": self.seed,
+            "slipbench_version": __version__,
+            "runs_simulated": self.runs,
+            "mu": self.gains.mu,
+            "engine": {name: tr.engine for name, tr in self.traces.items()},
+        }
+        wheel_radius = getattr(prep.config.robot, "wheel_radius", None)
+        with staged_directory(target, replace=force) as stage:
+            write_bag(
+                stage,
+                self.traces,
+                wheel_base=self.scenario.wheel_base,
+                metadata=metadata,
+                storage=storage,
+                wheel_radius=wheel_radius,
+                runs=KEEP_TRACES,
+            )
+        return target
+
     def plot(self, out_dir: Path | str) -> list[Path]:
         """Write the PNG figures into ``out_dir``; returns their paths."""
         from slipbench.report.figures import plot_all

@@ -1,0 +1,548 @@
+"""Simulated runs as a ROS 2 bag (rosbag2: MCAP or SQLite 3), for Foxglove, PlotJuggler, rqt_bag
+and ``ros2 bag play``; written with :mod:`rosbags` (no ROS installation), ROS 2 Humble message
+types, CDR.
+
+What a bag holds (:func:`topic_table`; the reader of ``slipbench score`` and
+``trajectory.kind: rosbag`` reads the same layout):
+
+- per controller, run 0 on ``/<controller>/...`` and every further run ``k`` on
+  ``/<controller>/run<k>/...``: ``odom`` (true pose, twist of the applied wheel speeds),
+  ``wheel_cmd`` (the commanded wheel speeds), ``slip_estimate``, ``slip`` (the true slip) and
+  ``error`` (the true error (6));
+- ``/reference/odom`` and one ``/reference/path``; ``/tf`` (run 0: ``odom`` to each robot's
+  ``base_link``); one ``/metadata`` (JSON, also in ``metadata.yaml``'s ``custom_data``).
+
+Stamps are simulated time: sample ``k`` (0 .. N) is stamped ``t_k`` in integer nanoseconds
+(``round(t * 1e9)``), in the header and as the receive time, so a bag starts at 0 s (1970-01-01
+in a viewer's wall-clock display).  Every run-stamped topic has one message per sample, N + 1;
+a value that belongs to a step (commands, slip, the twist) is NaN in the last one, as in
+``trace.csv``'s last row.
+
+The numerics are batched: the messages of a topic are built from one serialized template whose
+value bytes are overwritten for every sample at once (:class:`_Layout`), not one message object
+a sample; only the write of each message into the storage is a loop.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slipbench.closedloop.traces import Traces
+from slipbench.errors import OutputError, UsageError
+from slipbench.io import json_text
+
+__all__ = [
+    "BAG_VERSION",
+    "FIXED_FRAME",
+    "STORAGES",
+    "WHEEL_JOINTS",
+    "bag_target",
+    "topic_table",
+    "write_bag",
+]
+
+#: Storage plugins of ``--bag-storage`` and the file suffix each writes.
+STORAGES = {"mcap": ".mcap", "sqlite3": ".db3"}
+#: The rosbag2 metadata version written (``metadata.yaml``; 8 is Jazzy's, with custom_data).
+BAG_VERSION = 8
+#: The fixed frame of every pose; each robot's body frame is ``<controller>/base_link``.
+FIXED_FRAME = "odom"
+#: Joint names of ``wheel_cmd`` when it is a ``sensor_msgs/msg/JointState``.
+WHEEL_JOINTS = ("right_wheel", "left_wheel")
+#: What ``/metadata`` calls its own layout.
+FORMAT = "slipbench.bag/1"
+
+ODOMETRY = "nav_msgs/msg/Odometry"
+PATH = "nav_msgs/msg/Path"
+VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+STRING = "std_msgs/msg/String"
+
+
+def bag_target(path: Path | str, storage: str | None = None, *, force: bool = False):
+    """The rosbag2 directory and storage that ``--bag path [--bag-storage storage]`` mean.
+
+    A rosbag2 is a directory (``metadata.yaml`` and one storage file named after it): a path
+    ending in ``.mcap`` or ``.db3`` names the directory without that suffix (``out/run.mcap``
+    is the directory ``out/run`` holding ``run.mcap``), and sets the storage when none is
+    given; any other path is the directory itself (storage default ``mcap``).  An existing
+    directory is refused unless ``force``, and even then only when it is a rosbag2 (a
+    ``metadata.yaml`` and files only), so ``--force`` cannot remove a directory of other files.
+
+    Returns
+    -------
+    (Path, str)
+        The directory and the storage (a key of :data:`STORAGES`).
+
+    Raises
+    ------
+    UsageError
+        For an unknown storage, or a suffix of the other storage.
+    OutputError
+        When the directory exists (without ``force``), is not a rosbag2, or is a file.
+    """
+    path = Path(path)
+    if storage is not None and storage not in STORAGES:
+        msg = f"--bag-storage {storage!r}: expected one of {', '.join(STORAGES)}"
+        raise UsageError(msg)
+    by_suffix = {suffix: name for name, suffix in STORAGES.items()}
+    implied = by_suffix.get(path.suffix.lower())
+    if implied is not None:
+        if storage is not None and storage != implied:
+            msg = (
+                f"--bag {path}: a {path.suffix} name with --bag-storage {storage}; "
+                f"name it {path.with_suffix(STORAGES[storage]).name} or drop the suffix"
+            )
+            raise UsageError(msg)
+        path = path.with_suffix("")
+    if not path.name or path.name in (".", ".."):
+        msg = f"--bag {path}: expected the name of a bag directory"
+        raise UsageError(msg)
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        msg = f"--bag: {path} exists and is not a directory"
+        raise OutputError(msg)
+    if path.exists():
+        if not force:
+            msg = f"--bag: {path} exists already (give --force to replace it)"
+            raise OutputError(msg)
+        if not _is_rosbag2(path):
+            msg = f"--bag: {path} is a directory that is not a rosbag2; not replacing it"
+            raise OutputError(msg)
+    return path, storage or implied or "mcap"
+
+
+def _is_rosbag2(path: Path) -> bool:
+    """A ``metadata.yaml`` and regular files only (what a rosbag2 writer makes)."""
+    try:
+        entries = list(path.iterdir())
+    except OSError:
+        return False
+    names = {p.name for p in entries}
+    return "metadata.yaml" in names and all(p.is_file() and not p.is_symlink() for p in entries)
+
+
+def topic_table(wheel_radius: float | None = None) -> list[dict[str, str]]:
+    """The topics of a bag as rows ``topic``, ``type``, ``content`` (``{controller}`` stands
+    for each controller; a run ``k >= 1`` has the same five topics under
+    ``/{controller}/run{k}/``)."""
+    if wheel_radius is None:
+        cmd = (VECTOR3_STAMPED, "commanded wheel rim speeds x = v_r_cmd, y = v_l_cmd [m/s], z = 0")
+    else:
+        cmd = (
+            JOINT_STATE,
+            f"commanded wheel speeds, velocity [rad/s] of joints {', '.join(WHEEL_JOINTS)} "
+            f"(rim speed / robot.wheel_radius {wheel_radius:g} m)",
+        )
+    rows = [
+        (
+            "/{controller}/odom",
+            ODOMETRY,
+            "true pose x, y [m] (z = 0), heading as the quaternion (0, 0, sin(theta/2), "
+            "cos(theta/2)); twist linear.x = (v_r + v_l)/2 [m/s], angular.z = (v_r - v_l)/b "
+            "[rad/s] of the applied wheel speeds (trace.csv's v_r, v_l); frame odom, child "
+            "{controller}/base_link",
+        ),
+        ("/{controller}/wheel_cmd", *cmd),
+        ("/{controller}/slip_estimate", VECTOR3_STAMPED, "x = i_r_est, y = i_l_est [-]"),
+        ("/{controller}/slip", VECTOR3_STAMPED, "true slip x = i_r, y = i_l [-]"),
+        (
+            "/{controller}/error",
+            VECTOR3_STAMPED,
+            "true tracking error (6) x = e_x, y = e_y [m], z = e_theta [rad], robot frame",
+        ),
+        (
+            "/reference/odom",
+            ODOMETRY,
+            "reference pose; twist of the reference wheel speeds v_r_ref, v_l_ref",
+        ),
+        ("/reference/path", PATH, "one message: the reference pose of every sample, stamped"),
+        (
+            "/tf",
+            TF_MESSAGE,
+            "run 0: odom -> {controller}/base_link per controller, odom -> reference/base_link",
+        ),
+        ("/metadata", STRING, "one message: provenance and this table as JSON"),
+    ]
+    return [{"topic": t, "type": ty, "content": c} for t, ty, c in rows]
+
+
+# -- CDR messages from a template -----------------------------------------------------------
+
+#: Stamp sentinels: unique bit patterns a template carries where a stamp's sec and nanosec go.
+_SEC, _NSEC = 0x13579BDF, 0x2468ACE0
+
+
+def _sentinels(n: int) -> list[float]:
+    """``n`` floats whose 8-byte patterns are distinct and unlike any other template bytes."""
+    return [float(np.pi * 1.0e7 + 0.1234567 * (i + 1)) for i in range(n)]
+
+
+def _offsets(raw: bytes, pattern: bytes) -> list[int]:
+    out, at = [], raw.find(pattern)
+    while at >= 0:
+        out.append(at)
+        at = raw.find(pattern, at + 1)
+    return out
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The serialized bytes of a message type with fixed strings and sequence lengths, and where
+    its stamps and varying float64 fields lie, so a batch of messages is one array operation.
+
+    ``make(sec, nanosec, values)`` builds the message object (the typestore's classes) with
+    ``values`` in the varying fields; the offsets are found by serializing it once with
+    sentinel values (each float must occur exactly once; every stamp of the message takes the
+    same value).
+    """
+
+    template: NDArray
+    stamp_offsets: tuple[tuple[int, int], ...]
+    value_offsets: tuple[int, ...]
+
+    @classmethod
+    def of(cls, typestore, msgtype: str, make: Callable[[int, int, Sequence[float]], Any], n: int):
+        marks = _sentinels(n)
+        raw = bytes(typestore.serialize_cdr(make(_SEC, _NSEC, marks), msgtype, little_endian=True))
+        values = []
+        for mark in marks:
+            found = _offsets(raw, struct.pack("<d", mark))
+            if len(found) != 1:  # a layout this module cannot patch: a programming error
+                msg = f"{msgtype}: a template value occurs {len(found)} times"
+                raise RuntimeError(msg)
+            values.append(found[0])
+        secs = _offsets(raw, struct.pack("<iI", _SEC, _NSEC))
+        stamps = tuple((at, at + 4) for at in secs)
+        template = np.frombuffer(raw, dtype=np.uint8).copy()
+        return cls(template, stamps, tuple(values))
+
+    def pack(self, ns: NDArray, values: NDArray) -> list[bytes]:
+        """One serialized message per row: stamps ``ns`` (n,) [ns], ``values`` (n, fields)."""
+        n, size = len(ns), self.template.size
+        buf = np.broadcast_to(self.template, (n, size)).copy()
+        sec = (ns // 1_000_000_000).astype("<i4")
+        nsec = (ns % 1_000_000_000).astype("<u4")
+        for s, ns_at in self.stamp_offsets:
+            buf[:, s : s + 4] = sec.view(np.uint8).reshape(n, 4)
+            buf[:, ns_at : ns_at + 4] = nsec.view(np.uint8).reshape(n, 4)
+        floats = np.ascontiguousarray(values, dtype="<f8")
+        for j, at in enumerate(self.value_offsets):
+            buf[:, at : at + 8] = floats[:, j : j + 1].view(np.uint8)
+        raw = buf.tobytes()
+        return [raw[i * size : (i + 1) * size] for i in range(n)]
+
+
+class _Messages:
+    """Builders of the message types a bag holds, over one typestore."""
+
+    def __init__(self, typestore) -> None:
+        self.ts = typestore
+        self.t = typestore.types
+        self._cov = np.zeros(36)
+
+    def stamp(self, sec: int, nsec: int, frame: str):
+        return self.t["std_msgs/msg/Header"](
+            self.t["builtin_interfaces/msg/Time"](sec, nsec), frame
+        )
+
+    def pose(self, x, y, qz, qw):
+        g = self.t
+        return g["geometry_msgs/msg/Pose"](
+            g["geometry_msgs/msg/Point"](x, y, 0.0),
+            g["geometry_msgs/msg/Quaternion"](0.0, 0.0, qz, qw),
+        )
+
+    def odometry(self, child: str):
+        """Odometry in :data:`FIXED_FRAME`; values x, y, qz, qw, v, omega."""
+        g = self.t
+        vec = g["geometry_msgs/msg/Vector3"]
+
+        def make(sec, nsec, v):
+            return g[ODOMETRY](
+                self.stamp(sec, nsec, FIXED_FRAME),
+                child,
+                g["geometry_msgs/msg/PoseWithCovariance"](self.pose(*v[:4]), self._cov),
+                g["geometry_msgs/msg/TwistWithCovariance"](
+                    g["geometry_msgs/msg/Twist"](vec(v[4], 0.0, 0.0), vec(0.0, 0.0, v[5])),
+                    self._cov,
+                ),
+            )
+
+        return _Layout.of(self.ts, ODOMETRY, make, 6)
+
+    def vector3(self, frame: str, n: int = 3):
+        """Vector3Stamped; values x, y (, z; else z = 0)."""
+        g = self.t
+
+        def make(sec, nsec, v):
+            xyz = [*v, *([0.0] * (3 - n))]
+            return g[VECTOR3_STAMPED](
+                self.stamp(sec, nsec, frame), g["geometry_msgs/msg/Vector3"](*xyz)
+            )
+
+        return _Layout.of(self.ts, VECTOR3_STAMPED, make, n)
+
+    def joint_state(self, frame: str):
+        """JointState of :data:`WHEEL_JOINTS`; values their velocities [rad/s]."""
+        g = self.t
+
+        def make(sec, nsec, v):
+            empty = np.zeros(0)
+            return g[JOINT_STATE](
+                self.stamp(sec, nsec, frame), list(WHEEL_JOINTS), empty, np.array(v), empty
+            )
+
+        return _Layout.of(self.ts, JOINT_STATE, make, 2)
+
+    def transforms(self, children: Sequence[str], sec, nsec, values: Sequence[Sequence[float]]):
+        g = self.t
+        vec, quat = g["geometry_msgs/msg/Vector3"], g["geometry_msgs/msg/Quaternion"]
+        return g[TF_MESSAGE](
+            [
+                g["geometry_msgs/msg/TransformStamped"](
+                    self.stamp(sec, nsec, FIXED_FRAME),
+                    child,
+                    g["geometry_msgs/msg/Transform"](vec(x, y, 0.0), quat(0.0, 0.0, qz, qw)),
+                )
+                for child, (x, y, qz, qw) in zip(children, values, strict=True)
+            ]
+        )
+
+    def tf(self, children: Sequence[str]):
+        """TFMessage of one transform per child; values x, y, qz, qw of each in turn."""
+
+        def make(sec, nsec, v):
+            return self.transforms(children, sec, nsec, np.reshape(v, (-1, 4)))
+
+        return _Layout.of(self.ts, TF_MESSAGE, make, 4 * len(children))
+
+    def serialize(self, msg, msgtype: str) -> bytes:
+        return bytes(self.ts.serialize_cdr(msg, msgtype, little_endian=True))
+
+
+# -- the numbers of each topic ----------------------------------------------------------------
+
+
+def _quat_pose(pose: NDArray) -> NDArray:
+    """(n, 3) poses -> (n, 4) ``x, y, qz, qw`` (rotation about z by theta)."""
+    half = 0.5 * pose[:, 2]
+    return np.column_stack([pose[:, 0], pose[:, 1], np.sin(half), np.cos(half)])
+
+
+def _twist(wheels: NDArray, wheel_base: float, samples: int) -> NDArray:
+    """(N, 2) right/left wheel speeds -> (samples, 2) ``v, omega``, NaN past the steps."""
+    out = np.full((samples, 2), np.nan)
+    n = wheels.shape[0]
+    out[:n, 0] = 0.5 * (wheels[:, 0] + wheels[:, 1])
+    out[:n, 1] = (wheels[:, 0] - wheels[:, 1]) / wheel_base
+    return out
+
+
+def _per_sample(step_values: NDArray, samples: int) -> NDArray:
+    """(N, k) values of the steps -> (samples, k), NaN in the rows past them (trace.csv's)."""
+    out = np.full((samples, step_values.shape[1]), np.nan)
+    out[: step_values.shape[0]] = step_values
+    return out
+
+
+def stamps_ns(t: NDArray) -> NDArray:
+    """Simulated times [s] as integer nanoseconds (``round(t * 1e9)``)."""
+    return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class _Stream:
+    """The messages of one topic: one per sample (``at`` None) or one at sample ``at``."""
+
+    topic: str
+    msgtype: str
+    messages: list[bytes]
+    at: int | None = None
+
+
+def _run_streams(
+    m: _Messages,
+    tr: Traces,
+    run: int,
+    prefix: str,
+    ns: NDArray,
+    wheel_base: float,
+    wheel_radius: float | None,
+) -> list[_Stream]:
+    """The five topics of one run of one controller, under ``prefix`` (its body frame is
+    ``<prefix>/base_link`` without the leading slash)."""
+    samples = len(ns)
+    child = f"{prefix[1:]}/base_link"
+    xy = m.vector3(child, 2)
+    odom = np.column_stack(
+        [_quat_pose(tr.pose[:, run]), _twist(tr.wheels[:, run], wheel_base, samples)]
+    )
+    cmd = _per_sample(tr.cmd[:, run], samples)
+    if wheel_radius is None:
+        cmd_type, cmd_layout = VECTOR3_STAMPED, xy
+    else:
+        cmd_type, cmd_layout, cmd = JOINT_STATE, m.joint_state(child), cmd / wheel_radius
+    per_topic = [
+        ("odom", ODOMETRY, m.odometry(child), odom),
+        ("wheel_cmd", cmd_type, cmd_layout, cmd),
+        ("slip_estimate", VECTOR3_STAMPED, xy, _per_sample(tr.slip_est[:, run], samples)),
+        ("slip", VECTOR3_STAMPED, xy, _per_sample(tr.slip[:, run], samples)),
+        ("error", VECTOR3_STAMPED, m.vector3(child, 3), tr.e_true[:, run]),
+    ]
+    return [
+        _Stream(f"{prefix}/{name}", msgtype, layout.pack(ns, values))
+        for name, msgtype, layout, values in per_topic
+    ]
+
+
+def _tf_stream(m: _Messages, traces: Mapping[str, Traces], ns: NDArray) -> _Stream:
+    """``/tf`` of run 0: every robot and the reference, one message a sample (a robot whose
+    pose is not finite, after a divergence, is left out of that sample's message)."""
+    first = next(iter(traces.values()))
+    children = [f"{name}/base_link" for name in traces] + ["reference/base_link"]
+    poses = [_quat_pose(tr.pose[:, 0]) for tr in traces.values()] + [_quat_pose(first.ref_pose)]
+    values = np.concatenate(poses, axis=1)  # (samples, 4 x children)
+    messages = m.tf(children).pack(ns, values)
+    finite = np.isfinite(values).reshape(len(ns), len(children), 4).all(axis=2)
+    for k in np.flatnonzero(~finite.all(axis=1)):  # the rare samples after a divergence
+        keep = np.flatnonzero(finite[k])
+        sec, nsec = divmod(int(ns[k]), 1_000_000_000)
+        msg = m.transforms(
+            [children[i] for i in keep], sec, nsec, [values[k, 4 * i : 4 * i + 4] for i in keep]
+        )
+        messages[k] = m.serialize(msg, TF_MESSAGE)
+    return _Stream("/tf", TF_MESSAGE, messages)
+
+
+def _reference_streams(m: _Messages, tr: Traces, ns: NDArray, wheel_base: float) -> list[_Stream]:
+    samples = len(ns)
+    ref = np.column_stack([_quat_pose(tr.ref_pose), _twist(tr.ref_wheels, wheel_base, samples)])
+    odom = _Stream("/reference/odom", ODOMETRY, m.odometry("reference/base_link").pack(ns, ref))
+    g = m.t
+    poses = [
+        g["geometry_msgs/msg/PoseStamped"](
+            m.stamp(*divmod(int(t), 1_000_000_000), FIXED_FRAME), m.pose(*row)
+        )
+        for t, row in zip(ns.tolist(), _quat_pose(tr.ref_pose).tolist(), strict=True)
+    ]
+    sec, nsec = divmod(int(ns[0]), 1_000_000_000)
+    path = g[PATH](m.stamp(sec, nsec, FIXED_FRAME), poses)
+    return [odom, _Stream("/reference/path", PATH, [m.serialize(path, PATH)], at=0)]
+
+
+def _runs_of(traces: Mapping[str, Traces], runs: int | None) -> int:
+    kept = min(tr.runs for tr in traces.values())
+    return kept if runs is None else min(kept, runs)
+
+
+def write_bag(
+    path: Path | str,
+    traces: Mapping[str, Traces],
+    *,
+    wheel_base: float,
+    metadata: Mapping[str, Any],
+    storage: str = "mcap",
+    wheel_radius: float | None = None,
+    runs: int | None = None,
+) -> dict[str, Any]:
+    """Write the runs of ``traces`` as a new rosbag2 directory ``path`` (it must not exist; see
+    :func:`slipbench.io.staged_directory` for an all-or-nothing write).
+
+    Parameters
+    ----------
+    path : Path
+        The rosbag2 directory to create; its storage file is ``<name>.mcap`` or ``<name>.db3``.
+    traces : mapping of str to Traces
+        Per controller, its traces (the same scenario: the reference is the first's).
+    wheel_base : float
+        b [m] of the twists (the design's, which the reference and the laws use).
+    metadata : mapping
+        Provenance (config, seed, config_sha256, slipbench version, ...); the bag's own keys
+        (``sample_time``, ``controllers``, ``runs``, ``topics``, ``wheel_cmd``, ...) are added.
+    storage : {"mcap", "sqlite3"}
+        The storage plugin.
+    wheel_radius : float or None
+        ``robot.wheel_radius`` [m]: ``wheel_cmd`` is a JointState in rad/s when given, else a
+        Vector3Stamped in m/s.
+    runs : int or None
+        At most this many runs per controller (default: every run of ``traces``).
+
+    Returns
+    -------
+    dict
+        The metadata written (``/metadata`` and ``custom_data``).
+    """
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+    from rosbags.typesys import Stores, get_typestore
+
+    if not traces:
+        msg = "no controller traces to write into a bag"
+        raise UsageError(msg)
+    first = next(iter(traces.values()))
+    n_runs = _runs_of(traces, runs)
+    ns = stamps_ns(first.t)
+    m = _Messages(get_typestore(Stores.ROS2_HUMBLE))
+    meta = {
+        "format": FORMAT,
+        **metadata,
+        "sample_time": float(first.t[1] - first.t[0]) if len(first.t) > 1 else None,
+        "steps": first.steps,
+        "samples": len(ns),
+        "stamps": "simulated time t_k = k * sample_time [ns], header and receive time alike",
+        "controllers": list(traces),
+        "runs_in_bag": n_runs,
+        "run_topics": "run 0 on /{controller}/..., run k >= 1 on /{controller}/run{k}/...",
+        "last_sample": "commands, slip and twists are NaN at sample N, as in trace.csv",
+        "wheel_base": float(wheel_base),
+        "wheel_radius": None if wheel_radius is None else float(wheel_radius),
+        "wheel_cmd": {
+            "type": VECTOR3_STAMPED if wheel_radius is None else JOINT_STATE,
+            "unit": "m/s" if wheel_radius is None else "rad/s",
+        },
+        "fixed_frame": FIXED_FRAME,
+        "topics": topic_table(wheel_radius),
+    }
+    text = json_text(meta)
+
+    streams: list[_Stream] = [
+        _Stream("/metadata", STRING, [m.serialize(m.t[STRING](text), STRING)], at=0)
+    ]
+    streams += _reference_streams(m, first, ns, wheel_base)
+    streams.append(_tf_stream(m, {name: tr for name, tr in traces.items()}, ns))
+    for name, tr in traces.items():
+        for run in range(n_runs):
+            prefix = f"/{name}" if run == 0 else f"/{name}/run{run}"
+            streams += _run_streams(m, tr, run, prefix, ns, wheel_base, wheel_radius)
+
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    writer = Writer(Path(path), version=BAG_VERSION, storage_plugin=plugin)
+    if storage == "mcap":  # zstd chunks: every MCAP reader (Foxglove, ros2 bag, mcap) has it
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    for key in ("config", "seed", "config_sha256", "slipbench_version"):
+        if key in meta:
+            writer.set_custom_data(f"slipbench.{key}", str(meta[key]))
+    writer.set_custom_data("slipbench.metadata", text)
+    try:
+        with writer:
+            conns = [writer.add_connection(s.topic, s.msgtype, typestore=m.ts) for s in streams]
+            every = [(c, s.messages) for c, s in zip(conns, streams, strict=True) if s.at is None]
+            single = [(c, s) for c, s in zip(conns, streams, strict=True) if s.at is not None]
+            for k, stamp in enumerate(ns.tolist()):  # in time order, as a recorder writes
+                for conn, s in single:
+                    if s.at == k:
+                        writer.write(conn, stamp, s.messages[0])
+                for conn, messages in every:
+                    writer.write(conn, stamp, messages[k])
+    except OSError as exc:
+        msg = f"cannot write the bag {path}: {exc.strerror or exc}"
+        raise OutputError(msg) from exc
+    return meta
