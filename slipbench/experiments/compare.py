@@ -222,7 +222,6 @@ class CompareResult:
         with ``force`` (:func:`~slipbench.report.bag.bag_target`).
         """
         from slipbench import __version__
-        from slipbench.io import staged_directory
         from slipbench.report.bag import bag_target, write_bag
 
         target, storage = bag_target(path, storage, force=force)
@@ -238,16 +237,16 @@ class CompareResult:
             "engine": {name: tr.engine for name, tr in self.traces.items()},
         }
         wheel_radius = getattr(prep.config.robot, "wheel_radius", None)
-        with staged_directory(target, replace=force) as stage:
-            write_bag(
-                stage,
-                self.traces,
-                wheel_base=self.scenario.wheel_base,
-                metadata=metadata,
-                storage=storage,
-                wheel_radius=wheel_radius,
-                runs=KEEP_TRACES,
-            )
+        write_bag(
+            target,
+            self.traces,
+            wheel_base=self.scenario.wheel_base,
+            metadata=metadata,
+            storage=storage,
+            wheel_radius=wheel_radius,
+            runs=KEEP_TRACES,
+            replace=force,
+        )
         return target
 
     def plot(self, out_dir: Path | str) -> list[Path]:

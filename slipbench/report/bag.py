@@ -25,6 +25,8 @@ a sample; only the write of each message into the storage is a loop.
 
 from __future__ import annotations
 
+import os
+import sqlite3
 import struct
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -36,7 +38,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.traces import Traces
 from slipbench.errors import OutputError, UsageError
-from slipbench.io import json_text
+from slipbench.io import json_text, staged_directory
 
 __all__ = [
     "BAG_VERSION",
@@ -109,6 +111,15 @@ def bag_target(path: Path | str, storage: str | None = None, *, force: bool = Fa
     if path.is_symlink() or (path.exists() and not path.is_dir()):
         msg = f"--bag: {path} exists and is not a directory"
         raise OutputError(msg)
+    for parent in path.parents:  # the nearest existing ancestor must take a new directory
+        if parent.exists():
+            if not parent.is_dir():
+                msg = f"cannot write {path}: {parent} is a file, not a directory"
+                raise OutputError(msg)
+            if not os.access(parent, os.W_OK | os.X_OK):
+                msg = f"cannot write {path}: {parent} is not writable"
+                raise OutputError(msg)
+            break
     if path.exists():
         if not force:
             msg = f"--bag: {path} exists already (give --force to replace it)"
@@ -438,6 +449,47 @@ def _reference_streams(m: _Messages, tr: Traces, ns: NDArray, wheel_base: float)
     return [odom, _Stream("/reference/path", PATH, [m.serialize(path, PATH)], at=0)]
 
 
+def _writer(path: Path, storage: str):
+    """A :class:`rosbags.rosbag2.Writer` of ``storage`` whose ``write`` skips rosbags' check
+    that the connection is one of the writer's (``connection in self.connections``: a scan of
+    dataclass comparisons per message, half the write time of a bag with the hundreds of
+    topics of a compare); every connection here comes from the writer itself."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+
+    class _Writer(Writer):
+        def write(self, connection, timestamp: int, data) -> None:
+            self.storage.write(connection, timestamp, data)
+            self.counts[connection.id] += 1
+            self.min_timestamp = min(timestamp, self.min_timestamp)
+            self.max_timestamp = max(timestamp, self.max_timestamp)
+
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    writer = _Writer(path, version=BAG_VERSION, storage_plugin=plugin)
+    if storage == "mcap":  # zstd chunks: every MCAP reader (Foxglove, ros2 bag, mcap) has it
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    return writer
+
+
+def _write(path: Path, storage: str, typestore, streams: Sequence[_Stream], ns, meta, text):
+    """Write ``streams`` into a new rosbag2 ``path``, message by message in time order."""
+    writer = _writer(path, storage)
+    for key in ("config", "seed", "config_sha256", "slipbench_version"):
+        if key in meta:
+            writer.set_custom_data(f"slipbench.{key}", str(meta[key]))
+    writer.set_custom_data("slipbench.metadata", text)
+    with writer:
+        conns = [writer.add_connection(s.topic, s.msgtype, typestore=typestore) for s in streams]
+        every = [(c, s.messages) for c, s in zip(conns, streams, strict=True) if s.at is None]
+        single = [(c, s) for c, s in zip(conns, streams, strict=True) if s.at is not None]
+        for k, stamp in enumerate(ns.tolist()):  # in time order, as a recorder writes
+            for conn, s in single:
+                if s.at == k:
+                    writer.write(conn, stamp, s.messages[0])
+            for conn, messages in every:
+                writer.write(conn, stamp, messages[k])
+
+
 def _runs_of(traces: Mapping[str, Traces], runs: int | None) -> int:
     kept = min(tr.runs for tr in traces.values())
     return kept if runs is None else min(kept, runs)
@@ -452,9 +504,11 @@ def write_bag(
     storage: str = "mcap",
     wheel_radius: float | None = None,
     runs: int | None = None,
+    replace: bool = False,
 ) -> dict[str, Any]:
-    """Write the runs of ``traces`` as a new rosbag2 directory ``path`` (it must not exist; see
-    :func:`slipbench.io.staged_directory` for an all-or-nothing write).
+    """Write the runs of ``traces`` as the rosbag2 directory ``path``, all or nothing
+    (:func:`slipbench.io.staged_directory`: an existing ``path`` is refused unless ``replace``;
+    on any failure nothing is left and an old ``path`` is as it was).
 
     Parameters
     ----------
@@ -474,16 +528,19 @@ def write_bag(
         Vector3Stamped in m/s.
     runs : int or None
         At most this many runs per controller (default: every run of ``traces``).
+    replace : bool
+        Replace an existing ``path`` (check it is a bag first: :func:`bag_target`).
 
     Returns
     -------
     dict
         The metadata written (``/metadata`` and ``custom_data``).
     """
-    from rosbags.rosbag2 import Writer
-    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
     from rosbags.typesys import Stores, get_typestore
 
+    if storage not in STORAGES:
+        msg = f"bag storage {storage!r}: expected one of {', '.join(STORAGES)}"
+        raise UsageError(msg)
     if not traces:
         msg = "no controller traces to write into a bag"
         raise UsageError(msg)
@@ -513,36 +570,17 @@ def write_bag(
     }
     text = json_text(meta)
 
-    streams: list[_Stream] = [
-        _Stream("/metadata", STRING, [m.serialize(m.t[STRING](text), STRING)], at=0)
-    ]
-    streams += _reference_streams(m, first, ns, wheel_base)
-    streams.append(_tf_stream(m, {name: tr for name, tr in traces.items()}, ns))
-    for name, tr in traces.items():
-        for run in range(n_runs):
-            prefix = f"/{name}" if run == 0 else f"/{name}/run{run}"
-            streams += _run_streams(m, tr, run, prefix, ns, wheel_base, wheel_radius)
-
-    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-    writer = Writer(Path(path), version=BAG_VERSION, storage_plugin=plugin)
-    if storage == "mcap":  # zstd chunks: every MCAP reader (Foxglove, ros2 bag, mcap) has it
-        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    for key in ("config", "seed", "config_sha256", "slipbench_version"):
-        if key in meta:
-            writer.set_custom_data(f"slipbench.{key}", str(meta[key]))
-    writer.set_custom_data("slipbench.metadata", text)
-    try:
-        with writer:
-            conns = [writer.add_connection(s.topic, s.msgtype, typestore=m.ts) for s in streams]
-            every = [(c, s.messages) for c, s in zip(conns, streams, strict=True) if s.at is None]
-            single = [(c, s) for c, s in zip(conns, streams, strict=True) if s.at is not None]
-            for k, stamp in enumerate(ns.tolist()):  # in time order, as a recorder writes
-                for conn, s in single:
-                    if s.at == k:
-                        writer.write(conn, stamp, s.messages[0])
-                for conn, messages in every:
-                    writer.write(conn, stamp, messages[k])
-    except OSError as exc:
-        msg = f"cannot write the bag {path}: {exc.strerror or exc}"
-        raise OutputError(msg) from exc
+    with staged_directory(Path(path), replace=replace) as stage:  # an unwritable place fails here
+        streams = [_Stream("/metadata", STRING, [m.serialize(m.t[STRING](text), STRING)], at=0)]
+        streams += _reference_streams(m, first, ns, wheel_base)
+        streams.append(_tf_stream(m, traces, ns))
+        for name, tr in traces.items():
+            for run in range(n_runs):
+                prefix = f"/{name}" if run == 0 else f"/{name}/run{run}"
+                streams += _run_streams(m, tr, run, prefix, ns, wheel_base, wheel_radius)
+        try:
+            _write(stage, storage, m.ts, streams, ns, meta, text)
+        except (OSError, sqlite3.Error) as exc:
+            msg = f"cannot write the bag {path}: {getattr(exc, 'strerror', None) or exc}"
+            raise OutputError(msg) from exc
     return meta
