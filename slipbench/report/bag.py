@@ -42,6 +42,7 @@ from slipbench.io import json_text, staged_directory
 
 __all__ = [
     "BAG_VERSION",
+    "CUSTOM_DATA",
     "FIXED_FRAME",
     "STORAGES",
     "WHEEL_JOINTS",
@@ -58,6 +59,14 @@ BAG_VERSION = 8
 FIXED_FRAME = "odom"
 #: Joint names of ``wheel_cmd`` when it is a ``sensor_msgs/msg/JointState``.
 WHEEL_JOINTS = ("right_wheel", "left_wheel")
+#: The ``custom_data`` keys of ``metadata.yaml`` (beside ``slipbench.metadata``, the whole JSON)
+#: and the metadata entry each holds.
+CUSTOM_DATA = {
+    "config": "slipbench.config",
+    "seed": "slipbench.seed",
+    "config_sha256": "slipbench.config_sha256",
+    "slipbench_version": "slipbench.version",
+}
 #: What ``/metadata`` calls its own layout.
 FORMAT = "slipbench.bag/1"
 
@@ -474,9 +483,9 @@ def _writer(path: Path, storage: str):
 def _write(path: Path, storage: str, typestore, streams: Sequence[_Stream], ns, meta, text):
     """Write ``streams`` into a new rosbag2 ``path``, message by message in time order."""
     writer = _writer(path, storage)
-    for key in ("config", "seed", "config_sha256", "slipbench_version"):
+    for key, name in CUSTOM_DATA.items():
         if key in meta:
-            writer.set_custom_data(f"slipbench.{key}", str(meta[key]))
+            writer.set_custom_data(name, str(meta[key]))
     writer.set_custom_data("slipbench.metadata", text)
     with writer:
         conns = [writer.add_connection(s.topic, s.msgtype, typestore=typestore) for s in streams]

@@ -165,6 +165,8 @@ def test_an_independent_mcap_decoder_reads_every_run_as_the_traces(result, mcap_
     info = yaml.safe_load((mcap_bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert json.loads(info["custom_data"]["slipbench.metadata"]) == body
     assert info["custom_data"]["slipbench.config_sha256"] == result.prepared.config_sha256
+    assert info["custom_data"]["slipbench.version"] == slipbench.__version__
+    assert info["custom_data"]["slipbench.seed"] == "4"
     assert info["storage_identifier"] == "mcap"
     assert info["message_count"] == sum(len(v) for v in messages.values())
 
