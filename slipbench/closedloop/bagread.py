@@ -501,10 +501,12 @@ def _need_radius(s: Series, wheel_radius: float | None) -> float:
 
 
 def _joint_velocities(
-    s: Series, joints: tuple[str, str] | None, key: str
+    s: Series, joints: tuple[str, str] | None, key: str, *, finite: bool = True
 ) -> tuple[NDArray, tuple[str, ...]]:
     """A JointState's two wheel velocities (n, 2) [rad/s] (by name, or the first two), and
-    notes (a default order that looks reversed)."""
+    notes (a default order that looks reversed).  ``finite``: refuse a non-finite velocity (a
+    reference must be finite; a log's commands may be NaN where there is none, as the last
+    sample of ``sim --bag`` and the last row of ``trace.csv``)."""
     out = np.empty((s.rows, 2))
     index_of: dict[tuple[str, ...], tuple[int, int]] = {}
     notes: tuple[str, ...] = ()
@@ -522,8 +524,8 @@ def _joint_velocities(
             )
             raise ConfigError(msg)
         out[k] = vel[idx[0]], vel[idx[1]]
-    bad = np.flatnonzero(~np.isfinite(out).all(axis=1))
-    if bad.size:
+    bad = np.flatnonzero(~np.isfinite(out).all(axis=1)) if finite else ()
+    if len(bad):
         k = int(bad[0])
         msg = f"{s.where(k)}: non-finite joint velocity ({out[k, 0]:g}, {out[k, 1]:g})"
         raise ConfigError(msg)
@@ -882,7 +884,7 @@ def _commands(
     _check_times(s)
     notes = _time_note(s)
     if s.msgtype == JOINT_STATE:
-        velocity, more = _joint_velocities(s, None, "")
+        velocity, more = _joint_velocities(s, None, "", finite=False)
         wheels = velocity * _need_radius(s, wheel_radius)
         columns = {"r": wheels[:, 0], "l": wheels[:, 1]}
         held = Series(s.source, s.topic, s.msgtype, s.t_ns, s.index, columns)

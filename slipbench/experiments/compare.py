@@ -236,7 +236,7 @@ class CompareResult:
             "mu": self.gains.mu,
             "engine": {name: tr.engine for name, tr in self.traces.items()},
         }
-        wheel_radius = getattr(prep.config.robot, "wheel_radius", None)
+        wheel_radius = prep.config.robot.wheel_radius
         write_bag(
             target,
             self.traces,

@@ -31,12 +31,16 @@ def _metrics(path):
         return {r["metric"]: float(r["mean"]) for r in csv.DictReader(f)}
 
 
-@pytest.fixture
-def simulated(workdir, capsys):
+def _sim(capsys, *extra):
     args = ["sim", "--controller", "adaptive", "--out", "out/one", "--no-plots"]
-    rc, out, err = run(capsys, *args, "configs/lap.yaml", "--bag", "out/one/run.mcap")
+    rc, out, err = run(capsys, *args, "configs/lap.yaml", "--bag", "out/one/run.mcap", *extra)
     assert rc == 0, err
     assert "bag:" in out
+
+
+@pytest.fixture
+def simulated(workdir, capsys):
+    _sim(capsys)
     return workdir / "out" / "one"
 
 
@@ -45,10 +49,16 @@ TOPICS += ["--cmd-topic", "/adaptive/wheel_cmd", "--slip-topic", "/adaptive/slip
 TOPICS += ["--slip-estimate-topic", "/adaptive/slip_estimate"]
 
 
-def test_score_of_a_sim_bag_equals_what_sim_reports_for_that_run(simulated, capsys):
-    want = _metrics(simulated / "metrics.csv")
+@pytest.mark.parametrize("radius", [None, 0.1])
+def test_score_of_a_sim_bag_equals_what_sim_reports_for_that_run(workdir, capsys, radius):
+    # without robot.wheel_radius the commands are a Vector3Stamped in m/s, with it a
+    # JointState in rad/s: both must give back the same commanded wheel speeds
+    extra = [] if radius is None else ["--set", f"robot.wheel_radius={radius}"]
+    _sim(capsys, *extra)
+    d = workdir / "out" / "one"
+    want = _metrics(d / "metrics.csv")
     rc, out, err = run(
-        capsys, "score", simulated / "run", *TOPICS, "--config", "configs/lap.yaml", "--json"
+        capsys, "score", d / "run", *TOPICS, "--config", "configs/lap.yaml", *extra, "--json"
     )
     assert rc == 0, err
     got = json.loads(out)["metrics"]
