@@ -87,3 +87,24 @@ def test_the_registry_builds_both_with_the_design_speed_range():
     for name, comp in (("ltv_unicycle", False), ("ltv_slip_compensated", True)):
         c = make_controller(name, LTVParams(), ctx)
         assert (c.name, c.compensate_slip, c.speed_range) == (name, comp, (0.4, 1.5))
+
+
+def test_both_ltv_laws_share_one_table_built_once(monkeypatch):
+    import slipbench.closedloop.controllers.ltv as ltv
+
+    ltv.ltv_table.cache_clear()
+    calls = []
+    solve = ltv.ltv_gain
+    monkeypatch.setattr(ltv, "ltv_gain", lambda *a: calls.append(a) or solve(*a))
+    a = LTVUnicycle(0.5, 0.1, Q_TOL, R_EFF, speed_range=(0.4, 1.5))
+    built = len(calls)
+    assert built == 2 * ltv.TABLE_POINTS - 1  # the nodes and the midpoints, once
+    b = LTVUnicycle(0.6, 0.1, Q_TOL, R_EFF, speed_range=(0.4, 1.5), compensate_slip=True)
+    assert len(calls) == built
+    assert b._table is a._table  # the wheel base is not in K
+    c = LTVUnicycle(0.5, 0.1, Q_TOL, (1.0, 3.0), speed_range=(0.4, 1.5))
+    assert len(calls) == 2 * built
+    assert c._table is not a._table
+    ltv.ltv_table.cache_clear()
+    fresh = LTVUnicycle(0.5, 0.1, Q_TOL, R_EFF, speed_range=(0.4, 1.5))
+    np.testing.assert_array_equal(fresh._table[2].c, a._table[2].c)  # the same numbers

@@ -15,12 +15,15 @@ K is tabulated once over the speeds the design range allows (``[min, max]`` of t
 wheel speeds, :data:`TABLE_POINTS` Chebyshev-spaced speeds) and interpolated with a cubic spline
 per entry; the table is checked against direct DARE solves at the midpoints between its nodes
 when it is built, and refused (falls back to a DARE per distinct speed) if the relative error
-exceeds :data:`TABLE_RTOL`.  Speeds outside the table are solved directly.
+exceeds :data:`TABLE_RTOL`.  Speeds outside the table are solved directly.  A table is a
+function of (T_m, the tolerances, the speed range) only, so it is built once per process for
+each of them (:func:`ltv_table`) and shared by both laws and by every chunk of a compare.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,7 +35,7 @@ from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 
-__all__ = ["LTVParams", "LTVUnicycle", "ltv_gain"]
+__all__ = ["LTVParams", "LTVUnicycle", "ltv_gain", "ltv_table"]
 
 #: Speeds below this magnitude are replaced by it [m/s] (WPILib).
 MIN_SPEED = 1e-4
@@ -76,6 +79,33 @@ def ltv_gain(v: float, T: float, q_tolerance, r_effort) -> NDArray:
     return np.linalg.solve(Bd.T @ S @ Bd + R, Bd.T @ S @ Ad)
 
 
+@lru_cache(maxsize=32)
+def ltv_table(T: float, q_tolerance: tuple, r_effort: tuple, lo: float, hi: float):
+    """``(lo, hi, spline)``: the cubic spline of K(v) (6 entries) over ``[lo, hi]`` [m/s] at
+    :data:`TABLE_POINTS` Chebyshev-spaced speeds, or None when ``hi <= lo`` or the spline
+    misses a direct solve at a midpoint by more than :data:`TABLE_RTOL` (relative).
+
+    Cached per process (arguments hashable: floats and tuples of floats): the two LTV laws of a
+    compare, and every chunk of a long one, share one table instead of 129 DARE solves each.
+    The spline is shared, not copied: nothing may modify it.
+    """
+    from scipy.interpolate import CubicSpline
+
+    if not hi > lo:
+        return None
+    k = np.arange(TABLE_POINTS)
+    nodes = 0.5 * (lo + hi) - 0.5 * (hi - lo) * np.cos(np.pi * k / (TABLE_POINTS - 1))
+    direct = [ltv_gain(v, T, q_tolerance, r_effort) for v in nodes]
+    gains = np.stack(direct).reshape(TABLE_POINTS, 6)
+    spline = CubicSpline(nodes, gains, axis=0)
+    mid = 0.5 * (nodes[1:] + nodes[:-1])
+    exact = np.stack([ltv_gain(v, T, q_tolerance, r_effort) for v in mid]).reshape(mid.size, 6)
+    scale = np.abs(exact).max(axis=1, keepdims=True)
+    if np.max(np.abs(spline(mid) - exact) / scale) > TABLE_RTOL:
+        return None
+    return (lo, hi, spline)
+
+
 @dataclass(frozen=True, eq=False)
 class LTVUnicycle:
     """The LTV unicycle law, batched.
@@ -113,21 +143,10 @@ class LTVUnicycle:
         return ltv_gain(v, self.sample_time, self.q_tolerance, self.r_effort)
 
     def _build_table(self):
-        from scipy.interpolate import CubicSpline
-
         lo, hi = (float(x) for x in self.speed_range)
-        if not hi > lo:
-            return None
-        k = np.arange(TABLE_POINTS)
-        nodes = 0.5 * (lo + hi) - 0.5 * (hi - lo) * np.cos(np.pi * k / (TABLE_POINTS - 1))
-        gains = np.stack([self._direct(v) for v in nodes]).reshape(TABLE_POINTS, 6)
-        spline = CubicSpline(nodes, gains, axis=0)
-        mid = 0.5 * (nodes[1:] + nodes[:-1])
-        exact = np.stack([self._direct(v) for v in mid]).reshape(mid.size, 6)
-        scale = np.abs(exact).max(axis=1, keepdims=True)
-        if np.max(np.abs(spline(mid) - exact) / scale) > TABLE_RTOL:
-            return None
-        return (lo, hi, spline)
+        q = tuple(float(x) for x in self.q_tolerance)
+        r = tuple(float(x) for x in self.r_effort)
+        return ltv_table(float(self.sample_time), q, r, lo, hi)
 
     def gains(self, v: NDArray) -> NDArray:
         """K at each reference speed, (n, 2, 3)."""
