@@ -90,3 +90,27 @@ def test_rows_where_every_run_stopped_are_nan(stop):
     for bands in (exact, binned):
         assert np.isnan(bands.med["e_x"][stop + 1 :]).all()
         assert np.isfinite(bands.med["e_x"][: stop + 1]).all()
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 20, 1000])
+def test_sorted_percentiles_are_numpys_bit_for_bit(n):
+    rng = np.random.default_rng(n)
+    x = rng.standard_normal((61, n)) * 10.0 ** rng.integers(-6, 6, (61, n))
+    x[1] = 0.25  # a row of ties
+    x[2, ::2] = -0.0
+    x[3, 0] = np.inf
+    x[4, -1] = -np.inf
+    x[5] = np.inf
+    with B._quiet():
+        got = B.sorted_percentiles(np.sort(x, axis=1), B.QUANTILES)
+        want = np.percentile(x, B.QUANTILES, axis=1)
+    assert_array_equal(got, want)
+    assert_array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_exact_bands_without_nan_are_numpys_percentiles_bit_for_bit():
+    tr = _traces(1000, steps=30)
+    bands = B.exact_bands(tr, 0.1)
+    for name, (attr, col) in B.SIGNALS.items():
+        want = np.percentile(getattr(tr, attr)[..., col], B.QUANTILES, axis=1)
+        assert_array_equal(np.stack([bands.lo[name], bands.med[name], bands.hi[name]]), want)
