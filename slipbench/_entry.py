@@ -7,7 +7,14 @@ import sys
 
 
 def run() -> None:
-    """Import the CLI and run it; exit 130 without a traceback if interrupted at any point."""
+    """Import the CLI and run it; exit 130 without a traceback if interrupted at any point.
+
+    OpenBLAS runs on one thread unless ``OPENBLAS_NUM_THREADS`` says otherwise: every matrix
+    here is tiny (3 x 3 Riccati solves, 2 x 3 gains), and OpenBLAS's spinning worker threads
+    contend for the cores with the compiled kernel's threads (a 3 x 3 DARE measured 7-24 ms
+    with them on a loaded 2-core machine, 1.1 ms without).  Set before numpy is imported.
+    """
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         from slipbench.cli import main
 

@@ -194,6 +194,8 @@ def compare(
     chunk: int | None = None,
     include_log: Path | str | None = None,
     log_label: str | None = None,
+    keep: int | None = None,
+    bands: bool = True,
 ) -> CompareResult:
     """Run the controllers on the same noisy Monte Carlo runs and summarise the metrics.
 
@@ -205,8 +207,10 @@ def compare(
     Dask scheduler address.  On a cluster the runs go in chunks of ``chunk`` runs, merged in
     run order: the same metrics as in this process.  ``include_log``: a recorded run
     (``trace.csv`` layout, see :func:`score`) added as a column labelled ``log_label``
-    (default: the file's stem).  Every argument is checked before anything is solved or
-    written.
+    (default: the file's stem).  ``keep`` (>= 1): ``.traces`` holds the first ``keep`` runs
+    (default: every run up to 1000 runs, else the first 20); ``bands=False``: no figures'
+    bands (``.bands`` empty, nothing to plot), less work and memory.  Neither changes a
+    metric.  Every argument is checked before anything is solved or written.
 
     Returns a :class:`CompareResult`: ``.metrics`` (rows as metrics.csv), ``.per_run``,
     ``.traces[name]``, ``.write(out_dir)``; simulation estimates, not certified bounds.
@@ -226,7 +230,9 @@ def compare(
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
     log = {"include_log": include_log, "log_label": log_label}
     prep = prepare(config, controllers)
-    return tasks.compare(prep, gains, runs, seed, on_step=on_step, **executor, **log)
+    return tasks.compare(
+        prep, gains, runs, seed, on_step=on_step, keep=keep, bands=bands, **executor, **log
+    )
 
 
 def margins(

@@ -72,6 +72,8 @@ def _run(
                 on_step=lambda name, k: step(description=name),
                 include_log=include_log,
                 log_label=log_label,
+                keep=1,  # run 0 draws the figures and is trace.csv; every run is scored
+                bands=not no_plots,
                 **(executor or {}),
             )
             elapsed = time.perf_counter() - t0

@@ -52,7 +52,7 @@ class CompareResult:
         The design the LMI controllers used.
     traces : dict of str to Traces
         Per controller, every run up to :data:`CHUNK_RUNS` runs; beyond, the first
-        :data:`KEEP_TRACES` (memory).
+        :data:`KEEP_TRACES` (memory); the first ``keep`` if :func:`run_compare` was given one.
     per_run : dict of str to dict of str to (runs,) arrays
         Per controller and metric (:data:`~slipbench.closedloop.metrics.METRICS`).
     summaries : dict of str to dict of str to Summary
@@ -60,7 +60,8 @@ class CompareResult:
     runs, seed : int
         Monte Carlo runs and root seed.
     bands : dict of str to Bands
-        Per controller, the figures' median and 5-95 % bands over every run.
+        Per controller, the figures' median and 5-95 % bands over every run (empty when
+        :func:`run_compare` was told ``bands=False``).
     gains_note : str
         How the gains were obtained (e.g. synthesised first), for the caller to print.
     left_out : dict of str to str
@@ -213,6 +214,11 @@ class CompareResult:
         """Write the PNG figures into ``out_dir``; returns their paths."""
         from slipbench.report.figures import plot_all
 
+        if not self.bands:
+            from slipbench.errors import UsageError
+
+            msg = "this compare computed no bands (bands=False): it has no figures to draw"
+            raise UsageError(msg)
         spec = self.prepared.spec
         return plot_all(
             Path(out_dir),
@@ -239,13 +245,15 @@ def simulate_chunk(
     runs: int,
     on_step: Callable[[str, int], None] | None = None,
     sink: Callable[[str, Traces], Traces | None] | None = None,
+    keep: int | None = None,
 ) -> tuple[dict[str, Traces], dict[str, dict[str, NDArray]]]:
     """Traces and per-run metrics of runs ``first .. first + runs - 1`` of every controller
     (the function a Dask worker runs for one chunk of a Monte Carlo compare).
 
     With ``sink``, each controller's traces are handed to ``sink(name, traces)`` as soon as
     they exist and only what it returns is kept (None: nothing), so one controller's traces are
-    in memory at a time.
+    in memory at a time.  ``keep``: the simulation records the traces of the first ``keep``
+    runs only (default: all; every run is scored either way).
     """
     sc = prep.scenario
     noise = run_noise(seed, runs, sc.steps, first)
@@ -255,7 +263,7 @@ def simulate_chunk(
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
-        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step, watch=watch)
+        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step, watch=watch, keep=keep)
         per_run[name] = per_run_metrics(tr, watch)
         kept = tr if sink is None else sink(name, tr)
         del tr
@@ -269,13 +277,17 @@ KEEP_TRACES = 20
 
 
 def _chunk_summary(prep, gains, seed, first, runs, bins):
-    """Per-run metrics and the band histograms of one chunk (the traces are dropped here)."""
+    """Per-run metrics and the band histograms of one chunk (the traces are dropped here;
+    ``bins`` None: no bands, and no traces are recorded)."""
     hists = {}
 
     def sink(name, tr):
         hists[name] = histograms(bins[name], tr)
 
-    _, per_run = simulate_chunk(prep, gains, seed, first, runs, sink=sink)
+    if bins is None:
+        _, per_run = simulate_chunk(prep, gains, seed, first, runs, keep=0)
+    else:
+        _, per_run = simulate_chunk(prep, gains, seed, first, runs, sink=sink)
     return per_run, hists
 
 
@@ -290,6 +302,8 @@ def run_compare(
     scheduler: str | None = None,
     workers: int | None = None,
     chunk: int | None = None,
+    keep: int | None = None,
+    bands: bool = True,
 ) -> CompareResult:
     """Simulate every controller of ``prep`` on the same ``runs`` noise draws and summarise.
 
@@ -302,25 +316,34 @@ def run_compare(
     traces kept are those of the first :data:`KEEP_TRACES` runs, and the figures' bands are
     streamed over every run (:class:`~slipbench.closedloop.bands.BandAccumulator`, binned); in
     a single chunk in process they are exact.
+
+    ``keep`` (>= 1) caps the runs whose full traces the result holds (a caller that draws the
+    figures needs run 0 only: less memory, and without ``bands`` the simulation records no more
+    than these); ``bands=False`` computes no bands (``result.bands`` is empty, nothing can be
+    plotted).  Neither changes a metric.
     """
     scheduler = resolve_scheduler(scheduler, workers, "compare")
     prep, left_out = _runnable(prep, gains)
-    T = prep.spec.sample_time
+    if keep is not None and keep < 1:
+        from slipbench.errors import UsageError
+
+        msg = f"keep must be >= 1 (run 0 draws the figures), found {keep}"
+        raise UsageError(msg)
     if scheduler == IN_PROCESS and runs <= CHUNK_RUNS:
-        traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step)
-        bands = {name: exact_bands(tr, T) for name, tr in traces.items()}
+        keep = runs if keep is None else min(keep, runs)
+        traces, per_run, all_bands = _whole(prep, gains, runs, seed, on_step, keep, bands)
     elif scheduler == IN_PROCESS:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
-        traces, per_run, bands = _chunked(prep, gains, runs, seed, on_step)
+        traces, per_run, all_bands = _chunked(prep, gains, runs, seed, on_step, keep, bands)
     else:
-        traces, per_run, bands = _distributed(
-            prep, gains, runs, seed, scheduler, workers, chunk, on_step
+        traces, per_run, all_bands = _distributed(
+            prep, gains, runs, seed, scheduler, workers, chunk, on_step, keep, bands
         )
     summaries = {
         name: summarize_runs(m, np.asarray(m["diverged_fraction"]) > 0)
         for name, m in per_run.items()
     }
     return CompareResult(
-        prep, gains, traces, per_run, summaries, runs, seed, bands, gains_note, left_out
+        prep, gains, traces, per_run, summaries, runs, seed, all_bands, gains_note, left_out
     )
 
 
@@ -360,43 +383,68 @@ def _merge(parts: list[dict], names) -> dict:
     }
 
 
-def _first_chunk(prep, gains, seed, size, on_step):
-    """The first chunk here: it fixes the band bins; the traces of its first
-    :data:`KEEP_TRACES` runs are kept (figures, API)."""
+def _whole(prep, gains, runs, seed, on_step, keep, with_bands):
+    """Every run in one chunk: exact bands, taken from each controller's full traces before
+    they are cut to the first ``keep`` runs (one controller's full traces in memory at a
+    time); without bands the simulation records ``keep`` runs only."""
+    if not with_bands:
+        traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step, keep=keep)
+        return traces, per_run, {}
+    T, bands = prep.spec.sample_time, {}
+
+    def sink(name, tr):
+        bands[name] = exact_bands(tr, T)
+        return tr if keep >= tr.runs else first_runs(tr, keep)
+
+    traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step, sink=sink)
+    return traces, per_run, bands
+
+
+def _first_chunk(prep, gains, seed, size, on_step, keep, with_bands):
+    """The first chunk here: it fixes the band bins; the traces of its first ``keep``
+    (default :data:`KEEP_TRACES`) runs are kept (figures, API)."""
+    keep = min(KEEP_TRACES if keep is None else keep, size)
+    if not with_bands:
+        traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step, keep=keep)
+        return traces, per_run, None
     accs = {}
 
     def sink(name, tr):
         accs[name] = BandAccumulator(tr, prep.spec.sample_time)
-        return first_runs(tr, min(KEEP_TRACES, tr.runs))
+        return first_runs(tr, keep)
 
     traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step, sink=sink)
     return traces, per_run, accs
 
 
 def _finish(traces, parts, accs, names):
-    return traces, _merge(parts, names), {name: acc.bands() for name, acc in accs.items()}
+    bands = {} if accs is None else {name: acc.bands() for name, acc in accs.items()}
+    return traces, _merge(parts, names), bands
 
 
-def _chunked(prep, gains, runs, seed, on_step):
-    traces, first, accs = _first_chunk(prep, gains, seed, CHUNK_RUNS, on_step)
+def _chunked(prep, gains, runs, seed, on_step, keep, with_bands):
+    traces, first, accs = _first_chunk(prep, gains, seed, CHUNK_RUNS, on_step, keep, with_bands)
     parts = [first]
     for start in range(CHUNK_RUNS, runs, CHUNK_RUNS):
         n = min(CHUNK_RUNS, runs - start)
-        _, per_run = simulate_chunk(
-            prep, gains, seed, start, n, sink=lambda name, tr: accs[name].add(tr)
-        )
+        if accs is None:  # no bands: no traces recorded beyond the first chunk
+            _, per_run = simulate_chunk(prep, gains, seed, start, n, keep=0)
+        else:
+            _, per_run = simulate_chunk(
+                prep, gains, seed, start, n, sink=lambda name, tr: accs[name].add(tr)
+            )
         parts.append(per_run)
     return _finish(traces, parts, accs, prep.controllers)
 
 
-def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step):
+def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step, keep, with_bands):
     size = chunk or max(1, -(-runs // (4 * worker_count(workers))))
     # the first chunk here (its traces draw the figures and fix the band bins, so it is not
     # smaller than CHUNK_RUNS if there are as many runs; it drives the progress display)
     first_size = min(runs, max(size, CHUNK_RUNS))
     starts = [0, *range(first_size, runs, size)]
-    traces, first, accs = _first_chunk(prep, gains, seed, first_size, on_step)
-    bins = {name: acc.bins for name, acc in accs.items()}
+    traces, first, accs = _first_chunk(prep, gains, seed, first_size, on_step, keep, with_bands)
+    bins = None if accs is None else {name: acc.bins for name, acc in accs.items()}
     parts: dict[int, dict] = {0: first}
 
     def done(k: int, result: tuple) -> None:

@@ -78,6 +78,8 @@ def compare(
     chunk: int | None = None,
     include_log: Path | str | None = None,
     log_label: str | None = None,
+    keep: int | None = None,
+    bands: bool = True,
 ):
     """:func:`slipbench.api.compare` of a prepared experiment."""
     from slipbench.experiments.compare import run_compare
@@ -93,6 +95,9 @@ def compare(
     if chunk is not None and chunk < 1:
         msg = f"chunk must be >= 1, found {chunk}"
         raise UsageError(msg)
+    if keep is not None and keep < 1:
+        msg = f"keep must be >= 1 (run 0 draws the figures), found {keep}"
+        raise UsageError(msg)
     scheduler = resolve_scheduler(scheduler, workers, "compare")
     check_budget(n_runs, prep.scenario.steps, len(prep.controllers))
     table = None if include_log is None else read_log(include_log)
@@ -101,7 +106,15 @@ def compare(
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
     try:
         result = run_compare(
-            prep, certified, n_runs, n_seed, on_step=on_step, gains_note=note, **executor
+            prep,
+            certified,
+            n_runs,
+            n_seed,
+            on_step=on_step,
+            gains_note=note,
+            keep=keep,
+            bands=bands,
+            **executor,
         )
     except MemoryError:
         raise UsageError(memory_message(prep, n_runs)) from None

@@ -108,3 +108,31 @@ def test_both_ltv_laws_share_one_table_built_once(monkeypatch):
     ltv.ltv_table.cache_clear()
     fresh = LTVUnicycle(0.5, 0.1, Q_TOL, R_EFF, speed_range=(0.4, 1.5))
     np.testing.assert_array_equal(fresh._table[2].c, a._table[2].c)  # the same numbers
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_not_a_knot_is_scipys_cubic_spline_bit_for_bit(seed):
+    from scipy.interpolate import CubicSpline
+
+    import slipbench.closedloop.controllers.ltv as ltv
+
+    rng = np.random.default_rng(seed)
+    n = (65, 4, 17)[seed]
+    x = np.sort(rng.uniform(0.3, 2.0, n))
+    y = rng.standard_normal((n, 6)) * [1, 10, 100, 1e-3, 1, 5]
+    ref = CubicSpline(x, y, axis=0)
+    np.testing.assert_array_equal(ltv.not_a_knot(x, y), ref.c)
+    v = rng.uniform(x[0], x[-1], 200)
+    spline = ltv.Spline(x, ref.c)
+    np.testing.assert_array_equal(spline(v), ref(v))  # the numpy loop's evaluation: scipy's
+    assert_allclose(spline.values(v), ref(v), rtol=1e-12, atol=1e-12 * np.abs(y).max())
+
+
+def test_the_ltv_table_is_scipys_cubic_spline_of_the_direct_solves():
+    from scipy.interpolate import CubicSpline
+
+    import slipbench.closedloop.controllers.ltv as ltv
+
+    spline = ltv.ltv_table(0.1, Q_TOL, R_EFF, 0.4, 1.5)[2]
+    direct = np.stack([ltv_gain(v, 0.1, Q_TOL, R_EFF) for v in spline.x]).reshape(-1, 6)
+    np.testing.assert_array_equal(spline.c, CubicSpline(spline.x, direct, axis=0).c)

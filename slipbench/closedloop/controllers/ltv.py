@@ -35,7 +35,7 @@ from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 
-__all__ = ["LTVParams", "LTVUnicycle", "ltv_gain", "ltv_table"]
+__all__ = ["LTVParams", "LTVUnicycle", "Spline", "ltv_gain", "ltv_table", "not_a_knot"]
 
 #: Speeds below this magnitude are replaced by it [m/s] (WPILib).
 MIN_SPEED = 1e-4
@@ -89,21 +89,74 @@ def ltv_table(T: float, q_tolerance: tuple, r_effort: tuple, lo: float, hi: floa
     compare, and every chunk of a long one, share one table instead of 129 DARE solves each.
     The spline is shared, not copied: nothing may modify it.
     """
-    from scipy.interpolate import CubicSpline
-
     if not hi > lo:
         return None
     k = np.arange(TABLE_POINTS)
     nodes = 0.5 * (lo + hi) - 0.5 * (hi - lo) * np.cos(np.pi * k / (TABLE_POINTS - 1))
     direct = [ltv_gain(v, T, q_tolerance, r_effort) for v in nodes]
     gains = np.stack(direct).reshape(TABLE_POINTS, 6)
-    spline = CubicSpline(nodes, gains, axis=0)
+    spline = Spline(nodes, not_a_knot(nodes, gains))
     mid = 0.5 * (nodes[1:] + nodes[:-1])
     exact = np.stack([ltv_gain(v, T, q_tolerance, r_effort) for v in mid]).reshape(mid.size, 6)
     scale = np.abs(exact).max(axis=1, keepdims=True)
-    if np.max(np.abs(spline(mid) - exact) / scale) > TABLE_RTOL:
+    if np.max(np.abs(spline.values(mid) - exact) / scale) > TABLE_RTOL:
         return None
     return (lo, hi, spline)
+
+
+def not_a_knot(x: NDArray, y: NDArray) -> NDArray:
+    """Coefficients (4, n - 1, m) of the not-a-knot cubic spline through ``(x, y)``, ``x``
+    (n >= 4,) increasing, ``y`` (n, m): ``scipy.interpolate.CubicSpline(x, y).c``, by the same
+    arithmetic (the tridiagonal system for the slopes solved by ``solve_banded``, then the
+    Hermite coefficients), bit for bit (tested), without importing scipy.interpolate, which
+    brings scipy.optimize, sparse, special and spatial (~0.35 s of a compare's start-up).
+    """
+    from scipy.linalg import solve_banded
+
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    n, dx = x.size, np.diff(x)
+    dxr = dx.reshape(dx.size, 1)
+    slope = np.diff(y, axis=0) / dxr
+    A = np.zeros((3, n))  # banded: upper, main and lower diagonals
+    b = np.empty_like(y)
+    A[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
+    A[0, 2:] = dx[:-1]
+    A[-1, :-2] = dx[1:]
+    b[1:-1] = 3 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
+    A[1, 0] = dx[1]
+    A[0, 1] = x[2] - x[0]
+    d = x[2] - x[0]
+    b[0] = ((dxr[0] + 2 * d) * dxr[1] * slope[0] + dxr[0] ** 2 * slope[1]) / d
+    A[1, -1] = dx[-2]
+    A[-1, -2] = x[-1] - x[-3]
+    d = x[-1] - x[-3]
+    b[-1] = (dxr[-1] ** 2 * slope[-2] + (2 * d + dxr[-1]) * dxr[-2] * slope[-1]) / d
+    s = solve_banded((1, 1), A, b, overwrite_ab=True, overwrite_b=True, check_finite=False)
+    t = (s[:-1] + s[1:] - 2 * slope) / dxr
+    return np.stack((t / dxr, (slope - s[:-1]) / dxr - t, s[:-1], y[:-1]))
+
+
+@dataclass(frozen=True, eq=False)
+class Spline:
+    """A piecewise cubic: breakpoints ``x`` (n,), coefficients ``c`` (4, n - 1, m), highest
+    power first, local to each interval's left end (scipy's ``PPoly`` layout)."""
+
+    x: NDArray
+    c: NDArray
+
+    def values(self, v: NDArray) -> NDArray:
+        """The spline at ``v`` (k,) inside ``[x[0], x[-1]]``, (k, m) (numpy, for the table's
+        check; :meth:`__call__` is scipy's evaluation, what the numpy loop runs)."""
+        i = np.clip(np.searchsorted(self.x, v, side="right") - 1, 0, self.x.size - 2)
+        s = (np.asarray(v) - self.x[i])[:, None]
+        c = self.c[:, i]
+        return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
+
+    def __call__(self, v: NDArray) -> NDArray:
+        """The spline at ``v`` (k,), (k, m), by ``scipy.interpolate.PPoly``."""
+        from scipy.interpolate import PPoly
+
+        return PPoly.construct_fast(self.c, self.x)(v)
 
 
 @dataclass(frozen=True, eq=False)
