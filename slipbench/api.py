@@ -35,7 +35,8 @@ __all__ = [
     "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE", "ExportResult", "MarginsResult", "ScoreResult",
     "SlipAnalysis", "SweepResult",
     "advise", "bench", "compare", "controller_names", "describe_scheduler",
-    "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
+    "ensure_gains", "export_law", "figure_pool", "init_config", "load_config", "load_gains",
+    "load_law",
     "margins", "margins_json", "metrics_json", "parse_grid", "prepare", "presets", "regress",
     "robustness",
     "scheduler_warnings", "score", "simulate", "sweep",
@@ -573,6 +574,28 @@ def write_report(result, out_dir: Path | str, figures: Sequence[Path] = (), comm
     else:
         page = compare_report(result, list(figures), command)
     return write_text(Path(out_dir) / "report.html", page)
+
+
+def figure_pool(processes: int | None = None):
+    """Worker processes that draw a compare's figures in parallel (a
+    :class:`~slipbench.report.figures.FigurePool`, a context manager): make it before the
+    compare, so the workers import matplotlib meanwhile, and pass it to
+    ``result.write(out, pool=pool)`` or ``result.plot(out, pool=pool)``.  Where forking is not
+    safe (not Linux, threads running, one core) the figures are drawn in this process; the
+    files are the same either way.
+
+    Examples
+    --------
+    >>> import slipbench.api as api
+    >>> with api.figure_pool() as pool:
+    ...     res = api.compare("configs/paper.yaml", runs=2, controllers=["canudas"])
+    ...     paths = res.plot("out/doc-figures", pool=pool)
+    >>> [p.name for p in paths]
+    ['xy.png', 'slip.png', 'errors.png', 'inputs.png', 'ellipsoid.png']
+    """
+    from slipbench.report.figures import FigurePool
+
+    return FigurePool(processes)
 
 
 def metrics_json(result: CompareResult) -> str:

@@ -53,10 +53,53 @@ def _run(
     html: bool = True,
     json_out: bool = False,
 ):
-    """Prepare (every check that needs no file), stage the outputs, run, write; print."""
-    import time
+    """Prepare (every check that needs no file), stage the outputs, run, write; print.
 
+    With figures, their worker processes are started first (they import matplotlib while this
+    one simulates) and draw them while the tables are written.
+    """
     common.QUIET_STDOUT = json_out
+    from contextlib import nullcontext
+
+    with api.figure_pool() if not no_plots else nullcontext() as pool:
+        options = {"include_log": include_log, "log_label": log_label, "html": html}
+        _run_with(
+            cfg,
+            source,
+            gains,
+            runs,
+            seed,
+            names,
+            out_dir,
+            no_plots,
+            trace,
+            executor,
+            pool=pool,
+            json_out=json_out,
+            **options,
+        )
+
+
+def _run_with(
+    cfg,
+    source,
+    gains,
+    runs,
+    seed,
+    names,
+    out_dir,
+    no_plots,
+    trace,
+    executor,
+    *,
+    pool,
+    include_log,
+    log_label,
+    html,
+    json_out,
+):
+    """:func:`_run` with the figures' pool (None: no figures)."""
+    import time
 
     prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
     n_runs = cfg.simulation.runs if runs is None else runs
@@ -82,7 +125,7 @@ def _run(
             name = next(iter(result.traces))
             result.traces[name].write_csv(stage / "trace.csv")
             title = f"{cfg.name}: {name}, run 0 of seed {result.seed}"
-        written = result.write(stage, plots=not no_plots, title=title)
+        written = result.write(stage, plots=not no_plots, title=title, pool=pool)
         if html:
             figures = [p for p in written if p.suffix == ".png"]
             written.append(api.write_report(result, stage, figures, command_line()))

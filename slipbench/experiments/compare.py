@@ -191,28 +191,38 @@ class CompareResult:
             },
         }
 
-    def write(self, out_dir: Path | str, *, plots: bool = True, title: str | None = None):
+    def write(
+        self, out_dir: Path | str, *, plots: bool = True, title: str | None = None, pool=None
+    ):
         """Write metrics.csv/.md/.json, per_run.csv and (with ``plots``) the PNG figures.
 
-        Every file is written atomically; returns the list of paths written.
+        ``pool``: a :class:`~slipbench.report.figures.FigurePool` drawing the figures in its
+        processes while the tables are written.  Every file is written atomically; returns the
+        list of paths written.
         """
         from slipbench.io import write_text
         from slipbench.report import tables
 
         out = Path(out_dir)
+        figures = self._draw(out, pool) if plots else None  # started first: drawn meanwhile
         written = [
             write_text(out / "metrics.csv", tables.metrics_csv(self.summaries)),
             write_text(out / "metrics.md", self.table(title)),
             write_text(out / "metrics.json", tables.metrics_json(self.summaries, self.meta())),
             write_text(out / "per_run.csv", tables.per_run_csv(self.per_run)),
         ]
-        if plots:
-            written += self.plot(out)
+        if figures is not None:
+            written += figures()
         return written
 
-    def plot(self, out_dir: Path | str) -> list[Path]:
-        """Write the PNG figures into ``out_dir``; returns their paths."""
-        from slipbench.report.figures import plot_all
+    def plot(self, out_dir: Path | str, *, pool=None) -> list[Path]:
+        """Write the PNG figures into ``out_dir`` (in ``pool``'s processes if given, a
+        :class:`~slipbench.report.figures.FigurePool`); returns their paths."""
+        return self._draw(Path(out_dir), pool)()
+
+    def _draw(self, out: Path, pool):
+        """Start drawing the figures; returns a function that waits for their paths."""
+        from slipbench.report.figures import FigurePool, figure_jobs
 
         if not self.bands:
             from slipbench.errors import UsageError
@@ -220,8 +230,8 @@ class CompareResult:
             msg = "this compare computed no bands (bands=False): it has no figures to draw"
             raise UsageError(msg)
         spec = self.prepared.spec
-        return plot_all(
-            Path(out_dir),
+        jobs = figure_jobs(
+            out,
             self.traces,
             self.bands,
             P=self.gains.P,
@@ -230,6 +240,7 @@ class CompareResult:
             slip_bounds=spec.slip_bounds,
             max_wheel_speed=spec.max_wheel_speed,
         )
+        return (pool if pool is not None else FigurePool(processes=1)).draw(jobs)
 
 
 def _mu_fixed(gains: CertifiedGains) -> float | None:

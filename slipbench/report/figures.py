@@ -2,21 +2,28 @@
 speeds and virtual inputs (6), and 2-D cuts of the invariant ellipsoid with Psi and the state box
 (3).  Monte Carlo figures show the median over runs with a 5-95 % band.  Colours and line styles
 come from the controller registry.
+
+Each figure is one function of plain data that writes one file, so :class:`FigurePool` can draw
+them in worker processes, in parallel: the same files (the same calls, in another process).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import os
+import sys
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop.bands import Bands
-from slipbench.closedloop.traces import Traces
+from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.io import atomic_path
 
 __all__ = [
+    "FigurePool",
+    "figure_jobs",
     "plot_all",
     "plot_ellipsoid",
     "plot_errors",
@@ -206,6 +213,40 @@ def plot_ellipsoid(P, error_max, performance_box, path: Path, traces: Traces | N
     return save_png(fig, path)
 
 
+#: A figure to draw: a function of this module and its arguments (it writes one PNG and
+#: returns its path).
+Job = tuple[Callable[..., Path], tuple]
+
+
+def figure_jobs(
+    out: Path,
+    all_traces: Mapping[str, Traces],
+    all_bands: Mapping[str, Bands],
+    *,
+    P: NDArray,
+    error_max,
+    performance_box,
+    slip_bounds,
+    max_wheel_speed: float,
+) -> list[Job]:
+    """The figures of a compare as jobs, in the order :func:`plot_all` returns their paths.
+
+    They need run 0 of the traces only, so the traces are cut to it (what a worker process is
+    sent stays small whatever the runs kept).
+    """
+    out = Path(out)
+    run0 = {name: tr if tr.runs == 1 else first_runs(tr, 1) for name, tr in all_traces.items()}
+    first = next(iter(run0.values()))
+    shown = run0.get("adaptive", first)
+    return [
+        (plot_xy, (run0, out / "xy.png")),
+        (plot_slip, (first, slip_bounds, out / "slip.png")),
+        (plot_errors, (all_bands, out / "errors.png")),
+        (plot_inputs, (first, all_bands, max_wheel_speed, out / "inputs.png")),
+        (plot_ellipsoid, (P, error_max, performance_box, out / "ellipsoid.png", shown)),
+    ]
+
+
 def plot_all(
     out: Path,
     all_traces: Mapping[str, Traces],
@@ -216,15 +257,122 @@ def plot_all(
     performance_box,
     slip_bounds,
     max_wheel_speed: float,
+    pool: FigurePool | None = None,
 ) -> list[Path]:
-    """Write every figure into ``out``; returns their paths."""
-    out = Path(out)
-    first = next(iter(all_traces.values()))
-    shown = all_traces.get("adaptive", first)
-    return [
-        plot_xy(all_traces, out / "xy.png"),
-        plot_slip(first, slip_bounds, out / "slip.png"),
-        plot_errors(all_bands, out / "errors.png"),
-        plot_inputs(first, all_bands, max_wheel_speed, out / "inputs.png"),
-        plot_ellipsoid(P, error_max, performance_box, out / "ellipsoid.png", shown),
-    ]
+    """Write every figure into ``out`` (in ``pool``'s processes if given); returns their
+    paths."""
+    jobs = figure_jobs(
+        out,
+        all_traces,
+        all_bands,
+        P=P,
+        error_max=error_max,
+        performance_box=performance_box,
+        slip_bounds=slip_bounds,
+        max_wheel_speed=max_wheel_speed,
+    )
+    if pool is None:
+        return [fn(*args) for fn, args in jobs]
+    return pool.draw(jobs)()
+
+
+# ---------------------------------------------------------------------------- in parallel
+
+#: Worker processes of a :class:`FigurePool` (at most; never more than the cores).
+POOL_PROCESSES = 2
+
+
+def _single_threaded() -> bool:
+    """True when this process has one thread (Linux: ``/proc/self/task``), so a fork copies
+    no lock another thread holds (numba's, OpenBLAS's and a progress bar's threads included)."""
+    try:
+        return len(os.listdir("/proc/self/task")) == 1
+    except OSError:  # pragma: no cover - not Linux
+        return False
+
+
+def _worker_start() -> None:
+    """A worker's start: Ctrl-C and SIGTERM are the parent's to handle (it stops the workers);
+    matplotlib is imported and its fonts loaded now, while the parent simulates."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    import io
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(1, 1))
+    ax.set_title("x")
+    fig.savefig(io.BytesIO(), format="png")  # fonts, text layout and the PNG writer loaded
+    plt.close(fig)
+
+
+def _ready() -> None:
+    """A no-op job: submitted at once so the workers start (and import) at once."""
+
+
+class FigurePool:
+    """Processes that draw figures in parallel while the caller goes on.
+
+    Made before the work whose figures it will draw (a command makes it first): the workers
+    are forked then, each imports matplotlib at once, and the figures of :meth:`draw` are drawn
+    as soon as they are submitted, while the caller writes its other files.  Only where forking
+    is safe and useful (Linux, this process single-threaded, two cores or more); otherwise
+    :meth:`draw` draws here, one figure after the other: the same files either way.
+
+    A context manager: leaving it stops the workers (at once on an error or Ctrl-C).
+    """
+
+    def __init__(self, processes: int | None = None) -> None:
+        n = min(POOL_PROCESSES if processes is None else processes, os.cpu_count() or 1)
+        self._executor = None
+        if n >= 2 and sys.platform.startswith("linux") and _single_threaded():
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._executor = ProcessPoolExecutor(
+                n, mp_context=multiprocessing.get_context("fork"), initializer=_worker_start
+            )
+            self._executor.submit(_ready)  # forks the workers now (they import meanwhile)
+
+    @property
+    def parallel(self) -> bool:
+        """Whether figures are drawn in worker processes."""
+        return self._executor is not None
+
+    def draw(self, jobs: Sequence[Job]) -> Callable[[], list[Path]]:
+        """Start drawing ``jobs``; returns a function that waits and returns their paths (in
+        order), re-raising a job's error."""
+        if self._executor is None:
+            paths = [fn(*args) for fn, args in jobs]
+            return lambda: paths
+        # the largest first, so two workers finish close together
+        order = sorted(range(len(jobs)), key=lambda i: _COST.get(jobs[i][0].__name__, 1.0))
+        futures = {i: self._executor.submit(jobs[i][0], *jobs[i][1]) for i in reversed(order)}
+        return lambda: [futures[i].result() for i in range(len(jobs))]
+
+    def close(self, *, cancel: bool = False) -> None:
+        """Stop the workers (``cancel``: at once, dropping what is being drawn)."""
+        executor, self._executor = self._executor, None
+        if executor is None:
+            return
+        if cancel:
+            for proc in list((getattr(executor, "_processes", None) or {}).values()):
+                proc.terminate()
+        executor.shutdown(wait=True, cancel_futures=cancel)
+
+    def __enter__(self) -> FigurePool:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(cancel=exc_type is not None)
+
+
+#: Relative drawing cost of each figure (measured: inputs ~0.8 s, errors ~0.5 s, ...).
+_COST = {
+    "plot_inputs": 4.0,
+    "plot_errors": 2.5,
+    "plot_ellipsoid": 2.0,
+    "plot_xy": 1.2,
+    "plot_slip": 1.0,
+}

@@ -1,0 +1,149 @@
+"""A command imports only what it uses, and figures drawn in worker processes are the files
+drawn in one (issue 23: a compare of 1000 runs in 2 s, whole process)."""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from slipbench.io import atomic_path
+
+from ..conftest import ROOT
+
+#: Runs the CLI on argv in a fresh interpreter through the console script's entry (so with
+#: its environment defaults) and reports, on the last line of stderr, the top-level packages
+#: this process imported (scipy's subpackages by name) and how many processes it forked.
+_PROBE = """
+import os
+import sys
+
+forks = []
+os.register_at_fork(before=lambda: forks.append(1))
+from slipbench._entry import run
+
+try:
+    run()
+finally:
+    mods = {m.split(".")[0] for m in sys.modules}
+    mods |= {".".join(m.split(".")[:2]) for m in sys.modules if m.startswith("scipy.")}
+    sys.stderr.write(f"\\nPROBE {sorted(mods)} {len(forks)}\\n")
+"""
+
+
+def _probe(args: list[str], cwd: Path) -> tuple[set[str], int, str]:
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    env["PYTHONPATH"] = str(ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-c", _PROBE, *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    line = proc.stderr.strip().splitlines()[-1]
+    assert line.startswith("PROBE "), proc.stderr
+    mods, forks = line[len("PROBE ") :].rsplit(" ", 1)
+    return set(ast.literal_eval(mods)), int(forks), proc.stdout
+
+
+@pytest.fixture
+def gains_file(workdir, paper_gains):
+    return paper_gains.save(workdir / "g.h5")
+
+
+SHORT = ["--set", "trajectory.duration=6", "--runs", "3", "--controllers", "canudas,ltv_unicycle"]
+
+
+def test_compare_draws_its_figures_in_workers_without_matplotlib_here(workdir, gains_file):
+    cmd = ["compare", "configs/paper.yaml", *SHORT, "--gains", str(gains_file), "--out", "o"]
+    mods, forks, _ = _probe(cmd, workdir)
+    assert forks == 2  # the console script's process is single-threaded: two workers
+    assert "matplotlib" not in mods  # the workers drew the figures
+    assert "PIL" not in mods
+    assert "scipy.interpolate" not in mods  # the LTV spline is built without it
+    assert "scipy.optimize" not in mods
+    assert "cvxpy" not in mods  # the gains were read, not solved
+    for name in ("xy", "slip", "errors", "inputs", "ellipsoid"):
+        assert (workdir / "o" / f"{name}.png").stat().st_size > 1000
+    html = (workdir / "o" / "report.html").read_text(encoding="utf-8")
+    assert html.count("data:image/png;base64,") == 5
+
+
+def test_compare_without_plots_starts_no_workers_and_imports_no_matplotlib(workdir, gains_file):
+    cmd = ["compare", "configs/paper.yaml", *SHORT, "--gains", str(gains_file), "--no-plots"]
+    mods, forks, _ = _probe([*cmd, "--out", "o"], workdir)
+    assert forks == 0
+    assert "matplotlib" not in mods
+    assert "numba" in mods  # the compiled kernel ran
+
+
+def test_export_and_init_import_neither_numba_nor_matplotlib(workdir, gains_file):
+    mods, _, _ = _probe(["export", str(gains_file), "--format", "json", "--out", "e"], workdir)
+    assert not {"numba", "matplotlib", "cvxpy"} & mods
+    mods, _, _ = _probe(["init", "--out", "cfg.yaml"], workdir)
+    assert not {"numba", "matplotlib", "cvxpy", "h5py"} & mods
+
+
+_SAME_FILES = """
+import sys
+from pathlib import Path
+import slipbench.api as api
+
+out = Path(sys.argv[1])
+with api.figure_pool() as pool:  # before any thread exists: forked workers
+    assert pool.parallel
+    res = api.compare(
+        "configs/paper.yaml", sys.argv[2], runs=4, controllers=["canudas", "slip_compensated"]
+    )
+    pooled = res.plot(out / "pool", pool=pool)
+serial = res.plot(out / "serial")
+assert [p.name for p in pooled] == [p.name for p in serial]
+for a, b in zip(pooled, serial):
+    assert a.read_bytes() == b.read_bytes(), a.name
+print(len(pooled))
+"""
+
+
+def test_figures_drawn_in_workers_are_the_files_drawn_here(workdir, gains_file):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1"}
+    proc = subprocess.run(
+        [sys.executable, "-c", _SAME_FILES, str(workdir), str(gains_file)],
+        cwd=workdir,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "5"
+
+
+def _fails(path: Path) -> Path:
+    msg = f"cannot draw {path.name}"
+    raise OSError(msg)
+
+
+def _writes(path: Path) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(b"x")
+    return path
+
+
+def test_a_pool_returns_paths_in_order_and_reraises_a_jobs_error(tmp_path):
+    from slipbench.report.figures import FigurePool
+
+    for processes in (1, 2):  # 2: workers if this process may fork, else here
+        with FigurePool(processes) as pool:
+            jobs = [(_writes, (tmp_path / f"{k}.png",)) for k in "abc"]
+            assert pool.draw(jobs)() == [tmp_path / f"{k}.png" for k in "abc"]
+        with FigurePool(processes) as pool, pytest.raises(OSError, match=r"cannot draw b\.png"):
+            pool.draw([(_writes, (tmp_path / "a.png",)), (_fails, (tmp_path / "b.png",))])()
