@@ -110,12 +110,22 @@ def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) 
 
 
 def per_run_csv(per_run: Mapping[str, Mapping[str, NDArray]]) -> str:
-    """``controller,run,<metric>...``: every run's metrics (diverged runs included)."""
+    """``controller,run,<metric>...``: every run's metrics (diverged runs included).
+
+    The bytes of a ``csv.writer`` of :func:`~slipbench.closedloop.traces.format_number`
+    cells (tested), one ``%`` format per row: 700 000 rows (100 000 runs x 7 controllers)
+    are written in seconds, not tens of seconds.
+    """
+    import numpy as np
+
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["controller", "run", *METRICS])
+    row = ",".join(["%.10g"] * len(METRICS))  # format_number's format; NaN is "nan" too
     for ctrl, table in per_run.items():
-        n = len(next(iter(table.values())))
-        for i in range(n):
-            w.writerow([ctrl, i, *(_num(float(table[m][i])) for m in METRICS)])
+        name = io.StringIO()
+        csv.writer(name, lineterminator="").writerow([ctrl])  # quoted as the writer would
+        line = name.getvalue().replace("%", "%%") + ",%d," + row + "\n"
+        values = np.column_stack([np.asarray(table[m], dtype=float) for m in METRICS])
+        buf.write("".join([line % (i, *v) for i, v in enumerate(values.tolist())]))
     return buf.getvalue()

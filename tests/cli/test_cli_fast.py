@@ -147,3 +147,37 @@ def test_a_pool_returns_paths_in_order_and_reraises_a_jobs_error(tmp_path):
             assert pool.draw(jobs)() == [tmp_path / f"{k}.png" for k in "abc"]
         with FigurePool(processes) as pool, pytest.raises(OSError, match=r"cannot draw b\.png"):
             pool.draw([(_writes, (tmp_path / "a.png",)), (_fails, (tmp_path / "b.png",))])()
+
+
+def _per_run_csv_by_the_writer(per_run) -> str:
+    """What per_run.csv was: a csv.writer row of format_number cells per run."""
+    import csv
+    import io
+
+    from slipbench.closedloop.metrics import METRICS
+    from slipbench.closedloop.traces import format_number
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["controller", "run", *METRICS])
+    for ctrl, table in per_run.items():
+        for i in range(len(next(iter(table.values())))):
+            w.writerow([ctrl, i, *(format_number(float(table[m][i])) for m in METRICS)])
+    return buf.getvalue()
+
+
+def test_per_run_csv_is_the_csv_writers_bytes():
+    import numpy as np
+
+    from slipbench.closedloop.metrics import METRICS
+    from slipbench.report.tables import per_run_csv
+
+    rng = np.random.default_rng(0)
+    per_run = {}
+    for ctrl in ("adaptive", 'odd, "name" %d'):
+        table = {m: rng.standard_normal(50) * 10.0 ** rng.integers(-12, 12, 50) for m in METRICS}
+        table["rms_e_x"][:4] = [np.nan, np.inf, -np.inf, -0.0]
+        table["diverged_fraction"] = (rng.uniform(size=50) > 0.5).astype(float)
+        table["iae_e_y"] = rng.integers(0, 5, 50)  # integers format as the writer did
+        per_run[ctrl] = table
+    assert per_run_csv(per_run) == _per_run_csv_by_the_writer(per_run)
