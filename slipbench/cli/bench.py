@@ -66,7 +66,12 @@ def bench(
         echo(f"    {ctrl:<20}{cells}")
     echo(row("compare, 1000 runs, non-slow controllers", d["compare_1000_runs_s"]))
     rss = d["compare_100000_runs_peak_rss_mb"]
-    echo(f"  {'compare, 100 000 runs, peak memory':<40} {rss:>10.4g} MB")
+    big = d["compare_100000_runs_s"]
+    echo(f"  {'compare, 100 000 runs, no plots':<40} {big:>10.4g} s    | peak {rss:.4g} MB")
+    first, cached = d["first_compare_s"], d["first_compare_cached_s"]
+    echo(
+        f"  {'first compare (empty kernel cache)':<40} {first:>10.4g} s    | cached {cached:.4g} s"
+    )
     echo(
         f"  {'time ~ runs^a (100..10000 runs)':<40} {res['runs_exponent']:>10.3f}   "
         f"(1000..10000: {d['scaling']['runs_exponent_large']:.3f})"

@@ -38,8 +38,10 @@ TARGETS = {
     "kernel_speedup": (">=", 3.0),
     "kernel_imperfect_ratio": ("<=", 1.5),
     "margins_s": ("<=", 120.0),  # whole process, 20 runs, default controllers (issue 21)
-    "compare_100000_runs_peak_rss_mb": ("<=", 2048.0),
+    "compare_100000_runs_peak_rss_mb": ("<=", 1024.0),  # issue 23 (was 2048)
+    "compare_100000_runs_s": ("<=", 40.0),  # whole process, 7 controllers, no figures (23)
     "compare_1000_runs_s": ("<=", 2.0),  # whole process, figures included (issue 12)
+    "first_compare_s": ("<=", 10.0),  # whole process, empty kernel cache, paper config (23)
     "export_c_ns_per_call": ("<=", 200.0),
     "lambda_lp_exact_us": ("<=", 0.1),
     "lambda_speedup_exact": (">=", 1e4),
@@ -186,15 +188,60 @@ def _slipbench(*args: str, cwd: Path) -> float:
     return time.perf_counter() - t0
 
 
-def _peak_rss_mb(*args: str, cwd: Path) -> float:
-    """Peak resident memory [MB] of one whole ``slipbench`` command (a child process)."""
+def _process(*args: str, cwd: Path, env: dict | None = None) -> tuple[float, float]:
+    """Wall seconds and peak resident memory [MB] of one whole ``slipbench`` command."""
     cmd = [sys.executable, "-m", "slipbench", *args]
-    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - t0
     if status != 0:
         msg = f"{' '.join(args[:3])} ... failed with status {status}"
         raise RuntimeError(msg)
-    return usage.ru_maxrss / 1024.0  # Linux reports kilobytes
+    return seconds, usage.ru_maxrss / 1024.0  # Linux reports kilobytes
+
+
+def bench_compare_processes(
+    config_path: Path, gains: Path, names: str, workdir: Path, repeats: int, log
+) -> dict:
+    """Whole ``slipbench compare`` processes (issue 23), each a child of this one:
+
+    * ``compare_1000_runs_s``: 1000 runs of ``names`` with figures and report.html, the
+      kernel cached (the normal state);
+    * ``compare_100000_runs_s`` and its peak RSS: 100 000 runs, ``--no-plots``;
+    * ``first_compare_s``: the config's own compare (its runs and controllers, figures
+      included) with an empty kernel cache (``NUMBA_CACHE_DIR`` a new directory: the kernel
+      compiles), then ``first_compare_cached_s``, the same again with that cache: the
+      difference is what compiling costs the first compare.
+    """
+    config = str(Path(config_path).resolve())
+    common = ("--gains", str(gains))
+    log("compare with 1000 runs ...")
+    cmp_args = ("compare", config, "--runs", "1000", "--controllers", names, *common)
+    thousand = [
+        _process(*cmp_args, "--out", str(workdir / "cmp"), cwd=workdir)[0]
+        for _ in range(max(1, repeats - 1))
+    ]
+    log("compare with 100 000 runs (time, peak memory) ...")
+    big_args = ("compare", config, "--runs", "100000", "--no-plots", "--controllers", names)
+    big_s, big_mb = _process(*big_args, *common, "--out", str(workdir / "cmp-big"), cwd=workdir)
+    log("first compare (empty kernel cache) ...")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(workdir / "numba-first")}
+    first = [
+        _process(
+            "compare", config, *common, "--out", str(workdir / f"first-{k}"), cwd=workdir, env=env
+        )[0]
+        for k in range(2)
+    ]
+    return {
+        "compare_1000_runs_s": spread(thousand),
+        "compare_100000_runs_s": big_s,
+        "compare_100000_runs_peak_rss_mb": big_mb,
+        "first_compare_s": first[0],
+        "first_compare_cached_s": first[1],
+    }
 
 
 def bench_synth(spec: DesignSpec, repeats: int) -> dict:
@@ -520,35 +567,15 @@ def run_bench(
         details["lambda"] = bench_lambda(spec, lp_calls=100 * repeats, repeats=repeats)
         log("closed-loop throughput ...")
         details["sim_steps_per_s"] = bench_throughput(cfg, spec, art, repeats)
-        log("compare with 1000 runs ...")
-        names = ",".join(runnable(fast_controllers(), art))
-        cmp_args = (
-            "compare",
-            str(Path(config_path).resolve()),
-            "--runs",
-            "1000",
-            "--controllers",
-            names,
-            "--gains",
-            str(tmpdir / "gains.h5"),
-            "--out",
-            str(tmpdir / "cmp"),
-        )
-        details["compare_1000_runs_s"] = spread(
-            [_slipbench(*cmp_args, cwd=tmpdir) for _ in range(max(1, repeats - 1))]
-        )
-        log("compare with 100 000 runs (peak memory) ...")
-        details["compare_100000_runs_peak_rss_mb"] = _peak_rss_mb(
-            "compare",
-            str(Path(config_path).resolve()),
-            "--runs",
-            "100000",
-            "--no-plots",
-            "--gains",
-            str(tmpdir / "gains.h5"),
-            "--out",
-            str(tmpdir / "cmp-big"),
-            cwd=tmpdir,
+        details.update(
+            bench_compare_processes(
+                config_path,
+                tmpdir / "gains.h5",
+                ",".join(runnable(fast_controllers(), art)),
+                tmpdir,
+                repeats,
+                log,
+            )
         )
         log("scaling ...")
         details["scaling"] = bench_scaling(cfg, spec, art, repeats)
@@ -597,6 +624,8 @@ def run_bench(
         "kernel_imperfect_ratio": details["kernel_imperfect"]["ratio"],
         "margins_s": details["margins_s"],
         "compare_100000_runs_peak_rss_mb": details["compare_100000_runs_peak_rss_mb"],
+        "compare_100000_runs_s": details["compare_100000_runs_s"],
+        "first_compare_s": details["first_compare_s"],
         "kernel_compile_s": details["kernel"]["compile_s"],
         "kernel_cached_load_s": details["kernel"]["cached_load_s"].median,
         "python_law_us_per_call": details["export_c"]["python_us"].median,
@@ -612,6 +641,8 @@ def run_bench(
         "kernel_imperfect_ratio": figures["kernel_imperfect_ratio"],
         "margins_s": figures["margins_s"],
         "compare_100000_runs_peak_rss_mb": figures["compare_100000_runs_peak_rss_mb"],
+        "compare_100000_runs_s": figures["compare_100000_runs_s"],
+        "first_compare_s": figures["first_compare_s"],
         "lambda_lp_exact_us": figures["lambda_lp_exact_us"],
         "lambda_speedup_exact": figures["lambda_speedup_exact"],
         "slip_error_tolerated_s": figures["slip_error_tolerated_s"],

@@ -68,3 +68,49 @@ def test_the_simulation_timings_run_and_every_imperfection_is_on(
     assert plant.wheel_base_error != 0.0
     assert all(e != 0.0 for e in plant.wheel_radius_error)
     assert bench.TARGETS["kernel_imperfect_ratio"] == ("<=", 1.5)
+
+
+def test_the_compare_processes_are_the_issue_23_commands(tmp_path, monkeypatch):
+    """compare_1000_runs_s with figures, compare_100000_runs_s without, first_compare_s with a
+    new kernel cache that the second, cached run reuses; wall time and peak RSS per child."""
+    import os
+    import subprocess
+    import types
+
+    from slipbench.experiments import bench
+
+    calls = []
+
+    def fake_popen(cmd, **kw):
+        calls.append((cmd, kw))
+        return types.SimpleNamespace(pid=len(calls))
+
+    monkeypatch.setattr(subprocess, "Popen", fake_popen)
+    monkeypatch.setattr(
+        os, "wait4", lambda pid, opt: (pid, 0, types.SimpleNamespace(ru_maxrss=2048 * pid))
+    )
+    config = tmp_path / "paper.yaml"
+    out = bench.bench_compare_processes(config, tmp_path / "g.h5", "a,b", tmp_path, 3, print)
+    assert len(calls) == 2 + 1 + 2
+    for cmd, _ in calls:
+        assert cmd[1:4] == ["-m", "slipbench", "compare"]
+        assert cmd[4] == str(config.resolve())
+        assert cmd[cmd.index("--gains") + 1] == str(tmp_path / "g.h5")
+    thousand, big, first = calls[:2], calls[2], calls[3:]
+    for cmd, _ in thousand:
+        assert cmd[cmd.index("--runs") + 1] == "1000"
+        assert "--no-plots" not in cmd
+    assert big[0][big[0].index("--runs") + 1] == "100000"
+    assert "--no-plots" in big[0]
+    assert out["compare_100000_runs_peak_rss_mb"] == 2.0 * 3
+    caches = {kw["env"]["NUMBA_CACHE_DIR"] for _, kw in first}
+    assert caches == {str(tmp_path / "numba-first")}
+    assert not (tmp_path / "numba-first").exists()  # new: the first child compiles
+    for cmd, _ in first:
+        assert "--runs" not in cmd  # the config's own runs and controllers
+        assert "--controllers" not in cmd
+        assert "--no-plots" not in cmd
+    assert set(out) >= {"compare_1000_runs_s", "compare_100000_runs_s", "first_compare_s"}
+    assert bench.TARGETS["compare_100000_runs_s"] == ("<=", 40.0)
+    assert bench.TARGETS["first_compare_s"] == ("<=", 10.0)
+    assert bench.TARGETS["compare_100000_runs_peak_rss_mb"] == ("<=", 1024.0)
