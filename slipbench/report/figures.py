@@ -64,6 +64,10 @@ def pyplot():
             "legend.fontsize": 8,
             "axes.titlesize": 10,
             "lines.linewidth": 1.2,
+            # titles at the top of the axes, where matplotlib's automatic placement puts them
+            # (no figure here has tick labels on top): the same pixels, without its search
+            # through every tick label's extent (~20 % of the drawing of a 4-axes figure)
+            "axes.titley": 1.0,
         }
     )
     return plt
