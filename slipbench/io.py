@@ -19,7 +19,7 @@ import signal
 import stat
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -150,10 +150,16 @@ def atomic_path(target: Path) -> Iterator[Path]:
             tmp.unlink()
 
 
-def write_text(path: Path, text: str) -> Path:
-    """Write ``text`` atomically (temp file + replace)."""
+def write_text(path: Path, text: str | Iterable[str]) -> Path:
+    """Write ``text`` atomically (temp file + replace); an iterable of strings is written
+    piece by piece (a large table is never one string in memory)."""
     with atomic_path(Path(path)) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+        if isinstance(text, str):
+            tmp.write_text(text, encoding="utf-8")
+        else:
+            with tmp.open("w", encoding="utf-8") as f:  # as Path.write_text opens it
+                for piece in text:
+                    f.write(piece)
     return Path(path)
 
 

@@ -209,7 +209,7 @@ class CompareResult:
             write_text(out / "metrics.csv", tables.metrics_csv(self.summaries)),
             write_text(out / "metrics.md", self.table(title)),
             write_text(out / "metrics.json", tables.metrics_json(self.summaries, self.meta())),
-            write_text(out / "per_run.csv", tables.per_run_csv(self.per_run)),
+            write_text(out / "per_run.csv", tables.per_run_csv_pieces(self.per_run)),
         ]
         if figures is not None:
             written += figures()
@@ -434,8 +434,10 @@ def _finish(traces, parts, accs, names):
 
 
 def _chunked(prep, gains, runs, seed, on_step, keep, with_bands):
+    """In chunks of :data:`CHUNK_RUNS` here; each chunk's metrics are copied into arrays of
+    every run as it is done (no list of parts to concatenate: half the peak memory)."""
     traces, first, accs = _first_chunk(prep, gains, seed, CHUNK_RUNS, on_step, keep, with_bands)
-    parts = [first]
+    merged = {name: {m: _filled(v, runs) for m, v in t.items()} for name, t in first.items()}
     for start in range(CHUNK_RUNS, runs, CHUNK_RUNS):
         n = min(CHUNK_RUNS, runs - start)
         if accs is None:  # no bands: no traces recorded beyond the first chunk
@@ -444,8 +446,18 @@ def _chunked(prep, gains, runs, seed, on_step, keep, with_bands):
             _, per_run = simulate_chunk(
                 prep, gains, seed, start, n, sink=lambda name, tr: accs[name].add(tr)
             )
-        parts.append(per_run)
-    return _finish(traces, parts, accs, prep.controllers)
+        for name, table in per_run.items():
+            for m, v in table.items():
+                merged[name][m][start : start + n] = v
+    bands = {} if accs is None else {name: acc.bands() for name, acc in accs.items()}
+    return traces, merged, bands
+
+
+def _filled(first: NDArray, runs: int) -> NDArray:
+    """An array of ``runs`` values of ``first``'s dtype, starting with ``first``."""
+    out = np.empty(runs, dtype=np.asarray(first).dtype)
+    out[: len(first)] = first
+    return out
 
 
 def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step, keep, with_bands):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 from numpy.typing import NDArray
 
@@ -29,6 +29,7 @@ __all__ = [
     "metrics_json",
     "metrics_markdown",
     "per_run_csv",
+    "per_run_csv_pieces",
 ]
 
 LABEL = (
@@ -113,19 +114,34 @@ def per_run_csv(per_run: Mapping[str, Mapping[str, NDArray]]) -> str:
     """``controller,run,<metric>...``: every run's metrics (diverged runs included).
 
     The bytes of a ``csv.writer`` of :func:`~slipbench.closedloop.traces.format_number`
-    cells (tested), one ``%`` format per row: 700 000 rows (100 000 runs x 7 controllers)
-    are written in seconds, not tens of seconds.
+    cells (tested); :func:`per_run_csv_pieces` is the same text in pieces.
+    """
+    return "".join(per_run_csv_pieces(per_run))
+
+
+def per_run_csv_pieces(per_run: Mapping[str, Mapping[str, NDArray]]) -> Iterator[str]:
+    """:func:`per_run_csv` in pieces of at most :data:`PIECE_ROWS` rows, for
+    :func:`~slipbench.io.write_text`: 700 000 rows (100 000 runs x 7 controllers) are ~140 MB
+    of text, which as one string (built in a ``StringIO``, 4 bytes a character) was the peak
+    memory of a 100 000-run compare.  One ``%`` format per row (~4x faster than a csv.writer
+    row of formatted cells).
     """
     import numpy as np
 
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["controller", "run", *METRICS])
+    head = io.StringIO()
+    csv.writer(head, lineterminator="\n").writerow(["controller", "run", *METRICS])
+    yield head.getvalue()
     row = ",".join(["%.10g"] * len(METRICS))  # format_number's format; NaN is "nan" too
     for ctrl, table in per_run.items():
         name = io.StringIO()
         csv.writer(name, lineterminator="").writerow([ctrl])  # quoted as the writer would
         line = name.getvalue().replace("%", "%%") + ",%d," + row + "\n"
-        values = np.column_stack([np.asarray(table[m], dtype=float) for m in METRICS])
-        buf.write("".join([line % (i, *v) for i, v in enumerate(values.tolist())]))
-    return buf.getvalue()
+        n = len(next(iter(table.values())))
+        for start in range(0, n, PIECE_ROWS):
+            cut = slice(start, start + PIECE_ROWS)
+            values = np.column_stack([np.asarray(table[m][cut], dtype=float) for m in METRICS])
+            yield "".join([line % (start + i, *v) for i, v in enumerate(values.tolist())])
+
+
+#: Rows per piece of :func:`per_run_csv_pieces`.
+PIECE_ROWS = 10_000

@@ -181,3 +181,56 @@ def test_per_run_csv_is_the_csv_writers_bytes():
         table["iae_e_y"] = rng.integers(0, 5, 50)  # integers format as the writer did
         per_run[ctrl] = table
     assert per_run_csv(per_run) == _per_run_csv_by_the_writer(per_run)
+
+
+def test_per_run_csv_in_pieces_is_the_same_file(tmp_path, monkeypatch):
+    import numpy as np
+
+    from slipbench.closedloop.metrics import METRICS
+    from slipbench.io import write_text
+    from slipbench.report import tables
+
+    monkeypatch.setattr(tables, "PIECE_ROWS", 7)  # 50 runs: pieces of 7, 7, ..., 1
+    rng = np.random.default_rng(1)
+    per_run = {c: {m: rng.standard_normal(50) for m in METRICS} for c in ("a", "b")}
+    pieces = list(tables.per_run_csv_pieces(per_run))
+    assert len(pieces) == 1 + 2 * 8
+    path = write_text(tmp_path / "per_run.csv", iter(pieces))
+    assert path.read_bytes() == _per_run_csv_by_the_writer(per_run).encode()
+
+
+@pytest.mark.parametrize("chunk", [None, 7])  # one chunk, and chunks of 7, 7, 6
+def test_keep_and_no_bands_change_no_metric(workdir, paper_gains, monkeypatch, chunk):
+    import numpy as np
+
+    import slipbench
+    import slipbench.experiments.compare as cmp
+    from slipbench.errors import UsageError
+
+    cfg = slipbench.load_config("configs/paper.yaml", {"trajectory.duration": 10.0})
+    names = ["canudas", "ltv_unicycle", "adaptive"]
+    whole = slipbench.compare(cfg, paper_gains, runs=20, controllers=names)
+    if chunk is not None:
+        monkeypatch.setattr(cmp, "CHUNK_RUNS", chunk)
+    lean = slipbench.compare(cfg, paper_gains, runs=20, controllers=names, keep=2, bands=False)
+    drawn = slipbench.compare(cfg, paper_gains, runs=20, controllers=names, keep=1)
+    for res in (lean, drawn):
+        for name in names:
+            for m, v in whole.per_run[name].items():
+                if m != "step_time_us":
+                    np.testing.assert_array_equal(res.per_run[name][m], v, err_msg=m)
+    assert lean.bands == {}
+    assert {tr.runs for tr in lean.traces.values()} == {2}
+    assert {tr.runs for tr in drawn.traces.values()} == {1}
+    np.testing.assert_array_equal(
+        lean.traces["adaptive"].e_true, whole.traces["adaptive"].e_true[:, :2]
+    )
+    if chunk is None:  # exact bands over every run, though one run's traces are kept
+        for name in names:
+            np.testing.assert_array_equal(
+                drawn.bands[name].med["e_y"], whole.bands[name].med["e_y"]
+            )
+    with pytest.raises(UsageError, match="no bands"):
+        lean.plot(workdir / "figs")
+    with pytest.raises(UsageError, match="keep must be >= 1"):
+        slipbench.compare(cfg, paper_gains, runs=2, controllers=names, keep=0)
