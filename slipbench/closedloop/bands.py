@@ -17,6 +17,7 @@ A band is, at each plotted time, the 5th, 50th and 95th percentile over runs of 
 
 from __future__ import annotations
 
+import os
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -89,19 +90,30 @@ def _rows(traces, name: str) -> tuple[NDArray, NDArray]:
     x = getattr(traces, attr)[..., col]
     stride = max(1, -(-x.shape[0] // MAX_POINTS))
     idx = np.arange(0, x.shape[0], stride)
-    return idx, x[idx]
+    return idx, x if stride == 1 else x[idx]  # every sample: the view (the sort copies it)
 
 
 def exact_bands(traces, sample_time: float) -> Bands:
-    """Percentile bands of traces holding every run (axis 1)."""
-    t, lo, med, hi = {}, {}, {}, {}
-    for name in SIGNALS:
+    """Percentile bands of traces holding every run (axis 1); the signals on two threads
+    when they are large (numpy sorts without the GIL)."""
+
+    def one(name: str):
         idx, x = _rows(traces, name)
         with _quiet():
             if np.isnan(x).any():  # stopped runs are NaN after their stop
-                q = np.nanpercentile(x, QUANTILES, axis=1)
-            else:  # the same numbers, an order of magnitude faster
-                q = sorted_percentiles(np.sort(x, axis=1), QUANTILES)
+                return idx, np.nanpercentile(x, QUANTILES, axis=1)
+            # the same numbers, an order of magnitude faster
+            return idx, sorted_percentiles(np.sort(x, axis=1), QUANTILES)
+
+    if traces.e_true.size < 300_000 or (os.cpu_count() or 1) < 2:
+        done = [one(name) for name in SIGNALS]
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(2) as pool:
+            done = list(pool.map(one, SIGNALS))
+    t, lo, med, hi = {}, {}, {}, {}
+    for name, (idx, q) in zip(SIGNALS, done, strict=True):
         t[name] = idx * sample_time
         lo[name], med[name], hi[name] = q
     zero = dict.fromkeys(SIGNALS, 0.0)

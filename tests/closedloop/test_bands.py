@@ -109,7 +109,8 @@ def test_sorted_percentiles_are_numpys_bit_for_bit(n):
 
 
 def test_exact_bands_without_nan_are_numpys_percentiles_bit_for_bit():
-    tr = _traces(1000, steps=30)
+    tr = _traces(1000, steps=120)  # large enough for two threads
+    assert tr.e_true.size >= 300_000
     bands = B.exact_bands(tr, 0.1)
     for name, (attr, col) in B.SIGNALS.items():
         want = np.percentile(getattr(tr, attr)[..., col], B.QUANTILES, axis=1)
