@@ -18,7 +18,7 @@ from slipbench.design.gains import CertifiedGains
 from slipbench.design.robust import SlipAnalysis
 from slipbench.design.tolerance import SCOPE as SLIP_ERROR_SCOPE
 from slipbench.errors import UsageError
-from slipbench.experiments.compare import CompareResult
+from slipbench.experiments.compare import KEEP_TRACES, CompareResult
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
 from slipbench.experiments.margins import DEFAULT_CRITERION as MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
@@ -31,11 +31,12 @@ from slipbench.export.lawdata import load_law
 
 # fmt: off
 __all__ = [
-    "EXPORT_FORMATS", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS", "REGRESSION_STORE",
+    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS", "REGRESSION_STORE",
     "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE", "ExportResult", "MarginsResult", "ScoreResult",
     "SlipAnalysis", "SweepResult",
     "advise", "bag_target", "bench", "compare", "controller_names", "describe_scheduler",
-    "ensure_gains", "export_law", "init_config", "load_config", "load_gains", "load_law",
+    "ensure_gains", "export_law", "figure_pool", "init_config", "load_config", "load_gains",
+    "load_law",
     "margins", "margins_json", "metrics_json", "parse_grid", "prepare", "presets", "regress",
     "robustness",
     "scheduler_warnings", "score", "simulate", "sweep",
@@ -50,6 +51,8 @@ ConfigLike = Config | Prepared | Path | str
 #: (a :class:`SlipAnalysis`) are a guarantee for.
 EXPORT_FORMATS, REGRESSION_STORE, REGRESSION_RUNS = FORMATS, DEFAULT_STORE, DEFAULT_RUNS
 REGRESSION_TOLERANCES = TOLERANCES
+#: ``KEEP_TRACES``: the runs of each controller :func:`compare` keeps traces of by default
+#: beyond 1000 runs, and that ``CompareResult.write_bag`` writes.
 #: :func:`margins`'s axes (name -> the config key it scans) and its default criterion.
 MARGIN_AXES = {name: axis.key for name, axis in _MARGIN_AXES.items()}
 
@@ -195,6 +198,8 @@ def compare(
     include_log: Path | str | None = None,
     log_label: str | None = None,
     log_topics: Mapping[str, str | None] | None = None,
+    keep: int | None = None,
+    bands: bool = True,
 ) -> CompareResult:
     """Run the controllers on the same noisy Monte Carlo runs and summarise the metrics.
 
@@ -206,8 +211,11 @@ def compare(
     Dask scheduler address.  On a cluster the runs go in chunks of ``chunk`` runs, merged in
     run order: the same metrics as in this process.  ``include_log``: a recorded run
     (``trace.csv`` layout or a ROS 2 bag with its ``log_topics``, see :func:`score`) added
-    as a column labelled ``log_label`` (default: the file's stem).  Every argument is checked
-    before anything is solved or written.
+    as a column labelled ``log_label`` (default: the file's stem).  ``keep`` (>= 1):
+    ``.traces`` holds the first ``keep`` runs (default: every run up to 1000 runs, else the
+    first 20); ``bands=False``: no figures' bands (``.bands`` empty, nothing to plot), less
+    work and memory.  Neither changes a metric.  Every argument is checked before anything is
+    solved or written.
 
     Returns a :class:`CompareResult`: ``.metrics`` (rows as metrics.csv), ``.per_run``,
     ``.traces[name]``, ``.write(out_dir)``, ``.write_bag(path)`` (the runs as a ROS 2 bag);
@@ -228,7 +236,9 @@ def compare(
     executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
     log = {"include_log": include_log, "log_label": log_label, "log_topics": log_topics}
     prep = prepare(config, controllers)
-    return tasks.compare(prep, gains, runs, seed, on_step=on_step, **executor, **log)
+    return tasks.compare(
+        prep, gains, runs, seed, on_step=on_step, keep=keep, bands=bands, **executor, **log
+    )
 
 
 def margins(
@@ -596,6 +606,28 @@ def write_report(result, out_dir: Path | str, figures: Sequence[Path] = (), comm
     else:
         page = compare_report(result, list(figures), command)
     return write_text(Path(out_dir) / "report.html", page)
+
+
+def figure_pool(processes: int | None = None):
+    """Worker processes that draw a compare's figures in parallel (a
+    :class:`~slipbench.report.figures.FigurePool`, a context manager): make it before the
+    compare, so the workers import matplotlib meanwhile, and pass it to
+    ``result.write(out, pool=pool)`` or ``result.plot(out, pool=pool)``.  Where forking is not
+    safe (not Linux, threads running, one core) the figures are drawn in this process; the
+    files are the same either way.
+
+    Examples
+    --------
+    >>> import slipbench.api as api
+    >>> with api.figure_pool() as pool:
+    ...     res = api.compare("configs/paper.yaml", runs=2, controllers=["canudas"])
+    ...     paths = res.plot("out/doc-figures", pool=pool)
+    >>> [p.name for p in paths]
+    ['xy.png', 'slip.png', 'errors.png', 'inputs.png', 'ellipsoid.png']
+    """
+    from slipbench.report.figures import FigurePool
+
+    return FigurePool(processes)
 
 
 def metrics_json(result: CompareResult) -> str:
