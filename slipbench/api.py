@@ -31,7 +31,8 @@ from slipbench.export.lawdata import load_law
 
 # fmt: off
 __all__ = [
-    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS", "REGRESSION_STORE",
+    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS",
+    "REGRESSION_STORE",
     "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE", "ExportResult", "MarginsResult", "ScoreResult",
     "SlipAnalysis", "SweepResult",
     "advise", "bag_target", "bench", "compare", "controller_names", "describe_scheduler",
