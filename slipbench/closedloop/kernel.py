@@ -22,28 +22,22 @@ file only, so clear the cache after changing those.
 
 from __future__ import annotations
 
-import os
 import time
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.closedloop.counter_rng import seed_key
 from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_limit
 
 __all__ = ["Outputs", "Plant", "lp_weights_batch", "run_kernel"]
 
 
-def _cache_dir() -> None:
-    if "NUMBA_CACHE_DIR" not in os.environ:
-        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-        os.environ["NUMBA_CACHE_DIR"] = str(Path(base) / "slipbench" / "numba")
-
-
-_cache_dir()
-from numba import njit, prange, typeof  # noqa: E402 (the cache directory must be set first)
+# kernel_math sets NUMBA_CACHE_DIR before it imports numba
+from slipbench.closedloop.kernel_math import normal_pair  # noqa: I001 (first: the cache directory)
+from numba import njit, prange, typeof
 
 TWO_PI = 2.0 * np.pi
 PI = np.pi
@@ -79,7 +73,10 @@ class Plant(NamedTuple):
     """The scenario as the kernel sees it.
 
     ``ref_poses`` (N + 1, 3), ``ref_wheels`` (N, 2), ``slip`` (N, n or 1, 2) true slip (one
-    column: the same for every run), ``z`` (n, N, 7) noise, run-major; ``pose0`` (3,),
+    column: the same for every run), ``z`` (n, N, 7) noise, run-major, when ``counter`` is
+    False; with ``counter`` the kernel computes it (``z`` is then empty): run ``i`` is run
+    ``first + i`` of the Philox key (``key0``, ``key1``) of
+    :mod:`~slipbench.closedloop.counter_rng`; ``runs`` n; ``pose0`` (3,),
     ``noise_std`` (4,) = (position, position, heading, slip); the slip box, v^M, b, T_m and
     the bound of the slip estimate error (``inf``: unbounded).  ``wheel_base`` is the design's
     (the laws believe it); the imperfections of :class:`~slipbench.closedloop.plant.PlantModel`
@@ -93,6 +90,11 @@ class Plant(NamedTuple):
     ref_wheels: NDArray
     slip: NDArray
     z: NDArray
+    runs: int
+    counter: bool
+    key0: np.uint64
+    key1: np.uint64
+    first: np.uint64
     pose0: NDArray
     noise_std: NDArray
     slip_lo: float
@@ -375,7 +377,8 @@ def run_block(law, plant, spec, keep, out, blk):
     h = dt / substeps
     # z is run-major (n, N, 7); the traces are time-major and hold the runs i < keep only
     N = ref_wheels.shape[0]
-    n = z.shape[0]
+    n = plant.runs
+    counter, key0, key1, first = plant.counter, plant.key0, plant.key1, plant.first
     per_run = 1 if slip.shape[1] > 1 else 0  # 0: one deterministic slip for all runs
     i0 = blk * BLOCK
     m = min(n, i0 + BLOCK) - i0
@@ -427,17 +430,24 @@ def run_block(law, plant, spec, keep, out, blk):
             si = i * per_run
             sr = slip[k, si, 0]
             sl = slip[k, si, 1]
+            if counter:
+                run = first + np.uint64(i)
+                z0, z1 = normal_pair(key0, key1, run, np.uint64(k), np.uint64(0))
+                z2, z3 = normal_pair(key0, key1, run, np.uint64(k), np.uint64(1))
+                z4, _ = normal_pair(key0, key1, run, np.uint64(k), np.uint64(2))
+            else:
+                z0, z1, z2, z3, z4 = z[i, k, 0], z[i, k, 1], z[i, k, 2], z[i, k, 3], z[i, k, 4]
             err(
                 ref_poses[k, 0],
                 ref_poses[k, 1],
                 ref_poses[k, 2],
-                x + std[0] * z[i, k, 0],
-                y + std[1] * z[i, k, 1],
-                th + std[2] * z[i, k, 2],
+                x + std[0] * z0,
+                y + std[1] * z1,
+                th + std[2] * z2,
                 e,
             )
-            raw0 = sr + clip(std[3] * z[i, k, 3], -bound, bound)
-            raw1 = sl + clip(std[3] * z[i, k, 4], -bound, bound)
+            raw0 = sr + clip(std[3] * z3, -bound, bound)
+            raw1 = sl + clip(std[3] * z4, -bound, bound)
             est0 = clip(raw0, slip_lo, slip_hi)
             est1 = clip(raw1, slip_lo, slip_hi)
             if est0 != raw0:
@@ -562,7 +572,7 @@ def run_block(law, plant, spec, keep, out, blk):
 @njit(cache=True, parallel=True)
 def kernel(law, plant, spec, keep, out):
     """Every run of ``plant`` under ``law``: blocks of :data:`BLOCK` runs in parallel."""
-    n_blocks = (plant.z.shape[0] + BLOCK - 1) // BLOCK
+    n_blocks = (plant.runs + BLOCK - 1) // BLOCK
     for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
         run_block(law, plant, spec, keep, out, blk)
 
@@ -597,6 +607,7 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
         ref_wheels=plant.ref_wheels[:1],
         slip=plant.slip[:1, :1],
         z=plant.z[:1, :1],
+        runs=1,
     )
     kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1)))
 
@@ -628,14 +639,22 @@ def run_kernel(
     pose0: NDArray,
     spec: MetricSpec,
     keep: int,
+    runs: int,
+    seed: int,
+    first: int = 0,
 ) -> tuple[Outputs, float]:
-    """Advance every run of scenario ``sc`` with the compiled kernel.
+    """Advance ``runs`` runs of scenario ``sc`` with the compiled kernel.
 
-    ``z`` (N, n, 7) noise (run-major memory is read without a copy); traces are returned for
-    the first ``keep`` runs, the streamed sums for all of them.  Returns the outputs and the
-    wall time [s] of the loop alone (the kernel's compile or cache load is done before it).
+    ``z`` (N, n, 7) noise (run-major memory is read without a copy), or None: the kernel
+    computes the counter-based normals of runs ``first ..`` of ``seed`` itself; traces are
+    returned for the first ``keep`` runs, the streamed sums for all of them.  Returns the
+    outputs and the wall time [s] of the loop alone (the kernel's compile or cache load is
+    done before it).
     """
-    N, n = sc.steps, z.shape[1]
+    N, n = sc.steps, int(runs)
+    counter = z is None
+    key0, key1 = seed_key(seed)
+    z = np.empty((0, 0, 7)) if counter else np.ascontiguousarray(z.transpose(1, 0, 2))
     slip = slip_true if slip_true.ndim == 3 else slip_true[:, None, :]
     if slip.shape[1] != n:  # one deterministic slip for every run: (N, 1, 2)
         slip = slip[:, :1, :]
@@ -645,7 +664,12 @@ def run_kernel(
         ref_poses=np.ascontiguousarray(sc.ref_poses),
         ref_wheels=np.ascontiguousarray(sc.ref_wheels),
         slip=np.ascontiguousarray(slip),
-        z=np.ascontiguousarray(z.transpose(1, 0, 2)),  # a view when z came from run_noise
+        z=z,  # a view when z came from run_noise
+        runs=n,
+        counter=counter,
+        key0=np.uint64(key0),
+        key1=np.uint64(key1),
+        first=np.uint64(first),
         pose0=np.asarray(pose0, dtype=float),
         noise_std=np.array([sc.position_std, sc.position_std, sc.heading_std, sc.slip_std]),
         slip_lo=lo,

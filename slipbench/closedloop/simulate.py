@@ -1,9 +1,12 @@
 """The batched closed loop: slip plant, noisy measurements, any controller, many runs at once.
 
-One Python loop runs over time; every step advances all Monte Carlo runs with numpy.  Run ``i``
-draws its noise from its own generator ``SeedSequence(seed).spawn(runs)[i]``, so its trace does
-not depend on how many runs there are.  All controllers see the same noise for the same run
-(common random numbers), so differences between controllers are not sampling noise.
+One Python loop runs over time; every step advances all Monte Carlo runs with numpy.  Each
+standard normal of run ``i`` is a pure function of (seed, i, sample, channel)
+(:mod:`slipbench.closedloop.counter_rng`, Philox4x32-10), so a run's trace depends neither on
+how many runs there are nor on the chunk, thread or engine that simulates it: the numpy loop
+draws them with :func:`run_noise`, the compiled kernel computes the same numbers in its loop.
+All controllers see the same noise for the same run (common random numbers), so differences
+between controllers are not sampling noise.
 
 Per step ``k`` (time ``t_k = k T_m``):
 
@@ -126,30 +129,29 @@ class Scenario:
 def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
     """Standard normal draws per step, run and :data:`NOISE_COLUMNS`; shape (steps, runs, 7).
 
-    Run ``i`` uses ``SeedSequence(seed).spawn(i + 1)[i]`` (= ``SeedSequence(seed,
-    spawn_key=(i,))``), which depends neither on ``runs`` nor on which chunk draws it; the runs
-    drawn are ``first .. first + runs - 1``.
-
-    The result is a time-major *view* of run-major memory (each run's draws are one contiguous
-    block, filled in place by its own generator), drawn on up to two threads (numpy releases the
-    GIL while it fills): the same numbers as drawing run by run, ~3x faster than writing them
-    time-major.
+    The runs drawn are ``first .. first + runs - 1``; each number is
+    :func:`~slipbench.closedloop.counter_rng.normals` of (seed, run, sample, channel), so it
+    depends neither on ``runs`` nor on which chunk draws it.  The result is a time-major
+    *view* of run-major memory; large draws are split between two threads (numpy releases the
+    GIL in its array operations).
     """
-    draws = np.empty((runs, steps, len(NOISE_COLUMNS)))
+    from slipbench.closedloop.counter_rng import normals
 
-    def fill(rows: range) -> None:
-        for i in rows:
-            child = np.random.SeedSequence(seed, spawn_key=(first + i,))
-            np.random.default_rng(child).standard_normal(out=draws[i])
-
+    channels = len(NOISE_COLUMNS)
     threads = min(2, os.cpu_count() or 1) if runs * steps >= 100_000 else 1
     if threads == 1:
-        fill(range(runs))
-    else:
-        from concurrent.futures import ThreadPoolExecutor
+        return normals(seed, runs, steps, first, channels)
+    from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(fill, [range(k, runs, threads) for k in range(threads)]))
+    draws = np.empty((runs, steps, channels))
+    cut = runs // 2
+
+    def fill(lo_hi: tuple[int, int]) -> None:
+        lo, hi = lo_hi
+        draws[lo:hi] = normals(seed, hi - lo, steps, first + lo, channels).transpose(1, 0, 2)
+
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(fill, [(0, cut), (cut, runs)]))
     return draws.transpose(1, 0, 2)
 
 
@@ -172,6 +174,7 @@ def simulate(
     on_step: Callable[[int], None] | None = None,
     keep: int | None = None,
     watch: MetricSpec | None = None,
+    first: int = 0,
 ) -> Traces:
     """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
 
@@ -184,7 +187,9 @@ def simulate(
     runs, seed : int
         Batch size and root seed.
     noise : (N, runs, 7) array, optional
-        Pre-drawn :func:`run_noise` (so several controllers share one draw).
+        Noise to use instead of :func:`run_noise` of ``seed`` (e.g. with injected faults);
+        without it the numpy loop draws :func:`run_noise` and the compiled kernel computes the
+        same numbers in its loop (no noise array).
     on_step : callable, optional
         Called with the step index after each step (progress display).
     keep : int, optional
@@ -194,6 +199,9 @@ def simulate(
         Stream the per-run sums of :mod:`slipbench.closedloop.metrics` into ``Traces.sums``
         (:meth:`Scenario.metric_spec`: the design's P and state box; its v^M, T and
         divergence limit must be the scenario's).
+    first : int
+        The index of the first run: the runs are ``first .. first + runs - 1`` of ``seed``
+        (a chunk of a larger Monte Carlo), ignored when ``noise`` is given.
 
     Returns
     -------
@@ -201,8 +209,8 @@ def simulate(
     """
     sc = scenario
     N, n, b, T = sc.steps, int(runs), sc.wheel_base, sc.sample_time
-    z = run_noise(seed, n, N) if noise is None else noise
-    if z.shape != (N, n, len(NOISE_COLUMNS)):
+    z = noise
+    if z is not None and z.shape != (N, n, len(NOISE_COLUMNS)):
         msg = f"noise must have shape {(N, n, len(NOISE_COLUMNS))}, found {z.shape}"
         raise ValueError(msg)
     if keep is not None and keep < n and watch is None:
@@ -217,18 +225,20 @@ def simulate(
     lo, hi = sc.slip_bounds
     bound = float(sc.slip_error_bound)
     ctrl_s = 0.0
+    law = _kernel_law(controller) if sc.engine == "compiled" else None
+    if z is None and law is None:
+        z = run_noise(seed, n, N, first)
     if sc.slip is not None:
         slip_true = np.broadcast_to(sc.slip[:, None, :], (N, n, 2))
-    else:
+    else:  # the walk's normals: the kernel computes the others itself
+        walk = z[..., 5:7] if z is not None else run_noise(seed, n, N, first)[..., 5:7]
         slip_true = trajectories.slip_profile(
-            sc.slip_kind, sc.slip_params, sc.t, sc.slip_bounds, z[..., 5:7]
+            sc.slip_kind, sc.slip_params, sc.t, sc.slip_bounds, walk
         )
     pos_std = np.array([sc.position_std, sc.position_std, sc.heading_std])
 
-    if sc.engine == "compiled":
-        traces = _compiled(sc, controller, n, seed, z, slip_true, on_step, keep, watch)
-        if traces is not None:
-            return traces
+    if law is not None:
+        return _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch)
     keep_temporaries_on_heap()  # the numpy loop's temporaries (the kernel makes none)
 
     pose = np.empty((N + 1, n, 3))
@@ -338,22 +348,25 @@ def simulate(
     return traces if keep == n else first_runs(traces, keep)
 
 
-def _compiled(sc, controller, n, seed, z, slip_true, on_step, keep, watch) -> Traces | None:
-    """The kernel's traces, or None when it cannot run ``controller``."""
+def _kernel_law(controller):
+    """The controller's :class:`~slipbench.closedloop.kernel_law.KernelLaw`, or None when the
+    compiled kernel cannot run it (no numba, no ``kernel_law()``, or it returns None)."""
     import importlib.util
 
     if importlib.util.find_spec("numba") is None:
         return None
     describe = getattr(controller, "kernel_law", None)
-    law = describe() if describe is not None else None
-    if law is None:
-        return None
+    return describe() if describe is not None else None
+
+
+def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch) -> Traces:
+    """The kernel's traces (noise from ``z``, or computed in the kernel when it is None)."""
     from slipbench.closedloop import kernel
 
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
     spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if watch is None else watch
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
-    out, elapsed = kernel.run_kernel(law, sc, slip, z, pose0, spec, keep)
+    out, elapsed = kernel.run_kernel(law, sc, slip, z, pose0, spec, keep, n, seed, first)
     if on_step is not None:
         for k in range(sc.steps):
             on_step(k)

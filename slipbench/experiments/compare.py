@@ -19,7 +19,7 @@ from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, hist
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
-from slipbench.closedloop.simulate import Scenario, run_noise, simulate
+from slipbench.closedloop.simulate import Scenario, simulate
 from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.design.gains import CertifiedGains
 from slipbench.experiments.parallel import IN_PROCESS, map_tasks, resolve_scheduler, worker_count
@@ -248,14 +248,15 @@ def simulate_chunk(
     in memory at a time.
     """
     sc = prep.scenario
-    noise = run_noise(seed, runs, sc.steps, first)
     context = LawContext.from_gains(gains)
     watch = sc.metric_spec(gains.P, prep.spec.error_max)
     traces, per_run = {}, {}
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
-        tr = simulate(sc, ctrl, runs, seed, noise=noise, on_step=step, watch=watch)
+        # the same counter-based noise for every controller (run i's numbers are a function
+        # of seed and i): the kernel computes it in its loop, the numpy loop draws it
+        tr = simulate(sc, ctrl, runs, seed, on_step=step, watch=watch, first=first)
         per_run[name] = per_run_metrics(tr, watch)
         kept = tr if sink is None else sink(name, tr)
         del tr

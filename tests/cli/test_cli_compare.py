@@ -147,7 +147,7 @@ def test_running_out_of_memory_is_one_line_saying_how_many_runs_fit(workdir, cap
     def exhausted(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr(cmp, "run_noise", exhausted)
+    monkeypatch.setattr(cmp, "simulate", exhausted)
     rc, _, err = run(capsys, "compare", "--runs", "400", "--no-plots", "--controllers", "canudas")
     assert rc == 2
     assert err.count("\n") == 1

@@ -25,15 +25,17 @@ def gains():
     return slipbench.synthesize(PAPER_YAML)
 
 
-def _both(gains, name, runs=8, overrides=None, noise=None):
+def _both(gains, name, runs=8, overrides=None, noise=None, first=0):
+    """The numpy loop and the kernel on the same runs; ``noise(steps, runs)`` the noise both
+    are given, or None: each draws its own (the kernel in its loop)."""
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 20.0, **(overrides or {})})
     prep = prepare(cfg, [name])
     sc = prep.scenario
     ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
-    z = run_noise(3, runs, sc.steps) if noise is None else noise(sc.steps, runs)
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
-    ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, noise=z, watch=watch)
-    comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, noise=z, watch=watch)
+    z = None if noise is None else noise(sc.steps, runs)
+    kw = {"noise": z, "watch": sc.metric_spec(gains.P, prep.spec.error_max), "first": first}
+    ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, **kw)
+    comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, **kw)
     return ref, comp
 
 
@@ -108,7 +110,7 @@ DIVERGING = {
     ids=["substeps", "lag-one-step", "delay-ramp", "diverging"],
 )
 def test_the_engines_agree_on_each_imperfection_alone_and_when_runs_diverge(gains, name, plant):
-    ref, comp = _both(gains, name, overrides=plant)
+    ref, comp = _both(gains, name, runs=16 if plant is DIVERGING else 8, overrides=plant)
     _assert_same(ref, comp)
     if plant is DIVERGING:  # runs stop at different samples, mid-delay-line
         assert ref.diverged.all()
@@ -118,6 +120,17 @@ def test_the_engines_agree_on_each_imperfection_alone_and_when_runs_diverge(gain
 def test_random_walk_slip_per_run(gains):
     over = {"simulation.slip": {"kind": "random_walk", "start": [0.2, 0.2], "step_std": 0.05}}
     _assert_same(*_both(gains, "adaptive", overrides=over))
+    _assert_same(*_both(gains, "adaptive", overrides=over, noise=lambda n, r: run_noise(3, r, n)))
+
+
+@pytest.mark.parametrize("name", ["canudas", "adaptive_lp"])
+def test_noise_computed_in_the_kernel_is_the_noise_the_numpy_loop_draws(gains, name):
+    # the kernel's own normals (no noise array) against the numpy loop's run_noise, for runs
+    # 1000 .. 1007 of a chunked Monte Carlo; and the kernel given run_noise as an array
+    ref, comp = _both(gains, name, first=1000)
+    _assert_same(ref, comp)
+    _, given = _both(gains, name, noise=lambda steps, runs: run_noise(3, runs, steps, 1000))
+    _assert_same(comp, given, atol=0.0)
 
 
 def test_divergence_at_sample_0_and_nan_injection(gains):

@@ -70,13 +70,13 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
 
 
 def test_noise_is_each_runs_own_stream_whatever_the_threads_or_chunk():
-    # 3000 runs x 50 steps are drawn on two threads; each run must still be its own generator's
-    # first 50 x 7 draws, in time order (drawn here one run at a time, time-major)
+    # 3000 runs x 50 steps are drawn on two threads; each run must still be the counter-based
+    # normals of its own index (drawn here one run at a time)
+    from slipbench.closedloop.counter_rng import normals
+
     z = run_noise(11, 3000, 50, first=20)
-    for i in (0, 1, 1499, 2999):
-        child = np.random.SeedSequence(11, spawn_key=(20 + i,))
-        own = np.random.default_rng(child).standard_normal((50, 7))
-        assert_array_equal(z[:, i, :], own)
+    for i in (0, 1, 1499, 1500, 2999):
+        assert_array_equal(z[:, i, :], normals(11, 1, 50, first=20 + i)[:, 0])
     assert_array_equal(run_noise(11, 5, 50, first=1020), z[:, 1000:1005])
 
 
