@@ -1,10 +1,22 @@
-"""The compiled closed loop: one numba kernel for every controller, run-parallel.
+"""The compiled closed loop: one numba kernel for every controller, run-parallel and vectorised.
 
-The numpy loop of :func:`slipbench.closedloop.simulate.simulate` is the reference; this kernel
-does the same arithmetic in the same order for one run at a time (``prange`` over blocks of
-runs, each block owned by one thread), so its traces agree with the reference to round-off and
-are bit-identical whatever the number of threads.  ``fastmath`` is off: NaN and infinity
-handling is kept.
+The numpy loop of :func:`slipbench.closedloop.simulate.simulate` is the readable reference;
+this kernel does the same arithmetic for a block of :data:`BLOCK` runs at a time (``prange``
+over blocks, each owned by one thread).  Within a block the runs sit side by side as
+structure of arrays (one row of a scratch array per quantity, one column per run), every step
+is a sequence of loops over the block's runs with branches written as selects, and sin/cos
+are the branch-free polynomials of :mod:`~slipbench.closedloop.kernel_math`, so LLVM runs
+several runs per vector instruction.  The noise is computed in the loop from the
+counter-based generator (:mod:`~slipbench.closedloop.counter_rng`, the same bits as the
+numpy loop draws) unless an array is given.  A run that stopped (diverged) keeps being
+computed, masked: its state and sums no longer change.
+
+**The engines' contract:** every trace sample and streamed sum within 1e-12 relative of the
+reference (to the larger of the value and the largest magnitude of its trace or sum column),
+and identical integers (clip counts, divergence samples); not bit-identical, since
+the kernel's sin/cos (within 1 ulp of libm) are not libm's.  A run's traces are bit-identical
+whatever the number of threads and the batch it is in.  ``fastmath`` is off: NaN and
+infinity handling is kept.
 
 The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arrays:
 :class:`~slipbench.closedloop.kernel_law.KernelLaw` (the controller, from its
@@ -22,6 +34,7 @@ file only, so clear the cache after changing those.
 
 from __future__ import annotations
 
+import re
 import time
 from typing import NamedTuple
 
@@ -36,7 +49,7 @@ __all__ = ["Outputs", "Plant", "lp_weights_batch", "run_kernel"]
 
 
 # kernel_math sets NUMBA_CACHE_DIR before it imports numba
-from slipbench.closedloop.kernel_math import normal_pair  # noqa: I001 (first: the cache directory)
+from slipbench.closedloop.kernel_math import SHIFT, normal_pair, sin_cos  # noqa: I001 (first)
 from numba import njit, prange, typeof
 
 TWO_PI = 2.0 * np.pi
@@ -136,31 +149,22 @@ inside_limit = njit(cache=True, inline="always")(within_limit)
 
 
 @njit(cache=True, inline="always")
+def clip(x, lo, hi):  # np.clip: NaN stays NaN
+    t = lo if x < lo else x
+    return hi if t > hi else t
+
+
+@njit(cache=True, inline="always")
+def rint(t):  # np.round (ties to even) for |t| < 2^51; larger |t|, inf and NaN unchanged
+    r = (t + SHIFT) - SHIFT
+    return t if abs(t) >= 2251799813685248.0 else r
+
+
+@njit(cache=True, inline="always")
 def sinc(x):  # numpy's: sin(pi x) / (pi x), with x = 0 replaced by 1e-20
     y = PI * (x if x != 0.0 else 1.0e-20)
-    return np.sin(y) / y
-
-
-@njit(cache=True, inline="always")
-def clip(x, lo, hi):  # np.clip: NaN stays NaN
-    if x < lo:
-        return lo
-    if x > hi:
-        return hi
-    return x
-
-
-@njit(cache=True, inline="always")
-def err(xr, yr, thr, x, y, th, out):
-    dx = xr - x
-    dy = yr - y
-    c = np.cos(th)
-    s = np.sin(th)
-    dth = thr - th
-    dth = dth - TWO_PI * np.round(dth / TWO_PI)
-    out[0] = c * dx + s * dy
-    out[1] = -s * dx + c * dy
-    out[2] = dth
+    s, _ = sin_cos(y)
+    return s / y
 
 
 @njit(cache=True, inline="always")
@@ -197,166 +201,244 @@ def lp_weights_batch(points, origin, inverse, simplices, out):
         triangle_weights(points[r, 0], points[r, 1], origin, inverse, simplices, flat, 16 * r)
 
 
+# Rows of a block's scratch V (NROWS, BLOCK): the runs' state and each step's intermediate
+# values, structure of arrays (one row per quantity, one column per run of the block).
+X, Y, TH, A0, A1, MO0, MO1, P0, P1, P2, P3, DEAD, COUNT, ALIVE = range(14)
+Z0, Z1, Z2, Z3, Z4 = range(14, 19)
+E0, E1, E2, EST0, EST1, SR, SL = range(19, 26)
+O0, O1, O2, O3 = range(26, 30)
+K0 = 30  # K0 .. K0 + 5: the gain K(gamma) of each run
+WV = 36  # WV .. WV + 15: vertex weights
+ET0, ET1, ET2 = range(52, 55)  # the true error at the end of the step
+NROWS = 55
+
+
 @njit(cache=True, inline="always")
-def body_command(v, omega, compensate, b, r0, r1, s0, s1, out):
+def error_at(V, S, spec, j, k, N, xr, yr, thr, x, y, th, alive):
+    """Stream sample ``k`` of run ``j``'s true error (6) into its sums S (see
+    traces.SUM_COLUMNS) when ``alive``; returns (e0, e1, e2), branch-free."""
+    s, c = sin_cos(th)
+    dx = xr - x
+    dy = yr - y
+    dth = thr - th
+    dth = dth - TWO_PI * rint(dth / TWO_PI)
+    e0 = c * dx + s * dy
+    e1 = -s * dx + c * dy
+    e2 = dth
+    P = spec.P
+    emax = spec.error_max
+    finite = np.isfinite(e0) & np.isfinite(e1) & np.isfinite(e2)
+    S[SQ, j] += e0 * e0 if alive & ~np.isnan(e0) else 0.0
+    S[SQ + 1, j] += e1 * e1 if alive & ~np.isnan(e1) else 0.0
+    S[SQ + 2, j] += e2 * e2 if alive & ~np.isnan(e2) else 0.0
+    S[ABS_E_Y, j] += abs(e1) if alive & (k < N) & ~np.isnan(e1) else 0.0
+    last = alive & ((k == 0) | finite)
+    S[LAST, j] = e0 if last else S[LAST, j]
+    S[LAST + 1, j] = e1 if last else S[LAST + 1, j]
+    S[LAST + 2, j] = e2 if last else S[LAST + 2, j]
+    ok = alive & finite
+    S[VALID, j] += 1.0 if ok else 0.0
+    a0, a1, a2 = abs(e0), abs(e1), abs(e2)
+    S[MAX_ABS, j] = a0 if ok & (a0 > S[MAX_ABS, j]) else S[MAX_ABS, j]
+    S[MAX_ABS + 1, j] = a1 if ok & (a1 > S[MAX_ABS + 1, j]) else S[MAX_ABS + 1, j]
+    S[MAX_ABS + 2, j] = a2 if ok & (a2 > S[MAX_ABS + 2, j]) else S[MAX_ABS + 2, j]
+    level = 0.0
+    level += e0 * P[0, 0] * e0
+    level += e0 * P[0, 1] * e1
+    level += e0 * P[0, 2] * e2
+    level += e1 * P[1, 0] * e0
+    level += e1 * P[1, 1] * e1
+    level += e1 * P[1, 2] * e2
+    level += e2 * P[2, 0] * e0
+    level += e2 * P[2, 1] * e1
+    level += e2 * P[2, 2] * e2
+    inside = level <= 1.0
+    S[INSIDE, j] += 1.0 if ok & inside else 0.0
+    S[STARTED_INSIDE, j] = 1.0 if ok & inside & (k == 0) else S[STARTED_INSIDE, j]
+    left = alive & (k > 0) & (S[STARTED_INSIDE, j] > 0.0) & (~finite | ~inside)
+    S[LEFT_ELLIPSOID, j] = 1.0 if left else S[LEFT_ELLIPSOID, j]
+    out = (a0 > emax[0]) | (a1 > emax[1]) | (a2 > emax[2])
+    S[VIOLATING, j] += 1.0 if ok & out else 0.0
+    return e0, e1, e2
+
+
+@njit(cache=True, inline="always")
+def arc(V, j, c0, c1, sr, sl, bp, h, alive):
+    """One exact arc of (3) over ``h`` for run ``j`` of rim speeds (c0, c1) (when alive)."""
+    x, y, th = V[X, j], V[Y, j], V[TH, j]
+    ef0 = c0 * (1.0 - sr)
+    ef1 = c1 * (1.0 - sl)
+    v = 0.5 * (ef0 + ef1)
+    omega = (ef0 - ef1) / bp
+    half = 0.5 * omega * h
+    chord = v * h * sinc(half / PI)
+    s, c = sin_cos(th + half)
+    V[X, j] = x + chord * c if alive else x
+    V[Y, j] = y + chord * s if alive else y
+    V[TH, j] = th + 2.0 * half if alive else th
+
+
+@njit(cache=True, inline="always")
+def body_command(V, j, v, omega, compensate, b, r0, r1):
     # wheels from (v, omega), divided by (1 - i_est) when compensating ([13]); the virtual
     # inputs (8)(9): body velocity of the reference minus that of the command
+    s0 = V[EST0, j]
+    s1 = V[EST1, j]
     half = 0.5 * b * omega
     wr = v + half
     wl = v - half
-    if compensate:
-        wr = wr / (1.0 - s0)
-        wl = wl / (1.0 - s1)
+    wr = wr / (1.0 - s0) if compensate else wr
+    wl = wl / (1.0 - s1) if compensate else wl
     ew0 = wr * (1.0 - s0)
     ew1 = wl * (1.0 - s1)
-    out[0] = wr
-    out[1] = wl
-    out[2] = 0.5 * (r0 + r1) - 0.5 * (ew0 + ew1)
-    out[3] = (r0 - r1) / b - (ew0 - ew1) / b
+    V[O0, j] = wr
+    V[O1, j] = wl
+    V[O2, j] = 0.5 * (r0 + r1) - 0.5 * (ew0 + ew1)
+    V[O3, j] = (r0 - r1) / b - (ew0 - ew1) / b
 
 
-@njit(cache=True, inline="always")
-def command(law, b, e, r0, r1, s0, s1, out, work):
-    # out = (wheel_r, wheel_l, u1, u2) of the law for the error e, reference wheel speeds
-    # (r0, r1) and slip estimates (s0, s1)
+@njit(cache=True)
+def command(law, V, m, b, r0, r1):
+    """Rows O0..O3 = (wheel_r, wheel_l, u1, u2) of the law for each run's measured error
+    (E0..E2) and slip estimate (EST0, EST1), with the reference wheel speeds (r0, r1) of the
+    step; every loop over runs is branch-free (the kind is the same for all)."""
     kind = law.kind
+    v_ref = 0.5 * (r0 + r1)
+    w_ref = (r0 - r1) / b
     if kind in (LTV_UNICYCLE, LTV_SLIP_COMPENSATED):
-        # K(v_ref) from the cubic spline, as scipy's PPoly evaluates it
+        # K(v_ref) from the cubic spline, as scipy's PPoly evaluates it: one K for the step
         knots = law.knots
         coef = law.coef
-        v_ref = 0.5 * (r0 + r1)
-        w_ref = (r0 - r1) / b
-        m = knots.shape[0]
-        i = 0
-        j = m - 1
-        while j - i > 1:  # the last knot <= v_ref (clamped to the first and the last interval)
-            mid = (i + j) // 2
+        lo = 0
+        hi = knots.shape[0] - 1
+        while hi - lo > 1:  # the last knot <= v_ref (clamped to the first and last interval)
+            mid = (lo + hi) // 2
             if knots[mid] <= v_ref:
-                i = mid
+                lo = mid
             else:
-                j = mid
-        dx = v_ref - knots[i]
+                hi = mid
+        dx = v_ref - knots[lo]
+        gain = np.empty(6)
         for c in range(6):
             acc = 0.0
             for p in range(4):
-                acc = acc * dx + coef[p, i, c]
-            work[24 + c] = acc
-        v = v_ref + (work[24] * e[0] + work[25] * e[1] + work[26] * e[2])
-        omega = w_ref + (work[27] * e[0] + work[28] * e[1] + work[29] * e[2])
-        body_command(v, omega, kind == LTV_SLIP_COMPENSATED, b, r0, r1, s0, s1, out)
+                acc = acc * dx + coef[p, lo, c]
+            gain[c] = acc
+        g0, g1, g2, g3, g4, g5 = gain[0], gain[1], gain[2], gain[3], gain[4], gain[5]
+        comp = kind == LTV_SLIP_COMPENSATED
+        for j in range(m):
+            e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+            v = v_ref + (g0 * e0 + g1 * e1 + g2 * e2)
+            omega = w_ref + (g3 * e0 + g4 * e1 + g5 * e2)
+            body_command(V, j, v, omega, comp, b, r0, r1)
         return
     if kind in (CANUDAS, CANUDAS_NONLINEAR, SLIP_COMPENSATED):
         zeta, beta = law.scalars[0], law.scalars[1]
-        v_ref = 0.5 * (r0 + r1)
-        w_ref = (r0 - r1) / b
         k13 = 2.0 * zeta * np.sqrt(w_ref**2 + beta * v_ref**2)
-        lateral = e[1] * sinc(e[2] / PI) if kind == CANUDAS_NONLINEAR else e[1]
-        v = v_ref * np.cos(e[2]) + k13 * e[0]
-        omega = w_ref + beta * v_ref * lateral + k13 * e[2]
-        body_command(v, omega, kind == SLIP_COMPENSATED, b, r0, r1, s0, s1, out)
+        comp = kind == SLIP_COMPENSATED
+        if kind == CANUDAS_NONLINEAR:
+            for j in range(m):
+                e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+                _, c = sin_cos(e2)
+                v = v_ref * c + k13 * e0
+                omega = w_ref + beta * v_ref * (e1 * sinc(e2 / PI)) + k13 * e2
+                body_command(V, j, v, omega, comp, b, r0, r1)
+            return
+        for j in range(m):
+            e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+            _, c = sin_cos(e2)
+            v = v_ref * c + k13 * e0
+            omega = w_ref + beta * v_ref * e1 + k13 * e2
+            body_command(V, j, v, omega, comp, b, r0, r1)
         return
-    # adaptive (multilinear weights) or adaptive_lp (the LP's triangulation).  Scratch of the
-    # caller, indexed (no views: a slice would cost a reference count per step): work[0:4]
-    # gamma, [4:20] vertex weights, [20:24] multilinear t, [24:30] K(gamma)
-    lo = law.lo
-    hi = law.hi
+    # adaptive (multilinear weights) or adaptive_lp (the LP's triangulation): vertex weights
+    # into rows WV.., then K(gamma) = sum of the weighted vertex gains, vertex by vertex
     flat = law.flat
-    work[0] = r0
-    work[1] = r1
-    work[2] = s0
-    work[3] = s1
-    for j in range(16):
-        work[4 + j] = 0.0
+    for v in range(16):
+        for j in range(m):
+            V[WV + v, j] = 0.0
     if kind == ADAPTIVE:
-        for k in range(4):
-            width = hi[k] - lo[k]
-            if width > 0:
-                tk = (work[k] - lo[k]) / width
-                work[20 + k] = clip(tk, 0.0, 1.0)
-            else:
-                work[20 + k] = 0.0
-        work[4] = 1.0 - work[20]
-        work[5] = work[20]
-        n = 2
-        for k in range(1, 4):
-            for i in range(n - 1, -1, -1):
-                work[4 + 2 * i + 1] = work[4 + i] * work[20 + k]
-                work[4 + 2 * i] = work[4 + i] * (1.0 - work[20 + k])
-            n *= 2
+        lo, hi = law.lo, law.hi
+        w0 = hi[0] - lo[0]
+        w1 = hi[1] - lo[1]
+        t0 = clip((r0 - lo[0]) / w0, 0.0, 1.0) if w0 > 0 else 0.0
+        t1 = clip((r1 - lo[1]) / w1, 0.0, 1.0) if w1 > 0 else 0.0
+        w2 = hi[2] - lo[2]
+        w3 = hi[3] - lo[3]
+        for v in range(16):  # vertex v = b0 b1 b2 b3 (b0 the most significant): t or 1 - t
+            f0 = t0 if (v >> 3) & 1 else 1.0 - t0
+            f1 = t1 if (v >> 2) & 1 else 1.0 - t1
+            f01 = f0 * f1
+            up2 = (v >> 1) & 1
+            up3 = v & 1
+            for j in range(m):
+                t2 = clip((V[EST0, j] - lo[2]) / w2, 0.0, 1.0) if w2 > 0 else 0.0
+                t3 = clip((V[EST1, j] - lo[3]) / w3, 0.0, 1.0) if w3 > 0 else 0.0
+                f2 = t2 if up2 else 1.0 - t2
+                f3 = t3 if up3 else 1.0 - t3
+                V[WV + v, j] = (f01 * f2) * f3
     else:
         T = law.scalars[2]
         paper = law.scalars[3] == 0.0  # alpha_r of the paper, else the Jacobian's omega_ref
-        a = (r0 * (1.0 - s0) - r1 * (1.0 - s1)) / b if paper else (r0 - r1) / b
-        px = T * a
-        py = T * 0.5 * (r0 + r1)
-        triangle_weights(px, py, law.origin, law.inverse, law.simplices, work, 4)
+        origin, inverse, simplices = law.origin, law.inverse, law.simplices
+        for j in range(m):
+            V[K0, j] = 0.0  # found: 1 once a triangle holds the run's LP point
+        for tt in range(simplices.shape[0]):
+            ox, oy = origin[tt, 0], origin[tt, 1]
+            i00, i01 = inverse[tt, 0, 0], inverse[tt, 0, 1]
+            i10, i11 = inverse[tt, 1, 0], inverse[tt, 1, 1]
+            v0, v1, v2 = simplices[tt, 0], simplices[tt, 1], simplices[tt, 2]
+            for j in range(m):
+                s0, s1 = V[EST0, j], V[EST1, j]
+                a = (r0 * (1.0 - s0) - r1 * (1.0 - s1)) / b if paper else w_ref
+                rx = T * a - ox
+                ry = T * v_ref - oy
+                l1 = i00 * rx + i01 * ry
+                l2 = i10 * rx + i11 * ry
+                l0 = 1.0 - l1 - l2
+                take = (V[K0, j] == 0.0) & (l0 >= -1e-12) & (l1 >= -1e-12) & (l2 >= -1e-12)
+                l0 = max(l0, 0.0)
+                l1 = max(l1, 0.0)
+                l2 = max(l2, 0.0)
+                tot = l0 + l1 + l2
+                V[WV + v0, j] = l0 / tot if take else V[WV + v0, j]
+                V[WV + v1, j] = l1 / tot if take else V[WV + v1, j]
+                V[WV + v2, j] = l2 / tot if take else V[WV + v2, j]
+                V[K0, j] = 1.0 if take else V[K0, j]
+        for v in range(16):
+            for j in range(m):
+                V[WV + v, j] = V[WV + v, j] if V[K0, j] != 0.0 else np.nan
     for c in range(6):
-        acc = 0.0
-        for j in range(16):
-            acc += work[4 + j] * flat[j, c]
-        work[24 + c] = acc
-    u0 = work[24] * e[0] + work[25] * e[1] + work[26] * e[2]
-    u1 = work[27] * e[0] + work[28] * e[1] + work[29] * e[2]
-    half = 0.5 * b * u1
-    out[0] = (r0 - u0 - half) / (1.0 - s0)
-    out[1] = (-r1 + u0 - half) / (-1.0 + s1)
-    out[2] = u0
-    out[3] = u1
-
-
-@njit(cache=True, inline="always")
-def watch(e, spec, sums, i, k, N):
-    # streams sample k of a run's true error into its sums (see traces.SUM_COLUMNS)
-    P = spec.P
-    emax = spec.error_max
-    finite = True
-    for c in range(3):
-        if np.isnan(e[c]):
-            finite = False
-        else:
-            sums[i, SQ + c] += e[c] * e[c]
-            if not np.isfinite(e[c]):
-                finite = False
-    if k < N and not np.isnan(e[1]):
-        sums[i, ABS_E_Y] += abs(e[1])
-    if k == 0 or finite:
-        for c in range(3):
-            sums[i, LAST + c] = e[c]
-    if not finite:  # only the sample that stops a run can be non-finite: it left E(P)
-        if k > 0 and sums[i, STARTED_INSIDE] > 0.0:
-            sums[i, LEFT_ELLIPSOID] = 1.0
-        return
-    sums[i, VALID] += 1.0
-    level = 0.0
-    out = False
-    for c in range(3):
-        a = abs(e[c])
-        if a > sums[i, MAX_ABS + c]:
-            sums[i, MAX_ABS + c] = a
-        if a > emax[c]:
-            out = True
-        for d in range(3):
-            level += e[c] * P[c, d] * e[d]
-    if level <= 1.0:
-        sums[i, INSIDE] += 1.0
-        if k == 0:
-            sums[i, STARTED_INSIDE] = 1.0
-    elif k > 0 and sums[i, STARTED_INSIDE] > 0.0:
-        sums[i, LEFT_ELLIPSOID] = 1.0
-    if out:
-        sums[i, VIOLATING] += 1.0
-
-
-@njit(cache=True, inline="always")
-def tv(sums, i, col, prev, now):
-    d = abs(now - prev)
-    if not np.isnan(d):
-        sums[i, col] += d
+        for j in range(m):
+            V[K0 + c, j] = 0.0
+    for v in range(16):
+        f0, f1, f2 = flat[v, 0], flat[v, 1], flat[v, 2]
+        f3, f4, f5 = flat[v, 3], flat[v, 4], flat[v, 5]
+        for j in range(m):
+            w = V[WV + v, j]
+            V[K0, j] += w * f0
+            V[K0 + 1, j] += w * f1
+            V[K0 + 2, j] += w * f2
+            V[K0 + 3, j] += w * f3
+            V[K0 + 4, j] += w * f4
+            V[K0 + 5, j] += w * f5
+    for j in range(m):
+        e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+        s0, s1 = V[EST0, j], V[EST1, j]
+        u0 = V[K0, j] * e0 + V[K0 + 1, j] * e1 + V[K0 + 2, j] * e2
+        u1 = V[K0 + 3, j] * e0 + V[K0 + 4, j] * e1 + V[K0 + 5, j] * e2
+        half = 0.5 * b * u1
+        V[O0, j] = (r0 - u0 - half) / (1.0 - s0)
+        V[O1, j] = (-r1 + u0 - half) / (-1.0 + s1)
+        V[O2, j] = u0
+        V[O3, j] = u1
 
 
 @njit(cache=True)
 def run_block(law, plant, spec, keep, out, blk):
-    """Advance the runs of block ``blk`` (runs ``BLOCK blk ..``) through every step."""
+    """Advance the runs of block ``blk`` (runs ``BLOCK blk ..``) through every step: the runs
+    of the block side by side (rows of V, one column per run), each loop over them
+    branch-free so LLVM vectorises it; a run that stopped keeps computing, masked."""
     ref_poses = plant.ref_poses
     ref_wheels = plant.ref_wheels
     slip = plant.slip
@@ -374,199 +456,185 @@ def run_block(law, plant, spec, keep, out, blk):
     ramps = ramp < np.inf
     lags, q, g = plant.lags, plant.lag_decay, plant.lag_gain
     bp, scale, motor0 = plant.plant_wheel_base, plant.wheel_scale, plant.motor0
+    sc0, sc1 = scale[0], scale[1]
     h = dt / substeps
-    # z is run-major (n, N, 7); the traces are time-major and hold the runs i < keep only
+    exact = substeps == 1 and not lags  # zoh_step with the true slip: one exact arc
     N = ref_wheels.shape[0]
     n = plant.runs
     counter, key0, key1, first = plant.counter, plant.key0, plant.key1, plant.first
-    per_run = 1 if slip.shape[1] > 1 else 0  # 0: one deterministic slip for all runs
+    per_run = slip.shape[1] > 1  # else one deterministic slip for all runs
     i0 = blk * BLOCK
     m = min(n, i0 + BLOCK) - i0
-    X = np.empty(m)
-    Y = np.empty(m)
-    TH = np.empty(m)
-    PREV = np.empty((m, 4))
-    APPLIED = np.empty((m, 2))  # the applied speeds of the previous sample (the ramp's start)
-    MOTOR = np.empty((m, 2))  # the delivered rim speeds (the lag's state)
-    BUF = np.empty((m, max(delay, 1), 2))  # the last d commands, slot k % d: the delay line
-    DEAD = np.empty(m, dtype=np.int64)
-    COUNT = np.zeros(m, dtype=np.int64)
-    e = np.empty(3)
-    o = np.empty(4)
-    work = np.empty(30)
+    kept = max(0, min(m, keep - i0))  # the block's runs whose traces are kept: j < kept
+    V = np.zeros((NROWS, BLOCK))
+    S = np.zeros((N_SUMS, BLOCK))
+    BUF = np.zeros((max(delay, 1), 2, BLOCK))  # the last d commands, slot k % d: the delay line
     for j in range(m):
-        i = i0 + j
-        X[j], Y[j], TH[j] = pose0[0], pose0[1], pose0[2]
-        err(ref_poses[0, 0], ref_poses[0, 1], ref_poses[0, 2], X[j], Y[j], TH[j], e)
-        if i < keep:
-            for c in range(3):
-                pose[0, i, c] = pose0[c]
-                e_true[0, i, c] = e[c]
-        watch(e, spec, sums, i, 0, N)
-        for c in range(2):
-            APPLIED[j, c] = clip(ref_wheels[0, c], 0.0, vmax)
-            MOTOR[j, c] = motor0[c]
-        DEAD[j] = N + 1
-        if not inside_limit(e[0], e[1], e[2], limit):
-            DEAD[j] = 0
+        for c in range(N_SUMS):
+            S[c, j] = sums[i0 + j, c]
+    apply0 = clip(ref_wheels[0, 0], 0.0, vmax)
+    apply1 = clip(ref_wheels[0, 1], 0.0, vmax)
+    xr, yr, thr = ref_poses[0, 0], ref_poses[0, 1], ref_poses[0, 2]
+    for j in range(m):
+        V[X, j], V[Y, j], V[TH, j] = pose0[0], pose0[1], pose0[2]
+        V[A0, j], V[A1, j] = apply0, apply1
+        V[MO0, j], V[MO1, j] = motor0[0], motor0[1]
+        x, y, th = pose0[0], pose0[1], pose0[2]
+        e0, e1, e2 = error_at(V, S, spec, j, 0, N, xr, yr, thr, x, y, th, True)
+        V[E0, j], V[E1, j], V[E2, j] = e0, e1, e2
+        V[DEAD, j] = N + 1.0 if inside_limit(e0, e1, e2, limit) else 0.0
+    for j in range(kept):
+        for c in range(3):
+            pose[0, i0 + j, c] = pose0[c]
+        e_true[0, i0 + j, 0] = V[E0, j]
+        e_true[0, i0 + j, 1] = V[E1, j]
+        e_true[0, i0 + j, 2] = V[E2, j]
+    sk = np.uint64(0)
     for k in range(N):
+        # the noise of sample k: the counter-based normals, or the given array
+        if counter:
+            sk = np.uint64(k)
+            for j in range(m):
+                run = first + np.uint64(i0 + j)
+                V[Z0, j], V[Z1, j] = normal_pair(key0, key1, run, sk, np.uint64(0))
+                V[Z2, j], V[Z3, j] = normal_pair(key0, key1, run, sk, np.uint64(1))
+                V[Z4, j], _ = normal_pair(key0, key1, run, sk, np.uint64(2))
+        else:
+            for j in range(m):
+                for c in range(5):
+                    V[Z0 + c, j] = z[i0 + j, k, c]
+        # measure, estimate the slip
+        xr, yr, thr = ref_poses[k, 0], ref_poses[k, 1], ref_poses[k, 2]
+        sr_all, sl_all = slip[k, 0, 0], slip[k, 0, 1]
+        fk = float(k)
         for j in range(m):
-            i = i0 + j
-            kept = i < keep
-            if DEAD[j] <= k:
-                if kept:
-                    for c in range(3):
-                        e_meas[k, i, c] = np.nan
-                        pose[k + 1, i, c] = np.nan
-                        e_true[k + 1, i, c] = np.nan
-                    for c in range(2):
-                        slip_est[k, i, c] = np.nan
-                        u[k, i, c] = np.nan
-                        cmd[k, i, c] = np.nan
-                        wheels[k, i, c] = np.nan
-                        motor[k, i, c] = np.nan
-                continue
-            x, y, th = X[j], Y[j], TH[j]
-            si = i * per_run
-            sr = slip[k, si, 0]
-            sl = slip[k, si, 1]
-            if counter:
-                run = first + np.uint64(i)
-                z0, z1 = normal_pair(key0, key1, run, np.uint64(k), np.uint64(0))
-                z2, z3 = normal_pair(key0, key1, run, np.uint64(k), np.uint64(1))
-                z4, _ = normal_pair(key0, key1, run, np.uint64(k), np.uint64(2))
-            else:
-                z0, z1, z2, z3, z4 = z[i, k, 0], z[i, k, 1], z[i, k, 2], z[i, k, 3], z[i, k, 4]
-            err(
-                ref_poses[k, 0],
-                ref_poses[k, 1],
-                ref_poses[k, 2],
-                x + std[0] * z0,
-                y + std[1] * z1,
-                th + std[2] * z2,
-                e,
-            )
-            raw0 = sr + clip(std[3] * z3, -bound, bound)
-            raw1 = sl + clip(std[3] * z4, -bound, bound)
+            alive = V[DEAD, j] > fk
+            V[ALIVE, j] = 1.0 if alive else 0.0
+            sr = slip[k, i0 + j, 0] if per_run else sr_all
+            sl = slip[k, i0 + j, 1] if per_run else sl_all
+            V[SR, j], V[SL, j] = sr, sl
+            x = V[X, j] + std[0] * V[Z0, j]
+            y = V[Y, j] + std[1] * V[Z1, j]
+            th = V[TH, j] + std[2] * V[Z2, j]
+            s, c = sin_cos(th)
+            dx = xr - x
+            dy = yr - y
+            dth = thr - th
+            V[E0, j] = c * dx + s * dy
+            V[E1, j] = -s * dx + c * dy
+            V[E2, j] = dth - TWO_PI * rint(dth / TWO_PI)
+            raw0 = sr + clip(std[3] * V[Z3, j], -bound, bound)
+            raw1 = sl + clip(std[3] * V[Z4, j], -bound, bound)
             est0 = clip(raw0, slip_lo, slip_hi)
             est1 = clip(raw1, slip_lo, slip_hi)
-            if est0 != raw0:
-                COUNT[j] += 1
-            if est1 != raw1:
-                COUNT[j] += 1
-            d = abs(est0 - sr)  # NaN compares false: skipped, as the reference's nanmax
-            if d > sums[i, SLIP_ERROR]:
-                sums[i, SLIP_ERROR] = d
-            d = abs(est1 - sl)
-            if d > sums[i, SLIP_ERROR]:
-                sums[i, SLIP_ERROR] = d
-            command(law, b, e, ref_wheels[k, 0], ref_wheels[k, 1], est0, est1, o, work)
-            # the plant (closedloop.plant): delay, ramp, saturation, radius scale, lag, (3)
-            w0 = o[0]
-            w1 = o[1]
-            if delay > 0:
-                slot = k % delay
-                if k >= delay:
-                    w0 = BUF[j, slot, 0]
-                    w1 = BUF[j, slot, 1]
-                else:
-                    w0 = ref_wheels[k, 0]
-                    w1 = ref_wheels[k, 1]
-                BUF[j, slot, 0] = o[0]
-                BUF[j, slot, 1] = o[1]
-            if ramps:
-                w0 = clip(w0, APPLIED[j, 0] - ramp, APPLIED[j, 0] + ramp)
-                w1 = clip(w1, APPLIED[j, 1] - ramp, APPLIED[j, 1] + ramp)
+            V[EST0, j], V[EST1, j] = est0, est1
+            clips = (1.0 if est0 != raw0 else 0.0) + (1.0 if est1 != raw1 else 0.0)
+            V[COUNT, j] += clips if alive else 0.0
+            d0 = abs(est0 - sr)  # NaN compares false: skipped, as the reference's nanmax
+            d1 = abs(est1 - sl)
+            top = S[SLIP_ERROR, j]
+            top = d0 if alive & (d0 > top) else top
+            S[SLIP_ERROR, j] = d1 if alive & (d1 > top) else top
+        command(law, V, m, b, ref_wheels[k, 0], ref_wheels[k, 1])
+        # the plant (closedloop.plant): delay, ramp, saturation, radius scale, lag, (3)
+        slot = k % delay if delay > 0 else 0
+        delayed = delay > 0 and k >= delay
+        early = delay > 0 and k < delay
+        rw0, rw1 = ref_wheels[k, 0], ref_wheels[k, 1]
+        for j in range(m):
+            alive = V[ALIVE, j] != 0.0
+            o0, o1 = V[O0, j], V[O1, j]
+            w0 = BUF[slot, 0, j] if delayed else (rw0 if early else o0)
+            w1 = BUF[slot, 1, j] if delayed else (rw1 if early else o1)
+            BUF[slot, 0, j] = o0
+            BUF[slot, 1, j] = o1
+            p0, p1 = V[A0, j], V[A1, j]
+            w0 = clip(w0, p0 - ramp, p0 + ramp) if ramps else w0
+            w1 = clip(w1, p1 - ramp, p1 + ramp) if ramps else w1
             a0 = clip(w0, 0.0, vmax)
             a1 = clip(w1, 0.0, vmax)
-            APPLIED[j, 0] = a0
-            APPLIED[j, 1] = a1
-            c0 = a0 * scale[0]
-            c1 = a1 * scale[1]
-            m0 = c0
-            m1 = c1
-            if substeps == 1 and not lags:  # zoh_step with the true slip: one exact arc
-                ef0 = c0 * (1.0 - sr)
-                ef1 = c1 * (1.0 - sl)
-                v = 0.5 * (ef0 + ef1)
-                omega = (ef0 - ef1) / bp
-                half = 0.5 * omega * dt
-                chord = v * dt * sinc(half / PI)
-                heading = th + half
-                x = x + chord * np.cos(heading)
-                y = y + chord * np.sin(heading)
-                th = th + 2.0 * half
-            else:  # plant.advance: S exact arcs of the sub-steps' mean rim speeds
-                m0 = MOTOR[j, 0]
-                m1 = MOTOR[j, 1]
-                for _ in range(substeps):
-                    if lags:
-                        gap0 = m0 - c0
-                        gap1 = m1 - c1
-                        mean0 = c0 + gap0 * g
-                        mean1 = c1 + gap1 * g
-                        m0 = c0 + gap0 * q
-                        m1 = c1 + gap1 * q
-                    else:
-                        mean0 = c0
-                        mean1 = c1
-                        m0 = c0
-                        m1 = c1
-                    ef0 = mean0 * (1.0 - sr)
-                    ef1 = mean1 * (1.0 - sl)
-                    v = 0.5 * (ef0 + ef1)
-                    omega = (ef0 - ef1) / bp
-                    half = 0.5 * omega * h
-                    chord = v * h * sinc(half / PI)
-                    heading = th + half
-                    x = x + chord * np.cos(heading)
-                    y = y + chord * np.sin(heading)
-                    th = th + 2.0 * half
-            MOTOR[j, 0] = m0
-            MOTOR[j, 1] = m1
-            X[j], Y[j], TH[j] = x, y, th
-            if np.isfinite(o[0]) and np.isfinite(o[1]):
-                sums[i, CMD_VALID] += 1.0
-            for c in range(2):
-                if o[c] < 0.0 or o[c] > v_sat:
-                    sums[i, SATURATED] += 1.0
-            if k > 0:
-                tv(sums, i, WHEEL_TV, PREV[j, 0], a0)
-                tv(sums, i, WHEEL_TV, PREV[j, 1], a1)
-                tv(sums, i, VIRTUAL_TV, PREV[j, 2], o[2])
-                tv(sums, i, VIRTUAL_TV, PREV[j, 3], o[3])
-            PREV[j, 0] = a0
-            PREV[j, 1] = a1
-            PREV[j, 2] = o[2]
-            PREV[j, 3] = o[3]
-            if kept:
+            V[A0, j] = a0 if alive else p0
+            V[A1, j] = a1 if alive else p1
+            # wheel commands and the total variations (before the state moves on)
+            S[CMD_VALID, j] += 1.0 if alive & np.isfinite(o0) & np.isfinite(o1) else 0.0
+            sat = (1.0 if (o0 < 0.0) | (o0 > v_sat) else 0.0) + (
+                1.0 if (o1 < 0.0) | (o1 > v_sat) else 0.0
+            )
+            S[SATURATED, j] += sat if alive else 0.0
+            tv_on = alive & (k > 0)
+            d = abs(a0 - V[P0, j])
+            S[WHEEL_TV, j] += d if tv_on & ~np.isnan(d) else 0.0
+            d = abs(a1 - V[P1, j])
+            S[WHEEL_TV, j] += d if tv_on & ~np.isnan(d) else 0.0
+            d = abs(V[O2, j] - V[P2, j])
+            S[VIRTUAL_TV, j] += d if tv_on & ~np.isnan(d) else 0.0
+            d = abs(V[O3, j] - V[P3, j])
+            S[VIRTUAL_TV, j] += d if tv_on & ~np.isnan(d) else 0.0
+            V[P0, j] = a0 if alive else V[P0, j]
+            V[P1, j] = a1 if alive else V[P1, j]
+            V[P2, j] = V[O2, j] if alive else V[P2, j]
+            V[P3, j] = V[O3, j] if alive else V[P3, j]
+        if exact:
+            for j in range(m):
+                alive = V[ALIVE, j] != 0.0
+                c0 = V[A0, j] * sc0
+                c1 = V[A1, j] * sc1
+                arc(V, j, c0, c1, V[SR, j], V[SL, j], bp, dt, alive)
+                V[MO0, j] = c0 if alive else V[MO0, j]
+                V[MO1, j] = c1 if alive else V[MO1, j]
+        else:  # plant.advance: S exact arcs of the sub-steps' mean rim speeds
+            for _ in range(substeps):
+                for j in range(m):
+                    alive = V[ALIVE, j] != 0.0
+                    c0 = V[A0, j] * sc0
+                    c1 = V[A1, j] * sc1
+                    m0, m1 = V[MO0, j], V[MO1, j]
+                    gap0 = m0 - c0
+                    gap1 = m1 - c1
+                    mean0 = c0 + gap0 * g if lags else c0
+                    mean1 = c1 + gap1 * g if lags else c1
+                    V[MO0, j] = (c0 + gap0 * q if lags else c0) if alive else m0
+                    V[MO1, j] = (c1 + gap1 * q if lags else c1) if alive else m1
+                    arc(V, j, mean0, mean1, V[SR, j], V[SL, j], bp, h, alive)
+        # the true error at sample k + 1, its sums, and the runs that stop there
+        xr, yr, thr = ref_poses[k + 1, 0], ref_poses[k + 1, 1], ref_poses[k + 1, 2]
+        for j in range(m):
+            alive = V[ALIVE, j] != 0.0
+            x, y, th = V[X, j], V[Y, j], V[TH, j]
+            e0, e1, e2 = error_at(V, S, spec, j, k + 1, N, xr, yr, thr, x, y, th, alive)
+            V[ET0, j], V[ET1, j], V[ET2, j] = e0, e1, e2
+            stops = alive & ~inside_limit(e0, e1, e2, limit)
+            V[DEAD, j] = fk + 1.0 if stops else V[DEAD, j]
+        for j in range(kept):  # the kept runs' traces (the first runs of the first blocks)
+            i = i0 + j
+            if V[ALIVE, j] == 0.0:
                 for c in range(3):
-                    e_meas[k, i, c] = e[c]
-                slip_est[k, i, 0] = est0
-                slip_est[k, i, 1] = est1
-                u[k, i, 0] = o[2]
-                u[k, i, 1] = o[3]
-                cmd[k, i, 0] = o[0]
-                cmd[k, i, 1] = o[1]
-                wheels[k, i, 0] = a0
-                wheels[k, i, 1] = a1
-                motor[k, i, 0] = m0
-                motor[k, i, 1] = m1
-                pose[k + 1, i, 0] = x
-                pose[k + 1, i, 1] = y
-                pose[k + 1, i, 2] = th
-            err(ref_poses[k + 1, 0], ref_poses[k + 1, 1], ref_poses[k + 1, 2], x, y, th, e)
-            if kept:
-                e_true[k + 1, i, 0] = e[0]
-                e_true[k + 1, i, 1] = e[1]
-                e_true[k + 1, i, 2] = e[2]
-            watch(e, spec, sums, i, k + 1, N)
-            if not inside_limit(e[0], e[1], e[2], limit):
-                DEAD[j] = k + 1
+                    e_meas[k, i, c] = np.nan
+                    pose[k + 1, i, c] = np.nan
+                    e_true[k + 1, i, c] = np.nan
+                for c in range(2):
+                    slip_est[k, i, c] = np.nan
+                    u[k, i, c] = np.nan
+                    cmd[k, i, c] = np.nan
+                    wheels[k, i, c] = np.nan
+                    motor[k, i, c] = np.nan
+                continue
+            e_meas[k, i, 0], e_meas[k, i, 1], e_meas[k, i, 2] = V[E0, j], V[E1, j], V[E2, j]
+            slip_est[k, i, 0], slip_est[k, i, 1] = V[EST0, j], V[EST1, j]
+            u[k, i, 0], u[k, i, 1] = V[O2, j], V[O3, j]
+            cmd[k, i, 0], cmd[k, i, 1] = V[O0, j], V[O1, j]
+            wheels[k, i, 0], wheels[k, i, 1] = V[A0, j], V[A1, j]
+            motor[k, i, 0], motor[k, i, 1] = V[MO0, j], V[MO1, j]
+            pose[k + 1, i, 0], pose[k + 1, i, 1], pose[k + 1, i, 2] = V[X, j], V[Y, j], V[TH, j]
+            e_true[k + 1, i, 0] = V[ET0, j]
+            e_true[k + 1, i, 1] = V[ET1, j]
+            e_true[k + 1, i, 2] = V[ET2, j]
     clipped, diverged_at = out.clipped, out.diverged_at
     for j in range(m):
-        clipped[i0 + j] = COUNT[j]
-        diverged_at[i0 + j] = DEAD[j]
+        clipped[i0 + j] = np.int64(V[COUNT, j])
+        diverged_at[i0 + j] = np.int64(V[DEAD, j])
+        for c in range(N_SUMS):
+            sums[i0 + j, c] = S[c, j]
 
 
 @njit(cache=True, parallel=True)
@@ -574,7 +642,29 @@ def kernel(law, plant, spec, keep, out):
     """Every run of ``plant`` under ``law``: blocks of :data:`BLOCK` runs in parallel."""
     n_blocks = (plant.runs + BLOCK - 1) // BLOCK
     for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
-        run_block(law, plant, spec, keep, out, blk)
+        run_block(law, plant, spec, keep, out, np.int64(blk))
+
+
+#: Packed-double arithmetic instructions, and the doubles each register class holds.
+_PACKED = re.compile(r"\bv(?:add|sub|mul|div|sqrt|min|max|fmadd\w*|fmsub\w*)pd\s[^\n]*%([xyz])mm")
+_WIDTH = {"x": 2, "y": 4, "z": 8}
+
+
+def vector_width(asm: str | None = None, least: int = 32) -> int:
+    """Doubles per instruction of the kernel's vector loops, read from the machine code of
+    :func:`run_block` (or ``asm``): the widest register class (xmm 2, ymm 4, zmm 8) that at
+    least ``least`` packed-double arithmetic instructions use, 1 if none.  numba shows the
+    code of a function compiled in this process only, not of a cache load: 0 then."""
+    if asm is None:
+        sigs = run_block.signatures
+        if not sigs or getattr(run_block, "_cache_hits", {}).get(sigs[0], 0):
+            return 0
+        asm = run_block.inspect_asm(sigs[0])
+    counts = {w: 0 for w in _WIDTH}
+    for reg in _PACKED.findall(asm):
+        counts[reg] += 1
+    wide = [_WIDTH[w] for w, c in counts.items() if c >= least]
+    return max(wide, default=1)
 
 
 def _outputs(steps: int, runs: int, keep: int) -> Outputs:

@@ -21,7 +21,7 @@ import numpy as np
 
 from slipbench.closedloop.controllers import make_controller, registry
 from slipbench.closedloop.controllers.base import LawContext
-from slipbench.closedloop.simulate import run_noise, simulate
+from slipbench.closedloop.simulate import simulate
 from slipbench.config import Config, load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
@@ -33,9 +33,11 @@ __all__ = ["TARGETS", "BenchReport", "Spread", "Target", "run_bench", "spread"]
 TARGETS = {
     "sweep_ratio": ("<=", 2.0),
     "lambda_speedup": (">=", 1000.0),
-    "sim_canudas_10000": (">=", 2e7),
-    "sim_adaptive_10000": (">=", 2e7),
-    "kernel_speedup": (">=", 3.0),
+    "sim_canudas_10000": (">=", 4e7),  # noise included (issue 23)
+    "sim_adaptive_10000": (">=", 4e7),
+    "kernel_speedup": (">=", 10.0),
+    "kernel_vector_width": (">=", 4),  # doubles per instruction in the kernel's loops
+    "kernel_compile_s": ("<=", 5.0),  # empty cache, whole process
     "kernel_imperfect_ratio": ("<=", 1.5),
     "margins_s": ("<=", 120.0),  # whole process, 20 runs, default controllers (issue 21)
     "compare_100000_runs_peak_rss_mb": ("<=", 2048.0),
@@ -330,9 +332,9 @@ def _simulation_seconds(
     if engine is not None:
         sc = replace(sc, engine=engine)
     ctrl = make_controller(name, cfg.controllers.enabled().get(name), LawContext.from_gains(art))
-    noise = run_noise(0, batch, sc.steps)
-    # metrics streamed for every run, full traces of run 0 (what a figure of one run needs)
-    kw = {"noise": noise, "keep": 1, "watch": sc.metric_spec(art.P, spec.error_max)}
+    # metrics streamed for every run, full traces of run 0 (what a figure of one run needs);
+    # noise included: the numpy loop draws it, the kernel computes it in its loop
+    kw = {"keep": 1, "watch": sc.metric_spec(art.P, spec.error_max)}
     simulate(sc, ctrl, batch, 0, **kw)  # warm-up: first-touch of the memory
     times = [_timed(lambda: simulate(sc, ctrl, batch, 0, **kw)) for _ in range(repeats)]
     return times, sc.steps
@@ -384,11 +386,13 @@ def kernel_process_seconds(config_file: Path, repeats: int, workdir: Path) -> tu
     script = (
         "import sys, time, slipbench; t = time.perf_counter(); "
         "slipbench.simulate(sys.argv[1], controller='canudas'); "
-        "print(time.perf_counter() - t)"
+        "t = time.perf_counter() - t; "
+        "from slipbench.closedloop.kernel import vector_width; "
+        "print(vector_width(), t)"
     )
     env = {**os.environ, "NUMBA_CACHE_DIR": str(workdir / "numba-cache")}
 
-    def child() -> float:
+    def child() -> tuple[int, float]:
         proc = subprocess.run(
             [sys.executable, "-c", script, str(Path(config_file).resolve())],
             cwd=workdir,
@@ -397,9 +401,11 @@ def kernel_process_seconds(config_file: Path, repeats: int, workdir: Path) -> tu
             capture_output=True,
             text=True,
         )
-        return float(proc.stdout.split()[-1])
+        width, seconds = proc.stdout.split()[-2:]
+        return int(width), float(seconds)
 
-    return child(), [child() for _ in range(repeats)]
+    width, compile_s = child()  # compiled here: its machine code can be inspected
+    return compile_s, [child()[1] for _ in range(repeats)], width
 
 
 def bench_kernel(
@@ -414,8 +420,9 @@ def bench_kernel(
             cfg, spec, art, "adaptive", 10000, 100 * spec.sample_time, repeats, engine
         )
         out[engine] = spread([10000 * steps / t for t in times])
-    compile_s, cached = kernel_process_seconds(config_file, repeats, workdir)
+    compile_s, cached, width = kernel_process_seconds(config_file, repeats, workdir)
     return {
+        "vector_width": width,
         "compiled_steps_per_s": out["compiled"],
         "numpy_steps_per_s": out["numpy"],
         "speedup": out["compiled"].median / out["numpy"].median,
@@ -598,6 +605,7 @@ def run_bench(
         "margins_s": details["margins_s"],
         "compare_100000_runs_peak_rss_mb": details["compare_100000_runs_peak_rss_mb"],
         "kernel_compile_s": details["kernel"]["compile_s"],
+        "kernel_vector_width": details["kernel"]["vector_width"],
         "kernel_cached_load_s": details["kernel"]["cached_load_s"].median,
         "python_law_us_per_call": details["export_c"]["python_us"].median,
     }
@@ -609,6 +617,8 @@ def run_bench(
         "compare_1000_runs_s": figures["compare_1000_runs_s"],
         "export_c_ns_per_call": figures["export_c_ns_per_call"],
         "kernel_speedup": figures["kernel_speedup"],
+        "kernel_vector_width": figures["kernel_vector_width"],
+        "kernel_compile_s": figures["kernel_compile_s"],
         "kernel_imperfect_ratio": figures["kernel_imperfect_ratio"],
         "margins_s": figures["margins_s"],
         "compare_100000_runs_peak_rss_mb": figures["compare_100000_runs_peak_rss_mb"],

@@ -1,4 +1,10 @@
-"""The compiled kernel against the numpy reference loop: same traces, same integers."""
+"""The compiled kernel against the numpy reference loop: every trace sample and streamed sum
+within 1e-12 relative (to the larger of the value and the largest magnitude of its trace or
+sum column), and the same integers (clip counts, divergence samples).
+
+The engines are not bit-identical: the kernel computes sin and cos with its own vectorised
+polynomials (within 1 ulp of libm, :mod:`slipbench.closedloop.vecmath`) and sums K(gamma)
+vertex by vertex; the noise is the same bits in both."""
 
 from __future__ import annotations
 
@@ -39,18 +45,31 @@ def _both(gains, name, runs=8, overrides=None, noise=None, first=0):
     return ref, comp
 
 
-def _assert_same(ref, comp, atol=1e-12):
+#: The engines' contract: relative difference of every trace sample and every streamed sum.
+RTOL = 1e-12
+
+
+def _close(a, b, rtol, what, axis=None):
+    """|b - a| <= rtol max(|a|, the largest finite |a| of its trace or sum column)."""
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=what)
+    np.testing.assert_array_equal(np.isinf(a), np.isinf(b), err_msg=what)
+    finite = np.isfinite(a)
+    a, b = np.where(finite, a, 0.0), np.where(finite, b, 0.0)
+    top = np.abs(a).max(axis=axis, keepdims=axis is not None, initial=0.0)
+    scale = np.maximum(np.abs(a), top)
+    bad = np.abs(b - a) > rtol * scale
+    assert not bad.any(), (what, np.abs(b - a)[bad].max(), scale[bad].min())
+
+
+def _assert_same(ref, comp, rtol=RTOL):
     for f in FIELDS:
         a, b = getattr(ref, f), getattr(comp, f)
         assert a.shape == b.shape, f
-        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=f)
-        np.testing.assert_allclose(np.nan_to_num(b), np.nan_to_num(a), rtol=0, atol=atol, err_msg=f)
+        _close(a, b, rtol, f)
     np.testing.assert_array_equal(comp.slip_clipped, ref.slip_clipped)
     np.testing.assert_array_equal(comp.diverged_at, ref.diverged_at)
     # the kernel streams the per-run sums; the reference computes them from the full traces
-    a, b = ref.sums.values, comp.sums.values
-    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
-    np.testing.assert_allclose(b, a, rtol=1e-12 if atol else 0.0, atol=atol)
+    _close(ref.sums.values, comp.sums.values, rtol, "sums", axis=0)
     np.testing.assert_array_equal(comp.sums.diverged_at, ref.sums.diverged_at)
 
 
@@ -130,7 +149,7 @@ def test_noise_computed_in_the_kernel_is_the_noise_the_numpy_loop_draws(gains, n
     ref, comp = _both(gains, name, first=1000)
     _assert_same(ref, comp)
     _, given = _both(gains, name, noise=lambda steps, runs: run_noise(3, runs, steps, 1000))
-    _assert_same(comp, given, atol=0.0)
+    _assert_same(comp, given, rtol=0.0)
 
 
 def test_divergence_at_sample_0_and_nan_injection(gains):
@@ -160,7 +179,7 @@ def test_one_and_two_threads_give_identical_traces(gains):
         _, two = _both(gains, "adaptive_lp", runs=16)
     finally:
         numba.set_num_threads(before)
-    _assert_same(one, two, atol=0.0)
+    _assert_same(one, two, rtol=0.0)
 
 
 @pytest.mark.parametrize("engine", ["numpy", "compiled"])
@@ -271,3 +290,15 @@ def test_step_time_excludes_the_kernels_compile_cache_load_and_first_call(gains,
         assert tr.controller_s < 0.5 * slow.SLOW
     else:
         assert tr.controller_s >= slow.SLOW
+
+
+def test_the_vector_width_is_read_from_packed_double_arithmetic():
+    from slipbench.closedloop.kernel import vector_width
+
+    ymm = "\tvmulpd\t%ymm1, %ymm2, %ymm3\n" * 40
+    zmm_moves = "\tvmovupd\t%zmm0, (%rax)\n" * 100  # zeroing memory is not arithmetic
+    scalar = "\tvmulsd\t%xmm1, %xmm2, %xmm3\n" * 100
+    assert vector_width(ymm + zmm_moves + scalar) == 4
+    assert vector_width("\tvfmadd231pd\t%zmm1, %zmm2, %zmm3\n" * 40 + ymm) == 8
+    assert vector_width(scalar + "\tvaddpd\t%xmm1, %xmm2, %xmm3\n" * 40) == 2
+    assert vector_width(scalar + zmm_moves) == 1

@@ -31,13 +31,13 @@ def test_the_kernel_load_figures_simulate_the_config_given(tmp_path, monkeypatch
 
     def fake_run(args, **kw):
         calls.append((args, kw))
-        return types.SimpleNamespace(stdout="0.25\n")
+        return types.SimpleNamespace(stdout="4 0.25\n")
 
     monkeypatch.setattr(subprocess, "run", fake_run)
     work = tmp_path / "work"
     work.mkdir()
-    compile_s, cached = bench.kernel_process_seconds(config_file, 2, work)
-    assert (compile_s, cached) == (0.25, [0.25, 0.25])
+    compile_s, cached, width = bench.kernel_process_seconds(config_file, 2, work)
+    assert (compile_s, cached, width) == (0.25, [0.25, 0.25], 4)
     assert len(calls) == 3
     for args, kw in calls:
         assert args[-1] == str(config_file.resolve())
