@@ -505,14 +505,19 @@ def run_block(law, plant, spec, keep, out, blk):
                     V[Z0 + c, j] = z[i0 + j, k, c]
         # measure, estimate the slip
         xr, yr, thr = ref_poses[k, 0], ref_poses[k, 1], ref_poses[k, 2]
-        sr_all, sl_all = slip[k, 0, 0], slip[k, 0, 1]
         fk = float(k)
+        # the true slip (a load only under a condition would keep LLVM from vectorising)
+        if per_run:
+            for j in range(m):
+                V[SR, j], V[SL, j] = slip[k, i0 + j, 0], slip[k, i0 + j, 1]
+        else:
+            sr_all, sl_all = slip[k, 0, 0], slip[k, 0, 1]
+            for j in range(m):
+                V[SR, j], V[SL, j] = sr_all, sl_all
         for j in range(m):
             alive = V[DEAD, j] > fk
             V[ALIVE, j] = 1.0 if alive else 0.0
-            sr = slip[k, i0 + j, 0] if per_run else sr_all
-            sl = slip[k, i0 + j, 1] if per_run else sl_all
-            V[SR, j], V[SL, j] = sr, sl
+            sr, sl = V[SR, j], V[SL, j]
             x = V[X, j] + std[0] * V[Z0, j]
             y = V[Y, j] + std[1] * V[Z1, j]
             th = V[TH, j] + std[2] * V[Z2, j]
@@ -544,8 +549,9 @@ def run_block(law, plant, spec, keep, out, blk):
         for j in range(m):
             alive = V[ALIVE, j] != 0.0
             o0, o1 = V[O0, j], V[O1, j]
-            w0 = BUF[slot, 0, j] if delayed else (rw0 if early else o0)
-            w1 = BUF[slot, 1, j] if delayed else (rw1 if early else o1)
+            b0, b1 = BUF[slot, 0, j], BUF[slot, 1, j]  # loaded whatever the delay: a select
+            w0 = b0 if delayed else (rw0 if early else o0)
+            w1 = b1 if delayed else (rw1 if early else o1)
             BUF[slot, 0, j] = o0
             BUF[slot, 1, j] = o1
             p0, p1 = V[A0, j], V[A1, j]
