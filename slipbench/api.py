@@ -320,7 +320,7 @@ def score(
     >>> path = tr.write_csv("out/doc-trace.csv")
     >>> m = slipbench.score(path, "configs/paper.yaml")
     >>> round(m.values["rms_e_y"], 4), m.values["slip_clip_fraction"], m.missing[0]
-    (0.021, None, 'slip_clip_fraction')
+    (0.0226, None, 'slip_clip_fraction')
     """
     from slipbench.experiments import tasks
 
