@@ -86,136 +86,93 @@ def _run(
     With figures, their worker processes are started first (they import matplotlib while this
     one simulates) and draw them while the tables are written.
     """
-    common.QUIET_STDOUT = json_out
+    import time
     from contextlib import nullcontext
 
+    common.QUIET_STDOUT = json_out
     with api.figure_pool() if not no_plots else nullcontext() as pool:
-        options = {"include_log": include_log, "log_label": log_label, "html": html}
-        options |= {"log_topics": log_topics, "bag": bag, "bag_storage": bag_storage}
-        _run_with(
-            cfg,
-            source,
-            gains,
-            runs,
-            seed,
-            names,
-            out_dir,
-            no_plots,
-            trace,
-            executor,
-            pool=pool,
-            json_out=json_out,
-            force=force,
-            **options,
-        )
-
-
-def _run_with(
-    cfg,
-    source,
-    gains,
-    runs,
-    seed,
-    names,
-    out_dir,
-    no_plots,
-    trace,
-    executor,
-    *,
-    pool,
-    include_log,
-    log_label,
-    log_topics,
-    html,
-    json_out,
-    bag,
-    bag_storage,
-    force,
-):
-    """:func:`_run` with the figures' pool (None: no figures)."""
-    import time
-
-    prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
-    if bag is not None:  # an existing or misnamed bag fails here too
-        bag_dir, bag_storage = api.bag_target(bag, bag_storage, force=force)
-    elif bag_storage is not None or force:
-        msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
-        raise UsageError(msg)
-    n_runs = cfg.simulation.runs if runs is None else runs
-    with staged_output(out_dir) as stage:  # fails here, before any solve, if --out is unwritable
-        steps = prep.scenario.steps * len(prep.controllers)
-        with progress(steps, "simulating") as step:
-            t0 = time.perf_counter()
-            result = api.compare(
-                prep,
-                gains,
-                runs=n_runs,
-                seed=seed,
-                on_step=lambda name, k: step(description=name),
-                include_log=include_log,
-                log_label=log_label,
-                log_topics=log_topics,
-                # run 0 draws the figures and is trace.csv; a bag holds the first KEEP_TRACES
-                keep=1 if bag is None else api.KEEP_TRACES,
-                bands=not no_plots,
-                **(executor or {}),
-            )
-            elapsed = time.perf_counter() - t0
-        title = None
-        if trace:
-            name = next(iter(result.traces))
-            result.traces[name].write_csv(stage / "trace.csv")
-            title = f"{cfg.name}: {name}, run 0 of seed {result.seed}"
-        written = result.write(stage, plots=not no_plots, title=title, pool=pool)
-        if html:
-            figures = [p for p in written if p.suffix == ".png"]
-            written.append(api.write_report(result, stage, figures, command_line()))
-        if bag is not None:  # inside the stage: a failed bag publishes nothing
-            t_bag = time.perf_counter()
-            bag_dir = result.write_bag(bag_dir, storage=bag_storage, force=force)
-            bag_s = time.perf_counter() - t_bag
-    if result.gains_note:
-        echo(result.gains_note)
-    for note in prep.notes:  # what reading a recorded reference assumed
-        typer.echo(f"slipbench: warning: {note}", err=True)
-    warning = result.initial_error_warning()
-    if warning:
-        typer.echo(f"slipbench: warning: {warning}", err=True)
-    for name, why in result.left_out.items():
-        typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
-    for warning in result.log_warnings:
-        typer.echo(f"slipbench: warning: {warning}", err=True)
-    echo(result.table(title).rstrip())
-    echo()
-    n_ctrl = len(result.summaries) - len(result.logs)
-    echo(
-        f"simulated {n_runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "
-        f"({n_runs / max(elapsed, 1e-9):.4g} runs/s, gains included)"
-    )
-    if trace:
-        echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps + 1} rows, samples 0..N)")
-    else:
-        echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
-    figures = [p for p in written if p.suffix == ".png"]
-    if figures:
-        echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
-    if html:
-        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
-    if bag is not None:
-        size = sum(f.stat().st_size for f in bag_dir.iterdir())
+        prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
+        if bag is not None:  # an existing or misnamed bag fails here too
+            bag_dir, bag_storage = api.bag_target(bag, bag_storage, force=force)
+        elif bag_storage is not None or force:
+            msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
+            raise UsageError(msg)
+        n_runs = cfg.simulation.runs if runs is None else runs
+        # fails here, before any solve, if --out is unwritable
+        with staged_output(out_dir) as stage:
+            steps = prep.scenario.steps * len(prep.controllers)
+            with progress(steps, "simulating") as step:
+                t0 = time.perf_counter()
+                result = api.compare(
+                    prep,
+                    gains,
+                    runs=n_runs,
+                    seed=seed,
+                    on_step=lambda name, k: step(description=name),
+                    include_log=include_log,
+                    log_label=log_label,
+                    log_topics=log_topics,
+                    # run 0 draws the figures and is trace.csv; a bag holds the first KEEP_TRACES
+                    keep=1 if bag is None else api.KEEP_TRACES,
+                    bands=not no_plots,
+                    **(executor or {}),
+                )
+                elapsed = time.perf_counter() - t0
+            title = None
+            if trace:
+                name = next(iter(result.traces))
+                result.traces[name].write_csv(stage / "trace.csv")
+                title = f"{cfg.name}: {name}, run 0 of seed {result.seed}"
+            written = result.write(stage, plots=not no_plots, title=title, pool=pool)
+            if html:
+                figures = [p for p in written if p.suffix == ".png"]
+                written.append(api.write_report(result, stage, figures, command_line()))
+            if bag is not None:  # inside the stage: a failed bag publishes nothing
+                t_bag = time.perf_counter()
+                bag_dir = result.write_bag(bag_dir, storage=bag_storage, force=force)
+                bag_s = time.perf_counter() - t_bag
+        if result.gains_note:
+            echo(result.gains_note)
+        for note in prep.notes:  # what reading a recorded reference assumed
+            typer.echo(f"slipbench: warning: {note}", err=True)
+        warning = result.initial_error_warning()
+        if warning:
+            typer.echo(f"slipbench: warning: {warning}", err=True)
+        for name, why in result.left_out.items():
+            typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
+        for warning in result.log_warnings:
+            typer.echo(f"slipbench: warning: {warning}", err=True)
+        echo(result.table(title).rstrip())
+        echo()
+        n_ctrl = len(result.summaries) - len(result.logs)
         echo(
-            f"bag:    {bag_dir}/ (rosbag2, {bag_storage}, {size / 1e6:.3g} MB, "
-            f"written in {bag_s:.2f} s; open {bag_dir}/{bag_dir.name}"
-            f"{'.mcap' if bag_storage == 'mcap' else '.db3'} in Foxglove, or ros2 bag play)"
+            f"simulated {n_runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "
+            f"({n_runs / max(elapsed, 1e-9):.4g} runs/s, gains included)"
         )
-    if json_out:
-        import json
-
-        body = json.loads(api.metrics_json(result))
-        body["out"] = str(out_dir)
+        if trace:
+            echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps + 1} rows, samples 0..N)")
+        else:
+            echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
+        figures = [p for p in written if p.suffix == ".png"]
+        if figures:
+            echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
+        if html:
+            echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
         if bag is not None:
-            body["bag"] = str(bag_dir)
-        typer.echo(json_text(body))
+            size = sum(f.stat().st_size for f in bag_dir.iterdir())
+            echo(
+                f"bag:    {bag_dir}/ (rosbag2, {bag_storage}, {size / 1e6:.3g} MB, "
+                f"written in {bag_s:.2f} s; open {bag_dir}/{bag_dir.name}"
+                f"{'.mcap' if bag_storage == 'mcap' else '.db3'} in Foxglove, or ros2 bag play)"
+            )
+        if json_out:
+            import json
+
+            body = json.loads(api.metrics_json(result))
+            body["out"] = str(out_dir)
+            if bag is not None:
+                body["bag"] = str(bag_dir)
+            typer.echo(json_text(body))
 
 
 def compare(
