@@ -270,6 +270,28 @@ def _publish(stage: Path, out: Path) -> None:
         raise OutputError(msg) from exc
 
 
+def _new_stage(place: Path, named: Path, *, directory: bool = False) -> tuple[Path, list[Path]]:
+    """Create ``place`` (and its missing parents) and a fresh stage ``.stage-<pid>-*`` in it,
+    after removing the stale stages of dead processes; returns the stage and the directories
+    this created (deepest first).  An error names ``named``."""
+    created = [d for d in (place, *place.parents) if not d.exists()]  # deepest first
+    try:
+        place.mkdir(parents=True, exist_ok=True)
+        remove_stale_stages(place)
+        stage = Path(tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{os.getpid()}-", dir=place))
+    except OSError as exc:
+        raise OutputError(explain_os_error(named, exc, directory=directory)) from exc
+    return stage, created
+
+
+def _drop_stage(stage: Path, created: list[Path]) -> None:
+    """Remove ``stage`` and then the (empty) directories in ``created``, deepest first."""
+    shutil.rmtree(stage, ignore_errors=True)
+    for d in created:
+        with contextlib.suppress(OSError):
+            d.rmdir()
+
+
 @contextlib.contextmanager
 def staged_output(out: Path) -> Iterator[Path]:
     """Write a result set into a staging directory inside ``out``, then publish it whole.
@@ -289,13 +311,7 @@ def staged_output(out: Path) -> Iterator[Path]:
         When ``out`` cannot be created or written, or a file in it cannot be replaced (named).
     """
     out = Path(out)
-    created = [d for d in (out, *out.parents) if not d.exists()]  # deepest first
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        remove_stale_stages(out)
-        stage = Path(tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{os.getpid()}-", dir=out))
-    except OSError as exc:
-        raise OutputError(explain_os_error(out, exc, directory=True)) from exc
+    stage, created = _new_stage(out, out, directory=True)
     published = False
     try:
         yield stage
@@ -308,11 +324,7 @@ def staged_output(out: Path) -> Iterator[Path]:
             _publish(stage, out)
             published = True
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
-        if not published:
-            for d in created:
-                with contextlib.suppress(OSError):
-                    d.rmdir()
+        _drop_stage(stage, [] if published else created)
 
 
 @contextlib.contextmanager
@@ -341,14 +353,7 @@ def staged_directory(target: Path, *, replace: bool = False) -> Iterator[Path]:
     if target.is_symlink() or (target.exists() and not target.is_dir()):
         msg = f"cannot replace {target}: it is not a directory"
         raise OutputError(msg)
-    parent = target.parent
-    created = [d for d in (parent, *parent.parents) if not d.exists()]  # deepest first
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_stages(parent)
-        stage = Path(tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{os.getpid()}-", dir=parent))
-    except OSError as exc:
-        raise OutputError(explain_os_error(target, exc)) from exc
+    stage, created = _new_stage(target.parent, target)
     published = False
     try:
         yield stage / target.name
@@ -368,8 +373,4 @@ def staged_directory(target: Path, *, replace: bool = False) -> Iterator[Path]:
                 raise OutputError(msg) from exc
             published = True
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
-        if not published:
-            for d in created:
-                with contextlib.suppress(OSError):
-                    d.rmdir()
+        _drop_stage(stage, [] if published else created)
