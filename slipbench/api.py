@@ -115,7 +115,7 @@ def synthesize(config: ConfigLike) -> CertifiedGains:
 
     Returns :class:`CertifiedGains`: ``.mu``, ``.P``, ``.S``, ``.gains`` (16, 2, 3),
     ``.vertices`` (16, 4), ``.certificate``, ``.config_sha256``, ``.save(path)``, ``.law()``,
-    and what it guarantees under slip-estimation error (:data:`SLIP_ERROR_SCOPE`):
+    and what it guarantees under slip-estimation error (:data:`~slipbench.api.SLIP_ERROR_SCOPE`):
     ``.slip_error_tolerated`` and ``.analyse(slip_error=delta)`` (a :class:`SlipAnalysis`).
     Raises ``DesignRefused`` (meaningless design, nothing solved), ``DesignInfeasible``
     (``.groups`` names the constraint groups), ``SolverFailed`` or ``DesignUncertified``.
@@ -218,7 +218,7 @@ def compare(
     work and memory.  Neither changes a metric.  Every argument is checked before anything is
     solved or written.
 
-    Returns a :class:`CompareResult`: ``.metrics`` (rows as metrics.csv), ``.per_run``,
+    Returns a :class:`~slipbench.CompareResult`: ``.metrics`` (rows as metrics.csv), ``.per_run``,
     ``.traces[name]``, ``.write(out_dir)``, ``.write_bag(path)`` (the runs as a ROS 2 bag);
     simulation estimates, not certified bounds.
 
@@ -256,12 +256,13 @@ def margins(
     on_round: Callable[[int, int], None] | None = None,
 ) -> MarginsResult:
     """How much input delay, motor lag, acceleration limit and model error each controller
-    survives: per controller and axis (:data:`MARGIN_AXES`, the others ideal) the most severe
-    value at which no run diverges and ``criterion`` holds (default :data:`MARGIN_CRITERION`,
+    survives: per controller and axis (:data:`~slipbench.api.MARGIN_AXES`, the others ideal)
+    the most severe value at which no run diverges and ``criterion`` holds (default
+    :data:`~slipbench.api.MARGIN_CRITERION`,
     ``"rms_e_y<=2x"``: at most twice the ideal plant's mean; ``METRIC<=V`` is absolute), by a
     coarse scan then bisection, on the same noise for every controller and plant.  ``accel``'s
     margin is the *smallest* passing limit; ``wheel_base`` and ``wheel_radius`` pass when both
-    signs do (see :mod:`slipbench.experiments.margins`).  ``controllers`` default to the
+    signs do (see ``slipbench.experiments.margins``).  ``controllers`` default to the
     config's, without slow ones; ``runs``/``seed`` to its ``simulation``; ``scheduler`` as
     :func:`compare`'s (default in this process).  Every argument is checked before anything is
     solved.  ``on_round(round, simulations)`` before each batch.
@@ -307,7 +308,7 @@ def score(
     v_l_cmd`` are optional); or a ROS 2 bag (a rosbag2 directory, ``.mcap`` or ``.db3``)
     whose ``topics`` map the roles ``pose`` (default ``/odom``), ``reference`` (default: the
     config's trajectory over the log's times), ``cmd`` (default ``/cmd_vel`` if present),
-    ``slip`` and ``slip_estimate`` to topics (:mod:`slipbench.closedloop.bagread`).
+    ``slip`` and ``slip_estimate`` to topics (``slipbench.closedloop.bagread``).
     ``config`` gives the state box, v^M, the divergence limit and the design whose ellipsoid
     ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`: ``.values`` (None: not
     available), ``.missing``, ``.table()``, ``.mu``, ``.note``, ``.warnings`` (what reading a
@@ -554,7 +555,8 @@ def regress(
     runs: int = REGRESSION_RUNS,
 ) -> list:
     """Re-run synth and a fixed-seed compare per stored case (``configs``, or every case in
-    ``store``) and compare with the stored results (:data:`REGRESSION_TOLERANCES`); ``update``
+    ``store``) and compare with the stored results
+    (:data:`~slipbench.api.REGRESSION_TOLERANCES`); ``update``
     rewrites the stored files, ``runs`` is used for a new case.  Returns one ``CaseResult`` per
     case: ``.name``, ``.stored``, ``.now``, ``.drifts``."""
     from slipbench.experiments.regression import run_cases
@@ -593,7 +595,7 @@ def robustness(
 
 def write_report(result, out_dir: Path | str, figures: Sequence[Path] = (), command: str = ""):
     """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
-    ``command`` that made it) of a :class:`CompareResult`, :class:`SweepResult` or
+    ``command`` that made it) of a :class:`~slipbench.CompareResult`, :class:`SweepResult` or
     :class:`MarginsResult`."""
     from slipbench.io import write_text
     from slipbench.report.html import compare_report, sweep_report
@@ -611,7 +613,7 @@ def write_report(result, out_dir: Path | str, figures: Sequence[Path] = (), comm
 
 def figure_pool(processes: int | None = None):
     """Worker processes that draw a compare's figures in parallel (a
-    :class:`~slipbench.report.figures.FigurePool`, a context manager): make it before the
+    ``slipbench.report.figures.FigurePool``, a context manager): make it before the
     compare, so the workers import matplotlib meanwhile, and pass it to
     ``result.write(out, pool=pool)`` or ``result.plot(out, pool=pool)``.  Where forking is not
     safe (not Linux, threads running, one core) the figures are drawn in this process; the
@@ -632,7 +634,8 @@ def figure_pool(processes: int | None = None):
 
 
 def metrics_json(result: CompareResult) -> str:
-    """The text of ``metrics.json`` of a :class:`CompareResult` (summaries and provenance)."""
+    """The text of ``metrics.json`` of a :class:`~slipbench.CompareResult` (summaries and
+    provenance)."""
     from slipbench.report.tables import metrics_json as _metrics_json
 
     return _metrics_json(result.summaries, result.meta())

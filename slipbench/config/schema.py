@@ -338,8 +338,8 @@ class Config(_Strict):
         return out
 
     def plant_dict(self) -> dict[str, Any]:
-        """The ``robot`` plant keys (:data:`PLANT_KEYS`) that differ from the ideal plant and
-        the :data:`RECORDING_KEYS` that are set, JSON-ready (empty for the ideal plant without
+        """The ``robot`` plant keys (``PLANT_KEYS``) that differ from the ideal plant and
+        the ``RECORDING_KEYS`` that are set, JSON-ready (empty for the ideal plant without
         them): what a simulated result depends on besides :meth:`design_dict`, the
         ``trajectory`` and the ``simulation`` sections."""
         dumped = self.robot.model_dump(mode="json")

@@ -5,7 +5,7 @@ certificate that was computed for it *by slipbench's own numpy check*, and where
 (config hash, solver, timings).  It is only ever constructed for a design whose certificate
 passed: :meth:`CertifiedGains.from_synthesis` raises :class:`~slipbench.errors.DesignUncertified`
 otherwise, and :meth:`CertifiedGains.read` re-checks an artefact on load (the file itself is
-read and written by the codec :mod:`slipbench.design.artifact`).
+read and written by the codec ``slipbench.design.artifact``).
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ class FixedDesign:
         return self.record().data_sha256()
 
     def analyse(self, spec: DesignSpec, slip_error: float) -> robust.SlipAnalysis:
-        """:func:`slipbench.design.robust.analyse` of ``(P, K)`` at ``|i - i_hat| <=
+        """``slipbench.design.robust.analyse`` of ``(P, K)`` at ``|i - i_hat| <=
         slip_error`` for ``spec`` (the scheduled design's); see
         :meth:`CertifiedGains.analyse`."""
         if not self.certified:
@@ -87,7 +87,7 @@ class FixedDesign:
         return _analyse(spec, self.P, self.gains(len(spec.vertices)), slip_error, self.slip)
 
     def analysed(self, spec: DesignSpec, slip_error: float, basis: str) -> FixedDesign:
-        """The same design with its :attr:`slip` figures (unchanged when not certified)."""
+        """The same design with its ``slip`` figures (unchanged when not certified)."""
         if not self.certified:
             return self
         gains = self.gains(len(spec.vertices))
@@ -197,7 +197,7 @@ class CertifiedGains:
     def from_synthesis(
         cls, result, *, config_sha256: str, config_name: str, config_yaml: str
     ) -> CertifiedGains:
-        """Wrap a :class:`~slipbench.design.synthesis.SynthesisResult` whose certificate passed.
+        """Wrap a ``slipbench.design.synthesis.SynthesisResult`` whose certificate passed.
 
         Raises
         ------
@@ -311,7 +311,7 @@ class CertifiedGains:
 
     @property
     def data_sha256(self) -> str:
-        """Hash of the stored numbers (see :func:`slipbench.design.artifact.data_sha256`)."""
+        """Hash of the stored numbers (see ``slipbench.design.artifact.data_sha256``)."""
         return artifact.data_sha256(self._arrays())
 
     def _arrays(self) -> dict:
@@ -325,7 +325,7 @@ class CertifiedGains:
 
     @cached_property
     def slip_error_bounds(self) -> tuple[float, float]:
-        """``(delta*, delta_refuted)`` of :func:`slipbench.design.robust.slip_error_bounds`:
+        """``(delta*, delta_refuted)`` of ``slipbench.design.robust.slip_error_bounds``:
         the stored figures, else computed once (about 3 s) and kept on this object."""
         if self.slip is not None:
             return self.slip.tolerated, self.slip.refuted
@@ -334,12 +334,12 @@ class CertifiedGains:
     @property
     def slip_error_tolerated(self) -> float:
         """``delta*`` [-]: the largest bound on ``|i - i_hat|`` (per wheel) for which ``E(P)``
-        is certified invariant for the LPV model (14) (see :mod:`slipbench.design.robust`)."""
+        is certified invariant for the LPV model (14) (see ``slipbench.design.robust``)."""
         return self.slip_error_bounds[0]
 
     def analyse(self, slip_error: float) -> robust.SlipAnalysis:
         """What the design guarantees for the LPV model (14) when ``|i - i_hat| <= slip_error``
-        per wheel: :func:`slipbench.design.robust.analyse` with these gains' spec (the stored
+        per wheel: ``slipbench.design.robust.analyse`` with these gains' spec (the stored
         analysis when ``slip_error`` is its bound).
 
         Raises
@@ -350,7 +350,7 @@ class CertifiedGains:
         return _analyse(self.spec, self.P, self.gains, slip_error, self.slip)
 
     def analysed(self, slip_error: float, basis: str) -> CertifiedGains:
-        """The same gains with the :attr:`slip` figures of both designs at the reporting bound
+        """The same gains with the ``slip`` figures of both designs at the reporting bound
         ``slip_error`` (taken from the config key ``basis``), as synth stores them."""
         slip = slip_tolerance(self.spec, self.P, self.gains, slip_error, basis)
         fixed = self.fixed.analysed(self.spec, slip_error, basis) if self.fixed else None
@@ -366,7 +366,7 @@ class CertifiedGains:
         return artifact.write_record(Path(path), self.record())
 
     def record(self) -> artifact.ArtifactRecord:
-        """What the artefact of these gains holds (see :mod:`slipbench.design.artifact`)."""
+        """What the artefact of these gains holds (see ``slipbench.design.artifact``)."""
         import cvxpy  # only for its version string
 
         attrs = {

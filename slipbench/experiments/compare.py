@@ -1,6 +1,6 @@
 """Run the registered controllers of a prepared experiment on shared noise, and summarise.
 
-No printing here: :func:`run_compare` returns a :class:`CompareResult`, which carries its own
+No printing here: ``run_compare`` returns a :class:`CompareResult`, which carries its own
 views (the metrics rows, a Markdown table for Jupyter, :meth:`CompareResult.write` for the files
 ``slipbench compare`` writes).
 """
@@ -51,17 +51,18 @@ class CompareResult:
     gains : CertifiedGains
         The design the LMI controllers used.
     traces : dict of str to Traces
-        Per controller, every run up to :data:`CHUNK_RUNS` runs; beyond, the first
-        :data:`KEEP_TRACES` (memory); the first ``keep`` if :func:`run_compare` was given one.
+        Per controller, every run up to ``CHUNK_RUNS`` runs; beyond, the first
+        :data:`~slipbench.api.KEEP_TRACES` (memory); the first ``keep`` if ``run_compare``
+        was given one.
     per_run : dict of str to dict of str to (runs,) arrays
-        Per controller and metric (:data:`~slipbench.closedloop.metrics.METRICS`).
+        Per controller and metric (``slipbench.closedloop.metrics.METRICS``).
     summaries : dict of str to dict of str to Summary
         Mean, std and 95 % t-interval over the runs that did not diverge.
     runs, seed : int
         Monte Carlo runs and root seed.
     bands : dict of str to Bands
         Per controller, the figures' median and 5-95 % bands over every run (empty when
-        :func:`run_compare` was told ``bands=False``).
+        ``run_compare`` was told ``bands=False``).
     gains_note : str
         How the gains were obtained (e.g. synthesised first), for the caller to print.
     left_out : dict of str to str
@@ -71,7 +72,7 @@ class CompareResult:
         Recorded runs added as columns (label -> file), see :meth:`with_log`.
     log_warnings : tuple of str
         What the recorded runs' time columns say against the config, one line each (see
-        :func:`slipbench.experiments.score.timing_warnings`), for the caller to print.
+        ``slipbench.experiments.score.timing_warnings``), for the caller to print.
     """
 
     prepared: Prepared
@@ -121,9 +122,9 @@ class CompareResult:
     def with_log(
         self, label: str, values: dict, source: str, warnings: tuple[str, ...] = ()
     ) -> CompareResult:
-        """The same result with a scored log (:func:`slipbench.experiments.score.score_log`)
+        """The same result with a scored log (``slipbench.experiments.score.score_log``)
         as one more column of the tables (one run, no interval; n/a where not available) and
-        its ``warnings`` added to :attr:`log_warnings`."""
+        its ``warnings`` added to ``log_warnings``."""
         from dataclasses import replace
 
         from slipbench.errors import UsageError
@@ -196,7 +197,7 @@ class CompareResult:
     ):
         """Write metrics.csv/.md/.json, per_run.csv and (with ``plots``) the PNG figures.
 
-        ``pool``: a :class:`~slipbench.report.figures.FigurePool` drawing the figures in its
+        ``pool``: a ``slipbench.report.figures.FigurePool`` drawing the figures in its
         processes while the tables are written.  Every file is written atomically; returns the
         list of paths written.
         """
@@ -218,14 +219,15 @@ class CompareResult:
     def write_bag(
         self, path: Path | str, *, storage: str | None = None, force: bool = False
     ) -> Path:
-        """Write the first :data:`KEEP_TRACES` runs (or fewer, as many as were run) of every
-        controller as a ROS 2 bag (:mod:`slipbench.report.bag`), all or nothing; returns the
+        """Write the first :data:`~slipbench.api.KEEP_TRACES` runs (or fewer, as many as were run)
+        of every
+        controller as a ROS 2 bag (``slipbench.report.bag``), all or nothing; returns the
         rosbag2 directory.
 
         ``path`` ending in ``.mcap`` or ``.db3`` names the directory without the suffix
         (``out/run.mcap`` writes ``out/run/run.mcap`` and ``out/run/metadata.yaml``);
         ``storage`` is ``"mcap"`` (default) or ``"sqlite3"``; an existing bag is replaced only
-        with ``force`` (:func:`~slipbench.report.bag.bag_target`).
+        with ``force`` (:func:`~slipbench.api.bag_target`).
         """
         from slipbench import __version__
         from slipbench.report.bag import bag_target, write_bag
@@ -257,7 +259,7 @@ class CompareResult:
 
     def plot(self, out_dir: Path | str, *, pool=None) -> list[Path]:
         """Write the PNG figures into ``out_dir`` (in ``pool``'s processes if given, a
-        :class:`~slipbench.report.figures.FigurePool`); returns their paths."""
+        ``slipbench.report.figures.FigurePool``); returns their paths."""
         return self._draw(Path(out_dir), pool)()
 
     def _draw(self, out: Path, pool):
@@ -364,8 +366,9 @@ def run_compare(
     Dask scheduler address the runs are split into chunks of ``chunk`` runs (default:
     runs / (4 x workers)) evaluated on the cluster; the per-run metrics are merged in run
     order, so the summaries equal the serial ones (timings aside).  In process, more than
-    :data:`CHUNK_RUNS` runs are done in chunks of that size the same way.  In both cases the
-    traces kept are those of the first :data:`KEEP_TRACES` runs, and the figures' bands are
+    ``CHUNK_RUNS`` runs are done in chunks of that size the same way.  In both cases the
+    traces kept are those of the first :data:`~slipbench.api.KEEP_TRACES` runs, and the
+    figures' bands are
     streamed over every run (:class:`~slipbench.closedloop.bands.BandAccumulator`, binned); in
     a single chunk in process they are exact.
 
@@ -424,7 +427,8 @@ def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str
 
 
 #: Above this many runs an in-process compare runs in chunks of this size and keeps the full
-#: traces of the first :data:`KEEP_TRACES` runs only: memory grows with runs, not runs x steps.
+#: traces of the first :data:`~slipbench.api.KEEP_TRACES` runs only: memory grows with runs,
+#: not runs x steps.
 CHUNK_RUNS = 1000
 
 
@@ -454,7 +458,7 @@ def _whole(prep, gains, runs, seed, on_step, keep, with_bands):
 
 def _first_chunk(prep, gains, seed, size, on_step, keep, with_bands):
     """The first chunk here: it fixes the band bins; the traces of its first ``keep``
-    (default :data:`KEEP_TRACES`) runs are kept (figures, API)."""
+    (default :data:`~slipbench.api.KEEP_TRACES`) runs are kept (figures, API)."""
     keep = min(KEEP_TRACES if keep is None else keep, size)
     if not with_bands:
         traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step, keep=keep)
@@ -475,7 +479,7 @@ def _finish(traces, parts, accs, names):
 
 
 def _chunked(prep, gains, runs, seed, on_step, keep, with_bands):
-    """In chunks of :data:`CHUNK_RUNS` here; each chunk's metrics are copied into arrays of
+    """In chunks of ``CHUNK_RUNS`` here; each chunk's metrics are copied into arrays of
     every run as it is done (no list of parts to concatenate: half the peak memory)."""
     traces, first, accs = _first_chunk(prep, gains, seed, CHUNK_RUNS, on_step, keep, with_bands)
     merged = {name: {m: _filled(v, runs) for m, v in t.items()} for name, t in first.items()}

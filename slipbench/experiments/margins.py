@@ -9,7 +9,7 @@ severity and a bisection between the last passing and the first failing scanned 
 evaluation on the *same* noise draws (one :func:`~slipbench.closedloop.simulate.run_noise` of
 the root seed, handed to every controller and every plant).
 
-The axes (:data:`AXES`; "severity" grows along the scan):
+The axes (``AXES``; "severity" grows along the scan):
 
 ``delay``
     ``robot.input_delay`` d [samples]: scan 0, 1, 2, 3, 5, 8, 13, 21, 34, 55 (below the run's
@@ -417,7 +417,7 @@ class MarginsResult:
     criterion : Criterion
         What passes.
     axes : tuple of str
-        The axes searched, in :data:`AXES` order given.
+        The axes searched, in ``AXES`` order given.
     runs, seed : int
         Monte Carlo runs of every evaluation, and the root seed of their one noise draw.
     margins : tuple of Margin

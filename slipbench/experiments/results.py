@@ -15,7 +15,7 @@ __all__ = ["ExportResult", "SweepResult"]
 
 @dataclass(frozen=True, eq=False)
 class SweepResult:
-    """The table of a design-space sweep: one :class:`~slipbench.experiments.sweep.SweepPoint`
+    """The table of a design-space sweep: one ``slipbench.experiments.sweep.SweepPoint``
     per grid point (first axis slowest).
 
     Attributes
@@ -25,7 +25,7 @@ class SweepResult:
     points : tuple of tuple
         The values of every point, in the order of ``results``.
     results : tuple of SweepPoint
-        ``.status`` (a :class:`~slipbench.experiments.sweep.PointStatus`), ``.mu``, ``.reason``,
+        ``.status`` (a ``slipbench.experiments.sweep.PointStatus``), ``.mu``, ``.reason``,
         ``.certificate``, ``.metrics``.
     base : Config or None
         The base experiment (for report.html).
@@ -58,15 +58,16 @@ class SweepResult:
 
     def write(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
         """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and
-        verdict.md, each atomically (:func:`~slipbench.experiments.sweep.write_sweep`)."""
+        verdict.md, each atomically (``slipbench.experiments.sweep.write_sweep``)."""
         from slipbench.experiments.sweep import write_sweep
 
         return write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
 
     def verdicts(self):
         """Does a certified design beat [13] and the LTV law with slip compensation on lateral
-        error at equal or better smoothness? (see :func:`~slipbench.experiments.sweep.
-        tuning_verdicts`; empty unless the sweep compared them)."""
+        error at equal or better smoothness? (see
+        ``slipbench.experiments.sweep.tuning_verdicts``; empty unless the sweep compared
+        them)."""
         from slipbench.experiments.sweep import tuning_verdicts
 
         return tuning_verdicts(self.labels(), self.results)

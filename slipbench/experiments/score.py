@@ -59,7 +59,7 @@ NEEDS: dict[str, tuple[str, ...] | None] = {
 
 
 #: A log's median time step may differ from the config's sample_time by this share (relative)
-#: before :func:`timing_warnings` warns.
+#: before ``timing_warnings`` warns.
 RATE_RTOL = 0.01
 #: A time step longer than this many median steps is a jump in the log's time.
 JUMP_FACTOR = 10.0
@@ -247,7 +247,7 @@ class ScoreResult:
     note : str
         How the gains were obtained when they were synthesised first (else empty).
     warnings : tuple of str
-        What the log's time column says against the config (:func:`timing_warnings`), one
+        What the log's time column says against the config (``timing_warnings``), one
         line each, for the caller to print.
     """
 
