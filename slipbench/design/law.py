@@ -108,10 +108,12 @@ class Law:
 
     @property
     def gamma_lo(self) -> NDArray:
+        """The lower corner ``vertices[0]`` of the box Gamma the law is scheduled on, (4,)."""
         return np.asarray(self.vertices[0], dtype=float)
 
     @property
     def gamma_hi(self) -> NDArray:
+        """The upper corner ``vertices[-1]`` of the box Gamma the law is scheduled on, (4,)."""
         return np.asarray(self.vertices[-1], dtype=float)
 
     def gain(self, gamma: ArrayLike) -> NDArray:

@@ -90,6 +90,7 @@ class CompareResult:
 
     @property
     def scenario(self) -> Scenario:
+        """The arrays the closed loops ran on (everything but the controller), from ``prepared``."""
         return self.prepared.scenario
 
     @property
@@ -104,6 +105,7 @@ class CompareResult:
 
     @property
     def title(self) -> str:
+        """One line naming the experiment, its runs, seed and mu (the figures' title)."""
         head = f"{self.prepared.name}: {self.runs} runs, seed {self.seed}, mu = {self.gains.mu:.6g}"
         fixed = _mu_fixed(self.gains)
         if fixed is not None and "lmi_fixed" in self.summaries:

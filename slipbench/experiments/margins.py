@@ -449,6 +449,7 @@ class MarginsResult:
 
     @property
     def controllers(self) -> tuple[str, ...]:
+        """The controllers scanned, in the order of ``margins``."""
         return tuple(dict.fromkeys(m.controller for m in self.margins))
 
     def margin(self, controller: str, axis: str) -> Margin:
@@ -461,6 +462,7 @@ class MarginsResult:
 
     @property
     def title(self) -> str:
+        """One line naming the experiment, its runs, seed and criterion (the report's title)."""
         return (
             f"{self.prepared.name}: margins, {self.runs} runs, seed {self.seed}, "
             f"criterion {self.criterion.text}"
