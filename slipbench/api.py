@@ -16,11 +16,12 @@ from slipbench.config import Config
 from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.robust import SlipAnalysis
-from slipbench.design.tolerance import SCOPE as SLIP_ERROR_SCOPE
+from slipbench.design.tolerance import SCOPE as _SLIP_ERROR_SCOPE
 from slipbench.errors import UsageError
-from slipbench.experiments.compare import KEEP_TRACES, CompareResult
+from slipbench.experiments.compare import KEEP_TRACES as _KEEP_TRACES
+from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
-from slipbench.experiments.margins import DEFAULT_CRITERION as MARGIN_CRITERION
+from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
 from slipbench.experiments.prepare import Prepared
 from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES
@@ -47,15 +48,25 @@ __all__ = [
 
 GainsLike = CertifiedGains | Path | str | None
 ConfigLike = Config | Prepared | Path | str
-#: :func:`export_law`'s formats; :func:`regress`'s store, runs of a new case, and tolerances.
-#: ``SLIP_ERROR_SCOPE``: what ``gains.slip_error_tolerated`` and ``gains.analyse(slip_error=)``
-#: (a :class:`SlipAnalysis`) are a guarantee for.
-EXPORT_FORMATS, REGRESSION_STORE, REGRESSION_RUNS = FORMATS, DEFAULT_STORE, DEFAULT_RUNS
+# One ``#:`` comment per constant: the API reference shows it as the constant's description.
+#: The formats :func:`export_law` writes.
+EXPORT_FORMATS = FORMATS
+#: Where :func:`regress` finds the stored cases (relative to the repository root).
+REGRESSION_STORE = DEFAULT_STORE
+#: The runs :func:`regress` gives a case stored for the first time.
+REGRESSION_RUNS = DEFAULT_RUNS
+#: The tolerances :func:`regress` compares each quantity with against the stored one.
 REGRESSION_TOLERANCES = TOLERANCES
-#: ``KEEP_TRACES``: the runs of each controller :func:`compare` keeps traces of by default
-#: beyond 1000 runs, and that ``CompareResult.write_bag`` writes.
-#: :func:`margins`'s axes (name -> the config key it scans) and its default criterion.
+#: What ``gains.slip_error_tolerated`` and ``gains.analyse(slip_error=)`` (a
+#: :class:`SlipAnalysis`) are a guarantee for, in words.
+SLIP_ERROR_SCOPE = _SLIP_ERROR_SCOPE
+#: The runs of each controller :func:`compare` keeps traces of by default beyond 1000 runs,
+#: and that ``CompareResult.write_bag`` writes.
+KEEP_TRACES = _KEEP_TRACES
+#: :func:`margins`'s axes: name -> the config key it scans.
 MARGIN_AXES = {name: axis.key for name, axis in _MARGIN_AXES.items()}
+#: :func:`margins`'s default criterion (besides "no run diverges").
+MARGIN_CRITERION = _MARGIN_CRITERION
 
 
 def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None) -> Config:
