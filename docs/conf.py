@@ -75,6 +75,8 @@ sphinx_gallery_conf = {
     "matplotlib_animations": False,
     "within_subsection_order": "FileNameSortKey",
     "remove_config_comments": True,
+    # the computation-times pages load jQuery and DataTables from CDNs: not offline
+    "write_computation_times": False,
 }
 
 # -- HTML -----------------------------------------------------------------------------------

@@ -7,13 +7,14 @@ import csv
 import json
 import shutil
 import subprocess
-from html.parser import HTMLParser
 
 import pytest
 
 import slipbench
 from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
+
+from ..html_page import parse as _parse
 
 FIGURES = ("xy.png", "slip.png", "errors.png", "inputs.png", "ellipsoid.png")
 
@@ -112,43 +113,6 @@ def test_a_recorded_reference_config_runs(workdir, capsys):
         rc, out, err = run(capsys, "compare", f"configs/{name}.yaml", "--runs", "2", "--no-plots")
         assert rc == 0, err
         assert "adaptive" in out
-
-
-class _Page(HTMLParser):
-    def __init__(self):
-        super().__init__()
-        self.images, self.sources, self.headings = set(), [], []
-        self.tables = self.scripts = 0
-        self.remote = False
-        self.text = ""
-        self._in = None
-
-    def handle_starttag(self, tag, attrs):
-        a = dict(attrs)
-        if tag == "img":
-            self.images.add(a.get("alt"))
-            self.sources.append(a.get("src", ""))
-        if tag == "table":
-            self.tables += 1
-        if tag == "script":
-            self.scripts += 1
-        if tag in ("link", "script", "img") and any(
-            str(v).startswith(("http:", "https:", "//")) for v in a.values()
-        ):
-            self.remote = True
-        self._in = tag
-
-    def handle_data(self, data):
-        if self._in == "h2":
-            self.headings.append(data)
-        self.text += data
-
-
-def _parse(text):
-    p = _Page()
-    p.feed(text)
-    p.close()
-    return p
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
