@@ -4,9 +4,10 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+DOCS_STAMP := $(VENV)/.installed-docs
 CONFIG ?= configs/paper.yaml
 
-.PHONY: demo test zoo lint bench study robustness clean
+.PHONY: demo test docs docs-check zoo lint bench study robustness clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +21,20 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The docs site (docs/_build/html), warnings as errors and nitpicky; the docs extra is
+# installed on first use only, so `make demo` stays light.  ~30 s, plus the gallery's examples.
+$(DOCS_STAMP): $(STAMP) pyproject.toml constraints.txt
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	$(PY) -m sphinx -W --keep-going -n -b html docs docs/_build/html
+
+# The built site: internal links and anchors resolve, nothing loads from the network, every
+# public name has a page (and chromium renders the index where it is installed).
+docs-check: $(DOCS_STAMP)
+	$(PY) -m pytest -q tests/docs
 
 # The whole robot zoo of `init` (100 robots; `make test` runs its 8 corners): ~10-16 min.
 zoo: $(STAMP)
@@ -45,3 +60,4 @@ lint: $(STAMP)
 
 clean:
 	rm -rf out .pytest_cache .ruff_cache .hypothesis
+	rm -rf docs/_build docs/auto_examples docs/api/generated docs/sg_execution_times.rst
