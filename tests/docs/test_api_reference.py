@@ -86,7 +86,8 @@ def test_the_docstring_check_catches_a_missing_one(monkeypatch):
         def value(self):
             return 1
 
+    before = set(_undocumented())
     monkeypatch.setattr(slipbench.api, "__all__", [*slipbench.api.__all__, "bare", "Bare"])
     monkeypatch.setattr(slipbench.api, "bare", bare, raising=False)
     monkeypatch.setattr(slipbench.api, "Bare", Bare, raising=False)
-    assert set(_undocumented()) == {"slipbench.api.bare", "slipbench.api.Bare.value"}
+    assert set(_undocumented()) - before == {"slipbench.api.bare", "slipbench.api.Bare.value"}
