@@ -1,15 +1,21 @@
 """The ``config-reference`` directive: the configuration reference, from the pydantic schema.
 
-It renders :func:`slipbench.config.reference.groups` as one rubric and one table per section
-(docutils nodes, so no description text is parsed as markup).
+It renders :func:`slipbench.config.reference.groups` as one section (title, text, table) per
+config section, in docutils nodes, so no description text is parsed as markup.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from docutils import nodes
 from sphinx.util.docutils import SphinxDirective
 
+import slipbench
 from slipbench.config.reference import groups
+
+#: The page depends on the schema and on every module that registers a section of it.
+_SOURCES = sorted(Path(slipbench.__file__).parent.rglob("*.py"))
 
 _COLUMNS = ("key", "type", "default", "description")
 _WIDTHS = (22, 20, 14, 44)
@@ -25,14 +31,19 @@ class ConfigReference(SphinxDirective):
     has_content = False
 
     def run(self) -> list[nodes.Node]:
+        for source in _SOURCES:  # an incremental build re-reads the page when one changes
+            self.env.note_dependency(str(source))
         out: list[nodes.Node] = []
         for group in groups():
-            title = group.title or "top level"
-            rubric = nodes.rubric("", "", nodes.literal(text=title), ids=[_anchor(group.title)])
-            out.append(rubric)
+            section = nodes.section(ids=[_anchor(group.title)])
+            if group.title:
+                section += nodes.title("", "", nodes.literal(text=group.title))
+            else:
+                section += nodes.title(text="Top level")
             if group.doc:
-                out.append(nodes.paragraph(text=group.doc))
-            out.append(self._table(group.rows))
+                section += nodes.paragraph(text=group.doc)
+            section += self._table(group.rows)
+            out.append(section)
         return out
 
     def _table(self, rows) -> nodes.table:
