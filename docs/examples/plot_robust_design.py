@@ -36,7 +36,7 @@ delta_star = nominal.slip_error_tolerated
 print(f"nominal design: mu = {nominal.mu:.6g}, delta* = {delta_star:.5f}")
 print("a guarantee", sb.api.SLIP_ERROR_SCOPE)
 
-deltas = [0.003, 0.006, 0.009, 0.012, 0.015]
+deltas = [0.004, 0.008, 0.012, 0.016]
 levels = []
 for delta in deltas:
     a = nominal.analyse(slip_error=delta)
@@ -47,14 +47,15 @@ for delta in deltas:
     )
 
 # %%
-# A design made for ``|i - i_hat| <= 0.01``
-# ----------------------------------------
+# A design made for a bounded error of 0.01
+# -----------------------------------------
 # With ``design.slip_estimate_error: 0.01`` problem (40) holds on a cover of every true slip
-# and estimate within 0.01 of each other, with the constant term of the error dynamics.  A
-# sweep over that key solves the scheduled design at each value and runs the closed loop on it
-# (``synthesize`` would also solve the robust unscheduled design and the robust design's own
-# delta*: about a minute more).  Both designs run ``adaptive`` on the same 10 runs of the
-# paper's Gaussian estimate noise (sigma = 0.01: one sigma, not a bound).
+# and estimate within 0.01 of each other (``|i - i_hat| <= 0.01``), with the constant term of
+# the error dynamics.  A sweep over that key solves the scheduled design at each value and runs
+# the closed loop on it (``synthesize`` would also solve the robust unscheduled design and the
+# robust design's own delta*: about a minute more on two cores).  Both designs run ``adaptive``
+# on the same 10 runs of the paper's Gaussian estimate noise (sigma = 0.01: one sigma, not a
+# bound).
 with tempfile.TemporaryDirectory() as cache:
     res = sb.sweep(
         config,

@@ -41,14 +41,15 @@ for axis in grid:
 # The sweep
 # ---------
 # Serially in this process (``scheduler="none"``; the default is a local Dask cluster), 10 runs
-# per certified design, the per-point cache in a temporary directory.
+# per certified design, the per-point cache in a temporary directory.  ``make study`` also runs
+# the unscheduled design ``lmi_fixed`` and the LTV baselines; they are left out here for time.
 with tempfile.TemporaryDirectory() as cache:
     res = sb.sweep(
         ROOT / "configs" / "study.yaml",
         grid,
         compare=True,
         runs=10,
-        controllers=["slip_compensated", "adaptive", "lmi_fixed"],
+        controllers=["slip_compensated", "adaptive"],
         scheduler="none",
         cache=cache,
         overrides={"simulation.engine": "numpy"},
@@ -84,23 +85,21 @@ for v in res.verdicts():
 # The frontier
 # ------------
 # One dot per certified design (x: total variation of the virtual inputs, y: lateral RMS
-# error), the Pareto front of the adaptive law, and [13] as a star (it does not depend on the
-# design).  Left and down is better.
+# error), their Pareto front, and [13] as a star (it does not depend on the design).  Left and
+# down is better.
 fig, ax = plt.subplots(figsize=(7, 4.5))
-for name, marker in [("adaptive", "o"), ("lmi_fixed", "s")]:
-    pts = sorted(
-        (p.metrics[name]["virtual_tv"], p.metrics[name]["rms_e_y"])
-        for p in res.results
-        if name in p.metrics
-    )
-    ax.scatter(*zip(*pts, strict=True), marker=marker, label=name)
-    if name == "adaptive":
-        front, best = [], float("inf")
-        for x, y in pts:  # sorted by smoothness: keep each new best error
-            if y < best:
-                front.append((x, y))
-                best = y
-        ax.plot(*zip(*front, strict=True), "--", alpha=0.6, label="adaptive: Pareto front")
+pts = sorted(
+    (p.metrics["adaptive"]["virtual_tv"], p.metrics["adaptive"]["rms_e_y"])
+    for p in res.results
+    if "adaptive" in p.metrics
+)
+ax.scatter(*zip(*pts, strict=True), label="adaptive, one certified design each")
+front, best = [], float("inf")
+for x, y in pts:  # sorted by smoothness: keep each new best error
+    if y < best:
+        front.append((x, y))
+        best = y
+ax.plot(*zip(*front, strict=True), "--", alpha=0.6, label="Pareto front")
 base = next(p.metrics["slip_compensated"] for p in res.results if p.metrics)
 ax.scatter(base["virtual_tv"], base["rms_e_y"], marker="*", s=250, c="k", label="[13]")
 ax.set_xlabel("virtual_tv [-]")
