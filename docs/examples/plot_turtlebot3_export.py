@@ -101,7 +101,8 @@ right.plot(
 right.set_xlabel("e_x [m]")
 right.set_ylabel("e_y [m]")
 right.set_aspect("equal")
-right.legend(loc="upper right", fontsize="small")
+right.margins(0.05, 0.4)  # room for the legend
+right.legend(loc="upper center", fontsize="small", ncols=2)
 right.set_title(f"{cfg.name}: mu = {gains.mu:.4g}")
 fig.tight_layout()
 plt.show()
