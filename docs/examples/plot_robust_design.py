@@ -52,10 +52,10 @@ for delta in deltas:
 # With ``design.slip_estimate_error: 0.01`` problem (40) holds on a cover of every true slip
 # and estimate within 0.01 of each other (``|i - i_hat| <= 0.01``), with the constant term of
 # the error dynamics.  A sweep over that key solves the scheduled design at each value and runs
-# the closed loop on it (``synthesize`` would also solve the robust unscheduled design and the
-# robust design's own delta*: about a minute more on two cores).  Both designs run ``adaptive``
-# on the same 10 runs of the paper's Gaussian estimate noise (sigma = 0.01: one sigma, not a
-# bound).
+# the closed loop on it.  ``synthesize`` would also solve the robust unscheduled design and
+# compute the robust design's own delta* (measured on two shared cores: 68 s, against 26 s for
+# this sweep point).  Both designs run ``adaptive`` on the same 10 runs of the paper's Gaussian
+# estimate noise (sigma = 0.01: one sigma, not a bound).
 with tempfile.TemporaryDirectory() as cache:
     res = sb.sweep(
         config,

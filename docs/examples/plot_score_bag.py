@@ -47,8 +47,10 @@ print(f"wrote {bag.name}/: {', '.join(sorted(p.name for p in bag.iterdir()))} ({
 # Score it
 # --------
 # The topics map the roles of a log to the bag's topics; without ``reference`` the config's
-# trajectory would be sampled at the log's times.  Metrics the bag cannot give are n/a, never 0
-# (a bag holds no virtual inputs, the estimate after clipping, or controller timings).
+# trajectory would be sampled at the log's times.  Metrics the bag cannot give are n/a, never 0:
+# ``virtual_tv`` needs the virtual inputs, which the bag does not carry; ``slip_clip_fraction``
+# cannot be counted from an estimate recorded after its clipping; ``step_time_us`` is a timing
+# of the controller.
 topics = {
     "pose": "/adaptive/odom",
     "reference": "/reference/odom",
