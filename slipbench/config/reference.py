@@ -12,7 +12,6 @@ Markdown tables; the docs' ``config-reference`` directive renders the same rows.
 from __future__ import annotations
 
 import inspect
-import json
 import re
 import types
 import typing
@@ -23,6 +22,8 @@ from typing import Any, Literal, Union, get_args, get_origin
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
+
+from slipbench.io import json_text
 
 __all__ = ["REQUIRED", "Group", "Row", "groups", "markdown", "rows"]
 
@@ -317,7 +318,7 @@ def _yaml(value: Any) -> str:
         return "none (absent)"
     if isinstance(value, str):
         return value
-    return json.dumps(_plain(value))
+    return json_text(_plain(value))
 
 
 def _plain(value: Any) -> Any:
