@@ -18,6 +18,7 @@ from typing import Annotated
 
 import typer
 
+from slipbench.closedloop import engine_policy
 from slipbench.errors import Interrupted, SlipbenchError
 from slipbench.io import json_text
 
@@ -107,6 +108,12 @@ def _error(text: str) -> str:
     return text
 
 
+def _note(text: str) -> None:
+    """One line of :mod:`~slipbench.closedloop.engine_policy` on stderr."""
+    sys.stderr.write(f"slipbench: {text}\n")
+    sys.stderr.flush()
+
+
 def _terminate(signum, frame) -> None:
     """SIGTERM: stop as Ctrl-C does (the stage removed, outputs left as they were)."""
     raise KeyboardInterrupt
@@ -146,6 +153,7 @@ def _dispatch(argv: list[str] | None, args: list[str]) -> tuple[int, str | None]
 
     common.COMMAND[:] = args
     common.QUIET_STDOUT = False
+    engine_policy.set_listener(_note)  # "kernel not compiled yet: ..." on stderr
     try:
         rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
     except SlipbenchError as exc:

@@ -34,6 +34,7 @@ file only, so clear the cache after changing those.
 
 from __future__ import annotations
 
+import os
 import re
 import time
 from typing import NamedTuple
@@ -45,7 +46,16 @@ from slipbench.closedloop.counter_rng import seed_key
 from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_limit
 
-__all__ = ["Outputs", "Plant", "lp_weights_batch", "run_kernel"]
+__all__ = [
+    "Outputs",
+    "Plant",
+    "arguments",
+    "example_arguments",
+    "is_cached",
+    "lp_weights_batch",
+    "run_kernel",
+    "signature",
+]
 
 
 # kernel_math sets NUMBA_CACHE_DIR before it imports numba
@@ -727,26 +737,20 @@ def plant_fields(pl, sc) -> dict:
     }
 
 
-def run_kernel(
+def arguments(
     law: KernelLaw,
     sc,
     slip_true: NDArray,
-    z: NDArray,
+    z: NDArray | None,
     pose0: NDArray,
     spec: MetricSpec,
     keep: int,
     runs: int,
     seed: int,
     first: int = 0,
-) -> tuple[Outputs, float]:
-    """Advance ``runs`` runs of scenario ``sc`` with the compiled kernel.
-
-    ``z`` (N, n, 7) noise (run-major memory is read without a copy), or None: the kernel
-    computes the counter-based normals of runs ``first ..`` of ``seed`` itself; traces are
-    returned for the first ``keep`` runs, the streamed sums for all of them.  Returns the
-    outputs and the wall time [s] of the loop alone (the kernel's compile or cache load is
-    done before it).
-    """
+) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
+    """The kernel's arguments ``(law, plant, spec, keep, out)`` for :func:`run_kernel`'s
+    parameters (the outputs allocated); their numba types are the one specialisation."""
     N, n = sc.steps, int(runs)
     counter = z is None
     key0, key1 = seed_key(seed)
@@ -776,9 +780,85 @@ def run_kernel(
         slip_error_bound=float(sc.slip_error_bound),
         **plant_fields(sc.plant, sc),
     )
-    spec = MetricSpec.of(*spec)
-    out = _outputs(N, n, keep)
-    ready(law, plant, spec, keep, out)
+    return law, plant, MetricSpec.of(*spec), keep, _outputs(N, n, keep)
+
+
+def run_kernel(
+    law: KernelLaw,
+    sc,
+    slip_true: NDArray,
+    z: NDArray,
+    pose0: NDArray,
+    spec: MetricSpec,
+    keep: int,
+    runs: int,
+    seed: int,
+    first: int = 0,
+) -> tuple[Outputs, float]:
+    """Advance ``runs`` runs of scenario ``sc`` with the compiled kernel.
+
+    ``z`` (N, n, 7) noise (run-major memory is read without a copy), or None: the kernel
+    computes the counter-based normals of runs ``first ..`` of ``seed`` itself; traces are
+    returned for the first ``keep`` runs, the streamed sums for all of them.  Returns the
+    outputs and the wall time [s] of the loop alone (the kernel's compile or cache load is
+    done before it).
+    """
+    args = arguments(law, sc, slip_true, z, pose0, spec, keep, runs, seed, first)
+    ready(*args)
     t0 = time.perf_counter()
-    kernel(law, plant, spec, keep, out)
-    return out, time.perf_counter() - t0
+    kernel(*args)
+    return args[-1], time.perf_counter() - t0
+
+
+def example_arguments() -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
+    """Arguments of one run and one step, of the types every scenario and controller gives
+    the kernel (what a compile for the cache needs; tests hold the types together)."""
+    from slipbench.closedloop.simulate import Scenario
+
+    sc = Scenario(
+        t=np.zeros(1),
+        ref_wheels=np.ones((1, 2)),
+        ref_poses=np.zeros((2, 3)),
+        slip=np.zeros((1, 2)),
+        slip_kind="constant",
+        slip_params={},
+        slip_bounds=np.array([0.0, 0.5]),
+        sample_time=0.1,
+        wheel_base=0.5,
+        max_wheel_speed=2.0,
+        initial_error=np.zeros(3),
+        position_std=0.0,
+        heading_std=0.0,
+        slip_std=0.0,
+        divergence_limit=5.0,
+    )
+    spec = sc.metric_spec(np.eye(3), np.ones(3))
+    return arguments(KernelLaw.of("canudas"), sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
+
+
+def signature(args: tuple | None = None) -> tuple:
+    """The numba signature the kernel is compiled for, of ``args`` (default
+    :func:`example_arguments`)."""
+    return tuple(typeof(a) for a in (example_arguments() if args is None else args))
+
+
+def is_cached(sig: tuple | None = None) -> bool:
+    """Whether the kernel for ``sig`` (default :func:`signature`) is ready without compiling:
+    compiled in this process, or in numba's disk cache.
+
+    Reads numba's index of the kernel (no compile, no load of the machine code; a few ms):
+    the index holds the source file's stamp (modification time and size), so after an edit of
+    this file it names nothing and the answer is False, as numba would then compile; the
+    entry must name a data file that exists.  numba's private cache API; any failure of it
+    answers False (the caller then treats the kernel as not compiled).
+    """
+    sig = signature() if sig is None else sig
+    if tuple(sig) in kernel.overloads:
+        return True
+    try:
+        cache = kernel._cache
+        key = cache._index_key(sig, kernel.targetctx.codegen())
+        name = cache._cache_file._load_index().get(key)
+        return name is not None and os.path.isfile(os.path.join(cache.cache_path, name))
+    except Exception:  # numba's internals moved: say "not cached"
+        return False

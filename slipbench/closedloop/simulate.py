@@ -87,8 +87,10 @@ class Scenario:
         unbounded Gaussian).
     engine : {"compiled", "numpy"}
         ``compiled``: the numba kernel of :mod:`slipbench.closedloop.kernel` where it can run the
-        controller (a ``kernel_law()`` that is not None), else, and for ``numpy``, the numpy
-        loop below, the reference; ``Traces.engine`` says which ran.
+        controller (a ``kernel_law()`` that is not None) and
+        :mod:`~slipbench.closedloop.engine_policy` chooses it (``SLIPBENCH_KERNEL``: by
+        default not for a small job while the kernel is not compiled yet), else, and for
+        ``numpy``, the numpy loop below, the reference; ``Traces.engine`` says which ran.
     plant : PlantModel
         The robot's imperfections (delay, lag, ramp, model error, sub-steps); the default is
         the design's ideal plant.  ``wheel_base`` stays the design's: the laws and the
@@ -226,6 +228,10 @@ def simulate(
     bound = float(sc.slip_error_bound)
     ctrl_s = 0.0
     law = _kernel_law(controller) if sc.engine == "compiled" else None
+    if law is not None:  # the kernel can run it: unless it is not compiled yet (first run)
+        from slipbench.closedloop.engine_policy import choose
+
+        law = law if choose(n * N) == "compiled" else None
     if z is None and law is None:
         z = run_noise(seed, n, N, first)
     if sc.slip is not None:

@@ -381,15 +381,19 @@ def run_compare(
 
         msg = f"keep must be >= 1 (run 0 draws the figures), found {keep}"
         raise UsageError(msg)
-    if scheduler == IN_PROCESS and runs <= CHUNK_RUNS:
-        keep = runs if keep is None else min(keep, runs)
-        traces, per_run, all_bands = _whole(prep, gains, runs, seed, on_step, keep, bands)
-    elif scheduler == IN_PROCESS:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
-        traces, per_run, all_bands = _chunked(prep, gains, runs, seed, on_step, keep, bands)
-    else:
-        traces, per_run, all_bands = _distributed(
-            prep, gains, runs, seed, scheduler, workers, chunk, on_step, keep, bands
-        )
+    from slipbench.closedloop.engine_policy import job
+
+    # the engine is chosen for the whole job (every controller and chunk), not per simulation
+    with job(runs * prep.scenario.steps * len(prep.controllers)):
+        if scheduler == IN_PROCESS and runs <= CHUNK_RUNS:
+            keep = runs if keep is None else min(keep, runs)
+            traces, per_run, all_bands = _whole(prep, gains, runs, seed, on_step, keep, bands)
+        elif scheduler == IN_PROCESS:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
+            traces, per_run, all_bands = _chunked(prep, gains, runs, seed, on_step, keep, bands)
+        else:
+            traces, per_run, all_bands = _distributed(
+                prep, gains, runs, seed, scheduler, workers, chunk, on_step, keep, bands
+            )
     summaries = {
         name: summarize_runs(m, np.asarray(m["diverged_fraction"]) > 0)
         for name, m in per_run.items()

@@ -1,0 +1,279 @@
+"""Which engine runs a simulation while the compiled kernel is not in numba's cache yet.
+
+Compiling :mod:`~slipbench.closedloop.kernel` takes one to two minutes on a loaded 2-core
+machine (numba's front end; README "Performance"), once per machine and source version: more
+than a whole small command takes on the numpy reference loop, which gives the same numbers
+(within 1e-12 relative, identical counts; tests hold the two engines together).  So a first
+command does not wait for the compile when its job is small: it runs the numpy loop, and the
+kernel is compiled into the cache by a detached background process for the next command.
+
+The environment variable ``SLIPBENCH_KERNEL`` chooses (read at every decision):
+
+``auto`` (the default)
+    The kernel when it is compiled (in this process or in numba's disk cache, checked
+    without compiling: :func:`~slipbench.closedloop.kernel.is_cached`).  When it is not: a job
+    of fewer than :data:`SMALL_JOB` robot-steps (runs x steps x controllers) runs the numpy
+    reference loop and one background process compiles the kernel into the cache (its output
+    goes to :data:`LOG_NAME` in the cache directory; a lock there keeps to one compile at a
+    time); a larger job compiles in the foreground (after waiting for a background compile
+    that is running, which then makes it a cache load).
+``compile``
+    Always the kernel, compiled in the foreground when needed (the behaviour before the
+    policy; the test suite and ``slipbench bench``'s in-process timings).
+``numpy``
+    Never the kernel: the numpy reference loop everywhere, nothing compiled.
+
+Whether the kernel is cached is decided once per process (the first time it is asked), so
+every simulation of one command runs on the same engine even if a background compile
+finishes meanwhile.  What was decided is said once, through :func:`set_listener`'s function
+(the command line prints it on stderr; by default it goes to the ``slipbench`` logger).
+``Traces.engine`` and ``metrics.json``'s ``engine`` say which engine ran.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
+from pathlib import Path
+
+__all__ = [
+    "ENV",
+    "LOCK_NAME",
+    "LOG_NAME",
+    "MODES",
+    "SMALL_JOB",
+    "cache_dir",
+    "choose",
+    "compile_in_background",
+    "job",
+    "mode",
+    "set_listener",
+    "wait_for_background",
+]
+
+#: The environment variable that chooses the policy, and its values.
+ENV = "SLIPBENCH_KERNEL"
+MODES = ("auto", "compile", "numpy")
+#: Robot-steps (runs x steps x controllers) below which a job runs the numpy loop while the
+#: kernel is not compiled.  Measured on a loaded 2-core machine (load ~3): the numpy loop did
+#: 1000 runs x 600 steps x 7 controllers (4.2e6) in ~46 s, the kernel's compile took 77-130 s;
+#: at 1e7 the numpy loop takes about as long as the compile it avoids.
+SMALL_JOB = 10_000_000
+#: Files in the numba cache directory: the background compile's output, and its lock.
+LOG_NAME = "slipbench-kernel-compile.log"
+LOCK_NAME = "slipbench-kernel-compile.lock"
+
+_log = logging.getLogger("slipbench")
+_listener: Callable[[str], None] | None = None
+_cached: bool | None = None  # the kernel is compiled or cached (decided once per process)
+_planned: int | None = None  # the robot-steps of the job being run (see job())
+_said: set[str] = set()
+_started: tuple[Path | None] | None = None  # (log,) once the background compile was asked for
+
+
+def mode() -> str:
+    """The policy of ``SLIPBENCH_KERNEL`` (``auto`` when unset or empty)."""
+    value = os.environ.get(ENV, "").strip().lower() or "auto"
+    if value not in MODES:
+        from slipbench.errors import UsageError
+
+        msg = f"{ENV}={value!r}: use one of {', '.join(MODES)}"
+        raise UsageError(msg)
+    return value
+
+
+def set_listener(fn: Callable[[str], None] | None) -> None:
+    """Hand what the policy decided (one line each) to ``fn`` (None: the ``slipbench``
+    logger)."""
+    global _listener
+    _listener = fn
+
+
+def _say(text: str) -> None:
+    if text in _said:
+        return
+    _said.add(text)
+    if _listener is None:
+        _log.info(text)
+    else:
+        _listener(text)
+
+
+@contextmanager
+def job(robot_steps: int) -> Iterator[None]:
+    """Decide for a job of ``robot_steps`` (runs x steps x controllers) rather than for each
+    simulation of it (a compare simulates each controller, in chunks)."""
+    global _planned
+    before, _planned = _planned, int(robot_steps)
+    try:
+        yield
+    finally:
+        _planned = before
+
+
+def cache_dir() -> Path:
+    """numba's cache directory (``NUMBA_CACHE_DIR``, set by
+    :mod:`~slipbench.closedloop.kernel_math` before numba is imported)."""
+    import slipbench.closedloop.kernel_math  # noqa: F401 (sets NUMBA_CACHE_DIR)
+
+    return Path(os.environ["NUMBA_CACHE_DIR"])
+
+
+def _kernel_cached() -> bool:
+    global _cached
+    if _cached is None:
+        from slipbench.closedloop import kernel
+
+        _cached = kernel.is_cached()
+    return _cached
+
+
+def choose(robot_steps: int) -> str:
+    """``"compiled"`` or ``"numpy"`` for a simulation of ``robot_steps`` (runs x steps) that
+    the kernel can run; starts the background compile or says the foreground one, as
+    :data:`ENV`'s policy says.  The size of an enclosing :func:`job` is used when there is one.
+    """
+    global _cached
+    policy = mode()
+    if policy == "numpy":
+        return "numpy"
+    if policy == "compile" or _kernel_cached():
+        return "compiled"
+    size = _planned if _planned is not None else int(robot_steps)
+    if size < SMALL_JOB:
+        global _started
+        if _started is None:  # once per process
+            _started = (compile_in_background(),)
+        (log,) = _started
+        where = (
+            f"compiling the kernel in the background for the next run (log: {log})"
+            if log is not None
+            else "the kernel is being compiled in the background for the next run"
+        )
+        _say(
+            "kernel not compiled yet: ran the numpy reference engine (same numbers to 1e-12); "
+            + where
+        )
+        return "numpy"
+    if wait_for_background(timeout=None, say=True):
+        _cached = None  # the background compile may have filled the cache: look again
+        if _kernel_cached():
+            return "compiled"
+    _say("compiling the simulation kernel (once, ~1-2 min) ...")
+    _cached = True  # compiled here now, for the rest of this process
+    return "compiled"
+
+
+def _lock_fd(root: Path | None = None) -> int | None:
+    """An open descriptor of the lock file in ``root`` (default :func:`cache_dir`), locked
+    (flock, exclusive), or None when another process holds the lock or the directory cannot
+    be written."""
+    import fcntl
+
+    try:
+        root = cache_dir() if root is None else Path(root)
+        root.mkdir(parents=True, exist_ok=True)
+        fd = os.open(root / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def _spawn(fd: int, log: Path) -> None:
+    """Start the detached compile (``python -m slipbench.closedloop.engine_policy``), which
+    inherits the locked descriptor ``fd``: the lock is held until that process exits."""
+    import slipbench
+
+    root = str(Path(slipbench.__file__).resolve().parents[1])
+    paths = [root, *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths), ENV: "compile"}
+    with open(log, "wb") as out:
+        subprocess.Popen(
+            [sys.executable, "-m", "slipbench.closedloop.engine_policy"],
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+            pass_fds=(fd,),
+            close_fds=True,
+        )
+
+
+def compile_in_background() -> Path | None:
+    """Start one detached process that compiles the kernel into numba's cache, unless one is
+    running (the lock is held); returns its log file, or None when none was started."""
+    fd = _lock_fd()
+    if fd is None:
+        return None
+    log = cache_dir() / LOG_NAME
+    try:
+        _spawn(fd, log)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)  # the child holds the lock now (it has the same open file)
+    return log
+
+
+def wait_for_background(
+    timeout: float | None = None, *, root: Path | None = None, say: bool = False
+) -> bool:
+    """Wait until no background compile holds the lock in ``root`` (default
+    :func:`cache_dir`), ``timeout`` seconds at most (None: no limit); returns whether one was
+    running.  With ``say``, a line says the wait."""
+
+    def free() -> bool:
+        fd = _lock_fd(root)
+        if fd is not None:
+            os.close(fd)
+        return fd is not None
+
+    if free():
+        return False
+    if say:
+        log = (cache_dir() if root is None else Path(root)) / LOG_NAME
+        _say(f"waiting for the kernel compile running in the background (log: {log}) ...")
+    end = None if timeout is None else time.monotonic() + timeout
+    while end is None or time.monotonic() < end:
+        time.sleep(0.2)
+        if free():
+            break
+    return True
+
+
+def _reset() -> None:
+    """Forget what this process decided (tests)."""
+    global _cached, _planned, _started
+    _cached = _planned = _started = None
+    _said.clear()
+
+
+def main() -> int:
+    """The background compile (at the lowest CPU priority): compile the kernel into the
+    cache, or load it from there."""
+    with suppress(OSError):  # the lowest priority: the command that started it goes first
+        os.nice(19)
+    from slipbench.closedloop import kernel
+
+    t0 = time.perf_counter()
+    sys.stdout.write(f"slipbench: compiling the simulation kernel into {cache_dir()} ...\n")
+    sys.stdout.flush()
+    args = kernel.example_arguments()
+    kernel.ready(*args)
+    sys.stdout.write(f"slipbench: kernel ready in {time.perf_counter() - t0:.1f} s\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
