@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -18,6 +19,11 @@ from slipbench.design.synthesis import synthesize
 settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile("ci")
+
+# The suite tests the engine it asks for: the compiled kernel, compiled in the foreground when
+# it is not cached (and the commands it runs inherit this); the first-run policy has its own
+# tests (tests/closedloop/test_engine_policy.py).
+os.environ.setdefault("SLIPBENCH_KERNEL", "compile")
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_YAML = ROOT / "configs" / "paper.yaml"

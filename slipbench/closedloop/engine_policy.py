@@ -191,14 +191,15 @@ def _lock_fd(root: Path | None = None) -> int | None:
 
 def _spawn(fd: int, log: Path) -> None:
     """Start the detached compile (``python -m slipbench.closedloop.engine_policy``), which
-    inherits the locked descriptor ``fd``: the lock is held until that process exits."""
+    inherits the locked descriptor ``fd``: the lock is held until that process exits; the lock
+    file holds its process id."""
     import slipbench
 
     root = str(Path(slipbench.__file__).resolve().parents[1])
     paths = [root, *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths), ENV: "compile"}
     with open(log, "wb") as out:
-        subprocess.Popen(
+        child = subprocess.Popen(
             [sys.executable, "-m", "slipbench.closedloop.engine_policy"],
             stdin=subprocess.DEVNULL,
             stdout=out,
@@ -208,6 +209,8 @@ def _spawn(fd: int, log: Path) -> None:
             pass_fds=(fd,),
             close_fds=True,
         )
+    os.ftruncate(fd, 0)  # the lock file names its holder
+    os.pwrite(fd, f"{child.pid}\n".encode(), 0)
 
 
 def compile_in_background() -> Path | None:

@@ -1,0 +1,254 @@
+"""The first-run policy (issue 23, point 4): while the kernel is not in numba's cache, a small
+job runs the numpy reference loop and the kernel compiles in a background process."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import slipbench
+from slipbench.closedloop import engine_policy as ep
+from slipbench.closedloop.controllers import make_controller
+from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.simulate import simulate
+from slipbench.errors import UsageError
+from slipbench.experiments.prepare import prepare
+
+from ..conftest import PAPER_YAML, ROOT
+
+
+@pytest.fixture
+def policy(monkeypatch, tmp_path):
+    """The policy with a fresh memory, its cache directory ``tmp_path``, what it says in
+    ``said``, and the background start recorded in ``spawned`` instead of run."""
+    import slipbench.closedloop.kernel_math  # noqa: F401 (numba reads its cache directory first)
+
+    ep._reset()
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the policy's lock and log only
+    monkeypatch.delenv(ep.ENV, raising=False)
+    said, spawned = [], []
+    ep.set_listener(said.append)
+    monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
+
+    def cached(value: bool) -> None:
+        from slipbench.closedloop import kernel
+
+        monkeypatch.setattr(kernel, "is_cached", lambda sig=None: value)
+
+    yield type("Policy", (), {"said": said, "spawned": spawned, "cached": staticmethod(cached)})
+    ep.set_listener(None)
+    ep._reset()
+
+
+def test_a_small_job_with_a_cold_cache_runs_numpy_and_compiles_in_the_background(policy, tmp_path):
+    policy.cached(False)
+    assert ep.choose(20 * 600) == "numpy"
+    assert ep.choose(20 * 600) == "numpy"  # every simulation of the command: one start, one line
+    assert policy.spawned == [tmp_path / ep.LOG_NAME]
+    assert len(policy.said) == 1
+    assert policy.said[0].startswith("kernel not compiled yet: ran the numpy reference engine")
+    assert str(tmp_path / ep.LOG_NAME) in policy.said[0]
+
+
+def test_a_warm_cache_runs_the_kernel_and_starts_nothing(policy):
+    policy.cached(True)
+    assert ep.choose(20 * 600) == "compiled"
+    assert policy.spawned == []
+    assert policy.said == []
+
+
+def test_a_big_job_with_a_cold_cache_compiles_in_the_foreground_and_says_so(policy):
+    policy.cached(False)
+    assert ep.choose(ep.SMALL_JOB) == "compiled"
+    assert policy.spawned == []
+    assert policy.said == ["compiling the simulation kernel (once, ~1-2 min) ..."]
+
+
+def test_the_job_size_decides_not_each_simulation(policy):
+    policy.cached(False)
+    with ep.job(ep.SMALL_JOB * 2):
+        assert ep.choose(100) == "compiled"
+    ep._reset()
+    with ep.job(100):
+        assert ep.choose(ep.SMALL_JOB * 2) == "numpy"
+
+
+def test_the_cache_state_is_decided_once_per_process(policy):
+    policy.cached(False)
+    assert ep.choose(100) == "numpy"
+    policy.cached(
+        True
+    )  # the background compile finished meanwhile: the command goes on as it began
+    assert ep.choose(100) == "numpy"
+
+
+@pytest.mark.parametrize(
+    ("value", "warm", "engine"),
+    [
+        ("compile", False, "compiled"),
+        ("numpy", True, "numpy"),
+        ("numpy", False, "numpy"),
+        ("auto", True, "compiled"),
+        (" Compile ", False, "compiled"),
+    ],
+)
+def test_the_environment_variable_forces_an_engine(policy, monkeypatch, value, warm, engine):
+    policy.cached(warm)
+    monkeypatch.setenv(ep.ENV, value)
+    assert ep.choose(100) == engine
+    assert policy.spawned == []
+
+
+def test_an_unknown_policy_is_a_usage_error(policy, monkeypatch):
+    monkeypatch.setenv(ep.ENV, "fast")
+    with pytest.raises(UsageError, match="SLIPBENCH_KERNEL='fast': use one of auto, compile"):
+        ep.choose(100)
+
+
+def test_the_lock_keeps_to_one_background_compile(policy, tmp_path):
+    held = ep._lock_fd(tmp_path)  # another process's compile, as far as the policy can tell
+    assert held is not None
+    try:
+        assert ep.compile_in_background() is None
+        assert policy.spawned == []
+        t0 = time.monotonic()
+        assert ep.wait_for_background(timeout=0.5) is True  # running: waited, then gave up
+        assert time.monotonic() - t0 >= 0.5
+    finally:
+        os.close(held)
+    assert ep.wait_for_background(timeout=0.5) is False
+    assert ep.compile_in_background() == tmp_path / ep.LOG_NAME
+    assert policy.spawned == [tmp_path / ep.LOG_NAME]
+
+
+def test_the_lock_is_held_by_the_child_that_inherits_it(tmp_path):
+    # the real start, with a child that only sleeps: the parent's copy is closed at once, the
+    # lock stays held while the child lives and is free when it exits
+    fd = ep._lock_fd(tmp_path)
+    child = subprocess.Popen(
+        [sys.executable, "-c", "import time; time.sleep(1.5)"], pass_fds=(fd,), close_fds=True
+    )
+    os.close(fd)
+    try:
+        assert ep._lock_fd(tmp_path) is None
+    finally:
+        child.wait(timeout=30)
+    fd = ep._lock_fd(tmp_path)
+    assert fd is not None
+    os.close(fd)
+
+
+def test_simulate_runs_the_reference_loop_when_the_policy_says_numpy(policy, paper_gains):
+    policy.cached(False)
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas"])
+    sc = dataclasses.replace(prep.scenario, engine="compiled")
+    ctrl = make_controller(
+        "canudas", prep.controllers["canudas"], LawContext.from_gains(paper_gains)
+    )
+    tr = simulate(sc, ctrl, 3, 0)
+    assert tr.engine == "numpy"
+    assert policy.spawned
+    assert policy.said
+
+
+def test_the_example_arguments_have_every_scenarios_types(paper_gains):
+    # the background compile uses the example; a command then finds exactly its specialisation
+    from slipbench.closedloop import kernel
+    from slipbench.closedloop.simulate import initial_pose, run_noise
+
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 1.0})
+    prep = prepare(cfg, ["canudas", "adaptive", "adaptive_lp", "ltv_unicycle"])
+    sc = prep.scenario
+    watch = sc.metric_spec(paper_gains.P, prep.spec.error_max)
+    pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
+    context = LawContext.from_gains(paper_gains)
+    want = kernel.signature()
+    for name, params in prep.controllers.items():
+        law = make_controller(name, params, context).kernel_law()
+        for z in (None, run_noise(0, 5, sc.steps)):
+            args = kernel.arguments(law, sc, sc.slip, z, pose0, watch, 2, 5, 7, 3)
+            assert kernel.signature(args) == want, name
+
+
+_CHECK = """
+import sys, time
+import slipbench.closedloop.simulate  # a command has imported it when it asks
+from slipbench.closedloop import kernel
+if sys.argv[1] == "stale":
+    kernel.kernel._cache._cache_file._source_stamp = (0.0, 0)  # as after an edit of kernel.py
+t = time.perf_counter()
+cached = kernel.is_cached()
+print(cached, time.perf_counter() - t)
+"""
+
+
+def _is_cached(cache: Path, how: str = "fresh") -> tuple[bool, float]:
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHECK, how], env=env, capture_output=True, text=True, check=True
+    )
+    cached, seconds = proc.stdout.split()
+    return cached == "True", float(seconds)
+
+
+def test_the_cache_check_is_cheap_and_follows_numbas_index(tmp_path):
+    from slipbench.closedloop import kernel
+
+    # measured 0.13 s on a loaded 2-core machine (numba's first typeof of the arguments)
+    assert _is_cached(tmp_path / "empty") == (False, pytest.approx(0.0, abs=0.5))
+    kernel.ready(*kernel.example_arguments())  # compiled here, or loaded: in this cache now
+    assert kernel.is_cached()
+    cache = Path(os.environ["NUMBA_CACHE_DIR"])
+    cached, seconds = _is_cached(cache)  # a new process: read from the disk cache
+    assert cached
+    assert seconds < 0.5
+    assert _is_cached(cache, "stale")[0] is False
+
+
+def _kill_background(cache: Path) -> None:
+    """Stop the background compile a test started (its id is in the lock file)."""
+    text = (cache / ep.LOCK_NAME).read_text().strip() if (cache / ep.LOCK_NAME).exists() else ""
+    if text:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(int(text), signal.SIGTERM)
+
+
+def test_a_first_compare_with_an_empty_cache_runs_numpy_and_says_so(workdir, paper_gains):
+    gains = paper_gains.save(workdir / "g.h5")
+    cache = workdir / "numba"
+    env = {k: v for k, v in os.environ.items() if k != ep.ENV}
+    env.update(NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
+    args = ["compare", "configs/paper.yaml", "--set", "trajectory.duration=5", "--runs", "3"]
+    args += ["--controllers", "canudas,adaptive", "--gains", str(gains), "--out", "o"]
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "slipbench", *args],
+            cwd=workdir,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+            check=False,
+        )
+        seconds = time.perf_counter() - t0
+        assert proc.returncode == 0, proc.stderr
+        lines = [ln for ln in proc.stderr.splitlines() if "kernel not compiled yet" in ln]
+        assert len(lines) == 1, proc.stderr
+        assert f"(log: {cache / ep.LOG_NAME})" in lines[0]
+        engines = json.loads((workdir / "o" / "metrics.json").read_text())["engine"]
+        assert engines == {"canudas": "numpy", "adaptive": "numpy"}
+        assert seconds < 60  # not the minute or two of a compile (a loaded machine)
+        assert ep._lock_fd(cache) is None  # the background compile holds the lock
+    finally:
+        _kill_background(cache)
