@@ -69,8 +69,10 @@ def bench(
     big = d["compare_100000_runs_s"]
     echo(f"  {'compare, 100 000 runs, no plots':<40} {big:>10.4g} s    | peak {rss:.4g} MB")
     first, cached = d["first_compare_s"], d["first_compare_cached_s"]
+    engine = d.get("first_compare_engine", "?")
     echo(
         f"  {'first compare (empty kernel cache)':<40} {first:>10.4g} s    | cached {cached:.4g} s"
+        f" (first ran: {engine})"
     )
     echo(
         f"  {'time ~ runs^a (100..10000 runs)':<40} {res['runs_exponent']:>10.3f}   "

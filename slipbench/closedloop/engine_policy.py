@@ -50,6 +50,7 @@ __all__ = [
     "cache_dir",
     "choose",
     "compile_in_background",
+    "forced",
     "job",
     "mode",
     "set_listener",
@@ -114,6 +115,23 @@ def job(robot_steps: int) -> Iterator[None]:
         yield
     finally:
         _planned = before
+
+
+@contextmanager
+def forced(policy: str) -> Iterator[None]:
+    """Set :data:`ENV` to ``policy`` for the block (and the processes started in it)."""
+    if policy not in MODES:
+        msg = f"policy must be one of {', '.join(MODES)}, found {policy!r}"
+        raise ValueError(msg)
+    before = os.environ.get(ENV)
+    os.environ[ENV] = policy
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = before
 
 
 def cache_dir() -> Path:
@@ -236,8 +254,12 @@ def wait_for_background(
     :func:`cache_dir`), ``timeout`` seconds at most (None: no limit); returns whether one was
     running.  With ``say``, a line says the wait."""
 
+    where = cache_dir() if root is None else Path(root)
+    if not (where / LOCK_NAME).exists():  # never started here (and nothing is created)
+        return False
+
     def free() -> bool:
-        fd = _lock_fd(root)
+        fd = _lock_fd(where)
         if fd is not None:
             os.close(fd)
         return fd is not None
@@ -245,7 +267,7 @@ def wait_for_background(
     if free():
         return False
     if say:
-        log = (cache_dir() if root is None else Path(root)) / LOG_NAME
+        log = where / LOG_NAME
         _say(f"waiting for the kernel compile running in the background (log: {log}) ...")
     end = None if timeout is None else time.monotonic() + timeout
     while end is None or time.monotonic() < end:

@@ -214,36 +214,61 @@ def bench_compare_processes(
       kernel cached (the normal state);
     * ``compare_100000_runs_s`` and its peak RSS: 100 000 runs, ``--no-plots``;
     * ``first_compare_s``: the config's own compare (its runs and controllers, figures
-      included) with an empty kernel cache (``NUMBA_CACHE_DIR`` a new directory: the kernel
-      compiles), then ``first_compare_cached_s``, the same again with that cache: the
-      difference is what compiling costs the first compare.
+      included) with an empty kernel cache (``NUMBA_CACHE_DIR`` a new directory) under the
+      default first-run policy (:mod:`~slipbench.closedloop.engine_policy`: a small job runs
+      the numpy loop while the kernel compiles in the background; ``first_compare_engine``
+      says which engine ran), then, once that background compile is done,
+      ``first_compare_cached_s``, the same again with that cache.
+
+    The other children run with ``SLIPBENCH_KERNEL=compile`` (the kernel, cached by this
+    process's timings before).
     """
+    from slipbench.closedloop.engine_policy import ENV, wait_for_background
+
     config = str(Path(config_path).resolve())
     common = ("--gains", str(gains))
+    kernel_env = {**os.environ, ENV: "compile"}
     log("compare with 1000 runs ...")
     cmp_args = ("compare", config, "--runs", "1000", "--controllers", names, *common)
     thousand = [
-        _process(*cmp_args, "--out", str(workdir / "cmp"), cwd=workdir)[0]
+        _process(*cmp_args, "--out", str(workdir / "cmp"), cwd=workdir, env=kernel_env)[0]
         for _ in range(max(1, repeats - 1))
     ]
     log("compare with 100 000 runs (time, peak memory) ...")
     big_args = ("compare", config, "--runs", "100000", "--no-plots", "--controllers", names)
-    big_s, big_mb = _process(*big_args, *common, "--out", str(workdir / "cmp-big"), cwd=workdir)
-    log("first compare (empty kernel cache) ...")
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(workdir / "numba-first")}
-    first = [
-        _process(
-            "compare", config, *common, "--out", str(workdir / f"first-{k}"), cwd=workdir, env=env
-        )[0]
-        for k in range(2)
-    ]
+    big_out = ("--out", str(workdir / "cmp-big"))
+    big_s, big_mb = _process(*big_args, *common, *big_out, cwd=workdir, env=kernel_env)
+    log("first compare (empty kernel cache, the default policy) ...")
+    cache = workdir / "numba-first"
+    env = {k: v for k, v in os.environ.items() if k != ENV}
+    env["NUMBA_CACHE_DIR"] = str(cache)
+    first = []
+    for k in range(2):
+        if k == 1:
+            log("... and again, once its background compile is done ...")
+            wait_for_background(timeout=1800.0, root=cache)
+        out = ("--out", str(workdir / f"first-{k}"))
+        first.append(_process("compare", config, *common, *out, cwd=workdir, env=env)[0])
     return {
         "compare_1000_runs_s": spread(thousand),
         "compare_100000_runs_s": big_s,
         "compare_100000_runs_peak_rss_mb": big_mb,
         "first_compare_s": first[0],
         "first_compare_cached_s": first[1],
+        "first_compare_engine": _engines(workdir / "first-0" / "metrics.json"),
     }
+
+
+def _engines(metrics_json: Path) -> str:
+    """The engines a compare ran (``metrics.json``'s ``engine``), e.g. ``"numpy"``; ``"?"``
+    when it cannot be read."""
+    import json
+
+    try:
+        engines = json.loads(metrics_json.read_text(encoding="utf-8"))["engine"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "?"
+    return ",".join(sorted(set(engines.values())))
 
 
 def bench_synth(spec: DesignSpec, repeats: int) -> dict:
@@ -437,7 +462,12 @@ def kernel_process_seconds(config_file: Path, repeats: int, workdir: Path) -> tu
         "from slipbench.closedloop.kernel import vector_width; "
         "print(vector_width(), t)"
     )
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(workdir / "numba-cache")}
+    # the compile itself, whatever the first-run policy would do for this small job
+    env = {
+        **os.environ,
+        "NUMBA_CACHE_DIR": str(workdir / "numba-cache"),
+        "SLIPBENCH_KERNEL": "compile",
+    }
 
     def child() -> tuple[int, float]:
         proc = subprocess.run(
@@ -542,13 +572,15 @@ def run_bench(
     config_path: Path, repeats: int = 3, log: Callable[[str], None] = lambda s: None
 ) -> BenchReport:
     """Measure everything (see :class:`BenchReport`)."""
+    from slipbench.closedloop.engine_policy import forced
     from slipbench.experiments.gains import ensure_gains
 
     cfg = load_config(config_path)
     prep = prepare(cfg)
     spec = prep.spec
     details: dict = {"config": str(config_path), "repeats": repeats}
-    with tempfile.TemporaryDirectory(prefix="slipbench-bench-") as tmp:
+    # this process times the kernel: compiled here when it is not cached, never the numpy loop
+    with forced("compile"), tempfile.TemporaryDirectory(prefix="slipbench-bench-") as tmp:
         tmpdir = Path(tmp)
         art = ensure_gains(prep, tmpdir / "gains.h5").gains
         log("synth ...")

@@ -45,6 +45,7 @@ def test_the_kernel_load_figures_simulate_the_config_given(tmp_path, monkeypatch
         assert "paper.yaml" not in " ".join(args)
         assert kw["cwd"] == work
         assert kw["env"]["NUMBA_CACHE_DIR"] == str(work / "numba-cache")
+        assert kw["env"]["SLIPBENCH_KERNEL"] == "compile"  # the compile itself, timed
     assert list(work.iterdir()) == []  # no copy of the source tree's configs
 
 
@@ -103,6 +104,10 @@ def test_the_compare_processes_are_the_issue_23_commands(tmp_path, monkeypatch):
     assert big[0][big[0].index("--runs") + 1] == "100000"
     assert "--no-plots" in big[0]
     assert out["compare_100000_runs_peak_rss_mb"] == 2.0 * 3
+    for _, kw in [*thousand, big]:  # the kernel, cached by the bench's own timings
+        assert kw["env"]["SLIPBENCH_KERNEL"] == "compile"
+    for _, kw in first:  # the default first-run policy
+        assert "SLIPBENCH_KERNEL" not in kw["env"]
     caches = {kw["env"]["NUMBA_CACHE_DIR"] for _, kw in first}
     assert caches == {str(tmp_path / "numba-first")}
     assert not (tmp_path / "numba-first").exists()  # new: the first child compiles
