@@ -252,3 +252,27 @@ def test_a_first_compare_with_an_empty_cache_runs_numpy_and_says_so(workdir, pap
         assert ep._lock_fd(cache) is None  # the background compile holds the lock
     finally:
         _kill_background(cache)
+
+
+def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_gains, monkeypatch):
+    # the check (and the background start) happen before the timed loop: a check that takes a
+    # second is not in controller_s (step_time_us) of the numpy run it chose
+    from slipbench.closedloop import kernel
+
+    def slow_check(sig=None):
+        time.sleep(1.0)
+        return False
+
+    monkeypatch.setattr(kernel, "is_cached", slow_check)
+    monkeypatch.setattr(ep, "_spawn", lambda fd, log: time.sleep(1.0))
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas"])
+    sc = dataclasses.replace(prep.scenario, engine="compiled")
+    law = make_controller(
+        "canudas", prep.controllers["canudas"], LawContext.from_gains(paper_gains)
+    )
+    t0 = time.perf_counter()
+    tr = simulate(sc, law, 2, 0)
+    assert time.perf_counter() - t0 >= 2.0  # the check and the start did run
+    assert tr.engine == "numpy"
+    assert tr.controller_s < 0.5
