@@ -156,7 +156,7 @@ def choose(robot_steps: int) -> str:
     the kernel can run; starts the background compile or says the foreground one, as
     :data:`ENV`'s policy says.  The size of an enclosing :func:`job` is used when there is one.
     """
-    global _cached
+    global _cached, _started
     policy = mode()
     if policy == "numpy":
         return "numpy"
@@ -164,7 +164,6 @@ def choose(robot_steps: int) -> str:
         return "compiled"
     size = _planned if _planned is not None else int(robot_steps)
     if size < SMALL_JOB:
-        global _started
         if _started is None:  # once per process
             _started = (compile_in_background(),)
         (log,) = _started
