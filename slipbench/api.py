@@ -38,7 +38,8 @@ __all__ = [
     "advise", "bag_target", "bench", "compare", "controller_names", "describe_scheduler",
     "ensure_gains", "export_law", "figure_pool", "init_config", "load_config", "load_gains",
     "load_law",
-    "margins", "margins_json", "metrics_json", "parse_grid", "prepare", "presets", "regress",
+    "margins", "margins_json", "metrics_json", "on_engine_note", "parse_grid", "prepare",
+    "presets", "regress",
     "robustness",
     "scheduler_warnings", "score", "simulate", "sweep",
     "synthesize", "write_report",
@@ -484,6 +485,17 @@ def bag_target(path: Path | str, storage: str | None = None, *, force: bool = Fa
     from slipbench.report.bag import bag_target as _bag_target
 
     return _bag_target(path, storage, force=force)
+
+
+def on_engine_note(listener: Callable[[str], None] | None) -> None:
+    """Hand the one-line notes of the first-run engine policy to ``listener`` (None: the
+    ``slipbench`` logger): a simulation ran the numpy reference loop because the compiled
+    kernel is not in numba's cache yet (and where its background compile logs), or the kernel
+    is being compiled in the foreground (:mod:`slipbench.closedloop.engine_policy`,
+    ``SLIPBENCH_KERNEL``)."""
+    from slipbench.closedloop.engine_policy import set_listener
+
+    set_listener(listener)
 
 
 def controller_names() -> tuple[str, ...]:

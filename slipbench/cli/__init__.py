@@ -18,7 +18,6 @@ from typing import Annotated
 
 import typer
 
-from slipbench.closedloop import engine_policy
 from slipbench.errors import Interrupted, SlipbenchError
 from slipbench.io import json_text
 
@@ -153,7 +152,9 @@ def _dispatch(argv: list[str] | None, args: list[str]) -> tuple[int, str | None]
 
     common.COMMAND[:] = args
     common.QUIET_STDOUT = False
-    engine_policy.set_listener(_note)  # "kernel not compiled yet: ..." on stderr
+    import slipbench.api as api  # imported by every command's module already
+
+    api.on_engine_note(_note)  # "kernel not compiled yet: ..." on stderr
     try:
         rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
     except SlipbenchError as exc:
