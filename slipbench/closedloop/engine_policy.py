@@ -13,7 +13,8 @@ The environment variable ``SLIPBENCH_KERNEL`` chooses (read at every decision):
     The kernel when it is compiled (in this process or in numba's disk cache, checked
     without compiling: :func:`~slipbench.closedloop.kernel.is_cached`).  When it is not: a job
     of fewer than :data:`SMALL_JOB` robot-steps (runs x steps x controllers) runs the numpy
-    reference loop and one background process compiles the kernel into the cache (its output
+    reference loop and, when the command exits (so that it has the cores meanwhile), one
+    detached process at the lowest priority compiles the kernel into the cache (its output
     goes to :data:`LOG_NAME` in the cache directory; a lock there keeps to one compile at a
     time); a larger job compiles in the foreground (after waiting for a background compile
     that is running, which then makes it a cache load).
@@ -164,8 +165,8 @@ def choose(robot_steps: int) -> str:
         return "compiled"
     size = _planned if _planned is not None else int(robot_steps)
     if size < SMALL_JOB:
-        if _started is None:  # once per process
-            _started = (compile_in_background(),)
+        if _started is None:  # once per process, started when it exits
+            _started = (_schedule_background(),)
         (log,) = _started
         where = (
             f"compiling the kernel in the background for the next run (log: {log})"
@@ -228,6 +229,20 @@ def _spawn(fd: int, log: Path) -> None:
         )
     os.ftruncate(fd, 0)  # the lock file names its holder
     os.pwrite(fd, f"{child.pid}\n".encode(), 0)
+
+
+def _schedule_background() -> Path | None:
+    """Arrange for :func:`compile_in_background` to run when this process exits (so the
+    compile does not take the cores from the command that needs it now); returns its log, or
+    None when a background compile is running already (or the cache cannot be written)."""
+    import atexit
+
+    fd = _lock_fd()
+    if fd is None:
+        return None
+    os.close(fd)
+    atexit.register(compile_in_background)
+    return cache_dir() / LOG_NAME
 
 
 def compile_in_background() -> Path | None:

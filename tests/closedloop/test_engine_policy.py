@@ -38,13 +38,30 @@ def policy(monkeypatch, tmp_path):
     said, spawned = [], []
     ep.set_listener(said.append)
     monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
+    import atexit
+
+    at_exit = []  # what would run when the process exits, run here by start()
+    monkeypatch.setattr(atexit, "register", at_exit.append)
+
+    def start() -> None:
+        while at_exit:
+            at_exit.pop(0)()
 
     def cached(value: bool) -> None:
         from slipbench.closedloop import kernel
 
         monkeypatch.setattr(kernel, "is_cached", lambda sig=None: value)
 
-    yield type("Policy", (), {"said": said, "spawned": spawned, "cached": staticmethod(cached)})
+    yield type(
+        "Policy",
+        (),
+        {
+            "said": said,
+            "spawned": spawned,
+            "cached": staticmethod(cached),
+            "start": staticmethod(start),
+        },
+    )
     ep.set_listener(None)
     ep._reset()
 
@@ -53,6 +70,8 @@ def test_a_small_job_with_a_cold_cache_runs_numpy_and_compiles_in_the_background
     policy.cached(False)
     assert ep.choose(20 * 600) == "numpy"
     assert ep.choose(20 * 600) == "numpy"  # every simulation of the command: one start, one line
+    assert policy.spawned == []  # not while the command runs: when it exits
+    policy.start()
     assert policy.spawned == [tmp_path / ep.LOG_NAME]
     assert len(policy.said) == 1
     assert policy.said[0].startswith("kernel not compiled yet: ran the numpy reference engine")
@@ -157,8 +176,9 @@ def test_simulate_runs_the_reference_loop_when_the_policy_says_numpy(policy, pap
     )
     tr = simulate(sc, ctrl, 3, 0)
     assert tr.engine == "numpy"
-    assert policy.spawned
     assert policy.said
+    policy.start()
+    assert policy.spawned
 
 
 def test_the_example_arguments_have_every_scenarios_types(paper_gains):
@@ -255,8 +275,8 @@ def test_a_first_compare_with_an_empty_cache_runs_numpy_and_says_so(workdir, pap
 
 
 def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_gains, monkeypatch):
-    # the check (and the background start) happen before the timed loop: a check that takes a
-    # second is not in controller_s (step_time_us) of the numpy run it chose
+    # the check happens before the timed loop (the background start when the process exits):
+    # a check that takes a second is not in controller_s (step_time_us) of the numpy run
     from slipbench.closedloop import kernel
 
     def slow_check(sig=None):
@@ -264,7 +284,6 @@ def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_
         return False
 
     monkeypatch.setattr(kernel, "is_cached", slow_check)
-    monkeypatch.setattr(ep, "_spawn", lambda fd, log: time.sleep(1.0))
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas"])
     sc = dataclasses.replace(prep.scenario, engine="compiled")
@@ -273,6 +292,6 @@ def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_
     )
     t0 = time.perf_counter()
     tr = simulate(sc, law, 2, 0)
-    assert time.perf_counter() - t0 >= 2.0  # the check and the start did run
+    assert time.perf_counter() - t0 >= 1.0  # the check did run
     assert tr.engine == "numpy"
     assert tr.controller_s < 0.5
