@@ -107,6 +107,12 @@ def _error(text: str) -> str:
     return text
 
 
+def _note(text: str) -> None:
+    """One line of :mod:`~slipbench.closedloop.engine_policy` on stderr."""
+    sys.stderr.write(f"slipbench: {text}\n")
+    sys.stderr.flush()
+
+
 def _terminate(signum, frame) -> None:
     """SIGTERM: stop as Ctrl-C does (the stage removed, outputs left as they were)."""
     raise KeyboardInterrupt
@@ -146,6 +152,9 @@ def _dispatch(argv: list[str] | None, args: list[str]) -> tuple[int, str | None]
 
     common.COMMAND[:] = args
     common.QUIET_STDOUT = False
+    import slipbench.api as api  # imported by every command's module already
+
+    api.on_engine_note(_note)  # "kernel not compiled yet: ..." on stderr
     try:
         rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
     except SlipbenchError as exc:
