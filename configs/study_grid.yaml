@@ -1,4 +1,4 @@
-# The grid of `make study` (see configs/study.yaml and the README's "Tuning study").
+# The grid of `make study` (see configs/study.yaml and docs/guide/baselines.md, "The tuning study").
 # R alone hardly moves the closed loop (the gains are pinned by the ellipsoid constraints
 # (37)/(39)), so Psi and the state box are scaled too.
 grid:

@@ -4,7 +4,7 @@ glibc serves every allocation above ``M_MMAP_THRESHOLD`` (128 KiB at start) with
 ``mmap``, and returns it on ``free``; a batch of 10 000 runs makes several such temporaries per
 step, and on a VM each new page costs a page fault.  Raising the threshold (and the trim
 threshold, so freed memory is kept) makes the closed loop about 2x faster at large batches (see
-README, Performance).  Elsewhere (macOS, musl) this is a no-op.
+docs/guide/performance.md).  Elsewhere (macOS, musl) this is a no-op.
 """
 
 from __future__ import annotations

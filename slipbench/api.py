@@ -541,7 +541,7 @@ def init_config(
     A robot preset (:func:`presets`, default ``"paper"``; ``from_trajectory`` derives
     ``design.wheel_speed_ref`` from the trajectory), or a robot's own numbers: ``wheel_base``
     [m], ``max_wheel_speed`` [m/s] and ``sample_time`` [s] (all three), ``max_slip`` [-]
-    (default 0.2) and ``name``; that design is derived (README "Your robot"), solved and
+    (default 0.2) and ``name``; that design is derived (docs/guide/robot.md), solved and
     certified by :func:`synthesize` before the text is returned, and its header says the
     outcome (``.certified`` False: it did not certify, ``.reason`` says why); ``log(line)`` is
     told before that solve, once every argument is checked.  Bad numbers, or a preset with
@@ -596,7 +596,7 @@ def robustness(
     out: Path | str | None = None,
     log: Callable[[str], None] | None = None,
 ) -> list:
-    """The slip-estimation study of the README (minutes): per config (default: the paper config
+    """The slip-estimation study of the user guide (minutes): per config (default: the paper config
     at 0.1 s and 0.02 s, jackal, turtlebot3_burger) the nominal delta*, robust designs' mu
     against delta, and the closed loop of nominal vs robust designs under Gaussian and bounded
     estimate noise (``runs`` runs).  One ``CaseResult`` per case; with ``out``, writes

@@ -27,7 +27,7 @@ PROGRESS_EVERY_S = 10.0
 ConfigArg = Annotated[
     Path,
     typer.Argument(
-        help="YAML config (robot, sample_time, design, ...; see README 'Configuration').",
+        help="YAML config (robot, sample_time, design, ...; see docs/reference/configuration.md).",
         show_default=True,
     ),
 ]

@@ -36,8 +36,8 @@ def export(
     set_: SetOpt = None,
 ) -> None:
     """Export the certified law (42)-(44): C99 with a Makefile, CMake and test vectors; ROS 2
-    parameters; or JSON (slipbench.load_law reads it). Units m, s, rad, m/s; see the README's
-    "Deploying the law". Only a design whose certificate passes is exported.
+    parameters; or JSON (slipbench.load_law reads it). Units m, s, rad, m/s; see
+    docs/guide/export.md. Only a design whose certificate passes is exported.
     """
     result = api.export_law(
         source, out, fmt, precision=precision, prefix=prefix, node=node, overrides=set_

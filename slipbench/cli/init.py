@@ -76,8 +76,9 @@ def init(
 ) -> None:
     """Write a commented config: every key with its unit, meaning and the paper's value.
 
-    From a preset (--robot), or from a robot's own numbers: the design is derived (README
-    "Your robot"), solved and certified before writing, and the file's header says the outcome.
+    From a preset (--robot), or from a robot's own numbers: the design is derived (user guide,
+    docs/guide/robot.md), solved and certified before writing, and the file's header says the
+    outcome.
     A derived design that does not certify is still written, with the reason in its header,
     and the command exits 3 (`slipbench synth` on the file prints what makes it certify).
     """

@@ -1,7 +1,7 @@
 """Which engine runs a simulation while the compiled kernel is not in numba's cache yet.
 
 Compiling :mod:`~slipbench.closedloop.kernel` takes one to two minutes on a loaded 2-core
-machine (numba's front end; README "Performance"), once per machine and source version: more
+machine (numba's front end; docs/guide/performance.md), once per machine and source version: more
 than a whole small command takes on the numpy reference loop, which gives the same numbers
 (within 1e-12 relative, identical counts; tests hold the two engines together).  So a first
 command does not wait for the compile when its job is small: it runs the numpy loop, and the

@@ -4,8 +4,8 @@
 whole config from four numbers: the reference speed range, the design box Gamma, the state box
 (37), the performance region Psi (39), the weights Q and R, a trajectory inside Gamma and a
 closed loop.  :func:`derive_design` is that derivation -- plain arithmetic on the four numbers,
-no I/O and no solve -- and :class:`Rules` holds its constants, each with its reason (the README
-section "Your robot" repeats them).  Whether the result certifies is decided by a solve
+no I/O and no solve -- and :class:`Rules` holds its constants, each with its reason (the user
+guide's docs/guide/robot.md repeats them).  Whether the result certifies is decided by a solve
 (``slipbench.api.init_config``), never assumed.
 """
 
@@ -289,7 +289,7 @@ def derive_design(
     }[limited_by]
     alpha_max = (hi - lo * (1.0 - imax)) / b
     notes = (
-        f"Derived by slipbench init (README, 'Your robot'): slip [0, i^M]; v_ref^M = {hi:g} m/s, "
+        f"Derived by slipbench init (docs/guide/robot.md): slip [0, i^M]; v_ref^M = {hi:g} m/s, "
         f"set by {why} (eta_bar = {eta:.4g} m/s, alpha_max = {alpha_max:.4g} rad/s), v_ref^lo "
         f"= {r.lo_fraction:g} v_ref^M; Psi's positions {r.settle_time:g} s x v_ref^lo, "
         f"error_max {r.box_ratio:g} x Psi; Q and R by Bryson's rule from error_max and "

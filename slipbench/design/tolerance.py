@@ -11,8 +11,8 @@ Every certified design (the scheduled one and the unscheduled ``lmi_fixed``) is 
   where ``delta_a`` came from (the config key).
 
 All of it is for the LPV model (14) with a bounded estimate error, not for the nonlinear plant
-and not for an unbounded (Gaussian) error; see the README's "What the certificate guarantees
-under slip-estimation error".  This module turns the figures into the certificate group's
+and not for an unbounded (Gaussian) error; see docs/guide/synthesis.md, "What the certificate
+guarantees under slip-estimation error".  This module turns the figures into the certificate group's
 attributes (:meth:`SlipTolerance.to_attrs`, read back by :meth:`SlipTolerance.from_attrs`),
 JSON (non-finite numbers as null), information rows of the certificate table and one line of
 text; it computes nothing but :func:`slip_tolerance`.

@@ -37,7 +37,7 @@ class SweepResult:
     base: Config | None = None
 
     def to_csv(self) -> str:
-        """``sweep.csv`` (see the README's "Design-space sweeps")."""
+        """``sweep.csv`` (see docs/guide/sweeps.md)."""
         from slipbench.experiments.sweep import rows_to_csv
 
         return rows_to_csv(self.axes, self.points, self.results)

@@ -230,7 +230,7 @@ def run_case(
 
 
 def default_cases() -> Sequence[RobustnessCase]:
-    """The README's cases: the paper config at 0.1 s and 0.02 s and two robot presets."""
+    """The guide's robustness-study cases: paper config at 0.1 s and 0.02 s, two presets."""
     return (
         RobustnessCase("paper, T_m = 0.1 s", "configs/paper.yaml"),
         RobustnessCase("paper, T_m = 0.02 s", "configs/paper.yaml", {"sample_time": 0.02}),

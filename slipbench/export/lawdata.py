@@ -93,7 +93,7 @@ class LawData:
         return Law(self.gains, self.vertices, self.wheel_base, self.max_wheel_speed)
 
     def to_json(self) -> dict:
-        """The ``slipbench.law/1`` mapping (see the README's "Deploying the law")."""
+        """The ``slipbench.law/1`` mapping (see docs/guide/export.md)."""
         return {
             "schema": JSON_SCHEMA,
             "sample_time": self.sample_time,

@@ -71,7 +71,7 @@ def write_ros2(data: LawData, out: Path, *, prefix: str, node: str) -> list[Path
 #   gains: the vertex gains K_j, (16, 2, 3) row-major (K_j[r][c] at 6*j + 3*r + c), u = K e
 #   with e = (e_x [m], e_y [m], e_theta [rad]) in the robot frame and u = (u_1 [m/s], u_2 [rad/s]);
 #   slip_error_tolerated (when the artefact stores it): delta* [-] of the slip-estimate error above.
-# The law: see the README's "Deploying the law" (the same as the C export and gains.law()).
+# The law: see docs/guide/export.md (the same as the C export and gains.law()).
 {node}:
   ros__parameters:
     sample_time: {data.sample_time!r}

@@ -188,7 +188,7 @@ def test_the_shift_form_at_20_ms_certifies_on_the_cvxopt_rung():
     assert r.certificate.passed, r.certificate.failures
     assert r.attempts[-2] == "shift form, clarabel defaults: optimal but fails the certificate"
     assert r.attempts[-1] == "shift form, cvxopt kktsolver=qr: optimal"
-    assert r.mu == pytest.approx(121.5727, rel=1e-5)  # the delta form's mu (README table)
+    assert r.mu == pytest.approx(121.5727, rel=1e-5)  # the delta form's mu (guide table)
 
 
 def test_given_solver_options_are_used_alone_and_recorded(paper_spec):

@@ -2,7 +2,7 @@
 periods (100 robots with no preset).  Every one must certify through the public synthesis
 path (``slipbench.init_config`` solves with ``slipbench.synthesize``: a fresh problem, the
 settings ladder, the certificate).  Slow: 988.6 s for the 100 on 2 shared cores, about 10 s
-per robot (README, "Your robot", has the outcome table)."""
+per robot (docs/guide/robot.md has the outcome table)."""
 
 from __future__ import annotations
 
