@@ -503,7 +503,7 @@ def on_engine_note(listener: Callable[[str], None] | None) -> None:
     """Hand the one-line notes of the first-run engine policy to ``listener`` (None: the
     ``slipbench`` logger): a simulation ran the numpy reference loop because the compiled
     kernel is not in numba's cache yet (and where its background compile logs), or the kernel
-    is being compiled in the foreground (:mod:`slipbench.closedloop.engine_policy`,
+    is being compiled in the foreground (``slipbench.closedloop.engine_policy``,
     ``SLIPBENCH_KERNEL``)."""
     from slipbench.closedloop.engine_policy import set_listener
 
