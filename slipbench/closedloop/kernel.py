@@ -813,7 +813,7 @@ def run_kernel(
 def example_arguments() -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
     """Arguments of one run and one step, of the types every scenario and controller gives
     the kernel (what a compile for the cache needs; tests hold the types together)."""
-    from slipbench.closedloop.simulate import Scenario
+    from slipbench.closedloop.scenario import Scenario
 
     sc = Scenario(
         t=np.zeros(1),

@@ -31,7 +31,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +39,8 @@ from numpy.typing import NDArray
 from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
-from slipbench.closedloop.plant import PlantModel, advance
+from slipbench.closedloop.plant import advance
+from slipbench.closedloop.scenario import Scenario
 from slipbench.closedloop.traces import MetricSpec, RunSums, Traces, first_runs, within_limit
 from slipbench.design import model
 
@@ -53,79 +54,6 @@ __all__ = [
 
 #: Columns of the per-run standard normal draws, in this fixed order.
 NOISE_COLUMNS = ("x", "y", "theta", "slip_r", "slip_l", "walk_r", "walk_l")
-
-
-@dataclass(frozen=True, eq=False)
-class Scenario:
-    """Everything the closed loop needs but the controller, as arrays.
-
-    Attributes
-    ----------
-    t : (N,) array
-        Sample times [s].
-    ref_wheels : (N, 2) array
-        Reference wheel speeds [m/s].
-    ref_poses : (N + 1, 3) array
-        Reference poses at ``t_0 .. t_N`` [m, m, rad].
-    slip : (N, 2) array or None
-        Deterministic true slip; None when it is drawn per run (random walk).
-    slip_kind, slip_params
-        The slip process (a key of :data:`~slipbench.closedloop.trajectories.SLIP_KINDS`) and
-        its parameters, for processes drawn per run.
-    slip_bounds : (2,) array
-        Design slip range [-]; the estimate is clipped into it.
-    sample_time, wheel_base, max_wheel_speed : float
-        T_m [s], b [m], v^M [m/s].
-    initial_error : (3,) array
-        e(0) [m, m, rad].
-    position_std, heading_std, slip_std : float
-        Measurement noise [m], [rad], [-].
-    divergence_limit : float
-        A run whose error norm exceeds this is stopped [m, rad].
-    slip_error_bound : float
-        Largest estimate error ``|i_est - i|`` [-] before the design-box clip (``inf``:
-        unbounded Gaussian).
-    engine : {"compiled", "numpy"}
-        ``compiled``: the numba kernel of :mod:`slipbench.closedloop.kernel` where it can run the
-        controller (a ``kernel_law()`` that is not None) and
-        :mod:`~slipbench.closedloop.engine_policy` chooses it (``SLIPBENCH_KERNEL``: by
-        default not for a small job while the kernel is not compiled yet), else, and for
-        ``numpy``, the numpy loop below, the reference; ``Traces.engine`` says which ran.
-    plant : PlantModel
-        The robot's imperfections (delay, lag, ramp, model error, sub-steps); the default is
-        the design's ideal plant.  ``wheel_base`` stays the design's: the laws and the
-        reference believe it.
-    """
-
-    t: NDArray
-    ref_wheels: NDArray
-    ref_poses: NDArray
-    slip: NDArray | None
-    slip_kind: str
-    slip_params: dict
-    slip_bounds: NDArray
-    sample_time: float
-    wheel_base: float
-    max_wheel_speed: float
-    initial_error: NDArray
-    position_std: float
-    heading_std: float
-    slip_std: float
-    divergence_limit: float
-    engine: str = "numpy"
-    slip_error_bound: float = math.inf
-    plant: PlantModel = field(default_factory=PlantModel)
-
-    @property
-    def steps(self) -> int:
-        return int(self.t.size)
-
-    def metric_spec(self, P: NDArray, error_max: NDArray) -> MetricSpec:
-        """The :class:`~slipbench.closedloop.traces.MetricSpec` of this scenario for a design's
-        ellipsoid ``P`` (3, 3) and state box ``error_max`` (3,) [m, m, rad]."""
-        return MetricSpec.of(
-            P, error_max, self.max_wheel_speed, self.sample_time, self.divergence_limit
-        )
 
 
 def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
