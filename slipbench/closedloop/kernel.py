@@ -749,8 +749,13 @@ def arguments(
     seed: int,
     first: int = 0,
 ) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
-    """The kernel's arguments ``(law, plant, spec, keep, out)`` for :func:`run_kernel`'s
-    parameters (the outputs allocated); their numba types are the one specialisation."""
+    """The kernel's arguments ``(law, plant, spec, keep, out)`` (the outputs allocated) for
+    ``runs`` runs of scenario ``sc``; their numba types are the one specialisation.
+
+    ``z`` (N, n, 7) noise (run-major memory is read without a copy), or None: the kernel
+    computes the counter-based normals of runs ``first ..`` of ``seed`` itself; traces are
+    kept for the first ``keep`` runs, the streamed sums for all of them.
+    """
     N, n = sc.steps, int(runs)
     counter = z is None
     key0, key1 = seed_key(seed)
@@ -783,27 +788,12 @@ def arguments(
     return law, plant, MetricSpec.of(*spec), keep, _outputs(N, n, keep)
 
 
-def run_kernel(
-    law: KernelLaw,
-    sc,
-    slip_true: NDArray,
-    z: NDArray,
-    pose0: NDArray,
-    spec: MetricSpec,
-    keep: int,
-    runs: int,
-    seed: int,
-    first: int = 0,
-) -> tuple[Outputs, float]:
-    """Advance ``runs`` runs of scenario ``sc`` with the compiled kernel.
+def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple[Outputs, float]:
+    """Advance the runs of ``args`` (:func:`arguments`) with the compiled kernel.
 
-    ``z`` (N, n, 7) noise (run-major memory is read without a copy), or None: the kernel
-    computes the counter-based normals of runs ``first ..`` of ``seed`` itself; traces are
-    returned for the first ``keep`` runs, the streamed sums for all of them.  Returns the
-    outputs and the wall time [s] of the loop alone (the kernel's compile or cache load is
-    done before it).
+    Returns the outputs and the wall time [s] of the loop alone (the kernel's compile or cache
+    load is done before it).
     """
-    args = arguments(law, sc, slip_true, z, pose0, spec, keep, runs, seed, first)
     ready(*args)
     t0 = time.perf_counter()
     kernel(*args)

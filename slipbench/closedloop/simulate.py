@@ -300,7 +300,8 @@ def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, 
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
     spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if watch is None else watch
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
-    out, elapsed = kernel.run_kernel(law, sc, slip, z, pose0, spec, keep, n, seed, first)
+    args = kernel.arguments(law, sc, slip, z, pose0, spec, keep, n, seed, first)
+    out, elapsed = kernel.run_kernel(args)
     if on_step is not None:
         for k in range(sc.steps):
             on_step(k)

@@ -455,6 +455,8 @@ def kernel_process_seconds(config_file: Path, repeats: int, workdir: Path) -> tu
     config's gains into ``workdir/artifacts``, as a first command on a fresh machine does."""
     import os
 
+    from slipbench.closedloop.engine_policy import ENV
+
     script = (
         "import sys, time, slipbench; t = time.perf_counter(); "
         "slipbench.simulate(sys.argv[1], controller='canudas'); "
@@ -466,7 +468,7 @@ def kernel_process_seconds(config_file: Path, repeats: int, workdir: Path) -> tu
     env = {
         **os.environ,
         "NUMBA_CACHE_DIR": str(workdir / "numba-cache"),
-        "SLIPBENCH_KERNEL": "compile",
+        ENV: "compile",
     }
 
     def child() -> tuple[int, float]:
