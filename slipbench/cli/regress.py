@@ -46,9 +46,12 @@ def regress(
 ) -> None:
     """Re-run synth and a fixed-seed compare per case; compare with the stored results.
 
-    Compares mu, P, the gains and every metric mean per controller against
-    <store>/<name>.json with the tolerances mu 1e-6, P 1e-5, gains 1e-4 (relative, scaled)
-    and metrics 1e-6 (relative). Exit 1 on drift, with a table of what moved.
+    Compares, against <store>/<name>.json, what is the same on every CPU: mu (relative
+    1e-6), the status, solver and certificate verdicts; every metric mean per controller
+    simulated from the stored gains (relative 1e-9); and the same metrics from freshly solved
+    gains at 10x their measured spread across CPUs (the LMI's minimiser is not unique). The
+    gains and P themselves are not compared. Exit 1 on drift, with a table of what moved;
+    exit 2 for a damaged store, one of another schema, or stored gains that no longer certify.
     """
     all_drifts: list = []
     for case in api.regress(configs, store, update=update, runs=runs):
@@ -67,7 +70,7 @@ def regress(
         else:
             status = "ok" if not drifts else f"DRIFT in {len(drifts)} quantities"
             echo(
-                f"{case.name}: mu {now['mu']:.6g}, {len(now['metrics'])} controllers x "
+                f"{case.name}: mu {now['design']['mu']:.6g}, {len(now['metrics'])} controllers x "
                 f"{len(next(iter(now['metrics'].values())))} metrics, {now['runs']} runs, seed "
                 f"{now['seed']}: {status}"
             )

@@ -50,13 +50,17 @@ def robust_result():
 # ------------------------------------------------------------------ delta = 0 is today's design
 
 
-def test_zero_error_gives_todays_mu_and_gains_bit_for_bit():
+def test_zero_error_gives_todays_mu_and_gains_bit_for_bit(paper_result):
+    """delta = 0 is the paper's problem: on this machine the same solve bit for bit (solves
+    are deterministic on one machine; another CPU's minimiser differs), and the stored mu to
+    the regression's 1e-6 (the optimum is unique on every CPU)."""
     stored = json.loads((ROOT / "tests" / "regression" / "paper.json").read_text())
     result = synthesize(_spec(0.0))
     assert result.robust is None
-    assert result.mu == stored["mu"]
-    assert np.array_equal(result.gains, np.array(stored["gains"]))
-    assert np.array_equal(result.P, np.array(stored["P"]))
+    assert result.mu == paper_result.mu
+    assert np.array_equal(result.gains, paper_result.gains)
+    assert np.array_equal(result.P, paper_result.P)
+    assert result.mu == pytest.approx(stored["design"]["mu"], rel=1e-6)
 
 
 def test_zero_error_leaves_the_config_hash_of_stored_artefacts_alone():

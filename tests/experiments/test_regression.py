@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
+import platform
 import shutil
+import subprocess
+import sys
 
 import pytest
 
@@ -27,7 +31,6 @@ def run(capsys, *args):
     return rc, out, err
 
 
-@pytest.mark.slow
 def test_every_stored_case_reproduces(at_root, capsys):
     assert len(list(STORE.glob("*.json"))) >= 3
     rc, out, err = run(capsys, "regress")
@@ -35,21 +38,26 @@ def test_every_stored_case_reproduces(at_root, capsys):
     assert out.count(": ok") >= 3
 
 
-@pytest.mark.slow
-def test_a_perturbed_stored_metric_fails_with_a_table(at_root, capsys, tmp_path):
+@pytest.mark.parametrize(
+    ("where", "factor", "needle"),
+    [("metric", 1 + 1e-5, "adaptive.rms_e_y (stored gains)"), ("mu", 1 + 1e-5, "mu")],
+)
+def test_a_change_of_1e_5_fails_with_a_table(at_root, capsys, tmp_path, where, factor, needle):
+    """A stored metric or mu moved by 1e-5 relative is a drift (the tolerances are 1e-9 for a
+    metric replayed from the stored gains and 1e-6 for mu), printed as a table row."""
     data = json.loads((STORE / "paper.json").read_text())
-    data["metrics"]["adaptive"]["rms_e_y"] *= 1.01
-    data["mu"] *= 1 + 1e-4
+    if where == "metric":
+        data["metrics"]["adaptive"]["rms_e_y"] *= factor
+    else:
+        data["design"]["mu"] *= factor
     (tmp_path / "paper.json").write_text(json.dumps(data))
     rc, out, _ = run(capsys, "regress", "configs/paper.yaml", "--store", tmp_path)
     assert rc == 1
-    assert "DRIFT in 2 quantities" in out
+    assert "DRIFT in 1 quantities" in out
     header = next(line for line in out.splitlines() if line.startswith("case"))
     assert header.split() == ["case", "quantity", "stored", "now", "rel.change", "tol"]
-    row = next(line for line in out.splitlines() if "adaptive.rms_e_y" in line)
-    assert row.split()[0] == "paper"
-    assert float(row.split()[4]) == pytest.approx(0.01 / 1.01, rel=1e-2)  # |now - stored|/stored
-    assert any(line.split()[1] == "mu" for line in out.splitlines() if line.startswith("paper "))
+    row = next(line for line in out.splitlines() if line.startswith("paper ") and needle in line)
+    assert float(row.split()[-2]) == pytest.approx(1e-5 / factor, rel=1e-3)
 
 
 def test_update_writes_and_reports_changes(at_root, capsys, tmp_path):
@@ -73,25 +81,91 @@ def test_unknown_case_is_a_usage_error(at_root, capsys, tmp_path):
     assert "no stored case" in err
 
 
+def _broken_gains(data):
+    data["stored_gains"]["gains"][0][0][0] *= -3.0  # no longer a stabilising gain
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("damage", "needle"),
+    [
+        (lambda d: d.update(schema="slipbench.regression/1"), "regress --update CONFIG"),
+        (lambda d: d.update(schema="slipbench.regression/9"), "expected 'slipbench.regression/2'"),
+        (lambda d: d.pop("stored_gains"), "not a complete regression file"),
+        (lambda d: d["stored_gains"].update(P=[[1.0]]), "stored gains are not usable"),
+        (_broken_gains, "no longer pass the certificate"),
+        (None, "not a readable regression file"),
+    ],
+    ids=["old-schema", "other-schema", "incomplete", "misshapen", "uncertified", "damaged"],
+)
+def test_a_store_that_cannot_be_trusted_is_refused_in_one_line(
+    at_root, capsys, tmp_path, damage, needle
+):
+    """Another schema, a damaged file, or stored gains that no longer certify: one line on
+    stderr and exit 2, never a silent pass."""
+    data = json.loads((STORE / "paper.json").read_text())
+    if damage is None:
+        (tmp_path / "paper.json").write_text(json.dumps(data)[:-200])
+    else:
+        damage(data)
+        (tmp_path / "paper.json").write_text(json.dumps(data))
+    before = (tmp_path / "paper.json").read_bytes()
+    rc, out, err = run(capsys, "regress", "--store", tmp_path)
+    assert rc == 2, out + err
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1
+    assert (tmp_path / "paper.json").read_bytes() == before
+
+
 def test_compare_snapshots_flags_each_kind_of_quantity():
-    base = json.loads((STORE / "paper.json").read_text())
+    base = json.loads((STORE / "low_slip.json").read_text())
     assert compare_snapshots(base, base) == []
     moved = json.loads(json.dumps(base))
-    moved["P"][0][0] *= 1 + 1e-3
-    moved["gains"][6][1][2] *= 1 + 1e-2
+    moved["design"]["mu"] *= 1 + 1e-5
+    moved["design"]["mu_fixed"] *= 1 + 1e-5
+    moved["design"]["status"] = "optimal_inaccurate"
+    first = next(iter(moved["design"]["certificate"]))
+    moved["design"]["certificate"][first] = False
+    moved["design"]["figures"]["performance_max_level"] += 1e-6
     moved["metrics"]["canudas"]["rms_e_x"] *= 1 + 1e-5
     del moved["metrics"]["canudas"]["wheel_tv"]
     names = [d.quantity for d in compare_snapshots(base, moved)]
-    assert names[0].startswith("P[0,0]")
-    assert names[1].startswith("gains[6,1,2]")
-    assert "canudas.rms_e_x" in names
+    assert names[:2] == ["mu", "mu_fixed"]
+    assert "status 'optimal' -> 'optimal_inaccurate'" in names
+    assert f"certificate '{first}' passed True -> False" in names
+    assert "certificate performance_max_level (abs.)" in names
+    assert "canudas.rms_e_x (stored gains)" in names
     assert "canudas.wheel_tv (gone)" in names
+    # the gains and P are not compared: a different minimiser of (40) is not a drift
+    other = json.loads(json.dumps(base))
+    other["stored_gains"]["gains"][6][1][2] *= 1 + 1e-2
+    other["stored_gains"]["P"][0][0] *= 1 + 1e-3
+    assert compare_snapshots(base, other) == []
     # inside every tolerance: no drift
     close = json.loads(json.dumps(base))
-    close["mu"] *= 1 + 1e-7
-    close["gains"][6][1][2] *= 1 + 1e-6
-    close["metrics"]["canudas"]["rms_e_x"] *= 1 + 1e-8
+    close["design"]["mu"] *= 1 + 1e-7
+    close["design"]["figures"]["spectral_radius_max"] += 1e-5
+    close["metrics"]["canudas"]["rms_e_x"] *= 1 + 1e-10
     assert compare_snapshots(base, close) == []
+
+
+def test_fresh_gains_are_held_to_their_measured_spread_not_to_round_off():
+    """Metrics from freshly solved gains (another minimiser of (40) on another CPU) pass
+    within FRESH_GAINS_RTOL of the stored ones; the stored-gains replay stays at 1e-9."""
+    from slipbench.experiments.regression import FRESH_GAINS_RTOL, STORED_GAINS_RTOL
+
+    base = json.loads((STORE / "paper.json").read_text())
+    fresh = json.loads(json.dumps(base))
+    fresh["metrics"]["adaptive"]["rms_e_y"] *= 1 + FRESH_GAINS_RTOL["rms_e_y"] / 2
+    assert compare_snapshots(base, fresh, replay=base["metrics"]) == []
+    fresh["metrics"]["adaptive"]["rms_e_y"] *= 1 + 3 * FRESH_GAINS_RTOL["rms_e_y"]
+    assert [d.quantity for d in compare_snapshots(base, fresh, replay=base["metrics"])] == [
+        "adaptive.rms_e_y (fresh gains)"
+    ]
+    replay = json.loads(json.dumps(base["metrics"]))
+    replay["adaptive"]["rms_e_y"] *= 1 + 10 * STORED_GAINS_RTOL
+    names = [d.quantity for d in compare_snapshots(base, base, replay=replay)]
+    assert names == ["adaptive.rms_e_y (stored gains)"]
 
 
 def test_a_stored_null_metric_is_a_non_finite_value_not_a_missing_one():
@@ -105,7 +179,7 @@ def test_a_stored_null_metric_is_a_non_finite_value_not_a_missing_one():
     stored = json.loads(json_text(now))
     assert stored["metrics"]["canudas"]["rms_e_x"] is None
     drifts = compare_snapshots(stored, base)
-    assert [d.quantity for d in drifts] == ["canudas.rms_e_x"]
+    assert [d.quantity for d in drifts] == ["canudas.rms_e_x (stored gains)"]
 
 
 def test_compare_is_byte_identical_across_two_runs(tmp_path, capsys, monkeypatch):
@@ -132,3 +206,30 @@ def test_compare_is_byte_identical_across_two_runs(tmp_path, capsys, monkeypatch
     )
     assert len(a) == 1 + 3 * (len(METRICS) - 1)  # every metric but the timing
     assert a == b
+
+
+#: The OpenBLAS kernels of other CPU kinds that an x86-64 CPU of today can execute.
+CORETYPES = ("Haswell", "Sandybridge", "Nehalem", "Prescott")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    platform.machine() not in ("x86_64", "AMD64"),
+    reason="OPENBLAS_CORETYPE names x86-64 kernels; this CPU is not x86-64",
+)
+@pytest.mark.parametrize("coretype", CORETYPES)
+def test_the_store_holds_under_another_cpus_blas_kernels(coretype):
+    """`slipbench regress` passes with OpenBLAS running another CPU kind's kernels (other sums,
+    other LMI minimisers), i.e. the store holds on a machine of that kind."""
+    env = {**os.environ, "OPENBLAS_CORETYPE": coretype}
+    proc = subprocess.run(
+        [sys.executable, "-m", "slipbench", "regress"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count(": ok") == len(list(STORE.glob("*.json")))
