@@ -19,11 +19,23 @@ import numpy as np
 
 
 def _cache_dir() -> None:
-    """NUMBA_CACHE_DIR, unless set: ``slipbench/numba`` in the user's cache directory (so a
-    read-only install works).  Set before numba is imported, which reads it once."""
-    if "NUMBA_CACHE_DIR" not in os.environ:
+    """The kernel's cache directory: ``NUMBA_CACHE_DIR`` when set and not empty, else
+    ``slipbench/numba`` in the user's cache directory (so a read-only install works).
+
+    It is put in the environment (for the processes slipbench starts) *and* in numba's own
+    configuration: numba reads the variable once, when it is first imported, and a program
+    (pytest, a notebook) that imported numba before slipbench would otherwise cache the
+    kernel beside the package's sources while the CLI's processes cache it here -- two caches,
+    two compiles.
+    """
+    value = os.environ.get("NUMBA_CACHE_DIR", "").strip()
+    if not value:
         base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-        os.environ["NUMBA_CACHE_DIR"] = str(Path(base) / "slipbench" / "numba")
+        value = str(Path(base) / "slipbench" / "numba")
+        os.environ["NUMBA_CACHE_DIR"] = value
+    from numba.core import config
+
+    config.CACHE_DIR = value
 
 
 _cache_dir()

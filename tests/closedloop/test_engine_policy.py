@@ -295,3 +295,33 @@ def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_
     assert time.perf_counter() - t0 >= 1.0  # the check did run
     assert tr.engine == "numpy"
     assert tr.controller_s < 0.5
+
+
+@pytest.mark.parametrize("value", [None, ""])
+def test_a_process_that_imported_numba_first_caches_where_the_cli_does(tmp_path, value):
+    """numba reads NUMBA_CACHE_DIR once, at its first import: a program that imported numba
+    before slipbench (pytest does, through the test modules) must still cache the kernel in
+    slipbench's directory, not beside the sources, or every CLI process compiles it again.
+    An empty NUMBA_CACHE_DIR counts as unset."""
+    code = (
+        "import numba, os\n"
+        "from slipbench.closedloop import kernel\n"
+        "print(kernel.kernel._cache._cache_path)\n"
+        "print(os.environ['NUMBA_CACHE_DIR'])\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    if value is not None:
+        env["NUMBA_CACHE_DIR"] = value
+    env.update(XDG_CACHE_HOME=str(tmp_path), PYTHONPATH=str(ROOT))
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    path, cache_dir = proc.stdout.split()
+    assert cache_dir == str(tmp_path / "slipbench" / "numba")
+    assert Path(path).is_relative_to(cache_dir)
