@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.installed-docs
 CONFIG ?= configs/paper.yaml
 
-.PHONY: demo test docs docs-check zoo lint bench study robustness clean
+.PHONY: demo test test-slow test-all docs docs-check zoo lint bench study robustness clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -19,8 +19,20 @@ demo: $(STAMP)
 	$(VENV)/bin/slipbench synth $(CONFIG)
 	$(VENV)/bin/slipbench compare $(CONFIG)
 
+# Two tiers (docs/guide/reliability.md says what each guarantees): `make test` is the first
+# (every module and command at least once, <= 5 min on 2 cores), `make test-slow` the second
+# (end-to-end studies, the zoo's corners, Dask clusters, applied advice, fault campaigns,
+# other CPUs' BLAS kernels, chromium); `make test-all` runs both.  Each prints its 20
+# slowest tests.
+PYTEST := $(PY) -m pytest -q --durations=20
+
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PYTEST) -m "not slow"
+
+test-slow: $(STAMP)
+	$(PYTEST) -m slow
+
+test-all: test test-slow
 
 # The docs site (docs/_build/html), warnings as errors and nitpicky; the docs extra is
 # installed on first use only, so `make demo` stays light.  ~30 s, plus the gallery's examples.

@@ -114,6 +114,53 @@ def explain_os_error(target: Path, exc: OSError, *, directory: bool = False) -> 
     return f"cannot write {target}: {exc.strerror or exc}"
 
 
+def _kind(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def check_output_file(target: Path) -> Path:
+    """Refuse, before any work is done, an output file that cannot be written as one: a path
+    that exists and is not a regular file (a device, a FIFO, a directory -- whatever
+    ``--force`` says: replacing it would destroy it), or one whose nearest existing ancestor
+    is a file or a directory this process cannot write into.
+
+    Raises
+    ------
+    OutputError
+        Naming the path and what it is.
+    """
+    target = Path(target)
+    try:
+        st = target.stat()
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise OutputError(explain_os_error(target, exc)) from exc
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        msg = f"cannot write {target}: it exists and is {_kind(st.st_mode)}, not a regular file "
+        msg += "(name another path)"
+        raise OutputError(msg)
+    for parent in target.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                msg = f"cannot write {target}: {parent} is a file, not a directory"
+                raise OutputError(msg)
+            if not os.access(parent, os.W_OK | os.X_OK):
+                msg = f"cannot write {target}: {parent} is not writable"
+                raise OutputError(msg)
+            break
+    return target
+
+
 @contextlib.contextmanager
 def atomic_path(target: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; on success it replaces ``target`` atomically.
@@ -126,7 +173,7 @@ def atomic_path(target: Path) -> Iterator[Path]:
     OutputError
         When the directory cannot be created or written.
     """
-    target = Path(target)
+    target = check_output_file(Path(target))
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)

@@ -10,9 +10,11 @@ import pytest
 from hypothesis import settings
 
 from slipbench.config import config_sha256, dump_yaml, load_config
+from slipbench.design import synthesis
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
-from slipbench.design.synthesis import synthesize
+
+from . import solve_memo
 
 # Property tests draw the same examples on every run, so CI is reproducible; run with
 # `--hypothesis-profile explore` to draw new ones.
@@ -24,6 +26,9 @@ settings.load_profile("ci")
 # it is not cached (and the commands it runs inherit this); the first-run policy has its own
 # tests (tests/closedloop/test_engine_policy.py).
 os.environ.setdefault("SLIPBENCH_KERNEL", "compile")
+
+# one solve per distinct design per pytest run (tests/solve_memo.py)
+MEMO_ON = solve_memo.install()
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_YAML = ROOT / "configs" / "paper.yaml"
@@ -41,7 +46,7 @@ def paper_spec(paper_config):
 
 @pytest.fixture(scope="session")
 def paper_result(paper_spec):
-    return synthesize(paper_spec, "clarabel")
+    return synthesis.synthesize(paper_spec, "clarabel")
 
 
 @pytest.fixture(scope="session")
@@ -71,7 +76,11 @@ def workdir(tmp_path, monkeypatch):
 
 
 def pytest_terminal_summary(terminalreporter):
-    """Count the bad inputs tried and the faults tested (markers ``bad_input``, ``fault``)."""
+    """Count the bad inputs tried and the faults tested (markers ``bad_input``, ``fault``),
+    and what the solve memo saved."""
+    if MEMO_ON:
+        terminalreporter.write_sep("-", "solves")
+        terminalreporter.write_line(solve_memo.MEMO.summary() or "none")
     counts = {}
     for outcome in ("passed", "failed"):
         for rep in terminalreporter.stats.get(outcome, []):
@@ -85,3 +94,12 @@ def pytest_terminal_summary(terminalreporter):
         for mark, label in (("bad_input", "bad inputs tried"), ("fault", "faults tested")):
             ok, bad = counts.get((mark, "passed"), 0), counts.get((mark, "failed"), 0)
             terminalreporter.write_line(f"{label}: {ok + bad} ({ok} passed, {bad} failed)")
+
+
+def run_cli(capsys, *args):
+    """``slipbench ARGS`` in this process: ``(exit code, stdout, stderr)``."""
+    from slipbench.cli import main
+
+    rc = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return rc, out, err

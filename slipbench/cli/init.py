@@ -10,7 +10,7 @@ import typer
 import slipbench.api as api
 from slipbench.cli.common import echo
 from slipbench.errors import DesignUncertified, OutputError, UsageError
-from slipbench.io import write_text
+from slipbench.io import check_output_file, write_text
 
 _NUMBERS = "A robot with no preset: give --wheel-base, --max-wheel-speed and --sample-time"
 
@@ -31,6 +31,7 @@ def _output_file(text: str, force: bool) -> Path:
     if out.is_dir():
         msg = f"{out}: is a directory, expected a YAML file to write"
         raise OutputError(msg)
+    check_output_file(out)  # a device or a FIFO is never replaced, --force or not
     if out.exists() and not force:
         msg = f"{out}: exists already (give --force to overwrite it)"
         raise OutputError(msg)

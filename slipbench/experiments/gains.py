@@ -16,6 +16,7 @@ from slipbench.design.artifact import stored_identity
 from slipbench.design.gains import CertifiedGains, FixedDesign
 from slipbench.errors import ArtifactError, DesignInfeasible, SolverFailed
 from slipbench.experiments.prepare import Prepared
+from slipbench.io import check_output_file
 
 __all__ = [
     "GainsOutcome",
@@ -149,6 +150,7 @@ def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False
             if gains.fixed is not None:
                 return GainsOutcome(gains, "up-to-date", "same config_sha256")
             reason = "existing artefact (slipbench.gains/1) has no unscheduled design"
+    check_output_file(out)  # before the solve, not after it
     gains = solve(prep)
     gains.save(out)
     if stored_identity(out)[1:] != (gains.config_sha256, gains.data_sha256):

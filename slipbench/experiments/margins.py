@@ -570,6 +570,22 @@ def run_margins(
     address, :func:`~slipbench.experiments.parallel.map_tasks`).  ``on_round(round,
     simulations)`` is called before each round.
     """
+    from slipbench.experiments.parallel import IN_PROCESS, dask_client
+
+    if scheduler == IN_PROCESS:
+        return _run_margins(prep, gains, axes, criterion, runs, seed, scheduler, workers,
+                            on_round, gains_note, left_out, None)  # fmt: skip
+    # one client (and, for "local", one cluster) for every round of the search
+    with dask_client(scheduler, workers) as client:
+        return _run_margins(prep, gains, axes, criterion, runs, seed, scheduler, workers,
+                            on_round, gains_note, left_out, client)  # fmt: skip
+
+
+def _run_margins(
+    prep, gains, axes, criterion, runs, seed, scheduler, workers, on_round, gains_note,
+    left_out, client,
+) -> MarginsResult:  # fmt: skip
+    """:func:`run_margins` with its Dask ``client`` (None in process)."""
     from slipbench.closedloop.simulate import run_noise
     from slipbench.experiments.parallel import IN_PROCESS, map_tasks, worker_count
 
@@ -592,7 +608,7 @@ def run_margins(
         parts = _chunks(points, 4 * worker_count(workers))
         results: dict[int, list] = {}
         args = [(prep, gains, part, noise, metric) for part in parts]
-        map_tasks(_evaluate_points, args, scheduler, workers, results.__setitem__)
+        map_tasks(_evaluate_points, args, scheduler, workers, results.__setitem__, client=client)
         return [r for i in range(len(parts)) for r in results[i]]
 
     ideal_plant = PlantModel.of(substeps=substeps)

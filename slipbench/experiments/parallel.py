@@ -202,11 +202,14 @@ def map_tasks(
     scheduler: str,
     workers: int | None,
     done: Callable[[int, Any], None],
+    *,
+    client: Any = None,
 ) -> None:
     """Run ``fn(*a)`` for every ``a`` of ``args``; ``done(index, result)`` as each ends.
 
-    With ``scheduler="none"`` in this process, in order; else on Dask (:func:`dask_client`), in
-    the order the tasks finish.
+    With ``scheduler="none"`` in this process, in order; else on Dask, in the order the tasks
+    finish: on ``client`` when one is given (a caller with several batches holds one client,
+    and one cluster, for all of them), else on a client of :func:`dask_client` for this batch.
     """
     if scheduler == IN_PROCESS:
         for i, a in enumerate(args):
@@ -214,7 +217,9 @@ def map_tasks(
         return
     from dask.distributed import as_completed
 
-    with dask_client(scheduler, workers) as client:
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            client = stack.enter_context(dask_client(scheduler, workers))
         futures = {client.submit(fn, *a, pure=False): i for i, a in enumerate(args)}
         for fut in as_completed(futures):
             done(futures[fut], fut.result())

@@ -16,14 +16,9 @@ import json
 import pytest
 import yaml
 
-from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
 
-
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
+from ..conftest import run_cli
 
 
 def _metrics(path):
@@ -33,7 +28,7 @@ def _metrics(path):
 
 def _sim(capsys, *extra):
     args = ["sim", "--controller", "adaptive", "--out", "out/one", "--no-plots"]
-    rc, out, err = run(capsys, *args, "configs/lap.yaml", "--bag", "out/one/run.mcap", *extra)
+    rc, out, err = run_cli(capsys, *args, "configs/lap.yaml", "--bag", "out/one/run.mcap", *extra)
     assert rc == 0, err
     assert "bag:" in out
 
@@ -57,7 +52,7 @@ def test_score_of_a_sim_bag_equals_what_sim_reports_for_that_run(workdir, capsys
     _sim(capsys, *extra)
     d = workdir / "out" / "one"
     want = _metrics(d / "metrics.csv")
-    rc, out, err = run(
+    rc, out, err = run_cli(
         capsys, "score", d / "run", *TOPICS, "--config", "configs/lap.yaml", *extra, "--json"
     )
     assert rc == 0, err
@@ -84,7 +79,7 @@ def test_a_sim_bag_read_as_a_reference_gives_the_csv_paths_numbers(simulated, wo
         cfg["trajectory"] = trajectory
         (workdir / "configs" / f"{name}.yaml").write_text(yaml.safe_dump(cfg))
         args = ["sim", "--controller", "adaptive", "--no-plots", "--out", f"out/{name}"]
-        rc, _, err = run(capsys, *args, f"configs/{name}.yaml")
+        rc, _, err = run_cli(capsys, *args, f"configs/{name}.yaml")
         assert rc == 0, err
         results[name] = _metrics(workdir / "out" / name / "metrics.csv")
     for metric, value in results["csv"].items():

@@ -13,14 +13,13 @@ import numpy as np
 import pytest
 import yaml
 
-from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
 from slipbench.config import load_config
 from slipbench.experiments.gains import ensure_gains
 from slipbench.experiments.prepare import prepare
 
 from ..closedloop import bags as B
-from ..conftest import PAPER_YAML
+from ..conftest import PAPER_YAML, run_cli
 
 TOPICS = [
     "--pose-topic",
@@ -34,12 +33,6 @@ TOPICS = [
     "--slip-estimate-topic",
     "/adaptive/slip_estimate",
 ]
-
-
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 @pytest.fixture(scope="module")
@@ -115,11 +108,11 @@ def _bag_of(rows, out, storage: str, b: float = 0.5):
 def test_score_of_a_bag_equals_the_score_of_its_trace(bagdir, capsys, storage):
     rows = _trace(capsys)
     bag = _bag_of(rows, bagdir / "run", storage)
-    rc, out, err = run(capsys, "score", "out/one/trace.csv", "--json")
+    rc, out, err = run_cli(capsys, "score", "out/one/trace.csv", "--json")
     assert rc == 0, err
     want = json.loads(out)["metrics"]
     for target in (bag, B.the_file(bag)):  # the rosbag2 directory and its lone storage file
-        rc, out, err = run(capsys, "score", target, *TOPICS, "--json")
+        rc, out, err = run_cli(capsys, "score", target, *TOPICS, "--json")
         assert rc == 0, err
         assert err == ""  # no warning: stamped, at sample_time
         got = json.loads(out)["metrics"]
@@ -131,13 +124,13 @@ def test_score_of_a_bag_equals_the_score_of_its_trace(bagdir, capsys, storage):
             else:
                 assert got[metric] == pytest.approx(want[metric], rel=1e-6, abs=1e-9), metric
     # without --reference-topic: the config's trajectory over the log's times, from the origin
-    rc, out, err = run(capsys, "score", bag, "--pose-topic", "/adaptive/odom", "--json")
+    rc, out, err = run_cli(capsys, "score", bag, "--pose-topic", "/adaptive/odom", "--json")
     assert rc == 0, err
     got = json.loads(out)["metrics"]
     for metric in ("rms_e_x", "rms_e_y", "rms_e_theta", "iae_e_y", "wheel_tv"):
         assert got[metric] == pytest.approx(want[metric], rel=1e-6), metric
     assert got["saturation_fraction"] is None  # no /cmd_vel in this bag: n/a
-    rc, out, _ = run(capsys, "score", bag, "--pose-topic", "/adaptive/odom")
+    rc, out, _ = run_cli(capsys, "score", bag, "--pose-topic", "/adaptive/odom")
     assert "not available from this log: virtual_tv, saturation_fraction" in out
 
 
@@ -145,7 +138,7 @@ def test_score_of_a_bag_equals_the_score_of_its_trace(bagdir, capsys, storage):
 def test_compare_includes_a_bag_log(bagdir, capsys, storage):
     rows = _trace(capsys)
     bag = _bag_of(rows, bagdir / f"field.{storage}", storage)
-    rc, out, err = run(capsys, "score", bag, *TOPICS, "--json")
+    rc, out, err = run_cli(capsys, "score", bag, *TOPICS, "--json")
     scored = json.loads(out)["metrics"]
     topics = [
         "--log-topic", "pose=/adaptive/odom",
@@ -153,7 +146,7 @@ def test_compare_includes_a_bag_log(bagdir, capsys, storage):
         "--log-topic", "cmd=/adaptive/wheel_cmd",
     ]  # fmt: skip
     args = ["compare", "--runs", "2", "--controllers", "adaptive", "--no-plots", "--no-html"]
-    rc, out, err = run(capsys, *args, "--include-log", bag, *topics, "--json")
+    rc, out, err = run_cli(capsys, *args, "--include-log", bag, *topics, "--json")
     assert rc == 0, err
     body = json.loads(out)
     assert body["logs"] == {"field": str(bag)}
@@ -161,7 +154,7 @@ def test_compare_includes_a_bag_log(bagdir, capsys, storage):
     assert log["rms_e_y"]["mean"] == pytest.approx(scored["rms_e_y"], rel=1e-12)
     assert log["saturation_fraction"]["runs"] == 1
     assert log["slip_error_max"]["runs"] == 0  # no slip topics given: n/a
-    rc, _, err = run(capsys, *args, "--include-log", bag, "--log-topic", "poses=/a")
+    rc, _, err = run_cli(capsys, *args, "--include-log", bag, "--log-topic", "poses=/a")
     assert rc == 2
     assert "--log-topic 'poses=/a': expected ROLE=TOPIC" in err
 
@@ -193,7 +186,7 @@ def test_compare_runs_from_a_bag_reference(bagdir, capsys, storage):
     lone = B.the_file(bag).name  # relative to the config file, as a csv path
     config = _rosbag_config(bagdir, f"ref/{lone}", duration=15.0)
     args = ["compare", config, "--runs", "2", "--controllers", "canudas,adaptive"]
-    rc, out, err = run(capsys, *args, "--no-plots", "--no-html", "--out", "out/bag")
+    rc, out, err = run_cli(capsys, *args, "--no-plots", "--no-html", "--out", "out/bag")
     assert rc == 0, err
     assert "| metric [unit] | canudas | adaptive |" in out
     zero = "every header stamp is zero: the bag's receive times are used"

@@ -8,9 +8,10 @@ import math
 
 import pytest
 
-from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
 from slipbench.closedloop.traces import TRACE_COLUMNS
+
+from ..conftest import run_cli
 
 #: What the paper config runs: every registered controller but lmi_fixed, whose unscheduled
 #: problem (40) is infeasible there (left out with a warning).
@@ -26,12 +27,6 @@ ALL = (
 FIGURES = ("xy.png", "slip.png", "errors.png", "inputs.png", "ellipsoid.png")
 
 
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
 def read_csv(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -40,7 +35,7 @@ def read_csv(path):
 @pytest.mark.slow
 def test_compare_paper_config_20_runs_all_controllers(workdir, capsys):
     """The acceptance run: default config, 20 runs, five controllers, finite metrics, plots."""
-    rc, out, err = run(capsys, "compare")
+    rc, out, err = run_cli(capsys, "compare")
     assert rc == 0, err
     assert "synthesised artifacts/paper.h5 first" in out
     assert "| metric [unit] | " + " | ".join(ALL) + " |" in out
@@ -60,7 +55,7 @@ def test_compare_paper_config_20_runs_all_controllers(workdir, capsys):
     for fig in FIGURES:
         assert (d / fig).stat().st_size > 10_000, fig
     # second call reuses the artefact
-    rc, out, _ = run(capsys, "compare", "--runs", "2", "--controllers", "canudas", "--no-plots")
+    rc, out, _ = run_cli(capsys, "compare", "--runs", "2", "--controllers", "canudas", "--no-plots")
     assert rc == 0
     assert "synthesised" not in out
 
@@ -85,15 +80,15 @@ def test_run_i_metrics_do_not_depend_on_runs(workdir, capsys):
         "--seed",
         "11",
     ]
-    assert run(capsys, *args, "--runs", "3", "--out", "a")[0] == 0
-    assert run(capsys, *args, "--runs", "6", "--out", "b")[0] == 0
+    assert run_cli(capsys, *args, "--runs", "3", "--out", "a")[0] == 0
+    assert run_cli(capsys, *args, "--runs", "6", "--out", "b")[0] == 0
     a, b = per_run(workdir / "a" / "per_run.csv", 3), per_run(workdir / "b" / "per_run.csv", 3)
     assert len(a) == 6
     assert a == b
 
 
 def test_sim_writes_the_trace_with_exact_columns(workdir, capsys):
-    rc, out, err = run(
+    rc, out, err = run_cli(
         capsys,
         "sim",
         "configs/paper.yaml",
@@ -126,14 +121,14 @@ def test_sim_writes_the_trace_with_exact_columns(workdir, capsys):
 
 def test_a_start_outside_the_guarantee_is_said_once_and_recorded(workdir, capsys):
     args = ["compare", "--runs", "1", "--controllers", "canudas", "--no-plots"]
-    rc, _, err = run(capsys, *args, "--set", "simulation.initial_error=[0.5, 0.0, 0.0]")
+    rc, _, err = run_cli(capsys, *args, "--set", "simulation.initial_error=[0.5, 0.0, 0.0]")
     assert rc == 0, err
     assert err.count("slipbench: warning: ") == 1
     assert "outside Psi (design.performance_box [0.3, 0.3, 0.17])" in err
     body = json.loads((workdir / "out" / "paper" / "metrics.json").read_text())
     assert body["initial_error"]["inside_psi"] is False
     assert body["initial_error"]["value"] == [0.5, 0.0, 0.0]
-    rc, _, err = run(capsys, *args)
+    rc, _, err = run_cli(capsys, *args)
     assert rc == 0
     assert "warning" not in err
     body = json.loads((workdir / "out" / "paper" / "metrics.json").read_text())
@@ -148,7 +143,9 @@ def test_running_out_of_memory_is_one_line_saying_how_many_runs_fit(workdir, cap
         raise MemoryError
 
     monkeypatch.setattr(cmp, "simulate", exhausted)
-    rc, _, err = run(capsys, "compare", "--runs", "400", "--no-plots", "--controllers", "canudas")
+    rc, _, err = run_cli(
+        capsys, "compare", "--runs", "400", "--no-plots", "--controllers", "canudas"
+    )
     assert rc == 2
     assert err.count("\n") == 1
     assert "out of memory: 400 runs of 600 steps with 1 controllers need about" in err
@@ -162,8 +159,8 @@ def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_metrics(workdir, c
 
     monkeypatch.setattr(cmp, "CHUNK_RUNS", 7)  # else the first chunk (done here) takes all 30
     args = ["compare", "--runs", "30", "--no-plots", "--controllers", "canudas,adaptive_lp"]
-    assert run(capsys, *args, "--out", "serial")[0] == 0
-    rc, out, err = run(
+    assert run_cli(capsys, *args, "--out", "serial")[0] == 0
+    rc, out, err = run_cli(
         capsys, *args, "--out", "dask", "--scheduler", "local", "--workers", "2", "--chunk", "7"
     )
     assert rc == 0, err

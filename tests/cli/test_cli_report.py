@@ -11,29 +11,25 @@ import subprocess
 import pytest
 
 import slipbench
-from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
 
+from ..conftest import run_cli
 from ..html_page import parse as _parse
 
 FIGURES = ("xy.png", "slip.png", "errors.png", "inputs.png", "ellipsoid.png")
 
 
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
 def _sim_trace(workdir, capsys):
-    rc, _, err = run(capsys, "sim", "--controller", "adaptive", "--out", "out/one", "--no-plots")
+    rc, _, err = run_cli(
+        capsys, "sim", "--controller", "adaptive", "--out", "out/one", "--no-plots"
+    )
     assert rc == 0, err
     return workdir / "out" / "one"
 
 
 def test_score_of_a_sim_trace_equals_what_compare_reports_for_that_run(workdir, capsys):
     d = _sim_trace(workdir, capsys)
-    rc, out, err = run(capsys, "score", d / "trace.csv", "--json")
+    rc, out, err = run_cli(capsys, "score", d / "trace.csv", "--json")
     assert rc == 0, err
     body = json.loads(out)  # one JSON object, nothing else on stdout
     with open(d / "metrics.csv", newline="") as f:
@@ -60,7 +56,7 @@ def test_score_without_optional_columns_marks_them_not_available(workdir, capsys
         f.write("# a field log without inputs and commands\n" + ",".join(keep) + "\n")
         for r in rows:
             f.write(",".join(r[k] for k in keep) + "\n")
-    rc, out, err = run(capsys, "score", "field.csv")
+    rc, out, err = run_cli(capsys, "score", "field.csv")
     assert rc == 0, err
     assert "| virtual_tv [-] | n/a |" in out
     assert "| saturation_fraction [-] | n/a |" in out
@@ -71,7 +67,7 @@ def test_score_without_optional_columns_marks_them_not_available(workdir, capsys
 def test_compare_with_a_log_and_json_and_the_html_report(workdir, capsys):
     d = _sim_trace(workdir, capsys)
     args = ["compare", "--runs", "3", "--controllers", "canudas,slip_compensated,adaptive"]
-    rc, out, err = run(
+    rc, out, err = run_cli(
         capsys, *args, "--include-log", d / "trace.csv", "--log-label", "field", "--json"
     )
     assert rc == 0, err
@@ -103,14 +99,16 @@ def test_compare_with_a_log_and_json_and_the_html_report(workdir, capsys):
     assert "slipbench compare --runs 3" in page.text  # the command that made it
     assert page.scripts == 0
     assert not page.remote
-    rc, _, _ = run(capsys, *args, "--no-html", "--out", "out/nohtml", "--no-plots")
+    rc, _, _ = run_cli(capsys, *args, "--no-html", "--out", "out/nohtml", "--no-plots")
     assert rc == 0
     assert not (workdir / "out" / "nohtml" / "report.html").exists()
 
 
 def test_a_recorded_reference_config_runs(workdir, capsys):
     for name in ("lap", "lane_change"):
-        rc, out, err = run(capsys, "compare", f"configs/{name}.yaml", "--runs", "2", "--no-plots")
+        rc, out, err = run_cli(
+            capsys, "compare", f"configs/{name}.yaml", "--runs", "2", "--no-plots"
+        )
         assert rc == 0, err
         assert "adaptive" in out
 
@@ -121,7 +119,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed on this machine")
 def test_chromium_renders_the_report_to_a_non_blank_image(workdir, capsys):
-    rc, _, err = run(capsys, "compare", "--runs", "2", "--controllers", "canudas,adaptive")
+    rc, _, err = run_cli(capsys, "compare", "--runs", "2", "--controllers", "canudas,adaptive")
     assert rc == 0, err
     report = workdir / "out" / "paper" / "report.html"
     png = workdir / "shot.png"
@@ -150,7 +148,7 @@ def test_chromium_renders_the_report_to_a_non_blank_image(workdir, capsys):
 
 def test_sweep_writes_a_self_contained_report(workdir, capsys):
     args = ["sweep", "--grid", "design.R=[1,1],[10,10]", "--scheduler", "none", "--out", "out/sw"]
-    rc, out, err = run(capsys, *args, "--compare", "--runs", "2")
+    rc, out, err = run_cli(capsys, *args, "--compare", "--runs", "2")
     assert rc == 0, err
     page = _parse((workdir / "out" / "sw" / "report.html").read_text())
     assert {"sweep_mu.png", "frontier.png", "tuning_frontier.png"} <= page.images

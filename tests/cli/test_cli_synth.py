@@ -15,22 +15,15 @@ import numpy as np
 import pytest
 import yaml
 
-from slipbench.cli import main
 from slipbench.design import robust
 from slipbench.design.gains import CertifiedGains, FixedDesign
 
-from ..conftest import PAPER_YAML, ROOT
-
-
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
+from ..conftest import PAPER_YAML, ROOT, run_cli
 
 
 def test_synth_then_up_to_date_then_force_with_override(tmp_path, capsys):
     out = tmp_path / "paper.h5"
-    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out)
+    rc, text, err = run_cli(capsys, "synth", PAPER_YAML, "--out", out)
     assert rc == 0, err
     mu = float(re.search(r"mu = ([0-9.]+)", text).group(1))
     assert mu == pytest.approx(147.673, rel=1e-3)
@@ -40,14 +33,14 @@ def test_synth_then_up_to_date_then_force_with_override(tmp_path, capsys):
     assert err == ""
     stamp = out.stat().st_mtime_ns
 
-    rc, text, _ = run(capsys, "synth", PAPER_YAML, "--out", out)
+    rc, text, _ = run_cli(capsys, "synth", PAPER_YAML, "--out", out)
     assert rc == 0
     assert "up to date" in text
     assert "no solve" in text
     assert out.stat().st_mtime_ns == stamp
 
     r5 = tmp_path / "r5.h5"
-    rc, text, _ = run(
+    rc, text, _ = run_cli(
         capsys, "synth", PAPER_YAML, "--force", "--out", r5, "--set", "design.R=[5,5]"
     )
     assert rc == 0
@@ -61,8 +54,8 @@ def test_synth_then_up_to_date_then_force_with_override(tmp_path, capsys):
 
 def test_stale_artefact_is_resolved_again(tmp_path, capsys):
     out = tmp_path / "p.h5"
-    assert run(capsys, "synth", PAPER_YAML, "--out", out)[0] == 0
-    rc, text, _ = run(capsys, "synth", PAPER_YAML, "--out", out, "--set", "design.R=[5,5]")
+    assert run_cli(capsys, "synth", PAPER_YAML, "--out", out)[0] == 0
+    rc, text, _ = run_cli(capsys, "synth", PAPER_YAML, "--out", out, "--set", "design.R=[5,5]")
     assert rc == 0
     assert "existing artefact not reusable" in text
     assert "stale" in text
@@ -71,7 +64,7 @@ def test_stale_artefact_is_resolved_again(tmp_path, capsys):
 @pytest.mark.slow
 def test_synth_reports_the_slip_error_figures_of_robust(tmp_path, capsys):
     out = tmp_path / "p.h5"
-    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out, "--json")
+    rc, text, err = run_cli(capsys, "synth", PAPER_YAML, "--out", out, "--json")
     assert rc == 0, err
     body = json.loads(text)
     g = CertifiedGains.read(out)
@@ -89,7 +82,7 @@ def test_synth_reports_the_slip_error_figures_of_robust(tmp_path, capsys):
 
 def test_synth_prints_the_slip_error_figures_after_the_certificate(tmp_path, capsys):
     out = tmp_path / "p.h5"
-    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out)
+    rc, text, err = run_cli(capsys, "synth", PAPER_YAML, "--out", out)
     assert rc == 0, err
     g = CertifiedGains.read(out)
     s = g.slip
@@ -109,11 +102,11 @@ def test_synth_prints_the_slip_error_figures_after_the_certificate(tmp_path, cap
 def test_an_artefact_without_the_figures_says_so(tmp_path, capsys, paper_gains):
     out = tmp_path / "old.h5"
     replace(paper_gains, fixed=FixedDesign("infeasible", "as solved")).save(out)  # no figures
-    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out)
+    rc, text, err = run_cli(capsys, "synth", PAPER_YAML, "--out", out)
     assert rc == 0, err
     assert "up to date" in text
     assert "slip-estimate error tolerated: not stored in this artefact" in text
-    rc, text, err = run(capsys, "synth", PAPER_YAML, "--out", out, "--json")
+    rc, text, err = run_cli(capsys, "synth", PAPER_YAML, "--out", out, "--json")
     body = json.loads(text)
     assert body["slip_analysis"] is None
     assert body["slip_error_tolerated"] is None
@@ -121,7 +114,7 @@ def test_an_artefact_without_the_figures_says_so(tmp_path, capsys, paper_gains):
 
 
 def test_help_explains_units(capsys):
-    rc, text, _ = run(capsys, "synth", "--help")
+    rc, text, _ = run_cli(capsys, "synth", "--help")
     assert rc == 0
     assert "m/s" in text
     assert "--set" in text

@@ -59,14 +59,23 @@ def workdir(workdir, good_artifact):
     return tmp_path
 
 
+#: Files above this size are identified by size, inode and mtime instead of a hash of their
+#: content (an 8 GiB sparse file took a minute to hash, though the tool never reads it).
+HASH_LIMIT = 64 * 2**20
+
+
 def tree(root: Path) -> dict[str, str]:
     """Every file and directory under root with a hash of its content (a FIFO is listed,
-    never read: reading it would block)."""
+    never read: reading it would block; a large file by its size, inode and mtime)."""
     out = {}
     for p in sorted(root.rglob("*")):
         rel = p.relative_to(root).as_posix()
         if p.is_dir() or p.is_fifo():
             out[rel] = "dir" if p.is_dir() else "fifo"
+            continue
+        st = p.stat()
+        if st.st_size > HASH_LIMIT:
+            out[rel] = f"size {st.st_size}, inode {st.st_ino}, mtime_ns {st.st_mtime_ns}"
         else:
             out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
     return out

@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import signal
+import stat
 import subprocess
 import time
 from pathlib import Path
@@ -447,3 +448,52 @@ def test_randomly_damaged_copies_are_refused_or_export_the_same_law(workdir):
         else:
             assert (workdir / f"e{i}" / law.name).read_bytes() == law.read_bytes(), i
     assert codes.count(2) > 20, codes
+
+
+# ------------------------------------------------------------------ outputs that are not files
+
+
+def _node(root: Path, kind: str) -> Path:
+    """A character device (a copy of the null device, 1:3) or a FIFO at ``root/node``."""
+    path = root / "node"
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    return path
+
+
+@pytest.mark.bad_input
+@pytest.mark.skipif(os.geteuid() != 0, reason="making a device node needs root")
+@pytest.mark.parametrize("kind", ["chardev", "fifo"])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["synth", "paper.yaml", "--out", "node", "--force"],
+        ["synth", "paper.yaml", "--out", "node"],
+        ["init", "--out", "node", "--force"],
+        ["init", "--robot", "jackal", "--out", "node"],
+    ],
+    ids=["synth-force", "synth", "init-force", "init"],
+)
+def test_an_output_that_is_a_device_or_a_fifo_is_never_replaced(workdir, capsys, kind, argv):
+    """``--out`` naming a device node or a FIFO is refused in one line whatever --force says:
+    replacing it with a regular file would destroy it (as root, ``--out /dev/null``)."""
+    node = _node(workdir, kind)
+    err = _check(workdir, capsys, argv, 2, "not a regular file")
+    assert "node" in err
+    mode = node.lstat().st_mode
+    assert (stat.S_ISCHR if kind == "chardev" else stat.S_ISFIFO)(mode)
+
+
+@pytest.mark.bad_input
+def test_synth_refuses_an_unwritable_out_before_it_solves(workdir, capsys, monkeypatch):
+    """The output is checked before the solve, not after it."""
+    from slipbench.experiments import gains
+
+    def no_solve(*a, **k):
+        raise AssertionError("solved before the output was checked")
+
+    monkeypatch.setattr(gains, "solve", no_solve)
+    _check(workdir, capsys, ["synth", "paper.yaml", "--out", "afile/x.h5", "--force"], 2,
+           "afile is a file, not a directory")  # fmt: skip

@@ -225,12 +225,26 @@ def test_cli_margins_writes_every_file(workdir, capsys, paper_gains):
 
 
 @pytest.mark.slow
-def test_margins_on_a_local_cluster_equal_those_in_process(short_prep, paper_gains):
+def test_margins_on_a_local_cluster_equal_those_in_process(short_prep, paper_gains, monkeypatch):
+    """... and the whole search (every scan and bisection round) runs on one cluster."""
+    from slipbench.experiments import parallel
+
+    opened, rounds = [], []
+    real = parallel.dask_client
+
+    def counted(*args, **kwargs):
+        opened.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(parallel, "dask_client", counted)
     crit = mg.parse_criterion("rms_e_y<=2x")
     here = mg.run_margins(short_prep, paper_gains, ["delay", "lag"], crit, 2, 3)
     there = mg.run_margins(
-        short_prep, paper_gains, ["delay", "lag"], crit, 2, 3, scheduler="local", workers=2
-    )
+        short_prep, paper_gains, ["delay", "lag"], crit, 2, 3, scheduler="local", workers=2,
+        on_round=lambda r, n: rounds.append(r),
+    )  # fmt: skip
+    assert len(rounds) > 2
+    assert len(opened) == 1
     assert there.scheduler == "local"
     assert here.margins == there.margins
     assert here.evaluations == there.evaluations

@@ -11,11 +11,10 @@ import sys
 
 import pytest
 
-from slipbench.cli import main
 from slipbench.closedloop.metrics import METRICS
 from slipbench.experiments.regression import compare_snapshots
 
-from ..conftest import ROOT
+from ..conftest import ROOT, run_cli
 
 STORE = ROOT / "tests" / "regression"
 
@@ -25,15 +24,9 @@ def at_root(monkeypatch):
     monkeypatch.chdir(ROOT)
 
 
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
 def test_every_stored_case_reproduces(at_root, capsys):
     assert len(list(STORE.glob("*.json"))) >= 3
-    rc, out, err = run(capsys, "regress")
+    rc, out, err = run_cli(capsys, "regress")
     assert rc == 0, out + err
     assert out.count(": ok") >= 3
 
@@ -51,7 +44,7 @@ def test_a_change_of_1e_5_fails_with_a_table(at_root, capsys, tmp_path, where, f
     else:
         data["design"]["mu"] *= factor
     (tmp_path / "paper.json").write_text(json.dumps(data))
-    rc, out, _ = run(capsys, "regress", "configs/paper.yaml", "--store", tmp_path)
+    rc, out, _ = run_cli(capsys, "regress", "configs/paper.yaml", "--store", tmp_path)
     assert rc == 1
     assert "DRIFT in 1 quantities" in out
     header = next(line for line in out.splitlines() if line.startswith("case"))
@@ -65,7 +58,9 @@ def test_update_writes_and_reports_changes(at_root, capsys, tmp_path):
     data = json.loads((tmp_path / "low_slip.json").read_text())
     data["metrics"]["canudas"]["wheel_tv"] += 1.0
     (tmp_path / "low_slip.json").write_text(json.dumps(data))
-    rc, out, _ = run(capsys, "regress", "configs/low_slip.yaml", "--store", tmp_path, "--update")
+    rc, out, _ = run_cli(
+        capsys, "regress", "configs/low_slip.yaml", "--store", tmp_path, "--update"
+    )
     assert rc == 0
     assert "1 quantities changed" in out
     assert "canudas.wheel_tv" in out
@@ -76,7 +71,7 @@ def test_update_writes_and_reports_changes(at_root, capsys, tmp_path):
 
 
 def test_unknown_case_is_a_usage_error(at_root, capsys, tmp_path):
-    rc, _, err = run(capsys, "regress", "configs/paper.yaml", "--store", tmp_path)
+    rc, _, err = run_cli(capsys, "regress", "configs/paper.yaml", "--store", tmp_path)
     assert rc == 2
     assert "no stored case" in err
 
@@ -110,7 +105,7 @@ def test_a_store_that_cannot_be_trusted_is_refused_in_one_line(
         damage(data)
         (tmp_path / "paper.json").write_text(json.dumps(data))
     before = (tmp_path / "paper.json").read_bytes()
-    rc, out, err = run(capsys, "regress", "--store", tmp_path)
+    rc, out, err = run_cli(capsys, "regress", "--store", tmp_path)
     assert rc == 2, out + err
     assert needle in err
     assert len(err.strip().splitlines()) == 1
@@ -194,8 +189,8 @@ def test_compare_is_byte_identical_across_two_runs(tmp_path, capsys, monkeypatch
         "--controllers",
         "canudas,slip_compensated,adaptive",
     ]
-    assert run(capsys, *args, "--out", "a")[0] == 0
-    assert run(capsys, *args, "--out", "b")[0] == 0
+    assert run_cli(capsys, *args, "--out", "a")[0] == 0
+    assert run_cli(capsys, *args, "--out", "b")[0] == 0
 
     def without_timing(path):
         return [ln for ln in path.read_text().splitlines() if ",step_time_us," not in ln]

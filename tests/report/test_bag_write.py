@@ -17,13 +17,12 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 import slipbench
 import slipbench.api as api
-from slipbench.cli import main
 from slipbench.errors import OutputError, UsageError
 from slipbench.io import staged_directory
 from slipbench.report import bag as bagmod
 from slipbench.report.bag import bag_target, stamps_ns, topic_table, write_bag
 
-from ..conftest import PAPER_YAML
+from ..conftest import PAPER_YAML, run_cli
 
 TOPICS = ("odom", "wheel_cmd", "slip_estimate", "slip", "error")
 SHORT = {"trajectory.duration": 3.0}  # 30 steps, 31 samples
@@ -376,12 +375,6 @@ def gains_file(paper_gains, tmp_path_factory):
     return paper_gains.save(tmp_path_factory.mktemp("gains") / "paper.h5")
 
 
-def run(capsys, *args):
-    rc = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
 QUICK = ("--set", "trajectory.duration=2", "--no-plots", "--no-html")
 
 
@@ -391,7 +384,7 @@ def test_sim_bag_holds_the_rows_of_trace_csv(workdir, capsys, gains_file, storag
     from rosbags.typesys import Stores, get_typestore
 
     suffix = ".mcap" if storage == "mcap" else ".db3"
-    rc, out, err = run(
+    rc, out, err = run_cli(
         capsys, "sim", "--gains", gains_file, "--bag", f"bags/one{suffix}", "--out", "o", *QUICK
     )
     assert rc == 0, err
@@ -444,7 +437,7 @@ def test_compare_bag_holds_every_kept_run(workdir, capsys, gains_file, storage):
         "--json",
         *QUICK,
     )
-    rc, out, err = run(capsys, *args)
+    rc, out, err = run_cli(capsys, *args)
     assert rc == 0, err
     assert json.loads(out)["bag"] == "b"
     info = yaml.safe_load((workdir / "b" / "metadata.yaml").read_text())
@@ -458,11 +451,11 @@ def test_compare_bag_holds_every_kept_run(workdir, capsys, gains_file, storage):
     assert len(counts) == 4 + 2 * 2 * len(TOPICS)
     # an existing bag is refused before anything runs: the outputs are not touched
     before = (workdir / "o" / "metrics.json").stat().st_mtime_ns
-    rc, out, err = run(capsys, *args)
+    rc, out, err = run_cli(capsys, *args)
     assert rc == 2
     assert err.strip() == "slipbench: error: --bag: b exists already (give --force to replace it)"
     assert (workdir / "o" / "metrics.json").stat().st_mtime_ns == before
-    rc, out, err = run(capsys, *args, "--force")
+    rc, out, err = run_cli(capsys, *args, "--force")
     assert rc == 0, err
 
 
@@ -480,7 +473,7 @@ def test_compare_bag_holds_every_kept_run(workdir, capsys, gains_file, storage):
 )
 def test_bad_bag_options_write_nothing(workdir, capsys, gains_file, args, message):
     (workdir / "afile").write_text("")
-    rc, _, err = run(capsys, "sim", "--gains", gains_file, "--out", "o", *QUICK, *args)
+    rc, _, err = run_cli(capsys, "sim", "--gains", gains_file, "--out", "o", *QUICK, *args)
     assert rc == 2
     assert message in err
     assert len(err.strip().splitlines()) == 1
@@ -494,7 +487,9 @@ def test_a_bag_that_fails_while_written_leaves_no_outputs(workdir, capsys, gains
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(bagmod, "_writer", broken)
-    rc, _, err = run(capsys, "sim", "--gains", gains_file, "--out", "o", "--bag", "b.mcap", *QUICK)
+    rc, _, err = run_cli(
+        capsys, "sim", "--gains", gains_file, "--out", "o", "--bag", "b.mcap", *QUICK
+    )
     assert rc == 2
     assert err.strip() == "slipbench: error: cannot write the bag b: No space left on device"
     assert sorted(p.name for p in workdir.iterdir()) == ["configs"]  # no o/, no b/, no stage
