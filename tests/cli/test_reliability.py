@@ -726,11 +726,26 @@ designs = st.fixed_dictionaries(
 
 @pytest.mark.slow
 @pytest.mark.fault
-@settings(
-    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
-@given(d=designs)
-def test_random_designs_are_certified_or_cleanly_refused(tmp_path, d):
+def test_random_designs_are_certified_or_cleanly_refused(tmp_path):
+    """Every random design certifies (and its vertex loops are Schur) or is refused in one
+    line with nothing written -- and some of them certify: a test where every example is
+    refused would prove nothing about the certified path."""
+    outcomes = []
+
+    @settings(
+        max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    )
+    @given(d=designs)
+    def check(d):
+        outcomes.append(_one_random_design(tmp_path, d))
+
+    check()
+    assert len(outcomes) >= 12
+    assert "certified" in outcomes, outcomes
+    assert "refused" in outcomes, outcomes  # the generator reaches the refusals too
+
+
+def _one_random_design(tmp_path, d) -> str:
     data = paper_data()
     data["robot"] = {"wheel_base": d["b"], "max_wheel_speed": d["v_max"]}
     data["sample_time"] = d["T"]
@@ -758,11 +773,12 @@ def test_random_designs_are_certified_or_cleanly_refused(tmp_path, d):
         assert refusal
         assert "\n" not in refusal
         assert not out.exists()
-        return
+        return "refused"
     assert outcome.gains.certificate.passed
     spec = DesignSpec.from_config(cfg)
     for gamma, K in zip(spec.vertices, outcome.gains.gains, strict=True):
         assert np.abs(np.linalg.eigvals(spec.A(gamma) + spec.B @ K)).max() < 1
+    return "certified"
 
 
 # ---------------------------------------------------------------------------- recorded files

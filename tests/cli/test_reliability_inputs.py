@@ -545,16 +545,17 @@ def test_a_path_escaping_to_a_system_file_does_not_echo_it(workdir, capsys):
 
 
 @pytest.mark.parametrize(
-    "argv",
+    ("argv", "needle"),
     [
-        ["synth", "paper.yaml", "--set", "design.R=[" + "5," * 100_000],
-        ["synth", "paper.yaml", "--set", "name=" + "x" * 100_000 + ": [1"],
-        ["sweep", "paper.yaml", "--grid", "design.R.0=" + "1:" * 50_000],
+        (["synth", "paper.yaml", "--set", "design.R=[" + "5," * 100_000], "--set design.R: value"),
+        (["synth", "paper.yaml", "--set", "name=" + "x" * 100_000 + ": [1"], "--set name: value"),
+        (["sweep", "paper.yaml", "--grid", "design.R.0=" + "1:" * 50_000], "--grid 'design.R.0="),
     ],
     ids=["set-unparsable", "set-long-value", "grid-long"],
 )
-def test_quoted_user_content_is_bounded(workdir, capsys, argv):
-    err = _check(workdir, capsys, argv, 2, "")
+def test_quoted_user_content_is_bounded(workdir, capsys, argv, needle):
+    """The error names the option and quotes the start of what was given, cut with '...'."""
+    err = _check(workdir, capsys, argv, 2, (needle, "...", "not valid YAML"))
     assert len(err) < 600, len(err)
 
 

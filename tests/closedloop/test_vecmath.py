@@ -45,18 +45,6 @@ def _angles(n, seed=0):
     )
 
 
-@pytest.mark.slow  # ~5 s; the 10^6 angles of the bit-for-bit test below check the same
-def test_sin_cos_within_one_ulp_of_libm_on_ten_million_angles():
-    x = _angles(10_000_000)
-    s, c, ls, lc = (np.empty_like(x) for _ in range(4))
-    kernel_math.sin_cos_array(x, s, c)
-    _libm(x, ls, lc)
-    assert _ulps(s, ls) <= 1.0
-    assert _ulps(c, lc) <= 1.0
-    np.testing.assert_array_equal(np.isnan(s), np.isnan(ls))
-    np.testing.assert_array_equal(np.isnan(c), np.isnan(lc))
-
-
 def test_special_values_are_those_of_libm():
     s, c = vecmath.sin_cos(SPECIAL)
     for x, si, co in zip(SPECIAL, s, c, strict=True):

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
 from slipbench.config import load_config
 from slipbench.design.spec import DesignSpec, eta_bar
@@ -50,4 +52,8 @@ def test_eta_bar_refusal_names_the_values():
 
 
 def test_Q_psd_singular_is_accepted():
-    DesignSpec.from_config(load_config(PAPER_YAML, ["design.Q=[1, 1, 0]"]))
+    """A positive semi-definite Q with a zero weight is a valid design (the certificate then
+    rests its strictness on the spectral radius); it reaches the spec as given."""
+    spec = DesignSpec.from_config(load_config(PAPER_YAML, ["design.Q=[1, 1, 0]"]))
+    assert_allclose(spec.Q, np.diag([1.0, 1.0, 0.0]), rtol=0, atol=0)
+    assert_allclose(np.linalg.eigvalsh(spec.Q), [0.0, 1.0, 1.0], rtol=0, atol=0)

@@ -7,7 +7,6 @@ import csv
 import pytest
 
 import slipbench
-from slipbench.cli import main
 from slipbench.errors import UsageError
 from slipbench.experiments.parallel import (
     DEFAULT_SCHEDULER,
@@ -75,14 +74,3 @@ def test_api_sweep_on_local_starts_a_local_cluster(tmp_path):
     assert [r.status.value for r in local.results] == ["certified", "refused"]
     assert local.to_csv().splitlines()[0] == serial.to_csv().splitlines()[0]
     assert [r.mu for r in local.results] == [r.mu for r in serial.results]
-
-
-@pytest.mark.slow
-def test_cli_sweep_accepts_scheduler_local_with_workers(workdir, capsys):
-    args = ["sweep", "configs/paper.yaml", "--grid", "design.slip.1=0.3,0.45", "--no-html"]
-    rc = main([*args, "--scheduler", "local", "--workers", "2", "--out", "a", "--cache", "c1"])
-    out, err = capsys.readouterr()
-    assert rc == 0, err
-    assert "sweep of 2 points over design.slip.1 on a local Dask cluster" in out
-    assert main([*args, "--scheduler", "none", "--out", "b", "--cache", "c2"]) == 0
-    assert _rows(workdir / "a" / "sweep.csv") == _rows(workdir / "b" / "sweep.csv")

@@ -145,9 +145,10 @@ SWEEP = ("sweep", "configs/paper.yaml")
 
 @pytest.mark.slow
 def test_local_dask_cluster_gives_the_serial_result_bit_for_bit(workdir, capsys):
-    """A real LocalCluster (2 worker processes, loopback) against --scheduler none."""
+    """A real LocalCluster (2 worker processes, loopback) against --scheduler none (the CLI's
+    ``--scheduler local --workers 2``, its default named)."""
     rc = main(
-        ["sweep", "configs/paper.yaml", *GRID, "--workers", "2", "--out", "dask", "--cache", "c1"]
+        [*SWEEP, *GRID, "--scheduler", "local", "--workers", "2", "--out", "dask", "--cache", "c1"]
     )
     out, err = capsys.readouterr()
     assert rc == 0, err
