@@ -7,7 +7,7 @@ optimum is flat), and the interior-point iterates depend on the order of floatin
 OpenBLAS, which picks its kernels per CPU.  Measured on one machine under
 ``OPENBLAS_CORETYPE`` = Haswell, Sandybridge, Nehalem and Prescott against its own kernels
 (8 stored cases, 2026-12-22): ``mu`` agrees to 1.4e-7, the gains differ by up to 9 % (paper,
-Nehalem), the settings-ladder rung that succeeded differs in 13 of the 32 pairs, and the
+Nehalem), the settings-ladder rung that succeeded differs in 10 of the 32 pairs, and the
 closed-loop metrics of the scheduled laws from freshly solved gains move by up to 3.9e-2
 (``adaptive_lp.virtual_tv``).  So a case compares three things, each at a tolerance that holds
 across CPUs (docs/guide/reliability.md has the measured table):
