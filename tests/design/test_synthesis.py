@@ -166,7 +166,10 @@ def test_delta_and_shift_give_the_same_mu_where_both_certify(T):
         r = synthesize(DesignSpec.from_config(cfg))
         assert r.certificate.passed
         mus.append(r.mu)
-    assert mus[0] == pytest.approx(mus[1], rel=1e-7)
+    # the optimum of (40) is unique; the solver reaches it to ~1e-7 relative, and how close
+    # follows the CPU's BLAS kernels (1.2e-7 under OPENBLAS_CORETYPE=Nehalem): the
+    # regression's tolerance on mu
+    assert mus[0] == pytest.approx(mus[1], rel=1e-6)
 
 
 def test_the_shift_form_as_printed_loses_its_certificate_at_20_ms(monkeypatch):
