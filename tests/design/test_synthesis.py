@@ -323,7 +323,10 @@ def test_an_uncertified_cvxopt_answer_moves_on_to_the_next_rung(paper_spec, monk
     assert r.solver == "clarabel"
     assert r.mu == pytest.approx(147.674, rel=1e-5)
     assert all(a.endswith("optimal but fails the certificate") for a in r.attempts[:3])
-    assert r.attempts[3] == _PAPER_LADDER[0] + ": optimal"
+    # then Clarabel's ladder from its first rung, to the first certified answer (which rung
+    # that is follows the CPU's BLAS kernels: the first ends optimal_inaccurate on some)
+    assert r.attempts[3].startswith(_PAPER_LADDER[0] + ": ")
+    assert r.attempts[-1] in [rung + ": optimal" for rung in _PAPER_LADDER]
 
 
 #: The two robots of issue 19 that Clarabel alone could not certify (a freshly built problem,

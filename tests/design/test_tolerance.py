@@ -29,7 +29,9 @@ def test_the_figures_are_the_robust_modules_bounds_and_analysis(paper_analysed, 
     g = paper_analysed
     s = g.slip
     assert (s.tolerated, s.refuted) == robust.slip_error_bounds(paper_spec, g.P, g.gains)
-    assert s.tolerated == pytest.approx(0.0120, abs=1e-4)
+    # delta* is a property of (P, K_j), which the optimum of (40) does not fix: measured
+    # 0.01203 here and 0.01153 with OpenBLAS's Nehalem kernels (other gains, the same mu)
+    assert s.tolerated == pytest.approx(0.0120, abs=1.5e-3)
     assert s.refuted == pytest.approx(0.0125, abs=1e-6)
     assert s.analysis == robust.analyse(paper_spec, g.P, g.gains, 0.01)
     assert s.analysis.invariant

@@ -50,7 +50,8 @@ def test_a_change_of_1e_5_fails_with_a_table(at_root, capsys, tmp_path, where, f
     header = next(line for line in out.splitlines() if line.startswith("case"))
     assert header.split() == ["case", "quantity", "stored", "now", "rel.change", "tol"]
     row = next(line for line in out.splitlines() if line.startswith("paper ") and needle in line)
-    assert float(row.split()[-2]) == pytest.approx(1e-5 / factor, rel=1e-3)
+    # mu: 1e-5 plus the solve's own spread on this CPU (up to 1.4e-7 across CPU kinds)
+    assert float(row.split()[-2]) == pytest.approx(1e-5 / factor, rel=5e-2)
 
 
 def test_update_writes_and_reports_changes(at_root, capsys, tmp_path):
@@ -65,9 +66,11 @@ def test_update_writes_and_reports_changes(at_root, capsys, tmp_path):
     assert "1 quantities changed" in out
     assert "canudas.wheel_tv" in out
     restored = json.loads((tmp_path / "low_slip.json").read_text())
-    # the repository's case as stored, the rewritten one as now (it may hold metrics newer
-    # than the stored case, which are not compared)
-    assert compare_snapshots(json.loads((STORE / "low_slip.json").read_text()), restored) == []
+    # the rewritten case is what a fresh solve gives on this machine: against the repository's
+    # case, the same design and the metrics within the fresh-gains tolerance (on another CPU
+    # the gains, and so the metrics, differ from the stored ones)
+    repo = json.loads((STORE / "low_slip.json").read_text())
+    assert compare_snapshots(repo, restored, replay=repo["metrics"]) == []
 
 
 def test_unknown_case_is_a_usage_error(at_root, capsys, tmp_path):
