@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 import time
 
 import pytest
@@ -56,15 +53,19 @@ def test_each_printed_suggestion_certifies_when_applied_with_the_cli(
     assert body["mu"] is None
     assert body["suggestions"], body
     assert not (workdir / "x.h5").exists()
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     for suggestion in body["suggestions"]:
         assert suggestion["why"]
         assert suggestion["set"] == " --set ".join(suggestion["sets"])
-        argv = [sys.executable, "-m", "slipbench", "synth", config, "--out", "y.h5", "--force"]
+        # applied as a user would, with synth's own solve, in this process (not a new
+        # interpreter per suggestion); the advice checked its suggestion with diagnose=False,
+        # synth solves with diagnose=True, so the test's solve memo cannot hand synth the
+        # advice's own answer
+        argv = ["synth", config, "--out", "y.h5", "--force"]
         argv += [*_sets(sets), *_sets(suggestion["sets"]), "--json", "--no-advice"]
-        done = subprocess.run(argv, cwd=workdir, env=env, capture_output=True, text=True)
-        applied = json.loads(done.stdout)
-        assert done.returncode == 0, (suggestion, done.stderr)
+        rc = main(argv)
+        out, err = capsys.readouterr()
+        applied = json.loads(out)
+        assert rc == 0, (suggestion, err)
         assert applied["status"] == "certified", suggestion
         assert applied["mu"] == pytest.approx(suggestion["mu"], rel=1e-6)
     record_property("advice_s", round(advice_s, 1))  # in --junitxml
