@@ -562,12 +562,21 @@ def init_config(
     return init_result(synthesize, robot, from_trajectory=from_trajectory, log=log, **numbers)
 
 
-def bench(config: Path | str, repeats: int = 3, *, log: Callable[[str], None] | None = None):
+def bench(
+    config: Path | str,
+    repeats: int = 3,
+    *,
+    log: Callable[[str], None] | None = None,
+    smoke: bool = False,
+):
     """Benchmark synth, re-solves, scheduling, the closed loop and compare (minutes): a
-    ``BenchReport`` (``.figures``, ``.details``, ``.targets``, ``.to_json()``); ``log(line)``."""
+    ``BenchReport`` (``.figures``, ``.details``, ``.targets``, ``.smoke``, ``.to_json()``);
+    ``log(line)``.  ``smoke``: every section once with tiny sizes and the current kernel cache
+    (seconds; no robust synthesis): a check that it runs, whose figures are not measurements
+    and whose targets are not judged (``met`` None)."""
     from slipbench.experiments.bench import run_bench
 
-    return run_bench(Path(config), repeats, log=log or (lambda s: None))
+    return run_bench(Path(config), repeats, log=log or (lambda s: None), smoke=smoke)
 
 
 def regress(

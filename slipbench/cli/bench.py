@@ -16,20 +16,34 @@ def _fmt_rate(x: float) -> str:
     return f"{x:.3g}"
 
 
+def _spaced(n: int) -> str:
+    return f"{n:,}".replace(",", " ")
+
+
 def bench(
     config: ConfigArg = DEFAULT_CONFIG,
     json_path: Annotated[Path, typer.Option("--json", help="Where to write the results.")] = Path(
         "bench.json"
     ),
     repeats: Annotated[int, typer.Option("--repeats", min=1, help="Repetitions per figure.")] = 3,
+    smoke: Annotated[
+        bool,
+        typer.Option(
+            "--smoke",
+            help="Every section once (one repeat, whatever --repeats) with tiny sizes and the "
+            "current kernel cache (seconds, not minutes; no robust synthesis): checks that the "
+            "command runs. Its figures are not measurements and its targets are not judged.",
+        ),
+    ] = False,
 ) -> None:
     """Benchmark synth, DPP re-solves, scheduling weights, throughput and compare.
 
     Times are wall-clock seconds (or microseconds, us) on this machine: median [min, max]
     over --repeats. Throughput is robot-steps per second (runs x steps / s).
     """
-    report = api.bench(config, repeats, log=lambda s: typer.echo(s, err=True))
+    report = api.bench(config, repeats, log=lambda s: typer.echo(s, err=True), smoke=smoke)
     res, d = report.figures, report.details
+    sizes = d["sizes"]
 
     def row(label: str, key, unit: str = "s", scale: float = 1.0) -> str:
         """One figure: ``key`` is a spread (``.median``, ``.min``, ``.max``, ``.n``)."""
@@ -38,7 +52,8 @@ def bench(
             f"[{key.min * scale:.4g}, {key.max * scale:.4g}]  n={key.n}"
         )
 
-    echo(f"slipbench bench on {config} (median [min, max])")
+    kind = ", a smoke run: tiny sizes, not measurements" if report.smoke else ""
+    echo(f"slipbench bench on {config} (median [min, max]{kind})")
     for k in ("compile_s", "solve_s", "certificate_s", "total_s"):
         echo(row(f"synth {k[:-2]}", d["synth"][k]))
     echo(row("synth, cached, whole process", d["synth_cached_process_s"]))
@@ -55,43 +70,54 @@ def bench(
     )
     echo("  closed-loop robot-steps/s by batch size:")
     sims = res["sim_steps_per_s"]
-    echo(
-        "    " + f"{'controller':<20}" + "".join(f"{b:>12}" for b in ("1", "100", "1000", "10000"))
-    )
+    batches = sorted({b for table in sims.values() for b in table}, key=int)
+    echo("    " + f"{'controller':<20}" + "".join(f"{b:>12}" for b in batches))
     for ctrl, table in sims.items():
-        cells = "".join(
-            f"{_fmt_rate(table[b]) if b in table else '-':>12}"
-            for b in ("1", "100", "1000", "10000")
-        )
+        cells = "".join(f"{_fmt_rate(table[b]) if b in table else '-':>12}" for b in batches)
         echo(f"    {ctrl:<20}{cells}")
-    echo(row("compare, 1000 runs, non-slow controllers", d["compare_1000_runs_s"]))
+    label = f"compare, {sizes['compare_runs']} runs, non-slow controllers"
+    echo(row(label, d["compare_1000_runs_s"]))
     rss = d["compare_100000_runs_peak_rss_mb"]
     big = d["compare_100000_runs_s"]
-    echo(f"  {'compare, 100 000 runs, no plots':<40} {big:>10.4g} s    | peak {rss:.4g} MB")
+    label = f"compare, {_spaced(sizes['big_compare_runs'])} runs, no plots"
+    echo(f"  {label:<40} {big:>10.4g} s    | peak {rss:.4g} MB")
     first, cached = d["first_compare_s"], d["first_compare_cached_s"]
     engine = d.get("first_compare_engine", "?")
+    if sizes["empty_kernel_cache"]:
+        label, again = "first compare (empty kernel cache)", f"cached {cached:.4g} s"
+    else:
+        label, again = "first compare (warm kernel cache: smoke)", "not run again"
+    echo(f"  {label:<40} {first:>10.4g} s    | {again} (first ran: {engine})")
+    runs, horizons = d["scaling"]["runs"], d["scaling"]["horizons_s"]
+    label = f"time ~ runs^a ({runs[0]}..{runs[-1]} runs)"
     echo(
-        f"  {'first compare (empty kernel cache)':<40} {first:>10.4g} s    | cached {cached:.4g} s"
-        f" (first ran: {engine})"
+        f"  {label:<40} {res['runs_exponent']:>10.3f}   "
+        f"({runs[2]}..{runs[-1]}: {d['scaling']['runs_exponent_large']:.3f})"
     )
-    echo(
-        f"  {'time ~ runs^a (100..10000 runs)':<40} {res['runs_exponent']:>10.3f}   "
-        f"(1000..10000: {d['scaling']['runs_exponent_large']:.3f})"
-    )
-    echo(f"  {'time ~ horizon^a (30..600 s)':<40} {res['horizon_exponent']:>10.3f}")
+    label = f"time ~ horizon^a ({horizons[0]:g}..{horizons[-1]:g} s)"
+    echo(f"  {label:<40} {res['horizon_exponent']:>10.3f}")
     k = d["kernel"]
-    echo(row("kernel, adaptive, 10000 runs [steps/s]", k["compiled_steps_per_s"], unit="/s"))
+    label = f"kernel, adaptive, {sizes['kernel_runs']} runs [steps/s]"
+    echo(row(label, k["compiled_steps_per_s"], unit="/s"))
     echo(row("numpy loop, same [steps/s]", k["numpy_steps_per_s"], unit="/s"))
     echo(f"  {'kernel_speedup':<40} {k['speedup']:>10.4g} x")
     ki = d["kernel_imperfect"]
     echo(row("kernel, every plant imperfection [steps/s]", ki["imperfect_steps_per_s"], unit="/s"))
     echo(f"  {'kernel_imperfect_ratio (ideal/imperfect)':<40} {ki['ratio']:>10.4g} x")
-    echo(f"  {'kernel compile (fresh cache, process)':<40} {k['compile_s']:>10.4g} s")
+    label = (
+        "kernel compile (fresh cache, process)"
+        if sizes["empty_kernel_cache"]
+        else "kernel load (warm cache: smoke, process)"
+    )
+    echo(f"  {label:<40} {k['compile_s']:>10.4g} s")
     echo(row("kernel cached load (process)", k["cached_load_s"]))
     echo(row("exported C law per call (double, -O2)", d["export_c"]["c_ns"], unit="ns"))
     echo(row("Python law() per call (batch of 1)", d["export_c"]["python_us"], unit="us"))
-    echo("  targets:")
-    for t in report.targets:
-        echo(f"    {t.key:<24} {t.value:>12.4g}  {t.rule:<10} {'met' if t.met else 'MISSED'}")
+    if report.smoke:
+        echo("  targets: not judged (smoke run)")
+    else:
+        echo("  targets:")
+        for t in report.targets:
+            echo(f"    {t.key:<24} {t.value:>12.4g}  {t.rule:<10} {'met' if t.met else 'MISSED'}")
     write_text(json_path, json_text(report.to_json(), indent=2) + "\n")
     echo(f"wrote {json_path}")

@@ -1,11 +1,17 @@
-"""The benchmark's pure helpers (the benchmark itself runs in `make bench`, not here)."""
+"""The benchmark's pure helpers, and one smoke run of ``slipbench bench`` (the full benchmark
+runs in `make bench`, not here)."""
 
 from __future__ import annotations
+
+import json
+import math
 
 import numpy as np
 import pytest
 
 from slipbench.experiments.bench import _fit_exponent, spread
+
+from ..conftest import run_cli
 
 
 def test_spread():
@@ -119,3 +125,85 @@ def test_the_compare_processes_are_the_issue_23_commands(tmp_path, monkeypatch):
     assert bench.TARGETS["compare_100000_runs_s"] == ("<=", 40.0)
     assert bench.TARGETS["first_compare_s"] == ("<=", 10.0)
     assert bench.TARGETS["compare_100000_runs_peak_rss_mb"] == ("<=", 1024.0)
+
+
+def test_a_smoke_run_never_empties_the_kernel_cache_nor_waits(tmp_path, monkeypatch):
+    """--smoke: the first compare runs once, on the current numba cache, with its tiny sizes,
+    and nothing waits for a background compile (which could be another command's)."""
+    import os
+    import subprocess
+    import types
+
+    from slipbench.closedloop import engine_policy
+    from slipbench.experiments import bench
+
+    calls = []
+
+    def fake_popen(cmd, **kw):
+        calls.append((cmd, kw))
+        return types.SimpleNamespace(pid=len(calls))
+
+    def no_wait(*a, **kw):
+        raise AssertionError("a smoke run waited for a background compile")
+
+    monkeypatch.setattr(subprocess, "Popen", fake_popen)
+    monkeypatch.setattr(os, "wait4", lambda pid, opt: (pid, 0, types.SimpleNamespace(ru_maxrss=1)))
+    monkeypatch.setattr(engine_policy, "wait_for_background", no_wait)
+    s = bench.SMOKE
+    out = bench.bench_compare_processes(
+        tmp_path / "paper.yaml", tmp_path / "g.h5", "a", tmp_path, 1, print, s
+    )
+    assert len(calls) == 1 + 1 + 1
+    (small, _), (big, _), (first, first_kw) = calls
+    assert small[small.index("--runs") + 1] == str(s.compare_runs)
+    assert big[big.index("--runs") + 1] == str(s.big_compare_runs)
+    assert first[first.index("--runs") + 1] == str(s.first_compare_runs)
+    assert first_kw["env"].get("NUMBA_CACHE_DIR") == os.environ.get("NUMBA_CACHE_DIR")
+    assert "SLIPBENCH_KERNEL" not in first_kw["env"]  # still the default policy
+    assert out["first_compare_cache"] == bench.WARM_CACHE
+    assert math.isnan(out["first_compare_cached_s"])
+
+    runs = []
+    monkeypatch.setattr(
+        subprocess, "run", lambda a, **kw: runs.append(kw) or types.SimpleNamespace(stdout="4 1\n")
+    )
+    bench.kernel_process_seconds(tmp_path / "paper.yaml", 1, tmp_path, empty_cache=False)
+    assert [kw["env"].get("NUMBA_CACHE_DIR") for kw in runs] == [
+        os.environ.get("NUMBA_CACHE_DIR")
+    ] * 2
+
+
+def test_a_smoke_run_of_the_bench_command_runs_every_section(workdir, capsys):
+    """``slipbench bench --smoke`` (issue 31): every section once with tiny sizes, every figure
+    of the full report in bench.json, said to be a smoke run, its targets not judged."""
+    from slipbench.experiments import bench
+
+    rc, out, err = run_cli(
+        capsys, "bench", "configs/paper.yaml", "--smoke", "--json", workdir / "b.json"
+    )
+    assert rc == 0, err
+    data = json.loads((workdir / "b.json").read_text(encoding="utf-8"))
+    assert list(bench.FIGURES) == [k for k in data if k not in ("smoke", "details")]
+    assert data["smoke"] is True
+    assert data["details"]["repeats"] == 1
+    assert data["details"]["sizes"]["compare_runs"] == bench.SMOKE.compare_runs
+    targets = data["details"]["targets"]
+    assert set(targets) == set(bench.TARGETS)
+    assert all(t["met"] is None for t in targets.values())
+    assert "targets: not judged (smoke run)" in out
+    assert "MISSED" not in out
+    assert data["details"]["kernel"]["cache"] == data["details"]["first_compare_cache"]
+    assert data["details"]["first_compare_cache"] == bench.WARM_CACHE
+    assert data["synth_robust_s"] is None  # not solved in a smoke run: NaN, null in JSON
+    assert "smoke" in data["details"]["synth_robust"]["note"]
+    # every section ran: a number for every other figure, a rate for every batch
+    assert all(
+        data[k] is not None and math.isfinite(data[k])
+        for k in bench.FIGURES
+        if k not in ("synth_robust_s", "sim_steps_per_s")
+    )
+    batches = {str(b) for b, _ in bench.SMOKE.batch_steps}
+    assert set(data["sim_steps_per_s"]["canudas"]) == batches
+    assert all(v > 0 for table in data["sim_steps_per_s"].values() for v in table.values())
+    for section in ("compare with", "first compare", "scaling", "margins", "exported C law"):
+        assert section in err
