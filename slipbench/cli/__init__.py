@@ -163,7 +163,9 @@ def _dispatch(argv: list[str] | None, args: list[str]) -> tuple[int, str | None]
         return exc.exit_code, _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     except KeyboardInterrupt:
         return 130, _error("interrupted")
-    except typer.Abort:
+    except typer.Abort as exc:
+        if isinstance(exc.__cause__, EOFError):  # click's wrapper of an EOFError a command
+            return _internal(exc.__cause__, debug)  # raised: a bug or bad data, not the user
         return 130, _error("aborted")
     except typer.Exit as exc:
         return exc.exit_code, None
@@ -177,10 +179,15 @@ def _dispatch(argv: list[str] | None, args: list[str]) -> tuple[int, str | None]
         line = f"{text.splitlines()[0] if text else type(exc).__name__} (see `{where} --help`)"
         return exc.exit_code, _error(line)
     except Exception as exc:  # last resort: one line, never a traceback
-        if debug:
-            raise
-        return 1, _error(
-            f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-            " (set SLIPBENCH_DEBUG=1 for the traceback)"
-        )
+        return _internal(exc, debug)
     return (rv if isinstance(rv, int) else 0), None
+
+
+def _internal(exc: BaseException, debug: bool) -> tuple[int, str]:
+    """Exit 1 with the one ``internal error`` line of ``exc`` (raised again when ``debug``)."""
+    if debug:
+        raise exc
+    return 1, _error(
+        f"internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        " (set SLIPBENCH_DEBUG=1 for the traceback)"
+    )
