@@ -14,6 +14,8 @@ class                 exit  meaning
 ``DesignInfeasible``  3     problem (40) is infeasible (names the constraint group)
 ``SolverFailed``      3     the solver crashed or returned a status other than optimal
 ``DesignUncertified`` 3     the solver's answer fails the independent certificate
+``KernelCacheError``  2     numba's disk cache of the kernel cannot be read (names the
+                            directory; a simulation runs the numpy engine instead)
 ``Interrupted``       130   Ctrl-C (SIGINT); nothing half-written is left behind
 ====================  ====  ==========================================================
 """
@@ -28,6 +30,7 @@ __all__ = [
     "DesignRefused",
     "DesignUncertified",
     "Interrupted",
+    "KernelCacheError",
     "OutputError",
     "SlipbenchError",
     "SolverFailed",
@@ -112,6 +115,19 @@ class SolverFailed(DesignError, RuntimeError):
 
 class DesignUncertified(DesignError, RuntimeError):
     """The solver's answer fails the independent a-posteriori certificate."""
+
+
+class KernelCacheError(SlipbenchError):
+    """numba's disk cache of the compiled kernel is there but cannot be read (truncated,
+    garbage, unreadable): ``path`` is the damaged cache directory.  A simulation catches it and
+    runs the numpy reference engine (:mod:`slipbench.closedloop.engine_policy`); it reaches
+    the command line only from code that needs the kernel itself."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path
 
 
 class Interrupted(SlipbenchError):

@@ -29,6 +29,21 @@ every simulation of one command runs on the same engine even if a background com
 finishes meanwhile.  What was decided is said once, through :func:`set_listener`'s function
 (the command line prints it on stderr; by default it goes to the ``slipbench`` logger).
 ``Traces.engine`` and ``metrics.json``'s ``engine`` say which engine ran.
+
+A kernel cache that cannot be used never stops a command (one ``warning:`` line each):
+
+* **cannot be read** (a truncated or garbage index or data file; numba's load raised,
+  :class:`~slipbench.errors.KernelCacheError`): this process runs the numpy reference loop
+  for the rest of its simulations, whatever the policy; the line names the damaged directory
+  (delete it and the kernel is compiled into it again).  Nothing is deleted or started.
+* **cannot be written** (:data:`~slipbench.closedloop.kernel_math.CACHE_PROBLEM`, decided
+  when the kernel is imported; or the lock cannot be created): the kernel's functions have no
+  disk cache in this process (numba would otherwise cache them beside the sources), so no
+  background compile is started; a small job runs the numpy loop (as every run will until the
+  directory can be written) and a large one, or ``compile``, compiles the kernel for this
+  process only.
+* **a save fails** after a compile (a full disk): the kernel runs from memory
+  (:func:`not_saved`), and a later run compiles it again.
 """
 
 from __future__ import annotations
@@ -49,11 +64,13 @@ __all__ = [
     "MODES",
     "SMALL_JOB",
     "cache_dir",
+    "cache_unreadable",
     "choose",
     "compile_in_background",
     "forced",
     "job",
     "mode",
+    "not_saved",
     "set_listener",
     "wait_for_background",
 ]
@@ -75,7 +92,8 @@ _listener: Callable[[str], None] | None = None
 _cached: bool | None = None  # the kernel is compiled or cached (decided once per process)
 _planned: int | None = None  # the robot-steps of the job being run (see job())
 _said: set[str] = set()
-_started: tuple[Path | None] | None = None  # (log,) once the background compile was asked for
+_started: tuple[Path | None, str | None] | None = None  # (log, why not) once asked for
+_unreadable: Exception | None = None  # the kernel cache could not be read: numpy from then on
 
 
 def mode() -> str:
@@ -136,11 +154,11 @@ def forced(policy: str) -> Iterator[None]:
 
 
 def cache_dir() -> Path:
-    """numba's cache directory (``NUMBA_CACHE_DIR``, set by
-    :mod:`~slipbench.closedloop.kernel_math` before numba is imported)."""
-    import slipbench.closedloop.kernel_math  # noqa: F401 (sets NUMBA_CACHE_DIR)
+    """numba's cache directory: ``NUMBA_CACHE_DIR``, or when it is unset or blank the default
+    of :func:`~slipbench.closedloop.kernel_math.cache_root` (never the current directory)."""
+    from slipbench.closedloop.kernel_math import cache_root
 
-    return Path(os.environ["NUMBA_CACHE_DIR"])
+    return Path(cache_root())
 
 
 def _kernel_cached() -> bool:
@@ -152,22 +170,83 @@ def _kernel_cached() -> bool:
     return _cached
 
 
+def _unwritable() -> str | None:
+    """The note's start when this process caches nothing (the directory cannot be written)."""
+    from slipbench.closedloop import kernel_math
+
+    if kernel_math.CACHE_PROBLEM is None:
+        return None
+    return (
+        f"warning: the kernel cache directory {kernel_math.CACHE_ROOT} cannot be written "
+        f"({kernel_math.CACHE_PROBLEM})"
+    )
+
+
+def cache_unreadable(exc: Exception) -> str:
+    """Say that the kernel cache cannot be read (``exc``, a
+    :class:`~slipbench.errors.KernelCacheError` naming it) and run the numpy loop for the rest
+    of this process; returns ``"numpy"``."""
+    global _unreadable
+    _unreadable = exc
+    _say(
+        f"warning: {exc}: ran the numpy reference engine instead (same numbers to 1e-12); "
+        "delete that directory and the kernel is compiled into it again"
+    )
+    return "numpy"
+
+
+def not_saved(path: str, exc: BaseException) -> None:
+    """Say that the kernel just compiled could not be saved in its cache ``path`` (``exc``):
+    it runs from memory in this process (what :func:`~slipbench.closedloop.kernel_math.guard`
+    does with a failed save)."""
+    from slipbench.closedloop.kernel_math import why
+
+    _say(
+        f"warning: the compiled kernel cannot be saved in {path} ({why(exc)}): it runs in this "
+        "process only and a later run compiles it again (free space there, or set "
+        "NUMBA_CACHE_DIR to another directory)"
+    )
+
+
 def choose(robot_steps: int) -> str:
     """``"compiled"`` or ``"numpy"`` for a simulation of ``robot_steps`` (runs x steps) that
     the kernel can run; starts the background compile or says the foreground one, as
     :data:`ENV`'s policy says.  The size of an enclosing :func:`job` is used when there is one.
+    A kernel cache that cannot be read or written is said here (see the module's text).
     """
     global _cached, _started
+    from slipbench.errors import KernelCacheError
+
     policy = mode()
-    if policy == "numpy":
+    if policy == "numpy" or _unreadable is not None:
         return "numpy"
-    if policy == "compile" or _kernel_cached():
-        return "compiled"
+    try:
+        if policy == "compile" or _kernel_cached():
+            if policy == "compile" and _unwritable() and not _kernel_cached():
+                _say(f"{_unwritable()}: the kernel is compiled for this process only")
+            return "compiled"
+    except KernelCacheError as exc:  # the index is there but cannot be read
+        return cache_unreadable(exc)
     size = _planned if _planned is not None else int(robot_steps)
     if size < SMALL_JOB:
         if _started is None:  # once per process, started when it exits
-            _started = (_schedule_background(),)
-        (log,) = _started
+            log, problem = None, _unwritable()
+            if problem is None:
+                try:
+                    log = _schedule_background()
+                except OSError as exc:
+                    from slipbench.closedloop.kernel_math import why
+
+                    problem = f"warning: the kernel cache directory {cache_dir()} cannot be "
+                    problem += f"written ({why(exc)})"
+            _started = (log, problem)
+        log, problem = _started
+        if problem is not None:
+            _say(
+                f"{problem}: ran the numpy reference engine (same numbers to 1e-12), as every "
+                "run will until it can (or set NUMBA_CACHE_DIR to a writable directory)"
+            )
+            return "numpy"
         where = (
             f"compiling the kernel in the background for the next run (log: {log})"
             if log is not None
@@ -178,19 +257,26 @@ def choose(robot_steps: int) -> str:
             + where
         )
         return "numpy"
+    if _unwritable():
+        _say(f"{_unwritable()}: compiling the simulation kernel for this process only ...")
+        _cached = True
+        return "compiled"
     if wait_for_background(timeout=None, say=True):
         _cached = None  # the background compile may have filled the cache: look again
-        if _kernel_cached():
-            return "compiled"
+        try:
+            if _kernel_cached():
+                return "compiled"
+        except KernelCacheError as exc:
+            return cache_unreadable(exc)
     _say("compiling the simulation kernel (once, ~1-2 min) ...")
     _cached = True  # compiled here now, for the rest of this process
     return "compiled"
 
 
-def _lock_fd(root: Path | None = None) -> int | None:
+def _lock_fd(root: Path | None = None, *, strict: bool = False) -> int | None:
     """An open descriptor of the lock file in ``root`` (default :func:`cache_dir`), locked
-    (flock, exclusive), or None when another process holds the lock or the directory cannot
-    be written."""
+    (flock, exclusive), or None when another process holds the lock or (unless ``strict``:
+    then the OSError is raised) the directory cannot be written."""
     import fcntl
 
     try:
@@ -198,6 +284,8 @@ def _lock_fd(root: Path | None = None) -> int | None:
         root.mkdir(parents=True, exist_ok=True)
         fd = os.open(root / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError:
+        if strict:
+            raise
         return None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -234,10 +322,11 @@ def _spawn(fd: int, log: Path) -> None:
 def _schedule_background() -> Path | None:
     """Arrange for :func:`compile_in_background` to run when this process exits (so the
     compile does not take the cores from the command that needs it now); returns its log, or
-    None when a background compile is running already (or the cache cannot be written)."""
+    None when a background compile is running already.  Raises OSError when the lock cannot
+    be created in the cache directory (it cannot be written)."""
     import atexit
 
-    fd = _lock_fd()
+    fd = _lock_fd(strict=True)
     if fd is None:
         return None
     os.close(fd)
@@ -293,8 +382,8 @@ def wait_for_background(
 
 def _reset() -> None:
     """Forget what this process decided (tests)."""
-    global _cached, _planned, _started
-    _cached = _planned = _started = None
+    global _cached, _planned, _started, _unreadable
+    _cached = _planned = _started = _unreadable = None
     _said.clear()
 
 
@@ -304,12 +393,18 @@ def main() -> int:
     with suppress(OSError):  # the lowest priority: the command that started it goes first
         os.nice(19)
     from slipbench.closedloop import kernel
+    from slipbench.errors import SlipbenchError
 
+    set_listener(lambda text: sys.stdout.write(f"slipbench: {text}\n"))  # into the log
     t0 = time.perf_counter()
     sys.stdout.write(f"slipbench: compiling the simulation kernel into {cache_dir()} ...\n")
     sys.stdout.flush()
     args = kernel.example_arguments()
-    kernel.ready(*args)
+    try:
+        kernel.ready(*args)
+    except SlipbenchError as exc:  # a damaged cache: said, not a traceback
+        sys.stdout.write(f"slipbench: {exc}\n")
+        return 1
     sys.stdout.write(f"slipbench: kernel ready in {time.perf_counter() - t0:.1f} s\n")
     return 0
 

@@ -26,7 +26,11 @@ parallel loop the tuples are only handed to :func:`run_block`: numba loses write
 tuple's array attribute in a ``prange`` body.
 
 Compiled code is cached on disk (``NUMBA_CACHE_DIR``, by default a ``slipbench/numba``
-directory in the user's cache, so a read-only install works).  The kernel compiles
+directory in the user's cache, so a read-only install works); every function is decorated
+with :func:`~slipbench.closedloop.kernel_math.jit`: no disk cache when that directory cannot
+be written (never ``__pycache__`` beside these sources), and a cache that cannot be read
+raises :class:`~slipbench.errors.KernelCacheError` (the simulation then runs the numpy
+engine) while one that cannot be written is said and skipped.  The kernel compiles
 :func:`~slipbench.closedloop.traces.within_limit` and reads :data:`KIND` and
 :data:`~slipbench.closedloop.traces.SUM_COLUMNS` as constants; numba's cache checks this
 file only, so clear the cache after changing those.
@@ -59,8 +63,9 @@ __all__ = [
 
 
 # kernel_math sets NUMBA_CACHE_DIR before it imports numba
-from slipbench.closedloop.kernel_math import SHIFT, normal_pair, sin_cos  # noqa: I001 (first)
-from numba import njit, prange, typeof
+from slipbench.closedloop.kernel_math import SHIFT, jit, normal_pair, sin_cos  # noqa: I001
+from slipbench.closedloop import kernel_math
+from numba import prange, typeof
 
 TWO_PI = 2.0 * np.pi
 PI = np.pi
@@ -155,29 +160,29 @@ class Outputs(NamedTuple):
     diverged_at: NDArray
 
 
-inside_limit = njit(cache=True, inline="always")(within_limit)
+inside_limit = jit(inline="always")(within_limit)
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def clip(x, lo, hi):  # np.clip: NaN stays NaN
     t = lo if x < lo else x
     return hi if t > hi else t
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def rint(t):  # np.round (ties to even) for |t| < 2^51; larger |t|, inf and NaN unchanged
     r = (t + SHIFT) - SHIFT
     return t if abs(t) >= 2251799813685248.0 else r
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def sinc(x):  # numpy's: sin(pi x) / (pi x), with x = 0 replaced by 1e-20
     y = PI * (x if x != 0.0 else 1.0e-20)
     s, _ = sin_cos(y)
     return s / y
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def triangle_weights(px, py, origin, inverse, simplices, out, at):
     # lambda of (42) at the LP point (px, py): barycentric weights in the first triangle of the
     # hull's fan that holds it (scheduling.exact_lp_weights_at), written to out[at + j]; all NaN
@@ -201,7 +206,7 @@ def triangle_weights(px, py, origin, inverse, simplices, out, at):
         out[at + j] = np.nan
 
 
-@njit(cache=True)
+@jit()
 def lp_weights_batch(points, origin, inverse, simplices, out):
     """lambda of (42) for each LP point (m, 2) into out (m, 16): the kernel's construction,
     batched (the compiled twin of scheduling.exact_lp_weights_at, for 16 vertices)."""
@@ -223,7 +228,7 @@ ET0, ET1, ET2 = range(52, 55)  # the true error at the end of the step
 NROWS = 55
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def error_at(V, S, spec, j, k, N, xr, yr, thr, x, y, th, alive):
     """Stream sample ``k`` of run ``j``'s true error (6) into its sums S (see
     traces.SUM_COLUMNS) when ``alive``; returns (e0, e1, e2), branch-free."""
@@ -272,7 +277,7 @@ def error_at(V, S, spec, j, k, N, xr, yr, thr, x, y, th, alive):
     return e0, e1, e2
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def arc(V, j, c0, c1, sr, sl, bp, h, alive):
     """One exact arc of (3) over ``h`` for run ``j`` of rim speeds (c0, c1) (when alive)."""
     x, y, th = V[X, j], V[Y, j], V[TH, j]
@@ -288,7 +293,7 @@ def arc(V, j, c0, c1, sr, sl, bp, h, alive):
     V[TH, j] = th + 2.0 * half if alive else th
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def body_command(V, j, v, omega, compensate, b, r0, r1):
     # wheels from (v, omega), divided by (1 - i_est) when compensating ([13]); the virtual
     # inputs (8)(9): body velocity of the reference minus that of the command
@@ -307,7 +312,7 @@ def body_command(V, j, v, omega, compensate, b, r0, r1):
     V[O3, j] = (r0 - r1) / b - (ew0 - ew1) / b
 
 
-@njit(cache=True)
+@jit()
 def command(law, V, m, b, r0, r1):
     """Rows O0..O3 = (wheel_r, wheel_l, u1, u2) of the law for each run's measured error
     (E0..E2) and slip estimate (EST0, EST1), with the reference wheel speeds (r0, r1) of the
@@ -444,7 +449,7 @@ def command(law, V, m, b, r0, r1):
         V[O3, j] = u1
 
 
-@njit(cache=True)
+@jit()
 def run_block(law, plant, spec, keep, out, blk):
     """Advance the runs of block ``blk`` (runs ``BLOCK blk ..``) through every step: the runs
     of the block side by side (rows of V, one column per run), each loop over them
@@ -653,7 +658,7 @@ def run_block(law, plant, spec, keep, out, blk):
             sums[i0 + j, c] = S[c, j]
 
 
-@njit(cache=True, parallel=True)
+@jit(parallel=True)
 def kernel(law, plant, spec, keep, out):
     """Every run of ``plant`` under ``law``: blocks of :data:`BLOCK` runs in parallel."""
     n_blocks = (plant.runs + BLOCK - 1) // BLOCK
@@ -706,8 +711,11 @@ def _outputs(steps: int, runs: int, keep: int) -> Outputs:
 def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Outputs) -> None:
     """Make the kernel ready for these arguments, untimed: compile it for their types (or load
     it from the disk cache), then run it once on one run and one step of the same types, which
-    pays what a first call costs besides (~10 ms after a cache load)."""
-    kernel.compile(tuple(typeof(a) for a in (law, plant, spec, keep, out)))
+    pays what a first call costs besides (~10 ms after a cache load).
+
+    Raises :class:`~slipbench.errors.KernelCacheError` when numba's disk cache of the kernel
+    (or of a function it calls) cannot be read; nothing has run then."""
+    kernel_math.compile_guarded(kernel, tuple(typeof(a) for a in (law, plant, spec, keep, out)))
     one = plant._replace(
         ref_poses=plant.ref_poses[:2],
         ref_wheels=plant.ref_wheels[:1],
@@ -837,18 +845,26 @@ def is_cached(sig: tuple | None = None) -> bool:
     compiled in this process, or in numba's disk cache.
 
     Reads numba's index of the kernel (no compile, no load of the machine code; a few ms):
-    the index holds the source file's stamp (modification time and size), so after an edit of
-    this file it names nothing and the answer is False, as numba would then compile; the
-    entry must name a data file that exists.  numba's private cache API; any failure of it
-    answers False (the caller then treats the kernel as not compiled).
+    the index holds the source file's stamp, so after an edit of this file it names nothing
+    and the answer is False, as numba would then compile; the entry must name a data file
+    that exists.  False when this process has no disk cache
+    (:data:`~slipbench.closedloop.kernel_math.CACHE`).  numba's private cache API; a failure
+    to reach it answers False (the caller then treats the kernel as not compiled), while an
+    index that is there but cannot be read raises :class:`~slipbench.errors.KernelCacheError`.
     """
     sig = signature() if sig is None else sig
     if tuple(sig) in kernel.overloads:
         return True
+    if not kernel_math.CACHE:
+        return False
     try:
         cache = kernel._cache
         key = cache._index_key(sig, kernel.targetctx.codegen())
-        name = cache._cache_file._load_index().get(key)
-        return name is not None and os.path.isfile(os.path.join(cache.cache_path, name))
+        load_index = cache._cache_file._load_index
     except Exception:  # numba's internals moved: say "not cached"
         return False
+    try:
+        name = load_index().get(key)
+    except Exception as exc:  # a truncated or garbage index
+        raise kernel_math.unreadable(cache.cache_path, exc) from exc
+    return name is not None and os.path.isfile(os.path.join(cache.cache_path, name))

@@ -13,14 +13,53 @@ index, which records this module's functions among its dependencies.
 from __future__ import annotations
 
 import os
+import tempfile
+from contextlib import suppress
 from pathlib import Path
 
 import numpy as np
 
 
-def _cache_dir() -> None:
-    """The kernel's cache directory: ``NUMBA_CACHE_DIR`` when set and not empty, else
-    ``slipbench/numba`` in the user's cache directory (so a read-only install works).
+def cache_root() -> str:
+    """The kernel's cache directory: ``NUMBA_CACHE_DIR`` when set and not blank, else
+    ``slipbench/numba`` in the user's cache directory (so a read-only install works)."""
+    value = os.environ.get("NUMBA_CACHE_DIR", "").strip()
+    if value:
+        return value
+    base = os.environ.get("XDG_CACHE_HOME", "").strip() or str(Path.home() / ".cache")
+    return str(Path(base) / "slipbench" / "numba")
+
+
+def cache_problem(root: str) -> str | None:
+    """Why numba cannot cache this package's kernel in ``root`` (None: it can).
+
+    numba's own test (``_CacheLocator.ensure_cache_path``) on the directory it would use: the
+    subdirectory of ``root`` named for this source directory is created and a temporary file
+    is written in it and removed.
+    """
+    path = root
+    with suppress(Exception):  # numba's private naming; the root alone if it moved
+        from numba.core.caching import _CacheLocator
+
+        path = os.path.join(root, _CacheLocator.get_suitable_cache_subpath(__file__))
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError as exc:
+        return why(exc)
+    return None
+
+
+def why(exc: BaseException) -> str:
+    """``Type: message`` of ``exc`` in one short line (an OSError without its file name)."""
+    text = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+    text = text.strip().splitlines()[0] if text.strip() else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _cache_dir() -> tuple[str, str | None]:
+    """Set the kernel's cache directory (:func:`cache_root`); returns it and why it cannot be
+    written (None: it can).
 
     It is put in the environment (for the processes slipbench starts) *and* in numba's own
     configuration: numba reads the variable once, when it is first imported, and a program
@@ -28,17 +67,21 @@ def _cache_dir() -> None:
     kernel beside the package's sources while the CLI's processes cache it here -- two caches,
     two compiles.
     """
-    value = os.environ.get("NUMBA_CACHE_DIR", "").strip()
-    if not value:
-        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-        value = str(Path(base) / "slipbench" / "numba")
-        os.environ["NUMBA_CACHE_DIR"] = value
+    value = cache_root()
+    os.environ["NUMBA_CACHE_DIR"] = value
     from numba.core import config
 
     config.CACHE_DIR = value
+    return value, cache_problem(value)
 
 
-_cache_dir()
+#: The cache directory numba uses in this process, and why it cannot be written (None: it
+#: can).  When it cannot, :data:`CACHE` is False: the kernel's functions are decorated without
+#: a disk cache (compiled in memory when they run), since numba's locator would otherwise
+#: fall back to ``__pycache__`` beside these sources (or site-packages) and later runs would
+#: load that copy.
+CACHE_ROOT, CACHE_PROBLEM = _cache_dir()
+CACHE = CACHE_PROBLEM is None
 from llvmlite import ir  # noqa: E402 (the cache directory must be set first)
 from numba import njit  # noqa: E402
 from numba.core import types  # noqa: E402
@@ -46,8 +89,96 @@ from numba.extending import intrinsic  # noqa: E402
 
 from slipbench.closedloop import counter_rng as cr  # noqa: E402
 from slipbench.closedloop import vecmath as vm  # noqa: E402
+from slipbench.errors import KernelCacheError  # noqa: E402
 
-__all__ = ["log_unit", "normal_pair", "philox4x32", "sin_cos", "sin_cos_array"]
+
+def jit(**options):
+    """``numba.njit`` as every function of the kernel is compiled: cached on disk when
+    :data:`CACHE`, with the cache's load and save guarded (:func:`guard`)."""
+
+    def decorate(fn):
+        dispatcher = njit(cache=CACHE, **options)(fn)
+        if CACHE:
+            guard(dispatcher._cache)
+        return dispatcher
+
+    return decorate
+
+
+def guard(cache) -> None:
+    """Make a damaged or full disk cache (numba's ``FunctionCache`` ``cache``) not stop a run.
+
+    * Any exception out of numba's cache *load* (unpickling a truncated or garbage index or
+      data file: ``UnpicklingError``, ``EOFError``, ``ValueError``, ``OSError``, ...; or
+      rebuilding the machine code) becomes :class:`~slipbench.errors.KernelCacheError`
+      naming the cache directory: the simulation then runs the numpy engine
+      (:mod:`~slipbench.closedloop.engine_policy`).  Typing and lowering errors are raised
+      by numba's compiler, not by the load, and stay what they are.
+    * An exception out of the *save* after a compile (a full disk, a directory that became
+      read-only) is said once (:func:`~slipbench.closedloop.engine_policy.not_saved`) and
+      dropped: numba has already added the compiled function, which runs from memory.  The
+      function's index file is removed, since numba writes it before the data file and it
+      could otherwise name a data file left by an older source version.
+    """
+    load, save = cache.load_overload, cache.save_overload
+
+    def load_overload(sig, target_context):
+        target_context.refresh()  # numba's first step (its registries), not the cache's
+        try:
+            return load(sig, target_context)
+        except Exception as exc:
+            raise unreadable(cache.cache_path, exc) from exc
+
+    def save_overload(sig, data):
+        try:
+            save(sig, data)
+        except Exception as exc:
+            with suppress(OSError, AttributeError):
+                os.unlink(cache._cache_file._index_path)
+            from slipbench.closedloop.engine_policy import not_saved
+
+            not_saved(cache.cache_path, exc)
+
+    cache.load_overload = load_overload
+    cache.save_overload = save_overload
+
+
+def unreadable(path: str, exc: BaseException) -> KernelCacheError:
+    """The error of a kernel cache in ``path`` that ``exc`` says cannot be read."""
+    return KernelCacheError(f"the kernel cache in {path} cannot be read ({why(exc)})", path)
+
+
+def compile_guarded(dispatcher, sig: tuple) -> None:
+    """``dispatcher.compile(sig)``, raising the :class:`~slipbench.errors.KernelCacheError` of
+    a damaged cache that a function it calls met while it was typed (numba wraps that in a
+    ``TypingError``); any other error is raised as it is."""
+    try:
+        dispatcher.compile(sig)
+    except KernelCacheError:
+        raise
+    except Exception as exc:
+        seen, cause = set(), exc
+        while cause is not None and id(cause) not in seen:
+            if isinstance(cause, KernelCacheError):
+                raise cause from exc
+            seen.add(id(cause))
+            cause = cause.__cause__ or cause.__context__
+        raise
+
+
+__all__ = [
+    "CACHE",
+    "CACHE_PROBLEM",
+    "CACHE_ROOT",
+    "cache_root",
+    "compile_guarded",
+    "jit",
+    "log_unit",
+    "normal_pair",
+    "philox4x32",
+    "sin_cos",
+    "sin_cos_array",
+]
 
 
 @intrinsic
@@ -88,7 +219,7 @@ TWO_PI = cr.TWO_PI
 LIMIT = vm.REDUCE_LIMIT
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def sin_cos(x):
     """(sin x, cos x), |x| <= REDUCE_LIMIT (beyond: gradually less accurate); vecmath.sin_cos."""
     n = (x * INV_PIO2 + SHIFT) - SHIFT
@@ -125,7 +256,7 @@ def sin_cos(x):
     return (x if small else sn), (1.0 if small else cs)
 
 
-@njit(cache=True)
+@jit()
 def sin_cos_array(x, sin, cos):
     """sin_cos over an array into ``sin`` and ``cos``, with libm beyond REDUCE_LIMIT (what
     vecmath.sin_cos returns); the vectorised loop the tests time and check."""
@@ -140,7 +271,7 @@ def sin_cos_array(x, sin, cos):
                 cos[i] = np.cos(x[i])
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def log_unit(u):
     """log u for positive normal u (vecmath.log_unit)."""
     bits = as_bits(u)
@@ -165,7 +296,7 @@ def log_unit(u):
     return a if near else b
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def philox4x32(c0, c1, c2, c3, k0, k1):
     """Philox4x32-10 (counter_rng.philox4x32) of uint64 words < 2^32."""
     for r in range(10):
@@ -180,7 +311,7 @@ def philox4x32(c0, c1, c2, c3, k0, k1):
     return c0, c1, c2, c3
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def normal_pair(k0, k1, run, sample, pair):
     """The normals of channels 2 pair, 2 pair + 1 of (run, sample) (counter_rng.normal_pair);
     k0, k1, run, sample and pair uint64."""
@@ -192,7 +323,7 @@ def normal_pair(k0, k1, run, sample, pair):
     return r * c, r * s
 
 
-@njit(cache=True)
+@jit()
 def normals_into(k0, k1, first, out):
     """counter_rng.normals into ``out`` (runs, steps, channels), compiled (for the tests)."""
     for i in range(out.shape[0]):

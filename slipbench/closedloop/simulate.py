@@ -172,7 +172,18 @@ def simulate(
     pos_std = np.array([sc.position_std, sc.position_std, sc.heading_std])
 
     if law is not None:
-        return _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch)
+        from slipbench.errors import KernelCacheError
+
+        try:
+            return _compiled(
+                sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch
+            )
+        except KernelCacheError as exc:  # a damaged kernel cache: numpy, for the whole process
+            from slipbench.closedloop.engine_policy import cache_unreadable
+
+            cache_unreadable(exc)
+            if z is None:
+                z = run_noise(seed, n, N, first)
     keep_temporaries_on_heap()  # the numpy loop's temporaries (the kernel makes none)
 
     pose = np.empty((N + 1, n, 3))
