@@ -36,7 +36,8 @@ __all__ = [
     "REGRESSION_STORE",
     "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE", "ExportResult", "MarginsResult", "ScoreResult",
     "SlipAnalysis", "SweepResult",
-    "advise", "bag_target", "bench", "compare", "controller_names", "describe_scheduler",
+    "advise", "bag_target", "bench", "check_seed", "compare", "controller_names",
+    "describe_scheduler",
     "ensure_gains", "export_law", "figure_pool", "init_config", "load_config", "load_gains",
     "load_law",
     "margins", "margins_json", "metrics_json", "on_engine_note", "parse_grid", "prepare",
@@ -68,6 +69,16 @@ KEEP_TRACES = _KEEP_TRACES
 MARGIN_AXES = {name: axis.key for name, axis in _MARGIN_AXES.items()}
 #: :func:`margins`'s default criterion (besides "no run diverges").
 MARGIN_CRITERION = _MARGIN_CRITERION
+
+
+def check_seed(seed: Any, name: str = "seed") -> int:
+    """``seed`` as an int when it is a root seed (an integer in [0, 2^64): the 64-bit key of
+    the counter-based generator), else ``UsageError`` "NAME: expected an integer in [0, 2^64);
+    found SEED".  The one seed check: every command's ``--seed``, every ``seed`` argument here,
+    and ``simulation.seed`` (``ConfigError`` with the same words) go through it."""
+    from slipbench.closedloop.counter_rng import check_seed as _check_seed
+
+    return _check_seed(seed, name)
 
 
 def load_config(path: Path | str, overrides: Mapping[str, Any] | None = None) -> Config:
@@ -605,6 +616,7 @@ def robustness(
     from slipbench.io import staged_output
     from slipbench.report.robustness import write_robustness
 
+    seed = check_seed(seed)
     cases = [RobustnessCase(Path(c).stem, str(c)) for c in configs] if configs else default_cases()
     for case in cases:  # every config validated before the first solve
         _load_config(case.config, case.overrides)

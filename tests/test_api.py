@@ -202,8 +202,12 @@ def test_sweep_refuses_zero_runs_as_compare_does(workdir, monkeypatch):
 
     monkeypatch.setattr(executor, "run_sweep", no_run)
     grid = {"design.R": [[5, 5]]}
-    for runs, seed in ((0, None), (-1, None), (2, -1)):
-        with pytest.raises(UsageError, match="runs must be >= 1 and seed >= 0"):
+    for runs, seed, words in (
+        (0, None, "runs must be >= 1"),
+        (-1, None, "runs must be >= 1"),
+        (2, -1, r"seed: expected an integer in \[0, 2\^64\); found -1"),
+    ):
+        with pytest.raises(UsageError, match=words):
             slipbench.sweep(
                 "configs/paper.yaml", grid, compare=True, runs=runs, seed=seed, scheduler="none"
             )

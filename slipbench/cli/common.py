@@ -13,6 +13,7 @@ import typer
 __all__ = [
     "DEFAULT_CONFIG",
     "ConfigArg",
+    "SeedOpt",
     "SetOpt",
     "certificate_lines",
     "controller_list",
@@ -41,6 +42,22 @@ SetOpt = Annotated[
     ),
 ]
 
+
+def _seed(value: int | None) -> int | None:
+    """``--seed``: the one seed check (``slipbench.api.check_seed``), before the config is read."""
+    if value is None:
+        return None
+    import slipbench.api as api
+
+    return api.check_seed(value, "--seed")
+
+
+def seed_option(text: str = "Root seed (default: simulation.seed).") -> typer.models.OptionInfo:
+    """The ``--seed`` option of every command that simulates: an integer in [0, 2^64)."""
+    return typer.Option("--seed", callback=_seed, help=f"{text} An integer in [0, 2^64).")
+
+
+SeedOpt = Annotated[int | None, seed_option()]
 
 #: The command line being run (set by :func:`slipbench.cli.main`), for report.html.
 COMMAND: list[str] = []

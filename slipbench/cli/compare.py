@@ -14,6 +14,7 @@ from slipbench.cli.common import (
     ConfigArg,
     HtmlOpt,
     JsonOpt,
+    SeedOpt,
     SetOpt,
     command_line,
     controller_list,
@@ -31,9 +32,6 @@ GainsOpt = Annotated[
         help="Use this artefact (its config hash must match the config) "
         "instead of artifacts/<name>.h5.",
     ),
-]
-SeedOpt = Annotated[
-    int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
 ]
 NoPlotsOpt = Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")]
 BagOpt = Annotated[

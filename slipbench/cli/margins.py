@@ -16,6 +16,7 @@ from slipbench.cli.common import (
     ConfigArg,
     HtmlOpt,
     JsonOpt,
+    SeedOpt,
     SetOpt,
     command_line,
     controller_list,
@@ -42,9 +43,7 @@ def margins(
             "--runs", min=1, help="Monte Carlo runs per evaluation (default: simulation.runs)."
         ),
     ] = None,
-    seed: Annotated[
-        int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
-    ] = None,
+    seed: SeedOpt = None,
     axes: Annotated[
         str,
         typer.Option(

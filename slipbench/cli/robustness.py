@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 import slipbench.api as api
-from slipbench.cli.common import echo
+from slipbench.cli.common import echo, seed_option
 
 
 def robustness(
@@ -22,7 +22,7 @@ def robustness(
     runs: Annotated[
         int, typer.Option("--runs", min=1, max=100_000, help="Monte Carlo runs per closed loop.")
     ] = 100,
-    seed: Annotated[int, typer.Option("--seed", min=0, help="Root seed of the runs.")] = 0,
+    seed: Annotated[int, seed_option("Root seed of the runs.")] = 0,
     out_dir: Annotated[
         Path, typer.Option("--out", help="Directory for robustness.md/.json and mu_vs_delta.png.")
     ] = Path("out/robustness"),

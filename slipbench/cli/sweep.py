@@ -13,6 +13,7 @@ from slipbench.cli.common import (
     DEFAULT_CONFIG,
     ConfigArg,
     HtmlOpt,
+    SeedOpt,
     SetOpt,
     command_line,
     echo,
@@ -50,9 +51,7 @@ def sweep(
             "--runs", min=1, help="Runs per point with --compare (default: simulation.runs)."
         ),
     ] = None,
-    seed: Annotated[
-        int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
-    ] = None,
+    seed: SeedOpt = None,
     controllers: Annotated[
         str | None,
         typer.Option(

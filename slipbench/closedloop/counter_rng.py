@@ -23,12 +23,27 @@ loop draws them with :func:`normals`.
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop import vecmath
+from slipbench.errors import UsageError
 
-__all__ = ["M0", "M1", "W0", "W1", "normals", "philox4x32", "seed_key", "uniform_pair"]
+__all__ = [
+    "M0",
+    "M1",
+    "SEED_EXPECTED",
+    "W0",
+    "W1",
+    "check_seed",
+    "normals",
+    "philox4x32",
+    "seed_key",
+    "seed_problem",
+    "uniform_pair",
+]
 
 M0, M1 = 0xD2511F53, 0xCD9E8D57  # Philox4x32 multipliers
 W0, W1 = 0x9E3779B9, 0xBB67AE85  # Weyl key increments (golden ratio, sqrt(3) - 1)
@@ -38,12 +53,38 @@ ONE_BITS = 0x3FF0000000000000  # the exponent of 1.0
 TWO_PI = 2.0 * np.pi
 
 
+#: What a root seed must be: the two 32-bit words of the Philox key (:func:`seed_key`).
+SEED_EXPECTED = "an integer in [0, 2^64)"
+
+
+def seed_problem(seed: object) -> str | None:
+    """None for a root seed (an integer, not a bool, in [0, 2^64)), else
+    :data:`SEED_EXPECTED`: the one test of every seed (``--seed`` of every command, the API's
+    ``seed`` arguments through :func:`check_seed`, ``simulation.seed`` through the config's
+    validator), so each says the same."""
+    if isinstance(seed, bool):
+        return SEED_EXPECTED
+    try:
+        value = operator.index(seed)  # int and numpy integers; not floats, not strings
+    except TypeError:
+        return SEED_EXPECTED
+    return None if 0 <= value < 2**64 else SEED_EXPECTED
+
+
+def check_seed(seed: object, name: str = "seed") -> int:
+    """``seed`` as an int, or ``UsageError`` "NAME: expected an integer in [0, 2^64); found
+    SEED" (the config's form of the same refusal: ``simulation.seed: expected ...``)."""
+    if (expected := seed_problem(seed)) is not None:
+        text = repr(seed)
+        found = text if len(text) <= 60 else text[:57] + "..."
+        msg = f"{name}: expected {expected}; found {found}"
+        raise UsageError(msg)
+    return operator.index(seed)  # type: ignore[call-overload]
+
+
 def seed_key(seed: int) -> tuple[int, int]:
     """The Philox key (seed mod 2^32, seed div 2^32) of a root seed in [0, 2^64)."""
-    seed = int(seed)
-    if not 0 <= seed < 2**64:
-        msg = f"seed must be in [0, 2^64), found {seed}"
-        raise ValueError(msg)
+    seed = check_seed(seed)
     return seed & MASK32, seed >> 32
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     Field,
     SerializerFunctionWrapHandler,
@@ -25,6 +26,7 @@ from pydantic import (
 )
 
 from slipbench.closedloop.controllers import registry
+from slipbench.closedloop.counter_rng import seed_problem
 from slipbench.closedloop.trajectories import SLIP_KINDS, TRAJECTORY_KINDS
 from slipbench.fields import (
     Matrix2,
@@ -221,6 +223,13 @@ class Noise(_Strict):
         return out
 
 
+def _root_seed(value: int) -> int:
+    """``simulation.seed``: the one seed check (``counter_rng.seed_problem``), in its words."""
+    if (expected := seed_problem(value)) is not None:
+        raise ValueError(expected)
+    return value
+
+
 Relative = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=-1.0, lt=1.0)]
 
 
@@ -252,7 +261,9 @@ class Simulation(_Strict):
     runs: Annotated[int, Field(strict=True, ge=1)] = Field(
         20, description="Monte Carlo runs for compare."
     )
-    seed: Annotated[int, Field(strict=True, ge=0)] = Field(0, description="Root seed.")
+    seed: Annotated[int, Field(strict=True), AfterValidator(_root_seed)] = Field(
+        0, description="Root seed, an integer in [0, 2^64) (the 64-bit Philox key)."
+    )
     engine: Literal["compiled", "numpy"] = Field(
         "compiled",
         description="compiled: the numba kernel (same arithmetic, run-parallel); numpy: the "

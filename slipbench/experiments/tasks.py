@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from slipbench.closedloop.counter_rng import check_seed
 from slipbench.config import Config
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import ArtifactError, UsageError
@@ -98,10 +99,10 @@ def compare(
     from slipbench.experiments.score import score_prepared, timing_warnings
 
     n_runs = prep.config.simulation.runs if runs is None else int(runs)
-    n_seed = prep.config.simulation.seed if seed is None else int(seed)
-    if n_runs < 1 or n_seed < 0:
-        msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
+    if n_runs < 1:
+        msg = f"runs must be >= 1, found {n_runs}"
         raise UsageError(msg)
+    n_seed = prep.config.simulation.seed if seed is None else check_seed(seed)
     if chunk is not None and chunk < 1:
         msg = f"chunk must be >= 1, found {chunk}"
         raise UsageError(msg)
@@ -162,10 +163,10 @@ def margins(
     names = parse_axes(axes)
     crit = parse_criterion(DEFAULT_CRITERION if criterion is None else criterion)
     n_runs = prep.config.simulation.runs if runs is None else int(runs)
-    n_seed = prep.config.simulation.seed if seed is None else int(seed)
-    if n_runs < 1 or n_seed < 0:
-        msg = f"runs must be >= 1 and seed >= 0, found runs {n_runs}, seed {n_seed}"
+    if n_runs < 1:
+        msg = f"runs must be >= 1, found {n_runs}"
         raise UsageError(msg)
+    n_seed = prep.config.simulation.seed if seed is None else check_seed(seed)
     scheduler = resolve_scheduler(scheduler, workers, "margins")
     check_budget(n_runs, prep.scenario.steps, 1, 1, "margins")
     certified, note = obtain_gains(prep, gains)  # the first step that may solve or write
@@ -228,13 +229,15 @@ def _sweep_request(
     controllers: Sequence[str] | str | None,
 ):
     """The compare of every certified point (None without ``compare``); ``runs`` >= 1 and
-    ``seed`` >= 0 as in :func:`compare`."""
+    ``seed`` as in :func:`compare`."""
     from slipbench.experiments.prepare import fast_controllers, resolve_controllers
     from slipbench.experiments.sweep import CompareRequest
 
-    if (runs is not None and runs < 1) or (seed is not None and seed < 0):
-        msg = f"runs must be >= 1 and seed >= 0, found runs {runs}, seed {seed}"
+    if runs is not None and runs < 1:
+        msg = f"runs must be >= 1, found {runs}"
         raise UsageError(msg)
+    if seed is not None:
+        seed = check_seed(seed)
     if not compare:
         return None
     if controllers:

@@ -918,3 +918,66 @@ def test_topics_for_a_csv_log_and_a_bad_log_topic_are_refused(workdir, capsys):
     argv = ["compare", "paper.yaml", "--no-plots", "--include-log", "log.csv"]
     _check(workdir, capsys, [*argv, "--log-topic", "pose"], 2, "expected ROLE=TOPIC")
     _check(workdir, capsys, [*argv, "--log-topic", "cmd=/a", "--log-topic", "cmd=/b"], 2, "twice")
+
+
+# ------------------------------------------------------------------- 13. seeds (issue 36)
+
+#: Every command that takes --seed, with arguments that would otherwise run it.
+SEED_COMMANDS = {
+    "compare": ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html"],
+    "sim": ["sim", "paper.yaml", "--no-plots", "--no-html"],
+    "margins": ["margins", "paper.yaml", "--runs", "1", "--no-plots", "--out", "out/margins"],
+    "sweep": ["sweep", "paper.yaml", "--compare", "--grid", "design.R.0=5", "--scheduler", "none"],
+    "robustness": ["robustness", "paper.yaml", "--runs", "1"],
+}
+SEED_WORDS = "expected an integer in [0, 2^64); found"
+
+
+@pytest.mark.parametrize("seed", [str(2**64), str(2**70), "-1"], ids=["2^64", "2^70", "-1"])
+@pytest.mark.parametrize("command", list(SEED_COMMANDS))
+def test_a_seed_outside_64_bits_is_refused_in_the_same_words_by_every_command(
+    workdir, capsys, command, seed
+):
+    argv = [*SEED_COMMANDS[command], "--seed", seed]
+    line = _check(workdir, capsys, argv, 2, f"--seed: {SEED_WORDS} {seed}")
+    assert line == f"slipbench: error: --seed: {SEED_WORDS} {seed}\n"
+
+
+@pytest.mark.parametrize("seed", [str(2**64), "-1"], ids=["2^64", "-1"])
+@pytest.mark.parametrize("command", ["compare", "sim", "margins", "sweep"])
+def test_simulation_seed_outside_64_bits_is_refused_in_the_same_words(
+    workdir, capsys, command, seed
+):
+    argv = [*SEED_COMMANDS[command], "--set", f"simulation.seed={seed}"]
+    _check(workdir, capsys, argv, 2, f"paper.yaml: simulation.seed: {SEED_WORDS} {seed}")
+
+
+def test_the_largest_seed_is_accepted(workdir):
+    from slipbench.config import load_config
+
+    assert load_config("paper.yaml", [f"simulation.seed={2**64 - 1}"]).simulation.seed == 2**64 - 1
+    assert main(["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html",
+                 "--controllers", "canudas", "--seed", str(2**64 - 1)]) == 0  # fmt: skip
+
+
+@pytest.mark.parametrize("call", ["compare", "simulate", "margins", "sweep", "robustness"])
+def test_the_api_refuses_the_same_seeds_in_the_same_words(workdir, call):
+    import slipbench
+    import slipbench.api
+    from slipbench.errors import UsageError
+
+    before = tree(workdir)
+    calls = {
+        "compare": lambda s: slipbench.compare("paper.yaml", seed=s, runs=1),
+        "simulate": lambda s: slipbench.simulate("paper.yaml", seed=s),
+        "margins": lambda s: slipbench.margins("paper.yaml", seed=s, runs=1),
+        "sweep": lambda s: slipbench.sweep(
+            "paper.yaml", {"design.R.0": [5]}, compare=True, seed=s, scheduler="none"
+        ),
+        "robustness": lambda s: slipbench.api.robustness(["paper.yaml"], 1, s),
+    }
+    for seed in (2**64, -1, 1.0, True):
+        with pytest.raises(UsageError) as info:
+            calls[call](seed)
+        assert str(info.value) == f"seed: {SEED_WORDS} {seed!r}"
+    assert tree(workdir) == before
