@@ -57,13 +57,18 @@ def init(
             "reference, widened by 10 % of its span on each side (at least 0.01 m/s).",
         ),
     ] = False,
-    wheel_base: _number("--wheel-base", f"{_NUMBERS}: b, distance between the wheels [m].") = None,
-    max_wheel_speed: _number(
-        "--max-wheel-speed", "v^M, the largest linear wheel speed of the actuators [m/s]."
+    wheel_base: _number(
+        "--wheel-base", f"{_NUMBERS}: b, distance between the wheels [m], in [0.001, 100]."
     ) = None,
-    sample_time: _number("--sample-time", "T_m, the controller's sampling period [s].") = None,
+    max_wheel_speed: _number(
+        "--max-wheel-speed",
+        "v^M, the largest linear wheel speed of the actuators [m/s], in [0.001, 100].",
+    ) = None,
+    sample_time: _number(
+        "--sample-time", "T_m, the controller's sampling period [s], in [0.0001, 0.5]."
+    ) = None,
     max_slip: _number(
-        "--max-slip", "i^M, the largest slip the design covers, in [0, 1) (default 0.2)."
+        "--max-slip", "i^M, the largest slip the design covers, in [0, 0.99] (default 0.2)."
     ) = None,
     name: Annotated[
         str | None,

@@ -21,6 +21,7 @@ from slipbench.errors import UsageError
 __all__ = [
     "DEFAULT_MAX_SLIP",
     "DEFAULT_NAME",
+    "NUMBER_BOUNDS",
     "RULES",
     "Derived",
     "Rules",
@@ -137,6 +138,30 @@ def _sig(x: float, digits: int = 3, how: str = "nearest") -> float:
     return float(op(x * scale) / scale)
 
 
+#: The range of each of ``init``'s numbers: option -> (lowest, highest, unit).  Upper ends: a
+#: robot 100 m wide or with wheels at 100 m/s is none ``init`` is for, and these keep every
+#: derived design inside the design's own bounds (lengths, speeds, times <= 10^6, Q and R
+#: entries <= 10^12, :mod:`slipbench.design.spec`: R = diag(1/eta^2, (b/2)^2/eta^2) grows as
+#: (b/v^M)^2, so b and v^M must not be 10^6 apart); the sample time's is the trajectory's
+#: (``Rules.period / Rules.min_samples``, 0.5 s with :data:`RULES`).  Lower ends: 1 mm,
+#: 1 mm/s, 0.1 ms (a 10 kHz loop); the slip's range is [0, 0.99] (1 % of the traction left;
+#: at 0.999999 the derived Q passes 10^12).  Numbers beyond them are refused before anything
+#: is derived (1e308 or 1e-308 overflowed in the derivation or the solver).
+NUMBER_BOUNDS: dict[str, tuple[float, float, str]] = {
+    "--wheel-base": (1e-3, 100.0, "m"),
+    "--max-wheel-speed": (1e-3, 100.0, "m/s"),
+    "--sample-time": (1e-4, RULES.period / RULES.min_samples, "s"),
+    "--max-slip": (0.0, 0.99, "-"),
+}
+
+
+def _range(option: str, hi: float) -> str:
+    lo, _, unit = NUMBER_BOUNDS[option]
+    if option == "--max-slip":
+        return f"a slip in [{lo:g}, {hi:g}]"
+    return f"a number in [{lo:g}, {hi:g}] [{unit}]"
+
+
 def check_numbers(
     wheel_base: float,
     max_wheel_speed: float,
@@ -146,29 +171,28 @@ def check_numbers(
     rules: Rules = RULES,
 ) -> None:
     """Refuse numbers no design can be derived from (see :func:`derive_design`, Raises)."""
-    for option, value in (
-        ("--wheel-base", wheel_base),
-        ("--max-wheel-speed", max_wheel_speed),
-        ("--sample-time", sample_time),
-        ("--max-slip", max_slip),
-    ):
+    numbers = {
+        "--wheel-base": wheel_base,
+        "--max-wheel-speed": max_wheel_speed,
+        "--sample-time": sample_time,
+        "--max-slip": max_slip,
+    }
+    for option, value in numbers.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
             msg = f"{option}: expected a number, found {value!r}"
             raise UsageError(msg)
         if not math.isfinite(value):
             msg = f"{option}: expected a finite number, found {value!r}"
             raise UsageError(msg)
-    for option, value, unit in (
-        ("--wheel-base", wheel_base, "m"),
-        ("--max-wheel-speed", max_wheel_speed, "m/s"),
-        ("--sample-time", sample_time, "s"),
-    ):
-        if value <= 0:
-            msg = f"{option}: expected a number > 0 [{unit}], found {value:g}"
+    for option, value in numbers.items():
+        lo, hi, _ = NUMBER_BOUNDS[option]
+        if option == "--sample-time":  # too long: said in the trajectory's words, below
+            hi = rules.period / rules.min_samples
+            if value > hi:
+                continue
+        if not lo <= value <= hi:
+            msg = f"{option}: expected {_range(option, hi)}, found {value:g}"
             raise UsageError(msg)
-    if not 0 <= max_slip < 1:
-        msg = f"--max-slip: expected a slip in [0, 1), found {max_slip:g}"
-        raise UsageError(msg)
     if not isinstance(name, str) or not _NAME.match(name) or len(name) > 100:
         msg = (
             f"--name: expected letters, digits, '_', '.' or '-' (first a letter or digit, at "
@@ -219,9 +243,9 @@ def derive_design(
     Raises
     ------
     UsageError
-        A number that is not finite, not positive (b, v^M, T_m), a slip outside [0, 1), a
-        sample time too long for the trajectory, or a name the config refuses; one line naming
-        the option.
+        A number that is not finite or outside its range (:data:`NUMBER_BOUNDS`: b, v^M in
+        [1 mm, 100 m] and [1 mm/s, 100 m/s], T_m from 0.1 ms, i^M in [0, 0.99]), a sample time
+        too long for the trajectory, or a name the config refuses; one line naming the option.
     """
     check_numbers(wheel_base, max_wheel_speed, sample_time, max_slip, name, rules)
     r = rules

@@ -158,26 +158,51 @@ def test_the_issues_robots_certify_through_init_and_then_through_synth(workdir, 
     assert "certificate: PASSED" in capsys.readouterr().out
 
 
+# the ranges of init's numbers (issue 36), as the error lines and --help state them
+B_RANGE = "--wheel-base: expected a number in [0.001, 100] [m]"
+V_RANGE = "--max-wheel-speed: expected a number in [0.001, 100] [m/s]"
+T_RANGE = "--sample-time: expected a number in [0.0001, 0.5] [s]"
+I_RANGE = "--max-slip: expected a slip in [0, 0.99]"
 BAD = [
-    ("b-zero", ["--wheel-base", "0"], "--wheel-base: expected a number > 0 [m], found 0"),
-    ("b-negative", ["--wheel-base", "-0.3"], "--wheel-base: expected a number > 0"),
+    ("b-zero", ["--wheel-base", "0"], B_RANGE + ", found 0"),
+    ("b-negative", ["--wheel-base", "-0.3"], B_RANGE),
     ("b-nan", ["--wheel-base", "nan"], "--wheel-base: expected a finite number"),
     ("b-inf", ["--wheel-base", "inf"], "--wheel-base: expected a finite number"),
     ("b-overflow", ["--wheel-base", "1e999"], "--wheel-base: expected a finite number"),
     ("b-text", ["--wheel-base", "wide"], "--wheel-base"),
-    ("v-zero", ["--max-wheel-speed", "0"], "--max-wheel-speed: expected a number > 0 [m/s]"),
-    ("v-negative", ["--max-wheel-speed", "-1"], "--max-wheel-speed: expected a number > 0"),
+    ("v-zero", ["--max-wheel-speed", "0"], V_RANGE),
+    ("v-negative", ["--max-wheel-speed", "-1"], V_RANGE),
     ("v-nan", ["--max-wheel-speed", "nan"], "--max-wheel-speed: expected a finite number"),
     ("v-minus-inf", ["--max-wheel-speed", "-inf"], "--max-wheel-speed: expected a finite"),
-    ("T-zero", ["--sample-time", "0"], "--sample-time: expected a number > 0 [s], found 0"),
-    ("T-negative", ["--sample-time", "-0.01"], "--sample-time: expected a number > 0"),
+    ("T-zero", ["--sample-time", "0"], T_RANGE + ", found 0"),
+    ("T-negative", ["--sample-time", "-0.01"], T_RANGE),
     ("T-nan", ["--sample-time", "nan"], "--sample-time: expected a finite number"),
     ("T-inf", ["--sample-time", "inf"], "--sample-time: expected a finite number"),
     ("T-longer-than-the-trajectory", ["--sample-time", "30"], "too long for the trajectory"),
     ("T-too-few-samples", ["--sample-time", "0.6"], "needs T_m <= 0.5 s"),
-    ("slip-negative", ["--max-slip", "-0.1"], "--max-slip: expected a slip in [0, 1), found -0.1"),
-    ("slip-one", ["--max-slip", "1"], "--max-slip: expected a slip in [0, 1), found 1"),
-    ("slip-above-one", ["--max-slip", "1.5"], "--max-slip: expected a slip in [0, 1)"),
+    ("slip-negative", ["--max-slip", "-0.1"], I_RANGE + ", found -0.1"),
+    ("slip-one", ["--max-slip", "1"], I_RANGE + ", found 1"),
+    ("slip-above-one", ["--max-slip", "1.5"], I_RANGE),
+    # issue 36: beyond the design's bounds (10^6) or below a physical floor, never an overflow
+    ("b-huge", ["--wheel-base", "1e308"], B_RANGE + ", found 1e+308"),
+    ("b-tiny", ["--wheel-base", "1e-308"], B_RANGE + ", found 1e-308"),
+    (
+        "b-above-design-bound",
+        ["--wheel-base", "2e6"],
+        B_RANGE,
+    ),
+    ("b-below-1mm", ["--wheel-base", "0.0009"], B_RANGE),
+    ("v-huge", ["--max-wheel-speed", "1e308"], V_RANGE + ", found 1e+308"),
+    ("v-tiny", ["--max-wheel-speed", "1e-308"], V_RANGE + ", found 1e-308"),
+    (
+        "v-above-100",
+        ["--max-wheel-speed", "101"],
+        V_RANGE,
+    ),
+    ("T-tiny", ["--sample-time", "1e-308"], T_RANGE + ", found 1e-308"),
+    ("T-below-0.1ms", ["--sample-time", "9e-5"], T_RANGE),
+    ("T-huge", ["--sample-time", "1e308"], "needs T_m <= 0.5 s"),
+    ("slip-near-one", ["--max-slip", "0.999999"], I_RANGE + ", found 0.999999"),
     ("slip-nan", ["--max-slip", "nan"], "--max-slip: expected a finite number"),
     ("name-bad", ["--name", "my robot"], "--name: expected letters, digits"),
     ("name-empty", ["--name", ""], "--name: expected letters, digits"),
@@ -241,6 +266,11 @@ def test_an_existing_file_is_not_overwritten_and_nothing_is_solved(workdir, caps
         {"max_slip": 1.0},
         {"sample_time": 25.0},
         {"name": "a/b"},
+        {"wheel_base": 1e308},
+        {"wheel_base": 1e-308},
+        {"max_wheel_speed": 1e308},
+        {"sample_time": 1e-308},
+        {"max_slip": 0.999999},
     ],
 )
 def test_the_api_refuses_the_same_numbers(kwargs, monkeypatch):
@@ -252,3 +282,26 @@ def test_the_api_refuses_the_same_numbers(kwargs, monkeypatch):
         check_numbers(**{"max_slip": 0.2, "name": "ok", **numbers})
     with pytest.raises(UsageError, match="one or the other"):
         slipbench.init_config("jackal", wheel_base=0.3)
+
+
+def test_the_ranges_are_inside_the_designs_bounds_and_said_in_the_help(capsys):
+    from slipbench.config.derive import NUMBER_BOUNDS
+    from slipbench.design.spec import MAX_MAGNITUDE
+
+    for option, (lo, hi, _) in NUMBER_BOUNDS.items():
+        assert 0 <= lo < hi <= MAX_MAGNITUDE, option
+    assert NUMBER_BOUNDS["--sample-time"][1] == RULES.period / RULES.min_samples
+    assert NUMBER_BOUNDS["--max-slip"][1] < 1
+    assert main(["init", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for option, (lo, hi, _) in NUMBER_BOUNDS.items():
+        assert f"in [{lo:g}, {hi:g}]" in text, option
+
+
+CORNERS = list(itertools.product((1e-3, 100), (1e-3, 100), (1e-4, 0.5), (0.0, 0.99)))
+
+
+@pytest.mark.parametrize(("b", "v", "T", "i"), CORNERS)
+def test_every_corner_of_the_ranges_derives_a_design_the_spec_accepts(b, v, T, i):
+    # in range, the derived design is never refused for its numbers (only a solve decides)
+    DesignSpec.from_config(parse_config(derive_design(b, v, T, i).data, "corner"))
