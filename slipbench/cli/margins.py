@@ -60,7 +60,8 @@ def margins(
             "--criterion",
             help="What passes, besides 'no run diverges': METRIC<=Kx (the mean over the runs at "
             "most K times the controller's ideal-plant value) or METRIC<=V (absolute, in the "
-            "metric's unit).",
+            "metric's unit); METRIC a closed-loop metric of compare, not diverged_fraction and "
+            "not the wall time step_time_us (it depends on the machine's load).",
         ),
     ] = api.MARGIN_CRITERION,
     out: Annotated[

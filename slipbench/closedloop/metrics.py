@@ -24,6 +24,7 @@ from slipbench.closedloop.traces import SUM_COLUMNS, MetricSpec, RunSums, Traces
 __all__ = [
     "METRICS",
     "RUN_SHARES",
+    "TIMING_METRICS",
     "Summary",
     "metrics_from_sums",
     "per_run_metrics",
@@ -66,6 +67,10 @@ METRICS: dict[str, tuple[str, str]] = {
         "load excluded), or the controller calls alone on the numpy loop",
     ),
 }
+
+#: Metrics that are wall time: they depend on the machine and its load, not on the closed loop
+#: (never regressed, never a margins criterion).
+TIMING_METRICS = ("step_time_us",)
 
 #: Metrics that are shares of runs: summarised over every run, diverged or not (a NaN per-run
 #: value is a run the share does not count).

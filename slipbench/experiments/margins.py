@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from slipbench.closedloop.metrics import METRICS
+from slipbench.closedloop.metrics import METRICS, TIMING_METRICS
 from slipbench.closedloop.plant import PlantModel
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import UsageError
@@ -58,6 +58,7 @@ from slipbench.experiments.prepare import Prepared
 
 __all__ = [
     "AXES",
+    "CRITERION_METRICS",
     "DEFAULT_CRITERION",
     "Bracket",
     "Criterion",
@@ -72,6 +73,12 @@ __all__ = [
     "run_margins",
 ]
 
+#: The metrics a criterion may bound: those of the closed loop; not ``diverged_fraction`` (no
+#: run may diverge anyway) and not the wall time (:data:`TIMING_METRICS`: the margins would
+#: depend on the machine's load).
+CRITERION_METRICS = tuple(
+    k for k in METRICS if k != "diverged_fraction" and k not in TIMING_METRICS
+)
 #: The default criterion (besides "no run diverges").
 DEFAULT_CRITERION = "rms_e_y<=2x"
 #: Bisection steps of a real-valued axis (the bracket shrinks to 1/2^steps of the scan step).
@@ -112,7 +119,7 @@ class Criterion:
 
 def parse_criterion(text: str | Criterion) -> Criterion:
     """``METRIC<=Kx`` (relative to the ideal plant) or ``METRIC<=V`` (absolute); METRIC one of
-    :data:`~slipbench.closedloop.metrics.METRICS`, K and V finite and > 0.
+    :data:`CRITERION_METRICS` (the closed loop's metrics, not wall time), K and V finite and > 0.
 
     Raises
     ------
@@ -126,9 +133,14 @@ def parse_criterion(text: str | Criterion) -> Criterion:
         msg = f"--criterion {str(text)[:60]!r}: {_GRAMMAR}"
         raise UsageError(msg)
     metric, number, rel = m.groups()
-    if metric not in METRICS or metric == "diverged_fraction":
-        known = ", ".join(k for k in METRICS if k != "diverged_fraction")
-        msg = f"--criterion {text!r}: unknown metric {metric!r}; expected one of {known}"
+    if metric not in CRITERION_METRICS:
+        known = ", ".join(CRITERION_METRICS)
+        why = (
+            f"{metric} is wall time (it depends on the machine's load, not on the plant)"
+            if metric in TIMING_METRICS
+            else f"unknown metric {metric!r}"
+        )
+        msg = f"--criterion {text!r}: {why}; expected one of {known}"
         raise UsageError(msg)
     try:
         bound = float(number)

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from slipbench.closedloop.metrics import TIMING_METRICS
 from slipbench.config import Config, load_config
 from slipbench.errors import ArtifactError, UsageError
 from slipbench.experiments.compare import run_compare
@@ -121,7 +122,7 @@ TOLERANCES = {
     "metrics from fresh gains": max(FRESH_GAINS_RTOL.values()),
 }
 #: Wall-clock timings are not regressed.
-EXCLUDED_METRICS = ("step_time_us",)
+EXCLUDED_METRICS = TIMING_METRICS
 
 
 # ---------------------------------------------------------------------------- snapshots

@@ -623,6 +623,13 @@ MARGINS_CASES = [
     ("axis-none", ["--axes", ","], "--axes: name at least one of delay"),
     ("criterion-metric", ["--criterion", "rms_e_z<=2x"], "unknown metric 'rms_e_z'"),
     ("criterion-diverged", ["--criterion", "diverged_fraction<=1"], "unknown metric"),
+    # issue 36: wall time would make the margins depend on the machine's load
+    (
+        "criterion-timing",
+        ["--criterion", "step_time_us<=2x"],
+        ("step_time_us is wall time", "expected one of rms_e_x, rms_e_y"),
+    ),
+    ("criterion-timing-absolute", ["--criterion", "step_time_us<=50"], "is wall time"),
     ("criterion-malformed", ["--criterion", "rms_e_y<2x"], "expected METRIC<=Kx"),
     ("criterion-no-bound", ["--criterion", "rms_e_y<="], "expected METRIC<=Kx"),
     ("criterion-zero", ["--criterion", "rms_e_y<=0x"], "the bound must be a positive number"),
@@ -646,6 +653,23 @@ MARGINS_CASES = [
 def test_bad_margins_inputs_are_refused_in_one_line(workdir, capsys, extra, needle):
     argv = ["margins", "paper.yaml", "--out", "out/margins", *extra]
     _check(workdir, capsys, argv, 2, needle)
+
+
+def test_a_criterion_names_the_metrics_allowed_and_never_a_timing_one():
+    from slipbench.closedloop.metrics import METRICS, TIMING_METRICS
+    from slipbench.errors import UsageError
+    from slipbench.experiments.margins import CRITERION_METRICS, parse_criterion
+
+    assert "step_time_us" in TIMING_METRICS
+    assert set(CRITERION_METRICS) == set(METRICS) - {"diverged_fraction", *TIMING_METRICS}
+    for metric in TIMING_METRICS:
+        with pytest.raises(UsageError) as info:
+            parse_criterion(f"{metric}<=2x")
+        line = str(info.value)
+        assert f"expected one of {', '.join(CRITERION_METRICS)}" in line
+        assert all(m not in line.split("expected one of")[1] for m in TIMING_METRICS)
+    for metric in CRITERION_METRICS:
+        assert parse_criterion(f"{metric}<=2x").metric == metric
 
 
 def test_margins_api_refuses_runs_zero_before_any_work(workdir, monkeypatch):
