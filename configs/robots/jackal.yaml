@@ -22,7 +22,7 @@ design:
   formulation: delta  # delta: (25) divided by T_m, in W = F S + G Y, with the decision variables scaled by error_max and (eta_bar, eta_bar/b) -- well conditioned at any T_m; shift: (25) as printed (ill-conditioned as T_m shrinks). Same feasible set and mu.
   input_bounds: upper  # upper: (35) bounds the wheel commands by v^M (the paper); both: also from below by robot.min_wheel_speed, LMIs of the form of (35) with the margin v_ref^lo/(1 - i^lo) - min_wheel_speed [m/s].
   slip_estimate_error: 0  # delta: bound on |i_w - i_hat_w| the design tolerates [-], 0 <= delta < slip hi - lo; 0 (the paper): exact slip; > 0: problem (40) robust to estimates off by up to delta.
-  solver_options: {}  # Settings passed to the solver (names and types of the solver's own settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).
+  solver_options: {}  # Settings merged into every rung of the solver's settings ladder, these winning (names and types of the solver's own settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).
 trajectory:
   kind: sinusoid  # one of: paper, line, circle, figure_eight, sinusoid, csv, rosbag (paper: paper)
   duration: 20  # Length of the experiment [s]. (paper: 60)
@@ -40,7 +40,7 @@ simulation:
     heading_std: 0.005  # Std of measured theta [rad]. (paper: 0.005)
     slip_std: 0.01  # Std of the slip estimate the controllers receive [-]. (paper: 0.01)
   runs: 20  # Monte Carlo runs for compare. (paper: 20)
-  seed: 0  # Root seed. (paper: 0)
+  seed: 0  # Root seed, an integer in [0, 2^64) (the 64-bit Philox key). (paper: 0)
   engine: compiled  # compiled: the numba kernel (same arithmetic, run-parallel); numpy: the reference loop. Controllers the kernel cannot run use numpy.
   divergence_limit: 5  # A run whose error norm |e| exceeds this [m, rad] is stopped, diverged.
 controllers:

@@ -163,8 +163,9 @@ class Design(_Strict):
     )
     solver_options: dict[str, bool | int | float | str] = Field(
         default_factory=dict,
-        description="Settings passed to the solver (names and types of the solver's own "
-        "settings, e.g. clarabel max_iter: 200, tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).",
+        description="Settings merged into every rung of the solver's settings ladder, these "
+        "winning (names and types of the solver's own settings, e.g. clarabel max_iter: 200, "
+        "tol_gap_rel: 1.0e-9; scs eps_abs: 1.0e-9).",
     )
 
     @field_validator("slip_estimate_error")

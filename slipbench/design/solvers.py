@@ -6,6 +6,7 @@ Settings are checked by name and type before any solve, so a typo in
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 __all__ = [
@@ -76,6 +77,29 @@ def solver_settings(solver: str) -> dict[str, type]:
     }
 
 
+#: Float settings that may be +inf: "no limit" (Clarabel's default time_limit is inf).
+_UNLIMITED = {("clarabel", "time_limit"), ("scs", "time_limit_secs")}
+#: Int settings that may be negative (SCS: a negative lookback selects type-I acceleration).
+_SIGNED = {("scs", "acceleration_lookback")}
+
+
+def _out_of_range(solver: str, key: str, value: Any) -> str | None:
+    """What a number must be when ``value`` is not that, else None: every float setting of
+    these solvers (tolerances, scalings, step fractions, time limits) is finite and >= 0 (NaN
+    and inf reached the solver and ended in a status no rung could fix), every int setting
+    (iterations, threads) >= 0, with the exceptions :data:`_UNLIMITED` and :data:`_SIGNED`."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    if isinstance(value, float):
+        unlimited = (solver, key) in _UNLIMITED
+        if math.isnan(value) or value < 0 or (math.isinf(value) and not unlimited):
+            return "a float >= 0 (or inf, no limit)" if unlimited else "a finite float >= 0"
+        return None
+    if value < 0 and (solver, key) not in _SIGNED:
+        return "an int >= 0"
+    return None
+
+
 def check_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
     """``options`` with ints promoted where the setting is a float.
 
@@ -83,8 +107,9 @@ def check_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
     ------
     ValueError
         ``"@<key>: <what is wrong>"`` for the first unknown setting (with the closest known
-        names), the first value of the wrong type or not among a setting's choices (CVXOPT's
-        ``kktsolver``); the leading ``@`` tells the config's
+        names), the first value of the wrong type, out of range (a float NaN, infinite or
+        negative, an int negative: ``_out_of_range``) or not among a setting's choices
+        (CVXOPT's ``kktsolver``); the leading ``@`` tells the config's
         error formatter to name ``<key>`` under ``design.solver_options``.
     """
     import difflib
@@ -102,6 +127,9 @@ def check_options(solver: str, options: dict[str, Any]) -> dict[str, Any]:
         if not isinstance(value, want) or (want is not bool and isinstance(value, bool)):
             article = "an" if want is int else "a"
             msg = f"@{key}: expected {article} {want.__name__} for {solver}; found {value!r}"
+            raise ValueError(msg)
+        if (why := _out_of_range(solver, key, value)) is not None:
+            msg = f"@{key}: expected {why} for {solver}; found {value!r}"
             raise ValueError(msg)
         choices = _CHOICES.get((solver, key))
         if choices is not None and value not in choices:

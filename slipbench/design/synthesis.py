@@ -206,10 +206,10 @@ _CVXOPT_RUNGS = (
     Attempt(None, "cvxopt", _CVXOPT_ROBUST, "CVXOPT with cvxpy's LDL KKT solver (slowest)"),
 )
 
-#: The attempts tried in turn, per configured solver, when ``design.solver_options`` is empty,
-#: until a solve gives a proof of infeasibility or an answer that certifies (given options are
-#: used alone, in the spec's form).  Clarabel: tight tolerances first (the delta form is
-#: conditioned well enough to reach them, and mu is then accurate to ~1e-8); then longer
+#: The attempts tried in turn, per configured solver, until a solve gives a proof of
+#: infeasibility or an answer that certifies (``design.solver_options`` are merged into every
+#: rung, the user's keys winning: :func:`ladder`).  Clarabel: tight tolerances first (the delta
+#: form is conditioned well enough to reach them, and mu is then accurate to ~1e-8); then longer
 #: equilibration and tighter iterative refinement, which on the robot configs of
 #: ``configs/robots/`` turn Clarabel's ``optimal_inaccurate`` into ``optimal`` (measured: no one
 #: setting certifies all of them and the paper config at T_m = 0.002 .. 0.1 s; this ladder does);
@@ -232,25 +232,53 @@ LADDERS: dict[str, tuple[Attempt, ...]] = {
 def ladder(spec: DesignSpec, solver: str, solver_options: dict | None = None) -> list[Attempt]:
     """The attempts :func:`synthesize` makes for ``spec``, in order, each in a definite form.
 
+    ``solver_options`` (``design.solver_options``, settings of ``solver``) are merged into every
+    rung of the ladder, the user's keys winning over the rung's: ``{verbose: true}`` or a
+    larger ``max_iter`` leaves the ladder, and what it certifies, as it is.  A rung of another
+    solver (Clarabel's CVXOPT tail, CVXOPT's Clarabel rungs) takes those of the settings it has
+    under the same name and type (``verbose``); a rung the merge makes the same as an earlier
+    one is not tried twice.
+
     Raises
     ------
     SolverFailed
         For a solver without a ladder.
     """
     form = spec.formulation
-    if solver_options:
-        return [Attempt(form, solver, dict(solver_options), "design.solver_options")]
     rungs = LADDERS.get(solver)
     if rungs is None:
         msg = f"unknown solver {solver!r}; expected one of {sorted(LADDERS)}"
         raise SolverFailed(msg)
-    return [
-        dataclasses.replace(a, formulation=form, options=dict(a.options))
-        if a.formulation is None
-        else a
-        for a in rungs
-        if a.formulation != form
-    ]
+    given = dict(solver_options or {})
+    out: list[Attempt] = []
+    for a in rungs:
+        if a.formulation == form:
+            continue  # an alternative for specs in another form
+        options = {**a.options, **_carried(given, solver, a.solver)}
+        attempt = dataclasses.replace(a, formulation=a.formulation or form, options=options)
+        if all(_key(attempt) != _key(b) for b in out):
+            out.append(attempt)
+    return out
+
+
+def _key(a: Attempt) -> tuple:
+    return a.formulation, a.solver, tuple(sorted(a.options.items()))
+
+
+def _carried(options: dict, solver: str, to: str) -> dict:
+    """The settings of ``solver`` in ``options`` that a rung of solver ``to`` takes: all of them
+    for the same solver, else those ``to`` has under the same name and type."""
+    if not options or to == solver:
+        return options
+    from slipbench.design.solvers import check_options
+
+    out = {}
+    for key, value in options.items():
+        try:
+            out |= check_options(to, {key: value})
+        except ValueError:
+            continue
+    return out
 
 
 _N_PSI = 8
@@ -778,11 +806,12 @@ def synthesize(
     spec : DesignSpec
         A checked design (``DesignSpec.from_config`` refuses meaningless ones).
     solver : {"clarabel", "cvxopt", "scs"}
-        Conic solver (its ladder, :data:`LADDERS`, when ``solver_options`` is empty).
+        Conic solver asked first (its ladder, :data:`LADDERS`).
     problem : Problem40, optional
         A problem to re-use (a sweep builds one and re-solves it); a new one by default.
     solver_options : dict, optional
-        Passed to the solver (e.g. ``{"max_iters": 10}`` for SCS).
+        Settings of ``solver`` merged into every rung of its ladder, the given keys winning
+        (e.g. ``{"max_iters": 10}`` for SCS; see :func:`ladder`).
     diagnose : bool
         On infeasibility, re-solve without each constraint group to name the culprit.
     fixed : bool

@@ -380,7 +380,8 @@ def advise(config: Config, *, budget_s: float = 12.0, steps: int = 5) -> tuple[S
         switches.append(
             (
                 "design.solver_options={}",
-                "no solver settings: synth then tries its documented settings ladder",
+                "no solver settings: synth then tries its documented settings ladder without "
+                "the given ones merged into each rung",
             )
         )
     for text, why in switches:

@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 
 from slipbench.config import load_config
 from slipbench.design.spec import DesignSpec, matrix_sqrt
-from slipbench.design.synthesis import Problem40, SolveOutcome, synthesize
+from slipbench.design.synthesis import Problem40, SolveOutcome, ladder, synthesize
 from slipbench.errors import DesignInfeasible, SolverFailed
 
 from ..conftest import PAPER_YAML
@@ -133,7 +133,8 @@ def test_optimal_inaccurate_is_refused(paper_spec):
 @pytest.mark.fault
 def test_solver_exception_becomes_solver_failed(paper_spec):
     with pytest.raises(SolverFailed, match="failed on problem"):
-        synthesize(paper_spec, "clarabel", solver_options={"max_iter": -1})
+        # every rung of SCS's ladder gets it (a config refuses it: test_reliability_solvers.py)
+        synthesize(paper_spec, "scs", solver_options={"max_iters": -1})
 
 
 @pytest.mark.fault
@@ -191,12 +192,35 @@ def test_the_shift_form_at_20_ms_certifies_on_the_cvxopt_rung():
     assert r.mu == pytest.approx(121.5727, rel=1e-5)  # the delta form's mu (guide table)
 
 
-def test_given_solver_options_are_used_alone_and_recorded(paper_spec):
-    opts = {"max_iter": 200, "tol_gap_rel": 1e-9}
+def test_given_solver_options_are_merged_into_every_rung_and_recorded(paper_spec, paper_result):
+    # issue 36: given options replaced the whole ladder, so {verbose: true} ended uncertified
+    opts = {"max_iter": 400, "tol_gap_rel": 1e-9}
     r = synthesize(paper_spec, solver_options=opts)
-    assert r.solver_options == opts
-    assert len(r.attempts) == 1
-    assert r.attempts[0].startswith("delta form, clarabel max_iter=200, tol_gap_rel=1e-09")
+    assert r.certificate.passed
+    assert r.solver_options == {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-9, "tol_feas": 1e-10,
+                                "max_iter": 400}  # fmt: skip
+    assert r.attempts[0].startswith("delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-09")
+    assert r.mu == pytest.approx(paper_result.mu, rel=1e-6)
+
+
+def test_the_ladder_with_options_is_the_ladder_with_the_users_keys_winning(paper_spec):
+    plain = ladder(paper_spec, "clarabel")
+    given = {"verbose": True, "tol_feas": 1e-9}
+    merged = ladder(paper_spec, "clarabel", given)
+    assert [(a.formulation, a.solver, a.after_crash) for a in merged] == [
+        (a.formulation, a.solver, a.after_crash) for a in plain
+    ]
+    for a, b in zip(plain, merged, strict=True):
+        if b.solver == "clarabel":
+            assert b.options == {**a.options, **given}
+        else:  # CVXOPT's rungs take the settings CVXOPT has: verbose, not tol_feas
+            assert b.options == {**a.options, "verbose": True}
+    # a rung the merge makes equal to an earlier one is not tried twice: with rung 1's
+    # tolerances given, rungs 4, 5, 6 (refinement, equilibration, defaults) become 3, 2, 1
+    tight = ladder(paper_spec, "clarabel", dict(plain[0].options))
+    assert len(tight) == len(plain) - 3
+    assert len({(a.formulation, a.solver, tuple(a.options.items())) for a in tight}) == len(tight)
+    assert ladder(paper_spec, "clarabel", {}) == plain
 
 
 def test_an_infeasible_delta_design_is_proved_infeasible_in_the_shift_form():
@@ -245,7 +269,10 @@ def test_the_ladder_is_the_documented_list_of_attempts(paper_spec):
         "shift form, scs defaults",
     ]
     given = ladder(paper_spec, "scs", {"max_iters": 5})
-    assert [a.describe() for a in given] == ["delta form, scs max_iters=5"]
+    assert [a.describe() for a in given] == [  # merged into each rung (issue 36)
+        "delta form, scs max_iters=5",
+        "shift form, scs max_iters=5",
+    ]
     with pytest.raises(SolverFailed, match="unknown solver"):
         ladder(paper_spec, "nope")
 
