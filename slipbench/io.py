@@ -36,6 +36,7 @@ __all__ = [
     "require_file",
     "staged_directory",
     "staged_output",
+    "stdout_to_stderr",
     "utc_timestamp",
     "write_text",
 ]
@@ -237,6 +238,49 @@ def deferred_sigint() -> Iterator[None]:
             signal.signal(s, handler)
     if caught:
         raise KeyboardInterrupt
+
+
+def _flush_all() -> None:
+    """Flush Python's stdout and stderr and C's stdio buffers (SCS prints with printf)."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            stream.flush()
+    with contextlib.suppress(OSError, AttributeError, TypeError):
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextlib.contextmanager
+def stdout_to_stderr(active: bool = True) -> Iterator[None]:
+    """While the block runs (when ``active``), file descriptor 1 is a copy of 2: what a
+    solver prints on stdout -- Clarabel from Rust, SCS from C, CVXOPT and cvxpy from Python
+    with ``verbose`` -- goes to stderr, so that with ``--json`` stdout carries only the JSON
+    object.  Stdout is restored after (buffers flushed first, so nothing printed inside
+    reaches it later).  A closed stdout or stderr leaves everything as it is."""
+    if not active:
+        yield
+        return
+    _flush_all()
+    try:
+        saved = os.dup(1)
+    except OSError:
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+    except OSError:
+        os.close(saved)
+        yield
+        return
+    try:
+        yield
+    finally:
+        _flush_all()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _pid_alive(pid: int) -> bool:

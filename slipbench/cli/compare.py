@@ -23,7 +23,7 @@ from slipbench.cli.common import (
 )
 from slipbench.cli.score import log_topic_map
 from slipbench.errors import UsageError
-from slipbench.io import json_text, staged_output
+from slipbench.io import json_text, staged_output, stdout_to_stderr
 
 GainsOpt = Annotated[
     Path | None,
@@ -99,7 +99,8 @@ def _run(
         # fails here, before any solve, if --out is unwritable
         with staged_output(out_dir) as stage:
             steps = prep.scenario.steps * len(prep.controllers)
-            with progress(steps, "simulating") as step:
+            # with --json, a verbose solver's log (a solve for the gains) goes to stderr
+            with progress(steps, "simulating") as step, stdout_to_stderr(json_out):
                 t0 = time.perf_counter()
                 result = api.compare(
                     prep,

@@ -22,7 +22,7 @@ from slipbench.cli.common import (
     controller_list,
     echo,
 )
-from slipbench.io import json_text, staged_output
+from slipbench.io import json_text, staged_output, stdout_to_stderr
 
 _AXES = ",".join(api.MARGIN_AXES)
 
@@ -105,17 +105,18 @@ def margins(
         typer.echo(f"slipbench: warning: {warning}", err=True)
     t0 = time.perf_counter()
     with staged_output(out_dir) as stage:  # an unwritable --out fails here, before any solve
-        result = api.margins(
-            cfg,
-            gains,
-            controllers=names,
-            runs=runs,
-            seed=seed,
-            axes=axes,
-            criterion=criterion,
-            scheduler=scheduler,
-            workers=workers,
-        )
+        with stdout_to_stderr(json_out):  # with --json, a verbose solver's log to stderr
+            result = api.margins(
+                cfg,
+                gains,
+                controllers=names,
+                runs=runs,
+                seed=seed,
+                axes=axes,
+                criterion=criterion,
+                scheduler=scheduler,
+                workers=workers,
+            )
         written = result.write(stage, plots=not no_plots)
         if not no_html:
             figures = [p for p in written if p.suffix == ".png"]

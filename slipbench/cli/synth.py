@@ -16,7 +16,7 @@ from slipbench.errors import (
     DesignUncertified,
     SolverFailed,
 )
-from slipbench.io import json_text
+from slipbench.io import json_text, stdout_to_stderr
 
 _STATUS = {
     DesignRefused: "refused",
@@ -96,11 +96,13 @@ def synth(
     """
     cfg = api.load_config(config, set_)
     try:
-        outcome = api.ensure_gains(
-            api.prepare(cfg, closed_loop=False, source=str(config)), out, force=force
-        )
+        with stdout_to_stderr(json_out):  # a verbose solver's log: stdout is the JSON's
+            outcome = api.ensure_gains(
+                api.prepare(cfg, closed_loop=False, source=str(config)), out, force=force
+            )
     except DesignError as exc:
-        suggestions = _advice(cfg, exc, advice)
+        with stdout_to_stderr(json_out):
+            suggestions = _advice(cfg, exc, advice)
         if json_out:
             body = _failure_json(cfg, exc, suggestions)
             if _searched(exc, advice) and not suggestions:

@@ -139,3 +139,59 @@ def test_console_script_end_to_end(tmp_path):
         gains = f["gains"][()]
     assert np.all(np.isfinite(gains))
     assert ROOT.exists()
+
+
+_QUICK = ["--runs", "1", "--controllers", "canudas", "--no-plots", "--no-html"]
+_VERBOSE = "design.solver_options={verbose: true}"
+
+
+@pytest.mark.parametrize(
+    ("command", "sets", "code", "status", "banner"),
+    [
+        (["synth", "--no-advice"], [_VERBOSE], 0, "certified", "Clarabel.rs"),
+        (  # SCS prints from C (printf), and fails here: the failure's JSON object alone too
+            ["synth", "--no-advice"],
+            ["design.solver=scs", "design.solver_options={verbose: true, max_iters: 50}"],
+            3,
+            "solver_failed",
+            "SCS v",
+        ),
+        # the commands that solve for their gains first
+        (["compare", *_QUICK], [_VERBOSE, "simulation.engine=numpy"], 0, None, "Clarabel.rs"),
+        (
+            ["margins", *_QUICK, "--axes", "delay"],
+            [_VERBOSE, "simulation.engine=numpy"],
+            0,
+            None,
+            "Clarabel.rs",
+        ),
+    ],
+    ids=["synth-certified", "synth-scs-failed", "compare", "margins"],
+)
+def test_with_json_stdout_is_only_the_json_object_even_with_a_verbose_solver(
+    tmp_path, command, sets, code, status, banner
+):
+    """Issue 36: the solver's log (Rust, C, cvxpy's Python) went to stdout before the JSON."""
+    import os
+
+    shutil.copy(PAPER_YAML, tmp_path / "paper.yaml")
+    argv = [sys.executable, "-m", "slipbench", command[0], "paper.yaml", *command[1:], "--json"]
+    for item in sets:
+        argv += ["--set", item]
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    proc = subprocess.run(
+        argv,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        env={**os.environ, "PYTHONPATH": path},  # this tree's slipbench
+    )
+    assert proc.returncode == code, proc.stderr[-2000:]
+    body = json.loads(proc.stdout)  # nothing else on stdout
+    assert banner in proc.stderr  # the log went to stderr
+    assert "(CVXPY)" in proc.stderr
+    if status is not None:
+        assert body["status"] == status
+        assert all("verbose=True" in a for a in body["attempts"])
