@@ -391,10 +391,17 @@ def _test_program(prefix: str) -> str:
 #include "{prefix}_law.h"
 #include "{prefix}_test_vectors.h"
 
+/* |a - b| relative to 1 + |b|: a float law is accurate relative to its numbers (the gains of
+ * a robot 1 mm wide are ~1e3), a double one to round-off */
+static double rel(double a, double b)
+{{
+    return fabs(a - b) / (1.0 + fabs(b));
+}}
+
 int main(void)
 {{
     const double tol = sizeof({prefix}_real) == sizeof(double) ? 1e-12 : 1e-4;
-    double max_dw = 0.0, max_dk = 0.0;
+    double max_dw = 0.0, max_dk = 0.0, rel_dw = 0.0, rel_dk = 0.0;
     int i, c, flag_mismatch = 0;
     for (i = 0; i < {P}_N_VECTORS; ++i) {{
         {prefix}_real e[3], v_ref[2], slip[2], gamma[4], wheels[2], K[6];
@@ -413,18 +420,22 @@ int main(void)
         }}
         for (c = 0; c < 2; ++c) {{
             double d = fabs((double)wheels[c] - {P}_TV_WHEELS[i][c]);
+            double r = rel((double)wheels[c], {P}_TV_WHEELS[i][c]);
             if (!(d <= max_dw)) max_dw = d;
+            if (!(r <= rel_dw)) rel_dw = r;
         }}
         for (c = 0; c < 6; ++c) {{
             double d = fabs((double)K[c] - {P}_TV_K[i][c]);
+            double r = rel((double)K[c], {P}_TV_K[i][c]);
             if (!(d <= max_dk)) max_dk = d;
+            if (!(r <= rel_dk)) rel_dk = r;
         }}
     }}
-    printf("%d vectors (%s): max |dwheels| = %.3g m/s, max |dK| = %.3g, flag mismatches %d, "
-           "tolerance %.0e\\n", {P}_N_VECTORS,
+    printf("%d vectors (%s): max |dwheels| = %.3g m/s, max |dK| = %.3g (relative to 1 + |value|: "
+           "%.3g, %.3g), flag mismatches %d, tolerance %.0e\\n", {P}_N_VECTORS,
            sizeof({prefix}_real) == sizeof(double) ? "double" : "float", max_dw, max_dk,
-           flag_mismatch, tol);
-    return (max_dw <= tol && max_dk <= tol && flag_mismatch == 0) ? 0 : 1;
+           rel_dw, rel_dk, flag_mismatch, tol);
+    return (rel_dw <= tol && rel_dk <= tol && flag_mismatch == 0) ? 0 : 1;
 }}
 """
 
@@ -454,7 +465,13 @@ test: {prefix}_test
 {prefix}_test_san: {prefix}_law.c {prefix}_law.h {prefix}_test.c {prefix}_test_vectors.h
 \t$(CC) $(SANFLAGS) -o $@ {prefix}_law.c {prefix}_test.c -lm
 
+# AddressSanitizer maps its shadow memory (~16 TiB of address space on x86-64) at start: under
+# a limit on virtual memory it cannot, and says "failed to allocate"; said here in one line.
 sanitize: {prefix}_test_san
+\t@limit=$$(ulimit -v 2>/dev/null || echo unlimited); if [ "$$limit" != unlimited ]; then \\
+\t  echo "make sanitize: AddressSanitizer needs unlimited virtual memory for its shadow" \\
+\t    "memory, but ulimit -v is $$limit KiB (run: ulimit -v unlimited; make sanitize)" >&2; \\
+\t  exit 2; fi
 \t./{prefix}_test_san
 
 clean:

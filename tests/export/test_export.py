@@ -68,6 +68,103 @@ def test_the_c_export_compiles_strictly_and_matches_the_python_law(
     assert "flag mismatches 0" in out
 
 
+#: The largest frame a function of the exported test program may need under the sanitizers
+#: [bytes] (measured: ~600), and the stack it must run in (every table is static const).
+MAX_FRAME, SMALL_STACK = 4096, 64 * 2**10
+
+
+def test_the_test_program_needs_a_small_stack_and_no_heap(tmp_path, paper_law_data):
+    """Issue 36, the exported C under ASan: every design exports 16 vertex gains and at most
+    1200 test vectors (the paper's, the most: a design only loses vectors near its boundaries),
+    all in static const tables, so no design's arrays are on the stack or the heap."""
+    import resource
+
+    assert CC, "no C compiler (cc) on PATH"
+    export_law(paper_law_data, tmp_path, "c")
+    vectors = (tmp_path / "slipbench_test_vectors.h").read_text()
+    assert "#define SLIPBENCH_N_VECTORS 1200" in vectors
+    arrays = [line for line in vectors.splitlines() if "[" in line and "=" in line]
+    assert len(arrays) == 5
+    assert all(line.startswith("static const ") for line in arrays)
+    program = (tmp_path / "slipbench_test.c").read_text()
+    for word in ("malloc", "calloc", "realloc", "alloca", "free("):
+        assert word not in program
+    flags = ["-std=c99", "-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined"]
+    for name in ("slipbench_law.c", "slipbench_test.c"):
+        cmd = [CC, *flags, "-fstack-usage", "-c", name]
+        subprocess.run(cmd, cwd=tmp_path, check=True, timeout=120)
+    frames = [
+        line.split("\t")
+        for su in tmp_path.glob("*.su")
+        for line in su.read_text().splitlines()
+        if line
+    ]
+    assert frames
+    assert all(kind == "static" for _, _, kind in frames), frames  # no VLA, no alloca
+    assert max(int(size) for _, size, _ in frames) <= MAX_FRAME, frames
+
+    def small_stack() -> None:  # pragma: no cover - runs in the child
+        resource.setrlimit(resource.RLIMIT_STACK, (SMALL_STACK, SMALL_STACK))
+
+    _make(tmp_path, "slipbench_test_san")
+    proc = subprocess.run(
+        ["./slipbench_test_san"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=small_stack,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "flag mismatches 0" in proc.stdout
+
+
+def test_make_sanitize_under_a_virtual_memory_limit_says_why_in_one_line(tmp_path, paper_law_data):
+    """Issue 36: ASan "failed to allocate" its shadow memory (design-independent) under a
+    limit on virtual memory; the Makefile says so in one line instead."""
+    import resource
+
+    export_law(paper_law_data, tmp_path, "c")
+    _make(tmp_path, "slipbench_test_san")
+    limit = 3 * 2**30
+
+    def limited() -> None:  # pragma: no cover - runs in the child
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    proc = subprocess.run(
+        ["make", "-s", "-C", str(tmp_path), "sanitize"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=limited,
+        check=False,
+    )
+    assert proc.returncode != 0
+    lines = [line for line in proc.stderr.splitlines() if not line.startswith("make:")]
+    assert lines == [
+        "make sanitize: AddressSanitizer needs unlimited virtual memory for its shadow memory, "
+        f"but ulimit -v is {limit // 1024} KiB (run: ulimit -v unlimited; make sanitize)"
+    ], proc.stderr
+    assert "ReserveShadowMemoryRange" not in proc.stderr + proc.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_test_program_passes_for_a_robot_1_mm_wide(tmp_path, precision):
+    """Issue 36: the smallest wheel base init accepts gives gains of ~2500; the float build is
+    accurate relative to them (|dK| 3.7e-4, 1.5e-7 relative) and failed an absolute 1e-4."""
+    res = slipbench.init_config(wheel_base=1e-3, max_wheel_speed=1.0, sample_time=0.02)
+    assert res.certified, res.reason
+    data = LawData.from_gains(res.gains)
+    assert np.abs(data.gains).max() > 1e3
+    export_law(data, tmp_path, "c", precision=precision)
+    for target in ("test", "sanitize"):
+        out = _make(tmp_path, target)
+        assert f"({precision})" in out
+        assert "flag mismatches 0" in out
+
+
 def test_the_c_source_allocates_nothing_and_keeps_no_mutable_state(tmp_path, paper_law_data):
     export_law(paper_law_data, tmp_path, "c", prefix="robot1")
     source = (tmp_path / "robot1_law.c").read_text()
