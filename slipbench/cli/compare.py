@@ -14,6 +14,7 @@ from slipbench.cli.common import (
     ConfigArg,
     HtmlOpt,
     JsonOpt,
+    SeedOpt,
     SetOpt,
     command_line,
     controller_list,
@@ -22,7 +23,7 @@ from slipbench.cli.common import (
 )
 from slipbench.cli.score import log_topic_map
 from slipbench.errors import UsageError
-from slipbench.io import json_text, staged_output
+from slipbench.io import json_text, staged_output, stdout_to_stderr
 
 GainsOpt = Annotated[
     Path | None,
@@ -31,9 +32,6 @@ GainsOpt = Annotated[
         help="Use this artefact (its config hash must match the config) "
         "instead of artifacts/<name>.h5.",
     ),
-]
-SeedOpt = Annotated[
-    int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
 ]
 NoPlotsOpt = Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")]
 BagOpt = Annotated[
@@ -101,7 +99,8 @@ def _run(
         # fails here, before any solve, if --out is unwritable
         with staged_output(out_dir) as stage:
             steps = prep.scenario.steps * len(prep.controllers)
-            with progress(steps, "simulating") as step:
+            # with --json, a verbose solver's log (a solve for the gains) goes to stderr
+            with progress(steps, "simulating") as step, stdout_to_stderr(json_out):
                 t0 = time.perf_counter()
                 result = api.compare(
                     prep,

@@ -16,12 +16,13 @@ from slipbench.cli.common import (
     ConfigArg,
     HtmlOpt,
     JsonOpt,
+    SeedOpt,
     SetOpt,
     command_line,
     controller_list,
     echo,
 )
-from slipbench.io import json_text, staged_output
+from slipbench.io import json_text, staged_output, stdout_to_stderr
 
 _AXES = ",".join(api.MARGIN_AXES)
 
@@ -42,9 +43,7 @@ def margins(
             "--runs", min=1, help="Monte Carlo runs per evaluation (default: simulation.runs)."
         ),
     ] = None,
-    seed: Annotated[
-        int | None, typer.Option("--seed", min=0, help="Root seed (default: simulation.seed).")
-    ] = None,
+    seed: SeedOpt = None,
     axes: Annotated[
         str,
         typer.Option(
@@ -61,7 +60,8 @@ def margins(
             "--criterion",
             help="What passes, besides 'no run diverges': METRIC<=Kx (the mean over the runs at "
             "most K times the controller's ideal-plant value) or METRIC<=V (absolute, in the "
-            "metric's unit).",
+            "metric's unit); METRIC a closed-loop metric of compare, not diverged_fraction and "
+            "not the wall time step_time_us (it depends on the machine's load).",
         ),
     ] = api.MARGIN_CRITERION,
     out: Annotated[
@@ -105,17 +105,18 @@ def margins(
         typer.echo(f"slipbench: warning: {warning}", err=True)
     t0 = time.perf_counter()
     with staged_output(out_dir) as stage:  # an unwritable --out fails here, before any solve
-        result = api.margins(
-            cfg,
-            gains,
-            controllers=names,
-            runs=runs,
-            seed=seed,
-            axes=axes,
-            criterion=criterion,
-            scheduler=scheduler,
-            workers=workers,
-        )
+        with stdout_to_stderr(json_out):  # with --json, a verbose solver's log to stderr
+            result = api.margins(
+                cfg,
+                gains,
+                controllers=names,
+                runs=runs,
+                seed=seed,
+                axes=axes,
+                criterion=criterion,
+                scheduler=scheduler,
+                workers=workers,
+            )
         written = result.write(stage, plots=not no_plots)
         if not no_html:
             figures = [p for p in written if p.suffix == ".png"]

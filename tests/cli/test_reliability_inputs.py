@@ -623,6 +623,13 @@ MARGINS_CASES = [
     ("axis-none", ["--axes", ","], "--axes: name at least one of delay"),
     ("criterion-metric", ["--criterion", "rms_e_z<=2x"], "unknown metric 'rms_e_z'"),
     ("criterion-diverged", ["--criterion", "diverged_fraction<=1"], "unknown metric"),
+    # issue 36: wall time would make the margins depend on the machine's load
+    (
+        "criterion-timing",
+        ["--criterion", "step_time_us<=2x"],
+        ("step_time_us is wall time", "expected one of rms_e_x, rms_e_y"),
+    ),
+    ("criterion-timing-absolute", ["--criterion", "step_time_us<=50"], "is wall time"),
     ("criterion-malformed", ["--criterion", "rms_e_y<2x"], "expected METRIC<=Kx"),
     ("criterion-no-bound", ["--criterion", "rms_e_y<="], "expected METRIC<=Kx"),
     ("criterion-zero", ["--criterion", "rms_e_y<=0x"], "the bound must be a positive number"),
@@ -646,6 +653,23 @@ MARGINS_CASES = [
 def test_bad_margins_inputs_are_refused_in_one_line(workdir, capsys, extra, needle):
     argv = ["margins", "paper.yaml", "--out", "out/margins", *extra]
     _check(workdir, capsys, argv, 2, needle)
+
+
+def test_a_criterion_names_the_metrics_allowed_and_never_a_timing_one():
+    from slipbench.closedloop.metrics import METRICS, TIMING_METRICS
+    from slipbench.errors import UsageError
+    from slipbench.experiments.margins import CRITERION_METRICS, parse_criterion
+
+    assert "step_time_us" in TIMING_METRICS
+    assert set(CRITERION_METRICS) == set(METRICS) - {"diverged_fraction", *TIMING_METRICS}
+    for metric in TIMING_METRICS:
+        with pytest.raises(UsageError) as info:
+            parse_criterion(f"{metric}<=2x")
+        line = str(info.value)
+        assert f"expected one of {', '.join(CRITERION_METRICS)}" in line
+        assert all(m not in line.split("expected one of")[1] for m in TIMING_METRICS)
+    for metric in CRITERION_METRICS:
+        assert parse_criterion(f"{metric}<=2x").metric == metric
 
 
 def test_margins_api_refuses_runs_zero_before_any_work(workdir, monkeypatch):
@@ -918,3 +942,66 @@ def test_topics_for_a_csv_log_and_a_bad_log_topic_are_refused(workdir, capsys):
     argv = ["compare", "paper.yaml", "--no-plots", "--include-log", "log.csv"]
     _check(workdir, capsys, [*argv, "--log-topic", "pose"], 2, "expected ROLE=TOPIC")
     _check(workdir, capsys, [*argv, "--log-topic", "cmd=/a", "--log-topic", "cmd=/b"], 2, "twice")
+
+
+# ------------------------------------------------------------------- 13. seeds (issue 36)
+
+#: Every command that takes --seed, with arguments that would otherwise run it.
+SEED_COMMANDS = {
+    "compare": ["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html"],
+    "sim": ["sim", "paper.yaml", "--no-plots", "--no-html"],
+    "margins": ["margins", "paper.yaml", "--runs", "1", "--no-plots", "--out", "out/margins"],
+    "sweep": ["sweep", "paper.yaml", "--compare", "--grid", "design.R.0=5", "--scheduler", "none"],
+    "robustness": ["robustness", "paper.yaml", "--runs", "1"],
+}
+SEED_WORDS = "expected an integer in [0, 2^64); found"
+
+
+@pytest.mark.parametrize("seed", [str(2**64), str(2**70), "-1"], ids=["2^64", "2^70", "-1"])
+@pytest.mark.parametrize("command", list(SEED_COMMANDS))
+def test_a_seed_outside_64_bits_is_refused_in_the_same_words_by_every_command(
+    workdir, capsys, command, seed
+):
+    argv = [*SEED_COMMANDS[command], "--seed", seed]
+    line = _check(workdir, capsys, argv, 2, f"--seed: {SEED_WORDS} {seed}")
+    assert line == f"slipbench: error: --seed: {SEED_WORDS} {seed}\n"
+
+
+@pytest.mark.parametrize("seed", [str(2**64), "-1"], ids=["2^64", "-1"])
+@pytest.mark.parametrize("command", ["compare", "sim", "margins", "sweep"])
+def test_simulation_seed_outside_64_bits_is_refused_in_the_same_words(
+    workdir, capsys, command, seed
+):
+    argv = [*SEED_COMMANDS[command], "--set", f"simulation.seed={seed}"]
+    _check(workdir, capsys, argv, 2, f"paper.yaml: simulation.seed: {SEED_WORDS} {seed}")
+
+
+def test_the_largest_seed_is_accepted(workdir):
+    from slipbench.config import load_config
+
+    assert load_config("paper.yaml", [f"simulation.seed={2**64 - 1}"]).simulation.seed == 2**64 - 1
+    assert main(["compare", "paper.yaml", "--runs", "1", "--no-plots", "--no-html",
+                 "--controllers", "canudas", "--seed", str(2**64 - 1)]) == 0  # fmt: skip
+
+
+@pytest.mark.parametrize("call", ["compare", "simulate", "margins", "sweep", "robustness"])
+def test_the_api_refuses_the_same_seeds_in_the_same_words(workdir, call):
+    import slipbench
+    import slipbench.api
+    from slipbench.errors import UsageError
+
+    before = tree(workdir)
+    calls = {
+        "compare": lambda s: slipbench.compare("paper.yaml", seed=s, runs=1),
+        "simulate": lambda s: slipbench.simulate("paper.yaml", seed=s),
+        "margins": lambda s: slipbench.margins("paper.yaml", seed=s, runs=1),
+        "sweep": lambda s: slipbench.sweep(
+            "paper.yaml", {"design.R.0": [5]}, compare=True, seed=s, scheduler="none"
+        ),
+        "robustness": lambda s: slipbench.api.robustness(["paper.yaml"], 1, s),
+    }
+    for seed in (2**64, -1, 1.0, True):
+        with pytest.raises(UsageError) as info:
+            calls[call](seed)
+        assert str(info.value) == f"seed: {SEED_WORDS} {seed!r}"
+    assert tree(workdir) == before
