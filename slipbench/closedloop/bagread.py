@@ -13,7 +13,8 @@ What each topic may carry (the role it serves):
   twist (``twist.twist.linear.x`` = v, ``angular.z`` = omega -> v_r, v_l);
 - ``geometry_msgs/msg/PoseStamped``, ``geometry_msgs/msg/PoseWithCovarianceStamped``: a pose;
 - ``nav_msgs/msg/Path`` (the last message of the topic): a reference path, its poses timed by
-  their stamps or by arc length / ``trajectory.speed``;
+  their stamps or by arc length / ``trajectory.speed``; read from its bytes into arrays (no
+  message object per pose), its pose count checked against the bound first;
 - ``sensor_msgs/msg/JointState``: wheel speeds, velocity [rad/s] x ``robot.wheel_radius`` [m]
   of the joints [right, left] (by name, default the first two);
 - ``geometry_msgs/msg/Twist``, ``geometry_msgs/msg/TwistStamped``: commands (v, omega ->
@@ -21,11 +22,18 @@ What each topic may carry (the role it serves):
 - ``geometry_msgs/msg/Vector3Stamped``: commands (x = v_r, y = v_l [m/s], slipbench's own),
   true slips and slip estimates (x right, y left).
 
-The heading is ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the orientation quaternion,
-unwrapped along the topic (continuous, as the simulator's).  Frames are not read: a log's
-poses and its reference must be in one frame; a reference is integrated from the origin with
-heading 0 as every reference is (:mod:`slipbench.closedloop.recorded`).  ``/tf``, covariances
-and the z, roll and pitch of a pose are not read.
+The heading is ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the orientation quaternion
+normalised, unwrapped along the topic (continuous, as the simulator's).  Quaternions are
+normalised as tf2 does: one whose norm is within :data:`QUATERNION_TOLERANCE` (1e-3) of 1
+(``|norm - 1| <= 1e-3``) is divided by its norm, with a note (a warning line) naming the topic
+when some are off by more than :data:`QUATERNION_ROUNDING` (1e-6, float32 rounding: silent);
+a zero, non-finite or farther one is refused, naming the topic and its first such message (or
+pose of a Path).  This holds for a log's pose and reference topics and for a bag reference.
+
+Frames are not read: a log's poses and its reference must be in one frame; a reference is
+integrated from the origin with heading 0 as every reference is
+(:mod:`slipbench.closedloop.recorded`).  ``/tf``, covariances and the z, roll and pitch of a
+pose are not read.
 
 Time is the message's ``header.stamp``; when every stamp of a topic is zero (or the type has
 no header: ``Twist``) the bag's receive time, which a note says.  Times are kept as integer
@@ -47,7 +55,7 @@ derivatives of a ``t,x,y`` CSV) and a bag log through the score of a ``trace.csv
 
 from __future__ import annotations
 
-import math
+import struct
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -104,6 +112,12 @@ LOG_ROLES = {
     "slip_estimate": (VECTOR3,),
 }
 _SHOWN_TOPICS = 12
+#: An orientation quaternion whose norm is within this of 1 is normalised (with a note, as tf2
+#: normalises and warns); a zero, non-finite or farther one is refused.
+QUATERNION_TOLERANCE = 1e-3
+#: Quaternions off unit norm by at most this (the rounding of a float32 recorder) are normalised
+#: without a note.
+QUATERNION_ROUNDING = 1e-6
 
 
 def _clip(text: str, limit: int = 120) -> str:
@@ -230,12 +244,12 @@ def _stamp_ns(header) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def _heading(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _pose_row(pose) -> tuple[float, float, float]:
-    return float(pose.position.x), float(pose.position.y), _heading(pose.orientation)
+def _pose_row(pose) -> tuple[float, ...]:
+    """``x, y`` and the orientation quaternion ``qx, qy, qz, qw`` of a ``geometry_msgs/Pose``
+    (the heading is computed per topic, :func:`_orientation`)."""
+    q = pose.orientation
+    p = pose.position
+    return float(p.x), float(p.y), float(q.x), float(q.y), float(q.z), float(q.w)
 
 
 def _decode(msgtype: str, msg) -> tuple[int | None, tuple]:
@@ -262,10 +276,11 @@ def _decode(msgtype: str, msg) -> tuple[int | None, tuple]:
     raise ConfigError(msg_)
 
 
+_POSE = ("x", "y", "qx", "qy", "qz", "qw")
 _FIELDS = {
-    ODOMETRY: ("x", "y", "theta", "v", "omega"),
-    POSE_STAMPED: ("x", "y", "theta"),
-    POSE_COV: ("x", "y", "theta"),
+    ODOMETRY: (*_POSE, "v", "omega"),
+    POSE_STAMPED: _POSE,
+    POSE_COV: _POSE,
     TWIST: ("v", "omega"),
     TWIST_STAMPED: ("v", "omega"),
     VECTOR3: ("x", "y", "z"),
@@ -284,9 +299,24 @@ def _series(source, topic, msgtype, received, stamps, rows) -> Series:
     else:
         data = np.asarray(rows, dtype=float).reshape(n, len(_FIELDS[msgtype]))
         values = {name: data[:, i].copy() for i, name in enumerate(_FIELDS[msgtype])}
-        if "theta" in values:
-            values["theta"] = _unwrap(values["theta"])
+        if "qw" in values:
+            values.update(_orientation(values))
     return Series(source, topic, msgtype, t_ns, index, values, stamped=stamped, count=n)
+
+
+def _orientation(values: dict[str, NDArray]) -> dict[str, NDArray]:
+    """The heading ``theta`` (unwrapped) of the quaternions ``qx, qy, qz, qw`` normalised, their
+    norms ``qnorm`` and the quaternions ``q`` (n, 4), without a floating-point warning (a zero,
+    huge or non-finite quaternion gives a NaN heading and is refused by :func:`_check_pose`)."""
+    q = np.stack([values.pop(k) for k in ("qx", "qy", "qz", "qw")], axis=-1)
+    with np.errstate(all="ignore"):
+        scale = np.max(np.abs(q), axis=-1)  # scaled: the norm of a huge quaternion is no inf
+        unit = q / scale[:, None]
+        norm = np.where(scale > 0, scale * np.sqrt(np.sum(unit * unit, axis=-1)), scale)
+        x, y, z, w = (q / norm[:, None]).T
+        theta = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    theta[~(np.isfinite(norm) & (norm > 0))] = np.nan
+    return {"theta": _unwrap(theta), "qnorm": norm, "q": q}
 
 
 def _unwrap(theta: NDArray) -> NDArray:
@@ -300,19 +330,121 @@ def _unwrap(theta: NDArray) -> NDArray:
     return out
 
 
-def _path_series(source, topic, received, msgs) -> Series:
-    """The poses of a topic's last ``nav_msgs/msg/Path`` message, by their stamps."""
-    msg = msgs[-1]
-    poses = list(msg.poses)
-    rows = [_pose_row(p.pose) for p in poses]
-    stamps = [_stamp_ns(p.header) for p in poses]
-    n = len(rows)
-    data = np.asarray(rows, dtype=float).reshape(n, 3)
-    stamped = any(stamps)
-    values = {"x": data[:, 0].copy(), "y": data[:, 1].copy(), "theta": _unwrap(data[:, 2])}
-    t_ns = np.asarray(stamps if stamped else [0] * n, dtype=np.int64)
+class _Cdr:
+    """A cursor over one CDR-serialized message (``raw``: the 4-byte encapsulation header,
+    then the data, aligned from its start); a read past the end is a one-line error."""
+
+    def __init__(self, raw: bytes, source: str):
+        self.raw, self.source = raw, source
+        if len(raw) < 4 or raw[1] not in (0, 1):
+            self._short()
+        self.order = "<" if raw[1] == 1 else ">"
+        self.at = 4
+
+    def _short(self):
+        msg = f"{self.source}: cannot be read as a rosbag2 bag (truncated or corrupt?): a Path "
+        msg += f"message of {len(self.raw)} bytes ends early"
+        raise ConfigError(msg)
+
+    def align(self, size: int) -> None:
+        self.at += -(self.at - 4) % size
+
+    def take(self, fmt: str, size: int, align: int) -> tuple:
+        self.align(align)
+        if self.at + size > len(self.raw):
+            self._short()
+        out = struct.unpack_from(self.order + fmt, self.raw, self.at)
+        self.at += size
+        return out
+
+    def skip_string(self) -> None:
+        (length,) = self.take("I", 4, 4)
+        if self.at + length > len(self.raw):
+            self._short()
+        self.at += length
+
+
+def path_length(raw: bytes, source: str) -> int:
+    """The number of poses of a serialized ``nav_msgs/msg/Path``, read from its bytes (the
+    header and the sequence length) without decoding it."""
+    c = _Cdr(raw, source)
+    c.take("iI", 8, 4)  # header.stamp
+    c.skip_string()  # header.frame_id
+    return int(c.take("I", 4, 4)[0])
+
+
+def _path_poses(raw: bytes, source: str, limit: int) -> tuple[NDArray, NDArray]:
+    """The pose stamps (n,) [ns] and ``x, y, qx, qy, qz, qw`` (n, 6) of a serialized
+    ``nav_msgs/msg/Path``, parsed into arrays (no message object per pose: a Path of 10^6 poses
+    takes 56 MB, not the gigabytes of decoded messages); more than ``limit`` poses are refused
+    from the sequence length, before any pose is read."""
+    n = path_length(raw, source)
+    if n > limit:
+        msg = (
+            f"{source}: a Path of {n} poses, more than {limit} (the bound of a recorded input; "
+            "cut the path, or raise SLIPBENCH_MAX_CSV_ROWS)"
+        )
+        raise ConfigError(msg)
+    c = _Cdr(raw, source)
+    c.take("iI", 8, 4)
+    c.skip_string()
+    c.take("I", 4, 4)
+    # each pose: header (stamp, frame_id), then 7 doubles (position, orientation) aligned to 8
+    if n * 68 > len(raw):  # the smallest pose is 4 + 4 + 4 + 56 bytes
+        c._short()
+    stamps = np.empty(n, dtype=np.int64)
+    data = np.empty((n, 7))
+    for k in range(n):
+        if k == 1 and _regular_poses(c, stamps[1:], data[1:]):
+            break
+        sec, nsec = c.take("iI", 8, 4)
+        stamps[k] = sec * 1_000_000_000 + nsec
+        c.skip_string()
+        data[k] = c.take("7d", 56, 8)
+    return stamps, data[:, [0, 1, 3, 4, 5, 6]]  # z left out
+
+
+def _regular_poses(c: _Cdr, stamps: NDArray, data: NDArray) -> bool:
+    """Read the poses from ``c``'s position (the second pose, 8-aligned after the first one's
+    doubles) at once when they all have the frame_id length of the first of them (then every
+    pose has the same size); False (nothing read) when they do not."""
+    raw, at, m = c.raw, c.at, stamps.size
+    if (at - 4) % 8 or at + 12 > len(raw):
+        return False
+    (length,) = struct.unpack_from(c.order + "I", raw, at + 8)
+    doubles = 12 + length + (-(12 + length)) % 8
+    size = doubles + 56
+    if at + m * size > len(raw):
+        return False
+    o = c.order
+    layout = np.dtype(
+        {
+            "names": ["sec", "nsec", "length", "values"],
+            "formats": [o + "i4", o + "u4", o + "u4", (o + "f8", (7,))],
+            "offsets": [0, 4, 8, doubles],
+            "itemsize": size,
+        }
+    )
+    poses = np.frombuffer(raw, layout, count=m, offset=at)
+    if not (poses["length"] == length).all():
+        return False
+    stamps[:] = poses["sec"].astype(np.int64) * 1_000_000_000 + poses["nsec"]
+    data[:] = poses["values"]
+    c.at = at + m * size
+    return True
+
+
+def _path_series(source, topic, raw: bytes, count: int, limit: int) -> Series:
+    """The poses of a topic's last ``nav_msgs/msg/Path`` message (``raw``, its CDR bytes), by
+    their stamps; ``count``: the topic's Path messages."""
+    stamps, data = _path_poses(raw, source, limit)
+    n = stamps.size
+    values = {name: data[:, i].copy() for i, name in enumerate(_POSE)}
+    values.update(_orientation(values))
+    stamped = bool(stamps.any())
+    t_ns = stamps if stamped else np.zeros(n, dtype=np.int64)
     index = np.arange(1, n + 1)
-    return Series(source, topic, PATH, t_ns, index, values, "pose", stamped, len(msgs))
+    return Series(source, topic, PATH, t_ns, index, values, "pose", stamped, count)
 
 
 @dataclass(frozen=True, eq=False)
@@ -378,12 +510,11 @@ class Bag:
                 if len(received[topic]) >= limit:
                     msg = f"{self.source}: topic {topic}: more than {limit} messages"
                     raise ConfigError(msg)
-                msg_ = r.deserialize(raw, conn.msgtype)
                 received[topic].append(int(ns))
-                if conn.msgtype == PATH:
-                    rows[topic].append(msg_)
+                if conn.msgtype == PATH:  # only the last one is read: its bytes, kept
+                    rows[topic] = [bytes(raw)]
                     continue
-                stamp, row = _decode(conn.msgtype, msg_)
+                stamp, row = _decode(conn.msgtype, r.deserialize(raw, conn.msgtype))
                 stamps[topic].append(stamp)
                 rows[topic].append(row)
         for t in wanted:
@@ -393,7 +524,7 @@ class Bag:
                 if not rows[t]:
                     msg = f"{source}: no Path message"
                     raise ConfigError(msg)
-                series = _path_series(source, t, received[t], rows[t])
+                series = _path_series(source, t, rows[t][0], len(received[t]), limit)
             else:
                 series = _series(source, t, msgtype, received[t], stamps[t], rows[t])
             self._decoded[t] = series
@@ -464,16 +595,6 @@ def _check_times(s: Series, t_ns: NDArray | None = None, hint: str = "") -> None
         raise ConfigError(msg)
 
 
-def _check_finite(s: Series, names: tuple[str, ...], what: str) -> None:
-    for name in names:
-        bad = np.flatnonzero(~np.isfinite(s.values[name]))
-        if bad.size:
-            k = int(bad[0])
-            shown = ", ".join(f"{n} {s.values[n][k]:g}" for n in names)
-            msg = f"{s.where(k)}: non-finite {what} ({shown})"
-            raise ConfigError(msg)
-
-
 def _time_note(s: Series) -> tuple[str, ...]:
     if s.stamped or s.msgtype in (TWIST, PATH):
         return ()
@@ -483,11 +604,55 @@ def _time_note(s: Series) -> tuple[str, ...]:
     )
 
 
-def _poses(s: Series, hint: str = "") -> None:
-    """The checks of a pose series: enough samples, finite, increasing times."""
+def _check_pose(s: Series) -> None:
+    """Refuse the first pose whose position is not finite or whose orientation quaternion is
+    zero, not finite or off unit norm by more than :data:`QUATERNION_TOLERANCE`."""
+    xy = np.isfinite(s.values["x"]) & np.isfinite(s.values["y"])
+    q, norm = s.values["q"], s.values["qnorm"]
+    with np.errstate(invalid="ignore"):
+        unit = np.abs(norm - 1.0) <= QUATERNION_TOLERANCE
+    bad = np.flatnonzero(~(xy & np.isfinite(q).all(axis=1) & unit))
+    if not bad.size:
+        return
+    k = int(bad[0])
+    shown = ", ".join(f"{v:g}" for v in q[k])
+    if not xy[k]:
+        what = f"non-finite pose (x {s.values['x'][k]:g}, y {s.values['y'][k]:g})"
+    elif not np.isfinite(q[k]).all():
+        what = f"non-finite orientation quaternion (x, y, z, w) = ({shown})"
+    elif norm[k] == 0:
+        what = "zero orientation quaternion (x, y, z, w) = (0, 0, 0, 0): no orientation"
+    else:
+        what = (
+            f"orientation quaternion (x, y, z, w) = ({shown}) of norm {norm[k]:.6g}: not a "
+            f"unit quaternion (normalised only within |norm - 1| <= {QUATERNION_TOLERANCE:g})"
+        )
+    msg = f"{s.where(k)}: {what}"
+    raise ConfigError(msg)
+
+
+def _quaternion_note(s: Series) -> tuple[str, ...]:
+    """A note when quaternions of ``s`` were normalised (off unit norm by more than
+    :data:`QUATERNION_ROUNDING`, within :data:`QUATERNION_TOLERANCE`: checked first)."""
+    off = np.abs(s.values["qnorm"] - 1.0)
+    noted = np.flatnonzero(off > QUATERNION_ROUNDING)
+    if not noted.size:
+        return ()
+    k = int(noted[np.argmax(off[noted])])
+    return (
+        f"{s.source}: {noted.size} of {s.rows} orientation quaternions are not of unit norm "
+        f"(at most |norm - 1| = {off[k]:.3g}, at {s.unit} {int(s.index[k])}): normalised, as "
+        f"tf2 does (tolerance {QUATERNION_TOLERANCE:g})",
+    )
+
+
+def _poses(s: Series, hint: str = "") -> tuple[str, ...]:
+    """The checks of a pose series: enough samples, finite positions, unit quaternions,
+    increasing times; returns the note of normalised quaternions, if any."""
     _check_count(s, f"{s.unit}s")
-    _check_finite(s, ("x", "y", "theta"), "pose")
+    _check_pose(s)
     _check_times(s, hint=hint)
+    return _quaternion_note(s)
 
 
 def _need_radius(s: Series, wheel_radius: float | None) -> float:
@@ -603,7 +768,8 @@ def _window(
     else:
         hint = "; set trajectory.speed to time it by its arc length" if msgtype == PATH else ""
         _check_count(s, f"{s.unit}s")
-        _check_finite(s, ("x", "y", "theta"), "pose")
+        _check_pose(s)
+        notes += _quaternion_note(s)
         t_ns = s.t_ns
         if msgtype == PATH and speed is not None:
             step = np.hypot(np.diff(s.values["x"]), np.diff(s.values["y"]))
@@ -817,8 +983,7 @@ def log_table(
         raise ConfigError(msg)
     bag.load(roles.values())
     pose = bag.series(roles["pose"])
-    _poses(pose)
-    notes = _time_note(pose)
+    notes = _poses(pose) + _time_note(pose)
     t_ns = pose.t_ns
     keep = np.arange(pose.rows)
     ref_xyt = None
@@ -830,7 +995,7 @@ def log_table(
                 raise ConfigError(msg)
         else:
             notes += _time_note(ref)
-        _poses(ref)
+        notes += _poses(ref)
         inside = (t_ns >= ref.t_ns[0]) & (t_ns <= ref.t_ns[-1])
         keep = np.flatnonzero(inside)
         if keep.size < MIN_ROWS:

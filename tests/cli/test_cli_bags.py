@@ -20,6 +20,7 @@ from slipbench.experiments.prepare import prepare
 
 from ..closedloop import bags as B
 from ..conftest import PAPER_YAML, run_cli
+from .test_reliability import _check
 
 TOPICS = [
     "--pose-topic",
@@ -70,8 +71,9 @@ def _trace(capsys):
         return list(csv.DictReader(f))
 
 
-def _bag_of(rows, out, storage: str, b: float = 0.5):
-    """The trace's run in the layout of ``sim --bag`` (the bag contract of issue 22)."""
+def _bag_of(rows, out, storage: str, b: float = 0.5, q_scale: float = 1.0):
+    """The trace's run in the layout of ``sim --bag`` (the bag contract of issue 22); the
+    quaternions of the robot's pose multiplied by ``q_scale``."""
     ts = B.typestore()
     ns = [round(float(r["t"]) * 1e9) for r in rows]
 
@@ -95,7 +97,10 @@ def _bag_of(rows, out, storage: str, b: float = 0.5):
 
     n = len(rows)
     topics = {
-        "/adaptive/odom": ("nav_msgs/msg/Odometry", [odom(pose, wheels, k) for k in range(n)]),
+        "/adaptive/odom": (
+            "nav_msgs/msg/Odometry",
+            [B.scale_quaternion(odom(pose, wheels, k), q_scale) for k in range(n)],
+        ),
         "/reference/odom": ("nav_msgs/msg/Odometry", [odom(ref, ref_wheels, k) for k in range(n)]),
         "/adaptive/wheel_cmd": vec(col("v_r_cmd", "v_l_cmd")),
         "/adaptive/slip": vec(col("i_r", "i_l")),
@@ -193,3 +198,30 @@ def test_compare_runs_from_a_bag_reference(bagdir, capsys, storage):
     assert (zero in err) == (storage == "sqlite3")
     if storage == "sqlite3":
         assert f"slipbench: warning: sub/ref/{lone}: topic /odom: {zero}" in err
+
+
+# ---------------------------------------------------------------------- issue 36: bad bags
+
+
+@pytest.mark.bad_input
+def test_score_refuses_far_from_unit_quaternions_and_normalises_near_ones(bagdir, capsys):
+    rows = _trace(capsys)
+    _bag_of(rows, bagdir / "unit", "mcap")
+    rc, out, err = run_cli(capsys, "score", "unit", *TOPICS, "--json")
+    assert rc == 0, err
+    want = json.loads(out)["metrics"]
+    for scale, needle in ((2.0, "of norm 2: not a unit"), (1e-3, "of norm 0.001"),
+                          (0.0, "zero orientation quaternion")):  # fmt: skip
+        _bag_of(rows, bagdir / "bad", "mcap", q_scale=scale)
+        _check(bagdir, capsys, ["score", "bad", *TOPICS], 2,
+               ("bad: topic /adaptive/odom: message 1: ", needle))  # fmt: skip
+        shutil.rmtree(bagdir / "bad")
+    _bag_of(rows, bagdir / "near", "mcap", q_scale=1 + 2e-4)
+    rc, out, err = run_cli(capsys, "score", "near", *TOPICS, "--json")
+    assert rc == 0, err
+    assert err.startswith("slipbench: warning: near: topic /adaptive/odom: ")
+    assert err.count("\n") == 1
+    assert "orientation quaternions are not of unit norm" in err
+    got = json.loads(out)["metrics"]
+    for metric in ("rms_e_x", "rms_e_y", "rms_e_theta", "iae_e_y"):
+        assert got[metric] == pytest.approx(want[metric], rel=1e-9), metric

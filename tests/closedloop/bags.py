@@ -145,6 +145,15 @@ def write_bag(
     return out
 
 
+def scale_quaternion(msg, scale: float):
+    """``msg`` (an Odometry, PoseStamped or PoseWithCovarianceStamped) with its orientation
+    quaternion multiplied by ``scale`` (a quaternion off unit norm, zero or non-finite)."""
+    pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
+    q = pose.orientation
+    q.x, q.y, q.z, q.w = (scale * v for v in (q.x, q.y, q.z, q.w))
+    return msg
+
+
 def the_file(bag: Path) -> Path:
     """The storage file of a bag directory (its one .mcap or .db3)."""
     (f,) = [p for p in Path(bag).iterdir() if p.suffix in (".mcap", ".db3")]

@@ -532,3 +532,160 @@ def test_a_jump_in_a_bag_log_is_named_by_its_message(tmp_path):
     table = log_table(path, LogTopics(), wheel_base=0.5, reference=lambda t: np.zeros((n, 3)))
     (warning,) = timing_warnings(table, 0.1)
     assert "its time jumps by 5.1 s at message 31 " in warning
+
+
+# ---------------------------------------------------------- orientation quaternions (issue 36)
+
+
+def _quaternion_bag(tmp_path, scale: float, first: int = 4, n: int = 40):
+    """A bag of /odom (unit quaternions) and, with the quaternions of message ``first + 1`` on
+    scaled by ``scale``: /bad (Odometry), /bad_pose (PoseStamped) and /plan (a Path)."""
+    ts = B.typestore()
+    x, y, th, v, w = _circle(n)
+    ns = [EPOCH + k * STEP for k in range(n)]
+
+    def scaled(msg, k):
+        return B.scale_quaternion(msg, scale) if k >= first else msg
+
+    odom = [B.odometry(ts, ns[k], x[k], y[k], th[k], v[k], w[k]) for k in range(n)]
+    bad = [scaled(B.odometry(ts, ns[k], x[k], y[k], th[k], v[k], w[k]), k) for k in range(n)]
+    bad_pose = [scaled(B.pose_stamped(ts, ns[k], x[k], y[k], th[k]), k) for k in range(n)]
+    plan = B.path(ts, ns[0], ns, x, y, th)
+    plan.poses = [scaled(p, k) for k, p in enumerate(plan.poses)]
+    topics = {
+        "/odom": ("nav_msgs/msg/Odometry", odom),
+        "/bad": ("nav_msgs/msg/Odometry", bad),
+        "/bad_pose": ("geometry_msgs/msg/PoseStamped", bad_pose),
+        "/plan": ("nav_msgs/msg/Path", [plan]),
+    }
+    return B.write_bag(tmp_path / "q", topics)
+
+
+FAR = [
+    (2.0, r"of norm 2: not a unit quaternion \(normalised only within \|norm - 1\| <= 0\.001\)"),
+    (1e-3, r"of norm 0\.001: not a unit quaternion"),
+    (1.002, r"of norm 1\.002: not a unit quaternion"),
+    (0.0, r"zero orientation quaternion \(x, y, z, w\) = \(0, 0, 0, 0\): no orientation"),
+    (math.nan, r"non-finite orientation quaternion \(x, y, z, w\) = \(nan, nan, nan, nan\)"),
+    (math.inf, r"non-finite orientation quaternion"),
+]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(("scale", "needle"), FAR, ids=[str(c[0]) for c in FAR])
+def test_a_zero_non_finite_or_far_from_unit_quaternion_is_refused_naming_its_message(
+    tmp_path, scale, needle
+):
+    path = _quaternion_bag(tmp_path, scale)
+    ref = lambda t: np.zeros((t.size, 3))  # noqa: E731
+    cases = [
+        ("/bad: message 5", lambda: reference_table(path, "/bad")),
+        ("/bad_pose: message 5", lambda: reference_table(path, "/bad_pose")),
+        ("/plan: pose 5", lambda: reference_table(path, "/plan")),
+        ("/bad: message 5", lambda: log_table(path, LogTopics(pose="/bad"), wheel_base=0.5,
+                                              reference=ref)),
+        ("/bad_pose: message 5", lambda: log_table(path, LogTopics(reference="/bad_pose"),
+                                                   wheel_base=0.5)),
+        ("/plan: pose 5", lambda: log_table(path, LogTopics(reference="/plan"), wheel_base=0.5)),
+    ]  # fmt: skip
+    for where, read in cases:
+        with pytest.raises(ConfigError, match=needle) as err:
+            read()
+        assert f"topic {where}: " in str(err.value)
+        assert "\n" not in str(err.value)
+
+
+@pytest.mark.bad_input
+def test_a_quaternion_near_unit_norm_is_normalised_with_one_note(tmp_path):
+    unit = _quaternion_bag(tmp_path / "unit", 1.0)
+    near = _quaternion_bag(tmp_path / "near", 1 + 5e-4, first=0)
+    rounded = _quaternion_bag(tmp_path / "rounded", 1 + 5e-7, first=0)  # float32-like: silent
+    for topic in ("/bad", "/bad_pose", "/plan"):
+        want = open_bag(unit).series(topic).values["theta"]
+        assert_allclose(open_bag(near).series(topic).values["theta"], want, rtol=0, atol=1e-12)
+        (note,) = bagread.reference_notes(near, topic)
+        unit_name = "pose" if topic == "/plan" else "message"
+        assert note == (
+            f"{near}: topic {topic}: 40 of 40 orientation quaternions are not of unit norm (at "
+            f"most |norm - 1| = 0.0005, at {unit_name} 1): normalised, as tf2 does "
+            "(tolerance 0.001)"
+        )
+        assert bagread.reference_notes(rounded, topic) == ()
+        assert bagread.reference_notes(unit, topic) == ()
+    ref = lambda t: np.zeros((t.size, 3))  # noqa: E731
+    a = log_table(unit, LogTopics(pose="/bad", reference="/plan"), wheel_base=0.5)
+    b = log_table(near, LogTopics(pose="/bad", reference="/plan"), wheel_base=0.5)
+    for c in ("theta", "theta_ref"):
+        assert_allclose(b.columns[c], a.columns[c], rtol=0, atol=1e-12)
+    assert [n.split(": ")[1] for n in b.notes] == ["topic /bad", "topic /plan"]
+    assert a.notes == ()
+    assert log_table(unit, LogTopics(pose="/bad"), wheel_base=0.5, reference=ref).notes == ()
+
+
+# ------------------------------------------------------------------- bounded memory (issue 36)
+
+
+@pytest.mark.bad_input
+def test_a_long_path_is_refused_from_its_length_before_any_pose_is_decoded(tmp_path, monkeypatch):
+    from rosbags.highlevel import AnyReader
+
+    ts = B.typestore()
+    n = 50
+    x, y, th, *_ = _circle(n)
+    ns = [EPOCH + k * STEP for k in range(n)]
+    path = B.write_bag(
+        tmp_path / "p", {"/plan": ("nav_msgs/msg/Path", [B.path(ts, EPOCH, ns, x, y, th)])}
+    )
+    decode = AnyReader.deserialize
+
+    def no_path(self, raw, msgtype):
+        assert msgtype != "nav_msgs/msg/Path", "a Path decoded as message objects"
+        return decode(self, raw, msgtype)
+
+    monkeypatch.setattr(AnyReader, "deserialize", no_path)
+    monkeypatch.setenv("SLIPBENCH_MAX_CSV_ROWS", "20")  # the bound of 10^6, made small
+    with pytest.raises(ConfigError) as err:
+        reference_table(path, "/plan")
+    assert str(err.value) == (
+        f"{path}: topic /plan: a Path of 50 poses, more than 20 (the bound of a recorded input; "
+        "cut the path, or raise SLIPBENCH_MAX_CSV_ROWS)"
+    )
+    monkeypatch.setenv("SLIPBENCH_MAX_CSV_ROWS", "50")
+    assert_array_equal(reference_table(path, "/plan").columns["x"], x)  # from its bytes
+
+
+FRAMES = {
+    "every-length": lambda k: "f" * k,  # every alignment of the doubles: pose by pose
+    "one-length": lambda k: "map",  # every pose of one size: read at once
+    "the-first-differs": lambda k: "odom_frame" if k == 0 else "m",
+    "the-last-differs": lambda k: "odom_frame" if k == 8 else "m",
+}
+
+
+@pytest.mark.parametrize("frames", FRAMES)
+@pytest.mark.parametrize("little_endian", [True, False])
+def test_a_path_read_from_its_bytes_equals_rosbags_decoding(little_endian, frames):
+    ts = B.typestore("jazzy")
+    rng = np.random.default_rng(3)
+    n = 9
+    poses = []
+    for k in range(n):
+        p = B.pose_stamped(ts, EPOCH + k * STEP + k, *rng.standard_normal(3))
+        p.header.frame_id = FRAMES[frames](k)
+        p.pose.position.z = 7.0
+        poses.append(p)
+    msg = ts.types["nav_msgs/msg/Path"](header=B._header(ts, EPOCH, "map_frame"), poses=poses)
+    raw = bytes(ts.serialize_cdr(msg, "nav_msgs/msg/Path", little_endian=little_endian))
+    stamps, data = bagread._path_poses(raw, "mem", 100)
+    assert stamps.tolist() == [EPOCH + k * STEP + k for k in range(n)]
+    want = [
+        [p.pose.position.x, p.pose.position.y, *(getattr(p.pose.orientation, c) for c in "xyzw")]
+        for p in poses
+    ]
+    assert_array_equal(data, want)
+    assert bagread.path_length(raw, "mem") == n
+    for cut in (3, 10, len(raw) // 2, len(raw) - 1):
+        with pytest.raises(
+            ConfigError, match=r"mem: cannot be read as a rosbag2 bag .* ends early"
+        ):
+            bagread._path_poses(raw[:cut], "mem", 100)
