@@ -2,7 +2,10 @@
 
 A *bag* is a rosbag2 directory (``metadata.yaml`` with its ``.mcap`` or ``.db3`` files), a
 single ``.mcap`` or ``.db3`` file (read without a ``metadata.yaml``), or a directory without
-``metadata.yaml`` holding exactly one such file.  It is read with ``rosbags`` (no ROS
+``metadata.yaml`` holding exactly one such file (several are refused, saying so); a missing
+``run.mcap`` beside a directory ``run/`` holding ``run.mcap`` (what ``--bag run.mcap`` writes)
+reads ``run/``.  Its files must be regular files (a FIFO or a device would block the reader: it is
+refused before anything is opened).  It is read with ``rosbags`` (no ROS
 installation): the message definitions the bag carries decode it, and a bag without them
 (an SQLite bag of ROS 2 Humble) is decoded with the ROS 2 Humble definitions, which are the
 Jazzy ones for every type read here.  Only CDR messages are read.
@@ -55,6 +58,8 @@ derivatives of a ``t,x,y`` CSV) and a bag log through the score of a ``trace.csv
 
 from __future__ import annotations
 
+import os
+import stat
 import struct
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -132,54 +137,110 @@ def _types(types: Iterable[str]) -> str:
 # ------------------------------------------------------------------------------ the bag file
 
 
-def _storage_in(directory: Path) -> Path | None:
-    """The one ``.mcap``/``.db3`` file of a directory without ``metadata.yaml``, if any."""
+_EXPECTED = "a rosbag2 bag (a directory with metadata.yaml, or a .mcap or .db3 file)"
+
+
+def _stat(path: Path, *, follow: bool = True) -> os.stat_result | None:
+    """``path``'s status (None: it does not exist); any other failure to look at it (no
+    permission) is a one-line error."""
     try:
-        found = [p for p in directory.iterdir() if p.suffix in SUFFIXES and p.is_file()]
-    except OSError:
+        return path.stat() if follow else path.lstat()
+    except (FileNotFoundError, NotADirectoryError):
         return None
-    return found[0] if len(found) == 1 else None
+    except OSError as exc:
+        msg = f"{path}: cannot read: {exc.strerror or exc}"
+        raise ConfigError(msg) from None
+
+
+def _entries(directory: Path) -> list[Path]:
+    try:
+        return sorted(directory.iterdir())
+    except OSError as exc:
+        msg = f"{directory}: cannot read: {exc.strerror or exc}"
+        raise ConfigError(msg) from None
+
+
+def _storage_files(directory: Path) -> list[Path]:
+    """The ``.mcap``/``.db3`` entries of a directory (whatever they are: a FIFO is refused by
+    the reader, never opened)."""
+    return [p for p in _entries(directory) if p.suffix in SUFFIXES]
+
+
+def _has_metadata(directory: Path) -> bool:
+    return _stat(directory / "metadata.yaml", follow=False) is not None
+
+
+def _written_as_directory(path: Path) -> Path | None:
+    """For a missing ``run.mcap``: the rosbag2 directory ``run/`` holding ``run.mcap`` (what
+    ``sim --bag run.mcap`` writes), if it is there."""
+    if path.suffix not in SUFFIXES:
+        return None
+    directory = path.with_suffix("")
+    st = _stat(directory)
+    if st is None or not stat.S_ISDIR(st.st_mode) or _stat(directory / path.name) is None:
+        return None
+    return directory
 
 
 def is_bag(path: Path | str) -> bool:
-    """Whether ``path`` is read as a bag: a directory with ``metadata.yaml`` or with exactly
-    one ``.mcap``/``.db3`` file, or a path ending ``.mcap``/``.db3`` (whether it exists or not:
-    a missing bag is an error of the bag reader, not of the CSV one)."""
+    """Whether ``path`` is read as a bag: a path ending ``.mcap``/``.db3`` (whether it exists or
+    not: a missing bag is an error of the bag reader, not of the CSV one), or a directory with
+    ``metadata.yaml`` or with ``.mcap``/``.db3`` files (one is a bag; several are refused by the
+    reader, which says why)."""
     path = Path(path)
     if path.suffix in SUFFIXES:
         return True
-    if path.is_dir():
-        return (path / "metadata.yaml").is_file() or _storage_in(path) is not None
-    return False
+    try:
+        return path.is_dir() and (_has_metadata(path) or bool(_storage_files(path)))
+    except (OSError, ConfigError):  # cannot look inside: the bag reader says so in one line
+        return True
 
 
-def _resolve(path: Path) -> Path:
-    """What rosbags opens for ``path`` (see :func:`is_bag`); one-line errors otherwise."""
+def _resolve(path: Path) -> tuple[Path, str]:
+    """What rosbags opens for ``path`` (see :func:`is_bag`) and the name an error shows; one-line
+    errors otherwise.  Every file rosbags would open is a regular file (a FIFO or a device in a
+    bag would block the reader, and an SQLite FIFO even SIGTERM)."""
     from slipbench.io import require_file
 
-    expected = "a rosbag2 bag (a directory with metadata.yaml, or a .mcap or .db3 file)"
-    if not path.exists():
-        msg = f"{path}: no such bag (expected {expected})"
-        raise ConfigError(msg)
-    if path.is_dir():
-        if (path / "metadata.yaml").is_file():
-            return path
-        single = _storage_in(path)
-        if single is None:
-            msg = f"{path}: a directory without metadata.yaml or a single .mcap/.db3 file, "
-            msg += f"expected {expected}"
+    shown = str(path)
+    st = _stat(path)
+    if st is None:
+        written = _written_as_directory(path)
+        if written is None:
+            msg = f"{path}: no such bag (expected {_EXPECTED})"
             raise ConfigError(msg)
-        path = single
-    require_file(path, ConfigError, missing="no such bag", kind=expected)
+        path, shown, st = written, str(written), _stat(written)
+    if stat.S_ISDIR(st.st_mode):
+        if _has_metadata(path):
+            require_file(
+                path / "metadata.yaml", ConfigError, missing="no such file", kind="a YAML file"
+            )
+            for entry in _entries(path):  # what the metadata may name: regular files only
+                mode = _stat(entry)
+                if mode is not None and not stat.S_ISDIR(mode.st_mode):
+                    require_file(entry, ConfigError, missing="no such file", kind="a file of a bag")
+            return path, shown
+        found = _storage_files(path)
+        if len(found) != 1:
+            names = ", ".join(p.name for p in found[:4]) + (", ..." if len(found) > 4 else "")
+            holds = f"{len(found)} .mcap/.db3 files ({_clip(names, 100)})" if found else "none"
+            msg = (
+                f"{path}: not a bag: a directory without metadata.yaml is read as a bag only "
+                f"when it holds one .mcap/.db3 file, this one holds {holds}"
+                f"{'; name one of them' if found else ''}"
+            )
+            raise ConfigError(msg)
+        path = found[0]
+    require_file(path, ConfigError, missing="no such bag", kind=_EXPECTED)
     if path.stat().st_size == 0:
-        msg = f"{path}: empty file, expected {expected}"
+        msg = f"{path}: empty file, expected {_EXPECTED}"
         raise ConfigError(msg)
-    return path
+    return path, shown
 
 
 def _fingerprint(path: Path) -> tuple:
     """Names, sizes and modification times of what a bag's reader opens."""
-    files = sorted(path.iterdir()) if path.is_dir() else [path]
+    files = _entries(path) if path.is_dir() else [path]
     out = []
     for p in files:
         try:
@@ -545,8 +606,8 @@ def _humble():
 def open_bag(path: Path | str) -> Bag:
     """The bag at ``path`` with its topic list (one-line errors for a missing, empty,
     truncated or corrupt bag); opened once while its files are unchanged."""
-    target = _resolve(Path(path))
-    return _open_cached(str(target), _fingerprint(target), str(path))
+    target, shown = _resolve(Path(path))
+    return _open_cached(str(target), _fingerprint(target), shown)
 
 
 @lru_cache(maxsize=8)

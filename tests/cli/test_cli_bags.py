@@ -8,6 +8,7 @@ import csv
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -225,3 +226,162 @@ def test_score_refuses_far_from_unit_quaternions_and_normalises_near_ones(bagdir
     got = json.loads(out)["metrics"]
     for metric in ("rms_e_x", "rms_e_y", "rms_e_theta", "iae_e_y"):
         assert got[metric] == pytest.approx(want[metric], rel=1e-9), metric
+
+
+def _small_bag(out, storage: str = "mcap", n: int = 20):
+    """A bag of /odom (a circle at 10 Hz) in ``storage``."""
+    ts = B.typestore()
+    msgs = [
+        B.odometry(ts, 10**18 + k * 10**8, math.sin(0.1 * k), 1 - math.cos(0.1 * k), 0.1 * k)
+        for k in range(n)
+    ]
+    return B.write_bag(out, {"/odom": ("nav_msgs/msg/Odometry", msgs)}, storage=storage)
+
+
+def _guarded(root, argv, needle: str, timeout: float = 20.0) -> str:
+    """``slipbench ARGV`` in a subprocess killed (SIGKILL) after ``timeout`` s, so a reader that
+    blocks fails the test instead of hanging it: one line, exit 2, no warning, no file changed."""
+    import os
+    import subprocess
+    import sys
+
+    from ..conftest import ROOT
+    from .test_reliability import tree
+
+    before = tree(root)
+    env = {**os.environ, "PYTHONWARNINGS": "always", "PYTHONPATH": str(ROOT)}
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "slipbench", *map(str, argv)],
+            cwd=root, capture_output=True, text=True, timeout=timeout, env=env, check=False,
+        )  # fmt: skip
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"slipbench {' '.join(map(str, argv))} blocked for {timeout} s")
+    err = proc.stderr
+    assert proc.returncode == 2, (proc.returncode, err[-2000:])
+    assert err.startswith("slipbench: error: "), err[-2000:]
+    assert err.count("\n") == 1, err
+    assert needle in err, err
+    assert "Warning" not in err, err
+    assert "Traceback" not in err, err
+    assert tree(root) == before, "a bad input created or changed a file"
+    return err
+
+
+def _fifo_in(bag, name: str | None = None):
+    """Replace the storage file of ``bag`` (or its entry ``name``) by a FIFO."""
+    import os
+
+    target = B.the_file(bag) if name is None else bag / name
+    if target.is_dir():
+        target.rmdir()
+    else:
+        target.unlink()
+    os.mkfifo(target)
+    return target
+
+
+def _reference_config(root, bag) -> str:
+    data = yaml.safe_load(PAPER_YAML.read_text())
+    data["trajectory"] = {"kind": "rosbag", "path": str(bag), "topic": "/odom"}
+    (root / "c.yaml").write_text(yaml.safe_dump(data))
+    return "c.yaml"
+
+
+COMMANDS = {
+    "score": lambda bag: ["score", bag, "--reference-topic", "/odom"],
+    "include-log": lambda bag: [
+        *("compare", "--include-log", bag, "--no-plots", "--runs", "1"),
+        *("--log-topic", "reference=/odom"),
+    ],
+    "reference": lambda bag: ["compare", _reference_config(Path.cwd(), bag), "--no-plots"],
+}
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_fifo_in_a_bag_is_refused_never_opened(workdir, storage, command):
+    bag = _small_bag(workdir / "dir_fifo", storage)
+    fifo = _fifo_in(bag)
+    argv = COMMANDS[command]("dir_fifo")
+    _guarded(workdir, argv, f"dir_fifo/{fifo.name}: not a regular file (a device, FIFO or socket)")
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("kind", ["fifo", "directory"])
+def test_a_metadata_yaml_that_is_no_file_is_refused(workdir, kind):
+    bag = _small_bag(workdir / "b")
+    if kind == "fifo":
+        _fifo_in(bag, "metadata.yaml")
+        needle = "b/metadata.yaml: not a regular file (a device, FIFO or socket), expected a YAML"
+    else:
+        (bag / "metadata.yaml").unlink()
+        (bag / "metadata.yaml").mkdir()
+        needle = "b/metadata.yaml: is a directory, expected a YAML file"
+    for argv in (COMMANDS["score"]("b"), COMMANDS["reference"]("b")):
+        _guarded(workdir, argv, needle)
+
+
+@pytest.mark.bad_input
+def test_an_unreadable_metadata_yaml_is_one_line(workdir, capsys, monkeypatch):
+    import os
+    import warnings
+
+    from slipbench.cli import main
+
+    from .test_reliability import tree
+
+    _small_bag(workdir / "b")
+    real = os.stat
+
+    def denied(path, *args, **kwargs):  # as a bag directory without search permission is
+        if str(path).endswith("metadata.yaml"):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real(path, *args, **kwargs)
+
+    for argv in (COMMANDS["reference"]("b"), COMMANDS["score"]("b")):
+        before = tree(workdir)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            monkeypatch.setattr(os, "stat", denied)
+            rc = main([str(a) for a in argv])
+            monkeypatch.setattr(os, "stat", real)
+        _, err = capsys.readouterr()
+        assert rc == 2, err
+        assert err.startswith("slipbench: error: ")
+        assert err.count("\n") == 1, err
+        assert "b/metadata.yaml: cannot read: Permission denied" in err
+        assert not caught, [str(w.message) for w in caught]
+        assert tree(workdir) == before
+
+
+@pytest.mark.bad_input
+def test_a_directory_of_two_storage_files_is_not_a_bag_and_says_why(workdir, capsys):
+    lone = B.the_file(_small_bag(workdir / "b"))
+    (workdir / "two").mkdir()
+    for name in ("a.mcap", "b.mcap"):
+        shutil.copy(lone, workdir / "two" / name)
+    needle = (
+        "two: not a bag: a directory without metadata.yaml is read as a bag only when it holds "
+        "one .mcap/.db3 file, this one holds 2 .mcap/.db3 files (a.mcap, b.mcap); name one of them"
+    )
+    _check(workdir, capsys, COMMANDS["score"]("two"), 2, needle)
+    _check(workdir, capsys, COMMANDS["reference"]("two"), 2, needle)
+    rc, _, err = run_cli(capsys, *COMMANDS["score"]("two/a.mcap"), "--json")
+    assert rc == 0, err
+
+
+def test_score_of_run_mcap_reads_the_directory_sim_bag_wrote(bagdir, capsys):
+    rows = _trace(capsys)
+    bag = _bag_of(rows, bagdir / "run", "mcap")  # as `sim --bag run.mcap` writes: run/run.mcap
+    assert (bag / "run.mcap").is_file()
+    assert not (bagdir / "run.mcap").exists()
+    rc, want, err = run_cli(capsys, "score", "run", *TOPICS, "--json")
+    assert rc == 0, err
+    rc, got, err = run_cli(capsys, "score", "run.mcap", *TOPICS, "--json")
+    assert rc == 0, err
+    assert json.loads(got)["metrics"] == json.loads(want)["metrics"]
+    rc, _, err = run_cli(capsys, "score", "other.mcap", *TOPICS)
+    assert rc == 2
+    assert "other.mcap: no such bag" in err
