@@ -60,6 +60,22 @@ ForceOpt = Annotated[
 ]
 
 
+def _apart(out_dir: Path, bag: Path, bag_dir: Path) -> None:
+    """Refuse, before any work, a ``--bag`` directory that is ``--out`` or holds it (``--out D
+    --bag D.mcap``: the bag would find its place taken by the outputs only after the whole
+    simulation)."""
+    import os
+
+    out_abs, bag_abs = Path(os.path.abspath(out_dir)), Path(os.path.abspath(bag_dir))
+    if out_abs == bag_abs or bag_abs in out_abs.parents:
+        what = "is" if out_abs == bag_abs else "holds"
+        msg = (
+            f"--bag {bag} names the directory {bag_dir}, which {what} the output directory "
+            f"--out {out_dir}; name them apart (e.g. --bag {out_dir / 'bag.mcap'})"
+        )
+        raise UsageError(msg)
+
+
 def _run(
     cfg,
     source,
@@ -94,6 +110,10 @@ def _run(
         prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
         if bag is not None:  # an existing or misnamed bag fails here too
             bag_dir, bag_storage = api.bag_target(bag, bag_storage, force=force)
+            _apart(out_dir, bag, bag_dir)
+            from slipbench.report.bag import check_wheel_radius
+
+            check_wheel_radius(cfg.robot.wheel_radius, prep.spec.max_wheel_speed)
         elif bag_storage is not None or force:
             msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
             raise UsageError(msg)

@@ -232,10 +232,11 @@ class CompareResult:
         with ``force`` (:func:`~slipbench.api.bag_target`).
         """
         from slipbench import __version__
-        from slipbench.report.bag import bag_target, write_bag
+        from slipbench.report.bag import bag_target, check_wheel_radius, write_bag
 
         target, storage = bag_target(path, storage, force=force)
         prep = self.prepared
+        check_wheel_radius(prep.config.robot.wheel_radius, prep.spec.max_wheel_speed)
         metadata = {
             "config": prep.source or prep.name,
             "config_name": prep.name,

@@ -19,8 +19,10 @@ a value that belongs to a step (commands, slip, the twist) is NaN in the last on
 ``trace.csv``'s last row.
 
 The numerics are batched: the messages of a topic are built from one serialized template whose
-value bytes are overwritten for every sample at once (:class:`_Layout`), not one message object
-a sample; only the write of each message into the storage is a loop.
+value bytes are overwritten for every sample of a chunk at once (:class:`_Layout`), not one
+message object a sample, the ``/reference/path`` too; only the write of each message into the
+storage is a loop.  The chunks (:data:`CHUNK_BYTES` of messages) are built as they are written,
+so memory stays a few MB above the traces however long the run.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ __all__ = [
     "STORAGES",
     "WHEEL_JOINTS",
     "bag_target",
+    "check_wheel_radius",
     "topic_table",
     "write_bag",
 ]
@@ -69,6 +72,9 @@ CUSTOM_DATA = {
 }
 #: What ``/metadata`` calls its own layout.
 FORMAT = "slipbench.bag/1"
+#: The messages are built and written about this many bytes at a time (a chunk of samples of
+#: every topic), so a bag of 10^6 samples never holds all its messages in memory.
+CHUNK_BYTES = 16 * 2**20
 
 ODOMETRY = "nav_msgs/msg/Odometry"
 PATH = "nav_msgs/msg/Path"
@@ -244,8 +250,9 @@ class _Layout:
         template = np.frombuffer(raw, dtype=np.uint8).copy()
         return cls(template, stamps, tuple(values))
 
-    def pack(self, ns: NDArray, values: NDArray) -> list[bytes]:
-        """One serialized message per row: stamps ``ns`` (n,) [ns], ``values`` (n, fields)."""
+    def block(self, ns: NDArray, values: NDArray) -> bytes:
+        """The serialized messages of the rows, one after the other: stamps ``ns`` (n,) [ns],
+        ``values`` (n, fields)."""
         n, size = len(ns), self.template.size
         buf = np.broadcast_to(self.template, (n, size)).copy()
         sec = (ns // 1_000_000_000).astype("<i4")
@@ -256,8 +263,26 @@ class _Layout:
         floats = np.ascontiguousarray(values, dtype="<f8")
         for j, at in enumerate(self.value_offsets):
             buf[:, at : at + 8] = floats[:, j : j + 1].view(np.uint8)
-        raw = buf.tobytes()
-        return [raw[i * size : (i + 1) * size] for i in range(n)]
+        return buf.tobytes()
+
+    def pack(self, ns: NDArray, values: NDArray) -> list[bytes]:
+        """One serialized message per row: stamps ``ns`` (n,) [ns], ``values`` (n, fields)."""
+        raw, size = self.block(ns, values), self.template.size
+        return [raw[i * size : (i + 1) * size] for i in range(len(ns))]
+
+    @classmethod
+    def within(cls, element: bytes, n: int) -> _Layout:
+        """The layout of one serialized element of a sequence (a message's bytes from where
+        the element starts), its stamp and value offsets found by the sentinels."""
+        values = []
+        for mark in _sentinels(n):
+            found = _offsets(element, struct.pack("<d", mark))
+            if len(found) != 1:  # pragma: no cover - a programming error
+                msg = f"a template value occurs {len(found)} times in a sequence element"
+                raise RuntimeError(msg)
+            values.append(found[0])
+        stamps = tuple((at, at + 4) for at in _offsets(element, struct.pack("<iI", _SEC, _NSEC)))
+        return cls(np.frombuffer(element, dtype=np.uint8).copy(), stamps, tuple(values))
 
 
 class _Messages:
@@ -347,6 +372,36 @@ class _Messages:
     def serialize(self, msg, msgtype: str) -> bytes:
         return bytes(self.ts.serialize_cdr(msg, msgtype, little_endian=True))
 
+    def path(self, ns: NDArray, values: NDArray) -> bytes:
+        """One ``nav_msgs/msg/Path`` (stamped ``ns[0]``) of a PoseStamped per row (stamp
+        ``ns``, values x, y, qz, qw), serialized from templates: the bytes rosbags' serializer
+        makes of it, without a message object per pose (a Path of 10^6 poses is 80 MB of bytes,
+        not gigabytes of objects).  The first pose may be aligned differently from the others,
+        which all have the same layout."""
+        g = self.t
+        sec, nsec = divmod(int(ns[0]), 1_000_000_000) if len(ns) else (0, 0)
+        marks = _sentinels(4)
+
+        def of(k: int) -> bytes:
+            pose = g["geometry_msgs/msg/PoseStamped"](
+                self.stamp(_SEC, _NSEC, FIXED_FRAME), self.pose(*marks)
+            )
+            return self.serialize(g[PATH](self.stamp(sec, nsec, FIXED_FRAME), [pose] * k), PATH)
+
+        raws = [of(k) for k in range(4)]
+        head = len(raws[0])  # the header, then the sequence length (uint32) of the poses
+        first, other = raws[1][head:], raws[2][len(raws[1]) :]
+        if len(raws[3]) - len(raws[2]) != len(other):  # pragma: no cover - a programming error
+            msg = "nav_msgs/msg/Path: the poses after the first are not of one layout"
+            raise RuntimeError(msg)
+        n = len(ns)
+        out = bytearray(raws[0])
+        struct.pack_into("<I", out, head - 4, n)
+        if n:
+            out += _Layout.within(first, 4).block(ns[:1], values[:1])
+            out += _Layout.within(other, 4).block(ns[1:], values[1:])
+        return bytes(out)
+
 
 # -- the numbers of each topic ----------------------------------------------------------------
 
@@ -357,19 +412,19 @@ def _quat_pose(pose: NDArray) -> NDArray:
     return np.column_stack([pose[:, 0], pose[:, 1], np.sin(half), np.cos(half)])
 
 
-def _twist(wheels: NDArray, wheel_base: float, samples: int) -> NDArray:
-    """(N, 2) right/left wheel speeds -> (samples, 2) ``v, omega``, NaN past the steps."""
-    out = np.full((samples, 2), np.nan)
-    n = wheels.shape[0]
-    out[:n, 0] = 0.5 * (wheels[:, 0] + wheels[:, 1])
-    out[:n, 1] = (wheels[:, 0] - wheels[:, 1]) / wheel_base
-    return out
+def _twist(wheels: NDArray, wheel_base: float) -> NDArray:
+    """(n, 2) right/left wheel speeds -> (n, 2) ``v, omega`` (NaN stays NaN)."""
+    return np.column_stack(
+        [0.5 * (wheels[:, 0] + wheels[:, 1]), (wheels[:, 0] - wheels[:, 1]) / wheel_base]
+    )
 
 
-def _per_sample(step_values: NDArray, samples: int) -> NDArray:
-    """(N, k) values of the steps -> (samples, k), NaN in the rows past them (trace.csv's)."""
-    out = np.full((samples, step_values.shape[1]), np.nan)
-    out[: step_values.shape[0]] = step_values
+def _rows(values: NDArray, lo: int, hi: int) -> NDArray:
+    """Rows ``lo .. hi - 1`` of per-step (N, k) or per-sample (N + 1, k) ``values``, NaN in the
+    rows past its end (a step's value at sample N, as in trace.csv's last row)."""
+    out = np.full((hi - lo, values.shape[1]), np.nan)
+    part = values[lo:hi]
+    out[: len(part)] = part
     return out
 
 
@@ -380,12 +435,28 @@ def stamps_ns(t: NDArray) -> NDArray:
 
 @dataclass(frozen=True)
 class _Stream:
-    """The messages of one topic: one per sample (``at`` None) or one at sample ``at``."""
+    """The messages of one topic: one per sample, built ``pack(lo, hi)`` for the samples
+    ``lo .. hi - 1`` when they are written (each of ``size`` bytes); or, ``at`` not None, the
+    one ``message`` at sample ``at``."""
 
     topic: str
     msgtype: str
-    messages: list[bytes]
+    pack: Callable[[int, int], list[bytes]] | None = None
+    size: int = 0
+    message: bytes = b""
     at: int | None = None
+
+
+def _every(
+    topic: str, msgtype: str, layout: _Layout, ns: NDArray, values: Callable[[int, int], NDArray]
+) -> _Stream:
+    """A topic of one message per sample: ``layout`` with ``values(lo, hi)``, the rows of the
+    samples ``lo .. hi - 1`` (computed when they are written, not held for every sample)."""
+
+    def pack(lo: int, hi: int) -> list[bytes]:
+        return layout.pack(ns[lo:hi], values(lo, hi))
+
+    return _Stream(topic, msgtype, pack, layout.template.size)
 
 
 def _run_streams(
@@ -399,28 +470,80 @@ def _run_streams(
 ) -> list[_Stream]:
     """The five topics of one run of one controller, under ``prefix`` (its body frame is
     ``<prefix>/base_link`` without the leading slash)."""
-    samples = len(ns)
     child = f"{prefix[1:]}/base_link"
     xy = m.vector3(child, 2)
-    odom = np.column_stack(
-        [_quat_pose(tr.pose[:, run]), _twist(tr.wheels[:, run], wheel_base, samples)]
-    )
-    cmd = _per_sample(tr.cmd[:, run], samples)
+
+    def odom(lo, hi):
+        wheels = _rows(tr.wheels[:, run], lo, hi)
+        return np.column_stack([_quat_pose(tr.pose[lo:hi, run]), _twist(wheels, wheel_base)])
+
+    def cmd(lo, hi):
+        return _rows(tr.cmd[:, run], lo, hi)
+
+    def joint_cmd(lo, hi):
+        return _rad_per_s(_rows(tr.cmd[:, run], lo, hi), wheel_radius)
+
     if wheel_radius is None:
-        cmd_type, cmd_layout = VECTOR3_STAMPED, xy
+        cmd_type, cmd_layout, cmd_values = VECTOR3_STAMPED, xy, cmd
     else:
-        cmd_type, cmd_layout, cmd = JOINT_STATE, m.joint_state(child), cmd / wheel_radius
+        cmd_type, cmd_layout, cmd_values = JOINT_STATE, m.joint_state(child), joint_cmd
     per_topic = [
         ("odom", ODOMETRY, m.odometry(child), odom),
-        ("wheel_cmd", cmd_type, cmd_layout, cmd),
-        ("slip_estimate", VECTOR3_STAMPED, xy, _per_sample(tr.slip_est[:, run], samples)),
-        ("slip", VECTOR3_STAMPED, xy, _per_sample(tr.slip[:, run], samples)),
-        ("error", VECTOR3_STAMPED, m.vector3(child, 3), tr.e_true[:, run]),
+        ("wheel_cmd", cmd_type, cmd_layout, cmd_values),
+        ("slip_estimate", VECTOR3_STAMPED, xy, lambda lo, hi: _rows(tr.slip_est[:, run], lo, hi)),
+        ("slip", VECTOR3_STAMPED, xy, lambda lo, hi: _rows(tr.slip[:, run], lo, hi)),
+        ("error", VECTOR3_STAMPED, m.vector3(child, 3), lambda lo, hi: tr.e_true[lo:hi, run]),
     ]
     return [
-        _Stream(f"{prefix}/{name}", msgtype, layout.pack(ns, values))
+        _every(f"{prefix}/{name}", msgtype, layout, ns, values)
         for name, msgtype, layout, values in per_topic
     ]
+
+
+def _rad_per_s(rim: NDArray, wheel_radius: float) -> NDArray:
+    """Rim speeds [m/s] / ``wheel_radius`` [m]; an OutputError (nothing is published) when a
+    finite speed does not give a finite one (checked before the simulation for v^M:
+    :func:`check_wheel_radius`; a command of the law may exceed v^M)."""
+    with np.errstate(over="ignore", under="ignore"):
+        out = rim / wheel_radius
+    bad = np.isfinite(rim) & ~np.isfinite(out)
+    if bad.any():
+        v = float(rim[bad][0])
+        msg = (
+            f"cannot write the bag: wheel_cmd {v:g} m/s / robot.wheel_radius {wheel_radius:g} m "
+            "overflows a float64 in rad/s; set a physical wheel radius"
+        )
+        raise OutputError(msg)
+    return out
+
+
+#: The wheel speeds [rad/s] a bag's JointState commands may reach at v^M (beyond, a float64
+#: overflows or loses its precision to underflow).
+RAD_PER_S_RANGE = (1e-300, 1e300)
+
+
+def check_wheel_radius(wheel_radius: float | None, max_wheel_speed: float) -> None:
+    """Refuse, before any simulation, a ``robot.wheel_radius`` [m] whose rad/s wheel commands
+    (rim speed / wheel radius) at v^M = ``max_wheel_speed`` [m/s] are outside
+    :data:`RAD_PER_S_RANGE` (``1e-308`` m overflowed to inf with a RuntimeWarning).
+
+    Raises
+    ------
+    UsageError
+        Naming the radius, v^M and what they give.
+    """
+    if wheel_radius is None:
+        return
+    with np.errstate(over="ignore", under="ignore"):
+        rate = float(np.float64(max_wheel_speed) / np.float64(wheel_radius))
+    lo, hi = RAD_PER_S_RANGE
+    if not lo <= rate <= hi:
+        msg = (
+            f"--bag with robot.wheel_radius {wheel_radius:g} m: its wheel_cmd in rad/s (rim "
+            f"speed / wheel_radius) would be {rate:g} rad/s at v^M = {max_wheel_speed:g} m/s, "
+            f"outside [{lo:g}, {hi:g}]; set a physical wheel radius"
+        )
+        raise UsageError(msg)
 
 
 def _tf_stream(m: _Messages, traces: Mapping[str, Traces], ns: NDArray) -> _Stream:
@@ -428,34 +551,33 @@ def _tf_stream(m: _Messages, traces: Mapping[str, Traces], ns: NDArray) -> _Stre
     pose is not finite, after a divergence, is left out of that sample's message)."""
     first = next(iter(traces.values()))
     children = [f"{name}/base_link" for name in traces] + ["reference/base_link"]
-    poses = [_quat_pose(tr.pose[:, 0]) for tr in traces.values()] + [_quat_pose(first.ref_pose)]
-    values = np.concatenate(poses, axis=1)  # (samples, 4 x children)
-    messages = m.tf(children).pack(ns, values)
-    finite = np.isfinite(values).reshape(len(ns), len(children), 4).all(axis=2)
-    for k in np.flatnonzero(~finite.all(axis=1)):  # the rare samples after a divergence
-        keep = np.flatnonzero(finite[k])
-        sec, nsec = divmod(int(ns[k]), 1_000_000_000)
-        msg = m.transforms(
-            [children[i] for i in keep], sec, nsec, [values[k, 4 * i : 4 * i + 4] for i in keep]
-        )
-        messages[k] = m.serialize(msg, TF_MESSAGE)
-    return _Stream("/tf", TF_MESSAGE, messages)
+    poses = [tr.pose[:, 0] for tr in traces.values()] + [first.ref_pose]
+    layout = m.tf(children)
+
+    def pack(lo: int, hi: int) -> list[bytes]:
+        values = np.concatenate([_quat_pose(p[lo:hi]) for p in poses], axis=1)  # (n, 4 x ...)
+        messages = layout.pack(ns[lo:hi], values)
+        finite = np.isfinite(values).reshape(hi - lo, len(children), 4).all(axis=2)
+        for k in np.flatnonzero(~finite.all(axis=1)):  # the rare samples after a divergence
+            keep = np.flatnonzero(finite[k])
+            sec, nsec = divmod(int(ns[lo + k]), 1_000_000_000)
+            msg = m.transforms(
+                [children[i] for i in keep], sec, nsec, [values[k, 4 * i : 4 * i + 4] for i in keep]
+            )
+            messages[k] = m.serialize(msg, TF_MESSAGE)
+        return messages
+
+    return _Stream("/tf", TF_MESSAGE, pack, layout.template.size)
 
 
 def _reference_streams(m: _Messages, tr: Traces, ns: NDArray, wheel_base: float) -> list[_Stream]:
-    samples = len(ns)
-    ref = np.column_stack([_quat_pose(tr.ref_pose), _twist(tr.ref_wheels, wheel_base, samples)])
-    odom = _Stream("/reference/odom", ODOMETRY, m.odometry("reference/base_link").pack(ns, ref))
-    g = m.t
-    poses = [
-        g["geometry_msgs/msg/PoseStamped"](
-            m.stamp(*divmod(int(t), 1_000_000_000), FIXED_FRAME), m.pose(*row)
-        )
-        for t, row in zip(ns.tolist(), _quat_pose(tr.ref_pose).tolist(), strict=True)
-    ]
-    sec, nsec = divmod(int(ns[0]), 1_000_000_000)
-    path = g[PATH](m.stamp(sec, nsec, FIXED_FRAME), poses)
-    return [odom, _Stream("/reference/path", PATH, [m.serialize(path, PATH)], at=0)]
+    def ref(lo, hi):
+        wheels = _twist(_rows(tr.ref_wheels, lo, hi), wheel_base)
+        return np.column_stack([_quat_pose(tr.ref_pose[lo:hi]), wheels])
+
+    odom = _every("/reference/odom", ODOMETRY, m.odometry("reference/base_link"), ns, ref)
+    path = m.path(ns, _quat_pose(tr.ref_pose))
+    return [odom, _Stream("/reference/path", PATH, message=path, at=0)]
 
 
 def _writer(path: Path, storage: str):
@@ -481,7 +603,8 @@ def _writer(path: Path, storage: str):
 
 
 def _write(path: Path, storage: str, typestore, streams: Sequence[_Stream], ns, meta, text):
-    """Write ``streams`` into a new rosbag2 ``path``, message by message in time order."""
+    """Write ``streams`` into a new rosbag2 ``path``, message by message in time order, the
+    messages of every topic built :data:`CHUNK_BYTES` at a time (never all at once)."""
     writer = _writer(path, storage)
     for key, name in CUSTOM_DATA.items():
         if key in meta:
@@ -489,14 +612,22 @@ def _write(path: Path, storage: str, typestore, streams: Sequence[_Stream], ns, 
     writer.set_custom_data("slipbench.metadata", text)
     with writer:
         conns = [writer.add_connection(s.topic, s.msgtype, typestore=typestore) for s in streams]
-        every = [(c, s.messages) for c, s in zip(conns, streams, strict=True) if s.at is None]
+        every = [(c, s) for c, s in zip(conns, streams, strict=True) if s.at is None]
         single = [(c, s) for c, s in zip(conns, streams, strict=True) if s.at is not None]
-        for k, stamp in enumerate(ns.tolist()):  # in time order, as a recorder writes
-            for conn, s in single:
-                if s.at == k:
-                    writer.write(conn, stamp, s.messages[0])
-            for conn, messages in every:
-                writer.write(conn, stamp, messages[k])
+        stamps = ns.tolist()
+        per_sample = max(sum(s.size for _, s in every), 1)
+        chunk = max(1, CHUNK_BYTES // per_sample)
+        for lo in range(0, len(stamps), chunk):
+            hi = min(lo + chunk, len(stamps))
+            packed = [(conn, s.pack(lo, hi)) for conn, s in every]
+            for k in range(lo, hi):  # in time order, as a recorder writes
+                stamp = stamps[k]
+                for conn, s in single:
+                    if s.at == k:
+                        writer.write(conn, stamp, s.message)
+                for conn, messages in packed:
+                    writer.write(conn, stamp, messages[k - lo])
+            del packed
 
 
 def _runs_of(traces: Mapping[str, Traces], runs: int | None) -> int:
@@ -580,7 +711,8 @@ def write_bag(
     text = json_text(meta)
 
     with staged_directory(Path(path), replace=replace) as stage:  # an unwritable place fails here
-        streams = [_Stream("/metadata", STRING, [m.serialize(m.t[STRING](text), STRING)], at=0)]
+        metadata_msg = m.serialize(m.t[STRING](text), STRING)
+        streams = [_Stream("/metadata", STRING, message=metadata_msg, at=0)]
         streams += _reference_streams(m, first, ns, wheel_base)
         streams.append(_tf_stream(m, traces, ns))
         for name, tr in traces.items():

@@ -22,9 +22,11 @@ from slipbench.io import staged_directory
 from slipbench.report import bag as bagmod
 from slipbench.report.bag import bag_target, stamps_ns, topic_table, write_bag
 
+from ..cli.test_reliability import _check
 from ..conftest import PAPER_YAML, run_cli
 
 TOPICS = ("odom", "wheel_cmd", "slip_estimate", "slip", "error")
+PATH = "nav_msgs/msg/Path"
 SHORT = {"trajectory.duration": 3.0}  # 30 steps, 31 samples
 
 
@@ -212,6 +214,19 @@ def test_batched_messages_are_the_bytes_of_rosbags_serializer():
             sec, nsec = divmod(int(ns[k]), 1_000_000_000)
             msg = layout_message(m, msgtype, sec, nsec, values[k])
             assert raw == m.serialize(msg, msgtype), (msgtype, k)
+    # the one Path of every sample, built from templates too (no message object per pose)
+    g = m.t
+    for n in (0, 1, 2, 4):
+        values = rng.standard_normal((n, 4))
+        poses = [
+            g["geometry_msgs/msg/PoseStamped"](
+                m.stamp(*divmod(int(ns[k]), 1_000_000_000), "odom"), m.pose(*values[k])
+            )
+            for k in range(n)
+        ]
+        sec, nsec = divmod(int(ns[0]), 1_000_000_000) if n else (0, 0)
+        want = m.serialize(g["nav_msgs/msg/Path"](m.stamp(sec, nsec, "odom"), poses), PATH)
+        assert m.path(ns[:n], values) == want, n
 
 
 def _odometry(m, sec, nsec, v):
@@ -493,3 +508,87 @@ def test_a_bag_that_fails_while_written_leaves_no_outputs(workdir, capsys, gains
     assert rc == 2
     assert err.strip() == "slipbench: error: cannot write the bag b: No space left on device"
     assert sorted(p.name for p in workdir.iterdir()) == ["configs"]  # no o/, no b/, no stage
+
+
+# -- issue 36: bounded memory, outputs checked first, no overflow ------------------------------
+
+
+def _long(tr, steps: int):
+    """``tr`` repeated to ``steps`` steps (its arrays resized along time)."""
+    from dataclasses import fields, replace
+
+    n = tr.steps
+    changed = {}
+    for f in fields(tr):
+        v = getattr(tr, f.name)
+        if isinstance(v, np.ndarray) and v.ndim and v.shape[0] in (n, n + 1):
+            changed[f.name] = np.resize(v, (steps + v.shape[0] - n, *v.shape[1:]))
+    changed["t"] = np.arange(steps + 1) * 0.1
+    return replace(tr, **changed)
+
+
+@pytest.mark.bad_input
+def test_the_bag_writer_streams_its_messages_in_bounded_memory(result, tmp_path, monkeypatch):
+    """The messages are built a chunk of samples at a time: writing 4000 samples peaks at a
+    few MB above the traces (all messages at once took 4 KB a sample, 3.5 GB for the 10^6
+    samples of one sim run), and the bag is the same whatever the chunk."""
+    import tracemalloc
+
+    tr = _long(result.traces["adaptive"], 4000)
+    b = result.scenario.wheel_base
+    monkeypatch.setattr(bagmod, "CHUNK_BYTES", 2**18, raising=False)
+    tracemalloc.start()
+    try:
+        write_bag(tmp_path / "long", {"adaptive": tr}, wheel_base=b, metadata={}, runs=1)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 8e6, f"{peak / 1e6:.1f} MB"
+    monkeypatch.setattr(bagmod, "CHUNK_BYTES", 3000)  # a few samples a chunk
+    short = {"canudas": result.traces["canudas"], "adaptive": result.traces["adaptive"]}
+    write_bag(tmp_path / "small", short, wheel_base=b, metadata={}, wheel_radius=0.2)
+    monkeypatch.undo()
+    write_bag(tmp_path / "whole", short, wheel_base=b, metadata={}, wheel_radius=0.2)
+    assert decode_raw(tmp_path / "small") == decode_raw(tmp_path / "whole")
+
+
+def decode_raw(path: Path) -> list:
+    from rosbags.rosbag2 import Reader
+
+    with Reader(path) as reader:
+        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("radius", ["1e-308", "1e308"])
+def test_a_wheel_radius_beyond_float_range_is_refused_before_simulating(
+    workdir, capsys, gains_file, radius
+):
+    argv = ["compare", "--gains", gains_file, "--runs", 2, "--out", "o", "--bag", "b", *QUICK]
+    needle = f"--bag with robot.wheel_radius {float(radius):g} m: its wheel_cmd in rad/s"
+    _check(workdir, capsys, [*argv, "--set", f"robot.wheel_radius={radius}"], 2, needle)
+
+
+@pytest.mark.bad_input
+def test_a_command_overflowing_rad_per_s_leaves_nothing(result, tmp_path):
+    with pytest.raises(OutputError, match=r"overflows a float64 in rad/s"):
+        write_bag(tmp_path / "b", result.traces, wheel_base=0.5, metadata={}, wheel_radius=1e-310)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("out", "bag", "what"),
+    [("D", "D.mcap", "is"), ("D", "D", "is"), ("D/sub", "D.db3", "holds"), ("./D", "D", "is")],
+)
+def test_a_bag_in_the_place_of_the_outputs_is_refused_before_simulating(
+    workdir, capsys, gains_file, monkeypatch, out, bag, what
+):
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulated before the outputs were checked")
+
+    monkeypatch.setattr(api, "compare", no_simulation)
+    for command in ("compare", "sim"):
+        argv = [command, "--gains", gains_file, "--out", out, "--bag", bag, *QUICK]
+        needle = f"which {what} the output directory --out {Path(out)}; name them apart"
+        _check(workdir, capsys, argv, 2, needle)
