@@ -70,7 +70,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.recorded import MIN_ROWS, Table, max_rows
+from slipbench.closedloop.recorded import MAX_COORDINATE, MIN_ROWS, Table, max_rows
 from slipbench.design.model import wheels_from_v_omega
 from slipbench.errors import ConfigError, SlipbenchError
 
@@ -354,6 +354,8 @@ def _series(source, topic, msgtype, received, stamps, rows) -> Series:
     n = len(rows)
     index = np.arange(1, n + 1)
     stamped = any(s for s in stamps if s is not None)
+    if not stamped:
+        _check_received(source, received)
     t_ns = np.asarray(stamps if stamped else received, dtype=np.int64)
     if msgtype == JOINT_STATE:
         values: dict[str, Any] = {"names": [r[0] for r in rows], "velocity": [r[1] for r in rows]}
@@ -363,6 +365,21 @@ def _series(source, topic, msgtype, received, stamps, rows) -> Series:
         if "qw" in values:
             values.update(_orientation(values))
     return Series(source, topic, msgtype, t_ns, index, values, stamped=stamped, count=n)
+
+
+_INT64_MAX = 2**63 - 1
+
+
+def _check_received(source: str, received: list[int]) -> None:
+    """Receive times (a bag's uint64 ns) are kept as int64: refuse the first one beyond."""
+    if received and max(received) > _INT64_MAX:
+        k = next(i for i, ns in enumerate(received) if ns > _INT64_MAX)
+        msg = (
+            f"{source}: message {k + 1}: receive time {received[k]} ns is beyond 2^63 - 1 ns "
+            "(the year 2262), and the topic's header stamps, which would be used instead, are "
+            "all zero: a corrupt bag?"
+        )
+        raise ConfigError(msg)
 
 
 def _orientation(values: dict[str, NDArray]) -> dict[str, NDArray]:
@@ -666,19 +683,27 @@ def _time_note(s: Series) -> tuple[str, ...]:
 
 
 def _check_pose(s: Series) -> None:
-    """Refuse the first pose whose position is not finite or whose orientation quaternion is
+    """Refuse the first pose whose position is not finite or beyond
+    :data:`~slipbench.closedloop.recorded.MAX_COORDINATE`, or whose orientation quaternion is
     zero, not finite or off unit norm by more than :data:`QUATERNION_TOLERANCE`."""
-    xy = np.isfinite(s.values["x"]) & np.isfinite(s.values["y"])
+    x, y = s.values["x"], s.values["y"]
+    xy = np.isfinite(x) & np.isfinite(y)
+    near = (np.abs(x) <= MAX_COORDINATE) & (np.abs(y) <= MAX_COORDINATE)
     q, norm = s.values["q"], s.values["qnorm"]
     with np.errstate(invalid="ignore"):
         unit = np.abs(norm - 1.0) <= QUATERNION_TOLERANCE
-    bad = np.flatnonzero(~(xy & np.isfinite(q).all(axis=1) & unit))
+    bad = np.flatnonzero(~(xy & near & np.isfinite(q).all(axis=1) & unit))
     if not bad.size:
         return
     k = int(bad[0])
     shown = ", ".join(f"{v:g}" for v in q[k])
     if not xy[k]:
-        what = f"non-finite pose (x {s.values['x'][k]:g}, y {s.values['y'][k]:g})"
+        what = f"non-finite pose (x {x[k]:g}, y {y[k]:g})"
+    elif not near[k]:
+        what = (
+            f"position (x {x[k]:g}, y {y[k]:g}) beyond +-{MAX_COORDINATE:g} m: not a pose in "
+            "metres (a reference's smoothing spline and the tracking error would overflow)"
+        )
     elif not np.isfinite(q[k]).all():
         what = f"non-finite orientation quaternion (x, y, z, w) = ({shown})"
     elif norm[k] == 0:

@@ -35,10 +35,12 @@ from slipbench.errors import ConfigError
 
 __all__ = [
     "MAX_BYTES",
+    "MAX_COORDINATE",
     "MAX_PATH_ROWS",
     "MAX_ROWS",
     "MIN_ROWS",
     "Table",
+    "check_coordinates",
     "check_finite",
     "max_rows",
     "parse_table",
@@ -57,6 +59,9 @@ MAX_BYTES = 128 * 2**20
 #: The most rows of a path ``t,x,y`` (``SLIPBENCH_MAX_PATH_ROWS`` raises it): its smoothing
 #: spline takes a few ms per row (~15 s at the bound); resample a longer path.
 MAX_PATH_ROWS = 5_000
+#: The largest coordinate of a recorded path [m] (a million km): beyond it a file is not in
+#: metres, and the squares of its smoothing spline would overflow (at about 1e154).
+MAX_COORDINATE = 1e9
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\[\] -]{0,63}")
 
 
@@ -269,6 +274,7 @@ def reference_from_table(table: Table, t: NDArray, wheel_base: float) -> NDArray
             [np.interp(t, tt, table.columns[c]) for c in ("v_r_ref", "v_l_ref")], axis=-1
         )
     check_finite(table, ("x", "y"))
+    check_coordinates(table)
     limit = _bound("SLIPBENCH_MAX_PATH_ROWS", MAX_PATH_ROWS)
     if table.rows > limit:
         msg = (
@@ -279,14 +285,39 @@ def reference_from_table(table: Table, t: NDArray, wheel_base: float) -> NDArray
         raise ConfigError(msg)
     from scipy.interpolate import make_smoothing_spline
 
-    sx = make_smoothing_spline(tt, table.columns["x"])
-    sy = make_smoothing_spline(tt, table.columns["y"])
-    dx, dy = sx.derivative(1)(t), sy.derivative(1)(t)
-    ddx, ddy = sx.derivative(2)(t), sy.derivative(2)(t)
-    v = np.hypot(dx, dy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        omega = np.where(v > 0, (dx * ddy - dy * ddx) / (v * v), 0.0)
+    try:
+        with np.errstate(all="ignore"):  # a failure is reported below, in one line
+            sx = make_smoothing_spline(tt, table.columns["x"])
+            sy = make_smoothing_spline(tt, table.columns["y"])
+            dx, dy = sx.derivative(1)(t), sy.derivative(1)(t)
+            ddx, ddy = sx.derivative(2)(t), sy.derivative(2)(t)
+            v = np.hypot(dx, dy)
+            omega = np.where(v > 0, (dx * ddy - dy * ddx) / (v * v), 0.0)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = f"{table.source}: the path t,x,y cannot be smoothed into a reference: {_clip(text)}"
+        raise ConfigError(msg) from None
+    if not (np.isfinite(v).all() and np.isfinite(omega).all()):
+        msg = (
+            f"{table.source}: the path t,x,y gives non-finite reference speeds (its times too "
+            "close for its coordinates?)"
+        )
+        raise ConfigError(msg)
     return wheels_from_v_omega(v, omega, wheel_base)
+
+
+def check_coordinates(table: Table, names: tuple[str, str] = ("x", "y")) -> None:
+    """Refuse the first row whose coordinate is beyond :data:`MAX_COORDINATE` [m]."""
+    x, y = (np.asarray(table.columns[n], dtype=float) for n in names)
+    bad = np.flatnonzero((np.abs(x) > MAX_COORDINATE) | (np.abs(y) > MAX_COORDINATE))
+    if bad.size:
+        k = int(bad[0])
+        msg = (
+            f"{table.source}: {table.row_name} {table.lines[k]}: position ({x[k]:g}, {y[k]:g}) "
+            f"m beyond +-{MAX_COORDINATE:g} m: not a path in metres (its smoothing spline "
+            "would overflow)"
+        )
+        raise ConfigError(msg)
 
 
 def span(table: Table) -> float:

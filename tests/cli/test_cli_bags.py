@@ -385,3 +385,54 @@ def test_score_of_run_mcap_reads_the_directory_sim_bag_wrote(bagdir, capsys):
     rc, _, err = run_cli(capsys, "score", "other.mcap", *TOPICS)
     assert rc == 2
     assert "other.mcap: no such bag" in err
+
+
+def _u64_bag(out):
+    """Zero stamps and receive times above int64 (a bag's uint64 ns)."""
+    ts = B.typestore()
+    msgs = [B.odometry(ts, 0, 0.1 * k, 0.0, 0.0) for k in range(20)]
+    received = {"/odom": [2**63 + k * 10**8 for k in range(20)]}
+    return B.write_bag(out, {"/odom": ("nav_msgs/msg/Odometry", msgs)}, received=received)
+
+
+def _huge_bag(out, scale: float = 1e200):
+    """Stamped poses of a size no path in metres has (they overflowed the smoothing spline)."""
+    ts = B.typestore()
+    msgs = [
+        B.odometry(ts, 10**18 + k * 10**8, scale * k, scale * math.sin(k), 0.0) for k in range(20)
+    ]
+    return B.write_bag(out, {"/odom": ("nav_msgs/msg/Odometry", msgs)})
+
+
+LOG_COMMANDS = {
+    "score": lambda bag: ["score", bag],
+    "include-log": lambda bag: ["compare", "--include-log", bag, "--no-plots", "--runs", "1"],
+    "reference": lambda bag: ["compare", _reference_config(Path.cwd(), bag), "--no-plots"],
+}
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("command", LOG_COMMANDS)
+def test_receive_times_beyond_int64_are_one_line(workdir, capsys, command):
+    _u64_bag(workdir / "u64")
+    needle = "u64: topic /odom: message 1: receive time 9223372036854775808 ns is beyond 2^63 - 1"
+    _check(workdir, capsys, LOG_COMMANDS[command]("u64"), 2, needle)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("command", LOG_COMMANDS)
+def test_poses_too_large_for_metres_are_one_line(workdir, capsys, command):
+    _huge_bag(workdir / "huge")
+    needle = "huge: topic /odom: message 2: position (x 1e+200, y 8.41471e+199) beyond +-1e+09 m"
+    _check(workdir, capsys, LOG_COMMANDS[command]("huge"), 2, needle)
+
+
+@pytest.mark.bad_input
+def test_a_csv_path_too_large_for_metres_is_one_line(workdir, capsys):
+    rows = "".join(f"{0.1 * k:.1f},{1e200 * k:g},{1e200 * math.sin(k):g}\n" for k in range(20))
+    (workdir / "r.csv").write_text("t,x,y\n" + rows)
+    data = yaml.safe_load(PAPER_YAML.read_text())
+    data["trajectory"] = {"kind": "csv", "path": "r.csv"}
+    (workdir / "c.yaml").write_text(yaml.safe_dump(data))
+    needle = "r.csv: line 3: position (1e+200, 8.41471e+199) m beyond +-1e+09 m"
+    _check(workdir, capsys, ["compare", "c.yaml", "--no-plots"], 2, needle)

@@ -689,3 +689,22 @@ def test_a_path_read_from_its_bytes_equals_rosbags_decoding(little_endian, frame
             ConfigError, match=r"mem: cannot be read as a rosbag2 bag .* ends early"
         ):
             bagread._path_poses(raw[:cut], "mem", 100)
+
+
+@pytest.mark.bad_input
+def test_a_path_the_smoothing_spline_cannot_take_is_one_line(tmp_path, monkeypatch):
+    import scipy.interpolate
+
+    path, _ = _odom_bag(tmp_path / "b", n=30)
+    table = reference_table(path, "/odom")
+
+    def gcv_fails(*args, **kwargs):
+        raise ValueError("Unable to find minimum of the GCV function: NaN result encountered.")
+
+    monkeypatch.setattr(scipy.interpolate, "make_smoothing_spline", gcv_fails)
+    with pytest.raises(ConfigError) as err:
+        reference_from_table(table, np.arange(10) * 0.1, 0.5)
+    assert str(err.value) == (
+        f"{path}: topic /odom: the path t,x,y cannot be smoothed into a reference: Unable to "
+        "find minimum of the GCV function: NaN result encountered."
+    )
