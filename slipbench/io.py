@@ -33,6 +33,7 @@ __all__ = [
     "explain_os_error",
     "json_text",
     "remove_stale_stages",
+    "rename_noreplace",
     "require_file",
     "staged_directory",
     "staged_output",
@@ -374,6 +375,57 @@ def staged_output(out: Path) -> Iterator[Path]:
         _drop_stage(stage, [] if published else created)
 
 
+def _renameat2():
+    """libc's ``renameat2`` (Linux, glibc >= 2.28), or None."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):  # pragma: no cover - not Linux/glibc
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+_AT_FDCWD, _RENAME_NOREPLACE = -100, 1
+
+
+def rename_noreplace(src: Path, dst: Path) -> None:
+    """Rename ``src`` to ``dst`` unless ``dst`` exists, in one atomic step: no other process can
+    have ``dst`` replaced by it, however the two interleave.
+
+    ``renameat2(RENAME_NOREPLACE)`` where the system and the file system have it; elsewhere a
+    claim: ``mkdir(dst)`` (which fails for every publisher but one), then the rename of the
+    directory ``src`` over that empty claim.
+
+    Raises
+    ------
+    FileExistsError
+        When ``dst`` exists (or appeared meanwhile).
+    OSError
+        When the rename fails otherwise.
+    """
+    import ctypes
+    import errno
+
+    fn = _renameat2()
+    if fn is not None:
+        if fn(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), _RENAME_NOREPLACE) == 0:
+            return
+        code = ctypes.get_errno()
+        if code not in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+            raise OSError(code, os.strerror(code), str(dst))
+    os.mkdir(dst)  # the claim: FileExistsError when another run holds it
+    try:
+        os.rename(src, dst)  # replaces the empty claim only
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.rmdir(dst)
+        raise
+
+
 @contextlib.contextmanager
 def staged_directory(target: Path, *, replace: bool = False) -> Iterator[Path]:
     """Yield a path ``<stage>/<target.name>`` for a writer that creates a whole directory (a
@@ -384,9 +436,10 @@ def staged_directory(target: Path, *, replace: bool = False) -> Iterator[Path]:
     does not exist: the writer creates it (a directory of the same name as ``target``, so the
     files a writer names after its directory keep their names).  On success it is renamed to
     ``target``; an existing ``target`` is refused, unless ``replace``, when it is swapped out
-    and removed after the new one is in place (Ctrl-C and SIGTERM held back meanwhile).  On
-    any error or interrupt the stage is removed, ``target`` is left as it was, and directories
-    this call created are removed again.
+    and removed after the new one is in place (Ctrl-C and SIGTERM held back meanwhile); without
+    ``replace`` the rename never replaces (:func:`rename_noreplace`), so a ``target`` another run
+    published meanwhile is refused and kept.  On any error or interrupt the stage is removed,
+    ``target`` is left as it was, and directories this call created are removed again.
 
     Raises
     ------
@@ -407,14 +460,23 @@ def staged_directory(target: Path, *, replace: bool = False) -> Iterator[Path]:
         with deferred_sigint():
             old = stage / (_STAGE_PREFIX + "old")
             try:
-                if target.exists():
-                    os.replace(target, old)
-                try:
-                    os.replace(stage / target.name, target)
-                except OSError:
-                    if old.exists():
-                        os.replace(old, target)
-                    raise
+                if not replace:
+                    rename_noreplace(stage / target.name, target)
+                else:
+                    if target.exists():
+                        os.replace(target, old)
+                    try:
+                        os.replace(stage / target.name, target)
+                    except OSError:
+                        if old.exists():
+                            os.replace(old, target)
+                        raise
+            except FileExistsError:
+                msg = (
+                    f"{target}: appeared while this run wrote it (another run?); it was left as "
+                    "it is (give --force to replace it)"
+                )
+                raise OutputError(msg) from None
             except OSError as exc:
                 msg = f"cannot replace {target}: {exc.strerror or exc} (it was left as it was)"
                 raise OutputError(msg) from exc

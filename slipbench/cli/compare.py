@@ -270,6 +270,10 @@ def compare(
     out_dir = out if out is not None else Path("out") / cfg.name
     names = controller_list(controllers)
     topics = log_topic_map(log_topic)
+    if include_log is None and (log_topic or log_label is not None):
+        option = "--log-topic" if log_topic else "--log-label"
+        msg = f"{option} is for a recorded run: it needs --include-log"
+        raise UsageError(msg)
     # the options checked (an address connected to) before any work
     for warning in api.scheduler_warnings(scheduler, workers, chunk, "compare"):
         typer.echo(f"slipbench: warning: {warning}", err=True)

@@ -72,7 +72,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.recorded import MAX_COORDINATE, MIN_ROWS, Table, max_rows
 from slipbench.design.model import wheels_from_v_omega
-from slipbench.errors import ConfigError, SlipbenchError
+from slipbench.errors import ConfigError, SlipbenchError, UsageError
 
 __all__ = [
     "CMD_TYPES",
@@ -127,6 +127,18 @@ QUATERNION_ROUNDING = 1e-6
 
 def _clip(text: str, limit: int = 120) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+#: The longest topic name an error line shows whole (longer ones are quoted and cut).
+TOPIC_SHOWN = 80
+
+
+def _topic(name: str) -> str:
+    """A topic name for an error line: as it is when short and printable, else quoted and cut
+    (:func:`slipbench.config.load.quote`, as other user text is)."""
+    from slipbench.config.load import quote
+
+    return name if len(name) <= TOPIC_SHOWN and name.isprintable() else quote(name, TOPIC_SHOWN)
 
 
 def _types(types: Iterable[str]) -> str:
@@ -537,7 +549,7 @@ class Bag:
 
     def listing(self) -> str:
         """The topics and their types, as an error line shows them."""
-        items = [f"{t} ({ty}, {n} messages)" for t, (ty, n) in sorted(self.topics.items())]
+        items = [f"{_topic(t)} ({ty}, {n} messages)" for t, (ty, n) in sorted(self.topics.items())]
         more = len(items) - _SHOWN_TOPICS
         shown = ", ".join(items[:_SHOWN_TOPICS]) + (f", ... ({more} more)" if more > 0 else "")
         return shown
@@ -545,15 +557,17 @@ class Bag:
     def require(self, topic: str, types: tuple[str, ...], role: str, key: str = "") -> str:
         """The type of ``topic``, which must be in the bag and of one of ``types`` (the
         ``role`` and the option or config ``key`` name it in the error)."""
+        from slipbench.config.load import quote
+
         what = f" ({key})" if key else ""
         if topic not in self.topics:
-            msg = f"{self.source}: no topic {_clip(repr(topic), 80)}{what}; the bag has: "
+            msg = f"{self.source}: no topic {quote(topic, TOPIC_SHOWN)}{what}; the bag has: "
             msg += self.listing()
             raise ConfigError(msg)
         msgtype, _ = self.topics[topic]
         if msgtype not in types:
             msg = (
-                f"{self.source}: topic {topic} is {msgtype}, which cannot serve as {role}"
+                f"{self.source}: topic {_topic(topic)} is {msgtype}, which cannot serve as {role}"
                 f"{what}: expected {_types(types)}"
             )
             raise ConfigError(msg)
@@ -568,12 +582,12 @@ class Bag:
         for t in wanted:
             msgtype, count = self.topics[t]
             if msgtype not in _DECODED:  # pragma: no cover - require() came first
-                msg = f"{self.source}: topic {t}: {msgtype} is not read"
+                msg = f"{self.source}: topic {_topic(t)}: {msgtype} is not read"
                 raise ConfigError(msg)
             if count > limit:
                 msg = (
-                    f"{self.source}: topic {t}: {count} messages, more than {limit} (the bound "
-                    "of a recorded input; cut the bag, or raise SLIPBENCH_MAX_CSV_ROWS)"
+                    f"{self.source}: topic {_topic(t)}: {count} messages, more than {limit} "
+                    "(the bound of a recorded input; cut the bag, or raise SLIPBENCH_MAX_CSV_ROWS)"
                 )
                 raise ConfigError(msg)
         from rosbags.highlevel import AnyReader
@@ -586,7 +600,7 @@ class Bag:
             for conn, ns, raw in r.messages(connections=conns):
                 topic = conn.topic
                 if len(received[topic]) >= limit:
-                    msg = f"{self.source}: topic {topic}: more than {limit} messages"
+                    msg = f"{self.source}: topic {_topic(topic)}: more than {limit} messages"
                     raise ConfigError(msg)
                 received[topic].append(int(ns))
                 if conn.msgtype == PATH:  # only the last one is read: its bytes, kept
@@ -596,7 +610,7 @@ class Bag:
                 stamps[topic].append(stamp)
                 rows[topic].append(row)
         for t in wanted:
-            source = f"{self.source}: topic {t}"
+            source = f"{self.source}: topic {_topic(t)}"
             msgtype = self.topics[t][0]
             if msgtype == PATH:
                 if not rows[t]:
@@ -841,6 +855,9 @@ def _window(
     if joints is not None and msgtype != JOINT_STATE:
         msg = f"{s.source}: trajectory.joints is for a sensor_msgs/msg/JointState, not {msgtype}"
         raise ConfigError(msg)
+    if joints is not None and joints[0] == joints[1]:
+        msg = f"trajectory.joints: two different joint names [right, left], found {list(joints)}"
+        raise ConfigError(msg)
     notes = _time_note(s)
     if s.count > 1 and msgtype == PATH:
         notes += (f"{s.source}: {s.count} Path messages: the last one is the reference",)
@@ -974,8 +991,6 @@ class LogTopics:
     @classmethod
     def of(cls, topics: Mapping[str, str | None] | None) -> LogTopics:
         """From a mapping of role -> topic (unknown roles refused; None: the default)."""
-        from slipbench.errors import UsageError
-
         topics = dict(topics or {})
         unknown = sorted(set(topics) - set(LOG_ROLES))
         if unknown:
@@ -1055,13 +1070,22 @@ def log_table(
     if roles["cmd"] is None and "/cmd_vel" in bag.topics:
         roles["cmd"] = "/cmd_vel"
     roles = {k: v for k, v in roles.items() if v is not None}
+    for a, b in (("pose", "reference"), ("slip", "slip_estimate")):
+        if a in roles and roles.get(b) == roles[a]:  # a topic against itself: a perfect score
+            msg = (
+                f"{_OPTIONS[a]} and {_OPTIONS[b]} name the same topic {_topic(roles[a])}: it would "
+                f"be scored against itself; give the {b.replace('_', ' ')}'s own topic"
+            )
+            if b == "reference":
+                msg += " (or none: the config's trajectory)"
+            raise UsageError(msg)
     types = {
         k: bag.require(t, LOG_ROLES[k], f"the log's {k}", _OPTIONS[k]) for k, t in roles.items()
     }
     if types.get("cmd") == JOINT_STATE and wheel_radius is None:
         msg = (
-            f"{bag.source}: topic {roles['cmd']}: sensor_msgs/msg/JointState velocities are in "
-            "rad/s: set robot.wheel_radius [m] to turn them into wheel speeds"
+            f"{bag.source}: topic {_topic(roles['cmd'])}: sensor_msgs/msg/JointState velocities "
+            "are in rad/s: set robot.wheel_radius [m] to turn them into wheel speeds"
         )
         raise ConfigError(msg)
     if "reference" not in roles and reference is None:
@@ -1087,13 +1111,14 @@ def log_table(
         if keep.size < MIN_ROWS:
             msg = (
                 f"{pose.source}: {keep.size} poses within the time of the reference "
-                f"{roles['reference']}, at least {MIN_ROWS} are required (do they share a clock?)"
+                f"{_topic(roles['reference'])}, at least {MIN_ROWS} are required (do they share "
+                "a clock?)"
             )
             raise ConfigError(msg)
         if keep.size < pose.rows:
             notes += (
                 f"{pose.source}: {pose.rows - keep.size} of {pose.rows} poses lie outside the "
-                f"time of the reference {roles['reference']} and are left out",
+                f"time of the reference {_topic(roles['reference'])} and are left out",
             )
         ref_xyt = _on_grid(ref, ("x", "y", "theta"), t_ns[keep], hold=False)
     grid = t_ns[keep]

@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, field_validator
 
 from slipbench.design import model
 from slipbench.design.model import wheels_from_v_omega
@@ -271,6 +271,15 @@ class RosbagTrajectory(StrictModel):
         description="Path only: time the path by its arc length / speed [m/s] (needed when "
         "its poses' stamps are zero; replaces them otherwise).",
     )
+
+    @field_validator("joints")
+    @classmethod
+    def _two_joints(cls, value: tuple[str, str] | None) -> tuple[str, str] | None:
+        if value is not None and value[0] == value[1]:  # one joint read as both wheels
+            msg = "two different joint names [right, left]"
+            raise ValueError(msg)
+        return value
+
     start: NonNegative = Field(
         0.0, description="Start of the window [s] from the topic's first message."
     )

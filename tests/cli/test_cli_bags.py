@@ -289,11 +289,8 @@ def _reference_config(root, bag) -> str:
 
 
 COMMANDS = {
-    "score": lambda bag: ["score", bag, "--reference-topic", "/odom"],
-    "include-log": lambda bag: [
-        *("compare", "--include-log", bag, "--no-plots", "--runs", "1"),
-        *("--log-topic", "reference=/odom"),
-    ],
+    "score": lambda bag: ["score", bag],
+    "include-log": lambda bag: ["compare", "--include-log", bag, "--no-plots", "--runs", "1"],
     "reference": lambda bag: ["compare", _reference_config(Path.cwd(), bag), "--no-plots"],
 }
 
@@ -368,8 +365,9 @@ def test_a_directory_of_two_storage_files_is_not_a_bag_and_says_why(workdir, cap
     )
     _check(workdir, capsys, COMMANDS["score"]("two"), 2, needle)
     _check(workdir, capsys, COMMANDS["reference"]("two"), 2, needle)
-    rc, _, err = run_cli(capsys, *COMMANDS["score"]("two/a.mcap"), "--json")
-    assert rc == 0, err
+    from slipbench.closedloop.bagread import open_bag
+
+    assert open_bag("two/a.mcap").topics == {"/odom": ("nav_msgs/msg/Odometry", 20)}
 
 
 def test_score_of_run_mcap_reads_the_directory_sim_bag_wrote(bagdir, capsys):
@@ -404,27 +402,20 @@ def _huge_bag(out, scale: float = 1e200):
     return B.write_bag(out, {"/odom": ("nav_msgs/msg/Odometry", msgs)})
 
 
-LOG_COMMANDS = {
-    "score": lambda bag: ["score", bag],
-    "include-log": lambda bag: ["compare", "--include-log", bag, "--no-plots", "--runs", "1"],
-    "reference": lambda bag: ["compare", _reference_config(Path.cwd(), bag), "--no-plots"],
-}
-
-
 @pytest.mark.bad_input
-@pytest.mark.parametrize("command", LOG_COMMANDS)
+@pytest.mark.parametrize("command", COMMANDS)
 def test_receive_times_beyond_int64_are_one_line(workdir, capsys, command):
     _u64_bag(workdir / "u64")
     needle = "u64: topic /odom: message 1: receive time 9223372036854775808 ns is beyond 2^63 - 1"
-    _check(workdir, capsys, LOG_COMMANDS[command]("u64"), 2, needle)
+    _check(workdir, capsys, COMMANDS[command]("u64"), 2, needle)
 
 
 @pytest.mark.bad_input
-@pytest.mark.parametrize("command", LOG_COMMANDS)
+@pytest.mark.parametrize("command", COMMANDS)
 def test_poses_too_large_for_metres_are_one_line(workdir, capsys, command):
     _huge_bag(workdir / "huge")
     needle = "huge: topic /odom: message 2: position (x 1e+200, y 8.41471e+199) beyond +-1e+09 m"
-    _check(workdir, capsys, LOG_COMMANDS[command]("huge"), 2, needle)
+    _check(workdir, capsys, COMMANDS[command]("huge"), 2, needle)
 
 
 @pytest.mark.bad_input
@@ -436,3 +427,70 @@ def test_a_csv_path_too_large_for_metres_is_one_line(workdir, capsys):
     (workdir / "c.yaml").write_text(yaml.safe_dump(data))
     needle = "r.csv: line 3: position (1e+200, 8.41471e+199) m beyond +-1e+09 m"
     _check(workdir, capsys, ["compare", "c.yaml", "--no-plots"], 2, needle)
+
+
+@pytest.mark.bad_input
+def test_a_long_topic_name_is_quoted_and_cut_in_the_error_line(workdir, capsys):
+    long = "/" + "t" * 300
+    ts = B.typestore()
+    msgs = [B.odometry(ts, 10**18 + k * 10**8, 0.1 * k, 0.0, 0.0) for k in range(3)]
+    B.write_bag(workdir / "b", {long: ("nav_msgs/msg/Odometry", msgs)})
+    shown = repr(long)[:77] + "..."
+    for argv, needle in (
+        (["score", "b", "--pose-topic", long], f"b: topic {shown}: 3 messages, at least 4"),
+        (["score", "b"], f"no topic '/odom' (--pose-topic); the bag has: {shown} (nav_msgs/"),
+        (["score", "b", "--pose-topic", long + "x"], f"b: no topic {shown} (--pose-topic)"),
+    ):
+        err = _check(workdir, capsys, argv, 2, needle)
+        assert long not in err
+        assert len(err) < 300, err
+
+
+@pytest.mark.bad_input
+def test_a_topic_scored_against_itself_is_refused(workdir, capsys):
+    _small_bag(workdir / "b")
+    for argv, needle in (
+        (["score", "b", "--pose-topic", "/odom", "--reference-topic", "/odom"],
+         "--pose-topic and --reference-topic name the same topic /odom: it would be scored "
+         "against itself"),
+        (["score", "b", "--slip-topic", "/s", "--slip-estimate-topic", "/s", "--reference-topic",
+          "/r"], "--slip-topic and --slip-estimate-topic name the same topic /s"),
+        (["compare", "--include-log", "b", "--log-topic", "reference=/odom", "--no-plots"],
+         "--pose-topic and --reference-topic name the same topic /odom"),
+    ):  # fmt: skip
+        _check(workdir, capsys, argv, 2, needle)
+
+
+@pytest.mark.bad_input
+def test_duplicate_joints_are_refused(workdir, capsys):
+    from slipbench.closedloop.bagread import reference_table
+    from slipbench.errors import ConfigError
+
+    ts = B.typestore()
+    names = ["right_wheel", "left_wheel"]
+    msgs = [B.joint_state(ts, 10**18 + k * 10**8, names, [1.0, 2.0]) for k in range(10)]
+    B.write_bag(workdir / "j", {"/js": ("sensor_msgs/msg/JointState", msgs)})
+    data = yaml.safe_load(PAPER_YAML.read_text())
+    data["trajectory"] = {"kind": "rosbag", "path": "j", "topic": "/js",
+                          "joints": ["right_wheel", "right_wheel"]}  # fmt: skip
+    data["robot"]["wheel_radius"] = 0.1
+    (workdir / "c.yaml").write_text(yaml.safe_dump(data))
+    needle = "trajectory.joints: expected two different joint names [right, left]"
+    _check(workdir, capsys, ["compare", "c.yaml", "--no-plots"], 2, needle)
+    with pytest.raises(ConfigError, match=r"two different joint names"):
+        reference_table(workdir / "j", "/js", joints=("left_wheel", "left_wheel"), wheel_radius=1)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("option", "needle"),
+    [
+        (
+            ["--log-topic", "pose=/odom"],
+            "--log-topic is for a recorded run: it needs --include-log",
+        ),
+        (["--log-label", "field"], "--log-label is for a recorded run: it needs --include-log"),
+    ],
+)
+def test_log_options_without_include_log_are_refused(workdir, capsys, option, needle):
+    _check(workdir, capsys, ["compare", "--no-plots", *option], 2, needle)

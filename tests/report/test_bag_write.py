@@ -592,3 +592,53 @@ def test_a_bag_in_the_place_of_the_outputs_is_refused_before_simulating(
         argv = [command, "--gains", gains_file, "--out", out, "--bag", bag, *QUICK]
         needle = f"which {what} the output directory --out {Path(out)}; name them apart"
         _check(workdir, capsys, argv, 2, needle)
+
+
+@pytest.mark.fault
+@pytest.mark.parametrize("renameat2", [True, False], ids=["renameat2", "mkdir-claim"])
+def test_a_bag_another_run_published_meanwhile_is_never_replaced(tmp_path, monkeypatch, renameat2):
+    import slipbench.io as io
+
+    if not renameat2:
+        monkeypatch.setattr(io, "_renameat2", lambda: None)
+    target = tmp_path / "bag"
+
+    def racing():
+        with staged_directory(target) as stage:
+            stage.mkdir()
+            (stage / "bag.mcap").write_text("mine")
+            target.mkdir()  # the other run, started at the same time, published first
+            (target / "bag.mcap").write_text("theirs")
+
+    with pytest.raises(OutputError, match=r"bag: appeared while this run wrote it \(another run"):
+        racing()
+    assert (target / "bag.mcap").read_text() == "theirs"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]  # no stage left
+    with staged_directory(tmp_path / "new") as stage:  # a free place: published
+        stage.mkdir()
+        (stage / "new.mcap").write_text("mine")
+    assert (tmp_path / "new" / "new.mcap").read_text() == "mine"
+
+
+@pytest.mark.fault
+def test_two_runs_into_one_new_bag_the_second_fails_and_writes_nothing(
+    workdir, capsys, gains_file, monkeypatch
+):
+    real = bagmod._write
+
+    def meanwhile(path, *args, **kwargs):  # the other run publishes while this one writes
+        (workdir / "b").mkdir()
+        (workdir / "b" / "metadata.yaml").write_text("the other run's bag")
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(bagmod, "_write", meanwhile)
+    rc, _, err = run_cli(
+        capsys, "sim", "--gains", gains_file, "--out", "o", "--bag", "b.mcap", *QUICK
+    )
+    assert rc == 2, err
+    assert err.strip() == (
+        "slipbench: error: b: appeared while this run wrote it (another run?); it was left as it "
+        "is (give --force to replace it)"
+    )
+    assert (workdir / "b" / "metadata.yaml").read_text() == "the other run's bag"
+    assert sorted(p.name for p in workdir.iterdir()) == ["b", "configs"]  # no o/, no stage
