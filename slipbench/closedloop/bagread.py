@@ -2,7 +2,10 @@
 
 A *bag* is a rosbag2 directory (``metadata.yaml`` with its ``.mcap`` or ``.db3`` files), a
 single ``.mcap`` or ``.db3`` file (read without a ``metadata.yaml``), or a directory without
-``metadata.yaml`` holding exactly one such file.  It is read with ``rosbags`` (no ROS
+``metadata.yaml`` holding exactly one such file (several are refused, saying so); a missing
+``run.mcap`` beside a directory ``run/`` holding ``run.mcap`` (what ``--bag run.mcap`` writes)
+reads ``run/``.  Its files must be regular files (a FIFO or a device would block the reader: it is
+refused before anything is opened).  It is read with ``rosbags`` (no ROS
 installation): the message definitions the bag carries decode it, and a bag without them
 (an SQLite bag of ROS 2 Humble) is decoded with the ROS 2 Humble definitions, which are the
 Jazzy ones for every type read here.  Only CDR messages are read.
@@ -13,7 +16,8 @@ What each topic may carry (the role it serves):
   twist (``twist.twist.linear.x`` = v, ``angular.z`` = omega -> v_r, v_l);
 - ``geometry_msgs/msg/PoseStamped``, ``geometry_msgs/msg/PoseWithCovarianceStamped``: a pose;
 - ``nav_msgs/msg/Path`` (the last message of the topic): a reference path, its poses timed by
-  their stamps or by arc length / ``trajectory.speed``;
+  their stamps or by arc length / ``trajectory.speed``; read from its bytes into arrays (no
+  message object per pose), its pose count checked against the bound first;
 - ``sensor_msgs/msg/JointState``: wheel speeds, velocity [rad/s] x ``robot.wheel_radius`` [m]
   of the joints [right, left] (by name, default the first two);
 - ``geometry_msgs/msg/Twist``, ``geometry_msgs/msg/TwistStamped``: commands (v, omega ->
@@ -21,11 +25,18 @@ What each topic may carry (the role it serves):
 - ``geometry_msgs/msg/Vector3Stamped``: commands (x = v_r, y = v_l [m/s], slipbench's own),
   true slips and slip estimates (x right, y left).
 
-The heading is ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the orientation quaternion,
-unwrapped along the topic (continuous, as the simulator's).  Frames are not read: a log's
-poses and its reference must be in one frame; a reference is integrated from the origin with
-heading 0 as every reference is (:mod:`slipbench.closedloop.recorded`).  ``/tf``, covariances
-and the z, roll and pitch of a pose are not read.
+The heading is ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the orientation quaternion
+normalised, unwrapped along the topic (continuous, as the simulator's).  Quaternions are
+normalised as tf2 does: one whose norm is within :data:`QUATERNION_TOLERANCE` (1e-3) of 1
+(``|norm - 1| <= 1e-3``) is divided by its norm, with a note (a warning line) naming the topic
+when some are off by more than :data:`QUATERNION_ROUNDING` (1e-6, float32 rounding: silent);
+a zero, non-finite or farther one is refused, naming the topic and its first such message (or
+pose of a Path).  This holds for a log's pose and reference topics and for a bag reference.
+
+Frames are not read: a log's poses and its reference must be in one frame; a reference is
+integrated from the origin with heading 0 as every reference is
+(:mod:`slipbench.closedloop.recorded`).  ``/tf``, covariances and the z, roll and pitch of a
+pose are not read.
 
 Time is the message's ``header.stamp``; when every stamp of a topic is zero (or the type has
 no header: ``Twist``) the bag's receive time, which a note says.  Times are kept as integer
@@ -47,7 +58,9 @@ derivatives of a ``t,x,y`` CSV) and a bag log through the score of a ``trace.csv
 
 from __future__ import annotations
 
-import math
+import os
+import stat
+import struct
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -57,9 +70,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.recorded import MIN_ROWS, Table, max_rows
+from slipbench.closedloop.recorded import MAX_COORDINATE, MIN_ROWS, Table, max_rows
 from slipbench.design.model import wheels_from_v_omega
-from slipbench.errors import ConfigError, SlipbenchError
+from slipbench.errors import ConfigError, SlipbenchError, UsageError
 
 __all__ = [
     "CMD_TYPES",
@@ -104,10 +117,28 @@ LOG_ROLES = {
     "slip_estimate": (VECTOR3,),
 }
 _SHOWN_TOPICS = 12
+#: An orientation quaternion whose norm is within this of 1 is normalised (with a note, as tf2
+#: normalises and warns); a zero, non-finite or farther one is refused.
+QUATERNION_TOLERANCE = 1e-3
+#: Quaternions off unit norm by at most this (the rounding of a float32 recorder) are normalised
+#: without a note.
+QUATERNION_ROUNDING = 1e-6
 
 
 def _clip(text: str, limit: int = 120) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+#: The longest topic name an error line shows whole (longer ones are quoted and cut).
+TOPIC_SHOWN = 80
+
+
+def _topic(name: str) -> str:
+    """A topic name for an error line: as it is when short and printable, else quoted and cut
+    (:func:`slipbench.config.load.quote`, as other user text is)."""
+    from slipbench.config.load import quote
+
+    return name if len(name) <= TOPIC_SHOWN and name.isprintable() else quote(name, TOPIC_SHOWN)
 
 
 def _types(types: Iterable[str]) -> str:
@@ -118,54 +149,110 @@ def _types(types: Iterable[str]) -> str:
 # ------------------------------------------------------------------------------ the bag file
 
 
-def _storage_in(directory: Path) -> Path | None:
-    """The one ``.mcap``/``.db3`` file of a directory without ``metadata.yaml``, if any."""
+_EXPECTED = "a rosbag2 bag (a directory with metadata.yaml, or a .mcap or .db3 file)"
+
+
+def _stat(path: Path, *, follow: bool = True) -> os.stat_result | None:
+    """``path``'s status (None: it does not exist); any other failure to look at it (no
+    permission) is a one-line error."""
     try:
-        found = [p for p in directory.iterdir() if p.suffix in SUFFIXES and p.is_file()]
-    except OSError:
+        return path.stat() if follow else path.lstat()
+    except (FileNotFoundError, NotADirectoryError):
         return None
-    return found[0] if len(found) == 1 else None
+    except OSError as exc:
+        msg = f"{path}: cannot read: {exc.strerror or exc}"
+        raise ConfigError(msg) from None
+
+
+def _entries(directory: Path) -> list[Path]:
+    try:
+        return sorted(directory.iterdir())
+    except OSError as exc:
+        msg = f"{directory}: cannot read: {exc.strerror or exc}"
+        raise ConfigError(msg) from None
+
+
+def _storage_files(directory: Path) -> list[Path]:
+    """The ``.mcap``/``.db3`` entries of a directory (whatever they are: a FIFO is refused by
+    the reader, never opened)."""
+    return [p for p in _entries(directory) if p.suffix in SUFFIXES]
+
+
+def _has_metadata(directory: Path) -> bool:
+    return _stat(directory / "metadata.yaml", follow=False) is not None
+
+
+def _written_as_directory(path: Path) -> Path | None:
+    """For a missing ``run.mcap``: the rosbag2 directory ``run/`` holding ``run.mcap`` (what
+    ``sim --bag run.mcap`` writes), if it is there."""
+    if path.suffix not in SUFFIXES:
+        return None
+    directory = path.with_suffix("")
+    st = _stat(directory)
+    if st is None or not stat.S_ISDIR(st.st_mode) or _stat(directory / path.name) is None:
+        return None
+    return directory
 
 
 def is_bag(path: Path | str) -> bool:
-    """Whether ``path`` is read as a bag: a directory with ``metadata.yaml`` or with exactly
-    one ``.mcap``/``.db3`` file, or a path ending ``.mcap``/``.db3`` (whether it exists or not:
-    a missing bag is an error of the bag reader, not of the CSV one)."""
+    """Whether ``path`` is read as a bag: a path ending ``.mcap``/``.db3`` (whether it exists or
+    not: a missing bag is an error of the bag reader, not of the CSV one), or a directory with
+    ``metadata.yaml`` or with ``.mcap``/``.db3`` files (one is a bag; several are refused by the
+    reader, which says why)."""
     path = Path(path)
     if path.suffix in SUFFIXES:
         return True
-    if path.is_dir():
-        return (path / "metadata.yaml").is_file() or _storage_in(path) is not None
-    return False
+    try:
+        return path.is_dir() and (_has_metadata(path) or bool(_storage_files(path)))
+    except (OSError, ConfigError):  # cannot look inside: the bag reader says so in one line
+        return True
 
 
-def _resolve(path: Path) -> Path:
-    """What rosbags opens for ``path`` (see :func:`is_bag`); one-line errors otherwise."""
+def _resolve(path: Path) -> tuple[Path, str]:
+    """What rosbags opens for ``path`` (see :func:`is_bag`) and the name an error shows; one-line
+    errors otherwise.  Every file rosbags would open is a regular file (a FIFO or a device in a
+    bag would block the reader, and an SQLite FIFO even SIGTERM)."""
     from slipbench.io import require_file
 
-    expected = "a rosbag2 bag (a directory with metadata.yaml, or a .mcap or .db3 file)"
-    if not path.exists():
-        msg = f"{path}: no such bag (expected {expected})"
-        raise ConfigError(msg)
-    if path.is_dir():
-        if (path / "metadata.yaml").is_file():
-            return path
-        single = _storage_in(path)
-        if single is None:
-            msg = f"{path}: a directory without metadata.yaml or a single .mcap/.db3 file, "
-            msg += f"expected {expected}"
+    shown = str(path)
+    st = _stat(path)
+    if st is None:
+        written = _written_as_directory(path)
+        if written is None:
+            msg = f"{path}: no such bag (expected {_EXPECTED})"
             raise ConfigError(msg)
-        path = single
-    require_file(path, ConfigError, missing="no such bag", kind=expected)
+        path, shown, st = written, str(written), _stat(written)
+    if stat.S_ISDIR(st.st_mode):
+        if _has_metadata(path):
+            require_file(
+                path / "metadata.yaml", ConfigError, missing="no such file", kind="a YAML file"
+            )
+            for entry in _entries(path):  # what the metadata may name: regular files only
+                mode = _stat(entry)
+                if mode is not None and not stat.S_ISDIR(mode.st_mode):
+                    require_file(entry, ConfigError, missing="no such file", kind="a file of a bag")
+            return path, shown
+        found = _storage_files(path)
+        if len(found) != 1:
+            names = ", ".join(p.name for p in found[:4]) + (", ..." if len(found) > 4 else "")
+            holds = f"{len(found)} .mcap/.db3 files ({_clip(names, 100)})" if found else "none"
+            msg = (
+                f"{path}: not a bag: a directory without metadata.yaml is read as a bag only "
+                f"when it holds one .mcap/.db3 file, this one holds {holds}"
+                f"{'; name one of them' if found else ''}"
+            )
+            raise ConfigError(msg)
+        path = found[0]
+    require_file(path, ConfigError, missing="no such bag", kind=_EXPECTED)
     if path.stat().st_size == 0:
-        msg = f"{path}: empty file, expected {expected}"
+        msg = f"{path}: empty file, expected {_EXPECTED}"
         raise ConfigError(msg)
-    return path
+    return path, shown
 
 
 def _fingerprint(path: Path) -> tuple:
     """Names, sizes and modification times of what a bag's reader opens."""
-    files = sorted(path.iterdir()) if path.is_dir() else [path]
+    files = _entries(path) if path.is_dir() else [path]
     out = []
     for p in files:
         try:
@@ -230,12 +317,12 @@ def _stamp_ns(header) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def _heading(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _pose_row(pose) -> tuple[float, float, float]:
-    return float(pose.position.x), float(pose.position.y), _heading(pose.orientation)
+def _pose_row(pose) -> tuple[float, ...]:
+    """``x, y`` and the orientation quaternion ``qx, qy, qz, qw`` of a ``geometry_msgs/Pose``
+    (the heading is computed per topic, :func:`_orientation`)."""
+    q = pose.orientation
+    p = pose.position
+    return float(p.x), float(p.y), float(q.x), float(q.y), float(q.z), float(q.w)
 
 
 def _decode(msgtype: str, msg) -> tuple[int | None, tuple]:
@@ -262,10 +349,11 @@ def _decode(msgtype: str, msg) -> tuple[int | None, tuple]:
     raise ConfigError(msg_)
 
 
+_POSE = ("x", "y", "qx", "qy", "qz", "qw")
 _FIELDS = {
-    ODOMETRY: ("x", "y", "theta", "v", "omega"),
-    POSE_STAMPED: ("x", "y", "theta"),
-    POSE_COV: ("x", "y", "theta"),
+    ODOMETRY: (*_POSE, "v", "omega"),
+    POSE_STAMPED: _POSE,
+    POSE_COV: _POSE,
     TWIST: ("v", "omega"),
     TWIST_STAMPED: ("v", "omega"),
     VECTOR3: ("x", "y", "z"),
@@ -278,15 +366,47 @@ def _series(source, topic, msgtype, received, stamps, rows) -> Series:
     n = len(rows)
     index = np.arange(1, n + 1)
     stamped = any(s for s in stamps if s is not None)
+    if not stamped:
+        _check_received(source, received)
     t_ns = np.asarray(stamps if stamped else received, dtype=np.int64)
     if msgtype == JOINT_STATE:
         values: dict[str, Any] = {"names": [r[0] for r in rows], "velocity": [r[1] for r in rows]}
     else:
         data = np.asarray(rows, dtype=float).reshape(n, len(_FIELDS[msgtype]))
         values = {name: data[:, i].copy() for i, name in enumerate(_FIELDS[msgtype])}
-        if "theta" in values:
-            values["theta"] = _unwrap(values["theta"])
+        if "qw" in values:
+            values.update(_orientation(values))
     return Series(source, topic, msgtype, t_ns, index, values, stamped=stamped, count=n)
+
+
+_INT64_MAX = 2**63 - 1
+
+
+def _check_received(source: str, received: list[int]) -> None:
+    """Receive times (a bag's uint64 ns) are kept as int64: refuse the first one beyond."""
+    if received and max(received) > _INT64_MAX:
+        k = next(i for i, ns in enumerate(received) if ns > _INT64_MAX)
+        msg = (
+            f"{source}: message {k + 1}: receive time {received[k]} ns is beyond 2^63 - 1 ns "
+            "(the year 2262), and the topic's header stamps, which would be used instead, are "
+            "all zero: a corrupt bag?"
+        )
+        raise ConfigError(msg)
+
+
+def _orientation(values: dict[str, NDArray]) -> dict[str, NDArray]:
+    """The heading ``theta`` (unwrapped) of the quaternions ``qx, qy, qz, qw`` normalised, their
+    norms ``qnorm`` and the quaternions ``q`` (n, 4), without a floating-point warning (a zero,
+    huge or non-finite quaternion gives a NaN heading and is refused by :func:`_check_pose`)."""
+    q = np.stack([values.pop(k) for k in ("qx", "qy", "qz", "qw")], axis=-1)
+    with np.errstate(all="ignore"):
+        scale = np.max(np.abs(q), axis=-1)  # scaled: the norm of a huge quaternion is no inf
+        unit = q / scale[:, None]
+        norm = np.where(scale > 0, scale * np.sqrt(np.sum(unit * unit, axis=-1)), scale)
+        x, y, z, w = (q / norm[:, None]).T
+        theta = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    theta[~(np.isfinite(norm) & (norm > 0))] = np.nan
+    return {"theta": _unwrap(theta), "qnorm": norm, "q": q}
 
 
 def _unwrap(theta: NDArray) -> NDArray:
@@ -300,19 +420,121 @@ def _unwrap(theta: NDArray) -> NDArray:
     return out
 
 
-def _path_series(source, topic, received, msgs) -> Series:
-    """The poses of a topic's last ``nav_msgs/msg/Path`` message, by their stamps."""
-    msg = msgs[-1]
-    poses = list(msg.poses)
-    rows = [_pose_row(p.pose) for p in poses]
-    stamps = [_stamp_ns(p.header) for p in poses]
-    n = len(rows)
-    data = np.asarray(rows, dtype=float).reshape(n, 3)
-    stamped = any(stamps)
-    values = {"x": data[:, 0].copy(), "y": data[:, 1].copy(), "theta": _unwrap(data[:, 2])}
-    t_ns = np.asarray(stamps if stamped else [0] * n, dtype=np.int64)
+class _Cdr:
+    """A cursor over one CDR-serialized message (``raw``: the 4-byte encapsulation header,
+    then the data, aligned from its start); a read past the end is a one-line error."""
+
+    def __init__(self, raw: bytes, source: str):
+        self.raw, self.source = raw, source
+        if len(raw) < 4 or raw[1] not in (0, 1):
+            self._short()
+        self.order = "<" if raw[1] == 1 else ">"
+        self.at = 4
+
+    def _short(self):
+        msg = f"{self.source}: cannot be read as a rosbag2 bag (truncated or corrupt?): a Path "
+        msg += f"message of {len(self.raw)} bytes ends early"
+        raise ConfigError(msg)
+
+    def align(self, size: int) -> None:
+        self.at += -(self.at - 4) % size
+
+    def take(self, fmt: str, size: int, align: int) -> tuple:
+        self.align(align)
+        if self.at + size > len(self.raw):
+            self._short()
+        out = struct.unpack_from(self.order + fmt, self.raw, self.at)
+        self.at += size
+        return out
+
+    def skip_string(self) -> None:
+        (length,) = self.take("I", 4, 4)
+        if self.at + length > len(self.raw):
+            self._short()
+        self.at += length
+
+
+def path_length(raw: bytes, source: str) -> int:
+    """The number of poses of a serialized ``nav_msgs/msg/Path``, read from its bytes (the
+    header and the sequence length) without decoding it."""
+    c = _Cdr(raw, source)
+    c.take("iI", 8, 4)  # header.stamp
+    c.skip_string()  # header.frame_id
+    return int(c.take("I", 4, 4)[0])
+
+
+def _path_poses(raw: bytes, source: str, limit: int) -> tuple[NDArray, NDArray]:
+    """The pose stamps (n,) [ns] and ``x, y, qx, qy, qz, qw`` (n, 6) of a serialized
+    ``nav_msgs/msg/Path``, parsed into arrays (no message object per pose: a Path of 10^6 poses
+    takes 56 MB, not the gigabytes of decoded messages); more than ``limit`` poses are refused
+    from the sequence length, before any pose is read."""
+    n = path_length(raw, source)
+    if n > limit:
+        msg = (
+            f"{source}: a Path of {n} poses, more than {limit} (the bound of a recorded input; "
+            "cut the path, or raise SLIPBENCH_MAX_CSV_ROWS)"
+        )
+        raise ConfigError(msg)
+    c = _Cdr(raw, source)
+    c.take("iI", 8, 4)
+    c.skip_string()
+    c.take("I", 4, 4)
+    # each pose: header (stamp, frame_id), then 7 doubles (position, orientation) aligned to 8
+    if n * 68 > len(raw):  # the smallest pose is 4 + 4 + 4 + 56 bytes
+        c._short()
+    stamps = np.empty(n, dtype=np.int64)
+    data = np.empty((n, 7))
+    for k in range(n):
+        if k == 1 and _regular_poses(c, stamps[1:], data[1:]):
+            break
+        sec, nsec = c.take("iI", 8, 4)
+        stamps[k] = sec * 1_000_000_000 + nsec
+        c.skip_string()
+        data[k] = c.take("7d", 56, 8)
+    return stamps, data[:, [0, 1, 3, 4, 5, 6]]  # z left out
+
+
+def _regular_poses(c: _Cdr, stamps: NDArray, data: NDArray) -> bool:
+    """Read the poses from ``c``'s position (the second pose, 8-aligned after the first one's
+    doubles) at once when they all have the frame_id length of the first of them (then every
+    pose has the same size); False (nothing read) when they do not."""
+    raw, at, m = c.raw, c.at, stamps.size
+    if (at - 4) % 8 or at + 12 > len(raw):
+        return False
+    (length,) = struct.unpack_from(c.order + "I", raw, at + 8)
+    doubles = 12 + length + (-(12 + length)) % 8
+    size = doubles + 56
+    if at + m * size > len(raw):
+        return False
+    o = c.order
+    layout = np.dtype(
+        {
+            "names": ["sec", "nsec", "length", "values"],
+            "formats": [o + "i4", o + "u4", o + "u4", (o + "f8", (7,))],
+            "offsets": [0, 4, 8, doubles],
+            "itemsize": size,
+        }
+    )
+    poses = np.frombuffer(raw, layout, count=m, offset=at)
+    if not (poses["length"] == length).all():
+        return False
+    stamps[:] = poses["sec"].astype(np.int64) * 1_000_000_000 + poses["nsec"]
+    data[:] = poses["values"]
+    c.at = at + m * size
+    return True
+
+
+def _path_series(source, topic, raw: bytes, count: int, limit: int) -> Series:
+    """The poses of a topic's last ``nav_msgs/msg/Path`` message (``raw``, its CDR bytes), by
+    their stamps; ``count``: the topic's Path messages."""
+    stamps, data = _path_poses(raw, source, limit)
+    n = stamps.size
+    values = {name: data[:, i].copy() for i, name in enumerate(_POSE)}
+    values.update(_orientation(values))
+    stamped = bool(stamps.any())
+    t_ns = stamps if stamped else np.zeros(n, dtype=np.int64)
     index = np.arange(1, n + 1)
-    return Series(source, topic, PATH, t_ns, index, values, "pose", stamped, len(msgs))
+    return Series(source, topic, PATH, t_ns, index, values, "pose", stamped, count)
 
 
 @dataclass(frozen=True, eq=False)
@@ -327,7 +549,7 @@ class Bag:
 
     def listing(self) -> str:
         """The topics and their types, as an error line shows them."""
-        items = [f"{t} ({ty}, {n} messages)" for t, (ty, n) in sorted(self.topics.items())]
+        items = [f"{_topic(t)} ({ty}, {n} messages)" for t, (ty, n) in sorted(self.topics.items())]
         more = len(items) - _SHOWN_TOPICS
         shown = ", ".join(items[:_SHOWN_TOPICS]) + (f", ... ({more} more)" if more > 0 else "")
         return shown
@@ -335,15 +557,17 @@ class Bag:
     def require(self, topic: str, types: tuple[str, ...], role: str, key: str = "") -> str:
         """The type of ``topic``, which must be in the bag and of one of ``types`` (the
         ``role`` and the option or config ``key`` name it in the error)."""
+        from slipbench.config.load import quote
+
         what = f" ({key})" if key else ""
         if topic not in self.topics:
-            msg = f"{self.source}: no topic {_clip(repr(topic), 80)}{what}; the bag has: "
+            msg = f"{self.source}: no topic {quote(topic, TOPIC_SHOWN)}{what}; the bag has: "
             msg += self.listing()
             raise ConfigError(msg)
         msgtype, _ = self.topics[topic]
         if msgtype not in types:
             msg = (
-                f"{self.source}: topic {topic} is {msgtype}, which cannot serve as {role}"
+                f"{self.source}: topic {_topic(topic)} is {msgtype}, which cannot serve as {role}"
                 f"{what}: expected {_types(types)}"
             )
             raise ConfigError(msg)
@@ -358,12 +582,12 @@ class Bag:
         for t in wanted:
             msgtype, count = self.topics[t]
             if msgtype not in _DECODED:  # pragma: no cover - require() came first
-                msg = f"{self.source}: topic {t}: {msgtype} is not read"
+                msg = f"{self.source}: topic {_topic(t)}: {msgtype} is not read"
                 raise ConfigError(msg)
             if count > limit:
                 msg = (
-                    f"{self.source}: topic {t}: {count} messages, more than {limit} (the bound "
-                    "of a recorded input; cut the bag, or raise SLIPBENCH_MAX_CSV_ROWS)"
+                    f"{self.source}: topic {_topic(t)}: {count} messages, more than {limit} "
+                    "(the bound of a recorded input; cut the bag, or raise SLIPBENCH_MAX_CSV_ROWS)"
                 )
                 raise ConfigError(msg)
         from rosbags.highlevel import AnyReader
@@ -376,24 +600,23 @@ class Bag:
             for conn, ns, raw in r.messages(connections=conns):
                 topic = conn.topic
                 if len(received[topic]) >= limit:
-                    msg = f"{self.source}: topic {topic}: more than {limit} messages"
+                    msg = f"{self.source}: topic {_topic(topic)}: more than {limit} messages"
                     raise ConfigError(msg)
-                msg_ = r.deserialize(raw, conn.msgtype)
                 received[topic].append(int(ns))
-                if conn.msgtype == PATH:
-                    rows[topic].append(msg_)
+                if conn.msgtype == PATH:  # only the last one is read: its bytes, kept
+                    rows[topic] = [bytes(raw)]
                     continue
-                stamp, row = _decode(conn.msgtype, msg_)
+                stamp, row = _decode(conn.msgtype, r.deserialize(raw, conn.msgtype))
                 stamps[topic].append(stamp)
                 rows[topic].append(row)
         for t in wanted:
-            source = f"{self.source}: topic {t}"
+            source = f"{self.source}: topic {_topic(t)}"
             msgtype = self.topics[t][0]
             if msgtype == PATH:
                 if not rows[t]:
                     msg = f"{source}: no Path message"
                     raise ConfigError(msg)
-                series = _path_series(source, t, received[t], rows[t])
+                series = _path_series(source, t, rows[t][0], len(received[t]), limit)
             else:
                 series = _series(source, t, msgtype, received[t], stamps[t], rows[t])
             self._decoded[t] = series
@@ -414,8 +637,8 @@ def _humble():
 def open_bag(path: Path | str) -> Bag:
     """The bag at ``path`` with its topic list (one-line errors for a missing, empty,
     truncated or corrupt bag); opened once while its files are unchanged."""
-    target = _resolve(Path(path))
-    return _open_cached(str(target), _fingerprint(target), str(path))
+    target, shown = _resolve(Path(path))
+    return _open_cached(str(target), _fingerprint(target), shown)
 
 
 @lru_cache(maxsize=8)
@@ -464,16 +687,6 @@ def _check_times(s: Series, t_ns: NDArray | None = None, hint: str = "") -> None
         raise ConfigError(msg)
 
 
-def _check_finite(s: Series, names: tuple[str, ...], what: str) -> None:
-    for name in names:
-        bad = np.flatnonzero(~np.isfinite(s.values[name]))
-        if bad.size:
-            k = int(bad[0])
-            shown = ", ".join(f"{n} {s.values[n][k]:g}" for n in names)
-            msg = f"{s.where(k)}: non-finite {what} ({shown})"
-            raise ConfigError(msg)
-
-
 def _time_note(s: Series) -> tuple[str, ...]:
     if s.stamped or s.msgtype in (TWIST, PATH):
         return ()
@@ -483,11 +696,63 @@ def _time_note(s: Series) -> tuple[str, ...]:
     )
 
 
-def _poses(s: Series, hint: str = "") -> None:
-    """The checks of a pose series: enough samples, finite, increasing times."""
+def _check_pose(s: Series) -> None:
+    """Refuse the first pose whose position is not finite or beyond
+    :data:`~slipbench.closedloop.recorded.MAX_COORDINATE`, or whose orientation quaternion is
+    zero, not finite or off unit norm by more than :data:`QUATERNION_TOLERANCE`."""
+    x, y = s.values["x"], s.values["y"]
+    xy = np.isfinite(x) & np.isfinite(y)
+    near = (np.abs(x) <= MAX_COORDINATE) & (np.abs(y) <= MAX_COORDINATE)
+    q, norm = s.values["q"], s.values["qnorm"]
+    with np.errstate(invalid="ignore"):
+        unit = np.abs(norm - 1.0) <= QUATERNION_TOLERANCE
+    bad = np.flatnonzero(~(xy & near & np.isfinite(q).all(axis=1) & unit))
+    if not bad.size:
+        return
+    k = int(bad[0])
+    shown = ", ".join(f"{v:g}" for v in q[k])
+    if not xy[k]:
+        what = f"non-finite pose (x {x[k]:g}, y {y[k]:g})"
+    elif not near[k]:
+        what = (
+            f"position (x {x[k]:g}, y {y[k]:g}) beyond +-{MAX_COORDINATE:g} m: not a pose in "
+            "metres (a reference's smoothing spline and the tracking error would overflow)"
+        )
+    elif not np.isfinite(q[k]).all():
+        what = f"non-finite orientation quaternion (x, y, z, w) = ({shown})"
+    elif norm[k] == 0:
+        what = "zero orientation quaternion (x, y, z, w) = (0, 0, 0, 0): no orientation"
+    else:
+        what = (
+            f"orientation quaternion (x, y, z, w) = ({shown}) of norm {norm[k]:.6g}: not a "
+            f"unit quaternion (normalised only within |norm - 1| <= {QUATERNION_TOLERANCE:g})"
+        )
+    msg = f"{s.where(k)}: {what}"
+    raise ConfigError(msg)
+
+
+def _quaternion_note(s: Series) -> tuple[str, ...]:
+    """A note when quaternions of ``s`` were normalised (off unit norm by more than
+    :data:`QUATERNION_ROUNDING`, within :data:`QUATERNION_TOLERANCE`: checked first)."""
+    off = np.abs(s.values["qnorm"] - 1.0)
+    noted = np.flatnonzero(off > QUATERNION_ROUNDING)
+    if not noted.size:
+        return ()
+    k = int(noted[np.argmax(off[noted])])
+    return (
+        f"{s.source}: {noted.size} of {s.rows} orientation quaternions are not of unit norm "
+        f"(at most |norm - 1| = {off[k]:.3g}, at {s.unit} {int(s.index[k])}): normalised, as "
+        f"tf2 does (tolerance {QUATERNION_TOLERANCE:g})",
+    )
+
+
+def _poses(s: Series, hint: str = "") -> tuple[str, ...]:
+    """The checks of a pose series: enough samples, finite positions, unit quaternions,
+    increasing times; returns the note of normalised quaternions, if any."""
     _check_count(s, f"{s.unit}s")
-    _check_finite(s, ("x", "y", "theta"), "pose")
+    _check_pose(s)
     _check_times(s, hint=hint)
+    return _quaternion_note(s)
 
 
 def _need_radius(s: Series, wheel_radius: float | None) -> float:
@@ -590,6 +855,9 @@ def _window(
     if joints is not None and msgtype != JOINT_STATE:
         msg = f"{s.source}: trajectory.joints is for a sensor_msgs/msg/JointState, not {msgtype}"
         raise ConfigError(msg)
+    if joints is not None and joints[0] == joints[1]:
+        msg = f"trajectory.joints: two different joint names [right, left], found {list(joints)}"
+        raise ConfigError(msg)
     notes = _time_note(s)
     if s.count > 1 and msgtype == PATH:
         notes += (f"{s.source}: {s.count} Path messages: the last one is the reference",)
@@ -603,7 +871,8 @@ def _window(
     else:
         hint = "; set trajectory.speed to time it by its arc length" if msgtype == PATH else ""
         _check_count(s, f"{s.unit}s")
-        _check_finite(s, ("x", "y", "theta"), "pose")
+        _check_pose(s)
+        notes += _quaternion_note(s)
         t_ns = s.t_ns
         if msgtype == PATH and speed is not None:
             step = np.hypot(np.diff(s.values["x"]), np.diff(s.values["y"]))
@@ -722,8 +991,6 @@ class LogTopics:
     @classmethod
     def of(cls, topics: Mapping[str, str | None] | None) -> LogTopics:
         """From a mapping of role -> topic (unknown roles refused; None: the default)."""
-        from slipbench.errors import UsageError
-
         topics = dict(topics or {})
         unknown = sorted(set(topics) - set(LOG_ROLES))
         if unknown:
@@ -803,13 +1070,22 @@ def log_table(
     if roles["cmd"] is None and "/cmd_vel" in bag.topics:
         roles["cmd"] = "/cmd_vel"
     roles = {k: v for k, v in roles.items() if v is not None}
+    for a, b in (("pose", "reference"), ("slip", "slip_estimate")):
+        if a in roles and roles.get(b) == roles[a]:  # a topic against itself: a perfect score
+            msg = (
+                f"{_OPTIONS[a]} and {_OPTIONS[b]} name the same topic {_topic(roles[a])}: it would "
+                f"be scored against itself; give the {b.replace('_', ' ')}'s own topic"
+            )
+            if b == "reference":
+                msg += " (or none: the config's trajectory)"
+            raise UsageError(msg)
     types = {
         k: bag.require(t, LOG_ROLES[k], f"the log's {k}", _OPTIONS[k]) for k, t in roles.items()
     }
     if types.get("cmd") == JOINT_STATE and wheel_radius is None:
         msg = (
-            f"{bag.source}: topic {roles['cmd']}: sensor_msgs/msg/JointState velocities are in "
-            "rad/s: set robot.wheel_radius [m] to turn them into wheel speeds"
+            f"{bag.source}: topic {_topic(roles['cmd'])}: sensor_msgs/msg/JointState velocities "
+            "are in rad/s: set robot.wheel_radius [m] to turn them into wheel speeds"
         )
         raise ConfigError(msg)
     if "reference" not in roles and reference is None:
@@ -817,8 +1093,7 @@ def log_table(
         raise ConfigError(msg)
     bag.load(roles.values())
     pose = bag.series(roles["pose"])
-    _poses(pose)
-    notes = _time_note(pose)
+    notes = _poses(pose) + _time_note(pose)
     t_ns = pose.t_ns
     keep = np.arange(pose.rows)
     ref_xyt = None
@@ -830,19 +1105,20 @@ def log_table(
                 raise ConfigError(msg)
         else:
             notes += _time_note(ref)
-        _poses(ref)
+        notes += _poses(ref)
         inside = (t_ns >= ref.t_ns[0]) & (t_ns <= ref.t_ns[-1])
         keep = np.flatnonzero(inside)
         if keep.size < MIN_ROWS:
             msg = (
                 f"{pose.source}: {keep.size} poses within the time of the reference "
-                f"{roles['reference']}, at least {MIN_ROWS} are required (do they share a clock?)"
+                f"{_topic(roles['reference'])}, at least {MIN_ROWS} are required (do they share "
+                "a clock?)"
             )
             raise ConfigError(msg)
         if keep.size < pose.rows:
             notes += (
                 f"{pose.source}: {pose.rows - keep.size} of {pose.rows} poses lie outside the "
-                f"time of the reference {roles['reference']} and are left out",
+                f"time of the reference {_topic(roles['reference'])} and are left out",
             )
         ref_xyt = _on_grid(ref, ("x", "y", "theta"), t_ns[keep], hold=False)
     grid = t_ns[keep]
