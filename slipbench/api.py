@@ -493,11 +493,20 @@ def scheduler_warnings(
     return unused_options(resolve_scheduler(scheduler, workers, command), workers, chunk)
 
 
-def bag_target(path: Path | str, storage: str | None = None, *, force: bool = False):
+def bag_target(
+    path: Path | str,
+    storage: str | None = None,
+    *,
+    force: bool = False,
+    config=None,
+):
     """The rosbag2 directory and storage ``CompareResult.write_bag(path, storage=storage,
     force=force)`` would write, checked without writing (``--bag``, before the simulation):
     ``(Path, "mcap" | "sqlite3")``; a ``.mcap``/``.db3`` suffix names the directory without it.
-    Raises ``UsageError`` (storage) or ``OutputError`` (exists without ``force``, not a bag).
+    With ``config`` (a validated config), its ``robot.wheel_radius`` is checked too (the bag's
+    rad/s commands must be finite numbers).
+    Raises ``UsageError`` (storage, wheel radius) or ``OutputError`` (exists without
+    ``force``, not a bag).
 
     Examples
     --------
@@ -506,8 +515,12 @@ def bag_target(path: Path | str, storage: str | None = None, *, force: bool = Fa
     (PosixPath('out/run'), 'sqlite3')
     """
     from slipbench.report.bag import bag_target as _bag_target
+    from slipbench.report.bag import check_wheel_radius
 
-    return _bag_target(path, storage, force=force)
+    target = _bag_target(path, storage, force=force)
+    if config is not None:
+        check_wheel_radius(config.robot.wheel_radius, config.robot.max_wheel_speed)
+    return target
 
 
 def on_engine_note(listener: Callable[[str], None] | None) -> None:

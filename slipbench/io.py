@@ -46,6 +46,16 @@ __all__ = [
 TIMESTAMP_FORMAT = "%Y-%m-%dT%H:%M:%SZ"
 
 
+#: The longest user text an error line quotes.
+QUOTE_LIMIT = 200
+
+
+def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)``, cut to at most ``limit`` characters (error lines quote user text)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def utc_timestamp() -> str:
     """Now in UTC as :data:`TIMESTAMP_FORMAT`, e.g. ``2026-01-31T12:00:00Z``."""
     return datetime.now(timezone.utc).strftime(TIMESTAMP_FORMAT)

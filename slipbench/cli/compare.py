@@ -107,11 +107,8 @@ def _run(
     with api.figure_pool() if not no_plots else nullcontext() as pool:
         prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
         if bag is not None:  # an existing or misnamed bag fails here too
-            bag_dir, bag_storage = api.bag_target(bag, bag_storage, force=force)
+            bag_dir, bag_storage = api.bag_target(bag, bag_storage, force=force, config=cfg)
             _apart(out_dir, bag, bag_dir)
-            from slipbench.report.bag import check_wheel_radius
-
-            check_wheel_radius(cfg.robot.wheel_radius, prep.spec.max_wheel_speed)
         elif bag_storage is not None or force:
             msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
             raise UsageError(msg)

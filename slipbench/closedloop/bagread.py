@@ -135,8 +135,8 @@ TOPIC_SHOWN = 80
 
 def _topic(name: str) -> str:
     """A topic name for an error line: as it is when short and printable, else quoted and cut
-    (:func:`slipbench.config.load.quote`, as other user text is)."""
-    from slipbench.config.load import quote
+    (:func:`slipbench.io.quote`, as other user text is)."""
+    from slipbench.io import quote
 
     return name if len(name) <= TOPIC_SHOWN and name.isprintable() else quote(name, TOPIC_SHOWN)
 
@@ -557,7 +557,7 @@ class Bag:
     def require(self, topic: str, types: tuple[str, ...], role: str, key: str = "") -> str:
         """The type of ``topic``, which must be in the bag and of one of ``types`` (the
         ``role`` and the option or config ``key`` name it in the error)."""
-        from slipbench.config.load import quote
+        from slipbench.io import quote
 
         what = f" ({key})" if key else ""
         if topic not in self.topics:

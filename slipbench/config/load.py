@@ -23,7 +23,7 @@ from pydantic import ValidationError
 from slipbench.closedloop.controllers import registry
 from slipbench.config.schema import CONTROLLER_NAMES, SLIP_NAMES, TRAJECTORY_NAMES, Config
 from slipbench.errors import ConfigError
-from slipbench.io import require_file
+from slipbench.io import QUOTE_LIMIT, quote, require_file
 
 __all__ = [
     "Overrides",
@@ -51,8 +51,6 @@ _PARAM_TAGS = {e.params.__name__ for e in registry.entries()}
 #: The most nodes a YAML document may hold once its aliases are expanded: a config has a few
 #: hundred, a grid file a few thousand; an alias bomb ("billion laughs") has 10^9.
 MAX_YAML_NODES = 100_000
-#: The longest user text an error line quotes.
-QUOTE_LIMIT = 200
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 
@@ -83,12 +81,6 @@ _UniqueKeyLoader.add_implicit_resolver(
     re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
     list("-+0123456789"),
 )
-
-
-def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
-    """``repr(value)``, cut to at most ``limit`` characters (error lines quote user text)."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _expanded_size(root: yaml.Node, bound: int) -> int:
