@@ -22,9 +22,11 @@ demo: $(STAMP)
 # Two tiers (docs/guide/reliability.md says what each guarantees): `make test` is the first
 # (every module and command at least once, <= 5 min on 2 cores), `make test-slow` the second
 # (end-to-end studies, the zoo's corners, Dask clusters, applied advice, fault campaigns,
-# other CPUs' BLAS kernels, chromium); `make test-all` runs both.  Each prints its 20
+# other CPUs' BLAS kernels, chromium); `make test-all` runs both.  Each runs on JOBS worker
+# processes (pytest-xdist; the kernel is compiled once before they start) and prints its 20
 # slowest tests.
-PYTEST := $(PY) -m pytest -q --durations=20
+JOBS   ?= 2
+PYTEST := $(PY) -m pytest -q -n $(JOBS) --durations=20
 
 test: $(STAMP)
 	$(PYTEST) -m "not slow"

@@ -68,6 +68,12 @@ def paper_analysed(paper_gains):
 
 
 @pytest.fixture
+def no_solve_memo(monkeypatch):
+    """Every solve of the test is a real one (for a test that counts what a solve does)."""
+    monkeypatch.setattr(solve_memo.MEMO, "enabled", False)
+
+
+@pytest.fixture
 def workdir(tmp_path, monkeypatch):
     """A fresh working directory holding ``configs/`` (copied from the repository)."""
     monkeypatch.chdir(tmp_path)
@@ -75,10 +81,26 @@ def workdir(tmp_path, monkeypatch):
     return tmp_path
 
 
+def pytest_sessionstart(session):
+    """With worker processes (``pytest -n 2``, pytest-xdist), compile the kernel into numba's
+    cache once, here, before they start: each would otherwise compile it for itself, at the
+    same time, on a fresh clone (~30-70 s of one core each)."""
+    if getattr(session.config.option, "numprocesses", None) and not hasattr(
+        session.config, "workerinput"
+    ):
+        from slipbench.closedloop import kernel
+
+        if not kernel.is_cached():
+            session.config.get_terminal_writer().line(
+                "compiling the simulation kernel once, before the workers start ..."
+            )
+            kernel.ready(*kernel.example_arguments())
+
+
 def pytest_terminal_summary(terminalreporter):
     """Count the bad inputs tried and the faults tested (markers ``bad_input``, ``fault``),
     and what the solve memo saved."""
-    if MEMO_ON:
+    if MEMO_ON and (solve_memo.MEMO.hits or solve_memo.MEMO.misses):  # (not with workers)
         terminalreporter.write_sep("-", "solves")
         terminalreporter.write_line(solve_memo.MEMO.summary() or "none")
     counts = {}

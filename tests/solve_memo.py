@@ -32,6 +32,8 @@ class Memo:
     """Answers of expensive pure calls, by a hash of their arguments."""
 
     def __init__(self) -> None:
+        #: off for a test that counts what one real solve does (fixture ``no_solve_memo``)
+        self.enabled = True
         self.entries: dict[str, tuple[bool, object]] = {}
         self.hits: dict[str, int] = {}
         self.misses: dict[str, int] = {}
@@ -41,7 +43,7 @@ class Memo:
 
         @functools.wraps(fn)
         def memoised(*args, **kwargs):
-            if not pristine(kwargs):
+            if not self.enabled or not pristine(kwargs):
                 return fn(*args, **kwargs)
             try:
                 key = hashlib.sha256(

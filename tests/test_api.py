@@ -88,7 +88,9 @@ def _count(monkeypatch, owner, name):
 
 
 @pytest.mark.slow
-def test_one_compare_builds_the_spec_once_and_certifies_once_per_solve(workdir, monkeypatch):
+def test_one_compare_builds_the_spec_once_and_certifies_once_per_solve(
+    workdir, monkeypatch, no_solve_memo
+):
     specs = []
     real_from_config = spec.DesignSpec.from_config.__func__
 
