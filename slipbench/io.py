@@ -29,6 +29,8 @@ from slipbench.errors import OutputError
 
 __all__ = [
     "atomic_path",
+    "check_output_file",
+    "check_place",
     "deferred_sigint",
     "explain_os_error",
     "json_text",
@@ -161,6 +163,19 @@ def check_output_file(target: Path) -> Path:
         msg = f"cannot write {target}: it exists and is {_kind(st.st_mode)}, not a regular file "
         msg += "(name another path)"
         raise OutputError(msg)
+    return check_place(target)
+
+
+def check_place(target: Path) -> Path:
+    """Refuse ``target`` (a file or directory to create) when its nearest existing ancestor is
+    a file, or a directory this process cannot write into.
+
+    Raises
+    ------
+    OutputError
+        Naming the path and the ancestor.
+    """
+    target = Path(target)
     for parent in target.parents:
         if parent.exists():
             if not parent.is_dir():

@@ -27,7 +27,6 @@ so memory stays a few MB above the traces however long the run.
 
 from __future__ import annotations
 
-import os
 import sqlite3
 import struct
 from collections.abc import Callable, Mapping, Sequence
@@ -40,7 +39,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.traces import Traces
 from slipbench.errors import OutputError, UsageError
-from slipbench.io import json_text, staged_directory
+from slipbench.io import check_place, json_text, staged_directory
 
 __all__ = [
     "BAG_VERSION",
@@ -126,15 +125,7 @@ def bag_target(path: Path | str, storage: str | None = None, *, force: bool = Fa
     if path.is_symlink() or (path.exists() and not path.is_dir()):
         msg = f"--bag: {path} exists and is not a directory"
         raise OutputError(msg)
-    for parent in path.parents:  # the nearest existing ancestor must take a new directory
-        if parent.exists():
-            if not parent.is_dir():
-                msg = f"cannot write {path}: {parent} is a file, not a directory"
-                raise OutputError(msg)
-            if not os.access(parent, os.W_OK | os.X_OK):
-                msg = f"cannot write {path}: {parent} is not writable"
-                raise OutputError(msg)
-            break
+    check_place(path)  # the nearest existing ancestor must take a new directory
     if path.exists():
         if not force:
             msg = f"--bag: {path} exists already (give --force to replace it)"

@@ -4,6 +4,7 @@ under sanitizers too), JSON round-trips, ROS 2 parameters carry every number."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 from dataclasses import replace
@@ -141,7 +142,8 @@ def test_make_sanitize_under_a_virtual_memory_limit_says_why_in_one_line(tmp_pat
         check=False,
     )
     assert proc.returncode != 0
-    lines = [line for line in proc.stderr.splitlines() if not line.startswith("make:")]
+    # make's own "*** Error" line says "make:" or, under another make (`make test`), "make[1]:"
+    lines = [line for line in proc.stderr.splitlines() if not re.match(r"make(\[\d+\])?: ", line)]
     assert lines == [
         "make sanitize: AddressSanitizer needs unlimited virtual memory for its shadow memory, "
         f"but ulimit -v is {limit // 1024} KiB (run: ulimit -v unlimited; make sanitize)"
