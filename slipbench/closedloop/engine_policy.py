@@ -208,6 +208,15 @@ def not_saved(path: str, exc: BaseException) -> None:
     )
 
 
+def _hear_save_failures() -> None:
+    """Let the kernel's cache guard say a failed save through this policy's notes
+    (:data:`~slipbench.closedloop.kernel_math.save_failed`; set here, when a kernel is about
+    to be used, so that kernel_math imports nothing of this module)."""
+    from slipbench.closedloop import kernel_math
+
+    kernel_math.save_failed = not_saved
+
+
 def choose(robot_steps: int) -> str:
     """``"compiled"`` or ``"numpy"`` for a simulation of ``robot_steps`` (runs x steps) that
     the kernel can run; starts the background compile or says the foreground one, as
@@ -218,6 +227,8 @@ def choose(robot_steps: int) -> str:
     from slipbench.errors import KernelCacheError
 
     policy = mode()
+    if policy != "numpy":
+        _hear_save_failures()
     if policy == "numpy" or _unreadable is not None:
         return "numpy"
     try:
@@ -396,6 +407,7 @@ def main() -> int:
     from slipbench.errors import SlipbenchError
 
     set_listener(lambda text: sys.stdout.write(f"slipbench: {text}\n"))  # into the log
+    _hear_save_failures()
     t0 = time.perf_counter()
     sys.stdout.write(f"slipbench: compiling the simulation kernel into {cache_dir()} ...\n")
     sys.stdout.flush()

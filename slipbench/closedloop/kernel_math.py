@@ -105,6 +105,12 @@ def jit(**options):
     return decorate
 
 
+#: Called as ``save_failed(path, exc)`` when a compiled function cannot be saved in its cache
+#: ``path``; :mod:`~slipbench.closedloop.engine_policy` sets its note here when it is imported
+#: (this module imports nothing of the policy: no import circle).  None: said nowhere.
+save_failed = None
+
+
 def guard(cache) -> None:
     """Make a damaged or full disk cache (numba's ``FunctionCache`` ``cache``) not stop a run.
 
@@ -115,7 +121,7 @@ def guard(cache) -> None:
       (:mod:`~slipbench.closedloop.engine_policy`).  Typing and lowering errors are raised
       by numba's compiler, not by the load, and stay what they are.
     * An exception out of the *save* after a compile (a full disk, a directory that became
-      read-only) is said once (:func:`~slipbench.closedloop.engine_policy.not_saved`) and
+      read-only) is said once (:data:`save_failed`, the policy's note) and
       dropped: numba has already added the compiled function, which runs from memory.  The
       function's index file is removed, since numba writes it before the data file and it
       could otherwise name a data file left by an older source version.
@@ -135,9 +141,8 @@ def guard(cache) -> None:
         except Exception as exc:
             with suppress(OSError, AttributeError):
                 os.unlink(cache._cache_file._index_path)
-            from slipbench.closedloop.engine_policy import not_saved
-
-            not_saved(cache.cache_path, exc)
+            if save_failed is not None:
+                save_failed(cache.cache_path, exc)
 
     cache.load_overload = load_overload
     cache.save_overload = save_overload
