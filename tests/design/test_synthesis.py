@@ -200,8 +200,10 @@ def test_given_solver_options_are_merged_into_every_rung_and_recorded(paper_spec
     opts = {"max_iter": 400, "tol_gap_rel": 1e-9}
     r = synthesize(paper_spec, solver_options=opts)
     assert r.certificate.passed
-    assert r.solver_options == {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-9, "tol_feas": 1e-10,
-                                "max_iter": 400}  # fmt: skip
+    # the rung that certifies follows the CPU's BLAS kernels (the first ends optimal_inaccurate
+    # under OPENBLAS_CORETYPE=Nehalem): whichever it is, it is a rung with the user's keys won
+    assert r.solver_options in [a.options for a in ladder(paper_spec, "clarabel", opts)]
+    assert opts.items() <= r.solver_options.items()
     assert r.attempts[0].startswith("delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-09")
     assert r.mu == pytest.approx(paper_result.mu, rel=1e-6)
 
