@@ -84,11 +84,25 @@ def _band(ax, bands: Bands, signal: str, name: str) -> None:
     ax.plot(t, med, label=name, **style)
 
 
-def _figure_legend(fig, ax, ncol: int = 6) -> None:
+#: Space kept between the figure legend and the lowest axis label [fraction of the figure].
+LEGEND_PAD = 0.01
+
+
+def _figure_legend(fig, ax, ncol: int = 6):
+    """``ax``'s entries as one legend at the bottom of ``fig``, below every axis and its
+    labels: the bottom margin grows by what the legend's rows (as many as the entries need)
+    would cover (with seven controllers in three columns they covered the x label)."""
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(
+    legend = fig.legend(
         handles, labels, loc="lower center", ncol=ncol, bbox_to_anchor=(0.5, 0.0), frameon=False
     )
+    renderer = fig.canvas.get_renderer()
+    to_fig = fig.transFigure.inverted()
+    top = legend.get_window_extent(renderer).transformed(to_fig).y1
+    lowest = min(a.get_tightbbox(renderer).transformed(to_fig).y0 for a in fig.axes)
+    if lowest < top + LEGEND_PAD:
+        fig.subplots_adjust(bottom=fig.subplotpars.bottom + top + LEGEND_PAD - lowest)
+    return legend
 
 
 def save_png(fig, path: Path) -> Path:
