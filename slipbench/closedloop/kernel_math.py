@@ -106,8 +106,8 @@ def jit(**options):
 
 
 #: Called as ``save_failed(path, exc)`` when a compiled function cannot be saved in its cache
-#: ``path``; :mod:`~slipbench.closedloop.engine_policy` sets its note here when it is imported
-#: (this module imports nothing of the policy: no import circle).  None: said nowhere.
+#: ``path``; :mod:`~slipbench.closedloop.engine_policy` sets its note here before a kernel is
+#: used (this module imports nothing of the policy: no import circle).  None: said nowhere.
 save_failed = None
 
 
