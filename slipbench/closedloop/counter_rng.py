@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop import vecmath
 from slipbench.errors import UsageError
+from slipbench.io import quote
 
 __all__ = [
     "M0",
@@ -75,9 +76,7 @@ def check_seed(seed: object, name: str = "seed") -> int:
     """``seed`` as an int, or ``UsageError`` "NAME: expected an integer in [0, 2^64); found
     SEED" (the config's form of the same refusal: ``simulation.seed: expected ...``)."""
     if (expected := seed_problem(seed)) is not None:
-        text = repr(seed)
-        found = text if len(text) <= 60 else text[:57] + "..."
-        msg = f"{name}: expected {expected}; found {found}"
+        msg = f"{name}: expected {expected}; found {quote(seed, 60)}"
         raise UsageError(msg)
     return operator.index(seed)  # type: ignore[call-overload]
 

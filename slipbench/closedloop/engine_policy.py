@@ -170,16 +170,18 @@ def _kernel_cached() -> bool:
     return _cached
 
 
+def _cannot_write(root, why: str) -> str:
+    """The start of the note that the kernel cache directory ``root`` cannot be written."""
+    return f"warning: the kernel cache directory {root} cannot be written ({why})"
+
+
 def _unwritable() -> str | None:
     """The note's start when this process caches nothing (the directory cannot be written)."""
     from slipbench.closedloop import kernel_math
 
     if kernel_math.CACHE_PROBLEM is None:
         return None
-    return (
-        f"warning: the kernel cache directory {kernel_math.CACHE_ROOT} cannot be written "
-        f"({kernel_math.CACHE_PROBLEM})"
-    )
+    return _cannot_write(kernel_math.CACHE_ROOT, kernel_math.CACHE_PROBLEM)
 
 
 def cache_unreadable(exc: Exception) -> str:
@@ -248,8 +250,7 @@ def choose(robot_steps: int) -> str:
                 except OSError as exc:
                     from slipbench.closedloop.kernel_math import why
 
-                    problem = f"warning: the kernel cache directory {cache_dir()} cannot be "
-                    problem += f"written ({why(exc)})"
+                    problem = _cannot_write(cache_dir(), why(exc))
             _started = (log, problem)
         log, problem = _started
         if problem is not None:

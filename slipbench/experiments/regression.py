@@ -12,10 +12,11 @@ closed-loop metrics of the scheduled laws from freshly solved gains move by up t
 (``adaptive_lp.virtual_tv``).  So a case compares three things, each at a tolerance that holds
 across CPUs (docs/guide/reliability.md has the measured table):
 
-1. **The design** (:data:`DESIGN_TOLERANCES`): ``mu`` (relative 1e-6), the status, whether it
-   is certified, the solver, the unscheduled design's status and ``mu``, and the certificate's
-   rows: every verdict, and the figures the optimum determines at 10x their measured spread
-   (the Lyapunov rows' figures are round-off of the solver, only their verdict is compared).
+1. **The design** (:data:`MU_RTOL`, :data:`CERTIFICATE_TOLERANCES`): ``mu`` (relative 1e-6),
+   the status, whether it is certified, the solver, the unscheduled design's status and
+   ``mu``, and the certificate's rows: every verdict, and the figures the optimum determines
+   at 10x their measured spread (the Lyapunov rows' figures are round-off of the solver, only
+   their verdict is compared).
    The rung is recorded, not compared (it moves with the CPU).
 2. **The closed loop from the stored gains** (:data:`STORED_GAINS_RTOL`): the store holds the
    gains it was made with; they are certified again with numpy (a store whose gains no longer
@@ -55,10 +56,11 @@ from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.io import json_text, write_text
 
 __all__ = [
+    "CERTIFICATE_TOLERANCES",
     "DEFAULT_RUNS",
     "DEFAULT_STORE",
-    "DESIGN_TOLERANCES",
     "FRESH_GAINS_RTOL",
+    "MU_RTOL",
     "SCHEMA",
     "STORED_GAINS_RTOL",
     "TOLERANCES",
@@ -82,12 +84,11 @@ DEFAULT_STORE = Path("tests/regression")
 #: Runs per case when a case is stored for the first time.
 DEFAULT_RUNS = 5
 
-#: Relative tolerance of ``mu`` and absolute tolerances of the certificate's figures (None:
-#: the verdict only).  Each figure's: 10x the largest spread measured across the CPU kinds
-#: (module docstring), rounded up.
-DESIGN_TOLERANCES: dict[str, float | None] = {
-    "mu": 1e-6,
-    "mu_fixed": 1e-6,
+#: Relative tolerance of ``mu`` and of the unscheduled design's ``mu_fixed`` (unique optima).
+MU_RTOL = 1e-6
+#: Absolute tolerances of the certificate's figures (None: recorded, the verdict only): 10x the
+#: largest spread measured across the CPU kinds (module docstring), rounded up.
+CERTIFICATE_TOLERANCES: dict[str, float | None] = {
     "lyapunov_vertex_max_eig": None,
     "lyapunov_interior_max_eig": None,
     "spectral_radius_max": 5e-4,
@@ -117,7 +118,7 @@ FRESH_GAINS_RTOL: dict[str, float] = {
 FRESH_GAINS_FLOOR = 1e-3
 #: What ``slipbench regress`` prints as its tolerances.
 TOLERANCES = {
-    "mu": DESIGN_TOLERANCES["mu"],
+    "mu": MU_RTOL,
     "metrics from stored gains": STORED_GAINS_RTOL,
     "metrics from fresh gains": max(FRESH_GAINS_RTOL.values()),
 }
@@ -150,7 +151,7 @@ def _design(gains) -> dict:
         "fixed_status": fixed.status if fixed is not None else "not solved",
         "mu_fixed": float(fixed.mu) if fixed is not None and fixed.certified else None,
         "certificate": {c.label: bool(c.passed) for c in cert.checks() if c.passed is not None},
-        "figures": {k: getattr(cert, k) for k in DESIGN_TOLERANCES if hasattr(cert, k)},
+        "figures": {k: getattr(cert, k) for k in CERTIFICATE_TOLERANCES},
     }
 
 
@@ -373,12 +374,11 @@ def _design_drifts(case: str, stored: dict, now: dict) -> list[Drift]:
     out: list[Drift] = []
     for key in ("mu", "mu_fixed"):
         s, n = stored.get(key), now.get(key)
-        tol = DESIGN_TOLERANCES[key]
         if s is None and n is None:
             continue
         s, n = _number(s), _number(n)
-        if not abs(n - s) <= tol * abs(s):
-            out.append(Drift(case, key, s, n, _rel(n, s), tol))
+        if not abs(n - s) <= MU_RTOL * abs(s):
+            out.append(Drift(case, key, s, n, _rel(n, s), MU_RTOL))
     for key in ("status", "certified", "solver", "fixed_status"):
         if stored.get(key) != now.get(key):
             out.append(Drift(case, f"{key} {stored.get(key)!r} -> {now.get(key)!r}", 1, 0, 1, 0))
@@ -388,8 +388,8 @@ def _design_drifts(case: str, stored: dict, now: dict) -> list[Drift]:
             what = f"certificate '{label}' passed {s_rows.get(label)} -> {n_rows.get(label)}"
             out.append(Drift(case, what, 1, 0, 1, 0))
     s_fig, n_fig = stored.get("figures", {}), now.get("figures", {})
-    for key, tol in DESIGN_TOLERANCES.items():
-        if tol is None or key not in s_fig or key in ("mu", "mu_fixed"):
+    for key, tol in CERTIFICATE_TOLERANCES.items():
+        if tol is None or key not in s_fig:
             continue
         s, n = _number(s_fig[key]), _number(n_fig.get(key))
         if not abs(n - s) <= tol:
