@@ -125,3 +125,13 @@ def run_cli(capsys, *args):
     rc = main([str(a) for a in args])
     out, err = capsys.readouterr()
     return rc, out, err
+
+
+def run_child(argv, *, timeout: float = 600, **options):
+    """``argv`` in a child process, its output captured as text; never raises for its exit
+    code (``subprocess.run``'s keywords in ``options``: ``cwd``, ``env``, ``preexec_fn``)."""
+    import subprocess
+
+    return subprocess.run(
+        argv, capture_output=True, text=True, timeout=timeout, check=False, **options
+    )

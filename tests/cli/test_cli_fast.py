@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import ast
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -13,7 +12,7 @@ import pytest
 
 from slipbench.io import atomic_path
 
-from ..conftest import ROOT
+from ..conftest import ROOT, run_child
 
 #: Runs the CLI on argv in a fresh interpreter through the console script's entry (so with
 #: its environment defaults) and reports, on the last line of stderr, the top-level packages
@@ -38,14 +37,11 @@ finally:
 def _probe(args: list[str], cwd: Path) -> tuple[set[str], int, str]:
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
     env["PYTHONPATH"] = str(ROOT)
-    proc = subprocess.run(
+    proc = run_child(
         [sys.executable, "-c", _PROBE, *args],
         cwd=cwd,
         env=env,
-        capture_output=True,
-        text=True,
         timeout=600,
-        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     line = proc.stderr.strip().splitlines()[-1]
@@ -114,14 +110,11 @@ print(len(pooled))
 
 def test_figures_drawn_in_workers_are_the_files_drawn_here(workdir, gains_file):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1"}
-    proc = subprocess.run(
+    proc = run_child(
         [sys.executable, "-c", _SAME_FILES, str(workdir), str(gains_file)],
         cwd=workdir,
         env=env,
-        capture_output=True,
-        text=True,
         timeout=600,
-        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "5"

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import re
 import shutil
-import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -18,7 +17,7 @@ import yaml
 from slipbench.design import robust
 from slipbench.design.gains import CertifiedGains, FixedDesign
 
-from ..conftest import PAPER_YAML, ROOT, run_cli
+from ..conftest import PAPER_YAML, ROOT, run_child, run_cli
 
 
 def test_synth_then_up_to_date_then_force_with_override(tmp_path, capsys):
@@ -125,13 +124,10 @@ def test_console_script_end_to_end(tmp_path):
     exe = shutil.which("slipbench", path=str(Path(sys.executable).parent))
     assert exe is not None
     shutil.copy(PAPER_YAML, tmp_path / "paper.yaml")
-    proc = subprocess.run(
+    proc = run_child(
         [exe, "synth", "paper.yaml"],
         cwd=tmp_path,
-        capture_output=True,
-        text=True,
         timeout=300,
-        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     with h5py.File(tmp_path / "artifacts" / "paper.h5") as f:
@@ -179,13 +175,10 @@ def test_with_json_stdout_is_only_the_json_object_even_with_a_verbose_solver(
     for item in sets:
         argv += ["--set", item]
     path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
-    proc = subprocess.run(
+    proc = run_child(
         argv,
         cwd=tmp_path,
-        capture_output=True,
-        text=True,
         timeout=300,
-        check=False,
         env={**os.environ, "PYTHONPATH": path},  # this tree's slipbench
     )
     assert proc.returncode == code, proc.stderr[-2000:]

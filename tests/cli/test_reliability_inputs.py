@@ -14,7 +14,6 @@ import json
 import math
 import os
 import resource
-import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -25,7 +24,7 @@ import yaml
 
 from slipbench.cli import main
 
-from ..conftest import PAPER_YAML
+from ..conftest import PAPER_YAML, run_child
 from .test_reliability import (  # noqa: F401 (fixtures)
     LOG_HEAD,
     _check,
@@ -48,14 +47,11 @@ def _limit() -> None:  # pragma: no cover - runs in the child
 def _guarded(root: Path, argv, code: int, needle: str, timeout: float = 90.0) -> str:
     """In a subprocess under :data:`MEMORY_LIMIT` and ``timeout``: as :func:`_check`."""
     before = tree(root)
-    proc = subprocess.run(
+    proc = run_child(
         [*EXE, *map(str, argv)],
         cwd=root,
-        capture_output=True,
-        text=True,
         timeout=timeout,
         preexec_fn=_limit,
-        check=False,
         env={**os.environ, "PYTHONWARNINGS": "always"},
     )
     err = proc.stderr

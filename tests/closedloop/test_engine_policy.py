@@ -23,7 +23,7 @@ from slipbench.closedloop.simulate import simulate
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import prepare
 
-from ..conftest import PAPER_YAML, ROOT
+from ..conftest import PAPER_YAML, ROOT, run_child
 
 
 @pytest.fixture
@@ -252,14 +252,11 @@ def test_a_first_compare_with_an_empty_cache_runs_numpy_and_says_so(workdir, pap
     args += ["--controllers", "canudas,adaptive", "--gains", str(gains), "--out", "o"]
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run(
+        proc = run_child(
             [sys.executable, "-m", "slipbench", *args],
             cwd=workdir,
             env=env,
-            capture_output=True,
-            text=True,
             timeout=600,
-            check=False,
         )
         seconds = time.perf_counter() - t0
         assert proc.returncode == 0, proc.stderr
@@ -313,13 +310,10 @@ def test_a_process_that_imported_numba_first_caches_where_the_cli_does(tmp_path,
     if value is not None:
         env["NUMBA_CACHE_DIR"] = value
     env.update(XDG_CACHE_HOME=str(tmp_path), PYTHONPATH=str(ROOT))
-    proc = subprocess.run(
+    proc = run_child(
         [sys.executable, "-c", code],
         env=env,
-        capture_output=True,
-        text=True,
         timeout=120,
-        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     path, cache_dir = proc.stdout.split()

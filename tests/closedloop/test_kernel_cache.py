@@ -31,7 +31,7 @@ from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.simulate import simulate
 from slipbench.experiments.prepare import prepare
 
-from ..conftest import PAPER_YAML, ROOT, run_cli
+from ..conftest import PAPER_YAML, ROOT, run_child, run_cli
 
 PACKAGE = Path(slipbench.__file__).resolve().parent
 
@@ -154,14 +154,11 @@ def _damage(path: Path, how: str) -> None:
 def _compare(cwd: Path, env: dict, gains: Path) -> subprocess.CompletedProcess:
     args = ["compare", "configs/paper.yaml", "--set", "trajectory.duration=2", "--runs", "2"]
     args += ["--no-plots", "--controllers", "canudas,adaptive", "--gains", str(gains)]
-    return subprocess.run(
+    return run_child(
         [sys.executable, "-m", "slipbench", *args, "--out", "o"],
         cwd=cwd,
         env={**env, "PYTHONPATH": str(ROOT)},
-        capture_output=True,
-        text=True,
         timeout=300,
-        check=False,
     )
 
 
@@ -400,14 +397,11 @@ def test_compare_on_a_full_disk_runs_the_kernel_from_memory(workdir, paper_gains
     gains = paper_gains.save(workdir / "g.h5")
     args = ["compare", "configs/paper.yaml", "--set", "trajectory.duration=2", "--runs", "2"]
     args += ["--no-plots", "--controllers", "canudas", "--gains", str(gains), "--out", "o"]
-    proc = subprocess.run(
+    proc = run_child(
         [sys.executable, "-c", code, *args],
         cwd=workdir,
         env=env,
-        capture_output=True,
-        text=True,
         timeout=600,
-        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     lines = _warnings(proc.stderr)

@@ -6,7 +6,6 @@ import json
 import os
 import platform
 import shutil
-import subprocess
 import sys
 
 import pytest
@@ -14,7 +13,7 @@ import pytest
 from slipbench.closedloop.metrics import METRICS
 from slipbench.experiments.regression import compare_snapshots
 
-from ..conftest import ROOT, run_cli
+from ..conftest import ROOT, run_child, run_cli
 
 STORE = ROOT / "tests" / "regression"
 
@@ -220,14 +219,11 @@ def test_the_store_holds_under_another_cpus_blas_kernels(coretype):
     """`slipbench regress` passes with OpenBLAS running another CPU kind's kernels (other sums,
     other LMI minimisers), i.e. the store holds on a machine of that kind."""
     env = {**os.environ, "OPENBLAS_CORETYPE": coretype}
-    proc = subprocess.run(
+    proc = run_child(
         [sys.executable, "-m", "slipbench", "regress"],
         cwd=ROOT,
         env=env,
-        capture_output=True,
-        text=True,
         timeout=600,
-        check=False,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count(": ok") == len(list(STORE.glob("*.json")))

@@ -28,7 +28,7 @@ from slipbench.errors import (
 )
 from slipbench.export import LawData, check_options, export_law, load_law, write_json
 
-from ..conftest import PAPER_YAML
+from ..conftest import PAPER_YAML, run_child
 
 CC = shutil.which("cc")
 
@@ -108,14 +108,11 @@ def test_the_test_program_needs_a_small_stack_and_no_heap(tmp_path, paper_law_da
         resource.setrlimit(resource.RLIMIT_STACK, (SMALL_STACK, SMALL_STACK))
 
     _make(tmp_path, "slipbench_test_san")
-    proc = subprocess.run(
+    proc = run_child(
         ["./slipbench_test_san"],
         cwd=tmp_path,
-        capture_output=True,
-        text=True,
         timeout=120,
         preexec_fn=small_stack,
-        check=False,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "flag mismatches 0" in proc.stdout
@@ -133,13 +130,10 @@ def test_make_sanitize_under_a_virtual_memory_limit_says_why_in_one_line(tmp_pat
     def limited() -> None:  # pragma: no cover - runs in the child
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
-    proc = subprocess.run(
+    proc = run_child(
         ["make", "-s", "-C", str(tmp_path), "sanitize"],
-        capture_output=True,
-        text=True,
         timeout=120,
         preexec_fn=limited,
-        check=False,
     )
     assert proc.returncode != 0
     # make's own "*** Error" line says "make:" or, under another make (`make test`), "make[1]:"
