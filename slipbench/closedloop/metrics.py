@@ -19,10 +19,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.traces import SUM_COLUMNS, MetricSpec, RunSums, Traces, sum_index
+from slipbench.closedloop.traces import (
+    SUM_COLUMNS,
+    MetricSpec,
+    RunSums,
+    Traces,
+    sum_index,
+)
 
 __all__ = [
     "METRICS",
+    "PHYSICS_METRICS",
     "RUN_SHARES",
     "TIMING_METRICS",
     "Summary",
@@ -65,6 +72,21 @@ METRICS: dict[str, tuple[str, str]] = {
         "us",
         "wall time per step per run: the compiled loop, plant included (its compile or cache "
         "load excluded), or the controller calls alone on the numpy loop",
+    ),
+}
+
+#: Metrics of a physical plant only (:mod:`slipbench.closedloop.plants`: its slip is measured,
+#: not given): they follow :data:`METRICS` in a table of such a plant's runs, and are absent on
+#: the kinematic plant and for recorded logs.
+PHYSICS_METRICS: dict[str, tuple[str, str]] = {
+    "slip_outside_range_fraction": (
+        "-",
+        "share of the measured slips (samples x wheels) outside the design range design.slip: "
+        "how often the LPV model's slip box did not hold",
+    ),
+    "lateral_skid_max": (
+        "m/s",
+        "largest sideways skid speed of the axle's centre over a sample (the model (3) has none)",
     ),
 }
 
@@ -125,11 +147,17 @@ def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
             "left_ellipsoid": left,
         }
     values = np.column_stack([columns[name] for name in SUM_COLUMNS]).astype(float)
-    return RunSums(values, traces.slip_clipped, traces.diverged_at, traces.steps)
+    physics = None
+    if traces.lateral_skid is not None:
+        skid = traces.lateral_skid
+        skid_max = np.max(np.where(np.isnan(skid), -np.inf, skid), axis=0)
+        physics = np.column_stack([traces.slip_outside, skid_max]).astype(float)
+    return RunSums(values, traces.slip_clipped, traces.diverged_at, traces.steps, physics)
 
 
 def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) -> dict[str, NDArray]:
-    """Every metric of :data:`METRICS` for each run from its sums; values are (n,) arrays.
+    """Every metric of :data:`METRICS` for each run from its sums, and those of
+    :data:`PHYSICS_METRICS` when the sums have them; values are (n,) arrays.
 
     ``controller_s`` [s] is the wall time of the controller calls of all runs (``step_time_us``).
     """
@@ -164,6 +192,9 @@ def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) ->
             "diverged_fraction": (sums.diverged_at <= sums.steps).astype(float),
             "step_time_us": np.full(n, step_us),
         }
+        if sums.physics is not None:
+            out["slip_outside_range_fraction"] = sums.physics[:, 0] / (2 * n_cmd)
+            out["lateral_skid_max"] = sums.physics[:, 1]
     return out
 
 

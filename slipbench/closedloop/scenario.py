@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from numpy.typing import NDArray
 
 from slipbench.closedloop.plant import PlantModel
+from slipbench.closedloop.plants.body import Physics
 from slipbench.closedloop.traces import MetricSpec
 
 __all__ = ["Scenario"]
@@ -57,6 +58,10 @@ class Scenario:
         The robot's imperfections (delay, lag, ramp, model error, sub-steps); the default is
         the design's ideal plant.  ``wheel_base`` stays the design's: the laws and the
         reference believe it.
+    physics : Physics or None
+        None: the kinematic plant (3), its true slip ``slip`` (or the per-run process); else
+        the physical plant that makes the slip (:mod:`slipbench.closedloop.plants`), its
+        robot body and terrain; the slip is then measured, and the slip process unused.
     """
 
     t: NDArray
@@ -77,6 +82,7 @@ class Scenario:
     engine: str = "numpy"
     slip_error_bound: float = math.inf
     plant: PlantModel = field(default_factory=PlantModel)
+    physics: Physics | None = None
 
     @property
     def steps(self) -> int:

@@ -27,6 +27,7 @@ __all__ = [
     "LOG_COLUMNS",
     "LOG_PAIRS",
     "N_SUMS",
+    "PHYSICS_SUM_COLUMNS",
     "SUM_COLUMNS",
     "TRACE_COLUMNS",
     "MetricSpec",
@@ -70,6 +71,12 @@ SUM_COLUMNS = (
 )
 #: Number of :data:`SUM_COLUMNS`.
 N_SUMS = len(SUM_COLUMNS)
+#: Columns of :attr:`RunSums.physics`, the sums only a physical plant
+#: (:mod:`slipbench.closedloop.plants`) has, whose slip is measured, not given.
+PHYSICS_SUM_COLUMNS = (
+    "slip_outside",  # (step, wheel) measured slips outside the design range (finite steps)
+    "max_lateral_skid",  # largest sideways skid speed over the steps [m/s] (-inf if none)
+)
 
 
 def sum_index(name: str) -> int:
@@ -149,12 +156,16 @@ class RunSums:
         The sample that left the divergence limit, N + 1 for runs that finished.
     steps : int
         N.
+    physics : (n, 2) array or None
+        The sums of :data:`PHYSICS_SUM_COLUMNS` (a physical plant's runs); None for the
+        kinematic plant and recorded logs.
     """
 
     values: NDArray
     clipped: NDArray
     diverged_at: NDArray
     steps: int
+    physics: NDArray | None = None
 
     @property
     def runs(self) -> int:
@@ -207,6 +218,13 @@ class Traces:
         (:mod:`slipbench.closedloop.plant`: after the radius scale and the motor lag; equal to
         ``wheels`` in the ideal plant); None where unknown (a recorded log): ``wheels`` stands
         in.
+    lateral_skid : (N, n) array or None
+        A physical plant's sideways skid speed over each sample [m/s]: the mean speed of the
+        axle's centre along the body's y axis, in absolute value (the model (3) has none);
+        None for the kinematic plant.  ``slip`` then holds the measured slip.
+    slip_outside : (n,) int array or None
+        A physical plant's number of (step, wheel) measured slips outside the design range
+        ``design.slip``; None for the kinematic plant.
     """
 
     t: NDArray
@@ -228,6 +246,8 @@ class Traces:
     sums: RunSums | None = None
     engine: str = "numpy"
     motor: NDArray | None = None
+    lateral_skid: NDArray | None = None
+    slip_outside: NDArray | None = None
 
     @property
     def steps(self) -> int:
@@ -249,14 +269,30 @@ class Traces:
 
 def first_runs(tr: Traces, keep: int) -> Traces:
     """The traces of runs 0 .. keep - 1 (the sums stay those of every run)."""
-    per_run = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "slip", "motor")
+    per_run = (
+        "pose",
+        "e_true",
+        "e_meas",
+        "slip_est",
+        "u",
+        "cmd",
+        "wheels",
+        "slip",
+        "motor",
+        "lateral_skid",
+    )
     cut = {  # copies: a view would keep every run's traces alive
         name: np.ascontiguousarray(a[:, :keep])
         for name in per_run
         if (a := getattr(tr, name)) is not None
     }
+    outside = None if tr.slip_outside is None else tr.slip_outside[:keep]
     return replace(
-        tr, **cut, slip_clipped=tr.slip_clipped[:keep], diverged_at=tr.diverged_at[:keep]
+        tr,
+        **cut,
+        slip_clipped=tr.slip_clipped[:keep],
+        diverged_at=tr.diverged_at[:keep],
+        slip_outside=outside,
     )
 
 

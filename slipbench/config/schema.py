@@ -23,6 +23,7 @@ from pydantic import (
     create_model,
     field_validator,
     model_serializer,
+    model_validator,
 )
 
 from slipbench.closedloop.controllers import registry
@@ -50,8 +51,10 @@ __all__ = [
     "Design",
     "ModelError",
     "Noise",
+    "Patch",
     "Robot",
     "Simulation",
+    "Terrain",
 ]
 
 _Strict = StrictModel
@@ -60,7 +63,14 @@ _Strict = StrictModel
 #: Keys of ``robot`` that describe the simulated plant only (:mod:`slipbench.closedloop.plant`)
 #: and their defaults (the ideal plant): the design does not depend on them, so they never
 #: enter the config hash, and a dump leaves them out while they hold their defaults.
-PLANT_KEYS = {"input_delay": 0, "motor_time_constant": 0.0, "max_wheel_accel": None}
+PLANT_KEYS = {
+    "input_delay": 0,
+    "motor_time_constant": 0.0,
+    "max_wheel_accel": None,
+    "mass": None,
+    "wheel_torque": None,
+    "caster_offset": None,
+}
 #: Keys of ``robot`` that neither the design nor the plant uses, only the reading and writing
 #: of recorded data (a JointState's rad/s): out of the config hash, and out of a dump at their
 #: defaults, as the plant keys; in :meth:`Config.plant_dict` when set (a simulated result
@@ -103,7 +113,23 @@ class Robot(_Strict):
     wheel_radius: Positive | None = Field(
         None,
         description="r [m]: the wheels' radius, to read and write wheel speeds in rad/s "
-        "(sensor_msgs/msg/JointState in ROS 2 bags); the design does not use it.",
+        "(sensor_msgs/msg/JointState in ROS 2 bags) and for the physical plants; absent: "
+        "0.2 b there; the design does not use it.",
+    )
+    mass: Positive | None = Field(
+        None,
+        description="m [kg] of the whole robot, for the physical plants (simulation.plant: "
+        "traction or mujoco); absent: 80.8 kg/m^2 times b^2 (20.2 kg at b = 0.5 m).",
+    )
+    wheel_torque: Positive | None = Field(
+        None,
+        description="Largest torque of each wheel's motor [N m], for the physical plants; "
+        "absent: 0.3 m g r (enough for 0.6 g on two wheels).",
+    )
+    caster_offset: Positive | None = Field(
+        None,
+        description="Distance of the passive caster behind the axle [m], for the MuJoCo "
+        "plant; absent: 0.5 b.",
     )
 
     @model_serializer(mode="wrap")
@@ -251,6 +277,50 @@ class ModelError(_Strict):
         return self.wheel_base == 0.0 and tuple(self.wheel_radius) == (0.0, 0.0)
 
 
+class Patch(_Strict):
+    """A rectangle of the floor with its own friction and rolling resistance."""
+
+    region: tuple[Number, Number, Number, Number] = Field(
+        description="[x_lo, x_hi, y_lo, y_hi] of the rectangle in the world frame [m]."
+    )
+    friction: Positive = Field(description="mu [-] of tyre on floor inside the rectangle.")
+    rolling_resistance: NonNegative = Field(
+        0.0, description="c_rr [-] inside the rectangle (see terrain.rolling_resistance)."
+    )
+
+    @field_validator("region")
+    @classmethod
+    def _ordered(cls, value: tuple[float, float, float, float]) -> tuple:
+        x_lo, x_hi, y_lo, y_hi = value
+        if not (x_lo < x_hi and y_lo < y_hi):
+            msg = (
+                f"[x_lo, x_hi, y_lo, y_hi] with x_lo < x_hi and y_lo < y_hi [m], found "
+                f"{list(value)}"
+            )
+            raise ValueError(msg)
+        return value
+
+
+class Terrain(_Strict):
+    """The floor the physical plants drive on (simulation.plant: traction or mujoco)."""
+
+    friction: Positive = Field(
+        1.0,
+        description="mu [-]: Coulomb friction of tyre on floor (dry concrete ~1, wet grass "
+        "~0.3, ice ~0.1).",
+    )
+    rolling_resistance: NonNegative = Field(
+        0.0,
+        description="c_rr [-]: a rolling wheel feels a force c_rr N against its rolling, N its "
+        "load (hard floor ~0.01, sand 0.1-0.3).",
+    )
+    patches: tuple[Patch, ...] = Field(
+        (),
+        description="Rectangles with their own friction; where they overlap, the last listed "
+        "holds.",
+    )
+
+
 class Simulation(_Strict):
     """The Monte Carlo closed loop."""
 
@@ -283,6 +353,30 @@ class Simulation(_Strict):
         description="Sub-steps of the pose integration per sample, each an exact arc of the "
         "sub-step's mean rim speeds; absent: 1 (the exact arc) without motor lag, 4 with it.",
     )
+    plant: Literal["kinematic", "traction", "mujoco"] = Field(
+        "kinematic",
+        description="kinematic: the paper's model (3), the true slip is simulation.slip; "
+        "traction: (3) with each wheel's ground force bounded by mu N (the slip and sideways "
+        "skid follow from the terrain; simulation.slip is not used); mujoco: a rigid-body "
+        "robot generated from the robot section on the terrain, in MuJoCo (pip install "
+        "'slipbench[physics]').",
+    )
+    terrain: Terrain | None = Field(
+        None,
+        description="The floor of the traction and mujoco plants; absent: mu = 1, no rolling "
+        "resistance, no patches.",
+    )
+
+    @model_validator(mode="after")
+    def _terrain_needs_a_physical_plant(self) -> Simulation:
+        if self.terrain is not None and self.plant == "kinematic":
+            msg = (
+                "simulation.terrain: the kinematic plant has no floor (its slip is "
+                "simulation.slip); set simulation.plant to traction or mujoco, or remove "
+                "simulation.terrain"
+            )
+            raise ValueError(msg)
+        return self
 
     @model_serializer(mode="wrap")
     def _plant_keys_absent_at_default(self, handler: SerializerFunctionWrapHandler) -> dict:
@@ -290,6 +384,10 @@ class Simulation(_Strict):
         out = handler(self)
         if out.get("substeps", 0) is None:
             del out["substeps"]
+        if out.get("plant") == "kinematic":
+            del out["plant"]
+        if "terrain" in out and out["terrain"] is None:
+            del out["terrain"]
         if "model_error" in out and self.model_error.ideal:
             del out["model_error"]
         return out

@@ -18,6 +18,7 @@ from pydantic import BaseModel
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers import registry
 from slipbench.closedloop.plant import PlantModel
+from slipbench.closedloop.plants.body import Body, Physics, Terrain
 from slipbench.closedloop.simulate import Scenario
 from slipbench.config import Config, config_sha256
 from slipbench.design.spec import DesignSpec
@@ -157,7 +158,36 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
             math.inf if sim.noise.slip_error_bound is None else sim.noise.slip_error_bound
         ),
         plant=plant,
+        physics=physics_of(config),
     )
+
+
+def physics_of(config: Config) -> Physics | None:
+    """The physical plant of ``config`` (``simulation.plant``, the robot's body with its
+    derived defaults, ``simulation.terrain``); None for the kinematic plant."""
+    sim, robot = config.simulation, config.robot
+    if sim.plant == "kinematic":
+        return None
+    body = Body.derive(
+        robot.wheel_base,
+        wheel_radius=robot.wheel_radius,
+        mass=robot.mass,
+        wheel_torque=robot.wheel_torque,
+        caster_offset=robot.caster_offset,
+    )
+    floor = sim.terrain
+    if floor is None:
+        return Physics(sim.plant, body)
+    terrain = Terrain(
+        friction=floor.friction,
+        rolling_resistance=floor.rolling_resistance,
+        patches=np.array([p.region for p in floor.patches], dtype=float).reshape(-1, 4),
+        patch_friction=np.array([p.friction for p in floor.patches], dtype=float),
+        patch_rolling_resistance=np.array(
+            [p.rolling_resistance for p in floor.patches], dtype=float
+        ),
+    )
+    return Physics(sim.plant, body, terrain)
 
 
 def plant_model(config: Config) -> PlantModel:

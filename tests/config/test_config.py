@@ -176,3 +176,63 @@ def test_slip_error_bound_absent_leaves_every_dump_and_hash_as_before():
     assert cache_key(bounded, request) != cache_key(absent, request)
     explicit_none = load_config(PAPER_YAML, ["simulation.noise.slip_error_bound=null"])
     assert cache_key(explicit_none, request) == cache_key(absent, request)
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("simulation.plant=bullet", "simulation.plant: expected 'kinematic', 'traction' or"),
+        ("simulation.terrain={friction: 0.5}", "set simulation.plant to traction or mujoco"),
+        ("robot.mass=0", "robot.mass: expected greater than 0; found 0"),
+        ("robot.wheel_torque=-1.0", "robot.wheel_torque: expected greater than 0; found -1.0"),
+        ("robot.caster_offset=.inf", "robot.caster_offset: expected a finite number"),
+        (
+            "simulation={plant: traction, terrain: {friction: 0}}",
+            "simulation.terrain.friction: expected greater than 0; found 0",
+        ),
+        (
+            "simulation={plant: traction, terrain: {rolling_resistance: -0.1}}",
+            "simulation.terrain.rolling_resistance: expected greater than or equal to 0",
+        ),
+        (
+            "simulation={plant: mujoco, terrain: {patches: [{region: [1, 0, 0, 1], "
+            "friction: 0.2}]}}",
+            "simulation.terrain.patches.0.region: expected [x_lo, x_hi, y_lo, y_hi] with x_lo <",
+        ),
+        (
+            "simulation={plant: mujoco, terrain: {patches: [{region: [0, 1, 0, 1]}]}}",
+            "simulation.terrain.patches.0.friction",
+        ),
+        (
+            "simulation={plant: mujoco, terrain: {floor: 1}}",
+            "simulation.terrain.floor",
+        ),
+    ],
+)
+def test_physics_keys_name_key_expected_and_found(override, needle):
+    with pytest.raises(ConfigError) as info:
+        load_config(PAPER_YAML, [override])
+    assert needle in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_physics_keys_absent_leave_every_dump_and_hash_as_before():
+    from slipbench.config import dump_yaml
+
+    absent = load_config(PAPER_YAML)
+    physical = load_config(
+        PAPER_YAML,
+        [
+            "simulation.plant=traction",
+            "simulation.terrain={friction: 0.3}",
+            "robot.mass=15.0",
+            "robot.wheel_torque=4.0",
+        ],
+    )
+    dumped = dump_yaml(absent)
+    for key in ("plant", "terrain", "mass", "wheel_torque", "caster_offset"):
+        assert f"{key}:" not in dumped
+    # the physical plant is no input of the design: the hash stays
+    assert config_sha256(physical) == config_sha256(absent)
+    assert physical.plant_dict() == {"mass": 15.0, "wheel_torque": 4.0}
+    assert parse_config(__import__("yaml").safe_load(dump_yaml(physical))) == physical
