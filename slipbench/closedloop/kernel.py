@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.counter_rng import seed_key
 from slipbench.closedloop.kernel_law import KIND, KernelLaw
+from slipbench.closedloop.plants.traction import MIN_RIM_DISTANCE, Traction
 from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_limit
 
 __all__ = [
@@ -111,7 +112,12 @@ class Plant(NamedTuple):
     follow: the delay d [samples], the ramp a T_m per sample (``inf``: none), the lag's
     sub-step constants (q, g) of :meth:`~slipbench.closedloop.plant.PlantModel.lag` and whether
     it lags, the sub-steps S, the plant's wheel base and the radius scales (2,), and the rim
-    speeds at t_0 (2,).
+    speeds at t_0 (2,).  ``traction`` runs the traction plant of
+    :mod:`~slipbench.closedloop.plants.traction` on the rim speeds (``slip`` is then not read:
+    the slip is measured), with its constants: the robot's mass m [kg], the load N on each
+    wheel [N], the motor's thrust ``tau / r_i`` per wheel (2,) [N], and the floor: mu and c_rr,
+    the patches (k, 4) and each patch's mu and c_rr (k,) (k may be 0); the kinematic plant
+    gives zeros there.
     """
 
     ref_poses: NDArray
@@ -140,12 +146,24 @@ class Plant(NamedTuple):
     plant_wheel_base: float
     wheel_scale: NDArray
     motor0: NDArray
+    traction: bool
+    mass: float
+    load: float
+    motor_force: NDArray
+    friction: float
+    rolling: float
+    patches: NDArray
+    patch_friction: NDArray
+    patch_rolling: NDArray
 
 
 class Outputs(NamedTuple):
     """What the kernel writes: time-major traces of the runs ``i < keep`` (as in
     :class:`~slipbench.closedloop.traces.Traces`), and for every run the streamed ``sums``
-    (n, N_SUMS), the ``clipped`` slip estimates and ``diverged_at``."""
+    (n, N_SUMS), the ``clipped`` slip estimates and ``diverged_at``.  The traction plant
+    also writes the measured ``slip`` (N, keep, 2), the ``lateral_skid`` (N, keep) and, for
+    every run, the sums of :data:`~slipbench.closedloop.traces.PHYSICS_SUM_COLUMNS` in
+    ``physics`` (n, 2); on the kinematic plant those three are empty."""
 
     pose: NDArray
     e_true: NDArray
@@ -158,6 +176,9 @@ class Outputs(NamedTuple):
     sums: NDArray
     clipped: NDArray
     diverged_at: NDArray
+    slip: NDArray
+    lateral_skid: NDArray
+    physics: NDArray
 
 
 inside_limit = jit(inline="always")(within_limit)
@@ -225,7 +246,14 @@ O0, O1, O2, O3 = range(26, 30)
 K0 = 30  # K0 .. K0 + 5: the gain K(gamma) of each run
 WV = 36  # WV .. WV + 15: vertex weights
 ET0, ET1, ET2 = range(52, 55)  # the true error at the end of the step
-NROWS = 55
+# the traction plant: ground speeds of the contact points, lateral speed, the sample's ground
+# and rim distances and summed |lateral speed|, the floor under each wheel, and the physics
+# sums (slips outside the design range, largest skid)
+GR0, GR1, LAT, GD0, GD1, RD0, RD1, SKD = range(55, 63)
+MU0, MU1, CRR0, CRR1, OUTS, SKMAX, YAW = range(63, 70)
+NROWS = 70
+#: The measured slip is undefined (recorded as 0) below this rim distance [m].
+MIN_RIM = MIN_RIM_DISTANCE
 
 
 @jit(inline="always")
@@ -291,6 +319,95 @@ def arc(V, j, c0, c1, sr, sl, bp, h, alive):
     V[X, j] = x + chord * c if alive else x
     V[Y, j] = y + chord * s if alive else y
     V[TH, j] = th + 2.0 * half if alive else th
+
+
+@jit(inline="always")
+def floor_under(V, j, plant, bp):
+    """Rows MU0, MU1, CRR0, CRR1: mu and c_rr under run ``j``'s contact points (right at
+    ``-b/2`` on the body's y axis); the last patch listed that holds a point wins
+    (Terrain.at)."""
+    half = 0.5 * bp
+    x, y = V[X, j], V[Y, j]
+    s, c = sin_cos(V[TH, j])
+    x0, y0 = x + half * s, y - half * c
+    x1, y1 = x - half * s, y + half * c
+    mu0 = mu1 = plant.friction
+    cr0 = cr1 = plant.rolling
+    box, pm, pc = plant.patches, plant.patch_friction, plant.patch_rolling
+    for p in range(box.shape[0]):
+        in0 = (x0 >= box[p, 0]) & (x0 <= box[p, 1]) & (y0 >= box[p, 2]) & (y0 <= box[p, 3])
+        in1 = (x1 >= box[p, 0]) & (x1 <= box[p, 1]) & (y1 >= box[p, 2]) & (y1 <= box[p, 3])
+        mu0 = pm[p] if in0 else mu0
+        cr0 = pc[p] if in0 else cr0
+        mu1 = pm[p] if in1 else mu1
+        cr1 = pc[p] if in1 else cr1
+    V[MU0, j], V[MU1, j], V[CRR0, j], V[CRR1, j] = mu0, mu1, cr0, cr1
+
+
+@jit(inline="always")
+def wheel_force(g, mean, end, mu, crr, turn, load, wm, motor_force, h, wm_h, h_wm):
+    """One wheel of one sub-step of the traction plant (plants.traction.advance, step 1):
+    (thrust, its friction bound mu N, new ground speed, rim speed, motor state)."""
+    grip = mu * load
+    bound = min(grip, motor_force)
+    resist = crr * load if mean > 0.0 else 0.0
+    need = wm_h * (mean - g) - wm * turn + resist
+    holds = abs(need) <= bound
+    thrust = clip(need, -bound, bound)
+    free = g + h_wm * thrust + h * turn
+    stop = h_wm * resist
+    slid = free - clip(free, -stop, stop)
+    stalls = ~holds & (motor_force < grip)
+    ground = mean if holds else slid
+    rim = ground if stalls else mean
+    motor = ground if stalls else end
+    return thrust, grip, ground, rim, motor
+
+
+@jit(inline="always")
+def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
+    """One sub-step of the traction plant for run ``j`` (when alive), the arithmetic of
+    :func:`slipbench.closedloop.plants.traction.advance`: the wheels' forces, the lateral
+    force in the friction left, the exact motion of the body twist, the sample's sums."""
+    m, load = plant.mass, plant.load
+    wm = 0.5 * m
+    wm_h, h_wm, m_h, h_m = wm / h, h / wm, m / h, h / m  # loop constants: hoisted
+    g0, g1, w = V[GR0, j], V[GR1, j], V[LAT, j]
+    turn = V[YAW, j] * w  # the yaw rate of the ground speeds (g0 - g1) / b, carried
+    f = plant.motor_force
+    t0, grip0, n0, rim0, mo0 = wheel_force(
+        g0, mean0, end0, V[MU0, j], V[CRR0, j], turn, load, wm, f[0], h, wm_h, h_wm
+    )
+    t1, grip1, n1, rim1, mo1 = wheel_force(
+        g1, mean1, end1, V[MU1, j], V[CRR1, j], turn, load, wm, f[1], h, wm_h, h_wm
+    )
+    left = np.sqrt(max(grip0 * grip0 - t0 * t0, 0.0)) + np.sqrt(max(grip1 * grip1 - t1 * t1, 0.0))
+    u = 0.5 * (n0 + n1)
+    yaw = (n0 - n1) / bp
+    central = yaw * u
+    need = m * central - m_h * w
+    side = clip(need, -left, left)
+    nw = 0.0 if abs(need) <= left else w + h_m * side - h * central
+    half = 0.5 * yaw * h
+    arc = sinc(half / PI)
+    chord = u * h * arc
+    drift = nw * h * arc
+    x, y, th = V[X, j], V[Y, j], V[TH, j]
+    s, c = sin_cos(th + half)
+    V[X, j] = x + chord * c - drift * s if alive else x
+    V[Y, j] = y + chord * s + drift * c if alive else y
+    V[TH, j] = th + 2.0 * half if alive else th
+    V[GR0, j] = n0 if alive else g0
+    V[GR1, j] = n1 if alive else g1
+    V[LAT, j] = nw if alive else w
+    V[YAW, j] = yaw if alive else V[YAW, j]
+    V[MO0, j] = mo0 if alive else V[MO0, j]
+    V[MO1, j] = mo1 if alive else V[MO1, j]
+    V[RD0, j] += rim0 * h
+    V[RD1, j] += rim1 * h
+    V[GD0, j] += n0 * h
+    V[GD1, j] += n1 * h
+    V[SKD, j] += abs(nw)
 
 
 @jit(inline="always")
@@ -467,6 +584,9 @@ def run_block(law, plant, spec, keep, out, blk):
     v_sat = spec.max_wheel_speed
     pose, e_true, e_meas, slip_est = out.pose, out.e_true, out.e_meas, out.slip_est
     u, cmd, wheels, motor, sums = out.u, out.cmd, out.wheels, out.motor, out.sums
+    grips = plant.traction  # the traction plant, else the kinematic one
+    kinematic = not grips
+    patches = plant.patches.shape[0] > 0
     delay, ramp, substeps = plant.input_delay, plant.ramp, plant.substeps
     ramps = ramp < np.inf
     lags, q, g = plant.lags, plant.lag_decay, plant.lag_gain
@@ -494,6 +614,12 @@ def run_block(law, plant, spec, keep, out, blk):
         V[X, j], V[Y, j], V[TH, j] = pose0[0], pose0[1], pose0[2]
         V[A0, j], V[A1, j] = apply0, apply1
         V[MO0, j], V[MO1, j] = motor0[0], motor0[1]
+        # the traction plant moves with the rim speeds at t_0, on its one floor (no patches)
+        V[GR0, j], V[GR1, j] = motor0[0], motor0[1]
+        V[YAW, j] = (motor0[0] - motor0[1]) / bp
+        V[MU0, j], V[MU1, j] = plant.friction, plant.friction
+        V[CRR0, j], V[CRR1, j] = plant.rolling, plant.rolling
+        V[SKMAX, j] = -np.inf
         x, y, th = pose0[0], pose0[1], pose0[2]
         e0, e1, e2 = error_at(V, S, spec, j, 0, N, xr, yr, thr, x, y, th, True)
         V[E0, j], V[E1, j], V[E2, j] = e0, e1, e2
@@ -521,8 +647,11 @@ def run_block(law, plant, spec, keep, out, blk):
         # measure, estimate the slip
         xr, yr, thr = ref_poses[k, 0], ref_poses[k, 1], ref_poses[k, 2]
         fk = float(k)
-        # the true slip (a load only under a condition would keep LLVM from vectorising)
-        if per_run:
+        # the true slip (a load only under a condition would keep LLVM from vectorising); the
+        # traction plant's rows SR, SL hold the slip measured over sample k - 1 (0 at k = 0)
+        if grips:
+            pass
+        elif per_run:
             for j in range(m):
                 V[SR, j], V[SL, j] = slip[k, i0 + j, 0], slip[k, i0 + j, 1]
         else:
@@ -553,8 +682,9 @@ def run_block(law, plant, spec, keep, out, blk):
             d0 = abs(est0 - sr)  # NaN compares false: skipped, as the reference's nanmax
             d1 = abs(est1 - sl)
             top = S[SLIP_ERROR, j]
-            top = d0 if alive & (d0 > top) else top
-            S[SLIP_ERROR, j] = d1 if alive & (d1 > top) else top
+            scored = alive & kinematic  # the traction plant's: after its step (measured)
+            top = d0 if scored & (d0 > top) else top
+            S[SLIP_ERROR, j] = d1 if scored & (d1 > top) else top
         command(law, V, m, b, ref_wheels[k, 0], ref_wheels[k, 1])
         # the plant (closedloop.plant): delay, ramp, saturation, radius scale, lag, (3)
         slot = k % delay if delay > 0 else 0
@@ -595,7 +725,46 @@ def run_block(law, plant, spec, keep, out, blk):
             V[P1, j] = a1 if alive else V[P1, j]
             V[P2, j] = V[O2, j] if alive else V[P2, j]
             V[P3, j] = V[O3, j] if alive else V[P3, j]
-        if exact:
+        if grips:  # plants.traction.advance: S sub-steps of the traction-limited body
+            for j in range(m):
+                V[GD0, j], V[GD1, j], V[RD0, j], V[RD1, j], V[SKD, j] = 0.0, 0.0, 0.0, 0.0, 0.0
+            for _ in range(substeps):
+                if patches:
+                    for j in range(m):
+                        floor_under(V, j, plant, bp)
+                for j in range(m):
+                    alive = V[ALIVE, j] != 0.0
+                    c0 = V[A0, j] * sc0
+                    c1 = V[A1, j] * sc1
+                    gap0 = V[MO0, j] - c0
+                    gap1 = V[MO1, j] - c1
+                    mean0 = c0 + gap0 * g if lags else c0
+                    mean1 = c1 + gap1 * g if lags else c1
+                    end0 = c0 + gap0 * q if lags else c0
+                    end1 = c1 + gap1 * q if lags else c1
+                    traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive)
+            for j in range(m):  # the measured slip and skid, their sums and the slip error
+                alive = V[ALIVE, j] != 0.0
+                r0, r1 = V[RD0, j], V[RD1, j]
+                ok0 = abs(r0) >= MIN_RIM
+                ok1 = abs(r1) >= MIN_RIM
+                s0 = 1.0 - V[GD0, j] / (r0 if ok0 else 1.0) if ok0 else 0.0
+                s1 = 1.0 - V[GD1, j] / (r1 if ok1 else 1.0) if ok1 else 0.0
+                skid = V[SKD, j] / substeps
+                V[SR, j] = s0 if alive else V[SR, j]
+                V[SL, j] = s1 if alive else V[SL, j]
+                V[SKD, j] = skid
+                far = (1.0 if (s0 < slip_lo) | (s0 > slip_hi) else 0.0) + (
+                    1.0 if (s1 < slip_lo) | (s1 > slip_hi) else 0.0
+                )
+                V[OUTS, j] += far if alive else 0.0
+                V[SKMAX, j] = skid if alive & (skid > V[SKMAX, j]) else V[SKMAX, j]
+                d0 = abs(V[EST0, j] - s0)
+                d1 = abs(V[EST1, j] - s1)
+                top = S[SLIP_ERROR, j]
+                top = d0 if alive & (d0 > top) else top
+                S[SLIP_ERROR, j] = d1 if alive & (d1 > top) else top
+        elif exact:
             for j in range(m):
                 alive = V[ALIVE, j] != 0.0
                 c0 = V[A0, j] * sc0
@@ -639,6 +808,10 @@ def run_block(law, plant, spec, keep, out, blk):
                     cmd[k, i, c] = np.nan
                     wheels[k, i, c] = np.nan
                     motor[k, i, c] = np.nan
+                if grips:
+                    out.slip[k, i, 0] = np.nan
+                    out.slip[k, i, 1] = np.nan
+                    out.lateral_skid[k, i] = np.nan
                 continue
             e_meas[k, i, 0], e_meas[k, i, 1], e_meas[k, i, 2] = V[E0, j], V[E1, j], V[E2, j]
             slip_est[k, i, 0], slip_est[k, i, 1] = V[EST0, j], V[EST1, j]
@@ -650,12 +823,19 @@ def run_block(law, plant, spec, keep, out, blk):
             e_true[k + 1, i, 0] = V[ET0, j]
             e_true[k + 1, i, 1] = V[ET1, j]
             e_true[k + 1, i, 2] = V[ET2, j]
+            if grips:
+                out.slip[k, i, 0], out.slip[k, i, 1] = V[SR, j], V[SL, j]
+                out.lateral_skid[k, i] = V[SKD, j]
     clipped, diverged_at = out.clipped, out.diverged_at
     for j in range(m):
         clipped[i0 + j] = np.int64(V[COUNT, j])
         diverged_at[i0 + j] = np.int64(V[DEAD, j])
         for c in range(N_SUMS):
             sums[i0 + j, c] = S[c, j]
+    if grips:
+        for j in range(m):
+            out.physics[i0 + j, 0] = V[OUTS, j]
+            out.physics[i0 + j, 1] = V[SKMAX, j]
 
 
 @jit(parallel=True)
@@ -688,8 +868,9 @@ def vector_width(asm: str | None = None, least: int = 32) -> int:
     return max(wide, default=1)
 
 
-def _outputs(steps: int, runs: int, keep: int) -> Outputs:
+def _outputs(steps: int, runs: int, keep: int, physical: bool = False) -> Outputs:
     N, n = steps, runs
+    N_p, n_p, keep_p = (N, n, keep) if physical else (0, 0, 0)  # the traction plant's
     sums = np.zeros((n, N_SUMS))
     sums[:, MAX_ABS : MAX_ABS + 3] = -np.inf
     sums[:, SLIP_ERROR] = -np.inf
@@ -705,6 +886,9 @@ def _outputs(steps: int, runs: int, keep: int) -> Outputs:
         sums=sums,
         clipped=np.zeros(n, dtype=np.int64),
         diverged_at=np.full(n, N + 1, dtype=np.int64),
+        slip=np.empty((N_p, keep_p, 2)),
+        lateral_skid=np.empty((N_p, keep_p)),
+        physics=np.empty((n_p, 2)),
     )
 
 
@@ -723,7 +907,7 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
         z=plant.z[:1, :1],
         runs=1,
     )
-    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1)))
+    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1), plant.traction))
 
 
 def plant_fields(pl, sc) -> dict:
@@ -742,6 +926,39 @@ def plant_fields(pl, sc) -> dict:
         "plant_wheel_base": float(pl.wheel_base(sc.wheel_base)),
         "wheel_scale": np.array(pl.wheel_scale(), dtype=float),
         "motor0": np.array(pl.initial_motor(sc.ref_wheels[0], sc.max_wheel_speed), dtype=float),
+    }
+
+
+def physics_fields(sc) -> dict:
+    """The :class:`Plant` fields of the traction plant of scenario ``sc`` (its
+    ``physics``), zeros on the kinematic plant; typed as the kernel is compiled for."""
+    phys = sc.physics
+    if phys is None or phys.kind != "traction":
+        none = np.zeros(0)
+        return {
+            "traction": False,
+            "mass": 0.0,
+            "load": 0.0,
+            "motor_force": np.zeros(2),
+            "friction": 0.0,
+            "rolling": 0.0,
+            "patches": np.zeros((0, 4)),
+            "patch_friction": none,
+            "patch_rolling": none.copy(),
+        }
+    pl = sc.plant
+    grip = Traction.of(phys, pl.wheel_base(sc.wheel_base), pl.wheel_scale())
+    floor = grip.terrain
+    return {
+        "traction": True,
+        "mass": float(grip.mass),
+        "load": float(grip.load),
+        "motor_force": np.array(grip.motor_force, dtype=float),
+        "friction": float(floor.friction),
+        "rolling": float(floor.rolling_resistance),
+        "patches": np.ascontiguousarray(floor.patches, dtype=float).reshape(-1, 4),
+        "patch_friction": np.ascontiguousarray(floor.patch_friction, dtype=float),
+        "patch_rolling": np.ascontiguousarray(floor.patch_rolling_resistance, dtype=float),
     }
 
 
@@ -792,8 +1009,9 @@ def arguments(
         sample_time=float(sc.sample_time),
         slip_error_bound=float(sc.slip_error_bound),
         **plant_fields(sc.plant, sc),
+        **physics_fields(sc),
     )
-    return law, plant, MetricSpec.of(*spec), keep, _outputs(N, n, keep)
+    return law, plant, MetricSpec.of(*spec), keep, _outputs(N, n, keep, plant.traction)
 
 
 def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple[Outputs, float]:

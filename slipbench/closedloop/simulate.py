@@ -13,12 +13,18 @@ Per step ``k`` (time ``t_k = k T_m``):
 1. measure: ``pose_meas = pose + noise``; ``e = (6)(pose_ref_k, pose_meas)``;
 2. estimate slip: ``i_est = clip(i_true + clip(noise, -bound, bound), design box)`` (the
    design-box clips are counted; ``bound`` is ``simulation.noise.slip_error_bound``, infinite
-   when unset, and then the first clip leaves every number as it was);
+   when unset, and then the first clip leaves every number as it was); on the traction plant
+   ``i_true`` is the slip measured over sample ``k - 1`` (0 at ``k = 0``): what an oracle
+   sensor could know at ``t_k``;
 3. command: ``controller(e, ref_k, i_est)`` (commands outside ``[0, v^M]`` are counted);
 4. the plant (:mod:`slipbench.closedloop.plant`): delay, ramp, saturation to ``[0, v^M]``,
    radius scale, motor lag, and (3) integrated with the true slip and the plant's wheel base.
    With the default :class:`~slipbench.closedloop.plant.PlantModel` (the ideal plant) this is
-   the saturation and one exact arc of (3) over ``T_m``, as in the paper.
+   the saturation and one exact arc of (3) over ``T_m``, as in the paper.  On the traction
+   plant (``Scenario.physics`` of kind ``traction``) the rim speeds after the lag drive the
+   traction-limited body of :mod:`slipbench.closedloop.plants.traction` instead of (3): the
+   slip and the sideways skid are measured (``Traces.slip``, ``Traces.lateral_skid``,
+   ``Traces.slip_outside``) and the slip process is not used.
 
 A run whose true error norm exceeds ``divergence_limit`` or becomes non-finite is stopped
 (marked diverged; the sample that crossed the limit is kept, everything after it is NaN); the
@@ -40,6 +46,7 @@ from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
 from slipbench.closedloop.plant import advance
+from slipbench.closedloop.plants import traction as traction_plant
 from slipbench.closedloop.scenario import Scenario
 from slipbench.closedloop.traces import MetricSpec, RunSums, Traces, first_runs, within_limit
 from slipbench.design import model
@@ -162,7 +169,10 @@ def simulate(
         law = law if choose(n * N) == "compiled" else None
     if z is None and law is None:
         z = run_noise(seed, n, N, first)
-    if sc.slip is not None:
+    grips = sc.physics is not None and sc.physics.kind == "traction"
+    if grips:  # measured in the loop; the kernel is given a stand-in it does not read
+        slip_true = np.zeros((N, 1, 2))
+    elif sc.slip is not None:
         slip_true = np.broadcast_to(sc.slip[:, None, :], (N, n, 2))
     else:  # the walk's normals: the kernel computes the others itself
         walk = z[..., 5:7] if z is not None else run_noise(seed, n, N, first)[..., 5:7]
@@ -194,6 +204,11 @@ def simulate(
     cmd_all = np.empty((N, n, 2))
     wheels_all = np.empty((N, n, 2))
     motor_all = np.empty((N, n, 2))
+    extra = ()  # the traction plant's own traces
+    if grips:
+        slip_true = np.empty((N, n, 2))  # the measured slip
+        skid_all = np.empty((N, n))
+        extra = (slip_true, skid_all)
     clipped = np.zeros(n, dtype=np.int64)
     diverged_at = np.full(n, N + 1, dtype=np.int64)  # N + 1: never
     alive = np.ones(n, dtype=bool)
@@ -219,12 +234,17 @@ def simulate(
     motor = np.broadcast_to(pl.initial_motor(sc.ref_wheels[0], vmax), (n, 2))
     pose[0] = initial_pose(sc.ref_poses[0], sc.initial_error)
     e_true[0] = model.tracking_error(sc.ref_poses[0], pose[0])
+    if grips:
+        floor = traction_plant.Traction.of(sc.physics, b_plant, scale)
+        state = traction_plant.start(pose[0, 0], motor[0], n)
+        last_slip = np.zeros((n, 2))  # measured over the previous sample: 0 before sample 0
     all_alive = not stop_diverged(0, e_true[0])
     for k in range(N):
         p = pose[k]
         zk = z[k]
         e = model.tracking_error(sc.ref_poses[k], p + pos_std * zk[:, 0:3])
-        raw = slip_true[k] + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
+        known = last_slip if grips else slip_true[k]
+        raw = known + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
         est = np.clip(raw, lo, hi)
         outside = est != raw
         clipped += outside[:, 0]
@@ -243,7 +263,14 @@ def simulate(
             wanted = np.clip(wanted, prev - ramp, prev + ramp)
         applied = np.clip(wanted, 0.0, vmax)
         prev = applied
-        nxt, motor = advance(p, applied * scale, motor, slip_true[k], b_plant, T, substeps, lag)
+        if grips:
+            state = state._replace(pose=p)  # the trace's pose: NaN once a run stopped
+            state, last_slip, skid_all[k] = traction_plant.advance(
+                floor, state, applied * scale, T, substeps, lag
+            )
+            nxt, motor, slip_true[k] = state.pose, state.motor, last_slip
+        else:
+            nxt, motor = advance(p, applied * scale, motor, slip_true[k], b_plant, T, substeps, lag)
         e_next = model.tracking_error(sc.ref_poses[k + 1], nxt)
 
         e_meas[k], slip_est_all[k], u_all[k], wheels_all[k], motor_all[k] = (
@@ -256,7 +283,7 @@ def simulate(
         pose[k + 1], e_true[k + 1] = nxt, e_next
         if not all_alive:  # runs stopped at sample <= k did nothing from then on
             dead = diverged_at <= k
-            for arr in (e_meas, slip_est_all, u_all, cmd_all, wheels_all, motor_all):
+            for arr in (e_meas, slip_est_all, u_all, cmd_all, wheels_all, motor_all, *extra):
                 arr[k, dead] = np.nan
             pose[k + 1, dead] = np.nan
             e_true[k + 1, dead] = np.nan
@@ -285,12 +312,20 @@ def simulate(
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
         engine="numpy",
+        lateral_skid=skid_all if grips else None,
+        slip_outside=outside_range(slip_true, lo, hi) if grips else None,
     )
     if watch is not None:
         from slipbench.closedloop.metrics import trace_sums
 
         traces = replace(traces, sums=trace_sums(traces, watch))
     return traces if keep == n else first_runs(traces, keep)
+
+
+def outside_range(slip: NDArray, lo: float, hi: float) -> NDArray:
+    """(step, wheel) slips of ``slip`` (N, n, 2) outside ``[lo, hi]`` per run, (n,) int;
+    NaN (a stopped run) is not counted."""
+    return ((slip < lo) | (slip > hi)).sum(axis=(0, 2)).astype(np.int64)
 
 
 def _kernel_law(controller):
@@ -317,6 +352,8 @@ def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, 
         for k in range(sc.steps):
             on_step(k)
     N = sc.steps
+    grips = sc.physics is not None and sc.physics.kind == "traction"
+    physics = out.physics if grips else None
     return Traces(
         t=np.arange(N + 1) * sc.sample_time,
         pose=out.pose,
@@ -324,7 +361,7 @@ def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, 
         e_true=out.e_true,
         e_meas=out.e_meas,
         ref_wheels=sc.ref_wheels,
-        slip=slip_true[:, :keep],
+        slip=out.slip if grips else slip_true[:, :keep],
         slip_est=out.slip_est,
         u=out.u,
         cmd=out.cmd,
@@ -335,6 +372,8 @@ def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, 
         controller_s=elapsed,  # the compiled loop alone (plant included), not the law alone
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
-        sums=None if watch is None else RunSums(out.sums, out.clipped, out.diverged_at, N),
+        sums=None if watch is None else RunSums(out.sums, out.clipped, out.diverged_at, N, physics),
         engine="compiled",
+        lateral_skid=out.lateral_skid if grips else None,
+        slip_outside=None if physics is None else physics[:keep, 0].astype(np.int64),
     )

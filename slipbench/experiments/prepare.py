@@ -19,6 +19,7 @@ from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers import registry
 from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.plants.body import Body, Physics, Terrain
+from slipbench.closedloop.plants.traction import TRACTION_SUBSTEPS
 from slipbench.closedloop.simulate import Scenario
 from slipbench.config import Config, config_sha256
 from slipbench.design.spec import DesignSpec
@@ -193,15 +194,20 @@ def physics_of(config: Config) -> Physics | None:
 def plant_model(config: Config) -> PlantModel:
     """The simulated plant's imperfections of ``config`` (``robot.input_delay``,
     ``robot.motor_time_constant``, ``robot.max_wheel_accel``, ``simulation.model_error``,
-    ``simulation.substeps``); the defaults give the ideal plant."""
+    ``simulation.substeps``); the defaults give the ideal plant.  The traction plant's
+    sub-steps default to :data:`~slipbench.closedloop.plants.traction.TRACTION_SUBSTEPS`
+    (its friction needs them; at least the lag's default)."""
     robot, sim = config.robot, config.simulation
+    substeps = sim.substeps
+    if substeps is None and sim.plant == "traction":
+        substeps = TRACTION_SUBSTEPS
     return PlantModel.of(
         input_delay=robot.input_delay,
         motor_time_constant=robot.motor_time_constant,
         max_wheel_accel=robot.max_wheel_accel,
         wheel_base_error=sim.model_error.wheel_base,
         wheel_radius_error=sim.model_error.wheel_radius,
-        substeps=sim.substeps,
+        substeps=substeps,
     )
 
 
