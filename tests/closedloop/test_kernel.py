@@ -71,6 +71,14 @@ def _assert_same(ref, comp, rtol=RTOL):
     # the kernel streams the per-run sums; the reference computes them from the full traces
     _close(ref.sums.values, comp.sums.values, rtol, "sums", axis=0)
     np.testing.assert_array_equal(comp.sums.diverged_at, ref.sums.diverged_at)
+    if ref.lateral_skid is None:  # the kinematic plant: the slip is the scenario's, shared
+        assert comp.lateral_skid is None
+        assert comp.sums.physics is None
+        return
+    for f in ("slip", "lateral_skid"):  # a physical plant's measured traces
+        _close(getattr(ref, f), getattr(comp, f), rtol, f)
+    np.testing.assert_array_equal(comp.slip_outside, ref.slip_outside)
+    _close(ref.sums.physics, comp.sums.physics, rtol, "physics sums", axis=0)
 
 
 #: lmi_fixed needs a Gamma where one gain for all vertices is feasible (the paper's is not).
@@ -134,6 +142,53 @@ def test_the_engines_agree_on_each_imperfection_alone_and_when_runs_diverge(gain
     if plant is DIVERGING:  # runs stop at different samples, mid-delay-line
         assert ref.diverged.all()
         assert len(set(ref.diverged_at)) > 1
+
+
+#: The traction plant (issue 32) on a floor where wheels grip, spin and skid: mu 1 with rolling
+#: resistance, and a wet patch (mu 0.3, sand-like drag) the paper's path crosses.
+TRACTION = {
+    "simulation.plant": "traction",
+    "simulation.terrain": {
+        "friction": 1.0,
+        "rolling_resistance": 0.01,
+        "patches": [{"region": [2.0, 6.0, -2.0, 8.0], "friction": 0.3, "rolling_resistance": 0.05}],
+    },
+}
+#: The traction contract where a law's saturating command steps spin the wheels out (the LTV
+#: laws: measured slips up to 5.6, skids of 1.6 m/s on this floor): the loop amplifies the
+#: kernel's 1-ulp sin/cos differences, measured 6.1e-11 relative (every other law <= 1.5e-13).
+SPIN_OUT_RTOL = 1e-9
+SPIN_OUT = ("ltv_unicycle", "ltv_slip_compensated")
+
+
+@pytest.mark.parametrize("name", registry.names())
+def test_the_kernel_reproduces_the_numpy_loop_on_the_traction_plant(gains, name):
+    rtol = SPIN_OUT_RTOL if name in SPIN_OUT else RTOL
+    if name == "lmi_fixed":
+        narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
+        ref, comp = _both(narrow, name, overrides={**NARROW, **TRACTION})
+    else:
+        ref, comp = _both(gains, name, overrides=TRACTION)
+    _assert_same(ref, comp, rtol)
+    assert np.nanmax(ref.lateral_skid) > 0.0  # the patch makes it skid
+
+
+@pytest.mark.parametrize(
+    ("name", "plant"),
+    [
+        ("canudas", {**TRACTION, **IMPERFECT}),  # every imperfection before the physics
+        ("slip_compensated", {**TRACTION, "simulation.substeps": 3}),
+        ("adaptive", {"simulation.plant": "traction", "simulation.terrain": {"friction": 0.1}}),
+    ],
+    ids=["imperfect", "substeps", "ice-diverging"],
+)
+def test_the_engines_agree_on_the_traction_plant_with_imperfections_and_divergence(
+    gains, name, plant
+):
+    ref, comp = _both(gains, name, overrides=plant)
+    _assert_same(ref, comp)
+    if "friction" in plant["simulation.terrain"] and plant["simulation.terrain"]["friction"] < 1:
+        assert ref.diverged.all()  # the paper's turns ask for 0.21 g: on ice every run slides
 
 
 def test_random_walk_slip_per_run(gains):

@@ -158,6 +158,18 @@ def test_the_lateral_force_is_bounded_by_the_friction_circle():
     assert spun.lateral[0] < after.lateral[0]
 
 
+def test_on_a_frictionless_floor_the_body_keeps_its_world_velocity_and_its_yaw_rate():
+    # no force at all (mu ~ 0): the body-frame velocity turns against the yaw (the Coriolis
+    # terms r w and -r u), so the axle's centre goes straight on at 1 m/s while it spins
+    state, wheels = _turning(1.0, 2.0)
+    free, _, skid = _samples(_plant(friction=1e-12), state, wheels, 10, substeps=200)
+    assert_allclose(free.pose[0], [1.0, 0.0, 2.0], atol=3e-3)
+    assert_allclose(free.ground[0, 0] - free.ground[0, 1], 2.0 * B, rtol=1e-9)  # the yaw
+    speed = np.hypot(0.5 * free.ground.sum(), free.lateral[0])
+    assert_allclose(speed, 1.0, rtol=1e-3)
+    assert skid[-1, 0] > 0.5  # it slides sideways most of the time
+
+
 def test_the_floor_under_each_wheel_comes_from_its_patch():
     # a patch of ice under the right wheel only (the right wheel is at y = -b/2)
     plant = _plant(friction=1.0, patches=[([-1.0, 10.0, -1.0, -0.1], 0.1, 0.0)])
