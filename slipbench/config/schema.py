@@ -327,7 +327,11 @@ class Simulation(_Strict):
     initial_error: Triple = Field(
         (0.2, -0.2, 0.1), description="e(0) = [e_x, e_y, e_theta] [m, m, rad]."
     )
-    slip: SlipProcess = Field(default_factory=lambda: SLIP_KINDS["paper"].model(kind="paper"))
+    slip: SlipProcess = Field(
+        default_factory=lambda: SLIP_KINDS["paper"].model(kind="paper"),
+        description="The true slip of the kinematic plant; not used by the physical plants "
+        "(simulation.plant: traction or mujoco), whose slip is measured.",
+    )
     noise: Noise = Field(default_factory=Noise)
     runs: Annotated[int, Field(strict=True, ge=1)] = Field(
         20, description="Monte Carlo runs for compare."
@@ -351,7 +355,8 @@ class Simulation(_Strict):
     substeps: Annotated[int, Field(strict=True, ge=1, le=1000)] | None = Field(
         None,
         description="Sub-steps of the pose integration per sample, each an exact arc of the "
-        "sub-step's mean rim speeds; absent: 1 (the exact arc) without motor lag, 4 with it.",
+        "sub-step's mean rim speeds; absent: 1 (the exact arc) without motor lag, 4 with it, "
+        "and 20 on the traction plant (its friction's time step, 5 ms at T_m = 0.1 s).",
     )
     plant: Literal["kinematic", "traction", "mujoco"] = Field(
         "kinematic",
