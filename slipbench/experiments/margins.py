@@ -34,7 +34,8 @@ The metric of an evaluation of a two-sided axis is the worse of its two plants. 
 *bounded* when some scanned value fails (else it is at least the last scanned value), and the
 scan is *monotone* when no scanned value beyond the first failure passes (else the margin is the
 first edge, and the result says so).  Every plant keeps the config's ``simulation.substeps``
-(absent: 1, or 4 with lag, as :meth:`~slipbench.closedloop.plant.PlantModel.of` chooses) and
+(absent: 1, or 4 with lag, as :meth:`~slipbench.closedloop.plant.PlantModel.of` chooses; 20 on
+the traction plant, :func:`~slipbench.experiments.prepare.substeps_of`) and
 sets every other imperfection to the ideal, whatever the config says.  Simulation estimates
 over the runs given, not certified bounds: the certificate covers the ideal plant only.
 """
@@ -54,7 +55,7 @@ from slipbench.closedloop.metrics import METRICS, TIMING_METRICS
 from slipbench.closedloop.plant import PlantModel
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import UsageError
-from slipbench.experiments.prepare import Prepared
+from slipbench.experiments.prepare import Prepared, substeps_of
 
 __all__ = [
     "AXES",
@@ -603,7 +604,7 @@ def _run_margins(
 
     sc = prep.scenario
     T, vmax, steps = prep.spec.sample_time, prep.spec.max_wheel_speed, sc.steps
-    substeps = prep.config.simulation.substeps
+    substeps = substeps_of(prep.config)  # the traction plant's default when absent
     noise = run_noise(seed, runs, steps)  # the one draw every controller and plant sees
     names = list(prep.controllers)
     metric = criterion.metric

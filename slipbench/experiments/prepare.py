@@ -32,6 +32,7 @@ __all__ = [
     "plant_model",
     "prepare",
     "resolve_controllers",
+    "substeps_of",
 ]
 
 
@@ -198,17 +199,24 @@ def plant_model(config: Config) -> PlantModel:
     sub-steps default to :data:`~slipbench.closedloop.plants.traction.TRACTION_SUBSTEPS`
     (its friction needs them; at least the lag's default)."""
     robot, sim = config.robot, config.simulation
-    substeps = sim.substeps
-    if substeps is None and sim.plant == "traction":
-        substeps = TRACTION_SUBSTEPS
     return PlantModel.of(
         input_delay=robot.input_delay,
         motor_time_constant=robot.motor_time_constant,
         max_wheel_accel=robot.max_wheel_accel,
         wheel_base_error=sim.model_error.wheel_base,
         wheel_radius_error=sim.model_error.wheel_radius,
-        substeps=substeps,
+        substeps=substeps_of(config),
     )
+
+
+def substeps_of(config: Config) -> int | None:
+    """``simulation.substeps``, or where it is absent the traction plant's
+    :data:`~slipbench.closedloop.plants.traction.TRACTION_SUBSTEPS` (None on the kinematic
+    plant: :meth:`~slipbench.closedloop.plant.PlantModel.of` then picks 1, or 4 with lag)."""
+    sim = config.simulation
+    if sim.substeps is None and sim.plant == "traction":
+        return TRACTION_SUBSTEPS
+    return sim.substeps
 
 
 def prepare(

@@ -108,10 +108,10 @@ __all__ = [
 ]
 
 #: Sub-steps per sample of the traction plant when ``simulation.substeps`` is absent: 20, a
-#: sub-step of 5 ms at the paper's T_m = 0.1 s.  Measured (docs/guide/physics.md, the paper
-#: config, every controller, mu 1, 0.3 and 0.1): against 400 sub-steps, the rms e_y of a
-#: compare moves by at most 2.1 % with 20 (and ~10 % with 5); the friction decisions are
-#: first order in h, so the error falls as 1/S.
+#: sub-step of 5 ms at the paper's T_m = 0.1 s.  Measured (docs/guide/physics.md: the paper
+#: config, 20 runs, every controller whose runs do not diverge): against 400 sub-steps the
+#: mean rms e_y moves by at most 1.9 % on mu 1 and 4.8 % on mu 0.3 with 20 (3.3 % and 36 %
+#: with 1); the friction decisions are first order in h, so the error falls as 1/S.
 TRACTION_SUBSTEPS = 20
 
 #: Rim distance over a sample [m] below which the measured slip is undefined (recorded as 0).

@@ -19,7 +19,7 @@ from slipbench.closedloop.plants import traction
 from slipbench.closedloop.plants.body import GRAVITY, Body, Physics, Terrain
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.design import model
-from slipbench.experiments.prepare import prepare
+from slipbench.experiments.prepare import prepare, substeps_of
 
 from ...conftest import PAPER_YAML
 
@@ -318,13 +318,17 @@ def test_the_paper_loop_on_mu_1_creeps_and_on_mu_0_1_spins_and_skids(gains):
 
 
 def test_the_default_sub_steps_of_the_traction_plant_and_a_given_number_wins():
-    on = {"simulation.plant": "traction"}
-    assert prepare(slipbench.load_config(PAPER_YAML, on)).scenario.plant.substeps == (
-        traction.TRACTION_SUBSTEPS
+    on = slipbench.load_config(PAPER_YAML, {"simulation.plant": "traction"})
+    given = slipbench.load_config(
+        PAPER_YAML, {"simulation.plant": "traction", "simulation.substeps": 3}
     )
-    given = {**on, "simulation.substeps": 3}
-    assert prepare(slipbench.load_config(PAPER_YAML, given)).scenario.plant.substeps == 3
+    assert prepare(on).scenario.plant.substeps == traction.TRACTION_SUBSTEPS == 20
+    assert prepare(given).scenario.plant.substeps == 3
     assert prepare(slipbench.load_config(PAPER_YAML)).scenario.plant.substeps == 1
+    # margins' plants keep them (substeps_of: None lets PlantModel.of pick 1, or 4 with lag)
+    assert substeps_of(on) == 20
+    assert substeps_of(given) == 3
+    assert substeps_of(slipbench.load_config(PAPER_YAML)) is None
 
 
 def test_the_measured_slip_is_zero_where_the_rim_hardly_turns():
