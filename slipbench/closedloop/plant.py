@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from slipbench.design import model
 
-__all__ = ["LAG_SUBSTEPS", "PlantModel", "advance", "replay_poses"]
+__all__ = ["LAG_SUBSTEPS", "PlantModel", "advance", "lag_substep", "replay_poses"]
 
 #: Sub-steps per sample when ``simulation.substeps`` is absent and the motor lags (tau > 0);
 #: without lag (tau = 0) the default is 1, today's exact arc.  Measured (adaptive law, tau =
@@ -195,16 +195,22 @@ def advance(
         return model.zoh_step(pose, target, slip, wheel_base, sample_time), target
     h = sample_time / substeps
     for _ in range(substeps):
-        if lag is None:
-            mean = target
-            motor = target
-        else:
-            q, g = lag
-            gap = motor - target
-            mean = target + gap * g
-            motor = target + gap * q
+        mean, motor = lag_substep(target, motor, lag)
         pose = model.zoh_step(pose, mean, slip, wheel_base, h)
     return pose, motor
+
+
+def lag_substep(
+    target: NDArray, motor: NDArray, lag: tuple[float, float] | None
+) -> tuple[NDArray, NDArray]:
+    """The rim speeds of one sub-step of the motor lag: ``(mean, end)``, its exact mean over
+    the sub-step and its value at the sub-step's end, from the rim speeds ``motor`` at its
+    start towards ``target`` (any equal shapes) [m/s]; both ``target`` without lag (None)."""
+    if lag is None:
+        return target, target
+    q, g = lag
+    gap = motor - target
+    return target + gap * g, target + gap * q
 
 
 def replay_poses(

@@ -95,6 +95,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.closedloop.plant import lag_substep
 from slipbench.closedloop.plants.body import Physics, Terrain
 
 __all__ = [
@@ -260,14 +261,7 @@ def advance(
     ground_dist = np.zeros_like(target)
     skid = np.zeros_like(w)
     for _ in range(substeps):
-        if lag is None:
-            mean = target
-            end = target
-        else:
-            q, g = lag
-            gap = motor - target
-            mean = target + gap * g
-            end = target + gap * q
+        mean, end = lag_substep(target, motor, lag)  # the rim speeds the motor delivers
         if patches:
             mu, crr = plant.floor(pose)
         grip = mu * big_n
