@@ -1,4 +1,4 @@
-"""``slipbench robustness``: the slip-estimation study (issue 20; ``make robustness``)."""
+"""``slipbench robustness``: the slip-estimation study (``make robustness``)."""
 
 from __future__ import annotations
 

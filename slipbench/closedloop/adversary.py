@@ -1,11 +1,12 @@
 """Adversarial slip estimates: the bounded estimate error that pushes the error out of E(P).
 
-The certificate of issue 20 is about a *bounded* slip-estimate error ``|i_est - i| <= delta``
-and the invariance of the ellipsoid E(P) = {e : e'Pe <= 1}.  Gaussian noise rarely tries the
-worst case; this module does.  At every step and for every run, :func:`worst_estimate` tries
-the four sign patterns of the error (each wheel ``+delta`` or ``-delta``, then clipped into the
-design box as the simulator clips) and keeps the one that makes ``V(e+) = e+' P e+`` largest
-one step ahead; :func:`run_adversarial` closes the loop with it.
+The robust certificate (``design.slip_estimate_error``) is about a *bounded* slip-estimate error
+``|i_est - i| <= delta`` and the invariance of the ellipsoid E(P) = {e : e'Pe <= 1}. Gaussian
+noise rarely tries the worst case; this module does. At every step and for every run,
+:func:`worst_estimate` tries the four sign patterns of the error (each wheel ``+delta`` or
+``-delta``, then clipped into the design box as the simulator clips) and keeps the one that
+makes ``V(e+) = e+' P e+`` largest one step ahead; :func:`run_adversarial` closes the loop with
+it.
 
 It is a one-step greedy adversary over the corners of the error box (the law depends on the
 estimate nonlinearly, through the gain scheduling and the division by 1 - i_est, so the corners

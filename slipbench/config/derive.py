@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -162,20 +163,19 @@ def _range(option: str, hi: float) -> str:
     return f"a number in [{lo:g}, {hi:g}] [{unit}]"
 
 
-def check_numbers(
-    wheel_base: float,
-    max_wheel_speed: float,
-    sample_time: float,
-    max_slip: float = DEFAULT_MAX_SLIP,
-    name: str = DEFAULT_NAME,
-    rules: Rules = RULES,
-) -> None:
-    """Refuse numbers no design can be derived from (see :func:`derive_design`, Raises)."""
+def check_numbers(robot: Mapping[str, Any], rules: Rules = RULES) -> None:
+    """Refuse numbers no design can be derived from (see :func:`derive_design`, Raises).
+
+    ``robot`` maps ``wheel_base``, ``max_wheel_speed``, ``sample_time`` and optionally
+    ``max_slip`` and ``name`` (the parameters of :func:`derive_design`) to their values.
+    """
+    sample_time = robot["sample_time"]
+    name = robot.get("name", DEFAULT_NAME)
     numbers = {
-        "--wheel-base": wheel_base,
-        "--max-wheel-speed": max_wheel_speed,
+        "--wheel-base": robot["wheel_base"],
+        "--max-wheel-speed": robot["max_wheel_speed"],
         "--sample-time": sample_time,
-        "--max-slip": max_slip,
+        "--max-slip": robot.get("max_slip", DEFAULT_MAX_SLIP),
     }
     for option, value in numbers.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -247,7 +247,14 @@ def derive_design(
         [1 mm, 100 m] and [1 mm/s, 100 m/s], T_m from 0.1 ms, i^M in [0, 0.99]), a sample time
         too long for the trajectory, or a name the config refuses; one line naming the option.
     """
-    check_numbers(wheel_base, max_wheel_speed, sample_time, max_slip, name, rules)
+    robot = {
+        "wheel_base": wheel_base,
+        "max_wheel_speed": max_wheel_speed,
+        "sample_time": sample_time,
+        "max_slip": max_slip,
+        "name": name,
+    }
+    check_numbers(robot, rules)
     r = rules
     b, vmax, T, imax = (float(v) for v in (wheel_base, max_wheel_speed, sample_time, max_slip))
     by_headroom = (1.0 - r.headroom) * (1.0 - imax) * vmax

@@ -492,7 +492,7 @@ def check_init(
     full = {k: numbers.get(k) for k in _OPTION}
     full["max_slip"] = DEFAULT_MAX_SLIP if full["max_slip"] is None else full["max_slip"]
     full["name"] = DEFAULT_NAME if full["name"] is None else full["name"]
-    check_numbers(**full)
+    check_numbers(full)
     return full
 
 

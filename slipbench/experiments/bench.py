@@ -1,9 +1,9 @@
 """Benchmarks behind ``slipbench bench``.
 
 Every figure is measured in this one process (or, for whole commands, as child processes of it),
-repeated; each is reported as ``{"median", "min", "max", "n"}`` and the targets of issue 4 are
-checked against the median.  Nothing here is certified: these are wall-clock timings of this
-machine.
+repeated; each is reported as ``{"median", "min", "max", "n"}`` and the targets (:data:`TARGETS`,
+the performance guide's table) are checked against the median.  Nothing here is certified: these
+are wall-clock timings of this machine.
 
 The sizes of every measurement are one :class:`Sizes`: :data:`FULL` (``make bench``, minutes)
 or :data:`SMOKE` (``slipbench bench --smoke``, seconds: every section once with tiny sizes, a
@@ -49,22 +49,22 @@ __all__ = [
 TARGETS = {
     "sweep_ratio": ("<=", 2.0),
     "lambda_speedup": (">=", 1000.0),
-    "sim_canudas_10000": (">=", 4e7),  # noise included (issue 23)
+    "sim_canudas_10000": (">=", 4e7),  # noise included
     "sim_adaptive_10000": (">=", 4e7),
     "kernel_speedup": (">=", 10.0),
     "kernel_vector_width": (">=", 4),  # doubles per instruction in the kernel's loops
     "kernel_compile_s": ("<=", 5.0),  # empty cache, whole process
     "kernel_imperfect_ratio": ("<=", 1.5),
-    "margins_s": ("<=", 120.0),  # whole process, 20 runs, default controllers (issue 21)
-    "compare_100000_runs_peak_rss_mb": ("<=", 1024.0),  # issue 23 (was 2048)
-    "compare_100000_runs_s": ("<=", 40.0),  # whole process, 7 controllers, no figures (23)
-    "compare_1000_runs_s": ("<=", 2.0),  # whole process, figures included (issue 12)
-    "first_compare_s": ("<=", 10.0),  # whole process, empty kernel cache, paper config (23)
+    "margins_s": ("<=", 120.0),  # whole process, 20 runs, default controllers
+    "compare_100000_runs_peak_rss_mb": ("<=", 1024.0),  # streamed sums, traces of 20 runs
+    "compare_100000_runs_s": ("<=", 40.0),  # whole process, 7 controllers, no figures
+    "compare_1000_runs_s": ("<=", 2.0),  # whole process, figures included
+    "first_compare_s": ("<=", 10.0),  # whole process, empty kernel cache, paper config
     "export_c_ns_per_call": ("<=", 200.0),
     "lambda_lp_exact_us": ("<=", 0.1),
     "lambda_speedup_exact": (">=", 1e4),
-    "slip_error_tolerated_s": ("<=", 5.0),  # delta* of the paper design (issue 20)
-    "synth_robust_s": ("<=", 30.0),  # issue 20: robust to a slip-estimate error of 0.01
+    "slip_error_tolerated_s": ("<=", 5.0),  # delta* of the paper design
+    "synth_robust_s": ("<=", 30.0),  # a design robust to a slip-estimate error of 0.01
 }
 #: The figures of ``bench.json`` (:attr:`BenchReport.figures`, in this order): each is the
 #: entry of ``details`` at its path, with every spread replaced by its median.
@@ -398,7 +398,7 @@ def bench_compare_processes(
     log,
     sizes: Sizes = FULL,
 ) -> dict:
-    """Whole ``slipbench compare`` processes (issue 23), each a child of this one:
+    """Whole ``slipbench compare`` processes, each a child of this one:
 
     * ``compare_1000_runs_s``: ``sizes.compare_runs`` (1000) runs of ``names`` with figures
       and report.html, the kernel cached (the normal state);
@@ -739,7 +739,7 @@ def bench_kernel(
 
 
 def imperfect_config(cfg: Config) -> Config:
-    """``cfg`` with every plant imperfection on (issue 21): one sample of delay, a motor lag of
+    """``cfg`` with every plant imperfection on: one sample of delay, a motor lag of
     tau = 2 T_m (its default sub-steps), a ramp reaching v^M in 10 samples, and 5 % wheel base
     and +-2 % wheel radius error."""
     from slipbench.config import apply_overrides, parse_config

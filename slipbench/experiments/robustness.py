@@ -1,4 +1,4 @@
-"""The robustness study of issue 20: what the certificate still says when the slip is estimated.
+"""The robustness study: what the certificate still says when the slip is estimated.
 
 For each case (a config, optionally at another sample time):
 

@@ -13,6 +13,7 @@ import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -270,25 +271,13 @@ def plot_all(
     all_traces: Mapping[str, Traces],
     all_bands: Mapping[str, Bands],
     *,
-    P: NDArray,
-    error_max,
-    performance_box,
-    slip_bounds,
-    max_wheel_speed: float,
     pool: FigurePool | None = None,
+    **design: Any,
 ) -> list[Path]:
     """Write every figure into ``out`` (in ``pool``'s processes if given); returns their
-    paths."""
-    jobs = figure_jobs(
-        out,
-        all_traces,
-        all_bands,
-        P=P,
-        error_max=error_max,
-        performance_box=performance_box,
-        slip_bounds=slip_bounds,
-        max_wheel_speed=max_wheel_speed,
-    )
+    paths.  ``design`` holds the keywords of :func:`figure_jobs` (``P``, ``error_max``,
+    ``performance_box``, ``slip_bounds``, ``max_wheel_speed``)."""
+    jobs = figure_jobs(out, all_traces, all_bands, **design)
     if pool is None:
         return [fn(*args) for fn, args in jobs]
     return pool.draw(jobs)()

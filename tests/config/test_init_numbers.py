@@ -279,7 +279,7 @@ def test_the_api_refuses_the_same_numbers(kwargs, monkeypatch):
     with pytest.raises(UsageError):
         slipbench.init_config(**numbers)
     with pytest.raises(UsageError):
-        check_numbers(**{"max_slip": 0.2, "name": "ok", **numbers})
+        check_numbers({"max_slip": 0.2, "name": "ok", **numbers})
     with pytest.raises(UsageError, match="one or the other"):
         slipbench.init_config("jackal", wheel_base=0.3)
 
