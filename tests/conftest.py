@@ -61,6 +61,15 @@ def paper_gains(paper_config, paper_result):
 
 
 @pytest.fixture(scope="session")
+def paper_synth(paper_config):
+    """The paper design as ``slipbench.synthesize`` (and synth) makes it: the scheduled design,
+    the unscheduled one (infeasible on the paper config) and the slip-error figures."""
+    import slipbench
+
+    return slipbench.synthesize(paper_config)
+
+
+@pytest.fixture(scope="session")
 def paper_analysed(paper_gains):
     """The paper design with its slip-estimate error figures at delta_a = 0.01, as synth
     stores them (simulation.noise.slip_std of the paper config)."""

@@ -27,8 +27,8 @@ FIELDS = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "motor")
 
 
 @pytest.fixture(scope="module")
-def gains():
-    return slipbench.synthesize(PAPER_YAML)
+def gains(paper_synth):
+    return paper_synth
 
 
 def _both(gains, name, runs=8, overrides=None, noise=None, first=0):

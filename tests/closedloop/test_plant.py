@@ -43,8 +43,8 @@ FIELDS = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "motor")
 
 
 @pytest.fixture(scope="module")
-def gains():
-    return slipbench.synthesize(PAPER_YAML)
+def gains(paper_synth):
+    return paper_synth
 
 
 def _run(gains, overrides, engine, name="adaptive", runs=4, seed=7):

@@ -38,8 +38,10 @@ def test_the_fixed_design_is_certified_with_its_constant_gain_and_costs_more(nar
     assert fixed.mu >= narrow.mu * (1 - 1e-6)  # the scheduled problem can use the fixed gain
 
 
-def test_on_the_paper_config_the_fixed_design_is_infeasible_and_compare_says_so(workdir):
-    gains = slipbench.synthesize(slipbench.load_config(PAPER_YAML))
+def test_on_the_paper_config_the_fixed_design_is_infeasible_and_compare_says_so(
+    workdir, paper_synth
+):
+    gains = paper_synth
     assert gains.fixed.status == "infeasible"
     res = slipbench.compare(PAPER_YAML, runs=2, controllers=["adaptive", "lmi_fixed"])
     assert list(res.summaries) == ["adaptive"]
