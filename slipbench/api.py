@@ -331,7 +331,7 @@ def score(
     v_l_cmd`` are optional); or a ROS 2 bag (a rosbag2 directory, ``.mcap`` or ``.db3``)
     whose ``topics`` map the roles ``pose`` (default ``/odom``), ``reference`` (default: the
     config's trajectory over the log's times), ``cmd`` (default ``/cmd_vel`` if present),
-    ``slip`` and ``slip_estimate`` to topics (``slipbench.closedloop.bagread``).
+    ``slip`` and ``slip_estimate`` to topics (``slipbench.bags.read``).
     ``config`` gives the state box, v^M, the divergence limit and the design whose ellipsoid
     ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`: ``.values`` (None: not
     available), ``.missing``, ``.table()``, ``.mu``, ``.note``, ``.warnings`` (what reading a
@@ -514,8 +514,8 @@ def bag_target(
     >>> slipbench.api.bag_target("out/run.db3")
     (PosixPath('out/run'), 'sqlite3')
     """
-    from slipbench.report.bag import bag_target as _bag_target
-    from slipbench.report.bag import check_wheel_radius
+    from slipbench.bags import bag_target as _bag_target
+    from slipbench.bags import check_wheel_radius
 
     target = _bag_target(path, storage, force=force)
     if config is not None:

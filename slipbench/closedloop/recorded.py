@@ -70,7 +70,7 @@ class Table:
     """Columns of a CSV file by name (each (n,) float array), and where it came from.
 
     ``lines`` numbers the rows for messages: file lines (1-based), or, for a table read from
-    a bag (:mod:`slipbench.closedloop.bagread`), its messages (``row_name`` "message" or
+    a bag (:mod:`slipbench.bags.read`), its messages (``row_name`` "message" or
     "pose"); ``notes``: what reading it had to assume, one line each, for the caller to print.
     """
 

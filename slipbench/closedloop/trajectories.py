@@ -252,7 +252,7 @@ class RosbagTrajectory(StrictModel):
     ``PoseWithCovarianceStamped``) or one ``nav_msgs/msg/Path``, turned into a reference as a
     ``t,x,y`` CSV is; or a ``sensor_msgs/msg/JointState``, velocity [rad/s] x
     ``robot.wheel_radius`` -> v_r_ref, v_l_ref as a wheel CSV is.  Time from the header stamps
-    (the receive time when they are all zero).  See :mod:`slipbench.closedloop.bagread`."""
+    (the receive time when they are all zero).  See :mod:`slipbench.bags.read`."""
 
     kind: Literal["rosbag"]
     path: str = Field(
@@ -298,7 +298,7 @@ def _bag_window(*, path, topic, joints, speed, start, duration, **_) -> dict:
 
 
 def _rosbag_duration(**params) -> float:
-    from slipbench.closedloop.bagread import reference_span
+    from slipbench.bags import reference_span
 
     covered = reference_span(params["path"], params["topic"], **_bag_window(**params))
     duration = params["duration"]
@@ -306,14 +306,14 @@ def _rosbag_duration(**params) -> float:
 
 
 def _rosbag_notes(**params) -> tuple[str, ...]:
-    from slipbench.closedloop.bagread import reference_notes
+    from slipbench.bags import reference_notes
 
     return reference_notes(params["path"], params["topic"], **_bag_window(**params))
 
 
 @_register(TRAJECTORY_KINDS, RosbagTrajectory, duration=_rosbag_duration, notes=_rosbag_notes)
 def _rosbag_wheels(t, wheel_base, v_ref_bounds, *, wheel_radius=None, **params):
-    from slipbench.closedloop.bagread import reference_table
+    from slipbench.bags import reference_table
     from slipbench.closedloop.recorded import reference_from_table
 
     window = _bag_window(**params)

@@ -223,7 +223,7 @@ class CompareResult:
     ) -> Path:
         """Write the first :data:`~slipbench.api.KEEP_TRACES` runs (or fewer, as many as were run)
         of every
-        controller as a ROS 2 bag (``slipbench.report.bag``), all or nothing; returns the
+        controller as a ROS 2 bag (``slipbench.bags.write``), all or nothing; returns the
         rosbag2 directory.
 
         ``path`` ending in ``.mcap`` or ``.db3`` names the directory without the suffix
@@ -232,7 +232,7 @@ class CompareResult:
         with ``force`` (:func:`~slipbench.api.bag_target`).
         """
         from slipbench import __version__
-        from slipbench.report.bag import bag_target, check_wheel_radius, write_bag
+        from slipbench.bags import bag_target, check_wheel_radius, write_bag
 
         target, storage = bag_target(path, storage, force=force)
         prep = self.prepared

@@ -1,7 +1,7 @@
 """Score a recorded run (a log in the ``trace.csv`` layout) with the metrics of ``compare``.
 
 A ROS 2 bag is a log too (:func:`bag_log`): its topics are read into the same table (see
-:mod:`slipbench.closedloop.bagread`), with the config's trajectory as the reference when no
+:mod:`slipbench.bags.read`), with the config's trajectory as the reference when no
 reference topic is given.
 
 The log needs ``t,x,y,theta,x_ref,y_ref,theta_ref`` (true or best-estimate pose and the
@@ -112,13 +112,13 @@ def config_reference(config, t: NDArray) -> NDArray:
 
 
 def bag_log(path, config, topics: Mapping[str, str | None] | None = None) -> Table:
-    """A ROS 2 bag as a log table (:func:`slipbench.closedloop.bagread.log_table`), with the
+    """A ROS 2 bag as a log table (:func:`slipbench.bags.read.log_table`), with the
     ``config``'s wheel base, wheel radius and (without a reference topic) trajectory; a note
     when the log outlasts the trajectory."""
     from dataclasses import replace
 
+    from slipbench.bags import LogTopics, log_table
     from slipbench.closedloop import trajectories
-    from slipbench.closedloop.bagread import LogTopics, log_table
     from slipbench.errors import UsageError
 
     if config is None:  # pragma: no cover - the API passes it

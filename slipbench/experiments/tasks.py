@@ -63,7 +63,7 @@ def read_log(path: Path | str, config=None, topics: Mapping[str, str | None] | N
     """A recorded run's table (one-line errors naming the file, the line and the problem):
     a CSV in the ``trace.csv`` layout, or a ROS 2 bag (:func:`slipbench.experiments.score.
     bag_log`, which needs the ``config``; ``topics`` maps its roles to topics)."""
-    from slipbench.closedloop.bagread import is_bag
+    from slipbench.bags import is_bag
     from slipbench.closedloop.recorded import read_table
     from slipbench.experiments.score import LOG_COLUMNS, bag_log
 

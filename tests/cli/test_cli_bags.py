@@ -19,7 +19,7 @@ from slipbench.config import load_config
 from slipbench.experiments.gains import ensure_gains
 from slipbench.experiments.prepare import prepare
 
-from ..closedloop import bags as B
+from ..bags import fixtures as B
 from ..conftest import PAPER_YAML, run_cli
 from .test_reliability import _check
 
@@ -365,7 +365,7 @@ def test_a_directory_of_two_storage_files_is_not_a_bag_and_says_why(workdir, cap
     )
     _check(workdir, capsys, COMMANDS["score"]("two"), 2, needle)
     _check(workdir, capsys, COMMANDS["reference"]("two"), 2, needle)
-    from slipbench.closedloop.bagread import open_bag
+    from slipbench.bags import open_bag
 
     assert open_bag("two/a.mcap").topics == {"/odom": ("nav_msgs/msg/Odometry", 20)}
 
@@ -463,7 +463,7 @@ def test_a_topic_scored_against_itself_is_refused(workdir, capsys):
 
 @pytest.mark.bad_input
 def test_duplicate_joints_are_refused(workdir, capsys):
-    from slipbench.closedloop.bagread import reference_table
+    from slipbench.bags import reference_table
     from slipbench.errors import ConfigError
 
     ts = B.typestore()

@@ -683,14 +683,14 @@ def test_margins_api_refuses_runs_zero_before_any_work(workdir, monkeypatch):
 
 
 def _bag(root: Path, name: str, topics: dict, **kw) -> str:
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     B.write_bag(root / name, topics, **kw)
     return name
 
 
 def _odom_msgs(n: int = 10, stamps=None, nan_at: int | None = None, store: str = "humble"):
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     ts = B.typestore(store)
     stamps = [10**18 + k * 10**8 for k in range(n)] if stamps is None else stamps
@@ -704,7 +704,7 @@ def _odom_msgs(n: int = 10, stamps=None, nan_at: int | None = None, store: str =
 
 
 def _truncated(root: Path) -> str:
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     name = _bag(root, "cut", {"/odom": _odom_msgs()})
     f = B.the_file(root / name)
@@ -713,7 +713,7 @@ def _truncated(root: Path) -> str:
 
 
 def _corrupt_db3(root: Path) -> str:
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     name = _bag(root, "bad", {"/odom": _odom_msgs()}, storage="sqlite3")
     f = B.the_file(root / name)
@@ -724,7 +724,7 @@ def _corrupt_db3(root: Path) -> str:
 
 
 def _joint_states(root: Path) -> str:
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     ts = B.typestore("jazzy")
     msgs = [
@@ -735,7 +735,7 @@ def _joint_states(root: Path) -> str:
 
 
 def _plan(root: Path) -> str:
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     ts = B.typestore()
     x = np.arange(50) * 0.1
@@ -744,7 +744,7 @@ def _plan(root: Path) -> str:
 
 
 def _pose_only(root: Path) -> str:
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     ts = B.typestore()
     msgs = [B.pose_stamped(ts, 10**18 + k * 10**8, 0.1 * k, 0, 0) for k in range(10)]
@@ -752,7 +752,7 @@ def _pose_only(root: Path) -> str:
 
 
 def _strings(root: Path) -> str:
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     ts = B.typestore()
     msgs = [B.string(ts, 0, "x")] * 10
@@ -764,7 +764,7 @@ def _with_odom(root: Path, name: str) -> str:
     """A copy of bag ``name`` with an /odom topic added (its own messages kept)."""
     from rosbags.highlevel import AnyReader
 
-    from ..closedloop import bags as B
+    from ..bags import fixtures as B
 
     with AnyReader([root / name], default_typestore=B.typestore()) as r:
         topics = {}

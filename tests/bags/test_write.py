@@ -17,10 +17,11 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 import slipbench
 import slipbench.api as api
+from slipbench.bags import bag_target, topic_table, write_bag
+from slipbench.bags import write as bagmod
+from slipbench.bags.write import stamps_ns
 from slipbench.errors import OutputError, UsageError
 from slipbench.io import staged_directory
-from slipbench.report import bag as bagmod
-from slipbench.report.bag import bag_target, stamps_ns, topic_table, write_bag
 
 from ..cli.test_reliability import _check
 from ..conftest import PAPER_YAML, run_cli

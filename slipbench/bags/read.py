@@ -70,18 +70,31 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.bags.layout import (
+    CDR_HEADER,
+    JOINT_STATE,
+    METADATA_FILE,
+    ODOMETRY,
+    PATH,
+    POSE_COV,
+    POSE_DOUBLES,
+    POSE_STAMPED,
+    STAMP,
+    SUFFIXES,
+    TWIST,
+    TWIST_STAMPED,
+    VECTOR3_STAMPED,
+    stamp_ns,
+    typestore,
+)
 from slipbench.closedloop.recorded import MAX_COORDINATE, MIN_ROWS, Table, max_rows
 from slipbench.design.model import wheels_from_v_omega
 from slipbench.errors import ConfigError, SlipbenchError, UsageError
 
 __all__ = [
     "CMD_TYPES",
-    "JOINT_STATE",
     "LOG_ROLES",
-    "PATH",
     "POSE_TYPES",
-    "SUFFIXES",
-    "VECTOR3",
     "Bag",
     "LogTopics",
     "is_bag",
@@ -92,29 +105,19 @@ __all__ = [
     "reference_table",
 ]
 
-ODOMETRY = "nav_msgs/msg/Odometry"
-POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-POSE_COV = "geometry_msgs/msg/PoseWithCovarianceStamped"
-PATH = "nav_msgs/msg/Path"
-JOINT_STATE = "sensor_msgs/msg/JointState"
-TWIST = "geometry_msgs/msg/Twist"
-TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
-VECTOR3 = "geometry_msgs/msg/Vector3Stamped"
 #: Types read as a pose.
 POSE_TYPES = (ODOMETRY, POSE_STAMPED, POSE_COV)
 #: Types read as commands (``--cmd-topic``).
-CMD_TYPES = (TWIST, TWIST_STAMPED, JOINT_STATE, VECTOR3)
+CMD_TYPES = (TWIST, TWIST_STAMPED, JOINT_STATE, VECTOR3_STAMPED)
 #: Types a recorded reference may have (``trajectory.kind: rosbag``).
 REFERENCE_TYPES = (*POSE_TYPES, PATH, JOINT_STATE)
-#: A file read as a bag by its suffix.
-SUFFIXES = (".mcap", ".db3")
 #: The roles of a log's topics -> the types each accepts.
 LOG_ROLES = {
     "pose": POSE_TYPES,
     "reference": (*POSE_TYPES, PATH),
     "cmd": CMD_TYPES,
-    "slip": (VECTOR3,),
-    "slip_estimate": (VECTOR3,),
+    "slip": (VECTOR3_STAMPED,),
+    "slip_estimate": (VECTOR3_STAMPED,),
 }
 _SHOWN_TOPICS = 12
 #: An orientation quaternion whose norm is within this of 1 is normalised (with a note, as tf2
@@ -179,7 +182,7 @@ def _storage_files(directory: Path) -> list[Path]:
 
 
 def _has_metadata(directory: Path) -> bool:
-    return _stat(directory / "metadata.yaml", follow=False) is not None
+    return _stat(directory / METADATA_FILE, follow=False) is not None
 
 
 def _written_as_directory(path: Path) -> Path | None:
@@ -225,7 +228,7 @@ def _resolve(path: Path) -> tuple[Path, str]:
     if stat.S_ISDIR(st.st_mode):
         if _has_metadata(path):
             require_file(
-                path / "metadata.yaml", ConfigError, missing="no such file", kind="a YAML file"
+                path / METADATA_FILE, ConfigError, missing="no such file", kind="a YAML file"
             )
             for entry in _entries(path):  # what the metadata may name: regular files only
                 mode = _stat(entry)
@@ -314,7 +317,7 @@ class Series:
 
 
 def _stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return stamp_ns(int(header.stamp.sec), int(header.stamp.nanosec))
 
 
 def _pose_row(pose) -> tuple[float, ...]:
@@ -339,7 +342,7 @@ def _decode(msgtype: str, msg) -> tuple[int | None, tuple]:
         return None, (float(msg.linear.x), float(msg.angular.z))
     if msgtype == TWIST_STAMPED:
         return _stamp_ns(msg.header), (float(msg.twist.linear.x), float(msg.twist.angular.z))
-    if msgtype == VECTOR3:
+    if msgtype == VECTOR3_STAMPED:
         v = msg.vector
         return _stamp_ns(msg.header), (float(v.x), float(v.y), float(v.z))
     if msgtype == JOINT_STATE:
@@ -356,7 +359,7 @@ _FIELDS = {
     POSE_COV: _POSE,
     TWIST: ("v", "omega"),
     TWIST_STAMPED: ("v", "omega"),
-    VECTOR3: ("x", "y", "z"),
+    VECTOR3_STAMPED: ("x", "y", "z"),
 }
 _DECODED = (*_FIELDS, PATH, JOINT_STATE)
 
@@ -420,16 +423,21 @@ def _unwrap(theta: NDArray) -> NDArray:
     return out
 
 
+#: The bytes of a CDR stamp and of a pose's doubles.
+_STAMP_SIZE = struct.calcsize("<" + STAMP)
+_POSE_SIZE = 8 * POSE_DOUBLES
+
+
 class _Cdr:
     """A cursor over one CDR-serialized message (``raw``: the 4-byte encapsulation header,
     then the data, aligned from its start); a read past the end is a one-line error."""
 
     def __init__(self, raw: bytes, source: str):
         self.raw, self.source = raw, source
-        if len(raw) < 4 or raw[1] not in (0, 1):
+        if len(raw) < CDR_HEADER or raw[1] not in (0, 1):
             self._short()
         self.order = "<" if raw[1] == 1 else ">"
-        self.at = 4
+        self.at = CDR_HEADER
 
     def _short(self):
         msg = f"{self.source}: cannot be read as a rosbag2 bag (truncated or corrupt?): a Path "
@@ -437,7 +445,7 @@ class _Cdr:
         raise ConfigError(msg)
 
     def align(self, size: int) -> None:
-        self.at += -(self.at - 4) % size
+        self.at += -(self.at - CDR_HEADER) % size
 
     def take(self, fmt: str, size: int, align: int) -> tuple:
         self.align(align)
@@ -458,7 +466,7 @@ def path_length(raw: bytes, source: str) -> int:
     """The number of poses of a serialized ``nav_msgs/msg/Path``, read from its bytes (the
     header and the sequence length) without decoding it."""
     c = _Cdr(raw, source)
-    c.take("iI", 8, 4)  # header.stamp
+    c.take(STAMP, _STAMP_SIZE, 4)  # header.stamp
     c.skip_string()  # header.frame_id
     return int(c.take("I", 4, 4)[0])
 
@@ -476,21 +484,21 @@ def _path_poses(raw: bytes, source: str, limit: int) -> tuple[NDArray, NDArray]:
         )
         raise ConfigError(msg)
     c = _Cdr(raw, source)
-    c.take("iI", 8, 4)
+    c.take(STAMP, _STAMP_SIZE, 4)
     c.skip_string()
     c.take("I", 4, 4)
-    # each pose: header (stamp, frame_id), then 7 doubles (position, orientation) aligned to 8
-    if n * 68 > len(raw):  # the smallest pose is 4 + 4 + 4 + 56 bytes
+    # each pose: header (stamp, frame_id), then the doubles (position, orientation) aligned to 8
+    if n * (_STAMP_SIZE + 4 + _POSE_SIZE) > len(raw):  # the smallest pose: 68 bytes
         c._short()
     stamps = np.empty(n, dtype=np.int64)
-    data = np.empty((n, 7))
+    data = np.empty((n, POSE_DOUBLES))
     for k in range(n):
         if k == 1 and _regular_poses(c, stamps[1:], data[1:]):
             break
-        sec, nsec = c.take("iI", 8, 4)
-        stamps[k] = sec * 1_000_000_000 + nsec
+        sec, nsec = c.take(STAMP, _STAMP_SIZE, 4)
+        stamps[k] = stamp_ns(sec, nsec)
         c.skip_string()
-        data[k] = c.take("7d", 56, 8)
+        data[k] = c.take(f"{POSE_DOUBLES}d", _POSE_SIZE, 8)
     return stamps, data[:, [0, 1, 3, 4, 5, 6]]  # z left out
 
 
@@ -499,26 +507,27 @@ def _regular_poses(c: _Cdr, stamps: NDArray, data: NDArray) -> bool:
     doubles) at once when they all have the frame_id length of the first of them (then every
     pose has the same size); False (nothing read) when they do not."""
     raw, at, m = c.raw, c.at, stamps.size
-    if (at - 4) % 8 or at + 12 > len(raw):
+    head = _STAMP_SIZE + 4  # the stamp, then the length of the frame_id
+    if (at - CDR_HEADER) % 8 or at + head > len(raw):
         return False
-    (length,) = struct.unpack_from(c.order + "I", raw, at + 8)
-    doubles = 12 + length + (-(12 + length)) % 8
-    size = doubles + 56
+    (length,) = struct.unpack_from(c.order + "I", raw, at + _STAMP_SIZE)
+    doubles = head + length + (-(head + length)) % 8
+    size = doubles + _POSE_SIZE
     if at + m * size > len(raw):
         return False
     o = c.order
     layout = np.dtype(
         {
             "names": ["sec", "nsec", "length", "values"],
-            "formats": [o + "i4", o + "u4", o + "u4", (o + "f8", (7,))],
-            "offsets": [0, 4, 8, doubles],
+            "formats": [o + "i4", o + "u4", o + "u4", (o + "f8", (POSE_DOUBLES,))],
+            "offsets": [0, 4, _STAMP_SIZE, doubles],
             "itemsize": size,
         }
     )
     poses = np.frombuffer(raw, layout, count=m, offset=at)
     if not (poses["length"] == length).all():
         return False
-    stamps[:] = poses["sec"].astype(np.int64) * 1_000_000_000 + poses["nsec"]
+    stamps[:] = stamp_ns(poses["sec"].astype(np.int64), poses["nsec"])
     data[:] = poses["values"]
     c.at = at + m * size
     return True
@@ -595,7 +604,7 @@ class Bag:
         received: dict[str, list[int]] = {t: [] for t in wanted}
         stamps: dict[str, list] = {t: [] for t in wanted}
         rows: dict[str, list] = {t: [] for t in wanted}
-        with _Reading(self.source), AnyReader([self.path], default_typestore=_humble()) as r:
+        with _Reading(self.source), AnyReader([self.path], default_typestore=typestore()) as r:
             conns = [c for c in r.connections if c.topic in received]
             for conn, ns, raw in r.messages(connections=conns):
                 topic = conn.topic
@@ -627,13 +636,6 @@ class Bag:
         return self._decoded[topic]
 
 
-@lru_cache(maxsize=1)
-def _humble():
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS2_HUMBLE)
-
-
 def open_bag(path: Path | str) -> Bag:
     """The bag at ``path`` with its topic list (one-line errors for a missing, empty,
     truncated or corrupt bag); opened once while its files are unchanged."""
@@ -646,7 +648,7 @@ def _open_cached(target: str, fingerprint: tuple, shown: str) -> Bag:
     from rosbags.highlevel import AnyReader
 
     path = Path(target)
-    with _Reading(shown), AnyReader([path], default_typestore=_humble()) as r:
+    with _Reading(shown), AnyReader([path], default_typestore=typestore()) as r:
         topics = {t: (info.msgtype or "?", int(info.msgcount)) for t, info in r.topics.items()}
         total = int(r.message_count)
         noncdr = {
@@ -1165,7 +1167,7 @@ def _commands(
         columns = {"r": wheels[:, 0], "l": wheels[:, 1]}
         held = Series(s.source, s.topic, s.msgtype, s.t_ns, s.index, columns)
         return _on_grid(held, ("r", "l"), grid, hold=True), notes + more
-    if s.msgtype == VECTOR3:
+    if s.msgtype == VECTOR3_STAMPED:
         return _on_grid(s, ("x", "y"), grid, hold=True), notes
     vw = _on_grid(s, ("v", "omega"), grid, hold=True)
     return wheels_from_v_omega(vw[:, 0], vw[:, 1], wheel_base), notes

@@ -2,8 +2,9 @@
 and ``ros2 bag play``; written with :mod:`rosbags` (no ROS installation), ROS 2 Humble message
 types, CDR.
 
-What a bag holds (:func:`topic_table`; the reader of ``slipbench score`` and
-``trajectory.kind: rosbag`` reads the same layout):
+What a bag holds (:func:`~slipbench.bags.layout.topic_table`; the reader,
+:mod:`slipbench.bags.read`, of ``slipbench score`` and ``trajectory.kind: rosbag`` reads the same
+layout):
 
 - per controller, run 0 on ``/<controller>/...`` and every further run ``k`` on
   ``/<controller>/run<k>/...``: ``odom`` (true pose, twist of the applied wheel speeds),
@@ -37,50 +38,40 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.bags.layout import (
+    BAG_VERSION,
+    CUSTOM_DATA,
+    FIXED_FRAME,
+    FORMAT,
+    JOINT_STATE,
+    METADATA_FILE,
+    METADATA_TOPIC,
+    NS_PER_S,
+    ODOMETRY,
+    PATH,
+    REFERENCE_ODOM,
+    REFERENCE_PATH,
+    RUN_TOPICS,
+    STAMP,
+    STORAGES,
+    STRING,
+    TF_MESSAGE,
+    TF_TOPIC,
+    VECTOR3_STAMPED,
+    WHEEL_JOINTS,
+    run_prefix,
+    topic_table,
+    typestore,
+)
 from slipbench.closedloop.traces import Traces
 from slipbench.errors import OutputError, UsageError
 from slipbench.io import check_place, json_text, staged_directory
 
-__all__ = [
-    "BAG_VERSION",
-    "CUSTOM_DATA",
-    "FIXED_FRAME",
-    "STORAGES",
-    "WHEEL_JOINTS",
-    "bag_target",
-    "check_wheel_radius",
-    "topic_table",
-    "write_bag",
-]
+__all__ = ["bag_target", "check_wheel_radius", "write_bag"]
 
-#: Storage plugins of ``--bag-storage`` and the file suffix each writes.
-STORAGES = {"mcap": ".mcap", "sqlite3": ".db3"}
-#: The rosbag2 metadata version written (``metadata.yaml``; 8 is Jazzy's, with custom_data).
-BAG_VERSION = 8
-#: The fixed frame of every pose; each robot's body frame is ``<controller>/base_link``.
-FIXED_FRAME = "odom"
-#: Joint names of ``wheel_cmd`` when it is a ``sensor_msgs/msg/JointState``.
-WHEEL_JOINTS = ("right_wheel", "left_wheel")
-#: The ``custom_data`` keys of ``metadata.yaml`` (beside ``slipbench.metadata``, the whole JSON)
-#: and the metadata entry each holds.
-CUSTOM_DATA = {
-    "config": "slipbench.config",
-    "seed": "slipbench.seed",
-    "config_sha256": "slipbench.config_sha256",
-    "slipbench_version": "slipbench.version",
-}
-#: What ``/metadata`` calls its own layout.
-FORMAT = "slipbench.bag/1"
 #: The messages are built and written about this many bytes at a time (a chunk of samples of
 #: every topic), so a bag of 10^6 samples never holds all its messages in memory.
 CHUNK_BYTES = 16 * 2**20
-
-ODOMETRY = "nav_msgs/msg/Odometry"
-PATH = "nav_msgs/msg/Path"
-VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
-JOINT_STATE = "sensor_msgs/msg/JointState"
-TF_MESSAGE = "tf2_msgs/msg/TFMessage"
-STRING = "std_msgs/msg/String"
 
 
 def bag_target(path: Path | str, storage: str | None = None, *, force: bool = False):
@@ -143,58 +134,15 @@ def _is_rosbag2(path: Path) -> bool:
     except OSError:
         return False
     names = {p.name for p in entries}
-    return "metadata.yaml" in names and all(p.is_file() and not p.is_symlink() for p in entries)
-
-
-def topic_table(wheel_radius: float | None = None) -> list[dict[str, str]]:
-    """The topics of a bag as rows ``topic``, ``type``, ``content`` (``{controller}`` stands
-    for each controller; a run ``k >= 1`` has the same five topics under
-    ``/{controller}/run{k}/``)."""
-    if wheel_radius is None:
-        cmd = (VECTOR3_STAMPED, "commanded wheel rim speeds x = v_r_cmd, y = v_l_cmd [m/s], z = 0")
-    else:
-        cmd = (
-            JOINT_STATE,
-            f"commanded wheel speeds, velocity [rad/s] of joints {', '.join(WHEEL_JOINTS)} "
-            f"(rim speed / robot.wheel_radius {wheel_radius:g} m)",
-        )
-    rows = [
-        (
-            "/{controller}/odom",
-            ODOMETRY,
-            "true pose x, y [m] (z = 0), heading as the quaternion (0, 0, sin(theta/2), "
-            "cos(theta/2)); twist linear.x = (v_r + v_l)/2 [m/s], angular.z = (v_r - v_l)/b "
-            "[rad/s] of the applied wheel speeds (trace.csv's v_r, v_l); frame odom, child "
-            "{controller}/base_link",
-        ),
-        ("/{controller}/wheel_cmd", *cmd),
-        ("/{controller}/slip_estimate", VECTOR3_STAMPED, "x = i_r_est, y = i_l_est [-]"),
-        ("/{controller}/slip", VECTOR3_STAMPED, "true slip x = i_r, y = i_l [-]"),
-        (
-            "/{controller}/error",
-            VECTOR3_STAMPED,
-            "true tracking error (6) x = e_x, y = e_y [m], z = e_theta [rad], robot frame",
-        ),
-        (
-            "/reference/odom",
-            ODOMETRY,
-            "reference pose; twist of the reference wheel speeds v_r_ref, v_l_ref",
-        ),
-        ("/reference/path", PATH, "one message: the reference pose of every sample, stamped"),
-        (
-            "/tf",
-            TF_MESSAGE,
-            "run 0: odom -> {controller}/base_link per controller, odom -> reference/base_link",
-        ),
-        ("/metadata", STRING, "one message: provenance and this table as JSON"),
-    ]
-    return [{"topic": t, "type": ty, "content": c} for t, ty, c in rows]
+    return METADATA_FILE in names and all(p.is_file() and not p.is_symlink() for p in entries)
 
 
 # -- CDR messages from a template -----------------------------------------------------------
 
 #: Stamp sentinels: unique bit patterns a template carries where a stamp's sec and nanosec go.
 _SEC, _NSEC = 0x13579BDF, 0x2468ACE0
+#: Their bytes, where a template's stamps lie.
+_STAMP_MARK = struct.pack("<" + STAMP, _SEC, _NSEC)
 
 
 def _sentinels(n: int) -> list[float]:
@@ -236,7 +184,7 @@ class _Layout:
                 msg = f"{msgtype}: a template value occurs {len(found)} times"
                 raise RuntimeError(msg)
             values.append(found[0])
-        secs = _offsets(raw, struct.pack("<iI", _SEC, _NSEC))
+        secs = _offsets(raw, _STAMP_MARK)
         stamps = tuple((at, at + 4) for at in secs)
         template = np.frombuffer(raw, dtype=np.uint8).copy()
         return cls(template, stamps, tuple(values))
@@ -246,8 +194,8 @@ class _Layout:
         ``values`` (n, fields)."""
         n, size = len(ns), self.template.size
         buf = np.broadcast_to(self.template, (n, size)).copy()
-        sec = (ns // 1_000_000_000).astype("<i4")
-        nsec = (ns % 1_000_000_000).astype("<u4")
+        sec = (ns // NS_PER_S).astype("<i4")
+        nsec = (ns % NS_PER_S).astype("<u4")
         for s, ns_at in self.stamp_offsets:
             buf[:, s : s + 4] = sec.view(np.uint8).reshape(n, 4)
             buf[:, ns_at : ns_at + 4] = nsec.view(np.uint8).reshape(n, 4)
@@ -272,7 +220,7 @@ class _Layout:
                 msg = f"a template value occurs {len(found)} times in a sequence element"
                 raise RuntimeError(msg)
             values.append(found[0])
-        stamps = tuple((at, at + 4) for at in _offsets(element, struct.pack("<iI", _SEC, _NSEC)))
+        stamps = tuple((at, at + 4) for at in _offsets(element, _STAMP_MARK))
         return cls(np.frombuffer(element, dtype=np.uint8).copy(), stamps, tuple(values))
 
 
@@ -370,7 +318,7 @@ class _Messages:
         not gigabytes of objects).  The first pose may be aligned differently from the others,
         which all have the same layout."""
         g = self.t
-        sec, nsec = divmod(int(ns[0]), 1_000_000_000) if len(ns) else (0, 0)
+        sec, nsec = divmod(int(ns[0]), NS_PER_S) if len(ns) else (0, 0)
         marks = _sentinels(4)
 
         def of(k: int) -> bytes:
@@ -478,16 +426,16 @@ def _run_streams(
         cmd_type, cmd_layout, cmd_values = VECTOR3_STAMPED, xy, cmd
     else:
         cmd_type, cmd_layout, cmd_values = JOINT_STATE, m.joint_state(child), joint_cmd
-    per_topic = [
-        ("odom", ODOMETRY, m.odometry(child), odom),
-        ("wheel_cmd", cmd_type, cmd_layout, cmd_values),
-        ("slip_estimate", VECTOR3_STAMPED, xy, lambda lo, hi: _rows(tr.slip_est[:, run], lo, hi)),
-        ("slip", VECTOR3_STAMPED, xy, lambda lo, hi: _rows(tr.slip[:, run], lo, hi)),
-        ("error", VECTOR3_STAMPED, m.vector3(child, 3), lambda lo, hi: tr.e_true[lo:hi, run]),
+    per_topic = [  # in the order of RUN_TOPICS
+        (ODOMETRY, m.odometry(child), odom),
+        (cmd_type, cmd_layout, cmd_values),
+        (VECTOR3_STAMPED, xy, lambda lo, hi: _rows(tr.slip_est[:, run], lo, hi)),
+        (VECTOR3_STAMPED, xy, lambda lo, hi: _rows(tr.slip[:, run], lo, hi)),
+        (VECTOR3_STAMPED, m.vector3(child, 3), lambda lo, hi: tr.e_true[lo:hi, run]),
     ]
     return [
         _every(f"{prefix}/{name}", msgtype, layout, ns, values)
-        for name, msgtype, layout, values in per_topic
+        for name, (msgtype, layout, values) in zip(RUN_TOPICS, per_topic, strict=True)
     ]
 
 
@@ -551,14 +499,14 @@ def _tf_stream(m: _Messages, traces: Mapping[str, Traces], ns: NDArray) -> _Stre
         finite = np.isfinite(values).reshape(hi - lo, len(children), 4).all(axis=2)
         for k in np.flatnonzero(~finite.all(axis=1)):  # the rare samples after a divergence
             keep = np.flatnonzero(finite[k])
-            sec, nsec = divmod(int(ns[lo + k]), 1_000_000_000)
+            sec, nsec = divmod(int(ns[lo + k]), NS_PER_S)
             msg = m.transforms(
                 [children[i] for i in keep], sec, nsec, [values[k, 4 * i : 4 * i + 4] for i in keep]
             )
             messages[k] = m.serialize(msg, TF_MESSAGE)
         return messages
 
-    return _Stream("/tf", TF_MESSAGE, pack, layout.template.size)
+    return _Stream(TF_TOPIC, TF_MESSAGE, pack, layout.template.size)
 
 
 def _reference_streams(m: _Messages, tr: Traces, ns: NDArray, wheel_base: float) -> list[_Stream]:
@@ -566,9 +514,9 @@ def _reference_streams(m: _Messages, tr: Traces, ns: NDArray, wheel_base: float)
         wheels = _twist(_rows(tr.ref_wheels, lo, hi), wheel_base)
         return np.column_stack([_quat_pose(tr.ref_pose[lo:hi]), wheels])
 
-    odom = _every("/reference/odom", ODOMETRY, m.odometry("reference/base_link"), ns, ref)
+    odom = _every(REFERENCE_ODOM, ODOMETRY, m.odometry("reference/base_link"), ns, ref)
     path = m.path(ns, _quat_pose(tr.ref_pose))
-    return [odom, _Stream("/reference/path", PATH, message=path, at=0)]
+    return [odom, _Stream(REFERENCE_PATH, PATH, message=path, at=0)]
 
 
 def _writer(path: Path, storage: str):
@@ -667,8 +615,6 @@ def write_bag(
     dict
         The metadata written (``/metadata`` and ``custom_data``).
     """
-    from rosbags.typesys import Stores, get_typestore
-
     if storage not in STORAGES:
         msg = f"bag storage {storage!r}: expected one of {', '.join(STORAGES)}"
         raise UsageError(msg)
@@ -678,7 +624,7 @@ def write_bag(
     first = next(iter(traces.values()))
     n_runs = _runs_of(traces, runs)
     ns = stamps_ns(first.t)
-    m = _Messages(get_typestore(Stores.ROS2_HUMBLE))
+    m = _Messages(typestore())
     meta = {
         "format": FORMAT,
         **metadata,
@@ -703,12 +649,12 @@ def write_bag(
 
     with staged_directory(Path(path), replace=replace) as stage:  # an unwritable place fails here
         metadata_msg = m.serialize(m.t[STRING](text), STRING)
-        streams = [_Stream("/metadata", STRING, message=metadata_msg, at=0)]
+        streams = [_Stream(METADATA_TOPIC, STRING, message=metadata_msg, at=0)]
         streams += _reference_streams(m, first, ns, wheel_base)
         streams.append(_tf_stream(m, traces, ns))
         for name, tr in traces.items():
             for run in range(n_runs):
-                prefix = f"/{name}" if run == 0 else f"/{name}/run{run}"
+                prefix = run_prefix(name, run)
                 streams += _run_streams(m, tr, run, prefix, ns, wheel_base, wheel_radius)
         try:
             _write(stage, storage, m.ts, streams, ns, meta, text)

@@ -1,4 +1,4 @@
-"""ROS 2 bags as references and logs: the reader of slipbench.closedloop.bagread on bags the
+"""ROS 2 bags as references and logs: the reader of slipbench.bags.read on bags the
 tests write with rosbags' own writer (MCAP and SQLite storage, ROS 2 Humble and Jazzy types)."""
 
 from __future__ import annotations
@@ -11,15 +11,15 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from slipbench.closedloop import bagread
-from slipbench.closedloop.bagread import LogTopics, is_bag, log_table, open_bag, reference_table
+from slipbench.bags import LogTopics, is_bag, log_table, open_bag, reference_table
+from slipbench.bags import read as bagread
 from slipbench.closedloop.recorded import parse_table, reference_from_table
 from slipbench.config import config_sha256, dump_yaml, load_config
 from slipbench.errors import ConfigError
 from slipbench.experiments.prepare import prepare
 
 from ..conftest import PAPER_YAML
-from . import bags as B
+from . import fixtures as B
 
 EPOCH = 1_700_000_000 * 10**9  # a bag recorded on a real clock: large stamps
 STEP = 10**8  # 10 Hz
