@@ -87,7 +87,7 @@ def bag_target(path: Path | str, storage: str | None = None, *, force: bool = Fa
     Returns
     -------
     (Path, str)
-        The directory and the storage (a key of :data:`STORAGES`).
+        The directory and the storage (a key of :data:`~slipbench.bags.layout.STORAGES`).
 
     Raises
     ------
