@@ -28,6 +28,7 @@ from pydantic import (
 
 from slipbench.closedloop.controllers import registry
 from slipbench.closedloop.counter_rng import seed_problem
+from slipbench.closedloop.estimators import NAMES as ESTIMATOR_NAMES
 from slipbench.closedloop.trajectories import SLIP_KINDS, TRAJECTORY_KINDS
 from slipbench.fields import (
     Matrix2,
@@ -42,6 +43,7 @@ from slipbench.fields import (
 
 __all__ = [
     "CONTROLLER_NAMES",
+    "ESTIMATOR_NAMES",
     "PLANT_KEYS",
     "RECORDING_KEYS",
     "SLIP_NAMES",
@@ -49,11 +51,15 @@ __all__ = [
     "Config",
     "Controllers",
     "Design",
+    "Encoders",
+    "Gyro",
     "ModelError",
     "Noise",
     "Patch",
     "Robot",
+    "Sensors",
     "Simulation",
+    "SpeedSource",
     "Terrain",
 ]
 
@@ -321,6 +327,69 @@ class Terrain(_Strict):
     )
 
 
+Probability = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0, le=1.0)]
+
+
+class Encoders(_Strict):
+    """Incremental wheel encoders: the rim speeds from count differences over T_m."""
+
+    counts_per_revolution: Annotated[int, Field(strict=True, ge=1)] = Field(
+        2048,
+        description="N_c [counts/rev]: edges counted per wheel turn (4 times the lines of a "
+        "quadrature encoder); a measured rim speed is off by less than 2 pi r / (N_c T_m) "
+        "[m/s], r the wheel radius (robot.wheel_radius, absent: 0.2 b).",
+    )
+
+
+class Gyro(_Strict):
+    """A yaw-rate gyro."""
+
+    rate: Positive = Field(
+        100.0,
+        description="f_g [Hz]: its sampling rate; a control sample gets the mean of the gyro "
+        "samples in it, and holds the last (stale) when there is none.",
+    )
+    noise_std: NonNegative = Field(0.002, description="sigma_g [rad/s]: white noise of a sample.")
+    noise_bound: NonNegative | None = Field(
+        None,
+        description="Largest |noise| of a sample [rad/s] (the Gaussian is clipped to it); "
+        "absent: unbounded. The interval estimator needs it.",
+    )
+    bias: Number = Field(0.0, description="beta [rad/s]: the constant offset of every sample.")
+
+
+class SpeedSource(_Strict):
+    """A ground-speed source: GNSS Doppler, or visual or lidar odometry's body velocity."""
+
+    rate: Positive = Field(
+        10.0,
+        description="f_s [Hz]: its sampling rate; between its samples the last value is held "
+        "and marked invalid.",
+    )
+    latency: Annotated[int, Field(strict=True, ge=0)] = Field(
+        0, description="L [samples]: the value of sample k arrives with sample k + L."
+    )
+    noise_std: NonNegative = Field(0.02, description="sigma_v [m/s]: white noise of a sample.")
+    noise_bound: NonNegative | None = Field(
+        None,
+        description="Largest |noise| of a sample [m/s]; absent: unbounded. The interval "
+        "estimator needs it.",
+    )
+    dropout: Probability = Field(
+        0.0,
+        description="p [-] in [0, 1]: the probability that a measurement is lost (1: no "
+        "speed source).",
+    )
+
+
+class Sensors(_Strict):
+    """The robot's own sensors, which the ekf and interval slip estimators read."""
+
+    encoders: Encoders = Field(default_factory=Encoders)
+    gyro: Gyro = Field(default_factory=Gyro)
+    speed_source: SpeedSource = Field(default_factory=SpeedSource)
+
+
 class Simulation(_Strict):
     """The Monte Carlo closed loop."""
 
@@ -366,6 +435,18 @@ class Simulation(_Strict):
         description="The floor of the traction and mujoco plants; absent: mu = 1, no rolling "
         "resistance, no patches.",
     )
+    estimator: Literal[ESTIMATOR_NAMES] = Field(  # type: ignore[valid-type]
+        "oracle",
+        description="The slip estimate the controllers get. oracle: the true slip with "
+        "simulation.noise's error, clipped into design.slip; ekf: a Kalman filter on the slips "
+        "from simulation.sensors; interval: a set-membership estimator from "
+        "simulation.sensors, its interval guaranteed to hold the true slip under bounded "
+        "sensor errors (needs their noise bounds).",
+    )
+    sensors: Sensors = Field(
+        default_factory=Sensors,
+        description="The encoders, gyro and speed source the ekf and interval estimators read.",
+    )
 
     @model_validator(mode="after")
     def _terrain_needs_a_physical_plant(self) -> Simulation:
@@ -376,6 +457,21 @@ class Simulation(_Strict):
                 "simulation.terrain"
             )
             raise ValueError(msg)
+        return self
+
+    @model_validator(mode="after")
+    def _interval_needs_bounded_sensors(self) -> Simulation:
+        if self.estimator != "interval":
+            return self
+        for name, unit in (("gyro", "rad/s"), ("speed_source", "m/s")):
+            sensor = getattr(self.sensors, name)
+            if sensor.noise_bound is None and sensor.noise_std > 0:
+                msg = (
+                    f"@sensors.{name}.noise_bound: expected a bound [{unit}] for "
+                    f"simulation.estimator: interval (its interval holds the slip under "
+                    f"bounded sensor errors only); found None"
+                )
+                raise ValueError(msg)
         return self
 
     @model_serializer(mode="wrap")
@@ -390,6 +486,10 @@ class Simulation(_Strict):
             del out["terrain"]
         if "model_error" in out and self.model_error.ideal:
             del out["model_error"]
+        if out.get("estimator") == "oracle":
+            del out["estimator"]
+        if "sensors" in out and self.sensors == Sensors():
+            del out["sensors"]
         return out
 
 
