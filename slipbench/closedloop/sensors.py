@@ -485,7 +485,17 @@ def slip_rank(
     gyro_rows = np.stack([-half_r, half_l], axis=-1) * g[..., None]  # (..., W, 2)
     speed_rows = np.stack([-half_r, -half_l], axis=-1) * s[..., None]
     stack = np.concatenate([gyro_rows, speed_rows], axis=-2)  # (..., 2 W, 2)
-    sv = np.linalg.svd(stack, compute_uv=False)  # (..., 2), descending
-    s_max, s_min = sv[..., 0], sv[..., 1]
+    # its singular values from its QR factor [[n1, r12], [0, r22]] (Gram-Schmidt on the two
+    # columns): s_max s_min = n1 r22 and s_max^2 + s_min^2 = n1^2 + r12^2 + r22^2, both
+    # without cancellation, so s_min is accurate to eps |J| as an SVD's (and much faster)
+    c1, c2 = stack[..., 0], stack[..., 1]
+    n1 = np.sqrt((c1 * c1).sum(axis=-1))
+    safe = np.where(n1 > 0, n1, 1.0)
+    r12 = (c1 * c2).sum(axis=-1) / safe
+    resid = c2 - (r12 / safe)[..., None] * c1
+    r22 = np.sqrt((resid * resid).sum(axis=-1))
+    total, product = n1 * n1 + r12 * r12 + r22 * r22, n1 * r22
+    s_max = np.sqrt(0.5 * (total + np.sqrt(np.maximum(total * total - 4 * product**2, 0.0))))
+    s_min = product / np.where(s_max > 0, s_max, 1.0)
     rank = (s_max > tol).astype(np.int64) + (s_min > tol).astype(np.int64)
     return rank, s_min
