@@ -236,3 +236,102 @@ def test_physics_keys_absent_leave_every_dump_and_hash_as_before():
     assert config_sha256(physical) == config_sha256(absent)
     assert physical.plant_dict() == {"mass": 15.0, "wheel_torque": 4.0}
     assert parse_config(__import__("yaml").safe_load(dump_yaml(physical))) == physical
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("simulation.estimator=kalman", "simulation.estimator: expected 'oracle', 'ekf' or"),
+        (
+            "simulation.sensors.encoders.counts_per_revolution=0",
+            "simulation.sensors.encoders.counts_per_revolution: expected greater than or equal",
+        ),
+        (
+            "simulation.sensors.encoders.counts_per_revolution=1024.5",
+            "simulation.sensors.encoders.counts_per_revolution: expected a valid integer",
+        ),
+        ("simulation.sensors.gyro.rate=0", "simulation.sensors.gyro.rate: expected greater than 0"),
+        ("simulation.sensors.gyro.noise_std=-1", "simulation.sensors.gyro.noise_std: expected"),
+        ("simulation.sensors.gyro.bias=.nan", "simulation.sensors.gyro.bias: expected a finite"),
+        (
+            "simulation.sensors.speed_source.latency=1.5",
+            "simulation.sensors.speed_source.latency: expected a valid integer; found 1.5",
+        ),
+        (
+            "simulation.sensors.speed_source.dropout=1.5",
+            "simulation.sensors.speed_source.dropout: expected less than or equal to 1; found 1.5",
+        ),
+        (
+            "simulation.sensors.speed_source.noise_bound=-0.1",
+            "simulation.sensors.speed_source.noise_bound: expected greater than or equal to 0",
+        ),
+        ("simulation.sensors.lidar={rate: 10}", "simulation.sensors.lidar: unknown key"),
+        (
+            "simulation.estimator=interval",
+            "simulation.sensors.gyro.noise_bound: expected a bound [rad/s] for "
+            "simulation.estimator: interval",
+        ),
+        (
+            "simulation={estimator: interval, sensors: {gyro: {noise_bound: 0.01}}}",
+            "simulation.sensors.speed_source.noise_bound: expected a bound [m/s]",
+        ),
+    ],
+)
+def test_estimator_and_sensor_keys_name_key_expected_and_found(override, needle):
+    with pytest.raises(ConfigError) as info:
+        load_config(PAPER_YAML, [override])
+    assert needle in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_estimator_and_sensor_keys_at_their_defaults_leave_every_dump_and_hash_as_before():
+    import yaml
+
+    from slipbench.config import dump_yaml
+    from slipbench.experiments.sweep import CompareRequest, cache_key
+
+    absent = load_config(PAPER_YAML)
+    assert absent.simulation.estimator == "oracle"
+    assert absent.simulation.sensors.encoders.counts_per_revolution == 2048
+    explicit = load_config(
+        PAPER_YAML,
+        ["simulation.estimator=oracle", "simulation.sensors.gyro.rate=100.0"],
+    )
+    request = CompareRequest(runs=2, seed=0, controllers=("adaptive",))
+    for config in (absent, explicit):
+        dumped = config.model_dump(mode="json")["simulation"]
+        assert "estimator" not in dumped
+        assert "sensors" not in dumped
+        assert "sensors" not in dump_yaml(config)
+        assert cache_key(config, request) == cache_key(absent, request)
+    interval = load_config(
+        PAPER_YAML,
+        [
+            "simulation.estimator=interval",
+            "simulation.sensors={gyro: {noise_bound: 0.01}, speed_source: {noise_bound: 0.05, "
+            "latency: 2}}",
+        ],
+    )
+    # set, they are dumped and read back; the design hash does not see them, the cache does
+    assert parse_config(yaml.safe_load(dump_yaml(interval))) == interval
+    assert config_sha256(interval) == config_sha256(absent)
+    assert cache_key(interval, request) != cache_key(absent, request)
+    # a noise-free sensor needs no bound for the interval estimator
+    exact = load_config(
+        PAPER_YAML,
+        [
+            "simulation.estimator=interval",
+            "simulation.sensors={gyro: {noise_std: 0}, speed_source: {noise_std: 0}}",
+        ],
+    )
+    assert exact.simulation.sensors.gyro.noise_bound is None
+
+
+def test_the_estimator_names_are_the_packages():
+    from typing import get_args
+
+    from slipbench.closedloop.estimators import NAMES
+    from slipbench.config.schema import Simulation
+
+    assert get_args(Simulation.model_fields["estimator"].annotation) == NAMES
+    assert NAMES[0] == Simulation.model_fields["estimator"].default
