@@ -49,6 +49,14 @@ def test_unknown_key_is_named_at_every_level(path, loc):
     assert "allowed:" in str(info.value)
 
 
+def _refused_in_one_line(override, needle):
+    """The config with ``override`` is refused in one line that holds ``needle``."""
+    with pytest.raises(ConfigError) as info:
+        load_config(PAPER_YAML, [override])
+    assert needle in str(info.value)
+    assert "\n" not in str(info.value)
+
+
 @pytest.mark.parametrize(
     ("override", "needle"),
     [
@@ -65,10 +73,7 @@ def test_unknown_key_is_named_at_every_level(path, loc):
     ],
 )
 def test_wrong_values_name_key_expected_and_found(override, needle):
-    with pytest.raises(ConfigError) as info:
-        load_config(PAPER_YAML, [override])
-    assert needle in str(info.value)
-    assert "\n" not in str(info.value)
+    _refused_in_one_line(override, needle)
 
 
 def test_missing_section_is_named():
@@ -210,10 +215,7 @@ def test_slip_error_bound_absent_leaves_every_dump_and_hash_as_before():
     ],
 )
 def test_physics_keys_name_key_expected_and_found(override, needle):
-    with pytest.raises(ConfigError) as info:
-        load_config(PAPER_YAML, [override])
-    assert needle in str(info.value)
-    assert "\n" not in str(info.value)
+    _refused_in_one_line(override, needle)
 
 
 def test_physics_keys_absent_leave_every_dump_and_hash_as_before():
@@ -278,10 +280,7 @@ def test_physics_keys_absent_leave_every_dump_and_hash_as_before():
     ],
 )
 def test_estimator_and_sensor_keys_name_key_expected_and_found(override, needle):
-    with pytest.raises(ConfigError) as info:
-        load_config(PAPER_YAML, [override])
-    assert needle in str(info.value)
-    assert "\n" not in str(info.value)
+    _refused_in_one_line(override, needle)
 
 
 def test_estimator_and_sensor_keys_at_their_defaults_leave_every_dump_and_hash_as_before():
