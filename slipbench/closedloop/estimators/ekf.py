@@ -121,7 +121,9 @@ class EkfParams:
 
 @dataclass(frozen=True)
 class EkfState:
-    """Attributes
+    """The filter's estimate, its covariance and its memory (arrays only, fixed size).
+
+    Attributes
     ----------
     slip : (runs, 2) array
         The estimate ``(i_r, i_l)`` [-].

@@ -138,7 +138,9 @@ class IntervalParams:
 
 @dataclass(frozen=True)
 class IntervalState:
-    """Attributes
+    """The intervals, their flags and the memory (arrays only, fixed size).
+
+    Attributes
     ----------
     lo, hi : (runs, 2) arrays
         The interval of each wheel's slip [-].

@@ -58,7 +58,9 @@ class OracleParams:
 
 @dataclass(frozen=True)
 class OracleState:
-    """Attributes
+    """What the oracle counts from one sample to the next.
+
+    Attributes
     ----------
     clipped : (runs,) int64 array
         The (sample, wheel) estimates the design-box clip moved so far (``Traces.slip_clipped``).
