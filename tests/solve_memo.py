@@ -22,7 +22,7 @@ import pickle
 
 import cvxpy as cp
 
-from slipbench.design import robust, synthesis
+from slipbench.design import formulation, ladder, robust, synthesis
 from slipbench.errors import DesignError
 
 __all__ = ["MEMO", "install"]
@@ -77,14 +77,14 @@ class Memo:
 
 
 MEMO = Memo()
-_P40_SOLVE = synthesis.Problem40.solve
+_P40_SOLVE = formulation.Problem40.solve
 _CP_SOLVE = cp.Problem.solve
 
 
 def _solver_untouched(kwargs) -> bool:
     return (
         kwargs.get("problem") is None
-        and synthesis.Problem40.solve is _P40_SOLVE
+        and formulation.Problem40.solve is _P40_SOLVE
         and cp.Problem.solve is _CP_SOLVE
     )
 
@@ -96,7 +96,7 @@ def install() -> bool:
     if not getattr(synthesis.synthesize, "__wrapped_by_memo__", False):
         synthesis.synthesize = MEMO.wrap(
             synthesis.synthesize,
-            context=lambda: repr(synthesis.LADDERS),
+            context=lambda: repr(ladder.LADDERS),
             pristine=_solver_untouched,
         )
     if not getattr(robust.slip_error_bounds, "__wrapped_by_memo__", False):

@@ -1,5 +1,10 @@
 """The conic solvers problem (40) can be handed to, and the settings each accepts.
 
+:data:`SOLVERS` is the one table of the solvers: their names in the config and cvxpy's;
+:meth:`slipbench.design.formulation.Problem40.solve` hands cvxpy the name it finds there, and
+the settings ladder (:data:`slipbench.design.ladder.LADDERS`) has a ladder for each of them and
+no other (``tests/design/test_solvers.py`` checks that, and the config's ``design.solver``).
+
 Settings are checked by name and type before any solve, so a typo in
 ``design.solver_options`` is a config error naming the key, not a solver crash.
 """
@@ -18,7 +23,10 @@ __all__ = [
     "solver_settings",
 ]
 
-SOLVERS = ("clarabel", "cvxopt", "scs")
+#: The solvers, by their name in the config (``design.solver``) -> cvxpy's name of the solver
+#: (the strings ``cvxpy.CLARABEL``, ``cvxpy.CVXOPT`` and ``cvxpy.SCS``, written out so that
+#: checking a config imports no cvxpy).
+SOLVERS: dict[str, str] = {"clarabel": "CLARABEL", "cvxopt": "CVXOPT", "scs": "SCS"}
 
 #: The KKT solvers CVXOPT's ``conelp`` takes through cvxpy: its own ``chol`` (the default),
 #: ``chol2``, ``ldl``, ``ldl2`` and ``qr``, and cvxpy's ``robust`` (an LDL factorisation).

@@ -19,7 +19,7 @@ The search, in stages, within one time budget:
 A design robust to a slip-estimate error (``design.slip_estimate_error > 0``) first gets
 :data:`DELTA_RELAXATION`: the largest error bound that certifies, by :data:`DELTA_STEPS`
 bisection steps between 0 (exact slip) and the asked bound, each probe a rate search of the
-robust problem on its coarsest cover (:func:`slipbench.design.synthesis.search_rate`, ~10
+robust problem on its coarsest cover (:func:`slipbench.design.rate_search.search_rate`, ~10
 solves), run in full whatever the budget (a robust solve takes ~15 s, so the advice on such a
 design takes a minute or two); its probes for the other keys are robust too.
 
@@ -256,8 +256,11 @@ class _Search:
         """Cheap: one solve of one compiled problem with the ladder's first rung."""
         import cvxpy as cp
 
+        from slipbench.design.formulation import Problem40
+        from slipbench.design.ladder import ladder
+        from slipbench.design.rate_search import search_rate
         from slipbench.design.spec import DesignSpec
-        from slipbench.design.synthesis import COVER_SPLITS, Problem40, ladder, search_rate
+        from slipbench.design.synthesis import COVER_SPLITS
 
         try:
             cfg = self.parsed(sets)

@@ -477,7 +477,8 @@ def _engines(metrics_json: Path) -> str:
 
 
 def bench_synth(spec: DesignSpec, repeats: int) -> dict:
-    from slipbench.design.synthesis import Problem40, synthesize
+    from slipbench.design.formulation import Problem40
+    from slipbench.design.synthesis import synthesize
 
     rows = [synthesize(spec, problem=Problem40()) for _ in range(repeats)]
     return {
@@ -519,7 +520,8 @@ def bench_sweep(spec: DesignSpec, designs: int) -> dict:
     """Re-solve one compiled problem for designs with other R and slip bounds (DPP)."""
     from dataclasses import replace
 
-    from slipbench.design.synthesis import LADDERS, Problem40
+    from slipbench.design.formulation import Problem40
+    from slipbench.design.ladder import LADDERS
 
     options = LADDERS["clarabel"][0].options  # the settings synth tries first
     problem = Problem40(formulation=spec.formulation)

@@ -379,7 +379,7 @@ _PROBLEMS: dict = {}
 
 def _problem(formulation: str, fixed: bool = False):
     if (formulation, fixed) not in _PROBLEMS:
-        from slipbench.design.synthesis import Problem40
+        from slipbench.design.formulation import Problem40
 
         _PROBLEMS[formulation, fixed] = Problem40(formulation=formulation, fixed=fixed)
     return _PROBLEMS[formulation, fixed]

@@ -1,6 +1,6 @@
 """The robust problem (40) under a slip-estimate error bound ``design.slip_estimate_error``:
-exact slip unchanged, the LMIs' data against the closed loop of design/robust.py, the paper
-config certified at delta = 0.01, and the certificate's robust rows able to fail."""
+exact slip unchanged, the paper config certified at delta = 0.01, and the certificate's robust
+rows able to fail (the robust LMIs' data: test_formulation.py)."""
 
 from __future__ import annotations
 
@@ -12,22 +12,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
 
 from slipbench.config import config_sha256, dump_yaml, load_config
 from slipbench.design import robust as rb
 from slipbench.design.artifact import stored_identity
 from slipbench.design.certificate import DENSE_SAMPLES, certify
 from slipbench.design.gains import CertifiedGains
-from slipbench.design.scheduling import multilinear_weights
-from slipbench.design.spec import DesignSpec, matrix_sqrt
-from slipbench.design.synthesis import (
-    INVARIANCE_MARGIN,
-    Problem40,
-    _cover_weights,
-    _robust_data,
-    synthesize,
-)
+from slipbench.design.spec import DesignSpec
+from slipbench.design.synthesis import synthesize
 from slipbench.errors import ArtifactError, DesignRefused
 
 from ..conftest import PAPER_YAML, ROOT
@@ -99,85 +91,6 @@ def test_meaningless_error_bounds_are_refused_naming_the_key(paper_spec, delta, 
         spec.check()
     assert needle in str(info.value)
     assert "\n" not in str(info.value)
-
-
-# ------------------------------------------------------------------ the LMIs' data
-
-
-def test_the_cover_weights_are_those_of_the_estimates_at_the_cover_vertices(paper_spec):
-    for splits in (1, 2, 4):
-        cover = rb.slip_cover(paper_spec.slip_bounds, 0.02, splits)
-        theta = cover.vertices(paper_spec.v_ref_bounds)
-        lam = multilinear_weights(theta[:, :4], paper_spec.gamma_lo, paper_spec.gamma_hi)
-        assert_allclose(_cover_weights(splits), lam, rtol=0, atol=1e-12)
-
-
-def _a_point(nx: int, rng):
-    """A symmetric positive definite S, 16 Y_j and a mu, drawn with ``rng``."""
-    A = rng.normal(size=(3, 3))
-    S = A @ A.T + np.eye(3)
-    Y = rng.normal(size=((nx - 10) // 6, 2, 3))
-    return S, Y, float(rng.uniform(1, 10))
-
-
-@pytest.mark.parametrize("formulation", ["shift", "delta"])
-def test_the_robust_lmis_are_the_closed_loop_of_the_estimated_slip(formulation):
-    """The coefficients read off numerically give, at any (S, Y_j, mu), the LMIs written with
-    ``Acl``, ``w`` and ``K`` of :func:`robust.closed_loop` (the independent model)."""
-    spec = _spec(0.02, "sample_time=0.05")
-    rng = np.random.default_rng(0)
-    D = np.asarray(spec.error_max) if formulation == "delta" else np.ones(3)
-    eta = spec.eta_bar
-    E = np.array([eta, eta / spec.wheel_base]) if formulation == "delta" else np.ones(2)
-    data = _robust_data(spec, 2, formulation, D, E, 16)
-    S_hat, Y_hat, mu = _a_point(data.decrease.shape[2], rng)
-    x = np.concatenate([S_hat.ravel(order="F"), *(y.ravel(order="F") for y in Y_hat), [mu]])
-    S = D[:, None] * S_hat * D[None, :]
-    Y = E[None, :, None] * Y_hat * D[None, None, :]
-    theta = rb.slip_cover(spec.slip_bounds, 0.02, 2).vertices(spec.v_ref_bounds)
-    Acl, w, K = rb.closed_loop(spec, Y @ np.linalg.inv(S), theta)
-    T, kappa = spec.sample_time, 0.97
-    for k in (0, 17, 200, len(theta) - 1):
-        La = (data.decrease[k] @ x).reshape(11, 11, order="F")
-        Lb = (data.invariance[k] @ x + data.offset[k]).reshape(7, 7, order="F")
-        AS, KS = Acl[k] @ S, K[k] @ S  # K(gamma_hat) S = Y(gamma_hat)
-        if formulation == "shift":
-            rate, corner = kappa, 1 - kappa - INVARIANCE_MARGIN
-            Qh, Rh = matrix_sqrt(spec.Q), matrix_sqrt(spec.R)
-            want_a = np.block(
-                [
-                    [S, AS.T, (Qh @ S).T, (Rh @ KS).T],
-                    [AS, S, np.zeros((3, 5))],
-                    [Qh @ S, np.zeros((3, 3)), mu * np.eye(3), np.zeros((3, 2))],
-                    [Rh @ KS, np.zeros((2, 6)), mu * np.eye(2)],
-                ]
-            )
-            Lb = Lb + rate * (data.rate @ x).reshape(7, 7, order="F") + corner * data.corner
-            want_b = np.block(
-                [
-                    [kappa * S, np.zeros((3, 1)), AS.T],
-                    [np.zeros((1, 3)), np.full((1, 1), corner), w[k][None]],
-                    [AS, w[k][:, None], S],
-                ]
-            )
-            assert_allclose(La, want_a, rtol=1e-12, atol=1e-12)
-            assert_allclose(Lb, want_b, rtol=1e-12, atol=1e-12)
-        else:  # W = (Acl S - S) / T and w / T, in the scaled coordinates
-            Di = 1.0 / D
-            W = Di[:, None] * (AS - S) / T * Di[None, :]
-            assert_allclose(La[:3, :3], -(W + W.T), rtol=1e-9, atol=1e-9)
-            assert_allclose(La[3:6, :3], W, rtol=1e-9, atol=1e-9)
-            assert_allclose(La[9:, :3], matrix_sqrt(spec.R / T) @ (KS * Di[None, :]), atol=1e-9)
-            assert_allclose(Lb[4:, 3], Di * w[k] / T, rtol=1e-12, atol=1e-12)
-            assert_allclose(Lb[:3, 3], -Di * w[k] / T, rtol=1e-12, atol=1e-12)
-            assert_allclose(Lb[4:, 4:], S_hat / T, rtol=1e-12)
-
-
-def test_a_robust_problem_refuses_an_exact_slip_spec_and_back(paper_spec):
-    with pytest.raises(ValueError, match="slip cover"):
-        Problem40(cover_splits=1).assign(paper_spec)
-    with pytest.raises(ValueError, match="slip cover"):
-        Problem40().assign(_spec(DELTA))
 
 
 # ------------------------------------------------------------------ the certificate can fail

@@ -1,4 +1,6 @@
-"""Problem (40): the paper's optimum, independent checks of the LMIs, and the status policy."""
+"""Problem (40) solved and certified: the paper's optimum and the status policy (a proof of
+infeasibility naming its constraint groups, the ladder's order on crashes and on answers that
+fail the certificate)."""
 
 from __future__ import annotations
 
@@ -7,11 +9,14 @@ import pytest
 from numpy.testing import assert_allclose
 
 from slipbench.config import load_config
-from slipbench.design.spec import DesignSpec, matrix_sqrt
-from slipbench.design.synthesis import Problem40, SolveOutcome, ladder, synthesize
+from slipbench.design.formulation import Problem40, SolveOutcome
+from slipbench.design.ladder import ladder
+from slipbench.design.spec import DesignSpec
+from slipbench.design.synthesis import synthesize
 from slipbench.errors import DesignInfeasible, SolverFailed
 
 from ..conftest import PAPER_YAML
+from .test_ladder import CVXOPT_TAIL, PAPER_LADDER
 
 #: mu of the paper config from an independent solve (the issue's reference value).
 MU_REFERENCE = 147.673
@@ -31,59 +36,6 @@ def test_every_vertex_closed_loop_is_schur_stable(paper_result):
     for gamma, K in zip(r.vertices, r.gains, strict=True):
         rho = np.abs(np.linalg.eigvals(spec.A(gamma) + spec.B @ K)).max()
         assert rho < 1.0
-
-
-def _min_eig(M):
-    return np.linalg.eigvalsh(0.5 * (M + M.T)).min()
-
-
-def test_solution_satisfies_the_lmis_as_written_in_the_paper(paper_result):
-    """Rebuild (25), (35), (37), (39) with numpy from S, Y, mu and check them."""
-    r, spec = paper_result, paper_result.spec
-    S, mu, Y = r.S, r.mu, r.Y
-    Qh, Rh, B = matrix_sqrt(spec.Q), matrix_sqrt(spec.R), spec.B
-    tol = 1e-7 * mu
-    C_all, _ = spec.input_map(spec.vertices)
-    for gamma, Yj, C in zip(spec.vertices, Y, C_all, strict=True):
-        A = spec.A(gamma)
-        z = np.zeros
-        M25 = np.block(
-            [
-                [S, S @ A.T + Yj.T @ B.T, S @ Qh, Yj.T @ Rh],
-                [A @ S + B @ Yj, S, z((3, 3)), z((3, 2))],
-                [Qh @ S, z((3, 3)), mu * np.eye(3), z((3, 2))],
-                [Rh @ Yj, z((2, 3)), z((2, 3)), mu * np.eye(2)],
-            ]
-        )
-        assert _min_eig(M25) >= -tol
-        for w in range(2):
-            CY = C[w : w + 1] @ Yj
-            M35 = np.block([[np.array([[spec.eta_bar**2]]), CY], [CY.T, S]])
-            assert _min_eig(M35) >= -1e-8
-    assert np.all(np.diag(S) <= np.asarray(spec.error_max) ** 2 + 1e-9)  # (37)
-    for psi in spec.performance_vertices:  # (39)
-        M39 = np.block([[np.ones((1, 1)), psi[None, :]], [psi[:, None], S]])
-        assert _min_eig(M39) >= -1e-8
-
-
-def test_resolve_reuses_the_compiled_problem(paper_spec, paper_result):
-    problem = Problem40()
-    first = synthesize(paper_spec, problem=problem)
-    second = synthesize(paper_spec, problem=problem)
-    assert first.compile_s > 0
-    assert second.compile_s == 0.0
-    assert second.mu == pytest.approx(paper_result.mu, rel=1e-7)
-
-
-def test_resolve_with_changed_weights_matches_a_fresh_problem(paper_spec):
-    cfg = load_config(PAPER_YAML, ["design.R=[5, 5]"])
-    spec5 = DesignSpec.from_config(cfg)
-    problem = Problem40()
-    synthesize(paper_spec, problem=problem)
-    reused = synthesize(spec5, problem=problem)
-    fresh = synthesize(spec5)
-    assert reused.mu == pytest.approx(fresh.mu, rel=1e-6)
-    assert reused.mu < synthesize(paper_spec).mu  # cheaper inputs, lower cost bound
 
 
 def test_jacobian_model_is_certified_too():
@@ -149,42 +101,6 @@ def test_solver_error_is_wrapped(paper_spec, monkeypatch):
         synthesize(paper_spec)
 
 
-@pytest.mark.parametrize("T", [0.1, 0.05, 0.02, 0.01, 0.005, 0.002])
-def test_the_delta_form_certifies_the_paper_design_at_every_control_rate(T):
-    cfg = load_config(PAPER_YAML, {"sample_time": T})
-    r = synthesize(DesignSpec.from_config(cfg))
-    assert r.certificate.passed, r.certificate.failures
-    assert r.spec.formulation == "delta"
-    if T == 0.1:
-        assert r.mu == pytest.approx(147.674, rel=1e-5)
-
-
-@pytest.mark.parametrize("T", [0.1, 0.05])
-def test_delta_and_shift_give_the_same_mu_where_both_certify(T):
-    mus = []
-    for form in ("delta", "shift"):
-        cfg = load_config(PAPER_YAML, {"sample_time": T, "design.formulation": form})
-        r = synthesize(DesignSpec.from_config(cfg))
-        assert r.certificate.passed
-        mus.append(r.mu)
-    # the optimum of (40) is unique; the solver reaches it to ~1e-7 relative, and how close
-    # follows the CPU's BLAS kernels (1.2e-7 under OPENBLAS_CORETYPE=Nehalem): the
-    # regression's tolerance on mu
-    assert mus[0] == pytest.approx(mus[1], rel=1e-6)
-
-
-def test_the_shift_form_as_printed_loses_its_certificate_at_20_ms(monkeypatch):
-    """Why delta is the default: (25) as printed is an O(T) difference of O(1) blocks, and
-    Clarabel's rungs (all of them) give no certified answer."""
-    from slipbench.design import synthesis
-
-    monkeypatch.setitem(synthesis.LADDERS, "clarabel", synthesis._CLARABEL_RUNGS)
-    cfg = load_config(PAPER_YAML, {"sample_time": 0.02, "design.formulation": "shift"})
-    r = synthesize(DesignSpec.from_config(cfg))
-    assert not r.certificate.passed
-    assert "Lyapunov inequality (21) violated" in r.certificate.failures[0]
-
-
 @pytest.mark.slow
 def test_the_shift_form_at_20_ms_certifies_on_the_cvxopt_rung():
     cfg = load_config(PAPER_YAML, {"sample_time": 0.02, "design.formulation": "shift"})
@@ -208,78 +124,11 @@ def test_given_solver_options_are_merged_into_every_rung_and_recorded(paper_spec
     assert r.mu == pytest.approx(paper_result.mu, rel=1e-6)
 
 
-def test_the_ladder_with_options_is_the_ladder_with_the_users_keys_winning(paper_spec):
-    plain = ladder(paper_spec, "clarabel")
-    given = {"verbose": True, "tol_feas": 1e-9}
-    merged = ladder(paper_spec, "clarabel", given)
-    assert [(a.formulation, a.solver, a.after_crash) for a in merged] == [
-        (a.formulation, a.solver, a.after_crash) for a in plain
-    ]
-    for a, b in zip(plain, merged, strict=True):
-        if b.solver == "clarabel":
-            assert b.options == {**a.options, **given}
-        else:  # CVXOPT's rungs take the settings CVXOPT has: verbose, not tol_feas
-            assert b.options == {**a.options, "verbose": True}
-    # a rung the merge makes equal to an earlier one is not tried twice: with rung 1's
-    # tolerances given, rungs 4, 5, 6 (refinement, equilibration, defaults) become 3, 2, 1
-    tight = ladder(paper_spec, "clarabel", dict(plain[0].options))
-    assert len(tight) == len(plain) - 3
-    assert len({(a.formulation, a.solver, tuple(a.options.items())) for a in tight}) == len(tight)
-    assert ladder(paper_spec, "clarabel", {}) == plain
-
-
 def test_an_infeasible_delta_design_is_proved_infeasible_in_the_shift_form():
     cfg = load_config(PAPER_YAML, ["design.slip.1=0.35"])
     with pytest.raises(DesignInfeasible) as info:
         synthesize(DesignSpec.from_config(cfg))
     assert info.value.groups == ("input", "performance")
-
-
-#: The attempts synth made before the ladder became data (one per line of ``attempts``).
-_PAPER_LADDER = [
-    "delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10",
-    "delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, "
-    "equilibrate_max_iter=50",
-    "delta form, clarabel tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, "
-    "iterative_refinement_reltol=1e-14, iterative_refinement_abstol=1e-14, "
-    "iterative_refinement_max_iter=50",
-    "delta form, clarabel iterative_refinement_reltol=1e-14, iterative_refinement_abstol=1e-14, "
-    "iterative_refinement_max_iter=50",
-    "delta form, clarabel equilibrate_max_iter=50",
-    "delta form, clarabel defaults",
-    "shift form, clarabel defaults",
-]
-#: The rungs of the other interior-point solver that follow (issue 19).
-_CVXOPT_TAIL = ["delta form, cvxopt kktsolver=qr", "delta form, cvxopt kktsolver=robust"]
-
-
-def test_the_ladder_is_the_documented_list_of_attempts(paper_spec):
-    from dataclasses import replace
-
-    from slipbench.design.synthesis import ladder
-
-    assert [a.describe() for a in ladder(paper_spec, "clarabel")] == _PAPER_LADDER + _CVXOPT_TAIL
-    shift = replace(paper_spec, formulation="shift")
-    assert [a.describe() for a in ladder(shift, "clarabel")] == [
-        line.replace("delta form", "shift form") for line in _PAPER_LADDER[:-1] + _CVXOPT_TAIL
-    ]
-    assert [a.describe() for a in ladder(paper_spec, "cvxopt")] == [
-        _CVXOPT_TAIL[0],
-        "delta form, cvxopt defaults",
-        _CVXOPT_TAIL[1],
-        *_PAPER_LADDER,
-    ]
-    assert [a.describe() for a in ladder(paper_spec, "scs")] == [
-        "delta form, scs defaults",
-        "shift form, scs defaults",
-    ]
-    given = ladder(paper_spec, "scs", {"max_iters": 5})
-    assert [a.describe() for a in given] == [  # merged into each rung (issue 36)
-        "delta form, scs max_iters=5",
-        "shift form, scs max_iters=5",
-    ]
-    with pytest.raises(SolverFailed, match="unknown solver"):
-        ladder(paper_spec, "nope")
 
 
 @pytest.mark.fault
@@ -301,8 +150,8 @@ def test_a_crash_in_the_delta_form_asks_the_shift_form_next_and_all_is_recorded(
     with pytest.raises(SolverFailed) as info:
         synthesize(paper_spec)
     assert seen == ["delta", "shift"] + ["delta"] * 7
-    expected = [_PAPER_LADDER[0] + ": crashed", _PAPER_LADDER[-1] + ": optimal_inaccurate"]
-    expected += [line + ": crashed" for line in _PAPER_LADDER[1:-1] + _CVXOPT_TAIL]
+    expected = [PAPER_LADDER[0] + ": crashed", PAPER_LADDER[-1] + ": optimal_inaccurate"]
+    expected += [line + ": crashed" for line in PAPER_LADDER[1:-1] + CVXOPT_TAIL]
     assert list(info.value.tried) == expected
     assert "boom (tried " in str(info.value)
     monkeypatch.setattr(Problem40, "solve", solve)
@@ -354,8 +203,8 @@ def test_an_uncertified_cvxopt_answer_moves_on_to_the_next_rung(paper_spec, monk
     assert all(a.endswith("optimal but fails the certificate") for a in r.attempts[:3])
     # then Clarabel's ladder from its first rung, to the first certified answer (which rung
     # that is follows the CPU's BLAS kernels: the first ends optimal_inaccurate on some)
-    assert r.attempts[3].startswith(_PAPER_LADDER[0] + ": ")
-    assert r.attempts[-1] in [rung + ": optimal" for rung in _PAPER_LADDER]
+    assert r.attempts[3].startswith(PAPER_LADDER[0] + ": ")
+    assert r.attempts[-1] in [rung + ": optimal" for rung in PAPER_LADDER]
 
 
 #: The two robots of issue 19 that Clarabel alone could not certify (a freshly built problem,
