@@ -156,7 +156,7 @@ def _run(
             typer.echo(f"slipbench: warning: {warning}", err=True)
         for name, why in result.left_out.items():
             typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
-        for warning in result.log_warnings:
+        for warning in (*result.clip_warnings(), *result.log_warnings):
             typer.echo(f"slipbench: warning: {warning}", err=True)
         echo(result.table(title).rstrip())
         echo()

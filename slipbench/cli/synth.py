@@ -74,7 +74,8 @@ def synth(
             "rung (the attempt that certified); slip_error_tolerated (delta*), "
             "slip_error_refuted, analysis_slip_error, ultimate_level and mu_homogeneous: what "
             "the design guarantees for the LPV model (14) under a bounded slip-estimate error "
-            "(null when not stored or not finite).",
+            "(null when not stored or not finite); warnings, the lines also printed on stderr "
+            "(e.g. a design.slip range that excludes 0).",
         ),
     ] = False,
     advice: Annotated[
@@ -95,16 +96,19 @@ def synth(
     would make it certify are printed after the reason.
     """
     cfg = api.load_config(config, set_)
+    warnings: list[str] = []
     try:
+        prep = api.prepare(cfg, closed_loop=False, source=str(config))
+        warnings = [w for w in (prep.range_warning(),) if w]
+        for warning in warnings:  # before the solve: it may take a while
+            typer.echo(f"slipbench: warning: {warning}", err=True)
         with stdout_to_stderr(json_out):  # a verbose solver's log: stdout is the JSON's
-            outcome = api.ensure_gains(
-                api.prepare(cfg, closed_loop=False, source=str(config)), out, force=force
-            )
+            outcome = api.ensure_gains(prep, out, force=force)
     except DesignError as exc:
         with stdout_to_stderr(json_out):
             suggestions = _advice(cfg, exc, advice)
         if json_out:
-            body = _failure_json(cfg, exc, suggestions)
+            body = {**_failure_json(cfg, exc, suggestions), "warnings": warnings}
             if _searched(exc, advice) and not suggestions:
                 body["hint"] = _NOTHING_FOUND.format(init=init_hint(cfg))
             echo(json_text(body, indent=1))
@@ -119,7 +123,7 @@ def synth(
         raise
     gains = outcome.gains
     if json_out:
-        echo(json_text(_success_json(cfg, outcome), indent=1))
+        echo(json_text({**_success_json(cfg, outcome), "warnings": warnings}, indent=1))
         return
     if outcome.action == "up-to-date":
         echo(f"{gains.path}: up to date (config_sha256 {gains.config_sha256[:12]}...), no solve")

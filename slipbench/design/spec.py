@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from slipbench.design import model
 from slipbench.errors import DesignRefused
 
-__all__ = ["DesignSpec", "eta_bar", "matrix_sqrt"]
+__all__ = ["DesignSpec", "eta_bar", "matrix_sqrt", "slip_range_reasons"]
 
 
 #: The largest length [m], speed [m/s] or time [s] a design accepts.
@@ -33,6 +33,55 @@ def eta_bar(max_wheel_speed: float, v_ref_hi: float, slip_hi: float) -> float:
     silently turn this impossible bound into a feasible one, so such designs are refused.
     """
     return float(max_wheel_speed - v_ref_hi / (1.0 - slip_hi))
+
+
+def slip_range_reasons(lo: float, hi: float) -> list[str]:
+    """Why ``design.slip = [lo, hi]`` cannot be a design range (empty when it can).
+
+    Every step of the design and of the law needs ``1 - i > 0`` on Gamma, i.e. ``hi < 1``,
+    and nothing of ``lo`` but ``lo <= hi``: a range containing 0, and a braking range
+    (``lo < 0``: the ground faster than the rim, ``v_ground = (1 - i) v_rim > v_rim``), are
+    designs like any other.  Step by step:
+
+    1. ``A_gamma`` (14): ``alpha_r = (v_r^ref (1 - i_r) - v_l^ref (1 - i_l)) / b`` is affine in
+       each coordinate of gamma whatever the sign of ``i``, so the multilinear weights of
+       :mod:`~slipbench.design.scheduling` give ``A_gamma = sum_j lambda_j A_j`` on any box,
+       and (25) at the 16 vertices gives (46) on all of Gamma (the Appendix's (48)).
+    2. Controllability: with ``A = I + T_m F`` and ``B_d = T_m G``,
+       ``[G, F G]`` spans ``e_1, e_3`` and ``(-alpha e_2, c e_2)``, ``c = (v_r^ref + v_l^ref)/2``:
+       rank 3 for every ``v_ref > 0`` whatever the slip (the paper's ``0 <= i`` is not needed).
+    3. The wheel map (15)(16) divides by ``1 - i``: it needs ``i != 1``, and ``1 - i > 0`` for
+       a wheel to turn the way the virtual input asks.
+    4. The input bound (26)-(35): for ``1 - i_w > 0``,
+       ``v_w = (v_w^ref - c_w u) / (1 - i_w) <= v^M`` is ``v_w^ref - c_w u <= v^M (1 - i_w)``,
+       affine in each coordinate of gamma; ``d_w = v_w^ref / (1 - i_w)`` grows with ``v_w^ref``
+       and with ``i_w`` (``v_ref > 0``), so ``eta_bar = v^M - v_ref^M / (1 - i^M)`` is the
+       smallest ``eta_j`` and (35) at vertex ``j``, ``|c_w K_j e| <= (1 - i_j) eta_bar`` on E(P),
+       gives the bound on Gamma with the multilinear ``K(gamma)``.  The lower margin
+       ``v_ref^lo / (1 - i^lo) - v^m`` is the smallest ``d_w - v^m`` the same way (below
+       ``v_ref^lo - v^m`` when ``i^lo < 0``: a braking wheel turns slower than the reference).
+    5. Under an estimate error (:mod:`~slipbench.design.robust`), ``eps = (i - i_hat) /
+       (1 - i_hat)`` needs ``1 - i_hat > 0`` only.
+
+    Parameters
+    ----------
+    lo, hi : float
+        The bounds of both slips [-].
+
+    Returns
+    -------
+    list of str
+        One line per reason, naming ``design.slip`` and the numbers.
+    """
+    out = []
+    if lo > hi:
+        out.append(f"design.slip: lo {lo:g} > hi {hi:g}")
+    if hi >= 1:
+        out.append(
+            f"design.slip: hi must be < 1 (slip 1 means no traction; the law (15)(16) and the "
+            f"input bound (35) divide by 1 - i), found {hi:g}"
+        )
+    return out
 
 
 def matrix_sqrt(M: NDArray) -> NDArray:
@@ -161,13 +210,7 @@ class DesignSpec:
                 f"design.wheel_speed_ref: lo must be > 0 (the reference robot drives forward "
                 f"and the LPV model is controllable only for v_ref > 0), found {lo:g}"
             )
-        lo, hi = self.slip_bounds
-        if lo > hi:
-            out.append(f"design.slip: lo {lo:g} > hi {hi:g}")
-        if lo < 0:
-            out.append(f"design.slip: lo must be >= 0, found {lo:g}")
-        if hi >= 1:
-            out.append(f"design.slip: hi must be < 1 (slip 1 means no traction), found {hi:g}")
+        out += slip_range_reasons(*self.slip_bounds)
         for key, box in (("error_max", self.error_max), ("performance_box", self.performance_box)):
             if np.any(box <= 0):
                 out.append(f"design.{key} must be > 0 in every entry, found {_fmt(box)}")
@@ -195,6 +238,7 @@ class DesignSpec:
             "robot.min_wheel_speed": (self.min_wheel_speed, MAX_MAGNITUDE),
             "sample_time": (self.sample_time, MAX_MAGNITUDE),
             "design.wheel_speed_ref": (self.v_ref_bounds, MAX_MAGNITUDE),
+            "design.slip": (self.slip_bounds, MAX_MAGNITUDE),
             "design.error_max": (self.error_max, MAX_MAGNITUDE),
             "design.performance_box": (self.performance_box, MAX_MAGNITUDE),
             "design.Q": (self.Q, MAX_WEIGHT),

@@ -173,12 +173,21 @@ class CompareResult:
             "does not cover these runs"
         )
 
+    def clip_warnings(self) -> tuple[str, ...]:
+        """One line per slip-aware controller whose slip estimate was clipped into the design
+        range in more than half of its samples (its law is biased); see
+        :func:`slipbench.experiments.slip_range.clip_warnings`."""
+        from slipbench.experiments.slip_range import clip_warnings
+
+        return clip_warnings(self.summaries, self.prepared.spec.slip_bounds)
+
     def meta(self) -> dict:
         """What ``metrics.json`` records besides the numbers."""
         g = self.gains
         return {
             "logs": dict(self.logs),
             "left_out": dict(self.left_out),
+            "slip_clip_warnings": list(self.clip_warnings()),
             "mu_fixed": _mu_fixed(self.gains),
             "initial_error": self.initial_error(),
             "config": self.prepared.name,

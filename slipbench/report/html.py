@@ -195,6 +195,7 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
     if warning:
         notes.append(warning)
     notes += [f"{k} left out: {v}" for k, v in result.left_out.items()]
+    notes += result.clip_warnings()
     notes += [f"{k}: recorded run {v} (one run, no interval)" for k, v in result.logs.items()]
     claims = paper_claims(result.summaries)
     if prep.name == "paper" and claims:

@@ -140,6 +140,7 @@ class AdaptiveLP(Adaptive):
     rank=40,
     color="#1f77b4",
     needs_gains=True,
+    reads_slip=True,
     summary="The paper's law (42)-(44), multilinear scheduling weights (certified inside Gamma).",
 )
 def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
@@ -153,6 +154,7 @@ def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
     color="#9467bd",
     linestyle="--",
     needs_gains=True,
+    reads_slip=True,
     summary="The same gains with lambda a vertex solution of the paper's LP (42), constructed "
     "exactly (not certified inside Gamma: the certificate checks the multilinear weights).",
 )
@@ -169,6 +171,7 @@ def _adaptive_lp(params: AdaptiveParams, ctx: LawContext) -> AdaptiveLP:
     color="#17becf",
     linestyle="-.",
     needs_gains=True,
+    reads_slip=True,
     summary="Problem (40) with one gain for every vertex (unscheduled, certified by the same "
     "certificate), wheels by (15)(16): what scheduling buys.",
 )

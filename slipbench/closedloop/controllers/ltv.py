@@ -274,6 +274,7 @@ def _ltv(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
     rank=34,
     color="#e377c2",
     linestyle="--",
+    reads_slip=True,
     summary="The LTV unicycle controller with each wheel divided by (1 - slip estimate) [13].",
 )
 def _ltv_slip(params: LTVParams, ctx: LawContext) -> LTVUnicycle:

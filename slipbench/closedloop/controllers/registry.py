@@ -44,6 +44,9 @@ class ControllerEntry:
         Costs far more per step than the others (left out of default sweeps and benchmarks).
     needs_gains : bool
         Uses the synthesised vertex gains.
+    reads_slip : bool
+        Its command depends on the slip estimate (a slip-aware law: biased when the estimate
+        is clipped into the design range, see :mod:`slipbench.experiments.slip_range`).
     summary : str
         One line for ``--help`` and the config description.
     """
@@ -57,6 +60,7 @@ class ControllerEntry:
     slow: bool = False
     needs_gains: bool = False
     summary: str = ""
+    reads_slip: bool = False
 
 
 _ENTRIES: dict[str, ControllerEntry] = {}
@@ -73,6 +77,7 @@ def register(
     slow: bool = False,
     needs_gains: bool = False,
     summary: str = "",
+    reads_slip: bool = False,
 ) -> Callable[[Factory], Factory]:
     """Decorator: register ``factory`` as the controller ``name``."""
 
@@ -81,7 +86,7 @@ def register(
             msg = f"controller {name!r} registered twice"
             raise RuntimeError(msg)
         _ENTRIES[name] = ControllerEntry(
-            name, factory, params, rank, color, linestyle, slow, needs_gains, summary
+            name, factory, params, rank, color, linestyle, slow, needs_gains, summary, reads_slip
         )
         return factory
 
