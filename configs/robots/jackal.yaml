@@ -12,7 +12,7 @@ robot:
 sample_time: 0.02  # T_m: controller sampling period [s]. (paper: 0.1)
 design:
   wheel_speed_ref: [0.3, 1.3]  # [lo, hi] bounds of both reference wheel speeds v_r^ref, v_l^ref [m/s]. (paper: [0.4, 1.5])
-  slip: [0.05, 0.3]  # [lo, hi] bounds of both slips i_r, i_l [-], 0 <= lo <= hi < 1. (paper: [0.1, 0.3])
+  slip: [0.05, 0.3]  # [lo, hi] bounds of both slips i_r, i_l [-], lo <= hi < 1; lo < 0 covers braking (the ground faster than the rim). (paper: [0.1, 0.3])
   error_max: [1, 1, 0.52]  # State box (37): max |e_x| [m], |e_y| [m], |e_theta| [rad]. (paper: [1, 1, 0.52])
   performance_box: [0.2, 0.2, 0.15]  # Half-widths of the performance region Psi (39): e_x [m], e_y [m], e_theta [rad]. (paper: [0.3, 0.3, 0.17])
   Q: [1, 1, 0.1]  # State weight Q (3x3, PSD); a list of 3 numbers is its diagonal. (paper: [1, 1, 0.1])

@@ -74,8 +74,8 @@ def synth(
             "rung (the attempt that certified); slip_error_tolerated (delta*), "
             "slip_error_refuted, analysis_slip_error, ultimate_level and mu_homogeneous: what "
             "the design guarantees for the LPV model (14) under a bounded slip-estimate error "
-            "(null when not stored or not finite); warnings, the lines also printed on stderr "
-            "(e.g. a design.slip range that excludes 0).",
+            "(null when not stored or not finite); for a certified design, warnings: the lines "
+            "also printed on stderr (a design.slip range that excludes 0).",
         ),
     ] = False,
     advice: Annotated[
@@ -96,19 +96,15 @@ def synth(
     would make it certify are printed after the reason.
     """
     cfg = api.load_config(config, set_)
-    warnings: list[str] = []
     try:
         prep = api.prepare(cfg, closed_loop=False, source=str(config))
-        warnings = [w for w in (prep.range_warning(),) if w]
-        for warning in warnings:  # before the solve: it may take a while
-            typer.echo(f"slipbench: warning: {warning}", err=True)
         with stdout_to_stderr(json_out):  # a verbose solver's log: stdout is the JSON's
             outcome = api.ensure_gains(prep, out, force=force)
     except DesignError as exc:
         with stdout_to_stderr(json_out):
             suggestions = _advice(cfg, exc, advice)
         if json_out:
-            body = {**_failure_json(cfg, exc, suggestions), "warnings": warnings}
+            body = _failure_json(cfg, exc, suggestions)
             if _searched(exc, advice) and not suggestions:
                 body["hint"] = _NOTHING_FOUND.format(init=init_hint(cfg))
             echo(json_text(body, indent=1))
@@ -122,6 +118,10 @@ def synth(
             echo(_NOTHING_FOUND.format(init=init_hint(cfg)))
         raise
     gains = outcome.gains
+    # after success only: a failure is its one error line
+    warnings = [w for w in (prep.range_warning(),) if w]
+    for warning in warnings:
+        typer.echo(f"slipbench: warning: {warning}", err=True)
     if json_out:
         echo(json_text({**_success_json(cfg, outcome), "warnings": warnings}, indent=1))
         return

@@ -149,7 +149,10 @@ class Design(_Strict):
     wheel_speed_ref: Pair = Field(
         description="[lo, hi] bounds of both reference wheel speeds v_r^ref, v_l^ref [m/s]."
     )
-    slip: Pair = Field(description="[lo, hi] bounds of both slips i_r, i_l [-], 0 <= lo <= hi < 1.")
+    slip: Pair = Field(
+        description="[lo, hi] bounds of both slips i_r, i_l [-], lo <= hi < 1; lo < 0 covers "
+        "braking (the ground faster than the rim)."
+    )
     error_max: Triple = Field(
         description="State box (37): max |e_x| [m], |e_y| [m], |e_theta| [rad]."
     )

@@ -13,9 +13,12 @@ import h5py
 import numpy as np
 import pytest
 import yaml
+from numpy.testing import assert_allclose
 
+from slipbench.config import load_config
 from slipbench.design import robust
 from slipbench.design.gains import CertifiedGains, FixedDesign
+from slipbench.experiments.slip_range import range_warning
 
 from ..conftest import PAPER_YAML, ROOT, run_child, run_cli
 
@@ -29,7 +32,7 @@ def test_synth_then_up_to_date_then_force_with_override(tmp_path, capsys):
     assert "status optimal" in text
     assert "certificate: PASSED" in text
     assert f"wrote {out}" in text
-    assert err == ""
+    assert err == f"slipbench: warning: {range_warning(load_config(PAPER_YAML))}\n"
     stamp = out.stat().st_mtime_ns
 
     rc, text, _ = run_cli(capsys, "synth", PAPER_YAML, "--out", out)
@@ -110,6 +113,35 @@ def test_an_artefact_without_the_figures_says_so(tmp_path, capsys, paper_gains):
     assert body["slip_analysis"] is None
     assert body["slip_error_tolerated"] is None
     assert body["ultimate_level"] is None
+
+
+def test_the_paper_range_excluding_zero_is_warned_on_stderr_and_in_the_json(tmp_path, capsys):
+    """issue 32: the paper's design.slip [0.1, 0.3] excludes 0; the warning names the key and
+    the checked range containing 0, once, on stderr and in --json, solved or up to date."""
+    out = tmp_path / "p.h5"
+    for _ in range(2):  # solved, then up to date: warned both times
+        rc, text, err = run_cli(capsys, "synth", PAPER_YAML, "--out", out, "--json")
+        assert rc == 0, err
+        (line,) = err.splitlines()
+        assert line.startswith("slipbench: warning: design.slip [0.1, 0.3] excludes 0: ")
+        assert "--set design.slip=[0,0.25] certifies for this design (mu 119.03;" in line
+        assert json.loads(text)["warnings"] == [line.removeprefix("slipbench: warning: ")]
+
+
+def test_a_braking_range_certifies_over_the_cli_without_a_warning(tmp_path, capsys):
+    """issue 32: design.slip = [-0.1, 0.2] (braking to 10 %) is no longer refused: it is solved
+    and certified, and, containing 0, not warned about."""
+    out = tmp_path / "b.h5"
+    argv = ["synth", PAPER_YAML, "--out", out, "--set", "design.slip=[-0.1, 0.2]", "--json"]
+    rc, text, err = run_cli(capsys, *argv)
+    assert rc == 0, err
+    assert err == ""
+    body = json.loads(text)
+    assert body["status"] == "certified"
+    assert body["certificate"]["passed"] is True
+    assert body["mu"] == pytest.approx(132.575, rel=1e-3)
+    assert body["warnings"] == []
+    assert_allclose(CertifiedGains.read(out).spec.slip_bounds, [-0.1, 0.2], rtol=0, atol=0)
 
 
 def test_help_explains_units(capsys):

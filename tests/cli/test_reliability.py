@@ -174,7 +174,7 @@ SET_CASES = [
     ("speed-lo-gt-hi", ["design.wheel_speed_ref=[1.5, 0.4]"], "synth", 3, "lo 1.5 > hi 0.4"),
     ("slip-hi-ge-1", ["design.slip=[0.1, 1.0]"], "synth", 3, "hi must be < 1"),
     ("slip-hi-gt-1", ["design.slip=[0.1, 1.5]"], "synth", 3, "hi must be < 1"),
-    ("slip-lo-negative", ["design.slip=[-0.1, 0.2]"], "synth", 3, "lo must be >= 0"),
+    ("slip-lo-beyond-sane", ["design.slip=[-2e6, 0.2]"], "synth", 3, "beyond the sane range"),
     ("speed-bound-zero", ["design.wheel_speed_ref=[0, 1.5]"], "synth", 3, "lo must be > 0"),
     ("speed-bound-negative", ["design.wheel_speed_ref=[-0.4, 1.5]"], "synth", 3, "lo must be > 0"),
     ("sample-time-zero", ["sample_time=0"], "synth", 3, "sample_time must be > 0"),

@@ -105,3 +105,19 @@ def test_every_controller_returns_finite_wheel_speeds(paper_result, data):
         assert cmd.wheels.shape == (n, 2)
         assert np.all(np.isfinite(cmd.wheels)), ctrl.name
         assert np.all(np.isfinite(cmd.u)), ctrl.name
+
+
+def test_reads_slip_is_what_each_registered_law_does(paper_result):
+    """The registry's ``reads_slip`` (which laws compare warns for when their estimate is
+    clipped) against the command: it changes with the slip estimate iff the entry says so."""
+    from slipbench.closedloop.controllers import LawContext, make_controller, registry
+
+    r = paper_result
+    ctx = LawContext(B, 0.1, 2.5, "paper", r.gains, r.vertices, fixed_gain=r.gains[0])
+    rng = np.random.default_rng(4)
+    e, ref = rng.normal(0, 0.05, (6, 3)), rng.uniform(0.5, 1.4, (6, 2))
+    low, high = np.full((6, 2), 0.12), np.full((6, 2), 0.28)
+    for name in registry.names():
+        ctrl = make_controller(name, None, ctx)
+        moved = np.abs(ctrl(e, ref, high).wheels - ctrl(e, ref, low).wheels).max()
+        assert (moved > 1e-6) == registry.get(name).reads_slip, (name, moved)

@@ -93,6 +93,31 @@ def test_jacobian_model_is_certified_too():
     assert r.certificate.passed, r.certificate.failures
 
 
+#: mu of the braking range design.slip = [-0.1, 0.2] on the paper robot (measured, clarabel).
+MU_BRAKING = 132.575
+
+
+def test_a_range_with_braking_certifies_and_its_gains_slow_a_braking_wheel():
+    """Negative slip (the ground faster than the rim) is a design like any other: problem (40)
+    over [-0.1, 0.2] is solved and certified, and an independent, denser certificate of the
+    same answer (10x the interior points, another seed) passes too."""
+    from slipbench.closedloop.controllers.adaptive import Adaptive
+    from slipbench.design.certificate import certify
+
+    spec = DesignSpec.from_config(load_config(PAPER_YAML, ["design.slip=[-0.1, 0.2]"]))
+    r = synthesize(spec)
+    assert r.status == "optimal"
+    assert r.mu == pytest.approx(MU_BRAKING, rel=1e-3)
+    assert r.certificate.passed, r.certificate.failures
+    dense = certify(spec, r.P, r.mu, r.gains, interior_samples=20_000, seed=7)
+    assert dense.passed, dense.failures
+    assert dense.input_margin_min > 0.05  # m/s: v^M is not reached anywhere on E(P) x Gamma
+    # at e = 0 the law sends v_ref / (1 - i): slower than the reference on a braking wheel
+    law = Adaptive(r.gains, r.vertices, 0.5)
+    cmd = law(np.zeros((1, 3)), np.array([1.0, 1.0]), np.array([[-0.1, 0.0]]))
+    assert_allclose(cmd.wheels, [[1.0 / 1.1, 1.0]], rtol=1e-12)
+
+
 @pytest.mark.fault
 def test_infeasible_design_names_the_constraint_group():
     cfg = load_config(PAPER_YAML, ["design.performance_box=[0.9, 0.9, 0.5]"])
