@@ -136,6 +136,41 @@ def test_a_start_outside_the_guarantee_is_said_once_and_recorded(workdir, capsys
     assert body["initial_error"]["inside_ellipsoid"] is True
 
 
+CLIPPED = "the estimate was clipped into the design range design.slip [0.1, 0.3]"
+
+
+def test_a_slip_aware_law_whose_estimate_is_mostly_clipped_is_warned_everywhere(
+    workdir, capsys, monkeypatch
+):
+    """issue 32: the clip rule's line goes where compare's warnings go (stderr, metrics.json,
+    the report), for the slip-aware controller only.  The paper plant's slip stays inside the
+    design range (12 % of its estimates are clipped, by the noise at the edges), so the rule
+    is tried with its threshold lowered; the physical plants are where it fires as it stands."""
+    import slipbench.experiments.slip_range as slip_range
+
+    args = ["compare", "--runs", "1", "--controllers", "canudas,slip_compensated", "--no-plots"]
+    rc, _, err = run_cli(capsys, *args)
+    assert rc == 0, err
+    assert CLIPPED not in err
+    body = json.loads((workdir / "out" / "paper" / "metrics.json").read_text())
+    assert body["slip_clip_warnings"] == []
+    clip = body["controllers"]["slip_compensated"]["slip_clip_fraction"]["mean"]
+    assert 0.05 < clip < 0.5
+
+    monkeypatch.setattr(slip_range, "CLIP_WARNING_FRACTION", 0.05)
+    rc, _, err = run_cli(capsys, *args)
+    assert rc == 0, err
+    want = f"slip_compensated: {CLIPPED} in {100 * clip:.1f} % of samples; the law is biased"
+    assert err.count("slipbench: warning: ") == 1  # canudas reads no slip: not warned
+    assert f"slipbench: warning: {want}\n" in err
+    body = json.loads((workdir / "out" / "paper" / "metrics.json").read_text())
+    assert body["slip_clip_warnings"] == [want]
+    assert want in (workdir / "out" / "paper" / "report.html").read_text()
+    rc, _, err = run_cli(capsys, "sim", "--controller", "slip_compensated", "--out", "out/s")
+    assert rc == 0, err
+    assert f"slipbench: warning: slip_compensated: {CLIPPED}" in err
+
+
 def test_running_out_of_memory_is_one_line_saying_how_many_runs_fit(workdir, capsys, monkeypatch):
     import slipbench.experiments.compare as cmp
 
