@@ -176,7 +176,7 @@ class CompareResult:
     def clip_warnings(self) -> tuple[str, ...]:
         """One line per slip-aware controller whose slip estimate was clipped into the design
         range in more than half of its samples (its law is biased); see
-        :func:`slipbench.experiments.slip_range.clip_warnings`."""
+        ``slipbench.experiments.slip_range.clip_warnings``."""
         from slipbench.experiments.slip_range import clip_warnings
 
         return clip_warnings(self.summaries, self.prepared.spec.slip_bounds)

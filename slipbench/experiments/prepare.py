@@ -73,7 +73,7 @@ class Prepared:
     def range_warning(self) -> str | None:
         """The line ``synth`` prints when ``design.slip`` excludes 0 (every slip estimate on a
         grippy floor is clipped to an edge: the slip-aware laws are biased), else None; see
-        :func:`slipbench.experiments.slip_range.range_warning`."""
+        ``slipbench.experiments.slip_range.range_warning``."""
         from slipbench.experiments.slip_range import range_warning
 
         return range_warning(self.config)
