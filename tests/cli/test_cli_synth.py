@@ -128,6 +128,7 @@ def test_the_paper_range_excluding_zero_is_warned_on_stderr_and_in_the_json(tmp_
         assert json.loads(text)["warnings"] == [line.removeprefix("slipbench: warning: ")]
 
 
+@pytest.mark.slow
 def test_a_braking_range_certifies_over_the_cli_without_a_warning(tmp_path, capsys):
     """issue 32: design.slip = [-0.1, 0.2] (braking to 10 %) is no longer refused: it is solved
     and certified, and, containing 0, not warned about."""
