@@ -214,8 +214,8 @@ def test_with_mu_large_and_no_rolling_resistance_it_is_the_kinematic_plant_bit_f
 
 
 @pytest.fixture(scope="module")
-def gains():
-    return slipbench.synthesize(PAPER_YAML)
+def gains(paper_synth):
+    return paper_synth
 
 
 def _loop(gains, overrides, name="adaptive", runs=6, engine="compiled", seed=5):
