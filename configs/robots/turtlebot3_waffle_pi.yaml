@@ -31,7 +31,7 @@ trajectory:
   period: 10  # Period of omega_ref [s].
 simulation:
   initial_error: [0.02, -0.02, 0.05]  # e(0) = [e_x, e_y, e_theta] [m, m, rad]. (paper: [0.2, -0.2, 0.1])
-  slip:
+  slip:  # The true slip of the kinematic plant (the physical plants, simulation.plant: traction or mujoco, measure theirs and do not use it).
     kind: paper  # one of: paper, constant, sinusoid, random_walk (paper: paper)
     period_right: 17  # Period of i_r [s]. (paper: 17)
     period_left: 23  # Period of i_l [s]. (paper: 23)

@@ -401,8 +401,8 @@ class Simulation(_Strict):
     )
     slip: SlipProcess = Field(
         default_factory=lambda: SLIP_KINDS["paper"].model(kind="paper"),
-        description="The true slip of the kinematic plant; not used by the physical plants "
-        "(simulation.plant: traction or mujoco), whose slip is measured.",
+        description="The true slip of the kinematic plant (the physical plants, "
+        "simulation.plant: traction or mujoco, measure theirs and do not use it).",
     )
     noise: Noise = Field(default_factory=Noise)
     runs: Annotated[int, Field(strict=True, ge=1)] = Field(
