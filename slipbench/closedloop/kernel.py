@@ -18,6 +18,16 @@ the kernel's sin/cos (within 1 ulp of libm) are not libm's.  A run's traces are 
 whatever the number of threads and the batch it is in.  ``fastmath`` is off: NaN and
 infinity handling is kept.
 
+**The traction plant** (:mod:`~slipbench.closedloop.plants.traction`, ``Plant.traction``) runs in
+the same loop: after the law and the delay, ramp and saturation, each sub-step does the numpy
+step's arithmetic operation for operation (:func:`traction_step`; the floor under each wheel
+from the patches, :func:`floor_under`), the measured slip of sample k becomes the estimate's
+source at k + 1, and the physics sums are streamed into ``Outputs.physics``.  Same contract;
+where a law's command steps spin the wheels out (the LTV laws on a wet patch) the loop
+amplifies the 1-ulp sin/cos differences to ~1e-10 (tests/closedloop/test_kernel.py).  On the
+kinematic plant its rows and outputs are untouched and empty: that path's arithmetic, and so
+its traces, are those of the kernel without it.
+
 The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arrays:
 :class:`~slipbench.closedloop.kernel_law.KernelLaw` (the controller, from its
 ``kernel_law()``), :class:`Plant` (the scenario), :class:`~slipbench.closedloop.traces.MetricSpec`
