@@ -440,54 +440,102 @@ int main(void)
 """
 
 
-def _makefile(prefix: str) -> str:
-    return f"""# Builds lib{prefix}.a and the test program; `make test` checks the law against the
-# Python law's vectors, `make sanitize` runs the same check under ASan and UBSan.
+def _makefile(prefix: str, estimator: bool = False) -> str:
+    """The Makefile of the law, and of the estimator beside it when ``estimator``."""
+    e = f"{prefix}_estimator"
+    what = (
+        f"""# Builds lib{prefix}.a and the test programs; `make test` checks the law against the Python
+# law's vectors and the estimator against the numpy estimator's, `make sanitize` runs the
+# same checks under ASan and UBSan."""
+        if estimator
+        else f"""# Builds lib{prefix}.a and the test program; `make test` checks the law against the
+# Python law's vectors, `make sanitize` runs the same check under ASan and UBSan."""
+    )
+    programs = f"{prefix}_test" + (f" {e}_test" if estimator else "")
+    objects = f"{prefix}_law.o" + (f" {e}.o" if estimator else "")
+    san = f"{prefix}_test_san" + (f" {e}_test_san" if estimator else "")
+    est_rules = (
+        f"""
+{e}.o: {e}.c {e}.h {prefix}_law.h
+\t$(CC) $(CFLAGS) -c -o $@ {e}.c
+"""
+        if estimator
+        else ""
+    )
+    est_test = (
+        f"""
+{e}_test: {e}_test.c {e}_test_vectors.h {e}.h {prefix}_law.h lib{prefix}.a
+\t$(CC) $(CFLAGS) -o $@ {e}_test.c lib{prefix}.a -lm
+"""
+        if estimator
+        else ""
+    )
+    est_san = (
+        f"""
+{e}_test_san: {e}.c {e}.h {prefix}_law.h {e}_test.c {e}_test_vectors.h
+\t$(CC) $(SANFLAGS) -o $@ {e}.c {e}_test.c -lm
+"""
+        if estimator
+        else ""
+    )
+    runs = "".join(f"\t./{name}\n" for name in programs.split())
+    san_runs = "".join(f"\t./{name}\n" for name in san.split())
+    est_clean = f" {e}.o {e}_test {e}_test_san" if estimator else ""
+    return f"""{what}
 CC ?= cc
 CFLAGS ?= -std=c99 -pedantic -Wall -Wextra -Werror -O2
 SANFLAGS = -std=c99 -pedantic -Wall -Wextra -Werror -O1 -g -fno-omit-frame-pointer \\
-	-fsanitize=address,undefined -fno-sanitize-recover=all
+\t-fsanitize=address,undefined -fno-sanitize-recover=all
 
-all: lib{prefix}.a {prefix}_test
+all: lib{prefix}.a {programs}
 
 {prefix}_law.o: {prefix}_law.c {prefix}_law.h
 \t$(CC) $(CFLAGS) -c -o $@ {prefix}_law.c
-
-lib{prefix}.a: {prefix}_law.o
+{est_rules}
+lib{prefix}.a: {objects}
 \tar rcs $@ $^
 
 {prefix}_test: {prefix}_test.c {prefix}_test_vectors.h lib{prefix}.a
 \t$(CC) $(CFLAGS) -o $@ {prefix}_test.c lib{prefix}.a -lm
-
-test: {prefix}_test
-\t./{prefix}_test
-
+{est_test}
+test: {programs}
+{runs}
 {prefix}_test_san: {prefix}_law.c {prefix}_law.h {prefix}_test.c {prefix}_test_vectors.h
 \t$(CC) $(SANFLAGS) -o $@ {prefix}_law.c {prefix}_test.c -lm
-
+{est_san}
 # AddressSanitizer maps its shadow memory (~16 TiB of address space on x86-64) at start: under
 # a limit on virtual memory it cannot, and says "failed to allocate"; said here in one line.
-sanitize: {prefix}_test_san
+sanitize: {san}
 \t@limit=$$(ulimit -v 2>/dev/null || echo unlimited); if [ "$$limit" != unlimited ]; then \\
 \t  echo "make sanitize: AddressSanitizer needs unlimited virtual memory for its shadow" \\
 \t    "memory, but ulimit -v is $$limit KiB (run: ulimit -v unlimited; make sanitize)" >&2; \\
 \t  exit 2; fi
-\t./{prefix}_test_san
-
+{san_runs}
 clean:
-\trm -f {prefix}_law.o lib{prefix}.a {prefix}_test {prefix}_test_san
+\trm -f {prefix}_law.o lib{prefix}.a {prefix}_test {prefix}_test_san{est_clean}
 
 .PHONY: all test sanitize clean
 """
 
 
-def _cmake(prefix: str) -> str:
+def _cmake(prefix: str, estimator: bool = False) -> str:
+    """The CMakeLists.txt of the law, and of the estimator beside it when ``estimator``."""
+    e = f"{prefix}_estimator"
+    sources = f"{prefix}_law.c" + (f" {e}.c" if estimator else "")
+    est_test = (
+        f"""add_executable({e}_test {e}_test.c)
+target_link_libraries({e}_test PRIVATE {prefix})
+"""
+        if estimator
+        else ""
+    )
+    est_ctest = f"add_test(NAME {e}_vectors COMMAND {e}_test)\n" if estimator else ""
     return f"""cmake_minimum_required(VERSION 3.10)
 project({prefix}_law C)
 set(CMAKE_C_STANDARD 99)
 set(CMAKE_C_STANDARD_REQUIRED ON)
 set(CMAKE_C_EXTENSIONS OFF)
-add_library({prefix} STATIC {prefix}_law.c)
+add_library({prefix} STATIC {sources})
 target_include_directories({prefix} PUBLIC ${{CMAKE_CURRENT_SOURCE_DIR}})
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options({prefix} PRIVATE -pedantic -Wall -Wextra -Werror)
@@ -498,13 +546,17 @@ if(M_LIBRARY)
 endif()
 add_executable({prefix}_test {prefix}_test.c)
 target_link_libraries({prefix}_test PRIVATE {prefix})
-enable_testing()
+{est_test}enable_testing()
 add_test(NAME {prefix}_vectors COMMAND {prefix}_test)
-"""
+{est_ctest}"""
 
 
-def write_c(data: LawData, out: Path, *, prefix: str, precision: str) -> list[Path]:
-    """Write the C export into ``out``; returns the paths."""
+def write_c(
+    data: LawData, out: Path, *, prefix: str, precision: str, estimator: bool = False
+) -> list[Path]:
+    """Write the C export into ``out``; returns the paths.  With ``estimator``, the Makefile
+    and CMakeLists.txt also build and test the estimator's files
+    (:mod:`slipbench.export.estimator_c` writes them)."""
     check_prefix(prefix)
     check_precision(precision)
     out = Path(out)
@@ -513,7 +565,7 @@ def write_c(data: LawData, out: Path, *, prefix: str, precision: str) -> list[Pa
         f"{prefix}_law.c": _source(data, prefix, precision),
         f"{prefix}_test_vectors.h": _vectors_header(data, prefix),
         f"{prefix}_test.c": _test_program(prefix),
-        "Makefile": _makefile(prefix),
-        "CMakeLists.txt": _cmake(prefix),
+        "Makefile": _makefile(prefix, estimator),
+        "CMakeLists.txt": _cmake(prefix, estimator),
     }
     return [write_text(out / name, text) for name, text in files.items()]

@@ -1,15 +1,18 @@
-"""ROS 2 parameters of a certified law: ``<prefix>_params.yaml``, a node's ``ros__parameters``."""
+"""ROS 2 parameters of a certified law, ``<prefix>_params.yaml``, a node's ``ros__parameters``,
+and of the slip estimator beside it, ``<prefix>_estimator_params.yaml``."""
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
 from slipbench.errors import UsageError
+from slipbench.export.estimatordata import UNITS, EstimatorData
 from slipbench.export.lawdata import LawData, slip_error_lines
 from slipbench.io import write_text
 
-__all__ = ["NODE_NAME_MAX", "check_node", "write_ros2"]
+__all__ = ["NODE_NAME_MAX", "check_node", "write_estimator_ros2", "write_ros2"]
 
 #: The longest node name ROS 2 accepts (``RMW_NODE_NAME_MAX_NAME_LENGTH``).
 NODE_NAME_MAX = 255
@@ -87,3 +90,71 @@ def write_ros2(data: LawData, out: Path, *, prefix: str, node: str) -> list[Path
     slipbench_version: "{p["slipbench_version"]}"
 """
     return [write_text(Path(out) / f"{prefix}_params.yaml", text)]
+
+
+def _yaml_number(x) -> str:
+    """A YAML 1.1 number (ROS 2's parser and PyYAML read it as one): an int as it is, a float
+    with a dot before any exponent (``1e-12`` is a string in YAML 1.1, ``1.0e-12`` a float)."""
+    if isinstance(x, bool | str):
+        msg = f"not a number: {x!r}"
+        raise TypeError(msg)
+    if isinstance(x, int):
+        return str(x)
+    text = repr(float(x))
+    mantissa, _, exponent = text.partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    if exponent and exponent[0] not in "+-":
+        exponent = "+" + exponent
+    return mantissa + (f"e{exponent}" if exponent else "")
+
+
+def _yaml_fields(obj, indent: str) -> list[str]:
+    """``name: value`` lines of a dataclass's numeric fields (pairs as lists); an unbounded
+    (infinite) value is left out, with a comment."""
+    lines = []
+    for name, value in vars(obj).items():
+        if isinstance(value, tuple):
+            lines.append(f"{indent}{name}: [{', '.join(_yaml_number(v) for v in value)}]")
+        elif isinstance(value, float) and not math.isfinite(value):
+            lines.append(f"{indent}# {name}: absent (unbounded)")
+        else:
+            lines.append(f"{indent}{name}: {_yaml_number(value)}")
+    return lines
+
+
+def write_estimator_ros2(
+    estimator: EstimatorData, law: LawData, out: Path, *, prefix: str, node: str
+) -> list[Path]:
+    """Write ``<prefix>_estimator_params.yaml``: the estimator's parameters and sensors under
+    ``<node>: ros__parameters: estimator:`` (parameter names ``estimator.<field>`` and
+    ``estimator.sensors.<sensor>.<field>``), beside the law's ``<prefix>_params.yaml``."""
+    check_node(node)
+    p = law.provenance
+    s = estimator.sensors
+    units = "\n".join(
+        f"#   {name} [{UNITS[name]}]"
+        for name in (*vars(estimator.params), *vars(s.gyro), *vars(s.speed_source))
+        if name in UNITS
+    )
+    body = [f'      name: "{estimator.name}"', *_yaml_fields(estimator.params, "      ")]
+    body.append("      sensors:")
+    body.append(f"        sample_time: {_yaml_number(s.sample_time)}")
+    for name in ("encoders", "gyro", "speed_source"):
+        body.append(f"        {name}:")
+        body.extend(_yaml_fields(getattr(s, name), "          "))
+    lines = "\n".join(body)
+    text = f"""# slipbench slip estimator {estimator.name!r} as ROS 2 parameters, beside the law's
+# {prefix}_params.yaml (load both: --params-file {prefix}_params.yaml --params-file
+# {prefix}_estimator_params.yaml).  Config {p["config_name"]!r}, config_sha256
+# {p["config_sha256"]}, slipbench {p["slipbench_version"]}, created {p["created_utc"]}.
+# The estimator is slipbench.closedloop.estimators.{estimator.name} (docs/guide/estimators.md),
+# the same as the C export {prefix}_estimator.c; the simulator's oracle reads the true slip and
+# has nothing to run on a robot.  Names and units:
+{units}
+{node}:
+  ros__parameters:
+    estimator:
+{lines}
+"""
+    return [write_text(Path(out) / f"{prefix}_estimator_params.yaml", text)]
