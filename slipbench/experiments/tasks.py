@@ -312,9 +312,12 @@ def export(
 ) -> ExportResult:
     """:func:`slipbench.api.export_law`: options first, then the source (gains, an artefact
     path, or a config, prepared here), then the staged output and only then a solve if the
-    config has no valid artefact; ``options`` are ``precision``, ``prefix`` and ``node``."""
+    config has no valid artefact; ``options`` are ``precision``, ``prefix`` and ``node``.
+    The config's ``simulation.estimator`` (an artefact's: the config it stores), when it is
+    not the oracle, is exported beside the law."""
     from slipbench.config import load_config
     from slipbench.experiments.prepare import prepare
+    from slipbench.export.estimatordata import estimator_data
     from slipbench.export.formats import check_options, export_law
     from slipbench.export.lawdata import LawData
     from slipbench.io import staged_output
@@ -336,9 +339,21 @@ def export(
         elif isinstance(source, Config):
             prep = prepare(source, closed_loop=False)
         name = prep.name
+    config = prep.config if prep is not None else _stored_config(gains)
+    estimator = estimator_data(config) if config is not None else None
     out = Path(out_dir) if out_dir is not None else Path("out") / name / f"export-{fmt}"
     with staged_output(out) as stage:  # an unwritable out_dir fails here, before any solve
         if gains is None:
             gains, note = obtain_gains(prep)
-        written = export_law(LawData.from_gains(gains), stage, fmt, **options)
+        written = export_law(LawData.from_gains(gains), stage, fmt, estimator=estimator, **options)
     return ExportResult(gains, note, out, tuple(out / p.name for p in written))
+
+
+def _stored_config(gains: CertifiedGains) -> Config | None:
+    """The config an artefact stores (None when it stores none)."""
+    from slipbench.config import parse_config
+    from slipbench.config.load import yaml_mapping
+
+    if not gains.config_yaml:
+        return None
+    return parse_config(yaml_mapping(gains.config_yaml, "the artefact's config_yaml"))

@@ -444,9 +444,9 @@ def _makefile(prefix: str, estimator: bool = False) -> str:
     """The Makefile of the law, and of the estimator beside it when ``estimator``."""
     e = f"{prefix}_estimator"
     what = (
-        f"""# Builds lib{prefix}.a and the test programs; `make test` checks the law against the Python
-# law's vectors and the estimator against the numpy estimator's, `make sanitize` runs the
-# same checks under ASan and UBSan."""
+        f"""# Builds lib{prefix}.a and the test programs; `make test` checks the law against the
+# Python law's vectors and the estimator against the numpy estimator's, `make sanitize`
+# runs the same checks under ASan and UBSan."""
         if estimator
         else f"""# Builds lib{prefix}.a and the test program; `make test` checks the law against the
 # Python law's vectors, `make sanitize` runs the same check under ASan and UBSan."""

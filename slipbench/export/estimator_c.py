@@ -15,6 +15,7 @@ the estimate and half-width are NaN (flag :data:`~.estimator_vectors.FLAG_NONFIN
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 from slipbench.export.c import _lit, _rows
@@ -27,7 +28,7 @@ from slipbench.export.estimator_vectors import (
     EstimatorVectors,
     make_estimator_vectors,
 )
-from slipbench.export.estimatordata import UNITS, EstimatorData
+from slipbench.export.estimatordata import PARAMETER_UNITS, EstimatorData
 from slipbench.export.lawdata import LawData
 from slipbench.io import write_text
 
@@ -38,38 +39,52 @@ __all__ = ["FLOAT_TOLERANCE", "estimator_files", "write_estimator_c"]
 FLOAT_TOLERANCE = 1e-4
 
 
-def _provenance(est: EstimatorData, law: LawData, precision: str) -> str:
+def _wrapped(*paragraphs: str) -> str:
+    """Paragraphs as the lines of a C comment, at most 92 characters wide."""
+    blocks = [textwrap.wrap(text, 88, break_on_hyphens=False) for text in paragraphs]
+    return "\n *\n".join("\n".join(f" * {line}" for line in block) for block in blocks)
+
+
+def _provenance(est: EstimatorData, law: LawData, prefix: str, precision: str) -> str:
     p = law.provenance
-    params = "\n".join(
-        f" *   {name} = {value!r} [{UNITS[name]}]" for name, value in vars(est.params).items()
-    )
     s = est.sensors
+    params = "\n".join(
+        f" *   {k} = {v!r} [{PARAMETER_UNITS[k]}]" for k, v in vars(est.params).items()
+    )
     guarantee = (
-        " * Its interval holds the true slip in every sample while the errors stay within the\n"
-        " * bounds above and the slip changes by at most slip_rate T_m a sample (the rounding\n"
-        " * margin covers a double build; a float build matches the simulator to its tolerance\n"
-        " * but rounds beyond the margin).  flags: 1 the sample could not pin both slips (the\n"
-        " * interval grew), 2 the measurements contradicted the interval at some sample (an\n"
-        " * assumption broke: the guarantee is void until re-initialised)."
+        "Its interval holds the true slip in every sample while the sensor errors stay within "
+        "the bounds above and each slip changes by at most slip_rate T_m a sample; the "
+        "rounding margin covers a double build (a float build matches the simulator to its "
+        "tolerance but rounds by more than the margin). Flags: 1, the sample could not pin "
+        "both slips (the interval grew); 2, the measurements contradicted the interval at some "
+        "sample (an assumption broke: the guarantee is void until re-initialised)."
         if est.name == "interval"
-        else " * The half-width is n_sigma standard deviations: a statistical bound, not a guarantee."
+        else "The half-width is n_sigma standard deviations: a statistical bound, not a guarantee."
     )
     return f"""/*
- * slipbench slip estimator '{est.name}', exported as C99 ({precision}) beside the law of
- * config '{p["config_name"]}' (config_sha256 {p["config_sha256"]}), slipbench
- * {p["slipbench_version"]}, created {p["created_utc"]}; docs/guide/estimators.md.
+{
+        _wrapped(
+            f"slipbench slip estimator '{est.name}', exported as C99 ({precision}) beside the law "
+            f"of config '{p['config_name']}' (config_sha256 {p['config_sha256']}); slipbench "
+            f"{p['slipbench_version']}, created {p['created_utc']}; see docs/guide/estimators.md."
+        )
+    }
  * Parameters (slipbench.closedloop.estimators.{est.name}):
 {params}
- * Sensors: encoders {s.encoders.counts_per_revolution} counts/rev on wheels of
- *   r = {s.encoders.wheel_radius!r} m; gyro at {s.gyro.rate!r} Hz; speed source at
- *   {s.speed_source.rate!r} Hz, {s.speed_source.latency} samples late.
-{guarantee}
- * The oracle estimator of the simulator reads the true slip, which a robot does not have:
- * nothing of it runs on the robot, so it is never exported.
- *
- * Units: m, s, rad, m/s; slips are dimensionless; right wheel first.  Call
- * <prefix>_estimator_step once per control sample k, with the measurements of that sample (see
- * the struct below); its estimate is the slip of sample k, for the law's slip_est at k + 1.
+{
+        _wrapped(
+            f"Sensors: encoders of {s.encoders.counts_per_revolution} counts/rev on wheels of "
+            f"r = {s.encoders.wheel_radius!r} m; a gyro at {s.gyro.rate!r} Hz; a speed source at "
+            f"{s.speed_source.rate!r} Hz, {s.speed_source.latency} samples late.",
+            guarantee,
+            "The simulator's oracle estimator reads the true slip, which a robot does not have: "
+            "nothing of it runs on a robot, so it is never exported.",
+            f"Units: m, s, rad, m/s; slips are dimensionless; right wheel first. Call "
+            f"{prefix}_estimator_step once per control sample k with the measurements of that "
+            f"sample (the struct below); its estimate is the slip of sample k, the law's slip_est "
+            f"from sample k + 1 on.",
+        )
+    }
  */"""
 
 
@@ -77,19 +92,19 @@ def _header(est: EstimatorData, law: LawData, prefix: str, precision: str) -> st
     P = prefix.upper()
     slots = est.params.latency + 1
     if est.name == "ekf":
-        state = f"""    {prefix}_real slip[2];              /* the estimate (i_r, i_l) [-] */
-    {prefix}_real cov[2][2];            /* its covariance P [-] */
-    {prefix}_real history_speed[{P}_ESTIMATOR_SLOTS][2]; /* encoder speeds of the last L + 1 samples */
-    int slot;                           /* the ring slot of the next sample */"""
+        state = f"""    {prefix}_real slip[2]; /* the estimate (i_r, i_l) [-] */
+    {prefix}_real cov[2][2]; /* its covariance P [-] */
+    {prefix}_real history_speed[{P}_ESTIMATOR_SLOTS][2]; /* the last L + 1 encoder speeds */
+    int slot; /* the ring slot of the next sample */"""
     else:
-        state = f"""    {prefix}_real lo[2], hi[2];         /* the interval of each slip [-] */
-    int unobservable;                   /* the last sample could not pin both slips */
-    int inconsistent;                   /* the measurements contradicted the interval */
-    {prefix}_real history_speed[{P}_ESTIMATOR_SLOTS][2]; /* encoder speeds of the last L + 1 samples */
-    {prefix}_real history_gyro[{P}_ESTIMATOR_SLOTS];     /* and their gyro values */
-    int history_gyro_samples[{P}_ESTIMATOR_SLOTS];       /* and their gyro sample counts */
-    int slot;                           /* the ring slot of the next sample */"""
-    return f"""{_provenance(est, law, precision)}
+        state = f"""    {prefix}_real lo[2], hi[2]; /* the interval of each slip [-] */
+    int unobservable; /* the last sample could not pin both slips */
+    int inconsistent; /* the measurements contradicted the interval at some sample */
+    {prefix}_real history_speed[{P}_ESTIMATOR_SLOTS][2]; /* the last L + 1 encoder speeds */
+    {prefix}_real history_gyro[{P}_ESTIMATOR_SLOTS]; /* and gyro values */
+    int history_gyro_samples[{P}_ESTIMATOR_SLOTS]; /* and gyro sample counts */
+    int slot; /* the ring slot of the next sample */"""
+    return f"""{_provenance(est, law, prefix, precision)}
 #ifndef {P}_ESTIMATOR_H
 #define {P}_ESTIMATOR_H
 
@@ -133,7 +148,8 @@ int {prefix}_estimator_step({prefix}_estimator_state *state,
 
 
 def _consts(pairs) -> str:
-    return "\n".join(f"static const R {name} = R_({_lit(v)}); /* {why} */" for name, v, why in pairs)
+    """``static const R`` definitions of ``(name, value, comment)``."""
+    return "\n".join(f"static const R {n} = R_({_lit(v)}); /* {why} */" for n, v, why in pairs)
 
 
 def _common(prefix: str) -> str:
@@ -503,10 +519,15 @@ def _vectors_header(v: EstimatorVectors, est: EstimatorData, law: LawData, prefi
     n = len(v.flags)
     phases = ", ".join(f"{name} ({k})" for name, k in PHASES)
     counts = ",\n".join("    {" + ", ".join(str(int(c)) for c in row) + "}" for row in v.counts)
-    return f"""/* Test vectors of the {prefix} '{est.name}' estimator: one run of {n} samples, {phases},
- * measured by the estimator's sensors (dropout raised to {MIN_DROPOUT:g}, none in the
- * straight stretch), with the outputs of slipbench's numpy estimator;
- * config_sha256 {law.provenance["config_sha256"]}. */
+    about = _wrapped(
+        f"Test vectors of the {prefix} '{est.name}' estimator: one run of {n} samples, "
+        f"{phases}, measured by the estimator's sensors (their dropout raised to "
+        f"{MIN_DROPOUT:g}, every value lost in the straight stretch), with the outputs of "
+        f"slipbench's numpy estimator; config_sha256 {law.provenance['config_sha256']}."
+    )
+    return f"""/*
+{about}
+ */
 #ifndef {P}_ESTIMATOR_TEST_VECTORS_H
 #define {P}_ESTIMATOR_TEST_VECTORS_H
 
@@ -532,7 +553,8 @@ static const int {P}_ETV_FLAGS[{n}] = {{{", ".join(str(int(f)) for f in v.flags)
 
 def _test_program(prefix: str) -> str:
     P = prefix.upper()
-    return f"""/* Checks the {prefix} estimator against the numpy estimator's vectors; exit 0 if all agree. */
+    return f"""/* Checks the {prefix} estimator against the numpy estimator's vectors; exit 0 if
+ * they agree and a non-finite input is refused. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -600,7 +622,7 @@ def estimator_files(
     """The estimator's C files by name: header, source, test vectors (from the numpy
     estimator, :func:`~.estimator_vectors.make_estimator_vectors`) and test program."""
     est.check_law(law.sample_time, law.wheel_base)
-    head = _provenance(est, law, precision)
+    head = _provenance(est, law, prefix, precision)
     source = _ekf_source if est.name == "ekf" else _interval_source
     vectors = make_estimator_vectors(est, law.v_ref_bounds, law.slip_bounds)
     return {

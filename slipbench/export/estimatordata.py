@@ -27,9 +27,10 @@ from slipbench.io import json_text, write_text
 __all__ = [
     "ESTIMATOR_SCHEMA",
     "EXPORTED",
+    "PARAMETER_UNITS",
+    "SENSOR_UNITS",
     "SLIP_RATE",
     "SLIP_RATE_STD",
-    "UNITS",
     "EstimatorData",
     "check_exportable",
     "estimator_data",
@@ -50,8 +51,8 @@ SLIP_RATE = 0.5
 #: 0.016 a sample at T_m = 0.1 s).  The config has no key for it yet.
 SLIP_RATE_STD = 0.05
 
-#: The unit of every parameter and sensor field, for the JSON and ROS 2 comments.
-UNITS = {
+#: The unit of every estimator parameter (both estimators' fields).
+PARAMETER_UNITS = {
     "wheel_base": "m",
     "sample_time": "s",
     "slip_rate_std": "1/sqrt(s)",
@@ -70,13 +71,24 @@ UNITS = {
     "slip_range": "-",
     "sweeps": "passes",
     "margin": "-",
-    "counts_per_revolution": "counts/rev",
-    "wheel_radius": "m",
-    "rate": "Hz",
-    "noise_std": "rad/s (gyro), m/s (speed source)",
-    "noise_bound": "rad/s (gyro), m/s (speed source); absent: unbounded",
-    "bias": "rad/s",
-    "dropout": "-",
+}
+#: The unit of every sensor field, as :class:`~slipbench.closedloop.sensors.Sensors` nests them.
+SENSOR_UNITS = {
+    "encoders": {"counts_per_revolution": "counts/rev", "wheel_radius": "m"},
+    "gyro": {
+        "rate": "Hz",
+        "noise_std": "rad/s",
+        "noise_bound": "rad/s; null: unbounded",
+        "bias": "rad/s",
+    },
+    "speed_source": {
+        "rate": "Hz",
+        "latency": "samples",
+        "noise_std": "m/s",
+        "noise_bound": "m/s; null: unbounded",
+        "dropout": "-",
+    },
+    "sample_time": "s",
 }
 
 
@@ -159,7 +171,10 @@ class EstimatorData:
             "estimator": self.name,
             "parameters": dataclasses.asdict(self.params),
             "sensors": dataclasses.asdict(self.sensors),
-            "units": UNITS,
+            "units": {
+                "parameters": {k: PARAMETER_UNITS[k] for k in vars(self.params)},
+                "sensors": SENSOR_UNITS,
+            },
             "provenance": provenance,
         }
 

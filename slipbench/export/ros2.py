@@ -8,7 +8,7 @@ import re
 from pathlib import Path
 
 from slipbench.errors import UsageError
-from slipbench.export.estimatordata import UNITS, EstimatorData
+from slipbench.export.estimatordata import PARAMETER_UNITS, SENSOR_UNITS, EstimatorData
 from slipbench.export.lawdata import LawData, slip_error_lines
 from slipbench.io import write_text
 
@@ -109,17 +109,20 @@ def _yaml_number(x) -> str:
     return mantissa + (f"e{exponent}" if exponent else "")
 
 
-def _yaml_fields(obj, indent: str) -> list[str]:
-    """``name: value`` lines of a dataclass's numeric fields (pairs as lists); an unbounded
-    (infinite) value is left out, with a comment."""
+def _yaml_fields(obj, units: dict, indent: str) -> list[str]:
+    """``name: value  # [unit]`` lines of a dataclass's numeric fields (pairs as lists); an
+    unbounded (infinite) value is left out, with a comment."""
     lines = []
     for name, value in vars(obj).items():
+        unit = units[name].split(";")[0]
         if isinstance(value, tuple):
-            lines.append(f"{indent}{name}: [{', '.join(_yaml_number(v) for v in value)}]")
+            text = f"[{', '.join(_yaml_number(v) for v in value)}]"
         elif isinstance(value, float) and not math.isfinite(value):
-            lines.append(f"{indent}# {name}: absent (unbounded)")
+            lines.append(f"{indent}# {name}: absent, unbounded [{unit}]")
+            continue
         else:
-            lines.append(f"{indent}{name}: {_yaml_number(value)}")
+            text = _yaml_number(value)
+        lines.append(f"{indent}{name}: {text}  # [{unit}]")
     return lines
 
 
@@ -132,26 +135,22 @@ def write_estimator_ros2(
     check_node(node)
     p = law.provenance
     s = estimator.sensors
-    units = "\n".join(
-        f"#   {name} [{UNITS[name]}]"
-        for name in (*vars(estimator.params), *vars(s.gyro), *vars(s.speed_source))
-        if name in UNITS
-    )
-    body = [f'      name: "{estimator.name}"', *_yaml_fields(estimator.params, "      ")]
+    body = [f'      name: "{estimator.name}"']
+    body += _yaml_fields(estimator.params, PARAMETER_UNITS, "      ")
     body.append("      sensors:")
-    body.append(f"        sample_time: {_yaml_number(s.sample_time)}")
+    body.append(f"        sample_time: {_yaml_number(s.sample_time)}  # [s]")
     for name in ("encoders", "gyro", "speed_source"):
         body.append(f"        {name}:")
-        body.extend(_yaml_fields(getattr(s, name), "          "))
+        body += _yaml_fields(getattr(s, name), SENSOR_UNITS[name], "          ")
     lines = "\n".join(body)
     text = f"""# slipbench slip estimator {estimator.name!r} as ROS 2 parameters, beside the law's
-# {prefix}_params.yaml (load both: --params-file {prefix}_params.yaml --params-file
+# {prefix}_params.yaml: load both (--params-file {prefix}_params.yaml --params-file
 # {prefix}_estimator_params.yaml).  Config {p["config_name"]!r}, config_sha256
-# {p["config_sha256"]}, slipbench {p["slipbench_version"]}, created {p["created_utc"]}.
+# {p["config_sha256"]},
+# slipbench {p["slipbench_version"]}, created {p["created_utc"]}.
 # The estimator is slipbench.closedloop.estimators.{estimator.name} (docs/guide/estimators.md),
-# the same as the C export {prefix}_estimator.c; the simulator's oracle reads the true slip and
-# has nothing to run on a robot.  Names and units:
-{units}
+# the same as the C export's {prefix}_estimator.c; units in brackets.  (The simulator's
+# oracle reads the true slip: it has nothing to run on a robot and is never exported.)
 {node}:
   ros__parameters:
     estimator:
