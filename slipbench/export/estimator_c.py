@@ -35,8 +35,9 @@ from slipbench.io import write_text
 __all__ = ["FLOAT_TOLERANCE", "estimator_files", "write_estimator_c"]
 
 #: The float build's tolerance on the estimate and half-width, relative to 1 + |value| (the
-#: double build's is 1e-12); measured in tests/export/test_estimator_export.py.
-FLOAT_TOLERANCE = 1e-4
+#: double build's is 1e-12).  Measured (tests/export/test_estimator_c.py): 1.5e-7 for both
+#: estimators on two sensor sets, with every flag equal.
+FLOAT_TOLERANCE = 1e-5
 
 
 def _wrapped(*paragraphs: str) -> str:
