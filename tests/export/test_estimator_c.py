@@ -103,7 +103,8 @@ def test_the_exported_c_equals_the_numpy_estimator(tmp_path, law, name, sensors,
     assert (int(n), got_name, got_precision) == (400, name, precision)
     limit = 1e-12 if precision == "double" else FLOAT_TOLERANCE
     assert float(tol) == limit
-    assert float(d_est) <= limit and float(d_half) <= limit
+    assert float(d_est) <= limit
+    assert float(d_half) <= limit
     assert (int(mismatches), refused) == (0, "yes")
 
 
@@ -134,7 +135,8 @@ def test_the_test_program_fails_on_a_wrong_vector(tmp_path, law):
     _build(tmp_path, "slipbench_estimator_test")
     proc = _run(tmp_path)
     assert proc.returncode == 1, proc.stdout
-    assert "vector 0: flags" in proc.stdout and "flag mismatches 1," in proc.stdout
+    assert "vector 0: flags" in proc.stdout
+    assert "flag mismatches 1," in proc.stdout
 
 
 @pytest.mark.parametrize("name", ["ekf", "interval"])
@@ -173,7 +175,8 @@ def test_the_estimator_is_clean_under_the_sanitizers_and_builds_with_cmake(tmp_p
             pytest.skip(f"no {argv[0]} on PATH")
         proc = run_child(argv, timeout=300)
         assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "robot1_estimator_vectors" in proc.stdout and "100% tests passed" in proc.stdout
+    assert "robot1_estimator_vectors" in proc.stdout
+    assert "100% tests passed" in proc.stdout
 
 
 def test_the_vectors_visit_every_case(law):
@@ -198,8 +201,10 @@ def test_the_vectors_visit_every_case(law):
     gyro_samples, speed_valid, speed_samples = v.counts.T
     assert (speed_valid[tunnel] == 0).all()
     lost = (speed_samples > 0) & (speed_valid == 0)
-    assert lost[phase["curves"]].any() and lost[phase["curves again"]].any()
-    assert (gyro_samples == 0).any() and (gyro_samples > 0).any()
+    assert lost[phase["curves"]].any()
+    assert lost[phase["curves again"]].any()
+    assert (gyro_samples == 0).any()  # the 4 Hz gyro is stale in some samples
+    assert (gyro_samples > 0).any()
     assert (v.inputs[phase["standstill"], :2] == 0).all()
     assert (v.inputs[phase["pivot on the left wheel"], 1] == 0).all()
     lo, hi = v.estimate - v.half_width, v.estimate + v.half_width
