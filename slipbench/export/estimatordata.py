@@ -11,7 +11,6 @@ exported estimator from a config's ``simulation.estimator`` and ``simulation.sen
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from slipbench.closedloop.estimators.interval import IntervalParams
 from slipbench.closedloop.plants.body import RADIUS_PER_BASE
 from slipbench.closedloop.sensors import Encoders, Gyro, Sensors, SpeedSource
 from slipbench.errors import ArtifactError, UsageError
+from slipbench.export.lawdata import read_schema_json
 from slipbench.io import json_text, write_text
 
 __all__ = [
@@ -264,16 +264,7 @@ def load_estimator(path: Path | str) -> EstimatorData:
         For a file that is missing, not JSON, of another schema or estimator, or with missing
         or malformed fields.
     """
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        msg = f"{path}: not a readable estimator file ({exc})"
-        raise ArtifactError(msg) from exc
-    if not isinstance(data, dict) or data.get("schema") != ESTIMATOR_SCHEMA:
-        found = data.get("schema") if isinstance(data, dict) else None
-        msg = f"{path}: schema {found!r}, expected {ESTIMATOR_SCHEMA!r}"
-        raise ArtifactError(msg)
+    data = read_schema_json(Path(path), ESTIMATOR_SCHEMA, "estimator")
     try:
         cls = EXPORTED[data["estimator"]]
         s = data["sensors"]

@@ -18,7 +18,14 @@ from slipbench.design.tolerance import SCOPE
 from slipbench.errors import ArtifactError
 from slipbench.io import json_text, utc_timestamp, write_text
 
-__all__ = ["JSON_SCHEMA", "LawData", "load_law", "slip_error_lines", "write_json"]
+__all__ = [
+    "JSON_SCHEMA",
+    "LawData",
+    "load_law",
+    "read_schema_json",
+    "slip_error_lines",
+    "write_json",
+]
 
 JSON_SCHEMA = "slipbench.law/1"
 
@@ -135,6 +142,26 @@ def write_json(data: LawData, out: Path, *, prefix: str) -> list[Path]:
     return [write_text(Path(out) / f"{prefix}.json", text)]
 
 
+def read_schema_json(path: Path, schema: str, what: str) -> dict:
+    """The JSON object of ``path`` if its ``schema`` is ``schema``.
+
+    Raises
+    ------
+    ArtifactError
+        For a file that is missing or not JSON (naming it a ``what`` file), or of another schema.
+    """
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        msg = f"{path}: not a readable {what} file ({exc})"
+        raise ArtifactError(msg) from exc
+    if not isinstance(data, dict) or data.get("schema") != schema:
+        found = data.get("schema") if isinstance(data, dict) else None
+        msg = f"{path}: schema {found!r}, expected {schema!r}"
+        raise ArtifactError(msg)
+    return data
+
+
 def load_law(path: Path | str) -> Law:
     """The law of a ``slipbench.law/1`` JSON file (``slipbench export --format json``).
 
@@ -144,15 +171,7 @@ def load_law(path: Path | str) -> Law:
         For a file that is missing, not JSON, of another schema, or with misshapen arrays.
     """
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        msg = f"{path}: not a readable law file ({exc})"
-        raise ArtifactError(msg) from exc
-    if not isinstance(data, dict) or data.get("schema") != JSON_SCHEMA:
-        found = data.get("schema") if isinstance(data, dict) else None
-        msg = f"{path}: schema {found!r}, expected {JSON_SCHEMA!r}"
-        raise ArtifactError(msg)
+    data = read_schema_json(path, JSON_SCHEMA, "law")
     try:
         vertices = np.asarray(data["vertices"], dtype=float)
         gains = np.asarray(data["gains"], dtype=float)

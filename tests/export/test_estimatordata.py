@@ -39,25 +39,15 @@ BOUNDS = [
     "simulation.sensors.gyro.noise_bound=0.006",
     "simulation.sensors.speed_source.noise_bound=0.05",
 ]
+#: The files of each format: the estimator's, and the law's alone (the export of the oracle).
 ESTIMATOR_FILES = {
-    "c": {
-        "slipbench_estimator.h",
-        "slipbench_estimator.c",
-        "slipbench_estimator_test_vectors.h",
-        "slipbench_estimator_test.c",
-    },
+    "c": {f"slipbench_estimator{end}" for end in (".h", ".c", "_test_vectors.h", "_test.c")},
     "ros2": {"slipbench_estimator_params.yaml"},
     "json": {"slipbench_estimator.json"},
 }
 LAW_FILES = {
-    "c": {
-        "slipbench_law.h",
-        "slipbench_law.c",
-        "slipbench_test_vectors.h",
-        "slipbench_test.c",
-        "Makefile",
-        "CMakeLists.txt",
-    },
+    "c": {f"slipbench_{end}" for end in ("law.h", "law.c", "test_vectors.h", "test.c")}
+    | {"Makefile", "CMakeLists.txt"},
     "ros2": {"slipbench_params.yaml"},
     "json": {"slipbench.json"},
 }
