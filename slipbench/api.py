@@ -466,7 +466,9 @@ def export_law(
     ``source`` is certified gains, an artefact (``.h5``, re-checked) or a config (with
     ``overrides``; its artefact is reused or synthesised first, as :func:`compare` does).
     ``out_dir`` defaults to ``out/<name>/export-<fmt>``; it is written atomically, and an
-    unwritable one fails before any solve.  Returns an :class:`ExportResult`.
+    unwritable one fails before any solve.  The config's ``simulation.estimator`` (an
+    artefact's: the config it stores), when ``ekf`` or ``interval``, is exported beside the
+    law in the same format.  Returns an :class:`ExportResult`.
     """
     from slipbench.experiments import tasks
 

@@ -37,7 +37,9 @@ def export(
 ) -> None:
     """Export the certified law (42)-(44): C99 with a Makefile, CMake and test vectors; ROS 2
     parameters; or JSON (slipbench.load_law reads it). Units m, s, rad, m/s; see
-    docs/guide/export.md. Only a design whose certificate passes is exported.
+    docs/guide/export.md. Only a design whose certificate passes is exported. A config whose
+    simulation.estimator is ekf or interval gets that estimator beside the law, in the same
+    format (docs/guide/estimators.md, "On the robot").
     """
     result = api.export_law(
         source, out, fmt, precision=precision, prefix=prefix, node=node, overrides=set_
