@@ -39,7 +39,7 @@ __all__ = [
 #: non-finite input (the C step's own: it then leaves its state alone).
 FLAG_UNOBSERVABLE, FLAG_INCONSISTENT, FLAG_NONFINITE = 1, 2, 4
 
-VECTOR_SEED = 20_260_33
+VECTOR_SEED = 2_026_033
 MIN_DROPOUT = 0.2
 
 #: The run's phases: (name, samples).

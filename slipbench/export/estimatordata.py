@@ -131,8 +131,7 @@ class EstimatorData:
     sensors: Sensors
 
     def __post_init__(self) -> None:
-        names = {cls: name for name, cls in EXPORTED.items()}
-        if type(self.params) not in names:
+        if type(self.params) not in EXPORTED.values():
             found = type(self.params).__name__
             check_exportable("oracle" if found == "OracleParams" else found)
         if self.params.latency != self.sensors.speed_source.latency:
