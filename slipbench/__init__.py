@@ -18,7 +18,11 @@ The public API (each name documented, with examples, in :mod:`slipbench.api`):
   :class:`SweepResult`;
 * :func:`margins` -- how much delay, motor lag, ramp and model error each controller survives:
   :class:`MarginsResult`;
-* :func:`write_report`, :func:`metrics_json` -- report.html and metrics.json of a result;
+* :class:`MonteCarlo`, :class:`Record`, :class:`Executor`, :class:`LogInput` -- the typed run
+  requests of :func:`compare`, :func:`margins` and :func:`sweep` (runs and seed, what to keep,
+  where to run, a recorded log), each checked once when it is made;
+* :func:`write_report`, :func:`metrics_json` -- report.html and metrics.json of a result
+  (also its ``.write(out_dir, report=command)`` and ``.to_json()``);
 * :func:`regress`, :func:`bench` -- the stored regression cases, the benchmark;
 * :func:`controller_names`, :func:`presets`, :func:`init_config` -- what can be run, and the
   commented configs of ``slipbench init``.
@@ -38,6 +42,7 @@ _ELSEWHERE = {
     "load_law": "slipbench.export.lawdata",
     "CertifiedGains": "slipbench.design.gains",
     "CompareResult": "slipbench.experiments.compare",
+    "metrics_json": "slipbench.experiments.compare",
     "Config": "slipbench.config.schema",
     "Law": "slipbench.design.law",
     "SlipbenchError": "slipbench.errors",
@@ -59,6 +64,10 @@ __all__ = [  # noqa: RUF022 (the order of the docstring)
     "sweep",
     "parse_grid",
     "margins",
+    "MonteCarlo",
+    "Record",
+    "Executor",
+    "LogInput",
     "write_report",
     "metrics_json",
     "regress",

@@ -7,6 +7,7 @@ import ast
 import csv
 import doctest
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from slipbench.config import Config
 from slipbench.design import certificate, law, spec
 from slipbench.design.model import wheel_speeds
 from slipbench.errors import UsageError
+from slipbench.experiments import requests
 
 from .conftest import ROOT
 
@@ -32,12 +34,32 @@ def test_every_public_name_resolves_and_is_documented():
         assert "Examples" in getattr(slipbench, name).__doc__, name
 
 
+def _elsewhere_doctests() -> list[doctest.DocTest]:
+    """The examples of the API's names defined in the modules that own them (the façade
+    imports them; ``doctest.testmod(slipbench.api)`` finds only its own)."""
+    finder, tests = doctest.DocTestFinder(), []
+    for name in slipbench.api.__all__:
+        obj = getattr(slipbench.api, name)
+        owner = getattr(obj, "__module__", None)
+        if owner in (None, "slipbench.api") or not callable(obj):
+            continue
+        module = sys.modules[owner]
+        tests += finder.find(obj, f"slipbench.api.{name}", module=module, globs=vars(module))
+    return [t for t in tests if t.examples]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("module", [slipbench.api, law], ids=["api", "law"])
+@pytest.mark.parametrize("module", [slipbench.api, law, requests], ids=["api", "law", "requests"])
 def test_docstring_examples_run(workdir, module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS, verbose=False)
-    assert result.attempted >= (10 if module is slipbench.api else 2)
-    assert result.failed == 0
+    attempted, failed = result.attempted, result.failed
+    if module is slipbench.api:
+        runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS, verbose=False)
+        for test in _elsewhere_doctests():
+            runner.run(test)
+        attempted, failed = attempted + runner.tries, failed + runner.failures
+    assert attempted >= (10 if module is slipbench.api else 2)
+    assert failed == 0
 
 
 def readme_api_snippet() -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -74,28 +75,36 @@ def _apart(out_dir: Path, bag: Path, bag_dir: Path) -> None:
         raise UsageError(msg)
 
 
-def _run(
-    cfg,
-    source,
-    gains,
-    runs,
-    seed,
-    names,
-    out_dir: Path,
-    no_plots: bool,
-    trace: bool,
-    executor: dict | None = None,
-    *,
-    include_log: Path | None = None,
-    log_label: str | None = None,
-    log_topics: dict[str, str] | None = None,
-    html: bool = True,
-    json_out: bool = False,
-    bag: Path | None = None,
-    bag_storage: str | None = None,
-    force: bool = False,
-):
-    """Prepare (every check that needs no file), stage the outputs, run, write; print.
+@dataclass(frozen=True)
+class _Outputs:
+    """What a compare or sim writes and prints (its options checked when it is made)."""
+
+    out_dir: Path
+    plots: bool
+    html: bool
+    json: bool = False
+    trace: bool = False
+    bag: api.BagOutput | None = None
+
+    @classmethod
+    def of(cls, cfg, out_dir: Path, no_plots: bool, no_html: bool, **options) -> _Outputs:
+        """The outputs of these options; an existing or misnamed ``--bag``, or one in the place
+        of ``--out``, fails here, before any work."""
+        bag, bag_storage = options.pop("bag", None), options.pop("bag_storage", None)
+        force = options.pop("force", False)
+        target = None
+        if bag is not None:
+            target = api.BagOutput.of(bag, bag_storage, force=force, config=cfg)
+            _apart(out_dir, bag, target.path)
+        elif bag_storage is not None or force:
+            msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
+            raise UsageError(msg)
+        return cls(out_dir, not no_plots, not no_html, bag=target, **options)
+
+
+def _run(prep_args: tuple, gains, mc, executor, log, out: _Outputs) -> None:
+    """Prepare (``prep_args``: config, controllers, source; every check that needs no file),
+    stage the outputs, run the compare, write them; print.
 
     With figures, their worker processes are started first (they import matplotlib while this
     one simulates) and draw them while the tables are written.
@@ -103,92 +112,82 @@ def _run(
     import time
     from contextlib import nullcontext
 
-    common.QUIET_STDOUT = json_out
-    with api.figure_pool() if not no_plots else nullcontext() as pool:
+    cfg, names, source = prep_args
+    common.QUIET_STDOUT = out.json
+    # run 0 draws the figures and is trace.csv; a bag holds the first KEEP_TRACES runs
+    record = api.Record(traces=1 if out.bag is None else api.KEEP_TRACES, bands=out.plots)
+    with api.figure_pool() if out.plots else nullcontext() as pool:
         prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
-        if bag is not None:  # an existing or misnamed bag fails here too
-            bag_dir, bag_storage = api.bag_target(bag, bag_storage, force=force, config=cfg)
-            _apart(out_dir, bag, bag_dir)
-        elif bag_storage is not None or force:
-            msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
-            raise UsageError(msg)
-        n_runs = cfg.simulation.runs if runs is None else runs
         # fails here, before any solve, if --out is unwritable
-        with staged_output(out_dir) as stage:
+        with staged_output(out.out_dir) as stage:
             steps = prep.scenario.steps * len(prep.controllers)
             # with --json, a verbose solver's log (a solve for the gains) goes to stderr
-            with progress(steps, "simulating") as step, stdout_to_stderr(json_out):
+            with progress(steps, "simulating") as step, stdout_to_stderr(out.json):
                 t0 = time.perf_counter()
                 result = api.compare(
                     prep,
                     gains,
-                    runs=n_runs,
-                    seed=seed,
+                    mc=mc,
+                    record=record,
+                    executor=executor,
+                    log=log,
                     on_step=lambda name, k: step(description=name),
-                    include_log=include_log,
-                    log_label=log_label,
-                    log_topics=log_topics,
-                    # run 0 draws the figures and is trace.csv; a bag holds the first KEEP_TRACES
-                    keep=1 if bag is None else api.KEEP_TRACES,
-                    bands=not no_plots,
-                    **(executor or {}),
                 )
                 elapsed = time.perf_counter() - t0
             title = None
-            if trace:
+            if out.trace:
                 name = next(iter(result.traces))
                 result.traces[name].write_csv(stage / "trace.csv")
                 title = f"{cfg.name}: {name}, run 0 of seed {result.seed}"
-            written = result.write(stage, plots=not no_plots, title=title, pool=pool)
-            if html:
-                figures = [p for p in written if p.suffix == ".png"]
-                written.append(api.write_report(result, stage, figures, command_line()))
-            if bag is not None:  # inside the stage: a failed bag publishes nothing
+            report = command_line() if out.html else None
+            written = result.write(stage, plots=out.plots, title=title, pool=pool, report=report)
+            if out.bag is not None:  # inside the stage: a failed bag publishes nothing
                 t_bag = time.perf_counter()
-                bag_dir = result.write_bag(bag_dir, storage=bag_storage, force=force)
+                bag_dir = result.write_bag(out.bag)
                 bag_s = time.perf_counter() - t_bag
-        if result.gains_note:
-            echo(result.gains_note)
-        for note in prep.notes:  # what reading a recorded reference assumed
-            typer.echo(f"slipbench: warning: {note}", err=True)
-        warning = result.initial_error_warning()
-        if warning:
-            typer.echo(f"slipbench: warning: {warning}", err=True)
-        for name, why in result.left_out.items():
-            typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
-        for warning in result.log_warnings:
-            typer.echo(f"slipbench: warning: {warning}", err=True)
-        echo(result.table(title).rstrip())
-        echo()
-        n_ctrl = len(result.summaries) - len(result.logs)
+    _print(result, prep, out, written, title, elapsed)
+    if out.bag is not None:
+        size = sum(f.stat().st_size for f in bag_dir.iterdir())
+        storage = out.bag.storage
         echo(
-            f"simulated {n_runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "
-            f"({n_runs / max(elapsed, 1e-9):.4g} runs/s, gains included)"
+            f"bag:    {bag_dir}/ (rosbag2, {storage}, {size / 1e6:.3g} MB, "
+            f"written in {bag_s:.2f} s; open {bag_dir}/{bag_dir.name}"
+            f"{'.mcap' if storage == 'mcap' else '.db3'} in Foxglove, or ros2 bag play)"
         )
-        if trace:
-            echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps + 1} rows, samples 0..N)")
-        else:
-            echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
-        figures = [p for p in written if p.suffix == ".png"]
-        if figures:
-            echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
-        if html:
-            echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
-        if bag is not None:
-            size = sum(f.stat().st_size for f in bag_dir.iterdir())
-            echo(
-                f"bag:    {bag_dir}/ (rosbag2, {bag_storage}, {size / 1e6:.3g} MB, "
-                f"written in {bag_s:.2f} s; open {bag_dir}/{bag_dir.name}"
-                f"{'.mcap' if bag_storage == 'mcap' else '.db3'} in Foxglove, or ros2 bag play)"
-            )
-        if json_out:
-            import json
+    if out.json:
+        body = result.to_json()
+        body["out"] = str(out.out_dir)
+        if out.bag is not None:
+            body["bag"] = str(bag_dir)
+        typer.echo(json_text(body))
 
-            body = json.loads(api.metrics_json(result))
-            body["out"] = str(out_dir)
-            if bag is not None:
-                body["bag"] = str(bag_dir)
-            typer.echo(json_text(body))
+
+def _print(result, prep, out: _Outputs, written, title, elapsed: float) -> None:
+    """The notes and warnings of a compare, its table, and where its files are."""
+    if result.gains_note:
+        echo(result.gains_note)
+    warnings = list(prep.notes)  # what reading a recorded reference assumed
+    warnings += [w for w in (result.initial_error_warning(),) if w]
+    warnings += [f"{name} left out: {why}" for name, why in result.left_out.items()]
+    for warning in (*warnings, *result.log_warnings):
+        typer.echo(f"slipbench: warning: {warning}", err=True)
+    echo(result.table(title).rstrip())
+    echo()
+    n_ctrl = len(result.summaries) - len(result.logs)
+    echo(
+        f"simulated {result.runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "
+        f"({result.runs / max(elapsed, 1e-9):.4g} runs/s, gains included)"
+    )
+    out_dir = out.out_dir
+    if out.trace:
+        echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps + 1} rows, samples 0..N)")
+    else:
+        echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
+    figures = [p for p in written if p.suffix == ".png"]
+    if figures:
+        echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
+    if out.html:
+        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
 
 
 def compare(
@@ -265,35 +264,14 @@ def compare(
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name
     names = controller_list(controllers)
-    topics = log_topic_map(log_topic)
-    if include_log is None and (log_topic or log_label is not None):
-        option = "--log-topic" if log_topic else "--log-label"
-        msg = f"{option} is for a recorded run: it needs --include-log"
-        raise UsageError(msg)
-    # the options checked (an address connected to) before any work
-    for warning in api.scheduler_warnings(scheduler, workers, chunk, "compare"):
+    log = api.LogInput.of(include_log, log_label, log_topic_map(log_topic))
+    # the options checked (an address connected to, once) before any work
+    executor = api.Executor.of(scheduler, workers, chunk, command="compare")
+    for warning in executor.warnings:
         typer.echo(f"slipbench: warning: {warning}", err=True)
-    executor = {"scheduler": scheduler, "workers": workers, "chunk": chunk}
-    _run(
-        cfg,
-        config,
-        gains,
-        runs,
-        seed,
-        names,
-        out_dir,
-        no_plots,
-        trace=False,
-        executor=executor,
-        include_log=include_log,
-        log_label=log_label,
-        log_topics=topics,
-        html=not no_html,
-        json_out=json_out,
-        bag=bag,
-        bag_storage=bag_storage,
-        force=force,
-    )
+    bag_options = {"bag": bag, "bag_storage": bag_storage, "force": force, "json": json_out}
+    outputs = _Outputs.of(cfg, out_dir, no_plots, no_html, **bag_options)
+    _run((cfg, names, config), gains, api.MonteCarlo.of(cfg, runs, seed), executor, log, outputs)
 
 
 def sim(
@@ -325,18 +303,7 @@ def sim(
     """
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
-    _run(
-        cfg,
-        config,
-        gains,
-        1,
-        seed,
-        [controller],
-        out_dir,
-        no_plots,
-        trace=True,
-        html=not no_html,
-        bag=bag,
-        bag_storage=bag_storage,
-        force=force,
-    )
+    bag_options = {"bag": bag, "bag_storage": bag_storage, "force": force, "trace": True}
+    outputs = _Outputs.of(cfg, out_dir, no_plots, no_html, **bag_options)
+    mc = api.MonteCarlo.of(cfg, 1, seed)
+    _run((cfg, [controller], config), gains, mc, api.Executor(), None, outputs)

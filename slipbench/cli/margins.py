@@ -101,7 +101,8 @@ def margins(
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / "margins"
     names = controller_list(controllers)
-    for warning in api.scheduler_warnings(scheduler, workers, None, "margins"):
+    executor = api.Executor.of(scheduler, workers, command="margins")  # probed once, here
+    for warning in executor.warnings:
         typer.echo(f"slipbench: warning: {warning}", err=True)
     t0 = time.perf_counter()
     with staged_output(out_dir) as stage:  # an unwritable --out fails here, before any solve
@@ -110,17 +111,14 @@ def margins(
                 cfg,
                 gains,
                 controllers=names,
-                runs=runs,
-                seed=seed,
+                mc=api.MonteCarlo.of(cfg, runs, seed),
                 axes=axes,
                 criterion=criterion,
-                scheduler=scheduler,
-                workers=workers,
+                executor=executor,
             )
-        written = result.write(stage, plots=not no_plots)
-        if not no_html:
-            figures = [p for p in written if p.suffix == ".png"]
-            written.append(api.write_report(result, stage, figures, command_line()))
+        written = result.write(
+            stage, plots=not no_plots, report=None if no_html else command_line()
+        )
     elapsed = time.perf_counter() - t0
     if result.gains_note:
         echo(result.gains_note)
@@ -140,8 +138,4 @@ def margins(
     if not no_html:
         echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
     if json_out:
-        import json
-
-        body = json.loads(api.margins_json(result))
-        body["out"] = str(out_dir)
-        typer.echo(json_text(body))
+        typer.echo(json_text({**result.to_json(), "out": str(out_dir)}))

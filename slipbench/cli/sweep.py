@@ -95,13 +95,13 @@ def sweep(
     installed, and figures. Units as in the config; mu is the certified cost bound.
     """
     axes = api.parse_grid(grid or [], grid_file)
-    where = api.describe_scheduler(scheduler, workers, "sweep")  # checked before any work
-    for warning in api.scheduler_warnings(scheduler, workers, None, "sweep"):
+    executor = api.Executor.of(scheduler, workers, command="sweep")  # checked before any work
+    for warning in executor.warnings:
         typer.echo(f"slipbench: warning: {warning}", err=True)
     base_cfg = api.load_config(config, set_)
     n_points = math.prod(len(a.values) for a in axes)
     out_dir = out if out is not None else Path("out") / base_cfg.name / "sweep"
-    echo(f"sweep of {n_points} points over {', '.join(a.key for a in axes)} {where}")
+    echo(f"sweep of {n_points} points over {', '.join(a.key for a in axes)} {executor.description}")
     counts = {"computed": 0, "failed": 0, "cached": 0}
     with staged_output(out_dir) as stage, progress(n_points, "sweep") as step:
 
@@ -116,20 +116,15 @@ def sweep(
             base_cfg,
             axes,
             compare=compare,
-            runs=runs,
-            seed=seed,
+            mc=api.MonteCarlo.of(base_cfg, runs, seed),
             controllers=controllers,
-            scheduler=scheduler,
-            workers=workers,
+            executor=executor,
             cache=cache,
             force=force,
             on_result=on_result,
             metric=metric,
         )
-        written = result.write(stage, metric=metric)
-        if not no_html:
-            figures = [p for p in written if p.suffix == ".png"]
-            written.append(api.write_report(result, stage, figures, command_line()))
+        written = result.write(stage, metric=metric, report=None if no_html else command_line())
     for label, r in zip(result.labels(), result.results, strict=True):
         mu = f" mu {r.mu:.6g}" if r.mu is not None else ""
         reason = f": {r.reason}" if r.reason else ""

@@ -41,6 +41,7 @@ __all__ = [
     "Sizes",
     "Spread",
     "Target",
+    "bench",
     "run_bench",
     "spread",
 ]
@@ -975,3 +976,26 @@ def run_bench(
         Target(k, v, f"{TARGETS[k][0]} {TARGETS[k][1]:g}", met(k, v)) for k, v in checks.items()
     )
     return BenchReport(figures, details, targets, smoke=smoke)
+
+
+def bench(
+    config: Path | str,
+    repeats: int = 3,
+    *,
+    log: Callable[[str], None] | None = None,
+    smoke: bool = False,
+) -> BenchReport:
+    """Benchmark synth, re-solves, scheduling, the closed loop and compare (minutes): a
+    :class:`BenchReport` (``.figures``, ``.details``, ``.targets``, ``.smoke``, ``.to_json()``)
+    of the config ``config``; ``log(line)`` per section.  ``smoke``: every section once with
+    tiny sizes and the current kernel cache (seconds; no robust synthesis): a check that it
+    runs, whose figures are not measurements and whose targets are not judged (``met`` None).
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> report = slipbench.bench("configs/paper.yaml", smoke=True)  # doctest: +SKIP
+    >>> report.smoke, sorted(report.figures)[:1]  # doctest: +SKIP
+    (True, ['compare_1000_runs_s'])
+    """
+    return run_bench(Path(config), repeats, log=log or (lambda s: None), smoke=smoke)

@@ -1,8 +1,12 @@
 """Run the registered controllers of a prepared experiment on shared noise, and summarise.
 
-No printing here: ``run_compare`` returns a :class:`CompareResult`, which carries its own
-views (the metrics rows, a Markdown table for Jupyter, :meth:`CompareResult.write` for the files
-``slipbench compare`` writes).
+:func:`run_compare` is the pipeline of ``slipbench compare`` and :func:`slipbench.compare`: the
+typed requests (:mod:`slipbench.experiments.requests`, checked when they were made) go in
+unchanged, the memory budget and a recorded log are checked, then the gains are obtained (the
+first step that may solve or write) and :func:`simulate_compare` runs.  No printing here: a
+:class:`CompareResult` carries its own views (the metrics rows, a Markdown table for Jupyter,
+:meth:`CompareResult.to_json`, :meth:`CompareResult.write` for the files ``slipbench compare``
+writes, :meth:`CompareResult.write_bag`, :meth:`CompareResult.plot`).
 """
 
 from __future__ import annotations
@@ -22,10 +26,19 @@ from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summ
 from slipbench.closedloop.simulate import Scenario, simulate
 from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.design.gains import CertifiedGains
-from slipbench.experiments.parallel import IN_PROCESS, map_tasks, resolve_scheduler, worker_count
+from slipbench.errors import UsageError
+from slipbench.experiments.parallel import map_tasks, worker_count
 from slipbench.experiments.prepare import Prepared
+from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record
 
-__all__ = ["CompareResult", "MetricRow", "run_compare", "unavailable"]
+__all__ = [
+    "CompareResult",
+    "MetricRow",
+    "metrics_json",
+    "run_compare",
+    "simulate_compare",
+    "unavailable",
+]
 
 
 class MetricRow(NamedTuple):
@@ -52,8 +65,8 @@ class CompareResult:
         The design the LMI controllers used.
     traces : dict of str to Traces
         Per controller, every run up to ``CHUNK_RUNS`` runs; beyond, the first
-        :data:`~slipbench.api.KEEP_TRACES` (memory); the first ``keep`` if ``run_compare``
-        was given one.
+        :data:`~slipbench.api.KEEP_TRACES` (memory); the first ``Record.traces`` if the
+        compare was given one.
     per_run : dict of str to dict of str to (runs,) arrays
         Per controller and metric (``slipbench.closedloop.metrics.METRICS``).
     summaries : dict of str to dict of str to Summary
@@ -62,7 +75,7 @@ class CompareResult:
         Monte Carlo runs and root seed.
     bands : dict of str to Bands
         Per controller, the figures' median and 5-95 % bands over every run (empty when
-        ``run_compare`` was told ``bands=False``).
+        the compare was given ``Record(bands=False)``).
     gains_note : str
         How the gains were obtained (e.g. synthesised first), for the caller to print.
     left_out : dict of str to str
@@ -129,7 +142,6 @@ class CompareResult:
         its ``warnings`` added to ``log_warnings``."""
         from dataclasses import replace
 
-        from slipbench.errors import UsageError
         from slipbench.experiments.score import summaries_of
 
         if label in self.summaries:
@@ -173,6 +185,14 @@ class CompareResult:
             "does not cover these runs"
         )
 
+    def to_json(self) -> dict:
+        """The object of ``metrics.json`` (and of ``slipbench compare --json``): the label,
+        provenance (:meth:`meta`), units and every summary; a non-finite number is written as
+        null."""
+        from slipbench.report.tables import metrics_document
+
+        return metrics_document(self.summaries, self.meta())
+
     def meta(self) -> dict:
         """What ``metrics.json`` records besides the numbers."""
         g = self.gains
@@ -195,9 +215,16 @@ class CompareResult:
         }
 
     def write(
-        self, out_dir: Path | str, *, plots: bool = True, title: str | None = None, pool=None
-    ):
-        """Write metrics.csv/.md/.json, per_run.csv and (with ``plots``) the PNG figures.
+        self,
+        out_dir: Path | str,
+        *,
+        plots: bool = True,
+        title: str | None = None,
+        pool=None,
+        report: str | None = None,
+    ) -> list[Path]:
+        """Write metrics.csv/.md/.json, per_run.csv, (with ``plots``) the PNG figures and (with
+        ``report``, the command line it records; ``""`` for none) report.html.
 
         ``pool``: a ``slipbench.report.figures.FigurePool`` drawing the figures in its
         processes while the tables are written.  Every file is written atomically; returns the
@@ -216,27 +243,45 @@ class CompareResult:
         ]
         if figures is not None:
             written += figures()
+        if report is not None:
+            written.append(
+                self.write_report(out, [p for p in written if p.suffix == ".png"], report)
+            )
         return written
 
-    def write_bag(
-        self, path: Path | str, *, storage: str | None = None, force: bool = False
-    ) -> Path:
-        """Write the first :data:`~slipbench.api.KEEP_TRACES` runs (or fewer, as many as were run)
-        of every
-        controller as a ROS 2 bag (``slipbench.report.bag``), all or nothing; returns the
-        rosbag2 directory.
+    def write_report(self, out_dir: Path | str, figures=(), command: str = "") -> Path:
+        """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+        ``command`` that made it) into ``out_dir``; returns its path."""
+        from slipbench.io import write_text
+        from slipbench.report.html import compare_report
 
-        ``path`` ending in ``.mcap`` or ``.db3`` names the directory without the suffix
+        page = compare_report(self, list(figures), command)
+        return write_text(Path(out_dir) / "report.html", page)
+
+    def write_bag(
+        self, path: Path | str | BagOutput, *, storage: str | None = None, force: bool = False
+    ) -> Path:
+        """Write the first :data:`~slipbench.api.KEEP_TRACES` runs (or fewer, as many as were
+        kept) of every controller as a ROS 2 bag (``slipbench.report.bag``), all or nothing;
+        returns the rosbag2 directory.
+
+        ``path`` is a :class:`~slipbench.api.BagOutput` (checked before the runs), or a path:
+        one ending in ``.mcap`` or ``.db3`` names the directory without the suffix
         (``out/run.mcap`` writes ``out/run/run.mcap`` and ``out/run/metadata.yaml``);
         ``storage`` is ``"mcap"`` (default) or ``"sqlite3"``; an existing bag is replaced only
-        with ``force`` (:func:`~slipbench.api.bag_target`).
+        with ``force``.  The target is checked again here (it may have appeared meanwhile).
         """
         from slipbench import __version__
-        from slipbench.report.bag import bag_target, check_wheel_radius, write_bag
+        from slipbench.report.bag import write_bag
 
-        target, storage = bag_target(path, storage, force=force)
+        if not isinstance(path, BagOutput):
+            path = BagOutput.of(path, storage, force=force)
+        elif storage is not None or force:
+            msg = "storage and force are in the BagOutput given; give them there only"
+            raise UsageError(msg)
         prep = self.prepared
-        check_wheel_radius(prep.config.robot.wheel_radius, prep.spec.max_wheel_speed)
+        bag = BagOutput.of(path.path, path.storage, force=path.force, config=prep.config)
+        target, storage, force = bag.path, bag.storage, bag.force
         metadata = {
             "config": prep.source or prep.name,
             "config_name": prep.name,
@@ -270,8 +315,6 @@ class CompareResult:
         from slipbench.report.figures import FigurePool, figure_jobs
 
         if not self.bands:
-            from slipbench.errors import UsageError
-
             msg = "this compare computed no bands (bands=False): it has no figures to draw"
             raise UsageError(msg)
         spec = self.prepared.spec
@@ -350,55 +393,91 @@ def _chunk_summary(prep, gains, seed, first, runs, bins):
 
 def run_compare(
     prep: Prepared,
+    gains: CertifiedGains | Path | str | None = None,
+    mc: MonteCarlo | None = None,
+    record: Record | None = None,
+    executor: Executor | None = None,
+    *,
+    log: LogInput | None = None,
+    on_step: Callable[[str, int], None] | None = None,
+) -> CompareResult:
+    """The compare of ``prep``: its controllers on the same ``mc`` runs, summarised.
+
+    The requests were checked when they were made (``mc`` default: the config's
+    ``simulation.runs`` and ``seed``; ``record`` default :class:`Record`; ``executor`` default in
+    this process); here the memory budget is checked and ``log`` read, then ``gains`` are
+    obtained (:func:`~slipbench.experiments.gains.obtain_gains`, the first step that may solve
+    or write), the runs simulated (:func:`simulate_compare`) and the log scored as one more
+    column (:meth:`CompareResult.with_log`).
+
+    Raises
+    ------
+    UsageError
+        When the runs would not fit in memory or time (before any work), or ran out of memory.
+    """
+    from slipbench.experiments.gains import obtain_gains
+    from slipbench.experiments.memory import check_budget, memory_message
+    from slipbench.experiments.score import scored_log
+
+    mc = MonteCarlo.of(prep.config) if mc is None else mc
+    check_budget(mc.runs, prep.scenario.steps, len(prep.controllers))
+    table = None if log is None else log.read(prep.config)
+    certified, note = obtain_gains(prep, gains)  # the first step that may solve or write
+    scored = None if table is None else scored_log(prep, certified, table)
+    try:
+        result = simulate_compare(
+            prep, certified, mc, record, executor, on_step=on_step, gains_note=note
+        )
+    except MemoryError:
+        raise UsageError(memory_message(prep, mc.runs)) from None
+    if scored is not None:
+        result = result.with_log(log.name, scored[0], str(log.path), scored[1])
+    return result
+
+
+def simulate_compare(
+    prep: Prepared,
     gains: CertifiedGains,
-    runs: int,
-    seed: int,
+    mc: MonteCarlo,
+    record: Record | None = None,
+    executor: Executor | None = None,
     *,
     on_step: Callable[[str, int], None] | None = None,
     gains_note: str = "",
-    scheduler: str | None = None,
-    workers: int | None = None,
-    chunk: int | None = None,
-    keep: int | None = None,
-    bands: bool = True,
 ) -> CompareResult:
-    """Simulate every controller of ``prep`` on the same ``runs`` noise draws and summarise.
+    """Simulate every controller of ``prep`` on the same ``mc`` noise draws and summarise.
 
-    ``scheduler`` is :mod:`~slipbench.experiments.parallel`'s vocabulary: ``"none"`` (or None,
-    the default) in this process; with ``"local"`` (a new LocalCluster of ``workers``) or a
-    Dask scheduler address the runs are split into chunks of ``chunk`` runs (default:
-    runs / (4 x workers)) evaluated on the cluster; the per-run metrics are merged in run
-    order, so the summaries equal the serial ones (timings aside).  In process, more than
-    ``CHUNK_RUNS`` runs are done in chunks of that size the same way.  In both cases the
-    traces kept are those of the first :data:`~slipbench.api.KEEP_TRACES` runs, and the
-    figures' bands are
-    streamed over every run (:class:`~slipbench.closedloop.bands.BandAccumulator`, binned); in
-    a single chunk in process they are exact.
+    ``executor`` (default: in this process): in process, up to ``CHUNK_RUNS`` runs in one
+    chunk, more in chunks of that size; on Dask (``"local"``, a new LocalCluster of
+    ``executor.workers``, or a scheduler address) the runs are split into chunks of
+    ``executor.chunk`` runs (default: runs / (4 x workers)) evaluated on the cluster.  The
+    per-run metrics are merged in run order, so the summaries equal the serial ones (timings
+    aside).  In chunks the traces kept are those of the first
+    :data:`~slipbench.api.KEEP_TRACES` runs, and the figures' bands are streamed over every
+    run (:class:`~slipbench.closedloop.bands.BandAccumulator`, binned); in a single chunk in
+    process they are exact.
 
-    ``keep`` (>= 1) caps the runs whose full traces the result holds (a caller that draws the
-    figures needs run 0 only: less memory, and without ``bands`` the simulation records no more
-    than these); ``bands=False`` computes no bands (``result.bands`` is empty, nothing can be
-    plotted).  Neither changes a metric.
+    ``record`` (default :class:`Record`): ``traces`` caps the runs whose full traces the result
+    holds (a caller that draws the figures needs run 0 only: less memory, and without
+    ``bands`` the simulation records no more than these); ``bands=False`` computes no bands
+    (``result.bands`` is empty, nothing can be plotted).  Neither changes a metric.
     """
-    scheduler = resolve_scheduler(scheduler, workers, "compare")
+    record = Record() if record is None else record
+    executor = Executor() if executor is None else executor
+    runs, seed, keep, bands = mc.runs, mc.seed, record.traces, record.bands
     prep, left_out = _runnable(prep, gains)
-    if keep is not None and keep < 1:
-        from slipbench.errors import UsageError
-
-        msg = f"keep must be >= 1 (run 0 draws the figures), found {keep}"
-        raise UsageError(msg)
     from slipbench.closedloop.engine_policy import job
 
     # the engine is chosen for the whole job (every controller and chunk), not per simulation
     with job(runs * prep.scenario.steps * len(prep.controllers)):
-        if scheduler == IN_PROCESS and runs <= CHUNK_RUNS:
+        if executor.in_process and runs <= CHUNK_RUNS:
             keep = runs if keep is None else min(keep, runs)
             traces, per_run, all_bands = _whole(prep, gains, runs, seed, on_step, keep, bands)
-        elif scheduler == IN_PROCESS:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
+        elif executor.in_process:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
             traces, per_run, all_bands = _chunked(prep, gains, runs, seed, on_step, keep, bands)
         else:
             traces, per_run, all_bands = _distributed(
-                prep, gains, runs, seed, scheduler, workers, chunk, on_step, keep, bands
+                prep, gains, runs, seed, executor, on_step, keep, bands
             )
     summaries = {
         name: summarize_runs(m, np.asarray(m["diverged_fraction"]) > 0)
@@ -407,6 +486,22 @@ def run_compare(
     return CompareResult(
         prep, gains, traces, per_run, summaries, runs, seed, all_bands, gains_note, left_out
     )
+
+
+def metrics_json(result: CompareResult) -> str:
+    """The text of ``metrics.json`` of a :class:`~slipbench.CompareResult` (its
+    :meth:`~CompareResult.to_json` object: summaries and provenance).
+
+    Examples
+    --------
+    >>> import json, slipbench
+    >>> res = slipbench.compare("configs/paper.yaml", runs=2, controllers=["canudas"])
+    >>> json.loads(slipbench.metrics_json(res))["runs"]
+    2
+    """
+    from slipbench.report.tables import metrics_json as text
+
+    return text(result.summaries, result.meta())
 
 
 def unavailable(names, gains: CertifiedGains) -> dict[str, str]:
@@ -512,8 +607,8 @@ def _filled(first: NDArray, runs: int) -> NDArray:
     return out
 
 
-def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step, keep, with_bands):
-    size = chunk or max(1, -(-runs // (4 * worker_count(workers))))
+def _distributed(prep, gains, runs, seed, executor: Executor, on_step, keep, with_bands):
+    size = executor.chunk or max(1, -(-runs // (4 * worker_count(executor.workers))))
     # the first chunk here (its traces draw the figures and fix the band bins, so it is not
     # smaller than CHUNK_RUNS if there are as many runs; it drives the progress display)
     first_size = min(runs, max(size, CHUNK_RUNS))
@@ -530,5 +625,5 @@ def _distributed(prep, gains, runs, seed, scheduler, workers, chunk, on_step, ke
 
     args = [(prep, gains, seed, a, min(size, runs - a), bins) for a in starts[1:]]
     if args:
-        map_tasks(_chunk_summary, args, scheduler, workers, done)
+        map_tasks(_chunk_summary, args, executor.scheduler, executor.workers, done)
     return _finish(traces, [parts[a] for a in starts], accs, prep.controllers)

@@ -15,7 +15,7 @@ from slipbench.config import dump_yaml
 from slipbench.design.artifact import stored_identity
 from slipbench.design.gains import CertifiedGains, FixedDesign
 from slipbench.errors import ArtifactError, DesignInfeasible, SolverFailed
-from slipbench.experiments.prepare import Prepared
+from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.io import check_output_file
 
 __all__ = [
@@ -23,10 +23,12 @@ __all__ = [
     "default_artifact_path",
     "ensure_gains",
     "load_gains",
+    "obtain_gains",
     "reporting_slip_error",
     "solve",
     "solve_fixed",
     "solve_scheduled",
+    "synthesize",
 ]
 
 
@@ -127,18 +129,60 @@ def solve_fixed(spec, solver: str, solver_options: dict, *, problem=None) -> Fix
     return FixedDesign("certified", "", float(r.mu), r.P, r.S, r.gains[0].copy(), r.certificate)
 
 
-def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False) -> GainsOutcome:
-    """Reuse ``out`` if it holds a valid artefact for ``prep``; otherwise solve and write it.
+def synthesize(config) -> CertifiedGains:
+    """Solve the LMI problem (40) for ``config`` (a Config, a YAML path, or a
+    :func:`slipbench.prepare`) and certify the answer (nothing is written).
+
+    Returns :class:`~slipbench.CertifiedGains`: ``.mu``, ``.P``, ``.S``, ``.gains`` (16, 2, 3),
+    ``.vertices`` (16, 4), ``.certificate``, ``.config_sha256``, ``.save(path)``, ``.law()``,
+    and what it guarantees under slip-estimation error (:data:`~slipbench.api.SLIP_ERROR_SCOPE`):
+    ``.slip_error_tolerated`` and ``.analyse(slip_error=delta)`` (a
+    :class:`~slipbench.SlipAnalysis`).  Raises ``DesignRefused`` (meaningless design, nothing
+    solved), ``DesignInfeasible`` (``.groups`` names the constraint groups), ``SolverFailed`` or
+    ``DesignUncertified``.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> gains = slipbench.synthesize(slipbench.load_config("configs/paper.yaml"))
+    >>> round(gains.mu, 3), gains.gains.shape, gains.certificate.passed
+    (147.674, (16, 2, 3), True)
+    >>> law = gains.law()
+    >>> law([[0.0, 0.0, 0.0]], [[1.0, 1.0]], [[0.2, 0.2]])  # no error: v_ref / (1 - i)
+    array([[1.25, 1.25]])
+    >>> round(gains.slip_error_tolerated, 4)  # E(P) invariant for |i - i_hat| <= this
+    0.012
+    >>> a = gains.analyse(slip_error=0.01)
+    >>> a.invariant, round(a.ultimate_level, 3)
+    (True, 0.946)
+    """
+    return solve(prepare(config, closed_loop=False))
+
+
+def ensure_gains(config, out: Path | str | None = None, *, force: bool = False) -> GainsOutcome:
+    """Reuse the artefact ``out`` (default ``artifacts/<name>.h5``) if it is valid for
+    ``config`` (a Config, a YAML path, or a prepared experiment), else synthesise, certify and
+    write it (what ``slipbench synth`` does).  Returns a :class:`GainsOutcome`: ``.gains``,
+    ``.action`` (``"up-to-date"`` or ``"solved"``) and ``.reason`` (why a solve happened).
 
     Raises
     ------
-    DesignInfeasible, SolverFailed
-        From the solve.
+    DesignRefused, DesignInfeasible, SolverFailed
+        From the solve (nothing is written).
     DesignUncertified
         When the solver's answer fails the certificate (nothing is written).
     OutputError
         When ``out`` cannot be written.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> slipbench.ensure_gains("configs/paper.yaml").gains.path.as_posix()  # reused or written
+    'artifacts/paper.h5'
+    >>> slipbench.ensure_gains("configs/paper.yaml").action  # now it is there
+    'up-to-date'
     """
+    prep = prepare(config, closed_loop=False)
     out = Path(out) if out is not None else default_artifact_path(prep.name)
     reason = "--force given" if force else "no artefact yet"
     if not force and out.exists():
@@ -159,10 +203,29 @@ def ensure_gains(prep: Prepared, out: Path | None = None, *, force: bool = False
     return GainsOutcome(gains.at(out), "solved", reason)
 
 
-def load_gains(path: Path, prep: Prepared) -> CertifiedGains:
-    """Read a user-given artefact; it must belong to ``prep`` (else the message names both
-    configs and the command that makes the right artefact) and pass the re-check."""
+def load_gains(path: Path | str, config=None) -> CertifiedGains:
+    """Read a gain artefact (``.h5``) and re-check it: ``config`` (a Config, a YAML path, or a
+    prepared experiment), if given, is the config it must belong to (same ``config_sha256``;
+    else the message names both configs and the command that makes the right artefact); by
+    default the config stored in the artefact, whose hash must match.  ``ArtifactError`` when it
+    is missing, unreadable, edited, stale, or fails the certificate on load.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> cfg = slipbench.load_config("configs/paper.yaml")
+    >>> path = slipbench.synthesize(cfg).save("artifacts/doc-paper.h5")
+    >>> slipbench.load_gains(path, cfg).certificate.passed
+    True
+    >>> slipbench.load_gains(path, slipbench.load_config("configs/low_slip.yaml"))
+    Traceback (most recent call last):
+    ...
+    slipbench.errors.ArtifactError: artifacts/doc-paper.h5: ...
+    """
     path = Path(path)
+    if config is None:
+        return CertifiedGains.read(path)
+    prep = prepare(config, closed_loop=False)
     name, sha, _ = stored_identity(path)
     if sha != prep.config_sha256:
         config = prep.source or f"<the config of {prep.name!r}>"
@@ -173,3 +236,34 @@ def load_gains(path: Path, prep: Prepared) -> CertifiedGains:
         )
         raise ArtifactError(msg)
     return CertifiedGains.read(path, expected_sha256=prep.config_sha256, spec=prep.spec)
+
+
+def obtain_gains(prep: Prepared, gains: CertifiedGains | Path | str | None = None):
+    """The gains for ``prep`` and a note on how they were obtained (empty unless they were
+    synthesised now): certified gains (their config hash must match), an artefact path (read and
+    re-checked by :func:`load_gains`), or None: reuse ``artifacts/<name>.h5`` if valid, else
+    synthesise and write it (:func:`ensure_gains`).  The first step of a command that may solve
+    or write: every request is checked before it.
+
+    Returns
+    -------
+    (CertifiedGains, str)
+    """
+    if isinstance(gains, CertifiedGains):
+        if gains.config_sha256 != prep.config_sha256:
+            msg = (
+                f"the gains belong to another design (config_sha256 {gains.config_sha256[:12]}..., "
+                f"this config's is {prep.config_sha256[:12]}...)"
+            )
+            raise ArtifactError(msg)
+        return gains, ""
+    if gains is not None:
+        return load_gains(Path(gains), prep), ""
+    outcome = ensure_gains(prep)
+    note = ""
+    if outcome.action == "solved":
+        note = (
+            f"synthesised {outcome.gains.path} first ({outcome.reason}); "
+            f"mu = {outcome.gains.mu:.6g}, certificate passed"
+        )
+    return outcome.gains, note

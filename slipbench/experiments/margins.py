@@ -55,6 +55,7 @@ from slipbench.closedloop.plant import PlantModel
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import Prepared
+from slipbench.experiments.requests import Executor, MonteCarlo
 
 __all__ = [
     "AXES",
@@ -518,13 +519,38 @@ class MarginsResult:
     def _repr_markdown_(self) -> str:
         return self.table()
 
-    def write(self, out_dir, *, plots: bool = True) -> list:
-        """Write margins.csv/.md/.json and (with ``plots``) one PNG per axis; the paths."""
+    def to_json(self) -> dict[str, Any]:
+        """The object of margins.json (and of ``slipbench margins --json``): the provenance
+        (:meth:`meta`), the margins and every evaluation; a value that does not exist or is not
+        finite is written as null."""
+        from slipbench.report.margins import margins_document
+
+        return margins_document(self)
+
+    def write(self, out_dir, *, plots: bool = True, report: str | None = None) -> list:
+        """Write margins.csv/.md/.json, (with ``plots``) one PNG per axis and (with ``report``,
+        the command line it records) report.html; the paths."""
         from pathlib import Path
 
         from slipbench.report.margins import write_margins
 
-        return write_margins(self, Path(out_dir), plots=plots)
+        written = write_margins(self, Path(out_dir), plots=plots)
+        if report is not None:
+            written.append(
+                self.write_report(out_dir, [p for p in written if p.suffix == ".png"], report)
+            )
+        return written
+
+    def write_report(self, out_dir, figures=(), command: str = ""):
+        """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+        ``command`` that made it) into ``out_dir``; returns its path."""
+        from pathlib import Path
+
+        from slipbench.io import write_text
+        from slipbench.report.html import margins_report
+
+        page = margins_report(self, list(figures), command)
+        return write_text(Path(out_dir) / "report.html", page)
 
 
 def _evaluate_points(prep: Prepared, gains: CertifiedGains, points, noise, metric: str):
@@ -561,45 +587,62 @@ def _chunks(items: list, parts: int) -> list[list]:
 
 def run_margins(
     prep: Prepared,
-    gains: CertifiedGains,
-    axes: Sequence[str],
-    criterion: Criterion,
-    runs: int,
-    seed: int,
+    gains: CertifiedGains | Any = None,
+    mc: MonteCarlo | None = None,
+    executor: Executor | None = None,
     *,
-    scheduler: str = "none",
-    workers: int | None = None,
+    axes: Sequence[str] | str | None = None,
+    criterion: str | Criterion | None = None,
     on_round: Callable[[int, int], None] | None = None,
-    gains_note: str = "",
-    left_out: Mapping[str, str] | None = None,
 ) -> MarginsResult:
-    """Search every margin of ``prep``'s controllers on ``axes`` (checked names) with
-    ``criterion``; ``runs`` runs of root seed ``seed``, one noise draw for everything.
+    """Search every margin of ``prep``'s controllers on ``axes`` (default: every axis of
+    :data:`AXES`) with ``criterion`` (default :data:`DEFAULT_CRITERION`); ``mc``'s runs of its
+    root seed, one noise draw for everything (default: the config's ``simulation``).
 
-    Each round of the searches (the scans first, then one bisection midpoint per unresolved
-    search) is one batch of ``(controller, plant)`` simulations, run in this process
-    (``scheduler="none"``) or split into ``4 x workers`` chunks on Dask (``"local"`` or an
-    address, :func:`~slipbench.experiments.parallel.map_tasks`).  ``on_round(round,
-    simulations)`` is called before each round.
+    The axes, the criterion and the memory budget are checked first, then ``gains`` are
+    obtained (:func:`~slipbench.experiments.gains.obtain_gains`, the first step that may solve
+    or write) and the controllers the design cannot run are left out.  Each round of the
+    searches (the scans first, then one bisection midpoint per unresolved search) is one batch
+    of ``(controller, plant)`` simulations, run in this process or, with a Dask ``executor``
+    (``"local"`` or an address), split into ``4 x workers`` chunks on one client
+    (:func:`~slipbench.experiments.parallel.map_tasks`).  ``on_round(round, simulations)`` is
+    called before each round.
     """
-    from slipbench.experiments.parallel import IN_PROCESS, dask_client
+    from slipbench.experiments.compare import unavailable
+    from slipbench.experiments.gains import obtain_gains
+    from slipbench.experiments.memory import check_budget
+    from slipbench.experiments.parallel import dask_client
 
-    if scheduler == IN_PROCESS:
-        return _run_margins(prep, gains, axes, criterion, runs, seed, scheduler, workers,
-                            on_round, gains_note, left_out, None)  # fmt: skip
+    names = parse_axes(axes)
+    crit = parse_criterion(DEFAULT_CRITERION if criterion is None else criterion)
+    mc = MonteCarlo.of(prep.config) if mc is None else mc
+    executor = Executor() if executor is None else executor
+    check_budget(mc.runs, prep.scenario.steps, 1, 1, "margins")
+    certified, note = obtain_gains(prep, gains)  # the first step that may solve or write
+    left_out = unavailable(prep.controllers, certified)
+    if left_out:
+        kept = {k: v for k, v in prep.controllers.items() if k not in left_out}
+        if not kept:
+            name, why = next(iter(left_out.items()))
+            msg = f"{name} cannot run: {why}; choose other --controllers"
+            raise UsageError(msg)
+        prep = replace(prep, controllers=kept)
+    search = (certified, names, crit, mc, executor, on_round, note, left_out)
+    if executor.in_process:
+        return _run_margins(prep, *search, None)
     # one client (and, for "local", one cluster) for every round of the search
-    with dask_client(scheduler, workers) as client:
-        return _run_margins(prep, gains, axes, criterion, runs, seed, scheduler, workers,
-                            on_round, gains_note, left_out, client)  # fmt: skip
+    with dask_client(executor.scheduler, executor.workers) as client:
+        return _run_margins(prep, *search, client)
 
 
 def _run_margins(
-    prep, gains, axes, criterion, runs, seed, scheduler, workers, on_round, gains_note,
-    left_out, client,
-) -> MarginsResult:  # fmt: skip
+    prep, gains, axes, criterion, mc, executor, on_round, gains_note, left_out, client
+) -> MarginsResult:
     """:func:`run_margins` with its Dask ``client`` (None in process)."""
     from slipbench.closedloop.simulate import run_noise
-    from slipbench.experiments.parallel import IN_PROCESS, map_tasks, worker_count
+    from slipbench.experiments.parallel import map_tasks, worker_count
+
+    runs, seed, scheduler, workers = mc.runs, mc.seed, executor.scheduler, executor.workers
 
     sc = prep.scenario
     T, vmax, steps = prep.spec.sample_time, prep.spec.max_wheel_speed, sc.steps
@@ -615,7 +658,7 @@ def _run_margins(
         rounds += 1
         if on_round is not None:
             on_round(rounds, len(points))
-        if scheduler == IN_PROCESS:
+        if client is None:
             return _evaluate_points(prep, gains, points, noise, metric)
         parts = _chunks(points, 4 * worker_count(workers))
         results: dict[int, list] = {}

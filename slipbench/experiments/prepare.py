@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pydantic import BaseModel
@@ -19,13 +20,14 @@ from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers import registry
 from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.simulate import Scenario
-from slipbench.config import Config, config_sha256
+from slipbench.config import Config, config_sha256, load_config
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import ConfigError, UsageError
 
 __all__ = [
     "Prepared",
     "build_scenario",
+    "config_of",
     "fast_controllers",
     "plant_model",
     "prepare",
@@ -175,16 +177,32 @@ def plant_model(config: Config) -> PlantModel:
     )
 
 
+def config_of(config: Config | Prepared | Path | str) -> Config:
+    """The validated config of ``config``: itself, a prepared experiment's, or a YAML file's
+    (read and validated: ``ConfigError``)."""
+    if isinstance(config, Prepared):
+        return config.config
+    if isinstance(config, str | Path):
+        return load_config(config)
+    return config
+
+
 def prepare(
-    config: Config,
+    config: Config | Prepared | Path | str,
     controllers: Sequence[str] | str | None = None,
     *,
     closed_loop: bool = True,
-    source: str = "",
+    source: str | None = None,
+    fast: bool = False,
 ) -> Prepared:
-    """Check ``config`` for meaning and derive what every command needs, once.
+    """Validate an experiment once, for several calls: config, design spec, hash, the sampled
+    scenario (unless ``closed_loop`` is False) and the controllers.  Every check that needs no
+    file and no solve happens here; ``source`` names the config in messages.
 
+    ``config`` is a validated config, a YAML path (read here; ``source`` defaults to it), or an
+    experiment prepared already (returned as it is; its controllers cannot be chosen again).
     With ``closed_loop=False`` only the design part is checked (no scenario is sampled).
+    ``controllers`` default to the config's (``fast``: without those the registry marks slow).
 
     Raises
     ------
@@ -193,14 +211,32 @@ def prepare(
     ConfigError
         When the trajectory or slip leaves Gamma.
     UsageError
-        For an unknown controller name.
+        For an unknown controller name, or controllers given with a prepared experiment.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> prep = slipbench.prepare("configs/paper.yaml", ["canudas", "adaptive"])
+    >>> prep.scenario.steps, list(prep.controllers)
+    (600, ['canudas', 'adaptive'])
     """
+    if isinstance(config, Prepared):
+        if controllers is not None:
+            msg = "controllers are chosen when the experiment is prepared, not again"
+            raise UsageError(msg)
+        return config
+    if isinstance(config, str | Path):
+        source = str(config) if source is None else source
+        config = load_config(config)
+    source = source or ""
     if not isinstance(config, Config):
         msg = f"expected a validated Config (slipbench.load_config), found {type(config).__name__}"
         raise UsageError(msg)
     spec = DesignSpec.from_config(config)
     if not closed_loop:
         return Prepared(config, spec, config_sha256(config), None, {}, source)
+    if controllers is None and fast:
+        controllers = list(fast_controllers(config.controllers.enabled()))
     ctrls = resolve_controllers(config, controllers)
     scenario = build_scenario(config, spec)
     notes = trajectories.notes_of(config.trajectory)

@@ -50,9 +50,10 @@ import numpy as np
 from slipbench.closedloop.metrics import TIMING_METRICS
 from slipbench.config import Config, load_config
 from slipbench.errors import ArtifactError, UsageError
-from slipbench.experiments.compare import run_compare
+from slipbench.experiments.compare import simulate_compare
 from slipbench.experiments.gains import certified_gains, solve
 from slipbench.experiments.prepare import Prepared, prepare
+from slipbench.experiments.requests import MonteCarlo, Record
 from slipbench.io import json_text, write_text
 
 __all__ = [
@@ -68,6 +69,7 @@ __all__ = [
     "Drift",
     "compare_snapshots",
     "read_store",
+    "regress",
     "run_cases",
     "snapshot",
     "stored_gains",
@@ -130,7 +132,7 @@ EXCLUDED_METRICS = TIMING_METRICS
 
 
 def _metrics(prep: Prepared, gains, runs: int, seed: int) -> dict:
-    cmp = run_compare(prep, gains, runs, seed, keep=1, bands=False)
+    cmp = simulate_compare(prep, gains, MonteCarlo(runs, seed), Record(traces=1, bands=False))
     return {
         ctrl: {m: s.mean for m, s in table.items() if m not in EXCLUDED_METRICS}
         for ctrl, table in cmp.summaries.items()
@@ -449,3 +451,26 @@ def compare_snapshots(stored: dict, now: dict, replay: dict | None = None) -> li
             if d.quantity.split(" ")[0] not in failed
         ]
     return out
+
+
+def regress(
+    configs: Sequence[Path | str] | None = None,
+    store: Path | str = DEFAULT_STORE,
+    *,
+    update: bool = False,
+    runs: int = DEFAULT_RUNS,
+) -> list[CaseResult]:
+    """Re-run synth and a fixed-seed compare per stored case (``configs``, or every case in
+    ``store``) and compare with the stored results (:data:`~slipbench.api.REGRESSION_TOLERANCES`);
+    ``update`` rewrites the stored files, ``runs`` is used for a new case.  Returns one
+    :class:`CaseResult` per case: ``.name``, ``.stored``, ``.now``, ``.drifts``
+    (:func:`run_cases`).
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> [case.drifts for case in slipbench.regress(["configs/paper.yaml"])]  # doctest: +SKIP
+    [()]
+    """
+    paths = [Path(c) for c in configs] if configs else None
+    return run_cases(paths, Path(store), update=update, runs=runs)

@@ -10,7 +10,7 @@ from pathlib import Path
 from slipbench.config import Config
 from slipbench.design.gains import CertifiedGains
 
-__all__ = ["ExportResult", "SweepResult"]
+__all__ = ["ExportResult", "SweepResult", "write_report"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,12 +56,28 @@ class SweepResult:
             lines.append(f"| {label} | {r.status.value} | {mu} | {r.reason} |")
         return "\n".join(lines) + "\n"
 
-    def write(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
-        """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and
-        verdict.md, each atomically (``slipbench.experiments.sweep.write_sweep``)."""
+    def write(
+        self, out_dir: Path | str, *, metric: str = "mu", report: str | None = None
+    ) -> list[Path]:
+        """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures,
+        verdict.md and (with ``report``, the command line it records) report.html, each
+        atomically (``slipbench.experiments.sweep.write_sweep``)."""
         from slipbench.experiments.sweep import write_sweep
 
-        return write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
+        written = write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
+        if report is not None:
+            figures = [p for p in written if p.suffix == ".png"]
+            written.append(self.write_report(out_dir, figures, report))
+        return written
+
+    def write_report(self, out_dir: Path | str, figures=(), command: str = "") -> Path:
+        """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+        ``command`` that made it) into ``out_dir``; returns its path."""
+        from slipbench.io import write_text
+        from slipbench.report.html import sweep_report
+
+        page = sweep_report(self, self.base, list(figures), command)
+        return write_text(Path(out_dir) / "report.html", page)
 
     def verdicts(self):
         """Does a certified design beat [13] and the LTV law with slip compensation on lateral
@@ -93,3 +109,20 @@ class ExportResult:
     note: str
     out_dir: Path
     files: tuple[Path, ...]
+
+
+def write_report(result, out_dir: Path | str, figures=(), command: str = "") -> Path:
+    """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+    ``command`` that made it) of a :class:`~slipbench.CompareResult`, :class:`SweepResult` or
+    :class:`~slipbench.MarginsResult` into ``out_dir``: its ``.write_report(out_dir, figures,
+    command)``; returns the path.  ``result.write(out_dir, report=command)`` writes it together
+    with the result's other files.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> res = slipbench.compare("configs/paper.yaml", runs=2, controllers=["canudas"])
+    >>> slipbench.write_report(res, "out/doc-report").name
+    'report.html'
+    """
+    return result.write_report(out_dir, figures, command)

@@ -19,15 +19,17 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from slipbench.config import load_config
 from slipbench.design import robust
 from slipbench.errors import SlipbenchError
-from slipbench.experiments.compare import run_compare
+from slipbench.experiments.compare import simulate_compare
 from slipbench.experiments.gains import certified_gains, solve, solve_scheduled
 from slipbench.experiments.prepare import prepare
+from slipbench.experiments.requests import MonteCarlo
 
 __all__ = [
     "DELTA_GRID",
@@ -35,6 +37,7 @@ __all__ = [
     "ClosedLoopRow",
     "DesignPoint",
     "RobustnessCase",
+    "robustness",
     "run_case",
 ]
 
@@ -198,7 +201,7 @@ def run_case(
                 (f"robust {cl_delta:g}", robust_g, cl_delta),
             ):
                 c = load_config(case.config, {**over, "design.slip_estimate_error": d})
-                res = run_compare(prepare(c, ["adaptive"]), g, runs, seed)
+                res = simulate_compare(prepare(c, ["adaptive"]), g, MonteCarlo(runs, seed))
                 values = {m: res.summaries["adaptive"][m].mean for m in METRICS}
                 rows.append(ClosedLoopRow(name, noise, values))
                 log(
@@ -237,3 +240,43 @@ def default_cases() -> Sequence[RobustnessCase]:
         RobustnessCase("jackal (0.02 s)", "configs/robots/jackal.yaml"),
         RobustnessCase("turtlebot3_burger (0.05 s)", "configs/robots/turtlebot3_burger.yaml"),
     )
+
+
+def robustness(
+    configs: Sequence[Path | str] | None = None,
+    runs: int = 100,
+    seed: int = 0,
+    *,
+    out: Path | str | None = None,
+    log: Callable[[str], None] | None = None,
+) -> list[CaseResult]:
+    """The slip-estimation study of the user guide (minutes): per config (default
+    :func:`default_cases`: the paper config at 0.1 s and 0.02 s, jackal, turtlebot3_burger) the
+    nominal delta*, robust designs' mu against delta, and the closed loop of nominal vs robust
+    designs under Gaussian and bounded estimate noise (``runs`` runs of root seed ``seed``).
+
+    Every config is validated before the first solve.  One :class:`CaseResult` per case; with
+    ``out``, ``robustness.md``, ``robustness.json`` and ``mu_vs_delta.png`` are written there,
+    all or nothing; ``log(line)`` as each step ends.
+
+    Examples
+    --------
+    >>> import slipbench.api as api
+    >>> (case,) = api.robustness(["configs/paper.yaml"], runs=10)  # doctest: +SKIP
+    >>> case.nominal_tolerated > 0  # doctest: +SKIP
+    True
+    """
+    from slipbench.io import staged_output
+    from slipbench.report.robustness import write_robustness
+
+    mc = MonteCarlo(runs, seed)
+    log = log or (lambda s: None)
+    cases = [RobustnessCase(Path(c).stem, str(c)) for c in configs] if configs else default_cases()
+    for case in cases:  # every config validated before the first solve
+        load_config(case.config, case.overrides)
+    if out is None:
+        return [run_case(c, mc.runs, mc.seed, log) for c in cases]
+    with staged_output(Path(out)) as stage:
+        results = [run_case(c, mc.runs, mc.seed, log) for c in cases]
+        write_robustness(results, stage)
+    return results

@@ -41,6 +41,7 @@ __all__ = [
     "ScoreResult",
     "bag_log",
     "config_reference",
+    "run_score",
     "score_log",
     "score_prepared",
     "summaries_of",
@@ -226,6 +227,27 @@ def score_prepared(prep, gains, table: Table) -> dict[str, float | None]:
     spec, limit = prep.spec, prep.config.simulation.divergence_limit
     metric = MetricSpec.of(gains.P, spec.error_max, spec.max_wheel_speed, spec.sample_time, limit)
     return score_log(table, metric)
+
+
+def scored_log(prep, gains, table: Table) -> tuple[dict[str, float | None], tuple[str, ...]]:
+    """:func:`score_prepared`'s metrics of a log, and its warnings: what reading it assumed
+    (``table.notes``) and what its time column says against the config's sample time
+    (:func:`timing_warnings`)."""
+    warnings = table.notes + timing_warnings(table, prep.spec.sample_time)
+    return score_prepared(prep, gains, table), warnings
+
+
+def run_score(prep, gains, log) -> ScoreResult:
+    """Score the recorded run ``log`` (a :class:`~slipbench.experiments.requests.LogInput`)
+    against ``prep`` (prepared for its design) and ``gains`` (as
+    :func:`~slipbench.experiments.gains.obtain_gains` takes them): the log is read first, so a
+    bad one fails before any solve."""
+    from slipbench.experiments.gains import obtain_gains
+
+    table = log.read(prep.config)
+    certified, note = obtain_gains(prep, gains)
+    values, warnings = scored_log(prep, certified, table)
+    return ScoreResult(values, certified.mu, log.name, str(log.path), prep.name, note, warnings)
 
 
 @dataclass(frozen=True, eq=False)

@@ -39,7 +39,9 @@ from slipbench.errors import (
     SolverFailed,
     UsageError,
 )
-from slipbench.experiments.parallel import map_tasks, resolve_scheduler
+from slipbench.experiments.parallel import map_tasks
+from slipbench.experiments.requests import Executor, MonteCarlo
+from slipbench.experiments.results import SweepResult
 from slipbench.io import atomic_path, json_text, write_text
 
 __all__ = [
@@ -48,16 +50,19 @@ __all__ = [
     "CompareRequest",
     "PointStatus",
     "SweepPoint",
+    "base_config",
     "cache_key",
     "check_usage",
     "evaluate_point",
     "grid_points",
     "parse_axis",
+    "parse_grid",
     "parse_grid_file",
     "point_configs",
     "point_label",
     "rows_to_csv",
     "run_sweep",
+    "sweep_grid",
     "write_sweep",
 ]
 
@@ -155,17 +160,15 @@ def parse_grid_file(data: Mapping[str, Any], source: str) -> list[Axis]:
     return axes
 
 
-def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None) -> str:
-    """The sweep's usage rules, checked before anything is read, solved or written: at least
-    one axis, at most :data:`MAX_GRID_POINTS` points in all, and a scheduler that ``workers``
-    fits; returns the resolved scheduler
-    (:func:`~slipbench.experiments.parallel.resolve_scheduler`, default ``"local"``).
+def check_usage(axes: Sequence[Axis]) -> None:
+    """The grid's usage rules, checked before anything is read, solved or written: at least
+    one axis, no key swept by two axes, and at most :data:`MAX_GRID_POINTS` points in all.
 
     Raises
     ------
     UsageError
-        No axis, a grid larger than :data:`MAX_GRID_POINTS`, or ``workers`` with a scheduler
-        address.
+        No axis, a key given twice (or inside another), or a grid larger than
+        :data:`MAX_GRID_POINTS`.
     """
     if not axes:
         msg = "no grid: give at least one axis (--grid KEY=SPEC, repeatable, or --grid-file)"
@@ -188,7 +191,32 @@ def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None
             "use coarser steps or fewer axes (or split the sweep)"
         )
         raise UsageError(msg)
-    return resolve_scheduler(scheduler, workers, "sweep")
+
+
+def parse_grid(
+    grid: Mapping[str, Any] | Sequence = (), grid_file: Path | str | None = None
+) -> tuple[Axis, ...]:
+    """The axes of a sweep grid: ``{dotted.key: [values] | "start:stop:step"}``, or ``--grid``
+    strings ``"key=start:stop:step"`` / ``"key=v1,v2"`` (or parsed axes), then the axes of a
+    ``--grid-file`` (``{grid: {key: spec}}``), checked (:func:`check_usage`).  Raises
+    ``UsageError`` for an empty grid, ``ConfigError`` for a malformed axis.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> [(a.key, a.values) for a in slipbench.parse_grid(["design.slip.1=0.2:0.3:0.05"])]
+    [('design.slip.1', (0.2, 0.25, 0.3))]
+    """
+    from slipbench.config import read_yaml
+
+    if isinstance(grid, Mapping):
+        axes = parse_grid_file({"grid": dict(grid)}, "grid")
+    else:
+        axes = [g if isinstance(g, Axis) else parse_axis(g) for g in grid]
+    if grid_file is not None:
+        axes += parse_grid_file(read_yaml(Path(grid_file)), str(grid_file))
+    check_usage(axes)
+    return tuple(axes)
 
 
 def metric_names(controllers: Sequence[str] = ()) -> tuple[str, ...]:
@@ -250,11 +278,31 @@ def point_configs(base: Mapping[str, Any], axes: Sequence[Axis]) -> list[Config]
 
 @dataclass(frozen=True)
 class CompareRequest:
-    """What ``--compare`` runs on every certified point."""
+    """What ``--compare`` runs on every certified point: the Monte Carlo runs and seed, and the
+    controllers (their names, checked)."""
 
     runs: int
     seed: int
     controllers: tuple[str, ...]
+
+    @classmethod
+    def of(
+        cls, base: Config, mc: MonteCarlo, controllers: Sequence[str] | str | None = None
+    ) -> CompareRequest:
+        """``mc`` on ``controllers`` (checked against the registry; default: ``base``'s
+        controllers without slow ones)."""
+        from slipbench.experiments.prepare import fast_controllers, resolve_controllers
+
+        if controllers:
+            names = tuple(resolve_controllers(base, controllers))
+        else:
+            names = fast_controllers(base.controllers.enabled())
+        return cls(mc.runs, mc.seed, names)
+
+    @property
+    def mc(self) -> MonteCarlo:
+        """The runs and seed as a :class:`~slipbench.experiments.requests.MonteCarlo`."""
+        return MonteCarlo(self.runs, self.seed)
 
 
 def cache_key(config: Config, compare: CompareRequest | None) -> str:
@@ -438,7 +486,7 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
         return done(SweepPoint(PointStatus.UNCERTIFIED, cert.failures[0], **solved))
     metrics: dict[str, dict[str, float]] = {}
     if compare is not None:
-        from slipbench.experiments.compare import run_compare
+        from slipbench.experiments.compare import simulate_compare
         from slipbench.experiments.gains import certified_gains
 
         try:
@@ -455,7 +503,7 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
                 problem=_problem(prep.spec.formulation, fixed=True),
             )
             gains = replace(gains, fixed=fixed)
-        cmp = run_compare(prep, gains, compare.runs, compare.seed)
+        cmp = simulate_compare(prep, gains, compare.mc)
         metrics = {c: {m: s.mean for m, s in t.items()} for c, t in cmp.summaries.items()}
         if "lmi_fixed" in metrics:  # its certified bound next to its simulated metrics
             metrics["lmi_fixed"]["mu"] = gains.fixed.mu
@@ -472,14 +520,63 @@ def _read_cached(path: Path) -> SweepPoint | None:
         return None  # unreadable or of an older form: recompute (and overwrite)
 
 
+def base_config(
+    config: Config | Path | str, overrides: Mapping[str, Any] | Sequence[str] | None = None
+) -> tuple[dict[str, Any], Config]:
+    """The base experiment of a sweep as the raw mapping its points are made from and as a
+    validated config: ``config`` (a path is read once) with ``overrides`` (as ``--set``)."""
+    from slipbench.config import read_yaml
+
+    if isinstance(config, Config):
+        raw, source = config.model_dump(mode="json"), config.name
+    else:
+        raw, source = read_yaml(Path(config)), str(config)
+    raw = apply_overrides(raw, overrides)
+    base = config if isinstance(config, Config) and not overrides else parse_config(raw, source)
+    return raw, base
+
+
+def sweep_grid(
+    raw: Mapping[str, Any],
+    base: Config,
+    axes: Sequence[Axis],
+    compare: CompareRequest | None = None,
+    executor: Executor | None = None,
+    *,
+    cache: Path | str = Path("artifacts/sweeps"),
+    force: bool = False,
+    on_result: Callable[[int, SweepPoint, str], None] | None = None,
+    metric: str = "mu",
+) -> SweepResult:
+    """The sweep of the base experiment (``raw`` and ``base``: :func:`base_config`) over the
+    checked ``axes`` (:func:`parse_grid`), with ``compare`` on every certified point, on
+    ``executor`` (default: a local Dask cluster, ``Executor.of(command="sweep")``).
+
+    ``metric`` (what the figure will show) and the memory of ``compare`` on every point are
+    checked, and every point's config validated, before any work; then :func:`run_sweep`.
+    """
+    check_metric(metric, compare.controllers if compare is not None else ())
+    if compare is not None:
+        from slipbench.closedloop.trajectories import time_grid
+        from slipbench.experiments.memory import check_budget
+
+        steps = time_grid(base.trajectory.duration, base.sample_time).size
+        points = math.prod(len(a.values) for a in axes)
+        check_budget(compare.runs, steps, len(compare.controllers), points, "sweep --compare")
+    configs = point_configs(raw, axes)
+    results = run_sweep(
+        configs, compare, cache=Path(cache), force=force, executor=executor, on_result=on_result
+    )
+    return SweepResult(tuple(axes), tuple(grid_points(axes)), tuple(results), base)
+
+
 def run_sweep(
     configs: Sequence[Config],
     compare: CompareRequest | None,
     *,
     cache: Path,
     force: bool = False,
-    scheduler: str | None = None,
-    workers: int | None = None,
+    executor: Executor | None = None,
     on_result: Callable[[int, SweepPoint, str], None] | None = None,
 ) -> list[SweepPoint]:
     """Evaluate every point (from the cache where possible); results in point order.
@@ -497,17 +594,14 @@ def run_sweep(
         Directory of cached point results.
     force
         Recompute every point.
-    scheduler
-        ``"local"`` (a new LocalCluster, the default for None), ``"none"`` (serially in this
-        process) or a Dask scheduler address such as ``tcp://host:8786``; see
-        :mod:`slipbench.experiments.parallel`.
-    workers
-        Size of the LocalCluster (default: one per core).
+    executor
+        Where the points run (default: a new LocalCluster of one worker per core); see
+        :class:`~slipbench.experiments.requests.Executor`.
     on_result
         Called as ``on_result(index, result, source)`` with source ``cached``, ``computed`` or
         ``failed``.
     """
-    scheduler = resolve_scheduler(scheduler, workers, "sweep")
+    executor = Executor.of(command="sweep") if executor is None else executor
     cache = Path(cache)
     keys = [cache_key(c, compare) for c in configs]
     results: list[SweepPoint | None] = [None] * len(configs)
@@ -529,7 +623,8 @@ def run_sweep(
             on_result(i, res, "computed" if res.status == "certified" else "failed")
 
     if todo:
-        map_tasks(evaluate_point, [(configs[i], compare) for i in todo], scheduler, workers, done)
+        args = [(configs[i], compare) for i in todo]
+        map_tasks(evaluate_point, args, executor.scheduler, executor.workers, done)
     return [r for r in results if r is not None]
 
 

@@ -24,6 +24,7 @@ from slipbench.io import atomic_path
 __all__ = [
     "FigurePool",
     "figure_jobs",
+    "figure_pool",
     "plot_all",
     "plot_ellipsoid",
     "plot_errors",
@@ -394,3 +395,22 @@ _COST = {
     "plot_xy": 1.2,
     "plot_slip": 1.0,
 }
+
+
+def figure_pool(processes: int | None = None) -> FigurePool:
+    """Worker processes that draw a compare's figures in parallel (a :class:`FigurePool`, a
+    context manager): make it before the compare, so the workers import matplotlib meanwhile,
+    and pass it to ``result.write(out, pool=pool)`` or ``result.plot(out, pool=pool)``.  Where
+    forking is not safe (not Linux, threads running, one core) the figures are drawn in this
+    process; the files are the same either way.
+
+    Examples
+    --------
+    >>> import slipbench.api as api
+    >>> with api.figure_pool() as pool:
+    ...     res = api.compare("configs/paper.yaml", runs=2, controllers=["canudas"])
+    ...     paths = res.plot("out/doc-figures", pool=pool)
+    >>> [p.name for p in paths]
+    ['xy.png', 'slip.png', 'errors.png', 'inputs.png', 'ellipsoid.png']
+    """
+    return FigurePool(processes)

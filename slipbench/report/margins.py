@@ -22,6 +22,7 @@ __all__ = [
     "CSV_COLUMNS",
     "margin_text",
     "margins_csv",
+    "margins_document",
     "margins_json",
     "margins_markdown",
     "plot_margins",
@@ -70,9 +71,15 @@ def margins_csv(result) -> str:
 
 
 def margins_json(result) -> str:
-    """margins.json: the provenance (``meta()``), the margins and every evaluation (strict
-    JSON: a value that does not exist or is not finite is ``null``)."""
-    body = {
+    """margins.json: :func:`margins_document` as text (strict JSON: a value that does not exist
+    or is not finite is ``null``)."""
+    return json_text(margins_document(result), indent=2) + "\n"
+
+
+def margins_document(result) -> dict:
+    """The object of margins.json: the provenance (``meta()``), the margins and every
+    evaluation."""
+    return {
         **result.meta(),
         "margins": [m.row() for m in result.margins],
         "evaluations": [
@@ -87,7 +94,6 @@ def margins_json(result) -> str:
             for e in result.evaluations
         ],
     }
-    return json_text(body, indent=2) + "\n"
 
 
 def margin_text(m) -> str:

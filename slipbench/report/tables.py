@@ -26,6 +26,7 @@ __all__ = [
     "json_text",
     "md_text",
     "metrics_csv",
+    "metrics_document",
     "metrics_json",
     "metrics_markdown",
     "per_run_csv",
@@ -99,15 +100,20 @@ def metrics_markdown(summaries: Mapping[str, Mapping[str, Summary]], title: str)
     return "\n".join(lines) + "\n"
 
 
-def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> str:
-    """``metrics.json``: the label, ``meta``, the units and every summary (null: not finite)."""
-    body = {
+def metrics_document(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> dict:
+    """The object of ``metrics.json``: the label, ``meta``, the units and every summary (a
+    non-finite number is written as null by :func:`~slipbench.io.json_text`)."""
+    return {
         "label": LABEL,
         **meta,
         "units": {k: u for k, (u, _) in METRICS.items()},
         "controllers": {c: {m: dict(vars(s)) for m, s in t.items()} for c, t in summaries.items()},
     }
-    return json_text(body, indent=2, sort_keys=False) + "\n"
+
+
+def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> str:
+    """``metrics.json``: :func:`metrics_document` as text (null: not finite)."""
+    return json_text(metrics_document(summaries, meta), indent=2, sort_keys=False) + "\n"
 
 
 def per_run_csv(per_run: Mapping[str, Mapping[str, NDArray]]) -> str:

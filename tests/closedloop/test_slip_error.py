@@ -323,13 +323,14 @@ def test_noise_columns_are_unchanged():
 @pytest.mark.parametrize("bound", [None, BOUND])
 def test_a_compare_in_chunks_gives_the_same_new_metrics(paper_gains, monkeypatch, bound):
     import slipbench.experiments.compare as cmp
+    from slipbench.experiments.requests import MonteCarlo
 
     e0 = boundary_points(paper_gains.P, [[1.3, 0.95, -0.7]], 0.98)[0].tolist()
     over = {"simulation.initial_error": e0} | ({} if bound is None else {KEY: bound})
     prep = _prepared(**over)
-    whole = cmp.run_compare(prep, paper_gains, 16, 3)
+    whole = cmp.run_compare(prep, paper_gains, MonteCarlo(16, 3))
     monkeypatch.setattr(cmp, "CHUNK_RUNS", 5)  # 16 runs in chunks of 5, 5, 5, 1
-    chunked = cmp.run_compare(prep, paper_gains, 16, 3)
+    chunked = cmp.run_compare(prep, paper_gains, MonteCarlo(16, 3))
     assert chunked.traces["slip_compensated"].runs == 5  # the first chunk's: it did chunk
     for m in ("slip_error_max", "ellipsoid_exit_fraction"):
         a, b = whole.per_run["slip_compensated"][m], chunked.per_run["slip_compensated"][m]

@@ -89,7 +89,7 @@ def test_example_has_a_title(script: Path):
 @pytest.mark.parametrize(
     ("source", "found"),
     [
-        ("import slipbench as sb\nsb.synthesize\nsb.api.bag_target", []),
+        ("import slipbench as sb\nsb.synthesize\nsb.api.BagOutput", []),
         ("import slipbench as sb\nsb.bag_target", ["line 2: sb.bag_target"]),
         ("import slipbench\nslipbench.design.law", ["line 2: slipbench.design"]),
         ("import slipbench as sb\nsb.api.Prepared", ["line 2: sb.api.Prepared"]),

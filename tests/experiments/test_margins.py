@@ -13,6 +13,7 @@ from slipbench.cli import main
 from slipbench.config import load_config
 from slipbench.errors import UsageError
 from slipbench.experiments import margins as mg
+from slipbench.experiments.requests import Executor, MonteCarlo
 
 from ..conftest import PAPER_YAML
 
@@ -167,7 +168,11 @@ def test_every_controller_and_plant_sees_the_same_noise(short_prep, paper_gains,
     monkeypatch.setattr(sim, "simulate", spy)
     monkeypatch.setattr(sim, "run_noise", spy_noise)
     res = mg.run_margins(
-        short_prep, paper_gains, ["delay", "wheel_base"], mg.parse_criterion("rms_e_y<=2x"), 3, 7
+        short_prep,
+        paper_gains,
+        MonteCarlo(3, 7),
+        axes=["delay", "wheel_base"],
+        criterion=mg.parse_criterion("rms_e_y<=2x"),
     )
     assert draws == [(7, 3, short_prep.scenario.steps)]  # one draw, of the root seed
     assert len({s[2] for s in seen}) == 1
@@ -178,7 +183,9 @@ def test_every_controller_and_plant_sees_the_same_noise(short_prep, paper_gains,
 
 def test_margins_of_the_short_paper_run(short_prep, paper_gains):
     crit = mg.parse_criterion("rms_e_y<=2x")
-    res = mg.run_margins(short_prep, paper_gains, ["delay", "accel"], crit, 2, 0)
+    res = mg.run_margins(
+        short_prep, paper_gains, MonteCarlo(2, 0), axes=["delay", "accel"], criterion=crit
+    )
     assert res.controllers == ("canudas", "adaptive")
     for m in res.margins:
         evals = [e for e in res.evaluations if (e.controller, e.axis) == (m.controller, m.axis)]
@@ -238,9 +245,10 @@ def test_margins_on_a_local_cluster_equal_those_in_process(short_prep, paper_gai
 
     monkeypatch.setattr(parallel, "dask_client", counted)
     crit = mg.parse_criterion("rms_e_y<=2x")
-    here = mg.run_margins(short_prep, paper_gains, ["delay", "lag"], crit, 2, 3)
+    mc, axes = MonteCarlo(2, 3), ["delay", "lag"]
+    here = mg.run_margins(short_prep, paper_gains, mc, axes=axes, criterion=crit)
     there = mg.run_margins(
-        short_prep, paper_gains, ["delay", "lag"], crit, 2, 3, scheduler="local", workers=2,
+        short_prep, paper_gains, mc, Executor("local", workers=2), axes=axes, criterion=crit,
         on_round=lambda r, n: rounds.append(r),
     )  # fmt: skip
     assert len(rounds) > 2
