@@ -24,7 +24,7 @@ from slipbench.design.tolerance import SCOPE as _SLIP_ERROR_SCOPE
 from slipbench.experiments.bench import bench
 from slipbench.experiments.compare import KEEP_TRACES as _KEEP_TRACES
 from slipbench.experiments.compare import CompareResult
-from slipbench.experiments.export import export_law
+from slipbench.experiments.export import ExportResult, export_law
 from slipbench.experiments.gains import ensure_gains, load_gains, synthesize
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
 from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
@@ -32,13 +32,13 @@ from slipbench.experiments.margins import MarginsResult
 from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record, pick
-from slipbench.experiments.results import ExportResult, SweepResult, write_report
 from slipbench.experiments.robustness import robustness
 from slipbench.experiments.score import ScoreResult
-from slipbench.experiments.sweep import parse_grid
+from slipbench.experiments.sweep import SweepResult, parse_grid
 from slipbench.export.formats import FORMATS
 from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
+from slipbench.report.html import write_report
 
 # fmt: off
 __all__ = [

@@ -27,6 +27,7 @@ from slipbench.closedloop.simulate import Scenario, simulate
 from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import UsageError
+from slipbench.experiments.memory import CHUNK_RUNS, check_budget, memory_message
 from slipbench.experiments.parallel import map_tasks, worker_count
 from slipbench.experiments.prepare import Prepared
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record
@@ -274,14 +275,16 @@ class CompareResult:
         from slipbench import __version__
         from slipbench.report.bag import write_bag
 
-        if not isinstance(path, BagOutput):
-            path = BagOutput.of(path, storage, force=force)
-        elif storage is not None or force:
-            msg = "storage and force are in the BagOutput given; give them there only"
-            raise UsageError(msg)
+        if isinstance(path, BagOutput):
+            if storage is not None or force:
+                msg = "storage and force are in the BagOutput given; give them there only"
+                raise UsageError(msg)
+            path, storage, force = path.path, path.storage, path.force
         prep = self.prepared
-        bag = BagOutput.of(path.path, path.storage, force=path.force, config=prep.config)
-        target, storage, force = bag.path, bag.storage, bag.force
+        bag = BagOutput.of(
+            path, storage, force=force, config=prep.config
+        )  # again: it may exist now
+        target, storage = bag.path, bag.storage
         metadata = {
             "config": prep.source or prep.name,
             "config_name": prep.name,
@@ -416,7 +419,6 @@ def run_compare(
         When the runs would not fit in memory or time (before any work), or ran out of memory.
     """
     from slipbench.experiments.gains import obtain_gains
-    from slipbench.experiments.memory import check_budget, memory_message
     from slipbench.experiments.score import scored_log
 
     mc = MonteCarlo.of(prep.config) if mc is None else mc
@@ -526,12 +528,6 @@ def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str
         make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
     kept = {k: v for k, v in prep.controllers.items() if k not in left_out}
     return replace(prep, controllers=kept), left_out
-
-
-#: Above this many runs an in-process compare runs in chunks of this size and keeps the full
-#: traces of the first :data:`~slipbench.api.KEEP_TRACES` runs only: memory grows with runs,
-#: not runs x steps.
-CHUNK_RUNS = 1000
 
 
 def _merge(parts: list[dict], names) -> dict:

@@ -5,6 +5,7 @@ an artefact, or a config whose artefact is reused or synthesised first."""
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -12,9 +13,30 @@ from slipbench.config import Config, load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import Prepared, prepare
-from slipbench.experiments.results import ExportResult
 
-__all__ = ["export_law"]
+__all__ = ["ExportResult", "export_law"]
+
+
+@dataclass(frozen=True, eq=False)
+class ExportResult:
+    """What :func:`slipbench.api.export_law` wrote.
+
+    Attributes
+    ----------
+    gains : CertifiedGains
+        The exported design (its certificate passed).
+    note : str
+        How the gains were obtained when they were synthesised first (else empty).
+    out_dir : Path
+        The output directory.
+    files : tuple of Path
+        The files written, inside ``out_dir``.
+    """
+
+    gains: CertifiedGains
+    note: str
+    out_dir: Path
+    files: tuple[Path, ...]
 
 
 def export_law(

@@ -9,8 +9,12 @@ from slipbench.closedloop.metrics import METRICS
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import Prepared
 
-__all__ = ["MAX_WORK_S", "STEP_COST_S", "check_budget", "memory_message"]
+__all__ = ["CHUNK_RUNS", "MAX_WORK_S", "STEP_COST_S", "check_budget", "memory_message"]
 
+#: Above this many runs an in-process compare runs in chunks of this size and keeps the full
+#: traces of the first :data:`~slipbench.api.KEEP_TRACES` runs only: memory grows with runs,
+#: not runs x steps.
+CHUNK_RUNS = 1000
 #: Seconds one controller takes for one step of one run (the compiled kernel, rounded up).
 STEP_COST_S = 1e-6
 #: The longest simulation accepted without asking for fewer runs [s] (a day).
@@ -27,8 +31,6 @@ def _free_bytes() -> int:
 def _need_bytes(runs: int, steps: int, n_ctrl: int) -> int:
     """Memory of ``runs`` runs: every trace up to ``CHUNK_RUNS`` runs, else a chunk of one law
     at a time plus every run's metrics."""
-    from slipbench.experiments.compare import CHUNK_RUNS
-
     metrics = 8 * len(METRICS) * n_ctrl
     if runs <= CHUNK_RUNS:
         return runs * (8 * steps * (7 + 2 + 16 * n_ctrl) + metrics)
@@ -74,8 +76,6 @@ def memory_message(prep: Prepared, runs: int) -> str:
     many runs of one controller at a time plus the per-run metrics, so fewer runs do not help
     then, a shorter trajectory does.
     """
-    from slipbench.experiments.compare import CHUNK_RUNS
-
     steps, n_ctrl = prep.scenario.steps, len(prep.controllers)
     metrics = 8 * len(METRICS) * n_ctrl  # per run, kept for every run
     try:

@@ -41,7 +41,6 @@ from slipbench.errors import (
 )
 from slipbench.experiments.parallel import map_tasks
 from slipbench.experiments.requests import Executor, MonteCarlo
-from slipbench.experiments.results import SweepResult
 from slipbench.io import atomic_path, json_text, write_text
 
 __all__ = [
@@ -50,6 +49,7 @@ __all__ = [
     "CompareRequest",
     "PointStatus",
     "SweepPoint",
+    "SweepResult",
     "base_config",
     "cache_key",
     "check_usage",
@@ -417,6 +417,76 @@ class SweepPoint:
                 return table[name]
         ctrl, _, metric = name.partition(".")
         return self.metrics.get(ctrl, {}).get(metric)
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The table of a design-space sweep: one :class:`SweepPoint` per grid point (first axis
+    slowest).
+
+    Attributes
+    ----------
+    axes : tuple of Axis
+        The grid axes (``.key``, ``.values``).
+    points : tuple of tuple
+        The values of every point, in the order of ``results``.
+    results : tuple of SweepPoint
+        ``.status`` (a :class:`PointStatus`), ``.mu``, ``.reason``,
+        ``.certificate``, ``.metrics``.
+    base : Config or None
+        The base experiment (for report.html).
+    """
+
+    axes: tuple
+    points: tuple[tuple, ...]
+    results: tuple
+    base: Config | None = None
+
+    def to_csv(self) -> str:
+        """``sweep.csv`` (see docs/guide/sweeps.md)."""
+        return rows_to_csv(self.axes, self.points, self.results)
+
+    def labels(self) -> list[str]:
+        """``key=value, ...`` of every point."""
+        return [
+            ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(self.axes, values, strict=True))
+            for values in self.points
+        ]
+
+    def _repr_markdown_(self) -> str:
+        lines = ["| point | status | mu | reason |", "|---|---|---|---|"]
+        for label, r in zip(self.labels(), self.results, strict=True):
+            mu = "" if r.mu is None or r.status != "certified" else f"{r.mu:.6g}"
+            lines.append(f"| {label} | {r.status.value} | {mu} | {r.reason} |")
+        return "\n".join(lines) + "\n"
+
+    def write(
+        self, out_dir: Path | str, *, metric: str = "mu", report: str | None = None
+    ) -> list[Path]:
+        """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures,
+        verdict.md and (with ``report``, the command line it records) report.html, each
+        atomically (``slipbench.experiments.sweep.write_sweep``)."""
+        written = write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
+        if report is not None:
+            figures = [p for p in written if p.suffix == ".png"]
+            written.append(self.write_report(out_dir, figures, report))
+        return written
+
+    def write_report(self, out_dir: Path | str, figures=(), command: str = "") -> Path:
+        """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+        ``command`` that made it) into ``out_dir``; returns its path."""
+        from slipbench.io import write_text
+        from slipbench.report.html import sweep_report
+
+        page = sweep_report(self, self.base, list(figures), command)
+        return write_text(Path(out_dir) / "report.html", page)
+
+    def verdicts(self):
+        """Does a certified design beat [13] and the LTV law with slip compensation on lateral
+        error at equal or better smoothness? (see
+        ``slipbench.experiments.sweep.tuning_verdicts``; empty unless the sweep compared
+        them)."""
+        return tuning_verdicts(self.labels(), self.results)
 
 
 # ----------------------------------------------------------------------------- one point

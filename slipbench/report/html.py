@@ -23,6 +23,7 @@ __all__ = [
     "margins_section",
     "paper_claims",
     "sweep_report",
+    "write_report",
 ]
 
 _STYLE = """
@@ -294,3 +295,20 @@ def margins_report(result, figures: Sequence[Path], command: str) -> str:
     ]
     title = f"slipbench margins: {prep.name}, {result.runs} runs, seed {result.seed}"
     return _page(title, sections, command)
+
+
+def write_report(result, out_dir: Path | str, figures=(), command: str = "") -> Path:
+    """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+    ``command`` that made it) of a :class:`~slipbench.CompareResult`,
+    :class:`~slipbench.SweepResult` or :class:`~slipbench.MarginsResult` into ``out_dir``: its
+    ``.write_report(out_dir, figures, command)``; returns the path.  ``result.write(out_dir,
+    report=command)`` writes it together with the result's other files.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> res = slipbench.compare("configs/paper.yaml", runs=2, controllers=["canudas"])
+    >>> slipbench.write_report(res, "out/doc-report").name
+    'report.html'
+    """
+    return result.write_report(out_dir, figures, command)

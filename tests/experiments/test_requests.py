@@ -80,7 +80,7 @@ def test_executor_resolves_once_and_carries_its_warnings_and_description():
         Executor("none", chunk=0)
     with pytest.raises(UsageError, match="--workers must be >= 1, found 0"):
         Executor("local", workers=0)
-    with pytest.raises(UsageError, match="--workers must be an integer >= 1, found 1.5"):
+    with pytest.raises(UsageError, match=r"--workers must be an integer >= 1, found 1\.5"):
         Executor("local", workers=1.5)
     with pytest.raises(UsageError, match="--workers sizes the local cluster"):
         Executor("tcp://h:8786", workers=2)
@@ -105,9 +105,9 @@ def test_log_input_names_its_column_and_refuses_options_without_a_log(tmp_path):
     assert LogInput(tmp_path / "run.csv", "").name == "run"  # empty: the stem, as before
     assert LogInput.of(None) is None
     assert LogInput.of(None, topics={"pose": None}) is None  # no topic given
-    with pytest.raises(UsageError, match="^--log-label is for a recorded run: it needs"):
+    with pytest.raises(UsageError, match=r"^--log-label is for a recorded run: it needs"):
         LogInput.of(None, "mine")
-    with pytest.raises(UsageError, match="^--log-topic is for a recorded run: it needs"):
+    with pytest.raises(UsageError, match=r"^--log-topic is for a recorded run: it needs"):
         LogInput.of(None, topics={"pose": "/odom"})
     with pytest.raises(UsageError, match="--log-label: expected a column name"):
         LogInput(tmp_path / "run.csv", 3)
@@ -137,7 +137,7 @@ def test_pick_takes_a_request_or_its_keywords_never_both():
     mc = MonteCarlo(3, 1)
     assert pick(mc, MonteCarlo) is mc
     assert pick(None, MonteCarlo, runs=4, seed=2) == MonteCarlo(4, 2)
-    with pytest.raises(UsageError, match="^runs, seed: give it in the MonteCarlo request or as"):
+    with pytest.raises(UsageError, match=r"^runs, seed: give it in the MonteCarlo request or as"):
         pick(mc, MonteCarlo, runs=4, seed=2)
 
 
