@@ -169,7 +169,7 @@ def _print(result, prep, out: _Outputs, written, title, elapsed: float) -> None:
     warnings = list(prep.notes)  # what reading a recorded reference assumed
     warnings += [w for w in (result.initial_error_warning(),) if w]
     warnings += [f"{name} left out: {why}" for name, why in result.left_out.items()]
-    for warning in (*warnings, *result.log_warnings):
+    for warning in (*warnings, *result.clip_warnings(), *result.log_warnings):
         typer.echo(f"slipbench: warning: {warning}", err=True)
     echo(result.table(title).rstrip())
     echo()

@@ -74,7 +74,8 @@ def synth(
             "rung (the attempt that certified); slip_error_tolerated (delta*), "
             "slip_error_refuted, analysis_slip_error, ultimate_level and mu_homogeneous: what "
             "the design guarantees for the LPV model (14) under a bounded slip-estimate error "
-            "(null when not stored or not finite).",
+            "(null when not stored or not finite); for a certified design, warnings: the lines "
+            "also printed on stderr (a design.slip range that excludes 0).",
         ),
     ] = False,
     advice: Annotated[
@@ -96,10 +97,9 @@ def synth(
     """
     cfg = api.load_config(config, set_)
     try:
+        prep = api.prepare(cfg, closed_loop=False, source=str(config))
         with stdout_to_stderr(json_out):  # a verbose solver's log: stdout is the JSON's
-            outcome = api.ensure_gains(
-                api.prepare(cfg, closed_loop=False, source=str(config)), out, force=force
-            )
+            outcome = api.ensure_gains(prep, out, force=force)
     except DesignError as exc:
         with stdout_to_stderr(json_out):
             suggestions = _advice(cfg, exc, advice)
@@ -118,8 +118,12 @@ def synth(
             echo(_NOTHING_FOUND.format(init=init_hint(cfg)))
         raise
     gains = outcome.gains
+    # after success only: a failure is its one error line
+    warnings = [w for w in (prep.range_warning(),) if w]
+    for warning in warnings:
+        typer.echo(f"slipbench: warning: {warning}", err=True)
     if json_out:
-        echo(json_text(_success_json(cfg, outcome), indent=1))
+        echo(json_text({**_success_json(cfg, outcome), "warnings": warnings}, indent=1))
         return
     if outcome.action == "up-to-date":
         echo(f"{gains.path}: up to date (config_sha256 {gains.config_sha256[:12]}...), no solve")

@@ -23,10 +23,12 @@ from pydantic import (
     create_model,
     field_validator,
     model_serializer,
+    model_validator,
 )
 
 from slipbench.closedloop.controllers import registry
 from slipbench.closedloop.counter_rng import seed_problem
+from slipbench.closedloop.estimators import NAMES as ESTIMATOR_NAMES
 from slipbench.closedloop.trajectories import SLIP_KINDS, TRAJECTORY_KINDS
 from slipbench.fields import (
     Matrix2,
@@ -41,6 +43,7 @@ from slipbench.fields import (
 
 __all__ = [
     "CONTROLLER_NAMES",
+    "ESTIMATOR_NAMES",
     "PLANT_KEYS",
     "RECORDING_KEYS",
     "SLIP_NAMES",
@@ -48,10 +51,16 @@ __all__ = [
     "Config",
     "Controllers",
     "Design",
+    "Encoders",
+    "Gyro",
     "ModelError",
     "Noise",
+    "Patch",
     "Robot",
+    "Sensors",
     "Simulation",
+    "SpeedSource",
+    "Terrain",
 ]
 
 _Strict = StrictModel
@@ -60,7 +69,14 @@ _Strict = StrictModel
 #: Keys of ``robot`` that describe the simulated plant only (:mod:`slipbench.closedloop.plant`)
 #: and their defaults (the ideal plant): the design does not depend on them, so they never
 #: enter the config hash, and a dump leaves them out while they hold their defaults.
-PLANT_KEYS = {"input_delay": 0, "motor_time_constant": 0.0, "max_wheel_accel": None}
+PLANT_KEYS = {
+    "input_delay": 0,
+    "motor_time_constant": 0.0,
+    "max_wheel_accel": None,
+    "mass": None,
+    "wheel_torque": None,
+    "caster_offset": None,
+}
 #: Keys of ``robot`` that neither the design nor the plant uses, only the reading and writing
 #: of recorded data (a JointState's rad/s): out of the config hash, and out of a dump at their
 #: defaults, as the plant keys; in :meth:`Config.plant_dict` when set (a simulated result
@@ -103,7 +119,23 @@ class Robot(_Strict):
     wheel_radius: Positive | None = Field(
         None,
         description="r [m]: the wheels' radius, to read and write wheel speeds in rad/s "
-        "(sensor_msgs/msg/JointState in ROS 2 bags); the design does not use it.",
+        "(sensor_msgs/msg/JointState in ROS 2 bags) and for the physical plants; absent: "
+        "0.2 b there; the design does not use it.",
+    )
+    mass: Positive | None = Field(
+        None,
+        description="m [kg] of the whole robot, for the physical plants (simulation.plant: "
+        "traction or mujoco); absent: 80.8 kg/m^2 times b^2 (20.2 kg at b = 0.5 m).",
+    )
+    wheel_torque: Positive | None = Field(
+        None,
+        description="Largest torque of each wheel's motor [N m], for the physical plants; "
+        "absent: 0.3 m g r (enough for 0.6 g on two wheels).",
+    )
+    caster_offset: Positive | None = Field(
+        None,
+        description="Distance of the passive caster behind the axle [m], for the MuJoCo "
+        "plant; absent: 0.5 b.",
     )
 
     @model_serializer(mode="wrap")
@@ -123,7 +155,10 @@ class Design(_Strict):
     wheel_speed_ref: Pair = Field(
         description="[lo, hi] bounds of both reference wheel speeds v_r^ref, v_l^ref [m/s]."
     )
-    slip: Pair = Field(description="[lo, hi] bounds of both slips i_r, i_l [-], 0 <= lo <= hi < 1.")
+    slip: Pair = Field(
+        description="[lo, hi] bounds of both slips i_r, i_l [-], lo <= hi < 1; lo < 0 covers "
+        "braking (the ground faster than the rim)."
+    )
     error_max: Triple = Field(
         description="State box (37): max |e_x| [m], |e_y| [m], |e_theta| [rad]."
     )
@@ -251,6 +286,113 @@ class ModelError(_Strict):
         return self.wheel_base == 0.0 and tuple(self.wheel_radius) == (0.0, 0.0)
 
 
+class Patch(_Strict):
+    """A rectangle of the floor with its own friction and rolling resistance."""
+
+    region: tuple[Number, Number, Number, Number] = Field(
+        description="[x_lo, x_hi, y_lo, y_hi] of the rectangle in the world frame [m]."
+    )
+    friction: Positive = Field(description="mu [-] of tyre on floor inside the rectangle.")
+    rolling_resistance: NonNegative = Field(
+        0.0, description="c_rr [-] inside the rectangle (see terrain.rolling_resistance)."
+    )
+
+    @field_validator("region")
+    @classmethod
+    def _ordered(cls, value: tuple[float, float, float, float]) -> tuple:
+        x_lo, x_hi, y_lo, y_hi = value
+        if not (x_lo < x_hi and y_lo < y_hi):
+            msg = (
+                f"[x_lo, x_hi, y_lo, y_hi] with x_lo < x_hi and y_lo < y_hi [m], found "
+                f"{list(value)}"
+            )
+            raise ValueError(msg)
+        return value
+
+
+class Terrain(_Strict):
+    """The floor the physical plants drive on (simulation.plant: traction or mujoco)."""
+
+    friction: Positive = Field(
+        1.0,
+        description="mu [-]: Coulomb friction of tyre on floor (dry concrete ~1, wet grass "
+        "~0.3, ice ~0.1).",
+    )
+    rolling_resistance: NonNegative = Field(
+        0.0,
+        description="c_rr [-]: a rolling wheel feels a force c_rr N against its rolling, N its "
+        "load (hard floor ~0.01, sand 0.1-0.3).",
+    )
+    patches: tuple[Patch, ...] = Field(
+        (),
+        description="Rectangles with their own friction; where they overlap, the last listed "
+        "holds.",
+    )
+
+
+Probability = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0, le=1.0)]
+
+
+class Encoders(_Strict):
+    """Incremental wheel encoders: the rim speeds from count differences over T_m."""
+
+    counts_per_revolution: Annotated[int, Field(strict=True, ge=1)] = Field(
+        2048,
+        description="N_c [counts/rev]: edges counted per wheel turn (4 times the lines of a "
+        "quadrature encoder); a measured rim speed is off by less than 2 pi r / (N_c T_m) "
+        "[m/s], r the wheel radius (robot.wheel_radius, absent: 0.2 b).",
+    )
+
+
+class Gyro(_Strict):
+    """A yaw-rate gyro."""
+
+    rate: Positive = Field(
+        100.0,
+        description="f_g [Hz]: its sampling rate; a control sample gets the mean of the gyro "
+        "samples in it, and holds the last (stale) when there is none.",
+    )
+    noise_std: NonNegative = Field(0.002, description="sigma_g [rad/s]: white noise of a sample.")
+    noise_bound: NonNegative | None = Field(
+        None,
+        description="Largest |noise| of a sample [rad/s] (the Gaussian is clipped to it); "
+        "absent: unbounded. The interval estimator needs it.",
+    )
+    bias: Number = Field(0.0, description="beta [rad/s]: the constant offset of every sample.")
+
+
+class SpeedSource(_Strict):
+    """A ground-speed source: GNSS Doppler, or visual or lidar odometry's body velocity."""
+
+    rate: Positive = Field(
+        10.0,
+        description="f_s [Hz]: its sampling rate; between its samples the last value is held "
+        "and marked invalid.",
+    )
+    latency: Annotated[int, Field(strict=True, ge=0)] = Field(
+        0, description="L [samples]: the value of sample k arrives with sample k + L."
+    )
+    noise_std: NonNegative = Field(0.02, description="sigma_v [m/s]: white noise of a sample.")
+    noise_bound: NonNegative | None = Field(
+        None,
+        description="Largest |noise| of a sample [m/s]; absent: unbounded. The interval "
+        "estimator needs it.",
+    )
+    dropout: Probability = Field(
+        0.0,
+        description="p [-] in [0, 1]: the probability that a measurement is lost (1: no "
+        "speed source).",
+    )
+
+
+class Sensors(_Strict):
+    """The robot's own sensors, which the ekf and interval slip estimators read."""
+
+    encoders: Encoders = Field(default_factory=Encoders)
+    gyro: Gyro = Field(default_factory=Gyro)
+    speed_source: SpeedSource = Field(default_factory=SpeedSource)
+
+
 class Simulation(_Strict):
     """The Monte Carlo closed loop."""
 
@@ -283,6 +425,57 @@ class Simulation(_Strict):
         description="Sub-steps of the pose integration per sample, each an exact arc of the "
         "sub-step's mean rim speeds; absent: 1 (the exact arc) without motor lag, 4 with it.",
     )
+    plant: Literal["kinematic", "traction", "mujoco"] = Field(
+        "kinematic",
+        description="kinematic: the paper's model (3), the true slip is simulation.slip; "
+        "traction: (3) with each wheel's ground force bounded by mu N (the slip and sideways "
+        "skid follow from the terrain; simulation.slip is not used); mujoco: a rigid-body "
+        "robot generated from the robot section on the terrain, in MuJoCo (pip install "
+        "'slipbench[physics]').",
+    )
+    terrain: Terrain | None = Field(
+        None,
+        description="The floor of the traction and mujoco plants; absent: mu = 1, no rolling "
+        "resistance, no patches.",
+    )
+    estimator: Literal[ESTIMATOR_NAMES] = Field(  # type: ignore[valid-type]
+        "oracle",
+        description="The slip estimate the controllers get. oracle: the true slip with "
+        "simulation.noise's error, clipped into design.slip; ekf: a Kalman filter on the slips "
+        "from simulation.sensors; interval: a set-membership estimator from "
+        "simulation.sensors, its interval guaranteed to hold the true slip under bounded "
+        "sensor errors (needs their noise bounds).",
+    )
+    sensors: Sensors = Field(
+        default_factory=Sensors,
+        description="The encoders, gyro and speed source the ekf and interval estimators read.",
+    )
+
+    @model_validator(mode="after")
+    def _terrain_needs_a_physical_plant(self) -> Simulation:
+        if self.terrain is not None and self.plant == "kinematic":
+            msg = (
+                "simulation.terrain: the kinematic plant has no floor (its slip is "
+                "simulation.slip); set simulation.plant to traction or mujoco, or remove "
+                "simulation.terrain"
+            )
+            raise ValueError(msg)
+        return self
+
+    @model_validator(mode="after")
+    def _interval_needs_bounded_sensors(self) -> Simulation:
+        if self.estimator != "interval":
+            return self
+        for name, unit in (("gyro", "rad/s"), ("speed_source", "m/s")):
+            sensor = getattr(self.sensors, name)
+            if sensor.noise_bound is None and sensor.noise_std > 0:
+                msg = (
+                    f"@sensors.{name}.noise_bound: expected a bound [{unit}] for "
+                    f"simulation.estimator: interval (its interval holds the slip under "
+                    f"bounded sensor errors only); found None"
+                )
+                raise ValueError(msg)
+        return self
 
     @model_serializer(mode="wrap")
     def _plant_keys_absent_at_default(self, handler: SerializerFunctionWrapHandler) -> dict:
@@ -290,8 +483,16 @@ class Simulation(_Strict):
         out = handler(self)
         if out.get("substeps", 0) is None:
             del out["substeps"]
+        if out.get("plant") == "kinematic":
+            del out["plant"]
+        if "terrain" in out and out["terrain"] is None:
+            del out["terrain"]
         if "model_error" in out and self.model_error.ideal:
             del out["model_error"]
+        if out.get("estimator") == "oracle":
+            del out["estimator"]
+        if "sensors" in out and self.sensors == Sensors():
+            del out["sensors"]
         return out
 
 

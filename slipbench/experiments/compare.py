@@ -186,6 +186,14 @@ class CompareResult:
             "does not cover these runs"
         )
 
+    def clip_warnings(self) -> tuple[str, ...]:
+        """One line per slip-aware controller whose slip estimate was clipped into the design
+        range in more than half of its samples (its law is biased); see
+        ``slipbench.experiments.slip_range.clip_warnings``."""
+        from slipbench.experiments.slip_range import clip_warnings
+
+        return clip_warnings(self.summaries, self.prepared.spec.slip_bounds)
+
     def to_json(self) -> dict:
         """The object of ``metrics.json`` (and of ``slipbench compare --json``): the label,
         provenance (:meth:`meta`), units and every summary; a non-finite number is written as
@@ -200,6 +208,7 @@ class CompareResult:
         return {
             "logs": dict(self.logs),
             "left_out": dict(self.left_out),
+            "slip_clip_warnings": list(self.clip_warnings()),
             "mu_fixed": _mu_fixed(self.gains),
             "initial_error": self.initial_error(),
             "config": self.prepared.name,
@@ -263,7 +272,7 @@ class CompareResult:
         self, path: Path | str | BagOutput, *, storage: str | None = None, force: bool = False
     ) -> Path:
         """Write the first :data:`~slipbench.api.KEEP_TRACES` runs (or fewer, as many as were
-        kept) of every controller as a ROS 2 bag (``slipbench.report.bag``), all or nothing;
+        kept) of every controller as a ROS 2 bag (``slipbench.bags.write``), all or nothing;
         returns the rosbag2 directory.
 
         ``path`` is a :class:`~slipbench.api.BagOutput` (checked before the runs), or a path:
@@ -273,7 +282,7 @@ class CompareResult:
         with ``force``.  The target is checked again here (it may have appeared meanwhile).
         """
         from slipbench import __version__
-        from slipbench.report.bag import write_bag
+        from slipbench.bags import write_bag
 
         if isinstance(path, BagOutput):
             if storage is not None or force:

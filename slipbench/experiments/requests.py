@@ -243,7 +243,7 @@ class LogInput:
         Its column name (None or empty: the file's stem, :attr:`name`).
     topics : dict of str to str or None
         A bag's roles (``pose``, ``reference``, ``cmd``, ``slip``, ``slip_estimate``) -> topic
-        (None: the role's default); see ``slipbench.closedloop.bagread``.
+        (None: the role's default); see ``slipbench.bags.read``.
 
     Examples
     --------
@@ -290,7 +290,7 @@ class LogInput:
         """The log's table (one-line errors naming the file, the line and the problem): a CSV,
         or a bag read with ``config``'s wheel base, wheel radius and trajectory
         (:func:`slipbench.experiments.score.bag_log`)."""
-        from slipbench.closedloop.bagread import is_bag
+        from slipbench.bags import is_bag
         from slipbench.closedloop.recorded import read_table
         from slipbench.experiments.score import LOG_COLUMNS, bag_log
 
@@ -342,7 +342,7 @@ class BagOutput:
         and ``storage`` mean; with ``config``, its wheel radius is checked too (the bag's rad/s
         commands must be finite).  ``UsageError`` (storage, wheel radius) or ``OutputError``
         (exists without ``force``, not a bag)."""
-        from slipbench.report.bag import bag_target, check_wheel_radius
+        from slipbench.bags import bag_target, check_wheel_radius
 
         target, chosen = bag_target(path, storage, force=force)
         if config is not None:
