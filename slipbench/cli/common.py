@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
@@ -18,7 +18,9 @@ __all__ = [
     "certificate_lines",
     "controller_list",
     "echo",
+    "echo_files",
     "progress",
+    "warn",
 ]
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
@@ -82,6 +84,22 @@ def controller_list(controllers: str | None) -> list[str] | None:
 
 def echo(text: str = "") -> None:
     typer.echo(text, err=QUIET_STDOUT)
+
+
+def warn(*lines: str) -> None:
+    """Each of ``lines`` on stderr as ``slipbench: warning: LINE``."""
+    for line in lines:
+        typer.echo(f"slipbench: warning: {line}", err=True)
+
+
+def echo_files(out_dir: Path, written: Sequence[Path], html: bool) -> None:
+    """The ``plots:`` line of the figures among ``written`` (none: no line) and, with
+    ``html``, the ``report:`` line, each file named inside ``out_dir``."""
+    figures = [p for p in written if p.suffix == ".png"]
+    if figures:
+        echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
+    if html:
+        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
 
 
 def command_line() -> str:

@@ -169,8 +169,7 @@ def _print(result, prep, out: _Outputs, written, title, elapsed: float) -> None:
     warnings = list(prep.notes)  # what reading a recorded reference assumed
     warnings += [w for w in (result.initial_error_warning(),) if w]
     warnings += [f"{name} left out: {why}" for name, why in result.left_out.items()]
-    for warning in (*warnings, *result.clip_warnings(), *result.log_warnings):
-        typer.echo(f"slipbench: warning: {warning}", err=True)
+    common.warn(*warnings, *result.clip_warnings(), *result.log_warnings)
     echo(result.table(title).rstrip())
     echo()
     n_ctrl = len(result.summaries) - len(result.logs)
@@ -183,11 +182,7 @@ def _print(result, prep, out: _Outputs, written, title, elapsed: float) -> None:
         echo(f"trace:  {out_dir / 'trace.csv'} ({prep.scenario.steps + 1} rows, samples 0..N)")
     else:
         echo(f"tables: {out_dir / 'metrics.md'}, metrics.csv, metrics.json, per_run.csv")
-    figures = [p for p in written if p.suffix == ".png"]
-    if figures:
-        echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
-    if out.html:
-        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
+    common.echo_files(out_dir, written, out.html)
 
 
 def compare(
@@ -267,8 +262,7 @@ def compare(
     log = api.LogInput.of(include_log, log_label, log_topic_map(log_topic))
     # the options checked (an address connected to, once) before any work
     executor = api.Executor.of(scheduler, workers, chunk, command="compare")
-    for warning in executor.warnings:
-        typer.echo(f"slipbench: warning: {warning}", err=True)
+    common.warn(*executor.warnings)
     bag_options = {"bag": bag, "bag_storage": bag_storage, "force": force, "json": json_out}
     outputs = _Outputs.of(cfg, out_dir, no_plots, no_html, **bag_options)
     _run((cfg, names, config), gains, api.MonteCarlo.of(cfg, runs, seed), executor, log, outputs)

@@ -11,17 +11,7 @@ import typer
 
 import slipbench.api as api
 from slipbench.cli import common
-from slipbench.cli.common import (
-    DEFAULT_CONFIG,
-    ConfigArg,
-    HtmlOpt,
-    JsonOpt,
-    SeedOpt,
-    SetOpt,
-    command_line,
-    controller_list,
-    echo,
-)
+from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, HtmlOpt, JsonOpt, SeedOpt, SetOpt, echo
 from slipbench.io import json_text, staged_output, stdout_to_stderr
 
 _AXES = ",".join(api.MARGIN_AXES)
@@ -100,10 +90,9 @@ def margins(
     common.QUIET_STDOUT = json_out
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / "margins"
-    names = controller_list(controllers)
+    names = common.controller_list(controllers)
     executor = api.Executor.of(scheduler, workers, command="margins")  # probed once, here
-    for warning in executor.warnings:
-        typer.echo(f"slipbench: warning: {warning}", err=True)
+    common.warn(*executor.warnings)
     t0 = time.perf_counter()
     with staged_output(out_dir) as stage:  # an unwritable --out fails here, before any solve
         with stdout_to_stderr(json_out):  # with --json, a verbose solver's log to stderr
@@ -117,13 +106,12 @@ def margins(
                 executor=executor,
             )
         written = result.write(
-            stage, plots=not no_plots, report=None if no_html else command_line()
+            stage, plots=not no_plots, report=None if no_html else common.command_line()
         )
     elapsed = time.perf_counter() - t0
     if result.gains_note:
         echo(result.gains_note)
-    for name, why in result.left_out.items():
-        typer.echo(f"slipbench: warning: {name} left out: {why}", err=True)
+    common.warn(*(f"{name} left out: {why}" for name, why in result.left_out.items()))
     echo(result.table().rstrip())
     echo()
     n_eval = len(result.evaluations)
@@ -132,10 +120,6 @@ def margins(
         f"({elapsed:.1f} s with the files)"
     )
     echo(f"tables: {out_dir / 'margins.md'}, margins.csv, margins.json")
-    figures = [p for p in written if p.suffix == ".png"]
-    if figures:
-        echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")
-    if not no_html:
-        echo(f"report: {out_dir / 'report.html'} (one file; open it in a browser)")
+    common.echo_files(out_dir, written, not no_html)
     if json_out:
         typer.echo(json_text({**result.to_json(), "out": str(out_dir)}))

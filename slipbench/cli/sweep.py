@@ -18,6 +18,7 @@ from slipbench.cli.common import (
     command_line,
     echo,
     progress,
+    warn,
 )
 from slipbench.io import staged_output
 
@@ -96,8 +97,7 @@ def sweep(
     """
     axes = api.parse_grid(grid or [], grid_file)
     executor = api.Executor.of(scheduler, workers, command="sweep")  # checked before any work
-    for warning in executor.warnings:
-        typer.echo(f"slipbench: warning: {warning}", err=True)
+    warn(*executor.warnings)
     base_cfg = api.load_config(config, set_)
     n_points = math.prod(len(a.values) for a in axes)
     out_dir = out if out is not None else Path("out") / base_cfg.name / "sweep"

@@ -541,6 +541,15 @@ class MarginsResult:
             )
         return written
 
+    def plot(self, out_dir) -> list:
+        """Write one PNG per axis, ``margins_<axis>.png`` (the criterion's metric against the
+        axis value, the margins marked), into ``out_dir``; returns their paths."""
+        from pathlib import Path
+
+        from slipbench.report.margins import plot_margins
+
+        return plot_margins(self, Path(out_dir))
+
     def write_report(self, out_dir, figures=(), command: str = ""):
         """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
         ``command`` that made it) into ``out_dir``; returns its path."""

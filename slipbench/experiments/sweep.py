@@ -472,10 +472,18 @@ class SweepResult:
             written.append(self.write_report(out_dir, figures, report))
         return written
 
+    def plot(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
+        """Write the sweep's figures of ``metric`` (``mu``, a certificate or timing column, or
+        ``controller.metric``) and, when the sweep compared the tuned designs, the tuning
+        frontier into ``out_dir``; returns their paths."""
+        out = Path(out_dir)
+        _check_figure_metric(metric)
+        figures, frontier = _figures(out, self.axes, self.results, metric)
+        return figures + ([frontier] if frontier is not None else [])
+
     def write_report(self, out_dir: Path | str, figures=(), command: str = "") -> Path:
         """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
         ``command`` that made it) into ``out_dir``; returns its path."""
-        from slipbench.io import write_text
         from slipbench.report.html import sweep_report
 
         page = sweep_report(self, self.base, list(figures), command)
@@ -755,25 +763,37 @@ def write_sweep(
     """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and (when the
     sweep compared the baselines) verdict.md into ``out``, each file atomically; returns the
     paths written."""
-    from slipbench.closedloop.metrics import METRICS
-    from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
-
-    if metric.partition(".")[2] not in METRICS:  # controller.metric: checked by the sweep
-        check_metric(metric)
     out = Path(out)
+    _check_figure_metric(metric)
     written = [write_text(out / "sweep.csv", rows_to_csv(axes, points, results))]
     parquet = _write_parquet(written[0], out / "sweep.parquet")
     if parquet is not None:
         written.append(parquet)
-    rows = [r.row() for r in results]
-    plain_axes = [(a.key, a.values, [a.label(v) for v in a.values]) for a in axes]
-    written += plot_sweep(out, plain_axes, rows, metric)
-    frontier = plot_tuning_frontier(out, rows, tuned=TUNED)
+    figures, frontier = _figures(out, axes, results, metric)
+    written += figures
     verdicts = tuning_verdicts([point_label(axes, v) for v in points], results)
     if verdicts:
         text = "".join(f"- {v.line()}\n" for v in verdicts)
         written.append(write_text(out / "verdict.md", text))
     return written + ([frontier] if frontier is not None else [])
+
+
+def _check_figure_metric(metric: str) -> None:
+    from slipbench.closedloop.metrics import METRICS
+
+    if metric.partition(".")[2] not in METRICS:  # controller.metric: checked by the sweep
+        check_metric(metric)
+
+
+def _figures(
+    out: Path, axes: Sequence[Axis], results: Sequence[SweepPoint], metric: str
+) -> tuple[list[Path], Path | None]:
+    """The sweep figures of ``metric`` and the tuning frontier (None: nothing to draw)."""
+    from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
+
+    rows = [r.row() for r in results]
+    plain_axes = [(a.key, a.values, [a.label(v) for v in a.values]) for a in axes]
+    return plot_sweep(out, plain_axes, rows, metric), plot_tuning_frontier(out, rows, tuned=TUNED)
 
 
 # ----------------------------------------------------------------------------- tuning verdict

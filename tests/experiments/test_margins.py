@@ -14,6 +14,7 @@ from slipbench.config import load_config
 from slipbench.errors import UsageError
 from slipbench.experiments import margins as mg
 from slipbench.experiments.requests import Executor, MonteCarlo
+from slipbench.io import json_text
 
 from ..conftest import PAPER_YAML
 
@@ -275,3 +276,13 @@ def test_cli_margins_json(workdir, capsys, paper_gains):
         "margins.json",
         "margins.md",
     ]
+
+
+def test_a_margins_result_writes_its_json_and_draws_its_figures(short_prep, paper_gains, tmp_path):
+    crit = mg.parse_criterion("rms_e_y<=2x")
+    res = mg.run_margins(short_prep, paper_gains, MonteCarlo(2, 0), axes=["delay"], criterion=crit)
+    written = res.write(tmp_path / "all", report="slipbench margins")
+    assert [p.name for p in written][-1] == "report.html"
+    body = json.loads((tmp_path / "all" / "margins.json").read_text())
+    assert body == json.loads(json_text(res.to_json()))
+    assert [p.name for p in res.plot(tmp_path / "plots")] == ["margins_delay.png"]

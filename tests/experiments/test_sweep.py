@@ -9,7 +9,7 @@ import pytest
 
 from slipbench.cli import main
 from slipbench.config import read_yaml
-from slipbench.errors import ConfigError
+from slipbench.errors import ConfigError, UsageError
 from slipbench.experiments.sweep import (
     TIMING_COLUMNS,
     Axis,
@@ -389,3 +389,20 @@ def test_sweep_parquet_is_written_atomically(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="disk full"):
         result.write(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.csv"]
+
+
+def test_a_sweep_result_draws_the_figures_it_writes(tmp_path):
+    import slipbench
+
+    axes = (Axis("design.R", ([1, 1], [5, 5])),)
+    base = slipbench.load_config(PAPER_YAML)
+    points = (([1, 1],), ([5, 5],))
+    result = slipbench.SweepResult(axes, points, (_point("certified"),) * 2, base)
+    written = result.write(tmp_path / "all", report="slipbench sweep")
+    drawn = result.plot(tmp_path / "plots")
+    pngs = [p.name for p in written if p.suffix == ".png"]
+    assert pngs
+    assert [p.name for p in drawn] == pngs
+    assert written[-1].name == "report.html"
+    with pytest.raises(UsageError, match="--metric 'nope'"):
+        result.plot(tmp_path / "plots", metric="nope")
