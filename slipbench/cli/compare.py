@@ -87,11 +87,20 @@ class _Outputs:
     bag: api.BagOutput | None = None
 
     @classmethod
-    def of(cls, cfg, out_dir: Path, no_plots: bool, no_html: bool, **options) -> _Outputs:
-        """The outputs of these options; an existing or misnamed ``--bag``, or one in the place
-        of ``--out``, fails here, before any work."""
-        bag, bag_storage = options.pop("bag", None), options.pop("bag_storage", None)
-        force = options.pop("force", False)
+    def of(
+        cls,
+        cfg,
+        out_dir: Path,
+        *,
+        no_plots: bool,
+        no_html: bool,
+        bag: Path | None = None,
+        bag_storage: str | None = None,
+        force: bool = False,
+        **flags: bool,
+    ) -> _Outputs:
+        """The outputs of these options (``flags``: ``json``, ``trace``); an existing or
+        misnamed ``--bag``, or one in the place of ``--out``, fails here, before any work."""
         target = None
         if bag is not None:
             target = api.BagOutput.of(bag, bag_storage, force=force, config=cfg)
@@ -99,12 +108,12 @@ class _Outputs:
         elif bag_storage is not None or force:
             msg = f"{'--bag-storage' if bag_storage is not None else '--force'} needs --bag"
             raise UsageError(msg)
-        return cls(out_dir, not no_plots, not no_html, bag=target, **options)
+        return cls(out_dir, not no_plots, not no_html, bag=target, **flags)
 
 
-def _run(prep_args: tuple, gains, mc, executor, log, out: _Outputs) -> None:
-    """Prepare (``prep_args``: config, controllers, source; every check that needs no file),
-    stage the outputs, run the compare, write them; print.
+def _run(cfg, source, names, gains, out: _Outputs, *, mc, executor=None, log=None) -> None:
+    """Prepare ``cfg`` (read from ``source``) with the controllers ``names`` (every check that
+    needs no file), stage the outputs, make the one compare of the requests, write; print.
 
     With figures, their worker processes are started first (they import matplotlib while this
     one simulates) and draw them while the tables are written.
@@ -112,7 +121,6 @@ def _run(prep_args: tuple, gains, mc, executor, log, out: _Outputs) -> None:
     import time
     from contextlib import nullcontext
 
-    cfg, names, source = prep_args
     common.QUIET_STDOUT = out.json
     # run 0 draws the figures and is trace.csv; a bag holds the first KEEP_TRACES runs
     record = api.Record(traces=1 if out.bag is None else api.KEEP_TRACES, bands=out.plots)
@@ -263,9 +271,12 @@ def compare(
     # the options checked (an address connected to, once) before any work
     executor = api.Executor.of(scheduler, workers, chunk, command="compare")
     common.warn(*executor.warnings)
-    bag_options = {"bag": bag, "bag_storage": bag_storage, "force": force, "json": json_out}
-    outputs = _Outputs.of(cfg, out_dir, no_plots, no_html, **bag_options)
-    _run((cfg, names, config), gains, api.MonteCarlo.of(cfg, runs, seed), executor, log, outputs)
+    bag_options = {"bag": bag, "bag_storage": bag_storage, "force": force}
+    outputs = _Outputs.of(
+        cfg, out_dir, no_plots=no_plots, no_html=no_html, json=json_out, **bag_options
+    )
+    mc = api.MonteCarlo.of(cfg, runs, seed)
+    _run(cfg, config, names, gains, outputs, mc=mc, executor=executor, log=log)
 
 
 def sim(
@@ -297,7 +308,8 @@ def sim(
     """
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"
-    bag_options = {"bag": bag, "bag_storage": bag_storage, "force": force, "trace": True}
-    outputs = _Outputs.of(cfg, out_dir, no_plots, no_html, **bag_options)
-    mc = api.MonteCarlo.of(cfg, 1, seed)
-    _run((cfg, [controller], config), gains, mc, api.Executor(), None, outputs)
+    bag_options = {"bag": bag, "bag_storage": bag_storage, "force": force}
+    outputs = _Outputs.of(
+        cfg, out_dir, no_plots=no_plots, no_html=no_html, trace=True, **bag_options
+    )
+    _run(cfg, config, [controller], gains, outputs, mc=api.MonteCarlo.of(cfg, 1, seed))
