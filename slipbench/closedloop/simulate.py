@@ -152,6 +152,14 @@ def simulate(
             msg = f"simulate: watch {watch[2:]} differs from the scenario's {own[2:]}"
             raise ValueError(msg)
     keep = n if keep is None else max(0, min(int(keep), n))
+    if sc.physics is not None and sc.physics.kind == "mujoco":  # MuJoCo's loop, no kernel
+        from slipbench.closedloop.plants import mujoco as mujoco_plant
+
+        z = noise if noise is not None else run_noise(seed, n, N, first)
+        pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
+        return mujoco_plant.closed_loop(
+            sc, controller, z, pose0, seed, on_step=on_step, keep=keep, watch=watch
+        )
     lo, hi = sc.slip_bounds
     bound = float(sc.slip_error_bound)
     ctrl_s = 0.0

@@ -169,15 +169,22 @@ def read_yaml(path: Path) -> dict[str, Any]:
 
 
 def _anchor_paths(data: dict[str, Any], base: Path) -> dict[str, Any]:
-    """Make a recorded trajectory's ``trajectory.path`` relative to the config file's folder
-    (a path given by ``--set`` later stays relative to the working directory)."""
+    """Make a recorded trajectory's ``trajectory.path`` and a MuJoCo model file's
+    ``simulation.mujoco.model`` relative to the config file's folder (a path given by
+    ``--set`` later stays relative to the working directory)."""
     import os
+
+    def anchored(p: str) -> str:
+        return p if os.path.isabs(p) else os.path.normpath(str(base / p))
 
     traj = data.get("trajectory")
     if isinstance(traj, dict) and isinstance(traj.get("path"), str):
-        p = traj["path"]
-        if not os.path.isabs(p):
-            data = {**data, "trajectory": {**traj, "path": os.path.normpath(str(base / p))}}
+        data = {**data, "trajectory": {**traj, "path": anchored(traj["path"])}}
+    sim = data.get("simulation")
+    mj = sim.get("mujoco") if isinstance(sim, dict) else None
+    if isinstance(mj, dict) and isinstance(mj.get("model"), str):
+        mj = {**mj, "model": anchored(mj["model"])}
+        data = {**data, "simulation": {**sim, "mujoco": mj}}
     return data
 
 

@@ -42,6 +42,7 @@ from slipbench.fields import (
 
 __all__ = [
     "CONTROLLER_NAMES",
+    "MUJOCO_NAMES",
     "PLANT_KEYS",
     "RECORDING_KEYS",
     "SLIP_NAMES",
@@ -50,6 +51,7 @@ __all__ = [
     "Controllers",
     "Design",
     "ModelError",
+    "Mujoco",
     "Noise",
     "Patch",
     "Robot",
@@ -321,6 +323,62 @@ class Terrain(_Strict):
     )
 
 
+#: The names of the generated MuJoCo robot (:mod:`slipbench.closedloop.plants.mjcf`), the
+#: defaults of ``simulation.mujoco``'s names (kept here: the config imports nothing of plants).
+MUJOCO_NAMES = {
+    "chassis": "chassis",
+    "wheel_joints": ("wheel_right", "wheel_left"),
+    "actuators": ("motor_right", "motor_left"),
+}
+
+_Name = Annotated[str, Field(strict=True, min_length=1, max_length=200)]
+
+
+class Mujoco(_Strict):
+    """The MuJoCo plant's own settings (simulation.plant: mujoco)."""
+
+    timestep: Positive | None = Field(
+        None,
+        description="h [s], MuJoCo's physics step; sample_time must be a whole number of "
+        "steps (the command is held over them); absent: 0.001 for the generated robot, the "
+        "model's own option timestep for simulation.mujoco.model.",
+    )
+    model: _Name | None = Field(
+        None,
+        description="An MJCF file of your own robot and floor replacing the generated one "
+        "(relative to the config file's folder); its chassis body (with a free joint, x "
+        "forward, z up), wheel joints and their velocity actuators (ctrl in rad/s) are named "
+        "by the keys below, and robot.wheel_radius must be its wheels' radius.",
+    )
+    chassis: _Name = Field(
+        MUJOCO_NAMES["chassis"],
+        description="The chassis body of simulation.mujoco.model (its pose is the robot's).",
+    )
+    wheel_joints: tuple[_Name, _Name] = Field(
+        MUJOCO_NAMES["wheel_joints"],
+        description="The right and left wheel hinges of simulation.mujoco.model (positive "
+        "angle forward).",
+    )
+    actuators: tuple[_Name, _Name] = Field(
+        MUJOCO_NAMES["actuators"],
+        description="The velocity actuators of the right and left wheel joints of "
+        "simulation.mujoco.model (ctrl: the target wheel speed in rad/s).",
+    )
+
+    @model_validator(mode="after")
+    def _names_need_a_model(self) -> Mujoco:
+        if self.model is None:
+            for key, default in MUJOCO_NAMES.items():
+                if getattr(self, key) != default:
+                    msg = (
+                        f"@{key}: expected the generated robot's {default!r} without "
+                        "simulation.mujoco.model (the names are those of your own model "
+                        f"file); found {getattr(self, key)!r}"
+                    )
+                    raise ValueError(msg)
+        return self
+
+
 class Simulation(_Strict):
     """The Monte Carlo closed loop."""
 
@@ -366,6 +424,11 @@ class Simulation(_Strict):
         description="The floor of the traction and mujoco plants; absent: mu = 1, no rolling "
         "resistance, no patches.",
     )
+    mujoco: Mujoco | None = Field(
+        None,
+        description="The MuJoCo plant's settings (simulation.plant: mujoco): the physics step "
+        "and, optionally, your own MJCF model; absent: the generated robot at a 1 ms step.",
+    )
 
     @model_validator(mode="after")
     def _terrain_needs_a_physical_plant(self) -> Simulation:
@@ -374,6 +437,18 @@ class Simulation(_Strict):
                 "simulation.terrain: the kinematic plant has no floor (its slip is "
                 "simulation.slip); set simulation.plant to traction or mujoco, or remove "
                 "simulation.terrain"
+            )
+            raise ValueError(msg)
+        if self.mujoco is not None and self.plant != "mujoco":
+            msg = (
+                f"@mujoco: the settings of the MuJoCo plant; expected simulation.plant: mujoco "
+                f"with them, found simulation.plant: {self.plant}"
+            )
+            raise ValueError(msg)
+        if self.mujoco is not None and self.mujoco.model is not None and self.terrain is not None:
+            msg = (
+                "@terrain: simulation.mujoco.model brings its own floor; expected no "
+                "simulation.terrain with it (set the friction in your model file)"
             )
             raise ValueError(msg)
         return self
@@ -388,6 +463,8 @@ class Simulation(_Strict):
             del out["plant"]
         if "terrain" in out and out["terrain"] is None:
             del out["terrain"]
+        if "mujoco" in out and out["mujoco"] is None:
+            del out["mujoco"]
         if "model_error" in out and self.model_error.ideal:
             del out["model_error"]
         return out

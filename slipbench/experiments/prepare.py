@@ -109,8 +109,11 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
     Raises
     ------
     ConfigError
-        When the reference wheel speeds or a deterministic slip leave the design box, or the
-        input delay is not shorter than the run.
+        When the reference wheel speeds or a deterministic slip leave the design box (the
+        kinematic plant only: a physical one does not use ``simulation.slip``), the input
+        delay is not shorter than the run, or the MuJoCo plant cannot be built (MuJoCo not
+        installed, :func:`physics_of`'s refusals, a model that does not compile or lacks a
+        named part, a step that does not divide T_m).
     """
     T, b = spec.sample_time, spec.wheel_base
     t = trajectories.time_grid(trajectories.duration_of(config.trajectory), T)
@@ -120,12 +123,16 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
     lo, hi = spec.v_ref_bounds
     trajectories.check_in_box("trajectory", t, ref, lo, hi, "the reference wheel speed")
     sim = config.simulation
+    physics = physics_of(config)
     kind, params = trajectories.slip_section_params(sim.slip)
     slip = None
     if not trajectories.SLIP_KINDS[kind].per_run:
         slip = trajectories.slip_profile(kind, params, t, spec.slip_bounds)
-        trajectories.check_in_box("simulation.slip", t, slip, *spec.slip_bounds, "the true slip")
-    elif "start" in params:
+        if physics is None:  # a physical plant makes its own slip: simulation.slip is unused
+            trajectories.check_in_box(
+                "simulation.slip", t, slip, *spec.slip_bounds, "the true slip"
+            )
+    elif "start" in params and physics is None:
         start = np.asarray(params["start"])[None, :]
         trajectories.check_in_box(
             "simulation.slip.start", t[:1], start, *spec.slip_bounds, "the true slip"
@@ -137,7 +144,7 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
             f"would ever be applied); found {plant.input_delay}"
         )
         raise ConfigError(msg)
-    return Scenario(
+    scenario = Scenario(
         t=t,
         ref_wheels=ref,
         ref_poses=trajectories.reference_poses(ref, T, b),
@@ -158,16 +165,35 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
             math.inf if sim.noise.slip_error_bound is None else sim.noise.slip_error_bound
         ),
         plant=plant,
-        physics=physics_of(config),
+        physics=physics,
     )
+    if scenario.physics is not None and scenario.physics.kind == "mujoco":
+        from slipbench.closedloop.plants import mujoco as mujoco_plant
+
+        mujoco_plant.check_scenario(scenario)  # MuJoCo there, the model compiles, its names
+    return scenario
 
 
 def physics_of(config: Config) -> Physics | None:
     """The physical plant of ``config`` (``simulation.plant``, the robot's body with its
-    derived defaults, ``simulation.terrain``); None for the kinematic plant."""
+    derived defaults, ``simulation.terrain``, ``simulation.mujoco`` as its options); None for
+    the kinematic plant.
+
+    Raises
+    ------
+    ConfigError
+        For ``simulation.mujoco.model``: a file that is not there, ``robot.wheel_radius``
+        missing (the model's wheels are not known to be 0.2 b), or robot keys the model's own
+        bodies and motors replace (``mass``, ``wheel_torque``, ``caster_offset``).
+    """
     sim, robot = config.simulation, config.robot
     if sim.plant == "kinematic":
         return None
+    options = {} if sim.mujoco is None else sim.mujoco.model_dump(mode="json")
+    if options.get("model") is not None:
+        _check_model_file(config, options["model"])
+    elif "model" in options:
+        del options["model"]
     body = Body.derive(
         robot.wheel_base,
         wheel_radius=robot.wheel_radius,
@@ -177,7 +203,7 @@ def physics_of(config: Config) -> Physics | None:
     )
     floor = sim.terrain
     if floor is None:
-        return Physics(sim.plant, body)
+        return Physics(sim.plant, body, options=options)
     terrain = Terrain(
         friction=floor.friction,
         rolling_resistance=floor.rolling_resistance,
@@ -187,7 +213,35 @@ def physics_of(config: Config) -> Physics | None:
             [p.rolling_resistance for p in floor.patches], dtype=float
         ),
     )
-    return Physics(sim.plant, body, terrain)
+    return Physics(sim.plant, body, terrain, options)
+
+
+def _check_model_file(config: Config, path: str) -> None:
+    """Refuse a ``simulation.mujoco.model`` that is not a file, and the robot keys it makes
+    meaningless (one line each, naming the key)."""
+    from pathlib import Path
+
+    from slipbench.io import require_file
+
+    robot = config.robot
+    for key in ("mass", "wheel_torque", "caster_offset"):
+        if getattr(robot, key) is not None:
+            msg = (
+                f"robot.{key}: simulation.mujoco.model has its own bodies and motors; expected "
+                f"no robot.{key} with it, found {getattr(robot, key)}"
+            )
+            raise ConfigError(msg)
+    if robot.wheel_radius is None:
+        msg = (
+            "robot.wheel_radius: expected the radius of the wheels of simulation.mujoco.model "
+            "[m] (the measured slip and the wheel commands need it); found none"
+        )
+        raise ConfigError(msg)
+    try:
+        require_file(Path(path), ConfigError, missing="no such file", kind="an MJCF file")
+    except ConfigError as exc:
+        msg = f"simulation.mujoco.model: {exc}"
+        raise ConfigError(msg) from None
 
 
 def plant_model(config: Config) -> PlantModel:
