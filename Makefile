@@ -5,6 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.installed-docs
+PHYSICS_STAMP := $(VENV)/.installed-physics
 CONFIG ?= configs/paper.yaml
 
 .PHONY: demo test test-slow test-all docs docs-check zoo lint bench study robustness clean
@@ -22,16 +23,23 @@ demo: $(STAMP)
 # Two tiers (docs/guide/reliability.md says what each guarantees): `make test` is the first
 # (every module and command at least once, <= 5 min on 2 cores), `make test-slow` the second
 # (end-to-end studies, the zoo's corners, Dask clusters, applied advice, fault campaigns,
-# other CPUs' BLAS kernels, chromium); `make test-all` runs both.  Each runs on JOBS worker
-# processes (pytest-xdist; the kernel is compiled once before they start) and prints its 20
-# slowest tests.
+# other CPUs' BLAS kernels, chromium, the MuJoCo plant); `make test-all` runs both.  Each runs
+# on JOBS worker processes (pytest-xdist; the kernel is compiled once before they start) and
+# prints its 20 slowest tests.
 JOBS   ?= 2
 PYTEST := $(PY) -m pytest -q -n $(JOBS) --durations=20
 
 test: $(STAMP)
 	$(PYTEST) -m "not slow"
 
-test-slow: $(STAMP)
+# The second tier needs the physics extra (MuJoCo, for simulation.plant: mujoco); it is
+# installed on first use only, so `make demo` and `make test` stay light (their MuJoCo tests
+# skip without it).
+$(PHYSICS_STAMP): $(STAMP) pyproject.toml constraints.txt
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,physics]'
+	touch $(PHYSICS_STAMP)
+
+test-slow: $(PHYSICS_STAMP)
 	$(PYTEST) -m slow
 
 test-all: test test-slow

@@ -28,6 +28,7 @@ __all__ = [
     "LOG_PAIRS",
     "N_SUMS",
     "PHYSICS_SUM_COLUMNS",
+    "PHYSICS_TRACE_COLUMNS",
     "SUM_COLUMNS",
     "TRACE_COLUMNS",
     "MetricSpec",
@@ -37,13 +38,15 @@ __all__ = [
     "first_runs",
     "format_number",
     "sum_index",
+    "trace_columns",
     "trace_rows",
     "within_limit",
     "write_trace_csv",
 ]
 
-#: Which loop produced a :class:`Traces`: the compiled kernel or the numpy reference.
-ENGINES = ("compiled", "numpy")
+#: Which loop produced a :class:`Traces`: the compiled kernel, the numpy reference, or MuJoCo's
+#: (:mod:`slipbench.closedloop.plants.mujoco`, ``simulation.plant: mujoco``).
+ENGINES = ("compiled", "numpy", "mujoco")
 
 #: Columns of the per-run sums a closed loop streams (:class:`RunSums`); every metric but the
 #: timing is a function of these, so a run's traces need not be kept to score it.
@@ -211,8 +214,9 @@ class Traces:
     sums : RunSums or None
         The per-run sums of every run, also of runs whose traces were not kept; None when the
         simulation was not asked to watch the metrics.
-    engine : {"compiled", "numpy"}
-        The loop that actually ran (a controller the kernel cannot run falls back to numpy).
+    engine : {"compiled", "numpy", "mujoco"}
+        The loop that actually ran (a controller the kernel cannot run falls back to numpy;
+        the MuJoCo plant has its own loop).
     motor : (N, n, 2) array or None
         Delivered rim speeds at the *end* of each sample [m/s]
         (:mod:`slipbench.closedloop.plant`: after the radius scale and the motor lag; equal to
@@ -262,7 +266,7 @@ class Traces:
         return self.diverged_at <= self.steps
 
     def write_csv(self, path, run: int = 0) -> Path:
-        """Write run ``run`` as ``trace.csv`` (:data:`TRACE_COLUMNS`, one row per sample);
+        """Write run ``run`` as ``trace.csv`` (:func:`trace_columns`, one row per sample);
         returns the path."""
         return write_trace_csv(path, self, run)
 
@@ -324,6 +328,10 @@ TRACE_COLUMNS = [
     "v_l_motor",
 ]
 
+#: The column a physical plant's ``trace.csv`` has after :data:`TRACE_COLUMNS` (the kinematic
+#: plant's has none): :attr:`Traces.lateral_skid` [m/s].
+PHYSICS_TRACE_COLUMNS = ["lateral_skid"]
+
 #: Columns a recorded log (``slipbench score``) must have: the true or best-estimate pose and
 #: the reference, one row per sample, the last row the final pose.
 LOG_COLUMNS = ("t", "x", "y", "theta", "x_ref", "y_ref", "theta_ref")
@@ -342,8 +350,15 @@ def format_number(x: float | None) -> str:
     return f"{x:.10g}"
 
 
+def trace_columns(tr: Traces) -> list[str]:
+    """The columns of ``tr``'s ``trace.csv``: :data:`TRACE_COLUMNS`, then
+    :data:`PHYSICS_TRACE_COLUMNS` for a physical plant's traces (``lateral_skid`` set)."""
+    return TRACE_COLUMNS + (PHYSICS_TRACE_COLUMNS if tr.lateral_skid is not None else [])
+
+
 def trace_rows(tr: Traces, run: int = 0) -> NDArray:
-    """The :data:`TRACE_COLUMNS` of one run as an (N + 1, 24) array, one row per sample.
+    """The :func:`trace_columns` of one run as an (N + 1, 24) array (25 on a physical plant,
+    its last column the lateral skid), one row per sample.
 
     Row N holds the final pose (t_N, x, y, theta and the reference), so a log scored by
     ``slipbench score`` covers the same N + 1 samples of the true error as ``compare``; its
@@ -365,6 +380,7 @@ def trace_rows(tr: Traces, run: int = 0) -> NDArray:
             tr.cmd[:, run],
             tr.wheels[:, run],
             (tr.wheels if tr.motor is None else tr.motor)[:, run],
+            *([] if tr.lateral_skid is None else [tr.lateral_skid[:, run]]),
         ]
     )
     last = np.full((1, steps.shape[1]), np.nan)
@@ -378,7 +394,7 @@ def write_trace_csv(path: Path | str, tr: Traces, run: int = 0) -> Path:
 
     rows = trace_rows(tr, run)
     buf = io.StringIO()
-    buf.write(",".join(TRACE_COLUMNS) + "\n")
+    buf.write(",".join(trace_columns(tr)) + "\n")
     for row in rows:
         buf.write(",".join(format_number(float(v)) for v in row) + "\n")
     return write_text(Path(path), buf.getvalue())

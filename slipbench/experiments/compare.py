@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, histograms
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.controllers.base import LawContext
-from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
+from slipbench.closedloop.metrics import Summary, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import Scenario, simulate
 from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.design.gains import CertifiedGains
@@ -55,7 +55,8 @@ class CompareResult:
         :data:`~slipbench.api.KEEP_TRACES` (memory); the first ``keep`` if ``run_compare``
         was given one.
     per_run : dict of str to dict of str to (runs,) arrays
-        Per controller and metric (``slipbench.closedloop.metrics.METRICS``).
+        Per controller and metric (``slipbench.closedloop.metrics.METRICS``, and
+        ``PHYSICS_METRICS`` on a physical plant).
     summaries : dict of str to dict of str to Summary
         Mean, std and 95 % t-interval over the runs that did not diverge.
     runs, seed : int
@@ -97,10 +98,14 @@ class CompareResult:
     def metrics(self) -> tuple[MetricRow, ...]:
         """Rows ``controller, metric, mean, std, ci95_low, ci95_high, runs`` as in metrics.csv
         (``pandas.DataFrame(result.metrics)`` makes a data frame of them)."""
+        from slipbench.report.tables import metric_names
+
+        names = metric_names(self.summaries)
         return tuple(
             MetricRow(c, m, *(getattr(table[m], k) for k in MetricRow._fields[2:]))
             for c, table in self.summaries.items()
-            for m in METRICS
+            for m in names
+            if m in table
         )
 
     @property
@@ -114,9 +119,10 @@ class CompareResult:
 
     def table(self, title: str | None = None) -> str:
         """The Markdown table ``compare`` prints (metrics as rows, controllers as columns)."""
-        from slipbench.report.tables import metrics_markdown
+        from slipbench.report.tables import metrics_markdown, plant_line
 
-        return metrics_markdown(self.summaries, title or self.title)
+        plant = plant_line(self.scenario.physics)
+        return metrics_markdown(self.summaries, title or self.title, plant)
 
     def _repr_markdown_(self) -> str:
         return self.table()
@@ -174,9 +180,13 @@ class CompareResult:
         )
 
     def meta(self) -> dict:
-        """What ``metrics.json`` records besides the numbers."""
+        """What ``metrics.json`` records besides the numbers (and the physical plant, for
+        its runs: :func:`~slipbench.report.tables.plant_meta`)."""
+        from slipbench.report.tables import plant_meta
+
         g = self.gains
         return {
+            **plant_meta(self.scenario.physics),
             "logs": dict(self.logs),
             "left_out": dict(self.left_out),
             "mu_fixed": _mu_fixed(self.gains),

@@ -156,11 +156,11 @@ def _slip_rows(prefix: str, slip) -> list[tuple[str, str]]:
 
 def compare_report(result, figures: Sequence[Path], command: str) -> str:
     """The HTML of a :class:`~slipbench.experiments.compare.CompareResult`."""
-    from slipbench.closedloop.metrics import METRICS
+    from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS
     from slipbench.config import dump_yaml
     from slipbench.design.certificate import FIGURES
     from slipbench.design.tolerance import SCOPE
-    from slipbench.report.tables import LABEL, cell
+    from slipbench.report.tables import LABEL, cell, metric_names, plant_line
 
     g, prep = result.gains, result.prepared
     fixed = g.fixed
@@ -186,10 +186,16 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
     if fixed is not None and fixed.certified:
         cert_rows += _slip_rows("lmi_fixed: ", fixed.slip)
     ctrls = list(result.summaries)
+    units = {**METRICS, **PHYSICS_METRICS}
     metric_rows = [
-        (f"{m} [{u}]", *(cell(result.summaries[c][m]) for c in ctrls))
-        for m, (u, _) in METRICS.items()
+        (
+            f"{m} [{units[m][0]}]",
+            *(cell(result.summaries[c][m]) if m in result.summaries[c] else "n/a" for c in ctrls),
+        )
+        for m in metric_names(result.summaries)
     ]
+    plant = plant_line(result.scenario.physics)
+    plant_html = "" if plant is None else f"<p><strong>{escape(plant)}</strong></p>"
     notes = []
     warning = result.initial_error_warning()
     if warning:
@@ -213,6 +219,7 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
         (
             "Metrics",
             f'<p class="note">{escape(LABEL)}</p>'
+            + plant_html
             + _table(["metric [unit]", *ctrls], metric_rows)
             + "".join(f'<p class="note">{escape(n)}</p>' for n in notes),
         ),

@@ -16,7 +16,7 @@ from collections.abc import Iterator, Mapping
 
 from numpy.typing import NDArray
 
-from slipbench.closedloop.metrics import METRICS, Summary
+from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS, Summary
 from slipbench.closedloop.traces import format_number as _num
 from slipbench.io import json_text
 
@@ -25,11 +25,14 @@ __all__ = [
     "cell",
     "json_text",
     "md_text",
+    "metric_names",
     "metrics_csv",
     "metrics_json",
     "metrics_markdown",
     "per_run_csv",
     "per_run_csv_pieces",
+    "plant_line",
+    "plant_meta",
 ]
 
 LABEL = (
@@ -38,13 +41,87 @@ LABEL = (
 )
 
 
+#: Unit and description of every metric a table may show.
+_UNITS = {**METRICS, **PHYSICS_METRICS}
+
+
+def metric_names(tables: Mapping[str, Mapping]) -> tuple[str, ...]:
+    """The rows of a table of ``tables`` (per controller, metric -> anything): every metric of
+    :data:`~slipbench.closedloop.metrics.METRICS`, then those of
+    :data:`~slipbench.closedloop.metrics.PHYSICS_METRICS` some controller has (a physical
+    plant's runs); the kinematic plant's tables are as they were."""
+    extra = [m for m in PHYSICS_METRICS if any(m in t for t in tables.values())]
+    return (*METRICS, *extra)
+
+
+def plant_line(physics) -> str | None:
+    """One line saying which physical plant ran (``physics``: a
+    :class:`~slipbench.closedloop.plants.body.Physics`), None for the kinematic plant (whose
+    tables say nothing of it, as before)."""
+    if physics is None:
+        return None
+    opts = physics.options
+    if opts.get("model"):
+        step = f"{opts['timestep']:g} s" if opts.get("timestep") else "the model's own"
+        return (
+            f"plant: {physics.kind} (model {opts['model']}, its own robot and floor; "
+            f"physics step {step}); the slip is measured, simulation.slip is not used"
+        )
+    t, b = physics.terrain, physics.body
+    patches = len(t.patches)
+    floor = f"mu {t.friction:g}, c_rr {t.rolling_resistance:g}"
+    floor += f", {patches} patch{'es' if patches != 1 else ''}" if patches else ", no patches"
+    robot = (
+        f"r {b.wheel_radius:g} m, {b.mass:.4g} kg, {b.wheel_torque:.4g} N m per wheel, "
+        f"caster {b.caster_offset:g} m"
+    )
+    step = ""
+    if physics.kind == "mujoco":
+        step = f"; physics step {opts.get('timestep') or 0.001:g} s"
+    return (
+        f"plant: {physics.kind} ({floor}; generated robot: {robot}{step}); the slip is "
+        "measured, simulation.slip is not used"
+    )
+
+
+def plant_meta(physics) -> dict:
+    """What ``metrics.json`` records of a physical plant (empty for the kinematic one)."""
+    if physics is None:
+        return {}
+    t = physics.terrain
+    return {
+        "plant": {
+            "kind": physics.kind,
+            "body": dict(vars(physics.body)),
+            "terrain": {
+                "friction": t.friction,
+                "rolling_resistance": t.rolling_resistance,
+                "patches": [
+                    {
+                        "region": list(map(float, r)),
+                        "friction": float(m),
+                        "rolling_resistance": float(c),
+                    }
+                    for r, m, c in zip(
+                        t.patches, t.patch_friction, t.patch_rolling_resistance, strict=True
+                    )
+                ],
+            },
+            "options": dict(physics.options),
+        }
+    }
+
+
 def metrics_csv(summaries: Mapping[str, Mapping[str, Summary]]) -> str:
     """``controller,metric,mean,std,ci95_low,ci95_high,runs``; one row per pair."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["controller", "metric", "mean", "std", "ci95_low", "ci95_high", "runs"])
+    names = metric_names(summaries)
     for ctrl, table in summaries.items():
-        for metric in METRICS:
+        for metric in names:
+            if metric not in table:
+                continue
             s = table[metric]
             w.writerow(
                 [
@@ -79,14 +156,20 @@ def cell(s: Summary) -> str:
     return f"{s.mean:.4g} ± {(s.ci95_high - s.ci95_low) / 2:.2g}"
 
 
-def metrics_markdown(summaries: Mapping[str, Mapping[str, Summary]], title: str) -> str:
-    """A wide table: metrics as rows, controllers as columns, cells ``mean ± CI half-width``."""
+def metrics_markdown(
+    summaries: Mapping[str, Mapping[str, Summary]], title: str, plant: str | None = None
+) -> str:
+    """A wide table: metrics as rows, controllers as columns, cells ``mean ± CI half-width``;
+    ``plant`` (:func:`plant_line`) is a line above it (a physical plant's runs)."""
     ctrls = list(summaries)
     lines = [f"# {md_text(title)}", "", LABEL, ""]
+    if plant is not None:
+        lines += [plant, ""]
     lines.append("| metric [unit] | " + " | ".join(md_text(c) for c in ctrls) + " |")
     lines.append("|---|" + "---|" * len(ctrls))
-    for metric, (unit, _) in METRICS.items():
-        cells = [cell(summaries[c][metric]) for c in ctrls]
+    for metric in metric_names(summaries):
+        unit = _UNITS[metric][0]
+        cells = [cell(summaries[c][metric]) if metric in summaries[c] else "n/a" for c in ctrls]
         lines.append(f"| {metric} [{unit}] | " + " | ".join(cells) + " |")
     runs = sorted({summaries[c]["diverged_fraction"].runs for c in ctrls})
     lines.append("")
@@ -104,7 +187,7 @@ def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) 
     body = {
         "label": LABEL,
         **meta,
-        "units": {k: u for k, (u, _) in METRICS.items()},
+        "units": {k: _UNITS[k][0] for k in metric_names(summaries)},
         "controllers": {c: {m: dict(vars(s)) for m, s in t.items()} for c, t in summaries.items()},
     }
     return json_text(body, indent=2, sort_keys=False) + "\n"
@@ -128,10 +211,11 @@ def per_run_csv_pieces(per_run: Mapping[str, Mapping[str, NDArray]]) -> Iterator
     """
     import numpy as np
 
+    names = metric_names(per_run)
     head = io.StringIO()
-    csv.writer(head, lineterminator="\n").writerow(["controller", "run", *METRICS])
+    csv.writer(head, lineterminator="\n").writerow(["controller", "run", *names])
     yield head.getvalue()
-    row = ",".join(["%.10g"] * len(METRICS))  # format_number's format; NaN is "nan" too
+    row = ",".join(["%.10g"] * len(names))  # format_number's format; NaN is "nan" too
     for ctrl, table in per_run.items():
         name = io.StringIO()
         csv.writer(name, lineterminator="").writerow([ctrl])  # quoted as the writer would
@@ -139,7 +223,7 @@ def per_run_csv_pieces(per_run: Mapping[str, Mapping[str, NDArray]]) -> Iterator
         n = len(next(iter(table.values())))
         for start in range(0, n, PIECE_ROWS):
             cut = slice(start, start + PIECE_ROWS)
-            values = np.column_stack([np.asarray(table[m][cut], dtype=float) for m in METRICS])
+            values = np.column_stack([np.asarray(table[m][cut], dtype=float) for m in names])
             yield "".join([line % (start + i, *v) for i, v in enumerate(values.tolist())])
 
 
