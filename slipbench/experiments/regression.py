@@ -35,6 +35,15 @@ across CPUs (docs/guide/reliability.md has the measured table):
 A metric the stored case does not have (added to the package after the case was stored) is
 not compared, so adding a metric does not mean re-storing every case; ``--update`` stores it.
 A stored metric the package no longer computes is a drift (``gone``).
+
+A case of a physical plant (``simulation.plant: mujoco``) records its plant in the snapshot
+(``"plant"``, absent for the kinematic cases, whose files are as they were) and its metrics
+are held to :data:`PLANT_RTOL` instead of 2.'s round-off tolerance: its simulation is
+MuJoCo's, whose constraint solver stops at its own tolerance and whose contacts amplify a
+last-bit difference of libm or of numpy's SIMD kernels (which follow the CPU) more than the
+kinematic loop does.  Such cases live in their own store, ``tests/regression/physics``
+(:data:`PHYSICS_STORE`): ``slipbench regress`` without arguments runs the kinematic store, which
+needs no optional extra; the second test tier runs the MuJoCo case.
 """
 
 from __future__ import annotations
@@ -61,6 +70,8 @@ __all__ = [
     "DEFAULT_STORE",
     "FRESH_GAINS_RTOL",
     "MU_RTOL",
+    "PHYSICS_STORE",
+    "PLANT_RTOL",
     "SCHEMA",
     "STORED_GAINS_RTOL",
     "TOLERANCES",
@@ -116,6 +127,17 @@ FRESH_GAINS_RTOL: dict[str, float] = {
     "max_abs_e_x": 2e-3,
 }
 FRESH_GAINS_FLOOR = 1e-3
+#: Relative tolerance (absolute floor :data:`PLANT_ATOL`) of every metric of a physical
+#: plant's case, from the stored gains and from fresh ones alike (the larger of this and the
+#: fresh-gains one).  Measured on the stored MuJoCo case (configs/mujoco.yaml, 3 runs,
+#: 2026-12-22): its runs started 1e-12 m off their initial pose move a metric by at most
+#: 9.4e-12 relative, 1e-8 m off by 3.0e-7 (ltv_unicycle.lateral_skid_max); so 1e-6 holds for
+#: any difference below ~3e-8 m of state (round-off, libm, the solver's last iterations) and
+#: not for a change of the plant or of a law.
+PLANT_RTOL = {"mujoco": 1e-6}
+PLANT_ATOL = 1e-9
+#: The store of the physical plants' cases (needs their optional extras to run).
+PHYSICS_STORE = DEFAULT_STORE / "physics"
 #: What ``slipbench regress`` prints as its tolerances.
 TOLERANCES = {
     "mu": MU_RTOL,
@@ -175,7 +197,7 @@ def snapshot(prep: Prepared, runs: int, seed: int, config_path: str, gains=None)
     JSON-ready snapshot (schema :data:`SCHEMA`)."""
     if gains is None:
         gains = solve(prep, slip_analysis=False)  # the snapshot holds no slip figures
-    return {
+    out = {
         "schema": SCHEMA,
         "case": prep.name,
         "config": config_path,
@@ -185,6 +207,10 @@ def snapshot(prep: Prepared, runs: int, seed: int, config_path: str, gains=None)
         "stored_gains": _arrays(gains),
         "metrics": _metrics(prep, gains, runs, seed),
     }
+    plant = prep.config.simulation.plant
+    if plant != "kinematic":  # the kinematic cases' files stay as they were
+        out["plant"] = plant
+    return out
 
 
 def stored_gains(prep: Prepared, stored: dict, where: str = "store"):
@@ -397,9 +423,13 @@ def _design_drifts(case: str, stored: dict, now: dict) -> list[Drift]:
     return out
 
 
-def _metric_drifts(case: str, stored: dict, now: dict, source: str) -> list[Drift]:
+def _metric_drifts(
+    case: str, stored: dict, now: dict, source: str, plant: str | None = None
+) -> list[Drift]:
     """Metrics of ``now`` off ``stored``; ``source`` is ``stored`` or ``fresh`` (the gains
-    they were simulated from, which sets the tolerance)."""
+    they were simulated from, which sets the tolerance), ``plant`` a physical plant's name
+    (:data:`PLANT_RTOL`) or None."""
+    plant_rtol = PLANT_RTOL.get(plant, 0.0) if plant is not None else 0.0
     out: list[Drift] = []
     for ctrl in sorted(set(stored) | set(now)):
         s_tab, n_tab = stored.get(ctrl, {}), now.get(ctrl, {})
@@ -413,6 +443,8 @@ def _metric_drifts(case: str, stored: dict, now: dict, source: str) -> list[Drif
                 rtol, atol = FRESH_GAINS_RTOL[metric], _METRIC_ATOL
             else:
                 rtol, atol = 0.0, FRESH_GAINS_FLOOR
+            if plant_rtol:
+                rtol, atol = max(rtol, plant_rtol), max(atol, PLANT_ATOL)
             name = f"{ctrl}.{metric} ({source} gains)"
             if s is _ABSENT or n is _ABSENT:
                 s_v = np.nan if s is _ABSENT else _number(s)
@@ -437,15 +469,18 @@ def compare_snapshots(stored: dict, now: dict, replay: dict | None = None) -> li
     :data:`STORED_GAINS_RTOL`, ``now``'s at :data:`FRESH_GAINS_RTOL`.
     """
     case = str(stored.get("case", now.get("case")))
+    plant = stored.get("plant")
     out = _design_drifts(case, stored["design"], now["design"])
+    if plant != now.get("plant"):
+        out.append(Drift(case, f"plant {plant!r} -> {now.get('plant')!r}", 1, 0, 1, 0))
     out += _metric_drifts(case, stored["metrics"], now["metrics"] if replay is None else replay,
-                          "stored")  # fmt: skip
+                          "stored", plant)  # fmt: skip
     if replay is not None:
         # a metric that already failed from the stored gains is not reported a second time
         failed = {d.quantity.split(" ")[0] for d in out}
         out += [
             d
-            for d in _metric_drifts(case, stored["metrics"], now["metrics"], "fresh")
+            for d in _metric_drifts(case, stored["metrics"], now["metrics"], "fresh", plant)
             if d.quantity.split(" ")[0] not in failed
         ]
     return out

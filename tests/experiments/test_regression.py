@@ -227,3 +227,46 @@ def test_the_store_holds_under_another_cpus_blas_kernels(coretype):
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count(": ok") == len(list(STORE.glob("*.json")))
+
+
+PHYSICS = STORE / "physics"
+
+
+def test_a_mujoco_case_is_held_to_its_plants_tolerance_and_records_its_plant():
+    """The MuJoCo case (tests/regression/physics/mujoco.json) records its plant; its metrics
+    pass within PLANT_RTOL from the stored gains (not the kinematic cases' 1e-9) and fail
+    beyond it; a case whose plant changed is a drift."""
+    from slipbench.experiments.regression import PLANT_RTOL, STORED_GAINS_RTOL
+
+    base = json.loads((PHYSICS / "mujoco.json").read_text())
+    assert base["plant"] == "mujoco"
+    assert "slip_outside_range_fraction" in base["metrics"]["canudas"]
+    kinematic = json.loads((STORE / "paper.json").read_text())
+    assert "plant" not in kinematic  # the kinematic cases' files are as they were
+    rtol = PLANT_RTOL["mujoco"]
+    assert rtol > STORED_GAINS_RTOL
+    near = json.loads(json.dumps(base))
+    near["metrics"]["adaptive"]["rms_e_y"] *= 1 + rtol / 2
+    assert compare_snapshots(base, near) == []
+    far = json.loads(json.dumps(base))
+    far["metrics"]["adaptive"]["rms_e_y"] *= 1 + 3 * rtol
+    assert [d.quantity for d in compare_snapshots(base, far)] == ["adaptive.rms_e_y (stored gains)"]
+    moved = json.loads(json.dumps(base))
+    del moved["plant"]
+    assert [d.quantity for d in compare_snapshots(base, moved)] == ["plant 'mujoco' -> None"]
+    # the same relative change on a kinematic case is a drift
+    kin = json.loads(json.dumps(kinematic))
+    kin["metrics"]["adaptive"]["rms_e_y"] *= 1 + rtol / 2
+    assert len(compare_snapshots(kinematic, kin)) == 1
+
+
+@pytest.mark.slow
+def test_the_mujoco_case_reproduces(at_root, capsys):
+    """`slipbench regress configs/mujoco.yaml --store tests/regression/physics` (MuJoCo pinned
+    by the physics extra, which the second tier installs)."""
+    pytest.importorskip("mujoco")
+    rc, out, err = run_cli(
+        capsys, "regress", "configs/mujoco.yaml", "--store", "tests/regression/physics"
+    )
+    assert rc == 0, out + err
+    assert "mujoco: mu 119.034, 8 controllers x 19 metrics, 3 runs, seed 0: ok" in out

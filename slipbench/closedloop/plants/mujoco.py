@@ -42,8 +42,8 @@ with the reference, no slip, settled on its tyres).
 ``mujoco.rollout`` against a plain ``mj_step`` loop
     Each rollout call starts the constraint solver cold (MuJoCo's rollout sets
     ``qacc_warmstart`` to zero; a step loop carries it over), so the two agree to the solver's
-    tolerance, not bit for bit: measured 1e-6 m apart over a paper run
-    (tests/closedloop/plants/test_mujoco.py states the tolerance).
+    tolerance, not bit for bit: the closed loop's poses measured 6.5e-12 m apart over a 60 s
+    paper run (tests/closedloop/plants/test_mujoco.py holds them to 1e-9 m).
 """
 
 from __future__ import annotations

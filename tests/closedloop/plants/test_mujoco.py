@@ -241,51 +241,63 @@ def test_the_plants_imperfections_apply_before_the_physics():
     assert_allclose(np.median(ratio), 1.1, rtol=2e-3)
 
 
-def test_rollout_agrees_with_a_plain_step_loop_to_the_solvers_tolerance():
-    """One rollout per sample (the constraint solver starts cold each call: MuJoCo's rollout
-    zeroes the warm start) against a step loop that carries it: 5 s of the paper's reference
-    wheel speeds, open loop.  Measured: 2e-7 m apart after 5 s (the prototype: 6.5e-7 m over
-    a 60 s run; the slow test checks 60 s); tolerance 1e-5 m, not bit for bit."""
-    gap = _rollout_gap(seconds=5.0)
-    assert gap < 1e-5
-    assert gap > 0.0  # the two do differ: the test can see it
+class _StepLoop:
+    """A stand-in for ``mujoco.rollout.Rollout``: a plain ``mj_step`` loop per run, with one
+    ``MjData`` per run kept from call to call, so the constraint solver's warm start carries
+    over (MuJoCo's rollout zeroes it at every call)."""
+
+    def __init__(self, nthread=0):
+        self.data = {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def rollout(self, model, datas, state0, control, *, nstep):
+        mujoco = _mujoco()
+        full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        out = np.empty((state0.shape[0], nstep, state0.shape[1]))
+        for i in range(state0.shape[0]):
+            d = self.data.setdefault(i, mujoco.MjData(model))
+            mujoco.mj_setState(model, d, state0[i], full)  # the warm start is not state
+            for j in range(nstep):
+                d.ctrl[:] = control[i, j]
+                mujoco.mj_step(model, d)
+                mujoco.mj_getState(model, d, out[i, j], full)
+        return out, None
 
 
-def _rollout_gap(seconds: float) -> float:
-    mujoco = _mujoco()
+def _step_loop_gap(monkeypatch, seconds: float) -> float:
+    """The largest distance [m] between the poses of the closed loop on ``mujoco.rollout`` and
+    on :class:`_StepLoop` (canudas, 2 runs of the paper config)."""
+    _mujoco()
     from mujoco import rollout
 
-    plant = _plant()
     sc = scenario(f"trajectory.duration={seconds}")
-    robot = plant.robot_of(sc)
-    m, r, S = robot.model, robot.wheel_radius, robot.substeps
-    start = plant.initial_state(robot, np.zeros(3), sc.ref_wheels[0])
-    ctrl = sc.ref_wheels / r  # (N, 2) rad/s, held over each sample
-    data = mujoco.MjData(m)
-    mujoco.mj_setState(m, data, start, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    nq = m.nq
-    state = start[None].copy()
-    gap = 0.0
-    with rollout.Rollout(nthread=0) as pool:
-        for k in range(sc.steps):
-            data.ctrl[robot.actuators] = ctrl[k]
-            for _ in range(S):
-                mujoco.mj_step(m, data)
-            u = np.zeros((1, S, m.nu))
-            u[:, :, robot.actuators] = ctrl[k]
-            states, _ = pool.rollout(m, [mujoco.MjData(m)], state, u, nstep=S)
-            state = states[:, -1].copy()
-            c = robot.chassis_qpos
-            gap = max(gap, float(np.linalg.norm(state[0, 1 + c : 3 + c] - data.qpos[c : c + 2])))
-    assert nq == m.nq
-    return gap
+    fast = simulate(sc, Canudas(0.5), 2, seed=0)
+    with monkeypatch.context() as m:
+        m.setattr(rollout, "Rollout", _StepLoop)
+        plain = simulate(sc, Canudas(0.5), 2, seed=0)
+    return float(np.abs(fast.pose[..., :2] - plain.pose[..., :2]).max())
+
+
+def test_rollout_agrees_with_a_plain_step_loop_to_the_solvers_tolerance(monkeypatch):
+    """The closed loop on one ``mujoco.rollout`` call per sample (the solver starts cold each
+    call) against a step loop that carries the warm start: 3 s of the paper config.  Not bit
+    for bit (the test sees them differ); measured 7e-15 m apart after 3 s and 6.5e-12 m over a
+    60 s run (the slow test; the prototype of issue 32 measured 6.5e-7 m, with other contact
+    settings); tolerance 1e-9 m."""
+    gap = _step_loop_gap(monkeypatch, 3.0)
+    assert 0.0 < gap < 1e-9
 
 
 @pytest.mark.slow
-def test_rollout_agrees_with_a_plain_step_loop_over_a_paper_run():
-    """The same over the paper's 60 s: measured 1.3e-6 m on this machine (the prototype
-    6.5e-7 m); tolerance 1e-5 m."""
-    assert _rollout_gap(seconds=60.0) < 1e-5
+def test_rollout_agrees_with_a_plain_step_loop_over_a_paper_run(monkeypatch):
+    """The same over the paper's 60 s; tolerance 1e-9 m."""
+    gap = _step_loop_gap(monkeypatch, 60.0)
+    assert 0.0 < gap < 1e-9
 
 
 # ------------------------------------------------------------------ traction
