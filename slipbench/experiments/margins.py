@@ -481,9 +481,13 @@ class MarginsResult:
         )
 
     def meta(self) -> dict[str, Any]:
-        """What margins.json records besides the rows."""
+        """What margins.json records besides the rows (and the physical plant, for its
+        runs: :func:`~slipbench.report.tables.plant_meta`)."""
+        from slipbench.report.tables import plant_meta
+
         T = self.prepared.spec.sample_time
         return {
+            **plant_meta(self.prepared.scenario.physics),
             "config": self.prepared.name,
             "config_sha256": self.prepared.config_sha256,
             "runs": self.runs,

@@ -269,9 +269,10 @@ def sweep_report(result, config, figures: Sequence[Path], command: str) -> str:
 def margins_section(result) -> str:
     """The HTML of the margins of a margins result (its attributes, see
     :mod:`slipbench.report.margins`): the table, the criterion and what each axis means."""
-    from slipbench.report.margins import margin_text
+    from slipbench.report.margins import margin_text, plant_of
 
     meta = result.meta()
+    plant = plant_of(result)
     axes = meta["axes"]
     rows = [
         (c, *(margin_text(result.margin(c, a)) for a in result.axes)) for c in result.controllers
@@ -286,7 +287,12 @@ def margins_section(result) -> str:
         "the first failure passed again.",
         *(f"{k} left out: {v}" for k, v in meta["left_out"].items()),
     ]
-    return _table(header, rows) + "".join(f'<p class="note">{escape(n)}</p>' for n in notes)
+    plant_html = "" if plant is None else f"<p><strong>{escape(plant)}</strong></p>"
+    return (
+        plant_html
+        + _table(header, rows)
+        + "".join(f'<p class="note">{escape(n)}</p>' for n in notes)
+    )
 
 
 def margins_report(result, figures: Sequence[Path], command: str) -> str:

@@ -16,7 +16,7 @@ from typing import Any
 
 from slipbench.closedloop.traces import format_number as _num
 from slipbench.io import json_text
-from slipbench.report.tables import md_text
+from slipbench.report.tables import md_text, plant_line
 
 __all__ = [
     "CSV_COLUMNS",
@@ -24,6 +24,7 @@ __all__ = [
     "margins_csv",
     "margins_json",
     "margins_markdown",
+    "plant_of",
     "plot_margins",
     "write_margins",
 ]
@@ -55,6 +56,14 @@ def _cell(v: Any) -> str:
     if isinstance(v, float):
         return _num(v)
     return str(v)
+
+
+def plant_of(result) -> str | None:
+    """The :func:`~slipbench.report.tables.plant_line` of a margins result's physical plant
+    (its ``prepared.scenario.physics``), None for the kinematic plant."""
+    prepared = getattr(result, "prepared", None)
+    scenario = getattr(prepared, "scenario", None)
+    return plant_line(getattr(scenario, "physics", None))
 
 
 def margins_csv(result) -> str:
@@ -115,6 +124,7 @@ def margins_markdown(result) -> str:
         "noise for every controller. Simulation estimates, not certified: the certificate "
         "covers the ideal plant only.",
         "",
+        *([plant, ""] if (plant := plant_of(result)) is not None else []),
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]

@@ -108,8 +108,19 @@ def plant_meta(physics) -> dict:
                 ],
             },
             "options": dict(physics.options),
+            **({"mujoco_version": _version("mujoco")} if physics.kind == "mujoco" else {}),
         }
     }
+
+
+def _version(package: str) -> str | None:
+    """The installed version of ``package`` (None when it is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return None
 
 
 def metrics_csv(summaries: Mapping[str, Mapping[str, Summary]]) -> str:

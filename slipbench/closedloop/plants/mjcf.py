@@ -6,7 +6,8 @@ The robot
 - ``chassis``: a free body whose frame is the axle's centre (x forward, y to the left, z up) at
   the wheels' height; its centre of mass is that point (:attr:`Body.weight_per_wheel
   <slipbench.closedloop.plants.body.Body.weight_per_wheel>`: the wheels carry the whole weight),
-  its mass the robot's less the wheels'.  Its box is drawn, it touches nothing.
+  its mass the robot's less the wheels'.  Its box is drawn, it touches nothing.  The robot's
+  geoms touch the floor only (``contype`` 0), never each other.
 - ``wheel_right`` / ``wheel_left``: hinges about the chassis' y axis at ``y = -b/2`` and
   ``+b/2``, positive angle forward, each of mass :data:`WHEEL_MASS_SHARE` m.  The tyre is an
   **ellipsoid** of semi-axes ``(r, w, r)`` with ``w =`` :data:`TYRE_HALF_WIDTH_PER_RADIUS` r: one
@@ -201,6 +202,7 @@ def robot_mjcf(
     rc = CASTER_RADIUS_PER_RADIUS * r
     caster_z = -r + rc + CASTER_GAP * r  # in the chassis frame, whose origin is at height r
     kv, torque = servo_gain(body), body.wheel_torque
+    box_y = max(b / 2 - 2 * w, b / 4)  # the drawn box's half width, between the tyres
     ref = solref(timestep)
     floor = (
         f'priority="1" solref="{_vec(*ref)}" solimp="{_vec(*SOLIMP)}" '
@@ -231,14 +233,14 @@ def robot_mjcf(
         <joint name="{joint}" type="hinge" axis="0 1 0"/>
         <inertial pos="0 0 0" mass="{_num(m_wheel)}" diaginertia="{_vec(*wheel_inertia)}"/>
         <geom name="{joint}_tyre" type="ellipsoid" size="{_vec(r, w, r)}" mass="0"
-              contype="1" conaffinity="1" rgba="0.15 0.15 0.15 1"/>
+              contype="0" conaffinity="1" rgba="0.15 0.15 0.15 1"/>
       </body>"""
         )
     casters = [
         f'      <geom name="caster_{name}" type="sphere" size="{_num(rc)}" '
         f'pos="{_vec(x, 0, caster_z)}" mass="0" priority="2" condim="1" '
         f'solref="{_vec(*CASTER_SOLREF)}" '
-        'contype="1" conaffinity="1" rgba="0.4 0.4 0.4 1"/>'
+        'contype="0" conaffinity="1" rgba="0.4 0.4 0.4 1"/>'
         for name, x in (("rear", -body.caster_offset), ("front", body.caster_offset))
     ]
     actuators = [
@@ -257,7 +259,7 @@ impratio="{_num(IMPRATIO)}"/>
     <body name="{CHASSIS}" pos="{_vec(0, 0, r)}">
       <freejoint name="{CHASSIS}"/>
       <inertial pos="0 0 0" mass="{_num(m_chassis)}" diaginertia="{_vec(*chassis_inertia)}"/>
-      <geom name="{CHASSIS}_box" type="box" size="{_vec(lx / 2, (b / 2 - 2 * w), lz / 2)}" \
+      <geom name="{CHASSIS}_box" type="box" size="{_vec(lx / 2, box_y, lz / 2)}" \
 mass="0" contype="0" conaffinity="0" rgba="0.2 0.35 0.7 1"/>
 {nl.join(casters)}
 {nl.join(wheels)}
