@@ -52,7 +52,7 @@ def test_compare_and_margins_run_every_controller_on_mujoco(workdir, capsys):
     """Every controller of configs/mujoco.yaml (the eight of the registry) on the plant, in
     compare and margins, with the plant's metrics in every table."""
     args = ["--set", "trajectory.duration=10"]
-    rc, out, err = run_cli(
+    rc, _, err = run_cli(
         capsys, "compare", "configs/mujoco.yaml", "--runs", "2", "--out", "c", "--no-plots", *args
     )
     assert rc == 0, err
