@@ -179,6 +179,14 @@ class CompareResult:
             "does not cover these runs"
         )
 
+    def clip_warnings(self) -> tuple[str, ...]:
+        """One line per slip-aware controller whose slip estimate was clipped into the design
+        range in more than half of its samples (its law is biased); see
+        ``slipbench.experiments.slip_range.clip_warnings``."""
+        from slipbench.experiments.slip_range import clip_warnings
+
+        return clip_warnings(self.summaries, self.prepared.spec.slip_bounds)
+
     def meta(self) -> dict:
         """What ``metrics.json`` records besides the numbers (and the physical plant, for
         its runs: :func:`~slipbench.report.tables.plant_meta`)."""
@@ -189,6 +197,7 @@ class CompareResult:
             **plant_meta(self.scenario.physics),
             "logs": dict(self.logs),
             "left_out": dict(self.left_out),
+            "slip_clip_warnings": list(self.clip_warnings()),
             "mu_fixed": _mu_fixed(self.gains),
             "initial_error": self.initial_error(),
             "config": self.prepared.name,
@@ -233,7 +242,7 @@ class CompareResult:
     ) -> Path:
         """Write the first :data:`~slipbench.api.KEEP_TRACES` runs (or fewer, as many as were run)
         of every
-        controller as a ROS 2 bag (``slipbench.report.bag``), all or nothing; returns the
+        controller as a ROS 2 bag (``slipbench.bags.write``), all or nothing; returns the
         rosbag2 directory.
 
         ``path`` ending in ``.mcap`` or ``.db3`` names the directory without the suffix
@@ -242,7 +251,7 @@ class CompareResult:
         with ``force`` (:func:`~slipbench.api.bag_target`).
         """
         from slipbench import __version__
-        from slipbench.report.bag import bag_target, check_wheel_radius, write_bag
+        from slipbench.bags import bag_target, check_wheel_radius, write_bag
 
         target, storage = bag_target(path, storage, force=force)
         prep = self.prepared
