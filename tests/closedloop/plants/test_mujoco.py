@@ -368,7 +368,8 @@ def test_slip_p99_is_below_1e_2_on_a_dry_floor_for_the_smooth_laws(paper_result)
 def test_mujoco_matches_the_kinematic_plant_at_zero_slip_within_2_percent():
     """rms e_y of canudas and slip_compensated on MuJoCo (mu = 1) against the kinematic plant
     with simulation.slip zero, the design range [0, 0.25] containing it (configs/mujoco.yaml);
-    20 runs.  Measured: canudas 0.01425 vs 0.01424, slip_compensated 0.01482 vs 0.01481."""
+    20 runs.  Measured: canudas 0.014384 vs 0.014418 m (-0.24 %), slip_compensated 0.014691
+    vs 0.014647 m (+0.30 %)."""
     _mujoco()
     cfg = load_config(MUJOCO_YAML)
     spec = DesignSpec.from_config(cfg)
