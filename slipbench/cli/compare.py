@@ -321,7 +321,9 @@ def sim(
     [m/s], u2 [rad/s], commanded (the law's, before delay, ramp and saturation) and applied
     wheel speeds [m/s], and the rim speeds delivered at the end of each sample [m/s] (after the
     radius error and the motor lag of robot.motor_time_constant; the applied ones in the ideal
-    plant). With --bag, the run also as a ROS 2 bag (the same samples as trace.csv).
+    plant). On a physical plant (simulation.plant: mujoco) the slip columns hold the measured
+    slip, and a last column lateral_skid [m/s]. With --bag, the run also as a ROS 2 bag (the
+    same samples as trace.csv).
     """
     cfg = api.load_config(config, set_)
     out_dir = out if out is not None else Path("out") / cfg.name / f"sim-{controller}"

@@ -54,6 +54,7 @@ class Scenario:
         :mod:`~slipbench.closedloop.engine_policy` chooses it (``SLIPBENCH_KERNEL``: by
         default not for a small job while the kernel is not compiled yet), else, and for
         ``numpy``, the numpy loop below, the reference; ``Traces.engine`` says which ran.
+        The MuJoCo plant (``physics.kind == "mujoco"``) runs its own loop whatever this says.
     plant : PlantModel
         The robot's imperfections (delay, lag, ramp, model error, sub-steps); the default is
         the design's ideal plant.  ``wheel_base`` stays the design's: the laws and the

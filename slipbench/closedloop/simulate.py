@@ -23,6 +23,10 @@ Per step ``k`` (time ``t_k = k T_m``):
 A run whose true error norm exceeds ``divergence_limit`` or becomes non-finite is stopped
 (marked diverged; the sample that crossed the limit is kept, everything after it is NaN); the
 other runs go on.
+
+A scenario of the MuJoCo plant (``scenario.physics.kind == "mujoco"``) runs the loop of
+:mod:`slipbench.closedloop.plants.mujoco` instead, on the same noise, reference and initial
+pose; the compiled kernel is not used for it.
 """
 
 from __future__ import annotations

@@ -220,8 +220,8 @@ class Traces:
     motor : (N, n, 2) array or None
         Delivered rim speeds at the *end* of each sample [m/s]
         (:mod:`slipbench.closedloop.plant`: after the radius scale and the motor lag; equal to
-        ``wheels`` in the ideal plant); None where unknown (a recorded log): ``wheels`` stands
-        in.
+        ``wheels`` in the ideal plant; MuJoCo's rim speeds ``r dphi/dt`` on its plant); None
+        where unknown (a recorded log): ``wheels`` stands in.
     lateral_skid : (N, n) array or None
         A physical plant's sideways skid speed over each sample [m/s]: the mean speed of the
         axle's centre along the body's y axis, in absolute value (the model (3) has none);

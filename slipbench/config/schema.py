@@ -481,14 +481,16 @@ class Simulation(_Strict):
     substeps: Annotated[int, Field(strict=True, ge=1, le=1000)] | None = Field(
         None,
         description="Sub-steps of the pose integration per sample, each an exact arc of the "
-        "sub-step's mean rim speeds; absent: 1 (the exact arc) without motor lag, 4 with it.",
+        "sub-step's mean rim speeds; absent: 1 (the exact arc) without motor lag, 4 with it "
+        "(the MuJoCo plant takes simulation.mujoco.timestep's steps instead).",
     )
     plant: Literal["kinematic", "traction", "mujoco"] = Field(
         "kinematic",
         description="kinematic: the paper's model (3), the true slip is simulation.slip; "
         "traction: (3) with each wheel's ground force bounded by mu N (the slip and sideways "
         "skid follow from the terrain; simulation.slip is not used); mujoco: a rigid-body "
-        "robot generated from the robot section on the terrain, in MuJoCo (pip install "
+        "robot generated from the robot section on the terrain, in MuJoCo, its slip made by "
+        "contact friction and measured (simulation.slip is not used; pip install "
         "'slipbench[physics]').",
     )
     terrain: Terrain | None = Field(

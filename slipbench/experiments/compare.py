@@ -189,7 +189,7 @@ class CompareResult:
 
     def meta(self) -> dict:
         """What ``metrics.json`` records besides the numbers (and the physical plant, for
-        its runs: :func:`~slipbench.report.tables.plant_meta`)."""
+        its runs: ``slipbench.report.tables.plant_meta``)."""
         from slipbench.report.tables import plant_meta
 
         g = self.gains

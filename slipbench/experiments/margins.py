@@ -482,7 +482,7 @@ class MarginsResult:
 
     def meta(self) -> dict[str, Any]:
         """What margins.json records besides the rows (and the physical plant, for its
-        runs: :func:`~slipbench.report.tables.plant_meta`)."""
+        runs: ``slipbench.report.tables.plant_meta``)."""
         from slipbench.report.tables import plant_meta
 
         T = self.prepared.spec.sample_time
