@@ -29,15 +29,19 @@ The floor
 ---------
 Tyre-floor friction is the floor's: every floor geom has ``priority`` 1 (MuJoCo otherwise takes
 the larger of the two geoms' frictions), so its ``friction``, ``condim``, ``solref`` and
-``solimp`` hold for the contact.  Without patches the floor is one plane; with patches it is
-tiled by boxes whose top face is the plane ``z = 0`` (a plane has no region), each with the mu
-and c_rr :meth:`Terrain.at <slipbench.closedloop.plants.body.Terrain.at>` gives at its centre,
-over ``extent`` (the region the caller's robot may reach; nothing holds it beyond).
+``solimp`` hold for the contact.  Without patches of another friction the floor is one plane;
+with them it is tiled by boxes whose top face is the plane ``z = 0`` (a plane has no region),
+each with the mu :meth:`Terrain.at <slipbench.closedloop.plants.body.Terrain.at>` gives at its
+centre, over ``extent`` (the region the caller's robot may reach; nothing holds it beyond).
 
-Rolling resistance ``c_rr`` is MuJoCo's rolling friction (``condim`` 6): a torque of at most
-``c_rr r N`` opposing the wheel's rolling, i.e. the force ``c_rr N`` at the contact that
-:class:`~slipbench.closedloop.plants.body.Terrain` describes; where ``c_rr = 0`` the contact has
-``condim`` 3 (no torsional, no rolling friction).
+Rolling resistance ``c_rr`` is not in the MJCF: the closed loop applies it
+(:mod:`slipbench.closedloop.plants.mujoco`) as a torque on each wheel joint against its
+rolling, ``c_rr N r`` with ``N = m g / 2``, from the ``c_rr`` under the wheel's hub, i.e. the
+force ``c_rr N`` at the contact that :class:`~slipbench.closedloop.plants.body.Terrain`
+describes.  MuJoCo's own rolling friction (``condim`` 6) cannot stand in for it: it is a dry
+friction on the rolling itself, always sliding on a rolling wheel, and a sliding soft contact
+pushes its normal force up (measured: 1976 N on a tyre that carries 99 N, and the robot
+bouncing off the floor at c_rr 0.2).  The floor's contacts have ``condim`` 3.
 
 Contact softness
 ----------------
@@ -103,9 +107,6 @@ SOLIMP = (0.99, 0.999, 0.001)
 CONE = "elliptic"
 #: Friction over normal impedance (elliptic cones).
 IMPRATIO = 10.0
-#: Torsional friction [m] of a contact with rolling resistance (condim 6); tiny, MuJoCo needs
-#: a positive one.
-TORSIONAL_FRICTION = 1e-4
 #: Half thickness of a floor tile [m].
 TILE_HALF_THICKNESS = 0.05
 
@@ -121,27 +122,25 @@ def servo_gain(body: Body) -> float:
     return body.wheel_torque * body.wheel_radius / SERVO_SATURATION_SPEED
 
 
-def floor_cells(terrain: Terrain, extent) -> list[tuple[float, float, float, float, float, float]]:
-    """The floor's tiles ``(x_lo, x_hi, y_lo, y_hi, mu, c_rr)`` over ``extent``.
+def floor_cells(terrain: Terrain, extent) -> list[tuple[float, float, float, float, float]]:
+    """The floor's tiles ``(x_lo, x_hi, y_lo, y_hi, mu)`` over ``extent``.
 
     The patch edges inside ``extent = (x_lo, x_hi, y_lo, y_hi)`` [m] cut it into a grid; each
-    cell gets :meth:`Terrain.at` at its centre (the last listed patch wins), and neighbouring
-    cells of one row with equal values are merged.
+    cell gets the friction :meth:`Terrain.at` gives at its centre (the last listed patch
+    wins), and neighbouring cells of one row with equal friction are merged.
     """
     x_lo, x_hi, y_lo, y_hi = (float(v) for v in extent)
     p = np.asarray(terrain.patches, dtype=float).reshape(-1, 4)
     xs = np.unique(np.clip(np.concatenate([[x_lo, x_hi], p[:, 0], p[:, 1]]), x_lo, x_hi))
     ys = np.unique(np.clip(np.concatenate([[y_lo, y_hi], p[:, 2], p[:, 3]]), y_lo, y_hi))
     cx, cy = (xs[:-1] + xs[1:]) / 2, (ys[:-1] + ys[1:]) / 2
-    mu, crr = terrain.at(cx[None, :], cy[:, None])  # (rows y, columns x)
+    mu = terrain.at(cx[None, :], cy[:, None])[0]  # (rows y, columns x)
     out = []
     for j in range(cy.size):
         start = 0
         for i in range(1, cx.size + 1):
-            if i == cx.size or (mu[j, i], crr[j, i]) != (mu[j, start], crr[j, start]):
-                out.append(
-                    (xs[start], xs[i], ys[j], ys[j + 1], float(mu[j, start]), float(crr[j, start]))
-                )
+            if i == cx.size or mu[j, i] != mu[j, start]:
+                out.append((xs[start], xs[i], ys[j], ys[j + 1], mu[j, start]))
                 start = i
     return [tuple(float(v) for v in c) for c in out]
 
@@ -154,10 +153,8 @@ def _vec(*xs: float) -> str:
     return " ".join(_num(x) for x in xs)
 
 
-def _floor_contact(mu: float, crr: float, radius: float) -> str:
-    """The contact attributes of a floor geom of friction mu and rolling resistance c_rr."""
-    if crr > 0.0:
-        return f'condim="6" friction="{_vec(mu, TORSIONAL_FRICTION, crr * radius)}"'
+def _floor_contact(mu: float) -> str:
+    """The contact attributes of a floor geom of friction mu."""
     return f'condim="3" friction="{_vec(mu, 0.005, 0.0001)}"'
 
 
@@ -179,8 +176,8 @@ def robot_mjcf(
     timestep : float
         The physics step h [s].
     extent : (x_lo, x_hi, y_lo, y_hi), optional
-        The region [m] the floor covers when the terrain has patches (required then); ignored
-        without patches (the floor is an infinite plane).
+        The region [m] the floor covers when the terrain has patches of another friction
+        (required then); ignored without them (the floor is an infinite plane).
 
     Returns
     -------
@@ -208,10 +205,10 @@ def robot_mjcf(
         f'priority="1" solref="{_vec(*ref)}" solimp="{_vec(*SOLIMP)}" '
         'contype="1" conaffinity="1" rgba="0.55 0.6 0.55 1"'
     )
-    if len(terrain.patches) == 0:
+    if not np.any(np.asarray(terrain.patch_friction) != terrain.friction):  # one friction
         floors = [
             f'    <geom name="floor" type="plane" size="0 0 1" {floor} '
-            f"{_floor_contact(terrain.friction, terrain.rolling_resistance, r)}/>"
+            f"{_floor_contact(terrain.friction)}/>"
         ]
     else:
         if extent is None:
@@ -219,12 +216,12 @@ def robot_mjcf(
             raise ValueError(msg)
         floors = []
         h = TILE_HALF_THICKNESS
-        for k, (x0, x1, y0, y1, mu, crr) in enumerate(floor_cells(terrain, extent)):
+        for k, (x0, x1, y0, y1, mu) in enumerate(floor_cells(terrain, extent)):
             floors.append(
                 f'    <geom name="floor_{k}" type="box" '
                 f'pos="{_vec((x0 + x1) / 2, (y0 + y1) / 2, -h)}" '
                 f'size="{_vec((x1 - x0) / 2, (y1 - y0) / 2, h)}" {floor} '
-                f"{_floor_contact(mu, crr, r)}/>"
+                f"{_floor_contact(mu)}/>"
             )
     wheels = []
     for joint, side in zip(WHEEL_JOINTS, (-1.0, 1.0), strict=True):

@@ -23,7 +23,9 @@ Per sample ``k`` (the kinematic loop's order, :mod:`slipbench.closedloop.simulat
    (the servo's target follows the first-order lag, its exact mean over each physics step).
    The wheel base error builds the generated robot with ``(1 + eps_b) b``; the laws and the
    reference keep the design's b.  ``simulation.substeps`` is not used (the physics step is);
-5. physics: ``T_m / h`` steps of MuJoCo with each wheel's servo target held (or lagging);
+5. physics: ``T_m / h`` steps of MuJoCo with each wheel's servo target held (or lagging),
+   and, on a terrain with rolling resistance, the torque :func:`rolling_torque` against each
+   wheel's rolling (``c_rr N r`` from the ``c_rr`` under its hub at the sample's start);
 6. measure the sample: for each wheel, **slip** ``i = 1 - g / (r dphi)`` with ``g`` the ground
    distance of the wheel's contact point (under its hub) along the wheel's heading over the
    sample, summed over the physics steps, and ``r dphi`` the rim distance (the wheel joint's
@@ -75,6 +77,7 @@ __all__ = [
     "closed_loop",
     "load_mujoco",
     "measure_sample",
+    "rolling_torque",
 ]
 
 #: ``Traces.engine`` of this plant.
@@ -395,6 +398,30 @@ def measure_sample(
     return slip, skid, xy, turn.sum(axis=1)
 
 
+#: Rim speed [m/s] below which the rolling resistance torque falls linearly to 0 (a dry
+#: resistance has no defined direction at rest).
+ROLLING_SPEED = 0.01
+
+
+def rolling_torque(robot: MujocoRobot, physics: Physics, states: NDArray) -> NDArray:
+    """Each wheel's rolling resistance over the next sample, a joint torque [N m], (m, 2).
+
+    ``-c_rr N r clip(r dphi/dt / ROLLING_SPEED, -1, 1)``: ``c_rr`` under the wheel's hub
+    (:meth:`Terrain.at <slipbench.closedloop.plants.body.Terrain.at>`), ``N = m g / 2``
+    (:attr:`Body.weight_per_wheel <slipbench.closedloop.plants.body.Body.weight_per_wheel>`),
+    against the joint's speed at the sample's start ``states`` (m, nstate); held over the
+    sample.  The force ``c_rr N`` at the contact, as a torque between wheel and chassis.
+    """
+    nq = robot.model.nq
+    qpos, qvel = states[:, 1 : 1 + nq], states[:, 1 + nq :]
+    hubs, _ = _hub_paths(robot, qpos)  # (m, 2, 3)
+    crr = physics.terrain.at(hubs[..., 0], hubs[..., 1])[1]
+    r = robot.wheel_radius
+    rim = r * qvel[:, robot.wheel_dof]
+    load = physics.body.weight_per_wheel
+    return -crr * load * r * np.clip(rim / ROLLING_SPEED, -1.0, 1.0)
+
+
 def initial_state(robot: MujocoRobot, pose0: NDArray, rims0: NDArray) -> NDArray:
     """The MuJoCo state (FULLPHYSICS) of the robot settled with its axle centre at ``pose0``
     ``(x, y, theta)`` and moving with the rim speeds ``rims0`` (right, left) [m/s] without slip
@@ -518,7 +545,13 @@ def closed_loop(
     e_true[0] = kinematics.tracking_error(sc.ref_poses[0], pose[0])
     alive = within_limit(e_true[0, :, 0], e_true[0, :, 1], e_true[0, :, 2], limit)
     diverged_at[~alive] = 0
-    ctrl = np.zeros((n, S, model.nu))
+    terrain = sc.physics.terrain
+    rolling = sc.physics.options.get("model") is None and (
+        terrain.rolling_resistance > 0 or bool(np.any(terrain.patch_rolling_resistance > 0))
+    )
+    spec = mujoco.mjtState.mjSTATE_CTRL | (mujoco.mjtState.mjSTATE_QFRC_APPLIED if rolling else 0)
+    nu = model.nu
+    ctrl = np.zeros((n, S, nu + (model.nv if rolling else 0)))
     nq = model.nq
     datas = [mujoco.MjData(model) for _ in range(max(1, _threads(n)))]
     with rollout.Rollout(nthread=_threads(n)) as pool:
@@ -557,7 +590,12 @@ def closed_loop(
                 rims = np.broadcast_to(target[:, None, :], (live.size, S, 2))
             run_ctrl = ctrl[: live.size]
             run_ctrl[:, :, robot.actuators] = rims / r
-            states, _ = pool.rollout(model, datas, state[live], run_ctrl, nstep=S)
+            if rolling:  # held over the sample: -c_rr N r against each wheel's rolling
+                torque = rolling_torque(robot, sc.physics, state[live])
+                run_ctrl[:, :, nu + robot.wheel_dof] = torque[:, None, :]
+            states, _ = pool.rollout(
+                model, datas, state[live], run_ctrl, nstep=S, control_spec=int(spec)
+            )
             path = np.concatenate([state[live, None], states], axis=1)
             slip, skid, xy, turn = measure_sample(robot, path, T)
             state[live] = states[:, -1]

@@ -64,16 +64,22 @@ def test_the_floor_holds_its_own_friction_and_a_solref_fit_for_the_step(timestep
     assert _floats(floor.get("solimp")) == list(mjcf.SOLIMP)
 
 
-def test_rolling_resistance_is_rolling_friction_of_c_rr_r():
-    floor = ET.fromstring(
-        mjcf.robot_mjcf(BODY, Terrain(friction=0.8, rolling_resistance=0.2))
-    ).find(".//geom[@name='floor']")
-    assert floor.get("condim") == "6"
-    assert_allclose(
-        _floats(floor.get("friction")),
-        [0.8, mjcf.TORSIONAL_FRICTION, 0.2 * BODY.wheel_radius],
-        rtol=1e-12,
+def test_rolling_resistance_is_not_in_the_floor_whose_contacts_have_condim_3():
+    """MuJoCo's rolling friction (condim 6) lifts a rolling tyre: the loop applies c_rr as a
+    wheel torque instead (test_mujoco.py), and a patch of another c_rr alone leaves the floor
+    one plane."""
+    sand = Terrain(
+        friction=0.8,
+        rolling_resistance=0.2,
+        patches=np.array([[1.0, 2.0, -1.0, 1.0]]),
+        patch_friction=np.array([0.8]),
+        patch_rolling_resistance=np.array([0.0]),
     )
+    root = ET.fromstring(mjcf.robot_mjcf(BODY, sand))
+    floor = root.find(".//geom[@name='floor']")
+    assert floor.get("condim") == "3"
+    assert _floats(floor.get("friction")) == [0.8, 0.005, 0.0001]
+    assert len(root.findall(".//geom[@priority='1']")) == 1
 
 
 def test_patches_tile_the_extent_with_the_terrains_values_and_no_overlap():
@@ -85,11 +91,9 @@ def test_patches_tile_the_extent_with_the_terrains_values_and_no_overlap():
     assert (cells[:, 1] <= x_hi).all()
     # every cell's values are the terrain's at any point inside it (the last patch wins)
     rng = np.random.default_rng(0)
-    for x0, x1, y0, y1, mu, crr in cells:
+    for x0, x1, y0, y1, mu in cells:
         xs, ys = rng.uniform(x0, x1, 20), rng.uniform(y0, y1, 20)
-        got_mu, got_crr = PATCHED.at(xs, ys)
-        assert (got_mu == mu).all()
-        assert (got_crr == crr).all()
+        assert (PATCHED.at(xs, ys)[0] == mu).all()
     assert sorted(set(cells[:, 4])) == [0.1, 0.3, 1.0]
 
 
@@ -101,7 +105,7 @@ def test_a_patched_floor_is_boxes_whose_top_is_the_ground_plane():
     for tile in tiles:
         z, half = _floats(tile.get("pos"))[2], _floats(tile.get("size"))[2]
         assert_allclose(z + half, 0.0, atol=1e-15)
-    assert {t.get("condim") for t in tiles} == {"3", "6"}
+    assert {t.get("condim") for t in tiles} == {"3"}
 
 
 def test_a_patched_floor_needs_its_extent():

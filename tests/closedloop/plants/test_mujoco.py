@@ -255,7 +255,7 @@ class _StepLoop:
     def __exit__(self, *exc):
         return False
 
-    def rollout(self, model, datas, state0, control, *, nstep):
+    def rollout(self, model, datas, state0, control, *, nstep, control_spec):
         mujoco = _mujoco()
         full = mujoco.mjtState.mjSTATE_FULLPHYSICS
         out = np.empty((state0.shape[0], nstep, state0.shape[1]))
@@ -263,7 +263,7 @@ class _StepLoop:
             d = self.data.setdefault(i, mujoco.MjData(model))
             mujoco.mj_setState(model, d, state0[i], full)  # the warm start is not state
             for j in range(nstep):
-                d.ctrl[:] = control[i, j]
+                mujoco.mj_setState(model, d, control[i, j], control_spec)
                 mujoco.mj_step(model, d)
                 mujoco.mj_getState(model, d, out[i, j], full)
         return out, None
@@ -340,6 +340,65 @@ def test_the_wheels_creep_below_the_traction_limit_and_spin_above_it():
     slip, v = _launch(0.1)
     assert (slip > 0.5).all()
     assert 0.85 < v / (0.1 * GRAVITY * 0.3) < 1.0
+
+
+def test_rolling_resistance_is_a_torque_of_c_rr_n_r_against_each_wheels_rolling():
+    plant = _plant()
+    body = Body.derive(0.5)
+    sand = Terrain(
+        friction=1.0,
+        rolling_resistance=0.2,
+        patches=np.array([[-1.0, 1.0, -0.5, 0.0]]),  # under the right wheel only
+        patch_friction=np.array([1.0]),
+        patch_rolling_resistance=np.array([0.05]),
+    )
+    physics = Physics("mujoco", body, sand)
+    robot = plant.build_robot(physics, 0.1)
+    moving = plant.initial_state(robot, np.zeros(3), np.array([1.0, -0.005]))
+    resting = plant.initial_state(robot, np.array([5.0, 5.0, 0.0]), np.zeros(2))
+    torque = plant.rolling_torque(robot, physics, np.stack([moving, resting]))
+    n_r = body.weight_per_wheel * body.wheel_radius
+    # right wheel on the patch (0.05), left off it (0.2) and turning backwards at half the
+    # linear zone's speed; at rest no torque
+    assert_allclose(torque[0], [-0.05 * n_r, 0.2 * n_r * 0.5], rtol=1e-9)
+    assert_allclose(torque[1], 0.0, atol=1e-12)
+
+
+def test_the_servos_hold_their_speed_against_the_rolling_resistance():
+    """On c_rr = 0.2 each servo needs c_rr N r = 1.98 N m to roll: its wheel turns slower
+    than commanded by that torque over kv (6.7 mm/s at the rim); on a hard floor it does not."""
+    _mujoco()
+    body = Body.derive(0.5)
+    lag = []
+    for crr in (0.0, 0.2):
+        sc = scenario(
+            "trajectory={kind: line, speed: 1.0, duration: 3}",
+            "simulation.noise={position_std: 0, heading_std: 0, slip_std: 0}",
+            "simulation.initial_error=[0, 0, 0]",
+            f"simulation.terrain={{friction: 1.0, rolling_resistance: {crr}}}",
+        )
+        tr = simulate(sc, Canudas(0.5), 1, seed=0)
+        lag.append(np.median(tr.wheels[5:, 0] - tr.motor[5:, 0]))
+    expected = 0.2 * body.weight_per_wheel * body.wheel_radius / mjcf.servo_gain(body)
+    assert abs(lag[0]) < 1e-4
+    assert_allclose(lag[1], expected * body.wheel_radius, rtol=0.05)
+
+
+def test_a_patch_of_ice_on_the_path_makes_the_wheels_slip_there():
+    _mujoco()
+    clean = scenario(SHORT)
+    iced = scenario(
+        SHORT,
+        "simulation.terrain={friction: 1.0, patches: [{region: [-2, 0.6, -2, 2], friction: 0.02}]}",
+    )
+    a = simulate(clean, Canudas(0.5), 1, seed=0)
+    b = simulate(iced, Canudas(0.5), 1, seed=0)
+    on_ice = b.pose[:-1, 0, 0] < 0.5  # the samples that start on the patch
+    assert on_ice[:5].all()
+    assert not on_ice[-5:].any()
+    assert np.abs(a.slip).max() < 0.05
+    assert np.abs(b.slip[on_ice]).max() > 0.2  # the wheels spin or skid on the ice
+    assert np.abs(b.slip[-5:]).max() < 0.05  # and roll again off it
 
 
 # ------------------------------------------------------------------ the paper config
