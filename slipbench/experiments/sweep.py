@@ -39,7 +39,8 @@ from slipbench.errors import (
     SolverFailed,
     UsageError,
 )
-from slipbench.experiments.parallel import map_tasks, resolve_scheduler
+from slipbench.experiments.parallel import map_tasks
+from slipbench.experiments.requests import Executor, MonteCarlo
 from slipbench.io import atomic_path, json_text, write_text
 
 __all__ = [
@@ -48,16 +49,20 @@ __all__ = [
     "CompareRequest",
     "PointStatus",
     "SweepPoint",
+    "SweepResult",
+    "base_config",
     "cache_key",
     "check_usage",
     "evaluate_point",
     "grid_points",
     "parse_axis",
+    "parse_grid",
     "parse_grid_file",
     "point_configs",
     "point_label",
     "rows_to_csv",
     "run_sweep",
+    "sweep_grid",
     "write_sweep",
 ]
 
@@ -155,17 +160,15 @@ def parse_grid_file(data: Mapping[str, Any], source: str) -> list[Axis]:
     return axes
 
 
-def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None) -> str:
-    """The sweep's usage rules, checked before anything is read, solved or written: at least
-    one axis, at most :data:`MAX_GRID_POINTS` points in all, and a scheduler that ``workers``
-    fits; returns the resolved scheduler
-    (:func:`~slipbench.experiments.parallel.resolve_scheduler`, default ``"local"``).
+def check_usage(axes: Sequence[Axis]) -> None:
+    """The grid's usage rules, checked before anything is read, solved or written: at least
+    one axis, no key swept by two axes, and at most :data:`MAX_GRID_POINTS` points in all.
 
     Raises
     ------
     UsageError
-        No axis, a grid larger than :data:`MAX_GRID_POINTS`, or ``workers`` with a scheduler
-        address.
+        No axis, a key given twice (or inside another), or a grid larger than
+        :data:`MAX_GRID_POINTS`.
     """
     if not axes:
         msg = "no grid: give at least one axis (--grid KEY=SPEC, repeatable, or --grid-file)"
@@ -188,7 +191,32 @@ def check_usage(axes: Sequence[Axis], scheduler: str | None, workers: int | None
             "use coarser steps or fewer axes (or split the sweep)"
         )
         raise UsageError(msg)
-    return resolve_scheduler(scheduler, workers, "sweep")
+
+
+def parse_grid(
+    grid: Mapping[str, Any] | Sequence = (), grid_file: Path | str | None = None
+) -> tuple[Axis, ...]:
+    """The axes of a sweep grid: ``{dotted.key: [values] | "start:stop:step"}``, or ``--grid``
+    strings ``"key=start:stop:step"`` / ``"key=v1,v2"`` (or parsed axes), then the axes of a
+    ``--grid-file`` (``{grid: {key: spec}}``), checked (:func:`check_usage`).  Raises
+    ``UsageError`` for an empty grid, ``ConfigError`` for a malformed axis.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> [(a.key, a.values) for a in slipbench.parse_grid(["design.slip.1=0.2:0.3:0.05"])]
+    [('design.slip.1', (0.2, 0.25, 0.3))]
+    """
+    from slipbench.config import read_yaml
+
+    if isinstance(grid, Mapping):
+        axes = parse_grid_file({"grid": dict(grid)}, "grid")
+    else:
+        axes = [g if isinstance(g, Axis) else parse_axis(g) for g in grid]
+    if grid_file is not None:
+        axes += parse_grid_file(read_yaml(Path(grid_file)), str(grid_file))
+    check_usage(axes)
+    return tuple(axes)
 
 
 def metric_names(controllers: Sequence[str] = ()) -> tuple[str, ...]:
@@ -250,11 +278,31 @@ def point_configs(base: Mapping[str, Any], axes: Sequence[Axis]) -> list[Config]
 
 @dataclass(frozen=True)
 class CompareRequest:
-    """What ``--compare`` runs on every certified point."""
+    """What ``--compare`` runs on every certified point: the Monte Carlo runs and seed, and the
+    controllers (their names, checked)."""
 
     runs: int
     seed: int
     controllers: tuple[str, ...]
+
+    @classmethod
+    def of(
+        cls, base: Config, mc: MonteCarlo, controllers: Sequence[str] | str | None = None
+    ) -> CompareRequest:
+        """``mc`` on ``controllers`` (checked against the registry; default: ``base``'s
+        controllers without slow ones)."""
+        from slipbench.experiments.prepare import fast_controllers, resolve_controllers
+
+        if controllers:
+            names = tuple(resolve_controllers(base, controllers))
+        else:
+            names = fast_controllers(base.controllers.enabled())
+        return cls(mc.runs, mc.seed, names)
+
+    @property
+    def mc(self) -> MonteCarlo:
+        """The runs and seed as a :class:`~slipbench.experiments.requests.MonteCarlo`."""
+        return MonteCarlo(self.runs, self.seed)
 
 
 def cache_key(config: Config, compare: CompareRequest | None) -> str:
@@ -371,6 +419,84 @@ class SweepPoint:
         return self.metrics.get(ctrl, {}).get(metric)
 
 
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The table of a design-space sweep: one :class:`SweepPoint` per grid point (first axis
+    slowest).
+
+    Attributes
+    ----------
+    axes : tuple of Axis
+        The grid axes (``.key``, ``.values``).
+    points : tuple of tuple
+        The values of every point, in the order of ``results``.
+    results : tuple of SweepPoint
+        ``.status`` (a :class:`PointStatus`), ``.mu``, ``.reason``,
+        ``.certificate``, ``.metrics``.
+    base : Config or None
+        The base experiment (for report.html).
+    """
+
+    axes: tuple
+    points: tuple[tuple, ...]
+    results: tuple
+    base: Config | None = None
+
+    def to_csv(self) -> str:
+        """``sweep.csv`` (see docs/guide/sweeps.md)."""
+        return rows_to_csv(self.axes, self.points, self.results)
+
+    def labels(self) -> list[str]:
+        """``key=value, ...`` of every point."""
+        return [
+            ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(self.axes, values, strict=True))
+            for values in self.points
+        ]
+
+    def _repr_markdown_(self) -> str:
+        lines = ["| point | status | mu | reason |", "|---|---|---|---|"]
+        for label, r in zip(self.labels(), self.results, strict=True):
+            mu = "" if r.mu is None or r.status != "certified" else f"{r.mu:.6g}"
+            lines.append(f"| {label} | {r.status.value} | {mu} | {r.reason} |")
+        return "\n".join(lines) + "\n"
+
+    def write(
+        self, out_dir: Path | str, *, metric: str = "mu", report: str | None = None
+    ) -> list[Path]:
+        """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures,
+        verdict.md and (with ``report``, the command line it records) report.html, each
+        atomically (``slipbench.experiments.sweep.write_sweep``)."""
+        written = write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
+        if report is not None:
+            figures = [p for p in written if p.suffix == ".png"]
+            written.append(self.write_report(out_dir, figures, report))
+        return written
+
+    def plot(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
+        """Write the sweep's figures of ``metric`` (``mu``, a certificate or timing column, or
+        ``controller.metric``) and, when the sweep compared the tuned designs, the tuning
+        frontier into ``out_dir``; returns their paths."""
+        out = Path(out_dir)
+        _check_figure_metric(metric)
+        figures, frontier = _figures(out, self.axes, self.results, metric)
+        return figures + ([frontier] if frontier is not None else [])
+
+    def write_report(self, out_dir: Path | str, figures=(), command: str = "") -> Path:
+        """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+        ``command`` that made it) into ``out_dir``; returns its path."""
+        from slipbench.report.html import sweep_report
+
+        page = sweep_report(self, self.base, list(figures), command)
+        return write_text(Path(out_dir) / "report.html", page)
+
+    def verdicts(self):
+        """Does a certified design beat [13] and the LTV law with slip compensation on lateral
+        error at equal or better smoothness? (see
+        ``slipbench.experiments.sweep.tuning_verdicts``; empty unless the sweep compared
+        them)."""
+        return tuning_verdicts(self.labels(), self.results)
+
+
 # ----------------------------------------------------------------------------- one point
 
 #: One compiled problem (40) per formulation and process: re-solved for every point (DPP).
@@ -438,7 +564,7 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
         return done(SweepPoint(PointStatus.UNCERTIFIED, cert.failures[0], **solved))
     metrics: dict[str, dict[str, float]] = {}
     if compare is not None:
-        from slipbench.experiments.compare import run_compare
+        from slipbench.experiments.compare import simulate_compare
         from slipbench.experiments.gains import certified_gains
 
         try:
@@ -455,7 +581,7 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
                 problem=_problem(prep.spec.formulation, fixed=True),
             )
             gains = replace(gains, fixed=fixed)
-        cmp = run_compare(prep, gains, compare.runs, compare.seed)
+        cmp = simulate_compare(prep, gains, compare.mc)
         metrics = {c: {m: s.mean for m, s in t.items()} for c, t in cmp.summaries.items()}
         if "lmi_fixed" in metrics:  # its certified bound next to its simulated metrics
             metrics["lmi_fixed"]["mu"] = gains.fixed.mu
@@ -472,14 +598,63 @@ def _read_cached(path: Path) -> SweepPoint | None:
         return None  # unreadable or of an older form: recompute (and overwrite)
 
 
+def base_config(
+    config: Config | Path | str, overrides: Mapping[str, Any] | Sequence[str] | None = None
+) -> tuple[dict[str, Any], Config]:
+    """The base experiment of a sweep as the raw mapping its points are made from and as a
+    validated config: ``config`` (a path is read once) with ``overrides`` (as ``--set``)."""
+    from slipbench.config import read_yaml
+
+    if isinstance(config, Config):
+        raw, source = config.model_dump(mode="json"), config.name
+    else:
+        raw, source = read_yaml(Path(config)), str(config)
+    raw = apply_overrides(raw, overrides)
+    base = config if isinstance(config, Config) and not overrides else parse_config(raw, source)
+    return raw, base
+
+
+def sweep_grid(
+    raw: Mapping[str, Any],
+    base: Config,
+    axes: Sequence[Axis],
+    compare: CompareRequest | None = None,
+    executor: Executor | None = None,
+    *,
+    cache: Path | str = Path("artifacts/sweeps"),
+    force: bool = False,
+    on_result: Callable[[int, SweepPoint, str], None] | None = None,
+    metric: str = "mu",
+) -> SweepResult:
+    """The sweep of the base experiment (``raw`` and ``base``: :func:`base_config`) over the
+    checked ``axes`` (:func:`parse_grid`), with ``compare`` on every certified point, on
+    ``executor`` (default: a local Dask cluster, ``Executor.of(command="sweep")``).
+
+    ``metric`` (what the figure will show) and the memory of ``compare`` on every point are
+    checked, and every point's config validated, before any work; then :func:`run_sweep`.
+    """
+    check_metric(metric, compare.controllers if compare is not None else ())
+    if compare is not None:
+        from slipbench.closedloop.trajectories import time_grid
+        from slipbench.experiments.memory import check_budget
+
+        steps = time_grid(base.trajectory.duration, base.sample_time).size
+        points = math.prod(len(a.values) for a in axes)
+        check_budget(compare.runs, steps, len(compare.controllers), points, "sweep --compare")
+    configs = point_configs(raw, axes)
+    results = run_sweep(
+        configs, compare, cache=Path(cache), force=force, executor=executor, on_result=on_result
+    )
+    return SweepResult(tuple(axes), tuple(grid_points(axes)), tuple(results), base)
+
+
 def run_sweep(
     configs: Sequence[Config],
     compare: CompareRequest | None,
     *,
     cache: Path,
     force: bool = False,
-    scheduler: str | None = None,
-    workers: int | None = None,
+    executor: Executor | None = None,
     on_result: Callable[[int, SweepPoint, str], None] | None = None,
 ) -> list[SweepPoint]:
     """Evaluate every point (from the cache where possible); results in point order.
@@ -497,17 +672,14 @@ def run_sweep(
         Directory of cached point results.
     force
         Recompute every point.
-    scheduler
-        ``"local"`` (a new LocalCluster, the default for None), ``"none"`` (serially in this
-        process) or a Dask scheduler address such as ``tcp://host:8786``; see
-        :mod:`slipbench.experiments.parallel`.
-    workers
-        Size of the LocalCluster (default: one per core).
+    executor
+        Where the points run (default: a new LocalCluster of one worker per core); see
+        :class:`~slipbench.experiments.requests.Executor`.
     on_result
         Called as ``on_result(index, result, source)`` with source ``cached``, ``computed`` or
         ``failed``.
     """
-    scheduler = resolve_scheduler(scheduler, workers, "sweep")
+    executor = Executor.of(command="sweep") if executor is None else executor
     cache = Path(cache)
     keys = [cache_key(c, compare) for c in configs]
     results: list[SweepPoint | None] = [None] * len(configs)
@@ -529,7 +701,8 @@ def run_sweep(
             on_result(i, res, "computed" if res.status == "certified" else "failed")
 
     if todo:
-        map_tasks(evaluate_point, [(configs[i], compare) for i in todo], scheduler, workers, done)
+        args = [(configs[i], compare) for i in todo]
+        map_tasks(evaluate_point, args, executor.scheduler, executor.workers, done)
     return [r for r in results if r is not None]
 
 
@@ -590,25 +763,37 @@ def write_sweep(
     """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and (when the
     sweep compared the baselines) verdict.md into ``out``, each file atomically; returns the
     paths written."""
-    from slipbench.closedloop.metrics import METRICS
-    from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
-
-    if metric.partition(".")[2] not in METRICS:  # controller.metric: checked by the sweep
-        check_metric(metric)
     out = Path(out)
+    _check_figure_metric(metric)
     written = [write_text(out / "sweep.csv", rows_to_csv(axes, points, results))]
     parquet = _write_parquet(written[0], out / "sweep.parquet")
     if parquet is not None:
         written.append(parquet)
-    rows = [r.row() for r in results]
-    plain_axes = [(a.key, a.values, [a.label(v) for v in a.values]) for a in axes]
-    written += plot_sweep(out, plain_axes, rows, metric)
-    frontier = plot_tuning_frontier(out, rows, tuned=TUNED)
+    figures, frontier = _figures(out, axes, results, metric)
+    written += figures
     verdicts = tuning_verdicts([point_label(axes, v) for v in points], results)
     if verdicts:
         text = "".join(f"- {v.line()}\n" for v in verdicts)
         written.append(write_text(out / "verdict.md", text))
     return written + ([frontier] if frontier is not None else [])
+
+
+def _check_figure_metric(metric: str) -> None:
+    from slipbench.closedloop.metrics import METRICS
+
+    if metric.partition(".")[2] not in METRICS:  # controller.metric: checked by the sweep
+        check_metric(metric)
+
+
+def _figures(
+    out: Path, axes: Sequence[Axis], results: Sequence[SweepPoint], metric: str
+) -> tuple[list[Path], Path | None]:
+    """The sweep figures of ``metric`` and the tuning frontier (None: nothing to draw)."""
+    from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
+
+    rows = [r.row() for r in results]
+    plain_axes = [(a.key, a.values, [a.label(v) for v in a.values]) for a in axes]
+    return plot_sweep(out, plain_axes, rows, metric), plot_tuning_frontier(out, rows, tuned=TUNED)
 
 
 # ----------------------------------------------------------------------------- tuning verdict

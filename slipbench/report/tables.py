@@ -27,6 +27,7 @@ __all__ = [
     "md_text",
     "metric_names",
     "metrics_csv",
+    "metrics_document",
     "metrics_json",
     "metrics_markdown",
     "per_run_csv",
@@ -193,15 +194,20 @@ def metrics_markdown(
     return "\n".join(lines) + "\n"
 
 
-def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> str:
-    """``metrics.json``: the label, ``meta``, the units and every summary (null: not finite)."""
-    body = {
+def metrics_document(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> dict:
+    """The object of ``metrics.json``: the label, ``meta``, the units and every summary (a
+    non-finite number is written as null by :func:`~slipbench.io.json_text`)."""
+    return {
         "label": LABEL,
         **meta,
         "units": {k: _UNITS[k][0] for k in metric_names(summaries)},
         "controllers": {c: {m: dict(vars(s)) for m, s in t.items()} for c, t in summaries.items()},
     }
-    return json_text(body, indent=2, sort_keys=False) + "\n"
+
+
+def metrics_json(summaries: Mapping[str, Mapping[str, Summary]], meta: Mapping) -> str:
+    """``metrics.json``: :func:`metrics_document` as text (null: not finite)."""
+    return json_text(metrics_document(summaries, meta), indent=2, sort_keys=False) + "\n"
 
 
 def per_run_csv(per_run: Mapping[str, Mapping[str, NDArray]]) -> str:
