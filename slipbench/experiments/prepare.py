@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pydantic import BaseModel
@@ -21,13 +22,14 @@ from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.plants.body import Body, Physics, Terrain
 from slipbench.closedloop.plants.traction import TRACTION_SUBSTEPS
 from slipbench.closedloop.simulate import Scenario
-from slipbench.config import Config, config_sha256
+from slipbench.config import Config, config_sha256, load_config
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import ConfigError, UsageError
 
 __all__ = [
     "Prepared",
     "build_scenario",
+    "config_of",
     "fast_controllers",
     "plant_model",
     "prepare",
@@ -119,8 +121,11 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
     Raises
     ------
     ConfigError
-        When the reference wheel speeds or a deterministic slip leave the design box, or the
-        input delay is not shorter than the run.
+        When the reference wheel speeds or a deterministic slip leave the design box (the
+        kinematic plant only: a physical one does not use ``simulation.slip``), the input
+        delay is not shorter than the run, or the MuJoCo plant cannot be built (MuJoCo not
+        installed, :func:`physics_of`'s refusals, a model that does not compile or lacks a
+        named part, a step that does not divide T_m).
     """
     T, b = spec.sample_time, spec.wheel_base
     t = trajectories.time_grid(trajectories.duration_of(config.trajectory), T)
@@ -130,12 +135,16 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
     lo, hi = spec.v_ref_bounds
     trajectories.check_in_box("trajectory", t, ref, lo, hi, "the reference wheel speed")
     sim = config.simulation
+    physics = physics_of(config)
     kind, params = trajectories.slip_section_params(sim.slip)
     slip = None
     if not trajectories.SLIP_KINDS[kind].per_run:
         slip = trajectories.slip_profile(kind, params, t, spec.slip_bounds)
-        trajectories.check_in_box("simulation.slip", t, slip, *spec.slip_bounds, "the true slip")
-    elif "start" in params:
+        if physics is None:  # a physical plant makes its own slip: simulation.slip is unused
+            trajectories.check_in_box(
+                "simulation.slip", t, slip, *spec.slip_bounds, "the true slip"
+            )
+    elif "start" in params and physics is None:
         start = np.asarray(params["start"])[None, :]
         trajectories.check_in_box(
             "simulation.slip.start", t[:1], start, *spec.slip_bounds, "the true slip"
@@ -147,7 +156,7 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
             f"would ever be applied); found {plant.input_delay}"
         )
         raise ConfigError(msg)
-    return Scenario(
+    scenario = Scenario(
         t=t,
         ref_wheels=ref,
         ref_poses=trajectories.reference_poses(ref, T, b),
@@ -168,16 +177,35 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
             math.inf if sim.noise.slip_error_bound is None else sim.noise.slip_error_bound
         ),
         plant=plant,
-        physics=physics_of(config),
+        physics=physics,
     )
+    if scenario.physics is not None and scenario.physics.kind == "mujoco":
+        from slipbench.closedloop.plants import mujoco as mujoco_plant
+
+        mujoco_plant.check_scenario(scenario)  # MuJoCo there, the model compiles, its names
+    return scenario
 
 
 def physics_of(config: Config) -> Physics | None:
     """The physical plant of ``config`` (``simulation.plant``, the robot's body with its
-    derived defaults, ``simulation.terrain``); None for the kinematic plant."""
+    derived defaults, ``simulation.terrain``, ``simulation.mujoco`` as its options); None for
+    the kinematic plant.
+
+    Raises
+    ------
+    ConfigError
+        For ``simulation.mujoco.model``: a file that is not there, ``robot.wheel_radius``
+        missing (the model's wheels are not known to be 0.2 b), or robot keys the model's own
+        bodies and motors replace (``mass``, ``wheel_torque``, ``caster_offset``).
+    """
     sim, robot = config.simulation, config.robot
     if sim.plant == "kinematic":
         return None
+    options = {} if sim.mujoco is None else sim.mujoco.model_dump(mode="json")
+    if options.get("model") is not None:
+        _check_model_file(config, options["model"])
+    elif "model" in options:
+        del options["model"]
     body = Body.derive(
         robot.wheel_base,
         wheel_radius=robot.wheel_radius,
@@ -187,7 +215,7 @@ def physics_of(config: Config) -> Physics | None:
     )
     floor = sim.terrain
     if floor is None:
-        return Physics(sim.plant, body)
+        return Physics(sim.plant, body, options=options)
     terrain = Terrain(
         friction=floor.friction,
         rolling_resistance=floor.rolling_resistance,
@@ -197,7 +225,35 @@ def physics_of(config: Config) -> Physics | None:
             [p.rolling_resistance for p in floor.patches], dtype=float
         ),
     )
-    return Physics(sim.plant, body, terrain)
+    return Physics(sim.plant, body, terrain, options)
+
+
+def _check_model_file(config: Config, path: str) -> None:
+    """Refuse a ``simulation.mujoco.model`` that is not a file, and the robot keys it makes
+    meaningless (one line each, naming the key)."""
+    from pathlib import Path
+
+    from slipbench.io import require_file
+
+    robot = config.robot
+    for key in ("mass", "wheel_torque", "caster_offset"):
+        if getattr(robot, key) is not None:
+            msg = (
+                f"robot.{key}: simulation.mujoco.model has its own bodies and motors; expected "
+                f"no robot.{key} with it, found {getattr(robot, key)}"
+            )
+            raise ConfigError(msg)
+    if robot.wheel_radius is None:
+        msg = (
+            "robot.wheel_radius: expected the radius of the wheels of simulation.mujoco.model "
+            "[m] (the measured slip and the wheel commands need it); found none"
+        )
+        raise ConfigError(msg)
+    try:
+        require_file(Path(path), ConfigError, missing="no such file", kind="an MJCF file")
+    except ConfigError as exc:
+        msg = f"simulation.mujoco.model: {exc}"
+        raise ConfigError(msg) from None
 
 
 def plant_model(config: Config) -> PlantModel:
@@ -227,16 +283,32 @@ def substeps_of(config: Config) -> int | None:
     return sim.substeps
 
 
+def config_of(config: Config | Prepared | Path | str) -> Config:
+    """The validated config of ``config``: itself, a prepared experiment's, or a YAML file's
+    (read and validated: ``ConfigError``)."""
+    if isinstance(config, Prepared):
+        return config.config
+    if isinstance(config, str | Path):
+        return load_config(config)
+    return config
+
+
 def prepare(
-    config: Config,
+    config: Config | Prepared | Path | str,
     controllers: Sequence[str] | str | None = None,
     *,
     closed_loop: bool = True,
-    source: str = "",
+    source: str | None = None,
+    fast: bool = False,
 ) -> Prepared:
-    """Check ``config`` for meaning and derive what every command needs, once.
+    """Validate an experiment once, for several calls: config, design spec, hash, the sampled
+    scenario (unless ``closed_loop`` is False) and the controllers.  Every check that needs no
+    file and no solve happens here; ``source`` names the config in messages.
 
+    ``config`` is a validated config, a YAML path (read here; ``source`` defaults to it), or an
+    experiment prepared already (returned as it is; its controllers cannot be chosen again).
     With ``closed_loop=False`` only the design part is checked (no scenario is sampled).
+    ``controllers`` default to the config's (``fast``: without those the registry marks slow).
 
     Raises
     ------
@@ -245,14 +317,32 @@ def prepare(
     ConfigError
         When the trajectory or slip leaves Gamma.
     UsageError
-        For an unknown controller name.
+        For an unknown controller name, or controllers given with a prepared experiment.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> prep = slipbench.prepare("configs/paper.yaml", ["canudas", "adaptive"])
+    >>> prep.scenario.steps, list(prep.controllers)
+    (600, ['canudas', 'adaptive'])
     """
+    if isinstance(config, Prepared):
+        if controllers is not None:
+            msg = "controllers are chosen when the experiment is prepared, not again"
+            raise UsageError(msg)
+        return config
+    if isinstance(config, str | Path):
+        source = str(config) if source is None else source
+        config = load_config(config)
+    source = source or ""
     if not isinstance(config, Config):
         msg = f"expected a validated Config (slipbench.load_config), found {type(config).__name__}"
         raise UsageError(msg)
     spec = DesignSpec.from_config(config)
     if not closed_loop:
         return Prepared(config, spec, config_sha256(config), None, {}, source)
+    if controllers is None and fast:
+        controllers = list(fast_controllers(config.controllers.enabled()))
     ctrls = resolve_controllers(config, controllers)
     scenario = build_scenario(config, spec)
     notes = trajectories.notes_of(config.trajectory)

@@ -23,6 +23,7 @@ __all__ = [
     "margins_section",
     "paper_claims",
     "sweep_report",
+    "write_report",
 ]
 
 _STYLE = """
@@ -156,11 +157,11 @@ def _slip_rows(prefix: str, slip) -> list[tuple[str, str]]:
 
 def compare_report(result, figures: Sequence[Path], command: str) -> str:
     """The HTML of a :class:`~slipbench.experiments.compare.CompareResult`."""
-    from slipbench.closedloop.metrics import METRICS
+    from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS
     from slipbench.config import dump_yaml
     from slipbench.design.certificate import FIGURES
     from slipbench.design.tolerance import SCOPE
-    from slipbench.report.tables import LABEL, cell
+    from slipbench.report.tables import LABEL, cell, metric_names, plant_line
 
     g, prep = result.gains, result.prepared
     fixed = g.fixed
@@ -186,10 +187,16 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
     if fixed is not None and fixed.certified:
         cert_rows += _slip_rows("lmi_fixed: ", fixed.slip)
     ctrls = list(result.summaries)
+    units = {**METRICS, **PHYSICS_METRICS}
     metric_rows = [
-        (f"{m} [{u}]", *(cell(result.summaries[c][m]) for c in ctrls))
-        for m, (u, _) in METRICS.items()
+        (
+            f"{m} [{units[m][0]}]",
+            *(cell(result.summaries[c][m]) if m in result.summaries[c] else "n/a" for c in ctrls),
+        )
+        for m in metric_names(result.summaries)
     ]
+    plant = plant_line(result.scenario.physics)
+    plant_html = "" if plant is None else f"<p><strong>{escape(plant)}</strong></p>"
     notes = []
     warning = result.initial_error_warning()
     if warning:
@@ -214,6 +221,7 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
         (
             "Metrics",
             f'<p class="note">{escape(LABEL)}</p>'
+            + plant_html
             + _table(["metric [unit]", *ctrls], metric_rows)
             + "".join(f'<p class="note">{escape(n)}</p>' for n in notes),
         ),
@@ -263,9 +271,10 @@ def sweep_report(result, config, figures: Sequence[Path], command: str) -> str:
 def margins_section(result) -> str:
     """The HTML of the margins of a margins result (its attributes, see
     :mod:`slipbench.report.margins`): the table, the criterion and what each axis means."""
-    from slipbench.report.margins import margin_text
+    from slipbench.report.margins import margin_text, plant_of
 
     meta = result.meta()
+    plant = plant_of(result)
     axes = meta["axes"]
     rows = [
         (c, *(margin_text(result.margin(c, a)) for a in result.axes)) for c in result.controllers
@@ -280,7 +289,12 @@ def margins_section(result) -> str:
         "the first failure passed again.",
         *(f"{k} left out: {v}" for k, v in meta["left_out"].items()),
     ]
-    return _table(header, rows) + "".join(f'<p class="note">{escape(n)}</p>' for n in notes)
+    plant_html = "" if plant is None else f"<p><strong>{escape(plant)}</strong></p>"
+    return (
+        plant_html
+        + _table(header, rows)
+        + "".join(f'<p class="note">{escape(n)}</p>' for n in notes)
+    )
 
 
 def margins_report(result, figures: Sequence[Path], command: str) -> str:
@@ -295,3 +309,20 @@ def margins_report(result, figures: Sequence[Path], command: str) -> str:
     ]
     title = f"slipbench margins: {prep.name}, {result.runs} runs, seed {result.seed}"
     return _page(title, sections, command)
+
+
+def write_report(result, out_dir: Path | str, figures=(), command: str = "") -> Path:
+    """Write ``report.html`` (one self-contained file, with ``figures`` inlined and the
+    ``command`` that made it) of a :class:`~slipbench.CompareResult`,
+    :class:`~slipbench.SweepResult` or :class:`~slipbench.MarginsResult` into ``out_dir``: its
+    ``.write_report(out_dir, figures, command)``; returns the path.  ``result.write(out_dir,
+    report=command)`` writes it together with the result's other files.
+
+    Examples
+    --------
+    >>> import slipbench
+    >>> res = slipbench.compare("configs/paper.yaml", runs=2, controllers=["canudas"])
+    >>> slipbench.write_report(res, "out/doc-report").name
+    'report.html'
+    """
+    return result.write_report(out_dir, figures, command)

@@ -16,14 +16,16 @@ from typing import Any
 
 from slipbench.closedloop.traces import format_number as _num
 from slipbench.io import json_text
-from slipbench.report.tables import md_text
+from slipbench.report.tables import md_text, plant_line
 
 __all__ = [
     "CSV_COLUMNS",
     "margin_text",
     "margins_csv",
+    "margins_document",
     "margins_json",
     "margins_markdown",
+    "plant_of",
     "plot_margins",
     "write_margins",
 ]
@@ -57,6 +59,14 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
+def plant_of(result) -> str | None:
+    """The :func:`~slipbench.report.tables.plant_line` of a margins result's physical plant
+    (its ``prepared.scenario.physics``), None for the kinematic plant."""
+    prepared = getattr(result, "prepared", None)
+    scenario = getattr(prepared, "scenario", None)
+    return plant_line(getattr(scenario, "physics", None))
+
+
 def margins_csv(result) -> str:
     """One row per controller and axis (:data:`CSV_COLUMNS`)."""
     buf = io.StringIO()
@@ -70,9 +80,15 @@ def margins_csv(result) -> str:
 
 
 def margins_json(result) -> str:
-    """margins.json: the provenance (``meta()``), the margins and every evaluation (strict
-    JSON: a value that does not exist or is not finite is ``null``)."""
-    body = {
+    """margins.json: :func:`margins_document` as text (strict JSON: a value that does not exist
+    or is not finite is ``null``)."""
+    return json_text(margins_document(result), indent=2) + "\n"
+
+
+def margins_document(result) -> dict:
+    """The object of margins.json: the provenance (``meta()``), the margins and every
+    evaluation."""
+    return {
         **result.meta(),
         "margins": [m.row() for m in result.margins],
         "evaluations": [
@@ -87,7 +103,6 @@ def margins_json(result) -> str:
             for e in result.evaluations
         ],
     }
-    return json_text(body, indent=2) + "\n"
 
 
 def margin_text(m) -> str:
@@ -115,6 +130,7 @@ def margins_markdown(result) -> str:
         "noise for every controller. Simulation estimates, not certified: the certificate "
         "covers the ideal plant only.",
         "",
+        *([plant, ""] if (plant := plant_of(result)) is not None else []),
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
