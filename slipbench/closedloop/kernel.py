@@ -355,49 +355,57 @@ def floor_under(V, j, plant, bp):
 
 
 @jit(inline="always")
-def wheel_force(g, mean, end, mu, crr, turn, load, wm, motor_force, h, wm_h, h_wm):
-    """One wheel of one sub-step of the traction plant (plants.traction.advance, step 1):
-    (thrust, its friction bound mu N, new ground speed, rim speed, motor state)."""
+def wheel_force(g, mean, end, mu, crr, share, turn, load, wm, motor_force, h, wm_h, h_wm):
+    """One wheel of one sub-step of the traction plant (plants.traction.advance, steps 1-3):
+    (new ground speed, rim speed, motor state, lateral force, whether that force is its
+    share of the lateral demand)."""
     grip = mu * load
-    bound = min(grip, motor_force)
     resist = crr * load if mean > 0.0 else 0.0
     need = wm_h * (mean - g) - wm * turn + resist
-    holds = abs(need) <= bound
-    thrust = clip(need, -bound, bound)
+    stalls = (abs(need) > motor_force) & (motor_force < grip)
+    motor_thrust = clip(need, -motor_force, motor_force)
+    left = np.sqrt(max(grip * grip - motor_thrust * motor_thrust, 0.0))
+    norm = np.sqrt(need * need + share * share)
+    scale = grip / norm if norm > grip else 1.0
+    thrust = motor_thrust if stalls else need * scale
+    side = clip(share, -left, left) if stalls else share * scale
+    holds = ~stalls & (norm <= grip)
     free = g + h_wm * thrust + h * turn
     stop = h_wm * resist
-    slid = free - clip(free, -stop, stop)
-    stalls = ~holds & (motor_force < grip)
-    ground = mean if holds else slid
+    ground = mean if holds else free - clip(free, -stop, stop)
     rim = ground if stalls else mean
     motor = ground if stalls else end
-    return thrust, grip, ground, rim, motor
+    return ground, rim, motor, side, side == share
 
 
 @jit(inline="always")
 def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
     """One sub-step of the traction plant for run ``j`` (when alive), the arithmetic of
-    :func:`slipbench.closedloop.plants.traction.advance`: the wheels' forces, the lateral
-    force in the friction left, the exact motion of the body twist, the sample's sums."""
+    :func:`slipbench.closedloop.plants.traction.advance`: the forces that would make every
+    contact grip, projected on the friction circles, the new velocities, the exact motion
+    of the body twist, the sample's sums."""
     m, load = plant.mass, plant.load
     wm = 0.5 * m
     wm_h, h_wm, m_h, h_m = wm / h, h / wm, m / h, h / m  # loop constants: hoisted
     g0, g1, w = V[GR0, j], V[GR1, j], V[LAT, j]
     turn = V[YAW, j] * w  # the yaw rate of the ground speeds (g0 - g1) / b, carried
+    u_rim = 0.5 * (mean0 + mean1)
+    yaw_rim = (mean0 - mean1) / bp
+    need_y = m * (yaw_rim * u_rim) - m_h * w
+    mu0, mu1 = V[MU0, j], V[MU1, j]
+    share0 = need_y * (mu0 / (mu0 + mu1))
+    share1 = need_y * (mu1 / (mu0 + mu1))
     f = plant.motor_force
-    t0, grip0, n0, rim0, mo0 = wheel_force(
-        g0, mean0, end0, V[MU0, j], V[CRR0, j], turn, load, wm, f[0], h, wm_h, h_wm
+    n0, rim0, mo0, side0, met0 = wheel_force(
+        g0, mean0, end0, mu0, V[CRR0, j], share0, turn, load, wm, f[0], h, wm_h, h_wm
     )
-    t1, grip1, n1, rim1, mo1 = wheel_force(
-        g1, mean1, end1, V[MU1, j], V[CRR1, j], turn, load, wm, f[1], h, wm_h, h_wm
+    n1, rim1, mo1, side1, met1 = wheel_force(
+        g1, mean1, end1, mu1, V[CRR1, j], share1, turn, load, wm, f[1], h, wm_h, h_wm
     )
-    left = np.sqrt(max(grip0 * grip0 - t0 * t0, 0.0)) + np.sqrt(max(grip1 * grip1 - t1 * t1, 0.0))
     u = 0.5 * (n0 + n1)
     yaw = (n0 - n1) / bp
     central = yaw * u
-    need = m * central - m_h * w
-    side = clip(need, -left, left)
-    nw = 0.0 if abs(need) <= left else w + h_m * side - h * central
+    nw = 0.0 if met0 & met1 else w + h_m * (side0 + side1) - h * central
     half = 0.5 * yaw * h
     arc = sinc(half / PI)
     chord = u * h * arc

@@ -154,22 +154,18 @@ TRACTION = {
         "patches": [{"region": [2.0, 6.0, -2.0, 8.0], "friction": 0.3, "rolling_resistance": 0.05}],
     },
 }
-#: The traction contract where a law's saturating command steps spin the wheels out (the LTV
-#: laws: measured slips up to 5.6, skids of 1.6 m/s on this floor): the loop amplifies the
-#: kernel's 1-ulp sin/cos differences, measured 6.1e-11 relative (every other law <= 1.5e-13).
-SPIN_OUT_RTOL = 1e-9
-SPIN_OUT = ("ltv_unicycle", "ltv_slip_compensated")
 
 
 @pytest.mark.parametrize("name", registry.names())
 def test_the_kernel_reproduces_the_numpy_loop_on_the_traction_plant(gains, name):
-    rtol = SPIN_OUT_RTOL if name in SPIN_OUT else RTOL
+    # measured: <= 1.5e-13 relative for every law (the LTV laws' command steps spin the
+    # wheels on the patch: slips up to 13, skids of 0.14 m/s)
     if name == "lmi_fixed":
         narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
         ref, comp = _both(narrow, name, overrides={**NARROW, **TRACTION})
     else:
         ref, comp = _both(gains, name, overrides=TRACTION)
-    _assert_same(ref, comp, rtol)
+    _assert_same(ref, comp)
     assert np.nanmax(ref.lateral_skid) > 0.0  # the patch makes it skid
 
 
@@ -178,7 +174,7 @@ def test_the_kernel_reproduces_the_numpy_loop_on_the_traction_plant(gains, name)
     [
         ("canudas", {**TRACTION, **IMPERFECT}),  # every imperfection before the physics
         ("slip_compensated", {**TRACTION, "simulation.substeps": 3}),
-        ("adaptive", {"simulation.plant": "traction", "simulation.terrain": {"friction": 0.1}}),
+        ("canudas", {"simulation.plant": "traction", "simulation.terrain": {"friction": 0.1}}),
     ],
     ids=["imperfect", "substeps", "ice-diverging"],
 )
@@ -188,7 +184,7 @@ def test_the_engines_agree_on_the_traction_plant_with_imperfections_and_divergen
     ref, comp = _both(gains, name, overrides=plant)
     _assert_same(ref, comp)
     if "friction" in plant["simulation.terrain"] and plant["simulation.terrain"]["friction"] < 1:
-        assert ref.diverged.all()  # the paper's turns ask for 0.21 g: on ice every run slides
+        assert ref.diverged.all()  # the paper's turns ask for 0.21 g: on ice canudas slides off
 
 
 def test_random_walk_slip_per_run(gains):

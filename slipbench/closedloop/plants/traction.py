@@ -256,7 +256,7 @@ def advance(
     wm_h, h_wm, m_h, h_m = wm / h, h / wm, m / h, h / m
     patches = plant.terrain.patches.shape[0] > 0
     if not patches:  # one floor: the lookup is a constant
-        mu, crr = plant.terrain.friction, plant.terrain.rolling_resistance
+        mu, crr = plant.floor(pose)
     rim_dist = np.zeros_like(target)
     ground_dist = np.zeros_like(target)
     skid = np.zeros_like(w)
@@ -265,29 +265,41 @@ def advance(
         if patches:
             mu, crr = plant.floor(pose)
         grip = mu * big_n
-        bound = np.minimum(grip, plant.motor_force)
-        # 1. longitudinal, per wheel (Coriolis r w of the start of the sub-step)
+        force = plant.motor_force
         yaw = (ground[:, 0] - ground[:, 1]) / b
-        turn = (yaw * w)[:, None]
+        turn = (yaw * w)[:, None]  # the rotating frame's r w, of the sub-step's start
+        # 1. the forces that would make every contact grip: each wheel's thrust, and the
+        # lateral force of the path the rim speeds drive, shared in proportion to mu
         resist = np.where(mean > 0.0, crr * big_n, 0.0)
         need = wm_h * (mean - ground) - wm * turn + resist
-        holds = np.abs(need) <= bound
-        thrust = np.clip(need, -bound, bound)
+        u_rim = 0.5 * (mean[:, 0] + mean[:, 1])
+        yaw_rim = (mean[:, 0] - mean[:, 1]) / b
+        need_y = m * (yaw_rim * u_rim) - m_h * w
+        share = need_y[:, None] * (mu / (mu[:, 0:1] + mu[:, 1:2]))
+        # 2. projected on each wheel's friction circle (radially: a sliding contact pushes
+        # against its slip velocity), or the motor's bound with the lateral force in the
+        # friction left when the motor binds first (it stalls; the tyre grips)
+        stalls = (np.abs(need) > force) & (force < grip)
+        motor_thrust = np.clip(need, -force, force)
+        left = np.sqrt(np.maximum(grip * grip - motor_thrust * motor_thrust, 0.0))
+        norm = np.sqrt(need * need + share * share)
+        scale = np.where(norm > grip, grip / np.where(norm > grip, norm, 1.0), 1.0)
+        thrust = np.where(stalls, motor_thrust, need * scale)
+        side = np.where(stalls, np.clip(share, -left, left), share * scale)
+        holds = ~stalls & (norm <= grip)
+        # 3. the new velocities: a gripping wheel's ground speed is its rim speed, the others
+        # move by their force (then the rolling resistance, which never reverses them); the
+        # robot holds its path where both wheels meet their lateral share, else it skids
         free = ground + h_wm * thrust + h * turn
         stop = h_wm * resist
-        slid = free - np.clip(free, -stop, stop)
-        stalls = ~holds & (plant.motor_force < grip)
-        ground = np.where(holds, mean, slid)
+        ground = np.where(holds, mean, free - np.clip(free, -stop, stop))
         rim = np.where(stalls, ground, mean)
         motor = np.where(stalls, ground, end)
-        # 2. lateral: the friction left on both wheels
-        left = np.sqrt(np.maximum(grip * grip - thrust * thrust, 0.0)).sum(axis=-1)
         u = 0.5 * (ground[:, 0] + ground[:, 1])
         yaw = (ground[:, 0] - ground[:, 1]) / b
         central = yaw * u
-        need_y = m * central - m_h * w
-        side = np.clip(need_y, -left, left)
-        w = np.where(np.abs(need_y) <= left, 0.0, w + h_m * side - h * central)
+        met = (side == share).all(axis=-1)
+        w = np.where(met, 0.0, w + h_m * (side[:, 0] + side[:, 1]) - h * central)
         # 3. the exact motion of the body twist (u, w, yaw) over h
         pose = glide(pose, u, w, yaw, h)
         rim_dist = rim_dist + rim * h
