@@ -22,9 +22,10 @@ infinity handling is kept.
 the same loop: after the law and the delay, ramp and saturation, each sub-step does the numpy
 step's arithmetic operation for operation (:func:`traction_step`; the floor under each wheel
 from the patches, :func:`floor_under`), the measured slip of sample k becomes the estimate's
-source at k + 1, and the physics sums are streamed into ``Outputs.physics``.  Same contract;
-where a law's command steps spin the wheels out (the LTV laws on a wet patch) the loop
-amplifies the 1-ulp sin/cos differences to ~1e-10 (tests/closedloop/test_kernel.py).  On the
+source at k + 1, and the physics sums are streamed into ``Outputs.physics``.  Same contract
+(tests/closedloop/test_kernel.py: every law on a floor with a wet patch); where a law's
+command steps spin its wheels out on a whole floor of low friction (ltv_slip_compensated on
+mu 0.3) the loop amplifies the 1-ulp sin/cos differences to ~4e-9.  On the
 kinematic plant its rows and outputs are untouched and empty: that path's arithmetic, and so
 its traces, are those of the kernel without it.
 

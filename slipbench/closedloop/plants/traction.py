@@ -30,44 +30,56 @@ stiff velocity servo.  ``N = m g / 2`` [N] presses each wheel on the floor, whos
 ``mu_i`` and ``c_rr,i`` are those of :meth:`~slipbench.closedloop.plants.body.Terrain.at`
 under the wheel's contact point.  The tyre's longitudinal ground force (its *thrust*) is
 ``|H_i| <= min(mu_i N, tau / r_i)`` [N] (``tau`` the motor's torque, ``r_i = (1 + eps_i) r``
-the wheel's true radius).  Rolling resistance ``R_i = c_rr,i N`` opposes the contact
-point's motion over the ground while the rim turns (a wheel whose rim is still does not
-roll and feels none); it can stop that motion but never reverse it (it is static at rest),
-and it takes no friction: the net longitudinal force is thrust minus resistance, as a
-drawbar pull.
+the wheel's true radius; the friction's bound is shared with the lateral force, below).
+Rolling resistance ``R_i = c_rr,i N`` opposes the contact point's motion over the ground
+while the rim turns (a wheel whose rim is still does not roll and feels none); it can stop
+that motion but never reverse it (it is static at rest), and it takes no friction: the net
+longitudinal force is thrust minus resistance, as a drawbar pull.
 
-**Friction: a circle, longitudinal first.**  The floor's Coulomb friction is isotropic (the
-same mu along and across the tyre, as MuJoCo's default contact), so each wheel's ground force
-lies in its *friction circle* ``H_i^2 + F_y,i^2 <= (mu_i N)^2``.  The thrust is served
-first; the lateral force of the whole robot is bounded by the friction left on both wheels,
-``|F_y| <= sum_i sqrt((mu_i N)^2 - H_i^2)`` (so a spinning wheel has no lateral grip).
+**Friction: a circle per wheel, maximal dissipation.**  The floor's Coulomb friction is
+isotropic (the same mu along and across the tyre, as MuJoCo's default contact), so each
+wheel's ground force lies in its *friction circle* ``H_i^2 + F_i^2 <= (mu_i N)^2`` (``F_i``
+its lateral force).  A contact that slides pushes against its slip velocity (Coulomb's
+maximal dissipation): the force is the one that would make it grip, scaled radially onto the
+circle, so a spinning wheel keeps the lateral grip in proportion to the lateral share of its
+demand (not none, as a "longitudinal first" rule would give: that let each ZOH command step
+take all lateral grip for a sub-step).  Both wheels' lateral forces act on the axle; the
+robot's lateral demand is shared between them in proportion to their mu.
 
 **Time-stepping.**  Each sample ``T_m`` is cut into ``S`` sub-steps of ``h = T_m / S``
 (:data:`TRACTION_SUBSTEPS` unless ``simulation.substeps`` says otherwise).  Within a sub-step
 the velocities are constant; the forces are those of an implicit (velocity-level) Coulomb
 model, the standard time-stepping treatment of friction: each force is the one that would
-make the contact's relative velocity zero at the end of the sub-step, projected on its
+make its contact's relative velocity zero at the end of the sub-step, projected on its
 bound.  Per sub-step, with ``c_i`` the mean rim speed over the sub-step (the motor lag's
 exact mean, as :func:`slipbench.closedloop.plant.advance`):
 
-1. *longitudinal*, per wheel: the thrust needed to bring ``g_i`` to ``c_i``,
-   ``need_i = M ((c_i - g_i)/h - r w) + R_i``.  If ``|need_i|`` is within the bound the
-   wheel *grips*: ``g_i = c_i``.  Else the thrust is the bound, ``H_i = +-min(mu_i N,
-   tau/r_i)``, and ``g_i += h (H_i / M + r w)`` (then the resistance), less than the gap:
+1. *demand*: the thrust that would bring ``g_i`` to ``c_i``, ``need_i = M ((c_i - g_i)/h -
+   r w) + R_i``, and the lateral force that would hold the path the rim speeds drive,
+   ``need_y = m (r_c u_c - w/h)`` (``u_c, r_c`` of the rim speeds: the centripetal demand,
+   and what stops a skid), wheel ``i``'s share ``s_i = need_y mu_i / (mu_R + mu_L)``;
+2. *projection*, per wheel:
 
-   - when the friction ``mu_i N`` is the bound the wheel *spins* (``c_i > g_i``,
-     accelerating) or *skids* (``c_i < g_i``, braking): rim and ground part;
-   - when the motor ``tau / r_i`` is the bound (a floor that grips better than the motor
-     pushes) the motor *stalls*: the tyre still grips, so the rim turns with the ground,
-     ``c_i = g_i``, and the motor's rim speed (the lag's state) is set to it: no slip;
+   - where the motor binds first (``tau / r_i < mu_i N`` and ``|need_i| > tau / r_i``: a
+     floor that grips better than the motor pushes) the motor *stalls*: thrust
+     ``+-tau / r_i``, the tyre still grips, so the rim turns with the ground (``c_i = g_i``,
+     and the motor's rim speed, the lag's state, is set to it: no slip), and the lateral
+     force is ``s_i`` within the friction left, ``sqrt((mu_i N)^2 - H_i^2)``;
+   - else, within the circle (``|(need_i, s_i)| <= mu_i N``) the wheel *grips*:
+     ``g_i = c_i``; outside it ``(H_i, F_i) = (need_i, s_i) mu_i N / |(need_i, s_i)|``
+     and the wheel *spins* (``c_i > g_i``, accelerating) or *skids* (``c_i < g_i``,
+     braking): rim and ground part;
 
-2. *lateral*: with ``u, r`` of the new ground speeds, the force that holds the path,
-   ``need_y = m (r u - w/h)`` (the centripetal demand ``m r u``, and what stops a skid).
-   Within the friction left the robot *holds its path*, ``w = 0``; else the force is that
-   bound and the robot *skids sideways*, ``w += h (F_y/m - r u)``;
-3. *pose*: the exact motion of the constant body twist ``(u, w, r)`` over ``h``: the chord
+3. *velocities*: a wheel that does not grip moves by its force, ``g_i += h (H_i / M + r
+   w)`` (then the rolling resistance), less than the gap; where both wheels' lateral forces
+   are their shares the robot *holds its path*, ``w = 0``, else it *skids sideways*,
+   ``w += h ((F_R + F_L)/m - r u)`` (``u, r`` of the new ground speeds);
+4. *pose*: the exact motion of the constant body twist ``(u, w, r)`` over ``h``: the chord
    ``(u, w) h sinc(r h / 2)`` along the mean heading ``theta + r h / 2``
    (:func:`slipbench.design.model.zoh_step` when ``w = 0``).
+
+Where a contact switches between grip and slip the forces and velocities are continuous (at
+the circle, the projection is the grip force itself).
 
 **What is measured** (the rule both physical plants follow), per wheel and sample: the slip
 ``i = 1 - (ground distance of the contact point along the wheel's heading) / (rim
@@ -111,7 +123,7 @@ __all__ = [
 #: Sub-steps per sample of the traction plant when ``simulation.substeps`` is absent: 20, a
 #: sub-step of 5 ms at the paper's T_m = 0.1 s.  Measured (docs/guide/physics.md: the paper
 #: config, 20 runs, every controller whose runs do not diverge): against 400 sub-steps the
-#: mean rms e_y moves by at most 1.9 % on mu 1 and 4.8 % on mu 0.3 with 20 (3.3 % and 36 %
+#: mean rms e_y moves by at most 1.9 % on mu 1 and 2.2 % on mu 0.3 with 20 (3.3 % and 16 %
 #: with 1); the friction decisions are first order in h, so the error falls as 1/S.
 TRACTION_SUBSTEPS = 20
 

@@ -145,17 +145,33 @@ def test_a_turn_within_mu_g_holds_its_path_one_beyond_it_skids_sideways():
 
 
 def test_the_lateral_force_is_bounded_by_the_friction_circle():
-    # one sub-step of the whole sample from the steady turn: no thrust is needed, so the
-    # friction left is all of mu m g: w = T (mu g - v omega)
+    # one sub-step of the whole sample from the steady turn: no thrust is needed, so each
+    # wheel's circle is all lateral, mu m g in all: w = T (mu g - v omega)
     mu = 0.1
     state, wheels = _turning(1.0, 2.0)
     after, _, skid = traction.advance(_plant(friction=mu), state, wheels, T, 1, None)
     assert_allclose(after.lateral, [T * (mu * GRAVITY - 2.0)], rtol=1e-12)
     assert_allclose(skid, np.abs(after.lateral), rtol=1e-12)
-    # a spinning wheel (its thrust at mu N) has no lateral grip left: the same turn with a
-    # step of both rims skids faster
+
+
+def test_a_spinning_wheel_keeps_the_lateral_grip_of_its_demands_direction():
+    # both rims step up by 1 m/s in the same turn: each wheel's demand (thrust, lateral share)
+    # is scaled radially onto its circle (per unit mass: the thrust 0.5 / T for the step, the
+    # share 0.5 r u of the rims' path, the circle mu g / 2)
+    mu = 0.1
+    state, wheels = _turning(1.0, 2.0)
     spun, _, _ = traction.advance(_plant(friction=mu), state, wheels + 1.0, T, 1, None)
-    assert spun.lateral[0] < after.lateral[0]
+    rims = wheels[0] + 1.0
+    need, share = 0.5 / T, 0.5 * (rims[0] - rims[1]) / B * rims.mean()
+    scale = 0.5 * mu * GRAVITY / np.hypot(need, share)
+    ground = wheels[0] + T * 2.0 * need * scale  # both wheels spin alike
+    assert_allclose(spun.ground[0], ground, rtol=1e-12)
+    yaw, u = (ground[0] - ground[1]) / B, ground.mean()
+    assert_allclose(spun.lateral, [T * (2.0 * share * scale - yaw * u)], rtol=1e-12)
+    # it skids faster than the steady turn (less lateral grip), but has some (not none)
+    steady, _, _ = traction.advance(_plant(friction=mu), state, wheels, T, 1, None)
+    assert spun.lateral[0] < steady.lateral[0]
+    assert spun.lateral[0] > -T * yaw * u
 
 
 def test_on_a_frictionless_floor_the_body_keeps_its_world_velocity_and_its_yaw_rate():
