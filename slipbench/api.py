@@ -32,13 +32,13 @@ from slipbench.experiments.margins import MarginsResult
 from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record, pick
-from slipbench.experiments.robustness import robustness
 from slipbench.experiments.score import ScoreResult
 from slipbench.experiments.sweep import SweepResult, parse_grid
 from slipbench.export.formats import FORMATS
 from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
 from slipbench.report.html import write_report
+from slipbench.studies.robustness import robustness
 
 # fmt: off
 __all__ = [
@@ -345,8 +345,8 @@ def advise(config: ConfigLike):
     """Config changes that make a failing design certify (one key, else a whole vector, else two
     keys), best first, each checked by synth's own solve of its exact ``--set`` text (~12 s):
     ``Suggestion`` with ``.sets`` (``--set`` items), ``.set`` (joined), ``.why``, ``.mu``."""
-    from slipbench.experiments.advice import advise as _advise
     from slipbench.experiments.prepare import config_of
+    from slipbench.studies.advice import advise as _advise
 
     return _advise(config_of(config))  # not prepare(): a refused design has no spec to build
 

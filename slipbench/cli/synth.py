@@ -51,7 +51,7 @@ def _searched(exc: DesignError, advise: bool) -> bool:
 
 
 def _advice(cfg, exc: DesignError, advise: bool):
-    """The checked config changes (see :func:`slipbench.experiments.advice.advise`)."""
+    """The checked config changes (see :func:`slipbench.studies.advice.advise`)."""
     return api.advise(cfg) if _searched(exc, advise) else ()
 
 

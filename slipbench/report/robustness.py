@@ -1,4 +1,4 @@
-"""Table, JSON and figure of the robustness study (:mod:`slipbench.experiments.robustness`),
+"""Table, JSON and figure of the robustness study (:mod:`slipbench.studies.robustness`),
 read from the results' attributes: report/ imports nothing of experiments/."""
 
 from __future__ import annotations

@@ -171,7 +171,7 @@ def test_mu_does_not_decrease_with_the_error_bound(robust_result, paper_result):
 def test_an_error_bound_too_large_gets_the_largest_that_certifies_as_advice():
     """Issue 20: at 2.5 % the paper config has no robust design at 0.1 s; the advice bisects
     the bound and suggests one that certified through synth's own solve."""
-    from slipbench.experiments.advice import DELTA_STEPS, advise
+    from slipbench.studies.advice import DELTA_STEPS, advise
 
     cfg = load_config(PAPER_YAML, ["design.slip_estimate_error=0.025"])
     suggestions = advise(cfg)

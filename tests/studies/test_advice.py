@@ -10,8 +10,8 @@ import pytest
 import slipbench.api as api
 from slipbench.cli import main
 from slipbench.config import load_config
-from slipbench.experiments import advice
-from slipbench.experiments.advice import Suggestion, _roundest, _Search
+from slipbench.studies import advice
+from slipbench.studies.advice import Suggestion, _roundest, _Search
 
 from ..conftest import PAPER_YAML
 

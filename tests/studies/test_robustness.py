@@ -1,4 +1,4 @@
-"""The slip-estimation study (experiments/robustness.py, report/robustness.py, the command)."""
+"""The slip-estimation study (studies/robustness.py, report/robustness.py, the command)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from slipbench.cli import main
-from slipbench.experiments import robustness as rob
 from slipbench.report.robustness import robustness_markdown
+from slipbench.studies import robustness as rob
 
 from ..cli.test_reliability import _check
 
