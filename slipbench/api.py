@@ -21,7 +21,6 @@ from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.robust import SlipAnalysis
 from slipbench.design.tolerance import SCOPE as _SLIP_ERROR_SCOPE
-from slipbench.experiments.bench import bench
 from slipbench.experiments.compare import KEEP_TRACES as _KEEP_TRACES
 from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.export import ExportResult, export_law
@@ -30,7 +29,6 @@ from slipbench.experiments.margins import AXES as _MARGIN_AXES
 from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
 from slipbench.experiments.prepare import Prepared, prepare
-from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record, pick
 from slipbench.experiments.score import ScoreResult
 from slipbench.experiments.sweep import SweepResult, parse_grid
@@ -39,6 +37,8 @@ from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
 from slipbench.report.html import write_report
 from slipbench.studies.robustness import robustness
+from slipbench.upkeep.bench import bench
+from slipbench.upkeep.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 
 # fmt: off
 __all__ = [

@@ -80,7 +80,7 @@ def regress(
         echo("\n".join(_table(all_drifts)))
         echo(
             f"tolerances: {', '.join(f'{k} {v:g}' for k, v in api.REGRESSION_TOLERANCES.items())} "
-            "(see slipbench/experiments/regression.py); "
+            "(see slipbench/upkeep/regression.py); "
             "`slipbench regress --update` accepts the new values"
         )
         raise typer.Exit(1)

@@ -41,7 +41,7 @@ def test_the_paper_preset_is_the_paper_config():
 @pytest.mark.parametrize("name", ROBOTS)
 def test_configs_robots_hold_the_init_output_at_its_native_rate(name):
     """... and each is a stored regression case, so `slipbench regress` (the slow test
-    tests/experiments/test_regression.py) certifies it at that rate and checks its mu."""
+    tests/upkeep/test_regression.py) certifies it at that rate and checks its mu."""
     stored = (ROOT / "configs" / "robots" / f"{name}.yaml").read_text(encoding="utf-8")
     assert stored == render_config(name)
     cfg = parse_config(yaml.safe_load(stored), name)

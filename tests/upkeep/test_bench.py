@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from slipbench.experiments.bench import _fit_exponent, spread
+from slipbench.upkeep.bench import _fit_exponent, spread
 
 from ..conftest import run_cli
 
@@ -30,7 +30,7 @@ def test_the_kernel_load_figures_simulate_the_config_given(tmp_path, monkeypatch
     import subprocess
     import types
 
-    from slipbench.experiments import bench
+    from slipbench.upkeep import bench
 
     config_file = tmp_path / "robots" / "my_robot.yaml"
     calls = []
@@ -60,7 +60,7 @@ def test_the_simulation_timings_run_and_every_imperfection_is_on(
 ):
     # the timed simulations passed (P, error_max) as the watch, which simulate() refused once
     # it checked the watch against the scenario: make bench failed at its throughput figures
-    from slipbench.experiments import bench
+    from slipbench.upkeep import bench
 
     times, steps = bench._simulation_seconds(
         paper_config, paper_spec, paper_gains, "canudas", 3, 1.0, 1, "compiled"
@@ -84,7 +84,7 @@ def test_the_compare_processes_are_the_issue_23_commands(tmp_path, monkeypatch):
     import subprocess
     import types
 
-    from slipbench.experiments import bench
+    from slipbench.upkeep import bench
 
     calls = []
 
@@ -135,7 +135,7 @@ def test_a_smoke_run_never_empties_the_kernel_cache_nor_waits(tmp_path, monkeypa
     import types
 
     from slipbench.closedloop import engine_policy
-    from slipbench.experiments import bench
+    from slipbench.upkeep import bench
 
     calls = []
 
@@ -176,7 +176,7 @@ def test_a_smoke_run_never_empties_the_kernel_cache_nor_waits(tmp_path, monkeypa
 def test_a_smoke_run_of_the_bench_command_runs_every_section(workdir, capsys):
     """``slipbench bench --smoke`` (issue 31): every section once with tiny sizes, every figure
     of the full report in bench.json, said to be a smoke run, its targets not judged."""
-    from slipbench.experiments import bench
+    from slipbench.upkeep import bench
 
     rc, out, err = run_cli(
         capsys, "bench", "configs/paper.yaml", "--smoke", "--json", workdir / "b.json"

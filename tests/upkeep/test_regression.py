@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from slipbench.closedloop.metrics import METRICS
-from slipbench.experiments.regression import compare_snapshots
+from slipbench.upkeep.regression import compare_snapshots
 
 from ..conftest import ROOT, run_child, run_cli
 
@@ -149,7 +149,7 @@ def test_compare_snapshots_flags_each_kind_of_quantity():
 def test_fresh_gains_are_held_to_their_measured_spread_not_to_round_off():
     """Metrics from freshly solved gains (another minimiser of (40) on another CPU) pass
     within FRESH_GAINS_RTOL of the stored ones; the stored-gains replay stays at 1e-9."""
-    from slipbench.experiments.regression import FRESH_GAINS_RTOL, STORED_GAINS_RTOL
+    from slipbench.upkeep.regression import FRESH_GAINS_RTOL, STORED_GAINS_RTOL
 
     base = json.loads((STORE / "paper.json").read_text())
     fresh = json.loads(json.dumps(base))
