@@ -22,6 +22,7 @@ from slipbench.design import certificate, law, spec
 from slipbench.design.model import wheel_speeds
 from slipbench.errors import UsageError
 from slipbench.experiments import requests
+from slipbench.report.styles import STYLES
 
 from .conftest import ROOT
 
@@ -145,7 +146,7 @@ def test_registry_config_and_cli_agree():
     )
     for e in registry.entries():
         assert e.summary
-        assert e.color
+    assert set(STYLES) == set(names)  # every registered controller has its designed style
 
 
 def test_cli_help_lists_every_registered_controller(capsys):

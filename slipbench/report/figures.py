@@ -1,7 +1,7 @@
 """Figures (PNG, one style) after the paper's: XY paths (Fig. 4a), slip (4b), errors (5), wheel
 speeds and virtual inputs (6), and 2-D cuts of the invariant ellipsoid with Psi and the state box
 (3).  Monte Carlo figures show the median over runs with a 5-95 % band.  Colours and line styles
-come from the controller registry.
+come from :mod:`slipbench.report.styles`.
 
 Each figure is one function of plain data that writes one file, so :class:`FigurePool` can draw
 them in worker processes, in parallel: the same files (the same calls, in another process).
@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from slipbench.closedloop.bands import Bands
 from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.io import atomic_path
+from slipbench.report import styles
 
 __all__ = [
     "FigurePool",
@@ -42,11 +43,8 @@ _REFERENCE = "black"
 
 
 def _style(name: str) -> dict:
-    """Colour and line style of a controller, from the registry."""
-    from slipbench.closedloop.controllers import registry
-
-    entry = registry.get(name)
-    return {"color": entry.color, "ls": entry.linestyle}
+    """Colour and line style of a controller (:func:`slipbench.report.styles.style`)."""
+    return styles.style(name).kwargs()
 
 
 def pyplot():

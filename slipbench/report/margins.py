@@ -145,8 +145,8 @@ def plot_margins(result, out_dir: Path) -> list[Path]:
     """One PNG per axis, ``margins_<axis>.png``: the criterion's metric of every evaluation
     against the axis value, one curve per controller, failing points hollow, each margin a
     dashed vertical line in the controller's colour."""
-    from slipbench.closedloop.controllers import registry
     from slipbench.report.figures import pyplot, save_png
+    from slipbench.report.styles import style as curve_style
 
     plt = pyplot()
     meta = result.meta()
@@ -157,8 +157,7 @@ def plot_margins(result, out_dir: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
         fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.9)
         for c in result.controllers:
-            entry = registry.get(c)
-            style = {"color": entry.color, "ls": entry.linestyle}
+            style = curve_style(c).kwargs()
             pts = sorted(
                 (e.value, e.metric, e.passed)
                 for e in result.evaluations

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from slipbench.report.figures import pyplot, save_png
+from slipbench.report.styles import style
 
 __all__ = ["plot_sweep", "plot_tuning_frontier"]
 
@@ -184,8 +185,6 @@ def plot_tuning_frontier(
     front, and the other controllers (baselines, which do not depend on the design) as marked
     points at their median.  None when no certified row has a tuned controller's ``x`` and
     ``y``.  ``rows`` as for :func:`plot_sweep`."""
-    from slipbench.closedloop.controllers import registry
-
     certified = [r for r in rows if r["status"] == "certified"]
     pairs = {c: [(_value(r, f"{c}.{x}"), _value(r, f"{c}.{y}")) for r in certified] for c in tuned}
     pairs = {c: [p for p in v if None not in p] for c, v in pairs.items()}
@@ -197,7 +196,7 @@ def plot_tuning_frontier(
     for ctrl, pts in pairs.items():
         if not pts:
             continue
-        colour = registry.get(ctrl).color
+        colour = style(ctrl).color
         px, py = np.array(pts).T
         ax.scatter(px, py, s=18, color=colour, alpha=0.6, label=f"{ctrl} ({len(pts)} designs)")
         order = np.argsort(px)
@@ -209,7 +208,7 @@ def plot_tuning_frontier(
         vals = [v for v in vals if None not in v]
         if vals:
             bx, by = np.median(np.array(vals), axis=0)
-            colour = registry.get(name).color
+            colour = style(name).color
             ax.scatter([bx], [by], marker="*", s=180, color=colour, edgecolor="black", label=name)
     ax.set(
         xscale="log",

@@ -138,9 +138,9 @@ class AdaptiveLP(Adaptive):
     "adaptive",
     params=AdaptiveParams,
     rank=40,
-    color="#1f77b4",
     needs_gains=True,
     reads_slip=True,
+    certified="scheduled",
     summary="The paper's law (42)-(44), multilinear scheduling weights (certified inside Gamma).",
 )
 def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
@@ -151,8 +151,6 @@ def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
     "adaptive_lp",
     params=AdaptiveParams,
     rank=50,
-    color="#9467bd",
-    linestyle="--",
     needs_gains=True,
     reads_slip=True,
     summary="The same gains with lambda a vertex solution of the paper's LP (42), constructed "
@@ -168,10 +166,9 @@ def _adaptive_lp(params: AdaptiveParams, ctx: LawContext) -> AdaptiveLP:
     "lmi_fixed",
     params=AdaptiveParams,
     rank=45,
-    color="#17becf",
-    linestyle="-.",
     needs_gains=True,
     reads_slip=True,
+    certified="unscheduled",
     summary="Problem (40) with one gain for every vertex (unscheduled, certified by the same "
     "certificate), wheels by (15)(16): what scheduling buys.",
 )

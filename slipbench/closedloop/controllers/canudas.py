@@ -89,7 +89,7 @@ class Canudas:
     "canudas",
     params=BaselineParams,
     rank=10,
-    color="#d62728",
+    reference="[8]",
     summary="Canudas de Wit et al. [8], linear, no slip knowledge.",
 )
 def _canudas(params: BaselineParams, ctx: LawContext) -> Canudas:
@@ -100,8 +100,6 @@ def _canudas(params: BaselineParams, ctx: LawContext) -> Canudas:
     "canudas_nonlinear",
     params=BaselineParams,
     rank=20,
-    color="#ff7f0e",
-    linestyle="--",
     summary="[8] with sin(e_theta)/e_theta (Ramsete form), no slip knowledge.",
 )
 def _canudas_nonlinear(params: BaselineParams, ctx: LawContext) -> Canudas:

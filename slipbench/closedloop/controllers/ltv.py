@@ -261,7 +261,6 @@ def _make(params: LTVParams, ctx: LawContext, compensate: bool) -> LTVUnicycle:
     "ltv_unicycle",
     params=LTVParams,
     rank=32,
-    color="#8c564b",
     summary="WPILib's LTV unicycle controller: discrete LQR at the reference speed, no slip.",
 )
 def _ltv(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
@@ -272,8 +271,6 @@ def _ltv(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
     "ltv_slip_compensated",
     params=LTVParams,
     rank=34,
-    color="#e377c2",
-    linestyle="--",
     reads_slip=True,
     summary="The LTV unicycle controller with each wheel divided by (1 - slip estimate) [13].",
 )

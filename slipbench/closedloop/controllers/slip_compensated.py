@@ -30,8 +30,8 @@ class SlipCompensated(Canudas):
     "slip_compensated",
     params=BaselineParams,
     rank=30,
-    color="#2ca02c",
     reads_slip=True,
+    reference="[13]",
     summary="[8] with each wheel speed divided by (1 - slip estimate), after [13].",
 )
 def _slip_compensated(params: BaselineParams, ctx: LawContext) -> SlipCompensated:
