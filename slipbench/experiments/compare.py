@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, histograms
-from slipbench.closedloop.controllers import make_controller
+from slipbench.closedloop.controllers import make_controller, registry
 from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.metrics import METRICS, Summary, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import Scenario, simulate
@@ -122,8 +122,9 @@ class CompareResult:
         """One line naming the experiment, its runs, seed and mu (the figures' title)."""
         head = f"{self.prepared.name}: {self.runs} runs, seed {self.seed}, mu = {self.gains.mu:.6g}"
         fixed = _mu_fixed(self.gains)
-        if fixed is not None and "lmi_fixed" in self.summaries:
-            head += f" (lmi_fixed: mu = {fixed:.6g})"
+        for name in registry.names(certified="unscheduled"):
+            if fixed is not None and name in self.summaries:
+                head += f" ({name}: mu = {fixed:.6g})"
         return head
 
     def table(self, title: str | None = None) -> str:
@@ -516,13 +517,14 @@ def metrics_json(result: CompareResult) -> str:
 
 
 def unavailable(names, gains: CertifiedGains) -> dict[str, str]:
-    """The controllers of ``names`` this design cannot run, and why: ``lmi_fixed`` when the
-    design has no certified unscheduled gain (that the unscheduled problem is infeasible is
-    itself the answer)."""
+    """The controllers of ``names`` this design cannot run, and why: those of the unscheduled
+    design (the registry's ``certified="unscheduled"``, ``lmi_fixed``) when it has no certified
+    unscheduled gain (that the unscheduled problem is infeasible is itself the answer)."""
     ctx = LawContext.from_gains(gains)
-    if "lmi_fixed" not in names or ctx.fixed_gain is not None:
+    if ctx.fixed_gain is not None:
         return {}
-    return {"lmi_fixed": f"no certified unscheduled design ({ctx.fixed_status})"}
+    why = f"no certified unscheduled design ({ctx.fixed_status})"
+    return {c: why for c in registry.names(certified="unscheduled") if c in names}
 
 
 def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str, str]]:

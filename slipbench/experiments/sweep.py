@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from slipbench import __version__
+from slipbench.closedloop.controllers import registry
 from slipbench.config import Config, apply_overrides, canonical_sha256, parse_config
 from slipbench.config.load import QUOTE_LIMIT, load_yaml, quote
 from slipbench.design.certificate import FIGURES
@@ -571,7 +572,8 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
             gains = certified_gains(prep, result)
         except DesignUncertified as exc:  # pragma: no cover - cert.passed was checked above
             return done(SweepPoint(PointStatus.UNCERTIFIED, str(exc), **solved))
-        if "lmi_fixed" in prep.controllers:  # the unscheduled design of the same point
+        unscheduled = set(registry.names(certified="unscheduled")) & set(prep.controllers)
+        if unscheduled:  # the unscheduled design of the same point
             from slipbench.experiments.gains import solve_fixed
 
             fixed = solve_fixed(
@@ -583,8 +585,8 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
             gains = replace(gains, fixed=fixed)
         cmp = simulate_compare(prep, gains, compare.mc)
         metrics = {c: {m: s.mean for m, s in t.items()} for c, t in cmp.summaries.items()}
-        if "lmi_fixed" in metrics:  # its certified bound next to its simulated metrics
-            metrics["lmi_fixed"]["mu"] = gains.fixed.mu
+        for name in unscheduled & set(metrics):  # its certified bound beside its metrics
+            metrics[name]["mu"] = gains.fixed.mu
     return done(SweepPoint(PointStatus.CERTIFIED, metrics=metrics, **solved))
 
 

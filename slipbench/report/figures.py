@@ -250,12 +250,16 @@ def figure_jobs(
     """The figures of a compare as jobs, in the order :func:`plot_all` returns their paths.
 
     They need run 0 of the traces only, so the traces are cut to it (what a worker process is
-    sent stays small whatever the runs kept).
+    sent stays small whatever the runs kept).  The ellipsoid figure shows the run of the law the
+    certificate covers (the registry's ``certified="scheduled"``), else the first controller's.
     """
+    from slipbench.closedloop.controllers import registry
+
     out = Path(out)
     run0 = {name: tr if tr.runs == 1 else first_runs(tr, 1) for name, tr in all_traces.items()}
     first = next(iter(run0.values()))
-    shown = run0.get("adaptive", first)
+    scheduled = [c for c in registry.names(certified="scheduled") if c in run0]
+    shown = run0[scheduled[0]] if scheduled else first  # the run P's ellipsoid is about
     return [
         (plot_xy, (run0, out / "xy.png")),
         (plot_slip, (first, slip_bounds, out / "slip.png")),

@@ -55,49 +55,63 @@ def _mean(summaries: Mapping, ctrl: str, metric: str) -> float | None:
     return float(s.mean)
 
 
+def _one(names: Sequence[str]) -> str:
+    """The first of the registry's ``names`` of a role ("" when none is registered)."""
+    return names[0] if names else ""
+
+
 def paper_claims(summaries: Mapping[str, Mapping]) -> list[Claim]:
-    """The paper's claims of section 4, checked on a compare's means (simulation estimates)."""
+    """The paper's claims of section 4, checked on a compare's means (simulation estimates).
+
+    The controllers are the registry's roles, never names written here: the paper's law (the
+    one its certificate covers, ``certified="scheduled"``), its baselines by their reference
+    (``[8]``, ``[13]``), and as "the others" every controller that runs no synthesised gain
+    (and a recorded run's column).
+    """
+    from slipbench.closedloop.controllers import registry
+
     m = functools.partial(_mean, summaries)
+    law = _one(registry.names(certified="scheduled"))
+    ref8, ref13 = _one(registry.names(reference="[8]")), _one(registry.names(reference="[13]"))
     out = []
-    a, c8, c13 = (m(x, "rms_e_y") for x in ("adaptive", "canudas", "slip_compensated"))
+    a, c8, c13 = (m(x, "rms_e_y") for x in (law, ref8, ref13))
     if None not in (a, c8, c13):
         out.append(
             Claim(
                 "Slip-aware laws beat [8] (lateral error)",
                 a < c8 and c13 < c8,
-                f"rms_e_y: adaptive {a:.4g}, slip_compensated {c13:.4g}, canudas {c8:.4g} m",
+                f"rms_e_y: {law} {a:.4g}, {ref13} {c13:.4g}, {ref8} {c8:.4g} m",
             )
         )
-    others = {
-        c: m(c, "rms_e_y") for c in summaries if c not in ("adaptive", "adaptive_lp", "lmi_fixed")
-    }
+    designs = set(registry.names(needs_gains=True))
+    others = {c: m(c, "rms_e_y") for c in summaries if c not in designs}
     others = {c: v for c, v in others.items() if v is not None}
     if a is not None and others:
         best = min(others, key=others.get)
         out.append(
             Claim(
-                "The adaptive law has the smallest (lateral) error",
+                f"The {law} law has the smallest (lateral) error",
                 a < others[best],
-                f"rms_e_y: adaptive {a:.4g} m; best other: {best} {others[best]:.4g} m",
+                f"rms_e_y: {law} {a:.4g} m; best other: {best} {others[best]:.4g} m",
             )
         )
-    va = m("adaptive", "virtual_tv")
+    va = m(law, "virtual_tv")
     tv = {c: m(c, "virtual_tv") for c in others}
     tv = {c: v for c, v in tv.items() if v is not None}
     if va is not None and tv:
         best = min(tv, key=tv.get)
         out.append(
             Claim(
-                "The adaptive law's virtual inputs are the smoothest",
+                f"The {law} law's virtual inputs are the smoothest",
                 va < tv[best],
-                f"virtual_tv: adaptive {va:.4g}; smoothest other: {best} {tv[best]:.4g}",
+                f"virtual_tv: {law} {va:.4g}; smoothest other: {best} {tv[best]:.4g}",
             )
         )
-    sv, sat = m("adaptive", "state_violation_fraction"), m("adaptive", "saturation_fraction")
+    sv, sat = m(law, "state_violation_fraction"), m(law, "saturation_fraction")
     if sv is not None and sat is not None:
         out.append(
             Claim(
-                "The adaptive law keeps the state box and the input bound",
+                f"The {law} law keeps the state box and the input bound",
                 sv == 0 and sat == 0,
                 f"state_violation_fraction {sv:.3g}, saturation_fraction {sat:.3g}",
             )
