@@ -37,6 +37,7 @@ from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
 from slipbench.report.html import write_report
 from slipbench.studies.robustness import robustness
+from slipbench.studies.tuning import judged
 from slipbench.upkeep.bench import bench
 from slipbench.upkeep.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 
@@ -318,7 +319,9 @@ def sweep(
     ``metric`` (what the figure of ``.write`` will show) is checked before any work.
 
     Returns a :class:`SweepResult`: ``.results`` (one typed point each), ``.to_csv()``,
-    ``.write(out_dir)``.
+    ``.write(out_dir)``, and the tuning study's ``.verdicts`` (``slipbench.studies.tuning``:
+    does a certified design beat the slip-compensated baselines; empty unless ``compare`` ran
+    them).
 
     Examples
     --------
@@ -338,7 +341,7 @@ def sweep(
     mc = pick(mc, partial(MonteCarlo.of, base), runs=runs, seed=seed)
     request = sw.CompareRequest.of(base, mc, controllers) if compare else None
     options = {"cache": cache, "force": force, "on_result": on_result, "metric": metric}
-    return sw.sweep_grid(raw, base, axes, request, executor, **options)
+    return judged(sw.sweep_grid(raw, base, axes, request, executor, **options))
 
 
 def advise(config: ConfigLike):

@@ -69,7 +69,7 @@ for label, point in zip(res.labels(), res.results, strict=True):
 # -----------
 # Does a certified design beat [13] on lateral error at equal or better smoothness?  The same
 # verdict ``make study`` writes to ``verdict.md``.
-for v in res.verdicts():
+for v in res.verdicts:
     print(f"{v.competitor}: rms_e_y {v.competitor_y:.5f} m at virtual_tv {v.competitor_x:.2f}")
     if v.beats:
         print(f"  beaten by {v.best[1]} at [{v.best[0]}]: {v.best_y:.5f} m, {v.best_x:.2f}")

@@ -138,7 +138,7 @@ def sweep(
         f"table:  {out_dir / 'sweep.csv'}"
         + (f", {out_dir / 'sweep.parquet'}" if parquet else " (sweep.parquet: install pyarrow)")
     )
-    for verdict in result.verdicts():
+    for verdict in result.verdicts:
         echo(f"verdict: {verdict.line()}")
     figures = [p for p in written if p.suffix == ".png"]
     echo(f"plots:  {', '.join(str(out_dir / f.name) for f in figures)}")

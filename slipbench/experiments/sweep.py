@@ -436,12 +436,23 @@ class SweepResult:
         ``.certificate``, ``.metrics``.
     base : Config or None
         The base experiment (for report.html).
+    verdicts : tuple
+        What a study concluded from this sweep, one object with ``.line()`` each (the tuning
+        study's :class:`~slipbench.studies.tuning.Verdict`, attached by
+        :func:`slipbench.studies.tuning.judged`; :func:`slipbench.sweep` attaches them):
+        ``verdict.md``, report.html's "Tuning verdict" and the command's ``verdict:`` lines.
+        Empty: none (a sweep made by :func:`sweep_grid` alone).
+    tuned : tuple of str
+        The controllers whose designs the study tunes: ``tuning_frontier.png`` plots each of
+        their certified designs against the other controllers; empty: no such figure.
     """
 
     axes: tuple
     points: tuple[tuple, ...]
     results: tuple
     base: Config | None = None
+    verdicts: tuple = ()
+    tuned: tuple[str, ...] = ()
 
     def to_csv(self) -> str:
         """``sweep.csv`` (see docs/guide/sweeps.md)."""
@@ -449,10 +460,7 @@ class SweepResult:
 
     def labels(self) -> list[str]:
         """``key=value, ...`` of every point."""
-        return [
-            ", ".join(f"{a.key}={a.label(v)}" for a, v in zip(self.axes, values, strict=True))
-            for values in self.points
-        ]
+        return [point_label(self.axes, values) for values in self.points]
 
     def _repr_markdown_(self) -> str:
         lines = ["| point | status | mu | reason |", "|---|---|---|---|"]
@@ -465,9 +473,17 @@ class SweepResult:
         self, out_dir: Path | str, *, metric: str = "mu", report: str | None = None
     ) -> list[Path]:
         """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures,
-        verdict.md and (with ``report``, the command line it records) report.html, each
-        atomically (``slipbench.experiments.sweep.write_sweep``)."""
-        written = write_sweep(Path(out_dir), self.axes, self.points, self.results, metric)
+        verdict.md (the :attr:`verdicts`) and (with ``report``, the command line it records)
+        report.html, each atomically (``slipbench.experiments.sweep.write_sweep``)."""
+        written = write_sweep(
+            Path(out_dir),
+            self.axes,
+            self.points,
+            self.results,
+            metric,
+            verdicts=self.verdicts,
+            tuned=self.tuned,
+        )
         if report is not None:
             figures = [p for p in written if p.suffix == ".png"]
             written.append(self.write_report(out_dir, figures, report))
@@ -475,11 +491,11 @@ class SweepResult:
 
     def plot(self, out_dir: Path | str, *, metric: str = "mu") -> list[Path]:
         """Write the sweep's figures of ``metric`` (``mu``, a certificate or timing column, or
-        ``controller.metric``) and, when the sweep compared the tuned designs, the tuning
-        frontier into ``out_dir``; returns their paths."""
+        ``controller.metric``) and, when the sweep compared the :attr:`tuned` designs, the
+        tuning frontier into ``out_dir``; returns their paths."""
         out = Path(out_dir)
         _check_figure_metric(metric)
-        figures, frontier = _figures(out, self.axes, self.results, metric)
+        figures, frontier = _figures(out, self.axes, self.results, metric, self.tuned)
         return figures + ([frontier] if frontier is not None else [])
 
     def write_report(self, out_dir: Path | str, figures=(), command: str = "") -> Path:
@@ -489,13 +505,6 @@ class SweepResult:
 
         page = sweep_report(self, self.base, list(figures), command)
         return write_text(Path(out_dir) / "report.html", page)
-
-    def verdicts(self):
-        """Does a certified design beat [13] and the LTV law with slip compensation on lateral
-        error at equal or better smoothness? (see
-        ``slipbench.experiments.sweep.tuning_verdicts``; empty unless the sweep compared
-        them)."""
-        return tuning_verdicts(self.labels(), self.results)
 
 
 # ----------------------------------------------------------------------------- one point
@@ -761,19 +770,22 @@ def write_sweep(
     points: Sequence[tuple],
     results: Sequence[SweepPoint],
     metric: str = "mu",
+    *,
+    verdicts: Sequence = (),
+    tuned: Sequence[str] = (),
 ) -> list[Path]:
-    """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures and (when the
-    sweep compared the baselines) verdict.md into ``out``, each file atomically; returns the
-    paths written."""
+    """Write sweep.csv, sweep.parquet (when pyarrow is installed), the figures (the tuning
+    frontier of the ``tuned`` controllers among them) and, when there are ``verdicts`` (objects
+    with ``.line()``), verdict.md into ``out``, each file atomically; returns the paths
+    written."""
     out = Path(out)
     _check_figure_metric(metric)
     written = [write_text(out / "sweep.csv", rows_to_csv(axes, points, results))]
     parquet = _write_parquet(written[0], out / "sweep.parquet")
     if parquet is not None:
         written.append(parquet)
-    figures, frontier = _figures(out, axes, results, metric)
+    figures, frontier = _figures(out, axes, results, metric, tuned)
     written += figures
-    verdicts = tuning_verdicts([point_label(axes, v) for v in points], results)
     if verdicts:
         text = "".join(f"- {v.line()}\n" for v in verdicts)
         written.append(write_text(out / "verdict.md", text))
@@ -788,99 +800,17 @@ def _check_figure_metric(metric: str) -> None:
 
 
 def _figures(
-    out: Path, axes: Sequence[Axis], results: Sequence[SweepPoint], metric: str
+    out: Path,
+    axes: Sequence[Axis],
+    results: Sequence[SweepPoint],
+    metric: str,
+    tuned: Sequence[str],
 ) -> tuple[list[Path], Path | None]:
-    """The sweep figures of ``metric`` and the tuning frontier (None: nothing to draw)."""
+    """The sweep figures of ``metric`` and the tuning frontier of the ``tuned`` controllers
+    (None: nothing to draw)."""
     from slipbench.report.sweep_figures import plot_sweep, plot_tuning_frontier
 
     rows = [r.row() for r in results]
     plain_axes = [(a.key, a.values, [a.label(v) for v in a.values]) for a in axes]
-    return plot_sweep(out, plain_axes, rows, metric), plot_tuning_frontier(out, rows, tuned=TUNED)
-
-
-# ----------------------------------------------------------------------------- tuning verdict
-
-#: Designs the tuning study varies, and the baselines it measures them against.
-TUNED = ("adaptive", "lmi_fixed")
-COMPETITORS = ("slip_compensated", "ltv_slip_compensated")
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """Does any certified design beat ``competitor`` on ``y`` at equal or better ``x``?
-
-    ``best`` is the label and controller of the certified design with the smallest ``y`` among
-    those whose ``x`` is at most the competitor's (None when there is none); ``beats`` says
-    whether its ``y`` is below the competitor's.  Values are Monte Carlo means (simulation
-    estimates, not certified bounds).
-    """
-
-    competitor: str
-    competitor_x: float
-    competitor_y: float
-    best: tuple[str, str] | None
-    best_x: float | None
-    best_y: float | None
-    beats: bool
-    x: str = "virtual_tv"
-    y: str = "rms_e_y"
-    smoothest: tuple[str, str, float, float] | None = None
-
-    def line(self) -> str:
-        head = (
-            f"{self.competitor} ({self.y} {self.competitor_y:.4g}, {self.x} "
-            f"{self.competitor_x:.4g}): "
-        )
-        if self.best is None:
-            return head + f"no certified design is as smooth ({self.x} <=)"
-        label, ctrl = self.best
-        verb = "BEATEN by" if self.beats else "not beaten; the best as smooth is"
-        text = head + (
-            f"{verb} {ctrl} at [{label}] ({self.y} {self.best_y:.4g}, {self.x} {self.best_x:.4g})"
-        )
-        if self.beats and self.smoothest is not None:
-            label, ctrl, vx, vy = self.smoothest
-            text += f"; the smoothest that beats it: {ctrl} at [{label}] ({self.y} {vy:.4g}, "
-            text += f"{self.x} {vx:.4g})"
-        return text
-
-
-def tuning_verdicts(
-    labels: Sequence[str],
-    results: Sequence[SweepPoint],
-    *,
-    x: str = "virtual_tv",
-    y: str = "rms_e_y",
-) -> list[Verdict]:
-    """One :class:`Verdict` per competitor present in the certified points' metrics.
-
-    A baseline's metrics do not depend on the design, so its value is the median over the
-    certified points (they are equal up to the simulation's round-off).
-    """
-    pairs_all = zip(labels, results, strict=True)
-    certified = [(lab, r) for lab, r in pairs_all if r.status == "certified"]
-    out = []
-    for comp in COMPETITORS:
-        cx = [r.value(f"{comp}.{x}") for _, r in certified]
-        cy = [r.value(f"{comp}.{y}") for _, r in certified]
-        pairs = [(a, b) for a, b in zip(cx, cy, strict=True) if a is not None and b is not None]
-        if not pairs:
-            continue
-        comp_x, comp_y = (float(np.median(v)) for v in zip(*pairs, strict=True))
-        best = smoothest = None
-        for lab, r in certified:
-            for ctrl in TUNED:
-                vx, vy = r.value(f"{ctrl}.{x}"), r.value(f"{ctrl}.{y}")
-                if vx is None or vy is None or not vx <= comp_x:
-                    continue
-                if best is None or vy < best[3]:
-                    best = (lab, ctrl, vx, vy)
-                if vy < comp_y and (smoothest is None or vx < smoothest[2]):
-                    smoothest = (lab, ctrl, vx, vy)
-        if best is None:
-            out.append(Verdict(comp, comp_x, comp_y, None, None, None, False, x, y))
-        else:
-            lab, ctrl, vx, vy = best
-            beats = vy < comp_y
-            out.append(Verdict(comp, comp_x, comp_y, (lab, ctrl), vx, vy, beats, x, y, smoothest))
-    return out
+    frontier = plot_tuning_frontier(out, rows, tuned=tuned) if tuned else None
+    return plot_sweep(out, plain_axes, rows, metric), frontier

@@ -259,7 +259,7 @@ def sweep_report(result, config, figures: Sequence[Path], command: str) -> str:
         )
         for label, r in zip(result.labels(), result.results, strict=True)
     ]
-    verdicts = result.verdicts()
+    verdicts = result.verdicts
     verdict_html = (
         "<ul>" + "".join(f"<li>{escape(v.line())}</li>" for v in verdicts) + "</ul>"
         if verdicts

@@ -276,38 +276,6 @@ def _point(status, **metrics):
     return SweepPoint(PointStatus(status), mu=1.0, metrics=table)
 
 
-def test_tuning_verdict_names_the_best_design_at_equal_or_better_smoothness(tmp_path):
-    from slipbench.experiments.sweep import TUNED, tuning_verdicts
-    from slipbench.report.sweep_figures import plot_tuning_frontier
-
-    base = {"slip_compensated__virtual_tv": 20.0, "slip_compensated__rms_e_y": 0.02}
-    pts = [
-        _point("certified", adaptive__virtual_tv=10.0, adaptive__rms_e_y=0.03, **base),
-        _point("certified", adaptive__virtual_tv=19.0, adaptive__rms_e_y=0.018, **base),
-        _point("certified", adaptive__virtual_tv=15.0, adaptive__rms_e_y=0.019, **base),
-        _point("certified", adaptive__virtual_tv=30.0, adaptive__rms_e_y=0.001, **base),  # rough
-        _point("infeasible"),  # no metrics, ignored
-    ]
-    labels = ["a", "b", "c", "d", "e"]
-    (v,) = tuning_verdicts(labels, pts)
-    assert (v.competitor, v.best, v.best_y, v.beats) == (
-        "slip_compensated",
-        ("b", "adaptive"),
-        0.018,
-        True,
-    )
-    assert v.smoothest[:2] == ("c", "adaptive")
-    assert "BEATEN by adaptive at [b]" in v.line()
-    pts[1] = _point("certified", adaptive__virtual_tv=19.0, adaptive__rms_e_y=0.025, **base)
-    pts[2] = _point("certified", adaptive__virtual_tv=15.0, adaptive__rms_e_y=0.026, **base)
-    (v,) = tuning_verdicts(labels, pts)
-    assert not v.beats
-    assert "not beaten" in v.line()
-    assert plot_tuning_frontier(tmp_path, [p.row() for p in pts], tuned=TUNED).exists()
-    rows = [_point("infeasible").row()] * 5
-    assert plot_tuning_frontier(tmp_path, rows, tuned=TUNED) is None
-
-
 def test_a_point_row_is_the_sweep_csv_row_without_the_axes():
     point = _point("certified", adaptive__rms_e_y=0.02, lmi_fixed__mu=3.0)
     row = point.row()
