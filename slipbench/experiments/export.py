@@ -9,7 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from slipbench.config import Config, load_config
+from slipbench.config import Config, load_config, parse_config
+from slipbench.config.load import yaml_mapping
 from slipbench.design.gains import CertifiedGains
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import Prepared, prepare
@@ -58,7 +59,10 @@ def export_law(
     does).  ``out_dir`` defaults to ``out/<name>/export-<fmt>``; it is written atomically.  The
     options are checked first, then the source, then the staged output (an unwritable
     ``out_dir`` fails before any solve), and only then a config without a valid artefact is
-    solved.  Returns an :class:`~slipbench.ExportResult`.
+    solved.  The config's ``simulation.estimator`` (an artefact's: the config it stores), when
+    ``ekf`` or ``interval``, is exported beside the law in the same format
+    (:func:`slipbench.export.estimatordata.estimator_data`).  Returns an
+    :class:`~slipbench.ExportResult`.
 
     Examples
     --------
@@ -68,6 +72,7 @@ def export_law(
     ['slipbench.json']
     """
     from slipbench.experiments.gains import obtain_gains
+    from slipbench.export.estimatordata import estimator_data
     from slipbench.export.formats import check_options
     from slipbench.export.formats import export_law as write_law
     from slipbench.export.lawdata import LawData
@@ -89,9 +94,18 @@ def export_law(
         config = load_config(source, overrides) if path is not None else source
         prep = prepare(config, closed_loop=False, source=path)
         name = prep.name
+    config = prep.config if prep is not None else _stored_config(gains)
+    estimator = estimator_data(config) if config is not None else None
     out = Path(out_dir) if out_dir is not None else Path("out") / name / f"export-{fmt}"
     with staged_output(out) as stage:  # an unwritable out_dir fails here, before any solve
         if gains is None:
             gains, note = obtain_gains(prep)
-        written = write_law(LawData.from_gains(gains), stage, fmt, **options)
+        written = write_law(LawData.from_gains(gains), stage, fmt, estimator=estimator, **options)
     return ExportResult(gains, note, out, tuple(out / p.name for p in written))
+
+
+def _stored_config(gains: CertifiedGains) -> Config | None:
+    """The config an artefact stores (None when it stores none)."""
+    if not gains.config_yaml:
+        return None
+    return parse_config(yaml_mapping(gains.config_yaml, "the artefact's config_yaml"))
