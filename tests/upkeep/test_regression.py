@@ -236,7 +236,7 @@ def test_a_mujoco_case_is_held_to_its_plants_tolerance_and_records_its_plant():
     """The MuJoCo case (tests/regression/physics/mujoco.json) records its plant; its metrics
     pass within PLANT_RTOL from the stored gains (not the kinematic cases' 1e-9) and fail
     beyond it; a case whose plant changed is a drift."""
-    from slipbench.experiments.regression import PLANT_RTOL, STORED_GAINS_RTOL
+    from slipbench.upkeep.regression import PLANT_RTOL, STORED_GAINS_RTOL
 
     base = json.loads((PHYSICS / "mujoco.json").read_text())
     assert base["plant"] == "mujoco"
