@@ -24,10 +24,10 @@ from slipbench.design.tolerance import SCOPE as _SLIP_ERROR_SCOPE
 from slipbench.experiments.compare import KEEP_TRACES as _KEEP_TRACES
 from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.export import ExportResult, export_law
-from slipbench.experiments.gains import ensure_gains, load_gains, synthesize
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
 from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
+from slipbench.experiments.obtain import ensure_gains, load_gains, synthesize
 from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record, pick
 from slipbench.experiments.score import ScoreResult

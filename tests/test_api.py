@@ -206,12 +206,12 @@ def test_a_compare_in_chunks_gives_the_same_metrics_and_keeps_the_first_traces(
 
 
 def test_compare_checks_every_argument_before_it_solves_or_writes(workdir, monkeypatch):
-    import slipbench.experiments.gains as gains
+    import slipbench.experiments.obtain as obtain
 
     def no_solve(prep, **kwargs):
         raise AssertionError("solved before the arguments were checked")
 
-    monkeypatch.setattr(gains, "solve", no_solve)
+    monkeypatch.setattr(obtain, "solve", no_solve)
     with pytest.raises(UsageError, match="chunk must be >= 1, found 0"):
         slipbench.compare("configs/paper.yaml", runs=2, controllers=["canudas"], chunk=0)
     with pytest.raises(UsageError, match="runs must be >= 1"):

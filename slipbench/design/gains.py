@@ -5,7 +5,8 @@ certificate that was computed for it *by slipbench's own numpy check*, and where
 (config hash, solver, timings).  It is only ever constructed for a design whose certificate
 passed: :meth:`CertifiedGains.from_synthesis` raises :class:`~slipbench.errors.DesignUncertified`
 otherwise, and :meth:`CertifiedGains.read` re-checks an artefact on load (the file itself is
-read and written by the codec ``slipbench.design.artifact``).
+read and written by the codec ``slipbench.design.artifact``).  Where a command's gains come
+from (a path, the reused artefact, a fresh solve) is :mod:`slipbench.experiments.obtain`.
 """
 
 from __future__ import annotations

@@ -429,7 +429,7 @@ def run_compare(
     The requests were checked when they were made (``mc`` default: the config's
     ``simulation.runs`` and ``seed``; ``record`` default :class:`Record`; ``executor`` default in
     this process); here the memory budget is checked and ``log`` read, then ``gains`` are
-    obtained (:func:`~slipbench.experiments.gains.obtain_gains`, the first step that may solve
+    obtained (:func:`~slipbench.experiments.obtain.obtain_gains`, the first step that may solve
     or write), the runs simulated (:func:`simulate_compare`) and the log scored as one more
     column (:meth:`CompareResult.with_log`).
 
@@ -438,7 +438,7 @@ def run_compare(
     UsageError
         When the runs would not fit in memory or time (before any work), or ran out of memory.
     """
-    from slipbench.experiments.gains import obtain_gains
+    from slipbench.experiments.obtain import obtain_gains
     from slipbench.experiments.score import scored_log
 
     mc = MonteCarlo.of(prep.config) if mc is None else mc

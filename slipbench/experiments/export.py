@@ -71,7 +71,7 @@ def export_law(
     >>> [p.name for p in res.files]
     ['slipbench.json']
     """
-    from slipbench.experiments.gains import obtain_gains
+    from slipbench.experiments.obtain import obtain_gains
     from slipbench.export.estimatordata import estimator_data
     from slipbench.export.formats import check_options
     from slipbench.export.formats import export_law as write_law

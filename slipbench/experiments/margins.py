@@ -614,7 +614,7 @@ def run_margins(
     root seed, one noise draw for everything (default: the config's ``simulation``).
 
     The axes, the criterion and the memory budget are checked first, then ``gains`` are
-    obtained (:func:`~slipbench.experiments.gains.obtain_gains`, the first step that may solve
+    obtained (:func:`~slipbench.experiments.obtain.obtain_gains`, the first step that may solve
     or write) and the controllers the design cannot run are left out.  Each round of the
     searches (the scans first, then one bisection midpoint per unresolved search) is one batch
     of ``(controller, plant)`` simulations, run in this process or, with a Dask ``executor``
@@ -623,8 +623,8 @@ def run_margins(
     called before each round.
     """
     from slipbench.experiments.compare import unavailable
-    from slipbench.experiments.gains import obtain_gains
     from slipbench.experiments.memory import check_budget
+    from slipbench.experiments.obtain import obtain_gains
     from slipbench.experiments.parallel import dask_client
 
     names = parse_axes(axes)

@@ -240,9 +240,9 @@ def scored_log(prep, gains, table: Table) -> tuple[dict[str, float | None], tupl
 def run_score(prep, gains, log) -> ScoreResult:
     """Score the recorded run ``log`` (a :class:`~slipbench.experiments.requests.LogInput`)
     against ``prep`` (prepared for its design) and ``gains`` (as
-    :func:`~slipbench.experiments.gains.obtain_gains` takes them): the log is read first, so a
+    :func:`~slipbench.experiments.obtain.obtain_gains` takes them): the log is read first, so a
     bad one fails before any solve."""
-    from slipbench.experiments.gains import obtain_gains
+    from slipbench.experiments.obtain import obtain_gains
 
     table = log.read(prep.config)
     certified, note = obtain_gains(prep, gains)

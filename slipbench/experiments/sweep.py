@@ -575,7 +575,7 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
     metrics: dict[str, dict[str, float]] = {}
     if compare is not None:
         from slipbench.experiments.compare import simulate_compare
-        from slipbench.experiments.gains import certified_gains
+        from slipbench.experiments.obtain import certified_gains
 
         try:
             gains = certified_gains(prep, result)
@@ -583,7 +583,7 @@ def evaluate_point(config: Config, compare: CompareRequest | None) -> SweepPoint
             return done(SweepPoint(PointStatus.UNCERTIFIED, str(exc), **solved))
         unscheduled = set(registry.names(certified="unscheduled")) & set(prep.controllers)
         if unscheduled:  # the unscheduled design of the same point
-            from slipbench.experiments.gains import solve_fixed
+            from slipbench.experiments.obtain import solve_fixed
 
             fixed = solve_fixed(
                 prep.spec,

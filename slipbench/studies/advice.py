@@ -2,7 +2,7 @@
 
 Each suggestion is one or two ``--set`` strings that were *checked*: their exact text, parsed
 back as ``--set`` items, was prepared and solved the way ``slipbench synth`` solves it
-(:func:`slipbench.experiments.gains.solve_scheduled`: a freshly built problem, the config's
+(:func:`slipbench.experiments.obtain.solve_scheduled`: a freshly built problem, the config's
 settings ladder) and the certificate passed.
 
 The search, in stages, within one time budget:
@@ -280,7 +280,7 @@ class _Search:
 
     def check(self, sets: tuple[str, ...]) -> float | None:
         """mu when ``sets``, parsed back as ``--set``, certifies as ``synth`` solves it."""
-        from slipbench.experiments.gains import solve_scheduled
+        from slipbench.experiments.obtain import solve_scheduled
         from slipbench.experiments.prepare import prepare
 
         try:

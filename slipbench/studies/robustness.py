@@ -27,7 +27,7 @@ from slipbench.config import load_config
 from slipbench.design import robust
 from slipbench.errors import SlipbenchError
 from slipbench.experiments.compare import simulate_compare
-from slipbench.experiments.gains import certified_gains, solve, solve_scheduled
+from slipbench.experiments.obtain import certified_gains, solve, solve_scheduled
 from slipbench.experiments.prepare import prepare
 from slipbench.experiments.requests import MonteCarlo
 

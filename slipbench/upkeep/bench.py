@@ -863,7 +863,7 @@ def run_bench(
         The figures, their spreads (``details``, with the ``sizes`` used) and the targets.
     """
     from slipbench.closedloop.engine_policy import forced
-    from slipbench.experiments.gains import ensure_gains
+    from slipbench.experiments.obtain import ensure_gains
 
     sizes = SMOKE if smoke else FULL
     repeats = repeats if sizes.repeats is None else sizes.repeats

@@ -60,7 +60,7 @@ from slipbench.closedloop.metrics import TIMING_METRICS
 from slipbench.config import Config, load_config
 from slipbench.errors import ArtifactError, UsageError
 from slipbench.experiments.compare import simulate_compare
-from slipbench.experiments.gains import certified_gains, solve
+from slipbench.experiments.obtain import certified_gains, solve
 from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.experiments.requests import MonteCarlo, Record
 from slipbench.io import json_text, write_text

@@ -16,7 +16,7 @@ import yaml
 
 from slipbench.closedloop.metrics import METRICS
 from slipbench.config import load_config
-from slipbench.experiments.gains import ensure_gains
+from slipbench.experiments.obtain import ensure_gains
 from slipbench.experiments.prepare import prepare
 
 from ..bags import fixtures as B

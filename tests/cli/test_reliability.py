@@ -31,7 +31,7 @@ from slipbench.design.artifact import data_sha256, meta_sha256
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.spec import DesignSpec
 from slipbench.errors import DesignError
-from slipbench.experiments.gains import ensure_gains
+from slipbench.experiments.obtain import ensure_gains
 from slipbench.experiments.prepare import prepare
 
 from ..conftest import PAPER_YAML

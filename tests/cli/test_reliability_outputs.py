@@ -489,11 +489,11 @@ def test_an_output_that_is_a_device_or_a_fifo_is_never_replaced(workdir, capsys,
 @pytest.mark.bad_input
 def test_synth_refuses_an_unwritable_out_before_it_solves(workdir, capsys, monkeypatch):
     """The output is checked before the solve, not after it."""
-    from slipbench.experiments import gains
+    from slipbench.experiments import obtain
 
     def no_solve(*a, **k):
         raise AssertionError("solved before the output was checked")
 
-    monkeypatch.setattr(gains, "solve", no_solve)
+    monkeypatch.setattr(obtain, "solve", no_solve)
     _check(workdir, capsys, ["synth", "paper.yaml", "--out", "afile/x.h5", "--force"], 2,
            "afile is a file, not a directory")  # fmt: skip

@@ -90,7 +90,7 @@ def test_plant_keys_do_not_enter_the_design_hash():
 
 
 def test_an_artefact_is_not_resolved_when_only_plant_keys_change(tmp_path, gains):
-    from slipbench.experiments.gains import ensure_gains
+    from slipbench.experiments.obtain import ensure_gains
 
     path = gains.save(tmp_path / "paper.h5")
     for over in (ALL_ON, {**ALL_ON, "simulation.substeps": 2}, {"robot.input_delay": 5}):

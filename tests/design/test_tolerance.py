@@ -18,7 +18,7 @@ from slipbench.design import robust
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.tolerance import ATTRS, SlipTolerance
 from slipbench.errors import ArtifactError, UsageError
-from slipbench.experiments.gains import reporting_slip_error
+from slipbench.experiments.obtain import reporting_slip_error
 
 from ..conftest import PAPER_YAML
 

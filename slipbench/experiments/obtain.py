@@ -1,9 +1,22 @@
-"""Obtain certified gains for a prepared experiment: reuse a valid artefact, or solve and write.
+"""How a command obtains its gains, the pipeline's step after :mod:`~slipbench.experiments.prepare`.
 
-This module sits at the edge with :mod:`slipbench.design.artifact`: it reads and writes files but
-prints nothing; it returns what happened so the caller can say it.  The certificate runs once
-per solve: after writing a fresh solve, the read-back compares the stored hashes with the ones
-in memory instead of re-running the LMI check.
+The gains themselves are :class:`slipbench.design.gains.CertifiedGains` (a certified design as
+a value, with its checking reader ``CertifiedGains.read``); this module is the policy of where
+a command's come from, one function per way, each built on the one before:
+
+* :func:`load_gains` -- read an artefact *for a config*: its hash must be the config's (else a
+  message naming both configs and the ``synth`` that makes the right one), then
+  ``CertifiedGains.read`` re-checks it;
+* :func:`ensure_gains` -- what ``slipbench synth`` does: reuse ``artifacts/<name>.h5`` when it
+  is valid for the config, else solve (:func:`solve`), write and read back;
+* :func:`obtain_gains` -- what every other command does with its ``--gains``: given gains (the
+  hash checked), a path (:func:`load_gains`), or nothing (:func:`ensure_gains`).
+
+and the solves behind them (:func:`solve`, :func:`solve_scheduled`, :func:`solve_fixed`,
+:func:`synthesize`).  It reads and writes files but prints nothing; it returns what happened
+so the caller can say it.  The certificate runs once per solve: after writing a fresh solve,
+the read-back compares the stored hashes with the ones in memory instead of re-running the
+LMI check.
 """
 
 from __future__ import annotations
