@@ -28,7 +28,12 @@ KIND = {
 
 
 class KernelLaw(NamedTuple):
-    """A controller as the kernel sees it (build it with :meth:`of`).
+    """A controller as the compiled kernel sees it: a kind code and plain arrays (build it with
+    :meth:`of`).
+
+    The kernel's argument, not a law one can call: a controller's ``kernel_law()`` describes
+    itself with it (the numpy form being the controller itself,
+    :class:`~slipbench.closedloop.controllers.base.Controller`).
 
     Attributes
     ----------

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, histograms
 from slipbench.closedloop.controllers import make_controller, registry
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.metrics import Summary, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import Scenario, simulate
 from slipbench.closedloop.traces import Traces, first_runs
@@ -378,7 +378,7 @@ def simulate_chunk(
     runs only (default: all; every run is scored either way).
     """
     sc = prep.scenario
-    context = LawContext.from_gains(gains)
+    context = ControllerContext.from_gains(gains)
     watch = sc.metric_spec(gains.P, prep.spec.error_max)
     traces, per_run = {}, {}
     for name, params in prep.controllers.items():
@@ -530,7 +530,7 @@ def unavailable(names, gains: CertifiedGains) -> dict[str, str]:
     """The controllers of ``names`` this design cannot run, and why: those of the unscheduled
     design (the registry's ``certified="unscheduled"``, ``lmi_fixed``) when it has no certified
     unscheduled gain (that the unscheduled problem is infeasible is itself the answer)."""
-    ctx = LawContext.from_gains(gains)
+    ctx = ControllerContext.from_gains(gains)
     if ctx.fixed_gain is not None:
         return {}
     why = f"no certified unscheduled design ({ctx.fixed_status})"
@@ -546,7 +546,7 @@ def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str
         return prep, {}
     if len(left_out) == len(prep.controllers):  # nothing left: the factory says why, raising
         name = next(iter(left_out))
-        make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
+        make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     kept = {k: v for k, v in prep.controllers.items() if k not in left_out}
     return replace(prep, controllers=kept), left_out
 

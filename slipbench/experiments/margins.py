@@ -571,12 +571,12 @@ def _evaluate_points(prep: Prepared, gains: CertifiedGains, points, noise, metri
     """``(mean metric, diverged runs)`` of each ``(controller, plant)`` of ``points``, on the
     same ``noise`` (the function a Dask worker runs for one chunk of a round)."""
     from slipbench.closedloop.controllers import make_controller
-    from slipbench.closedloop.controllers.base import LawContext
+    from slipbench.closedloop.controllers.base import ControllerContext
     from slipbench.closedloop.metrics import per_run_metrics
     from slipbench.closedloop.simulate import simulate
 
     sc = prep.scenario
-    context = LawContext.from_gains(gains)
+    context = ControllerContext.from_gains(gains)
     watch = sc.metric_spec(gains.P, prep.spec.error_max)
     made: dict[str, Any] = {}
     out = []

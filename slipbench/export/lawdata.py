@@ -32,7 +32,10 @@ JSON_SCHEMA = "slipbench.law/1"
 
 @dataclass(frozen=True, eq=False)
 class LawData:
-    """The deployed law's numbers (SI units) and provenance.
+    """The deployed law's numbers (SI units) and provenance: what every exporter writes from.
+
+    Plain data, not callable: the callable law is :class:`~slipbench.design.law.Law` (which
+    :func:`load_law` reads back from the JSON form of these numbers).
 
     Attributes
     ----------

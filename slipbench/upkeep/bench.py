@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from slipbench.closedloop.controllers import make_controller, registry
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.simulate import simulate
 from slipbench.config import Config, load_config
 from slipbench.design.gains import CertifiedGains
@@ -614,7 +614,9 @@ def _simulation_seconds(
     sc = build_scenario(cfg, spec)
     if engine is not None:
         sc = replace(sc, engine=engine)
-    ctrl = make_controller(name, cfg.controllers.enabled().get(name), LawContext.from_gains(art))
+    ctrl = make_controller(
+        name, cfg.controllers.enabled().get(name), ControllerContext.from_gains(art)
+    )
     # metrics streamed for every run, full traces of run 0 (what a figure of one run needs);
     # noise included: the numpy loop draws it, the kernel computes it in its loop
     kw = {"keep": 1, "watch": sc.metric_spec(art.P, spec.error_max)}

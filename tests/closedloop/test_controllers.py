@@ -110,10 +110,10 @@ def test_every_controller_returns_finite_wheel_speeds(paper_result, data):
 def test_reads_slip_is_what_each_registered_law_does(paper_result):
     """The registry's ``reads_slip`` (which laws compare warns for when their estimate is
     clipped) against the command: it changes with the slip estimate iff the entry says so."""
-    from slipbench.closedloop.controllers import LawContext, make_controller, registry
+    from slipbench.closedloop.controllers import ControllerContext, make_controller, registry
 
     r = paper_result
-    ctx = LawContext(B, 0.1, 2.5, "paper", r.gains, r.vertices, fixed_gain=r.gains[0])
+    ctx = ControllerContext(B, 0.1, 2.5, "paper", r.gains, r.vertices, fixed_gain=r.gains[0])
     rng = np.random.default_rng(4)
     e, ref = rng.normal(0, 0.05, (6, 3)), rng.uniform(0.5, 1.4, (6, 2))
     low, high = np.full((6, 2), 0.12), np.full((6, 2), 0.28)

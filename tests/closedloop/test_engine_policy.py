@@ -18,7 +18,7 @@ import pytest
 import slipbench
 from slipbench.closedloop import engine_policy as ep
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.simulate import simulate
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import prepare
@@ -172,7 +172,7 @@ def test_simulate_runs_the_reference_loop_when_the_policy_says_numpy(policy, pap
     prep = prepare(cfg, ["canudas"])
     sc = dataclasses.replace(prep.scenario, engine="compiled")
     ctrl = make_controller(
-        "canudas", prep.controllers["canudas"], LawContext.from_gains(paper_gains)
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(paper_gains)
     )
     tr = simulate(sc, ctrl, 3, 0)
     assert tr.engine == "numpy"
@@ -191,7 +191,7 @@ def test_the_example_arguments_have_every_scenarios_types(paper_gains):
     sc = prep.scenario
     watch = sc.metric_spec(paper_gains.P, prep.spec.error_max)
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
-    context = LawContext.from_gains(paper_gains)
+    context = ControllerContext.from_gains(paper_gains)
     want = kernel.signature()
     for name, params in prep.controllers.items():
         law = make_controller(name, params, context).kernel_law()
@@ -285,7 +285,7 @@ def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_
     prep = prepare(cfg, ["canudas"])
     sc = dataclasses.replace(prep.scenario, engine="compiled")
     law = make_controller(
-        "canudas", prep.controllers["canudas"], LawContext.from_gains(paper_gains)
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(paper_gains)
     )
     t0 = time.perf_counter()
     tr = simulate(sc, law, 2, 0)

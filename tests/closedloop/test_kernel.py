@@ -17,7 +17,7 @@ from numba import typeof
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller, registry
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.experiments.prepare import prepare
 
@@ -37,7 +37,7 @@ def _both(gains, name, runs=8, overrides=None, noise=None, first=0):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 20.0, **(overrides or {})})
     prep = prepare(cfg, [name])
     sc = prep.scenario
-    ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
+    ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     z = None if noise is None else noise(sc.steps, runs)
     kw = {"noise": z, "watch": sc.metric_spec(gains.P, prep.spec.error_max), "first": first}
     ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, **kw)
@@ -244,7 +244,9 @@ def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 10.0})
     prep = prepare(cfg, ["adaptive"])
     sc = dataclasses.replace(prep.scenario, engine=engine)
-    ctrl = make_controller("adaptive", prep.controllers["adaptive"], LawContext.from_gains(gains))
+    ctrl = make_controller(
+        "adaptive", prep.controllers["adaptive"], ControllerContext.from_gains(gains)
+    )
     watch = sc.metric_spec(gains.P, prep.spec.error_max)
     z = run_noise(5, 12, sc.steps)
     full = simulate(sc, ctrl, 12, 5, noise=z, watch=watch)
@@ -281,7 +283,7 @@ def test_every_controller_gives_the_kernel_the_same_argument_types(gains):
     for name in registry.names():
         design = narrow if name == "lmi_fixed" else gains
         prep = prepare(slipbench.load_config(PAPER_YAML), [name])
-        context = LawContext.from_gains(design)
+        context = ControllerContext.from_gains(design)
         law = make_controller(name, prep.controllers[name], context).kernel_law()
         assert law is not None, name
         types.add(typeof(law))
@@ -292,7 +294,9 @@ def test_a_watch_that_disagrees_with_the_scenario_is_refused(gains):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas"])
     sc = prep.scenario
-    ctrl = make_controller("canudas", prep.controllers["canudas"], LawContext.from_gains(gains))
+    ctrl = make_controller(
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(gains)
+    )
     watch = sc.metric_spec(gains.P, prep.spec.error_max)._replace(divergence_limit=1.0)
     with pytest.raises(ValueError, match="differs"):
         simulate(sc, ctrl, 2, 0, watch=watch)
@@ -337,7 +341,9 @@ def test_step_time_excludes_the_kernels_compile_cache_load_and_first_call(gains,
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas"])
     sc = dataclasses.replace(prep.scenario, engine="compiled")
-    ctrl = make_controller("canudas", prep.controllers["canudas"], LawContext.from_gains(gains))
+    ctrl = make_controller(
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(gains)
+    )
     tr = simulate(sc, ctrl, 1, 0)
     assert tr.engine == "compiled"
     assert slow.called

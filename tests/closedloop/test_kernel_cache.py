@@ -27,7 +27,7 @@ from slipbench import errors
 from slipbench.closedloop import engine_policy as ep
 from slipbench.closedloop import kernel, kernel_math
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.simulate import simulate
 from slipbench.experiments.prepare import prepare
 
@@ -87,7 +87,7 @@ def test_a_kernel_cache_that_cannot_be_read_runs_numpy_for_the_process(
     monkeypatch.setenv(ep.ENV, "compile")
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas", "adaptive"])
-    context = LawContext.from_gains(paper_gains)
+    context = ControllerContext.from_gains(paper_gains)
     for name in ("canudas", "adaptive"):
         ctrl = make_controller(name, prep.controllers[name], context)
         sc = dataclasses.replace(prep.scenario, engine="compiled")

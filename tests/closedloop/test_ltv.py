@@ -8,7 +8,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.controllers.ltv import LTVParams, LTVUnicycle, ltv_gain
 from slipbench.design import model
 
@@ -83,7 +83,7 @@ def test_commands_follow_the_formula(compensate):
 
 def test_the_registry_builds_both_with_the_design_speed_range():
     verts = model.gamma_vertices([0.4, 1.5], [0.1, 0.3])
-    ctx = LawContext(0.5, 0.1, 2.5, "paper", None, verts)
+    ctx = ControllerContext(0.5, 0.1, 2.5, "paper", None, verts)
     for name, comp in (("ltv_unicycle", False), ("ltv_slip_compensated", True)):
         c = make_controller(name, LTVParams(), ctx)
         assert (c.name, c.compensate_slip, c.speed_range) == (name, comp, (0.4, 1.5))

@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.base import Command, ControllerContext
 from slipbench.closedloop.plant import LAG_SUBSTEPS, PlantModel, replay_poses
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.closedloop.traces import TRACE_COLUMNS
@@ -51,7 +51,7 @@ def _run(gains, overrides, engine, name="adaptive", runs=4, seed=7):
     cfg = load_config(PAPER_YAML, {**SHORT, **overrides})
     prep = prepare(cfg, [name])
     sc = dataclasses.replace(prep.scenario, engine=engine)
-    ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
+    ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     watch = sc.metric_spec(gains.P, prep.spec.error_max)
     tr = simulate(sc, ctrl, runs, seed, noise=run_noise(seed, runs, sc.steps), watch=watch)
     assert tr.engine == engine

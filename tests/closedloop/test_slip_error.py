@@ -17,7 +17,7 @@ from slipbench.closedloop.adversary import (
     worst_estimate,
 )
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.metrics import METRICS, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import NOISE_COLUMNS, run_noise, simulate
 from slipbench.closedloop.traces import MetricSpec
@@ -40,7 +40,7 @@ def _prepared(name="slip_compensated", **over):
 
 
 def _controller(prep, gains, name="slip_compensated"):
-    return make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
+    return make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
 
 
 def _with_engine(sc, engine):

@@ -20,12 +20,12 @@ from __future__ import annotations
 from pydantic import BaseModel
 
 from slipbench.closedloop.controllers import registry
-from slipbench.closedloop.controllers.base import Command, Controller, LawContext
+from slipbench.closedloop.controllers.base import Command, Controller, ControllerContext
 
-__all__ = ["Command", "Controller", "LawContext", "make_controller", "registry"]
+__all__ = ["Command", "Controller", "ControllerContext", "make_controller", "registry"]
 
 
-def make_controller(name: str, params: BaseModel | None, context: LawContext) -> Controller:
+def make_controller(name: str, params: BaseModel | None, context: ControllerContext) -> Controller:
     """The controller ``name`` with its config ``params`` (defaults when None).
 
     Raises

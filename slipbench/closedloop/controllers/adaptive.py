@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.base import Command, ControllerContext
 from slipbench.closedloop.controllers.registry import register
 from slipbench.closedloop.kernel_law import KernelLaw
 from slipbench.design.law import scheduled_command
@@ -143,7 +143,7 @@ class AdaptiveLP(Adaptive):
     certified="scheduled",
     summary="The paper's law (42)-(44), multilinear scheduling weights (certified inside Gamma).",
 )
-def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
+def _adaptive(params: AdaptiveParams, ctx: ControllerContext) -> Adaptive:
     return Adaptive(ctx.gains, ctx.vertices, ctx.wheel_base)
 
 
@@ -156,7 +156,7 @@ def _adaptive(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
     summary="The same gains with lambda a vertex solution of the paper's LP (42), constructed "
     "exactly (not certified inside Gamma: the certificate checks the multilinear weights).",
 )
-def _adaptive_lp(params: AdaptiveParams, ctx: LawContext) -> AdaptiveLP:
+def _adaptive_lp(params: AdaptiveParams, ctx: ControllerContext) -> AdaptiveLP:
     return AdaptiveLP(
         ctx.gains, ctx.vertices, ctx.wheel_base, sample_time=ctx.sample_time, model=ctx.model
     )
@@ -172,7 +172,7 @@ def _adaptive_lp(params: AdaptiveParams, ctx: LawContext) -> AdaptiveLP:
     summary="Problem (40) with one gain for every vertex (unscheduled, certified by the same "
     "certificate), wheels by (15)(16): what scheduling buys.",
 )
-def _lmi_fixed(params: AdaptiveParams, ctx: LawContext) -> Adaptive:
+def _lmi_fixed(params: AdaptiveParams, ctx: ControllerContext) -> Adaptive:
     if ctx.fixed_gain is None:
         msg = (
             f"controller lmi_fixed: the artefact has no certified unscheduled design "

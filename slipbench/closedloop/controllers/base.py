@@ -1,4 +1,5 @@
-"""The controller call signature, and what a controller is built from."""
+"""The controller call signature (:class:`Controller`), and what a controller is built from
+(:class:`ControllerContext`)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from typing import NamedTuple, Protocol
 
 from numpy.typing import NDArray
 
-__all__ = ["Command", "Controller", "LawContext"]
+__all__ = ["Command", "Controller", "ControllerContext"]
 
 
 class Command(NamedTuple):
@@ -26,7 +27,10 @@ class Command(NamedTuple):
 
 
 class Controller(Protocol):
-    """A batched tracking law; see :mod:`slipbench.closedloop.controllers`."""
+    """A simulator's controller: a batched tracking law, ``controller(e, ref, slip_est) ->
+    Command``, made by the registry's factory from a :class:`ControllerContext` (see
+    :mod:`slipbench.closedloop.controllers`); its kernel form is ``kernel_law()``, a
+    :class:`~slipbench.closedloop.kernel_law.KernelLaw`."""
 
     name: str
 
@@ -34,8 +38,9 @@ class Controller(Protocol):
 
 
 @dataclass(frozen=True, eq=False)
-class LawContext:
-    """Plain data a controller factory may use (see the registry).
+class ControllerContext:
+    """What a controller is built from: the design's plain numbers a registry factory may use
+    (``factory(params, context) -> Controller``); not a law itself.
 
     Attributes
     ----------
@@ -63,7 +68,7 @@ class LawContext:
     fixed_status: str = "not solved"
 
     @classmethod
-    def from_gains(cls, gains) -> LawContext:
+    def from_gains(cls, gains) -> ControllerContext:
         """What a controller factory needs of a certified design.
 
         Parameters

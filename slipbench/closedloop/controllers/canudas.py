@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.base import Command, ControllerContext
 from slipbench.closedloop.controllers.registry import register
 from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
@@ -92,7 +92,7 @@ class Canudas:
     reference="[8]",
     summary="Canudas de Wit et al. [8], linear, no slip knowledge.",
 )
-def _canudas(params: BaselineParams, ctx: LawContext) -> Canudas:
+def _canudas(params: BaselineParams, ctx: ControllerContext) -> Canudas:
     return Canudas(ctx.wheel_base, params.zeta, params.beta)
 
 
@@ -102,5 +102,5 @@ def _canudas(params: BaselineParams, ctx: LawContext) -> Canudas:
     rank=20,
     summary="[8] with sin(e_theta)/e_theta (Ramsete form), no slip knowledge.",
 )
-def _canudas_nonlinear(params: BaselineParams, ctx: LawContext) -> Canudas:
+def _canudas_nonlinear(params: BaselineParams, ctx: ControllerContext) -> Canudas:
     return Canudas(ctx.wheel_base, params.zeta, params.beta, nonlinear=True)

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.base import Command, ControllerContext
 from slipbench.closedloop.controllers.registry import register
 from slipbench.closedloop.kernel_law import KIND, KernelLaw
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
@@ -241,12 +241,12 @@ class LTVUnicycle:
         return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
 
 
-def _speed_range(ctx: LawContext) -> tuple[float, float]:
+def _speed_range(ctx: ControllerContext) -> tuple[float, float]:
     v = np.asarray(ctx.vertices, dtype=float)[:, :2]  # wheel speed corners of Gamma
     return float(v.min()), float(v.max())  # v_ref = (v_r + v_l) / 2 lies in this range
 
 
-def _make(params: LTVParams, ctx: LawContext, compensate: bool) -> LTVUnicycle:
+def _make(params: LTVParams, ctx: ControllerContext, compensate: bool) -> LTVUnicycle:
     return LTVUnicycle(
         ctx.wheel_base,
         ctx.sample_time,
@@ -263,7 +263,7 @@ def _make(params: LTVParams, ctx: LawContext, compensate: bool) -> LTVUnicycle:
     rank=32,
     summary="WPILib's LTV unicycle controller: discrete LQR at the reference speed, no slip.",
 )
-def _ltv(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
+def _ltv(params: LTVParams, ctx: ControllerContext) -> LTVUnicycle:
     return _make(params, ctx, False)
 
 
@@ -274,5 +274,5 @@ def _ltv(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
     reads_slip=True,
     summary="The LTV unicycle controller with each wheel divided by (1 - slip estimate) [13].",
 )
-def _ltv_slip(params: LTVParams, ctx: LawContext) -> LTVUnicycle:
+def _ltv_slip(params: LTVParams, ctx: ControllerContext) -> LTVUnicycle:
     return _make(params, ctx, True)

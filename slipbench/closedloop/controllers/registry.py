@@ -19,12 +19,12 @@ from dataclasses import dataclass
 
 from pydantic import BaseModel
 
-from slipbench.closedloop.controllers.base import Controller, LawContext
+from slipbench.closedloop.controllers.base import Controller, ControllerContext
 from slipbench.errors import UsageError
 
 __all__ = ["ControllerEntry", "entries", "get", "names", "register"]
 
-Factory = Callable[[BaseModel, LawContext], Controller]
+Factory = Callable[[BaseModel, ControllerContext], Controller]
 
 
 @dataclass(frozen=True)

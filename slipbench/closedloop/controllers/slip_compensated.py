@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.controllers.canudas import BaselineParams, Canudas
 from slipbench.closedloop.controllers.registry import register
 
@@ -34,5 +34,5 @@ class SlipCompensated(Canudas):
     reference="[13]",
     summary="[8] with each wheel speed divided by (1 - slip estimate), after [13].",
 )
-def _slip_compensated(params: BaselineParams, ctx: LawContext) -> SlipCompensated:
+def _slip_compensated(params: BaselineParams, ctx: ControllerContext) -> SlipCompensated:
     return SlipCompensated(ctx.wheel_base, params.zeta, params.beta)

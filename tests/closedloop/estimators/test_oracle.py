@@ -11,7 +11,7 @@ from numpy.testing import assert_array_equal
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.estimators import oracle
 from slipbench.closedloop.simulate import NOISE_COLUMNS, run_noise, simulate
 from slipbench.experiments.prepare import prepare
@@ -29,7 +29,9 @@ def test_the_oracle_is_the_simulators_estimate_bit_for_bit(paper_gains, bound):
     prep = prepare(slipbench.load_config(PAPER_YAML, over), ["slip_compensated"])
     sc = dataclasses.replace(prep.scenario, engine="numpy")
     law = make_controller(
-        "slip_compensated", prep.controllers["slip_compensated"], LawContext.from_gains(paper_gains)
+        "slip_compensated",
+        prep.controllers["slip_compensated"],
+        ControllerContext.from_gains(paper_gains),
     )
     runs, seed = 5, 21
     z = run_noise(seed, runs, sc.steps)

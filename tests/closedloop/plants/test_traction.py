@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 import slipbench
 from slipbench.closedloop import plant as kinematic
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.metrics import per_run_metrics
 from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.plants import traction
@@ -222,7 +222,7 @@ def _loop(gains, overrides, name="adaptive", runs=6, engine="compiled", seed=5):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 10.0, **overrides})
     prep = prepare(cfg, [name])
     sc = dataclasses.replace(prep.scenario, engine=engine)
-    ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
+    ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     watch = sc.metric_spec(gains.P, prep.spec.error_max)
     return sc, ctrl, watch
 
