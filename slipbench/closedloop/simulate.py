@@ -114,7 +114,7 @@ def simulate(
     noise: NDArray | None = None,
     on_step: Callable[[int], None] | None = None,
     keep: int | None = None,
-    watch: MetricSpec | None = None,
+    metric_spec: MetricSpec | None = None,
     first: int = 0,
 ) -> Traces:
     """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
@@ -135,8 +135,8 @@ def simulate(
         Called with the step index after each step (progress display).
     keep : int, optional
         Keep the traces of the first ``keep`` runs only (default: all); the metrics of every run
-        come from the streamed sums, so ``watch`` is then required.
-    watch : MetricSpec, optional
+        come from the streamed sums, so ``metric_spec`` is then required.
+    metric_spec : MetricSpec, optional
         Stream the per-run sums of :mod:`slipbench.closedloop.metrics` into ``Traces.sums``
         (:meth:`Scenario.metric_spec`: the design's P and state box; its v^M, T and
         divergence limit must be the scenario's).
@@ -154,13 +154,13 @@ def simulate(
     if z is not None and z.shape != (N, n, len(NOISE_COLUMNS)):
         msg = f"noise must have shape {(N, n, len(NOISE_COLUMNS))}, found {z.shape}"
         raise ValueError(msg)
-    if keep is not None and keep < n and watch is None:
-        msg = "simulate: keep < runs needs watch=MetricSpec to score the runs not kept"
+    if keep is not None and keep < n and metric_spec is None:
+        msg = "simulate: keep < runs needs metric_spec=MetricSpec to score the runs not kept"
         raise ValueError(msg)
-    if watch is not None:
-        own = sc.metric_spec(watch.P, watch.error_max)
-        if own[2:] != tuple(watch[2:]):
-            msg = f"simulate: watch {watch[2:]} differs from the scenario's {own[2:]}"
+    if metric_spec is not None:
+        own = sc.metric_spec(metric_spec.P, metric_spec.error_max)
+        if own[2:] != tuple(metric_spec[2:]):
+            msg = f"simulate: metric_spec {metric_spec[2:]} differs from the scenario's {own[2:]}"
             raise ValueError(msg)
     keep = n if keep is None else max(0, min(int(keep), n))
     if sc.physics is not None and sc.physics.kind == "mujoco":  # MuJoCo's loop, no kernel
@@ -169,7 +169,7 @@ def simulate(
         z = noise if noise is not None else run_noise(seed, n, N, first)
         pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
         return mujoco_plant.closed_loop(
-            sc, controller, z, pose0, seed, on_step=on_step, keep=keep, watch=watch
+            sc, controller, z, pose0, seed, on_step=on_step, keep=keep, metric_spec=metric_spec
         )
     lo, hi = sc.slip_bounds
     bound = float(sc.slip_error_bound)
@@ -198,7 +198,7 @@ def simulate(
 
         try:
             return _compiled(
-                sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch
+                sc, law, controller, n, seed, first, z, slip_true, on_step, keep, metric_spec
             )
         except KernelCacheError as exc:  # a damaged kernel cache: numpy, for the whole process
             from slipbench.closedloop.engine_policy import cache_unreadable
@@ -327,10 +327,10 @@ def simulate(
         lateral_skid=skid_all if grips else None,
         slip_outside=outside_range(slip_true, lo, hi) if grips else None,
     )
-    if watch is not None:
+    if metric_spec is not None:
         from slipbench.closedloop.metrics import trace_sums
 
-        traces = replace(traces, sums=trace_sums(traces, watch))
+        traces = replace(traces, sums=trace_sums(traces, metric_spec))
     return traces if keep == n else first_runs(traces, keep)
 
 
@@ -351,12 +351,14 @@ def _kernel_law(controller):
     return describe() if describe is not None else None
 
 
-def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch) -> Traces:
+def _compiled(
+    sc, law, controller, n, seed, first, z, slip_true, on_step, keep, metric_spec
+) -> Traces:
     """The kernel's traces (noise from ``z``, or computed in the kernel when it is None)."""
     from slipbench.closedloop import kernel
 
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
-    spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if watch is None else watch
+    spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if metric_spec is None else metric_spec
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
     args = kernel.arguments(law, sc, slip, z, pose0, spec, keep, n, seed, first)
     out, elapsed = kernel.run_kernel(args)
@@ -384,7 +386,9 @@ def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, 
         controller_s=elapsed,  # the compiled loop alone (plant included), not the law alone
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
-        sums=None if watch is None else RunSums(out.sums, out.clipped, out.diverged_at, N, physics),
+        sums=None
+        if metric_spec is None
+        else RunSums(out.sums, out.clipped, out.diverged_at, N, physics),
         engine="compiled",
         lateral_skid=out.lateral_skid if grips else None,
         slip_outside=None if physics is None else physics[:keep, 0].astype(np.int64),

@@ -213,7 +213,7 @@ class Traces:
         Root seed of the runs.
     sums : RunSums or None
         The per-run sums of every run, also of runs whose traces were not kept; None when the
-        simulation was not asked to watch the metrics.
+        simulation was given no ``metric_spec``.
     engine : {"compiled", "numpy", "mujoco"}
         The loop that actually ran (a controller the kernel cannot run falls back to numpy;
         the MuJoCo plant has its own loop).

@@ -379,15 +379,17 @@ def simulate_chunk(
     """
     sc = prep.scenario
     context = ControllerContext.from_gains(gains)
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
     traces, per_run = {}, {}
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
         # the same counter-based noise for every controller (run i's numbers are a function
         # of seed and i): the kernel computes it in its loop, the numpy loop draws it
-        tr = simulate(sc, ctrl, runs, seed, on_step=step, watch=watch, first=first, keep=keep)
-        per_run[name] = per_run_metrics(tr, watch)
+        tr = simulate(
+            sc, ctrl, runs, seed, on_step=step, metric_spec=metric_spec, first=first, keep=keep
+        )
+        per_run[name] = per_run_metrics(tr, metric_spec)
         kept = tr if sink is None else sink(name, tr)
         del tr
         if kept is not None:

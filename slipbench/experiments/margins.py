@@ -577,16 +577,21 @@ def _evaluate_points(prep: Prepared, gains: CertifiedGains, points, noise, metri
 
     sc = prep.scenario
     context = ControllerContext.from_gains(gains)
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
     made: dict[str, Any] = {}
     out = []
     for name, plant in points:
         if name not in made:
             made[name] = make_controller(name, prep.controllers[name], context)
         tr = simulate(
-            replace(sc, plant=plant), made[name], noise.shape[1], 0, noise=noise, watch=watch
+            replace(sc, plant=plant),
+            made[name],
+            noise.shape[1],
+            0,
+            noise=noise,
+            metric_spec=metric_spec,
         )
-        per_run = per_run_metrics(tr, watch)
+        per_run = per_run_metrics(tr, metric_spec)
         diverged = int(np.count_nonzero(np.asarray(per_run["diverged_fraction"]) > 0))
         values = np.asarray(per_run[metric], dtype=float)
         ok = values[np.isfinite(values)]

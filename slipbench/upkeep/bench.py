@@ -619,7 +619,7 @@ def _simulation_seconds(
     )
     # metrics streamed for every run, full traces of run 0 (what a figure of one run needs);
     # noise included: the numpy loop draws it, the kernel computes it in its loop
-    kw = {"keep": 1, "watch": sc.metric_spec(art.P, spec.error_max)}
+    kw = {"keep": 1, "metric_spec": sc.metric_spec(art.P, spec.error_max)}
     simulate(sc, ctrl, batch, 0, **kw)  # warm-up: first-touch of the memory
     times = [_timed(lambda: simulate(sc, ctrl, batch, 0, **kw)) for _ in range(repeats)]
     return times, sc.steps

@@ -189,14 +189,14 @@ def test_the_example_arguments_have_every_scenarios_types(paper_gains):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 1.0})
     prep = prepare(cfg, ["canudas", "adaptive", "adaptive_lp", "ltv_unicycle"])
     sc = prep.scenario
-    watch = sc.metric_spec(paper_gains.P, prep.spec.error_max)
+    metric_spec = sc.metric_spec(paper_gains.P, prep.spec.error_max)
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
     context = ControllerContext.from_gains(paper_gains)
     want = kernel.signature()
     for name, params in prep.controllers.items():
         law = make_controller(name, params, context).kernel_law()
         for z in (None, run_noise(0, 5, sc.steps)):
-            args = kernel.arguments(law, sc, sc.slip, z, pose0, watch, 2, 5, 7, 3)
+            args = kernel.arguments(law, sc, sc.slip, z, pose0, metric_spec, 2, 5, 7, 3)
             assert kernel.signature(args) == want, name
 
 

@@ -39,7 +39,7 @@ def _both(gains, name, runs=8, overrides=None, noise=None, first=0):
     sc = prep.scenario
     ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     z = None if noise is None else noise(sc.steps, runs)
-    kw = {"noise": z, "watch": sc.metric_spec(gains.P, prep.spec.error_max), "first": first}
+    kw = {"noise": z, "metric_spec": sc.metric_spec(gains.P, prep.spec.error_max), "first": first}
     ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, **kw)
     comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, **kw)
     return ref, comp
@@ -247,19 +247,19 @@ def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
     ctrl = make_controller(
         "adaptive", prep.controllers["adaptive"], ControllerContext.from_gains(gains)
     )
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
     z = run_noise(5, 12, sc.steps)
-    full = simulate(sc, ctrl, 12, 5, noise=z, watch=watch)
-    few = simulate(sc, ctrl, 12, 5, noise=z, watch=watch, keep=2)
+    full = simulate(sc, ctrl, 12, 5, noise=z, metric_spec=metric_spec)
+    few = simulate(sc, ctrl, 12, 5, noise=z, metric_spec=metric_spec, keep=2)
     assert few.runs == 2
     assert few.sums.runs == 12
     np.testing.assert_array_equal(few.e_true, full.e_true[:, :2])
     np.testing.assert_array_equal(few.sums.values, full.sums.values)
-    m_few, m_full = per_run_metrics(few, watch), per_run_metrics(full, watch)
+    m_few, m_full = per_run_metrics(few, metric_spec), per_run_metrics(full, metric_spec)
     for name in m_full:
         if name != "step_time_us":
             np.testing.assert_array_equal(m_few[name], m_full[name], err_msg=name)
-    with pytest.raises(ValueError, match="watch"):
+    with pytest.raises(ValueError, match="metric_spec"):
         simulate(sc, ctrl, 12, 5, noise=z, keep=2)
 
 
@@ -297,9 +297,9 @@ def test_a_watch_that_disagrees_with_the_scenario_is_refused(gains):
     ctrl = make_controller(
         "canudas", prep.controllers["canudas"], ControllerContext.from_gains(gains)
     )
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)._replace(divergence_limit=1.0)
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)._replace(divergence_limit=1.0)
     with pytest.raises(ValueError, match="differs"):
-        simulate(sc, ctrl, 2, 0, watch=watch)
+        simulate(sc, ctrl, 2, 0, metric_spec=metric_spec)
 
 
 class FirstCallsSlow:

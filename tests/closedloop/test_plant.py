@@ -52,8 +52,10 @@ def _run(gains, overrides, engine, name="adaptive", runs=4, seed=7):
     prep = prepare(cfg, [name])
     sc = dataclasses.replace(prep.scenario, engine=engine)
     ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
-    tr = simulate(sc, ctrl, runs, seed, noise=run_noise(seed, runs, sc.steps), watch=watch)
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
+    tr = simulate(
+        sc, ctrl, runs, seed, noise=run_noise(seed, runs, sc.steps), metric_spec=metric_spec
+    )
     assert tr.engine == engine
     return tr, sc
 

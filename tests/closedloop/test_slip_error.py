@@ -93,10 +93,12 @@ def test_absent_bound_is_todays_unbounded_gaussian(paper_gains):
 def test_slip_error_max_is_within_the_bound(paper_gains, bound):
     prep = _prepared(**{KEY: bound})
     sc = prep.scenario
-    watch = sc.metric_spec(paper_gains.P, prep.spec.error_max)
+    metric_spec = sc.metric_spec(paper_gains.P, prep.spec.error_max)
     for engine in ("numpy", "compiled"):
-        tr = simulate(_with_engine(sc, engine), _controller(prep, paper_gains), 8, 2, watch=watch)
-        got = per_run_metrics(tr, watch)["slip_error_max"]
+        tr = simulate(
+            _with_engine(sc, engine), _controller(prep, paper_gains), 8, 2, metric_spec=metric_spec
+        )
+        got = per_run_metrics(tr, metric_spec)["slip_error_max"]
         # |i_est - i| after both clips; (i + d) - i differs from d by a rounding of i
         assert (got <= bound + 4 * np.finfo(float).eps).all(), got
         assert (got >= bound - 4 * np.finfo(float).eps).all(), got  # 69 % of draws reach it
@@ -106,9 +108,11 @@ def test_slip_error_max_is_within_the_bound(paper_gains, bound):
 def test_unbounded_slip_error_max_is_the_largest_gaussian_error(paper_gains):
     prep = _prepared()
     sc = prep.scenario
-    watch = sc.metric_spec(paper_gains.P, prep.spec.error_max)
-    tr = simulate(_with_engine(sc, "compiled"), _controller(prep, paper_gains), 8, 2, watch=watch)
-    got = per_run_metrics(tr, watch)["slip_error_max"]
+    metric_spec = sc.metric_spec(paper_gains.P, prep.spec.error_max)
+    tr = simulate(
+        _with_engine(sc, "compiled"), _controller(prep, paper_gains), 8, 2, metric_spec=metric_spec
+    )
+    got = per_run_metrics(tr, metric_spec)["slip_error_max"]
     assert (got > 2 * BOUND).all()  # 200 draws of N(0, 0.05) per run: beyond any bound above
     assert_allclose(got, np.abs(tr.slip_est - tr.slip).max(axis=(0, 2)), rtol=0, atol=0)
 
@@ -124,14 +128,14 @@ def test_the_engines_agree_with_a_bound(paper_gains, name):
     z = run_noise(7, runs, sc.steps)
     z[40, 0, 3] = np.inf  # an infinite draw: the bound holds it at +BOUND
     z[60, 1, 4] = np.nan  # a NaN draw: NaN in, NaN out, the run breaks down (as unbounded)
-    watch = sc.metric_spec(paper_gains.P, prep.spec.error_max)
+    metric_spec = sc.metric_spec(paper_gains.P, prep.spec.error_max)
     ctrl = _controller(prep, paper_gains, name)
-    ref = simulate(_with_engine(sc, "numpy"), ctrl, runs, 7, noise=z, watch=watch)
-    comp = simulate(_with_engine(sc, "compiled"), ctrl, runs, 7, noise=z, watch=watch)
+    ref = simulate(_with_engine(sc, "numpy"), ctrl, runs, 7, noise=z, metric_spec=metric_spec)
+    comp = simulate(_with_engine(sc, "compiled"), ctrl, runs, 7, noise=z, metric_spec=metric_spec)
     assert (ref.engine, comp.engine) == ("numpy", "compiled")
     _assert_same(ref, comp)  # traces, counts and every streamed sum (the new columns too)
     assert ref.slip_est[40, 0, 0] == min(ref.slip[40, 0, 0] + BOUND, sc.slip_bounds[1])
-    a, b = per_run_metrics(ref, watch), per_run_metrics(comp, watch)
+    a, b = per_run_metrics(ref, metric_spec), per_run_metrics(comp, metric_spec)
     for m in ("slip_error_max", "ellipsoid_exit_fraction"):
         np.testing.assert_array_equal(a[m], b[m], err_msg=m)
     assert np.isfinite(a["ellipsoid_exit_fraction"]).all()  # e(0) is inside E(P)
@@ -204,16 +208,18 @@ def test_the_kernel_streams_the_exit_rule_of_the_reference(paper_gains):
     e0 = boundary_points(paper_gains.P, [[1.3, 0.95, -0.7]], 0.98)[0].tolist()
     prep = _prepared(**{"simulation.initial_error": e0})
     sc = prep.scenario
-    watch = sc.metric_spec(paper_gains.P, prep.spec.error_max)
+    metric_spec = sc.metric_spec(paper_gains.P, prep.spec.error_max)
     z = run_noise(3, 16, sc.steps)
     ctrl = _controller(prep, paper_gains)
-    ref = simulate(_with_engine(sc, "numpy"), ctrl, 16, 3, noise=z, watch=watch)
-    comp = simulate(_with_engine(sc, "compiled"), ctrl, 16, 3, noise=z, watch=watch)
+    ref = simulate(_with_engine(sc, "numpy"), ctrl, 16, 3, noise=z, metric_spec=metric_spec)
+    comp = simulate(_with_engine(sc, "compiled"), ctrl, 16, 3, noise=z, metric_spec=metric_spec)
     _assert_same(ref, comp)
-    exits = per_run_metrics(comp, watch)["ellipsoid_exit_fraction"]
+    exits = per_run_metrics(comp, metric_spec)["ellipsoid_exit_fraction"]
     assert (exits == 1.0).any(), exits
     assert (exits == 0.0).any(), exits
-    np.testing.assert_array_equal(exits, per_run_metrics(ref, watch)["ellipsoid_exit_fraction"])
+    np.testing.assert_array_equal(
+        exits, per_run_metrics(ref, metric_spec)["ellipsoid_exit_fraction"]
+    )
 
 
 # ---------------------------------------------------------------- adversarial estimates

@@ -58,8 +58,8 @@ def test_the_kernel_load_figures_simulate_the_config_given(tmp_path, monkeypatch
 def test_the_simulation_timings_run_and_every_imperfection_is_on(
     paper_config, paper_spec, paper_gains
 ):
-    # the timed simulations passed (P, error_max) as the watch, which simulate() refused once
-    # it checked the watch against the scenario: make bench failed at its throughput figures
+    # the timed simulations passed (P, error_max) as the metric specification, which simulate()
+    # refused once it checked it against the scenario: make bench failed at its throughput figures
     from slipbench.upkeep import bench
 
     times, steps = bench._simulation_seconds(

@@ -475,7 +475,7 @@ def closed_loop(
     *,
     on_step=None,
     keep: int | None = None,
-    watch: MetricSpec | None = None,
+    metric_spec: MetricSpec | None = None,
 ) -> Traces:
     """The closed loops of ``controller`` on the MuJoCo plant of ``sc``, one per run of
     ``noise``.
@@ -493,7 +493,7 @@ def closed_loop(
         The initial pose [m, m, rad] (:func:`~slipbench.closedloop.simulate.initial_pose`).
     seed : int
         Recorded in the traces.
-    on_step, keep, watch
+    on_step, keep, metric_spec
         As :func:`~slipbench.closedloop.simulate.simulate`'s (checked there).
 
     Returns
@@ -635,9 +635,9 @@ def closed_loop(
         lateral_skid=skid_all,
         slip_outside=outside,
     )
-    if watch is not None:
+    if metric_spec is not None:
         from slipbench.closedloop.metrics import trace_sums
 
-        traces = replace(traces, sums=trace_sums(traces, watch))
+        traces = replace(traces, sums=trace_sums(traces, metric_spec))
     keep = n if keep is None else max(0, min(int(keep), n))
     return traces if keep == n else first_runs(traces, keep)

@@ -191,10 +191,10 @@ def test_a_run_is_the_same_in_any_batch_and_its_sums_are_those_of_its_traces():
     sc = scenario(SHORT)
     one = simulate(sc, SlipCompensated(0.5), 1, seed=2, first=1)
     spec = sc.metric_spec(np.eye(3), np.ones(3))
-    three = simulate(sc, SlipCompensated(0.5), 3, seed=2, watch=spec)
+    three = simulate(sc, SlipCompensated(0.5), 3, seed=2, metric_spec=spec)
     assert_array_equal(one.pose[:, 0], three.pose[:, 1])  # MuJoCo runs every state alone
     assert_array_equal(one.slip[:, 0], three.slip[:, 1])
-    kept = simulate(sc, SlipCompensated(0.5), 3, seed=2, watch=spec, keep=1)
+    kept = simulate(sc, SlipCompensated(0.5), 3, seed=2, metric_spec=spec, keep=1)
     assert kept.runs == 1
     assert kept.lateral_skid.shape[1] == 1
     assert_array_equal(kept.sums.physics, three.sums.physics)

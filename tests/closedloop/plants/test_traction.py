@@ -223,8 +223,8 @@ def _loop(gains, overrides, name="adaptive", runs=6, engine="compiled", seed=5):
     prep = prepare(cfg, [name])
     sc = dataclasses.replace(prep.scenario, engine=engine)
     ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
-    return sc, ctrl, watch
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
+    return sc, ctrl, metric_spec
 
 
 ON_GRIP = {
@@ -237,12 +237,14 @@ TRACES = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "motor")
 
 @pytest.mark.parametrize("engine", ["numpy", "compiled"])
 def test_the_closed_loop_on_grip_is_the_kinematic_loop_at_zero_slip(gains, engine):
-    sc, ctrl, watch = _loop(gains, {**ON_GRIP, "robot.motor_time_constant": 0.1}, engine=engine)
-    tr = simulate(sc, ctrl, 6, 5, watch=watch)
+    sc, ctrl, metric_spec = _loop(
+        gains, {**ON_GRIP, "robot.motor_time_constant": 0.1}, engine=engine
+    )
+    tr = simulate(sc, ctrl, 6, 5, metric_spec=metric_spec)
     # the same scenario on the kinematic plant, its true slip 0 (outside the paper's design
     # range: the estimate is clipped into it alike), the same sub-steps
     zero = dataclasses.replace(sc, physics=None, slip=np.zeros((sc.steps, 2)))
-    kin = simulate(zero, ctrl, 6, 5, watch=watch)
+    kin = simulate(zero, ctrl, 6, 5, metric_spec=metric_spec)
     assert tr.engine == kin.engine == engine
     for f in TRACES:  # tolerance 0: bit for bit
         assert_array_equal(getattr(tr, f), getattr(kin, f), err_msg=f)
@@ -267,10 +269,14 @@ def test_the_engines_agree_on_a_floor_where_wheels_spin_and_skid(gains):
             "patches": [{"region": [2.0, 6.0, -2.0, 8.0], "friction": 0.15}],
         },
     }
-    sc, ctrl, watch = _loop(gains, over, name="canudas")
+    sc, ctrl, metric_spec = _loop(gains, over, name="canudas")
     noise = run_noise(5, 6, sc.steps)
-    ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, 6, 5, noise=noise, watch=watch)
-    comp = simulate(sc, ctrl, 6, 5, watch=watch)  # the kernel's own noise: the same numbers
+    ref = simulate(
+        dataclasses.replace(sc, engine="numpy"), ctrl, 6, 5, noise=noise, metric_spec=metric_spec
+    )
+    comp = simulate(
+        sc, ctrl, 6, 5, metric_spec=metric_spec
+    )  # the kernel's own noise: the same numbers
     assert (ref.engine, comp.engine) == ("numpy", "compiled")
     assert np.nanmax(ref.slip) > 0.05  # it does spin
     assert np.nanmax(ref.lateral_skid) > 0.05  # and skid
@@ -283,15 +289,15 @@ def test_the_engines_agree_on_a_floor_where_wheels_spin_and_skid(gains):
 
 def test_the_estimate_is_the_slip_measured_over_the_previous_sample_plus_the_noise(gains):
     over = {"simulation.plant": "traction", "simulation.terrain": {"friction": 0.3}}
-    sc, ctrl, watch = _loop(gains, {**over, "simulation.noise.slip_std": 0.0})
-    tr = simulate(sc, ctrl, 3, 5, watch=watch)
+    sc, ctrl, metric_spec = _loop(gains, {**over, "simulation.noise.slip_std": 0.0})
+    tr = simulate(sc, ctrl, 3, 5, metric_spec=metric_spec)
     assert tr.engine == "compiled"  # its sums are streamed, not computed from the traces
     lo, hi = sc.slip_bounds
     assert_array_equal(tr.slip_est[0], lo)  # 0 at k = 0, clipped up to i^m
     assert_array_equal(tr.slip_est[1:], np.clip(tr.slip[:-1], lo, hi))
     # the slip error it streams is against the slip of its own sample, measured after it
     err = np.abs(tr.slip_est - tr.slip).max(axis=(0, 2))
-    assert_allclose(per_run_metrics(tr, watch)["slip_error_max"], err, rtol=1e-15)
+    assert_allclose(per_run_metrics(tr, metric_spec)["slip_error_max"], err, rtol=1e-15)
 
 
 def test_the_slip_process_is_not_used_by_the_traction_plant(gains):
@@ -305,13 +311,13 @@ def test_the_slip_process_is_not_used_by_the_traction_plant(gains):
 
 def test_the_paper_loop_on_mu_1_creeps_and_on_mu_0_1_spins_and_skids(gains):
     on = {"simulation.plant": "traction"}
-    sc, ctrl, watch = _loop(gains, {**on, "simulation.terrain": {"friction": 1.0}})
-    dry = simulate(sc, ctrl, 6, 5, watch=watch)
+    sc, ctrl, metric_spec = _loop(gains, {**on, "simulation.terrain": {"friction": 1.0}})
+    dry = simulate(sc, ctrl, 6, 5, metric_spec=metric_spec)
     assert np.percentile(np.abs(dry.slip), 99) < 0.01
     assert np.nanmax(dry.lateral_skid) < 1e-3
-    sc, ctrl, watch = _loop(gains, {**on, "simulation.terrain": {"friction": 0.1}})
-    ice = simulate(sc, ctrl, 6, 5, watch=watch)
-    m = per_run_metrics(ice, watch)
+    sc, ctrl, metric_spec = _loop(gains, {**on, "simulation.terrain": {"friction": 0.1}})
+    ice = simulate(sc, ctrl, 6, 5, metric_spec=metric_spec)
+    m = per_run_metrics(ice, metric_spec)
     # the paper's turns ask for up to 0.21 g: on ice the robot slides
     assert m["lateral_skid_max"].min() > 0.1
     assert m["slip_outside_range_fraction"].min() > 0.3
