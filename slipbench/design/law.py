@@ -73,12 +73,12 @@ def scheduled_command(
 class Law:
     """The deployed law of a certified design, callable: ``law(e, v_ref, slip_est) -> wheels``.
 
-    What ``CertifiedGains.law()`` and :func:`~slipbench.export.lawdata.load_law` return, and
-    what the exported C computes.  Not the numbers as the exporters write them
-    (:class:`~slipbench.export.lawdata.LawData`), nor a simulator's controller
-    (:class:`~slipbench.closedloop.controllers.base.Controller`, whose ``adaptive`` runs the
-    same arithmetic, :func:`scheduled_command`), nor its kernel form
-    (:class:`~slipbench.closedloop.kernel_law.KernelLaw`).
+    What ``CertifiedGains.law()`` and :func:`~slipbench.load_law` return, and what the exported
+    C computes.  Not the numbers as the exporters write them
+    (``slipbench.export.lawdata.LawData``), nor a simulator's controller
+    (``slipbench.closedloop.controllers.base.Controller``, whose ``adaptive`` runs the same
+    arithmetic, ``scheduled_command``), nor its kernel form
+    (``slipbench.closedloop.kernel_law.KernelLaw``).
 
     Parameters
     ----------

@@ -438,10 +438,10 @@ class SweepResult:
         The base experiment (for report.html).
     verdicts : tuple
         What a study concluded from this sweep, one object with ``.line()`` each (the tuning
-        study's :class:`~slipbench.studies.tuning.Verdict`, attached by
-        :func:`slipbench.studies.tuning.judged`; :func:`slipbench.sweep` attaches them):
-        ``verdict.md``, report.html's "Tuning verdict" and the command's ``verdict:`` lines.
-        Empty: none (a sweep made by :func:`sweep_grid` alone).
+        study's ``Verdict``, attached by ``slipbench.studies.tuning.judged``, as
+        :func:`slipbench.sweep` does): ``verdict.md``, report.html's "Tuning verdict" and the
+        command's ``verdict:`` lines.  Empty: none (a sweep made by
+        ``slipbench.experiments.sweep.sweep_grid`` alone).
     tuned : tuple of str
         The controllers whose designs the study tunes: ``tuning_frontier.png`` plots each of
         their certified designs against the other controllers; empty: no such figure.
