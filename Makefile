@@ -71,8 +71,9 @@ study: $(STAMP)
 	$(VENV)/bin/slipbench sweep configs/study.yaml --grid-file configs/study_grid.yaml \
 		--compare --runs 20 --out out/study/sweep --force
 
-# The slip-estimation study of the README (issue 20): out/robustness/robustness.md, .json and
-# mu_vs_delta.png (4 cases, robust syntheses and 100-run closed loops: minutes).
+# The slip-estimation study of the README (slipbench/studies/robustness.py):
+# out/robustness/robustness.md, .json and mu_vs_delta.png (4 cases, robust syntheses and
+# 100-run closed loops: minutes).
 robustness: $(STAMP)
 	$(VENV)/bin/slipbench robustness --runs 100 --out out/robustness
 

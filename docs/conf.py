@@ -65,7 +65,7 @@ nitpick_ignore_regex = [
 myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 3
 
-# -- the gallery (the contract of issue 24) -------------------------------------------------
+# -- the gallery (every example runs; a failing one fails the build) ---------------------
 sphinx_gallery_conf = {
     "examples_dirs": "examples",
     "gallery_dirs": "auto_examples",

@@ -1,4 +1,4 @@
-"""Slip estimators: what the controllers get instead of the true slip (issue 33).
+"""Slip estimators: what the controllers get instead of the true slip.
 
 Each estimator is a module with a frozen parameter dataclass, an ``initial_state`` and a pure
 ``step(params, state, measurements) -> (state, estimate, half_width)``, batched over runs
