@@ -21,24 +21,25 @@ from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.robust import SlipAnalysis
 from slipbench.design.tolerance import SCOPE as _SLIP_ERROR_SCOPE
-from slipbench.experiments.bench import bench
 from slipbench.experiments.compare import KEEP_TRACES as _KEEP_TRACES
 from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.export import ExportResult, export_law
-from slipbench.experiments.gains import ensure_gains, load_gains, synthesize
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
 from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
+from slipbench.experiments.obtain import ensure_gains, load_gains, synthesize
 from slipbench.experiments.prepare import Prepared, prepare
-from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record, pick
-from slipbench.experiments.robustness import robustness
 from slipbench.experiments.score import ScoreResult
 from slipbench.experiments.sweep import SweepResult, parse_grid
 from slipbench.export.formats import FORMATS
 from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
 from slipbench.report.html import write_report
+from slipbench.studies.robustness import robustness
+from slipbench.studies.tuning import judged
+from slipbench.upkeep.bench import bench
+from slipbench.upkeep.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 
 # fmt: off
 __all__ = [
@@ -318,7 +319,9 @@ def sweep(
     ``metric`` (what the figure of ``.write`` will show) is checked before any work.
 
     Returns a :class:`SweepResult`: ``.results`` (one typed point each), ``.to_csv()``,
-    ``.write(out_dir)``.
+    ``.write(out_dir)``, and the tuning study's ``.verdicts`` (``slipbench.studies.tuning``:
+    does a certified design beat the slip-compensated baselines; empty unless ``compare`` ran
+    them).
 
     Examples
     --------
@@ -338,15 +341,15 @@ def sweep(
     mc = pick(mc, partial(MonteCarlo.of, base), runs=runs, seed=seed)
     request = sw.CompareRequest.of(base, mc, controllers) if compare else None
     options = {"cache": cache, "force": force, "on_result": on_result, "metric": metric}
-    return sw.sweep_grid(raw, base, axes, request, executor, **options)
+    return judged(sw.sweep_grid(raw, base, axes, request, executor, **options))
 
 
 def advise(config: ConfigLike):
     """Config changes that make a failing design certify (one key, else a whole vector, else two
     keys), best first, each checked by synth's own solve of its exact ``--set`` text (~12 s):
     ``Suggestion`` with ``.sets`` (``--set`` items), ``.set`` (joined), ``.why``, ``.mu``."""
-    from slipbench.experiments.advice import advise as _advise
     from slipbench.experiments.prepare import config_of
+    from slipbench.studies.advice import advise as _advise
 
     return _advise(config_of(config))  # not prepare(): a refused design has no spec to build
 

@@ -571,22 +571,27 @@ def _evaluate_points(prep: Prepared, gains: CertifiedGains, points, noise, metri
     """``(mean metric, diverged runs)`` of each ``(controller, plant)`` of ``points``, on the
     same ``noise`` (the function a Dask worker runs for one chunk of a round)."""
     from slipbench.closedloop.controllers import make_controller
-    from slipbench.closedloop.controllers.base import LawContext
+    from slipbench.closedloop.controllers.base import ControllerContext
     from slipbench.closedloop.metrics import per_run_metrics
     from slipbench.closedloop.simulate import simulate
 
     sc = prep.scenario
-    context = LawContext.from_gains(gains)
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    context = ControllerContext.from_gains(gains)
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
     made: dict[str, Any] = {}
     out = []
     for name, plant in points:
         if name not in made:
             made[name] = make_controller(name, prep.controllers[name], context)
         tr = simulate(
-            replace(sc, plant=plant), made[name], noise.shape[1], 0, noise=noise, watch=watch
+            replace(sc, plant=plant),
+            made[name],
+            noise.shape[1],
+            0,
+            noise=noise,
+            metric_spec=metric_spec,
         )
-        per_run = per_run_metrics(tr, watch)
+        per_run = per_run_metrics(tr, metric_spec)
         diverged = int(np.count_nonzero(np.asarray(per_run["diverged_fraction"]) > 0))
         values = np.asarray(per_run[metric], dtype=float)
         ok = values[np.isfinite(values)]
@@ -614,7 +619,7 @@ def run_margins(
     root seed, one noise draw for everything (default: the config's ``simulation``).
 
     The axes, the criterion and the memory budget are checked first, then ``gains`` are
-    obtained (:func:`~slipbench.experiments.gains.obtain_gains`, the first step that may solve
+    obtained (:func:`~slipbench.experiments.obtain.obtain_gains`, the first step that may solve
     or write) and the controllers the design cannot run are left out.  Each round of the
     searches (the scans first, then one bisection midpoint per unresolved search) is one batch
     of ``(controller, plant)`` simulations, run in this process or, with a Dask ``executor``
@@ -623,8 +628,8 @@ def run_margins(
     called before each round.
     """
     from slipbench.experiments.compare import unavailable
-    from slipbench.experiments.gains import obtain_gains
     from slipbench.experiments.memory import check_budget
+    from slipbench.experiments.obtain import obtain_gains
     from slipbench.experiments.parallel import dask_client
 
     names = parse_axes(axes)

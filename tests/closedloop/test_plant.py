@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.base import Command, ControllerContext
 from slipbench.closedloop.plant import LAG_SUBSTEPS, PlantModel, replay_poses
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.closedloop.traces import TRACE_COLUMNS
@@ -51,9 +51,11 @@ def _run(gains, overrides, engine, name="adaptive", runs=4, seed=7):
     cfg = load_config(PAPER_YAML, {**SHORT, **overrides})
     prep = prepare(cfg, [name])
     sc = dataclasses.replace(prep.scenario, engine=engine)
-    ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
-    tr = simulate(sc, ctrl, runs, seed, noise=run_noise(seed, runs, sc.steps), watch=watch)
+    ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
+    tr = simulate(
+        sc, ctrl, runs, seed, noise=run_noise(seed, runs, sc.steps), metric_spec=metric_spec
+    )
     assert tr.engine == engine
     return tr, sc
 
@@ -90,7 +92,7 @@ def test_plant_keys_do_not_enter_the_design_hash():
 
 
 def test_an_artefact_is_not_resolved_when_only_plant_keys_change(tmp_path, gains):
-    from slipbench.experiments.gains import ensure_gains
+    from slipbench.experiments.obtain import ensure_gains
 
     path = gains.save(tmp_path / "paper.h5")
     for over in (ALL_ON, {**ALL_ON, "simulation.substeps": 2}, {"robot.input_delay": 5}):

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from slipbench.closedloop.controllers import make_controller, registry
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.simulate import simulate
 from slipbench.config import Config, load_config
 from slipbench.design.gains import CertifiedGains
@@ -614,10 +614,12 @@ def _simulation_seconds(
     sc = build_scenario(cfg, spec)
     if engine is not None:
         sc = replace(sc, engine=engine)
-    ctrl = make_controller(name, cfg.controllers.enabled().get(name), LawContext.from_gains(art))
+    ctrl = make_controller(
+        name, cfg.controllers.enabled().get(name), ControllerContext.from_gains(art)
+    )
     # metrics streamed for every run, full traces of run 0 (what a figure of one run needs);
     # noise included: the numpy loop draws it, the kernel computes it in its loop
-    kw = {"keep": 1, "watch": sc.metric_spec(art.P, spec.error_max)}
+    kw = {"keep": 1, "metric_spec": sc.metric_spec(art.P, spec.error_max)}
     simulate(sc, ctrl, batch, 0, **kw)  # warm-up: first-touch of the memory
     times = [_timed(lambda: simulate(sc, ctrl, batch, 0, **kw)) for _ in range(repeats)]
     return times, sc.steps
@@ -863,7 +865,7 @@ def run_bench(
         The figures, their spreads (``details``, with the ``sizes`` used) and the targets.
     """
     from slipbench.closedloop.engine_policy import forced
-    from slipbench.experiments.gains import ensure_gains
+    from slipbench.experiments.obtain import ensure_gains
 
     sizes = SMOKE if smoke else FULL
     repeats = repeats if sizes.repeats is None else sizes.repeats
