@@ -67,6 +67,7 @@ __all__ = [
     "cache_unreadable",
     "choose",
     "compile_in_background",
+    "estimator_note",
     "forced",
     "job",
     "mode",
@@ -217,6 +218,16 @@ def _hear_save_failures() -> None:
     from slipbench.closedloop import kernel_math
 
     kernel_math.save_failed = not_saved
+
+
+def estimator_note(name: str) -> str:
+    """Say (once) that a simulation with the slip estimator ``name`` runs on the numpy
+    reference engine: the compiled kernel has no estimator; returns ``"numpy"``."""
+    _say(
+        f"simulation.estimator: {name} runs on the numpy reference engine (the compiled "
+        "kernel has no slip estimator yet)"
+    )
+    return "numpy"
 
 
 def choose(robot_steps: int) -> str:

@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from slipbench.design import model
 
-__all__ = ["LAG_SUBSTEPS", "PlantModel", "advance", "lag_substep", "replay_poses"]
+__all__ = ["LAG_SUBSTEPS", "PlantModel", "advance", "lag_substep", "replay_poses", "sample_mean"]
 
 #: Sub-steps per sample when ``simulation.substeps`` is absent and the motor lags (tau > 0);
 #: without lag (tau = 0) the default is 1, today's exact arc.  Measured (adaptive law, tau =
@@ -211,6 +211,21 @@ def lag_substep(
     q, g = lag
     gap = motor - target
     return target + gap * g, target + gap * q
+
+
+def sample_mean(
+    target: NDArray, motor: NDArray, lag: tuple[float, float] | None, substeps: int
+) -> NDArray:
+    """The delivered rim speeds' mean over a sample [m/s] (any equal shapes): the mean of the
+    sub-steps' exact means of :func:`lag_substep`, from ``motor`` at the sample's start
+    towards ``target``, as :func:`advance` drives the pose; ``target`` itself without lag."""
+    if lag is None:
+        return target
+    total = np.zeros_like(target)
+    for _ in range(substeps):
+        mean, motor = lag_substep(target, motor, lag)
+        total = total + mean
+    return total / substeps
 
 
 def replay_poses(

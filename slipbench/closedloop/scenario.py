@@ -11,8 +11,11 @@ from dataclasses import dataclass, field
 
 from numpy.typing import NDArray
 
+from slipbench.closedloop.estimators.ekf import EkfParams
+from slipbench.closedloop.estimators.interval import IntervalParams
 from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.plants.body import Physics
+from slipbench.closedloop.sensors import Sensors
 from slipbench.closedloop.traces import MetricSpec
 
 __all__ = ["Scenario"]
@@ -63,6 +66,12 @@ class Scenario:
         None: the kinematic plant (3), its true slip ``slip`` (or the per-run process); else
         the physical plant that makes the slip (:mod:`slipbench.closedloop.plants`), its
         robot body and terrain; the slip is then measured, and the slip process unused.
+    estimator : EkfParams or IntervalParams or None
+        None: the oracle (``simulation.estimator: oracle``), the true slip plus
+        ``slip_std``'s noise; else the estimator the controllers' slip estimate comes from
+        (:mod:`slipbench.closedloop.estimators.sensing`), reading ``sensors``.
+    sensors : Sensors or None
+        The robot's encoders, gyro and speed source (with ``estimator``).
     """
 
     t: NDArray
@@ -84,14 +93,29 @@ class Scenario:
     slip_error_bound: float = math.inf
     plant: PlantModel = field(default_factory=PlantModel)
     physics: Physics | None = None
+    estimator: EkfParams | IntervalParams | None = None
+    sensors: Sensors | None = None
+
+    def __post_init__(self) -> None:
+        if (self.estimator is None) != (self.sensors is None):
+            msg = "Scenario: an estimator needs its sensors, and sensors an estimator"
+            raise ValueError(msg)
 
     @property
     def steps(self) -> int:
         return int(self.t.size)
 
-    def metric_spec(self, P: NDArray, error_max: NDArray) -> MetricSpec:
+    def metric_spec(
+        self, P: NDArray, error_max: NDArray, slip_tolerance: float = math.inf
+    ) -> MetricSpec:
         """The :class:`~slipbench.closedloop.traces.MetricSpec` of this scenario for a design's
-        ellipsoid ``P`` (3, 3) and state box ``error_max`` (3,) [m, m, rad]."""
+        ellipsoid ``P`` (3, 3), state box ``error_max`` (3,) [m, m, rad] and tolerated slip
+        estimate error ``slip_tolerance`` [-] (delta*; what the estimator's bound is held to)."""
         return MetricSpec.of(
-            P, error_max, self.max_wheel_speed, self.sample_time, self.divergence_limit
+            P,
+            error_max,
+            self.max_wheel_speed,
+            self.sample_time,
+            self.divergence_limit,
+            slip_tolerance,
         )

@@ -49,9 +49,11 @@ from numpy.typing import NDArray
 from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
-from slipbench.closedloop.plant import advance
+from slipbench.closedloop.estimators import sensing
+from slipbench.closedloop.plant import advance, sample_mean
 from slipbench.closedloop.plants import traction as traction_plant
 from slipbench.closedloop.scenario import Scenario
+from slipbench.closedloop.sensors import sensor_noise
 from slipbench.closedloop.traces import MetricSpec, RunSums, Traces, first_runs, within_limit
 from slipbench.design import model
 
@@ -159,8 +161,8 @@ def simulate(
         raise ValueError(msg)
     if watch is not None:
         own = sc.metric_spec(watch.P, watch.error_max)
-        if own[2:] != tuple(watch[2:]):
-            msg = f"simulate: watch {watch[2:]} differs from the scenario's {own[2:]}"
+        if own[2:5] != tuple(watch[2:5]):
+            msg = f"simulate: watch {watch[2:5]} differs from the scenario's {own[2:5]}"
             raise ValueError(msg)
     keep = n if keep is None else max(0, min(int(keep), n))
     if sc.physics is not None and sc.physics.kind == "mujoco":  # MuJoCo's loop, no kernel
@@ -169,12 +171,17 @@ def simulate(
         z = noise if noise is not None else run_noise(seed, n, N, first)
         pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
         return mujoco_plant.closed_loop(
-            sc, controller, z, pose0, seed, on_step=on_step, keep=keep, watch=watch
+            sc, controller, z, pose0, seed, on_step=on_step, keep=keep, watch=watch, first=first
         )
     lo, hi = sc.slip_bounds
     bound = float(sc.slip_error_bound)
     ctrl_s = 0.0
     law = _kernel_law(controller) if sc.engine == "compiled" else None
+    if law is not None and sc.estimator is not None:  # the kernel has no estimator (yet)
+        from slipbench.closedloop.engine_policy import estimator_note
+
+        estimator_note(sensing.name_of(sc.estimator))
+        law = None
     if law is not None:  # the kernel can run it: unless it is not compiled yet (first run)
         from slipbench.closedloop.engine_policy import choose
 
@@ -216,11 +223,16 @@ def simulate(
     cmd_all = np.empty((N, n, 2))
     wheels_all = np.empty((N, n, 2))
     motor_all = np.empty((N, n, 2))
-    extra = ()  # the traction plant's own traces
+    extra = ()  # the traction plant's and the estimator's own traces
     if grips:
         slip_true = np.empty((N, n, 2))  # the measured slip
         skid_all = np.empty((N, n))
         extra = (slip_true, skid_all)
+    estimating = sc.estimator is not None
+    if estimating:
+        bound_all = np.empty((N, n, 2))
+        extra = (*extra, bound_all)
+        sensed = sensing.start(sc.estimator, sc.sensors, n)
     clipped = np.zeros(n, dtype=np.int64)
     diverged_at = np.full(n, N + 1, dtype=np.int64)  # N + 1: never
     alive = np.ones(n, dtype=bool)
@@ -255,8 +267,11 @@ def simulate(
         p = pose[k]
         zk = z[k]
         e = model.tracking_error(sc.ref_poses[k], p + pos_std * zk[:, 0:3])
-        known = last_slip if grips else slip_true[k]
-        raw = known + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
+        if estimating:  # the estimate of sample k - 1's slip, and its bound on sample k's
+            raw, bound_all[k] = sensed.estimate, sensed.bound
+        else:
+            known = last_slip if grips else slip_true[k]
+            raw = known + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
         est = np.clip(raw, lo, hi)
         outside = est != raw
         clipped += outside[:, 0]
@@ -277,12 +292,21 @@ def simulate(
         prev = applied
         if grips:
             state = state._replace(pose=p)  # the trace's pose: NaN once a run stopped
-            state, last_slip, skid_all[k] = traction_plant.advance(
-                floor, state, applied * scale, T, substeps, lag
-            )
+            moved = traction_plant.advance_sample(floor, state, applied * scale, T, substeps, lag)
+            state, last_slip, skid_all[k] = moved.state, moved.slip, moved.skid
             nxt, motor, slip_true[k] = state.pose, state.motor, last_slip
+            if estimating:
+                truth = sensing.wheel_motion(
+                    moved.rim_distance, moved.ground_distance, nxt[:, 2] - p[:, 2], T, scale
+                )
         else:
+            if estimating:  # the rim speeds over the sample, before the lag moves on
+                rims = sample_mean(applied * scale, motor, lag, substeps)
+                truth = sensing.kinematic_motion(rims, slip_true[k], b_plant, scale)
             nxt, motor = advance(p, applied * scale, motor, slip_true[k], b_plant, T, substeps, lag)
+        if estimating:  # the sensors measure sample k; the estimate serves sample k + 1
+            noise_k = sensor_noise(seed, k, n, first)
+            sensed = sensing.advance(sc.estimator, sc.sensors, sensed, k, *truth, noise_k)
         e_next = model.tracking_error(sc.ref_poses[k + 1], nxt)
 
         e_meas[k], slip_est_all[k], u_all[k], wheels_all[k], motor_all[k] = (
@@ -326,6 +350,7 @@ def simulate(
         engine="numpy",
         lateral_skid=skid_all if grips else None,
         slip_outside=outside_range(slip_true, lo, hi) if grips else None,
+        slip_bound=bound_all if estimating else None,
     )
     if watch is not None:
         from slipbench.closedloop.metrics import trace_sums

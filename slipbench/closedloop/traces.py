@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 
 __all__ = [
     "ENGINES",
+    "ESTIMATOR_SUM_COLUMNS",
+    "ESTIMATOR_TRACE_COLUMNS",
     "LOG_COLUMNS",
     "LOG_PAIRS",
     "N_SUMS",
@@ -82,6 +84,20 @@ PHYSICS_SUM_COLUMNS = (
 )
 
 
+#: Columns of :attr:`RunSums.estimator`, the sums only a slip estimator's runs have
+#: (``simulation.estimator: ekf | interval``): its bound ``delta(k)`` on the error of the
+#: estimate the controllers got, per sample (the larger wheel's), against the design's delta*
+#: (:attr:`MetricSpec.slip_tolerance`), over the samples up to the stop.
+ESTIMATOR_SUM_COLUMNS = (
+    "bound_samples",  # samples with a finite bound
+    "bound_within",  # of them, those with delta(k) <= delta* on both wheels
+    "bound_sum",  # sum of the larger wheel's delta(k)
+    "bound_exceeded",  # samples where |i_est - i| > delta(k) on some wheel (finite slips)
+    "sq_slip_error",  # sum of (i_est - i)^2 over those samples and both wheels
+    "slip_samples",  # samples with a finite bound, estimate and slip
+)
+
+
 def sum_index(name: str) -> int:
     """The column of ``name`` in :data:`SUM_COLUMNS` (a triple ``*_e_x, *_e_y, *_e_theta``
     starts at the index of its ``_e_x`` column)."""
@@ -103,6 +119,9 @@ class MetricSpec(NamedTuple):
         T_m [s] (``iae_e_y``, ``step_time_us``).
     divergence_limit : float
         A run whose error norm exceeds this is stopped [m, rad] (:func:`within_limit`).
+    slip_tolerance : float
+        delta* [-], the slip estimate error the design tolerates: a slip estimator's bound is
+        held to it (:data:`ESTIMATOR_SUM_COLUMNS`); ``inf`` when no estimator runs.
     """
 
     P: NDArray
@@ -110,9 +129,18 @@ class MetricSpec(NamedTuple):
     max_wheel_speed: float
     sample_time: float
     divergence_limit: float
+    slip_tolerance: float = math.inf
 
     @classmethod
-    def of(cls, P, error_max, max_wheel_speed, sample_time, divergence_limit) -> MetricSpec:
+    def of(
+        cls,
+        P,
+        error_max,
+        max_wheel_speed,
+        sample_time,
+        divergence_limit,
+        slip_tolerance=math.inf,
+    ) -> MetricSpec:
         """A spec with float arrays (C order) and floats, as the kernel is compiled for."""
         return cls(
             np.array(P, dtype=float, order="C"),
@@ -120,6 +148,7 @@ class MetricSpec(NamedTuple):
             float(max_wheel_speed),
             float(sample_time),
             float(divergence_limit),
+            float(slip_tolerance),
         )
 
 
@@ -162,6 +191,9 @@ class RunSums:
     physics : (n, 2) array or None
         The sums of :data:`PHYSICS_SUM_COLUMNS` (a physical plant's runs); None for the
         kinematic plant and recorded logs.
+    estimator : (n, 6) array or None
+        The sums of :data:`ESTIMATOR_SUM_COLUMNS` (a slip estimator's runs, or a log with its
+        bound); None for the oracle.
     """
 
     values: NDArray
@@ -169,6 +201,7 @@ class RunSums:
     diverged_at: NDArray
     steps: int
     physics: NDArray | None = None
+    estimator: NDArray | None = None
 
     @property
     def runs(self) -> int:
@@ -229,6 +262,10 @@ class Traces:
     slip_outside : (n,) int array or None
         A physical plant's number of (step, wheel) measured slips outside the design range
         ``design.slip``; None for the kinematic plant.
+    slip_bound : (N, n, 2) array or None
+        A slip estimator's bound on the error of the estimate the controllers got at each
+        sample, per wheel [-] (:mod:`slipbench.closedloop.estimators.sensing`: ``delta(k)``);
+        None for the oracle.
     """
 
     t: NDArray
@@ -252,6 +289,7 @@ class Traces:
     motor: NDArray | None = None
     lateral_skid: NDArray | None = None
     slip_outside: NDArray | None = None
+    slip_bound: NDArray | None = None
 
     @property
     def steps(self) -> int:
@@ -284,6 +322,7 @@ def first_runs(tr: Traces, keep: int) -> Traces:
         "slip",
         "motor",
         "lateral_skid",
+        "slip_bound",
     )
     cut = {  # copies: a view would keep every run's traces alive
         name: np.ascontiguousarray(a[:, :keep])
@@ -332,6 +371,10 @@ TRACE_COLUMNS = [
 #: plant's has none): :attr:`Traces.lateral_skid` [m/s].
 PHYSICS_TRACE_COLUMNS = ["lateral_skid"]
 
+#: The columns a slip estimator's ``trace.csv`` has after those of the plant: its bound
+#: :attr:`Traces.slip_bound` per wheel [-] (the oracle's has none).
+ESTIMATOR_TRACE_COLUMNS = ["i_r_bound", "i_l_bound"]
+
 #: Columns a recorded log (``slipbench score``) must have: the true or best-estimate pose and
 #: the reference, one row per sample, the last row the final pose.
 LOG_COLUMNS = ("t", "x", "y", "theta", "x_ref", "y_ref", "theta_ref")
@@ -352,13 +395,19 @@ def format_number(x: float | None) -> str:
 
 def trace_columns(tr: Traces) -> list[str]:
     """The columns of ``tr``'s ``trace.csv``: :data:`TRACE_COLUMNS`, then
-    :data:`PHYSICS_TRACE_COLUMNS` for a physical plant's traces (``lateral_skid`` set)."""
-    return TRACE_COLUMNS + (PHYSICS_TRACE_COLUMNS if tr.lateral_skid is not None else [])
+    :data:`PHYSICS_TRACE_COLUMNS` for a physical plant's traces (``lateral_skid`` set), then
+    :data:`ESTIMATOR_TRACE_COLUMNS` for a slip estimator's (``slip_bound`` set)."""
+    return (
+        TRACE_COLUMNS
+        + (PHYSICS_TRACE_COLUMNS if tr.lateral_skid is not None else [])
+        + (ESTIMATOR_TRACE_COLUMNS if tr.slip_bound is not None else [])
+    )
 
 
 def trace_rows(tr: Traces, run: int = 0) -> NDArray:
     """The :func:`trace_columns` of one run as an (N + 1, 24) array (25 on a physical plant,
-    its last column the lateral skid), one row per sample.
+    its last column the lateral skid; 2 more with a slip estimator, its bound), one row per
+    sample.
 
     Row N holds the final pose (t_N, x, y, theta and the reference), so a log scored by
     ``slipbench score`` covers the same N + 1 samples of the true error as ``compare``; its
@@ -381,6 +430,7 @@ def trace_rows(tr: Traces, run: int = 0) -> NDArray:
             tr.wheels[:, run],
             (tr.wheels if tr.motor is None else tr.motor)[:, run],
             *([] if tr.lateral_skid is None else [tr.lateral_skid[:, run]]),
+            *([] if tr.slip_bound is None else [tr.slip_bound[:, run]]),
         ]
     )
     last = np.full((1, steps.shape[1]), np.nan)

@@ -53,6 +53,7 @@ __all__ = [
     "Controllers",
     "Design",
     "Encoders",
+    "EstimatorOptions",
     "Gyro",
     "ModelError",
     "Mujoco",
@@ -451,6 +452,38 @@ class Sensors(_Strict):
     speed_source: SpeedSource = Field(default_factory=SpeedSource)
 
 
+class EstimatorOptions(_Strict):
+    """The tuning of the ekf and interval slip estimators that their sensors do not give: the
+    closed loop runs it and ``slipbench export`` deploys it (one function builds both,
+    ``slipbench.export.estimatordata.estimator_data``)."""
+
+    slip_rate: NonNegative = Field(
+        0.5,
+        description="rho [1/s] of the interval estimator: the largest rate of change of each "
+        "slip it assumes (its interval grows by rho T_m a sample; 0.5: 0.05 a sample at "
+        "T_m = 0.1 s). Its guarantee holds only while the true slip changes no faster.",
+    )
+    slip_range: Pair = Field(
+        (-1.0, 1.0),
+        description="[lo, hi] [-] of the interval estimator: the a-priori range of each slip "
+        "(its interval before any measurement, and its widest), lo < hi; -1: braking, 1: a "
+        "wheel spinning in place.",
+    )
+    slip_rate_std: NonNegative = Field(
+        0.05,
+        description="q [1/sqrt(s)] of the ekf: each slip is a random walk whose variance grows "
+        "by q^2 T_m a sample (0.05: a std of 0.016 a sample at T_m = 0.1 s).",
+    )
+
+    @field_validator("slip_range")
+    @classmethod
+    def _ordered(cls, value: tuple[float, float]) -> tuple[float, float]:
+        if not value[0] < value[1]:
+            msg = f"lo < hi (an a-priori range of each slip [-]); found [{value[0]}, {value[1]}]"
+            raise ValueError(msg)
+        return value
+
+
 class Simulation(_Strict):
     """The Monte Carlo closed loop."""
 
@@ -520,6 +553,11 @@ class Simulation(_Strict):
         default_factory=Sensors,
         description="The encoders, gyro and speed source the ekf and interval estimators read.",
     )
+    estimator_options: EstimatorOptions = Field(
+        default_factory=EstimatorOptions,
+        description="The tuning of the ekf (slip_rate_std) and interval (slip_rate, "
+        "slip_range) estimators, the same for the closed loop and the export.",
+    )
 
     @model_validator(mode="after")
     def _terrain_needs_a_physical_plant(self) -> Simulation:
@@ -577,6 +615,8 @@ class Simulation(_Strict):
             del out["estimator"]
         if "sensors" in out and self.sensors == Sensors():
             del out["sensors"]
+        if "estimator_options" in out and self.estimator_options == EstimatorOptions():
+            del out["estimator_options"]
         return out
 
 

@@ -178,12 +178,23 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
         ),
         plant=plant,
         physics=physics,
+        **_estimator_of(config),
     )
     if scenario.physics is not None and scenario.physics.kind == "mujoco":
         from slipbench.closedloop.plants import mujoco as mujoco_plant
 
         mujoco_plant.check_scenario(scenario)  # MuJoCo there, the model compiles, its names
     return scenario
+
+
+def _estimator_of(config: Config) -> dict:
+    """The Scenario's ``estimator`` and ``sensors`` of ``simulation.estimator`` (none for the
+    oracle): what ``slipbench export`` deploys, built by the same function
+    (:func:`~slipbench.export.estimatordata.estimator_data`)."""
+    from slipbench.export.estimatordata import estimator_data
+
+    data = estimator_data(config)
+    return {} if data is None else {"estimator": data.params, "sensors": data.sensors}
 
 
 def physics_of(config: Config) -> Physics | None:

@@ -29,8 +29,6 @@ __all__ = [
     "EXPORTED",
     "PARAMETER_UNITS",
     "SENSOR_UNITS",
-    "SLIP_RATE",
-    "SLIP_RATE_STD",
     "EstimatorData",
     "check_exportable",
     "estimator_data",
@@ -43,13 +41,6 @@ ESTIMATOR_SCHEMA = "slipbench.estimator/1"
 
 #: The estimators that run on a robot, by ``simulation.estimator`` name.
 EXPORTED: dict[str, type] = {"ekf": EkfParams, "interval": IntervalParams}
-
-#: rho [1/s] of the exported ``interval`` estimator: the largest rate of change of each slip it
-#: assumes (0.05 a sample at T_m = 0.1 s).  The config has no key for it yet.
-SLIP_RATE = 0.5
-#: q [1/sqrt(s)] of the exported ``ekf``: the density of the slips' random walk (a std of
-#: 0.016 a sample at T_m = 0.1 s).  The config has no key for it yet.
-SLIP_RATE_STD = 0.05
 
 #: The unit of every estimator parameter (both estimators' fields).
 PARAMETER_UNITS = {
@@ -202,24 +193,28 @@ def sensors_of(config) -> Sensors:
     )
 
 
-def estimator_data(
-    config, *, slip_rate: float = SLIP_RATE, slip_rate_std: float = SLIP_RATE_STD
-) -> EstimatorData | None:
+def estimator_data(config) -> EstimatorData | None:
     """The estimator a config's ``simulation.estimator`` names, matched to its sensors
     (``from_sensors``), or None for the oracle (nothing to export).
 
-    ``slip_rate`` is the ``interval``'s rho [1/s], ``slip_rate_std`` the ``ekf``'s q
-    [1/sqrt(s)]; the other parameters are the estimators' defaults.
+    The closed loop runs what this returns and the export deploys it: one tuning.  The
+    ``interval``'s rho [1/s] and a-priori range are ``simulation.estimator_options.slip_rate``
+    and ``.slip_range``, the ``ekf``'s q [1/sqrt(s)] is ``.slip_rate_std``; the other
+    parameters are the estimators' defaults.
     """
     name = config.simulation.estimator
     if name == "oracle":
         return None
     sensors = sensors_of(config)
     b = config.robot.wheel_base
+    opts = config.simulation.estimator_options
     if check_exportable(name) == "ekf":
-        params = EkfParams.from_sensors(sensors, b, slip_rate_std=slip_rate_std)
+        params = EkfParams.from_sensors(sensors, b, slip_rate_std=opts.slip_rate_std)
     else:
-        params = IntervalParams.from_sensors(sensors, b, slip_rate=slip_rate)
+        lo, hi = (float(v) for v in opts.slip_range)
+        params = IntervalParams.from_sensors(
+            sensors, b, slip_rate=opts.slip_rate, slip_range=(lo, hi)
+        )
     return EstimatorData(params, sensors)
 
 

@@ -22,8 +22,6 @@ from slipbench.errors import ArtifactError, UsageError
 from slipbench.export import LawData, export_law
 from slipbench.export.estimatordata import (
     ESTIMATOR_SCHEMA,
-    SLIP_RATE,
-    SLIP_RATE_STD,
     EstimatorData,
     check_exportable,
     estimator_data,
@@ -106,7 +104,7 @@ def test_the_config_names_the_estimator_and_its_sensors():
     assert s.speed_source == sn.SpeedSource(10.0, 2, 0.02, 0.05, 0.0)
     assert s.sample_time == 0.1
     assert est.name == "interval"
-    assert est.params == IntervalParams.from_sensors(s, 0.5, slip_rate=SLIP_RATE)
+    assert est.params == IntervalParams.from_sensors(s, 0.5, slip_rate=0.5)  # the default rho
     assert est.params.gyro_error == pytest.approx(0.007, rel=1e-12)  # |bias| + bound
     assert est.params.latency == 2
 
@@ -115,8 +113,19 @@ def test_the_config_names_the_estimator_and_its_sensors():
     assert est.name == "ekf"
     assert est.sensors.encoders.wheel_radius == 0.08
     assert math.isinf(est.sensors.gyro.noise_bound)  # absent: unbounded
-    assert est.params == EkfParams.from_sensors(est.sensors, 0.5, slip_rate_std=SLIP_RATE_STD)
+    assert est.params == EkfParams.from_sensors(est.sensors, 0.5, slip_rate_std=0.05)
     assert sensors_of(cfg) == est.sensors
+
+
+def test_the_estimator_options_tune_what_is_exported():
+    opts = "simulation.estimator_options={slip_rate: 0.2, slip_range: [-0.5, 0.9]}"
+    est = estimator_data(_config("simulation.estimator=interval", *BOUNDS, opts))
+    assert est.params.slip_rate == 0.2
+    assert est.params.slip_range == (-0.5, 0.9)
+    est = estimator_data(
+        _config("simulation.estimator=ekf", "simulation.estimator_options.slip_rate_std=0.01")
+    )
+    assert est.params.slip_rate_std == 0.01
 
 
 @pytest.mark.parametrize("name", ["ekf", "interval"])

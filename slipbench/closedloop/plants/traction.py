@@ -102,8 +102,10 @@ __all__ = [
     "MIN_RIM_DISTANCE",
     "TRACTION_SUBSTEPS",
     "Motion",
+    "Sample",
     "Traction",
     "advance",
+    "advance_sample",
     "measured_slip",
     "start",
 ]
@@ -218,6 +220,30 @@ def measured_slip(ground_distance: NDArray, rim_distance: NDArray) -> NDArray:
     return np.where(defined, 1.0 - ground_distance / np.where(defined, rim_distance, 1.0), 0.0)
 
 
+class Sample(NamedTuple):
+    """What one sample of the traction plant did (:func:`advance_sample`), n runs.
+
+    Attributes
+    ----------
+    state : Motion
+        The state at the end of the sample.
+    slip : (n, 2) array
+        The measured slip [-] (the module docstring's rule).
+    skid : (n,) array
+        The lateral skid over the sample [m/s].
+    rim_distance, ground_distance : (n, 2) arrays
+        Each wheel's rim distance and its contact point's ground distance along the wheel's
+        heading over the sample [m] (what the slip is measured from; a robot's encoders and
+        its gyro and speed source see them).
+    """
+
+    state: Motion
+    slip: NDArray
+    skid: NDArray
+    rim_distance: NDArray
+    ground_distance: NDArray
+
+
 def advance(
     plant: Traction,
     state: Motion,
@@ -226,6 +252,19 @@ def advance(
     substeps: int,
     lag: tuple[float, float] | None,
 ) -> tuple[Motion, NDArray, NDArray]:
+    """``(state, slip, skid)`` of :func:`advance_sample`: one sample of the traction plant."""
+    out = advance_sample(plant, state, target, sample_time, substeps, lag)
+    return out.state, out.slip, out.skid
+
+
+def advance_sample(
+    plant: Traction,
+    state: Motion,
+    target: NDArray,
+    sample_time: float,
+    substeps: int,
+    lag: tuple[float, float] | None,
+) -> Sample:
     """One sample of the traction plant from the motor target on, for every run at once.
 
     Parameters
@@ -244,9 +283,10 @@ def advance(
 
     Returns
     -------
-    (Motion, slip, skid)
-        The state at the end of the sample, the measured slip (n, 2) [-] and the lateral
-        skid (n,) [m/s] over the sample (the module docstring's rules).
+    Sample
+        The state at the end of the sample, the measured slip (n, 2) [-], the lateral skid
+        (n,) [m/s] and the rim and ground distances (n, 2) [m] over the sample (the module
+        docstring's rules).
     """
     pose, ground, w, motor = state
     b, m, big_n = plant.wheel_base, plant.mass, plant.load
@@ -294,7 +334,7 @@ def advance(
         ground_dist = ground_dist + ground * h
         skid = skid + np.abs(w)
     slip = measured_slip(ground_dist, rim_dist)
-    return Motion(pose, ground, w, motor), slip, skid / substeps
+    return Sample(Motion(pose, ground, w, motor), slip, skid / substeps, rim_dist, ground_dist)
 
 
 def glide(pose: NDArray, u: NDArray, w: NDArray, yaw: NDArray, h: float) -> NDArray:
