@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop.traces import (
+    ESTIMATOR_SUM_COLUMNS,
     SUM_COLUMNS,
     MetricSpec,
     RunSums,
@@ -28,11 +29,14 @@ from slipbench.closedloop.traces import (
 )
 
 __all__ = [
+    "ESTIMATOR_METRICS",
     "METRICS",
     "PHYSICS_METRICS",
     "RUN_SHARES",
     "TIMING_METRICS",
     "Summary",
+    "estimator_metrics",
+    "estimator_sums",
     "metrics_from_sums",
     "per_run_metrics",
     "summarize",
@@ -87,6 +91,34 @@ PHYSICS_METRICS: dict[str, tuple[str, str]] = {
     "lateral_skid_max": (
         "m/s",
         "largest sideways skid speed of the axle's centre over a sample (the model (3) has none)",
+    ),
+}
+
+#: Metrics of a slip estimator's runs only (``simulation.estimator: ekf | interval``, or a log
+#: with its bound ``i_r_bound, i_l_bound``): the certificate's assumption ``|i - i_hat| <=
+#: delta*`` against the estimator's bound ``delta(k)``.  They follow the others in a table of
+#: such runs, and are absent for the oracle (its tables are as they were).
+ESTIMATOR_METRICS: dict[str, tuple[str, str]] = {
+    "slip_bound_within_tolerance_fraction": (
+        "-",
+        "share of the samples whose slip estimate bound delta(k) is <= delta* on both wheels "
+        "(delta*: the slip estimate error the design tolerates, slip_error_tolerated): where the "
+        "certificate's assumption held (interval: guaranteed bound; ekf: 3 sigma, not "
+        "guaranteed)",
+    ),
+    "slip_bound_mean": (
+        "-",
+        "mean over the samples of the slip estimate bound delta(k) (the larger wheel's)",
+    ),
+    "slip_bound_exceeded_fraction": (
+        "-",
+        "share of the samples whose slip estimate error |i_est - i| exceeded delta(k) on some "
+        "wheel (the bound failed)",
+    ),
+    "slip_error_rms": (
+        "-",
+        "RMS of i_est - i over the samples and both wheels: the slip estimate error the "
+        "controllers got (after the design-box clip)",
     ),
 }
 
@@ -152,12 +184,41 @@ def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
         skid = traces.lateral_skid
         skid_max = np.max(np.where(np.isnan(skid), -np.inf, skid), axis=0)
         physics = np.column_stack([traces.slip_outside, skid_max]).astype(float)
-    return RunSums(values, traces.slip_clipped, traces.diverged_at, traces.steps, physics)
+    estimator = None
+    if traces.slip_bound is not None:
+        estimator = estimator_sums(traces, spec.slip_tolerance)
+    return RunSums(
+        values, traces.slip_clipped, traces.diverged_at, traces.steps, physics, estimator
+    )
+
+
+def estimator_sums(traces: Traces, tolerance: float) -> NDArray:
+    """The (n, 6) sums of :data:`~slipbench.closedloop.traces.ESTIMATOR_SUM_COLUMNS` of
+    traces with a slip bound (``traces.slip_bound``), against delta* = ``tolerance`` [-]."""
+    bound = traces.slip_bound  # (N, n, 2); NaN after a stop
+    finite = np.isfinite(bound).all(axis=-1)  # (N, n)
+    err = traces.slip_est - traces.slip
+    scored = finite & np.isfinite(err).all(axis=-1)
+    with np.errstate(invalid="ignore"):
+        wide = np.where(finite, bound.max(axis=-1), 0.0)
+        within = finite & (bound <= tolerance).all(axis=-1)
+        exceeded = scored & (np.abs(err) > bound).any(axis=-1)
+        sq = np.where(scored[..., None], err * err, 0.0).sum(axis=(0, 2))
+    columns = {
+        "bound_samples": finite.sum(axis=0),
+        "bound_within": within.sum(axis=0),
+        "bound_sum": wide.sum(axis=0),
+        "bound_exceeded": exceeded.sum(axis=0),
+        "sq_slip_error": sq,
+        "slip_samples": scored.sum(axis=0),
+    }
+    return np.column_stack([columns[c] for c in ESTIMATOR_SUM_COLUMNS]).astype(float)
 
 
 def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) -> dict[str, NDArray]:
     """Every metric of :data:`METRICS` for each run from its sums, and those of
-    :data:`PHYSICS_METRICS` when the sums have them; values are (n,) arrays.
+    :data:`PHYSICS_METRICS` and :data:`ESTIMATOR_METRICS` when the sums have them; values are
+    (n,) arrays.
 
     ``controller_s`` [s] is the wall time of the controller calls of all runs (``step_time_us``).
     """
@@ -195,7 +256,23 @@ def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) ->
         if sums.physics is not None:
             out["slip_outside_range_fraction"] = sums.physics[:, 0] / (2 * n_cmd)
             out["lateral_skid_max"] = sums.physics[:, 1]
+        if sums.estimator is not None:
+            out.update(estimator_metrics(sums.estimator))
     return out
+
+
+def estimator_metrics(sums: NDArray) -> dict[str, NDArray]:
+    """:data:`ESTIMATOR_METRICS` of each run from its (n, 6) estimator sums (NaN for a run
+    without a sample)."""
+    e = {name: sums[:, i] for i, name in enumerate(ESTIMATOR_SUM_COLUMNS)}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        samples, scored = e["bound_samples"], e["slip_samples"]
+        return {
+            "slip_bound_within_tolerance_fraction": e["bound_within"] / samples,
+            "slip_bound_mean": e["bound_sum"] / samples,
+            "slip_bound_exceeded_fraction": e["bound_exceeded"] / scored,
+            "slip_error_rms": np.sqrt(e["sq_slip_error"] / (2 * scored)),
+        }
 
 
 def per_run_metrics(traces: Traces, spec: MetricSpec) -> dict[str, NDArray]:

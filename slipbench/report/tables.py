@@ -16,7 +16,7 @@ from collections.abc import Iterator, Mapping
 
 from numpy.typing import NDArray
 
-from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS, Summary
+from slipbench.closedloop.metrics import ESTIMATOR_METRICS, METRICS, PHYSICS_METRICS, Summary
 from slipbench.closedloop.traces import format_number as _num
 from slipbench.io import json_text
 
@@ -43,15 +43,18 @@ LABEL = (
 
 
 #: Unit and description of every metric a table may show.
-_UNITS = {**METRICS, **PHYSICS_METRICS}
+_UNITS = {**METRICS, **PHYSICS_METRICS, **ESTIMATOR_METRICS}
 
 
 def metric_names(tables: Mapping[str, Mapping]) -> tuple[str, ...]:
     """The rows of a table of ``tables`` (per controller, metric -> anything): every metric of
     :data:`~slipbench.closedloop.metrics.METRICS`, then those of
     :data:`~slipbench.closedloop.metrics.PHYSICS_METRICS` some controller has (a physical
-    plant's runs); the kinematic plant's tables are as they were."""
-    extra = [m for m in PHYSICS_METRICS if any(m in t for t in tables.values())]
+    plant's runs), then those of :data:`~slipbench.closedloop.metrics.ESTIMATOR_METRICS` (a
+    slip estimator's); the kinematic plant's and the oracle's tables are as they were."""
+    extra = [
+        m for m in (*PHYSICS_METRICS, *ESTIMATOR_METRICS) if any(m in t for t in tables.values())
+    ]
     return (*METRICS, *extra)
 
 

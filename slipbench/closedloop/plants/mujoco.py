@@ -55,13 +55,16 @@ import os
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.closedloop.estimators import sensing
 from slipbench.closedloop.plants import mjcf
 from slipbench.closedloop.plants.body import Physics
 from slipbench.closedloop.scenario import Scenario
+from slipbench.closedloop.sensors import sensor_noise
 from slipbench.closedloop.traces import MetricSpec, Traces, first_runs, within_limit
 from slipbench.design import model as kinematics
 from slipbench.errors import ConfigError
@@ -76,8 +79,10 @@ __all__ = [
     "check_scenario",
     "closed_loop",
     "load_mujoco",
+    "SampleMotion",
     "measure_sample",
     "rolling_torque",
+    "sample_motion",
 ]
 
 #: ``Traces.engine`` of this plant.
@@ -346,10 +351,33 @@ def _hub_paths(robot: MujocoRobot, qpos: NDArray) -> tuple[NDArray, NDArray]:
     return hubs, np.arctan2(ax[..., 1], ax[..., 0])
 
 
+class SampleMotion(NamedTuple):
+    """What a sample's physics steps did (:func:`sample_motion`), m runs.
+
+    Attributes
+    ----------
+    slip, skid, xy, turn
+        As :func:`measure_sample` returns them.
+    encoder_distance : (m, 2) array
+        ``r`` times each wheel joint's angle change over the sample [m]: what the wheel's
+        encoder counts (the joint's angle, relative to the chassis).
+    ground_distance : (m, 2) array
+        Each hub's ground distance along the heading over the sample [m].
+    """
+
+    slip: NDArray
+    skid: NDArray
+    xy: NDArray
+    turn: NDArray
+    encoder_distance: NDArray
+    ground_distance: NDArray
+
+
 def measure_sample(
     robot: MujocoRobot, states: NDArray, sample_time: float
 ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    """What a sample's physics steps did: the measured slip, the lateral skid, and the pose.
+    """What a sample's physics steps did: the measured slip, the lateral skid, and the pose
+    (the first four of :func:`sample_motion`).
 
     Parameters
     ----------
@@ -375,6 +403,13 @@ def measure_sample(
     dtheta : (m,) array
         The heading's change over the sample [rad] (the sum of the steps' wrapped changes).
     """
+    return tuple(sample_motion(robot, states, sample_time)[:4])
+
+
+def sample_motion(robot: MujocoRobot, states: NDArray, sample_time: float) -> SampleMotion:
+    """:func:`measure_sample`'s slip, skid, axle centre and heading change, and what the
+    robot's own sensors see of the sample: the wheels' encoder distances and the hubs'
+    ground distances (:class:`SampleMotion`)."""
     nq = robot.model.nq
     qpos, qvel = states[..., 1 : 1 + nq], states[..., 1 + nq : 1 + nq + robot.model.nv]
     hubs, heading = _hub_paths(robot, qpos)  # (m, S+1, 2, 3), (m, S+1)
@@ -388,14 +423,16 @@ def measure_sample(
     # MuJoCo integrates positions with the step's new velocity: the chassis turned by h omega_j
     # (body frame) over step j, of which omega_j . axle about each axle
     spin = qvel[:, 1:, d + 3 : d + 6] @ robot.axles.T  # (m, S, 2)
-    rotation = qpos[:, -1, w] - qpos[:, 0, w] + robot.timestep * spin.sum(axis=1)
+    turned = qpos[:, -1, w] - qpos[:, 0, w]
+    rotation = turned + robot.timestep * spin.sum(axis=1)
     rim = robot.wheel_radius * rotation
     defined = np.abs(rim) >= MIN_RIM_DISTANCE
     slip = np.where(defined, 1.0 - ground / np.where(defined, rim, 1.0), 0.0)
     axle = move.mean(axis=2)  # (m, S, 2): the axle centre's steps
     skid = np.abs(-axle[..., 0] * s + axle[..., 1] * c).sum(axis=1) / sample_time
     xy = hubs[:, -1, :, :2].mean(axis=1)
-    return slip, skid, xy, turn.sum(axis=1)
+    encoder = robot.wheel_radius * turned
+    return SampleMotion(slip, skid, xy, turn.sum(axis=1), encoder, ground)
 
 
 #: Rim speed [m/s] below which the rolling resistance torque falls linearly to 0 (a dry
@@ -476,6 +513,7 @@ def closed_loop(
     on_step=None,
     keep: int | None = None,
     watch: MetricSpec | None = None,
+    first: int = 0,
 ) -> Traces:
     """The closed loops of ``controller`` on the MuJoCo plant of ``sc``, one per run of
     ``noise``.
@@ -492,9 +530,11 @@ def closed_loop(
     pose0 : (3,) array
         The initial pose [m, m, rad] (:func:`~slipbench.closedloop.simulate.initial_pose`).
     seed : int
-        Recorded in the traces.
-    on_step, keep, watch
-        As :func:`~slipbench.closedloop.simulate.simulate`'s (checked there).
+        Recorded in the traces, and the root of the sensors' noise with a slip estimator
+        (``sc.estimator``).
+    on_step, keep, watch, first
+        As :func:`~slipbench.closedloop.simulate.simulate`'s (checked there); ``first`` is the
+        index of the first run (the sensors' noise is that of runs ``first ..``).
 
     Returns
     -------
@@ -541,6 +581,11 @@ def closed_loop(
     prev = np.broadcast_to(np.clip(sc.ref_wheels[0], 0.0, vmax), (n, 2)).copy()
     lag = np.broadcast_to(rims0, (n, 2)).copy()  # the servo target's lag state [m/s]
     measured = np.zeros((n, 2))  # the slip measured over the previous sample
+    estimating = sc.estimator is not None
+    if estimating:  # the robot's sensors and slip estimator, every run (a stopped one at rest)
+        sensed = sensing.start(sc.estimator, sc.sensors, n)
+        bound_all = np.full((N, n, 2), nan)
+        encoder_d, ground_d, turned = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
     pose[0] = pose0
     e_true[0] = kinematics.tracking_error(sc.ref_poses[0], pose[0])
     alive = within_limit(e_true[0, :, 0], e_true[0, :, 1], e_true[0, :, 2], limit)
@@ -564,7 +609,11 @@ def closed_loop(
             zk = noise[k, live]
             p = pose[k, live]
             e = kinematics.tracking_error(sc.ref_poses[k], p + pos_std * zk[:, 0:3])
-            raw = measured[live] + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
+            if estimating:  # the estimate of sample k - 1's slip, its bound on sample k's
+                raw = sensed.estimate[live]
+                bound_all[k, live] = sensed.bound[live]
+            else:
+                raw = measured[live] + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
             est = np.clip(raw, lo, hi)
             clipped[live] += (est != raw).sum(axis=1)
             t0 = time.perf_counter()
@@ -597,7 +646,15 @@ def closed_loop(
                 model, datas, state[live], run_ctrl, nstep=S, control_spec=int(spec)
             )
             path = np.concatenate([state[live, None], states], axis=1)
-            slip, skid, xy, turn = measure_sample(robot, path, T)
+            moved = sample_motion(robot, path, T)
+            slip, skid, xy, turn = moved.slip, moved.skid, moved.xy, moved.turn
+            if estimating:  # the sensors measure sample k; the estimate serves sample k + 1
+                encoder_d[:], ground_d[:], turned[:] = 0.0, 0.0, 0.0
+                encoder_d[live], ground_d[live] = moved.encoder_distance, moved.ground_distance
+                turned[live] = turn
+                truth = sensing.wheel_motion(encoder_d, ground_d, turned, T, scale)
+                noise_k = sensor_noise(seed, k, n, first)
+                sensed = sensing.advance(sc.estimator, sc.sensors, sensed, k, *truth, noise_k)
             state[live] = states[:, -1]
             nxt = np.column_stack([xy, p[:, 2] + turn])
             e_next = kinematics.tracking_error(sc.ref_poses[k + 1], nxt)
@@ -634,6 +691,7 @@ def closed_loop(
         engine=ENGINE,
         lateral_skid=skid_all,
         slip_outside=outside,
+        slip_bound=bound_all if estimating else None,
     )
     if watch is not None:
         from slipbench.closedloop.metrics import trace_sums
