@@ -122,10 +122,12 @@ def _run(cfg, source, names, gains, out: _Outputs, *, mc, executor=None, log=Non
     from contextlib import nullcontext
 
     common.QUIET_STDOUT = out.json
-    # run 0 draws the figures and is trace.csv; a bag holds the first KEEP_TRACES runs
-    record = api.Record(traces=1 if out.bag is None else api.KEEP_TRACES, bands=out.plots)
     with api.figure_pool() if out.plots else nullcontext() as pool:
         prep = api.prepare(cfg, names, source=str(source))  # bad input fails here, before any write
+        # run 0 draws the figures and is trace.csv; a bag holds the first KEEP_TRACES runs, and
+        # so many give a slip estimator's advice
+        many = out.bag is not None or prep.scenario.estimator is not None
+        record = api.Record(traces=api.KEEP_TRACES if many else 1, bands=out.plots)
         # fails here, before any solve, if --out is unwritable
         with staged_output(out.out_dir) as stage:
             steps = prep.scenario.steps * len(prep.controllers)
@@ -180,6 +182,9 @@ def _print(result, prep, out: _Outputs, written, title, elapsed: float) -> None:
     common.warn(*warnings, *result.clip_warnings(), *result.log_warnings)
     echo(result.table(title).rstrip())
     echo()
+    advice = result.bound_advice()
+    if advice is not None:
+        echo(advice.line())
     n_ctrl = len(result.summaries) - len(result.logs)
     echo(
         f"simulated {result.runs} runs x {n_ctrl} controllers in {elapsed:.2f} s "

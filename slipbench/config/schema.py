@@ -413,9 +413,10 @@ class Gyro(_Strict):
     )
     noise_std: NonNegative = Field(0.002, description="sigma_g [rad/s]: white noise of a sample.")
     noise_bound: NonNegative | None = Field(
-        None,
-        description="Largest |noise| of a sample [rad/s] (the Gaussian is clipped to it); "
-        "absent: unbounded. The interval estimator needs it.",
+        0.006,
+        description="Largest |noise| of a sample [rad/s] (the Gaussian is clipped to it; "
+        "0.006: 3 times the default noise_std); null: unbounded, which the interval "
+        "estimator refuses.",
     )
     bias: Number = Field(0.0, description="beta [rad/s]: the constant offset of every sample.")
 
@@ -433,9 +434,10 @@ class SpeedSource(_Strict):
     )
     noise_std: NonNegative = Field(0.02, description="sigma_v [m/s]: white noise of a sample.")
     noise_bound: NonNegative | None = Field(
-        None,
-        description="Largest |noise| of a sample [m/s]; absent: unbounded. The interval "
-        "estimator needs it.",
+        0.05,
+        description="Largest |noise| of a sample [m/s] (the Gaussian is clipped to it; 0.05: "
+        "2.5 times the default noise_std); null: unbounded, which the interval estimator "
+        "refuses.",
     )
     dropout: Probability = Field(
         0.0,

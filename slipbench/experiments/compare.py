@@ -135,8 +135,33 @@ class CompareResult:
         """The Markdown table ``compare`` prints (metrics as rows, controllers as columns)."""
         from slipbench.report.tables import metrics_markdown, plant_line
 
-        plant = plant_line(self.scenario.physics)
-        return metrics_markdown(self.summaries, title or self.title, plant)
+        heads = [plant_line(self.scenario.physics), *self.estimator_lines()]
+        head = "\n\n".join(h for h in heads if h is not None) or None
+        return metrics_markdown(self.summaries, title or self.title, head)
+
+    @property
+    def slip_tolerance(self) -> float:
+        """delta* [-] the estimator's bound was held to (the design's
+        ``slip_error_tolerated``); ``inf`` for the oracle."""
+        if self.scenario.estimator is None:
+            return float("inf")
+        return float(self.gains.slip_error_tolerated)
+
+    def estimator_lines(self) -> tuple[str, ...]:
+        """The line naming the slip estimator that ran and its bound (none for the oracle);
+        see ``slipbench.experiments.estimate_bound``."""
+        from slipbench.experiments.estimate_bound import estimator_lines
+
+        return estimator_lines(self.scenario, self.slip_tolerance)
+
+    def bound_advice(self):
+        """A ``design.slip_estimate_error`` from the estimator's bound over the runs kept
+        (:class:`~slipbench.experiments.estimate_bound.BoundAdvice`), None for the oracle."""
+        from slipbench.experiments.estimate_bound import advise_bound
+
+        if self.scenario.estimator is None:
+            return None
+        return advise_bound(self.traces, self.slip_tolerance, self.prepared.spec.slip_bounds)
 
     def _repr_markdown_(self) -> str:
         return self.table()
@@ -216,6 +241,7 @@ class CompareResult:
         g = self.gains
         return {
             **plant_meta(self.scenario.physics),
+            **self._estimator_meta(),
             "logs": dict(self.logs),
             "left_out": dict(self.left_out),
             "slip_clip_warnings": list(self.clip_warnings()),
@@ -232,6 +258,27 @@ class CompareResult:
                 "status": g.status,
                 "certificate_passed": bool(g.certificate.passed),
             },
+        }
+
+    def _estimator_meta(self) -> dict:
+        """What ``metrics.json`` records of a slip estimator (empty for the oracle)."""
+        import dataclasses
+
+        from slipbench.closedloop.estimators.sensing import GUARANTEED, name_of
+
+        est = self.scenario.estimator
+        if est is None:
+            return {}
+        advice = self.bound_advice()
+        name = name_of(est)
+        return {
+            "estimator": {
+                "name": name,
+                "parameters": dataclasses.asdict(est),
+                "bound_guaranteed": GUARANTEED[name],
+                "slip_tolerance": self.slip_tolerance,
+                "advice": None if advice is None else {**vars(advice), "line": advice.line()},
+            }
         }
 
     def write(
@@ -376,9 +423,11 @@ def simulate_chunk(
     in memory at a time.  ``keep``: the simulation records the traces of the first ``keep``
     runs only (default: all; every run is scored either way).
     """
+    from slipbench.experiments.estimate_bound import watch_of
+
     sc = prep.scenario
     context = LawContext.from_gains(gains)
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    watch = watch_of(prep, gains)
     traces, per_run = {}, {}
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)

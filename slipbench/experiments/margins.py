@@ -574,10 +574,11 @@ def _evaluate_points(prep: Prepared, gains: CertifiedGains, points, noise, metri
     from slipbench.closedloop.controllers.base import LawContext
     from slipbench.closedloop.metrics import per_run_metrics
     from slipbench.closedloop.simulate import simulate
+    from slipbench.experiments.estimate_bound import watch_of
 
     sc = prep.scenario
     context = LawContext.from_gains(gains)
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    watch = watch_of(prep, gains)
     made: dict[str, Any] = {}
     out = []
     for name, plant in points:

@@ -22,9 +22,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.metrics import METRICS, Summary, metrics_from_sums, trace_sums
+from slipbench.closedloop.metrics import (
+    ESTIMATOR_METRICS,
+    METRICS,
+    Summary,
+    metrics_from_sums,
+    trace_sums,
+)
 from slipbench.closedloop.recorded import Table, check_finite
 from slipbench.closedloop.traces import (
+    ESTIMATOR_TRACE_COLUMNS,
     LOG_COLUMNS,
     LOG_PAIRS,
     MetricSpec,
@@ -34,6 +41,7 @@ from slipbench.closedloop.traces import (
 from slipbench.design import model
 
 __all__ = [
+    "BOUND_COLUMNS",
     "JUMP_FACTOR",
     "LOG_COLUMNS",
     "NEEDS",
@@ -57,6 +65,11 @@ NEEDS: dict[str, tuple[str, ...] | None] = {
     "slip_clip_fraction": None,
     "step_time_us": None,
 }
+#: The columns of a slip estimator's bound (a ``trace.csv`` of ``simulation.estimator: ekf |
+#: interval``): with them and the slips, the log also scores :data:`ESTIMATOR_METRICS`.
+BOUND_COLUMNS = tuple(ESTIMATOR_TRACE_COLUMNS)
+for _name in ESTIMATOR_METRICS:
+    NEEDS[_name] = ("i_r", "i_l", "i_r_est", "i_l_est", *BOUND_COLUMNS)
 
 
 #: A log's median time step may differ from the config's sample_time by this share (relative)
@@ -154,7 +167,9 @@ def _pair(table: Table, names: tuple[str, str], n: int) -> NDArray:
 
 
 def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
-    """Every metric of :data:`METRICS` for the logged run; None where not available.
+    """Every metric of :data:`METRICS` for the logged run; None where not available.  A log
+    with a slip estimator's bound (:data:`BOUND_COLUMNS`) also has
+    :data:`~slipbench.closedloop.metrics.ESTIMATOR_METRICS` (against ``spec.slip_tolerance``).
 
     Parameters
     ----------
@@ -192,10 +207,12 @@ def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
         controller_s=float("nan"),
         controller="log",
         seed=0,
+        slip_bound=_pair(table, BOUND_COLUMNS, N) if table.has(*BOUND_COLUMNS) else None,
     )
     after = np.arange(N) >= diverged_at  # inputs after the stop do not count either
-    for arr in (tr.u, tr.cmd, tr.wheels, tr.slip_est):
-        arr[after] = np.nan
+    for arr in (tr.u, tr.cmd, tr.wheels, tr.slip_est, tr.slip_bound):
+        if arr is not None:
+            arr[after] = np.nan
     sums = trace_sums(tr, spec)
     dt = np.diff(t)
     T = float(np.median(dt))
@@ -204,7 +221,8 @@ def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
     ey = np.abs(e[:-1, 1])
     values["iae_e_y"] = np.array([np.nansum(ey * dt)])
     out: dict[str, float | None] = {}
-    for name in METRICS:
+    names = (*METRICS, *(ESTIMATOR_METRICS if tr.slip_bound is not None else ()))
+    for name in names:
         needs = NEEDS.get(name, ())
         available = needs is not None and table.has(*needs)
         out[name] = float(values[name][0]) if available else None
@@ -225,7 +243,11 @@ def score_prepared(prep, gains, table: Table) -> dict[str, float | None]:
     """:func:`score_log` with the state box, v^M and divergence limit of a prepared experiment
     and the ellipsoid of its certified ``gains``."""
     spec, limit = prep.spec, prep.config.simulation.divergence_limit
-    metric = MetricSpec.of(gains.P, spec.error_max, spec.max_wheel_speed, spec.sample_time, limit)
+    bound = table.has(*BOUND_COLUMNS)  # an estimator's bound, held to the design's delta*
+    tolerance = float(gains.slip_error_tolerated) if bound else math.inf
+    metric = MetricSpec.of(
+        gains.P, spec.error_max, spec.max_wheel_speed, spec.sample_time, limit, tolerance
+    )
     return score_log(table, metric)
 
 
@@ -304,7 +326,10 @@ class ScoreResult:
             "label": self.label,
             "config": self.config,
             "mu": self.mu,
-            "units": {k: u for k, (u, _) in METRICS.items()},
+            "units": {
+                **{k: u for k, (u, _) in METRICS.items()},
+                **{k: u for k, (u, _) in ESTIMATOR_METRICS.items() if k in self.values},
+            },
             "metrics": {
                 k: (None if v is None or math.isnan(v) else v) for k, v in self.values.items()
             },

@@ -157,7 +157,7 @@ def _slip_rows(prefix: str, slip) -> list[tuple[str, str]]:
 
 def compare_report(result, figures: Sequence[Path], command: str) -> str:
     """The HTML of a :class:`~slipbench.experiments.compare.CompareResult`."""
-    from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS
+    from slipbench.closedloop.metrics import ESTIMATOR_METRICS, METRICS, PHYSICS_METRICS
     from slipbench.config import dump_yaml
     from slipbench.design.certificate import FIGURES
     from slipbench.design.tolerance import SCOPE
@@ -187,7 +187,7 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
     if fixed is not None and fixed.certified:
         cert_rows += _slip_rows("lmi_fixed: ", fixed.slip)
     ctrls = list(result.summaries)
-    units = {**METRICS, **PHYSICS_METRICS}
+    units = {**METRICS, **PHYSICS_METRICS, **ESTIMATOR_METRICS}
     metric_rows = [
         (
             f"{m} [{units[m][0]}]",
@@ -195,8 +195,8 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
         )
         for m in metric_names(result.summaries)
     ]
-    plant = plant_line(result.scenario.physics)
-    plant_html = "" if plant is None else f"<p><strong>{escape(plant)}</strong></p>"
+    heads = [plant_line(result.scenario.physics), *result.estimator_lines()]
+    plant_html = "".join(f"<p><strong>{escape(h)}</strong></p>" for h in heads if h is not None)
     notes = []
     warning = result.initial_error_warning()
     if warning:
@@ -204,6 +204,9 @@ def compare_report(result, figures: Sequence[Path], command: str) -> str:
     notes += [f"{k} left out: {v}" for k, v in result.left_out.items()]
     notes += result.clip_warnings()
     notes += [f"{k}: recorded run {v} (one run, no interval)" for k, v in result.logs.items()]
+    advice = result.bound_advice()
+    if advice is not None:
+        notes.append(advice.line())
     claims = paper_claims(result.summaries)
     if prep.name == "paper" and claims:
         rows = "".join(

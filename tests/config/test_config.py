@@ -269,13 +269,39 @@ def test_physics_keys_absent_leave_every_dump_and_hash_as_before():
         ),
         ("simulation.sensors.lidar={rate: 10}", "simulation.sensors.lidar: unknown key"),
         (
-            "simulation.estimator=interval",
+            "simulation={estimator: interval, sensors: {gyro: {noise_bound: null}}}",
             "simulation.sensors.gyro.noise_bound: expected a bound [rad/s] for "
             "simulation.estimator: interval",
         ),
         (
-            "simulation={estimator: interval, sensors: {gyro: {noise_bound: 0.01}}}",
+            "simulation={estimator: interval, sensors: {speed_source: {noise_bound: null}}}",
             "simulation.sensors.speed_source.noise_bound: expected a bound [m/s]",
+        ),
+        (
+            "simulation.estimator_options.slip_rate=-0.1",
+            "simulation.estimator_options.slip_rate: expected greater than or equal to 0; "
+            "found -0.1",
+        ),
+        (
+            "simulation.estimator_options.slip_rate=.inf",
+            "simulation.estimator_options.slip_rate: expected a finite number",
+        ),
+        (
+            "simulation.estimator_options.slip_range=[0.5, 0.1]",
+            "simulation.estimator_options.slip_range: expected lo < hi (an a-priori range of "
+            "each slip [-]); found [0.5, 0.1]",
+        ),
+        (
+            "simulation.estimator_options.slip_range=[0.1]",
+            "simulation.estimator_options.slip_range",
+        ),
+        (
+            "simulation.estimator_options.slip_rate_std=-1",
+            "simulation.estimator_options.slip_rate_std: expected greater than or equal to 0",
+        ),
+        (
+            "simulation.estimator_options.q=0.1",
+            "simulation.estimator_options.q: unknown key",
         ),
     ],
 )
@@ -294,13 +320,18 @@ def test_estimator_and_sensor_keys_at_their_defaults_leave_every_dump_and_hash_a
     assert absent.simulation.sensors.encoders.counts_per_revolution == 2048
     explicit = load_config(
         PAPER_YAML,
-        ["simulation.estimator=oracle", "simulation.sensors.gyro.rate=100.0"],
+        [
+            "simulation.estimator=oracle",
+            "simulation.sensors.gyro.rate=100.0",
+            "simulation.estimator_options.slip_rate=0.5",
+        ],
     )
     request = CompareRequest(runs=2, seed=0, controllers=("adaptive",))
     for config in (absent, explicit):
         dumped = config.model_dump(mode="json")["simulation"]
         assert "estimator" not in dumped
         assert "sensors" not in dumped
+        assert "estimator_options" not in dumped
         assert "sensors" not in dump_yaml(config)
         assert cache_key(config, request) == cache_key(absent, request)
     interval = load_config(
@@ -320,7 +351,8 @@ def test_estimator_and_sensor_keys_at_their_defaults_leave_every_dump_and_hash_a
         PAPER_YAML,
         [
             "simulation.estimator=interval",
-            "simulation.sensors={gyro: {noise_std: 0}, speed_source: {noise_std: 0}}",
+            "simulation.sensors={gyro: {noise_std: 0, noise_bound: null}, speed_source: "
+            "{noise_std: 0, noise_bound: null}}",
         ],
     )
     assert exact.simulation.sensors.gyro.noise_bound is None

@@ -108,11 +108,15 @@ def test_the_config_names_the_estimator_and_its_sensors():
     assert est.params.gyro_error == pytest.approx(0.007, rel=1e-12)  # |bias| + bound
     assert est.params.latency == 2
 
-    cfg = _config("simulation.estimator=ekf", "robot.wheel_radius=0.08")
+    cfg = _config(
+        "simulation.estimator=ekf",
+        "robot.wheel_radius=0.08",
+        "simulation.sensors.gyro.noise_bound=null",
+    )
     est = estimator_data(cfg)
     assert est.name == "ekf"
     assert est.sensors.encoders.wheel_radius == 0.08
-    assert math.isinf(est.sensors.gyro.noise_bound)  # absent: unbounded
+    assert math.isinf(est.sensors.gyro.noise_bound)  # null: unbounded
     assert est.params == EkfParams.from_sensors(est.sensors, 0.5, slip_rate_std=0.05)
     assert sensors_of(cfg) == est.sensors
 
@@ -133,7 +137,7 @@ def test_the_json_round_trips_to_the_same_estimator(tmp_path, law, name):
     items = (
         [f"simulation.estimator={name}", *BOUNDS]
         if name == "interval"
-        else [f"simulation.estimator={name}"]
+        else [f"simulation.estimator={name}", "simulation.sensors.gyro.noise_bound=null"]
     )
     est = estimator_data(_config(*items))
     files = export_law(law, tmp_path, "json", estimator=est)
@@ -269,7 +273,11 @@ def test_export_over_the_cli_then_make_test_checks_both(cli_dir, capsys):
     ("items", "extra", "needle"),
     [
         (["simulation.estimator=kalman"], [], "simulation.estimator: expected 'oracle', 'ekf'"),
-        (["simulation.estimator=interval"], [], "sensors.gyro.noise_bound: expected a bound"),
+        (
+            ["simulation.estimator=interval", "simulation.sensors.gyro.noise_bound=null"],
+            [],
+            "sensors.gyro.noise_bound: expected a bound",
+        ),
         (["simulation.estimator=ekf", "simulation.sensors.gyro.rate=0"], [], "gyro.rate"),
         (["simulation.estimator=ekf"], ["--prefix", "1x"], "--prefix '1x': expected a C"),
         (["simulation.estimator=ekf"], ["--precision", "half"], "--precision 'half'"),
