@@ -108,12 +108,19 @@ ESTIMATOR_METRICS: dict[str, tuple[str, str]] = {
     ),
     "slip_bound_mean": (
         "-",
-        "mean over the samples of the slip estimate bound delta(k) (the larger wheel's)",
+        "mean over the samples of the slip estimate bound delta(k) (the larger wheel's; void "
+        "bounds left out)",
+    ),
+    "slip_bound_void_fraction": (
+        "-",
+        "share of the samples without a bound: the interval found its assumptions broken (the "
+        "measurements contradicted it; its guarantee is void from then on); 0 for the ekf",
     ),
     "slip_bound_exceeded_fraction": (
         "-",
-        "share of the samples whose slip estimate error |i_est - i| exceeded delta(k) on some "
-        "wheel (the bound failed)",
+        "share of the samples with a bound whose slip estimate error |i_est - i| exceeded "
+        "delta(k) on some wheel (the bound failed; a true slip outside design.slip makes the "
+        "clipped estimate miss it)",
     ),
     "slip_error_rms": (
         "-",
@@ -193,24 +200,29 @@ def trace_sums(traces: Traces, spec: MetricSpec) -> RunSums:
 
 
 def estimator_sums(traces: Traces, tolerance: float) -> NDArray:
-    """The (n, 6) sums of :data:`~slipbench.closedloop.traces.ESTIMATOR_SUM_COLUMNS` of
+    """The (n, 8) sums of :data:`~slipbench.closedloop.traces.ESTIMATOR_SUM_COLUMNS` of
     traces with a slip bound (``traces.slip_bound``), against delta* = ``tolerance`` [-]."""
-    bound = traces.slip_bound  # (N, n, 2); NaN after a stop
-    finite = np.isfinite(bound).all(axis=-1)  # (N, n)
+    bound = traces.slip_bound  # (N, n, 2); NaN after a stop, inf where void
+    present = ~np.isnan(bound).any(axis=-1)  # (N, n)
+    void = present & np.isinf(bound).any(axis=-1)
+    finite = present & ~void
     err = traces.slip_est - traces.slip
-    scored = finite & np.isfinite(err).all(axis=-1)
+    slips = present & np.isfinite(err).all(axis=-1)
+    scored = finite & slips
     with np.errstate(invalid="ignore"):
         wide = np.where(finite, bound.max(axis=-1), 0.0)
         within = finite & (bound <= tolerance).all(axis=-1)
         exceeded = scored & (np.abs(err) > bound).any(axis=-1)
-        sq = np.where(scored[..., None], err * err, 0.0).sum(axis=(0, 2))
+        sq = np.where(slips[..., None], err * err, 0.0).sum(axis=(0, 2))
     columns = {
-        "bound_samples": finite.sum(axis=0),
+        "bound_samples": present.sum(axis=0),
+        "bound_void": void.sum(axis=0),
         "bound_within": within.sum(axis=0),
         "bound_sum": wide.sum(axis=0),
+        "bound_scored": scored.sum(axis=0),
         "bound_exceeded": exceeded.sum(axis=0),
+        "slip_samples": slips.sum(axis=0),
         "sq_slip_error": sq,
-        "slip_samples": scored.sum(axis=0),
     }
     return np.column_stack([columns[c] for c in ESTIMATOR_SUM_COLUMNS]).astype(float)
 
@@ -262,16 +274,17 @@ def metrics_from_sums(sums: RunSums, controller_s: float, sample_time: float) ->
 
 
 def estimator_metrics(sums: NDArray) -> dict[str, NDArray]:
-    """:data:`ESTIMATOR_METRICS` of each run from its (n, 6) estimator sums (NaN for a run
-    without a sample)."""
+    """:data:`ESTIMATOR_METRICS` of each run from its (n, 8) estimator sums (NaN for a run
+    without a sample to count)."""
     e = {name: sums[:, i] for i, name in enumerate(ESTIMATOR_SUM_COLUMNS)}
     with np.errstate(invalid="ignore", divide="ignore"):
-        samples, scored = e["bound_samples"], e["slip_samples"]
+        samples = e["bound_samples"]
         return {
             "slip_bound_within_tolerance_fraction": e["bound_within"] / samples,
-            "slip_bound_mean": e["bound_sum"] / samples,
-            "slip_bound_exceeded_fraction": e["bound_exceeded"] / scored,
-            "slip_error_rms": np.sqrt(e["sq_slip_error"] / (2 * scored)),
+            "slip_bound_mean": e["bound_sum"] / (samples - e["bound_void"]),
+            "slip_bound_void_fraction": e["bound_void"] / samples,
+            "slip_bound_exceeded_fraction": e["bound_exceeded"] / e["bound_scored"],
+            "slip_error_rms": np.sqrt(e["sq_slip_error"] / (2 * e["slip_samples"])),
         }
 
 

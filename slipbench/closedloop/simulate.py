@@ -15,7 +15,13 @@ Per step ``k`` (time ``t_k = k T_m``):
    design-box clips are counted; ``bound`` is ``simulation.noise.slip_error_bound``, infinite
    when unset, and then the first clip leaves every number as it was); on the traction plant
    ``i_true`` is the slip measured over sample ``k - 1`` (0 at ``k = 0``): what an oracle
-   sensor could know at ``t_k``;
+   sensor could know at ``t_k``.  With a slip estimator (``Scenario.estimator``:
+   ``simulation.estimator: ekf | interval``) ``i_est`` is instead the clipped estimate of the
+   slip of sample ``k - 1`` from the robot's own sensors, and ``Traces.slip_bound`` its bound
+   (:mod:`slipbench.closedloop.estimators.sensing`); after step 4 the sensors measure the
+   true motion over sample ``k`` (the rim speeds, the ground speed and the yaw rate of the
+   kinematic or traction plant) and the estimator steps, for sample ``k + 1``.  The compiled
+   kernel has no estimator: such a simulation runs this loop (said once, as an engine note);
 3. command: ``controller(e, ref_k, i_est)`` (commands outside ``[0, v^M]`` are counted);
 4. the plant (:mod:`slipbench.closedloop.plant`): delay, ramp, saturation to ``[0, v^M]``,
    radius scale, motor lag, and (3) integrated with the true slip and the plant's wheel base.

@@ -87,14 +87,17 @@ PHYSICS_SUM_COLUMNS = (
 #: Columns of :attr:`RunSums.estimator`, the sums only a slip estimator's runs have
 #: (``simulation.estimator: ekf | interval``): its bound ``delta(k)`` on the error of the
 #: estimate the controllers got, per sample (the larger wheel's), against the design's delta*
-#: (:attr:`MetricSpec.slip_tolerance`), over the samples up to the stop.
+#: (:attr:`MetricSpec.slip_tolerance`), over the samples up to the stop.  An infinite bound is
+#: a void one (the interval's assumptions broke).
 ESTIMATOR_SUM_COLUMNS = (
-    "bound_samples",  # samples with a finite bound
+    "bound_samples",  # samples with a bound (not NaN)
+    "bound_void",  # of them, those whose bound is infinite (void)
     "bound_within",  # of them, those with delta(k) <= delta* on both wheels
-    "bound_sum",  # sum of the larger wheel's delta(k)
-    "bound_exceeded",  # samples where |i_est - i| > delta(k) on some wheel (finite slips)
+    "bound_sum",  # sum of the larger wheel's finite delta(k)
+    "bound_scored",  # samples with a finite bound, estimate and slip
+    "bound_exceeded",  # of them, those with |i_est - i| > delta(k) on some wheel
+    "slip_samples",  # samples with a bound and a finite estimate and slip
     "sq_slip_error",  # sum of (i_est - i)^2 over those samples and both wheels
-    "slip_samples",  # samples with a finite bound, estimate and slip
 )
 
 
@@ -191,7 +194,7 @@ class RunSums:
     physics : (n, 2) array or None
         The sums of :data:`PHYSICS_SUM_COLUMNS` (a physical plant's runs); None for the
         kinematic plant and recorded logs.
-    estimator : (n, 6) array or None
+    estimator : (n, 8) array or None
         The sums of :data:`ESTIMATOR_SUM_COLUMNS` (a slip estimator's runs, or a log with its
         bound); None for the oracle.
     """

@@ -13,7 +13,9 @@ next, batched over runs; per sample ``k`` of length ``T_m`` [s]:
 
    - ``interval``: ``delta(k - 1) + rho T_m``, the slip moving by at most ``rho T_m`` a sample:
      guaranteed while the interval's assumptions hold (its sensors' error bounds, the slip
-     rate, the a-priori range);
+     rate, the a-priori range); ``inf`` from the sample on where the measurements
+     contradicted the interval (``IntervalState.inconsistent``: an assumption broke, the
+     guarantee is void for that run);
    - ``ekf``: ``n_sigma sqrt(P_ii(k - 1) + q^2 T_m)``, its predicted standard deviations
      times ``n_sigma`` (3): a statistical bound, **not guaranteed**;
 
@@ -176,7 +178,10 @@ def advance(
     )
     _, module = _MODULES[type(params)]
     est_state, estimate, half = module.step(params, sensing.state, m)
-    return Sensing(state, est_state, estimate, ahead(params, half))
+    bound = ahead(params, half)
+    if isinstance(params, IntervalParams):  # an assumption broke: no bound from then on
+        bound = np.where(est_state.inconsistent[:, None], np.inf, bound)
+    return Sensing(state, est_state, estimate, bound)
 
 
 def kinematic_motion(

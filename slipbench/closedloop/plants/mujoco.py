@@ -14,7 +14,12 @@ Per sample ``k`` (the kinematic loop's order, :mod:`slipbench.closedloop.simulat
 2. estimate slip: the slip *measured* over sample ``k - 1`` (0 at ``k = 0``: an oracle sensor
    knows no more), plus the config's noise exactly as the kinematic loop adds it,
    ``clip(i + clip(noise, -bound, bound), design.slip)`` (the second clip counted in
-   ``slip_clipped``);
+   ``slip_clipped``); with a slip estimator (``simulation.estimator: ekf | interval``) the
+   clipped estimate of the slip of sample ``k - 1`` from the robot's own sensors instead
+   (:mod:`slipbench.closedloop.estimators.sensing`), with its bound in ``Traces.slip_bound``;
+   after step 6 the sensors measure sample ``k``: the encoders count each wheel joint's
+   angle (times r, over the radius scale), the gyro sees the heading's change, the speed
+   source the hubs' mean ground distance along the heading;
 3. command: ``controller(e, ref_k, i_est)``;
 4. the plant's imperfections of :mod:`slipbench.closedloop.plant` that make sense before the
    physics, in its order: the delay, the ramp, the saturation to ``[0, v^M]``, the radius scale
