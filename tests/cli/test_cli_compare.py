@@ -213,3 +213,58 @@ def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_metrics(workdir, c
         assert {k: v for k, v in a.items() if k != "step_time_us"} == {
             k: v for k, v in b.items() if k != "step_time_us"
         }
+
+
+@pytest.mark.slow
+def test_compare_on_the_interval_estimator_runs_every_controller_and_prints_the_share(
+    workdir, capsys
+):
+    """Issue 33's done-when: every controller on estimated slip, the share of samples in which
+    the certificate's assumption held, and the advice."""
+    argv = ["compare", "configs/paper.yaml", "--set", "simulation.estimator=interval"]
+    rc, out, err = run_cli(capsys, *argv, "--runs", "4", "--no-plots")
+    assert rc == 0, err
+    assert "| metric [unit] | " + " | ".join(ALL) + " |" in out
+    assert "estimator: interval (simulation.sensors); delta(k) = interval half-width" in out
+    assert "guaranteed under the sensors' error bounds" in out
+    share = next(r for r in out.splitlines() if r.startswith("| slip_bound_within_tolerance"))
+    assert share.count("|") == len(ALL) + 2
+    assert "slip bound: its 95th percentile over 16800 samples is" in out  # 4 runs x 7 x 600
+    assert "advice: --set design.slip_estimate_error=" in out
+    assert "runs on the numpy reference engine" in err
+    d = workdir / "out" / "paper"
+    rows = read_csv(d / "metrics.csv")
+    for r in rows:
+        if r["metric"] == "slip_bound_exceeded_fraction":
+            assert float(r["mean"]) == 0.0, r  # the interval's bound held in every sample
+    body = json.loads((d / "metrics.json").read_text())
+    assert body["estimator"]["name"] == "interval"
+    assert body["estimator"]["bound_guaranteed"] is True
+    assert body["estimator"]["slip_tolerance"] == pytest.approx(0.01203, abs=5e-6)
+    assert body["estimator"]["advice"]["line"] in out
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("item", "needle"),
+    [
+        ("simulation.estimator_options.slip_rate=-1", "estimator_options.slip_rate: expected"),
+        ("simulation.estimator_options.slip_rate=.nan", "slip_rate: expected a finite number"),
+        ("simulation.estimator_options.slip_range=[1, -1]", "slip_range: expected lo < hi"),
+        ("simulation.estimator_options.slip_range=oops", "estimator_options.slip_range"),
+        ("simulation.estimator_options.slip_rate_std=-0.1", "slip_rate_std: expected greater"),
+        ("simulation.estimator_options.rho=0.5", "estimator_options.rho: unknown key"),
+        (
+            "simulation.sensors.speed_source.noise_bound=null",
+            "sensors.speed_source.noise_bound: expected a bound [m/s]",
+        ),
+    ],
+)
+def test_bad_estimator_options_are_refused_in_one_line_with_nothing_written(
+    workdir, capsys, item, needle
+):
+    from .test_reliability import _check
+
+    argv = ["compare", "configs/paper.yaml", "--runs", "2", "--no-plots"]
+    argv += ["--set", "simulation.estimator=interval", "--set", item]
+    _check(workdir, capsys, argv, 2, needle)

@@ -92,3 +92,32 @@ def test_summary_of_one_run_has_no_interval():
     assert np.isnan(s.std)
     assert np.isnan(s.ci95_low)
     assert s.runs == 1
+
+
+def test_estimator_metrics_by_hand():
+    from dataclasses import replace
+
+    from slipbench.closedloop.metrics import ESTIMATOR_METRICS
+
+    N, n = 4, 2
+    tr = make_traces(np.zeros((N + 1, n, 3)), np.ones((N, n, 2)), diverged_at=[N + 1, 2])
+    slip = np.full((N, n, 2), 0.2)
+    est = slip + np.array([0.01, -0.03])  # errors 0.01 (right) and 0.03 (left)
+    bound = np.array([[[0.02, 0.04]], [[0.02, 0.02]], [[0.005, 0.04]], [[np.inf, 0.04]]])
+    bound = np.broadcast_to(bound, (N, n, 2)).copy()
+    est[2:, 1] = bound[2:, 1] = slip[2:, 1] = np.nan  # run 1 stopped after sample 1
+    tr = replace(tr, slip=slip, slip_est=est, slip_bound=bound)
+    spec = MetricSpec.of(np.eye(3), np.ones(3), 2.5, 0.1, 5.0, 0.03)
+    m = per_run_metrics(tr, spec)
+    assert set(m) == set(METRICS) | set(ESTIMATOR_METRICS)
+    # run 0: bounds (larger wheel) 0.04, 0.02, 0.04, void; within 0.03 only the second
+    assert_allclose(m["slip_bound_within_tolerance_fraction"], [1 / 4, 1 / 2])
+    assert_allclose(m["slip_bound_mean"], [(0.04 + 0.02 + 0.04) / 3, 0.03])
+    assert_allclose(m["slip_bound_void_fraction"], [1 / 4, 0.0])
+    # exceeded: sample 1 (0.03 > 0.02) and sample 2 (0.01 > 0.005), of the 3 with a bound
+    assert_allclose(m["slip_bound_exceeded_fraction"], [2 / 3, 1 / 2])
+    assert_allclose(m["slip_error_rms"], np.sqrt((0.01**2 + 0.03**2) / 2), rtol=1e-12)
+    # a larger delta* holds more samples; the oracle's traces have none of these metrics
+    wide = per_run_metrics(tr, spec._replace(slip_tolerance=1.0))
+    assert_allclose(wide["slip_bound_within_tolerance_fraction"], [3 / 4, 1.0])
+    assert not set(ESTIMATOR_METRICS) & set(per_run_metrics(replace(tr, slip_bound=None), spec))
