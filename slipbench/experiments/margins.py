@@ -574,10 +574,11 @@ def _evaluate_points(prep: Prepared, gains: CertifiedGains, points, noise, metri
     from slipbench.closedloop.controllers.base import ControllerContext
     from slipbench.closedloop.metrics import per_run_metrics
     from slipbench.closedloop.simulate import simulate
+    from slipbench.experiments.estimate_bound import metric_spec_of
 
     sc = prep.scenario
     context = ControllerContext.from_gains(gains)
-    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
+    metric_spec = metric_spec_of(prep, gains)
     made: dict[str, Any] = {}
     out = []
     for name, plant in points:
