@@ -29,6 +29,9 @@ from slipbench.experiments.gains import ensure_gains, load_gains, synthesize
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
 from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
+from slipbench.experiments.physics import PLANTS as _PLANTS
+from slipbench.experiments.physics import TERRAINS as _TERRAINS
+from slipbench.experiments.physics import PhysicsStudy
 from slipbench.experiments.prepare import Prepared, prepare
 from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record, pick
@@ -42,14 +45,15 @@ from slipbench.report.html import write_report
 
 # fmt: off
 __all__ = [
-    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS",
-    "REGRESSION_STORE", "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE",
-    "BagOutput", "Executor", "ExportResult", "LogInput", "MarginsResult", "MonteCarlo", "Record",
-    "ScoreResult", "SlipAnalysis", "SweepResult",
+    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "PHYSICS_PLANTS",
+    "PHYSICS_TERRAINS", "REGRESSION_RUNS", "REGRESSION_STORE", "REGRESSION_TOLERANCES",
+    "SLIP_ERROR_SCOPE",
+    "BagOutput", "Executor", "ExportResult", "LogInput", "MarginsResult", "MonteCarlo",
+    "PhysicsStudy", "Record", "ScoreResult", "SlipAnalysis", "SweepResult",
     "advise", "bench", "check_seed", "compare", "controller_names", "ensure_gains", "export_law",
     "figure_pool", "init_config", "load_config", "load_gains", "load_law", "margins",
-    "on_engine_note", "parse_grid", "prepare", "presets", "regress", "robustness", "score",
-    "simulate", "sweep", "synthesize", "write_report",
+    "on_engine_note", "parse_grid", "physics", "prepare", "presets", "regress", "robustness",
+    "score", "simulate", "sweep", "synthesize", "write_report",
 ]
 # fmt: on
 
@@ -74,6 +78,11 @@ KEEP_TRACES = _KEEP_TRACES
 MARGIN_AXES = {name: axis.key for name, axis in _MARGIN_AXES.items()}
 #: :func:`margins`'s default criterion (besides "no run diverges").
 MARGIN_CRITERION = _MARGIN_CRITERION
+#: :func:`physics`'s terrains: name -> what it stands for (its ``simulation.terrain`` is in
+#: the user guide's physics verdict and in the study's ``physics.json``).
+PHYSICS_TERRAINS = {name: floor.label for name, floor in _TERRAINS.items()}
+#: :func:`physics`'s plants (``simulation.plant``), in table order.
+PHYSICS_PLANTS = _PLANTS
 
 
 def check_seed(seed: Any, name: str = "seed") -> int:
@@ -339,6 +348,68 @@ def sweep(
     request = sw.CompareRequest.of(base, mc, controllers) if compare else None
     options = {"cache": cache, "force": force, "on_result": on_result, "metric": metric}
     return sw.sweep_grid(raw, base, axes, request, executor, **options)
+
+
+def physics(
+    config: Config | Path | str,
+    *,
+    terrains: Sequence[str] | str | None = None,
+    plants: Sequence[str] | str | None = None,
+    controllers: Sequence[str] | str | None = None,
+    designs: Sequence | None = None,
+    runs: int | None = None,
+    seed: int | None = None,
+    mc: MonteCarlo | None = None,
+    out: Path | str | None = None,
+    log: Callable[[str], None] | None = None,
+    command: str = "",
+) -> PhysicsStudy:
+    """The physics study: every design x plant x terrain x controller on the same runs.
+
+    ``terrains`` are names of :data:`~slipbench.api.PHYSICS_TERRAINS` and ``plants`` of
+    :data:`~slipbench.api.PHYSICS_PLANTS` (default: all; ``mujoco`` needs
+    ``pip install 'slipbench[physics]'``); ``controllers`` default to the config's;
+    ``designs`` are ``design.slip`` ranges, ``(lo, hi)`` or ``"lo,hi"`` (default: the config's
+    and, when it excludes 0, the range containing 0 checked for this design: ``[0, 0.25]`` for
+    the paper's); ``mc`` (or ``runs``, ``seed``) as in :func:`compare`, per cell.  Each design
+    is solved once, in memory.  Every argument and cell is checked before anything is solved
+    or written; with ``out``, ``physics.md``, ``physics.csv`` and ``physics.json`` are written
+    there, all or nothing.  ``log(line)`` after each synthesis and cell.
+
+    Returns a :class:`PhysicsStudy`: ``.cells``, ``.value(design, plant, terrain, controller,
+    metric)``, ``.ranking(cell)``, ``.agreement()`` (traction against MuJoCo), ``.warnings()``,
+    ``.to_json()``, ``.write(out_dir)``; simulation estimates, not certified bounds.
+
+    Examples
+    --------
+    >>> import slipbench.api as api
+    >>> study = api.physics("configs/paper.yaml", terrains="dry", plants="traction",
+    ...                     controllers="canudas", runs=1)  # doctest: +SKIP
+    >>> [d.label for d in study.designs]  # doctest: +SKIP
+    ['design.slip [0.1, 0.3]', 'design.slip [0, 0.25]']
+    """
+    from slipbench.experiments.physics import plan_study
+    from slipbench.io import staged_output
+
+    source = str(config) if isinstance(config, str | Path) else ""
+    cfg = _load_config(config) if isinstance(config, str | Path) else config
+    mc = pick(mc, partial(MonteCarlo.of, cfg), runs=runs, seed=seed)
+    plan = plan_study(
+        cfg,
+        source=source,
+        terrains=terrains,
+        plants=plants,
+        controllers=controllers,
+        designs=designs,
+        mc=mc,
+        command=command,
+    )
+    if out is None:
+        return plan.run(log)
+    with staged_output(Path(out)) as stage:
+        study = plan.run(log)
+        study.write(stage)
+    return study
 
 
 def advise(config: ConfigLike):

@@ -74,6 +74,7 @@ def _register() -> None:
         export,
         init,
         margins,
+        physics,
         regress,
         robustness,
         score,
@@ -93,6 +94,7 @@ def _register() -> None:
         ("sweep", sweep.sweep),
         ("robustness", robustness.robustness),
         ("margins", margins.margins),
+        ("physics", physics.physics),
     ):
         app.command(name)(_interruptible(fn))
 
