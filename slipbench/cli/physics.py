@@ -12,8 +12,9 @@ from slipbench.cli import common
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, JsonOpt, SeedOpt, SetOpt, echo
 from slipbench.io import json_text
 
-#: ``--runs`` absent: small enough for the second test tier (``make physics`` runs 20).
-DEFAULT_RUNS = 2
+#: ``--runs`` absent: one run per cell, a look at the whole matrix in a minute or two
+#: (``make physics``, the study of the user guide, runs 10).
+DEFAULT_RUNS = 1
 
 
 def physics(
@@ -40,7 +41,7 @@ def physics(
         typer.Option(
             "--controllers",
             help=f"Comma-separated subset of {', '.join(api.controller_names())} (default: the "
-            "config's controllers section).",
+            "config's controllers section, without slow ones: name adaptive_lp to run it).",
         ),
     ] = None,
     design_slip: Annotated[
