@@ -368,8 +368,7 @@ def physics(
 
     ``terrains`` are names of :data:`~slipbench.api.PHYSICS_TERRAINS` and ``plants`` of
     :data:`~slipbench.api.PHYSICS_PLANTS` (default: all; ``mujoco`` needs
-    ``pip install 'slipbench[physics]'``); ``controllers`` default to the config's, without
-    slow ones;
+    ``pip install 'slipbench[physics]'``); ``controllers`` default to the config's;
     ``designs`` are ``design.slip`` ranges, ``(lo, hi)`` or ``"lo,hi"`` (default: the config's
     and, when it excludes 0, the range containing 0 checked for this design: ``[0, 0.25]`` for
     the paper's); ``mc`` (or ``runs``, ``seed``) as in :func:`compare`, per cell.  Each design

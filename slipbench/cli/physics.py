@@ -41,7 +41,7 @@ def physics(
         typer.Option(
             "--controllers",
             help=f"Comma-separated subset of {', '.join(api.controller_names())} (default: the "
-            "config's controllers section, without slow ones: name adaptive_lp to run it).",
+            "config's controllers section).",
         ),
     ] = None,
     design_slip: Annotated[

@@ -531,8 +531,7 @@ def plan_study(
     terrains, plants : str or sequence of str, optional
         Names of :data:`TERRAINS` and :data:`PLANTS` (default: all).
     controllers : str or sequence of str, optional
-        Default: the config's, without those the registry marks slow (``adaptive_lp``, whose
-        LP per sample and run costs as much as the MuJoCo plant; name it to run it).
+        Default: the config's.
     designs : sequence of (lo, hi) or "lo,hi", optional
         The design ranges ``design.slip`` (default :func:`default_designs`).
     mc : MonteCarlo, optional
@@ -546,11 +545,9 @@ def plan_study(
         For a bad name, range or config (e.g. ``plants`` with ``mujoco`` without MuJoCo
         installed), before anything is solved.
     """
-    from slipbench.experiments.prepare import fast_controllers, prepare, resolve_controllers
+    from slipbench.experiments.prepare import prepare, resolve_controllers
 
     mc = MonteCarlo.of(config) if mc is None else mc
-    if controllers is None:
-        controllers = list(fast_controllers(config.controllers.enabled()))
     floors = tuple(TERRAINS[n] for n in parse_names(terrains, tuple(TERRAINS), "--terrains"))
     kinds = parse_names(plants, PLANTS, "--plants")
     names = tuple(resolve_controllers(config, controllers))
