@@ -8,7 +8,7 @@ DOCS_STAMP := $(VENV)/.installed-docs
 PHYSICS_STAMP := $(VENV)/.installed-physics
 CONFIG ?= configs/paper.yaml
 
-.PHONY: demo test test-slow test-all docs docs-check zoo lint bench study robustness clean
+.PHONY: demo test test-slow test-all docs docs-check zoo lint bench study robustness physics clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -44,10 +44,11 @@ test-slow: $(PHYSICS_STAMP)
 
 test-all: test test-slow
 
-# The docs site (docs/_build/html), warnings as errors and nitpicky; the docs extra is
-# installed on first use only, so `make demo` stays light.  ~30 s, plus the gallery's examples.
+# The docs site (docs/_build/html), warnings as errors and nitpicky; the docs extra (and the
+# physics extra, for the gallery's physics example) is installed on first use only, so
+# `make demo` stays light.  ~30 s, plus the gallery's examples.
 $(DOCS_STAMP): $(STAMP) pyproject.toml constraints.txt
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,docs]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,docs,physics]'
 	touch $(DOCS_STAMP)
 
 docs: $(DOCS_STAMP)
@@ -75,6 +76,13 @@ study: $(STAMP)
 # mu_vs_delta.png (4 cases, robust syntheses and 100-run closed loops: minutes).
 robustness: $(STAMP)
 	$(VENV)/bin/slipbench robustness --runs 100 --out out/robustness
+
+# The physics study of docs/guide/physics-verdict.md (issue 32): the paper design and the
+# range [0, 0.25] x the kinematic, traction and MuJoCo plants x 7 terrains x 8 controllers,
+# 10 runs a cell: out/physics/physics.md, .csv and .json (~45 min on the loaded 2-core machine,
+# MuJoCo's cells nearly all of it; `slipbench physics` alone runs 1 run a cell).
+physics: $(PHYSICS_STAMP)
+	$(VENV)/bin/slipbench physics configs/paper.yaml --runs 10 --out out/physics
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -15,10 +15,10 @@ design) x plants x terrains x controllers.
 
 Every cell's config is built and prepared (the scenario sampled, MuJoCo's presence checked)
 before the first solve, so a bad input fails before any work.  :func:`plan_study` checks and
-prepares, :meth:`StudyPlan.run` computes; neither prints; :class:`PhysicsStudy` holds the numbers and its views
-(:meth:`PhysicsStudy.value`, :meth:`PhysicsStudy.agreement`, :meth:`PhysicsStudy.to_json`,
-:meth:`PhysicsStudy.write`: ``physics.md``, ``physics.csv``, ``physics.json``, drawn by
-:mod:`slipbench.report.physics`).
+prepares, :meth:`StudyPlan.run` computes; neither prints.  :class:`PhysicsStudy` holds the
+numbers and its views (:meth:`PhysicsStudy.value`, :meth:`PhysicsStudy.agreement`,
+:meth:`PhysicsStudy.to_json`, :meth:`PhysicsStudy.write`: ``physics.md``, ``physics.csv``,
+``physics.json``, drawn by :mod:`slipbench.report.physics`).
 """
 
 from __future__ import annotations
@@ -45,8 +45,8 @@ __all__ = [
     "DesignCase",
     "Floor",
     "PhysicsStudy",
-    "default_designs",
     "StudyPlan",
+    "default_designs",
     "parse_names",
     "plan_study",
 ]
@@ -129,11 +129,13 @@ STUDY_METRICS = (
 #: The metrics the traction plant is held against the MuJoCo plant by.
 AGREEMENT_METRICS = STUDY_METRICS[:5]
 
-#: Metrics that are shares [-]: traction and MuJoCo are compared by their difference; the
-#: others (lengths and speeds) by their relative difference.
-_SHARES = frozenset(
+#: Metrics traction and MuJoCo are compared by their difference: the shares [-] and the
+#: skid speed [m/s] (about 0 on both where the tyres grip: a relative difference of two
+#: creeps says nothing); the errors [m] by their relative difference.
+_ABSOLUTE = frozenset(
     {
         "slip_outside_range_fraction",
+        "lateral_skid_max",
         "diverged_fraction",
         "ellipsoid_exit_fraction",
         "slip_clip_fraction",
@@ -210,8 +212,9 @@ class Cell:
 class Agreement:
     """One metric of one controller on one terrain, on the traction and the MuJoCo plant.
 
-    ``difference`` is ``traction - mujoco`` for a share, else ``(traction - mujoco) /
-    mujoco`` (relative; NaN where either is NaN or MuJoCo's is 0 and traction's is not).
+    ``difference`` is ``traction - mujoco`` for a share or a skid speed, else ``(traction -
+    mujoco) / mujoco`` for an error (relative; NaN where either is NaN, or MuJoCo's is 0 and
+    traction's is not).
     """
 
     design: str
@@ -223,8 +226,9 @@ class Agreement:
 
     @property
     def relative(self) -> bool:
-        """Whether :attr:`difference` is relative (a length or a speed) or absolute (a share)."""
-        return self.metric not in _SHARES
+        """Whether :attr:`difference` is relative (an error [m]) or absolute (a share [-] or
+        a skid speed [m/s])."""
+        return self.metric not in _ABSOLUTE
 
     @property
     def difference(self) -> float:
@@ -354,9 +358,7 @@ class PhysicsStudy:
             "plants": list(self.plants),
             "controllers": list(self.controllers),
             "metrics": list(STUDY_METRICS),
-            "designs": [
-                {**vars(d), "slip": list(d.slip)} for d in self.designs
-            ],
+            "designs": [{**vars(d), "slip": list(d.slip)} for d in self.designs],
             "terrains": [
                 {
                     "name": f.name,

@@ -148,7 +148,7 @@ def test_the_tiny_matrix_on_every_plant(workdir, capsys):
         *SHORT,
     )
     assert rc == 0, err
-    _rows_, body, md = _check_files(
+    _, body, md = _check_files(
         workdir / "p", ("kinematic", "traction", "mujoco"), ("dry",), ("canudas", "adaptive")
     )
     (mj,) = [c for c in body["cells"] if c["plant"] == "mujoco"]

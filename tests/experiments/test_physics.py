@@ -65,8 +65,12 @@ def test_the_agreement_is_relative_for_lengths_and_absolute_for_shares():
     assert not s.relative
     assert_allclose(s.difference, -0.3, rtol=1e-12)
     assert math.isnan(Agreement("d", "ice", "c", "rms_e_y", math.nan, 1.0).difference)
-    assert Agreement("d", "dry", "c", "lateral_skid_max", 0.0, 0.0).difference == 0.0
-    assert math.isnan(Agreement("d", "dry", "c", "lateral_skid_max", 0.1, 0.0).difference)
+    assert Agreement("d", "dry", "c", "rms_e_x", 0.0, 0.0).difference == 0.0
+    assert math.isnan(Agreement("d", "dry", "c", "rms_e_x", 0.1, 0.0).difference)
+    # a skid speed is compared by its difference [m/s]: both creep about 0 on grip
+    skid = Agreement("d", "dry", "c", "lateral_skid_max", 0.0, 0.001)
+    assert not skid.relative
+    assert_allclose(skid.difference, -0.001, rtol=1e-12)
 
 
 def test_the_study_refuses_a_model_file_and_bad_ranges_before_any_solve(paper_config, tmp_path):
@@ -87,7 +91,7 @@ def test_the_study_refuses_a_model_file_and_bad_ranges_before_any_solve(paper_co
     with pytest.raises(UsageError, match=r"^--plants: unknown name 'rigid'"):
         plan_study(paper_config, plants="rigid")
     # a range the design refuses is refused by the config, as synth would (before a solve)
-    with pytest.raises(slipbench.SlipbenchError, match="design.slip"):
+    with pytest.raises(slipbench.SlipbenchError, match=r"design\.slip"):
         plan_study(paper_config, plants="kinematic", designs=["0.3,0.1"])
 
 
@@ -131,12 +135,12 @@ def small_study():
         controllers="canudas,adaptive",
         mc=slipbench.MonteCarlo(3, 0),
     )
-    return cfg, plan.run()
+    return plan.run()
 
 
 def test_each_cell_is_the_compare_of_its_config(small_study):
     """The study's cell equals ``slipbench.compare`` of the same config, design and runs."""
-    cfg, study = small_study
+    study = small_study
     zero = load_config(PAPER_YAML, {**SHORT, "design.slip": [0.0, 0.25]})
     gains = slipbench.synthesize(zero)
     for plant, terrain in (("kinematic", ""), ("traction", "ice")):
@@ -154,7 +158,7 @@ def test_each_cell_is_the_compare_of_its_config(small_study):
 
 
 def test_the_small_study_has_its_designs_cells_and_warnings(small_study):
-    _, study = small_study
+    study = small_study
     assert [d.label for d in study.designs] == ["design.slip [0.1, 0.3]", "design.slip [0, 0.25]"]
     assert_allclose([d.mu for d in study.designs], [147.674, 119.034], atol=5e-4)
     assert study.designs[0].range_warning.startswith("design.slip [0.1, 0.3] excludes 0")
