@@ -25,7 +25,7 @@ from slipbench.experiments.compare import KEEP_TRACES as _KEEP_TRACES
 from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.export import ExportResult, export_law
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
-from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
+from slipbench.experiments.margins import DEFAULT_CRITERION as MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
 from slipbench.experiments.obtain import ensure_gains, load_gains, synthesize
 from slipbench.experiments.prepare import Prepared, prepare
@@ -36,6 +36,9 @@ from slipbench.export.formats import FORMATS
 from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
 from slipbench.report.html import write_report
+from slipbench.studies.physics import PLANTS as PHYSICS_PLANTS
+from slipbench.studies.physics import TERRAIN_LABELS as PHYSICS_TERRAINS
+from slipbench.studies.physics import PhysicsStudy, physics
 from slipbench.studies.robustness import robustness
 from slipbench.studies.tuning import judged
 from slipbench.upkeep.bench import bench
@@ -43,14 +46,15 @@ from slipbench.upkeep.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES,
 
 # fmt: off
 __all__ = [
-    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "REGRESSION_RUNS",
-    "REGRESSION_STORE", "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE",
-    "BagOutput", "Executor", "ExportResult", "LogInput", "MarginsResult", "MonteCarlo", "Record",
-    "ScoreResult", "SlipAnalysis", "SweepResult",
+    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "PHYSICS_PLANTS",
+    "PHYSICS_TERRAINS", "REGRESSION_RUNS", "REGRESSION_STORE", "REGRESSION_TOLERANCES",
+    "SLIP_ERROR_SCOPE",
+    "BagOutput", "Executor", "ExportResult", "LogInput", "MarginsResult", "MonteCarlo",
+    "PhysicsStudy", "Record", "ScoreResult", "SlipAnalysis", "SweepResult",
     "advise", "bench", "check_seed", "compare", "controller_names", "ensure_gains", "export_law",
     "figure_pool", "init_config", "load_config", "load_gains", "load_law", "margins",
-    "on_engine_note", "parse_grid", "prepare", "presets", "regress", "robustness", "score",
-    "simulate", "sweep", "synthesize", "write_report",
+    "on_engine_note", "parse_grid", "physics", "prepare", "presets", "regress", "robustness",
+    "score", "simulate", "sweep", "synthesize", "write_report",
 ]
 # fmt: on
 
@@ -73,8 +77,6 @@ SLIP_ERROR_SCOPE = _SLIP_ERROR_SCOPE
 KEEP_TRACES = _KEEP_TRACES
 #: :func:`margins`'s axes: name -> the config key it scans.
 MARGIN_AXES = {name: axis.key for name, axis in _MARGIN_AXES.items()}
-#: :func:`margins`'s default criterion (besides "no run diverges").
-MARGIN_CRITERION = _MARGIN_CRITERION
 
 
 def check_seed(seed: Any, name: str = "seed") -> int:
