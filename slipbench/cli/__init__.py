@@ -115,8 +115,18 @@ def _note(text: str) -> None:
     sys.stderr.flush()
 
 
+#: The process that installed :func:`_terminate` (a forked worker inherits the handler).
+_HANDLER_PID = [0]
+
+
 def _terminate(signum, frame) -> None:
-    """SIGTERM: stop as Ctrl-C does (the stage removed, outputs left as they were)."""
+    """SIGTERM: stop as Ctrl-C does (the stage removed, outputs left as they were).  A process
+    forked from the command (a figure worker the pool terminates) dies of the signal as by
+    default instead: a KeyboardInterrupt there printed its traceback beside the one line."""
+    if os.getpid() != _HANDLER_PID[0]:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
     raise KeyboardInterrupt
 
 
@@ -124,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code (``slipbench._entry.run`` exits with it)."""
     args = list(sys.argv[1:] if argv is None else argv)
     on_main = threading.current_thread() is threading.main_thread()
+    _HANDLER_PID[0] = os.getpid()
     previous = signal.signal(signal.SIGTERM, _terminate) if on_main else None
     try:
         code = _run(argv, args)
