@@ -63,6 +63,12 @@ class BoundAdvice:
     width: float
 
     @property
+    def advised(self) -> float:
+        """The ``design.slip_estimate_error`` advised [-]: ``delta`` rounded up to 3
+        significant digits (never below the bound)."""
+        return float(_up(self.delta))
+
+    @property
     def possible(self) -> bool:
         """Whether a robust design could be asked for it (``delta`` below the range's width)."""
         return bool(self.delta < self.width)

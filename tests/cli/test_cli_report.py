@@ -47,6 +47,31 @@ def test_score_of_a_sim_trace_equals_what_compare_reports_for_that_run(workdir, 
     assert result.table().startswith(f"# trace: recorded run {d / 'trace.csv'}, scored against")
 
 
+def test_score_of_an_estimators_trace_scores_its_bound_as_sim_did(workdir, capsys):
+    from slipbench.closedloop.metrics import ESTIMATOR_METRICS
+
+    argv = ["sim", "--controller", "adaptive", "--out", "out/est", "--no-plots"]
+    argv += ["--set", "simulation.estimator=ekf", "--set", "trajectory.duration=20"]
+    rc, _, err = run_cli(capsys, *argv)
+    assert rc == 0, err
+    d = workdir / "out" / "est"
+    assert (d / "trace.csv").read_text().splitlines()[0].endswith(",i_r_bound,i_l_bound")
+    rc, out, err = run_cli(capsys, "score", d / "trace.csv", "--json")
+    assert rc == 0, err
+    body = json.loads(out)
+    with open(d / "metrics.csv", newline="") as f:
+        per_run = {r["metric"]: r for r in csv.DictReader(f)}
+    for metric in ESTIMATOR_METRICS:  # held to the design's delta* as compare holds them
+        want = float(per_run[metric]["mean"])
+        assert body["metrics"][metric] == pytest.approx(want, rel=1e-6, abs=1e-9), metric
+    assert body["units"]["slip_bound_within_tolerance_fraction"] == "-"
+    # an oracle's trace has no bound: its score is as it was
+    plain = _sim_trace(workdir, capsys) / "trace.csv"
+    rc, out, _ = run_cli(capsys, "score", plain, "--json")
+    assert rc == 0
+    assert not set(ESTIMATOR_METRICS) & set(json.loads(out)["metrics"])
+
+
 def test_score_without_optional_columns_marks_them_not_available(workdir, capsys):
     d = _sim_trace(workdir, capsys)
     with open(d / "trace.csv", newline="") as f:

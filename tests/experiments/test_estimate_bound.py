@@ -77,3 +77,58 @@ def test_delta_star_holds_only_an_estimators_bound(paper_gains):
     assert "delta* = 0.01203" in line
     sc = replace(prep.scenario, estimator=None, sensors=None)
     assert estimator_lines(sc, 0.01) == ()
+
+
+#: Better sensors and a slip rate matched to the paper's slip (as the gallery's example).
+PRECISE = {
+    "simulation.sensors.encoders.counts_per_revolution": 8192,
+    "simulation.sensors.gyro.noise_std": 0.0005,
+    "simulation.sensors.gyro.noise_bound": 0.0015,
+    "simulation.sensors.speed_source.noise_std": 0.002,
+    "simulation.sensors.speed_source.noise_bound": 0.005,
+    "simulation.estimator_options.slip_rate": 0.05,
+    "simulation.estimator_options.slip_rate_std": 0.01,
+}
+SHORT = {"trajectory.duration": 20.0, "simulation.engine": "numpy"}
+
+
+@pytest.mark.slow
+def test_the_advice_applied_certifies_and_the_robust_design_holds_its_ellipsoid(paper_gains):
+    over = {**SHORT, **PRECISE, "simulation.estimator": "interval"}
+    res = slipbench.compare(
+        slipbench.load_config(PAPER_YAML, over), paper_gains, runs=4, controllers=["adaptive"]
+    )
+    advice = res.bound_advice()
+    share = res.summaries["adaptive"]["slip_bound_within_tolerance_fraction"].mean
+    assert advice.delta > res.slip_tolerance  # the paper design does not tolerate this bound
+    assert advice.possible
+    assert share < 0.6
+    robust = slipbench.load_config(
+        PAPER_YAML, {**over, "design.slip_estimate_error": advice.advised}
+    )
+    gains = slipbench.synthesize(robust)  # measured: delta 0.0174, delta* 0.0300, mu 317
+    assert gains.certificate.passed
+    assert gains.slip_error_tolerated >= advice.advised
+    again = slipbench.compare(robust, gains, runs=4, controllers=["adaptive"])
+    table = again.summaries["adaptive"]
+    assert table["slip_bound_within_tolerance_fraction"].mean >= 0.95  # its delta* >= p95
+    assert table["slip_bound_exceeded_fraction"].mean == 0.0
+    assert table["ellipsoid_exit_fraction"].mean == 0.0  # E(P) held in every run
+
+
+@pytest.mark.slow
+def test_the_advice_on_the_default_sensors_is_refused_by_synth_in_so_many_words(paper_gains):
+    from slipbench.errors import DesignInfeasible
+
+    over = {**SHORT, "simulation.estimator": "ekf"}
+    res = slipbench.compare(
+        slipbench.load_config(PAPER_YAML, over), paper_gains, runs=4, controllers=["adaptive"]
+    )
+    advice = res.bound_advice()
+    assert advice.possible  # below the range's width 0.2: synth can be asked
+    assert advice.advised > 0.05  # measured 0.085: the EKF's 3 sigma on the default sensors
+    robust = slipbench.load_config(
+        PAPER_YAML, {**over, "design.slip_estimate_error": advice.advised}
+    )
+    with pytest.raises(DesignInfeasible, match="has no solution for any S-procedure rate"):
+        slipbench.synthesize(robust)
