@@ -37,9 +37,12 @@ from slipbench.experiments.requests import MonteCarlo, Record
 
 __all__ = [
     "AGREEMENT_METRICS",
+    "BRAKING_SLIP",
     "PLANTS",
+    "SLIP_METRICS",
     "STUDY_METRICS",
     "TERRAINS",
+    "TRACE_RUNS",
     "Agreement",
     "Cell",
     "DesignCase",
@@ -49,6 +52,7 @@ __all__ = [
     "default_designs",
     "parse_names",
     "plan_study",
+    "slip_statistics",
 ]
 
 
@@ -114,12 +118,31 @@ TERRAINS: dict[str, Floor] = {
 #: The plants of the study, in table order.
 PLANTS = ("kinematic", "traction", "mujoco")
 
-#: The metrics each cell records (means over the runs that did not diverge; the two shares of
-#: runs over every run), in table order.
+#: Runs whose traces a cell's slip statistics (:data:`SLIP_METRICS`) pool: every run up to
+#: this many (the traces of a cell are held until its statistics are taken).
+TRACE_RUNS = 100
+#: A measured slip below this is counted as braking (a skidding wheel), not creep [-].
+BRAKING_SLIP = -0.01
+
+#: The measured slip's statistics a physical plant's cell adds (name -> unit, description):
+#: pooled over the samples and wheels of its first :data:`TRACE_RUNS` runs, diverged runs up
+#: to their stop.
+SLIP_METRICS: dict[str, tuple[str, str]] = {
+    "slip_abs_p99": ("-", "99th percentile of |measured slip|"),
+    "slip_above_fraction": ("-", "share of measured slips above design.slip's upper edge"),
+    "slip_braking_fraction": (
+        "-",
+        f"share of measured slips below {BRAKING_SLIP:g} (braking or skidding wheels)",
+    ),
+}
+
+#: The metrics each cell records (``compare``'s means over the runs that did not diverge, the
+#: two shares of runs over every run; then :data:`SLIP_METRICS`), in table order.
 STUDY_METRICS = (
     "rms_e_y",
     "rms_e_x",
     "slip_outside_range_fraction",
+    *SLIP_METRICS,
     "lateral_skid_max",
     "diverged_fraction",
     "ellipsoid_exit_fraction",
@@ -127,7 +150,13 @@ STUDY_METRICS = (
 )
 
 #: The metrics the traction plant is held against the MuJoCo plant by.
-AGREEMENT_METRICS = STUDY_METRICS[:5]
+AGREEMENT_METRICS = (
+    "rms_e_y",
+    "rms_e_x",
+    "slip_outside_range_fraction",
+    "lateral_skid_max",
+    "diverged_fraction",
+)
 
 #: Metrics traction and MuJoCo are compared by their difference: the shares [-] and the
 #: skid speed [m/s] (about 0 on both where the tyres grip: a relative difference of two
@@ -135,6 +164,7 @@ AGREEMENT_METRICS = STUDY_METRICS[:5]
 _ABSOLUTE = frozenset(
     {
         "slip_outside_range_fraction",
+        *SLIP_METRICS,
         "lateral_skid_max",
         "diverged_fraction",
         "ellipsoid_exit_fraction",
@@ -297,6 +327,13 @@ class PhysicsStudy:
         """One mean of the study (NaN where the cell has no such value)."""
         values = self.cell(design, plant, terrain).values.get(controller, {})
         return float(values.get(metric, float("nan")))
+
+    @staticmethod
+    def unit(metric: str) -> str:
+        """The unit of one of :data:`STUDY_METRICS` (``-`` for a share)."""
+        from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS
+
+        return {**METRICS, **PHYSICS_METRICS, **SLIP_METRICS}[metric][0]
 
     def metrics(self) -> tuple[str, ...]:
         """The metrics of :data:`STUDY_METRICS` some cell has, in that order (the kinematic
@@ -470,11 +507,30 @@ def _cell_config(base: dict, slip, plant: str, floor: Floor | None, source: str)
     return parse_config(data, source=source)
 
 
-def _values(summaries: Mapping) -> dict[str, dict[str, float]]:
+def slip_statistics(slip: np.ndarray, hi: float) -> dict[str, float]:
+    """:data:`SLIP_METRICS` of measured slips ``slip`` (any shape; NaN after a run's stop is
+    left out) for a design range whose upper edge is ``hi`` [-]; NaN when none is finite."""
+    s = np.asarray(slip, dtype=float)
+    s = s[np.isfinite(s)]
+    if s.size == 0:
+        return dict.fromkeys(SLIP_METRICS, float("nan"))
     return {
-        name: {m: float(table[m].mean) for m in STUDY_METRICS if m in table}
-        for name, table in summaries.items()
+        "slip_abs_p99": float(np.percentile(np.abs(s), 99.0)),
+        "slip_above_fraction": float(np.mean(s > hi)),
+        "slip_braking_fraction": float(np.mean(s < BRAKING_SLIP)),
     }
+
+
+def _values(res, hi: float) -> dict[str, dict[str, float]]:
+    """Per controller: its study metrics, in :data:`STUDY_METRICS` order (the slip's
+    statistics on a physical plant only)."""
+    out = {}
+    for name, table in res.summaries.items():
+        tr = res.traces[name]
+        extra = slip_statistics(tr.slip, hi) if tr.lateral_skid is not None else {}
+        values = {**{m: float(table[m].mean) for m in table}, **extra}
+        out[name] = {m: values[m] for m in STUDY_METRICS if m in values}
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -609,14 +665,15 @@ def _run(plan: StudyPlan, log: Callable[[str], None]) -> PhysicsStudy:
         log(f"{_label(slip)}: mu {gains[slip].mu:.6g}")
     for slip, plant, floor, prep in plan.cells:
         t0 = time.monotonic()
-        res = simulate_compare(prep, gains[slip], plan.mc, Record(1, bands=False))
+        keep = Record(min(plan.mc.runs, TRACE_RUNS), bands=False)
+        res = simulate_compare(prep, gains[slip], plan.mc, keep)
         for name, why in res.left_out.items():
             left_out[f"{_label(slip)}: {name}"] = why
         cell = Cell(
             _label(slip),
             plant,
             "" if floor is None else floor.name,
-            _values(res.summaries),
+            _values(res, slip[1]),
             {n: int(t["rms_e_y"].runs) for n, t in res.summaries.items()},
             res.clip_warnings(),
             time.monotonic() - t0,

@@ -8,13 +8,11 @@ import io
 import math
 from pathlib import Path
 
-from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS
 from slipbench.closedloop.traces import format_number
 from slipbench.io import json_text, write_text
 
 __all__ = ["metric_markdown", "physics_csv", "physics_markdown", "write_physics"]
 
-_UNITS = {**METRICS, **PHYSICS_METRICS}
 #: Significant digits of the Markdown tables.
 _DIGITS = ".3g"
 
@@ -34,7 +32,7 @@ def _where(cell) -> str:
 def _metric_table(study, design: str, metric: str) -> list[str]:
     """Rows plant/terrain, columns controllers; the rms tables end with the ranking."""
     names = study.controllers
-    unit = _UNITS[metric][0]
+    unit = study.unit(metric)
     rank = metric == "rms_e_y"
     head = "| plant | terrain | " + " | ".join(names) + (" | ranking |" if rank else " |")
     lines = [f"#### {metric} [{unit}]", "", head, "|---|---|" + "---|" * (len(names) + rank)]
@@ -71,7 +69,7 @@ def _agreement_table(study, design: str, metric: str) -> list[str]:
     if not rows:
         return []
     names = [n for n in study.controllers if any(a.controller == n for a in rows)]
-    unit = _UNITS[metric][0]
+    unit = study.unit(metric)
     kind = "relative difference" if rows[0].relative else "difference"
     lines = [
         f"#### {metric} [{unit}]: traction / mujoco ({kind})",

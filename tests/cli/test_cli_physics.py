@@ -66,7 +66,7 @@ def test_a_tiny_matrix_writes_its_tables(workdir, capsys):
     rows, body, md = _check_files(
         workdir / "p", ("kinematic", "traction"), ("dry", "ice"), ("canudas", "adaptive")
     )
-    assert len(rows) == 2 * (5 + 7 + 7)  # kinematic: 5 metrics, traction: 7, per controller
+    assert len(rows) == 2 * (5 + 10 + 10)  # kinematic: 5 metrics, traction: 10, per controller
     assert [d["slip"] for d in body["designs"]] == [[0.1, 0.3]]
     assert body["runs"] == 2
     assert body["command"].startswith("slipbench physics configs/paper.yaml --terrains dry,ice")

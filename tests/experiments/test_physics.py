@@ -176,6 +176,11 @@ def test_the_small_study_has_its_designs_cells_and_warnings(small_study):
     # the kinematic plant measures no slip and no skid
     kin = study.cell(0, "kinematic")
     assert "lateral_skid_max" not in kin.values["canudas"]
+    assert "slip_abs_p99" not in kin.values["canudas"]
+    # the traction plant creeps 0 on grip and spins on ice
+    assert dry.values["canudas"]["slip_abs_p99"] == 0.0
+    ice = study.cell(0, "traction", "ice").values["canudas"]
+    assert ice["slip_above_fraction"] > 0.1
     assert kin.plant_line == ""
     for c in study.cells:
         for name, v in c.values.items():
@@ -186,3 +191,12 @@ def test_the_small_study_has_its_designs_cells_and_warnings(small_study):
     text = study.table()
     assert "| traction | ice |" in text
     assert "### design.slip [0, 0.25] (mu 119.034), 3 runs per cell" in text
+
+
+def test_the_slip_statistics_pool_the_finite_samples():
+    slip = np.array([[[0.0, 0.5]], [[-0.02, 0.1]], [[np.nan, np.nan]]])  # (3 samples, 1 run, 2)
+    got = physics.slip_statistics(slip, hi=0.3)
+    assert got["slip_above_fraction"] == 0.25  # 0.5 of 4 finite slips
+    assert got["slip_braking_fraction"] == 0.25  # -0.02 < -0.01
+    assert_allclose(got["slip_abs_p99"], np.percentile([0.0, 0.5, 0.02, 0.1], 99), rtol=1e-12)
+    assert all(math.isnan(v) for v in physics.slip_statistics(slip[2:], 0.3).values())
