@@ -82,7 +82,7 @@ robustness: $(STAMP)
 # 10 runs a cell: out/physics/physics.md, .csv and .json (~45 min on the loaded 2-core machine,
 # MuJoCo's cells nearly all of it; `slipbench physics` alone runs 1 run a cell).
 physics: $(PHYSICS_STAMP)
-	$(VENV)/bin/slipbench physics configs/paper.yaml --runs 10 --out out/physics
+	$(VENV)/bin/slipbench physics configs/paper.yaml --terrains all --runs 10 --out out/physics
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

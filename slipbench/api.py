@@ -29,6 +29,7 @@ from slipbench.experiments.gains import ensure_gains, load_gains, synthesize
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
 from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
+from slipbench.experiments.physics import DEFAULT_TERRAINS as _DEFAULT_TERRAINS
 from slipbench.experiments.physics import PLANTS as _PLANTS
 from slipbench.experiments.physics import TERRAINS as _TERRAINS
 from slipbench.experiments.physics import PhysicsStudy
@@ -45,9 +46,9 @@ from slipbench.report.html import write_report
 
 # fmt: off
 __all__ = [
-    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "PHYSICS_PLANTS",
-    "PHYSICS_TERRAINS", "REGRESSION_RUNS", "REGRESSION_STORE", "REGRESSION_TOLERANCES",
-    "SLIP_ERROR_SCOPE",
+    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION",
+    "PHYSICS_DEFAULT_TERRAINS", "PHYSICS_PLANTS", "PHYSICS_TERRAINS", "REGRESSION_RUNS",
+    "REGRESSION_STORE", "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE",
     "BagOutput", "Executor", "ExportResult", "LogInput", "MarginsResult", "MonteCarlo",
     "PhysicsStudy", "Record", "ScoreResult", "SlipAnalysis", "SweepResult",
     "advise", "bench", "check_seed", "compare", "controller_names", "ensure_gains", "export_law",
@@ -83,6 +84,9 @@ MARGIN_CRITERION = _MARGIN_CRITERION
 PHYSICS_TERRAINS = {name: floor.label for name, floor in _TERRAINS.items()}
 #: :func:`physics`'s plants (``simulation.plant``), in table order.
 PHYSICS_PLANTS = _PLANTS
+#: The terrains :func:`physics` runs when it is not told which (grip, moderate friction,
+#: spinning tyres).
+PHYSICS_DEFAULT_TERRAINS = _DEFAULT_TERRAINS
 
 
 def check_seed(seed: Any, name: str = "seed") -> int:
@@ -366,7 +370,8 @@ def physics(
 ) -> PhysicsStudy:
     """The physics study: every design x plant x terrain x controller on the same runs.
 
-    ``terrains`` are names of :data:`~slipbench.api.PHYSICS_TERRAINS` and ``plants`` of
+    ``terrains`` are names of :data:`~slipbench.api.PHYSICS_TERRAINS`, or ``"all"`` (default
+    :data:`~slipbench.api.PHYSICS_DEFAULT_TERRAINS`), and ``plants`` of
     :data:`~slipbench.api.PHYSICS_PLANTS` (default: all; ``mujoco`` needs
     ``pip install 'slipbench[physics]'``); ``controllers`` default to the config's;
     ``designs`` are ``design.slip`` ranges, ``(lo, hi)`` or ``"lo,hi"`` (default: the config's

@@ -12,8 +12,8 @@ from slipbench.cli import common
 from slipbench.cli.common import DEFAULT_CONFIG, ConfigArg, JsonOpt, SeedOpt, SetOpt, echo
 from slipbench.io import json_text
 
-#: ``--runs`` absent: one run per cell, a look at the whole matrix in a minute or two
-#: (``make physics``, the study of the user guide, runs 10).
+#: ``--runs`` absent: one run per cell, a look at the matrix within two minutes (``make
+#: physics``, the study of the user guide, runs 10 on every terrain).
 DEFAULT_RUNS = 1
 
 
@@ -23,7 +23,9 @@ def physics(
         str | None,
         typer.Option(
             "--terrains",
-            help="Comma-separated terrains (default: all): "
+            help="Comma-separated terrains, or all (default: "
+            + ",".join(api.PHYSICS_DEFAULT_TERRAINS)
+            + "): "
             + "; ".join(f"{k} ({v})" for k, v in api.PHYSICS_TERRAINS.items())
             + ".",
         ),

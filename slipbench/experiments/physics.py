@@ -38,6 +38,7 @@ from slipbench.experiments.requests import MonteCarlo, Record
 __all__ = [
     "AGREEMENT_METRICS",
     "BRAKING_SLIP",
+    "DEFAULT_TERRAINS",
     "PLANTS",
     "SLIP_METRICS",
     "STUDY_METRICS",
@@ -114,6 +115,11 @@ TERRAINS: dict[str, Floor] = {
         ),
     )
 }
+
+#: The terrains of a study not told which: grip, moderate friction and spinning tyres (the
+#: MuJoCo cells are nearly all of a study's time; ``"all"`` names every one of
+#: :data:`TERRAINS`).
+DEFAULT_TERRAINS = ("dry", "wet_grass", "ice")
 
 #: The plants of the study, in table order.
 PLANTS = ("kinematic", "traction", "mujoco")
@@ -586,8 +592,10 @@ def plan_study(
         The validated config: its robot, trajectory, noise and controllers.  A config with its
         own MuJoCo model file (``simulation.mujoco.model``) is refused: the terrains need the
         generated robot.
-    terrains, plants : str or sequence of str, optional
-        Names of :data:`TERRAINS` and :data:`PLANTS` (default: all).
+    terrains : str or sequence of str, optional
+        Names of :data:`TERRAINS`, or ``"all"`` (default :data:`DEFAULT_TERRAINS`).
+    plants : str or sequence of str, optional
+        Names of :data:`PLANTS` (default: all).
     controllers : str or sequence of str, optional
         Default: the config's.
     designs : sequence of (lo, hi) or "lo,hi", optional
@@ -606,6 +614,10 @@ def plan_study(
     from slipbench.experiments.prepare import prepare, resolve_controllers
 
     mc = MonteCarlo.of(config) if mc is None else mc
+    if terrains is None:
+        terrains = DEFAULT_TERRAINS
+    elif terrains == "all" or (not isinstance(terrains, str) and list(terrains) == ["all"]):
+        terrains = tuple(TERRAINS)
     floors = tuple(TERRAINS[n] for n in parse_names(terrains, tuple(TERRAINS), "--terrains"))
     kinds = parse_names(plants, PLANTS, "--plants")
     names = tuple(resolve_controllers(config, controllers))

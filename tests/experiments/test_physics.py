@@ -120,9 +120,13 @@ def test_every_cell_is_planned_before_the_first_solve(paper_config, monkeypatch)
     assert tuple(prep.config.design.slip) == (0.1, 0.3)
     assert plan.cells[0][3].config.simulation.terrain is None
     assert tuple(plan.cells[3][3].config.design.slip) == (0.0, 0.25)
-    # the default controllers are the config's
-    every = plan_study(paper_config, terrains="dry", plants="kinematic")
+    # the default controllers are the config's; the default terrains three, "all" every one
+    every = plan_study(paper_config, plants="traction")
     assert every.controllers == tuple(paper_config.controllers.enabled())
+    assert [f.name for f in every.floors] == ["dry", "wet_grass", "ice"]
+    assert [f.name for f in plan_study(paper_config, terrains="all", plants="traction").floors] == [
+        *TERRAINS
+    ]
 
 
 @pytest.fixture(scope="module")
