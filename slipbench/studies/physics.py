@@ -670,7 +670,7 @@ def _design_case(slip, prep, gains) -> DesignCase:
 
 def _run(plan: StudyPlan, log: Callable[[str], None]) -> PhysicsStudy:
     from slipbench.experiments.compare import simulate_compare
-    from slipbench.experiments.gains import solve
+    from slipbench.experiments.obtain import solve
     from slipbench.experiments.prepare import prepare
     from slipbench.report.tables import plant_line
 

@@ -14,7 +14,7 @@ from numpy.testing import assert_allclose
 import slipbench
 from slipbench.config import load_config
 from slipbench.errors import UsageError
-from slipbench.experiments import physics
+from slipbench.studies import physics
 from slipbench.studies.physics import (
     PATCH_REGION,
     TERRAINS,
@@ -96,7 +96,7 @@ def test_the_study_refuses_a_model_file_and_bad_ranges_before_any_solve(paper_co
 
 
 def test_every_cell_is_planned_before_the_first_solve(paper_config, monkeypatch):
-    from slipbench.experiments import gains
+    from slipbench.experiments import obtain as gains
 
     monkeypatch.setattr(gains, "solve", lambda *a, **k: pytest.fail("solved while planning"))
     plan = plan_study(
