@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop.estimators.ekf import EkfParams
@@ -16,7 +17,7 @@ from slipbench.closedloop.estimators.interval import IntervalParams
 from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.plants.body import Physics
 from slipbench.closedloop.sensors import Sensors
-from slipbench.closedloop.traces import MetricSpec
+from slipbench.closedloop.traces import MetricSpec, Traces
 
 __all__ = ["Scenario"]
 
@@ -118,4 +119,19 @@ class Scenario:
             self.sample_time,
             self.divergence_limit,
             slip_tolerance,
+        )
+
+    def traces(self, controller, seed: int, engine: str, **runs) -> Traces:
+        """The :class:`~slipbench.closedloop.traces.Traces` a loop of ``controller`` on this
+        scenario recorded: the sample times, the reference, the controller's name and the seed
+        from here, the per-run arrays and counts (``pose``, ``e_true``, ..., ``controller_s``)
+        from ``runs`` (every loop, numpy, compiled and MuJoCo, builds its traces here)."""
+        return Traces(
+            t=np.arange(self.steps + 1) * self.sample_time,
+            ref_pose=self.ref_poses,
+            ref_wheels=self.ref_wheels,
+            controller=getattr(controller, "name", type(controller).__name__),
+            seed=int(seed),
+            engine=engine,
+            **runs,
         )

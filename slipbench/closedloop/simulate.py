@@ -343,13 +343,13 @@ def simulate(
             all_alive = False
         if on_step is not None:
             on_step(k)
-    traces = Traces(
-        t=np.arange(N + 1) * T,
+    traces = sc.traces(
+        controller,
+        seed,
+        "numpy",
         pose=pose,
-        ref_pose=sc.ref_poses,
         e_true=e_true,
         e_meas=e_meas,
-        ref_wheels=sc.ref_wheels,
         slip=slip_true,
         slip_est=slip_est_all,
         u=u_all,
@@ -359,9 +359,6 @@ def simulate(
         slip_clipped=clipped,
         diverged_at=diverged_at,
         controller_s=ctrl_s,
-        controller=getattr(controller, "name", type(controller).__name__),
-        seed=int(seed),
-        engine="numpy",
         lateral_skid=skid_all if grips else None,
         slip_outside=outside_range(slip_true, lo, hi) if grips else None,
         slip_bound=bound_all if estimating else None,
@@ -407,13 +404,13 @@ def _compiled(
     N = sc.steps
     grips = sc.physics is not None and sc.physics.kind == "traction"
     physics = out.physics if grips else None
-    return Traces(
-        t=np.arange(N + 1) * sc.sample_time,
+    return sc.traces(
+        controller,
+        seed,
+        "compiled",
         pose=out.pose,
-        ref_pose=sc.ref_poses,
         e_true=out.e_true,
         e_meas=out.e_meas,
-        ref_wheels=sc.ref_wheels,
         slip=out.slip if grips else slip_true[:, :keep],
         slip_est=out.slip_est,
         u=out.u,
@@ -423,12 +420,9 @@ def _compiled(
         slip_clipped=out.clipped[:keep],
         diverged_at=out.diverged_at[:keep],
         controller_s=elapsed,  # the compiled loop alone (plant included), not the law alone
-        controller=getattr(controller, "name", type(controller).__name__),
-        seed=int(seed),
         sums=None
         if metric_spec is None
         else RunSums(out.sums, out.clipped, out.diverged_at, N, physics),
-        engine="compiled",
         lateral_skid=out.lateral_skid if grips else None,
         slip_outside=None if physics is None else physics[:keep, 0].astype(np.int64),
     )

@@ -675,13 +675,13 @@ def closed_loop(
             alive[live[~ok]] = False
             if on_step is not None:
                 on_step(k)
-    traces = Traces(
-        t=np.arange(N + 1) * T,
+    traces = sc.traces(
+        controller,
+        seed,
+        ENGINE,
         pose=pose,
-        ref_pose=sc.ref_poses,
         e_true=e_true,
         e_meas=e_meas,
-        ref_wheels=sc.ref_wheels,
         slip=slip_all,
         slip_est=est_all,
         u=u_all,
@@ -691,9 +691,6 @@ def closed_loop(
         slip_clipped=clipped,
         diverged_at=diverged_at,
         controller_s=ctrl_s,
-        controller=getattr(controller, "name", type(controller).__name__),
-        seed=int(seed),
-        engine=ENGINE,
         lateral_skid=skid_all,
         slip_outside=outside,
         slip_bound=bound_all if estimating else None,
