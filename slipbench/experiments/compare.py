@@ -157,7 +157,7 @@ class CompareResult:
 
     def bound_advice(self):
         """A ``design.slip_estimate_error`` from the estimator's bound over the runs kept
-        (:class:`~slipbench.experiments.estimate_bound.BoundAdvice`), None for the oracle."""
+        (``BoundAdvice``), None for the oracle."""
         from slipbench.experiments.estimate_bound import advise_bound
 
         if self.scenario.estimator is None:

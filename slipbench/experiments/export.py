@@ -61,7 +61,7 @@ def export_law(
     ``out_dir`` fails before any solve), and only then a config without a valid artefact is
     solved.  The config's ``simulation.estimator`` (an artefact's: the config it stores), when
     ``ekf`` or ``interval``, is exported beside the law in the same format
-    (:func:`slipbench.export.estimatordata.estimator_data`).  Returns an
+    (``slipbench.export.estimatordata.estimator_data``).  Returns an
     :class:`~slipbench.ExportResult`.
 
     Examples

@@ -175,7 +175,7 @@ def synthesize(config) -> CertifiedGains:
 def ensure_gains(config, out: Path | str | None = None, *, force: bool = False) -> GainsOutcome:
     """Reuse the artefact ``out`` (default ``artifacts/<name>.h5``) if it is valid for
     ``config`` (a Config, a YAML path, or a prepared experiment), else synthesise, certify and
-    write it (what ``slipbench synth`` does).  Returns a :class:`GainsOutcome`: ``.gains``,
+    write it (what ``slipbench synth`` does).  Returns a ``GainsOutcome``: ``.gains``,
     ``.action`` (``"up-to-date"`` or ``"solved"``) and ``.reason`` (why a solve happened).
 
     Raises

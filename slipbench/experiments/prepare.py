@@ -190,7 +190,7 @@ def build_scenario(config: Config, spec: DesignSpec) -> Scenario:
 def _estimator_of(config: Config) -> dict:
     """The Scenario's ``estimator`` and ``sensors`` of ``simulation.estimator`` (none for the
     oracle): what ``slipbench export`` deploys, built by the same function
-    (:func:`~slipbench.export.estimatordata.estimator_data`)."""
+    (``estimator_data``)."""
     from slipbench.export.estimatordata import estimator_data
 
     data = estimator_data(config)

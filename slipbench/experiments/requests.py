@@ -159,10 +159,10 @@ class Record:
 
 @dataclass(frozen=True)
 class Executor:
-    """Where runs go (:mod:`slipbench.experiments.parallel`'s vocabulary), resolved once.
+    """Where runs go (``slipbench.experiments.parallel``'s vocabulary), resolved once.
 
     Made, it has resolved ``scheduler`` and, for an address, connected to it (up to
-    :data:`~slipbench.experiments.parallel.CONNECT_TIMEOUT_S`): a wrong address fails here,
+    ``CONNECT_TIMEOUT_S``): a wrong address fails here,
     before any work, and nowhere again.
 
     Attributes
@@ -289,7 +289,7 @@ class LogInput:
     def read(self, config: Config) -> Table:
         """The log's table (one-line errors naming the file, the line and the problem): a CSV,
         or a bag read with ``config``'s wheel base, wheel radius and trajectory
-        (:func:`slipbench.experiments.score.bag_log`)."""
+        (``slipbench.experiments.score.bag_log``)."""
         from slipbench.bags import is_bag
         from slipbench.closedloop.recorded import read_table
         from slipbench.experiments.score import LOG_COLUMNS, bag_log

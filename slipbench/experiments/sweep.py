@@ -3,10 +3,10 @@
 Parsing grid axes, expanding the cartesian product into configs (each validated once),
 evaluating one point (:func:`evaluate_point`, the function a Dask worker runs), the cache key of
 a point, running every point from the cache or on a scheduler (:func:`run_sweep`; where it runs
-is :mod:`slipbench.experiments.parallel`'s vocabulary), and the rows of ``sweep.csv``.  No
+is ``slipbench.experiments.parallel``'s vocabulary), and the rows of ``sweep.csv``.  No
 printing; the figures are drawn by :mod:`slipbench.report.sweep_figures` from plain rows.
 
-A point's status (:class:`PointStatus`) is one of ``certified``, ``refused`` (the design is
+A point's status (``PointStatus``) is one of ``certified``, ``refused`` (the design is
 meaningless; the reason names the numbers), ``infeasible`` (problem (40) has no solution; the
 reason names the constraint group), ``solver_failed`` (crash or a status other than optimal) or
 ``uncertified`` (the solver's answer fails the certificate).
@@ -199,7 +199,7 @@ def parse_grid(
 ) -> tuple[Axis, ...]:
     """The axes of a sweep grid: ``{dotted.key: [values] | "start:stop:step"}``, or ``--grid``
     strings ``"key=start:stop:step"`` / ``"key=v1,v2"`` (or parsed axes), then the axes of a
-    ``--grid-file`` (``{grid: {key: spec}}``), checked (:func:`check_usage`).  Raises
+    ``--grid-file`` (``{grid: {key: spec}}``), checked (``check_usage``).  Raises
     ``UsageError`` for an empty grid, ``ConfigError`` for a malformed axis.
 
     Examples
@@ -422,7 +422,7 @@ class SweepPoint:
 
 @dataclass(frozen=True, eq=False)
 class SweepResult:
-    """The table of a design-space sweep: one :class:`SweepPoint` per grid point (first axis
+    """The table of a design-space sweep: one ``SweepPoint`` per grid point (first axis
     slowest).
 
     Attributes
@@ -432,7 +432,7 @@ class SweepResult:
     points : tuple of tuple
         The values of every point, in the order of ``results``.
     results : tuple of SweepPoint
-        ``.status`` (a :class:`PointStatus`), ``.mu``, ``.reason``,
+        ``.status`` (a ``PointStatus``), ``.mu``, ``.reason``,
         ``.certificate``, ``.metrics``.
     base : Config or None
         The base experiment (for report.html).

@@ -3,7 +3,7 @@ speeds and virtual inputs (6), and 2-D cuts of the invariant ellipsoid with Psi 
 (3).  Monte Carlo figures show the median over runs with a 5-95 % band.  Colours and line styles
 come from :mod:`slipbench.report.styles`.
 
-Each figure is one function of plain data that writes one file, so :class:`FigurePool` can draw
+Each figure is one function of plain data that writes one file, so ``FigurePool`` can draw
 them in worker processes, in parallel: the same files (the same calls, in another process).
 """
 
@@ -288,7 +288,7 @@ def plot_all(
 
 # ---------------------------------------------------------------------------- in parallel
 
-#: Worker processes of a :class:`FigurePool` (at most; never more than the cores).
+#: Worker processes of a ``FigurePool`` (at most; never more than the cores).
 POOL_PROCESSES = 2
 
 
@@ -389,7 +389,7 @@ _COST = {
 
 
 def figure_pool(processes: int | None = None) -> FigurePool:
-    """Worker processes that draw a compare's figures in parallel (a :class:`FigurePool`, a
+    """Worker processes that draw a compare's figures in parallel (a ``FigurePool``, a
     context manager): make it before the compare, so the workers import matplotlib meanwhile,
     and pass it to ``result.write(out, pool=pool)`` or ``result.plot(out, pool=pool)``.  Where
     forking is not safe (not Linux, threads running, one core) the figures are drawn in this

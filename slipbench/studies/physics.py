@@ -15,7 +15,7 @@ design) x plants x terrains x controllers.
 
 Every cell's config is built and prepared (the scenario sampled, MuJoCo's presence checked)
 before the first solve, so a bad input fails before any work.  :func:`plan_study` checks and
-prepares, :meth:`StudyPlan.run` computes; neither prints.  :class:`PhysicsStudy` holds the
+prepares, ``StudyPlan.run`` computes; neither prints.  :class:`PhysicsStudy` holds the
 numbers and its views (:meth:`PhysicsStudy.value`, :meth:`PhysicsStudy.agreement`,
 :meth:`PhysicsStudy.to_json`, :meth:`PhysicsStudy.write`: ``physics.md``, ``physics.csv``,
 ``physics.json``, drawn by :mod:`slipbench.report.physics`).
@@ -227,7 +227,7 @@ class Cell:
     terrain : str
         A key of :data:`TERRAINS`; ``""`` on the kinematic plant (no floor).
     values : dict of str to dict of str to float
-        Controller -> metric of :data:`STUDY_METRICS` -> its mean (NaN: every run diverged,
+        Controller -> metric of ``STUDY_METRICS`` -> its mean (NaN: every run diverged,
         or no run started inside E(P); absent: the kinematic plant's slip is not measured).
     finished : dict of str to int
         Controller -> the runs that did not diverge.
@@ -286,7 +286,7 @@ class Agreement:
 
 @dataclass(frozen=True, eq=False)
 class PhysicsStudy:
-    """What :meth:`StudyPlan.run` measured.
+    """What ``StudyPlan.run`` measured.
 
     Attributes
     ----------
@@ -342,13 +342,13 @@ class PhysicsStudy:
 
     @staticmethod
     def unit(metric: str) -> str:
-        """The unit of one of :data:`STUDY_METRICS` (``-`` for a share)."""
+        """The unit of one of ``STUDY_METRICS`` (``-`` for a share)."""
         from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS
 
         return {**METRICS, **PHYSICS_METRICS, **SLIP_METRICS}[metric][0]
 
     def metrics(self) -> tuple[str, ...]:
-        """The metrics of :data:`STUDY_METRICS` some cell has, in that order (the kinematic
+        """The metrics of ``STUDY_METRICS`` some cell has, in that order (the kinematic
         plant alone measures no slip and no skid)."""
         seen = {m for c in self.cells for v in c.values.values() for m in v}
         return tuple(m for m in STUDY_METRICS if m in seen)
@@ -361,7 +361,7 @@ class PhysicsStudy:
         return (*(n for _, n in sorted(finite)), *rest)
 
     def agreement(self) -> tuple[Agreement, ...]:
-        """Traction against MuJoCo: every metric of :data:`AGREEMENT_METRICS`, per design,
+        """Traction against MuJoCo: every metric of ``AGREEMENT_METRICS``, per design,
         terrain and controller both plants ran (empty unless the study ran both)."""
         if not {"traction", "mujoco"} <= set(self.plants):
             return ()
@@ -534,7 +534,7 @@ def slip_statistics(slip: np.ndarray, hi: float) -> dict[str, float]:
 
 
 def _values(res, hi: float) -> dict[str, dict[str, float]]:
-    """Per controller: its study metrics, in :data:`STUDY_METRICS` order (the slip's
+    """Per controller: its study metrics, in ``STUDY_METRICS`` order (the slip's
     statistics on a physical plant only)."""
     out = {}
     for name, table in res.summaries.items():
@@ -590,7 +590,7 @@ def plan_study(
     command: str = "",
 ) -> StudyPlan:
     """The study of ``config``, checked and prepared: every design x plant x terrain x
-    controller, on the same runs (run it with :meth:`StudyPlan.run`).
+    controller, on the same runs (run it with ``StudyPlan.run``).
 
     Parameters
     ----------

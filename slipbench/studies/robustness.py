@@ -251,11 +251,11 @@ def robustness(
     log: Callable[[str], None] | None = None,
 ) -> list[CaseResult]:
     """The slip-estimation study of the user guide (minutes): per config (default
-    :func:`default_cases`: the paper config at 0.1 s and 0.02 s, jackal, turtlebot3_burger) the
+    ``default_cases``: the paper config at 0.1 s and 0.02 s, jackal, turtlebot3_burger) the
     nominal delta*, robust designs' mu against delta, and the closed loop of nominal vs robust
     designs under Gaussian and bounded estimate noise (``runs`` runs of root seed ``seed``).
 
-    Every config is validated before the first solve.  One :class:`CaseResult` per case; with
+    Every config is validated before the first solve.  One ``CaseResult`` per case; with
     ``out``, ``robustness.md``, ``robustness.json`` and ``mu_vs_delta.png`` are written there,
     all or nothing; ``log(line)`` as each step ends.
 

@@ -838,7 +838,7 @@ def run_bench(
     *,
     smoke: bool = False,
 ) -> BenchReport:
-    """Measure everything (see :class:`BenchReport`).
+    """Measure everything (see ``BenchReport``).
 
     Parameters
     ----------
@@ -990,7 +990,7 @@ def bench(
     smoke: bool = False,
 ) -> BenchReport:
     """Benchmark synth, re-solves, scheduling, the closed loop and compare (minutes): a
-    :class:`BenchReport` (``.figures``, ``.details``, ``.targets``, ``.smoke``, ``.to_json()``)
+    ``BenchReport`` (``.figures``, ``.details``, ``.targets``, ``.smoke``, ``.to_json()``)
     of the config ``config``; ``log(line)`` per section.  ``smoke``: every section once with
     tiny sizes and the current kernel cache (seconds; no robust synthesis): a check that it
     runs, whose figures are not measurements and whose targets are not judged (``met`` None).

@@ -498,8 +498,8 @@ def regress(
     """Re-run synth and a fixed-seed compare per stored case (``configs``, or every case in
     ``store``) and compare with the stored results (:data:`~slipbench.api.REGRESSION_TOLERANCES`);
     ``update`` rewrites the stored files, ``runs`` is used for a new case.  Returns one
-    :class:`CaseResult` per case: ``.name``, ``.stored``, ``.now``, ``.drifts``
-    (:func:`run_cases`).
+    ``CaseResult`` per case: ``.name``, ``.stored``, ``.now``, ``.drifts``
+    (``run_cases``).
 
     Examples
     --------
