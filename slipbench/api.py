@@ -21,28 +21,29 @@ from slipbench.config import load_config as _load_config
 from slipbench.design.gains import CertifiedGains
 from slipbench.design.robust import SlipAnalysis
 from slipbench.design.tolerance import SCOPE as _SLIP_ERROR_SCOPE
-from slipbench.experiments.bench import bench
 from slipbench.experiments.compare import KEEP_TRACES as _KEEP_TRACES
 from slipbench.experiments.compare import CompareResult
 from slipbench.experiments.export import ExportResult, export_law
-from slipbench.experiments.gains import ensure_gains, load_gains, synthesize
 from slipbench.experiments.margins import AXES as _MARGIN_AXES
-from slipbench.experiments.margins import DEFAULT_CRITERION as _MARGIN_CRITERION
+from slipbench.experiments.margins import DEFAULT_CRITERION as MARGIN_CRITERION
 from slipbench.experiments.margins import MarginsResult
-from slipbench.experiments.physics import DEFAULT_TERRAINS as _DEFAULT_TERRAINS
-from slipbench.experiments.physics import PLANTS as _PLANTS
-from slipbench.experiments.physics import TERRAINS as _TERRAINS
-from slipbench.experiments.physics import PhysicsStudy
+from slipbench.experiments.obtain import ensure_gains, load_gains, synthesize
 from slipbench.experiments.prepare import Prepared, prepare
-from slipbench.experiments.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 from slipbench.experiments.requests import BagOutput, Executor, LogInput, MonteCarlo, Record, pick
-from slipbench.experiments.robustness import robustness
 from slipbench.experiments.score import ScoreResult
 from slipbench.experiments.sweep import SweepResult, parse_grid
 from slipbench.export.formats import FORMATS
 from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
 from slipbench.report.html import write_report
+from slipbench.studies.physics import DEFAULT_TERRAINS as PHYSICS_DEFAULT_TERRAINS
+from slipbench.studies.physics import PLANTS as PHYSICS_PLANTS
+from slipbench.studies.physics import TERRAIN_LABELS as PHYSICS_TERRAINS
+from slipbench.studies.physics import PhysicsStudy, physics
+from slipbench.studies.robustness import robustness
+from slipbench.studies.tuning import judged
+from slipbench.upkeep.bench import bench
+from slipbench.upkeep.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES, regress
 
 # fmt: off
 __all__ = [
@@ -77,16 +78,6 @@ SLIP_ERROR_SCOPE = _SLIP_ERROR_SCOPE
 KEEP_TRACES = _KEEP_TRACES
 #: :func:`margins`'s axes: name -> the config key it scans.
 MARGIN_AXES = {name: axis.key for name, axis in _MARGIN_AXES.items()}
-#: :func:`margins`'s default criterion (besides "no run diverges").
-MARGIN_CRITERION = _MARGIN_CRITERION
-#: :func:`physics`'s terrains: name -> what it stands for (its ``simulation.terrain`` is in
-#: the user guide's physics verdict and in the study's ``physics.json``).
-PHYSICS_TERRAINS = {name: floor.label for name, floor in _TERRAINS.items()}
-#: :func:`physics`'s plants (``simulation.plant``), in table order.
-PHYSICS_PLANTS = _PLANTS
-#: The terrains :func:`physics` runs when it is not told which (grip, moderate friction,
-#: spinning tyres).
-PHYSICS_DEFAULT_TERRAINS = _DEFAULT_TERRAINS
 
 
 def check_seed(seed: Any, name: str = "seed") -> int:
@@ -331,7 +322,9 @@ def sweep(
     ``metric`` (what the figure of ``.write`` will show) is checked before any work.
 
     Returns a :class:`SweepResult`: ``.results`` (one typed point each), ``.to_csv()``,
-    ``.write(out_dir)``.
+    ``.write(out_dir)``, and the tuning study's ``.verdicts`` (``slipbench.studies.tuning``:
+    does a certified design beat the slip-compensated baselines; empty unless ``compare`` ran
+    them).
 
     Examples
     --------
@@ -351,78 +344,15 @@ def sweep(
     mc = pick(mc, partial(MonteCarlo.of, base), runs=runs, seed=seed)
     request = sw.CompareRequest.of(base, mc, controllers) if compare else None
     options = {"cache": cache, "force": force, "on_result": on_result, "metric": metric}
-    return sw.sweep_grid(raw, base, axes, request, executor, **options)
-
-
-def physics(
-    config: Config | Path | str,
-    *,
-    terrains: Sequence[str] | str | None = None,
-    plants: Sequence[str] | str | None = None,
-    controllers: Sequence[str] | str | None = None,
-    designs: Sequence | None = None,
-    runs: int | None = None,
-    seed: int | None = None,
-    mc: MonteCarlo | None = None,
-    out: Path | str | None = None,
-    log: Callable[[str], None] | None = None,
-    command: str = "",
-) -> PhysicsStudy:
-    """The physics study: every design x plant x terrain x controller on the same runs.
-
-    ``terrains`` are names of :data:`~slipbench.api.PHYSICS_TERRAINS`, or ``"all"`` (default
-    :data:`~slipbench.api.PHYSICS_DEFAULT_TERRAINS`), and ``plants`` of
-    :data:`~slipbench.api.PHYSICS_PLANTS` (default: all; ``mujoco`` needs
-    ``pip install 'slipbench[physics]'``); ``controllers`` default to the config's;
-    ``designs`` are ``design.slip`` ranges, ``(lo, hi)`` or ``"lo,hi"`` (default: the config's
-    and, when it excludes 0, the range containing 0 checked for this design: ``[0, 0.25]`` for
-    the paper's); ``mc`` (or ``runs``, ``seed``) as in :func:`compare`, per cell.  Each design
-    is solved once, in memory.  Every argument and cell is checked before anything is solved
-    or written; with ``out``, ``physics.md``, ``physics.csv`` and ``physics.json`` are written
-    there, all or nothing.  ``log(line)`` after each synthesis and cell.
-
-    Returns a :class:`PhysicsStudy`: ``.cells``, ``.value(design, plant, terrain, controller,
-    metric)``, ``.ranking(cell)``, ``.agreement()`` (traction against MuJoCo), ``.warnings()``,
-    ``.to_json()``, ``.write(out_dir)``; simulation estimates, not certified bounds.
-
-    Examples
-    --------
-    >>> import slipbench.api as api
-    >>> study = api.physics("configs/paper.yaml", terrains="dry", plants="traction",
-    ...                     controllers="canudas", runs=1)  # doctest: +SKIP
-    >>> [d.label for d in study.designs]  # doctest: +SKIP
-    ['design.slip [0.1, 0.3]', 'design.slip [0, 0.25]']
-    """
-    from slipbench.experiments.physics import plan_study
-    from slipbench.io import staged_output
-
-    source = str(config) if isinstance(config, str | Path) else ""
-    cfg = _load_config(config) if isinstance(config, str | Path) else config
-    mc = pick(mc, partial(MonteCarlo.of, cfg), runs=runs, seed=seed)
-    plan = plan_study(
-        cfg,
-        source=source,
-        terrains=terrains,
-        plants=plants,
-        controllers=controllers,
-        designs=designs,
-        mc=mc,
-        command=command,
-    )
-    if out is None:
-        return plan.run(log)
-    with staged_output(Path(out)) as stage:
-        study = plan.run(log)
-        study.write(stage)
-    return study
+    return judged(sw.sweep_grid(raw, base, axes, request, executor, **options))
 
 
 def advise(config: ConfigLike):
     """Config changes that make a failing design certify (one key, else a whole vector, else two
     keys), best first, each checked by synth's own solve of its exact ``--set`` text (~12 s):
     ``Suggestion`` with ``.sets`` (``--set`` items), ``.set`` (joined), ``.why``, ``.mu``."""
-    from slipbench.experiments.advice import advise as _advise
     from slipbench.experiments.prepare import config_of
+    from slipbench.studies.advice import advise as _advise
 
     return _advise(config_of(config))  # not prepare(): a refused design has no spec to build
 

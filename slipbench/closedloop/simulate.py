@@ -15,7 +15,13 @@ Per step ``k`` (time ``t_k = k T_m``):
    design-box clips are counted; ``bound`` is ``simulation.noise.slip_error_bound``, infinite
    when unset, and then the first clip leaves every number as it was); on the traction plant
    ``i_true`` is the slip measured over sample ``k - 1`` (0 at ``k = 0``): what an oracle
-   sensor could know at ``t_k``;
+   sensor could know at ``t_k``.  With a slip estimator (``Scenario.estimator``:
+   ``simulation.estimator: ekf | interval``) ``i_est`` is instead the clipped estimate of the
+   slip of sample ``k - 1`` from the robot's own sensors, and ``Traces.slip_bound`` its bound
+   (:mod:`slipbench.closedloop.estimators.sensing`); after step 4 the sensors measure the
+   true motion over sample ``k`` (the rim speeds, the ground speed and the yaw rate of the
+   kinematic or traction plant) and the estimator steps, for sample ``k + 1``.  The compiled
+   kernel has no estimator: such a simulation runs this loop (said once, as an engine note);
 3. command: ``controller(e, ref_k, i_est)`` (commands outside ``[0, v^M]`` are counted);
 4. the plant (:mod:`slipbench.closedloop.plant`): delay, ramp, saturation to ``[0, v^M]``,
    radius scale, motor lag, and (3) integrated with the true slip and the plant's wheel base.
@@ -49,9 +55,11 @@ from numpy.typing import NDArray
 from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
-from slipbench.closedloop.plant import advance
+from slipbench.closedloop.estimators import sensing
+from slipbench.closedloop.plant import advance, sample_mean
 from slipbench.closedloop.plants import traction as traction_plant
 from slipbench.closedloop.scenario import Scenario
+from slipbench.closedloop.sensors import sensor_noise
 from slipbench.closedloop.traces import MetricSpec, RunSums, Traces, first_runs, within_limit
 from slipbench.design import model
 
@@ -114,7 +122,7 @@ def simulate(
     noise: NDArray | None = None,
     on_step: Callable[[int], None] | None = None,
     keep: int | None = None,
-    watch: MetricSpec | None = None,
+    metric_spec: MetricSpec | None = None,
     first: int = 0,
 ) -> Traces:
     """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
@@ -135,8 +143,8 @@ def simulate(
         Called with the step index after each step (progress display).
     keep : int, optional
         Keep the traces of the first ``keep`` runs only (default: all); the metrics of every run
-        come from the streamed sums, so ``watch`` is then required.
-    watch : MetricSpec, optional
+        come from the streamed sums, so ``metric_spec`` is then required.
+    metric_spec : MetricSpec, optional
         Stream the per-run sums of :mod:`slipbench.closedloop.metrics` into ``Traces.sums``
         (:meth:`Scenario.metric_spec`: the design's P and state box; its v^M, T and
         divergence limit must be the scenario's).
@@ -154,13 +162,13 @@ def simulate(
     if z is not None and z.shape != (N, n, len(NOISE_COLUMNS)):
         msg = f"noise must have shape {(N, n, len(NOISE_COLUMNS))}, found {z.shape}"
         raise ValueError(msg)
-    if keep is not None and keep < n and watch is None:
-        msg = "simulate: keep < runs needs watch=MetricSpec to score the runs not kept"
+    if keep is not None and keep < n and metric_spec is None:
+        msg = "simulate: keep < runs needs metric_spec=MetricSpec to score the runs not kept"
         raise ValueError(msg)
-    if watch is not None:
-        own = sc.metric_spec(watch.P, watch.error_max)
-        if own[2:] != tuple(watch[2:]):
-            msg = f"simulate: watch {watch[2:]} differs from the scenario's {own[2:]}"
+    if metric_spec is not None:
+        own = sc.metric_spec(metric_spec.P, metric_spec.error_max)
+        if own[2:5] != tuple(metric_spec[2:5]):
+            msg = f"simulate: metric_spec {metric_spec[2:5]} differs from the scenario's {own[2:5]}"
             raise ValueError(msg)
     keep = n if keep is None else max(0, min(int(keep), n))
     if sc.physics is not None and sc.physics.kind == "mujoco":  # MuJoCo's loop, no kernel
@@ -169,12 +177,25 @@ def simulate(
         z = noise if noise is not None else run_noise(seed, n, N, first)
         pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
         return mujoco_plant.closed_loop(
-            sc, controller, z, pose0, seed, on_step=on_step, keep=keep, watch=watch
+            sc,
+            controller,
+            z,
+            pose0,
+            seed,
+            on_step=on_step,
+            keep=keep,
+            metric_spec=metric_spec,
+            first=first,
         )
     lo, hi = sc.slip_bounds
     bound = float(sc.slip_error_bound)
     ctrl_s = 0.0
     law = _kernel_law(controller) if sc.engine == "compiled" else None
+    if law is not None and sc.estimator is not None:  # the kernel has no estimator (yet)
+        from slipbench.closedloop.engine_policy import estimator_note
+
+        estimator_note(sensing.name_of(sc.estimator))
+        law = None
     if law is not None:  # the kernel can run it: unless it is not compiled yet (first run)
         from slipbench.closedloop.engine_policy import choose
 
@@ -198,7 +219,7 @@ def simulate(
 
         try:
             return _compiled(
-                sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch
+                sc, law, controller, n, seed, first, z, slip_true, on_step, keep, metric_spec
             )
         except KernelCacheError as exc:  # a damaged kernel cache: numpy, for the whole process
             from slipbench.closedloop.engine_policy import cache_unreadable
@@ -216,11 +237,16 @@ def simulate(
     cmd_all = np.empty((N, n, 2))
     wheels_all = np.empty((N, n, 2))
     motor_all = np.empty((N, n, 2))
-    extra = ()  # the traction plant's own traces
+    extra = ()  # the traction plant's and the estimator's own traces
     if grips:
         slip_true = np.empty((N, n, 2))  # the measured slip
         skid_all = np.empty((N, n))
         extra = (slip_true, skid_all)
+    estimating = sc.estimator is not None
+    if estimating:
+        bound_all = np.empty((N, n, 2))
+        extra = (*extra, bound_all)
+        sensed = sensing.start(sc.estimator, sc.sensors, n)
     clipped = np.zeros(n, dtype=np.int64)
     diverged_at = np.full(n, N + 1, dtype=np.int64)  # N + 1: never
     alive = np.ones(n, dtype=bool)
@@ -255,8 +281,11 @@ def simulate(
         p = pose[k]
         zk = z[k]
         e = model.tracking_error(sc.ref_poses[k], p + pos_std * zk[:, 0:3])
-        known = last_slip if grips else slip_true[k]
-        raw = known + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
+        if estimating:  # the estimate of sample k - 1's slip, and its bound on sample k's
+            raw, bound_all[k] = sensed.estimate, sensed.bound
+        else:
+            known = last_slip if grips else slip_true[k]
+            raw = known + np.clip(sc.slip_std * zk[:, 3:5], -bound, bound)
         est = np.clip(raw, lo, hi)
         outside = est != raw
         clipped += outside[:, 0]
@@ -277,12 +306,21 @@ def simulate(
         prev = applied
         if grips:
             state = state._replace(pose=p)  # the trace's pose: NaN once a run stopped
-            state, last_slip, skid_all[k] = traction_plant.advance(
-                floor, state, applied * scale, T, substeps, lag
-            )
+            moved = traction_plant.advance_sample(floor, state, applied * scale, T, substeps, lag)
+            state, last_slip, skid_all[k] = moved.state, moved.slip, moved.skid
             nxt, motor, slip_true[k] = state.pose, state.motor, last_slip
+            if estimating:
+                truth = sensing.wheel_motion(
+                    moved.rim_distance, moved.ground_distance, nxt[:, 2] - p[:, 2], T, scale
+                )
         else:
+            if estimating:  # the rim speeds over the sample, before the lag moves on
+                rims = sample_mean(applied * scale, motor, lag, substeps)
+                truth = sensing.kinematic_motion(rims, slip_true[k], b_plant, scale)
             nxt, motor = advance(p, applied * scale, motor, slip_true[k], b_plant, T, substeps, lag)
+        if estimating:  # the sensors measure sample k; the estimate serves sample k + 1
+            noise_k = sensor_noise(seed, k, n, first)
+            sensed = sensing.advance(sc.estimator, sc.sensors, sensed, k, *truth, noise_k)
         e_next = model.tracking_error(sc.ref_poses[k + 1], nxt)
 
         e_meas[k], slip_est_all[k], u_all[k], wheels_all[k], motor_all[k] = (
@@ -326,11 +364,12 @@ def simulate(
         engine="numpy",
         lateral_skid=skid_all if grips else None,
         slip_outside=outside_range(slip_true, lo, hi) if grips else None,
+        slip_bound=bound_all if estimating else None,
     )
-    if watch is not None:
+    if metric_spec is not None:
         from slipbench.closedloop.metrics import trace_sums
 
-        traces = replace(traces, sums=trace_sums(traces, watch))
+        traces = replace(traces, sums=trace_sums(traces, metric_spec))
     return traces if keep == n else first_runs(traces, keep)
 
 
@@ -351,12 +390,14 @@ def _kernel_law(controller):
     return describe() if describe is not None else None
 
 
-def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch) -> Traces:
+def _compiled(
+    sc, law, controller, n, seed, first, z, slip_true, on_step, keep, metric_spec
+) -> Traces:
     """The kernel's traces (noise from ``z``, or computed in the kernel when it is None)."""
     from slipbench.closedloop import kernel
 
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
-    spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if watch is None else watch
+    spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if metric_spec is None else metric_spec
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
     args = kernel.arguments(law, sc, slip, z, pose0, spec, keep, n, seed, first)
     out, elapsed = kernel.run_kernel(args)
@@ -384,7 +425,9 @@ def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, 
         controller_s=elapsed,  # the compiled loop alone (plant included), not the law alone
         controller=getattr(controller, "name", type(controller).__name__),
         seed=int(seed),
-        sums=None if watch is None else RunSums(out.sums, out.clipped, out.diverged_at, N, physics),
+        sums=None
+        if metric_spec is None
+        else RunSums(out.sums, out.clipped, out.diverged_at, N, physics),
         engine="compiled",
         lateral_skid=out.lateral_skid if grips else None,
         slip_outside=None if physics is None else physics[:keep, 0].astype(np.int64),

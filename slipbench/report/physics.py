@@ -1,4 +1,4 @@
-"""Table, CSV and JSON of the physics study (:mod:`slipbench.experiments.physics`), read from
+"""Table, CSV and JSON of the physics study (:mod:`slipbench.studies.physics`), read from
 the result's attributes and methods: report/ imports nothing of experiments/."""
 
 from __future__ import annotations

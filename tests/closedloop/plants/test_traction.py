@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 import slipbench
 from slipbench.closedloop import plant as kinematic
 from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.metrics import per_run_metrics
 from slipbench.closedloop.plant import PlantModel
 from slipbench.closedloop.plants import traction
@@ -145,17 +145,33 @@ def test_a_turn_within_mu_g_holds_its_path_one_beyond_it_skids_sideways():
 
 
 def test_the_lateral_force_is_bounded_by_the_friction_circle():
-    # one sub-step of the whole sample from the steady turn: no thrust is needed, so the
-    # friction left is all of mu m g: w = T (mu g - v omega)
+    # one sub-step of the whole sample from the steady turn: no thrust is needed, so each
+    # wheel's circle is all lateral, mu m g in all: w = T (mu g - v omega)
     mu = 0.1
     state, wheels = _turning(1.0, 2.0)
     after, _, skid = traction.advance(_plant(friction=mu), state, wheels, T, 1, None)
     assert_allclose(after.lateral, [T * (mu * GRAVITY - 2.0)], rtol=1e-12)
     assert_allclose(skid, np.abs(after.lateral), rtol=1e-12)
-    # a spinning wheel (its thrust at mu N) has no lateral grip left: the same turn with a
-    # step of both rims skids faster
+
+
+def test_a_spinning_wheel_keeps_the_lateral_grip_of_its_demands_direction():
+    # both rims step up by 1 m/s in the same turn: each wheel's demand (thrust, lateral share)
+    # is scaled radially onto its circle (per unit mass: the thrust 0.5 / T for the step, the
+    # share 0.5 r u of the rims' path, the circle mu g / 2)
+    mu = 0.1
+    state, wheels = _turning(1.0, 2.0)
     spun, _, _ = traction.advance(_plant(friction=mu), state, wheels + 1.0, T, 1, None)
-    assert spun.lateral[0] < after.lateral[0]
+    rims = wheels[0] + 1.0
+    need, share = 0.5 / T, 0.5 * (rims[0] - rims[1]) / B * rims.mean()
+    scale = 0.5 * mu * GRAVITY / np.hypot(need, share)
+    ground = wheels[0] + T * 2.0 * need * scale  # both wheels spin alike
+    assert_allclose(spun.ground[0], ground, rtol=1e-12)
+    yaw, u = (ground[0] - ground[1]) / B, ground.mean()
+    assert_allclose(spun.lateral, [T * (2.0 * share * scale - yaw * u)], rtol=1e-12)
+    # it skids faster than the steady turn (less lateral grip), but has some (not none)
+    steady, _, _ = traction.advance(_plant(friction=mu), state, wheels, T, 1, None)
+    assert spun.lateral[0] < steady.lateral[0]
+    assert spun.lateral[0] > -T * yaw * u
 
 
 def test_on_a_frictionless_floor_the_body_keeps_its_world_velocity_and_its_yaw_rate():
@@ -222,9 +238,9 @@ def _loop(gains, overrides, name="adaptive", runs=6, engine="compiled", seed=5):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 10.0, **overrides})
     prep = prepare(cfg, [name])
     sc = dataclasses.replace(prep.scenario, engine=engine)
-    ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
-    return sc, ctrl, watch
+    ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
+    return sc, ctrl, metric_spec
 
 
 ON_GRIP = {
@@ -237,12 +253,14 @@ TRACES = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "motor")
 
 @pytest.mark.parametrize("engine", ["numpy", "compiled"])
 def test_the_closed_loop_on_grip_is_the_kinematic_loop_at_zero_slip(gains, engine):
-    sc, ctrl, watch = _loop(gains, {**ON_GRIP, "robot.motor_time_constant": 0.1}, engine=engine)
-    tr = simulate(sc, ctrl, 6, 5, watch=watch)
+    sc, ctrl, metric_spec = _loop(
+        gains, {**ON_GRIP, "robot.motor_time_constant": 0.1}, engine=engine
+    )
+    tr = simulate(sc, ctrl, 6, 5, metric_spec=metric_spec)
     # the same scenario on the kinematic plant, its true slip 0 (outside the paper's design
     # range: the estimate is clipped into it alike), the same sub-steps
     zero = dataclasses.replace(sc, physics=None, slip=np.zeros((sc.steps, 2)))
-    kin = simulate(zero, ctrl, 6, 5, watch=watch)
+    kin = simulate(zero, ctrl, 6, 5, metric_spec=metric_spec)
     assert tr.engine == kin.engine == engine
     for f in TRACES:  # tolerance 0: bit for bit
         assert_array_equal(getattr(tr, f), getattr(kin, f), err_msg=f)
@@ -267,10 +285,14 @@ def test_the_engines_agree_on_a_floor_where_wheels_spin_and_skid(gains):
             "patches": [{"region": [2.0, 6.0, -2.0, 8.0], "friction": 0.15}],
         },
     }
-    sc, ctrl, watch = _loop(gains, over, name="canudas")
+    sc, ctrl, metric_spec = _loop(gains, over, name="canudas")
     noise = run_noise(5, 6, sc.steps)
-    ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, 6, 5, noise=noise, watch=watch)
-    comp = simulate(sc, ctrl, 6, 5, watch=watch)  # the kernel's own noise: the same numbers
+    ref = simulate(
+        dataclasses.replace(sc, engine="numpy"), ctrl, 6, 5, noise=noise, metric_spec=metric_spec
+    )
+    comp = simulate(
+        sc, ctrl, 6, 5, metric_spec=metric_spec
+    )  # the kernel's own noise: the same numbers
     assert (ref.engine, comp.engine) == ("numpy", "compiled")
     assert np.nanmax(ref.slip) > 0.05  # it does spin
     assert np.nanmax(ref.lateral_skid) > 0.05  # and skid
@@ -283,15 +305,15 @@ def test_the_engines_agree_on_a_floor_where_wheels_spin_and_skid(gains):
 
 def test_the_estimate_is_the_slip_measured_over_the_previous_sample_plus_the_noise(gains):
     over = {"simulation.plant": "traction", "simulation.terrain": {"friction": 0.3}}
-    sc, ctrl, watch = _loop(gains, {**over, "simulation.noise.slip_std": 0.0})
-    tr = simulate(sc, ctrl, 3, 5, watch=watch)
+    sc, ctrl, metric_spec = _loop(gains, {**over, "simulation.noise.slip_std": 0.0})
+    tr = simulate(sc, ctrl, 3, 5, metric_spec=metric_spec)
     assert tr.engine == "compiled"  # its sums are streamed, not computed from the traces
     lo, hi = sc.slip_bounds
     assert_array_equal(tr.slip_est[0], lo)  # 0 at k = 0, clipped up to i^m
     assert_array_equal(tr.slip_est[1:], np.clip(tr.slip[:-1], lo, hi))
     # the slip error it streams is against the slip of its own sample, measured after it
     err = np.abs(tr.slip_est - tr.slip).max(axis=(0, 2))
-    assert_allclose(per_run_metrics(tr, watch)["slip_error_max"], err, rtol=1e-15)
+    assert_allclose(per_run_metrics(tr, metric_spec)["slip_error_max"], err, rtol=1e-15)
 
 
 def test_the_slip_process_is_not_used_by_the_traction_plant(gains):
@@ -305,13 +327,13 @@ def test_the_slip_process_is_not_used_by_the_traction_plant(gains):
 
 def test_the_paper_loop_on_mu_1_creeps_and_on_mu_0_1_spins_and_skids(gains):
     on = {"simulation.plant": "traction"}
-    sc, ctrl, watch = _loop(gains, {**on, "simulation.terrain": {"friction": 1.0}})
-    dry = simulate(sc, ctrl, 6, 5, watch=watch)
+    sc, ctrl, metric_spec = _loop(gains, {**on, "simulation.terrain": {"friction": 1.0}})
+    dry = simulate(sc, ctrl, 6, 5, metric_spec=metric_spec)
     assert np.percentile(np.abs(dry.slip), 99) < 0.01
     assert np.nanmax(dry.lateral_skid) < 1e-3
-    sc, ctrl, watch = _loop(gains, {**on, "simulation.terrain": {"friction": 0.1}})
-    ice = simulate(sc, ctrl, 6, 5, watch=watch)
-    m = per_run_metrics(ice, watch)
+    sc, ctrl, metric_spec = _loop(gains, {**on, "simulation.terrain": {"friction": 0.1}})
+    ice = simulate(sc, ctrl, 6, 5, metric_spec=metric_spec)
+    m = per_run_metrics(ice, metric_spec)
     # the paper's turns ask for up to 0.21 g: on ice the robot slides
     assert m["lateral_skid_max"].min() > 0.1
     assert m["slip_outside_range_fraction"].min() > 0.3

@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from slipbench.closedloop.metrics import METRICS
-from slipbench.experiments.regression import compare_snapshots
+from slipbench.upkeep.regression import compare_snapshots
 
 from ..conftest import ROOT, run_child, run_cli
 
@@ -149,7 +149,7 @@ def test_compare_snapshots_flags_each_kind_of_quantity():
 def test_fresh_gains_are_held_to_their_measured_spread_not_to_round_off():
     """Metrics from freshly solved gains (another minimiser of (40) on another CPU) pass
     within FRESH_GAINS_RTOL of the stored ones; the stored-gains replay stays at 1e-9."""
-    from slipbench.experiments.regression import FRESH_GAINS_RTOL, STORED_GAINS_RTOL
+    from slipbench.upkeep.regression import FRESH_GAINS_RTOL, STORED_GAINS_RTOL
 
     base = json.loads((STORE / "paper.json").read_text())
     fresh = json.loads(json.dumps(base))
@@ -236,7 +236,7 @@ def test_a_mujoco_case_is_held_to_its_plants_tolerance_and_records_its_plant():
     """The MuJoCo case (tests/regression/physics/mujoco.json) records its plant; its metrics
     pass within PLANT_RTOL from the stored gains (not the kinematic cases' 1e-9) and fail
     beyond it; a case whose plant changed is a drift."""
-    from slipbench.experiments.regression import PLANT_RTOL, STORED_GAINS_RTOL
+    from slipbench.upkeep.regression import PLANT_RTOL, STORED_GAINS_RTOL
 
     base = json.loads((PHYSICS / "mujoco.json").read_text())
     assert base["plant"] == "mujoco"

@@ -27,13 +27,14 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from slipbench.config import Config, parse_config
+from slipbench.config import Config, load_config, parse_config
 from slipbench.errors import UsageError
-from slipbench.experiments.requests import MonteCarlo, Record
+from slipbench.experiments.requests import MonteCarlo, Record, pick
 
 __all__ = [
     "AGREEMENT_METRICS",
@@ -43,6 +44,7 @@ __all__ = [
     "SLIP_METRICS",
     "STUDY_METRICS",
     "TERRAINS",
+    "TERRAIN_LABELS",
     "TRACE_RUNS",
     "Agreement",
     "Cell",
@@ -52,6 +54,7 @@ __all__ = [
     "StudyPlan",
     "default_designs",
     "parse_names",
+    "physics",
     "plan_study",
     "slip_statistics",
 ]
@@ -123,6 +126,9 @@ DEFAULT_TERRAINS = ("dry", "wet_grass", "ice")
 
 #: The plants of the study, in table order.
 PLANTS = ("kinematic", "traction", "mujoco")
+#: The terrains' names -> what each stands for (its ``simulation.terrain`` is in the user
+#: guide's physics verdict and in the study's ``physics.json``).
+TERRAIN_LABELS = {name: floor.label for name, floor in TERRAINS.items()}
 
 #: Runs whose traces a cell's slip statistics (:data:`SLIP_METRICS`) pool: every run up to
 #: this many (the traces of a cell are held until its statistics are taken).
@@ -664,7 +670,7 @@ def _design_case(slip, prep, gains) -> DesignCase:
 
 def _run(plan: StudyPlan, log: Callable[[str], None]) -> PhysicsStudy:
     from slipbench.experiments.compare import simulate_compare
-    from slipbench.experiments.gains import solve
+    from slipbench.experiments.obtain import solve
     from slipbench.experiments.prepare import prepare
     from slipbench.report.tables import plant_line
 
@@ -710,3 +716,65 @@ def _run(plan: StudyPlan, log: Callable[[str], None]) -> PhysicsStudy:
         elapsed_s=time.monotonic() - start,
         command=plan.command,
     )
+
+
+def physics(
+    config: Config | Path | str,
+    *,
+    terrains: Sequence[str] | str | None = None,
+    plants: Sequence[str] | str | None = None,
+    controllers: Sequence[str] | str | None = None,
+    designs: Sequence | None = None,
+    runs: int | None = None,
+    seed: int | None = None,
+    mc: MonteCarlo | None = None,
+    out: Path | str | None = None,
+    log: Callable[[str], None] | None = None,
+    command: str = "",
+) -> PhysicsStudy:
+    """The physics study: every design x plant x terrain x controller on the same runs.
+
+    ``terrains`` are names of :data:`~slipbench.api.PHYSICS_TERRAINS`, or ``"all"`` (default
+    :data:`~slipbench.api.PHYSICS_DEFAULT_TERRAINS`), and ``plants`` of
+    :data:`~slipbench.api.PHYSICS_PLANTS` (default: all; ``mujoco`` needs
+    ``pip install 'slipbench[physics]'``); ``controllers`` default to the config's;
+    ``designs`` are ``design.slip`` ranges, ``(lo, hi)`` or ``"lo,hi"`` (default: the config's
+    and, when it excludes 0, the range containing 0 checked for this design: ``[0, 0.25]`` for
+    the paper's); ``mc`` (or ``runs``, ``seed``) as in :func:`compare`, per cell.  Each design
+    is solved once, in memory.  Every argument and cell is checked before anything is solved
+    or written; with ``out``, ``physics.md``, ``physics.csv`` and ``physics.json`` are written
+    there, all or nothing.  ``log(line)`` after each synthesis and cell.
+
+    Returns a :class:`PhysicsStudy`: ``.cells``, ``.value(design, plant, terrain, controller,
+    metric)``, ``.ranking(cell)``, ``.agreement()`` (traction against MuJoCo), ``.warnings()``,
+    ``.to_json()``, ``.write(out_dir)``; simulation estimates, not certified bounds.
+
+    Examples
+    --------
+    >>> import slipbench.api as api
+    >>> study = api.physics("configs/paper.yaml", terrains="dry", plants="traction",
+    ...                     controllers="canudas", runs=1)  # doctest: +SKIP
+    >>> [d.label for d in study.designs]  # doctest: +SKIP
+    ['design.slip [0.1, 0.3]', 'design.slip [0, 0.25]']
+    """
+    from slipbench.io import staged_output
+
+    source = str(config) if isinstance(config, str | Path) else ""
+    cfg = load_config(config) if isinstance(config, str | Path) else config
+    mc = pick(mc, partial(MonteCarlo.of, cfg), runs=runs, seed=seed)
+    plan = plan_study(
+        cfg,
+        source=source,
+        terrains=terrains,
+        plants=plants,
+        controllers=controllers,
+        designs=designs,
+        mc=mc,
+        command=command,
+    )
+    if out is None:
+        return plan.run(log)
+    with staged_output(Path(out)) as stage:
+        study = plan.run(log)
+        study.write(stage)
+    return study
