@@ -6,8 +6,8 @@ The paper's model takes the slip as a given signal in ``[0.1, 0.3]``.  On a real
 comes from the tyres: about 0 where they grip, far beyond the range where they spin.  The
 physics study runs the same controllers on the traction-limited plant and on a MuJoCo robot,
 on named terrains, for the paper's design and for one whose range contains 0.  This example is
-a small corner of it (20 s of the paper's path, two terrains, two runs); ``make physics`` runs
-the whole matrix, and the user guide's physics verdict reads it.
+a small corner of it (20 s of the paper's path, two terrains, two runs; 18 s to build); ``make
+physics`` runs the whole matrix, and the user guide's physics verdict reads it.
 """
 
 # %%
@@ -50,8 +50,9 @@ for line in study.warnings():
 # %%
 # Traction against MuJoCo
 # -----------------------
-# On these floors the wheels grip or creep, and the two plants agree: the relative difference
-# of rms e_y, per design, terrain and controller.
+# On these floors the wheels grip or creep, and the two plants agree within 2 %: the relative
+# difference of rms e_y, per design, terrain and controller.  Where the tyres spin (snow, ice)
+# they part; the user guide's physics verdict has the whole table.
 for a in study.agreement():
     if a.metric == "rms_e_y":
         print(
