@@ -286,7 +286,7 @@ class Agreement:
 
 @dataclass(frozen=True, eq=False)
 class PhysicsStudy:
-    """What :meth:`StudyPlan.run` measured.
+    """What ``StudyPlan.run`` measured.
 
     Attributes
     ----------
@@ -342,13 +342,13 @@ class PhysicsStudy:
 
     @staticmethod
     def unit(metric: str) -> str:
-        """The unit of one of :data:`STUDY_METRICS` (``-`` for a share)."""
+        """The unit of one of ``STUDY_METRICS`` (``-`` for a share)."""
         from slipbench.closedloop.metrics import METRICS, PHYSICS_METRICS
 
         return {**METRICS, **PHYSICS_METRICS, **SLIP_METRICS}[metric][0]
 
     def metrics(self) -> tuple[str, ...]:
-        """The metrics of :data:`STUDY_METRICS` some cell has, in that order (the kinematic
+        """The metrics of ``STUDY_METRICS`` some cell has, in that order (the kinematic
         plant alone measures no slip and no skid)."""
         seen = {m for c in self.cells for v in c.values.values() for m in v}
         return tuple(m for m in STUDY_METRICS if m in seen)
@@ -361,7 +361,7 @@ class PhysicsStudy:
         return (*(n for _, n in sorted(finite)), *rest)
 
     def agreement(self) -> tuple[Agreement, ...]:
-        """Traction against MuJoCo: every metric of :data:`AGREEMENT_METRICS`, per design,
+        """Traction against MuJoCo: every metric of ``AGREEMENT_METRICS``, per design,
         terrain and controller both plants ran (empty unless the study ran both)."""
         if not {"traction", "mujoco"} <= set(self.plants):
             return ()
