@@ -242,6 +242,10 @@ def test_compare_on_the_interval_estimator_runs_every_controller_and_prints_the_
     assert body["estimator"]["bound_guaranteed"] is True
     assert body["estimator"]["slip_tolerance"] == pytest.approx(0.01203, abs=5e-6)
     assert body["estimator"]["advice"]["line"] in out
+    page = (d / "report.html").read_text()  # the report names the estimator and the share
+    assert "estimator: interval (simulation.sensors)" in page
+    assert "slip_bound_within_tolerance_fraction [-]" in page
+    assert "slip bound: its 95th percentile" in page
 
 
 @pytest.mark.bad_input
