@@ -81,7 +81,7 @@ def check_seed(seed: Any, name: str = "seed") -> int:
     the counter-based generator), else ``UsageError`` "NAME: expected an integer in [0, 2^64);
     found SEED".  The one seed check: every command's ``--seed``, every ``seed`` argument here
     (:class:`MonteCarlo`), and ``simulation.seed`` (``ConfigError`` with the same words)."""
-    from slipbench.closedloop.counter_rng import check_seed as _check_seed
+    from slipbench.closedloop.engine.noise import check_seed as _check_seed
 
     return _check_seed(seed, name)
 
@@ -355,9 +355,9 @@ def on_engine_note(listener: Callable[[str], None] | None) -> None:
     """Hand the one-line notes of the first-run engine policy to ``listener`` (None: the
     ``slipbench`` logger): a simulation ran the numpy reference loop because the compiled
     kernel is not in numba's cache yet (and where its background compile logs), or the kernel
-    is being compiled in the foreground (``slipbench.closedloop.engine_policy``,
+    is being compiled in the foreground (``slipbench.closedloop.engine.policy``,
     ``SLIPBENCH_KERNEL``)."""
-    from slipbench.closedloop.engine_policy import set_listener
+    from slipbench.closedloop.engine.policy import set_listener
 
     set_listener(listener)
 

@@ -120,7 +120,7 @@ class DesignUncertified(DesignError, RuntimeError):
 class KernelCacheError(SlipbenchError):
     """numba's disk cache of the compiled kernel is there but cannot be read (truncated,
     garbage, unreadable): ``path`` is the damaged cache directory.  A simulation catches it and
-    runs the numpy reference engine (:mod:`slipbench.closedloop.engine_policy`); it reaches
+    runs the numpy reference engine (:mod:`slipbench.closedloop.engine.policy`); it reaches
     the command line only from code that needs the kernel itself."""
 
     exit_code = 2

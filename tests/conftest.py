@@ -24,7 +24,7 @@ settings.load_profile("ci")
 
 # The suite tests the engine it asks for: the compiled kernel, compiled in the foreground when
 # it is not cached (and the commands it runs inherit this); the first-run policy has its own
-# tests (tests/closedloop/test_engine_policy.py).
+# tests (tests/closedloop/engine/test_policy.py).
 os.environ.setdefault("SLIPBENCH_KERNEL", "compile")
 
 # one solve per distinct design per pytest run (tests/solve_memo.py)
@@ -97,7 +97,7 @@ def pytest_sessionstart(session):
     if getattr(session.config.option, "numprocesses", None) and not hasattr(
         session.config, "workerinput"
     ):
-        from slipbench.closedloop import kernel
+        from slipbench.closedloop.engine import kernel
 
         if not kernel.is_cached():
             session.config.get_terminal_writer().line(

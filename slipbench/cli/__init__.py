@@ -108,7 +108,7 @@ def _error(text: str) -> str:
 
 
 def _note(text: str) -> None:
-    """One line of :mod:`~slipbench.closedloop.engine_policy` on stderr."""
+    """One line of :mod:`~slipbench.closedloop.engine.policy` on stderr."""
     sys.stderr.write(f"slipbench: {text}\n")
     sys.stderr.flush()
 

@@ -49,9 +49,9 @@ class Scenario:
         Largest estimate error ``|i_est - i|`` [-] before the design-box clip (``inf``:
         unbounded Gaussian).
     engine : {"compiled", "numpy"}
-        ``compiled``: the numba kernel of :mod:`slipbench.closedloop.kernel` where it can run the
-        controller (a ``kernel_law()`` that is not None) and
-        :mod:`~slipbench.closedloop.engine_policy` chooses it (``SLIPBENCH_KERNEL``: by
+        ``compiled``: the numba kernel of :mod:`slipbench.closedloop.engine.kernel` where it
+        can run the controller (a ``kernel_law()`` that is not None) and
+        :mod:`~slipbench.closedloop.engine.policy` chooses it (``SLIPBENCH_KERNEL``: by
         default not for a small job while the kernel is not compiled yet), else, and for
         ``numpy``, the numpy loop below, the reference; ``Traces.engine`` says which ran.
         The MuJoCo plant (``physics.kind == "mujoco"``) runs its own loop whatever this says.

@@ -1,7 +1,7 @@
 """Sensor models of a differential-drive robot: wheel encoders, a gyro, a ground-speed source.
 
 Pure maths, batched over runs (leading axis), fixed size per step.  The only randomness is the
-counter-based noise of :mod:`slipbench.closedloop.counter_rng` (:func:`sensor_noise`), or
+counter-based noise of :mod:`slipbench.closedloop.engine.noise` (:func:`sensor_noise`), or
 arrays passed in.  The sensors see the true motion of sample ``k``, the interval
 ``[t_k, t_k+1)`` of length ``T_m`` over which the plant holds the rim speeds ``w`` [m/s] and
 the slips ``i`` [-], so that (the paper's model (3))
@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.counter_rng import normal_pair, philox4x32, seed_key, uniform_pair
+from slipbench.closedloop.engine.noise import normal_pair, philox4x32, seed_key, uniform_pair
 from slipbench.design import model
 
 __all__ = [
@@ -67,7 +67,7 @@ __all__ = [
     "slip_rank",
 ]
 
-#: Channels of :func:`~slipbench.closedloop.counter_rng.normals`' counter layout that the
+#: Channels of :func:`~slipbench.closedloop.engine.noise.normals`' counter layout that the
 #: sensors draw from: the closed loop uses channels 0-6 (pairs 0-3), the sensors pair 4 (its
 #: two normals: the gyro's and the speed source's noise) and pair 5 (the first 64 bits of its
 #: block: the speed source's dropout uniform).
@@ -309,7 +309,7 @@ def sensor_noise(seed: int, sample: int, runs: int, first: int = 0) -> SensorNoi
     """The sensors' draws of sample ``sample`` for runs ``first .. first + runs - 1``.
 
     Each number is a pure function of (seed, run, sample, channel), the counter layout of
-    :mod:`slipbench.closedloop.counter_rng` (channels :data:`GYRO_NOISE_CHANNEL`,
+    :mod:`slipbench.closedloop.engine.noise` (channels :data:`GYRO_NOISE_CHANNEL`,
     :data:`SPEED_NOISE_CHANNEL`, pair :data:`SPEED_DROPOUT_PAIR`), so a run's sensor noise
     depends neither on how many runs there are nor on the chunk that draws it, and is
     independent of the closed loop's own noise.

@@ -2,7 +2,7 @@
 
 One Python loop runs over time; every step advances all Monte Carlo runs with numpy.  Each
 standard normal of run ``i`` is a pure function of (seed, i, sample, channel)
-(:mod:`slipbench.closedloop.counter_rng`, Philox4x32-10), so a run's trace depends neither on
+(:mod:`slipbench.closedloop.engine.noise`, Philox4x32-10), so a run's trace depends neither on
 how many runs there are nor on the chunk, thread or engine that simulates it: the numpy loop
 draws them with :func:`run_noise`, the compiled kernel computes the same numbers in its loop.
 All controllers see the same noise for the same run (common random numbers), so differences
@@ -71,12 +71,12 @@ def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
     """Standard normal draws per step, run and :data:`NOISE_COLUMNS`; shape (steps, runs, 7).
 
     The runs drawn are ``first .. first + runs - 1``; each number is
-    :func:`~slipbench.closedloop.counter_rng.normals` of (seed, run, sample, channel), so it
+    :func:`~slipbench.closedloop.engine.noise.normals` of (seed, run, sample, channel), so it
     depends neither on ``runs`` nor on which chunk draws it.  The result is a time-major
     *view* of run-major memory; large draws are split between two threads (numpy releases the
     GIL in its array operations).
     """
-    from slipbench.closedloop.counter_rng import normals
+    from slipbench.closedloop.engine.noise import normals
 
     channels = len(NOISE_COLUMNS)
     threads = min(2, os.cpu_count() or 1) if runs * steps >= 100_000 else 1
@@ -176,7 +176,7 @@ def simulate(
     ctrl_s = 0.0
     law = _kernel_law(controller) if sc.engine == "compiled" else None
     if law is not None:  # the kernel can run it: unless it is not compiled yet (first run)
-        from slipbench.closedloop.engine_policy import choose
+        from slipbench.closedloop.engine.policy import choose
 
         law = law if choose(n * N) == "compiled" else None
     if z is None and law is None:
@@ -201,7 +201,7 @@ def simulate(
                 sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch
             )
         except KernelCacheError as exc:  # a damaged kernel cache: numpy, for the whole process
-            from slipbench.closedloop.engine_policy import cache_unreadable
+            from slipbench.closedloop.engine.policy import cache_unreadable
 
             cache_unreadable(exc)
             if z is None:
@@ -341,7 +341,7 @@ def outside_range(slip: NDArray, lo: float, hi: float) -> NDArray:
 
 
 def _kernel_law(controller):
-    """The controller's :class:`~slipbench.closedloop.kernel_law.KernelLaw`, or None when the
+    """The controller's :class:`~slipbench.closedloop.engine.laws.KernelLaw`, or None when the
     compiled kernel cannot run it (no numba, no ``kernel_law()``, or it returns None)."""
     import importlib.util
 
@@ -353,7 +353,7 @@ def _kernel_law(controller):
 
 def _compiled(sc, law, controller, n, seed, first, z, slip_true, on_step, keep, watch) -> Traces:
     """The kernel's traces (noise from ``z``, or computed in the kernel when it is None)."""
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
 
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
     spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if watch is None else watch

@@ -27,7 +27,7 @@ from pydantic import (
 )
 
 from slipbench.closedloop.controllers import registry
-from slipbench.closedloop.counter_rng import seed_problem
+from slipbench.closedloop.engine.noise import seed_problem
 from slipbench.closedloop.estimators import NAMES as ESTIMATOR_NAMES
 from slipbench.closedloop.trajectories import SLIP_KINDS, TRAJECTORY_KINDS
 from slipbench.fields import (
@@ -262,7 +262,7 @@ class Noise(_Strict):
 
 
 def _root_seed(value: int) -> int:
-    """``simulation.seed``: the one seed check (``counter_rng.seed_problem``), in its words."""
+    """``simulation.seed``: the one seed check (``noise.seed_problem``), in its words."""
     if (expected := seed_problem(value)) is not None:
         raise ValueError(expected)
     return value

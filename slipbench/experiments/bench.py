@@ -408,7 +408,7 @@ def bench_compare_processes(
     * ``first_compare_s``: the config's own compare (its runs, or
       ``sizes.first_compare_runs``, and controllers, figures included) with an empty kernel
       cache (``NUMBA_CACHE_DIR`` a new directory) under the default first-run policy
-      (:mod:`~slipbench.closedloop.engine_policy`: a small job runs the numpy loop while the
+      (:mod:`~slipbench.closedloop.engine.policy`: a small job runs the numpy loop while the
       kernel compiles in the background; ``first_compare_engine`` says which engine ran),
       then, once that background compile is done, ``first_compare_cached_s``, the same again
       with that cache.  Without ``sizes.empty_kernel_cache`` (a smoke run): once, with the
@@ -418,7 +418,7 @@ def bench_compare_processes(
     The other children run with ``SLIPBENCH_KERNEL=compile`` (the kernel, cached by this
     process's timings before).
     """
-    from slipbench.closedloop.engine_policy import ENV, wait_for_background
+    from slipbench.closedloop.engine.policy import ENV, wait_for_background
 
     config = str(Path(config_path).resolve())
     common = ("--gains", str(gains))
@@ -572,7 +572,7 @@ def bench_lambda(spec: DesignSpec, lp_calls: int, repeats: int, sizes: Sizes = F
     A_batch = spec.A(batch)
     exact = [_timed(lambda: exact_lp_weights(A_batch, table)) / n for _ in range(loops)]
     # the compiled construction the kernel runs (on the same LP points)
-    from slipbench.closedloop.kernel import lp_weights_batch
+    from slipbench.closedloop.engine.kernel import lp_weights_batch
     from slipbench.design.scheduling import lp_points
 
     pts = np.ascontiguousarray(lp_points(A_batch))
@@ -669,13 +669,13 @@ def kernel_process_seconds(
     config's gains into ``workdir/artifacts``, as a first command on a fresh machine does.
     ``empty_cache=False`` (a smoke run): every child uses the current cache (the first loads
     the kernel too); ``gains``: an artefact every child loads instead (nothing synthesised)."""
-    from slipbench.closedloop.engine_policy import ENV
+    from slipbench.closedloop.engine.policy import ENV
 
     script = (
         "import sys, time, slipbench; t = time.perf_counter(); "
         "slipbench.simulate(sys.argv[1], *sys.argv[2:], controller='canudas'); "
         "t = time.perf_counter() - t; "
-        "from slipbench.closedloop.kernel import vector_width; "
+        "from slipbench.closedloop.engine.kernel import vector_width; "
         "print(vector_width(), t)"
     )
     # the compile itself, whatever the first-run policy would do for this small job
@@ -862,7 +862,7 @@ def run_bench(
     BenchReport
         The figures, their spreads (``details``, with the ``sizes`` used) and the targets.
     """
-    from slipbench.closedloop.engine_policy import forced
+    from slipbench.closedloop.engine.policy import forced
     from slipbench.experiments.gains import ensure_gains
 
     sizes = SMOKE if smoke else FULL

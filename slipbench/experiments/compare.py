@@ -487,7 +487,7 @@ def simulate_compare(
     executor = Executor() if executor is None else executor
     runs, seed, keep, bands = mc.runs, mc.seed, record.traces, record.bands
     prep, left_out = _runnable(prep, gains)
-    from slipbench.closedloop.engine_policy import job
+    from slipbench.closedloop.engine.policy import job
 
     # the engine is chosen for the whole job (every controller and chunk), not per simulation
     with job(runs * prep.scenario.steps * len(prep.controllers)):

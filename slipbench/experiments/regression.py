@@ -21,11 +21,11 @@ across CPUs (docs/guide/reliability.md has the measured table):
 2. **The closed loop from the stored gains** (:data:`STORED_GAINS_RTOL`): the store holds the
    gains it was made with; they are certified again with numpy (a store whose gains no longer
    certify is refused) and simulated with the stored seed and runs.  This is the simulation on
-   its own and deterministic: the kernel uses no libm (its sin/cos/log are polynomials of
-   :mod:`~slipbench.closedloop.kernel_math`) and no fast-math, so LLVM may vectorise but not
-   reassociate; the numpy engine uses the same polynomials (:mod:`~slipbench.closedloop.vecmath`)
-   and IEEE elementwise operations, but the LTV laws' Riccati recursions go through LAPACK/BLAS,
-   whose sums follow the CPU (measured: 5e-15 relative).  The two engines agree to 1e-12
+   its own and deterministic: the kernel uses no libm (its sin/cos/log are the polynomials of
+   :mod:`~slipbench.closedloop.engine.maths`) and no fast-math, so LLVM may vectorise but not
+   reassociate; the numpy engine uses the same polynomials and IEEE elementwise operations,
+   but the LTV laws' Riccati recursions go through LAPACK/BLAS, whose sums follow the CPU
+   (measured: 5e-15 relative).  The two engines agree to 1e-12
    (their contract).  Hence 1e-9 relative: above every round-off, below any change of a law.
 3. **The closed loop from the fresh gains** (:data:`FRESH_GAINS_RTOL`): the same metrics from
    the gains solved now, at 10x the spread measured across CPUs, per metric (the laws that read

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from slipbench.closedloop.counter_rng import check_seed
+from slipbench.closedloop.engine.noise import check_seed
 from slipbench.errors import UsageError
 from slipbench.experiments.parallel import (
     DEFAULT_SCHEDULER,

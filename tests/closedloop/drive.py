@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slipbench.closedloop import sensors as sn
-from slipbench.closedloop.counter_rng import normals
+from slipbench.closedloop.engine.noise import normals
 
 B, T = 0.5, 0.1  # the paper's wheel base [m] and sample time [s]
 

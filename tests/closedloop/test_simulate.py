@@ -72,7 +72,7 @@ def test_run_i_does_not_depend_on_the_number_of_runs():
 def test_noise_is_each_runs_own_stream_whatever_the_threads_or_chunk():
     # 3000 runs x 50 steps are drawn on two threads; each run must still be the counter-based
     # normals of its own index (drawn here one run at a time)
-    from slipbench.closedloop.counter_rng import normals
+    from slipbench.closedloop.engine.noise import normals
 
     z = run_noise(11, 3000, 50, first=20)
     for i in (0, 1, 1499, 1500, 2999):

@@ -139,7 +139,7 @@ def test_the_exact_lp_handles_a_degenerate_speed_range():
 
 
 def test_the_compiled_lp_construction_equals_the_numpy_one():
-    from slipbench.closedloop.kernel import lp_weights_batch
+    from slipbench.closedloop.engine.kernel import lp_weights_batch
     from slipbench.design.scheduling import exact_lp_weights_at, lp_points
 
     spec, _, table = _paper_lp()

@@ -134,7 +134,7 @@ def test_a_smoke_run_never_empties_the_kernel_cache_nor_waits(tmp_path, monkeypa
     import subprocess
     import types
 
-    from slipbench.closedloop import engine_policy
+    from slipbench.closedloop.engine import policy
     from slipbench.experiments import bench
 
     calls = []
@@ -148,7 +148,7 @@ def test_a_smoke_run_never_empties_the_kernel_cache_nor_waits(tmp_path, monkeypa
 
     monkeypatch.setattr(subprocess, "Popen", fake_popen)
     monkeypatch.setattr(os, "wait4", lambda pid, opt: (pid, 0, types.SimpleNamespace(ru_maxrss=1)))
-    monkeypatch.setattr(engine_policy, "wait_for_background", no_wait)
+    monkeypatch.setattr(policy, "wait_for_background", no_wait)
     s = bench.SMOKE
     out = bench.bench_compare_processes(
         tmp_path / "paper.yaml", tmp_path / "g.h5", "a", tmp_path, 1, print, s

@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
-from slipbench.closedloop.kernel_law import KernelLaw
+from slipbench.closedloop.engine.laws import KernelLaw
 from slipbench.design.law import scheduled_command
 from slipbench.design.model import ModelKind, alpha, lpv_A
 from slipbench.design.scheduling import (

@@ -10,7 +10,7 @@ from pydantic import Field
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
-from slipbench.closedloop.kernel_law import KIND, KernelLaw
+from slipbench.closedloop.engine.laws import KIND, KernelLaw
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 

@@ -11,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy import stats
 
-from slipbench.closedloop.counter_rng import normals
+from slipbench.closedloop.engine.noise import normals
 from slipbench.closedloop.estimators import ekf
 from slipbench.closedloop.sensors import kinematic_truth
 

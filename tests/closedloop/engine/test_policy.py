@@ -16,21 +16,21 @@ from pathlib import Path
 import pytest
 
 import slipbench
-from slipbench.closedloop import engine_policy as ep
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.engine import policy as ep
 from slipbench.closedloop.simulate import simulate
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import prepare
 
-from ..conftest import PAPER_YAML, ROOT, run_child
+from ...conftest import PAPER_YAML, ROOT, run_child
 
 
 @pytest.fixture
 def policy(monkeypatch, tmp_path):
     """The policy with a fresh memory, its cache directory ``tmp_path``, what it says in
     ``said``, and the background start recorded in ``spawned`` instead of run."""
-    import slipbench.closedloop.kernel_math  # noqa: F401 (numba reads its cache directory first)
+    import slipbench.closedloop.engine.compiler  # noqa: F401 (numba reads its cache directory first)
 
     ep._reset()
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the policy's lock and log only
@@ -48,7 +48,7 @@ def policy(monkeypatch, tmp_path):
             at_exit.pop(0)()
 
     def cached(value: bool) -> None:
-        from slipbench.closedloop import kernel
+        from slipbench.closedloop.engine import kernel
 
         monkeypatch.setattr(kernel, "is_cached", lambda sig=None: value)
 
@@ -183,7 +183,7 @@ def test_simulate_runs_the_reference_loop_when_the_policy_says_numpy(policy, pap
 
 def test_the_example_arguments_have_every_scenarios_types(paper_gains):
     # the background compile uses the example; a command then finds exactly its specialisation
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
     from slipbench.closedloop.simulate import initial_pose, run_noise
 
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 1.0})
@@ -203,7 +203,7 @@ def test_the_example_arguments_have_every_scenarios_types(paper_gains):
 _CHECK = """
 import sys, time
 import slipbench.closedloop.simulate  # a command has imported it when it asks
-from slipbench.closedloop import kernel
+from slipbench.closedloop.engine import kernel
 if sys.argv[1] == "stale":
     kernel.kernel._cache._cache_file._source_stamp = (0.0, 0)  # as after an edit of kernel.py
 t = time.perf_counter()
@@ -222,7 +222,7 @@ def _is_cached(cache: Path, how: str = "fresh") -> tuple[bool, float]:
 
 
 def test_the_cache_check_is_cheap_and_follows_numbas_index(tmp_path):
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
 
     # measured 0.13 s on a loaded 2-core machine (numba's first typeof of the arguments)
     assert _is_cached(tmp_path / "empty") == (False, pytest.approx(0.0, abs=0.5))
@@ -274,7 +274,7 @@ def test_a_first_compare_with_an_empty_cache_runs_numpy_and_says_so(workdir, pap
 def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_gains, monkeypatch):
     # the check happens before the timed loop (the background start when the process exits):
     # a check that takes a second is not in controller_s (step_time_us) of the numpy run
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
 
     def slow_check(sig=None):
         time.sleep(1.0)
@@ -302,7 +302,7 @@ def test_a_process_that_imported_numba_first_caches_where_the_cli_does(tmp_path,
     An empty NUMBA_CACHE_DIR counts as unset."""
     code = (
         "import numba, os\n"
-        "from slipbench.closedloop import kernel\n"
+        "from slipbench.closedloop.engine import kernel\n"
         "print(kernel.kernel._cache._cache_path)\n"
         "print(os.environ['NUMBA_CACHE_DIR'])\n"
     )

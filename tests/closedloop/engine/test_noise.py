@@ -8,8 +8,8 @@ import pytest
 from numba import njit
 from scipy import stats
 
-from slipbench.closedloop import counter_rng, kernel_math
-from slipbench.closedloop.counter_rng import normals, philox4x32, seed_key
+from slipbench.closedloop.engine import compiler, noise
+from slipbench.closedloop.engine.noise import normals, philox4x32, seed_key
 
 #: Random123's kat_vectors for philox4x32 10: counter (4 words), key (2 words) -> output.
 KAT = [
@@ -26,7 +26,7 @@ KAT = [
 @njit(cache=False)
 def _philox_compiled(c, k):
     u = np.uint64
-    return kernel_math.philox4x32(u(c[0]), u(c[1]), u(c[2]), u(c[3]), u(k[0]), u(k[1]))
+    return compiler.philox4x32(u(c[0]), u(c[1]), u(c[2]), u(c[3]), u(k[0]), u(k[1]))
 
 
 @pytest.mark.parametrize(("counter", "key", "expected"), KAT)
@@ -41,7 +41,7 @@ def test_compiled_normals_are_the_numpy_ones_bit_for_bit():
     z = normals(12345, 40, 300, first=2**33 - 7)  # runs past 2^32: the counter's third word
     out = np.empty((40, 300, 7))
     k0, k1 = seed_key(12345)
-    kernel_math.normals_into(np.uint64(k0), np.uint64(k1), 2**33 - 7, out)
+    compiler.normals_into(np.uint64(k0), np.uint64(k1), 2**33 - 7, out)
     np.testing.assert_array_equal(out.transpose(1, 0, 2).view(np.int64), z.view(np.int64))
 
 
@@ -102,6 +102,6 @@ def test_channels_runs_and_samples_are_uncorrelated(sample):
 
 def test_uniform_bits_fill_the_mantissa_exactly():
     words = np.array([0, 0xFFFFFFFF], np.uint64)
-    u = counter_rng.uniform_pair(words, words)
+    u = noise.uniform_pair(words, words)
     assert u[0] == 1.0
     assert u[1] == 2.0 - 2.0**-52

@@ -3,7 +3,7 @@
 A damaged cache (numba's load raises) runs the numpy reference engine with one warning line
 naming the directory; a directory that cannot be written disables the disk cache (never
 ``__pycache__`` beside the sources) and starts no background compile; a failed save keeps
-the compiled kernel in memory.  See slipbench.closedloop.engine_policy's module text.
+the compiled kernel in memory.  See slipbench.closedloop.engine.policy's module text.
 """
 
 from __future__ import annotations
@@ -24,14 +24,14 @@ import pytest
 
 import slipbench
 from slipbench import errors
-from slipbench.closedloop import engine_policy as ep
-from slipbench.closedloop import kernel, kernel_math
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.engine import compiler, kernel
+from slipbench.closedloop.engine import policy as ep
 from slipbench.closedloop.simulate import simulate
 from slipbench.experiments.prepare import prepare
 
-from ..conftest import PAPER_YAML, ROOT, run_child, run_cli
+from ...conftest import PAPER_YAML, ROOT, run_child, run_cli
 
 PACKAGE = Path(slipbench.__file__).resolve().parent
 
@@ -194,8 +194,8 @@ def test_a_damaged_cache_on_disk_never_stops_compare(workdir, paper_gains, files
 
 _WHERE = """
 from numba.core.dispatcher import Dispatcher
-from slipbench.closedloop import kernel, kernel_math
-for mod in (kernel, kernel_math):
+from slipbench.closedloop.engine import compiler, kernel
+for mod in (kernel, compiler):
     for name, obj in vars(mod).items():
         if isinstance(obj, Dispatcher):
             cache = obj._cache
@@ -271,7 +271,7 @@ def test_a_lock_that_cannot_be_created_starts_no_background_compile(notes, monke
 def test_an_empty_numba_cache_dir_keeps_the_lock_and_log_out_of_the_current_directory(
     notes, monkeypatch, tmp_path
 ):
-    # kernel_math read the variable when it was imported; the policy reads it again for the
+    # compiler read the variable when it was imported; the policy reads it again for the
     # lock and log: an empty value there is the default too, not Path("") (the cwd)
     cwd = tmp_path / "cwd"
     cwd.mkdir()
@@ -309,16 +309,16 @@ _INNER = None
 
 @pytest.fixture
 def tiny(monkeypatch, tmp_path):
-    """kernel_math.jit of _inner/_outer with numba's cache in ``tmp_path`` (fresh dispatchers
+    """compiler.jit of _inner/_outer with numba's cache in ``tmp_path`` (fresh dispatchers
     at each call of the returned function)."""
     from numba.core import config
 
     monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path))
 
     def make():
-        inner = kernel_math.jit()(_inner)
+        inner = compiler.jit()(_inner)
         monkeypatch.setitem(globals(), "_INNER", inner)
-        return inner, kernel_math.jit()(_outer)
+        return inner, compiler.jit()(_outer)
 
     return make
 
@@ -357,7 +357,7 @@ def test_a_damaged_cache_of_a_called_function_is_a_cache_error_not_a_typing_erro
         nbi.unlink()  # the outer function compiles, loading the inner one
     _, outer = tiny()
     with pytest.raises(errors.KernelCacheError, match="cannot be read \\(EOFError") as info:
-        kernel_math.compile_guarded(outer, (types.float64,))
+        compiler.compile_guarded(outer, (types.float64,))
     assert info.value.path == str(path)
 
 

@@ -3,7 +3,7 @@ within 1e-12 relative (to the larger of the value and the largest magnitude of i
 sum column), and the same integers (clip counts, divergence samples).
 
 The engines are not bit-identical: the kernel computes sin and cos with its own vectorised
-polynomials (within 1 ulp of libm, :mod:`slipbench.closedloop.vecmath`) and sums K(gamma)
+polynomials (within 1 ulp of libm, :mod:`slipbench.closedloop.engine.maths`) and sums K(gamma)
 vertex by vertex; the noise is the same bits in both."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.experiments.prepare import prepare
 
-from ..conftest import PAPER_YAML
+from ...conftest import PAPER_YAML
 
 FIELDS = ("pose", "e_true", "e_meas", "slip_est", "u", "cmd", "wheels", "motor")
 
@@ -328,7 +328,7 @@ def test_step_time_excludes_the_kernels_compile_cache_load_and_first_call(gains,
     # `make demo` on a fresh clone printed 1376 us per step for the first controller of a
     # compare (its time included the kernel's cache load) against 0.1-0.6 us for the others.
     # warm=False removes the warm-up, to show that the test sees the difference.
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
 
     slow = FirstCallsSlow(kernel.kernel)
     monkeypatch.setattr(kernel, "kernel", slow)
@@ -348,7 +348,7 @@ def test_step_time_excludes_the_kernels_compile_cache_load_and_first_call(gains,
 
 
 def test_the_vector_width_is_read_from_packed_double_arithmetic():
-    from slipbench.closedloop.kernel import vector_width
+    from slipbench.closedloop.engine.kernel import vector_width
 
     ymm = "\tvmulpd\t%ymm1, %ymm2, %ymm3\n" * 40
     zmm_moves = "\tvmovupd\t%zmm0, (%rax)\n" * 100  # zeroing memory is not arithmetic

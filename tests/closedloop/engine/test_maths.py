@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from slipbench.closedloop import kernel_math, vecmath
+from slipbench.closedloop.engine import compiler, maths
 
 
 @njit(cache=False)
@@ -46,7 +46,7 @@ def _angles(n, seed=0):
 
 
 def test_special_values_are_those_of_libm():
-    s, c = vecmath.sin_cos(SPECIAL)
+    s, c = maths.sin_cos(SPECIAL)
     for x, si, co in zip(SPECIAL, s, c, strict=True):
         if np.isfinite(x):
             assert abs(si - math.sin(x)) <= np.spacing(abs(math.sin(x))), x
@@ -62,21 +62,21 @@ def test_special_values_are_those_of_libm():
 
 def test_beyond_the_reduction_limit_numpy_takes_over():
     x = np.array([2e6, -3.5e8, 1e300])
-    s, c = vecmath.sin_cos(x)
+    s, c = maths.sin_cos(x)
     np.testing.assert_array_equal(s, np.sin(x))
     np.testing.assert_array_equal(c, np.cos(x))
     cs, cc = np.empty(3), np.empty(3)
-    kernel_math.sin_cos_array(x, cs, cc)
+    compiler.sin_cos_array(x, cs, cc)
     np.testing.assert_array_equal(cs, s)
 
 
 def test_the_compiled_sin_cos_is_the_numpy_one_bit_for_bit_and_within_one_ulp():
     x = _angles(1_000_000, seed=1)
     s, c, ls, lc = (np.empty_like(x) for _ in range(4))
-    kernel_math.sin_cos_array(x, s, c)
+    compiler.sin_cos_array(x, s, c)
     _libm(x, ls, lc)
     assert max(_ulps(s, ls), _ulps(c, lc)) <= 1.0
-    ns, nc = vecmath.sin_cos(x)
+    ns, nc = maths.sin_cos(x)
     nan = np.isnan(ns)  # NaN: any payload
     np.testing.assert_array_equal(np.isnan(s), nan)
     np.testing.assert_array_equal(s[~nan].view(np.int64), ns[~nan].view(np.int64))
@@ -86,7 +86,7 @@ def test_the_compiled_sin_cos_is_the_numpy_one_bit_for_bit_and_within_one_ulp():
 @njit(cache=False)
 def _log_compiled(u, out):
     for i in range(u.shape[0]):
-        out[i] = kernel_math.log_unit(u[i])
+        out[i] = compiler.log_unit(u[i])
 
 
 @pytest.mark.parametrize("engine", ["numpy", "compiled"])
@@ -104,11 +104,11 @@ def test_log_within_one_ulp_of_libm_on_the_unit_interval(engine):
     )
     u = u[u > 0]
     if engine == "numpy":
-        ours = vecmath.log_unit(u)
+        ours = maths.log_unit(u)
     else:
         ours = np.empty_like(u)
         _log_compiled(u, ours)
-        np.testing.assert_array_equal(ours, vecmath.log_unit(u))
+        np.testing.assert_array_equal(ours, maths.log_unit(u))
     ref = np.log(u)
     assert _ulps(ours, ref) <= 1.0
     assert (ours[u == 1.0] == 0.0).all()

@@ -13,8 +13,8 @@ One call maps the counter ``(sample, run mod 2^32, run div 2^32, pair)`` under t
 are put in the mantissa of a float in [1, 2), no conversion rounds), and Box-Muller gives the
 normals of channels ``2 pair`` and ``2 pair + 1``: ``sqrt(-2 log u) cos a`` and
 ``sqrt(-2 log u) sin a`` (the largest possible |z| is 8.49).  log, sin and cos are those of
-:mod:`slipbench.closedloop.vecmath`, written so that the compiled twin in
-:mod:`slipbench.closedloop.kernel_math` gives the same bits (tested).
+:mod:`slipbench.closedloop.engine.maths`, written so that the compiled twin in
+:mod:`slipbench.closedloop.engine.compiler` gives the same bits (tested).
 
 So a run's numbers depend neither on how many runs there are, nor on the chunk or thread that
 draws them, nor on the order; the compiled kernel computes them inside its loop and the numpy
@@ -28,7 +28,7 @@ import operator
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop import vecmath
+from slipbench.closedloop.engine import maths
 from slipbench.errors import UsageError
 from slipbench.io import quote
 
@@ -117,8 +117,8 @@ def normal_pair(k0: int, k1: int, run, sample, pair: int) -> tuple[NDArray, NDAr
     x0, x1, x2, x3 = philox4x32(sample, run & np.uint64(MASK32), run >> np.uint64(32), pair, k0, k1)
     u = 2.0 - uniform_pair(x0, x1)  # (0, 1], exact
     a = TWO_PI * (uniform_pair(x2, x3) - 1.5)  # [-pi, pi)
-    r = np.sqrt(-2.0 * vecmath.log_unit(u))
-    s, c = vecmath.sin_cos(a)
+    r = np.sqrt(-2.0 * maths.log_unit(u))
+    s, c = maths.sin_cos(a)
     return r * c, r * s
 
 

@@ -1,6 +1,6 @@
 """Which engine runs a simulation while the compiled kernel is not in numba's cache yet.
 
-Compiling :mod:`~slipbench.closedloop.kernel` takes one to two minutes on a loaded 2-core
+Compiling :mod:`~slipbench.closedloop.engine.kernel` takes one to two minutes on a loaded 2-core
 machine (numba's front end; docs/guide/performance.md), once per machine and source version: more
 than a whole small command takes on the numpy reference loop, which gives the same numbers
 (within 1e-12 relative, identical counts; tests hold the two engines together).  So a first
@@ -11,9 +11,9 @@ The environment variable ``SLIPBENCH_KERNEL`` chooses (read at every decision):
 
 ``auto`` (the default)
     The kernel when it is compiled (in this process or in numba's disk cache, checked
-    without compiling: :func:`~slipbench.closedloop.kernel.is_cached`).  When it is not: a job
-    of fewer than :data:`SMALL_JOB` robot-steps (runs x steps x controllers) runs the numpy
-    reference loop and, when the command exits (so that it has the cores meanwhile), one
+    without compiling: :func:`~slipbench.closedloop.engine.kernel.is_cached`).  When it is
+    not: a job of fewer than :data:`SMALL_JOB` robot-steps (runs x steps x controllers) runs
+    the numpy reference loop and, when the command exits (so that it has the cores meanwhile), one
     detached process at the lowest priority compiles the kernel into the cache (its output
     goes to :data:`LOG_NAME` in the cache directory; a lock there keeps to one compile at a
     time); a larger job compiles in the foreground (after waiting for a background compile
@@ -36,7 +36,7 @@ A kernel cache that cannot be used never stops a command (one ``warning:`` line 
   :class:`~slipbench.errors.KernelCacheError`): this process runs the numpy reference loop
   for the rest of its simulations, whatever the policy; the line names the damaged directory
   (delete it and the kernel is compiled into it again).  Nothing is deleted or started.
-* **cannot be written** (:data:`~slipbench.closedloop.kernel_math.CACHE_PROBLEM`, decided
+* **cannot be written** (:data:`~slipbench.closedloop.engine.compiler.CACHE_PROBLEM`, decided
   when the kernel is imported; or the lock cannot be created): the kernel's functions have no
   disk cache in this process (numba would otherwise cache them beside the sources), so no
   background compile is started; a small job runs the numpy loop (as every run will until the
@@ -155,8 +155,8 @@ def forced(policy: str) -> Iterator[None]:
 
 def cache_dir() -> Path:
     """numba's cache directory: ``NUMBA_CACHE_DIR``, or when it is unset or blank the default
-    of :func:`~slipbench.closedloop.kernel_math.cache_root` (never the current directory)."""
-    from slipbench.closedloop.kernel_math import cache_root
+    of :func:`~slipbench.closedloop.engine.compiler.cache_root` (never the current directory)."""
+    from slipbench.closedloop.engine.compiler import cache_root
 
     return Path(cache_root())
 
@@ -164,7 +164,7 @@ def cache_dir() -> Path:
 def _kernel_cached() -> bool:
     global _cached
     if _cached is None:
-        from slipbench.closedloop import kernel
+        from slipbench.closedloop.engine import kernel
 
         _cached = kernel.is_cached()
     return _cached
@@ -177,11 +177,11 @@ def _cannot_write(root, why: str) -> str:
 
 def _unwritable() -> str | None:
     """The note's start when this process caches nothing (the directory cannot be written)."""
-    from slipbench.closedloop import kernel_math
+    from slipbench.closedloop.engine import compiler
 
-    if kernel_math.CACHE_PROBLEM is None:
+    if compiler.CACHE_PROBLEM is None:
         return None
-    return _cannot_write(kernel_math.CACHE_ROOT, kernel_math.CACHE_PROBLEM)
+    return _cannot_write(compiler.CACHE_ROOT, compiler.CACHE_PROBLEM)
 
 
 def cache_unreadable(exc: Exception) -> str:
@@ -199,9 +199,9 @@ def cache_unreadable(exc: Exception) -> str:
 
 def not_saved(path: str, exc: BaseException) -> None:
     """Say that the kernel just compiled could not be saved in its cache ``path`` (``exc``):
-    it runs from memory in this process (what :func:`~slipbench.closedloop.kernel_math.guard`
+    it runs from memory in this process (what :func:`~slipbench.closedloop.engine.compiler.guard`
     does with a failed save)."""
-    from slipbench.closedloop.kernel_math import why
+    from slipbench.closedloop.engine.compiler import why
 
     _say(
         f"warning: the compiled kernel cannot be saved in {path} ({why(exc)}): it runs in this "
@@ -212,11 +212,11 @@ def not_saved(path: str, exc: BaseException) -> None:
 
 def _hear_save_failures() -> None:
     """Let the kernel's cache guard say a failed save through this policy's notes
-    (:data:`~slipbench.closedloop.kernel_math.save_failed`; set here, when a kernel is about
-    to be used, so that kernel_math imports nothing of this module)."""
-    from slipbench.closedloop import kernel_math
+    (:data:`~slipbench.closedloop.engine.compiler.save_failed`; set here, when a kernel is about
+    to be used, so that compiler imports nothing of this module)."""
+    from slipbench.closedloop.engine import compiler
 
-    kernel_math.save_failed = not_saved
+    compiler.save_failed = not_saved
 
 
 def choose(robot_steps: int) -> str:
@@ -248,7 +248,7 @@ def choose(robot_steps: int) -> str:
                 try:
                     log = _schedule_background()
                 except OSError as exc:
-                    from slipbench.closedloop.kernel_math import why
+                    from slipbench.closedloop.engine.compiler import why
 
                     problem = _cannot_write(cache_dir(), why(exc))
             _started = (log, problem)
@@ -308,7 +308,7 @@ def _lock_fd(root: Path | None = None, *, strict: bool = False) -> int | None:
 
 
 def _spawn(fd: int, log: Path) -> None:
-    """Start the detached compile (``python -m slipbench.closedloop.engine_policy``), which
+    """Start the detached compile (``python -m slipbench.closedloop.engine.policy``), which
     inherits the locked descriptor ``fd``: the lock is held until that process exits; the lock
     file holds its process id."""
     import slipbench
@@ -318,7 +318,7 @@ def _spawn(fd: int, log: Path) -> None:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths), ENV: "compile"}
     with open(log, "wb") as out:
         child = subprocess.Popen(
-            [sys.executable, "-m", "slipbench.closedloop.engine_policy"],
+            [sys.executable, "-m", "slipbench.closedloop.engine.policy"],
             stdin=subprocess.DEVNULL,
             stdout=out,
             stderr=subprocess.STDOUT,
@@ -404,7 +404,7 @@ def main() -> int:
     cache, or load it from there."""
     with suppress(OSError):  # the lowest priority: the command that started it goes first
         os.nice(19)
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
     from slipbench.errors import SlipbenchError
 
     set_listener(lambda text: sys.stdout.write(f"slipbench: {text}\n"))  # into the log

@@ -1,10 +1,10 @@
-"""The compiled twins of :mod:`~slipbench.closedloop.vecmath` and
-:mod:`~slipbench.closedloop.counter_rng`: scalar numba functions, branch-free, that LLVM
+"""The compiled twins of :mod:`~slipbench.closedloop.engine.maths` and
+:mod:`~slipbench.closedloop.engine.noise`: scalar numba functions, branch-free, that LLVM
 inlines and vectorises inside a loop over runs.
 
 Each is the numpy version operation for operation (no fused multiply-add: ``fastmath`` is
-off), so the two give the same bits (tests/closedloop/test_counter_rng.py,
-tests/closedloop/test_vecmath.py).  Floats are reinterpreted as integers and back with two
+off), so the two give the same bits (tests/closedloop/engine/test_noise.py,
+tests/closedloop/engine/test_maths.py).  Floats are reinterpreted as integers and back with two
 LLVM ``bitcast`` intrinsics.  numba's cache checks this file only for changes of these
 functions themselves; the kernel that inlines them is re-validated through its own cache
 index, which records this module's functions among its dependencies.
@@ -87,8 +87,8 @@ from numba import njit  # noqa: E402
 from numba.core import types  # noqa: E402
 from numba.extending import intrinsic  # noqa: E402
 
-from slipbench.closedloop import counter_rng as cr  # noqa: E402
-from slipbench.closedloop import vecmath as vm  # noqa: E402
+from slipbench.closedloop.engine import maths as vm  # noqa: E402
+from slipbench.closedloop.engine import noise as cr  # noqa: E402
 from slipbench.errors import KernelCacheError  # noqa: E402
 
 
@@ -106,7 +106,7 @@ def jit(**options):
 
 
 #: Called as ``save_failed(path, exc)`` when a compiled function cannot be saved in its cache
-#: ``path``; :mod:`~slipbench.closedloop.engine_policy` sets its note here before a kernel is
+#: ``path``; :mod:`~slipbench.closedloop.engine.policy` sets its note here before a kernel is
 #: used (this module imports nothing of the policy: no import circle).  None: said nowhere.
 save_failed = None
 
@@ -118,7 +118,7 @@ def guard(cache) -> None:
       data file: ``UnpicklingError``, ``EOFError``, ``ValueError``, ``OSError``, ...; or
       rebuilding the machine code) becomes :class:`~slipbench.errors.KernelCacheError`
       naming the cache directory: the simulation then runs the numpy engine
-      (:mod:`~slipbench.closedloop.engine_policy`).  Typing and lowering errors are raised
+      (:mod:`~slipbench.closedloop.engine.policy`).  Typing and lowering errors are raised
       by numba's compiler, not by the load, and stay what they are.
     * An exception out of the *save* after a compile (a full disk, a directory that became
       read-only) is said once (:data:`save_failed`, the policy's note) and
@@ -226,7 +226,7 @@ LIMIT = vm.REDUCE_LIMIT
 
 @jit(inline="always")
 def sin_cos(x):
-    """(sin x, cos x), |x| <= REDUCE_LIMIT (beyond: gradually less accurate); vecmath.sin_cos."""
+    """(sin x, cos x), |x| <= REDUCE_LIMIT (beyond: gradually less accurate); maths.sin_cos."""
     n = (x * INV_PIO2 + SHIFT) - SHIFT
     a = x - n * PIO2_1
     b = -(n * PIO2_2)
@@ -264,7 +264,7 @@ def sin_cos(x):
 @jit()
 def sin_cos_array(x, sin, cos):
     """sin_cos over an array into ``sin`` and ``cos``, with libm beyond REDUCE_LIMIT (what
-    vecmath.sin_cos returns); the vectorised loop the tests time and check."""
+    maths.sin_cos returns); the vectorised loop the tests time and check."""
     big = False
     for i in range(x.shape[0]):
         sin[i], cos[i] = sin_cos(x[i])
@@ -278,7 +278,7 @@ def sin_cos_array(x, sin, cos):
 
 @jit(inline="always")
 def log_unit(u):
-    """log u for positive normal u (vecmath.log_unit)."""
+    """log u for positive normal u (maths.log_unit)."""
     bits = as_bits(u)
     hx = bits >> SH32
     e = hx >> SH20
@@ -303,7 +303,7 @@ def log_unit(u):
 
 @jit(inline="always")
 def philox4x32(c0, c1, c2, c3, k0, k1):
-    """Philox4x32-10 (counter_rng.philox4x32) of uint64 words < 2^32."""
+    """Philox4x32-10 (noise.philox4x32) of uint64 words < 2^32."""
     for r in range(10):
         if r > 0:
             k0 = (k0 + W0) & MASK32
@@ -318,7 +318,7 @@ def philox4x32(c0, c1, c2, c3, k0, k1):
 
 @jit(inline="always")
 def normal_pair(k0, k1, run, sample, pair):
-    """The normals of channels 2 pair, 2 pair + 1 of (run, sample) (counter_rng.normal_pair);
+    """The normals of channels 2 pair, 2 pair + 1 of (run, sample) (noise.normal_pair);
     k0, k1, run, sample and pair uint64."""
     x0, x1, x2, x3 = philox4x32(sample, run & MASK32, run >> SH32, pair, k0, k1)
     u = 2.0 - as_float(((x0 << SH20) | (x1 >> SH12)) | ONE_BITS)
@@ -330,7 +330,7 @@ def normal_pair(k0, k1, run, sample, pair):
 
 @jit()
 def normals_into(k0, k1, first, out):
-    """counter_rng.normals into ``out`` (runs, steps, channels), compiled (for the tests)."""
+    """noise.normals into ``out`` (runs, steps, channels), compiled (for the tests)."""
     for i in range(out.shape[0]):
         run = U(first + i)
         for k in range(out.shape[1]):

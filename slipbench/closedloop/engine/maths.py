@@ -3,10 +3,10 @@
 pip's llvmlite has no vector maths library, so a loop that calls libm's ``sin`` runs one angle
 at a time.  These are the fdlibm algorithms (FreeBSD ``k_sin.c``, ``k_cos.c``, ``e_log.c``)
 written without branches: every case is computed and the answer selected.  This module is the
-numpy twin (vectorised over arrays, no numba); :mod:`slipbench.closedloop.kernel_math` holds
+numpy twin (vectorised over arrays, no numba); :mod:`slipbench.closedloop.engine.compiler` holds
 the compiled one, operation for operation the same, so the two agree bit for bit (tested).
 
-Accuracy (tests/closedloop/test_vecmath.py, against libm): sin and cos within 1 ulp on
+Accuracy (tests/closedloop/engine/test_maths.py, against libm): sin and cos within 1 ulp on
 |x| <= 10^5, ``log`` within 1 ulp on (0, 1].
 
 Range reduction: ``x = n pi/2 + y`` with pi/2 in four pieces, the first three of 33 bits so

@@ -5,9 +5,9 @@ this kernel does the same arithmetic for a block of :data:`BLOCK` runs at a time
 over blocks, each owned by one thread).  Within a block the runs sit side by side as
 structure of arrays (one row of a scratch array per quantity, one column per run), every step
 is a sequence of loops over the block's runs with branches written as selects, and sin/cos
-are the branch-free polynomials of :mod:`~slipbench.closedloop.kernel_math`, so LLVM runs
+are the branch-free polynomials of :mod:`~slipbench.closedloop.engine.compiler`, so LLVM runs
 several runs per vector instruction.  The noise is computed in the loop from the
-counter-based generator (:mod:`~slipbench.closedloop.counter_rng`, the same bits as the
+counter-based generator (:mod:`~slipbench.closedloop.engine.noise`, the same bits as the
 numpy loop draws) unless an array is given.  A run that stopped (diverged) keeps being
 computed, masked: its state and sums no longer change.
 
@@ -24,12 +24,12 @@ step's arithmetic operation for operation (:func:`traction_step`; the floor unde
 from the patches, :func:`floor_under`), the measured slip of sample k becomes the estimate's
 source at k + 1, and the physics sums are streamed into ``Outputs.physics``.  Same contract;
 where a law's command steps spin the wheels out (the LTV laws on a wet patch) the loop
-amplifies the 1-ulp sin/cos differences to ~1e-10 (tests/closedloop/test_kernel.py).  On the
+amplifies the 1-ulp sin/cos differences to ~1e-10 (tests/closedloop/engine/test_kernel.py).  On the
 kinematic plant its rows and outputs are untouched and empty: that path's arithmetic, and so
 its traces, are those of the kernel without it.
 
 The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arrays:
-:class:`~slipbench.closedloop.kernel_law.KernelLaw` (the controller, from its
+:class:`~slipbench.closedloop.engine.laws.KernelLaw` (the controller, from its
 ``kernel_law()``), :class:`Plant` (the scenario), :class:`~slipbench.closedloop.traces.MetricSpec`
 (what the streamed sums need, and the divergence limit) and :class:`Outputs`.  Inside the
 parallel loop the tuples are only handed to :func:`run_block`: numba loses writes through a
@@ -37,7 +37,7 @@ tuple's array attribute in a ``prange`` body.
 
 Compiled code is cached on disk (``NUMBA_CACHE_DIR``, by default a ``slipbench/numba``
 directory in the user's cache, so a read-only install works); every function is decorated
-with :func:`~slipbench.closedloop.kernel_math.jit`: no disk cache when that directory cannot
+with :func:`~slipbench.closedloop.engine.compiler.jit`: no disk cache when that directory cannot
 be written (never ``__pycache__`` beside these sources), and a cache that cannot be read
 raises :class:`~slipbench.errors.KernelCacheError` (the simulation then runs the numpy
 engine) while one that cannot be written is said and skipped.  The kernel compiles
@@ -56,8 +56,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.counter_rng import seed_key
-from slipbench.closedloop.kernel_law import KIND, KernelLaw
+from slipbench.closedloop.engine.laws import KIND, KernelLaw
+from slipbench.closedloop.engine.noise import seed_key
 from slipbench.closedloop.plants.traction import MIN_RIM_DISTANCE, Traction
 from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_limit
 
@@ -73,9 +73,9 @@ __all__ = [
 ]
 
 
-# kernel_math sets NUMBA_CACHE_DIR before it imports numba
-from slipbench.closedloop.kernel_math import SHIFT, jit, normal_pair, sin_cos  # noqa: I001
-from slipbench.closedloop import kernel_math
+# compiler sets NUMBA_CACHE_DIR before it imports numba
+from slipbench.closedloop.engine.compiler import SHIFT, jit, normal_pair, sin_cos  # noqa: I001
+from slipbench.closedloop.engine import compiler
 from numba import prange, typeof
 
 TWO_PI = 2.0 * np.pi
@@ -115,7 +115,7 @@ class Plant(NamedTuple):
     column: the same for every run), ``z`` (n, N, 7) noise, run-major, when ``counter`` is
     False; with ``counter`` the kernel computes it (``z`` is then empty): run ``i`` is run
     ``first + i`` of the Philox key (``key0``, ``key1``) of
-    :mod:`~slipbench.closedloop.counter_rng`; ``runs`` n; ``pose0`` (3,),
+    :mod:`~slipbench.closedloop.engine.noise`; ``runs`` n; ``pose0`` (3,),
     ``noise_std`` (4,) = (position, position, heading, slip); the slip box, v^M, b, T_m and
     the bound of the slip estimate error (``inf``: unbounded).  ``wheel_base`` is the design's
     (the laws believe it); the imperfections of :class:`~slipbench.closedloop.plant.PlantModel`
@@ -909,7 +909,7 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
 
     Raises :class:`~slipbench.errors.KernelCacheError` when numba's disk cache of the kernel
     (or of a function it calls) cannot be read; nothing has run then."""
-    kernel_math.compile_guarded(kernel, tuple(typeof(a) for a in (law, plant, spec, keep, out)))
+    compiler.compile_guarded(kernel, tuple(typeof(a) for a in (law, plant, spec, keep, out)))
     one = plant._replace(
         ref_poses=plant.ref_poses[:2],
         ref_wheels=plant.ref_wheels[:1],
@@ -1076,14 +1076,14 @@ def is_cached(sig: tuple | None = None) -> bool:
     the index holds the source file's stamp, so after an edit of this file it names nothing
     and the answer is False, as numba would then compile; the entry must name a data file
     that exists.  False when this process has no disk cache
-    (:data:`~slipbench.closedloop.kernel_math.CACHE`).  numba's private cache API; a failure
+    (:data:`~slipbench.closedloop.engine.compiler.CACHE`).  numba's private cache API; a failure
     to reach it answers False (the caller then treats the kernel as not compiled), while an
     index that is there but cannot be read raises :class:`~slipbench.errors.KernelCacheError`.
     """
     sig = signature() if sig is None else sig
     if tuple(sig) in kernel.overloads:
         return True
-    if not kernel_math.CACHE:
+    if not compiler.CACHE:
         return False
     try:
         cache = kernel._cache
@@ -1094,5 +1094,5 @@ def is_cached(sig: tuple | None = None) -> bool:
     try:
         name = load_index().get(key)
     except Exception as exc:  # a truncated or garbage index
-        raise kernel_math.unreadable(cache.cache_path, exc) from exc
+        raise compiler.unreadable(cache.cache_path, exc) from exc
     return name is not None and os.path.isfile(os.path.join(cache.cache_path, name))
