@@ -572,8 +572,11 @@ def bench_lambda(spec: DesignSpec, lp_calls: int, repeats: int, sizes: Sizes = F
     A_batch = spec.A(batch)
     exact = [_timed(lambda: exact_lp_weights(A_batch, table)) / n for _ in range(loops)]
     # the compiled construction the kernel runs (on the same LP points)
-    from slipbench.closedloop.engine.kernel import lp_weights_batch
+    from slipbench.closedloop.controllers.adaptive import lp_weights_batch as python_form
+    from slipbench.closedloop.engine.compiler import compiled as compile_once
     from slipbench.design.scheduling import lp_points
+
+    lp_weights_batch = compile_once(python_form)
 
     pts = np.ascontiguousarray(lp_points(A_batch))
     out = np.empty((n, 16))

@@ -139,7 +139,8 @@ def test_the_exact_lp_handles_a_degenerate_speed_range():
 
 
 def test_the_compiled_lp_construction_equals_the_numpy_one():
-    from slipbench.closedloop.engine.kernel import lp_weights_batch
+    from slipbench.closedloop.controllers.adaptive import lp_weights_batch
+    from slipbench.closedloop.engine.compiler import compiled
     from slipbench.design.scheduling import exact_lp_weights_at, lp_points
 
     spec, _, table = _paper_lp()
@@ -147,7 +148,8 @@ def test_the_compiled_lp_construction_equals_the_numpy_one():
     pts = lp_points(spec.A(rng.uniform(spec.gamma_lo, spec.gamma_hi, (500, 4))))
     pts = np.vstack([pts, [[1e3, 1e3]]])  # outside the hull: NaN in both
     out = np.empty((pts.shape[0], 16))
-    lp_weights_batch(pts, table.origin, table.inverse, table.simplices.astype(np.int64), out)
+    tri = (table.origin, table.inverse, table.simplices.astype(np.int64))
+    compiled(lp_weights_batch)(pts, *tri, out)
     ref = exact_lp_weights_at(pts, table)
     np.testing.assert_array_equal(np.isnan(out), np.isnan(ref))
     assert_allclose(np.nan_to_num(out), np.nan_to_num(ref), rtol=0, atol=1e-15)

@@ -1,4 +1,6 @@
-"""The paper's adaptive law (42)-(44): u = K(gamma) e, wheels by (15)(16)."""
+"""The paper's adaptive law (42)-(44): u = K(gamma) e, wheels by (15)(16); its numpy forms
+(:class:`Adaptive`, :class:`AdaptiveLP`) and the compiled kernel's (:func:`adaptive_kernel`,
+:func:`adaptive_lp_kernel`), side by side."""
 
 from __future__ import annotations
 
@@ -9,7 +11,22 @@ from numpy.typing import NDArray
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
-from slipbench.closedloop.engine.laws import KernelLaw
+from slipbench.closedloop.engine.inlined import inlined
+from slipbench.closedloop.engine.laws import (
+    E0,
+    E1,
+    E2,
+    EST0,
+    EST1,
+    O0,
+    O1,
+    O2,
+    O3,
+    SCRATCH,
+    KernelLaw,
+    kernel_law,
+)
+from slipbench.closedloop.engine.maths import clip
 from slipbench.design.law import scheduled_command
 from slipbench.design.model import ModelKind, alpha, lpv_A
 from slipbench.design.scheduling import (
@@ -18,10 +35,21 @@ from slipbench.design.scheduling import (
     lp_weights,
     multilinear_weights,
 )
-
-__all__ = ["Adaptive", "AdaptiveLP", "AdaptiveParams"]
 from slipbench.errors import UsageError
 from slipbench.fields import StrictModel
+
+__all__ = [
+    "Adaptive",
+    "AdaptiveLP",
+    "AdaptiveParams",
+    "adaptive_kernel",
+    "adaptive_lp_kernel",
+    "lp_weights_batch",
+]
+
+# the kernel laws' own rows of the scratch V (slipbench.closedloop.engine.laws)
+K0 = SCRATCH  # K0 .. K0 + 5: the gain K(gamma) of each run
+WV = SCRATCH + 6  # WV .. WV + 15: vertex weights
 
 
 class AdaptiveParams(StrictModel):
@@ -132,6 +160,145 @@ class AdaptiveLP(Adaptive):
             axis=-1,
         )
         return exact_lp_weights_at(points, self._table)
+
+
+@inlined
+def weighted_command(law, V, m, b, r0, r1):
+    """Rows O0..O3 from the vertex weights in rows WV..: K(gamma) = the weighted sum of the
+    vertex gains ``law.flat``, vertex by vertex, u = K(gamma) e and the wheels (15)(16)."""
+    flat = law.flat
+    for c in range(6):
+        for j in range(m):
+            V[K0 + c, j] = 0.0
+    for v in range(16):
+        f0, f1, f2 = flat[v, 0], flat[v, 1], flat[v, 2]
+        f3, f4, f5 = flat[v, 3], flat[v, 4], flat[v, 5]
+        for j in range(m):
+            w = V[WV + v, j]
+            V[K0, j] += w * f0
+            V[K0 + 1, j] += w * f1
+            V[K0 + 2, j] += w * f2
+            V[K0 + 3, j] += w * f3
+            V[K0 + 4, j] += w * f4
+            V[K0 + 5, j] += w * f5
+    for j in range(m):
+        e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+        s0, s1 = V[EST0, j], V[EST1, j]
+        u0 = V[K0, j] * e0 + V[K0 + 1, j] * e1 + V[K0 + 2, j] * e2
+        u1 = V[K0 + 3, j] * e0 + V[K0 + 4, j] * e1 + V[K0 + 5, j] * e2
+        half = 0.5 * b * u1
+        V[O0, j] = (r0 - u0 - half) / (1.0 - s0)
+        V[O1, j] = (-r1 + u0 - half) / (-1.0 + s1)
+        V[O2, j] = u0
+        V[O3, j] = u1
+
+
+@kernel_law("adaptive")
+def adaptive_kernel(law, V, m, b, r0, r1):
+    """The kernel law of :class:`Adaptive` (see :mod:`slipbench.closedloop.engine.laws`): the
+    multilinear weights of gamma in the box (``law.lo``, ``law.hi``), then
+    :func:`weighted_command`."""
+    for v in range(16):
+        for j in range(m):
+            V[WV + v, j] = 0.0
+    lo, hi = law.lo, law.hi
+    w0 = hi[0] - lo[0]
+    w1 = hi[1] - lo[1]
+    t0 = clip((r0 - lo[0]) / w0, 0.0, 1.0) if w0 > 0 else 0.0
+    t1 = clip((r1 - lo[1]) / w1, 0.0, 1.0) if w1 > 0 else 0.0
+    w2 = hi[2] - lo[2]
+    w3 = hi[3] - lo[3]
+    for v in range(16):  # vertex v = b0 b1 b2 b3 (b0 the most significant): t or 1 - t
+        f0 = t0 if (v >> 3) & 1 else 1.0 - t0
+        f1 = t1 if (v >> 2) & 1 else 1.0 - t1
+        f01 = f0 * f1
+        up2 = (v >> 1) & 1
+        up3 = v & 1
+        for j in range(m):
+            t2 = clip((V[EST0, j] - lo[2]) / w2, 0.0, 1.0) if w2 > 0 else 0.0
+            t3 = clip((V[EST1, j] - lo[3]) / w3, 0.0, 1.0) if w3 > 0 else 0.0
+            f2 = t2 if up2 else 1.0 - t2
+            f3 = t3 if up3 else 1.0 - t3
+            V[WV + v, j] = (f01 * f2) * f3
+    weighted_command(law, V, m, b, r0, r1)
+
+
+@kernel_law("adaptive_lp")
+def adaptive_lp_kernel(law, V, m, b, r0, r1):
+    """The kernel law of :class:`AdaptiveLP` (see :mod:`slipbench.closedloop.engine.laws`):
+    the LP's weights, barycentric in the first triangle of ``law``'s triangulation that holds
+    the run's LP point (all NaN outside it; ``law.scalars`` = (0, 0, T, model: 0 paper, 1
+    jacobian)), then :func:`weighted_command`."""
+    v_ref = 0.5 * (r0 + r1)
+    w_ref = (r0 - r1) / b
+    for v in range(16):
+        for j in range(m):
+            V[WV + v, j] = 0.0
+    T = law.scalars[2]
+    paper = law.scalars[3] == 0.0  # alpha_r of the paper, else the Jacobian's omega_ref
+    origin, inverse, simplices = law.origin, law.inverse, law.simplices
+    for j in range(m):
+        V[K0, j] = 0.0  # found: 1 once a triangle holds the run's LP point
+    for tt in range(simplices.shape[0]):
+        ox, oy = origin[tt, 0], origin[tt, 1]
+        i00, i01 = inverse[tt, 0, 0], inverse[tt, 0, 1]
+        i10, i11 = inverse[tt, 1, 0], inverse[tt, 1, 1]
+        v0, v1, v2 = simplices[tt, 0], simplices[tt, 1], simplices[tt, 2]
+        for j in range(m):
+            s0, s1 = V[EST0, j], V[EST1, j]
+            a = (r0 * (1.0 - s0) - r1 * (1.0 - s1)) / b if paper else w_ref
+            rx = T * a - ox
+            ry = T * v_ref - oy
+            l1 = i00 * rx + i01 * ry
+            l2 = i10 * rx + i11 * ry
+            l0 = 1.0 - l1 - l2
+            take = (V[K0, j] == 0.0) & (l0 >= -1e-12) & (l1 >= -1e-12) & (l2 >= -1e-12)
+            l0 = max(l0, 0.0)
+            l1 = max(l1, 0.0)
+            l2 = max(l2, 0.0)
+            tot = l0 + l1 + l2
+            V[WV + v0, j] = l0 / tot if take else V[WV + v0, j]
+            V[WV + v1, j] = l1 / tot if take else V[WV + v1, j]
+            V[WV + v2, j] = l2 / tot if take else V[WV + v2, j]
+            V[K0, j] = 1.0 if take else V[K0, j]
+    for v in range(16):
+        for j in range(m):
+            V[WV + v, j] = V[WV + v, j] if V[K0, j] != 0.0 else np.nan
+    weighted_command(law, V, m, b, r0, r1)
+
+
+@inlined
+def triangle_weights(px, py, origin, inverse, simplices, out, at):
+    """lambda of (42) at the LP point (px, py): barycentric weights in the first triangle of
+    the hull's fan that holds it (scheduling.exact_lp_weights_at), written to out[at + j];
+    all NaN outside the hull.  out[at:at + n] must be zero on entry."""
+    for tt in range(simplices.shape[0]):
+        rx = px - origin[tt, 0]
+        ry = py - origin[tt, 1]
+        l1 = inverse[tt, 0, 0] * rx + inverse[tt, 0, 1] * ry
+        l2 = inverse[tt, 1, 0] * rx + inverse[tt, 1, 1] * ry
+        l0 = 1.0 - l1 - l2
+        if l0 >= -1e-12 and l1 >= -1e-12 and l2 >= -1e-12:
+            l0 = max(l0, 0.0)
+            l1 = max(l1, 0.0)
+            l2 = max(l2, 0.0)
+            tot = l0 + l1 + l2
+            out[at + simplices[tt, 0]] = l0 / tot
+            out[at + simplices[tt, 1]] = l1 / tot
+            out[at + simplices[tt, 2]] = l2 / tot
+            return
+    for j in range(16):
+        out[at + j] = np.nan
+
+
+def lp_weights_batch(points, origin, inverse, simplices, out):
+    """lambda of (42) for each LP point (m, 2) into out (m, 16), the kernel's construction
+    batched (the compiled twin of scheduling.exact_lp_weights_at, for 16 vertices): call it
+    compiled, ``slipbench.closedloop.engine.compiler.compiled(lp_weights_batch)``."""
+    flat = out.reshape(-1)
+    flat[:] = 0.0
+    for r in range(points.shape[0]):
+        triangle_weights(points[r, 0], points[r, 1], origin, inverse, simplices, flat, 16 * r)
 
 
 @register(

@@ -1,4 +1,5 @@
-"""The Canudas de Wit et al. [8] linear tracking law, and its nonlinear (Ramsete) form."""
+"""The Canudas de Wit et al. [8] linear tracking law, and its nonlinear (Ramsete) form: the
+numpy law (:class:`Canudas`) and the compiled kernel's (:func:`canudas_kernel`), side by side."""
 
 from __future__ import annotations
 
@@ -10,11 +11,12 @@ from pydantic import Field
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
-from slipbench.closedloop.engine.laws import KIND, KernelLaw
+from slipbench.closedloop.engine.laws import E0, E1, E2, KernelLaw, body_command, kernel_law
+from slipbench.closedloop.engine.maths import sin_cos, sinc
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 
-__all__ = ["BaselineParams", "Canudas"]
+__all__ = ["BaselineParams", "Canudas", "canudas_kernel"]
 
 
 class BaselineParams(StrictModel):
@@ -74,15 +76,48 @@ class Canudas:
         return wheels
 
     def kernel_law(self) -> KernelLaw | None:
-        """The compiled kernel's description of this law (None for a kind it does not know)."""
-        if self.name not in KIND:
+        """The compiled kernel's description of this law (:func:`canudas_kernel`); None for a
+        subclass, which may change it."""
+        if type(self) is not Canudas:
             return None
-        return KernelLaw.of(self.name, scalars=(self.zeta, self.beta, 0.0, 0.0))
+        return self.kernel_form(compensate=False)
+
+    def kernel_form(self, compensate: bool) -> KernelLaw:
+        """The :func:`canudas_kernel` law of these gains, its wheels divided by (1 - i_est)
+        when ``compensate``."""
+        flags = (1.0 if self.nonlinear else 0.0, 1.0 if compensate else 0.0)
+        return KernelLaw.of("canudas", scalars=(self.zeta, self.beta, *flags))
 
     def __call__(self, e: NDArray, ref: NDArray, slip_est: NDArray) -> Command:
         v, omega = self.body_command(e, ref)
         wheels = self.wheel_map(wheels_from_v_omega(v, omega, self.wheel_base), slip_est)
         return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
+
+
+@kernel_law("canudas")
+def canudas_kernel(law, V, m, b, r0, r1):
+    """The kernel law of :class:`Canudas` (see :mod:`slipbench.closedloop.engine.laws`): rows
+    O0..O3 of the block's ``m`` runs; ``law.scalars`` = (zeta, beta, nonlinear, compensate),
+    the last two 0 or 1 (:meth:`Canudas.kernel_form`)."""
+    v_ref = 0.5 * (r0 + r1)
+    w_ref = (r0 - r1) / b
+    zeta, beta = law.scalars[0], law.scalars[1]
+    k13 = 2.0 * zeta * np.sqrt(w_ref**2 + beta * v_ref**2)
+    comp = law.scalars[3] != 0.0
+    if law.scalars[2] != 0.0:  # nonlinear: e_y sin(e_theta) / e_theta
+        for j in range(m):
+            e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+            _, c = sin_cos(e2)
+            v = v_ref * c + k13 * e0
+            omega = w_ref + beta * v_ref * (e1 * sinc(e2 / np.pi)) + k13 * e2
+            body_command(V, j, v, omega, comp, b, r0, r1)
+        return
+    for j in range(m):
+        e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+        _, c = sin_cos(e2)
+        v = v_ref * c + k13 * e0
+        omega = w_ref + beta * v_ref * e1 + k13 * e2
+        body_command(V, j, v, omega, comp, b, r0, r1)
 
 
 @register(

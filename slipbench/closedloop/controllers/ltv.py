@@ -31,11 +31,19 @@ from pydantic import Field
 
 from slipbench.closedloop.controllers.base import Command, LawContext
 from slipbench.closedloop.controllers.registry import register
-from slipbench.closedloop.engine.laws import KIND, KernelLaw
+from slipbench.closedloop.engine.laws import E0, E1, E2, KernelLaw, body_command, kernel_law
 from slipbench.design.model import virtual_inputs, wheels_from_v_omega
 from slipbench.fields import Positive, StrictModel
 
-__all__ = ["LTVParams", "LTVUnicycle", "Spline", "ltv_gain", "ltv_table", "not_a_knot"]
+__all__ = [
+    "LTVParams",
+    "LTVUnicycle",
+    "Spline",
+    "ltv_gain",
+    "ltv_kernel",
+    "ltv_table",
+    "not_a_knot",
+]
 
 #: Speeds below this magnitude are replaced by it [m/s] (WPILib).
 MIN_SPEED = 1e-4
@@ -216,12 +224,16 @@ class LTVUnicycle:
         return out.reshape(-1, 2, 3)
 
     def kernel_law(self) -> KernelLaw | None:
-        """The compiled kernel's description of this law: the spline of K(v); None when the
-        gains are solved per speed (no table), which the numpy loop runs."""
-        if self._table is None or self.name not in KIND:
+        """The compiled kernel's description of this law (:func:`ltv_kernel`): the spline of
+        K(v); None when the gains are solved per speed (no table), which the numpy loop
+        runs."""
+        if self._table is None:
             return None
         spline = self._table[2]
-        return KernelLaw.of(self.name, knots=spline.x, coef=spline.c)
+        compensate = 1.0 if self.compensate_slip else 0.0
+        return KernelLaw.of(
+            "ltv", scalars=(compensate, 0.0, 0.0, 0.0), knots=spline.x, coef=spline.c
+        )
 
     def body_command(self, e: NDArray, ref: NDArray) -> tuple[NDArray, NDArray]:
         """``(v, omega)`` of the law, each (n,) [m/s, rad/s]."""
@@ -239,6 +251,40 @@ class LTVUnicycle:
         if self.compensate_slip:
             wheels = wheels / (1.0 - np.asarray(slip_est, dtype=float))
         return Command(wheels, virtual_inputs(wheels, ref, slip_est, self.wheel_base))
+
+
+@kernel_law("ltv")
+def ltv_kernel(law, V, m, b, r0, r1):
+    """The kernel law of :class:`LTVUnicycle` (see :mod:`slipbench.closedloop.engine.laws`):
+    K(v_ref) from the cubic spline (``law.knots``, ``law.coef``) as scipy's ``PPoly``
+    evaluates it, one K for the step, then rows O0..O3 of the block's ``m`` runs;
+    ``law.scalars[0]``: 1 divides the wheels by (1 - i_est), 0 does not."""
+    v_ref = 0.5 * (r0 + r1)
+    w_ref = (r0 - r1) / b
+    knots = law.knots
+    coef = law.coef
+    lo = 0
+    hi = knots.shape[0] - 1
+    while hi - lo > 1:  # the last knot <= v_ref (clamped to the first and last interval)
+        mid = (lo + hi) // 2
+        if knots[mid] <= v_ref:
+            lo = mid
+        else:
+            hi = mid
+    dx = v_ref - knots[lo]
+    gain = np.empty(6)
+    for c in range(6):
+        acc = 0.0
+        for p in range(4):
+            acc = acc * dx + coef[p, lo, c]
+        gain[c] = acc
+    g0, g1, g2, g3, g4, g5 = gain[0], gain[1], gain[2], gain[3], gain[4], gain[5]
+    comp = law.scalars[0] != 0.0
+    for j in range(m):
+        e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
+        v = v_ref + (g0 * e0 + g1 * e1 + g2 * e2)
+        omega = w_ref + (g3 * e0 + g4 * e1 + g5 * e2)
+        body_command(V, j, v, omega, comp, b, r0, r1)
 
 
 def _speed_range(ctx: LawContext) -> tuple[float, float]:

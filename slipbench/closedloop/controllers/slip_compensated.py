@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from slipbench.closedloop.controllers.base import LawContext
 from slipbench.closedloop.controllers.canudas import BaselineParams, Canudas
 from slipbench.closedloop.controllers.registry import register
+from slipbench.closedloop.engine.laws import KernelLaw
 
 __all__ = ["SlipCompensated"]
 
@@ -24,6 +25,14 @@ class SlipCompensated(Canudas):
 
     def wheel_map(self, wheels: NDArray, slip_est: NDArray) -> NDArray:
         return wheels / (1.0 - np.asarray(slip_est))
+
+    def kernel_law(self) -> KernelLaw | None:
+        """The compiled kernel's form of this law: [8]'s kernel law with the division
+        (:func:`~slipbench.closedloop.controllers.canudas.canudas_kernel`); None for a
+        subclass."""
+        if type(self) is not SlipCompensated:
+            return None
+        return self.kernel_form(compensate=True)
 
 
 @register(

@@ -1,23 +1,78 @@
-"""The compiled twins of :mod:`~slipbench.closedloop.engine.maths` and
-:mod:`~slipbench.closedloop.engine.noise`: scalar numba functions, branch-free, that LLVM
-inlines and vectorises inside a loop over runs.
+"""How the kernel is compiled and cached: numba's ``njit`` with a disk cache of slipbench's own.
 
-Each is the numpy version operation for operation (no fused multiply-add: ``fastmath`` is
-off), so the two give the same bits (tests/closedloop/engine/test_noise.py,
-tests/closedloop/engine/test_maths.py).  Floats are reinterpreted as integers and back with two
-LLVM ``bitcast`` intrinsics.  numba's cache checks this file only for changes of these
-functions themselves; the kernel that inlines them is re-validated through its own cache
-index, which records this module's functions among its dependencies.
+**Compiling the one source.**  The maths, the noise and the kernel laws are plain Python,
+marked :func:`~slipbench.closedloop.engine.inlined.inlined` (their modules import no numba).
+:func:`prepare` hands each marked function to numba as ``numba.extending.register_jitable``
+does (an overload whose implementation is the function itself), after importing every module
+that registers a kernel law (:func:`~slipbench.closedloop.engine.laws.load`); the primitives
+of :mod:`~slipbench.closedloop.engine.maths` get their compiled forms here: ``select`` an LLVM
+``select``, ``as_bits`` / ``as_float`` an LLVM ``bitcast``, ``as_uint`` a cast.  The kernel's
+``command`` is the dispatch :func:`~slipbench.closedloop.engine.laws.dispatch` generates from
+the registry when the kernel is typed.
+
+**The disk cache** is slipbench's own directory (:data:`CACHE_ROOT`: ``NUMBA_CACHE_DIR`` when
+set and not blank, else ``slipbench/numba`` in the user's cache directory, so a read-only
+install works), read when this module is imported and handed to numba function by function
+through a cache locator of this module: neither the environment nor numba's configuration is
+changed, and a function is never cached beside the sources (``__pycache__``, numba's fallback
+when a directory cannot be written).  Whether the directory can be written is found on first
+use (:func:`problem`); when it cannot, nothing is loaded or saved (every function is compiled
+in memory).
+
+**The cache key** of every function compiled here is :func:`stamp`: the bytes of every
+source the kernel is compiled from (the files of every function :func:`jit` compiled or that
+is marked inlined, the kernel laws' modules among them, the files :func:`depends_on` names
+for the constants it reads) and the generated dispatch.  numba's own stamp is the function's
+file alone: a change of a law's module, of the maths, or a law registered or renumbered would
+otherwise load a stale kernel.
+
+**A damaged or full cache never stops a run** (:class:`KernelCache`): an exception out of a
+*load* (unpickling a truncated or garbage index or data file: ``UnpicklingError``,
+``EOFError``, ``ValueError``, ``OSError``, ...; or rebuilding the machine code) becomes
+:class:`~slipbench.errors.KernelCacheError` naming the cache directory (the simulation then
+runs the numpy engine, :mod:`~slipbench.closedloop.engine.policy`); typing and lowering
+errors are raised by numba's compiler, not by the load, and stay what they are.  An exception
+out of the *save* after a compile (a full disk, a directory that became read-only) is said
+once (:data:`save_failed`, the policy's note) and dropped: numba has already added the
+compiled function, which runs from memory.  The function's index file is removed, since numba
+writes it before the data file and it could otherwise name a data file of an older source.
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import os
 import tempfile
+from collections.abc import Callable
 from contextlib import suppress
 from pathlib import Path
 
 import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import caching
+from numba.extending import intrinsic, overload, register_jitable
+
+from slipbench.closedloop.engine import inlined, laws, maths, noise
+from slipbench.errors import KernelCacheError
+
+__all__ = [
+    "CACHE_ROOT",
+    "KernelCache",
+    "cache_problem",
+    "cache_root",
+    "compile_guarded",
+    "compiled",
+    "depends_on",
+    "jit",
+    "normals_into",
+    "prepare",
+    "problem",
+    "sin_cos_into",
+    "sources",
+    "stamp",
+]
 
 
 def cache_root() -> str:
@@ -30,24 +85,37 @@ def cache_root() -> str:
     return str(Path(base) / "slipbench" / "numba")
 
 
-def cache_problem(root: str) -> str | None:
-    """Why numba cannot cache this package's kernel in ``root`` (None: it can).
+#: The cache directory of this process (:func:`cache_root` when this module was imported).
+CACHE_ROOT = cache_root()
 
-    numba's own test (``_CacheLocator.ensure_cache_path``) on the directory it would use: the
-    subdirectory of ``root`` named for this source directory is created and a temporary file
-    is written in it and removed.
+
+def cache_problem(root: str) -> str | None:
+    """Why the kernel cannot be cached in ``root`` (None: it can).
+
+    numba's own test (``_CacheLocator.ensure_cache_path``) on the directory the kernel's
+    functions use: the subdirectory of ``root`` named for this source directory is created
+    and a temporary file is written in it and removed.
     """
     path = root
     with suppress(Exception):  # numba's private naming; the root alone if it moved
-        from numba.core.caching import _CacheLocator
-
-        path = os.path.join(root, _CacheLocator.get_suitable_cache_subpath(__file__))
+        path = os.path.join(root, caching._CacheLocator.get_suitable_cache_subpath(__file__))
     try:
         os.makedirs(path, exist_ok=True)
         tempfile.TemporaryFile(dir=path).close()
     except OSError as exc:
         return why(exc)
     return None
+
+
+_PROBLEM: dict[str, str | None] = {}
+
+
+def problem() -> str | None:
+    """Why :data:`CACHE_ROOT` cannot be written (None: it can), found once per process, the
+    first time it is asked."""
+    if CACHE_ROOT not in _PROBLEM:
+        _PROBLEM[CACHE_ROOT] = cache_problem(CACHE_ROOT)
+    return _PROBLEM[CACHE_ROOT]
 
 
 def why(exc: BaseException) -> str:
@@ -57,52 +125,92 @@ def why(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _cache_dir() -> tuple[str, str | None]:
-    """Set the kernel's cache directory (:func:`cache_root`); returns it and why it cannot be
-    written (None: it can).
-
-    It is put in the environment (for the processes slipbench starts) *and* in numba's own
-    configuration: numba reads the variable once, when it is first imported, and a program
-    (pytest, a notebook) that imported numba before slipbench would otherwise cache the
-    kernel beside the package's sources while the CLI's processes cache it here -- two caches,
-    two compiles.
-    """
-    value = cache_root()
-    os.environ["NUMBA_CACHE_DIR"] = value
-    from numba.core import config
-
-    config.CACHE_DIR = value
-    return value, cache_problem(value)
+def unreadable(path: str, exc: BaseException) -> KernelCacheError:
+    """The error of a kernel cache in ``path`` that ``exc`` says cannot be read."""
+    return KernelCacheError(f"the kernel cache in {path} cannot be read ({why(exc)})", path)
 
 
-#: The cache directory numba uses in this process, and why it cannot be written (None: it
-#: can).  When it cannot, :data:`CACHE` is False: the kernel's functions are decorated without
-#: a disk cache (compiled in memory when they run), since numba's locator would otherwise
-#: fall back to ``__pycache__`` beside these sources (or site-packages) and later runs would
-#: load that copy.
-CACHE_ROOT, CACHE_PROBLEM = _cache_dir()
-CACHE = CACHE_PROBLEM is None
-from llvmlite import ir  # noqa: E402 (the cache directory must be set first)
-from numba import njit  # noqa: E402
-from numba.core import types  # noqa: E402
-from numba.extending import intrinsic  # noqa: E402
+# -- the cache key -----------------------------------------------------------------------------
 
-from slipbench.closedloop.engine import maths as vm  # noqa: E402
-from slipbench.closedloop.engine import noise as cr  # noqa: E402
-from slipbench.errors import KernelCacheError  # noqa: E402
+_COMPILED: set[str] = set()  # the files of every function jit() compiled
+_DEPENDS: set[str] = set()  # the files depends_on() named
 
 
-def jit(**options):
-    """``numba.njit`` as every function of the kernel is compiled: cached on disk when
-    :data:`CACHE`, with the cache's load and save guarded (:func:`guard`)."""
+def depends_on(*modules) -> None:
+    """Count the source files of ``modules`` (whose constants compiled code reads) in the
+    cache key."""
+    _DEPENDS.update(inspect.getfile(m) for m in modules)
 
-    def decorate(fn):
-        dispatcher = njit(cache=CACHE, **options)(fn)
-        if CACHE:
-            guard(dispatcher._cache)
-        return dispatcher
 
-    return decorate
+def sources() -> list[str]:
+    """Every source file of the cache key (the kernel laws' modules imported first)."""
+    laws.load()
+    return sorted(_COMPILED | _DEPENDS | inlined.sources() | {laws.__file__, maths.__file__})
+
+
+_HASHES: dict[tuple, bytes] = {}
+
+
+def _file_hash(path: str) -> bytes:
+    try:
+        st = os.stat(path)
+    except OSError:  # no file (a function made at run time, e.g. by exec): its name alone
+        return path.encode()
+    key = (path, st.st_mtime_ns, st.st_size)
+    if key not in _HASHES:
+        with open(path, "rb") as f:
+            _HASHES[key] = hashlib.sha256(f.read()).digest()
+    return _HASHES[key]
+
+
+def stamp() -> str:
+    """The cache key of every function compiled here: a hash of every file of
+    :func:`sources` (its name and bytes) and of the kernel laws' dispatch (its source names
+    each law and its kind code)."""
+    h = hashlib.sha256()
+    for path in sources():
+        h.update(os.path.basename(path).encode())
+        h.update(_file_hash(path))
+    h.update(laws.dispatch_source().encode())
+    return h.hexdigest()
+
+
+class _Locator(caching._CacheLocator):
+    """numba's cache files of one function in :data:`CACHE_ROOT` (no fallback elsewhere)."""
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = os.path.join(CACHE_ROOT, self.get_suitable_cache_subpath(py_file))
+
+    def get_cache_path(self):
+        return self._cache_path
+
+    def get_source_stamp(self):
+        return None  # the index reads stamp() each time (_Index)
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        return cls(py_func, py_file)
+
+
+class _Impl(caching.CompileResultCacheImpl):
+    _locator_classes = (_Locator,)
+
+
+class _Index(caching.IndexDataCacheFile):
+    """numba's index and data files, stamped with :func:`stamp` (read when the index is)."""
+
+    @property
+    def _source_stamp(self):
+        return stamp()
+
+    @_source_stamp.setter
+    def _source_stamp(self, value):
+        pass
 
 
 #: Called as ``save_failed(path, exc)`` when a compiled function cannot be saved in its cache
@@ -111,52 +219,74 @@ def jit(**options):
 save_failed = None
 
 
-def guard(cache) -> None:
-    """Make a damaged or full disk cache (numba's ``FunctionCache`` ``cache``) not stop a run.
+class KernelCache(caching.FunctionCache):
+    """numba's disk cache of one function, in :data:`CACHE_ROOT`, keyed on :func:`stamp`,
+    its load and save guarded (see the module's text); nothing is loaded or saved when
+    :func:`problem` says the directory cannot be written."""
 
-    * Any exception out of numba's cache *load* (unpickling a truncated or garbage index or
-      data file: ``UnpicklingError``, ``EOFError``, ``ValueError``, ``OSError``, ...; or
-      rebuilding the machine code) becomes :class:`~slipbench.errors.KernelCacheError`
-      naming the cache directory: the simulation then runs the numpy engine
-      (:mod:`~slipbench.closedloop.engine.policy`).  Typing and lowering errors are raised
-      by numba's compiler, not by the load, and stay what they are.
-    * An exception out of the *save* after a compile (a full disk, a directory that became
-      read-only) is said once (:data:`save_failed`, the policy's note) and
-      dropped: numba has already added the compiled function, which runs from memory.  The
-      function's index file is removed, since numba writes it before the data file and it
-      could otherwise name a data file left by an older source version.
-    """
-    load, save = cache.load_overload, cache.save_overload
+    _impl_class = _Impl
 
-    def load_overload(sig, target_context):
+    def __init__(self, py_func):
+        super().__init__(py_func)
+        self._cache_file = _Index(self._cache_path, self._impl.filename_base, None)
+
+    @property
+    def usable(self) -> bool:
+        """Whether this cache reads and writes the disk (its directory can be written)."""
+        return problem() is None
+
+    def load_overload(self, sig, target_context):
         target_context.refresh()  # numba's first step (its registries), not the cache's
+        if not self.usable:
+            return None
         try:
-            return load(sig, target_context)
+            return self._load_overload(sig, target_context)
         except Exception as exc:
-            raise unreadable(cache.cache_path, exc) from exc
+            raise unreadable(self.cache_path, exc) from exc
 
-    def save_overload(sig, data):
+    def save_overload(self, sig, data):
+        if not self.usable:
+            return
         try:
-            save(sig, data)
+            self._save_overload(sig, data)
         except Exception as exc:
             with suppress(OSError, AttributeError):
-                os.unlink(cache._cache_file._index_path)
+                os.unlink(self._cache_file._index_path)
             if save_failed is not None:
-                save_failed(cache.cache_path, exc)
-
-    cache.load_overload = load_overload
-    cache.save_overload = save_overload
+                save_failed(self.cache_path, exc)
 
 
-def unreadable(path: str, exc: BaseException) -> KernelCacheError:
-    """The error of a kernel cache in ``path`` that ``exc`` says cannot be read."""
-    return KernelCacheError(f"the kernel cache in {path} cannot be read ({why(exc)})", path)
+def jit(**options):
+    """``numba.njit`` as every function of the kernel is compiled: with a :class:`KernelCache`
+    (its file counted in :func:`stamp`)."""
+
+    def decorate(fn):
+        dispatcher = njit(**options)(fn)
+        dispatcher._cache = KernelCache(fn)
+        _COMPILED.add(inspect.getfile(fn))
+        return dispatcher
+
+    return decorate
+
+
+_JITTED: dict[Callable, object] = {}
+
+
+def compiled(fn: Callable):
+    """``fn`` (plain Python calling the marked functions) compiled by :func:`jit`, once per
+    process (e.g. a kernel law's helper that tests and the benchmark call on arrays)."""
+    if fn not in _JITTED:
+        prepare()
+        _JITTED[fn] = jit()(fn)
+    return _JITTED[fn]
 
 
 def compile_guarded(dispatcher, sig: tuple) -> None:
-    """``dispatcher.compile(sig)``, raising the :class:`~slipbench.errors.KernelCacheError` of
-    a damaged cache that a function it calls met while it was typed (numba wraps that in a
-    ``TypingError``); any other error is raised as it is."""
+    """``dispatcher.compile(sig)`` after :func:`prepare`, raising the
+    :class:`~slipbench.errors.KernelCacheError` of a damaged cache that a function it calls met
+    while it was typed (numba wraps that in a ``TypingError``); any other error is raised as
+    it is."""
+    prepare()
     try:
         dispatcher.compile(sig)
     except KernelCacheError:
@@ -171,23 +301,27 @@ def compile_guarded(dispatcher, sig: tuple) -> None:
         raise
 
 
-__all__ = [
-    "CACHE",
-    "CACHE_PROBLEM",
-    "CACHE_ROOT",
-    "cache_root",
-    "compile_guarded",
-    "jit",
-    "log_unit",
-    "normal_pair",
-    "philox4x32",
-    "sin_cos",
-    "sin_cos_array",
-]
+# -- the one source, compiled --------------------------------------------------------------------
 
 
 @intrinsic
-def as_float(typingctx, bits):
+def _select(typingctx, c, a, b):
+    """``a if c else b`` as one LLVM ``select`` (both branches computed: no branch)."""
+    ty = typingctx.unify_types(a, b)
+    if ty is None:
+        return None
+
+    def codegen(context, builder, signature, args):
+        cv = context.cast(builder, args[0], signature.args[0], types.boolean)
+        av = context.cast(builder, args[1], signature.args[1], ty)
+        bv = context.cast(builder, args[2], signature.args[2], ty)
+        return builder.select(cv, av, bv)
+
+    return ty(c, a, b), codegen
+
+
+@intrinsic
+def _as_float(typingctx, bits):
     """The float64 whose bits are the 64-bit integer ``bits``."""
     if not isinstance(bits, types.Integer) or bits.bitwidth != 64:
         return None
@@ -199,7 +333,7 @@ def as_float(typingctx, bits):
 
 
 @intrinsic
-def as_bits(typingctx, x):
+def _as_bits(typingctx, x):
     """The bits of the float64 ``x`` as a uint64."""
     if x != types.float64:
         return None
@@ -210,132 +344,78 @@ def as_bits(typingctx, x):
     return types.uint64(x), codegen
 
 
-U = np.uint64
-SHIFT, INV_PIO2, TINY = vm.SHIFT, vm.INV_PIO2, vm.TINY
-PIO2_1, PIO2_2, PIO2_3, PIO2_3T = vm.PIO2_1, vm.PIO2_2, vm.PIO2_3, vm.PIO2_3T
-S1, S2, S3, S4, S5, S6 = vm.S1, vm.S2, vm.S3, vm.S4, vm.S5, vm.S6
-C1, C2, C3, C4, C5, C6 = vm.C1, vm.C2, vm.C3, vm.C4, vm.C5, vm.C6
-LN2_HI, LN2_LO = vm.LN2_HI, vm.LN2_LO
-LG1, LG2, LG3, LG4, LG5, LG6, LG7 = vm.LG1, vm.LG2, vm.LG3, vm.LG4, vm.LG5, vm.LG6, vm.LG7
-M0, M1, W0, W1, MASK32 = U(cr.M0), U(cr.M1), U(cr.W0), U(cr.W1), U(cr.MASK32)
-SH32, SH20, SH12 = U(32), U(20), U(12)
-ONE_BITS = U(cr.ONE_BITS)
-TWO_PI = cr.TWO_PI
-LIMIT = vm.REDUCE_LIMIT
+@overload(maths.select, inline="always")
+def _select_compiled(c, a, b):
+    return lambda c, a, b: _select(c, a, b)
 
 
-@jit(inline="always")
-def sin_cos(x):
-    """(sin x, cos x), |x| <= REDUCE_LIMIT (beyond: gradually less accurate); maths.sin_cos."""
-    n = (x * INV_PIO2 + SHIFT) - SHIFT
-    a = x - n * PIO2_1
-    b = -(n * PIO2_2)
-    s1 = a + b
-    bb = s1 - a
-    e1 = (a - (s1 - bb)) + (b - bb)
-    b = -(n * PIO2_3)
-    s2 = s1 + b
-    bb = s2 - s1
-    e2 = (s1 - (s2 - bb)) + (b - bb)
-    tail = (e1 + e2) - n * PIO2_3T
-    y0 = s2 + tail
-    y1 = (s2 - y0) + tail
-    z = y0 * y0
-    w = z * z
-    r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6)
-    v = z * y0
-    s = y0 - ((z * (0.5 * y1 - v * r) - y1) - v * S1)
-    r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6))
-    hz = 0.5 * z
-    w = 1.0 - hz
-    c = w + (((1.0 - w) - hz) + (z * r - y0 * y1))
-    f = n * 0.25 - ((n * 0.25 + SHIFT) - SHIFT)
-    swap = (f == 0.25) | (f == -0.25)
-    neg_s = (f == 0.5) | (f == -0.5) | (f == -0.25)
-    neg_c = (f == 0.5) | (f == -0.5) | (f == 0.25)
-    sn = c if swap else s
-    cs = s if swap else c
-    sn = -sn if neg_s else sn
-    cs = -cs if neg_c else cs
-    small = abs(x) < TINY
-    return (x if small else sn), (1.0 if small else cs)
+@overload(maths.as_float, inline="always")
+def _as_float_compiled(bits):
+    return lambda bits: _as_float(bits)
+
+
+@overload(maths.as_bits, inline="always")
+def _as_bits_compiled(x):
+    return lambda x: _as_bits(x)
+
+
+@overload(maths.as_uint, inline="always")
+def _as_uint_compiled(x):
+    return lambda x: np.uint64(x)
+
+
+@overload(laws.command, inline="always")
+def _command_compiled(law, V, m, b, r0, r1):
+    return laws.dispatch()
+
+
+_HANDED: set[Callable] = set()
+
+
+def _hand_marked() -> None:
+    for fn, inline in list(inlined.MARKED.items()):
+        if fn not in _HANDED:
+            register_jitable(inline=inline)(fn)
+            _HANDED.add(fn)
+
+
+def prepare() -> None:
+    """Hand numba every function marked inlined that it does not have yet, the kernel laws
+    of every module :func:`~slipbench.closedloop.engine.laws.load` imports among them
+    (idempotent; before a compile)."""
+    laws.load()
+    _hand_marked()
+
+
+_hand_marked()  # the maths and the noise: what a compiled test loop calls
 
 
 @jit()
-def sin_cos_array(x, sin, cos):
-    """sin_cos over an array into ``sin`` and ``cos``, with libm beyond REDUCE_LIMIT (what
-    maths.sin_cos returns); the vectorised loop the tests time and check."""
+def sin_cos_into(x, sin, cos):
+    """:func:`~slipbench.closedloop.engine.maths.sin_cos` over an array into ``sin`` and
+    ``cos``, with libm beyond REDUCE_LIMIT (what
+    :func:`~slipbench.closedloop.engine.maths.sin_cos_array` returns); the vectorised loop the
+    tests time and check."""
     big = False
     for i in range(x.shape[0]):
-        sin[i], cos[i] = sin_cos(x[i])
-        big |= abs(x[i]) > LIMIT
+        sin[i], cos[i] = maths.sin_cos(x[i])
+        big |= abs(x[i]) > maths.REDUCE_LIMIT
     if big:
         for i in range(x.shape[0]):
-            if abs(x[i]) > LIMIT:
+            if abs(x[i]) > maths.REDUCE_LIMIT:
                 sin[i] = np.sin(x[i])
                 cos[i] = np.cos(x[i])
 
 
-@jit(inline="always")
-def log_unit(u):
-    """log u for positive normal u (maths.log_unit)."""
-    bits = as_bits(u)
-    hx = bits >> SH32
-    e = hx >> SH20
-    hm = hx & U(0xFFFFF)
-    i = (hm + U(0x95F64)) & U(0x100000)
-    high = hm | (i ^ U(0x3FF00000))
-    x = as_float((high << SH32) | (bits & MASK32))
-    dk = (np.float64(e) + np.float64(i >> SH20)) - 1023.0
-    f = x - 1.0
-    s = f / (2.0 + f)
-    z = s * s
-    w = z * z
-    t1 = w * (LG2 + w * (LG4 + w * LG6))
-    t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)))
-    r = t2 + t1
-    hfsq = 0.5 * f * f
-    near = (hm >= U(0x6147A)) & (hm <= U(0x6B851))
-    a = dk * LN2_HI - ((hfsq - (s * (hfsq + r) + dk * LN2_LO)) - f)
-    b = dk * LN2_HI - ((s * (f - r) - dk * LN2_LO) - f)
-    return a if near else b
-
-
-@jit(inline="always")
-def philox4x32(c0, c1, c2, c3, k0, k1):
-    """Philox4x32-10 (noise.philox4x32) of uint64 words < 2^32."""
-    for r in range(10):
-        if r > 0:
-            k0 = (k0 + W0) & MASK32
-            k1 = (k1 + W1) & MASK32
-        p0 = M0 * c0
-        p1 = M1 * c2
-        n0 = (p1 >> SH32) ^ c1 ^ k0
-        n2 = (p0 >> SH32) ^ c3 ^ k1
-        c0, c1, c2, c3 = n0, p1 & MASK32, n2, p0 & MASK32
-    return c0, c1, c2, c3
-
-
-@jit(inline="always")
-def normal_pair(k0, k1, run, sample, pair):
-    """The normals of channels 2 pair, 2 pair + 1 of (run, sample) (noise.normal_pair);
-    k0, k1, run, sample and pair uint64."""
-    x0, x1, x2, x3 = philox4x32(sample, run & MASK32, run >> SH32, pair, k0, k1)
-    u = 2.0 - as_float(((x0 << SH20) | (x1 >> SH12)) | ONE_BITS)
-    a = TWO_PI * (as_float(((x2 << SH20) | (x3 >> SH12)) | ONE_BITS) - 1.5)
-    r = np.sqrt(-2.0 * log_unit(u))
-    s, c = sin_cos(a)
-    return r * c, r * s
-
-
 @jit()
 def normals_into(k0, k1, first, out):
-    """noise.normals into ``out`` (runs, steps, channels), compiled (for the tests)."""
+    """:func:`~slipbench.closedloop.engine.noise.normals` into ``out`` (runs, steps,
+    channels), compiled (for the tests)."""
     for i in range(out.shape[0]):
-        run = U(first + i)
+        run = np.uint64(first + i)
         for k in range(out.shape[1]):
             for p in range((out.shape[2] + 1) // 2):
-                a, b = normal_pair(k0, k1, run, U(k), U(p))
+                a, b = noise.normal_pair(k0, k1, run, np.uint64(k), np.uint64(p))
                 out[i, k, 2 * p] = a
                 if 2 * p + 1 < out.shape[2]:
                     out[i, k, 2 * p + 1] = b

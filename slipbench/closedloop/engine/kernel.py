@@ -5,10 +5,11 @@ this kernel does the same arithmetic for a block of :data:`BLOCK` runs at a time
 over blocks, each owned by one thread).  Within a block the runs sit side by side as
 structure of arrays (one row of a scratch array per quantity, one column per run), every step
 is a sequence of loops over the block's runs with branches written as selects, and sin/cos
-are the branch-free polynomials of :mod:`~slipbench.closedloop.engine.compiler`, so LLVM runs
-several runs per vector instruction.  The noise is computed in the loop from the
-counter-based generator (:mod:`~slipbench.closedloop.engine.noise`, the same bits as the
-numpy loop draws) unless an array is given.  A run that stopped (diverged) keeps being
+are the branch-free polynomials of :mod:`~slipbench.closedloop.engine.maths` (the numpy
+noise's own, from one source), so LLVM runs several runs per vector instruction.  The noise
+is computed in the loop from the counter-based generator
+(:mod:`~slipbench.closedloop.engine.noise`, the same bits as the numpy loop draws) unless an
+array is given.  A run that stopped (diverged) keeps being
 computed, masked: its state and sums no longer change.
 
 **The engines' contract:** every trace sample and streamed sum within 1e-12 relative of the
@@ -23,9 +24,9 @@ the same loop: after the law and the delay, ramp and saturation, each sub-step d
 step's arithmetic operation for operation (:func:`traction_step`; the floor under each wheel
 from the patches, :func:`floor_under`), the measured slip of sample k becomes the estimate's
 source at k + 1, and the physics sums are streamed into ``Outputs.physics``.  Same contract;
-where a law's command steps spin the wheels out (the LTV laws on a wet patch) the loop
-amplifies the 1-ulp sin/cos differences to ~1e-10 (tests/closedloop/engine/test_kernel.py).  On the
-kinematic plant its rows and outputs are untouched and empty: that path's arithmetic, and so
+where a law's command steps spin the wheels out (on a wet patch) the loop
+amplifies the 1-ulp sin/cos differences to ~1e-10 (tests/closedloop/engine/test_kernel.py).  On
+the kinematic plant its rows and outputs are untouched and empty: that path's arithmetic, and so
 its traces, are those of the kernel without it.
 
 The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arrays:
@@ -35,15 +36,18 @@ The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arra
 parallel loop the tuples are only handed to :func:`run_block`: numba loses writes through a
 tuple's array attribute in a ``prange`` body.
 
-Compiled code is cached on disk (``NUMBA_CACHE_DIR``, by default a ``slipbench/numba``
-directory in the user's cache, so a read-only install works); every function is decorated
-with :func:`~slipbench.closedloop.engine.compiler.jit`: no disk cache when that directory cannot
-be written (never ``__pycache__`` beside these sources), and a cache that cannot be read
-raises :class:`~slipbench.errors.KernelCacheError` (the simulation then runs the numpy
-engine) while one that cannot be written is said and skipped.  The kernel compiles
-:func:`~slipbench.closedloop.traces.within_limit` and reads :data:`KIND` and
-:data:`~slipbench.closedloop.traces.SUM_COLUMNS` as constants; numba's cache checks this
-file only, so clear the cache after changing those.
+**The law** of a step is the registered kernel law of ``law.kind``
+(:func:`~slipbench.closedloop.engine.laws.command`, a dispatch generated from the registry
+when the kernel is typed): each controller's module holds its kernel law beside its numpy law,
+and nothing here names a controller.
+
+Compiled code is cached on disk (:mod:`~slipbench.closedloop.engine.compiler`: slipbench's own
+directory, keyed on every source the kernel is compiled from, the laws' modules and the
+constants' modules among them, so no edit or new law loads a stale kernel); every function is
+decorated with :func:`~slipbench.closedloop.engine.compiler.jit`: no disk cache when that
+directory cannot be written, and a cache that cannot be read raises
+:class:`~slipbench.errors.KernelCacheError` (the simulation then runs the numpy engine) while
+one that cannot be written is said and skipped.
 """
 
 from __future__ import annotations
@@ -54,10 +58,30 @@ import time
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange, typeof
 from numpy.typing import NDArray
 
-from slipbench.closedloop.engine.laws import KIND, KernelLaw
-from slipbench.closedloop.engine.noise import seed_key
+from slipbench.closedloop import traces
+from slipbench.closedloop.engine import compiler
+from slipbench.closedloop.engine.compiler import jit
+from slipbench.closedloop.engine.laws import (
+    E0,
+    E1,
+    E2,
+    EST0,
+    EST1,
+    O0,
+    O1,
+    O2,
+    O3,
+    SCRATCH,
+    SCRATCH_ROWS,
+    KernelLaw,
+    command,
+)
+from slipbench.closedloop.engine.maths import clip, rint, sin_cos, sinc
+from slipbench.closedloop.engine.noise import normal_pair, seed_key
+from slipbench.closedloop.plants import traction
 from slipbench.closedloop.plants.traction import MIN_RIM_DISTANCE, Traction
 from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_limit
 
@@ -67,29 +91,18 @@ __all__ = [
     "arguments",
     "example_arguments",
     "is_cached",
-    "lp_weights_batch",
     "run_kernel",
     "signature",
 ]
 
-
-# compiler sets NUMBA_CACHE_DIR before it imports numba
-from slipbench.closedloop.engine.compiler import SHIFT, jit, normal_pair, sin_cos  # noqa: I001
-from slipbench.closedloop.engine import compiler
-from numba import prange, typeof
+# the kernel reads these modules' constants (SUM_COLUMNS, MIN_RIM_DISTANCE): in its cache key
+compiler.depends_on(traces, traction)
+compiler.prepare()  # every kernel law, registered and handed to numba before a compile
 
 TWO_PI = 2.0 * np.pi
 PI = np.pi
 #: Runs per block: one thread advances a block through time, so its trace writes stay close.
 BLOCK = 64
-
-# kind codes (compile-time constants of the kernel)
-CANUDAS = KIND["canudas"]
-CANUDAS_NONLINEAR = KIND["canudas_nonlinear"]
-SLIP_COMPENSATED = KIND["slip_compensated"]
-ADAPTIVE = KIND["adaptive"]
-LTV_UNICYCLE = KIND["ltv_unicycle"]
-LTV_SLIP_COMPENSATED = KIND["ltv_slip_compensated"]
 
 # columns of the streamed sums (each *_e_x the first of a triple)
 SQ = sum_index("sq_e_x")
@@ -194,68 +207,14 @@ class Outputs(NamedTuple):
 inside_limit = jit(inline="always")(within_limit)
 
 
-@jit(inline="always")
-def clip(x, lo, hi):  # np.clip: NaN stays NaN
-    t = lo if x < lo else x
-    return hi if t > hi else t
-
-
-@jit(inline="always")
-def rint(t):  # np.round (ties to even) for |t| < 2^51; larger |t|, inf and NaN unchanged
-    r = (t + SHIFT) - SHIFT
-    return t if abs(t) >= 2251799813685248.0 else r
-
-
-@jit(inline="always")
-def sinc(x):  # numpy's: sin(pi x) / (pi x), with x = 0 replaced by 1e-20
-    y = PI * (x if x != 0.0 else 1.0e-20)
-    s, _ = sin_cos(y)
-    return s / y
-
-
-@jit(inline="always")
-def triangle_weights(px, py, origin, inverse, simplices, out, at):
-    # lambda of (42) at the LP point (px, py): barycentric weights in the first triangle of the
-    # hull's fan that holds it (scheduling.exact_lp_weights_at), written to out[at + j]; all NaN
-    # outside the hull.  out[at:at + n] must be zero on entry.
-    for tt in range(simplices.shape[0]):
-        rx = px - origin[tt, 0]
-        ry = py - origin[tt, 1]
-        l1 = inverse[tt, 0, 0] * rx + inverse[tt, 0, 1] * ry
-        l2 = inverse[tt, 1, 0] * rx + inverse[tt, 1, 1] * ry
-        l0 = 1.0 - l1 - l2
-        if l0 >= -1e-12 and l1 >= -1e-12 and l2 >= -1e-12:
-            l0 = max(l0, 0.0)
-            l1 = max(l1, 0.0)
-            l2 = max(l2, 0.0)
-            tot = l0 + l1 + l2
-            out[at + simplices[tt, 0]] = l0 / tot
-            out[at + simplices[tt, 1]] = l1 / tot
-            out[at + simplices[tt, 2]] = l2 / tot
-            return
-    for j in range(16):
-        out[at + j] = np.nan
-
-
-@jit()
-def lp_weights_batch(points, origin, inverse, simplices, out):
-    """lambda of (42) for each LP point (m, 2) into out (m, 16): the kernel's construction,
-    batched (the compiled twin of scheduling.exact_lp_weights_at, for 16 vertices)."""
-    flat = out.reshape(-1)
-    flat[:] = 0.0
-    for r in range(points.shape[0]):
-        triangle_weights(points[r, 0], points[r, 1], origin, inverse, simplices, flat, 16 * r)
-
-
 # Rows of a block's scratch V (NROWS, BLOCK): the runs' state and each step's intermediate
 # values, structure of arrays (one row per quantity, one column per run of the block).
+# The law's rows (laws: E0..E2, EST0, EST1 in; O0..O3 out; SCRATCH.. its own) sit among them.
 X, Y, TH, A0, A1, MO0, MO1, P0, P1, P2, P3, DEAD, COUNT, ALIVE = range(14)
 Z0, Z1, Z2, Z3, Z4 = range(14, 19)
-E0, E1, E2, EST0, EST1, SR, SL = range(19, 26)
-O0, O1, O2, O3 = range(26, 30)
-K0 = 30  # K0 .. K0 + 5: the gain K(gamma) of each run
-WV = 36  # WV .. WV + 15: vertex weights
-ET0, ET1, ET2 = range(52, 55)  # the true error at the end of the step
+SR, SL = 24, 25  # the true slip
+ET0, ET1, ET2 = range(SCRATCH + SCRATCH_ROWS, SCRATCH + SCRATCH_ROWS + 3)  # the true error at
+# the end of the step
 # the traction plant: ground speeds of the contact points, lateral speed, the sample's ground
 # and rim distances and summed |lateral speed|, the floor under each wheel, and the physics
 # sums (slips outside the design range, largest skid)
@@ -418,162 +377,6 @@ def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
     V[GD0, j] += n0 * h
     V[GD1, j] += n1 * h
     V[SKD, j] += abs(nw)
-
-
-@jit(inline="always")
-def body_command(V, j, v, omega, compensate, b, r0, r1):
-    # wheels from (v, omega), divided by (1 - i_est) when compensating ([13]); the virtual
-    # inputs (8)(9): body velocity of the reference minus that of the command
-    s0 = V[EST0, j]
-    s1 = V[EST1, j]
-    half = 0.5 * b * omega
-    wr = v + half
-    wl = v - half
-    wr = wr / (1.0 - s0) if compensate else wr
-    wl = wl / (1.0 - s1) if compensate else wl
-    ew0 = wr * (1.0 - s0)
-    ew1 = wl * (1.0 - s1)
-    V[O0, j] = wr
-    V[O1, j] = wl
-    V[O2, j] = 0.5 * (r0 + r1) - 0.5 * (ew0 + ew1)
-    V[O3, j] = (r0 - r1) / b - (ew0 - ew1) / b
-
-
-@jit()
-def command(law, V, m, b, r0, r1):
-    """Rows O0..O3 = (wheel_r, wheel_l, u1, u2) of the law for each run's measured error
-    (E0..E2) and slip estimate (EST0, EST1), with the reference wheel speeds (r0, r1) of the
-    step; every loop over runs is branch-free (the kind is the same for all)."""
-    kind = law.kind
-    v_ref = 0.5 * (r0 + r1)
-    w_ref = (r0 - r1) / b
-    if kind in (LTV_UNICYCLE, LTV_SLIP_COMPENSATED):
-        # K(v_ref) from the cubic spline, as scipy's PPoly evaluates it: one K for the step
-        knots = law.knots
-        coef = law.coef
-        lo = 0
-        hi = knots.shape[0] - 1
-        while hi - lo > 1:  # the last knot <= v_ref (clamped to the first and last interval)
-            mid = (lo + hi) // 2
-            if knots[mid] <= v_ref:
-                lo = mid
-            else:
-                hi = mid
-        dx = v_ref - knots[lo]
-        gain = np.empty(6)
-        for c in range(6):
-            acc = 0.0
-            for p in range(4):
-                acc = acc * dx + coef[p, lo, c]
-            gain[c] = acc
-        g0, g1, g2, g3, g4, g5 = gain[0], gain[1], gain[2], gain[3], gain[4], gain[5]
-        comp = kind == LTV_SLIP_COMPENSATED
-        for j in range(m):
-            e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
-            v = v_ref + (g0 * e0 + g1 * e1 + g2 * e2)
-            omega = w_ref + (g3 * e0 + g4 * e1 + g5 * e2)
-            body_command(V, j, v, omega, comp, b, r0, r1)
-        return
-    if kind in (CANUDAS, CANUDAS_NONLINEAR, SLIP_COMPENSATED):
-        zeta, beta = law.scalars[0], law.scalars[1]
-        k13 = 2.0 * zeta * np.sqrt(w_ref**2 + beta * v_ref**2)
-        comp = kind == SLIP_COMPENSATED
-        if kind == CANUDAS_NONLINEAR:
-            for j in range(m):
-                e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
-                _, c = sin_cos(e2)
-                v = v_ref * c + k13 * e0
-                omega = w_ref + beta * v_ref * (e1 * sinc(e2 / PI)) + k13 * e2
-                body_command(V, j, v, omega, comp, b, r0, r1)
-            return
-        for j in range(m):
-            e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
-            _, c = sin_cos(e2)
-            v = v_ref * c + k13 * e0
-            omega = w_ref + beta * v_ref * e1 + k13 * e2
-            body_command(V, j, v, omega, comp, b, r0, r1)
-        return
-    # adaptive (multilinear weights) or adaptive_lp (the LP's triangulation): vertex weights
-    # into rows WV.., then K(gamma) = sum of the weighted vertex gains, vertex by vertex
-    flat = law.flat
-    for v in range(16):
-        for j in range(m):
-            V[WV + v, j] = 0.0
-    if kind == ADAPTIVE:
-        lo, hi = law.lo, law.hi
-        w0 = hi[0] - lo[0]
-        w1 = hi[1] - lo[1]
-        t0 = clip((r0 - lo[0]) / w0, 0.0, 1.0) if w0 > 0 else 0.0
-        t1 = clip((r1 - lo[1]) / w1, 0.0, 1.0) if w1 > 0 else 0.0
-        w2 = hi[2] - lo[2]
-        w3 = hi[3] - lo[3]
-        for v in range(16):  # vertex v = b0 b1 b2 b3 (b0 the most significant): t or 1 - t
-            f0 = t0 if (v >> 3) & 1 else 1.0 - t0
-            f1 = t1 if (v >> 2) & 1 else 1.0 - t1
-            f01 = f0 * f1
-            up2 = (v >> 1) & 1
-            up3 = v & 1
-            for j in range(m):
-                t2 = clip((V[EST0, j] - lo[2]) / w2, 0.0, 1.0) if w2 > 0 else 0.0
-                t3 = clip((V[EST1, j] - lo[3]) / w3, 0.0, 1.0) if w3 > 0 else 0.0
-                f2 = t2 if up2 else 1.0 - t2
-                f3 = t3 if up3 else 1.0 - t3
-                V[WV + v, j] = (f01 * f2) * f3
-    else:
-        T = law.scalars[2]
-        paper = law.scalars[3] == 0.0  # alpha_r of the paper, else the Jacobian's omega_ref
-        origin, inverse, simplices = law.origin, law.inverse, law.simplices
-        for j in range(m):
-            V[K0, j] = 0.0  # found: 1 once a triangle holds the run's LP point
-        for tt in range(simplices.shape[0]):
-            ox, oy = origin[tt, 0], origin[tt, 1]
-            i00, i01 = inverse[tt, 0, 0], inverse[tt, 0, 1]
-            i10, i11 = inverse[tt, 1, 0], inverse[tt, 1, 1]
-            v0, v1, v2 = simplices[tt, 0], simplices[tt, 1], simplices[tt, 2]
-            for j in range(m):
-                s0, s1 = V[EST0, j], V[EST1, j]
-                a = (r0 * (1.0 - s0) - r1 * (1.0 - s1)) / b if paper else w_ref
-                rx = T * a - ox
-                ry = T * v_ref - oy
-                l1 = i00 * rx + i01 * ry
-                l2 = i10 * rx + i11 * ry
-                l0 = 1.0 - l1 - l2
-                take = (V[K0, j] == 0.0) & (l0 >= -1e-12) & (l1 >= -1e-12) & (l2 >= -1e-12)
-                l0 = max(l0, 0.0)
-                l1 = max(l1, 0.0)
-                l2 = max(l2, 0.0)
-                tot = l0 + l1 + l2
-                V[WV + v0, j] = l0 / tot if take else V[WV + v0, j]
-                V[WV + v1, j] = l1 / tot if take else V[WV + v1, j]
-                V[WV + v2, j] = l2 / tot if take else V[WV + v2, j]
-                V[K0, j] = 1.0 if take else V[K0, j]
-        for v in range(16):
-            for j in range(m):
-                V[WV + v, j] = V[WV + v, j] if V[K0, j] != 0.0 else np.nan
-    for c in range(6):
-        for j in range(m):
-            V[K0 + c, j] = 0.0
-    for v in range(16):
-        f0, f1, f2 = flat[v, 0], flat[v, 1], flat[v, 2]
-        f3, f4, f5 = flat[v, 3], flat[v, 4], flat[v, 5]
-        for j in range(m):
-            w = V[WV + v, j]
-            V[K0, j] += w * f0
-            V[K0 + 1, j] += w * f1
-            V[K0 + 2, j] += w * f2
-            V[K0 + 3, j] += w * f3
-            V[K0 + 4, j] += w * f4
-            V[K0 + 5, j] += w * f5
-    for j in range(m):
-        e0, e1, e2 = V[E0, j], V[E1, j], V[E2, j]
-        s0, s1 = V[EST0, j], V[EST1, j]
-        u0 = V[K0, j] * e0 + V[K0 + 1, j] * e1 + V[K0 + 2, j] * e2
-        u1 = V[K0 + 3, j] * e0 + V[K0 + 4, j] * e1 + V[K0 + 5, j] * e2
-        half = 0.5 * b * u1
-        V[O0, j] = (r0 - u0 - half) / (1.0 - s0)
-        V[O1, j] = (-r1 + u0 - half) / (-1.0 + s1)
-        V[O2, j] = u0
-        V[O3, j] = u1
 
 
 @jit()
@@ -1059,7 +862,7 @@ def example_arguments() -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
         divergence_limit=5.0,
     )
     spec = sc.metric_spec(np.eye(3), np.ones(3))
-    return arguments(KernelLaw.of("canudas"), sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
+    return arguments(KernelLaw.example(), sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
 
 
 def signature(args: tuple | None = None) -> tuple:
@@ -1073,17 +876,18 @@ def is_cached(sig: tuple | None = None) -> bool:
     compiled in this process, or in numba's disk cache.
 
     Reads numba's index of the kernel (no compile, no load of the machine code; a few ms):
-    the index holds the source file's stamp, so after an edit of this file it names nothing
-    and the answer is False, as numba would then compile; the entry must name a data file
-    that exists.  False when this process has no disk cache
-    (:data:`~slipbench.closedloop.engine.compiler.CACHE`).  numba's private cache API; a failure
-    to reach it answers False (the caller then treats the kernel as not compiled), while an
+    the index holds the sources' stamp (:func:`~slipbench.closedloop.engine.compiler.stamp`),
+    so after an edit of a source or a change of the kernel laws it names nothing and the
+    answer is False, as numba would then compile; the entry must name a data file that exists.
+    False when this process has no disk cache
+    (:func:`~slipbench.closedloop.engine.compiler.problem`).  numba's private cache API; a
+    failure to reach it answers False (the caller then treats the kernel as not compiled), while an
     index that is there but cannot be read raises :class:`~slipbench.errors.KernelCacheError`.
     """
     sig = signature() if sig is None else sig
     if tuple(sig) in kernel.overloads:
         return True
-    if not compiler.CACHE:
+    if compiler.problem() is not None:
         return False
     try:
         cache = kernel._cache

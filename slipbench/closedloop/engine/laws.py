@@ -1,49 +1,183 @@
-"""A controller as the compiled kernel sees it: a kind code and plain arrays (no numba here).
+"""A controller as the compiled kernel sees it: a kind code, plain arrays, and a registered
+kernel law (no numba here).
 
-Each controller the kernel can run describes itself with a ``kernel_law()`` method returning a
-:class:`KernelLaw` (or None when the kernel cannot run that instance); controllers without
-the method run on the numpy loop.  :data:`KIND` is the one table of kind codes: the kernel
-branches on its names, never on literal codes.
+A controller the kernel can run lives in one file with both of its forms side by side
+(Gymnasium's twins): its numpy law (the controller's ``__call__``) and its kernel law, a plain
+Python function registered with :func:`kernel_law` and compiled by numba from that source
+(:mod:`~slipbench.closedloop.engine.inlined`).  The controller's ``kernel_law()`` method hands
+the kernel a :class:`KernelLaw` of that name (or None when the kernel cannot run that
+instance: it then runs on the numpy loop).  The kind codes are the registry's
+(:func:`kinds`: the names in sorted order), and the kernel's :func:`command` dispatches on
+them, so this layer and the kernel name no controller.
+
+Compiled, :func:`command` is the function :func:`dispatch` generates from the registry when
+the kernel is typed (one branch per law, each calling the law compiled); its source is part
+of the compiled kernel's cache key, with the laws' files
+(:func:`~slipbench.closedloop.engine.compiler.stamp`), so a law that is edited, added or
+renumbered compiles the kernel again.
+
+**What a kernel law is given.**  ``fn(law, V, m, b, r0, r1)``: its :class:`KernelLaw`, the
+block's scratch ``V`` (rows x runs, structure of arrays: one row per quantity, one column per
+run), the number ``m`` of runs in the block, the design's wheel base b [m] and the step's
+reference wheel speeds (r0, r1) [m/s].  It reads rows :data:`E0` .. :data:`E2` (the measured
+error (6)) and :data:`EST0`, :data:`EST1` (the slip estimates, clipped into the design box),
+may use rows :data:`SCRATCH` .. ``SCRATCH + SCRATCH_ROWS - 1`` as it likes, and writes rows
+:data:`O0` .. :data:`O3`: the wheel command (r, l) before saturation [m/s] and the virtual
+inputs (u1, u2) of (8)(9).  Each loop over the runs ``j < m`` should be branch-free (selects),
+so LLVM vectorises it.
 """
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["KIND", "KernelLaw"]
+from slipbench.closedloop.engine.inlined import inlined
+from slipbench.closedloop.engine.maths import select
 
-#: Controller kinds the kernel knows, by the name of the law.
-KIND = {
-    "canudas": 0,
-    "canudas_nonlinear": 1,
-    "slip_compensated": 2,
-    "adaptive": 3,
-    "adaptive_lp": 4,
-    "ltv_unicycle": 5,
-    "ltv_slip_compensated": 6,
-}
+__all__ = [
+    "E0",
+    "E1",
+    "E2",
+    "EST0",
+    "EST1",
+    "O0",
+    "O1",
+    "O2",
+    "O3",
+    "PROVIDERS",
+    "SCRATCH",
+    "SCRATCH_ROWS",
+    "KernelLaw",
+    "body_command",
+    "command",
+    "dispatch",
+    "dispatch_source",
+    "kernel_law",
+    "kinds",
+    "load",
+]
+
+# The rows of the kernel's scratch V a law reads and writes (the kernel's own rows are around
+# them, slipbench.closedloop.engine.kernel).
+E0, E1, E2 = 19, 20, 21  # in: the measured error (6) [m, m, rad]
+EST0, EST1 = 22, 23  # in: the slip estimates [-]
+O0, O1, O2, O3 = 26, 27, 28, 29  # out: wheels (r, l) [m/s], virtual inputs (u1, u2)
+SCRATCH = 30  # the law's own rows: SCRATCH .. SCRATCH + SCRATCH_ROWS - 1
+SCRATCH_ROWS = 22
+
+#: Packages whose every module is imported before the registry is read (:func:`load`): the
+#: kind codes, the dispatch and the cache key must not depend on what a process imported.
+PROVIDERS = ("slipbench.closedloop.controllers",)
+
+_LAWS: dict[str, Callable] = {}
+_LOADED: set[str] = set()
+
+
+def kernel_law(name: str):
+    """Decorator: register the function as the kernel law ``name`` (see the module's text)
+    and mark it compiled as a function of its own
+    (:func:`~slipbench.closedloop.engine.inlined.inlined`); returns it unchanged."""
+
+    def register(fn: Callable) -> Callable:
+        if _LAWS.get(name, fn) is not fn:
+            msg = f"kernel law {name!r} registered twice"
+            raise RuntimeError(msg)
+        _LAWS[name] = inlined(fn, inline="never")
+        return fn
+
+    return register
+
+
+def load() -> None:
+    """Import every module of the :data:`PROVIDERS` packages (once), so that every kernel
+    law is registered."""
+    for package_name in PROVIDERS:
+        if package_name in _LOADED:
+            continue
+        package = importlib.import_module(package_name)
+        for info in pkgutil.iter_modules(package.__path__):
+            importlib.import_module(f"{package_name}.{info.name}")
+        _LOADED.add(package_name)
+
+
+def kinds() -> dict[str, int]:
+    """The kind code of every registered kernel law: its position in the sorted names."""
+    load()
+    return {name: code for code, name in enumerate(sorted(_LAWS))}
+
+
+def command(law, V, m, b, r0, r1) -> None:
+    """Rows O0..O3 of the block's runs under ``law``: the kernel law of ``law.kind`` (plain
+    Python here; compiled, the dispatch of :func:`dispatch`)."""
+    names = sorted(_LAWS)
+    _LAWS[names[law.kind]](law, V, m, b, r0, r1)
+
+
+def dispatch_source() -> str:
+    """The source of the compiled :func:`command`: one branch per registered law, calling
+    ``law_<code>``."""
+    lines = ["def command(law, V, m, b, r0, r1):", "    kind = law.kind"]
+    for name, code in kinds().items():
+        lines.append(f"    {'if' if code == 0 else 'elif'} kind == {code}:  # {name}")
+        lines.append(f"        law_{code}(law, V, m, b, r0, r1)")
+    return "\n".join(lines) + "\n"
+
+
+def dispatch() -> Callable:
+    """The compiled :func:`command`, generated from the registry (:func:`dispatch_source`,
+    each ``law_<code>`` the registered function)."""
+    namespace = {f"law_{code}": _LAWS[name] for name, code in kinds().items()}
+    exec(compile(dispatch_source(), "<slipbench kernel laws>", "exec"), namespace)
+    return namespace["command"]
+
+
+@inlined
+def body_command(V, j, v, omega, compensate, b, r0, r1):
+    """Rows O0..O3 of run ``j`` for the body velocity (v, omega): the wheels (15)(16), divided
+    by (1 - i_est) when ``compensate`` ([13]), and the virtual inputs (8)(9), the body
+    velocity of the reference minus that of the command."""
+    s0 = V[EST0, j]
+    s1 = V[EST1, j]
+    half = 0.5 * b * omega
+    wr = v + half
+    wl = v - half
+    # selects, not branches (numba's inlining mislays a variable assigned in a branch): a
+    # division by 1.0 is exact, so the wheels are as they were when not compensating
+    wr = wr / select(compensate, 1.0 - s0, 1.0)
+    wl = wl / select(compensate, 1.0 - s1, 1.0)
+    ew0 = wr * (1.0 - s0)
+    ew1 = wl * (1.0 - s1)
+    V[O0, j] = wr
+    V[O1, j] = wl
+    V[O2, j] = 0.5 * (r0 + r1) - 0.5 * (ew0 + ew1)
+    V[O3, j] = (r0 - r1) / b - (ew0 - ew1) / b
 
 
 class KernelLaw(NamedTuple):
-    """A controller as the kernel sees it (build it with :meth:`of`).
+    """A controller as the kernel sees it (build it with :meth:`of`): the same fields and
+    types for every law (one compiled specialisation); each law reads the ones it needs.
 
     Attributes
     ----------
     kind : int
-        See :data:`KIND`.
+        See :func:`kinds`.
     scalars : (4,) array
-        (zeta, beta, T, model: 0 paper / 1 jacobian).
+        The law's numbers (gains, flags, the sample time: its kernel law says which).
     flat : (16, 6) array
         Vertex gains, each (2, 3) flattened.
     lo, hi : (4,) arrays
-        The box Gamma.
+        A box (the scheduling parameter's Gamma).
     origin, inverse, simplices : (n_t, 2), (n_t, 2, 2), (n_t, 3) int arrays
-        The LP triangulation of ``adaptive_lp``.
+        A triangulation: each triangle's first point, the inverse of its edge matrix, and its
+        three vertices.
     knots, coef : (M,), (4, M - 1, 6) arrays
-        The cubic spline of the LTV gain K(v) (``ltv_*``).
+        A cubic spline of six values (scipy's ``PPoly`` layout).
     """
 
     kind: int
@@ -72,9 +206,9 @@ class KernelLaw(NamedTuple):
         knots=None,
         coef=None,
     ) -> KernelLaw:
-        """The law of kind ``KIND[name]``; what is not given is zeros.  Every array is a fresh
-        C-ordered float (``simplices``: int64) copy, so every controller gives the kernel the
-        same argument types (one compiled specialisation)."""
+        """The law of the registered kernel law ``name``; what is not given is zeros.  Every
+        array is a fresh C-ordered float (``simplices``: int64) copy, so every controller gives
+        the kernel the same argument types (one compiled specialisation)."""
 
         def arr(x, default_shape, dtype=float):
             if x is None:
@@ -82,7 +216,7 @@ class KernelLaw(NamedTuple):
             return np.array(x, dtype=dtype, order="C")
 
         return cls(
-            int(KIND[name]),
+            int(kinds()[name]),
             arr(scalars, 4),
             arr(flat, (16, 6)),
             arr(lo, 4),
@@ -93,3 +227,8 @@ class KernelLaw(NamedTuple):
             arr(knots, 2),
             arr(coef, (4, 1, 6)),
         )
+
+    @classmethod
+    def example(cls) -> KernelLaw:
+        """A law of the first registered kind, all zeros (what a compile needs: the types)."""
+        return cls.of(next(iter(kinds())))

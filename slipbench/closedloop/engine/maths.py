@@ -1,20 +1,32 @@
-"""sin, cos and log from + - * / and bit operations only, so a compiled loop can vectorise them.
+"""sin, cos and log from + - * / and bit operations only, so a compiled loop can vectorise them;
+written once for both engines.
 
 pip's llvmlite has no vector maths library, so a loop that calls libm's ``sin`` runs one angle
 at a time.  These are the fdlibm algorithms (FreeBSD ``k_sin.c``, ``k_cos.c``, ``e_log.c``)
-written without branches: every case is computed and the answer selected.  This module is the
-numpy twin (vectorised over arrays, no numba); :mod:`slipbench.closedloop.engine.compiler` holds
-the compiled one, operation for operation the same, so the two agree bit for bit (tested).
+written without branches: every case is computed and the answer selected.
+
+**One source, two engines** (QuantEcon's way): each function here is plain arithmetic that
+runs on float arrays in numpy (the numpy loop's noise) and on float scalars inside the
+compiled kernel's loops, from the same lines.  The two things numpy and numba spell
+differently are the primitives :func:`select` (``np.where``; an LLVM ``select`` when
+compiled) and the reinterpretation of a float's bits, :func:`as_bits` and :func:`as_float`
+(``ndarray.view``; an LLVM ``bitcast``).  The functions are marked
+:func:`~slipbench.closedloop.engine.inlined.inlined`;
+:func:`~slipbench.closedloop.engine.compiler.prepare` gives numba the primitives' compiled
+forms and compiles every marked function from its source, so the two engines compute the same
+operations in the same order (no fused multiply-add: ``fastmath`` is off) and agree bit for
+bit (tests/closedloop/engine/test_maths.py).  This module imports no numba.
 
 Accuracy (tests/closedloop/engine/test_maths.py, against libm): sin and cos within 1 ulp on
 |x| <= 10^5, ``log`` within 1 ulp on (0, 1].
 
 Range reduction: ``x = n pi/2 + y`` with pi/2 in four pieces, the first three of 33 bits so
 ``n * piece`` is exact for ``|n| < 2^20``, and the subtractions done as exact two-sums; valid
-(and tested) for ``|x| <= REDUCE_LIMIT``.  Beyond it :func:`sin_cos` falls back to numpy's
-``sin`` / ``cos``; the compiled kernel has no fallback (a robot's heading would have to turn
-2.5 * 10^5 times) and loses accuracy there gradually.  NaN and +-inf give NaN, +-0 and
-subnormals give ``sin x = x``, ``cos x = 1``, as libm.
+(and tested) for ``|x| <= REDUCE_LIMIT``.  Beyond it :func:`sin_cos_array` falls back to
+numpy's ``sin`` / ``cos``; :func:`sin_cos` itself (what the compiled kernel inlines) has no
+fallback (a robot's heading would have to turn 2.5 * 10^5 times) and loses accuracy there
+gradually.  NaN and +-inf give NaN, +-0 and subnormals give ``sin x = x``, ``cos x = 1``, as
+libm.
 """
 
 from __future__ import annotations
@@ -22,7 +34,21 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["REDUCE_LIMIT", "log_unit", "sin_cos"]
+from slipbench.closedloop.engine.inlined import inlined
+
+__all__ = [
+    "REDUCE_LIMIT",
+    "as_bits",
+    "as_float",
+    "as_uint",
+    "clip",
+    "log_unit",
+    "rint",
+    "select",
+    "sin_cos",
+    "sin_cos_array",
+    "sinc",
+]
 
 #: Largest |x| the range reduction is exact for (|n| < 2^20 quarter turns), rounded down.
 REDUCE_LIMIT = 1.0e6
@@ -62,66 +88,88 @@ LG6 = 1.531383769920937332e-01
 LG7 = 1.479819860511658591e-01
 
 
-def _two_sum(a, b):
-    s = a + b
-    bb = s - a
-    return s, (a - (s - bb)) + (b - bb)
+#: 2^51: beyond it every float is an integer (:func:`rint` leaves it as it is).
+INTEGRAL = 2251799813685248.0
+PI = np.pi
+
+U = np.uint64
+SH32, SH20 = U(32), U(20)
+MASK32, LOW20 = U(0xFFFFFFFF), U(0xFFFFF)
 
 
-def reduce(x):
-    """``x = n pi/2 + (y0 + y1)``: returns (n, y0, y1) as floats, |y0| <= ~pi/4."""
+# -- the primitives: numpy's forms here, numba's in compiler.prepare --------------------------
+
+
+def select(c, a, b):
+    """``a`` where ``c``, else ``b`` (``np.where``; compiled: one LLVM ``select``)."""
+    return np.where(c, a, b)
+
+
+def as_bits(x):
+    """The bits of the float64s ``x`` as uint64s."""
+    return np.asarray(x, dtype=np.float64).view(np.uint64)
+
+
+def as_float(bits):
+    """The float64s whose bits are the uint64s ``bits``."""
+    return np.asarray(bits, dtype=np.uint64).view(np.float64)
+
+
+def as_uint(x):
+    """``x`` (integers) as uint64s (``np.asarray``; compiled: a cast)."""
+    return np.asarray(x, dtype=np.uint64)
+
+
+# -- the maths, written once ------------------------------------------------------------------
+
+
+@inlined
+def sin_cos(x):
+    """(sin x, cos x) for |x| <= :data:`REDUCE_LIMIT` (beyond: gradually less accurate),
+    branch-free; ``x`` a float or a float array."""
+    # x = n pi/2 + (y0 + y1), |y0| <= ~pi/4: n * PIO2_1 is exact, and Sterbenz; two-sums
     n = (x * INV_PIO2 + SHIFT) - SHIFT
-    a = x - n * PIO2_1  # exact: n * PIO2_1 is, and Sterbenz
-    s1, e1 = _two_sum(a, -(n * PIO2_2))
-    s2, e2 = _two_sum(s1, -(n * PIO2_3))
+    a = x - n * PIO2_1
+    b = -(n * PIO2_2)
+    s1 = a + b
+    bb = s1 - a
+    e1 = (a - (s1 - bb)) + (b - bb)
+    b = -(n * PIO2_3)
+    s2 = s1 + b
+    bb = s2 - s1
+    e2 = (s1 - (s2 - bb)) + (b - bb)
     tail = (e1 + e2) - n * PIO2_3T
     y0 = s2 + tail
-    return n, y0, (s2 - y0) + tail
-
-
-def kernel_sin(x, y):
-    """sin(x + y) for |x| <= ~pi/4, |y| < ulp(x) (k_sin.c, tail always used)."""
-    z = x * x
+    y1 = (s2 - y0) + tail
+    # sin(y0 + y1) (k_sin.c, the tail always used) and cos(y0 + y1) (k_cos.c)
+    z = y0 * y0
     w = z * z
     r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6)
-    v = z * x
-    return x - ((z * (0.5 * y - v * r) - y) - v * S1)
-
-
-def kernel_cos(x, y):
-    """cos(x + y) for |x| <= ~pi/4 (k_cos.c)."""
-    z = x * x
-    w = z * z
+    v = z * y0
+    s = y0 - ((z * (0.5 * y1 - v * r) - y1) - v * S1)
     r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6))
     hz = 0.5 * z
     w = 1.0 - hz
-    return w + (((1.0 - w) - hz) + (z * r - x * y))
-
-
-def quadrant(n):
-    """(swap, negate sin, negate cos) of the quarter turn ``n mod 4`` (n integral floats)."""
-    f = n * 0.25 - ((n * 0.25 + SHIFT) - SHIFT)  # in {-0.5, -0.25, 0, 0.25, 0.5}
+    c = w + (((1.0 - w) - hz) + (z * r - y0 * y1))
+    # the quarter turn n mod 4: f in {-0.5, -0.25, 0, 0.25, 0.5}
+    f = n * 0.25 - ((n * 0.25 + SHIFT) - SHIFT)
     swap = (f == 0.25) | (f == -0.25)
     neg_s = (f == 0.5) | (f == -0.5) | (f == -0.25)
     neg_c = (f == 0.5) | (f == -0.5) | (f == 0.25)
-    return swap, neg_s, neg_c
+    sn = select(swap, c, s)
+    cs = select(swap, s, c)
+    sn = select(neg_s, -sn, sn)
+    cs = select(neg_c, -cs, cs)
+    small = abs(x) < TINY
+    return select(small, x, sn), select(small, 1.0, cs)
 
 
-def sin_cos(x: NDArray) -> tuple[NDArray, NDArray]:
-    """(sin x, cos x) of a float array, branch-free (|x| > :data:`REDUCE_LIMIT`: numpy's)."""
+def sin_cos_array(x: NDArray) -> tuple[NDArray, NDArray]:
+    """(sin x, cos x) of a float array: :func:`sin_cos`, and numpy's beyond
+    :data:`REDUCE_LIMIT`."""
     x = np.asarray(x, dtype=float)
     with np.errstate(invalid="ignore", over="ignore"):
-        n, y0, y1 = reduce(x)
-        s = kernel_sin(y0, y1)
-        c = kernel_cos(y0, y1)
-        swap, neg_s, neg_c = quadrant(n)
-    sin = np.where(swap, c, s)
-    cos = np.where(swap, s, c)
-    sin = np.where(neg_s, -sin, sin)
-    cos = np.where(neg_c, -cos, cos)
-    small = np.abs(x) < TINY
-    sin = np.where(small, x, sin)
-    cos = np.where(small, 1.0, cos)
+        sin, cos = sin_cos(x)
     big = np.abs(x) > REDUCE_LIMIT
     if big.any():
         with np.errstate(invalid="ignore"):  # +-inf: NaN, as libm
@@ -130,17 +178,17 @@ def sin_cos(x: NDArray) -> tuple[NDArray, NDArray]:
     return sin, cos
 
 
-def log_unit(u: NDArray) -> NDArray:
+@inlined
+def log_unit(u):
     """log u for positive normal floats (e_log.c, branch-free; the generator's u in (0, 1])."""
-    u = np.asarray(u, dtype=np.float64)
-    bits = u.view(np.uint64)
-    hx = bits >> np.uint64(32)
-    e = hx >> np.uint64(20)
-    hm = hx & np.uint64(0xFFFFF)
-    i = (hm + np.uint64(0x95F64)) & np.uint64(0x100000)
-    high = hm | (i ^ np.uint64(0x3FF00000))
-    x = ((high << np.uint64(32)) | (bits & np.uint64(0xFFFFFFFF))).view(np.float64)
-    dk = (e.astype(np.float64) + (i >> np.uint64(20)).astype(np.float64)) - 1023.0
+    bits = as_bits(u)
+    hx = bits >> SH32
+    e = hx >> SH20
+    hm = hx & LOW20
+    i = (hm + U(0x95F64)) & U(0x100000)
+    high = hm | (i ^ U(0x3FF00000))
+    x = as_float((high << SH32) | (bits & MASK32))
+    dk = (np.float64(e) + np.float64(i >> SH20)) - 1023.0
     f = x - 1.0
     s = f / (2.0 + f)
     z = s * s
@@ -149,7 +197,29 @@ def log_unit(u: NDArray) -> NDArray:
     t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)))
     r = t2 + t1
     hfsq = 0.5 * f * f
-    near = (hm >= np.uint64(0x6147A)) & (hm <= np.uint64(0x6B851))
+    near = (hm >= U(0x6147A)) & (hm <= U(0x6B851))
     a = dk * LN2_HI - ((hfsq - (s * (hfsq + r) + dk * LN2_LO)) - f)
     b = dk * LN2_HI - ((s * (f - r) - dk * LN2_LO) - f)
-    return np.where(near, a, b)
+    return select(near, a, b)
+
+
+@inlined
+def clip(x, lo, hi):
+    """``np.clip``, branch-free: NaN stays NaN."""
+    t = select(x < lo, lo, x)
+    return select(t > hi, hi, t)
+
+
+@inlined
+def rint(t):
+    """``np.round`` (ties to even) for |t| < 2^51; larger |t|, inf and NaN unchanged."""
+    r = (t + SHIFT) - SHIFT
+    return select(abs(t) >= INTEGRAL, t, r)
+
+
+@inlined
+def sinc(x):
+    """``np.sinc``: sin(pi x) / (pi x), with x = 0 replaced by 1e-20 (by :func:`sin_cos`)."""
+    y = PI * select(x != 0.0, x, 1.0e-20)
+    s, _ = sin_cos(y)
+    return s / y

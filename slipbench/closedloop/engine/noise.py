@@ -13,12 +13,14 @@ One call maps the counter ``(sample, run mod 2^32, run div 2^32, pair)`` under t
 are put in the mantissa of a float in [1, 2), no conversion rounds), and Box-Muller gives the
 normals of channels ``2 pair`` and ``2 pair + 1``: ``sqrt(-2 log u) cos a`` and
 ``sqrt(-2 log u) sin a`` (the largest possible |z| is 8.49).  log, sin and cos are those of
-:mod:`slipbench.closedloop.engine.maths`, written so that the compiled twin in
-:mod:`slipbench.closedloop.engine.compiler` gives the same bits (tested).
+:mod:`slipbench.closedloop.engine.maths`.
 
 So a run's numbers depend neither on how many runs there are, nor on the chunk or thread that
 draws them, nor on the order; the compiled kernel computes them inside its loop and the numpy
-loop draws them with :func:`normals`.
+loop draws them with :func:`normals`.  Both from one source: :func:`philox4x32`,
+:func:`uniform_pair` and :func:`normal_pair` are written once, as the maths are (on arrays
+here, on scalars when the kernel inlines them; see :mod:`~slipbench.closedloop.engine.maths`),
+so the two engines' noise is the same bits (tests/closedloop/engine/test_noise.py).
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ import operator
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.engine import maths
+from slipbench.closedloop.engine.inlined import inlined
+from slipbench.closedloop.engine.maths import as_float, as_uint, log_unit, sin_cos
 from slipbench.errors import UsageError
 from slipbench.io import quote
 
@@ -46,11 +49,13 @@ __all__ = [
     "uniform_pair",
 ]
 
-M0, M1 = 0xD2511F53, 0xCD9E8D57  # Philox4x32 multipliers
-W0, W1 = 0x9E3779B9, 0xBB67AE85  # Weyl key increments (golden ratio, sqrt(3) - 1)
+U = np.uint64
+M0, M1 = U(0xD2511F53), U(0xCD9E8D57)  # Philox4x32 multipliers
+W0, W1 = U(0x9E3779B9), U(0xBB67AE85)  # Weyl key increments (golden ratio, sqrt(3) - 1)
 ROUNDS = 10
-MASK32 = 0xFFFFFFFF
-ONE_BITS = 0x3FF0000000000000  # the exponent of 1.0
+MASK32 = U(0xFFFFFFFF)
+ONE_BITS = U(0x3FF0000000000000)  # the exponent of 1.0
+SH32, SH20, SH12 = U(32), U(20), U(12)
 TWO_PI = 2.0 * np.pi
 
 
@@ -84,41 +89,44 @@ def check_seed(seed: object, name: str = "seed") -> int:
 def seed_key(seed: int) -> tuple[int, int]:
     """The Philox key (seed mod 2^32, seed div 2^32) of a root seed in [0, 2^64)."""
     seed = check_seed(seed)
-    return seed & MASK32, seed >> 32
+    return seed & 0xFFFFFFFF, seed >> 32
 
 
-def philox4x32(c0, c1, c2, c3, k0: int, k1: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    """Philox4x32-10 of the counters (arrays of 32-bit values, any int dtype, broadcast) under
-    the key (k0, k1); four uint64 arrays of 32-bit words."""
-    u = np.uint64
-    c0, c1, c2, c3 = (np.asarray(c, dtype=u) for c in (c0, c1, c2, c3))
-    m0, m1, mask, sh = u(M0), u(M1), u(MASK32), u(32)
-    k0, k1 = int(k0), int(k1)
+@inlined
+def philox4x32(c0, c1, c2, c3, k0, k1):
+    """Philox4x32-10 of the counters (32-bit values: integer arrays of any dtype, broadcast, or
+    uint64 scalars when compiled) under the key (k0, k1); four uint64 arrays of 32-bit
+    words."""
+    c0, c1, c2, c3 = as_uint(c0), as_uint(c1), as_uint(c2), as_uint(c3)
+    k0, k1 = as_uint(k0), as_uint(k1)
     for r in range(ROUNDS):
-        if r:
+        if r > 0:
             k0 = (k0 + W0) & MASK32
             k1 = (k1 + W1) & MASK32
-        p0 = m0 * c0
-        p1 = m1 * c2
-        c0, c1, c2, c3 = (p1 >> sh) ^ c1 ^ u(k0), p1 & mask, (p0 >> sh) ^ c3 ^ u(k1), p0 & mask
+        p0 = M0 * c0
+        p1 = M1 * c2
+        n0 = (p1 >> SH32) ^ c1 ^ k0
+        n2 = (p0 >> SH32) ^ c3 ^ k1
+        c0, c1, c2, c3 = n0, p1 & MASK32, n2, p0 & MASK32
     return c0, c1, c2, c3
 
 
-def uniform_pair(x0: NDArray, x1: NDArray) -> NDArray:
+@inlined
+def uniform_pair(x0, x1):
     """The float in [1, 2) whose 52 mantissa bits are the top 52 of the 64 bits (x0, x1)."""
-    bits = (x0 << np.uint64(20)) | (x1 >> np.uint64(12))
-    return (bits | np.uint64(ONE_BITS)).view(np.float64)
+    return as_float(((x0 << SH20) | (x1 >> SH12)) | ONE_BITS)
 
 
-def normal_pair(k0: int, k1: int, run, sample, pair: int) -> tuple[NDArray, NDArray]:
+@inlined
+def normal_pair(k0, k1, run, sample, pair):
     """The normals of channels ``2 pair`` and ``2 pair + 1`` for runs and samples (broadcast
-    integer arrays, runs < 2^64, samples < 2^32)."""
-    run = np.asarray(run, dtype=np.uint64)
-    x0, x1, x2, x3 = philox4x32(sample, run & np.uint64(MASK32), run >> np.uint64(32), pair, k0, k1)
+    integer arrays, runs < 2^64, samples < 2^32; uint64 scalars when compiled)."""
+    run = as_uint(run)
+    x0, x1, x2, x3 = philox4x32(sample, run & MASK32, run >> SH32, pair, k0, k1)
     u = 2.0 - uniform_pair(x0, x1)  # (0, 1], exact
     a = TWO_PI * (uniform_pair(x2, x3) - 1.5)  # [-pi, pi)
-    r = np.sqrt(-2.0 * maths.log_unit(u))
-    s, c = maths.sin_cos(a)
+    r = np.sqrt(-2.0 * log_unit(u))
+    s, c = sin_cos(a)
     return r * c, r * s
 
 

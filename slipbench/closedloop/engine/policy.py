@@ -36,8 +36,8 @@ A kernel cache that cannot be used never stops a command (one ``warning:`` line 
   :class:`~slipbench.errors.KernelCacheError`): this process runs the numpy reference loop
   for the rest of its simulations, whatever the policy; the line names the damaged directory
   (delete it and the kernel is compiled into it again).  Nothing is deleted or started.
-* **cannot be written** (:data:`~slipbench.closedloop.engine.compiler.CACHE_PROBLEM`, decided
-  when the kernel is imported; or the lock cannot be created): the kernel's functions have no
+* **cannot be written** (:func:`~slipbench.closedloop.engine.compiler.problem`, found when it
+  is first asked; or the lock cannot be created): the kernel's functions have no
   disk cache in this process (numba would otherwise cache them beside the sources), so no
   background compile is started; a small job runs the numpy loop (as every run will until the
   directory can be written) and a large one, or ``compile``, compiles the kernel for this
@@ -179,9 +179,10 @@ def _unwritable() -> str | None:
     """The note's start when this process caches nothing (the directory cannot be written)."""
     from slipbench.closedloop.engine import compiler
 
-    if compiler.CACHE_PROBLEM is None:
+    problem = compiler.problem()
+    if problem is None:
         return None
-    return _cannot_write(compiler.CACHE_ROOT, compiler.CACHE_PROBLEM)
+    return _cannot_write(compiler.CACHE_ROOT, problem)
 
 
 def cache_unreadable(exc: Exception) -> str:
@@ -199,8 +200,8 @@ def cache_unreadable(exc: Exception) -> str:
 
 def not_saved(path: str, exc: BaseException) -> None:
     """Say that the kernel just compiled could not be saved in its cache ``path`` (``exc``):
-    it runs from memory in this process (what :func:`~slipbench.closedloop.engine.compiler.guard`
-    does with a failed save)."""
+    it runs from memory in this process (what
+    :class:`~slipbench.closedloop.engine.compiler.KernelCache` does with a failed save)."""
     from slipbench.closedloop.engine.compiler import why
 
     _say(

@@ -199,7 +199,7 @@ for mod in (kernel, compiler):
     for name, obj in vars(mod).items():
         if isinstance(obj, Dispatcher):
             cache = obj._cache
-            print(name, type(cache).__name__, getattr(cache, "cache_path", "-"))
+            print(name, getattr(cache, "usable", "-"), getattr(cache, "cache_path", "-"))
 print("cached", kernel.is_cached())
 """
 
@@ -209,8 +209,9 @@ def _in_tree() -> set[Path]:
 
 
 def test_an_unwritable_cache_directory_is_never_replaced_by_the_source_tree(tmp_path):
-    """numba's locator falls back to __pycache__ beside the sources when NUMBA_CACHE_DIR
-    cannot be written; the kernel's functions then have no disk cache at all."""
+    """numba's own locator falls back to __pycache__ beside the sources when NUMBA_CACHE_DIR
+    cannot be written; the kernel's functions (slipbench's locator, no fallback) then have no
+    disk cache at all."""
     blocked = tmp_path / "a-file"
     blocked.write_text("not a directory")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(blocked), "PYTHONPATH": str(ROOT)}
@@ -222,8 +223,9 @@ def test_an_unwritable_cache_directory_is_never_replaced_by_the_source_tree(tmp_
     assert rows[-1] == ["cached", "False"]
     caches = rows[:-1]
     assert len(caches) >= 10  # kernel, run_block, command, sin_cos, ...
-    for name, kind, path in caches:
-        assert kind == "NullCache", (name, kind, path)
+    for name, usable, path in caches:
+        assert usable == "False", (name, usable, path)
+        assert Path(path).is_relative_to(blocked), (name, path)
 
 
 def test_compare_with_an_unwritable_cache_runs_numpy_and_promises_no_compile(workdir, paper_gains):
@@ -309,11 +311,9 @@ _INNER = None
 
 @pytest.fixture
 def tiny(monkeypatch, tmp_path):
-    """compiler.jit of _inner/_outer with numba's cache in ``tmp_path`` (fresh dispatchers
+    """compiler.jit of _inner/_outer with their cache in ``tmp_path`` (fresh dispatchers
     at each call of the returned function)."""
-    from numba.core import config
-
-    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(compiler, "CACHE_ROOT", str(tmp_path))
 
     def make():
         inner = compiler.jit()(_inner)
@@ -411,3 +411,41 @@ def test_compare_on_a_full_disk_runs_the_kernel_from_memory(workdir, paper_gains
     engines = json.loads((workdir / "o" / "metrics.json").read_text())["engine"]
     assert engines == {"canudas": "compiled"}
     assert list(cache.rglob("*.nbi")) == []
+
+
+def test_the_cache_key_follows_every_source_the_kernel_is_compiled_from(monkeypatch):
+    """numba's own key is the function's file alone: a kernel law edited in its controller's
+    module, or a law added (every kind code after it renumbered), would load a stale kernel."""
+    from slipbench.closedloop.controllers import canudas
+    from slipbench.closedloop.engine import laws, maths
+
+    before = compiler.stamp()
+    assert compiler.stamp() == before
+    for module in (canudas, maths, laws, kernel):
+        assert module.__file__ in compiler.sources(), module
+    real = compiler._file_hash
+
+    def edited(path):
+        return real(path) + (b"an edit" if path == canudas.__file__ else b"")
+
+    monkeypatch.setattr(compiler, "_file_hash", edited)
+    assert compiler.stamp() != before
+    monkeypatch.setattr(compiler, "_file_hash", real)
+    assert compiler.stamp() == before
+    monkeypatch.setitem(laws._LAWS, "aa_first", lambda law, V, m, b, r0, r1: None)
+    assert laws.kinds()["aa_first"] == 0  # every other law's code moved up by one
+    assert compiler.stamp() != before
+
+
+def test_the_engine_names_no_controller():
+    """The kernel dispatches by the registry: no controller's name in the generic layer."""
+    from slipbench.closedloop.controllers import registry
+    from slipbench.closedloop.engine import laws
+
+    engine = Path(kernel.__file__).parent
+    texts = {p.name: p.read_text().lower() for p in engine.glob("*.py")}
+    texts["simulate.py"] = (engine.parent / "simulate.py").read_text().lower()
+    names = {*registry.names(), *laws.kinds()}
+    for file, text in texts.items():
+        for name in names:
+            assert name not in text, (file, name)

@@ -1,4 +1,5 @@
-"""Our branch-free sin, cos and log against libm, and the compiled twin against numpy's."""
+"""Our branch-free sin, cos and log against libm, and the one source compiled against the
+same source run by numpy."""
 
 from __future__ import annotations
 
@@ -46,7 +47,7 @@ def _angles(n, seed=0):
 
 
 def test_special_values_are_those_of_libm():
-    s, c = maths.sin_cos(SPECIAL)
+    s, c = maths.sin_cos_array(SPECIAL)
     for x, si, co in zip(SPECIAL, s, c, strict=True):
         if np.isfinite(x):
             assert abs(si - math.sin(x)) <= np.spacing(abs(math.sin(x))), x
@@ -62,21 +63,21 @@ def test_special_values_are_those_of_libm():
 
 def test_beyond_the_reduction_limit_numpy_takes_over():
     x = np.array([2e6, -3.5e8, 1e300])
-    s, c = maths.sin_cos(x)
+    s, c = maths.sin_cos_array(x)
     np.testing.assert_array_equal(s, np.sin(x))
     np.testing.assert_array_equal(c, np.cos(x))
     cs, cc = np.empty(3), np.empty(3)
-    compiler.sin_cos_array(x, cs, cc)
+    compiler.sin_cos_into(x, cs, cc)
     np.testing.assert_array_equal(cs, s)
 
 
 def test_the_compiled_sin_cos_is_the_numpy_one_bit_for_bit_and_within_one_ulp():
     x = _angles(1_000_000, seed=1)
     s, c, ls, lc = (np.empty_like(x) for _ in range(4))
-    compiler.sin_cos_array(x, s, c)
+    compiler.sin_cos_into(x, s, c)
     _libm(x, ls, lc)
     assert max(_ulps(s, ls), _ulps(c, lc)) <= 1.0
-    ns, nc = maths.sin_cos(x)
+    ns, nc = maths.sin_cos_array(x)
     nan = np.isnan(ns)  # NaN: any payload
     np.testing.assert_array_equal(np.isnan(s), nan)
     np.testing.assert_array_equal(s[~nan].view(np.int64), ns[~nan].view(np.int64))
@@ -86,7 +87,7 @@ def test_the_compiled_sin_cos_is_the_numpy_one_bit_for_bit_and_within_one_ulp():
 @njit(cache=False)
 def _log_compiled(u, out):
     for i in range(u.shape[0]):
-        out[i] = compiler.log_unit(u[i])
+        out[i] = maths.log_unit(u[i])
 
 
 @pytest.mark.parametrize("engine", ["numpy", "compiled"])

@@ -26,7 +26,7 @@ KAT = [
 @njit(cache=False)
 def _philox_compiled(c, k):
     u = np.uint64
-    return compiler.philox4x32(u(c[0]), u(c[1]), u(c[2]), u(c[3]), u(k[0]), u(k[1]))
+    return noise.philox4x32(u(c[0]), u(c[1]), u(c[2]), u(c[3]), u(k[0]), u(k[1]))
 
 
 @pytest.mark.parametrize(("counter", "key", "expected"), KAT)

@@ -204,8 +204,9 @@ _CHECK = """
 import sys, time
 import slipbench.closedloop.simulate  # a command has imported it when it asks
 from slipbench.closedloop.engine import kernel
-if sys.argv[1] == "stale":
-    kernel.kernel._cache._cache_file._source_stamp = (0.0, 0)  # as after an edit of kernel.py
+if sys.argv[1] == "stale":  # a kernel law registered after the cache was written
+    from slipbench.closedloop.engine.laws import kernel_law
+    kernel_law("zz_added")(lambda law, V, m, b, r0, r1: None)
 t = time.perf_counter()
 cached = kernel.is_cached()
 print(cached, time.perf_counter() - t)
@@ -299,12 +300,15 @@ def test_a_process_that_imported_numba_first_caches_where_the_cli_does(tmp_path,
     """numba reads NUMBA_CACHE_DIR once, at its first import: a program that imported numba
     before slipbench (pytest does, through the test modules) must still cache the kernel in
     slipbench's directory, not beside the sources, or every CLI process compiles it again.
-    An empty NUMBA_CACHE_DIR counts as unset."""
+    An empty NUMBA_CACHE_DIR counts as unset.  The library finds the directory without
+    setting the variable or numba's configuration."""
     code = (
         "import numba, os\n"
+        "from numba.core import config\n"
+        "before = config.CACHE_DIR\n"
         "from slipbench.closedloop.engine import kernel\n"
         "print(kernel.kernel._cache._cache_path)\n"
-        "print(os.environ['NUMBA_CACHE_DIR'])\n"
+        "print(os.environ.get('NUMBA_CACHE_DIR', '-') or '-', config.CACHE_DIR == before)\n"
     )
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     if value is not None:
@@ -316,6 +320,7 @@ def test_a_process_that_imported_numba_first_caches_where_the_cli_does(tmp_path,
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    path, cache_dir = proc.stdout.split()
-    assert cache_dir == str(tmp_path / "slipbench" / "numba")
-    assert Path(path).is_relative_to(cache_dir)
+    path, variable, same = proc.stdout.split()
+    assert Path(path).is_relative_to(tmp_path / "slipbench" / "numba")
+    assert variable == "-"
+    assert same == "True"
