@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop.bands import BandAccumulator, Bands, exact_bands, histograms
-from slipbench.closedloop.controllers import make_controller
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers import make_controller, registry
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.metrics import Summary, per_run_metrics, summarize_runs
 from slipbench.closedloop.simulate import Scenario, simulate
 from slipbench.closedloop.traces import Traces, first_runs
@@ -127,16 +127,42 @@ class CompareResult:
         """One line naming the experiment, its runs, seed and mu (the figures' title)."""
         head = f"{self.prepared.name}: {self.runs} runs, seed {self.seed}, mu = {self.gains.mu:.6g}"
         fixed = _mu_fixed(self.gains)
-        if fixed is not None and "lmi_fixed" in self.summaries:
-            head += f" (lmi_fixed: mu = {fixed:.6g})"
+        for name in registry.names(certified="unscheduled"):
+            if fixed is not None and name in self.summaries:
+                head += f" ({name}: mu = {fixed:.6g})"
         return head
 
     def table(self, title: str | None = None) -> str:
         """The Markdown table ``compare`` prints (metrics as rows, controllers as columns)."""
         from slipbench.report.tables import metrics_markdown, plant_line
 
-        plant = plant_line(self.scenario.physics)
-        return metrics_markdown(self.summaries, title or self.title, plant)
+        heads = [plant_line(self.scenario.physics), *self.estimator_lines()]
+        head = "\n\n".join(h for h in heads if h is not None) or None
+        return metrics_markdown(self.summaries, title or self.title, head)
+
+    @property
+    def slip_tolerance(self) -> float:
+        """delta* [-] the estimator's bound was held to (the design's
+        ``slip_error_tolerated``); ``inf`` for the oracle."""
+        if self.scenario.estimator is None:
+            return float("inf")
+        return float(self.gains.slip_error_tolerated)
+
+    def estimator_lines(self) -> tuple[str, ...]:
+        """The line naming the slip estimator that ran and its bound (none for the oracle);
+        see ``slipbench.experiments.estimate_bound``."""
+        from slipbench.experiments.estimate_bound import estimator_lines
+
+        return estimator_lines(self.scenario, self.slip_tolerance)
+
+    def bound_advice(self):
+        """A ``design.slip_estimate_error`` from the estimator's bound over the runs kept
+        (:class:`~slipbench.experiments.estimate_bound.BoundAdvice`), None for the oracle."""
+        from slipbench.experiments.estimate_bound import advise_bound
+
+        if self.scenario.estimator is None:
+            return None
+        return advise_bound(self.traces, self.slip_tolerance, self.prepared.spec.slip_bounds)
 
     def _repr_markdown_(self) -> str:
         return self.table()
@@ -216,6 +242,7 @@ class CompareResult:
         g = self.gains
         return {
             **plant_meta(self.scenario.physics),
+            **self._estimator_meta(),
             "logs": dict(self.logs),
             "left_out": dict(self.left_out),
             "slip_clip_warnings": list(self.clip_warnings()),
@@ -232,6 +259,27 @@ class CompareResult:
                 "status": g.status,
                 "certificate_passed": bool(g.certificate.passed),
             },
+        }
+
+    def _estimator_meta(self) -> dict:
+        """What ``metrics.json`` records of a slip estimator (empty for the oracle)."""
+        import dataclasses
+
+        from slipbench.closedloop.estimators.sensing import GUARANTEED, name_of
+
+        est = self.scenario.estimator
+        if est is None:
+            return {}
+        advice = self.bound_advice()
+        name = name_of(est)
+        return {
+            "estimator": {
+                "name": name,
+                "parameters": dataclasses.asdict(est),
+                "bound_guaranteed": GUARANTEED[name],
+                "slip_tolerance": self.slip_tolerance,
+                "advice": None if advice is None else {**vars(advice), "line": advice.line()},
+            }
         }
 
     def write(
@@ -376,17 +424,21 @@ def simulate_chunk(
     in memory at a time.  ``keep``: the simulation records the traces of the first ``keep``
     runs only (default: all; every run is scored either way).
     """
+    from slipbench.experiments.estimate_bound import metric_spec_of
+
     sc = prep.scenario
-    context = LawContext.from_gains(gains)
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    context = ControllerContext.from_gains(gains)
+    metric_spec = metric_spec_of(prep, gains)
     traces, per_run = {}, {}
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
         # the same counter-based noise for every controller (run i's numbers are a function
         # of seed and i): the kernel computes it in its loop, the numpy loop draws it
-        tr = simulate(sc, ctrl, runs, seed, on_step=step, watch=watch, first=first, keep=keep)
-        per_run[name] = per_run_metrics(tr, watch)
+        tr = simulate(
+            sc, ctrl, runs, seed, on_step=step, metric_spec=metric_spec, first=first, keep=keep
+        )
+        per_run[name] = per_run_metrics(tr, metric_spec)
         kept = tr if sink is None else sink(name, tr)
         del tr
         if kept is not None:
@@ -428,7 +480,7 @@ def run_compare(
     The requests were checked when they were made (``mc`` default: the config's
     ``simulation.runs`` and ``seed``; ``record`` default :class:`Record`; ``executor`` default in
     this process); here the memory budget is checked and ``log`` read, then ``gains`` are
-    obtained (:func:`~slipbench.experiments.gains.obtain_gains`, the first step that may solve
+    obtained (:func:`~slipbench.experiments.obtain.obtain_gains`, the first step that may solve
     or write), the runs simulated (:func:`simulate_compare`) and the log scored as one more
     column (:meth:`CompareResult.with_log`).
 
@@ -437,7 +489,7 @@ def run_compare(
     UsageError
         When the runs would not fit in memory or time (before any work), or ran out of memory.
     """
-    from slipbench.experiments.gains import obtain_gains
+    from slipbench.experiments.obtain import obtain_gains
     from slipbench.experiments.score import scored_log
 
     mc = MonteCarlo.of(prep.config) if mc is None else mc
@@ -526,13 +578,14 @@ def metrics_json(result: CompareResult) -> str:
 
 
 def unavailable(names, gains: CertifiedGains) -> dict[str, str]:
-    """The controllers of ``names`` this design cannot run, and why: ``lmi_fixed`` when the
-    design has no certified unscheduled gain (that the unscheduled problem is infeasible is
-    itself the answer)."""
-    ctx = LawContext.from_gains(gains)
-    if "lmi_fixed" not in names or ctx.fixed_gain is not None:
+    """The controllers of ``names`` this design cannot run, and why: those of the unscheduled
+    design (the registry's ``certified="unscheduled"``, ``lmi_fixed``) when it has no certified
+    unscheduled gain (that the unscheduled problem is infeasible is itself the answer)."""
+    ctx = ControllerContext.from_gains(gains)
+    if ctx.fixed_gain is not None:
         return {}
-    return {"lmi_fixed": f"no certified unscheduled design ({ctx.fixed_status})"}
+    why = f"no certified unscheduled design ({ctx.fixed_status})"
+    return {c: why for c in registry.names(certified="unscheduled") if c in names}
 
 
 def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str, str]]:
@@ -544,7 +597,7 @@ def _runnable(prep: Prepared, gains: CertifiedGains) -> tuple[Prepared, dict[str
         return prep, {}
     if len(left_out) == len(prep.controllers):  # nothing left: the factory says why, raising
         name = next(iter(left_out))
-        make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
+        make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     kept = {k: v for k, v in prep.controllers.items() if k not in left_out}
     return replace(prep, controllers=kept), left_out
 

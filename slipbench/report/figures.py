@@ -1,7 +1,7 @@
 """Figures (PNG, one style) after the paper's: XY paths (Fig. 4a), slip (4b), errors (5), wheel
 speeds and virtual inputs (6), and 2-D cuts of the invariant ellipsoid with Psi and the state box
 (3).  Monte Carlo figures show the median over runs with a 5-95 % band.  Colours and line styles
-come from the controller registry.
+come from :mod:`slipbench.report.styles`.
 
 Each figure is one function of plain data that writes one file, so :class:`FigurePool` can draw
 them in worker processes, in parallel: the same files (the same calls, in another process).
@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from slipbench.closedloop.bands import Bands
 from slipbench.closedloop.traces import Traces, first_runs
 from slipbench.io import atomic_path
+from slipbench.report import styles
 
 __all__ = [
     "FigurePool",
@@ -42,11 +43,8 @@ _REFERENCE = "black"
 
 
 def _style(name: str) -> dict:
-    """Colour and line style of a controller, from the registry."""
-    from slipbench.closedloop.controllers import registry
-
-    entry = registry.get(name)
-    return {"color": entry.color, "ls": entry.linestyle}
+    """Colour and line style of a controller (:func:`slipbench.report.styles.style`)."""
+    return styles.style(name).kwargs()
 
 
 def pyplot():
@@ -252,12 +250,16 @@ def figure_jobs(
     """The figures of a compare as jobs, in the order :func:`plot_all` returns their paths.
 
     They need run 0 of the traces only, so the traces are cut to it (what a worker process is
-    sent stays small whatever the runs kept).
+    sent stays small whatever the runs kept).  The ellipsoid figure shows the run of the law the
+    certificate covers (the registry's ``certified="scheduled"``), else the first controller's.
     """
+    from slipbench.closedloop.controllers import registry
+
     out = Path(out)
     run0 = {name: tr if tr.runs == 1 else first_runs(tr, 1) for name, tr in all_traces.items()}
     first = next(iter(run0.values()))
-    shown = run0.get("adaptive", first)
+    scheduled = [c for c in registry.names(certified="scheduled") if c in run0]
+    shown = run0[scheduled[0]] if scheduled else first  # the run P's ellipsoid is about
     return [
         (plot_xy, (run0, out / "xy.png")),
         (plot_slip, (first, slip_bounds, out / "slip.png")),

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from slipbench.closedloop.controllers.base import Command, LawContext
+from slipbench.closedloop.controllers.base import Command, ControllerContext
 from slipbench.closedloop.controllers.registry import register
 from slipbench.closedloop.engine.laws import E0, E1, E2, KernelLaw, body_command, kernel_law
 from slipbench.closedloop.engine.maths import sin_cos, sinc
@@ -124,10 +124,10 @@ def canudas_kernel(law, V, m, b, r0, r1):
     "canudas",
     params=BaselineParams,
     rank=10,
-    color="#d62728",
+    reference="[8]",
     summary="Canudas de Wit et al. [8], linear, no slip knowledge.",
 )
-def _canudas(params: BaselineParams, ctx: LawContext) -> Canudas:
+def _canudas(params: BaselineParams, ctx: ControllerContext) -> Canudas:
     return Canudas(ctx.wheel_base, params.zeta, params.beta)
 
 
@@ -135,9 +135,7 @@ def _canudas(params: BaselineParams, ctx: LawContext) -> Canudas:
     "canudas_nonlinear",
     params=BaselineParams,
     rank=20,
-    color="#ff7f0e",
-    linestyle="--",
     summary="[8] with sin(e_theta)/e_theta (Ramsete form), no slip knowledge.",
 )
-def _canudas_nonlinear(params: BaselineParams, ctx: LawContext) -> Canudas:
+def _canudas_nonlinear(params: BaselineParams, ctx: ControllerContext) -> Canudas:
     return Canudas(ctx.wheel_base, params.zeta, params.beta, nonlinear=True)

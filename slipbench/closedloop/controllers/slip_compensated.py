@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.controllers.canudas import BaselineParams, Canudas
 from slipbench.closedloop.controllers.registry import register
 from slipbench.closedloop.engine.laws import KernelLaw
@@ -39,9 +39,9 @@ class SlipCompensated(Canudas):
     "slip_compensated",
     params=BaselineParams,
     rank=30,
-    color="#2ca02c",
     reads_slip=True,
+    reference="[13]",
     summary="[8] with each wheel speed divided by (1 - slip estimate), after [13].",
 )
-def _slip_compensated(params: BaselineParams, ctx: LawContext) -> SlipCompensated:
+def _slip_compensated(params: BaselineParams, ctx: ControllerContext) -> SlipCompensated:
     return SlipCompensated(ctx.wheel_base, params.zeta, params.beta)

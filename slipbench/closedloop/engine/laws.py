@@ -160,8 +160,14 @@ def body_command(V, j, v, omega, compensate, b, r0, r1):
 
 
 class KernelLaw(NamedTuple):
-    """A controller as the kernel sees it (build it with :meth:`of`): the same fields and
-    types for every law (one compiled specialisation); each law reads the ones it needs.
+    """A controller as the compiled kernel sees it: a kind code and plain arrays (build it with
+    :meth:`of`), the same fields and types for every law (one compiled specialisation); each
+    kernel law reads the ones it needs.
+
+    The kernel's argument, not a law one can call: a controller's ``kernel_law()`` describes
+    itself with it (the numpy form being the controller itself,
+    :class:`~slipbench.closedloop.controllers.base.Controller`; the compiled form its
+    registered kernel law).
 
     Attributes
     ----------

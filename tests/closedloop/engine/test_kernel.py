@@ -17,7 +17,7 @@ from numba import typeof
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller, registry
-from slipbench.closedloop.controllers.base import LawContext
+from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.simulate import run_noise, simulate
 from slipbench.experiments.prepare import prepare
 
@@ -37,9 +37,9 @@ def _both(gains, name, runs=8, overrides=None, noise=None, first=0):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 20.0, **(overrides or {})})
     prep = prepare(cfg, [name])
     sc = prep.scenario
-    ctrl = make_controller(name, prep.controllers[name], LawContext.from_gains(gains))
+    ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     z = None if noise is None else noise(sc.steps, runs)
-    kw = {"noise": z, "watch": sc.metric_spec(gains.P, prep.spec.error_max), "first": first}
+    kw = {"noise": z, "metric_spec": sc.metric_spec(gains.P, prep.spec.error_max), "first": first}
     ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, **kw)
     comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, **kw)
     return ref, comp
@@ -154,22 +154,18 @@ TRACTION = {
         "patches": [{"region": [2.0, 6.0, -2.0, 8.0], "friction": 0.3, "rolling_resistance": 0.05}],
     },
 }
-#: The traction contract where a law's saturating command steps spin the wheels out (the LTV
-#: laws: measured slips up to 5.6, skids of 1.6 m/s on this floor): the loop amplifies the
-#: kernel's 1-ulp sin/cos differences, measured 6.1e-11 relative (every other law <= 1.5e-13).
-SPIN_OUT_RTOL = 1e-9
-SPIN_OUT = ("ltv_unicycle", "ltv_slip_compensated")
 
 
 @pytest.mark.parametrize("name", registry.names())
 def test_the_kernel_reproduces_the_numpy_loop_on_the_traction_plant(gains, name):
-    rtol = SPIN_OUT_RTOL if name in SPIN_OUT else RTOL
+    # measured: <= 1.5e-13 relative for every law (the LTV laws' command steps spin the
+    # wheels on the patch: slips up to 13, skids of 0.14 m/s)
     if name == "lmi_fixed":
         narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
         ref, comp = _both(narrow, name, overrides={**NARROW, **TRACTION})
     else:
         ref, comp = _both(gains, name, overrides=TRACTION)
-    _assert_same(ref, comp, rtol)
+    _assert_same(ref, comp)
     assert np.nanmax(ref.lateral_skid) > 0.0  # the patch makes it skid
 
 
@@ -178,7 +174,7 @@ def test_the_kernel_reproduces_the_numpy_loop_on_the_traction_plant(gains, name)
     [
         ("canudas", {**TRACTION, **IMPERFECT}),  # every imperfection before the physics
         ("slip_compensated", {**TRACTION, "simulation.substeps": 3}),
-        ("adaptive", {"simulation.plant": "traction", "simulation.terrain": {"friction": 0.1}}),
+        ("canudas", {"simulation.plant": "traction", "simulation.terrain": {"friction": 0.1}}),
     ],
     ids=["imperfect", "substeps", "ice-diverging"],
 )
@@ -188,7 +184,7 @@ def test_the_engines_agree_on_the_traction_plant_with_imperfections_and_divergen
     ref, comp = _both(gains, name, overrides=plant)
     _assert_same(ref, comp)
     if "friction" in plant["simulation.terrain"] and plant["simulation.terrain"]["friction"] < 1:
-        assert ref.diverged.all()  # the paper's turns ask for 0.21 g: on ice every run slides
+        assert ref.diverged.all()  # the paper's turns ask for 0.21 g: on ice canudas slides off
 
 
 def test_random_walk_slip_per_run(gains):
@@ -244,20 +240,22 @@ def test_keeping_few_traces_scores_every_run_the_same(gains, engine):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 10.0})
     prep = prepare(cfg, ["adaptive"])
     sc = dataclasses.replace(prep.scenario, engine=engine)
-    ctrl = make_controller("adaptive", prep.controllers["adaptive"], LawContext.from_gains(gains))
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)
+    ctrl = make_controller(
+        "adaptive", prep.controllers["adaptive"], ControllerContext.from_gains(gains)
+    )
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)
     z = run_noise(5, 12, sc.steps)
-    full = simulate(sc, ctrl, 12, 5, noise=z, watch=watch)
-    few = simulate(sc, ctrl, 12, 5, noise=z, watch=watch, keep=2)
+    full = simulate(sc, ctrl, 12, 5, noise=z, metric_spec=metric_spec)
+    few = simulate(sc, ctrl, 12, 5, noise=z, metric_spec=metric_spec, keep=2)
     assert few.runs == 2
     assert few.sums.runs == 12
     np.testing.assert_array_equal(few.e_true, full.e_true[:, :2])
     np.testing.assert_array_equal(few.sums.values, full.sums.values)
-    m_few, m_full = per_run_metrics(few, watch), per_run_metrics(full, watch)
+    m_few, m_full = per_run_metrics(few, metric_spec), per_run_metrics(full, metric_spec)
     for name in m_full:
         if name != "step_time_us":
             np.testing.assert_array_equal(m_few[name], m_full[name], err_msg=name)
-    with pytest.raises(ValueError, match="watch"):
+    with pytest.raises(ValueError, match="metric_spec"):
         simulate(sc, ctrl, 12, 5, noise=z, keep=2)
 
 
@@ -281,7 +279,7 @@ def test_every_controller_gives_the_kernel_the_same_argument_types(gains):
     for name in registry.names():
         design = narrow if name == "lmi_fixed" else gains
         prep = prepare(slipbench.load_config(PAPER_YAML), [name])
-        context = LawContext.from_gains(design)
+        context = ControllerContext.from_gains(design)
         law = make_controller(name, prep.controllers[name], context).kernel_law()
         assert law is not None, name
         types.add(typeof(law))
@@ -292,10 +290,12 @@ def test_a_watch_that_disagrees_with_the_scenario_is_refused(gains):
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas"])
     sc = prep.scenario
-    ctrl = make_controller("canudas", prep.controllers["canudas"], LawContext.from_gains(gains))
-    watch = sc.metric_spec(gains.P, prep.spec.error_max)._replace(divergence_limit=1.0)
+    ctrl = make_controller(
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(gains)
+    )
+    metric_spec = sc.metric_spec(gains.P, prep.spec.error_max)._replace(divergence_limit=1.0)
     with pytest.raises(ValueError, match="differs"):
-        simulate(sc, ctrl, 2, 0, watch=watch)
+        simulate(sc, ctrl, 2, 0, metric_spec=metric_spec)
 
 
 class FirstCallsSlow:
@@ -337,7 +337,9 @@ def test_step_time_excludes_the_kernels_compile_cache_load_and_first_call(gains,
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
     prep = prepare(cfg, ["canudas"])
     sc = dataclasses.replace(prep.scenario, engine="compiled")
-    ctrl = make_controller("canudas", prep.controllers["canudas"], LawContext.from_gains(gains))
+    ctrl = make_controller(
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(gains)
+    )
     tr = simulate(sc, ctrl, 1, 0)
     assert tr.engine == "compiled"
     assert slow.called
