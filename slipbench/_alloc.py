@@ -5,6 +5,11 @@ glibc serves every allocation above ``M_MMAP_THRESHOLD`` (128 KiB at start) with
 step, and on a VM each new page costs a page fault.  Raising the threshold (and the trim
 threshold, so freed memory is kept) makes the closed loop about 2x faster at large batches (see
 docs/guide/performance.md).  Elsewhere (macOS, musl) this is a no-op.
+
+A process-wide setting: the command line makes it when a command starts
+(:func:`slipbench._entry.run`); the library never does (a program that imports it, a notebook
+or a Dask worker, keeps its allocator as it was), and may call :func:`keep_temporaries_on_heap`
+itself.
 """
 
 from __future__ import annotations

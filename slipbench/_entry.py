@@ -13,9 +13,16 @@ def run() -> None:
     here is tiny (3 x 3 Riccati solves, 2 x 3 gains), and OpenBLAS's spinning worker threads
     contend for the cores with the compiled kernel's threads (a 3 x 3 DARE measured 7-24 ms
     with them on a loaded 2-core machine, 1.1 ms without).  Set before numpy is imported.
+
+    glibc keeps numpy's large temporaries on the heap (:mod:`slipbench._alloc`: the numpy loop
+    about 2x faster at large batches).  These are the process-wide settings of a command;
+    the library changes none (importing it sets no variable and calls no ``mallopt``).
     """
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
+        from slipbench._alloc import keep_temporaries_on_heap
+
+        keep_temporaries_on_heap()
         from slipbench.cli import main
 
         code = main()

@@ -51,9 +51,9 @@ __all__ = [
     "SLIP_ERROR_SCOPE",
     "BagOutput", "Executor", "ExportResult", "LogInput", "MarginsResult", "MonteCarlo",
     "PhysicsStudy", "Record", "ScoreResult", "SlipAnalysis", "SweepResult",
-    "advise", "bench", "check_seed", "compare", "controller_names", "ensure_gains", "export_law",
-    "figure_pool", "init_config", "load_config", "load_gains", "load_law", "margins",
-    "on_engine_note", "parse_grid", "physics", "prepare", "presets", "regress", "robustness",
+    "advise", "bench", "check_seed", "compare", "controller_names", "engine_notes",
+    "ensure_gains", "export_law", "figure_pool", "init_config", "load_config", "load_gains",
+    "load_law", "margins", "parse_grid", "physics", "prepare", "presets", "regress", "robustness",
     "score", "simulate", "sweep", "synthesize", "write_report",
 ]
 # fmt: on
@@ -356,15 +356,14 @@ def advise(config: ConfigLike):
     return _advise(config_of(config))  # not prepare(): a refused design has no spec to build
 
 
-def on_engine_note(listener: Callable[[str], None] | None) -> None:
-    """Hand the one-line notes of the first-run engine policy to ``listener`` (None: the
-    ``slipbench`` logger): a simulation ran the numpy reference loop because the compiled
-    kernel is not in numba's cache yet (and where its background compile logs), or the kernel
-    is being compiled in the foreground (``slipbench.closedloop.engine.policy``,
-    ``SLIPBENCH_KERNEL``)."""
-    from slipbench.closedloop.engine.policy import set_listener
+def engine_notes(listener: Callable[[str], None] | None):
+    """The context of one command: the engine policy's one-line notes go to ``listener`` (a
+    simulation ran the numpy loop because the kernel is not compiled yet, or it is being
+    compiled), and a compile a small job asked for starts in a background process when the
+    block ends (``slipbench.closedloop.engine.policy.commands``, ``SLIPBENCH_KERNEL``)."""
+    from slipbench.closedloop.engine.policy import commands
 
-    set_listener(listener)
+    return commands(listener)
 
 
 def controller_names() -> tuple[str, ...]:

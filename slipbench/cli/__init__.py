@@ -167,7 +167,14 @@ def _dispatch(argv: list[str] | None, args: list[str]) -> tuple[int, str | None]
     common.QUIET_STDOUT = False
     import slipbench.api as api  # imported by every command's module already
 
-    api.on_engine_note(_note)  # "kernel not compiled yet: ..." on stderr
+    # the engine policy's notes ("kernel not compiled yet: ...") on stderr, and its background
+    # compile started when the command is done
+    with api.engine_notes(_note):
+        return _command(argv, debug)
+
+
+def _command(argv: list[str] | None, debug: bool) -> tuple[int, str | None]:
+    """Run the command of ``argv``: its exit code and, for a failure, its one line."""
     try:
         rv = app(args=argv, prog_name="slipbench", standalone_mode=False)
     except SlipbenchError as exc:

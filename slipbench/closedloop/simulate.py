@@ -52,7 +52,6 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
 from slipbench.closedloop.estimators import sensing
@@ -124,6 +123,8 @@ def simulate(
     keep: int | None = None,
     metric_spec: MetricSpec | None = None,
     first: int = 0,
+    engine: str | None = None,
+    job_steps: int | None = None,
 ) -> Traces:
     """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
 
@@ -151,6 +152,15 @@ def simulate(
     first : int
         The index of the first run: the runs are ``first .. first + runs - 1`` of ``seed``
         (a chunk of a larger Monte Carlo), ignored when ``noise`` is given.
+    engine : {"compiled", "numpy"}, optional
+        The engine asked for (default: ``scenario.engine``, the config's
+        ``simulation.engine``); :func:`~slipbench.closedloop.engine.policy.resolve` decides
+        (the kernel only for a controller it can run, and as the first-run policy says);
+        ``Traces.engine`` says which ran.  The MuJoCo plant runs its own loop either way.
+    job_steps : int, optional
+        The robot-steps of the whole job this simulation is part of (runs x steps x
+        controllers of a compare), what the first-run policy decides by; default
+        ``runs`` x steps.
 
     Returns
     -------
@@ -190,16 +200,13 @@ def simulate(
     lo, hi = sc.slip_bounds
     bound = float(sc.slip_error_bound)
     ctrl_s = 0.0
-    law = _kernel_law(controller) if sc.engine == "compiled" else None
-    if law is not None and sc.estimator is not None:  # the kernel has no estimator (yet)
-        from slipbench.closedloop.engine.policy import estimator_note
+    from slipbench.closedloop.engine.policy import resolve
 
-        estimator_note(sensing.name_of(sc.estimator))
+    law = _kernel_law(controller)
+    estimator = None if sc.estimator is None else sensing.name_of(sc.estimator)
+    size = n * N if job_steps is None else int(job_steps)
+    if resolve(engine, sc.engine, law, size, estimator=estimator) == "numpy":
         law = None
-    if law is not None:  # the kernel can run it: unless it is not compiled yet (first run)
-        from slipbench.closedloop.engine.policy import choose
-
-        law = law if choose(n * N) == "compiled" else None
     if z is None and law is None:
         z = run_noise(seed, n, N, first)
     grips = sc.physics is not None and sc.physics.kind == "traction"
@@ -227,7 +234,6 @@ def simulate(
             cache_unreadable(exc)
             if z is None:
                 z = run_noise(seed, n, N, first)
-    keep_temporaries_on_heap()  # the numpy loop's temporaries (the kernel makes none)
 
     pose = np.empty((N + 1, n, 3))
     e_true = np.empty((N + 1, n, 3))
@@ -381,11 +387,7 @@ def outside_range(slip: NDArray, lo: float, hi: float) -> NDArray:
 
 def _kernel_law(controller):
     """The controller's :class:`~slipbench.closedloop.engine.laws.KernelLaw`, or None when the
-    compiled kernel cannot run it (no numba, no ``kernel_law()``, or it returns None)."""
-    import importlib.util
-
-    if importlib.util.find_spec("numba") is None:
-        return None
+    compiled kernel cannot run it (no ``kernel_law()``, or it returns None)."""
     describe = getattr(controller, "kernel_law", None)
     return describe() if describe is not None else None
 

@@ -415,6 +415,7 @@ def simulate_chunk(
     on_step: Callable[[str, int], None] | None = None,
     sink: Callable[[str, Traces], Traces | None] | None = None,
     keep: int | None = None,
+    job_steps: int | None = None,
 ) -> tuple[dict[str, Traces], dict[str, dict[str, NDArray]]]:
     """Traces and per-run metrics of runs ``first .. first + runs - 1`` of every controller
     (the function a Dask worker runs for one chunk of a Monte Carlo compare).
@@ -422,7 +423,10 @@ def simulate_chunk(
     With ``sink``, each controller's traces are handed to ``sink(name, traces)`` as soon as
     they exist and only what it returns is kept (None: nothing), so one controller's traces are
     in memory at a time.  ``keep``: the simulation records the traces of the first ``keep``
-    runs only (default: all; every run is scored either way).
+    runs only (default: all; every run is scored either way).  ``job_steps``: the robot-steps
+    of the whole compare (runs x steps x controllers), what the engine is chosen by
+    (:func:`~slipbench.closedloop.engine.policy.resolve`; default this chunk's), so every
+    chunk and controller of a compare runs on the same engine.
     """
     from slipbench.experiments.estimate_bound import metric_spec_of
 
@@ -430,13 +434,23 @@ def simulate_chunk(
     context = ControllerContext.from_gains(gains)
     metric_spec = metric_spec_of(prep, gains)
     traces, per_run = {}, {}
+    if job_steps is None:
+        job_steps = runs * sc.steps * len(prep.controllers)
     for name, params in prep.controllers.items():
         ctrl = make_controller(name, params, context)
         step = (lambda k, name=name: on_step(name, k)) if on_step is not None else None
         # the same counter-based noise for every controller (run i's numbers are a function
         # of seed and i): the kernel computes it in its loop, the numpy loop draws it
         tr = simulate(
-            sc, ctrl, runs, seed, on_step=step, metric_spec=metric_spec, first=first, keep=keep
+            sc,
+            ctrl,
+            runs,
+            seed,
+            on_step=step,
+            metric_spec=metric_spec,
+            first=first,
+            keep=keep,
+            job_steps=job_steps,
         )
         per_run[name] = per_run_metrics(tr, metric_spec)
         kept = tr if sink is None else sink(name, tr)
@@ -450,18 +464,18 @@ def simulate_chunk(
 KEEP_TRACES = 20
 
 
-def _chunk_summary(prep, gains, seed, first, runs, bins):
+def _chunk_summary(prep, gains, seed, first, runs, bins, job):
     """Per-run metrics and the band histograms of one chunk (the traces are dropped here;
-    ``bins`` None: no bands, and no traces are recorded)."""
+    ``bins`` None: no bands, and no traces are recorded) of a job of ``job`` robot-steps."""
     hists = {}
 
     def sink(name, tr):
         hists[name] = histograms(bins[name], tr)
 
     if bins is None:
-        _, per_run = simulate_chunk(prep, gains, seed, first, runs, keep=0)
+        _, per_run = simulate_chunk(prep, gains, seed, first, runs, keep=0, job_steps=job)
     else:
-        _, per_run = simulate_chunk(prep, gains, seed, first, runs, sink=sink)
+        _, per_run = simulate_chunk(prep, gains, seed, first, runs, sink=sink, job_steps=job)
     return per_run, hists
 
 
@@ -539,19 +553,17 @@ def simulate_compare(
     executor = Executor() if executor is None else executor
     runs, seed, keep, bands = mc.runs, mc.seed, record.traces, record.bands
     prep, left_out = _runnable(prep, gains)
-    from slipbench.closedloop.engine.policy import job
-
     # the engine is chosen for the whole job (every controller and chunk), not per simulation
-    with job(runs * prep.scenario.steps * len(prep.controllers)):
-        if executor.in_process and runs <= CHUNK_RUNS:
-            keep = runs if keep is None else min(keep, runs)
-            traces, per_run, all_bands = _whole(prep, gains, runs, seed, on_step, keep, bands)
-        elif executor.in_process:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
-            traces, per_run, all_bands = _chunked(prep, gains, runs, seed, on_step, keep, bands)
-        else:
-            traces, per_run, all_bands = _distributed(
-                prep, gains, runs, seed, executor, on_step, keep, bands
-            )
+    job = runs * prep.scenario.steps * len(prep.controllers)
+    if executor.in_process and runs <= CHUNK_RUNS:
+        keep = runs if keep is None else min(keep, runs)
+        traces, per_run, all_bands = _whole(prep, gains, runs, seed, job, on_step, keep, bands)
+    elif executor.in_process:  # in chunks: memory O(runs), traces of KEEP_TRACES runs
+        traces, per_run, all_bands = _chunked(prep, gains, runs, seed, job, on_step, keep, bands)
+    else:
+        traces, per_run, all_bands = _distributed(
+            prep, gains, runs, seed, job, executor, on_step, keep, bands
+        )
     summaries = {
         name: summarize_runs(m, np.asarray(m["diverged_fraction"]) > 0)
         for name, m in per_run.items()
@@ -609,12 +621,14 @@ def _merge(parts: list[dict], names) -> dict:
     }
 
 
-def _whole(prep, gains, runs, seed, on_step, keep, with_bands):
+def _whole(prep, gains, runs, seed, job, on_step, keep, with_bands):
     """Every run in one chunk: exact bands, taken from each controller's full traces before
     they are cut to the first ``keep`` runs (one controller's full traces in memory at a
     time); without bands the simulation records ``keep`` runs only."""
     if not with_bands:
-        traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step, keep=keep)
+        traces, per_run = simulate_chunk(
+            prep, gains, seed, 0, runs, on_step, keep=keep, job_steps=job
+        )
         return traces, per_run, {}
     T, bands = prep.spec.sample_time, {}
 
@@ -622,16 +636,18 @@ def _whole(prep, gains, runs, seed, on_step, keep, with_bands):
         bands[name] = exact_bands(tr, T)
         return tr if keep >= tr.runs else first_runs(tr, keep)
 
-    traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step, sink=sink)
+    traces, per_run = simulate_chunk(prep, gains, seed, 0, runs, on_step, sink=sink, job_steps=job)
     return traces, per_run, bands
 
 
-def _first_chunk(prep, gains, seed, size, on_step, keep, with_bands):
+def _first_chunk(prep, gains, seed, job, size, on_step, keep, with_bands):
     """The first chunk here: it fixes the band bins; the traces of its first ``keep``
     (default :data:`~slipbench.api.KEEP_TRACES`) runs are kept (figures, API)."""
     keep = min(KEEP_TRACES if keep is None else keep, size)
     if not with_bands:
-        traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step, keep=keep)
+        traces, per_run = simulate_chunk(
+            prep, gains, seed, 0, size, on_step, keep=keep, job_steps=job
+        )
         return traces, per_run, None
     accs = {}
 
@@ -639,7 +655,7 @@ def _first_chunk(prep, gains, seed, size, on_step, keep, with_bands):
         accs[name] = BandAccumulator(tr, prep.spec.sample_time)
         return first_runs(tr, keep)
 
-    traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step, sink=sink)
+    traces, per_run = simulate_chunk(prep, gains, seed, 0, size, on_step, sink=sink, job_steps=job)
     return traces, per_run, accs
 
 
@@ -648,18 +664,26 @@ def _finish(traces, parts, accs, names):
     return traces, _merge(parts, names), bands
 
 
-def _chunked(prep, gains, runs, seed, on_step, keep, with_bands):
+def _chunked(prep, gains, runs, seed, job, on_step, keep, with_bands):
     """In chunks of ``CHUNK_RUNS`` here; each chunk's metrics are copied into arrays of
     every run as it is done (no list of parts to concatenate: half the peak memory)."""
-    traces, first, accs = _first_chunk(prep, gains, seed, CHUNK_RUNS, on_step, keep, with_bands)
+    traces, first, accs = _first_chunk(
+        prep, gains, seed, job, CHUNK_RUNS, on_step, keep, with_bands
+    )
     merged = {name: {m: _filled(v, runs) for m, v in t.items()} for name, t in first.items()}
     for start in range(CHUNK_RUNS, runs, CHUNK_RUNS):
         n = min(CHUNK_RUNS, runs - start)
         if accs is None:  # no bands: no traces recorded beyond the first chunk
-            _, per_run = simulate_chunk(prep, gains, seed, start, n, keep=0)
+            _, per_run = simulate_chunk(prep, gains, seed, start, n, keep=0, job_steps=job)
         else:
             _, per_run = simulate_chunk(
-                prep, gains, seed, start, n, sink=lambda name, tr: accs[name].add(tr)
+                prep,
+                gains,
+                seed,
+                start,
+                n,
+                sink=lambda name, tr: accs[name].add(tr),
+                job_steps=job,
             )
         for name, table in per_run.items():
             for m, v in table.items():
@@ -675,13 +699,15 @@ def _filled(first: NDArray, runs: int) -> NDArray:
     return out
 
 
-def _distributed(prep, gains, runs, seed, executor: Executor, on_step, keep, with_bands):
+def _distributed(prep, gains, runs, seed, job, executor: Executor, on_step, keep, with_bands):
     size = executor.chunk or max(1, -(-runs // (4 * worker_count(executor.workers))))
     # the first chunk here (its traces draw the figures and fix the band bins, so it is not
     # smaller than CHUNK_RUNS if there are as many runs; it drives the progress display)
     first_size = min(runs, max(size, CHUNK_RUNS))
     starts = [0, *range(first_size, runs, size)]
-    traces, first, accs = _first_chunk(prep, gains, seed, first_size, on_step, keep, with_bands)
+    traces, first, accs = _first_chunk(
+        prep, gains, seed, job, first_size, on_step, keep, with_bands
+    )
     bins = None if accs is None else {name: acc.bins for name, acc in accs.items()}
     parts: dict[int, dict] = {0: first}
 
@@ -691,7 +717,7 @@ def _distributed(prep, gains, runs, seed, executor: Executor, on_step, keep, wit
         for name, h in hists.items():
             accs[name].merge(h, len(per_run[name]["rms_e_x"]))
 
-    args = [(prep, gains, seed, a, min(size, runs - a), bins) for a in starts[1:]]
+    args = [(prep, gains, seed, a, min(size, runs - a), bins, job) for a in starts[1:]]
     if args:
         map_tasks(_chunk_summary, args, executor.scheduler, executor.workers, done)
     return _finish(traces, [parts[a] for a in starts], accs, prep.controllers)

@@ -25,7 +25,7 @@ step's arithmetic operation for operation (:func:`traction_step`; the floor unde
 from the patches, :func:`floor_under`), the measured slip of sample k becomes the estimate's
 source at k + 1, and the physics sums are streamed into ``Outputs.physics``.  Same contract
 (tests/closedloop/engine/test_kernel.py: every law on a floor with a wet patch); where a law's
-command steps spin its wheels out on a whole floor of low friction (an LTV law on mu 0.3)
+command steps spin its wheels out on a whole floor of low friction (mu 0.3)
 the loop amplifies the 1-ulp sin/cos differences to ~4e-9.  On the kinematic plant its rows
 and outputs are untouched and empty: that path's arithmetic, and so its traces, are those of
 the kernel without it.

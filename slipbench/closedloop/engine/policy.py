@@ -1,11 +1,19 @@
-"""Which engine runs a simulation while the compiled kernel is not in numba's cache yet.
+"""Which engine runs a simulation: :func:`resolve`, the one place it is decided.
 
-Compiling :mod:`~slipbench.closedloop.engine.kernel` takes one to two minutes on a loaded 2-core
-machine (numba's front end; docs/guide/performance.md), once per machine and source version: more
-than a whole small command takes on the numpy reference loop, which gives the same numbers
-(within 1e-12 relative, identical counts; tests hold the two engines together).  So a first
-command does not wait for the compile when its job is small: it runs the numpy loop, and the
-kernel is compiled into the cache by a detached background process for the next command.
+``simulate(..., engine=...)`` asks for ``"compiled"`` or ``"numpy"`` (None: the config's
+``simulation.engine``); :func:`resolve` answers ``"numpy"`` when that is asked, when the
+kernel cannot run the controller (its ``kernel_law()`` is missing or None) or the loop has a
+slip estimator (the kernel has none yet: said once), and otherwise what the first-run policy
+(:func:`choose`) says for the size of the whole job (runs x steps x controllers, passed by the
+caller).  ``Traces.engine`` and ``metrics.json``'s ``engine`` say which engine ran.
+
+**The first-run policy.**  Compiling :mod:`~slipbench.closedloop.engine.kernel` takes one to
+two minutes on a loaded 2-core machine (numba's front end; docs/guide/performance.md), once
+per machine and source version: more than a whole small command takes on the numpy reference
+loop, which gives the same numbers (within 1e-12 relative, identical counts; tests hold the
+two engines together).  So a first command does not wait for the compile when its job is
+small: it runs the numpy loop, and the kernel is compiled into the cache by a detached
+background process for the next command.
 
 The environment variable ``SLIPBENCH_KERNEL`` chooses (read at every decision):
 
@@ -13,11 +21,13 @@ The environment variable ``SLIPBENCH_KERNEL`` chooses (read at every decision):
     The kernel when it is compiled (in this process or in numba's disk cache, checked
     without compiling: :func:`~slipbench.closedloop.engine.kernel.is_cached`).  When it is
     not: a job of fewer than :data:`SMALL_JOB` robot-steps (runs x steps x controllers) runs
-    the numpy reference loop and, when the command exits (so that it has the cores meanwhile), one
-    detached process at the lowest priority compiles the kernel into the cache (its output
-    goes to :data:`LOG_NAME` in the cache directory; a lock there keeps to one compile at a
-    time); a larger job compiles in the foreground (after waiting for a background compile
-    that is running, which then makes it a cache load).
+    the numpy reference loop and, when the command is done (so that it has the cores
+    meanwhile), one detached process at the lowest priority compiles the kernel into the
+    cache (its output goes to :data:`LOG_NAME` in the cache directory; a lock there keeps to
+    one compile at a time); a larger job compiles in the foreground (after waiting for a
+    background compile that is running, which then makes it a cache load).  Only a command of
+    the command line starts a background process (:func:`commands`, around each command); a
+    program that imports the library gets the numpy loop and a note saying how to compile.
 ``compile``
     Always the kernel, compiled in the foreground when needed (the behaviour before the
     policy; the test suite and ``slipbench bench``'s in-process timings).
@@ -28,7 +38,6 @@ Whether the kernel is cached is decided once per process (the first time it is a
 every simulation of one command runs on the same engine even if a background compile
 finishes meanwhile.  What was decided is said once, through :func:`set_listener`'s function
 (the command line prints it on stderr; by default it goes to the ``slipbench`` logger).
-``Traces.engine`` and ``metrics.json``'s ``engine`` say which engine ran.
 
 A kernel cache that cannot be used never stops a command (one ``warning:`` line each):
 
@@ -58,6 +67,7 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 
 __all__ = [
+    "ENGINES",
     "ENV",
     "LOCK_NAME",
     "LOG_NAME",
@@ -66,15 +76,20 @@ __all__ = [
     "cache_dir",
     "cache_unreadable",
     "choose",
+    "commands",
     "compile_in_background",
     "estimator_note",
     "forced",
-    "job",
     "mode",
     "not_saved",
+    "resolve",
     "set_listener",
+    "start_wanted",
     "wait_for_background",
 ]
+
+#: The engines a simulation may ask for.
+ENGINES = ("compiled", "numpy")
 
 #: The environment variable that chooses the policy, and its values.
 ENV = "SLIPBENCH_KERNEL"
@@ -91,7 +106,8 @@ LOCK_NAME = "slipbench-kernel-compile.lock"
 _log = logging.getLogger("slipbench")
 _listener: Callable[[str], None] | None = None
 _cached: bool | None = None  # the kernel is compiled or cached (decided once per process)
-_planned: int | None = None  # the robot-steps of the job being run (see job())
+_commands = False  # inside commands(): a background compile may be started
+_wanted = False  # a small job asked for a background compile (started by start_wanted)
 _said: set[str] = set()
 _started: tuple[Path | None, str | None] | None = None  # (log, why not) once asked for
 _unreadable: Exception | None = None  # the kernel cache could not be read: numpy from then on
@@ -125,16 +141,63 @@ def _say(text: str) -> None:
         _listener(text)
 
 
+def resolve(
+    engine: str | None, default: str, law, robot_steps: int, *, estimator: str | None = None
+) -> str:
+    """The engine that runs one simulation, ``"compiled"`` or ``"numpy"`` (see the module's
+    text): decided here and nowhere else.
+
+    Parameters
+    ----------
+    engine : {"compiled", "numpy"} or None
+        What the caller asks for; None: ``default``.
+    default : {"compiled", "numpy"}
+        The config's ``simulation.engine`` (``Scenario.engine``).
+    law : KernelLaw or None
+        The controller's :class:`~slipbench.closedloop.engine.laws.KernelLaw`; None when the
+        kernel cannot run it.
+    robot_steps : int
+        The size of the job the simulation belongs to (runs x steps x controllers), what
+        :func:`choose` decides by.
+    estimator : str, optional
+        The loop's slip estimator (None: the oracle); the kernel has none.
+
+    Raises
+    ------
+    UsageError
+        For an engine that is neither.
+    """
+    want = default if engine is None else engine
+    if want not in ENGINES:
+        from slipbench.errors import UsageError
+
+        msg = f"engine: expected one of {', '.join(ENGINES)}; found {want!r}"
+        raise UsageError(msg)
+    if want == "numpy" or law is None:
+        return "numpy"
+    if estimator is not None:
+        return estimator_note(estimator)
+    return choose(robot_steps)
+
+
 @contextmanager
-def job(robot_steps: int) -> Iterator[None]:
-    """Decide for a job of ``robot_steps`` (runs x steps x controllers) rather than for each
-    simulation of it (a compare simulates each controller, in chunks)."""
-    global _planned
-    before, _planned = _planned, int(robot_steps)
+def commands(listener: Callable[[str], None] | None) -> Iterator[None]:
+    """The policy as a command of the command line runs it: its notes to ``listener``, and
+    a kernel compile a small job asked for started in a detached background process when the
+    block is done (:func:`start_wanted`); outside such a block nothing is started (a process
+    of its own is the command line's to start, not the library's)."""
+    global _commands
+    before = _listener, _commands
+    set_listener(listener)
+    _commands = True
     try:
         yield
     finally:
-        _planned = before
+        _commands = before[1]
+        try:
+            start_wanted()
+        finally:
+            set_listener(before[0])
 
 
 @contextmanager
@@ -232,10 +295,10 @@ def estimator_note(name: str) -> str:
 
 
 def choose(robot_steps: int) -> str:
-    """``"compiled"`` or ``"numpy"`` for a simulation of ``robot_steps`` (runs x steps) that
-    the kernel can run; starts the background compile or says the foreground one, as
-    :data:`ENV`'s policy says.  The size of an enclosing :func:`job` is used when there is one.
-    A kernel cache that cannot be read or written is said here (see the module's text).
+    """``"compiled"`` or ``"numpy"`` for a simulation the kernel can run, of a job of
+    ``robot_steps`` (runs x steps x controllers); asks for the background compile (inside
+    :func:`commands`) or says the foreground one, as :data:`ENV`'s policy says.  A kernel cache
+    that cannot be read or written is said here (see the module's text).
     """
     global _cached, _started
     from slipbench.errors import KernelCacheError
@@ -252,11 +315,10 @@ def choose(robot_steps: int) -> str:
             return "compiled"
     except KernelCacheError as exc:  # the index is there but cannot be read
         return cache_unreadable(exc)
-    size = _planned if _planned is not None else int(robot_steps)
-    if size < SMALL_JOB:
-        if _started is None:  # once per process, started when it exits
+    if int(robot_steps) < SMALL_JOB:
+        if _started is None:  # once per process, started when the command is done
             log, problem = None, _unwritable()
-            if problem is None:
+            if problem is None and _commands:
                 try:
                     log = _schedule_background()
                 except OSError as exc:
@@ -271,11 +333,15 @@ def choose(robot_steps: int) -> str:
                 "run will until it can (or set NUMBA_CACHE_DIR to a writable directory)"
             )
             return "numpy"
-        where = (
-            f"compiling the kernel in the background for the next run (log: {log})"
-            if log is not None
-            else "the kernel is being compiled in the background for the next run"
-        )
+        if not _commands and log is None:
+            where = (
+                f"a job of {SMALL_JOB:,} robot-steps or more, {ENV}=compile, or a slipbench "
+                "command compiles it"
+            )
+        elif log is not None:
+            where = f"compiling the kernel in the background for the next run (log: {log})"
+        else:
+            where = "the kernel is being compiled in the background for the next run"
         _say(
             "kernel not compiled yet: ran the numpy reference engine (same numbers to 1e-12); "
             + where
@@ -344,18 +410,28 @@ def _spawn(fd: int, log: Path) -> None:
 
 
 def _schedule_background() -> Path | None:
-    """Arrange for :func:`compile_in_background` to run when this process exits (so the
-    compile does not take the cores from the command that needs it now); returns its log, or
-    None when a background compile is running already.  Raises OSError when the lock cannot
-    be created in the cache directory (it cannot be written)."""
-    import atexit
-
+    """Ask for :func:`compile_in_background` when the command is done (:func:`start_wanted`,
+    so the compile does not take the cores from the command that needs it now); returns its
+    log, or None when a background compile is running already.  Raises OSError when the lock
+    cannot be created in the cache directory (it cannot be written)."""
+    global _wanted
     fd = _lock_fd(strict=True)
     if fd is None:
         return None
     os.close(fd)
-    atexit.register(compile_in_background)
+    _wanted = True
     return cache_dir() / LOG_NAME
+
+
+def start_wanted() -> Path | None:
+    """Start the background compile a small job asked for, if one did (once); returns its
+    log file, or None when none was started (what :func:`commands` does when its block is
+    done)."""
+    global _wanted
+    if not _wanted:
+        return None
+    _wanted = False
+    return compile_in_background()
 
 
 def compile_in_background() -> Path | None:
@@ -406,8 +482,9 @@ def wait_for_background(
 
 def _reset() -> None:
     """Forget what this process decided (tests)."""
-    global _cached, _planned, _started, _unreadable
-    _cached = _planned = _started = _unreadable = None
+    global _cached, _started, _unreadable, _wanted
+    _cached = _started = _unreadable = None
+    _wanted = False
     _said.clear()
 
 

@@ -255,15 +255,11 @@ def test_a_lock_that_cannot_be_created_starts_no_background_compile(notes, monke
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocked))
     monkeypatch.delenv(ep.ENV, raising=False)
     monkeypatch.setattr(kernel, "is_cached", lambda sig=None: False)
-    spawned, at_exit = [], []
+    spawned = []
     monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
-    import atexit
-
-    monkeypatch.setattr(atexit, "register", at_exit.append)
-    assert ep.choose(100) == "numpy"
-    assert ep.choose(100) == "numpy"
-    for fn in at_exit:
-        fn()
+    with ep.commands(notes.append):  # as a command runs it: a compile started when it is done
+        assert ep.choose(100) == "numpy"
+        assert ep.choose(100) == "numpy"
     assert spawned == []
     assert len(notes) == 1, notes
     assert notes[0].startswith(f"warning: the kernel cache directory {blocked} cannot be written")
@@ -282,16 +278,12 @@ def test_an_empty_numba_cache_dir_keeps_the_lock_and_log_out_of_the_current_dire
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     monkeypatch.delenv(ep.ENV, raising=False)
     monkeypatch.setattr(kernel, "is_cached", lambda sig=None: False)
-    spawned, at_exit = [], []
+    spawned = []
     monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
-    import atexit
-
-    monkeypatch.setattr(atexit, "register", at_exit.append)
     want = tmp_path / "xdg" / "slipbench" / "numba"
     assert ep.cache_dir() == want
-    assert ep.choose(100) == "numpy"
-    for fn in at_exit:
-        fn()
+    with ep.commands(notes.append):
+        assert ep.choose(100) == "numpy"
     assert spawned == [want / ep.LOG_NAME]
     assert (want / ep.LOCK_NAME).is_file()
     assert list(cwd.iterdir()) == []

@@ -28,24 +28,21 @@ from ...conftest import PAPER_YAML, ROOT, run_child
 
 @pytest.fixture
 def policy(monkeypatch, tmp_path):
-    """The policy with a fresh memory, its cache directory ``tmp_path``, what it says in
-    ``said``, and the background start recorded in ``spawned`` instead of run."""
-    import slipbench.closedloop.engine.compiler  # noqa: F401 (numba reads its cache directory first)
+    """The policy as a command runs it (:func:`ep.commands`), with a fresh memory, its cache
+    directory ``tmp_path``, what it says in ``said``, and the background start recorded in
+    ``spawned`` instead of run; ``start()`` does what the end of the command does."""
+    import slipbench.closedloop.engine.compiler  # noqa: F401 (the kernel's cache directory first)
 
     ep._reset()
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the policy's lock and log only
     monkeypatch.delenv(ep.ENV, raising=False)
     said, spawned = [], []
-    ep.set_listener(said.append)
     monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
-    import atexit
-
-    at_exit = []  # what would run when the process exits, run here by start()
-    monkeypatch.setattr(atexit, "register", at_exit.append)
+    command = ep.commands(said.append)
+    command.__enter__()
 
     def start() -> None:
-        while at_exit:
-            at_exit.pop(0)()
+        ep.start_wanted()
 
     def cached(value: bool) -> None:
         from slipbench.closedloop.engine import kernel
@@ -62,6 +59,7 @@ def policy(monkeypatch, tmp_path):
             "start": staticmethod(start),
         },
     )
+    command.__exit__(None, None, None)
     ep.set_listener(None)
     ep._reset()
 
@@ -92,13 +90,71 @@ def test_a_big_job_with_a_cold_cache_compiles_in_the_foreground_and_says_so(poli
     assert policy.said == ["compiling the simulation kernel (once, ~1-2 min) ..."]
 
 
-def test_the_job_size_decides_not_each_simulation(policy):
+def test_the_job_size_decides_not_each_simulation(policy, monkeypatch, paper_gains):
     policy.cached(False)
-    with ep.job(ep.SMALL_JOB * 2):
-        assert ep.choose(100) == "compiled"
+    law = object()  # a law the kernel can run
+    assert ep.resolve(None, "compiled", law, ep.SMALL_JOB * 2) == "compiled"
     ep._reset()
-    with ep.job(100):
-        assert ep.choose(ep.SMALL_JOB * 2) == "numpy"
+    assert ep.resolve(None, "compiled", law, 100) == "numpy"
+    # a compare hands every simulation (each controller, each chunk) the size of the whole job
+    from slipbench.experiments import compare
+    from slipbench.experiments.requests import MonteCarlo
+
+    sizes, real = [], compare.simulate
+
+    def spy(*args, job_steps=None, **kwargs):
+        sizes.append(job_steps)
+        return real(*args, engine="numpy", job_steps=job_steps, **kwargs)
+
+    monkeypatch.setattr(compare, "simulate", spy)
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas", "slip_compensated"])
+    compare.simulate_compare(prep, paper_gains, MonteCarlo(runs=3, seed=0))
+    assert sizes == [3 * prep.scenario.steps * 2] * 2
+
+
+def test_the_engine_is_an_argument_resolved_in_one_place(policy, paper_gains):
+    policy.cached(True)
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas"])
+    ctrl = make_controller(
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(paper_gains)
+    )
+    compiled = dataclasses.replace(prep.scenario, engine="compiled")
+    numpy_sc = dataclasses.replace(prep.scenario, engine="numpy")
+    assert simulate(compiled, ctrl, 2, 0).engine == "compiled"  # None: the config's
+    assert simulate(numpy_sc, ctrl, 2, 0).engine == "numpy"
+    assert simulate(compiled, ctrl, 2, 0, engine="numpy").engine == "numpy"
+    assert simulate(numpy_sc, ctrl, 2, 0, engine="compiled").engine == "compiled"
+    with pytest.raises(UsageError, match="engine: expected one of compiled, numpy; found 'f'"):
+        simulate(compiled, ctrl, 2, 0, engine="f")
+    assert ep.resolve("compiled", "numpy", None, 100) == "numpy"  # a law the kernel cannot run
+    assert policy.spawned == []
+
+
+def test_outside_a_command_the_library_starts_no_background_compile(monkeypatch, tmp_path):
+    ep._reset()
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv(ep.ENV, raising=False)
+    said, spawned = [], []
+    ep.set_listener(said.append)
+    monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
+    from slipbench.closedloop.engine import kernel
+
+    monkeypatch.setattr(kernel, "is_cached", lambda sig=None: False)
+    try:
+        assert ep.choose(100) == "numpy"
+        assert ep.start_wanted() is None
+        assert spawned == []
+        assert not (tmp_path / ep.LOCK_NAME).exists()
+        assert said == [
+            "kernel not compiled yet: ran the numpy reference engine (same numbers to 1e-12); "
+            "a job of 10,000,000 robot-steps or more, SLIPBENCH_KERNEL=compile, or a slipbench "
+            "command compiles it"
+        ]
+    finally:
+        ep.set_listener(None)
+        ep._reset()
 
 
 def test_the_cache_state_is_decided_once_per_process(policy):
