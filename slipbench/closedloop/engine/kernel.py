@@ -63,23 +63,9 @@ from numba import prange, typeof
 from numpy.typing import NDArray
 
 from slipbench.closedloop import traces
-from slipbench.closedloop.engine import compiler
+from slipbench.closedloop.engine import compiler, laws
 from slipbench.closedloop.engine.compiler import jit
-from slipbench.closedloop.engine.laws import (
-    E0,
-    E1,
-    E2,
-    EST0,
-    EST1,
-    O0,
-    O1,
-    O2,
-    O3,
-    SCRATCH,
-    SCRATCH_ROWS,
-    KernelLaw,
-    command,
-)
+from slipbench.closedloop.engine.laws import KernelLaw, command
 from slipbench.closedloop.engine.maths import clip, rint, sin_cos, sinc
 from slipbench.closedloop.engine.noise import normal_pair, seed_key
 from slipbench.closedloop.plants import traction
@@ -210,12 +196,15 @@ inside_limit = jit(inline="always")(within_limit)
 
 # Rows of a block's scratch V (NROWS, BLOCK): the runs' state and each step's intermediate
 # values, structure of arrays (one row per quantity, one column per run of the block).
-# The law's rows (laws: E0..E2, EST0, EST1 in; O0..O3 out; SCRATCH.. its own) sit among them.
+# The law's rows (laws: the measured error and the slip estimate in, the command out, and the
+# law's own from SCRATCH) sit among them.
 X, Y, TH, A0, A1, MO0, MO1, P0, P1, P2, P3, DEAD, COUNT, ALIVE = range(14)
 Z0, Z1, Z2, Z3, Z4 = range(14, 19)
+E0, E1, E2, EST0, EST1 = laws.E0, laws.E1, laws.E2, laws.EST0, laws.EST1
 SR, SL = 24, 25  # the true slip
-ET0, ET1, ET2 = range(SCRATCH + SCRATCH_ROWS, SCRATCH + SCRATCH_ROWS + 3)  # the true error at
-# the end of the step
+O0, O1, O2, O3 = laws.O0, laws.O1, laws.O2, laws.O3
+ET0, ET1, ET2 = range(laws.SCRATCH + laws.SCRATCH_ROWS, laws.SCRATCH + laws.SCRATCH_ROWS + 3)
+# (ET: the true error at the end of the step)
 # the traction plant: ground speeds of the contact points, lateral speed, the sample's ground
 # and rim distances and summed |lateral speed|, the floor under each wheel, and the physics
 # sums (slips outside the design range, largest skid)
