@@ -24,7 +24,7 @@ from slipbench.closedloop.traces import MetricSpec
 from slipbench.experiments.prepare import prepare
 
 from ..conftest import PAPER_YAML
-from .test_kernel import _assert_same
+from .engine.test_kernel import _assert_same
 from .test_metrics import make_traces
 
 KEY = "simulation.noise.slip_error_bound"
