@@ -36,6 +36,7 @@ from slipbench.export.formats import FORMATS
 from slipbench.export.lawdata import load_law
 from slipbench.report.figures import figure_pool
 from slipbench.report.html import write_report
+from slipbench.studies.physics import DEFAULT_TERRAINS as PHYSICS_DEFAULT_TERRAINS
 from slipbench.studies.physics import PLANTS as PHYSICS_PLANTS
 from slipbench.studies.physics import TERRAIN_LABELS as PHYSICS_TERRAINS
 from slipbench.studies.physics import PhysicsStudy, physics
@@ -46,9 +47,9 @@ from slipbench.upkeep.regression import DEFAULT_RUNS, DEFAULT_STORE, TOLERANCES,
 
 # fmt: off
 __all__ = [
-    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION", "PHYSICS_PLANTS",
-    "PHYSICS_TERRAINS", "REGRESSION_RUNS", "REGRESSION_STORE", "REGRESSION_TOLERANCES",
-    "SLIP_ERROR_SCOPE",
+    "EXPORT_FORMATS", "KEEP_TRACES", "MARGIN_AXES", "MARGIN_CRITERION",
+    "PHYSICS_DEFAULT_TERRAINS", "PHYSICS_PLANTS", "PHYSICS_TERRAINS", "REGRESSION_RUNS",
+    "REGRESSION_STORE", "REGRESSION_TOLERANCES", "SLIP_ERROR_SCOPE",
     "BagOutput", "Executor", "ExportResult", "LogInput", "MarginsResult", "MonteCarlo",
     "PhysicsStudy", "Record", "ScoreResult", "SlipAnalysis", "SweepResult",
     "advise", "bench", "check_seed", "compare", "controller_names", "engine_notes",
