@@ -2,7 +2,7 @@
 
 One Python loop runs over time; every step advances all Monte Carlo runs with numpy.  Each
 standard normal of run ``i`` is a pure function of (seed, i, sample, channel)
-(:mod:`slipbench.closedloop.counter_rng`, Philox4x32-10), so a run's trace depends neither on
+(:mod:`slipbench.closedloop.engine.noise`, Philox4x32-10), so a run's trace depends neither on
 how many runs there are nor on the chunk, thread or engine that simulates it: the numpy loop
 draws them with :func:`run_noise`, the compiled kernel computes the same numbers in its loop.
 All controllers see the same noise for the same run (common random numbers), so differences
@@ -52,7 +52,6 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from slipbench._alloc import keep_temporaries_on_heap
 from slipbench.closedloop import trajectories
 from slipbench.closedloop.controllers.base import Controller
 from slipbench.closedloop.estimators import sensing
@@ -79,12 +78,12 @@ def run_noise(seed: int, runs: int, steps: int, first: int = 0) -> NDArray:
     """Standard normal draws per step, run and :data:`NOISE_COLUMNS`; shape (steps, runs, 7).
 
     The runs drawn are ``first .. first + runs - 1``; each number is
-    :func:`~slipbench.closedloop.counter_rng.normals` of (seed, run, sample, channel), so it
+    :func:`~slipbench.closedloop.engine.noise.normals` of (seed, run, sample, channel), so it
     depends neither on ``runs`` nor on which chunk draws it.  The result is a time-major
     *view* of run-major memory; large draws are split between two threads (numpy releases the
     GIL in its array operations).
     """
-    from slipbench.closedloop.counter_rng import normals
+    from slipbench.closedloop.engine.noise import normals
 
     channels = len(NOISE_COLUMNS)
     threads = min(2, os.cpu_count() or 1) if runs * steps >= 100_000 else 1
@@ -124,6 +123,8 @@ def simulate(
     keep: int | None = None,
     metric_spec: MetricSpec | None = None,
     first: int = 0,
+    engine: str | None = None,
+    job_steps: int | None = None,
 ) -> Traces:
     """Run ``runs`` closed loops of ``controller`` on ``scenario`` at once.
 
@@ -151,6 +152,15 @@ def simulate(
     first : int
         The index of the first run: the runs are ``first .. first + runs - 1`` of ``seed``
         (a chunk of a larger Monte Carlo), ignored when ``noise`` is given.
+    engine : {"compiled", "numpy"}, optional
+        The engine asked for (default: ``scenario.engine``, the config's
+        ``simulation.engine``); :func:`~slipbench.closedloop.engine.policy.resolve` decides
+        (the kernel only for a controller it can run, and as the first-run policy says);
+        ``Traces.engine`` says which ran.  The MuJoCo plant runs its own loop either way.
+    job_steps : int, optional
+        The robot-steps of the whole job this simulation is part of (runs x steps x
+        controllers of a compare), what the first-run policy decides by; default
+        ``runs`` x steps.
 
     Returns
     -------
@@ -190,16 +200,13 @@ def simulate(
     lo, hi = sc.slip_bounds
     bound = float(sc.slip_error_bound)
     ctrl_s = 0.0
-    law = _kernel_law(controller) if sc.engine == "compiled" else None
-    if law is not None and sc.estimator is not None:  # the kernel has no estimator (yet)
-        from slipbench.closedloop.engine_policy import estimator_note
+    from slipbench.closedloop.engine.policy import resolve
 
-        estimator_note(sensing.name_of(sc.estimator))
+    law = _kernel_law(controller)
+    estimator = None if sc.estimator is None else sensing.name_of(sc.estimator)
+    size = n * N if job_steps is None else int(job_steps)
+    if resolve(engine, sc.engine, law, size, estimator=estimator) == "numpy":
         law = None
-    if law is not None:  # the kernel can run it: unless it is not compiled yet (first run)
-        from slipbench.closedloop.engine_policy import choose
-
-        law = law if choose(n * N) == "compiled" else None
     if z is None and law is None:
         z = run_noise(seed, n, N, first)
     grips = sc.physics is not None and sc.physics.kind == "traction"
@@ -222,12 +229,11 @@ def simulate(
                 sc, law, controller, n, seed, first, z, slip_true, on_step, keep, metric_spec
             )
         except KernelCacheError as exc:  # a damaged kernel cache: numpy, for the whole process
-            from slipbench.closedloop.engine_policy import cache_unreadable
+            from slipbench.closedloop.engine.policy import cache_unreadable
 
             cache_unreadable(exc)
             if z is None:
                 z = run_noise(seed, n, N, first)
-    keep_temporaries_on_heap()  # the numpy loop's temporaries (the kernel makes none)
 
     pose = np.empty((N + 1, n, 3))
     e_true = np.empty((N + 1, n, 3))
@@ -377,12 +383,8 @@ def outside_range(slip: NDArray, lo: float, hi: float) -> NDArray:
 
 
 def _kernel_law(controller):
-    """The controller's :class:`~slipbench.closedloop.kernel_law.KernelLaw`, or None when the
-    compiled kernel cannot run it (no numba, no ``kernel_law()``, or it returns None)."""
-    import importlib.util
-
-    if importlib.util.find_spec("numba") is None:
-        return None
+    """The controller's :class:`~slipbench.closedloop.engine.laws.KernelLaw`, or None when the
+    compiled kernel cannot run it (no ``kernel_law()``, or it returns None)."""
     describe = getattr(controller, "kernel_law", None)
     return describe() if describe is not None else None
 
@@ -391,7 +393,7 @@ def _compiled(
     sc, law, controller, n, seed, first, z, slip_true, on_step, keep, metric_spec
 ) -> Traces:
     """The kernel's traces (noise from ``z``, or computed in the kernel when it is None)."""
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
 
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
     spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if metric_spec is None else metric_spec

@@ -78,7 +78,7 @@ class Law:
     (``slipbench.export.lawdata.LawData``), nor a simulator's controller
     (``slipbench.closedloop.controllers.base.Controller``, whose ``adaptive`` runs the same
     arithmetic, ``scheduled_command``), nor its kernel form
-    (``slipbench.closedloop.kernel_law.KernelLaw``).
+    (``slipbench.closedloop.engine.laws.KernelLaw``).
 
     Parameters
     ----------

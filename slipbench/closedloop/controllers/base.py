@@ -30,7 +30,7 @@ class Controller(Protocol):
     """A simulator's controller: a batched tracking law, ``controller(e, ref, slip_est) ->
     Command``, made by the registry's factory from a :class:`ControllerContext` (see
     :mod:`slipbench.closedloop.controllers`); its kernel form is ``kernel_law()``, a
-    :class:`~slipbench.closedloop.kernel_law.KernelLaw`."""
+    :class:`~slipbench.closedloop.engine.laws.KernelLaw`."""
 
     name: str
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from slipbench.closedloop import engine_policy
 from slipbench.closedloop import sensors as sn
 from slipbench.closedloop.controllers.canudas import Canudas
 from slipbench.closedloop.controllers.slip_compensated import SlipCompensated
+from slipbench.closedloop.engine import policy as engine_policy
 from slipbench.closedloop.estimators import ekf, interval, sensing
 from slipbench.closedloop.metrics import ESTIMATOR_METRICS, METRICS, per_run_metrics
 from slipbench.closedloop.simulate import simulate

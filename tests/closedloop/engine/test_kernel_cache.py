@@ -3,7 +3,7 @@
 A damaged cache (numba's load raises) runs the numpy reference engine with one warning line
 naming the directory; a directory that cannot be written disables the disk cache (never
 ``__pycache__`` beside the sources) and starts no background compile; a failed save keeps
-the compiled kernel in memory.  See slipbench.closedloop.engine_policy's module text.
+the compiled kernel in memory.  See slipbench.closedloop.engine.policy's module text.
 """
 
 from __future__ import annotations
@@ -24,14 +24,14 @@ import pytest
 
 import slipbench
 from slipbench import errors
-from slipbench.closedloop import engine_policy as ep
-from slipbench.closedloop import kernel, kernel_math
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.controllers.base import ControllerContext
+from slipbench.closedloop.engine import compiler, kernel
+from slipbench.closedloop.engine import policy as ep
 from slipbench.closedloop.simulate import simulate
 from slipbench.experiments.prepare import prepare
 
-from ..conftest import PAPER_YAML, ROOT, run_child, run_cli
+from ...conftest import PAPER_YAML, ROOT, run_child, run_cli
 
 PACKAGE = Path(slipbench.__file__).resolve().parent
 
@@ -194,12 +194,12 @@ def test_a_damaged_cache_on_disk_never_stops_compare(workdir, paper_gains, files
 
 _WHERE = """
 from numba.core.dispatcher import Dispatcher
-from slipbench.closedloop import kernel, kernel_math
-for mod in (kernel, kernel_math):
+from slipbench.closedloop.engine import compiler, kernel
+for mod in (kernel, compiler):
     for name, obj in vars(mod).items():
         if isinstance(obj, Dispatcher):
             cache = obj._cache
-            print(name, type(cache).__name__, getattr(cache, "cache_path", "-"))
+            print(name, getattr(cache, "usable", "-"), getattr(cache, "cache_path", "-"))
 print("cached", kernel.is_cached())
 """
 
@@ -209,8 +209,9 @@ def _in_tree() -> set[Path]:
 
 
 def test_an_unwritable_cache_directory_is_never_replaced_by_the_source_tree(tmp_path):
-    """numba's locator falls back to __pycache__ beside the sources when NUMBA_CACHE_DIR
-    cannot be written; the kernel's functions then have no disk cache at all."""
+    """numba's own locator falls back to __pycache__ beside the sources when NUMBA_CACHE_DIR
+    cannot be written; the kernel's functions (slipbench's locator, no fallback) then have no
+    disk cache at all."""
     blocked = tmp_path / "a-file"
     blocked.write_text("not a directory")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(blocked), "PYTHONPATH": str(ROOT)}
@@ -222,8 +223,9 @@ def test_an_unwritable_cache_directory_is_never_replaced_by_the_source_tree(tmp_
     assert rows[-1] == ["cached", "False"]
     caches = rows[:-1]
     assert len(caches) >= 10  # kernel, run_block, command, sin_cos, ...
-    for name, kind, path in caches:
-        assert kind == "NullCache", (name, kind, path)
+    for name, usable, path in caches:
+        assert usable == "False", (name, usable, path)
+        assert Path(path).is_relative_to(blocked), (name, path)
 
 
 def test_compare_with_an_unwritable_cache_runs_numpy_and_promises_no_compile(workdir, paper_gains):
@@ -253,15 +255,11 @@ def test_a_lock_that_cannot_be_created_starts_no_background_compile(notes, monke
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocked))
     monkeypatch.delenv(ep.ENV, raising=False)
     monkeypatch.setattr(kernel, "is_cached", lambda sig=None: False)
-    spawned, at_exit = [], []
+    spawned = []
     monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
-    import atexit
-
-    monkeypatch.setattr(atexit, "register", at_exit.append)
-    assert ep.choose(100) == "numpy"
-    assert ep.choose(100) == "numpy"
-    for fn in at_exit:
-        fn()
+    with ep.commands(notes.append):  # as a command runs it: a compile started when it is done
+        assert ep.choose(100) == "numpy"
+        assert ep.choose(100) == "numpy"
     assert spawned == []
     assert len(notes) == 1, notes
     assert notes[0].startswith(f"warning: the kernel cache directory {blocked} cannot be written")
@@ -271,7 +269,7 @@ def test_a_lock_that_cannot_be_created_starts_no_background_compile(notes, monke
 def test_an_empty_numba_cache_dir_keeps_the_lock_and_log_out_of_the_current_directory(
     notes, monkeypatch, tmp_path
 ):
-    # kernel_math read the variable when it was imported; the policy reads it again for the
+    # compiler read the variable when it was imported; the policy reads it again for the
     # lock and log: an empty value there is the default too, not Path("") (the cwd)
     cwd = tmp_path / "cwd"
     cwd.mkdir()
@@ -280,16 +278,12 @@ def test_an_empty_numba_cache_dir_keeps_the_lock_and_log_out_of_the_current_dire
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     monkeypatch.delenv(ep.ENV, raising=False)
     monkeypatch.setattr(kernel, "is_cached", lambda sig=None: False)
-    spawned, at_exit = [], []
+    spawned = []
     monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
-    import atexit
-
-    monkeypatch.setattr(atexit, "register", at_exit.append)
     want = tmp_path / "xdg" / "slipbench" / "numba"
     assert ep.cache_dir() == want
-    assert ep.choose(100) == "numpy"
-    for fn in at_exit:
-        fn()
+    with ep.commands(notes.append):
+        assert ep.choose(100) == "numpy"
     assert spawned == [want / ep.LOG_NAME]
     assert (want / ep.LOCK_NAME).is_file()
     assert list(cwd.iterdir()) == []
@@ -309,16 +303,14 @@ _INNER = None
 
 @pytest.fixture
 def tiny(monkeypatch, tmp_path):
-    """kernel_math.jit of _inner/_outer with numba's cache in ``tmp_path`` (fresh dispatchers
+    """compiler.jit of _inner/_outer with their cache in ``tmp_path`` (fresh dispatchers
     at each call of the returned function)."""
-    from numba.core import config
-
-    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(compiler, "CACHE_ROOT", str(tmp_path))
 
     def make():
-        inner = kernel_math.jit()(_inner)
+        inner = compiler.jit()(_inner)
         monkeypatch.setitem(globals(), "_INNER", inner)
-        return inner, kernel_math.jit()(_outer)
+        return inner, compiler.jit()(_outer)
 
     return make
 
@@ -357,7 +349,7 @@ def test_a_damaged_cache_of_a_called_function_is_a_cache_error_not_a_typing_erro
         nbi.unlink()  # the outer function compiles, loading the inner one
     _, outer = tiny()
     with pytest.raises(errors.KernelCacheError, match="cannot be read \\(EOFError") as info:
-        kernel_math.compile_guarded(outer, (types.float64,))
+        compiler.compile_guarded(outer, (types.float64,))
     assert info.value.path == str(path)
 
 
@@ -411,3 +403,41 @@ def test_compare_on_a_full_disk_runs_the_kernel_from_memory(workdir, paper_gains
     engines = json.loads((workdir / "o" / "metrics.json").read_text())["engine"]
     assert engines == {"canudas": "compiled"}
     assert list(cache.rglob("*.nbi")) == []
+
+
+def test_the_cache_key_follows_every_source_the_kernel_is_compiled_from(monkeypatch):
+    """numba's own key is the function's file alone: a kernel law edited in its controller's
+    module, or a law added (every kind code after it renumbered), would load a stale kernel."""
+    from slipbench.closedloop.controllers import canudas
+    from slipbench.closedloop.engine import laws, maths
+
+    before = compiler.stamp()
+    assert compiler.stamp() == before
+    for module in (canudas, maths, laws, kernel):
+        assert module.__file__ in compiler.sources(), module
+    real = compiler._file_hash
+
+    def edited(path):
+        return real(path) + (b"an edit" if path == canudas.__file__ else b"")
+
+    monkeypatch.setattr(compiler, "_file_hash", edited)
+    assert compiler.stamp() != before
+    monkeypatch.setattr(compiler, "_file_hash", real)
+    assert compiler.stamp() == before
+    monkeypatch.setitem(laws._LAWS, "aa_first", lambda law, V, m, b, r0, r1: None)
+    assert laws.kinds()["aa_first"] == 0  # every other law's code moved up by one
+    assert compiler.stamp() != before
+
+
+def test_the_engine_names_no_controller():
+    """The kernel dispatches by the registry: no controller's name in the generic layer."""
+    from slipbench.closedloop.controllers import registry
+    from slipbench.closedloop.engine import laws
+
+    engine = Path(kernel.__file__).parent
+    texts = {p.name: p.read_text().lower() for p in engine.glob("*.py")}
+    texts["simulate.py"] = (engine.parent / "simulate.py").read_text().lower()
+    names = {*registry.names(), *laws.kinds()}
+    for file, text in texts.items():
+        for name in names:
+            assert name not in text, (file, name)

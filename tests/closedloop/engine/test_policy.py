@@ -16,39 +16,36 @@ from pathlib import Path
 import pytest
 
 import slipbench
-from slipbench.closedloop import engine_policy as ep
 from slipbench.closedloop.controllers import make_controller
 from slipbench.closedloop.controllers.base import ControllerContext
+from slipbench.closedloop.engine import policy as ep
 from slipbench.closedloop.simulate import simulate
 from slipbench.errors import UsageError
 from slipbench.experiments.prepare import prepare
 
-from ..conftest import PAPER_YAML, ROOT, run_child
+from ...conftest import PAPER_YAML, ROOT, run_child
 
 
 @pytest.fixture
 def policy(monkeypatch, tmp_path):
-    """The policy with a fresh memory, its cache directory ``tmp_path``, what it says in
-    ``said``, and the background start recorded in ``spawned`` instead of run."""
-    import slipbench.closedloop.kernel_math  # noqa: F401 (numba reads its cache directory first)
+    """The policy as a command runs it (:func:`ep.commands`), with a fresh memory, its cache
+    directory ``tmp_path``, what it says in ``said``, and the background start recorded in
+    ``spawned`` instead of run; ``start()`` does what the end of the command does."""
+    import slipbench.closedloop.engine.compiler  # noqa: F401 (the kernel's cache directory first)
 
     ep._reset()
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the policy's lock and log only
     monkeypatch.delenv(ep.ENV, raising=False)
     said, spawned = [], []
-    ep.set_listener(said.append)
     monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
-    import atexit
-
-    at_exit = []  # what would run when the process exits, run here by start()
-    monkeypatch.setattr(atexit, "register", at_exit.append)
+    command = ep.commands(said.append)
+    command.__enter__()
 
     def start() -> None:
-        while at_exit:
-            at_exit.pop(0)()
+        ep.start_wanted()
 
     def cached(value: bool) -> None:
-        from slipbench.closedloop import kernel
+        from slipbench.closedloop.engine import kernel
 
         monkeypatch.setattr(kernel, "is_cached", lambda sig=None: value)
 
@@ -62,6 +59,7 @@ def policy(monkeypatch, tmp_path):
             "start": staticmethod(start),
         },
     )
+    command.__exit__(None, None, None)
     ep.set_listener(None)
     ep._reset()
 
@@ -92,13 +90,71 @@ def test_a_big_job_with_a_cold_cache_compiles_in_the_foreground_and_says_so(poli
     assert policy.said == ["compiling the simulation kernel (once, ~1-2 min) ..."]
 
 
-def test_the_job_size_decides_not_each_simulation(policy):
+def test_the_job_size_decides_not_each_simulation(policy, monkeypatch, paper_gains):
     policy.cached(False)
-    with ep.job(ep.SMALL_JOB * 2):
-        assert ep.choose(100) == "compiled"
+    law = object()  # a law the kernel can run
+    assert ep.resolve(None, "compiled", law, ep.SMALL_JOB * 2) == "compiled"
     ep._reset()
-    with ep.job(100):
-        assert ep.choose(ep.SMALL_JOB * 2) == "numpy"
+    assert ep.resolve(None, "compiled", law, 100) == "numpy"
+    # a compare hands every simulation (each controller, each chunk) the size of the whole job
+    from slipbench.experiments import compare
+    from slipbench.experiments.requests import MonteCarlo
+
+    sizes, real = [], compare.simulate
+
+    def spy(*args, job_steps=None, **kwargs):
+        sizes.append(job_steps)
+        return real(*args, engine="numpy", job_steps=job_steps, **kwargs)
+
+    monkeypatch.setattr(compare, "simulate", spy)
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas", "slip_compensated"])
+    compare.simulate_compare(prep, paper_gains, MonteCarlo(runs=3, seed=0))
+    assert sizes == [3 * prep.scenario.steps * 2] * 2
+
+
+def test_the_engine_is_an_argument_resolved_in_one_place(policy, paper_gains):
+    policy.cached(True)
+    cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 2.0})
+    prep = prepare(cfg, ["canudas"])
+    ctrl = make_controller(
+        "canudas", prep.controllers["canudas"], ControllerContext.from_gains(paper_gains)
+    )
+    compiled = dataclasses.replace(prep.scenario, engine="compiled")
+    numpy_sc = dataclasses.replace(prep.scenario, engine="numpy")
+    assert simulate(compiled, ctrl, 2, 0).engine == "compiled"  # None: the config's
+    assert simulate(numpy_sc, ctrl, 2, 0).engine == "numpy"
+    assert simulate(compiled, ctrl, 2, 0, engine="numpy").engine == "numpy"
+    assert simulate(numpy_sc, ctrl, 2, 0, engine="compiled").engine == "compiled"
+    with pytest.raises(UsageError, match="engine: expected one of compiled, numpy; found 'f'"):
+        simulate(compiled, ctrl, 2, 0, engine="f")
+    assert ep.resolve("compiled", "numpy", None, 100) == "numpy"  # a law the kernel cannot run
+    assert policy.spawned == []
+
+
+def test_outside_a_command_the_library_starts_no_background_compile(monkeypatch, tmp_path):
+    ep._reset()
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv(ep.ENV, raising=False)
+    said, spawned = [], []
+    ep.set_listener(said.append)
+    monkeypatch.setattr(ep, "_spawn", lambda fd, log: spawned.append(log))
+    from slipbench.closedloop.engine import kernel
+
+    monkeypatch.setattr(kernel, "is_cached", lambda sig=None: False)
+    try:
+        assert ep.choose(100) == "numpy"
+        assert ep.start_wanted() is None
+        assert spawned == []
+        assert not (tmp_path / ep.LOCK_NAME).exists()
+        assert said == [
+            "kernel not compiled yet: ran the numpy reference engine (same numbers to 1e-12); "
+            "a job of 10,000,000 robot-steps or more, SLIPBENCH_KERNEL=compile, or a slipbench "
+            "command compiles it"
+        ]
+    finally:
+        ep.set_listener(None)
+        ep._reset()
 
 
 def test_the_cache_state_is_decided_once_per_process(policy):
@@ -183,7 +239,7 @@ def test_simulate_runs_the_reference_loop_when_the_policy_says_numpy(policy, pap
 
 def test_the_example_arguments_have_every_scenarios_types(paper_gains):
     # the background compile uses the example; a command then finds exactly its specialisation
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
     from slipbench.closedloop.simulate import initial_pose, run_noise
 
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 1.0})
@@ -203,9 +259,10 @@ def test_the_example_arguments_have_every_scenarios_types(paper_gains):
 _CHECK = """
 import sys, time
 import slipbench.closedloop.simulate  # a command has imported it when it asks
-from slipbench.closedloop import kernel
-if sys.argv[1] == "stale":
-    kernel.kernel._cache._cache_file._source_stamp = (0.0, 0)  # as after an edit of kernel.py
+from slipbench.closedloop.engine import kernel
+if sys.argv[1] == "stale":  # a kernel law registered after the cache was written
+    from slipbench.closedloop.engine.laws import kernel_law
+    kernel_law("zz_added")(lambda law, V, m, b, r0, r1: None)
 t = time.perf_counter()
 cached = kernel.is_cached()
 print(cached, time.perf_counter() - t)
@@ -222,7 +279,7 @@ def _is_cached(cache: Path, how: str = "fresh") -> tuple[bool, float]:
 
 
 def test_the_cache_check_is_cheap_and_follows_numbas_index(tmp_path):
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
 
     # measured 0.13 s on a loaded 2-core machine (numba's first typeof of the arguments)
     assert _is_cached(tmp_path / "empty") == (False, pytest.approx(0.0, abs=0.5))
@@ -274,7 +331,7 @@ def test_a_first_compare_with_an_empty_cache_runs_numpy_and_says_so(workdir, pap
 def test_step_time_excludes_the_cache_check_on_the_first_run_path(policy, paper_gains, monkeypatch):
     # the check happens before the timed loop (the background start when the process exits):
     # a check that takes a second is not in controller_s (step_time_us) of the numpy run
-    from slipbench.closedloop import kernel
+    from slipbench.closedloop.engine import kernel
 
     def slow_check(sig=None):
         time.sleep(1.0)
@@ -299,12 +356,15 @@ def test_a_process_that_imported_numba_first_caches_where_the_cli_does(tmp_path,
     """numba reads NUMBA_CACHE_DIR once, at its first import: a program that imported numba
     before slipbench (pytest does, through the test modules) must still cache the kernel in
     slipbench's directory, not beside the sources, or every CLI process compiles it again.
-    An empty NUMBA_CACHE_DIR counts as unset."""
+    An empty NUMBA_CACHE_DIR counts as unset.  The library finds the directory without
+    setting the variable or numba's configuration."""
     code = (
         "import numba, os\n"
-        "from slipbench.closedloop import kernel\n"
+        "from numba.core import config\n"
+        "before = config.CACHE_DIR\n"
+        "from slipbench.closedloop.engine import kernel\n"
         "print(kernel.kernel._cache._cache_path)\n"
-        "print(os.environ['NUMBA_CACHE_DIR'])\n"
+        "print(os.environ.get('NUMBA_CACHE_DIR', '-') or '-', config.CACHE_DIR == before)\n"
     )
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     if value is not None:
@@ -316,6 +376,7 @@ def test_a_process_that_imported_numba_first_caches_where_the_cli_does(tmp_path,
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    path, cache_dir = proc.stdout.split()
-    assert cache_dir == str(tmp_path / "slipbench" / "numba")
-    assert Path(path).is_relative_to(cache_dir)
+    path, variable, same = proc.stdout.split()
+    assert Path(path).is_relative_to(tmp_path / "slipbench" / "numba")
+    assert variable == "-"
+    assert same == "True"
