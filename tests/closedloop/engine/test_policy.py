@@ -279,13 +279,13 @@ def _is_cached(cache: Path, how: str = "fresh") -> tuple[bool, float]:
 
 
 def test_the_cache_check_is_cheap_and_follows_numbas_index(tmp_path):
-    from slipbench.closedloop.engine import kernel
+    from slipbench.closedloop.engine import compiler, kernel
 
     # measured 0.13 s on a loaded 2-core machine (numba's first typeof of the arguments)
     assert _is_cached(tmp_path / "empty") == (False, pytest.approx(0.0, abs=0.5))
     kernel.ready(*kernel.example_arguments())  # compiled here, or loaded: in this cache now
     assert kernel.is_cached()
-    cache = Path(os.environ["NUMBA_CACHE_DIR"])
+    cache = Path(compiler.CACHE_ROOT)  # NUMBA_CACHE_DIR, or the user cache when unset
     cached, seconds = _is_cached(cache)  # a new process: read from the disk cache
     assert cached
     assert seconds < 0.5
