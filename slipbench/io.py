@@ -20,7 +20,7 @@ import signal
 import stat
 import tempfile
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,7 @@ __all__ = [
     "atomic_path",
     "check_output_file",
     "check_place",
+    "csv_cell",
     "deferred_sigint",
     "explain_os_error",
     "json_text",
@@ -90,6 +91,28 @@ def json_text(obj: Any, **options: Any) -> str:
     '{"a": null, "b": [null, 1.0]}'
     """
     return json.dumps(_finite_or_none(obj), allow_nan=False, **options)
+
+
+def csv_cell(v: Any, number: Callable[[float], str] = repr) -> str:
+    """One CSV cell, the one way slipbench's tables write one: None is empty, a bool is
+    ``true``/``false``, a float is ``number(v)`` (default :func:`repr`, the shortest round-trip
+    form, so equal floats give equal bytes), a list, tuple or dict is :func:`json_text`, anything
+    else ``str(v)``.
+
+    Examples
+    --------
+    >>> [csv_cell(v) for v in (None, True, 0.1, [1, 2], "x")]
+    ['', 'true', '0.1', '[1, 2]', 'x']
+    """
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return number(v)
+    if isinstance(v, list | tuple | dict):
+        return json_text(v)
+    return str(v)
 
 
 def require_file(path: Path, error: type[Exception], *, missing: str, kind: str) -> Path:

@@ -42,7 +42,7 @@ from slipbench.errors import (
 )
 from slipbench.experiments.parallel import map_tasks
 from slipbench.experiments.requests import Executor, MonteCarlo
-from slipbench.io import atomic_path, json_text, write_text
+from slipbench.io import atomic_path, csv_cell, json_text, write_text
 
 __all__ = [
     "TIMING_COLUMNS",
@@ -720,18 +720,6 @@ def run_sweep(
 # ----------------------------------------------------------------------------- table
 
 
-def _cell(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)  # shortest round-trip form: equal floats give equal bytes
-    if isinstance(v, list | tuple | dict):
-        return json_text(v)
-    return str(v)
-
-
 def rows_to_csv(
     axes: Sequence[Axis], points: Sequence[tuple], results: Sequence[SweepPoint]
 ) -> str:
@@ -747,7 +735,7 @@ def rows_to_csv(
     w.writerow([a.key for a in axes] + columns)
     for values, r in zip(points, results, strict=True):
         row = r.row()
-        w.writerow([_cell(v) for v in (*values, *(row.get(k) for k in columns))])
+        w.writerow([csv_cell(v) for v in (*values, *(row.get(k) for k in columns))])
     return buf.getvalue()
 
 

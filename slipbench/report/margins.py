@@ -12,10 +12,9 @@ import csv
 import io
 import math
 from pathlib import Path
-from typing import Any
 
 from slipbench.closedloop.traces import format_number as _num
-from slipbench.io import json_text
+from slipbench.io import csv_cell, json_text
 from slipbench.report.tables import md_text, plant_line
 
 __all__ = [
@@ -49,16 +48,6 @@ CSV_COLUMNS = (
 )
 
 
-def _cell(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return _num(v)
-    return str(v)
-
-
 def plant_of(result) -> str | None:
     """The :func:`~slipbench.report.tables.plant_line` of a margins result's physical plant
     (its ``prepared.scenario.physics``), None for the kinematic plant."""
@@ -75,7 +64,7 @@ def margins_csv(result) -> str:
     extra = {"criterion": result.criterion.text, "runs": result.runs, "seed": result.seed}
     for m in result.margins:
         row = {**m.row(), **extra}
-        w.writerow([_cell(row[c]) for c in CSV_COLUMNS])
+        w.writerow([csv_cell(row[c], _num) for c in CSV_COLUMNS])
     return buf.getvalue()
 
 
