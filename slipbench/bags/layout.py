@@ -26,6 +26,7 @@ __all__ = [
     "NS_PER_S",
     "ODOMETRY",
     "PATH",
+    "PHYSICS_RUN_TOPICS",
     "POSE_COV",
     "POSE_DOUBLES",
     "POSE_STAMPED",
@@ -90,6 +91,9 @@ FIXED_FRAME = "odom"
 WHEEL_JOINTS = ("right_wheel", "left_wheel")
 #: The topics of one run of one controller, under :func:`run_prefix`.
 RUN_TOPICS = ("odom", "wheel_cmd", "slip_estimate", "slip", "error")
+#: The topics a physical plant's run (``simulation.plant: traction | mujoco``) has after
+#: :data:`RUN_TOPICS`, under the same prefix; a kinematic plant's bag has none of them.
+PHYSICS_RUN_TOPICS = ("lateral_skid",)
 #: The topics of the reference, of the transforms and of the provenance.
 REFERENCE_ODOM, REFERENCE_PATH = "/reference/odom", "/reference/path"
 TF_TOPIC, METADATA_TOPIC = "/tf", "/metadata"
@@ -101,10 +105,15 @@ def run_prefix(controller: str, run: int) -> str:
     return f"/{controller}" if run == 0 else f"/{controller}/run{run}"
 
 
-def topic_table(wheel_radius: float | None = None) -> list[dict[str, str]]:
+def topic_table(wheel_radius: float | None = None, physics: bool = False) -> list[dict[str, str]]:
     """The topics of a bag as rows ``topic``, ``type``, ``content`` (``{controller}`` stands
     for each controller; a run ``k >= 1`` has the same five topics under
-    ``/{controller}/run{k}/``)."""
+    ``/{controller}/run{k}/``, six with ``physics``).
+
+    ``physics``: the bag of a physical plant (``simulation.plant: traction | mujoco``), whose
+    ``slip`` is the measured slip and which has the ``lateral_skid`` topic
+    (:data:`PHYSICS_RUN_TOPICS`); without it the table is the kinematic plant's, as it always
+    was."""
     if wheel_radius is None:
         cmd = (VECTOR3_STAMPED, "commanded wheel rim speeds x = v_r_cmd, y = v_l_cmd [m/s], z = 0")
     else:
@@ -113,6 +122,21 @@ def topic_table(wheel_radius: float | None = None) -> list[dict[str, str]]:
             f"commanded wheel speeds, velocity [rad/s] of joints {', '.join(WHEEL_JOINTS)} "
             f"(rim speed / robot.wheel_radius {wheel_radius:g} m)",
         )
+    slip = "true slip x = i_r, y = i_l [-]"
+    physical = []
+    if physics:
+        slip = (
+            "true slip x = i_r, y = i_l [-], measured by the physical plant: each wheel's "
+            "contact longitudinal ground speed over its rim speed, over the sample"
+        )
+        physical = [
+            (
+                "/{controller}/lateral_skid",
+                VECTOR3_STAMPED,
+                "the physical plant's sideways skid speed x = |v_y| [m/s] of the axle's centre "
+                "along the body's y axis, mean over the sample (y = z = 0)",
+            )
+        ]
     rows = [
         (
             "/{controller}/odom",
@@ -124,12 +148,13 @@ def topic_table(wheel_radius: float | None = None) -> list[dict[str, str]]:
         ),
         ("/{controller}/wheel_cmd", *cmd),
         ("/{controller}/slip_estimate", VECTOR3_STAMPED, "x = i_r_est, y = i_l_est [-]"),
-        ("/{controller}/slip", VECTOR3_STAMPED, "true slip x = i_r, y = i_l [-]"),
+        ("/{controller}/slip", VECTOR3_STAMPED, slip),
         (
             "/{controller}/error",
             VECTOR3_STAMPED,
             "true tracking error (6) x = e_x, y = e_y [m], z = e_theta [rad], robot frame",
         ),
+        *physical,
         (
             REFERENCE_ODOM,
             ODOMETRY,

@@ -23,7 +23,8 @@ What each topic may carry (the role it serves):
 - ``geometry_msgs/msg/Twist``, ``geometry_msgs/msg/TwistStamped``: commands (v, omega ->
   v_r, v_l by the inverse kinematics with ``robot.wheel_base``);
 - ``geometry_msgs/msg/Vector3Stamped``: commands (x = v_r, y = v_l [m/s], slipbench's own),
-  true slips and slip estimates (x right, y left).
+  true slips and slip estimates (x right, y left), a physical plant's sideways skid speed
+  (x [m/s], ``sim --bag``'s ``lateral_skid``).
 
 The heading is ``atan2(2 (w z + x y), 1 - 2 (y^2 + z^2))`` of the orientation quaternion
 normalised, unwrapped along the topic (continuous, as the simulator's).  Quaternions are
@@ -118,6 +119,7 @@ LOG_ROLES = {
     "cmd": CMD_TYPES,
     "slip": (VECTOR3_STAMPED,),
     "slip_estimate": (VECTOR3_STAMPED,),
+    "lateral_skid": (VECTOR3_STAMPED,),
 }
 _SHOWN_TOPICS = 12
 #: An orientation quaternion whose norm is within this of 1 is normalised (with a note, as tf2
@@ -989,6 +991,7 @@ class LogTopics:
     cmd: str | None = None
     slip: str | None = None
     slip_estimate: str | None = None
+    lateral_skid: str | None = None
 
     @classmethod
     def of(cls, topics: Mapping[str, str | None] | None) -> LogTopics:
@@ -1008,6 +1011,7 @@ _OPTIONS = {
     "cmd": "--cmd-topic",
     "slip": "--slip-topic",
     "slip_estimate": "--slip-estimate-topic",
+    "lateral_skid": "--lateral-skid-topic",
 }
 
 
@@ -1038,7 +1042,8 @@ def log_table(
 ) -> Table:
     """A bag log as a table in the ``trace.csv`` layout (``t,x,y,theta,x_ref,y_ref,theta_ref``
     and, when the topics give them, ``v_r,v_l`` (the pose topic's Odometry twist),
-    ``v_r_cmd,v_l_cmd``, ``i_r,i_l``, ``i_r_est,i_l_est``), one row per pose message.
+    ``v_r_cmd,v_l_cmd``, ``i_r,i_l``, ``i_r_est,i_l_est``, ``lateral_skid``), one row per
+    pose message.
 
     Parameters
     ----------
@@ -1059,7 +1064,8 @@ def log_table(
     The other topics are put on the pose topic's times: the samples themselves when their
     times are the same; a reference pose interpolated linearly (pose samples outside the
     reference's time are dropped, which a note says); commands and slips held (the last
-    message at or before each pose; none before the first: n/a for that sample).
+    message at or before each pose; none before the first: n/a for that sample), a physical
+    plant's sideways skid (``lateral_skid``, x of a Vector3Stamped [m/s]) too.
     """
     bag = open_bag(path)
     roles = {
@@ -1068,6 +1074,7 @@ def log_table(
         "cmd": topics.cmd,
         "slip": topics.slip,
         "slip_estimate": topics.slip_estimate,
+        "lateral_skid": topics.lateral_skid,
     }
     if roles["cmd"] is None and "/cmd_vel" in bag.topics:
         roles["cmd"] = "/cmd_vel"
@@ -1143,13 +1150,19 @@ def log_table(
         cmd, more = _commands(bag.series(roles["cmd"]), grid, wheel_base, wheel_radius)
         columns["v_r_cmd"], columns["v_l_cmd"] = cmd[:, 0], cmd[:, 1]
         notes += more
-    for role, names in (("slip", ("i_r", "i_l")), ("slip_estimate", ("i_r_est", "i_l_est"))):
+    held = (
+        ("slip", ("x", "y"), ("i_r", "i_l")),
+        ("slip_estimate", ("x", "y"), ("i_r_est", "i_l_est")),
+        ("lateral_skid", ("x",), ("lateral_skid",)),
+    )
+    for role, fields, names in held:
         if role in roles:
             s = bag.series(roles[role])
             _check_times(s)
             notes += _time_note(s)
-            pair = _on_grid(s, ("x", "y"), grid, hold=True)
-            columns[names[0]], columns[names[1]] = pair[:, 0], pair[:, 1]
+            values = _on_grid(s, fields, grid, hold=True)
+            for i, name in enumerate(names):
+                columns[name] = values[:, i]
     for c in columns.values():
         c.setflags(write=False)
     return Table(pose.source, columns, pose.index[keep], row_name="message", notes=notes)

@@ -9,7 +9,10 @@ layout):
 - per controller, run 0 on ``/<controller>/...`` and every further run ``k`` on
   ``/<controller>/run<k>/...``: ``odom`` (true pose, twist of the applied wheel speeds),
   ``wheel_cmd`` (the commanded wheel speeds), ``slip_estimate``, ``slip`` (the true slip) and
-  ``error`` (the true error (6));
+  ``error`` (the true error (6)); a physical plant's run (``simulation.plant: traction |
+  mujoco``, whose ``slip`` is measured) also ``lateral_skid`` (its sideways skid speed [m/s],
+  Vector3Stamped x), and its ``/metadata`` says so (``physics_topics``); a kinematic plant's
+  bag is as it was before that topic existed;
 - ``/reference/odom`` and one ``/reference/path``; ``/tf`` (run 0: ``odom`` to each robot's
   ``base_link``); one ``/metadata`` (JSON, also in ``metadata.yaml``'s ``custom_data``).
 
@@ -49,6 +52,7 @@ from slipbench.bags.layout import (
     NS_PER_S,
     ODOMETRY,
     PATH,
+    PHYSICS_RUN_TOPICS,
     REFERENCE_ODOM,
     REFERENCE_PATH,
     RUN_TOPICS,
@@ -408,7 +412,8 @@ def _run_streams(
     wheel_radius: float | None,
 ) -> list[_Stream]:
     """The five topics of one run of one controller, under ``prefix`` (its body frame is
-    ``<prefix>/base_link`` without the leading slash)."""
+    ``<prefix>/base_link`` without the leading slash), and a physical plant's
+    :data:`~slipbench.bags.layout.PHYSICS_RUN_TOPICS` (``tr.lateral_skid`` set)."""
     child = f"{prefix[1:]}/base_link"
     xy = m.vector3(child, 2)
 
@@ -433,9 +438,14 @@ def _run_streams(
         (VECTOR3_STAMPED, xy, lambda lo, hi: _rows(tr.slip[:, run], lo, hi)),
         (VECTOR3_STAMPED, m.vector3(child, 3), lambda lo, hi: tr.e_true[lo:hi, run]),
     ]
+    names = RUN_TOPICS
+    if tr.lateral_skid is not None:  # a physical plant: its measured sideways skid
+        names = (*RUN_TOPICS, *PHYSICS_RUN_TOPICS)
+        skid = tr.lateral_skid[:, run, None]
+        per_topic.append((VECTOR3_STAMPED, m.vector3(child, 1), lambda lo, hi: _rows(skid, lo, hi)))
     return [
         _every(f"{prefix}/{name}", msgtype, layout, ns, values)
-        for name, (msgtype, layout, values) in zip(RUN_TOPICS, per_topic, strict=True)
+        for name, (msgtype, layout, values) in zip(names, per_topic, strict=True)
     ]
 
 
@@ -614,6 +624,12 @@ def write_bag(
     -------
     dict
         The metadata written (``/metadata`` and ``custom_data``).
+
+    Notes
+    -----
+    Traces of a physical plant (``lateral_skid`` set) add the topic ``lateral_skid`` per run
+    (:data:`~slipbench.bags.layout.PHYSICS_RUN_TOPICS`): x = the sideways skid speed [m/s] of
+    the sample (NaN at sample N, as every per-step value), y = z = 0.
     """
     if storage not in STORAGES:
         msg = f"bag storage {storage!r}: expected one of {', '.join(STORAGES)}"
@@ -624,6 +640,7 @@ def write_bag(
     first = next(iter(traces.values()))
     n_runs = _runs_of(traces, runs)
     ns = stamps_ns(first.t)
+    physics = any(tr.lateral_skid is not None for tr in traces.values())
     m = _Messages(typestore())
     meta = {
         "format": FORMAT,
@@ -643,8 +660,13 @@ def write_bag(
             "unit": "m/s" if wheel_radius is None else "rad/s",
         },
         "fixed_frame": FIXED_FRAME,
-        "topics": topic_table(wheel_radius),
+        "topics": topic_table(wheel_radius, physics),
     }
+    if physics:  # only then: a kinematic plant's metadata is as it always was
+        meta["physics_topics"] = {
+            "lateral_skid": "m/s, Vector3Stamped x (y = z = 0)",
+            "slip": "measured by the physical plant, not given",
+        }
     text = json_text(meta)
 
     with staged_directory(Path(path), replace=replace) as stage:  # an unwritable place fails here

@@ -12,7 +12,7 @@ from slipbench.cli.common import DEFAULT_CONFIG, SetOpt, echo
 from slipbench.errors import UsageError
 from slipbench.io import json_text
 
-_ROLES = ("pose", "reference", "cmd", "slip", "slip_estimate")
+_ROLES = ("pose", "reference", "cmd", "slip", "slip_estimate", "lateral_skid")
 
 
 def log_topic_map(items: list[str] | None) -> dict[str, str]:
@@ -84,6 +84,12 @@ def score(
     slip_estimate_topic: _topic(
         "--slip-estimate-topic", "Bag: the slip estimates (Vector3Stamped x right, y left)."
     ) = None,
+    lateral_skid_topic: _topic(
+        "--lateral-skid-topic",
+        "Bag: a physical plant's sideways skid speed (Vector3Stamped x [m/s], sim --bag's "
+        "/<controller>/lateral_skid): adds slip_outside_range_fraction (with --slip-topic, "
+        "against design.slip) and lateral_skid_max.",
+    ) = None,
     set_: SetOpt = None,
 ) -> None:
     """Score a recorded run with the metrics of compare (errors in m and rad).
@@ -100,6 +106,7 @@ def score(
         "cmd": cmd_topic,
         "slip": slip_topic,
         "slip_estimate": slip_estimate_topic,
+        "lateral_skid": lateral_skid_topic,
     }
     result = api.score(log, cfg, gains, label=label, topics=topics)  # a bad log: before a solve
     for warning in result.warnings:

@@ -6,7 +6,10 @@ reference topic is given.
 
 The log needs ``t,x,y,theta,x_ref,y_ref,theta_ref`` (true or best-estimate pose and the
 reference, one row per sample, the last row the final pose); the wheel, input and slip
-(``i_r, i_l, i_r_est, i_l_est``: ``slip_error_max``) columns are optional.  The true error is
+(``i_r, i_l, i_r_est, i_l_est``: ``slip_error_max``) columns are optional; a physical plant's
+``lateral_skid`` column (its ``trace.csv``, a bag's ``lateral_skid`` topic) adds the physics
+metrics ``slip_outside_range_fraction`` (of ``i_r, i_l`` against ``design.slip``) and
+``lateral_skid_max``.  The true error is
 recomputed from the poses by (6), so a ``trace.csv`` written by ``slipbench sim`` scores exactly
 as ``compare`` scored that run.  A metric whose columns are missing, or that a log cannot tell
 (``slip_clip_fraction``: the log holds the estimate after clipping; ``step_time_us``), is *not
@@ -17,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +28,7 @@ from numpy.typing import NDArray
 from slipbench.closedloop.metrics import (
     ESTIMATOR_METRICS,
     METRICS,
+    PHYSICS_METRICS,
     Summary,
     metrics_from_sums,
     trace_sums,
@@ -34,6 +38,7 @@ from slipbench.closedloop.traces import (
     ESTIMATOR_TRACE_COLUMNS,
     LOG_COLUMNS,
     LOG_PAIRS,
+    PHYSICS_TRACE_COLUMNS,
     MetricSpec,
     Traces,
     divergence_sample,
@@ -70,6 +75,11 @@ NEEDS: dict[str, tuple[str, ...] | None] = {
 BOUND_COLUMNS = tuple(ESTIMATOR_TRACE_COLUMNS)
 for _name in ESTIMATOR_METRICS:
     NEEDS[_name] = ("i_r", "i_l", "i_r_est", "i_l_est", *BOUND_COLUMNS)
+#: The column of a physical plant's sideways skid (its ``trace.csv``; a bag's
+#: ``lateral_skid`` topic): with it, the log also scores :data:`PHYSICS_METRICS`.
+SKID_COLUMNS = tuple(PHYSICS_TRACE_COLUMNS)
+NEEDS["slip_outside_range_fraction"] = ("i_r", "i_l", *SKID_COLUMNS)
+NEEDS["lateral_skid_max"] = SKID_COLUMNS
 
 
 #: A log's median time step may differ from the config's sample_time by this share (relative)
@@ -166,10 +176,15 @@ def _pair(table: Table, names: tuple[str, str], n: int) -> NDArray:
     return np.full((n, 1, 2), np.nan)
 
 
-def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
+def score_log(
+    table: Table, spec: MetricSpec, slip_range: tuple[float, float] | None = None
+) -> dict[str, float | None]:
     """Every metric of :data:`METRICS` for the logged run; None where not available.  A log
     with a slip estimator's bound (:data:`BOUND_COLUMNS`) also has
-    :data:`~slipbench.closedloop.metrics.ESTIMATOR_METRICS` (against ``spec.slip_tolerance``).
+    :data:`~slipbench.closedloop.metrics.ESTIMATOR_METRICS` (against ``spec.slip_tolerance``);
+    a physical plant's log (its ``lateral_skid`` column, :data:`SKID_COLUMNS`) also has
+    :data:`~slipbench.closedloop.metrics.PHYSICS_METRICS` (``slip_outside_range_fraction``
+    against ``slip_range`` and with the slips ``i_r, i_l``: n/a without them).
 
     Parameters
     ----------
@@ -178,6 +193,9 @@ def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
     spec : MetricSpec
         P, the state box, v^M and the divergence limit (the log is cut at the sample a
         simulated run would have been stopped); the time steps are the log's own.
+    slip_range : (float, float), optional
+        ``design.slip`` ``[i^m, i^M]`` [-]: the range the measured slips of a physical plant's
+        log are counted outside of (as the simulation counts them; None: n/a).
     """
     check_finite(table, LOG_COLUMNS)
     c = table.columns
@@ -209,8 +227,15 @@ def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
         seed=0,
         slip_bound=_pair(table, BOUND_COLUMNS, N) if table.has(*BOUND_COLUMNS) else None,
     )
+    physical = table.has(*SKID_COLUMNS)
+    if physical:
+        tr = replace(
+            tr,
+            lateral_skid=np.array(c["lateral_skid"][:N], dtype=float)[:, None],
+            slip_outside=np.zeros(1, dtype=np.int64),  # counted below, over the finite slips
+        )
     after = np.arange(N) >= diverged_at  # inputs after the stop do not count either
-    for arr in (tr.u, tr.cmd, tr.wheels, tr.slip_est, tr.slip_bound):
+    for arr in (tr.u, tr.cmd, tr.wheels, tr.slip_est, tr.slip_bound, tr.lateral_skid):
         if arr is not None:
             arr[after] = np.nan
     sums = trace_sums(tr, spec)
@@ -220,13 +245,35 @@ def score_log(table: Table, spec: MetricSpec) -> dict[str, float | None]:
     # iae with the log's own steps (equal to T * sum when the rate is uniform)
     ey = np.abs(e[:-1, 1])
     values["iae_e_y"] = np.array([np.nansum(ey * dt)])
+    if physical:
+        values["slip_outside_range_fraction"] = _outside_fraction(tr.slip[:, 0], after, slip_range)
     out: dict[str, float | None] = {}
-    names = (*METRICS, *(ESTIMATOR_METRICS if tr.slip_bound is not None else ()))
+    names = (
+        *METRICS,
+        *(PHYSICS_METRICS if physical else ()),
+        *(ESTIMATOR_METRICS if tr.slip_bound is not None else ()),
+    )
     for name in names:
         needs = NEEDS.get(name, ())
         available = needs is not None and table.has(*needs)
+        if name == "slip_outside_range_fraction":
+            available = available and slip_range is not None
         out[name] = float(values[name][0]) if available else None
     return out
+
+
+def _outside_fraction(
+    slip: NDArray, after: NDArray, slip_range: tuple[float, float] | None
+) -> NDArray:
+    """The share of the (step, wheel) slips (N, 2) up to the stop (``after``: the steps
+    after it) outside ``slip_range``, over the steps with both slips finite, as the simulation
+    counts a physical plant's (its steps with a finite command); (1,), NaN without a range."""
+    if slip_range is None:
+        return np.array([np.nan])
+    lo, hi = slip_range
+    live = ~after & np.isfinite(slip).all(axis=-1)
+    outside = ((slip < lo) | (slip > hi))[live].sum()
+    return np.array([outside / (2 * max(int(live.sum()), 1))])
 
 
 def summaries_of(values: dict[str, float | None]) -> dict[str, Summary]:
@@ -240,15 +287,16 @@ def summaries_of(values: dict[str, float | None]) -> dict[str, Summary]:
 
 
 def score_prepared(prep, gains, table: Table) -> dict[str, float | None]:
-    """:func:`score_log` with the state box, v^M and divergence limit of a prepared experiment
-    and the ellipsoid of its certified ``gains``."""
+    """:func:`score_log` with the state box, v^M, divergence limit and slip range
+    (``design.slip``) of a prepared experiment and the ellipsoid of its certified ``gains``."""
     spec, limit = prep.spec, prep.config.simulation.divergence_limit
     bound = table.has(*BOUND_COLUMNS)  # an estimator's bound, held to the design's delta*
     tolerance = float(gains.slip_error_tolerated) if bound else math.inf
     metric = MetricSpec.of(
         gains.P, spec.error_max, spec.max_wheel_speed, spec.sample_time, limit, tolerance
     )
-    return score_log(table, metric)
+    lo, hi = (float(v) for v in prep.config.design.slip)
+    return score_log(table, metric, (lo, hi))
 
 
 def scored_log(prep, gains, table: Table) -> tuple[dict[str, float | None], tuple[str, ...]]:
@@ -328,6 +376,7 @@ class ScoreResult:
             "mu": self.mu,
             "units": {
                 **{k: u for k, (u, _) in METRICS.items()},
+                **{k: u for k, (u, _) in PHYSICS_METRICS.items() if k in self.values},
                 **{k: u for k, (u, _) in ESTIMATOR_METRICS.items() if k in self.values},
             },
             "metrics": {
