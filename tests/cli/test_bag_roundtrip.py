@@ -90,3 +90,91 @@ def test_a_sim_bag_read_as_a_reference_gives_the_csv_paths_numbers(simulated, wo
                 name,
                 metric,
             )
+
+
+#: A physical plant that slips and skids: the traction plant on a low-friction floor.
+TRACTION = ["--set", "simulation.plant=traction", "--set", "simulation.terrain.friction=0.2"]
+TRACTION += ["--set", "trajectory.duration=10"]
+SKID = ["--pose-topic", "/adaptive/odom", "--slip-topic", "/adaptive/slip"]
+SKID += ["--lateral-skid-topic", "/adaptive/lateral_skid"]
+
+
+@pytest.fixture(scope="module")
+def traction_run(tmp_path_factory):
+    """``sim --bag`` of adaptive on the traction plant (and the paper design's artefact),
+    simulated once per module: ``artifacts/`` and ``out/tr/`` of a working directory."""
+    import os
+    import shutil
+
+    from ..conftest import ROOT
+
+    root = tmp_path_factory.mktemp("traction")
+    shutil.copytree(ROOT / "configs", root / "configs")
+    here = os.getcwd()
+    os.chdir(root)
+    try:
+        from slipbench.cli import main
+
+        args = ["sim", "--controller", "adaptive", "--out", "out/tr", "--no-plots"]
+        assert main([*args, "--bag", "out/tr/run.mcap", *TRACTION]) == 0
+    finally:
+        os.chdir(here)
+    return root
+
+
+@pytest.fixture
+def traction(workdir, traction_run):
+    """The working directory with :func:`traction_run`'s artefact and run."""
+    import shutil
+
+    for name in ("artifacts", "out"):
+        shutil.copytree(traction_run / name, workdir / name)
+    return workdir / "out" / "tr"
+
+
+def test_a_physical_plants_bag_scores_its_physics_metrics_as_sim_did(traction, capsys):
+    from slipbench.closedloop.metrics import PHYSICS_METRICS
+
+    d = traction
+    want = _metrics(d / "metrics.csv")
+    assert want["slip_outside_range_fraction"] > 0.5  # it slips and skids: a real check
+    assert want["lateral_skid_max"] > 0.1
+    scored = {}
+    for name, argv in {"bag": [d / "run", *SKID], "csv": [d / "trace.csv"]}.items():
+        rc, out, err = run_cli(capsys, "score", *argv, *TRACTION, "--json")
+        assert rc == 0, err
+        scored[name] = json.loads(out)
+    for name, body in scored.items():
+        assert body["units"]["lateral_skid_max"] == "m/s"
+        for metric in PHYSICS_METRICS:
+            got = body["metrics"][metric]
+            assert got == pytest.approx(want[metric], rel=1e-9, abs=1e-12), (name, metric)
+    # without the skid topic the bag is scored as a kinematic plant's: no physics metrics
+    rc, out, err = run_cli(capsys, "score", d / "run", *SKID[:4], *TRACTION, "--json")
+    assert rc == 0, err
+    assert not set(PHYSICS_METRICS) & set(json.loads(out)["metrics"])
+    # the skid without the slips: the largest skid, but no share of slips outside the range
+    rc, out, err = run_cli(capsys, "score", d / "run", *SKID[:2], *SKID[4:], *TRACTION, "--json")
+    assert rc == 0, err
+    metrics = json.loads(out)["metrics"]
+    assert metrics["slip_outside_range_fraction"] is None
+    assert metrics["lateral_skid_max"] == pytest.approx(want["lateral_skid_max"], rel=1e-9)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize(
+    ("topic", "needle"),
+    [
+        ("/adaptive/skid", "no topic '/adaptive/skid' (--lateral-skid-topic); the bag has:"),
+        (
+            "/adaptive/odom",
+            "topic /adaptive/odom is nav_msgs/msg/Odometry, which cannot serve as the log's "
+            "lateral_skid (--lateral-skid-topic): expected geometry_msgs/msg/Vector3Stamped",
+        ),
+    ],
+)
+def test_a_bad_lateral_skid_topic_is_one_line(traction, workdir, capsys, topic, needle):
+    from .test_reliability import _check
+
+    argv = ["score", "out/tr/run", *SKID[:4], "--lateral-skid-topic", topic, *TRACTION]
+    _check(workdir, capsys, argv, 2, needle)
