@@ -20,6 +20,7 @@ __all__ = [
     "CUSTOM_DATA",
     "FIXED_FRAME",
     "FORMAT",
+    "IMU",
     "JOINT_STATE",
     "METADATA_FILE",
     "METADATA_TOPIC",
@@ -56,6 +57,7 @@ POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 POSE_COV = "geometry_msgs/msg/PoseWithCovarianceStamped"
 PATH = "nav_msgs/msg/Path"
 JOINT_STATE = "sensor_msgs/msg/JointState"
+IMU = "sensor_msgs/msg/Imu"
 TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"

@@ -22,6 +22,11 @@ What each topic may carry (the role it serves):
   of the joints [right, left] (by name, default the first two);
 - ``geometry_msgs/msg/Twist``, ``geometry_msgs/msg/TwistStamped``: commands (v, omega ->
   v_r, v_l by the inverse kinematics with ``robot.wheel_base``);
+- raw sensor topics, the inputs of a slip estimator (:func:`log_table`'s ``estimate``): a
+  ``sensor_msgs/msg/JointState``'s wheel speeds (velocity x ``robot.wheel_radius``), a
+  ``sensor_msgs/msg/Imu``'s yaw rate (``angular_velocity.z`` [rad/s]) and a forward ground
+  speed, ``twist(.twist).linear.x`` [m/s] of a ``nav_msgs/msg/Odometry`` or a
+  ``geometry_msgs/msg/TwistStamped`` (odometry or GNSS);
 - ``geometry_msgs/msg/Vector3Stamped``: commands (x = v_r, y = v_l [m/s], slipbench's own),
   true slips and slip estimates (x right, y left), a physical plant's sideways skid speed
   (x [m/s], ``sim --bag``'s ``lateral_skid``).
@@ -66,13 +71,14 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.bags.layout import (
     CDR_HEADER,
+    IMU,
     JOINT_STATE,
     METADATA_FILE,
     ODOMETRY,
@@ -92,10 +98,14 @@ from slipbench.closedloop.recorded import MAX_COORDINATE, MIN_ROWS, Table, max_r
 from slipbench.design.model import wheels_from_v_omega
 from slipbench.errors import ConfigError, SlipbenchError, UsageError
 
+if TYPE_CHECKING:
+    from slipbench.closedloop.estimators.replay import SensorSamples
+
 __all__ = [
     "CMD_TYPES",
     "LOG_ROLES",
     "POSE_TYPES",
+    "SENSOR_ROLES",
     "Bag",
     "LogTopics",
     "is_bag",
@@ -121,6 +131,14 @@ LOG_ROLES = {
     "slip_estimate": (VECTOR3_STAMPED,),
     "lateral_skid": (VECTOR3_STAMPED,),
 }
+#: The roles of a log's raw sensor topics (what a slip estimator reads) -> the types each
+#: accepts; they are roles of :data:`LOG_ROLES` too.
+SENSOR_ROLES = {
+    "joint_state": (JOINT_STATE,),
+    "imu": (IMU,),
+    "speed": (ODOMETRY, TWIST_STAMPED),
+}
+LOG_ROLES.update(SENSOR_ROLES)
 _SHOWN_TOPICS = 12
 #: An orientation quaternion whose norm is within this of 1 is normalised (with a note, as tf2
 #: normalises and warns); a zero, non-finite or farther one is refused.
@@ -347,6 +365,8 @@ def _decode(msgtype: str, msg) -> tuple[int | None, tuple]:
     if msgtype == VECTOR3_STAMPED:
         v = msg.vector
         return _stamp_ns(msg.header), (float(v.x), float(v.y), float(v.z))
+    if msgtype == IMU:
+        return _stamp_ns(msg.header), (float(msg.angular_velocity.z),)
     if msgtype == JOINT_STATE:
         velocity = np.asarray(msg.velocity, dtype=float).copy()
         return _stamp_ns(msg.header), (tuple(str(n) for n in msg.name), velocity)
@@ -362,6 +382,7 @@ _FIELDS = {
     TWIST: ("v", "omega"),
     TWIST_STAMPED: ("v", "omega"),
     VECTOR3_STAMPED: ("x", "y", "z"),
+    IMU: ("omega",),
 }
 _DECODED = (*_FIELDS, PATH, JOINT_STATE)
 
@@ -992,6 +1013,9 @@ class LogTopics:
     slip: str | None = None
     slip_estimate: str | None = None
     lateral_skid: str | None = None
+    joint_state: str | None = None
+    imu: str | None = None
+    speed: str | None = None
 
     @classmethod
     def of(cls, topics: Mapping[str, str | None] | None) -> LogTopics:
@@ -1012,6 +1036,9 @@ _OPTIONS = {
     "slip": "--slip-topic",
     "slip_estimate": "--slip-estimate-topic",
     "lateral_skid": "--lateral-skid-topic",
+    "joint_state": "--joint-state-topic",
+    "imu": "--imu-topic",
+    "speed": "--speed-topic",
 }
 
 
@@ -1039,6 +1066,7 @@ def log_table(
     wheel_base: float,
     wheel_radius: float | None = None,
     reference: Callable[[NDArray], NDArray] | None = None,
+    estimate: Callable[[SensorSamples, NDArray], Mapping[str, NDArray]] | None = None,
 ) -> Table:
     """A bag log as a table in the ``trace.csv`` layout (``t,x,y,theta,x_ref,y_ref,theta_ref``
     and, when the topics give them, ``v_r,v_l`` (the pose topic's Odometry twist),
@@ -1058,6 +1086,12 @@ def log_table(
     reference : callable, optional
         ``reference(t)`` -> (n, 3) reference poses at the log's times ``t`` [s] (from its
         first pose): the reference when ``topics.reference`` is None.
+    estimate : callable, optional
+        ``estimate(samples, t_ns)`` -> columns (each (n,)): a slip estimator run on the raw
+        sensor topics (``topics.joint_state``, ``imu``, ``speed``: :data:`SENSOR_ROLES`), read
+        into a :class:`~slipbench.closedloop.estimators.replay.SensorSamples` with stamps from
+        the log's first pose, at the log's times ``t_ns`` [ns] from it (the experiments' call:
+        ``i_r_est, i_l_est, i_r_bound, i_l_bound``).  Needed when a sensor topic is given.
 
     Notes
     -----
@@ -1075,7 +1109,9 @@ def log_table(
         "slip": topics.slip,
         "slip_estimate": topics.slip_estimate,
         "lateral_skid": topics.lateral_skid,
+        **{role: getattr(topics, role) for role in SENSOR_ROLES},
     }
+    _check_sensor_roles(roles, estimate)
     if roles["cmd"] is None and "/cmd_vel" in bag.topics:
         roles["cmd"] = "/cmd_vel"
     roles = {k: v for k, v in roles.items() if v is not None}
@@ -1091,12 +1127,14 @@ def log_table(
     types = {
         k: bag.require(t, LOG_ROLES[k], f"the log's {k}", _OPTIONS[k]) for k, t in roles.items()
     }
-    if types.get("cmd") == JOINT_STATE and wheel_radius is None:
-        msg = (
-            f"{bag.source}: topic {_topic(roles['cmd'])}: sensor_msgs/msg/JointState velocities "
-            "are in rad/s: set robot.wheel_radius [m] to turn them into wheel speeds"
-        )
-        raise ConfigError(msg)
+    for role in ("cmd", "joint_state"):
+        if types.get(role) == JOINT_STATE and wheel_radius is None:
+            msg = (
+                f"{bag.source}: topic {_topic(roles[role])}: sensor_msgs/msg/JointState "
+                "velocities are in rad/s: set robot.wheel_radius [m] to turn them into wheel "
+                "speeds"
+            )
+            raise ConfigError(msg)
     if "reference" not in roles and reference is None:
         msg = f"{bag.source}: a reference is needed: give --reference-topic"
         raise ConfigError(msg)
@@ -1163,9 +1201,87 @@ def log_table(
             values = _on_grid(s, fields, grid, hold=True)
             for i, name in enumerate(names):
                 columns[name] = values[:, i]
+    if "joint_state" in roles:
+        samples, more = _sensor_samples(bag, roles, grid[0], wheel_radius)
+        notes += more
+        columns.update(estimate(samples, grid - grid[0]))
     for c in columns.values():
         c.setflags(write=False)
     return Table(pose.source, columns, pose.index[keep], row_name="message", notes=notes)
+
+
+def _check_sensor_roles(roles: Mapping[str, str | None], estimate) -> None:
+    """The raw sensor topics a slip estimator can run on: the wheel speeds and a gyro or a
+    speed, without a recorded estimate beside them (UsageError naming the options)."""
+    given = [r for r in SENSOR_ROLES if roles.get(r) is not None]
+    if not given:
+        return
+    if roles.get("slip_estimate") is not None:
+        msg = (
+            f"{_OPTIONS['slip_estimate']} and {', '.join(_OPTIONS[r] for r in given)}: the slip "
+            "estimate is either recorded or estimated from the sensor topics; give one of them"
+        )
+        raise UsageError(msg)
+    if "joint_state" not in given:
+        msg = (
+            f"{', '.join(_OPTIONS[r] for r in given)}: the slip estimator needs the wheel "
+            f"speeds too: give {_OPTIONS['joint_state']}"
+        )
+        raise UsageError(msg)
+    if given == ["joint_state"]:
+        msg = (
+            f"{_OPTIONS['joint_state']} alone: the slip is observable from the wheel speeds "
+            f"with a yaw rate or a ground speed: give {_OPTIONS['imu']} or {_OPTIONS['speed']}"
+        )
+        raise UsageError(msg)
+    if estimate is None:  # pragma: no cover - the experiments pass it
+        msg = "raw sensor topics need a slip estimator to run on them"
+        raise UsageError(msg)
+
+
+def _sensor_values(s: Series, names: tuple[str, ...]) -> NDArray:
+    """Columns ``names`` of a sensor series (n, len(names)), refusing the first non-finite."""
+    data = np.stack([np.asarray(s.values[n], dtype=float) for n in names], axis=-1)
+    bad = np.flatnonzero(~np.isfinite(data).all(axis=1))
+    if bad.size:
+        k = int(bad[0])
+        shown = ", ".join(f"{v:g}" for v in data[k])
+        msg = f"{s.where(k)}: non-finite sensor value ({shown})"
+        raise ConfigError(msg)
+    return data
+
+
+def _sensor_samples(
+    bag: Bag, roles: Mapping[str, str], origin: int, wheel_radius: float
+) -> tuple[SensorSamples, tuple[str, ...]]:
+    """The raw sensor topics as :class:`~slipbench.closedloop.estimators.replay.SensorSamples`
+    (stamps [ns] from ``origin``, the log's first pose), checked: enough messages, increasing
+    times, finite values; and the notes of reading them."""
+    from slipbench.closedloop.estimators.replay import SensorSamples
+
+    notes: tuple[str, ...] = ()
+    out: dict[str, NDArray | None] = {}
+    for role in SENSOR_ROLES:
+        if roles.get(role) is None:
+            out[f"{_FIELD_OF[role]}_t"] = out[_FIELD_OF[role]] = None
+            continue
+        s = bag.series(roles[role])
+        _check_count(s, "messages")
+        _check_times(s)
+        notes += _time_note(s)
+        if role == "joint_state":
+            velocity, more = _joint_velocities(s, None, "")
+            notes += more
+            values = velocity * wheel_radius
+        else:
+            values = _sensor_values(s, ("omega",) if role == "imu" else ("v",))[:, 0]
+        out[f"{_FIELD_OF[role]}_t"] = s.t_ns - origin
+        out[_FIELD_OF[role]] = values
+    return SensorSamples(**out), notes
+
+
+#: The :class:`~slipbench.closedloop.estimators.replay.SensorSamples` field of each sensor role.
+_FIELD_OF = {"joint_state": "wheel", "imu": "gyro", "speed": "speed"}
 
 
 def _commands(

@@ -12,7 +12,19 @@ from slipbench.cli.common import DEFAULT_CONFIG, SetOpt, echo
 from slipbench.errors import UsageError
 from slipbench.io import json_text
 
-_ROLES = ("pose", "reference", "cmd", "slip", "slip_estimate", "lateral_skid")
+_ROLES = (
+    "pose",
+    "reference",
+    "cmd",
+    "slip",
+    "slip_estimate",
+    "lateral_skid",
+    "joint_state",
+    "imu",
+    "speed",
+)
+#: The estimators ``--estimator`` may name: those that read the robot's sensors.
+_ESTIMATORS = ("ekf", "interval")
 
 
 def log_topic_map(items: list[str] | None) -> dict[str, str]:
@@ -90,6 +102,30 @@ def score(
         "/<controller>/lateral_skid): adds slip_outside_range_fraction (with --slip-topic, "
         "against design.slip) and lateral_skid_max.",
     ) = None,
+    joint_state_topic: _topic(
+        "--joint-state-topic",
+        "Bag: raw wheel speeds (JointState velocity [rad/s] of the joints [right, left], the "
+        "first two, x robot.wheel_radius): with --imu-topic and/or --speed-topic, the slip "
+        "estimator (simulation.estimator, or --estimator) runs on them and its estimate and "
+        "bound are scored against --slip-topic.",
+    ) = None,
+    imu_topic: _topic(
+        "--imu-topic", "Bag: the yaw rate for the estimator (Imu angular_velocity.z [rad/s])."
+    ) = None,
+    speed_topic: _topic(
+        "--speed-topic",
+        "Bag: the forward ground speed for the estimator (Odometry or TwistStamped "
+        "twist.linear.x [m/s], from odometry or GNSS).",
+    ) = None,
+    estimator: Annotated[
+        str | None,
+        typer.Option(
+            "--estimator",
+            help="ekf or interval: the estimator run on the raw sensor topics [default: the "
+            "config's simulation.estimator].",
+            show_default=False,
+        ),
+    ] = None,
     set_: SetOpt = None,
 ) -> None:
     """Score a recorded run with the metrics of compare (errors in m and rad).
@@ -99,6 +135,15 @@ def score(
     A bag's topics are put on the pose topic's times (a reference interpolated, commands and
     slips held).
     """
+    sensors = (joint_state_topic, imu_topic, speed_topic)
+    if estimator is not None:
+        if estimator not in _ESTIMATORS:
+            msg = f"--estimator: expected one of {', '.join(_ESTIMATORS)}, found {estimator!r}"
+            raise UsageError(msg)
+        if all(t is None for t in sensors):
+            msg = "--estimator runs on raw sensor topics: give --joint-state-topic with them"
+            raise UsageError(msg)
+        set_ = [*(set_ or []), f"simulation.estimator={estimator}"]
     cfg = api.load_config(config, set_)
     topics = {
         "pose": pose_topic,
@@ -107,6 +152,9 @@ def score(
         "slip": slip_topic,
         "slip_estimate": slip_estimate_topic,
         "lateral_skid": lateral_skid_topic,
+        "joint_state": joint_state_topic,
+        "imu": imu_topic,
+        "speed": speed_topic,
     }
     result = api.score(log, cfg, gains, label=label, topics=topics)  # a bad log: before a solve
     for warning in result.warnings:

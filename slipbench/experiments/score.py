@@ -57,6 +57,7 @@ __all__ = [
     "run_score",
     "score_log",
     "score_prepared",
+    "sensor_estimate",
     "summaries_of",
     "timing_warnings",
 ]
@@ -156,6 +157,7 @@ def bag_log(path, config, topics: Mapping[str, str | None] | None = None) -> Tab
         wheel_base=robot.wheel_base,
         wheel_radius=robot.wheel_radius,
         reference=lambda t: config_reference(config, t),
+        estimate=sensor_estimate(config, roles),
     )
     if roles.reference is None:
         length = trajectories.duration_of(config.trajectory)
@@ -168,6 +170,43 @@ def bag_log(path, config, topics: Mapping[str, str | None] | None = None) -> Tab
             )
             table = replace(table, notes=(*table.notes, note))
     return table
+
+
+def sensor_estimate(config, roles=None):
+    """The slip estimator of ``config`` (``simulation.estimator``: ekf or interval, with its
+    ``simulation.sensors`` and ``estimator_options``) as a bag log's ``estimate``
+    (:func:`slipbench.bags.read.log_table`): run on the raw sensor topics
+    (:func:`slipbench.closedloop.estimators.replay.replay`), it gives the columns
+    ``i_r_est, i_l_est`` (clipped into ``design.slip``, as the closed loop clips them) and
+    ``i_r_bound, i_l_bound`` (:data:`BOUND_COLUMNS`) at the log's times.
+
+    With sensor topics among ``roles`` and the oracle, a :class:`~slipbench.errors.UsageError`
+    (before the bag is read): the oracle reads the true slip, no sensor.
+    """
+    from slipbench.closedloop.estimators import replay
+    from slipbench.errors import UsageError
+    from slipbench.export.estimatordata import estimator_data
+
+    given = roles is not None and any(
+        getattr(roles, r) is not None for r in ("joint_state", "imu", "speed")
+    )
+    data = estimator_data(config) if given else None
+    if given and data is None:
+        msg = (
+            "raw sensor topics need a slip estimator that reads sensors: set "
+            "simulation.estimator to ekf or interval (score --estimator), found "
+            f"{config.simulation.estimator}"
+        )
+        raise UsageError(msg)
+    box = tuple(float(v) for v in config.design.slip)
+
+    def estimate(samples, times_ns):
+        out = replay.replay(data.params, data.sensors, samples, times_ns, box)
+        names = ("i_r_est", "i_l_est", *BOUND_COLUMNS)
+        values = (out.estimate[:, 0], out.estimate[:, 1], out.bound[:, 0], out.bound[:, 1])
+        return dict(zip(names, values, strict=True))
+
+    return estimate if given else None
 
 
 def _pair(table: Table, names: tuple[str, str], n: int) -> NDArray:

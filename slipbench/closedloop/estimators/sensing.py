@@ -48,6 +48,7 @@ from slipbench.closedloop.estimators.interval import IntervalParams, IntervalSta
 __all__ = [
     "GUARANTEED",
     "Sensing",
+    "absorb",
     "advance",
     "ahead",
     "bound_label",
@@ -176,12 +177,29 @@ def advance(
         _at_rest(yaw_rate),
         noise,
     )
+    est_state, estimate, bound = absorb(params, sensing.state, m)
+    return Sensing(state, est_state, estimate, bound)
+
+
+def absorb(
+    params: EkfParams | IntervalParams, state: EkfState | IntervalState, m: sn.Measurements
+) -> tuple[EkfState | IntervalState, NDArray, NDArray]:
+    """Step the estimator on the measurements ``m`` of one sample, from the simulated sensors
+    (:func:`advance`) or a recording (:mod:`.replay`).
+
+    Returns
+    -------
+    (state, estimate, bound)
+        The estimator's state; its estimate (runs, 2) [-] of the slip of sample ``m.sample``;
+        that estimate's bound on the next sample's slip (:func:`ahead`; ``inf`` for an
+        interval whose assumptions broke, from then on).
+    """
     _, module = _MODULES[type(params)]
-    est_state, estimate, half = module.step(params, sensing.state, m)
+    est_state, estimate, half = module.step(params, state, m)
     bound = ahead(params, half)
     if isinstance(params, IntervalParams):  # an assumption broke: no bound from then on
         bound = np.where(est_state.inconsistent[:, None], np.inf, bound)
-    return Sensing(state, est_state, estimate, bound)
+    return est_state, estimate, bound
 
 
 def kinematic_motion(
