@@ -158,3 +158,43 @@ def the_file(bag: Path) -> Path:
     """The storage file of a bag directory (its one .mcap or .db3)."""
     (f,) = [p for p in Path(bag).iterdir() if p.suffix in (".mcap", ".db3")]
     return f
+
+
+def imu(ts, ns, yaw_rate):
+    """A ``sensor_msgs/msg/Imu`` of yaw rate ``angular_velocity.z`` [rad/s] (no orientation:
+    its covariance's first element -1, as REP 145 says)."""
+    g = ts.types
+    cov = np.zeros(9)
+    unknown = np.zeros(9)
+    unknown[0] = -1.0
+    return g["sensor_msgs/msg/Imu"](
+        header=_header(ts, ns, "imu_link"),
+        orientation=g["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=unknown,
+        angular_velocity=_vector(ts, 0.0, 0.0, yaw_rate),
+        angular_velocity_covariance=cov,
+        linear_acceleration=_vector(ts, 0.0, 0.0, 0.0),
+        linear_acceleration_covariance=cov,
+    )
+
+
+def with_topics(source: Path, out: Path, topics: Mapping[str, tuple[str, Sequence]]) -> Path:
+    """A copy of the bag ``source`` (its messages as they are) with ``topics`` added (as
+    :func:`write_bag` takes them), in time order, as the mcap bag ``out``."""
+    from rosbags.rosbag2 import Reader
+
+    ts = typestore()
+    rows = []
+    with Reader(source) as r, Writer(out, version=9, storage_plugin=STORAGES["mcap"]) as w:
+        conns = {c.id: w.add_connection(c.topic, c.msgtype, typestore=ts) for c in r.connections}
+        for conn, ns, raw in r.messages():
+            rows.append((ns, 0, conns[conn.id], bytes(raw)))
+        for t, (ty, msgs) in topics.items():
+            conn = w.add_connection(t, ty, typestore=ts)
+            for msg in msgs:
+                ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                rows.append((ns, 1, conn, bytes(ts.serialize_cdr(msg, ty))))
+        rows.sort(key=lambda row: (row[0], row[1]))
+        for ns, _, conn, raw in rows:
+            w.write(conn, ns, raw)
+    return out

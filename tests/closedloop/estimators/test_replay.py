@@ -83,8 +83,8 @@ def test_a_log_at_another_rate_gets_the_estimate_of_the_control_sample_it_falls_
     sc, tr = run
     samples = recorded(simulated_measurements(sc, tr, 0, SEED), sc.sensors)
     on_grid = replay.replay(sc.estimator, sc.sensors, samples, _times(tr), sc.slip_bounds)
-    # a pose topic at 4 times the control rate, a little after each control sample's start
-    T_ns = int(round(sc.sample_time * 1e9))
+    # a pose topic at 4 times the control rate
+    T_ns = round(sc.sample_time * 1e9)
     fine = np.arange(0, int(_times(tr)[-1]) + 1, T_ns // 4)
     out = replay.replay(sc.estimator, sc.sensors, samples, fine, sc.slip_bounds)
     k = fine // T_ns
