@@ -74,7 +74,9 @@ NEEDS: dict[str, tuple[str, ...] | None] = {
 #: The columns of a slip estimator's bound (a ``trace.csv`` of ``simulation.estimator: ekf |
 #: interval``): with them and the slips, the log also scores :data:`ESTIMATOR_METRICS`.
 BOUND_COLUMNS = tuple(ESTIMATOR_TRACE_COLUMNS)
-for _name in ESTIMATOR_METRICS:
+for _name in ESTIMATOR_METRICS:  # the bound alone says where the certificate's assumption held
+    NEEDS[_name] = BOUND_COLUMNS
+for _name in ("slip_bound_exceeded_fraction", "slip_error_rms"):  # these need the truth too
     NEEDS[_name] = ("i_r", "i_l", "i_r_est", "i_l_est", *BOUND_COLUMNS)
 #: The column of a physical plant's sideways skid (its ``trace.csv``; a bag's
 #: ``lateral_skid`` topic): with it, the log also scores :data:`PHYSICS_METRICS`.
