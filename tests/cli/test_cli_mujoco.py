@@ -48,6 +48,25 @@ def test_sim_on_mujoco_writes_the_lateral_skid_and_says_the_plant(workdir, capsy
 
 
 @pytest.mark.slow
+def test_a_mujoco_bag_carries_its_skid_and_scores_the_physics_metrics_as_sim_did(workdir, capsys):
+    argv = ["sim", "configs/mujoco.yaml", "--controller", "canudas", "--out", "s", *SHORT]
+    rc, _, err = run_cli(capsys, *argv, "--bag", "s/run.mcap")
+    assert rc == 0, err
+    with open(workdir / "s" / "metrics.csv", newline="") as f:
+        want = {r["metric"]: float(r["mean"]) for r in csv.DictReader(f)}
+    topics = ["--pose-topic", "/canudas/odom", "--slip-topic", "/canudas/slip"]
+    topics += ["--lateral-skid-topic", "/canudas/lateral_skid"]
+    rc, out, err = run_cli(
+        capsys, "score", "s/run", *topics, "--config", "configs/mujoco.yaml", *SHORT, "--json"
+    )
+    assert rc == 0, err
+    got = json.loads(out)["metrics"]
+    assert want["lateral_skid_max"] > 0  # MuJoCo's contact skids a little even on a dry floor
+    for metric in PHYSICS_METRICS:
+        assert got[metric] == pytest.approx(want[metric], rel=1e-9, abs=1e-12), metric
+
+
+@pytest.mark.slow
 def test_compare_and_margins_run_every_controller_on_mujoco(workdir, capsys):
     """Every controller of configs/mujoco.yaml (the eight of the registry) on the plant, in
     compare and margins, with the plant's metrics in every table."""

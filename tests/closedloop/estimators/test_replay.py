@@ -65,10 +65,9 @@ def test_a_recording_of_the_simulated_sensors_replays_to_the_simulations_estimat
         assert out.without_wheels == 0
 
 
+@pytest.mark.parametrize("run", ["interval"], indirect=True)  # the ekf's 3 sigma: a statistic
 def test_the_interval_holds_the_true_slip_in_every_sample_on_bounded_noise(run):
     sc, tr = run
-    if type(sc.estimator).__name__ != "IntervalParams":
-        pytest.skip("the ekf's 3 sigma is a statistic, not a guarantee")
     for r in range(tr.runs):
         samples = recorded(simulated_measurements(sc, tr, r, SEED), sc.sensors)
         out = replay.replay(sc.estimator, sc.sensors, samples, _times(tr), sc.slip_bounds)
