@@ -1066,7 +1066,8 @@ def log_table(
     wheel_base: float,
     wheel_radius: float | None = None,
     reference: Callable[[NDArray], NDArray] | None = None,
-    estimate: Callable[[SensorSamples, NDArray], Mapping[str, NDArray]] | None = None,
+    estimate: Callable[[SensorSamples, NDArray], tuple[Mapping[str, NDArray], Iterable[str]]]
+    | None = None,
 ) -> Table:
     """A bag log as a table in the ``trace.csv`` layout (``t,x,y,theta,x_ref,y_ref,theta_ref``
     and, when the topics give them, ``v_r,v_l`` (the pose topic's Odometry twist),
@@ -1087,10 +1088,11 @@ def log_table(
         ``reference(t)`` -> (n, 3) reference poses at the log's times ``t`` [s] (from its
         first pose): the reference when ``topics.reference`` is None.
     estimate : callable, optional
-        ``estimate(samples, t_ns)`` -> columns (each (n,)): a slip estimator run on the raw
-        sensor topics (``topics.joint_state``, ``imu``, ``speed``: :data:`SENSOR_ROLES`), read
-        into a :class:`~slipbench.closedloop.estimators.replay.SensorSamples` with stamps from
-        the log's first pose, at the log's times ``t_ns`` [ns] from it (the experiments' call:
+        ``estimate(samples, t_ns)`` -> (columns (each (n,)), notes): a slip estimator run on
+        the raw sensor topics (``topics.joint_state``, ``imu``, ``speed``:
+        :data:`SENSOR_ROLES`), read into a
+        :class:`~slipbench.closedloop.estimators.replay.SensorSamples` with stamps from the
+        log's first pose, at the log's times ``t_ns`` [ns] from it (the experiments' call:
         ``i_r_est, i_l_est, i_r_bound, i_l_bound``).  Needed when a sensor topic is given.
 
     Notes
@@ -1204,7 +1206,9 @@ def log_table(
     if "joint_state" in roles:
         samples, more = _sensor_samples(bag, roles, grid[0], wheel_radius)
         notes += more
-        columns.update(estimate(samples, grid - grid[0]))
+        estimated, more = estimate(samples, grid - grid[0])
+        columns.update(estimated)
+        notes += tuple(f"{pose.source}: {note}" for note in more)
     for c in columns.values():
         c.setflags(write=False)
     return Table(pose.source, columns, pose.index[keep], row_name="message", notes=notes)

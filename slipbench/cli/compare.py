@@ -43,7 +43,8 @@ BagOpt = Annotated[
         "play): a directory holding metadata.yaml and one storage file named after it; "
         "OUT.mcap (or OUT.db3) names the directory OUT, so --bag out/run.mcap writes "
         "out/run/run.mcap. Topics /<controller>/odom, wheel_cmd, slip_estimate, slip, error "
-        "(further runs under /<controller>/run<k>/), /reference/odom, /reference/path, /tf, "
+        "(and lateral_skid on a physical plant; further runs under /<controller>/run<k>/), "
+        "/reference/odom, /reference/path, /tf, "
         "/metadata; stamps are simulated time. An existing bag is refused unless --force.",
     ),
 ]
@@ -247,8 +248,8 @@ def compare(
         typer.Option(
             "--log-topic",
             help="ROLE=TOPIC, repeatable: a bag log's topics as `slipbench score` takes them "
-            "(roles pose, reference, cmd, slip, slip_estimate; default /odom, the config's "
-            "trajectory, /cmd_vel if present).",
+            "(roles pose, reference, cmd, slip, slip_estimate, lateral_skid, joint_state, imu, "
+            "speed; default /odom, the config's trajectory, /cmd_vel if present).",
         ),
     ] = None,
     log_label: Annotated[

@@ -133,7 +133,9 @@ def score(
     The true error is recomputed from the logged poses by (6); metrics whose columns are
     missing, or that a log cannot tell (slip_clip_fraction, step_time_us), are n/a, never 0.
     A bag's topics are put on the pose topic's times (a reference interpolated, commands and
-    slips held).
+    slips held). With raw sensor topics (--joint-state-topic and --imu-topic and/or
+    --speed-topic) the slip estimator runs on them, causally on the config's sample time, and
+    its estimate and bound are scored (against --slip-topic where the bag has the truth).
     """
     sensors = (joint_state_topic, imu_topic, speed_topic)
     if estimator is not None:

@@ -242,7 +242,8 @@ class LogInput:
     label : str or None
         Its column name (None or empty: the file's stem, :attr:`name`).
     topics : dict of str to str or None
-        A bag's roles (``pose``, ``reference``, ``cmd``, ``slip``, ``slip_estimate``) -> topic
+        A bag's roles (``pose``, ``reference``, ``cmd``, ``slip``, ``slip_estimate``,
+        ``lateral_skid``, and the raw sensor topics ``joint_state``, ``imu``, ``speed``) -> topic
         (None: the role's default); see ``slipbench.bags.read``.
 
     Examples

@@ -141,7 +141,9 @@ def config_reference(config, t: NDArray) -> NDArray:
 def bag_log(path, config, topics: Mapping[str, str | None] | None = None) -> Table:
     """A ROS 2 bag as a log table (:func:`slipbench.bags.read.log_table`), with the
     ``config``'s wheel base, wheel radius and (without a reference topic) trajectory; a note
-    when the log outlasts the trajectory."""
+    when the log outlasts the trajectory.  With raw sensor topics among ``topics``
+    (``joint_state``, ``imu``, ``speed``), the config's slip estimator runs on them
+    (:func:`sensor_estimate`): the table gets its estimate and bound."""
     from dataclasses import replace
 
     from slipbench.bags import LogTopics, log_table
@@ -180,7 +182,8 @@ def sensor_estimate(config, roles=None):
     (:func:`slipbench.bags.read.log_table`): run on the raw sensor topics
     (:func:`slipbench.closedloop.estimators.replay.replay`), it gives the columns
     ``i_r_est, i_l_est`` (clipped into ``design.slip``, as the closed loop clips them) and
-    ``i_r_bound, i_l_bound`` (:data:`BOUND_COLUMNS`) at the log's times.
+    ``i_r_bound, i_l_bound`` (:data:`BOUND_COLUMNS`) at the log's times, and a note when control
+    samples had no wheel speed.
 
     With sensor topics among ``roles`` and the oracle, a :class:`~slipbench.errors.UsageError`
     (before the bag is read): the oracle reads the true slip, no sensor.
@@ -206,7 +209,14 @@ def sensor_estimate(config, roles=None):
         out = replay.replay(data.params, data.sensors, samples, times_ns, box)
         names = ("i_r_est", "i_l_est", *BOUND_COLUMNS)
         values = (out.estimate[:, 0], out.estimate[:, 1], out.bound[:, 0], out.bound[:, 1])
-        return dict(zip(names, values, strict=True))
+        notes = []
+        if out.without_wheels:
+            notes.append(
+                f"{out.without_wheels} of {out.samples - 1} control samples of "
+                f"{config.sample_time:g} s have no wheel speed: their gyro and speed are not "
+                f"used, the {config.simulation.estimator} estimator only predicts there"
+            )
+        return dict(zip(names, values, strict=True)), notes
 
     return estimate if given else None
 

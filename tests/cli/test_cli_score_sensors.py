@@ -143,6 +143,27 @@ def test_score_of_raw_sensor_topics_scores_the_estimate_the_simulation_made(
 INTERVAL = ["--estimator", "interval"]
 
 
+def test_control_samples_without_wheel_speeds_are_a_warning_and_widen_the_bound(
+    workdir, capsys, interval_run
+):
+    _into(workdir, interval_run)
+    raw = interval_run[2]
+    kind, joints = raw["/adaptive/joint_states"]
+    kept = [m for m in joints if not 5 <= m.header.stamp.sec < 15]  # 10 s without wheels
+    B.with_topics(workdir / "sim", workdir / "gap", {**raw, "/adaptive/joint_states": (kind, kept)})
+    full = _score(capsys, "raw", *TRUTH, *RAW, *INTERVAL)["metrics"]
+    rc, out, err = run_cli(capsys, "score", "gap", *TRUTH, *RAW, *INTERVAL, *SET_ARGS, "--json")
+    assert rc == 0, err
+    assert (
+        "slipbench: warning: gap: topic /adaptive/odom: 100 of 200 control samples of 0.1 s have "
+        "no wheel speed: their gyro and speed are not used, the interval estimator only "
+        "predicts there"
+    ) in err
+    gap = json.loads(out)["metrics"]
+    assert gap["slip_bound_mean"] > full["slip_bound_mean"]  # it only predicted: it grew
+    assert gap["slip_bound_exceeded_fraction"] == 0.0  # and still holds the true slip
+
+
 @pytest.mark.bad_input
 @pytest.mark.parametrize(
     ("argv", "needle"),
