@@ -57,3 +57,20 @@ def test_every_topic_written_is_a_type_the_reader_takes_for_its_role(wheel_radiu
     assert tuple(L.STORAGES.values()) == L.SUFFIXES
     assert L.run_prefix("adaptive", 0) == "/adaptive"
     assert L.run_prefix("adaptive", 3) == "/adaptive/run3"
+
+
+def test_a_physical_plants_topics_are_the_kinematic_ones_and_its_skid():
+    kinematic = L.topic_table(0.05)
+    physical = L.topic_table(0.05, physics=True)
+    assert [r["topic"] for r in physical] == [
+        *[r["topic"] for r in kinematic[:5]],
+        "/{controller}/lateral_skid",
+        *[r["topic"] for r in kinematic[5:]],
+    ]
+    skid = {r["topic"]: r["type"] for r in physical}["/{controller}/lateral_skid"]
+    assert skid in read.LOG_ROLES["lateral_skid"]
+    assert L.PHYSICS_RUN_TOPICS == ("lateral_skid",)
+    # the sensor roles read the types a robot publishes them as
+    assert read.SENSOR_ROLES["imu"] == (L.IMU,)
+    assert read.SENSOR_ROLES["joint_state"] == (L.JOINT_STATE,)
+    assert set(read.SENSOR_ROLES["speed"]) == {L.ODOMETRY, L.TWIST_STAMPED}
