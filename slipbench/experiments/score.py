@@ -72,7 +72,8 @@ NEEDS: dict[str, tuple[str, ...] | None] = {
     "step_time_us": None,
 }
 #: The columns of a slip estimator's bound (a ``trace.csv`` of ``simulation.estimator: ekf |
-#: interval``): with them and the slips, the log also scores :data:`ESTIMATOR_METRICS`.
+#: interval``, or of a bag's raw sensor topics): with them the log also scores
+#: :data:`ESTIMATOR_METRICS`, those of the estimate's error only with the slips too.
 BOUND_COLUMNS = tuple(ESTIMATOR_TRACE_COLUMNS)
 for _name in ESTIMATOR_METRICS:  # the bound alone says where the certificate's assumption held
     NEEDS[_name] = BOUND_COLUMNS
@@ -144,8 +145,6 @@ def bag_log(path, config, topics: Mapping[str, str | None] | None = None) -> Tab
     when the log outlasts the trajectory.  With raw sensor topics among ``topics``
     (``joint_state``, ``imu``, ``speed``), the config's slip estimator runs on them
     (:func:`sensor_estimate`): the table gets its estimate and bound."""
-    from dataclasses import replace
-
     from slipbench.bags import LogTopics, log_table
     from slipbench.closedloop import trajectories
     from slipbench.errors import UsageError
@@ -188,13 +187,12 @@ def sensor_estimate(config, roles=None):
     With sensor topics among ``roles`` and the oracle, a :class:`~slipbench.errors.UsageError`
     (before the bag is read): the oracle reads the true slip, no sensor.
     """
+    from slipbench.bags.read import SENSOR_ROLES
     from slipbench.closedloop.estimators import replay
     from slipbench.errors import UsageError
     from slipbench.export.estimatordata import estimator_data
 
-    given = roles is not None and any(
-        getattr(roles, r) is not None for r in ("joint_state", "imu", "speed")
-    )
+    given = roles is not None and any(getattr(roles, r) is not None for r in SENSOR_ROLES)
     data = estimator_data(config) if given else None
     if given and data is None:
         msg = (
