@@ -12,7 +12,19 @@ from slipbench.cli.common import DEFAULT_CONFIG, SetOpt, echo
 from slipbench.errors import UsageError
 from slipbench.io import json_text
 
-_ROLES = ("pose", "reference", "cmd", "slip", "slip_estimate")
+_ROLES = (
+    "pose",
+    "reference",
+    "cmd",
+    "slip",
+    "slip_estimate",
+    "lateral_skid",
+    "joint_state",
+    "imu",
+    "speed",
+)
+#: The estimators ``--estimator`` may name: those that read the robot's sensors.
+_ESTIMATORS = ("ekf", "interval")
 
 
 def log_topic_map(items: list[str] | None) -> dict[str, str]:
@@ -84,6 +96,36 @@ def score(
     slip_estimate_topic: _topic(
         "--slip-estimate-topic", "Bag: the slip estimates (Vector3Stamped x right, y left)."
     ) = None,
+    lateral_skid_topic: _topic(
+        "--lateral-skid-topic",
+        "Bag: a physical plant's sideways skid speed (Vector3Stamped x [m/s], sim --bag's "
+        "/<controller>/lateral_skid): adds slip_outside_range_fraction (with --slip-topic, "
+        "against design.slip) and lateral_skid_max.",
+    ) = None,
+    joint_state_topic: _topic(
+        "--joint-state-topic",
+        "Bag: raw wheel speeds (JointState velocity [rad/s] of the joints [right, left], the "
+        "first two, x robot.wheel_radius): with --imu-topic and/or --speed-topic, the slip "
+        "estimator (simulation.estimator, or --estimator) runs on them and its estimate and "
+        "bound are scored against --slip-topic.",
+    ) = None,
+    imu_topic: _topic(
+        "--imu-topic", "Bag: the yaw rate for the estimator (Imu angular_velocity.z [rad/s])."
+    ) = None,
+    speed_topic: _topic(
+        "--speed-topic",
+        "Bag: the forward ground speed for the estimator (Odometry or TwistStamped "
+        "twist.linear.x [m/s], from odometry or GNSS).",
+    ) = None,
+    estimator: Annotated[
+        str | None,
+        typer.Option(
+            "--estimator",
+            help="ekf or interval: the estimator run on the raw sensor topics [default: the "
+            "config's simulation.estimator].",
+            show_default=False,
+        ),
+    ] = None,
     set_: SetOpt = None,
 ) -> None:
     """Score a recorded run with the metrics of compare (errors in m and rad).
@@ -91,8 +133,19 @@ def score(
     The true error is recomputed from the logged poses by (6); metrics whose columns are
     missing, or that a log cannot tell (slip_clip_fraction, step_time_us), are n/a, never 0.
     A bag's topics are put on the pose topic's times (a reference interpolated, commands and
-    slips held).
+    slips held). With raw sensor topics (--joint-state-topic and --imu-topic and/or
+    --speed-topic) the slip estimator runs on them, causally on the config's sample time, and
+    its estimate and bound are scored (against --slip-topic where the bag has the truth).
     """
+    sensors = (joint_state_topic, imu_topic, speed_topic)
+    if estimator is not None:
+        if estimator not in _ESTIMATORS:
+            msg = f"--estimator: expected one of {', '.join(_ESTIMATORS)}, found {estimator!r}"
+            raise UsageError(msg)
+        if all(t is None for t in sensors):
+            msg = "--estimator runs on raw sensor topics: give --joint-state-topic with them"
+            raise UsageError(msg)
+        set_ = [*(set_ or []), f"simulation.estimator={estimator}"]
     cfg = api.load_config(config, set_)
     topics = {
         "pose": pose_topic,
@@ -100,6 +153,10 @@ def score(
         "cmd": cmd_topic,
         "slip": slip_topic,
         "slip_estimate": slip_estimate_topic,
+        "lateral_skid": lateral_skid_topic,
+        "joint_state": joint_state_topic,
+        "imu": imu_topic,
+        "speed": speed_topic,
     }
     result = api.score(log, cfg, gains, label=label, topics=topics)  # a bad log: before a solve
     for warning in result.warnings:
