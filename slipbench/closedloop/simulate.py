@@ -21,7 +21,8 @@ Per step ``k`` (time ``t_k = k T_m``):
    (:mod:`slipbench.closedloop.estimators.sensing`); after step 4 the sensors measure the
    true motion over sample ``k`` (the rim speeds, the ground speed and the yaw rate of the
    kinematic or traction plant) and the estimator steps, for sample ``k + 1``.  The compiled
-   kernel has no estimator: such a simulation runs this loop (said once, as an engine note);
+   kernel runs the same sensors and estimators, run by run
+   (:mod:`slipbench.closedloop.engine.estimating`);
 3. command: ``controller(e, ref_k, i_est)`` (commands outside ``[0, v^M]`` are counted);
 4. the plant (:mod:`slipbench.closedloop.plant`): delay, ramp, saturation to ``[0, v^M]``,
    radius scale, motor lag, and (3) integrated with the true slip and the plant's wheel base.
@@ -203,9 +204,8 @@ def simulate(
     from slipbench.closedloop.engine.policy import resolve
 
     law = _kernel_law(controller)
-    estimator = None if sc.estimator is None else sensing.name_of(sc.estimator)
     size = n * N if job_steps is None else int(job_steps)
-    if resolve(engine, sc.engine, law, size, estimator=estimator) == "numpy":
+    if resolve(engine, sc.engine, law, size) == "numpy":
         law = None
     if z is None and law is None:
         z = run_noise(seed, n, N, first)
@@ -398,7 +398,9 @@ def _compiled(
     slip = sc.slip[:, None, :] if sc.slip is not None else slip_true  # no copy per run
     spec = sc.metric_spec(np.zeros((3, 3)), np.zeros(3)) if metric_spec is None else metric_spec
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
-    args = kernel.arguments(law, sc, slip, z, pose0, spec, keep, n, seed, first)
+    estimating = sc.estimator is not None
+    fields = sensing.kernel_fields(sc.estimator, sc.sensors, sc.steps) if estimating else None
+    args = kernel.arguments(law, sc, slip, z, pose0, spec, keep, n, seed, first, fields)
     out, elapsed = kernel.run_kernel(args)
     if on_step is not None:
         for k in range(sc.steps):
@@ -424,7 +426,15 @@ def _compiled(
         controller_s=elapsed,  # the compiled loop alone (plant included), not the law alone
         sums=None
         if metric_spec is None
-        else RunSums(out.sums, out.clipped, out.diverged_at, N, physics),
+        else RunSums(
+            out.sums,
+            out.clipped,
+            out.diverged_at,
+            N,
+            physics,
+            out.estimator if estimating else None,
+        ),
         lateral_skid=out.lateral_skid if grips else None,
         slip_outside=None if physics is None else physics[:keep, 0].astype(np.int64),
+        slip_bound=out.slip_bound if estimating else None,
     )

@@ -358,7 +358,7 @@ void {prefix}_estimator_init(State *s)
     s->slot = 0;
 }}
 
-/* The interval product [alo, ahi] [blo, bhi] (interval.py's _product). */
+/* The interval product [alo, ahi] [blo, bhi] (engine/estimating.py's interval_product). */
 static void product(R alo, R ahi, R blo, R bhi, R *lo, R *hi)
 {{
     R c0 = alo * blo, c1 = alo * bhi, c2 = ahi * blo, c3 = ahi * bhi;

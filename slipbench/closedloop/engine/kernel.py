@@ -62,8 +62,9 @@ import numpy as np
 from numba import prange, typeof
 from numpy.typing import NDArray
 
-from slipbench.closedloop import traces
+from slipbench.closedloop import sensors, traces
 from slipbench.closedloop.engine import compiler, laws
+from slipbench.closedloop.engine import estimating as est
 from slipbench.closedloop.engine.compiler import jit
 from slipbench.closedloop.engine.laws import KernelLaw, command
 from slipbench.closedloop.engine.maths import clip, rint, sin_cos, sinc
@@ -83,7 +84,7 @@ __all__ = [
 ]
 
 # the kernel reads these modules' constants (SUM_COLUMNS, MIN_RIM_DISTANCE): in its cache key
-compiler.depends_on(traces, traction)
+compiler.depends_on(traces, traction, sensors)
 compiler.prepare()  # every kernel law, registered and handed to numba before a compile
 
 TWO_PI = 2.0 * np.pi
@@ -165,6 +166,10 @@ class Plant(NamedTuple):
     patches: NDArray
     patch_friction: NDArray
     patch_rolling: NDArray
+    estimator: int
+    latency: int
+    sensing: NDArray
+    sensing_counts: NDArray
 
 
 class Outputs(NamedTuple):
@@ -189,6 +194,8 @@ class Outputs(NamedTuple):
     slip: NDArray
     lateral_skid: NDArray
     physics: NDArray
+    slip_bound: NDArray
+    estimator: NDArray
 
 
 inside_limit = jit(inline="always")(within_limit)
@@ -415,6 +422,16 @@ def run_block(law, plant, spec, keep, out, blk):
     V = np.zeros((NROWS, BLOCK))
     S = np.zeros((N_SUMS, BLOCK))
     BUF = np.zeros((max(delay, 1), 2, BLOCK))  # the last d commands, slot k % d: the delay line
+    # the sensors and the slip estimator (engine.estimating): their rows, history and pipe
+    estimating = plant.estimator != est.NONE
+    slots = plant.latency + 1
+    E = np.zeros((est.EROWS, BLOCK))
+    HIST = np.zeros((slots, 3, BLOCK))
+    PIPE = np.zeros((slots, 2, BLOCK))
+    HC = np.zeros(slots, dtype=np.int64)
+    if estimating:
+        est.start(plant, E, m)
+    tolerance = spec.slip_tolerance
     for j in range(m):
         for c in range(N_SUMS):
             S[c, j] = sums[i0 + j, c]
@@ -485,6 +502,8 @@ def run_block(law, plant, spec, keep, out, blk):
             V[E2, j] = dth - TWO_PI * rint(dth / TWO_PI)
             raw0 = sr + clip(std[3] * V[Z3, j], -bound, bound)
             raw1 = sl + clip(std[3] * V[Z4, j], -bound, bound)
+            raw0 = E[est.NEXT0, j] if estimating else raw0  # the estimator's, for sample k
+            raw1 = E[est.NEXT1, j] if estimating else raw1
             est0 = clip(raw0, slip_lo, slip_hi)
             est1 = clip(raw1, slip_lo, slip_hi)
             V[EST0, j], V[EST1, j] = est0, est1
@@ -536,6 +555,16 @@ def run_block(law, plant, spec, keep, out, blk):
             V[P1, j] = a1 if alive else V[P1, j]
             V[P2, j] = V[O2, j] if alive else V[P2, j]
             V[P3, j] = V[O3, j] if alive else V[P3, j]
+        if estimating:  # what the sensors see: the heading at the sample's start, (3)'s motion
+            for j in range(m):
+                E[est.TH0, j] = V[TH, j]
+            if kinematic:
+                for j in range(m):
+                    c0, c1 = V[A0, j] * sc0, V[A1, j] * sc1
+                    m0, m1, sr, sl = V[MO0, j], V[MO1, j], V[SR, j], V[SL, j]
+                    est.kinematic_truth(
+                        E, j, c0, c1, m0, m1, sr, sl, bp, sc0, sc1, q, g, lags, substeps
+                    )
         if grips:  # plants.traction.advance: S sub-steps of the traction-limited body
             for j in range(m):
                 V[GD0, j], V[GD1, j], V[RD0, j], V[RD1, j], V[SKD, j] = 0.0, 0.0, 0.0, 0.0, 0.0
@@ -597,6 +626,18 @@ def run_block(law, plant, spec, keep, out, blk):
                     V[MO0, j] = (c0 + gap0 * q if lags else c0) if alive else m0
                     V[MO1, j] = (c1 + gap1 * q if lags else c1) if alive else m1
                     arc(V, j, mean0, mean1, V[SR, j], V[SL, j], bp, h, alive)
+        if (
+            estimating
+        ):  # the bound served, its sums; the sensors measure sample k, the estimator steps
+            if grips:
+                for j in range(m):
+                    rd0, rd1, gd0, gd1 = V[RD0, j], V[RD1, j], V[GD0, j], V[GD1, j]
+                    est.traction_truth(E, j, rd0, rd1, gd0, gd1, V[TH, j], dt, sc0, sc1)
+            for j in range(m):
+                alive = V[ALIVE, j] != 0.0
+                e0, e1, sr, sl = V[EST0, j], V[EST1, j], V[SR, j], V[SL, j]
+                est.score(E, j, e0, e1, sr, sl, alive, tolerance)
+            est.advance(plant, E, HIST, PIPE, HC, m, k, i0)
         # the true error at sample k + 1, its sums, and the runs that stop there
         xr, yr, thr = ref_poses[k + 1, 0], ref_poses[k + 1, 1], ref_poses[k + 1, 2]
         for j in range(m):
@@ -623,6 +664,9 @@ def run_block(law, plant, spec, keep, out, blk):
                     out.slip[k, i, 0] = np.nan
                     out.slip[k, i, 1] = np.nan
                     out.lateral_skid[k, i] = np.nan
+                if estimating:
+                    out.slip_bound[k, i, 0] = np.nan
+                    out.slip_bound[k, i, 1] = np.nan
                 continue
             e_meas[k, i, 0], e_meas[k, i, 1], e_meas[k, i, 2] = V[E0, j], V[E1, j], V[E2, j]
             slip_est[k, i, 0], slip_est[k, i, 1] = V[EST0, j], V[EST1, j]
@@ -637,6 +681,9 @@ def run_block(law, plant, spec, keep, out, blk):
             if grips:
                 out.slip[k, i, 0], out.slip[k, i, 1] = V[SR, j], V[SL, j]
                 out.lateral_skid[k, i] = V[SKD, j]
+            if estimating:
+                out.slip_bound[k, i, 0] = E[est.SERVED0, j]
+                out.slip_bound[k, i, 1] = E[est.SERVED1, j]
     clipped, diverged_at = out.clipped, out.diverged_at
     for j in range(m):
         clipped[i0 + j] = np.int64(V[COUNT, j])
@@ -647,6 +694,10 @@ def run_block(law, plant, spec, keep, out, blk):
         for j in range(m):
             out.physics[i0 + j, 0] = V[OUTS, j]
             out.physics[i0 + j, 1] = V[SKMAX, j]
+    if estimating:
+        for j in range(m):
+            for c in range(est.N_SUMS):
+                out.estimator[i0 + j, c] = E[est.SUM0 + c, j]
 
 
 @jit(parallel=True)
@@ -679,9 +730,12 @@ def vector_width(asm: str | None = None, least: int = 32) -> int:
     return max(wide, default=1)
 
 
-def _outputs(steps: int, runs: int, keep: int, physical: bool = False) -> Outputs:
+def _outputs(
+    steps: int, runs: int, keep: int, physical: bool = False, estimating: bool = False
+) -> Outputs:
     N, n = steps, runs
     N_p, n_p, keep_p = (N, n, keep) if physical else (0, 0, 0)  # the traction plant's
+    N_e, n_e, keep_e = (N, n, keep) if estimating else (0, 0, 0)  # a slip estimator's
     sums = np.zeros((n, N_SUMS))
     sums[:, MAX_ABS : MAX_ABS + 3] = -np.inf
     sums[:, SLIP_ERROR] = -np.inf
@@ -700,6 +754,8 @@ def _outputs(steps: int, runs: int, keep: int, physical: bool = False) -> Output
         slip=np.empty((N_p, keep_p, 2)),
         lateral_skid=np.empty((N_p, keep_p)),
         physics=np.empty((n_p, 2)),
+        slip_bound=np.empty((N_e, keep_e, 2)),
+        estimator=np.empty((n_e, est.N_SUMS)),
     )
 
 
@@ -718,7 +774,8 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
         z=plant.z[:1, :1],
         runs=1,
     )
-    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1), plant.traction))
+    estimating = plant.estimator != est.NONE
+    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1), plant.traction, estimating))
 
 
 def plant_fields(pl, sc) -> dict:
@@ -784,9 +841,14 @@ def arguments(
     runs: int,
     seed: int,
     first: int = 0,
+    sensing: dict | None = None,
 ) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
     """The kernel's arguments ``(law, plant, spec, keep, out)`` (the outputs allocated) for
     ``runs`` runs of scenario ``sc``; their numba types are the one specialisation.
+
+    ``sensing``: the :class:`Plant` fields of the scenario's slip estimator and sensors
+    (:func:`slipbench.closedloop.estimators.sensing.kernel_fields`); default none (the
+    oracle, :func:`~slipbench.closedloop.engine.estimating.none_fields`).
 
     ``z`` (N, n, 7) noise (run-major memory is read without a copy), or None: the kernel
     computes the counter-based normals of runs ``first ..`` of ``seed`` itself; traces are
@@ -821,8 +883,11 @@ def arguments(
         slip_error_bound=float(sc.slip_error_bound),
         **plant_fields(sc.plant, sc),
         **physics_fields(sc),
+        **(est.none_fields(N) if sensing is None else sensing),
     )
-    return law, plant, MetricSpec.of(*spec), keep, _outputs(N, n, keep, plant.traction)
+    estimating = plant.estimator != est.NONE
+    out = _outputs(N, n, keep, plant.traction, estimating)
+    return law, plant, MetricSpec.of(*spec), keep, out
 
 
 def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple[Outputs, float]:

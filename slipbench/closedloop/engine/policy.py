@@ -1,9 +1,9 @@
 """Which engine runs a simulation: :func:`resolve`, the one place it is decided.
 
 ``simulate(..., engine=...)`` asks for ``"compiled"`` or ``"numpy"`` (None: the config's
-``simulation.engine``); :func:`resolve` answers ``"numpy"`` when that is asked, when the
-kernel cannot run the controller (its ``kernel_law()`` is missing or None) or the loop has a
-slip estimator (the kernel has none yet: said once), and otherwise what the first-run policy
+``simulation.engine``); :func:`resolve` answers ``"numpy"`` when that is asked or when the
+kernel cannot run the controller (its ``kernel_law()`` is missing or None), and otherwise
+what the first-run policy
 (:func:`choose`) says for the size of the whole job (runs x steps x controllers, passed by the
 caller).  ``Traces.engine`` and ``metrics.json``'s ``engine`` say which engine ran.
 
@@ -78,7 +78,6 @@ __all__ = [
     "choose",
     "commands",
     "compile_in_background",
-    "estimator_note",
     "forced",
     "mode",
     "not_saved",
@@ -141,9 +140,7 @@ def _say(text: str) -> None:
         _listener(text)
 
 
-def resolve(
-    engine: str | None, default: str, law, robot_steps: int, *, estimator: str | None = None
-) -> str:
+def resolve(engine: str | None, default: str, law, robot_steps: int) -> str:
     """The engine that runs one simulation, ``"compiled"`` or ``"numpy"`` (see the module's
     text): decided here and nowhere else.
 
@@ -158,9 +155,9 @@ def resolve(
         kernel cannot run it.
     robot_steps : int
         The size of the job the simulation belongs to (runs x steps x controllers), what
-        :func:`choose` decides by.
-    estimator : str, optional
-        The loop's slip estimator (None: the oracle); the kernel has none.
+        :func:`choose` decides by.  A slip estimator (``simulation.estimator: ekf |
+        interval``) does not matter here: the kernel runs the sensors and both estimators
+        (:mod:`~slipbench.closedloop.engine.estimating`).
 
     Raises
     ------
@@ -175,8 +172,6 @@ def resolve(
         raise UsageError(msg)
     if want == "numpy" or law is None:
         return "numpy"
-    if estimator is not None:
-        return estimator_note(estimator)
     return choose(robot_steps)
 
 
@@ -282,16 +277,6 @@ def _hear_save_failures() -> None:
     from slipbench.closedloop.engine import compiler
 
     compiler.save_failed = not_saved
-
-
-def estimator_note(name: str) -> str:
-    """Say (once) that a simulation with the slip estimator ``name`` runs on the numpy
-    reference engine: the compiled kernel has no estimator; returns ``"numpy"``."""
-    _say(
-        f"simulation.estimator: {name} runs on the numpy reference engine (the compiled "
-        "kernel has no slip estimator yet)"
-    )
-    return "numpy"
 
 
 def choose(robot_steps: int) -> str:

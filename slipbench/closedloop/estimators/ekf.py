@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.closedloop.engine.estimating import ekf_update
 from slipbench.closedloop.estimators import history
 from slipbench.closedloop.estimators.history import History
 from slipbench.closedloop.sensors import Measurements, Sensors
@@ -148,15 +149,16 @@ def initial_state(params: EkfParams, runs: int) -> EkfState:
 def _update(
     x: NDArray, P: NDArray, H: NDArray, innovation: NDArray, R: NDArray, use: NDArray
 ) -> tuple[NDArray, NDArray]:
-    """One batched scalar measurement update in Joseph's form, where ``use``."""
-    PH = np.einsum("nij,nj->ni", P, H)  # (runs, 2)
-    S = np.einsum("ni,ni->n", H, PH) + R
-    ok = use & (S > 0.0)
-    K = np.where(ok[:, None], PH / np.where(ok, S, 1.0)[:, None], 0.0)
-    x = x + K * innovation[:, None]
-    A = np.eye(2) - K[:, :, None] * H[:, None, :]
-    P = np.einsum("nij,njk,nlk->nil", A, P, A) + R[:, None, None] * K[:, :, None] * K[:, None, :]
-    return x, 0.5 * (P + P.transpose(0, 2, 1))
+    """One batched scalar measurement update in Joseph's form, where ``use``: the arithmetic
+    of :func:`~slipbench.closedloop.engine.estimating.ekf_update` (one source with the
+    compiled kernel) on the runs' columns."""
+    x0, x1, p00, p01, p10, p11 = ekf_update(
+        x[:, 0], x[:, 1], P[:, 0, 0], P[:, 0, 1], P[:, 1, 0], P[:, 1, 1],
+        H[:, 0], H[:, 1], innovation, R, use,
+    )  # fmt: skip
+    return np.stack([x0, x1], axis=-1), np.stack(
+        [np.stack([p00, p01], axis=-1), np.stack([p10, p11], axis=-1)], axis=-2
+    )
 
 
 def step(params: EkfParams, state: EkfState, m: Measurements) -> tuple[EkfState, NDArray, NDArray]:

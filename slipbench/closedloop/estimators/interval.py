@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from slipbench.closedloop.engine.estimating import interval_contract
 from slipbench.closedloop.estimators import history
 from slipbench.closedloop.estimators.history import History
 from slipbench.closedloop.sensors import Measurements, Sensors, slip_rank
@@ -167,14 +168,6 @@ def initial_state(params: IntervalParams, runs: int) -> IntervalState:
     return IntervalState(lo, hi, unobservable, inconsistent, history.empty(runs, params.latency))
 
 
-def _product(alo, ahi, blo, bhi):
-    """The interval product ``[alo, ahi] [blo, bhi]`` (elementwise)."""
-    c = (alo * blo, alo * bhi, ahi * blo, ahi * bhi)
-    return np.minimum(np.minimum(c[0], c[1]), np.minimum(c[2], c[3])), np.maximum(
-        np.maximum(c[0], c[1]), np.maximum(c[2], c[3])
-    )
-
-
 def _contract(
     p: IntervalParams,
     lo: NDArray,
@@ -185,40 +178,15 @@ def _contract(
     speed: NDArray,
     speed_ok: NDArray,
 ) -> tuple[NDArray, NDArray]:
-    """Step 2 of the module docstring: the slip interval after the strips of one sample."""
-    eps = p.margin
-    wlo, whi = w_hat - p.encoder_error, w_hat + p.encoder_error
-    alo, ahi = _product(1.0 - hi, 1.0 - lo, wlo, whi)
-    ar_lo, ar_hi, al_lo, al_hi = alo[:, 0], ahi[:, 0], alo[:, 1], ahi[:, 1]
-    d_lo = p.wheel_base * (gyro - p.gyro_error) - eps
-    d_hi = p.wheel_base * (gyro + p.gyro_error) + eps
-    s_lo = 2.0 * (speed - p.speed_error) - eps
-    s_hi = 2.0 * (speed + p.speed_error) + eps
-    if gyro_ok:  # both strips: their crossing's bounding box, a_r in (S + D)/2, a_l in (S - D)/2
-        both = speed_ok
-        ar_lo = np.where(both, np.maximum(ar_lo, 0.5 * (s_lo + d_lo)), ar_lo)
-        ar_hi = np.where(both, np.minimum(ar_hi, 0.5 * (s_hi + d_hi)), ar_hi)
-        al_lo = np.where(both, np.maximum(al_lo, 0.5 * (s_lo - d_hi)), al_lo)
-        al_hi = np.where(both, np.minimum(al_hi, 0.5 * (s_hi - d_lo)), al_hi)
-    for _ in range(p.sweeps):
-        if gyro_ok:
-            ar_lo, ar_hi = np.maximum(ar_lo, al_lo + d_lo), np.minimum(ar_hi, al_hi + d_hi)
-            al_lo, al_hi = np.maximum(al_lo, ar_lo - d_hi), np.minimum(al_hi, ar_hi - d_lo)
-        ar_lo = np.where(speed_ok, np.maximum(ar_lo, s_lo - al_hi), ar_lo)
-        ar_hi = np.where(speed_ok, np.minimum(ar_hi, s_hi - al_lo), ar_hi)
-        al_lo = np.where(speed_ok, np.maximum(al_lo, s_lo - ar_hi), al_lo)
-        al_hi = np.where(speed_ok, np.minimum(al_hi, s_hi - ar_lo), al_hi)
-    alo = np.stack([ar_lo, al_lo], axis=-1)
-    ahi = np.stack([ar_hi, al_hi], axis=-1)
-    # back to slip, i = 1 - a / w, where W excludes 0: the quotient's extremes are at corners
-    sure = (wlo > 0.0) | (whi < 0.0)
-    wlo_s, whi_s = np.where(sure, wlo, 1.0), np.where(sure, whi, 1.0)
-    q_lo, q_hi = _product(alo, ahi, 1.0 / whi_s, 1.0 / wlo_s)
-    new_lo = np.where(sure, np.maximum(lo, 1.0 - q_hi - eps), lo)
-    new_hi = np.where(sure, np.minimum(hi, 1.0 - q_lo + eps), hi)
-    # an empty A (lo > hi) propagates to an empty slip interval: the caller sees it there
-    empty_a = (alo > ahi).any(axis=-1, keepdims=True)
-    return np.where(empty_a, np.inf, new_lo), np.where(empty_a, -np.inf, new_hi)
+    """Step 2 of the module docstring: the slip interval after the strips of one sample, the
+    arithmetic of :func:`~slipbench.closedloop.engine.estimating.interval_contract` (one
+    source with the compiled kernel) on the runs' columns."""
+    lo0, lo1, hi0, hi1 = interval_contract(
+        p.wheel_base, p.encoder_error, p.gyro_error, p.speed_error, p.margin, p.sweeps,
+        lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1], w_hat[:, 0], w_hat[:, 1],
+        gyro, gyro_ok, speed, speed_ok,
+    )  # fmt: skip
+    return np.stack([lo0, lo1], axis=-1), np.stack([hi0, hi1], axis=-1)
 
 
 def _unless_empty(lo, hi, new_lo, new_hi):

@@ -51,6 +51,7 @@ __all__ = [
     "advance",
     "ahead",
     "bound_label",
+    "kernel_fields",
     "kinematic_motion",
     "name_of",
     "start",
@@ -127,6 +128,26 @@ def start(params: EkfParams | IntervalParams, sensors: sn.Sensors, runs: int) ->
         estimate = state.slip.copy()
         half = params.n_sigma * np.sqrt(np.diagonal(state.cov, axis1=1, axis2=2))
     return Sensing(sn.initial_state(sensors, runs), state, estimate, ahead(params, half))
+
+
+def kernel_fields(params: EkfParams | IntervalParams, sensors: sn.Sensors, steps: int) -> dict:
+    """The compiled kernel's :class:`~slipbench.closedloop.engine.kernel.Plant` fields of the
+    estimator ``params`` on ``sensors`` for ``steps`` samples: its code, the speed source's
+    latency, the constants and the per-sample sensor counts of
+    :mod:`~slipbench.closedloop.engine.estimating`, which runs :func:`advance`'s arithmetic in
+    the kernel."""
+    from slipbench.closedloop.engine import estimating as est
+
+    if isinstance(params, IntervalParams):
+        code, constants = est.INTERVAL, est.interval_constants(params, sensors)
+    else:
+        code, constants = est.EKF, est.ekf_constants(params, sensors)
+    return {
+        "estimator": code,
+        "latency": est.check_latency(params, sensors),
+        "sensing": constants,
+        "sensing_counts": est.sensing_counts(sensors, steps),
+    }
 
 
 def _at_rest(x: NDArray) -> NDArray:
