@@ -9,16 +9,19 @@ vertex by vertex; the noise is the same bits in both."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
 import pytest
 from numba import typeof
+from numpy.testing import assert_allclose
 
 import slipbench
 from slipbench.closedloop.controllers import make_controller, registry
 from slipbench.closedloop.controllers.base import ControllerContext
 from slipbench.closedloop.simulate import run_noise, simulate
+from slipbench.closedloop.traces import ESTIMATOR_SUM_COLUMNS, sum_index
 from slipbench.experiments.prepare import prepare
 
 from ...conftest import PAPER_YAML
@@ -31,15 +34,17 @@ def gains(paper_synth):
     return paper_synth
 
 
-def _both(gains, name, runs=8, overrides=None, noise=None, first=0):
+def _both(gains, name, runs=8, overrides=None, noise=None, first=0, tolerance=math.inf):
     """The numpy loop and the kernel on the same runs; ``noise(steps, runs)`` the noise both
-    are given, or None: each draws its own (the kernel in its loop)."""
+    are given, or None: each draws its own (the kernel in its loop); ``tolerance`` the delta*
+    a slip estimator's bound is scored against."""
     cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 20.0, **(overrides or {})})
     prep = prepare(cfg, [name])
     sc = prep.scenario
     ctrl = make_controller(name, prep.controllers[name], ControllerContext.from_gains(gains))
     z = None if noise is None else noise(sc.steps, runs)
-    kw = {"noise": z, "metric_spec": sc.metric_spec(gains.P, prep.spec.error_max), "first": first}
+    spec = sc.metric_spec(gains.P, prep.spec.error_max, tolerance)
+    kw = {"noise": z, "metric_spec": spec, "first": first}
     ref = simulate(dataclasses.replace(sc, engine="numpy"), ctrl, runs, 3, **kw)
     comp = simulate(dataclasses.replace(sc, engine="compiled"), ctrl, runs, 3, **kw)
     return ref, comp
@@ -61,6 +66,35 @@ def _close(a, b, rtol, what, axis=None):
     assert not bad.any(), (what, np.abs(b - a)[bad].max(), scale[bad].min())
 
 
+def _close_with_an_estimator(ref, comp, rtol):
+    """The sums of a slip estimator's runs.  The estimate feeds back through the law, so the
+    engines' traces drift apart by up to ~5e-14 of their scale over 200 samples (the oracle's
+    estimate does not depend on the pose: ~1e-15).  A sum that is one sample of a trace (the
+    final error ``last_e_*``) or of a difference of two (``max_abs_slip_error``, of
+    ``i_est - i``: ~0.01 where both are ~0.3) is therefore held to its trace's scale, not
+    to its column's: ``rtol max|trace|``; the root of the summed squared slip error, by the
+    triangle inequality, to ``rtol max|i_est| sqrt(count)``; every other sum to the
+    contract."""
+    a, b = ref.sums.values, comp.sums.values
+    slip_scale = rtol * np.nanmax(np.abs(ref.slip_est))
+    scales = {"max_abs_slip_error": slip_scale}
+    for c, axis in zip(("x", "y", "theta"), range(3), strict=True):
+        scales[f"last_e_{c}"] = rtol * np.nanmax(np.abs(ref.e_true[..., axis]))
+    held = [sum_index(name) for name in scales]
+    rest = np.delete(np.arange(a.shape[1]), held)
+    _close(a[:, rest], b[:, rest], rtol, "sums", axis=0)
+    for name, scale in scales.items():
+        i = sum_index(name)
+        assert (np.abs(b[:, i] - a[:, i]) <= scale).all(), (name, np.abs(b[:, i] - a[:, i]))
+    sq = ESTIMATOR_SUM_COLUMNS.index("sq_slip_error")
+    rest = np.delete(np.arange(len(ESTIMATOR_SUM_COLUMNS)), sq)
+    a, b = ref.sums.estimator, comp.sums.estimator
+    _close(a[:, rest], b[:, rest], rtol, "estimator sums", axis=0)
+    count = 2 * a[:, ESTIMATOR_SUM_COLUMNS.index("slip_samples")]
+    diff = np.abs(np.sqrt(b[:, sq]) - np.sqrt(a[:, sq]))
+    assert (diff <= slip_scale * np.sqrt(count)).all(), ("sq_slip_error", diff)
+
+
 def _assert_same(ref, comp, rtol=RTOL):
     for f in FIELDS:
         a, b = getattr(ref, f), getattr(comp, f)
@@ -69,8 +103,14 @@ def _assert_same(ref, comp, rtol=RTOL):
     np.testing.assert_array_equal(comp.slip_clipped, ref.slip_clipped)
     np.testing.assert_array_equal(comp.diverged_at, ref.diverged_at)
     # the kernel streams the per-run sums; the reference computes them from the full traces
-    _close(ref.sums.values, comp.sums.values, rtol, "sums", axis=0)
     np.testing.assert_array_equal(comp.sums.diverged_at, ref.sums.diverged_at)
+    if ref.slip_bound is None:  # the oracle
+        _close(ref.sums.values, comp.sums.values, rtol, "sums", axis=0)
+        assert comp.slip_bound is None
+        assert comp.sums.estimator is None
+    else:  # a slip estimator's bound and its streamed sums
+        _close(ref.slip_bound, comp.slip_bound, rtol, "slip_bound")
+        _close_with_an_estimator(ref, comp, rtol)
     if ref.lateral_skid is None:  # the kinematic plant: the slip is the scenario's, shared
         assert comp.lateral_skid is None
         assert comp.sums.physics is None
@@ -359,3 +399,112 @@ def test_the_vector_width_is_read_from_packed_double_arithmetic():
     assert vector_width("\tvfmadd231pd\t%zmm1, %zmm2, %zmm3\n" * 40 + ymm) == 8
     assert vector_width(scalar + "\tvaddpd\t%xmm1, %xmm2, %xmm3\n" * 40) == 2
     assert vector_width(scalar + zmm_moves) == 1
+
+
+#: Sensors that take every path of the kernel's sensors and estimators: a biased gyro slower
+#: than the control rate (stale samples), a speed source at 5 Hz, two samples late (the
+#: estimators' history, the sensors' pipe), that drops a fifth of its values.
+LATE_SENSORS = {
+    "simulation.sensors": {
+        "gyro": {"rate": 7.0, "bias": 0.002},
+        "speed_source": {"rate": 5.0, "latency": 2, "dropout": 0.2},
+    }
+}
+ESTIMATOR_PLANTS = {
+    "kinematic": {},
+    "late-sensors": LATE_SENSORS,
+    "imperfect": IMPERFECT,
+    "substeps-lag": {"robot.motor_time_constant": 0.3, "simulation.substeps": 3},
+    # slips jump on the patch: the interval assumes rho = 5 /s (0.5 a sample)
+    "traction": {**TRACTION, "simulation.estimator_options.slip_rate": 5.0},
+    "traction-late": {**TRACTION, **LATE_SENSORS, "simulation.estimator_options.slip_rate": 5.0},
+}
+
+
+#: The delta* each case's bounds are scored against: about their median (measured), so that
+#: both sides of ``bound_within`` are tested; None: the interval on the late sensors with
+#: rho = 5 /s keeps one wheel at its a-priori half-range plus rho T_m (1.5) in every sample.
+TOLERANCES = {
+    ("ekf", "late-sensors"): 0.1,
+    ("ekf", "traction-late"): 0.1,
+    ("interval", "late-sensors"): 0.28,
+    ("interval", "traction"): 0.59,
+    ("interval", "traction-late"): None,
+}
+
+
+@pytest.mark.parametrize("plant", list(ESTIMATOR_PLANTS))
+@pytest.mark.parametrize("estimator", ["ekf", "interval"])
+def test_the_kernel_runs_the_slip_estimators_as_the_numpy_loop(gains, estimator, plant):
+    over = {"simulation.estimator": estimator, **ESTIMATOR_PLANTS[plant]}
+    default = 0.072 if estimator == "ekf" else 0.127
+    tolerance = TOLERANCES.get((estimator, plant), default)
+    ref, comp = _both(gains, "adaptive", overrides=over, tolerance=tolerance or 0.1)
+    assert comp.engine == "compiled"
+    _assert_same(ref, comp)
+    assert ref.slip_bound is not None
+    e = dict(zip(ESTIMATOR_SUM_COLUMNS, comp.sums.estimator.T, strict=True))
+    if tolerance is None:
+        assert_allclose(comp.slip_bound[1:].max(axis=-1), 1.5, rtol=1e-12)
+        return
+    assert e["bound_within"].sum() > 0  # delta* splits the samples: both counts are tested
+    assert (e["bound_within"] < e["bound_samples"]).any()
+
+
+@pytest.mark.parametrize("estimator", ["ekf", "interval"])
+def test_the_engines_agree_on_an_estimator_when_runs_diverge_and_on_given_noise(gains, estimator):
+    over = {"simulation.estimator": estimator, **DIVERGING}
+    ref, comp = _both(gains, "canudas", runs=16, overrides=over, tolerance=0.05)
+    _assert_same(ref, comp)
+    assert ref.diverged.all()
+    assert np.isnan(comp.slip_bound[-1]).all()  # no bound after a stop
+    # the sensors' noise is the seed's whatever noise array the loop is given
+    over = {"simulation.estimator": estimator, **LATE_SENSORS}
+    _, own = _both(gains, "adaptive", overrides=over, first=1000)
+    ref, given = _both(
+        gains, "adaptive", overrides=over, noise=lambda n, r: run_noise(3, r, n, 1000), first=1000
+    )
+    _assert_same(ref, given)
+    _assert_same(own, given, rtol=0.0)
+
+
+@pytest.mark.parametrize(
+    ("sensors", "median"), [({}, 0.1), (LATE_SENSORS, 0.3)], ids=["default", "late-sensors"]
+)
+def test_a_kernel_interval_run_holds_the_true_slip_in_every_sample(gains, sensors, median):
+    # the sensors' errors are bounded (gyro and speed noise clipped, encoders one count) and
+    # the paper's slips move by at most 0.006 a sample (the interval assumes rho T_m = 0.05)
+    over = {"trajectory.duration": 30.0, "simulation.estimator": "interval", **sensors}
+    prep = prepare(slipbench.load_config(PAPER_YAML, over), ["slip_compensated"])
+    sc = dataclasses.replace(prep.scenario, engine="compiled")
+    context = ControllerContext.from_gains(gains)
+    ctrl = make_controller("slip_compensated", prep.controllers["slip_compensated"], context)
+    spec = sc.metric_spec(gains.P, prep.spec.error_max, 0.05)
+    tr = simulate(sc, ctrl, 2000, 11, metric_spec=spec, keep=50)
+    assert tr.engine == "compiled"
+    assert np.isfinite(tr.slip_bound).all()  # never contradicted, never stopped
+    assert (np.abs(tr.slip_est - tr.slip) <= tr.slip_bound).all()
+    e = dict(zip(ESTIMATOR_SUM_COLUMNS, tr.sums.estimator.T, strict=True))
+    assert (e["bound_exceeded"] == 0).all()  # every run, kept or not
+    assert (e["bound_void"] == 0).all()
+    assert (e["bound_scored"] == sc.steps).all()
+    # informative, far inside [-1, 1] (measured: 0.095 on the default sensors, 0.23 on the
+    # late and lossy ones)
+    assert np.median(tr.slip_bound[20:]) < median
+
+
+def test_keeping_few_traces_streams_the_estimator_sums_of_every_run(gains):
+    cfg = slipbench.load_config(
+        PAPER_YAML, {"trajectory.duration": 10.0, "simulation.estimator": "ekf"}
+    )
+    prep = prepare(cfg, ["adaptive"])
+    sc = dataclasses.replace(prep.scenario, engine="compiled")
+    ctrl = make_controller(
+        "adaptive", prep.controllers["adaptive"], ControllerContext.from_gains(gains)
+    )
+    spec = sc.metric_spec(gains.P, prep.spec.error_max, 0.05)
+    full = simulate(sc, ctrl, 70, 5, metric_spec=spec)  # two blocks of runs
+    few = simulate(sc, ctrl, 70, 5, metric_spec=spec, keep=3)
+    np.testing.assert_array_equal(few.slip_bound, full.slip_bound[:, :3])
+    np.testing.assert_array_equal(few.sums.estimator, full.sums.estimator)
+    assert few.sums.estimator.shape == (70, len(ESTIMATOR_SUM_COLUMNS))

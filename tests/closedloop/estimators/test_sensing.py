@@ -161,22 +161,23 @@ def test_an_estimators_runs_have_its_metrics_and_its_bound_in_trace_csv(tmp_path
     assert head[-2:] == ESTIMATOR_TRACE_COLUMNS
 
 
-def test_the_kernel_runs_no_estimator_and_says_so(monkeypatch):
+def test_the_kernel_runs_the_estimators_and_no_note_says_otherwise(monkeypatch):
     said = []
     engine_policy._reset()
     engine_policy.set_listener(said.append)
     monkeypatch.setenv(engine_policy.ENV, "compile")
     try:
-        sc = dataclasses.replace(_scenario("simulation.estimator=ekf"), engine="compiled")
-        tr = simulate(sc, SlipCompensated(0.5), 2, seed=0)
+        for name in ("ekf", "interval"):
+            sc = _scenario(f"simulation.estimator={name}")
+            tr = simulate(dataclasses.replace(sc, engine="compiled"), SlipCompensated(0.5), 2, 0)
+            ref = simulate(sc, SlipCompensated(0.5), 2, seed=0)
+            assert tr.engine == "compiled"
+            assert ref.engine == "numpy"
+            assert_allclose(tr.slip_bound, ref.slip_bound, rtol=1e-12, atol=0)
     finally:
         engine_policy.set_listener(None)
         engine_policy._reset()
-    assert tr.engine == "numpy"
-    assert said == [
-        "simulation.estimator: ekf runs on the numpy reference engine (the compiled kernel has "
-        "no slip estimator yet)"
-    ]
+    assert not [line for line in said if "estimator" in line]
 
 
 def test_on_mujoco_exact_sensors_give_the_measured_slip_of_the_sample_before():
