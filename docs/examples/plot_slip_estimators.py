@@ -13,7 +13,7 @@ the design tolerates: the share of samples in which the certificate's assumption
 # The design and three estimators
 # -------------------------------
 # The paper's robot on a 20 s trajectory (instead of 60 s) to keep this example short, on the
-# numpy engine (the compiled kernel has no estimator: the numpy loop runs them either way).
+# numpy engine (no kernel compile for a short example; the kernel gives the same to 1e-12).
 # The sensors are the defaults of ``simulation.sensors``: 2048-count encoders, a 100 Hz gyro
 # (0.002 rad/s noise, bounded at 0.006), a 10 Hz speed source (0.02 m/s, bounded at 0.05).
 from pathlib import Path

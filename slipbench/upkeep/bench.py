@@ -783,6 +783,38 @@ def bench_kernel_imperfect(
     }
 
 
+def estimator_config(cfg: Config, estimator: str) -> Config:
+    """``cfg`` with ``simulation.estimator`` set to ``estimator`` (its default sensors)."""
+    from slipbench.config import apply_overrides, parse_config
+
+    over = {"simulation.estimator": estimator}
+    return parse_config(apply_overrides(cfg.model_dump(mode="json"), over), "bench")
+
+
+def bench_kernel_estimator(
+    cfg: Config, spec: DesignSpec, art, repeats: int, sizes: Sizes = FULL
+) -> dict:
+    """The compiled kernel's throughput (adaptive, ``sizes.kernel_runs`` (10 000) runs,
+    ``sizes.kernel_steps`` (100) steps) with the oracle and with each slip estimator (its
+    sensors measuring and its step, :mod:`~slipbench.closedloop.engine.estimating`), the
+    engines interleaved per repeat so that a drift of the machine's speed hits each alike;
+    ``<name>_ratio`` = oracle / estimator (the estimator's cost), median of the pairs."""
+    runs, duration = sizes.kernel_runs, sizes.kernel_steps * spec.sample_time
+    configs = {"oracle": cfg, **{e: estimator_config(cfg, e) for e in ("ekf", "interval")}}
+    rates: dict[str, list[float]] = {name: [] for name in configs}
+    for _ in range(repeats):
+        for name, c in configs.items():
+            (t,), steps = _simulation_seconds(
+                c, spec, art, "adaptive", runs, duration, 1, "compiled"
+            )
+            rates[name].append(runs * steps / t)
+    out = {f"{name}_steps_per_s": spread(r) for name, r in rates.items()}
+    for name in ("ekf", "interval"):
+        pairs = [o / e for o, e in zip(rates["oracle"], rates[name], strict=True)]
+        out[f"{name}_ratio"] = spread(pairs)
+    return out
+
+
 def _fit_exponent(x, y) -> float:
     """Slope of log(y) against log(x) by least squares."""
     return float(np.polyfit(np.log(x), np.log(y), 1)[0])

@@ -28,7 +28,9 @@ columns (arrays), the kernel on one run's scalars, from the same lines (as the m
 
 This is :func:`slipbench.closedloop.estimators.sensing.advance` run by run, operation for
 operation, so the traces agree with the numpy loop's to the engines' 1e-12 contract
-(tests/closedloop/engine/test_kernel.py).  Not computed here: the interval's
+(tests/closedloop/engine/test_kernel.py).  Each loop over the block's runs is branch-free;
+what no run needs is not computed (the dropout's draw where the source drops nothing, the
+late speed's contraction without latency).  Not computed here: the interval's
 ``unobservable`` flag (no trace or metric reads it in a simulation; the exported C and the
 numpy step keep it).
 
@@ -356,11 +358,16 @@ def advance(plant, E, HIST, PIPE, HC, m, k, i0):
     fresh = gyro_n > 0
     taking = speed_n > 0
     arrived = k >= lat
+    p_drop = prm[DROPOUT]
+    if taking and p_drop > 0.0:  # row MV: whether the source's value is taken (not dropped)
+        kept_values(plant, E, m, sample, i0, p_drop)
+    else:  # no draw needed: a probability of 0 drops nothing (the uniform is below 1)
+        taken = 1.0 if taking else 0.0
+        for j in range(m):
+            E[MV, j] = taken
     for j in range(m):  # the sensors (closedloop.sensors.sense)
         run = first + np.uint64(i0 + j)
         z_gyro, z_speed = normal_pair(key0, key1, run, sample, GYRO_PAIR)
-        x0, x1, _, _ = philox4x32(sample, run & MASK32, run >> SH32, DROPOUT_PAIR, key0, key1)
-        drop = uniform_pair(x0, x1) - 1.0
         a0 = E[ANG0, j] + E[RIM0, j] * t_r
         a1 = E[ANG1, j] + E[RIM1, j] * t_r
         c0 = np.floor(a0 / res)
@@ -373,7 +380,7 @@ def advance(plant, E, HIST, PIPE, HC, m, k, i0):
         gy = select(fresh, gy, E[GHELD, j])
         v = E[VEL, j] + clip(s_std * z_speed / s_root, -s_bound, s_bound)
         PIPE[slot, 0, j] = v
-        PIPE[slot, 1, j] = select(taking & ~(drop < prm[DROPOUT]), 1.0, 0.0)
+        PIPE[slot, 1, j] = E[MV, j]
         valid = (PIPE[back, 1, j] != 0.0) & arrived
         sp = select(valid, PIPE[back, 0, j], E[SHELD, j])
         E[GHELD, j], E[SHELD, j] = gy, sp
@@ -384,7 +391,23 @@ def advance(plant, E, HIST, PIPE, HC, m, k, i0):
     if plant.estimator == EKF:
         ekf_step(prm, E, HIST, m, gyro_n, late_n, back, lat)
     else:
-        interval_step(prm, E, HIST, HC, m, gyro_n, late_n, back, lat)
+        interval_step(prm, E, m, gyro_n, late_n, lat)
+        if lat > 0:  # the late speed
+            interval_late(prm, E, HIST, HC, m, late_n, back)
+        interval_serve(prm, E, m)
+
+
+@inlined(inline="never")
+def kept_values(plant, E, m, sample, i0, p_drop):
+    """Row MV of the block's runs: 1 where the speed source's value of sample ``sample`` is
+    not dropped (its counter-based uniform, pair ``SPEED_DROPOUT_PAIR``, is not below
+    ``p_drop``), else 0 (a function of its own: numba's inlining mislays the generator's
+    variables in a branch)."""
+    key0, key1, first = plant.key0, plant.key1, plant.first
+    for j in range(m):
+        run = first + np.uint64(i0 + j)
+        x0, x1, _, _ = philox4x32(sample, run & MASK32, run >> SH32, DROPOUT_PAIR, key0, key1)
+        E[MV, j] = select(uniform_pair(x0, x1) - 1.0 < p_drop, 0.0, 1.0)
 
 
 @inlined
@@ -434,52 +457,77 @@ def ekf_step(prm, E, HIST, m, gyro_n, late_n, back, lat):
 
 
 @inlined
-def interval_step(prm, E, HIST, HC, m, gyro_n, late_n, back, lat):
+def unless_empty(E, j, lo0, lo1, hi0, hi1, n_lo0, n_lo1, n_hi0, n_hi1):
+    """Run ``j``'s interval (rows LO, HI): the new one unless it is empty, else the old one,
+    and row BAD set where it was (:func:`slipbench.closedloop.estimators.interval.step`'s
+    ``_unless_empty``)."""
+    bad = (n_lo0 > n_hi0) | (n_lo1 > n_hi1)
+    E[LO0, j] = select(bad, lo0, n_lo0)
+    E[LO1, j] = select(bad, lo1, n_lo1)
+    E[HI0, j] = select(bad, hi0, n_hi0)
+    E[HI1, j] = select(bad, hi1, n_hi1)
+    E[BAD, j] = select(bad | (E[BAD, j] != 0.0), 1.0, 0.0)
+
+
+@inlined
+def interval_step(prm, E, m, gyro_n, late_n, lat):
     """The interval's step (:func:`slipbench.closedloop.estimators.interval.step`) for the
-    block's runs, on the measurements :func:`advance` left in its rows (:func:`ekf_step`)."""
+    block's runs up to the late speed: predict, contract with the sample's measurements (the
+    rows :func:`advance` left, see :func:`ekf_step`), keep the prediction where that is
+    empty (row BAD: contradicted so far)."""
     b, eps_w, eps_g, eps_v = prm[WHEEL_BASE], prm[EPS_W], prm[EPS_G], prm[EPS_V]
-    grow, d, i_lo, i_hi, margin = prm[GROW], prm[LATE_GROW], prm[SLIP_LO], prm[SLIP_HI], prm[MARGIN]
+    grow, i_lo, i_hi, margin = prm[GROW], prm[SLIP_LO], prm[SLIP_HI], prm[MARGIN]
     sweeps = int(prm[SWEEPS])
     fresh = gyro_n > 0
-    late = lat > 0
-    has_speed = late_n > 0
-    then_fresh = HC[back] > 0
+    now = (lat == 0) & (late_n > 0)  # the speed of this very sample
     for j in range(m):
         lo0 = maximum(E[LO0, j] - grow, i_lo)
         lo1 = maximum(E[LO1, j] - grow, i_lo)
         hi0 = minimum(E[HI0, j] + grow, i_hi)
         hi1 = minimum(E[HI1, j] + grow, i_hi)
-        valid = E[MV, j] != 0.0
-        speed = E[MS, j]
-        now = valid & (not late) & has_speed
+        speed_ok = (E[MV, j] != 0.0) & now
         n_lo0, n_lo1, n_hi0, n_hi1 = interval_contract(
             b, eps_w, eps_g, eps_v, margin, sweeps, lo0, lo1, hi0, hi1,
-            E[MW0, j], E[MW1, j], E[MG, j], fresh, speed, now,
+            E[MW0, j], E[MW1, j], E[MG, j], fresh, E[MS, j], speed_ok,
         )  # fmt: skip
-        bad = (n_lo0 > n_hi0) | (n_lo1 > n_hi1)
-        lo0 = select(bad, lo0, n_lo0)
-        lo1 = select(bad, lo1, n_lo1)
-        hi0 = select(bad, hi0, n_hi0)
-        hi1 = select(bad, hi1, n_hi1)
-        then = valid & late & has_speed  # the late speed: sample k - L's slip, within d
+        unless_empty(E, j, lo0, lo1, hi0, hi1, n_lo0, n_lo1, n_hi0, n_hi1)
+
+
+@inlined
+def interval_late(prm, E, HIST, HC, m, late_n, back):
+    """The interval's late speed (latency L > 0): the speed of sample ``k - L`` contracts the
+    interval of that sample's slip, within ``d = rho L T_m`` of today's, with the encoders and
+    gyro of that sample (the history's slot ``back``)."""
+    b, eps_w, eps_g, eps_v = prm[WHEEL_BASE], prm[EPS_W], prm[EPS_G], prm[EPS_V]
+    d, i_lo, i_hi, margin = prm[LATE_GROW], prm[SLIP_LO], prm[SLIP_HI], prm[MARGIN]
+    sweeps = int(prm[SWEEPS])
+    then_fresh = HC[back] > 0
+    has_speed = late_n > 0
+    for j in range(m):
+        lo0, lo1, hi0, hi1 = E[LO0, j], E[LO1, j], E[HI0, j], E[HI1, j]
+        then = (E[MV, j] != 0.0) & has_speed
         t_lo0, t_lo1, t_hi0, t_hi1 = interval_contract(
             b, eps_w, eps_g, eps_v, margin, sweeps,
             maximum(lo0 - d, i_lo), maximum(lo1 - d, i_lo),
             minimum(hi0 + d, i_hi), minimum(hi1 + d, i_hi),
-            HIST[back, 0, j], HIST[back, 1, j], HIST[back, 2, j], then_fresh, speed, then,
+            HIST[back, 0, j], HIST[back, 1, j], HIST[back, 2, j], then_fresh, E[MS, j], then,
         )  # fmt: skip
         n_lo0 = select(then, maximum(lo0, t_lo0 - d), lo0)
         n_lo1 = select(then, maximum(lo1, t_lo1 - d), lo1)
         n_hi0 = select(then, minimum(hi0, t_hi0 + d), hi0)
         n_hi1 = select(then, minimum(hi1, t_hi1 + d), hi1)
-        bad_then = (n_lo0 > n_hi0) | (n_lo1 > n_hi1)
-        lo0 = select(bad_then, lo0, n_lo0)
-        lo1 = select(bad_then, lo1, n_lo1)
-        hi0 = select(bad_then, hi0, n_hi0)
-        hi1 = select(bad_then, hi1, n_hi1)
-        broken = (E[BAD, j] != 0.0) | bad | bad_then
-        E[LO0, j], E[LO1, j], E[HI0, j], E[HI1, j] = lo0, lo1, hi0, hi1
-        E[BAD, j] = select(broken, 1.0, 0.0)
+        unless_empty(E, j, lo0, lo1, hi0, hi1, n_lo0, n_lo1, n_hi0, n_hi1)
+
+
+@inlined
+def interval_serve(prm, E, m):
+    """The interval's estimate (its midpoint) and bound (its half-width plus ``rho T_m``;
+    ``inf`` once contradicted, :func:`slipbench.closedloop.estimators.sensing.ahead`) for
+    the next sample."""
+    grow = prm[GROW]
+    for j in range(m):
+        lo0, lo1, hi0, hi1 = E[LO0, j], E[LO1, j], E[HI0, j], E[HI1, j]
+        broken = E[BAD, j] != 0.0
         E[NEXT0, j] = 0.5 * (lo0 + hi0)
         E[NEXT1, j] = 0.5 * (lo1 + hi1)
         E[BOUND0, j] = select(broken, np.inf, 0.5 * (hi0 - lo0) + grow)

@@ -37,6 +37,17 @@ The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arra
 parallel loop the tuples are only handed to :func:`run_block`: numba loses writes through a
 tuple's array attribute in a ``prange`` body.
 
+**A slip estimator** (``simulation.estimator: ekf | interval``) runs in the same loop, on
+both plants: :mod:`~slipbench.closedloop.engine.estimating` holds its rows, its sensors and its
+steps; the kernel calls it at three places of a step (the estimate served, the truth before
+the kinematic plant's step, the bound scored and the sensors and estimator after the plant's
+step).  Same contract for the traces; since the estimate feeds back through the law, the two
+engines' traces drift apart faster (~5e-14 of their scale over 200 samples, against ~1e-15
+with the oracle), so a sum that is one sample of a trace or of a difference of two (the final
+error, the largest slip estimate error) is held to its trace's scale
+(tests/closedloop/engine/test_kernel.py).  Without an estimator its rows are allocated and
+not touched.
+
 **The law** of a step is the registered kernel law of ``law.kind``
 (:func:`~slipbench.closedloop.engine.laws.command`, a dispatch generated from the registry
 when the kernel is typed): each controller's module holds its kernel law beside its numpy law,
@@ -128,7 +139,11 @@ class Plant(NamedTuple):
     the slip is measured), with its constants: the robot's mass m [kg], the load N on each
     wheel [N], the motor's thrust ``tau / r_i`` per wheel (2,) [N], and the floor: mu and c_rr,
     the patches (k, 4) and each patch's mu and c_rr (k,) (k may be 0); the kinematic plant
-    gives zeros there.
+    gives zeros there.  ``estimator`` is the slip estimator of
+    :mod:`~slipbench.closedloop.engine.estimating` (``NONE``: the oracle; ``EKF``,
+    ``INTERVAL``), with the speed source's ``latency`` L [samples], the constants of its
+    sensors and its step (``sensing``) and the sensors' sample counts per step
+    (``sensing_counts`` (N, 3)); without one they are zeros.
     """
 
     ref_poses: NDArray
@@ -178,7 +193,10 @@ class Outputs(NamedTuple):
     (n, N_SUMS), the ``clipped`` slip estimates and ``diverged_at``.  The traction plant
     also writes the measured ``slip`` (N, keep, 2), the ``lateral_skid`` (N, keep) and, for
     every run, the sums of :data:`~slipbench.closedloop.traces.PHYSICS_SUM_COLUMNS` in
-    ``physics`` (n, 2); on the kinematic plant those three are empty."""
+    ``physics`` (n, 2); on the kinematic plant those three are empty.  A slip estimator writes
+    its bound ``slip_bound`` (N, keep, 2) and, for every run, the sums of
+    :data:`~slipbench.closedloop.traces.ESTIMATOR_SUM_COLUMNS` in ``estimator`` (n, 8);
+    without one both are empty."""
 
     pose: NDArray
     e_true: NDArray
