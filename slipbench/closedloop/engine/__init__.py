@@ -6,6 +6,8 @@
   (:class:`~slipbench.closedloop.engine.laws.KernelLaw`);
 * :mod:`~slipbench.closedloop.engine.maths` -- sin, cos and log from + - * / and bit operations;
 * :mod:`~slipbench.closedloop.engine.noise` -- the counter-based normals both engines use;
+* :mod:`~slipbench.closedloop.engine.estimating` -- the sensors and the slip estimators in the
+  kernel, and the estimators' maths both engines use;
 * :mod:`~slipbench.closedloop.engine.compiler` -- how the kernel is compiled and cached;
 * :mod:`~slipbench.closedloop.engine.policy` -- which engine runs a simulation.
 
