@@ -231,7 +231,7 @@ def test_compare_on_the_interval_estimator_runs_every_controller_and_prints_the_
     assert share.count("|") == len(ALL) + 2
     assert "slip bound: its 95th percentile over 16800 samples is" in out  # 4 runs x 7 x 600
     assert "advice: --set design.slip_estimate_error=" in out
-    assert "runs on the numpy reference engine" in err
+    assert "simulation.estimator" not in err  # no engine note: the kernel runs estimators too
     d = workdir / "out" / "paper"
     rows = read_csv(d / "metrics.csv")
     for r in rows:

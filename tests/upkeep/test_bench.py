@@ -207,3 +207,33 @@ def test_a_smoke_run_of_the_bench_command_runs_every_section(workdir, capsys):
     assert all(v > 0 for table in data["sim_steps_per_s"].values() for v in table.values())
     for section in ("compare with", "first compare", "scaling", "margins", "exported C law"):
         assert section in err
+
+
+def test_the_estimator_timing_runs_each_estimator_in_the_kernel(paper_synth, monkeypatch):
+    """``bench_kernel_estimator`` times the oracle, ekf and interval configs, interleaved, on
+    the compiled engine, and its ratios are the pairs' oracle / estimator."""
+    from slipbench.closedloop.engine import policy
+    from slipbench.config import load_config
+    from slipbench.design.spec import DesignSpec
+    from slipbench.upkeep import bench
+
+    from ..conftest import PAPER_YAML
+
+    monkeypatch.setenv(policy.ENV, "compile")
+    cfg = load_config(PAPER_YAML)
+    assert bench.estimator_config(cfg, "ekf").simulation.estimator == "ekf"
+    seen = []
+    real = bench._simulation_seconds
+
+    def spy(c, *args):
+        times, steps = real(c, *args)
+        seen.append((c.simulation.estimator, args[-1], times[0]))
+        return times, steps
+
+    monkeypatch.setattr(bench, "_simulation_seconds", spy)
+    spec = DesignSpec.from_config(cfg)
+    out = bench.bench_kernel_estimator(cfg, spec, paper_synth, 2, bench.SMOKE)
+    assert [s[:2] for s in seen] == [(e, "compiled") for e in ("oracle", "ekf", "interval")] * 2
+    for i, name in ((1, "ekf"), (2, "interval")):  # each pair: estimator time / oracle time
+        pairs = [seen[3 * r + i][2] / seen[3 * r][2] for r in range(2)]
+        assert out[f"{name}_ratio"].median == pytest.approx(np.median(pairs), rel=1e-12)
