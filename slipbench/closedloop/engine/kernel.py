@@ -644,9 +644,7 @@ def run_block(law, plant, spec, keep, out, blk):
                     V[MO0, j] = (c0 + gap0 * q if lags else c0) if alive else m0
                     V[MO1, j] = (c1 + gap1 * q if lags else c1) if alive else m1
                     arc(V, j, mean0, mean1, V[SR, j], V[SL, j], bp, h, alive)
-        if (
-            estimating
-        ):  # the bound served, its sums; the sensors measure sample k, the estimator steps
+        if estimating:  # the bound served and its sums; the sensors and the estimator step
             if grips:
                 for j in range(m):
                     rd0, rd1, gd0, gd1 = V[RD0, j], V[RD1, j], V[GD0, j], V[GD1, j]

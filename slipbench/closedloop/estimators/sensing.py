@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slipbench.closedloop import sensors as sn
+from slipbench.closedloop.engine import estimating as est
 from slipbench.closedloop.estimators import ekf, interval
 from slipbench.closedloop.estimators.ekf import EkfParams, EkfState
 from slipbench.closedloop.estimators.interval import IntervalParams, IntervalState
@@ -136,8 +137,6 @@ def kernel_fields(params: EkfParams | IntervalParams, sensors: sn.Sensors, steps
     latency, the constants and the per-sample sensor counts of
     :mod:`~slipbench.closedloop.engine.estimating`, which runs :func:`advance`'s arithmetic in
     the kernel."""
-    from slipbench.closedloop.engine import estimating as est
-
     if isinstance(params, IntervalParams):
         code, constants = est.INTERVAL, est.interval_constants(params, sensors)
     else:
