@@ -116,7 +116,6 @@ __all__ = [
     "Motion",
     "Sample",
     "Traction",
-    "advance",
     "advance_sample",
     "measured_slip",
     "start",
@@ -254,19 +253,6 @@ class Sample(NamedTuple):
     skid: NDArray
     rim_distance: NDArray
     ground_distance: NDArray
-
-
-def advance(
-    plant: Traction,
-    state: Motion,
-    target: NDArray,
-    sample_time: float,
-    substeps: int,
-    lag: tuple[float, float] | None,
-) -> tuple[Motion, NDArray, NDArray]:
-    """``(state, slip, skid)`` of :func:`advance_sample`: one sample of the traction plant."""
-    out = advance_sample(plant, state, target, sample_time, substeps, lag)
-    return out.state, out.slip, out.skid
 
 
 def advance_sample(

@@ -26,6 +26,12 @@ from ...conftest import PAPER_YAML
 B, T = 0.5, 0.1  # the paper robot's wheel base [m] and sample time [s]
 
 
+def _advance(plant, state, target, sample_time, substeps, lag):
+    """``(state, slip, skid)`` of one sample of the traction plant."""
+    out = traction.advance_sample(plant, state, target, sample_time, substeps, lag)
+    return out.state, out.slip, out.skid
+
+
 def _plant(friction=1.0, rolling=0.0, torque=None, patches=()):
     """The traction plant of the paper robot (20.2 kg, r 0.1 m) on a floor."""
     terrain = Terrain(
@@ -49,7 +55,7 @@ def _samples(plant, state, target, samples, substeps=20, lag=None):
     measured slip (samples, n, 2) and skid (samples, n) of each."""
     slips, skids = [], []
     for _ in range(samples):
-        state, slip, skid = traction.advance(plant, state, target, T, substeps, lag)
+        state, slip, skid = _advance(plant, state, target, T, substeps, lag)
         slips.append(slip)
         skids.append(skid)
     return state, np.array(slips), np.array(skids)
@@ -149,7 +155,7 @@ def test_the_lateral_force_is_bounded_by_the_friction_circle():
     # wheel's circle is all lateral, mu m g in all: w = T (mu g - v omega)
     mu = 0.1
     state, wheels = _turning(1.0, 2.0)
-    after, _, skid = traction.advance(_plant(friction=mu), state, wheels, T, 1, None)
+    after, _, skid = _advance(_plant(friction=mu), state, wheels, T, 1, None)
     assert_allclose(after.lateral, [T * (mu * GRAVITY - 2.0)], rtol=1e-12)
     assert_allclose(skid, np.abs(after.lateral), rtol=1e-12)
 
@@ -160,7 +166,7 @@ def test_a_spinning_wheel_keeps_the_lateral_grip_of_its_demands_direction():
     # share 0.5 r u of the rims' path, the circle mu g / 2)
     mu = 0.1
     state, wheels = _turning(1.0, 2.0)
-    spun, _, _ = traction.advance(_plant(friction=mu), state, wheels + 1.0, T, 1, None)
+    spun, _, _ = _advance(_plant(friction=mu), state, wheels + 1.0, T, 1, None)
     rims = wheels[0] + 1.0
     need, share = 0.5 / T, 0.5 * (rims[0] - rims[1]) / B * rims.mean()
     scale = 0.5 * mu * GRAVITY / np.hypot(need, share)
@@ -169,7 +175,7 @@ def test_a_spinning_wheel_keeps_the_lateral_grip_of_its_demands_direction():
     yaw, u = (ground[0] - ground[1]) / B, ground.mean()
     assert_allclose(spun.lateral, [T * (2.0 * share * scale - yaw * u)], rtol=1e-12)
     # it skids faster than the steady turn (less lateral grip), but has some (not none)
-    steady, _, _ = traction.advance(_plant(friction=mu), state, wheels, T, 1, None)
+    steady, _, _ = _advance(_plant(friction=mu), state, wheels, T, 1, None)
     assert spun.lateral[0] < steady.lateral[0]
     assert spun.lateral[0] > -T * yaw * u
 
@@ -218,7 +224,7 @@ def test_with_mu_large_and_no_rolling_resistance_it_is_the_kinematic_plant_bit_f
     target = rng.uniform(0.0, 2.5, (n, 2))
     plant = _plant(friction=GRIP["friction"], torque=STRONG)
     state = traction.Motion(pose, motor.copy(), np.zeros(n), motor)
-    after, slip, skid = traction.advance(plant, state, target, T, substeps, lag)
+    after, slip, skid = _advance(plant, state, target, T, substeps, lag)
     want_pose, want_motor = kinematic.advance(
         pose, target, motor, np.zeros((n, 2)), B, T, substeps, lag
     )
