@@ -256,12 +256,19 @@ class KernelCache(caching.FunctionCache):
                 save_failed(self.cache_path, exc)
 
 
+#: numba's options of every function compiled here.  ``error_model="numpy"``: a float division
+#: by zero gives inf or NaN as in numpy (the reference's own arithmetic) instead of a test and a
+#: branch to a ``ZeroDivisionError`` before every division numba cannot prove non-zero; that
+#: branch kept LLVM from vectorising the noise's and the arcs' loops (issue 34).
+OPTIONS = {"error_model": "numpy"}
+
+
 def jit(**options):
-    """``numba.njit`` as every function of the kernel is compiled: with a :class:`KernelCache`
-    (its file counted in :func:`stamp`)."""
+    """``numba.njit`` as every function of the kernel is compiled (:data:`OPTIONS`, then
+    ``options``): with a :class:`KernelCache` (its file counted in :func:`stamp`)."""
 
     def decorate(fn):
-        dispatcher = njit(**options)(fn)
+        dispatcher = njit(**{**OPTIONS, **options})(fn)
         dispatcher._cache = KernelCache(fn)
         _COMPILED.add(inspect.getfile(fn))
         return dispatcher
@@ -375,7 +382,7 @@ _HANDED: set[Callable] = set()
 def _hand_marked() -> None:
     for fn, inline in list(inlined.MARKED.items()):
         if fn not in _HANDED:
-            register_jitable(inline=inline)(fn)
+            register_jitable(inline=inline, **OPTIONS)(fn)
             _HANDED.add(fn)
 
 
