@@ -197,10 +197,8 @@ def weighted_command(law, V, m, b, r0, r1):
 def adaptive_kernel(law, V, m, b, r0, r1):
     """The kernel law of :class:`Adaptive` (see :mod:`slipbench.closedloop.engine.laws`): the
     multilinear weights of gamma in the box (``law.lo``, ``law.hi``), then
-    :func:`weighted_command`."""
-    for v in range(16):
-        for j in range(m):
-            V[WV + v, j] = 0.0
+    :func:`weighted_command`.  Each run's (t2, t3) is computed once, into rows K0, K0 + 1
+    (free until :func:`weighted_command` sums the gain there), not in each vertex's loop."""
     lo, hi = law.lo, law.hi
     w0 = hi[0] - lo[0]
     w1 = hi[1] - lo[1]
@@ -208,6 +206,14 @@ def adaptive_kernel(law, V, m, b, r0, r1):
     t1 = clip((r1 - lo[1]) / w1, 0.0, 1.0) if w1 > 0 else 0.0
     w2 = hi[2] - lo[2]
     w3 = hi[3] - lo[3]
+    # selects, not branches: a division by 1.0 stands in when a side of the box is empty
+    on2, on3 = w2 > 0, w3 > 0
+    d2, d3 = (w2 if on2 else 1.0), (w3 if on3 else 1.0)
+    for j in range(m):
+        t2 = clip((V[EST0, j] - lo[2]) / d2, 0.0, 1.0)
+        t3 = clip((V[EST1, j] - lo[3]) / d3, 0.0, 1.0)
+        V[K0, j] = t2 if on2 else 0.0
+        V[K0 + 1, j] = t3 if on3 else 0.0
     for v in range(16):  # vertex v = b0 b1 b2 b3 (b0 the most significant): t or 1 - t
         f0 = t0 if (v >> 3) & 1 else 1.0 - t0
         f1 = t1 if (v >> 2) & 1 else 1.0 - t1
@@ -215,8 +221,7 @@ def adaptive_kernel(law, V, m, b, r0, r1):
         up2 = (v >> 1) & 1
         up3 = v & 1
         for j in range(m):
-            t2 = clip((V[EST0, j] - lo[2]) / w2, 0.0, 1.0) if w2 > 0 else 0.0
-            t3 = clip((V[EST1, j] - lo[3]) / w3, 0.0, 1.0) if w3 > 0 else 0.0
+            t2, t3 = V[K0, j], V[K0 + 1, j]
             f2 = t2 if up2 else 1.0 - t2
             f3 = t3 if up3 else 1.0 - t3
             V[WV + v, j] = (f01 * f2) * f3

@@ -7,8 +7,8 @@ does (an overload whose implementation is the function itself), after importing 
 that registers a kernel law (:func:`~slipbench.closedloop.engine.laws.load`); the primitives
 of :mod:`~slipbench.closedloop.engine.maths` get their compiled forms here: ``select`` an LLVM
 ``select``, ``as_bits`` / ``as_float`` an LLVM ``bitcast``, ``as_uint`` a cast.  The kernel's
-``command`` is the dispatch :func:`~slipbench.closedloop.engine.laws.dispatch` generates from
-the registry when the kernel is typed.
+``command`` is the kernel law of the law argument's class
+(:func:`~slipbench.closedloop.engine.laws.implementation`), inlined: one specialisation per law.
 
 **The disk cache** is slipbench's own directory (:data:`CACHE_ROOT`: ``NUMBA_CACHE_DIR`` when
 set and not blank, else ``slipbench/numba`` in the user's cache directory, so a read-only
@@ -22,9 +22,9 @@ in memory).
 **The cache key** of every function compiled here is :func:`stamp`: the bytes of every
 source the kernel is compiled from (the files of every function :func:`jit` compiled or that
 is marked inlined, the kernel laws' modules among them, the files :func:`depends_on` names
-for the constants it reads) and the generated dispatch.  numba's own stamp is the function's
-file alone: a change of a law's module, of the maths, or a law registered or renumbered would
-otherwise load a stale kernel.
+for the constants it reads) and the registry's laws and kind codes.  numba's own stamp is the
+function's file alone: a change of a law's module, of the maths, or a law registered or
+renumbered would otherwise load a stale kernel.
 
 **A damaged or full cache never stops a run** (:class:`KernelCache`): an exception out of a
 *load* (unpickling a truncated or garbage index or data file: ``UnpicklingError``,
@@ -165,8 +165,9 @@ def _file_hash(path: str) -> bytes:
 
 def stamp() -> str:
     """The cache key of every function compiled here: a hash of every file of
-    :func:`sources` (its name and bytes) and of the kernel laws' dispatch (its source names
-    each law and its kind code)."""
+    :func:`sources` (its name and bytes) and of the registry
+    (:func:`~slipbench.closedloop.engine.laws.dispatch_source` names each law and its kind
+    code)."""
     h = hashlib.sha256()
     for path in sources():
         h.update(os.path.basename(path).encode())
@@ -261,6 +262,12 @@ class KernelCache(caching.FunctionCache):
 #: branch to a ``ZeroDivisionError`` before every division numba cannot prove non-zero; that
 #: branch kept LLVM from vectorising the noise's and the arcs' loops (issue 34).
 OPTIONS = {"error_model": "numpy"}
+#: The options of a function compiled into its callers (a function marked
+#: :func:`~slipbench.closedloop.engine.inlined.inlined`, the kernel's helpers): numba compiles
+#: it once per signature and LLVM inlines it at every call (``alwaysinline``), so a loop that
+#: calls it still vectorises.  numba's own inlining (``inline="always"``: the callee's IR copied
+#: and typed again at every call site) made nine tenths of the kernel's compile (issue 34).
+INLINE = {**OPTIONS, "forceinline": True}
 
 
 def jit(**options):
@@ -351,29 +358,30 @@ def _as_bits(typingctx, x):
     return types.uint64(x), codegen
 
 
-@overload(maths.select, inline="always")
+@overload(maths.select, jit_options=INLINE)
 def _select_compiled(c, a, b):
     return lambda c, a, b: _select(c, a, b)
 
 
-@overload(maths.as_float, inline="always")
+@overload(maths.as_float, jit_options=INLINE)
 def _as_float_compiled(bits):
     return lambda bits: _as_float(bits)
 
 
-@overload(maths.as_bits, inline="always")
+@overload(maths.as_bits, jit_options=INLINE)
 def _as_bits_compiled(x):
     return lambda x: _as_bits(x)
 
 
-@overload(maths.as_uint, inline="always")
+@overload(maths.as_uint, jit_options=INLINE)
 def _as_uint_compiled(x):
     return lambda x: np.uint64(x)
 
 
-@overload(laws.command, inline="always")
+@overload(laws.command, jit_options=INLINE)
 def _command_compiled(law, V, m, b, r0, r1):
-    return laws.dispatch()
+    # the law of law's class (laws.law_class): one kernel specialisation per law
+    return laws.implementation(getattr(law, "instance_class", None))
 
 
 _HANDED: set[Callable] = set()
@@ -382,7 +390,7 @@ _HANDED: set[Callable] = set()
 def _hand_marked() -> None:
     for fn, inline in list(inlined.MARKED.items()):
         if fn not in _HANDED:
-            register_jitable(inline=inline, **OPTIONS)(fn)
+            register_jitable(**(INLINE if inline == "always" else OPTIONS))(fn)
             _HANDED.add(fn)
 
 

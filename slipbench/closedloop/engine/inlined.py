@@ -24,8 +24,9 @@ __all__ = ["MARKED", "inlined", "sources"]
 
 F = TypeVar("F", bound=Callable)
 
-#: Every marked function and how numba inlines it (``"always"``: into the caller's IR;
-#: ``"never"``: compiled as a function of its own), in the order they were marked.
+#: Every marked function and how it is compiled into its callers (``"always"``: a function
+#: of its own that LLVM inlines at every call, ``alwaysinline``; ``"never"``: a function of its
+#: own, called), in the order they were marked.
 MARKED: dict[Callable, str] = {}
 
 

@@ -60,11 +60,13 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import prange, typeof
+from numba.extending import overload
 from numpy.typing import NDArray
 
 from slipbench.closedloop import traces
 from slipbench.closedloop.engine import compiler, laws
 from slipbench.closedloop.engine.compiler import jit
+from slipbench.closedloop.engine.inlined import inlined
 from slipbench.closedloop.engine.laws import KernelLaw, command
 from slipbench.closedloop.engine.maths import clip, rint, sin_cos, sinc
 from slipbench.closedloop.engine.noise import normal_pair, seed_key
@@ -75,16 +77,18 @@ from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_li
 __all__ = [
     "Outputs",
     "Plant",
+    "TractionPlant",
     "arguments",
+    "every_example",
     "example_arguments",
     "is_cached",
     "run_kernel",
     "signature",
+    "signatures",
 ]
 
 # the kernel reads these modules' constants (SUM_COLUMNS, MIN_RIM_DISTANCE): in its cache key
 compiler.depends_on(traces, traction)
-compiler.prepare()  # every kernel law, registered and handed to numba before a compile
 
 TWO_PI = 2.0 * np.pi
 PI = np.pi
@@ -167,6 +171,14 @@ class Plant(NamedTuple):
     patch_rolling: NDArray
 
 
+class TractionPlant(Plant):
+    """The :class:`Plant` of the traction plant (``traction`` True): a class of its own, so
+    its numba type says which plant the kernel is compiled for (one specialisation each; the
+    kinematic plant's kernel has none of the traction plant's code)."""
+
+    __slots__ = ()
+
+
 class Outputs(NamedTuple):
     """What the kernel writes: time-major traces of the runs ``i < keep`` (as in
     :class:`~slipbench.closedloop.traces.Traces`), and for every run the streamed ``sums``
@@ -191,7 +203,7 @@ class Outputs(NamedTuple):
     physics: NDArray
 
 
-inside_limit = jit(inline="always")(within_limit)
+inside_limit = inlined(within_limit)
 
 
 # Rows of a block's scratch V (NROWS, BLOCK): the runs' state and each step's intermediate
@@ -215,7 +227,7 @@ NROWS = 70
 MIN_RIM = MIN_RIM_DISTANCE
 
 
-@jit(inline="always")
+@inlined
 def error_at(V, S, spec, j, k, N, xr, yr, thr, x, y, th, alive):
     """Stream sample ``k`` of run ``j``'s true error (6) into its sums S (see
     traces.SUM_COLUMNS) when ``alive``; returns (e0, e1, e2), branch-free."""
@@ -264,7 +276,7 @@ def error_at(V, S, spec, j, k, N, xr, yr, thr, x, y, th, alive):
     return e0, e1, e2
 
 
-@jit(inline="always")
+@inlined
 def arc(V, j, c0, c1, sr, sl, bp, h, alive):
     """One exact arc of (3) over ``h`` for run ``j`` of rim speeds (c0, c1) (when alive)."""
     x, y, th = V[X, j], V[Y, j], V[TH, j]
@@ -280,7 +292,7 @@ def arc(V, j, c0, c1, sr, sl, bp, h, alive):
     V[TH, j] = th + 2.0 * half if alive else th
 
 
-@jit(inline="always")
+@inlined
 def floor_under(V, j, plant, bp):
     """Rows MU0, MU1, CRR0, CRR1: mu and c_rr under run ``j``'s contact points (right at
     ``-b/2`` on the body's y axis); the last patch listed that holds a point wins
@@ -303,7 +315,7 @@ def floor_under(V, j, plant, bp):
     V[MU0, j], V[MU1, j], V[CRR0, j], V[CRR1, j] = mu0, mu1, cr0, cr1
 
 
-@jit(inline="always")
+@inlined
 def wheel_force(g, mean, end, mu, crr, share, turn, load, wm, motor_force, h, wm_h, h_wm):
     """One wheel of one sub-step of the traction plant (plants.traction.advance, steps 1-3):
     (new ground speed, rim speed, motor state, lateral force, whether that force is its
@@ -327,7 +339,7 @@ def wheel_force(g, mean, end, mu, crr, share, turn, load, wm, motor_force, h, wm
     return ground, rim, motor, side, side == share
 
 
-@jit(inline="always")
+@inlined
 def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
     """One sub-step of the traction plant for run ``j`` (when alive), the arithmetic of
     :func:`slipbench.closedloop.plants.traction.advance`: the forces that would make every
@@ -377,6 +389,68 @@ def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
     V[SKD, j] += abs(nw)
 
 
+def traction_sample(V, S, plant, m):
+    """The traction plant over one sample for the ``m`` runs of a block (compiled only: the
+    kernel's :func:`_traction_sample` for a :class:`TractionPlant`, nothing for the kinematic
+    :class:`Plant`, so that plant's kernels do not compile it)."""
+
+
+def _traction_sample(V, S, plant, m):
+    """:func:`slipbench.closedloop.plants.traction.advance` over one sample: S sub-steps of the
+    traction-limited body, then the measured slip and skid, their sums and the slip error."""
+    substeps, bp = plant.substeps, plant.plant_wheel_base
+    h = plant.sample_time / substeps
+    sc0, sc1 = plant.wheel_scale[0], plant.wheel_scale[1]
+    lags, q, g = plant.lags, plant.lag_decay, plant.lag_gain
+    slip_lo, slip_hi = plant.slip_lo, plant.slip_hi
+    patches = plant.patches.shape[0] > 0
+    for j in range(m):
+        V[GD0, j], V[GD1, j], V[RD0, j], V[RD1, j], V[SKD, j] = 0.0, 0.0, 0.0, 0.0, 0.0
+    for _ in range(substeps):
+        if patches:
+            for j in range(m):
+                floor_under(V, j, plant, bp)
+        for j in range(m):
+            alive = V[ALIVE, j] != 0.0
+            c0 = V[A0, j] * sc0
+            c1 = V[A1, j] * sc1
+            gap0 = V[MO0, j] - c0
+            gap1 = V[MO1, j] - c1
+            mean0 = c0 + gap0 * g if lags else c0
+            mean1 = c1 + gap1 * g if lags else c1
+            end0 = c0 + gap0 * q if lags else c0
+            end1 = c1 + gap1 * q if lags else c1
+            traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive)
+    for j in range(m):  # the measured slip and skid, their sums and the slip error
+        alive = V[ALIVE, j] != 0.0
+        r0, r1 = V[RD0, j], V[RD1, j]
+        ok0 = abs(r0) >= MIN_RIM
+        ok1 = abs(r1) >= MIN_RIM
+        s0 = 1.0 - V[GD0, j] / (r0 if ok0 else 1.0) if ok0 else 0.0
+        s1 = 1.0 - V[GD1, j] / (r1 if ok1 else 1.0) if ok1 else 0.0
+        skid = V[SKD, j] / substeps
+        V[SR, j] = s0 if alive else V[SR, j]
+        V[SL, j] = s1 if alive else V[SL, j]
+        V[SKD, j] = skid
+        far = (1.0 if (s0 < slip_lo) | (s0 > slip_hi) else 0.0) + (
+            1.0 if (s1 < slip_lo) | (s1 > slip_hi) else 0.0
+        )
+        V[OUTS, j] += far if alive else 0.0
+        V[SKMAX, j] = skid if alive & (skid > V[SKMAX, j]) else V[SKMAX, j]
+        d0 = abs(V[EST0, j] - s0)
+        d1 = abs(V[EST1, j] - s1)
+        top = S[SLIP_ERROR, j]
+        top = d0 if alive & (d0 > top) else top
+        S[SLIP_ERROR, j] = d1 if alive & (d1 > top) else top
+
+
+@overload(traction_sample, jit_options=compiler.OPTIONS)
+def _traction_sample_compiled(V, S, plant, m):
+    if getattr(plant, "instance_class", None) is TractionPlant:
+        return _traction_sample
+    return lambda V, S, plant, m: None
+
+
 @jit()
 def run_block(law, plant, spec, keep, out, blk):
     """Advance the runs of block ``blk`` (runs ``BLOCK blk ..``) through every step: the runs
@@ -397,7 +471,6 @@ def run_block(law, plant, spec, keep, out, blk):
     u, cmd, wheels, motor, sums = out.u, out.cmd, out.wheels, out.motor, out.sums
     grips = plant.traction  # the traction plant, else the kinematic one
     kinematic = not grips
-    patches = plant.patches.shape[0] > 0
     delay, ramp, substeps = plant.input_delay, plant.ramp, plant.substeps
     ramps = ramp < np.inf
     lags, q, g = plant.lags, plant.lag_decay, plant.lag_gain
@@ -537,44 +610,7 @@ def run_block(law, plant, spec, keep, out, blk):
             V[P2, j] = V[O2, j] if alive else V[P2, j]
             V[P3, j] = V[O3, j] if alive else V[P3, j]
         if grips:  # plants.traction.advance: S sub-steps of the traction-limited body
-            for j in range(m):
-                V[GD0, j], V[GD1, j], V[RD0, j], V[RD1, j], V[SKD, j] = 0.0, 0.0, 0.0, 0.0, 0.0
-            for _ in range(substeps):
-                if patches:
-                    for j in range(m):
-                        floor_under(V, j, plant, bp)
-                for j in range(m):
-                    alive = V[ALIVE, j] != 0.0
-                    c0 = V[A0, j] * sc0
-                    c1 = V[A1, j] * sc1
-                    gap0 = V[MO0, j] - c0
-                    gap1 = V[MO1, j] - c1
-                    mean0 = c0 + gap0 * g if lags else c0
-                    mean1 = c1 + gap1 * g if lags else c1
-                    end0 = c0 + gap0 * q if lags else c0
-                    end1 = c1 + gap1 * q if lags else c1
-                    traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive)
-            for j in range(m):  # the measured slip and skid, their sums and the slip error
-                alive = V[ALIVE, j] != 0.0
-                r0, r1 = V[RD0, j], V[RD1, j]
-                ok0 = abs(r0) >= MIN_RIM
-                ok1 = abs(r1) >= MIN_RIM
-                s0 = 1.0 - V[GD0, j] / (r0 if ok0 else 1.0) if ok0 else 0.0
-                s1 = 1.0 - V[GD1, j] / (r1 if ok1 else 1.0) if ok1 else 0.0
-                skid = V[SKD, j] / substeps
-                V[SR, j] = s0 if alive else V[SR, j]
-                V[SL, j] = s1 if alive else V[SL, j]
-                V[SKD, j] = skid
-                far = (1.0 if (s0 < slip_lo) | (s0 > slip_hi) else 0.0) + (
-                    1.0 if (s1 < slip_lo) | (s1 > slip_hi) else 0.0
-                )
-                V[OUTS, j] += far if alive else 0.0
-                V[SKMAX, j] = skid if alive & (skid > V[SKMAX, j]) else V[SKMAX, j]
-                d0 = abs(V[EST0, j] - s0)
-                d1 = abs(V[EST1, j] - s1)
-                top = S[SLIP_ERROR, j]
-                top = d0 if alive & (d0 > top) else top
-                S[SLIP_ERROR, j] = d1 if alive & (d1 > top) else top
+            traction_sample(V, S, plant, m)
         elif exact:
             for j in range(m):
                 alive = V[ALIVE, j] != 0.0
@@ -801,7 +837,8 @@ def arguments(
         slip = slip[:, :1, :]
     keep = min(int(keep), n)
     lo, hi = (float(v) for v in sc.slip_bounds)
-    plant = Plant(
+    physics = physics_fields(sc)
+    plant = (TractionPlant if physics["traction"] else Plant)(
         ref_poses=np.ascontiguousarray(sc.ref_poses),
         ref_wheels=np.ascontiguousarray(sc.ref_wheels),
         slip=np.ascontiguousarray(slip),
@@ -820,7 +857,7 @@ def arguments(
         sample_time=float(sc.sample_time),
         slip_error_bound=float(sc.slip_error_bound),
         **plant_fields(sc.plant, sc),
-        **physics_fields(sc),
+        **physics,
     )
     return law, plant, MetricSpec.of(*spec), keep, _outputs(N, n, keep, plant.traction)
 
@@ -837,9 +874,14 @@ def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple
     return args[-1], time.perf_counter() - t0
 
 
-def example_arguments() -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
-    """Arguments of one run and one step, of the types every scenario and controller gives
-    the kernel (what a compile for the cache needs; tests hold the types together)."""
+def example_arguments(
+    law: str | None = None, traction: bool = False
+) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
+    """Arguments of one run and one step, of the types every scenario of that plant and every
+    controller of that kernel law give the kernel (what a compile for the cache needs; tests
+    hold the types together): the law ``law`` (default the first registered), on the traction
+    plant's :class:`TractionPlant` when ``traction`` (its values are the kinematic plant's:
+    the types are what matters)."""
     from slipbench.closedloop.scenario import Scenario
 
     sc = Scenario(
@@ -860,7 +902,17 @@ def example_arguments() -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
         divergence_limit=5.0,
     )
     spec = sc.metric_spec(np.eye(3), np.ones(3))
-    return arguments(KernelLaw.example(), sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
+    kernel_law = KernelLaw.example() if law is None else KernelLaw.of(law)
+    args = arguments(kernel_law, sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
+    if not traction:
+        return args
+    return (args[0], TractionPlant(*args[1]), *args[2:])
+
+
+def every_example() -> list[tuple[KernelLaw, Plant, MetricSpec, int, Outputs]]:
+    """:func:`example_arguments` of every kernel specialisation: every registered law on each
+    plant (what the background compile fills the cache with)."""
+    return [example_arguments(name, grip) for name in laws.kinds() for grip in (False, True)]
 
 
 def signature(args: tuple | None = None) -> tuple:
@@ -869,9 +921,14 @@ def signature(args: tuple | None = None) -> tuple:
     return tuple(typeof(a) for a in (example_arguments() if args is None else args))
 
 
+def signatures() -> list[tuple]:
+    """The signature of every kernel specialisation (:func:`every_example`)."""
+    return [signature(args) for args in every_example()]
+
+
 def is_cached(sig: tuple | None = None) -> bool:
-    """Whether the kernel for ``sig`` (default :func:`signature`) is ready without compiling:
-    compiled in this process, or in numba's disk cache.
+    """Whether the kernel for ``sig`` (default: every one of :func:`signatures`) is ready
+    without compiling: compiled in this process, or in numba's disk cache.
 
     Reads numba's index of the kernel (no compile, no load of the machine code; a few ms):
     the index holds the sources' stamp (:func:`~slipbench.closedloop.engine.compiler.stamp`),
@@ -882,7 +939,8 @@ def is_cached(sig: tuple | None = None) -> bool:
     failure to reach it answers False (the caller then treats the kernel as not compiled), while an
     index that is there but cannot be read raises :class:`~slipbench.errors.KernelCacheError`.
     """
-    sig = signature() if sig is None else sig
+    if sig is None:
+        return all(is_cached(one) for one in signatures())
     if tuple(sig) in kernel.overloads:
         return True
     if compiler.problem() is not None:
@@ -898,3 +956,7 @@ def is_cached(sig: tuple | None = None) -> bool:
     except Exception as exc:  # a truncated or garbage index
         raise compiler.unreadable(cache.cache_path, exc) from exc
     return name is not None and os.path.isfile(os.path.join(cache.cache_path, name))
+
+
+# every kernel law and every helper above, registered and handed to numba before a compile
+compiler.prepare()

@@ -7,12 +7,16 @@ Python function registered with :func:`kernel_law` and compiled by numba from th
 (:mod:`~slipbench.closedloop.engine.inlined`).  The controller's ``kernel_law()`` method hands
 the kernel a :class:`KernelLaw` of that name (or None when the kernel cannot run that
 instance: it then runs on the numpy loop).  The kind codes are the registry's
-(:func:`kinds`: the names in sorted order), and the kernel's :func:`command` dispatches on
-them, so this layer and the kernel name no controller.
+(:func:`kinds`: the names in sorted order), and the kernel's :func:`command` runs the law of
+its argument's class, so this layer and the kernel name no controller.
 
-Compiled, :func:`command` is the function :func:`dispatch` generates from the registry when
-the kernel is typed (one branch per law, each calling the law compiled); its source is part
-of the compiled kernel's cache key, with the laws' files
+**One compiled kernel per law** (issue 34).  Each registered law has a class of its own, a
+subclass of :class:`KernelLaw` (:func:`law_class`; ``KernelLaw.of(name)`` builds one), so its
+numba type names the law: the kernel is compiled for the laws it is called with, one
+specialisation each, and compiled, :func:`command` *is* that law, inlined into the step
+(no dispatch, and the law's loops see the rows' strides).  A first run compiles one law, not
+every law of the registry.  :func:`dispatch_source` names each law and its kind code: it is
+part of the compiled kernel's cache key, with the laws' files
 (:func:`~slipbench.closedloop.engine.compiler.stamp`), so a law that is edited, added or
 renumbered compiles the kernel again.
 
@@ -56,10 +60,11 @@ __all__ = [
     "KernelLaw",
     "body_command",
     "command",
-    "dispatch",
     "dispatch_source",
+    "implementation",
     "kernel_law",
     "kinds",
+    "law_class",
     "load",
 ]
 
@@ -80,15 +85,15 @@ _LOADED: set[str] = set()
 
 
 def kernel_law(name: str):
-    """Decorator: register the function as the kernel law ``name`` (see the module's text)
-    and mark it compiled as a function of its own
-    (:func:`~slipbench.closedloop.engine.inlined.inlined`); returns it unchanged."""
+    """Decorator: register the function as the kernel law ``name`` (see the module's text),
+    marked :func:`~slipbench.closedloop.engine.inlined.inlined` (compiled into the kernel's
+    step); returns it unchanged."""
 
     def register(fn: Callable) -> Callable:
         if _LAWS.get(name, fn) is not fn:
             msg = f"kernel law {name!r} registered twice"
             raise RuntimeError(msg)
-        _LAWS[name] = inlined(fn, inline="never")
+        _LAWS[name] = inlined(fn)
         return fn
 
     return register
@@ -114,14 +119,14 @@ def kinds() -> dict[str, int]:
 
 def command(law, V, m, b, r0, r1) -> None:
     """Rows O0..O3 of the block's runs under ``law``: the kernel law of ``law.kind`` (plain
-    Python here; compiled, the dispatch of :func:`dispatch`)."""
+    Python here; compiled, the law of ``law``'s class, :func:`implementation`, inlined)."""
     names = sorted(_LAWS)
     _LAWS[names[law.kind]](law, V, m, b, r0, r1)
 
 
 def dispatch_source() -> str:
-    """The source of the compiled :func:`command`: one branch per registered law, calling
-    ``law_<code>``."""
+    """The registry as source (one branch per registered law, calling ``law_<code>``): what
+    the cache key holds of the laws, their names and kind codes."""
     lines = ["def command(law, V, m, b, r0, r1):", "    kind = law.kind"]
     for name, code in kinds().items():
         lines.append(f"    {'if' if code == 0 else 'elif'} kind == {code}:  # {name}")
@@ -129,12 +134,11 @@ def dispatch_source() -> str:
     return "\n".join(lines) + "\n"
 
 
-def dispatch() -> Callable:
-    """The compiled :func:`command`, generated from the registry (:func:`dispatch_source`,
-    each ``law_<code>`` the registered function)."""
-    namespace = {f"law_{code}": _LAWS[name] for name, code in kinds().items()}
-    exec(compile(dispatch_source(), "<slipbench kernel laws>", "exec"), namespace)
-    return namespace["command"]
+def implementation(cls: type) -> Callable | None:
+    """The registered kernel law of the :class:`KernelLaw` subclass ``cls``
+    (:func:`law_class`), None for another class: what the compiled :func:`command` of a law of
+    that class runs."""
+    return _LAWS.get(getattr(cls, "law", None))
 
 
 @inlined
@@ -221,7 +225,7 @@ class KernelLaw(NamedTuple):
                 return np.zeros(default_shape, dtype=dtype)
             return np.array(x, dtype=dtype, order="C")
 
-        return cls(
+        return law_class(name)(
             int(kinds()[name]),
             arr(scalars, 4),
             arr(flat, (16, 6)),
@@ -238,3 +242,34 @@ class KernelLaw(NamedTuple):
     def example(cls) -> KernelLaw:
         """A law of the first registered kind, all zeros (what a compile needs: the types)."""
         return cls.of(next(iter(kinds())))
+
+
+_CLASSES: dict[str, type] = {}
+
+
+def law_class(name: str) -> type:
+    """The :class:`KernelLaw` subclass of the registered law ``name`` (made once, a global of
+    this module, so that numba's cache index, which pickles the kernel's signature, finds it
+    by name): its numba type names the law, so the kernel has one specialisation per law."""
+    if name not in _LAWS:
+        msg = f"no kernel law {name!r} (registered: {', '.join(sorted(_LAWS))})"
+        raise KeyError(msg)
+    if name not in _CLASSES:
+        title = "KernelLaw_" + "".join(c if c.isalnum() else "_" for c in name)
+        cls = type(title, (KernelLaw,), {"__slots__": (), "law": name, "__module__": __name__})
+        globals()[title] = cls
+        _CLASSES[name] = cls
+    return _CLASSES[name]
+
+
+def __getattr__(name: str) -> type:
+    """The :func:`law_class` of a registered law by its class name (``KernelLaw_<law>``): what
+    unpickling numba's cache index of the kernel asks for, in a process that has not built a
+    law of that class yet."""
+    if name.startswith("KernelLaw_"):
+        load()
+        for law in sorted(_LAWS):
+            if law_class(law).__name__ == name:
+                return _CLASSES[law]
+    msg = f"module {__name__!r} has no attribute {name!r}"
+    raise AttributeError(msg)

@@ -501,9 +501,9 @@ def main() -> int:
     t0 = time.perf_counter()
     sys.stdout.write(f"slipbench: compiling the simulation kernel into {cache_dir()} ...\n")
     sys.stdout.flush()
-    args = kernel.example_arguments()
     try:
-        kernel.ready(*args)
+        for args in kernel.every_example():  # every law on each plant
+            kernel.ready(*args)
     except SlipbenchError as exc:  # a damaged cache: said, not a traceback
         sys.stdout.write(f"slipbench: {exc}\n")
         return 1

@@ -272,18 +272,23 @@ def test_traces_say_which_engine_ran_and_a_law_the_kernel_cannot_run_falls_back(
     assert simulate(dataclasses.replace(sc, engine="numpy"), fast, 1, 0).engine == "numpy"
 
 
-def test_every_controller_gives_the_kernel_the_same_argument_types(gains):
-    # one compiled specialisation for every law: a new type would compile the kernel again
+def test_every_controller_gives_the_kernel_the_argument_types_of_its_law(gains):
+    # one compiled specialisation per kernel law: a new type would compile the kernel again
+    from slipbench.closedloop.engine import laws
+
     narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
-    types = set()
+    types = {}
     for name in registry.names():
         design = narrow if name == "lmi_fixed" else gains
         prep = prepare(slipbench.load_config(PAPER_YAML), [name])
         context = ControllerContext.from_gains(design)
         law = make_controller(name, prep.controllers[name], context).kernel_law()
         assert law is not None, name
-        types.add(typeof(law))
-    assert len(types) == 1
+        assert type(law) is laws.law_class(type(law).law), name
+        types.setdefault(type(law).law, set()).add(typeof(law))
+    assert all(len(t) == 1 for t in types.values()), types
+    assert typeof(laws.KernelLaw.of("canudas")) != typeof(laws.KernelLaw.of("adaptive"))
+    assert set(types) <= set(laws.kinds())
 
 
 def test_a_watch_that_disagrees_with_the_scenario_is_refused(gains):

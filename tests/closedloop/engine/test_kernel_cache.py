@@ -222,7 +222,9 @@ def test_an_unwritable_cache_directory_is_never_replaced_by_the_source_tree(tmp_
     rows = [ln.split() for ln in proc.stdout.splitlines()]
     assert rows[-1] == ["cached", "False"]
     caches = rows[:-1]
-    assert len(caches) >= 10  # kernel, run_block, command, sin_cos, ...
+    # kernel, run_block, sin_cos_into, normals_into (the kernel's helpers, its laws and the
+    # maths are compiled into run_block, not cached apart)
+    assert {row[0] for row in caches} >= {"kernel", "run_block", "sin_cos_into", "normals_into"}
     for name, usable, path in caches:
         assert usable == "False", (name, usable, path)
         assert Path(path).is_relative_to(blocked), (name, path)

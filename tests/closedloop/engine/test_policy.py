@@ -248,9 +248,12 @@ def test_the_example_arguments_have_every_scenarios_types(paper_gains):
     metric_spec = sc.metric_spec(paper_gains.P, prep.spec.error_max)
     pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
     context = ControllerContext.from_gains(paper_gains)
-    want = kernel.signature()
+    every = kernel.signatures()
+    assert len(set(every)) == len(every)  # every law on each plant: each its own
     for name, params in prep.controllers.items():
         law = make_controller(name, params, context).kernel_law()
+        want = kernel.signature(kernel.example_arguments(type(law).law))
+        assert want in every
         for z in (None, run_noise(0, 5, sc.steps)):
             args = kernel.arguments(law, sc, sc.slip, z, pose0, metric_spec, 2, 5, 7, 3)
             assert kernel.signature(args) == want, name
