@@ -75,6 +75,14 @@ def bench(
     for ctrl, table in sims.items():
         cells = "".join(f"{_fmt_rate(table[b]) if b in table else '-':>12}" for b in batches)
         echo(f"    {ctrl:<20}{cells}")
+    clk = d["clock"]
+    echo(
+        f"  cycles per robot-step by batch size ({clk['mhz']:.0f} MHz x {clk['threads']} "
+        f"threads, from {clk['source']}):"
+    )
+    for ctrl, table in res["sim_cycles_per_step"].items():
+        cells = "".join(f"{table[b]:>12.4g}" if b in table else f"{'-':>12}" for b in batches)
+        echo(f"    {ctrl:<20}{cells}")
     label = f"compare, {sizes['compare_runs']} runs, non-slow controllers"
     echo(row(label, d["compare_1000_runs_s"]))
     rss = d["compare_100000_runs_peak_rss_mb"]

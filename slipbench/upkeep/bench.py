@@ -85,6 +85,8 @@ FIGURES: dict[str, tuple[str, ...]] = {
     "lambda_lp_exact_us": ("lambda", "lp_exact_us"),
     "lambda_speedup_exact": ("lambda", "speedup_exact"),
     "sim_steps_per_s": ("sim_steps_per_s",),  # controller -> batch -> steps/s
+    "sim_cycles_per_step": ("sim_cycles_per_step",),  # controller -> batch -> cycles
+    "clock_mhz": ("clock", "mhz"),
     "compare_1000_runs_s": ("compare_1000_runs_s",),
     "runs_exponent": ("scaling", "runs_exponent"),
     "horizon_exponent": ("scaling", "horizon_exponent"),
@@ -637,6 +639,37 @@ def _steps_per_s(
     return spread([batch * n_steps / t for t in times])
 
 
+def clock(cpuinfo: str = "/proc/cpuinfo") -> dict:
+    """The processor clock the cycle counts are computed from: ``mhz``, the median of the
+    ``cpu MHz`` lines of ``cpuinfo`` (what the kernel reports: the current clock, or on a
+    virtual machine the host's nominal one; boost clocks are not seen), NaN when it cannot be
+    read; ``threads``, the threads the kernel runs on (numba's); ``source``, where it came
+    from."""
+    mhz = []
+    try:
+        with open(cpuinfo, encoding="utf-8") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "cpu MHz":
+                    mhz.append(float(value))
+    except (OSError, ValueError):
+        mhz = []
+    import numba
+
+    return {
+        "mhz": float(np.median(mhz)) if mhz else float("nan"),
+        "threads": int(numba.get_num_threads()),
+        "source": f"{cpuinfo} (cpu MHz)" if mhz else "unknown",
+    }
+
+
+def cycles_per_step(steps_per_s: float, clk: dict) -> float:
+    """Core cycles per robot-step of a throughput ``steps_per_s`` on the clock ``clk``
+    (:func:`clock`): ``mhz * 1e6 * threads / steps_per_s``, every thread's cycles counted (a
+    run of one robot on one thread is counted the same, the other thread idle)."""
+    return clk["mhz"] * 1e6 * clk["threads"] / steps_per_s
+
+
 def runnable(names, art) -> tuple[str, ...]:
     """``names`` without the controllers the design cannot run (see
     :func:`slipbench.experiments.compare.unavailable`)."""
@@ -913,6 +946,11 @@ def run_bench(
         )
         log("closed-loop throughput ...")
         details["sim_steps_per_s"] = bench_throughput(cfg, spec, art, repeats, sizes)
+        details["clock"] = clk = clock()
+        details["sim_cycles_per_step"] = {
+            name: {b: cycles_per_step(rate.median, clk) for b, rate in table.items()}
+            for name, table in details["sim_steps_per_s"].items()
+        }
         details.update(
             bench_compare_processes(
                 config_path,

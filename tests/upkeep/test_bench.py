@@ -8,14 +8,32 @@ import math
 
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
-from slipbench.upkeep.bench import _fit_exponent, spread
+from slipbench.upkeep.bench import _fit_exponent, clock, cycles_per_step, spread
 
 from ..conftest import run_cli
 
 
 def test_spread():
     assert spread([3.0, 1.0, 2.0]).to_json() == {"median": 2.0, "min": 1.0, "max": 3.0, "n": 3}
+
+
+def test_cycles_per_robot_step_come_from_the_clock_and_the_threads(tmp_path):
+    info = tmp_path / "cpuinfo"
+    info.write_text(
+        "processor\t: 0\ncpu MHz\t\t: 2000.000\nprocessor\t: 1\ncpu MHz\t\t: 3000.000\n"
+        "processor\t: 2\ncpu MHz\t\t: 2600.000\n",
+        encoding="utf-8",
+    )
+    clk = clock(str(info))
+    assert clk["mhz"] == 2600.0  # the median
+    assert clk["source"].startswith(str(info))
+    clk = {**clk, "threads": 2}
+    assert_allclose(cycles_per_step(4e7, clk), 2600e6 * 2 / 4e7, rtol=1e-15)  # 130 cycles
+    missing = clock(str(tmp_path / "none"))
+    assert math.isnan(missing["mhz"])
+    assert missing["source"] == "unknown"
 
 
 @pytest.mark.parametrize("a", [0.5, 1.0, 2.0])
@@ -200,10 +218,17 @@ def test_a_smoke_run_of_the_bench_command_runs_every_section(workdir, capsys):
     assert all(
         data[k] is not None and math.isfinite(data[k])
         for k in bench.FIGURES
-        if k not in ("synth_robust_s", "sim_steps_per_s")
+        if k not in ("synth_robust_s", "sim_steps_per_s", "sim_cycles_per_step")
     )
     batches = {str(b) for b, _ in bench.SMOKE.batch_steps}
     assert set(data["sim_steps_per_s"]["canudas"]) == batches
     assert all(v > 0 for table in data["sim_steps_per_s"].values() for v in table.values())
+    # cycles per robot-step from the same medians and the clock
+    clk = data["details"]["clock"]
+    for name, table in data["sim_cycles_per_step"].items():
+        for b, cycles in table.items():
+            rate = data["sim_steps_per_s"][name][b]
+            assert_allclose(cycles * rate, clk["mhz"] * 1e6 * clk["threads"], rtol=1e-12)
+    assert "cycles per robot-step" in out
     for section in ("compare with", "first compare", "scaling", "margins", "exported C law"):
         assert section in err
