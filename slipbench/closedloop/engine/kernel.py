@@ -1,16 +1,16 @@
 """The compiled closed loop: one numba kernel for every controller, run-parallel and vectorised.
 
 The numpy loop of :func:`slipbench.closedloop.simulate.simulate` is the readable reference;
-this kernel does the same arithmetic for a block of :data:`BLOCK` runs at a time (``prange``
-over blocks, each owned by one thread).  Within a block the runs sit side by side as
-structure of arrays (one row of a scratch array per quantity, one column per run), every step
-is a sequence of loops over the block's runs with branches written as selects, and sin/cos
-are the branch-free polynomials of :mod:`~slipbench.closedloop.engine.maths` (the numpy
-noise's own, from one source), so LLVM runs several runs per vector instruction.  The noise
-is computed in the loop from the counter-based generator
+this kernel does the same arithmetic for a block of :data:`BLOCK` runs at a time (chunks of
+blocks on threads, :func:`launch`; each block owned by one thread). Within a block the runs sit
+side by side as structure of arrays (one row of a scratch array per quantity, one column per
+run), every step is a sequence of loops over the block's runs with branches written as selects,
+and sin/cos are the branch-free polynomials of :mod:`~slipbench.closedloop.engine.maths` (the
+numpy noise's own, from one source), so LLVM runs several runs per vector instruction. The
+noise is computed in the loop from the counter-based generator
 (:mod:`~slipbench.closedloop.engine.noise`, the same bits as the numpy loop draws) unless an
-array is given.  A run that stopped (diverged) keeps being
-computed, masked: its state and sums no longer change.
+array is given. A run that stopped (diverged) keeps being computed, masked: its state and sums
+no longer change.
 
 **The engines' contract:** every trace sample and streamed sum within 1e-12 relative of the
 reference (to the larger of the value and the largest magnitude of its trace or sum column),
@@ -30,17 +30,18 @@ the loop amplifies the 1-ulp sin/cos differences to ~4e-9.  On the kinematic pla
 and outputs are untouched and empty: that path's arithmetic, and so its traces, are those of
 the kernel without it.
 
-The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arrays:
+The entry is ``launch(law, plant, spec, keep, out)``, each a named tuple of arrays:
 :class:`~slipbench.closedloop.engine.laws.KernelLaw` (the controller, from its
-``kernel_law()``), :class:`Plant` (the scenario), :class:`~slipbench.closedloop.traces.MetricSpec`
-(what the streamed sums need, and the divergence limit) and :class:`Outputs`.  Inside the
-parallel loop the tuples are only handed to :func:`run_block`: numba loses writes through a
-tuple's array attribute in a ``prange`` body.
+``kernel_law()``), :class:`Plant` (the scenario; :class:`TractionPlant` for the traction
+plant), :class:`~slipbench.closedloop.traces.MetricSpec` (what the streamed sums need, and
+the divergence limit) and :class:`Outputs`; it calls the compiled :func:`kernel` (chunks of
+blocks, :func:`run_block` each) from threads.  The kernel is compiled for the law's and the
+plant's classes: one specialisation per (law, plant), compiled when first used.
 
-**The law** of a step is the registered kernel law of ``law.kind``
-(:func:`~slipbench.closedloop.engine.laws.command`, a dispatch generated from the registry
-when the kernel is typed): each controller's module holds its kernel law beside its numpy law,
-and nothing here names a controller.
+**The law** of a step is the registered kernel law of ``law``'s class
+(:func:`~slipbench.closedloop.engine.laws.command`, that law compiled into the step): each
+controller's module holds its kernel law beside its numpy law, and nothing here names a
+controller.
 
 Compiled code is cached on disk (:mod:`~slipbench.closedloop.engine.compiler`: slipbench's own
 directory, keyed on every source the kernel is compiled from, the laws' modules and the
@@ -56,10 +57,12 @@ from __future__ import annotations
 import os
 import re
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from numba import prange, typeof
+from numba import typeof, types
 from numba.extending import overload
 from numpy.typing import NDArray
 
@@ -685,12 +688,39 @@ def run_block(law, plant, spec, keep, out, blk):
             out.physics[i0 + j, 1] = V[SKMAX, j]
 
 
-@jit(parallel=True)
-def kernel(law, plant, spec, keep, out):
-    """Every run of ``plant`` under ``law``: blocks of :data:`BLOCK` runs in parallel."""
+@jit(nogil=True)
+def kernel(law, plant, spec, keep, out, lo, hi):
+    """The runs of blocks ``lo .. hi - 1`` (:data:`BLOCK` runs each) of ``plant`` under
+    ``law``, one block after another, without the GIL: :func:`launch` calls it from threads,
+    each for chunks of blocks."""
+    for blk in range(lo, hi):
+        run_block(law, plant, spec, keep, out, blk)
+
+
+#: Blocks per call of :func:`kernel` from a thread at most (more calls than threads, so a
+#: thread slowed by the machine's other work takes fewer of them).
+CHUNK_BLOCKS = 8
+
+
+def launch(law, plant, spec, keep, out) -> None:
+    """Every run of ``plant`` under ``law`` (the arguments of :func:`arguments`): the blocks
+    in chunks, on ``numba.get_num_threads()`` threads (each chunk a call of :func:`kernel`,
+    which holds no GIL).  A run's numbers do not depend on the thread or chunk it is in.
+
+    Threads of Python rather than numba's ``prange``: the parallel loop of numba compiled the
+    whole kernel a second and a third time in LLVM (10 of 20 s of a compile, issue 34)."""
     n_blocks = (plant.runs + BLOCK - 1) // BLOCK
-    for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
-        run_block(law, plant, spec, keep, out, np.int64(blk))
+    threads = min(numba.get_num_threads(), n_blocks)
+    if threads <= 1:
+        kernel(law, plant, spec, keep, out, 0, n_blocks)
+        return
+    chunk = max(1, min(CHUNK_BLOCKS, n_blocks // (4 * threads)))
+    starts = range(0, n_blocks, chunk)
+    with ThreadPoolExecutor(threads) as pool:
+        for _ in pool.map(
+            lambda lo: kernel(law, plant, spec, keep, out, lo, min(lo + chunk, n_blocks)), starts
+        ):
+            pass
 
 
 #: Packed-double arithmetic instructions, and the doubles each register class holds.
@@ -700,14 +730,15 @@ _WIDTH = {"x": 2, "y": 4, "z": 8}
 
 def vector_width(asm: str | None = None, least: int = 32) -> int:
     """Doubles per instruction of the kernel's vector loops, read from the machine code of
-    :func:`run_block` (or ``asm``): the widest register class (xmm 2, ymm 4, zmm 8) that at
-    least ``least`` packed-double arithmetic instructions use, 1 if none.  numba shows the
-    code of a function compiled in this process only, not of a cache load: 0 then."""
+    :func:`kernel` (:func:`run_block` inlined; or ``asm``): the widest register class (xmm 2,
+    ymm 4, zmm 8) that at least ``least`` packed-double arithmetic instructions use, 1 if
+    none.  numba shows the code of a function compiled in this process only, not of a cache
+    load: 0 then."""
     if asm is None:
-        sigs = run_block.signatures
-        if not sigs or getattr(run_block, "_cache_hits", {}).get(sigs[0], 0):
+        sigs = kernel.signatures
+        if not sigs or getattr(kernel, "_cache_hits", {}).get(sigs[0], 0):
             return 0
-        asm = run_block.inspect_asm(sigs[0])
+        asm = kernel.inspect_asm(sigs[0])
     counts = {w: 0 for w in _WIDTH}
     for reg in _PACKED.findall(asm):
         counts[reg] += 1
@@ -746,7 +777,7 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
 
     Raises :class:`~slipbench.errors.KernelCacheError` when numba's disk cache of the kernel
     (or of a function it calls) cannot be read; nothing has run then."""
-    compiler.compile_guarded(kernel, tuple(typeof(a) for a in (law, plant, spec, keep, out)))
+    compiler.compile_guarded(kernel, signature((law, plant, spec, keep, out)))
     one = plant._replace(
         ref_poses=plant.ref_poses[:2],
         ref_wheels=plant.ref_wheels[:1],
@@ -754,7 +785,7 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
         z=plant.z[:1, :1],
         runs=1,
     )
-    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1), plant.traction))
+    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1), plant.traction), 0, 1)
 
 
 def plant_fields(pl, sc) -> dict:
@@ -870,7 +901,7 @@ def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple
     """
     ready(*args)
     t0 = time.perf_counter()
-    kernel(*args)
+    launch(*args)
     return args[-1], time.perf_counter() - t0
 
 
@@ -917,8 +948,9 @@ def every_example() -> list[tuple[KernelLaw, Plant, MetricSpec, int, Outputs]]:
 
 def signature(args: tuple | None = None) -> tuple:
     """The numba signature the kernel is compiled for, of ``args`` (default
-    :func:`example_arguments`)."""
-    return tuple(typeof(a) for a in (example_arguments() if args is None else args))
+    :func:`example_arguments`) and the block range of :func:`kernel`."""
+    args = example_arguments() if args is None else args
+    return (*(typeof(a) for a in args), types.int64, types.int64)
 
 
 def signatures() -> list[tuple]:
