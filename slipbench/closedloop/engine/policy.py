@@ -7,9 +7,10 @@ slip estimator (the kernel has none yet: said once), and otherwise what the firs
 (:func:`choose`) says for the size of the whole job (runs x steps x controllers, passed by the
 caller).  ``Traces.engine`` and ``metrics.json``'s ``engine`` say which engine ran.
 
-**The first-run policy.**  Compiling :mod:`~slipbench.closedloop.engine.kernel` takes one to
-two minutes on a loaded 2-core machine (numba's front end; docs/guide/performance.md), once
-per machine and source version: more than a whole small command takes on the numpy reference
+**The first-run policy.**  Compiling :mod:`~slipbench.closedloop.engine.kernel` takes ~10 s
+per kernel law and plant on a loaded 2-core machine (numba's front end and LLVM;
+docs/guide/performance.md), once per machine and source version; the paper's compare runs
+four kernel laws, ~40 s: more than a whole small command takes on the numpy reference
 loop, which gives the same numbers (within 1e-12 relative, identical counts; tests hold the
 two engines together).  So a first command does not wait for the compile when its job is
 small: it runs the numpy loop, and the kernel is compiled into the cache by a detached
@@ -96,8 +97,9 @@ ENV = "SLIPBENCH_KERNEL"
 MODES = ("auto", "compile", "numpy")
 #: Robot-steps (runs x steps x controllers) below which a job runs the numpy loop while the
 #: kernel is not compiled.  Measured on a loaded 2-core machine (load ~3): the numpy loop did
-#: 1000 runs x 600 steps x 7 controllers (4.2e6) in ~46 s, the kernel's compile took 77-130 s;
-#: at 1e7 the numpy loop takes about as long as the compile it avoids.
+#: 1000 runs x 600 steps x 7 controllers (4.2e6) in ~46 s, the kernel's compile took 77-130 s
+#: (issue 23); since issue 34 it is ~10 s per kernel law and plant (~40 s for those 7
+#: controllers' four laws), not re-tuned here.
 SMALL_JOB = 10_000_000
 #: Files in the numba cache directory: the background compile's output, and its lock.
 LOG_NAME = "slipbench-kernel-compile.log"
@@ -358,7 +360,7 @@ def choose(robot_steps: int) -> str:
                 return "compiled"
         except KernelCacheError as exc:
             return cache_unreadable(exc)
-    _say("compiling the simulation kernel (once, ~1-2 min) ...")
+    _say("compiling the simulation kernel (once, ~10 s per controller kind) ...")
     _cached = True  # compiled here now, for the rest of this process
     return "compiled"
 

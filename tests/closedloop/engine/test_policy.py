@@ -87,7 +87,7 @@ def test_a_big_job_with_a_cold_cache_compiles_in_the_foreground_and_says_so(poli
     policy.cached(False)
     assert ep.choose(ep.SMALL_JOB) == "compiled"
     assert policy.spawned == []
-    assert policy.said == ["compiling the simulation kernel (once, ~1-2 min) ..."]
+    assert policy.said == ["compiling the simulation kernel (once, ~10 s per controller kind) ..."]
 
 
 def test_the_job_size_decides_not_each_simulation(policy, monkeypatch, paper_gains):
