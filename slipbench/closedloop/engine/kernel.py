@@ -730,15 +730,15 @@ _WIDTH = {"x": 2, "y": 4, "z": 8}
 
 def vector_width(asm: str | None = None, least: int = 32) -> int:
     """Doubles per instruction of the kernel's vector loops, read from the machine code of
-    :func:`kernel` (:func:`run_block` inlined; or ``asm``): the widest register class (xmm 2,
+    :func:`run_block` (or ``asm``): the widest register class (xmm 2,
     ymm 4, zmm 8) that at least ``least`` packed-double arithmetic instructions use, 1 if
     none.  numba shows the code of a function compiled in this process only, not of a cache
     load: 0 then."""
     if asm is None:
-        sigs = kernel.signatures
-        if not sigs or getattr(kernel, "_cache_hits", {}).get(sigs[0], 0):
+        sigs = run_block.signatures
+        if not sigs or getattr(run_block, "_cache_hits", {}).get(sigs[0], 0):
             return 0
-        asm = kernel.inspect_asm(sigs[0])
+        asm = run_block.inspect_asm(sigs[0])
     counts = {w: 0 for w in _WIDTH}
     for reg in _PACKED.findall(asm):
         counts[reg] += 1
