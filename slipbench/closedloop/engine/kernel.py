@@ -853,7 +853,8 @@ def arguments(
     first: int = 0,
 ) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
     """The kernel's arguments ``(law, plant, spec, keep, out)`` (the outputs allocated) for
-    ``runs`` runs of scenario ``sc``; their numba types are the one specialisation.
+    ``runs`` runs of scenario ``sc``; their numba types are the specialisation of the law's
+    and the plant's classes.
 
     ``z`` (N, n, 7) noise (run-major memory is read without a copy), or None: the kernel
     computes the counter-based normals of runs ``first ..`` of ``seed`` itself; traces are

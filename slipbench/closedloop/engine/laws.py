@@ -165,8 +165,9 @@ def body_command(V, j, v, omega, compensate, b, r0, r1):
 
 class KernelLaw(NamedTuple):
     """A controller as the compiled kernel sees it: a kind code and plain arrays (build it with
-    :meth:`of`), the same fields and types for every law (one compiled specialisation); each
-    kernel law reads the ones it needs.
+    :meth:`of`, which gives the law's own subclass, :func:`law_class`: one compiled
+    specialisation per law), the same fields and types for every law; each kernel law reads
+    the ones it needs.
 
     The kernel's argument, not a law one can call: a controller's ``kernel_law()`` describes
     itself with it (the numpy form being the controller itself,
@@ -218,7 +219,7 @@ class KernelLaw(NamedTuple):
     ) -> KernelLaw:
         """The law of the registered kernel law ``name``; what is not given is zeros.  Every
         array is a fresh C-ordered float (``simplices``: int64) copy, so every controller gives
-        the kernel the same argument types (one compiled specialisation)."""
+        the kernel the same argument types (one compiled specialisation per law)."""
 
         def arr(x, default_shape, dtype=float):
             if x is None:

@@ -187,6 +187,30 @@ def test_the_engines_agree_on_the_traction_plant_with_imperfections_and_divergen
         assert ref.diverged.all()  # the paper's turns ask for 0.21 g: on ice canudas slides off
 
 
+def test_each_plant_has_its_own_kernel_specialisation(gains):
+    # the kinematic plant's kernel does not compile the traction plant's code, and the
+    # background compile (kernel.signatures) covers both
+    from slipbench.closedloop.engine import kernel
+    from slipbench.closedloop.simulate import initial_pose
+
+    sigs = kernel.signatures()
+    for over, cls in (({}, kernel.Plant), (TRACTION, kernel.TractionPlant)):
+        cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 1.0, **over})
+        prep = prepare(cfg, ["canudas"])
+        sc = prep.scenario
+        law = make_controller(
+            "canudas", prep.controllers["canudas"], ControllerContext.from_gains(gains)
+        ).kernel_law()
+        spec = sc.metric_spec(gains.P, prep.spec.error_max)
+        pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
+        args = kernel.arguments(law, sc, sc.slip, None, pose0, spec, 1, 2, 0)
+        assert type(args[1]) is cls
+        assert kernel.signature(args) in sigs
+        assert kernel.signature(args) == kernel.signature(
+            kernel.example_arguments("canudas", cls is kernel.TractionPlant)
+        )
+
+
 def test_random_walk_slip_per_run(gains):
     over = {"simulation.slip": {"kind": "random_walk", "start": [0.2, 0.2], "step_std": 0.05}}
     _assert_same(*_both(gains, "adaptive", overrides=over))
