@@ -1,16 +1,16 @@
 """The compiled closed loop: one numba kernel for every controller, run-parallel and vectorised.
 
 The numpy loop of :func:`slipbench.closedloop.simulate.simulate` is the readable reference;
-this kernel does the same arithmetic for a block of :data:`BLOCK` runs at a time (``prange``
-over blocks, each owned by one thread).  Within a block the runs sit side by side as
-structure of arrays (one row of a scratch array per quantity, one column per run), every step
-is a sequence of loops over the block's runs with branches written as selects, and sin/cos
-are the branch-free polynomials of :mod:`~slipbench.closedloop.engine.maths` (the numpy
-noise's own, from one source), so LLVM runs several runs per vector instruction.  The noise
-is computed in the loop from the counter-based generator
+this kernel does the same arithmetic for a block of :data:`BLOCK` runs at a time (chunks of
+blocks on threads, :func:`launch`; each block owned by one thread). Within a block the runs sit
+side by side as structure of arrays (one row of a scratch array per quantity, one column per
+run), every step is a sequence of loops over the block's runs with branches written as selects,
+and sin/cos are the branch-free polynomials of :mod:`~slipbench.closedloop.engine.maths` (the
+numpy noise's own, from one source), so LLVM runs several runs per vector instruction. The
+noise is computed in the loop from the counter-based generator
 (:mod:`~slipbench.closedloop.engine.noise`, the same bits as the numpy loop draws) unless an
-array is given.  A run that stopped (diverged) keeps being
-computed, masked: its state and sums no longer change.
+array is given. A run that stopped (diverged) keeps being computed, masked: its state and sums
+no longer change.
 
 **The engines' contract:** every trace sample and streamed sum within 1e-12 relative of the
 reference (to the larger of the value and the largest magnitude of its trace or sum column),
@@ -30,12 +30,13 @@ the loop amplifies the 1-ulp sin/cos differences to ~4e-9.  On the kinematic pla
 and outputs are untouched and empty: that path's arithmetic, and so its traces, are those of
 the kernel without it.
 
-The entry is ``kernel(law, plant, spec, keep, out)``, each a named tuple of arrays:
+The entry is ``launch(law, plant, spec, keep, out)``, each a named tuple of arrays:
 :class:`~slipbench.closedloop.engine.laws.KernelLaw` (the controller, from its
-``kernel_law()``), :class:`Plant` (the scenario), :class:`~slipbench.closedloop.traces.MetricSpec`
-(what the streamed sums need, and the divergence limit) and :class:`Outputs`.  Inside the
-parallel loop the tuples are only handed to :func:`run_block`: numba loses writes through a
-tuple's array attribute in a ``prange`` body.
+``kernel_law()``), :class:`Plant` (the scenario; :class:`TractionPlant` for the traction
+plant), :class:`~slipbench.closedloop.traces.MetricSpec` (what the streamed sums need, and
+the divergence limit) and :class:`Outputs`; it calls the compiled :func:`kernel` (chunks of
+blocks, :func:`run_block` each) from threads.  The kernel is compiled for the law's and the
+plant's classes: one specialisation per (law, plant), compiled when first used.
 
 **A slip estimator** (``simulation.estimator: ekf | interval``) runs in the same loop, on
 both plants: :mod:`~slipbench.closedloop.engine.estimating` holds its rows, its sensors and its
@@ -48,10 +49,10 @@ error, the largest slip estimate error) is held to its trace's scale
 (tests/closedloop/engine/test_kernel.py).  Without an estimator its rows are allocated and
 not touched.
 
-**The law** of a step is the registered kernel law of ``law.kind``
-(:func:`~slipbench.closedloop.engine.laws.command`, a dispatch generated from the registry
-when the kernel is typed): each controller's module holds its kernel law beside its numpy law,
-and nothing here names a controller.
+**The law** of a step is the registered kernel law of ``law``'s class
+(:func:`~slipbench.closedloop.engine.laws.command`, that law compiled into the step): each
+controller's module holds its kernel law beside its numpy law, and nothing here names a
+controller.
 
 Compiled code is cached on disk (:mod:`~slipbench.closedloop.engine.compiler`: slipbench's own
 directory, keyed on every source the kernel is compiled from, the laws' modules and the
@@ -67,16 +68,20 @@ from __future__ import annotations
 import os
 import re
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from numba import prange, typeof
+from numba import typeof, types
+from numba.extending import overload
 from numpy.typing import NDArray
 
 from slipbench.closedloop import sensors, traces
 from slipbench.closedloop.engine import compiler, laws
 from slipbench.closedloop.engine import estimating as est
 from slipbench.closedloop.engine.compiler import jit
+from slipbench.closedloop.engine.inlined import inlined
 from slipbench.closedloop.engine.laws import KernelLaw, command
 from slipbench.closedloop.engine.maths import clip, rint, sin_cos, sinc
 from slipbench.closedloop.engine.noise import normal_pair, seed_key
@@ -87,16 +92,18 @@ from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_li
 __all__ = [
     "Outputs",
     "Plant",
+    "TractionPlant",
     "arguments",
+    "every_example",
     "example_arguments",
     "is_cached",
     "run_kernel",
     "signature",
+    "signatures",
 ]
 
 # the kernel reads these modules' constants (SUM_COLUMNS, MIN_RIM_DISTANCE): in its cache key
 compiler.depends_on(traces, traction, sensors)
-compiler.prepare()  # every kernel law, registered and handed to numba before a compile
 
 TWO_PI = 2.0 * np.pi
 PI = np.pi
@@ -187,6 +194,14 @@ class Plant(NamedTuple):
     sensing_counts: NDArray
 
 
+class TractionPlant(Plant):
+    """The :class:`Plant` of the traction plant (``traction`` True): a class of its own, so
+    its numba type says which plant the kernel is compiled for (one specialisation each; the
+    kinematic plant's kernel has none of the traction plant's code)."""
+
+    __slots__ = ()
+
+
 class Outputs(NamedTuple):
     """What the kernel writes: time-major traces of the runs ``i < keep`` (as in
     :class:`~slipbench.closedloop.traces.Traces`), and for every run the streamed ``sums``
@@ -216,7 +231,7 @@ class Outputs(NamedTuple):
     estimator: NDArray
 
 
-inside_limit = jit(inline="always")(within_limit)
+inside_limit = inlined(within_limit)
 
 
 # Rows of a block's scratch V (NROWS, BLOCK): the runs' state and each step's intermediate
@@ -240,7 +255,7 @@ NROWS = 70
 MIN_RIM = MIN_RIM_DISTANCE
 
 
-@jit(inline="always")
+@inlined
 def error_at(V, S, spec, j, k, N, xr, yr, thr, x, y, th, alive):
     """Stream sample ``k`` of run ``j``'s true error (6) into its sums S (see
     traces.SUM_COLUMNS) when ``alive``; returns (e0, e1, e2), branch-free."""
@@ -289,7 +304,7 @@ def error_at(V, S, spec, j, k, N, xr, yr, thr, x, y, th, alive):
     return e0, e1, e2
 
 
-@jit(inline="always")
+@inlined
 def arc(V, j, c0, c1, sr, sl, bp, h, alive):
     """One exact arc of (3) over ``h`` for run ``j`` of rim speeds (c0, c1) (when alive)."""
     x, y, th = V[X, j], V[Y, j], V[TH, j]
@@ -305,7 +320,7 @@ def arc(V, j, c0, c1, sr, sl, bp, h, alive):
     V[TH, j] = th + 2.0 * half if alive else th
 
 
-@jit(inline="always")
+@inlined
 def floor_under(V, j, plant, bp):
     """Rows MU0, MU1, CRR0, CRR1: mu and c_rr under run ``j``'s contact points (right at
     ``-b/2`` on the body's y axis); the last patch listed that holds a point wins
@@ -328,7 +343,7 @@ def floor_under(V, j, plant, bp):
     V[MU0, j], V[MU1, j], V[CRR0, j], V[CRR1, j] = mu0, mu1, cr0, cr1
 
 
-@jit(inline="always")
+@inlined
 def wheel_force(g, mean, end, mu, crr, share, turn, load, wm, motor_force, h, wm_h, h_wm):
     """One wheel of one sub-step of the traction plant (plants.traction.advance, steps 1-3):
     (new ground speed, rim speed, motor state, lateral force, whether that force is its
@@ -352,7 +367,7 @@ def wheel_force(g, mean, end, mu, crr, share, turn, load, wm, motor_force, h, wm
     return ground, rim, motor, side, side == share
 
 
-@jit(inline="always")
+@inlined
 def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
     """One sub-step of the traction plant for run ``j`` (when alive), the arithmetic of
     :func:`slipbench.closedloop.plants.traction.advance`: the forces that would make every
@@ -402,6 +417,68 @@ def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
     V[SKD, j] += abs(nw)
 
 
+def traction_sample(V, S, plant, m):
+    """The traction plant over one sample for the ``m`` runs of a block (compiled only: the
+    kernel's :func:`_traction_sample` for a :class:`TractionPlant`, nothing for the kinematic
+    :class:`Plant`, so that plant's kernels do not compile it)."""
+
+
+def _traction_sample(V, S, plant, m):
+    """:func:`slipbench.closedloop.plants.traction.advance` over one sample: S sub-steps of the
+    traction-limited body, then the measured slip and skid, their sums and the slip error."""
+    substeps, bp = plant.substeps, plant.plant_wheel_base
+    h = plant.sample_time / substeps
+    sc0, sc1 = plant.wheel_scale[0], plant.wheel_scale[1]
+    lags, q, g = plant.lags, plant.lag_decay, plant.lag_gain
+    slip_lo, slip_hi = plant.slip_lo, plant.slip_hi
+    patches = plant.patches.shape[0] > 0
+    for j in range(m):
+        V[GD0, j], V[GD1, j], V[RD0, j], V[RD1, j], V[SKD, j] = 0.0, 0.0, 0.0, 0.0, 0.0
+    for _ in range(substeps):
+        if patches:
+            for j in range(m):
+                floor_under(V, j, plant, bp)
+        for j in range(m):
+            alive = V[ALIVE, j] != 0.0
+            c0 = V[A0, j] * sc0
+            c1 = V[A1, j] * sc1
+            gap0 = V[MO0, j] - c0
+            gap1 = V[MO1, j] - c1
+            mean0 = c0 + gap0 * g if lags else c0
+            mean1 = c1 + gap1 * g if lags else c1
+            end0 = c0 + gap0 * q if lags else c0
+            end1 = c1 + gap1 * q if lags else c1
+            traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive)
+    for j in range(m):  # the measured slip and skid, their sums and the slip error
+        alive = V[ALIVE, j] != 0.0
+        r0, r1 = V[RD0, j], V[RD1, j]
+        ok0 = abs(r0) >= MIN_RIM
+        ok1 = abs(r1) >= MIN_RIM
+        s0 = 1.0 - V[GD0, j] / (r0 if ok0 else 1.0) if ok0 else 0.0
+        s1 = 1.0 - V[GD1, j] / (r1 if ok1 else 1.0) if ok1 else 0.0
+        skid = V[SKD, j] / substeps
+        V[SR, j] = s0 if alive else V[SR, j]
+        V[SL, j] = s1 if alive else V[SL, j]
+        V[SKD, j] = skid
+        far = (1.0 if (s0 < slip_lo) | (s0 > slip_hi) else 0.0) + (
+            1.0 if (s1 < slip_lo) | (s1 > slip_hi) else 0.0
+        )
+        V[OUTS, j] += far if alive else 0.0
+        V[SKMAX, j] = skid if alive & (skid > V[SKMAX, j]) else V[SKMAX, j]
+        d0 = abs(V[EST0, j] - s0)
+        d1 = abs(V[EST1, j] - s1)
+        top = S[SLIP_ERROR, j]
+        top = d0 if alive & (d0 > top) else top
+        S[SLIP_ERROR, j] = d1 if alive & (d1 > top) else top
+
+
+@overload(traction_sample, jit_options=compiler.OPTIONS)
+def _traction_sample_compiled(V, S, plant, m):
+    if getattr(plant, "instance_class", None) is TractionPlant:
+        return _traction_sample
+    return lambda V, S, plant, m: None
+
+
 @jit()
 def run_block(law, plant, spec, keep, out, blk):
     """Advance the runs of block ``blk`` (runs ``BLOCK blk ..``) through every step: the runs
@@ -422,7 +499,6 @@ def run_block(law, plant, spec, keep, out, blk):
     u, cmd, wheels, motor, sums = out.u, out.cmd, out.wheels, out.motor, out.sums
     grips = plant.traction  # the traction plant, else the kinematic one
     kinematic = not grips
-    patches = plant.patches.shape[0] > 0
     delay, ramp, substeps = plant.input_delay, plant.ramp, plant.substeps
     ramps = ramp < np.inf
     lags, q, g = plant.lags, plant.lag_decay, plant.lag_gain
@@ -584,44 +660,7 @@ def run_block(law, plant, spec, keep, out, blk):
                         E, j, c0, c1, m0, m1, sr, sl, bp, sc0, sc1, q, g, lags, substeps
                     )
         if grips:  # plants.traction.advance: S sub-steps of the traction-limited body
-            for j in range(m):
-                V[GD0, j], V[GD1, j], V[RD0, j], V[RD1, j], V[SKD, j] = 0.0, 0.0, 0.0, 0.0, 0.0
-            for _ in range(substeps):
-                if patches:
-                    for j in range(m):
-                        floor_under(V, j, plant, bp)
-                for j in range(m):
-                    alive = V[ALIVE, j] != 0.0
-                    c0 = V[A0, j] * sc0
-                    c1 = V[A1, j] * sc1
-                    gap0 = V[MO0, j] - c0
-                    gap1 = V[MO1, j] - c1
-                    mean0 = c0 + gap0 * g if lags else c0
-                    mean1 = c1 + gap1 * g if lags else c1
-                    end0 = c0 + gap0 * q if lags else c0
-                    end1 = c1 + gap1 * q if lags else c1
-                    traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive)
-            for j in range(m):  # the measured slip and skid, their sums and the slip error
-                alive = V[ALIVE, j] != 0.0
-                r0, r1 = V[RD0, j], V[RD1, j]
-                ok0 = abs(r0) >= MIN_RIM
-                ok1 = abs(r1) >= MIN_RIM
-                s0 = 1.0 - V[GD0, j] / (r0 if ok0 else 1.0) if ok0 else 0.0
-                s1 = 1.0 - V[GD1, j] / (r1 if ok1 else 1.0) if ok1 else 0.0
-                skid = V[SKD, j] / substeps
-                V[SR, j] = s0 if alive else V[SR, j]
-                V[SL, j] = s1 if alive else V[SL, j]
-                V[SKD, j] = skid
-                far = (1.0 if (s0 < slip_lo) | (s0 > slip_hi) else 0.0) + (
-                    1.0 if (s1 < slip_lo) | (s1 > slip_hi) else 0.0
-                )
-                V[OUTS, j] += far if alive else 0.0
-                V[SKMAX, j] = skid if alive & (skid > V[SKMAX, j]) else V[SKMAX, j]
-                d0 = abs(V[EST0, j] - s0)
-                d1 = abs(V[EST1, j] - s1)
-                top = S[SLIP_ERROR, j]
-                top = d0 if alive & (d0 > top) else top
-                S[SLIP_ERROR, j] = d1 if alive & (d1 > top) else top
+            traction_sample(V, S, plant, m)
         elif exact:
             for j in range(m):
                 alive = V[ALIVE, j] != 0.0
@@ -716,12 +755,39 @@ def run_block(law, plant, spec, keep, out, blk):
                 out.estimator[i0 + j, c] = E[est.SUM0 + c, j]
 
 
-@jit(parallel=True)
-def kernel(law, plant, spec, keep, out):
-    """Every run of ``plant`` under ``law``: blocks of :data:`BLOCK` runs in parallel."""
+@jit(nogil=True)
+def kernel(law, plant, spec, keep, out, lo, hi):
+    """The runs of blocks ``lo .. hi - 1`` (:data:`BLOCK` runs each) of ``plant`` under
+    ``law``, one block after another, without the GIL: :func:`launch` calls it from threads,
+    each for chunks of blocks."""
+    for blk in range(lo, hi):
+        run_block(law, plant, spec, keep, out, blk)
+
+
+#: Blocks per call of :func:`kernel` from a thread at most (more calls than threads, so a
+#: thread slowed by the machine's other work takes fewer of them).
+CHUNK_BLOCKS = 8
+
+
+def launch(law, plant, spec, keep, out) -> None:
+    """Every run of ``plant`` under ``law`` (the arguments of :func:`arguments`): the blocks
+    in chunks, on ``numba.get_num_threads()`` threads (each chunk a call of :func:`kernel`,
+    which holds no GIL).  A run's numbers do not depend on the thread or chunk it is in.
+
+    Threads of Python rather than numba's ``prange``: the parallel loop of numba compiled the
+    whole kernel a second and a third time in LLVM (10 of 20 s of a compile, issue 34)."""
     n_blocks = (plant.runs + BLOCK - 1) // BLOCK
-    for blk in prange(n_blocks):  # each thread owns blocks of runs: contiguous trace writes
-        run_block(law, plant, spec, keep, out, np.int64(blk))
+    threads = min(numba.get_num_threads(), n_blocks)
+    if threads <= 1:
+        kernel(law, plant, spec, keep, out, 0, n_blocks)
+        return
+    chunk = max(1, min(CHUNK_BLOCKS, n_blocks // (4 * threads)))
+    starts = range(0, n_blocks, chunk)
+    with ThreadPoolExecutor(threads) as pool:
+        for _ in pool.map(
+            lambda lo: kernel(law, plant, spec, keep, out, lo, min(lo + chunk, n_blocks)), starts
+        ):
+            pass
 
 
 #: Packed-double arithmetic instructions, and the doubles each register class holds.
@@ -731,9 +797,10 @@ _WIDTH = {"x": 2, "y": 4, "z": 8}
 
 def vector_width(asm: str | None = None, least: int = 32) -> int:
     """Doubles per instruction of the kernel's vector loops, read from the machine code of
-    :func:`run_block` (or ``asm``): the widest register class (xmm 2, ymm 4, zmm 8) that at
-    least ``least`` packed-double arithmetic instructions use, 1 if none.  numba shows the
-    code of a function compiled in this process only, not of a cache load: 0 then."""
+    :func:`run_block` (or ``asm``): the widest register class (xmm 2,
+    ymm 4, zmm 8) that at least ``least`` packed-double arithmetic instructions use, 1 if
+    none.  numba shows the code of a function compiled in this process only, not of a cache
+    load: 0 then."""
     if asm is None:
         sigs = run_block.signatures
         if not sigs or getattr(run_block, "_cache_hits", {}).get(sigs[0], 0):
@@ -782,7 +849,7 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
 
     Raises :class:`~slipbench.errors.KernelCacheError` when numba's disk cache of the kernel
     (or of a function it calls) cannot be read; nothing has run then."""
-    compiler.compile_guarded(kernel, tuple(typeof(a) for a in (law, plant, spec, keep, out)))
+    compiler.compile_guarded(kernel, signature((law, plant, spec, keep, out)))
     one = plant._replace(
         ref_poses=plant.ref_poses[:2],
         ref_wheels=plant.ref_wheels[:1],
@@ -791,7 +858,9 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
         runs=1,
     )
     estimating = plant.estimator != est.NONE
-    kernel(law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1), plant.traction, estimating))
+    kernel(
+        law, one, spec, min(keep, 1), _outputs(1, 1, min(keep, 1), plant.traction, estimating), 0, 1
+    )
 
 
 def plant_fields(pl, sc) -> dict:
@@ -860,7 +929,8 @@ def arguments(
     sensing: dict | None = None,
 ) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
     """The kernel's arguments ``(law, plant, spec, keep, out)`` (the outputs allocated) for
-    ``runs`` runs of scenario ``sc``; their numba types are the one specialisation.
+    ``runs`` runs of scenario ``sc``; their numba types are the specialisation of the law's
+    and the plant's classes.
 
     ``sensing``: the :class:`Plant` fields of the scenario's slip estimator and sensors
     (:func:`slipbench.closedloop.estimators.sensing.kernel_fields`); default none (the
@@ -879,7 +949,8 @@ def arguments(
         slip = slip[:, :1, :]
     keep = min(int(keep), n)
     lo, hi = (float(v) for v in sc.slip_bounds)
-    plant = Plant(
+    physics = physics_fields(sc)
+    plant = (TractionPlant if physics["traction"] else Plant)(
         ref_poses=np.ascontiguousarray(sc.ref_poses),
         ref_wheels=np.ascontiguousarray(sc.ref_wheels),
         slip=np.ascontiguousarray(slip),
@@ -898,7 +969,7 @@ def arguments(
         sample_time=float(sc.sample_time),
         slip_error_bound=float(sc.slip_error_bound),
         **plant_fields(sc.plant, sc),
-        **physics_fields(sc),
+        **physics,
         **(est.none_fields(N) if sensing is None else sensing),
     )
     estimating = plant.estimator != est.NONE
@@ -914,13 +985,18 @@ def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple
     """
     ready(*args)
     t0 = time.perf_counter()
-    kernel(*args)
+    launch(*args)
     return args[-1], time.perf_counter() - t0
 
 
-def example_arguments() -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
-    """Arguments of one run and one step, of the types every scenario and controller gives
-    the kernel (what a compile for the cache needs; tests hold the types together)."""
+def example_arguments(
+    law: str | None = None, traction: bool = False
+) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
+    """Arguments of one run and one step, of the types every scenario of that plant and every
+    controller of that kernel law give the kernel (what a compile for the cache needs; tests
+    hold the types together): the law ``law`` (default the first registered), on the traction
+    plant's :class:`TractionPlant` when ``traction`` (its values are the kinematic plant's:
+    the types are what matters)."""
     from slipbench.closedloop.scenario import Scenario
 
     sc = Scenario(
@@ -941,18 +1017,34 @@ def example_arguments() -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
         divergence_limit=5.0,
     )
     spec = sc.metric_spec(np.eye(3), np.ones(3))
-    return arguments(KernelLaw.example(), sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
+    kernel_law = KernelLaw.example() if law is None else KernelLaw.of(law)
+    args = arguments(kernel_law, sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
+    if not traction:
+        return args
+    return (args[0], TractionPlant(*args[1]), *args[2:])
+
+
+def every_example() -> list[tuple[KernelLaw, Plant, MetricSpec, int, Outputs]]:
+    """:func:`example_arguments` of every kernel specialisation: every registered law on each
+    plant (what the background compile fills the cache with)."""
+    return [example_arguments(name, grip) for name in laws.kinds() for grip in (False, True)]
 
 
 def signature(args: tuple | None = None) -> tuple:
     """The numba signature the kernel is compiled for, of ``args`` (default
-    :func:`example_arguments`)."""
-    return tuple(typeof(a) for a in (example_arguments() if args is None else args))
+    :func:`example_arguments`) and the block range of :func:`kernel`."""
+    args = example_arguments() if args is None else args
+    return (*(typeof(a) for a in args), types.int64, types.int64)
+
+
+def signatures() -> list[tuple]:
+    """The signature of every kernel specialisation (:func:`every_example`)."""
+    return [signature(args) for args in every_example()]
 
 
 def is_cached(sig: tuple | None = None) -> bool:
-    """Whether the kernel for ``sig`` (default :func:`signature`) is ready without compiling:
-    compiled in this process, or in numba's disk cache.
+    """Whether the kernel for ``sig`` (default: every one of :func:`signatures`) is ready
+    without compiling: compiled in this process, or in numba's disk cache.
 
     Reads numba's index of the kernel (no compile, no load of the machine code; a few ms):
     the index holds the sources' stamp (:func:`~slipbench.closedloop.engine.compiler.stamp`),
@@ -963,7 +1055,8 @@ def is_cached(sig: tuple | None = None) -> bool:
     failure to reach it answers False (the caller then treats the kernel as not compiled), while an
     index that is there but cannot be read raises :class:`~slipbench.errors.KernelCacheError`.
     """
-    sig = signature() if sig is None else sig
+    if sig is None:
+        return all(is_cached(one) for one in signatures())
     if tuple(sig) in kernel.overloads:
         return True
     if compiler.problem() is not None:
@@ -979,3 +1072,7 @@ def is_cached(sig: tuple | None = None) -> bool:
     except Exception as exc:  # a truncated or garbage index
         raise compiler.unreadable(cache.cache_path, exc) from exc
     return name is not None and os.path.isfile(os.path.join(cache.cache_path, name))
+
+
+# every kernel law and every helper above, registered and handed to numba before a compile
+compiler.prepare()

@@ -227,6 +227,30 @@ def test_the_engines_agree_on_the_traction_plant_with_imperfections_and_divergen
         assert ref.diverged.all()  # the paper's turns ask for 0.21 g: on ice canudas slides off
 
 
+def test_each_plant_has_its_own_kernel_specialisation(gains):
+    # the kinematic plant's kernel does not compile the traction plant's code, and the
+    # background compile (kernel.signatures) covers both
+    from slipbench.closedloop.engine import kernel
+    from slipbench.closedloop.simulate import initial_pose
+
+    sigs = kernel.signatures()
+    for over, cls in (({}, kernel.Plant), (TRACTION, kernel.TractionPlant)):
+        cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 1.0, **over})
+        prep = prepare(cfg, ["canudas"])
+        sc = prep.scenario
+        law = make_controller(
+            "canudas", prep.controllers["canudas"], ControllerContext.from_gains(gains)
+        ).kernel_law()
+        spec = sc.metric_spec(gains.P, prep.spec.error_max)
+        pose0 = initial_pose(sc.ref_poses[0], sc.initial_error)
+        args = kernel.arguments(law, sc, sc.slip, None, pose0, spec, 1, 2, 0)
+        assert type(args[1]) is cls
+        assert kernel.signature(args) in sigs
+        assert kernel.signature(args) == kernel.signature(
+            kernel.example_arguments("canudas", cls is kernel.TractionPlant)
+        )
+
+
 def test_random_walk_slip_per_run(gains):
     over = {"simulation.slip": {"kind": "random_walk", "start": [0.2, 0.2], "step_std": 0.05}}
     _assert_same(*_both(gains, "adaptive", overrides=over))
@@ -312,18 +336,23 @@ def test_traces_say_which_engine_ran_and_a_law_the_kernel_cannot_run_falls_back(
     assert simulate(dataclasses.replace(sc, engine="numpy"), fast, 1, 0).engine == "numpy"
 
 
-def test_every_controller_gives_the_kernel_the_same_argument_types(gains):
-    # one compiled specialisation for every law: a new type would compile the kernel again
+def test_every_controller_gives_the_kernel_the_argument_types_of_its_law(gains):
+    # one compiled specialisation per kernel law: a new type would compile the kernel again
+    from slipbench.closedloop.engine import laws
+
     narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
-    types = set()
+    types = {}
     for name in registry.names():
         design = narrow if name == "lmi_fixed" else gains
         prep = prepare(slipbench.load_config(PAPER_YAML), [name])
         context = ControllerContext.from_gains(design)
         law = make_controller(name, prep.controllers[name], context).kernel_law()
         assert law is not None, name
-        types.add(typeof(law))
-    assert len(types) == 1
+        assert type(law) is laws.law_class(type(law).law), name
+        types.setdefault(type(law).law, set()).add(typeof(law))
+    assert all(len(t) == 1 for t in types.values()), types
+    assert typeof(laws.KernelLaw.of("canudas")) != typeof(laws.KernelLaw.of("adaptive"))
+    assert set(types) <= set(laws.kinds())
 
 
 def test_a_watch_that_disagrees_with_the_scenario_is_refused(gains):
