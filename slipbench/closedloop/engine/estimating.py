@@ -64,7 +64,7 @@ __all__ = [
     "traction_truth",
 ]
 
-#: ``Plant.estimator``: no estimator (the oracle), the EKF, the interval.
+#: ``KernelScenario.estimator``: no estimator (the oracle), the EKF, the interval.
 NONE, EKF, INTERVAL = 0, 1, 2
 
 # rows of E: the sensors' state; the estimator's (EKF: slip and covariance; interval: the
@@ -81,7 +81,7 @@ SUM0 = 27
 N_SUMS = len(ESTIMATOR_SUM_COLUMNS)
 EROWS = SUM0 + N_SUMS
 
-# Plant.sensing: the sensors' constants, then the estimator's (each as the numpy step
+# KernelScenario.sensing: the sensors' constants, then the estimator's (each as the numpy step
 # computes it from its parameters, so both engines use the same bits)
 (T_OVER_R, RESOLUTION, COUNT_SPEED, GYRO_BIAS, GYRO_STD, GYRO_BOUND) = range(6)
 (SPEED_STD, SPEED_BOUND, DROPOUT, WHEEL_BASE) = range(6, 10)
@@ -221,7 +221,7 @@ def interval_contract(
 
 
 def none_fields(steps: int) -> dict:
-    """The :class:`~slipbench.closedloop.engine.kernel.Plant` fields of a loop without an
+    """The :class:`~slipbench.closedloop.engine.kernel.KernelScenario` fields of a loop without an
     estimator (the oracle), typed as with one (one specialisation)."""
     return {
         "estimator": NONE,

@@ -19,7 +19,8 @@ the kernel's sin/cos (within 1 ulp of libm) are not libm's.  A run's traces are 
 whatever the number of threads and the batch it is in.  ``fastmath`` is off: NaN and
 infinity handling is kept.
 
-**The traction plant** (:mod:`~slipbench.closedloop.plants.traction`, ``Plant.traction``) runs in
+**The traction plant** (:mod:`~slipbench.closedloop.plants.traction`,
+``KernelScenario.traction``) runs in
 the same loop: after the law and the delay, ramp and saturation, each sub-step does the numpy
 step's arithmetic operation for operation (:func:`traction_step`; the floor under each wheel
 from the patches, :func:`floor_under`), the measured slip of sample k becomes the estimate's
@@ -32,7 +33,7 @@ the kernel without it.
 
 The entry is ``launch(law, plant, spec, keep, out)``, each a named tuple of arrays:
 :class:`~slipbench.closedloop.engine.laws.KernelLaw` (the controller, from its
-``kernel_law()``), :class:`Plant` (the scenario; :class:`TractionPlant` for the traction
+``kernel_law()``), :class:`KernelScenario` (the scenario; :class:`TractionScenario` for the traction
 plant), :class:`~slipbench.closedloop.traces.MetricSpec` (what the streamed sums need, and
 the divergence limit) and :class:`Outputs`; it calls the compiled :func:`kernel` (chunks of
 blocks, :func:`run_block` each) from threads.  The kernel is compiled for the law's and the
@@ -90,9 +91,9 @@ from slipbench.closedloop.plants.traction import MIN_RIM_DISTANCE, Traction
 from slipbench.closedloop.traces import N_SUMS, MetricSpec, sum_index, within_limit
 
 __all__ = [
+    "KernelScenario",
     "Outputs",
-    "Plant",
-    "TractionPlant",
+    "TractionScenario",
     "arguments",
     "every_example",
     "example_arguments",
@@ -127,7 +128,7 @@ STARTED_INSIDE = sum_index("started_inside")
 LEFT_ELLIPSOID = sum_index("left_ellipsoid")
 
 
-class Plant(NamedTuple):
+class KernelScenario(NamedTuple):
     """The scenario as the kernel sees it.
 
     ``ref_poses`` (N + 1, 3), ``ref_wheels`` (N, 2), ``slip`` (N, n or 1, 2) true slip (one
@@ -194,8 +195,8 @@ class Plant(NamedTuple):
     sensing_counts: NDArray
 
 
-class TractionPlant(Plant):
-    """The :class:`Plant` of the traction plant (``traction`` True): a class of its own, so
+class TractionScenario(KernelScenario):
+    """The :class:`KernelScenario` of the traction plant (``traction`` True): a class of its own, so
     its numba type says which plant the kernel is compiled for (one specialisation each; the
     kinematic plant's kernel has none of the traction plant's code)."""
 
@@ -419,8 +420,8 @@ def traction_step(V, j, mean0, mean1, end0, end1, plant, bp, h, alive):
 
 def traction_sample(V, S, plant, m):
     """The traction plant over one sample for the ``m`` runs of a block (compiled only: the
-    kernel's :func:`_traction_sample` for a :class:`TractionPlant`, nothing for the kinematic
-    :class:`Plant`, so that plant's kernels do not compile it)."""
+    kernel's :func:`_traction_sample` for a :class:`TractionScenario`, nothing for the kinematic
+    :class:`KernelScenario`, so that plant's kernels do not compile it)."""
 
 
 def _traction_sample(V, S, plant, m):
@@ -474,7 +475,7 @@ def _traction_sample(V, S, plant, m):
 
 @overload(traction_sample, jit_options=compiler.OPTIONS)
 def _traction_sample_compiled(V, S, plant, m):
-    if getattr(plant, "instance_class", None) is TractionPlant:
+    if getattr(plant, "instance_class", None) is TractionScenario:
         return _traction_sample
     return lambda V, S, plant, m: None
 
@@ -842,7 +843,7 @@ def _outputs(
     )
 
 
-def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Outputs) -> None:
+def ready(law: KernelLaw, plant: KernelScenario, spec: MetricSpec, keep: int, out: Outputs) -> None:
     """Make the kernel ready for these arguments, untimed: compile it for their types (or load
     it from the disk cache), then run it once on one run and one step of the same types, which
     pays what a first call costs besides (~10 ms after a cache load).
@@ -864,7 +865,7 @@ def ready(law: KernelLaw, plant: Plant, spec: MetricSpec, keep: int, out: Output
 
 
 def plant_fields(pl, sc) -> dict:
-    """The :class:`Plant` fields of the imperfections ``pl``
+    """The :class:`KernelScenario` fields of the imperfections ``pl``
     (:class:`~slipbench.closedloop.plant.PlantModel`) of scenario ``sc``, typed as the kernel
     is compiled for (one specialisation whatever the values)."""
     T = float(sc.sample_time)
@@ -883,7 +884,7 @@ def plant_fields(pl, sc) -> dict:
 
 
 def physics_fields(sc) -> dict:
-    """The :class:`Plant` fields of the traction plant of scenario ``sc`` (its
+    """The :class:`KernelScenario` fields of the traction plant of scenario ``sc`` (its
     ``physics``), zeros on the kinematic plant; typed as the kernel is compiled for."""
     phys = sc.physics
     if phys is None or phys.kind != "traction":
@@ -927,12 +928,12 @@ def arguments(
     seed: int,
     first: int = 0,
     sensing: dict | None = None,
-) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
+) -> tuple[KernelLaw, KernelScenario, MetricSpec, int, Outputs]:
     """The kernel's arguments ``(law, plant, spec, keep, out)`` (the outputs allocated) for
     ``runs`` runs of scenario ``sc``; their numba types are the specialisation of the law's
     and the plant's classes.
 
-    ``sensing``: the :class:`Plant` fields of the scenario's slip estimator and sensors
+    ``sensing``: the :class:`KernelScenario` fields of the scenario's slip estimator and sensors
     (:func:`slipbench.closedloop.estimators.sensing.kernel_fields`); default none (the
     oracle, :func:`~slipbench.closedloop.engine.estimating.none_fields`).
 
@@ -950,7 +951,7 @@ def arguments(
     keep = min(int(keep), n)
     lo, hi = (float(v) for v in sc.slip_bounds)
     physics = physics_fields(sc)
-    plant = (TractionPlant if physics["traction"] else Plant)(
+    plant = (TractionScenario if physics["traction"] else KernelScenario)(
         ref_poses=np.ascontiguousarray(sc.ref_poses),
         ref_wheels=np.ascontiguousarray(sc.ref_wheels),
         slip=np.ascontiguousarray(slip),
@@ -977,7 +978,9 @@ def arguments(
     return law, plant, MetricSpec.of(*spec), keep, out
 
 
-def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple[Outputs, float]:
+def run_kernel(
+    args: tuple[KernelLaw, KernelScenario, MetricSpec, int, Outputs],
+) -> tuple[Outputs, float]:
     """Advance the runs of ``args`` (:func:`arguments`) with the compiled kernel.
 
     Returns the outputs and the wall time [s] of the loop alone (the kernel's compile or cache
@@ -991,11 +994,11 @@ def run_kernel(args: tuple[KernelLaw, Plant, MetricSpec, int, Outputs]) -> tuple
 
 def example_arguments(
     law: str | None = None, traction: bool = False
-) -> tuple[KernelLaw, Plant, MetricSpec, int, Outputs]:
+) -> tuple[KernelLaw, KernelScenario, MetricSpec, int, Outputs]:
     """Arguments of one run and one step, of the types every scenario of that plant and every
     controller of that kernel law give the kernel (what a compile for the cache needs; tests
     hold the types together): the law ``law`` (default the first registered), on the traction
-    plant's :class:`TractionPlant` when ``traction`` (its values are the kinematic plant's:
+    plant's :class:`TractionScenario` when ``traction`` (its values are the kinematic plant's:
     the types are what matters)."""
     from slipbench.closedloop.scenario import Scenario
 
@@ -1021,10 +1024,10 @@ def example_arguments(
     args = arguments(kernel_law, sc, sc.slip, None, np.zeros(3), spec, 1, 1, 0)
     if not traction:
         return args
-    return (args[0], TractionPlant(*args[1]), *args[2:])
+    return (args[0], TractionScenario(*args[1]), *args[2:])
 
 
-def every_example() -> list[tuple[KernelLaw, Plant, MetricSpec, int, Outputs]]:
+def every_example() -> list[tuple[KernelLaw, KernelScenario, MetricSpec, int, Outputs]]:
     """:func:`example_arguments` of every kernel specialisation: every registered law on each
     plant (what the background compile fills the cache with)."""
     return [example_arguments(name, grip) for name in laws.kinds() for grip in (False, True)]

@@ -133,9 +133,9 @@ def start(params: EkfParams | IntervalParams, sensors: sn.Sensors, runs: int) ->
 
 
 def kernel_fields(params: EkfParams | IntervalParams, sensors: sn.Sensors, steps: int) -> dict:
-    """The compiled kernel's :class:`~slipbench.closedloop.engine.kernel.Plant` fields of the
-    estimator ``params`` on ``sensors`` for ``steps`` samples: its code, the speed source's
-    latency, the constants and the per-sample sensor counts of
+    """The compiled kernel's :class:`~slipbench.closedloop.engine.kernel.KernelScenario`
+    fields of the estimator ``params`` on ``sensors`` for ``steps`` samples: its code, the
+    speed source's latency, the constants and the per-sample sensor counts of
     :mod:`~slipbench.closedloop.engine.estimating`, which runs :func:`advance`'s arithmetic in
     the kernel."""
     if isinstance(params, IntervalParams):

@@ -234,7 +234,7 @@ def test_each_plant_has_its_own_kernel_specialisation(gains):
     from slipbench.closedloop.simulate import initial_pose
 
     sigs = kernel.signatures()
-    for over, cls in (({}, kernel.Plant), (TRACTION, kernel.TractionPlant)):
+    for over, cls in (({}, kernel.KernelScenario), (TRACTION, kernel.TractionScenario)):
         cfg = slipbench.load_config(PAPER_YAML, {"trajectory.duration": 1.0, **over})
         prep = prepare(cfg, ["canudas"])
         sc = prep.scenario
@@ -247,7 +247,7 @@ def test_each_plant_has_its_own_kernel_specialisation(gains):
         assert type(args[1]) is cls
         assert kernel.signature(args) in sigs
         assert kernel.signature(args) == kernel.signature(
-            kernel.example_arguments("canudas", cls is kernel.TractionPlant)
+            kernel.example_arguments("canudas", cls is kernel.TractionScenario)
         )
 
 

@@ -317,7 +317,10 @@ def tiny(monkeypatch, tmp_path):
     return make
 
 
-def test_a_save_that_fails_keeps_the_compiled_function_and_says_so_once(notes, tiny):
+def test_a_save_that_fails_keeps_the_compiled_function_and_says_so_once(notes, tiny, monkeypatch):
+    # the policy hooks its note in when a kernel is about to be used (ep.choose): hooked here,
+    # so the test does not depend on an earlier test having chosen an engine
+    monkeypatch.setattr(compiler, "save_failed", ep.not_saved)
     inner, outer = tiny()
     path = Path(inner._cache.cache_path)
     full = OSError(errno.ENOSPC, "No space left on device", str(path / "x.nbc.tmp"))
