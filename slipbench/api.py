@@ -242,19 +242,18 @@ def score(
 ) -> ScoreResult:
     """Score a recorded run with the metrics of :func:`compare`.
 
-    ``log`` is a CSV in the ``trace.csv`` layout: at least ``t,x,y,theta,x_ref,y_ref,
-    theta_ref`` (the wheel columns ``v_r,v_l``, inputs ``u1,u2`` and commands ``v_r_cmd,
-    v_l_cmd`` are optional); or a ROS 2 bag (a rosbag2 directory, ``.mcap`` or ``.db3``)
-    whose ``topics`` map the roles ``pose`` (default ``/odom``), ``reference`` (default: the
-    config's trajectory over the log's times), ``cmd`` (default ``/cmd_vel`` if present),
-    ``slip`` and ``slip_estimate`` to topics (``slipbench.bags.read``), and ``lateral_skid`` (a
-    physical plant's: the physics metrics) and the raw sensor topics ``joint_state``, ``imu``
-    and ``speed`` (on which the config's ``simulation.estimator`` runs: the estimator metrics);
-    or a :class:`LogInput` of them.  ``config`` gives the state box, v^M, the divergence limit and
-    the design whose ellipsoid ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`:
-    ``.values`` (None: not available), ``.missing``, ``.table()``, ``.to_json()``, ``.mu``,
-    ``.note``, ``.warnings`` (what reading a bag assumed, the log's time step against
-    ``sample_time``, and jumps in its time).
+    ``log`` is a CSV in the ``trace.csv`` layout: at least ``t,x,y,theta,x_ref,y_ref, theta_ref``
+    (the wheel columns ``v_r,v_l``, inputs ``u1,u2`` and commands ``v_r_cmd, v_l_cmd`` are
+    optional); or a ROS 2 bag (a rosbag2 directory, ``.mcap`` or ``.db3``) whose ``topics`` map the
+    roles ``pose`` (default ``/odom``), ``reference`` (default: the config's trajectory over the
+    log's times), ``cmd`` (default ``/cmd_vel`` if present), ``slip``, ``slip_estimate``,
+    ``lateral_skid`` (the physics metrics) and the raw sensor topics ``joint_state``, ``imu``,
+    ``speed`` (the config's estimator runs on them) to topics (``slipbench.bags.read``); or a
+    :class:`LogInput` of them.  ``config`` gives the state box, v^M, the divergence limit and the
+    design whose ellipsoid ``ellipsoid_fraction`` uses.  Returns a :class:`ScoreResult`: ``.values``
+    (None: not available), ``.missing``, ``.table()``, ``.to_json()``, ``.mu``, ``.note``,
+    ``.warnings`` (what reading a bag assumed, the log's time step against ``sample_time``, and
+    jumps in its time).
 
     Examples
     --------
