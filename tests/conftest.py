@@ -91,9 +91,10 @@ def workdir(tmp_path, monkeypatch):
 
 
 def pytest_sessionstart(session):
-    """With worker processes (``pytest -n 2``, pytest-xdist), compile the kernel into numba's
-    cache once, here, before they start: each would otherwise compile it for itself, at the
-    same time, on a fresh clone (~30-70 s of one core each)."""
+    """With worker processes (``pytest -n 2``, pytest-xdist), compile every specialisation of
+    the kernel (each law on each plant, ~8 s each) into numba's cache once, here, before they
+    start: workers would otherwise compile the same ones at the same time, and a test's
+    outcome would depend on which ones earlier tests had compiled (the policy asks for all)."""
     if getattr(session.config.option, "numprocesses", None) and not hasattr(
         session.config, "workerinput"
     ):
@@ -101,9 +102,10 @@ def pytest_sessionstart(session):
 
         if not kernel.is_cached():
             session.config.get_terminal_writer().line(
-                "compiling the simulation kernel once, before the workers start ..."
+                "compiling the kernel (every law, each plant) once, before the workers start ..."
             )
-            kernel.ready(*kernel.example_arguments())
+            for args in kernel.every_example():
+                kernel.ready(*args)
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -56,6 +56,7 @@ from numba.extending import intrinsic, overload, register_jitable
 
 from slipbench.closedloop.engine import inlined, laws, maths, noise
 from slipbench.errors import KernelCacheError
+from slipbench.io import deferred_sigint
 
 __all__ = [
     "CACHE_ROOT",
@@ -299,10 +300,13 @@ def compile_guarded(dispatcher, sig: tuple) -> None:
     """``dispatcher.compile(sig)`` after :func:`prepare`, raising the
     :class:`~slipbench.errors.KernelCacheError` of a damaged cache that a function it calls met
     while it was typed (numba wraps that in a ``TypingError``); any other error is raised as
-    it is."""
+    it is.  Ctrl-C and SIGTERM are held until the compile is done (numba's LLVM callbacks
+    cannot raise: an interrupt inside one printed "Exception ignored ..." beside the one error
+    line), then raise ``KeyboardInterrupt``."""
     prepare()
     try:
-        dispatcher.compile(sig)
+        with deferred_sigint():
+            dispatcher.compile(sig)
     except KernelCacheError:
         raise
     except Exception as exc:

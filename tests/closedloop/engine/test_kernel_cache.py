@@ -170,7 +170,8 @@ def test_a_damaged_cache_on_disk_never_stops_compare(workdir, paper_gains, files
     """A copy of the warm cache, its files truncated to nothing (was exit 130, "aborted") or
     overwritten with random bytes (was exit 1, "internal error: UnpicklingError"), under the
     default policy: numpy, one warning naming the directory, no background compile."""
-    kernel.ready(*kernel.example_arguments())  # the cache is warm (a load, or compiled here)
+    for args in kernel.every_example():  # warm (a load, or compiled here): the policy asks
+        kernel.ready(*args)  # whether every specialisation is cached (kernel.is_cached())
     source = Path(kernel.kernel._cache.cache_path)
     cache = workdir / "numba"
     damaged = cache / source.name

@@ -267,7 +267,7 @@ if sys.argv[1] == "stale":  # a kernel law registered after the cache was writte
     from slipbench.closedloop.engine.laws import kernel_law
     kernel_law("zz_added")(lambda law, V, m, b, r0, r1: None)
 t = time.perf_counter()
-cached = kernel.is_cached()
+cached = kernel.is_cached(kernel.signature())  # the specialisation the test compiled
 print(cached, time.perf_counter() - t)
 """
 
@@ -287,7 +287,7 @@ def test_the_cache_check_is_cheap_and_follows_numbas_index(tmp_path):
     # measured 0.13 s on a loaded 2-core machine (numba's first typeof of the arguments)
     assert _is_cached(tmp_path / "empty") == (False, pytest.approx(0.0, abs=0.5))
     kernel.ready(*kernel.example_arguments())  # compiled here, or loaded: in this cache now
-    assert kernel.is_cached()
+    assert kernel.is_cached(kernel.signature())  # (the others: as earlier tests left them)
     cache = Path(compiler.CACHE_ROOT)  # NUMBA_CACHE_DIR, or the user cache when unset
     cached, seconds = _is_cached(cache)  # a new process: read from the disk cache
     assert cached
