@@ -58,6 +58,9 @@ def gains_file(workdir, paper_gains):
 SHORT = ["--set", "trajectory.duration=6", "--runs", "3", "--controllers", "canudas,ltv_unicycle"]
 
 
+# a whole compare with figure workers (~23 s quiet): second tier; the first keeps
+# test_figures_drawn_in_workers_are_the_files_drawn_here
+@pytest.mark.slow
 def test_compare_draws_its_figures_in_workers_without_matplotlib_here(workdir, gains_file):
     cmd = ["compare", "configs/paper.yaml", *SHORT, "--gains", str(gains_file), "--out", "o"]
     mods, forks, _ = _probe(cmd, workdir)

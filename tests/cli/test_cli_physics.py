@@ -43,6 +43,8 @@ def _check_files(out, plants, terrains, controllers):
     return rows, body, md
 
 
+# a whole physics study (~10 s quiet): second tier
+@pytest.mark.slow
 def test_a_tiny_matrix_writes_its_tables(workdir, capsys):
     rc, out, err = run_cli(
         capsys,

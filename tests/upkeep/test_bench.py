@@ -191,6 +191,8 @@ def test_a_smoke_run_never_empties_the_kernel_cache_nor_waits(tmp_path, monkeypa
     ] * 2
 
 
+# the whole bench command end to end (~18 s quiet): second tier; its sections are unit-tested above
+@pytest.mark.slow
 def test_a_smoke_run_of_the_bench_command_runs_every_section(workdir, capsys):
     """``slipbench bench --smoke`` (issue 31): every section once with tiny sizes, every figure
     of the full report in bench.json, said to be a smoke run, its targets not judged."""
