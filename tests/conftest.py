@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import shutil
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import pytest
@@ -92,9 +94,10 @@ def workdir(tmp_path, monkeypatch):
 
 def pytest_sessionstart(session):
     """With worker processes (``pytest -n 2``, pytest-xdist), compile every specialisation of
-    the kernel (each law on each plant, ~8 s each) into numba's cache once, here, before they
-    start: workers would otherwise compile the same ones at the same time, and a test's
-    outcome would depend on which ones earlier tests had compiled (the policy asks for all)."""
+    the kernel (each law on each plant) into numba's cache once, here, before they start, in as
+    many processes as workers (measured on a fresh cache, 2 cores: 72 s against 105 s in one):
+    workers would otherwise compile the same ones at the same time, and a test's outcome would
+    depend on which ones earlier tests had compiled (the policy asks for all)."""
     if getattr(session.config.option, "numprocesses", None) and not hasattr(
         session.config, "workerinput"
     ):
@@ -104,8 +107,20 @@ def pytest_sessionstart(session):
             session.config.get_terminal_writer().line(
                 "compiling the kernel (every law, each plant) once, before the workers start ..."
             )
-            for args in kernel.every_example():
-                kernel.ready(*args)
+            asked = session.config.option.numprocesses
+            workers = max(1, min(asked if isinstance(asked, int) else 2, os.cpu_count() or 1))
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                list(pool.map(_compile_specialisations, range(workers), [workers] * workers))
+
+
+def _compile_specialisations(part: int, parts: int) -> None:
+    """Compile every ``parts``-th kernel specialisation from the ``part``-th into numba's
+    cache (one of the processes of :func:`pytest_sessionstart`; the cache's saves are locked,
+    so they can share it)."""
+    from slipbench.closedloop.engine import kernel
+
+    for args in kernel.every_example()[part::parts]:
+        kernel.ready(*args)
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -44,8 +44,8 @@ import hashlib
 import inspect
 import os
 import tempfile
-from collections.abc import Callable
-from contextlib import suppress
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 import numpy as np
@@ -221,6 +221,32 @@ class _Index(caching.IndexDataCacheFile):
 save_failed = None
 
 
+@contextmanager
+def _save_lock(directory: str) -> Iterator[None]:
+    """Hold an exclusive lock on ``directory`` while a compiled function is saved there.
+
+    numba's save reads the index, names a new entry's data file by the index's length and
+    writes both back: two processes compiling into one cache at once (the background compile
+    and a command, two test workers) could drop each other's index entry or write one data
+    file twice.  Where ``fcntl`` is missing, nothing is locked."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX
+        yield
+        return
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    with open(Path(directory) / SAVE_LOCK_NAME, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+#: The lock file :func:`_save_lock` holds in a kernel cache directory.
+SAVE_LOCK_NAME = ".save.lock"
+
+
 class KernelCache(caching.FunctionCache):
     """numba's disk cache of one function, in :data:`CACHE_ROOT`, keyed on :func:`stamp`,
     its load and save guarded (see the module's text); nothing is loaded or saved when
@@ -250,7 +276,8 @@ class KernelCache(caching.FunctionCache):
         if not self.usable:
             return
         try:
-            self._save_overload(sig, data)
+            with _save_lock(self._cache_path):
+                self._save_overload(sig, data)
         except Exception as exc:
             with suppress(OSError, AttributeError):
                 os.unlink(self._cache_file._index_path)
