@@ -128,13 +128,22 @@ NARROW = {
 }
 
 
-@pytest.mark.parametrize("name", registry.names())
-def test_the_kernel_reproduces_the_numpy_loop_for_every_controller(gains, name):
+@pytest.fixture(scope="module")
+def narrow():
+    """The design on :data:`NARROW`, solved once for the module."""
+    return slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
+
+
+def _both_designed(gains, narrow, name, overrides=None):
+    """:func:`_both` on the design ``name`` runs with: lmi_fixed on :data:`NARROW`'s."""
     if name == "lmi_fixed":
-        narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
-        _assert_same(*_both(narrow, name, overrides=NARROW))
-        return
-    _assert_same(*_both(gains, name))
+        return _both(narrow, name, overrides={**NARROW, **(overrides or {})})
+    return _both(gains, name, overrides=overrides)
+
+
+@pytest.mark.parametrize("name", registry.names())
+def test_the_kernel_reproduces_the_numpy_loop_for_every_controller(gains, narrow, name):
+    _assert_same(*_both_designed(gains, narrow, name))
 
 
 #: Every imperfection of the plant on (issue 21): delay, lag (with its default sub-steps),
@@ -148,12 +157,8 @@ IMPERFECT = {
 
 
 @pytest.mark.parametrize("name", registry.names())
-def test_the_kernel_reproduces_the_numpy_loop_with_every_imperfection_on(gains, name):
-    if name == "lmi_fixed":
-        narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
-        ref, comp = _both(narrow, name, overrides={**NARROW, **IMPERFECT})
-    else:
-        ref, comp = _both(gains, name, overrides=IMPERFECT)
+def test_the_kernel_reproduces_the_numpy_loop_with_every_imperfection_on(gains, narrow, name):
+    ref, comp = _both_designed(gains, narrow, name, IMPERFECT)
     _assert_same(ref, comp)
     assert not np.array_equal(ref.motor, ref.wheels)  # the plant is not the ideal one
 
@@ -197,14 +202,10 @@ TRACTION = {
 
 
 @pytest.mark.parametrize("name", registry.names())
-def test_the_kernel_reproduces_the_numpy_loop_on_the_traction_plant(gains, name):
+def test_the_kernel_reproduces_the_numpy_loop_on_the_traction_plant(gains, narrow, name):
     # measured: <= 1.5e-13 relative for every law (the LTV laws' command steps spin the
     # wheels on the patch: slips up to 13, skids of 0.14 m/s)
-    if name == "lmi_fixed":
-        narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
-        ref, comp = _both(narrow, name, overrides={**NARROW, **TRACTION})
-    else:
-        ref, comp = _both(gains, name, overrides=TRACTION)
+    ref, comp = _both_designed(gains, narrow, name, TRACTION)
     _assert_same(ref, comp)
     assert np.nanmax(ref.lateral_skid) > 0.0  # the patch makes it skid
 
@@ -336,11 +337,10 @@ def test_traces_say_which_engine_ran_and_a_law_the_kernel_cannot_run_falls_back(
     assert simulate(dataclasses.replace(sc, engine="numpy"), fast, 1, 0).engine == "numpy"
 
 
-def test_every_controller_gives_the_kernel_the_argument_types_of_its_law(gains):
+def test_every_controller_gives_the_kernel_the_argument_types_of_its_law(gains, narrow):
     # one compiled specialisation per kernel law: a new type would compile the kernel again
     from slipbench.closedloop.engine import laws
 
-    narrow = slipbench.synthesize(slipbench.load_config(PAPER_YAML, NARROW))
     types = {}
     for name in registry.names():
         design = narrow if name == "lmi_fixed" else gains
